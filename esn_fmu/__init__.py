@@ -1,0 +1,51 @@
+"""esn-fmu: online-learning ESN control with P-D feedback adjustments, for built-in and FMU plants.
+
+Reproduces and extends "Improving Initial Transients of Online Learning Echo
+State Network Control System with Feedback Adjustments".
+"""
+
+from __future__ import annotations
+
+import logging
+
+__version__ = "0.1.0"
+
+from plant_models import PlantSpec, builtin_plant_spec
+
+from .config import ControllerConfig, Method, PriorConfig, RunConfig
+from .errors import ConfigError, EsnFmuError, FMUError, OutputError, RunError
+from .hyper import LogUniform, OneMinusLogUniform, Uniform, parse_hyper
+from .plants import BuiltinPlant, Plant, check_plant
+from .references import TRACKING, ArrayReference, MultiSine, Step
+from .simulation import Simulation, Trajectory, simulate
+
+logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+__all__ = [
+    "__version__",
+    "ArrayReference",
+    "BuiltinPlant",
+    "ConfigError",
+    "ControllerConfig",
+    "EsnFmuError",
+    "FMUError",
+    "LogUniform",
+    "Method",
+    "MultiSine",
+    "OneMinusLogUniform",
+    "OutputError",
+    "Plant",
+    "PlantSpec",
+    "PriorConfig",
+    "RunConfig",
+    "RunError",
+    "Simulation",
+    "Step",
+    "TRACKING",
+    "Trajectory",
+    "Uniform",
+    "builtin_plant_spec",
+    "check_plant",
+    "parse_hyper",
+    "simulate",
+]

@@ -1,0 +1,212 @@
+"""The ``esn-fmu`` command line.
+
+Exit codes: 0 success, 1 the run failed, 2 bad input (nothing is written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from tqdm.auto import tqdm
+
+from . import __version__
+from .config import ControllerConfig, Method, RunConfig
+from .errors import ConfigError, EsnFmuError, OutputError
+from .references import TRACKING, ArrayReference, Step, reference_from_dict, reference_names
+from plant_models import builtin_plant_names, builtin_plant_spec
+
+logger = logging.getLogger("esn_fmu")
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+try:  # Python 3.11+
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover
+    import tomli as tomllib  # type: ignore[no-redef]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own exit code for usage errors is 2 too
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_BAD_INPUT, f"esn-fmu: error: {message}\n")
+
+
+def _add_run_arguments(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("what to run")
+    g.add_argument("--config", type=Path, help="TOML file with the run settings; flags given here override it")
+    g.add_argument("--method", help="esn+fb, esn, tesn or fb (default esn+fb)")
+    g.add_argument("--plant", help=f"built-in plant: {', '.join(builtin_plant_names())} (default nonlinear1)")
+    g.add_argument("--switch-step", type=int, help="switching plant: first step with Nonlinear 2 (default 2000)")
+    g.add_argument("--reference", help="step, tracking, or a CSV / Parquet file of samples (default tracking)")
+    g.add_argument("--reference-column", help="column of the reference file to use")
+    g.add_argument("--step-level", type=float, help="height of the step reference (default 1.0)")
+    g.add_argument("--steps", type=int, help="closed-loop steps (default 10000)")
+    g.add_argument("--seeds", type=int, help="number of seeds, run as seed-start .. seed-start+N-1 (default 100)")
+    g.add_argument("--seed-start", type=int, default=None, help="first seed (default 0)")
+    h = p.add_argument_group("controller (defaults: the paper's section 3.1)")
+    h.add_argument("--alpha", help="RLS alpha: a number or a distribution such as '10**U(-1,1)'")
+    h.add_argument("--forgetting-factor", help="RLS lambda: a number or e.g. '1-10**U(-4,-2)'")
+    h.add_argument("--kp", help="P gain K_P: a number or e.g. 'U(0,0.01)'")
+    h.add_argument("--kd", help="D gain K_D: a number or e.g. 'U(0,1e-4)'")
+    h.add_argument("--reservoir-size", type=int, help="r (default 50)")
+    h.add_argument("--tap-size", type=int, help="delta (default 5)")
+    h.add_argument("--spectral-radius", type=float, help="default 0.8")
+    h.add_argument("--leak-rate", type=float, help="gamma (default 0.8)")
+    h.add_argument("--noise-std", type=float, help="sensor noise std (default 0.01)")
+    h.add_argument("--prior-mean", type=float, help="TESN prior input mean (default 1.0)")
+    h.add_argument("--prior-std", type=float, help="TESN prior input std (default 0.3)")
+    h.add_argument("--prior-steps", type=int, help="TESN prior length (default 100)")
+    o = p.add_argument_group("output")
+    o.add_argument("--out", type=Path, required=True, help="new run directory (Parquet dataset)")
+    o.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
+    o.add_argument("--chunk-size", type=int, default=250, help="seeds per Parquet part (default 250)")
+    o.add_argument("--engine", choices=("auto", "fused", "stepper"), default="auto",
+                   help="fused compiled kernel (built-in plants) or the general stepper")
+    o.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+_CONTROLLER_FLAGS = {
+    "alpha": "alpha", "forgetting_factor": "forgetting_factor", "kp": "k_p", "kd": "k_d",
+    "reservoir_size": "reservoir_size", "tap_size": "tap_size", "spectral_radius": "spectral_radius",
+    "leak_rate": "leak_rate", "noise_std": "noise_std",
+}
+
+
+def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
+    """Merge the TOML file (if any) and the flags into a validated config and a seed list."""
+    data: dict[str, Any] = {}
+    if args.config is not None:
+        if not args.config.is_file():
+            raise ConfigError(f"config file {str(args.config)!r} does not exist")
+        try:
+            data = tomllib.loads(args.config.read_text())
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"config file {str(args.config)!r} is not valid TOML: {exc}") from exc
+    seeds_spec = data.pop("seeds", None)
+    seed_start = data.pop("seed_start", 0)
+    controller = dict(data.pop("controller", {}))
+    for flag, field_name in _CONTROLLER_FLAGS.items():
+        value = getattr(args, flag)
+        if value is not None:
+            controller[field_name] = value
+    prior = dict(controller.get("prior", {}))
+    for flag, field_name in (("prior_mean", "mean"), ("prior_std", "std"), ("prior_steps", "steps")):
+        value = getattr(args, flag)
+        if value is not None:
+            prior[field_name] = value
+    if prior:
+        controller["prior"] = prior
+    if args.method is not None:
+        data["method"] = args.method
+    if args.steps is not None:
+        data["steps"] = args.steps
+    if args.plant is not None or args.switch_step is not None:
+        plant = dict(data.get("plant", {"name": "nonlinear1"}))
+        if args.plant is not None:
+            plant = {"name": args.plant}
+        if args.switch_step is not None:
+            plant["switch_step"] = args.switch_step
+        data["plant"] = plant
+    if "plant" in data and "before" not in data["plant"]:
+        name = data["plant"].get("name")
+        if name not in builtin_plant_names():
+            raise ConfigError(f"unknown plant {name!r}: choose one of {', '.join(builtin_plant_names())}")
+        if data["plant"].get("switch_step") is not None and name != "switching":
+            raise ConfigError(f"--switch-step applies to the switching plant only, not {name!r}")
+    reference = _reference_from_args(args, data.pop("reference", None))
+    data["controller"] = controller
+    config = RunConfig.from_dict(data)
+    if reference is not None:
+        config = RunConfig(method=config.method, plant=config.plant, reference=reference,
+                           controller=config.controller, steps=config.steps)
+    n = args.seeds if args.seeds is not None else seeds_spec
+    start = args.seed_start if args.seed_start is not None else seed_start
+    if isinstance(n, list):
+        seeds = [int(s) for s in n]
+    else:
+        n = 100 if n is None else n
+        if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+            raise ConfigError(f"seeds={n!r}: must be an integer >= 1 (or a list of seeds in the config file)")
+        if not isinstance(start, int) or start < 0:
+            raise ConfigError(f"seed start={start!r}: must be an integer >= 0")
+        seeds = list(range(start, start + n))
+    return config, seeds
+
+
+def _reference_from_args(args: argparse.Namespace, table: dict[str, Any] | None):
+    if args.reference is None:
+        if table is None:
+            return Step(level=args.step_level) if args.step_level is not None else None
+        if args.step_level is not None:
+            table = {**table, "level": args.step_level}
+        return reference_from_dict(table)
+    name = args.reference
+    if name == "step":
+        return Step(level=1.0 if args.step_level is None else args.step_level)
+    if args.step_level is not None:
+        raise ConfigError("--step-level applies to --reference step only")
+    if name == "tracking":
+        return TRACKING
+    path = Path(name)
+    if path.suffix.lower() in {".csv", ".parquet", ".pq"} or path.exists():
+        return ArrayReference.from_file(path, column=args.reference_column)
+    raise ConfigError(f"unknown reference {name!r}: choose one of {', '.join(reference_names())} or a CSV / Parquet file")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .runner import run
+
+    config, seeds = build_run_config(args)
+    total = len(seeds) * config.steps
+    with tqdm(total=total, unit="seed-step", unit_scale=True, disable=args.quiet or None,
+              desc=f"{config.method.value} x {len(seeds)} seeds", file=sys.stderr) as bar:
+        summary = run(config, seeds, args.out, overwrite=args.overwrite, chunk_size=args.chunk_size,
+                      engine=args.engine, progress=bar.update)
+    print(summary.line(config))
+    return EXIT_OK
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="esn-fmu",
+        description="Online-learning ESN control with P-D feedback adjustments (ESN+FB, ESN, TESN, FB), "
+        "on the paper's built-in plants or any FMU.",
+    )
+    parser.add_argument("--version", action="version", version=f"esn-fmu {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    p_run = sub.add_parser("run", help="run one method for many seeds and write Parquet logs",
+                           description="Run one method on a plant for many seeds; write a Parquet dataset.")
+    _add_run_arguments(p_run)
+    p_run.set_defaults(func=_cmd_run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``esn-fmu`` console script; returns the exit code."""
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
+                        format="%(levelname)s %(name)s: %(message)s")
+    if args.command is None:
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    try:
+        return args.func(args)
+    except (ConfigError, OutputError) as exc:
+        print(f"esn-fmu: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except EsnFmuError as exc:
+        print(f"esn-fmu: run failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("esn-fmu: interrupted", file=sys.stderr)
+        return EXIT_FAILED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,226 @@
+"""Frozen, validated configurations of a run.
+
+Defaults are the paper's (section 3.1).  Vary a configuration with
+:func:`dataclasses.replace`; every field is checked on construction, and the
+message names the bad value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from plant_models import PlantSpec, builtin_plant_spec
+
+from .errors import ConfigError
+from .hyper import Hyper, hyper_bounds, hyper_to_json, parse_hyper
+from .references import TRACKING, Reference, reference_from_dict
+
+__all__ = ["Method", "PriorConfig", "ControllerConfig", "RunConfig"]
+
+
+class Method(str, enum.Enum):
+    """The four control methods compared in the paper."""
+
+    ESN_FB = "esn+fb"
+    """Online ESN feedforward plus P-D feedback, eq. (ESN+FB output)."""
+    ESN = "esn"
+    """Online ESN alone, ``u_k = u^f_k``."""
+    TESN = "tesn"
+    """ESN pre-trained on prior open-loop data, then as ESN."""
+    FB = "fb"
+    """P-D feedback alone, ``u_k = ū_{k-1} + u^b_k``."""
+
+    @classmethod
+    def parse(cls, value: "str | Method") -> "Method":
+        if isinstance(value, Method):
+            return value
+        for m in cls:
+            if m.value == str(value).lower():
+                return m
+        raise ConfigError(f"unknown method {value!r}: choose one of {', '.join(m.value for m in cls)}")
+
+    @property
+    def uses_esn(self) -> bool:
+        return self is not Method.FB
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PriorConfig:
+    """TESN's prior open-loop training data: ``steps`` inputs ``f_sat(N(mean, std))``.
+
+    The paper's TESN uses ``N(1, 0.3)`` for 100 steps; the Discussion also uses
+    ``N(0.15, 0.05)``, ``N(2.4, 0.8)``, ``N(0.24, 0.08)`` and ``N(1.5, 0.5)``.
+    """
+
+    mean: float = 1.0
+    std: float = 0.3
+    steps: int = 100
+
+    def __post_init__(self) -> None:
+        _require(math.isfinite(self.mean), "prior mean", self.mean, "a finite number")
+        _require(math.isfinite(self.std) and self.std >= 0, "prior std", self.std, "a finite number >= 0")
+        _require(_is_int(self.steps) and self.steps >= 1, "prior steps", self.steps, "an integer >= 1")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ControllerConfig:
+    """Hyperparameters of the ESN, the RLS, the P-D law and the sensor (section 3.1).
+
+    ``alpha``, ``forgetting_factor``, ``k_p`` and ``k_d`` may be a float or a
+    distribution (:mod:`esn_fmu.hyper`) drawn once per seed.
+    """
+
+    reservoir_size: int = 50
+    leak_rate: float = 0.8
+    spectral_radius: float = 0.8
+    input_scaling: float = 0.1
+    tap_size: int = 5
+    washout_steps: int = 100
+    readout_init_scale: float = 0.01
+    alpha: Hyper = 1.0
+    forgetting_factor: Hyper = 1.0 - 1e-3
+    k_p: Hyper = 1e-3
+    k_d: Hyper = 1e-5
+    noise_std: float = 0.01
+    prior: PriorConfig = field(default_factory=PriorConfig)
+
+    def __post_init__(self) -> None:
+        _require(_is_int(self.reservoir_size) and self.reservoir_size >= 1, "reservoir_size r", self.reservoir_size, "an integer >= 1")
+        _require(_is_int(self.tap_size) and self.tap_size >= 1, "tap_size delta", self.tap_size, "an integer >= 1")
+        _require(_is_int(self.washout_steps) and self.washout_steps >= 0, "washout_steps", self.washout_steps, "an integer >= 0")
+        _require(_finite(self.leak_rate) and 0 < self.leak_rate <= 1, "leak_rate gamma", self.leak_rate, "in (0, 1]")
+        _require(_finite(self.spectral_radius) and self.spectral_radius > 0, "spectral_radius", self.spectral_radius, "> 0")
+        _require(_finite(self.input_scaling) and self.input_scaling >= 0, "input_scaling", self.input_scaling, ">= 0")
+        _require(_finite(self.readout_init_scale) and self.readout_init_scale >= 0, "readout_init_scale", self.readout_init_scale, ">= 0")
+        _require(_finite(self.noise_std) and self.noise_std >= 0, "noise_std", self.noise_std, ">= 0")
+        for name, check, allowed in (
+            ("alpha", lambda lo, hi: lo > 0, "> 0"),
+            ("forgetting_factor", lambda lo, hi: lo > 0 and hi <= 1, "in (0, 1]"),
+            ("k_p", lambda lo, hi: lo >= 0, ">= 0"),
+            ("k_d", lambda lo, hi: lo >= 0, ">= 0"),
+        ):
+            value = getattr(self, name)
+            if isinstance(value, str):
+                value = parse_hyper(value, name=name)
+                object.__setattr__(self, name, value)
+            lo, hi = hyper_bounds(value)
+            _require(_finite(lo) and _finite(hi) and check(lo, hi), name, value, allowed)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "prior":
+                out[f.name] = {"mean": value.mean, "std": value.std, "steps": value.steps}
+            elif f.name in ("alpha", "forgetting_factor", "k_p", "k_d"):
+                out[f.name] = hyper_to_json(value)
+            else:
+                out[f.name] = value
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "ControllerConfig":
+        data = dict(data)
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ConfigError(f"unknown controller setting(s) {unknown}: allowed are {sorted(known)}")
+        if "prior" in data:
+            prior = data["prior"]
+            if not isinstance(prior, dict):
+                raise ConfigError(f"controller prior={prior!r}: expected a table with mean, std, steps")
+            allowed = {"mean", "std", "steps"}
+            if set(prior) - allowed:
+                raise ConfigError(f"unknown prior setting(s) {sorted(set(prior) - allowed)}: allowed are {sorted(allowed)}")
+            data["prior"] = PriorConfig(**prior)
+        for name in ("alpha", "forgetting_factor", "k_p", "k_d"):
+            if name in data:
+                data[name] = parse_hyper(data[name], name=name)
+        return cls(**data)
+
+    @property
+    def random_hyperparameters(self) -> tuple[str, ...]:
+        """Names of the hyperparameters drawn per seed."""
+        return tuple(
+            n for n in ("alpha", "forgetting_factor", "k_p", "k_d") if not isinstance(getattr(self, n), (int, float))
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RunConfig:
+    """What one run simulates: a method on a plant following a reference for ``steps`` steps.
+
+    The seeds are not part of the configuration: the same configuration is run
+    for any set of seeds, and each seed's result does not depend on the others.
+
+    Examples
+    --------
+    >>> cfg = RunConfig(method="esn+fb", steps=2000)
+    >>> cfg.method, cfg.plant.name, cfg.reference.name
+    (<Method.ESN_FB: 'esn+fb'>, 'nonlinear1', 'tracking')
+    """
+
+    method: Method = Method.ESN_FB
+    plant: PlantSpec = field(default_factory=lambda: builtin_plant_spec("nonlinear1"))
+    reference: Reference = TRACKING
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    steps: int = 10_000
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "method", Method.parse(self.method))
+        delta = self.controller.tap_size
+        _require(
+            _is_int(self.steps) and self.steps > delta,
+            "steps",
+            self.steps,
+            f"an integer > tap_size delta={delta} (the ESN-L needs a full window of outputs)",
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "method": self.method.value,
+            "plant": self.plant.to_dict(),
+            "reference": self.reference.to_dict(),
+            "controller": self.controller.to_dict(),
+            "steps": self.steps,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "RunConfig":
+        allowed = {"method", "plant", "reference", "controller", "steps"}
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise ConfigError(f"unknown run setting(s) {unknown}: allowed are {sorted(allowed)}")
+        kwargs: dict[str, Any] = {}
+        if "method" in data:
+            kwargs["method"] = Method.parse(data["method"])
+        if "plant" in data:
+            plant = data["plant"]
+            kwargs["plant"] = (
+                PlantSpec.from_dict(plant)
+                if "before" in plant
+                else builtin_plant_spec(plant["name"], **({"switch_step": plant["switch_step"]} if "switch_step" in plant else {}))
+            )
+        if "reference" in data:
+            kwargs["reference"] = reference_from_dict(data["reference"])
+        if "controller" in data:
+            kwargs["controller"] = ControllerConfig.from_dict(data["controller"])
+        if "steps" in data:
+            kwargs["steps"] = data["steps"]
+        return cls(**kwargs)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _require(ok: bool, name: str, value: Any, allowed: str) -> None:
+    if not ok:
+        raise ConfigError(f"{name}={value!r} is not allowed: must be {allowed}")

@@ -1,0 +1,161 @@
+"""Hyperparameters that are either fixed or drawn per seed.
+
+The paper's robustness tests draw the RLS and P-D hyperparameters per seed
+(section 3.2):
+
+* ``alpha = 10**U(-1, 1)``
+* ``lambda = 1 - 10**U(-4, -2)``
+* ``K_P = U(0, 0.01)`` and ``K_D = U(0, 1e-4)``
+
+Each distribution maps one uniform number ``q`` in [0, 1) to a value, so every
+hyperparameter consumes exactly one draw of its seed's hyperparameter stream
+whether it is random or fixed: making one of them random never changes the
+values drawn for another.
+
+The text forms above are what the CLI and TOML files accept; :func:`parse_hyper`
+reads them and ``str(dist)`` writes them back.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from typing import Union
+
+import numpy as np
+
+from .errors import ConfigError
+
+__all__ = ["Uniform", "LogUniform", "OneMinusLogUniform", "Hyper", "parse_hyper", "draw_hyper", "hyper_bounds"]
+
+
+@dataclass(frozen=True, slots=True)
+class Uniform:
+    """``U(low, high)``: uniform between ``low`` and ``high``."""
+
+    low: float
+    high: float
+
+    def __post_init__(self) -> None:
+        _check_interval(self, self.low, self.high)
+
+    def from_unit(self, q: np.ndarray) -> np.ndarray:
+        return self.low + (self.high - self.low) * q
+
+    def bounds(self) -> tuple[float, float]:
+        return (self.low, self.high)
+
+    def __str__(self) -> str:
+        return f"U({self.low!r},{self.high!r})"
+
+
+@dataclass(frozen=True, slots=True)
+class LogUniform:
+    """``10**U(low, high)``: log-uniform, exponents between ``low`` and ``high``."""
+
+    low: float
+    high: float
+
+    def __post_init__(self) -> None:
+        _check_interval(self, self.low, self.high)
+
+    def from_unit(self, q: np.ndarray) -> np.ndarray:
+        return 10.0 ** (self.low + (self.high - self.low) * q)
+
+    def bounds(self) -> tuple[float, float]:
+        return (10.0**self.low, 10.0**self.high)
+
+    def __str__(self) -> str:
+        return f"10**U({self.low!r},{self.high!r})"
+
+
+@dataclass(frozen=True, slots=True)
+class OneMinusLogUniform:
+    """``1 - 10**U(low, high)``: a forgetting factor whose distance to 1 is log-uniform."""
+
+    low: float
+    high: float
+
+    def __post_init__(self) -> None:
+        _check_interval(self, self.low, self.high)
+
+    def from_unit(self, q: np.ndarray) -> np.ndarray:
+        return 1.0 - 10.0 ** (self.low + (self.high - self.low) * q)
+
+    def bounds(self) -> tuple[float, float]:
+        return (1.0 - 10.0**self.high, 1.0 - 10.0**self.low)
+
+    def __str__(self) -> str:
+        return f"1-10**U({self.low!r},{self.high!r})"
+
+
+Distribution = Union[Uniform, LogUniform, OneMinusLogUniform]
+Hyper = Union[float, Distribution]
+"""A hyperparameter value: a float, or a distribution drawn once per seed."""
+
+_NUMBER = r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*"
+_FORMS = (
+    (re.compile(rf"^\s*U\({_NUMBER},{_NUMBER}\)\s*$"), Uniform),
+    (re.compile(rf"^\s*10\s*\*\*\s*U\({_NUMBER},{_NUMBER}\)\s*$"), LogUniform),
+    (re.compile(rf"^\s*1\s*-\s*10\s*\*\*\s*U\({_NUMBER},{_NUMBER}\)\s*$"), OneMinusLogUniform),
+)
+
+
+def _check_interval(dist: object, low: float, high: float) -> None:
+    if not (math.isfinite(low) and math.isfinite(high)) or not low < high:
+        raise ConfigError(
+            f"{type(dist).__name__}({low!r}, {high!r}): the bounds must be finite with low < high"
+        )
+
+
+def parse_hyper(text: str | float | int, *, name: str) -> Hyper:
+    """Read a hyperparameter from a number or from ``U(a,b)``, ``10**U(a,b)``, ``1-10**U(a,b)``.
+
+    Parameters
+    ----------
+    text
+        A number, or the text form of a distribution.
+    name
+        The hyperparameter's name, used in the error message.
+
+    Examples
+    --------
+    >>> parse_hyper("10**U(-1,1)", name="alpha")
+    LogUniform(low=-1.0, high=1.0)
+    >>> parse_hyper("1e-3", name="k_p")
+    0.001
+    """
+    if isinstance(text, bool):
+        raise ConfigError(f"{name}={text!r}: expected a number or a distribution such as 'U(0,0.01)'")
+    if isinstance(text, (int, float)):
+        return float(text)
+    for pattern, kind in _FORMS:
+        match = pattern.match(text)
+        if match:
+            return kind(float(match.group(1)), float(match.group(2)))
+    try:
+        return float(text)
+    except ValueError:
+        raise ConfigError(
+            f"{name}={text!r}: expected a number or one of 'U(a,b)', '10**U(a,b)', '1-10**U(a,b)'"
+        ) from None
+
+
+def hyper_bounds(value: Hyper) -> tuple[float, float]:
+    """The smallest and largest value a hyperparameter can take."""
+    if isinstance(value, (int, float)):
+        return (float(value), float(value))
+    return value.bounds()
+
+
+def draw_hyper(value: Hyper, q: np.ndarray) -> np.ndarray:
+    """Map uniform numbers ``q`` (shape ``(n_seeds,)``) to the hyperparameter's per-seed values."""
+    if isinstance(value, (int, float)):
+        return np.full(q.shape, float(value))
+    return value.from_unit(q)
+
+
+def hyper_to_json(value: Hyper) -> float | str:
+    """The JSON / TOML form of a hyperparameter (a number or its text form)."""
+    return float(value) if isinstance(value, (int, float)) else str(value)

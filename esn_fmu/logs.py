@@ -1,0 +1,276 @@
+"""Parquet logs of a run: a dataset directory written part by part, read back with pandas.
+
+Layout of a run directory::
+
+    run.json              manifest: config, package version, seeds, parts, status
+    log/part-00000.parquet    one row per (seed, k): seed, k, t, y_ref, y, y_meas, u, u_bar, u_f, u_b
+    seeds/part-00000.parquet  one row per seed: drawn hyperparameters, diverged_at (null if finite)
+    prior/part-00000.parquet  TESN only: the prior-phase rows (same columns as log/)
+
+Each part covers one chunk of seeds and is written as it runs, one row group
+per block of steps, under a temporary name that is renamed into place when the
+chunk is done, so a reader never sees half a part.  The manifest is replaced
+atomically too.  Every part's schema metadata carries the run config as JSON
+(``esn_fmu.config``) and the package version (``esn_fmu.version``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.dataset as ds
+import pyarrow.parquet as pq
+
+from .errors import OutputError
+
+__all__ = [
+    "LOG_COLUMNS",
+    "RunDirectory",
+    "read_log",
+    "read_seeds",
+    "read_prior",
+    "read_manifest",
+    "prepare_output",
+]
+
+MANIFEST = "run.json"
+LOG_COLUMNS = ("seed", "k", "t", "y_ref", "y", "y_meas", "u", "u_bar", "u_f", "u_b")
+_FLOAT_COLUMNS = LOG_COLUMNS[2:]
+LOG_SCHEMA = pa.schema(
+    [pa.field("seed", pa.int64()), pa.field("k", pa.int64())] + [pa.field(c, pa.float64()) for c in _FLOAT_COLUMNS]
+)
+SEED_SCHEMA = pa.schema([
+    pa.field("seed", pa.int64()),
+    pa.field("alpha", pa.float64()),
+    pa.field("forgetting_factor", pa.float64()),
+    pa.field("k_p", pa.float64()),
+    pa.field("k_d", pa.float64()),
+    pa.field("diverged_at", pa.int64()),
+])
+_WRITER_OPTIONS: dict[str, Any] = {"compression": "zstd", "use_byte_stream_split": list(_FLOAT_COLUMNS)}
+
+
+def prepare_output(out: str | os.PathLike[str], *, overwrite: bool = False, resume: bool = False) -> Path:
+    """Check that ``out`` can take a new run, before anything is written.
+
+    ``out`` must not exist, unless ``overwrite`` (then it must be an esn-fmu run
+    directory or empty, and it is removed) or ``resume`` (then it must be an
+    esn-fmu run directory).  Its parent must exist and be writable.
+
+    Raises
+    ------
+    OutputError
+        Naming the path and what is wrong with it.
+    """
+    path = Path(out)
+    if path.exists():
+        is_run = (path / MANIFEST).is_file()
+        if resume:
+            if not is_run:
+                raise OutputError(f"--resume: {str(path)!r} is not an esn-fmu run directory (no {MANIFEST})")
+            return path
+        if not overwrite:
+            raise OutputError(f"output directory {str(path)!r} already exists; pass --overwrite to replace it")
+        if not path.is_dir() or not (is_run or not any(path.iterdir())):
+            raise OutputError(
+                f"refusing to overwrite {str(path)!r}: it is not an esn-fmu run directory (no {MANIFEST}) nor empty"
+            )
+    parent = path.absolute().parent
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write the output directory {str(path)!r}: {str(probe)!r} is not writable")
+    return path
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class _PartWriter:
+    """One Parquet part, written under a temporary name and renamed into place on :meth:`commit`."""
+
+    def __init__(self, final: Path, schema: pa.Schema, metadata: dict[bytes, bytes]) -> None:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        self.final = final
+        self.tmp = final.with_name(f".{final.name}.tmp")
+        self._writer = pq.ParquetWriter(self.tmp, schema.with_metadata(metadata), **_WRITER_OPTIONS)
+
+    def write(self, table: pa.Table) -> None:
+        self._writer.write_table(table)
+
+    def commit(self) -> None:
+        self._writer.close()
+        with open(self.tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(self.tmp, self.final)
+
+    def abort(self) -> None:
+        try:
+            self._writer.close()
+        finally:
+            self.tmp.unlink(missing_ok=True)
+
+
+def block_table(seeds: np.ndarray, k0: int, y_ref: np.ndarray, signals: np.ndarray,
+                names: Sequence[str], step_size: float = 1.0) -> pa.Table:
+    """A log table for ``signals`` of shape ``(n_seeds, len(names), n_steps)``, rows seed-major."""
+    n_seeds, _, n = signals.shape
+    k = np.arange(k0, k0 + n, dtype=np.int64)
+    columns: dict[str, np.ndarray] = {
+        "seed": np.repeat(seeds.astype(np.int64), n),
+        "k": np.tile(k, n_seeds),
+        "t": np.tile(k * float(step_size), n_seeds),
+        "y_ref": np.tile(y_ref, n_seeds),
+    }
+    for j, name in enumerate(names):
+        columns[name] = signals[:, j, :].ravel()
+    return pa.Table.from_pydict({c: columns[c] for c in LOG_COLUMNS}, schema=LOG_SCHEMA)
+
+
+def seed_table_arrow(frame: pd.DataFrame) -> pa.Table:
+    return pa.Table.from_pandas(frame, schema=SEED_SCHEMA, preserve_index=False)
+
+
+class RunDirectory:
+    """Writes one run's dataset directory: parts per chunk of seeds and an atomic manifest.
+
+    Use :func:`prepare_output` first; this class assumes the path was checked.
+    """
+
+    def __init__(self, path: Path, manifest: dict[str, Any]) -> None:
+        self.path = Path(path)
+        self.manifest = manifest
+        self._metadata = {
+            b"esn_fmu.config": json.dumps(manifest["config"]).encode(),
+            b"esn_fmu.version": str(manifest["version"]).encode(),
+        }
+
+    @classmethod
+    def create(cls, path: Path, manifest: dict[str, Any], *, overwrite: bool = False) -> "RunDirectory":
+        if path.exists() and overwrite:
+            shutil.rmtree(path)
+        path.mkdir(parents=True)
+        run = cls(path, {**manifest, "parts": {}, "status": "running"})
+        run.save()
+        return run
+
+    @classmethod
+    def open(cls, path: Path) -> "RunDirectory":
+        return cls(path, read_manifest(path))
+
+    def save(self) -> None:
+        _atomic_write_text(self.path / MANIFEST, json.dumps(self.manifest, indent=1, sort_keys=True))
+
+    def part(self, table: str, chunk: int) -> _PartWriter:
+        schema = SEED_SCHEMA if table == "seeds" else LOG_SCHEMA
+        return _PartWriter(self.path / table / f"part-{chunk:05d}.parquet", schema, self._metadata)
+
+    def write_whole(self, table: str, chunk: int, data: pa.Table) -> None:
+        writer = self.part(table, chunk)
+        try:
+            writer.write(data)
+        except BaseException:
+            writer.abort()
+            raise
+        writer.commit()
+
+    def mark_part(self, chunk: int, record: dict[str, Any]) -> None:
+        self.manifest["parts"][f"{chunk:05d}"] = record
+        self.save()
+
+    def finish(self, status: str, **extra: Any) -> None:
+        self.manifest.update(status=status, **extra)
+        self.save()
+
+
+def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The run's manifest (``run.json``): config, version, seeds, parts and status."""
+    file = Path(path) / MANIFEST
+    if not file.is_file():
+        raise OutputError(f"{str(path)!r} is not an esn-fmu run directory (no {MANIFEST})")
+    return json.loads(file.read_text())
+
+
+def _part_files(path: Path, table: str) -> list[str]:
+    manifest = read_manifest(path)
+    files = []
+    for chunk in sorted(manifest["parts"]):
+        file = path / table / f"part-{chunk}.parquet"
+        if file.is_file():
+            files.append(str(file))
+    return files
+
+
+def _dataset(path: str | os.PathLike[str], table: str) -> ds.Dataset | None:
+    files = _part_files(Path(path), table)
+    if not files:
+        return None
+    return ds.dataset(files, format="parquet")
+
+
+def _read(path: str | os.PathLike[str], table: str, schema: pa.Schema, *, seeds: Iterable[int] | None,
+          steps: tuple[int, int] | None, columns: Sequence[str] | None) -> pd.DataFrame:
+    data = _dataset(path, table)
+    if data is None:
+        return schema.empty_table().to_pandas()
+    expr = None
+    if seeds is not None:
+        expr = ds.field("seed").isin(pa.array(list(seeds), pa.int64()))
+    if steps is not None:
+        lo, hi = steps
+        window = (ds.field("k") >= lo) & (ds.field("k") < hi)
+        expr = window if expr is None else expr & window
+    cols = None if columns is None else list(dict.fromkeys(["seed", *(["k"] if "k" in schema.names else []), *columns]))
+    frame = data.to_table(columns=cols, filter=expr).to_pandas()
+    order = ["seed", "k"] if "k" in frame.columns else ["seed"]
+    return frame.sort_values(order, kind="stable").reset_index(drop=True)
+
+
+def read_log(path: str | os.PathLike[str], *, seeds: Iterable[int] | None = None,
+             steps: tuple[int, int] | None = None, columns: Sequence[str] | None = None) -> pd.DataFrame:
+    """Read a run's log as a long DataFrame, sorted by ``(seed, k)``.
+
+    Parameters
+    ----------
+    path
+        The run directory.
+    seeds
+        Only these seeds (row groups of other seeds are skipped on disk).
+    steps
+        ``(start, stop)``: only steps ``start <= k < stop``.
+    columns
+        Only these columns (``seed`` and ``k`` are always included).
+    """
+    return _read(path, "log", LOG_SCHEMA, seeds=seeds, steps=steps, columns=columns)
+
+
+def read_prior(path: str | os.PathLike[str], *, seeds: Iterable[int] | None = None,
+               columns: Sequence[str] | None = None) -> pd.DataFrame:
+    """TESN's prior-phase rows (empty for other methods)."""
+    return _read(path, "prior", LOG_SCHEMA, seeds=seeds, steps=None, columns=columns)
+
+
+def read_seeds(path: str | os.PathLike[str]) -> pd.DataFrame:
+    """One row per seed: drawn hyperparameters and ``diverged_at`` (``<NA>`` if the seed stayed finite)."""
+    frame = _read(path, "seeds", SEED_SCHEMA, seeds=None, steps=None, columns=None)
+    frame["diverged_at"] = frame["diverged_at"].astype("Int64")
+    return frame

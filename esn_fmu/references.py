@@ -1,0 +1,194 @@
+"""Reference signals ``y^d_k``.
+
+The paper uses a step and an undefined "complex varying signal".  Our choices
+(kept here, and listed in the README):
+
+* :class:`Step`: ``y^d_k = level`` for ``k >= start`` and 0 before; the default
+  is a unit step from ``k = 0`` (Nonlinear 1 then needs a steady ``ū ≈ 0.155``).
+* :class:`MultiSine` with the defaults of :data:`TRACKING`: a smooth sum of three
+  sines with incommensurate periods around a positive offset, chosen so that
+  ESN+FB's applied input ``ū`` on Nonlinear 1 settles to a mean near 0.24 with a
+  spread near 0.08, which is what the paper's Discussion implies (its "close"
+  prior for the tracking task is ``N(0.24, 0.08)``).
+* :class:`ArrayReference`: user samples from an array, a CSV or Parquet column.
+
+The ESN-C looks ``δ`` samples ahead, so the stepper asks for ``steps + δ``
+samples; an array reference holds its last sample beyond its end.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Union
+
+import numpy as np
+
+from .errors import ConfigError
+
+__all__ = ["Step", "MultiSine", "ArrayReference", "Reference", "TRACKING", "reference_from_dict", "reference_names"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Step:
+    """A step of height ``level`` at step ``start``."""
+
+    level: float = 1.0
+    start: int = 0
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.level):
+            raise ConfigError(f"step level={self.level!r}: must be finite")
+        if self.start < 0:
+            raise ConfigError(f"step start={self.start!r}: must be >= 0")
+
+    @property
+    def name(self) -> str:
+        return "step"
+
+    def values(self, n: int) -> np.ndarray:
+        """The first ``n`` samples ``y^d_0 .. y^d_{n-1}``."""
+        y = np.zeros(n)
+        y[self.start :] = self.level
+        return y
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": "step", "level": self.level, "start": self.start}
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MultiSine:
+    """``y^d_k = offset + sum_i amplitude_i sin(2 pi k / period_i + phase_i)``."""
+
+    offset: float
+    amplitudes: tuple[float, ...]
+    periods: tuple[float, ...]
+    phases: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        n = len(self.amplitudes)
+        if n == 0 or len(self.periods) != n or len(self.phases) != n:
+            raise ConfigError("multi-sine: amplitudes, periods and phases need the same non-zero length")
+        values = (self.offset, *self.amplitudes, *self.periods, *self.phases)
+        if not all(math.isfinite(v) for v in values):
+            raise ConfigError(f"multi-sine: every parameter must be finite, got {values!r}")
+        if any(p <= 0 for p in self.periods):
+            raise ConfigError(f"multi-sine periods={self.periods!r}: must be > 0")
+
+    @property
+    def name(self) -> str:
+        return "tracking"
+
+    def values(self, n: int) -> np.ndarray:
+        k = np.arange(n, dtype=np.float64)
+        y = np.full(n, self.offset)
+        for a, p, phi in zip(self.amplitudes, self.periods, self.phases):
+            y += a * np.sin(2.0 * np.pi * k / p + phi)
+        return y
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "multisine",
+            "offset": self.offset,
+            "amplitudes": list(self.amplitudes),
+            "periods": list(self.periods),
+            "phases": list(self.phases),
+        }
+
+
+TRACKING = MultiSine(offset=3.3, amplitudes=(1.6, 1.0, 0.5), periods=(500.0, 211.0, 83.0), phases=(0.0, 1.0, 2.0))
+"""The "complex varying signal" of the tracking, disturbance and robustness tests (our choice)."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ArrayReference:
+    """User-supplied reference samples; the last one is held beyond the end."""
+
+    samples: tuple[float, ...] = field(repr=False)
+    source: str = "array"
+
+    def __post_init__(self) -> None:
+        if len(self.samples) == 0:
+            raise ConfigError(f"reference from {self.source}: no samples")
+        arr = np.asarray(self.samples, dtype=np.float64)
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            raise ConfigError(
+                f"reference from {self.source}: sample {int(bad[0])} is {arr[bad[0]]!r};"
+                " every sample must be a finite number"
+            )
+
+    @classmethod
+    def from_array(cls, values: Any, *, source: str = "array") -> "ArrayReference":
+        arr = np.asarray(values, dtype=np.float64).ravel()
+        return cls(samples=tuple(arr.tolist()), source=source)
+
+    @classmethod
+    def from_file(cls, path: str | Path, *, column: str | None = None) -> "ArrayReference":
+        """Read a reference from a CSV or Parquet file (one column, or ``column``)."""
+        import pandas as pd
+
+        path = Path(path)
+        if not path.is_file():
+            raise ConfigError(f"reference file {str(path)!r} does not exist")
+        try:
+            frame = pd.read_parquet(path) if path.suffix.lower() in {".parquet", ".pq"} else pd.read_csv(path)
+        except Exception as exc:  # pandas raises many kinds here
+            raise ConfigError(f"reference file {str(path)!r} cannot be read: {exc}") from exc
+        if column is None:
+            if frame.shape[1] != 1:
+                raise ConfigError(
+                    f"reference file {str(path)!r} has columns {list(frame.columns)}; name one with a column"
+                )
+            column = str(frame.columns[0])
+        if column not in frame.columns:
+            raise ConfigError(f"reference file {str(path)!r} has no column {column!r}; it has {list(frame.columns)}")
+        values = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=np.float64)
+        return cls.from_array(values, source=f"{path}:{column}")
+
+    @property
+    def name(self) -> str:
+        return "array"
+
+    def values(self, n: int) -> np.ndarray:
+        arr = np.asarray(self.samples, dtype=np.float64)
+        if arr.size >= n:
+            return arr[:n].copy()
+        return np.concatenate([arr, np.full(n - arr.size, arr[-1])])
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": "array", "source": self.source, "samples": list(self.samples)}
+
+
+Reference = Union[Step, MultiSine, ArrayReference]
+
+
+def reference_names() -> tuple[str, ...]:
+    """Names accepted by the CLI's ``--reference`` (besides a file path)."""
+    return ("step", "tracking")
+
+
+def reference_from_dict(data: dict[str, Any]) -> Reference:
+    """Rebuild a reference from its :meth:`to_dict` form (also the TOML ``[reference]`` table)."""
+    data = dict(data)
+    kind = data.pop("kind", None)
+    try:
+        if kind == "step":
+            return Step(**data)
+        if kind == "tracking":
+            return TRACKING
+        if kind == "multisine":
+            return MultiSine(
+                offset=float(data["offset"]),
+                amplitudes=tuple(map(float, data["amplitudes"])),
+                periods=tuple(map(float, data["periods"])),
+                phases=tuple(map(float, data["phases"])),
+            )
+        if kind == "array":
+            return ArrayReference.from_array(data["samples"], source=str(data.get("source", "array")))
+        if kind == "file":
+            return ArrayReference.from_file(data["path"], column=data.get("column"))
+    except (KeyError, TypeError) as exc:
+        raise ConfigError(f"reference {kind!r}: bad or missing field ({exc})") from exc
+    raise ConfigError(f"unknown reference kind {kind!r}: choose one of step, tracking, multisine, array, file")

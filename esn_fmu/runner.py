@@ -1,0 +1,188 @@
+"""Batch runs to Parquet: seeds split into chunks, each chunk simulated and written as it goes.
+
+Memory is bounded by the chunk size and the block length, never by the number
+of seeds or steps.  A chunk is a pure function of (config, its seeds), so the
+result for a seed does not depend on the chunking.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import __version__
+from .config import RunConfig
+from .errors import ConfigError
+from .kernel import SIGNALS
+from .logs import RunDirectory, block_table, prepare_output, seed_table_arrow
+from .plants import Plant
+from .randomness import validate_seeds
+from .simulation import Engine, Simulation
+
+__all__ = ["RunSummary", "run", "run_chunk", "final_window"]
+
+logger = logging.getLogger(__name__)
+
+Progress = Callable[[int], None]
+"""Called with the number of seed-steps just completed."""
+
+
+def final_window(steps: int) -> int:
+    """Length of the window the summary's "final mean |e|" averages over: the last 10% of steps."""
+    return max(1, steps // 10)
+
+
+@dataclass(frozen=True, slots=True)
+class ChunkResult:
+    chunk: int
+    n_seeds: int
+    n_diverged: int
+    final_abs_error_sum: float
+    final_count: int
+
+
+@dataclass(frozen=True, slots=True)
+class RunSummary:
+    """What a finished run reports: sizes, divergences and the final mean absolute tracking error."""
+
+    out: Path
+    n_seeds: int
+    steps: int
+    n_diverged: int
+    final_mean_abs_error: float
+    elapsed_s: float
+
+    def line(self, config: RunConfig) -> str:
+        """The one-line summary the CLI prints."""
+        return (
+            f"{config.method.value} on {config.plant.name} / {config.reference.name}: "
+            f"{self.n_seeds} seeds x {self.steps} steps, {self.n_diverged} diverged, "
+            f"final mean |e| = {self.final_mean_abs_error:.4g} (last {final_window(self.steps)} steps) "
+            f"-> {self.out} ({self.elapsed_s:.1f} s)"
+        )
+
+
+def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDirectory, *,
+              block_steps: int = 1000, plant: Plant | None = None, engine: Engine = "auto",
+              step_size: float = 1.0, progress: Progress | None = None) -> ChunkResult:
+    """Simulate one chunk of seeds and commit its log, seed and prior parts."""
+    sim = Simulation(config, seeds, plant=plant, engine=engine)
+    prior = sim.prior_phase()
+    if prior is not None:
+        signals = np.stack([prior[name] for name in SIGNALS], axis=1)
+        zeros = np.zeros(signals.shape[2])
+        run_dir.write_whole("prior", chunk, block_table(sim.seeds, 0, zeros, signals, SIGNALS, step_size))
+    window_start = config.steps - final_window(config.steps)
+    abs_sum, count = 0.0, 0
+    writer = run_dir.part("log", chunk)
+    try:
+        for block in sim.blocks(block_steps):
+            writer.write(block_table(sim.seeds, block.k0, block.y_ref, block.signals, SIGNALS, step_size))
+            lo = max(window_start - block.k0, 0)
+            if lo < block.n_steps:
+                err = np.abs(block.y_ref[None, lo:] - block.signals[:, 0, lo:])
+                finite = np.isfinite(err)
+                abs_sum += float(err[finite].sum())
+                count += int(finite.sum())
+            if progress is not None:
+                progress(sim.n_seeds * block.n_steps)
+    except BaseException:
+        writer.abort()
+        raise
+    writer.commit()
+    table = sim.seed_table()
+    run_dir.write_whole("seeds", chunk, seed_table_arrow(table))
+    n_div = int(table["diverged_at"].notna().sum())
+    run_dir.mark_part(chunk, {"seeds": [int(s) for s in sim.seeds], "status": "complete", "diverged": n_div})
+    return ChunkResult(chunk, sim.n_seeds, n_div, abs_sum, count)
+
+
+def split_chunks(seeds: np.ndarray, chunk_size: int) -> list[np.ndarray]:
+    if chunk_size < 1:
+        raise ConfigError(f"chunk_size={chunk_size!r}: must be >= 1")
+    return [seeds[i : i + chunk_size] for i in range(0, len(seeds), chunk_size)]
+
+
+def check_reference(config: RunConfig) -> None:
+    """Raise :class:`ConfigError` if the reference has a non-finite sample (before anything is written)."""
+    values = config.reference.values(config.steps + config.controller.tap_size)
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        raise ConfigError(f"reference sample {int(bad[0])} is {values[bad[0]]!r}: every sample must be finite")
+
+
+def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str | Path, *,
+        overwrite: bool = False, chunk_size: int = 250, block_steps: int = 1000,
+        plant_factory: Callable[[], Plant] | None = None, engine: Engine = "auto", step_size: float = 1.0,
+        progress: Progress | None = None) -> RunSummary:
+    """Run ``config`` for every seed and write the Parquet dataset at ``out``.
+
+    Parameters
+    ----------
+    config
+        What to simulate.
+    seeds
+        Distinct integers >= 0 (the paper uses 1,000).
+    out
+        A new directory (or an existing run with ``overwrite=True``).
+    chunk_size
+        Seeds per chunk (one Parquet part each).
+    block_steps
+        Steps per row group; bounds memory with ``chunk_size``.
+    plant_factory
+        Makes a fresh plant object per chunk (for example an FMU plant); the
+        built-in ``config.plant`` is used when omitted.
+    step_size
+        Communication step ``h``; the log's ``t`` column is ``k * h``.
+    progress
+        Called with the number of seed-steps completed after each block.
+
+    Examples
+    --------
+    >>> import tempfile, esn_fmu
+    >>> from esn_fmu.logs import read_log
+    >>> out = Path(tempfile.mkdtemp()) / "demo"
+    >>> summary = run(RunConfig(method="fb", steps=100), range(3), out)
+    >>> read_log(out, seeds=[1], steps=(0, 5)).shape
+    (5, 10)
+    """
+    started = time.perf_counter()
+    seed_array = validate_seeds(seeds)
+    check_reference(config)
+    chunks = split_chunks(seed_array, chunk_size)
+    path = prepare_output(out, overwrite=overwrite)
+    manifest = {
+        "version": __version__,
+        "config": config.to_dict(),
+        "seeds": [int(s) for s in seed_array],
+        "chunk_size": chunk_size,
+        "n_chunks": len(chunks),
+        "step_size": step_size,
+    }
+    run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
+    results = []
+    try:
+        for chunk, chunk_seeds in enumerate(chunks):
+            plant = plant_factory() if plant_factory is not None else None
+            results.append(run_chunk(config, chunk_seeds, chunk, run_dir, block_steps=block_steps, plant=plant,
+                                     engine=engine, step_size=step_size, progress=progress))
+    except BaseException as exc:
+        run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
+        raise
+    count = sum(r.final_count for r in results)
+    summary = RunSummary(
+        out=path,
+        n_seeds=len(seed_array),
+        steps=config.steps,
+        n_diverged=sum(r.n_diverged for r in results),
+        final_mean_abs_error=(sum(r.final_abs_error_sum for r in results) / count) if count else float("nan"),
+        elapsed_s=time.perf_counter() - started,
+    )
+    run_dir.finish("complete", n_diverged=summary.n_diverged, final_mean_abs_error=summary.final_mean_abs_error)
+    logger.info(summary.line(config))
+    return summary

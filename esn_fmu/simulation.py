@@ -1,0 +1,283 @@
+"""The closed loop: sense -> controller -> saturation -> plant -> log, over blocks of steps.
+
+Two loops close it, with the same compiled controller step
+(:func:`esn_fmu.kernel.controller_step`):
+
+* :class:`StepperLoop` steps any :class:`~esn_fmu.plants.Plant` (FMUs included)
+  once per sample for all seeds together;
+* :class:`FusedLoop` runs the built-in plants inside the compiled kernel, many
+  steps per seed at a time (the fast path; same numbers, see the tests).
+
+:class:`Simulation` owns one batch of seeds: their controller state, their noise
+streams, TESN's prior phase, and yields the log block by block so memory does
+not grow with the run length.  :func:`simulate` collects everything into a
+:class:`Trajectory` for small runs and notebooks.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from typing import Iterator, Literal
+
+import numpy as np
+import pandas as pd
+
+from plant_models import PlantSpec
+
+from .config import Method, RunConfig
+from .controller import ControllerState, HyperDraws, init_controller
+from .equations import LAW_ESN_FB, LAW_FEEDBACK, LAW_FEEDFORWARD, LAW_OPEN_LOOP
+from .errors import ConfigError
+from .kernel import N_SIGNALS, SIGNALS, controller_step_batch, fused_block
+from .plants import BuiltinPlant, Plant
+from .randomness import stream, validate_seeds
+
+__all__ = ["Simulation", "Block", "Trajectory", "simulate", "FusedLoop", "StepperLoop", "Engine"]
+
+logger = logging.getLogger(__name__)
+
+Engine = Literal["auto", "fused", "stepper"]
+
+LAWS = {Method.ESN_FB: LAW_ESN_FB, Method.ESN: LAW_FEEDFORWARD, Method.TESN: LAW_FEEDFORWARD, Method.FB: LAW_FEEDBACK}
+"""Which control law each method closes the loop with."""
+
+
+class FusedLoop:
+    """Built-in plant and controller in one compiled kernel (the fast path)."""
+
+    def __init__(self, spec: PlantSpec, n_seeds: int) -> None:
+        self._before, self._after, self._switch = spec.coefficient_table()
+        self._y = np.zeros(n_seeds)
+        self._y_prev = np.zeros(n_seeds)
+
+    def reset(self) -> None:
+        self._y[:] = 0.0
+        self._y_prev[:] = 0.0
+
+    def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
+                y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
+        fused_block(k0, n, law, leak, self._y, self._y_prev, self._before, self._after, self._switch,
+                    y_ref, noise, u_given, *state.args(), out)
+
+    def close(self) -> None:
+        pass
+
+
+class StepperLoop:
+    """Any plant, stepped once per sample for every seed (the general stepper)."""
+
+    def __init__(self, plant: Plant, seeds: np.ndarray) -> None:
+        self.plant = plant
+        self._seeds = seeds
+        self._y = np.zeros(len(seeds))
+        self._u_bar = np.zeros(len(seeds))
+        self._k = 0
+
+    def reset(self) -> None:
+        self._y = np.asarray(self.plant.reset(seeds=self._seeds), dtype=np.float64).copy()
+        self._k = 0
+
+    def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
+                y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
+        args = state.args()
+        for kk in range(n):
+            controller_step_batch(k0 + kk, kk, law, leak, self._y, y_ref, noise, u_given, *args, out, self._u_bar)
+            # diverged seeds are frozen: their plants get zero input and their outputs are not used
+            applied = np.where(state.diverged_at < 0, self._u_bar, 0.0)
+            self._y = np.asarray(self.plant.step(applied), dtype=np.float64).copy()
+            self._k += 1
+
+    def close(self) -> None:
+        self.plant.close()
+
+
+@dataclass(frozen=True, slots=True)
+class Block:
+    """Steps ``k0 .. k0 + n - 1`` of a batch: ``signals`` is ``(n_seeds, len(SIGNALS), n)``."""
+
+    k0: int
+    y_ref: np.ndarray
+    signals: np.ndarray
+
+    @property
+    def n_steps(self) -> int:
+        return self.signals.shape[2]
+
+
+class Simulation:
+    """One batch of seeds running one :class:`RunConfig`.
+
+    Parameters
+    ----------
+    config
+        What to simulate.
+    seeds
+        Distinct integers >= 0; each seed's result does not depend on the others.
+    plant
+        A plant object to step instead of ``config.plant`` (for example an FMU plant).
+    engine
+        ``"fused"`` (built-in plants only), ``"stepper"``, or ``"auto"`` (fused
+        when no plant object is given).
+    """
+
+    def __init__(self, config: RunConfig, seeds, *, plant: Plant | None = None, engine: Engine = "auto") -> None:
+        self.config = config
+        self.seeds = validate_seeds(seeds)
+        if engine not in ("auto", "fused", "stepper"):
+            raise ConfigError(f"engine={engine!r}: choose auto, fused or stepper")
+        if engine == "fused" and plant is not None:
+            raise ConfigError("engine='fused' runs the built-in plants only; use 'stepper' with a plant object")
+        ctrl = config.controller
+        self.y_ref = config.reference.values(config.steps + ctrl.tap_size)
+        if not np.isfinite(self.y_ref).all():
+            bad = int(np.flatnonzero(~np.isfinite(self.y_ref))[0])
+            raise ConfigError(f"reference sample {bad} is {self.y_ref[bad]!r}: every sample must be finite")
+        t0 = time.perf_counter()
+        self.state, self.hyper = init_controller(ctrl, self.seeds)
+        logger.debug("initialised %d seeds in %.2f s", len(self.seeds), time.perf_counter() - t0)
+        n = len(self.seeds)
+        if plant is None and engine != "stepper":
+            self.loop: FusedLoop | StepperLoop = FusedLoop(config.plant, n)
+        else:
+            self.loop = StepperLoop(plant if plant is not None else BuiltinPlant(config.plant), self.seeds)
+        self._noise = [stream(int(s), "noise") for s in self.seeds]
+        self._k = 0
+        self.prior: dict[str, np.ndarray] | None = None
+
+    @property
+    def n_seeds(self) -> int:
+        return len(self.seeds)
+
+    @property
+    def law(self) -> int:
+        return LAWS[self.config.method]
+
+    def prior_phase(self) -> dict[str, np.ndarray] | None:
+        """TESN's prior training: open-loop ``f_sat(N(mean, std))`` inputs, RLS on the measured outputs.
+
+        The plant and the reservoirs start from rest, the readout and ``P`` learn,
+        then the plant and the reservoirs are put back to rest (``w_out`` and ``P``
+        are kept) so that every method's closed loop starts from the same state.
+        Returns the prior-phase log (signals of shape ``(n_seeds, steps)``), or
+        ``None`` for methods without a prior phase.
+        """
+        if self.config.method is not Method.TESN:
+            return None
+        prior = self.config.controller.prior
+        inputs = np.empty((self.n_seeds, prior.steps))
+        noise = np.empty((self.n_seeds, prior.steps))
+        for idx, seed in enumerate(self.seeds):
+            rng = stream(int(seed), "prior")
+            inputs[idx] = rng.normal(prior.mean, prior.std, prior.steps)
+            noise[idx] = rng.standard_normal(prior.steps) * self.config.controller.noise_std
+        out = np.empty((self.n_seeds, N_SIGNALS, prior.steps))
+        self.loop.reset()
+        y_ref = np.zeros(prior.steps + self.config.controller.tap_size)
+        self.loop.advance(self.state, LAW_OPEN_LOOP, self.config.controller.leak_rate, 0, prior.steps,
+                          y_ref, noise, inputs, out)
+        failed = self.state.diverged_at >= 0
+        if failed.any():
+            logger.warning("%d seed(s) diverged during the TESN prior phase", int(failed.sum()))
+            self.state.diverged_at[failed] = 0
+        self.state.restart_loop()
+        self.prior = {name: out[:, j, :] for j, name in enumerate(SIGNALS)}
+        return self.prior
+
+    def blocks(self, block_steps: int = 1000) -> Iterator[Block]:
+        """Run the closed loop (after the prior phase, if any), yielding the log block by block."""
+        if block_steps < 1:
+            raise ConfigError(f"block_steps={block_steps!r}: must be >= 1")
+        if self._k != 0:
+            raise RuntimeError("a Simulation runs once; make a new one")
+        if self.config.method is Method.TESN and self.prior is None:
+            self.prior_phase()
+        self.loop.reset()
+        ctrl = self.config.controller
+        law, leak, delta = self.law, ctrl.leak_rate, ctrl.tap_size
+        empty = np.empty((self.n_seeds, 0))
+        try:
+            while self._k < self.config.steps:
+                k0 = self._k
+                n = min(block_steps, self.config.steps - k0)
+                noise = np.stack([g.standard_normal(n) for g in self._noise]) * ctrl.noise_std
+                out = np.empty((self.n_seeds, N_SIGNALS, n))
+                y_ref = self.y_ref[k0 : k0 + n + delta]
+                self.loop.advance(self.state, law, leak, k0, n, y_ref, noise, empty, out)
+                self._k += n
+                yield Block(k0=k0, y_ref=y_ref[:n].copy(), signals=out)
+        finally:
+            self.loop.close()
+
+    def seed_table(self) -> pd.DataFrame:
+        """One row per seed: the seed, its drawn hyperparameters and the step it diverged at (or NA)."""
+        diverged = pd.array(np.where(self.state.diverged_at >= 0, self.state.diverged_at, 0), dtype="Int64")
+        diverged[self.state.diverged_at < 0] = pd.NA
+        h: HyperDraws = self.hyper
+        return pd.DataFrame({
+            "seed": self.seeds,
+            "alpha": h.alpha,
+            "forgetting_factor": h.forgetting_factor,
+            "k_p": h.k_p,
+            "k_d": h.k_d,
+            "diverged_at": diverged,
+        })
+
+
+@dataclass(frozen=True, slots=True)
+class Trajectory:
+    """A whole run in memory: each signal ``(n_seeds, steps)``, ``y_ref`` ``(steps,)``.
+
+    Examples
+    --------
+    >>> traj = simulate(RunConfig(method="fb", steps=50), seeds=[0, 1])
+    >>> traj.signals["u_bar"].shape
+    (2, 50)
+    >>> list(traj.to_pandas().columns)[:4]
+    ['seed', 'k', 'y_ref', 'y']
+    """
+
+    config: RunConfig
+    seeds: np.ndarray
+    y_ref: np.ndarray
+    signals: dict[str, np.ndarray]
+    seed_table: pd.DataFrame
+    prior: dict[str, np.ndarray] | None
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error ``y^d_k - y_k``, shape ``(n_seeds, steps)``."""
+        return self.y_ref[None, :] - self.signals["y"]
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The long table: one row per (seed, k) with ``seed, k, y_ref`` and every signal."""
+        n, steps = self.signals["y"].shape
+        data = {
+            "seed": np.repeat(self.seeds, steps),
+            "k": np.tile(np.arange(steps, dtype=np.int64), n),
+            "y_ref": np.tile(self.y_ref, n),
+        }
+        data.update({name: self.signals[name].ravel() for name in SIGNALS})
+        return pd.DataFrame(data)
+
+
+def simulate(config: RunConfig, seeds, *, plant: Plant | None = None, engine: Engine = "auto",
+             block_steps: int = 1000) -> Trajectory:
+    """Run ``config`` for ``seeds`` and keep everything in memory.
+
+    For large runs use :func:`esn_fmu.run`, which streams to Parquet instead.
+
+    Examples
+    --------
+    >>> traj = simulate(RunConfig(method="esn+fb", steps=200), seeds=range(4))
+    >>> bool(np.isfinite(traj.signals["y"]).all())
+    True
+    """
+    sim = Simulation(config, seeds, plant=plant, engine=engine)
+    sim.prior_phase()
+    blocks = list(sim.blocks(block_steps))
+    signals = {name: np.concatenate([b.signals[:, j, :] for b in blocks], axis=1) for j, name in enumerate(SIGNALS)}
+    y_ref = np.concatenate([b.y_ref for b in blocks])
+    return Trajectory(config=config, seeds=sim.seeds, y_ref=y_ref, signals=signals,
+                      seed_table=sim.seed_table(), prior=sim.prior)

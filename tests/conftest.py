@@ -1,0 +1,22 @@
+"""Shared fixtures: small runs reused across tests, and a CLI runner in a subprocess."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture
+def run_cli(tmp_path: Path):
+    """Run ``esn-fmu ARGS`` in a fresh Python process; returns the CompletedProcess."""
+
+    def _run(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
+        env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+        return subprocess.run([sys.executable, "-m", "esn_fmu", *args], capture_output=True, text=True,
+                              cwd=tmp_path, env=env, timeout=timeout)
+
+    return _run

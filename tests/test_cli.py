@@ -1,0 +1,99 @@
+"""The ``esn-fmu`` command end to end, in a subprocess, as a user runs it."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from esn_fmu.logs import read_log, read_manifest, read_seeds
+
+
+def test_help_lists_the_commands(run_cli):
+    result = run_cli("--help")
+    assert result.returncode == 0
+    assert "run" in result.stdout
+    assert "--method" in run_cli("run", "--help").stdout
+
+
+def test_a_run_writes_parquet_logs_and_prints_a_one_line_summary(run_cli, tmp_path):
+    result = run_cli("run", "--method", "esn+fb", "--reference", "tracking", "--seeds", "3", "--steps", "400",
+                     "--out", "runs/demo")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.strip().splitlines()
+    assert len(lines) == 1
+    assert "3 seeds x 400 steps, 0 diverged, final mean |e| =" in lines[0]
+    frame = read_log(tmp_path / "runs/demo")
+    assert len(frame) == 3 * 400
+    assert read_seeds(tmp_path / "runs/demo")["seed"].tolist() == [0, 1, 2]
+
+
+def test_a_toml_config_file_sets_the_run_and_flags_override_it(run_cli, tmp_path):
+    (tmp_path / "study.toml").write_text(
+        'method = "fb"\nsteps = 200\nseeds = 2\n[reference]\nkind = "step"\nlevel = 2.0\n'
+        '[controller]\nk_p = "U(0,0.01)"\n'
+    )
+    result = run_cli("run", "--config", "study.toml", "--steps", "150", "--out", "runs/toml", "--quiet")
+    assert result.returncode == 0, result.stderr
+    manifest = read_manifest(tmp_path / "runs/toml")
+    assert manifest["config"]["method"] == "fb" and manifest["config"]["steps"] == 150
+    assert manifest["config"]["reference"] == {"kind": "step", "level": 2.0, "start": 0}
+    assert read_seeds(tmp_path / "runs/toml")["k_p"].nunique() == 2
+
+
+def test_a_reference_from_a_csv_column(run_cli, tmp_path):
+    pd.DataFrame({"time": range(100), "target": [1.0 + 0.01 * k for k in range(100)]}).to_csv(
+        tmp_path / "ref.csv", index=False
+    )
+    result = run_cli("run", "--method", "fb", "--reference", "ref.csv", "--reference-column", "target",
+                     "--steps", "120", "--seeds", "1", "--out", "runs/csv", "--quiet")
+    assert result.returncode == 0, result.stderr
+    y_ref = read_log(tmp_path / "runs/csv", columns=["y_ref"])["y_ref"]
+    assert y_ref.iloc[99] == pytest.approx(1.99) and y_ref.iloc[119] == pytest.approx(1.99)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--alpha", "0"], "alpha=0.0 is not allowed: must be > 0"),
+        (["--forgetting-factor", "1.2"], "forgetting_factor=1.2"),
+        (["--reservoir-size", "0"], "reservoir_size r=0"),
+        (["--tap-size", "0"], "tap_size delta=0"),
+        (["--kp", "-1"], "k_p=-1.0"),
+        (["--kd", "-1"], "k_d=-1.0"),
+        (["--spectral-radius", "0"], "spectral_radius=0.0"),
+        (["--steps", "3"], "steps=3"),
+        (["--method", "pid"], "unknown method 'pid'"),
+        (["--reference", "sawtooth"], "unknown reference 'sawtooth'"),
+        (["--plant", "tank"], "unknown plant 'tank'"),
+        (["--reference", "missing.csv"], "does not exist"),
+        (["--seeds", "0"], "seeds=0"),
+    ],
+)
+def test_bad_input_exits_2_with_a_clear_message_and_writes_nothing(run_cli, tmp_path, args, message):
+    short = [] if "--steps" in args else ["--steps", "50"]
+    result = run_cli("run", *args, *short, "--out", "runs/bad")
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_a_nan_in_a_reference_file_exits_2(run_cli, tmp_path):
+    (tmp_path / "ref.csv").write_text("y\n1.0\nnan\n1.0\n")
+    result = run_cli("run", "--reference", "ref.csv", "--steps", "50", "--out", "runs/nan")
+    assert result.returncode == 2 and "sample 1" in result.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_an_existing_output_needs_overwrite(run_cli, tmp_path):
+    args = ("run", "--method", "fb", "--seeds", "1", "--steps", "20", "--out", "runs/x", "--quiet")
+    assert run_cli(*args).returncode == 0
+    again = run_cli(*args)
+    assert again.returncode == 2 and "--overwrite" in again.stderr
+    assert run_cli(*args, "--overwrite").returncode == 0
+
+
+def test_an_unwritable_output_exits_2(run_cli, tmp_path):
+    (tmp_path / "file").write_text("")
+    result = run_cli("run", "--steps", "20", "--out", "file/run")
+    assert result.returncode == 2 and "not writable" in result.stderr

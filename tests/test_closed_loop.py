@@ -1,0 +1,90 @@
+"""One closed-loop step of each method, against the paper's equations written out by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from esn_fmu.controller import ControllerState
+from esn_fmu.equations import LAW_ESN_FB, LAW_FEEDBACK, LAW_FEEDFORWARD
+from esn_fmu.kernel import SIGNALS, controller_step_batch
+
+W_R = np.array([[0.1, -0.2], [0.3, 0.0]])
+W_IN = np.array([[0.5, 0.1], [-0.4, 0.2]])  # r x delta
+X_C = np.array([0.2, -0.1])
+X_L = np.array([0.05, 0.3])
+W_OUT = np.array([0.1, -0.2])
+LAM, KP, KD, GAMMA = 0.5, 1e-3, 1e-5, 0.8
+Y, NOISE = 0.79, 0.01  # y_k and its noise draw: y_meas = 0.8
+Y_WINDOW = [0.6, 0.7]  # [y_meas_{k-2}, y_meas_{k-1}]
+U_WINDOW = [0.3, 0.2]  # [u_bar_{k-2}, u_bar_{k-1}]
+U_F_PREV = 0.45
+Y_REF = np.array([1.0, 1.1, 1.2])  # y^d_k and the look-ahead y^d_{k+1}, y^d_{k+2}
+
+
+def tiny_state() -> ControllerState:
+    one = lambda v: np.array([v], dtype=float)  # noqa: E731
+    return ControllerState(
+        W_rT=W_R.T.copy()[None], W_inT=W_IN.T.copy()[None], x_c=X_C.copy()[None], x_l=X_L.copy()[None],
+        w_out=W_OUT.copy()[None], P=(np.eye(2) / 2.0)[None], y_window=np.array([Y_WINDOW]),
+        u_window=np.array([U_WINDOW]), u_f_prev=one(U_F_PREV), forgetting_factor=one(LAM), k_p=one(KP),
+        k_d=one(KD), scratch_h=np.zeros((1, 2)), scratch_px=np.zeros((1, 2)),
+        diverged_at=np.array([-1], dtype=np.int64), x_washed=X_C.copy()[None],
+    )
+
+
+def by_hand(method: str) -> dict[str, object]:
+    """The paper's equations for one step, in the order of its block diagram."""
+    y_meas = Y + NOISE
+    x_l, P, w = X_L, np.eye(2) / 2.0, W_OUT
+    learns = method != "fb"
+    if learns:  # RLS on ESN-L: e_k = w_{k-1} x^L_k - u_bar_{k-delta}
+        e = w @ x_l - U_WINDOW[0]
+        P = P / LAM - (P @ np.outer(x_l, x_l) @ P) / (LAM * (LAM + x_l @ P @ x_l))
+        w = w - e * (P @ x_l)
+    u_f = w @ X_C if method in ("esn+fb", "esn") else 0.0
+    u_b = KP * (Y_REF[0] - y_meas) + KD * (Y_WINDOW[1] - y_meas) if method in ("esn+fb", "fb") else 0.0
+    u = {"esn+fb": U_WINDOW[1] + u_f - U_F_PREV + u_b, "esn": u_f, "fb": U_WINDOW[1] + u_b}[method]
+    u_bar = max(u, 0.0)
+    x_c_next, x_l_next = X_C, X_L
+    if learns:
+        x_c_next = (1 - GAMMA) * X_C + GAMMA * np.tanh(W_R @ X_C + W_IN @ Y_REF[1:])
+        x_l_next = (1 - GAMMA) * X_L + GAMMA * np.tanh(W_R @ X_L + W_IN @ np.array([Y_WINDOW[1], y_meas]))
+    return dict(y=Y, y_meas=y_meas, u=u, u_bar=u_bar, u_f=u_f, u_b=u_b, w=w, P=P, x_c=x_c_next, x_l=x_l_next)
+
+
+@pytest.mark.parametrize(("method", "law"), [("esn+fb", LAW_ESN_FB), ("esn", LAW_FEEDFORWARD), ("fb", LAW_FEEDBACK)])
+def test_one_closed_loop_step_matches_the_hand_calculation(method, law):
+    state = tiny_state()
+    out = np.empty((1, len(SIGNALS), 1))
+    u_bar = np.empty(1)
+    controller_step_batch(7, 0, law, GAMMA, np.array([Y]), Y_REF, np.array([[NOISE]]), np.empty((1, 0)),
+                          *state.args(), out, u_bar)
+    expected = by_hand(method)
+    for j, name in enumerate(SIGNALS):
+        assert out[0, j, 0] == pytest.approx(expected[name], abs=1e-14), name
+    assert u_bar[0] == pytest.approx(expected["u_bar"], abs=1e-14)
+    assert state.w_out[0] == pytest.approx(expected["w"], abs=1e-14)
+    assert state.P[0] == pytest.approx(expected["P"], abs=1e-14)
+    assert state.x_c[0] == pytest.approx(expected["x_c"], abs=1e-14)
+    assert state.x_l[0] == pytest.approx(expected["x_l"], abs=1e-14)
+    # the histories shift: the newest measurement and applied input enter the windows
+    assert state.y_window[0] == pytest.approx([Y_WINDOW[1], Y + NOISE])
+    assert state.u_window[0] == pytest.approx([U_WINDOW[1], expected["u_bar"]])
+
+
+def test_a_non_finite_measurement_marks_the_seed_diverged_and_freezes_it():
+    state = tiny_state()
+    out = np.empty((1, len(SIGNALS), 1))
+    u_bar = np.empty(1)
+    controller_step_batch(42, 0, LAW_ESN_FB, GAMMA, np.array([np.inf]), Y_REF, np.array([[0.0]]),
+                          np.empty((1, 0)), *state.args(), out, u_bar)
+    assert state.diverged_at[0] == 42
+    assert np.isnan(out).all() and np.isnan(u_bar).all()
+    frozen = state.w_out.copy(), state.P.copy(), state.x_c.copy(), state.x_l.copy()
+    controller_step_batch(43, 0, LAW_ESN_FB, GAMMA, np.array([1.0]), Y_REF, np.array([[0.0]]),
+                          np.empty((1, 0)), *state.args(), out, u_bar)
+    assert state.diverged_at[0] == 42
+    assert np.isnan(out).all()
+    for before, after in zip(frozen, (state.w_out, state.P, state.x_c, state.x_l)):
+        assert np.array_equal(before, after)

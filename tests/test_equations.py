@@ -1,0 +1,116 @@
+"""Each equation of the paper, checked on one step against values worked out by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from esn_fmu.equations import (
+    LAW_ESN_FB,
+    LAW_FEEDBACK,
+    LAW_FEEDFORWARD,
+    LAW_OPEN_LOOP,
+    control_law,
+    pd_law,
+    readout,
+    reservoir_update,
+    rls_update,
+    saturation,
+    sensor,
+)
+from plant_models import NONLINEAR_1, NONLINEAR_2, nonlinear_transition
+
+
+def test_reservoir_update_is_the_leaky_tanh_of_section_2_1():
+    # W_r = [[0.1, -0.2], [0.3, 0]], W_in = [[0.5], [-0.4]], x = [0.2, -0.1], v = [1], gamma = 0.8
+    # W_r x + W_in v = [0.02 + 0.02 + 0.5, 0.06 - 0.4] = [0.54, -0.34]
+    # x' = 0.2 x + 0.8 tanh(.) = [0.04 + 0.8 tanh 0.54, -0.02 - 0.8 tanh 0.34]
+    W_r = np.array([[0.1, -0.2], [0.3, 0.0]])
+    W_in = np.array([[0.5], [-0.4]])
+    x = np.array([0.2, -0.1])
+    reservoir_update(x, W_r.T.copy(), W_in.T.copy(), np.array([1.0]), 0.8, np.zeros(2))
+    assert x == pytest.approx([0.4343903733402595, -0.2819819158469643], abs=1e-15)
+
+
+def test_readout_is_the_dot_product_of_w_out_and_the_state():
+    assert readout(np.array([0.5, -2.0, 1.0]), np.array([2.0, 0.25, 3.0])) == 1.0 - 0.5 + 3.0
+
+
+def test_rls_update_follows_the_papers_error_p_and_w_equations():
+    # P_{k-1} = I/2 (alpha = 2), w = [0.1, -0.2], x = [1, 2], target u_bar_{k-delta} = 0.3, lambda = 0.5
+    # e = 0.1 - 0.4 - 0.3 = -0.6;  P x = [0.5, 1];  x^T P x = 2.5
+    # P_k = I - [[.25, .5], [.5, 1]] / (0.5 * 3) = [[5/6, -1/3], [-1/3, 1/3]]
+    # P_k x = [1/6, 1/3];  w_k = w + 0.6 P_k x = [0.2, 0.0]
+    w = np.array([0.1, -0.2])
+    P = np.eye(2) / 2.0
+    e, s = rls_update(w, P, np.array([1.0, 2.0]), 0.3, 0.5, np.zeros(2))
+    assert e == pytest.approx(-0.6, abs=1e-15)
+    assert s == pytest.approx(2.5, abs=1e-15)
+    assert P == pytest.approx(np.array([[5 / 6, -1 / 3], [-1 / 3, 1 / 3]]), abs=1e-15)
+    assert w == pytest.approx([0.2, 0.0], abs=1e-15)
+
+
+def test_rls_keeps_p_exactly_symmetric():
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((6, 6))
+    P = A @ A.T + np.eye(6)
+    w = rng.standard_normal(6)
+    for _ in range(50):
+        rls_update(w, P, rng.standard_normal(6), rng.standard_normal(), 0.97, np.zeros(6))
+    assert np.array_equal(P, P.T)
+
+
+def test_pd_law_is_proportional_on_error_and_derivative_on_measurement():
+    # K_P (1 - 0.8) + K_D (0.7 - 0.8) = 2e-4 - 1e-6
+    assert pd_law(1e-3, 1e-5, 1.0, 0.8, 0.7) == pytest.approx(1.99e-4, abs=1e-18)
+
+
+@pytest.mark.parametrize(
+    ("law", "expected"),
+    [
+        (LAW_ESN_FB, 0.2 + 0.5 - 0.45 + 0.01),  # u = u_bar_{k-1} + u^f_k - u^f_{k-1} + u^b_k
+        (LAW_FEEDFORWARD, 0.5),  # ESN and TESN: u = u^f_k
+        (LAW_FEEDBACK, 0.2 + 0.01),  # FB: u = u_bar_{k-1} + u^b_k
+        (LAW_OPEN_LOOP, 0.77),  # TESN prior: the given input
+    ],
+)
+def test_control_law_of_each_method(law, expected):
+    assert control_law(law, 0.2, 0.5, 0.45, 0.01, 0.77) == pytest.approx(expected, abs=1e-15)
+
+
+@pytest.mark.parametrize(("u", "expected"), [(0.3, 0.3), (-0.3, 0.0), (0.0, 0.0)])
+def test_saturation_is_0_5_u_1_plus_sign_u(u, expected):
+    assert saturation(u) == 0.5 * u * (1 + np.sign(u)) == expected
+
+
+def test_saturation_keeps_nan_so_divergence_is_seen():
+    assert math.isnan(saturation(float("nan")))
+
+
+def test_sensor_adds_the_noise_draw():
+    assert sensor(1.25, -0.01) == 1.24
+
+
+def test_nonlinear_1_transition():
+    # 2 y^3 = 1/(5 + 1) + (7 tanh(atanh(1/7)))^8 = 7/6  ->  y = (7/12)^(1/3)
+    y = nonlinear_transition(1.0, 1.0, math.atanh(1 / 7), NONLINEAR_1.as_array())
+    assert y == pytest.approx(0.8355496558274308, rel=1e-14)
+    # from rest: 2 y^3 = 2^8  ->  y = 128^(1/3)
+    assert nonlinear_transition(0.0, 0.0, math.atanh(2 / 7), NONLINEAR_1.as_array()) == pytest.approx(
+        5.039684199579492, rel=1e-14
+    )
+
+
+def test_nonlinear_2_transition():
+    # y^3 = 1/(7 + 1) + (9 tanh(atanh(1/9)))^3 = 9/8
+    y = nonlinear_transition(1.0, 1.0, math.atanh(1 / 9), NONLINEAR_2.as_array())
+    assert y == pytest.approx(1.040041911525952, rel=1e-14)
+
+
+def test_a_unit_step_needs_a_steady_input_near_0_155_on_nonlinear_1():
+    # at y = 1 steady: (7 tanh u)^8 = 2 - 1/6
+    u = math.atanh((2 - 1 / 6) ** (1 / 8) / 7)
+    assert u == pytest.approx(0.155, abs=5e-4)
+    assert nonlinear_transition(1.0, 1.0, u, NONLINEAR_1.as_array()) == pytest.approx(1.0, rel=1e-12)

@@ -1,0 +1,107 @@
+"""Parquet logs: what a run writes is what a user reads back with pandas."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+import esn_fmu
+from esn_fmu import RunConfig, simulate
+from esn_fmu.logs import LOG_COLUMNS, read_log, read_manifest, read_prior, read_seeds
+from esn_fmu.runner import run
+
+
+@pytest.fixture(scope="module")
+def tesn_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "tesn"
+    cfg = RunConfig(method="tesn", steps=300)
+    summary = run(cfg, range(10), out, chunk_size=4, block_steps=64)
+    return cfg, out, summary
+
+
+def test_the_log_round_trips_to_the_in_memory_trajectory(tesn_run):
+    cfg, out, _ = tesn_run
+    frame = read_log(out)
+    expected = simulate(cfg, range(10)).to_pandas()
+    assert list(frame.columns) == list(LOG_COLUMNS)
+    pd.testing.assert_frame_equal(frame.drop(columns="t"), expected, check_dtype=False)
+    assert (frame["t"] == frame["k"]).all()
+
+
+def test_the_reader_filters_by_seed_and_step_window(tesn_run):
+    _, out, _ = tesn_run
+    frame = read_log(out, seeds=[2, 9], steps=(100, 150), columns=["u_bar"])
+    assert list(frame.columns) == ["seed", "k", "u_bar"]
+    assert sorted(frame["seed"].unique()) == [2, 9]
+    assert frame["k"].min() == 100 and frame["k"].max() == 149 and len(frame) == 100
+
+
+def test_every_part_carries_the_config_and_the_package_version(tesn_run):
+    cfg, out, _ = tesn_run
+    for file in sorted((out / "log").glob("part-*.parquet")):
+        meta = pq.read_schema(file).metadata
+        assert json.loads(meta[b"esn_fmu.config"]) == cfg.to_dict()
+        assert meta[b"esn_fmu.version"].decode() == esn_fmu.__version__
+    assert RunConfig.from_dict(read_manifest(out)["config"]) == cfg
+
+
+def test_one_part_per_chunk_and_one_row_group_per_block(tesn_run):
+    _, out, _ = tesn_run
+    parts = sorted((out / "log").glob("part-*.parquet"))
+    assert len(parts) == 3  # 10 seeds in chunks of 4
+    assert pq.ParquetFile(parts[0]).num_row_groups == 5  # 300 steps in blocks of 64
+    assert not list(out.rglob(".*.tmp"))
+
+
+def test_the_seed_table_lists_every_seed_with_its_hyperparameters(tesn_run):
+    _, out, _ = tesn_run
+    seeds = read_seeds(out)
+    assert seeds["seed"].tolist() == list(range(10))
+    assert (seeds["alpha"] == 1.0).all()
+    assert seeds["diverged_at"].isna().all() and str(seeds["diverged_at"].dtype) == "Int64"
+
+
+def test_tesn_prior_phase_data_is_logged(tesn_run):
+    cfg, out, _ = tesn_run
+    prior = read_prior(out)
+    assert len(prior) == 10 * cfg.controller.prior.steps
+    # f_sat(N(1, 0.3)): applied inputs are the clipped draws
+    assert (prior["u_bar"] == prior["u"].clip(lower=0)).all()
+    assert prior["u"].mean() == pytest.approx(1.0, abs=0.05)
+
+
+def test_the_manifest_says_the_run_is_complete_with_its_summary(tesn_run):
+    _, out, summary = tesn_run
+    manifest = read_manifest(out)
+    assert manifest["status"] == "complete"
+    assert manifest["n_diverged"] == summary.n_diverged == 0
+    assert set(manifest["parts"]) == {"00000", "00001", "00002"}
+
+
+def test_a_run_with_a_different_chunking_writes_the_same_rows(tesn_run, tmp_path):
+    cfg, out, _ = tesn_run
+    other = tmp_path / "other"
+    run(cfg, range(10), other, chunk_size=10, block_steps=1000)
+    pd.testing.assert_frame_equal(read_log(out), read_log(other))
+    pd.testing.assert_frame_equal(read_seeds(out), read_seeds(other))
+
+
+def test_memory_use_does_not_depend_on_the_number_of_seeds_written(tmp_path):
+    """Blocks are handed to the writer one at a time: the largest array is one block of one chunk."""
+    sizes = []
+    original = esn_fmu.runner.block_table
+
+    def spy(seeds, k0, y_ref, signals, names, step_size=1.0):
+        sizes.append(signals.nbytes)
+        return original(seeds, k0, y_ref, signals, names, step_size)
+
+    esn_fmu.runner.block_table = spy
+    try:
+        run(RunConfig(method="fb", steps=200), range(40), tmp_path / "a", chunk_size=8, block_steps=50)
+    finally:
+        esn_fmu.runner.block_table = original
+    assert max(sizes) == 8 * 6 * 50 * 8

@@ -1,0 +1,104 @@
+"""Bad input gets a clear error naming the value and what is allowed, and nothing is written."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from esn_fmu import ArrayReference, ConfigError, ControllerConfig, OutputError, PriorConfig, RunConfig, Step
+from esn_fmu.hyper import parse_hyper
+from esn_fmu.runner import run
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "allowed"),
+    [
+        ("alpha", 0.0, "> 0"),
+        ("alpha", -1.0, "> 0"),
+        ("forgetting_factor", 0.0, "(0, 1]"),
+        ("forgetting_factor", 1.5, "(0, 1]"),
+        ("reservoir_size", 0, ">= 1"),
+        ("tap_size", 0, ">= 1"),
+        ("k_p", -1e-3, ">= 0"),
+        ("k_d", -1e-5, ">= 0"),
+        ("spectral_radius", 0.0, "> 0"),
+        ("spectral_radius", -0.8, "> 0"),
+        ("leak_rate", 0.0, "(0, 1]"),
+        ("noise_std", math.nan, ">= 0"),
+    ],
+)
+def test_a_bad_controller_value_is_refused_with_its_name_value_and_range(field, value, allowed):
+    with pytest.raises(ConfigError) as info:
+        ControllerConfig(**{field: value})
+    message = str(info.value)
+    assert field.split("_")[0] in message and repr(value) in message and allowed in message
+
+
+def test_a_distribution_reaching_outside_the_allowed_range_is_refused():
+    with pytest.raises(ConfigError, match="k_p"):
+        ControllerConfig(k_p="U(-0.01,0.01)")
+    with pytest.raises(ConfigError, match="forgetting_factor"):
+        ControllerConfig(forgetting_factor="1-10**U(-4,1)")
+
+
+def test_an_unparseable_hyperparameter_says_which_forms_are_allowed():
+    with pytest.raises(ConfigError, match=r"'10\*\*U\(a,b\)'"):
+        parse_hyper("lognormal(0,1)", name="alpha")
+
+
+def test_steps_must_exceed_the_tap_size():
+    with pytest.raises(ConfigError, match=r"steps=5 .*tap_size delta=5"):
+        RunConfig(steps=5)
+
+
+def test_an_unknown_method_lists_the_methods():
+    with pytest.raises(ConfigError, match="esn\\+fb, esn, tesn, fb"):
+        RunConfig(method="pid")
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_a_non_finite_reference_sample_is_refused(bad):
+    with pytest.raises(ConfigError, match="sample 2"):
+        ArrayReference.from_array([1.0, 1.0, bad, 1.0])
+    with pytest.raises(ConfigError, match="level"):
+        Step(level=bad)
+
+
+def test_a_bad_prior_is_refused():
+    with pytest.raises(ConfigError, match="prior std"):
+        PriorConfig(std=-0.1)
+    with pytest.raises(ConfigError, match="prior steps"):
+        PriorConfig(steps=0)
+
+
+def test_an_existing_output_directory_is_not_touched_without_overwrite(tmp_path):
+    out = tmp_path / "run"
+    run(RunConfig(method="fb", steps=20), [0], out)
+    before = sorted(p.name for p in out.rglob("*"))
+    with pytest.raises(OutputError, match="--overwrite"):
+        run(RunConfig(method="fb", steps=20), [0], out)
+    assert sorted(p.name for p in out.rglob("*")) == before
+    run(RunConfig(method="fb", steps=30), [0], out, overwrite=True)
+
+
+def test_overwrite_refuses_a_directory_that_is_not_a_run(tmp_path):
+    (tmp_path / "precious").mkdir()
+    (tmp_path / "precious" / "thesis.tex").write_text("x")
+    with pytest.raises(OutputError, match="not an esn-fmu run"):
+        run(RunConfig(method="fb", steps=20), [0], tmp_path / "precious", overwrite=True)
+    assert (tmp_path / "precious" / "thesis.tex").exists()
+
+
+def test_an_unwritable_output_path_is_refused_before_anything_is_written(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    with pytest.raises(OutputError, match="not writable"):
+        run(RunConfig(method="fb", steps=20), [0], blocker / "run")
+
+
+@pytest.mark.parametrize("seeds", [[], [-1], [1, 1], [0.5]])
+def test_bad_seed_lists_are_refused(tmp_path, seeds):
+    with pytest.raises(ConfigError, match="seeds"):
+        run(RunConfig(method="fb", steps=20), seeds, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
