@@ -10,6 +10,10 @@ import logging
 
 __version__ = "0.1.0"
 
+from ._jitcache import ensure_fresh_cache
+
+ensure_fresh_cache()
+
 from plant_models import PlantSpec, builtin_plant_spec
 
 from .config import ControllerConfig, Method, PriorConfig, RunConfig

@@ -47,7 +47,7 @@ class ControllerState:
     ``P``: (n, r, r), ``y_window``/``u_window``: (n, delta) holding
     ``[ỹ_{k-delta} .. ỹ_{k-1}]`` and ``[ū_{k-delta} .. ū_{k-1}]`` before step ``k``,
     ``u_f_prev``: (n,), per-seed ``forgetting_factor``, ``k_p``, ``k_d``: (n,),
-    scratch space (n, r) twice, and ``diverged_at`` (n,), -1 while finite.
+    scratch space (n, r) (three float64, one int64), and ``diverged_at`` (n,), -1 while finite.
     """
 
     W_rT: np.ndarray
@@ -64,6 +64,8 @@ class ControllerState:
     k_d: np.ndarray
     scratch_h: np.ndarray
     scratch_px: np.ndarray
+    scratch_em1: np.ndarray
+    scratch_bits: np.ndarray
     diverged_at: np.ndarray
     x_washed: np.ndarray
 
@@ -118,8 +120,8 @@ def init_controller(config: ControllerConfig, seeds: np.ndarray) -> tuple[Contro
         W_inT[idx] = W_in.T
         w_out[idx] = stream(int(seed), "readout").standard_normal(r) * config.readout_init_scale
     hyper = draw_hyperparameters(config, seeds)
-    scratch_h = np.zeros((n, r))
-    washout(x0, W_rT, W_inT, config.leak_rate, config.washout_steps, scratch_h)
+    scratch_h, scratch_em1, scratch_bits = np.zeros((n, r)), np.zeros((n, r)), np.zeros((n, r), dtype=np.int64)
+    washout(x0, W_rT, W_inT, config.leak_rate, config.washout_steps, scratch_h, scratch_em1, scratch_bits)
     P = np.zeros((n, r, r))
     P[:, np.arange(r), np.arange(r)] = (1.0 / hyper.alpha)[:, None]
     state = ControllerState(
@@ -137,6 +139,8 @@ def init_controller(config: ControllerConfig, seeds: np.ndarray) -> tuple[Contro
         k_d=hyper.k_d.copy(),
         scratch_h=scratch_h,
         scratch_px=np.zeros((n, r)),
+        scratch_em1=scratch_em1,
+        scratch_bits=scratch_bits,
         diverged_at=np.full(n, -1, dtype=np.int64),
         x_washed=x0,
     )

@@ -24,6 +24,8 @@ __all__ = [
     "LAW_FEEDBACK",
     "LAW_OPEN_LOOP",
     "reservoir_update",
+    "tanh_inplace",
+    "matvec_rows",
     "readout",
     "rls_update",
     "pd_law",
@@ -42,8 +44,74 @@ LAW_OPEN_LOOP = 3
 """TESN prior training: ``u_k`` is a given open-loop input."""
 
 
-@njit(cache=True)
-def reservoir_update(x, W_rT, W_inT, v, leak, h):
+_INV_LN2 = 1.4426950408889634
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+
+
+@njit(cache=True, fastmath={'contract'})
+def tanh_inplace(h, em1, bits):
+    """``h <- tanh(h)`` elementwise, within 3 ulp of libm, in a form the compiler vectorises.
+
+    ``tanh|x| = E / (E + 2)`` with ``E = expm1(2|x|)``; ``expm1`` by the usual
+    reduction ``2|x| = n ln2 + r``, ``|r| <= ln2 / 2``, a degree-13 Taylor
+    polynomial for ``expm1(r)`` and ``2^n`` built from its exponent bits.
+    ``|x| >= 20`` gives exactly ``±1``; NaN stays NaN.  ``em1`` (float64) and
+    ``bits`` (int64) are scratch arrays of ``h``'s length.  Scalar libm ``tanh``
+    was a third of a closed-loop step; this is about 3x faster (``benchmarks/``).
+    """
+    n = h.shape[0]
+    for i in range(n):
+        y = 2.0 * abs(h[i])
+        y = 40.0 if y > 40.0 else y  # NaN stays NaN
+        k = np.floor(y * _INV_LN2 + 0.5)
+        r = (y - k * _LN2_HI) - k * _LN2_LO
+        p = 1.0 / 6227020800.0
+        p = p * r + 1.0 / 479001600.0
+        p = p * r + 1.0 / 39916800.0
+        p = p * r + 1.0 / 3628800.0
+        p = p * r + 1.0 / 362880.0
+        p = p * r + 1.0 / 40320.0
+        p = p * r + 1.0 / 5040.0
+        p = p * r + 1.0 / 720.0
+        p = p * r + 1.0 / 120.0
+        p = p * r + 1.0 / 24.0
+        p = p * r + 1.0 / 6.0
+        p = p * r + 0.5
+        em1[i] = r + r * r * p  # expm1(r)
+        bits[i] = (np.int64(k) + 1023) << 52  # the bits of 2^n
+    two_n = bits.view(np.float64)
+    for i in range(n):
+        big = two_n[i] * em1[i] + (two_n[i] - 1.0)  # expm1(2|x|)
+        h[i] = np.copysign(big / (big + 2.0), h[i])
+
+
+@njit(cache=True, fastmath={'contract'})
+def matvec_rows(A, x, out):
+    """``out = sum_j A[j, :] x_j`` (``= A^T x``), four rows at a time.
+
+    Walks ``A`` row by row (contiguous) and keeps ``out`` in registers across
+    four rows; used for ``W^r x`` (with ``A = W_rT``), ``W^in v`` and ``P x``.
+    """
+    r = x.shape[0]
+    m = A.shape[1]
+    for i in range(m):
+        out[i] = 0.0
+    j = 0
+    while j + 4 <= r:
+        x0, x1, x2, x3 = x[j], x[j + 1], x[j + 2], x[j + 3]
+        for i in range(m):
+            out[i] += (A[j, i] * x0 + A[j + 1, i] * x1) + (A[j + 2, i] * x2 + A[j + 3, i] * x3)
+        j += 4
+    while j < r:
+        xj = x[j]
+        for i in range(m):
+            out[i] += A[j, i] * xj
+        j += 1
+
+
+@njit(cache=True, fastmath={'contract'})
+def reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits):
     """Reservoir update, eqs. (ESN-C update) and (ESN-L update), in place.
 
     ``x <- (1 - gamma) x + gamma tanh(W^r x + W^in v)``
@@ -55,25 +123,22 @@ def reservoir_update(x, W_rT, W_inT, v, leak, h):
     W_inT : (delta, r) input layer, transposed.
     v : (delta,) input: the future references (ESN-C) or past measurements (ESN-L).
     leak : leak rate gamma.
-    h : (r,) scratch space.
+    h, em1 : (r,) float64 scratch space; bits : (r,) int64 scratch space.
     """
     r = x.shape[0]
-    for i in range(r):
-        h[i] = 0.0
-    for j in range(r):
-        xj = x[j]
-        for i in range(r):
-            h[i] += W_rT[j, i] * xj
-    for m in range(v.shape[0]):
+    matvec_rows(W_rT, x, h)
+    delta = v.shape[0]
+    for m in range(delta):
         vm = v[m]
         for i in range(r):
             h[i] += W_inT[m, i] * vm
+    tanh_inplace(h, em1, bits)
     keep = 1.0 - leak
     for i in range(r):
-        x[i] = keep * x[i] + leak * np.tanh(h[i])
+        x[i] = keep * x[i] + leak * h[i]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={'contract'})
 def readout(w, x):
     """ESN output, eq. (ESN output): ``u^f_k = w^out_k x^C_k``."""
     acc = 0.0
@@ -82,7 +147,7 @@ def readout(w, x):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={'contract'})
 def rls_update(w, P, x, target, lam, Px):
     """RLS on the ESN-L (section 2.1), in place; returns ``(e, x^T P_{k-1} x)``.
 
@@ -100,36 +165,35 @@ def rls_update(w, P, x, target, lam, Px):
     x : (r,) ESN-L state ``x^L_k``.
     target : ``ū_{k-delta}``.
     lam : forgetting factor lambda.
-    Px : (r,) scratch space, left holding ``P_{k-1} x``.
+    Px : (r,) scratch space.
     """
     r = x.shape[0]
     e = readout(w, x) - target
-    for i in range(r):
-        Px[i] = 0.0
-    for j in range(r):
-        xj = x[j]
-        for i in range(r):
-            Px[i] += P[j, i] * xj
+    matvec_rows(P, x, Px)  # P symmetric: sum_j P[j, :] x_j = P x
     s = readout(Px, x)
-    scale = 1.0 / lam
-    outer = 1.0 / (lam * (lam + s))
-    for i in range(r):
-        pi = Px[i]
-        for j in range(r):
-            P[i, j] = P[i, j] * scale - (pi * Px[j]) * outer
     gain = 1.0 / (lam + s)
     for i in range(r):
         w[i] -= e * (Px[i] * gain)
+    # P_k = P/lambda - q q^T with q = P x / sqrt(lambda (lambda + s)): exactly symmetric,
+    # two operations per element (NaN if lambda + s <= 0, i.e. P no longer positive definite)
+    scale = 1.0 / lam
+    root = np.sqrt(gain * scale)
+    for i in range(r):
+        Px[i] *= root
+    for i in range(r):
+        qi = Px[i]
+        for j in range(r):
+            P[i, j] = P[i, j] * scale - qi * Px[j]
     return e, s
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={'contract'})
 def pd_law(k_p, k_d, y_ref, y_meas, y_meas_prev):
     """P-D law (section 2.2): ``u^b_k = K_P (y^d_k - ỹ_k) + K_D (ỹ_{k-1} - ỹ_k)``."""
     return k_p * (y_ref - y_meas) + k_d * (y_meas_prev - y_meas)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={'contract'})
 def control_law(law, u_bar_prev, u_f, u_f_prev, u_b, u_given):
     """The control law of each method, selected by a ``LAW_*`` code."""
     if law == LAW_ESN_FB:
@@ -141,7 +205,7 @@ def control_law(law, u_bar_prev, u_f, u_f_prev, u_b, u_given):
     return u_given
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={'contract'})
 def saturation(u):
     """Saturation (section 3.1): ``ū_k = f_sat(u_k) = max(u_k, 0)``; NaN stays NaN."""
     if u > 0.0:
@@ -151,7 +215,7 @@ def saturation(u):
     return u
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={'contract'})
 def sensor(y, noise):
     """Sensor noise (section 3.1): ``ỹ_k = y_k + N(0, sigma)``, the draw given as ``noise``."""
     return y + noise

@@ -28,7 +28,8 @@ def tiny_state() -> ControllerState:
         W_rT=W_R.T.copy()[None], W_inT=W_IN.T.copy()[None], x_c=X_C.copy()[None], x_l=X_L.copy()[None],
         w_out=W_OUT.copy()[None], P=(np.eye(2) / 2.0)[None], y_window=np.array([Y_WINDOW]),
         u_window=np.array([U_WINDOW]), u_f_prev=one(U_F_PREV), forgetting_factor=one(LAM), k_p=one(KP),
-        k_d=one(KD), scratch_h=np.zeros((1, 2)), scratch_px=np.zeros((1, 2)),
+        k_d=one(KD), scratch_h=np.zeros((1, 2)), scratch_px=np.zeros((1, 2)), scratch_em1=np.zeros((1, 2)),
+        scratch_bits=np.zeros((1, 2), dtype=np.int64),
         diverged_at=np.array([-1], dtype=np.int64), x_washed=X_C.copy()[None],
     )
 

@@ -30,7 +30,8 @@ def test_reservoir_update_is_the_leaky_tanh_of_section_2_1():
     W_r = np.array([[0.1, -0.2], [0.3, 0.0]])
     W_in = np.array([[0.5], [-0.4]])
     x = np.array([0.2, -0.1])
-    reservoir_update(x, W_r.T.copy(), W_in.T.copy(), np.array([1.0]), 0.8, np.zeros(2))
+    reservoir_update(x, W_r.T.copy(), W_in.T.copy(), np.array([1.0]), 0.8, np.zeros(2), np.zeros(2),
+                     np.zeros(2, dtype=np.int64))
     assert x == pytest.approx([0.4343903733402595, -0.2819819158469643], abs=1e-15)
 
 
@@ -114,3 +115,23 @@ def test_a_unit_step_needs_a_steady_input_near_0_155_on_nonlinear_1():
     u = math.atanh((2 - 1 / 6) ** (1 / 8) / 7)
     assert u == pytest.approx(0.155, abs=5e-4)
     assert nonlinear_transition(1.0, 1.0, u, NONLINEAR_1.as_array()) == pytest.approx(1.0, rel=1e-12)
+
+
+def test_the_vectorised_tanh_is_within_3_ulp_of_libm():
+    from esn_fmu.equations import tanh_inplace
+
+    x = np.concatenate([np.linspace(-25, 25, 100_001), np.logspace(-300, 1, 2000), -np.logspace(-300, 1, 2000),
+                        [0.0, 19.0, 20.0, 1e300]])
+    h = x.copy()
+    tanh_inplace(h, np.empty_like(h), np.empty(h.size, dtype=np.int64))
+    ref = np.tanh(x)
+    assert (np.abs(h - ref) <= 3 * np.spacing(np.abs(ref))).all()
+    assert h[-1] == 1.0 and h[-2] == 1.0
+
+
+def test_the_vectorised_tanh_keeps_nan():
+    from esn_fmu.equations import tanh_inplace
+
+    h = np.array([np.nan, 0.5])
+    tanh_inplace(h, np.empty(2), np.empty(2, dtype=np.int64))
+    assert np.isnan(h[0]) and h[1] == pytest.approx(math.tanh(0.5), rel=1e-15)
