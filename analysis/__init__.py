@@ -1,0 +1,9 @@
+"""Analysis of esn-fmu runs: per-step seed statistics, metrics, the paper's figures and the claims report.
+
+Everything here reads the Parquet logs written by :func:`esn_fmu.runner.run`,
+never live simulator objects.
+"""
+
+from .loading import SeedStats, per_seed_window, seed_stats
+
+__all__ = ["SeedStats", "per_seed_window", "seed_stats"]

@@ -44,6 +44,7 @@ class ChunkResult:
     n_diverged: int
     final_abs_error_sum: float
     final_count: int
+    write_s: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,6 +57,8 @@ class RunSummary:
     n_diverged: int
     final_mean_abs_error: float
     elapsed_s: float
+    write_s: float = 0.0
+    """Seconds spent building and writing Parquet tables (a part of ``elapsed_s``)."""
 
     def line(self, config: RunConfig) -> str:
         """The one-line summary the CLI prints."""
@@ -78,11 +81,13 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
         zeros = np.zeros(signals.shape[2])
         run_dir.write_whole("prior", chunk, block_table(sim.seeds, 0, zeros, signals, SIGNALS, step_size))
     window_start = config.steps - final_window(config.steps)
-    abs_sum, count = 0.0, 0
+    abs_sum, count, write_s = 0.0, 0, 0.0
     writer = run_dir.part("log", chunk)
     try:
         for block in sim.blocks(block_steps):
+            t = time.perf_counter()
             writer.write(block_table(sim.seeds, block.k0, block.y_ref, block.signals, SIGNALS, step_size))
+            write_s += time.perf_counter() - t
             lo = max(window_start - block.k0, 0)
             if lo < block.n_steps:
                 err = np.abs(block.y_ref[None, lo:] - block.signals[:, 0, lo:])
@@ -99,7 +104,7 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
     run_dir.write_whole("seeds", chunk, seed_table_arrow(table))
     n_div = int(table["diverged_at"].notna().sum())
     run_dir.mark_part(chunk, {"seeds": [int(s) for s in sim.seeds], "status": "complete", "diverged": n_div})
-    return ChunkResult(chunk, sim.n_seeds, n_div, abs_sum, count)
+    return ChunkResult(chunk, sim.n_seeds, n_div, abs_sum, count, write_s)
 
 
 def split_chunks(seeds: np.ndarray, chunk_size: int) -> list[np.ndarray]:
@@ -182,6 +187,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         n_diverged=sum(r.n_diverged for r in results),
         final_mean_abs_error=(sum(r.final_abs_error_sum for r in results) / count) if count else float("nan"),
         elapsed_s=time.perf_counter() - started,
+        write_s=sum(r.write_s for r in results),
     )
     run_dir.finish("complete", n_diverged=summary.n_diverged, final_mean_abs_error=summary.final_mean_abs_error)
     logger.info(summary.line(config))

@@ -1,0 +1,140 @@
+"""The paper's figures, drawn from per-step seed statistics.
+
+Each result is drawn as in the paper: the seed mean as a solid line and the
+mean ± the across-seed standard deviation as a shaded band.  The building
+blocks take an ``ax`` and return it, so they compose in notebooks; the
+:func:`draw_scenario` function lays out a whole figure of the paper.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from esn_fmu.scenarios import Scenario  # noqa: E402
+
+from .loading import SeedStats  # noqa: E402
+
+__all__ = ["plot_band", "plot_tracking", "plot_decomposition", "plot_errors", "mark_switch", "draw_scenario"]
+
+COLORS = {"y": "tab:blue", "u_f": "tab:orange", "fb": "tab:green", "e": "tab:red", "alt": "tab:purple"}
+
+
+def plot_band(ax, mean: np.ndarray, std: np.ndarray, *, label: str, color: str, k: np.ndarray | None = None):
+    """Seed mean as a line and mean ± std as a band."""
+    k = np.arange(mean.size) if k is None else k
+    ax.plot(k, mean, color=color, lw=1.0, label=label)
+    ax.fill_between(k, mean - std, mean + std, color=color, alpha=0.25, lw=0)
+    return ax
+
+
+def _limits(ax, reference: np.ndarray, margin: float = 0.6) -> None:
+    lo, hi = float(np.nanmin(reference)), float(np.nanmax(reference))
+    span = max(hi - lo, 1.0)
+    ax.set_ylim(lo - margin * span, hi + margin * span)
+
+
+def plot_tracking(ax, stats: SeedStats, *, title: str | None = None):
+    """Reference (dashed) and output ``y`` (mean ± std)."""
+    ax.plot(stats.k, stats.mean["y_ref"], "k--", lw=0.8, label="$y^d$")
+    plot_band(ax, stats.mean["y"], stats.std["y"], label="$y$", color=COLORS["y"], k=stats.k)
+    _limits(ax, stats.mean["y_ref"])
+    ax.set_xlabel("step $k$")
+    ax.set_ylabel("output")
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+    return ax
+
+
+def plot_decomposition(ax, stats: SeedStats, *, title: str | None = None, prefix: str = ""):
+    """Feedforward element ``u^f`` and feedback element ``ū - u^f`` (mean ± std)."""
+    plot_band(ax, stats.mean["u_f"], stats.std["u_f"], label=f"{prefix}$u^f$", color=COLORS["u_f"], k=stats.k)
+    plot_band(ax, stats.mean["fb"], stats.std["fb"], label=f"{prefix}$\\bar u - u^f$", color=COLORS["fb"], k=stats.k)
+    ref = np.concatenate([stats.mean["u_bar"], stats.mean["fb"]])
+    ref = ref[np.isfinite(ref)]
+    if ref.size:
+        lo, hi = np.percentile(ref, [0.5, 99.5])
+        span = max(hi - lo, 0.05)
+        ax.set_ylim(lo - 0.5 * span, hi + 0.5 * span)
+    ax.set_xlabel("step $k$")
+    ax.set_ylabel("controller output")
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+    return ax
+
+
+def plot_errors(ax, stats: Mapping[str, SeedStats], *, title: str | None = None):
+    """Tracking errors ``e = y^d - y`` of several runs (mean ± std)."""
+    colors = [COLORS["e"], COLORS["alt"], COLORS["y"]]
+    for color, (label, s) in zip(colors, stats.items()):
+        plot_band(ax, s.mean["e"], s.std["e"], label=label, color=color, k=s.k)
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_ylim(-2.0, 2.0)
+    ax.set_xlabel("step $k$")
+    ax.set_ylabel("error $y^d - y$")
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+    return ax
+
+
+def mark_switch(ax, switch_step: int, steps: int):
+    """Green zone before the plant switch, grey zone after (as in the paper's disturbance figure)."""
+    ax.axvspan(0, switch_step, color="tab:green", alpha=0.08, lw=0)
+    ax.axvspan(switch_step, steps, color="0.5", alpha=0.12, lw=0)
+    return ax
+
+
+def _letter(i: int) -> str:
+    return f"({'abcdefgh'[i]})"
+
+
+def draw_scenario(scenario: Scenario, stats: Mapping[str, SeedStats]):
+    """The paper's figure for ``scenario`` from the statistics of its runs (keyed by run id)."""
+    panels: Sequence[tuple[str, str]] = scenario.runs
+    name = scenario.name
+    if name in ("step", "tracking"):
+        fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+        for i, (ax, (label, run)) in enumerate(zip(axes.flat, panels)):
+            plot_tracking(ax, stats[run], title=f"{_letter(i)} {label}")
+    elif name == "decomposition":
+        fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+        for i, (ax, (label, run)) in enumerate(zip(axes, panels)):
+            plot_decomposition(ax, stats[run], title=f"{_letter(i)} {label} task")
+    elif name == "disturbance":
+        (_, run_a), (_, run_b) = panels
+        a, b = stats[run_a], stats[run_b]
+        switch = int(a.config["plant"]["switch_step"])
+        fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+        plot_tracking(axes[0, 0], a, title="(a) ESN+FB")
+        plot_tracking(axes[0, 1], b, title="(b) TESN")
+        plot_errors(axes[1, 0], {"ESN+FB": a, "TESN": b}, title="(c) Control errors")
+        plot_decomposition(axes[1, 1], a, title="(d) Controller outputs", prefix="ESN+FB ")
+        plot_band(axes[1, 1], b.mean["u_f"], b.std["u_f"], label="TESN $u^f$", color=COLORS["alt"], k=b.k)
+        axes[1, 1].legend(fontsize=7, loc="upper right")
+        for ax in axes.flat:
+            mark_switch(ax, switch, a.steps)
+    elif name in ("random_rls", "random_pd"):
+        (label, run), = panels
+        fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+        plot_tracking(axes[0], stats[run], title="(a) Tracking result")
+        plot_decomposition(axes[1], stats[run], title="(b) Controller outputs")
+    else:  # two tracking panels: random_rls_esn and the Discussion's prior comparisons
+        fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+        for i, (ax, (label, run)) in enumerate(zip(axes, panels)):
+            s = stats[run]
+            plot_tracking(ax, s, title=f"{_letter(i)} {label}")
+            switch = s.config["plant"].get("switch_step")
+            if switch is not None:
+                mark_switch(ax, int(switch), s.steps)
+    n_seeds = max(stats[r].n_seeds for _, r in panels)
+    fig.suptitle(f"{scenario.figure}: {n_seeds} seeds, mean ± std", fontsize=9)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,159 @@
+"""``esn-fmu reproduce``: run the paper's experiments, draw its figures, write the claims report.
+
+Output layout::
+
+    results/runs/<run-id>/        the Parquet dataset of each run
+    results/stats/<run-id>.parquet  per-step seed mean / std of every derived signal
+    results/figures/<figure>.png  the paper's figures
+    results/claims.json           every claim's measured value and verdict
+    results/report.md             figures, claims table, metrics table, timings
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import matplotlib.pyplot as plt
+
+import esn_fmu
+from esn_fmu.errors import OutputError
+from esn_fmu.logs import prepare_output
+from esn_fmu.runner import RunSummary, run
+from esn_fmu.scenarios import RUNS, SCENARIOS, runs_for
+
+from .claims import INITIAL, THRESHOLDS, Verdict, evaluate_claims
+from .figures import draw_scenario
+from .loading import SeedStats, seed_stats
+from .metrics import band_width, feedback_share, final_window, settling_step, window_mae
+
+__all__ = ["reproduce", "Reproduction", "write_report"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class Reproduction:
+    out: Path
+    n_seeds: int
+    summaries: dict[str, RunSummary] = field(default_factory=dict)
+    stats: dict[str, SeedStats] = field(default_factory=dict)
+    verdicts: list[Verdict] = field(default_factory=list)
+    figures: dict[str, Path] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def reproduce(out: str | Path, *, seeds: int = 1000, only: Sequence[str] | None = None, overwrite: bool = False,
+              progress: Callable[[int], None] | None = None, on_run: Callable[[str, int], None] | None = None
+              ) -> Reproduction:
+    """Run the chosen scenarios (all by default) for ``seeds`` seeds and write figures and report.
+
+    ``on_run(run_id, seed_steps)`` is called before each run starts (for progress bars).
+    """
+    started = time.perf_counter()
+    run_ids = runs_for(only)
+    out = Path(out)
+    if out.exists() and not overwrite and any(out.iterdir()):
+        raise OutputError(f"output directory {str(out)!r} is not empty; pass --overwrite to replace its results")
+    for sub in ("runs", "stats", "figures"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    result = Reproduction(out=out, n_seeds=seeds)
+    seed_list = list(range(seeds))
+    for run_id in run_ids:
+        config = RUNS[run_id]
+        if on_run is not None:
+            on_run(run_id, seeds * config.steps)
+        path = prepare_output(out / "runs" / run_id, overwrite=True)
+        result.summaries[run_id] = run(config, seed_list, path, overwrite=True, progress=progress)
+    t = time.perf_counter()
+    for run_id in run_ids:
+        stats = seed_stats(out / "runs" / run_id)
+        stats.to_frame().to_parquet(out / "stats" / f"{run_id}.parquet", index=False)
+        result.stats[run_id] = stats
+    result.timings["statistics_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    chosen = list(only) if only else list(SCENARIOS)
+    for name in chosen:
+        scenario = SCENARIOS[name]
+        fig = draw_scenario(scenario, result.stats)
+        path = out / "figures" / f"{scenario.figure}.png"
+        fig.savefig(path, dpi=130)
+        plt.close(fig)
+        result.figures[name] = path
+    result.timings["figures_s"] = time.perf_counter() - t
+    result.verdicts = evaluate_claims(result.stats)
+    result.timings["simulation_s"] = sum(s.elapsed_s for s in result.summaries.values())
+    result.timings["log_writing_s"] = sum(s.write_s for s in result.summaries.values())
+    result.timings["total_s"] = time.perf_counter() - started
+    write_report(result)
+    return result
+
+
+def _verdict_word(v: Verdict) -> str:
+    return {True: "yes", False: "**no**", None: "not run"}[v.holds]
+
+
+def write_report(result: Reproduction) -> Path:
+    """Write ``report.md`` and ``claims.json`` for a reproduction."""
+    out = result.out
+    claims = [
+        {"id": v.claim.id, "section": v.claim.section, "claim": v.claim.text, "measured": v.measured,
+         "criterion": v.criterion, "reproduced": v.holds}
+        for v in result.verdicts
+    ]
+    (out / "claims.json").write_text(json.dumps({"seeds": result.n_seeds, "claims": claims}, indent=1))
+    held = sum(v.holds is True for v in result.verdicts)
+    failed = sum(v.holds is False for v in result.verdicts)
+    lines = [
+        "# Reproduction report",
+        "",
+        f"esn-fmu {esn_fmu.__version__}, {result.n_seeds} seeds per run, {len(result.summaries)} runs, "
+        f"{result.timings['total_s']:.0f} s in all (simulation and Parquet logs "
+        f"{result.timings['simulation_s']:.0f} s, of which log writing {result.timings['log_writing_s']:.0f} s; "
+        f"statistics {result.timings['statistics_s']:.0f} s; figures {result.timings['figures_s']:.0f} s).",
+        "",
+        f"**{held} claims reproduced, {failed} not reproduced**"
+        + (f", {len(result.verdicts) - held - failed} not run" if len(result.verdicts) - held - failed else "")
+        + ". Thresholds were fixed before looking at the results (`analysis/claims.py`); none was tuned.",
+        "",
+        "## Claims",
+        "",
+        "| id | section | claim | measured | criterion | reproduced |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for v in result.verdicts:
+        lines.append(f"| {v.claim.id} | {v.claim.section} | {v.claim.text} | {v.measured} | {v.criterion} | "
+                     f"{_verdict_word(v)} |")
+    lines += ["", "## Figures", ""]
+    for name, path in result.figures.items():
+        scenario = SCENARIOS[name]
+        lines += [f"### {scenario.figure} ({name})", "", f"![{scenario.figure}](figures/{path.name})", "",
+                  f"*{scenario.caption}*", ""]
+    lines += [
+        "## Metrics per run",
+        "",
+        "Final = the last 20 % of the run; initial = k < 1000; band = mean across-seed std of the error; "
+        f"settling = first step after which the 100-step moving average of the seed-mean |e| stays below "
+        f"{THRESHOLDS['settle_step']} (step task) or {THRESHOLDS['settle_tracking']} (tracking tasks); "
+        "feedback share = mean |ū − u^f| / mean |ū|. Formulas: `analysis/metrics.py`.",
+        "",
+        "| run | final MAE | initial MAE | band (all) | band (initial) | settling step | feedback share (final) | diverged | time (s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for run_id, s in result.stats.items():
+        threshold = THRESHOLDS["settle_step"] if RUNS[run_id].reference.name == "step" else THRESHOLDS["settle_tracking"]
+        settle = settling_step(s, threshold)
+        lines.append(
+            f"| {run_id} | {window_mae(s, final_window(s)):.4g} | {window_mae(s, INITIAL):.4g} | "
+            f"{band_width(s, 'e'):.4g} | {band_width(s, 'e', INITIAL):.4g} | {settle if settle is not None else 'never'} | "
+            f"{feedback_share(s, final_window(s)):.3g} | {s.n_diverged} | {result.summaries[run_id].elapsed_s:.1f} |"
+        )
+    lines += ["", "Run settings: `esn-fmu scenarios` lists every run; the choices the paper leaves open are in the "
+              "README (section *Choices we made where the paper is vague*).", ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path
