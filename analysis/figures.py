@@ -33,10 +33,11 @@ def plot_band(ax, mean: np.ndarray, std: np.ndarray, *, label: str, color: str, 
     return ax
 
 
-def _limits(ax, reference: np.ndarray, margin: float = 0.6) -> None:
-    lo, hi = float(np.nanmin(reference)), float(np.nanmax(reference))
+def _limits(ax, reference: np.ndarray) -> None:
+    """The reference's range and the plant's rest level 0, with room for the bands."""
+    lo, hi = min(float(np.nanmin(reference)), 0.0), float(np.nanmax(reference))
     span = max(hi - lo, 1.0)
-    ax.set_ylim(lo - margin * span, hi + margin * span)
+    ax.set_ylim(lo - 0.3 * span, hi + 0.6 * span)
 
 
 def plot_tracking(ax, stats: SeedStats, *, title: str | None = None):

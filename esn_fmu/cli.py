@@ -170,6 +170,40 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from .scenarios import RUNS, SCENARIOS
+
+    for scenario in SCENARIOS.values():
+        print(f"{scenario.name:26s} {scenario.figure}: {scenario.caption}")
+        for label, run_id in scenario.runs:
+            cfg = RUNS[run_id]
+            c = cfg.controller
+            extras = [f"{n}={getattr(c, n)}" for n in c.random_hyperparameters]
+            if cfg.method.value == "tesn":
+                extras.append(f"prior=N({c.prior.mean}, {c.prior.std})")
+            print(f"    {label:22s} {run_id:28s} {cfg.method.value:7s} {cfg.plant.name:11s} "
+                  f"{cfg.reference.name:9s} {cfg.steps:6d} steps {' '.join(extras)}")
+    return EXIT_OK
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from analysis.report import reproduce
+    from .scenarios import RUNS, runs_for
+
+    if args.seeds < 1:
+        raise ConfigError(f"--seeds={args.seeds}: must be >= 1")
+    run_ids = runs_for(args.only)
+    total = sum(RUNS[r].steps for r in run_ids) * args.seeds
+    with tqdm(total=total, unit="seed-step", unit_scale=True, disable=args.quiet or None, file=sys.stderr) as bar:
+        result = reproduce(args.out, seeds=args.seeds, only=args.only, overwrite=args.overwrite,
+                           progress=bar.update, on_run=lambda run_id, n: bar.set_description(run_id))
+    held = sum(v.holds is True for v in result.verdicts)
+    failed = sum(v.holds is False for v in result.verdicts)
+    print(f"{len(run_ids)} runs x {args.seeds} seeds in {result.timings['total_s']:.0f} s: "
+          f"{held} claims reproduced, {failed} not -> {result.out / 'report.md'}")
+    return EXIT_OK
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="esn-fmu",
@@ -183,6 +217,20 @@ def make_parser() -> argparse.ArgumentParser:
                            description="Run one method on a plant for many seeds; write a Parquet dataset.")
     _add_run_arguments(p_run)
     p_run.set_defaults(func=_cmd_run)
+
+    p_scen = sub.add_parser("scenarios", help="list the paper's experiments and their runs",
+                            description="List the named scenarios (the paper's figures) and the runs they need.")
+    p_scen.set_defaults(func=_cmd_scenarios)
+
+    p_rep = sub.add_parser("reproduce", help="run the paper's experiments, draw its figures, write the claims report",
+                           description="Run every scenario (or --only some), write each run's Parquet logs, draw "
+                           "the paper's figures and write results/report.md with a claims table.")
+    p_rep.add_argument("--seeds", type=int, default=1000, help="seeds per run (default 1000, as in the paper)")
+    p_rep.add_argument("--only", nargs="+", metavar="SCENARIO", help="only these scenarios (see 'esn-fmu scenarios')")
+    p_rep.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
+    p_rep.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out")
+    p_rep.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_rep.set_defaults(func=_cmd_reproduce)
     return parser
 
 
@@ -206,6 +254,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("esn-fmu: interrupted", file=sys.stderr)
         return EXIT_FAILED
+    except BrokenPipeError:  # output piped into a pager or head that closed early
+        sys.stderr.close()
+        return EXIT_OK
 
 
 if __name__ == "__main__":  # pragma: no cover

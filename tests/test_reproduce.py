@@ -1,0 +1,76 @@
+"""``esn-fmu reproduce`` runs every scenario end to end and writes figures, claims and the report."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from analysis.claims import CLAIMS
+from esn_fmu.logs import read_manifest
+from esn_fmu.scenarios import RUNS, SCENARIOS
+
+
+@pytest.fixture(scope="module")
+def reproduction(tmp_path_factory):
+    import subprocess
+    import sys
+
+    out = tmp_path_factory.mktemp("reproduce") / "results"
+    result = subprocess.run([sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "3", "--out", str(out)],
+                            capture_output=True, text=True, timeout=900)
+    return out, result
+
+
+def test_reproduce_succeeds_and_says_how_many_claims_held(reproduction):
+    out, result = reproduction
+    assert result.returncode == 0, result.stderr
+    assert f"{len(RUNS)} runs x 3 seeds" in result.stdout and "claims reproduced" in result.stdout
+
+
+@pytest.mark.parametrize("scenario", list(SCENARIOS))
+def test_every_scenario_has_its_figure(reproduction, scenario):
+    out, _ = reproduction
+    figure = out / "figures" / f"{SCENARIOS[scenario].figure}.png"
+    assert figure.is_file() and figure.stat().st_size > 10_000
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_every_run_has_a_complete_parquet_dataset(reproduction):
+    out, _ = reproduction
+    for run_id, config in RUNS.items():
+        manifest = read_manifest(out / "runs" / run_id)
+        assert manifest["status"] == "complete" and manifest["config"] == config.to_dict()
+
+
+def test_the_report_has_every_claim_and_every_figure(reproduction):
+    out, _ = reproduction
+    report = (out / "report.md").read_text()
+    for claim in CLAIMS:
+        assert f"| {claim.id} |" in report
+    for scenario in SCENARIOS.values():
+        assert f"figures/{scenario.figure}.png" in report
+    claims = json.loads((out / "claims.json").read_text())["claims"]
+    assert [c["id"] for c in claims] == [c.id for c in CLAIMS]
+    assert all(c["reproduced"] in (True, False) for c in claims)
+
+
+def test_only_runs_the_chosen_scenarios(run_cli, tmp_path):
+    result = run_cli("reproduce", "--seeds", "2", "--only", "decomposition", "--out", "res", "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in (tmp_path / "res" / "runs").iterdir()) == ["step-esnfb", "tracking-esnfb"]
+    assert [p.name for p in (tmp_path / "res" / "figures").iterdir()] == ["fig_output.png"]
+    claims = json.loads((tmp_path / "res" / "claims.json").read_text())["claims"]
+    assert {c["id"] for c in claims if c["reproduced"] is not None} == {"1a", "2a", "3a", "3b"}
+
+
+def test_an_unknown_scenario_exits_2(run_cli):
+    result = run_cli("reproduce", "--only", "fig9", "--out", "res")
+    assert result.returncode == 2 and "unknown scenario" in result.stderr
+
+
+def test_scenarios_lists_every_run(run_cli):
+    result = run_cli("scenarios")
+    assert result.returncode == 0
+    for run_id in RUNS:
+        assert run_id in result.stdout
