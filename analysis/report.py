@@ -22,8 +22,8 @@ import matplotlib.pyplot as plt
 
 import esn_fmu
 from esn_fmu.errors import OutputError
-from esn_fmu.logs import prepare_output
-from esn_fmu.runner import RunSummary, run
+from esn_fmu.logs import prepare_output, read_manifest
+from esn_fmu.runner import run
 from esn_fmu.scenarios import RUNS, SCENARIOS, runs_for
 
 from .claims import INITIAL, THRESHOLDS, Verdict, evaluate_claims
@@ -31,7 +31,7 @@ from .figures import draw_scenario
 from .loading import SeedStats, seed_stats
 from .metrics import band_width, feedback_share, final_window, settling_step, window_mae
 
-__all__ = ["reproduce", "Reproduction", "write_report"]
+__all__ = ["reproduce", "build_report", "Reproduction", "write_report"]
 
 logger = logging.getLogger(__name__)
 
@@ -40,7 +40,7 @@ logger = logging.getLogger(__name__)
 class Reproduction:
     out: Path
     n_seeds: int
-    summaries: dict[str, RunSummary] = field(default_factory=dict)
+    elapsed: dict[str, float] = field(default_factory=dict)
     stats: dict[str, SeedStats] = field(default_factory=dict)
     verdicts: list[Verdict] = field(default_factory=list)
     figures: dict[str, Path] = field(default_factory=dict)
@@ -50,7 +50,7 @@ class Reproduction:
 def reproduce(out: str | Path, *, seeds: int = 1000, only: Sequence[str] | None = None, overwrite: bool = False,
               progress: Callable[[int], None] | None = None, on_run: Callable[[str, int], None] | None = None
               ) -> Reproduction:
-    """Run the chosen scenarios (all by default) for ``seeds`` seeds and write figures and report.
+    """Run the chosen scenarios (all by default) for ``seeds`` seeds, then :func:`build_report`.
 
     ``on_run(run_id, seed_steps)`` is called before each run starts (for progress bars).
     """
@@ -59,16 +59,33 @@ def reproduce(out: str | Path, *, seeds: int = 1000, only: Sequence[str] | None 
     out = Path(out)
     if out.exists() and not overwrite and any(out.iterdir()):
         raise OutputError(f"output directory {str(out)!r} is not empty; pass --overwrite to replace its results")
-    for sub in ("runs", "stats", "figures"):
-        (out / sub).mkdir(parents=True, exist_ok=True)
-    result = Reproduction(out=out, n_seeds=seeds)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
     seed_list = list(range(seeds))
     for run_id in run_ids:
         config = RUNS[run_id]
         if on_run is not None:
             on_run(run_id, seeds * config.steps)
         path = prepare_output(out / "runs" / run_id, overwrite=True)
-        result.summaries[run_id] = run(config, seed_list, path, overwrite=True, progress=progress)
+        run(config, seed_list, path, overwrite=True, progress=progress)
+    return build_report(out, only=only, started=started)
+
+
+def build_report(out: str | Path, *, only: Sequence[str] | None = None, started: float | None = None) -> Reproduction:
+    """Statistics, figures, claims and ``report.md`` from the runs already in ``out/runs``.
+
+    Used by :func:`reproduce`, and by ``esn-fmu report`` to redraw without simulating again.
+    """
+    started = time.perf_counter() if started is None else started
+    out = Path(out)
+    run_ids = runs_for(only)
+    missing = [r for r in run_ids if not (out / "runs" / r / "run.json").is_file()]
+    if missing:
+        raise OutputError(f"{str(out)!r} has no runs {missing}; run 'esn-fmu reproduce' first")
+    for sub in ("stats", "figures"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    manifests = {r: read_manifest(out / "runs" / r) for r in run_ids}
+    result = Reproduction(out=out, n_seeds=len(next(iter(manifests.values()))["seeds"]))
+    result.elapsed = {r: float(m.get("elapsed_s", float("nan"))) for r, m in manifests.items()}
     t = time.perf_counter()
     for run_id in run_ids:
         stats = seed_stats(out / "runs" / run_id)
@@ -76,8 +93,7 @@ def reproduce(out: str | Path, *, seeds: int = 1000, only: Sequence[str] | None 
         result.stats[run_id] = stats
     result.timings["statistics_s"] = time.perf_counter() - t
     t = time.perf_counter()
-    chosen = list(only) if only else list(SCENARIOS)
-    for name in chosen:
+    for name in (list(only) if only else list(SCENARIOS)):
         scenario = SCENARIOS[name]
         fig = draw_scenario(scenario, result.stats)
         path = out / "figures" / f"{scenario.figure}.png"
@@ -86,8 +102,8 @@ def reproduce(out: str | Path, *, seeds: int = 1000, only: Sequence[str] | None 
         result.figures[name] = path
     result.timings["figures_s"] = time.perf_counter() - t
     result.verdicts = evaluate_claims(result.stats)
-    result.timings["simulation_s"] = sum(s.elapsed_s for s in result.summaries.values())
-    result.timings["log_writing_s"] = sum(s.write_s for s in result.summaries.values())
+    result.timings["simulation_s"] = sum(float(m.get("elapsed_s", 0.0)) for m in manifests.values())
+    result.timings["log_writing_s"] = sum(float(m.get("write_s", 0.0)) for m in manifests.values())
     result.timings["total_s"] = time.perf_counter() - started
     write_report(result)
     return result
@@ -111,8 +127,8 @@ def write_report(result: Reproduction) -> Path:
     lines = [
         "# Reproduction report",
         "",
-        f"esn-fmu {esn_fmu.__version__}, {result.n_seeds} seeds per run, {len(result.summaries)} runs, "
-        f"{result.timings['total_s']:.0f} s in all (simulation and Parquet logs "
+        f"esn-fmu {esn_fmu.__version__}, {result.n_seeds} seeds per run, {len(result.stats)} runs, "
+        f"{result.timings['total_s']:.0f} s for this report (simulation and Parquet logs "
         f"{result.timings['simulation_s']:.0f} s, of which log writing {result.timings['log_writing_s']:.0f} s; "
         f"statistics {result.timings['statistics_s']:.0f} s; figures {result.timings['figures_s']:.0f} s).",
         "",
@@ -150,7 +166,7 @@ def write_report(result: Reproduction) -> Path:
         lines.append(
             f"| {run_id} | {window_mae(s, final_window(s)):.4g} | {window_mae(s, INITIAL):.4g} | "
             f"{band_width(s, 'e'):.4g} | {band_width(s, 'e', INITIAL):.4g} | {settle if settle is not None else 'never'} | "
-            f"{feedback_share(s, final_window(s)):.3g} | {s.n_diverged} | {result.summaries[run_id].elapsed_s:.1f} |"
+            f"{feedback_share(s, final_window(s)):.3g} | {s.n_diverged} | {result.elapsed[run_id]:.1f} |"
         )
     lines += ["", "Run settings: `esn-fmu scenarios` lists every run; the choices the paper leaves open are in the "
               "README (section *Choices we made where the paper is vague*).", ""]

@@ -204,6 +204,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from analysis.report import build_report
+
+    result = build_report(args.out, only=args.only)
+    held = sum(v.holds is True for v in result.verdicts)
+    failed = sum(v.holds is False for v in result.verdicts)
+    print(f"{len(result.stats)} runs: {held} claims reproduced, {failed} not -> {result.out / 'report.md'}")
+    return EXIT_OK
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="esn-fmu",
@@ -231,6 +241,13 @@ def make_parser() -> argparse.ArgumentParser:
     p_rep.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out")
     p_rep.add_argument("--quiet", action="store_true", help="no progress bar")
     p_rep.set_defaults(func=_cmd_reproduce)
+
+    p_report = sub.add_parser("report", help="redraw the figures and the claims report from existing runs",
+                              description="Rebuild statistics, figures, claims and report.md from the runs of an "
+                              "earlier 'esn-fmu reproduce', without simulating again.")
+    p_report.add_argument("--only", nargs="+", metavar="SCENARIO", help="only these scenarios")
+    p_report.add_argument("--out", type=Path, default=Path("results"), help="the reproduce output directory")
+    p_report.set_defaults(func=_cmd_report)
     return parser
 
 

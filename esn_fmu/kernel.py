@@ -143,7 +143,7 @@ def _seed_step(i, k, kk, law, leak, y, y_ref, noise, u_given,
     )
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def controller_step_batch(
     k, kk, law, leak, y, y_ref, noise, u_given,
     W_rT, W_inT, x_c, x_l, w_out, P, y_window, u_window, u_f_prev,
@@ -158,7 +158,7 @@ def controller_step_batch(
         )
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def fused_block(
     k0, n_block, law, leak, y, y_prev, coeffs_before, coeffs_after, switch_step, y_ref, noise, u_given,
     W_rT, W_inT, x_c, x_l, w_out, P, y_window, u_window, u_f_prev,
@@ -189,7 +189,7 @@ def fused_block(
             y[i] = y_next
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def washout(x, W_rT, W_inT, leak, steps, scratch_h, scratch_em1, scratch_bits):
     """Run the reservoir update with zero input ``steps`` times (section 3.1), in place."""
     delta = W_inT.shape[1]

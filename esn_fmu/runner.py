@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
@@ -22,7 +23,7 @@ from .kernel import SIGNALS
 from .logs import RunDirectory, block_table, prepare_output, seed_table_arrow
 from .plants import Plant
 from .randomness import validate_seeds
-from .simulation import Engine, Simulation
+from .simulation import Block, Engine, Simulation
 
 __all__ = ["RunSummary", "run", "run_chunk", "final_window"]
 
@@ -83,19 +84,31 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
     window_start = config.steps - final_window(config.steps)
     abs_sum, count, write_s = 0.0, 0, 0.0
     writer = run_dir.part("log", chunk)
+
+    def write(block: Block) -> float:
+        t = time.perf_counter()
+        writer.write(block_table(sim.seeds, block.k0, block.y_ref, block.signals, SIGNALS, step_size))
+        return time.perf_counter() - t
+
+    # the log is written in a background thread while the (GIL-free) kernel computes the next block;
+    # at most one block waits, so memory stays at two blocks of one chunk
+    pending: Future[float] | None = None
     try:
-        for block in sim.blocks(block_steps):
-            t = time.perf_counter()
-            writer.write(block_table(sim.seeds, block.k0, block.y_ref, block.signals, SIGNALS, step_size))
-            write_s += time.perf_counter() - t
-            lo = max(window_start - block.k0, 0)
-            if lo < block.n_steps:
-                err = np.abs(block.y_ref[None, lo:] - block.signals[:, 0, lo:])
-                finite = np.isfinite(err)
-                abs_sum += float(err[finite].sum())
-                count += int(finite.sum())
-            if progress is not None:
-                progress(sim.n_seeds * block.n_steps)
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="esn-fmu-writer") as pool:
+            for block in sim.blocks(block_steps):
+                if pending is not None:
+                    write_s += pending.result()
+                pending = pool.submit(write, block)
+                lo = max(window_start - block.k0, 0)
+                if lo < block.n_steps:
+                    err = np.abs(block.y_ref[None, lo:] - block.signals[:, 0, lo:])
+                    finite = np.isfinite(err)
+                    abs_sum += float(err[finite].sum())
+                    count += int(finite.sum())
+                if progress is not None:
+                    progress(sim.n_seeds * block.n_steps)
+            if pending is not None:
+                write_s += pending.result()
     except BaseException:
         writer.abort()
         raise
@@ -189,6 +202,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         elapsed_s=time.perf_counter() - started,
         write_s=sum(r.write_s for r in results),
     )
-    run_dir.finish("complete", n_diverged=summary.n_diverged, final_mean_abs_error=summary.final_mean_abs_error)
+    run_dir.finish("complete", n_diverged=summary.n_diverged, final_mean_abs_error=summary.final_mean_abs_error,
+                   elapsed_s=summary.elapsed_s, write_s=summary.write_s)
     logger.info(summary.line(config))
     return summary

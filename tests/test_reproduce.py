@@ -74,3 +74,18 @@ def test_scenarios_lists_every_run(run_cli):
     assert result.returncode == 0
     for run_id in RUNS:
         assert run_id in result.stdout
+
+
+def test_report_redraws_from_existing_runs_without_simulating(reproduction, run_cli):
+    out, _ = reproduction
+    (out / "report.md").unlink()
+    for figure in (out / "figures").iterdir():
+        figure.unlink()
+    result = run_cli("report", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert (out / "report.md").is_file() and len(list((out / "figures").iterdir())) == len(SCENARIOS)
+
+
+def test_report_on_a_directory_without_runs_exits_2(run_cli, tmp_path):
+    result = run_cli("report", "--out", str(tmp_path))
+    assert result.returncode == 2 and "reproduce" in result.stderr
