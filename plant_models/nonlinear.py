@@ -44,15 +44,13 @@ class NonlinearCoefficients:
     q: float
 
     def __post_init__(self) -> None:
-        from esn_fmu.errors import ConfigError
-
         if not self.c > 0:
-            raise ConfigError(f"plant coefficient c={self.c!r}: must be > 0")
+            _config_error(f"plant coefficient c={self.c!r}: must be > 0")
         if not self.b > 0:
-            raise ConfigError(f"plant coefficient b={self.b!r}: must be > 0 (it is a denominator)")
+            _config_error(f"plant coefficient b={self.b!r}: must be > 0 (it is a denominator)")
         for name in ("a", "g", "q"):
             if not np.isfinite(getattr(self, name)):
-                raise ConfigError(f"plant coefficient {name}={getattr(self, name)!r}: must be finite")
+                _config_error(f"plant coefficient {name}={getattr(self, name)!r}: must be finite")
 
     def as_array(self) -> np.ndarray:
         """The coefficients as ``[c, a, b, g, q]`` for the compiled kernels."""
@@ -110,12 +108,10 @@ class PlantSpec:
     switch_step: int | None = None
 
     def __post_init__(self) -> None:
-        from esn_fmu.errors import ConfigError
-
         if (self.after is None) != (self.switch_step is None):
-            raise ConfigError(f"plant {self.name!r}: 'after' and 'switch_step' go together")
+            _config_error(f"plant {self.name!r}: 'after' and 'switch_step' go together")
         if self.switch_step is not None and self.switch_step < 0:
-            raise ConfigError(f"plant {self.name!r}: switch_step={self.switch_step!r} must be >= 0")
+            _config_error(f"plant {self.name!r}: switch_step={self.switch_step!r} must be >= 0")
 
     def coefficient_table(self) -> tuple[np.ndarray, np.ndarray, int]:
         """``(before, after, switch_step)`` arrays for the kernels (never switches if no ``after``)."""
@@ -153,12 +149,18 @@ def builtin_plant_names() -> tuple[str, ...]:
 
 def builtin_plant_spec(name: str, *, switch_step: int = 2000) -> PlantSpec:
     """The paper's plants by name: ``nonlinear1``, ``nonlinear2`` or ``switching``."""
-    from esn_fmu.errors import ConfigError
-
     if name == "nonlinear1":
         return PlantSpec(name=name, before=NONLINEAR_1)
     if name == "nonlinear2":
         return PlantSpec(name=name, before=NONLINEAR_2)
     if name == "switching":
         return PlantSpec(name=name, before=NONLINEAR_1, after=NONLINEAR_2, switch_step=switch_step)
-    raise ConfigError(f"unknown plant {name!r}: choose one of {', '.join(builtin_plant_names())}")
+    _config_error(f"unknown plant {name!r}: choose one of {', '.join(builtin_plant_names())}")
+    raise AssertionError  # unreachable
+
+
+def _config_error(message: str) -> None:
+    """Raise esn-fmu's ConfigError (imported here: esn_fmu imports this module)."""
+    from esn_fmu.errors import ConfigError
+
+    raise ConfigError(message)

@@ -1,0 +1,57 @@
+/* The interface between the FMI framework (fmi2_plant.c / fmi3_plant.c) and one plant model.
+ *
+ * A model keeps every variable as a double in `r[]` at a fixed offset (the generated
+ * `variables.h` names the offsets and maps each value reference to an offset and a length,
+ * so FMI 3 arrays and FMI 2 scalars share one layout).  Discrete-time plants implement
+ * model_do_step; continuous-time plants implement model_derivatives (and model_do_step
+ * integrates them for co-simulation).
+ */
+#ifndef ESN_FMU_MODEL_H
+#define ESN_FMU_MODEL_H
+
+#include <stddef.h>
+
+#define MODEL_OK 0
+#define MODEL_WARNING 1
+#define MODEL_DISCARD 2
+#define MODEL_ERROR 3
+
+typedef struct {
+    unsigned int vr;  /* value reference */
+    size_t offset;    /* first element in r[] */
+    size_t count;     /* number of elements (1 for scalars) */
+    int settable;     /* 1 for inputs and tunable/fixed parameters */
+} VariableInfo;
+
+typedef struct ModelInstance {
+    double *r;        /* every variable, N_REALS doubles */
+    long steps;       /* communication steps taken since initialisation */
+    double time;
+    int is_model_exchange;
+    void (*log)(struct ModelInstance *m, int status, const char *category, const char *message);
+    void *framework;  /* owned by the framework */
+} ModelInstance;
+
+/* provided by the model */
+extern const size_t N_REALS;
+extern const size_t N_STATES;
+extern const char *MODEL_GUID;
+extern const double START_VALUES[];
+int model_do_step(ModelInstance *m, double t, double h);
+void model_get_states(const ModelInstance *m, double *x);
+void model_set_states(ModelInstance *m, const double *x);
+void model_derivatives(ModelInstance *m, double *dx);
+void model_outputs(ModelInstance *m);
+
+/* provided by the generated variables.h */
+extern const VariableInfo VARIABLES[];
+extern const size_t N_VARIABLES;
+extern const unsigned int TIME_VR;
+
+/* helpers shared by both frameworks */
+const VariableInfo *find_variable(unsigned int vr);
+void model_reset(ModelInstance *m);
+char *copy_string(const char *s);
+void rk4_step(ModelInstance *m, double h);
+
+#endif

@@ -1,0 +1,43 @@
+/* A test plant that fails on purpose:  y_{k+1} = a y_k + u[0] + u[1].
+ *
+ * At communication step `fail_step` (never if negative) it fails according to `fail_mode`:
+ * 1 doStep returns an error, 2 doStep returns discard, 3 the output becomes NaN,
+ * 4 doStep dereferences a null pointer (a segfault, for crash-isolation tests).
+ */
+#include <math.h>
+
+#include "model.h"
+#include "variables.h"
+
+const size_t N_STATES = 0;
+
+int model_do_step(ModelInstance *m, double t, double h) {
+    (void)t; (void)h;
+    double *r = m->r;
+    if (r[OFF_fail_step] >= 0 && (double)m->steps == r[OFF_fail_step]) {
+        switch ((int)r[OFF_fail_mode]) {
+            case 1:
+                m->log(m, MODEL_ERROR, "logStatusError", "faulty plant: failing on purpose");
+                return MODEL_ERROR;
+            case 2:
+                m->log(m, MODEL_DISCARD, "logStatusDiscard", "faulty plant: discarding on purpose");
+                return MODEL_DISCARD;
+            case 3:
+                r[OFF_y] = NAN;
+                return MODEL_OK;
+            case 4:
+                *(volatile int *)0 = 1;
+                return MODEL_ERROR;
+            default:
+                break;
+        }
+    }
+    r[OFF_y] = r[OFF_a] * r[OFF_y] + r[OFF_u] + r[OFF_u + 1];
+    m->log(m, MODEL_OK, "logEvents", "faulty plant: step done");
+    return MODEL_OK;
+}
+
+void model_get_states(const ModelInstance *m, double *x) { (void)m; (void)x; }
+void model_set_states(ModelInstance *m, const double *x) { (void)m; (void)x; }
+void model_derivatives(ModelInstance *m, double *dx) { (void)m; (void)dx; }
+void model_outputs(ModelInstance *m) { (void)m; }
