@@ -60,6 +60,19 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     h.add_argument("--prior-mean", type=float, help="TESN prior input mean (default 1.0)")
     h.add_argument("--prior-std", type=float, help="TESN prior input std (default 0.3)")
     h.add_argument("--prior-steps", type=int, help="TESN prior length (default 100)")
+    f = p.add_argument_group("FMU plant (instead of --plant)")
+    f.add_argument("--fmu", type=Path, help="an FMI 2.0 / 3.0 FMU to control (see 'esn-fmu inspect')")
+    f.add_argument("--input", default=None, help="FMU variable that receives u_bar (default u; FMI 3 elements as u[0])")
+    f.add_argument("--output", default=None, help="FMU variable read as y (default y)")
+    f.add_argument("--step-size", type=float, help="communication step h (default 1.0)")
+    f.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="set a parameter or start value before initialisation (repeatable; arrays as a,b,c)")
+    f.add_argument("--interface", choices=("auto", "cs", "me"), default=None,
+                   help="co-simulation, model exchange (fmpy's CVode), or auto (default)")
+    f.add_argument("--output-scale", type=float, help="y = scale * y_fmu + offset (default 1)")
+    f.add_argument("--output-offset", type=float, help="(default 0)")
+    f.add_argument("--input-scale", type=float, help="u_fmu = scale * u_bar + offset (default 1)")
+    f.add_argument("--input-offset", type=float, help="(default 0)")
     o = p.add_argument_group("output")
     o.add_argument("--out", type=Path, required=True, help="new run directory (Parquet dataset)")
     o.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
@@ -86,6 +99,7 @@ def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
             data = tomllib.loads(args.config.read_text())
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise ConfigError(f"config file {str(args.config)!r} is not valid TOML: {exc}") from exc
+    args._fmu_table = data.pop("fmu", None)
     seeds_spec = data.pop("seeds", None)
     seed_start = data.pop("seed_start", 0)
     controller = dict(data.pop("controller", {}))
@@ -157,16 +171,82 @@ def _reference_from_args(args: argparse.Namespace, table: dict[str, Any] | None)
     raise ConfigError(f"unknown reference {name!r}: choose one of {', '.join(reference_names())} or a CSV / Parquet file")
 
 
+def _parse_params(items: Sequence[str]) -> dict[str, Any]:
+    params: dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name.strip():
+            raise ConfigError(f"--param {item!r}: expected NAME=VALUE (arrays as NAME=a,b,c)")
+        try:
+            values = [float(x) for x in text.split(",")]
+        except ValueError:
+            raise ConfigError(f"--param {item!r}: {text!r} is not a number or a comma-separated list") from None
+        params[name.strip()] = values[0] if len(values) == 1 else tuple(values)
+    return params
+
+
+def build_fmu_config(args: argparse.Namespace, table: dict[str, Any] | None = None):
+    """The FMU plant of a run from ``--fmu`` and its flags (or the TOML ``[fmu]`` table), or ``None``."""
+    from .fmu import FmuPlantConfig
+
+    data = dict(table or {})
+    if args.fmu is not None:
+        data["path"] = args.fmu
+    fmu_flags = {"input": args.input, "output": args.output, "step_size": args.step_size,
+                 "interface": args.interface, "output_scale": args.output_scale,
+                 "output_offset": args.output_offset, "input_scale": args.input_scale,
+                 "input_offset": args.input_offset}
+    if "path" not in data:
+        given = [f"--{k.replace('_', '-')}" for k, v in fmu_flags.items() if v is not None] + (
+            ["--param"] if args.param else [])
+        if given:
+            raise ConfigError(f"{', '.join(given)} need --fmu")
+        return None
+    data.update({k: v for k, v in fmu_flags.items() if v is not None})
+    params = dict(data.pop("parameters", {}) or {})
+    params.update(_parse_params(args.param))
+    try:
+        return FmuPlantConfig(**{**data, "path": Path(data["path"]), "parameters": params})
+    except TypeError as exc:
+        raise ConfigError(f"[fmu] table: {exc}") from exc
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .runner import run
 
     config, seeds = build_run_config(args)
+    fmu = build_fmu_config(args, getattr(args, "_fmu_table", None))
+    if fmu is not None and args.plant is not None:
+        raise ConfigError("--plant and --fmu exclude each other")
     total = len(seeds) * config.steps
     with tqdm(total=total, unit="seed-step", unit_scale=True, disable=args.quiet or None,
               desc=f"{config.method.value} x {len(seeds)} seeds", file=sys.stderr) as bar:
         summary = run(config, seeds, args.out, overwrite=args.overwrite, chunk_size=args.chunk_size,
-                      engine=args.engine, progress=bar.update)
-    print(summary.line(config))
+                      engine=args.engine, progress=bar.update, fmu=fmu)
+    print(summary.line(config) if fmu is None else summary.line(config).replace(
+        f"on {config.plant.name}", f"on {fmu.path.name}"))
+    return EXIT_OK
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from .fmu import describe_fmu
+
+    print(describe_fmu(args.fmu))
+    return EXIT_OK
+
+
+def _cmd_build_fmus(args: argparse.Namespace) -> int:
+    from fmpy.validation import validate_fmu
+
+    from plant_models.fmus import MODELS, build_fmu
+
+    for name in MODELS:
+        for version in (2, 3):
+            path = build_fmu(name, version, out=args.out, force=args.force)
+            problems = validate_fmu(str(path))
+            if problems:
+                raise EsnFmuError(f"{path} does not validate: {'; '.join(problems)}")
+            print(path)
     return EXIT_OK
 
 
@@ -227,6 +307,19 @@ def make_parser() -> argparse.ArgumentParser:
                            description="Run one method on a plant for many seeds; write a Parquet dataset.")
     _add_run_arguments(p_run)
     p_run.set_defaults(func=_cmd_run)
+
+    p_inspect = sub.add_parser("inspect", help="list an FMU's interfaces, inputs, outputs and parameters",
+                               description="Show an FMU's FMI version, interfaces and variables (causality, "
+                               "variability, type, start value).")
+    p_inspect.add_argument("fmu", type=Path, help="the .fmu file")
+    p_inspect.set_defaults(func=_cmd_inspect)
+
+    p_build = sub.add_parser("build-fmus", help="build the paper's plants (and test plants) as FMI 2 / 3 FMUs",
+                             description="Compile plant_models/fmu/ into FMI 2.0 and 3.0 FMUs (cached; validated "
+                             "with fmpy.validation) and print their paths.")
+    p_build.add_argument("--out", type=Path, default=None, help="write the .fmu files here instead of the cache")
+    p_build.add_argument("--force", action="store_true", help="rebuild even if cached")
+    p_build.set_defaults(func=_cmd_build_fmus)
 
     p_scen = sub.add_parser("scenarios", help="list the paper's experiments and their runs",
                             description="List the named scenarios (the paper's figures) and the runs they need.")

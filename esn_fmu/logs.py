@@ -163,6 +163,8 @@ class RunDirectory:
             b"esn_fmu.config": json.dumps(manifest["config"]).encode(),
             b"esn_fmu.version": str(manifest["version"]).encode(),
         }
+        if "fmu" in manifest:
+            self._metadata[b"esn_fmu.fmu"] = json.dumps(manifest["fmu"]).encode()
 
     @classmethod
     def create(cls, path: Path, manifest: dict[str, Any], *, overwrite: bool = False) -> "RunDirectory":

@@ -12,18 +12,21 @@ import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
 from . import __version__
 from .config import RunConfig
-from .errors import ConfigError
+from .errors import ConfigError, EsnFmuError, RunError
 from .kernel import SIGNALS
 from .logs import RunDirectory, block_table, prepare_output, seed_table_arrow
 from .plants import Plant
 from .randomness import validate_seeds
 from .simulation import Block, Engine, Simulation
+
+if TYPE_CHECKING:
+    from .fmu import FmuPlantConfig
 
 __all__ = ["RunSummary", "run", "run_chunk", "final_window"]
 
@@ -93,20 +96,26 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
     # the log is written in a background thread while the (GIL-free) kernel computes the next block;
     # at most one block waits, so memory stays at two blocks of one chunk
     pending: Future[float] | None = None
+    failure: EsnFmuError | None = None
     try:
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="esn-fmu-writer") as pool:
-            for block in sim.blocks(block_steps):
-                if pending is not None:
-                    write_s += pending.result()
-                pending = pool.submit(write, block)
-                lo = max(window_start - block.k0, 0)
-                if lo < block.n_steps:
-                    err = np.abs(block.y_ref[None, lo:] - block.signals[:, 0, lo:])
-                    finite = np.isfinite(err)
-                    abs_sum += float(err[finite].sum())
-                    count += int(finite.sum())
-                if progress is not None:
-                    progress(sim.n_seeds * block.n_steps)
+            try:
+                for block in sim.blocks(block_steps):
+                    if pending is not None:
+                        write_s += pending.result()
+                    pending = pool.submit(write, block)
+                    lo = max(window_start - block.k0, 0)
+                    if lo < block.n_steps:
+                        err = np.abs(block.y_ref[None, lo:] - block.signals[:, 0, lo:])
+                        finite = np.isfinite(err)
+                        abs_sum += float(err[finite].sum())
+                        count += int(finite.sum())
+                    if progress is not None:
+                        progress(sim.n_seeds * block.n_steps)
+            except EsnFmuError as exc:  # the plant failed mid-run: keep the rows logged so far
+                if isinstance(exc, ConfigError):
+                    raise
+                failure = exc
             if pending is not None:
                 write_s += pending.result()
     except BaseException:
@@ -116,7 +125,13 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
     table = sim.seed_table()
     run_dir.write_whole("seeds", chunk, seed_table_arrow(table))
     n_div = int(table["diverged_at"].notna().sum())
-    run_dir.mark_part(chunk, {"seeds": [int(s) for s in sim.seeds], "status": "complete", "diverged": n_div})
+    record: dict[str, object] = {"seeds": [int(s) for s in sim.seeds], "status": "complete", "diverged": n_div}
+    if failure is not None:
+        record.update(status="failed", error=str(failure), steps_logged=sim.steps_done)
+    run_dir.mark_part(chunk, record)
+    if failure is not None:
+        raise RunError(f"{failure}; the log keeps steps 0 to {sim.steps_done - 1} of seeds "
+                       f"{int(sim.seeds[0])}..{int(sim.seeds[-1])} and the run is marked incomplete") from failure
     return ChunkResult(chunk, sim.n_seeds, n_div, abs_sum, count, write_s)
 
 
@@ -136,8 +151,8 @@ def check_reference(config: RunConfig) -> None:
 
 def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str | Path, *,
         overwrite: bool = False, chunk_size: int = 250, block_steps: int = 1000,
-        plant_factory: Callable[[], Plant] | None = None, engine: Engine = "auto", step_size: float = 1.0,
-        progress: Progress | None = None) -> RunSummary:
+        plant_factory: Callable[[], Plant] | None = None, fmu: "FmuPlantConfig | None" = None,
+        engine: Engine = "auto", step_size: float = 1.0, progress: Progress | None = None) -> RunSummary:
     """Run ``config`` for every seed and write the Parquet dataset at ``out``.
 
     Parameters
@@ -153,8 +168,12 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
     block_steps
         Steps per row group; bounds memory with ``chunk_size``.
     plant_factory
-        Makes a fresh plant object per chunk (for example an FMU plant); the
-        built-in ``config.plant`` is used when omitted.
+        Makes a fresh plant object per chunk; the built-in ``config.plant`` is
+        used when neither this nor ``fmu`` is given.
+    fmu
+        Drive this FMU (:class:`esn_fmu.fmu.FmuPlantConfig`) instead of
+        ``config.plant``: it is checked (a first instance is made) before
+        anything is written, extracted once, and ``step_size`` is its ``h``.
     step_size
         Communication step ``h``; the log's ``t`` column is ``k * h``.
     progress
@@ -174,6 +193,22 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
     check_reference(config)
     chunks = split_chunks(seed_array, chunk_size)
     path = prepare_output(out, overwrite=overwrite)
+    archive = None
+    if fmu is not None:
+        if plant_factory is not None:
+            raise ConfigError("give either plant_factory= or fmu=, not both")
+        from .fmu import FmuPlant, open_fmu
+
+        archive = open_fmu(fmu.path)
+        try:
+            probe = FmuPlant(fmu, archive)  # maps the variables and loads the binary
+            probe.reset(seeds=seed_array[:1])  # instantiates, sets parameters, initialises
+            probe.close()
+        except BaseException:
+            archive.close()
+            raise
+        plant_factory = lambda: FmuPlant(fmu, archive)  # noqa: E731
+        step_size = fmu.step_size
     manifest = {
         "version": __version__,
         "config": config.to_dict(),
@@ -182,6 +217,8 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         "n_chunks": len(chunks),
         "step_size": step_size,
     }
+    if fmu is not None:
+        manifest["fmu"] = fmu.to_dict()
     run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
     results = []
     try:
@@ -192,6 +229,9 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
     except BaseException as exc:
         run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
         raise
+    finally:
+        if archive is not None:
+            archive.close()
     count = sum(r.final_count for r in results)
     summary = RunSummary(
         out=path,

@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
-from typing import Iterator, Literal
+from typing import TYPE_CHECKING, Iterator, Literal
 
 import numpy as np
 import pandas as pd
@@ -29,12 +29,15 @@ from plant_models import PlantSpec
 from .config import Method, RunConfig
 from .controller import ControllerState, HyperDraws, init_controller
 from .equations import LAW_ESN_FB, LAW_FEEDBACK, LAW_FEEDFORWARD, LAW_OPEN_LOOP
-from .errors import ConfigError
+from .errors import ConfigError, EsnFmuError
 from .kernel import N_SIGNALS, SIGNALS, controller_step_batch, fused_block
 from .plants import BuiltinPlant, Plant
 from .randomness import stream, validate_seeds
 
-__all__ = ["Simulation", "Block", "Trajectory", "simulate", "FusedLoop", "StepperLoop", "Engine"]
+if TYPE_CHECKING:
+    from .fmu import FmuPlantConfig
+
+__all__ = ["Simulation", "PlantFailed", "Block", "Trajectory", "simulate", "FusedLoop", "StepperLoop", "Engine"]
 
 logger = logging.getLogger(__name__)
 
@@ -65,6 +68,19 @@ class FusedLoop:
         pass
 
 
+class PlantFailed(Exception):
+    """Raised by :meth:`StepperLoop.advance` when the plant fails at block-local step ``completed - 1``.
+
+    The rows ``0 .. completed - 1`` of the block are valid (the last one holds the input the plant
+    failed on); ``cause`` is the plant's exception.
+    """
+
+    def __init__(self, cause: BaseException, completed: int) -> None:
+        super().__init__(str(cause))
+        self.cause = cause
+        self.completed = completed
+
+
 class StepperLoop:
     """Any plant, stepped once per sample for every seed (the general stepper)."""
 
@@ -86,7 +102,12 @@ class StepperLoop:
             controller_step_batch(k0 + kk, kk, law, leak, self._y, y_ref, noise, u_given, *args, out, self._u_bar)
             # diverged seeds are frozen: their plants get zero input and their outputs are not used
             applied = np.where(state.diverged_at < 0, self._u_bar, 0.0)
-            self._y = np.asarray(self.plant.step(applied), dtype=np.float64).copy()
+            try:
+                self._y = np.asarray(self.plant.step(applied), dtype=np.float64).copy()
+            except EsnFmuError as exc:
+                if isinstance(exc, ConfigError):
+                    raise
+                raise PlantFailed(exc, kk + 1) from exc
             self._k += 1
 
     def close(self) -> None:
@@ -151,6 +172,11 @@ class Simulation:
         return len(self.seeds)
 
     @property
+    def steps_done(self) -> int:
+        """Closed-loop steps simulated (and yielded) so far."""
+        return self._k
+
+    @property
     def law(self) -> int:
         return LAWS[self.config.method]
 
@@ -186,7 +212,11 @@ class Simulation:
         return self.prior
 
     def blocks(self, block_steps: int = 1000) -> Iterator[Block]:
-        """Run the closed loop (after the prior phase, if any), yielding the log block by block."""
+        """Run the closed loop (after the prior phase, if any), yielding the log block by block.
+
+        If the plant fails mid-block, the rows up to and including the failing step are
+        yielded as a last, shorter block, then the plant's error is raised.
+        """
         if block_steps < 1:
             raise ConfigError(f"block_steps={block_steps!r}: must be >= 1")
         if self._k != 0:
@@ -204,7 +234,13 @@ class Simulation:
                 noise = np.stack([g.standard_normal(n) for g in self._noise]) * ctrl.noise_std
                 out = np.empty((self.n_seeds, N_SIGNALS, n))
                 y_ref = self.y_ref[k0 : k0 + n + delta]
-                self.loop.advance(self.state, law, leak, k0, n, y_ref, noise, empty, out)
+                try:
+                    self.loop.advance(self.state, law, leak, k0, n, y_ref, noise, empty, out)
+                except PlantFailed as failure:
+                    done = failure.completed
+                    self._k += done
+                    yield Block(k0=k0, y_ref=y_ref[:done].copy(), signals=out[:, :, :done].copy())
+                    raise failure.cause
                 self._k += n
                 yield Block(k0=k0, y_ref=y_ref[:n].copy(), signals=out)
         finally:
@@ -262,11 +298,12 @@ class Trajectory:
         return pd.DataFrame(data)
 
 
-def simulate(config: RunConfig, seeds, *, plant: Plant | None = None, engine: Engine = "auto",
-             block_steps: int = 1000) -> Trajectory:
+def simulate(config: RunConfig, seeds, *, plant: Plant | None = None, fmu: "FmuPlantConfig | None" = None,
+             engine: Engine = "auto", block_steps: int = 1000) -> Trajectory:
     """Run ``config`` for ``seeds`` and keep everything in memory.
 
-    For large runs use :func:`esn_fmu.run`, which streams to Parquet instead.
+    For large runs use :func:`esn_fmu.run`, which streams to Parquet instead.  ``fmu``
+    drives an FMU plant (:class:`esn_fmu.fmu.FmuPlantConfig`) instead of ``config.plant``.
 
     Examples
     --------
@@ -274,6 +311,12 @@ def simulate(config: RunConfig, seeds, *, plant: Plant | None = None, engine: En
     >>> bool(np.isfinite(traj.signals["y"]).all())
     True
     """
+    if fmu is not None:
+        from .fmu import FmuPlant
+
+        if plant is not None:
+            raise ConfigError("give either plant= or fmu=, not both")
+        plant = FmuPlant(fmu)
     sim = Simulation(config, seeds, plant=plant, engine=engine)
     sim.prior_phase()
     blocks = list(sim.blocks(block_steps))
