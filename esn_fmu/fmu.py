@@ -254,7 +254,8 @@ def _resolve(archive: FmuArchive, name: str, role: str) -> _Mapped:
             raise FmuConfigError(f"FMU {archive.name}: {role} {name!r}: index {index} is out of range "
                                  f"(array of {size}, indices are 0-based)")
         return _Mapped(name, var, var.valueReference, size, index)
-    close = difflib.get_close_matches(name, list(archive.variables), n=5, cutoff=0.5)
+    lowered = {n.lower(): n for n in archive.variables}
+    close = [lowered[n] for n in difflib.get_close_matches(name.lower(), list(lowered), n=5, cutoff=0.5)]
     hint = f"; close matches: {', '.join(close)}" if close else ""
     raise FmuConfigError(f"FMU {archive.name} has no variable {name!r} for the {role}{hint}")
 
@@ -507,11 +508,7 @@ class FmuPlant:
     def reset(self, *, seeds: np.ndarray) -> np.ndarray:
         """Free any previous instances and start one instance per seed at rest (``t_0``)."""
         self._free_instances()
-        n = len(seeds)
-        if self._interface.canBeInstantiatedOnlyOncePerProcess and n > 1:
-            raise FmuConfigError(
-                f"FMU {self.archive.name} can be instantiated only once per process, but {n} seeds need "
-                f"{n} instances: run one seed per process (--isolate with --chunk-size 1)")
+        self.check_batch_size(len(seeds))
         self._k = 0
         for i, seed in enumerate(seeds):
             try:
@@ -525,6 +522,13 @@ class FmuPlant:
         if self.model_exchange:
             self._solvers = [self._make_solver(c) for c in self._instances]
         return self._read_outputs()
+
+    def check_batch_size(self, n: int) -> None:
+        """Refuse ``n > 1`` instances of an FMU that can be instantiated only once per process."""
+        if self._interface.canBeInstantiatedOnlyOncePerProcess and n > 1:
+            raise FmuConfigError(
+                f"FMU {self.archive.name} can be instantiated only once per process, but {n} seeds need "
+                f"{n} instances: run one seed per process (--isolate with --chunk-size 1)")
 
     def _instantiate(self, name: str) -> c_void_p:
         a, lib = self.archive, self.lib

@@ -202,8 +202,11 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         archive = open_fmu(fmu.path)
         try:
             probe = FmuPlant(fmu, archive)  # maps the variables and loads the binary
-            probe.reset(seeds=seed_array[:1])  # instantiates, sets parameters, initialises
-            probe.close()
+            try:
+                probe.check_batch_size(max(len(c) for c in chunks))
+                probe.reset(seeds=seed_array[:1])  # instantiates, sets parameters, initialises
+            finally:
+                probe.close()
         except BaseException:
             archive.close()
             raise

@@ -1,0 +1,282 @@
+"""FMU plants: the paper's plants as FMI 2 / 3 FMUs behave like the built-in ones, and bad FMUs are refused."""
+
+from __future__ import annotations
+
+import logging
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from esn_fmu import FMUError, RunConfig, Step, check_plant, simulate
+from esn_fmu.fmu import FmuConfigError, FmuPlant, FmuPlantConfig, _resolve
+from esn_fmu.kernel import SIGNALS
+from esn_fmu.logs import read_log, read_manifest
+from esn_fmu.runner import run
+from plant_models import builtin_plant_spec
+from plant_models.fmus import MODELS, build_fmu
+
+VERSIONS = (2, 3)
+METHODS = ("esn+fb", "esn", "tesn", "fb")
+
+
+@pytest.fixture(scope="session")
+def fmus() -> dict[tuple[str, int], Path]:
+    return {(name, v): build_fmu(name, v) for name in MODELS for v in VERSIONS}
+
+
+def rewrite(src: Path, dst: Path, *, xml=None, drop=lambda name: False) -> Path:
+    """A copy of the FMU ``src`` with its model description edited and some entries dropped."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for info in zin.infolist():
+            if drop(info.filename):
+                continue
+            data = zin.read(info)
+            if info.filename == "modelDescription.xml" and xml is not None:
+                data = xml(data.decode()).encode()
+            zout.writestr(info, data)
+    return dst
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("name", list(MODELS))
+def test_every_built_fmu_validates(fmus, name, version):
+    assert validate_fmu(str(fmus[name, version])) == []
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("method", METHODS)
+def test_the_paper_plant_as_an_fmu_gives_the_built_in_trajectories(fmus, method, version):
+    cfg = RunConfig(method=method, steps=2000)
+    builtin = simulate(cfg, range(3))
+    fmu = simulate(cfg, range(3), fmu=FmuPlantConfig(path=fmus["nonlinear_plant", version]))
+    for name in SIGNALS:
+        np.testing.assert_allclose(fmu.signals[name], builtin.signals[name], rtol=0, atol=1e-9, err_msg=name)
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_the_switching_plant_is_the_fmu_with_a_switch_step(fmus, version):
+    cfg = RunConfig(method="esn+fb", steps=1200, plant=builtin_plant_spec("switching", switch_step=600))
+    builtin = simulate(cfg, range(2))
+    fmu = simulate(cfg, range(2), fmu=FmuPlantConfig(path=fmus["nonlinear_plant", version],
+                                                    parameters={"switch_step": 600}))
+    np.testing.assert_allclose(fmu.signals["y"], builtin.signals["y"], rtol=0, atol=1e-9)
+
+
+def test_fmi3_array_parameters_are_set_whole_or_by_element(fmus):
+    nonlinear_2 = (1.0, 8.0, 7.0, 9.0, 3.0)
+    cfg = RunConfig(method="fb", steps=300, plant=builtin_plant_spec("nonlinear2"))
+    builtin = simulate(cfg, [0])
+    whole = simulate(cfg, [0], fmu=FmuPlantConfig(path=fmus["nonlinear_plant", 3], parameters={"before": nonlinear_2}))
+    np.testing.assert_allclose(whole.signals["y"], builtin.signals["y"], atol=1e-9)
+    by_element = {f"before[{i}]": v for i, v in enumerate(nonlinear_2)}
+    for version in VERSIONS:  # FMI 2 names the elements before[0] ... (structured naming)
+        one = simulate(cfg, [0], fmu=FmuPlantConfig(path=fmus["nonlinear_plant", version], parameters=by_element))
+        np.testing.assert_allclose(one.signals["y"], builtin.signals["y"], atol=1e-9)
+
+
+def test_an_fmi3_array_element_can_be_the_input(fmus):
+    for element in ("u[0]", "u[1]"):
+        plant = FmuPlant(FmuPlantConfig(path=fmus["faulty", 3], input=element))
+        plant.reset(seeds=np.arange(1))
+        assert plant.step(np.array([2.0]))[0] == 2.0  # y = 0.5 * 0 + u[0] + u[1]
+        plant.close()
+
+
+@pytest.mark.parametrize("interface", ["cs", "me"])
+@pytest.mark.parametrize("version", VERSIONS)
+def test_check_plant_passes_for_every_fmu_plant(fmus, version, interface):
+    check_plant(FmuPlant(FmuPlantConfig(path=fmus["tank", version], step_size=0.1, interface=interface)))
+    if interface == "cs":
+        check_plant(FmuPlant(FmuPlantConfig(path=fmus["nonlinear_plant", version])))
+        check_plant(FmuPlant(FmuPlantConfig(path=fmus["faulty", version], input="u[0]")))
+
+
+@pytest.mark.parametrize("interface", ["cs", "me"])
+@pytest.mark.parametrize("version", VERSIONS)
+def test_esn_fb_controls_the_continuous_tank_to_a_step(fmus, version, interface):
+    cfg = RunConfig(method="esn+fb", reference=Step(level=1.0), steps=3000)
+    traj = simulate(cfg, range(2), fmu=FmuPlantConfig(path=fmus["tank", version], step_size=0.1, interface=interface))
+    assert np.abs(traj.error[:, -300:]).mean() < 0.02
+    assert traj.signals["u_bar"][:, -300:].mean() == pytest.approx(0.5, abs=0.02)  # k_in u = k_out sqrt(1)
+
+
+def test_model_exchange_and_co_simulation_agree_on_the_tank(fmus):
+    u = np.full(2, 0.3)
+    ys = {}
+    for interface in ("cs", "me"):
+        plant = FmuPlant(FmuPlantConfig(path=fmus["tank", 2], step_size=0.1, interface=interface))
+        plant.reset(seeds=np.arange(2))
+        for _ in range(50):
+            y = plant.step(u)
+        ys[interface] = y
+        plant.close()
+    np.testing.assert_allclose(ys["cs"], ys["me"], rtol=1e-5)
+
+
+def test_a_solver_failure_in_model_exchange_is_raised_not_swallowed(fmus):
+    plant = FmuPlant(FmuPlantConfig(path=fmus["tank", 2], step_size=0.1, interface="me", parameters={"area": 0.0}))
+    plant.reset(seeds=np.arange(1))
+    with pytest.raises(FMUError, match=r"tank-fmi2.fmu: the model-exchange solver failed at step 0, t = 0"):
+        plant.step(np.array([0.5]))
+    plant.close()
+
+
+def test_fmu_log_messages_go_to_python_logging(fmus, caplog):
+    plant = FmuPlant(FmuPlantConfig(path=fmus["faulty", 2], input="u[0]", parameters={"fail_step": 1}))
+    plant.reset(seeds=np.arange(1))
+    with caplog.at_level(logging.DEBUG, logger="esn_fmu.fmu"):
+        plant.step(np.array([1.0]))
+        with pytest.raises(FMUError):
+            plant.step(np.array([1.0]))
+    plant.close()
+    messages = [r.getMessage() for r in caplog.records if r.name == "esn_fmu.fmu"]
+    assert any("faulty plant: step done" in m for m in messages)
+    assert any("failing on purpose" in m and r.levelno == logging.ERROR for m, r in zip(messages, caplog.records))
+
+
+def test_communication_times_are_k_times_h_not_accumulated(fmus):
+    h = 0.1  # 0.1 is not exact in binary: accumulating it drifts, k * h does not
+    plant = FmuPlant(FmuPlantConfig(path=fmus["tank", 3], step_size=h))
+    plant.reset(seeds=np.arange(1))
+    for _ in range(1000):
+        plant.step(np.array([0.1]))
+    time = plant._read(plant._instances[0], _resolve(plant.archive, "time", "time"))
+    assert time[0] == 1000 * h
+    plant.close()
+
+
+# ---- bad FMUs: a clear error before any step, and nothing written ----------------------------
+
+
+def bad_fmus(fmus, tmp: Path) -> dict[str, tuple[Path, dict, str]]:
+    nl2 = fmus["nonlinear_plant", 2]
+    (tmp / "not-a-zip.fmu").write_text("hello")
+    return {
+        "missing file": (tmp / "missing.fmu", {}, "does not exist"),
+        "not a zip": (tmp / "not-a-zip.fmu", {}, "not a zip archive"),
+        "no model description": (rewrite(nl2, tmp / "nomd.fmu", drop=lambda n: n == "modelDescription.xml"), {},
+                                 "no modelDescription.xml"),
+        "no binary": (rewrite(nl2, tmp / "nobin.fmu", drop=lambda n: n.startswith("binaries/")), {},
+                      "no binary for this platform"),
+        "no interface": (rewrite(nl2, tmp / "noif.fmu", xml=lambda s: "\n".join(
+            l for l in s.splitlines() if "<CoSimulation" not in l)), {}, "neither co-simulation nor model exchange"),
+        "unknown input": (nl2, {"input": "uu"}, "no variable 'uu' for the input; close matches: u"),
+        "unknown output": (nl2, {"output": "Y"}, "no variable 'Y' for the output; close matches: y"),
+        "input of wrong causality": (nl2, {"input": "y_prev"}, "input 'y_prev' has causality 'local'"),
+        "output of wrong causality": (nl2, {"output": "u"}, "output 'u' has causality 'input'"),
+        "output of wrong type": (rewrite(nl2, tmp / "inttype.fmu", xml=lambda s: s.replace(
+            '<ScalarVariable name="y" valueReference="1" causality="output" variability="continuous" '
+            'initial="exact" description="plant output y[k]"><Real start="0.0"/>',
+            '<ScalarVariable name="y" valueReference="1" causality="output" variability="discrete" '
+            'initial="exact" description="plant output y[k]"><Integer start="0"/>')), {}, "has type Integer"),
+        "parameter that cannot be set": (fmus["tank", 2], {"parameters": {"y": 1.0}},
+                                         "'y' (causality output, variability continuous, initial calculated) cannot be set"),
+        "unknown parameter": (nl2, {"parameters": {"swich_step": 3.0}}, "close matches: switch_step"),
+        "array of the wrong length": (fmus["nonlinear_plant", 3], {"parameters": {"before": (1.0, 2.0)}},
+                                      "takes 5 value(s), got 2"),
+        "element out of range": (fmus["faulty", 3], {"input": "u[2]"}, "index 2 is out of range"),
+        "once per process": (rewrite(nl2, tmp / "once.fmu", xml=lambda s: s.replace(
+            'canBeInstantiatedOnlyOncePerProcess="false"', 'canBeInstantiatedOnlyOncePerProcess="true"')), {},
+            "only once per process"),
+    }
+
+
+CASES = ["missing file", "not a zip", "no model description", "no binary", "no interface", "unknown input",
+         "unknown output", "input of wrong causality", "output of wrong causality", "output of wrong type",
+         "parameter that cannot be set", "unknown parameter", "array of the wrong length", "element out of range",
+         "once per process"]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_a_bad_fmu_is_refused_before_any_step_and_nothing_is_written(fmus, tmp_path, case):
+    path, kwargs, message = bad_fmus(fmus, tmp_path)[case]
+    with pytest.raises(FmuConfigError) as info:
+        run(RunConfig(method="fb", steps=20), range(3), tmp_path / "out", fmu=FmuPlantConfig(path=path, **kwargs))
+    assert message in str(info.value)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("case", ["no binary", "unknown input", "parameter that cannot be set"])
+def test_the_cli_exits_2_for_a_bad_fmu(fmus, tmp_path, run_cli, case):
+    path, kwargs, message = bad_fmus(fmus, tmp_path)[case]
+    args = ["run", "--fmu", str(path), "--steps", "20", "--seeds", "2", "--out", "out"]
+    if "input" in kwargs:
+        args += ["--input", kwargs["input"]]
+    for name, value in kwargs.get("parameters", {}).items():
+        args += ["--param", f"{name}={value}"]
+    result = run_cli(*args)
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+# ---- an FMU that fails mid-run ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("mode", "what"), [(1, "doStep returned error"), (2, "doStep returned discard"),
+                                            (3, "the output 'y' is nan")])
+@pytest.mark.parametrize("version", VERSIONS)
+def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_rows_so_far(fmus, tmp_path, version, mode, what):
+    from esn_fmu import RunError
+
+    fmu = FmuPlantConfig(path=fmus["faulty", version], input="u[0]", step_size=0.5,
+                         parameters={"fail_step": 70, "fail_mode": mode})
+    with pytest.raises(RunError) as info:
+        run(RunConfig(method="fb", steps=200), range(3), tmp_path / "out", fmu=fmu, block_steps=64)
+    message = str(info.value)
+    assert f"FMU faulty-fmi{version}.fmu: {what} at step {70 if mode < 3 else 71}" in message
+    assert "t = 35" in message or "t = 35.5" in message
+    manifest = read_manifest(tmp_path / "out")
+    assert manifest["status"] == "incomplete"
+    assert manifest["parts"]["00000"]["status"] == "failed"
+    log = read_log(tmp_path / "out")
+    last = 70 if mode < 3 else 70
+    assert sorted(log["seed"].unique()) == [0, 1, 2]
+    assert log["k"].max() == last and len(log) == 3 * (last + 1)
+    assert (log["t"] == log["k"] * 0.5).all()
+
+
+def test_the_cli_exits_1_when_the_fmu_fails_mid_run(fmus, tmp_path, run_cli):
+    result = run_cli("run", "--fmu", str(fmus["faulty", 2]), "--input", "u[0]", "--param", "fail_step=30",
+                     "--method", "fb", "--steps", "100", "--seeds", "2", "--out", "out", "--quiet")
+    assert result.returncode == 1
+    assert "run failed: FMU faulty-fmi2.fmu: doStep returned error at step 30, t = 30" in result.stderr
+    assert len(read_log(tmp_path / "out")) == 2 * 31
+
+
+def test_inspect_lists_interfaces_inputs_outputs_and_parameters(fmus, run_cli):
+    result = run_cli("inspect", str(fmus["tank", 3]))
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    assert "FMI 3.0" in out and "co-simulation, model exchange" in out
+    for line in ("inputs (1):", "outputs (1):", "parameters (4):"):
+        assert line in out
+    assert "k_out" in out and "variability=tunable" in out and "start=0.5" in out
+
+
+def test_a_run_through_the_cli_with_an_fmu_writes_the_same_parquet_logs(fmus, tmp_path, run_cli):
+    result = run_cli("run", "--fmu", str(fmus["nonlinear_plant", 3]), "--input", "u", "--output", "y",
+                     "--method", "esn+fb", "--reference", "step", "--seeds", "2", "--steps", "300",
+                     "--out", "fmu", "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert "on nonlinear_plant-fmi3.fmu" in result.stdout
+    builtin = run_cli("run", "--method", "esn+fb", "--reference", "step", "--seeds", "2", "--steps", "300",
+                      "--out", "builtin", "--quiet")
+    assert builtin.returncode == 0
+    a, b = read_log(tmp_path / "fmu"), read_log(tmp_path / "builtin")
+    np.testing.assert_allclose(a["y"], b["y"], atol=1e-9)
+    assert read_manifest(tmp_path / "fmu")["fmu"]["input"] == "u"
+
+
+def test_archives_are_extracted_once_per_run(fmus, tmp_path, monkeypatch):
+    import esn_fmu.fmu as fmu_module
+
+    calls = []
+    original = fmu_module.open_fmu
+    monkeypatch.setattr(fmu_module, "open_fmu", lambda p: calls.append(p) or original(p))
+    run(RunConfig(method="fb", steps=20), range(6), tmp_path / "out", chunk_size=2,
+        fmu=FmuPlantConfig(path=fmus["nonlinear_plant", 2]))
+    assert len(calls) == 1
