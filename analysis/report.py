@@ -19,6 +19,8 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
 import esn_fmu
 from esn_fmu.errors import OutputError
@@ -27,6 +29,7 @@ from esn_fmu.runner import run
 from esn_fmu.scenarios import RUNS, SCENARIOS, runs_for
 
 from .claims import INITIAL, THRESHOLDS, Verdict, evaluate_claims
+from .discussion import discussion_distances, draw_discussion_inputs, ordering_verdicts
 from .figures import draw_scenario
 from .loading import SeedStats, seed_stats
 from .metrics import band_width, feedback_share, final_window, settling_step, window_mae
@@ -41,6 +44,7 @@ class Reproduction:
     out: Path
     n_seeds: int
     elapsed: dict[str, float] = field(default_factory=dict)
+    distances: pd.DataFrame = field(default_factory=pd.DataFrame)
     stats: dict[str, SeedStats] = field(default_factory=dict)
     verdicts: list[Verdict] = field(default_factory=list)
     figures: dict[str, Path] = field(default_factory=dict)
@@ -102,6 +106,15 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
         result.figures[name] = path
     result.timings["figures_s"] = time.perf_counter() - t
     result.verdicts = evaluate_claims(result.stats)
+    t = time.perf_counter()
+    result.distances = discussion_distances(out, rng=np.random.default_rng(0), n_boot=100)
+    if not result.distances.empty:
+        result.distances.to_csv(out / "discussion_distances.csv", index=False)
+        if set(result.distances["task"]) == {"step", "tracking"}:
+            fig = draw_discussion_inputs(out)
+            fig.savefig(out / "figures" / "fig_discussion_inputs.png", dpi=130)
+            plt.close(fig)
+    result.timings["discussion_s"] = time.perf_counter() - t
     result.timings["simulation_s"] = sum(float(m.get("elapsed_s", 0.0)) for m in manifests.values())
     result.timings["log_writing_s"] = sum(float(m.get("write_s", 0.0)) for m in manifests.values())
     result.timings["total_s"] = time.perf_counter() - started
@@ -149,6 +162,29 @@ def write_report(result: Reproduction) -> Path:
         scenario = SCENARIOS[name]
         lines += [f"### {scenario.figure} ({name})", "", f"![{scenario.figure}](figures/{path.name})", "",
                   f"*{scenario.caption}*", ""]
+    if not result.distances.empty:
+        lines += [
+            "## Discussion: how far each TESN prior is from ESN+FB's inputs",
+            "",
+            "Distance between the inputs each TESN prior applied (its prior phase) and ESN+FB's applied inputs "
+            "on the same task from step 1000 on (the paper's \"optimal\" distribution); 95 % seed-level "
+            "bootstrap intervals (`analysis/discussion.py`).",
+            "",
+            "| task | prior | Wasserstein-1 | KS | energy |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        for r in result.distances.itertuples():
+            lines.append(f"| {r.task} | {r.prior} | {r.wasserstein:.4g} [{r.wasserstein_low:.4g}, "
+                         f"{r.wasserstein_high:.4g}] | {r.ks:.4g} [{r.ks_low:.4g}, {r.ks_high:.4g}] | "
+                         f"{r.energy:.4g} [{r.energy_low:.4g}, {r.energy_high:.4g}] |")
+        lines += ["", "| task | ordering claimed by the Discussion | holds |", "| --- | --- | --- |"]
+        for task, text, holds in ordering_verdicts(result.distances):
+            lines.append(f"| {task} | {text} | {'yes' if holds else '**no**'} |")
+        if (result.out / "figures" / "fig_discussion_inputs.png").is_file():
+            lines += ["", "![discussion inputs](figures/fig_discussion_inputs.png)", "",
+                      "*ESN+FB's applied inputs on the step (a) and tracking (b) tasks, with the TESN priors "
+                      "f_sat(N(m, s)) of the paper overlaid.*"]
+        lines.append("")
     lines += [
         "## Metrics per run",
         "",

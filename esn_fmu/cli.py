@@ -294,6 +294,27 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_sweep_priors(args: argparse.Namespace) -> int:
+    from analysis.sweep import DEFAULT_MEANS, DEFAULT_STDS, sweep_priors
+    from .scenarios import RUNS
+    from analysis.sweep import TASK_RUNS
+
+    if args.task not in TASK_RUNS:
+        raise ConfigError(f"--task {args.task!r}: choose one of {', '.join(TASK_RUNS)}")
+    means = args.means or list(DEFAULT_MEANS)
+    stds = args.stds or list(DEFAULT_STDS)
+    steps = args.steps or RUNS[TASK_RUNS[args.task]].steps
+    total = (len(means) * len(stds) + 1) * args.seeds * steps
+    with tqdm(total=total, unit="seed-step", unit_scale=True, disable=args.quiet or None, file=sys.stderr) as bar:
+        result = sweep_priors(args.out, task=args.task, seeds=args.seeds, means=means, stds=stds, steps=args.steps,
+                              overwrite=args.overwrite, progress=bar.update,
+                              on_run=lambda run_id, n: bar.set_description(run_id))
+    row = result.correlations.query("distance == 'wasserstein' and performance == 'initial_mae'").iloc[0]
+    print(f"{len(result.table)} priors x {args.seeds} seeds: Spearman rho(W1 distance, initial MAE) = {row.rho:.3f} "
+          f"[{row.ci_low:.3f}, {row.ci_high:.3f}] -> {result.out / 'sweep.md'}")
+    return EXIT_OK
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="esn-fmu",
@@ -334,6 +355,20 @@ def make_parser() -> argparse.ArgumentParser:
     p_rep.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out")
     p_rep.add_argument("--quiet", action="store_true", help="no progress bar")
     p_rep.set_defaults(func=_cmd_reproduce)
+
+    p_sweep = sub.add_parser("sweep-priors", help="TESN over a grid of priors: distance to ESN+FB's inputs vs performance",
+                             description="Run TESN with priors f_sat(N(mean, std)) over a grid, measure each prior's "
+                             "distance to ESN+FB's applied inputs and TESN's performance, and report their Spearman "
+                             "rank correlation with a bootstrap interval, a heat map and a scatter plot.")
+    p_sweep.add_argument("--task", default="tracking", help="tracking (default) or step")
+    p_sweep.add_argument("--seeds", type=int, default=100, help="seeds per prior (default 100)")
+    p_sweep.add_argument("--means", type=float, nargs="+", help="prior means (default 0.1 0.2 0.4 0.8 1.5 2.5)")
+    p_sweep.add_argument("--stds", type=float, nargs="+", help="prior stds (default 0.05 0.1 0.2 0.4 0.8)")
+    p_sweep.add_argument("--steps", type=int, help="closed-loop steps (default: the task's reproduction length)")
+    p_sweep.add_argument("--out", type=Path, required=True, help="output directory")
+    p_sweep.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
+    p_sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_sweep.set_defaults(func=_cmd_sweep_priors)
 
     p_report = sub.add_parser("report", help="redraw the figures and the claims report from existing runs",
                               description="Rebuild statistics, figures, claims and report.md from the runs of an "

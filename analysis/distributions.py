@@ -1,0 +1,142 @@
+"""Compare training-data distributions: summary statistics, distances, seed-level bootstrap, plots.
+
+Distances come from :mod:`scipy.stats`:
+
+* 1-D: Wasserstein-1 (:func:`scipy.stats.wasserstein_distance`), the
+  Kolmogorov-Smirnov statistic (:func:`scipy.stats.ks_2samp`) and the energy
+  distance (:func:`scipy.stats.energy_distance`);
+* 2-D, on ``(ū, ỹ)``: Wasserstein-1 (:func:`scipy.stats.wasserstein_distance_nd`,
+  an exact transport problem, so both samples are thinned to at most
+  ``max_points``) and the energy distance written with
+  :func:`scipy.spatial.distance.cdist` (scipy.stats has no N-D energy distance):
+  ``sqrt(2 E|X-Y| - E|X-X'| - E|Y-Y'|)``, the same normalisation as scipy's 1-D one.
+
+Bootstrap intervals resample *seeds* with replacement (rows of one seed are not
+independent), with a :class:`numpy.random.Generator` passed in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+from scipy.spatial.distance import cdist
+
+__all__ = [
+    "summary",
+    "distances_1d",
+    "distances_2d",
+    "bootstrap_distances",
+    "Interval",
+    "plot_input_distribution",
+    "prior_sample",
+    "DISTANCES_1D",
+]
+
+
+def summary(sample: np.ndarray) -> dict[str, float]:
+    """Mean, std, quantiles and size of a 1-D sample."""
+    x = np.asarray(sample, dtype=float)
+    q = np.quantile(x, [0.05, 0.25, 0.5, 0.75, 0.95])
+    return {"n": float(x.size), "mean": float(x.mean()), "std": float(x.std()), "q05": q[0], "q25": q[1],
+            "median": q[2], "q75": q[3], "q95": q[4]}
+
+
+DISTANCES_1D: dict[str, Callable[[np.ndarray, np.ndarray], float]] = {
+    "wasserstein": lambda a, b: float(stats.wasserstein_distance(a, b)),
+    "ks": lambda a, b: float(stats.ks_2samp(a, b).statistic),
+    "energy": lambda a, b: float(stats.energy_distance(a, b)),
+}
+
+
+def distances_1d(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
+    """Wasserstein-1, KS statistic and energy distance between two 1-D samples."""
+    a, b = np.asarray(a, dtype=float).ravel(), np.asarray(b, dtype=float).ravel()
+    return {name: f(a, b) for name, f in DISTANCES_1D.items()}
+
+
+def _thin(x: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    return x if len(x) <= n else x[rng.choice(len(x), n, replace=False)]
+
+
+def distances_2d(a: np.ndarray, b: np.ndarray, *, max_points: int = 400,
+                 rng: np.random.Generator | None = None) -> dict[str, float]:
+    """Wasserstein-1 and energy distance between two samples of shape ``(n, 2)``."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    a = _thin(np.asarray(a, dtype=float), max_points, rng)
+    b = _thin(np.asarray(b, dtype=float), max_points, rng)
+    w = float(stats.wasserstein_distance_nd(a, b))
+    e2 = 2 * cdist(a, b).mean() - cdist(a, a).mean() - cdist(b, b).mean()
+    return {"wasserstein": w, "energy": float(np.sqrt(max(e2, 0.0)))}
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate with a bootstrap percentile interval."""
+
+    estimate: float
+    low: float
+    high: float
+
+    def __str__(self) -> str:
+        return f"{self.estimate:.4g} [{self.low:.4g}, {self.high:.4g}]"
+
+
+def bootstrap_distances(a: pd.DataFrame, b: pd.DataFrame, column: str, *, rng: np.random.Generator,
+                        metrics: tuple[str, ...] = tuple(DISTANCES_1D), n_boot: int = 200, level: float = 0.95,
+                        max_rows: int = 10_000) -> dict[str, Interval]:
+    """Distances between ``a[column]`` and ``b[column]`` with seed-level bootstrap intervals.
+
+    ``a`` and ``b`` have a ``seed`` column.  Each sample is first reduced to the
+    same number of rows per seed (about ``max_rows`` in all, drawn at random);
+    the estimate is the distance between the reduced samples, and each bootstrap
+    replicate resamples their seeds with replacement.  A replicate so costs the
+    same for 1,000 seeds x 10,000 steps as for a small run.
+    """
+    fs = {m: DISTANCES_1D[m] for m in metrics}
+
+    def per_seed(frame: pd.DataFrame) -> list[np.ndarray]:
+        groups = [g[column].to_numpy(dtype=float) for _, g in frame.groupby("seed")]
+        keep = max(1, max_rows // max(len(groups), 1))
+        return [_thin(g, keep, rng) for g in groups]
+
+    groups_a, groups_b = per_seed(a), per_seed(b)
+    pooled_a, pooled_b = np.concatenate(groups_a), np.concatenate(groups_b)
+    reps = {m: np.empty(n_boot) for m in fs}
+    for i in range(n_boot):
+        xa = np.concatenate([groups_a[j] for j in rng.integers(0, len(groups_a), len(groups_a))])
+        xb = np.concatenate([groups_b[j] for j in rng.integers(0, len(groups_b), len(groups_b))])
+        for m, f in fs.items():
+            reps[m][i] = f(xa, xb)
+    out = {}
+    for m, f in fs.items():
+        lo, hi = np.quantile(reps[m], [(1 - level) / 2, (1 + level) / 2])
+        out[m] = Interval(f(pooled_a, pooled_b), float(lo), float(hi))
+    return out
+
+
+def prior_sample(mean: float, std: float, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` draws of ``f_sat(N(mean, std))``, the TESN prior input distribution."""
+    return np.maximum(rng.normal(mean, std, n), 0.0)
+
+
+def plot_input_distribution(ax, sample: np.ndarray, *, priors: Mapping[str, tuple[float, float]] = {},
+                            label: str = "ESN+FB applied input $\\bar u$", bins: int = 80,
+                            rng: np.random.Generator | None = None, xlim: tuple[float, float] | None = None):
+    """Histogram of an applied-input sample with the densities of TESN priors ``f_sat(N(m, s))`` overlaid."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    x = np.asarray(sample, dtype=float)
+    hi = max([float(np.quantile(x, 0.999))] + [m + 3 * s for m, s in priors.values()])
+    lo, hi = xlim if xlim is not None else (0.0, hi)
+    edges = np.linspace(lo, hi, bins + 1)
+    ax.hist(x, bins=edges, density=True, color="tab:blue", alpha=0.45, label=label)
+    for (name, (m, s)), color in zip(priors.items(), ["tab:green", "tab:red", "tab:gray", "tab:purple"]):
+        draws = prior_sample(m, s, 200_000, rng)
+        ax.hist(draws, bins=edges, density=True, histtype="step", lw=1.4, color=color, label=name)
+    ax.set_xlabel("$\\bar u$")
+    ax.set_ylabel("density")
+    ax.legend(fontsize=7)
+    return ax

@@ -1,0 +1,103 @@
+"""The data the RLS actually learned from, extracted from a run's Parquet logs.
+
+At closed-loop step ``k`` the RLS pairs the ESN-L window ``[ỹ_{k-δ}, …, ỹ_{k-1}]``
+with the target ``ū_{k-δ}`` (see :mod:`esn_fmu.kernel`).  :func:`training_pairs`
+rebuilds those pairs per seed and step; :func:`applied_inputs` gives the
+applied inputs ``ū`` and measured outputs ``ỹ`` themselves (the samples the
+Discussion compares).  For TESN, the prior phase is included with
+``phase == "prior"`` (its rows come from ``prior/``).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+
+from esn_fmu.logs import read_log, read_manifest, read_prior
+
+__all__ = ["applied_inputs", "training_pairs", "load_runs"]
+
+
+def applied_inputs(path: str | os.PathLike[str], *, seeds: Iterable[int] | None = None,
+                   steps: tuple[int, int] | None = None,
+                   phases: Sequence[str] = ("prior", "closed_loop")) -> pd.DataFrame:
+    """``seed, k, phase, u_bar, y_meas`` of a run: the closed loop and TESN's prior phase.
+
+    ``steps`` filters the closed loop only; prior rows (``phase == "prior"``) keep their own ``k``.
+    Diverged (NaN) rows are dropped.
+    """
+    seeds = None if seeds is None else list(seeds)
+    frames = []
+    if "prior" in phases:
+        prior = read_prior(path, seeds=seeds, columns=["u_bar", "y_meas"])
+        if len(prior):
+            frames.append(prior.assign(phase="prior"))
+    if "closed_loop" in phases:
+        frames.append(read_log(path, seeds=seeds, steps=steps, columns=["u_bar", "y_meas"]).assign(phase="closed_loop"))
+    if not frames:
+        return pd.DataFrame(columns=["seed", "k", "phase", "u_bar", "y_meas"])
+    out = pd.concat(frames, ignore_index=True)
+    out = out[np.isfinite(out["u_bar"]) & np.isfinite(out["y_meas"])]
+    return out[["seed", "k", "phase", "u_bar", "y_meas"]].reset_index(drop=True)
+
+
+def training_pairs(path: str | os.PathLike[str], *, seeds: Iterable[int] | None = None,
+                   steps: tuple[int, int] | None = None,
+                   phases: Sequence[str] = ("prior", "closed_loop")) -> pd.DataFrame:
+    """The RLS training pairs: ``target = ū_{k-δ}`` and the window ``y_window_0 .. y_window_{δ-1}``.
+
+    One row per seed, phase and step ``k >= δ`` (earlier steps pair with the zero history).
+    """
+    delta = int(read_manifest(path)["config"]["controller"]["tap_size"])
+    data = applied_inputs(path, seeds=seeds, steps=None, phases=phases)
+    rows = []
+    for (seed, phase), group in data.groupby(["seed", "phase"], sort=True):
+        group = group.sort_values("k")
+        k = group["k"].to_numpy()
+        u = group["u_bar"].to_numpy()
+        y = group["y_meas"].to_numpy()
+        if len(k) <= delta or not np.array_equal(k, np.arange(k[0], k[0] + len(k))):
+            continue  # diverged mid-run: gaps break the windows
+        idx = np.arange(delta, len(k))
+        frame = {"seed": seed, "phase": phase, "k": k[idx], "target": u[idx - delta]}
+        for j in range(delta):
+            frame[f"y_window_{j}"] = y[idx - delta + j]
+        rows.append(pd.DataFrame(frame))
+    out = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(
+        columns=["seed", "phase", "k", "target", *[f"y_window_{j}" for j in range(delta)]])
+    if steps is not None:
+        lo, hi = steps
+        out = out[(out["phase"] != "closed_loop") | ((out["k"] >= lo) & (out["k"] < hi))]
+    return out.reset_index(drop=True)
+
+
+def load_runs(results: str | os.PathLike[str], *, scenario: str | None = None, methods: Sequence[str] | None = None,
+              seeds: Iterable[int] | None = None, steps: tuple[int, int] | None = None,
+              columns: Sequence[str] | None = ("y_ref", "y", "u_bar", "u_f")) -> pd.DataFrame:
+    """Logs of many runs of a reproduction (``results/runs/*``) in one DataFrame with ``run`` and ``method``.
+
+    Filters by scenario (its runs), method, seeds and step window are applied while reading.
+    """
+    from esn_fmu.scenarios import SCENARIOS
+
+    runs_dir = Path(results) / "runs"
+    run_ids = sorted(p.name for p in runs_dir.iterdir() if (p / "run.json").is_file())
+    if scenario is not None:
+        wanted = set(SCENARIOS[scenario].run_ids)
+        run_ids = [r for r in run_ids if r in wanted]
+    seeds = None if seeds is None else list(seeds)
+    frames = []
+    for run_id in run_ids:
+        method = read_manifest(runs_dir / run_id)["config"]["method"]
+        if methods is not None and method not in methods:
+            continue
+        frame = read_log(runs_dir / run_id, seeds=seeds, steps=steps, columns=columns)
+        frames.append(frame.assign(run=run_id, method=method))
+    if not frames:
+        return pd.DataFrame(columns=["run", "method", "seed", "k", *(columns or [])])
+    out = pd.concat(frames, ignore_index=True)
+    return out[["run", "method", *[c for c in out.columns if c not in ("run", "method")]]]
