@@ -20,3 +20,12 @@ def run_cli(tmp_path: Path):
                               cwd=tmp_path, env=env, timeout=timeout)
 
     return _run
+
+
+@pytest.fixture(scope="session")
+def reproduction(tmp_path_factory):
+    """``esn-fmu reproduce --seeds 3`` once per test session: (results directory, CompletedProcess)."""
+    out = tmp_path_factory.mktemp("reproduce") / "results"
+    result = subprocess.run([sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "3", "--out", str(out)],
+                            capture_output=True, text=True, timeout=900)
+    return out, result

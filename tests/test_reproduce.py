@@ -11,17 +11,6 @@ from esn_fmu.logs import read_manifest
 from esn_fmu.scenarios import RUNS, SCENARIOS
 
 
-@pytest.fixture(scope="module")
-def reproduction(tmp_path_factory):
-    import subprocess
-    import sys
-
-    out = tmp_path_factory.mktemp("reproduce") / "results"
-    result = subprocess.run([sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "3", "--out", str(out)],
-                            capture_output=True, text=True, timeout=900)
-    return out, result
-
-
 def test_reproduce_succeeds_and_says_how_many_claims_held(reproduction):
     out, result = reproduction
     assert result.returncode == 0, result.stderr
