@@ -50,7 +50,9 @@ def iter_row_groups(path: str | os.PathLike[str], columns: Sequence[str] = _BASE
     """Yield the log's row groups (one chunk of seeds x one block of steps) as numpy columns."""
     path = Path(path)
     manifest = read_manifest(path)
-    for chunk in sorted(manifest["parts"]):
+    for chunk, record in sorted(manifest["parts"].items()):
+        if record.get("status") not in ("complete", "failed"):
+            continue
         file = path / "log" / f"part-{chunk}.parquet"
         if not file.is_file():
             continue

@@ -379,6 +379,9 @@ class FmuPlant:
     >>> plant.close()
     """
 
+    step_counter: Any = None
+    """A ``multiprocessing.Value`` set to the step about to run, so an isolating parent can name it."""
+
     def __init__(self, config: FmuPlantConfig, archive: FmuArchive | None = None) -> None:
         self.config = config
         self._own_archive = archive is None
@@ -646,6 +649,8 @@ class FmuPlant:
         t = cfg.start_time + self._k * cfg.step_size
         t_next = cfg.start_time + (self._k + 1) * cfg.step_size
         u = cfg.input_scale * np.asarray(u_bar, dtype=np.float64) + cfg.input_offset
+        if self.step_counter is not None:  # shared with a parent process that reports crashes
+            self.step_counter.value = self._k
         if self.model_exchange:
             self._step_model_exchange(u, t, t_next)
         else:

@@ -215,7 +215,9 @@ def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
 def _part_files(path: Path, table: str) -> list[str]:
     manifest = read_manifest(path)
     files = []
-    for chunk in sorted(manifest["parts"]):
+    for chunk, record in sorted(manifest["parts"].items()):
+        if record.get("status") not in ("complete", "failed"):  # a crashed chunk wrote nothing readable
+            continue
         file = path / table / f"part-{chunk}.parquet"
         if file.is_file():
             files.append(str(file))

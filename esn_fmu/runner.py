@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 import time
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Sequence
@@ -42,16 +42,6 @@ def final_window(steps: int) -> int:
 
 
 @dataclass(frozen=True, slots=True)
-class ChunkResult:
-    chunk: int
-    n_seeds: int
-    n_diverged: int
-    final_abs_error_sum: float
-    final_count: int
-    write_s: float
-
-
-@dataclass(frozen=True, slots=True)
 class RunSummary:
     """What a finished run reports: sizes, divergences and the final mean absolute tracking error."""
 
@@ -76,8 +66,13 @@ class RunSummary:
 
 def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDirectory, *,
               block_steps: int = 1000, plant: Plant | None = None, engine: Engine = "auto",
-              step_size: float = 1.0, progress: Progress | None = None) -> ChunkResult:
-    """Simulate one chunk of seeds and commit its log, seed and prior parts."""
+              step_size: float = 1.0, progress: Progress | None = None) -> dict[str, object]:
+    """Simulate one chunk of seeds, commit its log, seed and prior parts, and return its manifest record.
+
+    A plant failure mid-run does not raise: the rows so far are committed and the
+    record says ``status: failed`` with the error.  The caller records the part in
+    the manifest (one writer of ``run.json`` per run).
+    """
     sim = Simulation(config, seeds, plant=plant, engine=engine)
     prior = sim.prior_phase()
     if prior is not None:
@@ -125,14 +120,13 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
     table = sim.seed_table()
     run_dir.write_whole("seeds", chunk, seed_table_arrow(table))
     n_div = int(table["diverged_at"].notna().sum())
-    record: dict[str, object] = {"seeds": [int(s) for s in sim.seeds], "status": "complete", "diverged": n_div}
+    record: dict[str, object] = {"seeds": [int(s) for s in sim.seeds], "status": "complete", "diverged": n_div,
+                                 "final_abs_error_sum": abs_sum, "final_count": count, "write_s": write_s}
     if failure is not None:
-        record.update(status="failed", error=str(failure), steps_logged=sim.steps_done)
-    run_dir.mark_part(chunk, record)
-    if failure is not None:
-        raise RunError(f"{failure}; the log keeps steps 0 to {sim.steps_done - 1} of seeds "
-                       f"{int(sim.seeds[0])}..{int(sim.seeds[-1])} and the run is marked incomplete") from failure
-    return ChunkResult(chunk, sim.n_seeds, n_div, abs_sum, count, write_s)
+        record.update(status="failed", steps_logged=sim.steps_done,
+                      error=f"{failure}; the log keeps steps 0 to {sim.steps_done - 1} of seeds "
+                            f"{int(sim.seeds[0])}..{int(sim.seeds[-1])}")
+    return record
 
 
 def split_chunks(seeds: np.ndarray, chunk_size: int) -> list[np.ndarray]:
@@ -149,10 +143,39 @@ def check_reference(config: RunConfig) -> None:
         raise ConfigError(f"reference sample {int(bad[0])} is {values[bad[0]]!r}: every sample must be finite")
 
 
+def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):
+    """Open the FMU and make one instance, so a bad FMU is refused before anything is written."""
+    from .fmu import FmuPlant, open_fmu
+
+    archive = open_fmu(fmu.path)
+    try:
+        probe = FmuPlant(fmu, archive)  # maps the variables and loads the binary
+        try:
+            probe.check_batch_size(largest_chunk)
+            probe.reset(seeds=seeds[:1])  # instantiates, sets parameters, initialises
+        finally:
+            probe.close()
+    except BaseException:
+        archive.close()
+        raise
+    return archive
+
+
+def _check_resumable(manifest: dict, config: RunConfig, seeds: np.ndarray, chunk_size: int,
+                     fmu: "FmuPlantConfig | None") -> None:
+    expected = {"config": config.to_dict(), "seeds": [int(s) for s in seeds], "chunk_size": chunk_size,
+                "fmu": fmu.to_dict() if fmu is not None else None}
+    for key, value in expected.items():
+        if manifest.get(key) != value:
+            raise ConfigError(f"--resume: the run in this directory has a different {key}; "
+                              "resume with the same settings, or start a new run")
+
+
 def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str | Path, *,
-        overwrite: bool = False, chunk_size: int = 250, block_steps: int = 1000,
+        overwrite: bool = False, resume: bool = False, chunk_size: int = 250, block_steps: int = 1000,
         plant_factory: Callable[[], Plant] | None = None, fmu: "FmuPlantConfig | None" = None,
-        engine: Engine = "auto", step_size: float = 1.0, progress: Progress | None = None) -> RunSummary:
+        engine: Engine = "auto", step_size: float = 1.0, progress: Progress | None = None,
+        executor: "str | Executor" = "auto", workers: int | None = None, isolate: bool | None = None) -> RunSummary:
     """Run ``config`` for every seed and write the Parquet dataset at ``out``.
 
     Parameters
@@ -162,22 +185,31 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
     seeds
         Distinct integers >= 0 (the paper uses 1,000).
     out
-        A new directory (or an existing run with ``overwrite=True``).
+        A new directory (or an existing run with ``overwrite=True`` or ``resume=True``).
+    resume
+        Finish an interrupted run in ``out``: only chunks not recorded as complete
+        are run again (the settings must be the same).
     chunk_size
-        Seeds per chunk (one Parquet part each).
+        Seeds per chunk (one Parquet part each, written atomically).
     block_steps
         Steps per row group; bounds memory with ``chunk_size``.
     plant_factory
-        Makes a fresh plant object per chunk; the built-in ``config.plant`` is
-        used when neither this nor ``fmu`` is given.
+        Makes a fresh plant object per chunk (in-process only); the built-in
+        ``config.plant`` is used when neither this nor ``fmu`` is given.
     fmu
         Drive this FMU (:class:`esn_fmu.fmu.FmuPlantConfig`) instead of
         ``config.plant``: it is checked (a first instance is made) before
-        anything is written, extracted once, and ``step_size`` is its ``h``.
+        anything is written, and ``step_size`` is its ``h``.
     step_size
         Communication step ``h``; the log's ``t`` column is ``k * h``.
     progress
-        Called with the number of seed-steps completed after each block.
+        Called with the number of seed-steps completed (per block in-process, per chunk otherwise).
+    executor, workers, isolate
+        Where chunks run (:mod:`esn_fmu.executors`): ``"inprocess"``, ``"processes"``
+        (``workers`` local processes), any ``concurrent.futures.Executor`` (for example
+        a Dask client's), or ``"auto"``.  ``isolate=True`` runs every chunk in a process
+        of its own, so a crashing FMU fails only its chunk; the default is to isolate
+        FMU runs of more than one chunk.  Results do not depend on any of these.
 
     Examples
     --------
@@ -188,63 +220,70 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
     >>> read_log(out, seeds=[1], steps=(0, 5)).shape
     (5, 10)
     """
+    from .executors import ChunkTask, execute
+
     started = time.perf_counter()
     seed_array = validate_seeds(seeds)
     check_reference(config)
     chunks = split_chunks(seed_array, chunk_size)
-    path = prepare_output(out, overwrite=overwrite)
-    archive = None
-    if fmu is not None:
-        if plant_factory is not None:
-            raise ConfigError("give either plant_factory= or fmu=, not both")
-        from .fmu import FmuPlant, open_fmu
+    if resume and overwrite:
+        raise ConfigError("--resume and --overwrite exclude each other")
+    if plant_factory is not None and fmu is not None:
+        raise ConfigError("give either plant_factory= or fmu=, not both")
+    path = prepare_output(out, overwrite=overwrite, resume=resume)
+    existing = None
+    if resume:
+        from .logs import read_manifest
 
-        archive = open_fmu(fmu.path)
-        try:
-            probe = FmuPlant(fmu, archive)  # maps the variables and loads the binary
-            try:
-                probe.check_batch_size(max(len(c) for c in chunks))
-                probe.reset(seeds=seed_array[:1])  # instantiates, sets parameters, initialises
-            finally:
-                probe.close()
-        except BaseException:
-            archive.close()
-            raise
-        plant_factory = lambda: FmuPlant(fmu, archive)  # noqa: E731
-        step_size = fmu.step_size
-    manifest = {
-        "version": __version__,
-        "config": config.to_dict(),
-        "seeds": [int(s) for s in seed_array],
-        "chunk_size": chunk_size,
-        "n_chunks": len(chunks),
-        "step_size": step_size,
-    }
+        existing = read_manifest(path)
+        _check_resumable(existing, config, seed_array, chunk_size, fmu)
+    archive = _probe_fmu(fmu, seed_array, max(len(c) for c in chunks)) if fmu is not None else None
     if fmu is not None:
-        manifest["fmu"] = fmu.to_dict()
-    run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
-    results = []
+        step_size = fmu.step_size
     try:
-        for chunk, chunk_seeds in enumerate(chunks):
-            plant = plant_factory() if plant_factory is not None else None
-            results.append(run_chunk(config, chunk_seeds, chunk, run_dir, block_steps=block_steps, plant=plant,
-                                     engine=engine, step_size=step_size, progress=progress))
+        if existing is None:
+            manifest = {
+                "version": __version__,
+                "config": config.to_dict(),
+                "seeds": [int(s) for s in seed_array],
+                "chunk_size": chunk_size,
+                "n_chunks": len(chunks),
+                "step_size": step_size,
+                "fmu": fmu.to_dict() if fmu is not None else None,
+            }
+            run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
+        else:
+            run_dir = RunDirectory.open(path)
+            run_dir.manifest["status"] = "running"
+            run_dir.save()
+        done = {int(c) for c, rec in run_dir.manifest["parts"].items() if rec.get("status") == "complete"}
+        tasks = [ChunkTask(config=config, seeds=chunk_seeds, chunk=i, path=path, manifest=run_dir.manifest,
+                           block_steps=block_steps, engine=engine, step_size=step_size, fmu=fmu)
+                 for i, chunk_seeds in enumerate(chunks) if i not in done]
+        failures = execute(tasks, run_dir, executor=executor, workers=workers, isolate=isolate,
+                           progress=progress, plant_factory=plant_factory, archive=archive)
     except BaseException as exc:
-        run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
+        if "run_dir" in locals():
+            run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
         raise
     finally:
         if archive is not None:
             archive.close()
-    count = sum(r.final_count for r in results)
+    records = list(run_dir.manifest["parts"].values())
+    count = sum(r.get("final_count", 0) for r in records)
     summary = RunSummary(
         out=path,
         n_seeds=len(seed_array),
         steps=config.steps,
-        n_diverged=sum(r.n_diverged for r in results),
-        final_mean_abs_error=(sum(r.final_abs_error_sum for r in results) / count) if count else float("nan"),
+        n_diverged=sum(r.get("diverged", 0) for r in records),
+        final_mean_abs_error=(sum(r.get("final_abs_error_sum", 0.0) for r in records) / count) if count else float("nan"),
         elapsed_s=time.perf_counter() - started,
-        write_s=sum(r.write_s for r in results),
+        write_s=sum(r.get("write_s", 0.0) for r in records),
     )
+    if failures:
+        run_dir.finish("incomplete", error="; ".join(failures), n_diverged=summary.n_diverged)
+        raise RunError(f"{len(failures)} of {len(chunks)} chunks failed (the others are kept; --resume retries "
+                       f"the failed ones): " + "; ".join(failures))
     run_dir.finish("complete", n_diverged=summary.n_diverged, final_mean_abs_error=summary.final_mean_abs_error,
                    elapsed_s=summary.elapsed_s, write_s=summary.write_s)
     logger.info(summary.line(config))

@@ -243,7 +243,8 @@ def test_the_cli_exits_1_when_the_fmu_fails_mid_run(fmus, tmp_path, run_cli):
     result = run_cli("run", "--fmu", str(fmus["faulty", 2]), "--input", "u[0]", "--param", "fail_step=30",
                      "--method", "fb", "--steps", "100", "--seeds", "2", "--out", "out", "--quiet")
     assert result.returncode == 1
-    assert "run failed: FMU faulty-fmi2.fmu: doStep returned error at step 30, t = 30" in result.stderr
+    assert "run failed:" in result.stderr
+    assert "FMU faulty-fmi2.fmu: doStep returned error at step 30, t = 30" in result.stderr
     assert len(read_log(tmp_path / "out")) == 2 * 31
 
 

@@ -39,6 +39,7 @@ def test_the_report_has_every_claim_and_every_figure(reproduction):
         assert f"| {claim.id} |" in report
     for scenario in SCENARIOS.values():
         assert f"figures/{scenario.figure}.png" in report
+    assert "figures/fig_discussion_inputs.png" in report and "ordering claimed by the Discussion" in report
     claims = json.loads((out / "claims.json").read_text())["claims"]
     assert [c["id"] for c in claims] == [c.id for c in CLAIMS]
     assert all(c["reproduced"] in (True, False) for c in claims)
@@ -72,7 +73,9 @@ def test_report_redraws_from_existing_runs_without_simulating(reproduction, run_
         figure.unlink()
     result = run_cli("report", "--out", str(out))
     assert result.returncode == 0, result.stderr
-    assert (out / "report.md").is_file() and len(list((out / "figures").iterdir())) == len(SCENARIOS)
+    figures = sorted(p.name for p in (out / "figures").iterdir())
+    assert (out / "report.md").is_file() and len(figures) == len(SCENARIOS) + 1
+    assert "fig_discussion_inputs.png" in figures
 
 
 def test_report_on_a_directory_without_runs_exits_2(run_cli, tmp_path):
