@@ -6,6 +6,7 @@ Exit codes: 0 success, 1 the run failed, 2 bad input (nothing is written).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
 from pathlib import Path
@@ -80,6 +81,20 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     o.add_argument("--engine", choices=("auto", "fused", "stepper"), default="auto",
                    help="fused compiled kernel (built-in plants) or the general stepper")
     o.add_argument("--quiet", action="store_true", help="no progress bar")
+    o.add_argument("--resume", action="store_true",
+                   help="finish an interrupted run in --out: run only the chunks not recorded as complete")
+    x = p.add_argument_group("execution")
+    x.add_argument("--executor", choices=("auto", "inprocess", "processes"), default="auto",
+                   help="where chunks run: this process, local worker processes, or auto (default: in-process; "
+                   "isolated processes for FMU runs of several chunks)")
+    x.add_argument("--workers", type=int, help="worker processes (default: the number of cores)")
+    x.add_argument("--scheduler", help="run chunks on a Dask distributed cluster at this address (tcp://host:8786)")
+    x.add_argument("--dask-local", type=int, metavar="N", help="start a local Dask cluster of N worker processes")
+    iso = x.add_mutually_exclusive_group()
+    iso.add_argument("--isolate", dest="isolate", action="store_true", default=None,
+                     help="run every chunk in a process of its own: a crashing FMU fails only its chunk")
+    iso.add_argument("--no-isolate", dest="isolate", action="store_false",
+                     help="never isolate (faster start-up; a crashing FMU ends the whole run)")
 
 
 _CONTROLLER_FLAGS = {
@@ -219,13 +234,51 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if fmu is not None and args.plant is not None:
         raise ConfigError("--plant and --fmu exclude each other")
     total = len(seeds) * config.steps
-    with tqdm(total=total, unit="seed-step", unit_scale=True, disable=args.quiet or None,
-              desc=f"{config.method.value} x {len(seeds)} seeds", file=sys.stderr) as bar:
-        summary = run(config, seeds, args.out, overwrite=args.overwrite, chunk_size=args.chunk_size,
-                      engine=args.engine, progress=bar.update, fmu=fmu)
+    if args.scheduler is not None and args.dask_local is not None:
+        raise ConfigError("--scheduler and --dask-local exclude each other")
+    with _executor(args) as executor, tqdm(total=total, unit="seed-step", unit_scale=True,
+                                           disable=args.quiet or None, desc=f"{config.method.value} x {len(seeds)} seeds",
+                                           file=sys.stderr) as bar:
+        summary = run(config, seeds, args.out, overwrite=args.overwrite, resume=args.resume,
+                      chunk_size=args.chunk_size, engine=args.engine, progress=bar.update, fmu=fmu,
+                      executor=executor, workers=args.workers, isolate=args.isolate)
     print(summary.line(config) if fmu is None else summary.line(config).replace(
         f"on {config.plant.name}", f"on {fmu.path.name}"))
     return EXIT_OK
+
+
+@contextlib.contextmanager
+def _executor(args: argparse.Namespace):
+    """The executor named by --executor, or a Dask client's for --scheduler / --dask-local."""
+    if args.scheduler is None and args.dask_local is None:
+        yield args.executor
+        return
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as exc:
+        raise ConfigError("--scheduler / --dask-local need dask.distributed: pip install 'esn-fmu[dask]'") from exc
+    if args.verbose == 0:  # distributed logs every start and stop at INFO
+        for name in ("distributed", "distributed.scheduler", "distributed.nanny", "distributed.worker",
+                     "distributed.core", "distributed.http.proxy"):
+            logging.getLogger(name).setLevel(logging.WARNING)
+    if args.dask_local is not None:
+        if args.dask_local < 1:
+            raise ConfigError(f"--dask-local={args.dask_local}: must be >= 1")
+        cluster = LocalCluster(n_workers=args.dask_local, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        cluster = None
+        try:
+            client = Client(args.scheduler, timeout=30)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(f"--scheduler {args.scheduler!r}: cannot connect ({exc})") from exc
+    try:
+        yield client.get_executor()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:

@@ -15,7 +15,7 @@ from typing import Any
 from plant_models import PlantSpec, builtin_plant_spec
 
 from .errors import ConfigError
-from .hyper import Hyper, hyper_bounds, hyper_to_json, parse_hyper
+from .hyper import Hyper, LogUniform, OneMinusLogUniform, Uniform, hyper_bounds, hyper_to_json, parse_hyper
 from .references import TRACKING, Reference, reference_from_dict
 
 __all__ = ["Method", "PriorConfig", "ControllerConfig", "RunConfig"]
@@ -60,8 +60,8 @@ class PriorConfig:
     steps: int = 100
 
     def __post_init__(self) -> None:
-        _require(math.isfinite(self.mean), "prior mean", self.mean, "a finite number")
-        _require(math.isfinite(self.std) and self.std >= 0, "prior std", self.std, "a finite number >= 0")
+        _require(_finite(self.mean), "prior mean", self.mean, "a finite number")
+        _require(_finite(self.std) and self.std >= 0, "prior std", self.std, "a finite number >= 0")
         _require(_is_int(self.steps) and self.steps >= 1, "prior steps", self.steps, "an integer >= 1")
 
 
@@ -103,9 +103,11 @@ class ControllerConfig:
             ("k_d", lambda lo, hi: lo >= 0, ">= 0"),
         ):
             value = getattr(self, name)
-            if isinstance(value, str):
+            if isinstance(value, (str, int)) and not isinstance(value, bool):
                 value = parse_hyper(value, name=name)
                 object.__setattr__(self, name, value)
+            _require(isinstance(value, (float, Uniform, LogUniform, OneMinusLogUniform)), name, value,
+                     f"{allowed}: a number or a distribution such as 'U(a,b)'")
             lo, hi = hyper_bounds(value)
             _require(_finite(lo) and _finite(hi) and check(lo, hi), name, value, allowed)
 

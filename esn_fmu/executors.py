@@ -187,7 +187,10 @@ def _run_isolated(tasks: list[ChunkTask], run_dir: RunDirectory, workers: int,
             running[process.sentinel] = (process, task, parent, counter)
         for sentinel in multiprocessing.connection.wait(list(running)):
             process, task, conn, counter = running.pop(sentinel)
-            message = conn.recv() if conn.poll() else None
+            try:
+                message = conn.recv() if conn.poll() else None
+            except (EOFError, OSError):  # the child died before it could answer
+                message = None
             process.join()
             if message is not None and message[0] == "ok":
                 _record(run_dir, task, message[1], failures)

@@ -51,9 +51,10 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-ARCHIVE_LIMITS = {"files": 10_000, "bytes": 2 * 1024**3, "ratio": 1000}
-"""Refuse archives with more entries, more uncompressed bytes, or a higher compression ratio
-(uncompressed / compressed, for archives above 10 MB uncompressed) than this."""
+ARCHIVE_LIMITS = {"files": 10_000, "bytes": 2 * 1024**3, "ratio": 200}
+"""Refuse archives with more entries or more uncompressed bytes than this, or an entry above
+10 MB uncompressed whose compression ratio (uncompressed / compressed) is higher (binaries and
+tables compress 2-20:1; a bomb of zeros about 1000:1)."""
 
 
 class FmuConfigError(FMUError, ConfigError):
@@ -81,13 +82,14 @@ def _check_archive(path: Path) -> list[zipfile.ZipInfo]:
         raise FmuConfigError(f"FMU {path.name}: {len(infos)} entries, more than the limit of "
                              f"{ARCHIVE_LIMITS['files']} (refusing a possible zip bomb)")
     total = sum(i.file_size for i in infos)
-    packed = max(sum(i.compress_size for i in infos), 1)
     if total > ARCHIVE_LIMITS["bytes"]:
         raise FmuConfigError(f"FMU {path.name}: {total} bytes uncompressed, more than the limit of "
                              f"{ARCHIVE_LIMITS['bytes']} (refusing a possible zip bomb)")
-    if total > 10 * 1024**2 and total / packed > ARCHIVE_LIMITS["ratio"]:
-        raise FmuConfigError(f"FMU {path.name}: compression ratio {total / packed:.0f}:1 is above "
-                             f"{ARCHIVE_LIMITS['ratio']}:1 (refusing a possible zip bomb)")
+    for info in infos:
+        ratio = info.file_size / max(info.compress_size, 1)
+        if info.file_size > 10 * 1024**2 and ratio > ARCHIVE_LIMITS["ratio"]:
+            raise FmuConfigError(f"FMU {path.name}: entry {info.filename!r} has a compression ratio of "
+                                 f"{ratio:.0f}:1, above {ARCHIVE_LIMITS['ratio']}:1 (refusing a possible zip bomb)")
     for info in infos:
         name = info.filename
         pure = PurePosixPath(name.replace("\\", "/"))

@@ -139,6 +139,8 @@ MODELS: dict[str, FmuModel] = {m.name: m for m in (
                         description="step at which to fail (never if negative)"),
             FmuVariable("fail_mode", "parameter", 1.0, variability="fixed",
                         description="1 error, 2 discard, 3 NaN output, 4 segfault"),
+            FmuVariable("fail_seed", "parameter", -1.0, variability="fixed",
+                        description="only the instance named ..._seed<fail_seed> fails (all if negative)"),
         ),
     ),
 )}

@@ -67,6 +67,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inst->model.is_model_exchange = fmuType == fmi2ModelExchange;
     inst->model.log = fmi2_log;
     inst->model.framework = inst;
+    inst->model.name = inst->name;
     model_reset(&inst->model);
     return inst;
 }

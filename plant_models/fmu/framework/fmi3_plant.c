@@ -51,6 +51,7 @@ static fmi3Instance instantiate(fmi3String instanceName, fmi3String token, fmi3B
     inst->model.is_model_exchange = me;
     inst->model.log = fmi3_log;
     inst->model.framework = inst;
+    inst->model.name = inst->name;
     model_reset(&inst->model);
     return inst;
 }

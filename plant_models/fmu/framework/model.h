@@ -28,6 +28,7 @@ typedef struct ModelInstance {
     long steps;       /* communication steps taken since initialisation */
     double time;
     int is_model_exchange;
+    const char *name; /* the instance name given by the importer */
     void (*log)(struct ModelInstance *m, int status, const char *category, const char *message);
     void *framework;  /* owned by the framework */
 } ModelInstance;

@@ -3,18 +3,28 @@
  * At communication step `fail_step` (never if negative) it fails according to `fail_mode`:
  * 1 doStep returns an error, 2 doStep returns discard, 3 the output becomes NaN,
  * 4 doStep dereferences a null pointer (a segfault, for crash-isolation tests).
+ * With `fail_seed` >= 0 only the instance named "..._seed<fail_seed>" fails (esn-fmu names
+ * its instances so), to test that one crashing chunk leaves the others alone.
  */
 #include <math.h>
+#include <stdlib.h>
+#include <string.h>
 
 #include "model.h"
 #include "variables.h"
 
 const size_t N_STATES = 0;
 
+static int chosen(const ModelInstance *m) {
+    if (m->r[OFF_fail_seed] < 0) return 1;
+    const char *tag = m->name ? strstr(m->name, "_seed") : NULL;
+    return tag != NULL && atol(tag + 5) == (long)m->r[OFF_fail_seed];
+}
+
 int model_do_step(ModelInstance *m, double t, double h) {
     (void)t; (void)h;
     double *r = m->r;
-    if (r[OFF_fail_step] >= 0 && (double)m->steps == r[OFF_fail_step]) {
+    if (r[OFF_fail_step] >= 0 && (double)m->steps == r[OFF_fail_step] && chosen(m)) {
         switch ((int)r[OFF_fail_mode]) {
             case 1:
                 m->log(m, MODEL_ERROR, "logStatusError", "faulty plant: failing on purpose");

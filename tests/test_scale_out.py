@@ -1,0 +1,197 @@
+"""Scale-out and reliability: executors give the same rows, killed runs resume, crashes stay in their chunk."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from esn_fmu import ControllerConfig, RunConfig, RunError
+from esn_fmu.fmu import ARCHIVE_LIMITS, FmuConfigError, FmuPlantConfig, open_fmu
+from esn_fmu.logs import read_log, read_manifest, read_seeds
+from esn_fmu.runner import run
+from plant_models.fmus import build_fmu
+
+CFG = RunConfig(method="esn+fb", steps=400)
+
+
+@pytest.fixture(scope="module")
+def in_process(tmp_path_factory):
+    out = tmp_path_factory.mktemp("scale") / "in-process"
+    run(CFG, range(64), out, chunk_size=16)
+    return read_log(out), read_seeds(out)
+
+
+def test_a_real_dask_local_cluster_gives_the_same_parquet_row_for_row(in_process, tmp_path):
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        run(CFG, range(64), tmp_path / "dask", chunk_size=16, executor=client.get_executor())
+    pd.testing.assert_frame_equal(read_log(tmp_path / "dask"), in_process[0])
+    pd.testing.assert_frame_equal(read_seeds(tmp_path / "dask"), in_process[1])
+
+
+def test_local_processes_give_the_same_parquet_row_for_row(in_process, tmp_path):
+    run(CFG, range(64), tmp_path / "pool", chunk_size=8, executor="processes", workers=2)
+    pd.testing.assert_frame_equal(read_log(tmp_path / "pool"), in_process[0])
+
+
+def test_the_cli_runs_on_a_local_dask_cluster(run_cli, tmp_path):
+    result = run_cli("run", "--seeds", "8", "--steps", "100", "--chunk-size", "4", "--dask-local", "2",
+                     "--out", "dask", "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert read_manifest(tmp_path / "dask")["status"] == "complete"
+
+
+def _kill_midway(args: list[str], out: Path, cwd: Path) -> None:
+    """Start ``esn-fmu ARGS`` and SIGKILL it once some but not all chunks are recorded."""
+    proc = subprocess.Popen([sys.executable, "-m", "esn_fmu", *args], cwd=cwd, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    try:
+        while time.monotonic() < deadline:
+            try:
+                parts = json.loads((out / "run.json").read_text())["parts"]
+            except (OSError, ValueError):
+                parts = {}
+            if len(parts) >= 2:
+                break
+            if proc.poll() is not None:
+                pytest.fail("the run finished before it could be killed")
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=60)
+
+
+def test_a_run_killed_with_sigkill_reads_back_cleanly_and_resume_completes_it(run_cli, tmp_path):
+    args = ["run", "--method", "esn+fb", "--seeds", "48", "--steps", "3000", "--chunk-size", "4", "--quiet",
+            "--executor", "inprocess"]
+    out = tmp_path / "killed"
+    _kill_midway([*args, "--out", str(out)], out, tmp_path)
+    manifest = read_manifest(out)
+    assert manifest["status"] == "running" and 2 <= len(manifest["parts"]) < 12
+    partial = read_log(out)  # only complete chunks, never a temporary file
+    done = sorted(int(c) for c in manifest["parts"])
+    assert sorted(partial["seed"].unique()) == [s for c in done for s in range(4 * c, 4 * c + 4)]
+    assert len(partial) == 4 * len(done) * 3000
+    resumed = run_cli(*args, "--out", str(out), "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert read_manifest(out)["status"] == "complete"
+    full = run_cli(*args, "--out", str(tmp_path / "full"))
+    assert full.returncode == 0
+    pd.testing.assert_frame_equal(read_log(out), read_log(tmp_path / "full"))
+    pd.testing.assert_frame_equal(read_seeds(out), read_seeds(tmp_path / "full"))
+
+
+def test_resume_refuses_different_settings(run_cli, tmp_path):
+    assert run_cli("run", "--seeds", "4", "--steps", "50", "--out", "r", "--quiet").returncode == 0
+    result = run_cli("run", "--seeds", "4", "--steps", "60", "--out", "r", "--resume")
+    assert result.returncode == 2 and "different config" in result.stderr
+
+
+def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path):
+    # the instance of seed 3 (chunk 1 of 3) dereferences a null pointer at step 25
+    fmu = FmuPlantConfig(path=build_fmu("faulty", 2), input="u[0]",
+                         parameters={"fail_step": 25, "fail_mode": 4, "fail_seed": 3})
+    with pytest.raises(RunError) as info:
+        run(RunConfig(method="fb", steps=60), range(6), tmp_path / "iso", chunk_size=2, fmu=fmu, isolate=True,
+            workers=2)
+    message = str(info.value)
+    assert "1 of 3 chunks failed" in message
+    assert ("chunk 1 (seeds 2..3): the process running FMU faulty-fmi2.fmu died from signal SIGSEGV "
+            "at step 25, t = 25") in message
+    manifest = read_manifest(tmp_path / "iso")
+    assert manifest["status"] == "incomplete"
+    assert {c: r["status"] for c, r in manifest["parts"].items()} == {
+        "00000": "complete", "00001": "crashed", "00002": "complete"}
+    log = read_log(tmp_path / "iso")  # this process survived and reads the chunks that finished
+    assert sorted(log["seed"].unique()) == [0, 1, 4, 5] and len(log) == 4 * 60
+    assert not list((tmp_path / "iso").rglob("*.tmp"))
+
+
+def test_isolated_chunks_give_the_same_rows_as_in_process(tmp_path):
+    healthy = FmuPlantConfig(path=build_fmu("nonlinear_plant", 3))
+    run(RunConfig(method="esn+fb", steps=80), range(6), tmp_path / "iso", chunk_size=2, fmu=healthy, isolate=True)
+    run(RunConfig(method="esn+fb", steps=80), range(6), tmp_path / "in", chunk_size=2, fmu=healthy, isolate=False)
+    pd.testing.assert_frame_equal(read_log(tmp_path / "iso"), read_log(tmp_path / "in"))
+
+
+def test_fmu_runs_of_several_chunks_are_isolated_by_default(tmp_path, monkeypatch):
+    import esn_fmu.executors as executors
+
+    used = []
+    monkeypatch.setattr(executors, "_run_isolated", lambda tasks, *a, **k: used.append(len(tasks)) or [])
+    run(RunConfig(method="fb", steps=20), range(4), tmp_path / "a", chunk_size=2,
+        fmu=FmuPlantConfig(path=build_fmu("nonlinear_plant", 2)))
+    run(RunConfig(method="fb", steps=20), range(2), tmp_path / "b", chunk_size=2,
+        fmu=FmuPlantConfig(path=build_fmu("nonlinear_plant", 2)))
+    assert used == [2]
+
+
+def test_divergent_seeds_under_random_rls_are_flagged_and_counted_not_fatal(tmp_path):
+    cfg = RunConfig(method="esn", steps=2000, controller=ControllerConfig(alpha=1e-8, forgetting_factor=0.5))
+    summary = run(cfg, range(8), tmp_path / "div", chunk_size=3)
+    seeds = read_seeds(tmp_path / "div")
+    assert summary.n_diverged == int(seeds["diverged_at"].notna().sum()) > 0
+    assert read_manifest(tmp_path / "div")["status"] == "complete"
+
+
+# ---- untrusted FMU archives ---------------------------------------------------------------------
+
+
+def _copy_with(src: Path, dst: Path, extra: dict[str, bytes] | None = None, xml=None) -> Path:
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "modelDescription.xml" and xml is not None:
+                data = xml(data.decode()).encode()
+            zout.writestr(info, data)
+        for name, data in (extra or {}).items():
+            zout.writestr(name, data)
+    return dst
+
+
+def test_a_zip_bomb_is_refused(tmp_path):
+    bomb = _copy_with(build_fmu("nonlinear_plant", 2), tmp_path / "bomb.fmu",
+                      extra={"resources/zeros.bin": b"\0" * (40 * 1024**2)})
+    with pytest.raises(FmuConfigError, match="compression ratio .* possible zip bomb"):
+        open_fmu(bomb)
+
+
+def test_too_many_files_or_bytes_are_refused(tmp_path, monkeypatch):
+    src = build_fmu("nonlinear_plant", 2)
+    monkeypatch.setitem(ARCHIVE_LIMITS, "files", 5)
+    with pytest.raises(FmuConfigError, match="entries, more than the limit of 5"):
+        open_fmu(src)
+    monkeypatch.setitem(ARCHIVE_LIMITS, "files", 10_000)
+    monkeypatch.setitem(ARCHIVE_LIMITS, "bytes", 1000)
+    with pytest.raises(FmuConfigError, match="bytes uncompressed, more than the limit"):
+        open_fmu(src)
+
+
+@pytest.mark.parametrize("entry", ["../evil.txt", "/etc/evil.txt", "resources/../../evil.txt"])
+def test_an_archive_entry_escaping_the_extraction_directory_is_refused(tmp_path, entry):
+    bad = _copy_with(build_fmu("nonlinear_plant", 2), tmp_path / "traversal.fmu", extra={entry: b"x"})
+    with pytest.raises(FmuConfigError, match="outside the FMU directory"):
+        open_fmu(bad)
+    assert not (tmp_path / "evil.txt").exists()
+
+
+def test_a_model_description_with_entities_is_refused(tmp_path):
+    def add_entity(xml: str) -> str:
+        head, rest = xml.split("\n", 1)
+        return head + '\n<!DOCTYPE lolz [<!ENTITY lol "lol">]>\n' + rest.replace('description="', 'description="&lol;', 1)
+
+    bad = _copy_with(build_fmu("nonlinear_plant", 2), tmp_path / "entities.fmu", xml=add_entity)
+    with pytest.raises(FmuConfigError, match="DOCTYPE or entities"):
+        open_fmu(bad)
