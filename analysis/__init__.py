@@ -4,6 +4,6 @@ Everything here reads the Parquet logs written by :func:`esn_fmu.runner.run`,
 never live simulator objects.
 """
 
-from .loading import SeedStats, per_seed_window, seed_stats
+from .loading import SeedStats, seed_stats
 
-__all__ = ["SeedStats", "per_seed_window", "seed_stats"]
+__all__ = ["SeedStats", "seed_stats"]

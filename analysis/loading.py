@@ -27,7 +27,7 @@ import pyarrow.parquet as pq
 
 from esn_fmu.logs import read_manifest, read_seeds
 
-__all__ = ["SeedStats", "seed_stats", "per_seed_window", "iter_row_groups", "DERIVED"]
+__all__ = ["SeedStats", "seed_stats", "iter_row_groups", "DERIVED"]
 
 _BASE = ("seed", "k", "y_ref", "y", "u_bar", "u_f", "u_b")
 
@@ -128,41 +128,3 @@ def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERI
     seeds = read_seeds(path)
     return SeedStats(run=Path(path).name, config=manifest["config"], n_seeds=len(seeds),
                      n_diverged=int(seeds["diverged_at"].notna().sum()), count=count, mean=mean, std=std)
-
-
-def per_seed_window(path: str | os.PathLike[str], signal: str, window: tuple[int, int],
-                    reduce: str = "mean_abs") -> pd.Series:
-    """One number per seed: ``signal`` reduced over steps ``window[0] <= k < window[1]``.
-
-    ``reduce`` is ``"mean"``, ``"mean_abs"`` or ``"rms"``.  Diverged steps are skipped;
-    a seed with no finite step gets NaN.  Used for seed-level bootstrap intervals.
-    """
-    lo, hi = window
-    totals: dict[int, list[float]] = {}
-    for cols in iter_row_groups(path):
-        mask = (cols["k"] >= lo) & (cols["k"] < hi)
-        if not mask.any():
-            continue
-        sub = {name: values[mask] for name, values in cols.items()}
-        v = DERIVED[signal](sub)
-        if reduce == "mean_abs":
-            v = np.abs(v)
-        elif reduce == "rms":
-            v = v * v
-        elif reduce != "mean":
-            raise ValueError(f"reduce={reduce!r}: choose mean, mean_abs or rms")
-        ok = np.isfinite(v)
-        seeds, inverse = np.unique(sub["seed"][ok], return_inverse=True)
-        s = np.bincount(inverse, weights=v[ok])
-        c = np.bincount(inverse)
-        for seed, si, ci in zip(seeds, s, c):
-            acc = totals.setdefault(int(seed), [0.0, 0.0])
-            acc[0] += si
-            acc[1] += ci
-    all_seeds = read_seeds(path)["seed"].tolist()
-    values = {s: (totals[s][0] / totals[s][1] if s in totals and totals[s][1] else np.nan) for s in all_seeds}
-    out = pd.Series(values, name=f"{reduce}({signal})[{lo}:{hi}]", dtype=float)
-    out.index.name = "seed"
-    if reduce == "rms":
-        out = np.sqrt(out)
-    return out

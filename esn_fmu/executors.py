@@ -37,7 +37,7 @@ if TYPE_CHECKING:
     from .fmu import FmuArchive, FmuPlantConfig
     from .plants import Plant
 
-__all__ = ["ChunkTask", "execute", "run_task", "EXECUTORS"]
+__all__ = ["ChunkTask", "check_execution", "execute", "run_task", "EXECUTORS"]
 
 logger = logging.getLogger(__name__)
 
@@ -85,21 +85,27 @@ def _pool_task(task: ChunkTask) -> dict[str, object]:
     return run_task(task, threads=1)
 
 
+def check_execution(executor: "str | Executor", workers: int | None, isolate: bool | None,
+                    plant_factory: Callable[[], "Plant"] | None) -> None:
+    """Refuse an unknown executor, a bad worker count or a combination that cannot work (before any writing)."""
+    if isinstance(executor, str) and executor not in EXECUTORS:
+        raise ConfigError(f"executor={executor!r}: choose one of {', '.join(EXECUTORS)} (or pass an Executor)")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ConfigError(f"workers={workers!r}: must be an integer >= 1")
+    if plant_factory is not None and (isolate or executor not in ("auto", "inprocess")):
+        raise ConfigError("plant_factory= runs in this process only; use executor='inprocess' without isolation")
+
+
 def execute(tasks: list[ChunkTask], run_dir: RunDirectory, *, executor: "str | Executor" = "auto",
             workers: int | None = None, isolate: bool | None = None,
             progress: Callable[[int], None] | None = None, plant_factory: Callable[[], "Plant"] | None = None,
             archive: "FmuArchive | None" = None) -> list[str]:
     """Run ``tasks``, record each finished chunk in the manifest, and return the failures' messages."""
-    if isinstance(executor, str) and executor not in EXECUTORS:
-        raise ConfigError(f"executor={executor!r}: choose one of {', '.join(EXECUTORS)} (or pass an Executor)")
-    if workers is not None and workers < 1:
-        raise ConfigError(f"workers={workers!r}: must be >= 1")
+    check_execution(executor, workers, isolate, plant_factory)
     if not tasks:
         return []
     if isolate is None:
         isolate = tasks[0].fmu is not None and int(run_dir.manifest["n_chunks"]) > 1 and executor in ("auto",)
-    if (isolate or executor not in ("auto", "inprocess")) and plant_factory is not None:
-        raise ConfigError("plant_factory= runs in this process only; use executor='inprocess' without isolation")
     if isolate:
         return _run_isolated(tasks, run_dir, workers or os.cpu_count() or 1, progress)
     if executor in ("auto", "inprocess"):

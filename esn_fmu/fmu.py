@@ -679,35 +679,28 @@ class FmuPlant:
 
         lib, v3 = self.lib, self.archive.fmi_version == 3
 
-        def guarded(fn):
+        def guarded(name: str):
+            fn = getattr(lib, name)
+
             def call(*args):
                 if self._callback_error is not None:
                     return
                 try:
-                    status = fn(*args)
+                    status = fn(comp, *args)
                 except BaseException as exc:  # ctypes would swallow it: keep it for step() to raise
                     self._callback_error = exc
                 else:
                     if isinstance(status, int) and status > 1:
-                        self._callback_error = FMUError(f"{fn.__name__} returned {_STATUS[min(status, 5)]}")
+                        self._callback_error = FMUError(f"{name} returned {_STATUS[min(status, 5)]}")
             return call
 
-        if v3:
-            get_x = guarded(lambda x, n: lib.fmi3GetContinuousStates(comp, x, n))
-            set_x = guarded(lambda x, n: lib.fmi3SetContinuousStates(comp, x, n))
-            get_dx = guarded(lambda dx, n: lib.fmi3GetContinuousStateDerivatives(comp, dx, n))
-            get_z = guarded(lambda z, n: lib.fmi3GetEventIndicators(comp, z, n))
-            get_nominals = guarded(lambda x, n: lib.fmi3GetNominalsOfContinuousStates(comp, x, n))
-            set_time = guarded(lambda t: lib.fmi3SetTime(comp, t))
-        else:
-            get_x = guarded(lambda x, n: lib.fmi2GetContinuousStates(comp, x, n))
-            set_x = guarded(lambda x, n: lib.fmi2SetContinuousStates(comp, x, n))
-            get_dx = guarded(lambda dx, n: lib.fmi2GetDerivatives(comp, dx, n))
-            get_z = guarded(lambda z, n: lib.fmi2GetEventIndicators(comp, z, n))
-            get_nominals = guarded(lambda x, n: lib.fmi2GetNominalsOfContinuousStates(comp, x, n))
-            set_time = guarded(lambda t: lib.fmi2SetTime(comp, t))
-        return CVodeSolver(nx=self._nx, nz=self._nz, get_x=get_x, set_x=set_x, get_dx=get_dx, get_z=get_z,
-                           get_nominals=get_nominals, set_time=set_time, input=_NoInput(),
+        prefix = "fmi3" if v3 else "fmi2"
+        names = {"get_x": "GetContinuousStates", "set_x": "SetContinuousStates",
+                 "get_dx": "GetContinuousStateDerivatives" if v3 else "GetDerivatives",
+                 "get_z": "GetEventIndicators", "get_nominals": "GetNominalsOfContinuousStates",
+                 "set_time": "SetTime"}
+        callbacks = {key: guarded(prefix + name) for key, name in names.items()}
+        return CVodeSolver(nx=self._nx, nz=self._nz, **callbacks, input=_NoInput(),
                            startTime=self.config.start_time, maxStep=self.config.step_size,
                            relativeTolerance=self.config.tolerance, maxNumSteps=100_000)
 

@@ -220,12 +220,13 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
     >>> read_log(out, seeds=[1], steps=(0, 5)).shape
     (5, 10)
     """
-    from .executors import ChunkTask, execute
+    from .executors import ChunkTask, check_execution, execute
 
     started = time.perf_counter()
     seed_array = validate_seeds(seeds)
     check_reference(config)
     chunks = split_chunks(seed_array, chunk_size)
+    check_execution(executor, workers, isolate, plant_factory)
     if resume and overwrite:
         raise ConfigError("--resume and --overwrite exclude each other")
     if plant_factory is not None and fmu is not None:

@@ -74,13 +74,17 @@ FLAG_VALUES = {
     "--param": st.text(max_size=6),
     "--step-size": st.floats(allow_nan=True).map(str),
     "--workers": st.integers(-1, 2).map(str),
+    "--executor": st.sampled_from(["auto", "inprocess", "processes", "threads"]),
+    "--resume": st.just("--quiet"),
 }
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(flags=st.dictionaries(st.sampled_from(sorted(FLAG_VALUES)), st.just(None), max_size=5), data=st.data())
 def test_any_command_line_either_runs_or_exits_2_with_a_message_and_writes_nothing(flags, data, tmp_path, capsys):
-    out = tmp_path / "fuzz-run"
+    import uuid
+
+    out = tmp_path / f"fuzz-{uuid.uuid4().hex}"  # the fixture's folder is shared by every example
     argv = ["run", "--out", str(out), "--quiet", "--steps", "12", "--seeds", "1"]
     for flag in flags:
         argv += [flag, data.draw(FLAG_VALUES[flag], label=flag)]
@@ -95,7 +99,4 @@ def test_any_command_line_either_runs_or_exits_2_with_a_message_and_writes_nothi
         assert "error:" in err, (argv, err)
         assert not out.exists(), argv
     else:
-        assert (out / "run.json").is_file()
-        import shutil
-
-        shutil.rmtree(out)
+        assert (out / "run.json").is_file(), (argv, err)
