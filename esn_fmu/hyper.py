@@ -133,7 +133,10 @@ def parse_hyper(text: str | float | int, *, name: str) -> Hyper:
     for pattern, kind in _FORMS:
         match = pattern.match(text)
         if match:
-            return kind(float(match.group(1)), float(match.group(2)))
+            try:
+                return kind(float(match.group(1)), float(match.group(2)))
+            except ConfigError as exc:
+                raise ConfigError(f"{name}={text!r}: {exc}") from None
     try:
         return float(text)
     except ValueError:
