@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from esn_fmu.config import ControllerConfig, Method, PriorConfig, RunConfig
+from esn_fmu.config import Method, PriorConfig, RunConfig
 from esn_fmu.errors import ConfigError, OutputError
 from esn_fmu.logs import prepare_output
 from esn_fmu.runner import run

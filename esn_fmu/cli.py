@@ -15,10 +15,10 @@ from typing import Any, Sequence
 from tqdm.auto import tqdm
 
 from . import __version__
-from .config import ControllerConfig, Method, RunConfig
+from .config import RunConfig
 from .errors import ConfigError, EsnFmuError, OutputError
 from .references import TRACKING, ArrayReference, Step, reference_from_dict, reference_names
-from plant_models import builtin_plant_names, builtin_plant_spec
+from plant_models import builtin_plant_names
 
 logger = logging.getLogger("esn_fmu")
 
@@ -242,8 +242,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         summary = run(config, seeds, args.out, overwrite=args.overwrite, resume=args.resume,
                       chunk_size=args.chunk_size, engine=args.engine, progress=bar.update, fmu=fmu,
                       executor=executor, workers=args.workers, isolate=args.isolate)
-    print(summary.line(config) if fmu is None else summary.line(config).replace(
-        f"on {config.plant.name}", f"on {fmu.path.name}"))
+    print(summary.line(config, plant=None if fmu is None else fmu.path.name))
     return EXIT_OK
 
 

@@ -54,10 +54,10 @@ class RunSummary:
     write_s: float = 0.0
     """Seconds spent building and writing Parquet tables (a part of ``elapsed_s``)."""
 
-    def line(self, config: RunConfig) -> str:
-        """The one-line summary the CLI prints."""
+    def line(self, config: RunConfig, plant: str | None = None) -> str:
+        """The one-line summary the CLI prints (``plant`` names an FMU plant instead of ``config.plant``)."""
         return (
-            f"{config.method.value} on {config.plant.name} / {config.reference.name}: "
+            f"{config.method.value} on {plant or config.plant.name} / {config.reference.name}: "
             f"{self.n_seeds} seeds x {self.steps} steps, {self.n_diverged} diverged, "
             f"final mean |e| = {self.final_mean_abs_error:.4g} (last {final_window(self.steps)} steps) "
             f"-> {self.out} ({self.elapsed_s:.1f} s)"

@@ -45,7 +45,7 @@ results = {}
 for interface in ("cs", "me"):
     tank = FmuPlantConfig(path=fmu_path, input="u", output="y", step_size=0.1, interface=interface)
     summary = run(config, range(SEEDS), Path(OUT) / interface, overwrite=True, fmu=tank)
-    print(summary.line(config))
+    print(summary.line(config, plant=f"tank ({interface})"))
     results[interface] = seed_stats(Path(OUT) / interface)
 
 # %%
