@@ -40,17 +40,21 @@ def _limits(ax, reference: np.ndarray) -> None:
     ax.set_ylim(lo - 0.3 * span, hi + 0.6 * span)
 
 
+def _finish(ax, ylabel: str, title: str | None):
+    ax.set_xlabel("step $k$")
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+    return ax
+
+
 def plot_tracking(ax, stats: SeedStats, *, title: str | None = None):
     """Reference (dashed) and output ``y`` (mean ± std)."""
     ax.plot(stats.k, stats.mean["y_ref"], "k--", lw=0.8, label="$y^d$")
     plot_band(ax, stats.mean["y"], stats.std["y"], label="$y$", color=COLORS["y"], k=stats.k)
     _limits(ax, stats.mean["y_ref"])
-    ax.set_xlabel("step $k$")
-    ax.set_ylabel("output")
-    if title:
-        ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, loc="upper right")
-    return ax
+    return _finish(ax, "output", title)
 
 
 def plot_decomposition(ax, stats: SeedStats, *, title: str | None = None, prefix: str = ""):
@@ -63,12 +67,7 @@ def plot_decomposition(ax, stats: SeedStats, *, title: str | None = None, prefix
         lo, hi = np.percentile(ref, [0.5, 99.5])
         span = max(hi - lo, 0.05)
         ax.set_ylim(lo - 0.5 * span, hi + 0.5 * span)
-    ax.set_xlabel("step $k$")
-    ax.set_ylabel("controller output")
-    if title:
-        ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, loc="upper right")
-    return ax
+    return _finish(ax, "controller output", title)
 
 
 def plot_errors(ax, stats: Mapping[str, SeedStats], *, title: str | None = None):
@@ -78,12 +77,7 @@ def plot_errors(ax, stats: Mapping[str, SeedStats], *, title: str | None = None)
         plot_band(ax, s.mean["e"], s.std["e"], label=label, color=color, k=s.k)
     ax.axhline(0.0, color="k", lw=0.5)
     ax.set_ylim(-2.0, 2.0)
-    ax.set_xlabel("step $k$")
-    ax.set_ylabel("error $y^d - y$")
-    if title:
-        ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, loc="upper right")
-    return ax
+    return _finish(ax, "error $y^d - y$", title)
 
 
 def mark_switch(ax, switch_step: int, steps: int):

@@ -205,6 +205,20 @@ def variables_header(model: FmuModel, fmi_version: int, guid: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _attributes(name: str, v: FmuVariable, vr: int) -> str:
+    """The attributes every variable element has, in both FMI versions."""
+    attrs = f'name={quoteattr(name)} valueReference="{vr}" causality="{v.causality}" variability="{v.variability}"'
+    if v.initial:
+        attrs += f' initial="{v.initial}"'
+    if v.description:
+        attrs += f" description={quoteattr(v.description)}"
+    return attrs
+
+
+def _calculated_output(v: FmuVariable) -> bool:
+    return v.causality == "output" and v.initial == "calculated"
+
+
 def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
     """The ``modelDescription.xml`` of ``model`` for FMI 2.0 or 3.0."""
     elems = _elements(model, fmi_version)
@@ -223,23 +237,18 @@ def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
         index = {}
         for i, (name, v, vr, _) in enumerate(elems, start=1):
             index[name] = i
-            attrs = f'name={quoteattr(name)} valueReference="{vr}" causality="{v.causality}" variability="{v.variability}"'
-            if v.initial:
-                attrs += f' initial="{v.initial}"'
-            if v.description:
-                attrs += f" description={quoteattr(v.description)}"
+            attrs = _attributes(name, v, vr)
             start = v.start if not isinstance(v.start, tuple) else v.start[int(name.split("[")[1][:-1])]
             if v.derivative_of:
                 real = f'<Real derivative="{index[v.derivative_of]}"/>'
-            elif v.causality == "output" and v.initial == "calculated":
+            elif _calculated_output(v):
                 real = "<Real/>"
             else:
                 real = f'<Real start="{_fmt(start)}"/>'
             variables.append(f"    <ScalarVariable {attrs}>{real}</ScalarVariable>")
         outputs = [index[n] for n, v, _, _ in elems if v.causality == "output"]
         derivs = [index[n] for n, v, _, _ in elems if v.derivative_of]
-        initial = sorted(outputs_calc + derivs) if (outputs_calc := [index[n] for n, v, _, _ in elems
-                                                                    if v.causality == "output" and v.initial == "calculated"]) or derivs else []
+        initial = sorted([index[n] for n, v, _, _ in elems if _calculated_output(v)] + derivs)
         structure = ["  <ModelStructure>", "    <Outputs>"] + [f'      <Unknown index="{i}"/>' for i in outputs] + ["    </Outputs>"]
         if derivs:
             structure += ["    <Derivatives>"] + [f'      <Unknown index="{i}"/>' for i in derivs] + ["    </Derivatives>"]
@@ -257,14 +266,10 @@ def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
                           f'canBeInstantiatedOnlyOncePerProcess="false" hasEventMode="false"/>')
         variables = []
         for name, v, vr, _ in elems:
-            attrs = f'name={quoteattr(name)} valueReference="{vr}" causality="{v.causality}" variability="{v.variability}"'
-            if v.initial:
-                attrs += f' initial="{v.initial}"'
-            if v.description:
-                attrs += f" description={quoteattr(v.description)}"
+            attrs = _attributes(name, v, vr)
             if v.derivative_of:
                 attrs += f' derivative="{name_to_vr[v.derivative_of]}"'
-            elif not (v.causality == "output" and v.initial == "calculated"):
+            elif not _calculated_output(v):
                 start = " ".join(_fmt(s) for s in v.start) if isinstance(v.start, tuple) else _fmt(v.start)
                 attrs += f' start="{start}"'
             dims = f'<Dimension start="{v.size}"/>' if v.size > 1 else ""
@@ -273,7 +278,7 @@ def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
                          'variability="continuous" description="simulation time"/>')
         outputs = [vr for _, v, vr, _ in elems if v.causality == "output"]
         derivs = [vr for _, v, vr, _ in elems if v.derivative_of]
-        initial = [vr for _, v, vr, _ in elems if (v.causality == "output" and v.initial == "calculated")] + derivs
+        initial = [vr for _, v, vr, _ in elems if _calculated_output(v)] + derivs
         structure = ["  <ModelStructure>"]
         structure += [f'    <Output valueReference="{vr}"/>' for vr in outputs]
         structure += [f'    <ContinuousStateDerivative valueReference="{vr}"/>' for vr in derivs]
@@ -327,7 +332,8 @@ def build_fmu(name: str, fmi_version: int = 2, *, out: str | os.PathLike[str] | 
     cmd = _compiler() + ["-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Werror=implicit-function-declaration",
                        "-Wno-format-security"]
     digest = hashlib.sha256()
-    for part in [*(p.read_bytes() for p in sources), repr(model).encode(), " ".join(cmd).encode()]:
+    generator = Path(__file__).read_bytes()  # the XML and header generation below
+    for part in [*(p.read_bytes() for p in sources), generator, repr(model).encode(), " ".join(cmd).encode()]:
         digest.update(part)
     key = digest.hexdigest()[:16]
     guid = "{" + str(uuid.UUID(key * 2)) + "}"
