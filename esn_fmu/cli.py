@@ -437,6 +437,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
                         format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("esn_fmu.compile").setLevel(logging.INFO)  # first-call compile time stays visible
     if args.command is None:
         parser.print_help()
         return EXIT_BAD_INPUT

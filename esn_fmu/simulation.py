@@ -47,6 +47,24 @@ LAWS = {Method.ESN_FB: LAW_ESN_FB, Method.ESN: LAW_FEEDFORWARD, Method.TESN: LAW
 """Which control law each method closes the loop with."""
 
 
+compile_logger = logging.getLogger("esn_fmu.compile")
+"""Says when a compiled kernel is first used in a process: compiled (seconds) or loaded from numba's cache."""
+
+
+def _timed_first_call(kernel, call):
+    """Run ``call()``; on the kernel's first use in this process, log whether it compiled or hit the cache."""
+    if kernel.signatures:
+        return call()
+    started = time.perf_counter()
+    result = call()
+    if sum(kernel.stats.cache_misses.values()):
+        compile_logger.info("%s: compiled in %.1f s (first use; numba caches it for later runs)",
+                            kernel.__name__, time.perf_counter() - started)
+    else:
+        compile_logger.debug("%s: loaded from numba's cache in %.2f s", kernel.__name__, time.perf_counter() - started)
+    return result
+
+
 class FusedLoop:
     """Built-in plant and controller in one compiled kernel (the fast path)."""
 
@@ -61,8 +79,9 @@ class FusedLoop:
 
     def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
-        fused_block(k0, n, law, leak, self._y, self._y_prev, self._before, self._after, self._switch,
-                    y_ref, noise, u_given, *state.args(), out)
+        _timed_first_call(fused_block, lambda: fused_block(
+            k0, n, law, leak, self._y, self._y_prev, self._before, self._after, self._switch,
+            y_ref, noise, u_given, *state.args(), out))
 
     def close(self) -> None:
         pass
@@ -99,7 +118,9 @@ class StepperLoop:
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
         args = state.args()
         for kk in range(n):
-            controller_step_batch(k0 + kk, kk, law, leak, self._y, y_ref, noise, u_given, *args, out, self._u_bar)
+            step = lambda: controller_step_batch(  # noqa: E731
+                k0 + kk, kk, law, leak, self._y, y_ref, noise, u_given, *args, out, self._u_bar)
+            _timed_first_call(controller_step_batch, step) if kk == 0 else step()
             # diverged seeds are frozen: their plants get zero input and their outputs are not used
             applied = np.where(state.diverged_at < 0, self._u_bar, 0.0)
             try:
