@@ -55,7 +55,14 @@ SEED_SCHEMA = pa.schema([
     pa.field("k_d", pa.float64()),
     pa.field("diverged_at", pa.int64()),
 ])
-_WRITER_OPTIONS: dict[str, Any] = {"compression": "zstd", "use_byte_stream_split": list(_FLOAT_COLUMNS)}
+_LOG_WRITER_OPTIONS: dict[str, Any] = {
+    "compression": "zstd",
+    # the index-like columns repeat and compress well as dictionaries; the noisy signals do not (trying
+    # dictionaries on them cost 4x the write time) and split into byte streams compress better
+    "use_dictionary": ["seed", "k", "t", "y_ref"],
+    "use_byte_stream_split": [c for c in _FLOAT_COLUMNS if c not in ("t", "y_ref")],
+}
+_SEED_WRITER_OPTIONS: dict[str, Any] = {"compression": "zstd"}
 
 
 def prepare_output(out: str | os.PathLike[str], *, overwrite: bool = False, resume: bool = False) -> Path:
@@ -112,7 +119,8 @@ class _PartWriter:
         final.parent.mkdir(parents=True, exist_ok=True)
         self.final = final
         self.tmp = final.with_name(f".{final.name}.tmp")
-        self._writer = pq.ParquetWriter(self.tmp, schema.with_metadata(metadata), **_WRITER_OPTIONS)
+        options = _SEED_WRITER_OPTIONS if schema.equals(SEED_SCHEMA) else _LOG_WRITER_OPTIONS
+        self._writer = pq.ParquetWriter(self.tmp, schema.with_metadata(metadata), **options)
 
     def write(self, table: pa.Table) -> None:
         self._writer.write_table(table)
