@@ -32,7 +32,7 @@ from .claims import INITIAL, THRESHOLDS, Verdict, evaluate_claims
 from .discussion import discussion_distances, draw_discussion_inputs, ordering_verdicts
 from .figures import draw_scenario
 from .loading import SeedStats, seed_stats
-from .metrics import band_width, feedback_share, final_window, settling_step, window_mae
+from .metrics import band_width, feedback_share, final_window, settling_step, window_mae, window_rmse
 
 __all__ = ["reproduce", "build_report", "Reproduction", "write_report"]
 
@@ -188,19 +188,21 @@ def write_report(result: Reproduction) -> Path:
     lines += [
         "## Metrics per run",
         "",
-        "Final = the last 20 % of the run; initial = k < 1000; band = mean across-seed std of the error; "
+        "Final = the last 20 % of the run; initial = k < 1000; MAE / RMSE = mean absolute / root-mean-square "
+        "tracking error over seeds and steps; band = mean across-seed std of the error; "
         f"settling = first step after which the 100-step moving average of the seed-mean |e| stays below "
         f"{THRESHOLDS['settle_step']} (step task) or {THRESHOLDS['settle_tracking']} (tracking tasks); "
         "feedback share = mean |ū − u^f| / mean |ū|. Formulas: `analysis/metrics.py`.",
         "",
-        "| run | final MAE | initial MAE | band (all) | band (initial) | settling step | feedback share (final) | diverged | time (s) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| run | final MAE | final RMSE | initial MAE | band (all) | band (initial) | settling step | feedback share (final) | diverged | time (s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for run_id, s in result.stats.items():
         threshold = THRESHOLDS["settle_step"] if RUNS[run_id].reference.name == "step" else THRESHOLDS["settle_tracking"]
         settle = settling_step(s, threshold)
         lines.append(
-            f"| {run_id} | {window_mae(s, final_window(s)):.4g} | {window_mae(s, INITIAL):.4g} | "
+            f"| {run_id} | {window_mae(s, final_window(s)):.4g} | {window_rmse(s, final_window(s)):.4g} | "
+            f"{window_mae(s, INITIAL):.4g} | "
             f"{band_width(s, 'e'):.4g} | {band_width(s, 'e', INITIAL):.4g} | {settle if settle is not None else 'never'} | "
             f"{feedback_share(s, final_window(s)):.3g} | {s.n_diverged} | {result.elapsed[run_id]:.1f} |"
         )

@@ -114,3 +114,11 @@ def test_a_claim_whose_runs_were_not_run_is_reported_as_not_run():
 def test_every_claim_names_only_runs_of_the_reproduction():
     for claim in CLAIMS:
         assert set(claim.runs) <= set(RUNS), claim.id
+
+
+def test_window_rmse_combines_the_seed_mean_and_spread_of_the_error():
+    from analysis.metrics import window_mae, window_rmse
+
+    s = synthetic("tracking-esnfb", err={"final": 0.3}, band={"final": 0.4})
+    assert window_rmse(s) == pytest.approx(0.5)  # sqrt(0.3^2 + 0.4^2)
+    assert window_mae(s) == pytest.approx(0.3)
