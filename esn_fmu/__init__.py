@@ -22,6 +22,9 @@ from .hyper import LogUniform, OneMinusLogUniform, Uniform, parse_hyper
 from .plants import BuiltinPlant, Plant, check_plant
 from .references import TRACKING, ArrayReference, MultiSine, Step
 from .simulation import Simulation, Trajectory, simulate
+from .fmu import FmuPlant, FmuPlantConfig, describe_fmu
+from .logs import read_log, read_manifest, read_prior, read_seeds
+from .runner import RunSummary, run
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -33,6 +36,8 @@ __all__ = [
     "ControllerConfig",
     "EsnFmuError",
     "FMUError",
+    "FmuPlant",
+    "FmuPlantConfig",
     "LogUniform",
     "Method",
     "MultiSine",
@@ -43,6 +48,7 @@ __all__ = [
     "PriorConfig",
     "RunConfig",
     "RunError",
+    "RunSummary",
     "Simulation",
     "Step",
     "TRACKING",
@@ -50,6 +56,12 @@ __all__ = [
     "Uniform",
     "builtin_plant_spec",
     "check_plant",
+    "describe_fmu",
     "parse_hyper",
+    "read_log",
+    "read_manifest",
+    "read_prior",
+    "read_seeds",
+    "run",
     "simulate",
 ]
