@@ -118,9 +118,11 @@ class StepperLoop:
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
         args = state.args()
         for kk in range(n):
-            step = lambda: controller_step_batch(  # noqa: E731
-                k0 + kk, kk, law, leak, self._y, y_ref, noise, u_given, *args, out, self._u_bar)
-            _timed_first_call(controller_step_batch, step) if kk == 0 else step()
+            step_args = (k0 + kk, kk, law, leak, self._y, y_ref, noise, u_given, *args, out, self._u_bar)
+            if kk == 0:  # the first step of a block may be the kernel's first use: time its compilation
+                _timed_first_call(controller_step_batch, lambda: controller_step_batch(*step_args))
+            else:
+                controller_step_batch(*step_args)
             # diverged seeds are frozen: their plants get zero input and their outputs are not used
             applied = np.where(state.diverged_at < 0, self._u_bar, 0.0)
             try:

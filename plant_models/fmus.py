@@ -219,20 +219,28 @@ def _calculated_output(v: FmuVariable) -> bool:
     return v.causality == "output" and v.initial == "calculated"
 
 
+def _header(model: FmuModel, fmi_version: int, guid: str) -> list[str]:
+    """The root element's opening tag and the interface elements, for FMI 2.0 or 3.0."""
+    ident = model.name
+    token = f'guid="{guid}"' if fmi_version == 2 else f'instantiationToken="{guid}"'
+    extra = ' numberOfEventIndicators="0"' if fmi_version == 2 else ""
+    me_extra = ' canGetAndSetFMUstate="false"' if fmi_version == 2 else ""
+    cs_extra = ' canGetAndSetFMUstate="false"' if fmi_version == 2 else ' hasEventMode="false"'
+    lines = [f'<fmiModelDescription fmiVersion="{fmi_version}.0" modelName="{ident}" {token} '
+             f'description={quoteattr(model.description)} generationTool="esn-fmu" '
+             f'variableNamingConvention="structured"{extra}>']
+    if model.model_exchange:
+        lines.append(f'  <ModelExchange modelIdentifier="{ident}"{me_extra}/>')
+    lines.append(f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
+                 f'canBeInstantiatedOnlyOncePerProcess="false"{cs_extra}/>')
+    return lines
+
+
 def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
     """The ``modelDescription.xml`` of ``model`` for FMI 2.0 or 3.0."""
     elems = _elements(model, fmi_version)
     name_to_vr = {name: vr for name, _, vr, _ in elems}
-    ident = model.name
     if fmi_version == 2:
-        head = (f'<fmiModelDescription fmiVersion="2.0" modelName="{ident}" guid="{guid}" '
-                f'description={quoteattr(model.description)} generationTool="esn-fmu" '
-                f'variableNamingConvention="structured" numberOfEventIndicators="0">')
-        interfaces = []
-        if model.model_exchange:
-            interfaces.append(f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUstate="false"/>')
-        interfaces.append(f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
-                          f'canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUstate="false"/>')
         variables = []
         index = {}
         for i, (name, v, vr, _) in enumerate(elems, start=1):
@@ -256,14 +264,6 @@ def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
             structure += ["    <InitialUnknowns>"] + [f'      <Unknown index="{i}"/>' for i in initial] + ["    </InitialUnknowns>"]
         structure.append("  </ModelStructure>")
     else:
-        head = (f'<fmiModelDescription fmiVersion="3.0" modelName="{ident}" instantiationToken="{guid}" '
-                f'description={quoteattr(model.description)} generationTool="esn-fmu" '
-                f'variableNamingConvention="structured">')
-        interfaces = []
-        if model.model_exchange:
-            interfaces.append(f'  <ModelExchange modelIdentifier="{ident}"/>')
-        interfaces.append(f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
-                          f'canBeInstantiatedOnlyOncePerProcess="false" hasEventMode="false"/>')
         variables = []
         for name, v, vr, _ in elems:
             attrs = _attributes(name, v, vr)
@@ -286,8 +286,7 @@ def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
         structure.append("  </ModelStructure>")
     return "\n".join([
         '<?xml version="1.0" encoding="UTF-8"?>',
-        head,
-        *interfaces,
+        *_header(model, fmi_version, guid),
         f'  <DefaultExperiment startTime="0.0" stepSize="{_fmt(model.step_size)}"/>',
         "  <ModelVariables>",
         *variables,
