@@ -1,11 +1,16 @@
-"""Per-step overhead of the FMU adapter against raw fmpy calls on the same FMU.
+"""Per-step cost of the FMU adapter against fmpy on the same FMU, measured side by side.
 
-    python benchmarks/bench_fmu.py [--steps N] [--seeds N]
+    python benchmarks/bench_fmu.py [--steps N] [--seeds N] [--me-steps N] [--profile]
 
-Raw fmpy: one ``FMU2Slave`` per seed, and per step ``setReal([vr], [u])``,
-``doStep(t, h)``, ``getReal([vr])`` (fmpy's documented low-level API).  The
-adapter: :class:`esn_fmu.fmu.FmuPlant` stepping the same number of instances.
-Both measured in this invocation, on the paper's plant built as an FMI 2 FMU.
+Co-simulation: raw fmpy, one ``FMU2Slave`` per seed, and per step ``setReal([vr], [u])``,
+``doStep(t, h)``, ``getReal([vr])`` (fmpy's documented low-level API), against
+:class:`esn_fmu.fmu.FmuPlant` stepping the same number of instances (the paper's plant, FMI 2).
+
+Model exchange with events: ``fmpy.simulate_fmu(fmi_type="ModelExchange", solver="CVode")``
+with an input that changes every step (a zero-order hold, so every communication point is an
+input event for FMPy too), against ``FmuPlant(interface="me")`` fed the same input, on each of
+the event test FMUs and the event-free tank, FMI 2 and 3.  ``--profile`` says where esn-fmu's
+model-exchange time goes (cProfile, by function).
 """
 
 from __future__ import annotations
@@ -61,10 +66,65 @@ def adapter_us(path: str, seeds: int, steps: int) -> float:
     return dt / (seeds * steps) * 1e6
 
 
+ME_CASES = (("tank", {}), ("overflow_tank", {}), ("flush_tank", {}), ("scheduled_tank", {}))
+
+
+def _zoh(u: np.ndarray, h: float) -> np.ndarray:
+    t = np.arange(len(u) + 1) * h
+    values = np.append(u, u[-1])
+    return np.array(list(zip(np.repeat(t, 2)[1:], np.repeat(values, 2)[:-1])),
+                    dtype=[("time", np.float64), ("u", np.float64)])
+
+
+def fmpy_me_us(path: str, u: np.ndarray, h: float, parameters: dict) -> float:
+    from fmpy import simulate_fmu
+
+    t0 = time.perf_counter()
+    simulate_fmu(path, fmi_type="ModelExchange", solver="CVode", stop_time=len(u) * h, output_interval=h,
+                 input=_zoh(u, h), output=["y"], relative_tolerance=1e-8, start_values=parameters)
+    return (time.perf_counter() - t0) / len(u) * 1e6
+
+
+def adapter_me_us(path: str, u: np.ndarray, parameters: dict) -> tuple[float, int]:
+    plant = FmuPlant(FmuPlantConfig(path=path, interface="me", parameters=parameters))
+    plant.reset(seeds=np.arange(1))
+    t0 = time.perf_counter()
+    for k in range(len(u)):
+        plant.step(u[k : k + 1])
+    dt = time.perf_counter() - t0
+    events = int(plant.events[0])
+    plant.close()
+    return dt / len(u) * 1e6, events
+
+
+def model_exchange(steps: int, profile: bool) -> None:
+    u = np.clip(1.0 + 0.5 * np.random.default_rng(0).standard_normal(steps), 0.0, None)
+    print(f"\nmodel exchange, {steps} steps of 0.1 s, input changing every step, rtol 1e-8 (one instance)")
+    print(f"{'FMU':26s} {'events':>7s} {'fmpy us/step':>13s} {'esn-fmu us/step':>16s} {'ratio':>7s}")
+    for version in (2, 3):
+        for name, parameters in ME_CASES:
+            path = str(build_fmu(name, version))
+            adapter_me_us(path, u[:10], parameters)
+            theirs = fmpy_me_us(path, u, 0.1, parameters)
+            ours, events = adapter_me_us(path, u, parameters)
+            print(f"{name + f' (FMI {version})':26s} {events:7d} {theirs:13.1f} {ours:16.1f} {ours / theirs:6.2f}x")
+    if profile:
+        import cProfile
+        import pstats
+
+        path = str(build_fmu("overflow_tank", 2))
+        profiler = cProfile.Profile()
+        profiler.runcall(adapter_me_us, path, u, {})
+        print("\nwhere esn-fmu's model-exchange time goes (overflow_tank, FMI 2; cProfile, top functions by own time)")
+        pstats.Stats(profiler).sort_stats("tottime").print_stats(12)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--me-steps", type=int, default=1000)
+    parser.add_argument("--profile", action="store_true", help="profile the model-exchange stepping")
     args = parser.parse_args()
     path = str(build_fmu("nonlinear_plant", 2))
     raw_fmpy_us(path, 2, 10)
@@ -73,6 +133,7 @@ def main() -> None:
     ours = adapter_us(path, args.seeds, args.steps)
     print(f"{'raw fmpy (setReal, doStep, getReal), us per seed-step':58s} {raw:8.2f}")
     print(f"{'esn-fmu FmuPlant.step, us per seed-step':58s} {ours:8.2f}   ratio {ours / raw:.2f}x")
+    model_exchange(args.me_steps, args.profile)
 
 
 if __name__ == "__main__":

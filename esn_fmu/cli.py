@@ -65,9 +65,11 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     f.add_argument("--fmu", type=Path, help="an FMI 2.0 / 3.0 FMU to control (see 'esn-fmu inspect')")
     f.add_argument("--input", default=None, help="FMU variable that receives u_bar (default u; FMI 3 elements as u[0])")
     f.add_argument("--output", default=None, help="FMU variable read as y (default y)")
-    f.add_argument("--step-size", type=float, help="communication step h (default 1.0)")
+    f.add_argument("--step-size", type=float,
+                   help="communication step h (default: the FMU's DefaultExperiment step size)")
     f.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="set a parameter or start value before initialisation (repeatable; arrays as a,b,c)")
+                   help="set a parameter or start value before initialisation, typed from the FMU: numbers, "
+                        "true/false, enumeration items, strings (repeatable; arrays as a,b,c)")
     f.add_argument("--interface", choices=("auto", "cs", "me"), default=None,
                    help="co-simulation, model exchange (fmpy's CVode), or auto (default)")
     f.add_argument("--output-scale", type=float, help="y = scale * y_fmu + offset (default 1)")
@@ -192,10 +194,7 @@ def _parse_params(items: Sequence[str]) -> dict[str, Any]:
         name, sep, text = item.partition("=")
         if not sep or not name.strip():
             raise ConfigError(f"--param {item!r}: expected NAME=VALUE (arrays as NAME=a,b,c)")
-        try:
-            values = [float(x) for x in text.split(",")]
-        except ValueError:
-            raise ConfigError(f"--param {item!r}: {text!r} is not a number or a comma-separated list") from None
+        values = [x.strip() for x in text.split(",")]  # typed later, from the FMU's model description
         params[name.strip()] = values[0] if len(values) == 1 else tuple(values)
     return params
 

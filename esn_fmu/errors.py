@@ -7,7 +7,7 @@ working for callers who do not know this package.
 
 from __future__ import annotations
 
-__all__ = ["EsnFmuError", "ConfigError", "OutputError", "RunError", "FMUError"]
+__all__ = ["EsnFmuError", "ConfigError", "OutputError", "RunError", "FMUError", "FmuConfigError"]
 
 
 class EsnFmuError(Exception):
@@ -28,3 +28,7 @@ class RunError(EsnFmuError, RuntimeError):
 
 class FMUError(EsnFmuError, RuntimeError):
     """An FMU cannot be loaded, or failed while it was being stepped."""
+
+
+class FmuConfigError(FMUError, ConfigError):
+    """The FMU or its mapping cannot be used (bad archive, unknown variable, bad value, ...): bad input."""

@@ -54,6 +54,7 @@ SEED_SCHEMA = pa.schema([
     pa.field("k_p", pa.float64()),
     pa.field("k_d", pa.float64()),
     pa.field("diverged_at", pa.int64()),
+    pa.field("events", pa.int64()),
 ])
 _LOG_WRITER_OPTIONS: dict[str, Any] = {
     "compression": "zstd",
@@ -282,7 +283,10 @@ def read_prior(path: str | os.PathLike[str], *, seeds: Iterable[int] | None = No
 
 
 def read_seeds(path: str | os.PathLike[str]) -> pd.DataFrame:
-    """One row per seed: drawn hyperparameters and ``diverged_at`` (``<NA>`` if the seed stayed finite)."""
+    """One row per seed: drawn hyperparameters, ``diverged_at`` (``<NA>`` if the seed stayed finite) and
+    ``events`` (time, state and step events of a model-exchange FMU plant; ``<NA>`` for other plants)."""
     frame = _read(path, "seeds", SEED_SCHEMA, seeds=None, steps=None, columns=None)
     frame["diverged_at"] = frame["diverged_at"].astype("Int64")
+    if "events" in frame:
+        frame["events"] = frame["events"].astype("Int64")
     return frame

@@ -144,7 +144,11 @@ def check_reference(config: RunConfig) -> None:
 
 
 def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):
-    """Open the FMU and make one instance, so a bad FMU is refused before anything is written."""
+    """Open the FMU and make one instance, so a bad FMU is refused before anything is written.
+
+    Returns the archive, the config with the FMU's default experiment filled in, and the
+    FMU's provenance (file name, sha256, version, token, tool, interface) for the manifest.
+    """
     from .fmu import FmuPlant, open_fmu
 
     archive = open_fmu(fmu.path)
@@ -153,17 +157,31 @@ def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):
         try:
             probe.check_batch_size(largest_chunk)
             probe.reset(seeds=seeds[:1])  # instantiates, sets parameters, initialises
+            resolved, provenance = probe.config, archive.provenance(probe.interface_name)
         finally:
             probe.close()
     except BaseException:
         archive.close()
         raise
-    return archive
+    return archive, resolved, provenance
+
+
+def _config_record(config: RunConfig, fmu: "FmuPlantConfig | None") -> dict:
+    """The run's config as the manifest records it: an FMU run names its FMU as the plant, not the built-in one."""
+    record = config.to_dict()
+    if fmu is not None:
+        record["plant"] = {"fmu": fmu.path.name}
+    return record
 
 
 def _check_resumable(manifest: dict, config: RunConfig, seeds: np.ndarray, chunk_size: int,
-                     fmu: "FmuPlantConfig | None") -> None:
-    expected = {"config": config.to_dict(), "seeds": [int(s) for s in seeds], "chunk_size": chunk_size,
+                     fmu: "FmuPlantConfig | None", provenance: dict | None) -> None:
+    before = (manifest.get("fmu_provenance") or {}).get("sha256")
+    if provenance is not None and before is not None and before != provenance["sha256"]:
+        raise ConfigError(f"--resume: the FMU {provenance['file']} is not the file this run used "
+                          f"(sha256 {provenance['sha256'][:12]}... now, {before[:12]}... then); resume with the "
+                          "same FMU file, or start a new run")
+    expected = {"config": _config_record(config, fmu), "seeds": [int(s) for s in seeds], "chunk_size": chunk_size,
                 "fmu": fmu.to_dict() if fmu is not None else None}
     for key, value in expected.items():
         if manifest.get(key) != value:
@@ -237,20 +255,23 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         from .logs import read_manifest
 
         existing = read_manifest(path)
-        _check_resumable(existing, config, seed_array, chunk_size, fmu)
-    archive = _probe_fmu(fmu, seed_array, max(len(c) for c in chunks)) if fmu is not None else None
+    archive = provenance = None
     if fmu is not None:
+        archive, fmu, provenance = _probe_fmu(fmu, seed_array, max(len(c) for c in chunks))
         step_size = fmu.step_size
     try:
+        if existing is not None:
+            _check_resumable(existing, config, seed_array, chunk_size, fmu, provenance)
         if existing is None:
             manifest = {
                 "version": __version__,
-                "config": config.to_dict(),
+                "config": _config_record(config, fmu),
                 "seeds": [int(s) for s in seed_array],
                 "chunk_size": chunk_size,
                 "n_chunks": len(chunks),
                 "step_size": step_size,
                 "fmu": fmu.to_dict() if fmu is not None else None,
+                "fmu_provenance": provenance,
             }
             run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
         else:

@@ -270,10 +270,14 @@ class Simulation:
             self.loop.close()
 
     def seed_table(self) -> pd.DataFrame:
-        """One row per seed: the seed, its drawn hyperparameters and the step it diverged at (or NA)."""
+        """One row per seed: the seed, its drawn hyperparameters, the step it diverged at (or NA) and the
+        events its FMU plant handled (model exchange; NA otherwise)."""
         diverged = pd.array(np.where(self.state.diverged_at >= 0, self.state.diverged_at, 0), dtype="Int64")
         diverged[self.state.diverged_at < 0] = pd.NA
         h: HyperDraws = self.hyper
+        plant = self.loop.plant if isinstance(self.loop, StepperLoop) else None
+        extra = plant.seed_columns() if hasattr(plant, "seed_columns") else {}
+        events = pd.array(extra["events"] if "events" in extra else [pd.NA] * self.n_seeds, dtype="Int64")
         return pd.DataFrame({
             "seed": self.seeds,
             "alpha": h.alpha,
@@ -281,6 +285,7 @@ class Simulation:
             "k_p": h.k_p,
             "k_d": h.k_d,
             "diverged_at": diverged,
+            "events": events,
         })
 
 

@@ -80,6 +80,8 @@ class FmuModel:
     model_exchange: bool = False
     step_size: float = 1.0
     scalarise_fmi3: tuple[str, ...] = field(default=())
+    event_indicators: tuple[str, ...] = ()
+    """Local variables holding the event indicators (their number is the FMU's numberOfEventIndicators)."""
 
     def offsets(self) -> dict[str, int]:
         out, offset = {}, 0
@@ -87,6 +89,25 @@ class FmuModel:
             out[v.name] = offset
             offset += v.size
         return out
+
+
+def _tank_variables(*extra: FmuVariable) -> tuple[FmuVariable, ...]:
+    """The variables every tank shares (input, level, its derivative, area, gains, CS substeps)."""
+    return (
+        FmuVariable("u", "input", 0.0, description="inflow command"),
+        FmuVariable("y", "output", 0.0, initial="calculated", description="level"),
+        FmuVariable("h", "local", 0.0, initial="exact", state=True, description="level (state)"),
+        FmuVariable("der(h)", "local", 0.0, derivative_of="h", description="d level / dt"),
+        FmuVariable("area", "parameter", 1.0, variability="fixed", description="cross-section A"),
+        FmuVariable("k_in", "parameter", 1.0, variability="tunable", description="inflow gain"),
+        FmuVariable("k_out", "parameter", 0.5, variability="tunable", description="outflow coefficient"),
+        *extra,
+    )
+
+
+def _substeps(default: float) -> FmuVariable:
+    return FmuVariable("substeps", "parameter", default, variability="fixed",
+                       description="RK4 steps per communication step (co-simulation)")
 
 
 NONLINEAR_1 = (2.0, 4.0, 5.0, 7.0, 8.0)
@@ -115,16 +136,60 @@ MODELS: dict[str, FmuModel] = {m.name: m for m in (
         source="tank.c",
         model_exchange=True,
         step_size=0.1,
-        variables=(
-            FmuVariable("u", "input", 0.0, description="inflow command"),
-            FmuVariable("y", "output", 0.0, initial="calculated", description="level"),
-            FmuVariable("h", "local", 0.0, initial="exact", state=True, description="level (state)"),
-            FmuVariable("der(h)", "local", 0.0, derivative_of="h", description="d level / dt"),
-            FmuVariable("area", "parameter", 1.0, variability="fixed", description="cross-section A"),
-            FmuVariable("k_in", "parameter", 1.0, variability="tunable", description="inflow gain"),
-            FmuVariable("k_out", "parameter", 0.5, variability="tunable", description="outflow coefficient"),
-            FmuVariable("substeps", "parameter", 10.0, variability="fixed",
-                        description="RK4 steps per communication step (co-simulation)"),
+        variables=_tank_variables(_substeps(10.0)),
+    ),
+    FmuModel(
+        name="overflow_tank",
+        description="Tank with an overflow weir (state events): A dh/dt = k_in u - k_out sqrt(h) - "
+                    "overflowing k_weir (h - h_weir)",
+        source="overflow_tank.c",
+        model_exchange=True,
+        step_size=0.1,
+        event_indicators=("z",),
+        variables=_tank_variables(
+            FmuVariable("h_weir", "parameter", 0.8, variability="fixed", description="weir crest level"),
+            FmuVariable("k_weir", "parameter", 5.0, variability="fixed", description="weir discharge gain"),
+            FmuVariable("overflow", "local", 0.0, initial="calculated", description="flow over the weir"),
+            FmuVariable("overflowing", "local", 0.0, variability="discrete", initial="exact",
+                        description="1 while the level is above the weir (changes at state events)"),
+            FmuVariable("z", "local", 0.0, initial="calculated", description="event indicator h - h_weir"),
+            _substeps(20.0),
+        ),
+    ),
+    FmuModel(
+        name="flush_tank",
+        description="Flush tank (events reset the state): A dh/dt = k_in u - k_out sqrt(h); "
+                    "h := h_reset when h reaches h_flush",
+        source="flush_tank.c",
+        model_exchange=True,
+        step_size=0.1,
+        event_indicators=("z",),
+        variables=_tank_variables(
+            FmuVariable("h_flush", "parameter", 1.2, variability="fixed", description="level that starts a flush"),
+            FmuVariable("h_reset", "parameter", 0.2, variability="fixed", description="level after a flush"),
+            FmuVariable("step_events", "parameter", 0.0, variability="fixed",
+                        description="1: ask for event mode after every integrator step"),
+            FmuVariable("max_flushes", "parameter", -1.0, variability="fixed",
+                        description="ask to terminate at the flush after this many (never if negative)"),
+            FmuVariable("flushes", "local", 0.0, variability="discrete", initial="exact",
+                        description="flushes so far"),
+            FmuVariable("z", "local", 0.0, initial="calculated", description="event indicator h_flush - h"),
+            _substeps(20.0),
+        ),
+    ),
+    FmuModel(
+        name="scheduled_tank",
+        description="Tank with a scheduled outflow valve (time events): A dh/dt = k_in u - k_out v sqrt(h), "
+                    "v switches between 1 and throttle every period",
+        source="scheduled_tank.c",
+        model_exchange=True,
+        step_size=0.1,
+        variables=_tank_variables(
+            FmuVariable("period", "parameter", 5.0, variability="fixed", description="time between valve switches"),
+            FmuVariable("throttle", "parameter", 0.3, variability="fixed", description="valve opening when throttled"),
+            FmuVariable("valve", "local", 1.0, variability="discrete", initial="exact",
+                        description="valve opening (changes at time events)"),
+            _substeps(20.0),
         ),
     ),
     FmuModel(
@@ -192,6 +257,7 @@ def variables_header(model: FmuModel, fmi_version: int, guid: str) -> str:
     for v in model.variables:
         starts.extend(v.start if isinstance(v.start, tuple) else (v.start,))
     lines.append(f"const size_t N_REALS = {n_reals};")
+    lines.append(f"const size_t N_EVENT_INDICATORS = {len(model.event_indicators)};")
     lines.append(f'const char *MODEL_GUID = "{guid}";')
     lines.append("const double START_VALUES[] = {" + ", ".join(_fmt(s) for s in starts) + "};")
     rows = []
@@ -219,12 +285,17 @@ def _calculated_output(v: FmuVariable) -> bool:
     return v.causality == "output" and v.initial == "calculated"
 
 
+def _has_start(v: FmuVariable) -> bool:
+    """Derivatives and calculated variables have no start value."""
+    return v.derivative_of is None and v.initial != "calculated"
+
+
 def _header(model: FmuModel, fmi_version: int, guid: str) -> list[str]:
     """The root element's opening tag and the interface elements, for FMI 2.0 or 3.0."""
     ident = model.name
     token = f'guid="{guid}"' if fmi_version == 2 else f'instantiationToken="{guid}"'
-    extra = ' numberOfEventIndicators="0"' if fmi_version == 2 else ""
-    me_extra = ' canGetAndSetFMUstate="false"' if fmi_version == 2 else ""
+    extra = f' numberOfEventIndicators="{len(model.event_indicators)}"' if fmi_version == 2 else ""
+    me_extra = ' canGetAndSetFMUstate="false"' if fmi_version == 2 else ' needsCompletedIntegratorStep="true"'
     cs_extra = ' canGetAndSetFMUstate="false"' if fmi_version == 2 else ' hasEventMode="false"'
     lines = [f'<fmiModelDescription fmiVersion="{fmi_version}.0" modelName="{ident}" {token} '
              f'description={quoteattr(model.description)} generationTool="esn-fmu" '
@@ -249,7 +320,7 @@ def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
             start = v.start if not isinstance(v.start, tuple) else v.start[int(name.split("[")[1][:-1])]
             if v.derivative_of:
                 real = f'<Real derivative="{index[v.derivative_of]}"/>'
-            elif _calculated_output(v):
+            elif not _has_start(v):
                 real = "<Real/>"
             else:
                 real = f'<Real start="{_fmt(start)}"/>'
@@ -269,7 +340,7 @@ def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
             attrs = _attributes(name, v, vr)
             if v.derivative_of:
                 attrs += f' derivative="{name_to_vr[v.derivative_of]}"'
-            elif not _calculated_output(v):
+            elif _has_start(v):
                 start = " ".join(_fmt(s) for s in v.start) if isinstance(v.start, tuple) else _fmt(v.start)
                 attrs += f' start="{start}"'
             dims = f'<Dimension start="{v.size}"/>' if v.size > 1 else ""
@@ -283,6 +354,7 @@ def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
         structure += [f'    <Output valueReference="{vr}"/>' for vr in outputs]
         structure += [f'    <ContinuousStateDerivative valueReference="{vr}"/>' for vr in derivs]
         structure += [f'    <InitialUnknown valueReference="{vr}"/>' for vr in sorted(initial)]
+        structure += [f'    <EventIndicator valueReference="{name_to_vr[n]}"/>' for n in model.event_indicators]
         structure.append("  </ModelStructure>")
     return "\n".join([
         '<?xml version="1.0" encoding="UTF-8"?>',

@@ -139,12 +139,11 @@ def test_fmu_log_messages_go_to_python_logging(fmus, caplog):
 
 def test_communication_times_are_k_times_h_not_accumulated(fmus):
     h = 0.1  # 0.1 is not exact in binary: accumulating it drifts, k * h does not
-    plant = FmuPlant(FmuPlantConfig(path=fmus["tank", 3], step_size=h))
+    plant = FmuPlant(FmuPlantConfig(path=fmus["tank", 3], step_size=h, record=("time",)))
     plant.reset(seeds=np.arange(1))
     for _ in range(1000):
         plant.step(np.array([0.1]))
-    time = plant._read(plant._instances[0], _resolve(plant.archive, "time", "time"))
-    assert time[0] == 1000 * h
+    assert plant.recorded()["time"][0] == 1000 * h
     plant.close()
 
 
@@ -273,11 +272,13 @@ def test_a_run_through_the_cli_with_an_fmu_writes_the_same_parquet_logs(fmus, tm
 
 
 def test_archives_are_extracted_once_per_run(fmus, tmp_path, monkeypatch):
-    import esn_fmu.fmu as fmu_module
+    import esn_fmu.fmu
+    import esn_fmu.fmu.plant
 
     calls = []
-    original = fmu_module.open_fmu
-    monkeypatch.setattr(fmu_module, "open_fmu", lambda p: calls.append(p) or original(p))
+    original = esn_fmu.fmu.open_fmu
+    for module in (esn_fmu.fmu, esn_fmu.fmu.plant):  # every name it is imported under
+        monkeypatch.setattr(module, "open_fmu", lambda p: calls.append(p) or original(p))
     run(RunConfig(method="fb", steps=20), range(6), tmp_path / "out", chunk_size=2,
         fmu=FmuPlantConfig(path=fmus["nonlinear_plant", 2]))
     assert len(calls) == 1

@@ -1,4 +1,5 @@
 /* Helpers shared by the FMI 2 and FMI 3 frameworks. */
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -15,7 +16,83 @@ void model_reset(ModelInstance *m) {
     memcpy(m->r, START_VALUES, N_REALS * sizeof(double));
     m->steps = 0;
     m->time = 0.0;
+    m->mode = 0;
+    m->has_next_event = 0;
+    m->next_event_time = 0.0;
     model_outputs(m);
+}
+
+/* Co-simulation: the event update FMI's model exchange does after initialisation. */
+void initial_event_update(ModelInstance *m) {
+    EventUpdate ev;
+    model_event_update(m, &ev);
+}
+
+#define MAX_Z 16
+
+static int crossed(const double *z0, const double *z1, size_t n) {
+    for (size_t i = 0; i < n; i++) {
+        if ((z0[i] > 0.0) != (z1[i] > 0.0)) return 1;
+    }
+    return 0;
+}
+
+/* Co-simulation of a model with events over [t, t + h]: classical Runge-Kutta 4 in `substeps`
+ * steps, each cut short at the next time event; a sign change of an event indicator over a step
+ * is located by bisection on the step length (to 1e-13 of the time scale) and the model's event
+ * update runs there, as it does after a time event and when model_step_event asks for one. */
+int event_do_step(ModelInstance *m, double t, double h, int substeps) {
+    const double t_end = t + h;
+    const double tiny = 1e-13 * fmax(1.0, fabs(t_end));
+    const double dt = h / (substeps < 1 ? 1 : substeps);
+    double x0[MAX_Z], z0[MAX_Z], z1[MAX_Z];
+    size_t nz = N_EVENT_INDICATORS;
+    if (nz > MAX_Z || N_STATES > MAX_Z) return MODEL_ERROR;
+    m->time = t;
+    while (t_end - m->time > tiny) {
+        const double t0 = m->time;
+        double step = fmin(dt, t_end - t0);
+        int event = 0;
+        if (m->has_next_event && m->next_event_time <= t0 + step + tiny) {
+            step = m->next_event_time - t0;
+            event = 1;
+        }
+        if (step > 0.0) {
+            model_get_states(m, x0);
+            model_event_indicators(m, z0);
+            rk4_step(m, step);
+            m->time = t0 + step;
+            model_event_indicators(m, z1);
+            if (crossed(z0, z1, nz)) {
+                double lo = 0.0, hi = step;
+                while (hi - lo > tiny) {
+                    double mid = 0.5 * (lo + hi);
+                    model_set_states(m, x0);
+                    rk4_step(m, mid);
+                    model_event_indicators(m, z1);
+                    if (crossed(z0, z1, nz)) hi = mid; else lo = mid;
+                }
+                model_set_states(m, x0);
+                rk4_step(m, hi);
+                m->time = t0 + hi;
+                event = 1;
+            }
+        }
+        if (event || model_step_event(m)) {
+            EventUpdate ev;
+            model_event_update(m, &ev);
+            if (ev.terminate) {
+                m->log(m, MODEL_ERROR, "logStatusError", "the model asked to terminate the simulation");
+                return MODEL_ERROR;
+            }
+        }
+        model_get_states(m, x0);
+        for (size_t i = 0; i < N_STATES; i++) {
+            if (!isfinite(x0[i])) return MODEL_ERROR;
+        }
+    }
+    m->time = t_end;
+    return MODEL_OK;
 }
 
 /* Continuous models: one classical Runge-Kutta 4 step of size h on the states. */

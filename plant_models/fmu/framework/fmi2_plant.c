@@ -91,8 +91,9 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Fmi2Instance *inst = (Fmi2Instance *)c;
-    model_outputs(&inst->model);
     inst->model.steps = 0;
+    if (!inst->model.is_model_exchange) initial_event_update(&inst->model); /* an importer does it for ME */
+    model_outputs(&inst->model);
     return fmi2OK;
 }
 
@@ -171,13 +172,16 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2EnterEventMode(fmi2Component c) { (void)c; return fmi2OK; }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
-    (void)c;
+    ModelInstance *m = &((Fmi2Instance *)c)->model;
+    EventUpdate ev;
+    model_event_update(m, &ev);
+    model_outputs(m);
     info->newDiscreteStatesNeeded = fmi2False;
-    info->terminateSimulation = fmi2False;
+    info->terminateSimulation = ev.terminate ? fmi2True : fmi2False;
     info->nominalsOfContinuousStatesChanged = fmi2False;
-    info->valuesOfContinuousStatesChanged = fmi2False;
-    info->nextEventTimeDefined = fmi2False;
-    info->nextEventTime = 0.0;
+    info->valuesOfContinuousStatesChanged = ev.values_changed ? fmi2True : fmi2False;
+    info->nextEventTimeDefined = m->has_next_event ? fmi2True : fmi2False;
+    info->nextEventTime = m->next_event_time;
     return fmi2OK;
 }
 
@@ -185,8 +189,8 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { (void)c; return fmi2OK
 
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
-    (void)c; (void)noSetFMUStatePriorToCurrentPoint;
-    *enterEventMode = fmi2False;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    *enterEventMode = model_step_event(&((Fmi2Instance *)c)->model) ? fmi2True : fmi2False;
     *terminateSimulation = fmi2False;
     return fmi2OK;
 }
@@ -209,8 +213,8 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx) {
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t nz) {
-    (void)z;
-    if (nz != 0) return fail((Fmi2Instance *)c, "fmi2GetEventIndicators: this FMU has none");
+    if (nz != N_EVENT_INDICATORS) return fail((Fmi2Instance *)c, "fmi2GetEventIndicators: wrong number of indicators");
+    model_event_indicators(&((Fmi2Instance *)c)->model, z);
     return fmi2OK;
 }
 

@@ -113,8 +113,9 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
-    model_outputs(&INST->model);
     INST->model.steps = 0;
+    if (!INST->model.is_model_exchange) initial_event_update(&INST->model); /* an importer does it for ME */
+    model_outputs(&INST->model);
     return fmi3OK;
 }
 
@@ -273,13 +274,16 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
-    (void)instance;
+    ModelInstance *m = &INST->model;
+    EventUpdate ev;
+    model_event_update(m, &ev);
+    model_outputs(m);
     *discreteStatesNeedUpdate = fmi3False;
-    *terminateSimulation = fmi3False;
+    *terminateSimulation = ev.terminate ? fmi3True : fmi3False;
     *nominalsOfContinuousStatesChanged = fmi3False;
-    *valuesOfContinuousStatesChanged = fmi3False;
-    *nextEventTimeDefined = fmi3False;
-    *nextEventTime = 0.0;
+    *valuesOfContinuousStatesChanged = ev.values_changed ? fmi3True : fmi3False;
+    *nextEventTimeDefined = m->has_next_event ? fmi3True : fmi3False;
+    *nextEventTime = m->next_event_time;
     return fmi3OK;
 }
 
@@ -289,8 +293,8 @@ fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { (void)instance; 
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
-    (void)instance; (void)noSetFMUStatePriorToCurrentPoint;
-    *enterEventMode = fmi3False;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    *enterEventMode = model_step_event(&INST->model) ? fmi3True : fmi3False;
     *terminateSimulation = fmi3False;
     return fmi3OK;
 }
@@ -310,8 +314,9 @@ fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t n) {
-    (void)eventIndicators;
-    return n == 0 ? fmi3OK : fail(instance, "fmi3GetEventIndicators: this FMU has none");
+    if (n != N_EVENT_INDICATORS) return fail(instance, "fmi3GetEventIndicators: wrong number of indicators");
+    model_event_indicators(&INST->model, eventIndicators);
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t n) {
@@ -326,7 +331,9 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
     return fmi3OK;
 }
 
-fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *n) { (void)instance; *n = 0; return fmi3OK; }
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *n) {
+    (void)instance; *n = N_EVENT_INDICATORS; return fmi3OK;
+}
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *n) { (void)instance; *n = N_STATES; return fmi3OK; }
 
 /* ---- co-simulation ---- */

@@ -31,7 +31,16 @@ typedef struct ModelInstance {
     const char *name; /* the instance name given by the importer */
     void (*log)(struct ModelInstance *m, int status, const char *category, const char *message);
     void *framework;  /* owned by the framework */
+    int mode;         /* a discrete state models may use (a switch that is on or off) */
+    int has_next_event;     /* the model has a time event at next_event_time */
+    double next_event_time;
 } ModelInstance;
+
+/* What one event update did (FMI's newDiscreteStates / updateDiscreteStates results). */
+typedef struct {
+    int values_changed;  /* continuous states were changed (re-initialise the integrator) */
+    int terminate;       /* the model asks to stop the simulation */
+} EventUpdate;
 
 /* provided by the model */
 extern const size_t N_REALS;
@@ -44,7 +53,22 @@ void model_set_states(ModelInstance *m, const double *x);
 void model_derivatives(ModelInstance *m, double *dx);
 void model_outputs(ModelInstance *m);
 
+/* Events.  The indicators z are continuous between events; a sign change is a state event.
+ * model_event_update runs in event mode (after initialisation, at time, state, step and input
+ * events): it sets discrete states from the current continuous state and time, may change
+ * continuous states, and sets m->next_event_time.  model_step_event asks for event mode after
+ * an integrator step.  Event-free models use NO_EVENTS. */
+void model_event_indicators(ModelInstance *m, double *z);
+void model_event_update(ModelInstance *m, EventUpdate *ev);
+int model_step_event(ModelInstance *m);
+
+#define NO_EVENTS \
+    void model_event_indicators(ModelInstance *m, double *z) { (void)m; (void)z; } \
+    void model_event_update(ModelInstance *m, EventUpdate *ev) { (void)m; ev->values_changed = 0; ev->terminate = 0; } \
+    int model_step_event(ModelInstance *m) { (void)m; return 0; }
+
 /* provided by the generated variables.h */
+extern const size_t N_EVENT_INDICATORS;
 extern const VariableInfo VARIABLES[];
 extern const size_t N_VARIABLES;
 extern const unsigned int TIME_VR;
@@ -54,5 +78,7 @@ const VariableInfo *find_variable(unsigned int vr);
 void model_reset(ModelInstance *m);
 char *copy_string(const char *s);
 void rk4_step(ModelInstance *m, double h);
+void initial_event_update(ModelInstance *m);
+int event_do_step(ModelInstance *m, double t, double h, int substeps);
 
 #endif

@@ -14,6 +14,7 @@
 #include "variables.h"
 
 const size_t N_STATES = 0;
+NO_EVENTS
 
 static int chosen(const ModelInstance *m) {
     if (m->r[OFF_fail_seed] < 0) return 1;

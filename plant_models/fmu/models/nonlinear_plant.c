@@ -11,6 +11,7 @@
 #include "variables.h"
 
 const size_t N_STATES = 0;
+NO_EVENTS
 
 int model_do_step(ModelInstance *m, double t, double h) {
     (void)t; (void)h;

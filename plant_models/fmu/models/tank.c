@@ -11,6 +11,7 @@
 #include "variables.h"
 
 const size_t N_STATES = 1;
+NO_EVENTS
 
 void model_get_states(const ModelInstance *m, double *x) { x[0] = m->r[OFF_h]; }
 void model_set_states(ModelInstance *m, const double *x) { m->r[OFF_h] = x[0]; }

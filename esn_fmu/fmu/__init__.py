@@ -1,0 +1,24 @@
+"""FMU plants: any FMI 1.0 / 2.0 / 3.0 FMU (co-simulation or model exchange) behind the plant protocol.
+
+Layers, one module each, as FMPy has them:
+
+* :mod:`.archive`: the archive checked (refusing unsafe files), extracted once, its
+  model description read once; :func:`describe_fmu` for ``esn-fmu inspect``.
+* :mod:`.fmi1`, :mod:`.fmi2`, :mod:`.fmi3`: one thin binding per standard (its
+  function table and the calls, component first), over :mod:`._binding`.
+* :mod:`.variables`: names to value references, user values typed from the model description.
+* :mod:`.plant`: :class:`FmuPlant`, version-neutral: instances, mapping, co-simulation
+  stepping, the model-exchange event algorithm, failures.
+
+FMU log messages go to the ``esn_fmu.fmu`` logger.
+"""
+
+from __future__ import annotations
+
+from ..errors import FmuConfigError
+from .archive import ARCHIVE_LIMITS, FmuArchive, describe_fmu, open_fmu, platform_folder
+from .plant import FmuPlant, FmuPlantConfig
+from .variables import resolve as _resolve
+
+__all__ = ["ARCHIVE_LIMITS", "FmuArchive", "FmuConfigError", "FmuPlant", "FmuPlantConfig", "describe_fmu",
+           "open_fmu", "platform_folder"]

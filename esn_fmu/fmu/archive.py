@@ -1,0 +1,228 @@
+"""The FMU archive: checked, extracted once, its model description read once.
+
+:func:`open_fmu` refuses unsafe or unusable archives with a clear
+:class:`~esn_fmu.errors.FmuConfigError` before anything runs; :func:`describe_fmu`
+is what ``esn-fmu inspect`` prints.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import shutil
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path, PurePosixPath
+from typing import Any
+
+from ..errors import FmuConfigError
+
+__all__ = ["ARCHIVE_LIMITS", "FmuArchive", "open_fmu", "describe_fmu", "platform_folder", "VERSIONS"]
+
+ARCHIVE_LIMITS = {"files": 10_000, "bytes": 2 * 1024**3, "ratio": 200}
+"""Refuse archives with more entries or more uncompressed bytes than this, or an entry above
+10 MB uncompressed whose compression ratio (uncompressed / compressed) is higher (binaries and
+tables compress 2-20:1; a bomb of zeros about 1000:1)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# the archive
+
+
+VERSIONS = {"1.0": 1, "2.0": 2, "3.0": 3}
+"""The FMI versions esn-fmu runs, by the ``fmiVersion`` attribute of the model description."""
+
+
+def platform_folder(fmi_version: int) -> str:
+    """The ``binaries/`` sub-folder for this machine: ``linux64`` style for FMI 1 and 2, ``x86_64-linux`` for 3."""
+    from fmpy import platform, platform_tuple
+
+    return platform_tuple if fmi_version == 3 else platform
+
+
+def _check_archive(path: Path) -> list[zipfile.ZipInfo]:
+    if not path.exists():
+        raise FmuConfigError(f"FMU {str(path)!r} does not exist")
+    if not path.is_file() or not zipfile.is_zipfile(path):
+        raise FmuConfigError(f"{str(path)!r} is not an FMU: not a zip archive")
+    with zipfile.ZipFile(path) as zf:
+        infos = zf.infolist()
+    if len(infos) > ARCHIVE_LIMITS["files"]:
+        raise FmuConfigError(f"FMU {path.name}: {len(infos)} entries, more than the limit of "
+                             f"{ARCHIVE_LIMITS['files']} (refusing a possible zip bomb)")
+    total = sum(i.file_size for i in infos)
+    if total > ARCHIVE_LIMITS["bytes"]:
+        raise FmuConfigError(f"FMU {path.name}: {total} bytes uncompressed, more than the limit of "
+                             f"{ARCHIVE_LIMITS['bytes']} (refusing a possible zip bomb)")
+    for info in infos:
+        ratio = info.file_size / max(info.compress_size, 1)
+        if info.file_size > 10 * 1024**2 and ratio > ARCHIVE_LIMITS["ratio"]:
+            raise FmuConfigError(f"FMU {path.name}: entry {info.filename!r} has a compression ratio of "
+                                 f"{ratio:.0f}:1, above {ARCHIVE_LIMITS['ratio']}:1 (refusing a possible zip bomb)")
+    for info in infos:
+        name = info.filename
+        pure = PurePosixPath(name.replace("\\", "/"))
+        if pure.is_absolute() or ".." in pure.parts or re.match(r"^[A-Za-z]:", name):
+            raise FmuConfigError(f"FMU {path.name}: entry {name!r} would be extracted outside the FMU directory")
+        if (info.external_attr >> 16) & 0o170000 == 0o120000:
+            raise FmuConfigError(f"FMU {path.name}: entry {name!r} is a symbolic link")
+    if "modelDescription.xml" not in {i.filename for i in infos}:
+        raise FmuConfigError(f"{str(path)!r} is not an FMU: it has no modelDescription.xml")
+    return infos
+
+
+def _check_xml(path: Path) -> None:
+    with zipfile.ZipFile(path) as zf:
+        head = zf.read("modelDescription.xml")
+    if re.search(rb"<!DOCTYPE|<!ENTITY", head, re.IGNORECASE):
+        raise FmuConfigError(f"FMU {path.name}: modelDescription.xml declares a DOCTYPE or entities, "
+                             "which FMI does not use (refusing entity expansion)")
+
+
+@dataclass
+class FmuArchive:
+    """An FMU checked, extracted once and its model description read once.
+
+    Use :func:`open_fmu`; :meth:`close` removes the extracted files.
+    """
+
+    path: Path
+    directory: Path
+    model_description: Any
+    fmi_version: int
+    variables: dict[str, Any]
+    sha256: str = ""
+    _owned: bool = True
+
+    @property
+    def name(self) -> str:
+        return self.path.name
+
+    @property
+    def interfaces(self) -> tuple[str, ...]:
+        md = self.model_description
+        return tuple(n for n, x in (("co-simulation", md.coSimulation), ("model exchange", md.modelExchange))
+                     if x is not None)
+
+    @property
+    def token(self) -> str:
+        """The GUID (FMI 1, 2) or instantiation token (FMI 3) the binary checks."""
+        md = self.model_description
+        return md.instantiationToken if self.fmi_version == 3 else md.guid
+
+    def provenance(self, interface: str) -> dict[str, Any]:
+        """What identifies this FMU in a run's manifest: file name, sha256, version, token, tool, interface."""
+        md = self.model_description
+        return {"file": self.path.name, "sha256": self.sha256, "fmi_version": str(md.fmiVersion),
+                "token": self.token, "model_name": md.modelName, "generation_tool": md.generationTool,
+                "interface": interface}
+
+    def close(self) -> None:
+        if self._owned and self.directory.exists():
+            shutil.rmtree(self.directory, ignore_errors=True)
+
+    def __enter__(self) -> "FmuArchive":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def open_fmu(path: str | os.PathLike[str]) -> FmuArchive:
+    """Check, extract and read an FMU; refuse it with a clear :class:`FmuConfigError` if unusable.
+
+    Refused: a missing file; not a zip; no ``modelDescription.xml``; entries that
+    would land outside the extraction directory or are links; more entries or
+    bytes than :data:`ARCHIVE_LIMITS` (zip bombs); a model description with a
+    DOCTYPE or entities; FMI versions other than 2.0 and 3.0; neither
+    co-simulation nor model exchange; no binary for this platform.
+    """
+    from fmpy import read_model_description
+
+    path = Path(path)
+    infos = _check_archive(path)
+    _check_xml(path)
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises plain exceptions for malformed XML
+        raise FmuConfigError(f"FMU {path.name}: modelDescription.xml cannot be read: {exc}") from exc
+    version = VERSIONS.get(str(md.fmiVersion))
+    if version is None:
+        raise FmuConfigError(f"FMU {path.name}: FMI version {md.fmiVersion} is not supported "
+                             f"({', '.join(VERSIONS)} are)")
+    if md.coSimulation is None and md.modelExchange is None:
+        raise FmuConfigError(f"FMU {path.name} offers neither co-simulation nor model exchange")
+    names = {i.filename for i in infos}
+    wanted = []
+    for interface in (md.coSimulation, md.modelExchange):
+        if interface is None:
+            continue
+        for ext in (".so", ".dylib", ".dll"):
+            wanted.append(f"binaries/{platform_folder(version)}/{interface.modelIdentifier}{ext}")
+    if not any(w in names for w in wanted):
+        # folders that hold a file, not empty ones
+        present = sorted({n.split("/")[1] for n in names
+                          if n.startswith("binaries/") and n.count("/") >= 2 and not n.endswith("/")})
+        identifiers = sorted({i.modelIdentifier for i in (md.coSimulation, md.modelExchange) if i is not None})
+        raise FmuConfigError(
+            f"FMU {path.name} has no binary for this platform (binaries/{platform_folder(version)}/"
+            f"{' or '.join(identifiers)}.so); it has binaries for {present or 'no platform'}")
+    directory = Path(tempfile.mkdtemp(prefix=f"esn-fmu-{path.stem}-"))
+    try:
+        with zipfile.ZipFile(path) as zf:
+            zf.extractall(directory)
+    except Exception as exc:
+        shutil.rmtree(directory, ignore_errors=True)
+        raise FmuConfigError(f"FMU {path.name} cannot be extracted: {exc}") from exc
+    variables = {v.name: v for v in md.modelVariables}
+    return FmuArchive(path=path, directory=directory, model_description=md, fmi_version=version, variables=variables,
+                      sha256=_sha256(path))
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def describe_fmu(path: str | os.PathLike[str]) -> str:
+    """What ``esn-fmu inspect`` prints: FMI version, interfaces and every variable."""
+    with open_fmu(path) as archive:
+        md = archive.model_description
+        lines = [f"{archive.name}: FMI {md.fmiVersion}, model {md.modelName!r}",
+                 f"  sha256: {archive.sha256}",
+                 f"  generated by: {md.generationTool or 'unknown'}",
+                 f"  interfaces: {', '.join(archive.interfaces)}"]
+        if md.description:
+            lines.append(f"  description: {md.description}")
+        de = md.defaultExperiment
+        if de is not None and de.stepSize is not None:
+            lines.append(f"  default step size: {de.stepSize}")
+        if de is not None and de.startTime is not None:
+            lines.append(f"  default start time: {de.startTime}")
+        if md.modelExchange is not None:
+            lines.append(f"  model exchange: {md.numberOfContinuousStates} continuous states, "
+                         f"{md.numberOfEventIndicators} event indicators")
+        for interface in (md.coSimulation, md.modelExchange):
+            if interface is not None and interface.canBeInstantiatedOnlyOncePerProcess:
+                lines.append("  can be instantiated only once per process")
+                break
+        groups = {"input": "inputs", "output": "outputs", "parameter": "parameters"}
+        for causality, title in groups.items():
+            rows = [v for v in md.modelVariables if v.causality == causality]
+            lines.append(f"  {title} ({len(rows)}):")
+            for v in rows:
+                shape = f"[{','.join(map(str, v.shape))}]" if v.shape else ""
+                lines.append(f"    {v.name + shape:16s} {v.type:8s} causality={v.causality} "
+                             f"variability={v.variability} start={v.start}"
+                             + (f"  ({v.description})" if v.description else ""))
+        others = [v for v in md.modelVariables if v.causality not in groups]
+        if others:
+            lines.append(f"  other variables ({len(others)}): " + ", ".join(f"{v.name} ({v.causality})" for v in others))
+        return "\n".join(lines)
+
+

@@ -1,0 +1,628 @@
+"""The FMU plant: one FMU instance per seed behind the plant protocol, for any FMI version.
+
+:class:`FmuPlant` maps the controller's ``ū`` and ``y`` to FMU variables, sets
+parameters and start values (typed from the model description), and advances
+every instance by one communication step ``h`` per sample; the communication
+time is ``t_k = t_0 + k h``, never accumulated.  The FMI version only chooses the
+binding module (:mod:`.fmi2`, :mod:`.fmi3`, ...); nothing here branches on it.
+
+Co-simulation
+    One ``doStep(t_k, h)`` per sample; the FMU handles its own events.
+
+Model exchange (the FMI event algorithm, per instance and communication step)
+    1. The input is a zero-order hold that jumps at ``t_k``: enter event mode, set
+       it, update the discrete states until they settle, back to continuous-time
+       mode, restart the solver at ``t_k`` (as FMPy does at input discontinuities).
+    2. Integrate with CVode to the earliest of ``t_{k+1}``, the FMU's next time
+       event, or a state event (a root of an event indicator).  Call
+       ``completedIntegratorStep``; it may ask for a step event.
+    3. At a time, state or step event: set the time to the event time, enter event
+       mode, iterate the discrete-state update until it settles (``terminateSimulation``
+       ends the run with a clear error), back to continuous-time mode, restart the
+       solver (its states are re-read, so changed state values and nominals are
+       taken), and continue to ``t_{k+1}``.
+    The same event iteration runs once after initialisation.  Events are counted
+    per seed (:attr:`FmuPlant.events`, the ``events`` column of the seed table).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from ctypes import c_uint
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..errors import ConfigError, FMUError, FmuConfigError
+from ._binding import Binding, library_path, status_name
+from .archive import FmuArchive, open_fmu, platform_folder
+from .variables import (FLOAT_KINDS, Mapped, coerce_values, numpy_dtype, require_settable, require_signal, resolve)
+
+__all__ = ["FmuPlant", "FmuPlantConfig", "BINDINGS"]
+
+logger = logging.getLogger("esn_fmu.fmu")
+
+MAX_EVENT_ITERATIONS = 1000
+"""An event iteration that has not settled after this many discrete-state updates is an FMU fault."""
+
+
+def _bindings() -> dict[int, type[Binding]]:
+    from .fmi1 import Fmi1
+    from .fmi2 import Fmi2
+    from .fmi3 import Fmi3
+
+    return {1: Fmi1, 2: Fmi2, 3: Fmi3}
+
+
+BINDINGS = _bindings()
+"""The binding module of each FMI version."""
+
+ParameterValue = float | int | bool | str | tuple[Any, ...]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FmuPlantConfig:
+    """How the controller drives an FMU.
+
+    Parameters
+    ----------
+    path
+        The ``.fmu`` file.
+    input, output
+        Names of the FMU variables that receive ``ū`` and give ``y`` (FMI 3
+        array elements as ``u[0]``); ``Real``, ``Float64`` or ``Float32``.
+    step_size
+        Communication step ``h`` (model time units per controller sample); ``None``
+        takes the FMU's ``DefaultExperiment`` step size.
+    parameters
+        Parameters and start values set by name before initialisation, typed from
+        the model description: numbers, ``true``/``false``, enumeration item names
+        or values, strings; a sequence for an array.
+    record
+        More FMU variables to log every step, as extra columns named after them.
+    interface
+        ``"auto"`` (co-simulation if offered, else model exchange), ``"cs"`` or ``"me"``.
+    input_scale, input_offset, output_scale, output_offset
+        ``u_fmu = input_scale * ū + input_offset`` and ``y = output_scale * y_fmu + output_offset``,
+        for FMUs whose units differ from the controller's range.
+    start_time
+        ``t_0``; the communication times are ``t_0 + k h``.  ``None`` takes the
+        FMU's ``DefaultExperiment`` start time (or 0).
+    tolerance
+        Relative tolerance of the model-exchange solver (CVode); also passed to
+        the FMU at initialisation.
+    max_step
+        Largest internal step of the model-exchange solver; ``None`` is the
+        communication step.
+    """
+
+    path: Path
+    input: str = "u"
+    output: str = "y"
+    step_size: float | None = None
+    parameters: tuple[tuple[str, ParameterValue], ...] = ()
+    record: tuple[str, ...] = ()
+    interface: str = "auto"
+    input_scale: float = 1.0
+    input_offset: float = 0.0
+    output_scale: float = 1.0
+    output_offset: float = 0.0
+    start_time: float | None = None
+    tolerance: float = 1e-8
+    max_step: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "path", Path(self.path))
+        params = self.parameters.items() if isinstance(self.parameters, Mapping) else self.parameters
+        normalised = []
+        for item in params:
+            if not (isinstance(item, (tuple, list)) and len(item) == 2):
+                raise ConfigError(f"FMU parameters: {item!r} is not a (name, value) pair")
+            name, value = item
+            if isinstance(value, (list, tuple, np.ndarray)):
+                value = tuple(x.item() if isinstance(x, np.generic) else x for x in value)
+                bad = [x for x in value if not isinstance(x, (int, float, bool, str))]
+            else:
+                value = value.item() if isinstance(value, np.generic) else value
+                bad = [] if isinstance(value, (int, float, bool, str)) else [value]
+            if bad:
+                raise ConfigError(f"FMU parameter {name!r}: {bad[0]!r} is not a number, Boolean or string")
+            normalised.append((str(name), value))
+        object.__setattr__(self, "parameters", tuple(normalised))
+        if isinstance(self.record, str):
+            object.__setattr__(self, "record", (self.record,))
+        object.__setattr__(self, "record", tuple(str(r) for r in self.record))
+        if len(set(self.record)) != len(self.record):
+            raise ConfigError(f"FMU record={list(self.record)}: a variable is named twice")
+        if self.step_size is not None and not (
+                isinstance(self.step_size, (int, float)) and math.isfinite(self.step_size) and self.step_size > 0):
+            raise ConfigError(f"FMU step size h={self.step_size!r} is not allowed: must be a finite number > 0")
+        if self.interface not in ("auto", "cs", "me"):
+            raise ConfigError(f"FMU interface={self.interface!r}: choose auto, cs or me")
+        for name in ("input_scale", "input_offset", "output_scale", "output_offset", "tolerance"):
+            if not math.isfinite(getattr(self, name)):
+                raise ConfigError(f"FMU {name}={getattr(self, name)!r}: must be finite")
+        if self.start_time is not None and not math.isfinite(self.start_time):
+            raise ConfigError(f"FMU start_time={self.start_time!r}: must be finite")
+        if self.max_step is not None and not (math.isfinite(self.max_step) and self.max_step > 0):
+            raise ConfigError(f"FMU max_step={self.max_step!r}: must be a finite number > 0")
+        if not self.tolerance > 0:
+            raise ConfigError(f"FMU tolerance={self.tolerance!r}: must be > 0")
+        if self.output_scale == 0 or self.input_scale == 0:
+            raise ConfigError("FMU input_scale and output_scale must not be 0")
+
+    def with_experiment(self, archive: FmuArchive) -> "FmuPlantConfig":
+        """This config with ``step_size`` and ``start_time`` taken from the FMU's ``DefaultExperiment``
+        where they are not given; a clear error if the step size is given nowhere."""
+        de = archive.model_description.defaultExperiment
+        step, start = self.step_size, self.start_time
+        if step is None:
+            text = getattr(de, "stepSize", None) if de is not None else None
+            try:
+                step = float(text) if text is not None else None
+            except ValueError:
+                step = None
+            if step is None or not (math.isfinite(step) and step > 0):
+                raise FmuConfigError(
+                    f"FMU {archive.name} has no usable DefaultExperiment step size "
+                    f"({'none given' if text is None else repr(text)}): give the communication step "
+                    "with --step-size (step_size= in Python)")
+        if start is None:
+            text = getattr(de, "startTime", None) if de is not None else None
+            try:
+                start = float(text) if text is not None else 0.0
+            except ValueError:
+                start = 0.0
+            start = start if math.isfinite(start) else 0.0
+        return replace(self, step_size=step, start_time=start)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "path": str(self.path), "input": self.input, "output": self.output, "step_size": self.step_size,
+            "parameters": {k: list(v) if isinstance(v, tuple) else v for k, v in self.parameters},
+            "record": list(self.record),
+            "interface": self.interface, "input_scale": self.input_scale, "input_offset": self.input_offset,
+            "output_scale": self.output_scale, "output_offset": self.output_offset,
+            "start_time": self.start_time, "tolerance": self.tolerance, "max_step": self.max_step,
+        }
+
+
+class _NoInput:
+    """fmpy's solver asks its input object to apply itself; the plant has set the input already."""
+
+    def apply(self, time: float, **_: Any) -> None:
+        pass
+
+
+@dataclass(slots=True)
+class _Instance:
+    """One FMU instance (one seed) and its model-exchange state."""
+
+    comp: Any
+    seed: int
+    solver: Any = None
+    next_event: float | None = None
+    events: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class _Signal:
+    """A float variable the hot loop reads or writes: its buffers and accessors, set up once."""
+
+    mapped: Mapped
+    buffer: Any
+    vr: Any
+    index: int
+    set: Any
+    get: Any
+
+
+@dataclass(slots=True)
+class _Recorded:
+    """Recorded variables of one type, read with one call per instance and step."""
+
+    kind: str
+    names: list[str]
+    vrs: list[int]
+    picks: list[int]  # element of the returned values each name takes
+    n_values: int
+    values: np.ndarray = field(default_factory=lambda: np.empty(0))
+
+
+class FmuPlant:
+    """One FMU instance per seed, stepped in lockstep, behind the plant protocol.
+
+    Examples
+    --------
+    >>> from plant_models.fmus import build_fmu
+    >>> plant = FmuPlant(FmuPlantConfig(path=build_fmu("nonlinear_plant", 2)))
+    >>> plant.reset(seeds=np.arange(2))
+    array([0., 0.])
+    >>> plant.step(np.array([0.155, 0.0])).round(3)
+    array([0.966, 0.   ])
+    >>> plant.close()
+    """
+
+    step_counter: Any = None
+    """A ``multiprocessing.Value`` set to the step about to run, so an isolating parent can name it."""
+
+    def __init__(self, config: FmuPlantConfig, archive: FmuArchive | None = None) -> None:
+        self._own_archive = archive is None
+        self.archive: FmuArchive | None = archive if archive is not None else open_fmu(config.path)
+        self.binding: Binding | None = None
+        self._instances: list[_Instance] = []
+        self._last_events = np.zeros(0, dtype=np.int64)
+        try:
+            self.config = config.with_experiment(self.archive)
+            self._setup()
+        except BaseException:
+            self.close()
+            raise
+
+    # -- set-up, once per plant -------------------------------------------------------------
+
+    def _setup(self) -> None:
+        a, cfg = self.archive, self.config
+        md = a.model_description
+        if cfg.interface == "cs" and md.coSimulation is None:
+            raise FmuConfigError(f"FMU {a.name} offers no co-simulation (interfaces: {', '.join(a.interfaces)})")
+        if cfg.interface == "me" and md.modelExchange is None:
+            raise FmuConfigError(f"FMU {a.name} offers no model exchange (interfaces: {', '.join(a.interfaces)})")
+        self.model_exchange = cfg.interface == "me" or (cfg.interface == "auto" and md.coSimulation is None)
+        self._interface = md.modelExchange if self.model_exchange else md.coSimulation
+        self.interface_name = "model exchange" if self.model_exchange else "co-simulation"
+        inp = resolve(a, cfg.input, "input")
+        require_signal(a, inp, "input", ("input",))
+        out = resolve(a, cfg.output, "output")
+        require_signal(a, out, "output", ("output",))
+        self.parameters: list[tuple[Mapped, list[Any]]] = []
+        for name, value in cfg.parameters:
+            mapped = resolve(a, name, "parameter")
+            require_settable(a, mapped)
+            self.parameters.append((mapped, coerce_values(a, mapped, value)))
+        self._recorded = self._plan_records([resolve(a, name, "recorded variable") for name in cfg.record])
+        self._load_library()
+        self._input = self._signal(inp, self._start_values(inp))
+        self._output = self._signal(out, [0.0] * out.size)
+        self._k = 0
+        self._seeds = np.zeros(0, dtype=np.int64)
+        self._nx = md.numberOfContinuousStates if self.model_exchange else 0
+        self._nz = md.numberOfEventIndicators if self.model_exchange else 0
+        self._needs_completed_step = bool(getattr(self._interface, "needsCompletedIntegratorStep", True))
+        self._callback_error: BaseException | None = None
+
+    def _plan_records(self, mapped: list[Mapped]) -> list[_Recorded]:
+        groups: dict[str, _Recorded] = {}
+        for m in mapped:
+            if m.kind in ("Binary", "Clock"):
+                raise FmuConfigError(f"FMU {self.archive.name}: {m.name!r} has type {m.kind}, which esn-fmu "
+                                     "cannot record")
+            group = groups.setdefault(m.kind, _Recorded(m.kind, [], [], [], 0))
+            if m.value_reference not in group.vrs:  # elements of one FMI 3 array share one read
+                group.vrs.append(m.value_reference)
+                group.n_values += m.size
+            if m.size > 1 and m.element is None:
+                raise FmuConfigError(f"FMU {self.archive.name}: {m.name!r} is an array of {m.size}; record its "
+                                     f"elements by name ({m.name}[0] ...)")
+            group.names.append(m.name)
+            group.picks.append(self._offset_of(group, mapped, m.value_reference) + (m.element or 0))
+        return list(groups.values())
+
+    @staticmethod
+    def _offset_of(group: _Recorded, mapped: list[Mapped], vr: int) -> int:
+        """Where the values of ``vr`` start among those one read of the group returns."""
+        sizes = {m.value_reference: m.size for m in mapped if m.kind == group.kind}
+        return sum(sizes[v] for v in group.vrs[:group.vrs.index(vr)])
+
+    def _start_values(self, mapped: Mapped) -> list[float]:
+        start = mapped.variable.start
+        if start is None:
+            return [0.0] * mapped.size
+        values = [float(x) for x in str(start).split()]
+        return values if len(values) == mapped.size else [values[0]] * mapped.size
+
+    def _load_library(self) -> None:
+        a = self.archive
+        binding = BINDINGS[a.fmi_version]
+        ident = self._interface.modelIdentifier
+        library = library_path(a.directory, platform_folder(a.fmi_version), ident)
+        try:
+            self.binding = binding(library, model_exchange=self.model_exchange, identifier=ident, fmu_name=a.name)
+        except (OSError, AttributeError) as exc:
+            raise FmuConfigError(f"FMU {a.name}: its binary cannot be loaded: {exc}") from exc
+
+    def _signal(self, mapped: Mapped, initial: list[float]) -> _Signal:
+        set_fn, get_fn, ctype = self.binding.accessors(mapped.kind)
+        return _Signal(mapped, (ctype * mapped.size)(*initial), (c_uint * 1)(mapped.value_reference),
+                       mapped.element or 0, set_fn, get_fn)
+
+    # -- errors ------------------------------------------------------------------------------
+
+    def _fail(self, what: str, seed: int | None = None, exc: BaseException | None = None,
+              t: float | None = None) -> FMUError:
+        if t is None:
+            t = self.config.start_time + self._k * self.config.step_size
+        where = f" (seed {seed})" if seed is not None else ""
+        detail = f": {exc}" if exc is not None else ""
+        return FMUError(f"FMU {self.archive.name}: {what} at step {self._k}, t = {t:g}{where}{detail}")
+
+    def _check(self, status: int, what: str, inst: _Instance, t: float | None = None) -> None:
+        if status > 1:
+            raise self._fail(f"{what} returned {status_name(status)}", inst.seed, t=t)
+
+    # -- the protocol -------------------------------------------------------------------------
+
+    def reset(self, *, seeds: np.ndarray) -> np.ndarray:
+        """Free any previous instances and start one instance per seed at rest (``t_0``)."""
+        self._free_instances()
+        self.check_batch_size(len(seeds))
+        self._k = 0
+        self._seeds = np.asarray(seeds)
+        for seed in self._seeds:
+            name = f"{self.archive.path.stem}_seed{int(seed)}"
+            try:
+                comp = self.binding.instantiate(name, self.archive.token, self.archive.directory / "resources")
+            except Exception as exc:
+                raise self._fail("instantiation failed", int(seed), exc) from exc
+            if not comp:
+                raise FmuConfigError(f"FMU {self.archive.name}: instantiation failed (see the log for the FMU's "
+                                     "message)")
+            inst = _Instance(comp, int(seed))
+            self._instances.append(inst)
+            try:
+                self._initialise(inst)
+            except FMUError:
+                raise
+            except Exception as exc:
+                raise self._fail("initialisation failed", int(seed), exc) from exc
+        return self._read_outputs()
+
+    def check_batch_size(self, n: int) -> None:
+        """Refuse ``n > 1`` instances of an FMU that can be instantiated only once per process."""
+        if self._interface.canBeInstantiatedOnlyOncePerProcess and n > 1:
+            raise FmuConfigError(
+                f"FMU {self.archive.name} can be instantiated only once per process, but {n} seeds need "
+                f"{n} instances: run one seed per process (--isolate with --chunk-size 1)")
+
+    def _initialise(self, inst: _Instance) -> None:
+        b, cfg, comp = self.binding, self.config, inst.comp
+        t0 = cfg.start_time
+        self._check(b.enter_initialization(comp, t0, cfg.tolerance if self.model_exchange else None),
+                    "entering initialisation mode", inst, t0)
+        for mapped, values in self.parameters:
+            self._set_parameter(inst, mapped, values)
+        self._check(self._write_input(comp, cfg.input_offset), "setting the input", inst, t0)
+        self._check(b.exit_initialization(comp), "exiting initialisation mode", inst, t0)
+        if self.model_exchange:
+            self._event_iteration(inst, t0, "after initialisation")
+            self._check(b.enter_continuous_time_mode(comp), "entering continuous-time mode", inst, t0)
+            inst.solver = self._make_solver(inst)
+
+    def _set_parameter(self, inst: _Instance, mapped: Mapped, values: list[Any]) -> None:
+        b, comp = self.binding, inst.comp
+        if mapped.element is not None:  # one element of an FMI 3 array: read the array, change one value
+            status, current = b.get_values(comp, mapped.kind, [mapped.value_reference], mapped.size)
+            if status > 1:
+                raise FmuConfigError(f"FMU {self.archive.name}: reading {mapped.name!r} returned "
+                                     f"{status_name(status)}")
+            current[mapped.element] = values[0]
+            values = current
+        if mapped.kind == "String":
+            values = [str(v).encode() for v in values]
+        status = b.set_values(comp, mapped.kind, [mapped.value_reference], values)
+        if status > 1:
+            raise FmuConfigError(f"FMU {self.archive.name}: setting {mapped.name!r} returned {status_name(status)}: "
+                                 "the value cannot be set (see the log for the FMU's message)")
+
+    def _write_input(self, comp: Any, value: float) -> int:
+        s = self._input
+        s.buffer[s.index] = value
+        return s.set(comp, s.vr, 1, s.buffer, s.mapped.size)
+
+    def _read_outputs(self) -> np.ndarray:
+        s = self._output
+        out = np.empty(len(self._instances))
+        for i, inst in enumerate(self._instances):
+            status = s.get(inst.comp, s.vr, 1, s.buffer, s.mapped.size)
+            if status > 1:
+                raise self._fail(f"reading the output {s.mapped.name!r} returned {status_name(status)}", inst.seed)
+            out[i] = s.buffer[s.index]
+        y = self.config.output_scale * out + self.config.output_offset
+        bad = np.flatnonzero(~np.isfinite(y))
+        if bad.size:
+            raise self._fail(f"the output {s.mapped.name!r} is {y[bad[0]]}", int(self._seeds[bad[0]]))
+        if self._recorded:
+            self._read_recorded()
+        return y
+
+    def _read_recorded(self) -> None:
+        n = len(self._instances)
+        for group in self._recorded:
+            values = np.empty((n, len(group.names)), dtype=numpy_dtype(group.kind))
+            for i, inst in enumerate(self._instances):
+                status, got = self.binding.get_values(inst.comp, group.kind, group.vrs, group.n_values)
+                if status > 1:
+                    raise self._fail(f"reading {', '.join(group.names)} returned {status_name(status)}", inst.seed)
+                if group.kind == "String":
+                    got = [(g or b"").decode("utf-8", "replace") for g in got]
+                values[i] = [got[p] for p in group.picks]
+            group.values = values
+
+    @property
+    def record_schema(self) -> dict[str, Any]:
+        """Recorded variable name -> numpy dtype, in the order of ``config.record``."""
+        kinds = {name: numpy_dtype(g.kind) for g in self._recorded for name in g.names}
+        return {name: kinds[name] for name in self.config.record}
+
+    def recorded(self) -> dict[str, np.ndarray]:
+        """The recorded variables at the last communication point, each of shape ``(n_seeds,)``."""
+        out = {}
+        for g in self._recorded:
+            for j, name in enumerate(g.names):
+                out[name] = g.values[:, j]
+        return {name: out[name] for name in self.config.record}
+
+    @property
+    def events(self) -> np.ndarray:
+        """Time, state and step events handled per seed (model exchange; zeros for co-simulation); after
+        :meth:`close`, the counts of the last run."""
+        if not self._instances:
+            return self._last_events
+        return np.array([inst.events for inst in self._instances], dtype=np.int64)
+
+    def seed_columns(self) -> dict[str, np.ndarray]:
+        """Columns this plant adds to the seed table: ``events`` for model exchange."""
+        return {"events": self.events} if self.model_exchange else {}
+
+    def step(self, u_bar: np.ndarray) -> np.ndarray:
+        """Apply ``ū_k`` to every instance, advance one communication step, return ``y_{k+1}``."""
+        cfg = self.config
+        t = cfg.start_time + self._k * cfg.step_size
+        t_next = cfg.start_time + (self._k + 1) * cfg.step_size
+        u = cfg.input_scale * np.asarray(u_bar, dtype=np.float64) + cfg.input_offset
+        if self.step_counter is not None:  # shared with a parent process that reports crashes
+            self.step_counter.value = self._k
+        if self.model_exchange:
+            for i, inst in enumerate(self._instances):
+                self._step_model_exchange(inst, float(u[i]), t, t_next)
+        else:
+            self._step_co_simulation(u, t, t_next - t)
+        self._k += 1
+        return self._read_outputs()
+
+    def _step_co_simulation(self, u: np.ndarray, t: float, h: float) -> None:
+        do_step = self.binding.do_step
+        for i, inst in enumerate(self._instances):
+            status = self._write_input(inst.comp, float(u[i]))
+            if status > 1:
+                raise self._fail(f"setting the input returned {status_name(status)}", inst.seed)
+            status = do_step(inst.comp, t, h)
+            if status > 1:
+                raise self._fail(f"doStep returned {status_name(status)}", inst.seed)
+
+    # -- model exchange ----------------------------------------------------------------------
+
+    def _make_solver(self, inst: _Instance) -> Any:
+        from fmpy.sundials import CVodeSolver
+
+        def guarded(name: str, fn: Any):
+            def call(*args):
+                if self._callback_error is not None:
+                    return
+                try:
+                    status = fn(*args)
+                except BaseException as exc:  # ctypes would swallow it: keep it for step() to raise
+                    self._callback_error = exc
+                else:
+                    if isinstance(status, int) and status > 1:
+                        self._callback_error = FMUError(f"{name} returned {status_name(status)}")
+            return call
+
+        callbacks = {key: guarded(self.binding.solver_callbacks[key], fn)
+                     for key, fn in self.binding.solver_functions(inst.comp).items()}
+        return CVodeSolver(nx=self._nx, nz=self._nz, **callbacks, input=_NoInput(),
+                           startTime=self.config.start_time, maxStep=self.config.max_step or self.config.step_size,
+                           relativeTolerance=self.config.tolerance, maxNumSteps=100_000)
+
+    def _event_iteration(self, inst: _Instance, t: float, why: str) -> None:
+        """Update the discrete states until they settle; keep the next time event."""
+        for _ in range(MAX_EVENT_ITERATIONS):
+            info = self.binding.update_discrete_states(inst.comp)
+            self._check(info.status, f"the discrete-state update ({why})", inst, t)
+            if info.terminate:
+                raise self._fail(f"the FMU asked to terminate the simulation ({why})", inst.seed, t=t)
+            inst.next_event = info.next_event_time
+            if not info.needs_update:
+                return
+        raise self._fail(f"the event iteration ({why}) did not settle after {MAX_EVENT_ITERATIONS} updates",
+                         inst.seed, t=t)
+
+    def _handle_event(self, inst: _Instance, t: float, why: str, input_value: float | None = None) -> None:
+        """Event mode at ``t``: (set the input), iterate, back to continuous time, restart the solver."""
+        b, comp = self.binding, inst.comp
+        self._check(b.enter_event_mode(comp), "entering event mode", inst, t)
+        if input_value is not None:
+            self._check(self._write_input(comp, input_value), "setting the input", inst, t)
+        self._event_iteration(inst, t, why)
+        self._check(b.enter_continuous_time_mode(comp), "entering continuous-time mode", inst, t)
+        inst.solver.reset(t)  # re-reads the states and nominals, which the event may have changed
+        self._raise_callback_error(inst, t)
+
+    def _raise_callback_error(self, inst: _Instance, t: float) -> None:
+        if self._callback_error is not None:
+            error, self._callback_error = self._callback_error, None
+            raise self._fail("a model-exchange callback failed", inst.seed, error, t=t) from error
+
+    def _step_model_exchange(self, inst: _Instance, u: float, t: float, t_next: float) -> None:
+        b, comp = self.binding, inst.comp
+        self._handle_event(inst, t, "input change", input_value=u)
+        time = t
+        while time < t_next and not math.isclose(time, t_next):
+            target, time_event = t_next, False
+            if inst.next_event is not None and inst.next_event <= t_next:
+                target, time_event = inst.next_event, True
+                if target <= time:  # due now (announced for the current instant)
+                    target = time
+            if target > time:
+                try:
+                    state_event, _, reached = inst.solver.step(time, target)
+                except Exception as exc:
+                    error = self._callback_error or exc
+                    self._callback_error = None
+                    raise self._fail("the model-exchange solver failed", inst.seed, error, t=time) from error
+                self._raise_callback_error(inst, reached)
+                time_event = time_event and not state_event and math.isclose(reached, target)
+                time = reached
+            else:
+                state_event = False
+            self._check(b.set_time(comp, time), "setting the time", inst, time)
+            step_event = False
+            if self._needs_completed_step:
+                status, step_event, terminate = b.completed_integrator_step(comp)
+                self._check(status, "completedIntegratorStep", inst, time)
+                if terminate:
+                    raise self._fail("the FMU asked to terminate the simulation (completedIntegratorStep)",
+                                     inst.seed, t=time)
+            if state_event or time_event or step_event:
+                kind = "state event" if state_event else "time event" if time_event else "step event"
+                self._handle_event(inst, time, kind)
+                inst.events += 1
+
+    # -- clean-up ----------------------------------------------------------------------------
+
+    def _free_instances(self) -> None:
+        b = self.binding
+        if self._instances:
+            self._last_events = self.events
+        for inst in self._instances:
+            inst.solver = None
+            if b is None:
+                continue
+            try:
+                b.terminate(inst.comp)
+            except Exception as exc:  # a failed instance may refuse to terminate; free it anyway
+                logger.debug("terminate failed: %s", exc)
+            try:
+                b.free_instance(inst.comp)
+            except Exception as exc:
+                logger.debug("freeInstance failed: %s", exc)
+        self._instances = []
+
+    def close(self) -> None:
+        """Free every instance, unload the library and (if this plant opened it) remove the extracted FMU."""
+        if getattr(self, "archive", None) is None:
+            return
+        self._free_instances()
+        if self.binding is not None:
+            self.binding.unload()
+            self.binding = None
+        if self._own_archive:
+            self.archive.close()
+        self.archive = None
+
+    def __repr__(self) -> str:
+        name = self.archive.name if self.archive is not None else "closed"
+        return f"FmuPlant({name!r}, input={self.config.input!r}, output={self.config.output!r})"
