@@ -70,6 +70,10 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     f.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="set a parameter or start value before initialisation, typed from the FMU: numbers, "
                         "true/false, enumeration items, strings (repeatable; arrays as a,b,c)")
+    f.add_argument("--record", nargs="+", action="extend", default=[], metavar="NAME",
+                   help="more FMU variables to log every step, as extra Parquet columns named after them")
+    f.add_argument("--tolerance", type=float, help="relative tolerance of the model-exchange solver (default 1e-8)")
+    f.add_argument("--max-step", type=float, help="largest model-exchange solver step (default: the step size)")
     f.add_argument("--interface", choices=("auto", "cs", "me"), default=None,
                    help="co-simulation, model exchange (fmpy's CVode), or auto (default)")
     f.add_argument("--output-scale", type=float, help="y = scale * y_fmu + offset (default 1)")
@@ -209,16 +213,18 @@ def build_fmu_config(args: argparse.Namespace, table: dict[str, Any] | None = No
     fmu_flags = {"input": args.input, "output": args.output, "step_size": args.step_size,
                  "interface": args.interface, "output_scale": args.output_scale,
                  "output_offset": args.output_offset, "input_scale": args.input_scale,
-                 "input_offset": args.input_offset}
+                 "input_offset": args.input_offset, "tolerance": args.tolerance, "max_step": args.max_step}
     if "path" not in data:
         given = [f"--{k.replace('_', '-')}" for k, v in fmu_flags.items() if v is not None] + (
-            ["--param"] if args.param else [])
+            ["--param"] if args.param else []) + (["--record"] if args.record else [])
         if given:
             raise ConfigError(f"{', '.join(given)} need --fmu")
         return None
     data.update({k: v for k, v in fmu_flags.items() if v is not None})
     params = dict(data.pop("parameters", {}) or {})
     params.update(_parse_params(args.param))
+    if args.record:
+        data["record"] = [*(data.get("record") or []), *args.record]
     try:
         return FmuPlantConfig(**{**data, "path": Path(data["path"]), "parameters": params})
     except TypeError as exc:

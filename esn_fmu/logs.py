@@ -66,6 +66,14 @@ _LOG_WRITER_OPTIONS: dict[str, Any] = {
 _SEED_WRITER_OPTIONS: dict[str, Any] = {"compression": "zstd"}
 
 
+def _log_writer_options(schema: pa.Schema) -> dict[str, Any]:
+    """The log's options; recorded float columns are split into byte streams like the signals."""
+    extra = [f.name for f in schema if f.name not in LOG_COLUMNS and pa.types.is_floating(f.type)]
+    options = dict(_LOG_WRITER_OPTIONS)
+    options["use_byte_stream_split"] = [*_LOG_WRITER_OPTIONS["use_byte_stream_split"], *extra]
+    return options
+
+
 def prepare_output(out: str | os.PathLike[str], *, overwrite: bool = False, resume: bool = False) -> Path:
     """Check that ``out`` can take a new run, before anything is written.
 
@@ -120,7 +128,7 @@ class _PartWriter:
         final.parent.mkdir(parents=True, exist_ok=True)
         self.final = final
         self.tmp = final.with_name(f".{final.name}.tmp")
-        options = _SEED_WRITER_OPTIONS if schema.equals(SEED_SCHEMA) else _LOG_WRITER_OPTIONS
+        options = _SEED_WRITER_OPTIONS if schema.equals(SEED_SCHEMA) else _log_writer_options(schema)
         self._writer = pq.ParquetWriter(self.tmp, schema.with_metadata(metadata), **options)
 
     def write(self, table: pa.Table) -> None:
@@ -139,9 +147,25 @@ class _PartWriter:
             self.tmp.unlink(missing_ok=True)
 
 
+def arrow_type(dtype: Any) -> pa.DataType:
+    """The Parquet column type of a recorded variable's numpy dtype (strings for ``object``)."""
+    dtype = np.dtype(dtype)
+    return pa.string() if dtype == np.dtype(object) else pa.from_numpy_dtype(dtype)
+
+
+def log_schema(record: dict[str, str] | None = None) -> pa.Schema:
+    """The log's schema: :data:`LOG_SCHEMA` and one column per recorded variable (``{name: arrow type}``)."""
+    schema = LOG_SCHEMA
+    for name, type_name in (record or {}).items():
+        schema = schema.append(pa.field(name, pa.type_for_alias(type_name)))
+    return schema
+
+
 def block_table(seeds: np.ndarray, k0: int, y_ref: np.ndarray, signals: np.ndarray,
-                names: Sequence[str], step_size: float = 1.0) -> pa.Table:
-    """A log table for ``signals`` of shape ``(n_seeds, len(names), n_steps)``, rows seed-major."""
+                names: Sequence[str], step_size: float = 1.0,
+                recorded: dict[str, np.ndarray] | None = None) -> pa.Table:
+    """A log table for ``signals`` of shape ``(n_seeds, len(names), n_steps)``, rows seed-major;
+    ``recorded`` adds one column per recorded variable (each ``(n_seeds, n_steps)``)."""
     n_seeds, _, n = signals.shape
     k = np.arange(k0, k0 + n, dtype=np.int64)
     columns: dict[str, np.ndarray] = {
@@ -152,7 +176,10 @@ def block_table(seeds: np.ndarray, k0: int, y_ref: np.ndarray, signals: np.ndarr
     }
     for j, name in enumerate(names):
         columns[name] = signals[:, j, :].ravel()
-    return pa.Table.from_pydict({c: columns[c] for c in LOG_COLUMNS}, schema=LOG_SCHEMA)
+    table = pa.Table.from_pydict({c: columns[c] for c in LOG_COLUMNS}, schema=LOG_SCHEMA)
+    for name, values in (recorded or {}).items():
+        table = table.append_column(pa.field(name, arrow_type(values.dtype)), pa.array(values.ravel()))
+    return table
 
 
 def seed_table_arrow(frame: pd.DataFrame) -> pa.Table:
@@ -192,7 +219,7 @@ class RunDirectory:
         _atomic_write_text(self.path / MANIFEST, json.dumps(self.manifest, indent=1, sort_keys=True))
 
     def part(self, table: str, chunk: int) -> _PartWriter:
-        schema = SEED_SCHEMA if table == "seeds" else LOG_SCHEMA
+        schema = {"seeds": SEED_SCHEMA, "log": log_schema(self.manifest.get("record"))}.get(table, LOG_SCHEMA)
         return _PartWriter(self.path / table / f"part-{chunk:05d}.parquet", schema, self._metadata)
 
     def write_whole(self, table: str, chunk: int, data: pa.Table) -> None:

@@ -20,7 +20,7 @@ from . import __version__
 from .config import RunConfig
 from .errors import ConfigError, EsnFmuError, RunError
 from .kernel import SIGNALS
-from .logs import RunDirectory, block_table, prepare_output, seed_table_arrow
+from .logs import RunDirectory, arrow_type, block_table, prepare_output, seed_table_arrow
 from .plants import Plant
 from .randomness import validate_seeds
 from .simulation import Block, Engine, Simulation
@@ -85,7 +85,8 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
 
     def write(block: Block) -> float:
         t = time.perf_counter()
-        writer.write(block_table(sim.seeds, block.k0, block.y_ref, block.signals, SIGNALS, step_size))
+        writer.write(block_table(sim.seeds, block.k0, block.y_ref, block.signals, SIGNALS, step_size,
+                                 block.recorded))
         return time.perf_counter() - t
 
     # the log is written in a background thread while the (GIL-free) kernel computes the next block;
@@ -146,8 +147,9 @@ def check_reference(config: RunConfig) -> None:
 def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):
     """Open the FMU and make one instance, so a bad FMU is refused before anything is written.
 
-    Returns the archive, the config with the FMU's default experiment filled in, and the
-    FMU's provenance (file name, sha256, version, token, tool, interface) for the manifest.
+    Returns the archive, the config with the FMU's default experiment filled in, the FMU's
+    provenance (file name, sha256, version, token, tool, interface) and the recorded
+    variables' column types, for the manifest.
     """
     from .fmu import FmuPlant, open_fmu
 
@@ -158,12 +160,13 @@ def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):
             probe.check_batch_size(largest_chunk)
             probe.reset(seeds=seeds[:1])  # instantiates, sets parameters, initialises
             resolved, provenance = probe.config, archive.provenance(probe.interface_name)
+            record = {name: str(arrow_type(dtype)) for name, dtype in probe.record_schema.items()}
         finally:
             probe.close()
     except BaseException:
         archive.close()
         raise
-    return archive, resolved, provenance
+    return archive, resolved, provenance, record
 
 
 def _config_record(config: RunConfig, fmu: "FmuPlantConfig | None") -> dict:
@@ -256,8 +259,9 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
 
         existing = read_manifest(path)
     archive = provenance = None
+    record: dict[str, str] = {}
     if fmu is not None:
-        archive, fmu, provenance = _probe_fmu(fmu, seed_array, max(len(c) for c in chunks))
+        archive, fmu, provenance, record = _probe_fmu(fmu, seed_array, max(len(c) for c in chunks))
         step_size = fmu.step_size
     try:
         if existing is not None:
@@ -272,6 +276,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
                 "step_size": step_size,
                 "fmu": fmu.to_dict() if fmu is not None else None,
                 "fmu_provenance": provenance,
+                "record": record,
             }
             run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
         else:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Iterator, Literal
 
 import numpy as np
@@ -109,6 +109,10 @@ class StepperLoop:
         self._y = np.zeros(len(seeds))
         self._u_bar = np.zeros(len(seeds))
         self._k = 0
+        self.record_schema: dict[str, np.dtype] = dict(getattr(plant, "record_schema", {}) or {})
+        """Extra plant variables logged every step (FMU ``record=``): name -> dtype."""
+        self.recorded: dict[str, np.ndarray] = {}
+        """The recorded variables of the last :meth:`advance`, each ``(n_seeds, n)``, aligned with ``y``."""
 
     def reset(self) -> None:
         self._y = np.asarray(self.plant.reset(seeds=self._seeds), dtype=np.float64).copy()
@@ -117,7 +121,11 @@ class StepperLoop:
     def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
         args = state.args()
+        record = {name: np.zeros((len(self._seeds), n), dtype=dtype) for name, dtype in self.record_schema.items()}
+        self.recorded = record
         for kk in range(n):
+            for name, values in (self.plant.recorded().items() if record else ()):
+                record[name][:, kk] = values  # at t_k, like y_k
             step_args = (k0 + kk, kk, law, leak, self._y, y_ref, noise, u_given, *args, out, self._u_bar)
             if kk == 0:  # the first step of a block may be the kernel's first use: time its compilation
                 _timed_first_call(controller_step_batch, lambda: controller_step_batch(*step_args))
@@ -139,11 +147,13 @@ class StepperLoop:
 
 @dataclass(frozen=True, slots=True)
 class Block:
-    """Steps ``k0 .. k0 + n - 1`` of a batch: ``signals`` is ``(n_seeds, len(SIGNALS), n)``."""
+    """Steps ``k0 .. k0 + n - 1`` of a batch: ``signals`` is ``(n_seeds, len(SIGNALS), n)``; ``recorded``
+    holds the plant's recorded variables (FMU ``record=``), each ``(n_seeds, n)``."""
 
     k0: int
     y_ref: np.ndarray
     signals: np.ndarray
+    recorded: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def n_steps(self) -> int:
@@ -262,12 +272,21 @@ class Simulation:
                 except PlantFailed as failure:
                     done = failure.completed
                     self._k += done
-                    yield Block(k0=k0, y_ref=y_ref[:done].copy(), signals=out[:, :, :done].copy())
+                    yield Block(k0=k0, y_ref=y_ref[:done].copy(), signals=out[:, :, :done].copy(),
+                                recorded={k: v[:, :done].copy() for k, v in self._recorded().items()})
                     raise failure.cause
                 self._k += n
-                yield Block(k0=k0, y_ref=y_ref[:n].copy(), signals=out)
+                yield Block(k0=k0, y_ref=y_ref[:n].copy(), signals=out, recorded=self._recorded())
         finally:
             self.loop.close()
+
+    def _recorded(self) -> dict[str, np.ndarray]:
+        return self.loop.recorded if isinstance(self.loop, StepperLoop) else {}
+
+    @property
+    def record_schema(self) -> dict[str, np.dtype]:
+        """The plant's recorded variables (name -> dtype), empty for built-in plants."""
+        return self.loop.record_schema if isinstance(self.loop, StepperLoop) else {}
 
     def seed_table(self) -> pd.DataFrame:
         """One row per seed: the seed, its drawn hyperparameters, the step it diverged at (or NA) and the
@@ -349,6 +368,8 @@ def simulate(config: RunConfig, seeds, *, plant: Plant | None = None, fmu: "FmuP
     sim.prior_phase()
     blocks = list(sim.blocks(block_steps))
     signals = {name: np.concatenate([b.signals[:, j, :] for b in blocks], axis=1) for j, name in enumerate(SIGNALS)}
+    for name in sim.record_schema:  # FMU variables recorded every step
+        signals[name] = np.concatenate([b.recorded[name] for b in blocks], axis=1)
     y_ref = np.concatenate([b.y_ref for b in blocks])
     return Trajectory(config=config, seeds=sim.seeds, y_ref=y_ref, signals=signals,
                       seed_table=sim.seed_table(), prior=sim.prior)

@@ -49,18 +49,35 @@ class FmuBuildError(RuntimeError):
     """The C compiler (or the packaging) failed; the message has the compiler output."""
 
 
+TYPE_CODES = {"Float64": 0, "Float32": 1, "Int32": 2, "Boolean": 3, "Enumeration": 4, "String": 5}
+"""The C framework's VT_... codes (model.h) of each variable type."""
+
+
 @dataclass(frozen=True)
 class FmuVariable:
-    """One Float64 variable (an array if ``start`` is a tuple)."""
+    """One variable: ``Float64`` unless ``type`` says otherwise (an array if ``start`` is a tuple).
+
+    ``type`` is one of :data:`TYPE_CODES`; ``Float32`` is ``Real`` in FMI 1 and 2, ``Int32``
+    is ``Integer``; an ``Enumeration`` names its ``items`` (values 1, 2, ...).
+    """
 
     name: str
     causality: str  # input, output, parameter, local
-    start: float | tuple[float, ...]
-    variability: str = "continuous"  # continuous, fixed, tunable
+    start: float | int | bool | str | tuple[float, ...]
+    variability: str = "continuous"  # continuous, discrete, fixed, tunable
     description: str = ""
     initial: str | None = None
     derivative_of: str | None = None
     state: bool = False
+    type: str = "Float64"
+    items: tuple[str, ...] = ()
+    min: float | None = None
+    max: float | None = None
+
+    def bounds(self) -> str:
+        """The ``min``/``max`` attributes (empty if unbounded)."""
+        return "".join(f' {k}="{_start_text(self, x)}"' for k, x in (("min", self.min), ("max", self.max))
+                       if x is not None)
 
     @property
     def size(self) -> int:
@@ -193,6 +210,32 @@ MODELS: dict[str, FmuModel] = {m.name: m for m in (
         ),
     ),
     FmuModel(
+        name="typed_plant",
+        description="y[k+1] = a y[k] + enabled gain f(u[k]) (f = identity or tanh by mode), repeat times per "
+                    "doStep: a variable of every type",
+        source="typed_plant.c",
+        variables=(
+            FmuVariable("u", "input", 0.0, type="Float32", description="input (Float32 in FMI 3)"),
+            FmuVariable("y", "output", 0.0, initial="exact", variability="discrete", type="Float32",
+                        description="output (Float32 in FMI 3)"),
+            FmuVariable("gain", "parameter", 1.0, variability="tunable", min=0.0, max=100.0),
+            FmuVariable("a", "parameter", 0.5, variability="fixed"),
+            FmuVariable("repeat", "parameter", 1, variability="fixed", type="Int32", min=1, max=10,
+                        description="updates per doStep"),
+            FmuVariable("enabled", "parameter", True, variability="fixed", type="Boolean",
+                        description="false: the input has no effect"),
+            FmuVariable("mode", "parameter", 1, variability="fixed", type="Enumeration",
+                        items=("linear", "saturating"), description="f(u) = u or tanh(u)"),
+            FmuVariable("label", "parameter", "plant", variability="fixed", type="String",
+                        description="a name, whose length is label_length"),
+            FmuVariable("count", "local", 0, variability="discrete", initial="exact", type="Int32",
+                        description="updates so far"),
+            FmuVariable("positive", "local", False, variability="discrete", initial="exact", type="Boolean",
+                        description="y > 0"),
+            FmuVariable("label_length", "local", 0, variability="discrete", initial="exact", type="Int32"),
+        ),
+    ),
+    FmuModel(
         name="faulty",
         description="Test plant y[k+1] = a y[k] + u[0] + u[1] that fails at fail_step",
         source="faulty.c",
@@ -212,13 +255,13 @@ MODELS: dict[str, FmuModel] = {m.name: m for m in (
 
 
 def platform_folder(fmi_version: int) -> str:
-    """The ``binaries/`` sub-folder for this machine (FMI 2 and FMI 3 name them differently)."""
+    """The ``binaries/`` sub-folder for this machine (FMI 1 and 2 name them like ``linux64``, FMI 3 ``x86_64-linux``)."""
     machine = os.uname().machine if hasattr(os, "uname") else "x86_64"
     if sys.platform.startswith("linux"):
-        return ("linux64" if machine in ("x86_64", "aarch64") else "linux32") if fmi_version == 2 else f"{machine}-linux"
+        return ("linux64" if machine in ("x86_64", "aarch64") else "linux32") if fmi_version < 3 else f"{machine}-linux"
     if sys.platform == "darwin":
-        return "darwin64" if fmi_version == 2 else f"{machine}-darwin"
-    return "win64" if fmi_version == 2 else "x86_64-windows"
+        return "darwin64" if fmi_version < 3 else f"{machine}-darwin"
+    return "win64" if fmi_version < 3 else "x86_64-windows"
 
 
 def _elements(model: FmuModel, fmi_version: int) -> list[tuple[str, FmuVariable, int, int]]:
@@ -227,7 +270,7 @@ def _elements(model: FmuModel, fmi_version: int) -> list[tuple[str, FmuVariable,
     out = []
     vr = 0
     for v in model.variables:
-        if v.size == 1 or fmi_version == 3:
+        if v.size == 1 or fmi_version == 3:  # FMI 1 and 2 name array elements a[0], a[1] ...
             out.append((v.name, v, vr, offsets[v.name]))
             vr += 1
         else:
@@ -245,40 +288,45 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
+def _start_number(v: FmuVariable, index: int | None = None) -> float:
+    if v.type == "String":
+        return 0.0
+    start = v.start[index or 0] if isinstance(v.start, tuple) else v.start
+    return float(start)
+
+
 def variables_header(model: FmuModel, fmi_version: int, guid: str) -> str:
     """The generated ``variables.h``: offsets, start values and the value-reference table."""
     offsets = model.offsets()
     n_reals = sum(v.size for v in model.variables)
+    strings = [v for v in model.variables if v.type == "String"]
     lines = [f"/* generated by plant_models.fmus for {model.name}, FMI {fmi_version}.0: do not edit */",
              "#include <stddef.h>", '#include "model.h"']
     for v in model.variables:
         lines.append(f"#define OFF_{_c_name(v.name)} {offsets[v.name]}")
+    for slot, v in enumerate(strings):
+        lines.append(f"#define STR_{_c_name(v.name)} {slot}")
     starts = []
     for v in model.variables:
-        starts.extend(v.start if isinstance(v.start, tuple) else (v.start,))
+        starts.extend(_start_number(v, i) for i in range(v.size))
     lines.append(f"const size_t N_REALS = {n_reals};")
     lines.append(f"const size_t N_EVENT_INDICATORS = {len(model.event_indicators)};")
+    lines.append(f"const size_t N_STRINGS = {len(strings)};")
+    lines.append("const char *START_STRINGS[] = {" + ", ".join(
+        '"' + str(v.start).replace("\\", "\\\\").replace('"', '\\"') + '"' for v in strings) + (
+        "" if strings else "NULL") + "};")
     lines.append(f'const char *MODEL_GUID = "{guid}";')
-    lines.append("const double START_VALUES[] = {" + ", ".join(_fmt(s) for s in starts) + "};")
+    lines.append("const double START_VALUES[] = {" + ", ".join(_fmt(x) for x in starts) + "};")
     rows = []
     for name, v, vr, offset in _elements(model, fmi_version):
         count = v.size if fmi_version == 3 else 1
-        rows.append(f"    {{{vr}u, {offset}, {count}, {int(v.settable)}}}, /* {name} */")
+        where = strings.index(v) if v.type == "String" else offset
+        rows.append(f"    {{{vr}u, {where}, {count}, {int(v.settable)}, {TYPE_CODES[v.type]}}}, /* {name} */")
     lines.append("const VariableInfo VARIABLES[] = {\n" + "\n".join(rows) + "\n};")
     time_vr = len(rows) if fmi_version == 3 else 0xFFFFFFFF
     lines.append(f"const unsigned int TIME_VR = {time_vr}u; /* FMI 3's independent variable */")
     lines.append(f"const size_t N_VARIABLES = {len(rows)};")
     return "\n".join(lines) + "\n"
-
-
-def _attributes(name: str, v: FmuVariable, vr: int) -> str:
-    """The attributes every variable element has, in both FMI versions."""
-    attrs = f'name={quoteattr(name)} valueReference="{vr}" causality="{v.causality}" variability="{v.variability}"'
-    if v.initial:
-        attrs += f' initial="{v.initial}"'
-    if v.description:
-        attrs += f" description={quoteattr(v.description)}"
-    return attrs
 
 
 def _calculated_output(v: FmuVariable) -> bool:
@@ -290,41 +338,145 @@ def _has_start(v: FmuVariable) -> bool:
     return v.derivative_of is None and v.initial != "calculated"
 
 
-def _header(model: FmuModel, fmi_version: int, guid: str) -> list[str]:
-    """The root element's opening tag and the interface elements, for FMI 2.0 or 3.0."""
-    ident = model.name
-    token = f'guid="{guid}"' if fmi_version == 2 else f'instantiationToken="{guid}"'
-    extra = f' numberOfEventIndicators="{len(model.event_indicators)}"' if fmi_version == 2 else ""
-    me_extra = ' canGetAndSetFMUstate="false"' if fmi_version == 2 else ' needsCompletedIntegratorStep="true"'
-    cs_extra = ' canGetAndSetFMUstate="false"' if fmi_version == 2 else ' hasEventMode="false"'
-    lines = [f'<fmiModelDescription fmiVersion="{fmi_version}.0" modelName="{ident}" {token} '
-             f'description={quoteattr(model.description)} generationTool="esn-fmu" '
-             f'variableNamingConvention="structured"{extra}>']
-    if model.model_exchange:
-        lines.append(f'  <ModelExchange modelIdentifier="{ident}"{me_extra}/>')
-    lines.append(f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
-                 f'canBeInstantiatedOnlyOncePerProcess="false"{cs_extra}/>')
+_ELEMENT = {  # the XML element of each type, by FMI version
+    1: {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Boolean": "Boolean",
+        "Enumeration": "Enumeration", "String": "String"},
+    2: {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Boolean": "Boolean",
+        "Enumeration": "Enumeration", "String": "String"},
+    3: {t: t for t in TYPE_CODES},
+}
+
+
+def _start_text(v: FmuVariable, value: object) -> str:
+    if v.type == "Boolean":
+        return "true" if value else "false"
+    if v.type in ("Int32", "Enumeration"):
+        return str(int(value))
+    if v.type == "String":
+        return str(value)
+    return _fmt(value)
+
+
+def _enum_type(v: FmuVariable) -> str:
+    return f"{v.name}_type"
+
+
+def _type_definitions(model: FmuModel, fmi_version: int) -> list[str]:
+    enums = [v for v in model.variables if v.type == "Enumeration"]
+    if not enums:
+        return []
+    lines = ["  <TypeDefinitions>"]
+    for v in enums:
+        if fmi_version == 1:
+            items = "".join(f'<Item name={quoteattr(i)}/>' for i in v.items)
+            lines.append(f'    <Type name="{_enum_type(v)}"><EnumerationType>{items}</EnumerationType></Type>')
+        elif fmi_version == 2:
+            items = "".join(f'<Item name={quoteattr(i)} value="{k}"/>' for k, i in enumerate(v.items, start=1))
+            lines.append(f'    <SimpleType name="{_enum_type(v)}"><Enumeration>{items}</Enumeration></SimpleType>')
+        else:
+            items = "".join(f'<Item name={quoteattr(i)} value="{k}"/>' for k, i in enumerate(v.items, start=1))
+            lines.append(f'    <EnumerationType name="{_enum_type(v)}">{items}</EnumerationType>')
+    lines.append("  </TypeDefinitions>")
     return lines
 
 
-def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
-    """The ``modelDescription.xml`` of ``model`` for FMI 2.0 or 3.0."""
+_FMI1_CAUSALITY = {"input": "input", "output": "output", "parameter": "internal", "local": "internal"}
+_FMI1_VARIABILITY = {"fixed": "parameter", "tunable": "parameter", "continuous": "continuous",
+                     "discrete": "discrete"}
+
+
+def _attributes(name: str, v: FmuVariable, vr: int, fmi_version: int) -> str:
+    """The attributes every variable element has."""
+    if fmi_version == 1:
+        causality, variability = _FMI1_CAUSALITY[v.causality], _FMI1_VARIABILITY[v.variability]
+        if v.type != "Float64" and v.type != "Float32" and variability == "continuous":
+            variability = "discrete"
+        attrs = f'name={quoteattr(name)} valueReference="{vr}" causality="{causality}" variability="{variability}"'
+    else:
+        variability = v.variability
+        if v.type not in ("Float64", "Float32") and variability == "continuous":
+            variability = "discrete"  # only floating-point variables can be continuous
+        attrs = f'name={quoteattr(name)} valueReference="{vr}" causality="{v.causality}" variability="{variability}"'
+        if v.initial:
+            attrs += f' initial="{v.initial}"'
+    if v.description:
+        attrs += f" description={quoteattr(v.description)}"
+    return attrs
+
+
+def _header(model: FmuModel, fmi_version: int, guid: str, interface: str) -> list[str]:
+    """The root element's opening tag and the interface elements."""
+    ident = model.name
+    root = (f'<fmiModelDescription fmiVersion="{fmi_version}.0" modelName="{ident}" '
+            f'description={quoteattr(model.description)} generationTool="esn-fmu" '
+            f'variableNamingConvention="structured"')
+    if fmi_version == 1:
+        n_states = sum(1 for v in model.variables if v.state)
+        return [root + f' modelIdentifier="{ident}" guid="{guid}" numberOfContinuousStates="{n_states if interface == "me" else 0}" '
+                f'numberOfEventIndicators="{len(model.event_indicators) if interface == "me" else 0}">']
+    if fmi_version == 2:
+        lines = [root + f' guid="{guid}" numberOfEventIndicators="{len(model.event_indicators)}">']
+        if model.model_exchange:
+            lines.append(f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUstate="false"/>')
+        lines.append(f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
+                     'canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUstate="false"/>')
+        return lines
+    lines = [root + f' instantiationToken="{guid}">']
+    if model.model_exchange:
+        lines.append(f'  <ModelExchange modelIdentifier="{ident}" needsCompletedIntegratorStep="true"/>')
+    lines.append(f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
+                 'canBeInstantiatedOnlyOncePerProcess="false" hasEventMode="false"/>')
+    return lines
+
+
+def _variable_fmi12(name: str, v: FmuVariable, vr: int, fmi_version: int, index: dict[str, int]) -> str:
+    attrs = _attributes(name, v, vr, fmi_version)
+    element = _ELEMENT[fmi_version][v.type]
+    value = v.start[int(name.split("[")[1][:-1])] if isinstance(v.start, tuple) else v.start
+    inner = (f' declaredType="{_enum_type(v)}"' if v.type == "Enumeration" else "") + v.bounds()
+    if v.derivative_of and fmi_version == 2:
+        inner += f' derivative="{index[v.derivative_of]}"'
+    elif _has_start(v) or fmi_version == 1:
+        if v.derivative_of is None and not _calculated_output(v):
+            inner += f" start={quoteattr(_start_text(v, value))}"
+            if fmi_version == 1 and v.causality in ("input", "parameter"):
+                inner += ' fixed="true"'
+    return f"    <ScalarVariable {attrs}><{element}{inner}/></ScalarVariable>"
+
+
+def _variable_fmi3(name: str, v: FmuVariable, vr: int, name_to_vr: dict[str, int]) -> str:
+    attrs = _attributes(name, v, vr, 3) + v.bounds()
+    if v.type == "Enumeration":
+        attrs += f' declaredType="{_enum_type(v)}"'
+    children = f'<Dimension start="{v.size}"/>' if v.size > 1 else ""
+    if v.derivative_of:
+        attrs += f' derivative="{name_to_vr[v.derivative_of]}"'
+    elif _has_start(v):
+        if v.type == "String":
+            children += f"<Start value={quoteattr(str(v.start))}/>"
+        else:
+            values = v.start if isinstance(v.start, tuple) else (v.start,)
+            attrs += f' start="{" ".join(_start_text(v, x) for x in values)}"'
+    return f"    <{v.type} {attrs}>{children}</{v.type}>" if children else f"    <{v.type} {attrs}/>"
+
+
+def model_description(model: FmuModel, fmi_version: int, guid: str, interface: str = "cs") -> str:
+    """The ``modelDescription.xml`` of ``model`` for FMI 1.0, 2.0 or 3.0.
+
+    FMI 1.0 FMUs offer one interface each (``interface`` = ``"cs"`` or ``"me"``); FMI 2.0 and
+    3.0 FMUs offer co-simulation and, for continuous models, model exchange.
+    """
     elems = _elements(model, fmi_version)
     name_to_vr = {name: vr for name, _, vr, _ in elems}
+    index = {name: i for i, (name, _, _, _) in enumerate(elems, start=1)}
+    if fmi_version in (1, 2):
+        variables = [_variable_fmi12(name, v, vr, fmi_version, index) for name, v, vr, _ in elems]
+    else:
+        variables = [_variable_fmi3(name, v, vr, name_to_vr) for name, v, vr, _ in elems]
+        variables.append(f'    <Float64 name="time" valueReference="{len(elems)}" causality="independent" '
+                         'variability="continuous" description="simulation time"/>')
+    structure: list[str] = []
     if fmi_version == 2:
-        variables = []
-        index = {}
-        for i, (name, v, vr, _) in enumerate(elems, start=1):
-            index[name] = i
-            attrs = _attributes(name, v, vr)
-            start = v.start if not isinstance(v.start, tuple) else v.start[int(name.split("[")[1][:-1])]
-            if v.derivative_of:
-                real = f'<Real derivative="{index[v.derivative_of]}"/>'
-            elif not _has_start(v):
-                real = "<Real/>"
-            else:
-                real = f'<Real start="{_fmt(start)}"/>'
-            variables.append(f"    <ScalarVariable {attrs}>{real}</ScalarVariable>")
         outputs = [index[n] for n, v, _, _ in elems if v.causality == "output"]
         derivs = [index[n] for n, v, _, _ in elems if v.derivative_of]
         initial = sorted([index[n] for n, v, _, _ in elems if _calculated_output(v)] + derivs)
@@ -334,19 +486,7 @@ def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
         if initial:
             structure += ["    <InitialUnknowns>"] + [f'      <Unknown index="{i}"/>' for i in initial] + ["    </InitialUnknowns>"]
         structure.append("  </ModelStructure>")
-    else:
-        variables = []
-        for name, v, vr, _ in elems:
-            attrs = _attributes(name, v, vr)
-            if v.derivative_of:
-                attrs += f' derivative="{name_to_vr[v.derivative_of]}"'
-            elif _has_start(v):
-                start = " ".join(_fmt(s) for s in v.start) if isinstance(v.start, tuple) else _fmt(v.start)
-                attrs += f' start="{start}"'
-            dims = f'<Dimension start="{v.size}"/>' if v.size > 1 else ""
-            variables.append(f"    <Float64 {attrs}>{dims}</Float64>" if dims else f"    <Float64 {attrs}/>")
-        variables.append(f'    <Float64 name="time" valueReference="{len(elems)}" causality="independent" '
-                         'variability="continuous" description="simulation time"/>')
+    elif fmi_version == 3:
         outputs = [vr for _, v, vr, _ in elems if v.causality == "output"]
         derivs = [vr for _, v, vr, _ in elems if v.derivative_of]
         initial = [vr for _, v, vr, _ in elems if _calculated_output(v)] + derivs
@@ -356,10 +496,18 @@ def model_description(model: FmuModel, fmi_version: int, guid: str) -> str:
         structure += [f'    <InitialUnknown valueReference="{vr}"/>' for vr in sorted(initial)]
         structure += [f'    <EventIndicator valueReference="{name_to_vr[n]}"/>' for n in model.event_indicators]
         structure.append("  </ModelStructure>")
+    else:  # FMI 1.0: the interface is the Implementation element (co-simulation) or its absence
+        if interface == "cs":
+            structure = ["  <Implementation>", "    <CoSimulation_StandAlone>",
+                         '      <Capabilities canHandleVariableCommunicationStepSize="true" canHandleEvents="true"/>',
+                         "    </CoSimulation_StandAlone>", "  </Implementation>"]
+    experiment = ('  <DefaultExperiment startTime="0.0"/>' if fmi_version == 1  # FMI 1.0 has no step size
+                  else f'  <DefaultExperiment startTime="0.0" stepSize="{_fmt(model.step_size)}"/>')
     return "\n".join([
         '<?xml version="1.0" encoding="UTF-8"?>',
-        *_header(model, fmi_version, guid),
-        f'  <DefaultExperiment startTime="0.0" stepSize="{_fmt(model.step_size)}"/>',
+        *_header(model, fmi_version, guid, interface),
+        *_type_definitions(model, fmi_version),
+        experiment,
         "  <ModelVariables>",
         *variables,
         "  </ModelVariables>",
@@ -387,29 +535,40 @@ def _compiler() -> list[str]:
     return [cc]
 
 
-def build_fmu(name: str, fmi_version: int = 2, *, out: str | os.PathLike[str] | None = None,
-              force: bool = False) -> Path:
-    """Build (or take from the cache) the FMU of model ``name`` for FMI ``fmi_version`` (2 or 3).
+def build_fmu(name: str, fmi_version: int = 2, *, interface: str | None = None,
+              out: str | os.PathLike[str] | None = None, force: bool = False) -> Path:
+    """Build (or take from the cache) the FMU of model ``name`` for FMI ``fmi_version`` (1, 2 or 3).
 
+    An FMI 1.0 FMU offers one interface: ``interface`` = ``"cs"`` or ``"me"`` (default: model
+    exchange for continuous models, else co-simulation); FMI 2.0 and 3.0 FMUs offer both
+    (model exchange for continuous models only) and take no ``interface``.
     Returns the path of the ``.fmu`` file (in the cache unless ``out`` names a directory).
     """
     if name not in MODELS:
         raise KeyError(f"unknown FMU model {name!r}: choose one of {', '.join(MODELS)}")
-    if fmi_version not in (2, 3):
-        raise ValueError(f"fmi_version={fmi_version!r}: choose 2 or 3")
+    if fmi_version not in (1, 2, 3):
+        raise ValueError(f"fmi_version={fmi_version!r}: choose 1, 2 or 3")
     model = MODELS[name]
+    if fmi_version == 1:
+        interface = interface or ("me" if model.model_exchange else "cs")
+        if interface not in ("cs", "me") or (interface == "me" and not model.model_exchange):
+            raise ValueError(f"interface={interface!r}: the {name} model builds as FMI 1.0 "
+                             f"{'cs or me' if model.model_exchange else 'cs'}")
+    elif interface is not None:
+        raise ValueError("interface= chooses between the two FMI 1.0 kinds; FMI 2.0 and 3.0 FMUs offer both")
     sources = [SOURCE_DIR / "framework" / "model.h", SOURCE_DIR / "framework" / "common.c",
                SOURCE_DIR / "framework" / f"fmi{fmi_version}_plant.c", SOURCE_DIR / "models" / model.source]
     cmd = _compiler() + ["-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Werror=implicit-function-declaration",
-                       "-Wno-format-security"]
+                       "-Wno-format-security", f"-DMODEL_IDENTIFIER={name}"]
     digest = hashlib.sha256()
     generator = Path(__file__).read_bytes()  # the XML and header generation below
-    for part in [*(p.read_bytes() for p in sources), generator, repr(model).encode(), " ".join(cmd).encode()]:
+    for part in [*(p.read_bytes() for p in sources), generator, repr(model).encode(), " ".join(cmd).encode(),
+                 (interface or "").encode()]:
         digest.update(part)
     key = digest.hexdigest()[:16]
     guid = "{" + str(uuid.UUID(key * 2)) + "}"
     target_dir = Path(out) if out is not None else cache_dir() / key
-    target = target_dir / f"{name}-fmi{fmi_version}.fmu"
+    target = target_dir / f"{name}-fmi{fmi_version}{interface or ''}.fmu"
     if target.is_file() and not force:
         return target
     target_dir.mkdir(parents=True, exist_ok=True)
@@ -424,7 +583,7 @@ def build_fmu(name: str, fmi_version: int = 2, *, out: str | os.PathLike[str] | 
         result = subprocess.run(compile_cmd, capture_output=True, text=True)
         if result.returncode != 0:
             raise FmuBuildError(f"compiling the {name} FMU failed:\n{' '.join(compile_cmd)}\n{result.stderr}")
-        (tmp_path / "fmu" / "modelDescription.xml").write_text(model_description(model, fmi_version, guid))
+        (tmp_path / "fmu" / "modelDescription.xml").write_text(model_description(model, fmi_version, guid, interface or "cs"))
         for src in sources:
             dest = tmp_path / "fmu" / "sources" / src.name
             dest.parent.mkdir(exist_ok=True)

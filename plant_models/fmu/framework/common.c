@@ -12,7 +12,17 @@ const VariableInfo *find_variable(unsigned int vr) {
     return NULL;
 }
 
+void free_strings(ModelInstance *m) {
+    if (!m->strings) return;
+    for (size_t i = 0; i < N_STRINGS; i++) free(m->strings[i]);
+    free(m->strings);
+    m->strings = NULL;
+}
+
 void model_reset(ModelInstance *m) {
+    free_strings(m);
+    m->strings = (char **)calloc(N_STRINGS ? N_STRINGS : 1, sizeof(char *));
+    for (size_t i = 0; i < N_STRINGS; i++) m->strings[i] = copy_string(START_STRINGS[i]);
     memcpy(m->r, START_VALUES, N_REALS * sizeof(double));
     m->steps = 0;
     m->time = 0.0;
@@ -119,4 +129,63 @@ char *copy_string(const char *s) {
     char *out = (char *)malloc(n);
     if (out) memcpy(out, s, n);
     return out;
+}
+
+static int refuse(ModelInstance *m, const char *what) {
+    m->log(m, MODEL_ERROR, "logStatusError", what);
+    return MODEL_ERROR;
+}
+
+/* Values of the variables `vr` (arrays flattened) as doubles; the variables must be of the types in
+ * `types`.  TIME_VR (FMI 3's independent variable) reads the time. */
+int get_numbers(ModelInstance *m, unsigned types, const unsigned int *vr, size_t nvr, double *out, size_t nout) {
+    size_t k = 0;
+    model_outputs(m);
+    for (size_t i = 0; i < nvr; i++) {
+        if (vr[i] == TIME_VR && (types & TYPES(VT_FLOAT64)) && k < nout) {
+            out[k++] = m->time;
+            continue;
+        }
+        const VariableInfo *v = find_variable(vr[i]);
+        if (!v) return refuse(m, "get: unknown value reference");
+        if (!(types & TYPES(v->type))) return refuse(m, "get: the variable has another type");
+        if (k + v->count > nout) return refuse(m, "get: too few values");
+        for (size_t j = 0; j < v->count; j++) out[k++] = m->r[v->offset + j];
+    }
+    return MODEL_OK;
+}
+
+int set_numbers(ModelInstance *m, unsigned types, const unsigned int *vr, size_t nvr, const double *in, size_t nin) {
+    size_t k = 0;
+    for (size_t i = 0; i < nvr; i++) {
+        const VariableInfo *v = find_variable(vr[i]);
+        if (!v) return refuse(m, "set: unknown value reference");
+        if (!(types & TYPES(v->type))) return refuse(m, "set: the variable has another type");
+        if (!v->settable) return refuse(m, "set: the variable cannot be set");
+        if (k + v->count > nin) return refuse(m, "set: too few values");
+        for (size_t j = 0; j < v->count; j++) m->r[v->offset + j] = in[k++];
+    }
+    return MODEL_OK;
+}
+
+int get_strings(ModelInstance *m, const unsigned int *vr, size_t nvr, const char **out, size_t nout) {
+    if (nvr > nout) return refuse(m, "get: too few values");
+    for (size_t i = 0; i < nvr; i++) {
+        const VariableInfo *v = find_variable(vr[i]);
+        if (!v || v->type != VT_STRING) return refuse(m, "get: not a String variable");
+        out[i] = m->strings[v->offset];
+    }
+    return MODEL_OK;
+}
+
+int set_strings(ModelInstance *m, const unsigned int *vr, size_t nvr, const char *const *in, size_t nin) {
+    if (nvr > nin) return refuse(m, "set: too few values");
+    for (size_t i = 0; i < nvr; i++) {
+        const VariableInfo *v = find_variable(vr[i]);
+        if (!v || v->type != VT_STRING) return refuse(m, "set: not a String variable");
+        if (!v->settable) return refuse(m, "set: the variable cannot be set");
+        free(m->strings[v->offset]);
+        m->strings[v->offset] = copy_string(in[i] ? in[i] : "");
+    }
+    return MODEL_OK;
 }

@@ -75,6 +75,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 void fmi2FreeInstance(fmi2Component c) {
     Fmi2Instance *inst = (Fmi2Instance *)c;
     if (!inst) return;
+    free_strings(&inst->model);
     free(inst->model.r);
     free(inst->name);
     free(inst);
@@ -104,47 +105,39 @@ fmi2Status fmi2Reset(fmi2Component c) {
     return fmi2OK;
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    Fmi2Instance *inst = (Fmi2Instance *)c;
-    model_outputs(&inst->model);
-    for (size_t i = 0; i < nvr; i++) {
-        const VariableInfo *v = find_variable(vr[i]);
-        if (!v) return fail(inst, "fmi2GetReal: unknown value reference");
-        value[i] = inst->model.r[v->offset];
+/* FMI 2 sees Float32 as Real, and enumerations as Integer */
+#define REAL_TYPES (TYPES(VT_FLOAT64) | TYPES(VT_FLOAT32))
+#define INTEGER_TYPES (TYPES(VT_INT32) | TYPES(VT_ENUM))
+
+static fmi2Status get_as(fmi2Component c, unsigned types, const fmi2ValueReference vr[], size_t nvr, double *tmp) {
+    return to_fmi2(get_numbers(&((Fmi2Instance *)c)->model, types, vr, nvr, tmp, nvr));
+}
+
+#define TYPED(Name, T, types)                                                                              \
+    fmi2Status fmi2Get##Name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, T value[]) {     \
+        double *tmp = (double *)calloc(nvr ? nvr : 1, sizeof(double));                                    \
+        fmi2Status status = get_as(c, types, vr, nvr, tmp);                                               \
+        for (size_t i = 0; status == fmi2OK && i < nvr; i++) value[i] = (T)tmp[i];                        \
+        free(tmp);                                                                                         \
+        return status;                                                                                     \
+    }                                                                                                      \
+    fmi2Status fmi2Set##Name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const T value[]) { \
+        double *tmp = (double *)calloc(nvr ? nvr : 1, sizeof(double));                                    \
+        for (size_t i = 0; i < nvr; i++) tmp[i] = (double)value[i];                                       \
+        fmi2Status status = to_fmi2(set_numbers(&((Fmi2Instance *)c)->model, types, vr, nvr, tmp, nvr));  \
+        free(tmp);                                                                                         \
+        return status;                                                                                     \
     }
-    return fmi2OK;
-}
 
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    Fmi2Instance *inst = (Fmi2Instance *)c;
-    for (size_t i = 0; i < nvr; i++) {
-        const VariableInfo *v = find_variable(vr[i]);
-        if (!v) return fail(inst, "fmi2SetReal: unknown value reference");
-        if (!v->settable) return fail(inst, "fmi2SetReal: variable cannot be set");
-        inst->model.r[v->offset] = value[i];
-    }
-    return fmi2OK;
-}
+TYPED(Real, fmi2Real, REAL_TYPES)
+TYPED(Integer, fmi2Integer, INTEGER_TYPES)
+TYPED(Boolean, fmi2Boolean, TYPES(VT_BOOLEAN))
 
-#define NOT_REAL(T) return fail((Fmi2Instance *)c, "this FMU has Real variables only")
-
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    (void)vr; (void)value; if (nvr == 0) return fmi2OK; NOT_REAL(Integer);
-}
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    (void)vr; (void)value; if (nvr == 0) return fmi2OK; NOT_REAL(Boolean);
-}
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    (void)vr; (void)value; if (nvr == 0) return fmi2OK; NOT_REAL(String);
-}
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    (void)vr; (void)value; if (nvr == 0) return fmi2OK; NOT_REAL(Integer);
-}
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    (void)vr; (void)value; if (nvr == 0) return fmi2OK; NOT_REAL(Boolean);
+    return to_fmi2(get_strings(&((Fmi2Instance *)c)->model, vr, nvr, value, nvr));
 }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    (void)vr; (void)value; if (nvr == 0) return fmi2OK; NOT_REAL(String);
+    return to_fmi2(set_strings(&((Fmi2Instance *)c)->model, vr, nvr, value, nvr));
 }
 
 #define UNSUPPORTED(name) return fail((Fmi2Instance *)c, name " is not supported")

@@ -100,6 +100,7 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
 
 void fmi3FreeInstance(fmi3Instance instance) {
     if (!instance) return;
+    free_strings(&INST->model);
     free(INST->model.r);
     free(INST->name);
     free(INST);
@@ -123,70 +124,55 @@ fmi3Status fmi3EnterEventMode(fmi3Instance instance) { (void)instance; return fm
 fmi3Status fmi3Terminate(fmi3Instance instance) { (void)instance; return fmi3OK; }
 fmi3Status fmi3Reset(fmi3Instance instance) { model_reset(&INST->model); return fmi3OK; }
 
-fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-                          fmi3Float64 values[], size_t nValues) {
-    size_t k = 0;
-    model_outputs(&INST->model);
-    for (size_t i = 0; i < nValueReferences; i++) {
-        if (valueReferences[i] == TIME_VR && k < nValues) {
-            values[k++] = INST->model.time;
-            continue;
-        }
-        const VariableInfo *v = find_variable(valueReferences[i]);
-        if (!v) return fail(instance, "fmi3GetFloat64: unknown value reference");
-        if (k + v->count > nValues) return fail(instance, "fmi3GetFloat64: values too short");
-        for (size_t j = 0; j < v->count; j++) values[k++] = INST->model.r[v->offset + j];
-    }
-    return fmi3OK;
-}
-
-fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-                          const fmi3Float64 values[], size_t nValues) {
-    size_t k = 0;
-    for (size_t i = 0; i < nValueReferences; i++) {
-        const VariableInfo *v = find_variable(valueReferences[i]);
-        if (!v) return fail(instance, "fmi3SetFloat64: unknown value reference");
-        if (!v->settable) return fail(instance, "fmi3SetFloat64: variable cannot be set");
-        if (k + v->count > nValues) return fail(instance, "fmi3SetFloat64: values too short");
-        for (size_t j = 0; j < v->count; j++) INST->model.r[v->offset + j] = values[k++];
-    }
-    return fmi3OK;
-}
-
-/* Every other variable type: this FMU has none. */
-#define NO_VARIABLES_OF(Type, T)                                                                            \
+#define TYPED(Type, T, types)                                                                              \
     fmi3Status fmi3Get##Type(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, T values[],   \
                              size_t nValues) {                                                              \
-        (void)vr; (void)values; (void)nValues;                                                              \
-        return nvr == 0 ? fmi3OK : fail(instance, "fmi3Get" #Type ": this FMU has Float64 variables only"); \
+        double *tmp = (double *)calloc(nValues ? nValues : 1, sizeof(double));                              \
+        int status = get_numbers(&INST->model, types, vr, nvr, tmp, nValues);                               \
+        for (size_t i = 0; status == MODEL_OK && i < nValues; i++) values[i] = (T)tmp[i];                  \
+        free(tmp);                                                                                          \
+        return to_fmi3(status);                                                                             \
     }                                                                                                       \
     fmi3Status fmi3Set##Type(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,              \
                              const T values[], size_t nValues) {                                            \
-        (void)vr; (void)values; (void)nValues;                                                              \
-        return nvr == 0 ? fmi3OK : fail(instance, "fmi3Set" #Type ": this FMU has Float64 variables only"); \
+        double *tmp = (double *)calloc(nValues ? nValues : 1, sizeof(double));                              \
+        for (size_t i = 0; i < nValues; i++) tmp[i] = (double)values[i];                                   \
+        int status = set_numbers(&INST->model, types, vr, nvr, tmp, nValues);                               \
+        free(tmp);                                                                                          \
+        return to_fmi3(status);                                                                             \
     }
 
-NO_VARIABLES_OF(Float32, fmi3Float32)
-NO_VARIABLES_OF(Int8, fmi3Int8)
-NO_VARIABLES_OF(UInt8, fmi3UInt8)
-NO_VARIABLES_OF(Int16, fmi3Int16)
-NO_VARIABLES_OF(UInt16, fmi3UInt16)
-NO_VARIABLES_OF(Int32, fmi3Int32)
-NO_VARIABLES_OF(UInt32, fmi3UInt32)
-NO_VARIABLES_OF(Int64, fmi3Int64)
-NO_VARIABLES_OF(UInt64, fmi3UInt64)
-NO_VARIABLES_OF(Boolean, fmi3Boolean)
-NO_VARIABLES_OF(String, fmi3String)
+TYPED(Float64, fmi3Float64, TYPES(VT_FLOAT64))
+TYPED(Float32, fmi3Float32, TYPES(VT_FLOAT32))
+TYPED(Int32, fmi3Int32, TYPES(VT_INT32))
+TYPED(Int64, fmi3Int64, TYPES(VT_ENUM)) /* FMI 3 enumerations are Int64 */
+TYPED(Boolean, fmi3Boolean, TYPES(VT_BOOLEAN))
+/* the other integer types: no variable has them, so any value reference is refused */
+TYPED(Int8, fmi3Int8, 0)
+TYPED(UInt8, fmi3UInt8, 0)
+TYPED(Int16, fmi3Int16, 0)
+TYPED(UInt16, fmi3UInt16, 0)
+TYPED(UInt32, fmi3UInt32, 0)
+TYPED(UInt64, fmi3UInt64, 0)
+
+fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3String values[],
+                         size_t nValues) {
+    return to_fmi3(get_strings(&INST->model, vr, nvr, values, nValues));
+}
+fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3String values[],
+                         size_t nValues) {
+    return to_fmi3(set_strings(&INST->model, vr, nvr, values, nValues));
+}
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[],
                          fmi3Binary values[], size_t nValues) {
     (void)vr; (void)valueSizes; (void)values; (void)nValues;
-    return nvr == 0 ? fmi3OK : fail(instance, "fmi3GetBinary: this FMU has Float64 variables only");
+    return nvr == 0 ? fmi3OK : fail(instance, "fmi3GetBinary: this FMU has no Binary variables");
 }
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const size_t valueSizes[],
                          const fmi3Binary values[], size_t nValues) {
     (void)vr; (void)valueSizes; (void)values; (void)nValues;
-    return nvr == 0 ? fmi3OK : fail(instance, "fmi3SetBinary: this FMU has Float64 variables only");
+    return nvr == 0 ? fmi3OK : fail(instance, "fmi3SetBinary: this FMU has no Binary variables");
 }
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[]) {
     (void)vr; (void)values;

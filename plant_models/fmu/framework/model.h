@@ -16,15 +16,21 @@
 #define MODEL_DISCARD 2
 #define MODEL_ERROR 3
 
+/* Variable types.  Numbers, Booleans and enumerations are kept as doubles in r[]; strings in
+ * strings[] (at `offset`, a string slot).  FMI 2 and 1 see FLOAT32 as Real. */
+enum { VT_FLOAT64 = 0, VT_FLOAT32 = 1, VT_INT32 = 2, VT_BOOLEAN = 3, VT_ENUM = 4, VT_STRING = 5 };
+
 typedef struct {
     unsigned int vr;  /* value reference */
-    size_t offset;    /* first element in r[] */
+    size_t offset;    /* first element in r[] (strings: the slot in strings[]) */
     size_t count;     /* number of elements (1 for scalars) */
     int settable;     /* 1 for inputs and tunable/fixed parameters */
+    int type;         /* VT_... */
 } VariableInfo;
 
 typedef struct ModelInstance {
     double *r;        /* every variable, N_REALS doubles */
+    char **strings;   /* the String variables, N_STRINGS copies */
     long steps;       /* communication steps taken since initialisation */
     double time;
     int is_model_exchange;
@@ -69,6 +75,8 @@ int model_step_event(ModelInstance *m);
 
 /* provided by the generated variables.h */
 extern const size_t N_EVENT_INDICATORS;
+extern const size_t N_STRINGS;
+extern const char *START_STRINGS[];
 extern const VariableInfo VARIABLES[];
 extern const size_t N_VARIABLES;
 extern const unsigned int TIME_VR;
@@ -77,6 +85,13 @@ extern const unsigned int TIME_VR;
 const VariableInfo *find_variable(unsigned int vr);
 void model_reset(ModelInstance *m);
 char *copy_string(const char *s);
+void free_strings(ModelInstance *m);
+/* typed access for the frameworks: values as doubles; `types` is a bit set of VT_... accepted */
+int get_numbers(ModelInstance *m, unsigned types, const unsigned int *vr, size_t nvr, double *out, size_t nout);
+int set_numbers(ModelInstance *m, unsigned types, const unsigned int *vr, size_t nvr, const double *in, size_t nin);
+int get_strings(ModelInstance *m, const unsigned int *vr, size_t nvr, const char **out, size_t nout);
+int set_strings(ModelInstance *m, const unsigned int *vr, size_t nvr, const char *const *in, size_t nin);
+#define TYPES(a) (1u << (a))
 void rk4_step(ModelInstance *m, double h);
 void initial_event_update(ModelInstance *m);
 int event_do_step(ModelInstance *m, double t, double h, int substeps);
