@@ -62,7 +62,7 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     h.add_argument("--prior-std", type=float, help="TESN prior input std (default 0.3)")
     h.add_argument("--prior-steps", type=int, help="TESN prior length (default 100)")
     f = p.add_argument_group("FMU plant (instead of --plant)")
-    f.add_argument("--fmu", type=Path, help="an FMI 2.0 / 3.0 FMU to control (see 'esn-fmu inspect')")
+    f.add_argument("--fmu", type=Path, help="an FMI 1.0 / 2.0 / 3.0 FMU to control (see 'esn-fmu inspect')")
     f.add_argument("--input", default=None, help="FMU variable that receives u_bar (default u; FMI 3 elements as u[0])")
     f.add_argument("--output", default=None, help="FMU variable read as y (default y)")
     f.add_argument("--step-size", type=float,
@@ -295,15 +295,14 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
     from fmpy.validation import validate_fmu
 
-    from plant_models.fmus import MODELS, build_fmu
+    from plant_models.fmus import build_fmu, variants
 
-    for name in MODELS:
-        for version in (2, 3):
-            path = build_fmu(name, version, out=args.out, force=args.force)
-            problems = validate_fmu(str(path))
-            if problems:
-                raise EsnFmuError(f"{path} does not validate: {'; '.join(problems)}")
-            print(path)
+    for name, version, interface in variants():
+        path = build_fmu(name, version, interface=interface, out=args.out, force=args.force)
+        problems = validate_fmu(str(path))
+        if problems:
+            raise EsnFmuError(f"{path} does not validate: {'; '.join(problems)}")
+        print(path)
     return EXIT_OK
 
 
@@ -392,9 +391,9 @@ def make_parser() -> argparse.ArgumentParser:
     p_inspect.add_argument("fmu", type=Path, help="the .fmu file")
     p_inspect.set_defaults(func=_cmd_inspect)
 
-    p_build = sub.add_parser("build-fmus", help="build the paper's plants (and test plants) as FMI 2 / 3 FMUs",
-                             description="Compile plant_models/fmu/ into FMI 2.0 and 3.0 FMUs (cached; validated "
-                             "with fmpy.validation) and print their paths.")
+    p_build = sub.add_parser("build-fmus", help="build the paper's plants (and test plants) as FMI 1 / 2 / 3 FMUs",
+                             description="Compile plant_models/fmu/ into FMI 1.0 (co-simulation and model exchange "
+                             "files), 2.0 and 3.0 FMUs (cached; validated with fmpy.validation) and print their paths.")
     p_build.add_argument("--out", type=Path, default=None, help="write the .fmu files here instead of the cache")
     p_build.add_argument("--force", action="store_true", help="rebuild even if cached")
     p_build.set_defaults(func=_cmd_build_fmus)

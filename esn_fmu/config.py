@@ -14,6 +14,8 @@ from typing import Any
 
 from plant_models import PlantSpec, builtin_plant_spec
 
+from .fmu.plant import FmuPlantConfig
+
 from .errors import ConfigError
 from .hyper import Hyper, LogUniform, OneMinusLogUniform, Uniform, hyper_bounds, hyper_to_json, parse_hyper
 from .references import TRACKING, Reference, reference_from_dict
@@ -166,13 +168,17 @@ class RunConfig:
     """
 
     method: Method = Method.ESN_FB
-    plant: PlantSpec = field(default_factory=lambda: builtin_plant_spec("nonlinear1"))
+    plant: "PlantSpec | FmuPlantConfig" = field(default_factory=lambda: builtin_plant_spec("nonlinear1"))
+    """A built-in plant (:class:`~plant_models.PlantSpec`) or an FMU (:class:`~esn_fmu.fmu.FmuPlantConfig`)."""
     reference: Reference = TRACKING
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     steps: int = 10_000
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "method", Method.parse(self.method))
+        if not isinstance(self.plant, (PlantSpec, FmuPlantConfig)):
+            raise ConfigError(f"plant={self.plant!r}: expected a built-in plant (builtin_plant_spec(...)) "
+                              "or an FMU (FmuPlantConfig(...))")
         delta = self.controller.tap_size
         _require(
             _is_int(self.steps) and self.steps > delta,
@@ -181,10 +187,16 @@ class RunConfig:
             f"an integer > tap_size delta={delta} (the ESN-L needs a full window of outputs)",
         )
 
+    @property
+    def fmu(self) -> "FmuPlantConfig | None":
+        """The FMU plant, or ``None`` for a built-in plant."""
+        return self.plant if isinstance(self.plant, FmuPlantConfig) else None
+
     def to_dict(self) -> dict[str, Any]:
+        """As JSON: an FMU plant is ``{"fmu": {...}}``, a built-in one its coefficients."""
         return {
             "method": self.method.value,
-            "plant": self.plant.to_dict(),
+            "plant": {"fmu": self.plant.to_dict()} if self.fmu is not None else self.plant.to_dict(),
             "reference": self.reference.to_dict(),
             "controller": self.controller.to_dict(),
             "steps": self.steps,
@@ -201,11 +213,14 @@ class RunConfig:
             kwargs["method"] = Method.parse(data["method"])
         if "plant" in data:
             plant = data["plant"]
-            kwargs["plant"] = (
-                PlantSpec.from_dict(plant)
-                if "before" in plant
-                else builtin_plant_spec(plant["name"], **({"switch_step": plant["switch_step"]} if "switch_step" in plant else {}))
-            )
+            if isinstance(plant, dict) and "fmu" in plant:
+                kwargs["plant"] = FmuPlantConfig.from_dict(plant["fmu"])
+            else:
+                kwargs["plant"] = (
+                    PlantSpec.from_dict(plant)
+                    if "before" in plant
+                    else builtin_plant_spec(plant["name"], **({"switch_step": plant["switch_step"]} if "switch_step" in plant else {}))
+                )
         if "reference" in data:
             kwargs["reference"] = reference_from_dict(data["reference"])
         if "controller" in data:

@@ -153,11 +153,12 @@ def arrow_type(dtype: Any) -> pa.DataType:
     return pa.string() if dtype == np.dtype(object) else pa.from_numpy_dtype(dtype)
 
 
-def log_schema(record: dict[str, str] | None = None) -> pa.Schema:
-    """The log's schema: :data:`LOG_SCHEMA` and one column per recorded variable (``{name: arrow type}``)."""
+def log_schema(record: Sequence[dict[str, str]] | None = None) -> pa.Schema:
+    """The log's schema: :data:`LOG_SCHEMA` and one column per recorded variable
+    (``[{"name": ..., "type": arrow type name}, ...]``, as ``run.json`` lists them)."""
     schema = LOG_SCHEMA
-    for name, type_name in (record or {}).items():
-        schema = schema.append(pa.field(name, pa.type_for_alias(type_name)))
+    for column in record or ():
+        schema = schema.append(pa.field(column["name"], pa.type_for_alias(column["type"])))
     return schema
 
 
@@ -199,8 +200,8 @@ class RunDirectory:
             b"esn_fmu.config": json.dumps(manifest["config"]).encode(),
             b"esn_fmu.version": str(manifest["version"]).encode(),
         }
-        if "fmu" in manifest:
-            self._metadata[b"esn_fmu.fmu"] = json.dumps(manifest["fmu"]).encode()
+        if manifest.get("fmu_provenance") is not None:  # what identifies the FMU file that was run
+            self._metadata[b"esn_fmu.fmu"] = json.dumps(manifest["fmu_provenance"]).encode()
 
     @classmethod
     def create(cls, path: Path, manifest: dict[str, Any], *, overwrite: bool = False) -> "RunDirectory":

@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import time
 from concurrent.futures import Executor, Future, ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Sequence
 
@@ -160,7 +160,7 @@ def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):
             probe.check_batch_size(largest_chunk)
             probe.reset(seeds=seeds[:1])  # instantiates, sets parameters, initialises
             resolved, provenance = probe.config, archive.provenance(probe.interface_name)
-            record = {name: str(arrow_type(dtype)) for name, dtype in probe.record_schema.items()}
+            record = [{"name": name, "type": str(arrow_type(dtype))} for name, dtype in probe.record_schema.items()]
         finally:
             probe.close()
     except BaseException:
@@ -169,23 +169,14 @@ def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):
     return archive, resolved, provenance, record
 
 
-def _config_record(config: RunConfig, fmu: "FmuPlantConfig | None") -> dict:
-    """The run's config as the manifest records it: an FMU run names its FMU as the plant, not the built-in one."""
-    record = config.to_dict()
-    if fmu is not None:
-        record["plant"] = {"fmu": fmu.path.name}
-    return record
-
-
 def _check_resumable(manifest: dict, config: RunConfig, seeds: np.ndarray, chunk_size: int,
-                     fmu: "FmuPlantConfig | None", provenance: dict | None) -> None:
+                     provenance: dict | None) -> None:
     before = (manifest.get("fmu_provenance") or {}).get("sha256")
     if provenance is not None and before is not None and before != provenance["sha256"]:
         raise ConfigError(f"--resume: the FMU {provenance['file']} is not the file this run used "
                           f"(sha256 {provenance['sha256'][:12]}... now, {before[:12]}... then); resume with the "
                           "same FMU file, or start a new run")
-    expected = {"config": _config_record(config, fmu), "seeds": [int(s) for s in seeds], "chunk_size": chunk_size,
-                "fmu": fmu.to_dict() if fmu is not None else None}
+    expected = {"config": config.to_dict(), "seeds": [int(s) for s in seeds], "chunk_size": chunk_size}
     for key, value in expected.items():
         if manifest.get(key) != value:
             raise ConfigError(f"--resume: the run in this directory has a different {key}; "
@@ -216,11 +207,11 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         Steps per row group; bounds memory with ``chunk_size``.
     plant_factory
         Makes a fresh plant object per chunk (in-process only); the built-in
-        ``config.plant`` is used when neither this nor ``fmu`` is given.
+        ``config.plant`` is used otherwise.
     fmu
-        Drive this FMU (:class:`esn_fmu.fmu.FmuPlantConfig`) instead of
-        ``config.plant``: it is checked (a first instance is made) before
-        anything is written, and ``step_size`` is its ``h``.
+        The same as ``config.plant = fmu`` (an :class:`esn_fmu.fmu.FmuPlantConfig`).
+        An FMU plant is checked (a first instance is made) before anything is
+        written, and its step size is ``step_size``.
     step_size
         Communication step ``h``; the log's ``t`` column is ``k * h``.
     progress
@@ -242,8 +233,11 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
     (5, 10)
     """
     from .executors import ChunkTask, check_execution, execute
+    from .simulation import with_fmu
 
     started = time.perf_counter()
+    config = with_fmu(config, fmu)
+    fmu = config.fmu
     seed_array = validate_seeds(seeds)
     check_reference(config)
     chunks = split_chunks(seed_array, chunk_size)
@@ -251,7 +245,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
     if resume and overwrite:
         raise ConfigError("--resume and --overwrite exclude each other")
     if plant_factory is not None and fmu is not None:
-        raise ConfigError("give either plant_factory= or fmu=, not both")
+        raise ConfigError("give either plant_factory= or an FMU plant, not both")
     path = prepare_output(out, overwrite=overwrite, resume=resume)
     existing = None
     if resume:
@@ -259,22 +253,22 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
 
         existing = read_manifest(path)
     archive = provenance = None
-    record: dict[str, str] = {}
+    record: list[dict[str, str]] = []
     if fmu is not None:
         archive, fmu, provenance, record = _probe_fmu(fmu, seed_array, max(len(c) for c in chunks))
+        config = replace(config, plant=fmu)  # with the FMU's default experiment filled in
         step_size = fmu.step_size
     try:
         if existing is not None:
-            _check_resumable(existing, config, seed_array, chunk_size, fmu, provenance)
+            _check_resumable(existing, config, seed_array, chunk_size, provenance)
         if existing is None:
             manifest = {
                 "version": __version__,
-                "config": _config_record(config, fmu),
+                "config": config.to_dict(),
                 "seeds": [int(s) for s in seed_array],
                 "chunk_size": chunk_size,
                 "n_chunks": len(chunks),
                 "step_size": step_size,
-                "fmu": fmu.to_dict() if fmu is not None else None,
                 "fmu_provenance": provenance,
                 "record": record,
             }

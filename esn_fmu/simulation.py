@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Iterator, Literal
 
 import numpy as np
@@ -37,7 +37,8 @@ from .randomness import stream, validate_seeds
 if TYPE_CHECKING:
     from .fmu import FmuPlantConfig
 
-__all__ = ["Simulation", "PlantFailed", "Block", "Trajectory", "simulate", "FusedLoop", "StepperLoop", "Engine"]
+__all__ = ["Simulation", "PlantFailed", "Block", "Trajectory", "simulate", "FusedLoop", "StepperLoop", "Engine",
+           "with_fmu"]
 
 logger = logging.getLogger(__name__)
 
@@ -145,6 +146,15 @@ class StepperLoop:
         self.plant.close()
 
 
+def with_fmu(config: RunConfig, fmu: "FmuPlantConfig | None") -> RunConfig:
+    """``config`` with ``fmu`` as its plant (``fmu=`` beside a config means that); ``config`` if ``fmu`` is None."""
+    if fmu is None:
+        return config
+    if config.fmu is not None and config.fmu != fmu:
+        raise ConfigError("the config's plant is an FMU already; give it there or as fmu=, not both")
+    return replace(config, plant=fmu)
+
+
 @dataclass(frozen=True, slots=True)
 class Block:
     """Steps ``k0 .. k0 + n - 1`` of a batch: ``signals`` is ``(n_seeds, len(SIGNALS), n)``; ``recorded``
@@ -170,7 +180,8 @@ class Simulation:
     seeds
         Distinct integers >= 0; each seed's result does not depend on the others.
     plant
-        A plant object to step instead of ``config.plant`` (for example an FMU plant).
+        A plant object to step instead of the one ``config.plant`` describes (an FMU
+        plant in ``config.plant`` is opened here when none is given).
     engine
         ``"fused"`` (built-in plants only), ``"stepper"``, or ``"auto"`` (fused
         when no plant object is given).
@@ -183,6 +194,10 @@ class Simulation:
             raise ConfigError(f"engine={engine!r}: choose auto, fused or stepper")
         if engine == "fused" and plant is not None:
             raise ConfigError("engine='fused' runs the built-in plants only; use 'stepper' with a plant object")
+        if plant is None and config.fmu is not None:  # the config's plant is an FMU
+            from .fmu import FmuPlant
+
+            plant = FmuPlant(config.fmu)
         ctrl = config.controller
         self.y_ref = config.reference.values(config.steps + ctrl.tap_size)
         if not np.isfinite(self.y_ref).all():
@@ -349,8 +364,8 @@ def simulate(config: RunConfig, seeds, *, plant: Plant | None = None, fmu: "FmuP
              engine: Engine = "auto", block_steps: int = 1000) -> Trajectory:
     """Run ``config`` for ``seeds`` and keep everything in memory.
 
-    For large runs use :func:`esn_fmu.run`, which streams to Parquet instead.  ``fmu``
-    drives an FMU plant (:class:`esn_fmu.fmu.FmuPlantConfig`) instead of ``config.plant``.
+    For large runs use :func:`esn_fmu.run`, which streams to Parquet instead.  An FMU plant
+    is ``config.plant = FmuPlantConfig(...)``; ``fmu=`` is the same, given beside the config.
 
     Examples
     --------
@@ -358,12 +373,9 @@ def simulate(config: RunConfig, seeds, *, plant: Plant | None = None, fmu: "FmuP
     >>> bool(np.isfinite(traj.signals["y"]).all())
     True
     """
-    if fmu is not None:
-        from .fmu import FmuPlant
-
-        if plant is not None:
-            raise ConfigError("give either plant= or fmu=, not both")
-        plant = FmuPlant(fmu)
+    config = with_fmu(config, fmu)
+    if plant is not None and config.fmu is not None:
+        raise ConfigError("give either plant= or an FMU plant, not both")
     sim = Simulation(config, seeds, plant=plant, engine=engine)
     sim.prior_phase()
     blocks = list(sim.blocks(block_steps))

@@ -1,9 +1,10 @@
 """The paper's plants (and two more) as FMUs, built from C source on first use and cached.
 
 One description per model (below) is the single source of its variables: the
-FMI 2.0 and FMI 3.0 ``modelDescription.xml`` and the C header ``variables.h``
+FMI 1.0, 2.0 and 3.0 ``modelDescription.xml`` and the C header ``variables.h``
 (offsets, value references, start values) are all generated from it, and the
-C sources in ``plant_models/fmu/`` implement the FMI API once for every model.
+C sources in ``plant_models/fmu/`` implement each FMI API once for every model
+(``framework/fmi1_plant.c``, ``fmi2_plant.c``, ``fmi3_plant.c`` over ``model.h``).
 
 Models:
 
@@ -38,7 +39,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-__all__ = ["FmuVariable", "FmuModel", "MODELS", "build_fmu", "cache_dir", "FmuBuildError", "platform_folder"]
+__all__ = ["FmuVariable", "FmuModel", "MODELS", "build_fmu", "cache_dir", "FmuBuildError", "platform_folder",
+           "variants"]
 
 logger = logging.getLogger(__name__)
 
@@ -515,6 +517,15 @@ def model_description(model: FmuModel, fmi_version: int, guid: str, interface: s
         "</fmiModelDescription>",
         "",
     ])
+
+
+def variants() -> list[tuple[str, int, str | None]]:
+    """Every FMU the models build as: ``(name, fmi_version, interface)``; FMI 1.0 once per interface."""
+    out: list[tuple[str, int, str | None]] = []
+    for name, model in MODELS.items():
+        out += [(name, 1, i) for i in (("cs", "me") if model.model_exchange else ("cs",))]
+        out += [(name, 2, None), (name, 3, None)]
+    return out
 
 
 def cache_dir() -> Path:

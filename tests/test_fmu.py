@@ -1,4 +1,4 @@
-"""FMU plants: the paper's plants as FMI 2 / 3 FMUs behave like the built-in ones, and bad FMUs are refused."""
+"""FMU plants: the paper's plants as FMI 1.0 / 2.0 / 3.0 FMUs behave like the built-in ones, and bad FMUs are refused."""
 
 from __future__ import annotations
 
@@ -18,13 +18,28 @@ from esn_fmu.runner import run
 from plant_models import builtin_plant_spec
 from plant_models.fmus import MODELS, build_fmu
 
-VERSIONS = (2, 3)
+VERSIONS = (1, 2, 3)
 METHODS = ("esn+fb", "esn", "tesn", "fb")
 
 
 @pytest.fixture(scope="session")
-def fmus() -> dict[tuple[str, int], Path]:
-    return {(name, v): build_fmu(name, v) for name in MODELS for v in VERSIONS}
+def fmus() -> dict[tuple[str, int] | tuple[str, int, str], Path]:
+    """Every model for every version: ``(name, v)``; FMI 1.0 is one interface per file, ``(name, 1)``
+    the co-simulation one and ``(name, 1, "me")`` the model-exchange one."""
+    out: dict = {(name, v): build_fmu(name, v, interface="cs" if v == 1 else None) for name in MODELS for v in VERSIONS}
+    out.update({(name, 1, "me"): build_fmu(name, 1, interface="me") for name, m in MODELS.items() if m.model_exchange})
+    return out
+
+
+def fmu_config(fmus, name: str, version: int, interface: str = "cs", **options) -> FmuPlantConfig:
+    """The config of model ``name`` as an FMI ``version`` FMU for ``interface``.
+
+    FMI 1.0 has no default step size, so its step size is the model's (what FMI 2 and 3 default to).
+    """
+    path = fmus[name, 1, "me"] if version == 1 and interface == "me" else fmus[name, version]
+    if version == 1:
+        options.setdefault("step_size", MODELS[name].step_size)
+    return FmuPlantConfig(path=path, interface=interface, **options)
 
 
 def rewrite(src: Path, dst: Path, *, xml=None, drop=lambda name: False) -> Path:
@@ -40,10 +55,10 @@ def rewrite(src: Path, dst: Path, *, xml=None, drop=lambda name: False) -> Path:
     return dst
 
 
-@pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("name", list(MODELS))
-def test_every_built_fmu_validates(fmus, name, version):
-    assert validate_fmu(str(fmus[name, version])) == []
+@pytest.mark.parametrize("key", [(n, v) for n in MODELS for v in VERSIONS]
+                         + [(n, 1, "me") for n, m in MODELS.items() if m.model_exchange])
+def test_every_built_fmu_validates(fmus, key):
+    assert validate_fmu(str(fmus[key])) == []
 
 
 @pytest.mark.parametrize("version", VERSIONS)
@@ -51,7 +66,7 @@ def test_every_built_fmu_validates(fmus, name, version):
 def test_the_paper_plant_as_an_fmu_gives_the_built_in_trajectories(fmus, method, version):
     cfg = RunConfig(method=method, steps=2000)
     builtin = simulate(cfg, range(3))
-    fmu = simulate(cfg, range(3), fmu=FmuPlantConfig(path=fmus["nonlinear_plant", version]))
+    fmu = simulate(cfg, range(3), fmu=fmu_config(fmus, "nonlinear_plant", version))
     for name in SIGNALS:
         np.testing.assert_allclose(fmu.signals[name], builtin.signals[name], rtol=0, atol=1e-9, err_msg=name)
 
@@ -60,8 +75,7 @@ def test_the_paper_plant_as_an_fmu_gives_the_built_in_trajectories(fmus, method,
 def test_the_switching_plant_is_the_fmu_with_a_switch_step(fmus, version):
     cfg = RunConfig(method="esn+fb", steps=1200, plant=builtin_plant_spec("switching", switch_step=600))
     builtin = simulate(cfg, range(2))
-    fmu = simulate(cfg, range(2), fmu=FmuPlantConfig(path=fmus["nonlinear_plant", version],
-                                                    parameters={"switch_step": 600}))
+    fmu = simulate(cfg, range(2), fmu=fmu_config(fmus, "nonlinear_plant", version, parameters={"switch_step": 600}))
     np.testing.assert_allclose(fmu.signals["y"], builtin.signals["y"], rtol=0, atol=1e-9)
 
 
@@ -72,8 +86,8 @@ def test_fmi3_array_parameters_are_set_whole_or_by_element(fmus):
     whole = simulate(cfg, [0], fmu=FmuPlantConfig(path=fmus["nonlinear_plant", 3], parameters={"before": nonlinear_2}))
     np.testing.assert_allclose(whole.signals["y"], builtin.signals["y"], atol=1e-9)
     by_element = {f"before[{i}]": v for i, v in enumerate(nonlinear_2)}
-    for version in VERSIONS:  # FMI 2 names the elements before[0] ... (structured naming)
-        one = simulate(cfg, [0], fmu=FmuPlantConfig(path=fmus["nonlinear_plant", version], parameters=by_element))
+    for version in VERSIONS:  # FMI 1 and 2 name the elements before[0] ... (structured naming)
+        one = simulate(cfg, [0], fmu=fmu_config(fmus, "nonlinear_plant", version, parameters=by_element))
         np.testing.assert_allclose(one.signals["y"], builtin.signals["y"], atol=1e-9)
 
 
@@ -88,17 +102,19 @@ def test_an_fmi3_array_element_can_be_the_input(fmus):
 @pytest.mark.parametrize("interface", ["cs", "me"])
 @pytest.mark.parametrize("version", VERSIONS)
 def test_check_plant_passes_for_every_fmu_plant(fmus, version, interface):
-    check_plant(FmuPlant(FmuPlantConfig(path=fmus["tank", version], step_size=0.1, interface=interface)))
+    for name in ("tank", "overflow_tank", "flush_tank", "scheduled_tank"):
+        check_plant(FmuPlant(fmu_config(fmus, name, version, interface)))
     if interface == "cs":
-        check_plant(FmuPlant(FmuPlantConfig(path=fmus["nonlinear_plant", version])))
-        check_plant(FmuPlant(FmuPlantConfig(path=fmus["faulty", version], input="u[0]")))
+        check_plant(FmuPlant(fmu_config(fmus, "nonlinear_plant", version)))
+        check_plant(FmuPlant(fmu_config(fmus, "faulty", version, input="u[0]")))
+        check_plant(FmuPlant(fmu_config(fmus, "typed_plant", version)))
 
 
 @pytest.mark.parametrize("interface", ["cs", "me"])
 @pytest.mark.parametrize("version", VERSIONS)
 def test_esn_fb_controls_the_continuous_tank_to_a_step(fmus, version, interface):
     cfg = RunConfig(method="esn+fb", reference=Step(level=1.0), steps=3000)
-    traj = simulate(cfg, range(2), fmu=FmuPlantConfig(path=fmus["tank", version], step_size=0.1, interface=interface))
+    traj = simulate(cfg, range(2), fmu=fmu_config(fmus, "tank", version, interface))
     assert np.abs(traj.error[:, -300:]).mean() < 0.02
     assert traj.signals["u_bar"][:, -300:].mean() == pytest.approx(0.5, abs=0.02)  # k_in u = k_out sqrt(1)
 
@@ -221,12 +237,12 @@ def test_the_cli_exits_2_for_a_bad_fmu(fmus, tmp_path, run_cli, case):
 def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_rows_so_far(fmus, tmp_path, version, mode, what):
     from esn_fmu import RunError
 
-    fmu = FmuPlantConfig(path=fmus["faulty", version], input="u[0]", step_size=0.5,
-                         parameters={"fail_step": 70, "fail_mode": mode})
+    fmu = fmu_config(fmus, "faulty", version, input="u[0]", step_size=0.5,
+                     parameters={"fail_step": 70, "fail_mode": mode})
     with pytest.raises(RunError) as info:
         run(RunConfig(method="fb", steps=200), range(3), tmp_path / "out", fmu=fmu, block_steps=64)
     message = str(info.value)
-    assert f"FMU faulty-fmi{version}.fmu: {what} at step {70 if mode < 3 else 71}" in message
+    assert f"FMU {fmu.path.name}: {what} at step {70 if mode < 3 else 71}" in message
     assert "t = 35" in message or "t = 35.5" in message
     manifest = read_manifest(tmp_path / "out")
     assert manifest["status"] == "incomplete"
@@ -268,7 +284,7 @@ def test_a_run_through_the_cli_with_an_fmu_writes_the_same_parquet_logs(fmus, tm
     assert builtin.returncode == 0
     a, b = read_log(tmp_path / "fmu"), read_log(tmp_path / "builtin")
     np.testing.assert_allclose(a["y"], b["y"], atol=1e-9)
-    assert read_manifest(tmp_path / "fmu")["fmu"]["input"] == "u"
+    assert read_manifest(tmp_path / "fmu")["config"]["plant"]["fmu"]["input"] == "u"
 
 
 def test_archives_are_extracted_once_per_run(fmus, tmp_path, monkeypatch):

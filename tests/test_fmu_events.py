@@ -26,6 +26,17 @@ CASES = {  # model, parameters, reference level: each has events inside the run
 }
 
 
+def event_fmu(model: str, version: int, interface: str = "me"):
+    """The FMU file: FMI 1.0 builds one per interface, FMI 2.0 and 3.0 one with both."""
+    return build_fmu(model, version, interface=interface if version == 1 else None)
+
+
+def config(model: str, version: int, interface: str = "me", **options) -> FmuPlantConfig:
+    """FMI 1.0 has no default step size: give ``H``, which FMI 2 and 3 take from the FMU."""
+    return FmuPlantConfig(path=event_fmu(model, version, interface), interface=interface,
+                          step_size=H if version == 1 else None, **options)
+
+
 def zero_order_hold(u: np.ndarray, h: float) -> np.ndarray:
     """FMPy's input for ``u_k`` held on ``[k h, (k+1) h)``: each jump as two rows at the same time."""
     t = np.arange(len(u) + 1) * h
@@ -47,7 +58,7 @@ def fmpy_me(path, u: np.ndarray, parameters: dict, tolerance: float) -> np.ndarr
 def closed_loop(tmp_path, model: str, version: int, parameters: dict, level: float, **fmu_options):
     """``run`` ESN+FB on the FMU through model exchange; returns (per-seed y_k and u_bar_k, seed table)."""
     out = tmp_path / f"{model}-{version}"
-    fmu = FmuPlantConfig(path=build_fmu(model, version), interface="me", parameters=parameters, **fmu_options)
+    fmu = config(model, version, parameters=parameters, **fmu_options)
     run(RunConfig(method="esn+fb", steps=STEPS, reference=Step(level=level)), [0, 1], out, fmu=fmu)
     log = read_log(out)
     y = np.stack([g["y"].to_numpy() for _, g in log.groupby("seed")])  # y_k, measured before u_k is applied
@@ -55,7 +66,7 @@ def closed_loop(tmp_path, model: str, version: int, parameters: dict, level: flo
     return y, u, read_seeds(out)
 
 
-@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3])
 @pytest.mark.parametrize("case", list(CASES))
 def test_the_logged_closed_loop_agrees_with_fmpy_fed_the_logged_input(tmp_path, case, version):
     model, parameters, level = CASES[case]
@@ -63,11 +74,11 @@ def test_the_logged_closed_loop_agrees_with_fmpy_fed_the_logged_input(tmp_path, 
     y, u, seeds = closed_loop(tmp_path, model, version, parameters, level, tolerance=tolerance)
     assert (seeds["events"] >= 1).all(), "the case must have events inside the run"
     for i in range(len(y)):
-        reference = fmpy_me(build_fmu(model, version), u[i], parameters, tolerance)[:-1]  # t_0 .. t_{n-1}
+        reference = fmpy_me(event_fmu(model, version), u[i], parameters, tolerance)[:-1]  # t_0 .. t_{n-1}
         assert np.abs(y[i] - reference).max() <= 1e-6 * np.abs(reference).max()
 
 
-@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3])
 @pytest.mark.parametrize("case", list(CASES))
 def test_the_event_algorithm_is_fmpys_step_for_step(monkeypatch, case, version):
     """With FMPy's one deviation removed, the trajectories are the same to rounding.
@@ -88,15 +99,16 @@ def test_the_event_algorithm_is_fmpys_step_for_step(monkeypatch, case, version):
     monkeypatch.setattr(sundials.CVodeSolver, "g", root_function_without_input)
     model, parameters, _ = CASES[case]
     u = np.clip(1.0 + 0.5 * np.random.default_rng(7).standard_normal(STEPS), 0.0, None)
-    y, events = open_loop(build_fmu(model, version), "me", parameters, u, max_step=STEPS * H / 50)
+    y, events = open_loop(model, version, "me", parameters, u, max_step=STEPS * H / 50)
     assert events[0] >= 1
-    reference = fmpy_me(build_fmu(model, version), u, parameters, 1e-8)
+    reference = fmpy_me(event_fmu(model, version), u, parameters, 1e-8)
     np.testing.assert_allclose(y, reference[1:], rtol=1e-9, atol=1e-12)
 
 
-def open_loop(path, interface: str, parameters: dict, u: np.ndarray, **options) -> tuple[np.ndarray, np.ndarray]:
+def open_loop(model: str, version: int, interface: str, parameters: dict, u: np.ndarray,
+              **options) -> tuple[np.ndarray, np.ndarray]:
     """``y_1 .. y_n`` of one instance driven by ``u`` (no controller), and its event count."""
-    plant = FmuPlant(FmuPlantConfig(path=path, interface=interface, parameters=parameters, **options))
+    plant = FmuPlant(config(model, version, interface, parameters=parameters, **options))
     plant.reset(seeds=np.arange(1))
     y = np.array([plant.step(u[k : k + 1])[0] for k in range(len(u))])
     events = plant.events
@@ -104,7 +116,7 @@ def open_loop(path, interface: str, parameters: dict, u: np.ndarray, **options) 
     return y, events
 
 
-@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3])
 @pytest.mark.parametrize("case", list(CASES))
 def test_co_simulation_and_model_exchange_of_one_model_agree(case, version):
     """The FMU's own co-simulation (RK4, 20 substeps, bisection to each event) vs CVode at 1e-10: within 1e-4.
@@ -113,8 +125,8 @@ def test_co_simulation_and_model_exchange_of_one_model_agree(case, version):
     """
     model, parameters, _ = CASES[case]
     u = np.clip(1.0 + 0.5 * np.random.default_rng(3).standard_normal(STEPS), 0.0, None)
-    y_cs, _ = open_loop(build_fmu(model, version), "cs", parameters, u)
-    y_me, events = open_loop(build_fmu(model, version), "me", parameters, u, tolerance=1e-10)
+    y_cs, _ = open_loop(model, version, "cs", parameters, u)
+    y_me, events = open_loop(model, version, "me", parameters, u, tolerance=1e-10)
     assert events[0] >= 1
     np.testing.assert_allclose(y_cs, y_me, atol=1e-4)
 

@@ -94,9 +94,9 @@ def test_memory_use_does_not_depend_on_the_number_of_seeds_written(tmp_path):
     sizes = []
     original = esn_fmu.runner.block_table
 
-    def spy(seeds, k0, y_ref, signals, names, step_size=1.0):
+    def spy(seeds, k0, y_ref, signals, names, *args):
         sizes.append(signals.nbytes)
-        return original(seeds, k0, y_ref, signals, names, step_size)
+        return original(seeds, k0, y_ref, signals, names, *args)
 
     esn_fmu.runner.block_table = spy
     try:

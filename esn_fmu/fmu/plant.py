@@ -30,7 +30,7 @@ from __future__ import annotations
 import logging
 import math
 from ctypes import c_uint
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -178,6 +178,29 @@ class FmuPlantConfig:
                 start = 0.0
             start = start if math.isfinite(start) else 0.0
         return replace(self, step_size=step, start_time=start)
+
+    @property
+    def name(self) -> str:
+        """The FMU's file name (what summaries call the plant)."""
+        return self.path.name
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "FmuPlantConfig":
+        """The inverse of :meth:`to_dict` (a manifest's or a TOML ``[fmu]`` table's settings)."""
+        if not isinstance(data, Mapping) or "path" not in data:
+            raise ConfigError(f"FMU plant {data!r}: expected a table with at least a path")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ConfigError(f"unknown FMU setting(s) {unknown}: allowed are {sorted(known)}")
+        values = dict(data)
+        if isinstance(values.get("parameters"), Mapping):
+            values["parameters"] = tuple((k, tuple(v) if isinstance(v, list) else v)
+                                         for k, v in values["parameters"].items())
+        try:
+            return cls(**values)
+        except TypeError as exc:
+            raise ConfigError(f"FMU plant: {exc}") from exc
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -150,12 +150,15 @@ def _one(archive: Any, mapped: Mapped, value: Any) -> Any:
 
 def _integer(where: str, mapped: Mapped, value: Any) -> int:
     items = getattr(mapped.variable.declaredType, "items", None) or []
+    names = ", ".join(f"{i.name} ({i.value})" for i in items)
     if isinstance(value, str) and mapped.variable.type == "Enumeration":
         for item in items:
-            if item.name == value:
+            if item.name == value.strip():
                 return int(item.value)
-        names = ", ".join(f"{i.name} ({i.value})" for i in items)
-        raise FmuConfigError(f"{where}: {value!r} is not one of its items: {names}")
+        try:  # or an item's value
+            value = int(value.strip(), 0)
+        except ValueError:
+            raise FmuConfigError(f"{where}: {value!r} is not one of its items: {names}") from None
     if isinstance(value, bool):
         raise FmuConfigError(f"{where}: {value!r} is not an integer")
     if isinstance(value, str):
@@ -170,7 +173,6 @@ def _integer(where: str, mapped: Mapped, value: Any) -> int:
         raise FmuConfigError(f"{where}: {value!r} is not an integer")
     x = int(value)
     if mapped.variable.type == "Enumeration" and items and x not in {int(i.value) for i in items}:
-        names = ", ".join(f"{i.name} ({i.value})" for i in items)
         raise FmuConfigError(f"{where}: {value!r} is not one of its items: {names}")
     return x
 
