@@ -225,10 +225,7 @@ def build_fmu_config(args: argparse.Namespace, table: dict[str, Any] | None = No
     params.update(_parse_params(args.param))
     if args.record:
         data["record"] = [*(data.get("record") or []), *args.record]
-    try:
-        return FmuPlantConfig(**{**data, "path": Path(data["path"]), "parameters": params})
-    except TypeError as exc:
-        raise ConfigError(f"[fmu] table: {exc}") from exc
+    return FmuPlantConfig.from_dict({**data, "path": Path(data["path"]), "parameters": params})
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

@@ -222,3 +222,22 @@ def test_an_empty_binaries_folder_is_not_listed_as_a_binary(tmp_path):
         zout.writestr("binaries/win64/tank.dll", b"MZ")
     with pytest.raises(FmuConfigError, match=r"it has binaries for \['win64'\]"):
         open_fmu(dst)
+
+
+def test_a_toml_fmu_table_takes_records_and_typed_parameters(run_cli, tmp_path):
+    (tmp_path / "study.toml").write_text(
+        'method = "fb"\nsteps = 20\nseeds = 2\n'
+        f'[fmu]\npath = "{build_fmu("typed_plant", 3)}"\nrecord = ["count", "label"]\n'
+        '[fmu.parameters]\nmode = "saturating"\nenabled = true\nlabel = "from toml"\n')
+    result = run_cli("run", "--config", "study.toml", "--out", "r", "--quiet")
+    assert result.returncode == 0, result.stderr
+    log = read_log(tmp_path / "r")
+    assert set(log["label"]) == {"from toml"} and log["count"].max() == 19
+    fmu = read_manifest(tmp_path / "r")["config"]["plant"]["fmu"]
+    assert fmu["parameters"] == {"mode": "saturating", "enabled": True, "label": "from toml"}
+
+
+def test_an_unknown_key_in_the_toml_fmu_table_is_named(run_cli, tmp_path):
+    (tmp_path / "study.toml").write_text(f'steps = 20\n[fmu]\npath = "{build_fmu("tank", 2)}"\nrecrd = ["h"]\n')
+    result = run_cli("run", "--config", "study.toml", "--out", "r")
+    assert result.returncode == 2 and "unknown FMU setting(s) ['recrd']" in result.stderr
