@@ -1,11 +1,25 @@
-"""The paper's Discussion (section 4), measured: how far each TESN prior is from ESN+FB's inputs.
+"""The paper's Discussion (section 4), measured.
 
 The Discussion calls ESN+FB's applied input ``ū`` the "optimal" input for a task
-and argues that a TESN prior closer to it performs better.  Here the distance
-between each prior's applied inputs (logged in the TESN runs' prior phase) and
-ESN+FB's applied inputs from step :data:`analysis.sweep.CONVERGED_FROM` on is
-measured with Wasserstein-1, KS and energy distance, with seed-level bootstrap
-intervals.
+and argues (1) that a TESN prior closer to it performs better and (2) that the
+feedback controller works by giving the RLS training data closer to that optimal
+distribution early on.
+
+1. :func:`discussion_distances`: the distance between each prior's applied inputs
+   (logged in the TESN runs' prior phase) and ESN+FB's applied inputs from step
+   :data:`analysis.sweep.CONVERGED_FROM` on (Wasserstein-1, KS, energy distance,
+   seed-level bootstrap intervals).
+2. :func:`mechanism_distances`: the mechanism itself.  The RLS trains on the
+   plant's input-output pairs ``(ū_j, ỹ_{j+1})``
+   (:func:`analysis.training.input_output_pairs`); the "optimal" sample is ESN+FB's
+   pairs from ``j = CONVERGED_FROM`` on.  Compared with it: ESN+FB's own early pairs
+   (``j < CONVERGED_FROM``), ESN's early pairs (no feedback) and each TESN prior's
+   pairs (its prior phase).  Distances are 2-D Wasserstein-1 and energy distance
+   (:func:`analysis.distributions.bootstrap_distances_2d`) with each coordinate
+   divided by its standard deviation over all the samples compared, pooled (``ū``
+   and ``ỹ`` differ in scale by an order of magnitude, so unscaled ``ỹ`` alone would
+   decide; the optimal sample alone is no scale, since on the step task it is
+   nearly a point).
 """
 
 from __future__ import annotations
@@ -16,11 +30,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from .distributions import DISTANCES_1D, bootstrap_distances, plot_input_distribution
+from .claims import Estimate
+from .distributions import DISTANCES_1D, SeedSample, bootstrap_distances, bootstrap_distances_2d, plot_input_distribution
 from .sweep import CONVERGED_FROM
-from .training import applied_inputs
+from .training import applied_inputs, input_output_pairs
 
-__all__ = ["DISCUSSION_PRIORS", "discussion_distances", "draw_discussion_inputs", "ordering_verdicts"]
+__all__ = ["DISCUSSION_PRIORS", "discussion_distances", "draw_discussion_inputs", "ordering_verdicts",
+           "MECHANISM_RUNS", "mechanism_samples", "mechanism_distances", "draw_mechanism"]
 
 DISCUSSION_PRIORS = {
     "step": ("step-esnfb", {"N(0.15, 0.05)": "step-tesn-prior-0.15", "N(1, 0.3)": "step-tesn",
@@ -74,18 +90,121 @@ def ordering_verdicts(table: pd.DataFrame) -> list[tuple[str, str, bool]]:
 
 
 def draw_discussion_inputs(results: str | Path):
-    """The input distributions of Fig. output (a)/(b) with the four priors of the Discussion overlaid."""
+    """The input distributions of Fig. output (a)/(b) with each task's three TESN priors overlaid (whole)."""
     results = Path(results)
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for ax, (letter, task) in zip(axes, (("(a)", "step"), ("(b)", "tracking"))):
-        ref_run, _ = DISCUSSION_PRIORS[task]
+        ref_run, priors = DISCUSSION_PRIORS[task]
         path = results / "runs" / ref_run
         steps = int(pd.read_json(path / "run.json", typ="series")["config"]["steps"])
         sample = applied_inputs(path, steps=(CONVERGED_FROM, steps), phases=("closed_loop",))["u_bar"].to_numpy()
-        plot_input_distribution(ax, sample, priors={k: v for k, v in PRIOR_PARAMETERS.items()},
-                                rng=np.random.default_rng(0), xlim=(0.0, 1.2))
+        plot_input_distribution(ax, sample, priors={label: PRIOR_PARAMETERS[label] for label in priors},
+                                rng=np.random.default_rng(0))
         ax.set_title(f"{letter} {task} task: ESN+FB inputs (k >= {CONVERGED_FROM}) and TESN priors", fontsize=9)
         ax.set_yscale("log")
-        ax.set_ylim(1e-2, None)
+        ax.set_ylim(1e-3, None)
+    fig.tight_layout()
+    return fig
+
+
+MECHANISM_RUNS = {task: {"esnfb": ref, "esn": ref.replace("esnfb", "esn"), "priors": priors}
+                  for task, (ref, priors) in DISCUSSION_PRIORS.items()}
+"""Per task: the ESN+FB and ESN runs and the TESN run of each prior the mechanism compares."""
+
+EARLY = (0, CONVERGED_FROM)
+"""The early training pairs: ``j < CONVERGED_FROM``."""
+
+
+def _mechanism_available(results: Path, task: str) -> bool:
+    runs = MECHANISM_RUNS[task]
+    return all((results / "runs" / r / "run.json").is_file() for r in (runs["esnfb"], runs["esn"], *runs["priors"].values()))
+
+
+def _pairs(path: Path, **kwargs) -> pd.DataFrame:
+    return input_output_pairs(path, **kwargs)
+
+
+def mechanism_samples(results: str | Path, task: str) -> dict[str, SeedSample]:
+    """The samples the mechanism compares, each coordinate divided by its pooled standard deviation:
+    ``optimal``, ``esnfb-early``, ``esn-early`` and ``prior <label>`` for each TESN prior."""
+    results, runs = Path(results), MECHANISM_RUNS[task]
+    steps = int(pd.read_json(results / "runs" / runs["esnfb"] / "run.json", typ="series")["config"]["steps"])
+    frames = {"optimal": _pairs(results / "runs" / runs["esnfb"], steps=(CONVERGED_FROM, steps)),
+              "esnfb-early": _pairs(results / "runs" / runs["esnfb"], steps=EARLY),
+              "esn-early": _pairs(results / "runs" / runs["esn"], steps=EARLY)}
+    for label, run_id in runs["priors"].items():
+        frames[f"prior {label}"] = _pairs(results / "runs" / run_id, phase="prior")
+    scale = pd.concat([f[["u_bar", "y_next"]] for f in frames.values()]).std().to_numpy()
+    return {name: SeedSample(frame[["u_bar", "y_next"]].to_numpy() / scale, frame["seed"].to_numpy())
+            for name, frame in frames.items()}
+
+
+def mechanism_distances(results: str | Path, *, rng: np.random.Generator, n_boot: int = 100,
+                        points: int = 200) -> tuple[dict, pd.DataFrame]:
+    """Distances of each sample to the optimal one, per task.
+
+    ``points`` rows per sample and replicate (the exact 2-D Wasserstein-1 is an assignment
+    problem, cubic in ``points``: 200 points take about 5 ms, so the 2,000 distances of the two
+    tasks take seconds).
+
+    Returns the estimates keyed as the claims read them (``("@discussion-<task>", (metric, sample))``)
+    and a table (one row per task, sample and metric, with the 95 % interval).
+    """
+    results = Path(results)
+    values, rows = {}, []
+    for task in MECHANISM_RUNS:
+        if not _mechanism_available(results, task):
+            continue
+        samples = mechanism_samples(results, task)
+        optimal = samples.pop("optimal")
+        for name, sample in samples.items():
+            for metric, (value, reps) in bootstrap_distances_2d(sample, optimal, rng=rng, n_boot=n_boot,
+                                                                points=points).items():
+                estimate = Estimate(value, reps)
+                values[(f"@discussion-{task}", (metric, name))] = estimate
+                lo, hi = estimate.interval()
+                rows.append({"task": task, "sample": name, "metric": metric, "distance": value, "low": lo,
+                             "high": hi})
+    return values, pd.DataFrame(rows)
+
+
+def draw_mechanism(results: str | Path, *, rng: np.random.Generator | None = None, points: int = 3000):
+    """Early vs late training data of ESN and ESN+FB: ``ū`` histograms (top) and ``(ū, ỹ_{j+1})`` (bottom)."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    results = Path(results)
+    tasks = [t for t in MECHANISM_RUNS if _mechanism_available(results, t)]
+    fig, axes = plt.subplots(2, len(tasks), figsize=(5 * len(tasks), 6.4), squeeze=False)
+    style = {"optimal": ("ESN+FB, j >= 1000 (optimal)", "tab:blue"),
+             "esnfb-early": ("ESN+FB, j < 1000", "tab:orange"),
+             "esn-early": ("ESN, j < 1000", "tab:red")}
+    for col, (letter, task) in zip(range(len(tasks)), zip("ab", tasks)):
+        runs = MECHANISM_RUNS[task]
+        steps = int(pd.read_json(results / "runs" / runs["esnfb"] / "run.json", typ="series")["config"]["steps"])
+        frames = {"optimal": _pairs(results / "runs" / runs["esnfb"], steps=(CONVERGED_FROM, steps)),
+                  "esnfb-early": _pairs(results / "runs" / runs["esnfb"], steps=EARLY),
+                  "esn-early": _pairs(results / "runs" / runs["esn"], steps=EARLY)}
+        pooled = np.concatenate([f["u_bar"].to_numpy() for f in frames.values()])
+        hi = float(np.quantile(pooled, 0.995))
+        edges = np.linspace(0.0, max(hi, 1e-3), 80)
+        top, bottom = axes[0, col], axes[1, col]
+        for name in ("esn-early", "esnfb-early", "optimal"):  # the optimal sample drawn last, on top
+            frame = frames[name]
+            label, color = style[name]
+            u = frame["u_bar"].to_numpy()
+            top.hist(u, bins=edges, density=True, histtype="step", lw=1.4, color=color, label=label)
+            take = rng.choice(len(frame), min(points, len(frame)), replace=False)
+            bottom.scatter(u[take], frame["y_next"].to_numpy()[take], s=3 if name != "optimal" else 8,
+                           alpha=0.35, color=color, label=label)
+        clipped = float(np.mean(pooled > hi))
+        top.set_title(f"({letter}) {task} task: inputs the RLS trains on"
+                      + (f" ({clipped:.1%} above {hi:.2g} not shown)" if clipped > 0 else ""), fontsize=9)
+        top.set_xlabel("$\\bar u_j$")
+        top.set_ylabel("density")
+        top.set_yscale("log")
+        top.legend(fontsize=7)
+        bottom.set_xlabel("$\\bar u_j$")
+        bottom.set_ylabel("$\\tilde y_{j+1}$")
+        bottom.set_title(f"({letter}) {task} task: input-output pairs ({points} per sample)", fontsize=9)
+        bottom.legend(fontsize=7, markerscale=4)
     fig.tight_layout()
     return fig

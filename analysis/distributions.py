@@ -5,11 +5,14 @@ Distances come from :mod:`scipy.stats`:
 * 1-D: Wasserstein-1 (:func:`scipy.stats.wasserstein_distance`), the
   Kolmogorov-Smirnov statistic (:func:`scipy.stats.ks_2samp`) and the energy
   distance (:func:`scipy.stats.energy_distance`);
-* 2-D, on ``(ū, ỹ)``: Wasserstein-1 (:func:`scipy.stats.wasserstein_distance_nd`,
-  an exact transport problem, so both samples are thinned to at most
-  ``max_points``) and the energy distance written with
-  :func:`scipy.spatial.distance.cdist` (scipy.stats has no N-D energy distance):
-  ``sqrt(2 E|X-Y| - E|X-X'| - E|Y-Y'|)``, the same normalisation as scipy's 1-D one.
+* 2-D, on ``(ū, ỹ)``: Wasserstein-1 between two samples of the same size is the
+  cost of the optimal assignment (:func:`scipy.optimize.linear_sum_assignment` on
+  the Euclidean :func:`~scipy.spatial.distance.cdist` matrix; equal to
+  :func:`scipy.stats.wasserstein_distance_nd` on such samples, which the tests check,
+  and a thousand times faster), so both samples are thinned to the same size, at
+  most ``max_points``; the energy distance is written with ``cdist`` (scipy.stats
+  has no N-D energy distance): ``sqrt(2 E|X-Y| - E|X-X'| - E|Y-Y'|)``, the same
+  normalisation as scipy's 1-D one.
 
 Bootstrap intervals resample *seeds* with replacement (rows of one seed are not
 independent), with a :class:`numpy.random.Generator` passed in.
@@ -23,12 +26,17 @@ from typing import Callable, Mapping
 import numpy as np
 import pandas as pd
 from scipy import stats
+from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import cdist
 
 __all__ = [
     "summary",
     "distances_1d",
     "distances_2d",
+    "wasserstein_equal_size",
+    "energy_nd",
+    "SeedSample",
+    "bootstrap_distances_2d",
     "bootstrap_distances",
     "Interval",
     "plot_input_distribution",
@@ -47,7 +55,8 @@ def summary(sample: np.ndarray) -> dict[str, float]:
 
 DISTANCES_1D: dict[str, Callable[[np.ndarray, np.ndarray], float]] = {
     "wasserstein": lambda a, b: float(stats.wasserstein_distance(a, b)),
-    "ks": lambda a, b: float(stats.ks_2samp(a, b).statistic),
+    # the statistic only: method="asymp" skips the exact p-value, which costs 0.2 s on a few thousand points
+    "ks": lambda a, b: float(stats.ks_2samp(a, b, method="asymp").statistic),
     "energy": lambda a, b: float(stats.energy_distance(a, b)),
 }
 
@@ -62,15 +71,27 @@ def _thin(x: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     return x if len(x) <= n else x[rng.choice(len(x), n, replace=False)]
 
 
+def wasserstein_equal_size(a: np.ndarray, b: np.ndarray) -> float:
+    """Wasserstein-1 between two equally sized point clouds ``(n, d)``: the optimal assignment's mean cost."""
+    cost = cdist(a, b)
+    rows, cols = linear_sum_assignment(cost)
+    return float(cost[rows, cols].mean())
+
+
+def energy_nd(a: np.ndarray, b: np.ndarray) -> float:
+    """Energy distance ``sqrt(2 E|X-Y| - E|X-X'| - E|Y-Y'|)`` between two point clouds ``(n, d)``."""
+    e2 = 2 * cdist(a, b).mean() - cdist(a, a).mean() - cdist(b, b).mean()
+    return float(np.sqrt(max(e2, 0.0)))
+
+
 def distances_2d(a: np.ndarray, b: np.ndarray, *, max_points: int = 400,
                  rng: np.random.Generator | None = None) -> dict[str, float]:
-    """Wasserstein-1 and energy distance between two samples of shape ``(n, 2)``."""
+    """Wasserstein-1 and energy distance between two samples of shape ``(n, 2)`` (thinned to one size)."""
     rng = np.random.default_rng(0) if rng is None else rng
-    a = _thin(np.asarray(a, dtype=float), max_points, rng)
-    b = _thin(np.asarray(b, dtype=float), max_points, rng)
-    w = float(stats.wasserstein_distance_nd(a, b))
-    e2 = 2 * cdist(a, b).mean() - cdist(a, a).mean() - cdist(b, b).mean()
-    return {"wasserstein": w, "energy": float(np.sqrt(max(e2, 0.0)))}
+    n = min(len(a), len(b), max_points)
+    a = _thin(np.asarray(a, dtype=float), n, rng)
+    b = _thin(np.asarray(b, dtype=float), n, rng)
+    return {"wasserstein": wasserstein_equal_size(a, b), "energy": energy_nd(a, b)}
 
 
 @dataclass(frozen=True)
@@ -126,17 +147,67 @@ def prior_sample(mean: float, std: float, n: int, rng: np.random.Generator) -> n
 def plot_input_distribution(ax, sample: np.ndarray, *, priors: Mapping[str, tuple[float, float]] = {},
                             label: str = "ESN+FB applied input $\\bar u$", bins: int = 80,
                             rng: np.random.Generator | None = None, xlim: tuple[float, float] | None = None):
-    """Histogram of an applied-input sample with the densities of TESN priors ``f_sat(N(m, s))`` overlaid."""
+    """Histogram of an applied-input sample with the densities of TESN priors ``f_sat(N(m, s))`` overlaid.
+
+    Without ``xlim`` the axis holds the sample (to its 99.9 % quantile) and every prior to mean + 4 std,
+    so no distribution is cut off.
+    """
     rng = np.random.default_rng(0) if rng is None else rng
     x = np.asarray(sample, dtype=float)
-    hi = max([float(np.quantile(x, 0.999))] + [m + 3 * s for m, s in priors.values()])
+    hi = max([float(np.quantile(x, 0.999))] + [m + 4 * s for m, s in priors.values()])
     lo, hi = xlim if xlim is not None else (0.0, hi)
     edges = np.linspace(lo, hi, bins + 1)
     ax.hist(x, bins=edges, density=True, color="tab:blue", alpha=0.45, label=label)
-    for (name, (m, s)), color in zip(priors.items(), ["tab:green", "tab:red", "tab:gray", "tab:purple"]):
+    colors = ["tab:green", "tab:red", "tab:gray", "tab:purple", "tab:brown", "tab:olive"]
+    for (name, (m, s)), color in zip(priors.items(), colors * (len(priors) // len(colors) + 1)):
         draws = prior_sample(m, s, 200_000, rng)
         ax.hist(draws, bins=edges, density=True, histtype="step", lw=1.4, color=color, label=name)
     ax.set_xlabel("$\\bar u$")
     ax.set_ylabel("density")
     ax.legend(fontsize=7)
     return ax
+
+
+class SeedSample:
+    """Rows of a sample grouped by seed, for two-stage (seed, then row) resampling.
+
+    ``points`` is ``(n, d)``; ``seeds`` gives each row's seed.
+    """
+
+    def __init__(self, points: np.ndarray, seeds: np.ndarray) -> None:
+        order = np.argsort(seeds, kind="stable")
+        self.points = np.asarray(points, dtype=float)[order]
+        seeds = np.asarray(seeds)[order]
+        self.unique, self.starts, self.counts = np.unique(seeds, return_index=True, return_counts=True)
+
+    def draw(self, n: int, rng: np.random.Generator, *, resample_seeds: bool) -> np.ndarray:
+        """``n`` rows: each from a seed drawn uniformly (a bootstrap of seeds if ``resample_seeds``, else
+        a stratified thinning of the sample itself), a random row of that seed."""
+        if resample_seeds:
+            chosen = rng.integers(0, self.unique.size, n)
+        else:
+            chosen = np.resize(rng.permutation(self.unique.size), n)
+        rows = self.starts[chosen] + (rng.random(n) * self.counts[chosen]).astype(np.int64)
+        return self.points[rows]
+
+
+def bootstrap_distances_2d(a: SeedSample, b: SeedSample, *, rng: np.random.Generator, n_boot: int = 100,
+                           points: int = 300, n_estimate: int = 10) -> dict[str, tuple[float, np.ndarray]]:
+    """2-D Wasserstein-1 and energy distance between two samples: ``(estimate, replicates)`` for each.
+
+    The estimate averages ``n_estimate`` thinnings of the samples themselves to ``points`` rows
+    (each seed equally represented); each of the ``n_boot`` replicates resamples the seeds of
+    both samples with replacement and then a row per drawn seed.
+    """
+    fs = {"wasserstein": wasserstein_equal_size, "energy": energy_nd}
+    estimate = {m: [] for m in fs}
+    for _ in range(n_estimate):
+        xa, xb = a.draw(points, rng, resample_seeds=False), b.draw(points, rng, resample_seeds=False)
+        for m, f in fs.items():
+            estimate[m].append(f(xa, xb))
+    reps = {m: np.empty(n_boot) for m in fs}
+    for i in range(n_boot):
+        xa, xb = a.draw(points, rng, resample_seeds=True), b.draw(points, rng, resample_seeds=True)
+        for m, f in fs.items():
+            reps[m][i] = f(xa, xb)
+    return {m: (float(np.mean(estimate[m])), reps[m]) for m in fs}

@@ -4,6 +4,12 @@ Each result is drawn as in the paper: the seed mean as a solid line and the
 mean ± the across-seed standard deviation as a shaded band.  The building
 blocks take an ``ax`` and return it, so they compose in notebooks; the
 :func:`draw_scenario` function lays out a whole figure of the paper.
+
+Nothing is hidden (:func:`fit_limits`): the y-limits come from the data, always
+holding every seed-mean line whole and the bands up to their 0.5 / 99.5 %
+quantiles; where a band runs beyond the axes, the panel says so (a mark on the
+edge and a note); a panel whose seed mean spans more than a decade beyond the
+bands' bulk gets a symlog axis.
 """
 
 from __future__ import annotations
@@ -20,24 +26,59 @@ from esn_fmu.scenarios import Scenario  # noqa: E402
 
 from .loading import SeedStats  # noqa: E402
 
-__all__ = ["plot_band", "plot_tracking", "plot_decomposition", "plot_errors", "mark_switch", "draw_scenario"]
+__all__ = ["plot_band", "plot_tracking", "plot_decomposition", "plot_errors", "mark_switch", "draw_scenario",
+           "fit_limits"]
 
 COLORS = {"y": "tab:blue", "u_f": "tab:orange", "fb": "tab:green", "e": "tab:red", "alt": "tab:purple"}
 
 
 def plot_band(ax, mean: np.ndarray, std: np.ndarray, *, label: str, color: str, k: np.ndarray | None = None):
-    """Seed mean as a line and mean ± std as a band."""
+    """Seed mean as a line and mean ± std as a band (recorded on ``ax`` for :func:`fit_limits`)."""
     k = np.arange(mean.size) if k is None else k
-    ax.plot(k, mean, color=color, lw=1.0, label=label)
+    ax.plot(k, mean, color=color, lw=1.0, label=label, zorder=3)
     ax.fill_between(k, mean - std, mean + std, color=color, alpha=0.25, lw=0)
+    ax._esn_bands = getattr(ax, "_esn_bands", []) + [(k, np.asarray(mean), np.asarray(std), color)]
     return ax
 
 
-def _limits(ax, reference: np.ndarray) -> None:
-    """The reference's range and the plant's rest level 0, with room for the bands."""
-    lo, hi = min(float(np.nanmin(reference)), 0.0), float(np.nanmax(reference))
-    span = max(hi - lo, 1.0)
-    ax.set_ylim(lo - 0.3 * span, hi + 0.6 * span)
+BAND_QUANTILES = (0.005, 0.995)
+"""The part of the bands the y-limits always hold (the seed means are always held whole)."""
+DECADES = 10.0
+"""A seed mean reaching this many times beyond the bands' bulk gets a symlog axis."""
+
+
+def fit_limits(ax, lines: Sequence[np.ndarray] = ()) -> tuple[float, float]:
+    """Set ``ax``'s y-limits from what was drawn on it; mark and note the bands it clips.
+
+    Held whole: every band's seed mean and the extra ``lines`` (a reference).  Held up to
+    :data:`BAND_QUANTILES`: the bands.  Returns the limits.
+    """
+    bands = getattr(ax, "_esn_bands", [])
+    whole = [m[np.isfinite(m)] for _, m, _, _ in bands] + [np.asarray(x)[np.isfinite(x)] for x in lines]
+    whole = np.concatenate([w for w in whole if w.size] or [np.zeros(1)])
+    edges = [np.concatenate([m - s, m + s]) for _, m, s, _ in bands]
+    edges = np.concatenate(edges) if edges else whole
+    edges = edges[np.isfinite(edges)]
+    q_lo, q_hi = np.quantile(edges, BAND_QUANTILES) if edges.size else (whole.min(), whole.max())
+    lo, hi = min(float(whole.min()), float(q_lo)), max(float(whole.max()), float(q_hi))
+    bulk = max(float(q_hi - q_lo), 1e-12)
+    pad = 0.05 * max(hi - lo, 1e-9)
+    lo, hi = lo - pad, hi + pad
+    if (float(whole.max()) - float(q_hi)) > DECADES * bulk or (float(q_lo) - float(whole.min())) > DECADES * bulk:
+        ax.set_yscale("symlog", linthresh=bulk)
+    ax.set_ylim(lo, hi)
+    clipped = 0
+    for k, m, s, color in bands:
+        above, below = (m + s) > hi, (m - s) < lo
+        for mask, edge, marker in ((above, hi, "^"), (below, lo, "v")):
+            if mask.any():
+                ax.plot(k[mask], np.full(int(mask.sum()), edge), marker, ms=2.5, color=color, clip_on=False,
+                        zorder=4, ls="none")
+        clipped = max(clipped, int((above | below).sum()))
+    if clipped:
+        ax.text(0.01, 0.02, f"band clipped at {clipped} step{'s' if clipped > 1 else ''} (marks on the edge)",
+                transform=ax.transAxes, fontsize=6, color="0.3", va="bottom")
+    return lo, hi
 
 
 def _finish(ax, ylabel: str, title: str | None):
@@ -53,20 +94,17 @@ def plot_tracking(ax, stats: SeedStats, *, title: str | None = None):
     """Reference (dashed) and output ``y`` (mean ± std)."""
     ax.plot(stats.k, stats.mean["y_ref"], "k--", lw=0.8, label="$y^d$")
     plot_band(ax, stats.mean["y"], stats.std["y"], label="$y$", color=COLORS["y"], k=stats.k)
-    _limits(ax, stats.mean["y_ref"])
+    fit_limits(ax, [stats.mean["y_ref"], np.zeros(1)])
     return _finish(ax, "output", title)
 
 
-def plot_decomposition(ax, stats: SeedStats, *, title: str | None = None, prefix: str = ""):
-    """Feedforward element ``u^f`` and feedback element ``ū - u^f`` (mean ± std)."""
+def plot_decomposition(ax, stats: SeedStats, *, title: str | None = None, prefix: str = "", fit: bool = True):
+    """Feedforward element ``u^f`` and feedback element ``ū - u^f`` (mean ± std); ``fit=False`` leaves the
+    limits to the caller (who adds more bands, then calls :func:`fit_limits`)."""
     plot_band(ax, stats.mean["u_f"], stats.std["u_f"], label=f"{prefix}$u^f$", color=COLORS["u_f"], k=stats.k)
     plot_band(ax, stats.mean["fb"], stats.std["fb"], label=f"{prefix}$\\bar u - u^f$", color=COLORS["fb"], k=stats.k)
-    ref = np.concatenate([stats.mean["u_bar"], stats.mean["fb"]])
-    ref = ref[np.isfinite(ref)]
-    if ref.size:
-        lo, hi = np.percentile(ref, [0.5, 99.5])
-        span = max(hi - lo, 0.05)
-        ax.set_ylim(lo - 0.5 * span, hi + 0.5 * span)
+    if fit:
+        fit_limits(ax)
     return _finish(ax, "controller output", title)
 
 
@@ -76,7 +114,7 @@ def plot_errors(ax, stats: Mapping[str, SeedStats], *, title: str | None = None)
     for color, (label, s) in zip(colors, stats.items()):
         plot_band(ax, s.mean["e"], s.std["e"], label=label, color=color, k=s.k)
     ax.axhline(0.0, color="k", lw=0.5)
-    ax.set_ylim(-2.0, 2.0)
+    fit_limits(ax, [np.zeros(1)])
     return _finish(ax, "error $y^d - y$", title)
 
 
@@ -111,8 +149,9 @@ def draw_scenario(scenario: Scenario, stats: Mapping[str, SeedStats]):
         plot_tracking(axes[0, 0], a, title="(a) ESN+FB")
         plot_tracking(axes[0, 1], b, title="(b) TESN")
         plot_errors(axes[1, 0], {"ESN+FB": a, "TESN": b}, title="(c) Control errors")
-        plot_decomposition(axes[1, 1], a, title="(d) Controller outputs", prefix="ESN+FB ")
+        plot_decomposition(axes[1, 1], a, title="(d) Controller outputs", prefix="ESN+FB ", fit=False)
         plot_band(axes[1, 1], b.mean["u_f"], b.std["u_f"], label="TESN $u^f$", color=COLORS["alt"], k=b.k)
+        fit_limits(axes[1, 1])
         axes[1, 1].legend(fontsize=7, loc="upper right")
         for ax in axes.flat:
             mark_switch(ax, switch, a.steps)

@@ -27,7 +27,8 @@ import pyarrow.parquet as pq
 
 from esn_fmu.logs import read_manifest, read_seeds
 
-__all__ = ["SeedStats", "seed_stats", "iter_row_groups", "DERIVED"]
+__all__ = ["SeedStats", "seed_stats", "iter_row_groups", "DERIVED", "bootstrap_weights", "BOOTSTRAP_SIGNALS",
+           "BOOTSTRAP_BANDS"]
 
 _BASE = ("seed", "k", "y_ref", "y", "u_bar", "u_f", "u_b")
 
@@ -93,8 +94,30 @@ class SeedStats:
         return pd.DataFrame(data)
 
 
-def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERIVED)) -> SeedStats:
+BOOTSTRAP_SIGNALS = ("y", "y_ref", "e", "abs_e", "u_f", "abs_fb", "abs_u_bar")
+"""The derived signals whose seed mean the claims' metrics read, and so the ones bootstrapped."""
+BOOTSTRAP_BANDS = ("e", "u_f")
+"""The signals whose across-seed band (std) the claims read: replicates have ``std`` for these only."""
+
+
+def bootstrap_weights(n_seeds: int, n_boot: int, rng: np.random.Generator) -> np.ndarray:
+    """``(n_boot, n_seeds)`` resampling counts: replicate ``b`` takes seed ``s`` ``w[b, s]`` times.
+
+    Seeds are resampled with replacement (each replicate a multinomial draw of ``n_seeds``);
+    the same weights for every run of a study make the replicates paired across runs (the
+    runs share their seeds), so a ratio of two runs' metrics has a paired interval.
+    """
+    return rng.multinomial(n_seeds, np.full(n_seeds, 1.0 / n_seeds), size=n_boot).astype(np.float64)
+
+
+def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERIVED), *,
+               weights: np.ndarray | None = None) -> "SeedStats | tuple[SeedStats, list[SeedStats]]":
     """Per-step seed mean and standard deviation of ``signals`` for the run at ``path``.
+
+    With ``weights`` (:func:`bootstrap_weights`, one column per seed of the run in the order
+    of its manifest), also returns one :class:`SeedStats` per bootstrap replicate, computed in
+    the same pass over the log (a matrix product per row group and signal), for the signals
+    in :data:`BOOTSTRAP_SIGNALS`.
 
     Examples
     --------
@@ -112,6 +135,14 @@ def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERI
     count = np.zeros(steps)
     sums = {name: np.zeros(steps) for name in signals}
     squares = {name: np.zeros(steps) for name in signals}
+    boot = None
+    if weights is not None:
+        boot_signals = [n for n in signals if n in BOOTSTRAP_SIGNALS]
+        position = {int(seed): i for i, seed in enumerate(manifest["seeds"])}
+        n_boot = weights.shape[0]
+        boot = {"count": np.zeros((n_boot, steps)),
+                "sums": {n: np.zeros((n_boot, steps)) for n in boot_signals},
+                "squares": {n: np.zeros((n_boot, steps)) for n in boot_signals if n in BOOTSTRAP_BANDS}}
     for cols in iter_row_groups(path):
         k = cols["k"]
         finite = np.isfinite(cols["y"]) & np.isfinite(cols["u_bar"]) & np.isfinite(cols["u_f"])
@@ -122,9 +153,45 @@ def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERI
             v = DERIVED[name](sub)
             sums[name] += np.bincount(kf, weights=v, minlength=steps)
             squares[name] += np.bincount(kf, weights=v * v, minlength=steps)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = {n: sums[n] / count for n in signals}
-        std = {n: np.sqrt(np.maximum(squares[n] / count - mean[n] ** 2, 0.0)) for n in signals}
+        if boot is not None:
+            _accumulate_replicates(boot, cols, finite, weights, position)
     seeds = read_seeds(path)
-    return SeedStats(run=Path(path).name, config=manifest["config"], n_seeds=len(seeds),
-                     n_diverged=int(seeds["diverged_at"].notna().sum()), count=count, mean=mean, std=std)
+
+    def make(c: np.ndarray, mean: dict[str, np.ndarray], std: dict[str, np.ndarray]) -> SeedStats:
+        return SeedStats(run=Path(path).name, config=manifest["config"], n_seeds=len(seeds),
+                         n_diverged=int(seeds["diverged_at"].notna().sum()), count=c, mean=mean, std=std)
+
+    stats = make(count, *_moments(count, sums, squares))
+    if boot is None:
+        return stats
+    mean, std = _moments(boot["count"], boot["sums"], boot["squares"])
+    replicates = [make(boot["count"][b], {n: m[b] for n, m in mean.items()}, {n: s[b] for n, s in std.items()})
+                  for b in range(weights.shape[0])]
+    return stats, replicates
+
+
+def _moments(count, sums, squares):
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = {n: sums[n] / count for n in sums}
+        std = {n: np.sqrt(np.maximum(squares[n] / count - mean[n] ** 2, 0.0)) for n in squares}
+    return mean, std
+
+
+def _accumulate_replicates(boot: dict, cols: dict[str, np.ndarray], finite: np.ndarray, weights: np.ndarray,
+                           position: dict[int, int]) -> None:
+    """Add one row group (some seeds x a block of steps) to every replicate's sums: ``W[:, seeds] @ X``."""
+    seeds, rows = np.unique(cols["seed"], return_inverse=True)
+    k = cols["k"]
+    k0, n_k = int(k.min()), int(k.max() - k.min() + 1)
+    cell = (rows, k - k0)
+    mask = np.zeros((len(seeds), n_k))
+    mask[cell] = finite
+    w = weights[:, [position[int(s)] for s in seeds]]
+    boot["count"][:, k0:k0 + n_k] += w @ mask
+    sub = {name: np.where(finite, values, 0.0) for name, values in cols.items() if name != "seed"}
+    for name in boot["sums"]:
+        x = np.zeros((len(seeds), n_k))
+        x[cell] = np.where(finite, DERIVED[name](sub), 0.0)
+        boot["sums"][name][:, k0:k0 + n_k] += w @ x
+        if name in boot["squares"]:
+            boot["squares"][name][:, k0:k0 + n_k] += w @ (x * x)

@@ -10,7 +10,8 @@ and ``std_s`` are over the finite seeds at step ``k``; a window ``W = [a, b)``.
   stays below a threshold until the end (``None`` if it never does)
 * :func:`recovery_steps`: :func:`settling_step` counted from a disturbance step
 * :func:`feedback_share`: ``F(W) = mean_{k in W} mean_s |ū - u^f| / mean_{k in W} mean_s |ū|``
-* :func:`overshoot`: ``max_k (mean_s y_{s,k}) - level`` for a step of height ``level``
+* :func:`overshoot`: ``max_{k in W} (mean_s y_{s,k} - y^d_k)``, the seed mean's largest excess over the reference
+* :func:`signal_mean`: ``mean_{k in W} mean_s x_{s,k}`` of any derived signal
 * the number of diverged seeds is :attr:`SeedStats.n_diverged`
 """
 
@@ -28,6 +29,7 @@ __all__ = [
     "recovery_steps",
     "feedback_share",
     "overshoot",
+    "signal_mean",
     "final_window",
     "SMOOTHING",
 ]
@@ -95,6 +97,12 @@ def feedback_share(stats: SeedStats, window: tuple[int, int] | None = None) -> f
     return float(np.nanmean(stats.mean["abs_fb"][w])) / denom if denom > 0 else float("nan")
 
 
-def overshoot(stats: SeedStats, level: float) -> float:
-    """Largest excess of the seed-mean output over the step ``level``."""
-    return float(np.nanmax(stats.mean["y"]) - level)
+def overshoot(stats: SeedStats, window: tuple[int, int] | None = None) -> float:
+    """Largest excess of the seed-mean output over the reference in ``window`` (all steps if ``None``)."""
+    w = _window(stats, window)
+    return float(np.nanmax(stats.mean["y"][w] - stats.mean["y_ref"][w]))
+
+
+def signal_mean(stats: SeedStats, signal: str, window: tuple[int, int] | None = None) -> float:
+    """Mean over ``window`` of the seed mean of a derived ``signal`` (for example ``abs_fb`` or ``u_f``)."""
+    return float(np.nanmean(stats.mean[signal][_window(stats, window)]))

@@ -28,15 +28,21 @@ from esn_fmu.logs import prepare_output, read_manifest
 from esn_fmu.runner import run
 from esn_fmu.scenarios import RUNS, SCENARIOS, runs_for
 
-from .claims import INITIAL, THRESHOLDS, Verdict, evaluate_claims
-from .discussion import discussion_distances, draw_discussion_inputs, ordering_verdicts
+from .claims import INITIAL, LEVEL, PHRASES, SETTLE, Verdict, evaluate_claims, metric_values
+from .discussion import (discussion_distances, draw_discussion_inputs, draw_mechanism, mechanism_distances,
+                         ordering_verdicts)
 from .figures import draw_scenario
-from .loading import SeedStats, seed_stats
+from .loading import SeedStats, bootstrap_weights, seed_stats
 from .metrics import band_width, feedback_share, final_window, settling_step, window_mae, window_rmse
 
-__all__ = ["reproduce", "build_report", "Reproduction", "write_report"]
+__all__ = ["reproduce", "build_report", "Reproduction", "write_report", "N_BOOT"]
 
 logger = logging.getLogger(__name__)
+
+N_BOOT = 200
+"""Seed-bootstrap replicates behind every interval of the claims table."""
+BOOTSTRAP_SEED = 20_240_601
+"""The resampling is seeded, so a report is reproducible from its runs."""
 
 
 @dataclass
@@ -45,6 +51,7 @@ class Reproduction:
     n_seeds: int
     elapsed: dict[str, float] = field(default_factory=dict)
     distances: pd.DataFrame = field(default_factory=pd.DataFrame)
+    mechanism: pd.DataFrame = field(default_factory=pd.DataFrame)
     stats: dict[str, SeedStats] = field(default_factory=dict)
     verdicts: list[Verdict] = field(default_factory=list)
     figures: dict[str, Path] = field(default_factory=dict)
@@ -91,10 +98,15 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
     result = Reproduction(out=out, n_seeds=len(next(iter(manifests.values()))["seeds"]))
     result.elapsed = {r: float(m.get("elapsed_s", float("nan"))) for r, m in manifests.items()}
     t = time.perf_counter()
+    # one resampling of the seeds for every run: the runs share their seeds, so ratios are paired
+    weights = bootstrap_weights(result.n_seeds, N_BOOT, np.random.default_rng(BOOTSTRAP_SEED))
+    values = {}
     for run_id in run_ids:
-        stats = seed_stats(out / "runs" / run_id)
+        stats, replicates = seed_stats(out / "runs" / run_id, weights=weights)
         stats.to_frame().to_parquet(out / "stats" / f"{run_id}.parquet", index=False)
         result.stats[run_id] = stats
+        values.update(metric_values(run_id, stats, replicates))
+        del replicates  # (n_boot, steps) arrays: keep one run's at a time
     result.timings["statistics_s"] = time.perf_counter() - t
     t = time.perf_counter()
     for name in (list(only) if only else list(SCENARIOS)):
@@ -105,8 +117,15 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
         plt.close(fig)
         result.figures[name] = path
     result.timings["figures_s"] = time.perf_counter() - t
-    result.verdicts = evaluate_claims(result.stats)
     t = time.perf_counter()
+    mechanism_values, result.mechanism = mechanism_distances(out, rng=np.random.default_rng(BOOTSTRAP_SEED + 1))
+    values.update(mechanism_values)
+    if not result.mechanism.empty:
+        result.mechanism.to_csv(out / "discussion_mechanism.csv", index=False)
+        fig = draw_mechanism(out)
+        fig.savefig(out / "figures" / "fig_discussion_mechanism.png", dpi=130)
+        plt.close(fig)
+    result.verdicts = evaluate_claims(values)
     result.distances = discussion_distances(out, rng=np.random.default_rng(0), n_boot=100)
     if not result.distances.empty:
         result.distances.to_csv(out / "discussion_distances.csv", index=False)
@@ -122,46 +141,91 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
     return result
 
 
-def _verdict_word(v: Verdict) -> str:
-    return {True: "yes", False: "**no**", None: "not run"}[v.holds]
+VERDICT_WORDS = {"holds": "holds", "fails": "**fails**", "inconclusive": "*inconclusive*", "not run": "not run"}
+
+
+def verdict_counts(verdicts: Sequence[Verdict]) -> dict[str, int]:
+    """How many claims hold, fail, are inconclusive or were not run."""
+    return {word: sum(v.verdict == word for v in verdicts) for word in VERDICT_WORDS}
+
+
+def _criterion_record(r) -> dict:
+    lo, hi = r.estimate.interval()
+    c = r.criterion
+    return {"statistic": c.name, "estimate": _json_number(r.estimate.value), "low": _json_number(lo),
+            "high": _json_number(hi), "operator": c.op, "threshold": c.threshold,
+            "words": PHRASES[c.phrase][0], "verdict": r.verdict}
+
+
+def _json_number(x: float) -> float | str:
+    return x if np.isfinite(x) else ("never" if x > 0 else str(x))
 
 
 def write_report(result: Reproduction) -> Path:
     """Write ``report.md`` and ``claims.json`` for a reproduction."""
     out = result.out
-    claims = [
-        {"id": v.claim.id, "section": v.claim.section, "claim": v.claim.text, "measured": v.measured,
-         "criterion": v.criterion, "reproduced": v.holds}
-        for v in result.verdicts
-    ]
-    (out / "claims.json").write_text(json.dumps({"seeds": result.n_seeds, "claims": claims}, indent=1))
-    held = sum(v.holds is True for v in result.verdicts)
-    failed = sum(v.holds is False for v in result.verdicts)
+    counts = verdict_counts(result.verdicts)
+    claims = [{"id": v.claim.id, "section": v.claim.section, "claim": v.claim.text, "verdict": v.verdict,
+               "criteria": [_criterion_record(r) for r in v.results]} for v in result.verdicts]
+    (out / "claims.json").write_text(json.dumps(
+        {"seeds": result.n_seeds, "bootstrap_replicates": N_BOOT, "level": LEVEL, "counts": counts,
+         "claims": claims}, indent=1))
     lines = [
         "# Reproduction report",
         "",
         f"esn-fmu {esn_fmu.__version__}, {result.n_seeds} seeds per run, {len(result.stats)} runs, "
         f"{result.timings['total_s']:.0f} s for this report (simulation and Parquet logs "
         f"{result.timings['simulation_s']:.0f} s, of which log writing {result.timings['log_writing_s']:.0f} s; "
-        f"statistics {result.timings['statistics_s']:.0f} s; figures {result.timings['figures_s']:.0f} s).",
+        f"statistics {result.timings['statistics_s']:.0f} s; figures {result.timings['figures_s']:.0f} s; "
+        f"Discussion {result.timings['discussion_s']:.0f} s).",
         "",
-        f"**{held} claims reproduced, {failed} not reproduced**"
-        + (f", {len(result.verdicts) - held - failed} not run" if len(result.verdicts) - held - failed else "")
-        + ". Thresholds were fixed before looking at the results (`analysis/claims.py`); none was tuned.",
+        f"**{len(result.verdicts)} claims: {counts['holds']} hold, {counts['fails']} fail, "
+        f"{counts['inconclusive']} inconclusive**"
+        + (f", {counts['not run']} not run" if counts["not run"] else "") + ".",
+        "",
+        "Each criterion encodes the paper's own words with a threshold fixed before the rerun "
+        "(`analysis/claims.py`, `PHRASES`). Every measured value has a 95 % seed-bootstrap interval "
+        f"({N_BOOT} replicates, seeds resampled with replacement, the same resampling for every run so that "
+        "ratios of two runs are paired). A criterion holds when its whole interval is on the claimed side of "
+        "the threshold, fails when the whole interval is on the other side, and is inconclusive when the "
+        "interval straddles it; a claim holds when all its criteria hold.",
         "",
         "## Claims",
         "",
-        "| id | section | claim | measured | criterion | reproduced |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| id | section | claim | the paper's words, read as | measured [95 % interval] | criterion | verdict |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for v in result.verdicts:
-        lines.append(f"| {v.claim.id} | {v.claim.section} | {v.claim.text} | {v.measured} | {v.criterion} | "
-                     f"{_verdict_word(v)} |")
+        words = "; ".join(v.phrases) or "-"
+        lines.append(f"| {v.claim.id} | {v.claim.section} | {v.claim.text} | {words} | {v.measured} | "
+                     f"{v.criterion or '-'} | {VERDICT_WORDS[v.verdict]} |")
     lines += ["", "## Figures", ""]
     for name, path in result.figures.items():
         scenario = SCENARIOS[name]
         lines += [f"### {scenario.figure} ({name})", "", f"![{scenario.figure}](figures/{path.name})", "",
                   f"*{scenario.caption}*", ""]
+    if not result.mechanism.empty:
+        lines += [
+            "## Discussion: the mechanism (training data closer to the optimal distribution)",
+            "",
+            "The RLS trains on the plant's input-output pairs (ū_j, ỹ_{j+1}). Distance of each sample to the "
+            "\"optimal\" one (ESN+FB's pairs from j = 1000 on): ESN+FB's own early pairs (j < 1000), ESN's early "
+            "pairs (the same loop without feedback) and each TESN prior's pairs (its prior phase). 2-D "
+            "Wasserstein-1 and energy distance, each coordinate divided by the optimal sample's std; 95 % "
+            "seed-bootstrap intervals (`analysis/discussion.py`). Claims 8a and 8b test the orderings.",
+            "",
+            "| task | sample | Wasserstein-1 | energy |",
+            "| --- | --- | --- | --- |",
+        ]
+        table = result.mechanism.pivot_table(index=["task", "sample"], columns="metric",
+                                             values=["distance", "low", "high"], sort=False)
+        for (task, sample), row in table.iterrows():
+            cells = [f"{row[('distance', m)]:.3g} [{row[('low', m)]:.3g}, {row[('high', m)]:.3g}]"
+                     for m in ("wasserstein", "energy")]
+            lines.append(f"| {task} | {sample} | {cells[0]} | {cells[1]} |")
+        lines += ["", "![training data early and late](figures/fig_discussion_mechanism.png)", "",
+                  "*The inputs the RLS trains on (top) and its input-output pairs (bottom): ESN+FB's early pairs "
+                  "(orange) already lie near the optimal distribution (blue), ESN's early pairs (red) do not.*", ""]
     if not result.distances.empty:
         lines += [
             "## Discussion: how far each TESN prior is from ESN+FB's inputs",
@@ -191,14 +255,14 @@ def write_report(result: Reproduction) -> Path:
         "Final = the last 20 % of the run; initial = k < 1000; MAE / RMSE = mean absolute / root-mean-square "
         "tracking error over seeds and steps; band = mean across-seed std of the error; "
         f"settling = first step after which the 100-step moving average of the seed-mean |e| stays below "
-        f"{THRESHOLDS['settle_step']} (step task) or {THRESHOLDS['settle_tracking']} (tracking tasks); "
+        f"{SETTLE['step']} (step task) or {SETTLE['tracking']} (tracking tasks); "
         "feedback share = mean |ū − u^f| / mean |ū|. Formulas: `analysis/metrics.py`.",
         "",
         "| run | final MAE | final RMSE | initial MAE | band (all) | band (initial) | settling step | feedback share (final) | diverged | time (s) |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for run_id, s in result.stats.items():
-        threshold = THRESHOLDS["settle_step"] if RUNS[run_id].reference.name == "step" else THRESHOLDS["settle_tracking"]
+        threshold = SETTLE["step"] if RUNS[run_id].reference.name == "step" else SETTLE["tracking"]
         settle = settling_step(s, threshold)
         lines.append(
             f"| {run_id} | {window_mae(s, final_window(s)):.4g} | {window_rmse(s, final_window(s)):.4g} | "

@@ -19,7 +19,7 @@ import pandas as pd
 
 from esn_fmu.logs import read_log, read_manifest, read_prior
 
-__all__ = ["applied_inputs", "training_pairs", "load_runs"]
+__all__ = ["applied_inputs", "training_pairs", "input_output_pairs", "load_runs"]
 
 
 def applied_inputs(path: str | os.PathLike[str], *, seeds: Iterable[int] | None = None,
@@ -72,6 +72,28 @@ def training_pairs(path: str | os.PathLike[str], *, seeds: Iterable[int] | None 
     if steps is not None:
         lo, hi = steps
         out = out[(out["phase"] != "closed_loop") | ((out["k"] >= lo) & (out["k"] < hi))]
+    return out.reset_index(drop=True)
+
+
+def input_output_pairs(path: str | os.PathLike[str], *, steps: tuple[int, int] | None = None,
+                       phase: str = "closed_loop") -> pd.DataFrame:
+    """The plant's input-output pairs ``(ū_j, ỹ_{j+1})`` the RLS trains on, one row per seed and ``j``.
+
+    The RLS pairs the target ``ū_{k-δ}`` with the window ``ỹ_{k-δ} .. ỹ_{k-1}``; the first
+    output that input produced is ``ỹ_{k-δ+1}``, so its training data, as input-output data of
+    the plant, are the pairs ``(ū_j, ỹ_{j+1})`` with ``j = k - δ``.  ``steps`` selects ``j``
+    in the closed loop; ``phase="prior"`` gives TESN's prior-phase pairs instead.
+    Columns: ``seed, j, u_bar, y_next``.
+    """
+    data = applied_inputs(path, steps=None, phases=(phase,))
+    data = data.sort_values(["seed", "k"], kind="stable")
+    same_seed = data["seed"].to_numpy()[1:] == data["seed"].to_numpy()[:-1]
+    consecutive = data["k"].to_numpy()[1:] == data["k"].to_numpy()[:-1] + 1
+    keep = same_seed & consecutive
+    out = pd.DataFrame({"seed": data["seed"].to_numpy()[:-1][keep], "j": data["k"].to_numpy()[:-1][keep],
+                        "u_bar": data["u_bar"].to_numpy()[:-1][keep], "y_next": data["y_meas"].to_numpy()[1:][keep]})
+    if steps is not None:
+        out = out[(out["j"] >= steps[0]) & (out["j"] < steps[1])]
     return out.reset_index(drop=True)
 
 

@@ -330,10 +330,25 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     with tqdm(total=total, unit="seed-step", unit_scale=True, disable=args.quiet or None, file=sys.stderr) as bar:
         result = reproduce(args.out, seeds=args.seeds, only=args.only, overwrite=args.overwrite,
                            progress=bar.update, on_run=lambda run_id, n: bar.set_description(run_id))
-    held = sum(v.holds is True for v in result.verdicts)
-    failed = sum(v.holds is False for v in result.verdicts)
     print(f"{len(run_ids)} runs x {args.seeds} seeds in {result.timings['total_s']:.0f} s: "
-          f"{held} claims reproduced, {failed} not -> {result.out / 'report.md'}")
+          f"{_claims_line(result)} -> {result.out / 'report.md'}")
+    return EXIT_OK
+
+
+def _claims_line(result) -> str:
+    from analysis.report import verdict_counts
+
+    c = verdict_counts(result.verdicts)
+    return (f"{len(result.verdicts)} claims: {c['holds']} hold, {c['fails']} fail, {c['inconclusive']} inconclusive"
+            + (f", {c['not run']} not run" if c["not run"] else ""))
+
+
+def _cmd_publish(args: argparse.Namespace) -> int:
+    from analysis.publish import publish
+
+    written = publish(args.source, args.to, readme=args.readme)
+    print(f"published {len(written)} files from {args.source} to {args.to}"
+          + (f"; updated the claims block of {args.readme}" if args.readme else ""))
     return EXIT_OK
 
 
@@ -341,9 +356,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from analysis.report import build_report
 
     result = build_report(args.out, only=args.only)
-    held = sum(v.holds is True for v in result.verdicts)
-    failed = sum(v.holds is False for v in result.verdicts)
-    print(f"{len(result.stats)} runs: {held} claims reproduced, {failed} not -> {result.out / 'report.md'}")
+    print(f"{len(result.stats)} runs: {_claims_line(result)} -> {result.out / 'report.md'}")
     return EXIT_OK
 
 
@@ -429,6 +442,15 @@ def make_parser() -> argparse.ArgumentParser:
     p_report.add_argument("--only", nargs="+", metavar="SCENARIO", help="only these scenarios")
     p_report.add_argument("--out", type=Path, default=Path("results"), help="the reproduce output directory")
     p_report.set_defaults(func=_cmd_report)
+
+    p_pub = sub.add_parser("publish", help="copy a reproduction's report, claims and figures into docs/, update "
+                           "the README's claims block", description="Copy report.md, claims.json, the Discussion "
+                           "tables and every figure (never the Parquet logs) from --from to --to, and rewrite the "
+                           "README's generated claims block from the copied claims.json.")
+    p_pub.add_argument("--from", dest="source", type=Path, default=Path("results"), help="the reproduce output")
+    p_pub.add_argument("--to", type=Path, default=Path("docs/results"), help="where to publish (default docs/results)")
+    p_pub.add_argument("--readme", type=Path, default=None, help="README whose claims block to regenerate")
+    p_pub.set_defaults(func=_cmd_publish)
     return parser
 
 

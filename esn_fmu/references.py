@@ -7,9 +7,9 @@ The paper uses a step and an undefined "complex varying signal".  Our choices
   is a unit step from ``k = 0`` (Nonlinear 1 then needs a steady ``ū ≈ 0.155``).
 * :class:`MultiSine` with the defaults of :data:`TRACKING`: a smooth sum of three
   sines with incommensurate periods around a positive offset, chosen so that
-  ESN+FB's applied input ``ū`` on Nonlinear 1 settles to a mean near 0.24 with a
-  spread near 0.08, which is what the paper's Discussion implies (its "close"
-  prior for the tracking task is ``N(0.24, 0.08)``).
+  ESN+FB's applied input ``ū`` on Nonlinear 1 settles to a mean near 0.24, the
+  mean of the paper's "close" prior for the tracking task, ``N(0.24, 0.08)``; its
+  spread is smaller than that prior's (the README's *Choices* section says why).
 * :class:`ArrayReference`: user samples from an array, a CSV or Parquet column.
 
 The ESN-C looks ``δ`` samples ahead, so the stepper asks for ``steps + δ``

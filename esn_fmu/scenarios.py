@@ -10,8 +10,9 @@ Run lengths (our choice; the paper does not give them):
 
 * step task: 3,000 steps (every method has settled or visibly failed by then);
 * tracking task and the robustness tests: 5,000 steps;
-* disturbance test: 8,000 steps, the plant switching at step 2,000, leaving
-  6,000 steps to see TESN's slower recovery (the paper reports about 4,000).
+* disturbance test: 10,000 steps, the plant switching at step 2,000, leaving
+  8,000 steps to see TESN's slower recovery (the paper reports roughly 4,000; the
+  claim's interval [2,000, 6,000] can so fail on both sides).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ DEFAULT_SEEDS = 1000
 
 STEP_STEPS = 3000
 TRACKING_STEPS = 5000
-DISTURBANCE_STEPS = 8000
+DISTURBANCE_STEPS = 10_000
 SWITCH_STEP = 2000
 
 RANDOM_RLS = ControllerConfig(alpha="10**U(-1,1)", forgetting_factor="1-10**U(-4,-2)")

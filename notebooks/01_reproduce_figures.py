@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -33,14 +35,14 @@ from analysis.report import reproduce
 from esn_fmu.scenarios import SCENARIOS
 
 result = reproduce(OUT, seeds=SEEDS, overwrite=True)
-print(f"{len(result.stats)} runs, {sum(v.holds is True for v in result.verdicts)} of {len(result.verdicts)} claims hold")
+print(f"{len(result.stats)} runs, {sum(v.verdict == 'holds' for v in result.verdicts)} of {len(result.verdicts)} claims hold")
 
 # %% [markdown]
 # ## The claims table
 
 # %%
-pd.DataFrame([{"id": v.claim.id, "claim": v.claim.text, "measured": v.measured, "criterion": v.criterion,
-               "reproduced": v.holds} for v in result.verdicts])
+pd.DataFrame([{"id": v.claim.id, "claim": v.claim.text, "measured [95 % interval]": v.measured,
+               "criterion": v.criterion, "verdict": v.verdict} for v in result.verdicts])
 
 # %% [markdown]
 # ## Every figure, redrawn from the per-step seed statistics of the logs

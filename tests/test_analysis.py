@@ -32,7 +32,7 @@ def test_the_1d_distances_are_scipys():
     a, b = rng.normal(0.24, 0.08, 5000), np.maximum(rng.normal(1.0, 0.3, 3000), 0)
     d = distances_1d(a, b)
     assert d["wasserstein"] == stats.wasserstein_distance(a, b)
-    assert d["ks"] == stats.ks_2samp(a, b).statistic
+    assert d["ks"] == pytest.approx(stats.ks_2samp(a, b).statistic, rel=1e-12)  # the statistic, not the p-value
     assert d["energy"] == stats.energy_distance(a, b)
 
 
@@ -141,3 +141,70 @@ def test_sweep_priors_end_to_end(run_cli, tmp_path):
     for figure in ("sweep_heatmap.png", "sweep_scatter.png"):
         assert (tmp_path / "sweep" / "figures" / figure).stat().st_size > 10_000
     assert "Spearman" in (tmp_path / "sweep" / "sweep.md").read_text()
+
+
+def test_the_2d_wasserstein_is_scipys_on_equal_size_samples():
+    from analysis.distributions import wasserstein_equal_size
+
+    rng = np.random.default_rng(5)
+    for shift in (0.0, 0.3, 2.0):
+        a, b = rng.normal(size=(80, 2)), rng.normal(size=(80, 2)) + [shift, -shift]
+        assert wasserstein_equal_size(a, b) == pytest.approx(stats.wasserstein_distance_nd(a, b), rel=1e-9)
+
+
+def test_a_seed_bootstrap_with_unit_weights_is_the_seed_mean_itself(tmp_path):
+    from analysis.loading import seed_stats
+
+    out = tmp_path / "run"
+    run(RunConfig(method="esn+fb", steps=300), range(9), out, chunk_size=4, block_steps=70)
+    stats_, replicates = seed_stats(out, weights=np.ones((2, 9)))
+    point = seed_stats(out)
+    for name in ("abs_e", "y", "u_f", "abs_fb"):
+        np.testing.assert_allclose(replicates[1].mean[name], point.mean[name], rtol=1e-12)
+    for name in ("e", "u_f"):
+        np.testing.assert_allclose(replicates[0].std[name], point.std[name], rtol=1e-9, atol=1e-12)
+
+
+def test_a_replicate_that_takes_one_seed_twice_weights_it_twice(tmp_path):
+    from analysis.loading import seed_stats
+
+    out = tmp_path / "run"
+    run(RunConfig(method="fb", steps=50), [3, 7], out)
+    _, (replicate,) = seed_stats(out, weights=np.array([[2.0, 0.0]]))  # seed 3 twice, seed 7 never
+    log = read_log(out, seeds=[3])
+    np.testing.assert_allclose(replicate.mean["y"], log["y"].to_numpy(), rtol=1e-12)
+    np.testing.assert_allclose(replicate.std["e"], 0.0, atol=1e-12)
+
+
+def test_paired_bootstrap_intervals_bracket_the_estimate_and_are_reproducible(tmp_path):
+    from analysis.claims import metric_values
+    from analysis.loading import bootstrap_weights, seed_stats
+
+    out = tmp_path / "run"
+    run(RunConfig(method="esn+fb", steps=200), range(12), out)
+    intervals = []
+    for _ in range(2):
+        weights = bootstrap_weights(12, 100, np.random.default_rng(3))
+        stats_, reps = seed_stats(out, weights=weights)
+        est = metric_values("run", stats_, reps, metrics=[("mae", "final"), ("band", "e", "all")])
+        intervals.append({k: est[k].interval() for k in est})
+        for key, e in est.items():
+            lo, hi = e.interval()
+            assert lo <= e.value <= hi and lo < hi, key
+    assert intervals[0] == intervals[1]
+
+
+def test_the_mechanism_distances_order_early_feedback_pairs_closest(tmp_path):
+    from analysis.discussion import MECHANISM_RUNS, mechanism_distances
+    from esn_fmu.scenarios import RUNS
+
+    runs = MECHANISM_RUNS["tracking"]
+    for run_id in (runs["esnfb"], runs["esn"], *runs["priors"].values()):
+        config = RUNS[run_id]
+        run(type(config)(method=config.method, reference=config.reference, controller=config.controller,
+                         steps=1500), range(4), tmp_path / "runs" / run_id)
+    values, table = mechanism_distances(tmp_path, rng=np.random.default_rng(0), n_boot=20, points=60)
+    assert set(table["task"]) == {"tracking"} and len(table) == 2 * 5
+    wasserstein = table[table["metric"] == "wasserstein"].set_index("sample")["distance"]
+    assert wasserstein["esnfb-early"] < wasserstein["esn-early"]
+    assert ("@discussion-tracking", ("energy", "prior N(1, 0.3)")) in values

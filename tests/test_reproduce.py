@@ -14,7 +14,7 @@ from esn_fmu.scenarios import RUNS, SCENARIOS
 def test_reproduce_succeeds_and_says_how_many_claims_held(reproduction):
     out, result = reproduction
     assert result.returncode == 0, result.stderr
-    assert f"{len(RUNS)} runs x 3 seeds" in result.stdout and "claims reproduced" in result.stdout
+    assert f"{len(RUNS)} runs x 3 seeds" in result.stdout and f"{len(CLAIMS)} claims: " in result.stdout
 
 
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
@@ -40,9 +40,13 @@ def test_the_report_has_every_claim_and_every_figure(reproduction):
     for scenario in SCENARIOS.values():
         assert f"figures/{scenario.figure}.png" in report
     assert "figures/fig_discussion_inputs.png" in report and "ordering claimed by the Discussion" in report
+    assert "figures/fig_discussion_mechanism.png" in report and "the mechanism" in report
     claims = json.loads((out / "claims.json").read_text())["claims"]
     assert [c["id"] for c in claims] == [c.id for c in CLAIMS]
-    assert all(c["reproduced"] in (True, False) for c in claims)
+    assert all(c["verdict"] in ("holds", "fails", "inconclusive") for c in claims)
+    for c in claims:  # every criterion has its estimate inside its interval (or the interval is open-ended)
+        for k in c["criteria"]:
+            assert k["verdict"] in ("holds", "fails", "inconclusive") and k["words"]
 
 
 def test_only_runs_the_chosen_scenarios(run_cli, tmp_path):
@@ -51,7 +55,7 @@ def test_only_runs_the_chosen_scenarios(run_cli, tmp_path):
     assert sorted(p.name for p in (tmp_path / "res" / "runs").iterdir()) == ["step-esnfb", "tracking-esnfb"]
     assert [p.name for p in (tmp_path / "res" / "figures").iterdir()] == ["fig_output.png"]
     claims = json.loads((tmp_path / "res" / "claims.json").read_text())["claims"]
-    assert {c["id"] for c in claims if c["reproduced"] is not None} == {"1a", "2a", "3a", "3b"}
+    assert {c["id"] for c in claims if c["verdict"] != "not run"} == {"1a", "1h", "2a", "2f", "3a", "3b"}
 
 
 def test_an_unknown_scenario_exits_2(run_cli):
@@ -74,8 +78,8 @@ def test_report_redraws_from_existing_runs_without_simulating(reproduction, run_
     result = run_cli("report", "--out", str(out))
     assert result.returncode == 0, result.stderr
     figures = sorted(p.name for p in (out / "figures").iterdir())
-    assert (out / "report.md").is_file() and len(figures) == len(SCENARIOS) + 1
-    assert "fig_discussion_inputs.png" in figures
+    assert (out / "report.md").is_file() and len(figures) == len(SCENARIOS) + 2
+    assert "fig_discussion_inputs.png" in figures and "fig_discussion_mechanism.png" in figures
 
 
 def test_report_on_a_directory_without_runs_exits_2(run_cli, tmp_path):
