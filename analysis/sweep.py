@@ -84,6 +84,14 @@ def sweep_priors(out: str | Path, *, task: str = "tracking", seeds: int = 100,
         raise ConfigError(f"seeds={seeds}: the sweep needs at least 2 seeds")
     if len(means) * len(stds) < 4:
         raise ConfigError("the prior grid needs at least 4 points (2 means x 2 stds)")
+    for name, values in (("means", means), ("stds", stds)):
+        duplicates = sorted({v for v in values if list(values).count(v) > 1})
+        if duplicates:
+            raise ConfigError(f"--{name}: {duplicates} given more than once; every grid point once")
+    # every prior of the grid is checked (finite mean, std > 0) before anything is written
+    for mean in means:
+        for std in stds:
+            PriorConfig(mean=float(mean), std=float(std))
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not overwrite:
         raise OutputError(f"output directory {str(out)!r} is not empty; pass --overwrite to replace it")

@@ -15,20 +15,15 @@ from typing import Any, Sequence
 from tqdm.auto import tqdm
 
 from . import __version__
-from .config import RunConfig
+from .config import RunConfig, read_toml
 from .errors import ConfigError, EsnFmuError, OutputError
+from .preflight import check_seed_count
 from .references import TRACKING, ArrayReference, Step, reference_from_dict, reference_names
 from plant_models import builtin_plant_names
 
 logger = logging.getLogger("esn_fmu")
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-
-try:  # Python 3.11+
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover
-    import tomli as tomllib  # type: ignore[no-redef]
-
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse's own exit code for usage errors is 2 too
@@ -112,14 +107,7 @@ _CONTROLLER_FLAGS = {
 
 def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
     """Merge the TOML file (if any) and the flags into a validated config and a seed list."""
-    data: dict[str, Any] = {}
-    if args.config is not None:
-        if not args.config.is_file():
-            raise ConfigError(f"config file {str(args.config)!r} does not exist")
-        try:
-            data = tomllib.loads(args.config.read_text())
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"config file {str(args.config)!r} is not valid TOML: {exc}") from exc
+    data: dict[str, Any] = read_toml(args.config) if args.config is not None else {}
     args._fmu_table = data.pop("fmu", None)
     seeds_spec = data.pop("seeds", None)
     seed_start = data.pop("seed_start", 0)
@@ -161,13 +149,14 @@ def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
     n = args.seeds if args.seeds is not None else seeds_spec
     start = args.seed_start if args.seed_start is not None else seed_start
     if isinstance(n, list):
-        seeds = [int(s) for s in n]
+        seeds = list(n)  # kinds checked by read_toml, values by validate_seeds
     else:
         n = 100 if n is None else n
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise ConfigError(f"seeds={n!r}: must be an integer >= 1 (or a list of seeds in the config file)")
-        if not isinstance(start, int) or start < 0:
-            raise ConfigError(f"seed start={start!r}: must be an integer >= 0")
+        if not isinstance(start, int) or isinstance(start, bool) or not 0 <= start < 2**63 - n:
+            raise ConfigError(f"seed start={start!r}: must be an integer >= 0 with seed start + seeds < 2**63")
+        check_seed_count(n)
         seeds = list(range(start, start + n))
     return config, seeds
 
@@ -180,6 +169,8 @@ def _reference_from_args(args: argparse.Namespace, table: dict[str, Any] | None)
             table = {**table, "level": args.step_level}
         return reference_from_dict(table)
     name = args.reference
+    if args.reference_column is not None and name in ("step", "tracking"):
+        raise ConfigError(f"--reference-column applies to a CSV / Parquet reference, not --reference {name}")
     if name == "step":
         return Step(level=1.0 if args.step_level is None else args.step_level)
     if args.step_level is not None:
@@ -292,10 +283,20 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
     from fmpy.validation import validate_fmu
 
-    from plant_models.fmus import build_fmu, variants
+    from plant_models.fmus import FmuBuildError, build_fmu, cache_dir, variants
 
+    where = args.out if args.out is not None else cache_dir()
+    if where.exists() and not where.is_dir():
+        raise OutputError(f"cannot build FMUs into {str(where)!r}: it is a file, not a directory"
+                          + ("" if args.out is not None else " (check ESN_FMU_CACHE)"))
     for name, version, interface in variants():
-        path = build_fmu(name, version, interface=interface, out=args.out, force=args.force)
+        try:
+            path = build_fmu(name, version, interface=interface, out=args.out, force=args.force)
+        except FmuBuildError as exc:
+            raise EsnFmuError(str(exc)) from None
+        except OSError as exc:
+            raise OutputError(f"cannot build FMUs into {str(where)!r}: {exc.strerror or exc}"
+                              + ("" if args.out is not None else " (the cache; set ESN_FMU_CACHE elsewhere)")) from None
         problems = validate_fmu(str(path))
         if problems:
             raise EsnFmuError(f"{path} does not validate: {'; '.join(problems)}")

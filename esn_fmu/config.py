@@ -9,8 +9,16 @@ from __future__ import annotations
 
 import enum
 import math
+import os
+import sys
 from dataclasses import dataclass, field, fields
-from typing import Any
+from pathlib import Path
+from typing import Any, Mapping
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
 
 from plant_models import PlantSpec, builtin_plant_spec
 
@@ -241,3 +249,64 @@ def _finite(value: Any) -> bool:
 def _require(ok: bool, name: str, value: Any, allowed: str) -> None:
     if not ok:
         raise ConfigError(f"{name}={value!r} is not allowed: must be {allowed}")
+
+
+# ---------------------------------------------------------------------------------------------
+# TOML study files
+
+_NUMBER = (int, float)
+_FIELD_KINDS = {"int": int, "float": _NUMBER, "Hyper": (*_NUMBER, str), "PriorConfig": {
+    "mean": _NUMBER, "std": _NUMBER, "steps": int}}
+_TOML_SCHEMA: dict[str, Any] = {
+    "method": str, "steps": int, "seeds": (int, list), "seed_start": int,
+    "plant": {"name": str, "switch_step": int, "before": list, "after": list},
+    "reference": dict, "fmu": dict,
+    # the controller's keys and kinds are its config's fields
+    "controller": {f.name: _FIELD_KINDS[str(f.type)] for f in fields(ControllerConfig)},
+}
+_KIND_NAMES = {str: "a string", int: "an integer", float: "a number", list: "a list", dict: "a table"}
+
+
+def _kind(expected: Any) -> str:
+    kinds = expected if isinstance(expected, tuple) else (expected,)
+    if float in kinds:
+        kinds = tuple(k for k in kinds if k is not int)  # "a number" says both
+    return " or ".join(_KIND_NAMES[k] for k in kinds)
+
+
+def check_toml_types(data: Mapping[str, Any], schema: Mapping[str, Any] = _TOML_SCHEMA, prefix: str = "") -> None:
+    """Check the kinds of a study file's values, naming the key path: ``controller.prior: expected a table``."""
+    for key, value in data.items():
+        where = f"{prefix}{key}"
+        if key not in schema:
+            raise ConfigError(f"{where}: unknown setting; allowed {'here ' if prefix else ''}are "
+                              f"{', '.join(sorted(schema))}")
+        expected = schema[key]
+        if isinstance(expected, dict):
+            if not isinstance(value, dict):
+                raise ConfigError(f"{where}: expected a table, got {value!r}")
+            check_toml_types(value, expected, f"{where}.")
+            continue
+        kinds = expected if isinstance(expected, tuple) else (expected,)
+        ok = isinstance(value, kinds) and not isinstance(value, bool)
+        if not ok:
+            raise ConfigError(f"{where}: expected {_kind(expected)}, got {value!r}")
+        if key == "seeds" and isinstance(value, list):
+            bad = [s for s in value if isinstance(s, bool) or not isinstance(s, int)]
+            if bad or not value:
+                raise ConfigError(f"seeds: expected a non-empty list of integers, got {value!r}")
+
+
+def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """A study file's tables, parsed and kind-checked (see :func:`check_toml_types`)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"config file {str(path)!r} is a directory, not a TOML file")
+    if not path.is_file():
+        raise ConfigError(f"config file {str(path)!r} does not exist")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
+    check_toml_types(data)
+    return data

@@ -7,7 +7,7 @@ working for callers who do not know this package.
 
 from __future__ import annotations
 
-__all__ = ["EsnFmuError", "ConfigError", "OutputError", "RunError", "FMUError", "FmuConfigError"]
+__all__ = ["EsnFmuError", "ConfigError", "OutputError", "RunError", "FMUError", "FmuConfigError", "DataError"]
 
 
 class EsnFmuError(Exception):
@@ -32,3 +32,7 @@ class FMUError(EsnFmuError, RuntimeError):
 
 class FmuConfigError(FMUError, ConfigError):
     """The FMU or its mapping cannot be used (bad archive, unknown variable, bad value, ...): bad input."""
+
+
+class DataError(EsnFmuError, OSError):
+    """A run's data on disk is missing, truncated or corrupt (the message names the file)."""

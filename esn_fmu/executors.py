@@ -17,11 +17,15 @@ the chunks that were running, and ``--resume`` runs only the missing ones.
 
 from __future__ import annotations
 
+import ctypes
 import logging
 import multiprocessing
 import multiprocessing.connection
 import os
 import signal
+import sys
+import threading
+import time
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -104,15 +108,16 @@ def execute(tasks: list[ChunkTask], run_dir: RunDirectory, *, executor: "str | E
     check_execution(executor, workers, isolate, plant_factory)
     if not tasks:
         return []
-    if isolate is None:
-        isolate = tasks[0].fmu is not None and int(run_dir.manifest["n_chunks"]) > 1 and executor in ("auto",)
+    if isolate is None:  # an FMU may crash its process: then only its chunk fails, with a message
+        isolate = tasks[0].fmu is not None and executor in ("auto",)
     if isolate:
         return _run_isolated(tasks, run_dir, workers or os.cpu_count() or 1, progress)
     if executor in ("auto", "inprocess"):
         return _run_in_process(tasks, run_dir, progress, plant_factory, archive)
     own = isinstance(executor, str)
     pool: Executor = ProcessPoolExecutor(max_workers=workers or os.cpu_count(),
-                                         mp_context=multiprocessing.get_context("spawn")) if own else executor
+                                         mp_context=multiprocessing.get_context("spawn"),
+                                         initializer=die_with_parent, initargs=(os.getpid(),)) if own else executor
     failures: list[str] = []
     try:
         futures = {pool.submit(_pool_task, task): task for task in tasks}
@@ -157,7 +162,40 @@ def _run_in_process(tasks, run_dir, progress, plant_factory, archive) -> list[st
     return failures
 
 
-def _isolated_entry(task: ChunkTask, conn: Any, counter: Any) -> None:
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(parent: int) -> None:
+    """Make this worker process end when its coordinator (``parent``) dies, so it never writes after it.
+
+    Linux: the kernel sends SIGKILL when the parent dies (``prctl(PR_SET_PDEATHSIG)``); a parent
+    already gone by then is caught by comparing ``getppid``.  Elsewhere: a watcher thread polls it.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError) as exc:  # pragma: no cover - no prctl
+            logger.debug("prctl failed: %s", exc)
+            _watch_parent(parent)
+    else:  # pragma: no cover
+        _watch_parent(parent)
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def _watch_parent(parent: int) -> None:
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, daemon=True, name="esn-fmu-parent-watch").start()
+
+
+def _isolated_entry(task: ChunkTask, conn: Any, counter: Any, parent: int) -> None:
+    die_with_parent(parent)
     try:
         conn.send(("ok", run_task(task, threads=1, step_counter=counter)))
     except BaseException as exc:  # noqa: BLE001 - everything goes back to the parent as a message
@@ -186,7 +224,7 @@ def _run_isolated(tasks: list[ChunkTask], run_dir: RunDirectory, workers: int,
             task = pending.pop(0)
             parent, child = ctx.Pipe(duplex=False)
             counter = ctx.Value("q", -1)
-            process = ctx.Process(target=_isolated_entry, args=(task, child, counter), daemon=True,
+            process = ctx.Process(target=_isolated_entry, args=(task, child, counter, os.getpid()), daemon=True,
                                   name=f"esn-fmu-chunk-{task.chunk}")
             process.start()
             child.close()

@@ -59,6 +59,7 @@ class LogUniform:
 
     def __post_init__(self) -> None:
         _check_interval(self, self.low, self.high)
+        _check_exponents(self, self.low, self.high)
 
     def from_unit(self, q: np.ndarray) -> np.ndarray:
         return 10.0 ** (self.low + (self.high - self.low) * q)
@@ -79,6 +80,7 @@ class OneMinusLogUniform:
 
     def __post_init__(self) -> None:
         _check_interval(self, self.low, self.high)
+        _check_exponents(self, self.low, self.high)
 
     def from_unit(self, q: np.ndarray) -> np.ndarray:
         return 1.0 - 10.0 ** (self.low + (self.high - self.low) * q)
@@ -107,6 +109,16 @@ def _check_interval(dist: object, low: float, high: float) -> None:
         raise ConfigError(
             f"{type(dist).__name__}({low!r}, {high!r}): the bounds must be finite with low < high"
         )
+
+
+MAX_EXPONENT = 300
+"""``10**x`` is a finite, non-zero float64 for ``|x| <= 300`` (float64 ends near 1.8e308)."""
+
+
+def _check_exponents(dist: object, low: float, high: float) -> None:
+    if max(abs(low), abs(high)) > MAX_EXPONENT:
+        raise ConfigError(f"{dist}: exponents must be within [-{MAX_EXPONENT}, {MAX_EXPONENT}] "
+                          f"(10**{high if abs(high) > MAX_EXPONENT else low} is not a finite non-zero float64)")
 
 
 def parse_hyper(text: str | float | int, *, name: str) -> Hyper:

@@ -16,6 +16,8 @@ atomically too.  Every part's schema metadata carries the run config as JSON
 
 from __future__ import annotations
 
+import errno
+import hashlib
 import json
 import os
 import shutil
@@ -29,7 +31,7 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
-from .errors import OutputError
+from .errors import ConfigError, DataError, OutputError
 
 __all__ = [
     "LOG_COLUMNS",
@@ -39,6 +41,9 @@ __all__ = [
     "read_prior",
     "read_manifest",
     "prepare_output",
+    "RunLock",
+    "check_part",
+    "part_path",
 ]
 
 MANIFEST = "run.json"
@@ -58,12 +63,13 @@ SEED_SCHEMA = pa.schema([
 ])
 _LOG_WRITER_OPTIONS: dict[str, Any] = {
     "compression": "zstd",
+    "write_page_checksum": True,  # readers verify them: a flipped byte is an error, not a wrong value
     # the index-like columns repeat and compress well as dictionaries; the noisy signals do not (trying
     # dictionaries on them cost 4x the write time) and split into byte streams compress better
     "use_dictionary": ["seed", "k", "t", "y_ref"],
     "use_byte_stream_split": [c for c in _FLOAT_COLUMNS if c not in ("t", "y_ref")],
 }
-_SEED_WRITER_OPTIONS: dict[str, Any] = {"compression": "zstd"}
+_SEED_WRITER_OPTIONS: dict[str, Any] = {"compression": "zstd", "write_page_checksum": True}
 
 
 def _log_writer_options(schema: pa.Schema) -> dict[str, Any]:
@@ -72,6 +78,66 @@ def _log_writer_options(schema: pa.Schema) -> dict[str, Any]:
     options = dict(_LOG_WRITER_OPTIONS)
     options["use_byte_stream_split"] = [*_LOG_WRITER_OPTIONS["use_byte_stream_split"], *extra]
     return options
+
+
+class RunLock:
+    """One writer per run directory: an advisory lock beside it, held for the whole run.
+
+    The lock file ``.<name>.lock`` sits next to the directory (so ``--overwrite`` can
+    delete the directory while holding it) and holds the holder's pid.  The kernel
+    releases the lock when its process dies, so a stale file from a dead process
+    is simply taken over.
+    """
+
+    def __init__(self, out: str | os.PathLike[str]) -> None:
+        out = Path(out)
+        self.path = out.parent / f".{out.name}.lock"
+        self.out = out
+        self._fd: int | None = None
+
+    def acquire(self) -> "RunLock":
+        import fcntl
+
+        if not self.path.parent.is_dir():
+            return self  # prepare_output says what is wrong with the parent
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError as exc:
+                raise OutputError(f"cannot lock {str(self.out)!r}: {exc.strerror} creating {self.path}") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
+                os.close(fd)
+                raise OutputError(f"{str(self.out)!r} is being written by another esn-fmu process (pid {holder}); "
+                                  "wait for it to finish, or choose another --out") from None
+            try:  # the file may have been unlinked by its last holder between our open and our lock
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        if self._fd is not None:
+            try:
+                self.path.unlink()
+            except FileNotFoundError:
+                pass
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> "RunLock":
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
 
 
 def prepare_output(out: str | os.PathLike[str], *, overwrite: bool = False, resume: bool = False) -> Path:
@@ -108,8 +174,21 @@ def prepare_output(out: str | os.PathLike[str], *, overwrite: bool = False, resu
     return path
 
 
+def _umask() -> int:
+    try:  # without changing it (os.umask sets it): Linux says it in /proc
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def _atomic_write_text(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it 0600; the manifest is as readable as the parts
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
@@ -131,14 +210,37 @@ class _PartWriter:
         options = _SEED_WRITER_OPTIONS if schema.equals(SEED_SCHEMA) else _log_writer_options(schema)
         self._writer = pq.ParquetWriter(self.tmp, schema.with_metadata(metadata), **options)
 
-    def write(self, table: pa.Table) -> None:
-        self._writer.write_table(table)
+    rows = 0
 
-    def commit(self) -> None:
-        self._writer.close()
+    def write(self, table: pa.Table) -> None:
+        try:
+            self._writer.write_table(table)
+        except OSError as exc:
+            raise self._full(exc) from exc
+        self.rows += table.num_rows
+
+    def _full(self, exc: OSError) -> OSError:
+        """A full disk (or a file-size limit) as an error that names the part; other errors as they are."""
+        text = str(exc)
+        if exc.errno in (errno.ENOSPC, errno.EFBIG) or "No space left" in text or "File too large" in text:
+            where = Path(*self.final.parts[-2:])
+            return DataError(f"no space left on device writing {where} ({text}); the parts written before are "
+                             "kept: free space, then 'esn-fmu run --resume' with the same settings")
+        return exc
+
+    def commit(self) -> dict[str, Any]:
+        """Close, sync and rename the part into place; return what the manifest records of it."""
+        try:
+            self._writer.close()
+        except OSError as exc:
+            raise self._full(exc) from exc
+        digest = hashlib.sha256()
         with open(self.tmp, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 22), b""):
+                digest.update(block)
             os.fsync(fh.fileno())
         os.replace(self.tmp, self.final)
+        return {"rows": self.rows, "sha256": digest.hexdigest()}
 
     def abort(self) -> None:
         try:
@@ -223,14 +325,14 @@ class RunDirectory:
         schema = {"seeds": SEED_SCHEMA, "log": log_schema(self.manifest.get("record"))}.get(table, LOG_SCHEMA)
         return _PartWriter(self.path / table / f"part-{chunk:05d}.parquet", schema, self._metadata)
 
-    def write_whole(self, table: str, chunk: int, data: pa.Table) -> None:
+    def write_whole(self, table: str, chunk: int, data: pa.Table) -> dict[str, Any]:
         writer = self.part(table, chunk)
         try:
             writer.write(data)
         except BaseException:
             writer.abort()
             raise
-        writer.commit()
+        return writer.commit()
 
     def mark_part(self, chunk: int, record: dict[str, Any]) -> None:
         self.manifest["parts"][f"{chunk:05d}"] = record
@@ -242,11 +344,59 @@ class RunDirectory:
 
 
 def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """The run's manifest (``run.json``): config, version, seeds, parts and status."""
+    """The run's manifest (``run.json``): config, version, seeds, parts and status.
+
+    A manifest that cannot be read, or is not the shape esn-fmu writes, is a
+    :class:`~esn_fmu.errors.DataError` that says how to recover.
+    """
     file = Path(path) / MANIFEST
     if not file.is_file():
         raise OutputError(f"{str(path)!r} is not an esn-fmu run directory (no {MANIFEST})")
-    return json.loads(file.read_text())
+    recover = ("the run cannot be read or resumed from it; run again with --overwrite (its Parquet parts are "
+               "plain files that pandas still reads)")
+    try:
+        manifest = json.loads(file.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DataError(f"{file} is damaged ({exc}): {recover}") from None
+    if not isinstance(manifest, dict):
+        raise DataError(f"{file} is damaged (a {type(manifest).__name__}, not a table): {recover}")
+    for key, kind in (("parts", dict), ("seeds", list), ("config", dict)):
+        if not isinstance(manifest.get(key), kind):
+            raise DataError(f"{file} is damaged ({key!r} is {manifest.get(key)!r}, not a {kind.__name__}): {recover}")
+    for chunk, record in manifest["parts"].items():
+        if not isinstance(record, dict):
+            raise DataError(f"{file} is damaged (part {chunk!r} is {record!r}): {recover}")
+    return manifest
+
+
+def part_path(path: str | os.PathLike[str], table: str, chunk: str | int) -> Path:
+    """Where the part of ``table`` (``log``, ``seeds`` or ``prior``) for ``chunk`` lives in a run directory."""
+    return Path(path) / table / f"part-{int(chunk):05d}.parquet"
+
+
+def check_part(path: str | os.PathLike[str], table: str, chunk: str, record: dict[str, Any], *,
+               content: bool = False) -> str | None:
+    """What is wrong with a recorded part, or ``None``: missing, another row count, (``content``) another hash."""
+    expected = (record.get("files") or {}).get(table)
+    file = part_path(path, table, chunk)
+    if expected is None:
+        return None  # written before esn-fmu recorded parts, or a table this chunk does not have
+    if not file.is_file():
+        return f"{file.relative_to(path)} is missing"
+    try:
+        rows = pq.ParquetFile(file).metadata.num_rows
+    except (OSError, pa.ArrowException) as exc:
+        return f"{file.relative_to(path)} cannot be read ({exc})"
+    if rows != expected["rows"]:
+        return f"{file.relative_to(path)} has {rows} rows, {expected['rows']} were written (truncated or replaced)"
+    if content:
+        digest = hashlib.sha256()
+        with open(file, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 22), b""):
+                digest.update(block)
+        if digest.hexdigest() != expected["sha256"]:
+            return f"{file.relative_to(path)} does not have the content that was written (sha256 differs)"
+    return None
 
 
 def _part_files(path: Path, table: str) -> list[str]:
@@ -255,7 +405,11 @@ def _part_files(path: Path, table: str) -> list[str]:
     for chunk, record in sorted(manifest["parts"].items()):
         if record.get("status") not in ("complete", "failed"):  # a crashed chunk wrote nothing readable
             continue
-        file = path / table / f"part-{chunk}.parquet"
+        problem = check_part(path, table, chunk, record)
+        if problem is not None:
+            raise DataError(f"run {str(path)!r}: {problem}; 'esn-fmu run --resume' with the same settings "
+                            "re-runs its chunk")
+        file = part_path(path, table, chunk)
         if file.is_file():
             files.append(str(file))
     return files
@@ -265,7 +419,9 @@ def _dataset(path: str | os.PathLike[str], table: str) -> ds.Dataset | None:
     files = _part_files(Path(path), table)
     if not files:
         return None
-    return ds.dataset(files, format="parquet")
+    verify = ds.ParquetFileFormat(default_fragment_scan_options=ds.ParquetFragmentScanOptions(
+        page_checksum_verification=True))
+    return ds.dataset(files, format=verify)
 
 
 def _read(path: str | os.PathLike[str], table: str, schema: pa.Schema, *, seeds: Iterable[int] | None,
@@ -273,6 +429,10 @@ def _read(path: str | os.PathLike[str], table: str, schema: pa.Schema, *, seeds:
     data = _dataset(path, table)
     if data is None:
         return schema.empty_table().to_pandas()
+    if columns is not None:
+        unknown = [c for c in columns if c not in data.schema.names]
+        if unknown:
+            raise ConfigError(f"columns {unknown} are not in the {table} table; it has {data.schema.names}")
     expr = None
     if seeds is not None:
         expr = ds.field("seed").isin(pa.array(list(seeds), pa.int64()))
@@ -281,7 +441,11 @@ def _read(path: str | os.PathLike[str], table: str, schema: pa.Schema, *, seeds:
         window = (ds.field("k") >= lo) & (ds.field("k") < hi)
         expr = window if expr is None else expr & window
     cols = None if columns is None else list(dict.fromkeys(["seed", *(["k"] if "k" in schema.names else []), *columns]))
-    frame = data.to_table(columns=cols, filter=expr).to_pandas()
+    try:
+        frame = data.to_table(columns=cols, filter=expr).to_pandas()
+    except (OSError, pa.ArrowException) as exc:  # a page checksum mismatch names no file: name the run
+        raise DataError(f"run {str(path)!r}: a {table} part is corrupt ({exc}); 'esn-fmu run --resume' re-runs "
+                        "the chunks whose parts do not have the content that was written") from None
     order = ["seed", "k"] if "k" in frame.columns else ["seed"]
     return frame.sort_values(order, kind="stable").reset_index(drop=True)
 

@@ -40,7 +40,14 @@ def validate_seeds(seeds: "list[int] | tuple[int, ...] | np.ndarray | range") ->
     """Seeds as an ``int64`` array; each a distinct integer >= 0."""
     from .errors import ConfigError
 
-    arr = np.asarray(list(seeds) if isinstance(seeds, range) else seeds)
+    values = list(seeds) if isinstance(seeds, range) else seeds
+    if isinstance(values, (list, tuple)):
+        for s in values:
+            if isinstance(s, bool) or not isinstance(s, (int, np.integer)):
+                raise ConfigError(f"seeds: {s!r} is not an integer")
+            if not 0 <= int(s) < 2**63:
+                raise ConfigError(f"seeds: {s!r} is out of range: seeds are integers in [0, 2**63)")
+    arr = np.asarray(values)
     if arr.ndim != 1 or arr.size == 0:
         raise ConfigError(f"seeds: expected a non-empty list of integers, got shape {arr.shape}")
     if not np.issubdtype(arr.dtype, np.integer):

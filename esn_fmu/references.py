@@ -115,8 +115,8 @@ class ArrayReference:
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
             raise ConfigError(
-                f"reference from {self.source}: sample {int(bad[0])} is {arr[bad[0]]!r};"
-                " every sample must be a finite number"
+                f"reference from {self.source}: sample {int(bad[0])} is {float(arr[bad[0]])!r} (in a file: an empty "
+                "line or a value that is not a number); every sample must be a finite number"
             )
 
     @classmethod
@@ -133,7 +133,9 @@ class ArrayReference:
         if not path.is_file():
             raise ConfigError(f"reference file {str(path)!r} does not exist")
         try:
-            frame = pd.read_parquet(path) if path.suffix.lower() in {".parquet", ".pq"} else pd.read_csv(path)
+            # a blank CSV line is a sample that is missing, not a line to skip silently
+            frame = pd.read_parquet(path) if path.suffix.lower() in {".parquet", ".pq"} else pd.read_csv(
+                path, skip_blank_lines=False)
         except Exception as exc:  # pandas raises many kinds here
             raise ConfigError(f"reference file {str(path)!r} cannot be read: {exc}") from exc
         if column is None:

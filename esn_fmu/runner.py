@@ -8,6 +8,7 @@ result for a seed does not depend on the chunking.
 from __future__ import annotations
 
 import logging
+import os
 import time
 from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
@@ -18,9 +19,10 @@ import numpy as np
 
 from . import __version__
 from .config import RunConfig
-from .errors import ConfigError, EsnFmuError, RunError
+from .errors import ConfigError, DataError, EsnFmuError, RunError
 from .kernel import SIGNALS
-from .logs import RunDirectory, arrow_type, block_table, prepare_output, seed_table_arrow
+from .preflight import check_resources
+from .logs import RunDirectory, RunLock, arrow_type, block_table, prepare_output, seed_table_arrow
 from .plants import Plant
 from .randomness import validate_seeds
 from .simulation import Block, Engine, Simulation
@@ -75,10 +77,12 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
     """
     sim = Simulation(config, seeds, plant=plant, engine=engine)
     prior = sim.prior_phase()
+    files: dict[str, dict] = {}
     if prior is not None:
         signals = np.stack([prior[name] for name in SIGNALS], axis=1)
         zeros = np.zeros(signals.shape[2])
-        run_dir.write_whole("prior", chunk, block_table(sim.seeds, 0, zeros, signals, SIGNALS, step_size))
+        files["prior"] = run_dir.write_whole("prior", chunk, block_table(sim.seeds, 0, zeros, signals, SIGNALS,
+                                                                         step_size))
     window_start = config.steps - final_window(config.steps)
     abs_sum, count, write_s = 0.0, 0, 0.0
     writer = run_dir.part("log", chunk)
@@ -109,7 +113,7 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
                     if progress is not None:
                         progress(sim.n_seeds * block.n_steps)
             except EsnFmuError as exc:  # the plant failed mid-run: keep the rows logged so far
-                if isinstance(exc, ConfigError):
+                if isinstance(exc, (ConfigError, DataError)):  # bad input, or the disk: not the plant
                     raise
                 failure = exc
             if pending is not None:
@@ -117,11 +121,12 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
     except BaseException:
         writer.abort()
         raise
-    writer.commit()
+    files["log"] = writer.commit()
     table = sim.seed_table()
-    run_dir.write_whole("seeds", chunk, seed_table_arrow(table))
+    files["seeds"] = run_dir.write_whole("seeds", chunk, seed_table_arrow(table))
     n_div = int(table["diverged_at"].notna().sum())
     record: dict[str, object] = {"seeds": [int(s) for s in sim.seeds], "status": "complete", "diverged": n_div,
+                                 "files": files, "pid": os.getpid(),
                                  "final_abs_error_sum": abs_sum, "final_count": count, "write_s": write_s}
     if failure is not None:
         record.update(status="failed", steps_logged=sim.steps_done,
@@ -167,6 +172,23 @@ def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):
         archive.close()
         raise
     return archive, resolved, provenance, record
+
+
+def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
+    """Chunks recorded complete whose parts are missing, truncated or changed (``--resume`` re-runs them)."""
+    from .logs import check_part
+
+    bad = set()
+    for chunk, record in sorted(run_dir.manifest["parts"].items()):
+        if record.get("status") != "complete":
+            continue
+        for table in ("log", "seeds", "prior"):
+            problem = check_part(run_dir.path, table, chunk, record, content=True)
+            if problem is not None:
+                logger.warning("--resume: chunk %d: %s; running it again", int(chunk), problem)
+                bad.add(int(chunk))
+                break
+    return bad
 
 
 def _check_resumable(manifest: dict, config: RunConfig, seeds: np.ndarray, chunk_size: int,
@@ -239,6 +261,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
     config = with_fmu(config, fmu)
     fmu = config.fmu
     seed_array = validate_seeds(seeds)
+    check_resources(config, len(seed_array), chunk_size=chunk_size, block_steps=block_steps)
     check_reference(config)
     chunks = split_chunks(seed_array, chunk_size)
     check_execution(executor, workers, isolate, plant_factory)
@@ -246,66 +269,71 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         raise ConfigError("--resume and --overwrite exclude each other")
     if plant_factory is not None and fmu is not None:
         raise ConfigError("give either plant_factory= or an FMU plant, not both")
-    path = prepare_output(out, overwrite=overwrite, resume=resume)
-    existing = None
-    if resume:
-        from .logs import read_manifest
+    if out is None or not isinstance(out, (str, os.PathLike)):
+        raise ConfigError(f"out={out!r}: give the run directory to write, a path")
+    with RunLock(out):  # one writer per run directory, from before --overwrite deletes anything
+        path = prepare_output(out, overwrite=overwrite, resume=resume)
+        existing = None
+        if resume:
+            from .logs import read_manifest
 
-        existing = read_manifest(path)
-    archive = provenance = None
-    record: list[dict[str, str]] = []
-    if fmu is not None:
-        archive, fmu, provenance, record = _probe_fmu(fmu, seed_array, max(len(c) for c in chunks))
-        config = replace(config, plant=fmu)  # with the FMU's default experiment filled in
-        step_size = fmu.step_size
-    try:
-        if existing is not None:
-            _check_resumable(existing, config, seed_array, chunk_size, provenance)
-        if existing is None:
-            manifest = {
-                "version": __version__,
-                "config": config.to_dict(),
-                "seeds": [int(s) for s in seed_array],
-                "chunk_size": chunk_size,
-                "n_chunks": len(chunks),
-                "step_size": step_size,
-                "fmu_provenance": provenance,
-                "record": record,
-            }
-            run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
-        else:
-            run_dir = RunDirectory.open(path)
-            run_dir.manifest["status"] = "running"
-            run_dir.save()
-        done = {int(c) for c, rec in run_dir.manifest["parts"].items() if rec.get("status") == "complete"}
-        tasks = [ChunkTask(config=config, seeds=chunk_seeds, chunk=i, path=path, manifest=run_dir.manifest,
-                           block_steps=block_steps, engine=engine, step_size=step_size, fmu=fmu)
-                 for i, chunk_seeds in enumerate(chunks) if i not in done]
-        failures = execute(tasks, run_dir, executor=executor, workers=workers, isolate=isolate,
-                           progress=progress, plant_factory=plant_factory, archive=archive)
-    except BaseException as exc:
-        if "run_dir" in locals():
-            run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
-        raise
-    finally:
-        if archive is not None:
-            archive.close()
-    records = list(run_dir.manifest["parts"].values())
-    count = sum(r.get("final_count", 0) for r in records)
-    summary = RunSummary(
-        out=path,
-        n_seeds=len(seed_array),
-        steps=config.steps,
-        n_diverged=sum(r.get("diverged", 0) for r in records),
-        final_mean_abs_error=(sum(r.get("final_abs_error_sum", 0.0) for r in records) / count) if count else float("nan"),
-        elapsed_s=time.perf_counter() - started,
-        write_s=sum(r.get("write_s", 0.0) for r in records),
-    )
-    if failures:
-        run_dir.finish("incomplete", error="; ".join(failures), n_diverged=summary.n_diverged)
-        raise RunError(f"{len(failures)} of {len(chunks)} chunks failed (the others are kept; --resume retries "
-                       f"the failed ones): " + "; ".join(failures))
-    run_dir.finish("complete", n_diverged=summary.n_diverged, final_mean_abs_error=summary.final_mean_abs_error,
-                   elapsed_s=summary.elapsed_s, write_s=summary.write_s)
-    logger.info(summary.line(config))
-    return summary
+            existing = read_manifest(path)
+        archive = provenance = None
+        record: list[dict[str, str]] = []
+        if fmu is not None:
+            archive, fmu, provenance, record = _probe_fmu(fmu, seed_array, max(len(c) for c in chunks))
+            config = replace(config, plant=fmu)  # with the FMU's default experiment filled in
+            step_size = fmu.step_size
+        try:
+            if existing is not None:
+                _check_resumable(existing, config, seed_array, chunk_size, provenance)
+            if existing is None:
+                manifest = {
+                    "version": __version__,
+                    "config": config.to_dict(),
+                    "seeds": [int(s) for s in seed_array],
+                    "chunk_size": chunk_size,
+                    "n_chunks": len(chunks),
+                    "step_size": step_size,
+                    "fmu_provenance": provenance,
+                    "record": record,
+                }
+                run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
+            else:
+                run_dir = RunDirectory.open(path)
+                run_dir.manifest["status"] = "running"
+                run_dir.save()
+            done = {int(c) for c, rec in run_dir.manifest["parts"].items() if rec.get("status") == "complete"}
+            if existing is not None:
+                done -= _damaged_chunks(run_dir)
+            tasks = [ChunkTask(config=config, seeds=chunk_seeds, chunk=i, path=path, manifest=run_dir.manifest,
+                               block_steps=block_steps, engine=engine, step_size=step_size, fmu=fmu)
+                     for i, chunk_seeds in enumerate(chunks) if i not in done]
+            failures = execute(tasks, run_dir, executor=executor, workers=workers, isolate=isolate,
+                               progress=progress, plant_factory=plant_factory, archive=archive)
+        except BaseException as exc:
+            if "run_dir" in locals():
+                run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
+            raise
+        finally:
+            if archive is not None:
+                archive.close()
+        records = list(run_dir.manifest["parts"].values())
+        count = sum(r.get("final_count", 0) for r in records)
+        summary = RunSummary(
+            out=path,
+            n_seeds=len(seed_array),
+            steps=config.steps,
+            n_diverged=sum(r.get("diverged", 0) for r in records),
+            final_mean_abs_error=(sum(r.get("final_abs_error_sum", 0.0) for r in records) / count) if count else float("nan"),
+            elapsed_s=time.perf_counter() - started,
+            write_s=sum(r.get("write_s", 0.0) for r in records),
+        )
+        if failures:
+            run_dir.finish("incomplete", error="; ".join(failures), n_diverged=summary.n_diverged)
+            raise RunError(f"{len(failures)} of {len(chunks)} chunks failed (the others are kept; --resume retries "
+                           f"the failed ones): " + "; ".join(failures))
+        run_dir.finish("complete", n_diverged=summary.n_diverged, final_mean_abs_error=summary.final_mean_abs_error,
+                       elapsed_s=summary.elapsed_s, write_s=summary.write_s)
+        logger.info(summary.line(config))
+        return summary

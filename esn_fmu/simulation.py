@@ -376,6 +376,9 @@ def simulate(config: RunConfig, seeds, *, plant: Plant | None = None, fmu: "FmuP
     config = with_fmu(config, fmu)
     if plant is not None and config.fmu is not None:
         raise ConfigError("give either plant= or an FMU plant, not both")
+    from .preflight import check_resources
+
+    check_resources(config, len(validate_seeds(seeds)), block_steps=block_steps, in_memory=True)
     sim = Simulation(config, seeds, plant=plant, engine=engine)
     sim.prior_phase()
     blocks = list(sim.blocks(block_steps))

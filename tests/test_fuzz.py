@@ -35,13 +35,18 @@ def test_a_controller_config_is_either_valid_or_refused_with_a_config_error(kwar
 @given(mean=ANY_VALUE, std=ANY_VALUE, steps=ANY_VALUE, run_steps=ANY_VALUE)
 def test_prior_and_run_configs_are_either_valid_or_refused_with_a_config_error(mean, std, steps, run_steps):
     try:
-        PriorConfig(mean=mean, std=std, steps=steps)
-    except ConfigError:
-        pass
+        prior = PriorConfig(mean=mean, std=std, steps=steps)
+    except ConfigError as exc:
+        assert "=" in str(exc)  # names the value
+    else:  # what was accepted is what the paper's prior needs
+        assert math.isfinite(prior.mean) and math.isfinite(prior.std) and prior.std >= 0
+        assert isinstance(prior.steps, int) and prior.steps >= 1
     try:
-        RunConfig(steps=run_steps)
-    except ConfigError:
-        pass
+        run = RunConfig(steps=run_steps)
+    except ConfigError as exc:
+        assert "steps=" in str(exc)
+    else:
+        assert isinstance(run.steps, int) and run.steps > run.controller.tap_size
 
 
 def _number(low: float, high: float):
@@ -100,3 +105,82 @@ def test_any_command_line_either_runs_or_exits_2_with_a_message_and_writes_nothi
         assert not out.exists(), argv
     else:
         assert (out / "run.json").is_file(), (argv, err)
+
+
+# -- TOML study files: kinds, tables and sizes --------------------------------------------------
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf") if math.isinf(value) else repr(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return str(value)
+
+
+def to_toml(doc: dict) -> str:
+    """A minimal TOML writer: scalars first, then one [table] (and [table.sub]) per dict."""
+    lines, tables = [], []
+    for key, value in doc.items():
+        (tables if isinstance(value, dict) else lines).append((key, value))
+    out = [f"{k} = {_toml_value(v)}" for k, v in lines]
+    for name, table in tables:
+        out.append(f"[{name}]")
+        subs = []
+        for k, v in table.items():
+            if isinstance(v, dict):
+                subs.append((k, v))
+            else:
+                out.append(f"{k} = {_toml_value(v)}")
+        for k, v in subs:
+            out.append(f"[{name}.{k}]")
+            out += [f"{kk} = {_toml_value(vv)}" for kk, vv in v.items() if not isinstance(vv, dict)]
+    return "\n".join(out) + "\n"
+
+
+SCALARS = st.one_of(st.integers(-3, 30), st.sampled_from([10**12, 10**20, 2**63 + 5]), st.floats(-2, 2),
+                    st.booleans(), st.sampled_from(["nonlinear1", "step", "x", "U(0,1)", "10**U(-1,400)"]))
+TOML_VALUES = {
+    "method": st.sampled_from(["esn+fb", "fb", "tesn", "pid", 3]),
+    "steps": st.sampled_from([12, 20, -1, 10**12, 10**20, "x", 1.5]),
+    "seeds": st.sampled_from([1, 2, [0, 1], [1.5, 2], [], 10**14, -1, "3"]),
+    "seed_start": st.sampled_from([0, 4, -1, 10**25, "x"]),
+    "plant": st.one_of(SCALARS, st.fixed_dictionaries({}, optional={
+        "name": st.sampled_from(["nonlinear1", "switching", "tank", 5]),
+        "switch_step": st.sampled_from([5, 10**9, "x", -1])})),
+    "reference": st.one_of(SCALARS, st.fixed_dictionaries({}, optional={
+        "kind": st.sampled_from(["step", "multisine", "x"]), "level": st.sampled_from([1.0, "x", math.nan])})),
+    "controller": st.one_of(SCALARS, st.fixed_dictionaries({}, optional={
+        "reservoir_size": st.sampled_from([5, 10**6, "x", 0]),
+        "alpha": st.sampled_from([1.0, "10**U(-1,1)", "10**U(-1,400)", True]),
+        "prior": st.one_of(SCALARS, st.fixed_dictionaries({}, optional={
+            "mean": st.sampled_from([0.2, "x"]), "steps": st.sampled_from([10, 10**11, -3])}))})),
+    "unknown": SCALARS,
+}
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(doc=st.dictionaries(st.sampled_from(sorted(TOML_VALUES)), st.just(None), max_size=5), data=st.data())
+def test_any_toml_study_file_either_runs_or_exits_2_with_a_message_and_writes_nothing(doc, data, tmp_path, capsys):
+    import uuid
+
+    document = {key: data.draw(TOML_VALUES[key], label=key) for key in doc}
+    if isinstance(document.get("controller"), dict):
+        document["controller"].setdefault("reservoir_size", 5)  # valid studies stay small and fast
+    document.setdefault("steps", 12)
+    document.setdefault("seeds", 1)
+    config = tmp_path / f"{uuid.uuid4().hex}.toml"
+    config.write_text(to_toml(document))
+    out = tmp_path / f"fuzz-{uuid.uuid4().hex}"
+    code = main(["run", "--config", str(config), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert code in (0, 2), (document, err)
+    if code == 2:
+        assert "error:" in err, (document, err)
+        assert not out.exists(), document
+    else:
+        assert (out / "run.json").is_file(), (document, err)

@@ -126,16 +126,15 @@ def test_isolated_chunks_give_the_same_rows_as_in_process(tmp_path):
     pd.testing.assert_frame_equal(read_log(tmp_path / "iso"), read_log(tmp_path / "in"))
 
 
-def test_fmu_runs_of_several_chunks_are_isolated_by_default(tmp_path, monkeypatch):
-    import esn_fmu.executors as executors
-
-    used = []
-    monkeypatch.setattr(executors, "_run_isolated", lambda tasks, *a, **k: used.append(len(tasks)) or [])
-    run(RunConfig(method="fb", steps=20), range(4), tmp_path / "a", chunk_size=2,
-        fmu=FmuPlantConfig(path=build_fmu("nonlinear_plant", 2)))
-    run(RunConfig(method="fb", steps=20), range(2), tmp_path / "b", chunk_size=2,
-        fmu=FmuPlantConfig(path=build_fmu("nonlinear_plant", 2)))
-    assert used == [2]
+def test_fmu_runs_are_isolated_by_default_and_built_in_runs_are_not(tmp_path):
+    """Every chunk of an FMU run, one chunk or several, runs in a process of its own (its record says which)."""
+    fmu = FmuPlantConfig(path=build_fmu("nonlinear_plant", 2))
+    run(RunConfig(method="fb", steps=20), range(4), tmp_path / "a", chunk_size=2, fmu=fmu)
+    run(RunConfig(method="fb", steps=20), range(2), tmp_path / "b", chunk_size=2, fmu=fmu)
+    run(RunConfig(method="fb", steps=20), range(4), tmp_path / "c", chunk_size=2)
+    pids = {name: {p["pid"] for p in read_manifest(tmp_path / name)["parts"].values()} for name in "abc"}
+    assert os.getpid() not in pids["a"] | pids["b"] and len(pids["a"]) == 2
+    assert pids["c"] == {os.getpid()}
 
 
 def test_divergent_seeds_under_random_rls_are_flagged_and_counted_not_fatal(tmp_path):
