@@ -158,6 +158,8 @@ def prepare_output(out: str | os.PathLike[str], *, overwrite: bool = False, resu
         if resume:
             if not is_run:
                 raise OutputError(f"--resume: {str(path)!r} is not an esn-fmu run directory (no {MANIFEST})")
+            if not os.access(path, os.W_OK | os.X_OK):
+                raise OutputError(f"--resume: cannot write the run directory {str(path)!r} (it is read-only)")
             return path
         if not overwrite:
             raise OutputError(f"output directory {str(path)!r} already exists; pass --overwrite to replace it")
