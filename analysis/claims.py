@@ -25,7 +25,7 @@ from typing import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from esn_fmu.scenarios import SWITCH_STEP
+from analysis.scenarios import SWITCH_STEP
 
 from .loading import SeedStats
 from .metrics import (band_width, feedback_share, final_window, overshoot, recovery_steps, settling_step,

@@ -30,6 +30,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from esn_fmu.logs import is_run_directory, read_manifest
+
 from .claims import Estimate
 from .distributions import DISTANCES_1D, SeedSample, bootstrap_distances, bootstrap_distances_2d, plot_input_distribution
 from .sweep import CONVERGED_FROM
@@ -52,7 +54,7 @@ PRIOR_PARAMETERS = {"N(0.15, 0.05)": (0.15, 0.05), "N(2.4, 0.8)": (2.4, 0.8), "N
 
 def _available(results: Path, task: str) -> bool:
     ref, priors = DISCUSSION_PRIORS[task]
-    return all((results / "runs" / r / "run.json").is_file() for r in (ref, *priors.values()))
+    return all(is_run_directory(results / "runs" / r) for r in (ref, *priors.values()))
 
 
 def discussion_distances(results: str | Path, *, rng: np.random.Generator, n_boot: int = 200) -> pd.DataFrame:
@@ -62,7 +64,7 @@ def discussion_distances(results: str | Path, *, rng: np.random.Generator, n_boo
     for task, (ref_run, priors) in DISCUSSION_PRIORS.items():
         if not _available(results, task):
             continue
-        steps = int(pd.read_json(results / "runs" / ref_run / "run.json", typ="series")["config"]["steps"])
+        steps = int(read_manifest(results / "runs" / ref_run)["config"]["steps"])
         reference = applied_inputs(results / "runs" / ref_run, steps=(CONVERGED_FROM, steps), phases=("closed_loop",))
         for label, run_id in priors.items():
             prior = applied_inputs(results / "runs" / run_id, phases=("prior",))
@@ -96,7 +98,7 @@ def draw_discussion_inputs(results: str | Path):
     for ax, (letter, task) in zip(axes, (("(a)", "step"), ("(b)", "tracking"))):
         ref_run, priors = DISCUSSION_PRIORS[task]
         path = results / "runs" / ref_run
-        steps = int(pd.read_json(path / "run.json", typ="series")["config"]["steps"])
+        steps = int(read_manifest(path)["config"]["steps"])
         sample = applied_inputs(path, steps=(CONVERGED_FROM, steps), phases=("closed_loop",))["u_bar"].to_numpy()
         plot_input_distribution(ax, sample, priors={label: PRIOR_PARAMETERS[label] for label in priors},
                                 rng=np.random.default_rng(0))
@@ -117,7 +119,7 @@ EARLY = (0, CONVERGED_FROM)
 
 def _mechanism_available(results: Path, task: str) -> bool:
     runs = MECHANISM_RUNS[task]
-    return all((results / "runs" / r / "run.json").is_file() for r in (runs["esnfb"], runs["esn"], *runs["priors"].values()))
+    return all(is_run_directory(results / "runs" / r) for r in (runs["esnfb"], runs["esn"], *runs["priors"].values()))
 
 
 def _pairs(path: Path, **kwargs) -> pd.DataFrame:
@@ -128,7 +130,7 @@ def mechanism_samples(results: str | Path, task: str) -> dict[str, SeedSample]:
     """The samples the mechanism compares, each coordinate divided by its pooled standard deviation:
     ``optimal``, ``esnfb-early``, ``esn-early`` and ``prior <label>`` for each TESN prior."""
     results, runs = Path(results), MECHANISM_RUNS[task]
-    steps = int(pd.read_json(results / "runs" / runs["esnfb"] / "run.json", typ="series")["config"]["steps"])
+    steps = int(read_manifest(results / "runs" / runs["esnfb"])["config"]["steps"])
     frames = {"optimal": _pairs(results / "runs" / runs["esnfb"], steps=(CONVERGED_FROM, steps)),
               "esnfb-early": _pairs(results / "runs" / runs["esnfb"], steps=EARLY),
               "esn-early": _pairs(results / "runs" / runs["esn"], steps=EARLY)}
@@ -179,7 +181,7 @@ def draw_mechanism(results: str | Path, *, rng: np.random.Generator | None = Non
              "esn-early": ("ESN, j < 1000", "tab:red")}
     for col, (letter, task) in zip(range(len(tasks)), zip("ab", tasks)):
         runs = MECHANISM_RUNS[task]
-        steps = int(pd.read_json(results / "runs" / runs["esnfb"] / "run.json", typ="series")["config"]["steps"])
+        steps = int(read_manifest(results / "runs" / runs["esnfb"])["config"]["steps"])
         frames = {"optimal": _pairs(results / "runs" / runs["esnfb"], steps=(CONVERGED_FROM, steps)),
                   "esnfb-early": _pairs(results / "runs" / runs["esnfb"], steps=EARLY),
                   "esn-early": _pairs(results / "runs" / runs["esn"], steps=EARLY)}

@@ -22,7 +22,7 @@ matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from esn_fmu.scenarios import Scenario  # noqa: E402
+from analysis.scenarios import Scenario  # noqa: E402
 
 from .loading import SeedStats  # noqa: E402
 

@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from esn_fmu.logs import read_manifest, read_seeds
+from esn_fmu.logs import part_files, read_manifest, read_seeds
 
 __all__ = ["SeedStats", "seed_stats", "iter_row_groups", "DERIVED", "bootstrap_weights", "BOOTSTRAP_SIGNALS",
            "BOOTSTRAP_BANDS"]
@@ -49,15 +49,8 @@ DERIVED: dict[str, Callable[[dict[str, np.ndarray]], np.ndarray]] = {
 
 def iter_row_groups(path: str | os.PathLike[str], columns: Sequence[str] = _BASE) -> Iterator[dict[str, np.ndarray]]:
     """Yield the log's row groups (one chunk of seeds x one block of steps) as numpy columns."""
-    path = Path(path)
-    manifest = read_manifest(path)
-    for chunk, record in sorted(manifest["parts"].items()):
-        if record.get("status") not in ("complete", "failed"):
-            continue
-        file = path / "log" / f"part-{chunk}.parquet"
-        if not file.is_file():
-            continue
-        pf = pq.ParquetFile(file)
+    for file in part_files(path, "log"):
+        pf = pq.ParquetFile(file, page_checksum_verification=True)
         for rg in range(pf.num_row_groups):
             table = pf.read_row_group(rg, columns=list(columns))
             yield {name: table.column(name).to_numpy() for name in columns}

@@ -24,9 +24,9 @@ import pandas as pd
 
 import esn_fmu
 from esn_fmu.errors import OutputError
-from esn_fmu.logs import prepare_output, read_manifest
+from esn_fmu.logs import is_run_directory, prepare_output, read_manifest
 from esn_fmu.runner import run
-from esn_fmu.scenarios import RUNS, SCENARIOS, runs_for
+from analysis.scenarios import RUNS, SCENARIOS, runs_for
 
 from .claims import INITIAL, LEVEL, PHRASES, SETTLE, Verdict, evaluate_claims, metric_values
 from .discussion import (discussion_distances, draw_discussion_inputs, draw_mechanism, mechanism_distances,
@@ -89,7 +89,7 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
     started = time.perf_counter() if started is None else started
     out = Path(out)
     run_ids = runs_for(only)
-    missing = [r for r in run_ids if not (out / "runs" / r / "run.json").is_file()]
+    missing = [r for r in run_ids if not is_run_directory(out / "runs" / r)]
     if missing:
         raise OutputError(f"{str(out)!r} has no runs {missing}; run 'esn-fmu reproduce' first")
     for sub in ("stats", "figures"):

@@ -27,7 +27,7 @@ from esn_fmu.config import Method, PriorConfig, RunConfig
 from esn_fmu.errors import ConfigError, OutputError
 from esn_fmu.logs import prepare_output
 from esn_fmu.runner import run
-from esn_fmu.scenarios import RUNS
+from analysis.scenarios import RUNS
 
 from .claims import INITIAL
 from .distributions import distances_1d

@@ -17,7 +17,7 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
-from esn_fmu.logs import read_log, read_manifest, read_prior
+from esn_fmu.logs import is_run_directory, read_log, read_manifest, read_prior
 
 __all__ = ["applied_inputs", "training_pairs", "input_output_pairs", "load_runs"]
 
@@ -104,10 +104,10 @@ def load_runs(results: str | os.PathLike[str], *, scenario: str | None = None, m
 
     Filters by scenario (its runs), method, seeds and step window are applied while reading.
     """
-    from esn_fmu.scenarios import SCENARIOS
+    from analysis.scenarios import SCENARIOS
 
     runs_dir = Path(results) / "runs"
-    run_ids = sorted(p.name for p in runs_dir.iterdir() if (p / "run.json").is_file())
+    run_ids = sorted(p.name for p in runs_dir.iterdir() if is_run_directory(p))
     if scenario is not None:
         wanted = set(SCENARIOS[scenario].run_ids)
         run_ids = [r for r in run_ids if r in wanted]

@@ -8,18 +8,18 @@ from __future__ import annotations
 
 import logging
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 from ._jitcache import ensure_fresh_cache
 
 ensure_fresh_cache()
 
-from plant_models import PlantSpec, builtin_plant_spec
+from plant_models import PlantSpec
 
 from .config import ControllerConfig, Method, PriorConfig, RunConfig
 from .errors import ConfigError, EsnFmuError, FMUError, OutputError, RunError
 from .hyper import LogUniform, OneMinusLogUniform, Uniform, parse_hyper
-from .plants import BuiltinPlant, Plant, check_plant
+from .plants import BuiltinPlant, Plant, builtin_plant_spec, check_plant
 from .references import TRACKING, ArrayReference, MultiSine, Step
 from .simulation import Simulation, Trajectory, simulate
 from .fmu import FmuPlant, FmuPlantConfig, describe_fmu

@@ -14,7 +14,7 @@ from typing import Any, Sequence
 
 from tqdm.auto import tqdm
 
-from . import __version__
+from ._version import __version__
 from .config import RunConfig, read_toml
 from .errors import ConfigError, EsnFmuError, OutputError
 from .preflight import check_seed_count
@@ -305,7 +305,7 @@ def _cmd_build_fmus(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from .scenarios import RUNS, SCENARIOS
+    from analysis.scenarios import RUNS, SCENARIOS
 
     for scenario in SCENARIOS.values():
         print(f"{scenario.name:26s} {scenario.figure}: {scenario.caption}")
@@ -322,7 +322,7 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from analysis.report import reproduce
-    from .scenarios import RUNS, runs_for
+    from analysis.scenarios import RUNS, runs_for
 
     if args.seeds < 1:
         raise ConfigError(f"--seeds={args.seeds}: must be >= 1")
@@ -363,7 +363,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_sweep_priors(args: argparse.Namespace) -> int:
     from analysis.sweep import DEFAULT_MEANS, DEFAULT_STDS, sweep_priors
-    from .scenarios import RUNS
+    from analysis.scenarios import RUNS
     from analysis.sweep import TASK_RUNS
 
     if args.task not in TASK_RUNS:

@@ -20,11 +20,12 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from plant_models import PlantSpec, builtin_plant_spec
+from plant_models import PlantSpec
 
 from .fmu.plant import FmuPlantConfig
 
 from .errors import ConfigError
+from .plants import builtin_plant_spec, plant_errors
 from .hyper import Hyper, LogUniform, OneMinusLogUniform, Uniform, hyper_bounds, hyper_to_json, parse_hyper
 from .references import TRACKING, Reference, reference_from_dict
 
@@ -211,6 +212,19 @@ class RunConfig:
         }
 
     @classmethod
+    def from_toml(cls, path: str | os.PathLike[str]) -> "RunConfig":
+        """The run a TOML study file describes (as ``esn-fmu run --config``; its ``seeds`` are the caller's,
+        see :func:`seeds_from_toml`); an ``[fmu]`` table makes the plant an FMU."""
+        data = read_toml(path)
+        data.pop("seeds", None)
+        data.pop("seed_start", None)
+        fmu = data.pop("fmu", None)
+        config = cls.from_dict(data)
+        return config if fmu is None else cls(method=config.method, plant=FmuPlantConfig.from_dict(fmu),
+                                              reference=config.reference, controller=config.controller,
+                                              steps=config.steps)
+
+    @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "RunConfig":
         allowed = {"method", "plant", "reference", "controller", "steps"}
         unknown = sorted(set(data) - allowed)
@@ -224,11 +238,10 @@ class RunConfig:
             if isinstance(plant, dict) and "fmu" in plant:
                 kwargs["plant"] = FmuPlantConfig.from_dict(plant["fmu"])
             else:
-                kwargs["plant"] = (
-                    PlantSpec.from_dict(plant)
-                    if "before" in plant
-                    else builtin_plant_spec(plant["name"], **({"switch_step": plant["switch_step"]} if "switch_step" in plant else {}))
-                )
+                switch = {"switch_step": plant["switch_step"]} if "switch_step" in plant else {}
+                with plant_errors():
+                    kwargs["plant"] = (PlantSpec.from_dict(plant) if "before" in plant
+                                       else builtin_plant_spec(plant["name"], **switch))
         if "reference" in data:
             kwargs["reference"] = reference_from_dict(data["reference"])
         if "controller" in data:
@@ -310,3 +323,14 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
     check_toml_types(data)
     return data
+
+
+def seeds_from_toml(path: str | os.PathLike[str], default: int = 100) -> list[int]:
+    """The seeds a study file names: ``seeds = N`` (from ``seed_start``, default 0) or ``seeds = [..]``."""
+    data = read_toml(path)
+    seeds, start = data.get("seeds", default), data.get("seed_start", 0)
+    if isinstance(seeds, list):
+        return list(seeds)
+    if seeds < 1 or start < 0:
+        raise ConfigError(f"seeds={seeds!r}, seed_start={start!r}: need seeds >= 1 and seed_start >= 0")
+    return list(range(start, start + seeds))

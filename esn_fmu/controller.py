@@ -3,8 +3,9 @@
 Fixed parts (drawn once per seed, never trained): the reservoir ``W_r``
 (``U(-0.5, 0.5)`` rescaled to the configured spectral radius) and the input
 layer ``W_in`` (``U(-1, 1)`` times the input scaling), shared by ESN-C and
-ESN-L.  Learned state, named with a trailing underscore as in scikit-learn:
-the readout ``w_out_`` and the RLS matrix ``P_``.
+ESN-L.  Learned state: the readout ``w_out`` and the RLS matrix ``P``
+(:attr:`ControllerState.w_out`, :attr:`ControllerState.P`), updated in place by
+the compiled step.
 
 The paper initialises both reservoir states by 100 steps of zero input.  From
 a zero state that is a no-op (``tanh 0 = 0``), so we start the washout from a

@@ -1,7 +1,7 @@
 """The paper's equations, one compiled function each (sections 2 and 3.1).
 
 These functions work on one seed's arrays and are called, unchanged, by both
-the general stepper (:mod:`esn_fmu.stepper`, any plant) and the fused kernel
+the general stepper (:class:`esn_fmu.simulation.StepperLoop`, any plant) and the fused kernel
 for built-in plants (:mod:`esn_fmu.kernel`), so the two cannot drift apart.
 
 Storage conventions (chosen for contiguous, vectorisable inner loops):

@@ -35,7 +35,8 @@ import numpy as np
 
 from .config import RunConfig
 from .errors import ConfigError
-from .logs import RunDirectory
+from .chunk import run_chunk
+from .logs import RunDirectory, remove_temporaries
 
 if TYPE_CHECKING:
     from .fmu import FmuArchive, FmuPlantConfig
@@ -69,8 +70,6 @@ class ChunkTask:
 def run_task(task: ChunkTask, *, threads: int | None = None, plant: "Plant | None" = None,
              progress: Callable[[int], None] | None = None, step_counter: Any = None) -> dict[str, object]:
     """Simulate ``task``'s chunk and commit its parts; returns the chunk's manifest record."""
-    from .runner import run_chunk
-
     if threads is not None:
         import numba
 
@@ -242,8 +241,7 @@ def _run_isolated(tasks: list[ChunkTask], run_dir: RunDirectory, workers: int,
                 error = message[1] if message is not None else _crash_message(task, process.exitcode, counter.value)
                 failures.append(error)
                 run_dir.mark_part(task.chunk, {"seeds": task.seeds.tolist(), "status": "crashed", "error": error})
-                for stale in task.path.glob(f"*/.part-{task.chunk:05d}.parquet.tmp"):
-                    stale.unlink(missing_ok=True)
+                remove_temporaries(task.path, task.chunk)
                 logger.error(error)
             if progress is not None:
                 progress(len(task.seeds) * task.config.steps)

@@ -44,6 +44,9 @@ __all__ = [
     "RunLock",
     "check_part",
     "part_path",
+    "part_files",
+    "is_run_directory",
+    "remove_temporaries",
 ]
 
 MANIFEST = "run.json"
@@ -399,6 +402,22 @@ def check_part(path: str | os.PathLike[str], table: str, chunk: str, record: dic
         if digest.hexdigest() != expected["sha256"]:
             return f"{file.relative_to(path)} does not have the content that was written (sha256 differs)"
     return None
+
+
+def is_run_directory(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` holds an esn-fmu run (its manifest)."""
+    return (Path(path) / MANIFEST).is_file()
+
+
+def remove_temporaries(path: str | os.PathLike[str], chunk: int) -> None:
+    """Delete the half-written parts a crashed chunk left behind (their temporary names are this module's)."""
+    for stale in Path(path).glob(f"*/.part-{chunk:05d}.parquet.tmp"):
+        stale.unlink(missing_ok=True)
+
+
+def part_files(path: str | os.PathLike[str], table: str) -> list[str]:
+    """The readable parts of ``table`` of a run, in chunk order (checked: a missing or cut part is an error)."""
+    return _part_files(Path(path), table)
 
 
 def _part_files(path: Path, table: str) -> list[str]:

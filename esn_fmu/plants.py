@@ -13,15 +13,38 @@ same from outside.
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from contextlib import contextmanager
+from typing import Any, Iterator, Protocol, runtime_checkable
 
 import numpy as np
 from numba import njit
 
-from plant_models import PlantSpec
+from plant_models import PlantSpec, PlantSpecError
+from plant_models import builtin_plant_spec as _builtin_plant_spec
 from plant_models.nonlinear import nonlinear_transition
 
-from .errors import EsnFmuError
+from .errors import ConfigError, EsnFmuError
+
+
+@contextmanager
+def plant_errors() -> Iterator[None]:
+    """Turn ``plant_models``' errors into the core's :class:`ConfigError` (``plant_models`` imports nothing of ours)."""
+    try:
+        yield
+    except PlantSpecError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def builtin_plant_spec(name: str, **kwargs: Any) -> PlantSpec:
+    """A built-in plant by name: ``nonlinear1``, ``nonlinear2``, or ``switching`` (with ``switch_step``).
+
+    Examples
+    --------
+    >>> builtin_plant_spec("switching", switch_step=2000).switch_step
+    2000
+    """
+    with plant_errors():
+        return _builtin_plant_spec(name, **kwargs)
 
 __all__ = ["Plant", "BuiltinPlant", "check_plant", "PlantCheckError"]
 

@@ -10,38 +10,29 @@ from __future__ import annotations
 import logging
 import os
 import time
-from concurrent.futures import Executor, Future, ThreadPoolExecutor
+from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
+from .chunk import Progress, summary_window
 from .config import RunConfig
-from .errors import ConfigError, DataError, EsnFmuError, RunError
-from .kernel import SIGNALS
-from .preflight import check_resources
-from .logs import RunDirectory, RunLock, arrow_type, block_table, prepare_output, seed_table_arrow
+from .errors import ConfigError, RunError
+from .logs import RunDirectory, RunLock, arrow_type, prepare_output
 from .plants import Plant
+from .preflight import check_resources
 from .randomness import validate_seeds
-from .simulation import Block, Engine, Simulation
+from .simulation import Engine
 
 if TYPE_CHECKING:
     from .fmu import FmuPlantConfig
 
-__all__ = ["RunSummary", "run", "run_chunk", "final_window"]
+__all__ = ["RunSummary", "run", "split_chunks", "check_reference"]
 
 logger = logging.getLogger(__name__)
-
-Progress = Callable[[int], None]
-"""Called with the number of seed-steps just completed."""
-
-
-def final_window(steps: int) -> int:
-    """Length of the window the summary's "final mean |e|" averages over: the last 10% of steps."""
-    return max(1, steps // 10)
-
 
 @dataclass(frozen=True, slots=True)
 class RunSummary:
@@ -61,78 +52,9 @@ class RunSummary:
         return (
             f"{config.method.value} on {plant or config.plant.name} / {config.reference.name}: "
             f"{self.n_seeds} seeds x {self.steps} steps, {self.n_diverged} diverged, "
-            f"final mean |e| = {self.final_mean_abs_error:.4g} (last {final_window(self.steps)} steps) "
+            f"final mean |e| = {self.final_mean_abs_error:.4g} (last {summary_window(self.steps)} steps) "
             f"-> {self.out} ({self.elapsed_s:.1f} s)"
         )
-
-
-def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDirectory, *,
-              block_steps: int = 1000, plant: Plant | None = None, engine: Engine = "auto",
-              step_size: float = 1.0, progress: Progress | None = None) -> dict[str, object]:
-    """Simulate one chunk of seeds, commit its log, seed and prior parts, and return its manifest record.
-
-    A plant failure mid-run does not raise: the rows so far are committed and the
-    record says ``status: failed`` with the error.  The caller records the part in
-    the manifest (one writer of ``run.json`` per run).
-    """
-    sim = Simulation(config, seeds, plant=plant, engine=engine)
-    prior = sim.prior_phase()
-    files: dict[str, dict] = {}
-    if prior is not None:
-        signals = np.stack([prior[name] for name in SIGNALS], axis=1)
-        zeros = np.zeros(signals.shape[2])
-        files["prior"] = run_dir.write_whole("prior", chunk, block_table(sim.seeds, 0, zeros, signals, SIGNALS,
-                                                                         step_size))
-    window_start = config.steps - final_window(config.steps)
-    abs_sum, count, write_s = 0.0, 0, 0.0
-    writer = run_dir.part("log", chunk)
-
-    def write(block: Block) -> float:
-        t = time.perf_counter()
-        writer.write(block_table(sim.seeds, block.k0, block.y_ref, block.signals, SIGNALS, step_size,
-                                 block.recorded))
-        return time.perf_counter() - t
-
-    # the log is written in a background thread while the (GIL-free) kernel computes the next block;
-    # at most one block waits, so memory stays at two blocks of one chunk
-    pending: Future[float] | None = None
-    failure: EsnFmuError | None = None
-    try:
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="esn-fmu-writer") as pool:
-            try:
-                for block in sim.blocks(block_steps):
-                    if pending is not None:
-                        write_s += pending.result()
-                    pending = pool.submit(write, block)
-                    lo = max(window_start - block.k0, 0)
-                    if lo < block.n_steps:
-                        err = np.abs(block.y_ref[None, lo:] - block.signals[:, 0, lo:])
-                        finite = np.isfinite(err)
-                        abs_sum += float(err[finite].sum())
-                        count += int(finite.sum())
-                    if progress is not None:
-                        progress(sim.n_seeds * block.n_steps)
-            except EsnFmuError as exc:  # the plant failed mid-run: keep the rows logged so far
-                if isinstance(exc, (ConfigError, DataError)):  # bad input, or the disk: not the plant
-                    raise
-                failure = exc
-            if pending is not None:
-                write_s += pending.result()
-    except BaseException:
-        writer.abort()
-        raise
-    files["log"] = writer.commit()
-    table = sim.seed_table()
-    files["seeds"] = run_dir.write_whole("seeds", chunk, seed_table_arrow(table))
-    n_div = int(table["diverged_at"].notna().sum())
-    record: dict[str, object] = {"seeds": [int(s) for s in sim.seeds], "status": "complete", "diverged": n_div,
-                                 "files": files, "pid": os.getpid(),
-                                 "final_abs_error_sum": abs_sum, "final_count": count, "write_s": write_s}
-    if failure is not None:
-        record.update(status="failed", steps_logged=sim.steps_done,
-                      error=f"{failure}; the log keeps steps 0 to {sim.steps_done - 1} of seeds "
-                            f"{int(sim.seeds[0])}..{int(sim.seeds[-1])}")
-    return record
 
 
 def split_chunks(seeds: np.ndarray, chunk_size: int) -> list[np.ndarray]:

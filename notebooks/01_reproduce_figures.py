@@ -32,7 +32,7 @@ import pandas as pd
 
 from analysis.figures import draw_scenario
 from analysis.report import reproduce
-from esn_fmu.scenarios import SCENARIOS
+from analysis.scenarios import SCENARIOS
 
 result = reproduce(OUT, seeds=SEEDS, overwrite=True)
 print(f"{len(result.stats)} runs, {sum(v.verdict == 'holds' for v in result.verdicts)} of {len(result.verdicts)} claims hold")

@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 __all__ = [
+    "PlantSpecError",
     "NonlinearCoefficients",
     "NONLINEAR_1",
     "NONLINEAR_2",
@@ -159,8 +160,9 @@ def builtin_plant_spec(name: str, *, switch_step: int = 2000) -> PlantSpec:
     raise AssertionError  # unreachable
 
 
-def _config_error(message: str) -> None:
-    """Raise esn-fmu's ConfigError (imported here: esn_fmu imports this module)."""
-    from esn_fmu.errors import ConfigError
+class PlantSpecError(ValueError):
+    """A plant specification that cannot be (esn-fmu's core turns it into its ``ConfigError``)."""
 
-    raise ConfigError(message)
+
+def _config_error(message: str) -> None:
+    raise PlantSpecError(message)

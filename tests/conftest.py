@@ -29,3 +29,14 @@ def reproduction(tmp_path_factory):
     result = subprocess.run([sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "3", "--out", str(out)],
                             capture_output=True, text=True, timeout=900)
     return out, result
+
+
+@pytest.fixture
+def esn_logs(caplog, monkeypatch):
+    """``caplog`` with every ``esn_fmu`` logger enabled (a Dask test's logging.config may have disabled them)."""
+    import logging
+
+    for name, logger in list(logging.Logger.manager.loggerDict.items()):
+        if name.startswith("esn_fmu") and isinstance(logger, logging.Logger):
+            monkeypatch.setattr(logger, "disabled", False)
+    return caplog

@@ -196,7 +196,7 @@ def test_paired_bootstrap_intervals_bracket_the_estimate_and_are_reproducible(tm
 
 def test_the_mechanism_distances_order_early_feedback_pairs_closest(tmp_path):
     from analysis.discussion import MECHANISM_RUNS, mechanism_distances
-    from esn_fmu.scenarios import RUNS
+    from analysis.scenarios import RUNS
 
     runs = MECHANISM_RUNS["tracking"]
     for run_id in (runs["esnfb"], runs["esn"], *runs["priors"].values()):

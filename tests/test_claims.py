@@ -7,7 +7,7 @@ import pytest
 
 from analysis.claims import CLAIMS, PHRASES, Estimate, evaluate_claims, metric_values, required_metrics
 from analysis.loading import SeedStats
-from esn_fmu.scenarios import RUNS, SWITCH_STEP
+from analysis.scenarios import RUNS, SWITCH_STEP
 
 
 def curve(steps, *, final, initial=0.0, tau=200.0, bump=0.0, bump_tau=400.0):

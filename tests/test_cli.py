@@ -97,3 +97,17 @@ def test_an_unwritable_output_exits_2(run_cli, tmp_path):
     (tmp_path / "file").write_text("")
     result = run_cli("run", "--steps", "20", "--out", "file/run")
     assert result.returncode == 2 and "not writable" in result.stderr
+
+
+def test_the_python_api_reads_the_study_file_the_cli_reads(run_cli, tmp_path):
+    from esn_fmu import RunConfig
+    from esn_fmu.config import seeds_from_toml
+    from esn_fmu.logs import read_manifest
+
+    (tmp_path / "study.toml").write_text('method = "fb"\nsteps = 40\nseeds = 3\nseed_start = 5\n'
+                                         '[controller]\nk_p = "U(0,0.01)"\n[plant]\nname = "nonlinear2"\n')
+    result = run_cli("run", "--config", "study.toml", "--out", "r", "--quiet")
+    assert result.returncode == 0, result.stderr
+    manifest = read_manifest(tmp_path / "r")
+    assert manifest["config"] == RunConfig.from_toml(tmp_path / "study.toml").to_dict()
+    assert manifest["seeds"] == seeds_from_toml(tmp_path / "study.toml") == [5, 6, 7]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from analysis.figures import draw_scenario, fit_limits, plot_band
-from esn_fmu.scenarios import SCENARIOS
+from analysis.scenarios import SCENARIOS
 
 from test_claims import PAPER_WORLD, synthetic
 

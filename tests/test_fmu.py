@@ -11,7 +11,7 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from esn_fmu import FMUError, RunConfig, Step, check_plant, simulate
-from esn_fmu.fmu import FmuConfigError, FmuPlant, FmuPlantConfig, _resolve
+from esn_fmu.fmu import FmuConfigError, FmuPlant, FmuPlantConfig
 from esn_fmu.kernel import SIGNALS
 from esn_fmu.logs import read_log, read_manifest
 from esn_fmu.runner import run
@@ -140,7 +140,8 @@ def test_a_solver_failure_in_model_exchange_is_raised_not_swallowed(fmus):
     plant.close()
 
 
-def test_fmu_log_messages_go_to_python_logging(fmus, caplog):
+def test_fmu_log_messages_go_to_python_logging(fmus, esn_logs):
+    caplog = esn_logs
     plant = FmuPlant(FmuPlantConfig(path=fmus["faulty", 2], input="u[0]", parameters={"fail_step": 1}))
     plant.reset(seeds=np.arange(1))
     with caplog.at_level(logging.DEBUG, logger="esn_fmu.fmu"):
@@ -148,9 +149,9 @@ def test_fmu_log_messages_go_to_python_logging(fmus, caplog):
         with pytest.raises(FMUError):
             plant.step(np.array([1.0]))
     plant.close()
-    messages = [r.getMessage() for r in caplog.records if r.name == "esn_fmu.fmu"]
-    assert any("faulty plant: step done" in m for m in messages)
-    assert any("failing on purpose" in m and r.levelno == logging.ERROR for m, r in zip(messages, caplog.records))
+    records = [r for r in caplog.records if r.name == "esn_fmu.fmu"]
+    assert any("faulty plant: step done" in r.getMessage() for r in records)
+    assert any("failing on purpose" in r.getMessage() and r.levelno == logging.ERROR for r in records)
 
 
 def test_communication_times_are_k_times_h_not_accumulated(fmus):
@@ -243,12 +244,13 @@ def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_rows_so_far(fmus, tm
         run(RunConfig(method="fb", steps=200), range(3), tmp_path / "out", fmu=fmu, block_steps=64)
     message = str(info.value)
     assert f"FMU {fmu.path.name}: {what} at step {70 if mode < 3 else 71}" in message
-    assert "t = 35" in message or "t = 35.5" in message
+    # error and discard come from doStep at step 70 (t = 70 h); a NaN is seen when reading y_71 (t = 71 h)
+    assert f"t = {(70 if mode < 3 else 71) * 0.5:g} (seed 0)" in message
     manifest = read_manifest(tmp_path / "out")
     assert manifest["status"] == "incomplete"
     assert manifest["parts"]["00000"]["status"] == "failed"
     log = read_log(tmp_path / "out")
-    last = 70 if mode < 3 else 70
+    last = 70  # every mode keeps the rows up to and including the step whose input the FMU failed on
     assert sorted(log["seed"].unique()) == [0, 1, 2]
     assert log["k"].max() == last and len(log) == 3 * (last + 1)
     assert (log["t"] == log["k"] * 0.5).all()

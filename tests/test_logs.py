@@ -8,7 +8,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-import esn_fmu
+import esn_fmu.chunk
 from esn_fmu import RunConfig, simulate
 from esn_fmu.logs import LOG_COLUMNS, read_log, read_manifest, read_prior, read_seeds
 from esn_fmu.runner import run
@@ -92,15 +92,15 @@ def test_a_run_with_a_different_chunking_writes_the_same_rows(tesn_run, tmp_path
 def test_memory_use_does_not_depend_on_the_number_of_seeds_written(tmp_path):
     """Blocks are handed to the writer one at a time: the largest array is one block of one chunk."""
     sizes = []
-    original = esn_fmu.runner.block_table
+    original = esn_fmu.chunk.block_table
 
     def spy(seeds, k0, y_ref, signals, names, *args):
         sizes.append(signals.nbytes)
         return original(seeds, k0, y_ref, signals, names, *args)
 
-    esn_fmu.runner.block_table = spy
+    esn_fmu.chunk.block_table = spy
     try:
         run(RunConfig(method="fb", steps=200), range(40), tmp_path / "a", chunk_size=8, block_steps=50)
     finally:
-        esn_fmu.runner.block_table = original
+        esn_fmu.chunk.block_table = original
     assert max(sizes) == 8 * 6 * 50 * 8

@@ -11,7 +11,7 @@ import pytest
 
 from analysis.claims import CLAIMS
 from analysis.publish import BEGIN, END, PUBLISHED, publish, readme_block
-from esn_fmu.scenarios import SCENARIOS
+from analysis.scenarios import SCENARIOS
 
 ROOT = Path(__file__).resolve().parents[1]
 LINK = re.compile(r"\]\(([^)\s]+)\)")

@@ -46,7 +46,8 @@ def test_the_memory_message_says_what_to_change(run_cli):
     assert "GB of memory" in result.stderr and "--reservoir-size" in result.stderr
 
 
-def test_a_long_run_says_so_before_it_starts(caplog):
+def test_a_long_run_says_so_before_it_starts(esn_logs):
+    caplog = esn_logs
     from esn_fmu.preflight import check_resources
 
     from esn_fmu import ControllerConfig
@@ -121,7 +122,8 @@ def test_a_missing_part_is_an_error_naming_it_and_resume_runs_its_chunk_again(sm
     pd.testing.assert_frame_equal(read_log(small_run), reference)  # the same rows as the uninterrupted run
 
 
-def test_resume_says_which_chunk_it_runs_again(small_run, caplog):
+def test_resume_says_which_chunk_it_runs_again(small_run, esn_logs):
+    caplog = esn_logs
     part_path(small_run, "seeds", 2).unlink()
     with caplog.at_level("WARNING", logger="esn_fmu.runner"):
         run(RunConfig(method="esn+fb", steps=60), range(6), small_run, chunk_size=2, block_steps=20, resume=True)

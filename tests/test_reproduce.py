@@ -8,7 +8,7 @@ import pytest
 
 from analysis.claims import CLAIMS
 from esn_fmu.logs import read_manifest
-from esn_fmu.scenarios import RUNS, SCENARIOS
+from analysis.scenarios import RUNS, SCENARIOS
 
 
 def test_reproduce_succeeds_and_says_how_many_claims_held(reproduction):

@@ -18,7 +18,6 @@ from __future__ import annotations
 from ..errors import FmuConfigError
 from .archive import ARCHIVE_LIMITS, FmuArchive, describe_fmu, open_fmu, platform_folder
 from .plant import FmuPlant, FmuPlantConfig
-from .variables import resolve as _resolve
 
 __all__ = ["ARCHIVE_LIMITS", "FmuArchive", "FmuConfigError", "FmuPlant", "FmuPlantConfig", "describe_fmu",
            "open_fmu", "platform_folder"]

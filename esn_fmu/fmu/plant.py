@@ -39,7 +39,7 @@ import numpy as np
 from ..errors import ConfigError, FMUError, FmuConfigError
 from ._binding import Binding, library_path, status_name
 from .archive import FmuArchive, open_fmu, platform_folder
-from .variables import (FLOAT_KINDS, Mapped, coerce_values, numpy_dtype, require_settable, require_signal, resolve)
+from .variables import Mapped, coerce_values, numpy_dtype, require_settable, require_signal, resolve
 
 __all__ = ["FmuPlant", "FmuPlantConfig", "BINDINGS"]
 

@@ -19,11 +19,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from plant_models import builtin_plant_spec
-
-from .config import ControllerConfig, Method, PriorConfig, RunConfig
-from .errors import ConfigError
-from .references import TRACKING, Step
+from esn_fmu.config import ControllerConfig, Method, PriorConfig, RunConfig
+from esn_fmu.errors import ConfigError
+from esn_fmu.plants import builtin_plant_spec
+from esn_fmu.references import TRACKING, Step
 
 __all__ = ["Scenario", "SCENARIOS", "RUNS", "scenario_names", "runs_for", "DEFAULT_SEEDS", "SWITCH_STEP"]
 

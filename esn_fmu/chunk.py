@@ -1,0 +1,102 @@
+"""One chunk of seeds: simulate it and commit its Parquet parts (what every executor runs).
+
+A chunk is a pure function of (config, its seeds), so the result for a seed does
+not depend on the chunking; :mod:`esn_fmu.executors` decides where chunks run and
+:mod:`esn_fmu.runner` coordinates a whole run.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Callable
+
+import numpy as np
+
+from .config import RunConfig
+from .errors import ConfigError, DataError, EsnFmuError
+from .kernel import SIGNALS
+from .logs import RunDirectory, block_table, seed_table_arrow
+from .plants import Plant
+from .simulation import Block, Engine, Simulation
+
+__all__ = ["run_chunk", "summary_window", "Progress"]
+
+Progress = Callable[[int], None]
+"""Called with the number of seed-steps just completed."""
+
+
+def summary_window(steps: int) -> int:
+    """Steps the run summary's "final mean |e|" averages over: the last 10 % (the report's
+    final window, :func:`analysis.metrics.final_window`, is the last 20 %)."""
+    return max(1, steps // 10)
+
+
+def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDirectory, *,
+              block_steps: int = 1000, plant: Plant | None = None, engine: Engine = "auto",
+              step_size: float = 1.0, progress: Progress | None = None) -> dict[str, object]:
+    """Simulate one chunk of seeds, commit its log, seed and prior parts, and return its manifest record.
+
+    A plant failure mid-run does not raise: the rows so far are committed and the
+    record says ``status: failed`` with the error.  The caller records the part in
+    the manifest (one writer of ``run.json`` per run).
+    """
+    sim = Simulation(config, seeds, plant=plant, engine=engine)
+    prior = sim.prior_phase()
+    files: dict[str, dict] = {}
+    if prior is not None:
+        signals = np.stack([prior[name] for name in SIGNALS], axis=1)
+        zeros = np.zeros(signals.shape[2])
+        files["prior"] = run_dir.write_whole("prior", chunk, block_table(sim.seeds, 0, zeros, signals, SIGNALS,
+                                                                         step_size))
+    window_start = config.steps - summary_window(config.steps)
+    abs_sum, count, write_s = 0.0, 0, 0.0
+    writer = run_dir.part("log", chunk)
+
+    def write(block: Block) -> float:
+        t = time.perf_counter()
+        writer.write(block_table(sim.seeds, block.k0, block.y_ref, block.signals, SIGNALS, step_size,
+                                 block.recorded))
+        return time.perf_counter() - t
+
+    # the log is written in a background thread while the (GIL-free) kernel computes the next block;
+    # at most one block waits, so memory stays at two blocks of one chunk
+    pending: Future[float] | None = None
+    failure: EsnFmuError | None = None
+    try:
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="esn-fmu-writer") as pool:
+            try:
+                for block in sim.blocks(block_steps):
+                    if pending is not None:
+                        write_s += pending.result()
+                    pending = pool.submit(write, block)
+                    lo = max(window_start - block.k0, 0)
+                    if lo < block.n_steps:
+                        err = np.abs(block.y_ref[None, lo:] - block.signals[:, 0, lo:])
+                        finite = np.isfinite(err)
+                        abs_sum += float(err[finite].sum())
+                        count += int(finite.sum())
+                    if progress is not None:
+                        progress(sim.n_seeds * block.n_steps)
+            except EsnFmuError as exc:  # the plant failed mid-run: keep the rows logged so far
+                if isinstance(exc, (ConfigError, DataError)):  # bad input, or the disk: not the plant
+                    raise
+                failure = exc
+            if pending is not None:
+                write_s += pending.result()
+    except BaseException:
+        writer.abort()
+        raise
+    files["log"] = writer.commit()
+    table = sim.seed_table()
+    files["seeds"] = run_dir.write_whole("seeds", chunk, seed_table_arrow(table))
+    n_div = int(table["diverged_at"].notna().sum())
+    record: dict[str, object] = {"seeds": [int(s) for s in sim.seeds], "status": "complete", "diverged": n_div,
+                                 "files": files, "pid": os.getpid(),
+                                 "final_abs_error_sum": abs_sum, "final_count": count, "write_s": write_s}
+    if failure is not None:
+        record.update(status="failed", steps_logged=sim.steps_done,
+                      error=f"{failure}; the log keeps steps 0 to {sim.steps_done - 1} of seeds "
+                            f"{int(sim.seeds[0])}..{int(sim.seeds[-1])}")
+    return record
