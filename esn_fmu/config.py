@@ -26,7 +26,7 @@ from .fmu.plant import FmuPlantConfig
 
 from .errors import ConfigError
 from .plants import builtin_plant_spec, plant_errors
-from .hyper import Hyper, LogUniform, OneMinusLogUniform, Uniform, hyper_bounds, hyper_to_json, parse_hyper
+from .hyper import HYPER_NAMES, Hyper, LogUniform, OneMinusLogUniform, Uniform, hyper_bounds, hyper_to_json, parse_hyper
 from .references import TRACKING, Reference, reference_from_dict
 
 __all__ = ["Method", "PriorConfig", "ControllerConfig", "RunConfig"]
@@ -128,7 +128,7 @@ class ControllerConfig:
             value = getattr(self, f.name)
             if f.name == "prior":
                 out[f.name] = {"mean": value.mean, "std": value.std, "steps": value.steps}
-            elif f.name in ("alpha", "forgetting_factor", "k_p", "k_d"):
+            elif f.name in HYPER_NAMES:
                 out[f.name] = hyper_to_json(value)
             else:
                 out[f.name] = value
@@ -149,7 +149,7 @@ class ControllerConfig:
             if set(prior) - allowed:
                 raise ConfigError(f"unknown prior setting(s) {sorted(set(prior) - allowed)}: allowed are {sorted(allowed)}")
             data["prior"] = PriorConfig(**prior)
-        for name in ("alpha", "forgetting_factor", "k_p", "k_d"):
+        for name in HYPER_NAMES:
             if name in data:
                 data[name] = parse_hyper(data[name], name=name)
         return cls(**data)
@@ -158,7 +158,7 @@ class ControllerConfig:
     def random_hyperparameters(self) -> tuple[str, ...]:
         """Names of the hyperparameters drawn per seed."""
         return tuple(
-            n for n in ("alpha", "forgetting_factor", "k_p", "k_d") if not isinstance(getattr(self, n), (int, float))
+            n for n in HYPER_NAMES if not isinstance(getattr(self, n), (int, float))
         )
 
 

@@ -21,13 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import ControllerConfig
-from .hyper import draw_hyper
+from .hyper import HYPER_NAMES, draw_hyper
 from .kernel import STATE_FIELDS, washout
 from .randomness import stream
 
 __all__ = ["ControllerState", "HyperDraws", "init_controller"]
 
-HYPER_NAMES = ("alpha", "forgetting_factor", "k_p", "k_d")
 
 
 @dataclass(frozen=True, slots=True)

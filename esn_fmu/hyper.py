@@ -92,6 +92,9 @@ class OneMinusLogUniform:
         return f"1-10**U({self.low!r},{self.high!r})"
 
 
+HYPER_NAMES = ("alpha", "forgetting_factor", "k_p", "k_d")
+"""The hyperparameters that may be drawn per seed (the paper's random RLS and random P-D tests)."""
+
 Distribution = Union[Uniform, LogUniform, OneMinusLogUniform]
 Hyper = Union[float, Distribution]
 """A hyperparameter value: a float, or a distribution drawn once per seed."""

@@ -27,7 +27,8 @@ import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["Step", "MultiSine", "ArrayReference", "Reference", "TRACKING", "reference_from_dict", "reference_names"]
+__all__ = ["Step", "MultiSine", "ArrayReference", "Reference", "TRACKING", "reference_from_dict", "reference_names",
+           "checked_values"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -194,3 +195,15 @@ def reference_from_dict(data: dict[str, Any]) -> Reference:
     except (KeyError, TypeError) as exc:
         raise ConfigError(f"reference {kind!r}: bad or missing field ({exc})") from exc
     raise ConfigError(f"unknown reference kind {kind!r}: choose one of step, tracking, multisine, array, file")
+
+
+def checked_values(reference: "Reference", n: int) -> np.ndarray:
+    """The first ``n`` samples of ``reference``, refused with a :class:`ConfigError` if one is not finite.
+
+    The one check for every reference, including user objects that follow the protocol.
+    """
+    values = np.asarray(reference.values(n), dtype=np.float64)
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        raise ConfigError(f"reference sample {int(bad[0])} is {float(values[bad[0]])!r}: every sample must be finite")
+    return values

@@ -25,6 +25,7 @@ from .logs import RunDirectory, RunLock, arrow_type, prepare_output
 from .plants import Plant
 from .preflight import check_resources
 from .randomness import validate_seeds
+from .references import checked_values
 from .simulation import Engine
 
 if TYPE_CHECKING:
@@ -65,10 +66,7 @@ def split_chunks(seeds: np.ndarray, chunk_size: int) -> list[np.ndarray]:
 
 def check_reference(config: RunConfig) -> None:
     """Raise :class:`ConfigError` if the reference has a non-finite sample (before anything is written)."""
-    values = config.reference.values(config.steps + config.controller.tap_size)
-    bad = np.flatnonzero(~np.isfinite(values))
-    if bad.size:
-        raise ConfigError(f"reference sample {int(bad[0])} is {values[bad[0]]!r}: every sample must be finite")
+    checked_values(config.reference, config.steps + config.controller.tap_size)
 
 
 def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):

@@ -33,6 +33,7 @@ from .errors import ConfigError, EsnFmuError
 from .kernel import N_SIGNALS, SIGNALS, controller_step_batch, fused_block
 from .plants import BuiltinPlant, Plant
 from .randomness import stream, validate_seeds
+from .references import checked_values
 
 if TYPE_CHECKING:
     from .fmu import FmuPlantConfig
@@ -199,10 +200,7 @@ class Simulation:
 
             plant = FmuPlant(config.fmu)
         ctrl = config.controller
-        self.y_ref = config.reference.values(config.steps + ctrl.tap_size)
-        if not np.isfinite(self.y_ref).all():
-            bad = int(np.flatnonzero(~np.isfinite(self.y_ref))[0])
-            raise ConfigError(f"reference sample {bad} is {self.y_ref[bad]!r}: every sample must be finite")
+        self.y_ref = checked_values(config.reference, config.steps + ctrl.tap_size)
         t0 = time.perf_counter()
         self.state, self.hyper = init_controller(ctrl, self.seeds)
         logger.debug("initialised %d seeds in %.2f s", len(self.seeds), time.perf_counter() - t0)

@@ -568,7 +568,8 @@ def build_fmu(name: str, fmi_version: int = 2, *, interface: str | None = None,
     elif interface is not None:
         raise ValueError("interface= chooses between the two FMI 1.0 kinds; FMI 2.0 and 3.0 FMUs offer both")
     sources = [SOURCE_DIR / "framework" / "model.h", SOURCE_DIR / "framework" / "common.c",
-               SOURCE_DIR / "framework" / f"fmi{fmi_version}_plant.c", SOURCE_DIR / "models" / model.source]
+               SOURCE_DIR / "framework" / f"fmi{fmi_version}_plant.c", SOURCE_DIR / "models" / model.source,
+               *sorted((SOURCE_DIR / "models").glob("*.h"))]  # headers the models share (tank.h)
     cmd = _compiler() + ["-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Werror=implicit-function-declaration",
                        "-Wno-format-security", f"-DMODEL_IDENTIFIER={name}"]
     digest = hashlib.sha256()

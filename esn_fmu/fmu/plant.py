@@ -582,8 +582,15 @@ class FmuPlant:
     def _step_model_exchange(self, inst: _Instance, u: float, t: float, t_next: float) -> None:
         b, comp = self.binding, inst.comp
         self._handle_event(inst, t, "input change", input_value=u)
-        time = t
+        time, at_this_instant, instant = t, 0, t
         while time < t_next and not math.isclose(time, t_next):
+            if time == instant:  # an FMU whose events never let time advance is a fault, not a hang
+                at_this_instant += 1
+                if at_this_instant > MAX_EVENT_ITERATIONS:
+                    raise self._fail(f"{MAX_EVENT_ITERATIONS} events at one instant: time does not advance",
+                                     inst.seed, t=time)
+            else:
+                instant, at_this_instant = time, 0
             target, time_event = t_next, False
             if inst.next_event is not None and inst.next_event <= t_next:
                 target, time_event = inst.next_event, True

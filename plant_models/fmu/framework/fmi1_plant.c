@@ -127,25 +127,26 @@ EXPORT fmi1Status FMI1(fmiCompletedIntegratorStep)(fmi1Component c, fmi1Boolean 
     return fmi1OK;
 }
 
-static void fill_event_info(ModelInstance *m, const EventUpdate *ev, fmi1EventInfo *info) {
+/* one event update of the model, reported as FMI 1.0's event info */
+static fmi1Status event_update(ModelInstance *m, fmi1EventInfo *info) {
+    EventUpdate ev;
+    model_event_update(m, &ev);
+    model_outputs(m);
     info->iterationConverged = fmi1True;
     info->stateValueReferencesChanged = fmi1False;
-    info->stateValuesChanged = ev->values_changed ? fmi1True : fmi1False;
-    info->terminateSimulation = ev->terminate ? fmi1True : fmi1False;
+    info->stateValuesChanged = ev.values_changed ? fmi1True : fmi1False;
+    info->terminateSimulation = ev.terminate ? fmi1True : fmi1False;
     info->upcomingTimeEvent = m->has_next_event ? fmi1True : fmi1False;
     info->nextEventTime = m->next_event_time;
+    return fmi1OK;
 }
 
 EXPORT fmi1Status FMI1(fmiInitialize)(fmi1Component c, fmi1Boolean toleranceControlled, fmi1Real relativeTolerance,
                                       fmi1EventInfo *eventInfo) {
     (void)toleranceControlled; (void)relativeTolerance;
-    EventUpdate ev;
     INST->model.steps = 0;
-    model_event_update(&INST->model, &ev);  /* FMI 1.0's initialisation includes the first event update */
-    model_outputs(&INST->model);
-    fill_event_info(&INST->model, &ev, eventInfo);
     INST->initialised = 1;
-    return fmi1OK;
+    return event_update(&INST->model, eventInfo); /* FMI 1.0's initialisation includes the first event update */
 }
 
 EXPORT fmi1Status FMI1(fmiGetDerivatives)(fmi1Component c, fmi1Real derivatives[], size_t nx) {
@@ -162,11 +163,7 @@ EXPORT fmi1Status FMI1(fmiGetEventIndicators)(fmi1Component c, fmi1Real eventInd
 
 EXPORT fmi1Status FMI1(fmiEventUpdate)(fmi1Component c, fmi1Boolean intermediateResults, fmi1EventInfo *eventInfo) {
     (void)intermediateResults;
-    EventUpdate ev;
-    model_event_update(&INST->model, &ev);
-    model_outputs(&INST->model);
-    fill_event_info(&INST->model, &ev, eventInfo);
-    return fmi1OK;
+    return event_update(&INST->model, eventInfo);
 }
 
 EXPORT fmi1Status FMI1(fmiGetContinuousStates)(fmi1Component c, fmi1Real states[], size_t nx) {

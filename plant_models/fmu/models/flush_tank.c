@@ -8,22 +8,11 @@
  * selection), to exercise that path.  With max_flushes >= 0 the FMU asks to terminate the
  * simulation at the flush after that many (terminateSimulation inside event iteration).
  */
-#include <math.h>
-
 #include "model.h"
 #include "variables.h"
+#include "tank.h"
 
-const size_t N_STATES = 1;
-
-void model_get_states(const ModelInstance *m, double *x) { x[0] = m->r[OFF_h]; }
-void model_set_states(ModelInstance *m, const double *x) { m->r[OFF_h] = x[0]; }
-
-void model_derivatives(ModelInstance *m, double *dx) {
-    double *r = m->r;
-    double level = r[OFF_h] > 0.0 ? r[OFF_h] : 0.0;
-    dx[0] = (r[OFF_k_in] * r[OFF_u] - r[OFF_k_out] * sqrt(level)) / r[OFF_area];
-    r[OFF_der_h] = dx[0];
-}
+void model_derivatives(ModelInstance *m, double *dx) { dx[0] = tank_balance(m, 1.0, 0.0); }
 
 void model_event_indicators(ModelInstance *m, double *z) {
     z[0] = m->r[OFF_h_flush] - m->r[OFF_h];
@@ -47,11 +36,6 @@ void model_event_update(ModelInstance *m, EventUpdate *ev) {
 
 int model_step_event(ModelInstance *m) { return m->r[OFF_step_events] != 0.0; }
 
-void model_outputs(ModelInstance *m) {
-    double dx, z;
-    m->r[OFF_y] = m->r[OFF_h];
-    model_derivatives(m, &dx);
-    model_event_indicators(m, &z);
-}
+void model_outputs(ModelInstance *m) { tank_outputs(m, 1); }
 
 int model_do_step(ModelInstance *m, double t, double h) { return event_do_step(m, t, h, (int)m->r[OFF_substeps]); }

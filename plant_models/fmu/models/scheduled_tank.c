@@ -6,23 +6,11 @@
  * switch is a time event the FMU announces in advance (nextEventTime).  The valve is a discrete
  * state: an importer that does not stop at the announced times keeps the old valve position.
  */
-#include <math.h>
-
 #include "model.h"
 #include "variables.h"
+#include "tank.h"
 
-const size_t N_STATES = 1;
-
-void model_get_states(const ModelInstance *m, double *x) { x[0] = m->r[OFF_h]; }
-void model_set_states(ModelInstance *m, const double *x) { m->r[OFF_h] = x[0]; }
-
-void model_derivatives(ModelInstance *m, double *dx) {
-    double *r = m->r;
-    double level = r[OFF_h] > 0.0 ? r[OFF_h] : 0.0;
-    double opening = m->mode ? r[OFF_throttle] : 1.0;
-    dx[0] = (r[OFF_k_in] * r[OFF_u] - r[OFF_k_out] * opening * sqrt(level)) / r[OFF_area];
-    r[OFF_der_h] = dx[0];
-}
+void model_derivatives(ModelInstance *m, double *dx) { dx[0] = tank_balance(m, m->mode ? m->r[OFF_throttle] : 1.0, 0.0); }
 
 void model_event_indicators(ModelInstance *m, double *z) { (void)m; (void)z; }
 
@@ -39,10 +27,6 @@ void model_event_update(ModelInstance *m, EventUpdate *ev) {
 
 int model_step_event(ModelInstance *m) { (void)m; return 0; }
 
-void model_outputs(ModelInstance *m) {
-    double dx;
-    m->r[OFF_y] = m->r[OFF_h];
-    model_derivatives(m, &dx);
-}
+void model_outputs(ModelInstance *m) { tank_outputs(m, 0); }
 
 int model_do_step(ModelInstance *m, double t, double h) { return event_do_step(m, t, h, (int)m->r[OFF_substeps]); }

@@ -1,0 +1,128 @@
+"""Where the cycles of one controller step go: a micro-benchmark for each part, beside the whole step.
+
+    python benchmarks/profile_step.py [--calls N] [--out docs/benchmarks/profile_step.txt]
+
+Each part of ESN+FB's step (``esn_fmu/equations.py``, ``r = 50``, ``delta = 5``) is timed
+inside a compiled loop, one seed's arrays in cache, so the figure is its cost with no
+dispatch overhead: the two reservoir updates (each ``W_r x``, ``W_in v``, ``tanh``,
+leak), ``tanh`` alone, the RLS update (``P x`` and the rank-one update of ``P``), the
+readouts, and the plant.  The whole step is the fused kernel's rate on 256 seeds x
+4,000 steps (both cores), measured in the same invocation; the parts are one core,
+so their sum is compared with twice the fused per-seed-step time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from esn_fmu import RunConfig, simulate
+from esn_fmu.equations import matvec_rows, readout, reservoir_update, rls_update, tanh_inplace
+from plant_models.nonlinear import NONLINEAR_1, nonlinear_transition
+
+
+@njit(cache=True)
+def _loop_reservoir(n, x, W_rT, W_inT, v, leak, h, em1, bits):
+    for _ in range(n):
+        reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits)
+        x *= 0.999  # keep the state from settling into a fixed point the CPU could predict
+
+
+@njit(cache=True)
+def _loop_tanh(n, h, em1, bits):
+    for _ in range(n):
+        tanh_inplace(h, em1, bits)
+        h *= 1.7
+
+
+@njit(cache=True)
+def _loop_matvec(n, A, x, out):
+    for _ in range(n):
+        matvec_rows(A, x, out)
+        x[0] += 1e-9
+
+
+@njit(cache=True)
+def _loop_rls(n, w, P, x, lam, Px):
+    acc = 0.0
+    for i in range(n):
+        rls_update(w, P, x, 0.2 + 1e-6 * i, lam, Px)
+        acc += w[0]
+    return acc
+
+
+@njit(cache=True)
+def _loop_readout(n, w, x):
+    acc = 0.0
+    for _ in range(n):
+        acc += readout(w, x)
+        x[0] += 1e-12
+    return acc
+
+
+@njit(cache=True)
+def _loop_plant(n, coeffs):
+    y, y_prev = 0.0, 0.0
+    for i in range(n):
+        y, y_prev = nonlinear_transition(y, y_prev, 0.15 + 1e-7 * i, coeffs), y
+    return y
+
+
+def _time(fn, *args, calls: int) -> float:
+    fn(10, *args)  # compile / load
+    t0 = time.perf_counter()
+    fn(calls, *args)
+    return (time.perf_counter() - t0) / calls * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--calls", type=int, default=200_000)
+    parser.add_argument("--out", type=Path, default=None, help="also write the table here")
+    args = parser.parse_args()
+    rng = np.random.default_rng(0)
+    r, delta = 50, 5
+    W_rT = rng.uniform(-0.5, 0.5, (r, r)) * 0.8 / 5.0
+    W_inT = rng.uniform(-1, 1, (delta, r))
+    x, v = rng.uniform(-1, 1, r), rng.uniform(0, 1, delta)
+    h, em1, bits = np.zeros(r), np.zeros(r), np.zeros(r, dtype=np.int64)
+    P, w, Px = np.eye(r), rng.normal(size=r) * 0.01, np.zeros(r)
+    n = args.calls
+    parts = {
+        "reservoir update (W_r x + W_in v, tanh, leak), x2 per step": 2 * _time(
+            _loop_reservoir, x.copy(), W_rT, W_inT, v, 0.8, h, em1, bits, calls=n),
+        "  of which W_r x (r x r mat-vec), x2": 2 * _time(_loop_matvec, W_rT, x.copy(), h, calls=n),
+        "  of which tanh of r values, x2": 2 * _time(_loop_tanh, rng.normal(size=r), em1, bits, calls=n),
+        "RLS update (P x and the rank-one update of P)": _time(_loop_rls, w.copy(), P.copy(), x, 0.999, Px,
+                                                              calls=n),
+        "  of which P x (r x r mat-vec)": _time(_loop_matvec, P, x.copy(), Px, calls=n),
+        "readouts w x, x2": 2 * _time(_loop_readout, w, x.copy(), calls=n),
+        "plant (Nonlinear 1)": _time(_loop_plant, np.asarray(NONLINEAR_1.as_array()), calls=n),
+    }
+    total = sum(t for name, t in parts.items() if not name.startswith("  "))
+    seeds, steps = 256, 4000
+    config = RunConfig(method="esn+fb", steps=steps)
+    simulate(config, range(4))  # compile / load
+    t0 = time.perf_counter()
+    simulate(config, range(seeds))
+    fused = (time.perf_counter() - t0) / (seeds * steps) * 1e6
+    lines = [f"{'part of one ESN+FB step (one seed, one core)':62s} {'us':>8s} {'share':>7s}"]
+    for name, t in parts.items():
+        lines.append(f"{name:62s} {t:8.3f} {t / total:7.1%}")
+    lines.append(f"{'sum of the parts (one core)':62s} {total:8.3f}")
+    lines.append(f"{'simulate(), fused kernel, 256 seeds x 4,000 steps, per seed-step':62s} {fused:8.3f}")
+    lines.append(f"{'  the same on one core (x2 cores)':62s} {2 * fused:8.3f} "
+                 f"{'(the rest: noise, windows, bookkeeping, logging)':s}")
+    text = "\n".join(lines)
+    print(text)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
