@@ -65,7 +65,7 @@ def discussion_distances(results: str | Path, *, rng: np.random.Generator, n_boo
         if not _available(results, task):
             continue
         steps = int(read_manifest(results / "runs" / ref_run)["config"]["steps"])
-        reference = applied_inputs(results / "runs" / ref_run, steps=(CONVERGED_FROM, steps), phases=("closed_loop",))
+        reference = _pairs(results / "runs" / ref_run, steps=(CONVERGED_FROM, steps))
         for label, run_id in priors.items():
             prior = applied_inputs(results / "runs" / run_id, phases=("prior",))
             row = {"task": task, "prior": label, "run": run_id, "prior_mean": prior["u_bar"].mean(),
@@ -99,7 +99,7 @@ def draw_discussion_inputs(results: str | Path):
         ref_run, priors = DISCUSSION_PRIORS[task]
         path = results / "runs" / ref_run
         steps = int(read_manifest(path)["config"]["steps"])
-        sample = applied_inputs(path, steps=(CONVERGED_FROM, steps), phases=("closed_loop",))["u_bar"].to_numpy()
+        sample = _pairs(path, steps=(CONVERGED_FROM, steps))["u_bar"].to_numpy()
         plot_input_distribution(ax, sample, priors={label: PRIOR_PARAMETERS[label] for label in priors},
                                 rng=np.random.default_rng(0))
         ax.set_title(f"{letter} {task} task: ESN+FB inputs (k >= {CONVERGED_FROM}) and TESN priors", fontsize=9)
@@ -122,8 +122,12 @@ def _mechanism_available(results: Path, task: str) -> bool:
     return all(is_run_directory(results / "runs" / r) for r in (runs["esnfb"], runs["esn"], *runs["priors"].values()))
 
 
+PER_SEED = 100
+"""Pairs kept per seed and sample (a seeded draw): the distances draw 200 points a replicate, one per seed."""
+
+
 def _pairs(path: Path, **kwargs) -> pd.DataFrame:
-    return input_output_pairs(path, **kwargs)
+    return input_output_pairs(path, per_seed=PER_SEED, rng=np.random.default_rng(0), **kwargs)
 
 
 def mechanism_samples(results: str | Path, task: str) -> dict[str, SeedSample]:

@@ -16,8 +16,9 @@ from typing import Iterable, Sequence
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 
-from esn_fmu.logs import is_run_directory, read_log, read_manifest, read_prior
+from esn_fmu.logs import is_run_directory, part_files, read_log, read_manifest, read_prior
 
 __all__ = ["applied_inputs", "training_pairs", "input_output_pairs", "load_runs"]
 
@@ -76,25 +77,38 @@ def training_pairs(path: str | os.PathLike[str], *, seeds: Iterable[int] | None 
 
 
 def input_output_pairs(path: str | os.PathLike[str], *, steps: tuple[int, int] | None = None,
-                       phase: str = "closed_loop") -> pd.DataFrame:
+                       phase: str = "closed_loop", per_seed: int | None = None,
+                       rng: np.random.Generator | None = None) -> pd.DataFrame:
     """The plant's input-output pairs ``(ū_j, ỹ_{j+1})`` the RLS trains on, one row per seed and ``j``.
 
     The RLS pairs the target ``ū_{k-δ}`` with the window ``ỹ_{k-δ} .. ỹ_{k-1}``; the first
     output that input produced is ``ỹ_{k-δ+1}``, so its training data, as input-output data of
     the plant, are the pairs ``(ū_j, ỹ_{j+1})`` with ``j = k - δ``.  ``steps`` selects ``j``
     in the closed loop; ``phase="prior"`` gives TESN's prior-phase pairs instead.
+    ``per_seed`` keeps at most that many pairs of each seed, drawn with ``rng`` (memory
+    then stays small for 1,000 seeds x 10,000 steps: the log is read one part at a time).
     Columns: ``seed, j, u_bar, y_next``.
     """
-    data = applied_inputs(path, steps=None, phases=(phase,))
-    data = data.sort_values(["seed", "k"], kind="stable")
-    same_seed = data["seed"].to_numpy()[1:] == data["seed"].to_numpy()[:-1]
-    consecutive = data["k"].to_numpy()[1:] == data["k"].to_numpy()[:-1] + 1
-    keep = same_seed & consecutive
-    out = pd.DataFrame({"seed": data["seed"].to_numpy()[:-1][keep], "j": data["k"].to_numpy()[:-1][keep],
-                        "u_bar": data["u_bar"].to_numpy()[:-1][keep], "y_next": data["y_meas"].to_numpy()[1:][keep]})
-    if steps is not None:
-        out = out[(out["j"] >= steps[0]) & (out["j"] < steps[1])]
-    return out.reset_index(drop=True)
+    if per_seed is not None and rng is None:
+        raise ValueError("per_seed needs an rng to draw with")
+    frames = []
+    for file in part_files(path, "log" if phase == "closed_loop" else "prior"):
+        table = pq.read_table(file, columns=["seed", "k", "u_bar", "y_meas"])
+        seed, k, u, y = (table.column(c).to_numpy() for c in ("seed", "k", "u_bar", "y_meas"))
+        order = np.lexsort((k, seed))
+        seed, k, u, y = seed[order], k[order], u[order], y[order]
+        keep = (seed[1:] == seed[:-1]) & (k[1:] == k[:-1] + 1) & np.isfinite(u[:-1]) & np.isfinite(y[1:])
+        pairs = pd.DataFrame({"seed": seed[:-1][keep], "j": k[:-1][keep], "u_bar": u[:-1][keep],
+                              "y_next": y[1:][keep]})
+        if steps is not None:
+            pairs = pairs[(pairs["j"] >= steps[0]) & (pairs["j"] < steps[1])]
+        if per_seed is not None:
+            rank = pairs.assign(_r=rng.random(len(pairs))).groupby("seed")["_r"].rank(method="first")
+            pairs = pairs[rank.to_numpy() <= per_seed]
+        frames.append(pairs)
+    if not frames:
+        return pd.DataFrame({"seed": [], "j": [], "u_bar": [], "y_next": []})
+    return pd.concat(frames, ignore_index=True)
 
 
 def load_runs(results: str | os.PathLike[str], *, scenario: str | None = None, methods: Sequence[str] | None = None,

@@ -208,3 +208,20 @@ def test_the_mechanism_distances_order_early_feedback_pairs_closest(tmp_path):
     wasserstein = table[table["metric"] == "wasserstein"].set_index("sample")["distance"]
     assert wasserstein["esnfb-early"] < wasserstein["esn-early"]
     assert ("@discussion-tracking", ("energy", "prior N(1, 0.3)")) in values
+
+
+def test_input_output_pairs_are_each_input_with_the_output_it_produced(tmp_path):
+    from analysis.training import input_output_pairs
+
+    out = tmp_path / "run"
+    run(RunConfig(method="esn+fb", steps=120), range(5), out, chunk_size=2)
+    log = read_log(out)
+    pairs = input_output_pairs(out, steps=(10, 100))
+    assert len(pairs) == 5 * 90
+    for seed, group in log.groupby("seed"):
+        mine = pairs[pairs["seed"] == seed]
+        np.testing.assert_array_equal(mine["u_bar"], group["u_bar"].to_numpy()[10:100])
+        np.testing.assert_array_equal(mine["y_next"], group["y_meas"].to_numpy()[11:101])
+    thinned = input_output_pairs(out, steps=(10, 100), per_seed=7, rng=np.random.default_rng(0))
+    assert (thinned.groupby("seed").size() == 7).all()
+    assert thinned.merge(pairs, on=["seed", "j"], suffixes=("", "_all")).eval("u_bar == u_bar_all").all()
