@@ -53,6 +53,17 @@ def _number(low: float, high: float):
     return st.one_of(st.floats(low, high), st.sampled_from([math.nan, math.inf, -math.inf])).map(str)
 
 
+def assert_ran_or_refused(code, err: str, out, what) -> None:
+    """The promise: a finished run (exit 0, a manifest), or exit 2 with a message and nothing written."""
+    assert "Traceback" not in err
+    assert code in (0, 2), (what, err)
+    if code == 2:
+        assert "error:" in err, (what, err)
+        assert not out.exists(), what
+    else:
+        assert (out / "run.json").is_file(), (what, err)
+
+
 FLAG_VALUES = {
     "--method": st.sampled_from(["esn+fb", "esn", "tesn", "fb", "pid", "", "ESN+FB"]),
     "--plant": st.sampled_from(["nonlinear1", "nonlinear2", "switching", "tank", ""]),
@@ -97,14 +108,7 @@ def test_any_command_line_either_runs_or_exits_2_with_a_message_and_writes_nothi
         code = main(argv)
     except SystemExit as exc:  # argparse's own usage errors
         code = exc.code
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    assert code in (0, 2), (argv, err)
-    if code == 2:
-        assert "error:" in err, (argv, err)
-        assert not out.exists(), argv
-    else:
-        assert (out / "run.json").is_file(), (argv, err)
+    assert_ran_or_refused(code, capsys.readouterr().err, out, argv)
 
 
 # -- TOML study files: kinds, tables and sizes --------------------------------------------------
@@ -176,11 +180,4 @@ def test_any_toml_study_file_either_runs_or_exits_2_with_a_message_and_writes_no
     config.write_text(to_toml(document))
     out = tmp_path / f"fuzz-{uuid.uuid4().hex}"
     code = main(["run", "--config", str(config), "--out", str(out), "--quiet"])
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    assert code in (0, 2), (document, err)
-    if code == 2:
-        assert "error:" in err, (document, err)
-        assert not out.exists(), document
-    else:
-        assert (out / "run.json").is_file(), (document, err)
+    assert_ran_or_refused(code, capsys.readouterr().err, out, document)
