@@ -33,20 +33,13 @@ import pandas as pd
 from esn_fmu.logs import is_run_directory, read_manifest
 
 from .claims import Estimate
+from .scenarios import DISCUSSION_PRIORS
 from .distributions import DISTANCES_1D, SeedSample, bootstrap_distances, bootstrap_distances_2d, plot_input_distribution
 from .sweep import CONVERGED_FROM
 from .training import applied_inputs, input_output_pairs
 
-__all__ = ["DISCUSSION_PRIORS", "discussion_distances", "draw_discussion_inputs", "ordering_verdicts",
+__all__ = ["discussion_distances", "draw_discussion_inputs", "ordering_verdicts",
            "MECHANISM_RUNS", "mechanism_samples", "mechanism_distances", "draw_mechanism"]
-
-DISCUSSION_PRIORS = {
-    "step": ("step-esnfb", {"N(0.15, 0.05)": "step-tesn-prior-0.15", "N(1, 0.3)": "step-tesn",
-                            "N(2.4, 0.8)": "step-tesn-prior-2.4"}),
-    "tracking": ("tracking-esnfb", {"N(0.24, 0.08)": "tracking-tesn-prior-0.24", "N(1, 0.3)": "tracking-tesn",
-                                    "N(1.5, 0.5)": "tracking-tesn-prior-1.5"}),
-}
-"""Per task: the ESN+FB run and the TESN runs of each prior (closest first, as the paper orders them)."""
 
 PRIOR_PARAMETERS = {"N(0.15, 0.05)": (0.15, 0.05), "N(2.4, 0.8)": (2.4, 0.8), "N(0.24, 0.08)": (0.24, 0.08),
                     "N(1.5, 0.5)": (1.5, 0.5), "N(1, 0.3)": (1.0, 0.3)}

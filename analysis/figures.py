@@ -132,16 +132,16 @@ def _letter(i: int) -> str:
 def draw_scenario(scenario: Scenario, stats: Mapping[str, SeedStats]):
     """The paper's figure for ``scenario`` from the statistics of its runs (keyed by run id)."""
     panels: Sequence[tuple[str, str]] = scenario.runs
-    name = scenario.name
-    if name in ("step", "tracking"):
+    layout = scenario.layout
+    if layout == "tracking" and len(panels) == 4:
         fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
         for i, (ax, (label, run)) in enumerate(zip(axes.flat, panels)):
             plot_tracking(ax, stats[run], title=f"{_letter(i)} {label}")
-    elif name == "decomposition":
+    elif layout == "decomposition":
         fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
         for i, (ax, (label, run)) in enumerate(zip(axes, panels)):
             plot_decomposition(ax, stats[run], title=f"{_letter(i)} {label} task")
-    elif name == "disturbance":
+    elif layout == "disturbance":
         (_, run_a), (_, run_b) = panels
         a, b = stats[run_a], stats[run_b]
         switch = int(a.config["plant"]["switch_step"])
@@ -155,12 +155,12 @@ def draw_scenario(scenario: Scenario, stats: Mapping[str, SeedStats]):
         axes[1, 1].legend(fontsize=7, loc="upper right")
         for ax in axes.flat:
             mark_switch(ax, switch, a.steps)
-    elif name in ("random_rls", "random_pd"):
+    elif layout == "tracking+outputs":
         (label, run), = panels
         fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
         plot_tracking(axes[0], stats[run], title="(a) Tracking result")
         plot_decomposition(axes[1], stats[run], title="(b) Controller outputs")
-    else:  # two tracking panels: random_rls_esn and the Discussion's prior comparisons
+    else:  # tracking panels side by side (marking the plant switch where there is one)
         fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
         for i, (ax, (label, run)) in enumerate(zip(axes, panels)):
             s = stats[run]

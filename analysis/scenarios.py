@@ -24,7 +24,8 @@ from esn_fmu.errors import ConfigError
 from esn_fmu.plants import builtin_plant_spec
 from esn_fmu.references import TRACKING, Step
 
-__all__ = ["Scenario", "SCENARIOS", "RUNS", "scenario_names", "runs_for", "DEFAULT_SEEDS", "SWITCH_STEP"]
+__all__ = ["Scenario", "SCENARIOS", "RUNS", "scenario_names", "runs_for", "DEFAULT_SEEDS", "SWITCH_STEP",
+           "DISCUSSION_PRIORS", "TASK_RUNS"]
 
 DEFAULT_SEEDS = 1000
 """The paper repeats every simulation with 1,000 seeds."""
@@ -87,12 +88,19 @@ RUNS: dict[str, RunConfig] = {
 
 @dataclass(frozen=True, slots=True)
 class Scenario:
-    """One figure of the paper: its runs (panel label -> run id) and caption."""
+    """One figure of the paper: its runs (panel label -> run id), caption and panel layout.
+
+    ``layout`` says how :func:`analysis.figures.draw_scenario` draws it: ``"tracking"``
+    (one tracking panel per run), ``"decomposition"`` (u^f and ū − u^f per run),
+    ``"tracking+outputs"`` (one run: tracking and controller outputs), ``"disturbance"``
+    (two runs around the plant switch: tracking, errors and controller outputs).
+    """
 
     name: str
     figure: str
     caption: str
     runs: tuple[tuple[str, str], ...]
+    layout: str = "tracking"
 
     @property
     def run_ids(self) -> tuple[str, ...]:
@@ -108,16 +116,16 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("decomposition", "fig_output",
              "Feedforward and feedback control elements of the ESN+FB method: (a) Tracking the step response "
              "signal; (b) Tracking the complex signal.",
-             (("step", "step-esnfb"), ("tracking", "tracking-esnfb"))),
+             (("step", "step-esnfb"), ("tracking", "tracking-esnfb")), layout="decomposition"),
     Scenario("disturbance", "fig_disturbance",
              "Tracking a complex signal with system changes: (a) ESN+FB; (b) TESN; (c) Control errors; "
              "(d) Controller outputs. Green zones before the 2,000th step: the system follows Nonlinear 1; "
              "grey zones after: Nonlinear 2.",
-             (("ESN+FB", "disturbance-esnfb"), ("TESN", "disturbance-tesn"))),
+             (("ESN+FB", "disturbance-esnfb"), ("TESN", "disturbance-tesn")), layout="disturbance"),
     Scenario("random_rls", "fig_random_rls",
              "Tracking a complex signal using the ESN+FB method with random RLS hyperparameter settings: "
              "(a) Tracking result; (b) Controller outputs.",
-             (("ESN+FB", "random-rls-esnfb"),)),
+             (("ESN+FB", "random-rls-esnfb"),), layout="tracking+outputs"),
     Scenario("random_rls_esn", "fig_random_rls_esn",
              "Tracking a complex signal using the ESN and the TESN methods with random RLS hyperparameter "
              "settings: (a) ESN result; (b) TESN result.",
@@ -125,7 +133,7 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("random_pd", "fig_random_pd",
              "Tracking a complex signal using the ESN+FB method with random feedback P-D controller gains: "
              "(a) Tracking result; (b) Controller outputs.",
-             (("ESN+FB", "random-pd-esnfb"),)),
+             (("ESN+FB", "random-pd-esnfb"),), layout="tracking+outputs"),
     Scenario("step_distribution", "fig_step_distribution",
              "Tracking the step response signal with TESN methods: (a) prior training with "
              "f_sat(N(0.15, 0.05)); (b) prior training with f_sat(N(2.4, 0.8)).",
@@ -140,6 +148,18 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
              (("disturbance", "disturbance-tesn-prior-0.24"), ("random RLS", "random-rls-tesn-prior-0.24"))),
 )}
 """The paper's figures, by scenario name."""
+
+
+DISCUSSION_PRIORS = {
+    "step": ("step-esnfb", {"N(0.15, 0.05)": "step-tesn-prior-0.15", "N(1, 0.3)": "step-tesn",
+                            "N(2.4, 0.8)": "step-tesn-prior-2.4"}),
+    "tracking": ("tracking-esnfb", {"N(0.24, 0.08)": "tracking-tesn-prior-0.24", "N(1, 0.3)": "tracking-tesn",
+                                    "N(1.5, 0.5)": "tracking-tesn-prior-1.5"}),
+}
+"""The Discussion's comparisons, per task: the ESN+FB run and the TESN run of each prior (closest first)."""
+
+TASK_RUNS = {task: esnfb for task, (esnfb, _) in DISCUSSION_PRIORS.items()}
+"""The ESN+FB run of each task, whose inputs from step 1,000 on are the Discussion's "optimal" ones."""
 
 
 def scenario_names() -> tuple[str, ...]:

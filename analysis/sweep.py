@@ -27,7 +27,7 @@ from esn_fmu.config import Method, PriorConfig, RunConfig
 from esn_fmu.errors import ConfigError, OutputError
 from esn_fmu.logs import prepare_output
 from esn_fmu.runner import run
-from analysis.scenarios import RUNS
+from analysis.scenarios import RUNS, TASK_RUNS
 
 from .claims import INITIAL
 from .distributions import distances_1d
@@ -41,7 +41,6 @@ DEFAULT_MEANS = (0.1, 0.2, 0.4, 0.8, 1.5, 2.5)
 DEFAULT_STDS = (0.05, 0.1, 0.2, 0.4, 0.8)
 CONVERGED_FROM = 1000
 """ESN+FB's applied inputs from this step on are the reference ("optimal") distribution."""
-TASK_RUNS = {"tracking": "tracking-esnfb", "step": "step-esnfb"}
 
 
 @dataclass

@@ -363,8 +363,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_sweep_priors(args: argparse.Namespace) -> int:
     from analysis.sweep import DEFAULT_MEANS, DEFAULT_STDS, sweep_priors
-    from analysis.scenarios import RUNS
-    from analysis.sweep import TASK_RUNS
+    from analysis.scenarios import RUNS, TASK_RUNS
 
     if args.task not in TASK_RUNS:
         raise ConfigError(f"--task {args.task!r}: choose one of {', '.join(TASK_RUNS)}")
