@@ -27,15 +27,13 @@ import numpy as np
 
 from analysis.scenarios import SWITCH_STEP
 
+from .distributions import Estimate
 from .loading import SeedStats
 from .metrics import (band_width, feedback_share, final_window, overshoot, recovery_steps, settling_step,
                       signal_mean, window_mae)
 
 __all__ = ["Claim", "Criterion", "Verdict", "CriterionResult", "CLAIMS", "PHRASES", "evaluate_claims",
-           "metric_values", "required_metrics", "Estimate", "LEVEL", "INITIAL", "TRANSIENT", "BEFORE_SWITCH"]
-
-LEVEL = 0.95
-"""Coverage of the bootstrap intervals."""
+           "metric_values", "required_metrics", "INITIAL", "TRANSIENT", "BEFORE_SWITCH"]
 
 PHRASES: dict[str, tuple[str, float | tuple[float, float]]] = {
     # key: (the paper's words and how they are read, the threshold)
@@ -128,21 +126,6 @@ def compute_metric(stats: SeedStats, metric: Metric) -> float:
     """The value of ``metric`` (see :data:`Metric`) for one run's statistics."""
     name, *args = metric
     return float(_METRICS[name](stats, *args))
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """A statistic on the seed mean and on each bootstrap replicate (``replicates`` may be empty)."""
-
-    value: float
-    replicates: np.ndarray
-
-    def interval(self, level: float = LEVEL) -> tuple[float, float]:
-        reps = self.replicates[~np.isnan(self.replicates)] if self.replicates.size else self.replicates
-        if reps.size == 0:
-            return self.value, self.value
-        lo, hi = np.quantile(reps, [(1 - level) / 2, (1 + level) / 2], method="inverted_cdf")
-        return float(lo), float(hi)
 
 
 # ---------------------------------------------------------------------------------------------

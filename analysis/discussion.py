@@ -32,7 +32,6 @@ import pandas as pd
 
 from esn_fmu.logs import is_run_directory, read_manifest
 
-from .claims import Estimate
 from .scenarios import DISCUSSION_PRIORS
 from .distributions import DISTANCES_1D, SeedSample, bootstrap_distances, bootstrap_distances_2d, plot_input_distribution
 from .sweep import CONVERGED_FROM
@@ -64,8 +63,9 @@ def discussion_distances(results: str | Path, *, rng: np.random.Generator, n_boo
             row = {"task": task, "prior": label, "run": run_id, "prior_mean": prior["u_bar"].mean(),
                    "reference_mean": reference["u_bar"].mean(), "reference_std": reference["u_bar"].std()}
             intervals = bootstrap_distances(prior, reference, "u_bar", n_boot=n_boot, rng=rng)
-            for metric, interval in intervals.items():
-                row.update({metric: interval.estimate, f"{metric}_low": interval.low, f"{metric}_high": interval.high})
+            for metric, estimate in intervals.items():
+                lo, hi = estimate.interval()
+                row.update({metric: estimate.value, f"{metric}_low": lo, f"{metric}_high": hi})
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -157,12 +157,11 @@ def mechanism_distances(results: str | Path, *, rng: np.random.Generator, n_boot
         samples = mechanism_samples(results, task)
         optimal = samples.pop("optimal")
         for name, sample in samples.items():
-            for metric, (value, reps) in bootstrap_distances_2d(sample, optimal, rng=rng, n_boot=n_boot,
-                                                                points=points).items():
-                estimate = Estimate(value, reps)
+            for metric, estimate in bootstrap_distances_2d(sample, optimal, rng=rng, n_boot=n_boot,
+                                                           points=points).items():
                 values[(f"@discussion-{task}", (metric, name))] = estimate
                 lo, hi = estimate.interval()
-                rows.append({"task": task, "sample": name, "metric": metric, "distance": value, "low": lo,
+                rows.append({"task": task, "sample": name, "metric": metric, "distance": estimate.value, "low": lo,
                              "high": hi})
     return values, pd.DataFrame(rows)
 

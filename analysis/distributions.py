@@ -38,7 +38,8 @@ __all__ = [
     "SeedSample",
     "bootstrap_distances_2d",
     "bootstrap_distances",
-    "Interval",
+    "Estimate",
+    "LEVEL",
     "plot_input_distribution",
     "prior_sample",
     "DISTANCES_1D",
@@ -94,21 +95,45 @@ def distances_2d(a: np.ndarray, b: np.ndarray, *, max_points: int = 400,
     return {"wasserstein": wasserstein_equal_size(a, b), "energy": energy_nd(a, b)}
 
 
-@dataclass(frozen=True)
-class Interval:
-    """A point estimate with a bootstrap percentile interval."""
+LEVEL = 0.95
+"""Coverage of every bootstrap interval the toolkit reports."""
 
-    estimate: float
-    low: float
-    high: float
+
+@dataclass(frozen=True)
+class Estimate:
+    """A statistic on the sample itself (``value``) and on each bootstrap replicate (may be empty).
+
+    The interval is the replicates' percentile interval (``inverted_cdf``: actual replicate
+    values, so an infinite replicate, a run that never settles, stays infinite); without
+    replicates it is the value itself.
+    """
+
+    value: float
+    replicates: np.ndarray
+
+    def interval(self, level: float = LEVEL) -> tuple[float, float]:
+        reps = self.replicates[~np.isnan(self.replicates)] if self.replicates.size else self.replicates
+        if reps.size == 0:
+            return self.value, self.value
+        lo, hi = np.quantile(reps, [(1 - level) / 2, (1 + level) / 2], method="inverted_cdf")
+        return float(lo), float(hi)
+
+    @property
+    def low(self) -> float:
+        return self.interval()[0]
+
+    @property
+    def high(self) -> float:
+        return self.interval()[1]
 
     def __str__(self) -> str:
-        return f"{self.estimate:.4g} [{self.low:.4g}, {self.high:.4g}]"
+        lo, hi = self.interval()
+        return f"{self.value:.4g} [{lo:.4g}, {hi:.4g}]"
 
 
 def bootstrap_distances(a: pd.DataFrame, b: pd.DataFrame, column: str, *, rng: np.random.Generator,
-                        metrics: tuple[str, ...] = tuple(DISTANCES_1D), n_boot: int = 200, level: float = 0.95,
-                        max_rows: int = 10_000) -> dict[str, Interval]:
+                        metrics: tuple[str, ...] = tuple(DISTANCES_1D), n_boot: int = 200,
+                        max_rows: int = 10_000) -> dict[str, Estimate]:
     """Distances between ``a[column]`` and ``b[column]`` with seed-level bootstrap intervals.
 
     ``a`` and ``b`` have a ``seed`` column.  Each sample is first reduced to the
@@ -132,11 +157,7 @@ def bootstrap_distances(a: pd.DataFrame, b: pd.DataFrame, column: str, *, rng: n
         xb = np.concatenate([groups_b[j] for j in rng.integers(0, len(groups_b), len(groups_b))])
         for m, f in fs.items():
             reps[m][i] = f(xa, xb)
-    out = {}
-    for m, f in fs.items():
-        lo, hi = np.quantile(reps[m], [(1 - level) / 2, (1 + level) / 2])
-        out[m] = Interval(f(pooled_a, pooled_b), float(lo), float(hi))
-    return out
+    return {m: Estimate(f(pooled_a, pooled_b), reps[m]) for m, f in fs.items()}
 
 
 def prior_sample(mean: float, std: float, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -192,8 +213,8 @@ class SeedSample:
 
 
 def bootstrap_distances_2d(a: SeedSample, b: SeedSample, *, rng: np.random.Generator, n_boot: int = 100,
-                           points: int = 300, n_estimate: int = 10) -> dict[str, tuple[float, np.ndarray]]:
-    """2-D Wasserstein-1 and energy distance between two samples: ``(estimate, replicates)`` for each.
+                           points: int = 300, n_estimate: int = 10) -> dict[str, Estimate]:
+    """2-D Wasserstein-1 and energy distance between two samples, each an :class:`Estimate`.
 
     The estimate averages ``n_estimate`` thinnings of the samples themselves to ``points`` rows
     (each seed equally represented); each of the ``n_boot`` replicates resamples the seeds of
@@ -210,4 +231,4 @@ def bootstrap_distances_2d(a: SeedSample, b: SeedSample, *, rng: np.random.Gener
         xa, xb = a.draw(points, rng, resample_seeds=True), b.draw(points, rng, resample_seeds=True)
         for m, f in fs.items():
             reps[m][i] = f(xa, xb)
-    return {m: (float(np.mean(estimate[m])), reps[m]) for m in fs}
+    return {m: Estimate(float(np.mean(estimate[m])), reps[m]) for m in fs}

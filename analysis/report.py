@@ -28,7 +28,8 @@ from esn_fmu.logs import is_run_directory, prepare_output, read_manifest
 from esn_fmu.runner import run
 from analysis.scenarios import RUNS, SCENARIOS, runs_for
 
-from .claims import INITIAL, LEVEL, PHRASES, SETTLE, Verdict, evaluate_claims, metric_values
+from .claims import INITIAL, PHRASES, SETTLE, Verdict, evaluate_claims, metric_values
+from .distributions import LEVEL
 from .discussion import (discussion_distances, draw_discussion_inputs, draw_mechanism, mechanism_distances,
                          ordering_verdicts)
 from .figures import draw_scenario

@@ -67,8 +67,9 @@ def test_the_seed_bootstrap_interval_brackets_its_estimate_and_is_reproducible()
     first = bootstrap_distances(a, b, "u_bar", n_boot=200, rng=np.random.default_rng(9))
     again = bootstrap_distances(a, b, "u_bar", n_boot=200, rng=np.random.default_rng(9))
     for name, interval in first.items():
-        assert interval.low <= interval.estimate <= interval.high
-        assert interval == again[name]
+        assert interval.low <= interval.value <= interval.high
+        assert interval.value == again[name].value
+        np.testing.assert_array_equal(interval.replicates, again[name].replicates)
     assert first["wasserstein"].low < 0.5 < first["wasserstein"].high
 
 

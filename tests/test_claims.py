@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.claims import CLAIMS, PHRASES, Estimate, evaluate_claims, metric_values, required_metrics
+from analysis.claims import CLAIMS, PHRASES, evaluate_claims, metric_values, required_metrics
+from analysis.distributions import Estimate
 from analysis.loading import SeedStats
 from analysis.scenarios import RUNS, SWITCH_STEP
 
