@@ -78,7 +78,7 @@ def warn_about(config: RunConfig) -> None:
 
     plant = config.plant
     switch = getattr(plant, "switch_step", None)
-    if switch is not None and switch < 10**15 and switch >= config.steps:
+    if switch is not None and switch >= config.steps:
         logger.warning("the plant switches at step %d, at or after the run's last step %d: it never switches",
                        switch, config.steps - 1)
     if isinstance(config.reference, ArrayReference):

@@ -96,13 +96,10 @@ class Binding:
         level = _LEVELS[status] if 0 <= status < len(_LEVELS) else logging.ERROR
         logger.log(level, "%s [%s] %s: %s", who, status_name(status), cat, text)
 
-    def solver_functions(self, comp: Any) -> dict[str, Callable[..., int]]:
-        """The functions the ODE solver calls, each with ``comp`` bound (e.g. ``get_x(px, nx)``)."""
-        out = {}
-        for key, name in self.solver_callbacks.items():
-            fn = getattr(self, name)
-            out[key] = (lambda f: lambda *args: f(comp, *args))(fn)
-        return out
+    def solver_functions(self) -> dict[str, tuple[str, Callable[..., int]]]:
+        """The functions the ODE solver calls: fmpy's callback name -> (this standard's name, the function),
+        each taking the component first (``get_x(comp, px, nx)``)."""
+        return {key: (name, getattr(self, name)) for key, name in self.solver_callbacks.items()}
 
     def unload(self) -> None:
         """Drop the library handle (the OS unloads it once nothing refers to it)."""

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import logging
 import math
-from ctypes import c_uint
+from ctypes import c_char, c_uint
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Mapping
@@ -193,12 +193,8 @@ class FmuPlantConfig:
         unknown = sorted(set(data) - known)
         if unknown:
             raise ConfigError(f"unknown FMU setting(s) {unknown}: allowed are {sorted(known)}")
-        values = dict(data)
-        if isinstance(values.get("parameters"), Mapping):
-            values["parameters"] = tuple((k, tuple(v) if isinstance(v, list) else v)
-                                         for k, v in values["parameters"].items())
-        try:
-            return cls(**values)
+        try:  # __post_init__ takes the parameters as a table, arrays as lists
+            return cls(**data)
         except TypeError as exc:
             raise ConfigError(f"FMU plant: {exc}") from exc
 
@@ -253,6 +249,16 @@ class _Recorded:
     picks: list[int]  # element of the returned values each name takes
     n_values: int
     values: np.ndarray = field(default_factory=lambda: np.empty(0))
+    reader: Any = None  # (get, vr array, buffer, numpy view of the buffer), set up once: not per step
+
+    def prepare(self, binding: Binding) -> None:
+        """Allocate the value references and the buffer one read fills (strings go through ``get_values``)."""
+        if self.kind == "String":
+            return
+        _, get, ctype = binding.accessors(self.kind)
+        buf = (ctype * self.n_values)()
+        view = np.frombuffer(buf, dtype=np.uint8 if ctype is c_char else np.dtype(ctype))  # fmiBoolean is a char
+        self.reader = (get, (c_uint * len(self.vrs))(*self.vrs), buf, view)
 
 
 class FmuPlant:
@@ -308,6 +314,8 @@ class FmuPlant:
             self.parameters.append((mapped, coerce_values(a, mapped, value)))
         self._recorded = self._plan_records([resolve(a, name, "recorded variable") for name in cfg.record])
         self._load_library()
+        for group in self._recorded:
+            group.prepare(self.binding)
         self._input = self._signal(inp, self._start_values(inp))
         self._output = self._signal(out, [0.0] * out.size)
         self._k = 0
@@ -466,12 +474,16 @@ class FmuPlant:
         for group in self._recorded:
             values = np.empty((n, len(group.names)), dtype=numpy_dtype(group.kind))
             for i, inst in enumerate(self._instances):
-                status, got = self.binding.get_values(inst.comp, group.kind, group.vrs, group.n_values)
+                if group.reader is not None:
+                    get, vr, buf, view = group.reader
+                    status = get(inst.comp, vr, len(group.vrs), buf, group.n_values)
+                    got = view[group.picks]
+                else:
+                    status, got = self.binding.get_values(inst.comp, group.kind, group.vrs, group.n_values)
+                    got = [(got[p] or b"").decode("utf-8", "replace") for p in group.picks]
                 if status > 1:
                     raise self._fail(f"reading {', '.join(group.names)} returned {status_name(status)}", inst.seed)
-                if group.kind == "String":
-                    got = [(g or b"").decode("utf-8", "replace") for g in got]
-                values[i] = [got[p] for p in group.picks]
+                values[i] = got
             group.values = values
 
     @property
@@ -531,12 +543,14 @@ class FmuPlant:
     def _make_solver(self, inst: _Instance) -> Any:
         from fmpy.sundials import CVodeSolver
 
-        def guarded(name: str, fn: Any):
+        comp = inst.comp
+
+        def guarded(name: str, fn: Any):  # one Python frame per solver callback: this is the hot path
             def call(*args):
                 if self._callback_error is not None:
                     return
                 try:
-                    status = fn(*args)
+                    status = fn(comp, *args)
                 except BaseException as exc:  # ctypes would swallow it: keep it for step() to raise
                     self._callback_error = exc
                 else:
@@ -544,8 +558,7 @@ class FmuPlant:
                         self._callback_error = FMUError(f"{name} returned {status_name(status)}")
             return call
 
-        callbacks = {key: guarded(self.binding.solver_callbacks[key], fn)
-                     for key, fn in self.binding.solver_functions(inst.comp).items()}
+        callbacks = {key: guarded(name, fn) for key, (name, fn) in self.binding.solver_functions().items()}
         return CVodeSolver(nx=self._nx, nz=self._nz, **callbacks, input=_NoInput(),
                            startTime=self.config.start_time, maxStep=self.config.max_step or self.config.step_size,
                            relativeTolerance=self.config.tolerance, maxNumSteps=100_000)
