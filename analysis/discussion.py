@@ -123,14 +123,20 @@ def _pairs(path: Path, **kwargs) -> pd.DataFrame:
     return input_output_pairs(path, per_seed=PER_SEED, rng=np.random.default_rng(0), **kwargs)
 
 
+def _esn_frames(results: Path, task: str) -> dict[str, pd.DataFrame]:
+    """ESN+FB's pairs from ``j = CONVERGED_FROM`` on (the optimal sample), and its and ESN's early pairs."""
+    runs = MECHANISM_RUNS[task]
+    steps = int(read_manifest(results / "runs" / runs["esnfb"])["config"]["steps"])
+    return {"optimal": _pairs(results / "runs" / runs["esnfb"], steps=(CONVERGED_FROM, steps)),
+            "esnfb-early": _pairs(results / "runs" / runs["esnfb"], steps=EARLY),
+            "esn-early": _pairs(results / "runs" / runs["esn"], steps=EARLY)}
+
+
 def mechanism_samples(results: str | Path, task: str) -> dict[str, SeedSample]:
     """The samples the mechanism compares, each coordinate divided by its pooled standard deviation:
     ``optimal``, ``esnfb-early``, ``esn-early`` and ``prior <label>`` for each TESN prior."""
     results, runs = Path(results), MECHANISM_RUNS[task]
-    steps = int(read_manifest(results / "runs" / runs["esnfb"])["config"]["steps"])
-    frames = {"optimal": _pairs(results / "runs" / runs["esnfb"], steps=(CONVERGED_FROM, steps)),
-              "esnfb-early": _pairs(results / "runs" / runs["esnfb"], steps=EARLY),
-              "esn-early": _pairs(results / "runs" / runs["esn"], steps=EARLY)}
+    frames = _esn_frames(results, task)
     for label, run_id in runs["priors"].items():
         frames[f"prior {label}"] = _pairs(results / "runs" / run_id, phase="prior")
     scale = pd.concat([f[["u_bar", "y_next"]] for f in frames.values()]).std().to_numpy()
@@ -175,12 +181,8 @@ def draw_mechanism(results: str | Path, *, rng: np.random.Generator | None = Non
     style = {"optimal": ("ESN+FB, j >= 1000 (optimal)", "tab:blue"),
              "esnfb-early": ("ESN+FB, j < 1000", "tab:orange"),
              "esn-early": ("ESN, j < 1000", "tab:red")}
-    for col, (letter, task) in zip(range(len(tasks)), zip("ab", tasks)):
-        runs = MECHANISM_RUNS[task]
-        steps = int(read_manifest(results / "runs" / runs["esnfb"])["config"]["steps"])
-        frames = {"optimal": _pairs(results / "runs" / runs["esnfb"], steps=(CONVERGED_FROM, steps)),
-                  "esnfb-early": _pairs(results / "runs" / runs["esnfb"], steps=EARLY),
-                  "esn-early": _pairs(results / "runs" / runs["esn"], steps=EARLY)}
+    for col, (letter, task) in enumerate(zip("ab", tasks)):
+        frames = _esn_frames(results, task)
         pooled = np.concatenate([f["u_bar"].to_numpy() for f in frames.values()])
         hi = float(np.quantile(pooled, 0.995))
         edges = np.linspace(0.0, max(hi, 1e-3), 80)
