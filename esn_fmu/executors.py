@@ -37,6 +37,7 @@ from .config import RunConfig
 from .errors import ConfigError
 from .chunk import run_chunk
 from .logs import RunDirectory, remove_temporaries
+from .plants import open_plant
 
 if TYPE_CHECKING:
     from .fmu import FmuArchive, FmuPlantConfig
@@ -75,10 +76,8 @@ def run_task(task: ChunkTask, *, threads: int | None = None, plant: "Plant | Non
 
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     if plant is None and task.fmu is not None:
-        from .fmu import FmuPlant
-
-        plant = FmuPlant(task.fmu)
-        plant.step_counter = step_counter
+        plant = open_plant(task.fmu)
+        plant.step_counter = step_counter  # type: ignore[attr-defined]
     return run_chunk(task.config, task.seeds, task.chunk, RunDirectory(task.path, task.manifest),
                      block_steps=task.block_steps, plant=plant, engine=task.engine,  # type: ignore[arg-type]
                      step_size=task.step_size, progress=progress)
@@ -145,14 +144,12 @@ def _record(run_dir: RunDirectory, task: ChunkTask, record: dict[str, object], f
 
 
 def _run_in_process(tasks, run_dir, progress, plant_factory, archive) -> list[str]:
-    from .fmu import FmuPlant
-
     failures: list[str] = []
     for task in tasks:
         if plant_factory is not None:
             plant = plant_factory()
         elif task.fmu is not None:
-            plant = FmuPlant(task.fmu, archive)
+            plant = open_plant(task.fmu, archive)
         else:
             plant = None
         _record(run_dir, task, run_task(task, plant=plant, progress=progress), failures)

@@ -14,7 +14,7 @@ same from outside.
 from __future__ import annotations
 
 from contextlib import contextmanager
-from typing import Any, Iterator, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Iterator, Protocol, overload, runtime_checkable
 
 import numpy as np
 from numba import njit
@@ -24,6 +24,9 @@ from plant_models import builtin_plant_spec as _builtin_plant_spec
 from plant_models.nonlinear import nonlinear_transition
 
 from .errors import ConfigError, EsnFmuError
+
+if TYPE_CHECKING:
+    from .fmu import FmuArchive, FmuPlant, FmuPlantConfig
 
 
 @contextmanager
@@ -46,7 +49,7 @@ def builtin_plant_spec(name: str, **kwargs: Any) -> PlantSpec:
     with plant_errors():
         return _builtin_plant_spec(name, **kwargs)
 
-__all__ = ["Plant", "BuiltinPlant", "check_plant", "PlantCheckError"]
+__all__ = ["Plant", "BuiltinPlant", "open_plant", "check_plant", "PlantCheckError"]
 
 
 @runtime_checkable
@@ -107,6 +110,35 @@ class BuiltinPlant:
 
     def __repr__(self) -> str:
         return f"BuiltinPlant({self.spec.name!r})"
+
+
+@overload
+def open_plant(spec: PlantSpec, archive: None = None) -> "BuiltinPlant": ...
+@overload
+def open_plant(spec: "FmuPlantConfig", archive: "FmuArchive | None" = None) -> "FmuPlant": ...
+
+
+def open_plant(spec: "PlantSpec | FmuPlantConfig", archive: "FmuArchive | None" = None) -> "BuiltinPlant | FmuPlant":
+    """The plant object a plant spec describes (the one place plants are built from a spec).
+
+    A :class:`~plant_models.PlantSpec` gives a :class:`BuiltinPlant`; an
+    :class:`~esn_fmu.fmu.FmuPlantConfig` gives an :class:`~esn_fmu.fmu.FmuPlant`, reusing
+    ``archive`` (an FMU already opened and extracted) when given.
+
+    Examples
+    --------
+    >>> open_plant(builtin_plant_spec("nonlinear2"))
+    BuiltinPlant('nonlinear2')
+    """
+    if isinstance(spec, PlantSpec):
+        if archive is not None:
+            raise ConfigError("archive= is for FMU plants; a built-in plant has none")
+        return BuiltinPlant(spec)
+    from .fmu import FmuPlant, FmuPlantConfig
+
+    if not isinstance(spec, FmuPlantConfig):
+        raise ConfigError(f"a plant is a PlantSpec or an FmuPlantConfig, not {type(spec).__name__}")
+    return FmuPlant(spec, archive)
 
 
 class PlantCheckError(EsnFmuError, AssertionError):

@@ -22,7 +22,7 @@ from .chunk import Progress, summary_window
 from .config import RunConfig
 from .errors import ConfigError, RunError
 from .logs import RunDirectory, RunLock, arrow_type, prepare_output
-from .plants import Plant
+from .plants import Plant, open_plant
 from .preflight import check_resources
 from .randomness import validate_seeds
 from .references import checked_values
@@ -76,11 +76,11 @@ def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):
     provenance (file name, sha256, version, token, tool, interface) and the recorded
     variables' column types, for the manifest.
     """
-    from .fmu import FmuPlant, open_fmu
+    from .fmu import open_fmu
 
     archive = open_fmu(fmu.path)
     try:
-        probe = FmuPlant(fmu, archive)  # maps the variables and loads the binary
+        probe = open_plant(fmu, archive)  # maps the variables and loads the binary
         try:
             probe.check_batch_size(largest_chunk)
             probe.reset(seeds=seeds[:1])  # instantiates, sets parameters, initialises

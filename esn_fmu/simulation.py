@@ -31,7 +31,7 @@ from .controller import ControllerState, HyperDraws, init_controller
 from .equations import LAW_ESN_FB, LAW_FEEDBACK, LAW_FEEDFORWARD, LAW_OPEN_LOOP
 from .errors import ConfigError, EsnFmuError
 from .kernel import N_SIGNALS, SIGNALS, controller_step_batch, fused_block
-from .plants import BuiltinPlant, Plant
+from .plants import Plant, open_plant
 from .randomness import stream, validate_seeds
 from .references import checked_values
 
@@ -196,9 +196,7 @@ class Simulation:
         if engine == "fused" and plant is not None:
             raise ConfigError("engine='fused' runs the built-in plants only; use 'stepper' with a plant object")
         if plant is None and config.fmu is not None:  # the config's plant is an FMU
-            from .fmu import FmuPlant
-
-            plant = FmuPlant(config.fmu)
+            plant = open_plant(config.fmu)
         ctrl = config.controller
         self.y_ref = checked_values(config.reference, config.steps + ctrl.tap_size)
         t0 = time.perf_counter()
@@ -208,7 +206,7 @@ class Simulation:
         if plant is None and engine != "stepper":
             self.loop: FusedLoop | StepperLoop = FusedLoop(config.plant, n)
         else:
-            self.loop = StepperLoop(plant if plant is not None else BuiltinPlant(config.plant), self.seeds)
+            self.loop = StepperLoop(plant if plant is not None else open_plant(config.plant), self.seeds)
         self._noise = [stream(int(s), "noise") for s in self.seeds]
         self._k = 0
         self.prior: dict[str, np.ndarray] | None = None

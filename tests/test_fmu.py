@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from esn_fmu import FMUError, RunConfig, Step, check_plant, simulate
+from esn_fmu import ConfigError, FMUError, RunConfig, Step, check_plant, simulate
 from esn_fmu.fmu import FmuConfigError, FmuPlant, FmuPlantConfig
 from esn_fmu.kernel import SIGNALS
 from esn_fmu.logs import read_log, read_manifest
@@ -300,3 +300,18 @@ def test_archives_are_extracted_once_per_run(fmus, tmp_path, monkeypatch):
     run(RunConfig(method="fb", steps=20), range(6), tmp_path / "out", chunk_size=2,
         fmu=FmuPlantConfig(path=fmus["nonlinear_plant", 2]))
     assert len(calls) == 1
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_open_plant_builds_the_plant_a_spec_describes(fmus, version):
+    from esn_fmu.plants import BuiltinPlant, open_plant
+
+    assert isinstance(open_plant(builtin_plant_spec("nonlinear1")), BuiltinPlant)
+    config = fmu_config(fmus, "nonlinear_plant", version)
+    plant = open_plant(config)
+    try:
+        assert isinstance(plant, FmuPlant) and plant.config.path == config.path
+    finally:
+        plant.close()
+    with pytest.raises(ConfigError, match="PlantSpec or an FmuPlantConfig, not str"):
+        open_plant("nonlinear1")  # type: ignore[call-overload]
