@@ -32,29 +32,28 @@ import pandas as pd
 
 from esn_fmu.logs import is_run_directory, read_manifest
 
-from .scenarios import DISCUSSION_PRIORS
+from .claims import discussion_source
+from .metrics import CONVERGED_FROM
+from .scenarios import DISCUSSION, RUNS
 from .distributions import DISTANCES_1D, SeedSample, bootstrap_distances, bootstrap_distances_2d, plot_input_distribution
-from .sweep import CONVERGED_FROM
 from .training import applied_inputs, input_output_pairs
 
 __all__ = ["discussion_distances", "draw_discussion_inputs", "ordering_verdicts",
-           "MECHANISM_RUNS", "mechanism_samples", "mechanism_distances", "draw_mechanism"]
-
-PRIOR_PARAMETERS = {"N(0.15, 0.05)": (0.15, 0.05), "N(2.4, 0.8)": (2.4, 0.8), "N(0.24, 0.08)": (0.24, 0.08),
-                    "N(1.5, 0.5)": (1.5, 0.5), "N(1, 0.3)": (1.0, 0.3)}
+           "mechanism_samples", "mechanism_distances", "draw_mechanism"]
 
 
-def _available(results: Path, task: str) -> bool:
-    ref, priors = DISCUSSION_PRIORS[task]
-    return all(is_run_directory(results / "runs" / r) for r in (ref, *priors.values()))
+def _available(results: Path, task: str, run_ids: "tuple[str, ...] | None" = None) -> bool:
+    d = DISCUSSION[task]
+    return all(is_run_directory(results / "runs" / r) for r in (run_ids or d.run_ids))
 
 
 def discussion_distances(results: str | Path, *, rng: np.random.Generator, n_boot: int = 200) -> pd.DataFrame:
     """One row per task and prior: every distance to ESN+FB's inputs with its bootstrap interval."""
     results = Path(results)
     rows = []
-    for task, (ref_run, priors) in DISCUSSION_PRIORS.items():
-        if not _available(results, task):
+    for task, d in DISCUSSION.items():
+        ref_run, priors = d.esnfb, d.priors
+        if not _available(results, task, (ref_run, *d.prior_runs)):
             continue
         steps = int(read_manifest(results / "runs" / ref_run)["config"]["steps"])
         reference = _pairs(results / "runs" / ref_run, steps=(CONVERGED_FROM, steps))
@@ -73,11 +72,11 @@ def discussion_distances(results: str | Path, *, rng: np.random.Generator, n_boo
 def ordering_verdicts(table: pd.DataFrame) -> list[tuple[str, str, bool]]:
     """The Discussion's orderings: the "close" prior is nearer than the original and the "far" one."""
     out = []
-    for task, (_, priors) in DISCUSSION_PRIORS.items():
+    for task, d in DISCUSSION.items():
         sub = table[table["task"] == task].set_index("prior")
         if sub.empty:
             continue
-        close, original, far = list(priors)
+        close, original, far = list(d.priors)
         for metric in DISTANCES_1D:
             holds = sub.loc[close, metric] < sub.loc[original, metric] and sub.loc[close, metric] < sub.loc[far, metric]
             out.append((task, f"{close} closer than {original} and {far} ({metric})", bool(holds)))
@@ -89,11 +88,12 @@ def draw_discussion_inputs(results: str | Path):
     results = Path(results)
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for ax, (letter, task) in zip(axes, (("(a)", "step"), ("(b)", "tracking"))):
-        ref_run, priors = DISCUSSION_PRIORS[task]
-        path = results / "runs" / ref_run
+        d = DISCUSSION[task]
+        path = results / "runs" / d.esnfb
         steps = int(read_manifest(path)["config"]["steps"])
         sample = _pairs(path, steps=(CONVERGED_FROM, steps))["u_bar"].to_numpy()
-        plot_input_distribution(ax, sample, priors={label: PRIOR_PARAMETERS[label] for label in priors},
+        plot_input_distribution(ax, sample, priors={label: _prior_parameters(run_id)
+                                                    for label, run_id in d.priors.items()},
                                 rng=np.random.default_rng(0))
         ax.set_title(f"{letter} {task} task: ESN+FB inputs (k >= {CONVERGED_FROM}) and TESN priors", fontsize=9)
         ax.set_yscale("log")
@@ -102,17 +102,13 @@ def draw_discussion_inputs(results: str | Path):
     return fig
 
 
-MECHANISM_RUNS = {task: {"esnfb": ref, "esn": ref.replace("esnfb", "esn"), "priors": priors}
-                  for task, (ref, priors) in DISCUSSION_PRIORS.items()}
-"""Per task: the ESN+FB and ESN runs and the TESN run of each prior the mechanism compares."""
+def _prior_parameters(run_id: str) -> tuple[float, float]:
+    prior = RUNS[run_id].controller.prior
+    return prior.mean, prior.std
+
 
 EARLY = (0, CONVERGED_FROM)
 """The early training pairs: ``j < CONVERGED_FROM``."""
-
-
-def _mechanism_available(results: Path, task: str) -> bool:
-    runs = MECHANISM_RUNS[task]
-    return all(is_run_directory(results / "runs" / r) for r in (runs["esnfb"], runs["esn"], *runs["priors"].values()))
 
 
 PER_SEED = 100
@@ -125,19 +121,19 @@ def _pairs(path: Path, **kwargs) -> pd.DataFrame:
 
 def _esn_frames(results: Path, task: str) -> dict[str, pd.DataFrame]:
     """ESN+FB's pairs from ``j = CONVERGED_FROM`` on (the optimal sample), and its and ESN's early pairs."""
-    runs = MECHANISM_RUNS[task]
-    steps = int(read_manifest(results / "runs" / runs["esnfb"])["config"]["steps"])
-    return {"optimal": _pairs(results / "runs" / runs["esnfb"], steps=(CONVERGED_FROM, steps)),
-            "esnfb-early": _pairs(results / "runs" / runs["esnfb"], steps=EARLY),
-            "esn-early": _pairs(results / "runs" / runs["esn"], steps=EARLY)}
+    d = DISCUSSION[task]
+    steps = int(read_manifest(results / "runs" / d.esnfb)["config"]["steps"])
+    return {"optimal": _pairs(results / "runs" / d.esnfb, steps=(CONVERGED_FROM, steps)),
+            "esnfb-early": _pairs(results / "runs" / d.esnfb, steps=EARLY),
+            "esn-early": _pairs(results / "runs" / d.esn, steps=EARLY)}
 
 
 def mechanism_samples(results: str | Path, task: str) -> dict[str, SeedSample]:
     """The samples the mechanism compares, each coordinate divided by its pooled standard deviation:
     ``optimal``, ``esnfb-early``, ``esn-early`` and ``prior <label>`` for each TESN prior."""
-    results, runs = Path(results), MECHANISM_RUNS[task]
+    results = Path(results)
     frames = _esn_frames(results, task)
-    for label, run_id in runs["priors"].items():
+    for label, run_id in DISCUSSION[task].priors.items():
         frames[f"prior {label}"] = _pairs(results / "runs" / run_id, phase="prior")
     scale = pd.concat([f[["u_bar", "y_next"]] for f in frames.values()]).std().to_numpy()
     return {name: SeedSample(frame[["u_bar", "y_next"]].to_numpy() / scale, frame["seed"].to_numpy())
@@ -157,15 +153,15 @@ def mechanism_distances(results: str | Path, *, rng: np.random.Generator, n_boot
     """
     results = Path(results)
     values, rows = {}, []
-    for task in MECHANISM_RUNS:
-        if not _mechanism_available(results, task):
+    for task in DISCUSSION:
+        if not _available(results, task):
             continue
         samples = mechanism_samples(results, task)
         optimal = samples.pop("optimal")
         for name, sample in samples.items():
             for metric, estimate in bootstrap_distances_2d(sample, optimal, rng=rng, n_boot=n_boot,
                                                            points=points).items():
-                values[(f"@discussion-{task}", (metric, name))] = estimate
+                values[(discussion_source(task), (metric, name))] = estimate
                 lo, hi = estimate.interval()
                 rows.append({"task": task, "sample": name, "metric": metric, "distance": estimate.value, "low": lo,
                              "high": hi})
@@ -176,7 +172,7 @@ def draw_mechanism(results: str | Path, *, rng: np.random.Generator | None = Non
     """Early vs late training data of ESN and ESN+FB: ``ū`` histograms (top) and ``(ū, ỹ_{j+1})`` (bottom)."""
     rng = np.random.default_rng(0) if rng is None else rng
     results = Path(results)
-    tasks = [t for t in MECHANISM_RUNS if _mechanism_available(results, t)]
+    tasks = [t for t in DISCUSSION if _available(results, t)]
     fig, axes = plt.subplots(2, len(tasks), figsize=(5 * len(tasks), 6.4), squeeze=False)
     style = {"optimal": ("ESN+FB, j >= 1000 (optimal)", "tab:blue"),
              "esnfb-early": ("ESN+FB, j < 1000", "tab:orange"),

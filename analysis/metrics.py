@@ -32,10 +32,22 @@ __all__ = [
     "signal_mean",
     "final_window",
     "SMOOTHING",
+    "INITIAL",
+    "TRANSIENT",
+    "CONVERGED_FROM",
 ]
 
 SMOOTHING = 100
 """Window (steps) of the moving average used by :func:`settling_step`."""
+
+
+INITIAL = (0, 1000)
+"""The initial phase of a run (the paper's "initial transient", "first ~1,000 steps")."""
+TRANSIENT = (0, 500)
+"""Window for "the feedback element matters in the initial transient"."""
+CONVERGED_FROM = INITIAL[1]
+"""The first step after the initial phase: ESN+FB's applied inputs from here on are the Discussion's
+"optimal" distribution, and its training pairs before it are the "early" ones."""
 
 
 def final_window(stats: SeedStats, fraction: float = 0.2) -> tuple[int, int]:

@@ -26,15 +26,15 @@ import esn_fmu
 from esn_fmu.errors import OutputError
 from esn_fmu.logs import is_run_directory, prepare_output, read_manifest
 from esn_fmu.runner import run
-from analysis.scenarios import RUNS, SCENARIOS, runs_for
+from analysis.scenarios import CLAIMS, RUNS, SCENARIOS, runs_for
 
-from .claims import INITIAL, PHRASES, SETTLE, Verdict, evaluate_claims, metric_values
+from .claims import PHRASES, SETTLE, Verdict, evaluate_claims, metric_values, required_metrics
 from .distributions import LEVEL
 from .discussion import (discussion_distances, draw_discussion_inputs, draw_mechanism, mechanism_distances,
                          ordering_verdicts)
 from .figures import draw_scenario
 from .loading import SeedStats, bootstrap_weights, seed_stats
-from .metrics import band_width, feedback_share, final_window, settling_step, window_mae, window_rmse
+from .metrics import INITIAL, band_width, feedback_share, final_window, settling_step, window_mae, window_rmse
 
 __all__ = ["reproduce", "build_report", "Reproduction", "write_report", "N_BOOT"]
 
@@ -101,12 +101,12 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
     t = time.perf_counter()
     # one resampling of the seeds for every run: the runs share their seeds, so ratios are paired
     weights = bootstrap_weights(result.n_seeds, N_BOOT, np.random.default_rng(BOOTSTRAP_SEED))
-    values = {}
+    values, required = {}, required_metrics(CLAIMS)
     for run_id in run_ids:
         stats, replicates = seed_stats(out / "runs" / run_id, weights=weights)
         stats.to_frame().to_parquet(out / "stats" / f"{run_id}.parquet", index=False)
         result.stats[run_id] = stats
-        values.update(metric_values(run_id, stats, replicates))
+        values.update(metric_values(run_id, stats, required.get(run_id, ()), replicates))
         del replicates  # (n_boot, steps) arrays: keep one run's at a time
     result.timings["statistics_s"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -126,7 +126,7 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
         fig = draw_mechanism(out)
         fig.savefig(out / "figures" / "fig_discussion_mechanism.png", dpi=130)
         plt.close(fig)
-    result.verdicts = evaluate_claims(values)
+    result.verdicts = evaluate_claims(values, CLAIMS)
     result.distances = discussion_distances(out, rng=np.random.default_rng(0), n_boot=100)
     if not result.distances.empty:
         result.distances.to_csv(out / "discussion_distances.csv", index=False)

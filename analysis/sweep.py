@@ -29,18 +29,15 @@ from esn_fmu.logs import prepare_output
 from esn_fmu.runner import run
 from analysis.scenarios import RUNS, TASK_RUNS
 
-from .claims import INITIAL
 from .distributions import distances_1d
 from .loading import seed_stats
-from .metrics import final_window, window_mae
+from .metrics import CONVERGED_FROM, INITIAL, final_window, window_mae
 from .training import applied_inputs
 
-__all__ = ["sweep_priors", "SweepResult", "DEFAULT_MEANS", "DEFAULT_STDS", "CONVERGED_FROM", "spearman_with_ci"]
+__all__ = ["sweep_priors", "SweepResult", "DEFAULT_MEANS", "DEFAULT_STDS", "spearman_with_ci"]
 
 DEFAULT_MEANS = (0.1, 0.2, 0.4, 0.8, 1.5, 2.5)
 DEFAULT_STDS = (0.05, 0.1, 0.2, 0.4, 0.8)
-CONVERGED_FROM = 1000
-"""ESN+FB's applied inputs from this step on are the reference ("optimal") distribution."""
 
 
 @dataclass

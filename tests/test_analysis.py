@@ -187,7 +187,7 @@ def test_paired_bootstrap_intervals_bracket_the_estimate_and_are_reproducible(tm
     for _ in range(2):
         weights = bootstrap_weights(12, 100, np.random.default_rng(3))
         stats_, reps = seed_stats(out, weights=weights)
-        est = metric_values("run", stats_, reps, metrics=[("mae", "final"), ("band", "e", "all")])
+        est = metric_values("run", stats_, [("mae", "final"), ("band", "e", "all")], reps)
         intervals.append({k: est[k].interval() for k in est})
         for key, e in est.items():
             lo, hi = e.interval()
@@ -196,11 +196,11 @@ def test_paired_bootstrap_intervals_bracket_the_estimate_and_are_reproducible(tm
 
 
 def test_the_mechanism_distances_order_early_feedback_pairs_closest(tmp_path):
-    from analysis.discussion import MECHANISM_RUNS, mechanism_distances
-    from analysis.scenarios import RUNS
+    from analysis.claims import discussion_source
+    from analysis.discussion import mechanism_distances
+    from analysis.scenarios import DISCUSSION, RUNS
 
-    runs = MECHANISM_RUNS["tracking"]
-    for run_id in (runs["esnfb"], runs["esn"], *runs["priors"].values()):
+    for run_id in DISCUSSION["tracking"].run_ids:
         config = RUNS[run_id]
         run(type(config)(method=config.method, reference=config.reference, controller=config.controller,
                          steps=1500), range(4), tmp_path / "runs" / run_id)
@@ -208,7 +208,7 @@ def test_the_mechanism_distances_order_early_feedback_pairs_closest(tmp_path):
     assert set(table["task"]) == {"tracking"} and len(table) == 2 * 5
     wasserstein = table[table["metric"] == "wasserstein"].set_index("sample")["distance"]
     assert wasserstein["esnfb-early"] < wasserstein["esn-early"]
-    assert ("@discussion-tracking", ("energy", "prior N(1, 0.3)")) in values
+    assert (discussion_source("tracking"), ("energy", "prior N(1, 0.3)")) in values
 
 
 def test_input_output_pairs_are_each_input_with_the_output_it_produced(tmp_path):

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.claims import CLAIMS, PHRASES, evaluate_claims, metric_values, required_metrics
+from analysis.claims import PHRASES, discussion_source, evaluate_claims, metric_values, required_metrics
 from analysis.distributions import Estimate
 from analysis.loading import SeedStats
-from analysis.scenarios import RUNS, SWITCH_STEP
+from analysis.scenarios import CLAIMS, DISCUSSION, RUNS, SCENARIOS, SWITCH_STEP, runs_for
 
 
 def curve(steps, *, final, initial=0.0, tau=200.0, bump=0.0, bump_tau=400.0):
@@ -110,16 +110,16 @@ MECHANISM_SAMPLES = ("esnfb-early", "esn-early", "prior N(1, 0.3)", "prior N(0.1
 
 def mechanism(esnfb_early: float, others: float) -> dict:
     """The Discussion's distances: ESN+FB's early pairs at ``esnfb_early`` from the optimal, the rest at ``others``."""
-    return {(f"@discussion-{task}", (metric, sample)): Estimate(esnfb_early if sample == "esnfb-early" else others,
+    return {(discussion_source(task), (metric, sample)): Estimate(esnfb_early if sample == "esnfb-early" else others,
                                                                 np.empty(0))
             for task in ("step", "tracking") for metric in ("wasserstein", "energy") for sample in MECHANISM_SAMPLES}
 
 
 def world(params, esnfb_early=0.1, others=1.0):
     """Every metric the claims need, on the seed mean (no replicates)."""
-    values = {}
+    values, required = {}, required_metrics(CLAIMS)
     for run_id, p in params.items():
-        values.update(metric_values(run_id, synthetic(run_id, **p)))
+        values.update(metric_values(run_id, synthetic(run_id, **p), required.get(run_id, ())))
     values.update(mechanism(esnfb_early, others))
     return values
 
@@ -159,7 +159,7 @@ def test_an_interval_inside_the_claimed_side_holds_and_one_across_it_does_not():
 
 def test_a_claim_whose_runs_were_not_run_is_reported_as_not_run():
     values = world({k: v for k, v in PAPER_WORLD.items() if not k.startswith("step")})
-    verdicts = {v.claim.id: v for v in evaluate_claims(values)}
+    verdicts = {v.claim.id: v for v in evaluate_claims(values, CLAIMS)}
     assert verdicts["1a"].verdict == "not run" and verdicts["1a"].measured == "not run"
     assert verdicts["2a"].verdict == "holds"
 
@@ -169,7 +169,24 @@ def test_every_claim_names_only_runs_of_the_reproduction_and_words_of_the_paper(
         assert set(claim.runs) <= set(RUNS), claim.id
         for criterion in claim.criteria:
             assert criterion.phrase in PHRASES, claim.id
-    assert set(required_metrics()) <= set(RUNS)
+    assert set(required_metrics(CLAIMS)) <= set(RUNS)
+
+
+def test_each_claim_is_declared_once_with_its_figure_and_runs_for_runs_what_it_compares():
+    """The registry is the one place an experiment is declared: its runs, figure and claims together."""
+    assert len({c.id for c in CLAIMS}) == len(CLAIMS)
+    assert [c.id for c in CLAIMS] == sorted(c.id for c in CLAIMS)  # the paper's order
+    for name, scenario in SCENARIOS.items():
+        assert scenario.claims, name
+        for claim in scenario.claims:
+            assert set(claim.runs) <= set(runs_for([name])), (name, claim.id)
+    assert "tracking-esnfb" in runs_for(["random_rls"])  # 5a compares with the fixed setting's run
+    for task, d in DISCUSSION.items():
+        assert list(d.priors) == [f"N({RUNS[r].controller.prior.mean:g}, {RUNS[r].controller.prior.std:g})"
+                                  for r in d.prior_runs]
+        (claim,) = d.claims
+        samples = {sample for c in claim.criteria for _, (_, sample) in c.terms}
+        assert samples == {"esnfb-early", "esn-early", *(f"prior {label}" for label in d.priors)}, task
 
 
 def test_absolute_criteria_do_not_depend_on_another_run():

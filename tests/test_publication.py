@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from analysis.claims import CLAIMS
+from analysis.scenarios import CLAIMS
 from analysis.publish import BEGIN, END, PUBLISHED, publish, readme_block
 from analysis.scenarios import SCENARIOS
 

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from analysis.claims import CLAIMS
+from analysis.scenarios import CLAIMS
 from esn_fmu.logs import read_manifest
 from analysis.scenarios import RUNS, SCENARIOS
 
