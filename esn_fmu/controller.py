@@ -1,11 +1,10 @@
 """The controller's fixed parts and learned state, built per seed (section 3.1).
 
-Fixed parts (drawn once per seed, never trained): the reservoir ``W_r``
-(``U(-0.5, 0.5)`` rescaled to the configured spectral radius) and the input
-layer ``W_in`` (``U(-1, 1)`` times the input scaling), shared by ESN-C and
-ESN-L.  Learned state: the readout ``w_out`` and the RLS matrix ``P``
-(:attr:`ControllerState.w_out`, :attr:`ControllerState.P`), updated in place by
-the compiled step.
+Fixed parts (drawn once per seed, never trained; :class:`~esn_fmu.state.Fixed`): the
+reservoir ``W_r`` (``U(-0.5, 0.5)`` rescaled to the configured spectral radius) and the
+input layer ``W_in`` (``U(-1, 1)`` times the input scaling), shared by ESN-C and ESN-L,
+and the drawn hyperparameters.  Learned state (:class:`~esn_fmu.state.Learned`): the
+readout ``w_out`` and the RLS matrix ``P``, updated in place by the compiled step.
 
 The paper initialises both reservoir states by 100 steps of zero input.  From
 a zero state that is a no-op (``tanh 0 = 0``), so we start the washout from a
@@ -22,8 +21,9 @@ import numpy as np
 
 from .config import ControllerConfig
 from .hyper import HYPER_NAMES, draw_hyper
-from .kernel import STATE_FIELDS, washout
+from .kernel import washout
 from .randomness import stream
+from .state import ControllerState, Fixed, Histories, Learned, Scratch
 
 __all__ = ["ControllerState", "HyperDraws", "init_controller"]
 
@@ -37,56 +37,6 @@ class HyperDraws:
     forgetting_factor: np.ndarray
     k_p: np.ndarray
     k_d: np.ndarray
-
-
-@dataclass(slots=True)
-class ControllerState:
-    """Every per-seed array the compiled step reads or writes, batch axis first.
-
-    ``W_rT``: (n, r, r), ``W_inT``: (n, delta, r), ``x_c``/``x_l``/``w_out``: (n, r),
-    ``P``: (n, r, r), ``y_window``/``u_window``: (n, delta) holding
-    ``[ỹ_{k-delta} .. ỹ_{k-1}]`` and ``[ū_{k-delta} .. ū_{k-1}]`` before step ``k``,
-    ``u_f_prev``: (n,), per-seed ``forgetting_factor``, ``k_p``, ``k_d``: (n,),
-    scratch space (n, r) (three float64, one int64), and ``diverged_at`` (n,), -1 while finite.
-    """
-
-    W_rT: np.ndarray
-    W_inT: np.ndarray
-    x_c: np.ndarray
-    x_l: np.ndarray
-    w_out: np.ndarray
-    P: np.ndarray
-    y_window: np.ndarray
-    u_window: np.ndarray
-    u_f_prev: np.ndarray
-    forgetting_factor: np.ndarray
-    k_p: np.ndarray
-    k_d: np.ndarray
-    scratch_h: np.ndarray
-    scratch_px: np.ndarray
-    scratch_em1: np.ndarray
-    scratch_bits: np.ndarray
-    diverged_at: np.ndarray
-    x_washed: np.ndarray
-
-    def args(self) -> tuple[np.ndarray, ...]:
-        """The arrays in the kernels' argument order (:data:`esn_fmu.kernel.STATE_FIELDS`)."""
-        return tuple(getattr(self, name) for name in STATE_FIELDS)
-
-    @property
-    def n_seeds(self) -> int:
-        return self.x_c.shape[0]
-
-    def restart_loop(self) -> None:
-        """Back to the washed-out reservoirs and empty signal histories; keep ``w_out`` and ``P``.
-
-        Used between TESN's prior phase and its closed loop.
-        """
-        self.x_c[:] = self.x_washed
-        self.x_l[:] = self.x_washed
-        self.y_window[:] = 0.0
-        self.u_window[:] = 0.0
-        self.u_f_prev[:] = 0.0
 
 
 def draw_hyperparameters(config: ControllerConfig, seeds: np.ndarray) -> HyperDraws:
@@ -120,28 +70,11 @@ def init_controller(config: ControllerConfig, seeds: np.ndarray) -> tuple[Contro
         W_inT[idx] = W_in.T
         w_out[idx] = stream(int(seed), "readout").standard_normal(r) * config.readout_init_scale
     hyper = draw_hyperparameters(config, seeds)
-    scratch_h, scratch_em1, scratch_bits = np.zeros((n, r)), np.zeros((n, r)), np.zeros((n, r), dtype=np.int64)
-    washout(x0, W_rT, W_inT, config.leak_rate, config.washout_steps, scratch_h, scratch_em1, scratch_bits)
+    fixed = Fixed(W_rT, W_inT, hyper.forgetting_factor.copy(), hyper.k_p.copy(), hyper.k_d.copy())
+    scratch = Scratch.zeros(n, r)
+    washout(x0, fixed, config.leak_rate, config.washout_steps, scratch)
     P = np.zeros((n, r, r))
     P[:, np.arange(r), np.arange(r)] = (1.0 / hyper.alpha)[:, None]
-    state = ControllerState(
-        W_rT=W_rT,
-        W_inT=W_inT,
-        x_c=x0.copy(),
-        x_l=x0.copy(),
-        w_out=w_out,
-        P=P,
-        y_window=np.zeros((n, delta)),
-        u_window=np.zeros((n, delta)),
-        u_f_prev=np.zeros(n),
-        forgetting_factor=hyper.forgetting_factor.copy(),
-        k_p=hyper.k_p.copy(),
-        k_d=hyper.k_d.copy(),
-        scratch_h=scratch_h,
-        scratch_px=np.zeros((n, r)),
-        scratch_em1=scratch_em1,
-        scratch_bits=scratch_bits,
-        diverged_at=np.full(n, -1, dtype=np.int64),
-        x_washed=x0,
-    )
-    return state, hyper
+    histories = Histories(x_c=x0.copy(), x_l=x0.copy(), y_window=np.zeros((n, delta)), u_window=np.zeros((n, delta)),
+                          u_f_prev=np.zeros(n), diverged_at=np.full(n, -1, dtype=np.int64))
+    return ControllerState(fixed, Learned(w_out, P), histories, scratch, x_washed=x0), hyper

@@ -11,6 +11,12 @@ Storage conventions (chosen for contiguous, vectorisable inner loops):
 * ``W_inT`` is the input layer transposed, shape ``(delta, r)``.
 * ``P`` is symmetric, so ``P x = sum_j P[j, :] x_j`` also walks rows; the update
   below keeps it exactly symmetric in floating point.
+
+Floating-point contraction (FMA) is allowed only in the vector loops (reservoir, ``P``,
+readouts, ``tanh``).  The scalar laws (sensor, P-D, control law, saturation) are compiled
+without it: where the compiler fuses ``a*b + c*d`` depends on the code around the call,
+so with it the fused kernel and the general stepper differed in the last bits (1e-14);
+without it they give the same bits.
 """
 
 from __future__ import annotations
@@ -187,13 +193,13 @@ def rls_update(w, P, x, target, lam, Px):
     return e, s
 
 
-@njit(cache=True, fastmath={'contract'})
+@njit(cache=True)
 def pd_law(k_p, k_d, y_ref, y_meas, y_meas_prev):
     """P-D law (section 2.2): ``u^b_k = K_P (y^d_k - ỹ_k) + K_D (ỹ_{k-1} - ỹ_k)``."""
     return k_p * (y_ref - y_meas) + k_d * (y_meas_prev - y_meas)
 
 
-@njit(cache=True, fastmath={'contract'})
+@njit(cache=True)
 def control_law(law, u_bar_prev, u_f, u_f_prev, u_b, u_given):
     """The control law of each method, selected by a ``LAW_*`` code."""
     if law == LAW_ESN_FB:
@@ -205,7 +211,7 @@ def control_law(law, u_bar_prev, u_f, u_f_prev, u_b, u_given):
     return u_given
 
 
-@njit(cache=True, fastmath={'contract'})
+@njit(cache=True)
 def saturation(u):
     """Saturation (section 3.1): ``ū_k = f_sat(u_k) = max(u_k, 0)``; NaN stays NaN."""
     if u > 0.0:
@@ -215,7 +221,7 @@ def saturation(u):
     return u
 
 
-@njit(cache=True, fastmath={'contract'})
+@njit(cache=True)
 def sensor(y, noise):
     """Sensor noise (section 3.1): ``ỹ_k = y_k + N(0, sigma)``, the draw given as ``noise``."""
     return y + noise

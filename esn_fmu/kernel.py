@@ -21,8 +21,10 @@ at the end of step ``k`` (ESN-C with ``[y^d_{k+1} .. y^d_{k+delta}]``, ESN-L
 with ``[ỹ_{k-delta+1} .. ỹ_k]``), ready for step ``k+1``.  Every signal before
 ``k = 0`` is zero (the plant is at rest and nothing has been applied).
 
-Per-seed state arrays (batch axis first) are passed in the order of
-:data:`STATE_FIELDS`; ``out`` has shape ``(n_seeds, N_SIGNALS, n_block)``.
+The controller's state is passed as its four groups (:mod:`esn_fmu.state`: ``fixed``,
+``learned``, ``histories``, ``scratch``), batch axis first; :func:`_seed_step` gives
+:func:`controller_step` one seed's views of them (the same classes, one seed's arrays).
+``out`` has shape ``(n_seeds, N_SIGNALS, n_block)``.
 """
 
 from __future__ import annotations
@@ -46,34 +48,29 @@ from .equations import (
     sensor,
 )
 
-__all__ = ["SIGNALS", "STATE_FIELDS", "controller_step", "controller_step_batch", "fused_block", "washout"]
+from .state import Fixed, Histories, Learned, Scratch
+
+__all__ = ["SIGNALS", "controller_step", "controller_step_batch", "fused_block", "washout"]
 
 SIGNALS = ("y", "y_meas", "u", "u_bar", "u_f", "u_b")
 """Logged per-step signals, in the order of ``out``'s second axis."""
 N_SIGNALS = len(SIGNALS)
 
-STATE_FIELDS = (
-    "W_rT", "W_inT", "x_c", "x_l", "w_out", "P", "y_window", "u_window", "u_f_prev",
-    "forgetting_factor", "k_p", "k_d", "scratch_h", "scratch_px", "scratch_em1", "scratch_bits", "diverged_at",
-)
-"""Order of the per-seed arrays that follow ``u_given`` in the batch kernels' arguments."""
 
 
-@njit(cache=True)
-def controller_step(
-    k, kk, law, leak, y, y_ref, noise, u_given,
-    W_rT, W_inT, x_c, x_l, w_out, P, y_window, u_window, u_f_prev,
-    lam, k_p, k_d, h, px, em1, bits, diverged_at, out,
-):
+@njit(cache=True, inline="always")
+def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out):
     """Advance one seed's controller through step ``k`` (block-local index ``kk``).
 
-    Every array argument is this seed's own (``W_rT`` is ``(r, r)``, ``out`` is
-    ``(N_SIGNALS, n_block)``, ``u_f_prev`` and ``diverged_at`` are length-1
-    views that carry state).  ``y`` is the plant output ``y_k``; ``y_ref`` holds
-    the block's references from ``y^d_{k0}`` with ``delta`` samples of look-ahead.
+    ``fixed``, ``learned``, ``hist`` and ``scratch`` hold this seed's own views
+    (``fixed.W_rT`` is ``(r, r)``, ``fixed.k_p`` a float,
+    ``hist.u_f_prev`` and ``hist.diverged_at`` length-1 views that carry state);
+    ``out`` is ``(N_SIGNALS, n_block)``.  ``y`` is the plant output ``y_k``; ``y_ref``
+    holds the block's references from ``y^d_{k0}`` with ``delta`` samples of look-ahead.
     Returns ``ū_k`` (NaN once the seed has diverged).
     """
     nan = np.nan
+    diverged_at, y_window, u_window, u_f_prev = hist.diverged_at, hist.y_window, hist.u_window, hist.u_f_prev
     if diverged_at[0] >= 0:
         for s in range(N_SIGNALS):
             out[s, kk] = nan
@@ -91,15 +88,15 @@ def controller_step(
     # RLS update on the ESN-L: pairs x^L_k with u_bar_{k-delta}
     s_rls = 0.0
     if uses_esn:
-        _, s_rls = rls_update(w_out, P, x_l, u_window[0], lam, px)
+        _, s_rls = rls_update(learned.w_out, learned.P, hist.x_l, u_window[0], fixed.forgetting_factor, scratch.px)
 
     # feedforward (ESN-C readout with the updated w_k) and feedback (P-D law)
     u_f = 0.0
     if law == LAW_ESN_FB or law == LAW_FEEDFORWARD:
-        u_f = readout(w_out, x_c)
+        u_f = readout(learned.w_out, hist.x_c)
     u_b = 0.0
     if law == LAW_ESN_FB or law == LAW_FEEDBACK:
-        u_b = pd_law(k_p, k_d, y_ref[kk], y_meas, y_meas_prev)
+        u_b = pd_law(fixed.k_p, fixed.k_d, y_ref[kk], y_meas, y_meas_prev)
     given = u_given[kk] if law == LAW_OPEN_LOOP else 0.0
     u = control_law(law, u_window[delta - 1], u_f, u_f_prev[0], u_b, given)
     u_bar = saturation(u)
@@ -118,8 +115,9 @@ def controller_step(
     # reservoir updates for step k+1
     if uses_esn:
         if law != LAW_OPEN_LOOP:
-            reservoir_update(x_c, W_rT, W_inT, y_ref[kk + 1 : kk + 1 + delta], leak, h, em1, bits)
-        reservoir_update(x_l, W_rT, W_inT, y_window, leak, h, em1, bits)
+            reservoir_update(hist.x_c, fixed.W_rT, fixed.W_inT, y_ref[kk + 1 : kk + 1 + delta], leak,
+                             scratch.h, scratch.em1, scratch.bits)
+        reservoir_update(hist.x_l, fixed.W_rT, fixed.W_inT, y_window, leak, scratch.h, scratch.em1, scratch.bits)
 
     out[0, kk] = y
     out[1, kk] = y_meas
@@ -131,39 +129,33 @@ def controller_step(
 
 
 @njit(cache=True, inline="always")
-def _seed_step(i, k, kk, law, leak, y, y_ref, noise, u_given,
-               W_rT, W_inT, x_c, x_l, w_out, P, y_window, u_window, u_f_prev,
-               forgetting_factor, k_p, k_d, scratch_h, scratch_px, scratch_em1, scratch_bits, diverged_at, out):
-    """:func:`controller_step` on seed ``i`` of batch arrays."""
+def _seed_step(i, k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out):
+    """:func:`controller_step` on seed ``i`` of the batch groups (its views, in the same group classes).
+
+    Inlined, as :func:`controller_step` is, so the compiler sees each seed's arrays directly
+    (called through a function boundary with the groups, the fused kernel took 1.7-2.1 instead of
+    1.1-1.4 µs per seed-step on the 2-core machine).
+    """
     return controller_step(
         k, kk, law, leak, y, y_ref, noise[i], u_given[i],
-        W_rT[i], W_inT[i], x_c[i], x_l[i], w_out[i], P[i], y_window[i], u_window[i], u_f_prev[i : i + 1],
-        forgetting_factor[i], k_p[i], k_d[i], scratch_h[i], scratch_px[i], scratch_em1[i], scratch_bits[i],
-        diverged_at[i : i + 1], out[i],
-    )
+        Fixed(fixed.W_rT[i], fixed.W_inT[i], fixed.forgetting_factor[i], fixed.k_p[i], fixed.k_d[i]),
+        Learned(learned.w_out[i], learned.P[i]),
+        Histories(hist.x_c[i], hist.x_l[i], hist.y_window[i], hist.u_window[i], hist.u_f_prev[i : i + 1],
+                  hist.diverged_at[i : i + 1]),
+        Scratch(scratch.h[i], scratch.px[i], scratch.em1[i], scratch.bits[i]),
+        out[i])
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def controller_step_batch(
-    k, kk, law, leak, y, y_ref, noise, u_given,
-    W_rT, W_inT, x_c, x_l, w_out, P, y_window, u_window, u_f_prev,
-    forgetting_factor, k_p, k_d, scratch_h, scratch_px, scratch_em1, scratch_bits, diverged_at, out, u_bar,
-):
+def controller_step_batch(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out, u_bar):
     """One step ``k`` of every seed's controller; writes ``ū_k`` into ``u_bar`` (shape ``(n,)``)."""
     for i in prange(y.shape[0]):
-        u_bar[i] = _seed_step(
-            i, k, kk, law, leak, y[i], y_ref, noise, u_given,
-            W_rT, W_inT, x_c, x_l, w_out, P, y_window, u_window, u_f_prev,
-            forgetting_factor, k_p, k_d, scratch_h, scratch_px, scratch_em1, scratch_bits, diverged_at, out,
-        )
+        u_bar[i] = _seed_step(i, k, kk, law, leak, y[i], y_ref, noise, u_given, fixed, learned, hist, scratch, out)
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def fused_block(
-    k0, n_block, law, leak, y, y_prev, coeffs_before, coeffs_after, switch_step, y_ref, noise, u_given,
-    W_rT, W_inT, x_c, x_l, w_out, P, y_window, u_window, u_f_prev,
-    forgetting_factor, k_p, k_d, scratch_h, scratch_px, scratch_em1, scratch_bits, diverged_at, out,
-):
+def fused_block(k0, n_block, law, leak, y, y_prev, coeffs_before, coeffs_after, switch_step, y_ref, noise, u_given,
+                fixed, learned, hist, scratch, out):
     """``n_block`` closed-loop steps from ``k0`` with the built-in nonlinear plant, seeds in parallel.
 
     ``y`` and ``y_prev`` (shape ``(n,)``) hold the plant state ``y_k, y_{k-1}``
@@ -173,12 +165,8 @@ def fused_block(
     for i in prange(y.shape[0]):
         for kk in range(n_block):
             k = k0 + kk
-            u_bar = _seed_step(
-                i, k, kk, law, leak, y[i], y_ref, noise, u_given,
-                W_rT, W_inT, x_c, x_l, w_out, P, y_window, u_window, u_f_prev,
-                forgetting_factor, k_p, k_d, scratch_h, scratch_px, scratch_em1, scratch_bits, diverged_at, out,
-            )
-            if diverged_at[i] >= 0:
+            u_bar = _seed_step(i, k, kk, law, leak, y[i], y_ref, noise, u_given, fixed, learned, hist, scratch, out)
+            if hist.diverged_at[i] >= 0:
                 for rest in range(kk + 1, n_block):
                     for s in range(N_SIGNALS):
                         out[i, s, rest] = np.nan
@@ -190,10 +178,11 @@ def fused_block(
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def washout(x, W_rT, W_inT, leak, steps, scratch_h, scratch_em1, scratch_bits):
-    """Run the reservoir update with zero input ``steps`` times (section 3.1), in place."""
-    delta = W_inT.shape[1]
+def washout(x, fixed, leak, steps, scratch):
+    """Run the reservoir update with zero input ``steps`` times (section 3.1) on ``x`` (n, r), in place."""
+    delta = fixed.W_inT.shape[1]
     for i in prange(x.shape[0]):
         zeros = np.zeros(delta)
         for _ in range(steps):
-            reservoir_update(x[i], W_rT[i], W_inT[i], zeros, leak, scratch_h[i], scratch_em1[i], scratch_bits[i])
+            reservoir_update(x[i], fixed.W_rT[i], fixed.W_inT[i], zeros, leak, scratch.h[i], scratch.em1[i],
+                             scratch.bits[i])

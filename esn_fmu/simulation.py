@@ -83,7 +83,7 @@ class FusedLoop:
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
         _timed_first_call(fused_block, lambda: fused_block(
             k0, n, law, leak, self._y, self._y_prev, self._before, self._after, self._switch,
-            y_ref, noise, u_given, *state.args(), out))
+            y_ref, noise, u_given, *state.groups(), out))
 
     def close(self) -> None:
         pass
@@ -122,13 +122,13 @@ class StepperLoop:
 
     def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
-        args = state.args()
+        groups = state.groups()
         record = {name: np.zeros((len(self._seeds), n), dtype=dtype) for name, dtype in self.record_schema.items()}
         self.recorded = record
         for kk in range(n):
             for name, values in (self.plant.recorded().items() if record else ()):
                 record[name][:, kk] = values  # at t_k, like y_k
-            step_args = (k0 + kk, kk, law, leak, self._y, y_ref, noise, u_given, *args, out, self._u_bar)
+            step_args = (k0 + kk, kk, law, leak, self._y, y_ref, noise, u_given, *groups, out, self._u_bar)
             if kk == 0:  # the first step of a block may be the kernel's first use: time its compilation
                 _timed_first_call(controller_step_batch, lambda: controller_step_batch(*step_args))
             else:

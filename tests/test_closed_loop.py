@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from esn_fmu.controller import ControllerState
+from esn_fmu.state import ControllerState, Fixed, Histories, Learned, Scratch
 from esn_fmu.equations import LAW_ESN_FB, LAW_FEEDBACK, LAW_FEEDFORWARD
 from esn_fmu.kernel import SIGNALS, controller_step_batch
 
@@ -25,12 +25,13 @@ Y_REF = np.array([1.0, 1.1, 1.2])  # y^d_k and the look-ahead y^d_{k+1}, y^d_{k+
 def tiny_state() -> ControllerState:
     one = lambda v: np.array([v], dtype=float)  # noqa: E731
     return ControllerState(
-        W_rT=W_R.T.copy()[None], W_inT=W_IN.T.copy()[None], x_c=X_C.copy()[None], x_l=X_L.copy()[None],
-        w_out=W_OUT.copy()[None], P=(np.eye(2) / 2.0)[None], y_window=np.array([Y_WINDOW]),
-        u_window=np.array([U_WINDOW]), u_f_prev=one(U_F_PREV), forgetting_factor=one(LAM), k_p=one(KP),
-        k_d=one(KD), scratch_h=np.zeros((1, 2)), scratch_px=np.zeros((1, 2)), scratch_em1=np.zeros((1, 2)),
-        scratch_bits=np.zeros((1, 2), dtype=np.int64),
-        diverged_at=np.array([-1], dtype=np.int64), x_washed=X_C.copy()[None],
+        fixed=Fixed(W_rT=W_R.T.copy()[None], W_inT=W_IN.T.copy()[None], forgetting_factor=one(LAM), k_p=one(KP),
+                    k_d=one(KD)),
+        learned=Learned(w_out=W_OUT.copy()[None], P=(np.eye(2) / 2.0)[None]),
+        histories=Histories(x_c=X_C.copy()[None], x_l=X_L.copy()[None], y_window=np.array([Y_WINDOW]),
+                            u_window=np.array([U_WINDOW]), u_f_prev=one(U_F_PREV),
+                            diverged_at=np.array([-1], dtype=np.int64)),
+        scratch=Scratch.zeros(1, 2), x_washed=X_C.copy()[None],
     )
 
 
@@ -60,18 +61,18 @@ def test_one_closed_loop_step_matches_the_hand_calculation(method, law):
     out = np.empty((1, len(SIGNALS), 1))
     u_bar = np.empty(1)
     controller_step_batch(7, 0, law, GAMMA, np.array([Y]), Y_REF, np.array([[NOISE]]), np.empty((1, 0)),
-                          *state.args(), out, u_bar)
+                          *state.groups(), out, u_bar)
     expected = by_hand(method)
     for j, name in enumerate(SIGNALS):
         assert out[0, j, 0] == pytest.approx(expected[name], abs=1e-14), name
     assert u_bar[0] == pytest.approx(expected["u_bar"], abs=1e-14)
-    assert state.w_out[0] == pytest.approx(expected["w"], abs=1e-14)
-    assert state.P[0] == pytest.approx(expected["P"], abs=1e-14)
-    assert state.x_c[0] == pytest.approx(expected["x_c"], abs=1e-14)
-    assert state.x_l[0] == pytest.approx(expected["x_l"], abs=1e-14)
+    assert state.learned.w_out[0] == pytest.approx(expected["w"], abs=1e-14)
+    assert state.learned.P[0] == pytest.approx(expected["P"], abs=1e-14)
+    assert state.histories.x_c[0] == pytest.approx(expected["x_c"], abs=1e-14)
+    assert state.histories.x_l[0] == pytest.approx(expected["x_l"], abs=1e-14)
     # the histories shift: the newest measurement and applied input enter the windows
-    assert state.y_window[0] == pytest.approx([Y_WINDOW[1], Y + NOISE])
-    assert state.u_window[0] == pytest.approx([U_WINDOW[1], expected["u_bar"]])
+    assert state.histories.y_window[0] == pytest.approx([Y_WINDOW[1], Y + NOISE])
+    assert state.histories.u_window[0] == pytest.approx([U_WINDOW[1], expected["u_bar"]])
 
 
 def test_a_non_finite_measurement_marks_the_seed_diverged_and_freezes_it():
@@ -79,13 +80,13 @@ def test_a_non_finite_measurement_marks_the_seed_diverged_and_freezes_it():
     out = np.empty((1, len(SIGNALS), 1))
     u_bar = np.empty(1)
     controller_step_batch(42, 0, LAW_ESN_FB, GAMMA, np.array([np.inf]), Y_REF, np.array([[0.0]]),
-                          np.empty((1, 0)), *state.args(), out, u_bar)
+                          np.empty((1, 0)), *state.groups(), out, u_bar)
     assert state.diverged_at[0] == 42
     assert np.isnan(out).all() and np.isnan(u_bar).all()
-    frozen = state.w_out.copy(), state.P.copy(), state.x_c.copy(), state.x_l.copy()
+    frozen = state.learned.w_out.copy(), state.learned.P.copy(), state.histories.x_c.copy(), state.histories.x_l.copy()
     controller_step_batch(43, 0, LAW_ESN_FB, GAMMA, np.array([1.0]), Y_REF, np.array([[0.0]]),
-                          np.empty((1, 0)), *state.args(), out, u_bar)
+                          np.empty((1, 0)), *state.groups(), out, u_bar)
     assert state.diverged_at[0] == 42
     assert np.isnan(out).all()
-    for before, after in zip(frozen, (state.w_out, state.P, state.x_c, state.x_l)):
+    for before, after in zip(frozen, (state.learned.w_out, state.learned.P, state.histories.x_c, state.histories.x_l)):
         assert np.array_equal(before, after)

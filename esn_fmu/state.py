@@ -1,0 +1,109 @@
+"""The controller's per-seed state, grouped by what it is (batch axis first in every array).
+
+Four groups travel together through the compiled kernels (:mod:`esn_fmu.kernel`), each a
+named tuple of arrays so the kernels take a few named groups, not a long row of arrays:
+
+* :class:`Fixed`: drawn once per seed and never trained: the reservoir ``W_r`` and the
+  input layer ``W_in`` (both transposed, see :mod:`esn_fmu.equations`), and the drawn
+  hyperparameters the step uses (``lambda``, ``K_P``, ``K_D``);
+* :class:`Learned`: what the RLS learns: the readout ``w_out`` and the inverse-correlation
+  estimate ``P``;
+* :class:`Histories`: what the loop carries from one step to the next: both reservoir
+  states, the windows of past measurements and applied inputs, the previous feedforward
+  output, and the step at which the seed diverged (``-1`` while finite);
+* :class:`Scratch`: working space of the step, never read before it is written.
+
+Inside the kernels the same classes hold one seed's views (``Fixed.W_rT`` is then
+``(r, r)`` and ``Fixed.k_p`` a float), built by ``esn_fmu.kernel._seed_step``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["Fixed", "Learned", "Histories", "Scratch", "ControllerState"]
+
+
+class Fixed(NamedTuple):
+    """Per seed, never trained: ``W_rT`` (n, r, r), ``W_inT`` (n, delta, r), ``forgetting_factor``,
+    ``k_p``, ``k_d`` (n,)."""
+
+    W_rT: np.ndarray
+    W_inT: np.ndarray
+    forgetting_factor: np.ndarray
+    k_p: np.ndarray
+    k_d: np.ndarray
+
+
+class Learned(NamedTuple):
+    """Trained by the RLS, in place: the readout ``w_out`` (n, r) and ``P`` (n, r, r)."""
+
+    w_out: np.ndarray
+    P: np.ndarray
+
+
+class Histories(NamedTuple):
+    """Carried from step to step: ``x_c``, ``x_l`` (n, r); ``y_window``, ``u_window`` (n, delta) holding
+    ``[ỹ_{k-delta} .. ỹ_{k-1}]`` and ``[ū_{k-delta} .. ū_{k-1}]`` before step ``k``; ``u_f_prev`` (n,);
+    ``diverged_at`` (n,) int64, -1 while the seed is finite."""
+
+    x_c: np.ndarray
+    x_l: np.ndarray
+    y_window: np.ndarray
+    u_window: np.ndarray
+    u_f_prev: np.ndarray
+    diverged_at: np.ndarray
+
+
+class Scratch(NamedTuple):
+    """Working space, each (n, r): ``h`` (reservoir pre-activations), ``px`` (``P x``), ``em1`` and
+    ``bits`` (int64) for :func:`esn_fmu.equations.tanh_inplace`."""
+
+    h: np.ndarray
+    px: np.ndarray
+    em1: np.ndarray
+    bits: np.ndarray
+
+    @classmethod
+    def zeros(cls, n: int, r: int) -> "Scratch":
+        return cls(np.zeros((n, r)), np.zeros((n, r)), np.zeros((n, r)), np.zeros((n, r), dtype=np.int64))
+
+
+@dataclass(slots=True)
+class ControllerState:
+    """Every seed's controller: the four groups the kernels take, and the washed-out reservoir state
+    ``x_washed`` (n, r) the loop restarts from."""
+
+    fixed: Fixed
+    learned: Learned
+    histories: Histories
+    scratch: Scratch
+    x_washed: np.ndarray
+
+    def groups(self) -> tuple[Fixed, Learned, Histories, Scratch]:
+        """The groups in the kernels' argument order."""
+        return self.fixed, self.learned, self.histories, self.scratch
+
+    @property
+    def n_seeds(self) -> int:
+        return self.x_washed.shape[0]
+
+    @property
+    def diverged_at(self) -> np.ndarray:
+        """The step each seed diverged at, -1 while finite (shape ``(n_seeds,)``)."""
+        return self.histories.diverged_at
+
+    def restart_loop(self) -> None:
+        """Back to the washed-out reservoirs and empty signal histories; keep ``w_out`` and ``P``.
+
+        Used between TESN's prior phase and its closed loop.
+        """
+        h = self.histories
+        h.x_c[:] = self.x_washed
+        h.x_l[:] = self.x_washed
+        h.y_window[:] = 0.0
+        h.u_window[:] = 0.0
+        h.u_f_prev[:] = 0.0
