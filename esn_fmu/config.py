@@ -26,7 +26,7 @@ from .fmu.plant import FmuPlantConfig
 
 from .errors import ConfigError
 from .plants import builtin_plant_spec, plant_errors
-from .hyper import HYPER_NAMES, Hyper, LogUniform, OneMinusLogUniform, Uniform, hyper_bounds, hyper_to_json, parse_hyper
+from .hyper import HYPER_NAMES, HYPER_RANGES, Hyper, LogUniform, OneMinusLogUniform, Uniform, hyper_bounds, hyper_to_json, parse_hyper
 from .references import TRACKING, Reference, reference_from_dict
 
 __all__ = ["Method", "PriorConfig", "ControllerConfig", "RunConfig"]
@@ -107,12 +107,7 @@ class ControllerConfig:
         _require(_finite(self.input_scaling) and self.input_scaling >= 0, "input_scaling", self.input_scaling, ">= 0")
         _require(_finite(self.readout_init_scale) and self.readout_init_scale >= 0, "readout_init_scale", self.readout_init_scale, ">= 0")
         _require(_finite(self.noise_std) and self.noise_std >= 0, "noise_std", self.noise_std, ">= 0")
-        for name, check, allowed in (
-            ("alpha", lambda lo, hi: lo > 0, "> 0"),
-            ("forgetting_factor", lambda lo, hi: lo > 0 and hi <= 1, "in (0, 1]"),
-            ("k_p", lambda lo, hi: lo >= 0, ">= 0"),
-            ("k_d", lambda lo, hi: lo >= 0, ">= 0"),
-        ):
+        for name, (allowed, check) in HYPER_RANGES.items():
             value = getattr(self, name)
             if isinstance(value, (str, int)) and not isinstance(value, bool):
                 value = parse_hyper(value, name=name)

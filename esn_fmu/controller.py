@@ -28,10 +28,10 @@ from .state import ControllerState, Fixed, Histories, Learned, Scratch
 __all__ = ["ControllerState", "HyperDraws", "init_controller"]
 
 
-
 @dataclass(frozen=True, slots=True)
 class HyperDraws:
-    """Per-seed hyperparameter values, each of shape ``(n_seeds,)``."""
+    """Per-seed hyperparameter values, each of shape ``(n_seeds,)``; the fields are
+    :data:`~esn_fmu.hyper.HYPER_NAMES`, in their order (a test checks it)."""
 
     alpha: np.ndarray
     forgetting_factor: np.ndarray

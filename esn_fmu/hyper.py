@@ -21,13 +21,14 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from typing import Union
+from typing import Callable, Union
 
 import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["Uniform", "LogUniform", "OneMinusLogUniform", "Hyper", "parse_hyper", "draw_hyper", "hyper_bounds"]
+__all__ = ["Uniform", "LogUniform", "OneMinusLogUniform", "Hyper", "parse_hyper", "draw_hyper", "hyper_bounds",
+           "HYPER_NAMES", "HYPER_RANGES"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,8 +93,17 @@ class OneMinusLogUniform:
         return f"1-10**U({self.low!r},{self.high!r})"
 
 
-HYPER_NAMES = ("alpha", "forgetting_factor", "k_p", "k_d")
-"""The hyperparameters that may be drawn per seed (the paper's random RLS and random P-D tests)."""
+HYPER_RANGES: dict[str, tuple[str, "Callable[[float, float], bool]"]] = {
+    "alpha": ("> 0", lambda lo, hi: lo > 0),
+    "forgetting_factor": ("in (0, 1]", lambda lo, hi: lo > 0 and hi <= 1),
+    "k_p": (">= 0", lambda lo, hi: lo >= 0),
+    "k_d": (">= 0", lambda lo, hi: lo >= 0),
+}
+"""The hyperparameters that may be drawn per seed (the paper's random RLS and random P-D tests),
+each with the range its values (every value a distribution can draw) must lie in."""
+
+HYPER_NAMES = tuple(HYPER_RANGES)
+"""Their names, in the order of each seed's hyperparameter draws (and of the seed table's columns)."""
 
 Distribution = Union[Uniform, LogUniform, OneMinusLogUniform]
 Hyper = Union[float, Distribution]

@@ -32,6 +32,7 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from .errors import ConfigError, DataError, OutputError
+from .hyper import HYPER_NAMES
 
 __all__ = [
     "LOG_COLUMNS",
@@ -55,15 +56,10 @@ _FLOAT_COLUMNS = LOG_COLUMNS[2:]
 LOG_SCHEMA = pa.schema(
     [pa.field("seed", pa.int64()), pa.field("k", pa.int64())] + [pa.field(c, pa.float64()) for c in _FLOAT_COLUMNS]
 )
-SEED_SCHEMA = pa.schema([
-    pa.field("seed", pa.int64()),
-    pa.field("alpha", pa.float64()),
-    pa.field("forgetting_factor", pa.float64()),
-    pa.field("k_p", pa.float64()),
-    pa.field("k_d", pa.float64()),
-    pa.field("diverged_at", pa.int64()),
-    pa.field("events", pa.int64()),
-])
+SEED_SCHEMA = pa.schema(
+    [pa.field("seed", pa.int64())] + [pa.field(name, pa.float64()) for name in HYPER_NAMES]
+    + [pa.field("diverged_at", pa.int64()), pa.field("events", pa.int64())]
+)
 _LOG_WRITER_OPTIONS: dict[str, Any] = {
     "compression": "zstd",
     "write_page_checksum": True,  # readers verify them: a flipped byte is an error, not a wrong value

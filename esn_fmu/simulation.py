@@ -30,6 +30,7 @@ from .config import Method, RunConfig
 from .controller import ControllerState, HyperDraws, init_controller
 from .equations import LAW_ESN_FB, LAW_FEEDBACK, LAW_FEEDFORWARD, LAW_OPEN_LOOP
 from .errors import ConfigError, EsnFmuError
+from .hyper import HYPER_NAMES
 from .kernel import N_SIGNALS, SIGNALS, controller_step_batch, fused_block
 from .plants import Plant, open_plant
 from .randomness import stream, validate_seeds
@@ -308,15 +309,8 @@ class Simulation:
         plant = self.loop.plant if isinstance(self.loop, StepperLoop) else None
         extra = plant.seed_columns() if hasattr(plant, "seed_columns") else {}
         events = pd.array(extra["events"] if "events" in extra else [pd.NA] * self.n_seeds, dtype="Int64")
-        return pd.DataFrame({
-            "seed": self.seeds,
-            "alpha": h.alpha,
-            "forgetting_factor": h.forgetting_factor,
-            "k_p": h.k_p,
-            "k_d": h.k_d,
-            "diverged_at": diverged,
-            "events": events,
-        })
+        return pd.DataFrame({"seed": self.seeds, **{name: getattr(h, name) for name in HYPER_NAMES},
+                             "diverged_at": diverged, "events": events})
 
 
 @dataclass(frozen=True, slots=True)

@@ -37,3 +37,36 @@ def test_the_core_reads_no_analysis_and_plant_models_reads_nothing_of_ours():
     assert {chain[0] for chain in core_to_analysis} <= {"esn_fmu.cli"}  # the command line sits above both
     for other in ("esn_fmu", "analysis"):
         assert not graph.find_shortest_chains(importer="plant_models", imported=other)
+
+
+def test_the_hyperparameter_names_have_one_owner():
+    """Draws, validation, the seed table and its Parquet schema all follow ``HYPER_NAMES``."""
+    from dataclasses import fields
+
+    from esn_fmu import RunConfig, simulate
+    from esn_fmu.controller import HyperDraws
+    from esn_fmu.hyper import HYPER_NAMES, HYPER_RANGES
+    from esn_fmu.logs import SEED_SCHEMA
+
+    assert tuple(f.name for f in fields(HyperDraws)) == HYPER_NAMES == tuple(HYPER_RANGES)
+    assert tuple(SEED_SCHEMA.names[1:1 + len(HYPER_NAMES)]) == HYPER_NAMES
+    table = simulate(RunConfig(method="fb", steps=10), [0]).seed_table
+    assert tuple(table.columns) == tuple(SEED_SCHEMA.names)
+
+
+def test_the_controller_state_reaches_the_kernels_as_four_named_groups():
+    import inspect
+
+    from esn_fmu import kernel
+    from esn_fmu.controller import init_controller
+    from esn_fmu.config import ControllerConfig
+    from esn_fmu.state import Fixed, Histories, Learned, Scratch
+
+    state, _ = init_controller(ControllerConfig(reservoir_size=5, tap_size=2), [0, 1, 2])
+    assert [type(g) for g in state.groups()] == [Fixed, Learned, Histories, Scratch]
+    for group in state.groups():  # batch axis first in every array
+        assert all(a.shape[0] == 3 for a in group), type(group).__name__
+    for fn in (kernel.controller_step_batch, kernel.fused_block):
+        params = list(inspect.signature(fn.py_func).parameters)
+        assert params[params.index("fixed"):params.index("fixed") + 4] == ["fixed", "learned", "hist", "scratch"]
+        assert len(params) <= 17, fn.__name__
