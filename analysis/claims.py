@@ -30,7 +30,7 @@ import numpy as np
 
 from .distributions import Estimate
 from .loading import SeedStats
-from .metrics import (INITIAL, TRANSIENT, band_width, feedback_share, final_window, overshoot, recovery_steps,
+from .metrics import (INITIAL, band_width, feedback_share, final_window, overshoot, recovery_steps,
                       settling_step, signal_mean, window_mae)
 
 __all__ = ["Claim", "Criterion", "Verdict", "CriterionResult", "PHRASES", "SETTLE", "evaluate_claims",

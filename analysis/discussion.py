@@ -30,10 +30,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from esn_fmu.logs import is_run_directory, read_manifest
+from esn_fmu.logs import read_manifest
 
 from .claims import discussion_source
 from .metrics import CONVERGED_FROM
+from .results import has_runs, run_path
 from .scenarios import DISCUSSION, RUNS
 from .distributions import DISTANCES_1D, SeedSample, bootstrap_distances, bootstrap_distances_2d, plot_input_distribution
 from .training import applied_inputs, input_output_pairs
@@ -43,8 +44,7 @@ __all__ = ["discussion_distances", "draw_discussion_inputs", "ordering_verdicts"
 
 
 def _available(results: Path, task: str, run_ids: "tuple[str, ...] | None" = None) -> bool:
-    d = DISCUSSION[task]
-    return all(is_run_directory(results / "runs" / r) for r in (run_ids or d.run_ids))
+    return has_runs(results, run_ids or DISCUSSION[task].run_ids)
 
 
 def discussion_distances(results: str | Path, *, rng: np.random.Generator, n_boot: int = 200) -> pd.DataFrame:
@@ -55,10 +55,10 @@ def discussion_distances(results: str | Path, *, rng: np.random.Generator, n_boo
         ref_run, priors = d.esnfb, d.priors
         if not _available(results, task, (ref_run, *d.prior_runs)):
             continue
-        steps = int(read_manifest(results / "runs" / ref_run)["config"]["steps"])
-        reference = _pairs(results / "runs" / ref_run, steps=(CONVERGED_FROM, steps))
+        steps = int(read_manifest(run_path(results, ref_run))["config"]["steps"])
+        reference = _pairs(run_path(results, ref_run), steps=(CONVERGED_FROM, steps))
         for label, run_id in priors.items():
-            prior = applied_inputs(results / "runs" / run_id, phases=("prior",))
+            prior = applied_inputs(run_path(results, run_id), phases=("prior",))
             row = {"task": task, "prior": label, "run": run_id, "prior_mean": prior["u_bar"].mean(),
                    "reference_mean": reference["u_bar"].mean(), "reference_std": reference["u_bar"].std()}
             intervals = bootstrap_distances(prior, reference, "u_bar", n_boot=n_boot, rng=rng)
@@ -89,7 +89,7 @@ def draw_discussion_inputs(results: str | Path):
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for ax, (letter, task) in zip(axes, (("(a)", "step"), ("(b)", "tracking"))):
         d = DISCUSSION[task]
-        path = results / "runs" / d.esnfb
+        path = run_path(results, d.esnfb)
         steps = int(read_manifest(path)["config"]["steps"])
         sample = _pairs(path, steps=(CONVERGED_FROM, steps))["u_bar"].to_numpy()
         plot_input_distribution(ax, sample, priors={label: _prior_parameters(run_id)
@@ -122,10 +122,10 @@ def _pairs(path: Path, **kwargs) -> pd.DataFrame:
 def _esn_frames(results: Path, task: str) -> dict[str, pd.DataFrame]:
     """ESN+FB's pairs from ``j = CONVERGED_FROM`` on (the optimal sample), and its and ESN's early pairs."""
     d = DISCUSSION[task]
-    steps = int(read_manifest(results / "runs" / d.esnfb)["config"]["steps"])
-    return {"optimal": _pairs(results / "runs" / d.esnfb, steps=(CONVERGED_FROM, steps)),
-            "esnfb-early": _pairs(results / "runs" / d.esnfb, steps=EARLY),
-            "esn-early": _pairs(results / "runs" / d.esn, steps=EARLY)}
+    steps = int(read_manifest(run_path(results, d.esnfb))["config"]["steps"])
+    return {"optimal": _pairs(run_path(results, d.esnfb), steps=(CONVERGED_FROM, steps)),
+            "esnfb-early": _pairs(run_path(results, d.esnfb), steps=EARLY),
+            "esn-early": _pairs(run_path(results, d.esn), steps=EARLY)}
 
 
 def mechanism_samples(results: str | Path, task: str) -> dict[str, SeedSample]:
@@ -134,7 +134,7 @@ def mechanism_samples(results: str | Path, task: str) -> dict[str, SeedSample]:
     results = Path(results)
     frames = _esn_frames(results, task)
     for label, run_id in DISCUSSION[task].priors.items():
-        frames[f"prior {label}"] = _pairs(results / "runs" / run_id, phase="prior")
+        frames[f"prior {label}"] = _pairs(run_path(results, run_id), phase="prior")
     scale = pd.concat([f[["u_bar", "y_next"]] for f in frames.values()]).std().to_numpy()
     return {name: SeedSample(frame[["u_bar", "y_next"]].to_numpy() / scale, frame["seed"].to_numpy())
             for name, frame in frames.items()}

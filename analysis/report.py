@@ -24,8 +24,7 @@ import pandas as pd
 
 import esn_fmu
 from esn_fmu.errors import OutputError
-from esn_fmu.logs import is_run_directory, prepare_output, read_manifest
-from esn_fmu.runner import run
+from esn_fmu.logs import read_manifest
 from analysis.scenarios import CLAIMS, RUNS, SCENARIOS, runs_for
 
 from .claims import PHRASES, SETTLE, Verdict, evaluate_claims, metric_values, required_metrics
@@ -33,6 +32,7 @@ from .distributions import LEVEL
 from .discussion import (discussion_distances, draw_discussion_inputs, draw_mechanism, mechanism_distances,
                          ordering_verdicts)
 from .figures import draw_scenario
+from .results import check_replaceable, figures_dir, has_runs, run_path, simulate_into
 from .loading import SeedStats, bootstrap_weights, seed_stats
 from .metrics import INITIAL, band_width, feedback_share, final_window, settling_step, window_mae, window_rmse
 
@@ -68,17 +68,10 @@ def reproduce(out: str | Path, *, seeds: int = 1000, only: Sequence[str] | None 
     """
     started = time.perf_counter()
     run_ids = runs_for(only)
-    out = Path(out)
-    if out.exists() and not overwrite and any(out.iterdir()):
-        raise OutputError(f"output directory {str(out)!r} is not empty; pass --overwrite to replace its results")
-    (out / "runs").mkdir(parents=True, exist_ok=True)
+    out = check_replaceable(out, overwrite)
     seed_list = list(range(seeds))
     for run_id in run_ids:
-        config = RUNS[run_id]
-        if on_run is not None:
-            on_run(run_id, seeds * config.steps)
-        path = prepare_output(out / "runs" / run_id, overwrite=True)
-        run(config, seed_list, path, overwrite=True, progress=progress)
+        simulate_into(out, run_id, RUNS[run_id], seed_list, progress=progress, on_run=on_run)
     return build_report(out, only=only, started=started)
 
 
@@ -90,12 +83,12 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
     started = time.perf_counter() if started is None else started
     out = Path(out)
     run_ids = runs_for(only)
-    missing = [r for r in run_ids if not is_run_directory(out / "runs" / r)]
+    missing = [r for r in run_ids if not has_runs(out, [r])]
     if missing:
         raise OutputError(f"{str(out)!r} has no runs {missing}; run 'esn-fmu reproduce' first")
-    for sub in ("stats", "figures"):
-        (out / sub).mkdir(parents=True, exist_ok=True)
-    manifests = {r: read_manifest(out / "runs" / r) for r in run_ids}
+    (out / "stats").mkdir(parents=True, exist_ok=True)
+    figures_dir(out).mkdir(parents=True, exist_ok=True)
+    manifests = {r: read_manifest(run_path(out, r)) for r in run_ids}
     result = Reproduction(out=out, n_seeds=len(next(iter(manifests.values()))["seeds"]))
     result.elapsed = {r: float(m.get("elapsed_s", float("nan"))) for r, m in manifests.items()}
     t = time.perf_counter()
@@ -103,7 +96,7 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
     weights = bootstrap_weights(result.n_seeds, N_BOOT, np.random.default_rng(BOOTSTRAP_SEED))
     values, required = {}, required_metrics(CLAIMS)
     for run_id in run_ids:
-        stats, replicates = seed_stats(out / "runs" / run_id, weights=weights)
+        stats, replicates = seed_stats(run_path(out, run_id), weights=weights)
         stats.to_frame().to_parquet(out / "stats" / f"{run_id}.parquet", index=False)
         result.stats[run_id] = stats
         values.update(metric_values(run_id, stats, required.get(run_id, ()), replicates))
@@ -113,7 +106,7 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
     for name in (list(only) if only else list(SCENARIOS)):
         scenario = SCENARIOS[name]
         fig = draw_scenario(scenario, result.stats)
-        path = out / "figures" / f"{scenario.figure}.png"
+        path = figures_dir(out) / f"{scenario.figure}.png"
         fig.savefig(path, dpi=130)
         plt.close(fig)
         result.figures[name] = path
@@ -124,7 +117,7 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
     if not result.mechanism.empty:
         result.mechanism.to_csv(out / "discussion_mechanism.csv", index=False)
         fig = draw_mechanism(out)
-        fig.savefig(out / "figures" / "fig_discussion_mechanism.png", dpi=130)
+        fig.savefig(figures_dir(out) / "fig_discussion_mechanism.png", dpi=130)
         plt.close(fig)
     result.verdicts = evaluate_claims(values, CLAIMS)
     result.distances = discussion_distances(out, rng=np.random.default_rng(0), n_boot=100)
@@ -132,7 +125,7 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
         result.distances.to_csv(out / "discussion_distances.csv", index=False)
         if set(result.distances["task"]) == {"step", "tracking"}:
             fig = draw_discussion_inputs(out)
-            fig.savefig(out / "figures" / "fig_discussion_inputs.png", dpi=130)
+            fig.savefig(figures_dir(out) / "fig_discussion_inputs.png", dpi=130)
             plt.close(fig)
     result.timings["discussion_s"] = time.perf_counter() - t
     result.timings["simulation_s"] = sum(float(m.get("elapsed_s", 0.0)) for m in manifests.values())
@@ -245,7 +238,7 @@ def write_report(result: Reproduction) -> Path:
         lines += ["", "| task | ordering claimed by the Discussion | holds |", "| --- | --- | --- |"]
         for task, text, holds in ordering_verdicts(result.distances):
             lines.append(f"| {task} | {text} | {'yes' if holds else '**no**'} |")
-        if (result.out / "figures" / "fig_discussion_inputs.png").is_file():
+        if (figures_dir(result.out) / "fig_discussion_inputs.png").is_file():
             lines += ["", "![discussion inputs](figures/fig_discussion_inputs.png)", "",
                       "*ESN+FB's applied inputs on the step (a) and tracking (b) tasks, with the TESN priors "
                       "f_sat(N(m, s)) of the paper overlaid.*"]

@@ -24,13 +24,12 @@ import pandas as pd
 from scipy import stats
 
 from esn_fmu.config import Method, PriorConfig, RunConfig
-from esn_fmu.errors import ConfigError, OutputError
-from esn_fmu.logs import prepare_output
-from esn_fmu.runner import run
+from esn_fmu.errors import ConfigError
 from analysis.scenarios import RUNS, TASK_RUNS
 
 from .distributions import distances_1d
 from .loading import seed_stats
+from .results import check_replaceable, figures_dir, simulate_into
 from .metrics import CONVERGED_FROM, INITIAL, final_window, window_mae
 from .training import applied_inputs
 
@@ -88,9 +87,7 @@ def sweep_priors(out: str | Path, *, task: str = "tracking", seeds: int = 100,
     for mean in means:
         for std in stds:
             PriorConfig(mean=float(mean), std=float(std))
-    out = Path(out)
-    if out.exists() and any(out.iterdir()) and not overwrite:
-        raise OutputError(f"output directory {str(out)!r} is not empty; pass --overwrite to replace it")
+    out = check_replaceable(out, overwrite)
     base = RUNS[TASK_RUNS[task]]
     if steps is not None:
         base = replace(base, steps=steps)
@@ -98,15 +95,10 @@ def sweep_priors(out: str | Path, *, task: str = "tracking", seeds: int = 100,
         raise ConfigError(f"steps={base.steps}: the sweep needs more than {CONVERGED_FROM} steps")
     started = time.perf_counter()
     seed_list = list(range(seeds))
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    (out / "figures").mkdir(exist_ok=True)
+    figures_dir(out).mkdir(parents=True, exist_ok=True)
 
     def simulate(run_id: str, config: RunConfig) -> Path:
-        if on_run is not None:
-            on_run(run_id, seeds * config.steps)
-        path = prepare_output(out / "runs" / run_id, overwrite=True)
-        run(config, seed_list, path, overwrite=True, progress=progress)
-        return path
+        return simulate_into(out, run_id, config, seed_list, progress=progress, on_run=on_run)
 
     ref_path = simulate("reference-esnfb", base)
     reference = applied_inputs(ref_path, steps=(CONVERGED_FROM, base.steps), phases=("closed_loop",))["u_bar"].to_numpy()
@@ -134,7 +126,7 @@ def sweep_priors(out: str | Path, *, task: str = "tracking", seeds: int = 100,
     correlations = pd.DataFrame(corr)
     table.to_parquet(out / "sweep.parquet", index=False)
     correlations.to_csv(out / "correlations.csv", index=False)
-    _figures(table, correlations, out / "figures", task)
+    _figures(table, correlations, figures_dir(out), task)
     _report(table, correlations, out, task, seeds, base.steps, time.perf_counter() - started, reference)
     return SweepResult(table=table, correlations=correlations, out=out)
 

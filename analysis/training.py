@@ -11,14 +11,15 @@ Discussion compares).  For TESN, the prior phase is included with
 from __future__ import annotations
 
 import os
-from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from esn_fmu.logs import is_run_directory, part_files, read_log, read_manifest, read_prior
+from esn_fmu.logs import part_files, read_log, read_manifest, read_prior
+
+from .results import run_ids_in, run_path
 
 __all__ = ["applied_inputs", "training_pairs", "input_output_pairs", "load_runs"]
 
@@ -120,18 +121,17 @@ def load_runs(results: str | os.PathLike[str], *, scenario: str | None = None, m
     """
     from analysis.scenarios import SCENARIOS
 
-    runs_dir = Path(results) / "runs"
-    run_ids = sorted(p.name for p in runs_dir.iterdir() if is_run_directory(p))
+    run_ids = run_ids_in(results)
     if scenario is not None:
         wanted = set(SCENARIOS[scenario].run_ids)
         run_ids = [r for r in run_ids if r in wanted]
     seeds = None if seeds is None else list(seeds)
     frames = []
     for run_id in run_ids:
-        method = read_manifest(runs_dir / run_id)["config"]["method"]
+        method = read_manifest(run_path(results, run_id))["config"]["method"]
         if methods is not None and method not in methods:
             continue
-        frame = read_log(runs_dir / run_id, seeds=seeds, steps=steps, columns=columns)
+        frame = read_log(run_path(results, run_id), seeds=seeds, steps=steps, columns=columns)
         frames.append(frame.assign(run=run_id, method=method))
     if not frames:
         return pd.DataFrame(columns=["run", "method", "seed", "k", *(columns or [])])

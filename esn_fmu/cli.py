@@ -134,12 +134,6 @@ def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
         if args.switch_step is not None:
             plant["switch_step"] = args.switch_step
         data["plant"] = plant
-    if "plant" in data and "before" not in data["plant"]:
-        name = data["plant"].get("name")
-        if name not in builtin_plant_names():
-            raise ConfigError(f"unknown plant {name!r}: choose one of {', '.join(builtin_plant_names())}")
-        if data["plant"].get("switch_step") is not None and name != "switching":
-            raise ConfigError(f"--switch-step applies to the switching plant only, not {name!r}")
     reference = _reference_from_args(args, data.pop("reference", None))
     data["controller"] = controller
     config = RunConfig.from_dict(data)

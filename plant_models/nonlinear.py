@@ -148,14 +148,21 @@ def builtin_plant_names() -> tuple[str, ...]:
     return ("nonlinear1", "nonlinear2", "switching")
 
 
-def builtin_plant_spec(name: str, *, switch_step: int = 2000) -> PlantSpec:
-    """The paper's plants by name: ``nonlinear1``, ``nonlinear2`` or ``switching``."""
+def builtin_plant_spec(name: str, *, switch_step: int | None = None) -> PlantSpec:
+    """The paper's plants by name: ``nonlinear1``, ``nonlinear2`` or ``switching``.
+
+    ``switch_step`` (default 2,000) is the switching plant's step of change; it is an
+    error for the other two, which never switch.
+    """
+    if switch_step is not None and name in ("nonlinear1", "nonlinear2"):
+        _config_error(f"switch_step applies to the switching plant only, not {name!r}")
     if name == "nonlinear1":
         return PlantSpec(name=name, before=NONLINEAR_1)
     if name == "nonlinear2":
         return PlantSpec(name=name, before=NONLINEAR_2)
     if name == "switching":
-        return PlantSpec(name=name, before=NONLINEAR_1, after=NONLINEAR_2, switch_step=switch_step)
+        return PlantSpec(name=name, before=NONLINEAR_1, after=NONLINEAR_2,
+                         switch_step=2000 if switch_step is None else switch_step)
     _config_error(f"unknown plant {name!r}: choose one of {', '.join(builtin_plant_names())}")
     raise AssertionError  # unreachable
 

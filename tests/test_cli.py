@@ -65,6 +65,7 @@ def test_a_reference_from_a_csv_column(run_cli, tmp_path):
         (["--method", "pid"], "unknown method 'pid'"),
         (["--reference", "sawtooth"], "unknown reference 'sawtooth'"),
         (["--plant", "tank"], "unknown plant 'tank'"),
+        (["--plant", "nonlinear2", "--switch-step", "100"], "switch_step applies to the switching plant only"),
         (["--reference", "missing.csv"], "does not exist"),
         (["--seeds", "0"], "seeds=0"),
     ],

@@ -12,7 +12,7 @@ from plant_models import NONLINEAR_1, NONLINEAR_2, builtin_plant_names, nonlinea
 
 @pytest.mark.parametrize("name", builtin_plant_names())
 def test_check_plant_passes_for_every_built_in_plant(name):
-    check_plant(BuiltinPlant(builtin_plant_spec(name, switch_step=5)))
+    check_plant(BuiltinPlant(builtin_plant_spec(name, **({"switch_step": 5} if name == "switching" else {}))))
 
 
 def test_the_switching_plant_is_nonlinear_1_before_the_switch_and_nonlinear_2_from_it():
