@@ -77,4 +77,4 @@ def init_controller(config: ControllerConfig, seeds: np.ndarray) -> tuple[Contro
     P[:, np.arange(r), np.arange(r)] = (1.0 / hyper.alpha)[:, None]
     histories = Histories(x_c=x0.copy(), x_l=x0.copy(), y_window=np.zeros((n, delta)), u_window=np.zeros((n, delta)),
                           u_f_prev=np.zeros(n), diverged_at=np.full(n, -1, dtype=np.int64))
-    return ControllerState(fixed, Learned(w_out, P), histories, scratch, x_washed=x0), hyper
+    return ControllerState(fixed, Learned.start(w_out, P), histories, scratch, x_washed=x0), hyper

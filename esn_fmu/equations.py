@@ -11,6 +11,11 @@ Storage conventions (chosen for contiguous, vectorisable inner loops):
 * ``W_inT`` is the input layer transposed, shape ``(delta, r)``.
 * ``P`` is symmetric, so ``P x = sum_j P[j, :] x_j`` also walks rows; the update
   below keeps it exactly symmetric in floating point.
+* ``P`` is stored with its latest rank-one update pending (see :func:`rls_update`), so
+  each step reads and writes ``P`` once; the two reservoirs of a step share one pass over
+  ``W_r`` (:func:`reservoir_update_pair`).  Both give the same numbers as the plain
+  two-pass forms, which is what makes them worth it: memory traffic, not arithmetic,
+  bounds these loops.
 
 Floating-point contraction (FMA) is allowed only in the vector loops (reservoir, ``P``,
 readouts, ``tanh``).  The scalar laws (sensor, P-D, control law, saturation) are compiled
@@ -30,10 +35,13 @@ __all__ = [
     "LAW_FEEDBACK",
     "LAW_OPEN_LOOP",
     "reservoir_update",
+    "reservoir_update_pair",
     "tanh_inplace",
     "matvec_rows",
+    "matvec_rows_pair",
     "readout",
     "rls_update",
+    "settle_rls",
     "pd_law",
     "control_law",
     "saturation",
@@ -117,6 +125,45 @@ def matvec_rows(A, x, out):
 
 
 @njit(cache=True, fastmath={'contract'})
+def matvec_rows_pair(A, x, y, out_x, out_y):
+    """``out_x = A^T x`` and ``out_y = A^T y`` in one pass over ``A``, each sum in :func:`matvec_rows`' order."""
+    r = x.shape[0]
+    m = A.shape[1]
+    for i in range(m):
+        out_x[i] = 0.0
+        out_y[i] = 0.0
+    j = 0
+    while j + 4 <= r:
+        x0, x1, x2, x3 = x[j], x[j + 1], x[j + 2], x[j + 3]
+        y0, y1, y2, y3 = y[j], y[j + 1], y[j + 2], y[j + 3]
+        for i in range(m):
+            a0, a1, a2, a3 = A[j, i], A[j + 1, i], A[j + 2, i], A[j + 3, i]
+            out_x[i] += (a0 * x0 + a1 * x1) + (a2 * x2 + a3 * x3)
+            out_y[i] += (a0 * y0 + a1 * y1) + (a2 * y2 + a3 * y3)
+        j += 4
+    while j < r:
+        xj, yj = x[j], y[j]
+        for i in range(m):
+            out_x[i] += A[j, i] * xj
+            out_y[i] += A[j, i] * yj
+        j += 1
+
+
+@njit(cache=True, fastmath={'contract'})
+def _leaky_tanh(x, W_inT, v, leak, h, em1, bits):
+    """``x <- (1 - gamma) x + gamma tanh(h + W^in v)``, with ``h = W^r x`` on entry (overwritten)."""
+    r = x.shape[0]
+    for m in range(v.shape[0]):
+        vm = v[m]
+        for i in range(r):
+            h[i] += W_inT[m, i] * vm
+    tanh_inplace(h, em1, bits)
+    keep = 1.0 - leak
+    for i in range(r):
+        x[i] = keep * x[i] + leak * h[i]
+
+
+@njit(cache=True, fastmath={'contract'})
 def reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits):
     """Reservoir update, eqs. (ESN-C update) and (ESN-L update), in place.
 
@@ -131,30 +178,53 @@ def reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits):
     leak : leak rate gamma.
     h, em1 : (r,) float64 scratch space; bits : (r,) int64 scratch space.
     """
-    r = x.shape[0]
     matvec_rows(W_rT, x, h)
-    delta = v.shape[0]
-    for m in range(delta):
-        vm = v[m]
-        for i in range(r):
-            h[i] += W_inT[m, i] * vm
-    tanh_inplace(h, em1, bits)
-    keep = 1.0 - leak
-    for i in range(r):
-        x[i] = keep * x[i] + leak * h[i]
+    _leaky_tanh(x, W_inT, v, leak, h, em1, bits)
+
+
+@njit(cache=True, fastmath={'contract'})
+def reservoir_update_pair(x_c, v_c, x_l, v_l, W_rT, W_inT, leak, h_c, h_l, em1, bits):
+    """Both reservoir updates of a step (ESN-C with ``v_c``, ESN-L with ``v_l``) with one pass over ``W_r``.
+
+    The same numbers as ``reservoir_update(x_c, ..., v_c, ...)`` then ``reservoir_update(x_l, ..., v_l, ...)``
+    (the reservoirs share ``W_r`` and ``W_in``, section 3.1); ``h_c`` and ``h_l`` are (r,) scratch space.
+    """
+    matvec_rows_pair(W_rT, x_c, x_l, h_c, h_l)
+    _leaky_tanh(x_c, W_inT, v_c, leak, h_c, em1, bits)
+    _leaky_tanh(x_l, W_inT, v_l, leak, h_l, em1, bits)
 
 
 @njit(cache=True, fastmath={'contract'})
 def readout(w, x):
-    """ESN output, eq. (ESN output): ``u^f_k = w^out_k x^C_k``."""
-    acc = 0.0
-    for i in range(x.shape[0]):
-        acc += w[i] * x[i]
-    return acc
+    """ESN output, eq. (ESN output): ``u^f_k = w^out_k x^C_k``.
+
+    Summed in four interleaved partial sums, ``((s_0 + s_1) + (s_2 + s_3))`` with ``s_m`` over
+    ``i = m (mod 4)``: four independent chains instead of one, about 3x faster (``benchmarks/``),
+    the same order for every seed and engine.
+    """
+    n = x.shape[0]
+    s0 = s1 = s2 = s3 = 0.0
+    i = 0
+    while i + 4 <= n:
+        s0 += w[i] * x[i]
+        s1 += w[i + 1] * x[i + 1]
+        s2 += w[i + 2] * x[i + 2]
+        s3 += w[i + 3] * x[i + 3]
+        i += 4
+    while i < n:
+        s0 += w[i] * x[i]
+        i += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+@njit(cache=True, fastmath={'contract'}, inline="always")
+def _settled(p, scale, q_row, q_col):
+    """One element of the pending rank-one update: ``P_{k-1} = P_{k-2} / lambda - q q^T``."""
+    return p * scale - q_row * q_col
 
 
 @njit(cache=True, fastmath={'contract'})
-def rls_update(w, P, x, target, lam, Px):
+def rls_update(w, P, q, p_scale, x, target, lam, Px):
     """RLS on the ESN-L (section 2.1), in place; returns ``(e, x^T P_{k-1} x)``.
 
     * ``e_k = w_{k-1} x^L_k - ū_{k-delta}``
@@ -164,33 +234,74 @@ def rls_update(w, P, x, target, lam, Px):
     ``P_k x`` is computed as ``P_{k-1} x / (lambda + x^T P_{k-1} x)``, which is
     the same vector (substitute ``P_k`` and simplify) without a second product.
 
+    Storage: ``P_k = P_{k-1} scale - q q^T`` with ``scale = 1/lambda`` and
+    ``q = P_{k-1} x / sqrt(lambda (lambda + s))`` (exactly symmetric, two operations per
+    element).  That update is left *pending* in ``(q, p_scale)`` and applied at the next
+    call, in the same pass over ``P`` that forms ``P_{k-1} x``: each step then reads and
+    writes ``P`` once instead of reading it twice.  On entry the RLS matrix is
+    ``P * p_scale[0] - q q^T`` (``q = 0``, ``p_scale = 1`` before the first step);
+    :func:`settle_rls` applies the pending update to read it.  A NaN when ``lambda + s <= 0``
+    (``P`` no longer positive definite) marks the seed diverged.
+
     Parameters
     ----------
     w : (r,) readout ``w^out``, overwritten with ``w_k``.
-    P : (r, r) symmetric inverse-correlation estimate, overwritten with ``P_k``.
+    P, q, p_scale : (r, r), (r,), (1,) the stored RLS matrix and its pending update, advanced.
     x : (r,) ESN-L state ``x^L_k``.
     target : ``ū_{k-delta}``.
     lam : forgetting factor lambda.
     Px : (r,) scratch space.
     """
     r = x.shape[0]
+    sc = p_scale[0]
+    # P <- P_{k-1} (the pending update) and Px = P_{k-1} x, four rows at a time as in matvec_rows
+    for i in range(r):
+        Px[i] = 0.0
+    j = 0
+    while j + 4 <= r:
+        x0, x1, x2, x3 = x[j], x[j + 1], x[j + 2], x[j + 3]
+        q0, q1, q2, q3 = q[j], q[j + 1], q[j + 2], q[j + 3]
+        for i in range(r):
+            qi = q[i]
+            p0 = _settled(P[j, i], sc, q0, qi)
+            p1 = _settled(P[j + 1, i], sc, q1, qi)
+            p2 = _settled(P[j + 2, i], sc, q2, qi)
+            p3 = _settled(P[j + 3, i], sc, q3, qi)
+            P[j, i], P[j + 1, i], P[j + 2, i], P[j + 3, i] = p0, p1, p2, p3
+            Px[i] += (p0 * x0 + p1 * x1) + (p2 * x2 + p3 * x3)
+        j += 4
+    while j < r:
+        xj, qj = x[j], q[j]
+        for i in range(r):
+            p = _settled(P[j, i], sc, qj, q[i])
+            P[j, i] = p
+            Px[i] += p * xj
+        j += 1
     e = readout(w, x) - target
-    matvec_rows(P, x, Px)  # P symmetric: sum_j P[j, :] x_j = P x
     s = readout(Px, x)
     gain = 1.0 / (lam + s)
     for i in range(r):
         w[i] -= e * (Px[i] * gain)
-    # P_k = P/lambda - q q^T with q = P x / sqrt(lambda (lambda + s)): exactly symmetric,
-    # two operations per element (NaN if lambda + s <= 0, i.e. P no longer positive definite)
     scale = 1.0 / lam
     root = np.sqrt(gain * scale)
     for i in range(r):
-        Px[i] *= root
-    for i in range(r):
-        qi = Px[i]
-        for j in range(r):
-            P[i, j] = P[i, j] * scale - qi * Px[j]
+        q[i] = Px[i] * root
+    p_scale[0] = scale
     return e, s
+
+
+@njit(cache=True, fastmath={'contract'})
+def settle_rls(P, q, p_scale):
+    """Apply the pending rank-one update of :func:`rls_update` to ``P`` in place (``q <- 0``,
+    ``p_scale <- 1``): ``P`` is then the RLS matrix the next step uses, bit for bit."""
+    r = q.shape[0]
+    sc = p_scale[0]
+    for j in range(r):
+        qj = q[j]
+        for i in range(r):
+            P[j, i] = _settled(P[j, i], sc, qj, q[i])
+    q[:] = 0.0
+    p_scale[0] = 1.0
 
 
 @njit(cache=True)

@@ -43,6 +43,7 @@ from .equations import (
     pd_law,
     readout,
     reservoir_update,
+    reservoir_update_pair,
     rls_update,
     saturation,
     sensor,
@@ -88,7 +89,8 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
     # RLS update on the ESN-L: pairs x^L_k with u_bar_{k-delta}
     s_rls = 0.0
     if uses_esn:
-        _, s_rls = rls_update(learned.w_out, learned.P, hist.x_l, u_window[0], fixed.forgetting_factor, scratch.px)
+        _, s_rls = rls_update(learned.w_out, learned.P, learned.q, learned.p_scale, hist.x_l, u_window[0],
+                              fixed.forgetting_factor, scratch.px)
 
     # feedforward (ESN-C readout with the updated w_k) and feedback (P-D law)
     u_f = 0.0
@@ -112,12 +114,12 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
     u_window[delta - 1] = u_bar
     u_f_prev[0] = u_f
 
-    # reservoir updates for step k+1
-    if uses_esn:
-        if law != LAW_OPEN_LOOP:
-            reservoir_update(hist.x_c, fixed.W_rT, fixed.W_inT, y_ref[kk + 1 : kk + 1 + delta], leak,
-                             scratch.h, scratch.em1, scratch.bits)
+    # reservoir updates for step k+1: ESN-C with [y^d_{k+1} .. y^d_{k+delta}], ESN-L with the measurements
+    if law == LAW_OPEN_LOOP:  # TESN's prior phase drives the ESN-L only
         reservoir_update(hist.x_l, fixed.W_rT, fixed.W_inT, y_window, leak, scratch.h, scratch.em1, scratch.bits)
+    elif uses_esn:
+        reservoir_update_pair(hist.x_c, y_ref[kk + 1 : kk + 1 + delta], hist.x_l, y_window, fixed.W_rT, fixed.W_inT,
+                              leak, scratch.h, scratch.h2, scratch.em1, scratch.bits)
 
     out[0, kk] = y
     out[1, kk] = y_meas
@@ -139,10 +141,10 @@ def _seed_step(i, k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hi
     return controller_step(
         k, kk, law, leak, y, y_ref, noise[i], u_given[i],
         Fixed(fixed.W_rT[i], fixed.W_inT[i], fixed.forgetting_factor[i], fixed.k_p[i], fixed.k_d[i]),
-        Learned(learned.w_out[i], learned.P[i]),
+        Learned(learned.w_out[i], learned.P[i], learned.q[i], learned.p_scale[i : i + 1]),
         Histories(hist.x_c[i], hist.x_l[i], hist.y_window[i], hist.u_window[i], hist.u_f_prev[i : i + 1],
                   hist.diverged_at[i : i + 1]),
-        Scratch(scratch.h[i], scratch.px[i], scratch.em1[i], scratch.bits[i]),
+        Scratch(scratch.h[i], scratch.h2[i], scratch.px[i], scratch.em1[i], scratch.bits[i]),
         out[i])
 
 

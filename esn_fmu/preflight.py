@@ -53,7 +53,7 @@ def estimate_chunk_bytes(config: RunConfig, n_seeds: int, chunk_size: int, block
     ctrl = config.controller
     r, delta = ctrl.reservoir_size, ctrl.tap_size
     seeds = min(chunk_size, n_seeds) if not in_memory else n_seeds
-    state = 8 * (2 * r * r + delta * r + 10 * r + 4 * delta + 8)  # W_r^T, P, W_in^T, vectors, scalars
+    state = 8 * (2 * r * r + delta * r + 12 * r + 4 * delta + 8)  # W_r^T, P, W_in^T, vectors, scalars
     init = 8 * 4 * r * r  # one seed's spectral-radius computation at a time
     steps = config.steps
     blocks = 8 * N_SIGNALS * min(block_steps, steps) * seeds * 4  # the block, its table, the writer's copy

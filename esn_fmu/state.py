@@ -7,7 +7,8 @@ named tuple of arrays so the kernels take a few named groups, not a long row of 
   input layer ``W_in`` (both transposed, see :mod:`esn_fmu.equations`), and the drawn
   hyperparameters the step uses (``lambda``, ``K_P``, ``K_D``);
 * :class:`Learned`: what the RLS learns: the readout ``w_out`` and the inverse-correlation
-  estimate ``P``;
+  estimate ``P`` (stored with its latest rank-one update pending, see
+  :func:`esn_fmu.equations.rls_update`; :meth:`Learned.rls_matrix` gives the matrix itself);
 * :class:`Histories`: what the loop carries from one step to the next: both reservoir
   states, the windows of past measurements and applied inputs, the previous feedforward
   output, and the step at which the seed diverged (``-1`` while finite);
@@ -39,10 +40,28 @@ class Fixed(NamedTuple):
 
 
 class Learned(NamedTuple):
-    """Trained by the RLS, in place: the readout ``w_out`` (n, r) and ``P`` (n, r, r)."""
+    """Trained by the RLS, in place: the readout ``w_out`` (n, r) and the RLS matrix, stored as ``P``
+    (n, r, r) with a pending rank-one update ``P * p_scale - q q^T`` (``q`` (n, r), ``p_scale`` (n,))."""
 
     w_out: np.ndarray
     P: np.ndarray
+    q: np.ndarray
+    p_scale: np.ndarray
+
+    @classmethod
+    def start(cls, w_out: np.ndarray, P: np.ndarray) -> "Learned":
+        """The initial readout and RLS matrix, with nothing pending."""
+        n, r = w_out.shape
+        return cls(w_out, P, np.zeros((n, r)), np.ones(n))
+
+    def rls_matrix(self) -> np.ndarray:
+        """Each seed's RLS matrix ``P_{k-1}`` as the next step uses it, bit for bit (a copy, (n, r, r))."""
+        from .equations import settle_rls
+
+        P, q, p_scale = self.P.copy(), self.q.copy(), self.p_scale.copy()
+        for i in range(P.shape[0]):
+            settle_rls(P[i], q[i], p_scale[i : i + 1])
+        return P
 
 
 class Histories(NamedTuple):
@@ -59,17 +78,18 @@ class Histories(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    """Working space, each (n, r): ``h`` (reservoir pre-activations), ``px`` (``P x``), ``em1`` and
-    ``bits`` (int64) for :func:`esn_fmu.equations.tanh_inplace`."""
+    """Working space, each (n, r): ``h``, ``h2`` (the two reservoirs' pre-activations), ``px``
+    (``P x``), ``em1`` and ``bits`` (int64) for :func:`esn_fmu.equations.tanh_inplace`."""
 
     h: np.ndarray
+    h2: np.ndarray
     px: np.ndarray
     em1: np.ndarray
     bits: np.ndarray
 
     @classmethod
     def zeros(cls, n: int, r: int) -> "Scratch":
-        return cls(np.zeros((n, r)), np.zeros((n, r)), np.zeros((n, r)), np.zeros((n, r), dtype=np.int64))
+        return cls(*(np.zeros((n, r)) for _ in range(4)), np.zeros((n, r), dtype=np.int64))
 
 
 @dataclass(slots=True)

@@ -27,7 +27,7 @@ def tiny_state() -> ControllerState:
     return ControllerState(
         fixed=Fixed(W_rT=W_R.T.copy()[None], W_inT=W_IN.T.copy()[None], forgetting_factor=one(LAM), k_p=one(KP),
                     k_d=one(KD)),
-        learned=Learned(w_out=W_OUT.copy()[None], P=(np.eye(2) / 2.0)[None]),
+        learned=Learned.start(w_out=W_OUT.copy()[None], P=(np.eye(2) / 2.0)[None]),
         histories=Histories(x_c=X_C.copy()[None], x_l=X_L.copy()[None], y_window=np.array([Y_WINDOW]),
                             u_window=np.array([U_WINDOW]), u_f_prev=one(U_F_PREV),
                             diverged_at=np.array([-1], dtype=np.int64)),
@@ -67,7 +67,7 @@ def test_one_closed_loop_step_matches_the_hand_calculation(method, law):
         assert out[0, j, 0] == pytest.approx(expected[name], abs=1e-14), name
     assert u_bar[0] == pytest.approx(expected["u_bar"], abs=1e-14)
     assert state.learned.w_out[0] == pytest.approx(expected["w"], abs=1e-14)
-    assert state.learned.P[0] == pytest.approx(expected["P"], abs=1e-14)
+    assert state.learned.rls_matrix()[0] == pytest.approx(expected["P"], abs=1e-14)
     assert state.histories.x_c[0] == pytest.approx(expected["x_c"], abs=1e-14)
     assert state.histories.x_l[0] == pytest.approx(expected["x_l"], abs=1e-14)
     # the histories shift: the newest measurement and applied input enter the windows

@@ -16,7 +16,9 @@ from esn_fmu.equations import (
     pd_law,
     readout,
     reservoir_update,
+    reservoir_update_pair,
     rls_update,
+    settle_rls,
     saturation,
     sensor,
 )
@@ -37,6 +39,14 @@ def test_reservoir_update_is_the_leaky_tanh_of_section_2_1():
 
 def test_readout_is_the_dot_product_of_w_out_and_the_state():
     assert readout(np.array([0.5, -2.0, 1.0]), np.array([2.0, 0.25, 3.0])) == 1.0 - 0.5 + 3.0
+    # nine terms: partial sums over i = 0, 1, 2, 3 (mod 4), then (s0 + s1) + (s2 + s3)
+    w, x = np.arange(1.0, 10.0), np.full(9, 0.5)
+    assert readout(w, x) == ((0.5 * (1 + 5 + 9) + 0.5 * (2 + 6)) + (0.5 * (3 + 7) + 0.5 * (4 + 8)))
+
+
+def _pending(r: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nothing pending: ``q = 0``, ``p_scale = 1``."""
+    return np.zeros(r), np.ones(1)
 
 
 def test_rls_update_follows_the_papers_error_p_and_w_equations():
@@ -46,11 +56,35 @@ def test_rls_update_follows_the_papers_error_p_and_w_equations():
     # P_k x = [1/6, 1/3];  w_k = w + 0.6 P_k x = [0.2, 0.0]
     w = np.array([0.1, -0.2])
     P = np.eye(2) / 2.0
-    e, s = rls_update(w, P, np.array([1.0, 2.0]), 0.3, 0.5, np.zeros(2))
+    q, p_scale = _pending(2)
+    e, s = rls_update(w, P, q, p_scale, np.array([1.0, 2.0]), 0.3, 0.5, np.zeros(2))
     assert e == pytest.approx(-0.6, abs=1e-15)
     assert s == pytest.approx(2.5, abs=1e-15)
-    assert P == pytest.approx(np.array([[5 / 6, -1 / 3], [-1 / 3, 1 / 3]]), abs=1e-15)
     assert w == pytest.approx([0.2, 0.0], abs=1e-15)
+    assert P == pytest.approx(np.eye(2) / 2.0, abs=0)  # P_k is pending: stored as P_{k-1} / lambda - q q^T
+    assert p_scale[0] == 2.0 and q == pytest.approx(np.array([0.5, 1.0]) / np.sqrt(0.5 * 3.0), abs=1e-15)
+    settle_rls(P, q, p_scale)
+    assert P == pytest.approx(np.array([[5 / 6, -1 / 3], [-1 / 3, 1 / 3]]), abs=1e-15)
+    assert not q.any() and p_scale[0] == 1.0
+
+
+def test_the_pending_rank_one_update_gives_the_papers_rls_step_after_step():
+    """Forty steps of the stored form against the paper's equations written out in numpy."""
+    rng = np.random.default_rng(1)
+    r, lam = 7, 0.97
+    w, P = rng.standard_normal(r) * 0.1, np.eye(r) / 2.0
+    w_ref, P_ref = w.copy(), P.copy()
+    q, p_scale = _pending(r)
+    for _ in range(40):
+        x, target = rng.uniform(-1, 1, r), rng.standard_normal()
+        e_ref = w_ref @ x - target
+        P_ref = P_ref / lam - (P_ref @ np.outer(x, x) @ P_ref) / (lam * (lam + x @ P_ref @ x))
+        w_ref = w_ref - e_ref * (P_ref @ x)
+        e, _ = rls_update(w, P, q, p_scale, x, target, lam, np.zeros(r))
+        assert e == pytest.approx(e_ref, abs=1e-12)
+    np.testing.assert_allclose(w, w_ref, rtol=0, atol=1e-11)
+    settle_rls(P, q, p_scale)
+    np.testing.assert_allclose(P, P_ref, rtol=1e-10, atol=1e-12)
 
 
 def test_rls_keeps_p_exactly_symmetric():
@@ -58,9 +92,26 @@ def test_rls_keeps_p_exactly_symmetric():
     A = rng.standard_normal((6, 6))
     P = A @ A.T + np.eye(6)
     w = rng.standard_normal(6)
+    q, p_scale = _pending(6)
     for _ in range(50):
-        rls_update(w, P, rng.standard_normal(6), rng.standard_normal(), 0.97, np.zeros(6))
+        rls_update(w, P, q, p_scale, rng.standard_normal(6), rng.standard_normal(), 0.97, np.zeros(6))
+        assert np.array_equal(P, P.T)
+    settle_rls(P, q, p_scale)
     assert np.array_equal(P, P.T)
+
+
+def test_both_reservoir_updates_in_one_pass_equal_two_separate_updates_bit_for_bit():
+    rng = np.random.default_rng(2)
+    r, delta = 9, 3  # r not a multiple of 4: the remainder rows too
+    W_rT, W_inT = rng.uniform(-0.3, 0.3, (r, r)), rng.uniform(-1, 1, (delta, r))
+    x_c, x_l, v_c, v_l = rng.uniform(-1, 1, r), rng.uniform(-1, 1, r), rng.uniform(0, 2, delta), rng.uniform(0, 2, delta)
+    scratch = lambda: (np.zeros(r), np.zeros(r), np.zeros(r, dtype=np.int64))  # noqa: E731
+    a_c, a_l = x_c.copy(), x_l.copy()
+    reservoir_update(a_c, W_rT, W_inT, v_c, 0.8, *scratch())
+    reservoir_update(a_l, W_rT, W_inT, v_l, 0.8, *scratch())
+    h_c, em1, bits = scratch()
+    reservoir_update_pair(x_c, v_c, x_l, v_l, W_rT, W_inT, 0.8, h_c, np.zeros(r), em1, bits)
+    assert np.array_equal(x_c, a_c) and np.array_equal(x_l, a_l)
 
 
 def test_pd_law_is_proportional_on_error_and_derivative_on_measurement():
