@@ -16,6 +16,7 @@ and ESN-L start from the same washed-out state.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -45,13 +46,24 @@ def draw_hyperparameters(config: ControllerConfig, seeds: np.ndarray) -> HyperDr
     return HyperDraws(**{name: draw_hyper(getattr(config, name), q[:, j]) for j, name in enumerate(HYPER_NAMES)})
 
 
+@lru_cache(maxsize=1 << 16)
+def _unscaled_radius(seed: int, r: int) -> float:
+    """The spectral radius of seed ``seed``'s unscaled ``r x r`` reservoir draw.
+
+    The draw is a function of ``(seed, r)`` alone, and the eigenvalues are most of a seed's
+    initialisation (0.7 of 0.8 s per 1,000 seeds), so runs of one process that share seeds
+    (the reproduction's 20 runs) compute each once.
+    """
+    W_r = stream(seed, "reservoir").uniform(-0.5, 0.5, size=(r, r))
+    return float(np.max(np.abs(np.linalg.eigvals(W_r))))
+
+
 def draw_reservoir(config: ControllerConfig, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(W_r, W_in, x_0)`` of one seed: the reservoir, the input layer and the pre-washout state."""
     r, delta = config.reservoir_size, config.tap_size
     rng = stream(seed, "reservoir")
     W_r = rng.uniform(-0.5, 0.5, size=(r, r))
-    radius = np.max(np.abs(np.linalg.eigvals(W_r)))
-    W_r = W_r * (config.spectral_radius / radius)
+    W_r = W_r * (config.spectral_radius / _unscaled_radius(seed, r))
     W_in = rng.uniform(-1.0, 1.0, size=(r, delta)) * config.input_scaling
     x0 = rng.uniform(-1.0, 1.0, size=r)
     return W_r, W_in, x0
