@@ -24,6 +24,7 @@ distribution early on.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -115,8 +116,17 @@ PER_SEED = 100
 """Pairs kept per seed and sample (a seeded draw): the distances draw 200 points a replicate, one per seed."""
 
 
-def _pairs(path: Path, **kwargs) -> pd.DataFrame:
-    return input_output_pairs(path, per_seed=PER_SEED, rng=np.random.default_rng(0), **kwargs)
+def _pairs(path: Path, *, steps: tuple[int, int] | None = None, phase: str = "closed_loop") -> pd.DataFrame:
+    """``PER_SEED`` pairs of each seed (a seeded draw, so the same for every caller): read once per run and
+    window while the run's parts are unchanged (the report's distances and figures share them)."""
+    parts = read_manifest(path)["parts"]
+    version = tuple(sorted((chunk, f["sha256"]) for chunk, rec in parts.items() for f in rec.get("files", {}).values()))
+    return _cached_pairs(str(path), version, steps, phase).copy()
+
+
+@lru_cache(maxsize=32)
+def _cached_pairs(path: str, _version: tuple, steps: tuple[int, int] | None, phase: str) -> pd.DataFrame:
+    return input_output_pairs(path, steps=steps, phase=phase, per_seed=PER_SEED, rng=np.random.default_rng(0))
 
 
 def _esn_frames(results: Path, task: str) -> dict[str, pd.DataFrame]:

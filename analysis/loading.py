@@ -137,17 +137,18 @@ def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERI
                 "sums": {n: np.zeros((n_boot, steps)) for n in boot_signals},
                 "squares": {n: np.zeros((n_boot, steps)) for n in boot_signals if n in BOOTSTRAP_BANDS}}
     for cols in iter_row_groups(path):
-        k = cols["k"]
-        finite = np.isfinite(cols["y"]) & np.isfinite(cols["u_bar"]) & np.isfinite(cols["u_f"])
-        kf = k[finite]
-        count += np.bincount(kf, minlength=steps)
-        sub = {name: values[finite] for name, values in cols.items()}
-        for name in signals:
-            v = DERIVED[name](sub)
-            sums[name] += np.bincount(kf, weights=v, minlength=steps)
-            squares[name] += np.bincount(kf, weights=v * v, minlength=steps)
+        seeds_rg, k0, grid = _as_grid(cols)
+        finite = np.isfinite(grid["y"]) & np.isfinite(grid["u_bar"]) & np.isfinite(grid["u_f"])
+        window = slice(k0, k0 + finite.shape[1])
+        count[window] += finite.sum(axis=0)
+        values = {name: DERIVED[name](grid) for name in signals}
+        for name, v in values.items():
+            v = np.where(finite, v, 0.0)  # a diverged seed's steps add nothing
+            values[name] = v
+            sums[name][window] += v.sum(axis=0)
+            squares[name][window] += (v * v).sum(axis=0)
         if boot is not None:
-            _accumulate_replicates(boot, cols, finite, weights, position)
+            _accumulate_replicates(boot, window, finite, values, weights[:, [position[int(s)] for s in seeds_rg]])
     seeds = read_seeds(path)
 
     def make(c: np.ndarray, mean: dict[str, np.ndarray], std: dict[str, np.ndarray]) -> SeedStats:
@@ -164,27 +165,61 @@ def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERI
 
 
 def _moments(count, sums, squares):
+    """Means and standard deviations from the accumulated sums, computed in place (the sums become them)."""
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean = {n: sums[n] / count for n in sums}
-        std = {n: np.sqrt(np.maximum(squares[n] / count - mean[n] ** 2, 0.0)) for n in squares}
+        mean = {}
+        for n, total in sums.items():
+            np.divide(total, count, out=total)
+            mean[n] = total
+        std = {}
+        for n, sq in squares.items():
+            np.divide(sq, count, out=sq)
+            sq -= mean[n] ** 2
+            np.maximum(sq, 0.0, out=sq)
+            std[n] = np.sqrt(sq, out=sq)
     return mean, std
 
 
-def _accumulate_replicates(boot: dict, cols: dict[str, np.ndarray], finite: np.ndarray, weights: np.ndarray,
-                           position: dict[int, int]) -> None:
-    """Add one row group (some seeds x a block of steps) to every replicate's sums: ``W[:, seeds] @ X``."""
-    seeds, rows = np.unique(cols["seed"], return_inverse=True)
-    k = cols["k"]
+def _as_grid(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, int, dict[str, np.ndarray]]:
+    """One row group as ``(seeds, k0, {column: (n_seeds, n_steps) array})``.
+
+    The logs are written seed-major, a block of steps per row group (``esn_fmu.logs.block_table``), so
+    this is a reshape; a row group in any other order is scattered into the grid, cells without a
+    row left NaN (so they count as not finite).
+    """
+    seed, k = cols["seed"], cols["k"]
     k0, n_k = int(k.min()), int(k.max() - k.min() + 1)
-    cell = (rows, k - k0)
-    mask = np.zeros((len(seeds), n_k))
-    mask[cell] = finite
-    w = weights[:, [position[int(s)] for s in seeds]]
-    boot["count"][:, k0:k0 + n_k] += w @ mask
-    sub = {name: np.where(finite, values, 0.0) for name, values in cols.items() if name != "seed"}
-    for name in boot["sums"]:
-        x = np.zeros((len(seeds), n_k))
-        x[cell] = np.where(finite, DERIVED[name](sub), 0.0)
-        boot["sums"][name][:, k0:k0 + n_k] += w @ x
-        if name in boot["squares"]:
-            boot["squares"][name][:, k0:k0 + n_k] += w @ (x * x)
+    n_s = len(seed) // n_k if n_k else 0
+    if n_s * n_k == len(seed) and n_s:
+        s2, k2 = seed.reshape(n_s, n_k), k.reshape(n_s, n_k)
+        if (s2 == s2[:, :1]).all() and (k2 == np.arange(k0, k0 + n_k)).all() and len(np.unique(s2[:, 0])) == n_s:
+            return s2[:, 0], k0, {name: v.reshape(n_s, n_k) for name, v in cols.items() if name not in ("seed", "k")}
+    seeds, rows = np.unique(seed, return_inverse=True)
+    grid = {}
+    for name, v in cols.items():
+        if name not in ("seed", "k"):
+            grid[name] = np.full((len(seeds), n_k), np.nan)
+            grid[name][rows, k - k0] = v
+    return seeds, k0, grid
+
+
+def _accumulate_replicates(boot: dict, window: slice, finite: np.ndarray, values: dict[str, np.ndarray],
+                           w: np.ndarray) -> None:
+    """Add one row group (``finite`` and ``values`` (n_seeds, n_steps), zero where not finite) to every
+    replicate's sums: ``w @ X`` with ``w`` the row group's seeds' columns of the weights, one matrix
+    product for the count and every signal together."""
+    sums, squares = list(boot["sums"]), [n for n in boot["sums"] if n in boot["squares"]]
+    n_s, n_k = finite.shape
+    x = np.empty((n_s, 1 + len(sums) + len(squares), n_k))
+    x[:, 0] = finite
+    for i, name in enumerate(sums, start=1):
+        x[:, i] = values[name]
+    for i, name in enumerate(squares, start=1 + len(sums)):
+        x[:, i] = values[name] ** 2
+    # (n_boot, n_seeds) @ (n_seeds, stacks * n_steps): one product instead of one per signal
+    total = (w @ x.reshape(n_s, -1)).reshape(w.shape[0], x.shape[1], n_k)
+    boot["count"][:, window] += total[:, 0]
+    for i, name in enumerate(sums, start=1):
+        boot["sums"][name][:, window] += total[:, i]
+    for i, name in enumerate(squares, start=1 + len(sums)):
+        boot["squares"][name][:, window] += total[:, i]

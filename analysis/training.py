@@ -93,20 +93,25 @@ def input_output_pairs(path: str | os.PathLike[str], *, steps: tuple[int, int] |
     if per_seed is not None and rng is None:
         raise ValueError("per_seed needs an rng to draw with")
     frames = []
+    # the pairs of j in [lo, hi) need the rows k in [lo, hi]: row groups outside are skipped unread
+    filters = None if steps is None else [("k", ">=", int(steps[0])), ("k", "<=", int(steps[1]))]
     for file in part_files(path, "log" if phase == "closed_loop" else "prior"):
-        table = pq.read_table(file, columns=["seed", "k", "u_bar", "y_meas"])
+        table = pq.read_table(file, columns=["seed", "k", "u_bar", "y_meas"], filters=filters)
         seed, k, u, y = (table.column(c).to_numpy() for c in ("seed", "k", "u_bar", "y_meas"))
         order = np.lexsort((k, seed))
         seed, k, u, y = seed[order], k[order], u[order], y[order]
         keep = (seed[1:] == seed[:-1]) & (k[1:] == k[:-1] + 1) & np.isfinite(u[:-1]) & np.isfinite(y[1:])
-        pairs = pd.DataFrame({"seed": seed[:-1][keep], "j": k[:-1][keep], "u_bar": u[:-1][keep],
-                              "y_next": y[1:][keep]})
         if steps is not None:
-            pairs = pairs[(pairs["j"] >= steps[0]) & (pairs["j"] < steps[1])]
-        if per_seed is not None:
-            rank = pairs.assign(_r=rng.random(len(pairs))).groupby("seed")["_r"].rank(method="first")
-            pairs = pairs[rank.to_numpy() <= per_seed]
-        frames.append(pairs)
+            keep &= (k[:-1] >= steps[0]) & (k[:-1] < steps[1])
+        seed, j, u_bar, y_next = seed[:-1][keep], k[:-1][keep], u[:-1][keep], y[1:][keep]
+        if per_seed is not None:  # each seed's pairs with the per_seed smallest random keys
+            key = rng.random(len(seed))
+            order = np.lexsort((key, seed))
+            starts = np.flatnonzero(np.r_[True, seed[order][1:] != seed[order][:-1]])
+            rank = np.arange(len(order)) - np.repeat(starts, np.diff(np.r_[starts, len(order)]))
+            chosen = np.sort(order[rank < per_seed])
+            seed, j, u_bar, y_next = seed[chosen], j[chosen], u_bar[chosen], y_next[chosen]
+        frames.append(pd.DataFrame({"seed": seed, "j": j, "u_bar": u_bar, "y_next": y_next}))
     if not frames:
         return pd.DataFrame({"seed": [], "j": [], "u_bar": [], "y_next": []})
     return pd.concat(frames, ignore_index=True)

@@ -4,9 +4,10 @@
 
 Each part of ESN+FB's step (``esn_fmu/equations.py``, ``r = 50``, ``delta = 5``) is timed
 inside a compiled loop, one seed's arrays in cache, so the figure is its cost with no
-dispatch overhead: the two reservoir updates (each ``W_r x``, ``W_in v``, ``tanh``,
-leak), ``tanh`` alone, the RLS update (``P x`` and the rank-one update of ``P``), the
-readouts, and the plant.  The whole step is the fused kernel's rate on 256 seeds x
+dispatch overhead: the two reservoir updates (one shared pass over ``W_r`` for both
+states, then ``W_in v``, ``tanh`` and the leak for each), ``tanh`` alone, the RLS update
+(the pending rank-one update of ``P`` applied in the pass that forms ``P x``), ``P x``
+alone, the readouts, and the plant.  The whole step is the fused kernel's rate on 256 seeds x
 4,000 steps (both cores), measured in the same invocation; the parts are one core,
 so their sum is compared with twice the fused per-seed-step time.
 """
@@ -21,15 +22,18 @@ import numpy as np
 from numba import njit
 
 from esn_fmu import RunConfig, simulate
-from esn_fmu.equations import matvec_rows, readout, reservoir_update, rls_update, tanh_inplace
+from esn_fmu.equations import (matvec_rows, matvec_rows_pair, readout, reservoir_update_pair, rls_update,
+                                tanh_inplace)
 from plant_models.nonlinear import NONLINEAR_1, nonlinear_transition
 
 
 @njit(cache=True)
 def _loop_reservoir(n, x, W_rT, W_inT, v, leak, h, em1, bits):
+    x_l, h_l = x[::-1].copy(), h.copy()
     for _ in range(n):
-        reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits)
-        x *= 0.999  # keep the state from settling into a fixed point the CPU could predict
+        reservoir_update_pair(x, v, x_l, v, W_rT, W_inT, leak, h, h_l, em1, bits)
+        x *= 0.999  # keep the states from settling into a fixed point the CPU could predict
+        x_l *= 0.999
 
 
 @njit(cache=True)
@@ -47,10 +51,19 @@ def _loop_matvec(n, A, x, out):
 
 
 @njit(cache=True)
+def _loop_matvec_pair(n, A, x, out):
+    y, out_y = x[::-1].copy(), out.copy()
+    for _ in range(n):
+        matvec_rows_pair(A, x, y, out, out_y)
+        x[0] += 1e-9
+
+
+@njit(cache=True)
 def _loop_rls(n, w, P, x, lam, Px):
     acc = 0.0
+    q, p_scale = np.zeros(x.shape[0]), np.ones(1)
     for i in range(n):
-        rls_update(w, P, x, 0.2 + 1e-6 * i, lam, Px)
+        rls_update(w, P, q, p_scale, x, 0.2 + 1e-6 * i, lam, Px)
         acc += w[0]
     return acc
 
@@ -93,14 +106,14 @@ def main() -> None:
     P, w, Px = np.eye(r), rng.normal(size=r) * 0.01, np.zeros(r)
     n = args.calls
     parts = {
-        "reservoir update (W_r x + W_in v, tanh, leak), x2 per step": 2 * _time(
+        "both reservoir updates (W_r [x_c x_l] + W_in v, tanh, leak)": _time(
             _loop_reservoir, x.copy(), W_rT, W_inT, v, 0.8, h, em1, bits, calls=n),
-        "  of which W_r x (r x r mat-vec), x2": 2 * _time(_loop_matvec, W_rT, x.copy(), h, calls=n),
+        "  of which W_r x_c and W_r x_l in one pass": _time(_loop_matvec_pair, W_rT, x.copy(), h, calls=n),
         "  of which tanh of r values, x2": 2 * _time(_loop_tanh, rng.normal(size=r), em1, bits, calls=n),
-        "RLS update (P x and the rank-one update of P)": _time(_loop_rls, w.copy(), P.copy(), x, 0.999, Px,
-                                                              calls=n),
-        "  of which P x (r x r mat-vec)": _time(_loop_matvec, P, x.copy(), Px, calls=n),
-        "readouts w x, x2": 2 * _time(_loop_readout, w, x.copy(), calls=n),
+        "RLS update (pending rank-one update of P with P x, one pass)": _time(
+            _loop_rls, w.copy(), P.copy(), x, 0.999, Px, calls=n),
+        "  a plain P x (r x r mat-vec), for comparison": _time(_loop_matvec, P, x.copy(), Px, calls=n),
+        "readouts w x, x3 (u^f, e and x^T P x)": 3 * _time(_loop_readout, w, x.copy(), calls=n),
         "plant (Nonlinear 1)": _time(_loop_plant, np.asarray(NONLINEAR_1.as_array()), calls=n),
     }
     total = sum(t for name, t in parts.items() if not name.startswith("  "))
