@@ -27,7 +27,7 @@ import pyarrow.parquet as pq
 
 from esn_fmu.logs import part_files, read_manifest, read_seeds
 
-__all__ = ["SeedStats", "seed_stats", "iter_row_groups", "DERIVED", "bootstrap_weights", "BOOTSTRAP_SIGNALS",
+__all__ = ["SeedStats", "seed_stats", "iter_row_groups", "as_grid", "DERIVED", "bootstrap_weights", "BOOTSTRAP_SIGNALS",
            "BOOTSTRAP_BANDS"]
 
 _BASE = ("seed", "k", "y_ref", "y", "u_bar", "u_f", "u_b")
@@ -47,11 +47,21 @@ DERIVED: dict[str, Callable[[dict[str, np.ndarray]], np.ndarray]] = {
 """How each derived signal is computed from the logged columns."""
 
 
-def iter_row_groups(path: str | os.PathLike[str], columns: Sequence[str] = _BASE) -> Iterator[dict[str, np.ndarray]]:
-    """Yield the log's row groups (one chunk of seeds x one block of steps) as numpy columns."""
-    for file in part_files(path, "log"):
+def iter_row_groups(path: str | os.PathLike[str], columns: Sequence[str] = _BASE, *, kind: str = "log",
+                    steps: tuple[int, int] | None = None) -> Iterator[dict[str, np.ndarray]]:
+    """Yield a run's row groups (one chunk of seeds x one block of steps) as numpy columns, one at a time.
+
+    ``kind`` is ``"log"`` (the closed loop) or ``"prior"`` (TESN's prior phase); with ``steps = (lo, hi)``
+    row groups whose ``k`` lie wholly outside ``[lo, hi]`` are skipped unread (their statistics say so).
+    """
+    for file in part_files(path, kind):
         pf = pq.ParquetFile(file, page_checksum_verification=True)
+        k_index = pf.schema_arrow.get_field_index("k")
         for rg in range(pf.num_row_groups):
+            if steps is not None:
+                stats = pf.metadata.row_group(rg).column(k_index).statistics
+                if stats is not None and stats.has_min_max and (stats.max < steps[0] or stats.min > steps[1]):
+                    continue
             table = pf.read_row_group(rg, columns=list(columns))
             yield {name: table.column(name).to_numpy() for name in columns}
 
@@ -137,7 +147,7 @@ def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERI
                 "sums": {n: np.zeros((n_boot, steps)) for n in boot_signals},
                 "squares": {n: np.zeros((n_boot, steps)) for n in boot_signals if n in BOOTSTRAP_BANDS}}
     for cols in iter_row_groups(path):
-        seeds_rg, k0, grid = _as_grid(cols)
+        seeds_rg, k0, grid = as_grid(cols)
         finite = np.isfinite(grid["y"]) & np.isfinite(grid["u_bar"]) & np.isfinite(grid["u_f"])
         window = slice(k0, k0 + finite.shape[1])
         count[window] += finite.sum(axis=0)
@@ -180,7 +190,7 @@ def _moments(count, sums, squares):
     return mean, std
 
 
-def _as_grid(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, int, dict[str, np.ndarray]]:
+def as_grid(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, int, dict[str, np.ndarray]]:
     """One row group as ``(seeds, k0, {column: (n_seeds, n_steps) array})``.
 
     The logs are written seed-major, a block of steps per row group (``esn_fmu.logs.block_table``), so

@@ -75,6 +75,27 @@ def reproduce(out: str | Path, *, seeds: int = 1000, only: Sequence[str] | None 
     return build_report(out, only=only, started=started)
 
 
+def release_unused_memory() -> None:
+    """Give freed memory back to the operating system: pyarrow's pool and, on glibc, the C heap.
+
+    Each run's bootstrap arrays are freed after its statistics, but the allocators keep the pages;
+    without this the report's peak RSS carried every earlier run's high-water mark (743 vs 5xx MB
+    at 1,000 seeds).
+    """
+    import ctypes
+    import ctypes.util
+
+    import pyarrow as pa
+
+    pa.default_memory_pool().release_unused()
+    name = ctypes.util.find_library("c")
+    if name and "libc.so" in name:
+        try:
+            ctypes.CDLL(name).malloc_trim(0)
+        except (OSError, AttributeError):  # not glibc
+            pass
+
+
 def build_report(out: str | Path, *, only: Sequence[str] | None = None, started: float | None = None) -> Reproduction:
     """Statistics, figures, claims and ``report.md`` from the runs already in ``out/runs``.
 
@@ -101,6 +122,7 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
         result.stats[run_id] = stats
         values.update(metric_values(run_id, stats, required.get(run_id, ()), replicates))
         del replicates  # (n_boot, steps) arrays: keep one run's at a time
+        release_unused_memory()
     result.timings["statistics_s"] = time.perf_counter() - t
     t = time.perf_counter()
     for name in (list(only) if only else list(SCENARIOS)):
@@ -112,6 +134,7 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
         result.figures[name] = path
     result.timings["figures_s"] = time.perf_counter() - t
     t = time.perf_counter()
+    release_unused_memory()
     mechanism_values, result.mechanism = mechanism_distances(out, rng=np.random.default_rng(BOOTSTRAP_SEED + 1))
     values.update(mechanism_values)
     if not result.mechanism.empty:

@@ -15,10 +15,9 @@ from typing import Iterable, Sequence
 
 import numpy as np
 import pandas as pd
-import pyarrow.parquet as pq
+from esn_fmu.logs import read_log, read_manifest, read_prior
 
-from esn_fmu.logs import part_files, read_log, read_manifest, read_prior
-
+from .loading import as_grid, iter_row_groups
 from .results import run_ids_in, run_path
 
 __all__ = ["applied_inputs", "training_pairs", "input_output_pairs", "load_runs"]
@@ -86,35 +85,48 @@ def input_output_pairs(path: str | os.PathLike[str], *, steps: tuple[int, int] |
     output that input produced is ``ỹ_{k-δ+1}``, so its training data, as input-output data of
     the plant, are the pairs ``(ū_j, ỹ_{j+1})`` with ``j = k - δ``.  ``steps`` selects ``j``
     in the closed loop; ``phase="prior"`` gives TESN's prior-phase pairs instead.
-    ``per_seed`` keeps at most that many pairs of each seed, drawn with ``rng`` (memory
-    then stays small for 1,000 seeds x 10,000 steps: the log is read one part at a time).
+    ``per_seed`` keeps at most that many pairs of each seed, drawn with ``rng`` without
+    replacement (the log is read one row group at a time and only the kept pairs are held, so
+    memory stays at one block of steps for 1,000 seeds x 10,000 steps).
     Columns: ``seed, j, u_bar, y_next``.
     """
     if per_seed is not None and rng is None:
         raise ValueError("per_seed needs an rng to draw with")
-    frames = []
-    # the pairs of j in [lo, hi) need the rows k in [lo, hi]: row groups outside are skipped unread
-    filters = None if steps is None else [("k", ">=", int(steps[0])), ("k", "<=", int(steps[1]))]
-    for file in part_files(path, "log" if phase == "closed_loop" else "prior"):
-        table = pq.read_table(file, columns=["seed", "k", "u_bar", "y_meas"], filters=filters)
-        seed, k, u, y = (table.column(c).to_numpy() for c in ("seed", "k", "u_bar", "y_meas"))
-        order = np.lexsort((k, seed))
-        seed, k, u, y = seed[order], k[order], u[order], y[order]
-        keep = (seed[1:] == seed[:-1]) & (k[1:] == k[:-1] + 1) & np.isfinite(u[:-1]) & np.isfinite(y[1:])
-        if steps is not None:
-            keep &= (k[:-1] >= steps[0]) & (k[:-1] < steps[1])
-        seed, j, u_bar, y_next = seed[:-1][keep], k[:-1][keep], u[:-1][keep], y[1:][keep]
-        if per_seed is not None:  # each seed's pairs with the per_seed smallest random keys
-            key = rng.random(len(seed))
-            order = np.lexsort((key, seed))
-            starts = np.flatnonzero(np.r_[True, seed[order][1:] != seed[order][:-1]])
-            rank = np.arange(len(order)) - np.repeat(starts, np.diff(np.r_[starts, len(order)]))
-            chosen = np.sort(order[rank < per_seed])
-            seed, j, u_bar, y_next = seed[chosen], j[chosen], u_bar[chosen], y_next[chosen]
-        frames.append(pd.DataFrame({"seed": seed, "j": j, "u_bar": u_bar, "y_next": y_next}))
-    if not frames:
+    lo, hi = steps if steps is not None else (-np.inf, np.inf)
+    picked: list[tuple[np.ndarray, ...]] = []  # (seed, j, u_bar, y_next, key) of each block, or the kept ones
+    prev = None  # the previous row group's seeds, last step and last inputs: pairs across the block boundary
+    # row group by row group (one chunk of seeds x one block of steps), so memory stays at one block
+    for cols in iter_row_groups(path, ("seed", "k", "u_bar", "y_meas"), kind="log" if phase == "closed_loop"
+                                else "prior", steps=None if steps is None else (int(lo), int(hi))):
+        seeds, k0, grid = as_grid(cols)
+        u, y = grid["u_bar"], grid["y_meas"]
+        n_s, n_k = u.shape
+        u_pair, y_next, j = u[:, :-1], y[:, 1:], np.arange(k0, k0 + n_k - 1)
+        if prev is not None and np.array_equal(prev[0], seeds) and prev[1] + 1 == k0:
+            u_pair, y_next = np.hstack([prev[2][:, None], u_pair]), np.hstack([y[:, :1], y_next])
+            j = np.r_[k0 - 1, j]
+        prev = (seeds, k0 + n_k - 1, u[:, -1])
+        keep = np.isfinite(u_pair) & np.isfinite(y_next) & ((j >= lo) & (j < hi))[None, :]
+        block = (np.broadcast_to(seeds[:, None], keep.shape)[keep], np.broadcast_to(j, keep.shape)[keep],
+                 u_pair[keep], y_next[keep])
+        if per_seed is None:
+            picked.append(block)
+            continue
+        # each seed keeps the pairs with its per_seed smallest random keys (a uniform draw without
+        # replacement), merged block by block so only the kept ones are held
+        picked.append((*block, rng.random(len(block[0]))))
+        seed_all, *rest = (np.concatenate(c) for c in zip(*picked))
+        order = np.lexsort((rest[-1], seed_all))
+        sorted_seeds = seed_all[order]
+        starts = np.flatnonzero(np.r_[True, sorted_seeds[1:] != sorted_seeds[:-1]])
+        rank = np.arange(len(order)) - np.repeat(starts, np.diff(np.r_[starts, len(order)]))
+        chosen = order[rank < per_seed]
+        picked = [(seed_all[chosen], *(c[chosen] for c in rest))]
+    if not picked:
         return pd.DataFrame({"seed": [], "j": [], "u_bar": [], "y_next": []})
-    return pd.concat(frames, ignore_index=True)
+    seed, j, u_bar, y_next = (np.concatenate(c) for c in list(zip(*picked))[:4])
+    order = np.lexsort((j, seed))
+    return pd.DataFrame({"seed": seed[order], "j": j[order], "u_bar": u_bar[order], "y_next": y_next[order]})
 
 
 def load_runs(results: str | os.PathLike[str], *, scenario: str | None = None, methods: Sequence[str] | None = None,

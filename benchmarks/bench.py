@@ -2,8 +2,8 @@
 
 Run on demand (not part of the test suite)::
 
-    python benchmarks/bench.py                 # kernel, stepper, baseline, matmul, memory
-    python benchmarks/bench.py --reproduce     # also time 'esn-fmu reproduce --seeds 1000'
+    python benchmarks/bench.py                 # baseline, simulate(), kernel, stepper, esn-fmu run, memory
+    python benchmarks/bench.py --reproduce --out docs/benchmarks/bench.md   # and the whole paper
     python benchmarks/bench.py --quick         # smaller sizes, for a smoke run
 
 Every number is measured in this one invocation, so ratios compare like with
@@ -16,6 +16,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -29,6 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from numpy_baseline import run_one_seed  # noqa: E402
 
 from esn_fmu import RunConfig, simulate  # noqa: E402
+from esn_fmu.references import TRACKING  # noqa: E402
+from analysis.publish import BENCH_BEGIN, BENCH_END, bench_block, replace_block  # noqa: E402
 from esn_fmu.simulation import Simulation  # noqa: E402
 
 
@@ -79,71 +83,126 @@ def kernel_us(cfg: RunConfig, seeds: int, engine: str) -> float:
     return (time.perf_counter() - t) / (seeds * cfg.steps) * 1e6
 
 
-def peak_rss_mb(seeds: int, steps: int) -> tuple[float, float, int]:
-    """Peak RSS (MB), wall time and Parquet bytes of a subprocess 'esn-fmu run' writing logs."""
+def run_process(seeds: int, steps: int) -> tuple[float, float, int]:
+    """``esn-fmu run`` (ESN+FB, tracking, Parquet logs) as a user starts it, in a fresh process:
+    wall time (s, the whole process: start-up, imports, compiled-code cache, simulation, logs),
+    peak RSS (MB) and the bytes written."""
     with tempfile.TemporaryDirectory() as tmp:
-        code = (
-            "import resource, sys, time\n"
-            "from esn_fmu.cli import main\n"
-            "t = time.perf_counter()\n"
-            f"rc = main(['run', '--seeds', '{seeds}', '--steps', '{steps}', '--out', sys.argv[1], '--quiet'])\n"
-            "print('RSS', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, time.perf_counter() - t)\n"
-        )
-        out = subprocess.run([sys.executable, "-c", code, f"{tmp}/run"], capture_output=True, text=True, check=True)
-        line = [l for l in out.stdout.splitlines() if l.startswith("RSS")][0].split()
-        size = sum(f.stat().st_size for f in Path(tmp, "run").rglob("*") if f.is_file())
-        return int(line[1]) / 1024, float(line[2]), size
+        out = Path(tmp, "run")
+        before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "esn_fmu", "run", "--method", "esn+fb", "--reference", "tracking",
+                        "--seeds", str(seeds), "--steps", str(steps), "--out", str(out), "--quiet"], check=True)
+        wall = time.perf_counter() - t
+        rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
+        return wall, max(rss, before) / 1024, size
+
+
+def simulate_us(cfg: RunConfig, seeds: int, repeats: int) -> list[float]:
+    """``simulate()`` as a user calls it (initialisation included), per seed-step; the first call compiles."""
+    simulate(cfg, range(2))
+    out = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        simulate(cfg, range(seeds))
+        out.append((time.perf_counter() - t) / (seeds * cfg.steps) * 1e6)
+    return out
+
+
+TARGETS = {  # issue 14's targets
+    "simulate_us": ("<=", 0.9),
+    "run_ratio": (">=", 40.0),
+    "reproduce_s": ("<=", 150.0),
+    "reproduce_rss_mb": ("<=", 700.0),
+}
+
+
+def _verdict(key: str, value: float) -> str:
+    op, bound = TARGETS[key]
+    met = value <= bound if op == "<=" else value >= bound
+    return f"{'met' if met else 'not met'} ({op} {bound:g})"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="smaller sizes")
+    parser.add_argument("--quick", action="store_true", help="smaller sizes, for a smoke run")
     parser.add_argument("--reproduce", action="store_true", help="also time 'esn-fmu reproduce --seeds 1000'")
+    parser.add_argument("--out", type=Path, help="write the table (markdown) here, e.g. docs/benchmarks/bench.md")
     parser.add_argument("--json", type=Path, help="write the numbers to this JSON file")
+    parser.add_argument("--readme", type=Path, help="with --out: put the table into this README's bench block")
     args = parser.parse_args()
+    if args.readme and not args.out:
+        parser.error("--readme needs --out (the README quotes the committed table)")
 
-    seeds, steps = (200, 2000) if args.quick else (1000, 10_000)
-    cfg = RunConfig(method="esn+fb", steps=steps)
+    seeds, steps, repeats = (100, 2000, 2) if args.quick else (400, 8000, 3)
+    cfg = RunConfig(method="esn+fb", reference=TRACKING, steps=steps)
     r, delta = cfg.controller.reservoir_size, cfg.controller.tap_size
     flops = flops_per_seed_step(r, delta)
     rows: dict[str, float] = {}
     rows["matmul_gflops"] = matmul_rate() / 1e9
-    rows["baseline_us"] = baseline_us(RunConfig(method="esn+fb", steps=2000), 3 if args.quick else 5, 2000)
+    rows["baseline_us"] = baseline_us(RunConfig(method="esn+fb", reference=TRACKING, steps=2000),
+                                      3 if args.quick else 5, 2000)
+    sim = simulate_us(cfg, seeds, repeats)
+    rows["simulate_us"], rows["simulate_us_min"] = float(np.median(sim)), min(sim)
     rows["fused_us"] = kernel_us(cfg, seeds, "fused")
-    rows["stepper_us"] = kernel_us(RunConfig(method="esn+fb", steps=1000), min(seeds, 1000), "stepper")
+    rows["stepper_us"] = kernel_us(RunConfig(method="esn+fb", reference=TRACKING, steps=1000), min(seeds, 200),
+                                   "stepper")
     rows["fused_gflops"] = flops / rows["fused_us"] / 1e3
-    rss_small, _, _ = peak_rss_mb(seeds // 4, steps)
-    rss_full, wall_full, bytes_full = peak_rss_mb(seeds, steps)
-    rows.update(rss_quarter_mb=rss_small, rss_full_mb=rss_full, run_with_logs_s=wall_full,
-                parquet_bytes_per_seed_step=bytes_full / (seeds * steps))
+    wall, rss, size = run_process(seeds, steps)
+    rows.update(run_s=wall, run_us=wall / (seeds * steps) * 1e6, run_rss_mb=rss,
+                parquet_bytes_per_seed_step=size / (seeds * steps))
+    rows["run_ratio"] = rows["baseline_us"] / rows["run_us"]
+    _, rss_quarter, _ = run_process(seeds // 4, steps)
+    rows["run_rss_quarter_mb"] = rss_quarter
 
-    print(f"machine: {os.cpu_count()} cores; ESN+FB, r={r}, delta={delta}: {flops} flops per seed-step")
-    print(f"{'measurement':52s} {'value':>12s} {'ratio':>10s}")
-    print(f"{'numpy matmul 2000x2000 (GFLOP/s)':52s} {rows['matmul_gflops']:12.1f}")
-    print(f"{'per-seed numpy baseline (us / seed-step)':52s} {rows['baseline_us']:12.2f} {'1.0x':>10s}")
-    print(f"{f'esn-fmu fused kernel, {seeds} seeds x {steps} steps (us)':52s} {rows['fused_us']:12.3f} "
-          f"{rows['baseline_us'] / rows['fused_us']:9.1f}x")
-    print(f"{'esn-fmu general stepper, built-in plant (us)':52s} {rows['stepper_us']:12.3f} "
-          f"{rows['baseline_us'] / rows['stepper_us']:9.1f}x")
-    print(f"{'fused kernel rate (GFLOP/s), share of matmul':52s} {rows['fused_gflops']:12.1f} "
-          f"{rows['fused_gflops'] / rows['matmul_gflops']:9.1%}")
-    print(f"{f'esn-fmu run {seeds} x {steps} with Parquet logs (s)':52s} {wall_full:12.1f}")
-    print(f"{'Parquet bytes per seed-step':52s} {rows['parquet_bytes_per_seed_step']:12.1f}")
-    print(f"{f'peak RSS, {seeds // 4} seeds (MB)':52s} {rss_small:12.0f}")
-    print(f"{f'peak RSS, {seeds} seeds (MB)':52s} {rss_full:12.0f} {rss_full / rss_small:9.2f}x")
-
+    b = rows["baseline_us"]
+    table = [
+        ("numpy matmul 2000x2000 (GFLOP/s)", f"{rows['matmul_gflops']:.1f}", ""),
+        ("per-seed numpy loop of the same equations, us per seed-step (the baseline)", f"{b:.1f}", "1x"),
+        (f"simulate() in memory, {seeds} seeds x {steps} steps, us per seed-step (median of {repeats}; min)",
+         f"{rows['simulate_us']:.3f} ({rows['simulate_us_min']:.3f})",
+         f"{b / rows['simulate_us']:.0f}x; target {_verdict('simulate_us', rows['simulate_us'])}"),
+        ("  fused kernel alone (initialisation excluded), us per seed-step", f"{rows['fused_us']:.3f}",
+         f"{b / rows['fused_us']:.0f}x"),
+        ("  general stepper (any plant object), built-in plant, us per seed-step", f"{rows['stepper_us']:.3f}",
+         f"{b / rows['stepper_us']:.0f}x"),
+        (f"  fused kernel rate ({flops} flops per seed-step), GFLOP/s", f"{rows['fused_gflops']:.1f}",
+         f"{rows['fused_gflops'] / rows['matmul_gflops']:.0%} of matmul"),
+        (f"esn-fmu run, {seeds} x {steps}, Parquet logs, whole process, us per seed-step",
+         f"{rows['run_us']:.3f} ({wall:.1f} s)", f"{rows['run_ratio']:.0f}x; target {_verdict('run_ratio', rows['run_ratio'])}"),
+        ("  Parquet bytes per seed-step", f"{rows['parquet_bytes_per_seed_step']:.1f}", ""),
+        (f"  peak RSS, {seeds // 4} vs {seeds} seeds (MB)", f"{rss_quarter:.0f} vs {rss:.0f}",
+         f"{rss / rss_quarter:.2f}x"),
+    ]
     if args.reproduce:
         with tempfile.TemporaryDirectory() as tmp:
+            before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
             t = time.perf_counter()
             subprocess.run([sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "1000", "--out", tmp, "--quiet"],
                            check=True)
             rows["reproduce_s"] = time.perf_counter() - t
-            text = (Path(tmp) / "report.md").read_text()
-            size = sum(f.stat().st_size for f in Path(tmp, "runs").rglob("*.parquet"))
-            rows["reproduce_parquet_gb"] = size / 1e9
-        print(f"{'esn-fmu reproduce --seeds 1000 (s)':52s} {rows['reproduce_s']:12.0f}")
-        print(f"{'  its Parquet logs (GB)':52s} {rows['reproduce_parquet_gb']:12.2f}")
-        print("  " + text.splitlines()[2])
+            rows["reproduce_rss_mb"] = max(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, before) / 1024
+            first = (Path(tmp) / "report.md").read_text().splitlines()[2]
+        table += [
+            ("esn-fmu reproduce --seeds 1000, wall (s)", f"{rows['reproduce_s']:.0f}",
+             f"target {_verdict('reproduce_s', rows['reproduce_s'])}"),
+            ("  its peak RSS (MB)", f"{rows['reproduce_rss_mb']:.0f}",
+             f"target {_verdict('reproduce_rss_mb', rows['reproduce_rss_mb'])}"),
+            ("  the report's own account", first.replace("|", "/"), ""),
+        ]
+    lines = [f"Machine: {os.cpu_count()} cores, {platform.processor() or platform.machine()}; ESN+FB on the "
+             f"tracking task, r={r}, delta={delta}. Every number from one invocation of benchmarks/bench.py"
+             f"{' --reproduce' if args.reproduce else ''}{' --quick' if args.quick else ''}.", "",
+             "| measurement | value | ratio |", "| --- | --- | --- |"]
+    lines += [f"| {a} | {v} | {c} |" for a, v, c in table]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text)
+        if args.readme:
+            replace_block(args.readme, BENCH_BEGIN, BENCH_END, bench_block(args.out))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
 

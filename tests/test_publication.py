@@ -78,3 +78,14 @@ def test_publish_copies_the_report_and_figures_and_rewrites_the_readme_block(tmp
     assert "| 1b | B fails | **fails** | final MAE = 0.5 [0.4, never] |" in text and "A holds" not in text
     assert "[`docs/results/report.md`](docs/results/report.md)" in text
     assert set(PUBLISHED) >= {"report.md", "claims.json"}
+
+
+def test_the_readme_performance_table_is_the_committed_benchmark_output():
+    """The README's numbers come from the file benchmarks/bench.py writes, not from hand-copied figures."""
+    from analysis.publish import BENCH_BEGIN, BENCH_END, BENCH_TABLE, bench_block
+
+    text = (ROOT / "README.md").read_text()
+    start, end = text.index(BENCH_BEGIN), text.index(BENCH_END) + len(BENCH_END)
+    assert text[start:end] == bench_block(ROOT / BENCH_TABLE)
+    table = (ROOT / BENCH_TABLE).read_text()
+    assert "per-seed numpy loop" in table and "esn-fmu run" in table and "reproduce" in table
