@@ -58,7 +58,6 @@ SIGNALS = ("y", "y_meas", "u", "u_bar", "u_f", "u_b")
 N_SIGNALS = len(SIGNALS)
 
 
-
 @njit(cache=True, inline="always")
 def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out):
     """Advance one seed's controller through step ``k`` (block-local index ``kk``).
