@@ -256,12 +256,16 @@ class Simulation:
         self.prior = {name: out[:, j, :] for j, name in enumerate(SIGNALS)}
         return self.prior
 
-    def blocks(self, block_steps: int = 1000) -> Iterator[Block]:
+    def blocks(self, block_steps: int = 1000, *, into: np.ndarray | None = None) -> Iterator[Block]:
         """Run the closed loop (after the prior phase, if any), yielding the log block by block.
 
         If the plant fails mid-block, the rows up to and including the failing step are
-        yielded as a last, shorter block, then the plant's error is raised.
+        yielded as a last, shorter block, then the plant's error is raised.  With ``into``, an
+        ``(n_seeds, len(SIGNALS), steps)`` array, the whole log is written there and each block's
+        ``signals`` is a view of it (what :func:`simulate` does: no copy at the end).
         """
+        if into is not None and into.shape != (self.n_seeds, N_SIGNALS, self.config.steps):
+            raise ConfigError(f"into= has shape {into.shape}, expected {(self.n_seeds, N_SIGNALS, self.config.steps)}")
         if block_steps < 1:
             raise ConfigError(f"block_steps={block_steps!r}: must be >= 1")
         if self._k != 0:
@@ -277,7 +281,7 @@ class Simulation:
                 k0 = self._k
                 n = min(block_steps, self.config.steps - k0)
                 noise = np.stack([g.standard_normal(n) for g in self._noise]) * ctrl.noise_std
-                out = np.empty((self.n_seeds, N_SIGNALS, n))
+                out = np.empty((self.n_seeds, N_SIGNALS, n)) if into is None else into[:, :, k0 : k0 + n]
                 y_ref = self.y_ref[k0 : k0 + n + delta]
                 try:
                     self.loop.advance(self.state, law, leak, k0, n, y_ref, noise, empty, out)
@@ -371,8 +375,9 @@ def simulate(config: RunConfig, seeds, *, plant: Plant | None = None, fmu: "FmuP
     check_resources(config, len(validate_seeds(seeds)), block_steps=block_steps, in_memory=True)
     sim = Simulation(config, seeds, plant=plant, engine=engine)
     sim.prior_phase()
-    blocks = list(sim.blocks(block_steps))
-    signals = {name: np.concatenate([b.signals[:, j, :] for b in blocks], axis=1) for j, name in enumerate(SIGNALS)}
+    log = np.empty((sim.n_seeds, N_SIGNALS, config.steps))  # the blocks write straight into it
+    blocks = list(sim.blocks(block_steps, into=log))
+    signals = {name: log[:, j, :] for j, name in enumerate(SIGNALS)}
     for name in sim.record_schema:  # FMU variables recorded every step
         signals[name] = np.concatenate([b.recorded[name] for b in blocks], axis=1)
     y_ref = np.concatenate([b.y_ref for b in blocks])
