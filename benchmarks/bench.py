@@ -17,7 +17,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import subprocess
 import sys
 import tempfile
@@ -83,20 +82,30 @@ def kernel_us(cfg: RunConfig, seeds: int, engine: str) -> float:
     return (time.perf_counter() - t) / (seeds * cfg.steps) * 1e6
 
 
+def _child(cmd: list[str]) -> tuple[float, float]:
+    """Run ``cmd`` in a fresh process; its wall time (s) and its own peak RSS (MB).
+
+    A small wrapper process starts it, so the peak is that command's alone (``RUSAGE_CHILDREN``
+    keeps the largest of all the children a process has waited for).
+    """
+    code = ("import resource, subprocess, sys, time\n"
+            "t = time.perf_counter(); subprocess.run(sys.argv[1:], check=True)\n"
+            "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n")
+    out = subprocess.run([sys.executable, "-c", code, *cmd], check=True, capture_output=True, text=True)
+    wall, rss = out.stdout.split()[-2:]
+    return float(wall), int(rss) / 1024
+
+
 def run_process(seeds: int, steps: int) -> tuple[float, float, int]:
     """``esn-fmu run`` (ESN+FB, tracking, Parquet logs) as a user starts it, in a fresh process:
-    wall time (s, the whole process: start-up, imports, compiled-code cache, simulation, logs),
-    peak RSS (MB) and the bytes written."""
+    wall time (s, the whole process: start-up, imports, loading the compiled kernels from numba's
+    cache, simulation, logs), peak RSS (MB) and the bytes written."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp, "run")
-        before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        t = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "esn_fmu", "run", "--method", "esn+fb", "--reference", "tracking",
-                        "--seeds", str(seeds), "--steps", str(steps), "--out", str(out), "--quiet"], check=True)
-        wall = time.perf_counter() - t
-        rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        wall, rss = _child([sys.executable, "-m", "esn_fmu", "run", "--method", "esn+fb", "--reference", "tracking",
+                            "--seeds", str(seeds), "--steps", str(steps), "--out", str(out), "--quiet"])
         size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
-        return wall, max(rss, before) / 1024, size
+        return wall, rss, size
 
 
 def simulate_us(cfg: RunConfig, seeds: int, repeats: int) -> list[float]:
@@ -149,6 +158,7 @@ def main() -> None:
     rows["stepper_us"] = kernel_us(RunConfig(method="esn+fb", reference=TRACKING, steps=1000), min(seeds, 200),
                                    "stepper")
     rows["fused_gflops"] = flops / rows["fused_us"] / 1e3
+    run_process(4, 100)  # numba's cache filled (a first run after an install compiles for ~10 s)
     wall, rss, size = run_process(seeds, steps)
     rows.update(run_s=wall, run_us=wall / (seeds * steps) * 1e6, run_rss_mb=rss,
                 parquet_bytes_per_seed_step=size / (seeds * steps))
@@ -177,12 +187,8 @@ def main() -> None:
     ]
     if args.reproduce:
         with tempfile.TemporaryDirectory() as tmp:
-            before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-            t = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "1000", "--out", tmp, "--quiet"],
-                           check=True)
-            rows["reproduce_s"] = time.perf_counter() - t
-            rows["reproduce_rss_mb"] = max(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, before) / 1024
+            rows["reproduce_s"], rows["reproduce_rss_mb"] = _child(
+                [sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "1000", "--out", tmp, "--quiet"])
             first = (Path(tmp) / "report.md").read_text().splitlines()[2]
         table += [
             ("esn-fmu reproduce --seeds 1000, wall (s)", f"{rows['reproduce_s']:.0f}",
