@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
+from esn_fmu.errors import DataError
 from esn_fmu.logs import part_files, read_manifest, read_seeds
 
 __all__ = ["SeedStats", "seed_stats", "iter_row_groups", "as_grid", "DERIVED", "bootstrap_weights", "BOOTSTRAP_SIGNALS",
@@ -191,26 +192,25 @@ def _moments(count, sums, squares):
 
 
 def as_grid(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, int, dict[str, np.ndarray]]:
-    """One row group as ``(seeds, k0, {column: (n_seeds, n_steps) array})``.
+    """One row group as ``(seeds, k0, {column: (n_seeds, n_steps) array})``: a reshape, no copy.
 
-    The logs are written seed-major, a block of steps per row group (``esn_fmu.logs.block_table``), so
-    this is a reshape; a row group in any other order is scattered into the grid, cells without a
-    row left NaN (so they count as not finite).
+    esn-fmu writes each row group as one chunk of seeds x one block of steps, seed-major
+    (:func:`esn_fmu.logs.block_table`); a row group in any other layout is not its log.
+
+    Raises
+    ------
+    DataError
+        If the row group is not such a grid.
     """
     seed, k = cols["seed"], cols["k"]
-    k0, n_k = int(k.min()), int(k.max() - k.min() + 1)
+    k0, n_k = (int(k.min()), int(k.max() - k.min() + 1)) if len(k) else (0, 0)
     n_s = len(seed) // n_k if n_k else 0
-    if n_s * n_k == len(seed) and n_s:
+    if n_s and n_s * n_k == len(seed):
         s2, k2 = seed.reshape(n_s, n_k), k.reshape(n_s, n_k)
         if (s2 == s2[:, :1]).all() and (k2 == np.arange(k0, k0 + n_k)).all() and len(np.unique(s2[:, 0])) == n_s:
             return s2[:, 0], k0, {name: v.reshape(n_s, n_k) for name, v in cols.items() if name not in ("seed", "k")}
-    seeds, rows = np.unique(seed, return_inverse=True)
-    grid = {}
-    for name, v in cols.items():
-        if name not in ("seed", "k"):
-            grid[name] = np.full((len(seeds), n_k), np.nan)
-            grid[name][rows, k - k0] = v
-    return seeds, k0, grid
+    raise DataError(f"a row group of {len(seed)} rows is not a seed x step grid (seed-major, one block of steps): "
+                    "not a log esn-fmu wrote")
 
 
 def _accumulate_replicates(boot: dict, window: slice, finite: np.ndarray, values: dict[str, np.ndarray],

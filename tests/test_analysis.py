@@ -226,3 +226,20 @@ def test_input_output_pairs_are_each_input_with_the_output_it_produced(tmp_path)
     thinned = input_output_pairs(out, steps=(10, 100), per_seed=7, rng=np.random.default_rng(0))
     assert (thinned.groupby("seed").size() == 7).all()
     assert thinned.merge(pairs, on=["seed", "j"], suffixes=("", "_all")).eval("u_bar == u_bar_all").all()
+
+
+def test_row_groups_are_read_as_seed_by_step_grids_and_anything_else_is_refused():
+    from analysis.loading import as_grid
+    from esn_fmu.errors import DataError
+
+    seeds, k = np.repeat([4, 7, 9], 5), np.tile(np.arange(10, 15), 3)
+    y = np.arange(15.0)
+    got_seeds, k0, grid = as_grid({"seed": seeds, "k": k, "y": y})
+    assert got_seeds.tolist() == [4, 7, 9] and k0 == 10
+    np.testing.assert_array_equal(grid["y"], y.reshape(3, 5))
+    assert np.shares_memory(grid["y"], y)  # a view, not a copy
+    shuffled = np.random.default_rng(0).permutation(15)
+    with pytest.raises(DataError, match="not a seed x step grid"):
+        as_grid({"seed": seeds[shuffled], "k": k[shuffled], "y": y})
+    with pytest.raises(DataError, match="not a seed x step grid"):
+        as_grid({"seed": seeds[:-1], "k": k[:-1], "y": y[:-1]})
