@@ -36,7 +36,7 @@ from esn_fmu.logs import read_manifest
 from .claims import discussion_source
 from .metrics import CONVERGED_FROM
 from .results import has_runs, run_path
-from .scenarios import DISCUSSION, RUNS
+from .scenarios import DISCUSSION
 from .distributions import DISTANCES_1D, SeedSample, bootstrap_distances, bootstrap_distances_2d, plot_input_distribution
 from .training import applied_inputs, input_output_pairs
 
@@ -93,19 +93,13 @@ def draw_discussion_inputs(results: str | Path):
         path = run_path(results, d.esnfb)
         steps = int(read_manifest(path)["config"]["steps"])
         sample = _pairs(path, steps=(CONVERGED_FROM, steps))["u_bar"].to_numpy()
-        plot_input_distribution(ax, sample, priors={label: _prior_parameters(run_id)
-                                                    for label, run_id in d.priors.items()},
+        plot_input_distribution(ax, sample, priors=d.prior_distributions,
                                 rng=np.random.default_rng(0))
         ax.set_title(f"{letter} {task} task: ESN+FB inputs (k >= {CONVERGED_FROM}) and TESN priors", fontsize=9)
         ax.set_yscale("log")
         ax.set_ylim(1e-3, None)
     fig.tight_layout()
     return fig
-
-
-def _prior_parameters(run_id: str) -> tuple[float, float]:
-    prior = RUNS[run_id].controller.prior
-    return prior.mean, prior.std
 
 
 EARLY = (0, CONVERGED_FROM)

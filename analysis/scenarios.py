@@ -320,6 +320,12 @@ class DiscussionTask:
         return {prior_label(run_id): run_id for run_id in self.prior_runs}
 
     @property
+    def prior_distributions(self) -> dict[str, tuple[float, float]]:
+        """Prior label -> ``(mean, std)`` of its ``f_sat(N(mean, std))``, from the runs' configs."""
+        return {label: (RUNS[r].controller.prior.mean, RUNS[r].controller.prior.std)
+                for label, r in self.priors.items()}
+
+    @property
     def run_ids(self) -> tuple[str, ...]:
         return (self.esnfb, self.esn, *self.prior_runs)
 

@@ -25,6 +25,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .equations import settle_rls
+
 __all__ = ["Fixed", "Learned", "Histories", "Scratch", "ControllerState"]
 
 
@@ -56,8 +58,6 @@ class Learned(NamedTuple):
 
     def rls_matrix(self) -> np.ndarray:
         """Each seed's RLS matrix ``P_{k-1}`` as the next step uses it, bit for bit (a copy, (n, r, r))."""
-        from .equations import settle_rls
-
         P, q, p_scale = self.P.copy(), self.q.copy(), self.p_scale.copy()
         for i in range(P.shape[0]):
             settle_rls(P[i], q[i], p_scale[i : i + 1])
