@@ -21,11 +21,10 @@ independent), with a :class:`numpy.random.Generator` passed in.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Mapping
+from typing import Mapping
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import cdist
 
@@ -54,18 +53,34 @@ def summary(sample: np.ndarray) -> dict[str, float]:
             "median": q[2], "q75": q[3], "q95": q[4]}
 
 
-DISTANCES_1D: dict[str, Callable[[np.ndarray, np.ndarray], float]] = {
-    "wasserstein": lambda a, b: float(stats.wasserstein_distance(a, b)),
-    # the statistic only: method="asymp" skips the exact p-value, which costs 0.2 s on a few thousand points
-    "ks": lambda a, b: float(stats.ks_2samp(a, b, method="asymp").statistic),
-    "energy": lambda a, b: float(stats.energy_distance(a, b)),
-}
+def _cdf_gaps(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``|F_a - F_b|`` between consecutive pooled sample points and the gaps' widths: what
+    Wasserstein-1, the KS statistic and the energy distance are all made of (the same
+    computation as scipy's ``_cdf_distance``, done once for the three)."""
+    a, b = np.sort(a), np.sort(b)
+    pooled = np.sort(np.concatenate([a, b]))
+    widths = np.diff(pooled)
+    f_a = np.searchsorted(a, pooled[:-1], "right") / a.size
+    f_b = np.searchsorted(b, pooled[:-1], "right") / b.size
+    return np.abs(f_a - f_b), widths
+
+
+def _from_gaps(gaps: np.ndarray, widths: np.ndarray) -> dict[str, float]:
+    return {"wasserstein": float(np.sum(np.multiply(gaps, widths))),
+            "ks": float(gaps.max()) if gaps.size else 0.0,
+            "energy": float(np.sqrt(2) * np.sqrt(np.sum(np.multiply(np.square(gaps), widths))))}
+
+
+DISTANCES_1D = ("wasserstein", "ks", "energy")
+"""The 1-D distances :func:`distances_1d` gives, by name (equal to scipy's ``wasserstein_distance``,
+``ks_2samp(...).statistic`` and ``energy_distance`` to rounding; a test checks it)."""
 
 
 def distances_1d(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
-    """Wasserstein-1, KS statistic and energy distance between two 1-D samples."""
+    """Wasserstein-1, KS statistic and energy distance between two 1-D samples, from one pass over
+    their pooled empirical CDFs."""
     a, b = np.asarray(a, dtype=float).ravel(), np.asarray(b, dtype=float).ravel()
-    return {name: f(a, b) for name, f in DISTANCES_1D.items()}
+    return _from_gaps(*_cdf_gaps(a, b))
 
 
 def _thin(x: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -132,7 +147,7 @@ class Estimate:
 
 
 def bootstrap_distances(a: pd.DataFrame, b: pd.DataFrame, column: str, *, rng: np.random.Generator,
-                        metrics: tuple[str, ...] = tuple(DISTANCES_1D), n_boot: int = 200,
+                        metrics: tuple[str, ...] = DISTANCES_1D, n_boot: int = 200,
                         max_rows: int = 10_000) -> dict[str, Estimate]:
     """Distances between ``a[column]`` and ``b[column]`` with seed-level bootstrap intervals.
 
@@ -142,7 +157,9 @@ def bootstrap_distances(a: pd.DataFrame, b: pd.DataFrame, column: str, *, rng: n
     replicate resamples their seeds with replacement.  A replicate so costs the
     same for 1,000 seeds x 10,000 steps as for a small run.
     """
-    fs = {m: DISTANCES_1D[m] for m in metrics}
+    unknown = [m for m in metrics if m not in DISTANCES_1D]
+    if unknown:
+        raise ValueError(f"unknown distance(s) {unknown}: choose from {', '.join(DISTANCES_1D)}")
 
     def per_seed(frame: pd.DataFrame) -> list[np.ndarray]:
         groups = [g[column].to_numpy(dtype=float) for _, g in frame.groupby("seed")]
@@ -151,13 +168,15 @@ def bootstrap_distances(a: pd.DataFrame, b: pd.DataFrame, column: str, *, rng: n
 
     groups_a, groups_b = per_seed(a), per_seed(b)
     pooled_a, pooled_b = np.concatenate(groups_a), np.concatenate(groups_b)
-    reps = {m: np.empty(n_boot) for m in fs}
+    reps = {m: np.empty(n_boot) for m in metrics}
     for i in range(n_boot):
         xa = np.concatenate([groups_a[j] for j in rng.integers(0, len(groups_a), len(groups_a))])
         xb = np.concatenate([groups_b[j] for j in rng.integers(0, len(groups_b), len(groups_b))])
-        for m, f in fs.items():
-            reps[m][i] = f(xa, xb)
-    return {m: Estimate(f(pooled_a, pooled_b), reps[m]) for m, f in fs.items()}
+        d = distances_1d(xa, xb)  # the three from one pass
+        for m in metrics:
+            reps[m][i] = d[m]
+    point = distances_1d(pooled_a, pooled_b)
+    return {m: Estimate(point[m], reps[m]) for m in metrics}
 
 
 def prior_sample(mean: float, std: float, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -28,12 +28,24 @@ def test_wasserstein_between_two_normals_is_the_distance_of_their_means():
 
 
 def test_the_1d_distances_are_scipys():
+    """One pass over the pooled CDFs gives scipy's three distances (to rounding; KS exactly), also on
+    ties, saturated samples and single points, and on the Discussion's sizes."""
     rng = np.random.default_rng(1)
     a, b = rng.normal(0.24, 0.08, 5000), np.maximum(rng.normal(1.0, 0.3, 3000), 0)
-    d = distances_1d(a, b)
-    assert d["wasserstein"] == stats.wasserstein_distance(a, b)
-    assert d["ks"] == pytest.approx(stats.ks_2samp(a, b).statistic, rel=1e-12)  # the statistic, not the p-value
-    assert d["energy"] == stats.energy_distance(a, b)
+    samples = [(a, b)]
+    for t in range(120):
+        n, m = rng.integers(1, 300, 2)
+        a, b = rng.normal(size=n), rng.normal(0.3, 1.4, size=m)
+        if t % 3 == 0:
+            a, b = np.round(a, 1), np.round(b, 1)  # ties
+        if t % 5 == 0:
+            a, b = np.maximum(a, 0.0), np.maximum(b, 0.0)  # saturated, like f_sat
+        samples.append((a, b))
+    for a, b in samples:
+        d = distances_1d(a, b)
+        assert d["wasserstein"] == pytest.approx(stats.wasserstein_distance(a, b), rel=1e-12, abs=1e-15)
+        assert d["ks"] == stats.ks_2samp(a, b, method="asymp").statistic
+        assert d["energy"] == pytest.approx(stats.energy_distance(a, b), rel=1e-12, abs=1e-15)
 
 
 def test_distances_are_symmetric_and_zero_between_a_sample_and_itself():
