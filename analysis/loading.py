@@ -152,14 +152,15 @@ def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERI
         finite = np.isfinite(grid["y"]) & np.isfinite(grid["u_bar"]) & np.isfinite(grid["u_f"])
         window = slice(k0, k0 + finite.shape[1])
         count[window] += finite.sum(axis=0)
-        values = {name: DERIVED[name](grid) for name in signals}
-        for name, v in values.items():
-            v = np.where(finite, v, 0.0)  # a diverged seed's steps add nothing
-            values[name] = v
+        values, squared = {}, {}
+        for name in signals:
+            v = values[name] = np.where(finite, DERIVED[name](grid), 0.0)  # a diverged seed's steps add nothing
+            v2 = squared[name] = v * v
             sums[name][window] += v.sum(axis=0)
-            squares[name][window] += (v * v).sum(axis=0)
+            squares[name][window] += v2.sum(axis=0)
         if boot is not None:
-            _accumulate_replicates(boot, window, finite, values, weights[:, [position[int(s)] for s in seeds_rg]])
+            _accumulate_replicates(boot, window, finite, values, squared,
+                                   weights[:, [position[int(s)] for s in seeds_rg]])
     seeds = read_seeds(path)
 
     def make(c: np.ndarray, mean: dict[str, np.ndarray], std: dict[str, np.ndarray]) -> SeedStats:
@@ -214,8 +215,9 @@ def as_grid(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, int, dict[str, np.
 
 
 def _accumulate_replicates(boot: dict, window: slice, finite: np.ndarray, values: dict[str, np.ndarray],
-                           w: np.ndarray) -> None:
-    """Add one row group (``finite`` and ``values`` (n_seeds, n_steps), zero where not finite) to every
+                           squared: dict[str, np.ndarray], w: np.ndarray) -> None:
+    """Add one row group (``finite``, ``values`` and their ``squared`` (n_seeds, n_steps), zero where not
+    finite; the point statistics computed them already) to every
     replicate's sums: ``w @ X`` with ``w`` the row group's seeds' columns of the weights, one matrix
     product for the count and every signal together."""
     sums, squares = list(boot["sums"]), [n for n in boot["sums"] if n in boot["squares"]]
@@ -225,7 +227,7 @@ def _accumulate_replicates(boot: dict, window: slice, finite: np.ndarray, values
     for i, name in enumerate(sums, start=1):
         x[:, i] = values[name]
     for i, name in enumerate(squares, start=1 + len(sums)):
-        x[:, i] = values[name] ** 2
+        x[:, i] = squared[name]
     # (n_boot, n_seeds) @ (n_seeds, stacks * n_steps): one product instead of one per signal
     total = (w @ x.reshape(n_s, -1)).reshape(w.shape[0], x.shape[1], n_k)
     boot["count"][:, window] += total[:, 0]
