@@ -32,7 +32,7 @@ from .distributions import LEVEL
 from .discussion import (discussion_distances, draw_discussion_inputs, draw_mechanism, mechanism_distances,
                          ordering_verdicts)
 from .figures import draw_scenario
-from .results import check_replaceable, figures_dir, has_runs, run_path, simulate_into
+from .results import check_replaceable, figures_dir, has_runs, run_path, simulate_into, stats_dir
 from .loading import SeedStats, bootstrap_weights, seed_stats
 from .metrics import INITIAL, band_width, feedback_share, final_window, settling_step, window_mae, window_rmse
 
@@ -78,9 +78,9 @@ def reproduce(out: str | Path, *, seeds: int = 1000, only: Sequence[str] | None 
 def release_unused_memory() -> None:
     """Give freed memory back to the operating system: pyarrow's pool and, on glibc, the C heap.
 
-    Each run's bootstrap arrays are freed after its statistics, but the allocators keep the pages;
-    without this the report's peak RSS carried every earlier run's high-water mark (743 vs 5xx MB
-    at 1,000 seeds).
+    Each run's bootstrap arrays are freed after its statistics, but the allocators keep the pages,
+    so later phases started from every earlier run's high-water mark (at 1,000 seeds this alone
+    took the report's peak from 684 to 677 MB; streaming the Discussion's samples did the rest).
     """
     import ctypes
     import ctypes.util
@@ -107,7 +107,7 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
     missing = [r for r in run_ids if not has_runs(out, [r])]
     if missing:
         raise OutputError(f"{str(out)!r} has no runs {missing}; run 'esn-fmu reproduce' first")
-    (out / "stats").mkdir(parents=True, exist_ok=True)
+    stats_dir(out).mkdir(parents=True, exist_ok=True)
     figures_dir(out).mkdir(parents=True, exist_ok=True)
     manifests = {r: read_manifest(run_path(out, r)) for r in run_ids}
     result = Reproduction(out=out, n_seeds=len(next(iter(manifests.values()))["seeds"]))
@@ -118,7 +118,7 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
     values, required = {}, required_metrics(CLAIMS)
     for run_id in run_ids:
         stats, replicates = seed_stats(run_path(out, run_id), weights=weights)
-        stats.to_frame().to_parquet(out / "stats" / f"{run_id}.parquet", index=False)
+        stats.to_frame().to_parquet(stats_dir(out) / f"{run_id}.parquet", index=False)
         result.stats[run_id] = stats
         values.update(metric_values(run_id, stats, required.get(run_id, ()), replicates))
         del replicates  # (n_boot, steps) arrays: keep one run's at a time

@@ -21,7 +21,7 @@ from esn_fmu.errors import OutputError
 from esn_fmu.logs import is_run_directory, prepare_output
 from esn_fmu.runner import run
 
-__all__ = ["run_path", "has_runs", "run_ids_in", "figures_dir", "simulate_into", "check_replaceable"]
+__all__ = ["run_path", "has_runs", "run_ids_in", "figures_dir", "stats_dir", "simulate_into", "check_replaceable"]
 
 PathLike = str | os.PathLike[str]
 
@@ -45,6 +45,11 @@ def run_ids_in(results: PathLike) -> list[str]:
 def figures_dir(results: PathLike) -> Path:
     """Where a reproduction's figures are written (and ``esn-fmu publish`` copies them from)."""
     return Path(results) / "figures"
+
+
+def stats_dir(results: PathLike) -> Path:
+    """Where a reproduction's per-step seed statistics are written (``<run id>.parquet``)."""
+    return Path(results) / "stats"
 
 
 def check_replaceable(results: PathLike, overwrite: bool) -> Path:
