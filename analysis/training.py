@@ -100,7 +100,7 @@ def input_output_pairs(path: str | os.PathLike[str], *, steps: tuple[int, int] |
                                 else "prior", steps=None if steps is None else (int(lo), int(hi))):
         seeds, k0, grid = as_grid(cols)
         u, y = grid["u_bar"], grid["y_meas"]
-        n_s, n_k = u.shape
+        n_k = u.shape[1]
         u_pair, y_next, j = u[:, :-1], y[:, 1:], np.arange(k0, k0 + n_k - 1)
         if prev is not None and np.array_equal(prev[0], seeds) and prev[1] + 1 == k0:
             u_pair, y_next = np.hstack([prev[2][:, None], u_pair]), np.hstack([y[:, :1], y_next])
