@@ -1,6 +1,6 @@
 """The closed loop of an earlier revision against the working tree, interleaved in one process.
 
-    python benchmarks/ab_kernel.py --against 54c4832 [--seeds 100] [--rounds 8] [--out FILE]
+    python benchmarks/ab_kernel.py --against 54c4832 [--seeds 100] [--rounds 8] [--threads 1] [--out FILE]
 
 On a shared machine whose speed drifts by up to 2x within minutes, two benchmark runs
 minutes apart cannot say whether a change made the kernel faster.  This script exports
@@ -62,10 +62,17 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=100)
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--rounds", type=int, default=8)
+    parser.add_argument("--threads", type=int, default=None,
+                        help="numba threads (default: all cores); 1 avoids the two vCPUs sharing one core's FP units")
     parser.add_argument("--out", type=Path, help="also write the result here")
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
+    import numba
+
     import esn_fmu
+
+    if args.threads is not None:
+        numba.set_num_threads(args.threads)
 
     with tempfile.TemporaryDirectory() as tmp:
         old_pkg = import_revision(args.against, Path(tmp))
@@ -75,7 +82,9 @@ def main() -> None:
             t_old.append(old())
             t_new.append(new())
     ratios = [b / a for a, b in zip(t_old, t_new)]
+    threads = numba.get_num_threads()
     text = (f"ESN+FB tracking, {args.seeds} seeds x {args.steps} steps, {args.rounds} interleaved rounds, "
+            f"{threads} numba thread{'s' if threads > 1 else ''}, "
             f"us per seed-step (kernel and blocks; initialisation excluded)\n"
             f"{args.against}: median {statistics.median(t_old):.3f}, min {min(t_old):.3f}\n"
             f"working tree: median {statistics.median(t_new):.3f}, min {min(t_new):.3f}\n"

@@ -53,6 +53,12 @@ def matmul_rate(n: int = 2000, repeats: int = 3) -> float:
     return 2 * n**3 / best
 
 
+def numba_threads() -> int:
+    import numba
+
+    return numba.get_num_threads()
+
+
 def _timed(fn) -> float:
     t = time.perf_counter()
     fn()
@@ -80,6 +86,48 @@ def kernel_us(cfg: RunConfig, seeds: int, engine: str) -> float:
     for _ in sim.blocks(1000):
         pass
     return (time.perf_counter() - t) / (seeds * cfg.steps) * 1e6
+
+
+def thread_scaling(cfg: RunConfig, seeds: int) -> tuple[float, float]:
+    """The fused kernel on one numba thread and on all of them (µs per seed-step): whether the
+    machine's cores are really two (2x) or two hyperthreads sharing one core's FP units (~1x)."""
+    import numba
+
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = kernel_us(cfg, seeds, "fused")
+    finally:
+        numba.set_num_threads(threads)
+    return one, kernel_us(cfg, seeds, "fused")
+
+
+def log_codecs(seeds: int = 250, steps: int = 1000) -> dict[str, tuple[float, float, float]]:
+    """Write and read one block of the log (the writer's own options) with its codec and with zstd:
+    ``{codec: (write µs, read µs per seed-step, bytes per seed-step)}``."""
+    import pyarrow.parquet as pq
+
+    from esn_fmu.kernel import SIGNALS
+    from esn_fmu.logs import LOG_SCHEMA, _log_writer_options, block_table
+
+    traj = simulate(RunConfig(method="esn+fb", reference=TRACKING, steps=steps), range(seeds))
+    table = block_table(traj.seeds, 0, traj.y_ref[:steps], np.stack([traj.signals[n] for n in SIGNALS], axis=1),
+                        SIGNALS)
+    options = _log_writer_options(LOG_SCHEMA)
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp, "part.parquet")
+        for codec in dict.fromkeys((options["compression"], "zstd")):
+            writes, reads = [], []
+            for _ in range(5):
+                t = time.perf_counter()
+                with pq.ParquetWriter(path, LOG_SCHEMA, **{**options, "compression": codec}) as writer:
+                    writer.write_table(table)
+                writes.append(time.perf_counter() - t)
+                reads.append(_timed(lambda: pq.read_table(path)))
+            n = seeds * steps
+            out[codec] = (min(writes) / n * 1e6, min(reads) / n * 1e6, path.stat().st_size / n)
+    return out
 
 
 def _child(cmd: list[str]) -> tuple[float, float]:
@@ -158,6 +206,8 @@ def main() -> None:
     rows["stepper_us"] = kernel_us(RunConfig(method="esn+fb", reference=TRACKING, steps=1000), min(seeds, 200),
                                    "stepper")
     rows["fused_gflops"] = flops / rows["fused_us"] / 1e3
+    rows["fused_1thread_us"], rows["fused_threads_us"] = thread_scaling(cfg, min(seeds, 200))
+    codecs = log_codecs()
     run_process(4, 100)  # numba's cache filled (a first run after an install compiles for ~10 s)
     wall, rss, size = run_process(seeds, steps)
     rows.update(run_s=wall, run_us=wall / (seeds * steps) * 1e6, run_rss_mb=rss,
@@ -179,6 +229,14 @@ def main() -> None:
          f"{b / rows['stepper_us']:.0f}x"),
         (f"  fused kernel rate ({flops} flops per seed-step), GFLOP/s", f"{rows['fused_gflops']:.1f}",
          f"{rows['fused_gflops'] / rows['matmul_gflops']:.0%} of matmul"),
+        (f"  fused kernel on 1 numba thread vs {numba_threads()}, us per seed-step",
+         f"{rows['fused_1thread_us']:.3f} vs {rows['fused_threads_us']:.3f}",
+         f"{rows['fused_1thread_us'] / rows['fused_threads_us']:.2f}x from the second thread"),
+    ]
+    for codec, (write, read, size) in codecs.items():
+        table.append((f"  log block 250 x 1000 with {codec}: write, read (us per seed-step); bytes per seed-step",
+                      f"{write:.3f}, {read:.3f}; {size:.1f}", ""))
+    table += [
         (f"esn-fmu run, {seeds} x {steps}, Parquet logs, whole process, us per seed-step",
          f"{rows['run_us']:.3f} ({wall:.1f} s)", f"{rows['run_ratio']:.0f}x; target {_verdict('run_ratio', rows['run_ratio'])}"),
         ("  Parquet bytes per seed-step", f"{rows['parquet_bytes_per_seed_step']:.1f}", ""),

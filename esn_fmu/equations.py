@@ -11,8 +11,8 @@ Storage conventions (chosen for contiguous, vectorisable inner loops):
 * ``W_inT`` is the input layer transposed, shape ``(delta, r)``.
 * ``P`` is symmetric, so ``P x = sum_j P[j, :] x_j`` also walks rows; the update
   below keeps it exactly symmetric in floating point.
-* ``P`` is stored with its latest rank-one update pending (see :func:`rls_update`), so
-  each step reads and writes ``P`` once; the two reservoirs of a step share one pass over
+* ``P`` is stored with a running scale and its latest rank-one update pending (see
+  :func:`rls_update`), so each step reads and writes ``P`` once, one operation per element; the two reservoirs of a step share one pass over
   ``W_r`` (:func:`reservoir_update_pair`).  Both give the same numbers as the plain
   two-pass forms, which is what makes them worth it: memory traffic, not arithmetic,
   bounds these loops.
@@ -115,7 +115,7 @@ def matvec_rows(A, x, out):
     while j + 4 <= r:
         x0, x1, x2, x3 = x[j], x[j + 1], x[j + 2], x[j + 3]
         for i in range(m):
-            out[i] += (A[j, i] * x0 + A[j + 1, i] * x1) + (A[j + 2, i] * x2 + A[j + 3, i] * x3)
+            out[i] = out[i] + A[j, i] * x0 + A[j + 1, i] * x1 + A[j + 2, i] * x2 + A[j + 3, i] * x3
         j += 4
     while j < r:
         xj = x[j]
@@ -138,8 +138,8 @@ def matvec_rows_pair(A, x, y, out_x, out_y):
         y0, y1, y2, y3 = y[j], y[j + 1], y[j + 2], y[j + 3]
         for i in range(m):
             a0, a1, a2, a3 = A[j, i], A[j + 1, i], A[j + 2, i], A[j + 3, i]
-            out_x[i] += (a0 * x0 + a1 * x1) + (a2 * x2 + a3 * x3)
-            out_y[i] += (a0 * y0 + a1 * y1) + (a2 * y2 + a3 * y3)
+            out_x[i] = out_x[i] + a0 * x0 + a1 * x1 + a2 * x2 + a3 * x3
+            out_y[i] = out_y[i] + a0 * y0 + a1 * y1 + a2 * y2 + a3 * y3
         j += 4
     while j < r:
         xj, yj = x[j], y[j]
@@ -153,10 +153,18 @@ def matvec_rows_pair(A, x, y, out_x, out_y):
 def _leaky_tanh(x, W_inT, v, leak, h, em1, bits):
     """``x <- (1 - gamma) x + gamma tanh(h + W^in v)``, with ``h = W^r x`` on entry (overwritten)."""
     r = x.shape[0]
-    for m in range(v.shape[0]):
+    delta = v.shape[0]
+    m = 0
+    while m + 4 <= delta:  # four taps per pass over h, as in matvec_rows
+        v0, v1, v2, v3 = v[m], v[m + 1], v[m + 2], v[m + 3]
+        for i in range(r):
+            h[i] = h[i] + W_inT[m, i] * v0 + W_inT[m + 1, i] * v1 + W_inT[m + 2, i] * v2 + W_inT[m + 3, i] * v3
+        m += 4
+    while m < delta:
         vm = v[m]
         for i in range(r):
             h[i] += W_inT[m, i] * vm
+        m += 1
     tanh_inplace(h, em1, bits)
     keep = 1.0 - leak
     for i in range(r):
@@ -217,10 +225,8 @@ def readout(w, x):
     return (s0 + s1) + (s2 + s3)
 
 
-@njit(cache=True, fastmath={'contract'}, inline="always")
-def _settled(p, scale, q_row, q_col):
-    """One element of the pending rank-one update: ``P_{k-1} = P_{k-2} / lambda - q q^T``."""
-    return p * scale - q_row * q_col
+_RESCALE_BEYOND = 2.0**32
+""":func:`rls_update` folds the running scale ``c`` into ``P`` when it passes ``2^32`` (or ``2^-32``)."""
 
 
 @njit(cache=True, fastmath={'contract'})
@@ -234,27 +240,33 @@ def rls_update(w, P, q, p_scale, x, target, lam, Px):
     ``P_k x`` is computed as ``P_{k-1} x / (lambda + x^T P_{k-1} x)``, which is
     the same vector (substitute ``P_k`` and simplify) without a second product.
 
-    Storage: ``P_k = P_{k-1} scale - q q^T`` with ``scale = 1/lambda`` and
-    ``q = P_{k-1} x / sqrt(lambda (lambda + s))`` (exactly symmetric, two operations per
-    element).  That update is left *pending* in ``(q, p_scale)`` and applied at the next
-    call, in the same pass over ``P`` that forms ``P_{k-1} x``: each step then reads and
-    writes ``P`` once instead of reading it twice.  On entry the RLS matrix is
-    ``P * p_scale[0] - q q^T`` (``q = 0``, ``p_scale = 1`` before the first step);
-    :func:`settle_rls` applies the pending update to read it.  A NaN when ``lambda + s <= 0``
-    (``P`` no longer positive definite) marks the seed diverged.
+    Storage: the RLS matrix is ``c (P - q q^T)`` with a running scale ``c = p_scale[0]``.
+    The forgetting factor then only changes ``c`` (``c_k = c_{k-1} / lambda``) instead of
+    multiplying every element, and the rank-one update is ``P - q q^T`` with
+    ``q = P_{k-1} x sqrt(1 / (c_{k-1} (lambda + s)))`` -- one operation per element, and
+    exactly symmetric.  The update is left *pending* in ``q`` and applied at the next call,
+    in the same pass over ``P`` that forms ``P_{k-1} x``: each step reads and writes ``P``
+    once.  ``q = 0``, ``c = 1`` before the first step; :func:`settle_rls` folds the pending
+    update and the scale into ``P`` to read the matrix, and is applied here whenever ``c``
+    passes ``2^±32`` (a few times per 100,000 steps at ``lambda = 0.999``), so ``P`` keeps
+    its magnitude however long the run.  A NaN when ``lambda + s <= 0`` (``P`` no longer
+    positive definite) marks the seed diverged.
 
     Parameters
     ----------
     w : (r,) readout ``w^out``, overwritten with ``w_k``.
-    P, q, p_scale : (r, r), (r,), (1,) the stored RLS matrix and its pending update, advanced.
+    P, q, p_scale : (r, r), (r,), (1,) the stored RLS matrix, its pending update and its scale, advanced.
     x : (r,) ESN-L state ``x^L_k``.
     target : ``ū_{k-delta}``.
     lam : forgetting factor lambda.
     Px : (r,) scratch space.
     """
     r = x.shape[0]
-    sc = p_scale[0]
-    # P <- P_{k-1} (the pending update) and Px = P_{k-1} x, four rows at a time as in matvec_rows
+    c = p_scale[0]
+    if c > _RESCALE_BEYOND or c < 1.0 / _RESCALE_BEYOND:
+        settle_rls(P, q, p_scale)
+        c = 1.0
+    # P <- P - q q^T (the pending update) and Px = P x, four rows at a time as in matvec_rows
     for i in range(r):
         Px[i] = 0.0
     j = 0
@@ -263,43 +275,44 @@ def rls_update(w, P, q, p_scale, x, target, lam, Px):
         q0, q1, q2, q3 = q[j], q[j + 1], q[j + 2], q[j + 3]
         for i in range(r):
             qi = q[i]
-            p0 = _settled(P[j, i], sc, q0, qi)
-            p1 = _settled(P[j + 1, i], sc, q1, qi)
-            p2 = _settled(P[j + 2, i], sc, q2, qi)
-            p3 = _settled(P[j + 3, i], sc, q3, qi)
+            p0 = P[j, i] - q0 * qi
+            p1 = P[j + 1, i] - q1 * qi
+            p2 = P[j + 2, i] - q2 * qi
+            p3 = P[j + 3, i] - q3 * qi
             P[j, i], P[j + 1, i], P[j + 2, i], P[j + 3, i] = p0, p1, p2, p3
-            Px[i] += (p0 * x0 + p1 * x1) + (p2 * x2 + p3 * x3)
+            Px[i] = Px[i] + p0 * x0 + p1 * x1 + p2 * x2 + p3 * x3
         j += 4
     while j < r:
         xj, qj = x[j], q[j]
         for i in range(r):
-            p = _settled(P[j, i], sc, qj, q[i])
+            p = P[j, i] - qj * q[i]
             P[j, i] = p
             Px[i] += p * xj
         j += 1
+    for i in range(r):
+        Px[i] *= c  # P_{k-1} x
     e = readout(w, x) - target
     s = readout(Px, x)
     gain = 1.0 / (lam + s)
     for i in range(r):
         w[i] -= e * (Px[i] * gain)
-    scale = 1.0 / lam
-    root = np.sqrt(gain * scale)
+    root = np.sqrt(gain / c)
     for i in range(r):
         q[i] = Px[i] * root
-    p_scale[0] = scale
+    p_scale[0] = c / lam
     return e, s
 
 
 @njit(cache=True, fastmath={'contract'})
 def settle_rls(P, q, p_scale):
-    """Apply the pending rank-one update of :func:`rls_update` to ``P`` in place (``q <- 0``,
-    ``p_scale <- 1``): ``P`` is then the RLS matrix the next step uses, bit for bit."""
+    """Fold the pending update and the scale of :func:`rls_update` into ``P`` in place
+    (``P <- c (P - q q^T)``, ``q <- 0``, ``c <- 1``): ``P`` is then the RLS matrix itself."""
     r = q.shape[0]
-    sc = p_scale[0]
+    c = p_scale[0]
     for j in range(r):
         qj = q[j]
         for i in range(r):
-            P[j, i] = _settled(P[j, i], sc, qj, q[i])
+            P[j, i] = c * (P[j, i] - qj * q[i])
     q[:] = 0.0
     p_scale[0] = 1.0
 

@@ -42,8 +42,9 @@ class Fixed(NamedTuple):
 
 
 class Learned(NamedTuple):
-    """Trained by the RLS, in place: the readout ``w_out`` (n, r) and the RLS matrix, stored as ``P``
-    (n, r, r) with a pending rank-one update ``P * p_scale - q q^T`` (``q`` (n, r), ``p_scale`` (n,))."""
+    """Trained by the RLS, in place: the readout ``w_out`` (n, r) and the RLS matrix, stored as
+    ``p_scale (P - q q^T)``: ``P`` (n, r, r), its pending rank-one update ``q`` (n, r) and a running
+    scale ``p_scale`` (n,) (see :func:`esn_fmu.equations.rls_update`)."""
 
     w_out: np.ndarray
     P: np.ndarray
@@ -57,7 +58,7 @@ class Learned(NamedTuple):
         return cls(w_out, P, np.zeros((n, r)), np.ones(n))
 
     def rls_matrix(self) -> np.ndarray:
-        """Each seed's RLS matrix ``P_{k-1}`` as the next step uses it, bit for bit (a copy, (n, r, r))."""
+        """Each seed's RLS matrix ``P_{k-1}``, the pending update and the scale folded in (a copy, (n, r, r))."""
         P, q, p_scale = self.P.copy(), self.q.copy(), self.p_scale.copy()
         for i in range(P.shape[0]):
             settle_rls(P[i], q[i], p_scale[i : i + 1])

@@ -61,8 +61,9 @@ def test_rls_update_follows_the_papers_error_p_and_w_equations():
     assert e == pytest.approx(-0.6, abs=1e-15)
     assert s == pytest.approx(2.5, abs=1e-15)
     assert w == pytest.approx([0.2, 0.0], abs=1e-15)
-    assert P == pytest.approx(np.eye(2) / 2.0, abs=0)  # P_k is pending: stored as P_{k-1} / lambda - q q^T
-    assert p_scale[0] == 2.0 and q == pytest.approx(np.array([0.5, 1.0]) / np.sqrt(0.5 * 3.0), abs=1e-15)
+    # P_k is pending: stored as c (P - q q^T) with c = 1 / lambda = 2 and q = P_{k-1} x / sqrt(c_{k-1} (lambda + s))
+    assert P == pytest.approx(np.eye(2) / 2.0, abs=0)
+    assert p_scale[0] == 2.0 and q == pytest.approx(np.array([0.5, 1.0]) / np.sqrt(3.0), abs=1e-15)
     settle_rls(P, q, p_scale)
     assert P == pytest.approx(np.array([[5 / 6, -1 / 3], [-1 / 3, 1 / 3]]), abs=1e-15)
     assert not q.any() and p_scale[0] == 1.0
@@ -85,6 +86,27 @@ def test_the_pending_rank_one_update_gives_the_papers_rls_step_after_step():
     np.testing.assert_allclose(w, w_ref, rtol=0, atol=1e-11)
     settle_rls(P, q, p_scale)
     np.testing.assert_allclose(P, P_ref, rtol=1e-10, atol=1e-12)
+
+
+def test_rls_folds_its_running_scale_into_p_before_it_leaves_2_to_the_32():
+    """lambda = 0.5 doubles the scale each step: past 2^32 it is folded into P (same matrix, to rounding)."""
+    rng = np.random.default_rng(3)
+    r, lam = 5, 0.5
+    w, P = rng.standard_normal(r) * 0.1, np.eye(r)
+    w_ref, P_ref = w.copy(), P.copy()
+    q, p_scale = _pending(r)
+    scales = []
+    for _ in range(40):
+        x, target = rng.uniform(-1, 1, r) * 1e-3, rng.standard_normal() * 1e-3
+        e_ref = w_ref @ x - target
+        P_ref = P_ref / lam - (P_ref @ np.outer(x, x) @ P_ref) / (lam * (lam + x @ P_ref @ x))
+        w_ref = w_ref - e_ref * (P_ref @ x)
+        rls_update(w, P, q, p_scale, x, target, lam, np.zeros(r))
+        scales.append(p_scale[0])
+    assert max(scales) == 2.0**33 and min(scales) == 2.0  # folded once the scale passed 2^32
+    np.testing.assert_allclose(w, w_ref, rtol=1e-9)
+    settle_rls(P, q, p_scale)
+    np.testing.assert_allclose(P, P_ref, rtol=1e-9)
 
 
 def test_rls_keeps_p_exactly_symmetric():
