@@ -150,16 +150,20 @@ def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERI
     for cols in iter_row_groups(path):
         seeds_rg, k0, grid = as_grid(cols)
         finite = np.isfinite(grid["y"]) & np.isfinite(grid["u_bar"]) & np.isfinite(grid["u_f"])
+        all_finite = bool(finite.all())  # the usual row group: no masking needed
         window = slice(k0, k0 + finite.shape[1])
         count[window] += finite.sum(axis=0)
         values, squared = {}, {}
         for name in signals:
-            v = values[name] = np.where(finite, DERIVED[name](grid), 0.0)  # a diverged seed's steps add nothing
+            v = DERIVED[name](grid)
+            if not all_finite:
+                v = np.where(finite, v, 0.0)  # a diverged seed's steps add nothing
+            values[name] = v
             v2 = squared[name] = v * v
             sums[name][window] += v.sum(axis=0)
             squares[name][window] += v2.sum(axis=0)
         if boot is not None:
-            _accumulate_replicates(boot, window, finite, values, squared,
+            _accumulate_replicates(boot, window, None if all_finite else finite, values, squared,
                                    weights[:, [position[int(s)] for s in seeds_rg]])
     seeds = read_seeds(path)
 
@@ -214,24 +218,31 @@ def as_grid(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, int, dict[str, np.
                     "not a log esn-fmu wrote")
 
 
-def _accumulate_replicates(boot: dict, window: slice, finite: np.ndarray, values: dict[str, np.ndarray],
+def _accumulate_replicates(boot: dict, window: slice, finite: np.ndarray | None, values: dict[str, np.ndarray],
                            squared: dict[str, np.ndarray], w: np.ndarray) -> None:
     """Add one row group (``finite``, ``values`` and their ``squared`` (n_seeds, n_steps), zero where not
     finite; the point statistics computed them already) to every
     replicate's sums: ``w @ X`` with ``w`` the row group's seeds' columns of the weights, one matrix
-    product for the count and every signal together."""
+    product for the count and every signal together.  ``finite=None`` says every value is finite:
+    each replicate's count is then its weights' sum at every step (whole numbers, so exactly what
+    the product would give) and leaves the product."""
     sums, squares = list(boot["sums"]), [n for n in boot["sums"] if n in boot["squares"]]
-    n_s, n_k = finite.shape
-    x = np.empty((n_s, 1 + len(sums) + len(squares), n_k))
-    x[:, 0] = finite
-    for i, name in enumerate(sums, start=1):
+    n_s, n_k = next(iter(values.values())).shape
+    first = 0 if finite is None else 1
+    x = np.empty((n_s, first + len(sums) + len(squares), n_k))
+    if finite is not None:
+        x[:, 0] = finite
+    for i, name in enumerate(sums, start=first):
         x[:, i] = values[name]
-    for i, name in enumerate(squares, start=1 + len(sums)):
+    for i, name in enumerate(squares, start=first + len(sums)):
         x[:, i] = squared[name]
     # (n_boot, n_seeds) @ (n_seeds, stacks * n_steps): one product instead of one per signal
     total = (w @ x.reshape(n_s, -1)).reshape(w.shape[0], x.shape[1], n_k)
-    boot["count"][:, window] += total[:, 0]
-    for i, name in enumerate(sums, start=1):
+    if finite is None:
+        boot["count"][:, window] += w.sum(axis=1)[:, None]
+    else:
+        boot["count"][:, window] += total[:, 0]
+    for i, name in enumerate(sums, start=first):
         boot["sums"][name][:, window] += total[:, i]
-    for i, name in enumerate(squares, start=1 + len(sums)):
+    for i, name in enumerate(squares, start=first + len(sums)):
         boot["squares"][name][:, window] += total[:, i]

@@ -178,6 +178,35 @@ def test_a_seed_bootstrap_with_unit_weights_is_the_seed_mean_itself(tmp_path):
         np.testing.assert_allclose(replicates[0].std[name], point.std[name], rtol=1e-9, atol=1e-12)
 
 
+def test_replicate_sums_skip_the_mask_only_when_every_value_is_finite():
+    from analysis.loading import _accumulate_replicates
+
+    rng = np.random.default_rng(4)
+    n_s, n_k, n_boot = 6, 7, 3
+    w = rng.integers(0, 3, (n_boot, n_s)).astype(float)
+    values = {"y": rng.normal(size=(n_s, n_k)), "e": rng.normal(size=(n_s, n_k))}
+    squared = {"e": values["e"] ** 2}
+
+    def fresh():
+        return {"count": np.zeros((n_boot, n_k)), "sums": {n: np.zeros((n_boot, n_k)) for n in values},
+                "squares": {"e": np.zeros((n_boot, n_k))}}
+
+    masked, unmasked = fresh(), fresh()
+    _accumulate_replicates(masked, slice(0, n_k), np.ones((n_s, n_k), bool), values, squared, w)
+    _accumulate_replicates(unmasked, slice(0, n_k), None, values, squared, w)
+    assert np.array_equal(masked["count"], unmasked["count"])  # whole numbers: the same bits
+    np.testing.assert_array_equal(masked["count"], np.repeat(w.sum(axis=1)[:, None], n_k, axis=1))
+    for name in values:
+        np.testing.assert_allclose(unmasked["sums"][name], w @ values[name], rtol=1e-13)
+    # a diverged seed (row 2 from step 3 on): its steps count for no replicate
+    finite = np.ones((n_s, n_k), bool)
+    finite[2, 3:] = False
+    zeroed = {n: np.where(finite, v, 0.0) for n, v in values.items()}
+    partial = fresh()
+    _accumulate_replicates(partial, slice(0, n_k), finite, zeroed, {"e": zeroed["e"] ** 2}, w)
+    np.testing.assert_array_equal(partial["count"], w @ finite)
+
+
 def test_a_replicate_that_takes_one_seed_twice_weights_it_twice(tmp_path):
     from analysis.loading import seed_stats
 
