@@ -1,6 +1,6 @@
 """The paper's equations, one compiled function each (sections 2 and 3.1).
 
-These functions work on one seed's arrays and are called, unchanged, by both
+These functions work on one seed's arrays and are inlined, unchanged, into both
 the general stepper (:class:`esn_fmu.simulation.StepperLoop`, any plant) and the fused kernel
 for built-in plants (:mod:`esn_fmu.kernel`), so the two cannot drift apart.
 
@@ -12,28 +12,33 @@ Storage conventions (chosen for contiguous, vectorisable inner loops):
 * ``P`` is symmetric, so ``P x = sum_j P[j, :] x_j`` also walks rows; the update
   below keeps it exactly symmetric in floating point.
 * ``P`` is stored with a running scale and its latest rank-one update pending (see
-  :func:`rls_update`), so each step reads and writes ``P`` once, one operation per element; the two reservoirs of a step share one pass over
-  ``W_r`` (:func:`reservoir_update_pair`).  Both give the same numbers as the plain
-  two-pass forms, which is what makes them worth it: memory traffic, not arithmetic,
-  bounds these loops.
+  :func:`rls_update`), so each step reads and writes ``P`` once, one fused multiply-add per
+  element for the update; the two reservoirs of a step share one pass over ``W_r``
+  (:func:`reservoir_update_pair`).
 
-Floating-point contraction (FMA) is allowed only in the vector loops (reservoir, ``P``,
-readouts, ``tanh``).  The scalar laws (sensor, P-D, control law, saturation) are compiled
-without it: where the compiler fuses ``a*b + c*d`` depends on the code around the call,
-so with it the fused kernel and the general stepper differed in the last bits (1e-14);
-without it they give the same bits.
+Rounding is written out, not left to the compiler: every fused multiply-add is an explicit
+:func:`fma` (IEEE ``fma``, one rounding; the compiler vectorises it), and nothing is compiled
+with fast-math flags.  Where a compiler may contract ``a*b + c*d`` depends on the code around
+it, so with contraction allowed the fused kernel and the general stepper differed in the last
+bits (1e-14); with explicit ``fma`` they give the same bits, and the same on every machine
+(without FMA instructions ``fma`` is a library call: slower, the same numbers).  Every function here is inlined into the kernels (``inline="always"``): as
+separate compiled functions their calls cost about 0.15 µs of a 1.6 µs step
+(``benchmarks/``).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from llvmlite import ir as llvm_ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 __all__ = [
     "LAW_ESN_FB",
     "LAW_FEEDFORWARD",
     "LAW_FEEDBACK",
     "LAW_OPEN_LOOP",
+    "fma",
     "reservoir_update",
     "reservoir_update_pair",
     "tanh_inplace",
@@ -63,7 +68,19 @@ _LN2_HI = 6.93147180369123816490e-01
 _LN2_LO = 1.90821492927058770002e-10
 
 
-@njit(cache=True, fastmath={'contract'})
+@intrinsic
+def fma(typingctx, a, b, c):
+    """``a * b + c`` with one rounding (IEEE fused multiply-add, ``llvm.fma``); vectorised in loops."""
+    if all(isinstance(t, types.Float) for t in (a, b, c)):
+        def codegen(context, builder, signature, args):
+            double = llvm_ir.DoubleType()
+            fn = builder.module.declare_intrinsic("llvm.fma", [double], llvm_ir.FunctionType(double, [double] * 3))
+            return builder.call(fn, [context.cast(builder, v, t, types.float64) for v, t in zip(args, signature.args)])
+        return types.float64(a, b, c), codegen
+    return None
+
+
+@njit(cache=True, inline="always")
 def tanh_inplace(h, em1, bits):
     """``h <- tanh(h)`` elementwise, within 3 ulp of libm, in a form the compiler vectorises.
 
@@ -78,34 +95,34 @@ def tanh_inplace(h, em1, bits):
     for i in range(n):
         y = 2.0 * abs(h[i])
         y = 40.0 if y > 40.0 else y  # NaN stays NaN
-        k = np.floor(y * _INV_LN2 + 0.5)
-        r = (y - k * _LN2_HI) - k * _LN2_LO
+        k = np.floor(fma(y, _INV_LN2, 0.5))
+        r = fma(-k, _LN2_LO, fma(-k, _LN2_HI, y))
         p = 1.0 / 6227020800.0
-        p = p * r + 1.0 / 479001600.0
-        p = p * r + 1.0 / 39916800.0
-        p = p * r + 1.0 / 3628800.0
-        p = p * r + 1.0 / 362880.0
-        p = p * r + 1.0 / 40320.0
-        p = p * r + 1.0 / 5040.0
-        p = p * r + 1.0 / 720.0
-        p = p * r + 1.0 / 120.0
-        p = p * r + 1.0 / 24.0
-        p = p * r + 1.0 / 6.0
-        p = p * r + 0.5
-        em1[i] = r + r * r * p  # expm1(r)
+        p = fma(p, r, 1.0 / 479001600.0)
+        p = fma(p, r, 1.0 / 39916800.0)
+        p = fma(p, r, 1.0 / 3628800.0)
+        p = fma(p, r, 1.0 / 362880.0)
+        p = fma(p, r, 1.0 / 40320.0)
+        p = fma(p, r, 1.0 / 5040.0)
+        p = fma(p, r, 1.0 / 720.0)
+        p = fma(p, r, 1.0 / 120.0)
+        p = fma(p, r, 1.0 / 24.0)
+        p = fma(p, r, 1.0 / 6.0)
+        p = fma(p, r, 0.5)
+        em1[i] = fma(r * r, p, r)  # expm1(r)
         bits[i] = (np.int64(k) + 1023) << 52  # the bits of 2^n
     two_n = bits.view(np.float64)
     for i in range(n):
-        big = two_n[i] * em1[i] + (two_n[i] - 1.0)  # expm1(2|x|)
+        big = fma(two_n[i], em1[i], two_n[i] - 1.0)  # expm1(2|x|)
         h[i] = np.copysign(big / (big + 2.0), h[i])
 
 
-@njit(cache=True, fastmath={'contract'})
+@njit(cache=True, inline="always")
 def matvec_rows(A, x, out):
     """``out = sum_j A[j, :] x_j`` (``= A^T x``), four rows at a time.
 
-    Walks ``A`` row by row (contiguous) and keeps ``out`` in registers across
-    four rows; used for ``W^r x`` (with ``A = W_rT``), ``W^in v`` and ``P x``.
+    Walks ``A`` row by row (contiguous), one fused multiply-add per element in row order; used for
+    ``W^r x`` (with ``A = W_rT``), and in the same order by :func:`matvec_rows_pair`.
     """
     r = x.shape[0]
     m = A.shape[1]
@@ -115,16 +132,16 @@ def matvec_rows(A, x, out):
     while j + 4 <= r:
         x0, x1, x2, x3 = x[j], x[j + 1], x[j + 2], x[j + 3]
         for i in range(m):
-            out[i] = out[i] + A[j, i] * x0 + A[j + 1, i] * x1 + A[j + 2, i] * x2 + A[j + 3, i] * x3
+            out[i] = fma(A[j + 3, i], x3, fma(A[j + 2, i], x2, fma(A[j + 1, i], x1, fma(A[j, i], x0, out[i]))))
         j += 4
     while j < r:
         xj = x[j]
         for i in range(m):
-            out[i] += A[j, i] * xj
+            out[i] = fma(A[j, i], xj, out[i])
         j += 1
 
 
-@njit(cache=True, fastmath={'contract'})
+@njit(cache=True, inline="always")
 def matvec_rows_pair(A, x, y, out_x, out_y):
     """``out_x = A^T x`` and ``out_y = A^T y`` in one pass over ``A``, each sum in :func:`matvec_rows`' order."""
     r = x.shape[0]
@@ -138,18 +155,18 @@ def matvec_rows_pair(A, x, y, out_x, out_y):
         y0, y1, y2, y3 = y[j], y[j + 1], y[j + 2], y[j + 3]
         for i in range(m):
             a0, a1, a2, a3 = A[j, i], A[j + 1, i], A[j + 2, i], A[j + 3, i]
-            out_x[i] = out_x[i] + a0 * x0 + a1 * x1 + a2 * x2 + a3 * x3
-            out_y[i] = out_y[i] + a0 * y0 + a1 * y1 + a2 * y2 + a3 * y3
+            out_x[i] = fma(a3, x3, fma(a2, x2, fma(a1, x1, fma(a0, x0, out_x[i]))))
+            out_y[i] = fma(a3, y3, fma(a2, y2, fma(a1, y1, fma(a0, y0, out_y[i]))))
         j += 4
     while j < r:
         xj, yj = x[j], y[j]
         for i in range(m):
-            out_x[i] += A[j, i] * xj
-            out_y[i] += A[j, i] * yj
+            out_x[i] = fma(A[j, i], xj, out_x[i])
+            out_y[i] = fma(A[j, i], yj, out_y[i])
         j += 1
 
 
-@njit(cache=True, fastmath={'contract'})
+@njit(cache=True, inline="always")
 def _leaky_tanh(x, W_inT, v, leak, h, em1, bits):
     """``x <- (1 - gamma) x + gamma tanh(h + W^in v)``, with ``h = W^r x`` on entry (overwritten)."""
     r = x.shape[0]
@@ -158,20 +175,20 @@ def _leaky_tanh(x, W_inT, v, leak, h, em1, bits):
     while m + 4 <= delta:  # four taps per pass over h, as in matvec_rows
         v0, v1, v2, v3 = v[m], v[m + 1], v[m + 2], v[m + 3]
         for i in range(r):
-            h[i] = h[i] + W_inT[m, i] * v0 + W_inT[m + 1, i] * v1 + W_inT[m + 2, i] * v2 + W_inT[m + 3, i] * v3
+            h[i] = fma(W_inT[m + 3, i], v3, fma(W_inT[m + 2, i], v2, fma(W_inT[m + 1, i], v1, fma(W_inT[m, i], v0, h[i]))))
         m += 4
     while m < delta:
         vm = v[m]
         for i in range(r):
-            h[i] += W_inT[m, i] * vm
+            h[i] = fma(W_inT[m, i], vm, h[i])
         m += 1
     tanh_inplace(h, em1, bits)
     keep = 1.0 - leak
     for i in range(r):
-        x[i] = keep * x[i] + leak * h[i]
+        x[i] = fma(leak, h[i], keep * x[i])
 
 
-@njit(cache=True, fastmath={'contract'})
+@njit(cache=True, inline="always")
 def reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits):
     """Reservoir update, eqs. (ESN-C update) and (ESN-L update), in place.
 
@@ -190,7 +207,7 @@ def reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits):
     _leaky_tanh(x, W_inT, v, leak, h, em1, bits)
 
 
-@njit(cache=True, fastmath={'contract'})
+@njit(cache=True, inline="always")
 def reservoir_update_pair(x_c, v_c, x_l, v_l, W_rT, W_inT, leak, h_c, h_l, em1, bits):
     """Both reservoir updates of a step (ESN-C with ``v_c``, ESN-L with ``v_l``) with one pass over ``W_r``.
 
@@ -202,7 +219,7 @@ def reservoir_update_pair(x_c, v_c, x_l, v_l, W_rT, W_inT, leak, h_c, h_l, em1, 
     _leaky_tanh(x_l, W_inT, v_l, leak, h_l, em1, bits)
 
 
-@njit(cache=True, fastmath={'contract'})
+@njit(cache=True, inline="always")
 def readout(w, x):
     """ESN output, eq. (ESN output): ``u^f_k = w^out_k x^C_k``.
 
@@ -214,13 +231,13 @@ def readout(w, x):
     s0 = s1 = s2 = s3 = 0.0
     i = 0
     while i + 4 <= n:
-        s0 += w[i] * x[i]
-        s1 += w[i + 1] * x[i + 1]
-        s2 += w[i + 2] * x[i + 2]
-        s3 += w[i + 3] * x[i + 3]
+        s0 = fma(w[i], x[i], s0)
+        s1 = fma(w[i + 1], x[i + 1], s1)
+        s2 = fma(w[i + 2], x[i + 2], s2)
+        s3 = fma(w[i + 3], x[i + 3], s3)
         i += 4
     while i < n:
-        s0 += w[i] * x[i]
+        s0 = fma(w[i], x[i], s0)
         i += 1
     return (s0 + s1) + (s2 + s3)
 
@@ -229,7 +246,7 @@ _RESCALE_BEYOND = 2.0**32
 """:func:`rls_update` folds the running scale ``c`` into ``P`` when it passes ``2^32`` (or ``2^-32``)."""
 
 
-@njit(cache=True, fastmath={'contract'})
+@njit(cache=True, inline="always")
 def rls_update(w, P, q, p_scale, x, target, lam, Px):
     """RLS on the ESN-L (section 2.1), in place; returns ``(e, x^T P_{k-1} x)``.
 
@@ -243,8 +260,8 @@ def rls_update(w, P, q, p_scale, x, target, lam, Px):
     Storage: the RLS matrix is ``c (P - q q^T)`` with a running scale ``c = p_scale[0]``.
     The forgetting factor then only changes ``c`` (``c_k = c_{k-1} / lambda``) instead of
     multiplying every element, and the rank-one update is ``P - q q^T`` with
-    ``q = P_{k-1} x sqrt(1 / (c_{k-1} (lambda + s)))`` -- one operation per element, and
-    exactly symmetric.  The update is left *pending* in ``q`` and applied at the next call,
+    ``q = P_{k-1} x sqrt(1 / (c_{k-1} (lambda + s)))`` -- one fused multiply-add per element,
+    and exactly symmetric.  The update is left *pending* in ``q`` and applied at the next call,
     in the same pass over ``P`` that forms ``P_{k-1} x``: each step reads and writes ``P``
     once.  ``q = 0``, ``c = 1`` before the first step; :func:`settle_rls` folds the pending
     update and the scale into ``P`` to read the matrix, and is applied here whenever ``c``
@@ -266,28 +283,28 @@ def rls_update(w, P, q, p_scale, x, target, lam, Px):
     if c > _RESCALE_BEYOND or c < 1.0 / _RESCALE_BEYOND:
         settle_rls(P, q, p_scale)
         c = 1.0
-    # P <- P - q q^T (the pending update) and Px = P x, four rows at a time as in matvec_rows
+    # P <- P - q q^T (the pending update) and Px = P x, four rows at a time in matvec_rows' order
     for i in range(r):
         Px[i] = 0.0
     j = 0
     while j + 4 <= r:
         x0, x1, x2, x3 = x[j], x[j + 1], x[j + 2], x[j + 3]
-        q0, q1, q2, q3 = q[j], q[j + 1], q[j + 2], q[j + 3]
+        q0, q1, q2, q3 = -q[j], -q[j + 1], -q[j + 2], -q[j + 3]
         for i in range(r):
             qi = q[i]
-            p0 = P[j, i] - q0 * qi
-            p1 = P[j + 1, i] - q1 * qi
-            p2 = P[j + 2, i] - q2 * qi
-            p3 = P[j + 3, i] - q3 * qi
+            p0 = fma(q0, qi, P[j, i])
+            p1 = fma(q1, qi, P[j + 1, i])
+            p2 = fma(q2, qi, P[j + 2, i])
+            p3 = fma(q3, qi, P[j + 3, i])
             P[j, i], P[j + 1, i], P[j + 2, i], P[j + 3, i] = p0, p1, p2, p3
-            Px[i] = Px[i] + p0 * x0 + p1 * x1 + p2 * x2 + p3 * x3
+            Px[i] = fma(p3, x3, fma(p2, x2, fma(p1, x1, fma(p0, x0, Px[i]))))
         j += 4
     while j < r:
-        xj, qj = x[j], q[j]
+        xj, qj = x[j], -q[j]
         for i in range(r):
-            p = P[j, i] - qj * q[i]
+            p = fma(qj, q[i], P[j, i])
             P[j, i] = p
-            Px[i] += p * xj
+            Px[i] = fma(p, xj, Px[i])
         j += 1
     for i in range(r):
         Px[i] *= c  # P_{k-1} x
@@ -295,7 +312,7 @@ def rls_update(w, P, q, p_scale, x, target, lam, Px):
     s = readout(Px, x)
     gain = 1.0 / (lam + s)
     for i in range(r):
-        w[i] -= e * (Px[i] * gain)
+        w[i] = fma(-e, Px[i] * gain, w[i])
     root = np.sqrt(gain / c)
     for i in range(r):
         q[i] = Px[i] * root
@@ -303,16 +320,16 @@ def rls_update(w, P, q, p_scale, x, target, lam, Px):
     return e, s
 
 
-@njit(cache=True, fastmath={'contract'})
+@njit(cache=True, inline="always")
 def settle_rls(P, q, p_scale):
     """Fold the pending update and the scale of :func:`rls_update` into ``P`` in place
     (``P <- c (P - q q^T)``, ``q <- 0``, ``c <- 1``): ``P`` is then the RLS matrix itself."""
     r = q.shape[0]
     c = p_scale[0]
     for j in range(r):
-        qj = q[j]
+        qj = -q[j]
         for i in range(r):
-            P[j, i] = c * (P[j, i] - qj * q[i])
+            P[j, i] = c * fma(qj, q[i], P[j, i])
     q[:] = 0.0
     p_scale[0] = 1.0
 

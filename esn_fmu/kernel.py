@@ -22,7 +22,7 @@ with ``[ỹ_{k-delta+1} .. ỹ_k]``), ready for step ``k+1``.  Every signal befo
 ``k = 0`` is zero (the plant is at rest and nothing has been applied).
 
 The controller's state is passed as its four groups (:mod:`esn_fmu.state`: ``fixed``,
-``learned``, ``histories``, ``scratch``), batch axis first; :func:`_seed_step` gives
+``learned``, ``histories``, ``scratch``), batch axis first; :func:`_fixed_of` and its three siblings give
 :func:`controller_step` one seed's views of them (the same classes, one seed's arrays).
 ``out`` has shape ``(n_seeds, N_SIGNALS, n_block)``.
 """
@@ -130,28 +130,40 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
 
 
 @njit(cache=True, inline="always")
-def _seed_step(i, k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out):
-    """:func:`controller_step` on seed ``i`` of the batch groups (its views, in the same group classes).
+def _fixed_of(i, fixed):
+    """Seed ``i``'s view of :class:`Fixed` (one of the four ``_*_of`` helpers that give :func:`controller_step`
+    one seed's groups, the same classes over that seed's arrays).
 
     Inlined, as :func:`controller_step` is, so the compiler sees each seed's arrays directly
     (called through a function boundary with the groups, the fused kernel took 1.7-2.1 instead of
-    1.1-1.4 µs per seed-step on the 2-core machine).
+    1.1-1.4 µs per seed-step on the 2-core machine).  The fused kernel builds the views once per
+    seed and block, not once per step: each is a reference-counted array struct.
     """
-    return controller_step(
-        k, kk, law, leak, y, y_ref, noise[i], u_given[i],
-        Fixed(fixed.W_rT[i], fixed.W_inT[i], fixed.forgetting_factor[i], fixed.k_p[i], fixed.k_d[i]),
-        Learned(learned.w_out[i], learned.P[i], learned.q[i], learned.p_scale[i : i + 1]),
-        Histories(hist.x_c[i], hist.x_l[i], hist.y_window[i], hist.u_window[i], hist.u_f_prev[i : i + 1],
-                  hist.diverged_at[i : i + 1]),
-        Scratch(scratch.h[i], scratch.h2[i], scratch.px[i], scratch.em1[i], scratch.bits[i]),
-        out[i])
+    return Fixed(fixed.W_rT[i], fixed.W_inT[i], fixed.forgetting_factor[i], fixed.k_p[i], fixed.k_d[i])
+
+
+@njit(cache=True, inline="always")
+def _learned_of(i, learned):
+    return Learned(learned.w_out[i], learned.P[i], learned.q[i], learned.p_scale[i : i + 1])
+
+
+@njit(cache=True, inline="always")
+def _histories_of(i, hist):
+    return Histories(hist.x_c[i], hist.x_l[i], hist.y_window[i], hist.u_window[i], hist.u_f_prev[i : i + 1],
+                     hist.diverged_at[i : i + 1])
+
+
+@njit(cache=True, inline="always")
+def _scratch_of(i, scratch):
+    return Scratch(scratch.h[i], scratch.h2[i], scratch.px[i], scratch.em1[i], scratch.bits[i])
 
 
 @njit(parallel=True, cache=True, nogil=True)
 def controller_step_batch(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out, u_bar):
     """One step ``k`` of every seed's controller; writes ``ū_k`` into ``u_bar`` (shape ``(n,)``)."""
     for i in prange(y.shape[0]):
-        u_bar[i] = _seed_step(i, k, kk, law, leak, y[i], y_ref, noise, u_given, fixed, learned, hist, scratch, out)
+        u_bar[i] = controller_step(k, kk, law, leak, y[i], y_ref, noise[i], u_given[i], _fixed_of(i, fixed),
+                                   _learned_of(i, learned), _histories_of(i, hist), _scratch_of(i, scratch), out[i])
 
 
 @njit(parallel=True, cache=True, nogil=True)
@@ -164,13 +176,22 @@ def fused_block(k0, n_block, law, leak, y, y_prev, coeffs_before, coeffs_after, 
     seed starts, so its matrices stay in cache.
     """
     for i in prange(y.shape[0]):
+        # this seed's views, built once per block (each is a reference-counted array struct)
+        fixed_i = _fixed_of(i, fixed)
+        learned_i = _learned_of(i, learned)
+        hist_i = _histories_of(i, hist)
+        scratch_i = _scratch_of(i, scratch)
+        noise_i = noise[i]
+        u_given_i = u_given[i]
+        out_i = out[i]
         for kk in range(n_block):
             k = k0 + kk
-            u_bar = _seed_step(i, k, kk, law, leak, y[i], y_ref, noise, u_given, fixed, learned, hist, scratch, out)
-            if hist.diverged_at[i] >= 0:
+            u_bar = controller_step(k, kk, law, leak, y[i], y_ref, noise_i, u_given_i, fixed_i, learned_i, hist_i,
+                                    scratch_i, out_i)
+            if hist_i.diverged_at[0] >= 0:
                 for rest in range(kk + 1, n_block):
-                    for s in range(N_SIGNALS):
-                        out[i, s, rest] = np.nan
+                    for m in range(N_SIGNALS):
+                        out_i[m, rest] = np.nan
                 break
             coeffs = coeffs_before if k < switch_step else coeffs_after
             y_next = nonlinear_transition(y[i], y_prev[i], u_bar, coeffs)

@@ -37,6 +37,25 @@ def test_reservoir_update_is_the_leaky_tanh_of_section_2_1():
     assert x == pytest.approx([0.4343903733402595, -0.2819819158469643], abs=1e-15)
 
 
+def test_fma_rounds_once_in_scalar_code_and_in_vectorised_loops():
+    from numba import njit
+
+    from esn_fmu.equations import fma
+
+    a, b = 1.0 + 2.0**-30, 1.0 - 2.0**-30  # a * b = 1 - 2^-60 exactly, which rounds to 1.0
+    assert a * b - 1.0 == 0.0
+
+    @njit
+    def fused(x, y, z, out):
+        for i in range(x.shape[0]):
+            out[i] = fma(x[i], y[i], z[i])
+
+    n = 37  # a vector loop and its remainder
+    out = np.empty(n)
+    fused(np.full(n, a), np.full(n, b), np.full(n, -1.0), out)
+    assert (out == -(2.0**-60)).all()
+
+
 def test_readout_is_the_dot_product_of_w_out_and_the_state():
     assert readout(np.array([0.5, -2.0, 1.0]), np.array([2.0, 0.25, 3.0])) == 1.0 - 0.5 + 3.0
     # nine terms: partial sums over i = 0, 1, 2, 3 (mod 4), then (s0 + s1) + (s2 + s3)

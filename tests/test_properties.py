@@ -56,14 +56,15 @@ def test_the_fused_kernel_equals_the_general_stepper_on_the_tracking_task(method
     cfg = RunConfig(method=method, steps=2000)
     fused = simulate(cfg, range(4), engine="fused")
     stepper = simulate(cfg, range(4), engine="stepper")
-    assert_same_run(fused, stepper, atol=1e-9)
+    # issue 14 asks for <= 1e-9; every rounding is explicit (esn_fmu.equations), so they are the same bits
+    assert_same_run(fused, stepper)
 
 
 def test_the_fused_kernel_equals_the_general_stepper_across_the_plant_switch():
     from plant_models import builtin_plant_spec
 
     cfg = RunConfig(method="esn+fb", steps=600, plant=builtin_plant_spec("switching", switch_step=300))
-    assert_same_run(simulate(cfg, range(3), engine="fused"), simulate(cfg, range(3), engine="stepper"), atol=1e-9)
+    assert_same_run(simulate(cfg, range(3), engine="fused"), simulate(cfg, range(3), engine="stepper"))
 
 
 def test_random_hyperparameters_are_drawn_per_seed_within_their_ranges():
