@@ -7,9 +7,12 @@ inside a compiled loop, one seed's arrays in cache, so the figure is its cost wi
 dispatch overhead: the two reservoir updates (one shared pass over ``W_r`` for both
 states, then ``W_in v``, ``tanh`` and the leak for each), ``tanh`` alone, the RLS update
 (the pending rank-one update of ``P`` applied in the pass that forms ``P x``), ``P x``
-alone, the readouts, and the plant.  The whole step is the fused kernel's rate on 256 seeds x
-4,000 steps (both cores), measured in the same invocation; the parts are one core,
-so their sum is compared with twice the fused per-seed-step time.
+alone, the readouts, and the plant.  The whole step is the fused kernel on one numba thread
+(``Simulation.blocks``, initialisation excluded), measured in the same invocation, at ``r = 50``
+and at ``r = 4``, where the matrices are negligible and what is left is the step's fixed part
+(sensor, laws, windows, plant, divergence check, logging into the block); then on all threads.
+The loops here are compiled afresh each run (numba's cache would not see a change in the
+equations they inline).
 """
 
 from __future__ import annotations
@@ -18,16 +21,19 @@ import argparse
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 from numba import njit
 
-from esn_fmu import RunConfig, simulate
+from esn_fmu import ControllerConfig, RunConfig
+from esn_fmu.references import TRACKING
+from esn_fmu.simulation import Simulation
 from esn_fmu.equations import (matvec_rows, matvec_rows_pair, readout, reservoir_update_pair, rls_update,
                                 tanh_inplace)
 from plant_models.nonlinear import NONLINEAR_1, nonlinear_transition
 
 
-@njit(cache=True)
+@njit
 def _loop_reservoir(n, x, W_rT, W_inT, v, leak, h, em1, bits):
     x_l, h_l = x[::-1].copy(), h.copy()
     for _ in range(n):
@@ -36,21 +42,21 @@ def _loop_reservoir(n, x, W_rT, W_inT, v, leak, h, em1, bits):
         x_l *= 0.999
 
 
-@njit(cache=True)
+@njit
 def _loop_tanh(n, h, em1, bits):
     for _ in range(n):
         tanh_inplace(h, em1, bits)
         h *= 1.7
 
 
-@njit(cache=True)
+@njit
 def _loop_matvec(n, A, x, out):
     for _ in range(n):
         matvec_rows(A, x, out)
         x[0] += 1e-9
 
 
-@njit(cache=True)
+@njit
 def _loop_matvec_pair(n, A, x, out):
     y, out_y = x[::-1].copy(), out.copy()
     for _ in range(n):
@@ -58,7 +64,7 @@ def _loop_matvec_pair(n, A, x, out):
         x[0] += 1e-9
 
 
-@njit(cache=True)
+@njit
 def _loop_rls(n, w, P, x, lam, Px):
     acc = 0.0
     q, p_scale = np.zeros(x.shape[0]), np.ones(1)
@@ -68,7 +74,7 @@ def _loop_rls(n, w, P, x, lam, Px):
     return acc
 
 
-@njit(cache=True)
+@njit
 def _loop_readout(n, w, x):
     acc = 0.0
     for _ in range(n):
@@ -77,7 +83,7 @@ def _loop_readout(n, w, x):
     return acc
 
 
-@njit(cache=True)
+@njit
 def _loop_plant(n, coeffs):
     y, y_prev = 0.0, 0.0
     for i in range(n):
@@ -90,6 +96,18 @@ def _time(fn, *args, calls: int) -> float:
     t0 = time.perf_counter()
     fn(calls, *args)
     return (time.perf_counter() - t0) / calls * 1e6
+
+
+def fused_us(r: int, seeds: int = 64, steps: int = 3000) -> float:
+    """The fused kernel (ESN+FB, tracking, reservoir size ``r``), µs per seed-step, initialisation excluded."""
+    config = RunConfig(method="esn+fb", reference=TRACKING, steps=steps, controller=ControllerConfig(reservoir_size=r))
+    for _ in Simulation(config, range(2)).blocks(100):  # compile / load outside the timing
+        pass
+    sim = Simulation(config, range(seeds))
+    t0 = time.perf_counter()
+    for _ in sim.blocks(1000):
+        pass
+    return (time.perf_counter() - t0) / (seeds * steps) * 1e6
 
 
 def main() -> None:
@@ -117,19 +135,21 @@ def main() -> None:
         "plant (Nonlinear 1)": _time(_loop_plant, np.asarray(NONLINEAR_1.as_array()), calls=n),
     }
     total = sum(t for name, t in parts.items() if not name.startswith("  "))
-    seeds, steps = 256, 4000
-    config = RunConfig(method="esn+fb", steps=steps)
-    simulate(config, range(4))  # compile / load
-    t0 = time.perf_counter()
-    simulate(config, range(seeds))
-    fused = (time.perf_counter() - t0) / (seeds * steps) * 1e6
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    one_thread = fused_us(50)
+    fixed_part = fused_us(4)
+    numba.set_num_threads(threads)
+    all_threads = fused_us(50)
     lines = [f"{'part of one ESN+FB step (one seed, one core)':62s} {'us':>8s} {'share':>7s}"]
     for name, t in parts.items():
         lines.append(f"{name:62s} {t:8.3f} {t / total:7.1%}")
     lines.append(f"{'sum of the parts (one core)':62s} {total:8.3f}")
-    lines.append(f"{'simulate(), fused kernel, 256 seeds x 4,000 steps, per seed-step':62s} {fused:8.3f}")
-    lines.append(f"{'  the same on one core (x2 cores)':62s} {2 * fused:8.3f} "
-                 f"{'(the rest: noise, windows, bookkeeping, logging)':s}")
+    lines.append(f"{'fused kernel, one thread, per seed-step (r = 50)':62s} {one_thread:8.3f} "
+                 f"{total / one_thread:7.1%} of it in the parts above")
+    lines.append(f"{'  the same at r = 4: the fixed part of the step':62s} {fixed_part:8.3f}")
+    lines.append(f"{f'fused kernel, {threads} threads, per seed-step (r = 50)':62s} {all_threads:8.3f} "
+                 f"{one_thread / all_threads:7.2f}x one thread")
     text = "\n".join(lines)
     print(text)
     if args.out is not None:

@@ -233,6 +233,9 @@ class RunConfig:
             if isinstance(plant, dict) and "fmu" in plant:
                 kwargs["plant"] = FmuPlantConfig.from_dict(plant["fmu"])
             else:
+                if "name" not in plant and "before" not in plant:
+                    raise ConfigError("plant: expected 'name' (nonlinear1, nonlinear2 or switching), 'before' "
+                                      "coefficients, or an 'fmu' table")
                 switch = {"switch_step": plant["switch_step"]} if "switch_step" in plant else {}
                 with plant_errors():
                     kwargs["plant"] = (PlantSpec.from_dict(plant) if "before" in plant

@@ -20,8 +20,8 @@ Rounding is written out, not left to the compiler: every fused multiply-add is a
 :func:`fma` (IEEE ``fma``, one rounding; the compiler vectorises it), and nothing is compiled
 with fast-math flags.  Where a compiler may contract ``a*b + c*d`` depends on the code around
 it, so with contraction allowed the fused kernel and the general stepper differed in the last
-bits (1e-14); with explicit ``fma`` they give the same bits, and the same on every machine
-(without FMA instructions ``fma`` is a library call: slower, the same numbers).  Every function here is inlined into the kernels (``inline="always"``): as
+bits (1e-14); with explicit ``fma`` they give the same bits (on a machine without FMA
+instructions ``fma`` is a library call: slower, the same rounding).  Every function here is inlined into the kernels (``inline="always"``): as
 separate compiled functions their calls cost about 0.15 µs of a 1.6 µs step
 (``benchmarks/``).
 """

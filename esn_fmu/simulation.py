@@ -17,6 +17,7 @@ not grow with the run length.  :func:`simulate` collects everything into a
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Iterator, Literal
@@ -54,12 +55,28 @@ compile_logger = logging.getLogger("esn_fmu.compile")
 """Says when a compiled kernel is first used in a process: compiled (seconds) or loaded from numba's cache."""
 
 
+COMPILE_NOTICE_AFTER = 2.0
+"""Seconds a kernel's first call may take before it is said to be compiling (loading from the cache takes < 1 s)."""
+
+
 def _timed_first_call(kernel, call):
-    """Run ``call()``; on the kernel's first use in this process, log whether it compiled or hit the cache."""
+    """Run ``call()``; on the kernel's first use in this process, log whether it compiled or hit the cache.
+
+    A first call still running after :data:`COMPILE_NOTICE_AFTER` seconds is compiling (after an install
+    or an update: about half a minute per kernel): that is said while it happens, not only afterwards.
+    """
     if kernel.signatures:
         return call()
     started = time.perf_counter()
-    result = call()
+    notice = threading.Timer(COMPILE_NOTICE_AFTER, compile_logger.info, args=(
+        "%s: compiling for this machine (first use after an install or an update, about half a minute; "
+        "numba caches it for later runs)", kernel.__name__))
+    notice.daemon = True
+    notice.start()
+    try:
+        result = call()
+    finally:
+        notice.cancel()
     if sum(kernel.stats.cache_misses.values()):
         compile_logger.info("%s: compiled in %.1f s (first use; numba caches it for later runs)",
                             kernel.__name__, time.perf_counter() - started)

@@ -7,7 +7,7 @@ named tuple of arrays so the kernels take a few named groups, not a long row of 
   input layer ``W_in`` (both transposed, see :mod:`esn_fmu.equations`), and the drawn
   hyperparameters the step uses (``lambda``, ``K_P``, ``K_D``);
 * :class:`Learned`: what the RLS learns: the readout ``w_out`` and the inverse-correlation
-  estimate ``P`` (stored with its latest rank-one update pending, see
+  estimate ``P`` (stored with a running scale and its latest rank-one update pending, see
   :func:`esn_fmu.equations.rls_update`; :meth:`Learned.rls_matrix` gives the matrix itself);
 * :class:`Histories`: what the loop carries from one step to the next: both reservoir
   states, the windows of past measurements and applied inputs, the previous feedforward
@@ -15,7 +15,7 @@ named tuple of arrays so the kernels take a few named groups, not a long row of 
 * :class:`Scratch`: working space of the step, never read before it is written.
 
 Inside the kernels the same classes hold one seed's views (``Fixed.W_rT`` is then
-``(r, r)`` and ``Fixed.k_p`` a float), built by ``esn_fmu.kernel._seed_step``.
+``(r, r)`` and ``Fixed.k_p`` a float), built by ``esn_fmu.kernel._fixed_of`` and its siblings.
 """
 
 from __future__ import annotations

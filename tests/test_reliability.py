@@ -69,6 +69,7 @@ TOML_CASES = {
     "steps = 100000000000000000000": "GB of memory",
     "sedes = 3": "sedes: unknown setting; allowed are controller, fmu, method, plant, reference, seed_start, seeds",
     "[controller]\nalpha = true": "controller.alpha: expected a number or a string, got True",
+    "[plant]\nswitch_step = 5": "plant: expected 'name' (nonlinear1, nonlinear2 or switching)",  # found by the fuzzer
 }
 
 
