@@ -61,8 +61,9 @@ SEED_SCHEMA = pa.schema(
     + [pa.field("diverged_at", pa.int64()), pa.field("events", pa.int64())]
 )
 _LOG_WRITER_OPTIONS: dict[str, Any] = {
-    # lz4 after byte-stream splitting: 3 % more bytes than zstd, a quarter less write time and a third
-    # less read time (benchmarks/bench.py measures both)
+    # lz4 after byte-stream splitting: 3 % more bytes than zstd for a quarter to a third less write time
+    # (the writer thread shares the cores with the kernel); reading takes about as long
+    # (benchmarks/bench.py measures both)
     "compression": "lz4",
     "write_page_checksum": True,  # readers verify them: a flipped byte is an error, not a wrong value
     # the index-like columns repeat and compress well as dictionaries; the noisy signals do not (trying
