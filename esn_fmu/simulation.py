@@ -68,9 +68,13 @@ def _timed_first_call(kernel, call):
     if kernel.signatures:
         return call()
     started = time.perf_counter()
-    notice = threading.Timer(COMPILE_NOTICE_AFTER, compile_logger.info, args=(
-        "%s: compiling for this machine (first use after an install or an update, about half a minute; "
-        "numba caches it for later runs)", kernel.__name__))
+
+    def still_compiling() -> None:
+        if not kernel.signatures:  # once compiled or loaded it has a signature: a long first block is not a compile
+            compile_logger.info("%s: compiling for this machine (first use after an install or an update, about "
+                                "half a minute; numba caches it for later runs)", kernel.__name__)
+
+    notice = threading.Timer(COMPILE_NOTICE_AFTER, still_compiling)
     notice.daemon = True
     notice.start()
     try:

@@ -94,6 +94,7 @@ def test_a_non_finite_measurement_marks_the_seed_diverged_and_freezes_it():
 
 def test_a_first_call_that_compiles_says_so_while_it_runs_and_after(monkeypatch):
     import threading
+    import time
     from types import SimpleNamespace
 
     from esn_fmu import simulation
@@ -123,3 +124,13 @@ def test_a_first_call_that_compiles_says_so_while_it_runs_and_after(monkeypatch)
     quick = SimpleNamespace(signatures=[], stats=SimpleNamespace(cache_misses={}), __name__="washout")
     simulation._timed_first_call(quick, lambda: None)  # loaded from the cache at once: no notice
     assert len(said) == 1 and "loaded from numba's cache" in said[0]
+
+    said.clear()
+    loaded = SimpleNamespace(signatures=[], stats=SimpleNamespace(cache_misses={}), __name__="fused_block")
+
+    def long_block():  # loaded from the cache, then a first block that computes for a while
+        loaded.signatures.append("loaded")
+        time.sleep(0.3)
+
+    simulation._timed_first_call(loaded, long_block)
+    assert len(said) == 1 and "loaded from numba's cache" in said[0]  # not called a compile
