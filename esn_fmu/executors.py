@@ -22,8 +22,10 @@ import logging
 import multiprocessing
 import multiprocessing.connection
 import os
+import shutil
 import signal
 import sys
+import tempfile
 import threading
 import time
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
@@ -190,8 +192,9 @@ def _watch_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True, name="esn-fmu-parent-watch").start()
 
 
-def _isolated_entry(task: ChunkTask, conn: Any, counter: Any, parent: int) -> None:
+def _isolated_entry(task: ChunkTask, conn: Any, counter: Any, parent: int, scratch: str) -> None:
     die_with_parent(parent)
+    tempfile.tempdir = scratch  # the FMU is extracted here: the coordinator removes it, whatever ends this process
     try:
         conn.send(("ok", run_task(task, threads=1, step_counter=counter)))
     except BaseException as exc:  # noqa: BLE001 - everything goes back to the parent as a message
@@ -213,33 +216,48 @@ def _run_isolated(tasks: list[ChunkTask], run_dir: RunDirectory, workers: int,
                   progress: Callable[[int], None] | None) -> list[str]:
     ctx = multiprocessing.get_context("spawn")
     pending = list(tasks)
-    running: dict[int, tuple[Any, ChunkTask, Any, Any]] = {}
+    running: dict[int, tuple[Any, ChunkTask, Any, Any, str]] = {}
     failures: list[str] = []
-    while pending or running:
-        while pending and len(running) < workers:
-            task = pending.pop(0)
-            parent, child = ctx.Pipe(duplex=False)
-            counter = ctx.Value("q", -1)
-            process = ctx.Process(target=_isolated_entry, args=(task, child, counter, os.getpid()), daemon=True,
-                                  name=f"esn-fmu-chunk-{task.chunk}")
-            process.start()
-            child.close()
-            running[process.sentinel] = (process, task, parent, counter)
-        for sentinel in multiprocessing.connection.wait(list(running)):
-            process, task, conn, counter = running.pop(sentinel)
-            try:
-                message = conn.recv() if conn.poll() else None
-            except (EOFError, OSError):  # the child died before it could answer
-                message = None
+    try:
+        while pending or running:
+            while pending and len(running) < workers:
+                task = pending.pop(0)
+                parent, child = ctx.Pipe(duplex=False)
+                counter = ctx.Value("q", -1)
+                # the child's temporary files (the extracted FMU) live here, so a crash leaves none behind
+                scratch = tempfile.mkdtemp(prefix=f"esn-fmu-chunk-{task.chunk}-")
+                process = ctx.Process(target=_isolated_entry, args=(task, child, counter, os.getpid(), scratch),
+                                      daemon=True, name=f"esn-fmu-chunk-{task.chunk}")
+                process.start()
+                child.close()
+                running[process.sentinel] = (process, task, parent, counter, scratch)
+            for sentinel in multiprocessing.connection.wait(list(running)):
+                process, task, conn, counter, scratch = running.pop(sentinel)
+                _finish_isolated(run_dir, process, task, conn, counter, failures, progress)
+                shutil.rmtree(scratch, ignore_errors=True)
+    finally:  # interrupted: the daemonic children go with this process, their scratch with them
+        for process, *_, scratch in running.values():
+            process.kill()
             process.join()
-            if message is not None and message[0] == "ok":
-                _record(run_dir, task, message[1], failures)
-            else:
-                error = message[1] if message is not None else _crash_message(task, process.exitcode, counter.value)
-                failures.append(error)
-                run_dir.mark_part(task.chunk, {"seeds": task.seeds.tolist(), "status": "crashed", "error": error})
-                remove_temporaries(task.path, task.chunk)
-                logger.error(error)
-            if progress is not None:
-                progress(len(task.seeds) * task.config.steps)
+            shutil.rmtree(scratch, ignore_errors=True)
     return failures
+
+
+def _finish_isolated(run_dir: RunDirectory, process: Any, task: ChunkTask, conn: Any, counter: Any,
+                     failures: list[str], progress: Callable[[int], None] | None) -> None:
+    """Record what one isolated chunk's process sent, or how it died."""
+    try:
+        message = conn.recv() if conn.poll() else None
+    except (EOFError, OSError):  # the child died before it could answer
+        message = None
+    process.join()
+    if message is not None and message[0] == "ok":
+        _record(run_dir, task, message[1], failures)
+    else:
+        error = message[1] if message is not None else _crash_message(task, process.exitcode, counter.value)
+        failures.append(error)
+        run_dir.mark_part(task.chunk, {"seeds": task.seeds.tolist(), "status": "crashed", "error": error})
+        remove_temporaries(task.path, task.chunk)
+        logger.error(error)
+    if progress is not None:
+        progress(len(task.seeds) * task.config.steps)

@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 import zipfile
 from pathlib import Path
@@ -99,7 +100,12 @@ def test_resume_refuses_different_settings(run_cli, tmp_path):
     assert result.returncode == 2 and "different config" in result.stderr
 
 
-def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path):
+def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path, monkeypatch):
+    # every temporary directory, this process's and the workers', goes here: none may be left behind
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setenv("TMPDIR", str(scratch))
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     # the instance of seed 3 (chunk 1 of 3) dereferences a null pointer at step 25
     fmu = FmuPlantConfig(path=build_fmu("faulty", 2), input="u[0]",
                          parameters={"fail_step": 25, "fail_mode": 4, "fail_seed": 3})
@@ -117,6 +123,7 @@ def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path):
     log = read_log(tmp_path / "iso")  # this process survived and reads the chunks that finished
     assert sorted(log["seed"].unique()) == [0, 1, 4, 5] and len(log) == 4 * 60
     assert not list((tmp_path / "iso").rglob("*.tmp"))
+    assert not list(scratch.iterdir())  # the crashed worker's extracted FMU is gone too
 
 
 def test_isolated_chunks_give_the_same_rows_as_in_process(tmp_path):
