@@ -227,3 +227,37 @@ def test_the_vectorised_tanh_keeps_nan():
     h = np.array([np.nan, 0.5])
     tanh_inplace(h, np.empty(2), np.empty(2, dtype=np.int64))
     assert np.isnan(h[0]) and h[1] == pytest.approx(math.tanh(0.5), rel=1e-15)
+
+
+def _host_has_fma() -> bool:
+    from llvmlite import binding as llvm
+
+    features = llvm.get_host_cpu_features()
+    return bool(features.get("fma")) and bool(features.get("avx2"))
+
+
+@pytest.mark.skipif(not _host_has_fma(), reason="packed FMA needs AVX2 and FMA")
+@pytest.mark.parametrize(("name", "at_least"), [
+    ("rls_update", 8),  # the P pass: 4 rows x (update + P x) per vector of columns
+    ("matvec_rows_pair", 8),  # W_r [x_c x_l]: 4 rows x 2 states
+    ("tanh_inplace", 12),  # the polynomial
+])
+def test_the_hot_loops_compile_to_packed_fused_multiply_adds(name, at_least):
+    """The speed rests on these loops vectorising; a change that stops it fails here, not only in a benchmark."""
+    import re
+
+    from numba import njit
+
+    from esn_fmu import equations
+
+    r = 50
+    args = {
+        "rls_update": (np.zeros(r), np.eye(r), np.zeros(r), np.ones(1), np.ones(r), 0.1, 0.999, np.zeros(r)),
+        "matvec_rows_pair": (np.eye(r), np.ones(r), np.ones(r), np.zeros(r), np.zeros(r)),
+        "tanh_inplace": (np.ones(r), np.zeros(r), np.zeros(r, dtype=np.int64)),
+    }[name]
+    fresh = njit(getattr(equations, name).py_func)  # compiled here: numba shows no assembly of cached code
+    fresh(*args)
+    asm = "\n".join(fresh.inspect_asm().values())
+    packed = re.findall(r"\bvfn?m(?:add|sub)\d{3}pd\s+[^\n]*%[yz]mm", asm)
+    assert len(packed) >= at_least, f"{name}: {len(packed)} packed FMAs"
