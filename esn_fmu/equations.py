@@ -21,9 +21,11 @@ Rounding is written out, not left to the compiler: every fused multiply-add is a
 with fast-math flags.  Where a compiler may contract ``a*b + c*d`` depends on the code around
 it, so with contraction allowed the fused kernel and the general stepper differed in the last
 bits (1e-14); with explicit ``fma`` they give the same bits (on a machine without FMA
-instructions ``fma`` is a library call: slower, the same rounding).  Every function here is inlined into the kernels (``inline="always"``): as
-separate compiled functions their calls cost about 0.15 µs of a 1.6 µs step
-(``benchmarks/``).
+instructions ``fma`` is a library call: slower, the same rounding).
+
+Every function here is inlined into the kernels (``inline="always"``): as separate compiled
+functions their calls cost about 0.15 µs of a 1.6 µs step (the kernel at ``r = 4``,
+``benchmarks/profile_step.py``).
 """
 
 from __future__ import annotations
@@ -175,7 +177,8 @@ def _leaky_tanh(x, W_inT, v, leak, h, em1, bits):
     while m + 4 <= delta:  # four taps per pass over h, as in matvec_rows
         v0, v1, v2, v3 = v[m], v[m + 1], v[m + 2], v[m + 3]
         for i in range(r):
-            h[i] = fma(W_inT[m + 3, i], v3, fma(W_inT[m + 2, i], v2, fma(W_inT[m + 1, i], v1, fma(W_inT[m, i], v0, h[i]))))
+            h[i] = fma(W_inT[m + 3, i], v3,
+                       fma(W_inT[m + 2, i], v2, fma(W_inT[m + 1, i], v1, fma(W_inT[m, i], v0, h[i]))))
         m += 4
     while m < delta:
         vm = v[m]
