@@ -23,6 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -51,12 +52,6 @@ def matmul_rate(n: int = 2000, repeats: int = 3) -> float:
     a @ a
     best = min(_timed(lambda: a @ a) for _ in range(repeats))
     return 2 * n**3 / best
-
-
-def numba_threads() -> int:
-    import numba
-
-    return numba.get_num_threads()
 
 
 def _timed(fn) -> float:
@@ -91,8 +86,6 @@ def kernel_us(cfg: RunConfig, seeds: int, engine: str) -> float:
 def thread_scaling(cfg: RunConfig, seeds: int) -> tuple[float, float]:
     """The fused kernel on one numba thread and on all of them (µs per seed-step): whether the
     machine's cores are really two (2x) or two hyperthreads sharing one core's FP units (~1x)."""
-    import numba
-
     threads = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
@@ -208,7 +201,7 @@ def main() -> None:
     rows["fused_gflops"] = flops / rows["fused_us"] / 1e3
     rows["fused_1thread_us"], rows["fused_threads_us"] = thread_scaling(cfg, min(seeds, 200))
     codecs = log_codecs()
-    run_process(4, 100)  # numba's cache filled (a first run after an install compiles for ~10 s)
+    run_process(4, 100)  # numba's cache filled (a first run after an install compiles for about a minute)
     wall, rss, size = run_process(seeds, steps)
     rows.update(run_s=wall, run_us=wall / (seeds * steps) * 1e6, run_rss_mb=rss,
                 parquet_bytes_per_seed_step=size / (seeds * steps))
@@ -229,7 +222,7 @@ def main() -> None:
          f"{b / rows['stepper_us']:.0f}x"),
         (f"  fused kernel rate ({flops} flops per seed-step), GFLOP/s", f"{rows['fused_gflops']:.1f}",
          f"{rows['fused_gflops'] / rows['matmul_gflops']:.0%} of matmul"),
-        (f"  fused kernel on 1 numba thread vs {numba_threads()}, us per seed-step",
+        (f"  fused kernel on 1 numba thread vs {numba.get_num_threads()}, us per seed-step",
          f"{rows['fused_1thread_us']:.3f} vs {rows['fused_threads_us']:.3f}",
          f"{rows['fused_1thread_us'] / rows['fused_threads_us']:.2f}x from the second thread"),
     ]

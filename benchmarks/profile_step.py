@@ -18,6 +18,7 @@ equations they inline).
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -27,10 +28,12 @@ from numba import njit
 
 from esn_fmu import ControllerConfig, RunConfig
 from esn_fmu.references import TRACKING
-from esn_fmu.simulation import Simulation
 from esn_fmu.equations import (matvec_rows, matvec_rows_pair, readout, reservoir_update_pair, rls_update,
                                 tanh_inplace)
 from plant_models.nonlinear import NONLINEAR_1, nonlinear_transition
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench import kernel_us  # noqa: E402
 
 
 @njit
@@ -98,16 +101,10 @@ def _time(fn, *args, calls: int) -> float:
     return (time.perf_counter() - t0) / calls * 1e6
 
 
-def fused_us(r: int, seeds: int = 64, steps: int = 3000) -> float:
+def fused_us(r: int, seeds: int = 64) -> float:
     """The fused kernel (ESN+FB, tracking, reservoir size ``r``), µs per seed-step, initialisation excluded."""
-    config = RunConfig(method="esn+fb", reference=TRACKING, steps=steps, controller=ControllerConfig(reservoir_size=r))
-    for _ in Simulation(config, range(2)).blocks(100):  # compile / load outside the timing
-        pass
-    sim = Simulation(config, range(seeds))
-    t0 = time.perf_counter()
-    for _ in sim.blocks(1000):
-        pass
-    return (time.perf_counter() - t0) / (seeds * steps) * 1e6
+    return kernel_us(RunConfig(method="esn+fb", reference=TRACKING, steps=3000,
+                               controller=ControllerConfig(reservoir_size=r)), seeds, "fused")
 
 
 def main() -> None:
