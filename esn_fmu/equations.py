@@ -44,6 +44,7 @@ __all__ = [
     "reservoir_update",
     "reservoir_update_pair",
     "tanh_inplace",
+    "add_matvec_rows",
     "matvec_rows",
     "matvec_rows_pair",
     "readout",
@@ -120,16 +121,15 @@ def tanh_inplace(h, em1, bits):
 
 
 @njit(cache=True, inline="always")
-def matvec_rows(A, x, out):
-    """``out = sum_j A[j, :] x_j`` (``= A^T x``), four rows at a time.
+def add_matvec_rows(A, x, out):
+    """``out += sum_j A[j, :] x_j`` (``+= A^T x``), four rows at a time.
 
-    Walks ``A`` row by row (contiguous), one fused multiply-add per element in row order; used for
-    ``W^r x`` (with ``A = W_rT``), and in the same order by :func:`matvec_rows_pair`.
+    Walks ``A`` row by row (contiguous), one fused multiply-add per element in row order: used for
+    ``W^in v`` (added to ``h = W^r x``) and by :func:`matvec_rows`; :func:`matvec_rows_pair`
+    keeps the same order.
     """
     r = x.shape[0]
     m = A.shape[1]
-    for i in range(m):
-        out[i] = 0.0
     j = 0
     while j + 4 <= r:
         x0, x1, x2, x3 = x[j], x[j + 1], x[j + 2], x[j + 3]
@@ -141,6 +141,15 @@ def matvec_rows(A, x, out):
         for i in range(m):
             out[i] = fma(A[j, i], xj, out[i])
         j += 1
+
+
+@njit(cache=True, inline="always")
+def matvec_rows(A, x, out):
+    """``out = sum_j A[j, :] x_j`` (``= A^T x``) in :func:`add_matvec_rows`' order; used for ``W^r x``
+    (with ``A = W_rT``)."""
+    for i in range(A.shape[1]):
+        out[i] = 0.0
+    add_matvec_rows(A, x, out)
 
 
 @njit(cache=True, inline="always")
@@ -172,19 +181,7 @@ def matvec_rows_pair(A, x, y, out_x, out_y):
 def _leaky_tanh(x, W_inT, v, leak, h, em1, bits):
     """``x <- (1 - gamma) x + gamma tanh(h + W^in v)``, with ``h = W^r x`` on entry (overwritten)."""
     r = x.shape[0]
-    delta = v.shape[0]
-    m = 0
-    while m + 4 <= delta:  # four taps per pass over h, as in matvec_rows
-        v0, v1, v2, v3 = v[m], v[m + 1], v[m + 2], v[m + 3]
-        for i in range(r):
-            h[i] = fma(W_inT[m + 3, i], v3,
-                       fma(W_inT[m + 2, i], v2, fma(W_inT[m + 1, i], v1, fma(W_inT[m, i], v0, h[i]))))
-        m += 4
-    while m < delta:
-        vm = v[m]
-        for i in range(r):
-            h[i] = fma(W_inT[m, i], vm, h[i])
-        m += 1
+    add_matvec_rows(W_inT, v, h)  # four taps per pass over h
     tanh_inplace(h, em1, bits)
     keep = 1.0 - leak
     for i in range(r):
