@@ -7,7 +7,7 @@ distribution early on.
 
 1. :func:`discussion_distances`: the distance between each prior's applied inputs
    (logged in the TESN runs' prior phase) and ESN+FB's applied inputs from step
-   :data:`analysis.sweep.CONVERGED_FROM` on (Wasserstein-1, KS, energy distance,
+   :data:`analysis.metrics.CONVERGED_FROM` on (Wasserstein-1, KS, energy distance,
    seed-level bootstrap intervals).
 2. :func:`mechanism_distances`: the mechanism itself.  The RLS trains on the
    plant's input-output pairs ``(ū_j, ỹ_{j+1})``

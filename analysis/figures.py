@@ -134,7 +134,8 @@ def draw_scenario(scenario: Scenario, stats: Mapping[str, SeedStats]):
     panels: Sequence[tuple[str, str]] = scenario.runs
     layout = scenario.layout
     if layout == "tracking" and len(panels) == 4:
-        fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+        same_length = len({stats[run].steps for _, run in panels}) == 1
+        fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=same_length)
         for i, (ax, (label, run)) in enumerate(zip(axes.flat, panels)):
             plot_tracking(ax, stats[run], title=f"{_letter(i)} {label}")
     elif layout == "decomposition":
@@ -142,15 +143,15 @@ def draw_scenario(scenario: Scenario, stats: Mapping[str, SeedStats]):
         for i, (ax, (label, run)) in enumerate(zip(axes, panels)):
             plot_decomposition(ax, stats[run], title=f"{_letter(i)} {label} task")
     elif layout == "disturbance":
-        (_, run_a), (_, run_b) = panels
+        (label_a, run_a), (label_b, run_b) = panels
         a, b = stats[run_a], stats[run_b]
         switch = int(a.config["plant"]["switch_step"])
         fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
-        plot_tracking(axes[0, 0], a, title="(a) ESN+FB")
-        plot_tracking(axes[0, 1], b, title="(b) TESN")
-        plot_errors(axes[1, 0], {"ESN+FB": a, "TESN": b}, title="(c) Control errors")
-        plot_decomposition(axes[1, 1], a, title="(d) Controller outputs", prefix="ESN+FB ", fit=False)
-        plot_band(axes[1, 1], b.mean["u_f"], b.std["u_f"], label="TESN $u^f$", color=COLORS["alt"], k=b.k)
+        plot_tracking(axes[0, 0], a, title=f"(a) {label_a}")
+        plot_tracking(axes[0, 1], b, title=f"(b) {label_b}")
+        plot_errors(axes[1, 0], {label_a: a, label_b: b}, title="(c) Control errors")
+        plot_decomposition(axes[1, 1], a, title="(d) Controller outputs", prefix=f"{label_a} ", fit=False)
+        plot_band(axes[1, 1], b.mean["u_f"], b.std["u_f"], label=f"{label_b} $u^f$", color=COLORS["alt"], k=b.k)
         fit_limits(axes[1, 1])
         axes[1, 1].legend(fontsize=7, loc="upper right")
         for ax in axes.flat:

@@ -24,7 +24,6 @@ import pandas as pd
 
 import esn_fmu
 from esn_fmu.errors import OutputError
-from esn_fmu.logs import read_manifest
 from analysis.scenarios import CLAIMS, RUNS, SCENARIOS, runs_for
 
 from .claims import PHRASES, SETTLE, Verdict, evaluate_claims, metric_values, required_metrics
@@ -32,7 +31,7 @@ from .distributions import LEVEL
 from .discussion import (discussion_distances, draw_discussion_inputs, draw_mechanism, mechanism_distances,
                          ordering_verdicts)
 from .figures import draw_scenario
-from .results import check_replaceable, figures_dir, has_runs, run_path, simulate_into, stats_dir
+from .results import check_complete_runs, check_replaceable, figures_dir, run_path, simulate_into, stats_dir
 from .loading import SeedStats, bootstrap_weights, seed_stats
 from .metrics import INITIAL, band_width, feedback_share, final_window, settling_step, window_mae, window_rmse
 
@@ -104,12 +103,9 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
     started = time.perf_counter() if started is None else started
     out = Path(out)
     run_ids = runs_for(only)
-    missing = [r for r in run_ids if not has_runs(out, [r])]
-    if missing:
-        raise OutputError(f"{str(out)!r} has no runs {missing}; run 'esn-fmu reproduce' first")
+    manifests = check_complete_runs(out, run_ids)
     stats_dir(out).mkdir(parents=True, exist_ok=True)
     figures_dir(out).mkdir(parents=True, exist_ok=True)
-    manifests = {r: read_manifest(run_path(out, r)) for r in run_ids}
     result = Reproduction(out=out, n_seeds=len(next(iter(manifests.values()))["seeds"]))
     result.elapsed = {r: float(m.get("elapsed_s", float("nan"))) for r, m in manifests.items()}
     t = time.perf_counter()
@@ -288,7 +284,7 @@ def write_report(result: Reproduction) -> Path:
             f"{feedback_share(s, final_window(s)):.3g} | {s.n_diverged} | {result.elapsed[run_id]:.1f} |"
         )
     lines += ["", "Run settings: `esn-fmu scenarios` lists every run; the choices the paper leaves open are in the "
-              "README (section *Choices we made where the paper is vague*).", ""]
+              "docs/method.md (section *Choices we made where the paper is vague*).", ""]
     path = out / "report.md"
     path.write_text("\n".join(lines))
     return path

@@ -18,10 +18,11 @@ from typing import Callable, Iterable
 
 from esn_fmu.config import RunConfig
 from esn_fmu.errors import OutputError
-from esn_fmu.logs import is_run_directory, prepare_output
+from esn_fmu.logs import is_run_directory, prepare_output, read_manifest, run_status
 from esn_fmu.runner import run
 
-__all__ = ["run_path", "has_runs", "run_ids_in", "figures_dir", "stats_dir", "simulate_into", "check_replaceable"]
+__all__ = ["run_path", "has_runs", "check_complete_runs", "run_ids_in", "figures_dir", "stats_dir", "simulate_into",
+           "check_replaceable"]
 
 PathLike = str | os.PathLike[str]
 
@@ -32,8 +33,32 @@ def run_path(results: PathLike, run_id: str) -> Path:
 
 
 def has_runs(results: PathLike, run_ids: Iterable[str]) -> bool:
-    """Whether every one of ``run_ids`` is a complete run directory in ``results``."""
-    return all(is_run_directory(run_path(results, r)) for r in run_ids)
+    """Whether every one of ``run_ids`` is a complete run in ``results`` (its manifest says ``complete``)."""
+    return all(run_status(run_path(results, r)) == "complete" for r in run_ids)
+
+
+def check_complete_runs(results: PathLike, run_ids: Iterable[str]) -> dict[str, dict]:
+    """The manifests of ``run_ids``, refusing (:class:`OutputError`, naming them) runs that are missing, not
+    complete (interrupted, failed, still running), or not of the same seeds (a report compares runs seed by
+    seed, with one resampling)."""
+    run_ids = list(run_ids)
+    missing = [r for r in run_ids if run_status(run_path(results, r)) is None]
+    if missing:
+        raise OutputError(f"{str(results)!r} has no runs {missing}; run 'esn-fmu reproduce' first")
+    manifests = {r: read_manifest(run_path(results, r)) for r in run_ids}
+    unfinished = {r: m.get("status") for r, m in manifests.items() if m.get("status") != "complete"}
+    if unfinished:
+        listed = ", ".join(f"{r} ({status})" for r, status in unfinished.items())
+        raise OutputError(f"{str(results)!r}: runs {listed} are not complete (interrupted or failed); run "
+                          "'esn-fmu reproduce' again to finish them, then report")
+    seeds = {r: m["seeds"] for r, m in manifests.items()}
+    first = next(iter(seeds.values()), None)
+    differ = [r for r, s in seeds.items() if s != first]
+    if differ:
+        counts = ", ".join(f"{r}: {len(s)} seeds" for r, s in seeds.items())
+        raise OutputError(f"{str(results)!r}: the runs do not have the same seeds ({counts}); a report compares "
+                          "runs seed by seed: run 'esn-fmu reproduce --overwrite' with one --seeds")
+    return manifests
 
 
 def run_ids_in(results: PathLike) -> list[str]:

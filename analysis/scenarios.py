@@ -86,8 +86,16 @@ RUNS: dict[str, RunConfig] = {
     "tracking-tesn-prior-1.5": _tracking(Method.TESN, _prior(1.5, 0.5)),
     "disturbance-tesn-prior-0.24": _disturbance(Method.TESN, _prior(0.24, 0.08)),
     "random-rls-tesn-prior-0.24": _tracking(Method.TESN, _prior(0.24, 0.08, RANDOM_RLS)),
+    # beyond the paper
+    "step-tesnfb": _step(Method.TESN_FB),
+    "tracking-tesnfb": _tracking(Method.TESN_FB),
 }
 """Every run of the reproduction, by run id."""
+
+
+def _panel(run_id: str, label: str | None = None) -> tuple[str, str]:
+    """A figure panel: its label (the run's method, as the registry labels it) and the run id."""
+    return (label or RUNS[run_id].method.spec.label, run_id)
 
 
 BEFORE_SWITCH = (SWITCH_STEP - 1000, SWITCH_STEP)
@@ -120,6 +128,8 @@ class Scenario:
     runs: tuple[tuple[str, str], ...]
     layout: str = "tracking"
     claims: tuple[Claim, ...] = ()
+    in_paper: bool = True
+    """One of the paper's figures (ours beyond the paper carry no claims of the paper)."""
 
     @property
     def run_ids(self) -> tuple[str, ...]:
@@ -128,7 +138,7 @@ class Scenario:
 
 SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("step", "fig_step", "Step responses: (a) ESN+FB; (b) ESN; (c) TESN; (d) FB.",
-             (("ESN+FB", "step-esnfb"), ("ESN", "step-esn"), ("TESN", "step-tesn"), ("FB", "step-fb")),
+             (_panel("step-esnfb"), _panel("step-esn"), _panel("step-tesn"), _panel("step-fb")),
              claims=(
         Claim("1a", "3.2 step", "ESN+FB tracks the step",
               (one("step-esnfb", FINAL, "<", "step_tracks", "final MAE"),)),
@@ -147,8 +157,8 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
               (one("step-esnfb", ("overshoot", INITIAL), ">", "significant_overshoot_step", "overshoot k<1000"),)),
     )),
     Scenario("tracking", "fig_tracking", "Tracking results: (a) ESN+FB; (b) ESN; (c) TESN; (d) FB.",
-             (("ESN+FB", "tracking-esnfb"), ("ESN", "tracking-esn"), ("TESN", "tracking-tesn"),
-              ("FB", "tracking-fb")),
+             (_panel("tracking-esnfb"), _panel("tracking-esn"), _panel("tracking-tesn"),
+              _panel("tracking-fb")),
              claims=(
         Claim("2a", "3.2 tracking", "ESN+FB follows the complex signal closely",
               (one("tracking-esnfb", FINAL, "<", "tracking_tracks", "final MAE"),)),
@@ -186,7 +196,7 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
              "Tracking a complex signal with system changes: (a) ESN+FB; (b) TESN; (c) Control errors; "
              "(d) Controller outputs. Green zones before the 2,000th step: the system follows Nonlinear 1; "
              "grey zones after: Nonlinear 2.",
-             (("ESN+FB", "disturbance-esnfb"), ("TESN", "disturbance-tesn")), layout="disturbance",
+             (_panel("disturbance-esnfb"), _panel("disturbance-tesn")), layout="disturbance",
              claims=(
         Claim("4a", "3.2 disturbance", "After the switch ESN+FB recovers faster than TESN",
               (difference("disturbance-esnfb", "disturbance-tesn", ("recovery", "tracking"), "<", "faster",
@@ -216,7 +226,7 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("random_rls", "fig_random_rls",
              "Tracking a complex signal using the ESN+FB method with random RLS hyperparameter settings: "
              "(a) Tracking result; (b) Controller outputs.",
-             (("ESN+FB", "random-rls-esnfb"),), layout="tracking+outputs",
+             (_panel("random-rls-esnfb"),), layout="tracking+outputs",
              claims=(
         Claim("5a", "3.2 random RLS",
               "ESN+FB keeps a performance similar to the fixed setting (transient and final)",
@@ -225,7 +235,7 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("random_rls_esn", "fig_random_rls_esn",
              "Tracking a complex signal using the ESN and the TESN methods with random RLS hyperparameter "
              "settings: (a) ESN result; (b) TESN result.",
-             (("ESN", "random-rls-esn"), ("TESN", "random-rls-tesn")),
+             (_panel("random-rls-esn"), _panel("random-rls-tesn")),
              claims=(
         Claim("5b", "3.2 random RLS", "ESN becomes unstable: greatly broader regions than with the fixed setting",
               (ratio("random-rls-esn", "tracking-esn", BAND_ALL, ">", "broad", "band random/fixed"),)),
@@ -235,7 +245,7 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("random_pd", "fig_random_pd",
              "Tracking a complex signal using the ESN+FB method with random feedback P-D controller gains: "
              "(a) Tracking result; (b) Controller outputs.",
-             (("ESN+FB", "random-pd-esnfb"),), layout="tracking+outputs",
+             (_panel("random-pd-esnfb"),), layout="tracking+outputs",
              claims=(
         Claim("6a", "3.2 random P-D",
               "ESN+FB keeps a performance similar to the fixed gains (transient and final)",
@@ -290,8 +300,14 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
               (difference("disturbance-esnfb", "disturbance-tesn-prior-0.24", ("recovery", "tracking"), "<",
                           "faster", "recovery steps ESN+FB - TESN N(0.24)"),)),
     )),
+    Scenario("tesn_fb", "fig_tesn_fb",
+             "Beyond the paper: the pre-trained ESN with the P-D feedback helper (TESN+FB) beside TESN: (a) TESN, "
+             "step; (b) TESN+FB, step; (c) TESN, tracking; (d) TESN+FB, tracking.",
+             (_panel("step-tesn", "TESN, step"), _panel("step-tesnfb", "TESN+FB, step"),
+              _panel("tracking-tesn", "TESN, tracking"), _panel("tracking-tesnfb", "TESN+FB, tracking")),
+             in_paper=False),
 )}
-"""The paper's figures, by scenario name, each with its claims."""
+"""The paper's figures (and, last, ours beyond the paper), by scenario name, each with its claims."""
 
 
 def prior_label(run_id: str) -> str:

@@ -180,10 +180,10 @@ def main() -> None:
     parser.add_argument("--reproduce", action="store_true", help="also time 'esn-fmu reproduce --seeds 1000'")
     parser.add_argument("--out", type=Path, help="write the table (markdown) here, e.g. docs/benchmarks/bench.md")
     parser.add_argument("--json", type=Path, help="write the numbers to this JSON file")
-    parser.add_argument("--readme", type=Path, help="with --out: put the table into this README's bench block")
+    parser.add_argument("--readme", type=Path, help="with --out: put the table into this markdown file's bench block (docs/performance.md)")
     args = parser.parse_args()
     if args.readme and not args.out:
-        parser.error("--readme needs --out (the README quotes the committed table)")
+        parser.error("--readme needs --out (docs/performance.md quotes the committed table)")
 
     seeds, steps, repeats = (100, 2000, 2) if args.quick else (400, 8000, 3)
     cfg = RunConfig(method="esn+fb", reference=TRACKING, steps=steps)

@@ -16,13 +16,15 @@ ensure_fresh_cache()
 
 from plant_models import PlantSpec
 
-from .config import ControllerConfig, Method, PriorConfig, RunConfig
+from .methods import METHODS, Method, MethodSpec
+from .config import ControllerConfig, FmuPlantConfig, PriorConfig, RunConfig
 from .errors import ConfigError, EsnFmuError, FMUError, OutputError, RunError
 from .hyper import LogUniform, OneMinusLogUniform, Uniform, parse_hyper
-from .plants import BuiltinPlant, Plant, builtin_plant_spec, check_plant
+from .protocol import Plant, PlantBase
+from .plants import BuiltinPlant, builtin_plant_spec, check_plant
 from .references import TRACKING, ArrayReference, MultiSine, Step
 from .simulation import Simulation, Trajectory, simulate
-from .fmu import FmuPlant, FmuPlantConfig, describe_fmu
+from .fmu import FmuPlant, describe_fmu
 from .logs import read_log, read_manifest, read_prior, read_seeds
 from .runner import RunSummary, run
 
@@ -39,11 +41,14 @@ __all__ = [
     "FmuPlant",
     "FmuPlantConfig",
     "LogUniform",
+    "METHODS",
     "Method",
+    "MethodSpec",
     "MultiSine",
     "OneMinusLogUniform",
     "OutputError",
     "Plant",
+    "PlantBase",
     "PlantSpec",
     "PriorConfig",
     "RunConfig",

@@ -18,6 +18,7 @@ logger = logging.getLogger(__name__)
 
 _PACKAGE = Path(__file__).resolve().parent
 COMPILED_SOURCES = (
+    _PACKAGE / "methods.py",  # the laws' codes and parts are compile-time constants of the kernels
     _PACKAGE / "equations.py",
     _PACKAGE / "kernel.py",
     _PACKAGE / "plants.py",

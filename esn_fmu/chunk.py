@@ -10,21 +10,64 @@ from __future__ import annotations
 import os
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from .config import RunConfig
+from .config import FmuPlantConfig, RunConfig
 from .errors import ConfigError, DataError, EsnFmuError
 from .kernel import SIGNALS
 from .logs import RunDirectory, block_table, seed_table_arrow
-from .plants import Plant
+from .plants import Plant, open_plant
 from .simulation import Block, Engine, Simulation
 
-__all__ = ["run_chunk", "summary_window", "Progress"]
+__all__ = ["ChunkTask", "run_task", "run_chunk", "summary_window", "Progress"]
 
 Progress = Callable[[int], None]
 """Called with the number of seed-steps just completed."""
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """Everything a worker needs to simulate and write one chunk (picklable)."""
+
+    config: RunConfig
+    seeds: np.ndarray
+    chunk: int
+    path: Path
+    manifest: dict
+    block_steps: int
+    engine: str
+    step_size: float
+
+    @property
+    def fmu(self) -> FmuPlantConfig | None:
+        """The FMU plant this chunk opens, or ``None``."""
+        return self.config.fmu
+
+    def describe(self) -> str:
+        return f"chunk {self.chunk} (seeds {int(self.seeds[0])}..{int(self.seeds[-1])})"
+
+
+def run_task(task: ChunkTask, *, threads: int | None = None, plant: Plant | None = None,
+             progress: Progress | None = None, step_counter: np.ndarray | None = None) -> dict[str, object]:
+    """Simulate ``task``'s chunk and commit its parts; returns the chunk's manifest record.
+
+    ``step_counter`` (a one-element int64 array) is given to the FMU plant this opens, so a
+    coordinating process can name the step a crash happened at.
+    """
+    if threads is not None:
+        import numba
+
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    if plant is None and task.fmu is not None:
+        plant = open_plant(task.fmu)
+        plant.step_counter = step_counter
+    return run_chunk(task.config, task.seeds, task.chunk, RunDirectory(task.path, task.manifest),
+                     block_steps=task.block_steps, plant=plant, engine=task.engine,  # type: ignore[arg-type]
+                     step_size=task.step_size, progress=progress)
 
 
 def summary_window(steps: int) -> int:

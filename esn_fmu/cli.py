@@ -7,15 +7,19 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import itertools
 import logging
 import sys
+import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence
 
 from tqdm.auto import tqdm
 
 from ._version import __version__
-from .config import RunConfig, read_toml
+from .config import RunConfig, check_toml_types, read_toml, set_path, study_config, tomllib
+from .methods import METHODS, Method, MethodError, method_help
 from .errors import ConfigError, EsnFmuError, OutputError
 from .preflight import check_seed_count
 from .references import TRACKING, ArrayReference, Step, reference_from_dict, reference_names
@@ -25,16 +29,81 @@ logger = logging.getLogger("esn_fmu")
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
+progress_logger = logging.getLogger("esn_fmu.progress")
+"""Where there is no terminal: one INFO line per finished chunk or run (``--quiet`` silences it)."""
+
+
+def _duration(seconds: float) -> str:
+    seconds = max(0.0, seconds)
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+class Progress:
+    """Progress on stderr: a bar on a terminal; elsewhere (a file, a pipe, a CI log) an INFO line each time a
+    unit of work finishes (a chunk of ``run``, a run of ``reproduce``) with done/total, elapsed time and ETA.
+
+    ``marks`` are the cumulative seed-steps at which each unit ends, ``names`` their labels.
+    """
+
+    def __init__(self, total: int, *, desc: str, quiet: bool, unit: str, marks: Sequence[int],
+                 names: Sequence[str] | None = None) -> None:
+        self.total, self.unit, self.marks, self.names = total, unit, list(marks), list(names or [])
+        self.terminal = sys.stderr.isatty()
+        self.quiet = quiet
+        self.done, self._next = 0, 0
+        self.started = time.monotonic()
+        self.bar = tqdm(total=total, unit="seed-step", unit_scale=True, disable=quiet or not self.terminal,
+                        desc=desc, file=sys.stderr)
+
+    def update(self, n: int) -> None:
+        self.bar.update(n)
+        self.done += n
+        while self._next < len(self.marks) and self.done >= self.marks[self._next]:
+            self._next += 1
+            if not (self.quiet or self.terminal):
+                self._line()
+
+    def _line(self) -> None:
+        elapsed = time.monotonic() - self.started
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else float("nan")
+        name = f" ({self.names[self._next - 1]})" if self._next <= len(self.names) else ""
+        progress_logger.info("%s %d/%d done%s: %s of %s seed-steps (%.0f %%), %s elapsed, ETA %s", self.unit,
+                             self._next, len(self.marks), name, f"{self.done:,}", f"{self.total:,}",
+                             100.0 * self.done / max(self.total, 1), _duration(elapsed), _duration(eta))
+
+    def set_description(self, text: str) -> None:
+        self.bar.set_description(text)
+
+    def __enter__(self) -> "Progress":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.bar.close()
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse's own exit code for usage errors is 2 too
         self.print_usage(sys.stderr)
         self.exit(EXIT_BAD_INPUT, f"esn-fmu: error: {message}\n")
 
 
+def _method_name(text: str) -> str:
+    """``--method``: a method's name or alias (any case), as its canonical name."""
+    try:
+        return Method.parse(text).value
+    except MethodError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("what to run")
     g.add_argument("--config", type=Path, help="TOML file with the run settings; flags given here override it")
-    g.add_argument("--method", help="esn+fb, esn, tesn or fb (default esn+fb)")
+    g.add_argument("--method", type=_method_name, choices=[m.value for m in METHODS], metavar="METHOD",
+                   help=method_help())
     g.add_argument("--plant", help=f"built-in plant: {', '.join(builtin_plant_names())} (default nonlinear1)")
     g.add_argument("--switch-step", type=int, help="switching plant: first step with Nonlinear 2 (default 2000)")
     g.add_argument("--reference", help="step, tracking, or a CSV / Parquet file of samples (default tracking)")
@@ -53,9 +122,12 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     h.add_argument("--spectral-radius", type=float, help="default 0.8")
     h.add_argument("--leak-rate", type=float, help="gamma (default 0.8)")
     h.add_argument("--noise-std", type=float, help="sensor noise std (default 0.01)")
-    h.add_argument("--prior-mean", type=float, help="TESN prior input mean (default 1.0)")
-    h.add_argument("--prior-std", type=float, help="TESN prior input std (default 0.3)")
-    h.add_argument("--prior-steps", type=int, help="TESN prior length (default 100)")
+    h.add_argument("--prior-mean", type=float, help="prior phase (TESN, TESN+FB): input mean (default 1.0)")
+    h.add_argument("--prior-std", type=float, help="prior phase: input std (default 0.3)")
+    h.add_argument("--prior-steps", type=int, help="prior phase: length (default 100)")
+    h.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                   help="set any config field by its path in the study file's tables, e.g. controller.alpha=0.5 "
+                        "or controller.washout_steps=200 (repeatable; values as in TOML)")
     f = p.add_argument_group("FMU plant (instead of --plant)")
     f.add_argument("--fmu", type=Path, help="an FMI 1.0 / 2.0 / 3.0 FMU to control (see 'esn-fmu inspect')")
     f.add_argument("--input", default=None, help="FMU variable that receives u_bar (default u; FMI 3 elements as u[0])")
@@ -81,52 +153,81 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     o.add_argument("--chunk-size", type=int, default=250, help="seeds per Parquet part (default 250)")
     o.add_argument("--engine", choices=("auto", "fused", "stepper"), default="auto",
                    help="fused compiled kernel (built-in plants) or the general stepper")
-    o.add_argument("--quiet", action="store_true", help="no progress bar")
+    o.add_argument("--quiet", action="store_true",
+                   help="no progress bar (and, without a terminal, no progress lines)")
     o.add_argument("--resume", action="store_true",
                    help="finish an interrupted run in --out: run only the chunks not recorded as complete")
     x = p.add_argument_group("execution")
     x.add_argument("--executor", choices=("auto", "inprocess", "processes"), default="auto",
-                   help="where chunks run: this process, local worker processes, or auto (default: in-process; "
-                   "isolated processes for FMU runs of several chunks)")
+                   help="where chunks run: this process, or a fresh worker process per chunk (--workers at a time); "
+                   "auto (default): in-process for built-in plants, worker processes for every FMU run")
     x.add_argument("--workers", type=int, help="worker processes (default: the number of cores)")
     x.add_argument("--scheduler", help="run chunks on a Dask distributed cluster at this address (tcp://host:8786)")
     x.add_argument("--dask-local", type=int, metavar="N", help="start a local Dask cluster of N worker processes")
     iso = x.add_mutually_exclusive_group()
     iso.add_argument("--isolate", dest="isolate", action="store_true", default=None,
-                     help="run every chunk in a process of its own: a crashing FMU fails only its chunk")
+                     help="run every chunk in a worker process of its own (the default for FMU runs): a crashing "
+                          "FMU fails only its chunk")
     iso.add_argument("--no-isolate", dest="isolate", action="store_false",
-                     help="never isolate (faster start-up; a crashing FMU ends the whole run)")
+                     help="run the chunks in this process (faster start-up; a crashing FMU ends the whole run)")
 
 
-_CONTROLLER_FLAGS = {
-    "alpha": "alpha", "forgetting_factor": "forgetting_factor", "kp": "k_p", "kd": "k_d",
-    "reservoir_size": "reservoir_size", "tap_size": "tap_size", "spectral_radius": "spectral_radius",
-    "leak_rate": "leak_rate", "noise_std": "noise_std",
+_FLAG_PATHS = {
+    # flag (argparse dest) -> the config field it sets, as a dotted path through the study file's tables
+    "method": "method", "steps": "steps",
+    "alpha": "controller.alpha", "forgetting_factor": "controller.forgetting_factor", "kp": "controller.k_p",
+    "kd": "controller.k_d", "reservoir_size": "controller.reservoir_size", "tap_size": "controller.tap_size",
+    "spectral_radius": "controller.spectral_radius", "leak_rate": "controller.leak_rate",
+    "noise_std": "controller.noise_std", "prior_mean": "controller.prior.mean", "prior_std": "controller.prior.std",
+    "prior_steps": "controller.prior.steps",
+    "fmu": "fmu.path", "input": "fmu.input", "output": "fmu.output", "step_size": "fmu.step_size",
+    "interface": "fmu.interface", "output_scale": "fmu.output_scale", "output_offset": "fmu.output_offset",
+    "input_scale": "fmu.input_scale", "input_offset": "fmu.input_offset", "tolerance": "fmu.tolerance",
+    "max_step": "fmu.max_step",
 }
+"""The named flags; any other field is ``--set PATH=VALUE``."""
+
+
+def _parse_set(item: str) -> tuple[str, Any]:
+    """``--set controller.alpha=0.5``: a dotted path and a TOML value (a bare word is a string)."""
+    path, sep, text = item.partition("=")
+    path = path.strip()
+    if not sep or not path or any(not part for part in path.split(".")):
+        raise ConfigError(f"--set {item!r}: expected PATH=VALUE, e.g. controller.alpha=0.5 or method=fb")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text.strip()
+    return path, value
 
 
 def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
-    """Merge the TOML file (if any) and the flags into a validated config and a seed list."""
+    """Merge the TOML file (if any), ``--set`` and the named flags into a validated config and a seed list.
+
+    Every override is a dotted path into the study file's tables, applied to those tables before the
+    config is built from them (:func:`esn_fmu.config.study_config`), so a flag, ``--set`` and TOML reach a
+    field the same way.
+    """
     data: dict[str, Any] = read_toml(args.config) if args.config is not None else {}
-    args._fmu_table = data.pop("fmu", None)
     seeds_spec = data.pop("seeds", None)
     seed_start = data.pop("seed_start", 0)
-    controller = dict(data.pop("controller", {}))
-    for flag, field_name in _CONTROLLER_FLAGS.items():
-        value = getattr(args, flag)
+    for item in args.set:
+        set_path(data, *_parse_set(item))
+    fmu_flags = [f"--{dest.replace('_', '-')}" for dest, path in _FLAG_PATHS.items()
+                 if path.startswith("fmu.") and dest != "fmu" and getattr(args, dest) is not None]
+    fmu_flags += (["--param"] if args.param else []) + (["--record"] if args.record else [])
+    for dest, path in _FLAG_PATHS.items():
+        value = getattr(args, dest)
         if value is not None:
-            controller[field_name] = value
-    prior = dict(controller.get("prior", {}))
-    for flag, field_name in (("prior_mean", "mean"), ("prior_std", "std"), ("prior_steps", "steps")):
-        value = getattr(args, flag)
-        if value is not None:
-            prior[field_name] = value
-    if prior:
-        controller["prior"] = prior
-    if args.method is not None:
-        data["method"] = args.method
-    if args.steps is not None:
-        data["steps"] = args.steps
+            set_path(data, path, str(value) if isinstance(value, Path) else value)
+    if fmu_flags and "path" not in data.get("fmu", {}):
+        raise ConfigError(f"{', '.join(fmu_flags)} need --fmu")
+    if args.param:
+        params = dict(data["fmu"].get("parameters") or {})
+        params.update(_parse_params(args.param))
+        data["fmu"]["parameters"] = params
+    if args.record:
+        data["fmu"]["record"] = [*(data["fmu"].get("record") or []), *args.record]
     if args.plant is not None or args.switch_step is not None:
         plant = dict(data.get("plant", {"name": "nonlinear1"}))
         if args.plant is not None:
@@ -134,12 +235,13 @@ def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
         if args.switch_step is not None:
             plant["switch_step"] = args.switch_step
         data["plant"] = plant
+    if "fmu" in data and "plant" in data:
+        raise ConfigError("--plant and --fmu exclude each other (a run has one plant)")
     reference = _reference_from_args(args, data.pop("reference", None))
-    data["controller"] = controller
-    config = RunConfig.from_dict(data)
+    check_toml_types(data)  # flags and --set values are checked as a study file's would be, by key path
+    config = study_config(data)
     if reference is not None:
-        config = RunConfig(method=config.method, plant=config.plant, reference=reference,
-                           controller=config.controller, steps=config.steps)
+        config = replace(config, reference=reference)
     n = args.seeds if args.seeds is not None else seeds_spec
     start = args.seed_start if args.seed_start is not None else seed_start
     if isinstance(n, list):
@@ -188,48 +290,21 @@ def _parse_params(items: Sequence[str]) -> dict[str, Any]:
     return params
 
 
-def build_fmu_config(args: argparse.Namespace, table: dict[str, Any] | None = None):
-    """The FMU plant of a run from ``--fmu`` and its flags (or the TOML ``[fmu]`` table), or ``None``."""
-    from .fmu import FmuPlantConfig
-
-    data = dict(table or {})
-    if args.fmu is not None:
-        data["path"] = args.fmu
-    fmu_flags = {"input": args.input, "output": args.output, "step_size": args.step_size,
-                 "interface": args.interface, "output_scale": args.output_scale,
-                 "output_offset": args.output_offset, "input_scale": args.input_scale,
-                 "input_offset": args.input_offset, "tolerance": args.tolerance, "max_step": args.max_step}
-    if "path" not in data:
-        given = [f"--{k.replace('_', '-')}" for k, v in fmu_flags.items() if v is not None] + (
-            ["--param"] if args.param else []) + (["--record"] if args.record else [])
-        if given:
-            raise ConfigError(f"{', '.join(given)} need --fmu")
-        return None
-    data.update({k: v for k, v in fmu_flags.items() if v is not None})
-    params = dict(data.pop("parameters", {}) or {})
-    params.update(_parse_params(args.param))
-    if args.record:
-        data["record"] = [*(data.get("record") or []), *args.record]
-    return FmuPlantConfig.from_dict({**data, "path": Path(data["path"]), "parameters": params})
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
     from .runner import run
 
     config, seeds = build_run_config(args)
-    fmu = build_fmu_config(args, getattr(args, "_fmu_table", None))
-    if fmu is not None and args.plant is not None:
-        raise ConfigError("--plant and --fmu exclude each other")
     total = len(seeds) * config.steps
     if args.scheduler is not None and args.dask_local is not None:
         raise ConfigError("--scheduler and --dask-local exclude each other")
-    with _executor(args) as executor, tqdm(total=total, unit="seed-step", unit_scale=True,
-                                           disable=args.quiet or None, desc=f"{config.method.value} x {len(seeds)} seeds",
-                                           file=sys.stderr) as bar:
+    chunk = max(1, args.chunk_size)
+    marks = [min(i + chunk, len(seeds)) * config.steps for i in range(0, len(seeds), chunk)]
+    with _executor(args) as executor, Progress(total, desc=f"{config.method.value} x {len(seeds)} seeds",
+                                               quiet=args.quiet, unit="chunk", marks=marks) as bar:
         summary = run(config, seeds, args.out, overwrite=args.overwrite, resume=args.resume,
-                      chunk_size=args.chunk_size, engine=args.engine, progress=bar.update, fmu=fmu,
+                      chunk_size=args.chunk_size, engine=args.engine, progress=bar.update,
                       executor=executor, workers=args.workers, isolate=args.isolate)
-    print(summary.line(config, plant=None if fmu is None else fmu.path.name))
+    print(summary.line(config))
     return EXIT_OK
 
 
@@ -307,7 +382,7 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
             cfg = RUNS[run_id]
             c = cfg.controller
             extras = [f"{n}={getattr(c, n)}" for n in c.random_hyperparameters]
-            if cfg.method.value == "tesn":
+            if cfg.method.spec.prior_phase:
                 extras.append(f"prior=N({c.prior.mean}, {c.prior.std})")
             print(f"    {label:22s} {run_id:28s} {cfg.method.value:7s} {cfg.plant.name:11s} "
                   f"{cfg.reference.name:9s} {cfg.steps:6d} steps {' '.join(extras)}")
@@ -322,7 +397,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         raise ConfigError(f"--seeds={args.seeds}: must be >= 1")
     run_ids = runs_for(args.only)
     total = sum(RUNS[r].steps for r in run_ids) * args.seeds
-    with tqdm(total=total, unit="seed-step", unit_scale=True, disable=args.quiet or None, file=sys.stderr) as bar:
+    marks = list(itertools.accumulate(RUNS[r].steps * args.seeds for r in run_ids))
+    with Progress(total, desc="reproduce", quiet=args.quiet, unit="run", marks=marks, names=run_ids) as bar:
         result = reproduce(args.out, seeds=args.seeds, only=args.only, overwrite=args.overwrite,
                            progress=bar.update, on_run=lambda run_id, n: bar.set_description(run_id))
     print(f"{len(run_ids)} runs x {args.seeds} seeds in {result.timings['total_s']:.0f} s: "
@@ -347,6 +423,15 @@ def _cmd_publish(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_publish_notebooks(args: argparse.Namespace) -> int:
+    from analysis.notebooks import publish_notebooks
+
+    times = publish_notebooks(args.out)
+    print(f"executed {len(times)} notebooks into {args.out}: "
+          + ", ".join(f"{name} {seconds:.0f} s" for name, seconds in times.items()))
+    return EXIT_OK
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from analysis.report import build_report
 
@@ -364,8 +449,10 @@ def _cmd_sweep_priors(args: argparse.Namespace) -> int:
     means = args.means or list(DEFAULT_MEANS)
     stds = args.stds or list(DEFAULT_STDS)
     steps = args.steps or RUNS[TASK_RUNS[args.task]].steps
-    total = (len(means) * len(stds) + 1) * args.seeds * steps
-    with tqdm(total=total, unit="seed-step", unit_scale=True, disable=args.quiet or None, file=sys.stderr) as bar:
+    n_runs = len(means) * len(stds) + 1
+    total = n_runs * args.seeds * steps
+    marks = [(i + 1) * args.seeds * steps for i in range(n_runs)]
+    with Progress(total, desc="sweep-priors", quiet=args.quiet, unit="run", marks=marks) as bar:
         result = sweep_priors(args.out, task=args.task, seeds=args.seeds, means=means, stds=stds, steps=args.steps,
                               overwrite=args.overwrite, progress=bar.update,
                               on_run=lambda run_id, n: bar.set_description(run_id))
@@ -413,7 +500,7 @@ def make_parser() -> argparse.ArgumentParser:
     p_rep.add_argument("--only", nargs="+", metavar="SCENARIO", help="only these scenarios (see 'esn-fmu scenarios')")
     p_rep.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
     p_rep.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out")
-    p_rep.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_rep.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
     p_rep.set_defaults(func=_cmd_reproduce)
 
     p_sweep = sub.add_parser("sweep-priors", help="TESN over a grid of priors: distance to ESN+FB's inputs vs performance",
@@ -427,7 +514,7 @@ def make_parser() -> argparse.ArgumentParser:
     p_sweep.add_argument("--steps", type=int, help="closed-loop steps (default: the task's reproduction length)")
     p_sweep.add_argument("--out", type=Path, required=True, help="output directory")
     p_sweep.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
-    p_sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_sweep.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
     p_sweep.set_defaults(func=_cmd_sweep_priors)
 
     p_report = sub.add_parser("report", help="redraw the figures and the claims report from existing runs",
@@ -445,6 +532,12 @@ def make_parser() -> argparse.ArgumentParser:
     p_pub.add_argument("--to", type=Path, default=Path("docs/results"), help="where to publish (default docs/results)")
     p_pub.add_argument("--readme", type=Path, default=None, help="README whose claims block to regenerate")
     p_pub.set_defaults(func=_cmd_publish)
+
+    p_nb = sub.add_parser("publish-notebooks", help="execute the notebooks at their default size into docs/notebooks",
+                          description="Run every notebook of notebooks/ from a fresh kernel at its default size and "
+                          "write the executed copies (outputs kept, run time stated) and an index to --out.")
+    p_nb.add_argument("--out", type=Path, default=Path("docs/notebooks"), help="default docs/notebooks")
+    p_nb.set_defaults(func=_cmd_publish_notebooks)
     return parser
 
 
@@ -455,6 +548,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
                         format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("esn_fmu.compile").setLevel(logging.INFO)  # first-call compile time stays visible
+    progress_logger.setLevel(logging.INFO)  # the lines that stand for a progress bar where there is no terminal
     if args.command is None:
         parser.print_help()
         return EXIT_BAD_INPUT

@@ -3,63 +3,145 @@
 Defaults are the paper's (section 3.1).  Vary a configuration with
 :func:`dataclasses.replace`; every field is checked on construction, and the
 message names the bad value and what is allowed.
+
+Every config serialises from its fields (:meth:`_Config.to_dict`, :meth:`_Config.from_dict`):
+a field's JSON form is its value, a nested config's dict, or what its ``codec`` (field metadata)
+says, so a new field reaches ``run.json``, TOML study files and the command line's ``--set``
+without a hand-written list to update.
 """
 
 from __future__ import annotations
 
-import enum
 import math
 import os
 import sys
-from dataclasses import dataclass, field, fields
+import typing
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-from plant_models import PlantSpec
+import numpy as np
 
-from .fmu.plant import FmuPlantConfig
+from contextlib import contextmanager
+from typing import Iterator
 
-from .errors import ConfigError
-from .plants import builtin_plant_spec, plant_errors
+from plant_models import PlantSpec, PlantSpecError
+from plant_models import builtin_plant_spec as _builtin_plant_spec
+
+from .errors import ConfigError, FmuConfigError
 from .hyper import HYPER_NAMES, HYPER_RANGES, Hyper, LogUniform, OneMinusLogUniform, Uniform, hyper_bounds, hyper_to_json, parse_hyper
+from .methods import Method, MethodError
 from .references import TRACKING, Reference, reference_from_dict
 
-__all__ = ["Method", "PriorConfig", "ControllerConfig", "RunConfig"]
+__all__ = ["Method", "PriorConfig", "ControllerConfig", "FmuPlantConfig", "RunConfig", "builtin_plant_spec",
+           "plant_errors", "set_path", "study_config"]
 
 
-class Method(str, enum.Enum):
-    """The four control methods compared in the paper."""
+@contextmanager
+def plant_errors() -> Iterator[None]:
+    """Turn ``plant_models``' errors into the core's :class:`ConfigError` (``plant_models`` imports nothing of ours)."""
+    try:
+        yield
+    except PlantSpecError as exc:
+        raise ConfigError(str(exc)) from None
 
-    ESN_FB = "esn+fb"
-    """Online ESN feedforward plus P-D feedback, eq. (ESN+FB output)."""
-    ESN = "esn"
-    """Online ESN alone, ``u_k = u^f_k``."""
-    TESN = "tesn"
-    """ESN pre-trained on prior open-loop data, then as ESN."""
-    FB = "fb"
-    """P-D feedback alone, ``u_k = ū_{k-1} + u^b_k``."""
+
+def builtin_plant_spec(name: str, **kwargs: Any) -> PlantSpec:
+    """A built-in plant by name: ``nonlinear1``, ``nonlinear2``, or ``switching`` (with ``switch_step``).
+
+    Examples
+    --------
+    >>> builtin_plant_spec("switching", switch_step=2000).switch_step
+    2000
+    """
+    with plant_errors():
+        return _builtin_plant_spec(name, **kwargs)
+
+
+# ---------------------------------------------------------------------------------------------
+# Serialisation from the fields
+
+def codec(encode: Callable[[Any], Any], decode: Callable[[Any, str], Any]) -> dict[str, Any]:
+    """Field metadata: how a field's value is written to JSON and read back (``decode(value, field_name)``)."""
+    return {"encode": encode, "decode": decode}
+
+
+def _encode(value: Any) -> Any:
+    if isinstance(value, Method):
+        return value.value
+    if isinstance(value, Path):
+        return str(value)
+    if hasattr(value, "to_dict"):  # a nested config, a reference, a built-in plant spec
+        return value.to_dict()
+    if isinstance(value, tuple):
+        return [_encode(v) for v in value]
+    return value
+
+
+class _Config:
+    """``to_dict`` and ``from_dict`` from a config's fields (a mixin of the frozen config dataclasses)."""
+
+    __slots__ = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """As JSON, one key per field."""
+        out: dict[str, Any] = {}
+        for f in fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            out[f.name] = f.metadata["encode"](value) if "encode" in f.metadata else _encode(value)
+        return out
 
     @classmethod
-    def parse(cls, value: "str | Method") -> "Method":
-        if isinstance(value, Method):
-            return value
-        for m in cls:
-            if m.value == str(value).lower():
-                return m
-        raise ConfigError(f"unknown method {value!r}: choose one of {', '.join(m.value for m in cls)}")
+    def from_dict(cls, data: Mapping[str, Any], where: str = "") -> Any:
+        """The inverse of :meth:`to_dict`: any subset of the fields (the others take their defaults)."""
+        label = where or _LABELS.get(cls.__name__, cls.__name__)
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"{label}: expected a table, got {data!r}")
+        known = {f.name: f for f in fields(cls)}  # type: ignore[arg-type]
+        unknown = sorted(set(data) - set(known))
+        if unknown:
+            raise ConfigError(f"unknown {label} setting(s) {unknown}: allowed are {sorted(known)}")
+        hints = typing.get_type_hints(cls)  # resolved now: a subclass or a replaced class is followed
+        kwargs: dict[str, Any] = {}
+        for name, value in data.items():
+            f = known[name]
+            if "decode" in f.metadata:
+                kwargs[name] = f.metadata["decode"](value, name)
+            elif isinstance(hints.get(name), type) and issubclass(hints[name], _Config):
+                kwargs[name] = hints[name].from_dict(value, f"{label}.{name}" if where else name)
+            else:
+                kwargs[name] = value
+        try:
+            return cls(**kwargs)
+        except TypeError as exc:
+            raise ConfigError(f"{label}: {exc}") from exc
 
-    @property
-    def uses_esn(self) -> bool:
-        return self is not Method.FB
+
+_LABELS = {"RunConfig": "run", "ControllerConfig": "controller", "PriorConfig": "prior", "FmuPlantConfig": "FMU"}
+
+HYPER_CODEC = codec(hyper_to_json, lambda value, name: parse_hyper(value, name=name))
+"""A hyperparameter: a number or a distribution's text form (``10**U(-1,1)``)."""
+
+
+def set_path(data: dict[str, Any], path: str, value: Any) -> None:
+    """Set ``data["a"]["b"] = value`` for ``path = "a.b"``, making the tables on the way (an override)."""
+    *tables, key = path.split(".")
+    node = data
+    for i, name in enumerate(tables):
+        child = node.setdefault(name, {})
+        if not isinstance(child, dict):
+            raise ConfigError(f"{'.'.join(tables[:i + 1])}: expected a table, got {child!r}")
+        node = child
+    node[key] = value
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class PriorConfig:
+class PriorConfig(_Config):
     """TESN's prior open-loop training data: ``steps`` inputs ``f_sat(N(mean, std))``.
 
     The paper's TESN uses ``N(1, 0.3)`` for 100 steps; the Discussion also uses
@@ -77,7 +159,7 @@ class PriorConfig:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class ControllerConfig:
+class ControllerConfig(_Config):
     """Hyperparameters of the ESN, the RLS, the P-D law and the sensor (section 3.1).
 
     ``alpha``, ``forgetting_factor``, ``k_p`` and ``k_d`` may be a float or a
@@ -91,10 +173,10 @@ class ControllerConfig:
     tap_size: int = 5
     washout_steps: int = 100
     readout_init_scale: float = 0.01
-    alpha: Hyper = 1.0
-    forgetting_factor: Hyper = 1.0 - 1e-3
-    k_p: Hyper = 1e-3
-    k_d: Hyper = 1e-5
+    alpha: Hyper = field(default=1.0, metadata=HYPER_CODEC)
+    forgetting_factor: Hyper = field(default=1.0 - 1e-3, metadata=HYPER_CODEC)
+    k_p: Hyper = field(default=1e-3, metadata=HYPER_CODEC)
+    k_d: Hyper = field(default=1e-5, metadata=HYPER_CODEC)
     noise_std: float = 0.01
     prior: PriorConfig = field(default_factory=PriorConfig)
 
@@ -117,38 +199,6 @@ class ControllerConfig:
             lo, hi = hyper_bounds(value)
             _require(_finite(lo) and _finite(hi) and check(lo, hi), name, value, allowed)
 
-    def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == "prior":
-                out[f.name] = {"mean": value.mean, "std": value.std, "steps": value.steps}
-            elif f.name in HYPER_NAMES:
-                out[f.name] = hyper_to_json(value)
-            else:
-                out[f.name] = value
-        return out
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "ControllerConfig":
-        data = dict(data)
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ConfigError(f"unknown controller setting(s) {unknown}: allowed are {sorted(known)}")
-        if "prior" in data:
-            prior = data["prior"]
-            if not isinstance(prior, dict):
-                raise ConfigError(f"controller prior={prior!r}: expected a table with mean, std, steps")
-            allowed = {"mean", "std", "steps"}
-            if set(prior) - allowed:
-                raise ConfigError(f"unknown prior setting(s) {sorted(set(prior) - allowed)}: allowed are {sorted(allowed)}")
-            data["prior"] = PriorConfig(**prior)
-        for name in HYPER_NAMES:
-            if name in data:
-                data[name] = parse_hyper(data[name], name=name)
-        return cls(**data)
-
     @property
     def random_hyperparameters(self) -> tuple[str, ...]:
         """Names of the hyperparameters drawn per seed."""
@@ -157,8 +207,178 @@ class ControllerConfig:
         )
 
 
+ParameterValue = float | int | bool | str | tuple[Any, ...]
+
+
+def _pairs_to_json(pairs: tuple[tuple[str, ParameterValue], ...]) -> dict[str, Any]:
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in pairs}
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
-class RunConfig:
+class FmuPlantConfig(_Config):
+    """How the controller drives an FMU (the plant is then :class:`esn_fmu.fmu.FmuPlant`).
+
+    Parameters
+    ----------
+    path
+        The ``.fmu`` file.
+    input, output
+        Names of the FMU variables that receive ``ū`` and give ``y`` (FMI 3
+        array elements as ``u[0]``); ``Real``, ``Float64`` or ``Float32``.
+    step_size
+        Communication step ``h`` (model time units per controller sample); ``None``
+        takes the FMU's ``DefaultExperiment`` step size.
+    parameters
+        Parameters and start values set by name before initialisation, typed from
+        the model description: numbers, ``true``/``false``, enumeration item names
+        or values, strings; a sequence for an array.
+    record
+        More FMU variables to log every step, as extra columns named after them.
+    interface
+        ``"auto"`` (co-simulation if offered, else model exchange), ``"cs"`` or ``"me"``.
+    input_scale, input_offset, output_scale, output_offset
+        ``u_fmu = input_scale * ū + input_offset`` and ``y = output_scale * y_fmu + output_offset``,
+        for FMUs whose units differ from the controller's range.
+    start_time
+        ``t_0``; the communication times are ``t_0 + k h``.  ``None`` takes the
+        FMU's ``DefaultExperiment`` start time (or 0).
+    tolerance
+        Relative tolerance of the model-exchange solver (CVode); also passed to
+        the FMU at initialisation.
+    max_step
+        Largest internal step of the model-exchange solver; ``None`` is the
+        communication step.
+    """
+
+    path: Path
+    input: str = "u"
+    output: str = "y"
+    step_size: float | None = None
+    parameters: tuple[tuple[str, ParameterValue], ...] = field(
+        default=(), metadata=codec(_pairs_to_json, lambda value, name: value))
+    record: tuple[str, ...] = ()
+    interface: str = "auto"
+    input_scale: float = 1.0
+    input_offset: float = 0.0
+    output_scale: float = 1.0
+    output_offset: float = 0.0
+    start_time: float | None = None
+    tolerance: float = 1e-8
+    max_step: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "path", Path(self.path))
+        params = self.parameters.items() if isinstance(self.parameters, Mapping) else self.parameters
+        normalised = []
+        for item in params:
+            if not (isinstance(item, (tuple, list)) and len(item) == 2):
+                raise ConfigError(f"FMU parameters: {item!r} is not a (name, value) pair")
+            name, value = item
+            if isinstance(value, (list, tuple, np.ndarray)):
+                value = tuple(x.item() if isinstance(x, np.generic) else x for x in value)
+                bad = [x for x in value if not isinstance(x, (int, float, bool, str))]
+            else:
+                value = value.item() if isinstance(value, np.generic) else value
+                bad = [] if isinstance(value, (int, float, bool, str)) else [value]
+            if bad:
+                raise ConfigError(f"FMU parameter {name!r}: {bad[0]!r} is not a number, Boolean or string")
+            normalised.append((str(name), value))
+        object.__setattr__(self, "parameters", tuple(normalised))
+        if isinstance(self.record, str):
+            object.__setattr__(self, "record", (self.record,))
+        object.__setattr__(self, "record", tuple(str(r) for r in self.record))
+        if len(set(self.record)) != len(self.record):
+            raise ConfigError(f"FMU record={list(self.record)}: a variable is named twice")
+        if self.step_size is not None and not (
+                isinstance(self.step_size, (int, float)) and math.isfinite(self.step_size) and self.step_size > 0):
+            raise ConfigError(f"FMU step size h={self.step_size!r} is not allowed: must be a finite number > 0")
+        if self.interface not in ("auto", "cs", "me"):
+            raise ConfigError(f"FMU interface={self.interface!r}: choose auto, cs or me")
+        for name in ("input_scale", "input_offset", "output_scale", "output_offset", "tolerance"):
+            if not math.isfinite(getattr(self, name)):
+                raise ConfigError(f"FMU {name}={getattr(self, name)!r}: must be finite")
+        if self.start_time is not None and not math.isfinite(self.start_time):
+            raise ConfigError(f"FMU start_time={self.start_time!r}: must be finite")
+        if self.max_step is not None and not (math.isfinite(self.max_step) and self.max_step > 0):
+            raise ConfigError(f"FMU max_step={self.max_step!r}: must be a finite number > 0")
+        if not self.tolerance > 0:
+            raise ConfigError(f"FMU tolerance={self.tolerance!r}: must be > 0")
+        if self.output_scale == 0 or self.input_scale == 0:
+            raise ConfigError("FMU input_scale and output_scale must not be 0")
+
+    def with_experiment(self, archive: Any) -> "FmuPlantConfig":
+        """This config with ``step_size`` and ``start_time`` taken from the FMU's ``DefaultExperiment``
+        where they are not given; a clear error if the step size is given nowhere.
+
+        ``archive`` is the opened FMU (:class:`esn_fmu.fmu.FmuArchive`: its ``name`` and
+        ``model_description``; the config layer does not import the FMU runtime).
+        """
+        de = archive.model_description.defaultExperiment
+        step, start = self.step_size, self.start_time
+        if step is None:
+            text = getattr(de, "stepSize", None) if de is not None else None
+            try:
+                step = float(text) if text is not None else None
+            except ValueError:
+                step = None
+            if step is None or not (math.isfinite(step) and step > 0):
+                raise FmuConfigError(
+                    f"FMU {archive.name} has no usable DefaultExperiment step size "
+                    f"({'none given' if text is None else repr(text)}): give the communication step "
+                    "with --step-size (step_size= in Python)")
+        if start is None:
+            text = getattr(de, "startTime", None) if de is not None else None
+            try:
+                start = float(text) if text is not None else 0.0
+            except ValueError:
+                start = 0.0
+            start = start if math.isfinite(start) else 0.0
+        return replace(self, step_size=step, start_time=start)
+
+    @property
+    def name(self) -> str:
+        """The FMU's file name (what summaries call the plant)."""
+        return self.path.name
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "") -> "FmuPlantConfig":
+        """The inverse of :meth:`to_dict` (a manifest's or a TOML ``[fmu]`` table's settings)."""
+        if not isinstance(data, Mapping) or "path" not in data:
+            raise ConfigError(f"FMU plant {data!r}: expected a table with at least a path")
+        return super(FmuPlantConfig, cls).from_dict.__func__(cls, data, where)  # type: ignore[attr-defined]
+
+
+def _plant_to_json(plant: "PlantSpec | FmuPlantConfig") -> dict[str, Any]:
+    """A built-in plant is its coefficients; an FMU plant ``{"fmu": {...}}``."""
+    return {"fmu": plant.to_dict()} if isinstance(plant, FmuPlantConfig) else plant.to_dict()
+
+
+def _plant_from_json(plant: Any, name: str = "plant") -> "PlantSpec | FmuPlantConfig":
+    if isinstance(plant, (PlantSpec, FmuPlantConfig)):
+        return plant
+    if not isinstance(plant, Mapping):
+        raise ConfigError(f"plant: expected a table, got {plant!r}")
+    if "fmu" in plant:
+        if set(plant) != {"fmu"}:
+            raise ConfigError("plant: a built-in plant and an FMU exclude each other (give name or fmu, not both)")
+        return FmuPlantConfig.from_dict(plant["fmu"])
+    if "name" not in plant and "before" not in plant:
+        raise ConfigError("plant: expected 'name' (nonlinear1, nonlinear2 or switching), 'before' "
+                          "coefficients, or an 'fmu' table")
+    switch = {"switch_step": plant["switch_step"]} if "switch_step" in plant else {}
+    with plant_errors():
+        return PlantSpec.from_dict(plant) if "before" in plant else builtin_plant_spec(plant["name"], **switch)
+
+
+def _method_from_json(value: Any, name: str = "method") -> Method:
+    try:
+        return Method.parse(value)
+    except MethodError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RunConfig(_Config):
     """What one run simulates: a method on a plant following a reference for ``steps`` steps.
 
     The seeds are not part of the configuration: the same configuration is run
@@ -171,15 +391,17 @@ class RunConfig:
     (<Method.ESN_FB: 'esn+fb'>, 'nonlinear1', 'tracking')
     """
 
-    method: Method = Method.ESN_FB
-    plant: "PlantSpec | FmuPlantConfig" = field(default_factory=lambda: builtin_plant_spec("nonlinear1"))
-    """A built-in plant (:class:`~plant_models.PlantSpec`) or an FMU (:class:`~esn_fmu.fmu.FmuPlantConfig`)."""
-    reference: Reference = TRACKING
+    method: Method = field(default=Method.ESN_FB, metadata=codec(_encode, _method_from_json))
+    """A control method (:mod:`esn_fmu.methods`)."""
+    plant: "PlantSpec | FmuPlantConfig" = field(default_factory=lambda: builtin_plant_spec("nonlinear1"),
+                                               metadata=codec(_plant_to_json, _plant_from_json))
+    """A built-in plant (:class:`~plant_models.PlantSpec`) or an FMU (:class:`FmuPlantConfig`)."""
+    reference: Reference = field(default=TRACKING, metadata=codec(_encode, lambda value, name: reference_from_dict(value)))
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     steps: int = 10_000
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "method", Method.parse(self.method))
+        object.__setattr__(self, "method", _method_from_json(self.method))
         if not isinstance(self.plant, (PlantSpec, FmuPlantConfig)):
             raise ConfigError(f"plant={self.plant!r}: expected a built-in plant (builtin_plant_spec(...)) "
                               "or an FMU (FmuPlantConfig(...))")
@@ -196,16 +418,6 @@ class RunConfig:
         """The FMU plant, or ``None`` for a built-in plant."""
         return self.plant if isinstance(self.plant, FmuPlantConfig) else None
 
-    def to_dict(self) -> dict[str, Any]:
-        """As JSON: an FMU plant is ``{"fmu": {...}}``, a built-in one its coefficients."""
-        return {
-            "method": self.method.value,
-            "plant": {"fmu": self.plant.to_dict()} if self.fmu is not None else self.plant.to_dict(),
-            "reference": self.reference.to_dict(),
-            "controller": self.controller.to_dict(),
-            "steps": self.steps,
-        }
-
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> "RunConfig":
         """The run a TOML study file describes (as ``esn-fmu run --config``; its ``seeds`` are the caller's,
@@ -213,40 +425,18 @@ class RunConfig:
         data = read_toml(path)
         data.pop("seeds", None)
         data.pop("seed_start", None)
-        fmu = data.pop("fmu", None)
-        config = cls.from_dict(data)
-        return config if fmu is None else cls(method=config.method, plant=FmuPlantConfig.from_dict(fmu),
-                                              reference=config.reference, controller=config.controller,
-                                              steps=config.steps)
+        return study_config(data)
 
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "RunConfig":
-        allowed = {"method", "plant", "reference", "controller", "steps"}
-        unknown = sorted(set(data) - allowed)
-        if unknown:
-            raise ConfigError(f"unknown run setting(s) {unknown}: allowed are {sorted(allowed)}")
-        kwargs: dict[str, Any] = {}
-        if "method" in data:
-            kwargs["method"] = Method.parse(data["method"])
+
+def study_config(data: Mapping[str, Any]) -> RunConfig:
+    """The run a study file's tables describe (seeds removed): ``[fmu]`` is the plant when given."""
+    data = dict(data)
+    fmu = data.pop("fmu", None)
+    if fmu is not None:
         if "plant" in data:
-            plant = data["plant"]
-            if isinstance(plant, dict) and "fmu" in plant:
-                kwargs["plant"] = FmuPlantConfig.from_dict(plant["fmu"])
-            else:
-                if "name" not in plant and "before" not in plant:
-                    raise ConfigError("plant: expected 'name' (nonlinear1, nonlinear2 or switching), 'before' "
-                                      "coefficients, or an 'fmu' table")
-                switch = {"switch_step": plant["switch_step"]} if "switch_step" in plant else {}
-                with plant_errors():
-                    kwargs["plant"] = (PlantSpec.from_dict(plant) if "before" in plant
-                                       else builtin_plant_spec(plant["name"], **switch))
-        if "reference" in data:
-            kwargs["reference"] = reference_from_dict(data["reference"])
-        if "controller" in data:
-            kwargs["controller"] = ControllerConfig.from_dict(data["controller"])
-        if "steps" in data:
-            kwargs["steps"] = data["steps"]
-        return cls(**kwargs)
+            raise ConfigError("plant and fmu exclude each other: a run has one plant (--plant or --fmu)")
+        data["plant"] = {"fmu": fmu}
+    return RunConfig.from_dict(data)
 
 
 def _is_int(value: Any) -> bool:
@@ -266,16 +456,35 @@ def _require(ok: bool, name: str, value: Any, allowed: str) -> None:
 # TOML study files
 
 _NUMBER = (int, float)
-_FIELD_KINDS = {"int": int, "float": _NUMBER, "Hyper": (*_NUMBER, str), "PriorConfig": {
-    "mean": _NUMBER, "std": _NUMBER, "steps": int}}
-_TOML_SCHEMA: dict[str, Any] = {
-    "method": str, "steps": int, "seeds": (int, list), "seed_start": int,
-    "plant": {"name": str, "switch_step": int, "before": list, "after": list},
-    "reference": dict, "fmu": dict,
-    # the controller's keys and kinds are its config's fields
-    "controller": {f.name: _FIELD_KINDS[str(f.type)] for f in fields(ControllerConfig)},
-}
-_KIND_NAMES = {str: "a string", int: "an integer", float: "a number", list: "a list", dict: "a table"}
+_FIELD_KINDS: dict[str, Any] = {"int": int, "float": _NUMBER, "Hyper": (*_NUMBER, str), "str": str,
+                                "bool": bool}
+
+
+def _field_kinds(cls: type) -> dict[str, Any]:
+    """The TOML kinds of a config's fields (a nested config is a table of its own fields'); computed from the
+    fields when asked, so a new field is accepted in study files without a list to update."""
+    hints = typing.get_type_hints(cls)
+    out: dict[str, Any] = {}
+    for f in fields(cls):
+        hint = hints.get(f.name)
+        if isinstance(hint, type) and issubclass(hint, _Config):
+            out[f.name] = _field_kinds(hint)
+        else:
+            out[f.name] = _FIELD_KINDS.get(str(f.type), object)
+    return out
+
+
+def _toml_schema() -> dict[str, Any]:
+    return {
+        "method": str, "steps": int, "seeds": (int, list), "seed_start": int,
+        "plant": {"name": str, "switch_step": int, "before": list, "after": list},
+        "reference": dict, "fmu": dict,
+        "controller": _field_kinds(ControllerConfig),  # the controller's keys and kinds are its config's fields
+    }
+
+
+_KIND_NAMES = {str: "a string", int: "an integer", float: "a number", list: "a list", dict: "a table",
+               bool: "true or false"}
 
 
 def _kind(expected: Any) -> str:
@@ -285,8 +494,9 @@ def _kind(expected: Any) -> str:
     return " or ".join(_KIND_NAMES[k] for k in kinds)
 
 
-def check_toml_types(data: Mapping[str, Any], schema: Mapping[str, Any] = _TOML_SCHEMA, prefix: str = "") -> None:
+def check_toml_types(data: Mapping[str, Any], schema: Mapping[str, Any] | None = None, prefix: str = "") -> None:
     """Check the kinds of a study file's values, naming the key path: ``controller.prior: expected a table``."""
+    schema = _toml_schema() if schema is None else schema
     for key, value in data.items():
         where = f"{prefix}{key}"
         if key not in schema:
@@ -298,8 +508,10 @@ def check_toml_types(data: Mapping[str, Any], schema: Mapping[str, Any] = _TOML_
                 raise ConfigError(f"{where}: expected a table, got {value!r}")
             check_toml_types(value, expected, f"{where}.")
             continue
+        if expected is object:  # a field of a type the study file does not constrain: its config checks it
+            continue
         kinds = expected if isinstance(expected, tuple) else (expected,)
-        ok = isinstance(value, kinds) and not isinstance(value, bool)
+        ok = isinstance(value, kinds) and (bool in kinds or not isinstance(value, bool))
         if not ok:
             raise ConfigError(f"{where}: expected {_kind(expected)}, got {value!r}")
         if key == "seeds" and isinstance(value, list):

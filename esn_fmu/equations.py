@@ -23,9 +23,11 @@ it, so with contraction allowed the fused kernel and the general stepper differe
 bits (1e-14); with explicit ``fma`` they give the same bits (on a machine without FMA
 instructions ``fma`` is a library call: slower, the same rounding).
 
-Every function here is inlined into the kernels (``inline="always"``): as separate compiled
-functions their calls cost about 0.15 µs of a 1.6 µs step (the kernel at ``r = 4``,
-``benchmarks/profile_step.py``).
+The array functions (``tanh_inplace``, the mat-vecs, the reservoir updates, the readout, the
+RLS) are inlined into the kernels by numba (``inline="always"``): as separate compiled functions
+their calls cost about 0.15 µs of a 1.6 µs step (the kernel at ``r = 4``,
+``benchmarks/profile_step.py``).  The four scalar laws (:func:`pd_law`, :func:`control_law`,
+:func:`saturation`, :func:`sensor`) are plain compiled functions, which LLVM inlines itself.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ import numpy as np
 from llvmlite import ir as llvm_ir
 from numba import njit, types
 from numba.extending import intrinsic
+
+from . import methods as _laws
 
 __all__ = [
     "LAW_ESN_FB",
@@ -56,14 +60,14 @@ __all__ = [
     "sensor",
 ]
 
-LAW_ESN_FB = 0
+LAW_ESN_FB = _laws.LAW_ESN_FB.code
 """eq. (ESN+FB output): ``u_k = ū_{k-1} + u^f_k - u^f_{k-1} + u^b_k``."""
-LAW_FEEDFORWARD = 1
+LAW_FEEDFORWARD = _laws.LAW_FEEDFORWARD.code
 """eq. (TESN output), ESN and TESN: ``u_k = u^f_k``."""
-LAW_FEEDBACK = 2
+LAW_FEEDBACK = _laws.LAW_FEEDBACK.code
 """eq. (FB output): ``u_k = ū_{k-1} + u^b_k``."""
-LAW_OPEN_LOOP = 3
-"""TESN prior training: ``u_k`` is a given open-loop input."""
+LAW_OPEN_LOOP = _laws.LAW_OPEN_LOOP.code
+"""A prior phase's training (TESN): ``u_k`` is a given open-loop input."""
 
 
 _INV_LN2 = 1.4426950408889634
@@ -342,7 +346,7 @@ def pd_law(k_p, k_d, y_ref, y_meas, y_meas_prev):
 
 @njit(cache=True)
 def control_law(law, u_bar_prev, u_f, u_f_prev, u_b, u_given):
-    """The control law of each method, selected by a ``LAW_*`` code."""
+    """The control law of each method (:data:`esn_fmu.methods.LAWS`), selected by its code."""
     if law == LAW_ESN_FB:
         return u_bar_prev + u_f - u_f_prev + u_b
     if law == LAW_FEEDFORWARD:

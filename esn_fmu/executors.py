@@ -1,4 +1,4 @@
-"""Where the chunks of a run execute: in-process, local processes, any executor (Dask), or isolated.
+"""Where the chunks of a run execute: in-process, in worker processes of their own, or on any executor (Dask).
 
 A chunk is a pure function of (config, its seeds) that writes its own Parquet
 parts atomically; the coordinating process alone records finished chunks in the
@@ -7,42 +7,41 @@ the chunks that were running, and ``--resume`` runs only the missing ones.
 
 * ``"inprocess"``: one chunk after the other in this process (the compiled
   kernel already uses every core); a plant failure stops the run.
-* ``"processes"``: a :class:`concurrent.futures.ProcessPoolExecutor` (spawned
-  workers, one numba thread each).
+* ``"processes"`` (or ``isolate=True``): every chunk in a fresh worker process of its own,
+  ``workers`` at a time (one numba thread each).  Native code that crashes (a segfaulting
+  FMU) ends only its chunk, and the error names the FMU, the signal and the step it was in.
+  The default for every FMU run.  Workers are new interpreters running :mod:`esn_fmu.worker`
+  (never multiprocessing's spawn, which re-runs the user's script), and task and result
+  travel through files, so no message size can block a worker.
 * any :class:`concurrent.futures.Executor`, e.g. ``distributed.Client(...).get_executor()``.
-* isolated: every chunk in a fresh process of its own, so native code that
-  crashes (a segfaulting FMU) ends only its chunk; the error names the FMU, the
-  signal and the step it was in.  The default for FMU runs of several chunks.
 """
 
 from __future__ import annotations
 
-import ctypes
 import logging
-import multiprocessing
-import multiprocessing.connection
 import os
+import pickle
 import shutil
 import signal
+import subprocess
 import sys
 import tempfile
-import threading
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from .config import RunConfig
+from .chunk import ChunkTask, run_task
 from .errors import ConfigError
-from .chunk import run_chunk
 from .logs import RunDirectory, remove_temporaries
-from .plants import open_plant
+from .plants import open_plant, require_plant
+from .worker import read_result
 
 if TYPE_CHECKING:
-    from .fmu import FmuArchive, FmuPlantConfig
+    from .fmu import FmuArchive
     from .plants import Plant
 
 __all__ = ["ChunkTask", "check_execution", "execute", "run_task", "EXECUTORS"]
@@ -51,38 +50,8 @@ logger = logging.getLogger(__name__)
 
 EXECUTORS = ("auto", "inprocess", "processes")
 
-
-@dataclass(frozen=True)
-class ChunkTask:
-    """Everything a worker needs to simulate and write one chunk (picklable)."""
-
-    config: RunConfig
-    seeds: np.ndarray
-    chunk: int
-    path: Path
-    manifest: dict
-    block_steps: int
-    engine: str
-    step_size: float
-    fmu: "FmuPlantConfig | None"
-
-    def describe(self) -> str:
-        return f"chunk {self.chunk} (seeds {int(self.seeds[0])}..{int(self.seeds[-1])})"
-
-
-def run_task(task: ChunkTask, *, threads: int | None = None, plant: "Plant | None" = None,
-             progress: Callable[[int], None] | None = None, step_counter: Any = None) -> dict[str, object]:
-    """Simulate ``task``'s chunk and commit its parts; returns the chunk's manifest record."""
-    if threads is not None:
-        import numba
-
-        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-    if plant is None and task.fmu is not None:
-        plant = open_plant(task.fmu)
-        plant.step_counter = step_counter  # type: ignore[attr-defined]
-    return run_chunk(task.config, task.seeds, task.chunk, RunDirectory(task.path, task.manifest),
-                     block_steps=task.block_steps, plant=plant, engine=task.engine,  # type: ignore[arg-type]
-                     step_size=task.step_size, progress=progress)
+POLL_S = 0.02
+"""How often the coordinator looks at its workers (a finished chunk waits at most this long)."""
 
 
 def _pool_task(task: ChunkTask) -> dict[str, object]:
@@ -100,6 +69,16 @@ def check_execution(executor: "str | Executor", workers: int | None, isolate: bo
         raise ConfigError("plant_factory= runs in this process only; use executor='inprocess' without isolation")
 
 
+def uses_workers(executor: "str | Executor", isolate: bool | None, is_fmu: bool) -> bool:
+    """Whether chunks run in worker processes of their own: ``"processes"``, ``isolate=True``, or an FMU run
+    left to ``auto`` (``isolate=False`` keeps an ``auto`` FMU run in this process)."""
+    if isinstance(executor, str) and executor == "processes":
+        return True
+    if isolate is not None:
+        return isolate
+    return executor == "auto" and is_fmu
+
+
 def execute(tasks: list[ChunkTask], run_dir: RunDirectory, *, executor: "str | Executor" = "auto",
             workers: int | None = None, isolate: bool | None = None,
             progress: Callable[[int], None] | None = None, plant_factory: Callable[[], "Plant"] | None = None,
@@ -108,19 +87,18 @@ def execute(tasks: list[ChunkTask], run_dir: RunDirectory, *, executor: "str | E
     check_execution(executor, workers, isolate, plant_factory)
     if not tasks:
         return []
-    if isolate is None:  # an FMU may crash its process: then only its chunk fails, with a message
-        isolate = tasks[0].fmu is not None and executor in ("auto",)
-    if isolate:
-        return _run_isolated(tasks, run_dir, workers or os.cpu_count() or 1, progress)
-    if executor in ("auto", "inprocess"):
+    if uses_workers(executor, isolate, tasks[0].fmu is not None):
+        return _run_in_workers(tasks, run_dir, workers or os.cpu_count() or 1, progress)
+    if isinstance(executor, str):
         return _run_in_process(tasks, run_dir, progress, plant_factory, archive)
-    own = isinstance(executor, str)
-    pool: Executor = ProcessPoolExecutor(max_workers=workers or os.cpu_count(),
-                                         mp_context=multiprocessing.get_context("spawn"),
-                                         initializer=die_with_parent, initargs=(os.getpid(),)) if own else executor
+    return _run_on_executor(tasks, run_dir, executor, progress)
+
+
+def _run_on_executor(tasks: list[ChunkTask], run_dir: RunDirectory, executor: Executor,
+                     progress: Callable[[int], None] | None) -> list[str]:
     failures: list[str] = []
+    futures = {executor.submit(_pool_task, task): task for task in tasks}
     try:
-        futures = {pool.submit(_pool_task, task): task for task in tasks}
         for future in as_completed(futures):
             task = futures[future]
             try:
@@ -134,8 +112,8 @@ def execute(tasks: list[ChunkTask], run_dir: RunDirectory, *, executor: "str | E
             if progress is not None:
                 progress(len(task.seeds) * task.config.steps)
     finally:
-        if own:
-            pool.shutdown(wait=True, cancel_futures=True)
+        for future in futures:
+            future.cancel()
     return failures
 
 
@@ -149,7 +127,7 @@ def _run_in_process(tasks, run_dir, progress, plant_factory, archive) -> list[st
     failures: list[str] = []
     for task in tasks:
         if plant_factory is not None:
-            plant = plant_factory()
+            plant = require_plant(plant_factory())
         elif task.fmu is not None:
             plant = open_plant(task.fmu, archive)
         else:
@@ -160,101 +138,103 @@ def _run_in_process(tasks, run_dir, progress, plant_factory, archive) -> list[st
     return failures
 
 
-PR_SET_PDEATHSIG = 1
+@dataclass(eq=False)
+class _Worker:
+    """One chunk's worker process and its scratch directory (task, result, step counter, temporary files)."""
 
+    task: ChunkTask
+    process: subprocess.Popen
+    scratch: Path
 
-def die_with_parent(parent: int) -> None:
-    """Make this worker process end when its coordinator (``parent``) dies, so it never writes after it.
+    @property
+    def result_file(self) -> Path:
+        return self.scratch / "result.pickle"
 
-    Linux: the kernel sends SIGKILL when the parent dies (``prctl(PR_SET_PDEATHSIG)``); a parent
-    already gone by then is caught by comparing ``getppid``.  Elsewhere: a watcher thread polls it.
-    """
-    if sys.platform.startswith("linux"):
+    def step(self) -> int:
+        """The step the worker's plant was about to take (-1 before the first)."""
         try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-        except (OSError, AttributeError) as exc:  # pragma: no cover - no prctl
-            logger.debug("prctl failed: %s", exc)
-            _watch_parent(parent)
-    else:  # pragma: no cover
-        _watch_parent(parent)
-    if os.getppid() != parent:
-        os._exit(1)
+            return int(np.fromfile(self.scratch / "counter", dtype=np.int64, count=1)[0])
+        except (OSError, IndexError, ValueError):
+            return -1
 
 
-def _watch_parent(parent: int) -> None:
-    def watch() -> None:
-        while True:
-            if os.getppid() != parent:
-                os._exit(1)
-            time.sleep(0.5)
-
-    threading.Thread(target=watch, daemon=True, name="esn-fmu-parent-watch").start()
-
-
-def _isolated_entry(task: ChunkTask, conn: Any, counter: Any, parent: int, scratch: str) -> None:
-    die_with_parent(parent)
-    tempfile.tempdir = scratch  # the FMU is extracted here: the coordinator removes it, whatever ends this process
+def _start_worker(task: ChunkTask) -> _Worker:
+    # the worker's temporary files (the extracted FMU) live here too, so a crash leaves none behind
+    scratch = Path(tempfile.mkdtemp(prefix=f"esn-fmu-chunk-{task.chunk}-"))
     try:
-        conn.send(("ok", run_task(task, threads=1, step_counter=counter)))
-    except BaseException as exc:  # noqa: BLE001 - everything goes back to the parent as a message
-        conn.send(("error", f"{type(exc).__name__}: {exc}"))
-    finally:
-        conn.close()
+        with open(scratch / "task.pickle", "wb") as fh:
+            pickle.dump(task, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        np.full(1, -1, dtype=np.int64).tofile(scratch / "counter")
+        env = {**os.environ, "TMPDIR": str(scratch)}
+        command = [sys.executable, "-m", "esn_fmu.worker", str(scratch / "task.pickle"),
+                   str(scratch / "result.pickle"), str(scratch / "counter"), str(os.getpid())]
+        process = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, cwd=os.getcwd())
+    except BaseException:
+        shutil.rmtree(scratch, ignore_errors=True)
+        raise
+    return _Worker(task, process, scratch)
+
+
+def _run_in_workers(tasks: list[ChunkTask], run_dir: RunDirectory, workers: int,
+                    progress: Callable[[int], None] | None) -> list[str]:
+    pending = list(tasks)
+    running: list[_Worker] = []
+    failures: list[str] = []
+    try:
+        while pending or running:
+            while pending and len(running) < workers:
+                running.append(_start_worker(pending.pop(0)))
+            finished = [w for w in running if w.process.poll() is not None]
+            if not finished:
+                time.sleep(POLL_S)
+                continue
+            for worker in finished:
+                running.remove(worker)
+                try:
+                    _finish_worker(run_dir, worker, failures, progress)
+                finally:
+                    shutil.rmtree(worker.scratch, ignore_errors=True)
+    finally:  # interrupted (Ctrl-C, SIGTERM, an error): end the workers, remove what they left
+        for worker in running:
+            _end(worker.process)
+            shutil.rmtree(worker.scratch, ignore_errors=True)
+            remove_temporaries(worker.task.path, worker.task.chunk)
+    return failures
+
+
+def _end(process: subprocess.Popen) -> None:
+    """Kill a worker and reap it (SIGKILL: a stopped or hung worker cannot ignore it)."""
+    try:
+        process.kill()
+    except OSError:  # pragma: no cover - already reaped
+        pass
+    process.wait()
 
 
 def _crash_message(task: ChunkTask, exitcode: int, step: int) -> str:
     what = f"FMU {task.fmu.path.name}" if task.fmu is not None else "the simulation"
-    cause = f"signal {signal.Signals(-exitcode).name}" if exitcode < 0 else f"exit code {exitcode}"
+    try:
+        cause = f"signal {signal.Signals(-exitcode).name}" if exitcode < 0 else f"exit code {exitcode}"
+    except ValueError:  # pragma: no cover - a signal number Python does not name
+        cause = f"signal {-exitcode}"
     where = ""
     if step >= 0:
         where = f" at step {step}, t = {step * task.step_size:g}"
     return f"{task.describe()}: the process running {what} died from {cause}{where}"
 
 
-def _run_isolated(tasks: list[ChunkTask], run_dir: RunDirectory, workers: int,
-                  progress: Callable[[int], None] | None) -> list[str]:
-    ctx = multiprocessing.get_context("spawn")
-    pending = list(tasks)
-    running: dict[int, tuple[Any, ChunkTask, Any, Any, str]] = {}
-    failures: list[str] = []
-    try:
-        while pending or running:
-            while pending and len(running) < workers:
-                task = pending.pop(0)
-                parent, child = ctx.Pipe(duplex=False)
-                counter = ctx.Value("q", -1)
-                # the child's temporary files (the extracted FMU) live here, so a crash leaves none behind
-                scratch = tempfile.mkdtemp(prefix=f"esn-fmu-chunk-{task.chunk}-")
-                process = ctx.Process(target=_isolated_entry, args=(task, child, counter, os.getpid(), scratch),
-                                      daemon=True, name=f"esn-fmu-chunk-{task.chunk}")
-                process.start()
-                child.close()
-                running[process.sentinel] = (process, task, parent, counter, scratch)
-            for sentinel in multiprocessing.connection.wait(list(running)):
-                process, task, conn, counter, scratch = running.pop(sentinel)
-                _finish_isolated(run_dir, process, task, conn, counter, failures, progress)
-                shutil.rmtree(scratch, ignore_errors=True)
-    finally:  # interrupted: the daemonic children go with this process, their scratch with them
-        for process, *_, scratch in running.values():
-            process.kill()
-            process.join()
-            shutil.rmtree(scratch, ignore_errors=True)
-    return failures
-
-
-def _finish_isolated(run_dir: RunDirectory, process: Any, task: ChunkTask, conn: Any, counter: Any,
-                     failures: list[str], progress: Callable[[int], None] | None) -> None:
-    """Record what one isolated chunk's process sent, or how it died."""
-    try:
-        message = conn.recv() if conn.poll() else None
-    except (EOFError, OSError):  # the child died before it could answer
-        message = None
-    process.join()
+def _finish_worker(run_dir: RunDirectory, worker: _Worker, failures: list[str],
+                   progress: Callable[[int], None] | None) -> None:
+    """Record what one worker left, or how it died."""
+    task = worker.task
+    message = read_result(worker.result_file)
     if message is not None and message[0] == "ok":
-        _record(run_dir, task, message[1], failures)
+        _record(run_dir, task, message[1], failures)  # type: ignore[arg-type]
     else:
-        error = message[1] if message is not None else _crash_message(task, process.exitcode, counter.value)
+        error = str(message[1]) if message is not None else _crash_message(task, worker.process.returncode,
+                                                                            worker.step())
+        if message is not None:
+            error = f"{task.describe()}: {error}"
         failures.append(error)
         run_dir.mark_part(task.chunk, {"seeds": task.seeds.tolist(), "status": "crashed", "error": error})
         remove_temporaries(task.path, task.chunk)

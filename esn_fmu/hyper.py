@@ -32,65 +32,65 @@ __all__ = ["Uniform", "LogUniform", "OneMinusLogUniform", "Hyper", "parse_hyper"
 
 
 @dataclass(frozen=True, slots=True)
-class Uniform:
+class _Interval:
+    """A distribution drawn as ``value(low + (high - low) q)`` for a uniform ``q`` in [0, 1); its subclasses
+    say what ``value`` is and how the distribution is written."""
+
+    low: float
+    high: float
+
+    _FORM = "{}({},{})"
+    _EXPONENTS = False  # 10**x of the bounds must be a finite, non-zero float64
+
+    def __post_init__(self) -> None:
+        _check_interval(self, self.low, self.high)
+        if self._EXPONENTS:
+            _check_exponents(self, self.low, self.high)
+
+    @staticmethod
+    def _value(x):
+        return x
+
+    def from_unit(self, q: np.ndarray) -> np.ndarray:
+        return self._value(self.low + (self.high - self.low) * q)
+
+    def bounds(self) -> tuple[float, float]:
+        a, b = self._value(self.low), self._value(self.high)
+        return (a, b) if a <= b else (b, a)
+
+    def __str__(self) -> str:
+        return self._FORM.format(repr(self.low), repr(self.high))
+
+
+@dataclass(frozen=True, slots=True)
+class Uniform(_Interval):
     """``U(low, high)``: uniform between ``low`` and ``high``."""
 
-    low: float
-    high: float
-
-    def __post_init__(self) -> None:
-        _check_interval(self, self.low, self.high)
-
-    def from_unit(self, q: np.ndarray) -> np.ndarray:
-        return self.low + (self.high - self.low) * q
-
-    def bounds(self) -> tuple[float, float]:
-        return (self.low, self.high)
-
-    def __str__(self) -> str:
-        return f"U({self.low!r},{self.high!r})"
+    _FORM = "U({},{})"
 
 
 @dataclass(frozen=True, slots=True)
-class LogUniform:
+class LogUniform(_Interval):
     """``10**U(low, high)``: log-uniform, exponents between ``low`` and ``high``."""
 
-    low: float
-    high: float
+    _FORM = "10**U({},{})"
+    _EXPONENTS = True
 
-    def __post_init__(self) -> None:
-        _check_interval(self, self.low, self.high)
-        _check_exponents(self, self.low, self.high)
-
-    def from_unit(self, q: np.ndarray) -> np.ndarray:
-        return 10.0 ** (self.low + (self.high - self.low) * q)
-
-    def bounds(self) -> tuple[float, float]:
-        return (10.0**self.low, 10.0**self.high)
-
-    def __str__(self) -> str:
-        return f"10**U({self.low!r},{self.high!r})"
+    @staticmethod
+    def _value(x):
+        return 10.0 ** x
 
 
 @dataclass(frozen=True, slots=True)
-class OneMinusLogUniform:
+class OneMinusLogUniform(_Interval):
     """``1 - 10**U(low, high)``: a forgetting factor whose distance to 1 is log-uniform."""
 
-    low: float
-    high: float
+    _FORM = "1-10**U({},{})"
+    _EXPONENTS = True
 
-    def __post_init__(self) -> None:
-        _check_interval(self, self.low, self.high)
-        _check_exponents(self, self.low, self.high)
-
-    def from_unit(self, q: np.ndarray) -> np.ndarray:
-        return 1.0 - 10.0 ** (self.low + (self.high - self.low) * q)
-
-    def bounds(self) -> tuple[float, float]:
-        return (1.0 - 10.0**self.high, 1.0 - 10.0**self.low)
-
-    def __str__(self) -> str:
-        return f"1-10**U({self.low!r},{self.high!r})"
+    @staticmethod
+    def _value(x):
+        return 1.0 - 10.0 ** x
 
 
 HYPER_RANGES: dict[str, tuple[str, "Callable[[float, float], bool]"]] = {

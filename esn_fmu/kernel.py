@@ -35,10 +35,6 @@ from numba import njit, prange
 from plant_models.nonlinear import nonlinear_transition
 
 from .equations import (
-    LAW_ESN_FB,
-    LAW_FEEDBACK,
-    LAW_FEEDFORWARD,
-    LAW_OPEN_LOOP,
     control_law,
     pd_law,
     readout,
@@ -49,6 +45,7 @@ from .equations import (
     sensor,
 )
 
+from .methods import LAWS
 from .state import Fixed, Histories, Learned, Scratch
 
 __all__ = ["SIGNALS", "controller_step", "controller_step_batch", "fused_block", "washout"]
@@ -56,6 +53,12 @@ __all__ = ["SIGNALS", "controller_step", "controller_step_batch", "fused_block",
 SIGNALS = ("y", "y_meas", "u", "u_bar", "u_f", "u_b")
 """Logged per-step signals, in the order of ``out``'s second axis."""
 N_SIGNALS = len(SIGNALS)
+
+# What each control law uses, indexed by its code (esn_fmu.methods.LAWS; constants to the compiler)
+_FEEDFORWARD = np.array([law.feedforward for law in LAWS])
+_FEEDBACK = np.array([law.feedback for law in LAWS])
+_LEARNS = np.array([law.learns for law in LAWS])
+_OPEN_LOOP = np.array([law.open_loop for law in LAWS])
 
 
 @njit(cache=True, inline="always")
@@ -76,7 +79,7 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
             out[s, kk] = nan
         return nan
     delta = y_window.shape[0]
-    uses_esn = law != LAW_FEEDBACK
+    feedforward, feedback, learns, open_loop = _FEEDFORWARD[law], _FEEDBACK[law], _LEARNS[law], _OPEN_LOOP[law]
 
     # sense
     y_meas = sensor(y, noise[kk])
@@ -87,18 +90,18 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
 
     # RLS update on the ESN-L: pairs x^L_k with u_bar_{k-delta}
     s_rls = 0.0
-    if uses_esn:
+    if learns:
         _, s_rls = rls_update(learned.w_out, learned.P, learned.q, learned.p_scale, hist.x_l, u_window[0],
                               fixed.forgetting_factor, scratch.px)
 
     # feedforward (ESN-C readout with the updated w_k) and feedback (P-D law)
     u_f = 0.0
-    if law == LAW_ESN_FB or law == LAW_FEEDFORWARD:
+    if feedforward:
         u_f = readout(learned.w_out, hist.x_c)
     u_b = 0.0
-    if law == LAW_ESN_FB or law == LAW_FEEDBACK:
+    if feedback:
         u_b = pd_law(fixed.k_p, fixed.k_d, y_ref[kk], y_meas, y_meas_prev)
-    given = u_given[kk] if law == LAW_OPEN_LOOP else 0.0
+    given = u_given[kk] if open_loop else 0.0
     u = control_law(law, u_window[delta - 1], u_f, u_f_prev[0], u_b, given)
     u_bar = saturation(u)
 
@@ -114,11 +117,14 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
     u_f_prev[0] = u_f
 
     # reservoir updates for step k+1: ESN-C with [y^d_{k+1} .. y^d_{k+delta}], ESN-L with the measurements
-    if law == LAW_OPEN_LOOP:  # TESN's prior phase drives the ESN-L only
-        reservoir_update(hist.x_l, fixed.W_rT, fixed.W_inT, y_window, leak, scratch.h, scratch.em1, scratch.bits)
-    elif uses_esn:
+    if feedforward and learns:
         reservoir_update_pair(hist.x_c, y_ref[kk + 1 : kk + 1 + delta], hist.x_l, y_window, fixed.W_rT, fixed.W_inT,
                               leak, scratch.h, scratch.h2, scratch.em1, scratch.bits)
+    elif learns:  # a prior phase drives the ESN-L only
+        reservoir_update(hist.x_l, fixed.W_rT, fixed.W_inT, y_window, leak, scratch.h, scratch.em1, scratch.bits)
+    elif feedforward:  # a readout that does not learn still needs its ESN-C driven
+        reservoir_update(hist.x_c, fixed.W_rT, fixed.W_inT, y_ref[kk + 1 : kk + 1 + delta], leak, scratch.h,
+                         scratch.em1, scratch.bits)
 
     out[0, kk] = y
     out[1, kk] = y_meas

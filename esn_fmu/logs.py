@@ -17,7 +17,6 @@ atomically too.  Every part's schema metadata carries the run config as JSON
 from __future__ import annotations
 
 import errno
-import hashlib
 import json
 import os
 import shutil
@@ -31,6 +30,7 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
+from .digest import file_sha256
 from .errors import ConfigError, DataError, OutputError
 from .hyper import HYPER_NAMES
 
@@ -47,6 +47,7 @@ __all__ = [
     "part_path",
     "part_files",
     "is_run_directory",
+    "run_status",
     "remove_temporaries",
 ]
 
@@ -238,13 +239,9 @@ class _PartWriter:
             self._writer.close()
         except OSError as exc:
             raise self._full(exc) from exc
-        digest = hashlib.sha256()
-        with open(self.tmp, "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 22), b""):
-                digest.update(block)
-            os.fsync(fh.fileno())
+        sha256 = file_sha256(self.tmp, sync=True)
         os.replace(self.tmp, self.final)
-        return {"rows": self.rows, "sha256": digest.hexdigest()}
+        return {"rows": self.rows, "sha256": sha256}
 
     def abort(self) -> None:
         try:
@@ -394,11 +391,7 @@ def check_part(path: str | os.PathLike[str], table: str, chunk: str, record: dic
     if rows != expected["rows"]:
         return f"{file.relative_to(path)} has {rows} rows, {expected['rows']} were written (truncated or replaced)"
     if content:
-        digest = hashlib.sha256()
-        with open(file, "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 22), b""):
-                digest.update(block)
-        if digest.hexdigest() != expected["sha256"]:
+        if file_sha256(file) != expected["sha256"]:
             return f"{file.relative_to(path)} does not have the content that was written (sha256 differs)"
     return None
 
@@ -406,6 +399,14 @@ def check_part(path: str | os.PathLike[str], table: str, chunk: str, record: dic
 def is_run_directory(path: str | os.PathLike[str]) -> bool:
     """Whether ``path`` holds an esn-fmu run (its manifest)."""
     return (Path(path) / MANIFEST).is_file()
+
+
+def run_status(path: str | os.PathLike[str]) -> str | None:
+    """A run directory's status as its manifest says it (``complete``, ``incomplete``, ``running``), or ``None``
+    if it is no run directory; a damaged manifest is a :class:`DataError`."""
+    if not is_run_directory(path):
+        return None
+    return str(read_manifest(path).get("status"))
 
 
 def remove_temporaries(path: str | os.PathLike[str], chunk: int) -> None:

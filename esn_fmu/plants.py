@@ -1,66 +1,30 @@
-"""The plant protocol, the built-in plants behind it, and a conformance checker.
+"""The built-in plants behind the plant protocol, the one plant factory, and a conformance checker.
 
-A plant is anything with
-
-* ``reset(*, seeds) -> y0``: back to rest for a batch of seeds; returns ``y_0``, shape ``(n_seeds,)``;
-* ``step(u_bar) -> y``: apply ``ū_k`` (shape ``(n_seeds,)``) for one sample; returns ``y_{k+1}``;
-* ``close()``: release resources (idempotent).
-
-Built-in plants are pure transition functions (:mod:`plant_models.nonlinear`)
-wrapped by :class:`BuiltinPlant`; FMU plants (:mod:`esn_fmu.fmu`) look the
-same from outside.
+The protocol itself (every member the core calls) is :mod:`esn_fmu.protocol`.  Built-in plants
+are pure transition functions (:mod:`plant_models.nonlinear`) wrapped by :class:`BuiltinPlant`;
+FMU plants (:mod:`esn_fmu.fmu`) look the same from outside.
 """
 
 from __future__ import annotations
 
-from contextlib import contextmanager
-from typing import TYPE_CHECKING, Any, Iterator, Protocol, overload, runtime_checkable
+import json
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 from numba import njit
 
-from plant_models import PlantSpec, PlantSpecError
-from plant_models import builtin_plant_spec as _builtin_plant_spec
+from plant_models import PlantSpec
 from plant_models.nonlinear import nonlinear_transition
 
+from .config import builtin_plant_spec, plant_errors
 from .errors import ConfigError, EsnFmuError
+from .protocol import PLANT_MEMBERS, Plant, PlantBase, missing_members
 
 if TYPE_CHECKING:
     from .fmu import FmuArchive, FmuPlant, FmuPlantConfig
 
-
-@contextmanager
-def plant_errors() -> Iterator[None]:
-    """Turn ``plant_models``' errors into the core's :class:`ConfigError` (``plant_models`` imports nothing of ours)."""
-    try:
-        yield
-    except PlantSpecError as exc:
-        raise ConfigError(str(exc)) from None
-
-
-def builtin_plant_spec(name: str, **kwargs: Any) -> PlantSpec:
-    """A built-in plant by name: ``nonlinear1``, ``nonlinear2``, or ``switching`` (with ``switch_step``).
-
-    Examples
-    --------
-    >>> builtin_plant_spec("switching", switch_step=2000).switch_step
-    2000
-    """
-    with plant_errors():
-        return _builtin_plant_spec(name, **kwargs)
-
-__all__ = ["Plant", "BuiltinPlant", "open_plant", "check_plant", "PlantCheckError"]
-
-
-@runtime_checkable
-class Plant(Protocol):
-    """A SISO plant stepped in lockstep for a batch of seeds."""
-
-    def reset(self, *, seeds: np.ndarray) -> np.ndarray: ...
-
-    def step(self, u_bar: np.ndarray) -> np.ndarray: ...
-
-    def close(self) -> None: ...
+__all__ = ["Plant", "PlantBase", "BuiltinPlant", "open_plant", "check_plant", "require_plant", "PlantCheckError",
+           "builtin_plant_spec", "plant_errors"]
 
 
 @njit(cache=True)
@@ -71,7 +35,7 @@ def _transition_batch(y, y_prev, u_bar, coeffs):
     return out
 
 
-class BuiltinPlant:
+class BuiltinPlant(PlantBase):
     """A built-in nonlinear plant (Nonlinear 1, Nonlinear 2 or switching) behind the plant protocol.
 
     Examples
@@ -107,6 +71,10 @@ class BuiltinPlant:
 
     def close(self) -> None:
         self._y = np.zeros(0)
+
+    def describe(self) -> dict[str, Any]:
+        """The plant spec (its name and coefficients), as ``run.json`` records a built-in plant."""
+        return self.spec.to_dict()
 
     def __repr__(self) -> str:
         return f"BuiltinPlant({self.spec.name!r})"
@@ -145,22 +113,55 @@ class PlantCheckError(EsnFmuError, AssertionError):
     """A plant does not follow the plant protocol."""
 
 
-def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: float = 0.2) -> None:
-    """Check that ``plant`` follows the protocol (in the spirit of Gymnasium's ``check_env``).
+def require_plant(plant: object) -> Plant:
+    """``plant`` if it has every member of the plant protocol; else a :class:`ConfigError` naming the missing
+    ones (what the core checks at its boundary, before a step is taken)."""
+    missing = missing_members(plant)
+    if missing:
+        raise ConfigError(f"{plant!r} is not a plant: it lacks {', '.join(missing)} (subclass esn_fmu.PlantBase "
+                          "for the defaults; see esn_fmu.protocol)")
+    return plant  # type: ignore[return-value]
 
-    Checks: the methods exist; ``reset`` and ``step`` return finite float arrays
-    of shape ``(n_seeds,)``; a reset replays the same trajectory for the same
-    inputs (determinism); each seed's trajectory does not depend on the other
-    seeds' inputs (batch independence); ``close`` can be called twice.
+
+def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: float = 0.2) -> None:
+    """Check that ``plant`` follows the whole protocol (in the spirit of Gymnasium's ``check_env``).
+
+    Checks: every member of :class:`~esn_fmu.protocol.Plant` exists; ``describe()`` is a JSON table;
+    ``check_batch_size`` accepts the batch; ``reset`` and ``step`` return finite float arrays of shape
+    ``(n_seeds,)``; ``record_schema`` names dtypes and ``recorded()`` gives exactly those variables,
+    each ``(n_seeds,)`` of its dtype, after reset and every step; ``seed_columns()`` gives arrays of
+    ``(n_seeds,)``; a reset replays the same trajectory for the same inputs (determinism); each seed's
+    trajectory does not depend on the other seeds' inputs (batch independence); ``close`` can be
+    called twice.
 
     Raises
     ------
     PlantCheckError
         Naming the first check that failed.
     """
-    for name in ("reset", "step", "close"):
-        if not callable(getattr(plant, name, None)):
-            raise PlantCheckError(f"{plant!r} has no method {name}()")
+    missing = missing_members(plant)
+    if missing:
+        raise PlantCheckError(f"{plant!r} lacks {', '.join(missing)} of the plant protocol")
+    for name in PLANT_MEMBERS:
+        if name not in ("record_schema", "step_counter") and not callable(getattr(plant, name)):
+            raise PlantCheckError(f"{plant!r}.{name} is not a method")
+    description = plant.describe()
+    try:
+        if not isinstance(description, dict) or not description:
+            raise TypeError("not a non-empty table")
+        json.dumps(description)
+    except (TypeError, ValueError) as exc:
+        raise PlantCheckError(f"{plant!r}.describe() must be a non-empty JSON table ({exc}): {description!r}") from None
+    try:
+        plant.check_batch_size(n_seeds)
+    except EsnFmuError as exc:
+        raise PlantCheckError(f"{plant!r} refuses a batch of {n_seeds} seeds: {exc}") from None
+    schema = dict(plant.record_schema)
+    for name, dtype in schema.items():
+        try:
+            np.dtype(dtype)
+        except TypeError:
+            raise PlantCheckError(f"{plant!r}.record_schema[{name!r}] = {dtype!r} is not a numpy dtype") from None
     seeds = np.arange(n_seeds, dtype=np.int64)
     rng = np.random.default_rng(12345)
     inputs = u_level * (1.0 + 0.5 * rng.standard_normal((steps, n_seeds))).clip(0.0)
@@ -168,11 +169,17 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
     def rollout(u_seq: np.ndarray) -> np.ndarray:
         y0 = np.asarray(plant.reset(seeds=seeds))
         _check_output(plant, "reset", y0, n_seeds)
+        _check_recorded(plant, "reset", schema, n_seeds)
         ys = [y0]
         for k in range(u_seq.shape[0]):
             y = np.asarray(plant.step(u_seq[k].copy()))
             _check_output(plant, f"step {k}", y, n_seeds)
+            _check_recorded(plant, f"step {k}", schema, n_seeds)
             ys.append(y)
+        for name, column in plant.seed_columns().items():
+            if np.asarray(column).shape != (n_seeds,):
+                raise PlantCheckError(f"{plant!r}.seed_columns()[{name!r}] has shape {np.asarray(column).shape}, "
+                                      f"expected ({n_seeds},)")
         return np.stack(ys, axis=1)
 
     first = rollout(inputs)
@@ -186,6 +193,18 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
         raise PlantCheckError(f"{plant!r}: seed 0's output changed when only the other seeds' inputs changed")
     plant.close()
     plant.close()
+
+
+def _check_recorded(plant: Plant, where: str, schema: dict[str, Any], n: int) -> None:
+    values = plant.recorded()
+    if list(values) != list(schema):
+        raise PlantCheckError(f"{plant!r} {where}: recorded() gives {list(values)}, record_schema names "
+                              f"{list(schema)}")
+    for name, column in values.items():
+        column = np.asarray(column)
+        if column.shape != (n,) or column.dtype != np.dtype(schema[name]):
+            raise PlantCheckError(f"{plant!r} {where}: recorded {name!r} is {column.dtype} of shape {column.shape}, "
+                                  f"expected {np.dtype(schema[name])} of shape ({n},)")
 
 
 def _check_output(plant: Plant, where: str, y: np.ndarray, n: int) -> None:

@@ -14,7 +14,7 @@ import logging
 import os
 from pathlib import Path
 
-from .config import Method, RunConfig
+from .config import RunConfig
 from .errors import ConfigError
 from .kernel import N_SIGNALS
 
@@ -23,7 +23,8 @@ __all__ = ["check_resources", "check_seed_count", "available_memory", "estimate_
 logger = logging.getLogger(__name__)
 
 FLOP_RATE = 5e9
-"""A conservative rate (flop/s) for the time estimate; the fused kernel runs at about 11 GFLOP/s."""
+"""A conservative rate (flop/s) for the time estimate; the fused kernel runs at about 30 GFLOP/s on the
+2-core machine (``docs/benchmarks/bench.md``)."""
 SLOW_RUN_S = 600.0
 """Runs estimated above this many seconds get a warning with the estimate."""
 MEMORY_SHARE = 0.9
@@ -59,16 +60,19 @@ def estimate_chunk_bytes(config: RunConfig, n_seeds: int, chunk_size: int, block
     blocks = 8 * N_SIGNALS * min(block_steps, steps) * seeds * 4  # the block, its table, the writer's copy
     trajectory = 8 * N_SIGNALS * steps * seeds if in_memory else 0
     reference = 8 * 2 * (steps + delta)
-    prior = 8 * (N_SIGNALS + 3) * ctrl.prior.steps * seeds if config.method is Method.TESN else 0
+    prior = 8 * (N_SIGNALS + 3) * ctrl.prior.steps * seeds if config.method.spec.prior_phase else 0
     bookkeeping = 64 * n_seeds  # seed lists and the manifest
     return seeds * state + init + blocks + trajectory + reference + prior + bookkeeping
 
 
 def estimate_seconds(config: RunConfig, n_seeds: int) -> float:
-    """Rough computation time: reservoir set-up (eigenvalues, ~10 r^3) and ~8.7 r^2 flops per seed-step."""
+    """Rough computation time: reservoir set-up (eigenvalues, ~10 r^3) and ~8.7 r^2 flops per seed-step of a
+    method that learns (a prior phase included), ~20 for one that does not (FB)."""
     r = config.controller.reservoir_size
-    prior = config.controller.prior.steps if config.method is Method.TESN else 0
-    flops = n_seeds * (10.0 * r**3 + (config.steps + prior) * 8.7 * r * r)
+    spec = config.method.spec
+    prior = config.controller.prior.steps if spec.prior_phase else 0
+    per_step = 8.7 * r * r if spec.learns else 20.0
+    flops = n_seeds * (10.0 * r**3 + (config.steps + prior) * per_step)
     return flops / FLOP_RATE
 
 
@@ -76,8 +80,9 @@ def warn_about(config: RunConfig) -> None:
     """Say what a run will do that its settings may not mean: a switch that never happens, a held reference."""
     from .references import ArrayReference
 
-    plant = config.plant
-    switch = getattr(plant, "switch_step", None)
+    from plant_models import PlantSpec
+
+    switch = config.plant.switch_step if isinstance(config.plant, PlantSpec) else None
     if switch is not None and switch >= config.steps:
         logger.warning("the plant switches at step %d, at or after the run's last step %d: it never switches",
                        switch, config.steps - 1)

@@ -7,6 +7,7 @@ result for a seed does not depend on the chunking.
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import time
@@ -22,7 +23,7 @@ from .chunk import Progress, summary_window
 from .config import RunConfig
 from .errors import ConfigError, RunError
 from .logs import RunDirectory, RunLock, arrow_type, prepare_output
-from .plants import Plant, open_plant
+from .plants import Plant, open_plant, require_plant
 from .preflight import check_resources
 from .randomness import validate_seeds
 from .references import checked_values
@@ -49,7 +50,7 @@ class RunSummary:
     """Seconds spent building and writing Parquet tables (a part of ``elapsed_s``)."""
 
     def line(self, config: RunConfig, plant: str | None = None) -> str:
-        """The one-line summary the CLI prints (``plant`` names an FMU plant instead of ``config.plant``)."""
+        """The one-line summary the CLI prints (``plant`` names the plant instead of ``config.plant``)."""
         return (
             f"{config.method.value} on {plant or config.plant.name} / {config.reference.name}: "
             f"{self.n_seeds} seeds x {self.steps} steps, {self.n_diverged} diverged, "
@@ -85,7 +86,7 @@ def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):
             probe.check_batch_size(largest_chunk)
             probe.reset(seeds=seeds[:1])  # instantiates, sets parameters, initialises
             resolved, provenance = probe.config, archive.provenance(probe.interface_name)
-            record = [{"name": name, "type": str(arrow_type(dtype))} for name, dtype in probe.record_schema.items()]
+            record = _record_columns(probe)
         finally:
             probe.close()
     except BaseException:
@@ -111,14 +112,51 @@ def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
     return bad
 
 
-def _check_resumable(manifest: dict, config: RunConfig, seeds: np.ndarray, chunk_size: int,
+def _record_columns(plant: Plant) -> list[dict[str, str]]:
+    """The recorded variables' columns of the log, as ``run.json`` lists them."""
+    return [{"name": name, "type": str(arrow_type(dtype))} for name, dtype in plant.record_schema.items()]
+
+
+def _describe_factory(plant_factory: Callable[[], Plant]) -> tuple[dict, list[dict[str, str]]]:
+    """What a ``plant_factory`` makes, by its own ``describe()``, and its recorded columns (one plant is made
+    and closed for it)."""
+    plant = require_plant(plant_factory())
+    try:
+        description = plant.describe()
+        record = _record_columns(plant)
+    finally:
+        plant.close()
+    try:
+        json.dumps(description)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"plant_factory's plant {plant!r}: describe() must give a JSON table ({exc})") from None
+    if not isinstance(description, dict) or not description:
+        raise ConfigError(f"plant_factory's plant {plant!r}: describe() gave {description!r}, not a non-empty table "
+                          "naming the plant")
+    return description, record
+
+
+def config_record(config: RunConfig, plant_description: dict | None = None) -> dict:
+    """The config as ``run.json`` (and every part's metadata) records it: a ``plant_factory`` run's plant is the
+    plant that ran (``{"object": its describe()}``), never the config's default."""
+    record = config.to_dict()
+    if plant_description is not None:
+        record["plant"] = {"object": plant_description}
+    return record
+
+
+def _check_resumable(manifest: dict, config: dict, seeds: np.ndarray, chunk_size: int,
                      provenance: dict | None) -> None:
     before = (manifest.get("fmu_provenance") or {}).get("sha256")
     if provenance is not None and before is not None and before != provenance["sha256"]:
         raise ConfigError(f"--resume: the FMU {provenance['file']} is not the file this run used "
                           f"(sha256 {provenance['sha256'][:12]}... now, {before[:12]}... then); resume with the "
                           "same FMU file, or start a new run")
-    expected = {"config": config.to_dict(), "seeds": [int(s) for s in seeds], "chunk_size": chunk_size}
+    if manifest.get("config", {}).get("plant") != config["plant"]:
+        raise ConfigError("--resume: the run in this directory ran another plant "
+                          f"({json.dumps(manifest.get('config', {}).get('plant'))[:200]}); resume with the same plant, "
+                          "or start a new run")
+    expected = {"config": config, "seeds": [int(s) for s in seeds], "chunk_size": chunk_size}
     for key, value in expected.items():
         if manifest.get(key) != value:
             raise ConfigError(f"--resume: the run in this directory has a different {key}; "
@@ -148,8 +186,10 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
     block_steps
         Steps per row group; bounds memory with ``chunk_size``.
     plant_factory
-        Makes a fresh plant object per chunk (in-process only); the built-in
-        ``config.plant`` is used otherwise.
+        Makes a fresh plant object per chunk (in-process only), instead of ``config.plant``.  The
+        plant must follow the whole plant protocol (:mod:`esn_fmu.protocol`; subclass
+        :class:`esn_fmu.PlantBase`); ``run.json`` records its ``describe()`` as the plant that
+        ran, and ``resume`` refuses a factory whose plant describes itself otherwise.
     fmu
         The same as ``config.plant = fmu`` (an :class:`esn_fmu.fmu.FmuPlantConfig`).
         An FMU plant is checked (a first instance is made) before anything is
@@ -161,9 +201,10 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
     executor, workers, isolate
         Where chunks run (:mod:`esn_fmu.executors`): ``"inprocess"``, ``"processes"``
         (``workers`` local processes), any ``concurrent.futures.Executor`` (for example
-        a Dask client's), or ``"auto"``.  ``isolate=True`` runs every chunk in a process
-        of its own, so a crashing FMU fails only its chunk; the default is to isolate
-        FMU runs of more than one chunk.  Results do not depend on any of these.
+        a Dask client's), or ``"auto"``.  ``"processes"`` and ``isolate=True`` run every chunk in a
+        fresh worker process of its own (:mod:`esn_fmu.worker`), so a crashing FMU fails only its
+        chunk; that is the default of every FMU run (``isolate=False`` turns it off).  Results do
+        not depend on any of these.
 
     Examples
     --------
@@ -191,6 +232,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         raise ConfigError("give either plant_factory= or an FMU plant, not both")
     if out is None or not isinstance(out, (str, os.PathLike)):
         raise ConfigError(f"out={out!r}: give the run directory to write, a path")
+    plant_description, factory_record = _describe_factory(plant_factory) if plant_factory is not None else (None, [])
     with RunLock(out):  # one writer per run directory, from before --overwrite deletes anything
         path = prepare_output(out, overwrite=overwrite, resume=resume)
         existing = None
@@ -199,18 +241,19 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
 
             existing = read_manifest(path)
         archive = provenance = None
-        record: list[dict[str, str]] = []
+        record: list[dict[str, str]] = factory_record
         if fmu is not None:
             archive, fmu, provenance, record = _probe_fmu(fmu, seed_array, max(len(c) for c in chunks))
             config = replace(config, plant=fmu)  # with the FMU's default experiment filled in
             step_size = fmu.step_size
         try:
+            recorded_config = config_record(config, plant_description)
             if existing is not None:
-                _check_resumable(existing, config, seed_array, chunk_size, provenance)
+                _check_resumable(existing, recorded_config, seed_array, chunk_size, provenance)
             if existing is None:
                 manifest = {
                     "version": __version__,
-                    "config": config.to_dict(),
+                    "config": recorded_config,
                     "seeds": [int(s) for s in seed_array],
                     "chunk_size": chunk_size,
                     "n_chunks": len(chunks),
@@ -227,7 +270,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
             if existing is not None:
                 done -= _damaged_chunks(run_dir)
             tasks = [ChunkTask(config=config, seeds=chunk_seeds, chunk=i, path=path, manifest=run_dir.manifest,
-                               block_steps=block_steps, engine=engine, step_size=step_size, fmu=fmu)
+                               block_steps=block_steps, engine=engine, step_size=step_size)
                      for i, chunk_seeds in enumerate(chunks) if i not in done]
             failures = execute(tasks, run_dir, executor=executor, workers=workers, isolate=isolate,
                                progress=progress, plant_factory=plant_factory, archive=archive)
@@ -255,5 +298,6 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
                            f"the failed ones): " + "; ".join(failures))
         run_dir.finish("complete", n_diverged=summary.n_diverged, final_mean_abs_error=summary.final_mean_abs_error,
                        elapsed_s=summary.elapsed_s, write_s=summary.write_s)
-        logger.info(summary.line(config))
+        logger.info(summary.line(config, plant=None if plant_description is None else
+                                 str(plant_description.get("name") or plant_description.get("class") or "a plant")))
         return summary

@@ -27,13 +27,13 @@ import pandas as pd
 
 from plant_models import PlantSpec
 
-from .config import Method, RunConfig
+from .config import RunConfig
 from .controller import ControllerState, HyperDraws, init_controller
-from .equations import LAW_ESN_FB, LAW_FEEDBACK, LAW_FEEDFORWARD, LAW_OPEN_LOOP
 from .errors import ConfigError, EsnFmuError
 from .hyper import HYPER_NAMES
 from .kernel import N_SIGNALS, SIGNALS, controller_step_batch, fused_block
-from .plants import Plant, open_plant
+from .methods import LAW_OPEN_LOOP
+from .plants import Plant, open_plant, require_plant
 from .randomness import stream, validate_seeds
 from .references import checked_values
 
@@ -46,10 +46,6 @@ __all__ = ["Simulation", "PlantFailed", "Block", "Trajectory", "simulate", "Fuse
 logger = logging.getLogger(__name__)
 
 Engine = Literal["auto", "fused", "stepper"]
-
-LAWS = {Method.ESN_FB: LAW_ESN_FB, Method.ESN: LAW_FEEDFORWARD, Method.TESN: LAW_FEEDFORWARD, Method.FB: LAW_FEEDBACK}
-"""Which control law each method closes the loop with."""
-
 
 compile_logger = logging.getLogger("esn_fmu.compile")
 """Says when a compiled kernel is first used in a process: compiled (seconds) or loaded from numba's cache."""
@@ -132,15 +128,13 @@ class StepperLoop:
         self._seeds = seeds
         self._y = np.zeros(len(seeds))
         self._u_bar = np.zeros(len(seeds))
-        self._k = 0
-        self.record_schema: dict[str, np.dtype] = dict(getattr(plant, "record_schema", {}) or {})
+        self.record_schema: dict[str, np.dtype] = dict(plant.record_schema)
         """Extra plant variables logged every step (FMU ``record=``): name -> dtype."""
         self.recorded: dict[str, np.ndarray] = {}
         """The recorded variables of the last :meth:`advance`, each ``(n_seeds, n)``, aligned with ``y``."""
 
     def reset(self) -> None:
         self._y = np.asarray(self.plant.reset(seeds=self._seeds), dtype=np.float64).copy()
-        self._k = 0
 
     def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
@@ -163,7 +157,6 @@ class StepperLoop:
                 if isinstance(exc, ConfigError):
                     raise
                 raise PlantFailed(exc, kk + 1) from exc
-            self._k += 1
 
     def close(self) -> None:
         self.plant.close()
@@ -219,6 +212,8 @@ class Simulation:
             raise ConfigError("engine='fused' runs the built-in plants only; use 'stepper' with a plant object")
         if plant is None and config.fmu is not None:  # the config's plant is an FMU
             plant = open_plant(config.fmu)
+        if plant is not None:
+            require_plant(plant)
         ctrl = config.controller
         self.y_ref = checked_values(config.reference, config.steps + ctrl.tap_size)
         t0 = time.perf_counter()
@@ -244,10 +239,11 @@ class Simulation:
 
     @property
     def law(self) -> int:
-        return LAWS[self.config.method]
+        """The code of the method's control law (:data:`esn_fmu.methods.LAWS`)."""
+        return self.config.method.spec.law.code
 
     def prior_phase(self) -> dict[str, np.ndarray] | None:
-        """TESN's prior training: open-loop ``f_sat(N(mean, std))`` inputs, RLS on the measured outputs.
+        """A prior phase (TESN's, TESN+FB's): open-loop ``f_sat(N(mean, std))`` inputs, RLS on the measured outputs.
 
         The plant and the reservoirs start from rest, the readout and ``P`` learn,
         then the plant and the reservoirs are put back to rest (``w_out`` and ``P``
@@ -255,7 +251,7 @@ class Simulation:
         Returns the prior-phase log (signals of shape ``(n_seeds, steps)``), or
         ``None`` for methods without a prior phase.
         """
-        if self.config.method is not Method.TESN:
+        if not self.config.method.spec.prior_phase:
             return None
         prior = self.config.controller.prior
         inputs = np.empty((self.n_seeds, prior.steps))
@@ -267,11 +263,11 @@ class Simulation:
         out = np.empty((self.n_seeds, N_SIGNALS, prior.steps))
         self.loop.reset()
         y_ref = np.zeros(prior.steps + self.config.controller.tap_size)
-        self.loop.advance(self.state, LAW_OPEN_LOOP, self.config.controller.leak_rate, 0, prior.steps,
+        self.loop.advance(self.state, LAW_OPEN_LOOP.code, self.config.controller.leak_rate, 0, prior.steps,
                           y_ref, noise, inputs, out)
         failed = self.state.diverged_at >= 0
         if failed.any():
-            logger.warning("%d seed(s) diverged during the TESN prior phase", int(failed.sum()))
+            logger.warning("%d seed(s) diverged during the prior phase", int(failed.sum()))
             self.state.diverged_at[failed] = 0
         self.state.restart_loop()
         self.prior = {name: out[:, j, :] for j, name in enumerate(SIGNALS)}
@@ -291,7 +287,7 @@ class Simulation:
             raise ConfigError(f"block_steps={block_steps!r}: must be >= 1")
         if self._k != 0:
             raise RuntimeError("a Simulation runs once; make a new one")
-        if self.config.method is Method.TESN and self.prior is None:
+        if self.config.method.spec.prior_phase and self.prior is None:
             self.prior_phase()
         self.loop.reset()
         ctrl = self.config.controller
@@ -331,8 +327,7 @@ class Simulation:
         diverged = pd.array(np.where(self.state.diverged_at >= 0, self.state.diverged_at, 0), dtype="Int64")
         diverged[self.state.diverged_at < 0] = pd.NA
         h: HyperDraws = self.hyper
-        plant = self.loop.plant if isinstance(self.loop, StepperLoop) else None
-        extra = plant.seed_columns() if hasattr(plant, "seed_columns") else {}
+        extra = self.loop.plant.seed_columns() if isinstance(self.loop, StepperLoop) else {}
         events = pd.array(extra["events"] if "events" in extra else [pd.NA] * self.n_seeds, dtype="Int64")
         return pd.DataFrame({"seed": self.seeds, **{name: getattr(h, name) for name in HYPER_NAMES},
                              "diverged_at": diverged, "events": events})

@@ -16,9 +16,11 @@
 # %% [markdown]
 # # 01 — Reproduce the paper's figures from Parquet logs
 #
-# Runs the paper's scenarios (section 3 and 4) with `SEEDS` seeds each, then draws every
-# figure and the claims table **from the Parquet logs** — the same code as
-# `esn-fmu reproduce`. With `SEEDS = 1000` this is the paper's setting (about 5 minutes).
+# First the committed 1,000-seed reproduction (`docs/results`, made by `esn-fmu reproduce
+# --seeds 1000`): its claims table and its figures, the paper-strength result. Then the same
+# pipeline run here with `SEEDS` seeds per run: every scenario of sections 3 and 4 simulated to
+# Parquet, every figure and the claims table drawn **from the Parquet logs**, the same code as
+# `esn-fmu reproduce`. With `SEEDS = 1000` this is the paper's setting (a few minutes).
 
 # %% tags=["parameters"]
 SEEDS = 20
@@ -29,16 +31,38 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import pandas as pd
+from IPython.display import Image, display
 
 from analysis.figures import draw_scenario
+from analysis.publish import claims_table, committed_results
 from analysis.report import reproduce
 from analysis.scenarios import SCENARIOS
 
+pd.set_option("display.max_colwidth", 120)
+committed = committed_results()
+
+# %% [markdown]
+# ## The committed 1,000-seed reproduction: every claim of the paper, with 95 % seed-bootstrap intervals
+
+# %%
+claims_table(committed / "claims.json")
+
+# %% [markdown]
+# ## Its figures (1,000 seeds: seed mean as a line, mean ± std shaded)
+
+# %%
+for scenario in SCENARIOS.values():
+    display(Image(str(committed / "figures" / f"{scenario.figure}.png")))
+
+# %% [markdown]
+# ## The same pipeline here, with `SEEDS` seeds per run
+
+# %%
 result = reproduce(OUT, seeds=SEEDS, overwrite=True)
 print(f"{len(result.stats)} runs, {sum(v.verdict == 'holds' for v in result.verdicts)} of {len(result.verdicts)} claims hold")
 
 # %% [markdown]
-# ## The claims table
+# ## The claims table at `SEEDS` seeds (intervals are wider than at 1,000)
 
 # %%
 pd.DataFrame([{"id": v.claim.id, "claim": v.claim.text, "measured [95 % interval]": v.measured,

@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -40,6 +42,25 @@ from analysis.training import applied_inputs, training_pairs
 scenarios = ["step", "tracking", "step_distribution", "tracking_distribution"]
 result = reproduce(OUT, seeds=SEEDS, only=scenarios, overwrite=True)
 runs = Path(OUT) / "runs"
+
+# %% [markdown]
+# ## 0. The committed 1,000-seed result
+# The Discussion's distances between each TESN prior's inputs and ESN+FB's (k ≥ 1,000), and the
+# mechanism (early training pairs against the optimal ones), from `esn-fmu reproduce --seeds 1000`
+# (`docs/results`). Below, the toolkit computes the same on this notebook's own `SEEDS`-seed runs.
+
+# %%
+import pandas as pd
+from IPython.display import Image, display
+
+from analysis.publish import committed_results
+
+committed = committed_results()
+display(pd.read_csv(committed / "discussion_distances.csv")[
+    ["task", "prior", "wasserstein", "wasserstein_low", "wasserstein_high", "ks", "energy"]])
+display(pd.read_csv(committed / "discussion_mechanism.csv"))
+display(Image(str(committed / "figures" / "fig_discussion_inputs.png")))
+display(Image(str(committed / "figures" / "fig_discussion_mechanism.png")))
 
 # %% [markdown]
 # ## 1. The data the RLS learned from

@@ -1,4 +1,4 @@
-"""The paper's plants (and two more) as FMUs, built from C source on first use and cached.
+"""The paper's plants (and six more) as FMUs, built from C source on first use and cached.
 
 One description per model (below) is the single source of its variables: the
 FMI 1.0, 2.0 and 3.0 ``modelDescription.xml`` and the C header ``variables.h``
@@ -13,8 +13,17 @@ Models:
   ``after`` hold ``[c, a, b, g, q]``, ``switch_step`` the first step with ``after``.
 * ``tank``: a continuous-time nonlinear tank, ``A dh/dt = k_in u - k_out sqrt(h)``,
   co-simulation (RK4 substeps) and model exchange.
+* ``overflow_tank``: the tank with an overflow weir (state events driven by the input).
+* ``flush_tank``: a siphon that resets the level to ``h_reset`` at ``h_flush`` (events that
+  reset the continuous state; optional step events, ``max_flushes`` to ask for termination).
+* ``scheduled_tank``: an outflow valve switched by time events every ``period``.
+* ``typed_plant``: a variable of every type (``Float32``, ``Int32`` with ``min``/``max``,
+  ``Boolean``, ``Enumeration``, ``String``; integer and Boolean locals to record).
 * ``faulty``: a test plant that fails at ``fail_step`` (error, discard, NaN or a
   segfault, by ``fail_mode``).
+
+The event tanks co-simulate with RK4 substeps, bisecting to each event, and offer model
+exchange; the list is :data:`MODELS`.
 
 FMI 3 FMUs declare ``before``, ``after`` and the faulty plant's ``u`` as arrays;
 FMI 2 FMUs name their elements ``before[0]`` ... (structured naming).
@@ -35,9 +44,12 @@ import sys
 import tempfile
 import uuid
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
+
+from .nonlinear import NONLINEAR_1 as _NONLINEAR_1
+from .nonlinear import NONLINEAR_2 as _NONLINEAR_2
 
 __all__ = ["FmuVariable", "FmuModel", "MODELS", "build_fmu", "cache_dir", "FmuBuildError", "platform_folder",
            "variants"]
@@ -98,7 +110,6 @@ class FmuModel:
     variables: tuple[FmuVariable, ...]
     model_exchange: bool = False
     step_size: float = 1.0
-    scalarise_fmi3: tuple[str, ...] = field(default=())
     event_indicators: tuple[str, ...] = ()
     """Local variables holding the event indicators (their number is the FMU's numberOfEventIndicators)."""
 
@@ -129,8 +140,9 @@ def _substeps(default: float) -> FmuVariable:
                        description="RK4 steps per communication step (co-simulation)")
 
 
-NONLINEAR_1 = (2.0, 4.0, 5.0, 7.0, 8.0)
-NONLINEAR_2 = (1.0, 8.0, 7.0, 9.0, 3.0)
+NONLINEAR_1 = tuple(float(x) for x in _NONLINEAR_1.as_array())
+NONLINEAR_2 = tuple(float(x) for x in _NONLINEAR_2.as_array())
+"""The paper's coefficients ``[c, a, b, g, q]`` (one definition, :mod:`plant_models.nonlinear`)."""
 
 MODELS: dict[str, FmuModel] = {m.name: m for m in (
     FmuModel(
@@ -257,13 +269,11 @@ MODELS: dict[str, FmuModel] = {m.name: m for m in (
 
 
 def platform_folder(fmi_version: int) -> str:
-    """The ``binaries/`` sub-folder for this machine (FMI 1 and 2 name them like ``linux64``, FMI 3 ``x86_64-linux``)."""
-    machine = os.uname().machine if hasattr(os, "uname") else "x86_64"
-    if sys.platform.startswith("linux"):
-        return ("linux64" if machine in ("x86_64", "aarch64") else "linux32") if fmi_version < 3 else f"{machine}-linux"
-    if sys.platform == "darwin":
-        return "darwin64" if fmi_version < 3 else f"{machine}-darwin"
-    return "win64" if fmi_version < 3 else "x86_64-windows"
+    """The ``binaries/`` sub-folder for this machine, as FMPy names it: ``linux64`` style for FMI 1 and 2,
+    ``x86_64-linux`` style for FMI 3 (the one definition: the builds here and esn-fmu's FMU loader use it)."""
+    from fmpy import platform, platform_tuple
+
+    return platform_tuple if fmi_version == 3 else platform
 
 
 def _elements(model: FmuModel, fmi_version: int) -> list[tuple[str, FmuVariable, int, int]]:

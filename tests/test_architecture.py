@@ -17,7 +17,21 @@ def test_the_import_contracts_are_kept(capsys, monkeypatch):
     code = lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True)
     out = capsys.readouterr().out
     assert code == 0, out
-    assert "3 kept, 0 broken" in out
+    assert "4 kept, 0 broken" in out
+
+
+def test_the_method_registry_imports_no_module_of_ours_and_only_the_standard_library():
+    import ast
+    import sys
+
+    graph = grimp.build_graph(*PACKAGES)
+    assert graph.find_modules_directly_imported_by("esn_fmu.methods") == set()
+    tree = ast.parse((ROOT / "esn_fmu" / "methods.py").read_text())
+    imported = {alias.name.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.Import)
+                for alias in node.names}
+    imported |= {node.module.split(".")[0] for node in ast.walk(tree)
+                 if isinstance(node, ast.ImportFrom) and node.module and node.level == 0}
+    assert imported - {"__future__"} <= set(sys.stdlib_module_names) | {"numpy"}
 
 
 def test_no_module_imports_a_package_that_contains_it():

@@ -67,6 +67,8 @@ PAPER_WORLD = {
     "tracking-tesn-prior-1.5": dict(err={"final": 0.5}, band={"final": 2.0}),
     "disturbance-tesn-prior-0.24": dict(err={"final": 0.05, "bump": 1.0, "bump_tau": 1400}, band={"final": 0.05}),
     "random-rls-tesn-prior-0.24": dict(err={"final": 0.06}, band={"final": 0.3}),
+    "step-tesnfb": dict(err={"final": 0.001, "initial": 0.3, "tau": 100}, band=SMALL_BAND),
+    "tracking-tesnfb": dict(err={"final": 0.05, "initial": 0.5, "tau": 200}, band={"final": 0.02}),
 }
 
 CONTRARY_WORLD = {
@@ -177,7 +179,7 @@ def test_each_claim_is_declared_once_with_its_figure_and_runs_for_runs_what_it_c
     assert len({c.id for c in CLAIMS}) == len(CLAIMS)
     assert [c.id for c in CLAIMS] == sorted(c.id for c in CLAIMS)  # the paper's order
     for name, scenario in SCENARIOS.items():
-        assert scenario.claims, name
+        assert bool(scenario.claims) == scenario.in_paper, name  # ours beyond the paper make no claim of it
         for claim in scenario.claims:
             assert set(claim.runs) <= set(runs_for([name])), (name, claim.id)
     assert "tracking-esnfb" in runs_for(["random_rls"])  # 5a compares with the fixed setting's run

@@ -112,3 +112,21 @@ def test_the_python_api_reads_the_study_file_the_cli_reads(run_cli, tmp_path):
     manifest = read_manifest(tmp_path / "r")
     assert manifest["config"] == RunConfig.from_toml(tmp_path / "study.toml").to_dict()
     assert manifest["seeds"] == seeds_from_toml(tmp_path / "study.toml") == [5, 6, 7]
+
+
+def test_without_a_terminal_run_logs_a_line_per_finished_chunk_and_quiet_silences_it(run_cli):
+    result = run_cli("run", "--method", "fb", "--seeds", "5", "--chunk-size", "2", "--steps", "40", "--out", "r")
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stderr.splitlines() if "esn_fmu.progress" in line]
+    assert [line.split(": ", 1)[1].split(" done")[0] for line in lines] == ["chunk 1/3", "chunk 2/3", "chunk 3/3"]
+    assert "200 of 200 seed-steps (100 %)" in lines[-1] and "elapsed, ETA" in lines[-1]
+    quiet = run_cli("run", "--method", "fb", "--seeds", "5", "--chunk-size", "2", "--steps", "40", "--out", "q",
+                    "--quiet")
+    assert quiet.returncode == 0 and "esn_fmu.progress" not in quiet.stderr
+
+
+def test_without_a_terminal_reproduce_logs_a_line_per_finished_run(run_cli):
+    result = run_cli("reproduce", "--seeds", "2", "--only", "decomposition", "--out", "res")
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stderr.splitlines() if "esn_fmu.progress" in line]
+    assert len(lines) == 2 and "run 1/2 done (step-esnfb)" in lines[0] and "run 2/2 done (tracking-esnfb)" in lines[1]

@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from esn_fmu import BuiltinPlant, builtin_plant_spec, check_plant
+from esn_fmu import BuiltinPlant, PlantBase, RunConfig, builtin_plant_spec, check_plant, read_manifest, run, simulate
+from esn_fmu.errors import ConfigError
 from esn_fmu.plants import PlantCheckError
+from esn_fmu.protocol import PLANT_MEMBERS, Plant
 from plant_models import NONLINEAR_1, NONLINEAR_2, builtin_plant_names, nonlinear_transition
 
 
@@ -27,7 +29,7 @@ def test_the_switching_plant_is_nonlinear_1_before_the_switch_and_nonlinear_2_fr
         assert ys[-1] == y
 
 
-class _LeakyPlant:
+class _LeakyPlant(PlantBase):
     """A plant whose seeds are coupled: seed 0 sees the mean input."""
 
     def reset(self, *, seeds):
@@ -50,3 +52,93 @@ class _WrongShapePlant(_LeakyPlant):
 def test_check_plant_catches_plants_that_break_the_protocol(plant, message):
     with pytest.raises(PlantCheckError, match=message):
         check_plant(plant)
+
+
+class _BarePlant:
+    """Only reset, step and close: not the whole protocol."""
+
+    def reset(self, *, seeds):
+        self.n = len(seeds)
+        return np.zeros(self.n)
+
+    def step(self, u_bar):
+        return np.asarray(u_bar, dtype=float) * 0.5
+
+    def close(self):
+        pass
+
+
+class _RecordingPlant(PlantBase):
+    """A first-order plant that records its input, and describes itself with its gain."""
+
+    def __init__(self, gain=0.5, lie=False):
+        self.gain, self.lie = gain, lie
+
+    def reset(self, *, seeds):
+        self.y = np.zeros(len(seeds))
+        self.u = np.zeros(len(seeds))
+        return self.y.copy()
+
+    def step(self, u_bar):
+        self.u = np.asarray(u_bar, dtype=float).copy()
+        self.y = 0.9 * self.y + self.gain * self.u
+        return self.y.copy()
+
+    def close(self):
+        pass
+
+    @property
+    def record_schema(self):
+        return {"u_applied": np.dtype(np.float64)}
+
+    def recorded(self):
+        return {"u_applied": self.u.astype(np.float32) if self.lie else self.u.copy()}
+
+    def describe(self):
+        return {"name": "first-order", "gain": self.gain}
+
+
+def test_the_protocol_lists_every_member_the_core_uses():
+    declared = {name for name in dir(Plant) if not name.startswith("_")} | set(Plant.__annotations__)
+    assert declared == set(PLANT_MEMBERS)
+
+
+def test_check_plant_names_the_protocol_members_a_plant_lacks():
+    with pytest.raises(PlantCheckError, match="lacks describe, record_schema, recorded, seed_columns, "
+                                              "check_batch_size, step_counter"):
+        check_plant(_BarePlant())
+
+
+def test_check_plant_passes_a_plant_with_recorded_variables_and_catches_a_wrong_dtype():
+    check_plant(_RecordingPlant())
+    with pytest.raises(PlantCheckError, match="recorded 'u_applied' is float32"):
+        check_plant(_RecordingPlant(lie=True))
+
+
+def test_the_core_refuses_a_plant_that_lacks_part_of_the_protocol_before_a_step():
+    with pytest.raises(ConfigError, match="is not a plant: it lacks describe.*subclass esn_fmu.PlantBase"):
+        simulate(RunConfig(method="fb", steps=20), [0], plant=_BarePlant(), engine="stepper")
+
+
+def test_a_plant_factory_run_records_the_plant_that_ran_and_resume_checks_it(tmp_path):
+    config = RunConfig(method="fb", steps=30)
+    out = tmp_path / "r"
+    run(config, range(3), out, plant_factory=_RecordingPlant)
+    manifest = read_manifest(out)
+    assert manifest["config"]["plant"] == {"object": {"name": "first-order", "gain": 0.5}}
+    import pyarrow.parquet as pq
+    import json
+
+    meta = pq.read_schema(next((out / "log").glob("*.parquet"))).metadata
+    assert json.loads(meta[b"esn_fmu.config"])["plant"] == manifest["config"]["plant"]
+    with pytest.raises(ConfigError, match="ran another plant"):
+        run(config, range(3), out, resume=True, plant_factory=lambda: _RecordingPlant(gain=0.7))
+    with pytest.raises(ConfigError, match="ran another plant"):
+        run(config, range(3), out, resume=True)  # the built-in plant is not the one that ran
+    run(config, range(3), out, resume=True, plant_factory=_RecordingPlant)  # the same plant resumes
+
+
+def test_a_plant_factory_whose_plant_is_not_a_whole_plant_is_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(ConfigError, match="is not a plant"):
+        run(RunConfig(method="fb", steps=30), range(2), tmp_path / "r", plant_factory=_BarePlant)
+    assert not (tmp_path / "r").exists()

@@ -80,12 +80,26 @@ def test_publish_copies_the_report_and_figures_and_rewrites_the_readme_block(tmp
     assert set(PUBLISHED) >= {"report.md", "claims.json"}
 
 
-def test_the_readme_performance_table_is_the_committed_benchmark_output():
-    """The README's numbers come from the file benchmarks/bench.py writes, not from hand-copied figures."""
+def test_the_performance_table_is_the_committed_benchmark_output():
+    """docs/performance.md's numbers come from the file benchmarks/bench.py writes, not from hand-copied figures."""
     from analysis.publish import BENCH_BEGIN, BENCH_END, BENCH_TABLE, bench_block
 
-    text = (ROOT / "README.md").read_text()
+    text = (ROOT / "docs" / "performance.md").read_text()
     start, end = text.index(BENCH_BEGIN), text.index(BENCH_END) + len(BENCH_END)
     assert text[start:end] == bench_block(ROOT / BENCH_TABLE)
     table = (ROOT / BENCH_TABLE).read_text()
     assert "per-seed numpy loop" in table and "esn-fmu run" in table and "reproduce" in table
+
+
+def test_the_readme_is_short_and_its_method_table_is_the_registry():
+    from esn_fmu import METHODS
+
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 200
+    rows = [line for line in text.splitlines() if line.startswith("| `")]
+    for method, spec in METHODS.items():
+        (row,) = [r for r in rows if r.startswith(f"| `{method.value}` |")]
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[1] == spec.label
+        assert cells[2:5] == ["yes" if v else "no" for v in (spec.feedforward, spec.feedback, spec.prior_phase)]
+        assert cells[6].startswith("yes" if spec.in_paper else "no")

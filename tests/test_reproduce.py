@@ -85,3 +85,36 @@ def test_report_redraws_from_existing_runs_without_simulating(reproduction, run_
 def test_report_on_a_directory_without_runs_exits_2(run_cli, tmp_path):
     result = run_cli("report", "--out", str(tmp_path))
     assert result.returncode == 2 and "reproduce" in result.stderr
+
+
+def _copy_results(out, tmp_path):
+    import shutil
+
+    copy = tmp_path / "results"
+    shutil.copytree(out, copy)
+    return copy
+
+
+def test_report_refuses_a_run_whose_manifest_is_not_complete_and_names_it(reproduction, run_cli, tmp_path):
+    out, _ = reproduction
+    copy = _copy_results(out, tmp_path)
+    manifest_file = copy / "runs" / "tracking-esn" / "run.json"
+    manifest = json.loads(manifest_file.read_text())
+    manifest["status"] = "running"  # what a reproduce killed midway leaves
+    manifest_file.write_text(json.dumps(manifest))
+    (copy / "report.md").unlink()
+    result = run_cli("report", "--out", str(copy))
+    assert result.returncode == 2, result.stderr
+    assert "tracking-esn (running)" in result.stderr and "not complete" in result.stderr
+    assert not (copy / "report.md").exists()
+
+
+def test_report_refuses_runs_of_different_seeds(reproduction, run_cli, tmp_path):
+    out, _ = reproduction
+    copy = _copy_results(out, tmp_path)
+    result = run_cli("run", "--method", "esn+fb", "--reference", "step", "--steps", "3000", "--seeds", "2",
+                     "--overwrite", "--out", str(copy / "runs" / "step-esnfb"), "--quiet")
+    assert result.returncode == 0, result.stderr
+    result = run_cli("report", "--out", str(copy))
+    assert result.returncode == 2 and "do not have the same seeds" in result.stderr and "step-esnfb: 2 seeds" in \
+        result.stderr

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 from ..errors import FmuConfigError
 from .archive import ARCHIVE_LIMITS, FmuArchive, describe_fmu, open_fmu, platform_folder
-from .plant import FmuPlant, FmuPlantConfig
+from ..config import FmuPlantConfig
+from .plant import FmuPlant
 
 __all__ = ["ARCHIVE_LIMITS", "FmuArchive", "FmuConfigError", "FmuPlant", "FmuPlantConfig", "describe_fmu",
            "open_fmu", "platform_folder"]

@@ -7,7 +7,6 @@ is what ``esn-fmu inspect`` prints.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import re
 import shutil
@@ -17,6 +16,9 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+from plant_models.fmus import platform_folder
+
+from ..digest import file_sha256
 from ..errors import FmuConfigError
 
 __all__ = ["ARCHIVE_LIMITS", "FmuArchive", "open_fmu", "describe_fmu", "platform_folder", "VERSIONS"]
@@ -33,13 +35,6 @@ tables compress 2-20:1; a bomb of zeros about 1000:1)."""
 
 VERSIONS = {"1.0": 1, "2.0": 2, "3.0": 3}
 """The FMI versions esn-fmu runs, by the ``fmiVersion`` attribute of the model description."""
-
-
-def platform_folder(fmi_version: int) -> str:
-    """The ``binaries/`` sub-folder for this machine: ``linux64`` style for FMI 1 and 2, ``x86_64-linux`` for 3."""
-    from fmpy import platform, platform_tuple
-
-    return platform_tuple if fmi_version == 3 else platform
 
 
 def _check_archive(path: Path) -> list[zipfile.ZipInfo]:
@@ -136,7 +131,7 @@ def open_fmu(path: str | os.PathLike[str]) -> FmuArchive:
     Refused: a missing file; not a zip; no ``modelDescription.xml``; entries that
     would land outside the extraction directory or are links; more entries or
     bytes than :data:`ARCHIVE_LIMITS` (zip bombs); a model description with a
-    DOCTYPE or entities; FMI versions other than 2.0 and 3.0; neither
+    DOCTYPE or entities; FMI versions other than 1.0, 2.0 and 3.0; neither
     co-simulation nor model exchange; no binary for this platform.
     """
     from fmpy import read_model_description
@@ -178,15 +173,7 @@ def open_fmu(path: str | os.PathLike[str]) -> FmuArchive:
         raise FmuConfigError(f"FMU {path.name} cannot be extracted: {exc}") from exc
     variables = {v.name: v for v in md.modelVariables}
     return FmuArchive(path=path, directory=directory, model_description=md, fmi_version=version, variables=variables,
-                      sha256=_sha256(path))
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+                      sha256=file_sha256(path))
 
 
 def describe_fmu(path: str | os.PathLike[str]) -> str:

@@ -30,13 +30,14 @@ from __future__ import annotations
 import logging
 import math
 from ctypes import c_char, c_uint
-from dataclasses import dataclass, field, fields, replace
-from pathlib import Path
-from typing import Any, Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, FMUError, FmuConfigError
+from ..config import FmuPlantConfig
+from ..errors import FMUError, FmuConfigError
+from ..protocol import PlantBase
 from ._binding import Binding, library_path, status_name
 from .archive import FmuArchive, open_fmu, platform_folder
 from .variables import Mapped, coerce_values, numpy_dtype, require_settable, require_signal, resolve
@@ -59,155 +60,6 @@ def _bindings() -> dict[int, type[Binding]]:
 
 BINDINGS = _bindings()
 """The binding module of each FMI version."""
-
-ParameterValue = float | int | bool | str | tuple[Any, ...]
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class FmuPlantConfig:
-    """How the controller drives an FMU.
-
-    Parameters
-    ----------
-    path
-        The ``.fmu`` file.
-    input, output
-        Names of the FMU variables that receive ``ū`` and give ``y`` (FMI 3
-        array elements as ``u[0]``); ``Real``, ``Float64`` or ``Float32``.
-    step_size
-        Communication step ``h`` (model time units per controller sample); ``None``
-        takes the FMU's ``DefaultExperiment`` step size.
-    parameters
-        Parameters and start values set by name before initialisation, typed from
-        the model description: numbers, ``true``/``false``, enumeration item names
-        or values, strings; a sequence for an array.
-    record
-        More FMU variables to log every step, as extra columns named after them.
-    interface
-        ``"auto"`` (co-simulation if offered, else model exchange), ``"cs"`` or ``"me"``.
-    input_scale, input_offset, output_scale, output_offset
-        ``u_fmu = input_scale * ū + input_offset`` and ``y = output_scale * y_fmu + output_offset``,
-        for FMUs whose units differ from the controller's range.
-    start_time
-        ``t_0``; the communication times are ``t_0 + k h``.  ``None`` takes the
-        FMU's ``DefaultExperiment`` start time (or 0).
-    tolerance
-        Relative tolerance of the model-exchange solver (CVode); also passed to
-        the FMU at initialisation.
-    max_step
-        Largest internal step of the model-exchange solver; ``None`` is the
-        communication step.
-    """
-
-    path: Path
-    input: str = "u"
-    output: str = "y"
-    step_size: float | None = None
-    parameters: tuple[tuple[str, ParameterValue], ...] = ()
-    record: tuple[str, ...] = ()
-    interface: str = "auto"
-    input_scale: float = 1.0
-    input_offset: float = 0.0
-    output_scale: float = 1.0
-    output_offset: float = 0.0
-    start_time: float | None = None
-    tolerance: float = 1e-8
-    max_step: float | None = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "path", Path(self.path))
-        params = self.parameters.items() if isinstance(self.parameters, Mapping) else self.parameters
-        normalised = []
-        for item in params:
-            if not (isinstance(item, (tuple, list)) and len(item) == 2):
-                raise ConfigError(f"FMU parameters: {item!r} is not a (name, value) pair")
-            name, value = item
-            if isinstance(value, (list, tuple, np.ndarray)):
-                value = tuple(x.item() if isinstance(x, np.generic) else x for x in value)
-                bad = [x for x in value if not isinstance(x, (int, float, bool, str))]
-            else:
-                value = value.item() if isinstance(value, np.generic) else value
-                bad = [] if isinstance(value, (int, float, bool, str)) else [value]
-            if bad:
-                raise ConfigError(f"FMU parameter {name!r}: {bad[0]!r} is not a number, Boolean or string")
-            normalised.append((str(name), value))
-        object.__setattr__(self, "parameters", tuple(normalised))
-        if isinstance(self.record, str):
-            object.__setattr__(self, "record", (self.record,))
-        object.__setattr__(self, "record", tuple(str(r) for r in self.record))
-        if len(set(self.record)) != len(self.record):
-            raise ConfigError(f"FMU record={list(self.record)}: a variable is named twice")
-        if self.step_size is not None and not (
-                isinstance(self.step_size, (int, float)) and math.isfinite(self.step_size) and self.step_size > 0):
-            raise ConfigError(f"FMU step size h={self.step_size!r} is not allowed: must be a finite number > 0")
-        if self.interface not in ("auto", "cs", "me"):
-            raise ConfigError(f"FMU interface={self.interface!r}: choose auto, cs or me")
-        for name in ("input_scale", "input_offset", "output_scale", "output_offset", "tolerance"):
-            if not math.isfinite(getattr(self, name)):
-                raise ConfigError(f"FMU {name}={getattr(self, name)!r}: must be finite")
-        if self.start_time is not None and not math.isfinite(self.start_time):
-            raise ConfigError(f"FMU start_time={self.start_time!r}: must be finite")
-        if self.max_step is not None and not (math.isfinite(self.max_step) and self.max_step > 0):
-            raise ConfigError(f"FMU max_step={self.max_step!r}: must be a finite number > 0")
-        if not self.tolerance > 0:
-            raise ConfigError(f"FMU tolerance={self.tolerance!r}: must be > 0")
-        if self.output_scale == 0 or self.input_scale == 0:
-            raise ConfigError("FMU input_scale and output_scale must not be 0")
-
-    def with_experiment(self, archive: FmuArchive) -> "FmuPlantConfig":
-        """This config with ``step_size`` and ``start_time`` taken from the FMU's ``DefaultExperiment``
-        where they are not given; a clear error if the step size is given nowhere."""
-        de = archive.model_description.defaultExperiment
-        step, start = self.step_size, self.start_time
-        if step is None:
-            text = getattr(de, "stepSize", None) if de is not None else None
-            try:
-                step = float(text) if text is not None else None
-            except ValueError:
-                step = None
-            if step is None or not (math.isfinite(step) and step > 0):
-                raise FmuConfigError(
-                    f"FMU {archive.name} has no usable DefaultExperiment step size "
-                    f"({'none given' if text is None else repr(text)}): give the communication step "
-                    "with --step-size (step_size= in Python)")
-        if start is None:
-            text = getattr(de, "startTime", None) if de is not None else None
-            try:
-                start = float(text) if text is not None else 0.0
-            except ValueError:
-                start = 0.0
-            start = start if math.isfinite(start) else 0.0
-        return replace(self, step_size=step, start_time=start)
-
-    @property
-    def name(self) -> str:
-        """The FMU's file name (what summaries call the plant)."""
-        return self.path.name
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "FmuPlantConfig":
-        """The inverse of :meth:`to_dict` (a manifest's or a TOML ``[fmu]`` table's settings)."""
-        if not isinstance(data, Mapping) or "path" not in data:
-            raise ConfigError(f"FMU plant {data!r}: expected a table with at least a path")
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ConfigError(f"unknown FMU setting(s) {unknown}: allowed are {sorted(known)}")
-        try:  # __post_init__ takes the parameters as a table, arrays as lists
-            return cls(**data)
-        except TypeError as exc:
-            raise ConfigError(f"FMU plant: {exc}") from exc
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "path": str(self.path), "input": self.input, "output": self.output, "step_size": self.step_size,
-            "parameters": {k: list(v) if isinstance(v, tuple) else v for k, v in self.parameters},
-            "record": list(self.record),
-            "interface": self.interface, "input_scale": self.input_scale, "input_offset": self.input_offset,
-            "output_scale": self.output_scale, "output_offset": self.output_offset,
-            "start_time": self.start_time, "tolerance": self.tolerance, "max_step": self.max_step,
-        }
-
 
 class _NoInput:
     """fmpy's solver asks its input object to apply itself; the plant has set the input already."""
@@ -261,7 +113,7 @@ class _Recorded:
         self.reader = (get, (c_uint * len(self.vrs))(*self.vrs), buf, view)
 
 
-class FmuPlant:
+class FmuPlant(PlantBase):
     """One FMU instance per seed, stepped in lockstep, behind the plant protocol.
 
     Examples
@@ -274,9 +126,6 @@ class FmuPlant:
     array([0.966, 0.   ])
     >>> plant.close()
     """
-
-    step_counter: Any = None
-    """A ``multiprocessing.Value`` set to the step about to run, so an isolating parent can name it."""
 
     def __init__(self, config: FmuPlantConfig, archive: FmuArchive | None = None) -> None:
         self._own_archive = archive is None
@@ -508,6 +357,11 @@ class FmuPlant:
             return self._last_events
         return np.array([inst.events for inst in self._instances], dtype=np.int64)
 
+    def describe(self) -> dict[str, Any]:
+        """As ``run.json``'s ``config.plant`` records an FMU plant: ``{"fmu": {...}}`` (the file's identity is in
+        ``fmu_provenance``)."""
+        return {"fmu": self.config.to_dict()}
+
     def seed_columns(self) -> dict[str, np.ndarray]:
         """Columns this plant adds to the seed table: ``events`` for model exchange."""
         return {"events": self.events} if self.model_exchange else {}
@@ -518,8 +372,7 @@ class FmuPlant:
         t = cfg.start_time + self._k * cfg.step_size
         t_next = cfg.start_time + (self._k + 1) * cfg.step_size
         u = cfg.input_scale * np.asarray(u_bar, dtype=np.float64) + cfg.input_offset
-        if self.step_counter is not None:  # shared with a parent process that reports crashes
-            self.step_counter.value = self._k
+        self.note_step(self._k)  # shared with a coordinating process that names the step of a crash
         if self.model_exchange:
             for i, inst in enumerate(self._instances):
                 self._step_model_exchange(inst, float(u[i]), t, t_next)

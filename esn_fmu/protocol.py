@@ -1,0 +1,94 @@
+"""The plant protocol: everything the core calls on a plant, and a base class with the defaults.
+
+A plant is a SISO system stepped in lockstep for a batch of seeds (batch axis first):
+
+* ``reset(*, seeds) -> y0``: back to rest for a batch of seeds; returns ``y_0``, shape ``(n_seeds,)``;
+* ``step(u_bar) -> y``: apply ``ū_k`` (shape ``(n_seeds,)``) for one sample; returns ``y_{k+1}``;
+* ``close()``: release resources (idempotent);
+* ``describe() -> dict``: what ran, as JSON (``run.json`` records it, ``--resume`` compares it);
+* ``record_schema``: the extra variables logged every step, name -> numpy dtype (may be empty),
+  and ``recorded()``: their values at the last communication point, each ``(n_seeds,)``;
+* ``seed_columns()``: columns the plant adds to the seed table (``events`` for model exchange);
+* ``check_batch_size(n)``: refuse a batch this plant cannot hold (an FMU instantiable once);
+* ``step_counter``: ``None``, or a one-element int64 array the plant writes the step it is about
+  to take into, so a coordinating process can name the step a crash happened at.
+
+:class:`PlantBase` gives every member but ``reset``, ``step`` and ``close`` its default;
+:func:`esn_fmu.plants.check_plant` checks the whole contract.  The core calls no member that
+is not declared here (no ``getattr`` on plants).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["Plant", "PlantBase", "PLANT_MEMBERS", "missing_members"]
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """A SISO plant stepped in lockstep for a batch of seeds (see the module docstring)."""
+
+    step_counter: np.ndarray | None
+
+    def reset(self, *, seeds: np.ndarray) -> np.ndarray: ...
+
+    def step(self, u_bar: np.ndarray) -> np.ndarray: ...
+
+    def close(self) -> None: ...
+
+    def describe(self) -> dict[str, Any]: ...
+
+    @property
+    def record_schema(self) -> dict[str, np.dtype]: ...
+
+    def recorded(self) -> dict[str, np.ndarray]: ...
+
+    def seed_columns(self) -> dict[str, np.ndarray]: ...
+
+    def check_batch_size(self, n: int) -> None: ...
+
+
+PLANT_MEMBERS = ("reset", "step", "close", "describe", "record_schema", "recorded", "seed_columns",
+                 "check_batch_size", "step_counter")
+"""Every member of :class:`Plant` (a test checks this list against the protocol)."""
+
+
+def missing_members(plant: object) -> list[str]:
+    """The protocol members ``plant`` lacks (empty for a plant)."""
+    return [name for name in PLANT_MEMBERS if not hasattr(plant, name)]
+
+
+class PlantBase:
+    """Defaults for everything in :class:`Plant` but ``reset``, ``step`` and ``close``.
+
+    Subclass it for a plant of your own: no recorded variables, no seed columns, any batch
+    size, and ``describe()`` naming the class (override it to record the plant's parameters).
+    """
+
+    step_counter: np.ndarray | None = None
+
+    def describe(self) -> dict[str, Any]:
+        """What ran: ``{"class": "module.Class"}`` (override to add the plant's parameters)."""
+        cls = type(self)
+        return {"class": f"{cls.__module__}.{cls.__qualname__}"}
+
+    @property
+    def record_schema(self) -> dict[str, np.dtype]:
+        return {}
+
+    def recorded(self) -> dict[str, np.ndarray]:
+        return {}
+
+    def seed_columns(self) -> dict[str, np.ndarray]:
+        return {}
+
+    def check_batch_size(self, n: int) -> None:
+        return None
+
+    def note_step(self, k: int) -> None:
+        """Write ``k`` into :attr:`step_counter`, if a coordinator gave one."""
+        if self.step_counter is not None:
+            self.step_counter[0] = k

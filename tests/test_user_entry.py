@@ -1,0 +1,65 @@
+"""The Python API is called the way users call it: a plain script without a main guard, code piped to
+``python -``, a notebook. FMU runs start worker processes; those never run the user's code again."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from plant_models.fmus import build_fmu
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _user_code(fmu: Path, out: Path) -> str:
+    return textwrap.dedent(f"""
+        print("user code starts")
+        from esn_fmu import FmuPlantConfig, RunConfig, Step, read_log, run
+        plant = FmuPlantConfig(path={str(fmu)!r})
+        config = RunConfig(method="fb", plant=plant, reference=Step(level=1.0), steps=30)
+        run(config, range(4), {str(out)!r}, chunk_size=2)  # two chunks, each in a worker process of its own
+        run(config, range(4), {str(out) + "-again"!r}, chunk_size=2)
+        print("rows", len(read_log({str(out)!r})), len(read_log({str(out) + "-again"!r})))
+    """)
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "PYTHONWARNINGS": "ignore"}
+
+
+@pytest.fixture(scope="module")
+def fmu() -> Path:
+    return build_fmu("nonlinear_plant", 2)
+
+
+def _check(result: subprocess.CompletedProcess[str]) -> None:
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.count("user code starts") == 1, result.stdout  # no worker ran the user's code again
+    assert "rows 120 120" in result.stdout
+
+
+def test_a_plain_script_without_a_main_guard_runs_an_fmu_plant(tmp_path, fmu):
+    script = tmp_path / "study.py"
+    script.write_text(_user_code(fmu, tmp_path / "r"))
+    _check(subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path, env=_env(),
+                          timeout=600))
+
+
+def test_code_piped_to_python_runs_an_fmu_plant(tmp_path, fmu):
+    _check(subprocess.run([sys.executable, "-"], input=_user_code(fmu, tmp_path / "r"), capture_output=True,
+                          text=True, cwd=tmp_path, env=_env(), timeout=600))
+
+
+def test_a_notebook_runs_an_fmu_plant(tmp_path, fmu):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    notebook = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(_user_code(fmu, tmp_path / "r"))])
+    nbclient.NotebookClient(notebook, timeout=600, kernel_name="python3",
+                            resources={"metadata": {"path": str(tmp_path)}}).execute()
+    text = "".join(output.get("text", "") for output in notebook.cells[0].outputs)
+    assert text.count("user code starts") == 1 and "rows 120 120" in text, text
