@@ -16,13 +16,10 @@ from __future__ import annotations
 
 from typing import Mapping, Sequence
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg", force=False)
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from analysis.scenarios import Scenario  # noqa: E402
+from analysis.scenarios import Scenario
 
 from .loading import SeedStats  # noqa: E402
 

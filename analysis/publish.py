@@ -56,6 +56,8 @@ def publish(results: str | Path, docs: str | Path, *, readme: str | Path | None 
     results, docs = Path(results), Path(docs)
     if not (results / "claims.json").is_file():
         raise OutputError(f"{str(results)!r} has no claims.json; run 'esn-fmu reproduce' first")
+    if results.resolve() == docs.resolve():  # publishing into itself would delete the figures it copies
+        raise OutputError(f"--from and --to are the same directory ({str(results)!r}): publish into another one")
     figures_dir(docs).mkdir(parents=True, exist_ok=True)
     for old in figures_dir(docs).glob("*.png"):
         old.unlink()

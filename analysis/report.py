@@ -23,7 +23,6 @@ import numpy as np
 import pandas as pd
 
 import esn_fmu
-from esn_fmu.errors import OutputError
 from analysis.scenarios import CLAIMS, RUNS, SCENARIOS, runs_for
 
 from .claims import PHRASES, SETTLE, Verdict, evaluate_claims, metric_values, required_metrics
@@ -31,7 +30,8 @@ from .distributions import LEVEL
 from .discussion import (discussion_distances, draw_discussion_inputs, draw_mechanism, mechanism_distances,
                          ordering_verdicts)
 from .figures import draw_scenario
-from .results import check_complete_runs, check_replaceable, figures_dir, run_path, simulate_into, stats_dir
+from .results import (check_complete_runs, check_replaceable, figures_dir, results_lock, run_path, simulate_into,
+                      stats_dir)
 from .loading import SeedStats, bootstrap_weights, seed_stats
 from .metrics import INITIAL, band_width, feedback_share, final_window, settling_step, window_mae, window_rmse
 
@@ -67,11 +67,12 @@ def reproduce(out: str | Path, *, seeds: int = 1000, only: Sequence[str] | None 
     """
     started = time.perf_counter()
     run_ids = runs_for(only)
-    out = check_replaceable(out, overwrite)
-    seed_list = list(range(seeds))
-    for run_id in run_ids:
-        simulate_into(out, run_id, RUNS[run_id], seed_list, progress=progress, on_run=on_run)
-    return build_report(out, only=only, started=started)
+    with results_lock(out):  # one reproduction or report of a results directory at a time
+        out = check_replaceable(out, overwrite)
+        seed_list = list(range(seeds))
+        for run_id in run_ids:
+            simulate_into(out, run_id, RUNS[run_id], seed_list, progress=progress, on_run=on_run)
+        return _build_report(out, only=only, started=started)
 
 
 def release_unused_memory() -> None:
@@ -98,8 +99,14 @@ def release_unused_memory() -> None:
 def build_report(out: str | Path, *, only: Sequence[str] | None = None, started: float | None = None) -> Reproduction:
     """Statistics, figures, claims and ``report.md`` from the runs already in ``out/runs``.
 
-    Used by :func:`reproduce`, and by ``esn-fmu report`` to redraw without simulating again.
+    Used by :func:`reproduce`, and by ``esn-fmu report`` to redraw without simulating again.  Runs that are
+    missing, not complete, or not of the same seeds are refused (:func:`analysis.results.check_complete_runs`).
     """
+    with results_lock(out):
+        return _build_report(out, only=only, started=started)
+
+
+def _build_report(out: str | Path, *, only: Sequence[str] | None, started: float | None) -> Reproduction:
     started = time.perf_counter() if started is None else started
     out = Path(out)
     run_ids = runs_for(only)

@@ -18,13 +18,19 @@ from typing import Callable, Iterable
 
 from esn_fmu.config import RunConfig
 from esn_fmu.errors import OutputError
-from esn_fmu.logs import is_run_directory, prepare_output, read_manifest, run_status
+from esn_fmu.logs import RunLock, is_run_directory, prepare_output, read_manifest, resolve_output, run_status
 from esn_fmu.runner import run
 
-__all__ = ["run_path", "has_runs", "check_complete_runs", "run_ids_in", "figures_dir", "stats_dir", "simulate_into",
+__all__ = ["results_lock", "run_path", "has_runs", "check_complete_runs", "run_ids_in", "figures_dir", "stats_dir", "simulate_into",
            "check_replaceable"]
 
 PathLike = str | os.PathLike[str]
+
+
+def results_lock(results: PathLike) -> RunLock:
+    """One writer per results directory (``reproduce``, ``report``): the run directories' lock, held on the
+    results directory itself, so a second reproduction or report on it is refused naming the holder."""
+    return RunLock(resolve_output(results))
 
 
 def run_path(results: PathLike, run_id: str) -> Path:

@@ -389,7 +389,16 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _headless() -> None:
+    """The commands that draw figures write files, never windows: matplotlib's file backend (the library itself
+    leaves the backend to its caller, so figures show inline in a notebook)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    _headless()
     from analysis.report import reproduce
     from analysis.scenarios import RUNS, runs_for
 
@@ -433,6 +442,7 @@ def _cmd_publish_notebooks(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
+    _headless()
     from analysis.report import build_report
 
     result = build_report(args.out, only=args.only)
@@ -441,6 +451,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep_priors(args: argparse.Namespace) -> int:
+    _headless()
     from analysis.sweep import DEFAULT_MEANS, DEFAULT_STDS, sweep_priors
     from analysis.scenarios import RUNS, TASK_RUNS
 
@@ -541,8 +552,30 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so every ``finally`` runs: workers are ended, half-written parts and
+    temporary files removed, the manifest marked incomplete, the lock released."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``esn-fmu`` console script; returns the exit code."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return _main(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return _main(argv)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
@@ -563,6 +596,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("esn-fmu: interrupted", file=sys.stderr)
         return EXIT_FAILED
+    except Terminated:
+        print("esn-fmu: terminated (SIGTERM); completed chunks are kept, --resume finishes the run", file=sys.stderr)
+        return 128 + 15
     except BrokenPipeError:  # output piped into a pager or head that closed early
         sys.stderr.close()
         return EXIT_OK

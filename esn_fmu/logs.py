@@ -17,7 +17,10 @@ atomically too.  Every part's schema metadata carries the run config as JSON
 from __future__ import annotations
 
 import errno
+import hashlib
+import logging
 import json
+import uuid
 import os
 import shutil
 import tempfile
@@ -31,6 +34,8 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from .digest import file_sha256
+
+logger = logging.getLogger(__name__)
 from .errors import ConfigError, DataError, OutputError
 from .hyper import HYPER_NAMES
 
@@ -42,6 +47,7 @@ __all__ = [
     "read_prior",
     "read_manifest",
     "prepare_output",
+    "resolve_output",
     "RunLock",
     "check_part",
     "part_path",
@@ -52,6 +58,8 @@ __all__ = [
 ]
 
 MANIFEST = "run.json"
+RUN_ID_KEY = b"esn_fmu.run_id"
+"""The Parquet metadata key of the run a part belongs to (the manifest's ``run_id``)."""
 LOG_COLUMNS = ("seed", "k", "t", "y_ref", "y", "y_meas", "u", "u_bar", "u_f", "u_b")
 _FLOAT_COLUMNS = LOG_COLUMNS[2:]
 LOG_SCHEMA = pa.schema(
@@ -94,7 +102,10 @@ class RunLock:
 
     def __init__(self, out: str | os.PathLike[str]) -> None:
         out = Path(out)
-        self.path = out.parent / f".{out.name}.lock"
+        name = f".{out.name}.lock"
+        if len(os.fsencode(name)) > NAME_MAX:  # a legal directory name of 250+ bytes: its lock by its hash
+            name = f".{hashlib.sha256(os.fsencode(out.name)).hexdigest()[:32]}.lock"
+        self.path = out.parent / name
         self.out = out
         self._fd: int | None = None
 
@@ -141,6 +152,32 @@ class RunLock:
 
     def __exit__(self, *exc: object) -> None:
         self.release()
+
+
+NAME_MAX = 255
+"""Bytes in one path component (Linux, macOS)."""
+
+
+def resolve_output(out: str | os.PathLike[str]) -> Path:
+    """``out`` as the absolute path it names, symbolic links resolved: what is locked, written and deleted is
+    that directory, whatever the link or the working directory becomes later.  A link loop, a path through
+    one, or a path too long for the system is an :class:`OutputError`."""
+    try:
+        resolved = Path(out).expanduser().resolve(strict=False)
+    except (RuntimeError, OSError) as exc:  # RuntimeError: a symlink loop (Python < 3.13)
+        raise OutputError(f"cannot use {str(out)!r} as the output directory: {exc}") from None
+    try:
+        limit = os.pathconf("/", "PC_PATH_MAX")
+    except (OSError, ValueError, AttributeError):  # pragma: no cover - no pathconf
+        limit = 4096
+    if len(os.fsencode(resolved)) + len("/log/.part-00000.parquet.tmp") >= limit:
+        raise OutputError(f"cannot use {str(out)[:80]!r}... as the output directory: its path is "
+                          f"{len(os.fsencode(resolved))} bytes, too long for the files inside it (the system allows "
+                          f"{limit})")
+    if any(len(os.fsencode(part)) > NAME_MAX for part in resolved.parts):
+        raise OutputError(f"cannot use {str(out)[:80]!r}... as the output directory: a name in it is longer than "
+                          f"{NAME_MAX} bytes")
+    return resolved
 
 
 def prepare_output(out: str | os.PathLike[str], *, overwrite: bool = False, resume: bool = False) -> Path:
@@ -261,6 +298,10 @@ def log_schema(record: Sequence[dict[str, str]] | None = None) -> pa.Schema:
     (``[{"name": ..., "type": arrow type name}, ...]``, as ``run.json`` lists them)."""
     schema = LOG_SCHEMA
     for column in record or ():
+        if column["name"] in schema.names:
+            raise ConfigError(f"recorded variable {column['name']!r}: the log has a column of that name already "
+                              f"({', '.join(LOG_COLUMNS)} are the controller's); record another variable, or map "
+                              "it as --output")
         schema = schema.append(pa.field(column["name"], pa.type_for_alias(column["type"])))
     return schema
 
@@ -303,6 +344,8 @@ class RunDirectory:
             b"esn_fmu.config": json.dumps(manifest["config"]).encode(),
             b"esn_fmu.version": str(manifest["version"]).encode(),
         }
+        if manifest.get("run_id"):  # every part says which run it belongs to; readers check it
+            self._metadata[RUN_ID_KEY] = str(manifest["run_id"]).encode()
         if manifest.get("fmu_provenance") is not None:  # what identifies the FMU file that was run
             self._metadata[b"esn_fmu.fmu"] = json.dumps(manifest["fmu_provenance"]).encode()
 
@@ -311,7 +354,7 @@ class RunDirectory:
         if path.exists() and overwrite:
             shutil.rmtree(path)
         path.mkdir(parents=True)
-        run = cls(path, {**manifest, "parts": {}, "status": "running"})
+        run = cls(path, {"run_id": uuid.uuid4().hex, **manifest, "parts": {}, "status": "running"})
         run.save()
         return run
 
@@ -367,7 +410,24 @@ def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
     for chunk, record in manifest["parts"].items():
         if not isinstance(record, dict):
             raise DataError(f"{file} is damaged (part {chunk!r} is {record!r}): {recover}")
+    _warn_if_newer(file, manifest.get("version"))
     return manifest
+
+
+def _version_tuple(text: Any) -> tuple[int, ...] | None:
+    try:
+        return tuple(int(part) for part in str(text).split("+")[0].split(".")[:3])
+    except ValueError:
+        return None
+
+
+def _warn_if_newer(file: Path, version: Any) -> None:
+    from ._version import __version__
+
+    theirs, ours = _version_tuple(version), _version_tuple(__version__)
+    if theirs is not None and ours is not None and theirs > ours:
+        logger.warning("%s was written by esn-fmu %s, newer than this esn-fmu %s: it is read as this version "
+                       "understands it; upgrade esn-fmu if anything looks wrong", file, version, __version__)
 
 
 def part_path(path: str | os.PathLike[str], table: str, chunk: str | int) -> Path:
@@ -376,8 +436,10 @@ def part_path(path: str | os.PathLike[str], table: str, chunk: str | int) -> Pat
 
 
 def check_part(path: str | os.PathLike[str], table: str, chunk: str, record: dict[str, Any], *,
-               content: bool = False) -> str | None:
-    """What is wrong with a recorded part, or ``None``: missing, another row count, (``content``) another hash."""
+               content: bool = False, run_id: str | None = None) -> str | None:
+    """What is wrong with a recorded part, or ``None``: missing, another row count, another run's (``run_id``,
+    from the part's metadata), seeds outside the chunk's (from the footer's statistics), (``content``) another
+    hash.  Everything but the hash comes from the part's footer, so every read can afford it."""
     expected = (record.get("files") or {}).get(table)
     file = part_path(path, table, chunk)
     if expected is None:
@@ -385,14 +447,38 @@ def check_part(path: str | os.PathLike[str], table: str, chunk: str, record: dic
     if not file.is_file():
         return f"{file.relative_to(path)} is missing"
     try:
-        rows = pq.ParquetFile(file).metadata.num_rows
+        meta = pq.ParquetFile(file).metadata
     except (OSError, pa.ArrowException) as exc:
         return f"{file.relative_to(path)} cannot be read ({exc})"
+    rows = meta.num_rows
     if rows != expected["rows"]:
         return f"{file.relative_to(path)} has {rows} rows, {expected['rows']} were written (truncated or replaced)"
+    if run_id is not None:
+        theirs = (meta.metadata or {}).get(RUN_ID_KEY, b"").decode(errors="replace")
+        if theirs != run_id:
+            return (f"{file.relative_to(path)} belongs to another run ({theirs or 'no run id'}, this run is "
+                    f"{run_id}): copied or replaced")
+    problem = _seeds_outside(meta, record.get("seeds"))
+    if problem is not None:
+        return f"{file.relative_to(path)} {problem}: copied or replaced"
     if content:
         if file_sha256(file) != expected["sha256"]:
             return f"{file.relative_to(path)} does not have the content that was written (sha256 differs)"
+    return None
+
+
+def _seeds_outside(meta: pq.FileMetaData, seeds: list[int] | None) -> str | None:
+    """Whether a part's ``seed`` column (its row groups' statistics) strays outside its chunk's seeds."""
+    if not seeds or meta.num_rows == 0:
+        return None
+    column = meta.schema.names.index("seed") if "seed" in meta.schema.names else None
+    if column is None:
+        return "has no seed column"
+    lo, hi = min(seeds), max(seeds)
+    for g in range(meta.num_row_groups):
+        stats = meta.row_group(g).column(column).statistics
+        if stats is not None and stats.has_min_max and (stats.min < lo or stats.max > hi):
+            return f"holds seeds {stats.min}..{stats.max}, its chunk has seeds {lo}..{hi}"
     return None
 
 
@@ -426,7 +512,7 @@ def _part_files(path: Path, table: str) -> list[str]:
     for chunk, record in sorted(manifest["parts"].items()):
         if record.get("status") not in ("complete", "failed"):  # a crashed chunk wrote nothing readable
             continue
-        problem = check_part(path, table, chunk, record)
+        problem = check_part(path, table, chunk, record, run_id=manifest.get("run_id"))
         if problem is not None:
             raise DataError(f"run {str(path)!r}: {problem}; 'esn-fmu run --resume' with the same settings "
                             "re-runs its chunk")

@@ -39,10 +39,10 @@ class Step:
     start: int = 0
 
     def __post_init__(self) -> None:
-        if not math.isfinite(self.level):
-            raise ConfigError(f"step level={self.level!r}: must be finite")
-        if self.start < 0:
-            raise ConfigError(f"step start={self.start!r}: must be >= 0")
+        if isinstance(self.level, bool) or not isinstance(self.level, (int, float)) or not math.isfinite(self.level):
+            raise ConfigError(f"step level={self.level!r}: must be a finite number")
+        if isinstance(self.start, bool) or not isinstance(self.start, (int, np.integer)) or self.start < 0:
+            raise ConfigError(f"step start={self.start!r}: must be an integer >= 0 (a step index)")
 
     @property
     def name(self) -> str:

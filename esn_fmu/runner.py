@@ -22,7 +22,7 @@ from ._version import __version__
 from .chunk import Progress, summary_window
 from .config import RunConfig
 from .errors import ConfigError, RunError
-from .logs import RunDirectory, RunLock, arrow_type, prepare_output
+from .logs import RunDirectory, RunLock, arrow_type, log_schema, prepare_output, resolve_output
 from .plants import Plant, open_plant, require_plant
 from .preflight import check_resources
 from .randomness import validate_seeds
@@ -104,7 +104,8 @@ def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
         if record.get("status") != "complete":
             continue
         for table in ("log", "seeds", "prior"):
-            problem = check_part(run_dir.path, table, chunk, record, content=True)
+            problem = check_part(run_dir.path, table, chunk, record, content=True,
+                                 run_id=run_dir.manifest.get("run_id"))
             if problem is not None:
                 logger.warning("--resume: chunk %d: %s; running it again", int(chunk), problem)
                 bad.add(int(chunk))
@@ -232,6 +233,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         raise ConfigError("give either plant_factory= or an FMU plant, not both")
     if out is None or not isinstance(out, (str, os.PathLike)):
         raise ConfigError(f"out={out!r}: give the run directory to write, a path")
+    out = resolve_output(out)  # links resolved and the path made absolute, before it is locked or deleted
     plant_description, factory_record = _describe_factory(plant_factory) if plant_factory is not None else (None, [])
     with RunLock(out):  # one writer per run directory, from before --overwrite deletes anything
         path = prepare_output(out, overwrite=overwrite, resume=resume)
@@ -246,6 +248,12 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
             archive, fmu, provenance, record = _probe_fmu(fmu, seed_array, max(len(c) for c in chunks))
             config = replace(config, plant=fmu)  # with the FMU's default experiment filled in
             step_size = fmu.step_size
+        try:
+            log_schema(record)  # recorded columns must not shadow the log's own (before anything is written)
+        except BaseException:
+            if archive is not None:
+                archive.close()
+            raise
         try:
             recorded_config = config_record(config, plant_description)
             if existing is not None:

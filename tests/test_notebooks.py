@@ -40,3 +40,25 @@ def test_the_notebook_runs_from_a_fresh_kernel(path, tmp_path):
     NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
     assert not errors
+
+
+PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "notebooks"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_the_published_copy_is_the_notebook_executed_with_its_figures(path):
+    """docs/notebooks holds each notebook executed at its default size (esn-fmu publish-notebooks): the same cells
+    as its source (a stale copy fails here), every output kept, no error, its figures inline."""
+    from analysis.notebooks import NOTE_MARK
+
+    source = nbformat.read(path, as_version=4)
+    published = nbformat.read(PUBLISHED / path.name, as_version=4)
+    note, *cells = published.cells
+    assert note.cell_type == "markdown" and NOTE_MARK in note.source and " s**" in note.source
+    assert [c.source for c in cells] == [c.source for c in source.cells]
+    outputs = [o for c in cells if c.cell_type == "code" for o in c.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    assert any("image/png" in o.get("data", {}) for o in outputs), "no figure in the published copy"
+    assert all(c.execution_count is not None for c in cells if c.cell_type == "code" and c.source.strip())
+    index = (PUBLISHED / "README.md").read_text()
+    assert f"[{path.name}]({path.name})" in index

@@ -16,6 +16,7 @@ import pytest
 from esn_fmu import ConfigError, RunConfig, read_log, read_manifest, read_seeds, run
 from esn_fmu.errors import DataError
 from esn_fmu.logs import part_path
+from processes import alive, children, wait_for
 
 # -- sizes: refused before anything is written or deleted ----------------------------------------
 
@@ -189,20 +190,11 @@ def _start(tmp_path, *args):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _wait_for(predicate, timeout=60.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return False
-
-
 @pytest.mark.parametrize("second", [["--overwrite"], ["--resume"]])
 def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path, run_cli, second):
     first = _start(tmp_path, "--seeds", "400", "--steps", "20000", "--chunk-size", "100", "--out", "r")
     try:
-        assert _wait_for(lambda: (tmp_path / "r" / "run.json").is_file())
+        assert wait_for(lambda: (tmp_path / "r" / "run.json").is_file())
         result = run_cli("run", "--seeds", "400", "--steps", "20000", "--chunk-size", "100", "--out", "r", *second)
         assert result.returncode == 2, result.stderr
         assert f"being written by another esn-fmu process (pid {first.pid})" in result.stderr
@@ -220,38 +212,17 @@ def test_a_lock_left_by_a_dead_process_is_taken_over(tmp_path, run_cli):
 
 # -- no orphans ------------------------------------------------------------------------------------
 
-def _children(pid: int) -> set[int]:
-    out = set()
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                out.add(int(entry.name))
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("how", [["--executor", "processes", "--workers", "2"], ["--isolate"]])
 def test_workers_die_with_their_coordinator_and_write_nothing_after(tmp_path, how):
     coordinator = _start(tmp_path, "--seeds", "800", "--steps", "20000", "--chunk-size", "100", "--out", "r", *how)
     try:
-        assert _wait_for(lambda: len(_children(coordinator.pid)) >= 2, timeout=120)
-        workers = _children(coordinator.pid)
+        assert wait_for(lambda: len(children(coordinator.pid)) >= 2, timeout=120)
+        workers = children(coordinator.pid)
         time.sleep(1.0)
         os.kill(coordinator.pid, signal.SIGKILL)
         coordinator.wait()
-        assert _wait_for(lambda: not any(_alive(w) for w in workers), timeout=10), "a worker outlived its coordinator"
+        assert wait_for(lambda: not any(alive(w) for w in workers), timeout=10), "a worker outlived its coordinator"
         parts = sorted(p.name for p in (tmp_path / "r").rglob("*.parquet*"))
         time.sleep(2.0)
         assert sorted(p.name for p in (tmp_path / "r").rglob("*.parquet*")) == parts  # nothing written after

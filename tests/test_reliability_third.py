@@ -7,13 +7,12 @@ import os
 import signal
 import subprocess
 import sys
-import time
-from pathlib import Path
 
 import pytest
 
 from esn_fmu import read_log, read_manifest
 from plant_models.fmus import build_fmu
+from processes import alive, children, wait_for
 
 
 def test_a_worker_whose_result_is_larger_than_a_pipe_buffer_does_not_hang_its_run(run_cli, tmp_path):
@@ -26,15 +25,6 @@ def test_a_worker_whose_result_is_larger_than_a_pipe_buffer_does_not_hang_its_ru
     assert len(read_log(tmp_path / "b", seeds=[1000000000000, 1000000011999])) == 14
 
 
-def _wait_for(condition, timeout):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(0.1)
-    return False
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_ctrl_c_ends_a_run_whose_worker_is_stopped_and_leaves_nothing_behind(tmp_path):
     """Case 2: a SIGSTOPped worker no longer keeps an interrupted coordinator waiting."""
@@ -45,31 +35,261 @@ def test_ctrl_c_ends_a_run_whose_worker_is_stopped_and_leaves_nothing_behind(tmp
                                     "--quiet"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                                    stderr=subprocess.PIPE, text=True)
     try:
-        def workers():
-            out = []
-            for entry in Path("/proc").iterdir():
-                if entry.name.isdigit():
-                    try:
-                        stat = (entry / "stat").read_text()
-                    except OSError:
-                        continue
-                    if int(stat.rsplit(")", 1)[1].split()[1]) == coordinator.pid:
-                        out.append(int(entry.name))
-            return out
-
-        assert _wait_for(lambda: len(workers()) >= 2, timeout=120)
-        stopped = workers()
+        assert wait_for(lambda: len(children(coordinator.pid)) >= 2, timeout=120)
+        stopped = children(coordinator.pid)
         for pid in stopped:
             os.kill(pid, signal.SIGSTOP)
         coordinator.send_signal(signal.SIGINT)
         coordinator.wait(timeout=30)
         assert coordinator.returncode == 1 and "interrupted" in coordinator.stderr.read()
-        assert _wait_for(lambda: not any(Path(f"/proc/{pid}").exists() and
-                                         (Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z")
-                                         for pid in stopped), timeout=10)
+        assert wait_for(lambda: not any(alive(pid) for pid in stopped), timeout=10)
         assert list((tmp_path / "tmp").iterdir()) == []  # the workers' scratch directories are gone
         assert not list((tmp_path / "r").rglob("*.tmp"))
         assert read_manifest(tmp_path / "r")["status"] == "incomplete"
     finally:
         if coordinator.poll() is None:
             coordinator.kill()
+
+
+# -- case 3 (report over incomplete or mixed runs) is in tests/test_reproduce.py --------------------------------
+
+def _small_run(tmp_path, name, seeds):
+    from esn_fmu import RunConfig, run
+
+    out = tmp_path / name
+    run(RunConfig(method="fb", steps=30), seeds, out, chunk_size=2)
+    return out
+
+
+def test_a_part_copied_from_another_run_is_an_error_naming_it_not_other_data(tmp_path):
+    """Case 4: the part of run B in run A is caught by its run id and its seeds, on every read."""
+    import shutil
+
+    from esn_fmu.errors import DataError
+
+    a, b = _small_run(tmp_path, "rA", range(4)), _small_run(tmp_path, "rB", range(100, 104))
+    shutil.copy2(b / "log" / "part-00000.parquet", a / "log" / "part-00000.parquet")
+    with pytest.raises(DataError, match="part-00000.parquet belongs to another run"):
+        read_log(a)
+    with pytest.raises(DataError, match="belongs to another run"):
+        read_log(a, seeds=[0, 1])
+
+
+def test_a_part_with_the_run_id_but_other_seeds_is_caught_by_its_seeds(tmp_path):
+    import shutil
+
+    from esn_fmu.errors import DataError
+
+    a = _small_run(tmp_path, "rA", range(4))
+    shutil.copy2(a / "log" / "part-00001.parquet", a / "log" / "part-00000.parquet")  # seeds 2, 3 as chunk 0
+    with pytest.raises(DataError, match="holds seeds 2..3, its chunk has seeds 0..1"):
+        read_log(a)
+
+
+def _rewrite_model_description(tmp_path, source, name, edit):
+    import zipfile
+
+    with zipfile.ZipFile(source) as z:
+        items = {n: z.read(n) for n in z.namelist()}
+    items["modelDescription.xml"] = edit(items["modelDescription.xml"].decode())
+    out = tmp_path / name
+    with zipfile.ZipFile(out, "w") as z:
+        for n, data in items.items():
+            z.writestr(n, data)
+    return out
+
+
+def test_a_variable_name_declared_twice_is_refused(run_cli, tmp_path):
+    """Case 5: two variables named y (the output and a parameter): exit 2, not a run of the other one."""
+    fmu = _rewrite_model_description(tmp_path, build_fmu("tank", 2), "dup.fmu",
+                                     lambda md: md.replace('name="k_in"', 'name="y"', 1).encode())
+    result = run_cli("run", "--fmu", str(fmu), "--steps", "10", "--seeds", "1", "--out", "r")
+    assert result.returncode == 2, result.stderr
+    assert "declares the variable name(s) 'y' more than once" in result.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_recorded_variable_named_like_a_log_column_is_refused(run_cli, tmp_path):
+    """Case 6: --record y u would write duplicate columns."""
+    result = run_cli("run", "--fmu", str(build_fmu("tank", 2)), "--record", "y", "--steps", "10", "--seeds", "1",
+                     "--out", "r")
+    assert result.returncode == 2 and "recorded variable 'y': the log has a column of that name" in result.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_publish_into_its_own_source_is_refused_and_deletes_nothing(run_cli, tmp_path):
+    """Case 7."""
+    results = tmp_path / "X"
+    (results / "figures").mkdir(parents=True)
+    (results / "claims.json").write_text("{}")
+    (results / "figures" / "fig_step.png").write_bytes(b"\x89PNG")
+    result = run_cli("publish", "--from", "X", "--to", "X")
+    assert result.returncode == 2 and "the same directory" in result.stderr and "Traceback" not in result.stderr
+    assert (results / "figures" / "fig_step.png").is_file()
+
+
+def test_the_lock_is_taken_on_the_resolved_path(tmp_path):
+    """Case 8: a writer of lk/y and a resume through a link to it are one writer."""
+    from esn_fmu.errors import OutputError
+    from esn_fmu.logs import RunLock, resolve_output
+
+    (tmp_path / "lk").mkdir()
+    (tmp_path / "alias").symlink_to(tmp_path / "lk" / "y")
+    with RunLock(resolve_output(tmp_path / "lk" / "y")):
+        with pytest.raises(OutputError, match="being written by another esn-fmu process"):
+            RunLock(resolve_output(tmp_path / "alias")).acquire()
+
+
+def test_uint64_seeds_beyond_int64_are_refused_before_anything_is_written(tmp_path):
+    """Case 9."""
+    import numpy as np
+
+    from esn_fmu import ConfigError, RunConfig, run, simulate
+
+    with pytest.raises(ConfigError, match="out of range"):
+        run(RunConfig(method="fb", steps=20), np.array([2**64 - 1], np.uint64), tmp_path / "r")
+    assert not (tmp_path / "r").exists()
+    with pytest.raises(ConfigError, match="out of range"):
+        simulate(RunConfig(method="fb", steps=20), np.array([2**63], np.uint64))
+
+
+def test_a_utf16_model_description_with_an_entity_is_refused(run_cli, tmp_path):
+    """Case 10: the DOCTYPE check decides on the parsed document, in any encoding."""
+    def evil(md: str) -> bytes:
+        body = md.split("?>", 1)[1].replace('description="', 'description="&e; ', 1)
+        return ('<?xml version="1.0" encoding="UTF-16"?>\n<!DOCTYPE x [<!ENTITY e "EXPANDED">]>' + body).encode("utf-16")
+
+    fmu = _rewrite_model_description(tmp_path, build_fmu("tank", 2), "evil.fmu", evil)
+    result = run_cli("inspect", str(fmu))
+    assert result.returncode == 2 and "DOCTYPE or entities" in result.stderr and "EXPANDED" not in result.stdout
+
+
+@pytest.mark.parametrize("start", [2.5, float("nan"), float("inf"), "3", True])
+def test_a_step_start_that_is_not_a_step_index_is_refused(start):
+    """Case 12: Step(start=2.5) used to fail later with a TypeError."""
+    from esn_fmu import ConfigError, Step
+
+    with pytest.raises(ConfigError, match="step start"):
+        Step(start=start)
+
+
+def test_a_toml_step_start_of_2_5_is_exit_2(run_cli, tmp_path):
+    (tmp_path / "s.toml").write_text('[reference]\nkind = "step"\nstart = 2.5\n')
+    result = run_cli("run", "--config", "s.toml", "--out", "r")
+    assert result.returncode == 2 and "step start=2.5" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_overwrite_through_a_symlink_replaces_the_run_it_points_to(run_cli, tmp_path):
+    """Case 12: --overwrite on a linked --out used to be 'Cannot call rmtree on a symbolic link'."""
+    assert run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "real").returncode == 0
+    (tmp_path / "alias").symlink_to(tmp_path / "real")
+    result = run_cli("run", "--method", "fb", "--steps", "30", "--seeds", "2", "--out", "alias", "--overwrite")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "alias").is_symlink() and read_manifest(tmp_path / "real")["config"]["steps"] == 30
+
+
+@pytest.mark.parametrize("kind", ["loop", "through a loop", "too long"])
+def test_an_output_path_that_cannot_be_a_directory_is_exit_2(run_cli, tmp_path, kind):
+    if kind in ("loop", "through a loop"):
+        (tmp_path / "a").symlink_to(tmp_path / "b")
+        (tmp_path / "b").symlink_to(tmp_path / "a")
+        out = "a" if kind == "loop" else "a/run"
+    else:
+        out = "/".join(["d" * 200] * 25)
+    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", out)
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr and "output directory" in result.stderr
+
+
+def test_a_dangling_link_as_out_runs_into_the_directory_it_names(run_cli, tmp_path):
+    (tmp_path / "link").symlink_to(tmp_path / "target")
+    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "link")
+    assert result.returncode == 0, result.stderr
+    assert read_manifest(tmp_path / "target")["status"] == "complete"
+
+
+def test_a_relative_out_is_the_directory_it_named_when_the_run_started(tmp_path, monkeypatch):
+    """Case 12: run(out="rel") and a chdir while it runs (here: between the call and its progress)."""
+    from esn_fmu import RunConfig, run
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "elsewhere").mkdir()
+    moved = []
+
+    def progress(_n):
+        if not moved:
+            os.chdir(tmp_path / "elsewhere")
+            moved.append(True)
+
+    summary = run(RunConfig(method="fb", steps=2500), range(3), "rel", progress=progress)
+    assert summary.out == tmp_path / "rel" and read_manifest(tmp_path / "rel")["status"] == "complete"
+    assert not list((tmp_path / "elsewhere").iterdir()) and not list(tmp_path.glob(".*.lock"))
+
+
+def test_a_bare_name_of_an_fmi3_array_input_is_refused_naming_its_elements(run_cli, tmp_path):
+    """Case 13: --input u on an array meant u[0] silently."""
+    result = run_cli("run", "--fmu", str(build_fmu("faulty", 3)), "--input", "u", "--step-size", "1", "--steps",
+                     "10", "--seeds", "1", "--out", "r")
+    assert result.returncode == 2 and "is an array of 2; name its element, u[0] ... u[1]" in result.stderr
+
+
+def test_a_run_directory_name_of_255_bytes_can_be_locked(tmp_path):
+    """Case 13: the lock file's name would have been longer than the directory's."""
+    from esn_fmu import RunConfig, run
+
+    out = tmp_path / ("r" * 255)
+    run(RunConfig(method="fb", steps=20), range(2), out)
+    assert read_manifest(out)["status"] == "complete"
+
+
+def test_a_manifest_from_a_newer_version_is_read_with_a_warning(tmp_path, esn_logs):
+    """Case 13."""
+    import json
+
+    out = _small_run(tmp_path, "r", range(2))
+    manifest = json.loads((out / "run.json").read_text())
+    manifest["version"] = "99.0.0"
+    (out / "run.json").write_text(json.dumps(manifest))
+    read_manifest(out)
+    assert "written by esn-fmu 99.0.0, newer than this esn-fmu" in esn_logs.text
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals and /proc")
+@pytest.mark.parametrize("how", [["--executor", "inprocess"], ["--executor", "processes", "--workers", "2"]])
+def test_sigterm_ends_a_run_cleanly_and_leaves_no_temporary_file(tmp_path, how):
+    """Case 11: SIGTERM used to leave the chunks' scratch directories and log/.part-*.parquet.tmp."""
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
+    (tmp_path / "tmp").mkdir()
+    coordinator = subprocess.Popen([sys.executable, "-m", "esn_fmu", "run", "--seeds", "400", "--chunk-size", "100",
+                                    "--steps", "20000", "--out", "r", "--quiet", *how], cwd=tmp_path, env=env,
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert wait_for(lambda: any((tmp_path / "r" / "log").glob(".*.tmp")) if (tmp_path / "r" / "log").is_dir()
+                         else False, timeout=120)
+        coordinator.send_signal(signal.SIGTERM)
+        coordinator.wait(timeout=30)
+        assert coordinator.returncode == 143, coordinator.stderr.read()
+        assert "terminated (SIGTERM)" in coordinator.stderr.read()
+        assert not list((tmp_path / "r").rglob("*.tmp"))
+        assert list((tmp_path / "tmp").iterdir()) == []
+        assert read_manifest(tmp_path / "r")["status"] == "incomplete"
+    finally:
+        if coordinator.poll() is None:
+            coordinator.kill()
+
+
+def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while_one_runs(tmp_path, run_cli):
+    """Case 3: a second 'reproduce --overwrite' started while the first built its report killed it (IndexError)."""
+    first = subprocess.Popen([sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "300", "--only", "step",
+                              "--out", "res", "--quiet"], cwd=tmp_path, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        assert wait_for(lambda: (tmp_path / "res" / "runs").is_dir(), timeout=120)
+        for command in (["reproduce", "--seeds", "2", "--only", "step", "--overwrite"], ["report"]):
+            result = run_cli(*command, "--out", "res")
+            assert result.returncode == 2, result.stderr
+            assert f"being written by another esn-fmu process (pid {first.pid})" in result.stderr
+        assert first.wait(timeout=600) == 0, first.stderr.read()
+    finally:
+        if first.poll() is None:
+            first.kill()

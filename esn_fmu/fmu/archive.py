@@ -68,12 +68,46 @@ def _check_archive(path: Path) -> list[zipfile.ZipInfo]:
     return infos
 
 
+class _Refused(Exception):
+    pass
+
+
 def _check_xml(path: Path) -> None:
+    """Refuse a model description with a DOCTYPE, an entity or an external reference, decided on the parsed
+    document (expat reads any encoding, UTF-16 included), before fmpy parses it."""
+    import xml.parsers.expat
+
     with zipfile.ZipFile(path) as zf:
-        head = zf.read("modelDescription.xml")
-    if re.search(rb"<!DOCTYPE|<!ENTITY", head, re.IGNORECASE):
+        text = zf.read("modelDescription.xml")
+    parser = xml.parsers.expat.ParserCreate()
+
+    def refuse(*_args: object) -> None:
+        raise _Refused()
+
+    parser.StartDoctypeDeclHandler = refuse
+    parser.EntityDeclHandler = refuse
+    parser.UnparsedEntityDeclHandler = refuse
+    parser.ExternalEntityRefHandler = refuse
+    parser.SetParamEntityParsing(xml.parsers.expat.XML_PARAM_ENTITY_PARSING_NEVER)
+    try:
+        parser.Parse(text, True)
+    except _Refused:
         raise FmuConfigError(f"FMU {path.name}: modelDescription.xml declares a DOCTYPE or entities, "
-                             "which FMI does not use (refusing entity expansion)")
+                             "which FMI does not use (refusing entity expansion)") from None
+    except xml.parsers.expat.ExpatError as exc:
+        raise FmuConfigError(f"FMU {path.name}: modelDescription.xml is not well-formed XML: {exc}") from None
+
+
+def _check_unique_names(path: Path, md: Any) -> None:
+    """Refuse a model description that declares a variable name twice (which of them would be mapped?)."""
+    seen: dict[str, int] = {}
+    for v in md.modelVariables:
+        seen[v.name] = seen.get(v.name, 0) + 1
+    twice = sorted(name for name, n in seen.items() if n > 1)
+    if twice:
+        raise FmuConfigError(f"FMU {path.name}: modelDescription.xml declares the variable name(s) "
+                             f"{', '.join(repr(n) for n in twice[:5])} more than once; variable names must be "
+                             "unique (FMI), so esn-fmu cannot tell which one is meant")
 
 
 @dataclass
@@ -143,6 +177,7 @@ def open_fmu(path: str | os.PathLike[str]) -> FmuArchive:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises plain exceptions for malformed XML
         raise FmuConfigError(f"FMU {path.name}: modelDescription.xml cannot be read: {exc}") from exc
+    _check_unique_names(path, md)
     version = VERSIONS.get(str(md.fmiVersion))
     if version is None:
         raise FmuConfigError(f"FMU {path.name}: FMI version {md.fmiVersion} is not supported "

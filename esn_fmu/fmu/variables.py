@@ -89,6 +89,9 @@ def require_signal(archive: Any, mapped: Mapped, role: str, causalities: Sequenc
         options = [n for n, x in archive.variables.items() if x.causality in causalities and x.type in FLOAT_KINDS]
         raise FmuConfigError(f"FMU {archive.name}: the {role} {mapped.name!r} has causality {v.causality!r}; "
                              f"it must be {' or '.join(causalities)} (candidates: {', '.join(options) or 'none'})")
+    if mapped.size > 1 and mapped.element is None:  # a bare array name: which element is meant?
+        raise FmuConfigError(f"FMU {archive.name}: the {role} {mapped.name!r} is an array of {mapped.size}; name "
+                             f"its element, {mapped.name}[0] ... {mapped.name}[{mapped.size - 1}]")
 
 
 def require_settable(archive: Any, mapped: Mapped) -> None:
