@@ -80,6 +80,14 @@ def test_a_random_model_description_opens_or_is_refused_with_an_fmu_config_error
 SEGMENTS = st.sampled_from(["plain", "link-to-dir", "dangling", "loop", "file", "long-255", "long-256", "dotdot"])
 
 
+def _usable(folder: Path, name: str) -> bool:
+    """Whether ``folder`` is a directory where ``name`` can still be made (a too-long name is neither)."""
+    try:
+        return folder.is_dir() and not os.path.lexists(folder / name)
+    except OSError:
+        return False
+
+
 def _make_out(root: Path, kinds: list[str]) -> Path:
     """An output path built segment by segment from ``kinds`` under ``root`` (links, loops, files, long names)."""
     path = root
@@ -90,20 +98,20 @@ def _make_out(root: Path, kinds: list[str]) -> Path:
         elif kind == "link-to-dir":
             target = root / f"target{i}"
             target.mkdir(exist_ok=True)
-            if path.is_dir() and not (path / name).exists():
+            if _usable(path, name):
                 (path / name).symlink_to(target)
             path = path / name
         elif kind == "dangling":
-            if path.is_dir() and not (path / name).exists():
+            if _usable(path, name):
                 (path / name).symlink_to(root / f"nowhere{i}")
             path = path / name
         elif kind == "loop":
-            if path.is_dir() and not (path / name).exists():
+            if _usable(path, name):
                 (path / name).symlink_to(path / f"{name}b")
                 (path / f"{name}b").symlink_to(path / name)
             path = path / name
         elif kind == "file":
-            if path.is_dir() and not (path / name).exists():
+            if _usable(path, name):
                 (path / name).write_text("not a directory")
             path = path / name
         elif kind == "long-255":
