@@ -20,7 +20,7 @@ Models:
 * ``typed_plant``: a variable of every type (``Float32``, ``Int32`` with ``min``/``max``,
   ``Boolean``, ``Enumeration``, ``String``; integer and Boolean locals to record).
 * ``faulty``: a test plant that fails at ``fail_step`` (error, discard, NaN or a
-  segfault, by ``fail_mode``).
+  segfault, or a doStep that never returns, by ``fail_mode``).
 
 The event tanks co-simulate with RK4 substeps, bisecting to each event, and offer model
 exchange; the list is :data:`MODELS`.
@@ -260,7 +260,7 @@ MODELS: dict[str, FmuModel] = {m.name: m for m in (
             FmuVariable("fail_step", "parameter", -1.0, variability="fixed",
                         description="step at which to fail (never if negative)"),
             FmuVariable("fail_mode", "parameter", 1.0, variability="fixed",
-                        description="1 error, 2 discard, 3 NaN output, 4 segfault"),
+                        description="1 error, 2 discard, 3 NaN output, 4 segfault, 5 hang in doStep"),
             FmuVariable("fail_seed", "parameter", -1.0, variability="fixed",
                         description="only the instance named ..._seed<fail_seed> fails (all if negative)"),
         ),

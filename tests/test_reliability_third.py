@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -293,3 +294,33 @@ def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while
     finally:
         if first.poll() is None:
             first.kill()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals and /proc")
+@pytest.mark.parametrize("to_group", [False, True], ids=["to the coordinator", "to the process group"])
+def test_ctrl_c_ends_a_processes_run_whose_fmu_hangs_in_do_step(tmp_path, to_group):
+    """Case 2: an FMU stuck in doStep kept '--executor processes --no-isolate' running after SIGINT."""
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
+    (tmp_path / "tmp").mkdir()
+    fmu = build_fmu("faulty", 2)
+    coordinator = subprocess.Popen(
+        [sys.executable, "-m", "esn_fmu", "run", "--fmu", str(fmu), "--input", "u[0]", "--step-size", "1",
+         "--param", "fail_step=3", "--param", "fail_mode=5", "--executor", "processes", "--no-isolate",
+         "--workers", "2", "--seeds", "4", "--chunk-size", "2", "--steps", "50", "--out", "r", "--quiet"],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        assert wait_for(lambda: len(children(coordinator.pid)) >= 2, timeout=120)
+        workers = children(coordinator.pid)
+        time.sleep(3.0)  # the workers are spinning in doStep by now
+        if to_group:
+            os.killpg(coordinator.pid, signal.SIGINT)
+        else:
+            coordinator.send_signal(signal.SIGINT)
+        coordinator.wait(timeout=20)
+        assert coordinator.returncode == 1 and "interrupted" in coordinator.stderr.read()
+        assert wait_for(lambda: not any(alive(pid) for pid in workers), timeout=10)
+        assert list((tmp_path / "tmp").iterdir()) == []
+        assert not list((tmp_path / "r").rglob("*.tmp"))
+    finally:
+        if coordinator.poll() is None:
+            os.killpg(coordinator.pid, signal.SIGKILL)
