@@ -333,7 +333,10 @@ def _executor(args: argparse.Namespace):
         try:
             client = Client(args.scheduler, timeout=30)
         except (OSError, TimeoutError, ValueError) as exc:
-            raise ConfigError(f"--scheduler {args.scheduler!r}: cannot connect ({exc})") from exc
+            raise ConfigError(f"--scheduler {args.scheduler!r}: cannot connect ({exc})") from None
+        except Exception as exc:  # noqa: BLE001 - whatever answered there is no Dask scheduler (garbage frames, ...)
+            raise ConfigError(f"--scheduler {args.scheduler!r}: what answers there is not a Dask scheduler "
+                              f"({type(exc).__name__}: {str(exc)[:160]})") from None
     try:
         yield client.get_executor()
     finally:

@@ -324,3 +324,62 @@ def test_ctrl_c_ends_a_processes_run_whose_fmu_hangs_in_do_step(tmp_path, to_gro
     finally:
         if coordinator.poll() is None:
             os.killpg(coordinator.pid, signal.SIGKILL)
+
+
+def test_a_scheduler_address_answered_by_something_else_is_exit_2(run_cli, tmp_path):
+    """Case 12: a non-Dask TCP service at --scheduler made distributed try to allocate 3.07 EiB (a traceback)."""
+    pytest.importorskip("distributed")
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    stop = threading.Event()
+
+    def answer():
+        server.settimeout(0.5)
+        while not stop.is_set():
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                continue
+            with conn:
+                conn.sendall(b"HTTP/1.1 200 OK\r\nServer: not-dask\r\n\r\n" + b"\xff" * 64)
+
+    thread = threading.Thread(target=answer, daemon=True)
+    thread.start()
+    try:
+        port = server.getsockname()[1]
+        result = run_cli("run", "--seeds", "2", "--steps", "20", "--scheduler", f"tcp://127.0.0.1:{port}", "--out", "r",
+                         timeout=120)
+    finally:
+        stop.set()
+        thread.join()
+        server.close()
+    assert result.returncode == 2, result.stderr
+    assert "not a Dask scheduler" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals")
+@pytest.mark.parametrize("isolation", ["--isolate", "--no-isolate"])
+def test_sigterm_during_an_fmu_run_leaves_no_extracted_fmu(tmp_path, isolation):
+    """Case 11: SIGTERM left /tmp/esn-fmu-<fmu>-* (the extracted FMU) and the chunks' scratch directories."""
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
+    (tmp_path / "tmp").mkdir()
+    coordinator = subprocess.Popen(
+        [sys.executable, "-m", "esn_fmu", "run", "--fmu", str(build_fmu("tank", 2)), "--seeds", "40", "--chunk-size",
+         "10", "--steps", "20000", "--out", "r", "--quiet", isolation],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert wait_for(lambda: (tmp_path / "r" / "log").is_dir() and any((tmp_path / "r" / "log").glob(".*.tmp")),
+                        timeout=120)
+        coordinator.send_signal(signal.SIGTERM)
+        coordinator.wait(timeout=30)
+        assert coordinator.returncode == 143, coordinator.stderr.read()
+        assert list((tmp_path / "tmp").iterdir()) == []
+        assert not list((tmp_path / "r").rglob("*.tmp"))
+    finally:
+        if coordinator.poll() is None:
+            coordinator.kill()
