@@ -60,6 +60,7 @@ class Progress:
                         desc=desc, file=sys.stderr)
 
     def update(self, n: int) -> None:
+        raise_pending_signal()
         self.bar.update(n)
         self.done += n
         while self._next < len(self.marks) and self.done >= self.marks[self._next]:
@@ -560,8 +561,31 @@ class Terminated(BaseException):
     temporary files removed, the manifest marked incomplete, the lock released."""
 
 
-def _on_sigterm(signum: int, frame: Any) -> None:
-    raise Terminated()
+_pending_signal: list[type[BaseException]] = []
+"""The interruption a signal asked for. Raised at once; if native code swallowed it (a KeyboardInterrupt raised
+inside a ctypes callback, as in numba's compiler, is only printed as unraisable), raised again at the next
+progress report, so a signal is never lost."""
+
+
+def _on_signal(signum: int, frame: Any) -> None:
+    import signal
+
+    interruption = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+    _pending_signal.append(interruption)
+    raise interruption()
+
+
+def raise_pending_signal() -> None:
+    """Raise the interruption a signal asked for that native code swallowed (called at every progress report)."""
+    if _pending_signal:
+        raise _pending_signal[-1]()
+
+
+def _quiet_unraisable(unraisable: Any) -> None:
+    """An interruption raised inside a callback of native code is not a traceback for the user; it stays pending."""
+    if unraisable.exc_type is not None and issubclass(unraisable.exc_type, (KeyboardInterrupt, Terminated)):
+        return
+    sys.__unraisablehook__(unraisable)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -571,11 +595,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if threading.current_thread() is not threading.main_thread():
         return _main(argv)
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous_hook, sys.unraisablehook = sys.unraisablehook, _quiet_unraisable
+    _pending_signal.clear()
     try:
         return _main(argv)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        sys.unraisablehook = previous_hook
 
 
 def _main(argv: Sequence[str] | None) -> int:

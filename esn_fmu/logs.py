@@ -495,10 +495,15 @@ def run_status(path: str | os.PathLike[str]) -> str | None:
     return str(read_manifest(path).get("status"))
 
 
-def remove_temporaries(path: str | os.PathLike[str], chunk: int) -> None:
-    """Delete the half-written parts a crashed chunk left behind (their temporary names are this module's)."""
-    for stale in Path(path).glob(f"*/.part-{chunk:05d}.parquet.tmp"):
-        stale.unlink(missing_ok=True)
+def remove_temporaries(path: str | os.PathLike[str], chunk: int | None = None) -> None:
+    """Delete the half-written parts a crashed chunk (every chunk, for ``None``) left behind, and with ``None``
+    also a half-written manifest (their temporary names are this module's)."""
+    pattern = "*" if chunk is None else f"{chunk:05d}"
+    stale = list(Path(path).glob(f"*/.part-{pattern}.parquet.tmp"))
+    if chunk is None:
+        stale += Path(path).glob(f".{MANIFEST}.*.tmp")
+    for file in stale:
+        file.unlink(missing_ok=True)
 
 
 def part_files(path: str | os.PathLike[str], table: str) -> list[str]:

@@ -22,7 +22,7 @@ from ._version import __version__
 from .chunk import Progress, summary_window
 from .config import RunConfig
 from .errors import ConfigError, RunError
-from .logs import RunDirectory, RunLock, arrow_type, log_schema, prepare_output, resolve_output
+from .logs import RunDirectory, RunLock, arrow_type, log_schema, prepare_output, remove_temporaries, resolve_output
 from .plants import Plant, open_plant, require_plant
 from .preflight import check_resources
 from .randomness import validate_seeds
@@ -284,7 +284,10 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
                                progress=progress, plant_factory=plant_factory, archive=archive)
         except BaseException as exc:
             if "run_dir" in locals():
-                run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
+                try:
+                    run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
+                finally:  # however the run ended (an error, Ctrl-C, SIGTERM), no half-written file stays
+                    remove_temporaries(path)
             raise
         finally:
             if archive is not None:
