@@ -211,6 +211,21 @@ def open_fmu(path: str | os.PathLike[str]) -> FmuArchive:
                       sha256=file_sha256(path))
 
 
+RANGE_ATTRIBUTES = ("unit", "min", "max", "nominal")
+
+
+def declared_range(variable: Any) -> dict[str, str]:
+    """A variable's declared unit, min, max and nominal (its own, else its declared type's), those given."""
+    out = {}
+    for key in RANGE_ATTRIBUTES:
+        value = getattr(variable, key, None)
+        if value is None and getattr(variable, "declaredType", None) is not None:
+            value = getattr(variable.declaredType, key, None)
+        if value is not None and str(value) != "":
+            out[key] = str(value)
+    return out
+
+
 def describe_fmu(path: str | os.PathLike[str]) -> str:
     """What ``esn-fmu inspect`` prints: FMI version, interfaces and every variable."""
     with open_fmu(path) as archive:
@@ -239,8 +254,9 @@ def describe_fmu(path: str | os.PathLike[str]) -> str:
             lines.append(f"  {title} ({len(rows)}):")
             for v in rows:
                 shape = f"[{','.join(map(str, v.shape))}]" if v.shape else ""
+                ranges = "".join(f" {key}={value}" for key, value in declared_range(v).items())
                 lines.append(f"    {v.name + shape:16s} {v.type:8s} causality={v.causality} "
-                             f"variability={v.variability} start={v.start}"
+                             f"variability={v.variability} start={v.start}{ranges}"
                              + (f"  ({v.description})" if v.description else ""))
         others = [v for v in md.modelVariables if v.causality not in groups]
         if others:
