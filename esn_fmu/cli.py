@@ -148,6 +148,11 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     f.add_argument("--output-offset", type=float, help="(default 0)")
     f.add_argument("--input-scale", type=float, help="u_fmu = scale * u_bar + offset (default 1)")
     f.add_argument("--input-offset", type=float, help="(default 0)")
+    f.add_argument("--input-min", type=float,
+                   help="the actuator's lower limit in the FMU's units (default: the input's declared min)")
+    f.add_argument("--input-max", type=float,
+                   help="the actuator's upper limit in the FMU's units (default: the input's declared max; an input "
+                        "that declares no range gets the paper's f_sat, u >= 0)")
     o = p.add_argument_group("output")
     o.add_argument("--out", type=Path, required=True, help="new run directory (Parquet dataset)")
     o.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
@@ -184,7 +189,7 @@ _FLAG_PATHS = {
     "fmu": "fmu.path", "input": "fmu.input", "output": "fmu.output", "step_size": "fmu.step_size",
     "interface": "fmu.interface", "output_scale": "fmu.output_scale", "output_offset": "fmu.output_offset",
     "input_scale": "fmu.input_scale", "input_offset": "fmu.input_offset", "tolerance": "fmu.tolerance",
-    "max_step": "fmu.max_step",
+    "max_step": "fmu.max_step", "input_min": "fmu.input_min", "input_max": "fmu.input_max",
 }
 """The named flags; any other field is ``--set PATH=VALUE``."""
 

@@ -239,6 +239,10 @@ class FmuPlantConfig(_Config):
     input_scale, input_offset, output_scale, output_offset
         ``u_fmu = input_scale * ū + input_offset`` and ``y = output_scale * y_fmu + output_offset``,
         for FMUs whose units differ from the controller's range.
+    input_min, input_max
+        The actuator's range in the FMU's units: ``ū`` is clipped so that ``u_fmu`` stays inside it.
+        ``None`` takes the input's declared ``min`` / ``max``; an input that declares neither gets the
+        paper's ``f_sat`` (``ū >= 0``, no upper limit).
     start_time
         ``t_0``; the communication times are ``t_0 + k h``.  ``None`` takes the
         FMU's ``DefaultExperiment`` start time (or 0).
@@ -262,6 +266,8 @@ class FmuPlantConfig(_Config):
     input_offset: float = 0.0
     output_scale: float = 1.0
     output_offset: float = 0.0
+    input_min: float | None = None
+    input_max: float | None = None
     start_time: float | None = None
     tolerance: float = 1e-8
     max_step: float | None = None
@@ -297,6 +303,15 @@ class FmuPlantConfig(_Config):
         for name in ("input_scale", "input_offset", "output_scale", "output_offset", "tolerance"):
             if not math.isfinite(getattr(self, name)):
                 raise ConfigError(f"FMU {name}={getattr(self, name)!r}: must be finite")
+        for name in ("input_min", "input_max"):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                      or math.isnan(value)):
+                raise ConfigError(f"FMU {name}={value!r} for the input {self.input!r}: must be a number (or none: "
+                                  "the input's declared range)")
+        if self.input_min is not None and self.input_max is not None and not self.input_min < self.input_max:
+            raise ConfigError(f"FMU input {self.input!r}: input_min={self.input_min!r} must be below "
+                              f"input_max={self.input_max!r}")
         if self.start_time is not None and not math.isfinite(self.start_time):
             raise ConfigError(f"FMU start_time={self.start_time!r}: must be finite")
         if self.max_step is not None and not (math.isfinite(self.max_step) and self.max_step > 0):
@@ -339,6 +354,19 @@ class FmuPlantConfig(_Config):
     def name(self) -> str:
         """The FMU's file name (what summaries call the plant)."""
         return self.path.name
+
+    def actuator_range(self) -> tuple[float, float]:
+        """The range of ``ū`` that keeps ``u_fmu`` in ``[input_min, input_max]`` (an open side is unbounded);
+        the paper's ``f_sat`` range ``(0, inf)`` when neither is given."""
+        if self.input_min is None and self.input_max is None:
+            return (0.0, math.inf)
+        low = -math.inf if self.input_min is None else (self.input_min - self.input_offset) / self.input_scale
+        high = math.inf if self.input_max is None else (self.input_max - self.input_offset) / self.input_scale
+        if self.input_scale < 0:  # a negative scale turns the range around
+            low = math.inf if self.input_min is None else low
+            high = -math.inf if self.input_max is None else high
+            low, high = high, low
+        return (float(low), float(high))
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "") -> "FmuPlantConfig":

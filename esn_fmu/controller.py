@@ -24,6 +24,7 @@ from .config import ControllerConfig
 from .hyper import HYPER_NAMES, draw_hyper
 from .kernel import washout
 from .randomness import stream
+from .protocol import F_SAT
 from .state import ControllerState, Fixed, Histories, Learned, Scratch
 
 __all__ = ["ControllerState", "HyperDraws", "init_controller"]
@@ -69,8 +70,12 @@ def draw_reservoir(config: ControllerConfig, seed: int) -> tuple[np.ndarray, np.
     return W_r, W_in, x0
 
 
-def init_controller(config: ControllerConfig, seeds: np.ndarray) -> tuple[ControllerState, HyperDraws]:
-    """Draw every seed's ESN, readout and hyperparameters; run the washout; ``P_0 = I / alpha``."""
+def init_controller(config: ControllerConfig, seeds: np.ndarray, *,
+                    actuator: tuple[float, float] = F_SAT) -> tuple[ControllerState, HyperDraws]:
+    """Draw every seed's ESN, readout and hyperparameters; run the washout; ``P_0 = I / alpha``.
+
+    ``actuator`` is the range ``ū`` is clipped to (the plant's, :meth:`esn_fmu.protocol.Plant.actuator_range`).
+    """
     n, r, delta = len(seeds), config.reservoir_size, config.tap_size
     W_rT = np.empty((n, r, r))
     W_inT = np.empty((n, delta, r))
@@ -82,7 +87,8 @@ def init_controller(config: ControllerConfig, seeds: np.ndarray) -> tuple[Contro
         W_inT[idx] = W_in.T
         w_out[idx] = stream(int(seed), "readout").standard_normal(r) * config.readout_init_scale
     hyper = draw_hyperparameters(config, seeds)
-    fixed = Fixed(W_rT, W_inT, hyper.forgetting_factor.copy(), hyper.k_p.copy(), hyper.k_d.copy())
+    fixed = Fixed(W_rT, W_inT, hyper.forgetting_factor.copy(), hyper.k_p.copy(), hyper.k_d.copy(),
+                  np.full(n, float(actuator[0])), np.full(n, float(actuator[1])))
     scratch = Scratch.zeros(n, r)
     washout(x0, fixed, config.leak_rate, config.washout_steps, scratch)
     P = np.zeros((n, r, r))

@@ -357,12 +357,19 @@ def control_law(law, u_bar_prev, u_f, u_f_prev, u_b, u_given):
 
 
 @njit(cache=True)
-def saturation(u):
-    """Saturation (section 3.1): ``ū_k = f_sat(u_k) = max(u_k, 0)``; NaN stays NaN."""
-    if u > 0.0:
+def saturation(u, u_min, u_max):
+    """Saturation: ``ū_k`` is ``u_k`` clipped to the actuator's range ``[u_min, u_max]``; NaN stays NaN.
+
+    The paper's ``f_sat(u_k) = max(u_k, 0)`` (section 3.1) is ``u_min = 0, u_max = inf``, what the built-in
+    plants and an FMU input without a declared range use (the same bits: ``u >= inf`` never holds for a
+    finite ``u``, and ``inf`` stays ``inf``).
+    """
+    if u >= u_max:
+        return u_max
+    if u > u_min:
         return u
-    if u <= 0.0:
-        return 0.0
+    if u <= u_min:
+        return u_min
     return u
 
 

@@ -103,7 +103,7 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
         u_b = pd_law(fixed.k_p, fixed.k_d, y_ref[kk], y_meas, y_meas_prev)
     given = u_given[kk] if open_loop else 0.0
     u = control_law(law, u_window[delta - 1], u_f, u_f_prev[0], u_b, given)
-    u_bar = saturation(u)
+    u_bar = saturation(u, fixed.u_min, fixed.u_max)
 
     if not (np.isfinite(y_meas) and np.isfinite(u) and np.isfinite(s_rls)):
         diverged_at[0] = k
@@ -145,7 +145,8 @@ def _fixed_of(i, fixed):
     1.1-1.4 µs per seed-step on the 2-core machine).  The fused kernel builds the views once per
     seed and block, not once per step: each is a reference-counted array struct.
     """
-    return Fixed(fixed.W_rT[i], fixed.W_inT[i], fixed.forgetting_factor[i], fixed.k_p[i], fixed.k_d[i])
+    return Fixed(fixed.W_rT[i], fixed.W_inT[i], fixed.forgetting_factor[i], fixed.k_p[i], fixed.k_d[i],
+                 fixed.u_min[i], fixed.u_max[i])
 
 
 @njit(cache=True, inline="always")

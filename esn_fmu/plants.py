@@ -156,6 +156,9 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
         plant.check_batch_size(n_seeds)
     except EsnFmuError as exc:
         raise PlantCheckError(f"{plant!r} refuses a batch of {n_seeds} seeds: {exc}") from None
+    low, high = plant.actuator_range()
+    if not (isinstance(low, float) and isinstance(high, float) and low < high):
+        raise PlantCheckError(f"{plant!r}.actuator_range() = {(low, high)!r}: expected two floats, low < high")
     schema = dict(plant.record_schema)
     for name, dtype in schema.items():
         try:

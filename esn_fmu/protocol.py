@@ -10,6 +10,8 @@ A plant is a SISO system stepped in lockstep for a batch of seeds (batch axis fi
   and ``recorded()``: their values at the last communication point, each ``(n_seeds,)``;
 * ``seed_columns()``: columns the plant adds to the seed table (``events`` for model exchange);
 * ``check_batch_size(n)``: refuse a batch this plant cannot hold (an FMU instantiable once);
+* ``actuator_range()``: the range ``(u_min, u_max)`` the controller clips ``ū`` to (the paper's
+  ``f_sat``, :data:`F_SAT`, unless the plant's actuator says otherwise);
 * ``step_counter``: ``None``, or a one-element int64 array the plant writes the step it is about
   to take into, so a coordinating process can name the step a crash happened at.
 
@@ -24,7 +26,10 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Plant", "PlantBase", "PLANT_MEMBERS", "missing_members"]
+__all__ = ["Plant", "PlantBase", "PLANT_MEMBERS", "F_SAT", "missing_members"]
+
+F_SAT = (0.0, float("inf"))
+"""The paper's saturation ``f_sat(u) = max(u, 0)`` (section 3.1) as an actuator range of ``ū``."""
 
 
 @runtime_checkable
@@ -50,9 +55,11 @@ class Plant(Protocol):
 
     def check_batch_size(self, n: int) -> None: ...
 
+    def actuator_range(self) -> tuple[float, float]: ...
+
 
 PLANT_MEMBERS = ("reset", "step", "close", "describe", "record_schema", "recorded", "seed_columns",
-                 "check_batch_size", "step_counter")
+                 "check_batch_size", "actuator_range", "step_counter")
 """Every member of :class:`Plant` (a test checks this list against the protocol)."""
 
 
@@ -87,6 +94,10 @@ class PlantBase:
 
     def check_batch_size(self, n: int) -> None:
         return None
+
+    def actuator_range(self) -> tuple[float, float]:
+        """The paper's ``f_sat``: ``ū >= 0``, no upper limit."""
+        return F_SAT
 
     def note_step(self, k: int) -> None:
         """Write ``k`` into :attr:`step_counter`, if a coordinator gave one."""

@@ -34,6 +34,7 @@ from .hyper import HYPER_NAMES
 from .kernel import N_SIGNALS, SIGNALS, controller_step_batch, fused_block
 from .methods import LAW_OPEN_LOOP
 from .plants import Plant, open_plant, require_plant
+from .protocol import F_SAT
 from .randomness import stream, validate_seeds
 from .references import checked_values
 
@@ -217,7 +218,9 @@ class Simulation:
         ctrl = config.controller
         self.y_ref = checked_values(config.reference, config.steps + ctrl.tap_size)
         t0 = time.perf_counter()
-        self.state, self.hyper = init_controller(ctrl, self.seeds)
+        self.actuator = plant.actuator_range() if plant is not None else F_SAT
+        """The range ``(u_min, u_max)`` of ``ū`` (the plant's actuator; the paper's f_sat for built-in plants)."""
+        self.state, self.hyper = init_controller(ctrl, self.seeds, actuator=self.actuator)
         logger.debug("initialised %d seeds in %.2f s", len(self.seeds), time.perf_counter() - t0)
         n = len(self.seeds)
         if plant is None and engine != "stepper":

@@ -32,13 +32,15 @@ __all__ = ["Fixed", "Learned", "Histories", "Scratch", "ControllerState"]
 
 class Fixed(NamedTuple):
     """Per seed, never trained: ``W_rT`` (n, r, r), ``W_inT`` (n, delta, r), ``forgetting_factor``,
-    ``k_p``, ``k_d`` (n,)."""
+    ``k_p``, ``k_d`` (n,), and the actuator's range of ``ū``, ``u_min``, ``u_max`` (n,)."""
 
     W_rT: np.ndarray
     W_inT: np.ndarray
     forgetting_factor: np.ndarray
     k_p: np.ndarray
     k_d: np.ndarray
+    u_min: np.ndarray
+    u_max: np.ndarray
 
 
 class Learned(NamedTuple):

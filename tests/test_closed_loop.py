@@ -26,7 +26,7 @@ def tiny_state() -> ControllerState:
     one = lambda v: np.array([v], dtype=float)  # noqa: E731
     return ControllerState(
         fixed=Fixed(W_rT=W_R.T.copy()[None], W_inT=W_IN.T.copy()[None], forgetting_factor=one(LAM), k_p=one(KP),
-                    k_d=one(KD)),
+                    k_d=one(KD), u_min=one(0.0), u_max=one(np.inf)),
         learned=Learned.start(w_out=W_OUT.copy()[None], P=(np.eye(2) / 2.0)[None]),
         histories=Histories(x_c=X_C.copy()[None], x_l=X_L.copy()[None], y_window=np.array([Y_WINDOW]),
                             u_window=np.array([U_WINDOW]), u_f_prev=one(U_F_PREV),

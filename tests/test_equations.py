@@ -173,13 +173,21 @@ def test_control_law_of_each_method(law, expected):
     assert control_law(law, 0.2, 0.5, 0.45, 0.01, 0.77) == pytest.approx(expected, abs=1e-15)
 
 
-@pytest.mark.parametrize(("u", "expected"), [(0.3, 0.3), (-0.3, 0.0), (0.0, 0.0)])
-def test_saturation_is_0_5_u_1_plus_sign_u(u, expected):
-    assert saturation(u) == 0.5 * u * (1 + np.sign(u)) == expected
+@pytest.mark.parametrize(("u", "expected"), [(0.3, 0.3), (-0.3, 0.0), (0.0, 0.0), (1e300, 1e300)])
+def test_the_paper_s_saturation_is_0_5_u_1_plus_sign_u(u, expected):
+    """f_sat, section 3.1: the actuator range [0, inf)."""
+    assert saturation(u, 0.0, np.inf) == 0.5 * u * (1 + np.sign(u)) == expected
 
 
-def test_saturation_keeps_nan_so_divergence_is_seen():
-    assert math.isnan(saturation(float("nan")))
+@pytest.mark.parametrize(("u", "expected"), [(-30.0, -24.0), (-24.0, -24.0), (3.5, 3.5), (24.0, 24.0), (99.0, 24.0),
+                                             (np.inf, 24.0), (-np.inf, -24.0)])
+def test_saturation_clips_to_a_bipolar_actuator_range(u, expected):
+    assert saturation(u, -24.0, 24.0) == expected
+
+
+@pytest.mark.parametrize("limits", [(0.0, np.inf), (-24.0, 24.0)])
+def test_saturation_keeps_nan_so_divergence_is_seen(limits):
+    assert math.isnan(saturation(float("nan"), *limits))
 
 
 def test_sensor_adds_the_noise_draw():

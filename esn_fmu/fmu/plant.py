@@ -30,7 +30,7 @@ from __future__ import annotations
 import logging
 import math
 from ctypes import c_char, c_uint
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -39,7 +39,7 @@ from ..config import FmuPlantConfig
 from ..errors import FMUError, FmuConfigError
 from ..protocol import PlantBase
 from ._binding import Binding, library_path, status_name
-from .archive import FmuArchive, open_fmu, platform_folder
+from .archive import FmuArchive, declared_range, open_fmu, platform_folder
 from .variables import Mapped, coerce_values, numpy_dtype, require_settable, require_signal, resolve
 
 __all__ = ["FmuPlant", "FmuPlantConfig", "BINDINGS"]
@@ -154,6 +154,7 @@ class FmuPlant(PlantBase):
         self.interface_name = "model exchange" if self.model_exchange else "co-simulation"
         inp = resolve(a, cfg.input, "input")
         require_signal(a, inp, "input", ("input",))
+        self.config = cfg = self._with_declared_range(cfg, inp)
         out = resolve(a, cfg.output, "output")
         require_signal(a, out, "output", ("output",))
         self.parameters: list[tuple[Mapped, list[Any]]] = []
@@ -173,6 +174,33 @@ class FmuPlant(PlantBase):
         self._nz = md.numberOfEventIndicators if self.model_exchange else 0
         self._needs_completed_step = bool(getattr(self._interface, "needsCompletedIntegratorStep", True))
         self._callback_error: BaseException | None = None
+
+    def _with_declared_range(self, cfg: FmuPlantConfig, inp: Mapped) -> FmuPlantConfig:
+        """``cfg`` with the actuator's range taken from the input's declared ``min``/``max`` where not given."""
+        declared = declared_range(inp.variable)
+        limits = {}
+        for name, key in (("input_min", "min"), ("input_max", "max")):
+            if getattr(cfg, name) is None and key in declared:
+                try:
+                    value = float(declared[key])
+                except ValueError:
+                    raise FmuConfigError(f"FMU {self.archive.name}: the input {inp.name!r} declares {key}="
+                                         f"{declared[key]!r}, not a number") from None
+                if math.isnan(value):
+                    raise FmuConfigError(f"FMU {self.archive.name}: the input {inp.name!r} declares {key}=NaN; give "
+                                         f"--{name.replace('_', '-')}")
+                limits[name] = value if math.isfinite(value) else None
+        try:
+            return replace(cfg, **limits)
+        except FmuConfigError:
+            raise
+        except Exception as exc:  # the declared min is not below the declared (or given) max
+            raise FmuConfigError(f"FMU {self.archive.name}: {exc} (declared: {declared})") from None
+
+    def actuator_range(self) -> tuple[float, float]:
+        """The range of ``ū`` the controller clips to: the input's ``input_min``/``input_max`` (given, else
+        declared) in the controller's units; the paper's ``f_sat`` if the input has no range."""
+        return self.config.actuator_range()
 
     def _plan_records(self, mapped: list[Mapped]) -> list[_Recorded]:
         groups: dict[str, _Recorded] = {}
