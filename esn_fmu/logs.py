@@ -19,6 +19,7 @@ from __future__ import annotations
 import errno
 import hashlib
 import logging
+import re
 import json
 import uuid
 import os
@@ -162,8 +163,21 @@ def resolve_output(out: str | os.PathLike[str]) -> Path:
     """``out`` as the absolute path it names, symbolic links resolved: what is locked, written and deleted is
     that directory, whatever the link or the working directory becomes later.  A link loop, a path through
     one, or a path too long for the system is an :class:`OutputError`."""
+    text = os.fspath(out)
+    scheme = re.match(r"^([A-Za-z][A-Za-z0-9+.-]*)://", str(text))
+    if scheme is not None:  # a URI: file:// is a local path; any other scheme must never become a local folder
+        if scheme.group(1).lower() != "file":
+            raise OutputError(f"cannot write a run to {str(text)!r}: esn-fmu writes runs to local paths and "
+                              f"file:// URIs; {scheme.group(1)}:// (object storage) is not supported yet")
+        from urllib.parse import unquote, urlparse
+
+        parsed = urlparse(str(text))
+        if parsed.netloc not in ("", "localhost"):
+            raise OutputError(f"cannot write a run to {str(text)!r}: a file:// URI names a local path "
+                              "(file:///abs/path), not a host")
+        text = unquote(parsed.path)
     try:
-        resolved = Path(out).expanduser().resolve(strict=False)
+        resolved = Path(text).expanduser().resolve(strict=False)
     except (RuntimeError, OSError) as exc:  # RuntimeError: a symlink loop (Python < 3.13)
         raise OutputError(f"cannot use {str(out)!r} as the output directory: {exc}") from None
     try:

@@ -383,3 +383,17 @@ def test_sigterm_during_an_fmu_run_leaves_no_extracted_fmu(tmp_path, isolation):
     finally:
         if coordinator.poll() is None:
             coordinator.kill()
+
+
+@pytest.mark.parametrize("uri", ["s3://runs/r1", "gs://bucket/r", "hdfs://h/r", "file://otherhost/tmp/r"])
+def test_an_output_uri_esn_fmu_cannot_honour_is_exit_2_and_never_a_local_folder(run_cli, tmp_path, uri):
+    """The brief's lesson (and issue 24's first case): --out s3://... used to become a folder named 's3:'."""
+    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri)
+    assert result.returncode == 2 and "cannot write a run to" in result.stderr, result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_file_uri_is_the_local_path_it_names(run_cli, tmp_path):
+    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", f"file://{tmp_path}/r")
+    assert result.returncode == 0, result.stderr
+    assert read_manifest(tmp_path / "r")["status"] == "complete"
