@@ -154,7 +154,7 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
                    help="the actuator's upper limit in the FMU's units (default: the input's declared max; an input "
                         "that declares no range gets the paper's f_sat, u >= 0)")
     o = p.add_argument_group("output")
-    o.add_argument("--out", type=Path, required=True, help="new run directory (Parquet dataset)")
+    o.add_argument("--out", required=True, help="new run directory (Parquet dataset): a path or a file:// URI")
     o.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
     o.add_argument("--chunk-size", type=int, default=250, help="seeds per Parquet part (default 250)")
     o.add_argument("--engine", choices=("auto", "fused", "stepper"), default="auto",

@@ -18,13 +18,13 @@ from __future__ import annotations
 
 import errno
 import hashlib
-import logging
-import re
 import json
-import uuid
+import logging
 import os
+import re
 import shutil
 import tempfile
+import uuid
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
@@ -164,7 +164,8 @@ def resolve_output(out: str | os.PathLike[str]) -> Path:
     that directory, whatever the link or the working directory becomes later.  A link loop, a path through
     one, or a path too long for the system is an :class:`OutputError`."""
     text = os.fspath(out)
-    scheme = re.match(r"^([A-Za-z][A-Za-z0-9+.-]*)://", str(text))
+    # a URI (a Path collapses its "//", so "s3:/x" is one too; a drive letter "C:" is not, its scheme is one letter)
+    scheme = re.match(r"^([A-Za-z][A-Za-z0-9+.-]+):/", str(text))
     if scheme is not None:  # a URI: file:// is a local path; any other scheme must never become a local folder
         if scheme.group(1).lower() != "file":
             raise OutputError(f"cannot write a run to {str(text)!r}: esn-fmu writes runs to local paths and "
