@@ -424,7 +424,8 @@ class RunConfig(_Config):
     plant: "PlantSpec | FmuPlantConfig" = field(default_factory=lambda: builtin_plant_spec("nonlinear1"),
                                                metadata=codec(_plant_to_json, _plant_from_json))
     """A built-in plant (:class:`~plant_models.PlantSpec`) or an FMU (:class:`FmuPlantConfig`)."""
-    reference: Reference = field(default=TRACKING, metadata=codec(_encode, lambda value, name: reference_from_dict(value)))
+    reference: Reference = field(default=TRACKING,
+                                 metadata=codec(_encode, lambda value, name: reference_from_dict(value)))
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     steps: int = 10_000
 

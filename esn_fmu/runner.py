@@ -87,12 +87,27 @@ def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):
             probe.reset(seeds=seeds[:1])  # instantiates, sets parameters, initialises
             resolved, provenance = probe.config, archive.provenance(probe.interface_name)
             record = _record_columns(probe)
+            output_range = probe.output_range()
         finally:
             probe.close()
     except BaseException:
         archive.close()
         raise
-    return archive, resolved, provenance, record
+    return archive, resolved, provenance, record, output_range
+
+
+def _warn_reference_outside(config: RunConfig, output_range: tuple[float, float] | None) -> None:
+    """Say so when the reference asks for outputs the FMU declares it cannot give (a warning: the run goes on)."""
+    if output_range is None:
+        return
+    values = checked_values(config.reference, config.steps + config.controller.tap_size)
+    low, high = output_range
+    outside = (values < low) | (values > high)
+    if outside.any():
+        k = int(np.flatnonzero(outside)[0])
+        logger.warning("the reference leaves the declared range [%g, %g] of the output %r (y^d_%d = %g; %d of %d "
+                       "samples outside): the plant cannot follow it there", low, high, config.fmu.output, k,
+                       values[k], int(outside.sum()), len(values))
 
 
 def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
@@ -245,9 +260,11 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         archive = provenance = None
         record: list[dict[str, str]] = factory_record
         if fmu is not None:
-            archive, fmu, provenance, record = _probe_fmu(fmu, seed_array, max(len(c) for c in chunks))
+            largest = max(len(c) for c in chunks)
+            archive, fmu, provenance, record, output_range = _probe_fmu(fmu, seed_array, largest)
             config = replace(config, plant=fmu)  # with the FMU's default experiment filled in
             step_size = fmu.step_size
+            _warn_reference_outside(config, output_range)
         try:
             log_schema(record)  # recorded columns must not shadow the log's own (before anything is written)
         except BaseException:

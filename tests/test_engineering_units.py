@@ -96,3 +96,27 @@ def test_the_range_of_u_bar_is_the_actuators_range_in_the_controllers_units(kwar
     from esn_fmu import FmuPlantConfig
 
     assert FmuPlantConfig(path="p.fmu", **kwargs).actuator_range() == expected
+
+
+def _with_output_range(tmp_path, low, high):
+    with zipfile.ZipFile(build_fmu("tank", 2)) as z:
+        items = {n: z.read(n) for n in z.namelist()}
+    md = items["modelDescription.xml"].decode()
+    at = md.index("<Real", md.index('name="y"'))
+    items["modelDescription.xml"] = (md[:at] + f'<Real unit="m" min="{low}" max="{high}"' + md[at + 5:]).encode()
+    out = tmp_path / "ranged.fmu"
+    with zipfile.ZipFile(out, "w") as z:
+        for n, data in items.items():
+            z.writestr(n, data)
+    return out
+
+
+def test_a_reference_outside_the_outputs_declared_range_is_warned_about(tmp_path, esn_logs):
+    from esn_fmu import FmuPlantConfig, RunConfig, Step, run
+
+    plant = FmuPlantConfig(path=_with_output_range(tmp_path, 0, 2), step_size=0.1)
+    run(RunConfig(method="fb", plant=plant, reference=Step(level=3.0), steps=30), range(1), tmp_path / "r")
+    assert "the reference leaves the declared range [0, 2] of the output 'y'" in esn_logs.text
+    esn_logs.clear()
+    run(RunConfig(method="fb", plant=plant, reference=Step(level=1.5), steps=30), range(1), tmp_path / "ok")
+    assert "declared range" not in esn_logs.text

@@ -197,6 +197,23 @@ class FmuPlant(PlantBase):
         except Exception as exc:  # the declared min is not below the declared (or given) max
             raise FmuConfigError(f"FMU {self.archive.name}: {exc} (declared: {declared})") from None
 
+    def output_range(self) -> tuple[float, float] | None:
+        """The output's declared ``[min, max]`` in the controller's units of ``y`` (through the output scale and
+        offset), an open side infinite; ``None`` if it declares neither."""
+        declared = declared_range(self._output.mapped.variable)
+        if "min" not in declared and "max" not in declared:
+            return None
+        cfg = self.config
+        ends = []
+        for key, open_end in (("min", -math.inf), ("max", math.inf)):
+            try:
+                value = float(declared[key]) if key in declared else open_end
+            except ValueError:
+                value = open_end
+            ends.append(cfg.output_scale * value + cfg.output_offset if math.isfinite(value) else
+                        math.copysign(math.inf, cfg.output_scale * value))
+        return (min(ends), max(ends))
+
     def actuator_range(self) -> tuple[float, float]:
         """The range of ``ū`` the controller clips to: the input's ``input_min``/``input_max`` (given, else
         declared) in the controller's units; the paper's ``f_sat`` if the input has no range."""
