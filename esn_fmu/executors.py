@@ -161,6 +161,7 @@ class _Worker:
 def _start_worker(task: ChunkTask) -> _Worker:
     # the worker's temporary files (the extracted FMU) live here too, so a crash leaves none behind
     scratch = Path(tempfile.mkdtemp(prefix=f"esn-fmu-chunk-{task.chunk}-"))
+    process = None
     try:
         with open(scratch / "task.pickle", "wb") as fh:
             pickle.dump(task, fh, protocol=pickle.HIGHEST_PROTOCOL)
@@ -169,10 +170,12 @@ def _start_worker(task: ChunkTask) -> _Worker:
         command = [sys.executable, "-m", "esn_fmu.worker", str(scratch / "task.pickle"),
                    str(scratch / "result.pickle"), str(scratch / "counter"), str(os.getpid())]
         process = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, cwd=os.getcwd())
-    except BaseException:
+        return _Worker(task, process, scratch)
+    except BaseException:  # interrupted while starting it: the worker must not run on unrecorded
+        if process is not None:
+            _end(process)
         shutil.rmtree(scratch, ignore_errors=True)
         raise
-    return _Worker(task, process, scratch)
 
 
 def _run_in_workers(tasks: list[ChunkTask], run_dir: RunDirectory, workers: int,
