@@ -9,17 +9,22 @@ import pytest
 from plant_models.fmus import build_fmu
 
 
-def _with_declared_input(tmp_path):
+def _tank_declaring(tmp_path, variable: str, attributes: str, name: str = "declared.fmu"):
+    """The tank FMU whose ``variable`` declares ``attributes`` (unit, min, max, nominal) on its Real element."""
     with zipfile.ZipFile(build_fmu("tank", 2)) as z:
-        items = {name: z.read(name) for name in z.namelist()}
+        items = {n: z.read(n) for n in z.namelist()}
     md = items["modelDescription.xml"].decode()
-    at = md.index("<Real", md.index('name="u"'))
-    items["modelDescription.xml"] = (md[:at] + '<Real unit="W" min="0" max="2000" nominal="500"' + md[at + 5:]).encode()
-    out = tmp_path / "heater.fmu"
+    at = md.index("<Real", md.index(f'name="{variable}"'))
+    items["modelDescription.xml"] = (md[:at] + f"<Real {attributes}" + md[at + 5:]).encode()
+    out = tmp_path / name
     with zipfile.ZipFile(out, "w") as z:
-        for name, data in items.items():
-            z.writestr(name, data)
+        for n, data in items.items():
+            z.writestr(n, data)
     return out
+
+
+def _with_declared_input(tmp_path):
+    return _tank_declaring(tmp_path, "u", 'unit="W" min="0" max="2000" nominal="500"', "heater.fmu")
 
 
 def test_inspect_shows_each_variables_unit_min_max_and_nominal(run_cli, tmp_path):
@@ -31,17 +36,8 @@ def test_inspect_shows_each_variables_unit_min_max_and_nominal(run_cli, tmp_path
     assert "unit=" not in output and "min=" not in output  # nothing declared, nothing shown
 
 
-def _with_input_range(tmp_path, low, high, name="limited.fmu"):
-    with zipfile.ZipFile(build_fmu("tank", 2)) as z:
-        items = {n: z.read(n) for n in z.namelist()}
-    md = items["modelDescription.xml"].decode()
-    at = md.index("<Real", md.index('name="u"'))
-    items["modelDescription.xml"] = (md[:at] + f'<Real min="{low}" max="{high}"' + md[at + 5:]).encode()
-    out = tmp_path / name
-    with zipfile.ZipFile(out, "w") as z:
-        for n, data in items.items():
-            z.writestr(n, data)
-    return out
+def _with_input_range(tmp_path, low, high):
+    return _tank_declaring(tmp_path, "u", f'min="{low}" max="{high}"', "limited.fmu")
 
 
 def test_the_actuator_range_is_the_inputs_declared_min_and_max_and_run_json_records_it(tmp_path):
@@ -99,16 +95,7 @@ def test_the_range_of_u_bar_is_the_actuators_range_in_the_controllers_units(kwar
 
 
 def _with_output_range(tmp_path, low, high):
-    with zipfile.ZipFile(build_fmu("tank", 2)) as z:
-        items = {n: z.read(n) for n in z.namelist()}
-    md = items["modelDescription.xml"].decode()
-    at = md.index("<Real", md.index('name="y"'))
-    items["modelDescription.xml"] = (md[:at] + f'<Real unit="m" min="{low}" max="{high}"' + md[at + 5:]).encode()
-    out = tmp_path / "ranged.fmu"
-    with zipfile.ZipFile(out, "w") as z:
-        for n, data in items.items():
-            z.writestr(n, data)
-    return out
+    return _tank_declaring(tmp_path, "y", f'unit="m" min="{low}" max="{high}"', "ranged.fmu")
 
 
 def test_a_reference_outside_the_outputs_declared_range_is_warned_about(tmp_path, esn_logs):
