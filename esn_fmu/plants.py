@@ -23,7 +23,8 @@ from .protocol import PLANT_MEMBERS, Plant, PlantBase, missing_members
 if TYPE_CHECKING:
     from .fmu import FmuArchive, FmuPlant, FmuPlantConfig
 
-__all__ = ["Plant", "PlantBase", "BuiltinPlant", "open_plant", "check_plant", "require_plant", "PlantCheckError",
+__all__ = ["Plant", "PlantBase", "BuiltinPlant", "open_plant", "check_plant", "require_plant", "describe",
+           "PlantCheckError",
            "builtin_plant_spec", "plant_errors"]
 
 
@@ -113,6 +114,19 @@ class PlantCheckError(EsnFmuError, AssertionError):
     """A plant does not follow the plant protocol."""
 
 
+def describe(plant: Plant) -> dict[str, Any]:
+    """``plant.describe()``, checked to be a non-empty JSON table (what ``run.json`` records of the plant)."""
+    description = plant.describe()
+    try:
+        if not isinstance(description, dict) or not description:
+            raise TypeError("not a non-empty table")
+        json.dumps(description)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{plant!r}.describe() must give a non-empty JSON table naming the plant ({exc}): "
+                          f"{description!r}") from None
+    return description
+
+
 def require_plant(plant: object) -> Plant:
     """``plant`` if it has every member of the plant protocol; else a :class:`ConfigError` naming the missing
     ones (what the core checks at its boundary, before a step is taken)."""
@@ -145,13 +159,10 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
     for name in PLANT_MEMBERS:
         if name not in ("record_schema", "step_counter") and not callable(getattr(plant, name)):
             raise PlantCheckError(f"{plant!r}.{name} is not a method")
-    description = plant.describe()
     try:
-        if not isinstance(description, dict) or not description:
-            raise TypeError("not a non-empty table")
-        json.dumps(description)
-    except (TypeError, ValueError) as exc:
-        raise PlantCheckError(f"{plant!r}.describe() must be a non-empty JSON table ({exc}): {description!r}") from None
+        describe(plant)
+    except ConfigError as exc:
+        raise PlantCheckError(str(exc)) from None
     try:
         plant.check_batch_size(n_seeds)
     except EsnFmuError as exc:

@@ -23,7 +23,7 @@ from .chunk import Progress, summary_window
 from .config import RunConfig
 from .errors import ConfigError, RunError
 from .logs import RunDirectory, RunLock, arrow_type, log_schema, prepare_output, remove_temporaries, resolve_output
-from .plants import Plant, open_plant, require_plant
+from .plants import Plant, describe, open_plant, require_plant
 from .preflight import check_resources
 from .randomness import validate_seeds
 from .references import checked_values
@@ -138,18 +138,9 @@ def _describe_factory(plant_factory: Callable[[], Plant]) -> tuple[dict, list[di
     and closed for it)."""
     plant = require_plant(plant_factory())
     try:
-        description = plant.describe()
-        record = _record_columns(plant)
+        return describe(plant), _record_columns(plant)
     finally:
         plant.close()
-    try:
-        json.dumps(description)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"plant_factory's plant {plant!r}: describe() must give a JSON table ({exc})") from None
-    if not isinstance(description, dict) or not description:
-        raise ConfigError(f"plant_factory's plant {plant!r}: describe() gave {description!r}, not a non-empty table "
-                          "naming the plant")
-    return description, record
 
 
 def config_record(config: RunConfig, plant_description: dict | None = None) -> dict:
