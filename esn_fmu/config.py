@@ -16,7 +16,7 @@ import math
 import os
 import sys
 import typing
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -106,6 +106,9 @@ class _Config:
         unknown = sorted(set(data) - set(known))
         if unknown:
             raise ConfigError(f"unknown {label} setting(s) {unknown}: allowed are {sorted(known)}")
+        required = [f.name for f in known.values() if f.default is MISSING and f.default_factory is MISSING]
+        if any(name not in data for name in required):
+            raise ConfigError(f"{label} {dict(data)!r}: expected a table with at least {', '.join(required)}")
         hints = typing.get_type_hints(cls)  # resolved now: a subclass or a replaced class is followed
         kwargs: dict[str, Any] = {}
         for name, value in data.items():
@@ -208,6 +211,13 @@ class ControllerConfig(_Config):
 
 
 ParameterValue = float | int | bool | str | tuple[Any, ...]
+
+
+def image_of_range(low: float | None, high: float | None, affine: Callable[[float], float]) -> tuple[float, float]:
+    """``(min, max)`` of ``[low, high]`` mapped through an affine map (``None``: that side is open, infinite); a
+    negative slope turns the range around."""
+    ends = (float(affine(-math.inf if low is None else low)), float(affine(math.inf if high is None else high)))
+    return (min(ends), max(ends))
 
 
 def _pairs_to_json(pairs: tuple[tuple[str, ParameterValue], ...]) -> dict[str, Any]:
@@ -360,20 +370,9 @@ class FmuPlantConfig(_Config):
         the paper's ``f_sat`` range ``(0, inf)`` when neither is given."""
         if self.input_min is None and self.input_max is None:
             return (0.0, math.inf)
-        low = -math.inf if self.input_min is None else (self.input_min - self.input_offset) / self.input_scale
-        high = math.inf if self.input_max is None else (self.input_max - self.input_offset) / self.input_scale
-        if self.input_scale < 0:  # a negative scale turns the range around
-            low = math.inf if self.input_min is None else low
-            high = -math.inf if self.input_max is None else high
-            low, high = high, low
-        return (float(low), float(high))
+        return image_of_range(self.input_min, self.input_max,
+                              lambda u_fmu: (u_fmu - self.input_offset) / self.input_scale)
 
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any], where: str = "") -> "FmuPlantConfig":
-        """The inverse of :meth:`to_dict` (a manifest's or a TOML ``[fmu]`` table's settings)."""
-        if not isinstance(data, Mapping) or "path" not in data:
-            raise ConfigError(f"FMU plant {data!r}: expected a table with at least a path")
-        return super(FmuPlantConfig, cls).from_dict.__func__(cls, data, where)  # type: ignore[attr-defined]
 
 
 def _plant_to_json(plant: "PlantSpec | FmuPlantConfig") -> dict[str, Any]:

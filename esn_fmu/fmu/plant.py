@@ -35,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from ..config import FmuPlantConfig
-from ..errors import FMUError, FmuConfigError
+from ..config import FmuPlantConfig, image_of_range
+from ..errors import ConfigError, FMUError, FmuConfigError
 from ..protocol import PlantBase
 from ._binding import Binding, library_path, status_name
 from .archive import FmuArchive, declared_range, open_fmu, platform_folder
@@ -175,44 +175,48 @@ class FmuPlant(PlantBase):
         self._needs_completed_step = bool(getattr(self._interface, "needsCompletedIntegratorStep", True))
         self._callback_error: BaseException | None = None
 
+    def _declared_bounds(self, mapped: Mapped, role: str) -> tuple[float | None, float | None]:
+        """A variable's declared ``min`` and ``max`` as numbers (``None`` where not declared or infinite); a
+        declaration that is not a number, or NaN, is an :class:`FmuConfigError` naming it."""
+        declared = declared_range(mapped.variable)
+        bounds: list[float | None] = []
+        for key in ("min", "max"):
+            if key not in declared:
+                bounds.append(None)
+                continue
+            try:
+                value = float(declared[key])
+            except ValueError:
+                raise FmuConfigError(f"FMU {self.archive.name}: the {role} {mapped.name!r} declares {key}="
+                                     f"{declared[key]!r}, not a number") from None
+            if math.isnan(value):
+                raise FmuConfigError(f"FMU {self.archive.name}: the {role} {mapped.name!r} declares {key}=NaN; give "
+                                     f"--{role}-{key}")
+            bounds.append(value if math.isfinite(value) else None)
+        return bounds[0], bounds[1]
+
     def _with_declared_range(self, cfg: FmuPlantConfig, inp: Mapped) -> FmuPlantConfig:
         """``cfg`` with the actuator's range taken from the input's declared ``min``/``max`` where not given."""
-        declared = declared_range(inp.variable)
-        limits = {}
-        for name, key in (("input_min", "min"), ("input_max", "max")):
-            if getattr(cfg, name) is None and key in declared:
-                try:
-                    value = float(declared[key])
-                except ValueError:
-                    raise FmuConfigError(f"FMU {self.archive.name}: the input {inp.name!r} declares {key}="
-                                         f"{declared[key]!r}, not a number") from None
-                if math.isnan(value):
-                    raise FmuConfigError(f"FMU {self.archive.name}: the input {inp.name!r} declares {key}=NaN; give "
-                                         f"--{name.replace('_', '-')}")
-                limits[name] = value if math.isfinite(value) else None
+        low, high = self._declared_bounds(inp, "input")
+        limits = {name: value for name, value in (("input_min", low), ("input_max", high))
+                  if getattr(cfg, name) is None and value is not None}
         try:
             return replace(cfg, **limits)
-        except FmuConfigError:
-            raise
-        except Exception as exc:  # the declared min is not below the declared (or given) max
-            raise FmuConfigError(f"FMU {self.archive.name}: {exc} (declared: {declared})") from None
+        except ConfigError as exc:  # the declared min is not below the declared (or given) max
+            raise FmuConfigError(f"FMU {self.archive.name}: {exc} (declared: {declared_range(inp.variable)})") from None
 
     def output_range(self) -> tuple[float, float] | None:
         """The output's declared ``[min, max]`` in the controller's units of ``y`` (through the output scale and
-        offset), an open side infinite; ``None`` if it declares neither."""
-        declared = declared_range(self._output.mapped.variable)
-        if "min" not in declared and "max" not in declared:
+        offset), an open side infinite; ``None`` if it declares neither (or nothing usable: only a warning hangs
+        on it)."""
+        try:
+            low, high = self._declared_bounds(self._output.mapped, "output")
+        except FmuConfigError:
+            return None
+        if low is None and high is None:
             return None
         cfg = self.config
-        ends = []
-        for key, open_end in (("min", -math.inf), ("max", math.inf)):
-            try:
-                value = float(declared[key]) if key in declared else open_end
-            except ValueError:
-                value = open_end
-            ends.append(cfg.output_scale * value + cfg.output_offset if math.isfinite(value) else
-                        math.copysign(math.inf, cfg.output_scale * value))
-        return (min(ends), max(ends))
+        return image_of_range(low, high, lambda y_fmu: cfg.output_scale * y_fmu + cfg.output_offset)
 
     def actuator_range(self) -> tuple[float, float]:
         """The range of ``ū`` the controller clips to: the input's ``input_min``/``input_max`` (given, else
