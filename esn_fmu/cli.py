@@ -18,10 +18,11 @@ from typing import Any, Sequence
 from tqdm.auto import tqdm
 
 from ._version import __version__
-from .config import RunConfig, check_toml_types, read_toml, set_path, study_config, tomllib
+from .config import ControllerConfig, RunConfig, check_toml_types, read_toml, set_path, study_config, tomllib
 from .methods import METHODS, Method, MethodError, method_help
-from .errors import ConfigError, EsnFmuError, OutputError
+from .errors import ConfigError, EsnFmuError, FmuConfigError, OutputError
 from .preflight import check_seed_count
+from .scaling import SCALINGS
 from .references import TRACKING, ArrayReference, Step, reference_from_dict, reference_names
 from plant_models import builtin_plant_names
 
@@ -144,10 +145,15 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     f.add_argument("--max-step", type=float, help="largest model-exchange solver step (default: the step size)")
     f.add_argument("--interface", choices=("auto", "cs", "me"), default=None,
                    help="co-simulation, model exchange (fmpy's CVode), or auto (default)")
-    f.add_argument("--output-scale", type=float, help="y = scale * y_fmu + offset (default 1)")
-    f.add_argument("--output-offset", type=float, help="(default 0)")
-    f.add_argument("--input-scale", type=float, help="u_fmu = scale * u_bar + offset (default 1)")
-    f.add_argument("--input-offset", type=float, help="(default 0)")
+    f.add_argument("--scaling", choices=SCALINGS, default=None,
+                   help="map the controller's normalised signals to the FMU's units: declared (default: the "
+                        "input's and output's declared ranges), identify (the output's range and the gain's sign "
+                        "from an open-loop excitation across the actuator's range), none")
+    f.add_argument("--identify-steps", type=int, help="length of --scaling identify's excitation (default 400)")
+    f.add_argument("--output-scale", type=float, help="y = scale * y_fmu + offset (default: from --scaling)")
+    f.add_argument("--output-offset", type=float, help="(default: from --scaling)")
+    f.add_argument("--input-scale", type=float, help="u_fmu = scale * u_bar + offset (default: from --scaling)")
+    f.add_argument("--input-offset", type=float, help="(default: from --scaling)")
     f.add_argument("--input-min", type=float,
                    help="the actuator's lower limit in the FMU's units (default: the input's declared min)")
     f.add_argument("--input-max", type=float,
@@ -190,6 +196,7 @@ _FLAG_PATHS = {
     "interface": "fmu.interface", "output_scale": "fmu.output_scale", "output_offset": "fmu.output_offset",
     "input_scale": "fmu.input_scale", "input_offset": "fmu.input_offset", "tolerance": "fmu.tolerance",
     "max_step": "fmu.max_step", "input_min": "fmu.input_min", "input_max": "fmu.input_max",
+    "scaling": "fmu.scaling", "identify_steps": "fmu.identify_steps",
 }
 """The named flags; any other field is ``--set PATH=VALUE``."""
 
@@ -352,9 +359,20 @@ def _executor(args: argparse.Namespace):
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
-    from .fmu import describe_fmu
+    from .fmu import FmuPlant, FmuPlantConfig, describe_fmu
 
     print(describe_fmu(args.fmu))
+    try:
+        config = FmuPlantConfig(path=args.fmu, input=args.input, output=args.output, scaling=args.scaling,
+                                input_min=args.input_min, input_max=args.input_max, step_size=args.step_size)
+        plant = FmuPlant(config)
+    except FmuConfigError as exc:
+        print(f"  a run with --input {args.input} --output {args.output} cannot start: {exc}")
+        return EXIT_OK
+    try:
+        print("\n".join(plant.signal_summary(ControllerConfig().noise_std)))
+    finally:
+        plant.close()
     return EXIT_OK
 
 
@@ -498,8 +516,16 @@ def make_parser() -> argparse.ArgumentParser:
 
     p_inspect = sub.add_parser("inspect", help="list an FMU's interfaces, inputs, outputs and parameters",
                                description="Show an FMU's FMI version, interfaces and variables (causality, "
-                               "variability, type, start value).")
+                               "variability, type, start value, unit, min, max, nominal), and the actuator limits "
+                               "and scaling a run would use.")
     p_inspect.add_argument("fmu", type=Path, help="the .fmu file")
+    p_inspect.add_argument("--input", default="u", help="the input a run would drive (default u)")
+    p_inspect.add_argument("--output", default="y", help="the output a run would read (default y)")
+    p_inspect.add_argument("--scaling", choices=SCALINGS, default="declared",
+                           help="the scaling to show (identify runs its excitation; default declared)")
+    p_inspect.add_argument("--input-min", type=float, help="as for run")
+    p_inspect.add_argument("--input-max", type=float, help="as for run")
+    p_inspect.add_argument("--step-size", type=float, help="as for run (needed when the FMU declares none)")
     p_inspect.set_defaults(func=_cmd_inspect)
 
     p_build = sub.add_parser("build-fmus", help="build the paper's plants (and test plants) as FMI 1 / 2 / 3 FMUs",

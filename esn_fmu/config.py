@@ -37,6 +37,7 @@ from .errors import ConfigError, FmuConfigError
 from .hyper import HYPER_NAMES, HYPER_RANGES, Hyper, LogUniform, OneMinusLogUniform, Uniform, hyper_bounds, hyper_to_json, parse_hyper
 from .methods import Method, MethodError
 from .references import TRACKING, Reference, reference_from_dict
+from .scaling import IDENTIFY_STEPS, SCALINGS, Scaling, input_map, output_map
 
 __all__ = ["Method", "PriorConfig", "ControllerConfig", "FmuPlantConfig", "RunConfig", "builtin_plant_spec",
            "plant_errors", "set_path", "study_config"]
@@ -246,13 +247,20 @@ class FmuPlantConfig(_Config):
         More FMU variables to log every step, as extra columns named after them.
     interface
         ``"auto"`` (co-simulation if offered, else model exchange), ``"cs"`` or ``"me"``.
+    scaling
+        How the controller's normalised signals map to the FMU's units (:mod:`esn_fmu.scaling`):
+        ``"declared"`` (the default: the actuator's and the output's declared ranges onto the ranges the
+        paper's hyperparameters were tuned for), ``"identify"`` (the output's range and the gain's sign
+        from a short open-loop excitation, ``identify_steps`` long) or ``"none"``.
     input_scale, input_offset, output_scale, output_offset
-        ``u_fmu = input_scale * ū + input_offset`` and ``y = output_scale * y_fmu + output_offset``,
-        for FMUs whose units differ from the controller's range.
+        ``u_fmu = input_scale * ū + input_offset`` and ``y = output_scale * y_fmu + output_offset``;
+        ``None`` (the default) lets ``scaling`` choose, a number is used as given.
     input_min, input_max
         The actuator's range in the FMU's units: ``ū`` is clipped so that ``u_fmu`` stays inside it.
         ``None`` takes the input's declared ``min`` / ``max``; an input that declares neither gets the
         paper's ``f_sat`` (``ū >= 0``, no upper limit).
+    identify_steps
+        Length of ``scaling="identify"``'s excitation (logged separately, not part of ``steps``).
     start_time
         ``t_0``; the communication times are ``t_0 + k h``.  ``None`` takes the
         FMU's ``DefaultExperiment`` start time (or 0).
@@ -272,12 +280,14 @@ class FmuPlantConfig(_Config):
         default=(), metadata=codec(_pairs_to_json, lambda value, name: value))
     record: tuple[str, ...] = ()
     interface: str = "auto"
-    input_scale: float = 1.0
-    input_offset: float = 0.0
-    output_scale: float = 1.0
-    output_offset: float = 0.0
+    scaling: str = "declared"
+    input_scale: float | None = None
+    input_offset: float | None = None
+    output_scale: float | None = None
+    output_offset: float | None = None
     input_min: float | None = None
     input_max: float | None = None
+    identify_steps: int = IDENTIFY_STEPS
     start_time: float | None = None
     tolerance: float = 1e-8
     max_step: float | None = None
@@ -310,9 +320,15 @@ class FmuPlantConfig(_Config):
             raise ConfigError(f"FMU step size h={self.step_size!r} is not allowed: must be a finite number > 0")
         if self.interface not in ("auto", "cs", "me"):
             raise ConfigError(f"FMU interface={self.interface!r}: choose auto, cs or me")
+        if self.scaling not in SCALINGS:
+            raise ConfigError(f"FMU scaling={self.scaling!r}: choose {', '.join(SCALINGS)}")
+        if not (_is_int(self.identify_steps) and self.identify_steps >= 4):
+            raise ConfigError(f"FMU identify_steps={self.identify_steps!r}: must be an integer >= 4")
         for name in ("input_scale", "input_offset", "output_scale", "output_offset", "tolerance"):
-            if not math.isfinite(getattr(self, name)):
-                raise ConfigError(f"FMU {name}={getattr(self, name)!r}: must be finite")
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                      or not math.isfinite(value)):
+                raise ConfigError(f"FMU {name}={value!r}: must be a finite number")
         for name in ("input_min", "input_max"):
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
@@ -330,6 +346,36 @@ class FmuPlantConfig(_Config):
             raise ConfigError(f"FMU tolerance={self.tolerance!r}: must be > 0")
         if self.output_scale == 0 or self.input_scale == 0:
             raise ConfigError("FMU input_scale and output_scale must not be 0")
+
+    @property
+    def is_scaled(self) -> bool:
+        """Whether all four scale and offset numbers are set (after :meth:`with_scaling`)."""
+        return None not in (self.input_scale, self.input_offset, self.output_scale, self.output_offset)
+
+    def with_scaling(self, output: tuple[float | None, float | None, float | None] = (None, None, None), *,
+                     input_nominal: float | None = None, sign: float = 1.0) -> "FmuPlantConfig":
+        """This config with every scale and offset not given filled in by ``scaling``
+        (:mod:`esn_fmu.scaling`): the input's from the actuator's range (else ``input_nominal``), the
+        output's from ``output`` = ``(min, max, nominal)`` (declared, or identified with the gain's
+        ``sign``).  ``scaling="none"`` fills in the identity."""
+        if self.scaling == "none":
+            maps = {"input_scale": 1.0, "input_offset": 0.0, "output_scale": 1.0, "output_offset": 0.0}
+        else:
+            s_u, o_u, _ = input_map(self.input_min, self.input_max, input_nominal)
+            s_y, o_y, _ = output_map(*output, sign=sign)
+            maps = {"input_scale": s_u, "input_offset": o_u, "output_scale": s_y, "output_offset": o_y}
+        given = {name: getattr(self, name) for name in maps if getattr(self, name) is not None}
+        return replace(self, **{**maps, **given})
+
+    def signal_scaling(self, input_start: float = 0.0) -> Scaling:
+        """The maps as a :class:`~esn_fmu.scaling.Scaling` (after :meth:`with_scaling`; before, the scales
+        not given are 1 and the offsets 0); ``input_start`` is the input's start value in the FMU's units."""
+        s_u = 1.0 if self.input_scale is None else float(self.input_scale)
+        o_u = 0.0 if self.input_offset is None else float(self.input_offset)
+        low, high = self.actuator_range()
+        rest = min(max((input_start - o_u) / s_u, low), high)
+        return Scaling(s_u, o_u, 1.0 if self.output_scale is None else float(self.output_scale),
+                       0.0 if self.output_offset is None else float(self.output_offset), u_rest=rest + 0.0)
 
     def with_experiment(self, archive: Any) -> "FmuPlantConfig":
         """This config with ``step_size`` and ``start_time`` taken from the FMU's ``DefaultExperiment``
@@ -370,8 +416,10 @@ class FmuPlantConfig(_Config):
         the paper's ``f_sat`` range ``(0, inf)`` when neither is given."""
         if self.input_min is None and self.input_max is None:
             return (0.0, math.inf)
-        return image_of_range(self.input_min, self.input_max,
-                              lambda u_fmu: (u_fmu - self.input_offset) / self.input_scale)
+        s_u, o_u = self.input_scale, self.input_offset
+        if s_u is None or o_u is None:  # not scaled yet: what with_scaling would choose from the given range
+            s_u, o_u = self.with_scaling().input_scale, self.with_scaling().input_offset
+        return image_of_range(self.input_min, self.input_max, lambda u_fmu: (u_fmu - o_u) / s_u)
 
 
 

@@ -71,10 +71,11 @@ def draw_reservoir(config: ControllerConfig, seed: int) -> tuple[np.ndarray, np.
 
 
 def init_controller(config: ControllerConfig, seeds: np.ndarray, *,
-                    actuator: tuple[float, float] = F_SAT) -> tuple[ControllerState, HyperDraws]:
+                    actuator: tuple[float, float] = F_SAT, u_rest: float = 0.0) -> tuple[ControllerState, HyperDraws]:
     """Draw every seed's ESN, readout and hyperparameters; run the washout; ``P_0 = I / alpha``.
 
-    ``actuator`` is the range ``ū`` is clipped to (the plant's, :meth:`esn_fmu.protocol.Plant.actuator_range`).
+    ``actuator`` is the range ``ū`` is clipped to (the plant's, :meth:`esn_fmu.protocol.Plant.actuator_range`);
+    ``u_rest`` is where ``ū``'s history starts (the plant's rest input, :class:`esn_fmu.scaling.Scaling`).
     """
     n, r, delta = len(seeds), config.reservoir_size, config.tap_size
     W_rT = np.empty((n, r, r))
@@ -93,6 +94,7 @@ def init_controller(config: ControllerConfig, seeds: np.ndarray, *,
     washout(x0, fixed, config.leak_rate, config.washout_steps, scratch)
     P = np.zeros((n, r, r))
     P[:, np.arange(r), np.arange(r)] = (1.0 / hyper.alpha)[:, None]
-    histories = Histories(x_c=x0.copy(), x_l=x0.copy(), y_window=np.zeros((n, delta)), u_window=np.zeros((n, delta)),
+    histories = Histories(x_c=x0.copy(), x_l=x0.copy(), y_window=np.zeros((n, delta)), u_window=np.full((n, delta), float(u_rest)),
                           u_f_prev=np.zeros(n), diverged_at=np.full(n, -1, dtype=np.int64))
-    return ControllerState(fixed, Learned.start(w_out, P), histories, scratch, x_washed=x0), hyper
+    return ControllerState(fixed, Learned.start(w_out, P), histories, scratch, x_washed=x0,
+                           u_rest=float(u_rest)), hyper

@@ -6,12 +6,14 @@ Layout of a run directory::
     log/part-00000.parquet    one row per (seed, k): seed, k, t, y_ref, y, y_meas, u, u_bar, u_f, u_b
     seeds/part-00000.parquet  one row per seed: drawn hyperparameters, diverged_at (null if finite)
     prior/part-00000.parquet  TESN only: the prior-phase rows (same columns as log/)
+    identify/part-00000.parquet  --scaling identify only: the open-loop excitation (k, t, u, y)
 
 Each part covers one chunk of seeds and is written as it runs, one row group
 per block of steps, under a temporary name that is renamed into place when the
 chunk is done, so a reader never sees half a part.  The manifest is replaced
 atomically too.  Every part's schema metadata carries the run config as JSON
-(``esn_fmu.config``) and the package version (``esn_fmu.version``).
+(``esn_fmu.config``) and the package version (``esn_fmu.version``); a scaled FMU plant's
+parts also carry the scaling (``esn_fmu.scaling``, :mod:`esn_fmu.scaling`).
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ __all__ = [
     "read_log",
     "read_seeds",
     "read_prior",
+    "read_identification",
     "read_manifest",
     "prepare_output",
     "resolve_output",
@@ -66,6 +69,9 @@ _FLOAT_COLUMNS = LOG_COLUMNS[2:]
 LOG_SCHEMA = pa.schema(
     [pa.field("seed", pa.int64()), pa.field("k", pa.int64())] + [pa.field(c, pa.float64()) for c in _FLOAT_COLUMNS]
 )
+IDENTIFY_SCHEMA = pa.schema([pa.field("k", pa.int64()), pa.field("t", pa.float64()), pa.field("u", pa.float64()),
+                             pa.field("y", pa.float64())])
+"""``--scaling identify``'s excitation: the input applied at ``t`` and the output after it, plant units."""
 SEED_SCHEMA = pa.schema(
     [pa.field("seed", pa.int64())] + [pa.field(name, pa.float64()) for name in HYPER_NAMES]
     + [pa.field("diverged_at", pa.int64()), pa.field("events", pa.int64())]
@@ -342,6 +348,13 @@ def block_table(seeds: np.ndarray, k0: int, y_ref: np.ndarray, signals: np.ndarr
     return table
 
 
+def identification_table(identification: dict[str, np.ndarray], start_time: float, step_size: float) -> pa.Table:
+    """``--scaling identify``'s excitation as its table: ``t_k = t_0 + k h``."""
+    k = np.asarray(identification["k"], dtype=np.int64)
+    return pa.table({"k": k, "t": start_time + k * step_size, "u": identification["u"], "y": identification["y"]},
+                    schema=IDENTIFY_SCHEMA)
+
+
 def seed_table_arrow(frame: pd.DataFrame) -> pa.Table:
     return pa.Table.from_pandas(frame, schema=SEED_SCHEMA, preserve_index=False)
 
@@ -363,6 +376,8 @@ class RunDirectory:
             self._metadata[RUN_ID_KEY] = str(manifest["run_id"]).encode()
         if manifest.get("fmu_provenance") is not None:  # what identifies the FMU file that was run
             self._metadata[b"esn_fmu.fmu"] = json.dumps(manifest["fmu_provenance"]).encode()
+        if manifest.get("scaling") is not None:  # plant units <-> the controller's normalised units
+            self._metadata[b"esn_fmu.scaling"] = json.dumps(manifest["scaling"]).encode()
 
     @classmethod
     def create(cls, path: Path, manifest: dict[str, Any], *, overwrite: bool = False) -> "RunDirectory":
@@ -381,7 +396,8 @@ class RunDirectory:
         _atomic_write_text(self.path / MANIFEST, json.dumps(self.manifest, indent=1, sort_keys=True))
 
     def part(self, table: str, chunk: int) -> _PartWriter:
-        schema = {"seeds": SEED_SCHEMA, "log": log_schema(self.manifest.get("record"))}.get(table, LOG_SCHEMA)
+        schema = {"seeds": SEED_SCHEMA, "log": log_schema(self.manifest.get("record")),
+                  "identify": IDENTIFY_SCHEMA}.get(table, LOG_SCHEMA)
         return _PartWriter(self.path / table / f"part-{chunk:05d}.parquet", schema, self._metadata)
 
     def write_whole(self, table: str, chunk: int, data: pa.Table) -> dict[str, Any]:
@@ -573,7 +589,7 @@ def _read(path: str | os.PathLike[str], table: str, schema: pa.Schema, *, seeds:
     except (OSError, pa.ArrowException) as exc:  # a page checksum mismatch names no file: name the run
         raise DataError(f"run {str(path)!r}: a {table} part is corrupt ({exc}); 'esn-fmu run --resume' re-runs "
                         "the chunks whose parts do not have the content that was written") from None
-    order = ["seed", "k"] if "k" in frame.columns else ["seed"]
+    order = [c for c in ("seed", "k") if c in frame.columns]
     return frame.sort_values(order, kind="stable").reset_index(drop=True)
 
 
@@ -599,6 +615,12 @@ def read_prior(path: str | os.PathLike[str], *, seeds: Iterable[int] | None = No
                columns: Sequence[str] | None = None) -> pd.DataFrame:
     """TESN's prior-phase rows (empty for other methods)."""
     return _read(path, "prior", LOG_SCHEMA, seeds=seeds, steps=None, columns=columns)
+
+
+def read_identification(path: str | os.PathLike[str]) -> pd.DataFrame:
+    """``--scaling identify``'s open-loop excitation (``k, t, u, y`` in the plant's units; empty without one)."""
+    frame = _read(path, "identify", IDENTIFY_SCHEMA, seeds=None, steps=None, columns=None)
+    return frame.sort_values("k", kind="stable").reset_index(drop=True)
 
 
 def read_seeds(path: str | os.PathLike[str]) -> pd.DataFrame:

@@ -18,6 +18,7 @@ from plant_models.nonlinear import nonlinear_transition
 
 from .config import builtin_plant_spec, plant_errors
 from .errors import ConfigError, EsnFmuError
+from .scaling import Scaling
 from .protocol import PLANT_MEMBERS, Plant, PlantBase, missing_members
 
 if TYPE_CHECKING:
@@ -170,6 +171,11 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
     low, high = plant.actuator_range()
     if not (isinstance(low, float) and isinstance(high, float) and low < high):
         raise PlantCheckError(f"{plant!r}.actuator_range() = {(low, high)!r}: expected two floats, low < high")
+    scaling = plant.scaling()
+    if not (isinstance(scaling, Scaling) and scaling.input_scale != 0 and scaling.output_scale != 0
+            and low <= scaling.u_rest <= high):
+        raise PlantCheckError(f"{plant!r}.scaling() = {scaling!r}: expected an esn_fmu.scaling.Scaling with non-zero "
+                              "scales and u_rest inside the actuator's range")
     schema = dict(plant.record_schema)
     for name, dtype in schema.items():
         try:

@@ -12,6 +12,9 @@ A plant is a SISO system stepped in lockstep for a batch of seeds (batch axis fi
 * ``check_batch_size(n)``: refuse a batch this plant cannot hold (an FMU instantiable once);
 * ``actuator_range()``: the range ``(u_min, u_max)`` the controller clips ``ū`` to (the paper's
   ``f_sat``, :data:`F_SAT`, unless the plant's actuator says otherwise);
+* ``scaling()``: the maps between the plant's units and the controller's normalised units and the
+  input the plant rests at (:class:`esn_fmu.scaling.Scaling`; :data:`~esn_fmu.scaling.IDENTITY`
+  unless the plant is scaled);
 * ``step_counter``: ``None``, or a one-element int64 array the plant writes the step it is about
   to take into, so a coordinating process can name the step a crash happened at.
 
@@ -25,6 +28,8 @@ from __future__ import annotations
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+
+from .scaling import IDENTITY, Scaling
 
 __all__ = ["Plant", "PlantBase", "PLANT_MEMBERS", "F_SAT", "missing_members"]
 
@@ -57,9 +62,11 @@ class Plant(Protocol):
 
     def actuator_range(self) -> tuple[float, float]: ...
 
+    def scaling(self) -> Scaling: ...
+
 
 PLANT_MEMBERS = ("reset", "step", "close", "describe", "record_schema", "recorded", "seed_columns",
-                 "check_batch_size", "actuator_range", "step_counter")
+                 "check_batch_size", "actuator_range", "scaling", "step_counter")
 """Every member of :class:`Plant` (a test checks this list against the protocol)."""
 
 
@@ -98,6 +105,10 @@ class PlantBase:
     def actuator_range(self) -> tuple[float, float]:
         """The paper's ``f_sat``: ``ū >= 0``, no upper limit."""
         return F_SAT
+
+    def scaling(self) -> Scaling:
+        """No scaling: the controller works in the plant's units, and ``ū``'s history starts at 0."""
+        return IDENTITY
 
     def note_step(self, k: int) -> None:
         """Write ``k`` into :attr:`step_counter`, if a coordinator gave one."""

@@ -12,6 +12,11 @@ The paper uses a step and an undefined "complex varying signal".  Our choices
   spread is smaller than that prior's (the README's *Choices* section says why).
 * :class:`ArrayReference`: user samples from an array, a CSV or Parquet column.
 
+References are in the plant's units, except :data:`TRACKING` (a :class:`MultiSine` with
+``normalised=True``): it is defined on the controller's normalised range
+(:mod:`esn_fmu.scaling`), so on a scaled FMU plant it spans the same part of the plant's
+range as it spans of the paper's plant.  On an unscaled plant the two are the same.
+
 The ESN-C looks ``δ`` samples ahead, so the stepper asks for ``steps + δ``
 samples; an array reference holds its last sample beyond its end.
 """
@@ -28,7 +33,7 @@ import numpy as np
 from .errors import ConfigError
 
 __all__ = ["Step", "MultiSine", "ArrayReference", "Reference", "TRACKING", "reference_from_dict", "reference_names",
-           "checked_values"]
+           "checked_values", "is_normalised"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -66,6 +71,8 @@ class MultiSine:
     amplitudes: tuple[float, ...]
     periods: tuple[float, ...]
     phases: tuple[float, ...]
+    normalised: bool = False
+    """The samples are the controller's normalised values (:data:`TRACKING`), not plant units."""
 
     def __post_init__(self) -> None:
         n = len(self.amplitudes)
@@ -95,11 +102,14 @@ class MultiSine:
             "amplitudes": list(self.amplitudes),
             "periods": list(self.periods),
             "phases": list(self.phases),
+            **({"normalised": True} if self.normalised else {}),
         }
 
 
-TRACKING = MultiSine(offset=3.3, amplitudes=(1.6, 1.0, 0.5), periods=(500.0, 211.0, 83.0), phases=(0.0, 1.0, 2.0))
-"""The "complex varying signal" of the tracking, disturbance and robustness tests (our choice)."""
+TRACKING = MultiSine(offset=3.3, amplitudes=(1.6, 1.0, 0.5), periods=(500.0, 211.0, 83.0), phases=(0.0, 1.0, 2.0),
+                     normalised=True)
+"""The "complex varying signal" of the tracking, disturbance and robustness tests (our choice), on the
+normalised range (0.2 to 6.4 of :data:`esn_fmu.scaling.NORMALISED_OUTPUT`'s 0 to 7)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -187,6 +197,7 @@ def reference_from_dict(data: dict[str, Any]) -> Reference:
                 amplitudes=tuple(map(float, data["amplitudes"])),
                 periods=tuple(map(float, data["periods"])),
                 phases=tuple(map(float, data["phases"])),
+                normalised=bool(data.get("normalised", False)),
             )
         if kind == "array":
             return ArrayReference.from_array(data["samples"], source=str(data.get("source", "array")))
@@ -195,6 +206,11 @@ def reference_from_dict(data: dict[str, Any]) -> Reference:
     except (KeyError, TypeError) as exc:
         raise ConfigError(f"reference {kind!r}: bad or missing field ({exc})") from exc
     raise ConfigError(f"unknown reference kind {kind!r}: choose one of step, tracking, multisine, array, file")
+
+
+def is_normalised(reference: "Reference") -> bool:
+    """Whether ``reference``'s samples are normalised values (else plant units, as for every user object)."""
+    return isinstance(reference, MultiSine) and reference.normalised
 
 
 def checked_values(reference: "Reference", n: int) -> np.ndarray:

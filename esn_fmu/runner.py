@@ -14,7 +14,7 @@ import time
 from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -22,11 +22,13 @@ from ._version import __version__
 from .chunk import Progress, summary_window
 from .config import RunConfig
 from .errors import ConfigError, RunError
-from .logs import RunDirectory, RunLock, arrow_type, log_schema, prepare_output, remove_temporaries, resolve_output
+from .logs import (RunDirectory, RunLock, arrow_type, identification_table, log_schema, prepare_output,
+                   remove_temporaries, resolve_output)
 from .plants import Plant, describe, open_plant, require_plant
 from .preflight import check_resources
 from .randomness import validate_seeds
-from .references import checked_values
+from .references import checked_values, is_normalised
+from .scaling import Scaling
 from .simulation import Engine
 
 if TYPE_CHECKING:
@@ -70,37 +72,49 @@ def check_reference(config: RunConfig) -> None:
     checked_values(config.reference, config.steps + config.controller.tap_size)
 
 
-def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int):
-    """Open the FMU and make one instance, so a bad FMU is refused before anything is written.
+class _Probe(NamedTuple):
+    """What opening an FMU once tells the coordinator, before anything is written."""
 
-    Returns the archive, the config with the FMU's default experiment filled in, the FMU's
-    provenance (file name, sha256, version, token, tool, interface) and the recorded
-    variables' column types, for the manifest.
-    """
+    archive: Any
+    config: "FmuPlantConfig"
+    """With the FMU's default experiment, declared limits and scaling filled in."""
+    provenance: dict
+    """File name, sha256, version, token, tool, interface."""
+    record: list[dict[str, str]]
+    output_range: tuple[float, float] | None
+    scaling: Scaling
+    identification: dict[str, np.ndarray] | None
+
+
+def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int) -> _Probe:
+    """Open the FMU and make one instance, so a bad FMU is refused before anything is written (and
+    ``--scaling identify`` runs its excitation once, here)."""
     from .fmu import open_fmu
 
     archive = open_fmu(fmu.path)
     try:
-        probe = open_plant(fmu, archive)  # maps the variables and loads the binary
+        probe = open_plant(fmu, archive)  # maps the variables, loads the binary, scales the signals
         try:
             probe.check_batch_size(largest_chunk)
             probe.reset(seeds=seeds[:1])  # instantiates, sets parameters, initialises
-            resolved, provenance = probe.config, archive.provenance(probe.interface_name)
-            record = _record_columns(probe)
-            output_range = probe.output_range()
+            found = _Probe(archive, probe.config, archive.provenance(probe.interface_name), _record_columns(probe),
+                           probe.output_range(), probe.scaling(), probe.identification)
         finally:
             probe.close()
     except BaseException:
         archive.close()
         raise
-    return archive, resolved, provenance, record, output_range
+    return found
 
 
-def _warn_reference_outside(config: RunConfig, output_range: tuple[float, float] | None) -> None:
+def _warn_reference_outside(config: RunConfig, output_range: tuple[float, float] | None,
+                            scaling: Scaling) -> None:
     """Say so when the reference asks for outputs the FMU declares it cannot give (a warning: the run goes on)."""
     if output_range is None:
         return
     values = checked_values(config.reference, config.steps + config.controller.tap_size)
+    if is_normalised(config.reference):
+        values = scaling.reference_to_plant(values)
     low, high = output_range
     outside = (values < low) | (values > high)
     if outside.any():
@@ -248,14 +262,15 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
             from .logs import read_manifest
 
             existing = read_manifest(path)
-        archive = provenance = None
+        archive = provenance = probe = None
         record: list[dict[str, str]] = factory_record
         if fmu is not None:
             largest = max(len(c) for c in chunks)
-            archive, fmu, provenance, record, output_range = _probe_fmu(fmu, seed_array, largest)
-            config = replace(config, plant=fmu)  # with the FMU's default experiment filled in
+            probe = _probe_fmu(fmu, seed_array, largest)
+            archive, fmu, provenance, record = probe.archive, probe.config, probe.provenance, probe.record
+            config = replace(config, plant=fmu)  # with the FMU's default experiment and scaling filled in
             step_size = fmu.step_size
-            _warn_reference_outside(config, output_range)
+            _warn_reference_outside(config, probe.output_range, probe.scaling)
         try:
             log_schema(record)  # recorded columns must not shadow the log's own (before anything is written)
         except BaseException:
@@ -277,7 +292,13 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
                     "fmu_provenance": provenance,
                     "record": record,
                 }
+                if probe is not None:
+                    manifest["scaling"] = {"mode": fmu.scaling, **probe.scaling.record(config.controller.noise_std)}
                 run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
+                if probe is not None and probe.identification is not None:
+                    run_dir.manifest["identify"] = run_dir.write_whole("identify", 0, identification_table(
+                        probe.identification, fmu.start_time, step_size))
+                    run_dir.save()
             else:
                 run_dir = RunDirectory.open(path)
                 run_dir.manifest["status"] = "running"

@@ -36,7 +36,8 @@ from .methods import LAW_OPEN_LOOP
 from .plants import Plant, open_plant, require_plant
 from .protocol import F_SAT
 from .randomness import stream, validate_seeds
-from .references import checked_values
+from .references import checked_values, is_normalised
+from .scaling import IDENTITY
 
 if TYPE_CHECKING:
     from .fmu import FmuPlantConfig
@@ -98,6 +99,9 @@ class FusedLoop:
         self._y[:] = 0.0
         self._y_prev[:] = 0.0
 
+    def start_histories(self, state: ControllerState) -> None:
+        """The built-in plants rest at ``y = 0`` with ``ū = 0``: the histories are already zero."""
+
     def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
         _timed_first_call(fused_block, lambda: fused_block(
@@ -137,6 +141,11 @@ class StepperLoop:
     def reset(self) -> None:
         self._y = np.asarray(self.plant.reset(seeds=self._seeds), dtype=np.float64).copy()
 
+    def start_histories(self, state: ControllerState) -> None:
+        """The plant has been at rest: ``ỹ``'s history is ``y_0``, ``ū``'s the rest input."""
+        state.histories.y_window[:] = self._y[:, None]
+        state.histories.u_window[:] = state.u_rest
+
     def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
         groups = state.groups()
@@ -150,8 +159,8 @@ class StepperLoop:
                 _timed_first_call(controller_step_batch, lambda: controller_step_batch(*step_args))
             else:
                 controller_step_batch(*step_args)
-            # diverged seeds are frozen: their plants get zero input and their outputs are not used
-            applied = np.where(state.diverged_at < 0, self._u_bar, 0.0)
+            # diverged seeds are frozen: their plants get the rest input and their outputs are not used
+            applied = np.where(state.diverged_at < 0, self._u_bar, state.u_rest)
             try:
                 self._y = np.asarray(self.plant.step(applied), dtype=np.float64).copy()
             except EsnFmuError as exc:
@@ -216,11 +225,19 @@ class Simulation:
         if plant is not None:
             require_plant(plant)
         ctrl = config.controller
-        self.y_ref = checked_values(config.reference, config.steps + ctrl.tap_size)
+        self.scaling = plant.scaling() if plant is not None else IDENTITY
+        """The maps between the plant's units and the controller's (:mod:`esn_fmu.scaling`)."""
+        reference = checked_values(config.reference, config.steps + ctrl.tap_size)
+        if is_normalised(config.reference):
+            self.y_ref, self.y_ref_plant = reference, self.scaling.reference_to_plant(reference)
+        else:
+            self.y_ref, self.y_ref_plant = self.scaling.reference_to_normalised(reference), reference
+        """``y^d`` as the controller sees it (normalised) and as the logs hold it (the plant's units)."""
         t0 = time.perf_counter()
         self.actuator = plant.actuator_range() if plant is not None else F_SAT
         """The range ``(u_min, u_max)`` of ``ū`` (the plant's actuator; the paper's f_sat for built-in plants)."""
-        self.state, self.hyper = init_controller(ctrl, self.seeds, actuator=self.actuator)
+        self.state, self.hyper = init_controller(ctrl, self.seeds, actuator=self.actuator,
+                                                 u_rest=self.scaling.u_rest)
         logger.debug("initialised %d seeds in %.2f s", len(self.seeds), time.perf_counter() - t0)
         n = len(self.seeds)
         if plant is None and engine != "stepper":
@@ -273,6 +290,7 @@ class Simulation:
             logger.warning("%d seed(s) diverged during the prior phase", int(failed.sum()))
             self.state.diverged_at[failed] = 0
         self.state.restart_loop()
+        self.scaling.signals_to_plant(out, SIGNALS)
         self.prior = {name: out[:, j, :] for j, name in enumerate(SIGNALS)}
         return self.prior
 
@@ -293,8 +311,10 @@ class Simulation:
         if self.config.method.spec.prior_phase and self.prior is None:
             self.prior_phase()
         self.loop.reset()
+        self.loop.start_histories(self.state)
         ctrl = self.config.controller
         law, leak, delta = self.law, ctrl.leak_rate, ctrl.tap_size
+        to_plant = self.scaling.signals_to_plant
         empty = np.empty((self.n_seeds, 0))
         try:
             while self._k < self.config.steps:
@@ -308,11 +328,13 @@ class Simulation:
                 except PlantFailed as failure:
                     done = failure.completed
                     self._k += done
-                    yield Block(k0=k0, y_ref=y_ref[:done].copy(), signals=out[:, :, :done].copy(),
+                    to_plant(out[:, :, :done], SIGNALS)
+                    yield Block(k0=k0, y_ref=self.y_ref_plant[k0 : k0 + done].copy(), signals=out[:, :, :done].copy(),
                                 recorded={k: v[:, :done].copy() for k, v in self._recorded().items()})
                     raise failure.cause
                 self._k += n
-                yield Block(k0=k0, y_ref=y_ref[:n].copy(), signals=out, recorded=self._recorded())
+                to_plant(out, SIGNALS)
+                yield Block(k0=k0, y_ref=self.y_ref_plant[k0 : k0 + n].copy(), signals=out, recorded=self._recorded())
         finally:
             self.loop.close()
 

@@ -105,6 +105,8 @@ class ControllerState:
     histories: Histories
     scratch: Scratch
     x_washed: np.ndarray
+    u_rest: float = 0.0
+    """The normalised input the plant rests at: ``ū``'s history before the first step."""
 
     def groups(self) -> tuple[Fixed, Learned, Histories, Scratch]:
         """The groups in the kernels' argument order."""
@@ -128,5 +130,5 @@ class ControllerState:
         h.x_c[:] = self.x_washed
         h.x_l[:] = self.x_washed
         h.y_window[:] = 0.0
-        h.u_window[:] = 0.0
+        h.u_window[:] = self.u_rest
         h.u_f_prev[:] = 0.0

@@ -83,7 +83,9 @@ def test_an_input_without_a_declared_range_keeps_the_papers_f_sat():
 
 
 @pytest.mark.parametrize(("kwargs", "expected"), [
-    ({"input_min": -24.0, "input_max": 24.0}, (-24.0, 24.0)),  # a bipolar motor voltage
+    ({"input_min": -24.0, "input_max": 24.0, "scaling": "none"}, (-24.0, 24.0)),  # a bipolar motor voltage
+    ({"input_min": -24.0, "input_max": 24.0}, (0.0, 1.0)),  # declared scaling: the range onto [0, 1]
+    ({"input_min": -24.0, "input_max": 24.0, "input_scale": 96.0}, (0.0, 0.5)),  # the offset still from the range
     ({"input_min": 0.0, "input_max": 2000.0, "input_scale": 1000.0}, (0.0, 2.0)),  # watts, ū in kW
     ({"input_min": 0.0, "input_max": 10.0, "input_scale": -2.0, "input_offset": 10.0}, (0.0, 5.0)),
     ({"input_max": 2000.0}, (-float("inf"), 2000.0)),

@@ -35,9 +35,10 @@ from typing import Any
 
 import numpy as np
 
-from ..config import FmuPlantConfig, image_of_range
+from ..config import FmuPlantConfig
 from ..errors import ConfigError, FMUError, FmuConfigError
 from ..protocol import PlantBase
+from ..scaling import NORMALISED_INPUT, NORMALISED_OUTPUT, Scaling, identification_input, identified_output
 from ._binding import Binding, library_path, status_name
 from .archive import FmuArchive, declared_range, open_fmu, platform_folder
 from .variables import Mapped, coerce_values, numpy_dtype, require_settable, require_signal, resolve
@@ -157,6 +158,11 @@ class FmuPlant(PlantBase):
         self.config = cfg = self._with_declared_range(cfg, inp)
         out = resolve(a, cfg.output, "output")
         require_signal(a, out, "output", ("output",))
+        self.identification: dict[str, np.ndarray] | None = None
+        """``scaling="identify"``'s excitation: ``u`` and ``y`` in the FMU's units (``None`` without one)."""
+        identify = cfg.scaling == "identify" and not cfg.is_scaled
+        if not identify:
+            self.config = cfg = cfg.with_scaling(self._declared_output(out), input_nominal=self._nominal(inp))
         self.parameters: list[tuple[Mapped, list[Any]]] = []
         for name, value in cfg.parameters:
             mapped = resolve(a, name, "parameter")
@@ -174,6 +180,44 @@ class FmuPlant(PlantBase):
         self._nz = md.numberOfEventIndicators if self.model_exchange else 0
         self._needs_completed_step = bool(getattr(self._interface, "needsCompletedIntegratorStep", True))
         self._callback_error: BaseException | None = None
+        if identify:
+            self._identify(inp)
+
+    def _identify(self, inp: Mapped) -> None:
+        """``scaling="identify"``: excite one instance open loop across the actuator's range (in the FMU's
+        units), and take the output's range and the gain's sign from its response."""
+        cfg, name = self.config, self.archive.name
+        low, high = cfg.input_min, cfg.input_max
+        if low is None or high is None:
+            declared = declared_range(inp.variable)
+            raise FmuConfigError(
+                f"FMU {name}: --scaling identify excites the input {cfg.input!r} across its range, but its range "
+                f"is open (min={low}, max={high}; declared: {declared or 'nothing'}): give --input-min and "
+                "--input-max, or use --scaling declared / none")
+        u = identification_input(low, high, cfg.identify_steps)
+        self.config = replace(cfg, input_scale=1.0, input_offset=0.0, output_scale=1.0, output_offset=0.0)
+        try:
+            y = np.empty(len(u))
+            self.reset(seeds=np.zeros(1, dtype=np.int64))
+            for k in range(len(u)):
+                y[k] = self.step(u[k : k + 1])[0]
+        except FMUError as exc:
+            raise FmuConfigError(f"FMU {name}: --scaling identify: the excitation failed: {exc}") from exc
+        finally:
+            self._free_instances()
+            self.config = cfg
+            self._k = 0
+        y_low, y_high, sign = identified_output(y)
+        if sign == 0:
+            raise FmuConfigError(
+                f"FMU {name}: --scaling identify: the output {cfg.output!r} did not respond to the input "
+                f"{cfg.input!r} ({low:g} then {high:g} for {len(u) // 2} steps each gave y from {y_low:g} to "
+                f"{y_high:g}): the plant cannot be excited this way; use --scaling declared, or give "
+                "--output-scale and --output-offset")
+        self.identification = {"k": np.arange(len(u), dtype=np.int64), "u": u, "y": y}
+        self.config = cfg.with_scaling((y_low, y_high, None), input_nominal=self._nominal(inp), sign=sign)
+        logger.info("--scaling identify: %d open-loop steps (%g then %g on %r) gave %r from %g to %g, gain %s",
+                    len(u), high, low, cfg.input, cfg.output, y_low, y_high, "positive" if sign > 0 else "negative")
 
     def _declared_bounds(self, mapped: Mapped, role: str) -> tuple[float | None, float | None]:
         """A variable's declared ``min`` and ``max`` as numbers (``None`` where not declared or infinite); a
@@ -195,6 +239,18 @@ class FmuPlant(PlantBase):
             bounds.append(value if math.isfinite(value) else None)
         return bounds[0], bounds[1]
 
+    def _nominal(self, mapped: Mapped) -> float | None:
+        """A variable's declared ``nominal`` as a finite number, else ``None``."""
+        try:
+            value = float(declared_range(mapped.variable).get("nominal", "nan"))
+        except ValueError:
+            return None
+        return value if math.isfinite(value) else None
+
+    def _declared_output(self, out: Mapped) -> tuple[float | None, float | None, float | None]:
+        """The output's declared ``(min, max, nominal)`` (what ``scaling="declared"`` maps)."""
+        return (*self._declared_bounds(out, "output"), self._nominal(out))
+
     def _with_declared_range(self, cfg: FmuPlantConfig, inp: Mapped) -> FmuPlantConfig:
         """``cfg`` with the actuator's range taken from the input's declared ``min``/``max`` where not given."""
         low, high = self._declared_bounds(inp, "input")
@@ -206,22 +262,44 @@ class FmuPlant(PlantBase):
             raise FmuConfigError(f"FMU {self.archive.name}: {exc} (declared: {declared_range(inp.variable)})") from None
 
     def output_range(self) -> tuple[float, float] | None:
-        """The output's declared ``[min, max]`` in the controller's units of ``y`` (through the output scale and
-        offset), an open side infinite; ``None`` if it declares neither (or nothing usable: only a warning hangs
-        on it)."""
+        """The output's declared ``[min, max]`` in the FMU's units, an open side infinite; ``None`` if it
+        declares neither (or nothing usable: only a warning hangs on it)."""
         try:
             low, high = self._declared_bounds(self._output.mapped, "output")
         except FmuConfigError:
             return None
         if low is None and high is None:
             return None
-        cfg = self.config
-        return image_of_range(low, high, lambda y_fmu: cfg.output_scale * y_fmu + cfg.output_offset)
+        return (-math.inf if low is None else low, math.inf if high is None else high)
+
+    def scaling(self) -> Scaling:
+        """The maps between the FMU's units and the controller's (:mod:`esn_fmu.scaling`), and the normalised
+        input the FMU rests at (its input's start value)."""
+        return self.config.signal_scaling(self._start_values(self._input.mapped)[self._input.index])
 
     def actuator_range(self) -> tuple[float, float]:
         """The range of ``ū`` the controller clips to: the input's ``input_min``/``input_max`` (given, else
         declared) in the controller's units; the paper's ``f_sat`` if the input has no range."""
         return self.config.actuator_range()
+
+    def signal_summary(self, noise_std: float) -> list[str]:
+        """What a run on this plant would use, as ``esn-fmu inspect`` prints it: the actuator's limits and
+        the maps between the FMU's units and the controller's (``noise_std``: the sensor noise, normalised)."""
+        cfg, sc = self.config, self.scaling()
+        unit_of = {role: declared_range(s.mapped.variable).get("unit", "") for role, s in
+                   (("input", self._input), ("output", self._output))}
+        low, high = self.actuator_range()
+        limits = (f"[{cfg.input_min:g}, {cfg.input_max:g}] {unit_of['input']}".rstrip()
+                  if cfg.input_min is not None or cfg.input_max is not None else "none declared: the paper's f_sat")
+        how = {"none": "none", "declared": "from the declared ranges", "identify":
+               f"identified from {cfg.identify_steps} open-loop steps"}[cfg.scaling]
+        return [f"  a run (--input {cfg.input} --output {cfg.output} --scaling {cfg.scaling}) would use:",
+                f"    actuator limits: {cfg.input} in {limits} (u_bar in [{low:g}, {high:g}])",
+                f"    scaling ({how}): {cfg.input} = {sc.input_scale:.6g} * u_bar + {sc.input_offset:.6g}; "
+                f"y = {sc.output_scale:.6g} * {cfg.output} + {sc.output_offset:.6g}",
+                f"    normalised ranges: u_bar {list(NORMALISED_INPUT)}, y {list(NORMALISED_OUTPUT)}; u_bar starts at "
+                f"{sc.u_rest:.6g} (the input's start value); sensor noise std {noise_std:g} is "
+                f"{noise_std / abs(sc.output_scale):.3g} {unit_of['output']}".rstrip()]
 
     def _plan_records(self, mapped: list[Mapped]) -> list[_Recorded]:
         groups: dict[str, _Recorded] = {}
@@ -323,7 +401,9 @@ class FmuPlant(PlantBase):
                     "entering initialisation mode", inst, t0)
         for mapped, values in self.parameters:
             self._set_parameter(inst, mapped, values)
-        self._check(self._write_input(comp, cfg.input_offset), "setting the input", inst, t0)
+        rest = self.scaling()  # the input the controller's history starts from, in the FMU's units
+        self._check(self._write_input(comp, cfg.input_scale * rest.u_rest + cfg.input_offset), "setting the input",
+                    inst, t0)
         self._check(b.exit_initialization(comp), "exiting initialisation mode", inst, t0)
         if self.model_exchange:
             self._event_iteration(inst, t0, "after initialisation")

@@ -1,0 +1,171 @@
+"""Signal scaling: the one map between a plant's engineering units and the controller's normalised units.
+
+The controller (ESN, RLS, P-D law, sensor noise, divergence test) works on normalised
+signals, in the ranges the paper's hyperparameters were tuned for; the plant sees its
+own units.  For an FMU plant (:class:`esn_fmu.FmuPlantConfig`):
+
+.. math::
+
+    u_\\text{plant} = s_u\\,\\bar u + o_u, \\qquad  y = s_y\\,y_\\text{plant} + o_y
+
+(``input_scale``/``input_offset`` and ``output_scale``/``output_offset``).  How the four
+numbers are chosen (``scaling=``, ``--scaling``):
+
+``declared`` (the default)
+    The actuator's range (``input_min``/``input_max``, given or declared) onto
+    :data:`NORMALISED_INPUT`; the output's declared ``min``/``max`` onto
+    :data:`NORMALISED_OUTPUT`.  A signal with no finite range but a ``nominal`` maps
+    ``[0, |nominal|]`` onto the normalised range; a signal with neither is not scaled.
+``identify``
+    The input as ``declared``; the output's range and the sign of the plant's gain from a
+    short open-loop excitation across the actuator's range before the closed loop
+    (:func:`identification_input`), logged in the run's ``identify`` table.
+``none``
+    No scaling: the controller works in the FMU's units (the paper's plant as an FMU).
+
+A scale or offset given explicitly is used as given; the mode fills in only the others.
+The built-in plants are never scaled (:data:`IDENTITY`).  Logs hold plant units
+(:data:`LOG_UNITS` says how each signal maps); ``run.json``'s ``scaling`` record holds
+the four numbers, so the normalised signals are ``s_y y + o_y`` and ``(u - o_u) / s_u``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["NORMALISED_OUTPUT", "NORMALISED_INPUT", "SCALINGS", "IDENTIFY_STEPS", "LOG_UNITS", "Scaling",
+           "IDENTITY", "input_map", "output_map", "identification_input", "identified_output"]
+
+NORMALISED_OUTPUT = (0.0, 7.0)
+"""The range of ``y`` the paper's hyperparameters were tuned for (its plants' outputs, its references
+from 0.2 to 6.4): an output's declared range is mapped onto it."""
+
+NORMALISED_INPUT = (0.0, 1.0)
+"""The range of ``ū`` a declared actuator range is mapped onto (the paper's plants need 0 to about 0.35,
+TESN's prior data N(1, 0.3) reaches beyond 1)."""
+
+SCALINGS = ("none", "declared", "identify")
+"""The scaling modes (``--scaling``)."""
+
+IDENTIFY_STEPS = 400
+"""Default length of ``identify``'s open-loop excitation (communication steps)."""
+
+LOG_UNITS = {"y": "output", "y_meas": "output", "u": "input", "u_bar": "input", "u_f": "input",
+             "u_b": "input increment"}
+"""How each logged signal is turned into plant units: ``output`` ``(y_n - o_y) / s_y``; ``input``
+``s_u u_n + o_u``; ``input increment`` ``s_u u_n`` (the P-D term, so that ``u = u_f + u_b`` holds in plant
+units too)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Scaling:
+    """The affine maps between plant units and the controller's units, and where ``ū``'s history starts.
+
+    ``u_rest`` is the normalised input the plant rests at (its input's start value, clipped to the
+    actuator's range): the controller's ``ū`` history starts there, so a bipolar actuator resting at 0 V
+    is not driven to its minimum on the first step.
+    """
+
+    input_scale: float = 1.0
+    input_offset: float = 0.0
+    output_scale: float = 1.0
+    output_offset: float = 0.0
+    u_rest: float = 0.0
+
+    @property
+    def is_identity(self) -> bool:
+        """No mapping at all (logs then hold the controller's values unchanged, bit for bit)."""
+        return (self.input_scale, self.input_offset, self.output_scale, self.output_offset) == (1.0, 0.0, 1.0, 0.0)
+
+    def reference_to_normalised(self, y_ref: np.ndarray) -> np.ndarray:
+        """A reference in plant units as the controller sees it."""
+        return y_ref if self.is_identity else self.output_scale * y_ref + self.output_offset
+
+    def reference_to_plant(self, y_ref: np.ndarray) -> np.ndarray:
+        """A normalised reference (:data:`esn_fmu.references.TRACKING`) in plant units."""
+        return y_ref if self.is_identity else (y_ref - self.output_offset) / self.output_scale
+
+    def signals_to_plant(self, signals: np.ndarray, names: tuple[str, ...]) -> None:
+        """Turn a block of logged signals, ``(n_seeds, len(names), steps)``, into plant units in place."""
+        if self.is_identity:
+            return
+        for j, name in enumerate(names):
+            unit = LOG_UNITS[name]
+            if unit == "output":
+                signals[:, j] = (signals[:, j] - self.output_offset) / self.output_scale
+            elif unit == "input":
+                signals[:, j] = self.input_scale * signals[:, j] + self.input_offset
+            else:
+                signals[:, j] *= self.input_scale
+
+    def record(self, noise_std: float) -> dict[str, Any]:
+        """What ``run.json`` and the Parquet metadata record: the maps and the sensor noise in plant units."""
+        return {"input_scale": self.input_scale, "input_offset": self.input_offset,
+                "output_scale": self.output_scale, "output_offset": self.output_offset, "u_rest": self.u_rest,
+                "noise_std": noise_std, "noise_std_plant_units": noise_std / abs(self.output_scale),
+                "normalised_input": list(NORMALISED_INPUT), "normalised_output": list(NORMALISED_OUTPUT),
+                "log_units": LOG_UNITS}
+
+
+IDENTITY = Scaling()
+"""The built-in plants' scaling: none."""
+
+
+def _finite(x: float | None) -> bool:
+    return x is not None and math.isfinite(x)
+
+
+def input_map(low: float | None, high: float | None, nominal: float | None) -> tuple[float, float, str]:
+    """``(input_scale, input_offset, source)`` with ``u_plant = input_scale * ū + input_offset`` taking
+    :data:`NORMALISED_INPUT` onto ``[low, high]`` (else ``[0, |nominal|]``, else the identity)."""
+    n0, n1 = NORMALISED_INPUT
+    if _finite(low) and _finite(high):
+        scale = (high - low) / (n1 - n0)
+        return scale, low - scale * n0, "range"
+    if _finite(nominal) and nominal != 0:
+        return abs(nominal) / (n1 - n0), -abs(nominal) / (n1 - n0) * n0, "nominal"
+    return 1.0, 0.0, "none"
+
+
+def output_map(low: float | None, high: float | None, nominal: float | None, *,
+               sign: float = 1.0) -> tuple[float, float, str]:
+    """``(output_scale, output_offset, source)`` with ``y = output_scale * y_plant + output_offset`` taking
+    ``[low, high]`` (else ``[0, |nominal|]``, else nothing: the identity) onto :data:`NORMALISED_OUTPUT`;
+    ``sign = -1`` (a plant whose output falls as its input rises) turns the range around, so the gain the
+    controller sees is positive."""
+    n0, n1 = NORMALISED_OUTPUT
+    if _finite(low) and _finite(high):
+        lo, hi, source = low, high, "range"
+    elif _finite(nominal) and nominal != 0:
+        lo, hi, source = 0.0, abs(nominal), "nominal"
+    else:
+        return 1.0, 0.0, "none"
+    scale = (n1 - n0) / (hi - lo)
+    if sign < 0:
+        return -scale, n1 + scale * lo, source
+    return scale, n0 - scale * lo, source
+
+
+def identification_input(low: float, high: float, steps: int = IDENTIFY_STEPS) -> np.ndarray:
+    """``identify``'s open-loop excitation in plant units: the actuator's maximum for the first half of
+    ``steps``, its minimum for the rest (two holds across the whole range, long enough to settle on a plant
+    whose DefaultExperiment step resolves its dynamics)."""
+    u = np.full(steps, float(low))
+    u[: steps // 2] = high
+    return u
+
+
+def identified_output(y: np.ndarray) -> tuple[float, float, float]:
+    """``(low, high, sign)`` from the output's response to :func:`identification_input` (``y[k]`` after
+    ``u[k]``): the range it covered and the sign of the gain (the end of the high hold against the end of
+    the low hold).  ``sign`` is 0 if the output did not move."""
+    half = len(y) // 2
+    low, high = float(np.min(y)), float(np.max(y))
+    change = float(y[half - 1] - y[-1])
+    if not high > low or change == 0:
+        return low, high, 0.0
+    return low, high, math.copysign(1.0, change)
