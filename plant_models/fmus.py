@@ -51,7 +51,7 @@ from xml.sax.saxutils import quoteattr
 from .nonlinear import NONLINEAR_1 as _NONLINEAR_1
 from .nonlinear import NONLINEAR_2 as _NONLINEAR_2
 
-__all__ = ["FmuVariable", "FmuModel", "MODELS", "build_fmu", "cache_dir", "FmuBuildError", "platform_folder",
+__all__ = ["FmuVariable", "FmuModel", "MODELS", "ZOO", "build_fmu", "cache_dir", "FmuBuildError", "platform_folder",
            "variants"]
 
 logger = logging.getLogger(__name__)
@@ -87,11 +87,14 @@ class FmuVariable:
     items: tuple[str, ...] = ()
     min: float | None = None
     max: float | None = None
+    unit: str | None = None
+    nominal: float | None = None
 
     def bounds(self) -> str:
-        """The ``min``/``max`` attributes (empty if unbounded)."""
-        return "".join(f' {k}="{_start_text(self, x)}"' for k, x in (("min", self.min), ("max", self.max))
-                       if x is not None)
+        """The ``unit``, ``min``, ``max`` and ``nominal`` attributes (those given)."""
+        unit = f" unit={quoteattr(self.unit)}" if self.unit else ""
+        return unit + "".join(f' {k}="{_start_text(self, x)}"' for k, x in (
+            ("min", self.min), ("max", self.max), ("nominal", self.nominal)) if x is not None)
 
     @property
     def size(self) -> int:
@@ -112,6 +115,10 @@ class FmuModel:
     step_size: float = 1.0
     event_indicators: tuple[str, ...] = ()
     """Local variables holding the event indicators (their number is the FMU's numberOfEventIndicators)."""
+    stop_time: float | None = None
+    """The DefaultExperiment's stopTime (omitted if ``None``)."""
+    folder: str = "models"
+    """Where ``source`` lives under ``plant_models/fmu/`` (``zoo`` for the plant zoo)."""
 
     def offsets(self) -> dict[str, int]:
         out, offset = {}, 0
@@ -268,6 +275,114 @@ MODELS: dict[str, FmuModel] = {m.name: m for m in (
 )}
 
 
+def _param(name: str, value: float, unit: str | None = None, description: str = "",
+           variability: str = "fixed") -> FmuVariable:
+    return FmuVariable(name, "parameter", value, variability=variability, unit=unit, description=description)
+
+
+def _state(name: str, start: float, unit: str | None = None, description: str = "") -> FmuVariable:
+    return FmuVariable(name, "local", start, initial="exact", unit=unit, description=description)
+
+
+def _zoo(name: str, description: str, *, step_size: float, stop_time: float, input: FmuVariable,
+         output: FmuVariable, variables: tuple[FmuVariable, ...], substeps: float = 10.0) -> FmuModel:
+    """A plant of the zoo: co-simulation, engineering units, declared ranges and a DefaultExperiment."""
+    return FmuModel(name=name, description=description, source=f"{name}.c", folder="zoo", step_size=step_size,
+                    stop_time=stop_time, variables=(input, output, *variables, _substeps(substeps)))
+
+
+ZOO: dict[str, FmuModel] = {m.name: m for m in (
+    _zoo("room_heater", "Room heater: C dT/dt = P - (T - T_amb)/R_th, y = T (thermal: slow, a large offset)",
+         step_size=60.0, stop_time=6.0e4,
+         input=FmuVariable("u", "input", 0.0, unit="W", min=0.0, max=2000.0, nominal=1000.0,
+                           description="heating power P"),
+         output=FmuVariable("y", "output", 293.15, initial="calculated", unit="K", min=293.15, max=313.15,
+                            nominal=300.0, description="room temperature T"),
+         variables=(_state("T", 293.15, "K", "room temperature (state)"),
+                    _param("C_th", 6.0e4, "J/K", "heat capacity"), _param("R_th", 0.01, "K/W", "thermal resistance"),
+                    _param("T_amb", 293.15, "K", "ambient temperature"),
+                    _param("P_max", 2000.0, "W", "largest heating power"))),
+    _zoo("dc_motor", "DC motor: L di/dt = V - R i - K w, J dw/dt = K i - b w, y = w (fast, a bipolar actuator)",
+         step_size=0.01, stop_time=40.0, substeps=20.0,
+         input=FmuVariable("u", "input", 0.0, unit="V", min=-24.0, max=24.0, nominal=12.0,
+                           description="armature voltage V"),
+         output=FmuVariable("y", "output", 0.0, initial="calculated", unit="rad/s", min=-300.0, max=300.0,
+                            nominal=100.0, description="shaft speed w"),
+         variables=(_state("i", 0.0, "A", "armature current"), _state("w", 0.0, "rad/s", "shaft speed"),
+                    _param("R", 1.0, "Ohm"), _param("L", 0.5e-3, "H"), _param("K", 0.08, "V.s/rad"),
+                    _param("J", 1.0e-4, "kg.m2"), _param("b", 1.0e-4, "N.m.s/rad"))),
+    _zoo("ph_reactor", "pH neutralisation: V dx/dt = c_b u - c_a F_a - (F_a + u) x, y = pH (a titration curve)",
+         step_size=0.5, stop_time=1500.0,
+         input=FmuVariable("u", "input", 0.0, unit="L/min", min=0.0, max=2.0, nominal=1.0,
+                           description="base flow"),
+         output=FmuVariable("y", "output", 1.30103, initial="calculated", unit="pH", min=1.0, max=13.0,
+                            nominal=7.0, description="pH of the outflow"),
+         variables=(_state("x", -0.05, "mol/L", "net strong-ion concentration [Na+] - [Cl-]"),
+                    _param("V", 10.0, "L", "tank volume"), _param("F_a", 1.0, "L/min", "acid flow"),
+                    _param("c_a", 0.05, "mol/L", "acid concentration"),
+                    _param("c_b", 0.05, "mol/L", "base concentration"))),
+    _zoo("furnace", "Furnace, first order plus dead time: tau dT/dt = T_0 + gain u(t - dead_time) - T",
+         step_size=10.0, stop_time=3.0e4,
+         input=FmuVariable("u", "input", 0.0, unit="%", min=0.0, max=100.0, nominal=50.0,
+                           description="heater power"),
+         output=FmuVariable("y", "output", 20.0, initial="calculated", unit="degC", min=20.0, max=1020.0,
+                            nominal=500.0, description="load temperature T"),
+         variables=(_state("T", 20.0, "degC", "load temperature (state)"), _param("T_0", 20.0, "degC"),
+                    _param("gain", 10.0, "degC/%"), _param("tau", 60.0, "s", "time constant"),
+                    _param("dead_time", 30.0, "s", "dead time (a whole number of steps, at most 16)"),
+                    FmuVariable("delay_line", "local", (0.0,) * 17, initial="exact", unit="%",
+                                description="the inputs of the last 17 steps"),
+                    FmuVariable("u_delayed", "local", 0.0, initial="exact", unit="%",
+                                description="the input that reaches the load"))),
+    _zoo("tank_level", "Tank with square-root outflow: A dh/dt = q/1000 - a sqrt(2 g h), y = h",
+         step_size=20.0, stop_time=6.0e4,
+         input=FmuVariable("u", "input", 0.0, unit="L/s", min=0.0, max=10.0, nominal=5.0, description="inflow q"),
+         output=FmuVariable("y", "output", 0.0, initial="calculated", unit="m", min=0.0, max=2.0, nominal=1.0,
+                            description="level h"),
+         variables=(_state("h", 0.0, "m", "level (state)"), _param("area", 1.0, "m2", "cross-section A"),
+                    _param("outlet_area", 0.0016, "m2", "outlet cross-section a"))),
+    _zoo("pump_level", "Integrating level: A dh/dt = k_pump u - q_demand, 0 <= h <= h_max, y = h",
+         step_size=5.0, stop_time=1.5e4,
+         input=FmuVariable("u", "input", 0.0, unit="%", min=0.0, max=100.0, nominal=50.0, description="pump speed"),
+         output=FmuVariable("y", "output", 1.0, initial="calculated", unit="m", min=0.0, max=3.0, nominal=1.5,
+                            description="level h"),
+         variables=(_state("h", 1.0, "m", "level (state)"), _param("area", 2.0, "m2"),
+                    _param("k_pump", 2.0e-4, "m3/s/%", "pump flow per percent"),
+                    _param("q_demand", 8.0e-3, "m3/s", "outflow demand"), _param("h_max", 3.0, "m", "brim"))),
+    _zoo("drum_level", "Boiler drum level (non-minimum phase): gain (1 - T_z s)/((1 + T_1 s)(1 + T_2 s))",
+         step_size=2.0, stop_time=6000.0,
+         input=FmuVariable("u", "input", 10.0, unit="kg/s", min=0.0, max=20.0, nominal=10.0,
+                           description="feedwater flow"),
+         output=FmuVariable("y", "output", 0.0, initial="calculated", unit="mm", min=-100.0, max=100.0,
+                            nominal=50.0, description="drum level (from normal)"),
+         variables=(_state("x1", 0.0, "mm"), _state("x2", 0.0, "mm"), _param("gain", 10.0, "mm/(kg/s)"),
+                    _param("u_0", 10.0, "kg/s", "feedwater flow at normal level"), _param("T_1", 20.0, "s"),
+                    _param("T_2", 5.0, "s"), _param("T_z", 6.0, "s", "inverse-response time"))),
+    _zoo("valve_flow", "Flow through a valve with backlash and a rate-limited positioner, then a lag",
+         step_size=0.5, stop_time=1500.0,
+         input=FmuVariable("u", "input", 0.0, unit="%", min=0.0, max=100.0, nominal=50.0,
+                           description="valve command"),
+         output=FmuVariable("y", "output", 0.0, initial="calculated", unit="m3/h", min=0.0, max=50.0,
+                            nominal=25.0, description="flow q"),
+         variables=(_state("q", 0.0, "m3/h", "flow (state)"), _state("p", 0.0, "%", "valve stem position"),
+                    _param("q_max", 50.0, "m3/h"), _param("tau", 3.0, "s"),
+                    _param("backlash", 4.0, "%", "dead band width"), _param("rate", 10.0, "%/s", "stem rate limit"))),
+    _zoo("heat_exchanger", "Heat exchanger (Hammerstein): equal-percentage valve, then two lags",
+         step_size=2.0, stop_time=6000.0,
+         input=FmuVariable("u", "input", 0.0, unit="%", min=0.0, max=100.0, nominal=50.0,
+                           description="hot-water valve opening"),
+         output=FmuVariable("y", "output", 20.0, initial="calculated", unit="degC", min=20.0, max=80.0,
+                            nominal=50.0, description="outlet temperature"),
+         variables=(_state("T1", 20.0, "degC"), _state("T2", 20.0, "degC"), _param("T_in", 20.0, "degC"),
+                    _param("dT_max", 60.0, "K", "temperature rise at full flow"),
+                    _param("rangeability", 30.0, "", "valve rangeability R"), _param("tau_1", 10.0, "s"),
+                    _param("tau_2", 4.0, "s"))),
+)}
+"""The plant zoo (``docs/zoo.md``): unseen plants in engineering units, each declaring its input's and
+output's unit, min, max and nominal and a DefaultExperiment, as tool exports do."""
+MODELS.update(ZOO)
+
+
 def platform_folder(fmi_version: int) -> str:
     """The ``binaries/`` sub-folder for this machine, as FMPy names it: ``linux64`` style for FMI 1 and 2,
     ``x86_64-linux`` style for FMI 3 (the one definition: the builds here and esn-fmu's FMU loader use it)."""
@@ -367,6 +482,15 @@ def _start_text(v: FmuVariable, value: object) -> str:
     if v.type == "String":
         return str(value)
     return _fmt(value)
+
+
+def _unit_definitions(model: FmuModel, fmi_version: int) -> list[str]:
+    """``<UnitDefinitions>`` naming every unit a variable declares (FMI 1.0 calls them base units)."""
+    units = sorted({v.unit for v in model.variables if v.unit})
+    if not units:
+        return []
+    element = "BaseUnit unit" if fmi_version == 1 else "Unit name"
+    return ["  <UnitDefinitions>", *(f"    <{element}={quoteattr(u)}/>" for u in units), "  </UnitDefinitions>"]
 
 
 def _enum_type(v: FmuVariable) -> str:
@@ -513,11 +637,13 @@ def model_description(model: FmuModel, fmi_version: int, guid: str, interface: s
             structure = ["  <Implementation>", "    <CoSimulation_StandAlone>",
                          '      <Capabilities canHandleVariableCommunicationStepSize="true" canHandleEvents="true"/>',
                          "    </CoSimulation_StandAlone>", "  </Implementation>"]
-    experiment = ('  <DefaultExperiment startTime="0.0"/>' if fmi_version == 1  # FMI 1.0 has no step size
-                  else f'  <DefaultExperiment startTime="0.0" stepSize="{_fmt(model.step_size)}"/>')
+    stop = f' stopTime="{_fmt(model.stop_time)}"' if model.stop_time is not None else ""
+    experiment = (f'  <DefaultExperiment startTime="0.0"{stop}/>' if fmi_version == 1  # FMI 1.0 has no step size
+                  else f'  <DefaultExperiment startTime="0.0"{stop} stepSize="{_fmt(model.step_size)}"/>')
     return "\n".join([
         '<?xml version="1.0" encoding="UTF-8"?>',
         *_header(model, fmi_version, guid, interface),
+        *_unit_definitions(model, fmi_version),
         *_type_definitions(model, fmi_version),
         experiment,
         "  <ModelVariables>",
@@ -578,8 +704,8 @@ def build_fmu(name: str, fmi_version: int = 2, *, interface: str | None = None,
     elif interface is not None:
         raise ValueError("interface= chooses between the two FMI 1.0 kinds; FMI 2.0 and 3.0 FMUs offer both")
     sources = [SOURCE_DIR / "framework" / "model.h", SOURCE_DIR / "framework" / "common.c",
-               SOURCE_DIR / "framework" / f"fmi{fmi_version}_plant.c", SOURCE_DIR / "models" / model.source,
-               *sorted((SOURCE_DIR / "models").glob("*.h"))]  # headers the models share (tank.h)
+               SOURCE_DIR / "framework" / f"fmi{fmi_version}_plant.c", SOURCE_DIR / model.folder / model.source,
+               *sorted((SOURCE_DIR / model.folder).glob("*.h"))]  # headers the models share (tank.h, zoo.h)
     cmd = _compiler() + ["-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Werror=implicit-function-declaration",
                        "-Wno-format-security", f"-DMODEL_IDENTIFIER={name}"]
     digest = hashlib.sha256()
@@ -601,7 +727,8 @@ def build_fmu(name: str, fmi_version: int = 2, *, interface: str | None = None,
         binary_dir.mkdir(parents=True)
         library = binary_dir / f"{name}{'.dylib' if sys.platform == 'darwin' else '.so'}"
         compile_cmd = cmd + [f"-I{tmp_path}", f"-I{SOURCE_DIR / 'framework'}", f"-I{_headers_dir()}",
-                             str(sources[1]), str(sources[2]), str(sources[3]), "-o", str(library), "-lm"]
+                             f"-I{SOURCE_DIR / model.folder}", str(sources[1]), str(sources[2]), str(sources[3]),
+                             "-o", str(library), "-lm"]
         result = subprocess.run(compile_cmd, capture_output=True, text=True)
         if result.returncode != 0:
             raise FmuBuildError(f"compiling the {name} FMU failed:\n{' '.join(compile_cmd)}\n{result.stderr}")
