@@ -11,6 +11,9 @@ Models:
 * ``nonlinear_plant``: Nonlinear 1 / Nonlinear 2 / switching (discrete time,
   co-simulation; one ``doStep`` is one sample).  Parameters ``before`` and
   ``after`` hold ``[c, a, b, g, q]``, ``switch_step`` the first step with ``after``.
+* ``scaled_plant``: Nonlinear 1 in other units (``u' = 100 u``, ``y' = 300 + 10 y``, declared ranges the
+  images of the normalised ranges), for the scale-invariance test.
+* the plant zoo (:data:`ZOO`, ``plant_models/fmu/zoo/``): nine unseen plants in engineering units.
 * ``tank``: a continuous-time nonlinear tank, ``A dh/dt = k_in u - k_out sqrt(h)``,
   co-simulation (RK4 substeps) and model exchange.
 * ``overflow_tank``: the tank with an overflow weir (state events driven by the input).
@@ -169,6 +172,21 @@ MODELS: dict[str, FmuModel] = {m.name: m for m in (
         ),
     ),
     FmuModel(
+        name="scaled_plant",
+        description="Nonlinear 1 in other units: u' = 100 u, y' = 300 + 10 y, with declared ranges [0, 100] and "
+                    "[300, 370] (the images of the normalised ranges)",
+        source="scaled_plant.c",
+        variables=(
+            FmuVariable("u", "input", 0.0, unit="cU", min=0.0, max=100.0, description="u' = 100 u"),
+            FmuVariable("y", "output", 300.0, initial="exact", unit="dK", min=300.0, max=370.0,
+                        description="y' = 300 + 10 y"),
+            FmuVariable("coefficients", "parameter", NONLINEAR_1, variability="fixed",
+                        description="[c, a, b, g, q] (Nonlinear 1)"),
+            FmuVariable("y_paper", "local", 0.0, initial="exact", description="the paper's y[k]"),
+            FmuVariable("y_prev", "local", 0.0, initial="exact", description="the paper's y[k-1]"),
+        ),
+    ),
+    FmuModel(
         name="tank",
         description="Nonlinear tank: area dh/dt = k_in u - k_out sqrt(h), y = h",
         source="tank.c",
@@ -311,16 +329,19 @@ ZOO: dict[str, FmuModel] = {m.name: m for m in (
          variables=(_state("i", 0.0, "A", "armature current"), _state("w", 0.0, "rad/s", "shaft speed"),
                     _param("R", 1.0, "Ohm"), _param("L", 0.5e-3, "H"), _param("K", 0.08, "V.s/rad"),
                     _param("J", 1.0e-4, "kg.m2"), _param("b", 1.0e-4, "N.m.s/rad"))),
-    _zoo("ph_reactor", "pH neutralisation: V dx/dt = c_b u - c_a F_a - (F_a + u) x, y = pH (a titration curve)",
+    _zoo("ph_reactor", "pH neutralisation of a strong acid by a buffered base: a titration curve, y = pH",
          step_size=0.5, stop_time=1500.0,
          input=FmuVariable("u", "input", 0.0, unit="L/min", min=0.0, max=2.0, nominal=1.0,
                            description="base flow"),
          output=FmuVariable("y", "output", 1.30103, initial="calculated", unit="pH", min=1.0, max=13.0,
                             nominal=7.0, description="pH of the outflow"),
          variables=(_state("x", -0.05, "mol/L", "net strong-ion concentration [Na+] - [Cl-]"),
+                    _state("w", 0.0, "mol/L", "total carbonate (the buffer)"),
                     _param("V", 10.0, "L", "tank volume"), _param("F_a", 1.0, "L/min", "acid flow"),
-                    _param("c_a", 0.05, "mol/L", "acid concentration"),
-                    _param("c_b", 0.05, "mol/L", "base concentration"))),
+                    _param("c_a", 0.05, "mol/L", "acid (HCl) concentration"),
+                    _param("c_b", 0.04, "mol/L", "base (NaOH) concentration"),
+                    _param("c_buf", 0.03, "mol/L", "buffer (NaHCO3) concentration of the base stream"),
+                    _param("pKa", 6.35, "", "the buffer's pKa"))),
     _zoo("furnace", "Furnace, first order plus dead time: tau dT/dt = T_0 + gain u(t - dead_time) - T",
          step_size=10.0, stop_time=3.0e4,
          input=FmuVariable("u", "input", 0.0, unit="%", min=0.0, max=100.0, nominal=50.0,
@@ -343,7 +364,8 @@ ZOO: dict[str, FmuModel] = {m.name: m for m in (
                     _param("outlet_area", 0.0016, "m2", "outlet cross-section a"))),
     _zoo("pump_level", "Integrating level: A dh/dt = k_pump u - q_demand, 0 <= h <= h_max, y = h",
          step_size=5.0, stop_time=1.5e4,
-         input=FmuVariable("u", "input", 0.0, unit="%", min=0.0, max=100.0, nominal=50.0, description="pump speed"),
+         input=FmuVariable("u", "input", 40.0, unit="%", min=0.0, max=100.0, nominal=50.0,
+                           description="pump speed (40 % balances the demand)"),
          output=FmuVariable("y", "output", 1.0, initial="calculated", unit="m", min=0.0, max=3.0, nominal=1.5,
                             description="level h"),
          variables=(_state("h", 1.0, "m", "level (state)"), _param("area", 2.0, "m2"),

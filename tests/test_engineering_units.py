@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import zipfile
 
+import numpy as np
 import pytest
 
 from plant_models.fmus import build_fmu
@@ -109,3 +110,145 @@ def test_a_reference_outside_the_outputs_declared_range_is_warned_about(tmp_path
     esn_logs.clear()
     run(RunConfig(method="fb", plant=plant, reference=Step(level=1.5), steps=30), range(1), tmp_path / "ok")
     assert "declared range" not in esn_logs.text
+
+
+# -- signal scaling -----------------------------------------------------------------------------
+
+def _normalised(run_dir):
+    """The run's normalised y and ū, rebuilt from its logs (plant units) and the scaling run.json records."""
+    from esn_fmu import read_log, read_manifest
+
+    log, sc = read_log(run_dir), read_manifest(run_dir)["scaling"]
+    return (sc["output_scale"] * log["y"] + sc["output_offset"]).to_numpy(), \
+        ((log["u_bar"] - sc["input_offset"]) / sc["input_scale"]).to_numpy()
+
+
+@pytest.mark.parametrize(("method", "tolerance"), [("esn+fb", 1e-12), ("tesn", 1e-12), ("fb", 1e-12),
+                                                   ("esn", 1e-11)])
+def test_the_papers_plant_in_other_units_gives_the_same_normalised_trajectories(tmp_path, method, tolerance):
+    """Issue 22's scale-invariance test: Nonlinear 1 wrapped as y' = 300 + 10 y, u' = 100 u, declaring the images
+    of the normalised ranges, against the unwrapped plant (limited to the same [0, 1]), over 3,000 steps of the
+    tracking task.  Relative to the signal's largest value (a sample near 0 has no relative precision: 300 + 10 y
+    rounds y = 1e-45 away).  ESN alone amplifies the rounding of the unit conversion most (4e-12 here)."""
+    from esn_fmu import TRACKING, FmuPlantConfig, RunConfig, read_manifest, run
+
+    cfg = {"method": method, "reference": TRACKING, "steps": 3000}
+    run(RunConfig(plant=FmuPlantConfig(path=build_fmu("scaled_plant", 2)), **cfg), range(3), tmp_path / "w",
+        isolate=False)
+    run(RunConfig(plant=FmuPlantConfig(path=build_fmu("nonlinear_plant", 2), scaling="none", input_min=0.0,
+                                       input_max=1.0), **cfg), range(3), tmp_path / "p", isolate=False)
+    scaling = read_manifest(tmp_path / "w")["scaling"]
+    assert scaling["mode"] == "declared"
+    assert (scaling["input_scale"], scaling["input_offset"]) == (100.0, 0.0)
+    assert scaling["output_scale"] == pytest.approx(0.1, rel=1e-15)
+    assert scaling["output_offset"] == pytest.approx(-30.0, rel=1e-15)
+    (y_w, u_w), (y_p, u_p) = _normalised(tmp_path / "w"), _normalised(tmp_path / "p")
+    assert np.max(np.abs(y_w - y_p)) <= tolerance * np.max(np.abs(y_p))
+    assert np.max(np.abs(u_w - u_p)) <= tolerance * np.max(np.abs(u_p))
+
+
+def test_the_logs_hold_plant_units_and_the_parquet_metadata_the_scaling(tmp_path):
+    import json
+
+    import pyarrow.parquet as pq
+
+    from esn_fmu import FmuPlantConfig, RunConfig, Step, read_log, read_manifest, run
+
+    run(RunConfig(method="esn+fb", plant=FmuPlantConfig(path=build_fmu("scaled_plant", 2)),
+                  reference=Step(level=310.0), steps=1500), range(2), tmp_path / "r", isolate=False)
+    log = read_log(tmp_path / "r")
+    assert (log["y_ref"] == 310.0).all()  # the step level is in the plant's units, and so is the logged reference
+    final = log[log["k"] >= 1200]
+    assert np.abs(final["y"] - 310.0).max() < 0.5  # y in the plant's units (the paper's y = 1)
+    assert log["u_bar"].between(0.0, 100.0).all() and log["u_bar"].max() > 10.0
+    manifest = read_manifest(tmp_path / "r")
+    part = pq.ParquetFile(next((tmp_path / "r" / "log").glob("*.parquet")))
+    assert json.loads(part.schema_arrow.metadata[b"esn_fmu.scaling"]) == manifest["scaling"]
+    assert manifest["scaling"]["noise_std_plant_units"] == pytest.approx(0.1, rel=1e-12)  # 0.01 / 0.1
+    assert manifest["config"]["plant"]["fmu"]["output_scale"] == manifest["scaling"]["output_scale"]
+
+
+def test_the_papers_plant_as_an_fmu_declares_no_range_and_is_not_scaled(tmp_path):
+    from esn_fmu import FmuPlant, FmuPlantConfig
+    from esn_fmu.scaling import IDENTITY
+
+    plant = FmuPlant(FmuPlantConfig(path=build_fmu("nonlinear_plant", 2)))
+    try:
+        assert plant.scaling() == IDENTITY and plant.scaling().is_identity
+    finally:
+        plant.close()
+
+
+def test_a_bipolar_actuator_starts_from_its_rest_input_not_its_minimum():
+    """The DC motor rests at 0 V (its input's start value): normalised ū starts at 0.5, so FB's first input is
+    about 0 V, not -24 V."""
+    from esn_fmu import FmuPlant, FmuPlantConfig, RunConfig, Step, simulate
+
+    fmu = FmuPlantConfig(path=build_fmu("dc_motor", 2))
+    plant = FmuPlant(fmu)
+    try:
+        assert plant.scaling().u_rest == 0.5 and plant.actuator_range() == (0.0, 1.0)
+    finally:
+        plant.close()
+    traj = simulate(RunConfig(method="fb", plant=fmu, reference=Step(level=100.0), steps=20), [0])
+    assert abs(traj.signals["u_bar"][0, 0]) < 0.1  # volts
+    assert traj.signals["y"][0, -1] > 0  # turning the right way from the start
+
+
+def test_identify_excites_the_plant_once_logs_it_and_scales_the_output_by_what_it_saw(tmp_path):
+    from esn_fmu import FmuPlantConfig, RunConfig, Step, read_identification, read_manifest, run
+
+    plant = FmuPlantConfig(path=build_fmu("scaled_plant", 2), scaling="identify", identify_steps=40)
+    run(RunConfig(method="fb", plant=plant, reference=Step(level=330.0), steps=50), range(2), tmp_path / "r",
+        isolate=False)
+    table = read_identification(tmp_path / "r")
+    assert list(table.columns) == ["k", "t", "u", "y"] and len(table) == 40
+    assert (table["u"][:20] == 100.0).all() and (table["u"][20:] == 0.0).all()  # the range's top, then its bottom
+    manifest = read_manifest(tmp_path / "r")
+    low, high = table["y"].min(), table["y"].max()
+    assert manifest["scaling"]["mode"] == "identify" and manifest["identify"]["rows"] == 40
+    assert manifest["scaling"]["output_scale"] == pytest.approx(7.0 / (high - low))
+    assert manifest["scaling"]["output_scale"] * low + manifest["scaling"]["output_offset"] == pytest.approx(0.0,
+                                                                                                            abs=1e-12)
+
+
+def test_identify_finds_a_negative_gain_and_turns_the_output_around():
+    from esn_fmu.scaling import NORMALISED_OUTPUT, identification_input, identified_output, output_map
+
+    u = identification_input(0.0, 1.0, 10)
+    y = 5.0 - 2.0 * u  # the output falls as the input rises
+    low, high, sign = identified_output(y)
+    assert (low, high, sign) == (3.0, 5.0, -1.0)
+    scale, offset, _ = output_map(low, high, None, sign=sign)
+    assert (scale * high + offset, scale * low + offset) == pytest.approx(NORMALISED_OUTPUT)
+
+
+def test_identify_refuses_an_input_without_a_range_and_a_plant_that_does_not_respond(run_cli, tmp_path):
+    tank = build_fmu("tank", 2)  # its input declares no range
+    result = run_cli("run", "--fmu", str(tank), "--scaling", "identify", "--steps", "20", "--seeds", "1",
+                     "--out", "r")
+    assert result.returncode == 2, result.stderr
+    assert "--scaling identify excites the input 'u'" in result.stderr and "--input-min" in result.stderr
+    dead = run_cli("run", "--fmu", str(build_fmu("typed_plant", 2)), "--param", "enabled=false", "--scaling",
+                   "identify", "--input-min", "0", "--input-max", "1", "--steps", "20", "--seeds", "1", "--out", "d")
+    assert dead.returncode == 2, dead.stderr
+    assert "the output 'y' did not respond to the input 'u'" in dead.stderr and "Traceback" not in dead.stderr
+    assert not (tmp_path / "r").exists() and not (tmp_path / "d").exists()
+
+
+def test_inspect_shows_the_limits_and_scaling_a_run_would_use(run_cli):
+    result = run_cli("inspect", str(build_fmu("room_heater", 2)))
+    assert result.returncode == 0, result.stderr
+    assert "actuator limits: u in [0, 2000] W (u_bar in [0, 1])" in result.stdout
+    assert "scaling (from the declared ranges): u = 2000 * u_bar + 0; y = 0.35 * y + -102.602" in result.stdout
+    assert "sensor noise std 0.01 is 0.0286 K" in result.stdout
+
+
+def test_scaling_none_keeps_the_fmus_units_for_the_controller(tmp_path):
+    from esn_fmu import FmuPlant, FmuPlantConfig
+
+    plant = FmuPlant(FmuPlantConfig(path=build_fmu("room_heater", 2), scaling="none"))
+    try:
+        assert plant.scaling().is_identity and plant.actuator_range() == (0.0, 2000.0)
+    finally:
+        plant.close()

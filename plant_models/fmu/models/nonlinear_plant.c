@@ -9,6 +9,7 @@
 
 #include "model.h"
 #include "variables.h"
+#include "nonlinear.h"
 
 const size_t N_STATES = 0;
 NO_EVENTS
@@ -18,9 +19,8 @@ int model_do_step(ModelInstance *m, double t, double h) {
     double *r = m->r;
     const double *c = ((double)m->steps < r[OFF_switch_step]) ? &r[OFF_before] : &r[OFF_after];
     double y = r[OFF_y], y_prev = r[OFF_y_prev];
-    double rhs = pow(y, c[1]) / (c[2] + pow(y_prev, 6.0)) + pow(c[3] * tanh(r[OFF_u]), c[4]);
     r[OFF_y_prev] = y;
-    r[OFF_y] = cbrt(rhs / c[0]);
+    r[OFF_y] = nonlinear_next(c, y, y_prev, r[OFF_u]);
     return MODEL_OK;
 }
 
