@@ -95,6 +95,6 @@ def init_controller(config: ControllerConfig, seeds: np.ndarray, *,
     P = np.zeros((n, r, r))
     P[:, np.arange(r), np.arange(r)] = (1.0 / hyper.alpha)[:, None]
     histories = Histories(x_c=x0.copy(), x_l=x0.copy(), y_window=np.zeros((n, delta)), u_window=np.full((n, delta), float(u_rest)),
-                          u_f_prev=np.zeros(n), diverged_at=np.full(n, -1, dtype=np.int64))
+                          u_f_prev=np.full(n, float(u_rest)), diverged_at=np.full(n, -1, dtype=np.int64))
     return ControllerState(fixed, Learned.start(w_out, P), histories, scratch, x_washed=x0,
                            u_rest=float(u_rest)), hyper

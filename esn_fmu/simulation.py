@@ -142,9 +142,10 @@ class StepperLoop:
         self._y = np.asarray(self.plant.reset(seeds=self._seeds), dtype=np.float64).copy()
 
     def start_histories(self, state: ControllerState) -> None:
-        """The plant has been at rest: ``ỹ``'s history is ``y_0``, ``ū``'s the rest input."""
+        """The plant has been at rest: ``ỹ``'s history is ``y_0``, ``ū``'s and ``u^f``'s the rest input."""
         state.histories.y_window[:] = self._y[:, None]
         state.histories.u_window[:] = state.u_rest
+        state.histories.u_f_prev[:] = state.u_rest
 
     def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:

@@ -106,7 +106,8 @@ class ControllerState:
     scratch: Scratch
     x_washed: np.ndarray
     u_rest: float = 0.0
-    """The normalised input the plant rests at: ``ū``'s history before the first step."""
+    """The normalised input the plant rests at: ``ū``'s and ``u^f``'s history before the first step (the paper's
+    ``ū_{-1} = u^f_{-1} = 0`` for its plants, so ESN+FB's first input is ``u^f_0 + u^b_0`` on any plant)."""
 
     def groups(self) -> tuple[Fixed, Learned, Histories, Scratch]:
         """The groups in the kernels' argument order."""
@@ -131,4 +132,4 @@ class ControllerState:
         h.x_l[:] = self.x_washed
         h.y_window[:] = 0.0
         h.u_window[:] = self.u_rest
-        h.u_f_prev[:] = 0.0
+        h.u_f_prev[:] = self.u_rest
