@@ -28,12 +28,21 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from esn_fmu import TRACKING, FmuPlantConfig, RunConfig, Step, read_log, read_manifest, run
+from esn_fmu import TRACKING, ControllerConfig, FmuPlantConfig, RunConfig, Step, read_log, read_manifest, run
 from plant_models.fmus import ZOO, build_fmu
 
 STEP_LEVEL = {"room_heater": 298.15, "dc_motor": 100.0, "ph_reactor": 7.0, "furnace": 500.0, "tank_level": 1.0,
               "pump_level": 2.0, "drum_level": 20.0, "valve_flow": 30.0, "heat_exchanger": 50.0}
 """Each plant's step reference in its own units (``--step-level``); the plants start at rest."""
+REMEDIES = {
+    ("pump_level", "step"): {"k_d": 0.3},
+    ("pump_level", "tracking"): {"step_size": 20.0, "k_d": 0.3, "k_p": 0.1},
+    ("ph_reactor", "tracking"): {"step_size": 2.0, "k_p": 0.03},
+}
+"""Where ESN+FB misses the target out of the box: the settings that make it work (found by a small search
+with 10 seeds; this script checks them with the benchmark's seeds).  ``step_size`` is ``--step-size``, the
+others are the controller's ``--kp``/``--kd`` (per normalised unit)."""
+FLAGS = {"step_size": "--step-size", "k_p": "--kp", "k_d": "--kd"}
 METHODS = ("esn+fb", "esn", "tesn", "fb")
 TASKS = ("step", "tracking")
 TARGET_FINAL = 3.0
@@ -157,7 +166,7 @@ def write_markdown(table: pd.DataFrame, args: argparse.Namespace, elapsed: float
              f"moving-average |e| stays below {SETTLED:.0%} of the step (never: it does not within the run).", "",
              "| plant | task | method | transient MAE % | final MAE % | settling step | diverged |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
-    for _, row in table.iterrows():
+    for _, row in table[table["method"] != "esn+fb (flags)"].iterrows():
         lines.append(f"| {row['plant']} | {row['task']} | {row['method'].upper()} | {fmt(row, 'transient')} | "
                      f"{fmt(row, 'final')} | {fmt(row, 'settle')} | {fmt(row, 'diverged')} |")
     lines += ["", "## The target: ESN+FB out of the box", "",
@@ -168,6 +177,15 @@ def write_markdown(table: pd.DataFrame, args: argparse.Namespace, elapsed: float
         ok = row["final"] <= TARGET_FINAL and row["diverged"] <= TARGET_DIVERGED * args.seeds
         lines.append(f"| {row['plant']} | {row['task']} | {row['final']:.3g} | {row['diverged']:.0f} / {args.seeds} | "
                      f"{'met' if ok else '**not met**'} |")
+    fixed = table[table["method"] == "esn+fb (flags)"]
+    if len(fixed):
+        lines += ["", "Where the target is not met out of the box, these flags meet it (ESN+FB, the same seeds):", "",
+                  "| plant | task | flags | median final MAE % | diverged | target |",
+                  "| --- | --- | --- | --- | --- | --- |"]
+        for _, row in fixed.iterrows():
+            ok = row["final"] <= TARGET_FINAL and row["diverged"] <= TARGET_DIVERGED * args.seeds
+            lines.append(f"| {row['plant']} | {row['task']} | `{row['flags']}` | {fmt(row, 'final')} | "
+                         f"{row['diverged']:.0f} / {args.seeds} | {'met' if ok else '**not met**'} |")
     lines += ["", notes.strip(), "", "## Figures", ""]
     for plant in table["plant"].unique():
         lines += [f"![{plant}](zoo/{plant}.png)", ""]
@@ -210,6 +228,22 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"{plant:15s} {task:8s} {method:7s} final {row['final']:8.3g} %  transient "
                           f"{row['transient']:8.3g} %  settle {row['settle']:6.0f}  diverged {row['diverged']:.0f}",
                           flush=True)
+            for task in TASKS:
+                remedy = REMEDIES.get((plant, task))
+                if remedy is None:
+                    continue
+                settings = dict(remedy)
+                step = settings.pop("step_size", None)
+                out = where / plant / f"{task}-esn+fb-flags"
+                config = RunConfig(method="esn+fb", reference=reference_for(plant, task), steps=args.steps,
+                                   plant=fmu if step is None else FmuPlantConfig(path=fmu.path, step_size=step),
+                                   controller=ControllerConfig(**settings))
+                run(config, range(args.seeds), out, overwrite=True, isolate=False, chunk_size=50)
+                flags = " ".join(f"{FLAGS[k]} {v:g}" for k, v in remedy.items())
+                row = {"plant": plant, "task": task, "method": "esn+fb (flags)", "flags": flags,
+                       **summarise(per_seed(out, plant, task), rng)}
+                rows.append(row)
+                print(f"{plant:15s} {task:8s} esn+fb {flags}: final {row['final']:8.3g} %", flush=True)
             draw(plant, runs, figures)
     table = pd.DataFrame(rows)
     table.to_csv(figures / "zoo.csv", index=False, float_format="%.6g")

@@ -252,3 +252,70 @@ def test_scaling_none_keeps_the_fmus_units_for_the_controller(tmp_path):
         assert plant.scaling().is_identity and plant.actuator_range() == (0.0, 2000.0)
     finally:
         plant.close()
+
+
+def test_a_room_heater_in_kelvin_and_watts_is_controlled_with_only_the_fmu_and_the_reference(run_cli, tmp_path):
+    """Issue 22's opening failure: a 5 K step from 293.15 K with a 2 kW heater, nothing but --fmu, --reference
+    and --step-level given.  It once reached 25 W of the 470 W needed (95 % error); scaled, it follows."""
+    from esn_fmu import read_log, read_manifest
+
+    result = run_cli("run", "--fmu", str(build_fmu("room_heater", 2)), "--method", "esn+fb", "--reference", "step",
+                     "--step-level", "298.15", "--steps", "1500", "--seeds", "3", "--out", "r")
+    assert result.returncode == 0, result.stderr
+    log = read_log(tmp_path / "r")
+    final = log[log["k"] >= 1200]
+    assert np.abs(final["y"] - 298.15).max() < 0.15  # 3 % of the 5 K step
+    assert final["u_bar"].median() == pytest.approx(500.0, rel=0.1)  # watts: (298.15 - 293.15) K / 0.01 K/W
+    assert read_manifest(tmp_path / "r")["scaling"]["mode"] == "declared"
+    none = run_cli("run", "--fmu", str(build_fmu("room_heater", 2)), "--scaling", "none", "--method", "fb",
+                   "--reference", "step", "--step-level", "298.15", "--steps", "200", "--seeds", "1", "--out", "n")
+    assert none.returncode == 0, none.stderr
+    assert read_manifest(tmp_path / "n")["scaling"]["output_scale"] == 1.0
+
+
+# -- the plant zoo --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", sorted(__import__("plant_models.fmus", fromlist=["ZOO"]).ZOO))
+def test_every_zoo_plant_declares_what_a_tool_export_declares_and_fmpy_agrees_with_the_adapter(name):
+    """Each zoo FMU passes FMPy's validation, declares its input's and output's unit, min, max and nominal and a
+    DefaultExperiment, and the adapter steps it as FMPy's simulate_fmu does (the oracle), open loop across the
+    actuator's range."""
+    from fmpy import read_model_description, simulate_fmu
+    from fmpy.validation import validate_fmu
+
+    from esn_fmu import FmuPlant, FmuPlantConfig
+
+    path = build_fmu(name, 2)
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    variables = {v.name: v for v in md.modelVariables}
+    for signal in ("u", "y"):
+        v = variables[signal]
+        assert v.unit and v.min is not None and v.max is not None and v.nominal is not None, (signal, v)
+    assert md.defaultExperiment.stepSize and md.defaultExperiment.stopTime
+    h = float(md.defaultExperiment.stepSize)
+    low, high = float(variables["u"].min), float(variables["u"].max)
+    u = np.concatenate([np.full(30, high), np.full(30, low), np.full(30, (low + high) / 2)])
+    plant = FmuPlant(FmuPlantConfig(path=path, scaling="none", interface="cs"))
+    try:
+        ours = [plant.reset(seeds=np.array([0]))[0]] + [plant.step(np.array([x]))[0] for x in u]
+    finally:
+        plant.close()
+    signal = np.array([(k * h, x) for k, x in enumerate(u)], dtype=[("time", float), ("u", float)])
+    theirs = simulate_fmu(str(path), input=signal, stop_time=len(u) * h, step_size=h, output_interval=h,
+                          output=["y"], fmi_type="CoSimulation")["y"]
+    assert np.allclose(ours, theirs[: len(ours)], rtol=1e-12, atol=1e-12)
+    assert max(ours) > min(ours)  # the plant responds across its actuator's range
+
+
+def test_docs_zoo_reports_every_zoo_plant_with_its_figure():
+    from pathlib import Path
+
+    from plant_models.fmus import ZOO
+
+    root = Path(__file__).resolve().parent.parent
+    text = (root / "docs" / "zoo.md").read_text()
+    for name in ZOO:
+        assert f"| {name} | step | ESN+FB |" in text and f"| {name} | tracking | FB |" in text
+        assert f"![{name}](zoo/{name}.png)" in text and (root / "docs" / "zoo" / f"{name}.png").is_file()
+    assert "Made by `python benchmarks/zoo.py --seeds 100" in text
