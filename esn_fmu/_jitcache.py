@@ -22,6 +22,7 @@ COMPILED_SOURCES = (
     _PACKAGE / "equations.py",
     _PACKAGE / "kernel.py",
     _PACKAGE / "plants.py",
+    _PACKAGE / "fmu" / "compiled.py",  # inlines the controller step of kernel.py
     _PACKAGE.parent / "plant_models" / "nonlinear.py",
 )
 

@@ -15,6 +15,8 @@ A plant is a SISO system stepped in lockstep for a batch of seeds (batch axis fi
 * ``scaling()``: the maps between the plant's units and the controller's normalised units and the
   input the plant rests at (:class:`esn_fmu.scaling.Scaling`; :data:`~esn_fmu.scaling.IDENTITY`
   unless the plant is scaled);
+* ``compiled_step()``: ``None``, or a :class:`CompiledStep` that steps the plant from compiled code
+  (:func:`esn_fmu.kernel.stepped_block`; an FMU's co-simulation), made after ``reset``;
 * ``step_counter``: ``None``, or a one-element int64 array the plant writes the step it is about
   to take into, so a coordinating process can name the step a crash happened at.
 
@@ -25,13 +27,13 @@ is not declared here (no ``getattr`` on plants).
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Callable, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
 from .scaling import IDENTITY, Scaling
 
-__all__ = ["Plant", "PlantBase", "PLANT_MEMBERS", "F_SAT", "missing_members"]
+__all__ = ["Plant", "PlantBase", "CompiledStep", "PLANT_MEMBERS", "F_SAT", "missing_members"]
 
 F_SAT = (0.0, float("inf"))
 """The paper's saturation ``f_sat(u) = max(u, 0)`` (section 3.1) as an actuator range of ``ū``."""
@@ -64,9 +66,30 @@ class Plant(Protocol):
 
     def scaling(self) -> Scaling: ...
 
+    def compiled_step(self) -> "CompiledStep | None": ...
+
+
+class CompiledStep(NamedTuple):
+    """A plant stepped from compiled code (an FMU's co-simulation, :mod:`esn_fmu.fmu.compiled`).
+
+    ``block`` is a compiled loop called as ``block(k0, n, law, leak, y, y_ref, noise, u_given, fixed,
+    learned, hist, scratch, out, *args, start_time, step_size, *maps, u_rest, step_counter, failure)``
+    (the plant's own ``args``; ``maps`` = ``(input_scale, input_offset, output_scale, output_offset)``);
+    it returns the steps it completed.  ``advanced(n)`` is told them, and ``failure(k, i, code, status, y)``
+    makes the error for a failed step ``k`` of seed index ``i``.
+    """
+
+    block: Any
+    args: tuple
+    start_time: float
+    step_size: float
+    maps: tuple[float, float, float, float]
+    advanced: Callable[[int], None]
+    failure: Callable[[int, int, int, int, float], Exception]
+
 
 PLANT_MEMBERS = ("reset", "step", "close", "describe", "record_schema", "recorded", "seed_columns",
-                 "check_batch_size", "actuator_range", "scaling", "step_counter")
+                 "check_batch_size", "actuator_range", "scaling", "compiled_step", "step_counter")
 """Every member of :class:`Plant` (a test checks this list against the protocol)."""
 
 
@@ -109,6 +132,10 @@ class PlantBase:
     def scaling(self) -> Scaling:
         """No scaling: the controller works in the plant's units, and ``ū``'s history starts at 0."""
         return IDENTITY
+
+    def compiled_step(self) -> "CompiledStep | None":
+        """None: the plant is stepped from Python (:meth:`step`)."""
+        return None
 
     def note_step(self, k: int) -> None:
         """Write ``k`` into :attr:`step_counter`, if a coordinator gave one."""

@@ -34,7 +34,7 @@ from .hyper import HYPER_NAMES
 from .kernel import N_SIGNALS, SIGNALS, controller_step_batch, fused_block
 from .methods import LAW_OPEN_LOOP
 from .plants import Plant, open_plant, require_plant
-from .protocol import F_SAT
+from .protocol import F_SAT, CompiledStep
 from .randomness import stream, validate_seeds
 from .references import checked_values, is_normalised
 from .scaling import IDENTITY
@@ -133,6 +133,7 @@ class StepperLoop:
         self._seeds = seeds
         self._y = np.zeros(len(seeds))
         self._u_bar = np.zeros(len(seeds))
+        self._compiled: CompiledStep | None = None
         self.record_schema: dict[str, np.dtype] = dict(plant.record_schema)
         """Extra plant variables logged every step (FMU ``record=``): name -> dtype."""
         self.recorded: dict[str, np.ndarray] = {}
@@ -140,6 +141,7 @@ class StepperLoop:
 
     def reset(self) -> None:
         self._y = np.asarray(self.plant.reset(seeds=self._seeds), dtype=np.float64).copy()
+        self._compiled = self.plant.compiled_step()
 
     def start_histories(self, state: ControllerState) -> None:
         """The plant has been at rest: ``ỹ``'s history is ``y_0``, ``ū``'s and ``u^f``'s the rest input."""
@@ -149,6 +151,9 @@ class StepperLoop:
 
     def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
+        if self._compiled is not None:
+            self._advance_compiled(state, law, leak, k0, n, y_ref, noise, u_given, out)
+            return
         groups = state.groups()
         record = {name: np.zeros((len(self._seeds), n), dtype=dtype) for name, dtype in self.record_schema.items()}
         self.recorded = record
@@ -168,6 +173,22 @@ class StepperLoop:
                 if isinstance(exc, ConfigError):
                     raise
                 raise PlantFailed(exc, kk + 1) from exc
+
+    def _advance_compiled(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
+                          y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
+        """The block in one compiled loop (the plant's :class:`~esn_fmu.protocol.CompiledStep`): the same
+        steps as below."""
+        c = self._compiled
+        failure = np.zeros(5)
+        counter = self.plant.step_counter if self.plant.step_counter is not None else np.zeros(1, dtype=np.int64)
+        done = _timed_first_call(c.block, lambda: c.block(
+            k0, n, law, leak, self._y, y_ref, noise, u_given, *state.groups(), out, *c.args, c.start_time,
+            c.step_size, *c.maps, state.u_rest, counter, failure))
+        c.advanced(done)
+        if done < n or failure[2] != 0:
+            kk, i, code, status, y = failure
+            c.advanced(-done)  # the plant's own counter names the failing step
+            raise PlantFailed(c.failure(k0 + int(kk), int(i), int(code), int(status), float(y)), int(kk) + 1)
 
     def close(self) -> None:
         self.plant.close()

@@ -155,6 +155,14 @@ class Fmi1(Binding):
     def do_step(self, comp: Any, t: float, h: float) -> int:
         return self.fmiDoStep(comp, t, h, b"\1")
 
+    def compiled_calls(self, input_kind: str, output_kind: str) -> tuple[int, tuple[int, int, int]]:
+        """The FMI version and the addresses :func:`esn_fmu.fmu.compiled.co_simulation_step` calls: ``fmiSetReal``,
+        ``fmiDoStep``, ``fmiGetReal``."""
+        from .compiled import address_of
+
+        return 1, (address_of(getattr(self, f"fmiSet{_SUFFIX[input_kind]}")), address_of(self.fmiDoStep),
+                   address_of(getattr(self, f"fmiGet{_SUFFIX[output_kind]}")))
+
     # -- model exchange ------------------------------------------------------------------------
 
     def enter_event_mode(self, comp: Any) -> int:

@@ -117,6 +117,14 @@ class Fmi2(Binding):
     def do_step(self, comp: Any, t: float, h: float) -> int:
         return self.fmi2DoStep(comp, t, h, 1)
 
+    def compiled_calls(self, input_kind: str, output_kind: str) -> tuple[int, tuple[int, int, int]]:
+        """The FMI version and the addresses :func:`esn_fmu.fmu.compiled.co_simulation_step` calls:
+        ``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal``."""
+        from .compiled import address_of
+
+        return 2, (address_of(getattr(self, f"fmi2Set{_SUFFIX[input_kind]}")), address_of(self.fmi2DoStep),
+                   address_of(getattr(self, f"fmi2Get{_SUFFIX[output_kind]}")))
+
     # -- model exchange ------------------------------------------------------------------------
 
     def enter_event_mode(self, comp: Any) -> int:

@@ -122,6 +122,14 @@ class Fmi3(Binding):
         status = self.fmi3DoStep(comp, t, h, True, byref(event), byref(stop), byref(early), byref(self._time))
         return 3 if status <= 1 and stop.value else status  # a request to terminate ends the run
 
+    def compiled_calls(self, input_kind: str, output_kind: str) -> tuple[int, tuple[int, int, int]]:
+        """The FMI version and the addresses :func:`esn_fmu.fmu.compiled.co_simulation_step` calls:
+        ``fmi3SetFloat64/32``, ``fmi3DoStep``, ``fmi3GetFloat64/32``."""
+        from .compiled import address_of
+
+        return 3, (address_of(getattr(self, f"fmi3Set{_SUFFIX[input_kind]}")), address_of(self.fmi3DoStep),
+                   address_of(getattr(self, f"fmi3Get{_SUFFIX[output_kind]}")))
+
     # -- model exchange ------------------------------------------------------------------------
 
     def enter_event_mode(self, comp: Any) -> int:

@@ -37,7 +37,7 @@ import numpy as np
 
 from ..config import FmuPlantConfig
 from ..errors import ConfigError, FMUError, FmuConfigError
-from ..protocol import PlantBase
+from ..protocol import CompiledStep, PlantBase
 from ..scaling import NORMALISED_INPUT, NORMALISED_OUTPUT, Scaling, identification_input, identified_output
 from ._binding import Binding, library_path, status_name
 from .archive import FmuArchive, declared_range, open_fmu, platform_folder
@@ -509,6 +509,40 @@ class FmuPlant(PlantBase):
             self._step_co_simulation(u, t, t_next - t)
         self._k += 1
         return self._read_outputs()
+
+    def compiled_step(self) -> CompiledStep | None:
+        """Co-simulation stepped from compiled code (:mod:`.compiled`): the same calls as :meth:`step` through
+        the FMU's function pointers, for every instance made by the last :meth:`reset`.  ``None`` for model
+        exchange, and while recorded variables are read every step (both still stepped from Python)."""
+        if self.model_exchange or self._recorded or not self._instances:
+            return None
+        from .compiled import co_simulation_block
+
+        inp, out = self._input, self._output
+        version, fns = self.binding.compiled_calls(inp.mapped.kind, out.mapped.kind)
+        comps = np.array([inst.comp or 0 for inst in self._instances], dtype=np.int64)
+        args = (version, np.array(fns, dtype=np.int64), comps,
+                np.array([inp.mapped.value_reference], dtype=np.uint32), np.array(list(inp.buffer), dtype=np.float64),
+                inp.index, np.array([out.mapped.value_reference], dtype=np.uint32),
+                np.array(list(out.buffer), dtype=np.float64), out.index, inp.mapped.kind == "Float32",
+                out.mapped.kind == "Float32", np.zeros(3, dtype=np.int8), np.zeros(1))
+
+        def advanced(n: int) -> None:
+            self._k += n
+
+        def failure(k: int, i: int, code: int, status: int, y: float) -> Exception:
+            self._k = k  # as step() names its failures: a call at step k, an output read after it
+            seed = self._instances[i].seed
+            if code == 4:
+                self._k = k + 1
+                return self._fail(f"the output {out.mapped.name!r} is {y}", seed)
+            what = {1: "setting the input", 2: "doStep", 3: f"reading the output {out.mapped.name!r}"}[code]
+            return self._fail(f"{what} returned {status_name(status)}", seed)
+
+        cfg = self.config
+        maps = (float(cfg.input_scale), float(cfg.input_offset), float(cfg.output_scale), float(cfg.output_offset))
+        return CompiledStep(co_simulation_block, args, float(cfg.start_time), float(cfg.step_size), maps, advanced,
+                            failure)
 
     def _step_co_simulation(self, u: np.ndarray, t: float, h: float) -> None:
         do_step = self.binding.do_step

@@ -1,0 +1,142 @@
+"""FMU co-simulation at compiled speed (issue 23): no Python frame per FMI call.
+
+:func:`co_simulation_block` runs a block of closed-loop steps in one compiled loop: per step,
+every seed's controller (:func:`esn_fmu.kernel.controller_step`, seeds in parallel), then every
+seed's FMU instance in turn (one thread: an FMU sees its calls in the order and from the one
+thread the Python path uses).  One instance's step (:func:`co_simulation_step`) sets the input,
+calls ``doStep`` and gets the output through the FMU's own C functions, called by address
+(:func:`call_c`, resolved once per run by the binding module of its FMI version), with the
+status checks, the unit maps and the times of :meth:`esn_fmu.fmu.FmuPlant.step`, so the two
+paths give the same bits.
+
+Everything the loop takes is a number or an array (the functions' addresses included), so it
+is compiled once per machine and cached, for every FMU and FMI version.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from typing import Any
+
+import numpy as np
+from llvmlite import ir as llvm_ir
+from numba import njit, prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from ..kernel import _fixed_of, _histories_of, _learned_of, _scratch_of, controller_step
+
+__all__ = ["call_c", "co_simulation_step", "co_simulation_block", "address_of", "FAILED_CALL"]
+
+FAILED_CALL = {1: "setting the input", 2: "doStep", 3: "reading the output"}
+"""What a failure ``code`` names; code 4 is a non-finite output."""
+
+
+def address_of(fn: Any) -> int:
+    """The address of a ctypes function (what :func:`call_c` calls)."""
+    return int(ctypes.cast(fn, ctypes.c_void_p).value)
+
+
+@intrinsic
+def call_c(typingctx, address, args):
+    """Call the C function at ``address`` with the tuple ``args``; it returns a 32-bit status.
+
+    Each argument is passed as its own machine type: integers (and pointers, as ``intp`` addresses) in
+    integer registers, floats as doubles, which is the C calling convention of ``void*``/``T*``,
+    ``size_t``, ``int``, ``char``/``bool`` (``int8``) and ``double`` parameters on the 64-bit platforms FMUs
+    ship binaries for.
+    """
+    if not (isinstance(address, types.Integer) and isinstance(args, types.BaseTuple)):
+        return None
+
+    def codegen(context, builder, signature, llargs):
+        addr, tup = llargs
+        values = cgutils.unpack_tuple(builder, tup, len(args))
+        fnty = llvm_ir.FunctionType(llvm_ir.IntType(32), [context.get_value_type(t) for t in args.types])
+        fn = builder.inttoptr(addr, fnty.as_pointer())
+        return builder.call(fn, values)
+
+    return types.int32(address, args), codegen
+
+
+@njit(cache=True, nogil=True)
+def co_simulation_step(version, fns, comp, vr_u, buf_u, at_u, vr_y, buf_y, at_y, single_u, single_y, flags,
+                       last_time, u, t, h):
+    """One instance's step: set ``u``, ``doStep(t, h)``, get the output; ``(code, status, y)``.
+
+    ``fns`` holds the addresses of the input's setter, ``doStep`` and the output's getter for this FMI
+    ``version``; ``buf_*`` are float64 buffers (``single_*``: the variable is an FMI 3 ``Float32``, passed
+    through a float32 copy); an FMI 3 array is written and read whole.
+    """
+    buf_u[at_u] = u
+    if version == 3:
+        if single_u:
+            u32 = buf_u.astype(np.float32)
+            status = call_c(fns[0], (comp, vr_u.ctypes.data, np.uint64(1), u32.ctypes.data, np.uint64(u32.size)))
+        else:
+            status = call_c(fns[0], (comp, vr_u.ctypes.data, np.uint64(1), buf_u.ctypes.data, np.uint64(buf_u.size)))
+    else:
+        status = call_c(fns[0], (comp, vr_u.ctypes.data, np.uint64(1), buf_u.ctypes.data))
+    if status > 1:
+        return 1, status, 0.0
+    if version == 3:
+        status = call_c(fns[1], (comp, t, h, np.int8(1), flags[0:].ctypes.data, flags[1:].ctypes.data,
+                                 flags[2:].ctypes.data, last_time.ctypes.data))
+        if status <= 1 and flags[1] != 0:  # a request to terminate ends the run, as in Python
+            status = 3
+    elif version == 2:
+        status = call_c(fns[1], (comp, t, h, np.int32(1)))
+    else:
+        status = call_c(fns[1], (comp, t, h, np.int8(1)))
+    if status > 1:
+        return 2, status, 0.0
+    if version == 3:
+        if single_y:
+            y32 = np.zeros(buf_y.size, dtype=np.float32)
+            status = call_c(fns[2], (comp, vr_y.ctypes.data, np.uint64(1), y32.ctypes.data, np.uint64(y32.size)))
+            buf_y[at_y] = np.float64(y32[at_y])
+        else:
+            status = call_c(fns[2], (comp, vr_y.ctypes.data, np.uint64(1), buf_y.ctypes.data, np.uint64(buf_y.size)))
+    else:
+        status = call_c(fns[2], (comp, vr_y.ctypes.data, np.uint64(1), buf_y.ctypes.data))
+    if status > 1:
+        return 3, status, 0.0
+    return 0, 0, buf_y[at_y]
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def co_simulation_block(k0, n_block, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out,
+                        version, fns, comps, vr_u, buf_u, at_u, vr_y, buf_y, at_y, single_u, single_y, flags,
+                        last_time, t0, h, u_scale, u_offset, y_scale, y_offset, u_rest, step_counter, failure):
+    """``n_block`` closed-loop steps from ``k0``: every seed's controller, then every seed's FMU instance.
+
+    The input is ``u_scale ū + u_offset`` (a diverged seed's instance gets the rest input ``u_rest``), the
+    output ``y_scale y_fmu + y_offset``, the times ``t_k = t0 + k h``, as :meth:`esn_fmu.fmu.FmuPlant.step`
+    computes them; ``step_counter[0]`` holds the step being taken.  Returns the steps completed; on a
+    failure ``failure`` holds ``(block step, seed index, code, status, output)`` and that step's row of
+    ``out`` is written, as the stepper does.
+    """
+    n = y.shape[0]
+    u_bar = np.empty(n)
+    for kk in range(n_block):
+        k = k0 + kk
+        for i in prange(n):
+            u_bar[i] = controller_step(k, kk, law, leak, y[i], y_ref, noise[i], u_given[i], _fixed_of(i, fixed),
+                                       _learned_of(i, learned), _histories_of(i, hist), _scratch_of(i, scratch),
+                                       out[i])
+        step_counter[0] = k
+        t = t0 + k * h
+        step = (t0 + (k + 1) * h) - t
+        for i in range(n):
+            applied = u_bar[i] if hist.diverged_at[i] < 0 else u_rest
+            code, status, y_fmu = co_simulation_step(version, fns, comps[i], vr_u, buf_u, at_u, vr_y, buf_y, at_y,
+                                                     single_u, single_y, flags, last_time,
+                                                     u_scale * applied + u_offset, t, step)
+            y_next = y_scale * y_fmu + y_offset
+            if code == 0 and not np.isfinite(y_next):
+                code = 4
+            if code != 0:
+                failure[0], failure[1], failure[2], failure[3], failure[4] = kk, i, code, status, y_next
+                return kk + 1
+            y[i] = y_next
+    return n_block

@@ -1,0 +1,102 @@
+"""Co-simulation FMUs stepped from compiled code (issue 23): the same bits as the Python path, the same errors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from esn_fmu import FmuPlantConfig, RunConfig, Step, TRACKING, simulate
+from esn_fmu.errors import FMUError
+from esn_fmu.fmu import FmuPlant
+from plant_models.fmus import build_fmu
+
+
+class PythonStepped(FmuPlant):
+    """The same FMU plant, stepped from Python (the path a plant without a compiled step takes)."""
+
+    def compiled_step(self):
+        return None
+
+
+def _fmu(name, version, **kwargs):
+    path = build_fmu(name, version, interface="cs") if version == 1 else build_fmu(name, version)
+    return FmuPlantConfig(path=path, interface="cs", **kwargs)
+
+
+CASES = [("nonlinear_plant", 1, {"step_size": 1.0}, TRACKING), ("nonlinear_plant", 2, {}, TRACKING),
+         ("nonlinear_plant", 3, {}, TRACKING), ("typed_plant", 3, {}, Step(level=0.5)),  # Float32 in and out
+         ("faulty", 3, {"input": "u[0]"}, Step(level=0.5)),  # one element of an FMI 3 array input
+         ("room_heater", 2, {}, Step(level=298.15)),  # scaled, engineering units
+         ("tank", 1, {"step_size": 0.1}, Step(level=1.0))]
+
+
+@pytest.mark.parametrize(("name", "version", "kwargs", "reference"), CASES,
+                         ids=[f"{c[0]}-fmi{c[1]}" for c in CASES])
+@pytest.mark.parametrize("method", ["esn+fb", "tesn"])
+def test_the_compiled_loop_gives_the_python_paths_bits(name, version, kwargs, reference, method):
+    fmu = _fmu(name, version, **kwargs)
+    config = RunConfig(method=method, reference=reference, steps=300)
+    plant = FmuPlant(fmu)
+    try:
+        plant.reset(seeds=np.arange(2))
+        assert plant.compiled_step() is not None  # this run does take the compiled loop
+    finally:
+        plant.close()
+    compiled = simulate(config, range(3), fmu=fmu, block_steps=128)
+    python = simulate(config, range(3), plant=PythonStepped(fmu), block_steps=128)
+    for signal in compiled.signals:
+        assert np.array_equal(compiled.signals[signal], python.signals[signal], equal_nan=True), signal
+
+
+def test_model_exchange_and_recorded_variables_are_stepped_from_python():
+    for config in (FmuPlantConfig(path=build_fmu("tank", 2), interface="me"),
+                   FmuPlantConfig(path=build_fmu("tank", 2), interface="cs", record=("der(h)",))):
+        plant = FmuPlant(config)
+        try:
+            plant.reset(seeds=np.arange(2))
+            assert plant.compiled_step() is None
+        finally:
+            plant.close()
+
+
+@pytest.mark.parametrize("mode", [1, 2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3])
+def test_a_failing_fmu_gives_the_same_error_and_rows_on_both_paths(version, mode):
+    """fail_mode 1 error, 2 discard, 3 a NaN output, at step 70 of seed 1 only: the same message, the same
+    step named, and the same rows kept."""
+    fmu = _fmu("faulty", version, input="u[0]", step_size=0.5,
+               parameters={"fail_step": 70, "fail_mode": mode, "fail_seed": 1})
+    config = RunConfig(method="fb", reference=Step(level=0.5), steps=200)
+    errors, rows = [], []
+    for plant in (FmuPlant(fmu), PythonStepped(fmu)):
+        from esn_fmu.simulation import Simulation
+
+        sim = Simulation(config, range(3), plant=plant)
+        kept = []
+        with pytest.raises(FMUError) as info:
+            for block in sim.blocks(64):
+                kept.append(block.signals)
+        errors.append(str(info.value))
+        rows.append(np.concatenate(kept, axis=2))
+    assert errors[0] == errors[1] and "(seed 1)" in errors[0]
+    assert np.array_equal(rows[0], rows[1], equal_nan=True)
+
+
+def test_the_compiled_loop_is_compiled_once_per_machine_not_once_per_process(tmp_path):
+    """A second process takes the loop from numba's cache (every FMU and FMI version share one compilation)."""
+    script = (
+        "from esn_fmu import FmuPlantConfig, RunConfig, Step, simulate\n"
+        "from esn_fmu.fmu.compiled import co_simulation_block\n"
+        "from plant_models.fmus import build_fmu\n"
+        "for v in (2, 3):\n"
+        "    simulate(RunConfig(method='fb', reference=Step(level=1.0), steps=20), [0],\n"
+        "             fmu=FmuPlantConfig(path=build_fmu('nonlinear_plant', v)))\n"
+        "print(sum(co_simulation_block.stats.cache_hits.values()), sum(co_simulation_block.stats.cache_misses.values()))\n")
+    for _ in range(2):
+        result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path)
+        assert result.returncode == 0, result.stderr
+    hits, misses = map(int, result.stdout.split()[-2:])
+    assert (hits, misses) == (1, 0)
