@@ -6,6 +6,11 @@ Co-simulation: raw fmpy, one ``FMU2Slave`` per seed, and per step ``setReal([vr]
 ``doStep(t, h)``, ``getReal([vr])`` (fmpy's documented low-level API), against
 :class:`esn_fmu.fmu.FmuPlant` stepping the same number of instances (the paper's plant, FMI 2).
 
+Closed loop (issue 23): ESN+FB on 128 seeds x 4,000 steps (``--loop-seeds/--loop-steps``), the paper's
+plant built in (the fused kernel) against the same plant as an FMI 2 and an FMI 3 co-simulation FMU,
+stepped from compiled code (:mod:`esn_fmu.fmu.compiled`) and from Python, interleaved over
+``--rounds`` rounds (medians of the per-round ratios; the first, compiling, call is not timed).
+
 Model exchange with events: ``fmpy.simulate_fmu(fmi_type="ModelExchange", solver="CVode")``
 with an input that changes every step (a zero-order hold, so every communication point is an
 input event for FMPy too), against ``FmuPlant(interface="me")`` fed the same input, on each of
@@ -119,12 +124,46 @@ def model_exchange(steps: int, profile: bool) -> None:
         pstats.Stats(profiler).sort_stats("tottime").print_stats(12)
 
 
+def closed_loop(seeds: int, steps: int, rounds: int) -> None:
+    from esn_fmu import TRACKING, RunConfig, simulate
+
+    class PythonStepped(FmuPlant):
+        def compiled_step(self):
+            return None
+
+    config = RunConfig(method="esn+fb", reference=TRACKING, steps=steps)
+    fmus = {v: FmuPlantConfig(path=build_fmu("nonlinear_plant", v)) for v in (2, 3)}
+    runs = {"built-in (fused kernel)": lambda: simulate(config, range(seeds), engine="fused")}
+    for v, fmu in fmus.items():
+        runs[f"FMI {v} co-simulation, compiled loop"] = lambda fmu=fmu: simulate(config, range(seeds), fmu=fmu)
+        runs[f"FMI {v} co-simulation, stepped from Python"] = (
+            lambda fmu=fmu: simulate(config, range(seeds), plant=PythonStepped(fmu)))
+    simulate(RunConfig(method="esn+fb", reference=TRACKING, steps=50), range(2))  # compile / warm up
+    for fmu in fmus.values():
+        simulate(RunConfig(method="esn+fb", reference=TRACKING, steps=50), range(2), fmu=fmu)
+    times: dict[str, list[float]] = {name: [] for name in runs}
+    for _ in range(rounds):
+        for name, run in runs.items():
+            t = time.perf_counter()
+            run()
+            times[name].append((time.perf_counter() - t) / (seeds * steps) * 1e6)
+    base = np.array(times["built-in (fused kernel)"])
+    print(f"closed loop, ESN+FB, {seeds} seeds x {steps} steps, {rounds} interleaved rounds "
+          "(us per seed-step, median; ratio to built-in: median of the rounds' ratios [min, max])")
+    for name, values in times.items():
+        ratio = np.array(values) / base
+        print(f"  {name:44s} {np.median(values):7.2f}   x{np.median(ratio):.2f} [{ratio.min():.2f}, {ratio.max():.2f}]")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--me-steps", type=int, default=1000)
     parser.add_argument("--profile", action="store_true", help="profile the model-exchange stepping")
+    parser.add_argument("--loop-seeds", type=int, default=128)
+    parser.add_argument("--loop-steps", type=int, default=4000)
+    parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args()
     path = str(build_fmu("nonlinear_plant", 2))
     raw_fmpy_us(path, 2, 10)
@@ -133,6 +172,7 @@ def main() -> None:
     ours = adapter_us(path, args.seeds, args.steps)
     print(f"{'raw fmpy (setReal, doStep, getReal), us per seed-step':58s} {raw:8.2f}")
     print(f"{'esn-fmu FmuPlant.step, us per seed-step':58s} {ours:8.2f}   ratio {ours / raw:.2f}x")
+    closed_loop(args.loop_seeds, args.loop_steps, args.rounds)
     model_exchange(args.me_steps, args.profile)
 
 
