@@ -305,10 +305,8 @@ def _state(name: str, start: float, unit: str | None = None, description: str = 
 def _signal(name: str, start: float, unit: str, low: float, high: float, nominal: float,
             description: str) -> FmuVariable:
     """A zoo plant's input ``u`` or output ``y`` (computed from the states), declaring its unit and range."""
-    if name == "u":
-        return FmuVariable(name, "input", start, unit=unit, min=low, max=high, nominal=nominal,
-                           description=description)
-    return FmuVariable(name, "output", start, initial="calculated", unit=unit, min=low, max=high, nominal=nominal,
+    causality, initial = ("input", None) if name == "u" else ("output", "calculated")
+    return FmuVariable(name, causality, start, initial=initial, unit=unit, min=low, max=high, nominal=nominal,
                        description=description)
 
 

@@ -59,6 +59,21 @@ def call_c(typingctx, address, args):
     return types.int32(address, args), codegen
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _values(version, fn, comp, vr, buf, single, reading):
+    """Set (``reading`` false) or get one variable's values through ``buf`` (float64; an FMI 3 ``Float32``,
+    ``single``, through a float32 copy, as the Python path's ``c_float`` buffer); the FMI status."""
+    if version != 3:
+        return call_c(fn, (comp, vr.ctypes.data, np.uint64(1), buf.ctypes.data))
+    if not single:
+        return call_c(fn, (comp, vr.ctypes.data, np.uint64(1), buf.ctypes.data, np.uint64(buf.size)))
+    b32 = buf.astype(np.float32)
+    status = call_c(fn, (comp, vr.ctypes.data, np.uint64(1), b32.ctypes.data, np.uint64(b32.size)))
+    if reading:
+        buf[:] = b32
+    return status
+
+
 @njit(cache=True, nogil=True)
 def co_simulation_step(version, fns, comp, vr_u, buf_u, at_u, vr_y, buf_y, at_y, single_u, single_y, flags,
                        last_time, u, t, h):
@@ -69,14 +84,7 @@ def co_simulation_step(version, fns, comp, vr_u, buf_u, at_u, vr_y, buf_y, at_y,
     through a float32 copy); an FMI 3 array is written and read whole.
     """
     buf_u[at_u] = u
-    if version == 3:
-        if single_u:
-            u32 = buf_u.astype(np.float32)
-            status = call_c(fns[0], (comp, vr_u.ctypes.data, np.uint64(1), u32.ctypes.data, np.uint64(u32.size)))
-        else:
-            status = call_c(fns[0], (comp, vr_u.ctypes.data, np.uint64(1), buf_u.ctypes.data, np.uint64(buf_u.size)))
-    else:
-        status = call_c(fns[0], (comp, vr_u.ctypes.data, np.uint64(1), buf_u.ctypes.data))
+    status = _values(version, fns[0], comp, vr_u, buf_u, single_u, False)
     if status > 1:
         return 1, status, 0.0
     if version == 3:
@@ -90,15 +98,7 @@ def co_simulation_step(version, fns, comp, vr_u, buf_u, at_u, vr_y, buf_y, at_y,
         status = call_c(fns[1], (comp, t, h, np.int8(1)))
     if status > 1:
         return 2, status, 0.0
-    if version == 3:
-        if single_y:
-            y32 = np.zeros(buf_y.size, dtype=np.float32)
-            status = call_c(fns[2], (comp, vr_y.ctypes.data, np.uint64(1), y32.ctypes.data, np.uint64(y32.size)))
-            buf_y[at_y] = np.float64(y32[at_y])
-        else:
-            status = call_c(fns[2], (comp, vr_y.ctypes.data, np.uint64(1), buf_y.ctypes.data, np.uint64(buf_y.size)))
-    else:
-        status = call_c(fns[2], (comp, vr_y.ctypes.data, np.uint64(1), buf_y.ctypes.data))
+    status = _values(version, fns[2], comp, vr_y, buf_y, single_y, True)
     if status > 1:
         return 3, status, 0.0
     return 0, 0, buf_y[at_y]
