@@ -304,6 +304,7 @@ class Simulation:
             noise[idx] = rng.standard_normal(prior.steps) * self.config.controller.noise_std
         out = np.empty((self.n_seeds, N_SIGNALS, prior.steps))
         self.loop.reset()
+        self.loop.start_histories(self.state)
         y_ref = np.zeros(prior.steps + self.config.controller.tap_size)
         self.loop.advance(self.state, LAW_OPEN_LOOP.code, self.config.controller.leak_rate, 0, prior.steps,
                           y_ref, noise, inputs, out)
