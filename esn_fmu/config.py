@@ -418,7 +418,8 @@ class FmuPlantConfig(_Config):
             return (0.0, math.inf)
         s_u, o_u = self.input_scale, self.input_offset
         if s_u is None or o_u is None:  # not scaled yet: what with_scaling would choose from the given range
-            s_u, o_u = self.with_scaling().input_scale, self.with_scaling().input_offset
+            scaled = self.with_scaling()
+            s_u, o_u = scaled.input_scale, scaled.input_offset
         return image_of_range(self.input_min, self.input_max, lambda u_fmu: (u_fmu - o_u) / s_u)
 
 

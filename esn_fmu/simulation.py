@@ -184,11 +184,10 @@ class StepperLoop:
         done = _timed_first_call(c.block, lambda: c.block(
             k0, n, law, leak, self._y, y_ref, noise, u_given, *state.groups(), out, *c.args, c.start_time,
             c.step_size, *c.maps, state.u_rest, counter, failure))
-        c.advanced(done)
-        if done < n or failure[2] != 0:
+        if failure[2] != 0:  # the plant's failure sets its own counter to the failing step
             kk, i, code, status, y = failure
-            c.advanced(-done)  # the plant's own counter names the failing step
             raise PlantFailed(c.failure(k0 + int(kk), int(i), int(code), int(status), float(y)), int(kk) + 1)
+        c.advanced(done)
 
     def close(self) -> None:
         self.plant.close()

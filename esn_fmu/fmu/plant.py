@@ -516,7 +516,7 @@ class FmuPlant(PlantBase):
         exchange, and while recorded variables are read every step (both still stepped from Python)."""
         if self.model_exchange or self._recorded or not self._instances:
             return None
-        from .compiled import co_simulation_block
+        from .compiled import FAILED_CALL, co_simulation_block
 
         inp, out = self._input, self._output
         version, fns = self.binding.compiled_calls(inp.mapped.kind, out.mapped.kind)
@@ -536,7 +536,7 @@ class FmuPlant(PlantBase):
             if code == 4:
                 self._k = k + 1
                 return self._fail(f"the output {out.mapped.name!r} is {y}", seed)
-            what = {1: "setting the input", 2: "doStep", 3: f"reading the output {out.mapped.name!r}"}[code]
+            what = FAILED_CALL[code] + (f" {out.mapped.name!r}" if code == 3 else "")
             return self._fail(f"{what} returned {status_name(status)}", seed)
 
         cfg = self.config
