@@ -26,7 +26,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from esn_fmu.errors import DataError
-from esn_fmu.logs import part_files, read_manifest, read_seeds
+from esn_fmu.logs import part_files, part_filesystem, read_manifest, read_seeds
 
 __all__ = ["SeedStats", "seed_stats", "iter_row_groups", "as_grid", "DERIVED", "bootstrap_weights", "BOOTSTRAP_SIGNALS",
            "BOOTSTRAP_BANDS"]
@@ -55,8 +55,9 @@ def iter_row_groups(path: str | os.PathLike[str], columns: Sequence[str] = _BASE
     ``kind`` is ``"log"`` (the closed loop) or ``"prior"`` (TESN's prior phase); with ``steps = (lo, hi)``
     row groups whose ``k`` lie wholly outside ``[lo, hi]`` are skipped unread (their statistics say so).
     """
+    filesystem = part_filesystem(path)
     for file in part_files(path, kind):
-        pf = pq.ParquetFile(file, page_checksum_verification=True)
+        pf = pq.ParquetFile(file, page_checksum_verification=True, filesystem=filesystem)
         k_index = pf.schema_arrow.get_field_index("k")
         for rg in range(pf.num_row_groups):
             if steps is not None:

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, ContextManager, Iterable
 
 from esn_fmu.config import RunConfig
 from esn_fmu.errors import OutputError
-from esn_fmu.logs import RunLock, is_run_directory, prepare_output, read_manifest, resolve_output, run_status
+from esn_fmu.logs import is_run_directory, prepare_output, read_manifest, resolve_output, run_status
 from esn_fmu.runner import run
 
 __all__ = ["results_lock", "run_path", "has_runs", "check_complete_runs", "run_ids_in", "figures_dir", "stats_dir", "simulate_into",
@@ -27,10 +27,10 @@ __all__ = ["results_lock", "run_path", "has_runs", "check_complete_runs", "run_i
 PathLike = str | os.PathLike[str]
 
 
-def results_lock(results: PathLike) -> RunLock:
+def results_lock(results: PathLike) -> ContextManager[object]:
     """One writer per results directory (``reproduce``, ``report``): the run directories' lock, held on the
     results directory itself, so a second reproduction or report on it is refused naming the holder."""
-    return RunLock(resolve_output(results))
+    return resolve_output(results).lock()
 
 
 def run_path(results: PathLike, run_id: str) -> Path:
@@ -100,6 +100,7 @@ def simulate_into(results: PathLike, run_id: str, config: RunConfig, seeds: list
     """
     if on_run is not None:
         on_run(run_id, len(seeds) * config.steps)
-    path = prepare_output(run_path(results, run_id), overwrite=True)
+    path = run_path(results, run_id)
+    prepare_output(path, overwrite=True)
     run(config, seeds, path, overwrite=True, progress=progress)
     return path

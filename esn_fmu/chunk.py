@@ -22,6 +22,7 @@ from .kernel import SIGNALS
 from .logs import RunDirectory, block_table, seed_table_arrow
 from .plants import Plant, open_plant
 from .simulation import Block, Engine, Simulation
+from .storage import Location
 
 __all__ = ["ChunkTask", "run_task", "run_chunk", "summary_window", "Progress"]
 
@@ -36,7 +37,8 @@ class ChunkTask:
     config: RunConfig
     seeds: np.ndarray
     chunk: int
-    path: Path
+    path: Location
+    """The run directory (a local directory, or an object-store prefix the worker writes to straight)."""
     manifest: dict
     block_steps: int
     engine: str

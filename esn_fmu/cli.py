@@ -160,7 +160,18 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
                    help="the actuator's upper limit in the FMU's units (default: the input's declared max; an input "
                         "that declares no range gets the paper's f_sat, u >= 0)")
     o = p.add_argument_group("output")
-    o.add_argument("--out", required=True, help="new run directory (Parquet dataset): a path or a file:// URI")
+    o.add_argument("--out", required=True,
+                   help="new run directory (Parquet dataset): a path, a file:// URI, or object storage "
+                        "(s3://bucket/prefix, gs://..., any fsspec filesystem; credentials and endpoint from the "
+                        "environment, e.g. AWS_ENDPOINT_URL, or --storage-option)")
+    o.add_argument("--storage-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="an option for the object store's fsspec filesystem, as pandas' storage_options "
+                        "(repeatable; a TOML value, e.g. endpoint_url=http://localhost:9000 or anon=true); "
+                        "a study file's [storage_options] table gives them too")
+    o.add_argument("--no-lock", dest="lock", action="store_false",
+                   help="take no run lock (for a store without conditional writes: you make sure of one writer)")
+    o.add_argument("--break-lock", action="store_true",
+                   help="first remove the lock a killed run left on --out (only when no esn-fmu writes it)")
     o.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
     o.add_argument("--chunk-size", type=int, default=250, help="seeds per Parquet part (default 250)")
     o.add_argument("--engine", choices=("auto", "fused", "stepper"), default="auto",
@@ -222,6 +233,7 @@ def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
     field the same way.
     """
     data: dict[str, Any] = read_toml(args.config) if args.config is not None else {}
+    data.pop("storage_options", None)  # where the run is written, not what it runs (storage_options_from_args)
     seeds_spec = data.pop("seeds", None)
     seed_start = data.pop("seed_start", 0)
     for item in args.set:
@@ -303,10 +315,28 @@ def _parse_params(items: Sequence[str]) -> dict[str, Any]:
     return params
 
 
+def storage_options_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """The study file's ``[storage_options]`` table, then every ``--storage-option KEY=VALUE`` (a TOML value; a
+    dotted key sets a nested option, e.g. ``client_kwargs.region_name=eu-west-1``)."""
+    options: dict[str, Any] = {}
+    if args.config is not None:
+        options.update(read_toml(args.config).get("storage_options", {}))
+    for item in args.storage_option:
+        key, value = _parse_set(item)
+        set_path(options, key, value)
+    return options
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .runner import run
+    from .storage import locate
 
     config, seeds = build_run_config(args)
+    storage_options = storage_options_from_args(args)
+    if args.break_lock:
+        location = locate(args.out, storage_options, write=True)
+        if location.break_lock():
+            logger.warning("removed the lock on %s", location)
     total = len(seeds) * config.steps
     if args.scheduler is not None and args.dask_local is not None:
         raise ConfigError("--scheduler and --dask-local exclude each other")
@@ -316,7 +346,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                                                quiet=args.quiet, unit="chunk", marks=marks) as bar:
         summary = run(config, seeds, args.out, overwrite=args.overwrite, resume=args.resume,
                       chunk_size=args.chunk_size, engine=args.engine, progress=bar.update,
-                      executor=executor, workers=args.workers, isolate=args.isolate)
+                      executor=executor, workers=args.workers, isolate=args.isolate,
+                      storage_options=storage_options, lock=args.lock)
     print(summary.line(config))
     return EXIT_OK
 

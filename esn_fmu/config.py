@@ -555,7 +555,7 @@ def _toml_schema() -> dict[str, Any]:
     return {
         "method": str, "steps": int, "seeds": (int, list), "seed_start": int,
         "plant": {"name": str, "switch_step": int, "before": list, "after": list},
-        "reference": dict, "fmu": dict,
+        "reference": dict, "fmu": dict, "storage_options": dict,
         "controller": _field_kinds(ControllerConfig),  # the controller's keys and kinds are its config's fields
     }
 

@@ -37,6 +37,7 @@ import numpy as np
 from .chunk import ChunkTask, run_task
 from .errors import ConfigError
 from .logs import RunDirectory, remove_temporaries
+from .payload import ShippedFmu
 from .plants import open_plant, require_plant
 from .worker import read_result
 
@@ -54,8 +55,9 @@ POLL_S = 0.02
 """How often the coordinator looks at its workers (a finished chunk waits at most this long)."""
 
 
-def _pool_task(task: ChunkTask) -> dict[str, object]:
-    return run_task(task, threads=1)
+def _pool_task(task: ChunkTask, fmu: ShippedFmu | None = None) -> dict[str, object]:
+    """One chunk on an executor's worker (``fmu``: the FMU's bytes, written to this worker's own copy)."""
+    return run_task(task if fmu is None else fmu.into(task), threads=1)
 
 
 def check_execution(executor: "str | Executor", workers: int | None, isolate: bool | None,
@@ -94,10 +96,27 @@ def execute(tasks: list[ChunkTask], run_dir: RunDirectory, *, executor: "str | E
     return _run_on_executor(tasks, run_dir, executor, progress)
 
 
+def _ship(tasks: list[ChunkTask], executor: Executor) -> tuple[list[ChunkTask], object]:
+    """An executor's workers may share no disk with this process: an FMU travels as bytes, once per worker on
+    Dask (scattered to every worker), inside each task on any other executor; the tasks name no path here."""
+    fmu = tasks[0].fmu
+    if fmu is None:
+        return tasks, None
+    shipped = ShippedFmu.read(fmu.path)
+    tasks = [shipped.strip(task) for task in tasks]
+    client = getattr(executor, "_client", None)  # distributed's ClientExecutor
+    if client is not None and hasattr(client, "scatter"):
+        [future] = client.scatter([shipped], broadcast=True, hash=False)
+        return tasks, future
+    return tasks, shipped
+
+
 def _run_on_executor(tasks: list[ChunkTask], run_dir: RunDirectory, executor: Executor,
                      progress: Callable[[int], None] | None) -> list[str]:
     failures: list[str] = []
-    futures = {executor.submit(_pool_task, task): task for task in tasks}
+    tasks, fmu = _ship(tasks, executor)
+    extra = () if fmu is None else (fmu,)
+    futures = {executor.submit(_pool_task, task, *extra): task for task in tasks}
     try:
         for future in as_completed(futures):
             task = futures[future]

@@ -19,16 +19,12 @@ parts also carry the scaling (``esn_fmu.scaling``, :mod:`esn_fmu.scaling`).
 from __future__ import annotations
 
 import errno
-import hashlib
 import json
 import logging
 import os
-import re
-import shutil
-import tempfile
 import uuid
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -37,10 +33,11 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from .digest import file_sha256
-
-logger = logging.getLogger(__name__)
 from .errors import ConfigError, DataError, OutputError
 from .hyper import HYPER_NAMES
+from .storage import Location, RunLock, locate
+
+logger = logging.getLogger(__name__)
 
 __all__ = [
     "LOG_COLUMNS",
@@ -54,8 +51,10 @@ __all__ = [
     "resolve_output",
     "RunLock",
     "check_part",
+    "part_name",
     "part_path",
     "part_files",
+    "part_filesystem",
     "is_run_directory",
     "run_status",
     "remove_temporaries",
@@ -98,180 +97,85 @@ def _log_writer_options(schema: pa.Schema) -> dict[str, Any]:
     return options
 
 
-class RunLock:
-    """One writer per run directory: an advisory lock beside it, held for the whole run.
-
-    The lock file ``.<name>.lock`` sits next to the directory (so ``--overwrite`` can
-    delete the directory while holding it) and holds the holder's pid.  The kernel
-    releases the lock when its process dies, so a stale file from a dead process
-    is simply taken over.
-    """
-
-    def __init__(self, out: str | os.PathLike[str]) -> None:
-        out = Path(out)
-        name = f".{out.name}.lock"
-        if len(os.fsencode(name)) > NAME_MAX:  # a legal directory name of 250+ bytes: its lock by its hash
-            name = f".{hashlib.sha256(os.fsencode(out.name)).hexdigest()[:32]}.lock"
-        self.path = out.parent / name
-        self.out = out
-        self._fd: int | None = None
-
-    def acquire(self) -> "RunLock":
-        import fcntl
-
-        if not self.path.parent.is_dir():
-            return self  # prepare_output says what is wrong with the parent
-        while True:
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
-            except OSError as exc:
-                raise OutputError(f"cannot lock {str(self.out)!r}: {exc.strerror} creating {self.path}") from None
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
-                os.close(fd)
-                raise OutputError(f"{str(self.out)!r} is being written by another esn-fmu process (pid {holder}); "
-                                  "wait for it to finish, or choose another --out") from None
-            try:  # the file may have been unlinked by its last holder between our open and our lock
-                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
-                break
-            os.close(fd)
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, str(os.getpid()).encode(), 0)
-        self._fd = fd
-        return self
-
-    def release(self) -> None:
-        if self._fd is not None:
-            try:
-                self.path.unlink()
-            except FileNotFoundError:
-                pass
-            os.close(self._fd)
-            self._fd = None
-
-    def __enter__(self) -> "RunLock":
-        return self.acquire()
-
-    def __exit__(self, *exc: object) -> None:
-        self.release()
+def resolve_output(out: str | os.PathLike[str] | Location,
+                   storage_options: Mapping[str, Any] | None = None) -> Location:
+    """Where ``out`` will hold a run (:func:`esn_fmu.storage.locate` with ``write=True``): a local path made
+    absolute with its links resolved, or an object-store prefix; an unknown scheme is an :class:`OutputError`."""
+    location = locate(out, storage_options, write=True)
+    if not location.is_local:
+        location.fs  # type: ignore[attr-defined]  # noqa: B018 - a missing package (s3fs, gcsfs) is said now
+    return location
 
 
-NAME_MAX = 255
-"""Bytes in one path component (Linux, macOS)."""
-
-
-def resolve_output(out: str | os.PathLike[str]) -> Path:
-    """``out`` as the absolute path it names, symbolic links resolved: what is locked, written and deleted is
-    that directory, whatever the link or the working directory becomes later.  A link loop, a path through
-    one, or a path too long for the system is an :class:`OutputError`."""
-    text = os.fspath(out)
-    # a URI (a Path collapses its "//", so "s3:/x" is one too; a drive letter "C:" is not, its scheme is one letter)
-    scheme = re.match(r"^([A-Za-z][A-Za-z0-9+.-]+):/", str(text))
-    if scheme is not None:  # a URI: file:// is a local path; any other scheme must never become a local folder
-        if scheme.group(1).lower() != "file":
-            raise OutputError(f"cannot write a run to {str(text)!r}: esn-fmu writes runs to local paths and "
-                              f"file:// URIs; {scheme.group(1)}:// (object storage) is not supported yet")
-        from urllib.parse import unquote, urlparse
-
-        parsed = urlparse(str(text))
-        if parsed.netloc not in ("", "localhost"):
-            raise OutputError(f"cannot write a run to {str(text)!r}: a file:// URI names a local path "
-                              "(file:///abs/path), not a host")
-        text = unquote(parsed.path)
-    try:
-        resolved = Path(text).expanduser().resolve(strict=False)
-    except (RuntimeError, OSError) as exc:  # RuntimeError: a symlink loop (Python < 3.13)
-        raise OutputError(f"cannot use {str(out)!r} as the output directory: {exc}") from None
-    try:
-        limit = os.pathconf("/", "PC_PATH_MAX")
-    except (OSError, ValueError, AttributeError):  # pragma: no cover - no pathconf
-        limit = 4096
-    if len(os.fsencode(resolved)) + len("/log/.part-00000.parquet.tmp") >= limit:
-        raise OutputError(f"cannot use {str(out)[:80]!r}... as the output directory: its path is "
-                          f"{len(os.fsencode(resolved))} bytes, too long for the files inside it (the system allows "
-                          f"{limit})")
-    if any(len(os.fsencode(part)) > NAME_MAX for part in resolved.parts):
-        raise OutputError(f"cannot use {str(out)[:80]!r}... as the output directory: a name in it is longer than "
-                          f"{NAME_MAX} bytes")
-    return resolved
-
-
-def prepare_output(out: str | os.PathLike[str], *, overwrite: bool = False, resume: bool = False) -> Path:
+def prepare_output(out: str | os.PathLike[str] | Location, *, overwrite: bool = False,
+                   resume: bool = False) -> Location:
     """Check that ``out`` can take a new run, before anything is written.
 
     ``out`` must not exist, unless ``overwrite`` (then it must be an esn-fmu run
     directory or empty, and it is removed) or ``resume`` (then it must be an
-    esn-fmu run directory).  Its parent must exist and be writable.
+    esn-fmu run directory).  A local parent must exist and be writable; an object
+    store's bucket must exist and answer.
 
     Raises
     ------
     OutputError
         Naming the path and what is wrong with it.
     """
-    path = Path(out)
+    location = locate(out, write=True)
+    if not location.is_local:
+        location.check_container()  # type: ignore[attr-defined]
+        exists = location.exists()  # type: ignore[attr-defined]
+        if exists or resume:
+            _check_existing(location, location.is_file(MANIFEST), location.is_empty(), overwrite=overwrite,  # type: ignore[attr-defined]
+                            resume=resume)
+        return location
+    path = location.path  # type: ignore[attr-defined]
     if path.exists():
-        is_run = (path / MANIFEST).is_file()
+        if resume and (path / MANIFEST).is_file() and not os.access(path, os.W_OK | os.X_OK):
+            raise OutputError(f"--resume: cannot write the run directory {str(path)!r} (it is read-only)")
+        _check_existing(location, (path / MANIFEST).is_file(), path.is_dir() and not any(path.iterdir()),
+                        overwrite=overwrite, resume=resume, is_dir=path.is_dir())
         if resume:
-            if not is_run:
-                raise OutputError(f"--resume: {str(path)!r} is not an esn-fmu run directory (no {MANIFEST})")
-            if not os.access(path, os.W_OK | os.X_OK):
-                raise OutputError(f"--resume: cannot write the run directory {str(path)!r} (it is read-only)")
-            return path
-        if not overwrite:
-            raise OutputError(f"output directory {str(path)!r} already exists; pass --overwrite to replace it")
-        if not path.is_dir() or not (is_run or not any(path.iterdir())):
-            raise OutputError(
-                f"refusing to overwrite {str(path)!r}: it is not an esn-fmu run directory (no {MANIFEST}) nor empty"
-            )
+            return location
     parent = path.absolute().parent
     probe = parent
     while not probe.exists():
         probe = probe.parent
     if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
         raise OutputError(f"cannot write the output directory {str(path)!r}: {str(probe)!r} is not writable")
-    return path
+    return location
 
 
-def _umask() -> int:
-    try:  # without changing it (os.umask sets it): Linux says it in /proc
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return int(line.split()[1], 8)
-    except OSError:
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it 0600; the manifest is as readable as the parts
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def _check_existing(location: Location, is_run: bool, is_empty: bool, *, overwrite: bool, resume: bool,
+                    is_dir: bool = True) -> None:
+    """What an existing ``--out`` may be: a run to resume, or a run or nothing to overwrite."""
+    shown = location.display()
+    if resume:
+        if not is_run:
+            raise OutputError(f"--resume: {shown!r} is not an esn-fmu run directory (no {MANIFEST})")
+        return
+    if not overwrite:
+        raise OutputError(f"output directory {shown!r} already exists; pass --overwrite to replace it")
+    if not is_dir or not (is_run or is_empty):
+        raise OutputError(f"refusing to overwrite {shown!r}: it is not an esn-fmu run directory (no {MANIFEST}) "
+                          "nor empty")
 
 
 class _PartWriter:
-    """One Parquet part, written under a temporary name and renamed into place on :meth:`commit`."""
+    """One Parquet part, written to a staging file (a hidden name beside it, or a local temporary file for an
+    object store) and put in place whole on :meth:`commit`."""
 
-    def __init__(self, final: Path, schema: pa.Schema, metadata: dict[bytes, bytes]) -> None:
-        final.parent.mkdir(parents=True, exist_ok=True)
-        self.final = final
-        self.tmp = final.with_name(f".{final.name}.tmp")
+    def __init__(self, location: Location, name: str, schema: pa.Schema, metadata: dict[bytes, bytes]) -> None:
+        self.location = location
+        self.name = name
+        self.tmp = location.stage(name)  # type: ignore[attr-defined]
         options = _SEED_WRITER_OPTIONS if schema.equals(SEED_SCHEMA) else _log_writer_options(schema)
-        self._writer = pq.ParquetWriter(self.tmp, schema.with_metadata(metadata), **options)
+        try:
+            self._writer = pq.ParquetWriter(self.tmp, schema.with_metadata(metadata), **options)
+        except BaseException:
+            if not location.is_local:
+                self.tmp.unlink(missing_ok=True)
+            raise
 
     rows = 0
 
@@ -286,19 +190,18 @@ class _PartWriter:
         """A full disk (or a file-size limit) as an error that names the part; other errors as they are."""
         text = str(exc)
         if exc.errno in (errno.ENOSPC, errno.EFBIG) or "No space left" in text or "File too large" in text:
-            where = Path(*self.final.parts[-2:])
-            return DataError(f"no space left on device writing {where} ({text}); the parts written before are "
+            return DataError(f"no space left on device writing {self.name} ({text}); the parts written before are "
                              "kept: free space, then 'esn-fmu run --resume' with the same settings")
         return exc
 
     def commit(self) -> dict[str, Any]:
-        """Close, sync and rename the part into place; return what the manifest records of it."""
+        """Close, sync and put the part in place; return what the manifest records of it."""
         try:
             self._writer.close()
         except OSError as exc:
             raise self._full(exc) from exc
         sha256 = file_sha256(self.tmp, sync=True)
-        os.replace(self.tmp, self.final)
+        self.location.publish(self.tmp, self.name)  # type: ignore[attr-defined]
         return {"rows": self.rows, "sha256": sha256}
 
     def abort(self) -> None:
@@ -365,8 +268,8 @@ class RunDirectory:
     Use :func:`prepare_output` first; this class assumes the path was checked.
     """
 
-    def __init__(self, path: Path, manifest: dict[str, Any]) -> None:
-        self.path = Path(path)
+    def __init__(self, path: str | os.PathLike[str] | Location, manifest: dict[str, Any]) -> None:
+        self.location = locate(path)
         self.manifest = manifest
         self._metadata = {
             b"esn_fmu.config": json.dumps(manifest["config"]).encode(),
@@ -379,26 +282,33 @@ class RunDirectory:
         if manifest.get("scaling") is not None:  # plant units <-> the controller's normalised units
             self._metadata[b"esn_fmu.scaling"] = json.dumps(manifest["scaling"]).encode()
 
+    @property
+    def path(self) -> Path | str:
+        """The run directory: a local path, or the object store's URI."""
+        return self.location.path if self.location.is_local else self.location.uri  # type: ignore[attr-defined]
+
     @classmethod
-    def create(cls, path: Path, manifest: dict[str, Any], *, overwrite: bool = False) -> "RunDirectory":
-        if path.exists() and overwrite:
-            shutil.rmtree(path)
-        path.mkdir(parents=True)
-        run = cls(path, {"run_id": uuid.uuid4().hex, **manifest, "parts": {}, "status": "running"})
+    def create(cls, path: str | os.PathLike[str] | Location, manifest: dict[str, Any], *,
+               overwrite: bool = False) -> "RunDirectory":
+        location = locate(path)
+        if overwrite and location.exists():  # type: ignore[attr-defined]
+            location.remove_all()  # type: ignore[attr-defined]
+        location.create()  # type: ignore[attr-defined]
+        run = cls(location, {"run_id": uuid.uuid4().hex, **manifest, "parts": {}, "status": "running"})
         run.save()
         return run
 
     @classmethod
-    def open(cls, path: Path) -> "RunDirectory":
+    def open(cls, path: str | os.PathLike[str] | Location) -> "RunDirectory":
         return cls(path, read_manifest(path))
 
     def save(self) -> None:
-        _atomic_write_text(self.path / MANIFEST, json.dumps(self.manifest, indent=1, sort_keys=True))
+        self.location.write_bytes(MANIFEST, json.dumps(self.manifest, indent=1, sort_keys=True).encode())  # type: ignore[attr-defined]
 
     def part(self, table: str, chunk: int) -> _PartWriter:
         schema = {"seeds": SEED_SCHEMA, "log": log_schema(self.manifest.get("record")),
                   "identify": IDENTIFY_SCHEMA}.get(table, LOG_SCHEMA)
-        return _PartWriter(self.path / table / f"part-{chunk:05d}.parquet", schema, self._metadata)
+        return _PartWriter(self.location, part_name(table, chunk), schema, self._metadata)
 
     def write_whole(self, table: str, chunk: int, data: pa.Table) -> dict[str, Any]:
         writer = self.part(table, chunk)
@@ -418,19 +328,22 @@ class RunDirectory:
         self.save()
 
 
-def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
+def read_manifest(path: str | os.PathLike[str] | Location, *,
+                  storage_options: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The run's manifest (``run.json``): config, version, seeds, parts and status.
 
-    A manifest that cannot be read, or is not the shape esn-fmu writes, is a
-    :class:`~esn_fmu.errors.DataError` that says how to recover.
+    ``path`` is a run directory or an object-store URI (``s3://bucket/runs/r1``, opened with
+    ``storage_options`` as pandas does).  A manifest that cannot be read, or is not the shape esn-fmu writes,
+    is a :class:`~esn_fmu.errors.DataError` that says how to recover.
     """
-    file = Path(path) / MANIFEST
-    if not file.is_file():
+    location = locate(path, storage_options)
+    file = location.display(MANIFEST)
+    if not location.is_file(MANIFEST):  # type: ignore[attr-defined]
         raise OutputError(f"{str(path)!r} is not an esn-fmu run directory (no {MANIFEST})")
     recover = ("the run cannot be read or resumed from it; run again with --overwrite (its Parquet parts are "
                "plain files that pandas still reads)")
     try:
-        manifest = json.loads(file.read_text())
+        manifest = json.loads(location.read_bytes(MANIFEST).decode())  # type: ignore[attr-defined]
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DataError(f"{file} is damaged ({exc}): {recover}") from None
     if not isinstance(manifest, dict):
@@ -452,7 +365,7 @@ def _version_tuple(text: Any) -> tuple[int, ...] | None:
         return None
 
 
-def _warn_if_newer(file: Path, version: Any) -> None:
+def _warn_if_newer(file: str, version: Any) -> None:
     from ._version import __version__
 
     theirs, ours = _version_tuple(version), _version_tuple(__version__)
@@ -461,40 +374,47 @@ def _warn_if_newer(file: Path, version: Any) -> None:
                        "understands it; upgrade esn-fmu if anything looks wrong", file, version, __version__)
 
 
+def part_name(table: str, chunk: str | int) -> str:
+    """The name of the part of ``table`` (``log``, ``seeds``, ``prior``, ``identify``) for ``chunk`` inside a
+    run directory: the layout's one owner."""
+    return f"{table}/part-{int(chunk):05d}.parquet"
+
+
 def part_path(path: str | os.PathLike[str], table: str, chunk: str | int) -> Path:
-    """Where the part of ``table`` (``log``, ``seeds`` or ``prior``) for ``chunk`` lives in a run directory."""
-    return Path(path) / table / f"part-{int(chunk):05d}.parquet"
+    """Where the part of ``table`` for ``chunk`` lives in a local run directory."""
+    return Path(path) / part_name(table, chunk)
 
 
-def check_part(path: str | os.PathLike[str], table: str, chunk: str, record: dict[str, Any], *,
+def check_part(path: str | os.PathLike[str] | Location, table: str, chunk: str, record: dict[str, Any], *,
                content: bool = False, run_id: str | None = None) -> str | None:
     """What is wrong with a recorded part, or ``None``: missing, another row count, another run's (``run_id``,
     from the part's metadata), seeds outside the chunk's (from the footer's statistics), (``content``) another
     hash.  Everything but the hash comes from the part's footer, so every read can afford it."""
     expected = (record.get("files") or {}).get(table)
-    file = part_path(path, table, chunk)
     if expected is None:
         return None  # written before esn-fmu recorded parts, or a table this chunk does not have
-    if not file.is_file():
-        return f"{file.relative_to(path)} is missing"
+    location = locate(path)
+    name = part_name(table, chunk)
+    if not location.is_file(name):  # type: ignore[attr-defined]
+        return f"{name} is missing"
     try:
-        meta = pq.ParquetFile(file).metadata
+        where, filesystem = location.arrow(name)  # type: ignore[attr-defined]
+        meta = pq.read_metadata(where, filesystem=filesystem)
     except (OSError, pa.ArrowException) as exc:
-        return f"{file.relative_to(path)} cannot be read ({exc})"
+        return f"{name} cannot be read ({exc})"
     rows = meta.num_rows
     if rows != expected["rows"]:
-        return f"{file.relative_to(path)} has {rows} rows, {expected['rows']} were written (truncated or replaced)"
+        return f"{name} has {rows} rows, {expected['rows']} were written (truncated or replaced)"
     if run_id is not None:
         theirs = (meta.metadata or {}).get(RUN_ID_KEY, b"").decode(errors="replace")
         if theirs != run_id:
-            return (f"{file.relative_to(path)} belongs to another run ({theirs or 'no run id'}, this run is "
-                    f"{run_id}): copied or replaced")
+            return f"{name} belongs to another run ({theirs or 'no run id'}, this run is {run_id}): copied or replaced"
     problem = _seeds_outside(meta, record.get("seeds"))
     if problem is not None:
-        return f"{file.relative_to(path)} {problem}: copied or replaced"
+        return f"{name} {problem}: copied or replaced"
     if content:
-        if file_sha256(file) != expected["sha256"]:
-            return f"{file.relative_to(path)} does not have the content that was written (sha256 differs)"
+        if location.sha256(name) != expected["sha256"]:  # type: ignore[attr-defined]
+            return f"{name} does not have the content that was written (sha256 differs)"
     return None
 
 
@@ -513,63 +433,78 @@ def _seeds_outside(meta: pq.FileMetaData, seeds: list[int] | None) -> str | None
     return None
 
 
-def is_run_directory(path: str | os.PathLike[str]) -> bool:
+def is_run_directory(path: str | os.PathLike[str] | Location, *,
+                     storage_options: Mapping[str, Any] | None = None) -> bool:
     """Whether ``path`` holds an esn-fmu run (its manifest)."""
-    return (Path(path) / MANIFEST).is_file()
+    return locate(path, storage_options).is_file(MANIFEST)  # type: ignore[attr-defined]
 
 
-def run_status(path: str | os.PathLike[str]) -> str | None:
+def run_status(path: str | os.PathLike[str] | Location, *,
+               storage_options: Mapping[str, Any] | None = None) -> str | None:
     """A run directory's status as its manifest says it (``complete``, ``incomplete``, ``running``), or ``None``
     if it is no run directory; a damaged manifest is a :class:`DataError`."""
-    if not is_run_directory(path):
+    location = locate(path, storage_options)
+    if not is_run_directory(location):
         return None
-    return str(read_manifest(path).get("status"))
+    return str(read_manifest(location).get("status"))
 
 
-def remove_temporaries(path: str | os.PathLike[str], chunk: int | None = None) -> None:
+def remove_temporaries(path: str | os.PathLike[str] | Location, chunk: int | None = None) -> None:
     """Delete the half-written parts a crashed chunk (every chunk, for ``None``) left behind, and with ``None``
-    also a half-written manifest (their temporary names are this module's)."""
+    also a half-written manifest (their temporary names are this module's).  An object store holds none: its
+    parts are staged in the writing process's temporary directory and appear whole or not at all."""
+    location = locate(path)
+    if not location.is_local:
+        return
     pattern = "*" if chunk is None else f"{chunk:05d}"
-    stale = list(Path(path).glob(f"*/.part-{pattern}.parquet.tmp"))
+    stale = list(location.path.glob(f"*/.part-{pattern}.parquet.tmp"))  # type: ignore[attr-defined]
     if chunk is None:
-        stale += Path(path).glob(f".{MANIFEST}.*.tmp")
+        stale += location.path.glob(f".{MANIFEST}.*.tmp")  # type: ignore[attr-defined]
     for file in stale:
         file.unlink(missing_ok=True)
 
 
-def part_files(path: str | os.PathLike[str], table: str) -> list[str]:
-    """The readable parts of ``table`` of a run, in chunk order (checked: a missing or cut part is an error)."""
-    return _part_files(Path(path), table)
+def part_files(path: str | os.PathLike[str] | Location, table: str, *,
+               storage_options: Mapping[str, Any] | None = None) -> list[str]:
+    """The readable parts of ``table`` of a run, in chunk order (checked: a missing or cut part is an error);
+    local paths, or the object store's keys (open them with :func:`part_filesystem`)."""
+    return _part_files(locate(path, storage_options), table)
 
 
-def _part_files(path: Path, table: str) -> list[str]:
-    manifest = read_manifest(path)
+def part_filesystem(path: str | os.PathLike[str] | Location, *,
+                    storage_options: Mapping[str, Any] | None = None) -> Any:
+    """The filesystem :func:`part_files`' names are in (``None``: local), as pyarrow takes it."""
+    return locate(path, storage_options).arrow("")[1]  # type: ignore[attr-defined]
+
+
+def _part_files(location: Location, table: str) -> list[str]:
+    manifest = read_manifest(location)
     files = []
     for chunk, record in sorted(manifest["parts"].items()):
         if record.get("status") not in ("complete", "failed"):  # a crashed chunk wrote nothing readable
             continue
-        problem = check_part(path, table, chunk, record, run_id=manifest.get("run_id"))
+        problem = check_part(location, table, chunk, record, run_id=manifest.get("run_id"))
         if problem is not None:
-            raise DataError(f"run {str(path)!r}: {problem}; 'esn-fmu run --resume' with the same settings "
+            raise DataError(f"run {str(location)!r}: {problem}; 'esn-fmu run --resume' with the same settings "
                             "re-runs its chunk")
-        file = part_path(path, table, chunk)
-        if file.is_file():
-            files.append(str(file))
+        if (record.get("files") or {}).get(table) is not None or location.is_file(part_name(table, chunk)):  # type: ignore[attr-defined]
+            files.append(location.arrow(part_name(table, chunk))[0])  # type: ignore[attr-defined]
     return files
 
 
-def _dataset(path: str | os.PathLike[str], table: str) -> ds.Dataset | None:
-    files = _part_files(Path(path), table)
+def _dataset(location: Location, table: str) -> ds.Dataset | None:
+    files = _part_files(location, table)
     if not files:
         return None
     verify = ds.ParquetFileFormat(default_fragment_scan_options=ds.ParquetFragmentScanOptions(
         page_checksum_verification=True))
-    return ds.dataset(files, format=verify)
+    return ds.dataset(files, format=verify, filesystem=location.arrow("")[1])  # type: ignore[attr-defined]
 
 
-def _read(path: str | os.PathLike[str], table: str, schema: pa.Schema, *, seeds: Iterable[int] | None,
-          steps: tuple[int, int] | None, columns: Sequence[str] | None) -> pd.DataFrame:
-    data = _dataset(path, table)
+def _read(path: str | os.PathLike[str] | Location, table: str, schema: pa.Schema, *,
+          seeds: Iterable[int] | None, steps: tuple[int, int] | None, columns: Sequence[str] | None,
+          storage_options: Mapping[str, Any] | None) -> pd.DataFrame:
+    data = _dataset(locate(path, storage_options), table)
     if data is None:
         return schema.empty_table().to_pandas()
     if columns is not None:
@@ -593,40 +528,47 @@ def _read(path: str | os.PathLike[str], table: str, schema: pa.Schema, *, seeds:
     return frame.sort_values(order, kind="stable").reset_index(drop=True)
 
 
-def read_log(path: str | os.PathLike[str], *, seeds: Iterable[int] | None = None,
-             steps: tuple[int, int] | None = None, columns: Sequence[str] | None = None) -> pd.DataFrame:
+def read_log(path: str | os.PathLike[str] | Location, *, seeds: Iterable[int] | None = None,
+             steps: tuple[int, int] | None = None, columns: Sequence[str] | None = None,
+             storage_options: Mapping[str, Any] | None = None) -> pd.DataFrame:
     """Read a run's log as a long DataFrame, sorted by ``(seed, k)``.
 
     Parameters
     ----------
     path
-        The run directory.
+        The run directory: a local path, ``file://``, or an object store's URI (``s3://bucket/runs/r1``).
     seeds
         Only these seeds (row groups of other seeds are skipped on disk).
     steps
         ``(start, stop)``: only steps ``start <= k < stop``.
     columns
         Only these columns (``seed`` and ``k`` are always included).
+    storage_options
+        For a URI: what fsspec opens the store with (pandas' convention), e.g.
+        ``{"endpoint_url": "http://localhost:9000"}``; credentials also come from the environment.
     """
-    return _read(path, "log", LOG_SCHEMA, seeds=seeds, steps=steps, columns=columns)
+    return _read(path, "log", LOG_SCHEMA, seeds=seeds, steps=steps, columns=columns, storage_options=storage_options)
 
 
-def read_prior(path: str | os.PathLike[str], *, seeds: Iterable[int] | None = None,
-               columns: Sequence[str] | None = None) -> pd.DataFrame:
+def read_prior(path: str | os.PathLike[str] | Location, *, seeds: Iterable[int] | None = None,
+               columns: Sequence[str] | None = None, storage_options: Mapping[str, Any] | None = None) -> pd.DataFrame:
     """TESN's prior-phase rows (empty for other methods)."""
-    return _read(path, "prior", LOG_SCHEMA, seeds=seeds, steps=None, columns=columns)
+    return _read(path, "prior", LOG_SCHEMA, seeds=seeds, steps=None, columns=columns, storage_options=storage_options)
 
 
-def read_identification(path: str | os.PathLike[str]) -> pd.DataFrame:
+def read_identification(path: str | os.PathLike[str] | Location, *,
+                        storage_options: Mapping[str, Any] | None = None) -> pd.DataFrame:
     """``--scaling identify``'s open-loop excitation (``k, t, u, y`` in the plant's units; empty without one)."""
-    frame = _read(path, "identify", IDENTIFY_SCHEMA, seeds=None, steps=None, columns=None)
+    frame = _read(path, "identify", IDENTIFY_SCHEMA, seeds=None, steps=None, columns=None,
+                  storage_options=storage_options)
     return frame.sort_values("k", kind="stable").reset_index(drop=True)
 
 
-def read_seeds(path: str | os.PathLike[str]) -> pd.DataFrame:
+def read_seeds(path: str | os.PathLike[str] | Location, *,
+               storage_options: Mapping[str, Any] | None = None) -> pd.DataFrame:
     """One row per seed: drawn hyperparameters, ``diverged_at`` (``<NA>`` if the seed stayed finite) and
     ``events`` (time, state and step events of a model-exchange FMU plant; ``<NA>`` for other plants)."""
-    frame = _read(path, "seeds", SEED_SCHEMA, seeds=None, steps=None, columns=None)
+    frame = _read(path, "seeds", SEED_SCHEMA, seeds=None, steps=None, columns=None, storage_options=storage_options)
     frame["diverged_at"] = frame["diverged_at"].astype("Int64")
     if "events" in frame:
         frame["events"] = frame["events"].astype("Int64")

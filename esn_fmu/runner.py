@@ -14,7 +14,7 @@ import time
 from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, NamedTuple, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -22,14 +22,15 @@ from ._version import __version__
 from .chunk import Progress, summary_window
 from .config import RunConfig
 from .errors import ConfigError, RunError
-from .logs import (RunDirectory, RunLock, arrow_type, identification_table, log_schema, prepare_output,
-                   remove_temporaries, resolve_output)
+from .logs import (RunDirectory, arrow_type, identification_table, log_schema, prepare_output, remove_temporaries,
+                   resolve_output)
 from .plants import Plant, describe, open_plant, require_plant
 from .preflight import check_resources
 from .randomness import validate_seeds
 from .references import checked_values, is_normalised
 from .scaling import Scaling
 from .simulation import Engine
+from .storage import Location
 
 if TYPE_CHECKING:
     from .fmu import FmuPlantConfig
@@ -42,7 +43,8 @@ logger = logging.getLogger(__name__)
 class RunSummary:
     """What a finished run reports: sizes, divergences and the final mean absolute tracking error."""
 
-    out: Path
+    out: Path | str
+    """The run directory: a local path, or the object store's URI."""
     n_seeds: int
     steps: int
     n_diverged: int
@@ -133,7 +135,7 @@ def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
         if record.get("status") != "complete":
             continue
         for table in ("log", "seeds", "prior"):
-            problem = check_part(run_dir.path, table, chunk, record, content=True,
+            problem = check_part(run_dir.location, table, chunk, record, content=True,
                                  run_id=run_dir.manifest.get("run_id"))
             if problem is not None:
                 logger.warning("--resume: chunk %d: %s; running it again", int(chunk), problem)
@@ -184,11 +186,12 @@ def _check_resumable(manifest: dict, config: dict, seeds: np.ndarray, chunk_size
                               "resume with the same settings, or start a new run")
 
 
-def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str | Path, *,
+def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str | Path | Location", *,
         overwrite: bool = False, resume: bool = False, chunk_size: int = 250, block_steps: int = 1000,
         plant_factory: Callable[[], Plant] | None = None, fmu: "FmuPlantConfig | None" = None,
         engine: Engine = "auto", step_size: float = 1.0, progress: Progress | None = None,
-        executor: "str | Executor" = "auto", workers: int | None = None, isolate: bool | None = None) -> RunSummary:
+        executor: "str | Executor" = "auto", workers: int | None = None, isolate: bool | None = None,
+        storage_options: Mapping[str, Any] | None = None, lock: bool = True) -> RunSummary:
     """Run ``config`` for every seed and write the Parquet dataset at ``out``.
 
     Parameters
@@ -198,7 +201,9 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
     seeds
         Distinct integers >= 0 (the paper uses 1,000).
     out
-        A new directory (or an existing run with ``overwrite=True`` or ``resume=True``).
+        A new directory (or an existing run with ``overwrite=True`` or ``resume=True``): a local path,
+        ``file://``, or an object store's URI (``s3://bucket/runs/r1``, ``gs://...``, any fsspec
+        filesystem, :mod:`esn_fmu.storage`), where every worker writes its parts straight.
     resume
         Finish an interrupted run in ``out``: only chunks not recorded as complete
         are run again (the settings must be the same).
@@ -225,7 +230,15 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         a Dask client's), or ``"auto"``.  ``"processes"`` and ``isolate=True`` run every chunk in a
         fresh worker process of its own (:mod:`esn_fmu.worker`), so a crashing FMU fails only its
         chunk; that is the default of every FMU run (``isolate=False`` turns it off).  Results do
-        not depend on any of these.
+        not depend on any of these.  On an executor the FMU travels as bytes (once per Dask worker), so its
+        workers need not see this machine's files; their parts go to ``out``, which they must reach (an object
+        store, or a shared filesystem).
+    storage_options
+        For an object store ``out``: what fsspec opens it with (pandas' convention, e.g.
+        ``{"endpoint_url": ...}``); credentials also come from the standard environment.
+    lock
+        Take the run's lock (one writer per run).  On a store without a conditional write esn-fmu uses
+        (:data:`esn_fmu.storage.LOCKING_PROTOCOLS`) a run is refused unless ``lock=False``.
 
     Examples
     --------
@@ -251,11 +264,12 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         raise ConfigError("--resume and --overwrite exclude each other")
     if plant_factory is not None and fmu is not None:
         raise ConfigError("give either plant_factory= or an FMU plant, not both")
-    if out is None or not isinstance(out, (str, os.PathLike)):
-        raise ConfigError(f"out={out!r}: give the run directory to write, a path")
-    out = resolve_output(out)  # links resolved and the path made absolute, before it is locked or deleted
+    if out is None or not isinstance(out, (str, os.PathLike, Location)):
+        raise ConfigError(f"out={out!r}: give the run directory to write, a path or a URI")
+    # links resolved and the path made absolute (or the store opened), before anything is locked or deleted
+    out = resolve_output(out, storage_options)
     plant_description, factory_record = _describe_factory(plant_factory) if plant_factory is not None else (None, [])
-    with RunLock(out):  # one writer per run directory, from before --overwrite deletes anything
+    with out.lock(enabled=lock):  # one writer per run, from before --overwrite deletes anything
         path = prepare_output(out, overwrite=overwrite, resume=resume)
         existing = None
         if resume:
@@ -324,7 +338,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: str |
         records = list(run_dir.manifest["parts"].values())
         count = sum(r.get("final_count", 0) for r in records)
         summary = RunSummary(
-            out=path,
+            out=run_dir.path,
             n_seeds=len(seed_array),
             steps=config.steps,
             n_diverged=sum(r.get("diverged", 0) for r in records),

@@ -1,0 +1,336 @@
+"""Runs written to and read from object storage, and a Dask cluster whose workers share no disk with the
+coordinator (issue 24).
+
+An S3-compatible server (moto's server mode, its own process on a free port) stands in for S3; the cluster is a
+real ``dask scheduler`` and ``dask worker`` processes, one of them in its own mount namespace with the
+coordinator's temporary directory hidden under an empty tmpfs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from esn_fmu import RunConfig, read_log, read_manifest, read_seeds
+from esn_fmu.errors import DataError, OutputError
+from esn_fmu.runner import run
+from esn_fmu.storage import locate
+from plant_models.fmus import build_fmu
+
+from processes import wait_for
+
+pytest.importorskip("s3fs", reason="object storage tests need s3fs (pip install -e '.[test]')")
+pytest.importorskip("moto", reason="object storage tests need moto's server (pip install -e '.[test]')")
+
+CFG = RunConfig(method="esn+fb", steps=300)
+CREDENTIALS = {"AWS_ACCESS_KEY_ID": "testing", "AWS_SECRET_ACCESS_KEY": "testing", "AWS_DEFAULT_REGION": "us-east-1"}
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _listening(port: int) -> bool:
+    with socket.socket() as sock:
+        return sock.connect_ex(("127.0.0.1", port)) == 0
+
+
+@pytest.fixture(scope="module")
+def s3_endpoint():
+    """moto's S3 server in a process of its own, on a free port."""
+    port = _free_port()
+    server = subprocess.Popen([sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert wait_for(lambda: _listening(port), timeout=60), "moto's server did not start"
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+
+
+@pytest.fixture
+def bucket(s3_endpoint, monkeypatch):
+    """A fresh bucket; the environment says where the store is and its credentials (what a user's shell has)."""
+    import s3fs
+
+    monkeypatch.setenv("AWS_ENDPOINT_URL", s3_endpoint)
+    for key, value in CREDENTIALS.items():
+        monkeypatch.setenv(key, value)
+    name = f"runs-{uuid.uuid4().hex[:12]}"
+    s3fs.S3FileSystem(skip_instance_cache=True).mkdir(name)
+    return name
+
+
+def _store(bucket: str):
+    import s3fs
+
+    return s3fs.S3FileSystem(skip_instance_cache=True, use_listings_cache=False)
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("local") / "r"
+    run(CFG, range(8), out, chunk_size=2)
+    return out
+
+
+def test_a_run_to_s3_equals_the_same_run_written_locally_read_back_by_esn_fmu_and_by_plain_pandas(
+        run_cli, bucket, local_run, s3_endpoint, tmp_path):
+    result = run_cli("run", "--method", "esn+fb", "--steps", "300", "--seeds", "8", "--chunk-size", "2",
+                     "--out", f"s3://{bucket}/runs/r1", "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert f"-> s3://{bucket}/runs/r1" in result.stdout
+    uri = f"s3://{bucket}/runs/r1"
+    pd.testing.assert_frame_equal(read_log(uri), read_log(local_run))
+    pd.testing.assert_frame_equal(read_seeds(uri), read_seeds(local_run))
+    options = {"endpoint_url": s3_endpoint, "key": "testing", "secret": "testing"}
+    plain = pd.read_parquet(f"{uri}/log", storage_options=options).sort_values(["seed", "k"], ignore_index=True)
+    pd.testing.assert_frame_equal(plain, read_log(local_run))
+    manifest = read_manifest(uri)
+    assert manifest["status"] == "complete" and len(manifest["parts"]) == 4
+    # what is in the store: the parts, the manifest, nothing temporary, and no lock once the run is over
+    keys = sorted(k.split(f"{bucket}/", 1)[1] for k in _store(bucket).find(bucket))
+    assert keys == sorted(["runs/r1/run.json"] + [f"runs/r1/{t}/part-{c:05d}.parquet" for t in ("log", "seeds")
+                                                 for c in range(4)])
+    assert list(tmp_path.iterdir()) == []  # and no local folder named "s3:" in the working directory
+
+
+def test_storage_options_in_the_api_reach_the_store_without_any_environment(bucket, s3_endpoint, monkeypatch,
+                                                                            local_run):
+    for key in ("AWS_ENDPOINT_URL", *CREDENTIALS):
+        monkeypatch.delenv(key)
+    options = {"endpoint_url": s3_endpoint, "key": "testing", "secret": "testing"}
+    uri = f"s3://{bucket}/api"
+    summary = run(CFG, range(8), uri, chunk_size=2, storage_options=options)
+    assert summary.out == uri
+    pd.testing.assert_frame_equal(read_log(uri, storage_options=options), read_log(local_run))
+
+
+def test_a_study_file_gives_storage_options_and_a_flag_overrides_one(run_cli, bucket, s3_endpoint, tmp_path,
+                                                                    monkeypatch):
+    monkeypatch.delenv("AWS_ENDPOINT_URL")
+    (tmp_path / "study.toml").write_text('method = "fb"\nsteps = 20\n[storage_options]\n'
+                                         'endpoint_url = "http://127.0.0.1:1"\n')
+    args = ["run", "--config", "study.toml", "--seeds", "2", "--out", f"s3://{bucket}/toml", "--quiet"]
+    result = run_cli(*args, "--storage-option", f"endpoint_url={s3_endpoint}")
+    assert result.returncode == 0, result.stderr
+    assert read_manifest(f"s3://{bucket}/toml", storage_options={"endpoint_url": s3_endpoint})["status"] == "complete"
+
+
+def test_an_existing_run_on_s3_is_refused_then_replaced_with_overwrite(run_cli, bucket):
+    args = ["run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", f"s3://{bucket}/r", "--quiet"]
+    assert run_cli(*args).returncode == 0
+    again = run_cli(*args)
+    assert again.returncode == 2 and "already exists; pass --overwrite" in again.stderr
+    first = read_manifest(f"s3://{bucket}/r")["run_id"]
+    assert run_cli(*args, "--overwrite").returncode == 0
+    assert read_manifest(f"s3://{bucket}/r")["run_id"] != first
+
+
+def test_a_missing_bucket_is_exit_2_before_anything_is_written(run_cli, bucket):
+    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "s3://no-such-bucket/r")
+    assert result.returncode == 2 and "the bucket 'no-such-bucket' does not exist" in result.stderr, result.stderr
+
+
+def test_a_deleted_part_object_is_a_clean_error_and_resume_restores_the_run(run_cli, bucket, local_run):
+    uri = f"s3://{bucket}/damaged"
+    args = ["run", "--method", "esn+fb", "--steps", "300", "--seeds", "8", "--chunk-size", "2", "--out", uri,
+            "--quiet"]
+    assert run_cli(*args).returncode == 0
+    _store(bucket).rm_file(f"{bucket}/damaged/log/part-00001.parquet")
+    with pytest.raises(DataError, match="log/part-00001.parquet is missing"):
+        read_log(uri)
+    resumed = run_cli(*args, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "chunk 1: log/part-00001.parquet is missing; running it again" in resumed.stderr
+    pd.testing.assert_frame_equal(read_log(uri), read_log(local_run))
+
+
+def test_a_replaced_part_object_is_found_by_its_hash_on_resume(run_cli, bucket, local_run):
+    uri = f"s3://{bucket}/changed"
+    args = ["run", "--method", "esn+fb", "--steps", "300", "--seeds", "8", "--chunk-size", "2", "--out", uri,
+            "--quiet"]
+    assert run_cli(*args).returncode == 0
+    store = _store(bucket)
+    key = f"{bucket}/changed/seeds/part-00002.parquet"
+    data = bytearray(store.cat_file(key))
+    data[len(data) // 2] ^= 0xFF  # one flipped byte: same size, another hash
+    store.pipe_file(key, bytes(data))
+    resumed = run_cli(*args, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "chunk 2: seeds/part-00002.parquet does not have the content that was written" in resumed.stderr
+    pd.testing.assert_frame_equal(read_seeds(uri), read_seeds(local_run))
+
+
+def test_one_writer_per_run_on_s3_a_lock_object_refuses_a_second_and_break_lock_clears_a_stale_one(
+        run_cli, bucket):
+    uri = f"s3://{bucket}/locked"
+    args = ["run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri, "--quiet"]
+    with locate(uri).lock():  # another writer holds the run
+        refused = run_cli(*args)
+        assert refused.returncode == 2, refused.stderr
+        assert "is being written by another esn-fmu process" in refused.stderr
+        assert f"pid {os.getpid()}" in refused.stderr and f"s3://{bucket}/.locked.lock" in refused.stderr
+        assert not _store(bucket).exists(f"{bucket}/locked")  # nothing was written
+    # a killed writer's lock stays (an object store has no process to drop it): --break-lock removes it
+    _store(bucket).pipe_file(f"{bucket}/.locked.lock", json.dumps({"host": "gone", "pid": 1}).encode())
+    assert run_cli(*args).returncode == 2
+    assert run_cli(*args, "--break-lock").returncode == 0
+    assert read_manifest(uri)["status"] == "complete"
+
+
+def test_a_store_esn_fmu_cannot_lock_is_refused_unless_the_user_takes_the_single_writer_on_them(tmp_path):
+    import fsspec
+    from fsspec.implementations.memory import MemoryFileSystem
+
+    class NoConditionalWrites(MemoryFileSystem):  # a store of which esn-fmu knows no conditional write
+        protocol = "nolock"
+
+        @classmethod
+        def _strip_protocol(cls, path):
+            return MemoryFileSystem._strip_protocol(str(path).replace("nolock://", "memory://", 1))
+
+    fsspec.register_implementation("nolock", NoConditionalWrites, clobber=True)
+    with pytest.raises(OutputError, match="cannot lock 'nolock://b/r'.*pass --no-lock"):
+        run(RunConfig(method="fb", steps=20), range(2), "nolock://b/r")
+    summary = run(RunConfig(method="fb", steps=20), range(2), "nolock://b/r", lock=False)
+    assert read_log(summary.out).shape == (40, 10)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# a Dask cluster whose worker cannot see the coordinator's files
+
+
+def _can_hide_directories() -> str | None:
+    if shutil.which("unshare") is None:
+        return "no unshare(1)"
+    probe = subprocess.run(["unshare", "--mount", "--propagation", "private", "true"], capture_output=True)
+    if probe.returncode != 0:
+        return f"unshare --mount is not permitted here ({probe.stderr.decode().strip()[:100]})"
+    return None
+
+
+@pytest.fixture
+def scheduler(s3_endpoint):
+    port = _free_port()
+    process = subprocess.Popen(["dask", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert wait_for(lambda: _listening(port), timeout=60), "the dask scheduler did not start"
+        yield f"tcp://127.0.0.1:{port}"
+    finally:
+        process.terminate()
+        process.wait(timeout=30)
+
+
+def _start_worker(address: str, env: dict, hide: Path | None = None, name: str = "w") -> subprocess.Popen:
+    """``dask worker`` (no nanny: a killed worker stays dead), with ``hide`` covered by an empty tmpfs."""
+    command = ["dask", "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard", "--name", name]
+    if hide is not None:
+        script = f"mount -t tmpfs tmpfs {hide} && exec {' '.join(command)}"
+        command = ["unshare", "--mount", "--propagation", "private", "sh", "-c", script]
+    return subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            cwd="/", start_new_session=True)
+
+
+def _wait_workers(address: str, n: int) -> None:
+    from distributed import Client
+
+    with Client(address, timeout=30) as client:
+        client.wait_for_workers(n, timeout=120)
+
+
+def _env(s3_endpoint: str) -> dict:
+    return {**os.environ, "AWS_ENDPOINT_URL": s3_endpoint, **CREDENTIALS, "PYTHONWARNINGS": "ignore"}
+
+
+@pytest.mark.skipif(_can_hide_directories() is not None, reason=str(_can_hide_directories()))
+def test_a_cluster_whose_worker_cannot_see_the_coordinator_runs_an_fmu_to_s3_equal_to_a_local_run(
+        tmp_path, bucket, scheduler, s3_endpoint):
+    from distributed import Client
+
+    fmu = tmp_path / "plant.fmu"  # the FMU lives only in the coordinator's temporary directory
+    shutil.copy(build_fmu("nonlinear_plant", 2), fmu)
+    env = _env(s3_endpoint)
+    worker = _start_worker(scheduler, env, hide=tmp_path)
+    try:
+        _wait_workers(scheduler, 1)
+        with Client(scheduler, timeout=30) as client:
+            assert list(client.run(os.path.exists, str(fmu)).values()) == [False]  # the worker does not see it
+        args = ["--fmu", str(fmu), "--method", "esn+fb", "--steps", "300", "--seeds", "12", "--chunk-size", "3",
+                "--quiet"]
+        result = subprocess.run([sys.executable, "-m", "esn_fmu", "run", *args, "--scheduler", scheduler, "--out",
+                                 f"s3://{bucket}/cluster"], capture_output=True, text=True, env=env, cwd=tmp_path,
+                                timeout=600)
+        assert result.returncode == 0, result.stderr
+        with Client(scheduler, timeout=30) as client:  # the FMU went to the worker once, not once per chunk
+            copies = client.run(lambda: sorted(__import__("esn_fmu.payload").payload._EXTRACTED))
+            assert [len(c) for c in copies.values()] == [1]
+        local = subprocess.run([sys.executable, "-m", "esn_fmu", "run", *args, "--out", "local"],
+                               capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+        assert local.returncode == 0, local.stderr
+    finally:
+        os.killpg(worker.pid, signal.SIGTERM)
+        worker.wait(timeout=30)
+    pd.testing.assert_frame_equal(read_log(f"s3://{bucket}/cluster"), read_log(tmp_path / "local"))
+    pd.testing.assert_frame_equal(read_seeds(f"s3://{bucket}/cluster"), read_seeds(tmp_path / "local"))
+    assert read_manifest(f"s3://{bucket}/cluster")["fmu_provenance"] == read_manifest(tmp_path / "local")[
+        "fmu_provenance"]
+
+
+def test_a_worker_killed_mid_run_loses_no_chunk_and_duplicates_none(tmp_path, bucket, scheduler, s3_endpoint):
+    env = _env(s3_endpoint)
+    workers = [_start_worker(scheduler, env, name=f"w{i}") for i in range(2)]
+    uri = f"s3://{bucket}/killed"
+    try:
+        _wait_workers(scheduler, 2)
+        coordinator = subprocess.Popen(
+            [sys.executable, "-m", "esn_fmu", "run", "--method", "esn+fb", "--steps", "3000", "--seeds", "24",
+             "--chunk-size", "1", "--scheduler", scheduler, "--out", uri, "--quiet"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+        try:
+            assert wait_for(lambda: _recorded(uri, s3_endpoint) >= 2, timeout=300), "no chunk was recorded"
+            os.killpg(workers[0].pid, signal.SIGKILL)  # mid-run: the scheduler gives its chunks to the other
+            at_kill = _recorded(uri, s3_endpoint)
+            out, err = coordinator.communicate(timeout=600)
+        finally:
+            if coordinator.poll() is None:
+                coordinator.kill()
+        assert coordinator.returncode == 0, err
+        assert at_kill < 24, "the run was over before the worker was killed"
+    finally:
+        for worker in workers:
+            try:
+                os.killpg(worker.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            worker.wait(timeout=30)
+    manifest = read_manifest(uri)
+    assert manifest["status"] == "complete" and len(manifest["parts"]) == 24
+    log = read_log(uri)
+    assert not log.duplicated(["seed", "k"]).any()
+    assert sorted(log["seed"].unique()) == list(range(24))
+    long = tmp_path / "long"
+    run(RunConfig(method="esn+fb", steps=3000), range(24), long, chunk_size=1)
+    pd.testing.assert_frame_equal(log, read_log(long))
+
+
+def _recorded(uri: str, endpoint: str) -> int:
+    try:
+        return len(read_manifest(uri, storage_options={"endpoint_url": endpoint})["parts"])
+    except (OutputError, DataError, OSError):
+        return 0
