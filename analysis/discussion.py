@@ -44,13 +44,12 @@ __all__ = ["discussion_distances", "draw_discussion_inputs", "ordering_verdicts"
            "mechanism_samples", "mechanism_distances", "draw_mechanism"]
 
 
-def _available(results: Path, task: str, run_ids: "tuple[str, ...] | None" = None) -> bool:
+def _available(results: str | Path, task: str, run_ids: "tuple[str, ...] | None" = None) -> bool:
     return has_runs(results, run_ids or DISCUSSION[task].run_ids)
 
 
 def discussion_distances(results: str | Path, *, rng: np.random.Generator, n_boot: int = 200) -> pd.DataFrame:
     """One row per task and prior: every distance to ESN+FB's inputs with its bootstrap interval."""
-    results = Path(results)
     rows = []
     for task, d in DISCUSSION.items():
         ref_run, priors = d.esnfb, d.priors
@@ -86,7 +85,6 @@ def ordering_verdicts(table: pd.DataFrame) -> list[tuple[str, str, bool]]:
 
 def draw_discussion_inputs(results: str | Path):
     """The input distributions of Fig. output (a)/(b) with each task's three TESN priors overlaid (whole)."""
-    results = Path(results)
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for ax, (letter, task) in zip(axes, (("(a)", "step"), ("(b)", "tracking"))):
         d = DISCUSSION[task]
@@ -123,7 +121,7 @@ def _cached_pairs(path: str, _version: tuple, steps: tuple[int, int] | None, pha
     return input_output_pairs(path, steps=steps, phase=phase, per_seed=PER_SEED, rng=np.random.default_rng(0))
 
 
-def _esn_frames(results: Path, task: str) -> dict[str, pd.DataFrame]:
+def _esn_frames(results: str | Path, task: str) -> dict[str, pd.DataFrame]:
     """ESN+FB's pairs from ``j = CONVERGED_FROM`` on (the optimal sample), and its and ESN's early pairs."""
     d = DISCUSSION[task]
     steps = int(read_manifest(run_path(results, d.esnfb))["config"]["steps"])
@@ -135,7 +133,6 @@ def _esn_frames(results: Path, task: str) -> dict[str, pd.DataFrame]:
 def mechanism_samples(results: str | Path, task: str) -> dict[str, SeedSample]:
     """The samples the mechanism compares, each coordinate divided by its pooled standard deviation:
     ``optimal``, ``esnfb-early``, ``esn-early`` and ``prior <label>`` for each TESN prior."""
-    results = Path(results)
     frames = _esn_frames(results, task)
     for label, run_id in DISCUSSION[task].priors.items():
         frames[f"prior {label}"] = _pairs(run_path(results, run_id), phase="prior")
@@ -155,7 +152,6 @@ def mechanism_distances(results: str | Path, *, rng: np.random.Generator, n_boot
     Returns the estimates keyed as the claims read them (``("@discussion-<task>", (metric, sample))``)
     and a table (one row per task, sample and metric, with the 95 % interval).
     """
-    results = Path(results)
     values, rows = {}, []
     for task in DISCUSSION:
         if not _available(results, task):
@@ -175,7 +171,6 @@ def mechanism_distances(results: str | Path, *, rng: np.random.Generator, n_boot
 def draw_mechanism(results: str | Path, *, rng: np.random.Generator | None = None, points: int = 3000):
     """Early vs late training data of ESN and ESN+FB: ``ū`` histograms (top) and ``(ū, ỹ_{j+1})`` (bottom)."""
     rng = np.random.default_rng(0) if rng is None else rng
-    results = Path(results)
     tasks = [t for t in DISCUSSION if _available(results, t)]
     fig, axes = plt.subplots(2, len(tasks), figsize=(5 * len(tasks), 6.4), squeeze=False)
     style = {"optimal": ("ESN+FB, j >= 1000 (optimal)", "tab:blue"),

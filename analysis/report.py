@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import logging
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +24,8 @@ import numpy as np
 import pandas as pd
 
 import esn_fmu
+from esn_fmu.logs import resolve_output
+from esn_fmu.storage import is_uri
 from analysis.scenarios import CLAIMS, RUNS, SCENARIOS, runs_for
 
 from .claims import PHRASES, SETTLE, Verdict, evaluate_claims, metric_values, required_metrics
@@ -47,14 +50,15 @@ BOOTSTRAP_SEED = 20_240_601
 
 @dataclass
 class Reproduction:
-    out: Path
+    out: Path | str
+    """The results directory, or its object store's URI."""
     n_seeds: int
     elapsed: dict[str, float] = field(default_factory=dict)
     distances: pd.DataFrame = field(default_factory=pd.DataFrame)
     mechanism: pd.DataFrame = field(default_factory=pd.DataFrame)
     stats: dict[str, SeedStats] = field(default_factory=dict)
     verdicts: list[Verdict] = field(default_factory=list)
-    figures: dict[str, Path] = field(default_factory=dict)
+    figures: dict[str, Path | str] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
 
 
@@ -68,7 +72,7 @@ def reproduce(out: str | Path, *, seeds: int = 1000, only: Sequence[str] | None 
     started = time.perf_counter()
     run_ids = runs_for(only)
     with results_lock(out):  # one reproduction or report of a results directory at a time
-        out = check_replaceable(out, overwrite)
+        out = check_replaceable(out, overwrite, stores=True)
         seed_list = list(range(seeds))
         for run_id in run_ids:
             simulate_into(out, run_id, RUNS[run_id], seed_list, progress=progress, on_run=on_run)
@@ -107,10 +111,28 @@ def build_report(out: str | Path, *, only: Sequence[str] | None = None, started:
 
 
 def _build_report(out: str | Path, *, only: Sequence[str] | None, started: float | None) -> Reproduction:
+    """The report of ``out``'s runs, written into ``out``; for an object store, written into a local staging
+    directory first and then put there file by file (each one whole)."""
+    if not is_uri(out):
+        return _report_into(Path(out), Path(out), only=only, started=started)
+    location = resolve_output(out)
+    with tempfile.TemporaryDirectory(prefix="esn-fmu-report-") as staging:
+        result = _report_into(Path(staging), location.uri, only=only, started=started)
+        for file in sorted(Path(staging).rglob("*")):
+            if file.is_file():
+                location.publish(file, file.relative_to(staging).as_posix())
+    result.out = location.uri
+    result.figures = {name: f"{location.uri}/figures/{Path(path).name}" for name, path in result.figures.items()}
+    return result
+
+
+def _report_into(out: Path, source: Path | str, *, only: Sequence[str] | None,
+                 started: float | None) -> Reproduction:
+    """The report of the runs in ``source`` (a results directory or its URI), written into the directory
+    ``out``."""
     started = time.perf_counter() if started is None else started
-    out = Path(out)
     run_ids = runs_for(only)
-    manifests = check_complete_runs(out, run_ids)
+    manifests = check_complete_runs(source, run_ids)
     stats_dir(out).mkdir(parents=True, exist_ok=True)
     figures_dir(out).mkdir(parents=True, exist_ok=True)
     result = Reproduction(out=out, n_seeds=len(next(iter(manifests.values()))["seeds"]))
@@ -120,7 +142,7 @@ def _build_report(out: str | Path, *, only: Sequence[str] | None, started: float
     weights = bootstrap_weights(result.n_seeds, N_BOOT, np.random.default_rng(BOOTSTRAP_SEED))
     values, required = {}, required_metrics(CLAIMS)
     for run_id in run_ids:
-        stats, replicates = seed_stats(run_path(out, run_id), weights=weights)
+        stats, replicates = seed_stats(run_path(source, run_id), weights=weights)
         stats.to_frame().to_parquet(stats_dir(out) / f"{run_id}.parquet", index=False)
         result.stats[run_id] = stats
         values.update(metric_values(run_id, stats, required.get(run_id, ()), replicates))
@@ -138,19 +160,19 @@ def _build_report(out: str | Path, *, only: Sequence[str] | None, started: float
     result.timings["figures_s"] = time.perf_counter() - t
     t = time.perf_counter()
     release_unused_memory()
-    mechanism_values, result.mechanism = mechanism_distances(out, rng=np.random.default_rng(BOOTSTRAP_SEED + 1))
+    mechanism_values, result.mechanism = mechanism_distances(source, rng=np.random.default_rng(BOOTSTRAP_SEED + 1))
     values.update(mechanism_values)
     if not result.mechanism.empty:
         result.mechanism.to_csv(out / "discussion_mechanism.csv", index=False)
-        fig = draw_mechanism(out)
+        fig = draw_mechanism(source)
         fig.savefig(figures_dir(out) / "fig_discussion_mechanism.png", dpi=130)
         plt.close(fig)
     result.verdicts = evaluate_claims(values, CLAIMS)
-    result.distances = discussion_distances(out, rng=np.random.default_rng(0), n_boot=100)
+    result.distances = discussion_distances(source, rng=np.random.default_rng(0), n_boot=100)
     if not result.distances.empty:
         result.distances.to_csv(out / "discussion_distances.csv", index=False)
         if set(result.distances["task"]) == {"step", "tracking"}:
-            fig = draw_discussion_inputs(out)
+            fig = draw_discussion_inputs(source)
             fig.savefig(figures_dir(out) / "fig_discussion_inputs.png", dpi=130)
             plt.close(fig)
     result.timings["discussion_s"] = time.perf_counter() - t

@@ -18,7 +18,8 @@ from typing import Callable, ContextManager, Iterable
 
 from esn_fmu.config import RunConfig
 from esn_fmu.errors import OutputError
-from esn_fmu.logs import is_run_directory, prepare_output, read_manifest, resolve_output, run_status
+from esn_fmu.logs import MANIFEST, is_run_directory, prepare_output, read_manifest, resolve_output, run_status
+from esn_fmu.storage import is_uri, locate
 from esn_fmu.runner import run
 
 __all__ = ["results_lock", "run_path", "has_runs", "check_complete_runs", "run_ids_in", "figures_dir", "stats_dir", "simulate_into",
@@ -33,8 +34,10 @@ def results_lock(results: PathLike) -> ContextManager[object]:
     return resolve_output(results).lock()
 
 
-def run_path(results: PathLike, run_id: str) -> Path:
-    """Where run ``run_id`` of a results directory lives."""
+def run_path(results: PathLike, run_id: str) -> Path | str:
+    """Where run ``run_id`` of a results directory lives (a URI inside an object-store ``results``)."""
+    if is_uri(results):
+        return f"{locate(results).uri}/runs/{run_id}"
     return Path(results) / "runs" / run_id
 
 
@@ -69,6 +72,10 @@ def check_complete_runs(results: PathLike, run_ids: Iterable[str]) -> dict[str, 
 
 def run_ids_in(results: PathLike) -> list[str]:
     """The run ids present in ``results``, sorted."""
+    if is_uri(results):
+        names = locate(results).names()
+        return sorted(n.split("/")[1] for n in names if n.startswith("runs/") and n.count("/") == 2
+                      and n.endswith(f"/{MANIFEST}"))
     runs = Path(results) / "runs"
     return sorted(p.name for p in runs.iterdir() if is_run_directory(p)) if runs.is_dir() else []
 
@@ -83,8 +90,17 @@ def stats_dir(results: PathLike) -> Path:
     return Path(results) / "stats"
 
 
-def check_replaceable(results: PathLike, overwrite: bool) -> Path:
-    """``results`` as a path, refusing a non-empty directory unless ``overwrite`` (before anything is written)."""
+def check_replaceable(results: PathLike, overwrite: bool, *, stores: bool = False) -> Path | str:
+    """``results`` as a path (or, where the command writes to object storage, ``stores``, its URI), refusing a
+    non-empty directory unless ``overwrite`` (before anything is written)."""
+    if is_uri(results):
+        location = resolve_output(results)
+        if not stores:
+            raise OutputError(f"cannot write to {str(results)!r}: this command writes a local directory; "
+                              "'esn-fmu run', 'reproduce' and 'report' write to object storage")
+        if not overwrite and not location.is_empty():
+            raise OutputError(f"output {location.uri!r} is not empty; pass --overwrite to replace its results")
+        return location.uri
     results = Path(results)
     if results.exists() and not overwrite and any(results.iterdir()):
         raise OutputError(f"output directory {str(results)!r} is not empty; pass --overwrite to replace its results")
@@ -93,7 +109,7 @@ def check_replaceable(results: PathLike, overwrite: bool) -> Path:
 
 def simulate_into(results: PathLike, run_id: str, config: RunConfig, seeds: list[int], *,
                   progress: Callable[[int], None] | None = None,
-                  on_run: Callable[[str, int], None] | None = None) -> Path:
+                  on_run: Callable[[str, int], None] | None = None) -> Path | str:
     """Run ``config`` for ``seeds`` into ``results/runs/<run_id>`` (replacing an earlier run there).
 
     ``on_run(run_id, seed_steps)`` is called before the run starts (for progress bars).

@@ -40,6 +40,7 @@ class ChunkTask:
     path: Location
     """The run directory (a local directory, or an object-store prefix the worker writes to straight)."""
     manifest: dict
+    """What the parts' writer needs of the run's manifest (:meth:`~esn_fmu.logs.RunDirectory.for_parts`)."""
     block_steps: int
     engine: str
     step_size: float

@@ -469,8 +469,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         result = reproduce(args.out, seeds=args.seeds, only=args.only, overwrite=args.overwrite,
                            progress=bar.update, on_run=lambda run_id, n: bar.set_description(run_id))
     print(f"{len(run_ids)} runs x {args.seeds} seeds in {result.timings['total_s']:.0f} s: "
-          f"{_claims_line(result)} -> {result.out / 'report.md'}")
+          f"{_claims_line(result)} -> {_report_md(result)}")
     return EXIT_OK
+
+
+def _report_md(result) -> str:
+    """Where a reproduction's report is (a local path, or inside the object store's URI)."""
+    return f"{str(result.out).rstrip('/')}/report.md"
 
 
 def _claims_line(result) -> str:
@@ -504,7 +509,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from analysis.report import build_report
 
     result = build_report(args.out, only=args.only)
-    print(f"{len(result.stats)} runs: {_claims_line(result)} -> {result.out / 'report.md'}")
+    print(f"{len(result.stats)} runs: {_claims_line(result)} -> {_report_md(result)}")
     return EXIT_OK
 
 
@@ -575,7 +580,9 @@ def make_parser() -> argparse.ArgumentParser:
                            "the paper's figures and write results/report.md with a claims table.")
     p_rep.add_argument("--seeds", type=int, default=1000, help="seeds per run (default 1000, as in the paper)")
     p_rep.add_argument("--only", nargs="+", metavar="SCENARIO", help="only these scenarios (see 'esn-fmu scenarios')")
-    p_rep.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
+    p_rep.add_argument("--out", default="results",
+                       help="output directory (default results/), or object storage (s3://bucket/results, as run's "
+                            "--out; credentials and endpoint from the environment)")
     p_rep.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out")
     p_rep.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
     p_rep.set_defaults(func=_cmd_reproduce)
@@ -598,7 +605,8 @@ def make_parser() -> argparse.ArgumentParser:
                               description="Rebuild statistics, figures, claims and report.md from the runs of an "
                               "earlier 'esn-fmu reproduce', without simulating again.")
     p_report.add_argument("--only", nargs="+", metavar="SCENARIO", help="only these scenarios")
-    p_report.add_argument("--out", type=Path, default=Path("results"), help="the reproduce output directory")
+    p_report.add_argument("--out", default="results",
+                          help="the reproduce output directory, or its object storage URI (s3://bucket/results)")
     p_report.set_defaults(func=_cmd_report)
 
     p_pub = sub.add_parser("publish", help="copy a reproduction's report, claims and figures into docs/, update "

@@ -22,6 +22,7 @@ import errno
 import json
 import logging
 import os
+import time
 import uuid
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -102,8 +103,7 @@ def resolve_output(out: str | os.PathLike[str] | Location,
     """Where ``out`` will hold a run (:func:`esn_fmu.storage.locate` with ``write=True``): a local path made
     absolute with its links resolved, or an object-store prefix; an unknown scheme is an :class:`OutputError`."""
     location = locate(out, storage_options, write=True)
-    if not location.is_local:
-        location.fs  # type: ignore[attr-defined]  # noqa: B018 - a missing package (s3fs, gcsfs) is said now
+    location.check_container()  # a missing package (s3fs, gcsfs), bucket or credentials is said now
     return location
 
 
@@ -123,13 +123,13 @@ def prepare_output(out: str | os.PathLike[str] | Location, *, overwrite: bool = 
     """
     location = locate(out, write=True)
     if not location.is_local:
-        location.check_container()  # type: ignore[attr-defined]
-        exists = location.exists()  # type: ignore[attr-defined]
+        location.check_container()
+        exists = location.exists()
         if exists or resume:
-            _check_existing(location, location.is_file(MANIFEST), location.is_empty(), overwrite=overwrite,  # type: ignore[attr-defined]
+            _check_existing(location, location.is_file(MANIFEST), location.is_empty(), overwrite=overwrite,
                             resume=resume)
         return location
-    path = location.path  # type: ignore[attr-defined]
+    path = location.path
     if path.exists():
         if resume and (path / MANIFEST).is_file() and not os.access(path, os.W_OK | os.X_OK):
             raise OutputError(f"--resume: cannot write the run directory {str(path)!r} (it is read-only)")
@@ -168,7 +168,7 @@ class _PartWriter:
     def __init__(self, location: Location, name: str, schema: pa.Schema, metadata: dict[bytes, bytes]) -> None:
         self.location = location
         self.name = name
-        self.tmp = location.stage(name)  # type: ignore[attr-defined]
+        self.tmp = location.stage(name)
         options = _SEED_WRITER_OPTIONS if schema.equals(SEED_SCHEMA) else _log_writer_options(schema)
         try:
             self._writer = pq.ParquetWriter(self.tmp, schema.with_metadata(metadata), **options)
@@ -201,7 +201,7 @@ class _PartWriter:
         except OSError as exc:
             raise self._full(exc) from exc
         sha256 = file_sha256(self.tmp, sync=True)
-        self.location.publish(self.tmp, self.name)  # type: ignore[attr-defined]
+        self.location.publish(self.tmp, self.name)
         return {"rows": self.rows, "sha256": sha256}
 
     def abort(self) -> None:
@@ -282,18 +282,26 @@ class RunDirectory:
         if manifest.get("scaling") is not None:  # plant units <-> the controller's normalised units
             self._metadata[b"esn_fmu.scaling"] = json.dumps(manifest["scaling"]).encode()
 
+    PART_KEYS = ("config", "version", "run_id", "fmu_provenance", "scaling", "record")
+    """What a part's writer needs of the manifest (its metadata and the log's columns)."""
+
+    def for_parts(self) -> dict[str, Any]:
+        """The manifest's part a chunk's task carries to the worker that writes its parts: not the seeds nor the
+        parts recorded so far, so a task stays small at any seed count."""
+        return {key: self.manifest[key] for key in self.PART_KEYS if key in self.manifest}
+
     @property
     def path(self) -> Path | str:
         """The run directory: a local path, or the object store's URI."""
-        return self.location.path if self.location.is_local else self.location.uri  # type: ignore[attr-defined]
+        return self.location.path if self.location.is_local else self.location.uri
 
     @classmethod
     def create(cls, path: str | os.PathLike[str] | Location, manifest: dict[str, Any], *,
                overwrite: bool = False) -> "RunDirectory":
         location = locate(path)
-        if overwrite and location.exists():  # type: ignore[attr-defined]
-            location.remove_all()  # type: ignore[attr-defined]
-        location.create()  # type: ignore[attr-defined]
+        if overwrite and location.exists():
+            location.remove_all()
+        location.create()
         run = cls(location, {"run_id": uuid.uuid4().hex, **manifest, "parts": {}, "status": "running"})
         run.save()
         return run
@@ -303,7 +311,7 @@ class RunDirectory:
         return cls(path, read_manifest(path))
 
     def save(self) -> None:
-        self.location.write_bytes(MANIFEST, json.dumps(self.manifest, indent=1, sort_keys=True).encode())  # type: ignore[attr-defined]
+        self.location.write_bytes(MANIFEST, json.dumps(self.manifest, indent=1, sort_keys=True).encode())
 
     def part(self, table: str, chunk: int) -> _PartWriter:
         schema = {"seeds": SEED_SCHEMA, "log": log_schema(self.manifest.get("record")),
@@ -319,9 +327,21 @@ class RunDirectory:
             raise
         return writer.commit()
 
+    SAVE_SHARE = 0.05
+    """The share of the coordinator's time that saving the manifest may take while a run goes on."""
+
+    _next_save = 0.0
+
     def mark_part(self, chunk: int, record: dict[str, Any]) -> None:
+        """Record a finished (or failed) chunk.  The manifest is saved now unless the last save was too recent:
+        each save costs ``dt`` (it grows with the seeds: 2 MB at 100,000), so the next waits ``dt / SAVE_SHARE``;
+        without that, a run of ``n`` chunks would write ``O(n^2)`` bytes.  :meth:`finish` always saves, so only a
+        coordinator killed mid-run loses the last few records, and ``--resume`` runs those chunks again."""
         self.manifest["parts"][f"{chunk:05d}"] = record
-        self.save()
+        if time.monotonic() >= self._next_save:
+            started = time.monotonic()
+            self.save()
+            self._next_save = time.monotonic() + (time.monotonic() - started) * (1 / self.SAVE_SHARE - 1)
 
     def finish(self, status: str, **extra: Any) -> None:
         self.manifest.update(status=status, **extra)
@@ -338,12 +358,12 @@ def read_manifest(path: str | os.PathLike[str] | Location, *,
     """
     location = locate(path, storage_options)
     file = location.display(MANIFEST)
-    if not location.is_file(MANIFEST):  # type: ignore[attr-defined]
+    if not location.is_file(MANIFEST):
         raise OutputError(f"{str(path)!r} is not an esn-fmu run directory (no {MANIFEST})")
     recover = ("the run cannot be read or resumed from it; run again with --overwrite (its Parquet parts are "
                "plain files that pandas still reads)")
     try:
-        manifest = json.loads(location.read_bytes(MANIFEST).decode())  # type: ignore[attr-defined]
+        manifest = json.loads(location.read_bytes(MANIFEST).decode())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DataError(f"{file} is damaged ({exc}): {recover}") from None
     if not isinstance(manifest, dict):
@@ -395,10 +415,10 @@ def check_part(path: str | os.PathLike[str] | Location, table: str, chunk: str, 
         return None  # written before esn-fmu recorded parts, or a table this chunk does not have
     location = locate(path)
     name = part_name(table, chunk)
-    if not location.is_file(name):  # type: ignore[attr-defined]
+    if not location.is_file(name):
         return f"{name} is missing"
     try:
-        where, filesystem = location.arrow(name)  # type: ignore[attr-defined]
+        where, filesystem = location.arrow(name)
         meta = pq.read_metadata(where, filesystem=filesystem)
     except (OSError, pa.ArrowException) as exc:
         return f"{name} cannot be read ({exc})"
@@ -413,7 +433,7 @@ def check_part(path: str | os.PathLike[str] | Location, table: str, chunk: str, 
     if problem is not None:
         return f"{name} {problem}: copied or replaced"
     if content:
-        if location.sha256(name) != expected["sha256"]:  # type: ignore[attr-defined]
+        if location.sha256(name) != expected["sha256"]:
             return f"{name} does not have the content that was written (sha256 differs)"
     return None
 
@@ -436,7 +456,7 @@ def _seeds_outside(meta: pq.FileMetaData, seeds: list[int] | None) -> str | None
 def is_run_directory(path: str | os.PathLike[str] | Location, *,
                      storage_options: Mapping[str, Any] | None = None) -> bool:
     """Whether ``path`` holds an esn-fmu run (its manifest)."""
-    return locate(path, storage_options).is_file(MANIFEST)  # type: ignore[attr-defined]
+    return locate(path, storage_options).is_file(MANIFEST)
 
 
 def run_status(path: str | os.PathLike[str] | Location, *,
@@ -457,9 +477,9 @@ def remove_temporaries(path: str | os.PathLike[str] | Location, chunk: int | Non
     if not location.is_local:
         return
     pattern = "*" if chunk is None else f"{chunk:05d}"
-    stale = list(location.path.glob(f"*/.part-{pattern}.parquet.tmp"))  # type: ignore[attr-defined]
+    stale = list(location.path.glob(f"*/.part-{pattern}.parquet.tmp"))
     if chunk is None:
-        stale += location.path.glob(f".{MANIFEST}.*.tmp")  # type: ignore[attr-defined]
+        stale += location.path.glob(f".{MANIFEST}.*.tmp")
     for file in stale:
         file.unlink(missing_ok=True)
 
@@ -474,7 +494,7 @@ def part_files(path: str | os.PathLike[str] | Location, table: str, *,
 def part_filesystem(path: str | os.PathLike[str] | Location, *,
                     storage_options: Mapping[str, Any] | None = None) -> Any:
     """The filesystem :func:`part_files`' names are in (``None``: local), as pyarrow takes it."""
-    return locate(path, storage_options).arrow("")[1]  # type: ignore[attr-defined]
+    return locate(path, storage_options).arrow("")[1]
 
 
 def _part_files(location: Location, table: str) -> list[str]:
@@ -487,8 +507,8 @@ def _part_files(location: Location, table: str) -> list[str]:
         if problem is not None:
             raise DataError(f"run {str(location)!r}: {problem}; 'esn-fmu run --resume' with the same settings "
                             "re-runs its chunk")
-        if (record.get("files") or {}).get(table) is not None or location.is_file(part_name(table, chunk)):  # type: ignore[attr-defined]
-            files.append(location.arrow(part_name(table, chunk))[0])  # type: ignore[attr-defined]
+        if (record.get("files") or {}).get(table) is not None or location.is_file(part_name(table, chunk)):
+            files.append(location.arrow(part_name(table, chunk))[0])
     return files
 
 
@@ -498,7 +518,7 @@ def _dataset(location: Location, table: str) -> ds.Dataset | None:
         return None
     verify = ds.ParquetFileFormat(default_fragment_scan_options=ds.ParquetFragmentScanOptions(
         page_checksum_verification=True))
-    return ds.dataset(files, format=verify, filesystem=location.arrow("")[1])  # type: ignore[attr-defined]
+    return ds.dataset(files, format=verify, filesystem=location.arrow("")[1])
 
 
 def _read(path: str | os.PathLike[str] | Location, table: str, schema: pa.Schema, *,

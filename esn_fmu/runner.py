@@ -320,7 +320,8 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
             done = {int(c) for c, rec in run_dir.manifest["parts"].items() if rec.get("status") == "complete"}
             if existing is not None:
                 done -= _damaged_chunks(run_dir)
-            tasks = [ChunkTask(config=config, seeds=chunk_seeds, chunk=i, path=path, manifest=run_dir.manifest,
+            for_parts = run_dir.for_parts()
+            tasks = [ChunkTask(config=config, seeds=chunk_seeds, chunk=i, path=path, manifest=for_parts,
                                block_steps=block_steps, engine=engine, step_size=step_size)
                      for i, chunk_seeds in enumerate(chunks) if i not in done]
             failures = execute(tasks, run_dir, executor=executor, workers=workers, isolate=isolate,

@@ -108,7 +108,59 @@ class Location:
         """``name`` inside this location, as messages show it."""
         return f"{self.uri.rstrip('/')}/{name}" if name else self.uri
 
-    def child(self, name: str) -> "Location":  # pragma: no cover - abstract
+    # what a run directory needs; each kind of location implements every one (pragma: the abstract ones)
+
+    def exists(self) -> bool:  # pragma: no cover
+        """Whether anything is there."""
+        raise NotImplementedError
+
+    def is_empty(self) -> bool:  # pragma: no cover
+        raise NotImplementedError
+
+    def is_file(self, name: str) -> bool:  # pragma: no cover
+        raise NotImplementedError
+
+    def read_bytes(self, name: str) -> bytes:  # pragma: no cover
+        raise NotImplementedError
+
+    def write_bytes(self, name: str, data: bytes) -> None:  # pragma: no cover
+        """Replace ``name`` atomically: a reader sees the old content or the new, never a part."""
+        raise NotImplementedError
+
+    def stage(self, name: str) -> Path:  # pragma: no cover
+        """A local file to write ``name`` into before :meth:`publish` puts it in place."""
+        raise NotImplementedError
+
+    def publish(self, staged: Path, name: str) -> None:  # pragma: no cover
+        """Put a finished staged file in place as ``name``, whole."""
+        raise NotImplementedError
+
+    def sha256(self, name: str) -> str:  # pragma: no cover
+        raise NotImplementedError
+
+    def arrow(self, name: str) -> tuple[str, Any]:  # pragma: no cover
+        """``name`` as pyarrow opens it: a path and a filesystem (``None``: local)."""
+        raise NotImplementedError
+
+    def create(self) -> None:  # pragma: no cover
+        raise NotImplementedError
+
+    def names(self) -> list[str]:  # pragma: no cover
+        """Every file under the location, relative to it."""
+        raise NotImplementedError
+
+    def remove_all(self) -> None:  # pragma: no cover
+        raise NotImplementedError
+
+    def check_container(self) -> None:
+        """What must exist before a run is written there (a bucket); a local parent is checked by its caller."""
+
+    def lock(self, *, enabled: bool = True) -> "contextlib.AbstractContextManager[Any]":  # pragma: no cover
+        """One writer per run, held for the whole run."""
+        raise NotImplementedError
+
+    def break_lock(self) -> bool:  # pragma: no cover
+        """Remove a stale lock a killed run left; whether there was one."""
         raise NotImplementedError
 
 
@@ -124,9 +176,6 @@ class LocalLocation(Location):
 
     def __reduce__(self):
         return (LocalLocation, (self.path,))
-
-    def child(self, name: str) -> "LocalLocation":
-        return LocalLocation(self.path / name)
 
     def display(self, name: str = "") -> str:
         return str(self.path / name) if name else str(self.path)
@@ -156,7 +205,7 @@ class LocalLocation(Location):
             raise
 
     def stage(self, name: str) -> Path:
-        """Where a file bound for ``name`` is written before :meth:`publish`: a hidden name beside it."""
+        """A hidden name beside ``name``."""
         final = self.path / name
         final.parent.mkdir(parents=True, exist_ok=True)
         return final.with_name(f".{final.name}.tmp")
@@ -168,7 +217,6 @@ class LocalLocation(Location):
         return file_sha256(self.path / name)
 
     def arrow(self, name: str) -> tuple[str, Any]:
-        """``name`` as pyarrow opens it: a path and a filesystem (``None``: local)."""
         return str(self.path / name), None
 
     def remove_all(self) -> None:
@@ -176,6 +224,9 @@ class LocalLocation(Location):
 
     def is_empty(self) -> bool:
         return self.path.is_dir() and not any(self.path.iterdir())
+
+    def names(self) -> list[str]:
+        return sorted(p.relative_to(self.path).as_posix() for p in self.path.rglob("*") if p.is_file())
 
     def create(self) -> None:
         self.path.mkdir(parents=True)
@@ -220,9 +271,6 @@ class StoreLocation(Location):
         if self._fs is None:
             self.fs  # noqa: B018 - sets the root
         return f"{self.root.rstrip('/')}/{name}" if name else self.root
-
-    def child(self, name: str) -> "StoreLocation":
-        return StoreLocation(f"{self.uri}/{name}", self.storage_options)
 
     @property
     def parent_key(self) -> str:
@@ -347,7 +395,6 @@ class StoreLocation(Location):
         false (the caller makes sure there is one writer).  A lock left by a killed run stays until it is
         deleted (``--break-lock``): the message names it and its holder.
         """
-        self.check_container()  # a missing bucket is said as such, not as a lock that cannot be written
         if not enabled:
             logger.warning("writing %s without a lock: make sure no other esn-fmu writes this run", self.uri)
             yield
@@ -443,6 +490,17 @@ def locate(where: str | os.PathLike[str] | Location, storage_options: Mapping[st
     OutputError
         An unknown scheme (naming the supported ones), a store whose package is missing, a link loop, a path too
         long for the system; never a local folder named after a URI.
+
+    Examples
+    --------
+    >>> locate("s3://bucket/runs/r1", {"endpoint_url": "http://localhost:9000"})
+    StoreLocation('s3://bucket/runs/r1')
+    >>> locate("s3:/bucket/runs/r1")  # what a pathlib.Path makes of the URI: the same location
+    StoreLocation('s3://bucket/runs/r1')
+    >>> locate("tape://archive/r1")
+    Traceback (most recent call last):
+    ...
+    esn_fmu.errors.OutputError: cannot use 'tape://archive/r1': tape:// is not a storage esn-fmu knows; it reads and writes local paths, file://, s3:// (s3fs), gs:// (gcsfs) and any other fsspec filesystem that can write (memory://, az://, ...)
     """
     if isinstance(where, Location):
         return where

@@ -334,3 +334,21 @@ def _recorded(uri: str, endpoint: str) -> int:
         return len(read_manifest(uri, storage_options={"endpoint_url": endpoint})["parts"])
     except (OutputError, DataError, OSError):
         return 0
+
+
+def test_report_reads_a_reproduction_on_s3_and_writes_its_figures_and_claims_there(reproduction, run_cli, bucket):
+    """``esn-fmu report --out s3://...``: the same claims as the local report of the same runs, every product
+    in the store (figures, statistics, claims, report.md), nothing left locally."""
+    results, done = reproduction
+    assert done.returncode == 0, done.stderr
+    store = _store(bucket)
+    store.put(str(results / "runs"), f"{bucket}/results/runs", recursive=True)
+    result = run_cli("report", "--out", f"s3://{bucket}/results")
+    assert result.returncode == 0, result.stderr
+    assert f"-> s3://{bucket}/results/report.md" in result.stdout
+    ours = json.loads(store.cat_file(f"{bucket}/results/claims.json"))
+    assert ours == json.loads((results / "claims.json").read_text())
+    names = {k.split("/results/", 1)[1] for k in store.find(f"{bucket}/results") if "/runs/" not in k}
+    local = {p.relative_to(results).as_posix() for p in results.rglob("*") if p.is_file()
+             and p.relative_to(results).parts[0] in ("figures", "stats")}
+    assert local and local <= names and {"report.md", "claims.json"} <= names
