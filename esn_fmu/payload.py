@@ -48,15 +48,16 @@ class ShippedFmu:
         return f"ShippedFmu({self.name!r}, {len(self.data)} bytes, sha256 {self.sha256[:12]}...)"
 
     def local_copy(self) -> Path:
-        """This process's copy of the file (written on first use, after the hash is checked)."""
+        """This process's copy of the file (written on first use), after the bytes received are checked against
+        their hash (every time: a few milliseconds for a few MB)."""
+        got = hashlib.sha256(self.data).hexdigest()
+        if got != self.sha256:
+            raise FmuConfigError(f"FMU {self.name}: the bytes this worker received have sha256 {got[:12]}..., "
+                                 f"not {self.sha256[:12]}... as sent: damaged in transit")
         with _LOCK:
             found = _EXTRACTED.get(self.sha256)
             if found is not None and found.is_file():
                 return found
-            got = hashlib.sha256(self.data).hexdigest()
-            if got != self.sha256:
-                raise FmuConfigError(f"FMU {self.name}: the bytes this worker received have sha256 {got[:12]}..., "
-                                     f"not {self.sha256[:12]}... as sent: damaged in transit")
             folder = Path(tempfile.mkdtemp(prefix="esn-fmu-shipped-"))
             atexit.register(shutil.rmtree, folder, True)
             path = folder / self.name

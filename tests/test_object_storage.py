@@ -352,3 +352,44 @@ def test_report_reads_a_reproduction_on_s3_and_writes_its_figures_and_claims_the
     local = {p.relative_to(results).as_posix() for p in results.rglob("*") if p.is_file()
              and p.relative_to(results).parts[0] in ("figures", "stats")}
     assert local and local <= names and {"report.md", "claims.json"} <= names
+
+
+def test_a_shipped_fmu_is_written_once_per_process_and_its_hash_is_checked(tmp_path):
+    from esn_fmu.errors import FmuConfigError
+    from esn_fmu.payload import ShippedFmu
+
+    shipped = ShippedFmu.read(build_fmu("nonlinear_plant", 2))
+    first, again = shipped.local_copy(), shipped.local_copy()
+    assert first == again and first.read_bytes() == shipped.data  # one copy per process, reused by every chunk
+    assert first.parent != Path(build_fmu("nonlinear_plant", 2)).parent
+    damaged = ShippedFmu(shipped.name, shipped.data[:-1] + b"x", shipped.sha256)
+    with pytest.raises(FmuConfigError, match="damaged in transit"):
+        damaged.local_copy()
+
+
+def test_a_task_sent_to_an_executor_names_no_path_on_the_coordinator(tmp_path):
+    """What a generic executor receives (here a thread pool that records the tasks): the FMU by its bytes, the
+    plant's path only as the file's name; the run equals the in-process one."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from esn_fmu.fmu import FmuPlantConfig
+
+    fmu = tmp_path / "coordinator-only" / "plant.fmu"
+    fmu.parent.mkdir()
+    shutil.copy(build_fmu("nonlinear_plant", 2), fmu)
+    sent = []
+
+    class Recording(ThreadPoolExecutor):
+        def submit(self, fn, *args, **kwargs):
+            sent.append(args)
+            return super().submit(fn, *args, **kwargs)
+
+    config = RunConfig(method="esn+fb", steps=100, plant=FmuPlantConfig(path=fmu))
+    with Recording(max_workers=1) as pool:
+        run(config, range(4), tmp_path / "pool", chunk_size=2, executor=pool)
+    run(config, range(4), tmp_path / "here", chunk_size=2, isolate=False)
+    assert len(sent) == 2
+    for task, shipped in sent:
+        assert task.config.fmu.path == Path("plant.fmu") and shipped.data == fmu.read_bytes()
+        assert str(fmu.parent) not in repr(task.config)
+    pd.testing.assert_frame_equal(read_log(tmp_path / "pool"), read_log(tmp_path / "here"))
