@@ -23,6 +23,7 @@ COMPILED_SOURCES = (
     _PACKAGE / "kernel.py",
     _PACKAGE / "plants.py",
     _PACKAGE / "fmu" / "compiled.py",  # inlines the controller step of kernel.py
+    _PACKAGE / "fmu" / "cvode.py",  # the solver callbacks inline compiled.py's call_c
     _PACKAGE.parent / "plant_models" / "nonlinear.py",
 )
 

@@ -62,13 +62,6 @@ def _bindings() -> dict[int, type[Binding]]:
 BINDINGS = _bindings()
 """The binding module of each FMI version."""
 
-class _NoInput:
-    """fmpy's solver asks its input object to apply itself; the plant has set the input already."""
-
-    def apply(self, time: float, **_: Any) -> None:
-        pass
-
-
 @dataclass(slots=True)
 class _Instance:
     """One FMU instance (one seed) and its model-exchange state."""
@@ -557,11 +550,13 @@ class FmuPlant(PlantBase):
     # -- model exchange ----------------------------------------------------------------------
 
     def _make_solver(self, inst: _Instance) -> Any:
-        from fmpy.sundials import CVodeSolver
+        """CVode for one instance, its right-hand side and root function compiled (:mod:`esn_fmu.fmu.cvode`);
+        the states and nominals around each solver call go through the recording wrapper below."""
+        from .cvode import CompiledCVode
 
         comp = inst.comp
 
-        def guarded(name: str, fn: Any):  # one Python frame per solver callback: this is the hot path
+        def guarded(name: str, fn: Any):
             def call(*args):
                 if self._callback_error is not None:
                     return
@@ -574,10 +569,14 @@ class FmuPlant(PlantBase):
                         self._callback_error = FMUError(f"{name} returned {status_name(status)}")
             return call
 
-        callbacks = {key: guarded(name, fn) for key, (name, fn) in self.binding.solver_functions().items()}
-        return CVodeSolver(nx=self._nx, nz=self._nz, **callbacks, input=_NoInput(),
-                           startTime=self.config.start_time, maxStep=self.config.max_step or self.config.step_size,
-                           relativeTolerance=self.config.tolerance, maxNumSteps=100_000)
+        def record(error: BaseException) -> None:
+            if self._callback_error is None:
+                self._callback_error = error
+
+        return CompiledCVode(nx=self._nx, nz=self._nz, comp=comp, functions=self.binding.solver_functions(),
+                             guard=guarded, record=record, startTime=self.config.start_time,
+                             maxStep=self.config.max_step or self.config.step_size,
+                             relativeTolerance=self.config.tolerance, maxNumSteps=100_000)
 
     def _event_iteration(self, inst: _Instance, t: float, why: str) -> None:
         """Update the discrete states until they settle; keep the next time event."""

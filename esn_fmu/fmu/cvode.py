@@ -1,0 +1,247 @@
+"""CVode for a model-exchange FMU with compiled callbacks (issue 23): no Python frame per solver call.
+
+:class:`CompiledCVode` is fmpy's :class:`fmpy.sundials.CVodeSolver` (the same SUNDIALS library, the same
+settings, the same ``step``/``reset`` and the same calls in the same order), except that CVode's
+right-hand side and root function are C callbacks compiled with ``numba.cfunc``: they call the FMU's
+``SetTime``, ``SetContinuousStates``, ``GetDerivatives`` and ``GetEventIndicators`` by address, with the
+instance and the addresses read from CVode's ``user_data`` (one small int64 table per instance).  So the
+dozens of right-hand sides and root evaluations CVode asks for per communication step cost what the FMU's
+own functions cost; the event algorithm around the solver (:meth:`esn_fmu.fmu.FmuPlant.step`) is unchanged.
+
+A failing FMU call inside a callback is recorded in the table (which call, its status) and every later
+callback returns at once, as the Python callbacks did; the solver hands the error to ``record`` after each
+CVode call, so a failing FMU gives the same message as before.  The callbacks take no Python-object
+argument, so they are compiled once per machine and cached.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from typing import Any, Callable
+
+import fmpy.sundials as sundials  # this module is imported only for a model-exchange plant
+import numpy as np
+from llvmlite import ir as llvm_ir
+from numba import cfunc, types
+from numba.extending import intrinsic
+
+from ..errors import FMUError
+from ._binding import status_name
+from .compiled import address_of, call_c
+
+__all__ = ["CompiledCVode", "CALLBACK_CALLS"]
+
+# the table behind user_data: the instance, the four functions, the sizes, the data offset, the error
+COMP, SET_TIME, SET_X, GET_DX, GET_Z, NX, NZ, DISCRETE, DATA_AT, FAILED, STATUS = range(11)
+TABLE = 11
+
+CALLBACK_CALLS = {1: "set_time", 2: "set_x", 3: "get_dx", 4: "get_z"}
+"""The solver callback (fmpy's name) a failure code in the table names."""
+
+
+@intrinsic
+def _load(typingctx, address):
+    """The 64-bit integer at ``address``."""
+    if not isinstance(address, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        pointer = builder.inttoptr(args[0], llvm_ir.IntType(64).as_pointer())
+        return builder.load(pointer)
+
+    return types.int64(address), codegen
+
+
+@intrinsic
+def _store(typingctx, address, value):
+    """Write the 64-bit integer or double ``value`` at ``address``."""
+    if not isinstance(address, types.Integer) or not isinstance(value, (types.Integer, types.Float)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        kind = llvm_ir.DoubleType() if isinstance(signature.args[1], types.Float) else llvm_ir.IntType(64)
+        pointer = builder.inttoptr(args[0], kind.as_pointer())
+        builder.store(args[1], pointer)
+        return context.get_dummy_value()
+
+    return types.none(address, value), codegen
+
+
+_SIGNATURE_RHS = types.int32(types.float64, types.intp, types.intp, types.intp)
+_SIGNATURE_ROOT = types.int32(types.float64, types.intp, types.intp, types.intp)
+
+
+@cfunc(_SIGNATURE_RHS, cache=True, nopython=True)
+def _rhs(t, y, ydot, table):
+    """CVRhsFn: ``set_time(t)``, then ``set_x(y)``, ``get_dx(ydot)`` (a model without states: ``ydot = 0``)."""
+    if _load(table + 8 * FAILED) != 0:
+        return 0
+    comp = _load(table + 8 * COMP)
+    status = call_c(_load(table + 8 * SET_TIME), (comp, t))
+    if status > 1:
+        _store(table + 8 * STATUS, np.int64(status))
+        _store(table + 8 * FAILED, np.int64(1))
+        return 0
+    at = _load(table + 8 * DATA_AT)
+    ydot_data = _load(_load(ydot) + at)
+    if _load(table + 8 * DISCRETE) != 0:
+        _store(ydot_data, 0.0)
+        return 0
+    nx = np.uint64(_load(table + 8 * NX))
+    status = call_c(_load(table + 8 * SET_X), (comp, _load(_load(y) + at), nx))
+    if status > 1:
+        _store(table + 8 * STATUS, np.int64(status))
+        _store(table + 8 * FAILED, np.int64(2))
+        return 0
+    status = call_c(_load(table + 8 * GET_DX), (comp, ydot_data, nx))
+    if status > 1:
+        _store(table + 8 * STATUS, np.int64(status))
+        _store(table + 8 * FAILED, np.int64(3))
+    return 0
+
+
+@cfunc(_SIGNATURE_ROOT, cache=True, nopython=True)
+def _root(t, y, gout, table):
+    """CVRootFn: ``set_time(t)``, ``set_x(y)`` (if the model has states), ``get_z(gout)``."""
+    if _load(table + 8 * FAILED) != 0:
+        return 0
+    comp = _load(table + 8 * COMP)
+    status = call_c(_load(table + 8 * SET_TIME), (comp, t))
+    if status > 1:
+        _store(table + 8 * STATUS, np.int64(status))
+        _store(table + 8 * FAILED, np.int64(1))
+        return 0
+    if _load(table + 8 * DISCRETE) == 0:
+        status = call_c(_load(table + 8 * SET_X), (comp, _load(_load(y) + _load(table + 8 * DATA_AT)),
+                                                   np.uint64(_load(table + 8 * NX))))
+        if status > 1:
+            _store(table + 8 * STATUS, np.int64(status))
+            _store(table + 8 * FAILED, np.int64(2))
+            return 0
+    status = call_c(_load(table + 8 * GET_Z), (comp, gout, np.uint64(_load(table + 8 * NZ))))
+    if status > 1:
+        _store(table + 8 * STATUS, np.int64(status))
+        _store(table + 8 * FAILED, np.int64(4))
+    return 0
+
+
+def _cvode_library() -> Any:
+    from fmpy.sundials.libraries import sundials_cvode
+
+    set_user_data = sundials_cvode.CVodeSetUserData
+    set_user_data.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    set_user_data.restype = ctypes.c_int
+    return set_user_data
+
+
+class CompiledCVode:
+    """fmpy's ``CVodeSolver`` for one FMU instance, its right-hand side and root function compiled.
+
+    ``functions`` are the binding's solver functions (fmpy's callback name -> (the standard's name, the
+    ctypes function)); ``comp`` the instance.  ``get_x``, ``set_x`` and ``get_nominals`` are called from
+    Python around each CVode call, as fmpy does, through ``guard`` (the plant's error-recording wrapper);
+    an FMU call failing inside a callback is handed to ``record``.
+    """
+
+    def __init__(self, *, nx: int, nz: int, comp: Any, functions: dict[str, tuple[str, Any]],
+                 guard: Callable[[str, Any], Callable[..., Any]], record: Callable[[BaseException], None],
+                 startTime: float, maxStep: float = float("inf"), relativeTolerance: float = 1e-5,
+                 maxNumSteps: int = 500) -> None:
+        from fmpy.sundials import (CV_BDF, CVodeCreate, CVodeInit, CVodeRootInit, CVodeSetLinearSolver,
+                                   CVodeSetMaxNumSteps, CVodeSetMaxStep, CVodeSetNoInactiveRootWarn,
+                                   CVodeSVtolerances, CVRhsFn, CVRootFn, N_VNew_Serial, NV_DATA_S, SUNContext,
+                                   SUNContext_Create, SUNContext_PushErrHandler, SUNDenseMatrix, SUNErrHandlerFn,
+                                   SUNLinSol_Dense, SUN_COMM_NULL, _assert_cv_success)
+        from fmpy.sundials.nvector_serial import _N_VectorContent_Serial
+
+        self._names = {key: name for key, (name, _) in functions.items()}
+        self.get_x = guard(*functions["get_x"])
+        self.set_x = guard(*functions["set_x"])
+        self.get_nominals = guard(*functions["get_nominals"])
+        self.record = record
+        self.error_info = None
+        self.reltol = relativeTolerance
+        self.discrete = nx == 0
+        self.nx = 1 if self.discrete else nx
+        self.nz = nz
+
+        self.sunctx = SUNContext()
+        _assert_cv_success(SUNContext_Create(SUN_COMM_NULL, ctypes.byref(self.sunctx)))
+        self.x = N_VNew_Serial(self.nx, self.sunctx)
+        self.abstol = N_VNew_Serial(self.nx, self.sunctx)
+        self.px = NV_DATA_S(self.x)
+        self.pabstol = NV_DATA_S(self.abstol)
+        self.npabstol = np.ctypeslib.as_array(self.pabstol, (self.nx,))
+        if self.discrete:
+            np.ctypeslib.as_array(self.px, (self.nx,))[:] = 1.0
+            self.npabstol[:] = 1.0
+        else:
+            self.get_x(self.px, self.nx)
+            self.get_nominals(self.pabstol, self.nx)
+        self.npabstol *= self.reltol
+
+        self.table = np.zeros(TABLE, dtype=np.int64)
+        self.table[COMP] = int(comp or 0)  # the instance's address (ctypes gives a c_void_p result as an int)
+        for slot, key in ((SET_TIME, "set_time"), (SET_X, "set_x"), (GET_DX, "get_dx"), (GET_Z, "get_z")):
+            self.table[slot] = address_of(functions[key][1])
+        self.table[NX], self.table[NZ], self.table[DISCRETE] = self.nx, nz, int(self.discrete)
+        self.table[DATA_AT] = _N_VectorContent_Serial.data.offset
+
+        self.cvode_mem = CVodeCreate(CV_BDF, self.sunctx)
+        self.f_ = CVRhsFn(_rhs.address)
+        self.g_ = CVRootFn(_root.address)
+        self.ehfun_ = SUNErrHandlerFn(self.ehfun)
+        _assert_cv_success(CVodeInit(self.cvode_mem, self.f_, startTime, self.x))
+        _assert_cv_success(_cvode_library()(self.cvode_mem, self.table.ctypes.data))
+        _assert_cv_success(CVodeSVtolerances(self.cvode_mem, relativeTolerance, self.abstol))
+        _assert_cv_success(CVodeRootInit(self.cvode_mem, self.nz, self.g_))
+        self.A = SUNDenseMatrix(self.nx, self.nx, self.sunctx)
+        self.LS = SUNLinSol_Dense(self.x, self.A, self.sunctx)
+        _assert_cv_success(CVodeSetLinearSolver(self.cvode_mem, self.LS, self.A))
+        _assert_cv_success(CVodeSetMaxStep(self.cvode_mem, maxStep))
+        _assert_cv_success(CVodeSetMaxNumSteps(self.cvode_mem, maxNumSteps))
+        _assert_cv_success(CVodeSetNoInactiveRootWarn(self.cvode_mem))
+        _assert_cv_success(SUNContext_PushErrHandler(self.sunctx, self.ehfun_, None))
+        self._roots = np.zeros(self.nz, dtype=np.int32)
+
+    def ehfun(self, line, func, file, msg, err_code, err_user_data, sunctx) -> None:
+        """SUNDIALS' error handler (called only on an error)."""
+        self.error_info = (err_code, func.decode("utf-8"), file.decode("utf-8"), msg.decode("utf-8"))
+
+    def _collect(self) -> None:
+        """Hand a failure recorded by a compiled callback to ``record`` (once) and clear it."""
+        code = int(self.table[FAILED])
+        if code:
+            key = CALLBACK_CALLS[code]
+            self.record(FMUError(f"{self._names[key]} returned {status_name(int(self.table[STATUS]))}"))
+            self.table[FAILED] = self.table[STATUS] = 0
+
+    def step(self, t: float, tNext: float) -> tuple[bool, np.ndarray, float]:
+        """Integrate from ``t`` towards ``tNext``; (a root was found, which roots, the time reached)."""
+        if not self.discrete:
+            self.get_x(self.px, self.nx)
+        tret = sundials.realtype(0.0)
+        flag = sundials.CVode(self.cvode_mem, tNext, self.x, ctypes.byref(tret), sundials.CV_NORMAL)
+        self._collect()
+        if not self.discrete:
+            self.set_x(self.px, self.nx)
+        roots_found = np.zeros(shape=(self.nz,), dtype=np.int32)
+        if flag == sundials.CV_ROOT_RETURN:
+            sundials._assert_cv_success(sundials.CVodeGetRootInfo(self.cvode_mem,
+                                                                  np.ctypeslib.as_ctypes(roots_found)))
+        elif flag < 0:
+            raise RuntimeError("CVode error (code %s) in module %s, function %s: %s" % self.error_info)
+        return flag > 0, roots_found, tret.value
+
+    def reset(self, time: float) -> None:
+        """Restart at ``time`` from the FMU's states and nominals (an event may have changed them)."""
+        if not self.discrete:
+            self.get_x(self.px, self.nx)
+            self.get_nominals(self.pabstol, self.nx)
+            self.npabstol *= self.reltol
+        sundials.CVodeReInit(self.cvode_mem, time, self.x)
+
+    def __del__(self) -> None:
+        if getattr(self, "cvode_mem", None) is not None:
+            sundials.CVodeFree(ctypes.byref(ctypes.c_void_p(self.cvode_mem)))
+            self.cvode_mem = None
