@@ -14,14 +14,22 @@ stepped from compiled code (:mod:`esn_fmu.fmu.compiled`) and from Python, interl
 Model exchange with events: ``fmpy.simulate_fmu(fmi_type="ModelExchange", solver="CVode")``
 with an input that changes every step (a zero-order hold, so every communication point is an
 input event for FMPy too), against ``FmuPlant(interface="me")`` fed the same input, on each of
-the event test FMUs and the event-free tank, FMI 2 and 3.  ``--profile`` says where esn-fmu's
+the event test FMUs, the event-free tank and the tool-export-sized drive line (18 states, 25 event
+indicators, h = 0.005 s), FMI 2 and 3.  The floor: ``benchmarks/me_floor.c`` (compiled here with the
+system's C compiler) calls the same FMU's ``SetTime``/``SetContinuousStates``/``GetDerivatives`` and
+``GetEventIndicators`` as many times per step as CVode called them in esn-fmu (counted by the compiled
+callbacks), from C, and nothing else (FMI 2).  ``--profile`` says where esn-fmu's
 model-exchange time goes (cProfile, by function).
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
+import subprocess
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -71,7 +79,9 @@ def adapter_us(path: str, seeds: int, steps: int) -> float:
     return dt / (seeds * steps) * 1e6
 
 
-ME_CASES = (("tank", {}), ("overflow_tank", {}), ("flush_tank", {}), ("scheduled_tank", {}))
+ME_CASES = (("tank", {}, 0.1, 1.0, 0.5), ("overflow_tank", {}, 0.1, 1.0, 0.5), ("flush_tank", {}, 0.1, 1.0, 0.5),
+            ("scheduled_tank", {}, 0.1, 1.0, 0.5), ("driveline", {}, 0.005, 5.0, 2.5))
+"""(model, parameters, step size, input mean, input std): the input is clipped at 0 (the drive line's at 10)."""
 
 
 def _zoh(u: np.ndarray, h: float) -> np.ndarray:
@@ -90,36 +100,73 @@ def fmpy_me_us(path: str, u: np.ndarray, h: float, parameters: dict) -> float:
     return (time.perf_counter() - t0) / len(u) * 1e6
 
 
-def adapter_me_us(path: str, u: np.ndarray, parameters: dict) -> tuple[float, int]:
-    plant = FmuPlant(FmuPlantConfig(path=path, interface="me", parameters=parameters))
+def adapter_me_us(path: str, u: np.ndarray, parameters: dict, h: float) -> tuple[float, int, tuple[float, float]]:
+    """esn-fmu's cost per step, the events, and CVode's right-hand sides and root evaluations per step."""
+    plant = FmuPlant(FmuPlantConfig(path=path, interface="me", parameters=parameters, step_size=h))
     plant.reset(seeds=np.arange(1))
     t0 = time.perf_counter()
     for k in range(len(u)):
         plant.step(u[k : k + 1])
     dt = time.perf_counter() - t0
     events = int(plant.events[0])
+    rhs, roots = plant.solver_calls[0]
     plant.close()
-    return dt / len(u) * 1e6, events
+    return dt / len(u) * 1e6, events, (rhs / len(u), roots / len(u))
+
+
+def _floor_harness(folder: Path) -> Path:
+    """benchmarks/me_floor.c, compiled with the FMI headers fmpy ships."""
+    import fmpy
+
+    binary = folder / "me_floor"
+    include = Path(fmpy.__file__).resolve().parent / "c-code"
+    subprocess.run(["cc", "-O2", "-I", str(include), str(Path(__file__).with_name("me_floor.c")), "-o",
+                    str(binary), "-ldl", "-lm"], check=True)
+    return binary
+
+
+def floor_us(harness: Path, path: str, rates: tuple[float, float], steps: int, h: float) -> float:
+    """The FMU's own cost per step: ``rates`` right-hand sides and root evaluations per step, from C."""
+    from fmpy import extract, read_model_description
+
+    md = read_model_description(path)
+    folder = Path(extract(path))
+    try:
+        library = folder / "binaries" / "linux64" / f"{md.modelExchange.modelIdentifier}.so"
+        done = subprocess.run([str(harness), str(library), md.guid, str(md.numberOfContinuousStates),
+                               str(md.numberOfEventIndicators), str(rates[0]), str(rates[1]), str(steps), str(h)],
+                              capture_output=True, text=True, check=True)
+        return float(done.stdout.split()[0])
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def model_exchange(steps: int, profile: bool) -> None:
-    u = np.clip(1.0 + 0.5 * np.random.default_rng(0).standard_normal(steps), 0.0, None)
-    print(f"\nmodel exchange, {steps} steps of 0.1 s, input changing every step, rtol 1e-8 (one instance)")
-    print(f"{'FMU':26s} {'events':>7s} {'fmpy us/step':>13s} {'esn-fmu us/step':>16s} {'ratio':>7s}")
-    for version in (2, 3):
-        for name, parameters in ME_CASES:
-            path = str(build_fmu(name, version))
-            adapter_me_us(path, u[:10], parameters)
-            theirs = fmpy_me_us(path, u, 0.1, parameters)
-            ours, events = adapter_me_us(path, u, parameters)
-            print(f"{name + f' (FMI {version})':26s} {events:7d} {theirs:13.1f} {ours:16.1f} {ours / theirs:6.2f}x")
+    print(f"\nmodel exchange, {steps} steps, input changing every step, rtol 1e-8 (one instance); floor: the FMU's "
+          "own calls from C (benchmarks/me_floor.c, FMI 2)")
+    print(f"{'FMU':24s} {'h':>6s} {'events':>7s} {'rhs/step':>9s} {'roots/step':>11s} {'fmpy us':>9s} "
+          f"{'esn-fmu us':>11s} {'vs fmpy':>8s} {'floor us':>9s} {'vs floor':>9s}")
+    with tempfile.TemporaryDirectory() as scratch:
+        harness = _floor_harness(Path(scratch))
+        for version in (2, 3):
+            for name, parameters, h, mean, std in ME_CASES:
+                high = 10.0 if name == "driveline" else None
+                u = np.clip(mean + std * np.random.default_rng(0).standard_normal(steps), 0.0, high)
+                path = str(build_fmu(name, version))
+                adapter_me_us(path, u[:10], parameters, h)
+                theirs = fmpy_me_us(path, u, h, parameters)
+                ours, events, rates = adapter_me_us(path, u, parameters, h)
+                floor = floor_us(harness, str(build_fmu(name, 2)), rates, steps, h)
+                print(f"{name + f' (FMI {version})':24s} {h:6g} {events:7d} {rates[0]:9.1f} {rates[1]:11.1f} "
+                      f"{theirs:9.1f} {ours:11.1f} {ours / theirs:7.2f}x {floor:9.2f} {ours / floor:8.1f}x")
     if profile:
         import cProfile
         import pstats
 
         path = str(build_fmu("overflow_tank", 2))
+        u = np.clip(1.0 + 0.5 * np.random.default_rng(0).standard_normal(steps), 0.0, None)
         profiler = cProfile.Profile()
-        profiler.runcall(adapter_me_us, path, u, {})
+        profiler.runcall(adapter_me_us, path, u, {}, 0.1)
         print("\nwhere esn-fmu's model-exchange time goes (overflow_tank, FMI 2; cProfile, top functions by own time)")
         pstats.Stats(profiler).sort_stats("tottime").print_stats(12)
 

@@ -20,6 +20,8 @@ Models:
 * ``flush_tank``: a siphon that resets the level to ``h_reset`` at ``h_flush`` (events that
   reset the continuous state; optional step events, ``max_flushes`` to ask for termination).
 * ``scheduled_tank``: an outflow valve switched by time events every ``period``.
+* ``driveline``: a drive line as a modelling tool exports one (18 states, 25 event indicators:
+  clutches that slip and stick, gear backlash, a brake), model exchange at h = 0.005 s.
 * ``typed_plant``: a variable of every type (``Float32``, ``Int32`` with ``min``/``max``,
   ``Boolean``, ``Enumeration``, ``String``; integer and Boolean locals to record).
 * ``faulty``: a test plant that fails at ``fail_step`` (error, discard, NaN or a
@@ -210,6 +212,57 @@ MODELS: dict[str, FmuModel] = {m.name: m for m in (
                         description="1 while the level is above the weir (changes at state events)"),
             FmuVariable("z", "local", 0.0, initial="calculated", description="event indicator h - h_weir"),
             _substeps(20.0),
+        ),
+    ),
+    FmuModel(
+        name="driveline",
+        description="Drive line exported as a modelling tool would: nine inertias, eight spring-damper "
+                    "couplings through friction clutches (four with gear backlash), a viscous load and a brake; "
+                    "18 states, 25 event indicators",
+        source="driveline.c",
+        model_exchange=True,
+        step_size=0.005,
+        stop_time=15.0,
+        event_indicators=tuple(f"z_{n}" for n in range(25)),
+        variables=(
+            FmuVariable("u", "input", 0.0, description="motor torque", unit="N.m", min=0.0, max=10.0,
+                        nominal=5.0),
+            FmuVariable("y", "output", 0.0, initial="calculated", description="load speed w_8", unit="rad/s",
+                        min=0.0, max=12.0, nominal=10.0),
+            *(FmuVariable(f"phi_{i}", "local", 0.0, initial="exact", state=True, unit="rad",
+                          description=f"angle of inertia {i}") for i in range(9)),
+            *(FmuVariable(f"w_{i}", "local", 0.0, initial="exact", state=True, unit="rad/s",
+                          description=f"speed of inertia {i}") for i in range(9)),
+            *(FmuVariable(f"der(phi_{i})", "local", 0.0, derivative_of=f"phi_{i}") for i in range(9)),
+            *(FmuVariable(f"der(w_{i})", "local", 0.0, derivative_of=f"w_{i}") for i in range(9)),
+            FmuVariable("inertia", "parameter", 0.1, variability="fixed", unit="kg.m2", description="each J_i"),
+            FmuVariable("k", "parameter", 50.0, variability="fixed", description="coupling stiffness"),
+            FmuVariable("d", "parameter", 0.5, variability="fixed", description="coupling damping"),
+            FmuVariable("t_max", "parameter", 9.0, variability="fixed", description="clutch 0's capacity"),
+            FmuVariable("dt_max", "parameter", -0.3, variability="fixed", description="capacity step per clutch"),
+            FmuVariable("mu", "parameter", 0.8, variability="fixed", description="kinetic / static friction"),
+            FmuVariable("lash", "parameter", 0.02, variability="fixed", unit="rad", description="half the gap"),
+            FmuVariable("friction", "parameter", 0.02, variability="fixed", description="bearing friction"),
+            FmuVariable("c_load", "parameter", 0.5, variability="fixed", description="viscous load"),
+            FmuVariable("w_max", "parameter", 11.0, variability="fixed", unit="rad/s",
+                        description="speed above which the brake acts"),
+            FmuVariable("k_brake", "parameter", 5.0, variability="fixed", description="brake gain"),
+            FmuVariable("gain", "parameter", 1.0, variability="tunable", description="motor torque per unit u"),
+            *(FmuVariable(f"engaged_{i}", "local", 1.0, variability="discrete", initial="exact",
+                          description=f"clutch {i} engaged (1) or slipping (0)") for i in range(8)),
+            *(FmuVariable(f"direction_{i}", "local", 1.0, variability="discrete", initial="exact",
+                          description=f"clutch {i}'s slip direction") for i in range(8)),
+            *(FmuVariable(f"contact_{j}", "local", 0.0, variability="discrete", initial="exact",
+                          description=f"gear {j}'s contact flank (-1, 0 in the gap, 1)") for j in range(4)),
+            *(FmuVariable(f"theta0_{i}", "local", 0.0, variability="discrete", initial="exact",
+                          description=f"clutch {i}'s spring seat") for i in range(8)),
+            FmuVariable("braking", "local", 0.0, variability="discrete", initial="exact",
+                        description="1 while the brake acts"),
+            FmuVariable("slips", "local", 0.0, variability="discrete", initial="exact",
+                        description="clutch slips so far"),
+            *(FmuVariable(f"z_{n}", "local", 0.0, initial="calculated", description=f"event indicator {n}")
+              for n in range(25)),
+            _substeps(10.0),
         ),
     ),
     FmuModel(

@@ -45,12 +45,12 @@ def zero_order_hold(u: np.ndarray, h: float) -> np.ndarray:
                     dtype=[("time", np.float64), ("u", np.float64)])
 
 
-def fmpy_me(path, u: np.ndarray, parameters: dict, tolerance: float) -> np.ndarray:
+def fmpy_me(path, u: np.ndarray, parameters: dict, tolerance: float, h: float = H) -> np.ndarray:
     """FMPy's model-exchange ``y`` at the communication points ``0, h, ..., len(u) h`` (before the jumps)."""
-    result = simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", stop_time=len(u) * H,
-                          output_interval=H, input=zero_order_hold(u, H), output=["y"],
+    result = simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", stop_time=len(u) * h,
+                          output_interval=h, input=zero_order_hold(u, h), output=["y"],
                           relative_tolerance=tolerance, start_values=parameters)
-    t = np.arange(len(u) + 1) * H
+    t = np.arange(len(u) + 1) * h
     rows = [np.flatnonzero(np.isclose(result["time"], tk, rtol=1e-9, atol=1e-12))[0] for tk in t]
     return result["y"][rows]
 
@@ -129,6 +129,22 @@ def test_co_simulation_and_model_exchange_of_one_model_agree(case, version):
     y_me, events = open_loop(model, version, "me", parameters, u, tolerance=1e-10)
     assert events[0] >= 1
     np.testing.assert_allclose(y_cs, y_me, atol=1e-4)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_tool_export_sized_drive_line_agrees_with_fmpy_in_closed_loop(tmp_path, version):
+    """The bigger model (18 states, 25 event indicators, clutches that slip and stick, gear backlash): what
+    ``run`` logs equals FMPy fed the logged input, as for the small event FMUs."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(build_fmu("driveline", version)))
+    assert md.numberOfContinuousStates == 18 and md.numberOfEventIndicators == 25
+    h, tolerance = md.defaultExperiment.stepSize, 1e-10
+    y, u, seeds = closed_loop(tmp_path, "driveline", version, {}, 6.0, tolerance=tolerance)
+    assert (seeds["events"] >= 3).all(), "clutches must slip (and stick again) inside the run"
+    for i in range(len(y)):
+        reference = fmpy_me(event_fmu("driveline", version), u[i], {}, tolerance, h=float(h))[:-1]
+        assert np.abs(y[i] - reference).max() <= 1e-6 * np.abs(reference).max()
 
 
 def test_co_simulation_runs_record_no_event_count():

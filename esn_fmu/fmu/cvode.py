@@ -31,9 +31,10 @@ from .compiled import address_of, call_c
 
 __all__ = ["CompiledCVode", "CALLBACK_CALLS"]
 
-# the table behind user_data: the instance, the four functions, the sizes, the data offset, the error
-COMP, SET_TIME, SET_X, GET_DX, GET_Z, NX, NZ, DISCRETE, DATA_AT, FAILED, STATUS = range(11)
-TABLE = 11
+# the table behind user_data: the instance, the four functions, the sizes, the data offset, the error, and
+# how often CVode called each callback
+COMP, SET_TIME, SET_X, GET_DX, GET_Z, NX, NZ, DISCRETE, DATA_AT, FAILED, STATUS, RHS_CALLS, ROOT_CALLS = range(13)
+TABLE = 13
 
 CALLBACK_CALLS = {1: "set_time", 2: "set_x", 3: "get_dx", 4: "get_z"}
 """The solver callback (fmpy's name) a failure code in the table names."""
@@ -74,6 +75,7 @@ _SIGNATURE_ROOT = types.int32(types.float64, types.intp, types.intp, types.intp)
 @cfunc(_SIGNATURE_RHS, cache=True, nopython=True)
 def _rhs(t, y, ydot, table):
     """CVRhsFn: ``set_time(t)``, then ``set_x(y)``, ``get_dx(ydot)`` (a model without states: ``ydot = 0``)."""
+    _store(table + 8 * RHS_CALLS, _load(table + 8 * RHS_CALLS) + 1)
     if _load(table + 8 * FAILED) != 0:
         return 0
     comp = _load(table + 8 * COMP)
@@ -103,6 +105,7 @@ def _rhs(t, y, ydot, table):
 @cfunc(_SIGNATURE_ROOT, cache=True, nopython=True)
 def _root(t, y, gout, table):
     """CVRootFn: ``set_time(t)``, ``set_x(y)`` (if the model has states), ``get_z(gout)``."""
+    _store(table + 8 * ROOT_CALLS, _load(table + 8 * ROOT_CALLS) + 1)
     if _load(table + 8 * FAILED) != 0:
         return 0
     comp = _load(table + 8 * COMP)
@@ -207,6 +210,11 @@ class CompiledCVode:
     def ehfun(self, line, func, file, msg, err_code, err_user_data, sunctx) -> None:
         """SUNDIALS' error handler (called only on an error)."""
         self.error_info = (err_code, func.decode("utf-8"), file.decode("utf-8"), msg.decode("utf-8"))
+
+    @property
+    def calls(self) -> tuple[int, int]:
+        """How often CVode has called the right-hand side and the root function (the FMU's work)."""
+        return int(self.table[RHS_CALLS]), int(self.table[ROOT_CALLS])
 
     def _collect(self) -> None:
         """Hand a failure recorded by a compiled callback to ``record`` (once) and clear it."""

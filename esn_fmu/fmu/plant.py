@@ -479,6 +479,14 @@ class FmuPlant(PlantBase):
             return self._last_events
         return np.array([inst.events for inst in self._instances], dtype=np.int64)
 
+    @property
+    def solver_calls(self) -> np.ndarray:
+        """Model exchange: how often CVode has called each seed's right-hand side and root function so far,
+        ``(n_seeds, 2)`` (the FMU's own work per step, what ``benchmarks/bench_fmu.py`` measures the floor
+        of); zeros for co-simulation."""
+        return np.array([inst.solver.calls if inst.solver is not None else (0, 0) for inst in self._instances],
+                        dtype=np.int64).reshape(-1, 2)
+
     def describe(self) -> dict[str, Any]:
         """As ``run.json``'s ``config.plant`` records an FMU plant: ``{"fmu": {...}}`` (the file's identity is in
         ``fmu_provenance``)."""

@@ -38,7 +38,7 @@ void initial_event_update(ModelInstance *m) {
     model_event_update(m, &ev);
 }
 
-#define MAX_Z 16
+#define MAX_Z 64  /* the most states and event indicators a model here has room for */
 
 static int crossed(const double *z0, const double *z1, size_t n) {
     for (size_t i = 0; i < n; i++) {
@@ -105,9 +105,10 @@ int event_do_step(ModelInstance *m, double t, double h, int substeps) {
     return MODEL_OK;
 }
 
-/* Continuous models: one classical Runge-Kutta 4 step of size h on the states. */
+/* Continuous models: one classical Runge-Kutta 4 step of size h on the states (at most MAX_Z, which
+ * event_do_step checks). */
 void rk4_step(ModelInstance *m, double h) {
-    double x[16], k1[16], k2[16], k3[16], k4[16], x0[16];
+    double x[MAX_Z], k1[MAX_Z], k2[MAX_Z], k3[MAX_Z], k4[MAX_Z], x0[MAX_Z];
     size_t n = N_STATES;
     model_get_states(m, x0);
     model_derivatives(m, k1);
