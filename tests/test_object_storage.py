@@ -292,6 +292,10 @@ def test_a_cluster_whose_worker_cannot_see_the_coordinator_runs_an_fmu_to_s3_equ
         "fmu_provenance"]
 
 
+STEPS_KILLED = 20_000
+"""Long enough chunks that the run is still going when its first chunk is recorded (24 chunks on 2 workers)."""
+
+
 def test_a_worker_killed_mid_run_loses_no_chunk_and_duplicates_none(tmp_path, bucket, scheduler, s3_endpoint):
     env = _env(s3_endpoint)
     workers = [_start_worker(scheduler, env, name=f"w{i}") for i in range(2)]
@@ -299,11 +303,12 @@ def test_a_worker_killed_mid_run_loses_no_chunk_and_duplicates_none(tmp_path, bu
     try:
         _wait_workers(scheduler, 2)
         coordinator = subprocess.Popen(
-            [sys.executable, "-m", "esn_fmu", "run", "--method", "esn+fb", "--steps", "3000", "--seeds", "24",
-             "--chunk-size", "1", "--scheduler", scheduler, "--out", uri, "--quiet"],
+            [sys.executable, "-m", "esn_fmu", "run", "--method", "esn+fb", "--steps", str(STEPS_KILLED), "--seeds",
+             "24", "--chunk-size", "1", "--scheduler", scheduler, "--out", uri, "--quiet"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
         try:
-            assert wait_for(lambda: _recorded(uri, s3_endpoint) >= 2, timeout=300), "no chunk was recorded"
+            # the first record is saved at once (later ones at most 5 % of the coordinator's time)
+            assert wait_for(lambda: _recorded(uri, s3_endpoint) >= 1, timeout=300), "no chunk was recorded"
             os.killpg(workers[0].pid, signal.SIGKILL)  # mid-run: the scheduler gives its chunks to the other
             at_kill = _recorded(uri, s3_endpoint)
             out, err = coordinator.communicate(timeout=600)
@@ -325,7 +330,7 @@ def test_a_worker_killed_mid_run_loses_no_chunk_and_duplicates_none(tmp_path, bu
     assert not log.duplicated(["seed", "k"]).any()
     assert sorted(log["seed"].unique()) == list(range(24))
     long = tmp_path / "long"
-    run(RunConfig(method="esn+fb", steps=3000), range(24), long, chunk_size=1)
+    run(RunConfig(method="esn+fb", steps=STEPS_KILLED), range(24), long, chunk_size=1)
     pd.testing.assert_frame_equal(log, read_log(long))
 
 
