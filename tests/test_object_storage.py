@@ -8,6 +8,7 @@ coordinator's temporary directory hidden under an empty tmpfs.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -15,7 +16,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 import uuid
 from pathlib import Path
 
@@ -48,18 +48,24 @@ def _listening(port: int) -> bool:
         return sock.connect_ex(("127.0.0.1", port)) == 0
 
 
+@contextlib.contextmanager
+def _server(command: list[str], port: int, what: str):
+    """A server process of its own, until it answers on ``port``; ended afterwards."""
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert wait_for(lambda: _listening(port), timeout=60), f"{what} did not start"
+        yield
+    finally:
+        process.terminate()
+        process.wait(timeout=30)
+
+
 @pytest.fixture(scope="module")
 def s3_endpoint():
     """moto's S3 server in a process of its own, on a free port."""
     port = _free_port()
-    server = subprocess.Popen([sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        assert wait_for(lambda: _listening(port), timeout=60), "moto's server did not start"
+    with _server([sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)], port, "moto's server"):
         yield f"http://127.0.0.1:{port}"
-    finally:
-        server.terminate()
-        server.wait(timeout=30)
 
 
 @pytest.fixture
@@ -225,16 +231,11 @@ def _can_hide_directories() -> str | None:
 
 
 @pytest.fixture
-def scheduler(s3_endpoint):
+def scheduler():
     port = _free_port()
-    process = subprocess.Popen(["dask", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        assert wait_for(lambda: _listening(port), timeout=60), "the dask scheduler did not start"
+    with _server(["dask", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], port,
+                 "the dask scheduler"):
         yield f"tcp://127.0.0.1:{port}"
-    finally:
-        process.terminate()
-        process.wait(timeout=30)
 
 
 def _start_worker(address: str, env: dict, hide: Path | None = None, name: str = "w") -> subprocess.Popen:

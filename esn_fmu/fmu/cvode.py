@@ -22,7 +22,7 @@ from typing import Any, Callable
 import fmpy.sundials as sundials  # this module is imported only for a model-exchange plant
 import numpy as np
 from llvmlite import ir as llvm_ir
-from numba import cfunc, types
+from numba import cfunc, njit, types
 from numba.extending import intrinsic
 
 from ..errors import FMUError
@@ -68,11 +68,21 @@ def _store(typingctx, address, value):
     return types.none(address, value), codegen
 
 
-_SIGNATURE_RHS = types.int32(types.float64, types.intp, types.intp, types.intp)
-_SIGNATURE_ROOT = types.int32(types.float64, types.intp, types.intp, types.intp)
+_SIGNATURE = types.int32(types.float64, types.intp, types.intp, types.intp)
+"""CVRhsFn and CVRootFn: ``(t, N_Vector y, N_Vector ydot | double *gout, void *user_data)``, pointers as
+addresses."""
 
 
-@cfunc(_SIGNATURE_RHS, cache=True, nopython=True)
+@njit(cache=True, nogil=True, inline="always")
+def _failed(table, code, status):
+    """Record that the FMU call ``code`` (:data:`CALLBACK_CALLS`) returned ``status``; 0 for CVode (the error
+    is raised after the solver call, as the Python callbacks did)."""
+    _store(table + 8 * STATUS, np.int64(status))
+    _store(table + 8 * FAILED, np.int64(code))
+    return np.int32(0)
+
+
+@cfunc(_SIGNATURE, cache=True, nopython=True)
 def _rhs(t, y, ydot, table):
     """CVRhsFn: ``set_time(t)``, then ``set_x(y)``, ``get_dx(ydot)`` (a model without states: ``ydot = 0``)."""
     _store(table + 8 * RHS_CALLS, _load(table + 8 * RHS_CALLS) + 1)
@@ -81,9 +91,7 @@ def _rhs(t, y, ydot, table):
     comp = _load(table + 8 * COMP)
     status = call_c(_load(table + 8 * SET_TIME), (comp, t))
     if status > 1:
-        _store(table + 8 * STATUS, np.int64(status))
-        _store(table + 8 * FAILED, np.int64(1))
-        return 0
+        return _failed(table, 1, status)
     at = _load(table + 8 * DATA_AT)
     ydot_data = _load(_load(ydot) + at)
     if _load(table + 8 * DISCRETE) != 0:
@@ -92,17 +100,14 @@ def _rhs(t, y, ydot, table):
     nx = np.uint64(_load(table + 8 * NX))
     status = call_c(_load(table + 8 * SET_X), (comp, _load(_load(y) + at), nx))
     if status > 1:
-        _store(table + 8 * STATUS, np.int64(status))
-        _store(table + 8 * FAILED, np.int64(2))
-        return 0
+        return _failed(table, 2, status)
     status = call_c(_load(table + 8 * GET_DX), (comp, ydot_data, nx))
     if status > 1:
-        _store(table + 8 * STATUS, np.int64(status))
-        _store(table + 8 * FAILED, np.int64(3))
+        return _failed(table, 3, status)
     return 0
 
 
-@cfunc(_SIGNATURE_ROOT, cache=True, nopython=True)
+@cfunc(_SIGNATURE, cache=True, nopython=True)
 def _root(t, y, gout, table):
     """CVRootFn: ``set_time(t)``, ``set_x(y)`` (if the model has states), ``get_z(gout)``."""
     _store(table + 8 * ROOT_CALLS, _load(table + 8 * ROOT_CALLS) + 1)
@@ -111,20 +116,15 @@ def _root(t, y, gout, table):
     comp = _load(table + 8 * COMP)
     status = call_c(_load(table + 8 * SET_TIME), (comp, t))
     if status > 1:
-        _store(table + 8 * STATUS, np.int64(status))
-        _store(table + 8 * FAILED, np.int64(1))
-        return 0
+        return _failed(table, 1, status)
     if _load(table + 8 * DISCRETE) == 0:
         status = call_c(_load(table + 8 * SET_X), (comp, _load(_load(y) + _load(table + 8 * DATA_AT)),
                                                    np.uint64(_load(table + 8 * NX))))
         if status > 1:
-            _store(table + 8 * STATUS, np.int64(status))
-            _store(table + 8 * FAILED, np.int64(2))
-            return 0
+            return _failed(table, 2, status)
     status = call_c(_load(table + 8 * GET_Z), (comp, gout, np.uint64(_load(table + 8 * NZ))))
     if status > 1:
-        _store(table + 8 * STATUS, np.int64(status))
-        _store(table + 8 * FAILED, np.int64(4))
+        return _failed(table, 4, status)
     return 0
 
 
