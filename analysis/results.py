@@ -94,10 +94,10 @@ def check_replaceable(results: PathLike, overwrite: bool, *, stores: bool = Fals
     """``results`` as a path (or, where the command writes to object storage, ``stores``, its URI), refusing a
     non-empty directory unless ``overwrite`` (before anything is written)."""
     if is_uri(results):
-        location = resolve_output(results)
         if not stores:
             raise OutputError(f"cannot write to {str(results)!r}: this command writes a local directory; "
                               "'esn-fmu run', 'reproduce' and 'report' write to object storage")
+        location = resolve_output(results)
         if not overwrite and not location.is_empty():
             raise OutputError(f"output {location.uri!r} is not empty; pass --overwrite to replace its results")
         return location.uri

@@ -399,3 +399,9 @@ def test_a_task_sent_to_an_executor_names_no_path_on_the_coordinator(tmp_path):
         assert task.config.fmu.path == Path("plant.fmu") and shipped.data == fmu.read_bytes()
         assert str(fmu.parent) not in repr(task.config)
     pd.testing.assert_frame_equal(read_log(tmp_path / "pool"), read_log(tmp_path / "here"))
+
+
+def test_a_command_that_writes_only_local_directories_refuses_a_uri_before_touching_it(run_cli, tmp_path):
+    result = run_cli("sweep-priors", "--out", "s3://bucket/sweep", "--seeds", "2")
+    assert result.returncode == 2 and "this command writes a local directory" in result.stderr, result.stderr
+    assert list(tmp_path.iterdir()) == []
