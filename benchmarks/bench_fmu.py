@@ -1,6 +1,6 @@
 """Per-step cost of the FMU adapter against fmpy on the same FMU, measured side by side.
 
-    python benchmarks/bench_fmu.py [--steps N] [--seeds N] [--me-steps N] [--profile]
+    python benchmarks/bench_fmu.py [--steps N] [--seeds N] [--me-steps N] [--profile] [--first-use]
 
 Co-simulation: raw fmpy, one ``FMU2Slave`` per seed, and per step ``setReal([vr], [u])``,
 ``doStep(t, h)``, ``getReal([vr])`` (fmpy's documented low-level API), against
@@ -202,6 +202,36 @@ def closed_loop(seeds: int, steps: int, rounds: int) -> None:
         print(f"  {name:44s} {np.median(values):7.2f}   x{np.median(ratio):.2f} [{ratio.min():.2f}, {ratio.max():.2f}]")
 
 
+_FIRST_USE = """
+import sys, time
+t = time.perf_counter()
+from esn_fmu import RunConfig, simulate
+from esn_fmu.fmu import FmuPlantConfig
+from plant_models.fmus import build_fmu
+kind = sys.argv[1]
+fmu = None if kind == "built-in" else FmuPlantConfig(path=build_fmu("nonlinear_plant" if kind == "cs" else "tank", 2),
+                                                       interface=kind)
+simulate(RunConfig(method="esn+fb", steps=20), range(2), fmu=fmu)
+print(time.perf_counter() - t)
+"""
+
+
+def first_use() -> None:
+    """Seconds from a fresh interpreter with an empty numba cache to a first tiny run (compiling what it needs)."""
+    import os
+    import sys
+
+    print("\nfirst use (fresh process, empty NUMBA_CACHE_DIR, ESN+FB 2 seeds x 20 steps; FMUs already built):")
+    for kind, label in (("built-in", "built-in plant (fused kernel)"), ("cs", "FMI 2 co-simulation (compiled loop)"),
+                        ("me", "FMI 2 model exchange (stepper + CVode callbacks)")):
+        build_fmu("nonlinear_plant", 2), build_fmu("tank", 2)
+        with tempfile.TemporaryDirectory() as cache:
+            env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+            done = subprocess.run([sys.executable, "-c", _FIRST_USE, kind], env=env, capture_output=True, text=True,
+                                  check=True)
+            print(f"  {label:52s} {float(done.stdout.split()[-1]):6.1f} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000)
@@ -211,6 +241,8 @@ def main() -> None:
     parser.add_argument("--loop-seeds", type=int, default=128)
     parser.add_argument("--loop-steps", type=int, default=4000)
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--first-use", action="store_true",
+                        help="also time a first run in a fresh process with an empty numba cache (minutes)")
     args = parser.parse_args()
     path = str(build_fmu("nonlinear_plant", 2))
     raw_fmpy_us(path, 2, 10)
@@ -221,6 +253,8 @@ def main() -> None:
     print(f"{'esn-fmu FmuPlant.step, us per seed-step':58s} {ours:8.2f}   ratio {ours / raw:.2f}x")
     closed_loop(args.loop_seeds, args.loop_steps, args.rounds)
     model_exchange(args.me_steps, args.profile)
+    if args.first_use:
+        first_use()
 
 
 if __name__ == "__main__":
