@@ -19,7 +19,6 @@ Writes the table to ``docs/benchmarks/bench_storage.txt`` (``--out``).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
 import socket
