@@ -82,16 +82,27 @@ def _failed(table, code, status):
     return np.int32(0)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _enter(table, t, counter):
+    """What both callbacks do first: count the call, then (unless an FMU call failed before) ``set_time(t)``;
+    ``(go on, the instance)``."""
+    _store(table + 8 * counter, _load(table + 8 * counter) + 1)
+    comp = _load(table + 8 * COMP)
+    if _load(table + 8 * FAILED) != 0:
+        return False, comp
+    status = call_c(_load(table + 8 * SET_TIME), (comp, t))
+    if status > 1:
+        _failed(table, 1, status)
+        return False, comp
+    return True, comp
+
+
 @cfunc(_SIGNATURE, cache=True, nopython=True)
 def _rhs(t, y, ydot, table):
     """CVRhsFn: ``set_time(t)``, then ``set_x(y)``, ``get_dx(ydot)`` (a model without states: ``ydot = 0``)."""
-    _store(table + 8 * RHS_CALLS, _load(table + 8 * RHS_CALLS) + 1)
-    if _load(table + 8 * FAILED) != 0:
+    ok, comp = _enter(table, t, RHS_CALLS)
+    if not ok:
         return 0
-    comp = _load(table + 8 * COMP)
-    status = call_c(_load(table + 8 * SET_TIME), (comp, t))
-    if status > 1:
-        return _failed(table, 1, status)
     at = _load(table + 8 * DATA_AT)
     ydot_data = _load(_load(ydot) + at)
     if _load(table + 8 * DISCRETE) != 0:
@@ -110,13 +121,9 @@ def _rhs(t, y, ydot, table):
 @cfunc(_SIGNATURE, cache=True, nopython=True)
 def _root(t, y, gout, table):
     """CVRootFn: ``set_time(t)``, ``set_x(y)`` (if the model has states), ``get_z(gout)``."""
-    _store(table + 8 * ROOT_CALLS, _load(table + 8 * ROOT_CALLS) + 1)
-    if _load(table + 8 * FAILED) != 0:
+    ok, comp = _enter(table, t, ROOT_CALLS)
+    if not ok:
         return 0
-    comp = _load(table + 8 * COMP)
-    status = call_c(_load(table + 8 * SET_TIME), (comp, t))
-    if status > 1:
-        return _failed(table, 1, status)
     if _load(table + 8 * DISCRETE) == 0:
         status = call_c(_load(table + 8 * SET_X), (comp, _load(_load(y) + _load(table + 8 * DATA_AT)),
                                                    np.uint64(_load(table + 8 * NX))))
