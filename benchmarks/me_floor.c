@@ -53,18 +53,20 @@ int main(int argc, char **argv) {
     double rhs_rate = atof(argv[5]), root_rate = atof(argv[6]), h = atof(argv[8]);
     long steps = atol(argv[7]);
 
-    fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)need(lib, "fmi2Instantiate");
-    fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)need(lib, "fmi2SetupExperiment");
-    fmi2EnterInitializationModeTYPE *enter_init = (fmi2EnterInitializationModeTYPE *)need(lib, "fmi2EnterInitializationMode");
-    fmi2ExitInitializationModeTYPE *exit_init = (fmi2ExitInitializationModeTYPE *)need(lib, "fmi2ExitInitializationMode");
-    fmi2NewDiscreteStatesTYPE *new_discrete = (fmi2NewDiscreteStatesTYPE *)need(lib, "fmi2NewDiscreteStates");
-    fmi2EnterContinuousTimeModeTYPE *enter_ct = (fmi2EnterContinuousTimeModeTYPE *)need(lib, "fmi2EnterContinuousTimeMode");
-    fmi2SetTimeTYPE *set_time = (fmi2SetTimeTYPE *)need(lib, "fmi2SetTime");
-    fmi2SetContinuousStatesTYPE *set_x = (fmi2SetContinuousStatesTYPE *)need(lib, "fmi2SetContinuousStates");
-    fmi2GetContinuousStatesTYPE *get_x = (fmi2GetContinuousStatesTYPE *)need(lib, "fmi2GetContinuousStates");
-    fmi2GetDerivativesTYPE *get_dx = (fmi2GetDerivativesTYPE *)need(lib, "fmi2GetDerivatives");
-    fmi2GetEventIndicatorsTYPE *get_z = (fmi2GetEventIndicatorsTYPE *)need(lib, "fmi2GetEventIndicators");
-    fmi2FreeInstanceTYPE *free_instance = (fmi2FreeInstanceTYPE *)need(lib, "fmi2FreeInstance");
+#define LOAD(type, var, name) type *var = (type *)need(lib, name)
+    LOAD(fmi2InstantiateTYPE, instantiate, "fmi2Instantiate");
+    LOAD(fmi2SetupExperimentTYPE, setup, "fmi2SetupExperiment");
+    LOAD(fmi2EnterInitializationModeTYPE, enter_init, "fmi2EnterInitializationMode");
+    LOAD(fmi2ExitInitializationModeTYPE, exit_init, "fmi2ExitInitializationMode");
+    LOAD(fmi2NewDiscreteStatesTYPE, new_discrete, "fmi2NewDiscreteStates");
+    LOAD(fmi2EnterContinuousTimeModeTYPE, enter_ct, "fmi2EnterContinuousTimeMode");
+    LOAD(fmi2SetTimeTYPE, set_time, "fmi2SetTime");
+    LOAD(fmi2SetContinuousStatesTYPE, set_x, "fmi2SetContinuousStates");
+    LOAD(fmi2GetContinuousStatesTYPE, get_x, "fmi2GetContinuousStates");
+    LOAD(fmi2GetDerivativesTYPE, get_dx, "fmi2GetDerivatives");
+    LOAD(fmi2GetEventIndicatorsTYPE, get_z, "fmi2GetEventIndicators");
+    LOAD(fmi2FreeInstanceTYPE, free_instance, "fmi2FreeInstance");
+#undef LOAD
 
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
     fmi2Component c = instantiate("floor", fmi2ModelExchange, argv[2], "", &callbacks, fmi2False, fmi2False);

@@ -67,14 +67,15 @@ class ShippedFmu:
 
     def into(self, task: "ChunkTask") -> "ChunkTask":
         """``task`` with its FMU plant opened from this process's copy."""
-        fmu = task.config.fmu
-        if fmu is None:  # pragma: no cover - only FMU tasks are shipped with one
-            return task
-        return replace(task, config=replace(task.config, plant=replace(fmu, path=self.local_copy())))
+        return _with_fmu_path(task, self.local_copy())
 
     def strip(self, task: "ChunkTask") -> "ChunkTask":
         """``task`` naming the FMU by its file name only (the worker puts its own copy there: :meth:`into`)."""
-        fmu = task.config.fmu
-        if fmu is None:  # pragma: no cover
-            return task
-        return replace(task, config=replace(task.config, plant=replace(fmu, path=Path(self.name))))
+        return _with_fmu_path(task, Path(self.name))
+
+
+def _with_fmu_path(task: "ChunkTask", path: Path) -> "ChunkTask":
+    fmu = task.config.fmu
+    if fmu is None:  # pragma: no cover - only FMU tasks are shipped with one
+        return task
+    return replace(task, config=replace(task.config, plant=replace(fmu, path=path)))

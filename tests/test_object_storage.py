@@ -81,7 +81,8 @@ def bucket(s3_endpoint, monkeypatch):
     return name
 
 
-def _store(bucket: str):
+def _store():
+    """The store as a user's own s3fs sees it (no caches: another process writes it)."""
     import s3fs
 
     return s3fs.S3FileSystem(skip_instance_cache=True, use_listings_cache=False)
@@ -109,7 +110,7 @@ def test_a_run_to_s3_equals_the_same_run_written_locally_read_back_by_esn_fmu_an
     manifest = read_manifest(uri)
     assert manifest["status"] == "complete" and len(manifest["parts"]) == 4
     # what is in the store: the parts, the manifest, nothing temporary, and no lock once the run is over
-    keys = sorted(k.split(f"{bucket}/", 1)[1] for k in _store(bucket).find(bucket))
+    keys = sorted(k.split(f"{bucket}/", 1)[1] for k in _store().find(bucket))
     assert keys == sorted(["runs/r1/run.json"] + [f"runs/r1/{t}/part-{c:05d}.parquet" for t in ("log", "seeds")
                                                  for c in range(4)])
     assert list(tmp_path.iterdir()) == []  # and no local folder named "s3:" in the working directory
@@ -157,7 +158,7 @@ def test_a_deleted_part_object_is_a_clean_error_and_resume_restores_the_run(run_
     args = ["run", "--method", "esn+fb", "--steps", "300", "--seeds", "8", "--chunk-size", "2", "--out", uri,
             "--quiet"]
     assert run_cli(*args).returncode == 0
-    _store(bucket).rm_file(f"{bucket}/damaged/log/part-00001.parquet")
+    _store().rm_file(f"{bucket}/damaged/log/part-00001.parquet")
     with pytest.raises(DataError, match="log/part-00001.parquet is missing"):
         read_log(uri)
     resumed = run_cli(*args, "--resume")
@@ -171,7 +172,7 @@ def test_a_replaced_part_object_is_found_by_its_hash_on_resume(run_cli, bucket, 
     args = ["run", "--method", "esn+fb", "--steps", "300", "--seeds", "8", "--chunk-size", "2", "--out", uri,
             "--quiet"]
     assert run_cli(*args).returncode == 0
-    store = _store(bucket)
+    store = _store()
     key = f"{bucket}/changed/seeds/part-00002.parquet"
     data = bytearray(store.cat_file(key))
     data[len(data) // 2] ^= 0xFF  # one flipped byte: same size, another hash
@@ -191,9 +192,9 @@ def test_one_writer_per_run_on_s3_a_lock_object_refuses_a_second_and_break_lock_
         assert refused.returncode == 2, refused.stderr
         assert "is being written by another esn-fmu process" in refused.stderr
         assert f"pid {os.getpid()}" in refused.stderr and f"s3://{bucket}/.locked.lock" in refused.stderr
-        assert not _store(bucket).exists(f"{bucket}/locked")  # nothing was written
+        assert not _store().exists(f"{bucket}/locked")  # nothing was written
     # a killed writer's lock stays (an object store has no process to drop it): --break-lock removes it
-    _store(bucket).pipe_file(f"{bucket}/.locked.lock", json.dumps({"host": "gone", "pid": 1}).encode())
+    _store().pipe_file(f"{bucket}/.locked.lock", json.dumps({"host": "gone", "pid": 1}).encode())
     assert run_cli(*args).returncode == 2
     assert run_cli(*args, "--break-lock").returncode == 0
     assert read_manifest(uri)["status"] == "complete"
@@ -347,7 +348,7 @@ def test_report_reads_a_reproduction_on_s3_and_writes_its_figures_and_claims_the
     in the store (figures, statistics, claims, report.md), nothing left locally."""
     results, done = reproduction
     assert done.returncode == 0, done.stderr
-    store = _store(bucket)
+    store = _store()
     store.put(str(results / "runs"), f"{bucket}/results/runs", recursive=True)
     result = run_cli("report", "--out", f"s3://{bucket}/results")
     assert result.returncode == 0, result.stderr

@@ -240,7 +240,8 @@ class CompiledCVode:
         self._collect()
         if not self.discrete:
             self.set_x(self.px, self.nx)
-        roots_found = np.zeros(shape=(self.nz,), dtype=np.int32)
+        roots_found = self._roots  # one array per solver, filled at a root (the plant does not keep it)
+        roots_found[:] = 0
         if flag == sundials.CV_ROOT_RETURN:
             sundials._assert_cv_success(sundials.CVodeGetRootInfo(self.cvode_mem,
                                                                   np.ctypeslib.as_ctypes(roots_found)))
