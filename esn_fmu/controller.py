@@ -22,10 +22,10 @@ import numpy as np
 
 from .config import ControllerConfig
 from .hyper import HYPER_NAMES, draw_hyper
-from .kernel import washout
+from .kernel import over_seeds, washout
 from .randomness import stream
 from .protocol import F_SAT
-from .state import ControllerState, Fixed, Histories, Learned, Scratch
+from .state import ControllerState, Fixed, Histories, Learned, Scratch, seeds_of
 
 __all__ = ["ControllerState", "HyperDraws", "init_controller"]
 
@@ -91,7 +91,8 @@ def init_controller(config: ControllerConfig, seeds: np.ndarray, *,
     fixed = Fixed(W_rT, W_inT, hyper.forgetting_factor.copy(), hyper.k_p.copy(), hyper.k_d.copy(),
                   np.full(n, float(actuator[0])), np.full(n, float(actuator[1])))
     scratch = Scratch.zeros(n, r)
-    washout(x0, fixed, config.leak_rate, config.washout_steps, scratch)
+    over_seeds(n, lambda seeds: washout(x0[seeds], seeds_of(fixed, seeds), config.leak_rate, config.washout_steps,
+                                        seeds_of(scratch, seeds)))
     P = np.zeros((n, r, r))
     P[:, np.arange(r), np.arange(r)] = (1.0 / hyper.alpha)[:, None]
     histories = Histories(x_c=x0.copy(), x_l=x0.copy(), y_window=np.zeros((n, delta)), u_window=np.full((n, delta), float(u_rest)),

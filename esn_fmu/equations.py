@@ -24,10 +24,15 @@ bits (1e-14); with explicit ``fma`` they give the same bits (on a machine withou
 instructions ``fma`` is a library call: slower, the same rounding).
 
 The array functions (``tanh_inplace``, the mat-vecs, the reservoir updates, the readout, the
-RLS) are inlined into the kernels by numba (``inline="always"``): as separate compiled functions
-their calls cost about 0.15 µs of a 1.6 µs step (the kernel at ``r = 4``,
-``benchmarks/profile_step.py``).  The four scalar laws (:func:`pd_law`, :func:`control_law`,
-:func:`saturation`, :func:`sensor`) are plain compiled functions, which LLVM inlines itself.
+RLS) and the controller step that calls them are :func:`inlined`: LLVM inlines them into the
+kernels and they keep no reference counts (they never allocate; their arrays are the caller's).
+As ordinary compiled functions their calls and reference counts cost half the kernel's time
+again (ESN+FB at ``r = 4``: 2.08-2.19 instead of 1.39-1.45 µs per seed-step, one thread,
+``benchmarks/ab_kernel.py``); inlined by numba itself (``inline="always"``, how they were
+inlined until issue 23) they cost the same at run time but a first use waited 30 s for the fused
+kernel to compile, numba copying the inlined code block by block.  The four scalar laws
+(:func:`pd_law`, :func:`control_law`, :func:`saturation`, :func:`sensor`) are plain compiled
+functions, which LLVM inlines itself.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ from numba.extending import intrinsic
 from . import methods as _laws
 
 __all__ = [
+    "inlined",
     "LAW_ESN_FB",
     "LAW_FEEDFORWARD",
     "LAW_FEEDBACK",
@@ -75,6 +81,17 @@ _LN2_HI = 6.93147180369123816490e-01
 _LN2_LO = 1.90821492927058770002e-10
 
 
+def inlined(fn):
+    """Compile ``fn`` to be inlined by LLVM into every compiled caller, without reference counting.
+
+    numba's ``forceinline`` marks the function ``alwaysinline`` for LLVM; ``_nrt=False`` compiles it
+    without numba's reference-counted memory (the runtime's increments and decrements around every
+    array it touches cost as much as the call itself).  Such a function may take views of its
+    arrays but must not allocate one (numba refuses to compile an allocation there).
+    """
+    return njit(cache=True, forceinline=True, _nrt=False)(fn)
+
+
 @intrinsic
 def fma(typingctx, a, b, c):
     """``a * b + c`` with one rounding (IEEE fused multiply-add, ``llvm.fma``); vectorised in loops."""
@@ -87,7 +104,7 @@ def fma(typingctx, a, b, c):
     return None
 
 
-@njit(cache=True, inline="always")
+@inlined
 def tanh_inplace(h, em1, bits):
     """``h <- tanh(h)`` elementwise, within 3 ulp of libm, in a form the compiler vectorises.
 
@@ -124,7 +141,7 @@ def tanh_inplace(h, em1, bits):
         h[i] = np.copysign(big / (big + 2.0), h[i])
 
 
-@njit(cache=True, inline="always")
+@inlined
 def add_matvec_rows(A, x, out):
     """``out += sum_j A[j, :] x_j`` (``+= A^T x``), four rows at a time.
 
@@ -147,7 +164,7 @@ def add_matvec_rows(A, x, out):
         j += 1
 
 
-@njit(cache=True, inline="always")
+@inlined
 def matvec_rows(A, x, out):
     """``out = sum_j A[j, :] x_j`` (``= A^T x``) in :func:`add_matvec_rows`' order; used for ``W^r x``
     (with ``A = W_rT``)."""
@@ -156,7 +173,7 @@ def matvec_rows(A, x, out):
     add_matvec_rows(A, x, out)
 
 
-@njit(cache=True, inline="always")
+@inlined
 def matvec_rows_pair(A, x, y, out_x, out_y):
     """``out_x = A^T x`` and ``out_y = A^T y`` in one pass over ``A``, each sum in :func:`matvec_rows`' order."""
     r = x.shape[0]
@@ -181,7 +198,7 @@ def matvec_rows_pair(A, x, y, out_x, out_y):
         j += 1
 
 
-@njit(cache=True, inline="always")
+@inlined
 def _leaky_tanh(x, W_inT, v, leak, h, em1, bits):
     """``x <- (1 - gamma) x + gamma tanh(h + W^in v)``, with ``h = W^r x`` on entry (overwritten)."""
     r = x.shape[0]
@@ -192,7 +209,7 @@ def _leaky_tanh(x, W_inT, v, leak, h, em1, bits):
         x[i] = fma(leak, h[i], keep * x[i])
 
 
-@njit(cache=True, inline="always")
+@inlined
 def reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits):
     """Reservoir update, eqs. (ESN-C update) and (ESN-L update), in place.
 
@@ -211,7 +228,7 @@ def reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits):
     _leaky_tanh(x, W_inT, v, leak, h, em1, bits)
 
 
-@njit(cache=True, inline="always")
+@inlined
 def reservoir_update_pair(x_c, v_c, x_l, v_l, W_rT, W_inT, leak, h_c, h_l, em1, bits):
     """Both reservoir updates of a step (ESN-C with ``v_c``, ESN-L with ``v_l``) with one pass over ``W_r``.
 
@@ -223,7 +240,7 @@ def reservoir_update_pair(x_c, v_c, x_l, v_l, W_rT, W_inT, leak, h_c, h_l, em1, 
     _leaky_tanh(x_l, W_inT, v_l, leak, h_l, em1, bits)
 
 
-@njit(cache=True, inline="always")
+@inlined
 def readout(w, x):
     """ESN output, eq. (ESN output): ``u^f_k = w^out_k x^C_k``.
 
@@ -250,7 +267,7 @@ _RESCALE_BEYOND = 2.0**32
 """:func:`rls_update` folds the running scale ``c`` into ``P`` when it passes ``2^32`` (or ``2^-32``)."""
 
 
-@njit(cache=True, inline="always")
+@inlined
 def rls_update(w, P, q, p_scale, x, target, lam, Px):
     """RLS on the ESN-L (section 2.1), in place; returns ``(e, x^T P_{k-1} x)``.
 
@@ -324,7 +341,7 @@ def rls_update(w, P, q, p_scale, x, target, lam, Px):
     return e, s
 
 
-@njit(cache=True, inline="always")
+@inlined
 def settle_rls(P, q, p_scale):
     """Fold the pending update and the scale of :func:`rls_update` into ``P`` in place
     (``P <- c (P - q q^T)``, ``q <- 0``, ``c <- 1``): ``P`` is then the RLS matrix itself."""

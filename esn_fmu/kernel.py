@@ -29,13 +29,19 @@ The controller's state is passed as its four groups (:mod:`esn_fmu.state`: ``fix
 
 from __future__ import annotations
 
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable
+
+import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from plant_models.nonlinear import nonlinear_transition
 
 from .equations import (
     control_law,
+    inlined,
     pd_law,
     readout,
     reservoir_update,
@@ -48,7 +54,7 @@ from .equations import (
 from .methods import LAWS
 from .state import Fixed, Histories, Learned, Scratch
 
-__all__ = ["SIGNALS", "controller_step", "controller_step_batch", "fused_block", "washout"]
+__all__ = ["SIGNALS", "controller_step", "controller_step_batch", "fused_block", "washout", "over_seeds"]
 
 SIGNALS = ("y", "y_meas", "u", "u_bar", "u_f", "u_b")
 """Logged per-step signals, in the order of ``out``'s second axis."""
@@ -61,7 +67,7 @@ _LEARNS = np.array([law.learns for law in LAWS])
 _OPEN_LOOP = np.array([law.open_loop for law in LAWS])
 
 
-@njit(cache=True, inline="always")
+@inlined
 def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out):
     """Advance one seed's controller through step ``k`` (block-local index ``kk``).
 
@@ -135,12 +141,12 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
     return u_bar
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _fixed_of(i, fixed):
     """Seed ``i``'s view of :class:`Fixed` (one of the four ``_*_of`` helpers that give :func:`controller_step`
     one seed's groups, the same classes over that seed's arrays).
 
-    Inlined, as :func:`controller_step` is, so the compiler sees each seed's arrays directly
+    Inlined by LLVM, as :func:`controller_step` is, so the compiler sees each seed's arrays directly
     (called through a function boundary with the groups, the fused kernel took 1.7-2.1 instead of
     1.1-1.4 µs per seed-step on the 2-core machine).  The fused kernel builds the views once per
     seed and block, not once per step: each is a reference-counted array struct.
@@ -149,40 +155,91 @@ def _fixed_of(i, fixed):
                  fixed.u_min[i], fixed.u_max[i])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _learned_of(i, learned):
     return Learned(learned.w_out[i], learned.P[i], learned.q[i], learned.p_scale[i : i + 1])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _histories_of(i, hist):
     return Histories(hist.x_c[i], hist.x_l[i], hist.y_window[i], hist.u_window[i], hist.u_f_prev[i : i + 1],
                      hist.diverged_at[i : i + 1])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _scratch_of(i, scratch):
     return Scratch(scratch.h[i], scratch.h2[i], scratch.px[i], scratch.em1[i], scratch.bits[i])
 
 
-@njit(parallel=True, cache=True, nogil=True)
+SLICES_PER_THREAD = 4
+""":func:`over_seeds` cuts the seeds into this many slices per thread, so a thread whose seeds
+diverged early (and stopped) takes another slice while the others finish theirs."""
+
+_pool: ThreadPoolExecutor | None = None
+_pool_lock = threading.Lock()
+
+
+def over_seeds(n_seeds: int, run: Callable[[slice], object]) -> None:
+    """Call ``run(s)`` for slices ``s`` covering ``range(n_seeds)``, on ``numba.get_num_threads()`` threads.
+
+    The compiled loops over seeds are plain loops (numba's parallel loop around the inlined
+    controller step made a first use compile for 30 s instead of 5) that release the GIL, so
+    threads running them on disjoint slices of the seeds run in parallel.  No seed's result
+    depends on the slice it is in, nor on the number of threads.  The calling thread takes
+    slices too; at most ``numba.get_num_threads()`` run at once (what ``threads=`` sets).
+    """
+    global _pool
+    threads = min(numba.get_num_threads(), n_seeds)
+    if threads <= 1:
+        run(slice(0, n_seeds))
+        return
+    pieces = min(n_seeds, SLICES_PER_THREAD * threads)
+    bounds = [n_seeds * j // pieces for j in range(pieces + 1)]
+    todo = iter([slice(a, b) for a, b in zip(bounds, bounds[1:])])
+    taking = threading.Lock()
+
+    def take_slices() -> None:
+        while True:
+            with taking:
+                seeds = next(todo, None)
+            if seeds is None:
+                return
+            run(seeds)
+
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(max(1, numba.config.NUMBA_NUM_THREADS - 1), thread_name_prefix="esn-fmu-seeds")
+    helpers = [_pool.submit(take_slices) for _ in range(threads - 1)]
+    try:
+        take_slices()
+    finally:
+        for helper in helpers:
+            helper.result()
+
+
+@njit(cache=True, nogil=True)
 def controller_step_batch(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out, u_bar):
-    """One step ``k`` of every seed's controller; writes ``ū_k`` into ``u_bar`` (shape ``(n,)``)."""
-    for i in prange(y.shape[0]):
+    """One step ``k`` of every seed's controller; writes ``ū_k`` into ``u_bar`` (shape ``(n,)``).
+
+    One thread: the general stepper calls it once per step, between the plant's steps, where
+    handing the seeds to threads would cost more than the controller (about 1 µs a seed).
+    """
+    for i in range(y.shape[0]):
         u_bar[i] = controller_step(k, kk, law, leak, y[i], y_ref, noise[i], u_given[i], _fixed_of(i, fixed),
                                    _learned_of(i, learned), _histories_of(i, hist), _scratch_of(i, scratch), out[i])
 
 
-@njit(parallel=True, cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def fused_block(k0, n_block, law, leak, y, y_prev, coeffs_before, coeffs_after, switch_step, y_ref, noise, u_given,
                 fixed, learned, hist, scratch, out):
-    """``n_block`` closed-loop steps from ``k0`` with the built-in nonlinear plant, seeds in parallel.
+    """``n_block`` closed-loop steps from ``k0`` with the built-in nonlinear plant, for the seeds it is given.
 
     ``y`` and ``y_prev`` (shape ``(n,)``) hold the plant state ``y_k, y_{k-1}``
     and are advanced in place.  Each seed runs all its steps before the next
-    seed starts, so its matrices stay in cache.
+    seed starts, so its matrices stay in cache.  Seeds run in parallel through
+    :func:`over_seeds` (each thread is given a slice of every per-seed array).
     """
-    for i in prange(y.shape[0]):
+    for i in range(y.shape[0]):
         # this seed's views, built once per block (each is a reference-counted array struct)
         fixed_i = _fixed_of(i, fixed)
         learned_i = _learned_of(i, learned)
@@ -206,11 +263,12 @@ def fused_block(k0, n_block, law, leak, y, y_prev, coeffs_before, coeffs_after, 
             y[i] = y_next
 
 
-@njit(parallel=True, cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def washout(x, fixed, leak, steps, scratch):
-    """Run the reservoir update with zero input ``steps`` times (section 3.1) on ``x`` (n, r), in place."""
+    """Run the reservoir update with zero input ``steps`` times (section 3.1) on ``x`` (n, r), in place
+    (seeds in parallel through :func:`over_seeds`)."""
     delta = fixed.W_inT.shape[1]
-    for i in prange(x.shape[0]):
+    for i in range(x.shape[0]):
         zeros = np.zeros(delta)
         for _ in range(steps):
             reservoir_update(x[i], fixed.W_rT[i], fixed.W_inT[i], zeros, leak, scratch.h[i], scratch.em1[i],

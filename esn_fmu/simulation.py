@@ -31,7 +31,7 @@ from .config import RunConfig
 from .controller import ControllerState, HyperDraws, init_controller
 from .errors import ConfigError, EsnFmuError
 from .hyper import HYPER_NAMES
-from .kernel import N_SIGNALS, SIGNALS, controller_step_batch, fused_block
+from .kernel import N_SIGNALS, SIGNALS, controller_step_batch, fused_block, over_seeds
 from .methods import LAW_OPEN_LOOP
 from .plants import Plant, open_plant, require_plant
 from .protocol import F_SAT, CompiledStep
@@ -61,7 +61,7 @@ def _timed_first_call(kernel, call):
     """Run ``call()``; on the kernel's first use in this process, log whether it compiled or hit the cache.
 
     A first call still running after :data:`COMPILE_NOTICE_AFTER` seconds is compiling (after an install
-    or an update: about half a minute per kernel): that is said while it happens, not only afterwards.
+    or an update: a few seconds per kernel): that is said while it happens, not only afterwards.
     """
     if kernel.signatures:
         return call()
@@ -69,8 +69,8 @@ def _timed_first_call(kernel, call):
 
     def still_compiling() -> None:
         if not kernel.signatures:  # once compiled or loaded it has a signature: a long first block is not a compile
-            compile_logger.info("%s: compiling for this machine (first use after an install or an update, about "
-                                "half a minute; numba caches it for later runs)", kernel.__name__)
+            compile_logger.info("%s: compiling for this machine (first use after an install or an update, a few "
+                                "seconds; numba caches it for later runs)", kernel.__name__)
 
     notice = threading.Timer(COMPILE_NOTICE_AFTER, still_compiling)
     notice.daemon = True
@@ -104,9 +104,11 @@ class FusedLoop:
 
     def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
-        _timed_first_call(fused_block, lambda: fused_block(
-            k0, n, law, leak, self._y, self._y_prev, self._before, self._after, self._switch,
-            y_ref, noise, u_given, *state.groups(), out))
+        def block(seeds: slice) -> None:
+            fused_block(k0, n, law, leak, self._y[seeds], self._y_prev[seeds], self._before, self._after,
+                        self._switch, y_ref, noise[seeds], u_given[seeds], *state.groups(seeds), out[seeds])
+
+        _timed_first_call(fused_block, lambda: over_seeds(len(self._y), block))
 
     def close(self) -> None:
         pass

@@ -27,7 +27,12 @@ import numpy as np
 
 from .equations import settle_rls
 
-__all__ = ["Fixed", "Learned", "Histories", "Scratch", "ControllerState"]
+__all__ = ["Fixed", "Learned", "Histories", "Scratch", "ControllerState", "seeds_of"]
+
+
+def seeds_of(group, seeds: slice):
+    """``group`` (any of the four) over the seeds ``seeds`` only: the same class, views of its arrays."""
+    return type(group)(*(a[seeds] for a in group))
 
 
 class Fixed(NamedTuple):
@@ -109,9 +114,10 @@ class ControllerState:
     """The normalised input the plant rests at: ``ū``'s and ``u^f``'s history before the first step (the paper's
     ``ū_{-1} = u^f_{-1} = 0`` for its plants, so ESN+FB's first input is ``u^f_0 + u^b_0`` on any plant)."""
 
-    def groups(self) -> tuple[Fixed, Learned, Histories, Scratch]:
-        """The groups in the kernels' argument order."""
-        return self.fixed, self.learned, self.histories, self.scratch
+    def groups(self, seeds: slice | None = None) -> tuple[Fixed, Learned, Histories, Scratch]:
+        """The groups in the kernels' argument order (with ``seeds``, views of those seeds only)."""
+        groups = self.fixed, self.learned, self.histories, self.scratch
+        return groups if seeds is None else tuple(seeds_of(g, seeds) for g in groups)  # type: ignore[return-value]
 
     @property
     def n_seeds(self) -> int:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import threading
+import time
+
 import numpy as np
 import pytest
 
@@ -93,8 +96,6 @@ def test_a_non_finite_measurement_marks_the_seed_diverged_and_freezes_it():
 
 
 def test_a_first_call_that_compiles_says_so_while_it_runs_and_after(monkeypatch):
-    import threading
-    import time
     from types import SimpleNamespace
 
     from esn_fmu import simulation
@@ -134,3 +135,61 @@ def test_a_first_call_that_compiles_says_so_while_it_runs_and_after(monkeypatch)
 
     simulation._timed_first_call(loaded, long_block)
     assert len(said) == 1 and "loaded from numba's cache" in said[0]  # not called a compile
+
+
+def test_over_seeds_gives_every_seed_to_exactly_one_call_on_at_most_the_threads_set():
+    import numba
+
+    from esn_fmu.kernel import over_seeds
+
+    for threads, n_seeds in ((1, 5), (2, 1), (2, 2), (2, 37), (2, 1000)):
+        seen, running, most = [], [0], [0]
+        guard = threading.Lock()
+
+        def run(seeds: slice) -> None:
+            with guard:
+                running[0] += 1
+                most[0] = max(most[0], running[0])
+            time.sleep(0.002)
+            seen.extend(range(seeds.start, seeds.stop))
+            with guard:
+                running[0] -= 1
+
+        previous = numba.get_num_threads()
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            over_seeds(n_seeds, run)
+        finally:
+            numba.set_num_threads(previous)
+        assert sorted(seen) == list(range(n_seeds)), (threads, n_seeds)
+        assert most[0] <= threads
+
+
+def test_over_seeds_raises_what_a_slice_raised():
+    from esn_fmu.kernel import over_seeds
+
+    def run(seeds: slice) -> None:
+        if seeds.start <= 3 < seeds.stop:
+            raise ValueError("seed 3")
+
+    with pytest.raises(ValueError, match="seed 3"):
+        over_seeds(10, run)
+
+
+def test_a_run_gives_the_same_bits_on_one_thread_as_on_all():
+    import numba
+
+    from esn_fmu import RunConfig, simulate
+
+    config = RunConfig(method="tesn", steps=300)  # a prior phase, the washout and the closed loop
+    previous = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = simulate(config, range(11))
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        every = simulate(config, range(11))
+    finally:
+        numba.set_num_threads(previous)
+    for name in SIGNALS:
+        np.testing.assert_array_equal(one.signals[name], every.signals[name])
+        np.testing.assert_array_equal(one.prior[name], every.prior[name])

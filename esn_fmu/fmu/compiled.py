@@ -1,9 +1,9 @@
 """FMU co-simulation at compiled speed (issue 23): no Python frame per FMI call.
 
 :func:`co_simulation_block` runs a block of closed-loop steps in one compiled loop: per step,
-every seed's controller (:func:`esn_fmu.kernel.controller_step`, seeds in parallel), then every
-seed's FMU instance in turn (one thread: an FMU sees its calls in the order and from the one
-thread the Python path uses).  One instance's step (:func:`co_simulation_step`) sets the input,
+every seed's controller (:func:`esn_fmu.kernel.controller_step`), then every seed's FMU instance
+in turn, on one thread (an FMU sees its calls in the order the Python path makes them; the FMI
+standard lets an importer call different instances in parallel only from different processes).  One instance's step (:func:`co_simulation_step`) sets the input,
 calls ``doStep`` and gets the output through the FMU's own C functions, called by address
 (:func:`call_c`, resolved once per run by the binding module of its FMI version), with the
 status checks, the unit maps and the times of :meth:`esn_fmu.fmu.FmuPlant.step`, so the two
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 from llvmlite import ir as llvm_ir
-from numba import njit, prange, types
+from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
@@ -70,7 +70,8 @@ def _values(version, fn, comp, vr, buf, single, reading):
     b32 = buf.astype(np.float32)
     status = call_c(fn, (comp, vr.ctypes.data, np.uint64(1), b32.ctypes.data, np.uint64(b32.size)))
     if reading:
-        buf[:] = b32
+        for j in range(b32.size):  # a loop, not buf[:] = b32: numba's shape-checked copy adds seconds to the compile
+            buf[j] = b32[j]
     return status
 
 
@@ -104,7 +105,7 @@ def co_simulation_step(version, fns, comp, vr_u, buf_u, at_u, vr_y, buf_y, at_y,
     return 0, 0, buf_y[at_y]
 
 
-@njit(parallel=True, cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def co_simulation_block(k0, n_block, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out,
                         version, fns, comps, vr_u, buf_u, at_u, vr_y, buf_y, at_y, single_u, single_y, flags,
                         last_time, t0, h, u_scale, u_offset, y_scale, y_offset, u_rest, step_counter, failure):
@@ -120,7 +121,7 @@ def co_simulation_block(k0, n_block, law, leak, y, y_ref, noise, u_given, fixed,
     u_bar = np.empty(n)
     for kk in range(n_block):
         k = k0 + kk
-        for i in prange(n):
+        for i in range(n):
             u_bar[i] = controller_step(k, kk, law, leak, y[i], y_ref, noise[i], u_given[i], _fixed_of(i, fixed),
                                        _learned_of(i, learned), _histories_of(i, hist), _scratch_of(i, scratch),
                                        out[i])
