@@ -171,6 +171,37 @@ def model_exchange(steps: int, profile: bool) -> None:
         pstats.Stats(profiler).sort_stats("tottime").print_stats(12)
 
 
+def bare_do_step_us(path: str, seeds: int, steps: int) -> float:
+    """The FMU's own cost: set the input, ``doStep``, get the output of every instance, from compiled code
+    (:func:`esn_fmu.fmu.compiled.co_simulation_step`, what esn-fmu's loop calls), nothing else; us per
+    seed-step."""
+    from numba import njit
+
+    from esn_fmu.fmu.compiled import co_simulation_step
+
+    @njit(nogil=True)
+    def loop(steps, version, fns, comps, vr_u, buf_u, at_u, vr_y, buf_y, at_y, single_u, single_y, flags,
+             last_time, h):
+        total = 0.0
+        for k in range(steps):
+            for i in range(comps.size):
+                total += co_simulation_step(version, fns, comps[i], vr_u, buf_u, at_u, vr_y, buf_y, at_y, single_u,
+                                            single_y, flags, last_time, 0.155, k * h, h)[2]
+        return total
+
+    plant = FmuPlant(FmuPlantConfig(path=path))
+    try:
+        plant.reset(seeds=np.arange(seeds))
+        args = plant.compiled_step().args(slice(None))[:-1]  # without the lock: one thread
+        h = float(plant.config.step_size)
+        loop(1, *args, h)
+        t0 = time.perf_counter()
+        loop(steps, *args, h)
+        return (time.perf_counter() - t0) / (seeds * steps) * 1e6
+    finally:
+        plant.close()
+
+
 def closed_loop(seeds: int, steps: int, rounds: int) -> None:
     from esn_fmu import TRACKING, RunConfig, simulate
 
@@ -189,47 +220,85 @@ def closed_loop(seeds: int, steps: int, rounds: int) -> None:
     for fmu in fmus.values():
         simulate(RunConfig(method="esn+fb", reference=TRACKING, steps=50), range(2), fmu=fmu)
     times: dict[str, list[float]] = {name: [] for name in runs}
+    bare: dict[int, list[float]] = {v: [] for v in fmus}
     for _ in range(rounds):
         for name, run in runs.items():
             t = time.perf_counter()
             run()
             times[name].append((time.perf_counter() - t) / (seeds * steps) * 1e6)
+        for v, fmu in fmus.items():
+            bare[v].append(bare_do_step_us(str(fmu.path), seeds, steps))
     base = np.array(times["built-in (fused kernel)"])
     print(f"closed loop, ESN+FB, {seeds} seeds x {steps} steps, {rounds} interleaved rounds "
           "(us per seed-step, median; ratio to built-in: median of the rounds' ratios [min, max])")
     for name, values in times.items():
         ratio = np.array(values) / base
         print(f"  {name:44s} {np.median(values):7.2f}   x{np.median(ratio):.2f} [{ratio.min():.2f}, {ratio.max():.2f}]")
+    print("  the FMU's own cost, a bare compiled loop of set input / doStep / get output, one thread; esn-fmu's "
+          "compiled loop above it (median of the rounds' differences [min, max]):")
+    for v in fmus:
+        ours = np.array(times[f"FMI {v} co-simulation, compiled loop"])
+        above = ours - np.array(bare[v])
+        print(f"  FMI {v} bare doStep loop {np.median(bare[v]):19.2f}   esn-fmu +{np.median(above):.2f} us "
+              f"[{above.min():.2f}, {above.max():.2f}]")
 
 
 _FIRST_USE = """
-import sys, time
+import sys, tempfile, time
+from numba.core import event
+
+compiling, depth = [0.0], [0]
+
+
+class Compiles(event.Listener):  # seconds inside numba's outermost compiles
+    def on_start(self, ev):
+        depth[0] += 1
+        if depth[0] == 1:
+            compiling[0] -= time.perf_counter()
+
+    def on_end(self, ev):
+        depth[0] -= 1
+        if depth[0] == 0:
+            compiling[0] += time.perf_counter()
+
+
+event.register("numba:compile", Compiles())
 t = time.perf_counter()
-from esn_fmu import RunConfig, simulate
-from esn_fmu.fmu import FmuPlantConfig
-from plant_models.fmus import build_fmu
 kind = sys.argv[1]
-fmu = None if kind == "built-in" else FmuPlantConfig(path=build_fmu("nonlinear_plant" if kind == "cs" else "tank", 2),
-                                                       interface=kind)
-simulate(RunConfig(method="esn+fb", steps=20), range(2), fmu=fmu)
-print(time.perf_counter() - t)
+if kind == "reproduce":
+    from esn_fmu.cli import main
+    with tempfile.TemporaryDirectory() as out:
+        code = main(["reproduce", "--seeds", "4", "--out", out, "--quiet"])
+else:
+    from esn_fmu import RunConfig, simulate
+    from esn_fmu.fmu import FmuPlantConfig
+    from plant_models.fmus import build_fmu
+    fmu = None if kind == "built-in" else FmuPlantConfig(
+        path=build_fmu("nonlinear_plant" if kind == "cs" else "tank", 2), interface=kind)
+    simulate(RunConfig(method="esn+fb", steps=20), range(2), fmu=fmu)
+print(time.perf_counter() - t, compiling[0])
 """
 
 
 def first_use() -> None:
-    """Seconds from a fresh interpreter with an empty numba cache to a first tiny run (compiling what it needs)."""
+    """A first run in a fresh interpreter with an empty numba cache: seconds in all, and compiling."""
     import os
     import sys
 
-    print("\nfirst use (fresh process, empty NUMBA_CACHE_DIR, ESN+FB 2 seeds x 20 steps; FMUs already built):")
-    for kind, label in (("built-in", "built-in plant (fused kernel)"), ("cs", "FMI 2 co-simulation (compiled loop)"),
-                        ("me", "FMI 2 model exchange (stepper + CVode callbacks)")):
-        build_fmu("nonlinear_plant", 2), build_fmu("tank", 2)
+    print("\nfirst use (fresh process, empty NUMBA_CACHE_DIR; FMUs already built): seconds from the start of the "
+          "process, and of them compiling (numba)")
+    cases = (("built-in", "ESN+FB 2 seeds x 20 steps, built-in plant"),
+             ("cs", "ESN+FB 2 seeds x 20 steps, FMI 2 co-simulation"),
+             ("me", "ESN+FB 2 seeds x 20 steps, FMI 2 model exchange"),
+             ("reproduce", "esn-fmu reproduce --seeds 4 (22 runs, report)"))
+    build_fmu("nonlinear_plant", 2), build_fmu("tank", 2)
+    for kind, label in cases:
         with tempfile.TemporaryDirectory() as cache:
             env = {**os.environ, "NUMBA_CACHE_DIR": cache}
             done = subprocess.run([sys.executable, "-c", _FIRST_USE, kind], env=env, capture_output=True, text=True,
                                   check=True)
-            print(f"  {label:52s} {float(done.stdout.split()[-1]):6.1f} s")
+            total, compiling = (float(v) for v in done.stdout.split()[-2:])
+            print(f"  {label:52s} {total:6.1f} s, compiling {compiling:5.1f} s")
 
 
 def main() -> None:
@@ -242,8 +311,16 @@ def main() -> None:
     parser.add_argument("--loop-steps", type=int, default=4000)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--first-use", action="store_true",
-                        help="also time a first run in a fresh process with an empty numba cache (minutes)")
+                        help="also time a first run in a fresh process with an empty numba cache (a minute)")
+    parser.add_argument("--only", choices=("closed-loop", "first-use"),
+                        help="only the co-simulation closed loop, or only the first use")
     args = parser.parse_args()
+    if args.only == "closed-loop":
+        closed_loop(args.loop_seeds, args.loop_steps, args.rounds)
+        return
+    if args.only == "first-use":
+        first_use()
+        return
     path = str(build_fmu("nonlinear_plant", 2))
     raw_fmpy_us(path, 2, 10)
     adapter_us(path, 2, 10)

@@ -72,15 +72,17 @@ class Plant(Protocol):
 class CompiledStep(NamedTuple):
     """A plant stepped from compiled code (an FMU's co-simulation, :mod:`esn_fmu.fmu.compiled`).
 
-    ``block`` is a compiled loop called as ``block(k0, n, law, leak, y, y_ref, noise, u_given, fixed,
-    learned, hist, scratch, out, *args, start_time, step_size, *maps, u_rest, step_counter, failure)``
-    (the plant's own ``args``; ``maps`` = ``(input_scale, input_offset, output_scale, output_offset)``);
-    it returns the steps it completed.  ``advanced(n)`` is told them, and ``failure(k, i, code, status, y)``
-    makes the error for a failed step ``k`` of seed index ``i``.
+    ``block`` is a compiled loop called for a slice ``seeds`` of the seeds (slices run in threads at once,
+    :func:`esn_fmu.kernel.over_seeds`) as ``block(k0, n, law, leak, y, y_ref, noise, u_given, fixed,
+    learned, hist, scratch, out, *args(seeds), start_time, step_size, *maps, u_rest, step_counter, failure)``,
+    every per-seed array given for the slice only (the plant's own ``args(seeds)`` too; ``maps`` =
+    ``(input_scale, input_offset, output_scale, output_offset)``); it returns the steps it completed.
+    ``advanced(n)`` is told them, and ``failure(k, i, code, status, y)`` makes the error for a failed step
+    ``k`` of seed index ``i`` (of all seeds).
     """
 
     block: Any
-    args: tuple
+    args: Callable[[slice], tuple]
     start_time: float
     step_size: float
     maps: tuple[float, float, float, float]

@@ -181,15 +181,22 @@ class StepperLoop:
         """The block in one compiled loop (the plant's :class:`~esn_fmu.protocol.CompiledStep`): the same
         steps as below."""
         c = self._compiled
-        failure = np.zeros(5)
         counter = self.plant.step_counter if self.plant.step_counter is not None else np.zeros(1, dtype=np.int64)
-        done = _timed_first_call(c.block, lambda: c.block(
-            k0, n, law, leak, self._y, y_ref, noise, u_given, *state.groups(), out, *c.args, c.start_time,
-            c.step_size, *c.maps, state.u_rest, counter, failure))
-        if failure[2] != 0:  # the plant's failure sets its own counter to the failing step
-            kk, i, code, status, y = failure
-            raise PlantFailed(c.failure(k0 + int(kk), int(i), int(code), int(status), float(y)), int(kk) + 1)
-        c.advanced(done)
+        failures: list[tuple[int, int, int, int, float]] = []
+
+        def block(seeds: slice) -> None:
+            failure = np.zeros(5)
+            c.block(k0, n, law, leak, self._y[seeds], y_ref, noise[seeds], u_given[seeds], *state.groups(seeds),
+                    out[seeds], *c.args(seeds), c.start_time, c.step_size, *c.maps, state.u_rest, counter, failure)
+            if failure[2] != 0:
+                kk, i, code, status, y = failure
+                failures.append((int(kk), seeds.start + int(i), int(code), int(status), float(y)))
+
+        _timed_first_call(c.block, lambda: over_seeds(len(self._y), block))
+        if failures:  # the first failing step, its first failing seed: what one loop over all seeds meets first
+            kk, i, code, status, y = min(failures)
+            raise PlantFailed(c.failure(k0 + kk, i, code, status, y), kk + 1)  # sets the plant's own counter
+        c.advanced(n)
 
     def close(self) -> None:
         self.plant.close()

@@ -83,6 +83,9 @@ def test_a_failing_fmu_gives_the_same_error_and_rows_on_both_paths(version, mode
         rows.append(np.concatenate(kept, axis=2))
     assert errors[0] == errors[1] and "(seed 1)" in errors[0]
     assert np.array_equal(rows[0], rows[1], equal_nan=True)
+    from esn_fmu.fmu.compiled import FMU_LOCK
+
+    assert FMU_LOCK[0] == 0  # the failing slice let go of the FMU calls' lock
 
 
 def test_the_compiled_loop_is_compiled_once_per_machine_not_once_per_process(tmp_path):
@@ -195,3 +198,33 @@ def test_a_failing_fmu_call_inside_a_compiled_callback_is_recorded_once_and_stop
     solver.step(0.0, 0.1)
     assert [str(e) for e in recorded] == ["fake_get_dx returned error"]
     assert model.calls == 5  # after the failure no callback calls the FMU again
+
+
+def test_the_fmu_calls_lock_lets_one_thread_in_at_a_time():
+    """Two threads add to one counter, each addition (a read, a pause, a write) inside the lock the compiled
+    loop holds around its FMU calls: no addition is lost, so no two were inside at once."""
+    import threading
+
+    from numba import njit
+
+    from esn_fmu.fmu.compiled import _acquire, _release
+
+    @njit(nogil=True)
+    def add(lock, counter, times):
+        for _ in range(times):
+            _acquire(lock)
+            seen = counter[0]
+            for _ in range(50):  # a read-modify-write wide enough for the other thread to step in
+                seen += 1e-300
+            counter[0] = seen + 1.0
+            _release(lock)
+
+    lock, counter = np.zeros(1, dtype=np.int64), np.zeros(1)
+    add(lock, counter, 1)
+    counter[0] = 0.0
+    threads = [threading.Thread(target=add, args=(lock, counter, 200_000)) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert counter[0] == 400_000 and lock[0] == 0

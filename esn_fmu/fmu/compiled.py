@@ -1,9 +1,13 @@
 """FMU co-simulation at compiled speed (issue 23): no Python frame per FMI call.
 
-:func:`co_simulation_block` runs a block of closed-loop steps in one compiled loop: per step,
-every seed's controller (:func:`esn_fmu.kernel.controller_step`), then every seed's FMU instance
-in turn, on one thread (an FMU sees its calls in the order the Python path makes them; the FMI
-standard lets an importer call different instances in parallel only from different processes).  One instance's step (:func:`co_simulation_step`) sets the input,
+:func:`co_simulation_block` runs a block of closed-loop steps in one compiled loop for a slice of
+the seeds: per step, the slice's controllers (:func:`esn_fmu.kernel.controller_step`), then its
+FMU instances in turn.  Slices run in threads (:func:`esn_fmu.kernel.over_seeds`), and every FMU
+call is made holding one lock per process (:data:`FMU_LOCK`): the FMI standard lets an importer
+call different instances in parallel only from different processes, and calls of one instance
+from several threads when the importer rules out races.  So no two FMU calls ever overlap, while
+one thread's controllers run beside another thread's FMU calls (the controller is most of a
+step).  Each instance sees its calls in the order the Python path makes them.  One instance's step (:func:`co_simulation_step`) sets the input,
 calls ``doStep`` and gets the output through the FMU's own C functions, called by address
 (:func:`call_c`, resolved once per run by the binding module of its FMI version), with the
 status checks, the unit maps and the times of :meth:`esn_fmu.fmu.FmuPlant.step`, so the two
@@ -16,6 +20,7 @@ is compiled once per machine and cached, for every FMU and FMI version.
 from __future__ import annotations
 
 import ctypes
+import platform
 from typing import Any
 
 import numpy as np
@@ -26,10 +31,61 @@ from numba.extending import intrinsic
 
 from ..kernel import _fixed_of, _histories_of, _learned_of, _scratch_of, controller_step
 
-__all__ = ["call_c", "co_simulation_step", "co_simulation_block", "address_of", "FAILED_CALL"]
+__all__ = ["call_c", "co_simulation_step", "co_simulation_block", "address_of", "FAILED_CALL", "FMU_LOCK"]
 
 FAILED_CALL = {1: "setting the input", 2: "doStep", 3: "reading the output"}
 """What a failure ``code`` names; code 4 is a non-finite output."""
+
+
+FMU_LOCK = np.zeros(1, dtype=np.int64)
+"""The process's lock around the FMU calls of the compiled loops: 1 while a thread holds it."""
+
+_SPIN_HINT = platform.machine() in ("x86_64", "AMD64")
+"""Whether a spin-wait loop tells the CPU so (x86's ``pause``: the other hardware thread of the core runs)."""
+
+
+@intrinsic
+def _exchange(typingctx, lock, value):
+    """Atomically store ``value`` in ``lock[0]`` (an int64 array) and return what it held (acquire-release)."""
+    if not (isinstance(lock, types.Array) and lock.dtype == types.int64 and isinstance(value, types.Integer)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        data = context.make_array(signature.args[0])(context, builder, args[0]).data
+        new = context.cast(builder, args[1], signature.args[1], types.int64)
+        return builder.atomic_rmw("xchg", data, new, "acq_rel")
+
+    return types.int64(lock, value), codegen
+
+
+@intrinsic
+def _peek(typingctx, lock):
+    """``lock[0]``, read atomically (what a waiting thread spins on without writing)."""
+    if not (isinstance(lock, types.Array) and lock.dtype == types.int64):
+        return None
+
+    def codegen(context, builder, signature, args):
+        data = context.make_array(signature.args[0])(context, builder, args[0]).data
+        value = builder.load_atomic(data, "acquire", 8)
+        if _SPIN_HINT:
+            pause = builder.module.declare_intrinsic("llvm.x86.sse2.pause", (),
+                                                     llvm_ir.FunctionType(llvm_ir.VoidType(), []))
+            builder.call(pause, [])
+        return value
+
+    return types.int64(lock), codegen
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _acquire(lock):
+    while _exchange(lock, 1) != 0:
+        while _peek(lock) != 0:
+            pass
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _release(lock):
+    _exchange(lock, 0)
 
 
 def address_of(fn: Any) -> int:
@@ -108,8 +164,9 @@ def co_simulation_step(version, fns, comp, vr_u, buf_u, at_u, vr_y, buf_y, at_y,
 @njit(cache=True, nogil=True)
 def co_simulation_block(k0, n_block, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out,
                         version, fns, comps, vr_u, buf_u, at_u, vr_y, buf_y, at_y, single_u, single_y, flags,
-                        last_time, t0, h, u_scale, u_offset, y_scale, y_offset, u_rest, step_counter, failure):
-    """``n_block`` closed-loop steps from ``k0``: every seed's controller, then every seed's FMU instance.
+                        last_time, lock, t0, h, u_scale, u_offset, y_scale, y_offset, u_rest, step_counter, failure):
+    """``n_block`` closed-loop steps from ``k0`` for the seeds it is given: their controllers, then their FMU
+    instances, holding ``lock`` (:data:`FMU_LOCK`) for the instances' calls.
 
     The input is ``u_scale ū + u_offset`` (a diverged seed's instance gets the rest input ``u_rest``), the
     output ``y_scale y_fmu + y_offset``, the times ``t_k = t0 + k h``, as :meth:`esn_fmu.fmu.FmuPlant.step`
@@ -128,6 +185,7 @@ def co_simulation_block(k0, n_block, law, leak, y, y_ref, noise, u_given, fixed,
         step_counter[0] = k
         t = t0 + k * h
         step = (t0 + (k + 1) * h) - t
+        _acquire(lock)
         for i in range(n):
             applied = u_bar[i] if hist.diverged_at[i] < 0 else u_rest
             code, status, y_fmu = co_simulation_step(version, fns, comps[i], vr_u, buf_u, at_u, vr_y, buf_y, at_y,
@@ -137,7 +195,9 @@ def co_simulation_block(k0, n_block, law, leak, y, y_ref, noise, u_given, fixed,
             if code == 0 and not np.isfinite(y_next):
                 code = 4
             if code != 0:
+                _release(lock)
                 failure[0], failure[1], failure[2], failure[3], failure[4] = kk, i, code, status, y_next
                 return kk + 1
             y[i] = y_next
+        _release(lock)
     return n_block

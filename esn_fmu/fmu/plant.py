@@ -517,16 +517,19 @@ class FmuPlant(PlantBase):
         exchange, and while recorded variables are read every step (both still stepped from Python)."""
         if self.model_exchange or self._recorded or not self._instances:
             return None
-        from .compiled import FAILED_CALL, co_simulation_block
+        from .compiled import FAILED_CALL, FMU_LOCK, co_simulation_block
 
         inp, out = self._input, self._output
         version, fns = self.binding.compiled_calls(inp.mapped.kind, out.mapped.kind)
+        fns = np.array(fns, dtype=np.int64)
         comps = np.array([inst.comp or 0 for inst in self._instances], dtype=np.int64)
-        args = (version, np.array(fns, dtype=np.int64), comps,
-                np.array([inp.mapped.value_reference], dtype=np.uint32), np.array(list(inp.buffer), dtype=np.float64),
-                inp.index, np.array([out.mapped.value_reference], dtype=np.uint32),
-                np.array(list(out.buffer), dtype=np.float64), out.index, inp.mapped.kind == "Float32",
-                out.mapped.kind == "Float32", np.zeros(3, dtype=np.int8), np.zeros(1))
+        vr_u, vr_y = np.array([inp.mapped.value_reference], dtype=np.uint32), np.array([out.mapped.value_reference],
+                                                                                      dtype=np.uint32)
+
+        def args(seeds: slice) -> tuple:  # each slice's own buffers: slices run in threads at once
+            return (version, fns, comps[seeds], vr_u, np.array(list(inp.buffer), dtype=np.float64), inp.index, vr_y,
+                    np.array(list(out.buffer), dtype=np.float64), out.index, inp.mapped.kind == "Float32",
+                    out.mapped.kind == "Float32", np.zeros(3, dtype=np.int8), np.zeros(1), FMU_LOCK)
 
         def advanced(n: int) -> None:
             self._k += n
