@@ -213,6 +213,8 @@ class CompiledCVode:
         _assert_cv_success(CVodeSetNoInactiveRootWarn(self.cvode_mem))
         _assert_cv_success(SUNContext_PushErrHandler(self.sunctx, self.ehfun_, None))
         self._roots = np.zeros(self.nz, dtype=np.int32)
+        self._tret = sundials.realtype(0.0)
+        self._tret_ref = ctypes.byref(self._tret)  # made once: each step fills it
 
     def ehfun(self, line, func, file, msg, err_code, err_user_data, sunctx) -> None:
         """SUNDIALS' error handler (called only on an error)."""
@@ -235,8 +237,7 @@ class CompiledCVode:
         """Integrate from ``t`` towards ``tNext``; (a root was found, which roots, the time reached)."""
         if not self.discrete:
             self.get_x(self.px, self.nx)
-        tret = sundials.realtype(0.0)
-        flag = sundials.CVode(self.cvode_mem, tNext, self.x, ctypes.byref(tret), sundials.CV_NORMAL)
+        flag = sundials.CVode(self.cvode_mem, tNext, self.x, self._tret_ref, sundials.CV_NORMAL)
         self._collect()
         if not self.discrete:
             self.set_x(self.px, self.nx)
@@ -247,7 +248,7 @@ class CompiledCVode:
                                                                   np.ctypeslib.as_ctypes(roots_found)))
         elif flag < 0:
             raise RuntimeError("CVode error (code %s) in module %s, function %s: %s" % self.error_info)
-        return flag > 0, roots_found, tret.value
+        return flag > 0, roots_found, self._tret.value
 
     def reset(self, time: float) -> None:
         """Restart at ``time`` from the FMU's states and nominals (an event may have changed them)."""

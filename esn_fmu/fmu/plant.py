@@ -433,9 +433,9 @@ class FmuPlant(PlantBase):
                 raise self._fail(f"reading the output {s.mapped.name!r} returned {status_name(status)}", inst.seed)
             out[i] = s.buffer[s.index]
         y = self.config.output_scale * out + self.config.output_offset
-        bad = np.flatnonzero(~np.isfinite(y))
-        if bad.size:
-            raise self._fail(f"the output {s.mapped.name!r} is {y[bad[0]]}", int(self._seeds[bad[0]]))
+        if not np.isfinite(y).all():  # once per step: the cheap test first, the first bad seed only then
+            bad = int(np.flatnonzero(~np.isfinite(y))[0])
+            raise self._fail(f"the output {s.mapped.name!r} is {y[bad]}", int(self._seeds[bad]))
         if self._recorded:
             self._read_recorded()
         return y
