@@ -7,11 +7,12 @@ call is made holding one lock per process (:data:`FMU_LOCK`): the FMI standard l
 call different instances in parallel only from different processes, and calls of one instance
 from several threads when the importer rules out races.  So no two FMU calls ever overlap, while
 one thread's controllers run beside another thread's FMU calls (the controller is most of a
-step).  Each instance sees its calls in the order the Python path makes them.  One instance's step (:func:`co_simulation_step`) sets the input,
-calls ``doStep`` and gets the output through the FMU's own C functions, called by address
-(:func:`call_c`, resolved once per run by the binding module of its FMI version), with the
-status checks, the unit maps and the times of :meth:`esn_fmu.fmu.FmuPlant.step`, so the two
-paths give the same bits.
+step).  Each instance sees its calls in the order the Python path makes them.
+
+One instance's step (:func:`co_simulation_step`) sets the input, calls ``doStep`` and gets the
+output through the FMU's own C functions, called by address (:func:`call_c`, resolved once per
+run by the binding module of its FMI version), with the status checks, the unit maps and the
+times of :meth:`esn_fmu.fmu.FmuPlant.step`, so the two paths give the same bits.
 
 Everything the loop takes is a number or an array (the functions' addresses included), so it
 is compiled once per machine and cached, for every FMU and FMI version.
