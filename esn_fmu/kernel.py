@@ -29,6 +29,7 @@ The controller's state is passed as its four groups (:mod:`esn_fmu.state`: ``fix
 
 from __future__ import annotations
 
+import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
@@ -177,6 +178,16 @@ diverged early (and stopped) takes another slice while the others finish theirs.
 
 _pool: ThreadPoolExecutor | None = None
 _pool_lock = threading.Lock()
+
+
+def _forget_pool() -> None:
+    """In a forked child: the parent's pool threads do not exist there (a new pool is made on use)."""
+    global _pool, _pool_lock
+    _pool, _pool_lock = None, threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
 
 
 def over_seeds(n_seeds: int, run: Callable[[slice], object]) -> None:

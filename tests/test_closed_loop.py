@@ -193,3 +193,27 @@ def test_a_run_gives_the_same_bits_on_one_thread_as_on_all():
     for name in SIGNALS:
         np.testing.assert_array_equal(one.signals[name], every.signals[name])
         np.testing.assert_array_equal(one.prior[name], every.prior[name])
+
+
+def test_a_forked_child_runs_seeds_in_threads_too():
+    """The seeds' thread pool of a parent is not inherited by a forked child (its threads do not exist
+    there): a child that simulates after its parent did must finish, with the parent's numbers."""
+    import multiprocessing
+
+    import numba
+
+    from esn_fmu import RunConfig, simulate
+
+    if numba.config.NUMBA_NUM_THREADS < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("needs two threads and fork")
+    config = RunConfig(method="esn+fb", steps=50)
+    parent = simulate(config, range(6)).signals["y"]  # the parent's pool now has its threads
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        child = pool.apply_async(_simulate_in_child, (config,)).get(timeout=120)
+    np.testing.assert_array_equal(child, parent)
+
+
+def _simulate_in_child(config):
+    from esn_fmu import simulate
+
+    return simulate(config, range(6)).signals["y"]
