@@ -312,14 +312,17 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--first-use", action="store_true",
                         help="also time a first run in a fresh process with an empty numba cache (a minute)")
-    parser.add_argument("--only", choices=("closed-loop", "first-use"),
-                        help="only the co-simulation closed loop, or only the first use")
+    parser.add_argument("--only", choices=("closed-loop", "model-exchange", "first-use"),
+                        help="only the co-simulation closed loop, the model-exchange table, or the first use")
     args = parser.parse_args()
     if args.only == "closed-loop":
         closed_loop(args.loop_seeds, args.loop_steps, args.rounds)
         return
     if args.only == "first-use":
         first_use()
+        return
+    if args.only == "model-exchange":
+        model_exchange(args.me_steps, args.profile)
         return
     path = str(build_fmu("nonlinear_plant", 2))
     raw_fmpy_us(path, 2, 10)

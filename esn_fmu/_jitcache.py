@@ -24,6 +24,7 @@ COMPILED_SOURCES = (
     _PACKAGE / "plants.py",
     _PACKAGE / "fmu" / "compiled.py",  # inlines the controller step of kernel.py
     _PACKAGE / "fmu" / "cvode.py",  # the solver callbacks inline compiled.py's call_c
+    _PACKAGE / "fmu" / "events.py",  # the event algorithm calls cvode.py's solver step and compiled.py's calls
     _PACKAGE.parent / "plant_models" / "nonlinear.py",
 )
 

@@ -60,6 +60,9 @@ class Binding:
     functions: dict[str, tuple[Any, list[Any]]] = {}
     solver_callbacks: dict[str, str] = {}
     """fmpy's CVode solver callback name -> this standard's function (component first)."""
+    event_calls: dict[str, str | None] = {}
+    """The model-exchange event algorithm's calls (:mod:`esn_fmu.fmu.events`) -> this standard's function
+    (``None``: the standard has no such call): ``enter_event``, ``update``, ``enter_ct``, ``completed``."""
 
     def __init__(self, library: Path, *, model_exchange: bool, identifier: str, fmu_name: str) -> None:
         self.model_exchange = model_exchange

@@ -6,7 +6,9 @@ right-hand side and root function are C callbacks compiled with ``numba.cfunc``:
 ``SetTime``, ``SetContinuousStates``, ``GetDerivatives`` and ``GetEventIndicators`` by address, with the
 instance and the addresses read from CVode's ``user_data`` (one small int64 table per instance).  So the
 dozens of right-hand sides and root evaluations CVode asks for per communication step cost what the FMU's
-own functions cost; the event algorithm around the solver (:meth:`esn_fmu.fmu.FmuPlant.step`) is unchanged.
+own functions cost.  The solver's step and reset (fmpy's, around the CVode call) are compiled too
+(:func:`solver_step`, :func:`solver_reset`): the event algorithm (:mod:`esn_fmu.fmu.events`) calls them
+from compiled code, and :meth:`CompiledCVode.step` / :meth:`CompiledCVode.reset` from Python.
 
 A failing FMU call inside a callback is recorded in the table (which call, its status) and every later
 callback returns at once, as the Python callbacks did; the solver hands the error to ``record`` after each
@@ -29,12 +31,15 @@ from ..errors import FMUError
 from ._binding import status_name
 from .compiled import address_of, call_c
 
-__all__ = ["CompiledCVode", "CALLBACK_CALLS"]
+__all__ = ["CompiledCVode", "CALLBACK_CALLS", "SOLVER_CALLS", "solver_step", "solver_reset"]
 
-# the table behind user_data: the instance, the four functions, the sizes, the data offset, the error, and
-# how often CVode called each callback
-COMP, SET_TIME, SET_X, GET_DX, GET_Z, NX, NZ, DISCRETE, DATA_AT, FAILED, STATUS, RHS_CALLS, ROOT_CALLS = range(13)
-TABLE = 13
+# the table behind user_data: the instance, the four functions, the sizes, the data offset, the error, how
+# often CVode called each callback, and what the solver's step and reset take (solver_step, solver_reset):
+# CVode's memory, the state vector, the addresses of its data and of the absolute tolerances' data, the FMU's
+# get_x and get_nominals, CVode and CVodeReInit, CVode's NORMAL task code
+(COMP, SET_TIME, SET_X, GET_DX, GET_Z, NX, NZ, DISCRETE, DATA_AT, FAILED, STATUS, RHS_CALLS, ROOT_CALLS, MEM, VEC_X,
+ DATA_X, DATA_ABSTOL, GET_X, GET_NOMINALS, CVODE, REINIT, NORMAL) = range(22)
+TABLE = 22
 
 CALLBACK_CALLS = {1: "set_time", 2: "set_x", 3: "get_dx", 4: "get_z"}
 """The solver callback (fmpy's name) a failure code in the table names."""
@@ -51,6 +56,18 @@ def _load(typingctx, address):
         return builder.load(pointer)
 
     return types.int64(address), codegen
+
+
+@intrinsic
+def _load_f64(typingctx, address):
+    """The double at ``address``."""
+    if not isinstance(address, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.load(builder.inttoptr(args[0], llvm_ir.DoubleType().as_pointer()))
+
+    return types.float64(address), codegen
 
 
 @intrinsic
@@ -135,6 +152,66 @@ def _root(t, y, gout, table):
     return 0
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _vector_call(table, slot, data):
+    """The FMU's ``get_x``/``set_x``/``get_nominals`` (``slot``) on CVode's vector ``data``; its status (a model
+    without states: 0, not called)."""
+    if table[DISCRETE] != 0:
+        return 0
+    return call_c(table[slot], (table[COMP], table[data], np.uint64(table[NX])))
+
+
+@njit(cache=True, nogil=True)
+def solver_step(table, target, tret, failed):
+    """fmpy's ``CVodeSolver.step`` for the instance of ``table``: the FMU's states into CVode's vector, CVode
+    towards ``target`` (the time reached into ``tret[0]``), the vector back into the FMU; CVode's flag.
+
+    ``failed`` gets the first call that failed, 0 if none (1 ``get_x``, 2 a right-hand side or root callback,
+    whose code in the table is then ``failed[2]``, 3 ``set_x``), and its status in ``failed[1]``; a callback's
+    failure is collected from the table once (cleared there), and ``set_x`` is not called after a failure.
+    """
+    failed[0], failed[1], failed[2] = 0, 0, 0
+    status = _vector_call(table, GET_X, DATA_X)
+    if status > 1:
+        failed[0], failed[1] = 1, status
+    flag = call_c(table[CVODE], (table[MEM], target, table[VEC_X], tret.ctypes.data, np.int32(table[NORMAL])))
+    if table[FAILED] != 0:
+        if failed[0] == 0:
+            failed[0], failed[1], failed[2] = 2, table[STATUS], table[FAILED]
+        table[FAILED] = table[STATUS] = 0
+    if failed[0] == 0:
+        status = _vector_call(table, SET_X, DATA_X)
+        if status > 1:
+            failed[0], failed[1] = 3, status
+    return flag
+
+
+@njit(cache=True, nogil=True)
+def solver_reset(table, t, reltol, failed):
+    """fmpy's ``CVodeSolver.reset``: the FMU's states and nominals (the absolute tolerances: nominal × relative
+    tolerance), then ``CVodeReInit`` at ``t``.  ``failed`` as :func:`solver_step` (1 ``get_x``, 4
+    ``get_nominals``); after a failure nothing more is called."""
+    failed[0], failed[1], failed[2] = 0, 0, 0
+    if table[DISCRETE] == 0:
+        status = _vector_call(table, GET_X, DATA_X)
+        if status > 1:
+            failed[0], failed[1] = 1, status
+            return
+        status = _vector_call(table, GET_NOMINALS, DATA_ABSTOL)
+        if status > 1:
+            failed[0], failed[1] = 4, status
+            return
+        for j in range(table[NX]):
+            address = table[DATA_ABSTOL] + 8 * j
+            _store(address, _load_f64(address) * reltol)
+    call_c(table[REINIT], (table[MEM], t, table[VEC_X]))
+
+
+SOLVER_CALLS = {1: "get_x", 3: "set_x", 4: "get_nominals"}
+"""The FMU call (fmpy's name) a ``failed[0]`` of :func:`solver_step` / :func:`solver_reset` names (2: a callback,
+:data:`CALLBACK_CALLS`)."""
+
+
 def _cvode_library() -> Any:
     from fmpy.sundials.libraries import sundials_cvode
 
@@ -156,7 +233,7 @@ class CompiledCVode:
     def __init__(self, *, nx: int, nz: int, comp: Any, functions: dict[str, tuple[str, Any]],
                  guard: Callable[[str, Any], Callable[..., Any]], record: Callable[[BaseException], None],
                  startTime: float, maxStep: float = float("inf"), relativeTolerance: float = 1e-5,
-                 maxNumSteps: int = 500) -> None:
+                 maxNumSteps: int = 500, table: np.ndarray | None = None) -> None:
         from fmpy.sundials import (CV_BDF, CVodeCreate, CVodeInit, CVodeRootInit, CVodeSetLinearSolver,
                                    CVodeSetMaxNumSteps, CVodeSetMaxStep, CVodeSetNoInactiveRootWarn,
                                    CVodeSVtolerances, CVRhsFn, CVRootFn, N_VNew_Serial, NV_DATA_S, SUNContext,
@@ -190,7 +267,8 @@ class CompiledCVode:
             self.get_nominals(self.pabstol, self.nx)
         self.npabstol *= self.reltol
 
-        self.table = np.zeros(TABLE, dtype=np.int64)
+        self.table = np.zeros(TABLE, dtype=np.int64) if table is None else table  # the plant's row, if given
+        self.table[:] = 0
         self.table[COMP] = int(comp or 0)  # the instance's address (ctypes gives a c_void_p result as an int)
         for slot, key in ((SET_TIME, "set_time"), (SET_X, "set_x"), (GET_DX, "get_dx"), (GET_Z, "get_z")):
             self.table[slot] = address_of(functions[key][1])
@@ -198,6 +276,14 @@ class CompiledCVode:
         self.table[DATA_AT] = _N_VectorContent_Serial.data.offset
 
         self.cvode_mem = CVodeCreate(CV_BDF, self.sunctx)
+        self.table[MEM] = int(self.cvode_mem or 0)
+        self.table[VEC_X] = ctypes.cast(self.x, ctypes.c_void_p).value or 0
+        self.table[DATA_X] = ctypes.cast(self.px, ctypes.c_void_p).value or 0
+        self.table[DATA_ABSTOL] = ctypes.cast(self.pabstol, ctypes.c_void_p).value or 0
+        self.table[GET_X] = address_of(functions["get_x"][1])
+        self.table[GET_NOMINALS] = address_of(functions["get_nominals"][1])
+        self.table[CVODE], self.table[REINIT] = address_of(sundials.CVode), address_of(sundials.CVodeReInit)
+        self.table[NORMAL] = sundials.CV_NORMAL
         self.f_ = CVRhsFn(_rhs.address)
         self.g_ = CVRootFn(_root.address)
         self.ehfun_ = SUNErrHandlerFn(self.ehfun)
@@ -213,8 +299,8 @@ class CompiledCVode:
         _assert_cv_success(CVodeSetNoInactiveRootWarn(self.cvode_mem))
         _assert_cv_success(SUNContext_PushErrHandler(self.sunctx, self.ehfun_, None))
         self._roots = np.zeros(self.nz, dtype=np.int32)
-        self._tret = sundials.realtype(0.0)
-        self._tret_ref = ctypes.byref(self._tret)  # made once: each step fills it
+        self._tret = np.zeros(1)
+        self._failed = np.zeros(3, dtype=np.int64)
 
     def ehfun(self, line, func, file, msg, err_code, err_user_data, sunctx) -> None:
         """SUNDIALS' error handler (called only on an error)."""
@@ -225,38 +311,42 @@ class CompiledCVode:
         """How often CVode has called the right-hand side and the root function (the FMU's work)."""
         return int(self.table[RHS_CALLS]), int(self.table[ROOT_CALLS])
 
-    def _collect(self) -> None:
-        """Hand a failure recorded by a compiled callback to ``record`` (once) and clear it."""
-        code = int(self.table[FAILED])
-        if code:
-            key = CALLBACK_CALLS[code]
-            self.record(FMUError(f"{self._names[key]} returned {status_name(int(self.table[STATUS]))}"))
-            self.table[FAILED] = self.table[STATUS] = 0
+    def reported(self, failed: np.ndarray) -> FMUError | None:
+        """The error of the call a :func:`solver_step` or :func:`solver_reset` report ``failed`` names (None: no
+        call failed), named as the standard names it."""
+        what, status, code = (int(v) for v in failed[:3])
+        if not what:
+            return None
+        name = self._names[CALLBACK_CALLS[code] if what == 2 else SOLVER_CALLS[what]]
+        return FMUError(f"{name} returned {status_name(status)}")
+
+    def _hand_over(self) -> None:
+        error = self.reported(self._failed)
+        if error is not None:
+            self.record(error)
 
     def step(self, t: float, tNext: float) -> tuple[bool, np.ndarray, float]:
-        """Integrate from ``t`` towards ``tNext``; (a root was found, which roots, the time reached)."""
-        if not self.discrete:
-            self.get_x(self.px, self.nx)
-        flag = sundials.CVode(self.cvode_mem, tNext, self.x, self._tret_ref, sundials.CV_NORMAL)
-        self._collect()
-        if not self.discrete:
-            self.set_x(self.px, self.nx)
-        roots_found = self._roots  # one array per solver, filled at a root (the plant does not keep it)
+        """Integrate from ``t`` towards ``tNext``; (a root was found, which roots, the time reached).  (The
+        plant's event algorithm, :mod:`esn_fmu.fmu.events`, calls :func:`solver_step` itself.)"""
+        flag = solver_step(self.table, tNext, self._tret, self._failed)
+        self._hand_over()
+        roots_found = self._roots  # one array per solver, filled at a root
         roots_found[:] = 0
         if flag == sundials.CV_ROOT_RETURN:
             sundials._assert_cv_success(sundials.CVodeGetRootInfo(self.cvode_mem,
                                                                   np.ctypeslib.as_ctypes(roots_found)))
         elif flag < 0:
-            raise RuntimeError("CVode error (code %s) in module %s, function %s: %s" % self.error_info)
-        return flag > 0, roots_found, self._tret.value
+            raise RuntimeError(self.cvode_error())
+        return flag > 0, roots_found, float(self._tret[0])
 
     def reset(self, time: float) -> None:
         """Restart at ``time`` from the FMU's states and nominals (an event may have changed them)."""
-        if not self.discrete:
-            self.get_x(self.px, self.nx)
-            self.get_nominals(self.pabstol, self.nx)
-            self.npabstol *= self.reltol
-        sundials.CVodeReInit(self.cvode_mem, time, self.x)
+        solver_reset(self.table, time, self.reltol, self._failed)
+        self._hand_over()
+
+    def cvode_error(self) -> str:
+        """What SUNDIALS' error handler said about CVode's last failure."""
+        return "CVode error (code %s) in module %s, function %s: %s" % (self.error_info or ("?", "?", "?", "?"))
 
     def __del__(self) -> None:
         if getattr(self, "cvode_mem", None) is not None:

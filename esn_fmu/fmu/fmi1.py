@@ -72,6 +72,8 @@ class Fmi1(Binding):
     solver_callbacks = {"get_x": "fmiGetContinuousStates", "set_x": "fmiSetContinuousStates",
                         "get_dx": "fmiGetDerivatives", "get_z": "fmiGetEventIndicators",
                         "get_nominals": "fmiGetNominalContinuousStates", "set_time": "fmiSetTime"}
+    event_calls = {"enter_event": None, "update": "fmiEventUpdate", "enter_ct": None,
+                   "completed": "fmiCompletedIntegratorStep"}
 
     def __init__(self, library: Path, **kwargs: Any) -> None:
         from fmpy import calloc, free
@@ -160,8 +162,12 @@ class Fmi1(Binding):
         ``fmiDoStep``, ``fmiGetReal``."""
         from .compiled import address_of
 
-        return 1, (address_of(getattr(self, f"fmiSet{_SUFFIX[input_kind]}")), address_of(self.fmiDoStep),
-                   address_of(getattr(self, f"fmiGet{_SUFFIX[output_kind]}")))
+        return self.version, (address_of(self.value_function("Set", input_kind)), address_of(self.fmiDoStep),
+                              address_of(self.value_function("Get", output_kind)))
+
+    def value_function(self, direction: str, kind: str) -> Any:
+        """``fmiSet<kind>`` or ``fmiGet<kind>`` (``direction`` "Set" or "Get"), the ctypes function."""
+        return getattr(self, f"fmi{direction}{_SUFFIX[kind]}")
 
     # -- model exchange ------------------------------------------------------------------------
 

@@ -54,6 +54,8 @@ class Fmi2(Binding):
     solver_callbacks = {"get_x": "fmi2GetContinuousStates", "set_x": "fmi2SetContinuousStates",
                         "get_dx": "fmi2GetDerivatives", "get_z": "fmi2GetEventIndicators",
                         "get_nominals": "fmi2GetNominalsOfContinuousStates", "set_time": "fmi2SetTime"}
+    event_calls = {"enter_event": "fmi2EnterEventMode", "update": "fmi2NewDiscreteStates",
+                   "enter_ct": "fmi2EnterContinuousTimeMode", "completed": "fmi2CompletedIntegratorStep"}
 
     def __init__(self, library: Path, **kwargs: Any) -> None:
         from fmpy import calloc, free
@@ -122,8 +124,12 @@ class Fmi2(Binding):
         ``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal``."""
         from .compiled import address_of
 
-        return 2, (address_of(getattr(self, f"fmi2Set{_SUFFIX[input_kind]}")), address_of(self.fmi2DoStep),
-                   address_of(getattr(self, f"fmi2Get{_SUFFIX[output_kind]}")))
+        return self.version, (address_of(self.value_function("Set", input_kind)), address_of(self.fmi2DoStep),
+                              address_of(self.value_function("Get", output_kind)))
+
+    def value_function(self, direction: str, kind: str) -> Any:
+        """``fmi2Set<kind>`` or ``fmi2Get<kind>`` (``direction`` "Set" or "Get"), the ctypes function."""
+        return getattr(self, f"fmi2{direction}{_SUFFIX[kind]}")
 
     # -- model exchange ------------------------------------------------------------------------
 

@@ -62,6 +62,8 @@ class Fmi3(Binding):
     solver_callbacks = {"get_x": "fmi3GetContinuousStates", "set_x": "fmi3SetContinuousStates",
                         "get_dx": "fmi3GetContinuousStateDerivatives", "get_z": "fmi3GetEventIndicators",
                         "get_nominals": "fmi3GetNominalsOfContinuousStates", "set_time": "fmi3SetTime"}
+    event_calls = {"enter_event": "fmi3EnterEventMode", "update": "fmi3UpdateDiscreteStates",
+                   "enter_ct": "fmi3EnterContinuousTimeMode", "completed": "fmi3CompletedIntegratorStep"}
 
     def __init__(self, library: Path, **kwargs: Any) -> None:
         from fmpy.fmi3 import fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
@@ -127,8 +129,12 @@ class Fmi3(Binding):
         ``fmi3SetFloat64/32``, ``fmi3DoStep``, ``fmi3GetFloat64/32``."""
         from .compiled import address_of
 
-        return 3, (address_of(getattr(self, f"fmi3Set{_SUFFIX[input_kind]}")), address_of(self.fmi3DoStep),
-                   address_of(getattr(self, f"fmi3Get{_SUFFIX[output_kind]}")))
+        return self.version, (address_of(self.value_function("Set", input_kind)), address_of(self.fmi3DoStep),
+                              address_of(self.value_function("Get", output_kind)))
+
+    def value_function(self, direction: str, kind: str) -> Any:
+        """``fmi3Set<kind>`` or ``fmi3Get<kind>`` (``direction`` "Set" or "Get"), the ctypes function."""
+        return getattr(self, f"fmi3{direction}{_SUFFIX[kind]}")
 
     # -- model exchange ------------------------------------------------------------------------
 

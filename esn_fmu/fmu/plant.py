@@ -47,8 +47,6 @@ __all__ = ["FmuPlant", "FmuPlantConfig", "BINDINGS"]
 
 logger = logging.getLogger("esn_fmu.fmu")
 
-MAX_EVENT_ITERATIONS = 1000
-"""An event iteration that has not settled after this many discrete-state updates is an FMU fault."""
 
 
 def _bindings() -> dict[int, type[Binding]]:
@@ -70,7 +68,7 @@ class _Instance:
     seed: int
     solver: Any = None
     next_event: float | None = None
-    events: int = 0
+    """The next time event the iteration after initialisation announced (the step's state has it after)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -173,6 +171,8 @@ class FmuPlant(PlantBase):
         self._nz = md.numberOfEventIndicators if self.model_exchange else 0
         self._needs_completed_step = bool(getattr(self._interface, "needsCompletedIntegratorStep", True))
         self._callback_error: BaseException | None = None
+        if self.model_exchange:
+            self._plan_model_exchange()
         if identify:
             self._identify(inp)
 
@@ -361,6 +361,12 @@ class FmuPlant(PlantBase):
         self.check_batch_size(len(seeds))
         self._k = 0
         self._seeds = np.asarray(seeds)
+        if self.model_exchange:  # the solvers' tables and the steps' state, one row per instance
+            from .cvode import TABLE
+            from .events import STATE
+
+            self._me_tables = np.zeros((len(self._seeds), TABLE), dtype=np.int64)
+            self._me_state = np.zeros((len(self._seeds), STATE))
         for seed in self._seeds:
             name = f"{self.archive.path.stem}_seed{int(seed)}"
             try:
@@ -401,7 +407,11 @@ class FmuPlant(PlantBase):
         if self.model_exchange:
             self._event_iteration(inst, t0, "after initialisation")
             self._check(b.enter_continuous_time_mode(comp), "entering continuous-time mode", inst, t0)
-            inst.solver = self._make_solver(inst)
+            from .events import NEXT_EVENT
+
+            row = len(self._instances) - 1
+            inst.solver = self._make_solver(inst, self._me_tables[row])
+            self._me_state[row, NEXT_EVENT] = np.nan if inst.next_event is None else inst.next_event
 
     def _set_parameter(self, inst: _Instance, mapped: Mapped, values: list[Any]) -> None:
         b, comp = self.binding, inst.comp
@@ -477,7 +487,11 @@ class FmuPlant(PlantBase):
         :meth:`close`, the counts of the last run."""
         if not self._instances:
             return self._last_events
-        return np.array([inst.events for inst in self._instances], dtype=np.int64)
+        if not self.model_exchange:
+            return np.zeros(len(self._instances), dtype=np.int64)
+        from .events import EVENTS
+
+        return self._me_state[: len(self._instances), EVENTS].astype(np.int64)
 
     @property
     def solver_calls(self) -> np.ndarray:
@@ -504,8 +518,9 @@ class FmuPlant(PlantBase):
         u = cfg.input_scale * np.asarray(u_bar, dtype=np.float64) + cfg.input_offset
         self.note_step(self._k)  # shared with a coordinating process that names the step of a crash
         if self.model_exchange:
-            for i, inst in enumerate(self._instances):
-                self._step_model_exchange(inst, float(u[i]), t, t_next)
+            if self._me_steps(self._me_plan, self._me_tables, self._me_state, self._me_info, self._me_input,
+                        self._input_vr, u, t, t_next, float(cfg.tolerance), self._me_failure) != 0:
+                raise self._model_exchange_failure(self._me_failure)
         else:
             self._step_co_simulation(u, t, t_next - t)
         self._k += 1
@@ -560,9 +575,44 @@ class FmuPlant(PlantBase):
 
     # -- model exchange ----------------------------------------------------------------------
 
-    def _make_solver(self, inst: _Instance) -> Any:
-        """CVode for one instance, its right-hand side and root function compiled (:mod:`esn_fmu.fmu.cvode`);
-        the states and nominals around each solver call go through the recording wrapper below."""
+    def _plan_model_exchange(self) -> None:
+        """What :func:`~esn_fmu.fmu.events.me_steps` takes for this FMU: the version and the addresses of the
+        event calls, the solver's vector calls, CVode's and the input's setter (set up once per plant)."""
+        from . import events
+        from .compiled import address_of
+
+        b, inp = self.binding, self._input
+        plan = np.zeros(events.PLAN, dtype=np.int64)
+        plan[events.VERSION] = b.version
+
+        def address(slot: int, name: str | None, required: bool = True) -> None:
+            if name is None:
+                return
+            if not hasattr(b, name):
+                if required:
+                    raise FmuConfigError(f"FMU {self.archive.name}: the library does not export {b._symbol(name)}")
+                return
+            plan[slot] = address_of(getattr(b, name))
+
+        calls = b.event_calls
+        address(events.ENTER_EVENT, calls["enter_event"])
+        address(events.UPDATE, calls["update"])
+        address(events.ENTER_CT, calls["enter_ct"])
+        address(events.COMPLETED, calls["completed"], required=self._needs_completed_step)
+        address(events.SET_TIME, b.solver_callbacks["set_time"])
+        plan[events.SET_U] = address_of(b.value_function("Set", inp.mapped.kind))
+        plan[events.NEEDS_COMPLETED] = int(self._needs_completed_step)
+        plan[events.AT_U], plan[events.SINGLE_U] = inp.index, int(inp.mapped.kind == "Float32")
+        self._me_plan = plan
+        self._me_info = np.zeros(events.INFO, dtype=np.uint8)
+        self._me_input = np.array(list(inp.buffer), dtype=np.float64)
+        self._input_vr = np.array([inp.mapped.value_reference], dtype=np.uint32)
+        self._me_failure = np.zeros(events.FAILURE)
+        self._me_steps = events.me_steps
+
+    def _make_solver(self, inst: _Instance, table: np.ndarray) -> Any:
+        """CVode for one instance, its right-hand side and root function compiled (:mod:`esn_fmu.fmu.cvode`),
+        its table the plant's row ``table`` (what :func:`~esn_fmu.fmu.events.me_steps` reads)."""
         from .cvode import CompiledCVode
 
         comp = inst.comp
@@ -584,13 +634,20 @@ class FmuPlant(PlantBase):
             if self._callback_error is None:
                 self._callback_error = error
 
-        return CompiledCVode(nx=self._nx, nz=self._nz, comp=comp, functions=self.binding.solver_functions(),
-                             guard=guarded, record=record, startTime=self.config.start_time,
-                             maxStep=self.config.max_step or self.config.step_size,
-                             relativeTolerance=self.config.tolerance, maxNumSteps=100_000)
+        solver = CompiledCVode(nx=self._nx, nz=self._nz, comp=comp, functions=self.binding.solver_functions(),
+                               guard=guarded, record=record, startTime=self.config.start_time,
+                               maxStep=self.config.max_step or self.config.step_size,
+                               relativeTolerance=self.config.tolerance, maxNumSteps=100_000, table=table)
+        if self._callback_error is not None:  # reading the first states or nominals failed
+            error, self._callback_error = self._callback_error, None
+            raise self._fail("a model-exchange callback failed", inst.seed, error, t=self.config.start_time)
+        return solver
 
     def _event_iteration(self, inst: _Instance, t: float, why: str) -> None:
-        """Update the discrete states until they settle; keep the next time event."""
+        """The iteration after initialisation: update the discrete states until they settle; keep the next
+        time event.  (Every later iteration is part of the compiled step, :mod:`esn_fmu.fmu.events`.)"""
+        from .events import MAX_EVENT_ITERATIONS
+
         for _ in range(MAX_EVENT_ITERATIONS):
             info = self.binding.update_discrete_states(inst.comp)
             self._check(info.status, f"the discrete-state update ({why})", inst, t)
@@ -602,63 +659,30 @@ class FmuPlant(PlantBase):
         raise self._fail(f"the event iteration ({why}) did not settle after {MAX_EVENT_ITERATIONS} updates",
                          inst.seed, t=t)
 
-    def _handle_event(self, inst: _Instance, t: float, why: str, input_value: float | None = None) -> None:
-        """Event mode at ``t``: (set the input), iterate, back to continuous time, restart the solver."""
-        b, comp = self.binding, inst.comp
-        self._check(b.enter_event_mode(comp), "entering event mode", inst, t)
-        if input_value is not None:
-            self._check(self._write_input(comp, input_value), "setting the input", inst, t)
-        self._event_iteration(inst, t, why)
-        self._check(b.enter_continuous_time_mode(comp), "entering continuous-time mode", inst, t)
-        inst.solver.reset(t)  # re-reads the states and nominals, which the event may have changed
-        self._raise_callback_error(inst, t)
+    def _model_exchange_failure(self, failure: np.ndarray) -> FMUError:
+        """The error of a failed compiled step (:func:`~esn_fmu.fmu.events.me_steps`), worded as ever."""
+        from . import events
+        from .events import MAX_EVENT_ITERATIONS
 
-    def _raise_callback_error(self, inst: _Instance, t: float) -> None:
-        if self._callback_error is not None:
-            error, self._callback_error = self._callback_error, None
-            raise self._fail("a model-exchange callback failed", inst.seed, error, t=t) from error
-
-    def _step_model_exchange(self, inst: _Instance, u: float, t: float, t_next: float) -> None:
-        b, comp = self.binding, inst.comp
-        self._handle_event(inst, t, "input change", input_value=u)
-        time, at_this_instant, instant = t, 0, t
-        while time < t_next and not math.isclose(time, t_next):
-            if time == instant:  # an FMU whose events never let time advance is a fault, not a hang
-                at_this_instant += 1
-                if at_this_instant > MAX_EVENT_ITERATIONS:
-                    raise self._fail(f"{MAX_EVENT_ITERATIONS} events at one instant: time does not advance",
-                                     inst.seed, t=time)
-            else:
-                instant, at_this_instant = time, 0
-            target, time_event = t_next, False
-            if inst.next_event is not None and inst.next_event <= t_next:
-                target, time_event = inst.next_event, True
-                if target <= time:  # due now (announced for the current instant)
-                    target = time
-            if target > time:
-                try:
-                    state_event, _, reached = inst.solver.step(time, target)
-                except Exception as exc:
-                    error = self._callback_error or exc
-                    self._callback_error = None
-                    raise self._fail("the model-exchange solver failed", inst.seed, error, t=time) from error
-                self._raise_callback_error(inst, reached)
-                time_event = time_event and not state_event and math.isclose(reached, target)
-                time = reached
-            else:
-                state_event = False
-            self._check(b.set_time(comp, time), "setting the time", inst, time)
-            step_event = False
-            if self._needs_completed_step:
-                status, step_event, terminate = b.completed_integrator_step(comp)
-                self._check(status, "completedIntegratorStep", inst, time)
-                if terminate:
-                    raise self._fail("the FMU asked to terminate the simulation (completedIntegratorStep)",
-                                     inst.seed, t=time)
-            if state_event or time_event or step_event:
-                kind = "state event" if state_event else "time event" if time_event else "step event"
-                self._handle_event(inst, time, kind)
-                inst.events += 1
+        what, status, t = int(failure[events.WHAT]), int(failure[events.CODE_STATUS]), float(failure[events.AT_TIME])
+        inst = self._instances[int(failure[events.INSTANCE])]
+        why = events.WHY[int(failure[events.AT_WHY])]
+        if what in events.CALLS:
+            return self._fail(f"{events.CALLS[what].format(why=why)} returned {status_name(status)}", inst.seed, t=t)
+        if what == 10:
+            return self._fail(f"the FMU asked to terminate the simulation ({why})", inst.seed, t=t)
+        if what == 11:
+            return self._fail(f"the event iteration ({why}) did not settle after {MAX_EVENT_ITERATIONS} updates",
+                              inst.seed, t=t)
+        if what == 12:
+            return self._fail(f"{MAX_EVENT_ITERATIONS} events at one instant: time does not advance", inst.seed, t=t)
+        if what == 15:
+            return self._fail("the FMU asked to terminate the simulation (completedIntegratorStep)", inst.seed, t=t)
+        error: BaseException | None = inst.solver.reported(failure[events.SOLVER_FAILED : events.SOLVER_CALLBACK + 1])
+        if what == 13:  # CVode failed: the error is a call's that failed before, if one did
+            return self._fail("the model-exchange solver failed", inst.seed,
+                              error or RuntimeError(inst.solver.cvode_error()), t=t)
+        return self._fail("a model-exchange callback failed", inst.seed, error, t=t)
 
     # -- clean-up ----------------------------------------------------------------------------
 

@@ -1,0 +1,219 @@
+"""The model-exchange event algorithm of one communication step, compiled (issue 23).
+
+:func:`me_steps` takes every instance of a model-exchange plant through ``[t_k, t_{k+1}]`` with the
+algorithm ``docs/fmu.md`` describes (the input jump in event mode, CVode to the earliest of the step's
+end, the next time event and a state event, ``completedIntegratorStep``, the event iteration and the
+solver restart), calling the FMU's functions and CVode's by address (:func:`esn_fmu.fmu.compiled.call_c`),
+so a step runs no Python.  It is the one implementation of that step: :meth:`esn_fmu.fmu.FmuPlant.step`
+calls it for all its instances and turns a failure it reports into the error message (what failed, its
+status, the event it handled, the time).  The event iteration after initialisation stays in Python
+(FMI 1 answers its first iteration with what ``fmiInitialize`` returned).
+
+The calls and their order are those of fmpy's ``CVodeSolver`` and of the Python algorithm this replaced
+(the same logs, bit for bit: ``tests/test_fmu_events.py``, ``tests/test_fmu_compiled.py``).  What is per
+plant travels in one int64 array (``plan``: the FMI version, the functions' addresses, the input), what is
+per instance in the rows of the solvers' tables (:mod:`esn_fmu.fmu.cvode`) and of a float64 state array
+(the next time event, the events handled, CVode's returned time); everything is a number or an array, so
+it is compiled once per machine and cached.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .compiled import _values, call_c
+from .cvode import solver_reset, solver_step
+
+__all__ = ["me_steps", "PLAN", "STATE", "FAILURE", "INFO", "WHY", "CALLS"]
+
+# plan: the FMI version, the addresses (0: the version has no such call), whether completedIntegratorStep is
+# needed, the input's element, whether it is an FMI 3 Float32 (the solver's own calls are in its table)
+VERSION, ENTER_EVENT, UPDATE, ENTER_CT, SET_TIME, COMPLETED, SET_U, NEEDS_COMPLETED, AT_U, SINGLE_U = range(10)
+PLAN = 10
+
+# each instance's state: the next time event (NaN: none), the events handled, CVode's returned time
+NEXT_EVENT, EVENTS, TRET = range(3)
+STATE = 3
+
+# a failure: what (below), the FMI status (CVode's flag for 13), the time, the event being handled (WHY), the
+# instance, and the solver's report of a call that failed around or inside CVode (esn_fmu.fmu.cvode.solver_step)
+WHAT, CODE_STATUS, AT_TIME, AT_WHY, INSTANCE, SOLVER_FAILED, SOLVER_STATUS, SOLVER_CALLBACK = range(8)
+FAILURE = 8
+
+INFO = 48
+"""Bytes of the scratch the event calls write into: the discrete-state update's results at 0-31 (FMI 2's
+``fmi2EventInfo``, FMI 1's ``fmiEventInfo``, FMI 3's five flags and the time at 8), FMI 1 and 2's
+``completedIntegratorStep`` flags at 32-39 (FMI 3's share the update's first two flags, as the binding's do)."""
+
+WHY = ("input change", "state event", "time event", "step event")
+"""The event an iteration handles, by code (the words of the error messages)."""
+
+CALLS = {1: "entering event mode", 2: "setting the input", 3: "the discrete-state update ({why})",
+         4: "entering continuous-time mode", 5: "setting the time", 6: "completedIntegratorStep"}
+"""A failure ``what`` < 10: the call that returned an error status.  The others: 10 the FMU asked to
+terminate in an event iteration, 11 an iteration did not settle, 12 time did not advance, 13 CVode failed
+(with a solver report if a call failed first), 14 a call of the solver's failed (its report), 15 the FMU asked
+to terminate from ``completedIntegratorStep``."""
+
+MAX_EVENT_ITERATIONS = 1000
+"""Discrete-state updates one event may take, and events one instant may have, before the run stops."""
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _isclose(a, b):
+    """``math.isclose(a, b)`` (relative tolerance 1e-9, no absolute tolerance), as CPython computes it."""
+    if a == b:
+        return True
+    if np.isinf(a) or np.isinf(b):
+        return False
+    diff = abs(b - a)
+    return diff <= abs(1e-9 * b) or diff <= abs(1e-9 * a)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _fail(failure, what, status, t, why):
+    failure[WHAT], failure[CODE_STATUS], failure[AT_TIME], failure[AT_WHY] = what, status, t, why
+    return what
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _update(plan, comp, info):
+    """One discrete-state update: ``(status, needs another, terminate, next time event or NaN)``."""
+    version = plan[VERSION]
+    at = info.ctypes.data
+    if version == 3:  # fmi3UpdateDiscreteStates(inst, bool* x5, double*): the flags in bytes 0..4, the time at 8
+        status = call_c(plan[UPDATE], (comp, at, at + 1, at + 2, at + 3, at + 4, at + 8))
+        defined = info[4] != 0
+        return status, info[0] != 0, info[1] != 0, info.view(np.float64)[1] if defined else np.nan
+    if version == 2:  # fmi2NewDiscreteStates(comp, fmi2EventInfo*): five ints, then the time at byte 24
+        status = call_c(plan[UPDATE], (comp, at))
+        flags = info.view(np.int32)
+        return status, flags[0] != 0, flags[1] != 0, info.view(np.float64)[3] if flags[4] != 0 else np.nan
+    info[0:16] = 0  # fmiEventUpdate(comp, char, fmiEventInfo*) on a fresh struct: five chars, the time at 8
+    status = call_c(plan[UPDATE], (comp, np.int8(0), at))
+    return status, info[0] == 0, info[3] != 0, info.view(np.float64)[1] if info[4] != 0 else np.nan
+
+
+@njit(cache=True, nogil=True)
+def _handle_event(plan, table, state, info, buf_u, vr_u, t, why, u, with_input, reltol, failure, failed):
+    """Event mode at ``t``: (set the input), iterate, back to continuous time, restart the solver; 0 or the
+    failure's ``what``."""
+    comp = table[0]
+    if plan[ENTER_EVENT] != 0:
+        status = call_c(plan[ENTER_EVENT], (comp,))
+        if status > 1:
+            return _fail(failure, 1, status, t, why)
+    if with_input:
+        buf_u[plan[AT_U]] = u
+        status = _values(plan[VERSION], plan[SET_U], comp, vr_u, buf_u, plan[SINGLE_U] != 0, False)
+        if status > 1:
+            return _fail(failure, 2, status, t, why)
+    settled = False
+    for _ in range(MAX_EVENT_ITERATIONS):
+        status, needs, terminate, next_event = _update(plan, comp, info)
+        if status > 1:
+            return _fail(failure, 3, status, t, why)
+        if terminate:
+            return _fail(failure, 10, 0, t, why)
+        state[NEXT_EVENT] = next_event
+        if not needs:
+            settled = True
+            break
+    if not settled:
+        return _fail(failure, 11, 0, t, why)
+    if plan[ENTER_CT] != 0:
+        status = call_c(plan[ENTER_CT], (comp,))
+        if status > 1:
+            return _fail(failure, 4, status, t, why)
+    solver_reset(table, t, reltol, failed)  # it re-reads the states and nominals, which the event may change
+    if failed[0] != 0:
+        return _solver_failed(failure, failed, 14, failed[1], t, why)
+    return 0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _solver_failed(failure, failed, what, status, t, why):
+    failure[SOLVER_FAILED], failure[SOLVER_STATUS], failure[SOLVER_CALLBACK] = failed[0], failed[1], failed[2]
+    return _fail(failure, what, status, t, why)
+
+
+@njit(cache=True, nogil=True)
+def _me_step(plan, table, state, info, buf_u, vr_u, u, t, t_next, reltol, failure, failed):
+    """One instance through ``[t, t_next]``; 0 or the failure's ``what``."""
+    comp = table[0]
+    code = _handle_event(plan, table, state, info, buf_u, vr_u, t, 0, u, True, reltol, failure, failed)
+    if code != 0:
+        return code
+    time, at_this_instant, instant = t, 0, t
+    while time < t_next and not _isclose(time, t_next):
+        if time == instant:  # an FMU whose events never let time advance is a fault, not a hang
+            at_this_instant += 1
+            if at_this_instant > MAX_EVENT_ITERATIONS:
+                return _fail(failure, 12, 0, time, 0)
+        else:
+            instant, at_this_instant = time, 0
+        target, time_event = t_next, False
+        next_event = state[NEXT_EVENT]
+        if not np.isnan(next_event) and next_event <= t_next:
+            target, time_event = next_event, True
+            if target <= time:  # due now (announced for the current instant)
+                target = time
+        state_event = False
+        if target > time:
+            flag = solver_step(table, target, state[TRET : TRET + 1], failed)
+            reached = state[TRET]
+            if flag < 0:  # CVode failed (after a failing call, if one did: the error is that call's)
+                return _solver_failed(failure, failed, 13, flag, time, 0)
+            if failed[0] != 0:
+                return _solver_failed(failure, failed, 14, failed[1], reached, 0)
+            state_event = flag > 0
+            time_event = time_event and not state_event and _isclose(reached, target)
+            time = reached
+        status = call_c(plan[SET_TIME], (comp, time))
+        if status > 1:
+            return _fail(failure, 5, status, time, 0)
+        step_event = False
+        if plan[NEEDS_COMPLETED] != 0:
+            status, step_event, terminate = _completed(plan, comp, info)
+            if status > 1:
+                return _fail(failure, 6, status, time, 0)
+            if terminate:
+                return _fail(failure, 15, 0, time, 0)
+        if state_event or time_event or step_event:
+            why = 1 if state_event else 2 if time_event else 3
+            code = _handle_event(plan, table, state, info, buf_u, vr_u, time, why, 0.0, False, reltol, failure,
+                                 failed)
+            if code != 0:
+                return code
+            state[EVENTS] += 1
+    return 0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _completed(plan, comp, info):
+    """``completedIntegratorStep``: ``(status, enter event mode, terminate)``."""
+    version = plan[VERSION]
+    at = info.ctypes.data
+    if version == 3:  # (inst, bool noSetFMUStatePriorToCurrentPoint, bool*, bool*)
+        status = call_c(plan[COMPLETED], (comp, np.int8(1), at, at + 1))
+        return status, info[0] != 0, info[1] != 0
+    if version == 2:  # (comp, int noSetFMUStatePriorToCurrentPoint, int*, int*)
+        status = call_c(plan[COMPLETED], (comp, np.int32(1), at + 32, at + 36))
+        flags = info.view(np.int32)
+        return status, flags[8] != 0, flags[9] != 0
+    status = call_c(plan[COMPLETED], (comp, at + 32))  # (comp, char* callEventUpdate)
+    return status, info[32] != 0, False
+
+
+@njit(cache=True, nogil=True)
+def me_steps(plan, tables, states, info, buf_u, vr_u, u, t, t_next, reltol, failure):
+    """Every instance through ``[t, t_next]`` with its input ``u[i]``, in turn; on a failure ``failure`` holds
+    (what, status, time, why, instance) and the instances after it are not stepped.  0 or the ``what``."""
+    failed = np.zeros(3, dtype=np.int64)
+    for i in range(tables.shape[0]):
+        code = _me_step(plan, tables[i], states[i], info, buf_u, vr_u, u[i], t, t_next, reltol, failure, failed)
+        if code != 0:
+            failure[INSTANCE] = i
+            return code
+    return 0
