@@ -78,7 +78,9 @@ class CompiledStep(NamedTuple):
     every per-seed array given for the slice only (the plant's own ``args(seeds)`` too; ``maps`` =
     ``(input_scale, input_offset, output_scale, output_offset)``); it returns the steps it completed.
     ``advanced(n)`` is told them, and ``failure(k, i, code, status, y)`` makes the error for a failed step
-    ``k`` of seed index ``i`` (of all seeds).
+    ``k`` of seed index ``i`` (of all seeds).  ``start(n)`` is called before a block of ``n`` steps, and
+    ``recorded(done)`` gives the plant's recorded variables at the block's first ``done`` steps, each
+    ``(n_seeds, done)`` (empty without any).
     """
 
     block: Any
@@ -88,6 +90,8 @@ class CompiledStep(NamedTuple):
     maps: tuple[float, float, float, float]
     advanced: Callable[[int], None]
     failure: Callable[[int, int, int, int, float], Exception]
+    start: Callable[[int], None]
+    recorded: Callable[[int], dict[str, np.ndarray]]
 
 
 PLANT_MEMBERS = ("reset", "step", "close", "describe", "record_schema", "recorded", "seed_columns",

@@ -192,10 +192,13 @@ class StepperLoop:
                 kk, i, code, status, y = failure
                 failures.append((int(kk), seeds.start + int(i), int(code), int(status), float(y)))
 
+        c.start(n)
         _timed_first_call(c.block, lambda: over_seeds(len(self._y), block))
         if failures:  # the first failing step, its first failing seed: what one loop over all seeds meets first
             kk, i, code, status, y = min(failures)
+            self.recorded = c.recorded(kk + 1)
             raise PlantFailed(c.failure(k0 + kk, i, code, status, y), kk + 1)  # sets the plant's own counter
+        self.recorded = c.recorded(n)
         c.advanced(n)
 
     def close(self) -> None:

@@ -51,15 +51,36 @@ def test_the_compiled_loop_gives_the_python_paths_bits(name, version, kwargs, re
         assert np.array_equal(compiled.signals[signal], python.signals[signal], equal_nan=True), signal
 
 
-def test_model_exchange_and_recorded_variables_are_stepped_from_python():
-    for config in (FmuPlantConfig(path=build_fmu("tank", 2), interface="me"),
-                   FmuPlantConfig(path=build_fmu("tank", 2), interface="cs", record=("der(h)",))):
+def test_model_exchange_and_recorded_strings_are_not_the_compiled_co_simulation_loop():
+    for config in (FmuPlantConfig(path=build_fmu("tank", 2), interface="me"),  # its own compiled step
+                   _fmu("typed_plant", 3, record=("label", "count"))):  # a string is read from Python
         plant = FmuPlant(config)
         try:
             plant.reset(seeds=np.arange(2))
             assert plant.compiled_step() is None
         finally:
             plant.close()
+
+
+@pytest.mark.parametrize("version", [1, 2, 3])
+def test_recorded_variables_of_every_numeric_type_come_out_of_the_compiled_loop_as_from_python(version):
+    """Integer, Boolean and Real locals and the output, recorded every step (before each step, like y): the
+    same values and dtypes from the compiled loop as from Python, blocks and threads included."""
+    fmu = _fmu("typed_plant", version, record=("count", "positive", "label_length", "y"),
+               parameters={"repeat": 2}, step_size=1.0)
+    config = RunConfig(method="esn+fb", reference=Step(level=0.5), steps=300)
+    plant = FmuPlant(fmu)
+    try:
+        plant.reset(seeds=np.arange(2))
+        assert plant.compiled_step() is not None
+    finally:
+        plant.close()
+    compiled = simulate(config, range(5), fmu=fmu, block_steps=128)
+    python = simulate(config, range(5), plant=PythonStepped(fmu), block_steps=128)
+    for name in ("count", "positive", "label_length", "y", "u_bar"):
+        ours, theirs = compiled.signals[name], python.signals[name]
+        assert ours.dtype == theirs.dtype and np.array_equal(ours, theirs, equal_nan=True), name
+    assert compiled.signals["count"][:, -1].min() > 0 and compiled.signals["positive"].any()
 
 
 @pytest.mark.parametrize("mode", [1, 2, 3])

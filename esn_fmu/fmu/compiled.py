@@ -35,7 +35,7 @@ from ..kernel import _fixed_of, _histories_of, _learned_of, _scratch_of, control
 __all__ = ["call_c", "co_simulation_step", "co_simulation_block", "address_of", "FAILED_CALL", "FMU_LOCK"]
 
 FAILED_CALL = {1: "setting the input", 2: "doStep", 3: "reading the output"}
-"""What a failure ``code`` names; code 4 is a non-finite output."""
+"""What a failure ``code`` names; code 4 is a non-finite output, 5 reading recorded variables."""
 
 
 FMU_LOCK = np.zeros(1, dtype=np.int64)
@@ -133,6 +133,39 @@ def _values(version, fn, comp, vr, buf, single, reading):
 
 
 @njit(cache=True, nogil=True)
+def read_records(version, fns, vrs, vr_at, n_values, buf, buf_at, picks, comp, into):
+    """Read one instance's recorded variables: one get call per group of one type (``fns[g]`` on the value
+    references ``vrs[vr_at[g]:vr_at[g + 1]]`` into ``buf`` from byte ``buf_at[g]``), then each recorded value's
+    bytes into ``into`` (``picks``: rows of source byte, length, destination byte).  ``(failing group or -1,
+    its status)``; after a failure nothing more is read or copied."""
+    for g in range(fns.size):
+        n_vr = np.uint64(vr_at[g + 1] - vr_at[g])
+        vr, data = vrs[vr_at[g]:].ctypes.data, buf[buf_at[g]:].ctypes.data
+        if version == 3:
+            status = call_c(fns[g], (comp, vr, n_vr, data, np.uint64(n_values[g])))
+        else:
+            status = call_c(fns[g], (comp, vr, n_vr, data))
+        if status > 1:
+            return g, status
+    for p in range(picks.shape[0]):
+        source, length, target = picks[p, 0], picks[p, 1], picks[p, 2]
+        for b in range(length):
+            into[target + b] = buf[source + b]
+    return -1, 0
+
+
+@njit(cache=True, nogil=True)
+def read_records_all(version, fns, vrs, vr_at, n_values, buf, buf_at, picks, comps, into):
+    """:func:`read_records` for every instance (row ``i`` of ``into``); ``(failing instance or -1, group,
+    status)``."""
+    for i in range(comps.size):
+        g, status = read_records(version, fns, vrs, vr_at, n_values, buf, buf_at, picks, comps[i], into[i])
+        if g >= 0:
+            return i, g, status
+    return -1, -1, 0
+
+
+@njit(cache=True, nogil=True)
 def co_simulation_step(version, fns, comp, vr_u, buf_u, at_u, vr_y, buf_y, at_y, single_u, single_y, flags,
                        last_time, u, t, h):
     """One instance's step: set ``u``, ``doStep(t, h)``, get the output; ``(code, status, y)``.
@@ -165,9 +198,14 @@ def co_simulation_step(version, fns, comp, vr_u, buf_u, at_u, vr_y, buf_y, at_y,
 @njit(cache=True, nogil=True)
 def co_simulation_block(k0, n_block, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out,
                         version, fns, comps, vr_u, buf_u, at_u, vr_y, buf_y, at_y, single_u, single_y, flags,
-                        last_time, lock, t0, h, u_scale, u_offset, y_scale, y_offset, u_rest, step_counter, failure):
+                        last_time, lock, records, recorded, t0, h, u_scale, u_offset, y_scale, y_offset, u_rest,
+                        step_counter, failure):
     """``n_block`` closed-loop steps from ``k0`` for the seeds it is given: their controllers, then their FMU
     instances, holding ``lock`` (:data:`FMU_LOCK`) for the instances' calls.
+
+    ``records`` are :func:`read_records`' arrays but the instance and ``into``: after each step the instance's
+    recorded variables are read into ``recorded[i, :, kk + 1]`` (raw bytes; column 0 holds them before the
+    block), a failing read being code 5 with the group's index as ``failure``'s output.
 
     The input is ``u_scale ū + u_offset`` (a diverged seed's instance gets the rest input ``u_rest``), the
     output ``y_scale y_fmu + y_offset``, the times ``t_k = t0 + k h``, as :meth:`esn_fmu.fmu.FmuPlant.step`
@@ -199,6 +237,13 @@ def co_simulation_block(k0, n_block, law, leak, y, y_ref, noise, u_given, fixed,
                 _release(lock)
                 failure[0], failure[1], failure[2], failure[3], failure[4] = kk, i, code, status, y_next
                 return kk + 1
+            if records[0].size:
+                g, status = read_records(version, records[0], records[1], records[2], records[3], records[4],
+                                         records[5], records[6], comps[i], recorded[i, :, kk + 1])
+                if g >= 0:
+                    _release(lock)
+                    failure[0], failure[1], failure[2], failure[3], failure[4] = kk, i, 5, status, g
+                    return kk + 1
             y[i] = y_next
         _release(lock)
     return n_block

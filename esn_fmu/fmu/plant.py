@@ -93,16 +93,58 @@ class _Recorded:
     picks: list[int]  # element of the returned values each name takes
     n_values: int
     values: np.ndarray = field(default_factory=lambda: np.empty(0))
-    reader: Any = None  # (get, vr array, buffer, numpy view of the buffer), set up once: not per step
 
-    def prepare(self, binding: Binding) -> None:
-        """Allocate the value references and the buffer one read fills (strings go through ``get_values``)."""
-        if self.kind == "String":
-            return
-        _, get, ctype = binding.accessors(self.kind)
-        buf = (ctype * self.n_values)()
-        view = np.frombuffer(buf, dtype=np.uint8 if ctype is c_char else np.dtype(ctype))  # fmiBoolean is a char
-        self.reader = (get, (c_uint * len(self.vrs))(*self.vrs), buf, view)
+
+@dataclass(slots=True)
+class _NumericRecords:
+    """The numeric recorded groups, read from compiled code (:func:`esn_fmu.fmu.compiled.read_records`): one get
+    call per group and instance into one byte buffer, each recorded value's bytes copied out to its columns of
+    a raw row of ``nbytes``; :meth:`assign` and :meth:`columns` turn raw rows into values.  Strings are read
+    from Python (a group of its own, not here)."""
+
+    groups: list[_Recorded]
+    arrays: tuple  # read_records' (fns, vrs, vr_at, n_values, buf, buf_at, picks)
+    layout: list[tuple[_Recorded, int, int, Any]]  # (group, column in group.values, byte in a raw row, C dtype)
+    nbytes: int
+
+    @classmethod
+    def plan(cls, groups: list[_Recorded], binding: Binding) -> "_NumericRecords":
+        from .compiled import address_of
+
+        numeric = [g for g in groups if g.kind != "String"]
+        fns, vr_at, buf_at, layout, picks = [], [0], [0], [], []
+        nbytes = 0
+        for g in numeric:
+            _, _, ctype = binding.accessors(g.kind)
+            c_dtype = np.dtype(np.uint8) if ctype is c_char else np.dtype(ctype)  # fmiBoolean is a char
+            fns.append(address_of(binding.value_function("Get", g.kind)))
+            vr_at.append(vr_at[-1] + len(g.vrs))
+            for j, pick in enumerate(g.picks):
+                picks.append((buf_at[-1] + pick * c_dtype.itemsize, c_dtype.itemsize, nbytes))
+                layout.append((g, j, nbytes, c_dtype))
+                nbytes += c_dtype.itemsize
+            buf_at.append(buf_at[-1] + -(-g.n_values * c_dtype.itemsize // 8) * 8)  # each group 8-byte aligned
+        arrays = (np.array(fns, dtype=np.int64), np.array([v for g in numeric for v in g.vrs], dtype=np.uint32),
+                  np.array(vr_at, dtype=np.int64), np.array([g.n_values for g in numeric], dtype=np.int64),
+                  np.zeros(max(buf_at[-1], 8), dtype=np.uint8), np.array(buf_at[:-1], dtype=np.int64),
+                  np.array(picks, dtype=np.int64).reshape(-1, 3))
+        return cls(numeric, arrays, layout, nbytes)
+
+    def assign(self, raw: np.ndarray) -> None:
+        """Each group's ``values`` (n, names) from raw rows ``raw`` (n, nbytes)."""
+        n = raw.shape[0]
+        for g in self.groups:
+            g.values = np.empty((n, len(g.names)), dtype=numpy_dtype(g.kind))
+        for g, j, at, c_dtype in self.layout:
+            g.values[:, j] = raw[:, at : at + c_dtype.itemsize].copy().view(c_dtype)[:, 0]
+
+    def columns(self, raw: np.ndarray) -> dict[str, np.ndarray]:
+        """Each recorded value over steps, (n, steps), from raw rows over steps ``raw`` (n, nbytes, steps)."""
+        out = {}
+        for g, j, at, c_dtype in self.layout:
+            block = np.ascontiguousarray(raw[:, at : at + c_dtype.itemsize, :].transpose(0, 2, 1))
+            out[g.names[j]] = block.view(c_dtype)[:, :, 0].astype(numpy_dtype(g.kind))
+        return out
 
 
 class FmuPlant(PlantBase):
@@ -161,8 +203,10 @@ class FmuPlant(PlantBase):
             self.parameters.append((mapped, coerce_values(a, mapped, value)))
         self._recorded = self._plan_records([resolve(a, name, "recorded variable") for name in cfg.record])
         self._load_library()
-        for group in self._recorded:
-            group.prepare(self.binding)
+        self._numeric_records = _NumericRecords.plan(self._recorded, self.binding)
+        self._strings_recorded = [g for g in self._recorded if g.kind == "String"]
+        self._raw_records = np.zeros((0, self._numeric_records.nbytes), dtype=np.uint8)
+        """The numeric recorded values at the last communication point, as raw rows (n, nbytes)."""
         self._input = self._signal(inp, self._start_values(inp))
         self._output = self._signal(out, [0.0] * out.size)
         self._k = 0
@@ -451,21 +495,30 @@ class FmuPlant(PlantBase):
         return y
 
     def _read_recorded(self) -> None:
-        n = len(self._instances)
-        for group in self._recorded:
-            values = np.empty((n, len(group.names)), dtype=numpy_dtype(group.kind))
+        """Every instance's recorded variables: the numeric ones from compiled code (the one reader, also inside
+        the compiled co-simulation loop), strings from Python."""
+        from .compiled import read_records_all
+
+        n, records = len(self._instances), self._numeric_records
+        if records.groups:
+            raw = np.empty((n, records.nbytes), dtype=np.uint8)
+            comps = np.array([inst.comp or 0 for inst in self._instances], dtype=np.int64)
+            i, g, status = read_records_all(self.binding.version, *records.arrays, comps, raw)
+            if i >= 0:
+                raise self._recorded_failure(records.groups[g], status, self._instances[i].seed)
+            self._raw_records = raw
+            records.assign(raw)
+        for group in self._strings_recorded:
+            values = np.empty((n, len(group.names)), dtype=object)
             for i, inst in enumerate(self._instances):
-                if group.reader is not None:
-                    get, vr, buf, view = group.reader
-                    status = get(inst.comp, vr, len(group.vrs), buf, group.n_values)
-                    got = view[group.picks]
-                else:
-                    status, got = self.binding.get_values(inst.comp, group.kind, group.vrs, group.n_values)
-                    got = [(got[p] or b"").decode("utf-8", "replace") for p in group.picks]
+                status, got = self.binding.get_values(inst.comp, group.kind, group.vrs, group.n_values)
                 if status > 1:
-                    raise self._fail(f"reading {', '.join(group.names)} returned {status_name(status)}", inst.seed)
-                values[i] = got
+                    raise self._recorded_failure(group, status, inst.seed)
+                values[i] = [(got[p] or b"").decode("utf-8", "replace") for p in group.picks]
             group.values = values
+
+    def _recorded_failure(self, group: _Recorded, status: int, seed: int) -> FMUError:
+        return self._fail(f"reading {', '.join(group.names)} returned {status_name(status)}", seed)
 
     @property
     def record_schema(self) -> dict[str, Any]:
@@ -528,9 +581,10 @@ class FmuPlant(PlantBase):
 
     def compiled_step(self) -> CompiledStep | None:
         """Co-simulation stepped from compiled code (:mod:`.compiled`): the same calls as :meth:`step` through
-        the FMU's function pointers, for every instance made by the last :meth:`reset`.  ``None`` for model
-        exchange, and while recorded variables are read every step (both still stepped from Python)."""
-        if self.model_exchange or self._recorded or not self._instances:
+        the FMU's function pointers, for every instance made by the last :meth:`reset`, numeric recorded
+        variables included.  ``None`` for model exchange (its step is compiled on its own,
+        :mod:`.events`) and while a string variable is recorded (strings are read from Python)."""
+        if self.model_exchange or self._strings_recorded or not self._instances:
             return None
         from .compiled import FAILED_CALL, FMU_LOCK, co_simulation_block
 
@@ -541,27 +595,47 @@ class FmuPlant(PlantBase):
         vr_u, vr_y = np.array([inp.mapped.value_reference], dtype=np.uint32), np.array([out.mapped.value_reference],
                                                                                       dtype=np.uint32)
 
+        records = self._numeric_records
+        block: list[np.ndarray] = [np.zeros((len(comps), records.nbytes, 1), dtype=np.uint8)]
+
+        def start(n: int) -> None:  # the block's raw recorded rows; column 0: the values before its first step
+            block[0] = np.empty((len(comps), records.nbytes, n + 1), dtype=np.uint8)
+            if records.groups:
+                block[0][:, :, 0] = self._raw_records
+
         def args(seeds: slice) -> tuple:  # each slice's own buffers: slices run in threads at once
+            fns_r, vrs_r, vr_at, n_values, buf, buf_at, picks = records.arrays
             return (version, fns, comps[seeds], vr_u, np.array(list(inp.buffer), dtype=np.float64), inp.index, vr_y,
                     np.array(list(out.buffer), dtype=np.float64), out.index, inp.mapped.kind == "Float32",
-                    out.mapped.kind == "Float32", np.zeros(3, dtype=np.int8), np.zeros(1), FMU_LOCK)
+                    out.mapped.kind == "Float32", np.zeros(3, dtype=np.int8), np.zeros(1), FMU_LOCK,
+                    (fns_r, vrs_r, vr_at, n_values, buf.copy(), buf_at, picks), block[0][seeds])
+
+        def recorded(done: int) -> dict[str, np.ndarray]:
+            """The recorded variables at the block's first ``done`` steps (before each step, like ``y``)."""
+            return records.columns(block[0][:, :, :done]) if records.groups else {}
 
         def advanced(n: int) -> None:
             self._k += n
+            if records.groups:  # the values at the last communication point, for the next block and recorded()
+                self._raw_records = block[0][:, :, n].copy()
+                records.assign(self._raw_records)
 
         def failure(k: int, i: int, code: int, status: int, y: float) -> Exception:
-            self._k = k  # as step() names its failures: a call at step k, an output read after it
+            self._k = k  # as step() names its failures: a call at step k, what is read after it at step k + 1
             seed = self._instances[i].seed
-            if code == 4:
+            if code >= 3:
                 self._k = k + 1
+            if code == 4:
                 return self._fail(f"the output {out.mapped.name!r} is {y}", seed)
+            if code == 5:
+                return self._recorded_failure(records.groups[int(y)], status, seed)
             what = FAILED_CALL[code] + (f" {out.mapped.name!r}" if code == 3 else "")
             return self._fail(f"{what} returned {status_name(status)}", seed)
 
         cfg = self.config
         maps = (float(cfg.input_scale), float(cfg.input_offset), float(cfg.output_scale), float(cfg.output_offset))
         return CompiledStep(co_simulation_block, args, float(cfg.start_time), float(cfg.step_size), maps, advanced,
-                            failure)
+                            failure, start, recorded)
 
     def _step_co_simulation(self, u: np.ndarray, t: float, h: float) -> None:
         do_step = self.binding.do_step
