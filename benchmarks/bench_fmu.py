@@ -192,7 +192,7 @@ def bare_do_step_us(path: str, seeds: int, steps: int) -> float:
     plant = FmuPlant(FmuPlantConfig(path=path))
     try:
         plant.reset(seeds=np.arange(seeds))
-        args = plant.compiled_step().args(slice(None))[:-1]  # without the lock: one thread
+        args = plant.compiled_step().args(slice(None))[:13]  # the step's own: no lock (one thread), no records
         h = float(plant.config.step_size)
         loop(1, *args, h)
         t0 = time.perf_counter()
@@ -216,6 +216,8 @@ def closed_loop(seeds: int, steps: int, rounds: int) -> None:
         runs[f"FMI {v} co-simulation, compiled loop"] = lambda fmu=fmu: simulate(config, range(seeds), fmu=fmu)
         runs[f"FMI {v} co-simulation, stepped from Python"] = (
             lambda fmu=fmu: simulate(config, range(seeds), plant=PythonStepped(fmu)))
+    recording = FmuPlantConfig(path=build_fmu("nonlinear_plant", 2), record=("y", "before[0]"))
+    runs["FMI 2, recording 2 variables, compiled loop"] = lambda: simulate(config, range(seeds), fmu=recording)
     simulate(RunConfig(method="esn+fb", reference=TRACKING, steps=50), range(2))  # compile / warm up
     for fmu in fmus.values():
         simulate(RunConfig(method="esn+fb", reference=TRACKING, steps=50), range(2), fmu=fmu)

@@ -77,14 +77,14 @@ def _peek(typingctx, lock):
     return types.int64(lock), codegen
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, forceinline=True)
 def _acquire(lock):
     while _exchange(lock, 1) != 0:
         while _peek(lock) != 0:
             pass
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, forceinline=True)
 def _release(lock):
     _exchange(lock, 0)
 
@@ -116,7 +116,7 @@ def call_c(typingctx, address, args):
     return types.int32(address, args), codegen
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, forceinline=True)
 def _values(version, fn, comp, vr, buf, single, reading):
     """Set (``reading`` false) or get one variable's values through ``buf`` (float64; an FMI 3 ``Float32``,
     ``single``, through a float32 copy, as the Python path's ``c_float`` buffer); the FMI status."""

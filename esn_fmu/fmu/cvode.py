@@ -59,6 +59,19 @@ def _load(typingctx, address):
 
 
 @intrinsic
+def _load_i32(typingctx, address):
+    """The 32-bit integer at ``address``."""
+    if not isinstance(address, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.sext(builder.load(builder.inttoptr(args[0], llvm_ir.IntType(32).as_pointer())),
+                            llvm_ir.IntType(64))
+
+    return types.int64(address), codegen
+
+
+@intrinsic
 def _load_f64(typingctx, address):
     """The double at ``address``."""
     if not isinstance(address, types.Integer):
@@ -90,7 +103,7 @@ _SIGNATURE = types.int32(types.float64, types.intp, types.intp, types.intp)
 addresses."""
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, forceinline=True)
 def _failed(table, code, status):
     """Record that the FMU call ``code`` (:data:`CALLBACK_CALLS`) returned ``status``; 0 for CVode (the error
     is raised after the solver call, as the Python callbacks did)."""
@@ -99,7 +112,7 @@ def _failed(table, code, status):
     return np.int32(0)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, forceinline=True)
 def _enter(table, t, counter):
     """What both callbacks do first: count the call, then (unless an FMU call failed before) ``set_time(t)``;
     ``(go on, the instance)``."""
@@ -109,7 +122,7 @@ def _enter(table, t, counter):
         return False, comp
     status = call_c(_load(table + 8 * SET_TIME), (comp, t))
     if status > 1:
-        _failed(table, 1, status)
+        _failed(table, np.int64(1), status)
         return False, comp
     return True, comp
 
@@ -117,7 +130,7 @@ def _enter(table, t, counter):
 @cfunc(_SIGNATURE, cache=True, nopython=True)
 def _rhs(t, y, ydot, table):
     """CVRhsFn: ``set_time(t)``, then ``set_x(y)``, ``get_dx(ydot)`` (a model without states: ``ydot = 0``)."""
-    ok, comp = _enter(table, t, RHS_CALLS)
+    ok, comp = _enter(table, t, np.int64(RHS_CALLS))
     if not ok:
         return 0
     at = _load(table + 8 * DATA_AT)
@@ -128,37 +141,37 @@ def _rhs(t, y, ydot, table):
     nx = np.uint64(_load(table + 8 * NX))
     status = call_c(_load(table + 8 * SET_X), (comp, _load(_load(y) + at), nx))
     if status > 1:
-        return _failed(table, 2, status)
+        return _failed(table, np.int64(2), status)
     status = call_c(_load(table + 8 * GET_DX), (comp, ydot_data, nx))
     if status > 1:
-        return _failed(table, 3, status)
+        return _failed(table, np.int64(3), status)
     return 0
 
 
 @cfunc(_SIGNATURE, cache=True, nopython=True)
 def _root(t, y, gout, table):
     """CVRootFn: ``set_time(t)``, ``set_x(y)`` (if the model has states), ``get_z(gout)``."""
-    ok, comp = _enter(table, t, ROOT_CALLS)
+    ok, comp = _enter(table, t, np.int64(ROOT_CALLS))
     if not ok:
         return 0
     if _load(table + 8 * DISCRETE) == 0:
         status = call_c(_load(table + 8 * SET_X), (comp, _load(_load(y) + _load(table + 8 * DATA_AT)),
                                                    np.uint64(_load(table + 8 * NX))))
         if status > 1:
-            return _failed(table, 2, status)
+            return _failed(table, np.int64(2), status)
     status = call_c(_load(table + 8 * GET_Z), (comp, gout, np.uint64(_load(table + 8 * NZ))))
     if status > 1:
-        return _failed(table, 4, status)
+        return _failed(table, np.int64(4), status)
     return 0
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _vector_call(table, slot, data):
-    """The FMU's ``get_x``/``set_x``/``get_nominals`` (``slot``) on CVode's vector ``data``; its status (a model
-    without states: 0, not called)."""
+@njit(cache=True, nogil=True, forceinline=True)
+def _vector_call(table, fn, data):
+    """The FMU's ``get_x``/``set_x``/``get_nominals`` (the address ``fn``) on CVode's vector data at ``data``; its
+    status (a model without states: 0, not called).  (Addresses, not table slots: one compiled version.)"""
     if table[DISCRETE] != 0:
-        return 0
-    return call_c(table[slot], (table[COMP], table[data], np.uint64(table[NX])))
+        return np.int32(0)
+    return call_c(fn, (table[COMP], data, np.uint64(table[NX])))
 
 
 @njit(cache=True, nogil=True)
@@ -171,7 +184,7 @@ def solver_step(table, target, tret, failed):
     failure is collected from the table once (cleared there), and ``set_x`` is not called after a failure.
     """
     failed[0], failed[1], failed[2] = 0, 0, 0
-    status = _vector_call(table, GET_X, DATA_X)
+    status = _vector_call(table, table[GET_X], table[DATA_X])
     if status > 1:
         failed[0], failed[1] = 1, status
     flag = call_c(table[CVODE], (table[MEM], target, table[VEC_X], tret.ctypes.data, np.int32(table[NORMAL])))
@@ -180,7 +193,7 @@ def solver_step(table, target, tret, failed):
             failed[0], failed[1], failed[2] = 2, table[STATUS], table[FAILED]
         table[FAILED] = table[STATUS] = 0
     if failed[0] == 0:
-        status = _vector_call(table, SET_X, DATA_X)
+        status = _vector_call(table, table[SET_X], table[DATA_X])
         if status > 1:
             failed[0], failed[1] = 3, status
     return flag
@@ -193,11 +206,11 @@ def solver_reset(table, t, reltol, failed):
     ``get_nominals``); after a failure nothing more is called."""
     failed[0], failed[1], failed[2] = 0, 0, 0
     if table[DISCRETE] == 0:
-        status = _vector_call(table, GET_X, DATA_X)
+        status = _vector_call(table, table[GET_X], table[DATA_X])
         if status > 1:
             failed[0], failed[1] = 1, status
             return
-        status = _vector_call(table, GET_NOMINALS, DATA_ABSTOL)
+        status = _vector_call(table, table[GET_NOMINALS], table[DATA_ABSTOL])
         if status > 1:
             failed[0], failed[1] = 4, status
             return

@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from .compiled import _values, call_c
-from .cvode import solver_reset, solver_step
+from .cvode import _load_f64, _load_i32, solver_reset, solver_step
 
 __all__ = ["me_steps", "PLAN", "STATE", "FAILURE", "INFO", "WHY", "CALLS"]
 
@@ -60,7 +60,7 @@ MAX_EVENT_ITERATIONS = 1000
 """Discrete-state updates one event may take, and events one instant may have, before the run stops."""
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, forceinline=True)
 def _isclose(a, b):
     """``math.isclose(a, b)`` (relative tolerance 1e-9, no absolute tolerance), as CPython computes it."""
     if a == b:
@@ -71,86 +71,74 @@ def _isclose(a, b):
     return diff <= abs(1e-9 * b) or diff <= abs(1e-9 * a)
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _fail(failure, what, status, t, why):
-    failure[WHAT], failure[CODE_STATUS], failure[AT_TIME], failure[AT_WHY] = what, status, t, why
-    return what
-
-
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, forceinline=True)
 def _update(plan, comp, info):
     """One discrete-state update: ``(status, needs another, terminate, next time event or NaN)``."""
     version = plan[VERSION]
     at = info.ctypes.data
     if version == 3:  # fmi3UpdateDiscreteStates(inst, bool* x5, double*): the flags in bytes 0..4, the time at 8
         status = call_c(plan[UPDATE], (comp, at, at + 1, at + 2, at + 3, at + 4, at + 8))
-        defined = info[4] != 0
-        return status, info[0] != 0, info[1] != 0, info.view(np.float64)[1] if defined else np.nan
+        return status, info[0] != 0, info[1] != 0, _load_f64(at + 8) if info[4] != 0 else np.nan
     if version == 2:  # fmi2NewDiscreteStates(comp, fmi2EventInfo*): five ints, then the time at byte 24
         status = call_c(plan[UPDATE], (comp, at))
-        flags = info.view(np.int32)
-        return status, flags[0] != 0, flags[1] != 0, info.view(np.float64)[3] if flags[4] != 0 else np.nan
-    info[0:16] = 0  # fmiEventUpdate(comp, char, fmiEventInfo*) on a fresh struct: five chars, the time at 8
+        return (status, _load_i32(at) != 0, _load_i32(at + 4) != 0,
+                _load_f64(at + 24) if _load_i32(at + 16) != 0 else np.nan)
+    for b in range(16):  # fmiEventUpdate(comp, char, fmiEventInfo*) on a fresh struct: five chars, the time at 8
+        info[b] = 0
     status = call_c(plan[UPDATE], (comp, np.int8(0), at))
-    return status, info[0] == 0, info[3] != 0, info.view(np.float64)[1] if info[4] != 0 else np.nan
+    return status, info[0] == 0, info[3] != 0, _load_f64(at + 8) if info[4] != 0 else np.nan
 
 
 @njit(cache=True, nogil=True)
-def _handle_event(plan, table, state, info, buf_u, vr_u, t, why, u, with_input, reltol, failure, failed):
-    """Event mode at ``t``: (set the input), iterate, back to continuous time, restart the solver; 0 or the
-    failure's ``what``."""
+def _handle_event(plan, table, state, info, buf_u, vr_u, t, why, u, reltol, failed):
+    """Event mode at ``t``: (the input change, ``why`` 0: set the input ``u``), iterate, back to continuous
+    time, restart the solver; ``(what, status, time, why)`` of a failure (``what`` 0: none)."""
     comp = table[0]
     if plan[ENTER_EVENT] != 0:
         status = call_c(plan[ENTER_EVENT], (comp,))
         if status > 1:
-            return _fail(failure, 1, status, t, why)
-    if with_input:
+            return np.int64(1), np.int64(status), np.float64(t), np.int64(why)
+    if why == 0:
         buf_u[plan[AT_U]] = u
         status = _values(plan[VERSION], plan[SET_U], comp, vr_u, buf_u, plan[SINGLE_U] != 0, False)
         if status > 1:
-            return _fail(failure, 2, status, t, why)
+            return np.int64(2), np.int64(status), np.float64(t), np.int64(why)
     settled = False
     for _ in range(MAX_EVENT_ITERATIONS):
         status, needs, terminate, next_event = _update(plan, comp, info)
         if status > 1:
-            return _fail(failure, 3, status, t, why)
+            return np.int64(3), np.int64(status), np.float64(t), np.int64(why)
         if terminate:
-            return _fail(failure, 10, 0, t, why)
+            return np.int64(10), np.int64(0), np.float64(t), np.int64(why)
         state[NEXT_EVENT] = next_event
         if not needs:
             settled = True
             break
     if not settled:
-        return _fail(failure, 11, 0, t, why)
+        return np.int64(11), np.int64(0), np.float64(t), np.int64(why)
     if plan[ENTER_CT] != 0:
         status = call_c(plan[ENTER_CT], (comp,))
         if status > 1:
-            return _fail(failure, 4, status, t, why)
+            return np.int64(4), np.int64(status), np.float64(t), np.int64(why)
     solver_reset(table, t, reltol, failed)  # it re-reads the states and nominals, which the event may change
     if failed[0] != 0:
-        return _solver_failed(failure, failed, 14, failed[1], t, why)
-    return 0
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _solver_failed(failure, failed, what, status, t, why):
-    failure[SOLVER_FAILED], failure[SOLVER_STATUS], failure[SOLVER_CALLBACK] = failed[0], failed[1], failed[2]
-    return _fail(failure, what, status, t, why)
+        return np.int64(14), np.int64(failed[1]), np.float64(t), np.int64(why)
+    return np.int64(0), np.int64(0), np.float64(t), np.int64(why)
 
 
 @njit(cache=True, nogil=True)
-def _me_step(plan, table, state, info, buf_u, vr_u, u, t, t_next, reltol, failure, failed):
-    """One instance through ``[t, t_next]``; 0 or the failure's ``what``."""
+def _me_step(plan, table, state, info, buf_u, vr_u, u, t, t_next, reltol, failed):
+    """One instance through ``[t, t_next]``; ``(what, status, time, why)`` of a failure (``what`` 0: none)."""
     comp = table[0]
-    code = _handle_event(plan, table, state, info, buf_u, vr_u, t, 0, u, True, reltol, failure, failed)
-    if code != 0:
-        return code
+    report = _handle_event(plan, table, state, info, buf_u, vr_u, t, np.int64(0), u, reltol, failed)
+    if report[0] != 0:
+        return report
     time, at_this_instant, instant = t, 0, t
     while time < t_next and not _isclose(time, t_next):
         if time == instant:  # an FMU whose events never let time advance is a fault, not a hang
             at_this_instant += 1
             if at_this_instant > MAX_EVENT_ITERATIONS:
-                return _fail(failure, 12, 0, time, 0)
+                return np.int64(12), np.int64(0), np.float64(time), np.int64(0)
         else:
             instant, at_this_instant = time, 0
         target, time_event = t_next, False
@@ -164,33 +152,32 @@ def _me_step(plan, table, state, info, buf_u, vr_u, u, t, t_next, reltol, failur
             flag = solver_step(table, target, state[TRET : TRET + 1], failed)
             reached = state[TRET]
             if flag < 0:  # CVode failed (after a failing call, if one did: the error is that call's)
-                return _solver_failed(failure, failed, 13, flag, time, 0)
+                return np.int64(13), np.int64(flag), np.float64(time), np.int64(0)
             if failed[0] != 0:
-                return _solver_failed(failure, failed, 14, failed[1], reached, 0)
+                return np.int64(14), np.int64(failed[1]), np.float64(reached), np.int64(0)
             state_event = flag > 0
             time_event = time_event and not state_event and _isclose(reached, target)
             time = reached
         status = call_c(plan[SET_TIME], (comp, time))
         if status > 1:
-            return _fail(failure, 5, status, time, 0)
+            return np.int64(5), np.int64(status), np.float64(time), np.int64(0)
         step_event = False
         if plan[NEEDS_COMPLETED] != 0:
             status, step_event, terminate = _completed(plan, comp, info)
             if status > 1:
-                return _fail(failure, 6, status, time, 0)
+                return np.int64(6), np.int64(status), np.float64(time), np.int64(0)
             if terminate:
-                return _fail(failure, 15, 0, time, 0)
+                return np.int64(15), np.int64(0), np.float64(time), np.int64(0)
         if state_event or time_event or step_event:
             why = 1 if state_event else 2 if time_event else 3
-            code = _handle_event(plan, table, state, info, buf_u, vr_u, time, why, 0.0, False, reltol, failure,
-                                 failed)
-            if code != 0:
-                return code
+            report = _handle_event(plan, table, state, info, buf_u, vr_u, time, why, u, reltol, failed)
+            if report[0] != 0:
+                return report
             state[EVENTS] += 1
-    return 0
+    return np.int64(0), np.int64(0), np.float64(time), np.int64(0)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, forceinline=True)
 def _completed(plan, comp, info):
     """``completedIntegratorStep``: ``(status, enter event mode, terminate)``."""
     version = plan[VERSION]
@@ -200,8 +187,7 @@ def _completed(plan, comp, info):
         return status, info[0] != 0, info[1] != 0
     if version == 2:  # (comp, int noSetFMUStatePriorToCurrentPoint, int*, int*)
         status = call_c(plan[COMPLETED], (comp, np.int32(1), at + 32, at + 36))
-        flags = info.view(np.int32)
-        return status, flags[8] != 0, flags[9] != 0
+        return status, _load_i32(at + 32) != 0, _load_i32(at + 36) != 0
     status = call_c(plan[COMPLETED], (comp, at + 32))  # (comp, char* callEventUpdate)
     return status, info[32] != 0, False
 
@@ -212,8 +198,11 @@ def me_steps(plan, tables, states, info, buf_u, vr_u, u, t, t_next, reltol, fail
     (what, status, time, why, instance) and the instances after it are not stepped.  0 or the ``what``."""
     failed = np.zeros(3, dtype=np.int64)
     for i in range(tables.shape[0]):
-        code = _me_step(plan, tables[i], states[i], info, buf_u, vr_u, u[i], t, t_next, reltol, failure, failed)
+        code, status, at, why = _me_step(plan, tables[i], states[i], info, buf_u, vr_u, u[i], t, t_next, reltol,
+                                         failed)
         if code != 0:
+            failure[WHAT], failure[CODE_STATUS], failure[AT_TIME], failure[AT_WHY] = code, status, at, why
+            failure[SOLVER_FAILED], failure[SOLVER_STATUS], failure[SOLVER_CALLBACK] = failed[0], failed[1], failed[2]
             failure[INSTANCE] = i
             return code
     return 0
