@@ -237,12 +237,15 @@ def closed_loop(seeds: int, steps: int, rounds: int) -> None:
         ratio = np.array(values) / base
         print(f"  {name:44s} {np.median(values):7.2f}   x{np.median(ratio):.2f} [{ratio.min():.2f}, {ratio.max():.2f}]")
     print("  the FMU's own cost, a bare compiled loop of set input / doStep / get output, one thread; esn-fmu's "
-          "compiled loop above it (median of the rounds' differences [min, max]):")
+          "compiled loop above it, and above it and the built-in run (the controller) together (medians of the "
+          "rounds' differences [min, max]):")
     for v in fmus:
         ours = np.array(times[f"FMI {v} co-simulation, compiled loop"])
         above = ours - np.array(bare[v])
+        beyond = above - base
         print(f"  FMI {v} bare doStep loop {np.median(bare[v]):19.2f}   esn-fmu +{np.median(above):.2f} us "
-              f"[{above.min():.2f}, {above.max():.2f}]")
+              f"[{above.min():.2f}, {above.max():.2f}]; beyond the controller {np.median(beyond):+.2f} us "
+              f"[{beyond.min():+.2f}, {beyond.max():+.2f}]")
 
 
 _FIRST_USE = """

@@ -227,3 +227,23 @@ def test_a_failure_of_the_compiled_step_is_worded_as_the_event_algorithm_says_it
         plant.close()
     assert message.startswith("FMU overflow_tank-fmi2.fmu: ") and expected in message
     assert "at step 0, t = 0.25 (seed 7)" in message
+
+
+def test_the_event_info_the_compiled_step_reads_is_laid_out_as_the_standards_headers_say():
+    """esn_fmu.fmu.events reads the discrete-state update's results at fixed offsets of its scratch; fmpy's
+    ctypes structures (the FMI headers' layout on this platform) agree with them."""
+    import ctypes
+
+    from fmpy.fmi1 import fmi1EventInfo
+    from fmpy.fmi2 import fmi2EventInfo
+
+    from esn_fmu.fmu import events
+
+    fmi2 = ("newDiscreteStatesNeeded", "terminateSimulation", "nominalsOfContinuousStatesChanged",
+            "valuesOfContinuousStatesChanged", "nextEventTimeDefined", "nextEventTime")
+    assert [getattr(fmi2EventInfo, f).offset for f in fmi2] == [0, 4, 8, 12, 16, 24]
+    fmi1 = ("iterationConverged", "stateValueReferencesChanged", "stateValuesChanged", "terminateSimulation",
+            "upcomingTimeEvent", "nextEventTime")
+    assert [getattr(fmi1EventInfo, f).offset for f in fmi1] == [0, 1, 2, 3, 4, 8]
+    assert max(ctypes.sizeof(fmi1EventInfo), ctypes.sizeof(fmi2EventInfo)) <= 32 <= events.INFO - 8
+    assert ctypes.sizeof(ctypes.c_bool) == 1 and ctypes.sizeof(ctypes.c_int) == 4  # FMI 3 bool, FMI 2 Boolean
