@@ -45,42 +45,30 @@ CALLBACK_CALLS = {1: "set_time", 2: "set_x", 3: "get_dx", 4: "get_z"}
 """The solver callback (fmpy's name) a failure code in the table names."""
 
 
-@intrinsic
-def _load(typingctx, address):
-    """The 64-bit integer at ``address``."""
-    if not isinstance(address, types.Integer):
-        return None
+def _loader(kind: Any, result: Any, doc: str) -> Any:
+    """An intrinsic reading the value of LLVM type ``kind`` at an address, as the numba type ``result`` (an
+    integer narrower than 64 bits is sign-extended)."""
 
-    def codegen(context, builder, signature, args):
-        pointer = builder.inttoptr(args[0], llvm_ir.IntType(64).as_pointer())
-        return builder.load(pointer)
+    @intrinsic
+    def load(typingctx, address):
+        if not isinstance(address, types.Integer):
+            return None
 
-    return types.int64(address), codegen
+        def codegen(context, builder, signature, args):
+            value = builder.load(builder.inttoptr(args[0], kind.as_pointer()))
+            if isinstance(kind, llvm_ir.IntType) and kind.width < 64:
+                value = builder.sext(value, llvm_ir.IntType(64))
+            return value
 
+        return result(address), codegen
 
-@intrinsic
-def _load_i32(typingctx, address):
-    """The 32-bit integer at ``address``."""
-    if not isinstance(address, types.Integer):
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.sext(builder.load(builder.inttoptr(args[0], llvm_ir.IntType(32).as_pointer())),
-                            llvm_ir.IntType(64))
-
-    return types.int64(address), codegen
+    load.__doc__ = doc
+    return load
 
 
-@intrinsic
-def _load_f64(typingctx, address):
-    """The double at ``address``."""
-    if not isinstance(address, types.Integer):
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.load(builder.inttoptr(args[0], llvm_ir.DoubleType().as_pointer()))
-
-    return types.float64(address), codegen
+_load = _loader(llvm_ir.IntType(64), types.int64, "The 64-bit integer at ``address``.")
+_load_i32 = _loader(llvm_ir.IntType(32), types.int64, "The 32-bit integer at ``address``.")
+_load_f64 = _loader(llvm_ir.DoubleType(), types.float64, "The double at ``address``.")
 
 
 @intrinsic

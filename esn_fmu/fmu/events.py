@@ -44,7 +44,7 @@ FAILURE = 8
 INFO = 48
 """Bytes of the scratch the event calls write into: the discrete-state update's results at 0-31 (FMI 2's
 ``fmi2EventInfo``, FMI 1's ``fmiEventInfo``, FMI 3's five flags and the time at 8), FMI 1 and 2's
-``completedIntegratorStep`` flags at 32-39 (FMI 3's share the update's first two flags, as the binding's do)."""
+``completedIntegratorStep`` flags at 32-39 (FMI 3's reuse the update's first two flags)."""
 
 WHY = ("input change", "state event", "time event", "step event")
 """The event an iteration handles, by code (the words of the error messages)."""

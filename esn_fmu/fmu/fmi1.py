@@ -95,7 +95,6 @@ class Fmi1(Binding):
         self._info_type = fmi1EventInfo
         self._pending: dict[int, Any] = {}  # the event info fmiInitialize returned, per component
         self._start: dict[int, tuple[float, float | None]] = {}
-        self._flag = c_char()
 
     def _symbol(self, name: str) -> str:
         return f"{self.identifier}_{name}"
@@ -171,9 +170,6 @@ class Fmi1(Binding):
 
     # -- model exchange ------------------------------------------------------------------------
 
-    def enter_event_mode(self, comp: Any) -> int:
-        return 0  # FMI 1.0 has no event mode; fmiEventUpdate is called directly
-
     def update_discrete_states(self, comp: Any) -> EventInfo:
         info = self._pending.pop(comp, None)
         status = 0
@@ -186,10 +182,3 @@ class Fmi1(Binding):
 
     def enter_continuous_time_mode(self, comp: Any) -> int:
         return 0
-
-    def set_time(self, comp: Any, t: float) -> int:
-        return self.fmiSetTime(comp, t)
-
-    def completed_integrator_step(self, comp: Any) -> tuple[int, bool, bool]:
-        status = self.fmiCompletedIntegratorStep(comp, byref(self._flag))
-        return status, _true(self._flag.value), False

@@ -73,7 +73,6 @@ class Fmi2(Binding):
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._callbacks = callbacks
         self._info = fmi2EventInfo()
-        self._flags = (c_int(), c_int())
 
     # -- life cycle ----------------------------------------------------------------------------
 
@@ -133,9 +132,6 @@ class Fmi2(Binding):
 
     # -- model exchange ------------------------------------------------------------------------
 
-    def enter_event_mode(self, comp: Any) -> int:
-        return self.fmi2EnterEventMode(comp)
-
     def update_discrete_states(self, comp: Any) -> EventInfo:
         info = self._info
         status = self.fmi2NewDiscreteStates(comp, byref(info))
@@ -145,11 +141,3 @@ class Fmi2(Binding):
 
     def enter_continuous_time_mode(self, comp: Any) -> int:
         return self.fmi2EnterContinuousTimeMode(comp)
-
-    def set_time(self, comp: Any, t: float) -> int:
-        return self.fmi2SetTime(comp, t)
-
-    def completed_integrator_step(self, comp: Any) -> tuple[int, bool, bool]:
-        enter, stop = self._flags
-        status = self.fmi2CompletedIntegratorStep(comp, 1, byref(enter), byref(stop))
-        return status, bool(enter.value), bool(stop.value)

@@ -138,9 +138,6 @@ class Fmi3(Binding):
 
     # -- model exchange ------------------------------------------------------------------------
 
-    def enter_event_mode(self, comp: Any) -> int:
-        return self.fmi3EnterEventMode(comp)
-
     def update_discrete_states(self, comp: Any) -> EventInfo:
         f = self._flags
         status = self.fmi3UpdateDiscreteStates(comp, *(byref(x) for x in f), byref(self._time))
@@ -149,11 +146,3 @@ class Fmi3(Binding):
 
     def enter_continuous_time_mode(self, comp: Any) -> int:
         return self.fmi3EnterContinuousTimeMode(comp)
-
-    def set_time(self, comp: Any, t: float) -> int:
-        return self.fmi3SetTime(comp, t)
-
-    def completed_integrator_step(self, comp: Any) -> tuple[int, bool, bool]:
-        enter, stop = self._flags[0], self._flags[1]
-        status = self.fmi3CompletedIntegratorStep(comp, True, byref(enter), byref(stop))
-        return status, enter.value, stop.value
