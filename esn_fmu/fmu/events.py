@@ -28,9 +28,11 @@ from .cvode import _load_f64, _load_i32, solver_reset, solver_step
 __all__ = ["me_steps", "PLAN", "STATE", "FAILURE", "INFO", "WHY", "CALLS"]
 
 # plan: the FMI version, the addresses (0: the version has no such call), whether completedIntegratorStep is
-# needed, the input's element, whether it is an FMI 3 Float32 (the solver's own calls are in its table)
-VERSION, ENTER_EVENT, UPDATE, ENTER_CT, SET_TIME, COMPLETED, SET_U, NEEDS_COMPLETED, AT_U, SINGLE_U = range(10)
-PLAN = 10
+# needed, the input's and the output's element and whether each is an FMI 3 Float32 (the solver's own calls are
+# in its table)
+(VERSION, ENTER_EVENT, UPDATE, ENTER_CT, SET_TIME, COMPLETED, SET_U, NEEDS_COMPLETED, AT_U, SINGLE_U, GET_Y, AT_Y,
+ SINGLE_Y) = range(13)
+PLAN = 13
 
 # each instance's state: the next time event (NaN: none), the events handled, CVode's returned time
 NEXT_EVENT, EVENTS, TRET = range(3)
@@ -54,7 +56,8 @@ CALLS = {1: "entering event mode", 2: "setting the input", 3: "the discrete-stat
 """A failure ``what`` < 10: the call that returned an error status.  The others: 10 the FMU asked to
 terminate in an event iteration, 11 an iteration did not settle, 12 time did not advance, 13 CVode failed
 (with a solver report if a call failed first), 14 a call of the solver's failed (its report), 15 the FMU asked
-to terminate from ``completedIntegratorStep``."""
+to terminate from ``completedIntegratorStep``, 16 reading the output (after the step: the plant names step
+``k + 1``)."""
 
 MAX_EVENT_ITERATIONS = 1000
 """Discrete-state updates one event may take, and events one instant may have, before the run stops."""
@@ -193,13 +196,20 @@ def _completed(plan, comp, info):
 
 
 @njit(cache=True, nogil=True)
-def me_steps(plan, tables, states, info, buf_u, vr_u, u, t, t_next, reltol, failure):
-    """Every instance through ``[t, t_next]`` with its input ``u[i]``, in turn; on a failure ``failure`` holds
-    (what, status, time, why, instance) and the instances after it are not stepped.  0 or the ``what``."""
+def me_steps(plan, tables, states, info, buf_u, vr_u, buf_y, vr_y, u, t, t_next, reltol, y, failure):
+    """Every instance through ``[t, t_next]`` with its input ``u[i]``, then its output (in the FMU's units) into
+    ``y[i]``, in turn; on a failure ``failure`` holds (what, status, time, why, instance) and the instances after
+    it are not stepped.  0 or the ``what``."""
     failed = np.zeros(3, dtype=np.int64)
     for i in range(tables.shape[0]):
         code, status, at, why = _me_step(plan, tables[i], states[i], info, buf_u, vr_u, u[i], t, t_next, reltol,
                                          failed)
+        if code == 0:
+            status = _values(plan[VERSION], plan[GET_Y], tables[i, 0], vr_y, buf_y, plan[SINGLE_Y] != 0, True)
+            if status > 1:
+                code = 16
+            else:
+                y[i] = buf_y[plan[AT_Y]]
         if code != 0:
             failure[WHAT], failure[CODE_STATUS], failure[AT_TIME], failure[AT_WHY] = code, status, at, why
             failure[SOLVER_FAILED], failure[SOLVER_STATUS], failure[SOLVER_CALLBACK] = failed[0], failed[1], failed[2]

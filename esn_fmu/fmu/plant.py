@@ -484,8 +484,17 @@ class FmuPlant(PlantBase):
         for i, inst in enumerate(self._instances):
             status = s.get(inst.comp, s.vr, 1, s.buffer, s.mapped.size)
             if status > 1:
-                raise self._fail(f"reading the output {s.mapped.name!r} returned {status_name(status)}", inst.seed)
+                raise self._output_failure(status, inst.seed)
             out[i] = s.buffer[s.index]
+        return self._outputs(out)
+
+    def _output_failure(self, status: int, seed: int) -> FMUError:
+        return self._fail(f"reading the output {self._output.mapped.name!r} returned {status_name(status)}", seed)
+
+    def _outputs(self, out: np.ndarray) -> np.ndarray:
+        """``y`` from the outputs in the FMU's units ``out`` (one per instance), checked, then the recorded
+        variables read."""
+        s = self._output
         y = self.config.output_scale * out + self.config.output_offset
         if not np.isfinite(y).all():  # once per step: the cheap test first, the first bad seed only then
             bad = int(np.flatnonzero(~np.isfinite(y))[0])
@@ -571,9 +580,14 @@ class FmuPlant(PlantBase):
         u = cfg.input_scale * np.asarray(u_bar, dtype=np.float64) + cfg.input_offset
         self.note_step(self._k)  # shared with a coordinating process that names the step of a crash
         if self.model_exchange:
-            if self._me_steps(self._me_plan, self._me_tables, self._me_state, self._me_info, self._me_input,
-                        self._input_vr, u, t, t_next, float(cfg.tolerance), self._me_failure) != 0:
+            y_fmu = np.empty(len(self._instances))
+            code = self._me_steps(self._me_plan, self._me_tables, self._me_state, self._me_info, self._me_input,
+                                  self._input_vr, self._me_output, self._output_vr, u, t, t_next,
+                                  float(cfg.tolerance), y_fmu, self._me_failure)
+            if code != 0:
                 raise self._model_exchange_failure(self._me_failure)
+            self._k += 1
+            return self._outputs(y_fmu)
         else:
             self._step_co_simulation(u, t, t_next - t)
         self._k += 1
@@ -679,8 +693,13 @@ class FmuPlant(PlantBase):
         plan[events.AT_U], plan[events.SINGLE_U] = inp.index, int(inp.mapped.kind == "Float32")
         self._me_plan = plan
         self._me_info = np.zeros(events.INFO, dtype=np.uint8)
+        out = self._output
+        plan[events.GET_Y] = address_of(b.value_function("Get", out.mapped.kind))
+        plan[events.AT_Y], plan[events.SINGLE_Y] = out.index, int(out.mapped.kind == "Float32")
         self._me_input = np.array(list(inp.buffer), dtype=np.float64)
         self._input_vr = np.array([inp.mapped.value_reference], dtype=np.uint32)
+        self._me_output = np.array(list(out.buffer), dtype=np.float64)
+        self._output_vr = np.array([out.mapped.value_reference], dtype=np.uint32)
         self._me_failure = np.zeros(events.FAILURE)
         self._me_steps = events.me_steps
 
@@ -740,6 +759,9 @@ class FmuPlant(PlantBase):
 
         what, status, t = int(failure[events.WHAT]), int(failure[events.CODE_STATUS]), float(failure[events.AT_TIME])
         inst = self._instances[int(failure[events.INSTANCE])]
+        if what == 16:  # the output is read after the step, as the co-simulation path reads it
+            self._k += 1
+            return self._output_failure(status, inst.seed)
         why = events.WHY[int(failure[events.AT_WHY])]
         if what in events.CALLS:
             return self._fail(f"{events.CALLS[what].format(why=why)} returned {status_name(status)}", inst.seed, t=t)
