@@ -87,7 +87,30 @@ class Progress:
     def __exit__(self, *exc: object) -> None:
         self.bar.close()
 
+class _StoreOnce(argparse._StoreAction):
+    """A flag that takes one value refuses a second: ``--input A --input B`` means two inputs to the person
+    typing it, so keeping the last in silence would run something else than was asked for."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault("_given_once", {})
+        if self.dest in given:
+            parser.error(f"{option_string} was given twice ({given[self.dest]!r}, then {values!r}); it takes "
+                         "one value")
+        given[self.dest] = values
+        super().__call__(parser, namespace, values, option_string)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.register("action", None, _StoreOnce)  # every plain (one-value) flag of every subcommand
+        self.register("action", "store", _StoreOnce)
+
+    def parse_args(self, *args: Any, **kwargs: Any) -> argparse.Namespace:  # type: ignore[override]
+        namespace = super().parse_args(*args, **kwargs)
+        namespace.__dict__.pop("_given_once", None)
+        return namespace
+
     def error(self, message: str) -> None:  # argparse's own exit code for usage errors is 2 too
         self.print_usage(sys.stderr)
         self.exit(EXIT_BAD_INPUT, f"esn-fmu: error: {message}\n")

@@ -22,6 +22,7 @@ import errno
 import json
 import logging
 import os
+import re
 import time
 import uuid
 from pathlib import Path
@@ -57,11 +58,18 @@ __all__ = [
     "part_files",
     "part_filesystem",
     "is_run_directory",
+    "own_names",
+    "foreign_names",
     "run_status",
     "remove_temporaries",
 ]
 
 MANIFEST = "run.json"
+TABLES = ("log", "seeds", "prior", "identify")
+"""The tables of a run directory, one folder of parts each."""
+_OWN_NAME = re.compile(rf"(?:{re.escape(MANIFEST)}|\.{re.escape(MANIFEST)}\.[^/]+\.tmp"
+                       rf"|(?:{'|'.join(TABLES)})/\.?part-\d{{5,}}\.parquet(?:\.tmp)?)")
+"""Every name esn-fmu writes inside a run directory: the manifest, the parts and their temporary names."""
 RUN_ID_KEY = b"esn_fmu.run_id"
 """The Parquet metadata key of the run a part belongs to (the manifest's ``run_id``)."""
 LOG_COLUMNS = ("seed", "k", "t", "y_ref", "y", "y_meas", "u", "u_bar", "u_f", "u_b")
@@ -148,7 +156,8 @@ def prepare_output(out: str | os.PathLike[str] | Location, *, overwrite: bool = 
 
 def _check_existing(location: Location, is_run: bool, is_empty: bool, *, overwrite: bool, resume: bool,
                     is_dir: bool = True) -> None:
-    """What an existing ``--out`` may be: a run to resume, or a run or nothing to overwrite."""
+    """What an existing ``--out`` may be: a run to resume, or a run or nothing to overwrite.  A run directory
+    that holds anything esn-fmu did not write (a user's notes, a folder) is never overwritten."""
     shown = location.display()
     if resume:
         if not is_run:
@@ -159,6 +168,28 @@ def _check_existing(location: Location, is_run: bool, is_empty: bool, *, overwri
     if not is_dir or not (is_run or is_empty):
         raise OutputError(f"refusing to overwrite {shown!r}: it is not an esn-fmu run directory (no {MANIFEST}) "
                           "nor empty")
+    foreign = foreign_names(location)
+    if foreign:
+        listed = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+        raise OutputError(f"refusing to overwrite {shown!r}: it holds what esn-fmu did not write ({listed}); "
+                          "--overwrite deletes only a run's own files: move those elsewhere, or choose another --out")
+
+
+def own_names(location: Location) -> list[str]:
+    """The names inside a run directory that esn-fmu wrote (what ``--overwrite`` may delete)."""
+    return [name for name in location.names() if _OWN_NAME.fullmatch(name)]
+
+
+def foreign_names(location: Location) -> list[str]:
+    """What a run directory holds that esn-fmu did not write: files, and locally any folder but a table's."""
+    foreign = [name for name in location.names() if not _OWN_NAME.fullmatch(name)]
+    if location.is_local and location.path.is_dir():
+        root = location.path
+        foreign += sorted(p.relative_to(root).as_posix() + "/" for p in root.rglob("*")
+                          if p.is_dir() and not p.is_symlink() and p.relative_to(root).as_posix() not in TABLES)
+        foreign += sorted(p.relative_to(root).as_posix() for p in root.rglob("*")
+                          if p.is_symlink() or not (p.is_dir() or p.is_file()))  # links, sockets, fifos
+    return sorted(set(foreign))
 
 
 class _PartWriter:
@@ -300,7 +331,9 @@ class RunDirectory:
                overwrite: bool = False) -> "RunDirectory":
         location = locate(path)
         if overwrite and location.exists():
-            location.remove_all()
+            if foreign_names(location):  # written there since prepare_output looked
+                _check_existing(location, True, False, overwrite=True, resume=False)
+            location.remove(own_names(location))
         location.create()
         run = cls(location, {"run_id": uuid.uuid4().hex, **manifest, "parts": {}, "status": "running"})
         run.save()

@@ -25,13 +25,12 @@ import json
 import logging
 import os
 import re
-import shutil
 import socket
 import tempfile
 import time
 import uuid
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any, Iterable, Iterator, Mapping
 
 from .digest import file_sha256
 from .errors import OutputError
@@ -149,7 +148,8 @@ class Location:
         """Every file under the location, relative to it."""
         raise NotImplementedError
 
-    def remove_all(self) -> None:  # pragma: no cover
+    def remove(self, names: Iterable[str]) -> None:  # pragma: no cover
+        """Delete these names (relative to the location) and, locally, the folders they leave empty."""
         raise NotImplementedError
 
     def check_container(self) -> None:
@@ -219,8 +219,16 @@ class LocalLocation(Location):
     def arrow(self, name: str) -> tuple[str, Any]:
         return str(self.path / name), None
 
-    def remove_all(self) -> None:
-        shutil.rmtree(self.path)
+    def remove(self, names: Iterable[str]) -> None:
+        folders = set()
+        for name in names:
+            (self.path / name).unlink(missing_ok=True)
+            folders.update(p for p in (self.path / name).parents if self.path in p.parents)
+        for folder in sorted(folders, key=lambda p: len(p.parts), reverse=True):
+            with contextlib.suppress(OSError):  # not empty: something esn-fmu did not write stays
+                folder.rmdir()
+        with contextlib.suppress(OSError):
+            self.path.rmdir()
 
     def is_empty(self) -> bool:
         return self.path.is_dir() and not any(self.path.iterdir())
@@ -338,8 +346,8 @@ class StoreLocation(Location):
         prefix = self.key().rstrip("/") + "/"
         return [f[len(prefix):] for f in found if f.startswith(prefix)]
 
-    def remove_all(self) -> None:
-        for name in self.names():
+    def remove(self, names: Iterable[str]) -> None:
+        for name in names:
             self.delete(name)
         self.fs.invalidate_cache()
 

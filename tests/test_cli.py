@@ -94,6 +94,21 @@ def test_an_existing_output_needs_overwrite(run_cli, tmp_path):
     assert run_cli(*args, "--overwrite").returncode == 0
 
 
+@pytest.mark.parametrize("twice", [["--input", "P1", "--input", "P2"], ["--steps", "10", "--steps", "20"],
+                                   ["--step-level", "298", "--step-level", "296"], ["--out", "a", "--out", "b"]])
+def test_a_flag_that_takes_one_value_refuses_a_second(run_cli, tmp_path, twice):
+    result = run_cli("run", "--out", "r", *twice)
+    assert result.returncode == 2
+    assert f"{twice[0]} was given twice" in result.stderr and "it takes one value" in result.stderr
+    assert not (tmp_path / "r").exists() and not (tmp_path / "a").exists()
+
+
+def test_a_repeatable_flag_still_repeats(run_cli, tmp_path):
+    result = run_cli("run", "--method", "fb", "--steps", "10", "--seeds", "1", "--out", "r", "--quiet",
+                     "--set", "controller.k_p=0.1", "--set", "controller.k_d=0.0")
+    assert result.returncode == 0, result.stderr
+
+
 def test_an_unwritable_output_exits_2(run_cli, tmp_path):
     (tmp_path / "file").write_text("")
     result = run_cli("run", "--steps", "20", "--out", "file/run")

@@ -148,6 +148,19 @@ def test_an_existing_run_on_s3_is_refused_then_replaced_with_overwrite(run_cli, 
     assert read_manifest(f"s3://{bucket}/r")["run_id"] != first
 
 
+def test_overwrite_on_s3_refuses_a_prefix_holding_objects_esn_fmu_did_not_write(run_cli, bucket):
+    import s3fs
+
+    args = ["run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", f"s3://{bucket}/r", "--quiet"]
+    assert run_cli(*args).returncode == 0
+    fs = s3fs.S3FileSystem(skip_instance_cache=True)
+    fs.pipe_file(f"{bucket}/r/notes/thesis.tex", b"mine")
+    result = run_cli(*args, "--overwrite")
+    assert result.returncode == 2 and "did not write (notes/thesis.tex)" in result.stderr
+    assert fs.cat_file(f"{bucket}/r/notes/thesis.tex") == b"mine"
+    assert read_manifest(f"s3://{bucket}/r")["status"] == "complete"
+
+
 def test_a_missing_bucket_is_exit_2_before_anything_is_written(run_cli, bucket):
     result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "s3://no-such-bucket/r")
     assert result.returncode == 2 and "the bucket 'no-such-bucket' does not exist" in result.stderr, result.stderr

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 
+import pandas as pd
 import pytest
 
-from esn_fmu import ArrayReference, ConfigError, ControllerConfig, OutputError, PriorConfig, RunConfig, Step
+from esn_fmu import ArrayReference, ConfigError, ControllerConfig, OutputError, PriorConfig, RunConfig, Step, read_log
 from esn_fmu.hyper import parse_hyper
 from esn_fmu.runner import run
 
@@ -88,6 +89,37 @@ def test_overwrite_refuses_a_directory_that_is_not_a_run(tmp_path):
     with pytest.raises(OutputError, match="not an esn-fmu run"):
         run(RunConfig(method="fb", steps=20), [0], tmp_path / "precious", overwrite=True)
     assert (tmp_path / "precious" / "thesis.tex").exists()
+
+
+@pytest.mark.parametrize("foreign", ["thesis.tex", "notes/", "log/mine.csv"])
+def test_overwrite_refuses_a_run_directory_holding_what_esn_fmu_did_not_write(tmp_path, foreign):
+    out = tmp_path / "run"
+    run(RunConfig(method="fb", steps=20), [0], out)
+    target = out / foreign.rstrip("/")
+    target.mkdir() if foreign.endswith("/") else target.write_text("mine")
+    before = read_log(out)
+    with pytest.raises(OutputError, match=f"did not write \\({foreign}\\)"):
+        run(RunConfig(method="fb", steps=30), [0], out, overwrite=True)
+    assert target.exists()
+    pd.testing.assert_frame_equal(read_log(out), before)
+
+
+def test_overwrite_refuses_a_folder_that_merely_holds_a_run_json(tmp_path):
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "run.json").write_text("{}")
+    (tmp_path / "d" / "precious.txt").write_text("x")
+    with pytest.raises(OutputError, match="precious.txt"):
+        run(RunConfig(method="fb", steps=20), [0], tmp_path / "d", overwrite=True)
+    assert (tmp_path / "d" / "precious.txt").read_text() == "x"
+
+
+def test_overwrite_deletes_the_earlier_runs_own_files_only(tmp_path):
+    out = tmp_path / "run"
+    run(RunConfig(method="tesn", steps=20), [0, 1], out, chunk_size=1)
+    run(RunConfig(method="fb", steps=30), [0], out, overwrite=True)
+    assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*")) == [
+        "log", "log/part-00000.parquet", "run.json", "seeds", "seeds/part-00000.parquet"]
+    assert read_log(out)["k"].max() == 29
 
 
 def test_an_unwritable_output_path_is_refused_before_anything_is_written(tmp_path):
