@@ -347,8 +347,7 @@ class RunDirectory:
         self.location.write_bytes(MANIFEST, json.dumps(self.manifest, indent=1, sort_keys=True).encode())
 
     def part(self, table: str, chunk: int) -> _PartWriter:
-        schema = {"seeds": SEED_SCHEMA, "log": log_schema(self.manifest.get("record")),
-                  "identify": IDENTIFY_SCHEMA}.get(table, LOG_SCHEMA)
+        schema = table_schema(table, self.manifest.get("record"))
         return _PartWriter(self.location, part_name(table, chunk), schema, self._metadata)
 
     def write_whole(self, table: str, chunk: int, data: pa.Table) -> dict[str, Any]:
@@ -401,14 +400,72 @@ def read_manifest(path: str | os.PathLike[str] | Location, *,
         raise DataError(f"{file} is damaged ({exc}): {recover}") from None
     if not isinstance(manifest, dict):
         raise DataError(f"{file} is damaged (a {type(manifest).__name__}, not a table): {recover}")
-    for key, kind in (("parts", dict), ("seeds", list), ("config", dict)):
-        if not isinstance(manifest.get(key), kind):
-            raise DataError(f"{file} is damaged ({key!r} is {manifest.get(key)!r}, not a {kind.__name__}): {recover}")
-    for chunk, record in manifest["parts"].items():
-        if not isinstance(record, dict):
-            raise DataError(f"{file} is damaged (part {chunk!r} is {record!r}): {recover}")
+    problem = manifest_problem(manifest)
+    if problem is not None:
+        raise DataError(f"{file} is damaged ({problem}): {recover}")
     _warn_if_newer(file, manifest.get("version"))
     return manifest
+
+
+PART_STATUSES = ("complete", "failed", "crashed")
+"""What a chunk's record may say: its parts are whole (``complete``), hold the rows up to a plant's failure
+(``failed``), or were never written (``crashed``)."""
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _ints(value: Any) -> bool:
+    return isinstance(value, list) and all(_is_int(v) for v in value)
+
+
+def manifest_problem(manifest: Any) -> str | None:
+    """What makes ``manifest`` not one esn-fmu wrote, or ``None``: the kinds of its fields, chunk keys that are
+    chunks of this run, each chunk's seeds the run's seeds in its chunking, each part's files, and a run said to
+    be complete having every chunk complete (a hand-edited record must not make a reader skip or repeat rows)."""
+    for key, kind in (("parts", dict), ("seeds", list), ("config", dict)):
+        if not isinstance(manifest.get(key), kind):
+            return f"{key!r} is {manifest.get(key)!r}, not a {kind.__name__}"
+    seeds = manifest["seeds"]
+    if not _ints(seeds) or len(set(seeds)) != len(seeds):
+        return "'seeds' is not a list of distinct integers"
+    chunk_size, n_chunks = manifest.get("chunk_size"), manifest.get("n_chunks")
+    for key, value in (("chunk_size", chunk_size), ("n_chunks", n_chunks)):
+        if value is not None and not (_is_int(value) and value >= 1):
+            return f"{key!r} is {value!r}, not an integer >= 1"
+    record_columns = manifest.get("record")
+    if record_columns is not None and not (isinstance(record_columns, list) and all(
+            isinstance(c, dict) and isinstance(c.get("name"), str) and isinstance(c.get("type"), str)
+            for c in record_columns)):
+        return f"'record' is {record_columns!r}, not a list of columns"
+    for chunk, record in manifest["parts"].items():
+        if not isinstance(record, dict):
+            return f"part {chunk!r} is {record!r}"
+        if not (re.fullmatch(r"\d{5,}", chunk) and f"{int(chunk):05d}" == chunk):
+            return f"part {chunk!r} is not a chunk number (00000, 00001, ...)"
+        if n_chunks is not None and int(chunk) >= n_chunks:
+            return f"part {chunk!r}: the run has {n_chunks} chunks"
+        if record.get("status") not in PART_STATUSES:
+            return f"part {chunk!r} has status {record.get('status')!r}, not one of {', '.join(PART_STATUSES)}"
+        if "seeds" in record:
+            if not _ints(record["seeds"]):
+                return f"part {chunk!r}: its seeds {record['seeds']!r} are not a list of integers"
+            if chunk_size is not None and record["seeds"] != seeds[int(chunk) * chunk_size:][:chunk_size]:
+                return f"part {chunk!r}: its seeds are not the run's chunk {int(chunk)}"
+        files = record.get("files", {})
+        if not isinstance(files, dict):
+            return f"part {chunk!r}: its files {files!r} are not a table"
+        for table, entry in files.items():
+            if table not in TABLES or not isinstance(entry, dict) or not _is_int(entry.get("rows")) \
+                    or entry["rows"] < 0 or not isinstance(entry.get("sha256"), str):
+                return f"part {chunk!r}: its file {table!r} is {entry!r}"
+    if manifest.get("status") == "complete" and n_chunks is not None:
+        missing = [c for c in range(n_chunks) if manifest["parts"].get(f"{c:05d}", {}).get("status") != "complete"]
+        if missing:
+            return (f"the run is said to be complete, but chunk(s) {', '.join(map(str, missing[:5]))} have no "
+                    "complete part")
+    return None
 
 
 def _version_tuple(text: Any) -> tuple[int, ...] | None:
@@ -438,11 +495,45 @@ def part_path(path: str | os.PathLike[str], table: str, chunk: str | int) -> Pat
     return Path(path) / part_name(table, chunk)
 
 
+def table_schema(table: str, record: Sequence[dict[str, str]] | None = None) -> pa.Schema:
+    """The schema of a run's ``table`` (the log's with the ``record`` columns ``run.json`` lists)."""
+    return {"seeds": SEED_SCHEMA, "log": log_schema(record), "identify": IDENTIFY_SCHEMA}.get(table, LOG_SCHEMA)
+
+
+_NULLABLE = {"diverged_at", "events"}
+"""The only columns that hold nulls (a seed that stayed finite; a plant without events)."""
+
+
+def _schema_problem(meta: pq.FileMetaData, expected: pa.Schema, steps: int | None) -> str | None:
+    """Whether a part's footer disagrees with its table's schema: other columns or types, nulls where esn-fmu
+    writes none, steps outside ``0 .. steps - 1`` (from the row groups' statistics)."""
+    found = meta.schema.to_arrow_schema()
+    if found.names != expected.names:
+        return f"has the columns {found.names}, not the run's {expected.names}"
+    for field in expected:
+        if not found.field(field.name).type.equals(field.type):
+            return f"has {field.name!r} as {found.field(field.name).type}, not {field.type}"
+    k = expected.names.index("k") if "k" in expected.names else None
+    for g in range(meta.num_row_groups):
+        group = meta.row_group(g)
+        for j, name in enumerate(expected.names):
+            stats = group.column(j).statistics
+            if stats is not None and stats.null_count and name not in _NULLABLE:
+                return f"has nulls in {name!r}"
+        stats = group.column(k).statistics if k is not None else None
+        if stats is not None and stats.has_min_max and steps is not None and (stats.min < 0 or stats.max >= steps):
+            return f"holds steps {stats.min}..{stats.max}, the run has steps 0..{steps - 1}"
+    return None
+
+
 def check_part(path: str | os.PathLike[str] | Location, table: str, chunk: str, record: dict[str, Any], *,
-               content: bool = False, run_id: str | None = None) -> str | None:
-    """What is wrong with a recorded part, or ``None``: missing, another row count, another run's (``run_id``,
-    from the part's metadata), seeds outside the chunk's (from the footer's statistics), (``content``) another
-    hash.  Everything but the hash comes from the part's footer, so every read can afford it."""
+               content: bool = False, manifest: Mapping[str, Any] | None = None) -> str | None:
+    """What is wrong with a recorded part, or ``None``: missing, another row count, another run's (the
+    ``manifest``'s ``run_id``, from the part's metadata), seeds outside the chunk's, columns, types, nulls or
+    steps that are not the run's (from the footer and its statistics), (``content``) another hash.  Everything
+    but the hash comes from the part's footer, so every read can afford it."""
+    manifest = manifest or {}
+    run_id = manifest.get("run_id")
     expected = (record.get("files") or {}).get(table)
     if expected is None:
         return None  # written before esn-fmu recorded parts, or a table this chunk does not have
@@ -465,6 +556,14 @@ def check_part(path: str | os.PathLike[str] | Location, table: str, chunk: str, 
     problem = _seeds_outside(meta, record.get("seeds"))
     if problem is not None:
         return f"{name} {problem}: copied or replaced"
+    steps = (manifest.get("config") or {}).get("steps")
+    if table == "identify":
+        steps = None
+    elif table == "prior":
+        steps = ((manifest.get("config") or {}).get("controller") or {}).get("prior", {}).get("steps")
+    problem = _schema_problem(meta, table_schema(table, manifest.get("record")), steps if _is_int(steps) else None)
+    if problem is not None:
+        return f"{name} {problem}: changed after it was written"
     if content:
         if location.sha256(name) != expected["sha256"]:
             return f"{name} does not have the content that was written (sha256 differs)"
@@ -532,11 +631,15 @@ def part_filesystem(path: str | os.PathLike[str] | Location, *,
 
 def _part_files(location: Location, table: str) -> list[str]:
     manifest = read_manifest(location)
+    readable = [r for r in manifest["parts"].values() if r.get("status") in ("complete", "failed")]
+    if manifest.get("status") != "complete" and table in ("log", "seeds"):
+        logger.warning("run %s is %s: %d of its %d seeds have parts to read", location.display(),
+                       manifest.get("status"), sum(len(r.get("seeds", ())) for r in readable), len(manifest["seeds"]))
     files = []
     for chunk, record in sorted(manifest["parts"].items()):
         if record.get("status") not in ("complete", "failed"):  # a crashed chunk wrote nothing readable
             continue
-        problem = check_part(location, table, chunk, record, run_id=manifest.get("run_id"))
+        problem = check_part(location, table, chunk, record, manifest=manifest)
         if problem is not None:
             raise DataError(f"run {str(location)!r}: {problem}; 'esn-fmu run --resume' with the same settings "
                             "re-runs its chunk")
@@ -578,7 +681,13 @@ def _read(path: str | os.PathLike[str] | Location, table: str, schema: pa.Schema
         raise DataError(f"run {str(path)!r}: a {table} part is corrupt ({exc}); 'esn-fmu run --resume' re-runs "
                         "the chunks whose parts do not have the content that was written") from None
     order = [c for c in ("seed", "k") if c in frame.columns]
-    return frame.sort_values(order, kind="stable").reset_index(drop=True)
+    frame = frame.sort_values(order, kind="stable").reset_index(drop=True)
+    keys = [frame[c].to_numpy() for c in order]
+    if keys and len(frame) > 1 and np.logical_and.reduce([key[1:] == key[:-1] for key in keys]).any():
+        raise DataError(f"run {str(path)!r}: a {table} part repeats rows (the same {' and '.join(order)}): it was "
+                        "changed after it was written; 'esn-fmu run --resume' re-runs the chunks whose parts do not "
+                        "have the content that was written")
+    return frame
 
 
 def read_log(path: str | os.PathLike[str] | Location, *, seeds: Iterable[int] | None = None,

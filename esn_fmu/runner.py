@@ -135,8 +135,7 @@ def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
         if record.get("status") != "complete":
             continue
         for table in ("log", "seeds", "prior"):
-            problem = check_part(run_dir.location, table, chunk, record, content=True,
-                                 run_id=run_dir.manifest.get("run_id"))
+            problem = check_part(run_dir.location, table, chunk, record, content=True, manifest=run_dir.manifest)
             if problem is not None:
                 logger.warning("--resume: chunk %d: %s; running it again", int(chunk), problem)
                 bad.add(int(chunk))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 
 import pandas as pd
+import pyarrow as pa
+import pyarrow.compute  # noqa: F401  (pa.compute)
 import pyarrow.parquet as pq
 import pytest
 
@@ -104,3 +106,101 @@ def test_memory_use_does_not_depend_on_the_number_of_seeds_written(tmp_path):
     finally:
         esn_fmu.chunk.block_table = original
     assert max(sizes) == 8 * 6 * 50 * 8
+
+
+# -- a manifest or a part changed by hand is an error naming it, never rows silently lost or repeated ----------
+
+@pytest.fixture(scope="module")
+def two_chunk_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "fb"
+    run(RunConfig(method="fb", steps=40), range(4), out, chunk_size=2)
+    return out
+
+
+def _copy(source, tmp_path):
+    import shutil
+
+    target = tmp_path / "copy"
+    shutil.copytree(source, target)
+    return target
+
+
+MANIFEST_EDITS = {
+    "a record repeated under another spelling of its chunk": lambda m: m["parts"].update({"0": m["parts"]["00000"]}),
+    "a record repeated as a chunk the run does not have": lambda m: m["parts"].update({"00002": m["parts"]["00000"]}),
+    "a record copied over another chunk's": lambda m: m["parts"].update({"00001": m["parts"]["00000"]}),
+    "a record deleted from a complete run": lambda m: m["parts"].pop("00001"),
+    "a part set to crashed in a complete run": lambda m: m["parts"]["00001"].update(status="crashed"),
+    "no parts in a complete run": lambda m: m.update(parts={}),
+    "a part key that is a path": lambda m: m["parts"].update({"../../etc": m["parts"].pop("00001")}),
+    "seeds that are text": lambda m: m["parts"]["00000"].update(seeds="abc"),
+    "files that are a list": lambda m: m["parts"]["00000"].update(files=[1, 2]),
+    "a file without a row count": lambda m: m["parts"]["00000"]["files"]["log"].pop("rows"),
+    "run seeds repeated": lambda m: m.update(seeds=[0, 0, 1, 2]),
+    "a chunk size of text": lambda m: m.update(chunk_size="2"),
+    "recorded columns that are not columns": lambda m: m.update(record=[1]),
+    "an unknown part status": lambda m: m["parts"]["00000"].update(status="done"),
+}
+
+
+@pytest.mark.parametrize("edit", list(MANIFEST_EDITS))
+def test_a_hand_edited_manifest_is_a_data_error_for_every_reader(two_chunk_run, tmp_path, edit):
+    from esn_fmu.errors import DataError
+
+    out = _copy(two_chunk_run, tmp_path)
+    manifest = json.loads((out / "run.json").read_text())
+    MANIFEST_EDITS[edit](manifest)
+    (out / "run.json").write_text(json.dumps(manifest))
+    for reader in (read_log, read_seeds, read_manifest):
+        with pytest.raises(DataError, match="run.json is damaged"):
+            reader(out)
+    with pytest.raises(DataError, match="run.json is damaged"):
+        run(RunConfig(method="fb", steps=40), range(4), out, chunk_size=2, resume=True)
+
+
+def _rewrite_part(out, change):
+    """Part 00000 of the log rewritten by ``change(table) -> table``, keeping its metadata and row count."""
+    path = out / "log" / "part-00000.parquet"
+    table = pq.read_table(path)
+    changed = change(table).replace_schema_metadata(table.schema.metadata)
+    assert changed.num_rows == table.num_rows
+    pq.write_table(changed, path)
+
+
+PART_EDITS = {
+    "a column dropped": (lambda t: t.drop_columns(["y"]), "has the columns"),
+    "a column renamed": (lambda t: t.rename_columns([("Y" if c == "y" else c) for c in t.column_names]),
+                         "has the columns"),
+    "a column added": (lambda t: t.append_column("extra", t.column("y")), "has the columns"),
+    "text in y": (lambda t: t.set_column(t.column_names.index("y"), "y", t.column("y").cast("string")),
+                  "has 'y' as string"),
+    "negated steps": (lambda t: t.set_column(1, "k", pa.compute.negate(t.column("k"))), "holds steps -39..0"),
+    "nulls in y": (lambda t: t.set_column(t.column_names.index("y"), "y", pa.nulls(t.num_rows, pa.float64())),
+                   "has nulls in 'y'"),
+    "rows repeated": (lambda t: pa.concat_tables([t.slice(0, t.num_rows // 2)] * 2), "repeats rows"),
+}
+
+
+@pytest.mark.parametrize("edit", list(PART_EDITS))
+def test_a_part_whose_schema_or_rows_were_changed_is_a_data_error(two_chunk_run, tmp_path, edit):
+    from esn_fmu.errors import DataError
+
+    change, message = PART_EDITS[edit]
+    out = _copy(two_chunk_run, tmp_path)
+    _rewrite_part(out, change)
+    with pytest.raises(DataError, match=message):
+        read_log(out)
+    summary = run(RunConfig(method="fb", steps=40), range(4), out, chunk_size=2, resume=True)  # re-runs the chunk
+    assert summary.n_seeds == 4
+    pd.testing.assert_frame_equal(read_log(out), read_log(two_chunk_run))
+
+
+def test_reading_a_run_that_is_not_complete_says_how_many_seeds_it_has(two_chunk_run, tmp_path, caplog):
+    out = _copy(two_chunk_run, tmp_path)
+    manifest = json.loads((out / "run.json").read_text())
+    manifest["status"] = "incomplete"
+    manifest["parts"]["00001"]["status"] = "crashed"
+    (out / "run.json").write_text(json.dumps(manifest))
+    with caplog.at_level("WARNING", logger="esn_fmu.logs"):
+        assert sorted(read_log(out)["seed"].unique()) == [0, 1]
+    assert "is incomplete: 2 of its 4 seeds have parts to read" in caplog.text
