@@ -404,6 +404,12 @@ class FmuPlantConfig(_Config):
             except ValueError:
                 start = 0.0
             start = start if math.isfinite(start) else 0.0
+        advanced = (start + step) - start
+        if not abs(advanced - step) <= 1e-6 * step:
+            raise FmuConfigError(
+                f"FMU {archive.name}: time would not advance as it should from the start time {start!r} in steps "
+                f"of {step!r} (t0 + h - t0 = {advanced!r} in floating point): give a start time nearer 0 "
+                "(--set fmu.start_time=0, start_time= in Python) or a longer step")
         return replace(self, step_size=step, start_time=start)
 
     @property

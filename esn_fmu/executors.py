@@ -177,6 +177,14 @@ class _Worker:
             return -1
 
 
+WORKER_START = ("import sys; cwd = sys.path.pop(0); import esn_fmu.worker as w; sys.path.append(cwd); "
+                "sys.exit(w.main(sys.argv[1:]))")
+"""How a worker starts: :mod:`esn_fmu.worker` imported with the working directory off ``sys.path``, which then
+comes last, not first (as ``python -m`` puts it), so a ``numpy.py``, ``random.py`` or ``esn_fmu.py`` where the
+user runs esn-fmu shadows nothing, while a module of the user's that a task needs (a plant class) is still
+found there."""
+
+
 def _start_worker(task: ChunkTask) -> _Worker:
     # the worker's temporary files (the extracted FMU) live here too, so a crash leaves none behind
     scratch = Path(tempfile.mkdtemp(prefix=f"esn-fmu-chunk-{task.chunk}-"))
@@ -186,7 +194,7 @@ def _start_worker(task: ChunkTask) -> _Worker:
             pickle.dump(task, fh, protocol=pickle.HIGHEST_PROTOCOL)
         np.full(1, -1, dtype=np.int64).tofile(scratch / "counter")
         env = {**os.environ, "TMPDIR": str(scratch)}
-        command = [sys.executable, "-m", "esn_fmu.worker", str(scratch / "task.pickle"),
+        command = [sys.executable, "-c", WORKER_START, str(scratch / "task.pickle"),
                    str(scratch / "result.pickle"), str(scratch / "counter"), str(os.getpid())]
         process = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, cwd=os.getcwd())
         return _Worker(task, process, scratch)

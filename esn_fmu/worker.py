@@ -1,4 +1,6 @@
-"""One chunk in a fresh interpreter: ``python -m esn_fmu.worker TASK RESULT COUNTER PARENT``.
+"""One chunk in a fresh interpreter: ``python -c WORKER_START TASK RESULT COUNTER PARENT``.
+
+(:data:`esn_fmu.executors.WORKER_START` runs :func:`main` with the working directory last on ``sys.path``.)
 
 The coordinator (:mod:`esn_fmu.executors`) starts this module as a new Python process, so
 the user's script is never imported again in a worker (multiprocessing's spawn re-runs the

@@ -197,13 +197,15 @@ def bad_fmus(fmus, tmp: Path) -> dict[str, tuple[Path, dict, str]]:
         "once per process": (rewrite(nl2, tmp / "once.fmu", xml=lambda s: s.replace(
             'canBeInstantiatedOnlyOncePerProcess="false"', 'canBeInstantiatedOnlyOncePerProcess="true"')), {},
             "only once per process"),
+        "a start time where time stands still": (rewrite(nl2, tmp / "t0.fmu", xml=lambda s: s.replace(
+            'startTime="0.0"', 'startTime="1e300"')), {}, "time would not advance"),
     }
 
 
 CASES = ["missing file", "not a zip", "no model description", "no binary", "no interface", "unknown input",
          "unknown output", "input of wrong causality", "output of wrong causality", "output of wrong type",
          "parameter that cannot be set", "unknown parameter", "array of the wrong length", "element out of range",
-         "once per process"]
+         "once per process", "a start time where time stands still"]
 
 
 @pytest.mark.parametrize("case", CASES)

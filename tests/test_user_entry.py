@@ -63,3 +63,16 @@ def test_a_notebook_runs_an_fmu_plant(tmp_path, fmu):
                             resources={"metadata": {"path": str(tmp_path)}}).execute()
     text = "".join(output.get("text", "") for output in notebook.cells[0].outputs)
     assert text.count("user code starts") == 1 and "rows 120 120" in text, text
+
+
+@pytest.mark.parametrize("shadow", ["numpy.py", "random.py", "esn_fmu.py"])
+def test_a_module_in_the_working_directory_shadows_nothing_in_a_worker(tmp_path, fmu, shadow):
+    """The installed command (its own folder first on sys.path, not the working directory), whose FMU chunks
+    run in worker processes."""
+    (tmp_path / shadow).write_text("raise ImportError('the user\\'s own module, not the library')\n")
+    command = Path(sys.executable).with_name("esn-fmu")
+    result = subprocess.run([str(command), "run", "--fmu", str(fmu), "--method", "fb", "--steps", "30", "--seeds",
+                             "2", "--out", "r", "--quiet"], capture_output=True, text=True, cwd=tmp_path,
+                            env=_env(), timeout=600)
+    assert result.returncode == 0, result.stderr
+    assert "died" not in result.stderr
