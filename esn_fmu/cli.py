@@ -235,16 +235,20 @@ _FLAG_PATHS = {
 """The named flags; any other field is ``--set PATH=VALUE``."""
 
 
-def _parse_set(item: str) -> tuple[str, Any]:
-    """``--set controller.alpha=0.5``: a dotted path and a TOML value (a bare word is a string)."""
+def _parse_set(item: str, flag: str = "--set") -> tuple[str, Any]:
+    """``--set controller.alpha=0.5`` (or ``flag``'s KEY=VALUE): a dotted path and a TOML value (a bare word is a
+    string)."""
     path, sep, text = item.partition("=")
     path = path.strip()
     if not sep or not path or any(not part for part in path.split(".")):
-        raise ConfigError(f"--set {item!r}: expected PATH=VALUE, e.g. controller.alpha=0.5 or method=fb")
+        example = "controller.alpha=0.5 or method=fb" if flag == "--set" else "endpoint_url=http://localhost:9000"
+        raise ConfigError(f"{flag} {item!r}: expected {'PATH' if flag == '--set' else 'KEY'}=VALUE, e.g. {example}")
     try:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         value = text.strip()
+    except RecursionError:
+        raise ConfigError(f"{item[:60]!r}...: the value nests too deeply") from None
     return path, value
 
 
@@ -345,7 +349,7 @@ def storage_options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     if args.config is not None:
         options.update(read_toml(args.config).get("storage_options", {}))
     for item in args.storage_option:
-        key, value = _parse_set(item)
+        key, value = _parse_set(item, "--storage-option")
         set_path(options, key, value)
     return options
 
@@ -371,7 +375,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                       chunk_size=args.chunk_size, engine=args.engine, progress=bar.update,
                       executor=executor, workers=args.workers, isolate=args.isolate,
                       storage_options=storage_options, lock=args.lock)
-    print(summary.line(config))
+    _say(summary.line(config))
     return EXIT_OK
 
 
@@ -415,16 +419,16 @@ def _executor(args: argparse.Namespace):
 def _cmd_inspect(args: argparse.Namespace) -> int:
     from .fmu import FmuPlant, FmuPlantConfig, describe_fmu
 
-    print(describe_fmu(args.fmu))
+    _say(describe_fmu(args.fmu))
     try:
         config = FmuPlantConfig(path=args.fmu, input=args.input, output=args.output, scaling=args.scaling,
                                 input_min=args.input_min, input_max=args.input_max, step_size=args.step_size)
         plant = FmuPlant(config)
     except FmuConfigError as exc:
-        print(f"  a run with --input {args.input} --output {args.output} cannot start: {exc}")
+        _say(f"  a run with --input {args.input} --output {args.output} cannot start: {exc}")
         return EXIT_OK
     try:
-        print("\n".join(plant.signal_summary(ControllerConfig().noise_std)))
+        _say("\n".join(plant.signal_summary(ControllerConfig().noise_std)))
     finally:
         plant.close()
     return EXIT_OK
@@ -450,7 +454,7 @@ def _cmd_build_fmus(args: argparse.Namespace) -> int:
         problems = validate_fmu(str(path))
         if problems:
             raise EsnFmuError(f"{path} does not validate: {'; '.join(problems)}")
-        print(path)
+        _say(path)
     return EXIT_OK
 
 
@@ -458,14 +462,14 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     from analysis.scenarios import RUNS, SCENARIOS
 
     for scenario in SCENARIOS.values():
-        print(f"{scenario.name:26s} {scenario.figure}: {scenario.caption}")
+        _say(f"{scenario.name:26s} {scenario.figure}: {scenario.caption}")
         for label, run_id in scenario.runs:
             cfg = RUNS[run_id]
             c = cfg.controller
             extras = [f"{n}={getattr(c, n)}" for n in c.random_hyperparameters]
             if cfg.method.spec.prior_phase:
                 extras.append(f"prior=N({c.prior.mean}, {c.prior.std})")
-            print(f"    {label:22s} {run_id:28s} {cfg.method.value:7s} {cfg.plant.name:11s} "
+            _say(f"    {label:22s} {run_id:28s} {cfg.method.value:7s} {cfg.plant.name:11s} "
                   f"{cfg.reference.name:9s} {cfg.steps:6d} steps {' '.join(extras)}")
     return EXIT_OK
 
@@ -491,7 +495,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     with Progress(total, desc="reproduce", quiet=args.quiet, unit="run", marks=marks, names=run_ids) as bar:
         result = reproduce(args.out, seeds=args.seeds, only=args.only, overwrite=args.overwrite,
                            progress=bar.update, on_run=lambda run_id, n: bar.set_description(run_id))
-    print(f"{len(run_ids)} runs x {args.seeds} seeds in {result.timings['total_s']:.0f} s: "
+    _say(f"{len(run_ids)} runs x {args.seeds} seeds in {result.timings['total_s']:.0f} s: "
           f"{_claims_line(result)} -> {_report_md(result)}")
     return EXIT_OK
 
@@ -513,7 +517,7 @@ def _cmd_publish(args: argparse.Namespace) -> int:
     from analysis.publish import publish
 
     written = publish(args.source, args.to, readme=args.readme)
-    print(f"published {len(written)} files from {args.source} to {args.to}"
+    _say(f"published {len(written)} files from {args.source} to {args.to}"
           + (f"; updated the claims block of {args.readme}" if args.readme else ""))
     return EXIT_OK
 
@@ -522,7 +526,7 @@ def _cmd_publish_notebooks(args: argparse.Namespace) -> int:
     from analysis.notebooks import publish_notebooks
 
     times = publish_notebooks(args.out)
-    print(f"executed {len(times)} notebooks into {args.out}: "
+    _say(f"executed {len(times)} notebooks into {args.out}: "
           + ", ".join(f"{name} {seconds:.0f} s" for name, seconds in times.items()))
     return EXIT_OK
 
@@ -532,7 +536,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from analysis.report import build_report
 
     result = build_report(args.out, only=args.only)
-    print(f"{len(result.stats)} runs: {_claims_line(result)} -> {_report_md(result)}")
+    _say(f"{len(result.stats)} runs: {_claims_line(result)} -> {_report_md(result)}")
     return EXIT_OK
 
 
@@ -554,7 +558,7 @@ def _cmd_sweep_priors(args: argparse.Namespace) -> int:
                               overwrite=args.overwrite, progress=bar.update,
                               on_run=lambda run_id, n: bar.set_description(run_id))
     row = result.correlations.query("distance == 'wasserstein' and performance == 'initial_mae'").iloc[0]
-    print(f"{len(result.table)} priors x {args.seeds} seeds: Spearman rho(W1 distance, initial MAE) = {row.rho:.3f} "
+    _say(f"{len(result.table)} priors x {args.seeds} seeds: Spearman rho(W1 distance, initial MAE) = {row.rho:.3f} "
           f"[{row.ci_low:.3f}, {row.ci_high:.3f}] -> {result.out / 'sweep.md'}")
     return EXIT_OK
 
@@ -700,6 +704,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _main(argv: Sequence[str] | None) -> int:
+    _closed_streams_to_devnull()
     parser = make_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
@@ -726,6 +731,49 @@ def _main(argv: Sequence[str] | None) -> int:
     except BrokenPipeError:  # output piped into a pager or head that closed early
         sys.stderr.close()
         return EXIT_OK
+    except _StdoutFailed as failed:
+        _stdout_to_devnull()  # the interpreter's last flush must not fail again
+        print(f"esn-fmu: error: cannot write to standard output ({failed.cause.strerror or failed.cause}); what "
+              "the command wrote to files is complete", file=sys.stderr)
+        return EXIT_FAILED
+
+
+class _StdoutFailed(Exception):
+    """Standard output could not be written (a full disk, a closed descriptor): said on stderr, exit 1."""
+
+    def __init__(self, cause: OSError) -> None:
+        super().__init__(str(cause))
+        self.cause = cause
+
+
+def _say(text: object) -> None:
+    """A command's result on standard output (an error writing it is :class:`_StdoutFailed`, not a traceback)."""
+    try:
+        print(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except (OSError, ValueError) as exc:  # ValueError: stdout closed
+        raise _StdoutFailed(exc if isinstance(exc, OSError) else OSError(str(exc))) from exc
+
+
+def _stdout_to_devnull() -> None:
+    import os
+
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+
+
+def _closed_streams_to_devnull() -> None:
+    """A standard stream the caller closed (``2>&-``) is ``None`` in Python: the command runs all the same, and
+    what it would have said there is dropped."""
+    import os
+
+    for name in ("stdout", "stderr"):
+        if getattr(sys, name) is None:
+            setattr(sys, name, open(os.devnull, "w"))  # noqa: SIM115 - for the rest of the process
 
 
 if __name__ == "__main__":  # pragma: no cover

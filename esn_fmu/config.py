@@ -362,7 +362,9 @@ class FmuPlantConfig(_Config):
             maps = {"input_scale": 1.0, "input_offset": 0.0, "output_scale": 1.0, "output_offset": 0.0}
         else:
             s_u, o_u, _ = input_map(self.input_min, self.input_max, input_nominal)
-            s_y, o_y, _ = output_map(*output, sign=sign)
+            given_output = self.output_scale is not None and self.output_offset is not None
+            s_y, o_y, _ = (self.output_scale, self.output_offset, "") if given_output else output_map(*output,
+                                                                                                     sign=sign)
             maps = {"input_scale": s_u, "input_offset": o_u, "output_scale": s_y, "output_offset": o_y}
         given = {name: getattr(self, name) for name in maps if getattr(self, name) is not None}
         return replace(self, **{**maps, **given})
@@ -614,6 +616,9 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
         data = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
+    except RecursionError:
+        raise ConfigError(f"config file {str(path)!r} nests its tables or arrays too deeply to be a study "
+                          "file") from None
     check_toml_types(data)
     return data
 

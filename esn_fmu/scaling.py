@@ -159,13 +159,19 @@ def identification_input(low: float, high: float, steps: int = IDENTIFY_STEPS) -
     return u
 
 
+UNMOVED, UNMOVED_ABS = 1e-9, 1e-12
+"""An identified output range narrower than ``UNMOVED`` of the output's size plus ``UNMOVED_ABS`` (in the plant's
+units) is rounding, not a response: scaling by it would blow noise up by 1e11."""
+
+
 def identified_output(y: np.ndarray) -> tuple[float, float, float]:
     """``(low, high, sign)`` from the output's response to :func:`identification_input` (``y[k]`` after
     ``u[k]``): the range it covered and the sign of the gain (the end of the high hold against the end of
-    the low hold).  ``sign`` is 0 if the output did not move."""
+    the low hold).  ``sign`` is 0 if the output did not move, or moved no more than rounding does
+    (:data:`UNMOVED`)."""
     half = len(y) // 2
     low, high = float(np.min(y)), float(np.max(y))
     change = float(y[half - 1] - y[-1])
-    if not high > low or change == 0:
+    if not high - low > UNMOVED * (abs(low) + abs(high)) + UNMOVED_ABS or change == 0:
         return low, high, 0.0
     return low, high, math.copysign(1.0, change)

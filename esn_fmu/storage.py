@@ -526,6 +526,9 @@ def locate(where: str | os.PathLike[str] | Location, storage_options: Mapping[st
                 raise OutputError(f"cannot write a run to {str(text)!r}: {protocol}:// is read-only; esn-fmu "
                                   f"writes to {SUPPORTED}")
             text = re.sub(r"^([A-Za-z][A-Za-z0-9+.-]+):/+", lambda m: f"{m.group(1)}://", str(text))
+            if not text[len(protocol) + 3:].strip("/"):
+                raise OutputError(f"cannot use {str(where)!r}: name a bucket (and a prefix) after {protocol}://, "
+                                  f"e.g. {protocol}://bucket/runs/r1")
             return StoreLocation(text, storage_options)
         from urllib.parse import unquote, urlparse
 

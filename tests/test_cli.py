@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import pandas as pd
 import pytest
 
@@ -145,3 +148,39 @@ def test_without_a_terminal_reproduce_logs_a_line_per_finished_run(run_cli):
     assert result.returncode == 0, result.stderr
     lines = [line for line in result.stderr.splitlines() if "esn_fmu.progress" in line]
     assert len(lines) == 2 and "run 1/2 done (step-esnfb)" in lines[0] and "run 2/2 done (tracking-esnfb)" in lines[1]
+
+
+def test_a_study_file_nested_too_deeply_is_exit_2(run_cli, tmp_path):
+    (tmp_path / "deep.toml").write_text("a = " + "{b = " * 500 + "1" + "}" * 500 + "\n")
+    result = run_cli("run", "--config", "deep.toml", "--out", "r")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "nests its tables or arrays too deeply" in result.stderr
+
+
+def test_an_object_store_uri_without_a_bucket_is_exit_2(run_cli, tmp_path):
+    result = run_cli("run", "--out", "s3://", "--steps", "10", "--seeds", "1")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "name a bucket (and a prefix) after s3://" in result.stderr
+
+
+def test_a_bad_storage_option_is_named_as_one(run_cli, tmp_path):
+    result = run_cli("run", "--out", "r", "--storage-option", "=1")
+    assert result.returncode == 2 and "--storage-option '=1': expected KEY=VALUE" in result.stderr
+
+
+def test_a_full_standard_output_is_exit_1_with_the_run_kept(tmp_path):
+    with open("/dev/full", "w") as full:
+        result = subprocess.run([sys.executable, "-m", "esn_fmu", "run", "--method", "fb", "--steps", "10",
+                                 "--seeds", "1", "--out", "r", "--quiet"], stdout=full, stderr=subprocess.PIPE,
+                                text=True, cwd=tmp_path, timeout=300)
+    assert result.returncode == 1 and "Traceback" not in result.stderr and "Exception ignored" not in result.stderr
+    assert "cannot write to standard output (No space left on device)" in result.stderr
+    assert read_manifest(tmp_path / "r")["status"] == "complete"
+
+
+@pytest.mark.parametrize("closed", ["1>&-", "2>&-"])
+def test_a_closed_standard_stream_does_not_stop_the_run(tmp_path, closed):
+    command = f"'{sys.executable}' -m esn_fmu run --method fb --steps 10 --seeds 1 --out r {closed}"
+    result = subprocess.run(["sh", "-c", command], cwd=tmp_path, timeout=300, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert read_manifest(tmp_path / "r")["status"] == "complete"

@@ -319,3 +319,46 @@ def test_docs_zoo_reports_every_zoo_plant_with_its_figure():
         assert f"| {name} | step | ESN+FB |" in text and f"| {name} | tracking | FB |" in text
         assert f"![{name}](zoo/{name}.png)" in text and (root / "docs" / "zoo" / f"{name}.png").is_file()
     assert "Made by `python benchmarks/zoo.py --seeds 100" in text
+
+
+@pytest.mark.parametrize("command", ["inspect", "run"])
+def test_an_output_declaring_an_empty_range_is_exit_2_naming_it(run_cli, tmp_path, command):
+    fmu = _tank_declaring(tmp_path, "y", 'unit="m" min="2" max="2"')
+    args = [str(fmu)] if command == "inspect" else ["--fmu", str(fmu), "--steps", "20", "--seeds", "1", "--out", "r"]
+    result = run_cli(command, *args)
+    assert "Traceback" not in result.stderr
+    said = result.stdout + result.stderr
+    assert "the output 'y' declares min=2 and max=2, an empty range" in said
+    if command == "run":
+        assert result.returncode == 2 and not (tmp_path / "r").exists()
+
+
+def test_an_output_declaring_an_empty_range_runs_with_its_map_given(run_cli, tmp_path):
+    fmu = _tank_declaring(tmp_path, "y", 'unit="m" min="2" max="2"')
+    result = run_cli("run", "--fmu", str(fmu), "--steps", "20", "--seeds", "1", "--out", "r", "--quiet",
+                     "--output-scale", "1", "--output-offset", "0")
+    assert result.returncode == 0, result.stderr
+
+
+@pytest.mark.parametrize("start", ["abc", "nan", ""])
+def test_an_input_declaring_a_start_that_is_no_number_is_exit_2_naming_it(run_cli, tmp_path, start):
+    with zipfile.ZipFile(build_fmu("tank", 2)) as z:
+        items = {n: z.read(n) for n in z.namelist()}
+    md = items["modelDescription.xml"].decode()
+    at = md.index('<Real start="0.0"/>', md.index('name="u"'))
+    items["modelDescription.xml"] = (md[:at] + f'<Real start="{start}"/>' + md[at + 19:]).encode()
+    with zipfile.ZipFile(tmp_path / "start.fmu", "w") as z:
+        for n, data in items.items():
+            z.writestr(n, data)
+    result = run_cli("run", "--fmu", "start.fmu", "--steps", "20", "--seeds", "1", "--out", "r")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert f"the input 'u' declares start={start!r}, not a finite number" in result.stderr
+
+
+def test_identify_takes_a_response_no_larger_than_rounding_for_no_response():
+    from esn_fmu.scaling import identified_output
+
+    rounding = 300.0 + 1e-13 * np.r_[np.ones(50), np.zeros(50)]
+    assert identified_output(rounding)[2] == 0.0
+    assert identified_output(1e-13 * np.r_[np.ones(50), np.zeros(50)])[2] == 0.0
+    assert identified_output(300.0 + 1e-3 * np.r_[np.ones(50), np.zeros(50)])[2] == 1.0

@@ -285,8 +285,16 @@ class FmuPlant(PlantBase):
         return value if math.isfinite(value) else None
 
     def _declared_output(self, out: Mapped) -> tuple[float | None, float | None, float | None]:
-        """The output's declared ``(min, max, nominal)`` (what ``scaling="declared"`` maps)."""
-        return (*self._declared_bounds(out, "output"), self._nominal(out))
+        """The output's declared ``(min, max, nominal)`` (what ``scaling="declared"`` maps); an empty declared
+        range (``min >= max``) is an :class:`FmuConfigError` unless the output's map is given."""
+        low, high = self._declared_bounds(out, "output")
+        cfg = self.config
+        if low is not None and high is not None and not low < high and cfg.scaling != "none" \
+                and None in (cfg.output_scale, cfg.output_offset):
+            raise FmuConfigError(f"FMU {self.archive.name}: the output {out.name!r} declares min={low:g} and "
+                                 f"max={high:g}, an empty range to scale by: give --output-scale and "
+                                 "--output-offset, or use --scaling identify / none")
+        return low, high, self._nominal(out)
 
     def _with_declared_range(self, cfg: FmuPlantConfig, inp: Mapped) -> FmuPlantConfig:
         """``cfg`` with the actuator's range taken from the input's declared ``min``/``max`` where not given."""
@@ -365,7 +373,13 @@ class FmuPlant(PlantBase):
         start = mapped.variable.start
         if start is None:
             return [0.0] * mapped.size
-        values = [float(x) for x in str(start).split()]
+        try:
+            values = [float(x) for x in str(start).split()]
+        except ValueError:
+            values = []
+        if not values or not all(math.isfinite(v) for v in values):
+            raise FmuConfigError(f"FMU {self.archive.name}: the input {mapped.name!r} declares start={start!r}, not a "
+                                 "finite number (the value it rests at before the first step)")
         return values if len(values) == mapped.size else [values[0]] * mapped.size
 
     def _load_library(self) -> None:
