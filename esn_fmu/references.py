@@ -31,6 +31,7 @@ from typing import Any, Union
 import numpy as np
 
 from .errors import ConfigError
+from .scaling import LARGEST_VALUE
 
 __all__ = ["Step", "MultiSine", "ArrayReference", "Reference", "TRACKING", "reference_from_dict", "reference_names",
            "checked_values", "is_normalised"]
@@ -222,4 +223,9 @@ def checked_values(reference: "Reference", n: int) -> np.ndarray:
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
         raise ConfigError(f"reference sample {int(bad[0])} is {float(values[bad[0]])!r}: every sample must be finite")
+    huge = np.flatnonzero(np.abs(values) > LARGEST_VALUE)
+    if huge.size:
+        raise ConfigError(f"reference sample {int(huge[0])} is {float(values[huge[0]])!r}: a reference stays within "
+                          f"+-{LARGEST_VALUE:g} (errors, their squares and sums must stay finite)")
     return values
+

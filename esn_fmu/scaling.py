@@ -37,6 +37,10 @@ from typing import Any
 
 import numpy as np
 
+LARGEST_VALUE = 1e100
+"""The largest magnitude of a signal esn-fmu takes as a number: a reference beyond it is refused, a declared bound
+beyond it is taken as no bound (tools write ``max="1.797e308"`` for none)."""
+
 __all__ = ["NORMALISED_OUTPUT", "NORMALISED_INPUT", "SCALINGS", "IDENTIFY_STEPS", "LOG_UNITS", "Scaling",
            "IDENTITY", "input_map", "output_map", "identification_input", "identified_output"]
 

@@ -362,3 +362,12 @@ def test_identify_takes_a_response_no_larger_than_rounding_for_no_response():
     assert identified_output(rounding)[2] == 0.0
     assert identified_output(1e-13 * np.r_[np.ones(50), np.zeros(50)])[2] == 0.0
     assert identified_output(300.0 + 1e-3 * np.r_[np.ones(50), np.zeros(50)])[2] == 1.0
+
+
+def test_a_declared_bound_as_large_as_a_double_is_taken_as_no_bound(tmp_path):
+    from esn_fmu import FmuPlantConfig, RunConfig, Step, simulate
+
+    fmu = _tank_declaring(tmp_path, "u", 'min="0" max="1.7976931348623157e308"')
+    traj = simulate(RunConfig(method="esn+fb", plant=FmuPlantConfig(path=fmu), reference=Step(level=1.0), steps=200),
+                    seeds=[0, 1])
+    assert np.isfinite(traj.signals["u_bar"]).all() and np.isfinite(traj.signals["y"]).all()

@@ -122,6 +122,13 @@ def test_overwrite_deletes_the_earlier_runs_own_files_only(tmp_path):
     assert read_log(out)["k"].max() == 29
 
 
+@pytest.mark.parametrize("level", [1e308, -1e101])
+def test_a_reference_too_large_for_its_errors_to_stay_finite_is_refused(tmp_path, level):
+    with pytest.raises(ConfigError, match="a reference stays within"):
+        run(RunConfig(method="esn+fb", reference=Step(level=level), steps=20), [0], tmp_path / "r")
+    assert not (tmp_path / "r").exists()
+
+
 def test_an_unwritable_output_path_is_refused_before_anything_is_written(tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("")

@@ -38,7 +38,8 @@ import numpy as np
 from ..config import FmuPlantConfig
 from ..errors import ConfigError, FMUError, FmuConfigError
 from ..protocol import CompiledStep, PlantBase
-from ..scaling import NORMALISED_INPUT, NORMALISED_OUTPUT, Scaling, identification_input, identified_output
+from ..scaling import (LARGEST_VALUE, NORMALISED_INPUT, NORMALISED_OUTPUT, Scaling, identification_input,
+                       identified_output)
 from ._binding import Binding, library_path, status_name
 from .archive import FmuArchive, declared_range, open_fmu, platform_folder
 from .variables import Mapped, coerce_values, numpy_dtype, require_settable, require_signal, resolve
@@ -273,7 +274,7 @@ class FmuPlant(PlantBase):
             if math.isnan(value):
                 raise FmuConfigError(f"FMU {self.archive.name}: the {role} {mapped.name!r} declares {key}=NaN; give "
                                      f"--{role}-{key}")
-            bounds.append(value if math.isfinite(value) else None)
+            bounds.append(value if abs(value) <= LARGEST_VALUE else None)  # a tool's "no bound"
         return bounds[0], bounds[1]
 
     def _nominal(self, mapped: Mapped) -> float | None:
