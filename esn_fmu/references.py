@@ -24,7 +24,7 @@ samples; an array reference holds its last sample beyond its end.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Union
 
@@ -158,8 +158,20 @@ class ArrayReference:
             column = str(frame.columns[0])
         if column not in frame.columns:
             raise ConfigError(f"reference file {str(path)!r} has no column {column!r}; it has {list(frame.columns)}")
+        kind = frame[column].dtype
+        if pd.api.types.is_datetime64_any_dtype(kind) or pd.api.types.is_timedelta64_dtype(kind) \
+                or pd.api.types.is_bool_dtype(kind) or isinstance(kind, pd.PeriodDtype):
+            raise ConfigError(f"reference file {str(path)!r}: column {column!r} holds {kind} values, not numbers; a "
+                              "reference is one number per step (a time column is not needed: sample k is step k)")
         values = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=np.float64)
         return cls.from_array(values, source=f"{path}:{column}")
+
+    def first(self, n: int) -> "ArrayReference":
+        """This reference with only the samples a run of ``n`` samples uses (the same values for it): a run records
+        its reference in ``run.json`` and every part, so the samples beyond are not carried along."""
+        if len(self.samples) <= n:
+            return self
+        return replace(self, samples=self.samples[:n])
 
     @property
     def name(self) -> str:
@@ -212,6 +224,11 @@ def reference_from_dict(data: dict[str, Any]) -> Reference:
 def is_normalised(reference: "Reference") -> bool:
     """Whether ``reference``'s samples are normalised values (else plant units, as for every user object)."""
     return isinstance(reference, MultiSine) and reference.normalised
+
+
+def used_part(reference: "Reference", n: int) -> "Reference":
+    """``reference`` as a run of ``n`` samples uses it (a long :class:`ArrayReference` cut to ``n`` samples)."""
+    return reference.first(n) if isinstance(reference, ArrayReference) else reference
 
 
 def checked_values(reference: "Reference", n: int) -> np.ndarray:

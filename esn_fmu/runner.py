@@ -27,7 +27,7 @@ from .logs import (RunDirectory, arrow_type, identification_table, log_schema, p
 from .plants import Plant, describe, open_plant, require_plant
 from .preflight import check_resources
 from .randomness import validate_seeds
-from .references import checked_values, is_normalised
+from .references import checked_values, is_normalised, used_part
 from .scaling import Scaling
 from .simulation import Engine
 from .storage import Location
@@ -253,6 +253,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
 
     started = time.perf_counter()
     config = with_fmu(config, fmu)
+    config = replace(config, reference=used_part(config.reference, config.steps + config.controller.tap_size))
     fmu = config.fmu
     seed_array = validate_seeds(seeds)
     check_resources(config, len(seed_array), chunk_size=chunk_size, block_steps=block_steps)

@@ -7,7 +7,7 @@ import math
 import pandas as pd
 import pytest
 
-from esn_fmu import ArrayReference, ConfigError, ControllerConfig, OutputError, PriorConfig, RunConfig, Step, read_log
+from esn_fmu import ArrayReference, ConfigError, ControllerConfig, OutputError, PriorConfig, RunConfig, Step, read_log, read_manifest
 from esn_fmu.hyper import parse_hyper
 from esn_fmu.runner import run
 
@@ -127,6 +127,22 @@ def test_a_reference_too_large_for_its_errors_to_stay_finite_is_refused(tmp_path
     with pytest.raises(ConfigError, match="a reference stays within"):
         run(RunConfig(method="esn+fb", reference=Step(level=level), steps=20), [0], tmp_path / "r")
     assert not (tmp_path / "r").exists()
+
+
+def test_a_reference_of_dates_is_refused_not_read_as_nanoseconds(tmp_path):
+    pd.DataFrame({"t": pd.date_range("2020-01-01", periods=10, freq="s")}).to_parquet(tmp_path / "dates.parquet")
+    with pytest.raises(ConfigError, match="column 't' holds datetime64.* values, not numbers"):
+        ArrayReference.from_file(tmp_path / "dates.parquet")
+
+
+def test_a_long_reference_is_recorded_only_as_far_as_the_run_uses_it(tmp_path):
+    reference = ArrayReference.from_array(1.0 + 0.001 * (pd.RangeIndex(200_000) % 7).to_numpy())
+    run(RunConfig(method="fb", reference=reference, steps=300), [0, 1], tmp_path / "r")
+    recorded = read_manifest(tmp_path / "r")["config"]["reference"]["samples"]
+    assert recorded == list(reference.samples[: 300 + ControllerConfig().tap_size])
+    whole = run(RunConfig(method="fb", reference=reference.first(305), steps=300), [0, 1], tmp_path / "cut")
+    assert whole.n_seeds == 2
+    pd.testing.assert_frame_equal(read_log(tmp_path / "r"), read_log(tmp_path / "cut"))
 
 
 def test_an_unwritable_output_path_is_refused_before_anything_is_written(tmp_path):
