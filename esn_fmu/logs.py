@@ -629,15 +629,20 @@ def part_filesystem(path: str | os.PathLike[str] | Location, *,
     return locate(path, storage_options).arrow("")[1]
 
 
-def _part_files(location: Location, table: str) -> list[str]:
+def _part_files(location: Location, table: str, seeds: Iterable[int] | None = None) -> list[str]:
+    """The parts of ``table`` to read, checked (with ``seeds``, only the parts of the chunks holding one of them,
+    as the manifest says: a few seeds of a 2,000-part run on a store cost a few parts' footers, not 2,000)."""
     manifest = read_manifest(location)
     readable = [r for r in manifest["parts"].values() if r.get("status") in ("complete", "failed")]
     if manifest.get("status") != "complete" and table in ("log", "seeds"):
         logger.warning("run %s is %s: %d of its %d seeds have parts to read", location.display(),
                        manifest.get("status"), sum(len(r.get("seeds", ())) for r in readable), len(manifest["seeds"]))
+    wanted = None if seeds is None else set(seeds)
     files = []
     for chunk, record in sorted(manifest["parts"].items()):
         if record.get("status") not in ("complete", "failed"):  # a crashed chunk wrote nothing readable
+            continue
+        if wanted is not None and "seeds" in record and wanted.isdisjoint(record["seeds"]):
             continue
         problem = check_part(location, table, chunk, record, manifest=manifest)
         if problem is not None:
@@ -648,8 +653,8 @@ def _part_files(location: Location, table: str) -> list[str]:
     return files
 
 
-def _dataset(location: Location, table: str) -> ds.Dataset | None:
-    files = _part_files(location, table)
+def _dataset(location: Location, table: str, seeds: Iterable[int] | None = None) -> ds.Dataset | None:
+    files = _part_files(location, table, seeds)
     if not files:
         return None
     verify = ds.ParquetFileFormat(default_fragment_scan_options=ds.ParquetFragmentScanOptions(
@@ -660,7 +665,8 @@ def _dataset(location: Location, table: str) -> ds.Dataset | None:
 def _read(path: str | os.PathLike[str] | Location, table: str, schema: pa.Schema, *,
           seeds: Iterable[int] | None, steps: tuple[int, int] | None, columns: Sequence[str] | None,
           storage_options: Mapping[str, Any] | None) -> pd.DataFrame:
-    data = _dataset(locate(path, storage_options), table)
+    seeds = None if seeds is None else [int(s) for s in seeds]
+    data = _dataset(locate(path, storage_options), table, seeds)
     if data is None:
         return schema.empty_table().to_pandas()
     if columns is not None:
@@ -669,7 +675,7 @@ def _read(path: str | os.PathLike[str] | Location, table: str, schema: pa.Schema
             raise ConfigError(f"columns {unknown} are not in the {table} table; it has {data.schema.names}")
     expr = None
     if seeds is not None:
-        expr = ds.field("seed").isin(pa.array(list(seeds), pa.int64()))
+        expr = ds.field("seed").isin(pa.array(seeds, pa.int64()))
     if steps is not None:
         lo, hi = steps
         window = (ds.field("k") >= lo) & (ds.field("k") < hi)

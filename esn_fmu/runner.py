@@ -349,8 +349,12 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
         )
         if failures:
             run_dir.finish("incomplete", error="; ".join(failures), n_diverged=summary.n_diverged)
-            raise RunError(f"{len(failures)} of {len(chunks)} chunks failed (the others are kept; --resume retries "
-                           f"the failed ones): " + "; ".join(failures))
+            not_run = len(chunks) - len(run_dir.manifest["parts"])
+            kept = len(run_dir.manifest["parts"]) - len(failures)
+            raise RunError(f"{len(failures)} of {len(chunks)} chunks failed"
+                           + (f" and {not_run} did not run (in this process, a failing plant stops the run)"
+                              if not_run else "")
+                           + f" ({kept} complete are kept; --resume runs the rest): " + "; ".join(failures))
         run_dir.finish("complete", n_diverged=summary.n_diverged, final_mean_abs_error=summary.final_mean_abs_error,
                        elapsed_s=summary.elapsed_s, write_s=summary.write_s)
         logger.info(summary.line(config, plant=None if plant_description is None else

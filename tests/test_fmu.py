@@ -258,6 +258,17 @@ def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_rows_so_far(fmus, tm
     assert (log["t"] == log["k"] * 0.5).all()
 
 
+def test_a_failure_in_this_process_says_which_chunks_did_not_run(fmus, tmp_path):
+    from esn_fmu import RunError
+
+    fmu = fmu_config(fmus, "faulty", 2, input="u[0]", parameters={"fail_step": 30, "fail_mode": 1, "fail_seed": 2})
+    with pytest.raises(RunError) as info:
+        run(RunConfig(method="fb", steps=60), range(8), tmp_path / "out", fmu=fmu, chunk_size=2, isolate=False)
+    assert "1 of 4 chunks failed and 2 did not run (in this process, a failing plant stops the run) " \
+           "(1 complete are kept; --resume runs the rest)" in str(info.value)
+    assert sorted(read_manifest(tmp_path / "out")["parts"]) == ["00000", "00001"]
+
+
 def test_the_cli_exits_1_when_the_fmu_fails_mid_run(fmus, tmp_path, run_cli):
     result = run_cli("run", "--fmu", str(fmus["faulty", 2]), "--input", "u[0]", "--param", "fail_step=30",
                      "--method", "fb", "--steps", "100", "--seeds", "2", "--out", "out", "--quiet")

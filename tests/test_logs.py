@@ -204,3 +204,17 @@ def test_reading_a_run_that_is_not_complete_says_how_many_seeds_it_has(two_chunk
     with caplog.at_level("WARNING", logger="esn_fmu.logs"):
         assert sorted(read_log(out)["seed"].unique()) == [0, 1]
     assert "is incomplete: 2 of its 4 seeds have parts to read" in caplog.text
+
+
+def test_reading_a_few_seeds_opens_only_the_parts_holding_them(tmp_path, monkeypatch):
+    import esn_fmu.logs as logs
+
+    out = tmp_path / "many"
+    run(RunConfig(method="fb", steps=20), range(40), out, chunk_size=2)  # 20 parts
+    checked = []
+    real = logs.check_part
+    monkeypatch.setattr(logs, "check_part", lambda *a, **kw: checked.append(a[2]) or real(*a, **kw))
+    frame = read_log(out, seeds=[5, 6])
+    assert sorted(frame["seed"].unique()) == [5, 6] and len(frame) == 40
+    assert checked == ["00002", "00003"]
+    assert read_log(out, seeds=iter([7])).shape[0] == 20  # any iterable of seeds
