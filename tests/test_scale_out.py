@@ -174,6 +174,14 @@ def test_a_zip_bomb_is_refused(tmp_path):
         open_fmu(bomb)
 
 
+def test_a_zip_bomb_of_many_entries_each_under_the_entry_check_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setitem(ARCHIVE_LIMITS, "checked", 1024**2)  # as the default 10 MiB, at a tenth of the size
+    zeros = {f"resources/zeros-{i:03d}.bin": b"\0" * 1024**2 for i in range(19)}  # each exactly at the check
+    bomb = _copy_with(build_fmu("nonlinear_plant", 2), tmp_path / "bomb.fmu", extra=zeros)
+    with pytest.raises(FmuConfigError, match="ratio of .* for the whole archive, above 200:1 .*zip bomb"):
+        open_fmu(bomb)
+
+
 def test_too_many_files_or_bytes_are_refused(tmp_path, monkeypatch):
     src = build_fmu("nonlinear_plant", 2)
     monkeypatch.setitem(ARCHIVE_LIMITS, "files", 5)

@@ -23,10 +23,11 @@ from ..errors import FmuConfigError
 
 __all__ = ["ARCHIVE_LIMITS", "FmuArchive", "open_fmu", "describe_fmu", "platform_folder", "VERSIONS"]
 
-ARCHIVE_LIMITS = {"files": 10_000, "bytes": 2 * 1024**3, "ratio": 200}
-"""Refuse archives with more entries or more uncompressed bytes than this, or an entry above
-10 MB uncompressed whose compression ratio (uncompressed / compressed) is higher (binaries and
-tables compress 2-20:1; a bomb of zeros about 1000:1)."""
+ARCHIVE_LIMITS = {"files": 10_000, "bytes": 2 * 1024**3, "ratio": 200, "checked": 10 * 1024**2}
+"""Refuse archives with more entries or more uncompressed bytes than this, or whose compression ratio
+(uncompressed / compressed) is higher, for an entry or for the whole archive, once it is above
+``checked`` bytes uncompressed (binaries and tables compress 2-20:1; a bomb of zeros about 1000:1, and
+many entries each just under the limit add up)."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -53,9 +54,14 @@ def _check_archive(path: Path) -> list[zipfile.ZipInfo]:
                              f"{ARCHIVE_LIMITS['bytes']} (refusing a possible zip bomb)")
     for info in infos:
         ratio = info.file_size / max(info.compress_size, 1)
-        if info.file_size > 10 * 1024**2 and ratio > ARCHIVE_LIMITS["ratio"]:
+        if info.file_size > ARCHIVE_LIMITS["checked"] and ratio > ARCHIVE_LIMITS["ratio"]:
             raise FmuConfigError(f"FMU {path.name}: entry {info.filename!r} has a compression ratio of "
                                  f"{ratio:.0f}:1, above {ARCHIVE_LIMITS['ratio']}:1 (refusing a possible zip bomb)")
+    ratio = total / max(sum(i.compress_size for i in infos), 1)
+    if total > ARCHIVE_LIMITS["checked"] and ratio > ARCHIVE_LIMITS["ratio"]:
+        raise FmuConfigError(f"FMU {path.name}: {total} bytes uncompressed in {len(infos)} entries, a compression "
+                             f"ratio of {ratio:.0f}:1 for the whole archive, above {ARCHIVE_LIMITS['ratio']}:1 "
+                             "(refusing a possible zip bomb)")
     for info in infos:
         name = info.filename
         pure = PurePosixPath(name.replace("\\", "/"))
