@@ -10,9 +10,10 @@ import logging
 
 from ._version import __version__
 
-from ._jitcache import ensure_fresh_cache
+from ._jitcache import ensure_fresh_cache, guard_damaged_cache
 
 ensure_fresh_cache()
+guard_damaged_cache()
 
 from plant_models import PlantSpec
 

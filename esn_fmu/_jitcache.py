@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import pickle
 from pathlib import Path
 
 logger = logging.getLogger(__name__)
@@ -44,3 +45,37 @@ def ensure_fresh_cache() -> None:
         logger.debug("numba cache reset for %s", ", ".join(p.name for p in COMPILED_SOURCES))
     except OSError as exc:  # a read-only install keeps whatever cache it has
         logger.debug("numba cache check skipped: %s", exc)
+
+
+DAMAGED = (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError)
+"""What unpickling a truncated or garbled cache file raises."""
+
+
+def guard_damaged_cache() -> None:
+    """Take a damaged numba cache file for a miss: say so, delete it, compile again.
+
+    numba loads a cached function by unpickling its index (``.nbi``) and data (``.nbc``) files; a file cut short
+    (a full disk, a copy interrupted) or garbled raised ``UnpicklingError: pickle data was truncated`` at the first
+    call, naming neither numba nor its cache, and every later run did the same.  Applies to every numba cache of
+    the process (a damaged file is a miss for any function); idempotent.
+    """
+    from numba.core import caching
+
+    if getattr(caching.Cache.load_overload, "esn_fmu_guard", False):
+        return
+    load = caching.Cache.load_overload
+
+    def load_overload(self, sig, target_context):
+        try:
+            return load(self, sig, target_context)
+        except DAMAGED as exc:
+            files = self._cache_file
+            logger.warning("numba's cache of %s in %s is damaged (%s: %s): deleting it and compiling again",
+                           self._name, files._cache_path, type(exc).__name__, exc)
+            index = Path(files._index_path)
+            for damaged in [index, *index.parent.glob(f"{index.stem}.*.nbc")]:
+                damaged.unlink(missing_ok=True)
+            return None
+
+    load_overload.esn_fmu_guard = True  # type: ignore[attr-defined]
+    caching.Cache.load_overload = load_overload

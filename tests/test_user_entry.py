@@ -76,3 +76,28 @@ def test_a_module_in_the_working_directory_shadows_nothing_in_a_worker(tmp_path,
                             env=_env(), timeout=600)
     assert result.returncode == 0, result.stderr
     assert "died" not in result.stderr
+
+
+def test_a_damaged_numba_cache_is_compiled_again_not_a_traceback(tmp_path):
+    cache = tmp_path / "numba-cache"
+    env = {**_env(), "NUMBA_CACHE_DIR": str(cache)}
+    code = ("import logging; logging.basicConfig(); from esn_fmu import RunConfig, simulate; "
+            "print(simulate(RunConfig(method='esn+fb', steps=30), seeds=[0]).signals['u'][0, -1])")
+
+    def once() -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+
+    first = once()
+    assert first.returncode == 0, first.stderr
+    for data in cache.rglob("*.nbc"):  # cut short, as a full disk leaves them
+        data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
+    cut = once()
+    assert cut.returncode == 0, cut.stderr
+    assert "numba's cache of" in cut.stderr and "is damaged" in cut.stderr and cut.stdout == first.stdout
+    for index in cache.rglob("*.nbi"):
+        index.write_bytes(bytes(range(256)) * 4)
+    garbled = once()
+    assert garbled.returncode == 0, garbled.stderr
+    assert garbled.stdout == first.stdout
+    healed = once()
+    assert healed.returncode == 0 and "damaged" not in healed.stderr and healed.stdout == first.stdout
