@@ -18,6 +18,7 @@ from pathlib import Path
 
 from esn_fmu import __version__
 from esn_fmu.errors import ConfigError, OutputError
+from esn_fmu.tempfiles import owned_prefix
 
 __all__ = ["NOTEBOOKS", "PUBLISHED_NOTEBOOKS", "notebook_sources", "publish_notebooks", "executed_note"]
 
@@ -58,7 +59,7 @@ def publish_notebooks(out: str | Path = PUBLISHED_NOTEBOOKS, *, source: str | Pa
     times: dict[str, float] = {}
     for path in notebook_sources(Path(source)):
         notebook = nbformat.read(path, as_version=4)
-        workdir = Path(tempfile.mkdtemp(prefix=f"esn-fmu-notebook-{path.stem}-"))
+        workdir = Path(tempfile.mkdtemp(prefix=owned_prefix(f"notebook-{path.stem}")))
         try:
             started = time.perf_counter()
             NotebookClient(notebook, timeout=timeout, kernel_name="python3",

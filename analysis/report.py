@@ -26,6 +26,7 @@ import pandas as pd
 import esn_fmu
 from esn_fmu.logs import resolve_output
 from esn_fmu.storage import is_uri
+from esn_fmu.tempfiles import owned_prefix
 from analysis.scenarios import CLAIMS, RUNS, SCENARIOS, runs_for
 
 from .claims import PHRASES, SETTLE, Verdict, evaluate_claims, metric_values, required_metrics
@@ -116,7 +117,7 @@ def _build_report(out: str | Path, *, only: Sequence[str] | None, started: float
     if not is_uri(out):
         return _report_into(Path(out), Path(out), only=only, started=started)
     location = resolve_output(out)
-    with tempfile.TemporaryDirectory(prefix="esn-fmu-report-") as staging:
+    with tempfile.TemporaryDirectory(prefix=owned_prefix("report")) as staging:
         result = _report_into(Path(staging), location.uri, only=only, started=started)
         for file in sorted(Path(staging).rglob("*")):
             if file.is_file():

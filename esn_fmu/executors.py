@@ -39,6 +39,7 @@ from .errors import ConfigError
 from .logs import RunDirectory, remove_temporaries
 from .payload import ShippedFmu
 from .plants import open_plant, require_plant
+from .tempfiles import owned_prefix
 from .worker import read_result
 
 if TYPE_CHECKING:
@@ -187,7 +188,7 @@ found there."""
 
 def _start_worker(task: ChunkTask) -> _Worker:
     # the worker's temporary files (the extracted FMU) live here too, so a crash leaves none behind
-    scratch = Path(tempfile.mkdtemp(prefix=f"esn-fmu-chunk-{task.chunk}-"))
+    scratch = Path(tempfile.mkdtemp(prefix=owned_prefix(f"chunk-{task.chunk}")))
     process = None
     try:
         with open(scratch / "task.pickle", "wb") as fh:

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .errors import FmuConfigError
+from .tempfiles import owned_prefix
 
 if TYPE_CHECKING:
     from .chunk import ChunkTask
@@ -58,7 +59,7 @@ class ShippedFmu:
             found = _EXTRACTED.get(self.sha256)
             if found is not None and found.is_file():
                 return found
-            folder = Path(tempfile.mkdtemp(prefix="esn-fmu-shipped-"))
+            folder = Path(tempfile.mkdtemp(prefix=owned_prefix("shipped")))
             atexit.register(shutil.rmtree, folder, True)
             path = folder / self.name
             path.write_bytes(self.data)

@@ -28,6 +28,7 @@ from .plants import Plant, describe, open_plant, require_plant
 from .preflight import check_resources
 from .randomness import validate_seeds
 from .references import checked_values, is_normalised, used_part
+from .tempfiles import sweep_orphans
 from .scaling import Scaling
 from .simulation import Engine
 from .storage import Location
@@ -252,6 +253,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
     from .simulation import with_fmu
 
     started = time.perf_counter()
+    sweep_orphans()  # what killed runs left in the temporary directory
     config = with_fmu(config, fmu)
     config = replace(config, reference=used_part(config.reference, config.steps + config.controller.tap_size))
     fmu = config.fmu

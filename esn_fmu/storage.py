@@ -34,6 +34,7 @@ from typing import Any, Iterable, Iterator, Mapping
 
 from .digest import file_sha256
 from .errors import OutputError
+from .tempfiles import owned_prefix
 
 __all__ = ["Location", "LocalLocation", "StoreLocation", "locate", "is_uri", "SUPPORTED", "LOCKING_PROTOCOLS",
            "NAME_MAX", "lock_name"]
@@ -303,7 +304,7 @@ class StoreLocation(Location):
     def stage(self, name: str) -> Path:
         """A local temporary file for ``name``, uploaded by :meth:`publish` (in this process's temporary
         directory: the store is written only once the file is whole)."""
-        fd, tmp = tempfile.mkstemp(prefix=f".esn-fmu-{name.replace('/', '-')}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(prefix=owned_prefix(name.replace('/', '-'), hidden=True), suffix=".tmp")
         os.close(fd)
         return Path(tmp)
 

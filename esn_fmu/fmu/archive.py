@@ -20,6 +20,7 @@ from plant_models.fmus import platform_folder
 
 from ..digest import file_sha256
 from ..errors import FmuConfigError
+from ..tempfiles import owned_prefix
 
 __all__ = ["ARCHIVE_LIMITS", "FmuArchive", "open_fmu", "describe_fmu", "platform_folder", "VERSIONS"]
 
@@ -205,7 +206,7 @@ def open_fmu(path: str | os.PathLike[str]) -> FmuArchive:
         raise FmuConfigError(
             f"FMU {path.name} has no binary for this platform (binaries/{platform_folder(version)}/"
             f"{' or '.join(identifiers)}.so); it has binaries for {present or 'no platform'}")
-    directory = Path(tempfile.mkdtemp(prefix=f"esn-fmu-{path.stem}-"))
+    directory = Path(tempfile.mkdtemp(prefix=owned_prefix(path.stem)))
     try:
         with zipfile.ZipFile(path) as zf:
             zf.extractall(directory)
