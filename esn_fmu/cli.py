@@ -194,7 +194,8 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     o.add_argument("--no-lock", dest="lock", action="store_false",
                    help="take no run lock (for a store without conditional writes: you make sure of one writer)")
     o.add_argument("--break-lock", action="store_true",
-                   help="first remove the lock a killed run left on --out (only when no esn-fmu writes it)")
+                   help="first remove the lock a killed run left on --out (refused while its holder lives: its pid on "
+                        "this host, or a lease renewed within 60 s)")
     o.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
     o.add_argument("--chunk-size", type=int, default=250, help="seeds per Parquet part (default 250)")
     o.add_argument("--engine", choices=("auto", "fused", "stepper"), default="auto",

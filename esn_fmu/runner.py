@@ -271,7 +271,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
     # links resolved and the path made absolute (or the store opened), before anything is locked or deleted
     out = resolve_output(out, storage_options)
     plant_description, factory_record = _describe_factory(plant_factory) if plant_factory is not None else (None, [])
-    with out.lock(enabled=lock):  # one writer per run, from before --overwrite deletes anything
+    with out.lock(enabled=lock) as held:  # one writer per run, from before --overwrite deletes anything
         path = prepare_output(out, overwrite=overwrite, resume=resume)
         existing = None
         if resume:
@@ -357,6 +357,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
                            + (f" and {not_run} did not run (in this process, a failing plant stops the run)"
                               if not_run else "")
                            + f" ({kept} complete are kept; --resume runs the rest): " + "; ".join(failures))
+        held.check()  # the lock is still this run's: no other writer took the run over meanwhile
         run_dir.finish("complete", n_diverged=summary.n_diverged, final_mean_abs_error=summary.final_mean_abs_error,
                        elapsed_s=summary.elapsed_s, write_s=summary.write_s)
         logger.info(summary.line(config, plant=None if plant_description is None else

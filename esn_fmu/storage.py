@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping
 
 from .digest import file_sha256
-from .errors import OutputError
+from .errors import OutputError, RunError
 from .tempfiles import owned_prefix
 
 __all__ = ["Location", "LocalLocation", "StoreLocation", "locate", "is_uri", "SUPPORTED", "LOCKING_PROTOCOLS",
@@ -245,7 +245,7 @@ class LocalLocation(Location):
         takes none (the caller makes sure there is one writer)."""
         if not enabled:
             logger.warning("writing %s without a lock: make sure no other esn-fmu writes this run", self.uri)
-            return contextlib.nullcontext()
+            return contextlib.nullcontext(NO_LOCK)
         return RunLock(self.path)
 
     def break_lock(self) -> bool:
@@ -406,7 +406,7 @@ class StoreLocation(Location):
         """
         if not enabled:
             logger.warning("writing %s without a lock: make sure no other esn-fmu writes this run", self.uri)
-            yield
+            yield NO_LOCK
             return
         if self.protocol not in LOCKING_PROTOCOLS:
             raise OutputError(f"cannot lock {self.uri!r}: esn-fmu takes a run's lock with a conditional write, "
@@ -414,45 +414,160 @@ class StoreLocation(Location):
                               "pass --no-lock (lock=False) if you make sure that only one esn-fmu writes this run")
         token = uuid.uuid4().hex
         holder = {"token": token, "host": socket.gethostname(), "pid": os.getpid(), "user": _user(),
-                  "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+                  "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "renewed": time.time(),
+                  "lease_s": LOCK_LEASE}
         where = f"{self.protocol}://{self.lock_key}"
         try:
             self.fs.pipe_file(self.lock_key, json.dumps(holder).encode(), mode="create")
         except FileExistsError:
             raise OutputError(f"{self.uri!r} is being written by another esn-fmu process ({self._holder()}); wait "
                               f"for it to finish or choose another --out; if that process is gone, its lock object "
-                              f"{where} is stale: --break-lock removes it") from None
+                              f"{where} is stale: --break-lock removes it once its holder is provably gone") from None
         except Exception as exc:  # noqa: BLE001
             raise self._error("lock", "", exc) from None
         try:  # a store that ignored the condition: the lock read back is someone else's
             theirs = json.loads(self.fs.cat_file(self.lock_key)).get("token")
-        except Exception:  # noqa: BLE001
-            theirs = None
+        except Exception as exc:  # noqa: BLE001 - cannot read what was just written: say why, leave nothing
+            self._remove_own_lock(token)
+            raise OutputError(f"cannot lock {self.uri!r}: the lock object {where} was written but cannot be read "
+                              f"back ({type(exc).__name__}: {exc}); esn-fmu needs to read, write and delete objects "
+                              "beside the prefix (check the credentials' permissions)") from None
         if theirs != token:
             raise OutputError(f"cannot lock {self.uri!r}: the lock object {where} holds another writer's token "
                               "after a conditional create (this store may not honour If-None-Match): pass --no-lock "
                               "if you make sure that only one esn-fmu writes this run")
+        held = _StoreLease(self, token, holder)
         try:
-            yield
+            yield held
         finally:
-            with contextlib.suppress(Exception):
-                if json.loads(self.fs.cat_file(self.lock_key)).get("token") == token:
-                    self.fs.rm_file(self.lock_key)
+            held.stop()
+            self._remove_own_lock(token)
+
+    def _remove_own_lock(self, token: str) -> None:
+        with contextlib.suppress(Exception):
+            if json.loads(self.fs.cat_file(self.lock_key)).get("token") == token:
+                self.fs.rm_file(self.lock_key)
+                return
+        with contextlib.suppress(Exception):  # unreadable: delete it only if it is still there and unreadable
+            self.fs.cat_file(self.lock_key)
+            return
+        with contextlib.suppress(Exception):
+            self.fs.rm_file(self.lock_key)
+
+    def _read_holder(self) -> dict[str, Any] | None:
+        try:
+            holder = json.loads(self.fs.cat_file(self.lock_key))
+        except FileNotFoundError:
+            return None
+        except Exception:  # noqa: BLE001 - unreadable: nothing is known of its holder
+            return {}
+        return holder if isinstance(holder, dict) else {}
 
     def _holder(self) -> str:
-        try:
-            h = json.loads(self.fs.cat_file(self.lock_key))
-            return f"host {h.get('host')}, pid {h.get('pid')}, since {h.get('since')}"
-        except Exception:  # noqa: BLE001
+        h = self._read_holder() or {}
+        if not h:
             return "holder unknown"
+        age = time.time() - float(h.get("renewed", self._written_at()))
+        return f"host {h.get('host')}, pid {h.get('pid')}, since {h.get('since')}, renewed {age:.0f} s ago"
+
+    def _written_at(self) -> float:
+        """When the lock object was last written, by the store's clock (a lock written without ``renewed``)."""
+        try:
+            modified = self.fs.info(self.lock_key).get("LastModified")
+            return modified.timestamp() if hasattr(modified, "timestamp") else float(modified)
+        except Exception:  # noqa: BLE001
+            return time.time()
 
     def break_lock(self) -> bool:
-        """Delete a stale lock object; whether there was one."""
+        """Delete the lock object of a writer that is provably gone (its process on this host is dead, or it has
+        not renewed its lease for :data:`LOCK_LEASE` seconds); whether there was one.  A live writer's lock is an
+        :class:`OutputError`, naming it."""
+        holder = self._read_holder()
+        if holder is None:
+            return False
+        gone, why = _holder_gone(holder, self._written_at)
+        if not gone:
+            raise OutputError(f"--break-lock: the lock on {self.uri!r} is held by a live writer ({self._holder()}): "
+                              f"{why}; it can be broken once its process is gone or it has not been renewed for "
+                              f"{LOCK_LEASE:.0f} s")
         try:
             self.fs.rm_file(self.lock_key)
             return True
         except FileNotFoundError:
             return False
+        except Exception as exc:  # noqa: BLE001
+            raise self._error("delete the lock", "", exc) from None
+
+
+LOCK_LEASE = 60.0
+"""Seconds a store lock stays its holder's without a renewal: the holder rewrites it every ``LOCK_LEASE / 6`` s,
+and ``--break-lock`` takes only a lock not renewed for this long (or one whose process on this host is dead)."""
+
+
+def _holder_gone(holder: dict[str, Any], written_at: Any) -> tuple[bool, str]:
+    """Whether a lock's holder is provably gone, and why not."""
+    if holder.get("host") == socket.gethostname() and isinstance(holder.get("pid"), int):
+        try:
+            os.kill(holder["pid"], 0)
+        except ProcessLookupError:
+            return True, ""
+        except (PermissionError, OverflowError):
+            pass
+        return False, f"its process {holder['pid']} runs on this host"
+    try:
+        renewed = float(holder["renewed"]) if "renewed" in holder else written_at()
+    except (TypeError, ValueError):
+        renewed = written_at()
+    age = time.time() - renewed
+    if age > LOCK_LEASE:
+        return True, ""
+    return False, f"it renewed its lease {age:.0f} s ago"
+
+
+class _StoreLease:
+    """A held store lock: renewed in the background while the run goes on; :meth:`check` says whether it is
+    still this writer's (before the manifest is saved as complete)."""
+
+    def __init__(self, location: "StoreLocation", token: str, holder: dict[str, Any]) -> None:
+        import threading
+
+        self.location, self.token, self.holder = location, token, dict(holder)
+        self.lost: str | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._renew, name="esn-fmu-lock-lease", daemon=True)
+        self._thread.start()
+
+    def _renew(self) -> None:
+        while not self._stop.wait(LOCK_LEASE / 6):
+            self._still_ours(renew=True)
+
+    def _still_ours(self, *, renew: bool = False) -> bool:
+        location = self.location
+        try:
+            current = json.loads(location.fs.cat_file(location.lock_key))
+        except FileNotFoundError:
+            current = None
+        except Exception:  # noqa: BLE001 - a store that does not answer now: try again at the next renewal
+            return self.lost is None
+        if not isinstance(current, dict) or current.get("token") != self.token:
+            self.lost = "deleted" if current is None else f"taken by {current.get('host')}, pid {current.get('pid')}"
+            return False
+        if renew:
+            self.holder["renewed"] = time.time()
+            with contextlib.suppress(Exception):
+                location.fs.pipe_file(location.lock_key, json.dumps(self.holder).encode())
+        return True
+
+    def check(self) -> None:
+        """Raise a :class:`RunError` if the lock is no longer this writer's."""
+        if not self._still_ours():
+            raise RunError(f"the lock on {self.location.uri!r} is no longer this run's ({self.lost}): another "
+                           "writer may have written the run too; the run is not marked complete: check it, and run "
+                           "again with --overwrite")
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
 
 
 def _user() -> str:
@@ -560,6 +675,16 @@ def _resolve_local(given: Any, text: str) -> Path:
     return resolved
 
 
+class _NoLock:
+    """What a run without a lock holds (``lock=False``): nothing to check."""
+
+    def check(self) -> None:
+        return None
+
+
+NO_LOCK = _NoLock()
+
+
 class RunLock:
     """One writer per run directory: an advisory lock beside it, held for the whole run.
 
@@ -599,10 +724,18 @@ class RunLock:
             if same:
                 break
             os.close(fd)
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, str(os.getpid()).encode(), 0)
+        except OSError as exc:  # a full disk: no lock file left behind, and a message
+            os.close(fd)
+            self.path.unlink(missing_ok=True)
+            raise OutputError(f"cannot lock {str(self.out)!r}: {exc.strerror} writing {self.path}") from None
         self._fd = fd
         return self
+
+    def check(self) -> None:
+        """Nothing to check: the kernel holds the lock until this process ends."""
 
     def release(self) -> None:
         if self._fd is not None:

@@ -16,6 +16,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 import uuid
 from pathlib import Path
 
@@ -25,7 +26,7 @@ import pytest
 from esn_fmu import RunConfig, read_log, read_manifest, read_seeds
 from esn_fmu.errors import DataError, OutputError
 from esn_fmu.runner import run
-from esn_fmu.storage import locate
+from esn_fmu.storage import LOCK_LEASE, locate
 from plant_models.fmus import build_fmu
 
 from processes import wait_for
@@ -206,11 +207,61 @@ def test_one_writer_per_run_on_s3_a_lock_object_refuses_a_second_and_break_lock_
         assert "is being written by another esn-fmu process" in refused.stderr
         assert f"pid {os.getpid()}" in refused.stderr and f"s3://{bucket}/.locked.lock" in refused.stderr
         assert not _store().exists(f"{bucket}/locked")  # nothing was written
-    # a killed writer's lock stays (an object store has no process to drop it): --break-lock removes it
-    _store().pipe_file(f"{bucket}/.locked.lock", json.dumps({"host": "gone", "pid": 1}).encode())
+    # a killed writer's lock stays (an object store has no process to drop it): --break-lock removes it once its
+    # lease has lapsed (a writer on another host, not renewed for longer than the lease)
+    stale = {"host": "gone", "pid": 1, "token": "t", "renewed": time.time() - LOCK_LEASE - 5}
+    _store().pipe_file(f"{bucket}/.locked.lock", json.dumps(stale).encode())
     assert run_cli(*args).returncode == 2
     assert run_cli(*args, "--break-lock").returncode == 0
     assert read_manifest(uri)["status"] == "complete"
+
+
+def _dead_pid() -> int:
+    process = subprocess.Popen([sys.executable, "-c", "pass"])
+    process.wait()
+    return process.pid
+
+
+@pytest.mark.parametrize("holder", ["a live process on this host", "a writer elsewhere that renewed its lease"])
+def test_break_lock_refuses_the_lock_of_a_live_writer(run_cli, bucket, holder):
+    uri = f"s3://{bucket}/live"
+    live = ({"host": socket.gethostname(), "pid": os.getpid(), "token": "t", "renewed": time.time() - 3600}
+            if holder.startswith("a live") else {"host": "elsewhere", "pid": 1, "token": "t", "renewed": time.time()})
+    _store().pipe_file(f"{bucket}/.live.lock", json.dumps(live).encode())
+    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri, "--break-lock")
+    assert result.returncode == 2 and "--break-lock: the lock on" in result.stderr
+    assert "is held by a live writer" in result.stderr and "Traceback" not in result.stderr
+    assert json.loads(_store().cat_file(f"{bucket}/.live.lock")) == live  # untouched
+    assert not _store().exists(f"{bucket}/live")
+
+
+def test_break_lock_takes_the_lock_of_a_dead_process_on_this_host_at_once(run_cli, bucket):
+    uri = f"s3://{bucket}/dead"
+    dead = {"host": socket.gethostname(), "pid": _dead_pid(), "token": "t", "renewed": time.time()}
+    _store().pipe_file(f"{bucket}/.dead.lock", json.dumps(dead).encode())
+    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri, "--break-lock",
+                     "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert read_manifest(uri)["status"] == "complete"
+
+
+def test_a_writer_whose_lock_was_taken_does_not_mark_the_run_complete(bucket, monkeypatch):
+    import esn_fmu.chunk
+    from esn_fmu import RunError
+
+    uri = f"s3://{bucket}/taken"
+    real = esn_fmu.chunk.run_task
+
+    def run_task_then_lose_the_lock(task, **kwargs):
+        record = real(task, **kwargs)
+        _store().pipe_file(f"{bucket}/.taken.lock", json.dumps({"host": "other", "pid": 7, "token": "x"}).encode())
+        return record
+
+    monkeypatch.setattr("esn_fmu.executors.run_task", run_task_then_lose_the_lock)
+    with pytest.raises(RunError, match="is no longer this run's \\(taken by other, pid 7\\)"):
+        run(RunConfig(method="fb", steps=20), range(2), uri)
+    assert read_manifest(uri)["status"] != "complete"
+    assert json.loads(_store().cat_file(f"{bucket}/.taken.lock"))["token"] == "x"  # the other writer's, kept
 
 
 def test_a_store_esn_fmu_cannot_lock_is_refused_unless_the_user_takes_the_single_writer_on_them(tmp_path):
