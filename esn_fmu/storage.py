@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import getpass
 import hashlib
+import inspect
 import json
 import logging
 import os
@@ -339,7 +340,7 @@ class StoreLocation(Location):
     def names(self) -> list[str]:
         """Every object under the prefix, relative to it."""
         try:
-            found = self.fs.find(self.key())
+            found = self._timed(self.fs.find, self.key())
         except FileNotFoundError:
             return []
         except OSError as exc:
@@ -363,8 +364,11 @@ class StoreLocation(Location):
                               f"{self.protocol}://{bucket}/runs/r1")
         if self.protocol not in _BUCKETS:
             return
-        try:
-            exists = self.fs.exists(bucket)
+        try:  # not exists(): s3fs's says False for a bad option, bad credentials or an endpoint that is down
+            self._timed(self.fs.info, bucket)
+            exists = True
+        except FileNotFoundError:
+            exists = False
         except Exception as exc:  # noqa: BLE001 - credentials, endpoint, network: say which store and why
             raise self._error("reach", "", exc) from None
         if not exists:
@@ -377,9 +381,22 @@ class StoreLocation(Location):
         return str(endpoint or os.environ.get("AWS_ENDPOINT_URL_S3") or os.environ.get("AWS_ENDPOINT_URL")
                    or f"the default {self.protocol} endpoint")
 
+    def _timed(self, fn: Any, *args: Any, **kwargs: Any) -> Any:
+        """``fn(*args, **kwargs)``, a call of the store's filesystem, given at most :func:`store_timeout` seconds
+        (a stalled store is a ``TimeoutError`` saying so, not a hang)."""
+        from fsspec.exceptions import FSTimeoutError
+
+        if inspect.iscoroutinefunction(getattr(fn, "__wrapped__", None)):  # fsspec's sync face of an async call
+            kwargs.setdefault("timeout", store_timeout())
+        try:
+            return fn(*args, **kwargs)
+        except FSTimeoutError:
+            raise TimeoutError(f"the store did not answer within {store_timeout():g} s (ESN_FMU_STORE_TIMEOUT)") \
+                from None
+
     def _call(self, what: str, name: str, fn: Any, *args: Any) -> Any:
         try:
-            return fn(*args)
+            return self._timed(fn, *args)
         except (FileNotFoundError, FileExistsError):
             raise
         except Exception as exc:  # noqa: BLE001 - botocore and aiohttp errors are not OSErrors
@@ -418,7 +435,7 @@ class StoreLocation(Location):
                   "lease_s": LOCK_LEASE}
         where = f"{self.protocol}://{self.lock_key}"
         try:
-            self.fs.pipe_file(self.lock_key, json.dumps(holder).encode(), mode="create")
+            self._timed(self.fs.pipe_file, self.lock_key, json.dumps(holder).encode(), mode="create")
         except FileExistsError:
             raise OutputError(f"{self.uri!r} is being written by another esn-fmu process ({self._holder()}); wait "
                               f"for it to finish or choose another --out; if that process is gone, its lock object "
@@ -426,7 +443,7 @@ class StoreLocation(Location):
         except Exception as exc:  # noqa: BLE001
             raise self._error("lock", "", exc) from None
         try:  # a store that ignored the condition: the lock read back is someone else's
-            theirs = json.loads(self.fs.cat_file(self.lock_key)).get("token")
+            theirs = json.loads(self._timed(self.fs.cat_file, self.lock_key)).get("token")
         except Exception as exc:  # noqa: BLE001 - cannot read what was just written: say why, leave nothing
             self._remove_own_lock(token)
             raise OutputError(f"cannot lock {self.uri!r}: the lock object {where} was written but cannot be read "
@@ -445,18 +462,18 @@ class StoreLocation(Location):
 
     def _remove_own_lock(self, token: str) -> None:
         with contextlib.suppress(Exception):
-            if json.loads(self.fs.cat_file(self.lock_key)).get("token") == token:
-                self.fs.rm_file(self.lock_key)
+            if json.loads(self._timed(self.fs.cat_file, self.lock_key)).get("token") == token:
+                self._timed(self.fs.rm_file, self.lock_key)
                 return
         with contextlib.suppress(Exception):  # unreadable: delete it only if it is still there and unreadable
-            self.fs.cat_file(self.lock_key)
+            self._timed(self.fs.cat_file, self.lock_key)
             return
         with contextlib.suppress(Exception):
-            self.fs.rm_file(self.lock_key)
+            self._timed(self.fs.rm_file, self.lock_key)
 
     def _read_holder(self) -> dict[str, Any] | None:
         try:
-            holder = json.loads(self.fs.cat_file(self.lock_key))
+            holder = json.loads(self._timed(self.fs.cat_file, self.lock_key))
         except FileNotFoundError:
             return None
         except Exception:  # noqa: BLE001 - unreadable: nothing is known of its holder
@@ -473,7 +490,7 @@ class StoreLocation(Location):
     def _written_at(self) -> float:
         """When the lock object was last written, by the store's clock (a lock written without ``renewed``)."""
         try:
-            modified = self.fs.info(self.lock_key).get("LastModified")
+            modified = self._timed(self.fs.info, self.lock_key).get("LastModified")
             return modified.timestamp() if hasattr(modified, "timestamp") else float(modified)
         except Exception:  # noqa: BLE001
             return time.time()
@@ -491,12 +508,22 @@ class StoreLocation(Location):
                               f"{why}; it can be broken once its process is gone or it has not been renewed for "
                               f"{LOCK_LEASE:.0f} s")
         try:
-            self.fs.rm_file(self.lock_key)
+            self._timed(self.fs.rm_file, self.lock_key)
             return True
         except FileNotFoundError:
             return False
         except Exception as exc:  # noqa: BLE001
             raise self._error("delete the lock", "", exc) from None
+
+
+def store_timeout() -> float:
+    """Seconds one call of an object store may take (``ESN_FMU_STORE_TIMEOUT``, default 120): a stalled store
+    fails the call, naming the store, instead of hanging the run."""
+    try:
+        value = float(os.environ.get("ESN_FMU_STORE_TIMEOUT", "120"))
+    except ValueError:
+        return 120.0
+    return value if value > 0 else 120.0
 
 
 LOCK_LEASE = 60.0
@@ -544,7 +571,7 @@ class _StoreLease:
     def _still_ours(self, *, renew: bool = False) -> bool:
         location = self.location
         try:
-            current = json.loads(location.fs.cat_file(location.lock_key))
+            current = json.loads(location._timed(location.fs.cat_file, location.lock_key))
         except FileNotFoundError:
             current = None
         except Exception:  # noqa: BLE001 - a store that does not answer now: try again at the next renewal
@@ -555,7 +582,7 @@ class _StoreLease:
         if renew:
             self.holder["renewed"] = time.time()
             with contextlib.suppress(Exception):
-                location.fs.pipe_file(location.lock_key, json.dumps(self.holder).encode())
+                location._timed(location.fs.pipe_file, location.lock_key, json.dumps(self.holder).encode())
         return True
 
     def check(self) -> None:

@@ -470,3 +470,37 @@ def test_a_command_that_writes_only_local_directories_refuses_a_uri_before_touch
     result = run_cli("sweep-priors", "--out", "s3://bucket/sweep", "--seeds", "2")
     assert result.returncode == 2 and "this command writes a local directory" in result.stderr, result.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_stalled_store_fails_within_the_store_timeout_naming_it(run_cli, tmp_path, monkeypatch):
+    """The endpoint stopped (SIGSTOP) before the run: each call waits ESN_FMU_STORE_TIMEOUT, never for ever."""
+    import s3fs
+
+    port = _free_port()
+    for key, value in CREDENTIALS.items():
+        monkeypatch.setenv(key, value)
+    monkeypatch.setenv("AWS_ENDPOINT_URL", f"http://127.0.0.1:{port}")
+    monkeypatch.setenv("ESN_FMU_STORE_TIMEOUT", "3")
+    process = subprocess.Popen([sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert wait_for(lambda: _listening(port), timeout=60)
+        s3fs.S3FileSystem(skip_instance_cache=True).mkdir("stalled")
+        os.kill(process.pid, signal.SIGSTOP)
+        started = time.monotonic()
+        result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "s3://stalled/r",
+                         timeout=300)
+        assert time.monotonic() - started < 120
+        assert result.returncode == 2 and "Traceback" not in result.stderr
+        assert "the store did not answer within 3 s" in result.stderr and "does not exist" not in result.stderr
+    finally:
+        os.kill(process.pid, signal.SIGCONT)
+        process.terminate()
+        process.wait(timeout=30)
+
+
+def test_a_bad_storage_option_is_reported_as_itself_not_as_a_missing_bucket(run_cli, bucket):
+    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", f"s3://{bucket}/r",
+                     "--storage-option", "nonsense_option=1")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "nonsense_option" in result.stderr and "does not exist" not in result.stderr
