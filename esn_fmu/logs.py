@@ -221,8 +221,11 @@ class _PartWriter:
         """A full disk (or a file-size limit) as an error that names the part; other errors as they are."""
         text = str(exc)
         if exc.errno in (errno.ENOSPC, errno.EFBIG) or "No space left" in text or "File too large" in text:
-            return DataError(f"no space left on device writing {self.name} ({text}); the parts written before are "
-                             "kept: free space, then 'esn-fmu run --resume' with the same settings")
+            where = "" if self.location.is_local else (
+                f" (staged in this machine's temporary directory {str(self.tmp.parent)!r} before its upload to "
+                f"{self.location.uri}: set TMPDIR to a disk with room)")
+            return DataError(f"no space left on device writing {self.name}{where} ({text}); the parts written "
+                             "before are kept: free space, then 'esn-fmu run --resume' with the same settings")
         return exc
 
     def commit(self) -> dict[str, Any]:

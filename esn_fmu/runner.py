@@ -21,7 +21,7 @@ import numpy as np
 from ._version import __version__
 from .chunk import Progress, summary_window
 from .config import RunConfig
-from .errors import ConfigError, RunError
+from .errors import ConfigError, EsnFmuError, OutputError, RunError
 from .logs import (RunDirectory, arrow_type, identification_table, log_schema, prepare_output, remove_temporaries,
                    resolve_output)
 from .plants import Plant, describe, open_plant, require_plant
@@ -329,11 +329,17 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
             failures = execute(tasks, run_dir, executor=executor, workers=workers, isolate=isolate,
                                progress=progress, plant_factory=plant_factory, archive=archive)
         except BaseException as exc:
-            if "run_dir" in locals():
-                try:
-                    run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
-                finally:  # however the run ended (an error, Ctrl-C, SIGTERM), no half-written file stays
-                    remove_temporaries(path)
+            if "run_dir" not in locals():
+                raise
+            try:
+                run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
+            except EsnFmuError as also:  # the store that failed the run may not take the manifest either
+                logger.warning("the run's manifest could not be marked incomplete: %s", also)
+            finally:  # however the run ended (an error, Ctrl-C, SIGTERM), no half-written file stays
+                remove_temporaries(path)
+            if isinstance(exc, OutputError):  # the output failed once the run had written to it: not bad input
+                raise RunError(f"{exc} (the run had started: what it wrote is kept; 'esn-fmu run --resume' with the "
+                               "same settings finishes it)") from exc
             raise
         finally:
             if archive is not None:

@@ -397,7 +397,11 @@ class StoreLocation(Location):
     def _call(self, what: str, name: str, fn: Any, *args: Any) -> Any:
         try:
             return self._timed(fn, *args)
-        except (FileNotFoundError, FileExistsError):
+        except FileNotFoundError as exc:
+            if what == "write":  # nothing to write into: the bucket is gone
+                raise self._error(what, name, exc) from None
+            raise
+        except FileExistsError:
             raise
         except Exception as exc:  # noqa: BLE001 - botocore and aiohttp errors are not OSErrors
             raise self._error(what, name, exc) from exc

@@ -504,3 +504,22 @@ def test_a_bad_storage_option_is_reported_as_itself_not_as_a_missing_bucket(run_
                      "--storage-option", "nonsense_option=1")
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "nonsense_option" in result.stderr and "does not exist" not in result.stderr
+
+
+def test_a_store_lost_mid_run_is_a_failed_run_not_bad_input(bucket, monkeypatch):
+    import esn_fmu.executors
+    from esn_fmu import RunError
+
+    real = esn_fmu.executors.run_task
+    calls = []
+
+    def first_chunk_then_the_bucket_goes(task, **kwargs):
+        if calls:
+            store = _store()
+            store.rm(f"{bucket}", recursive=True)
+        calls.append(task.chunk)
+        return real(task, **kwargs)
+
+    monkeypatch.setattr(esn_fmu.executors, "run_task", first_chunk_then_the_bucket_goes)
+    with pytest.raises(RunError, match="the run had started: what it wrote is kept"):
+        run(RunConfig(method="fb", steps=20), range(4), f"s3://{bucket}/lost", chunk_size=2)
