@@ -39,6 +39,9 @@ from .methods import Method, MethodError
 from .references import TRACKING, Reference, reference_from_dict
 from .scaling import IDENTIFY_STEPS, SCALINGS, Scaling, input_map, output_map
 
+IDENTIFY_STEPS_MAX = 1_000_000
+"""The longest ``scaling="identify"`` excitation a run takes."""
+
 __all__ = ["Method", "PriorConfig", "ControllerConfig", "FmuPlantConfig", "RunConfig", "builtin_plant_spec",
            "plant_errors", "set_path", "study_config"]
 
@@ -322,8 +325,10 @@ class FmuPlantConfig(_Config):
             raise ConfigError(f"FMU interface={self.interface!r}: choose auto, cs or me")
         if self.scaling not in SCALINGS:
             raise ConfigError(f"FMU scaling={self.scaling!r}: choose {', '.join(SCALINGS)}")
-        if not (_is_int(self.identify_steps) and self.identify_steps >= 4):
-            raise ConfigError(f"FMU identify_steps={self.identify_steps!r}: must be an integer >= 4")
+        if not (_is_int(self.identify_steps) and 4 <= self.identify_steps <= IDENTIFY_STEPS_MAX):
+            raise ConfigError(f"FMU identify_steps={self.identify_steps!r}: must be an integer from 4 to "
+                              f"{IDENTIFY_STEPS_MAX:,} (the excitation runs one instance in this process before the "
+                              "run, and is logged whole; two holds of a plant's settling time are enough)")
         for name in ("input_scale", "input_offset", "output_scale", "output_offset", "tolerance"):
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))

@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import copy
+import json
 import math
+import shutil
+
+import pandas as pd
+import pytest
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -181,3 +187,74 @@ def test_any_toml_study_file_either_runs_or_exits_2_with_a_message_and_writes_no
     out = tmp_path / f"fuzz-{uuid.uuid4().hex}"
     code = main(["run", "--config", str(config), "--out", str(out), "--quiet"])
     assert_ran_or_refused(code, capsys.readouterr().err, out, document)
+
+
+# -- manifests edited at random: the same rows, or a DataError naming run.json; nothing else ---------------------
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    from esn_fmu import run
+
+    out = tmp_path_factory.mktemp("fuzz-manifest") / "run"
+    run(RunConfig(method="tesn", steps=30), range(4), out, chunk_size=2)
+    return out
+
+
+def _paths(node, prefix=()):
+    """Every path into a JSON document (keys of tables, indices of arrays)."""
+    yield prefix
+    if isinstance(node, dict):
+        for key, value in node.items():
+            yield from _paths(value, (*prefix, key))
+    elif isinstance(node, list):
+        for i, value in enumerate(node[:6]):
+            yield from _paths(value, (*prefix, i))
+
+
+def _edit(document, path, how, value):
+    if not path:
+        return value if how == "replace" else document
+    parent = document
+    for step in path[:-1]:
+        parent = parent[step]
+    last = path[-1]
+    if how == "delete":
+        del parent[last]
+    elif how == "replace":
+        parent[last] = value
+    elif how == "copy" and isinstance(parent, dict):
+        parent[str(value)[:8]] = copy.deepcopy(parent[last])
+    return document
+
+
+JSON_VALUES = st.recursive(st.none() | st.booleans() | st.integers(-3, 10**6) | st.floats(allow_nan=False)
+                           | st.text(max_size=8), lambda inner: st.lists(inner, max_size=3)
+                           | st.dictionaries(st.text(max_size=5), inner, max_size=3), max_leaves=6)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_a_manifest_edited_anywhere_reads_the_same_rows_or_is_a_data_error(small_run, tmp_path_factory, data):
+    from esn_fmu import read_log, read_seeds
+    from esn_fmu.errors import DataError
+
+    original = json.loads((small_run / "run.json").read_text())
+    paths = list(_paths(original))
+    edits = data.draw(st.lists(st.tuples(st.sampled_from(paths), st.sampled_from(["replace", "delete", "copy"]),
+                                         JSON_VALUES), min_size=1, max_size=3))
+    manifest = copy.deepcopy(original)
+    for path, how, value in edits:
+        try:
+            manifest = _edit(manifest, path, how, value)
+        except (KeyError, IndexError, TypeError):
+            continue  # the path went away with an earlier edit
+    out = tmp_path_factory.mktemp("edited") / "run"
+    shutil.copytree(small_run, out)
+    (out / "run.json").write_text(json.dumps(manifest))
+    for reader in (read_log, read_seeds):
+        try:
+            frame = reader(out)
+        except DataError as exc:
+            assert "run.json" in str(exc) or "part" in str(exc)
+            continue
+        pd.testing.assert_frame_equal(frame, reader(small_run))

@@ -145,6 +145,13 @@ def test_a_long_reference_is_recorded_only_as_far_as_the_run_uses_it(tmp_path):
     pd.testing.assert_frame_equal(read_log(tmp_path / "r"), read_log(tmp_path / "cut"))
 
 
+def test_an_identification_longer_than_a_million_steps_is_refused(tmp_path):
+    from esn_fmu import FmuPlantConfig
+
+    with pytest.raises(ConfigError, match="identify_steps=100000000: must be an integer from 4 to 1,000,000"):
+        FmuPlantConfig(path=tmp_path / "plant.fmu", scaling="identify", identify_steps=10**8)
+
+
 def test_an_unwritable_output_path_is_refused_before_anything_is_written(tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("")
