@@ -18,15 +18,34 @@ import numpy as np
 from .config import FmuPlantConfig, RunConfig
 from .errors import ConfigError, DataError, EsnFmuError
 from .kernel import SIGNALS
-from .logs import RunDirectory, block_table, seed_table_arrow
+from .logs import RunDirectory, block_table, controller_schema, controller_table, read_controllers, seed_table_arrow
 from .plants import Plant, open_plant
-from .simulation import Block, Engine, Simulation
+from .simulation import Block, Engine, Simulation, Start
+from .state import ControllerState
 from .storage import Location
 
-__all__ = ["ChunkTask", "run_task", "run_chunk", "summary_window", "Progress"]
+__all__ = ["ChunkTask", "InitFrom", "run_task", "run_chunk", "summary_window", "Progress"]
 
 Progress = Callable[[int], None]
 """Called with the number of seed-steps just completed."""
+
+
+@dataclass(frozen=True)
+class InitFrom:
+    """Where a run's controllers start: the saved run ``location`` after ``step`` steps, each seed continuing its
+    own saved controller, or (``seed``) every seed starting from that one seed's at step 0."""
+
+    location: Location
+    step: int
+    seed: int | None = None
+
+    def start(self, seeds: np.ndarray) -> Start:
+        """The :class:`~esn_fmu.simulation.Start` of ``seeds``."""
+        own = self.seed is None
+        saved = read_controllers(self.location, list(seeds) if own else [self.seed] * len(seeds), step=self.step)
+        arrays = {name: saved[name] for name in ControllerState.SAVED_NAMES}
+        return Start(k=self.step if own else 0, controller=arrays, plant=saved["plant_state"] if own else None,
+                     noise=saved["noise_state"] if own else None)
 
 
 @dataclass(frozen=True)
@@ -43,6 +62,8 @@ class ChunkTask:
     block_steps: int
     engine: str
     step_size: float
+    init: "InitFrom | None" = None
+    """The saved run this chunk's controllers start from (``init_from=``), or None."""
 
     @property
     def fmu(self) -> FmuPlantConfig | None:
@@ -69,7 +90,7 @@ def run_task(task: ChunkTask, *, threads: int | None = None, plant: Plant | None
         plant.step_counter = step_counter
     return run_chunk(task.config, task.seeds, task.chunk, RunDirectory(task.path, task.manifest),
                      block_steps=task.block_steps, plant=plant, engine=task.engine,  # type: ignore[arg-type]
-                     step_size=task.step_size, progress=progress)
+                     step_size=task.step_size, progress=progress, init=task.init)
 
 
 def summary_window(steps: int) -> int:
@@ -80,14 +101,17 @@ def summary_window(steps: int) -> int:
 
 def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDirectory, *,
               block_steps: int = 1000, plant: Plant | None = None, engine: Engine = "auto",
-              step_size: float = 1.0, progress: Progress | None = None) -> dict[str, object]:
-    """Simulate one chunk of seeds, commit its log, seed and prior parts, and return its manifest record.
+              step_size: float = 1.0, progress: Progress | None = None,
+              init: InitFrom | None = None) -> dict[str, object]:
+    """Simulate one chunk of seeds, commit its log, seed, prior and controller parts, and return its manifest
+    record (``init``: the saved run its controllers start from).
 
     A plant failure mid-run does not raise: the rows so far are committed and the
     record says ``status: failed`` with the error.  The caller records the part in
     the manifest (one writer of ``run.json`` per run).
     """
-    sim = Simulation(config, seeds, plant=plant, engine=engine)
+    sim = Simulation(config, seeds, plant=plant, engine=engine,
+                     start=None if init is None else init.start(np.asarray(seeds)))
     prior = sim.prior_phase()
     files: dict[str, dict] = {}
     if prior is not None:
@@ -95,7 +119,7 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
         zeros = np.zeros(signals.shape[2])
         files["prior"] = run_dir.write_whole("prior", chunk, block_table(sim.seeds, 0, zeros, signals, SIGNALS,
                                                                          step_size))
-    window_start = config.steps - summary_window(config.steps)
+    window_start = sim.k_start + config.steps - summary_window(config.steps)
     abs_sum, count, write_s = 0.0, 0, 0.0
     writer = run_dir.part("log", chunk)
 
@@ -134,14 +158,20 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
         writer.abort()
         raise
     files["log"] = writer.commit()
+    if sim.end_state is not None:  # every step ran: the state a continued run starts from
+        schema = controller_schema(config.controller.reservoir_size, config.controller.tap_size)
+        files["controller"] = run_dir.write_whole("controller", chunk, controller_table(sim.seeds, sim.k,
+                                                                                         sim.end_state, schema))
     table = sim.seed_table()
     files["seeds"] = run_dir.write_whole("seeds", chunk, seed_table_arrow(table))
     n_div = int(table["diverged_at"].notna().sum())
     record: dict[str, object] = {"seeds": [int(s) for s in sim.seeds], "status": "complete", "diverged": n_div,
                                  "files": files, "pid": os.getpid(),
                                  "final_abs_error_sum": abs_sum, "final_count": count, "write_s": write_s}
+    if init is not None:
+        record["warm_start"] = sim.warm_start
     if failure is not None:
         record.update(status="failed", steps_logged=sim.steps_done,
-                      error=f"{failure}; the log keeps steps 0 to {sim.steps_done - 1} of seeds "
+                      error=f"{failure}; the log keeps steps {sim.k_start} to {sim.k - 1} of seeds "
                             f"{int(sim.seeds[0])}..{int(sim.seeds[-1])}")
     return record

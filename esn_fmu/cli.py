@@ -137,6 +137,12 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--steps", type=int, help="closed-loop steps (default 10000)")
     g.add_argument("--seeds", type=int, help="number of seeds, run as seed-start .. seed-start+N-1 (default 100)")
     g.add_argument("--seed-start", type=int, default=None, help="first seed (default 0)")
+    g.add_argument("--init-from", metavar="RUN",
+                   help="continue a saved run (a path or URI): each seed goes on from where it stopped, for --steps "
+                        "more steps, with its controller, step, reference, noise and (built-in plants) plant state")
+    g.add_argument("--init-seed", type=int, metavar="S",
+                   help="with --init-from: start every seed from seed S's saved controller at step 0 (a trained "
+                        "controller on new seeds; the plant starts from rest)")
     h = p.add_argument_group("controller (defaults: the paper's section 3.1)")
     h.add_argument("--alpha", help="RLS alpha: a number or a distribution such as '10**U(-1,1)'")
     h.add_argument("--forgetting-factor", help="RLS lambda: a number or e.g. '1-10**U(-4,-2)'")
@@ -375,7 +381,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         summary = run(config, seeds, args.out, overwrite=args.overwrite, resume=args.resume,
                       chunk_size=args.chunk_size, engine=args.engine, progress=bar.update,
                       executor=executor, workers=args.workers, isolate=args.isolate,
-                      storage_options=storage_options, lock=args.lock)
+                      storage_options=storage_options, lock=args.lock, init_from=args.init_from,
+                      init_seed=args.init_seed)
     _say(summary.line(config))
     return EXIT_OK
 

@@ -49,6 +49,8 @@ __all__ = [
     "read_prior",
     "read_identification",
     "read_manifest",
+    "read_controller",
+    "read_controllers",
     "prepare_output",
     "resolve_output",
     "RunLock",
@@ -65,8 +67,10 @@ __all__ = [
 ]
 
 MANIFEST = "run.json"
-TABLES = ("log", "seeds", "prior", "identify")
+TABLES = ("log", "seeds", "prior", "identify", "controller")
 """The tables of a run directory, one folder of parts each."""
+CONTROLLER_VERSION = 1
+"""The version of the ``controller`` table's layout (its parts' ``esn_fmu.controller_version`` metadata)."""
 _OWN_NAME = re.compile(rf"(?:{re.escape(MANIFEST)}|\.{re.escape(MANIFEST)}\.[^/]+\.tmp"
                        rf"|(?:{'|'.join(TABLES)})/\.?part-\d{{5,}}\.parquet(?:\.tmp)?)")
 """Every name esn-fmu writes inside a run directory: the manifest, the parts and their temporary names."""
@@ -350,8 +354,8 @@ class RunDirectory:
         self.location.write_bytes(MANIFEST, json.dumps(self.manifest, indent=1, sort_keys=True).encode())
 
     def part(self, table: str, chunk: int) -> _PartWriter:
-        schema = table_schema(table, self.manifest.get("record"))
-        return _PartWriter(self.location, part_name(table, chunk), schema, self._metadata)
+        schema = table_schema(table, self.manifest.get("record"), self.manifest.get("config"))
+        return _PartWriter(self.location, part_name(table, chunk), schema, {**(schema.metadata or {}), **self._metadata})
 
     def write_whole(self, table: str, chunk: int, data: pa.Table) -> dict[str, Any]:
         writer = self.part(table, chunk)
@@ -498,13 +502,51 @@ def part_path(path: str | os.PathLike[str], table: str, chunk: str | int) -> Pat
     return Path(path) / part_name(table, chunk)
 
 
-def table_schema(table: str, record: Sequence[dict[str, str]] | None = None) -> pa.Schema:
-    """The schema of a run's ``table`` (the log's with the ``record`` columns ``run.json`` lists)."""
+def table_schema(table: str, record: Sequence[dict[str, str]] | None = None,
+                 config: Mapping[str, Any] | None = None) -> pa.Schema:
+    """The schema of a run's ``table`` (the log's with the ``record`` columns ``run.json`` lists; the controller's
+    with the reservoir and tap sizes of the run's ``config``, as ``run.json`` records it)."""
+    if table == "controller":
+        ctrl = (config or {}).get("controller") or {}
+        return controller_schema(int(ctrl.get("reservoir_size", 50)), int(ctrl.get("tap_size", 5)))
     return {"seeds": SEED_SCHEMA, "log": log_schema(record), "identify": IDENTIFY_SCHEMA}.get(table, LOG_SCHEMA)
 
 
-_NULLABLE = {"diverged_at", "events"}
-"""The only columns that hold nulls (a seed that stayed finite; a plant without events)."""
+def controller_schema(r: int, delta: int) -> pa.Schema:
+    """The ``controller`` table of a run whose controllers have reservoir size ``r`` and tap size ``delta``: one row
+    per seed and saved step, every array of :meth:`esn_fmu.state.ControllerState.arrays` as a column (a
+    fixed-size list, row-major, where it is not a number), the plant's state and the noise stream's."""
+    from .state import ControllerState
+
+    fields = [pa.field("seed", pa.int64()), pa.field("step", pa.int64())]
+    for name, values in ControllerState.zeros(0, r, delta).arrays().items():
+        size = int(np.prod(values.shape[1:]))
+        kind = pa.int64() if values.dtype.kind == "i" else pa.float64()
+        fields.append(pa.field(name, pa.list_(kind, size) if values.ndim > 1 else kind))
+    fields += [pa.field("plant_state", pa.list_(pa.float64())), pa.field("noise_state", pa.string())]
+    return pa.schema(fields, metadata={b"esn_fmu.controller_version": str(CONTROLLER_VERSION).encode()})
+
+
+def controller_table(seeds: np.ndarray, step: int, saved: Mapping[str, Any], schema: pa.Schema) -> pa.Table:
+    """One row per seed of a saved state (:meth:`esn_fmu.simulation.Simulation.saved`) after ``step`` steps."""
+    n = len(seeds)
+    columns: dict[str, pa.Array] = {"seed": pa.array(np.asarray(seeds, dtype=np.int64)),
+                                    "step": pa.array(np.full(n, step, dtype=np.int64))}
+    for name, values in saved["controller"].items():
+        kind = schema.field(name).type
+        flat = np.ascontiguousarray(values).reshape(n, -1) if values.ndim > 1 else values
+        columns[name] = (pa.FixedSizeListArray.from_arrays(pa.array(flat.ravel(), kind.value_type), kind.list_size)
+                         if values.ndim > 1 else pa.array(flat, kind))
+    plant = saved.get("plant")
+    columns["plant_state"] = pa.array([None] * n if plant is None else [list(map(float, row)) for row in plant],
+                                      pa.list_(pa.float64()))
+    columns["noise_state"] = pa.array([json.dumps(state) for state in saved["noise"]], pa.string())
+    return pa.table(columns, schema=schema)
+
+
+_NULLABLE = {"diverged_at", "events", "plant_state"}
+"""The only columns that hold nulls (a seed that stayed finite; a plant without events; a plant that cannot hand
+its state over)."""
 
 
 def _schema_problem(meta: pq.FileMetaData, expected: pa.Schema, steps: int | None) -> str | None:
@@ -559,12 +601,13 @@ def check_part(path: str | os.PathLike[str] | Location, table: str, chunk: str, 
     problem = _seeds_outside(meta, record.get("seeds"))
     if problem is not None:
         return f"{name} {problem}: copied or replaced"
-    steps = (manifest.get("config") or {}).get("steps")
-    if table == "identify":
+    steps = manifest.get("end_step", (manifest.get("config") or {}).get("steps"))
+    if table in ("identify", "controller"):
         steps = None
     elif table == "prior":
         steps = ((manifest.get("config") or {}).get("controller") or {}).get("prior", {}).get("steps")
-    problem = _schema_problem(meta, table_schema(table, manifest.get("record")), steps if _is_int(steps) else None)
+    problem = _schema_problem(meta, table_schema(table, manifest.get("record"), manifest.get("config")),
+                              steps if _is_int(steps) else None)
     if problem is not None:
         return f"{name} {problem}: changed after it was written"
     if content:
@@ -733,6 +776,81 @@ def read_identification(path: str | os.PathLike[str] | Location, *,
     frame = _read(path, "identify", IDENTIFY_SCHEMA, seeds=None, steps=None, columns=None,
                   storage_options=storage_options)
     return frame.sort_values("k", kind="stable").reset_index(drop=True)
+
+
+def read_controllers(path: str | os.PathLike[str] | Location, seeds: Sequence[int], *, step: int | None = None,
+                     storage_options: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The saved controllers of ``seeds`` (in that order, a seed may repeat) after ``step`` steps (``None``: the
+    last saved): every array of :meth:`esn_fmu.state.ControllerState.arrays` with the batch axis first, ``step``,
+    ``plant_state`` (``(n, n_state)``, or ``None`` if the plant could not hand its state over) and ``noise_state``
+    (one dict per seed).  A seed or step the run did not save is a :class:`ConfigError` naming what it has."""
+    location = locate(path, storage_options)
+    manifest = read_manifest(location)
+    wanted = sorted({int(s) for s in seeds})
+    data = _dataset(location, "controller", wanted)
+    table = None if data is None else data.to_table(filter=ds.field("seed").isin(pa.array(wanted, pa.int64())))
+    if table is None or table.num_rows == 0:
+        if not any("controller" in (r.get("files") or {}) for r in manifest["parts"].values()):
+            raise ConfigError(f"run {location.display()!r} saved no controller state (it was written by an esn-fmu "
+                              "that did not save it, or none of its chunks completed)")
+        raise ConfigError(f"run {location.display()!r} saved no controller of seed(s) {wanted[:5]}; it has seeds "
+                          f"{manifest['seeds'][:5]}{' ...' if len(manifest['seeds']) > 5 else ''}")
+    seed_col, step_col = table.column("seed").to_numpy(), table.column("step").to_numpy()
+    if step is None:
+        last = {int(s): int(step_col[seed_col == s].max()) for s in np.unique(seed_col)}
+        pick = {s: int(np.flatnonzero((seed_col == s) & (step_col == k))[0]) for s, k in last.items()}
+    else:
+        pick = {int(s): int(i) for i, (s, k) in enumerate(zip(seed_col, step_col)) if k == step}
+    missing = [s for s in wanted if s not in pick]
+    if missing:
+        steps = sorted({int(k) for s, k in zip(seed_col, step_col) if s in missing})
+        raise ConfigError(f"run {location.display()!r} saved no controller of seed {missing[0]}"
+                          + (f" at step {step}; it saved steps {steps}" if step is not None else ""))
+    order = np.array([pick[int(s)] for s in seeds])
+    schema = table_schema("controller", config=manifest["config"])
+    shapes = _controller_shapes(manifest["config"])
+    out: dict[str, Any] = {"step": step_col[order]}
+    for name, shape in shapes.items():
+        column = table.column(name).combine_chunks()
+        values = (column.flatten().to_numpy() if pa.types.is_fixed_size_list(schema.field(name).type)
+                  else column.to_numpy())
+        out[name] = values.reshape(table.num_rows, *shape)[order]
+    plant = table.column("plant_state").to_pylist()
+    out["plant_state"] = None if any(plant[i] is None for i in order) else np.array([plant[i] for i in order])
+    noise = table.column("noise_state").to_pylist()
+    out["noise_state"] = [json.loads(noise[i]) for i in order]
+    return out
+
+
+def _controller_shapes(config: Mapping[str, Any]) -> dict[str, tuple[int, ...]]:
+    from .state import ControllerState
+
+    ctrl = config.get("controller") or {}
+    zero = ControllerState.zeros(0, int(ctrl.get("reservoir_size", 50)), int(ctrl.get("tap_size", 5)))
+    return {name: values.shape[1:] for name, values in zero.arrays().items()}
+
+
+def read_controller(path: str | os.PathLike[str] | Location, seed: int, step: int | None = None, *,
+                    storage_options: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Seed ``seed``'s saved controller as named arrays (``step=None``: at the end of the run).
+
+    The readout ``w_out`` ``(r,)``, the RLS matrix as stored (``P``, its pending update ``q`` and scale
+    ``p_scale``: the matrix is ``p_scale * (P - q q^T)``), the reservoir states ``x_c``, ``x_l``, the windows
+    ``y_window``, ``u_window`` ``(delta,)``, ``W_rT``, ``W_inT`` and the gains, in the controller's normalised
+    units; ``step`` is the number of closed-loop steps it had taken.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from esn_fmu import RunConfig, run
+    >>> out = Path(tempfile.mkdtemp()) / "r"
+    >>> _ = run(RunConfig(method="esn+fb", steps=100), [0, 1], out)
+    >>> saved = read_controller(out, seed=1)
+    >>> int(saved["step"]), saved["w_out"].shape, saved["P"].shape
+    (100, (50,), (50, 50))
+    """
+    batch = read_controllers(path, [seed], step=step, storage_options=storage_options)
+    return {name: None if values is None else values[0] for name, values in batch.items()}
 
 
 def read_seeds(path: str | os.PathLike[str] | Location, *,

@@ -74,6 +74,14 @@ class BuiltinPlant(PlantBase):
     def close(self) -> None:
         self._y = np.zeros(0)
 
+    def state(self) -> np.ndarray:
+        """``[y_k, y_{k-1}]`` of every seed, ``(n_seeds, 2)`` (the fused kernel's plant state too)."""
+        return np.stack([self._y, self._y_prev], axis=1)
+
+    def restore(self, state: np.ndarray, k: int) -> None:
+        self._y, self._y_prev = state[:, 0].astype(np.float64), state[:, 1].astype(np.float64)
+        self._k = int(k)
+
     def describe(self) -> dict[str, Any]:
         """The plant spec (its name and coefficients), as ``run.json`` records a built-in plant."""
         return self.spec.to_dict()

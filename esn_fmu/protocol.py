@@ -18,7 +18,11 @@ A plant is a SISO system stepped in lockstep for a batch of seeds (batch axis fi
 * ``compiled_step()``: ``None``, or a :class:`CompiledStep` that steps the plant from compiled code
   (:func:`esn_fmu.kernel.stepped_block`; an FMU's co-simulation), made after ``reset``;
 * ``step_counter``: ``None``, or a one-element int64 array the plant writes the step it is about
-  to take into, so a coordinating process can name the step a crash happened at.
+  to take into, so a coordinating process can name the step a crash happened at;
+* ``state()``: ``None`` (the plant cannot hand its state over), or its state after the last step as an
+  array ``(n_seeds, n_state)``, whose first column is the output ``y`` the plant last returned, and
+  ``restore(state, k)``: put such a state back, the next step being step ``k`` (a run continued from a
+  saved one, ``init_from=``).
 
 :class:`PlantBase` gives every member but ``reset``, ``step`` and ``close`` its default;
 :func:`esn_fmu.plants.check_plant` checks the whole contract.  The core calls no member that
@@ -68,6 +72,10 @@ class Plant(Protocol):
 
     def compiled_step(self) -> "CompiledStep | None": ...
 
+    def state(self) -> np.ndarray | None: ...
+
+    def restore(self, state: np.ndarray, k: int) -> None: ...
+
 
 class CompiledStep(NamedTuple):
     """A plant stepped from compiled code (an FMU's co-simulation, :mod:`esn_fmu.fmu.compiled`).
@@ -95,7 +103,8 @@ class CompiledStep(NamedTuple):
 
 
 PLANT_MEMBERS = ("reset", "step", "close", "describe", "record_schema", "recorded", "seed_columns",
-                 "check_batch_size", "actuator_range", "scaling", "compiled_step", "step_counter")
+                 "check_batch_size", "actuator_range", "scaling", "compiled_step", "step_counter", "state",
+                 "restore")
 """Every member of :class:`Plant` (a test checks this list against the protocol)."""
 
 
@@ -142,6 +151,14 @@ class PlantBase:
     def compiled_step(self) -> "CompiledStep | None":
         """None: the plant is stepped from Python (:meth:`step`)."""
         return None
+
+    def state(self) -> np.ndarray | None:
+        """None: this plant cannot hand its state over (a continued run restarts it from rest)."""
+        return None
+
+    def restore(self, state: np.ndarray, k: int) -> None:
+        """Refuse: a plant whose :meth:`state` is None has none to restore."""
+        raise NotImplementedError(f"{type(self).__name__} cannot restore a state (its state() is None)")
 
     def note_step(self, k: int) -> None:
         """Write ``k`` into :attr:`step_counter`, if a coordinator gave one."""

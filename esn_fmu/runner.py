@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple, Sequence
 import numpy as np
 
 from ._version import __version__
-from .chunk import Progress, summary_window
+from .chunk import InitFrom, Progress, summary_window
 from .config import RunConfig
 from .errors import ConfigError, EsnFmuError, OutputError, RunError
 from .logs import (RunDirectory, arrow_type, identification_table, log_schema, prepare_output, remove_temporaries,
@@ -31,7 +31,7 @@ from .references import checked_values, is_normalised, used_part
 from .tempfiles import sweep_orphans
 from .scaling import Scaling
 from .simulation import Engine
-from .storage import Location
+from .storage import Location, locate
 
 if TYPE_CHECKING:
     from .fmu import FmuPlantConfig
@@ -129,13 +129,13 @@ def _warn_reference_outside(config: RunConfig, output_range: tuple[float, float]
 
 def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
     """Chunks recorded complete whose parts are missing, truncated or changed (``--resume`` re-runs them)."""
-    from .logs import check_part
+    from .logs import TABLES, check_part
 
     bad = set()
     for chunk, record in sorted(run_dir.manifest["parts"].items()):
         if record.get("status") != "complete":
             continue
-        for table in ("log", "seeds", "prior"):
+        for table in TABLES:
             problem = check_part(run_dir.location, table, chunk, record, content=True, manifest=run_dir.manifest)
             if problem is not None:
                 logger.warning("--resume: chunk %d: %s; running it again", int(chunk), problem)
@@ -168,6 +168,64 @@ def config_record(config: RunConfig, plant_description: dict | None = None) -> d
     return record
 
 
+@dataclass(frozen=True)
+class _Init:
+    """A run's ``init_from`` resolved once: the chunks' :class:`~esn_fmu.chunk.InitFrom` and what ``run.json``
+    records of it."""
+
+    task: InitFrom
+    run_id: str | None
+
+    @property
+    def step(self) -> int:
+        return self.task.step
+
+    @property
+    def seed(self) -> int | None:
+        return self.task.seed
+
+    def record(self) -> dict[str, Any]:
+        return {"run": self.task.location.uri, "run_id": self.run_id, "step": self.task.step,
+                "init_seed": self.task.seed}
+
+
+def _resolve_init(init_from: Any, init_seed: int | None, config: RunConfig, seeds: Any,
+                  storage_options: Mapping[str, Any] | None) -> _Init | None:
+    """Check a run's ``init_from`` / ``init_seed`` before anything is written: a saved run with controllers of
+    this config's dimensions and the seeds asked for (a :class:`ConfigError` naming what is wrong)."""
+    from .logs import read_manifest
+
+    if init_from is None:
+        if init_seed is not None:
+            raise ConfigError("init_seed (--init-seed) starts from a saved run's seed: give the run with init_from "
+                              "(--init-from)")
+        return None
+    if init_seed is not None and (isinstance(init_seed, bool) or not isinstance(init_seed, int)):
+        raise ConfigError(f"init_seed={init_seed!r}: must be a seed (an integer) of the saved run")
+    location = locate(init_from, storage_options)
+    manifest = read_manifest(location)
+    if manifest.get("status") != "complete":
+        raise ConfigError(f"--init-from {location.display()!r}: the run is {manifest.get('status')}, not complete; "
+                          "finish it with --resume first")
+    if not any("controller" in (r.get("files") or {}) for r in manifest["parts"].values()):
+        raise ConfigError(f"--init-from {location.display()!r}: the run saved no controller state (written by an "
+                          "esn-fmu that did not save it): run it again")
+    saved, ours = manifest["config"].get("controller") or {}, config.controller
+    for name in ("reservoir_size", "tap_size"):
+        if saved.get(name) != getattr(ours, name):
+            raise ConfigError(f"--init-from: the saved controllers have {name}={saved.get(name)}, this config has "
+                              f"{getattr(ours, name)}: continue them with the same {name}")
+    have = set(manifest["seeds"])
+    wanted = [init_seed] if init_seed is not None else [int(s) for s in validate_seeds(seeds)]
+    missing = [s for s in wanted if s not in have]
+    if missing:
+        raise ConfigError(f"--init-from {location.display()!r}: seed(s) {missing[:5]} are not in the saved run "
+                          f"(it has {len(have)} seeds, {min(have)}..{max(have)})"
+                          + ("" if init_seed is not None else "; --init-seed S starts every seed from seed S"))
+    step = int(manifest.get("end_step", manifest["config"].get("steps", 0)))
+    return _Init(InitFrom(location, step, init_seed), manifest.get("run_id"))
+
+
 def _check_resumable(manifest: dict, config: dict, seeds: np.ndarray, chunk_size: int,
                      provenance: dict | None) -> None:
     before = (manifest.get("fmu_provenance") or {}).get("sha256")
@@ -191,7 +249,8 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
         plant_factory: Callable[[], Plant] | None = None, fmu: "FmuPlantConfig | None" = None,
         engine: Engine = "auto", step_size: float = 1.0, progress: Progress | None = None,
         executor: "str | Executor" = "auto", workers: int | None = None, isolate: bool | None = None,
-        storage_options: Mapping[str, Any] | None = None, lock: bool = True) -> RunSummary:
+        storage_options: Mapping[str, Any] | None = None, lock: bool = True,
+        init_from: "str | Path | Location | None" = None, init_seed: int | None = None) -> RunSummary:
     """Run ``config`` for every seed and write the Parquet dataset at ``out``.
 
     Parameters
@@ -239,6 +298,15 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
     lock
         Take the run's lock (one writer per run).  On a store without a conditional write esn-fmu uses
         (:data:`esn_fmu.storage.LOCKING_PROTOCOLS`) a run is refused unless ``lock=False``.
+    init_from
+        A saved run (every run saves each seed's controller at its end, :func:`esn_fmu.read_controller`) to
+        continue: each seed goes on from where it stopped for ``config.steps`` more steps, with its controller, step
+        index, reference, noise stream and (a built-in plant's) plant state, so a run of ``2 n`` steps equals one of
+        ``n`` continued for ``n``, bit for bit.  A plant that cannot hand its state over (an FMU) restarts from
+        rest, and the controller's histories with it (``run.json`` says ``warm_start``).
+    init_seed
+        With ``init_from``: start every seed of this run from seed ``init_seed``'s saved controller at step 0 (a
+        trained controller given to new seeds, which keep their own noise; the plant starts from rest).
 
     Examples
     --------
@@ -255,7 +323,10 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
     started = time.perf_counter()
     sweep_orphans()  # what killed runs left in the temporary directory
     config = with_fmu(config, fmu)
-    config = replace(config, reference=used_part(config.reference, config.steps + config.controller.tap_size))
+    init = _resolve_init(init_from, init_seed, config, seeds, storage_options)
+    k_start = 0 if init is None or init.seed is not None else init.step
+    config = replace(config, reference=used_part(config.reference,
+                                                 k_start + config.steps + config.controller.tap_size))
     fmu = config.fmu
     seed_array = validate_seeds(seeds)
     check_resources(config, len(seed_array), chunk_size=chunk_size, block_steps=block_steps)
@@ -297,6 +368,9 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
             recorded_config = config_record(config, plant_description)
             if existing is not None:
                 _check_resumable(existing, recorded_config, seed_array, chunk_size, provenance)
+                if existing.get("init_from") != (None if init is None else init.record()):
+                    raise ConfigError("--resume: the run in this directory started from another saved run "
+                                      "(init_from); resume with the same --init-from / --init-seed")
             if existing is None:
                 manifest = {
                     "version": __version__,
@@ -307,7 +381,10 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
                     "step_size": step_size,
                     "fmu_provenance": provenance,
                     "record": record,
+                    "end_step": k_start + config.steps,
                 }
+                if init is not None:
+                    manifest["init_from"] = init.record()
                 if probe is not None:
                     manifest["scaling"] = {"mode": fmu.scaling, **probe.scaling.record(config.controller.noise_std)}
                 run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
@@ -324,7 +401,8 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
                 done -= _damaged_chunks(run_dir)
             for_parts = run_dir.for_parts()
             tasks = [ChunkTask(config=config, seeds=chunk_seeds, chunk=i, path=path, manifest=for_parts,
-                               block_steps=block_steps, engine=engine, step_size=step_size)
+                               block_steps=block_steps, engine=engine, step_size=step_size,
+                               init=None if init is None else init.task)
                      for i, chunk_seeds in enumerate(chunks) if i not in done]
             failures = execute(tasks, run_dir, executor=executor, workers=workers, isolate=isolate,
                                progress=progress, plant_factory=plant_factory, archive=archive)
@@ -364,6 +442,8 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
                               if not_run else "")
                            + f" ({kept} complete are kept; --resume runs the rest): " + "; ".join(failures))
         held.check()  # the lock is still this run's: no other writer took the run over meanwhile
+        if init is not None:
+            run_dir.manifest["warm_start"] = any(r.get("warm_start") for r in records)
         run_dir.finish("complete", n_diverged=summary.n_diverged, final_mean_abs_error=summary.final_mean_abs_error,
                        elapsed_s=summary.elapsed_s, write_s=summary.write_s)
         logger.info(summary.line(config, plant=None if plant_description is None else

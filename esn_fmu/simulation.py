@@ -43,7 +43,7 @@ if TYPE_CHECKING:
     from .fmu import FmuPlantConfig
 
 __all__ = ["Simulation", "PlantFailed", "Block", "Trajectory", "simulate", "FusedLoop", "StepperLoop", "Engine",
-           "with_fmu"]
+           "with_fmu", "Start"]
 
 logger = logging.getLogger(__name__)
 
@@ -102,6 +102,17 @@ class FusedLoop:
     def start_histories(self, state: ControllerState) -> None:
         """The built-in plants rest at ``y = 0`` with ``ū = 0``: the histories are already zero."""
 
+    def plant_state(self) -> np.ndarray:
+        """``[y_k, y_{k-1}]`` per seed, as :meth:`esn_fmu.plants.BuiltinPlant.state` gives it."""
+        return np.stack([self._y, self._y_prev], axis=1)
+
+    def restore_plant(self, state: np.ndarray | None, k: int) -> bool:
+        """Put the plant's saved state back (after :meth:`reset`); False without one (it stays at rest)."""
+        if state is None:
+            return False
+        self._y[:], self._y_prev[:] = state[:, 0], state[:, 1]
+        return True
+
     def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
         def block(seeds: slice) -> None:
@@ -150,6 +161,19 @@ class StepperLoop:
         state.histories.y_window[:] = self._y[:, None]
         state.histories.u_window[:] = state.u_rest
         state.histories.u_f_prev[:] = state.u_rest
+
+    def plant_state(self) -> np.ndarray | None:
+        """The plant's state (:meth:`esn_fmu.protocol.Plant.state`), or None if it cannot hand it over."""
+        return self.plant.state()
+
+    def restore_plant(self, state: np.ndarray | None, k: int) -> bool:
+        """Put the plant's saved state back (after :meth:`reset`); False if it cannot take one (it stays at rest)."""
+        if state is None or self.plant.state() is None:
+            return False
+        self.plant.restore(state, k)
+        self._y = np.asarray(state[:, 0], dtype=np.float64).copy()
+        self._compiled = self.plant.compiled_step()
+        return True
 
     def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
                 y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
@@ -229,6 +253,27 @@ class Block:
         return self.signals.shape[2]
 
 
+@dataclass(frozen=True)
+class Start:
+    """Where a simulation starts from a saved one (``init_from=``): step ``k``, every seed's saved controller
+    (named arrays as :meth:`esn_fmu.state.ControllerState.arrays` gives them, in the simulation's seed order), the
+    plant's saved state (``None``: the plant starts from rest) and the noise streams' states (``None``: each seed's
+    own stream from its start, as for a trained controller given to other seeds)."""
+
+    k: int
+    controller: dict[str, np.ndarray]
+    plant: np.ndarray | None = None
+    noise: list | None = None
+
+    def check(self, state: ControllerState, config) -> None:
+        """Refuse a saved controller of other dimensions than ``config``'s (a :class:`ConfigError` naming both)."""
+        for name in ("W_rT", "W_inT"):
+            saved, drawn = np.shape(self.controller[name])[1:], getattr(state.fixed, name).shape[1:]
+            if saved != drawn:
+                raise ConfigError(f"the saved controller has {name} of shape {saved}, this config's is {drawn}: "
+                                  f"continue it with its own reservoir_size and tap_size")
+
+
 class Simulation:
     """One batch of seeds running one :class:`RunConfig`.
 
@@ -246,9 +291,13 @@ class Simulation:
         when no plant object is given).
     """
 
-    def __init__(self, config: RunConfig, seeds, *, plant: Plant | None = None, engine: Engine = "auto") -> None:
+    def __init__(self, config: RunConfig, seeds, *, plant: Plant | None = None, engine: Engine = "auto",
+                 start: "Start | None" = None) -> None:
         self.config = config
         self.seeds = validate_seeds(seeds)
+        self.start = start
+        """A saved controller to start from (``init_from=``), or None: every seed drawn afresh."""
+        k_start = start.k if start is not None else 0
         if engine not in ("auto", "fused", "stepper"):
             raise ConfigError(f"engine={engine!r}: choose auto, fused or stepper")
         if engine == "fused" and plant is not None:
@@ -260,7 +309,7 @@ class Simulation:
         ctrl = config.controller
         self.scaling = plant.scaling() if plant is not None else IDENTITY
         """The maps between the plant's units and the controller's (:mod:`esn_fmu.scaling`)."""
-        reference = checked_values(config.reference, config.steps + ctrl.tap_size)
+        reference = checked_values(config.reference, k_start + config.steps + ctrl.tap_size)
         if is_normalised(config.reference):
             self.y_ref, self.y_ref_plant = reference, self.scaling.reference_to_plant(reference)
         else:
@@ -271,6 +320,9 @@ class Simulation:
         """The range ``(u_min, u_max)`` of ``ū`` (the plant's actuator; the paper's f_sat for built-in plants)."""
         self.state, self.hyper = init_controller(ctrl, self.seeds, actuator=self.actuator,
                                                  u_rest=self.scaling.u_rest)
+        if start is not None:
+            start.check(self.state, ctrl)
+            self.state.restore(start.controller)
         logger.debug("initialised %d seeds in %.2f s", len(self.seeds), time.perf_counter() - t0)
         n = len(self.seeds)
         if plant is None and engine != "stepper":
@@ -278,7 +330,16 @@ class Simulation:
         else:
             self.loop = StepperLoop(plant if plant is not None else open_plant(config.plant), self.seeds)
         self._noise = [stream(int(s), "noise") for s in self.seeds]
-        self._k = 0
+        if start is not None and start.noise is not None:  # the same seeds continued: their noise goes on
+            for g, saved in zip(self._noise, start.noise):
+                g.bit_generator.state = saved
+        self.k_start = k_start
+        """The first closed-loop step this simulation takes (0, or where a continued run stopped)."""
+        self._k = k_start
+        self.warm_start = False
+        """Whether a saved controller met a plant that restarted from rest (its histories restarted too)."""
+        self.end_state: dict[str, np.ndarray | list] | None = None
+        """:meth:`saved` after the last step, once :meth:`blocks` has run to the end."""
         self.prior: dict[str, np.ndarray] | None = None
 
     @property
@@ -288,7 +349,18 @@ class Simulation:
     @property
     def steps_done(self) -> int:
         """Closed-loop steps simulated (and yielded) so far."""
+        return self._k - self.k_start
+
+    @property
+    def k(self) -> int:
+        """The next closed-loop step (``k_start + steps_done``)."""
         return self._k
+
+    def saved(self) -> dict[str, np.ndarray | list]:
+        """Every seed's state after the steps so far, enough to continue exactly (:class:`Start`): the
+        controller's named arrays, the plant's state (``None`` if it cannot hand it over) and the noise streams'."""
+        return {"controller": self.state.arrays(), "plant": self.loop.plant_state(),
+                "noise": [g.bit_generator.state for g in self._noise]}
 
     @property
     def law(self) -> int:
@@ -304,7 +376,7 @@ class Simulation:
         Returns the prior-phase log (signals of shape ``(n_seeds, steps)``), or
         ``None`` for methods without a prior phase.
         """
-        if not self.config.method.spec.prior_phase:
+        if not self.config.method.spec.prior_phase or self.start is not None:  # a saved controller is trained
             return None
         prior = self.config.controller.prior
         inputs = np.empty((self.n_seeds, prior.steps))
@@ -340,22 +412,29 @@ class Simulation:
             raise ConfigError(f"into= has shape {into.shape}, expected {(self.n_seeds, N_SIGNALS, self.config.steps)}")
         if block_steps < 1:
             raise ConfigError(f"block_steps={block_steps!r}: must be >= 1")
-        if self._k != 0:
+        if self._k != self.k_start:
             raise RuntimeError("a Simulation runs once; make a new one")
         if self.config.method.spec.prior_phase and self.prior is None:
             self.prior_phase()
         self.loop.reset()
-        self.loop.start_histories(self.state)
+        start = self.start
+        if start is None or not self.loop.restore_plant(start.plant, self.k_start):
+            if start is not None:  # a trained controller on a plant at rest: its histories start at rest too
+                self.warm_start = True
+                self.state.restart_loop()
+            self.loop.start_histories(self.state)
         ctrl = self.config.controller
         law, leak, delta = self.law, ctrl.leak_rate, ctrl.tap_size
         to_plant = self.scaling.signals_to_plant
         empty = np.empty((self.n_seeds, 0))
         try:
-            while self._k < self.config.steps:
+            end = self.k_start + self.config.steps
+            while self._k < end:
                 k0 = self._k
-                n = min(block_steps, self.config.steps - k0)
+                n = min(block_steps, end - k0)
                 noise = np.stack([g.standard_normal(n) for g in self._noise]) * ctrl.noise_std
-                out = np.empty((self.n_seeds, N_SIGNALS, n)) if into is None else into[:, :, k0 : k0 + n]
+                at = k0 - self.k_start
+                out = np.empty((self.n_seeds, N_SIGNALS, n)) if into is None else into[:, :, at : at + n]
                 y_ref = self.y_ref[k0 : k0 + n + delta]
                 try:
                     self.loop.advance(self.state, law, leak, k0, n, y_ref, noise, empty, out)
@@ -367,6 +446,8 @@ class Simulation:
                                 recorded={k: v[:, :done].copy() for k, v in self._recorded().items()})
                     raise failure.cause
                 self._k += n
+                if self._k == end:  # before the plant is closed: what a continued run starts from
+                    self.end_state = self.saved()
                 to_plant(out, SIGNALS)
                 yield Block(k0=k0, y_ref=self.y_ref_plant[k0 : k0 + n].copy(), signals=out, recorded=self._recorded())
         finally:

@@ -128,6 +128,41 @@ class ControllerState:
         """The step each seed diverged at, -1 while finite (shape ``(n_seeds,)``)."""
         return self.histories.diverged_at
 
+    SAVED = {"fixed": Fixed._fields, "learned": Learned._fields, "histories": Histories._fields}
+    """What a saved controller holds, by group (every field of :class:`Fixed`, :class:`Learned` and
+    :class:`Histories`; the scratch is working space), with ``x_washed`` and ``u_rest``."""
+    SAVED_NAMES = (*Fixed._fields, *Learned._fields, *Histories._fields, "x_washed", "u_rest")
+    """The names of :meth:`arrays`, in its order."""
+
+    @classmethod
+    def zeros(cls, n: int, r: int, delta: int) -> "ControllerState":
+        """``n`` seeds of a controller with reservoir size ``r`` and tap size ``delta``, every array zero (the
+        shapes a saved controller has, :meth:`arrays`)."""
+        fixed = Fixed(np.zeros((n, r, r)), np.zeros((n, delta, r)), *(np.zeros(n) for _ in range(5)))
+        learned = Learned(np.zeros((n, r)), np.zeros((n, r, r)), np.zeros((n, r)), np.ones(n))
+        histories = Histories(np.zeros((n, r)), np.zeros((n, r)), np.zeros((n, delta)), np.zeros((n, delta)),
+                              np.zeros(n), np.full(n, -1, dtype=np.int64))
+        return cls(fixed, learned, histories, Scratch.zeros(n, r), x_washed=np.zeros((n, r)))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The controller's state as named arrays, batch axis first (copies): what :meth:`restore` takes back and
+        what a run saves (:func:`esn_fmu.logs.read_controller`)."""
+        out = {name: np.array(getattr(getattr(self, group), name)) for group, names in self.SAVED.items()
+               for name in names}
+        out["x_washed"] = self.x_washed.copy()
+        out["u_rest"] = np.full(self.n_seeds, self.u_rest)
+        return out
+
+    def restore(self, arrays: dict[str, np.ndarray]) -> None:
+        """Put a saved state back (``arrays`` as :meth:`arrays` gives them, for these seeds in this order), in
+        place, so the compiled step continues exactly where the saved one stopped."""
+        for group, names in self.SAVED.items():
+            target = getattr(self, group)
+            for name in names:
+                getattr(target, name)[...] = np.asarray(arrays[name]).reshape(getattr(target, name).shape)
+        self.x_washed[...] = arrays["x_washed"]
+        self.u_rest = float(np.asarray(arrays["u_rest"]).reshape(-1)[0])
+
     def restart_loop(self) -> None:
         """Back to the washed-out reservoirs and empty signal histories; keep ``w_out`` and ``P``.
 

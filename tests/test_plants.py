@@ -105,7 +105,8 @@ def test_the_protocol_lists_every_member_the_core_uses():
 
 def test_check_plant_names_the_protocol_members_a_plant_lacks():
     with pytest.raises(PlantCheckError, match="lacks describe, record_schema, recorded, seed_columns, "
-                                              "check_batch_size, actuator_range, scaling, compiled_step, step_counter"):
+                                              "check_batch_size, actuator_range, scaling, compiled_step, step_counter, "
+                                              "state, restore"):
         check_plant(_BarePlant())
 
 
