@@ -64,6 +64,8 @@ class ChunkTask:
     step_size: float
     init: "InitFrom | None" = None
     """The saved run this chunk's controllers start from (``init_from=``), or None."""
+    snapshot_every: int | None = None
+    """Save the controllers every this many steps too (their state at the run's end is always saved)."""
 
     @property
     def fmu(self) -> FmuPlantConfig | None:
@@ -90,7 +92,8 @@ def run_task(task: ChunkTask, *, threads: int | None = None, plant: Plant | None
         plant.step_counter = step_counter
     return run_chunk(task.config, task.seeds, task.chunk, RunDirectory(task.path, task.manifest),
                      block_steps=task.block_steps, plant=plant, engine=task.engine,  # type: ignore[arg-type]
-                     step_size=task.step_size, progress=progress, init=task.init)
+                     step_size=task.step_size, progress=progress, init=task.init,
+                     snapshot_every=task.snapshot_every)
 
 
 def summary_window(steps: int) -> int:
@@ -102,7 +105,7 @@ def summary_window(steps: int) -> int:
 def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDirectory, *,
               block_steps: int = 1000, plant: Plant | None = None, engine: Engine = "auto",
               step_size: float = 1.0, progress: Progress | None = None,
-              init: InitFrom | None = None) -> dict[str, object]:
+              init: InitFrom | None = None, snapshot_every: int | None = None) -> dict[str, object]:
     """Simulate one chunk of seeds, commit its log, seed, prior and controller parts, and return its manifest
     record (``init``: the saved run its controllers start from).
 
@@ -122,11 +125,21 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
     window_start = sim.k_start + config.steps - summary_window(config.steps)
     abs_sum, count, write_s = 0.0, 0, 0.0
     writer = run_dir.part("log", chunk)
+    saved = run_dir.part("controller", chunk)
+    schema = controller_schema(config.controller.reservoir_size, config.controller.tap_size)
+    saved_steps: set[int] = set()
+
+    def save(step: int, state: dict) -> None:
+        if step not in saved_steps:
+            saved.write(controller_table(sim.seeds, step, state, schema))
+            saved_steps.add(step)
 
     def write(block: Block) -> float:
         t = time.perf_counter()
         writer.write(block_table(sim.seeds, block.k0, block.y_ref, block.signals, SIGNALS, step_size,
                                  block.recorded))
+        if block.snapshot is not None:
+            save(block.k0 + block.n_steps, block.snapshot)
         return time.perf_counter() - t
 
     # the log is written in a background thread while the (GIL-free) kernel computes the next block;
@@ -136,7 +149,7 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
     try:
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="esn-fmu-writer") as pool:
             try:
-                for block in sim.blocks(block_steps):
+                for block in sim.blocks(block_steps, snapshot_every=snapshot_every):
                     if pending is not None:
                         write_s += pending.result()
                     pending = pool.submit(write, block)
@@ -156,12 +169,15 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
                 write_s += pending.result()
     except BaseException:
         writer.abort()
+        saved.abort()
         raise
     files["log"] = writer.commit()
     if sim.end_state is not None:  # every step ran: the state a continued run starts from
-        schema = controller_schema(config.controller.reservoir_size, config.controller.tap_size)
-        files["controller"] = run_dir.write_whole("controller", chunk, controller_table(sim.seeds, sim.k,
-                                                                                         sim.end_state, schema))
+        save(sim.k, sim.end_state)
+    if saved_steps:
+        files["controller"] = saved.commit()
+    else:
+        saved.abort()
     table = sim.seed_table()
     files["seeds"] = run_dir.write_whole("seeds", chunk, seed_table_arrow(table))
     n_div = int(table["diverged_at"].notna().sum())

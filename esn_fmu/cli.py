@@ -140,6 +140,9 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--init-from", metavar="RUN",
                    help="continue a saved run (a path or URI): each seed goes on from where it stopped, for --steps "
                         "more steps, with its controller, step, reference, noise and (built-in plants) plant state")
+    g.add_argument("--snapshot-every", type=int, metavar="K",
+                   help="also save every seed's controller after each multiple of K steps (its state at the end is "
+                        "always saved; read with esn_fmu.read_controller)")
     g.add_argument("--init-seed", type=int, metavar="S",
                    help="with --init-from: start every seed from seed S's saved controller at step 0 (a trained "
                         "controller on new seeds; the plant starts from rest)")
@@ -382,7 +385,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                       chunk_size=args.chunk_size, engine=args.engine, progress=bar.update,
                       executor=executor, workers=args.workers, isolate=args.isolate,
                       storage_options=storage_options, lock=args.lock, init_from=args.init_from,
-                      init_seed=args.init_seed)
+                      init_seed=args.init_seed, snapshot_every=args.snapshot_every)
     _say(summary.line(config))
     return EXIT_OK
 

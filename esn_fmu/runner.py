@@ -250,7 +250,8 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
         engine: Engine = "auto", step_size: float = 1.0, progress: Progress | None = None,
         executor: "str | Executor" = "auto", workers: int | None = None, isolate: bool | None = None,
         storage_options: Mapping[str, Any] | None = None, lock: bool = True,
-        init_from: "str | Path | Location | None" = None, init_seed: int | None = None) -> RunSummary:
+        init_from: "str | Path | Location | None" = None, init_seed: int | None = None,
+        snapshot_every: int | None = None) -> RunSummary:
     """Run ``config`` for every seed and write the Parquet dataset at ``out``.
 
     Parameters
@@ -307,6 +308,9 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
     init_seed
         With ``init_from``: start every seed of this run from seed ``init_seed``'s saved controller at step 0 (a
         trained controller given to new seeds, which keep their own noise; the plant starts from rest).
+    snapshot_every
+        Also save every seed's controller after each multiple of this many steps (``read_controller(run, seed,
+        step=K)``; a run can be continued from any of them only at its end, where the plant's state is saved too).
 
     Examples
     --------
@@ -323,6 +327,9 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
     started = time.perf_counter()
     sweep_orphans()  # what killed runs left in the temporary directory
     config = with_fmu(config, fmu)
+    if snapshot_every is not None and (isinstance(snapshot_every, bool) or not isinstance(snapshot_every, int)
+                                       or snapshot_every < 1):
+        raise ConfigError(f"snapshot_every={snapshot_every!r}: must be an integer >= 1 (steps between saved states)")
     init = _resolve_init(init_from, init_seed, config, seeds, storage_options)
     k_start = 0 if init is None or init.seed is not None else init.step
     config = replace(config, reference=used_part(config.reference,
@@ -402,7 +409,7 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
             for_parts = run_dir.for_parts()
             tasks = [ChunkTask(config=config, seeds=chunk_seeds, chunk=i, path=path, manifest=for_parts,
                                block_steps=block_steps, engine=engine, step_size=step_size,
-                               init=None if init is None else init.task)
+                               init=None if init is None else init.task, snapshot_every=snapshot_every)
                      for i, chunk_seeds in enumerate(chunks) if i not in done]
             failures = execute(tasks, run_dir, executor=executor, workers=workers, isolate=isolate,
                                progress=progress, plant_factory=plant_factory, archive=archive)

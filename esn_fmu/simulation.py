@@ -247,6 +247,8 @@ class Block:
     y_ref: np.ndarray
     signals: np.ndarray
     recorded: dict[str, np.ndarray] = field(default_factory=dict)
+    snapshot: dict | None = None
+    """:meth:`Simulation.saved` after this block, when it ends at a snapshot step (``snapshot_every``)."""
 
     @property
     def n_steps(self) -> int:
@@ -400,13 +402,16 @@ class Simulation:
         self.prior = {name: out[:, j, :] for j, name in enumerate(SIGNALS)}
         return self.prior
 
-    def blocks(self, block_steps: int = 1000, *, into: np.ndarray | None = None) -> Iterator[Block]:
+    def blocks(self, block_steps: int = 1000, *, into: np.ndarray | None = None,
+               snapshot_every: int | None = None) -> Iterator[Block]:
         """Run the closed loop (after the prior phase, if any), yielding the log block by block.
 
         If the plant fails mid-block, the rows up to and including the failing step are
         yielded as a last, shorter block, then the plant's error is raised.  With ``into``, an
         ``(n_seeds, len(SIGNALS), steps)`` array, the whole log is written there and each block's
-        ``signals`` is a view of it (what :func:`simulate` does: no copy at the end).
+        ``signals`` is a view of it (what :func:`simulate` does: no copy at the end).  With
+        ``snapshot_every`` ``K``, blocks also end at every step that is a multiple of ``K``, and a block
+        ending there carries :meth:`saved` as its ``snapshot``.
         """
         if into is not None and into.shape != (self.n_seeds, N_SIGNALS, self.config.steps):
             raise ConfigError(f"into= has shape {into.shape}, expected {(self.n_seeds, N_SIGNALS, self.config.steps)}")
@@ -432,6 +437,8 @@ class Simulation:
             while self._k < end:
                 k0 = self._k
                 n = min(block_steps, end - k0)
+                if snapshot_every:
+                    n = min(n, snapshot_every - k0 % snapshot_every)
                 noise = np.stack([g.standard_normal(n) for g in self._noise]) * ctrl.noise_std
                 at = k0 - self.k_start
                 out = np.empty((self.n_seeds, N_SIGNALS, n)) if into is None else into[:, :, at : at + n]
@@ -448,8 +455,10 @@ class Simulation:
                 self._k += n
                 if self._k == end:  # before the plant is closed: what a continued run starts from
                     self.end_state = self.saved()
+                snapshot = self.saved() if snapshot_every and self._k % snapshot_every == 0 else None
                 to_plant(out, SIGNALS)
-                yield Block(k0=k0, y_ref=self.y_ref_plant[k0 : k0 + n].copy(), signals=out, recorded=self._recorded())
+                yield Block(k0=k0, y_ref=self.y_ref_plant[k0 : k0 + n].copy(), signals=out, recorded=self._recorded(),
+                            snapshot=snapshot)
         finally:
             self.loop.close()
 

@@ -195,15 +195,15 @@ def test_a_part_whose_schema_or_rows_were_changed_is_a_data_error(two_chunk_run,
     pd.testing.assert_frame_equal(read_log(out), read_log(two_chunk_run))
 
 
-def test_reading_a_run_that_is_not_complete_says_how_many_seeds_it_has(two_chunk_run, tmp_path, caplog):
+def test_reading_a_run_that_is_not_complete_says_how_many_seeds_it_has(two_chunk_run, tmp_path, esn_logs):
     out = _copy(two_chunk_run, tmp_path)
     manifest = json.loads((out / "run.json").read_text())
     manifest["status"] = "incomplete"
     manifest["parts"]["00001"]["status"] = "crashed"
     (out / "run.json").write_text(json.dumps(manifest))
-    with caplog.at_level("WARNING", logger="esn_fmu.logs"):
+    with esn_logs.at_level("WARNING", logger="esn_fmu.logs"):
         assert sorted(read_log(out)["seed"].unique()) == [0, 1]
-    assert "is incomplete: 2 of its 4 seeds have parts to read" in caplog.text
+    assert "is incomplete: 2 of its 4 seeds have parts to read" in esn_logs.text
 
 
 def test_reading_a_few_seeds_opens_only_the_parts_holding_them(tmp_path, monkeypatch):

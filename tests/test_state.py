@@ -121,3 +121,21 @@ def test_the_cli_continues_a_run(run_cli, tmp_path):
     assert read_log(tmp_path / "b")["k"].min() == 100
     refused = run_cli("run", "--steps", "100", "--seeds", "2", "--out", "c", "--init-seed", "0")
     assert refused.returncode == 2 and "give the run with init_from (--init-from)" in refused.stderr
+
+
+def test_snapshots_save_the_state_every_k_steps_as_it_was_then(tmp_path):
+    run(RunConfig(method="esn+fb", steps=1000), range(3), tmp_path / "snap", snapshot_every=300, block_steps=128)
+    run(RunConfig(method="esn+fb", steps=600), range(3), tmp_path / "short")
+    at_600, end = read_controller(tmp_path / "snap", 1, step=600), read_controller(tmp_path / "short", 1)
+    for name in ControllerState.SAVED_NAMES:
+        np.testing.assert_array_equal(at_600[name], end[name], err_msg=name)
+    assert int(read_controller(tmp_path / "snap", 1)["step"]) == 1000
+    with pytest.raises(ConfigError, match=re.escape("it saved steps [300, 600, 900, 1000]")):
+        read_controller(tmp_path / "snap", 1, step=500)
+    pd.testing.assert_frame_equal(read_log(tmp_path / "snap", steps=(0, 600)), read_log(tmp_path / "short"))
+
+
+def test_a_snapshot_interval_that_is_not_a_positive_integer_is_refused(tmp_path):
+    with pytest.raises(ConfigError, match="snapshot_every=0: must be an integer >= 1"):
+        run(RunConfig(method="fb", steps=20), [0], tmp_path / "r", snapshot_every=0)
+    assert not (tmp_path / "r").exists()
