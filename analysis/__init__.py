@@ -1,4 +1,5 @@
-"""Analysis of esn-fmu runs: per-step seed statistics, metrics, the paper's figures and the claims report.
+"""Analysis of esn-fmu runs: per-step seed statistics, metrics, the paper's figures and the claims
+report.
 
 Everything here reads the Parquet logs written by :func:`esn_fmu.runner.run`,
 never live simulator objects.

@@ -1,4 +1,5 @@
-"""The paper's claims, each as criteria worded from the paper's own adjectives, with intervals and verdicts.
+"""The paper's claims, each as criteria worded from the paper's own adjectives, with intervals and
+verdicts.
 
 Every criterion is a statistic of one or more runs (a metric, or a ratio of two
 runs' metrics), an operator and a threshold.  The thresholds encode the paper's
@@ -30,38 +31,103 @@ import numpy as np
 
 from .distributions import Estimate
 from .loading import SeedStats
-from .metrics import (INITIAL, band_width, feedback_share, final_window, overshoot, recovery_steps,
-                      settling_step, signal_mean, window_mae)
+from .metrics import (
+    INITIAL,
+    band_width,
+    feedback_share,
+    final_window,
+    overshoot,
+    recovery_steps,
+    settling_step,
+    signal_mean,
+    window_mae,
+)
 
-__all__ = ["Claim", "Criterion", "Verdict", "CriterionResult", "PHRASES", "SETTLE", "evaluate_claims",
-           "metric_values", "required_metrics", "one", "ratio", "difference", "share_ratio", "similar",
-           "switch_errors", "closer", "discussion_source", "FINAL", "MAE_INITIAL", "BAND_ALL", "BAND_INITIAL"]
+__all__ = [
+    "Claim",
+    "Criterion",
+    "Verdict",
+    "CriterionResult",
+    "PHRASES",
+    "SETTLE",
+    "evaluate_claims",
+    "metric_values",
+    "required_metrics",
+    "one",
+    "ratio",
+    "difference",
+    "share_ratio",
+    "similar",
+    "switch_errors",
+    "closer",
+    "discussion_source",
+    "FINAL",
+    "MAE_INITIAL",
+    "BAND_ALL",
+    "BAND_INITIAL",
+]
 
 PHRASES: dict[str, tuple[str, float | tuple[float, float]]] = {
     # key: (the paper's words and how they are read, the threshold)
     "step_tracks": ("'successfully followed the step': final MAE below 5 % of the step", 0.05),
     "step_fails": ("'failed to track': final MAE above 10 % of the step", 0.10),
-    "tracking_tracks": ("'closely followed' / 'succeeded': final MAE below 0.1 (3 % of the mean reference)", 0.10),
+    "tracking_tracks": (
+        "'closely followed' / 'succeeded': final MAE below 0.1 (3 % of the mean reference)",
+        0.10,
+    ),
     "tracking_fails": ("'failed': final MAE above 0.3 (10 % of the mean reference)", 0.30),
-    "not_converged": ("'control errors not fully converging to 0': final MAE above 1 % of the step", 0.01),
-    "no_overshoot": ("'no overshooting': the seed-mean output never more than 2 % of the step above it", 0.02),
-    "significant_overshoot_step": ("'significant overshooting': the seed-mean output more than 10 % of the step "
-                                   "above it in the first 1,000 steps", 0.10),
-    "significant_overshoot_tracking": ("'significant overshooting': the seed-mean output more than 0.3 (10 % of "
-                                       "the mean reference) above the reference in the first 1,000 steps", 0.30),
+    "not_converged": (
+        "'control errors not fully converging to 0': final MAE above 1 % of the step",
+        0.01,
+    ),
+    "no_overshoot": (
+        "'no overshooting': the seed-mean output never more than 2 % of the step above it",
+        0.02,
+    ),
+    "significant_overshoot_step": (
+        "'significant overshooting': the seed-mean output more than 10 % of the step "
+        "above it in the first 1,000 steps",
+        0.10,
+    ),
+    "significant_overshoot_tracking": (
+        "'significant overshooting': the seed-mean output more than 0.3 (10 % of "
+        "the mean reference) above the reference in the first 1,000 steps",
+        0.30,
+    ),
     "faster": ("'faster convergence': an earlier settling step (difference < 0)", 0.0),
-    "broad": ("'broad' / 'greatly broader' / 'significantly broader': at least twice the band", 2.0),
+    "broad": (
+        "'broad' / 'greatly broader' / 'significantly broader': at least twice the band",
+        2.0,
+    ),
     "notably": ("'notably broader': at least 1.5 times the band", 1.5),
-    "wider": ("'slightly wider' / 'performs better or worse' / 'fewer errors': a ratio beyond 1", 1.0),
-    "negligible_band": ("'negligible shadow regions compared to': at most a fifth of the other's band", 0.2),
+    "wider": (
+        "'slightly wider' / 'performs better or worse' / 'fewer errors': a ratio beyond 1",
+        1.0,
+    ),
+    "negligible_band": (
+        "'negligible shadow regions compared to': at most a fifth of the other's band",
+        0.2,
+    ),
     "negligible_share": ("'a negligible portion': feedback share of |u_bar| below 5 %", 0.05),
-    "important_share": ("'a relatively important role': feedback share of |u_bar| at least 10 %", 0.10),
-    "transient_ratio": ("'merely during the initial transient': the early share at least 5 times the final", 5.0),
+    "important_share": (
+        "'a relatively important role': feedback share of |u_bar| at least 10 %",
+        0.10,
+    ),
+    "transient_ratio": (
+        "'merely during the initial transient': the early share at least 5 times the final",
+        5.0,
+    ),
     "similar": ("'similar performance': MAE ratio within a factor 1.5 either way", (1 / 1.5, 1.5)),
-    "significant_errors": ("'significant control errors following the change': MAE over the 500 steps after "
-                           "the switch at least twice the MAE over the 1,000 steps before", 2.0),
-    "sharp_increase": ("'a sharp increase' of the feedback element: mean |u_bar - u^f| over the 200 steps after "
-                       "the switch at least twice its mean over the 500 steps before", 2.0),
+    "significant_errors": (
+        "'significant control errors following the change': MAE over the 500 steps after "
+        "the switch at least twice the MAE over the 1,000 steps before",
+        2.0,
+    ),
+    "sharp_increase": (
+        "'a sharp increase' of the feedback element: mean |u_bar - u^f| over the 200 steps after "
+        "the switch at least twice its mean over the 500 steps before",
+        2.0,
+    ),
     "steady_low": ("'returned to a steady low level': feedback share below 5 % at the end", 0.05),
     "about_2000": ("'around 2,000 steps': recovery within [1,000, 3,000] steps", (1000.0, 3000.0)),
     "about_4000": ("'roughly 4,000 steps': recovery within [2,000, 6,000] steps", (2000.0, 6000.0)),
@@ -70,8 +136,8 @@ PHRASES: dict[str, tuple[str, float | tuple[float, float]]] = {
 """The paper's words and the threshold fixed for each, before the 1,000-seed rerun."""
 
 SETTLE = {"step": 0.05, "tracking": 0.10}
-"""Settling / recovery thresholds on the 100-step moving average of the seed-mean ``|e|``, per task."""
-
+"""Settling / recovery thresholds on the 100-step moving average of the seed-mean ``|e|``, per
+task."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -79,8 +145,8 @@ SETTLE = {"step": 0.05, "tracking": 0.10}
 
 Metric = tuple
 """A metric of one run: ``("mae", window)``, ``("band", signal, window)``, ``("settle", task)``,
-``("recovery", task)``, ``("overshoot", window)``, ``("share", window)``, ``("mean", signal, window)``;
-a window is ``(lo, hi)``, ``"final"`` (the last 20 %) or ``"all"``."""
+``("recovery", task)``, ``("overshoot", window)``, ``("share", window)``, ``("mean", signal,
+window)``; a window is ``(lo, hi)``, ``"final"`` (the last 20 %) or ``"all"``."""
 
 
 def _window(stats: SeedStats, window) -> tuple[int, int] | None:
@@ -123,7 +189,8 @@ def compute_metric(stats: SeedStats, metric: Metric) -> float:
 
 @dataclass(frozen=True)
 class Criterion:
-    """``combine(*terms) op threshold``: ``terms`` are ``(run id, metric)`` or ``(source, key)`` values."""
+    """``combine(*terms) op threshold``: ``terms`` are ``(run id, metric)`` or ``(source, key)``
+    values."""
 
     name: str
     terms: tuple[tuple[str, Metric], ...]
@@ -141,7 +208,11 @@ class Criterion:
         with np.errstate(divide="ignore", invalid="ignore"):
             value = float(combine(*[t.value for t in terms]))
             n = min((t.replicates.size for t in terms), default=0)
-            reps = np.asarray(combine(*[t.replicates[:n] for t in terms]), dtype=float) if n else np.empty(0)
+            reps = (
+                np.asarray(combine(*[t.replicates[:n] for t in terms]), dtype=float)
+                if n
+                else np.empty(0)
+            )
         return Estimate(value, reps)
 
     def judge(self, estimate: Estimate) -> str:
@@ -206,14 +277,26 @@ class Claim:
 
     @property
     def runs(self) -> tuple[str, ...]:
-        return tuple(dict.fromkeys(run for c in self.criteria for run, _ in c.terms if not run.startswith("@")))
+        return tuple(
+            dict.fromkeys(
+                run for c in self.criteria for run, _ in c.terms if not run.startswith("@")
+            )
+        )
 
     def evaluate(self, values: Mapping[tuple[str, Metric], Estimate]) -> Verdict:
         if any(t not in values for c in self.criteria for t in c.terms):
             return Verdict(self, (), "not run")
-        results = tuple(CriterionResult(c, est := c.statistic(values), c.judge(est)) for c in self.criteria)
+        results = tuple(
+            CriterionResult(c, est := c.statistic(values), c.judge(est)) for c in self.criteria
+        )
         verdicts = {r.verdict for r in results}
-        verdict = "fails" if "fails" in verdicts else "inconclusive" if "inconclusive" in verdicts else "holds"
+        verdict = (
+            "fails"
+            if "fails" in verdicts
+            else "inconclusive"
+            if "inconclusive" in verdicts
+            else "holds"
+        )
         return Verdict(self, results, verdict)
 
 
@@ -227,11 +310,14 @@ def _fmt(x: float) -> str:
 
 # -- building blocks ---------------------------------------------------------------------------
 
+
 def one(run: str, metric: Metric, op: str, phrase: str, name: str) -> Criterion:
     return Criterion(name, ((run, metric),), op, phrase)
 
 
-def ratio(a: str, b: str, metric: Metric, op: str, phrase: str, name: str, metric_b: Metric | None = None):
+def ratio(
+    a: str, b: str, metric: Metric, op: str, phrase: str, name: str, metric_b: Metric | None = None
+):
     return Criterion(name, ((a, metric), (b, metric_b or metric)), op, phrase, lambda x, y: x / y)
 
 
@@ -240,8 +326,13 @@ def difference(a: str, b: str, metric: Metric, op: str, phrase: str, name: str):
 
 
 def share_ratio(run: str, early, late, name: str):
-    return Criterion(name, ((run, ("share", early)), (run, ("share", late))), ">", "transient_ratio",
-                     lambda x, y: x / y)
+    return Criterion(
+        name,
+        ((run, ("share", early)), (run, ("share", late))),
+        ">",
+        "transient_ratio",
+        lambda x, y: x / y,
+    )
 
 
 FINAL = ("mae", "final")
@@ -251,14 +342,27 @@ BAND_INITIAL = ("band", "e", INITIAL)
 
 
 def similar(random_run: str, fixed_run: str) -> tuple[Criterion, ...]:
-    return (ratio(random_run, fixed_run, MAE_INITIAL, "in", "similar", "MAE k<1000 random/fixed"),
-            ratio(random_run, fixed_run, FINAL, "in", "similar", "final MAE random/fixed"))
+    return (
+        ratio(random_run, fixed_run, MAE_INITIAL, "in", "similar", "MAE k<1000 random/fixed"),
+        ratio(random_run, fixed_run, FINAL, "in", "similar", "final MAE random/fixed"),
+    )
 
 
-def switch_errors(run: str, label: str, before: tuple[int, int], after: tuple[int, int]) -> tuple[Criterion, ...]:
+def switch_errors(
+    run: str, label: str, before: tuple[int, int], after: tuple[int, int]
+) -> tuple[Criterion, ...]:
     """The MAE in the window ``after`` a plant switch over the MAE in the window ``before`` it."""
-    return (ratio(run, run, ("mae", after), ">", "significant_errors",
-                  f"{label} MAE after/before the switch", ("mae", before)),)
+    return (
+        ratio(
+            run,
+            run,
+            ("mae", after),
+            ">",
+            "significant_errors",
+            f"{label} MAE after/before the switch",
+            ("mae", before),
+        ),
+    )
 
 
 def discussion_source(task: str) -> str:
@@ -267,10 +371,19 @@ def discussion_source(task: str) -> str:
 
 
 def closer(task: str, early: str, other: str, label: str) -> tuple[Criterion, ...]:
-    """Distances of the early training pairs to the optimal ones: ESN+FB's over ``other``'s, below 1."""
+    """Distances of the early training pairs to the optimal ones: ESN+FB's over ``other``'s,
+    below 1."""
     source = discussion_source(task)
-    return tuple(Criterion(f"{metric} ESN+FB/{label}", ((source, (metric, early)), (source, (metric, other))),
-                           "<", "closer", lambda x, y: x / y) for metric in ("wasserstein", "energy"))
+    return tuple(
+        Criterion(
+            f"{metric} ESN+FB/{label}",
+            ((source, (metric, early)), (source, (metric, other))),
+            "<",
+            "closer",
+            lambda x, y: x / y,
+        )
+        for metric in ("wasserstein", "energy")
+    )
 
 
 def required_metrics(claims: Iterable[Claim]) -> dict[str, set[Metric]]:
@@ -284,13 +397,21 @@ def required_metrics(claims: Iterable[Claim]) -> dict[str, set[Metric]]:
     return out
 
 
-def metric_values(run: str, stats: SeedStats, metrics: Iterable[Metric],
-                  replicates: Sequence[SeedStats] = ()) -> dict[tuple[str, Metric], Estimate]:
+def metric_values(
+    run: str, stats: SeedStats, metrics: Iterable[Metric], replicates: Sequence[SeedStats] = ()
+) -> dict[tuple[str, Metric], Estimate]:
     """``metrics`` of one run on its seed statistics and on each bootstrap replicate."""
-    return {(run, m): Estimate(compute_metric(stats, m), np.array([compute_metric(r, m) for r in replicates]))
-            for m in metrics}
+    return {
+        (run, m): Estimate(
+            compute_metric(stats, m), np.array([compute_metric(r, m) for r in replicates])
+        )
+        for m in metrics
+    }
 
 
-def evaluate_claims(values: Mapping[tuple[str, Metric], Estimate], claims: Iterable[Claim]) -> list[Verdict]:
-    """Evaluate every claim from the metric estimates (:func:`metric_values` of each run, and the Discussion's)."""
+def evaluate_claims(
+    values: Mapping[tuple[str, Metric], Estimate], claims: Iterable[Claim]
+) -> list[Verdict]:
+    """Evaluate every claim from the metric estimates (:func:`metric_values` of each run, and the
+    Discussion's)."""
     return [claim.evaluate(values) for claim in claims]

@@ -49,8 +49,16 @@ def summary(sample: np.ndarray) -> dict[str, float]:
     """Mean, std, quantiles and size of a 1-D sample."""
     x = np.asarray(sample, dtype=float)
     q = np.quantile(x, [0.05, 0.25, 0.5, 0.75, 0.95])
-    return {"n": float(x.size), "mean": float(x.mean()), "std": float(x.std()), "q05": q[0], "q25": q[1],
-            "median": q[2], "q75": q[3], "q95": q[4]}
+    return {
+        "n": float(x.size),
+        "mean": float(x.mean()),
+        "std": float(x.std()),
+        "q05": q[0],
+        "q25": q[1],
+        "median": q[2],
+        "q75": q[3],
+        "q95": q[4],
+    }
 
 
 def _cdf_gaps(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -66,9 +74,11 @@ def _cdf_gaps(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _from_gaps(gaps: np.ndarray, widths: np.ndarray) -> dict[str, float]:
-    return {"wasserstein": float(np.sum(np.multiply(gaps, widths))),
-            "ks": float(gaps.max()) if gaps.size else 0.0,
-            "energy": float(np.sqrt(2) * np.sqrt(np.sum(np.multiply(np.square(gaps), widths))))}
+    return {
+        "wasserstein": float(np.sum(np.multiply(gaps, widths))),
+        "ks": float(gaps.max()) if gaps.size else 0.0,
+        "energy": float(np.sqrt(2) * np.sqrt(np.sum(np.multiply(np.square(gaps), widths)))),
+    }
 
 
 DISTANCES_1D = ("wasserstein", "ks", "energy")
@@ -88,21 +98,25 @@ def _thin(x: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def wasserstein_equal_size(a: np.ndarray, b: np.ndarray) -> float:
-    """Wasserstein-1 between two equally sized point clouds ``(n, d)``: the optimal assignment's mean cost."""
+    """Wasserstein-1 between two equally sized point clouds ``(n, d)``: the optimal assignment's
+    mean cost."""
     cost = cdist(a, b)
     rows, cols = linear_sum_assignment(cost)
     return float(cost[rows, cols].mean())
 
 
 def energy_nd(a: np.ndarray, b: np.ndarray) -> float:
-    """Energy distance ``sqrt(2 E|X-Y| - E|X-X'| - E|Y-Y'|)`` between two point clouds ``(n, d)``."""
+    """Energy distance ``sqrt(2 E|X-Y| - E|X-X'| - E|Y-Y'|)`` between two point clouds ``(n,
+    d)``."""
     e2 = 2 * cdist(a, b).mean() - cdist(a, a).mean() - cdist(b, b).mean()
     return float(np.sqrt(max(e2, 0.0)))
 
 
-def distances_2d(a: np.ndarray, b: np.ndarray, *, max_points: int = 400,
-                 rng: np.random.Generator | None = None) -> dict[str, float]:
-    """Wasserstein-1 and energy distance between two samples of shape ``(n, 2)`` (thinned to one size)."""
+def distances_2d(
+    a: np.ndarray, b: np.ndarray, *, max_points: int = 400, rng: np.random.Generator | None = None
+) -> dict[str, float]:
+    """Wasserstein-1 and energy distance between two samples of shape ``(n, 2)`` (thinned to one
+    size)."""
     rng = np.random.default_rng(0) if rng is None else rng
     n = min(len(a), len(b), max_points)
     a = _thin(np.asarray(a, dtype=float), n, rng)
@@ -127,7 +141,9 @@ class Estimate:
     replicates: np.ndarray
 
     def interval(self, level: float = LEVEL) -> tuple[float, float]:
-        reps = self.replicates[~np.isnan(self.replicates)] if self.replicates.size else self.replicates
+        reps = (
+            self.replicates[~np.isnan(self.replicates)] if self.replicates.size else self.replicates
+        )
         if reps.size == 0:
             return self.value, self.value
         lo, hi = np.quantile(reps, [(1 - level) / 2, (1 + level) / 2], method="inverted_cdf")
@@ -146,9 +162,16 @@ class Estimate:
         return f"{self.value:.4g} [{lo:.4g}, {hi:.4g}]"
 
 
-def bootstrap_distances(a: pd.DataFrame, b: pd.DataFrame, column: str, *, rng: np.random.Generator,
-                        metrics: tuple[str, ...] = DISTANCES_1D, n_boot: int = 200,
-                        max_rows: int = 10_000) -> dict[str, Estimate]:
+def bootstrap_distances(
+    a: pd.DataFrame,
+    b: pd.DataFrame,
+    column: str,
+    *,
+    rng: np.random.Generator,
+    metrics: tuple[str, ...] = DISTANCES_1D,
+    n_boot: int = 200,
+    max_rows: int = 10_000,
+) -> dict[str, Estimate]:
     """Distances between ``a[column]`` and ``b[column]`` with seed-level bootstrap intervals.
 
     ``a`` and ``b`` have a ``seed`` column.  Each sample is first reduced to the
@@ -184,13 +207,21 @@ def prior_sample(mean: float, std: float, n: int, rng: np.random.Generator) -> n
     return np.maximum(rng.normal(mean, std, n), 0.0)
 
 
-def plot_input_distribution(ax, sample: np.ndarray, *, priors: Mapping[str, tuple[float, float]] = {},
-                            label: str = "ESN+FB applied input $\\bar u$", bins: int = 80,
-                            rng: np.random.Generator | None = None, xlim: tuple[float, float] | None = None):
-    """Histogram of an applied-input sample with the densities of TESN priors ``f_sat(N(m, s))`` overlaid.
+def plot_input_distribution(
+    ax,
+    sample: np.ndarray,
+    *,
+    priors: Mapping[str, tuple[float, float]] = {},
+    label: str = "ESN+FB applied input $\\bar u$",
+    bins: int = 80,
+    rng: np.random.Generator | None = None,
+    xlim: tuple[float, float] | None = None,
+):
+    """Histogram of an applied-input sample with the densities of TESN priors ``f_sat(N(m, s))``
+    overlaid.
 
-    Without ``xlim`` the axis holds the sample (to its 99.9 % quantile) and every prior to mean + 4 std,
-    so no distribution is cut off.
+    Without ``xlim`` the axis holds the sample (to its 99.9 % quantile) and every prior to mean + 4
+    std, so no distribution is cut off.
     """
     rng = np.random.default_rng(0) if rng is None else rng
     x = np.asarray(sample, dtype=float)
@@ -218,11 +249,14 @@ class SeedSample:
         order = np.argsort(seeds, kind="stable")
         self.points = np.asarray(points, dtype=float)[order]
         seeds = np.asarray(seeds)[order]
-        self.unique, self.starts, self.counts = np.unique(seeds, return_index=True, return_counts=True)
+        self.unique, self.starts, self.counts = np.unique(
+            seeds, return_index=True, return_counts=True
+        )
 
     def draw(self, n: int, rng: np.random.Generator, *, resample_seeds: bool) -> np.ndarray:
-        """``n`` rows: each from a seed drawn uniformly (a bootstrap of seeds if ``resample_seeds``, else
-        a stratified thinning of the sample itself), a random row of that seed."""
+        """``n`` rows: each from a seed drawn uniformly (a bootstrap of seeds if
+        ``resample_seeds``, else a stratified thinning of the sample itself), a random row of
+        that seed."""
         if resample_seeds:
             chosen = rng.integers(0, self.unique.size, n)
         else:
@@ -231,8 +265,15 @@ class SeedSample:
         return self.points[rows]
 
 
-def bootstrap_distances_2d(a: SeedSample, b: SeedSample, *, rng: np.random.Generator, n_boot: int = 100,
-                           points: int = 300, n_estimate: int = 10) -> dict[str, Estimate]:
+def bootstrap_distances_2d(
+    a: SeedSample,
+    b: SeedSample,
+    *,
+    rng: np.random.Generator,
+    n_boot: int = 100,
+    points: int = 300,
+    n_estimate: int = 10,
+) -> dict[str, Estimate]:
     """2-D Wasserstein-1 and energy distance between two samples, each an :class:`Estimate`.
 
     The estimate averages ``n_estimate`` thinnings of the samples themselves to ``points`` rows
@@ -242,7 +283,10 @@ def bootstrap_distances_2d(a: SeedSample, b: SeedSample, *, rng: np.random.Gener
     fs = {"wasserstein": wasserstein_equal_size, "energy": energy_nd}
     estimate = {m: [] for m in fs}
     for _ in range(n_estimate):
-        xa, xb = a.draw(points, rng, resample_seeds=False), b.draw(points, rng, resample_seeds=False)
+        xa, xb = (
+            a.draw(points, rng, resample_seeds=False),
+            b.draw(points, rng, resample_seeds=False),
+        )
         for m, f in fs.items():
             estimate[m].append(f(xa, xb))
     reps = {m: np.empty(n_boot) for m in fs}

@@ -23,13 +23,28 @@ from analysis.scenarios import Scenario
 
 from .loading import SeedStats  # noqa: E402
 
-__all__ = ["plot_band", "plot_tracking", "plot_decomposition", "plot_errors", "mark_switch", "draw_scenario",
-           "fit_limits"]
+__all__ = [
+    "plot_band",
+    "plot_tracking",
+    "plot_decomposition",
+    "plot_errors",
+    "mark_switch",
+    "draw_scenario",
+    "fit_limits",
+]
 
-COLORS = {"y": "tab:blue", "u_f": "tab:orange", "fb": "tab:green", "e": "tab:red", "alt": "tab:purple"}
+COLORS = {
+    "y": "tab:blue",
+    "u_f": "tab:orange",
+    "fb": "tab:green",
+    "e": "tab:red",
+    "alt": "tab:purple",
+}
 
 
-def plot_band(ax, mean: np.ndarray, std: np.ndarray, *, label: str, color: str, k: np.ndarray | None = None):
+def plot_band(
+    ax, mean: np.ndarray, std: np.ndarray, *, label: str, color: str, k: np.ndarray | None = None
+):
     """Seed mean as a line and mean ± std as a band (recorded on ``ax`` for :func:`fit_limits`)."""
     k = np.arange(mean.size) if k is None else k
     ax.plot(k, mean, color=color, lw=1.0, label=label, zorder=3)
@@ -51,7 +66,9 @@ def fit_limits(ax, lines: Sequence[np.ndarray] = ()) -> tuple[float, float]:
     :data:`BAND_QUANTILES`: the bands.  Returns the limits.
     """
     bands = getattr(ax, "_esn_bands", [])
-    whole = [m[np.isfinite(m)] for _, m, _, _ in bands] + [np.asarray(x)[np.isfinite(x)] for x in lines]
+    whole = [m[np.isfinite(m)] for _, m, _, _ in bands] + [
+        np.asarray(x)[np.isfinite(x)] for x in lines
+    ]
     whole = np.concatenate([w for w in whole if w.size] or [np.zeros(1)])
     edges = [np.concatenate([m - s, m + s]) for _, m, s, _ in bands]
     edges = np.concatenate(edges) if edges else whole
@@ -61,7 +78,9 @@ def fit_limits(ax, lines: Sequence[np.ndarray] = ()) -> tuple[float, float]:
     bulk = max(float(q_hi - q_lo), 1e-12)
     pad = 0.05 * max(hi - lo, 1e-9)
     lo, hi = lo - pad, hi + pad
-    if (float(whole.max()) - float(q_hi)) > DECADES * bulk or (float(q_lo) - float(whole.min())) > DECADES * bulk:
+    if (float(whole.max()) - float(q_hi)) > DECADES * bulk or (
+        float(q_lo) - float(whole.min())
+    ) > DECADES * bulk:
         ax.set_yscale("symlog", linthresh=bulk)
     ax.set_ylim(lo, hi)
     clipped = 0
@@ -69,12 +88,27 @@ def fit_limits(ax, lines: Sequence[np.ndarray] = ()) -> tuple[float, float]:
         above, below = (m + s) > hi, (m - s) < lo
         for mask, edge, marker in ((above, hi, "^"), (below, lo, "v")):
             if mask.any():
-                ax.plot(k[mask], np.full(int(mask.sum()), edge), marker, ms=2.5, color=color, clip_on=False,
-                        zorder=4, ls="none")
+                ax.plot(
+                    k[mask],
+                    np.full(int(mask.sum()), edge),
+                    marker,
+                    ms=2.5,
+                    color=color,
+                    clip_on=False,
+                    zorder=4,
+                    ls="none",
+                )
         clipped = max(clipped, int((above | below).sum()))
     if clipped:
-        ax.text(0.01, 0.02, f"band clipped at {clipped} step{'s' if clipped > 1 else ''} (marks on the edge)",
-                transform=ax.transAxes, fontsize=6, color="0.3", va="bottom")
+        ax.text(
+            0.01,
+            0.02,
+            f"band clipped at {clipped} step{'s' if clipped > 1 else ''} (marks on the edge)",
+            transform=ax.transAxes,
+            fontsize=6,
+            color="0.3",
+            va="bottom",
+        )
     return lo, hi
 
 
@@ -95,11 +129,27 @@ def plot_tracking(ax, stats: SeedStats, *, title: str | None = None):
     return _finish(ax, "output", title)
 
 
-def plot_decomposition(ax, stats: SeedStats, *, title: str | None = None, prefix: str = "", fit: bool = True):
-    """Feedforward element ``u^f`` and feedback element ``ū - u^f`` (mean ± std); ``fit=False`` leaves the
-    limits to the caller (who adds more bands, then calls :func:`fit_limits`)."""
-    plot_band(ax, stats.mean["u_f"], stats.std["u_f"], label=f"{prefix}$u^f$", color=COLORS["u_f"], k=stats.k)
-    plot_band(ax, stats.mean["fb"], stats.std["fb"], label=f"{prefix}$\\bar u - u^f$", color=COLORS["fb"], k=stats.k)
+def plot_decomposition(
+    ax, stats: SeedStats, *, title: str | None = None, prefix: str = "", fit: bool = True
+):
+    """Feedforward element ``u^f`` and feedback element ``ū - u^f`` (mean ± std); ``fit=False``
+    leaves the limits to the caller (who adds more bands, then calls :func:`fit_limits`)."""
+    plot_band(
+        ax,
+        stats.mean["u_f"],
+        stats.std["u_f"],
+        label=f"{prefix}$u^f$",
+        color=COLORS["u_f"],
+        k=stats.k,
+    )
+    plot_band(
+        ax,
+        stats.mean["fb"],
+        stats.std["fb"],
+        label=f"{prefix}$\\bar u - u^f$",
+        color=COLORS["fb"],
+        k=stats.k,
+    )
     if fit:
         fit_limits(ax)
     return _finish(ax, "controller output", title)
@@ -116,7 +166,8 @@ def plot_errors(ax, stats: Mapping[str, SeedStats], *, title: str | None = None)
 
 
 def mark_switch(ax, switch_step: int, steps: int):
-    """Green zone before the plant switch, grey zone after (as in the paper's disturbance figure)."""
+    """Green zone before the plant switch, grey zone after (as in the paper's disturbance
+    figure)."""
     ax.axvspan(0, switch_step, color="tab:green", alpha=0.08, lw=0)
     ax.axvspan(switch_step, steps, color="0.5", alpha=0.12, lw=0)
     return ax
@@ -147,14 +198,23 @@ def draw_scenario(scenario: Scenario, stats: Mapping[str, SeedStats]):
         plot_tracking(axes[0, 0], a, title=f"(a) {label_a}")
         plot_tracking(axes[0, 1], b, title=f"(b) {label_b}")
         plot_errors(axes[1, 0], {label_a: a, label_b: b}, title="(c) Control errors")
-        plot_decomposition(axes[1, 1], a, title="(d) Controller outputs", prefix=f"{label_a} ", fit=False)
-        plot_band(axes[1, 1], b.mean["u_f"], b.std["u_f"], label=f"{label_b} $u^f$", color=COLORS["alt"], k=b.k)
+        plot_decomposition(
+            axes[1, 1], a, title="(d) Controller outputs", prefix=f"{label_a} ", fit=False
+        )
+        plot_band(
+            axes[1, 1],
+            b.mean["u_f"],
+            b.std["u_f"],
+            label=f"{label_b} $u^f$",
+            color=COLORS["alt"],
+            k=b.k,
+        )
         fit_limits(axes[1, 1])
         axes[1, 1].legend(fontsize=7, loc="upper right")
         for ax in axes.flat:
             mark_switch(ax, switch, a.steps)
     elif layout == "tracking+outputs":
-        (label, run), = panels
+        ((label, run),) = panels
         fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
         plot_tracking(axes[0], stats[run], title="(a) Tracking result")
         plot_decomposition(axes[1], stats[run], title="(b) Controller outputs")

@@ -28,8 +28,16 @@ import pyarrow.parquet as pq
 from esn_fmu.errors import DataError
 from esn_fmu.logs import part_files, part_filesystem, read_manifest, read_seeds
 
-__all__ = ["SeedStats", "seed_stats", "iter_row_groups", "as_grid", "DERIVED", "bootstrap_weights", "BOOTSTRAP_SIGNALS",
-           "BOOTSTRAP_BANDS"]
+__all__ = [
+    "SeedStats",
+    "seed_stats",
+    "iter_row_groups",
+    "as_grid",
+    "DERIVED",
+    "bootstrap_weights",
+    "BOOTSTRAP_SIGNALS",
+    "BOOTSTRAP_BANDS",
+]
 
 _BASE = ("seed", "k", "y_ref", "y", "u_bar", "u_f", "u_b")
 
@@ -48,12 +56,19 @@ DERIVED: dict[str, Callable[[dict[str, np.ndarray]], np.ndarray]] = {
 """How each derived signal is computed from the logged columns."""
 
 
-def iter_row_groups(path: str | os.PathLike[str], columns: Sequence[str] = _BASE, *, kind: str = "log",
-                    steps: tuple[int, int] | None = None) -> Iterator[dict[str, np.ndarray]]:
-    """Yield a run's row groups (one chunk of seeds x one block of steps) as numpy columns, one at a time.
+def iter_row_groups(
+    path: str | os.PathLike[str],
+    columns: Sequence[str] = _BASE,
+    *,
+    kind: str = "log",
+    steps: tuple[int, int] | None = None,
+) -> Iterator[dict[str, np.ndarray]]:
+    """Yield a run's row groups (one chunk of seeds x one block of steps) as numpy columns, one at a
+    time.
 
-    ``kind`` is ``"log"`` (the closed loop) or ``"prior"`` (TESN's prior phase); with ``steps = (lo, hi)``
-    row groups whose ``k`` lie wholly outside ``[lo, hi]`` are skipped unread (their statistics say so).
+    ``kind`` is ``"log"`` (the closed loop) or ``"prior"`` (TESN's prior phase); with ``steps = (lo,
+    hi)`` row groups whose ``k`` lie wholly outside ``[lo, hi]`` are skipped unread (their
+    statistics say so).
     """
     filesystem = part_filesystem(path)
     for file in part_files(path, kind):
@@ -62,7 +77,11 @@ def iter_row_groups(path: str | os.PathLike[str], columns: Sequence[str] = _BASE
         for rg in range(pf.num_row_groups):
             if steps is not None:
                 stats = pf.metadata.row_group(rg).column(k_index).statistics
-                if stats is not None and stats.has_min_max and (stats.max < steps[0] or stats.min > steps[1]):
+                if (
+                    stats is not None
+                    and stats.has_min_max
+                    and (stats.max < steps[0] or stats.min > steps[1])
+                ):
                     continue
             table = pf.read_row_group(rg, columns=list(columns))
             yield {name: table.column(name).to_numpy() for name in columns}
@@ -70,7 +89,8 @@ def iter_row_groups(path: str | os.PathLike[str], columns: Sequence[str] = _BASE
 
 @dataclass(frozen=True)
 class SeedStats:
-    """Per-step statistics over seeds: ``mean[name]``, ``std[name]`` (shape ``(steps,)``) and ``count``.
+    """Per-step statistics over seeds: ``mean[name]``, ``std[name]`` (shape ``(steps,)``) and
+    ``count``.
 
     ``std`` is the population standard deviation over the finite seeds.
     """
@@ -102,7 +122,8 @@ class SeedStats:
 BOOTSTRAP_SIGNALS = ("y", "y_ref", "e", "abs_e", "u_f", "abs_fb", "abs_u_bar")
 """The derived signals whose seed mean the claims' metrics read, and so the ones bootstrapped."""
 BOOTSTRAP_BANDS = ("e", "u_f")
-"""The signals whose across-seed band (std) the claims read: replicates have ``std`` for these only."""
+"""The signals whose across-seed band (std) the claims read: replicates have ``std`` for these
+only."""
 
 
 def bootstrap_weights(n_seeds: int, n_boot: int, rng: np.random.Generator) -> np.ndarray:
@@ -115,8 +136,12 @@ def bootstrap_weights(n_seeds: int, n_boot: int, rng: np.random.Generator) -> np
     return rng.multinomial(n_seeds, np.full(n_seeds, 1.0 / n_seeds), size=n_boot).astype(np.float64)
 
 
-def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERIVED), *,
-               weights: np.ndarray | None = None) -> "SeedStats | tuple[SeedStats, list[SeedStats]]":
+def seed_stats(
+    path: str | os.PathLike[str],
+    signals: Sequence[str] = tuple(DERIVED),
+    *,
+    weights: np.ndarray | None = None,
+) -> "SeedStats | tuple[SeedStats, list[SeedStats]]":
     """Per-step seed mean and standard deviation of ``signals`` for the run at ``path``.
 
     With ``weights`` (:func:`bootstrap_weights`, one column per seed of the run in the order
@@ -145,9 +170,11 @@ def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERI
         boot_signals = [n for n in signals if n in BOOTSTRAP_SIGNALS]
         position = {int(seed): i for i, seed in enumerate(manifest["seeds"])}
         n_boot = weights.shape[0]
-        boot = {"count": np.zeros((n_boot, steps)),
-                "sums": {n: np.zeros((n_boot, steps)) for n in boot_signals},
-                "squares": {n: np.zeros((n_boot, steps)) for n in boot_signals if n in BOOTSTRAP_BANDS}}
+        boot = {
+            "count": np.zeros((n_boot, steps)),
+            "sums": {n: np.zeros((n_boot, steps)) for n in boot_signals},
+            "squares": {n: np.zeros((n_boot, steps)) for n in boot_signals if n in BOOTSTRAP_BANDS},
+        }
     for cols in iter_row_groups(path):
         seeds_rg, k0, grid = as_grid(cols)
         finite = np.isfinite(grid["y"]) & np.isfinite(grid["u_bar"]) & np.isfinite(grid["u_f"])
@@ -164,25 +191,43 @@ def seed_stats(path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERI
             sums[name][window] += v.sum(axis=0)
             squares[name][window] += v2.sum(axis=0)
         if boot is not None:
-            _accumulate_replicates(boot, window, None if all_finite else finite, values, squared,
-                                   weights[:, [position[int(s)] for s in seeds_rg]])
+            _accumulate_replicates(
+                boot,
+                window,
+                None if all_finite else finite,
+                values,
+                squared,
+                weights[:, [position[int(s)] for s in seeds_rg]],
+            )
     seeds = read_seeds(path)
 
     def make(c: np.ndarray, mean: dict[str, np.ndarray], std: dict[str, np.ndarray]) -> SeedStats:
-        return SeedStats(run=Path(path).name, config=manifest["config"], n_seeds=len(seeds),
-                         n_diverged=int(seeds["diverged_at"].notna().sum()), count=c, mean=mean, std=std)
+        return SeedStats(
+            run=Path(path).name,
+            config=manifest["config"],
+            n_seeds=len(seeds),
+            n_diverged=int(seeds["diverged_at"].notna().sum()),
+            count=c,
+            mean=mean,
+            std=std,
+        )
 
     stats = make(count, *_moments(count, sums, squares))
     if boot is None:
         return stats
     mean, std = _moments(boot["count"], boot["sums"], boot["squares"])
-    replicates = [make(boot["count"][b], {n: m[b] for n, m in mean.items()}, {n: s[b] for n, s in std.items()})
-                  for b in range(weights.shape[0])]
+    replicates = [
+        make(
+            boot["count"][b], {n: m[b] for n, m in mean.items()}, {n: s[b] for n, s in std.items()}
+        )
+        for b in range(weights.shape[0])
+    ]
     return stats, replicates
 
 
 def _moments(count, sums, squares):
-    """Means and standard deviations from the accumulated sums, computed in place (the sums become them)."""
+    """Means and standard deviations from the accumulated sums, computed in place (the sums
+    become them)."""
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = {}
         for n, total in sums.items():
@@ -213,20 +258,41 @@ def as_grid(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, int, dict[str, np.
     n_s = len(seed) // n_k if n_k else 0
     if n_s and n_s * n_k == len(seed):
         s2, k2 = seed.reshape(n_s, n_k), k.reshape(n_s, n_k)
-        if (s2 == s2[:, :1]).all() and (k2 == np.arange(k0, k0 + n_k)).all() and len(np.unique(s2[:, 0])) == n_s:
-            return s2[:, 0], k0, {name: v.reshape(n_s, n_k) for name, v in cols.items() if name not in ("seed", "k")}
-    raise DataError(f"a row group of {len(seed)} rows is not a seed x step grid (seed-major, one block of steps): "
-                    "not a log esn-fmu wrote")
+        if (
+            (s2 == s2[:, :1]).all()
+            and (k2 == np.arange(k0, k0 + n_k)).all()
+            and len(np.unique(s2[:, 0])) == n_s
+        ):
+            return (
+                s2[:, 0],
+                k0,
+                {
+                    name: v.reshape(n_s, n_k)
+                    for name, v in cols.items()
+                    if name not in ("seed", "k")
+                },
+            )
+    raise DataError(
+        f"a row group of {len(seed)} rows is not a seed x step grid (seed-major, one block of "
+        "steps): "
+        "not a log esn-fmu wrote"
+    )
 
 
-def _accumulate_replicates(boot: dict, window: slice, finite: np.ndarray | None, values: dict[str, np.ndarray],
-                           squared: dict[str, np.ndarray], w: np.ndarray) -> None:
-    """Add one row group (``finite``, ``values`` and their ``squared`` (n_seeds, n_steps), zero where not
-    finite; the point statistics computed them already) to every
-    replicate's sums: ``w @ X`` with ``w`` the row group's seeds' columns of the weights, one matrix
-    product for the count and every signal together.  ``finite=None`` says every value is finite:
-    each replicate's count is then its weights' sum at every step (whole numbers, so exactly what
-    the product would give) and leaves the product."""
+def _accumulate_replicates(
+    boot: dict,
+    window: slice,
+    finite: np.ndarray | None,
+    values: dict[str, np.ndarray],
+    squared: dict[str, np.ndarray],
+    w: np.ndarray,
+) -> None:
+    """Add one row group (``finite``, ``values`` and their ``squared`` (n_seeds, n_steps), zero
+    where not finite; the point statistics computed them already) to every replicate's sums: ``w
+    @ X`` with ``w`` the row group's seeds' columns of the weights, one matrix product for the
+    count and every signal together.  ``finite=None`` says every value is finite: each
+    replicate's count is then its weights' sum at every step (whole numbers, so exactly what the
+    product would give) and leaves the product."""
     sums, squares = list(boot["sums"]), [n for n in boot["sums"] if n in boot["squares"]]
     n_s, n_k = next(iter(values.values())).shape
     first = 0 if finite is None else 1

@@ -5,12 +5,14 @@ and ``std_s`` are over the finite seeds at step ``k``; a window ``W = [a, b)``.
 
 * :func:`window_mae`: ``MAE(W) = mean_{k in W} mean_s |e_{s,k}|``
 * :func:`window_rmse`: ``RMSE(W) = sqrt(mean_{k in W} mean_s e_{s,k}^2)``
-* :func:`band_width`: ``B(W, x) = mean_{k in W} std_s x_{s,k}`` (the half-width of the paper's shaded band)
+* :func:`band_width`: ``B(W, x) = mean_{k in W} std_s x_{s,k}`` (the half-width of the paper's
+  shaded band)
 * :func:`settling_step`: the first ``k`` after which ``m_k = movavg_100(mean_s |e_{s,k}|)``
   stays below a threshold until the end (``None`` if it never does)
 * :func:`recovery_steps`: :func:`settling_step` counted from a disturbance step
 * :func:`feedback_share`: ``F(W) = mean_{k in W} mean_s |ū - u^f| / mean_{k in W} mean_s |ū|``
-* :func:`overshoot`: ``max_{k in W} (mean_s y_{s,k} - y^d_k)``, the seed mean's largest excess over the reference
+* :func:`overshoot`: ``max_{k in W} (mean_s y_{s,k} - y^d_k)``, the seed mean's largest excess over
+  the reference
 * :func:`signal_mean`: ``mean_{k in W} mean_s x_{s,k}`` of any derived signal
 * the number of diverged seeds is :attr:`SeedStats.n_diverged`
 """
@@ -66,7 +68,8 @@ def window_mae(stats: SeedStats, window: tuple[int, int] | None = None) -> float
 
 
 def window_rmse(stats: SeedStats, window: tuple[int, int] | None = None) -> float:
-    """Root-mean-square tracking error over ``window``: ``sqrt(mean_k (mean_s e)^2 + (std_s e)^2)``."""
+    """Root-mean-square tracking error over ``window``: ``sqrt(mean_k (mean_s e)^2 + (std_s
+    e)^2)``."""
     w = _window(stats, window)
     second_moment = stats.mean["e"][w] ** 2 + stats.std["e"][w] ** 2
     return float(np.sqrt(np.nanmean(second_moment)))
@@ -85,8 +88,11 @@ def _moving_average(x: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([np.full(n - 1, out[0]), out])
 
 
-def settling_step(stats: SeedStats, threshold: float, start: int = 0, smoothing: int = SMOOTHING) -> int | None:
-    """First step ``k >= start`` after which the smoothed seed-mean ``|e|`` stays below ``threshold``."""
+def settling_step(
+    stats: SeedStats, threshold: float, start: int = 0, smoothing: int = SMOOTHING
+) -> int | None:
+    """First step ``k >= start`` after which the smoothed seed-mean ``|e|`` stays below
+    ``threshold``."""
     m = _moving_average(stats.mean["abs_e"], smoothing)[start:]
     above = np.flatnonzero(~(m < threshold))
     if above.size == 0:
@@ -95,9 +101,11 @@ def settling_step(stats: SeedStats, threshold: float, start: int = 0, smoothing:
     return None if last >= m.size else start + last
 
 
-def recovery_steps(stats: SeedStats, disturbance_step: int, threshold: float,
-                   smoothing: int = SMOOTHING) -> int | None:
-    """Steps from ``disturbance_step`` until the smoothed seed-mean ``|e|`` stays below ``threshold``."""
+def recovery_steps(
+    stats: SeedStats, disturbance_step: int, threshold: float, smoothing: int = SMOOTHING
+) -> int | None:
+    """Steps from ``disturbance_step`` until the smoothed seed-mean ``|e|`` stays below
+    ``threshold``."""
     settled = settling_step(stats, threshold, start=disturbance_step, smoothing=smoothing)
     return None if settled is None else settled - disturbance_step
 
@@ -110,11 +118,13 @@ def feedback_share(stats: SeedStats, window: tuple[int, int] | None = None) -> f
 
 
 def overshoot(stats: SeedStats, window: tuple[int, int] | None = None) -> float:
-    """Largest excess of the seed-mean output over the reference in ``window`` (all steps if ``None``)."""
+    """Largest excess of the seed-mean output over the reference in ``window`` (all steps if
+    ``None``)."""
     w = _window(stats, window)
     return float(np.nanmax(stats.mean["y"][w] - stats.mean["y_ref"][w]))
 
 
 def signal_mean(stats: SeedStats, signal: str, window: tuple[int, int] | None = None) -> float:
-    """Mean over ``window`` of the seed mean of a derived ``signal`` (for example ``abs_fb`` or ``u_f``)."""
+    """Mean over ``window`` of the seed mean of a derived ``signal`` (for example ``abs_fb`` or
+    ``u_f``)."""
     return float(np.nanmean(stats.mean[signal][_window(stats, window)]))

@@ -1,4 +1,5 @@
-"""Beyond the paper: sweep TESN's prior over a grid and relate its distance to ESN+FB's inputs to performance.
+"""Beyond the paper: sweep TESN's prior over a grid and relate its distance to ESN+FB's inputs to
+performance.
 
 For each prior ``f_sat(N(mean, std))`` of the grid, TESN runs the task; the
 prior's distance to the reference sample (ESN+FB's applied inputs ``ū`` on the
@@ -46,8 +47,14 @@ class SweepResult:
     out: Path
 
 
-def spearman_with_ci(x: np.ndarray, y: np.ndarray, *, rng: np.random.Generator, n_boot: int = 2000,
-                     level: float = 0.95) -> tuple[float, float, float, float]:
+def spearman_with_ci(
+    x: np.ndarray,
+    y: np.ndarray,
+    *,
+    rng: np.random.Generator,
+    n_boot: int = 2000,
+    level: float = 0.95,
+) -> tuple[float, float, float, float]:
     """Spearman's rho, its p-value, and a bootstrap percentile interval over the (x, y) pairs.
 
     All NaN when either variable is constant (for example no seed diverged anywhere).
@@ -67,12 +74,21 @@ def spearman_with_ci(x: np.ndarray, y: np.ndarray, *, rng: np.random.Generator, 
     return float(result.statistic), float(result.pvalue), float(lo), float(hi)
 
 
-def sweep_priors(out: str | Path, *, task: str = "tracking", seeds: int = 100,
-                 means: Sequence[float] = DEFAULT_MEANS, stds: Sequence[float] = DEFAULT_STDS,
-                 steps: int | None = None, overwrite: bool = False, rng_seed: int = 0,
-                 progress: Callable[[int], None] | None = None,
-                 on_run: Callable[[str, int], None] | None = None) -> SweepResult:
-    """Run the prior sweep and write ``sweep.parquet``, ``correlations.csv``, ``sweep.md`` and figures."""
+def sweep_priors(
+    out: str | Path,
+    *,
+    task: str = "tracking",
+    seeds: int = 100,
+    means: Sequence[float] = DEFAULT_MEANS,
+    stds: Sequence[float] = DEFAULT_STDS,
+    steps: int | None = None,
+    overwrite: bool = False,
+    rng_seed: int = 0,
+    progress: Callable[[int], None] | None = None,
+    on_run: Callable[[str, int], None] | None = None,
+) -> SweepResult:
+    """Run the prior sweep and write ``sweep.parquet``, ``correlations.csv``, ``sweep.md`` and
+    figures."""
     if task not in TASK_RUNS:
         raise ConfigError(f"task={task!r}: choose one of {', '.join(TASK_RUNS)}")
     if seeds < 2:
@@ -101,33 +117,61 @@ def sweep_priors(out: str | Path, *, task: str = "tracking", seeds: int = 100,
         return simulate_into(out, run_id, config, seed_list, progress=progress, on_run=on_run)
 
     ref_path = simulate("reference-esnfb", base)
-    reference = applied_inputs(ref_path, steps=(CONVERGED_FROM, base.steps), phases=("closed_loop",))["u_bar"].to_numpy()
+    reference = applied_inputs(
+        ref_path, steps=(CONVERGED_FROM, base.steps), phases=("closed_loop",)
+    )["u_bar"].to_numpy()
     rows = []
     for mean in means:
         for std in stds:
             run_id = f"tesn-prior-{mean:g}-{std:g}"
-            controller = replace(base.controller, prior=PriorConfig(mean=float(mean), std=float(std),
-                                                                   steps=base.controller.prior.steps))
+            controller = replace(
+                base.controller,
+                prior=PriorConfig(
+                    mean=float(mean), std=float(std), steps=base.controller.prior.steps
+                ),
+            )
             path = simulate(run_id, replace(base, method=Method.TESN, controller=controller))
             prior_inputs = applied_inputs(path, phases=("prior",))["u_bar"].to_numpy()
-            s = seed_stats(path, ["abs_e", "e", "y", "u_bar", "u_f", "abs_fb", "abs_u_bar", "fb", "y_ref", "u_b"])
-            rows.append({"run": run_id, "prior_mean": float(mean), "prior_std": float(std),
-                         **{f"distance_{k}": v for k, v in distances_1d(prior_inputs, reference).items()},
-                         "initial_mae": window_mae(s, INITIAL), "steady_mae": window_mae(s, final_window(s)),
-                         "diverged": s.n_diverged})
+            s = seed_stats(
+                path,
+                ["abs_e", "e", "y", "u_bar", "u_f", "abs_fb", "abs_u_bar", "fb", "y_ref", "u_b"],
+            )
+            rows.append(
+                {
+                    "run": run_id,
+                    "prior_mean": float(mean),
+                    "prior_std": float(std),
+                    **{
+                        f"distance_{k}": v for k, v in distances_1d(prior_inputs, reference).items()
+                    },
+                    "initial_mae": window_mae(s, INITIAL),
+                    "steady_mae": window_mae(s, final_window(s)),
+                    "diverged": s.n_diverged,
+                }
+            )
     table = pd.DataFrame(rows)
     rng = np.random.default_rng(rng_seed)
     corr = []
     for distance in ("distance_wasserstein", "distance_ks", "distance_energy"):
         for perf in ("initial_mae", "steady_mae", "diverged"):
             rho, p, lo, hi = spearman_with_ci(table[distance], table[perf], rng=rng)
-            corr.append({"distance": distance.removeprefix("distance_"), "performance": perf, "rho": rho,
-                         "p_value": p, "ci_low": lo, "ci_high": hi})
+            corr.append(
+                {
+                    "distance": distance.removeprefix("distance_"),
+                    "performance": perf,
+                    "rho": rho,
+                    "p_value": p,
+                    "ci_low": lo,
+                    "ci_high": hi,
+                }
+            )
     correlations = pd.DataFrame(corr)
     table.to_parquet(out / "sweep.parquet", index=False)
     correlations.to_csv(out / "correlations.csv", index=False)
     _figures(table, correlations, figures_dir(out), task)
-    _report(table, correlations, out, task, seeds, base.steps, time.perf_counter() - started, reference)
+    _report(
+        table, correlations, out, task, seeds, base.steps, time.perf_counter() - started, reference
+    )
     return SweepResult(table=table, correlations=correlations, out=out)
 
 
@@ -140,10 +184,17 @@ def _figures(table: pd.DataFrame, correlations: pd.DataFrame, folder: Path, task
         return pivot.loc[stds, means].to_numpy()
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-    for ax, (column, title) in zip(axes, [("distance_wasserstein", "(a) Wasserstein-1 to ESN+FB inputs"),
-                                          ("initial_mae", "(b) TESN initial-phase MAE (k < 1000)")]):
+    for ax, (column, title) in zip(
+        axes,
+        [
+            ("distance_wasserstein", "(a) Wasserstein-1 to ESN+FB inputs"),
+            ("initial_mae", "(b) TESN initial-phase MAE (k < 1000)"),
+        ],
+    ):
         values = grid(column)
-        im = ax.imshow(np.log10(np.maximum(values, 1e-12)), origin="lower", aspect="auto", cmap="viridis")
+        im = ax.imshow(
+            np.log10(np.maximum(values, 1e-12)), origin="lower", aspect="auto", cmap="viridis"
+        )
         ax.set_xticks(range(len(means)), [f"{m:g}" for m in means])
         ax.set_yticks(range(len(stds)), [f"{s:g}" for s in stds])
         ax.set_xlabel("prior mean")
@@ -151,7 +202,9 @@ def _figures(table: pd.DataFrame, correlations: pd.DataFrame, folder: Path, task
         ax.set_title(title, fontsize=9)
         for i in range(len(stds)):
             for j in range(len(means)):
-                ax.text(j, i, f"{values[i, j]:.2g}", ha="center", va="center", fontsize=6, color="w")
+                ax.text(
+                    j, i, f"{values[i, j]:.2g}", ha="center", va="center", fontsize=6, color="w"
+                )
         fig.colorbar(im, ax=ax, label="log10")
     fig.suptitle(f"TESN prior sweep, {task} task", fontsize=9)
     fig.tight_layout()
@@ -159,38 +212,76 @@ def _figures(table: pd.DataFrame, correlations: pd.DataFrame, folder: Path, task
     plt.close(fig)
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    for ax, perf, title in zip(axes, ("initial_mae", "steady_mae"), ("initial-phase MAE", "steady MAE")):
+    for ax, perf, title in zip(
+        axes, ("initial_mae", "steady_mae"), ("initial-phase MAE", "steady MAE")
+    ):
         row = correlations.query("distance == 'wasserstein' and performance == @perf").iloc[0]
-        sc = ax.scatter(table["distance_wasserstein"], table[perf], c=table["prior_std"], cmap="plasma", s=25)
+        sc = ax.scatter(
+            table["distance_wasserstein"], table[perf], c=table["prior_std"], cmap="plasma", s=25
+        )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("Wasserstein-1 distance of the prior to ESN+FB's inputs")
         ax.set_ylabel(f"TESN {title}")
-        ax.set_title(f"Spearman rho = {row.rho:.2f} [{row.ci_low:.2f}, {row.ci_high:.2f}]", fontsize=9)
+        ax.set_title(
+            f"Spearman rho = {row.rho:.2f} [{row.ci_low:.2f}, {row.ci_high:.2f}]", fontsize=9
+        )
         fig.colorbar(sc, ax=ax, label="prior std")
     fig.tight_layout()
     fig.savefig(folder / "sweep_scatter.png", dpi=130)
     plt.close(fig)
 
 
-def _report(table, correlations, out: Path, task: str, seeds: int, steps: int, elapsed: float,
-            reference: np.ndarray) -> None:
-    lines = [f"# TESN prior sweep ({task} task)", "",
-             f"{len(table)} priors x {seeds} seeds x {steps} steps, {elapsed:.0f} s. Reference: ESN+FB's applied "
-             f"inputs from step {CONVERGED_FROM} on (mean {reference.mean():.3f}, std {reference.std():.3f}).", "",
-             "![heat map](figures/sweep_heatmap.png)", "", "![scatter](figures/sweep_scatter.png)", "",
-             "## Rank correlation of distance and performance", "",
-             "| distance | performance | Spearman rho | 95 % interval | p |", "| --- | --- | --- | --- | --- |"]
+def _report(
+    table,
+    correlations,
+    out: Path,
+    task: str,
+    seeds: int,
+    steps: int,
+    elapsed: float,
+    reference: np.ndarray,
+) -> None:
+    lines = [
+        f"# TESN prior sweep ({task} task)",
+        "",
+        f"{len(table)} priors x {seeds} seeds x {steps} steps, {elapsed:.0f} s. Reference: "
+        "ESN+FB's applied "
+        f"inputs from step {CONVERGED_FROM} on (mean {reference.mean():.3f}, std "
+        f"{reference.std():.3f}).",
+        "",
+        "![heat map](figures/sweep_heatmap.png)",
+        "",
+        "![scatter](figures/sweep_scatter.png)",
+        "",
+        "## Rank correlation of distance and performance",
+        "",
+        "| distance | performance | Spearman rho | 95 % interval | p |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for r in correlations.itertuples():
         if np.isnan(r.rho):
-            lines.append(f"| {r.distance} | {r.performance} | undefined ({r.performance} is the same for every prior) | | |")
+            lines.append(
+                f"| {r.distance} | {r.performance} | undefined ({r.performance} is the same for "
+                "every prior) | | |"
+            )
             continue
-        lines.append(f"| {r.distance} | {r.performance} | {r.rho:.3f} | [{r.ci_low:.3f}, {r.ci_high:.3f}] | "
-                     f"{r.p_value:.2g} |")
-    lines += ["", "## Every prior", "", "| prior | W1 | KS | energy | initial MAE | steady MAE | diverged |",
-              "| --- | --- | --- | --- | --- | --- | --- |"]
+        lines.append(
+            f"| {r.distance} | {r.performance} | {r.rho:.3f} | [{r.ci_low:.3f}, {r.ci_high:.3f}] | "
+            f"{r.p_value:.2g} |"
+        )
+    lines += [
+        "",
+        "## Every prior",
+        "",
+        "| prior | W1 | KS | energy | initial MAE | steady MAE | diverged |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for r in table.itertuples():
-        lines.append(f"| N({r.prior_mean:g}, {r.prior_std:g}) | {r.distance_wasserstein:.3g} | {r.distance_ks:.3g} | "
-                     f"{r.distance_energy:.3g} | {r.initial_mae:.3g} | {r.steady_mae:.3g} | {r.diverged} |")
+        lines.append(
+            f"| N({r.prior_mean:g}, {r.prior_std:g}) | {r.distance_wasserstein:.3g} | "
+            f"{r.distance_ks:.3g} | "
+            f"{r.distance_energy:.3g} | {r.initial_mae:.3g} | {r.steady_mae:.3g} | {r.diverged} |"
+        )
     (out / "sweep.md").write_text("\n".join(lines) + "\n")
     (out / "sweep.json").write_text(json.dumps({"task": task, "seeds": seeds, "steps": steps}))

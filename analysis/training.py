@@ -23,9 +23,13 @@ from .results import run_ids_in, run_path
 __all__ = ["applied_inputs", "training_pairs", "input_output_pairs", "load_runs"]
 
 
-def applied_inputs(path: str | os.PathLike[str], *, seeds: Iterable[int] | None = None,
-                   steps: tuple[int, int] | None = None,
-                   phases: Sequence[str] = ("prior", "closed_loop")) -> pd.DataFrame:
+def applied_inputs(
+    path: str | os.PathLike[str],
+    *,
+    seeds: Iterable[int] | None = None,
+    steps: tuple[int, int] | None = None,
+    phases: Sequence[str] = ("prior", "closed_loop"),
+) -> pd.DataFrame:
     """``seed, k, phase, u_bar, y_meas`` of a run: the closed loop and TESN's prior phase.
 
     ``steps`` filters the closed loop only; prior rows (``phase == "prior"``) keep their own ``k``.
@@ -38,7 +42,11 @@ def applied_inputs(path: str | os.PathLike[str], *, seeds: Iterable[int] | None 
         if len(prior):
             frames.append(prior.assign(phase="prior"))
     if "closed_loop" in phases:
-        frames.append(read_log(path, seeds=seeds, steps=steps, columns=["u_bar", "y_meas"]).assign(phase="closed_loop"))
+        frames.append(
+            read_log(path, seeds=seeds, steps=steps, columns=["u_bar", "y_meas"]).assign(
+                phase="closed_loop"
+            )
+        )
     if not frames:
         return pd.DataFrame(columns=["seed", "k", "phase", "u_bar", "y_meas"])
     out = pd.concat(frames, ignore_index=True)
@@ -46,9 +54,13 @@ def applied_inputs(path: str | os.PathLike[str], *, seeds: Iterable[int] | None 
     return out[["seed", "k", "phase", "u_bar", "y_meas"]].reset_index(drop=True)
 
 
-def training_pairs(path: str | os.PathLike[str], *, seeds: Iterable[int] | None = None,
-                   steps: tuple[int, int] | None = None,
-                   phases: Sequence[str] = ("prior", "closed_loop")) -> pd.DataFrame:
+def training_pairs(
+    path: str | os.PathLike[str],
+    *,
+    seeds: Iterable[int] | None = None,
+    steps: tuple[int, int] | None = None,
+    phases: Sequence[str] = ("prior", "closed_loop"),
+) -> pd.DataFrame:
     """The RLS training pairs: ``target = ū_{k-δ}`` and the window ``y_window_0 .. y_window_{δ-1}``.
 
     One row per seed, phase and step ``k >= δ`` (earlier steps pair with the zero history).
@@ -68,18 +80,29 @@ def training_pairs(path: str | os.PathLike[str], *, seeds: Iterable[int] | None 
         for j in range(delta):
             frame[f"y_window_{j}"] = y[idx - delta + j]
         rows.append(pd.DataFrame(frame))
-    out = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(
-        columns=["seed", "phase", "k", "target", *[f"y_window_{j}" for j in range(delta)]])
+    out = (
+        pd.concat(rows, ignore_index=True)
+        if rows
+        else pd.DataFrame(
+            columns=["seed", "phase", "k", "target", *[f"y_window_{j}" for j in range(delta)]]
+        )
+    )
     if steps is not None:
         lo, hi = steps
         out = out[(out["phase"] != "closed_loop") | ((out["k"] >= lo) & (out["k"] < hi))]
     return out.reset_index(drop=True)
 
 
-def input_output_pairs(path: str | os.PathLike[str], *, steps: tuple[int, int] | None = None,
-                       phase: str = "closed_loop", per_seed: int | None = None,
-                       rng: np.random.Generator | None = None) -> pd.DataFrame:
-    """The plant's input-output pairs ``(ū_j, ỹ_{j+1})`` the RLS trains on, one row per seed and ``j``.
+def input_output_pairs(
+    path: str | os.PathLike[str],
+    *,
+    steps: tuple[int, int] | None = None,
+    phase: str = "closed_loop",
+    per_seed: int | None = None,
+    rng: np.random.Generator | None = None,
+) -> pd.DataFrame:
+    """The plant's input-output pairs ``(ū_j, ỹ_{j+1})`` the RLS trains on, one row per seed and
+    ``j``.
 
     The RLS pairs the target ``ū_{k-δ}`` with the window ``ỹ_{k-δ} .. ỹ_{k-1}``; the first
     output that input produced is ``ỹ_{k-δ+1}``, so its training data, as input-output data of
@@ -93,11 +116,18 @@ def input_output_pairs(path: str | os.PathLike[str], *, steps: tuple[int, int] |
     if per_seed is not None and rng is None:
         raise ValueError("per_seed needs an rng to draw with")
     lo, hi = steps if steps is not None else (-np.inf, np.inf)
-    picked: list[tuple[np.ndarray, ...]] = []  # (seed, j, u_bar, y_next, key) of each block, or the kept ones
-    prev = None  # the previous row group's seeds, last step and last inputs: pairs across the block boundary
+    picked: list[
+        tuple[np.ndarray, ...]
+    ] = []  # (seed, j, u_bar, y_next, key) of each block, or the kept ones
+    # the previous row group's seeds, last step and last inputs: pairs across the block boundary
+    prev = None
     # row group by row group (one chunk of seeds x one block of steps), so memory stays at one block
-    for cols in iter_row_groups(path, ("seed", "k", "u_bar", "y_meas"), kind="log" if phase == "closed_loop"
-                                else "prior", steps=None if steps is None else (int(lo), int(hi))):
+    for cols in iter_row_groups(
+        path,
+        ("seed", "k", "u_bar", "y_meas"),
+        kind="log" if phase == "closed_loop" else "prior",
+        steps=None if steps is None else (int(lo), int(hi)),
+    ):
         seeds, k0, grid = as_grid(cols)
         u, y = grid["u_bar"], grid["y_meas"]
         n_k = u.shape[1]
@@ -107,8 +137,12 @@ def input_output_pairs(path: str | os.PathLike[str], *, steps: tuple[int, int] |
             j = np.r_[k0 - 1, j]
         prev = (seeds, k0 + n_k - 1, u[:, -1])
         keep = np.isfinite(u_pair) & np.isfinite(y_next) & ((j >= lo) & (j < hi))[None, :]
-        block = (np.broadcast_to(seeds[:, None], keep.shape)[keep], np.broadcast_to(j, keep.shape)[keep],
-                 u_pair[keep], y_next[keep])
+        block = (
+            np.broadcast_to(seeds[:, None], keep.shape)[keep],
+            np.broadcast_to(j, keep.shape)[keep],
+            u_pair[keep],
+            y_next[keep],
+        )
         if per_seed is None:
             picked.append(block)
             continue
@@ -126,13 +160,22 @@ def input_output_pairs(path: str | os.PathLike[str], *, steps: tuple[int, int] |
         return pd.DataFrame({"seed": [], "j": [], "u_bar": [], "y_next": []})
     seed, j, u_bar, y_next = (np.concatenate(c) for c in list(zip(*picked))[:4])
     order = np.lexsort((j, seed))
-    return pd.DataFrame({"seed": seed[order], "j": j[order], "u_bar": u_bar[order], "y_next": y_next[order]})
+    return pd.DataFrame(
+        {"seed": seed[order], "j": j[order], "u_bar": u_bar[order], "y_next": y_next[order]}
+    )
 
 
-def load_runs(results: str | os.PathLike[str], *, scenario: str | None = None, methods: Sequence[str] | None = None,
-              seeds: Iterable[int] | None = None, steps: tuple[int, int] | None = None,
-              columns: Sequence[str] | None = ("y_ref", "y", "u_bar", "u_f")) -> pd.DataFrame:
-    """Logs of many runs of a reproduction (``results/runs/*``) in one DataFrame with ``run`` and ``method``.
+def load_runs(
+    results: str | os.PathLike[str],
+    *,
+    scenario: str | None = None,
+    methods: Sequence[str] | None = None,
+    seeds: Iterable[int] | None = None,
+    steps: tuple[int, int] | None = None,
+    columns: Sequence[str] | None = ("y_ref", "y", "u_bar", "u_f"),
+) -> pd.DataFrame:
+    """Logs of many runs of a reproduction (``results/runs/*``) in one DataFrame with ``run`` and
+    ``method``.
 
     Filters by scenario (its runs), method, seeds and step window are applied while reading.
     """

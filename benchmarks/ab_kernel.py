@@ -1,6 +1,7 @@
 """The closed loop of an earlier revision against the working tree, interleaved in one process.
 
-    python benchmarks/ab_kernel.py --against 54c4832 [--seeds 100] [--rounds 8] [--threads 1] [--out FILE]
+    python benchmarks/ab_kernel.py --against 54c4832 [--seeds 100] [--rounds 8] [--threads 1] [--out
+    FILE]
 
 On a shared machine whose speed drifts by up to 2x within minutes, two benchmark runs
 minutes apart cannot say whether a change made the kernel faster.  This script exports
@@ -29,8 +30,11 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def import_revision(rev: str, into: Path, name: str = "esn_fmu_old"):
-    """The ``esn_fmu`` package of git revision ``rev``, importable as ``name`` (it imports itself relatively)."""
-    data = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "esn_fmu"], capture_output=True, check=True).stdout
+    """The ``esn_fmu`` package of git revision ``rev``, importable as ``name`` (it imports itself
+    relatively)."""
+    data = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", rev, "esn_fmu"], capture_output=True, check=True
+    ).stdout
     with tarfile.open(fileobj=io.BytesIO(data)) as tar:
         tar.extractall(into, filter="data")
     (into / "esn_fmu").rename(into / name)
@@ -39,11 +43,14 @@ def import_revision(rev: str, into: Path, name: str = "esn_fmu_old"):
 
 
 def timer(package, seeds: int, steps: int):
-    """One call: a fresh batch of ``seeds`` seeds run for ``steps`` steps; returns µs per seed-step."""
+    """One call: a fresh batch of ``seeds`` seeds run for ``steps`` steps; returns µs per
+    seed-step."""
     references = importlib.import_module(f"{package.__name__}.references")
     simulation = importlib.import_module(f"{package.__name__}.simulation")
     config = package.RunConfig(method="esn+fb", reference=references.TRACKING, steps=steps)
-    for _ in simulation.Simulation(config, range(2)).blocks(100):  # compile / load outside the timing
+    for _ in simulation.Simulation(config, range(2)).blocks(
+        100
+    ):  # compile / load outside the timing
         pass
 
     def once() -> float:
@@ -58,12 +65,19 @@ def timer(package, seeds: int, steps: int):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--against", required=True, help="the git revision to compare with (e.g. a commit id)")
+    parser.add_argument(
+        "--against", required=True, help="the git revision to compare with (e.g. a commit id)"
+    )
     parser.add_argument("--seeds", type=int, default=100)
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--rounds", type=int, default=8)
-    parser.add_argument("--threads", type=int, default=None,
-                        help="numba threads (default: all cores); 1 avoids the two vCPUs sharing one core's FP units")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="numba threads (default: all cores); 1 avoids the two vCPUs sharing one core's FP "
+        "units",
+    )
     parser.add_argument("--out", type=Path, help="also write the result here")
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
@@ -83,12 +97,16 @@ def main() -> None:
             t_new.append(new())
     ratios = [b / a for a, b in zip(t_old, t_new)]
     threads = numba.get_num_threads()
-    text = (f"ESN+FB tracking, {args.seeds} seeds x {args.steps} steps, {args.rounds} interleaved rounds, "
-            f"{threads} numba thread{'s' if threads > 1 else ''}, "
-            f"us per seed-step (kernel and blocks; initialisation excluded)\n"
-            f"{args.against}: median {statistics.median(t_old):.3f}, min {min(t_old):.3f}\n"
-            f"working tree: median {statistics.median(t_new):.3f}, min {min(t_new):.3f}\n"
-            f"new/old per round: median {statistics.median(ratios):.3f} (range {min(ratios):.3f}-{max(ratios):.3f})\n")
+    text = (
+        f"ESN+FB tracking, {args.seeds} seeds x {args.steps} steps, {args.rounds} interleaved "
+        "rounds, "
+        f"{threads} numba thread{'s' if threads > 1 else ''}, "
+        f"us per seed-step (kernel and blocks; initialisation excluded)\n"
+        f"{args.against}: median {statistics.median(t_old):.3f}, min {min(t_old):.3f}\n"
+        f"working tree: median {statistics.median(t_new):.3f}, min {min(t_new):.3f}\n"
+        f"new/old per round: median {statistics.median(ratios):.3f} (range "
+        f"{min(ratios):.3f}-{max(ratios):.3f})\n"
+    )
     print(text, end="")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

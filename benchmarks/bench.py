@@ -2,9 +2,9 @@
 
 Run on demand (not part of the test suite)::
 
-    python benchmarks/bench.py                 # baseline, simulate(), kernel, stepper, esn-fmu run, memory
-    python benchmarks/bench.py --reproduce --out docs/benchmarks/bench.md   # and the whole paper
-    python benchmarks/bench.py --quick         # smaller sizes, for a smoke run
+    python benchmarks/bench.py                 # baseline, simulate(), kernel, stepper, esn-fmu run,
+    memory python benchmarks/bench.py --reproduce --out docs/benchmarks/bench.md   # and the whole
+    paper python benchmarks/bench.py --quick         # smaller sizes, for a smoke run
 
 Every number is measured in this one invocation, so ratios compare like with
 like on a noisy machine.  The baseline is checked to compute the same
@@ -63,9 +63,14 @@ def _timed(fn) -> float:
 def baseline_us(cfg: RunConfig, seeds: int, steps: int) -> float:
     ref = simulate(cfg, [0])
     check = run_one_seed(cfg, 0, cfg.steps)
-    diff = max(np.abs(check["y"] - ref.signals["y"][0]).max(), np.abs(check["u_bar"] - ref.signals["u_bar"][0]).max())
+    diff = max(
+        np.abs(check["y"] - ref.signals["y"][0]).max(),
+        np.abs(check["u_bar"] - ref.signals["u_bar"][0]).max(),
+    )
     if not diff <= 1e-9:
-        raise SystemExit(f"baseline and esn-fmu disagree by {diff}; the comparison would be meaningless")
+        raise SystemExit(
+            f"baseline and esn-fmu disagree by {diff}; the comparison would be meaningless"
+        )
     t = time.perf_counter()
     for s in range(seeds):
         run_one_seed(cfg, s, steps)
@@ -104,8 +109,13 @@ def log_codecs(seeds: int = 250, steps: int = 1000) -> dict[str, tuple[float, fl
     from esn_fmu.logs import LOG_SCHEMA, _log_writer_options, block_table
 
     traj = simulate(RunConfig(method="esn+fb", reference=TRACKING, steps=steps), range(seeds))
-    table = block_table(traj.seeds, 0, traj.y_ref[:steps], np.stack([traj.signals[n] for n in SIGNALS], axis=1),
-                        SIGNALS)
+    table = block_table(
+        traj.seeds,
+        0,
+        traj.y_ref[:steps],
+        np.stack([traj.signals[n] for n in SIGNALS], axis=1),
+        SIGNALS,
+    )
     options = _log_writer_options(LOG_SCHEMA)
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -114,7 +124,9 @@ def log_codecs(seeds: int = 250, steps: int = 1000) -> dict[str, tuple[float, fl
             writes, reads = [], []
             for _ in range(5):
                 t = time.perf_counter()
-                with pq.ParquetWriter(path, LOG_SCHEMA, **{**options, "compression": codec}) as writer:
+                with pq.ParquetWriter(
+                    path, LOG_SCHEMA, **{**options, "compression": codec}
+                ) as writer:
                     writer.write_table(table)
                 writes.append(time.perf_counter() - t)
                 reads.append(_timed(lambda: pq.read_table(path)))
@@ -129,10 +141,14 @@ def _child(cmd: list[str]) -> tuple[float, float]:
     A small wrapper process starts it, so the peak is that command's alone (``RUSAGE_CHILDREN``
     keeps the largest of all the children a process has waited for).
     """
-    code = ("import resource, subprocess, sys, time\n"
-            "t = time.perf_counter(); subprocess.run(sys.argv[1:], check=True)\n"
-            "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n")
-    out = subprocess.run([sys.executable, "-c", code, *cmd], check=True, capture_output=True, text=True)
+    code = (
+        "import resource, subprocess, sys, time\n"
+        "t = time.perf_counter(); subprocess.run(sys.argv[1:], check=True)\n"
+        "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, *cmd], check=True, capture_output=True, text=True
+    )
     wall, rss = out.stdout.split()[-2:]
     return float(wall), int(rss) / 1024
 
@@ -143,14 +159,32 @@ def run_process(seeds: int, steps: int) -> tuple[float, float, int]:
     cache, simulation, logs), peak RSS (MB) and the bytes written."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp, "run")
-        wall, rss = _child([sys.executable, "-m", "esn_fmu", "run", "--method", "esn+fb", "--reference", "tracking",
-                            "--seeds", str(seeds), "--steps", str(steps), "--out", str(out), "--quiet"])
+        wall, rss = _child(
+            [
+                sys.executable,
+                "-m",
+                "esn_fmu",
+                "run",
+                "--method",
+                "esn+fb",
+                "--reference",
+                "tracking",
+                "--seeds",
+                str(seeds),
+                "--steps",
+                str(steps),
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
         size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
         return wall, rss, size
 
 
 def simulate_us(cfg: RunConfig, seeds: int, repeats: int) -> list[float]:
-    """``simulate()`` as a user calls it (initialisation included), per seed-step; the first call compiles."""
+    """``simulate()`` as a user calls it (initialisation included), per seed-step; the first call
+    compiles."""
     simulate(cfg, range(2))
     out = []
     for _ in range(repeats):
@@ -177,10 +211,19 @@ def _verdict(key: str, value: float) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller sizes, for a smoke run")
-    parser.add_argument("--reproduce", action="store_true", help="also time 'esn-fmu reproduce --seeds 1000'")
-    parser.add_argument("--out", type=Path, help="write the table (markdown) here, e.g. docs/benchmarks/bench.md")
+    parser.add_argument(
+        "--reproduce", action="store_true", help="also time 'esn-fmu reproduce --seeds 1000'"
+    )
+    parser.add_argument(
+        "--out", type=Path, help="write the table (markdown) here, e.g. docs/benchmarks/bench.md"
+    )
     parser.add_argument("--json", type=Path, help="write the numbers to this JSON file")
-    parser.add_argument("--readme", type=Path, help="with --out: put the table into this markdown file's bench block (docs/performance.md)")
+    parser.add_argument(
+        "--readme",
+        type=Path,
+        help="with --out: put the table into this markdown file's bench block "
+        "(docs/performance.md)",
+    )
     args = parser.parse_args()
     if args.readme and not args.out:
         parser.error("--readme needs --out (docs/performance.md quotes the committed table)")
@@ -191,20 +234,28 @@ def main() -> None:
     flops = flops_per_seed_step(r, delta)
     rows: dict[str, float] = {}
     rows["matmul_gflops"] = matmul_rate() / 1e9
-    rows["baseline_us"] = baseline_us(RunConfig(method="esn+fb", reference=TRACKING, steps=2000),
-                                      3 if args.quick else 5, 2000)
+    rows["baseline_us"] = baseline_us(
+        RunConfig(method="esn+fb", reference=TRACKING, steps=2000), 3 if args.quick else 5, 2000
+    )
     sim = simulate_us(cfg, seeds, repeats)
     rows["simulate_us"], rows["simulate_us_min"] = float(np.median(sim)), min(sim)
     rows["fused_us"] = kernel_us(cfg, seeds, "fused")
-    rows["stepper_us"] = kernel_us(RunConfig(method="esn+fb", reference=TRACKING, steps=1000), min(seeds, 200),
-                                   "stepper")
+    rows["stepper_us"] = kernel_us(
+        RunConfig(method="esn+fb", reference=TRACKING, steps=1000), min(seeds, 200), "stepper"
+    )
     rows["fused_gflops"] = flops / rows["fused_us"] / 1e3
     rows["fused_1thread_us"], rows["fused_threads_us"] = thread_scaling(cfg, min(seeds, 200))
     codecs = log_codecs()
-    run_process(4, 100)  # numba's cache filled (a first run after an install compiles for about a minute)
+    run_process(
+        4, 100
+    )  # numba's cache filled (a first run after an install compiles for about a minute)
     wall, rss, size = run_process(seeds, steps)
-    rows.update(run_s=wall, run_us=wall / (seeds * steps) * 1e6, run_rss_mb=rss,
-                parquet_bytes_per_seed_step=size / (seeds * steps))
+    rows.update(
+        run_s=wall,
+        run_us=wall / (seeds * steps) * 1e6,
+        run_rss_mb=rss,
+        parquet_bytes_per_seed_step=size / (seeds * steps),
+    )
     rows["run_ratio"] = rows["baseline_us"] / rows["run_us"]
     _, rss_quarter, _ = run_process(seeds // 4, steps)
     rows["run_rss_quarter_mb"] = rss_quarter
@@ -212,46 +263,100 @@ def main() -> None:
     b = rows["baseline_us"]
     table = [
         ("numpy matmul 2000x2000 (GFLOP/s)", f"{rows['matmul_gflops']:.1f}", ""),
-        ("per-seed numpy loop of the same equations, us per seed-step (the baseline)", f"{b:.1f}", "1x"),
-        (f"simulate() in memory, {seeds} seeds x {steps} steps, us per seed-step (median of {repeats}; min)",
-         f"{rows['simulate_us']:.3f} ({rows['simulate_us_min']:.3f})",
-         f"{b / rows['simulate_us']:.0f}x; target {_verdict('simulate_us', rows['simulate_us'])}"),
-        ("  fused kernel alone (initialisation excluded), us per seed-step", f"{rows['fused_us']:.3f}",
-         f"{b / rows['fused_us']:.0f}x"),
-        ("  general stepper (any plant object), built-in plant, us per seed-step", f"{rows['stepper_us']:.3f}",
-         f"{b / rows['stepper_us']:.0f}x"),
-        (f"  fused kernel rate ({flops} flops per seed-step), GFLOP/s", f"{rows['fused_gflops']:.1f}",
-         f"{rows['fused_gflops'] / rows['matmul_gflops']:.0%} of matmul"),
-        (f"  fused kernel on 1 numba thread vs {numba.get_num_threads()}, us per seed-step",
-         f"{rows['fused_1thread_us']:.3f} vs {rows['fused_threads_us']:.3f}",
-         f"{rows['fused_1thread_us'] / rows['fused_threads_us']:.2f}x from the second thread"),
+        (
+            "per-seed numpy loop of the same equations, us per seed-step (the baseline)",
+            f"{b:.1f}",
+            "1x",
+        ),
+        (
+            f"simulate() in memory, {seeds} seeds x {steps} steps, us per seed-step (median of "
+            f"{repeats}; min)",
+            f"{rows['simulate_us']:.3f} ({rows['simulate_us_min']:.3f})",
+            f"{b / rows['simulate_us']:.0f}x; target "
+            f"{_verdict('simulate_us', rows['simulate_us'])}",
+        ),
+        (
+            "  fused kernel alone (initialisation excluded), us per seed-step",
+            f"{rows['fused_us']:.3f}",
+            f"{b / rows['fused_us']:.0f}x",
+        ),
+        (
+            "  general stepper (any plant object), built-in plant, us per seed-step",
+            f"{rows['stepper_us']:.3f}",
+            f"{b / rows['stepper_us']:.0f}x",
+        ),
+        (
+            f"  fused kernel rate ({flops} flops per seed-step), GFLOP/s",
+            f"{rows['fused_gflops']:.1f}",
+            f"{rows['fused_gflops'] / rows['matmul_gflops']:.0%} of matmul",
+        ),
+        (
+            f"  fused kernel on 1 numba thread vs {numba.get_num_threads()}, us per seed-step",
+            f"{rows['fused_1thread_us']:.3f} vs {rows['fused_threads_us']:.3f}",
+            f"{rows['fused_1thread_us'] / rows['fused_threads_us']:.2f}x from the second thread",
+        ),
     ]
     for codec, (write, read, size) in codecs.items():
-        table.append((f"  log block 250 x 1000 with {codec}: write, read (us per seed-step); bytes per seed-step",
-                      f"{write:.3f}, {read:.3f}; {size:.1f}", ""))
+        table.append(
+            (
+                f"  log block 250 x 1000 with {codec}: write, read (us per seed-step); bytes per "
+                "seed-step",
+                f"{write:.3f}, {read:.3f}; {size:.1f}",
+                "",
+            )
+        )
     table += [
-        (f"esn-fmu run, {seeds} x {steps}, Parquet logs, whole process, us per seed-step",
-         f"{rows['run_us']:.3f} ({wall:.1f} s)", f"{rows['run_ratio']:.0f}x; target {_verdict('run_ratio', rows['run_ratio'])}"),
+        (
+            f"esn-fmu run, {seeds} x {steps}, Parquet logs, whole process, us per seed-step",
+            f"{rows['run_us']:.3f} ({wall:.1f} s)",
+            f"{rows['run_ratio']:.0f}x; target {_verdict('run_ratio', rows['run_ratio'])}",
+        ),
         ("  Parquet bytes per seed-step", f"{rows['parquet_bytes_per_seed_step']:.1f}", ""),
-        (f"  peak RSS, {seeds // 4} vs {seeds} seeds (MB)", f"{rss_quarter:.0f} vs {rss:.0f}",
-         f"{rss / rss_quarter:.2f}x"),
+        (
+            f"  peak RSS, {seeds // 4} vs {seeds} seeds (MB)",
+            f"{rss_quarter:.0f} vs {rss:.0f}",
+            f"{rss / rss_quarter:.2f}x",
+        ),
     ]
     if args.reproduce:
         with tempfile.TemporaryDirectory() as tmp:
             rows["reproduce_s"], rows["reproduce_rss_mb"] = _child(
-                [sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "1000", "--out", tmp, "--quiet"])
+                [
+                    sys.executable,
+                    "-m",
+                    "esn_fmu",
+                    "reproduce",
+                    "--seeds",
+                    "1000",
+                    "--out",
+                    tmp,
+                    "--quiet",
+                ]
+            )
             first = (Path(tmp) / "report.md").read_text().splitlines()[2]
         table += [
-            ("esn-fmu reproduce --seeds 1000, wall (s)", f"{rows['reproduce_s']:.0f}",
-             f"target {_verdict('reproduce_s', rows['reproduce_s'])}"),
-            ("  its peak RSS (MB)", f"{rows['reproduce_rss_mb']:.0f}",
-             f"target {_verdict('reproduce_rss_mb', rows['reproduce_rss_mb'])}"),
+            (
+                "esn-fmu reproduce --seeds 1000, wall (s)",
+                f"{rows['reproduce_s']:.0f}",
+                f"target {_verdict('reproduce_s', rows['reproduce_s'])}",
+            ),
+            (
+                "  its peak RSS (MB)",
+                f"{rows['reproduce_rss_mb']:.0f}",
+                f"target {_verdict('reproduce_rss_mb', rows['reproduce_rss_mb'])}",
+            ),
             ("  the report's own account", first.replace("|", "/"), ""),
         ]
-    lines = [f"Machine: {os.cpu_count()} cores, {platform.processor() or platform.machine()}; ESN+FB on the "
-             f"tracking task, r={r}, delta={delta}. Every number from one invocation of benchmarks/bench.py"
-             f"{' --reproduce' if args.reproduce else ''}{' --quick' if args.quick else ''}.", "",
-             "| measurement | value | ratio |", "| --- | --- | --- |"]
+    lines = [
+        f"Machine: {os.cpu_count()} cores, {platform.processor() or platform.machine()}; ESN+FB on "
+        "the "
+        f"tracking task, r={r}, delta={delta}. Every number from one invocation of "
+        "benchmarks/bench.py"
+        f"{' --reproduce' if args.reproduce else ''}{' --quick' if args.quick else ''}.",
+        "",
+        "| measurement | value | ratio |",
+        "| --- | --- | --- |",
+    ]
     lines += [f"| {a} | {v} | {c} |" for a, v, c in table]
     text = "\n".join(lines) + "\n"
     print(text)

@@ -16,9 +16,16 @@ from esn_fmu.randomness import stream
 
 
 def run_one_seed(config: RunConfig, seed: int, steps: int) -> dict[str, np.ndarray]:
-    """ESN+FB, ESN or FB for one seed on the configured built-in plant; returns ``y`` and ``u_bar``."""
-    if config.method not in (Method.ESN_FB, Method.ESN, Method.FB):  # written from the paper, not the registry
-        raise NotImplementedError(f"the baseline covers ESN+FB, ESN and FB, not {config.method.value}")
+    """ESN+FB, ESN or FB for one seed on the configured built-in plant; returns ``y`` and
+    ``u_bar``."""
+    if config.method not in (
+        Method.ESN_FB,
+        Method.ESN,
+        Method.FB,
+    ):  # written from the paper, not the registry
+        raise NotImplementedError(
+            f"the baseline covers ESN+FB, ESN and FB, not {config.method.value}"
+        )
     ctrl = config.controller
     r, delta, leak = ctrl.reservoir_size, ctrl.tap_size, ctrl.leak_rate
     W_r, W_in, x0 = draw_reservoir(ctrl, seed)

@@ -1,4 +1,5 @@
-"""Where the cycles of one controller step go: a micro-benchmark for each part, beside the whole step.
+"""Where the cycles of one controller step go: a micro-benchmark for each part, beside the whole
+step.
 
     python benchmarks/profile_step.py [--calls N] [--out docs/benchmarks/profile_step.txt]
 
@@ -28,8 +29,14 @@ from numba import njit
 
 from esn_fmu import ControllerConfig, RunConfig
 from esn_fmu.references import TRACKING
-from esn_fmu.equations import (matvec_rows, matvec_rows_pair, readout, reservoir_update_pair, rls_update,
-                                tanh_inplace)
+from esn_fmu.equations import (
+    matvec_rows,
+    matvec_rows_pair,
+    readout,
+    reservoir_update_pair,
+    rls_update,
+    tanh_inplace,
+)
 from plant_models.nonlinear import NONLINEAR_1, nonlinear_transition
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -102,9 +109,18 @@ def _time(fn, *args, calls: int) -> float:
 
 
 def fused_us(r: int, seeds: int = 64) -> float:
-    """The fused kernel (ESN+FB, tracking, reservoir size ``r``), µs per seed-step, initialisation excluded."""
-    return kernel_us(RunConfig(method="esn+fb", reference=TRACKING, steps=3000,
-                               controller=ControllerConfig(reservoir_size=r)), seeds, "fused")
+    """The fused kernel (ESN+FB, tracking, reservoir size ``r``), µs per seed-step,
+    initialisation excluded."""
+    return kernel_us(
+        RunConfig(
+            method="esn+fb",
+            reference=TRACKING,
+            steps=3000,
+            controller=ControllerConfig(reservoir_size=r),
+        ),
+        seeds,
+        "fused",
+    )
 
 
 def main() -> None:
@@ -122,12 +138,19 @@ def main() -> None:
     n = args.calls
     parts = {
         "both reservoir updates (W_r [x_c x_l] + W_in v, tanh, leak)": _time(
-            _loop_reservoir, x.copy(), W_rT, W_inT, v, 0.8, h, em1, bits, calls=n),
-        "  of which W_r x_c and W_r x_l in one pass": _time(_loop_matvec_pair, W_rT, x.copy(), h, calls=n),
-        "  of which tanh of r values, x2": 2 * _time(_loop_tanh, rng.normal(size=r), em1, bits, calls=n),
+            _loop_reservoir, x.copy(), W_rT, W_inT, v, 0.8, h, em1, bits, calls=n
+        ),
+        "  of which W_r x_c and W_r x_l in one pass": _time(
+            _loop_matvec_pair, W_rT, x.copy(), h, calls=n
+        ),
+        "  of which tanh of r values, x2": 2
+        * _time(_loop_tanh, rng.normal(size=r), em1, bits, calls=n),
         "RLS update (pending rank-one update of P with P x, one pass)": _time(
-            _loop_rls, w.copy(), P.copy(), x, 0.999, Px, calls=n),
-        "  a plain P x (r x r mat-vec), for comparison": _time(_loop_matvec, P, x.copy(), Px, calls=n),
+            _loop_rls, w.copy(), P.copy(), x, 0.999, Px, calls=n
+        ),
+        "  a plain P x (r x r mat-vec), for comparison": _time(
+            _loop_matvec, P, x.copy(), Px, calls=n
+        ),
         "readouts w x, x3 (u^f, e and x^T P x)": 3 * _time(_loop_readout, w, x.copy(), calls=n),
         "plant (Nonlinear 1)": _time(_loop_plant, np.asarray(NONLINEAR_1.as_array()), calls=n),
     }
@@ -142,11 +165,15 @@ def main() -> None:
     for name, t in parts.items():
         lines.append(f"{name:62s} {t:8.3f} {t / total:7.1%}")
     lines.append(f"{'sum of the parts (one core)':62s} {total:8.3f}")
-    lines.append(f"{'fused kernel, one thread, per seed-step (r = 50)':62s} {one_thread:8.3f} "
-                 f"{total / one_thread:7.1%} of it in the parts above")
+    lines.append(
+        f"{'fused kernel, one thread, per seed-step (r = 50)':62s} {one_thread:8.3f} "
+        f"{total / one_thread:7.1%} of it in the parts above"
+    )
     lines.append(f"{'  the same at r = 4: the fixed part of the step':62s} {fixed_part:8.3f}")
-    lines.append(f"{f'fused kernel, {threads} threads, per seed-step (r = 50)':62s} {all_threads:8.3f} "
-                 f"{one_thread / all_threads:7.2f}x one thread")
+    lines.append(
+        f"{f'fused kernel, {threads} threads, per seed-step (r = 50)':62s} {all_threads:8.3f} "
+        f"{one_thread / all_threads:7.2f}x one thread"
+    )
     text = "\n".join(lines)
     print(text)
     if args.out is not None:

@@ -28,25 +28,44 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from esn_fmu import TRACKING, ControllerConfig, FmuPlantConfig, RunConfig, Step, read_log, read_manifest, run
+from esn_fmu import (
+    TRACKING,
+    ControllerConfig,
+    FmuPlantConfig,
+    RunConfig,
+    Step,
+    read_log,
+    read_manifest,
+    run,
+)
 from plant_models.fmus import ZOO, build_fmu
 
-STEP_LEVEL = {"room_heater": 298.15, "dc_motor": 100.0, "ph_reactor": 7.0, "furnace": 500.0, "tank_level": 1.0,
-              "pump_level": 2.0, "drum_level": 20.0, "valve_flow": 30.0, "heat_exchanger": 50.0}
+STEP_LEVEL = {
+    "room_heater": 298.15,
+    "dc_motor": 100.0,
+    "ph_reactor": 7.0,
+    "furnace": 500.0,
+    "tank_level": 1.0,
+    "pump_level": 2.0,
+    "drum_level": 20.0,
+    "valve_flow": 30.0,
+    "heat_exchanger": 50.0,
+}
 """Each plant's step reference in its own units (``--step-level``); the plants start at rest."""
 REMEDIES = {
     ("pump_level", "step"): {"k_d": 0.3},
     ("pump_level", "tracking"): {"step_size": 20.0, "k_d": 0.3, "k_p": 0.1},
     ("ph_reactor", "tracking"): {"step_size": 2.0, "k_p": 0.03},
 }
-"""Where ESN+FB misses the target out of the box: the settings that make it work (found by a small search
-with 10 seeds; this script checks them with the benchmark's seeds).  ``step_size`` is ``--step-size``, the
-others are the controller's ``--kp``/``--kd`` (per normalised unit)."""
+"""Where ESN+FB misses the target out of the box: the settings that make it work (found by a
+small search with 10 seeds; this script checks them with the benchmark's seeds).  ``step_size``
+is ``--step-size``, the others are the controller's ``--kp``/``--kd`` (per normalised unit)."""
 FLAGS = {"step_size": "--step-size", "k_p": "--kp", "k_d": "--kd"}
 METHODS = ("esn+fb", "esn", "tesn", "fb")
 TASKS = ("step", "tracking")
 TARGET_FINAL = 3.0
-"""Issue 22's target: the median seed's final MAE at most 3 % of the step (of the reference's range)."""
+"""Issue 22's target: the median seed's final MAE at most 3 % of the step (of the reference's
+range)."""
 TARGET_DIVERGED = 0.10
 SETTLED = 0.05
 """The settling threshold, as a fraction of the step (of the reference's range)."""
@@ -60,7 +79,8 @@ def reference_for(plant: str, task: str):
 
 
 def scale_of(log: pd.DataFrame, plant: str, task: str) -> float:
-    """What the errors are a percentage of: the step's height from the rest output, or the reference's range."""
+    """What the errors are a percentage of: the step's height from the rest output, or the
+    reference's range."""
     if task == "step":
         y0 = log.loc[log["k"] == 0, "y"].median()
         return abs(STEP_LEVEL[plant] - y0)
@@ -68,7 +88,8 @@ def scale_of(log: pd.DataFrame, plant: str, task: str) -> float:
 
 
 def per_seed(path: Path, plant: str, task: str) -> pd.DataFrame:
-    """One row per seed: transient and final MAE (% of the scale), settling step (NaN if never), diverged."""
+    """One row per seed: transient and final MAE (% of the scale), settling step (NaN if never),
+    diverged."""
     log = read_log(path, columns=["y_ref", "y"])
     scale = scale_of(log, plant, task)
     steps = int(read_manifest(path)["config"]["steps"])
@@ -79,24 +100,39 @@ def per_seed(path: Path, plant: str, task: str) -> pd.DataFrame:
         diverged = not np.isfinite(e).all()
         smooth = pd.Series(e).rolling(SMOOTHING, min_periods=1).mean().to_numpy()
         above = np.flatnonzero(~(smooth < SETTLED * 100.0))
-        settle = 0.0 if above.size == 0 else (np.nan if above[-1] + 1 >= steps else float(above[-1] + 1))
-        rows.append({"seed": seed, "transient": np.nanmean(e[:fifth]) if not diverged else np.nan,
-                     "final": np.nanmean(e[-fifth:]) if not diverged else np.nan, "settle": settle,
-                     "diverged": diverged})
+        settle = (
+            0.0 if above.size == 0 else (np.nan if above[-1] + 1 >= steps else float(above[-1] + 1))
+        )
+        rows.append(
+            {
+                "seed": seed,
+                "transient": np.nanmean(e[:fifth]) if not diverged else np.nan,
+                "final": np.nanmean(e[-fifth:]) if not diverged else np.nan,
+                "settle": settle,
+                "diverged": diverged,
+            }
+        )
     return pd.DataFrame(rows)
 
 
-def bootstrap(values: np.ndarray, statistic, rng: np.random.Generator) -> tuple[float, float, float]:
+def bootstrap(
+    values: np.ndarray, statistic, rng: np.random.Generator
+) -> tuple[float, float, float]:
     """The statistic and its percentile interval over seeds resampled with replacement."""
     n = len(values)
     idx = rng.integers(0, n, size=(N_BOOT, n))
     reps = np.array([statistic(values[i]) for i in idx])
     tail = (1 - LEVEL) / 2 * 100
-    return float(statistic(values)), float(np.nanpercentile(reps, tail)), float(np.nanpercentile(reps, 100 - tail))
+    return (
+        float(statistic(values)),
+        float(np.nanpercentile(reps, tail)),
+        float(np.nanpercentile(reps, 100 - tail)),
+    )
 
 
 def _median_settle(x: np.ndarray) -> float:
-    """The median settling step, a seed that never settles counting as later than any (NaN if most never do)."""
+    """The median settling step, a seed that never settles counting as later than any (NaN if
+    most never do)."""
     filled = np.where(np.isnan(x), np.inf, x)
     m = float(np.median(filled))
     return np.nan if np.isinf(m) else m
@@ -104,15 +140,20 @@ def _median_settle(x: np.ndarray) -> float:
 
 def summarise(seeds: pd.DataFrame, rng: np.random.Generator) -> dict[str, float]:
     out: dict[str, float] = {}
-    for name, column, stat in (("transient", "transient", np.nanmedian), ("final", "final", np.nanmedian),
-                               ("settle", "settle", _median_settle), ("diverged", "diverged", np.sum)):
+    for name, column, stat in (
+        ("transient", "transient", np.nanmedian),
+        ("final", "final", np.nanmedian),
+        ("settle", "settle", _median_settle),
+        ("diverged", "diverged", np.sum),
+    ):
         value, low, high = bootstrap(seeds[column].to_numpy(dtype=float), stat, rng)
         out.update({name: value, f"{name}_low": low, f"{name}_high": high})
     return out
 
 
 def draw(plant: str, runs: dict[tuple[str, str], Path], out: Path) -> Path:
-    """One figure per plant: rows step / tracking, one column per method (seed mean and band, as the paper)."""
+    """One figure per plant: rows step / tracking, one column per method (seed mean and band, as
+    the paper)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -121,14 +162,23 @@ def draw(plant: str, runs: dict[tuple[str, str], Path], out: Path) -> Path:
     from analysis.figures import plot_tracking
     from analysis.loading import seed_stats
 
-    fig, axes = plt.subplots(len(TASKS), len(METHODS), figsize=(4.2 * len(METHODS), 3.0 * len(TASKS)),
-                             squeeze=False, constrained_layout=True)
+    fig, axes = plt.subplots(
+        len(TASKS),
+        len(METHODS),
+        figsize=(4.2 * len(METHODS), 3.0 * len(TASKS)),
+        squeeze=False,
+        constrained_layout=True,
+    )
     model = ZOO[plant]
     unit = next(v.unit for v in model.variables if v.name == "y")
     for i, task in enumerate(TASKS):
         for j, method in enumerate(METHODS):
             ax = axes[i, j]
-            plot_tracking(ax, seed_stats(runs[(task, method)], ["y", "y_ref"]), title=f"{method.upper()}, {task}")
+            plot_tracking(
+                ax,
+                seed_stats(runs[(task, method)], ["y", "y_ref"]),
+                title=f"{method.upper()}, {task}",
+            )
             ax.set_ylabel(f"y [{unit}]")
     fig.suptitle(f"{plant}: {model.description}", fontsize=10)
     path = out / f"{plant}.png"
@@ -147,45 +197,85 @@ def fmt(row: pd.Series, name: str, digits: str = ".3g") -> str:
     return f"{value:{digits}} [{low:{digits}}, {high:{digits}}]"
 
 
-def write_markdown(table: pd.DataFrame, args: argparse.Namespace, elapsed: float, path: Path, notes: str) -> None:
-    lines = ["# The plant zoo", "",
-             "Nine plants esn-fmu has never seen, written with the project's C FMU framework "
-             "(`plant_models/fmu/zoo/`, `plant_models.fmus.ZOO`), each in engineering units and declaring its "
-             "input's and output's unit, min, max and nominal and a DefaultExperiment, as tool exports do. "
-             "Every run is what a user types with nothing but the FMU and the reference:", "",
-             "```", "esn-fmu run --fmu PLANT.fmu --method METHOD --reference step --step-level L --out r",
-             "esn-fmu run --fmu PLANT.fmu --method METHOD --reference tracking --out r", "```", "",
-             "so the declared ranges choose the scaling (`--scaling declared`) and the actuator's limits, and the "
-             "DefaultExperiment the step size.  `tracking` is the paper's signal on the normalised range, i.e. "
-             "from 0.2/7 to 6.4/7 of the output's declared range.",
-             "", f"Made by `python benchmarks/zoo.py --seeds {args.seeds} --steps {args.steps}` "
-             f"({elapsed / 60:.1f} minutes on the 2-core machine).  Errors are in % of the step's height from the "
-             "rest output (of the reference's range for tracking); each cell is the median seed's value (the "
-             "diverged seeds' count) with its 95 % seed-bootstrap interval.  Transient: the first 20 % of the "
-             f"steps; final: the last 20 %; settling: the first step after which the seed's {SMOOTHING}-step "
-             f"moving-average |e| stays below {SETTLED:.0%} of the step (never: it does not within the run).", "",
-             "| plant | task | method | transient MAE % | final MAE % | settling step | diverged |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+def write_markdown(
+    table: pd.DataFrame, args: argparse.Namespace, elapsed: float, path: Path, notes: str
+) -> None:
+    lines = [
+        "# The plant zoo",
+        "",
+        "Nine plants esn-fmu has never seen, written with the project's C FMU framework "
+        "(`plant_models/fmu/zoo/`, `plant_models.fmus.ZOO`), each in engineering units and "
+        "declaring its "
+        "input's and output's unit, min, max and nominal and a DefaultExperiment, as tool exports "
+        "do. "
+        "Every run is what a user types with nothing but the FMU and the reference:",
+        "",
+        "```",
+        "esn-fmu run --fmu PLANT.fmu --method METHOD --reference step --step-level L --out r",
+        "esn-fmu run --fmu PLANT.fmu --method METHOD --reference tracking --out r",
+        "```",
+        "",
+        "so the declared ranges choose the scaling (`--scaling declared`) and the actuator's "
+        "limits, and the "
+        "DefaultExperiment the step size.  `tracking` is the paper's signal on the normalised "
+        "range, i.e. "
+        "from 0.2/7 to 6.4/7 of the output's declared range.",
+        "",
+        f"Made by `python benchmarks/zoo.py --seeds {args.seeds} --steps {args.steps}` "
+        f"({elapsed / 60:.1f} minutes on the 2-core machine).  Errors are in % of the step's "
+        "height from the "
+        "rest output (of the reference's range for tracking); each cell is the median seed's value "
+        "(the "
+        "diverged seeds' count) with its 95 % seed-bootstrap interval.  Transient: the first 20 % "
+        "of the "
+        "steps; final: the last 20 %; settling: the first step after which the seed's "
+        f"{SMOOTHING}-step "
+        f"moving-average |e| stays below {SETTLED:.0%} of the step (never: it does not within the "
+        "run).",
+        "",
+        "| plant | task | method | transient MAE % | final MAE % | settling step | diverged |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for _, row in table[table["method"] != "esn+fb (flags)"].iterrows():
-        lines.append(f"| {row['plant']} | {row['task']} | {row['method'].upper()} | {fmt(row, 'transient')} | "
-                     f"{fmt(row, 'final')} | {fmt(row, 'settle')} | {fmt(row, 'diverged')} |")
-    lines += ["", "## The target: ESN+FB out of the box", "",
-              f"Issue 22 asks, on every plant and task, for ESN+FB's median final MAE ≤ {TARGET_FINAL:g} % and ≤ "
-              f"{TARGET_DIVERGED:.0%} of the seeds diverged.", "",
-              "| plant | task | median final MAE % | diverged | target |", "| --- | --- | --- | --- | --- |"]
+        lines.append(
+            f"| {row['plant']} | {row['task']} | {row['method'].upper()} | {fmt(row, 'transient')} "
+            "| "
+            f"{fmt(row, 'final')} | {fmt(row, 'settle')} | {fmt(row, 'diverged')} |"
+        )
+    lines += [
+        "",
+        "## The target: ESN+FB out of the box",
+        "",
+        f"Issue 22 asks, on every plant and task, for ESN+FB's median final MAE ≤ {TARGET_FINAL:g} "
+        "% and ≤ "
+        f"{TARGET_DIVERGED:.0%} of the seeds diverged.",
+        "",
+        "| plant | task | median final MAE % | diverged | target |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for _, row in table[table["method"] == "esn+fb"].iterrows():
         ok = row["final"] <= TARGET_FINAL and row["diverged"] <= TARGET_DIVERGED * args.seeds
-        lines.append(f"| {row['plant']} | {row['task']} | {row['final']:.3g} | {row['diverged']:.0f} / {args.seeds} | "
-                     f"{'met' if ok else '**not met**'} |")
+        lines.append(
+            f"| {row['plant']} | {row['task']} | {row['final']:.3g} | {row['diverged']:.0f} / "
+            f"{args.seeds} | "
+            f"{'met' if ok else '**not met**'} |"
+        )
     fixed = table[table["method"] == "esn+fb (flags)"]
     if len(fixed):
-        lines += ["", "Where the target is not met out of the box, these flags meet it (ESN+FB, the same seeds):", "",
-                  "| plant | task | flags | median final MAE % | diverged | target |",
-                  "| --- | --- | --- | --- | --- | --- |"]
+        lines += [
+            "",
+            "Where the target is not met out of the box, these flags meet it (ESN+FB, the same "
+            "seeds):",
+            "",
+            "| plant | task | flags | median final MAE % | diverged | target |",
+            "| --- | --- | --- | --- | --- | --- |",
+        ]
         for _, row in fixed.iterrows():
             ok = row["final"] <= TARGET_FINAL and row["diverged"] <= TARGET_DIVERGED * args.seeds
-            lines.append(f"| {row['plant']} | {row['task']} | `{row['flags']}` | {fmt(row, 'final')} | "
-                         f"{row['diverged']:.0f} / {args.seeds} | {'met' if ok else '**not met**'} |")
+            lines.append(
+                f"| {row['plant']} | {row['task']} | `{row['flags']}` | {fmt(row, 'final')} | "
+                f"{row['diverged']:.0f} / {args.seeds} | {'met' if ok else '**not met**'} |"
+            )
     lines += ["", notes.strip(), "", "## Figures", ""]
     for plant in table["plant"].unique():
         lines += [f"![{plant}](zoo/{plant}.png)", ""]
@@ -218,16 +308,29 @@ def main(argv: list[str] | None = None) -> int:
             for task in TASKS:
                 for method in METHODS:
                     out = where / plant / f"{task}-{method}"
-                    config = RunConfig(method=method, plant=fmu, reference=reference_for(plant, task),
-                                       steps=args.steps)
-                    run(config, range(args.seeds), out, overwrite=True, isolate=False, chunk_size=50)
+                    config = RunConfig(
+                        method=method,
+                        plant=fmu,
+                        reference=reference_for(plant, task),
+                        steps=args.steps,
+                    )
+                    run(
+                        config, range(args.seeds), out, overwrite=True, isolate=False, chunk_size=50
+                    )
                     runs[(task, method)] = out
-                    row = {"plant": plant, "task": task, "method": method,
-                           **summarise(per_seed(out, plant, task), rng)}
+                    row = {
+                        "plant": plant,
+                        "task": task,
+                        "method": method,
+                        **summarise(per_seed(out, plant, task), rng),
+                    }
                     rows.append(row)
-                    print(f"{plant:15s} {task:8s} {method:7s} final {row['final']:8.3g} %  transient "
-                          f"{row['transient']:8.3g} %  settle {row['settle']:6.0f}  diverged {row['diverged']:.0f}",
-                          flush=True)
+                    print(
+                        f"{plant:15s} {task:8s} {method:7s} final {row['final']:8.3g} %  transient "
+                        f"{row['transient']:8.3g} %  settle {row['settle']:6.0f}  diverged "
+                        f"{row['diverged']:.0f}",
+                        flush=True,
+                    )
             for task in TASKS:
                 remedy = REMEDIES.get((plant, task))
                 if remedy is None:
@@ -235,21 +338,34 @@ def main(argv: list[str] | None = None) -> int:
                 settings = dict(remedy)
                 step = settings.pop("step_size", None)
                 out = where / plant / f"{task}-esn+fb-flags"
-                config = RunConfig(method="esn+fb", reference=reference_for(plant, task), steps=args.steps,
-                                   plant=fmu if step is None else FmuPlantConfig(path=fmu.path, step_size=step),
-                                   controller=ControllerConfig(**settings))
+                config = RunConfig(
+                    method="esn+fb",
+                    reference=reference_for(plant, task),
+                    steps=args.steps,
+                    plant=fmu if step is None else FmuPlantConfig(path=fmu.path, step_size=step),
+                    controller=ControllerConfig(**settings),
+                )
                 run(config, range(args.seeds), out, overwrite=True, isolate=False, chunk_size=50)
                 flags = " ".join(f"{FLAGS[k]} {v:g}" for k, v in remedy.items())
-                row = {"plant": plant, "task": task, "method": "esn+fb (flags)", "flags": flags,
-                       **summarise(per_seed(out, plant, task), rng)}
+                row = {
+                    "plant": plant,
+                    "task": task,
+                    "method": "esn+fb (flags)",
+                    "flags": flags,
+                    **summarise(per_seed(out, plant, task), rng),
+                }
                 rows.append(row)
-                print(f"{plant:15s} {task:8s} esn+fb {flags}: final {row['final']:8.3g} %", flush=True)
+                print(
+                    f"{plant:15s} {task:8s} esn+fb {flags}: final {row['final']:8.3g} %", flush=True
+                )
             draw(plant, runs, figures)
     table = pd.DataFrame(rows)
     table.to_csv(figures / "zoo.csv", index=False, float_format="%.6g")
     notes = NOTES_FILE.read_text() if NOTES_FILE.is_file() else ""
     write_markdown(table, args, time.perf_counter() - started, args.out / "zoo.md", notes)
-    print(f"wrote {args.out / 'zoo.md'} and {len(args.plants)} figures in {figures}", file=sys.stderr)
+    print(
+        f"wrote {args.out / 'zoo.md'} and {len(args.plants)} figures in {figures}", file=sys.stderr
+    )
     return 0
 
 

@@ -26,7 +26,14 @@ from .plants import BuiltinPlant, builtin_plant_spec, check_plant
 from .references import TRACKING, ArrayReference, MultiSine, Step
 from .simulation import Simulation, Trajectory, simulate
 from .fmu import FmuPlant, describe_fmu
-from .logs import read_controller, read_identification, read_log, read_manifest, read_prior, read_seeds
+from .logs import (
+    read_controller,
+    read_identification,
+    read_log,
+    read_manifest,
+    read_prior,
+    read_seeds,
+)
 from .runner import RunSummary, run
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())

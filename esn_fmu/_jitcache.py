@@ -25,7 +25,9 @@ COMPILED_SOURCES = (
     _PACKAGE / "plants.py",
     _PACKAGE / "fmu" / "compiled.py",  # inlines the controller step of kernel.py
     _PACKAGE / "fmu" / "cvode.py",  # the solver callbacks inline compiled.py's call_c
-    _PACKAGE / "fmu" / "events.py",  # the event algorithm calls cvode.py's solver step and compiled.py's calls
+    _PACKAGE
+    / "fmu"
+    / "events.py",  # the event algorithm calls cvode.py's solver step and compiled.py's calls
     _PACKAGE.parent / "plant_models" / "nonlinear.py",
 )
 
@@ -33,7 +35,9 @@ COMPILED_SOURCES = (
 def ensure_fresh_cache() -> None:
     """Delete stale numba cache files of the compiled modules (best effort, never raises)."""
     try:
-        digest = hashlib.sha256(b"".join(p.read_bytes() for p in COMPILED_SOURCES if p.is_file())).hexdigest()
+        digest = hashlib.sha256(
+            b"".join(p.read_bytes() for p in COMPILED_SOURCES if p.is_file())
+        ).hexdigest()
         stamp = _PACKAGE / "__pycache__" / "esn_fmu_jit.sha256"
         if stamp.is_file() and stamp.read_text() == digest:
             return
@@ -47,17 +51,26 @@ def ensure_fresh_cache() -> None:
         logger.debug("numba cache check skipped: %s", exc)
 
 
-DAMAGED = (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError)
+DAMAGED = (
+    pickle.UnpicklingError,
+    EOFError,
+    ValueError,
+    TypeError,
+    AttributeError,
+    IndexError,
+    KeyError,
+)
 """What unpickling a truncated or garbled cache file raises."""
 
 
 def guard_damaged_cache() -> None:
     """Take a damaged numba cache file for a miss: say so, delete it, compile again.
 
-    numba loads a cached function by unpickling its index (``.nbi``) and data (``.nbc``) files; a file cut short
-    (a full disk, a copy interrupted) or garbled raised ``UnpicklingError: pickle data was truncated`` at the first
-    call, naming neither numba nor its cache, and every later run did the same.  Applies to every numba cache of
-    the process (a damaged file is a miss for any function); idempotent.
+    numba loads a cached function by unpickling its index (``.nbi``) and data (``.nbc``) files; a
+    file cut short (a full disk, a copy interrupted) or garbled raised ``UnpicklingError: pickle
+    data was truncated`` at the first call, naming neither numba nor its cache, and every later run
+    did the same.  Applies to every numba cache of the process (a damaged file is a miss for any
+    function); idempotent.
     """
     from numba.core import caching
 
@@ -70,8 +83,13 @@ def guard_damaged_cache() -> None:
             return load(self, sig, target_context)
         except DAMAGED as exc:
             files = self._cache_file
-            logger.warning("numba's cache of %s in %s is damaged (%s: %s): deleting it and compiling again",
-                           self._name, files._cache_path, type(exc).__name__, exc)
+            logger.warning(
+                "numba's cache of %s in %s is damaged (%s: %s): deleting it and compiling again",
+                self._name,
+                files._cache_path,
+                type(exc).__name__,
+                exc,
+            )
             index = Path(files._index_path)
             for damaged in [index, *index.parent.glob(f"{index.stem}.*.nbc")]:
                 damaged.unlink(missing_ok=True)

@@ -18,7 +18,14 @@ import numpy as np
 from .config import FmuPlantConfig, RunConfig
 from .errors import ConfigError, DataError, EsnFmuError
 from .kernel import SIGNALS
-from .logs import RunDirectory, block_table, controller_schema, controller_table, read_controllers, seed_table_arrow
+from .logs import (
+    RunDirectory,
+    block_table,
+    controller_schema,
+    controller_table,
+    read_controllers,
+    seed_table_arrow,
+)
 from .plants import Plant, open_plant
 from .simulation import Block, Engine, Simulation, Start
 from .state import ControllerState
@@ -32,8 +39,9 @@ Progress = Callable[[int], None]
 
 @dataclass(frozen=True)
 class InitFrom:
-    """Where a run's controllers start: the saved run ``location`` after ``step`` steps, each seed continuing its
-    own saved controller, or (``seed``) every seed starting from that one seed's at step 0."""
+    """Where a run's controllers start: the saved run ``location`` after ``step`` steps, each
+    seed continuing its own saved controller, or (``seed``) every seed starting from that one
+    seed's at step 0."""
 
     location: Location
     step: int
@@ -42,10 +50,16 @@ class InitFrom:
     def start(self, seeds: np.ndarray) -> Start:
         """The :class:`~esn_fmu.simulation.Start` of ``seeds``."""
         own = self.seed is None
-        saved = read_controllers(self.location, list(seeds) if own else [self.seed] * len(seeds), step=self.step)
+        saved = read_controllers(
+            self.location, list(seeds) if own else [self.seed] * len(seeds), step=self.step
+        )
         arrays = {name: saved[name] for name in ControllerState.SAVED_NAMES}
-        return Start(k=self.step if own else 0, controller=arrays, plant=saved["plant_state"] if own else None,
-                     noise=saved["noise_state"] if own else None)
+        return Start(
+            k=self.step if own else 0,
+            controller=arrays,
+            plant=saved["plant_state"] if own else None,
+            noise=saved["noise_state"] if own else None,
+        )
 
 
 @dataclass(frozen=True)
@@ -56,16 +70,19 @@ class ChunkTask:
     seeds: np.ndarray
     chunk: int
     path: Location
-    """The run directory (a local directory, or an object-store prefix the worker writes to straight)."""
+    """The run directory (a local directory, or an object-store prefix the worker writes to
+    straight)."""
     manifest: dict
-    """What the parts' writer needs of the run's manifest (:meth:`~esn_fmu.logs.RunDirectory.for_parts`)."""
+    """What the parts' writer needs of the run's manifest
+    (:meth:`~esn_fmu.logs.RunDirectory.for_parts`)."""
     block_steps: int
     engine: str
     step_size: float
     init: "InitFrom | None" = None
     """The saved run this chunk's controllers start from (``init_from=``), or None."""
     snapshot_every: int | None = None
-    """Save the controllers every this many steps too (their state at the run's end is always saved)."""
+    """Save the controllers every this many steps too (their state at the run's end is always
+    saved)."""
 
     @property
     def fmu(self) -> FmuPlantConfig | None:
@@ -76,8 +93,14 @@ class ChunkTask:
         return f"chunk {self.chunk} (seeds {int(self.seeds[0])}..{int(self.seeds[-1])})"
 
 
-def run_task(task: ChunkTask, *, threads: int | None = None, plant: Plant | None = None,
-             progress: Progress | None = None, step_counter: np.ndarray | None = None) -> dict[str, object]:
+def run_task(
+    task: ChunkTask,
+    *,
+    threads: int | None = None,
+    plant: Plant | None = None,
+    progress: Progress | None = None,
+    step_counter: np.ndarray | None = None,
+) -> dict[str, object]:
     """Simulate ``task``'s chunk and commit its parts; returns the chunk's manifest record.
 
     ``step_counter`` (a one-element int64 array) is given to the FMU plant this opens, so a
@@ -90,10 +113,19 @@ def run_task(task: ChunkTask, *, threads: int | None = None, plant: Plant | None
     if plant is None and task.fmu is not None:
         plant = open_plant(task.fmu)
         plant.step_counter = step_counter
-    return run_chunk(task.config, task.seeds, task.chunk, RunDirectory(task.path, task.manifest),
-                     block_steps=task.block_steps, plant=plant, engine=task.engine,  # type: ignore[arg-type]
-                     step_size=task.step_size, progress=progress, init=task.init,
-                     snapshot_every=task.snapshot_every)
+    return run_chunk(
+        task.config,
+        task.seeds,
+        task.chunk,
+        RunDirectory(task.path, task.manifest),
+        block_steps=task.block_steps,
+        plant=plant,
+        engine=task.engine,  # type: ignore[arg-type]
+        step_size=task.step_size,
+        progress=progress,
+        init=task.init,
+        snapshot_every=task.snapshot_every,
+    )
 
 
 def summary_window(steps: int) -> int:
@@ -102,26 +134,42 @@ def summary_window(steps: int) -> int:
     return max(1, steps // 10)
 
 
-def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDirectory, *,
-              block_steps: int = 1000, plant: Plant | None = None, engine: Engine = "auto",
-              step_size: float = 1.0, progress: Progress | None = None,
-              init: InitFrom | None = None, snapshot_every: int | None = None) -> dict[str, object]:
-    """Simulate one chunk of seeds, commit its log, seed, prior and controller parts, and return its manifest
-    record (``init``: the saved run its controllers start from).
+def run_chunk(
+    config: RunConfig,
+    seeds: np.ndarray,
+    chunk: int,
+    run_dir: RunDirectory,
+    *,
+    block_steps: int = 1000,
+    plant: Plant | None = None,
+    engine: Engine = "auto",
+    step_size: float = 1.0,
+    progress: Progress | None = None,
+    init: InitFrom | None = None,
+    snapshot_every: int | None = None,
+) -> dict[str, object]:
+    """Simulate one chunk of seeds, commit its log, seed, prior and controller parts, and return its
+    manifest record (``init``: the saved run its controllers start from).
 
     A plant failure mid-run does not raise: the rows so far are committed and the
     record says ``status: failed`` with the error.  The caller records the part in
     the manifest (one writer of ``run.json`` per run).
     """
-    sim = Simulation(config, seeds, plant=plant, engine=engine,
-                     start=None if init is None else init.start(np.asarray(seeds)))
+    sim = Simulation(
+        config,
+        seeds,
+        plant=plant,
+        engine=engine,
+        start=None if init is None else init.start(np.asarray(seeds)),
+    )
     prior = sim.prior_phase()
     files: dict[str, dict] = {}
     if prior is not None:
         signals = np.stack([prior[name] for name in SIGNALS], axis=1)
         zeros = np.zeros(signals.shape[2])
-        files["prior"] = run_dir.write_whole("prior", chunk, block_table(sim.seeds, 0, zeros, signals, SIGNALS,
-                                                                         step_size))
+        files["prior"] = run_dir.write_whole(
+            "prior", chunk, block_table(sim.seeds, 0, zeros, signals, SIGNALS, step_size)
+        )
     window_start = sim.k_start + config.steps - summary_window(config.steps)
     abs_sum, count, write_s = 0.0, 0, 0.0
     writer = run_dir.part("log", chunk)
@@ -136,8 +184,11 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
 
     def write(block: Block) -> float:
         t = time.perf_counter()
-        writer.write(block_table(sim.seeds, block.k0, block.y_ref, block.signals, SIGNALS, step_size,
-                                 block.recorded))
+        writer.write(
+            block_table(
+                sim.seeds, block.k0, block.y_ref, block.signals, SIGNALS, step_size, block.recorded
+            )
+        )
         if block.snapshot is not None:
             save(block.k0 + block.n_steps, block.snapshot)
         return time.perf_counter() - t
@@ -162,7 +213,9 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
                     if progress is not None:
                         progress(sim.n_seeds * block.n_steps)
             except EsnFmuError as exc:  # the plant failed mid-run: keep the rows logged so far
-                if isinstance(exc, (ConfigError, DataError)):  # bad input, or the disk: not the plant
+                if isinstance(
+                    exc, (ConfigError, DataError)
+                ):  # bad input, or the disk: not the plant
                     raise
                 failure = exc
             if pending is not None:
@@ -181,13 +234,23 @@ def run_chunk(config: RunConfig, seeds: np.ndarray, chunk: int, run_dir: RunDire
     table = sim.seed_table()
     files["seeds"] = run_dir.write_whole("seeds", chunk, seed_table_arrow(table))
     n_div = int(table["diverged_at"].notna().sum())
-    record: dict[str, object] = {"seeds": [int(s) for s in sim.seeds], "status": "complete", "diverged": n_div,
-                                 "files": files, "pid": os.getpid(),
-                                 "final_abs_error_sum": abs_sum, "final_count": count, "write_s": write_s}
+    record: dict[str, object] = {
+        "seeds": [int(s) for s in sim.seeds],
+        "status": "complete",
+        "diverged": n_div,
+        "files": files,
+        "pid": os.getpid(),
+        "final_abs_error_sum": abs_sum,
+        "final_count": count,
+        "write_s": write_s,
+    }
     if init is not None:
         record["warm_start"] = sim.warm_start
     if failure is not None:
-        record.update(status="failed", steps_logged=sim.steps_done,
-                      error=f"{failure}; the log keeps steps {sim.k_start} to {sim.k - 1} of seeds "
-                            f"{int(sim.seeds[0])}..{int(sim.seeds[-1])}")
+        record.update(
+            status="failed",
+            steps_logged=sim.steps_done,
+            error=f"{failure}; the log keeps steps {sim.k_start} to {sim.k - 1} of seeds "
+            f"{int(sim.seeds[0])}..{int(sim.seeds[-1])}",
+        )
     return record

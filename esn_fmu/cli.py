@@ -18,7 +18,15 @@ from typing import Any, Sequence
 from tqdm.auto import tqdm
 
 from ._version import __version__
-from .config import ControllerConfig, RunConfig, check_toml_types, read_toml, set_path, study_config, tomllib
+from .config import (
+    ControllerConfig,
+    RunConfig,
+    check_toml_types,
+    read_toml,
+    set_path,
+    study_config,
+    tomllib,
+)
 from .methods import METHODS, Method, MethodError, method_help
 from .errors import ConfigError, EsnFmuError, FmuConfigError, OutputError
 from .preflight import check_seed_count
@@ -43,22 +51,37 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-class Progress:
-    """Progress on stderr: a bar on a terminal; elsewhere (a file, a pipe, a CI log) an INFO line each time a
-    unit of work finishes (a chunk of ``run``, a run of ``reproduce``) with done/total, elapsed time and ETA.
+class ProgressDisplay:
+    """Progress on stderr: a bar on a terminal; elsewhere (a file, a pipe, a CI log) an INFO line
+    each time a unit of work finishes (a chunk of ``run``, a run of ``reproduce``) with done/total,
+    elapsed time and ETA.
 
     ``marks`` are the cumulative seed-steps at which each unit ends, ``names`` their labels.
     """
 
-    def __init__(self, total: int, *, desc: str, quiet: bool, unit: str, marks: Sequence[int],
-                 names: Sequence[str] | None = None) -> None:
+    def __init__(
+        self,
+        total: int,
+        *,
+        desc: str,
+        quiet: bool,
+        unit: str,
+        marks: Sequence[int],
+        names: Sequence[str] | None = None,
+    ) -> None:
         self.total, self.unit, self.marks, self.names = total, unit, list(marks), list(names or [])
         self.terminal = sys.stderr.isatty()
         self.quiet = quiet
         self.done, self._next = 0, 0
         self.started = time.monotonic()
-        self.bar = tqdm(total=total, unit="seed-step", unit_scale=True, disable=quiet or not self.terminal,
-                        desc=desc, file=sys.stderr)
+        self.bar = tqdm(
+            total=total,
+            unit="seed-step",
+            unit_scale=True,
+            disable=quiet or not self.terminal,
+            desc=desc,
+            file=sys.stderr,
+        )
 
     def update(self, n: int) -> None:
         raise_pending_signal()
@@ -74,28 +97,42 @@ class Progress:
         rate = self.done / elapsed if elapsed > 0 else 0.0
         eta = (self.total - self.done) / rate if rate > 0 else float("nan")
         name = f" ({self.names[self._next - 1]})" if self._next <= len(self.names) else ""
-        progress_logger.info("%s %d/%d done%s: %s of %s seed-steps (%.0f %%), %s elapsed, ETA %s", self.unit,
-                             self._next, len(self.marks), name, f"{self.done:,}", f"{self.total:,}",
-                             100.0 * self.done / max(self.total, 1), _duration(elapsed), _duration(eta))
+        progress_logger.info(
+            "%s %d/%d done%s: %s of %s seed-steps (%.0f %%), %s elapsed, ETA %s",
+            self.unit,
+            self._next,
+            len(self.marks),
+            name,
+            f"{self.done:,}",
+            f"{self.total:,}",
+            100.0 * self.done / max(self.total, 1),
+            _duration(elapsed),
+            _duration(eta),
+        )
 
     def set_description(self, text: str) -> None:
         self.bar.set_description(text)
 
-    def __enter__(self) -> "Progress":
+    def __enter__(self) -> "ProgressDisplay":
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.bar.close()
 
+
 class _StoreOnce(argparse._StoreAction):
-    """A flag that takes one value refuses a second: ``--input A --input B`` means two inputs to the person
-    typing it, so keeping the last in silence would run something else than was asked for."""
+    """A flag that takes one value refuses a second: ``--input A --input B`` means two inputs to
+    the person typing it, so keeping the last in silence would run something else than was asked
+    for."""
 
     def __call__(self, parser, namespace, values, option_string=None):
         given = namespace.__dict__.setdefault("_given_once", {})
         if self.dest in given:
-            parser.error(f"{option_string} was given twice ({given[self.dest]!r}, then {values!r}); it takes "
-                         "one value")
+            parser.error(
+                f"{option_string} was given twice ({given[self.dest]!r}, then {values!r}); it "
+                "takes "
+                "one value"
+            )
         given[self.dest] = values
         super().__call__(parser, namespace, values, option_string)
 
@@ -103,7 +140,9 @@ class _StoreOnce(argparse._StoreAction):
 class _Parser(argparse.ArgumentParser):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self.register("action", None, _StoreOnce)  # every plain (one-value) flag of every subcommand
+        self.register(
+            "action", None, _StoreOnce
+        )  # every plain (one-value) flag of every subcommand
         self.register("action", "store", _StoreOnce)
 
     def parse_args(self, *args: Any, **kwargs: Any) -> argparse.Namespace:  # type: ignore[override]
@@ -126,26 +165,59 @@ def _method_name(text: str) -> str:
 
 def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("what to run")
-    g.add_argument("--config", type=Path, help="TOML file with the run settings; flags given here override it")
-    g.add_argument("--method", type=_method_name, choices=[m.value for m in METHODS], metavar="METHOD",
-                   help=method_help())
-    g.add_argument("--plant", help=f"built-in plant: {', '.join(builtin_plant_names())} (default nonlinear1)")
-    g.add_argument("--switch-step", type=int, help="switching plant: first step with Nonlinear 2 (default 2000)")
-    g.add_argument("--reference", help="step, tracking, or a CSV / Parquet file of samples (default tracking)")
+    g.add_argument(
+        "--config", type=Path, help="TOML file with the run settings; flags given here override it"
+    )
+    g.add_argument(
+        "--method",
+        type=_method_name,
+        choices=[m.value for m in METHODS],
+        metavar="METHOD",
+        help=method_help(),
+    )
+    g.add_argument(
+        "--plant", help=f"built-in plant: {', '.join(builtin_plant_names())} (default nonlinear1)"
+    )
+    g.add_argument(
+        "--switch-step",
+        type=int,
+        help="switching plant: first step with Nonlinear 2 (default 2000)",
+    )
+    g.add_argument(
+        "--reference", help="step, tracking, or a CSV / Parquet file of samples (default tracking)"
+    )
     g.add_argument("--reference-column", help="column of the reference file to use")
     g.add_argument("--step-level", type=float, help="height of the step reference (default 1.0)")
     g.add_argument("--steps", type=int, help="closed-loop steps (default 10000)")
-    g.add_argument("--seeds", type=int, help="number of seeds, run as seed-start .. seed-start+N-1 (default 100)")
+    g.add_argument(
+        "--seeds",
+        type=int,
+        help="number of seeds, run as seed-start .. seed-start+N-1 (default 100)",
+    )
     g.add_argument("--seed-start", type=int, default=None, help="first seed (default 0)")
-    g.add_argument("--init-from", metavar="RUN",
-                   help="continue a saved run (a path or URI): each seed goes on from where it stopped, for --steps "
-                        "more steps, with its controller, step, reference, noise and (built-in plants) plant state")
-    g.add_argument("--snapshot-every", type=int, metavar="K",
-                   help="also save every seed's controller after each multiple of K steps (its state at the end is "
-                        "always saved; read with esn_fmu.read_controller)")
-    g.add_argument("--init-seed", type=int, metavar="S",
-                   help="with --init-from: start every seed from seed S's saved controller at step 0 (a trained "
-                        "controller on new seeds; the plant starts from rest)")
+    g.add_argument(
+        "--init-from",
+        metavar="RUN",
+        help="continue a saved run (a path or URI): each seed goes on from where it stopped, for "
+        "--steps "
+        "more steps, with its controller, step, reference, noise and (built-in plants) plant state",
+    )
+    g.add_argument(
+        "--snapshot-every",
+        type=int,
+        metavar="K",
+        help="also save every seed's controller after each multiple of K steps (its state at the "
+        "end is "
+        "always saved; read with esn_fmu.read_controller)",
+    )
+    g.add_argument(
+        "--init-seed",
+        type=int,
+        metavar="S",
+        help="with --init-from: start every seed from seed S's saved controller at step 0 (a "
+        "trained "
+        "controller on new seeds; the plant starts from rest)",
+    )
     h = p.add_argument_group("controller (defaults: the paper's section 3.1)")
     h.add_argument("--alpha", help="RLS alpha: a number or a distribution such as '10**U(-1,1)'")
     h.add_argument("--forgetting-factor", help="RLS lambda: a number or e.g. '1-10**U(-4,-2)'")
@@ -156,103 +228,236 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     h.add_argument("--spectral-radius", type=float, help="default 0.8")
     h.add_argument("--leak-rate", type=float, help="gamma (default 0.8)")
     h.add_argument("--noise-std", type=float, help="sensor noise std (default 0.01)")
-    h.add_argument("--prior-mean", type=float, help="prior phase (TESN, TESN+FB): input mean (default 1.0)")
+    h.add_argument(
+        "--prior-mean", type=float, help="prior phase (TESN, TESN+FB): input mean (default 1.0)"
+    )
     h.add_argument("--prior-std", type=float, help="prior phase: input std (default 0.3)")
     h.add_argument("--prior-steps", type=int, help="prior phase: length (default 100)")
-    h.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
-                   help="set any config field by its path in the study file's tables, e.g. controller.alpha=0.5 "
-                        "or controller.washout_steps=200 (repeatable; values as in TOML)")
+    h.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="PATH=VALUE",
+        help="set any config field by its path in the study file's tables, e.g. "
+        "controller.alpha=0.5 "
+        "or controller.washout_steps=200 (repeatable; values as in TOML)",
+    )
     f = p.add_argument_group("FMU plant (instead of --plant)")
-    f.add_argument("--fmu", type=Path, help="an FMI 1.0 / 2.0 / 3.0 FMU to control (see 'esn-fmu inspect')")
-    f.add_argument("--input", default=None, help="FMU variable that receives u_bar (default u; FMI 3 elements as u[0])")
+    f.add_argument(
+        "--fmu", type=Path, help="an FMI 1.0 / 2.0 / 3.0 FMU to control (see 'esn-fmu inspect')"
+    )
+    f.add_argument(
+        "--input",
+        default=None,
+        help="FMU variable that receives u_bar (default u; FMI 3 elements as u[0])",
+    )
     f.add_argument("--output", default=None, help="FMU variable read as y (default y)")
-    f.add_argument("--step-size", type=float,
-                   help="communication step h (default: the FMU's DefaultExperiment step size)")
-    f.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="set a parameter or start value before initialisation, typed from the FMU: numbers, "
-                        "true/false, enumeration items, strings (repeatable; arrays as a,b,c)")
-    f.add_argument("--record", nargs="+", action="extend", default=[], metavar="NAME",
-                   help="more FMU variables to log every step, as extra Parquet columns named after them")
-    f.add_argument("--tolerance", type=float, help="relative tolerance of the model-exchange solver (default 1e-8)")
-    f.add_argument("--max-step", type=float, help="largest model-exchange solver step (default: the step size)")
-    f.add_argument("--interface", choices=("auto", "cs", "me"), default=None,
-                   help="co-simulation, model exchange (fmpy's CVode), or auto (default)")
-    f.add_argument("--scaling", choices=SCALINGS, default=None,
-                   help="map the controller's normalised signals to the FMU's units: declared (default: the "
-                        "input's and output's declared ranges), identify (the output's range and the gain's sign "
-                        "from an open-loop excitation across the actuator's range), none")
-    f.add_argument("--identify-steps", type=int, help="length of --scaling identify's excitation (default 400)")
-    f.add_argument("--output-scale", type=float, help="y = scale * y_fmu + offset (default: from --scaling)")
+    f.add_argument(
+        "--step-size",
+        type=float,
+        help="communication step h (default: the FMU's DefaultExperiment step size)",
+    )
+    f.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a parameter or start value before initialisation, typed from the FMU: numbers, "
+        "true/false, enumeration items, strings (repeatable; arrays as a,b,c)",
+    )
+    f.add_argument(
+        "--record",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="NAME",
+        help="more FMU variables to log every step, as extra Parquet columns named after them",
+    )
+    f.add_argument(
+        "--tolerance",
+        type=float,
+        help="relative tolerance of the model-exchange solver (default 1e-8)",
+    )
+    f.add_argument(
+        "--max-step", type=float, help="largest model-exchange solver step (default: the step size)"
+    )
+    f.add_argument(
+        "--interface",
+        choices=("auto", "cs", "me"),
+        default=None,
+        help="co-simulation, model exchange (fmpy's CVode), or auto (default)",
+    )
+    f.add_argument(
+        "--scaling",
+        choices=SCALINGS,
+        default=None,
+        help="map the controller's normalised signals to the FMU's units: declared (default: the "
+        "input's and output's declared ranges), identify (the output's range and the gain's sign "
+        "from an open-loop excitation across the actuator's range), none",
+    )
+    f.add_argument(
+        "--identify-steps", type=int, help="length of --scaling identify's excitation (default 400)"
+    )
+    f.add_argument(
+        "--output-scale", type=float, help="y = scale * y_fmu + offset (default: from --scaling)"
+    )
     f.add_argument("--output-offset", type=float, help="(default: from --scaling)")
-    f.add_argument("--input-scale", type=float, help="u_fmu = scale * u_bar + offset (default: from --scaling)")
+    f.add_argument(
+        "--input-scale", type=float, help="u_fmu = scale * u_bar + offset (default: from --scaling)"
+    )
     f.add_argument("--input-offset", type=float, help="(default: from --scaling)")
-    f.add_argument("--input-min", type=float,
-                   help="the actuator's lower limit in the FMU's units (default: the input's declared min)")
-    f.add_argument("--input-max", type=float,
-                   help="the actuator's upper limit in the FMU's units (default: the input's declared max; an input "
-                        "that declares no range gets the paper's f_sat, u >= 0)")
+    f.add_argument(
+        "--input-min",
+        type=float,
+        help="the actuator's lower limit in the FMU's units (default: the input's declared min)",
+    )
+    f.add_argument(
+        "--input-max",
+        type=float,
+        help="the actuator's upper limit in the FMU's units (default: the input's declared max; an "
+        "input "
+        "that declares no range gets the paper's f_sat, u >= 0)",
+    )
     o = p.add_argument_group("output")
-    o.add_argument("--out", required=True,
-                   help="new run directory (Parquet dataset): a path, a file:// URI, or object storage "
-                        "(s3://bucket/prefix, gs://..., any fsspec filesystem; credentials and endpoint from the "
-                        "environment, e.g. AWS_ENDPOINT_URL, or --storage-option)")
-    o.add_argument("--storage-option", action="append", default=[], metavar="KEY=VALUE",
-                   help="an option for the object store's fsspec filesystem, as pandas' storage_options "
-                        "(repeatable; a TOML value, e.g. endpoint_url=http://localhost:9000 or anon=true); "
-                        "a study file's [storage_options] table gives them too")
-    o.add_argument("--no-lock", dest="lock", action="store_false",
-                   help="take no run lock (for a store without conditional writes: you make sure of one writer)")
-    o.add_argument("--break-lock", action="store_true",
-                   help="first remove the lock a killed run left on --out (refused while its holder lives: its pid on "
-                        "this host, or a lease renewed within 60 s)")
+    o.add_argument(
+        "--out",
+        required=True,
+        help="new run directory (Parquet dataset): a path, a file:// URI, or object storage "
+        "(s3://bucket/prefix, gs://..., any fsspec filesystem; credentials and endpoint from the "
+        "environment, e.g. AWS_ENDPOINT_URL, or --storage-option)",
+    )
+    o.add_argument(
+        "--storage-option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an option for the object store's fsspec filesystem, as pandas' storage_options "
+        "(repeatable; a TOML value, e.g. endpoint_url=http://localhost:9000 or anon=true); "
+        "a study file's [storage_options] table gives them too",
+    )
+    o.add_argument(
+        "--no-lock",
+        dest="lock",
+        action="store_false",
+        help="take no run lock (for a store without conditional writes: you make sure of one "
+        "writer)",
+    )
+    o.add_argument(
+        "--break-lock",
+        action="store_true",
+        help="first remove the lock a killed run left on --out (refused while its holder lives: "
+        "its pid on "
+        "this host, or a lease renewed within 60 s)",
+    )
     o.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
-    o.add_argument("--chunk-size", type=int, default=250, help="seeds per Parquet part (default 250)")
-    o.add_argument("--engine", choices=("auto", "fused", "stepper"), default="auto",
-                   help="fused compiled kernel (built-in plants) or the general stepper")
-    o.add_argument("--quiet", action="store_true",
-                   help="no progress bar (and, without a terminal, no progress lines)")
-    o.add_argument("--resume", action="store_true",
-                   help="finish an interrupted run in --out: run only the chunks not recorded as complete")
+    o.add_argument(
+        "--chunk-size", type=int, default=250, help="seeds per Parquet part (default 250)"
+    )
+    o.add_argument(
+        "--engine",
+        choices=("auto", "fused", "stepper"),
+        default="auto",
+        help="fused compiled kernel (built-in plants) or the general stepper",
+    )
+    o.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress bar (and, without a terminal, no progress lines)",
+    )
+    o.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish an interrupted run in --out: run only the chunks not recorded as complete",
+    )
     x = p.add_argument_group("execution")
-    x.add_argument("--executor", choices=("auto", "inprocess", "processes"), default="auto",
-                   help="where chunks run: this process, or a fresh worker process per chunk (--workers at a time); "
-                   "auto (default): in-process for built-in plants, worker processes for every FMU run")
+    x.add_argument(
+        "--executor",
+        choices=("auto", "inprocess", "processes"),
+        default="auto",
+        help="where chunks run: this process, or a fresh worker process per chunk (--workers at a "
+        "time); "
+        "auto (default): in-process for built-in plants, worker processes for every FMU run",
+    )
     x.add_argument("--workers", type=int, help="worker processes (default: the number of cores)")
-    x.add_argument("--scheduler", help="run chunks on a Dask distributed cluster at this address (tcp://host:8786)")
-    x.add_argument("--dask-local", type=int, metavar="N", help="start a local Dask cluster of N worker processes")
+    x.add_argument(
+        "--scheduler",
+        help="run chunks on a Dask distributed cluster at this address (tcp://host:8786)",
+    )
+    x.add_argument(
+        "--dask-local",
+        type=int,
+        metavar="N",
+        help="start a local Dask cluster of N worker processes",
+    )
     iso = x.add_mutually_exclusive_group()
-    iso.add_argument("--isolate", dest="isolate", action="store_true", default=None,
-                     help="run every chunk in a worker process of its own (the default for FMU runs): a crashing "
-                          "FMU fails only its chunk")
-    iso.add_argument("--no-isolate", dest="isolate", action="store_false",
-                     help="run the chunks in this process (faster start-up; a crashing FMU ends the whole run)")
+    iso.add_argument(
+        "--isolate",
+        dest="isolate",
+        action="store_true",
+        default=None,
+        help="run every chunk in a worker process of its own (the default for FMU runs): a "
+        "crashing "
+        "FMU fails only its chunk",
+    )
+    iso.add_argument(
+        "--no-isolate",
+        dest="isolate",
+        action="store_false",
+        help="run the chunks in this process (faster start-up; a crashing FMU ends the whole run)",
+    )
 
 
 _FLAG_PATHS = {
-    # flag (argparse dest) -> the config field it sets, as a dotted path through the study file's tables
-    "method": "method", "steps": "steps",
-    "alpha": "controller.alpha", "forgetting_factor": "controller.forgetting_factor", "kp": "controller.k_p",
-    "kd": "controller.k_d", "reservoir_size": "controller.reservoir_size", "tap_size": "controller.tap_size",
-    "spectral_radius": "controller.spectral_radius", "leak_rate": "controller.leak_rate",
-    "noise_std": "controller.noise_std", "prior_mean": "controller.prior.mean", "prior_std": "controller.prior.std",
+    # flag (argparse dest) -> the config field it sets, as a dotted path through the study file's
+    # tables
+    "method": "method",
+    "steps": "steps",
+    "alpha": "controller.alpha",
+    "forgetting_factor": "controller.forgetting_factor",
+    "kp": "controller.k_p",
+    "kd": "controller.k_d",
+    "reservoir_size": "controller.reservoir_size",
+    "tap_size": "controller.tap_size",
+    "spectral_radius": "controller.spectral_radius",
+    "leak_rate": "controller.leak_rate",
+    "noise_std": "controller.noise_std",
+    "prior_mean": "controller.prior.mean",
+    "prior_std": "controller.prior.std",
     "prior_steps": "controller.prior.steps",
-    "fmu": "fmu.path", "input": "fmu.input", "output": "fmu.output", "step_size": "fmu.step_size",
-    "interface": "fmu.interface", "output_scale": "fmu.output_scale", "output_offset": "fmu.output_offset",
-    "input_scale": "fmu.input_scale", "input_offset": "fmu.input_offset", "tolerance": "fmu.tolerance",
-    "max_step": "fmu.max_step", "input_min": "fmu.input_min", "input_max": "fmu.input_max",
-    "scaling": "fmu.scaling", "identify_steps": "fmu.identify_steps",
+    "fmu": "fmu.path",
+    "input": "fmu.input",
+    "output": "fmu.output",
+    "step_size": "fmu.step_size",
+    "interface": "fmu.interface",
+    "output_scale": "fmu.output_scale",
+    "output_offset": "fmu.output_offset",
+    "input_scale": "fmu.input_scale",
+    "input_offset": "fmu.input_offset",
+    "tolerance": "fmu.tolerance",
+    "max_step": "fmu.max_step",
+    "input_min": "fmu.input_min",
+    "input_max": "fmu.input_max",
+    "scaling": "fmu.scaling",
+    "identify_steps": "fmu.identify_steps",
 }
 """The named flags; any other field is ``--set PATH=VALUE``."""
 
 
 def _parse_set(item: str, flag: str = "--set") -> tuple[str, Any]:
-    """``--set controller.alpha=0.5`` (or ``flag``'s KEY=VALUE): a dotted path and a TOML value (a bare word is a
-    string)."""
+    """``--set controller.alpha=0.5`` (or ``flag``'s KEY=VALUE): a dotted path and a TOML value
+    (a bare word is a string)."""
     path, sep, text = item.partition("=")
     path = path.strip()
     if not sep or not path or any(not part for part in path.split(".")):
-        example = "controller.alpha=0.5 or method=fb" if flag == "--set" else "endpoint_url=http://localhost:9000"
-        raise ConfigError(f"{flag} {item!r}: expected {'PATH' if flag == '--set' else 'KEY'}=VALUE, e.g. {example}")
+        example = (
+            "controller.alpha=0.5 or method=fb"
+            if flag == "--set"
+            else "endpoint_url=http://localhost:9000"
+        )
+        raise ConfigError(
+            f"{flag} {item!r}: expected {'PATH' if flag == '--set' else 'KEY'}=VALUE, e.g. "
+            f"{example}"
+        )
     try:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -263,20 +468,26 @@ def _parse_set(item: str, flag: str = "--set") -> tuple[str, Any]:
 
 
 def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
-    """Merge the TOML file (if any), ``--set`` and the named flags into a validated config and a seed list.
+    """Merge the TOML file (if any), ``--set`` and the named flags into a validated config and a
+    seed list.
 
     Every override is a dotted path into the study file's tables, applied to those tables before the
-    config is built from them (:func:`esn_fmu.config.study_config`), so a flag, ``--set`` and TOML reach a
-    field the same way.
+    config is built from them (:func:`esn_fmu.config.study_config`), so a flag, ``--set`` and TOML
+    reach a field the same way.
     """
     data: dict[str, Any] = read_toml(args.config) if args.config is not None else {}
-    data.pop("storage_options", None)  # where the run is written, not what it runs (storage_options_from_args)
+    data.pop(
+        "storage_options", None
+    )  # where the run is written, not what it runs (storage_options_from_args)
     seeds_spec = data.pop("seeds", None)
     seed_start = data.pop("seed_start", 0)
     for item in args.set:
         set_path(data, *_parse_set(item))
-    fmu_flags = [f"--{dest.replace('_', '-')}" for dest, path in _FLAG_PATHS.items()
-                 if path.startswith("fmu.") and dest != "fmu" and getattr(args, dest) is not None]
+    fmu_flags = [
+        f"--{dest.replace('_', '-')}"
+        for dest, path in _FLAG_PATHS.items()
+        if path.startswith("fmu.") and dest != "fmu" and getattr(args, dest) is not None
+    ]
     fmu_flags += (["--param"] if args.param else []) + (["--record"] if args.record else [])
     for dest, path in _FLAG_PATHS.items():
         value = getattr(args, dest)
@@ -300,7 +511,9 @@ def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
     if "fmu" in data and "plant" in data:
         raise ConfigError("--plant and --fmu exclude each other (a run has one plant)")
     reference = _reference_from_args(args, data.pop("reference", None))
-    check_toml_types(data)  # flags and --set values are checked as a study file's would be, by key path
+    check_toml_types(
+        data
+    )  # flags and --set values are checked as a study file's would be, by key path
     config = study_config(data)
     if reference is not None:
         config = replace(config, reference=reference)
@@ -311,9 +524,13 @@ def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
     else:
         n = 100 if n is None else n
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-            raise ConfigError(f"seeds={n!r}: must be an integer >= 1 (or a list of seeds in the config file)")
+            raise ConfigError(
+                f"seeds={n!r}: must be an integer >= 1 (or a list of seeds in the config file)"
+            )
         if not isinstance(start, int) or isinstance(start, bool) or not 0 <= start < 2**63 - n:
-            raise ConfigError(f"seed start={start!r}: must be an integer >= 0 with seed start + seeds < 2**63")
+            raise ConfigError(
+                f"seed start={start!r}: must be an integer >= 0 with seed start + seeds < 2**63"
+            )
         check_seed_count(n)
         seeds = list(range(start, start + n))
     return config, seeds
@@ -328,7 +545,9 @@ def _reference_from_args(args: argparse.Namespace, table: dict[str, Any] | None)
         return reference_from_dict(table)
     name = args.reference
     if args.reference_column is not None and name in ("step", "tracking"):
-        raise ConfigError(f"--reference-column applies to a CSV / Parquet reference, not --reference {name}")
+        raise ConfigError(
+            f"--reference-column applies to a CSV / Parquet reference, not --reference {name}"
+        )
     if name == "step":
         return Step(level=1.0 if args.step_level is None else args.step_level)
     if args.step_level is not None:
@@ -338,7 +557,10 @@ def _reference_from_args(args: argparse.Namespace, table: dict[str, Any] | None)
     path = Path(name)
     if path.suffix.lower() in {".csv", ".parquet", ".pq"} or path.exists():
         return ArrayReference.from_file(path, column=args.reference_column)
-    raise ConfigError(f"unknown reference {name!r}: choose one of {', '.join(reference_names())} or a CSV / Parquet file")
+    raise ConfigError(
+        f"unknown reference {name!r}: choose one of {', '.join(reference_names())} or a CSV / "
+        "Parquet file"
+    )
 
 
 def _parse_params(items: Sequence[str]) -> dict[str, Any]:
@@ -347,14 +569,16 @@ def _parse_params(items: Sequence[str]) -> dict[str, Any]:
         name, sep, text = item.partition("=")
         if not sep or not name.strip():
             raise ConfigError(f"--param {item!r}: expected NAME=VALUE (arrays as NAME=a,b,c)")
-        values = [x.strip() for x in text.split(",")]  # typed later, from the FMU's model description
+        values = [
+            x.strip() for x in text.split(",")
+        ]  # typed later, from the FMU's model description
         params[name.strip()] = values[0] if len(values) == 1 else tuple(values)
     return params
 
 
 def storage_options_from_args(args: argparse.Namespace) -> dict[str, Any]:
-    """The study file's ``[storage_options]`` table, then every ``--storage-option KEY=VALUE`` (a TOML value; a
-    dotted key sets a nested option, e.g. ``client_kwargs.region_name=eu-west-1``)."""
+    """The study file's ``[storage_options]`` table, then every ``--storage-option KEY=VALUE`` (a
+    TOML value; a dotted key sets a nested option, e.g. ``client_kwargs.region_name=eu-west-1``)."""
     options: dict[str, Any] = {}
     if args.config is not None:
         options.update(read_toml(args.config).get("storage_options", {}))
@@ -379,13 +603,34 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ConfigError("--scheduler and --dask-local exclude each other")
     chunk = max(1, args.chunk_size)
     marks = [min(i + chunk, len(seeds)) * config.steps for i in range(0, len(seeds), chunk)]
-    with _executor(args) as executor, Progress(total, desc=f"{config.method.value} x {len(seeds)} seeds",
-                                               quiet=args.quiet, unit="chunk", marks=marks) as bar:
-        summary = run(config, seeds, args.out, overwrite=args.overwrite, resume=args.resume,
-                      chunk_size=args.chunk_size, engine=args.engine, progress=bar.update,
-                      executor=executor, workers=args.workers, isolate=args.isolate,
-                      storage_options=storage_options, lock=args.lock, init_from=args.init_from,
-                      init_seed=args.init_seed, snapshot_every=args.snapshot_every)
+    with (
+        _executor(args) as executor,
+        ProgressDisplay(
+            total,
+            desc=f"{config.method.value} x {len(seeds)} seeds",
+            quiet=args.quiet,
+            unit="chunk",
+            marks=marks,
+        ) as bar,
+    ):
+        summary = run(
+            config,
+            seeds,
+            args.out,
+            overwrite=args.overwrite,
+            resume=args.resume,
+            chunk_size=args.chunk_size,
+            engine=args.engine,
+            progress=bar.update,
+            executor=executor,
+            workers=args.workers,
+            isolate=args.isolate,
+            storage_options=storage_options,
+            lock=args.lock,
+            init_from=args.init_from,
+            init_seed=args.init_seed,
+            snapshot_every=args.snapshot_every,
+        )
     _say(summary.line(config))
     return EXIT_OK
 
@@ -399,16 +644,25 @@ def _executor(args: argparse.Namespace):
     try:
         from distributed import Client, LocalCluster
     except ImportError as exc:
-        raise ConfigError("--scheduler / --dask-local need dask.distributed: pip install 'esn-fmu[dask]'") from exc
+        raise ConfigError(
+            "--scheduler / --dask-local need dask.distributed: pip install 'esn-fmu[dask]'"
+        ) from exc
     if args.verbose == 0:  # distributed logs every start and stop at INFO
-        for name in ("distributed", "distributed.scheduler", "distributed.nanny", "distributed.worker",
-                     "distributed.core", "distributed.http.proxy"):
+        for name in (
+            "distributed",
+            "distributed.scheduler",
+            "distributed.nanny",
+            "distributed.worker",
+            "distributed.core",
+            "distributed.http.proxy",
+        ):
             logging.getLogger(name).setLevel(logging.WARNING)
     if args.dask_local is not None:
         if args.dask_local < 1:
             raise ConfigError(f"--dask-local={args.dask_local}: must be >= 1")
-        cluster = LocalCluster(n_workers=args.dask_local, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=args.dask_local, threads_per_worker=1, processes=True, dashboard_address=None
+        )
         client = Client(cluster)
     else:
         cluster = None
@@ -417,8 +671,10 @@ def _executor(args: argparse.Namespace):
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(f"--scheduler {args.scheduler!r}: cannot connect ({exc})") from None
         except Exception as exc:  # noqa: BLE001 - whatever answered there is no Dask scheduler (garbage frames, ...)
-            raise ConfigError(f"--scheduler {args.scheduler!r}: what answers there is not a Dask scheduler "
-                              f"({type(exc).__name__}: {str(exc)[:160]})") from None
+            raise ConfigError(
+                f"--scheduler {args.scheduler!r}: what answers there is not a Dask scheduler "
+                f"({type(exc).__name__}: {str(exc)[:160]})"
+            ) from None
     try:
         yield client.get_executor()
     finally:
@@ -432,8 +688,15 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
     _say(describe_fmu(args.fmu))
     try:
-        config = FmuPlantConfig(path=args.fmu, input=args.input, output=args.output, scaling=args.scaling,
-                                input_min=args.input_min, input_max=args.input_max, step_size=args.step_size)
+        config = FmuPlantConfig(
+            path=args.fmu,
+            input=args.input,
+            output=args.output,
+            scaling=args.scaling,
+            input_min=args.input_min,
+            input_max=args.input_max,
+            step_size=args.step_size,
+        )
         plant = FmuPlant(config)
     except FmuConfigError as exc:
         _say(f"  a run with --input {args.input} --output {args.output} cannot start: {exc}")
@@ -452,16 +715,20 @@ def _cmd_build_fmus(args: argparse.Namespace) -> int:
 
     where = args.out if args.out is not None else cache_dir()
     if where.exists() and not where.is_dir():
-        raise OutputError(f"cannot build FMUs into {str(where)!r}: it is a file, not a directory"
-                          + ("" if args.out is not None else " (check ESN_FMU_CACHE)"))
+        raise OutputError(
+            f"cannot build FMUs into {str(where)!r}: it is a file, not a directory"
+            + ("" if args.out is not None else " (check ESN_FMU_CACHE)")
+        )
     for name, version, interface in variants():
         try:
             path = build_fmu(name, version, interface=interface, out=args.out, force=args.force)
         except FmuBuildError as exc:
             raise EsnFmuError(str(exc)) from None
         except OSError as exc:
-            raise OutputError(f"cannot build FMUs into {str(where)!r}: {exc.strerror or exc}"
-                              + ("" if args.out is not None else " (the cache; set ESN_FMU_CACHE elsewhere)")) from None
+            raise OutputError(
+                f"cannot build FMUs into {str(where)!r}: {exc.strerror or exc}"
+                + ("" if args.out is not None else " (the cache; set ESN_FMU_CACHE elsewhere)")
+            ) from None
         problems = validate_fmu(str(path))
         if problems:
             raise EsnFmuError(f"{path} does not validate: {'; '.join(problems)}")
@@ -480,14 +747,16 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
             extras = [f"{n}={getattr(c, n)}" for n in c.random_hyperparameters]
             if cfg.method.spec.prior_phase:
                 extras.append(f"prior=N({c.prior.mean}, {c.prior.std})")
-            _say(f"    {label:22s} {run_id:28s} {cfg.method.value:7s} {cfg.plant.name:11s} "
-                  f"{cfg.reference.name:9s} {cfg.steps:6d} steps {' '.join(extras)}")
+            _say(
+                f"    {label:22s} {run_id:28s} {cfg.method.value:7s} {cfg.plant.name:11s} "
+                f"{cfg.reference.name:9s} {cfg.steps:6d} steps {' '.join(extras)}"
+            )
     return EXIT_OK
 
 
 def _headless() -> None:
-    """The commands that draw figures write files, never windows: matplotlib's file backend (the library itself
-    leaves the backend to its caller, so figures show inline in a notebook)."""
+    """The commands that draw figures write files, never windows: matplotlib's file backend (the
+    library itself leaves the backend to its caller, so figures show inline in a notebook)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -503,11 +772,21 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     run_ids = runs_for(args.only)
     total = sum(RUNS[r].steps for r in run_ids) * args.seeds
     marks = list(itertools.accumulate(RUNS[r].steps * args.seeds for r in run_ids))
-    with Progress(total, desc="reproduce", quiet=args.quiet, unit="run", marks=marks, names=run_ids) as bar:
-        result = reproduce(args.out, seeds=args.seeds, only=args.only, overwrite=args.overwrite,
-                           progress=bar.update, on_run=lambda run_id, n: bar.set_description(run_id))
-    _say(f"{len(run_ids)} runs x {args.seeds} seeds in {result.timings['total_s']:.0f} s: "
-          f"{_claims_line(result)} -> {_report_md(result)}")
+    with ProgressDisplay(
+        total, desc="reproduce", quiet=args.quiet, unit="run", marks=marks, names=run_ids
+    ) as bar:
+        result = reproduce(
+            args.out,
+            seeds=args.seeds,
+            only=args.only,
+            overwrite=args.overwrite,
+            progress=bar.update,
+            on_run=lambda run_id, n: bar.set_description(run_id),
+        )
+    _say(
+        f"{len(run_ids)} runs x {args.seeds} seeds in {result.timings['total_s']:.0f} s: "
+        f"{_claims_line(result)} -> {_report_md(result)}"
+    )
     return EXIT_OK
 
 
@@ -520,16 +799,20 @@ def _claims_line(result) -> str:
     from analysis.report import verdict_counts
 
     c = verdict_counts(result.verdicts)
-    return (f"{len(result.verdicts)} claims: {c['holds']} hold, {c['fails']} fail, {c['inconclusive']} inconclusive"
-            + (f", {c['not run']} not run" if c["not run"] else ""))
+    return (
+        f"{len(result.verdicts)} claims: {c['holds']} hold, {c['fails']} fail, {c['inconclusive']} "
+        "inconclusive" + (f", {c['not run']} not run" if c["not run"] else "")
+    )
 
 
 def _cmd_publish(args: argparse.Namespace) -> int:
     from analysis.publish import publish
 
     written = publish(args.source, args.to, readme=args.readme)
-    _say(f"published {len(written)} files from {args.source} to {args.to}"
-          + (f"; updated the claims block of {args.readme}" if args.readme else ""))
+    _say(
+        f"published {len(written)} files from {args.source} to {args.to}"
+        + (f"; updated the claims block of {args.readme}" if args.readme else "")
+    )
     return EXIT_OK
 
 
@@ -537,8 +820,10 @@ def _cmd_publish_notebooks(args: argparse.Namespace) -> int:
     from analysis.notebooks import publish_notebooks
 
     times = publish_notebooks(args.out)
-    _say(f"executed {len(times)} notebooks into {args.out}: "
-          + ", ".join(f"{name} {seconds:.0f} s" for name, seconds in times.items()))
+    _say(
+        f"executed {len(times)} notebooks into {args.out}: "
+        + ", ".join(f"{name} {seconds:.0f} s" for name, seconds in times.items())
+    )
     return EXIT_OK
 
 
@@ -564,115 +849,203 @@ def _cmd_sweep_priors(args: argparse.Namespace) -> int:
     n_runs = len(means) * len(stds) + 1
     total = n_runs * args.seeds * steps
     marks = [(i + 1) * args.seeds * steps for i in range(n_runs)]
-    with Progress(total, desc="sweep-priors", quiet=args.quiet, unit="run", marks=marks) as bar:
-        result = sweep_priors(args.out, task=args.task, seeds=args.seeds, means=means, stds=stds, steps=args.steps,
-                              overwrite=args.overwrite, progress=bar.update,
-                              on_run=lambda run_id, n: bar.set_description(run_id))
-    row = result.correlations.query("distance == 'wasserstein' and performance == 'initial_mae'").iloc[0]
-    _say(f"{len(result.table)} priors x {args.seeds} seeds: Spearman rho(W1 distance, initial MAE) = {row.rho:.3f} "
-          f"[{row.ci_low:.3f}, {row.ci_high:.3f}] -> {result.out / 'sweep.md'}")
+    with ProgressDisplay(
+        total, desc="sweep-priors", quiet=args.quiet, unit="run", marks=marks
+    ) as bar:
+        result = sweep_priors(
+            args.out,
+            task=args.task,
+            seeds=args.seeds,
+            means=means,
+            stds=stds,
+            steps=args.steps,
+            overwrite=args.overwrite,
+            progress=bar.update,
+            on_run=lambda run_id, n: bar.set_description(run_id),
+        )
+    row = result.correlations.query(
+        "distance == 'wasserstein' and performance == 'initial_mae'"
+    ).iloc[0]
+    _say(
+        f"{len(result.table)} priors x {args.seeds} seeds: Spearman rho(W1 distance, initial MAE) "
+        f"= {row.rho:.3f} "
+        f"[{row.ci_low:.3f}, {row.ci_high:.3f}] -> {result.out / 'sweep.md'}"
+    )
     return EXIT_OK
 
 
 def make_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="esn-fmu",
-        description="Online-learning ESN control with P-D feedback adjustments (ESN+FB, ESN, TESN, FB), "
+        description="Online-learning ESN control with P-D feedback adjustments (ESN+FB, ESN, TESN, "
+        "FB), "
         "on the paper's built-in plants or any FMU.",
     )
     parser.add_argument("--version", action="version", version=f"esn-fmu {__version__}")
-    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
+    parser.add_argument(
+        "-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)"
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    p_run = sub.add_parser("run", help="run one method for many seeds and write Parquet logs",
-                           description="Run one method on a plant for many seeds; write a Parquet dataset.")
+    p_run = sub.add_parser(
+        "run",
+        help="run one method for many seeds and write Parquet logs",
+        description="Run one method on a plant for many seeds; write a Parquet dataset.",
+    )
     _add_run_arguments(p_run)
     p_run.set_defaults(func=_cmd_run)
 
-    p_inspect = sub.add_parser("inspect", help="list an FMU's interfaces, inputs, outputs and parameters",
-                               description="Show an FMU's FMI version, interfaces and variables (causality, "
-                               "variability, type, start value, unit, min, max, nominal), and the actuator limits "
-                               "and scaling a run would use.")
+    p_inspect = sub.add_parser(
+        "inspect",
+        help="list an FMU's interfaces, inputs, outputs and parameters",
+        description="Show an FMU's FMI version, interfaces and variables (causality, "
+        "variability, type, start value, unit, min, max, nominal), and the actuator limits "
+        "and scaling a run would use.",
+    )
     p_inspect.add_argument("fmu", type=Path, help="the .fmu file")
     p_inspect.add_argument("--input", default="u", help="the input a run would drive (default u)")
     p_inspect.add_argument("--output", default="y", help="the output a run would read (default y)")
-    p_inspect.add_argument("--scaling", choices=SCALINGS, default="declared",
-                           help="the scaling to show (identify runs its excitation; default declared)")
+    p_inspect.add_argument(
+        "--scaling",
+        choices=SCALINGS,
+        default="declared",
+        help="the scaling to show (identify runs its excitation; default declared)",
+    )
     p_inspect.add_argument("--input-min", type=float, help="as for run")
     p_inspect.add_argument("--input-max", type=float, help="as for run")
-    p_inspect.add_argument("--step-size", type=float, help="as for run (needed when the FMU declares none)")
+    p_inspect.add_argument(
+        "--step-size", type=float, help="as for run (needed when the FMU declares none)"
+    )
     p_inspect.set_defaults(func=_cmd_inspect)
 
-    p_build = sub.add_parser("build-fmus", help="build the paper's plants (and test plants) as FMI 1 / 2 / 3 FMUs",
-                             description="Compile plant_models/fmu/ into FMI 1.0 (co-simulation and model exchange "
-                             "files), 2.0 and 3.0 FMUs (cached; validated with fmpy.validation) and print their paths.")
-    p_build.add_argument("--out", type=Path, default=None, help="write the .fmu files here instead of the cache")
+    p_build = sub.add_parser(
+        "build-fmus",
+        help="build the paper's plants (and test plants) as FMI 1 / 2 / 3 FMUs",
+        description="Compile plant_models/fmu/ into FMI 1.0 (co-simulation and model exchange "
+        "files), 2.0 and 3.0 FMUs (cached; validated with fmpy.validation) and print their paths.",
+    )
+    p_build.add_argument(
+        "--out", type=Path, default=None, help="write the .fmu files here instead of the cache"
+    )
     p_build.add_argument("--force", action="store_true", help="rebuild even if cached")
     p_build.set_defaults(func=_cmd_build_fmus)
 
-    p_scen = sub.add_parser("scenarios", help="list the paper's experiments and their runs",
-                            description="List the named scenarios (the paper's figures) and the runs they need.")
+    p_scen = sub.add_parser(
+        "scenarios",
+        help="list the paper's experiments and their runs",
+        description="List the named scenarios (the paper's figures) and the runs they need.",
+    )
     p_scen.set_defaults(func=_cmd_scenarios)
 
-    p_rep = sub.add_parser("reproduce", help="run the paper's experiments, draw its figures, write the claims report",
-                           description="Run every scenario (or --only some), write each run's Parquet logs, draw "
-                           "the paper's figures and write results/report.md with a claims table.")
-    p_rep.add_argument("--seeds", type=int, default=1000, help="seeds per run (default 1000, as in the paper)")
-    p_rep.add_argument("--only", nargs="+", metavar="SCENARIO", help="only these scenarios (see 'esn-fmu scenarios')")
-    p_rep.add_argument("--out", default="results",
-                       help="output directory (default results/), or object storage (s3://bucket/results, as run's "
-                            "--out; credentials and endpoint from the environment)")
-    p_rep.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out")
+    p_rep = sub.add_parser(
+        "reproduce",
+        help="run the paper's experiments, draw its figures, write the claims report",
+        description="Run every scenario (or --only some), write each run's Parquet logs, draw "
+        "the paper's figures and write results/report.md with a claims table.",
+    )
+    p_rep.add_argument(
+        "--seeds", type=int, default=1000, help="seeds per run (default 1000, as in the paper)"
+    )
+    p_rep.add_argument(
+        "--only",
+        nargs="+",
+        metavar="SCENARIO",
+        help="only these scenarios (see 'esn-fmu scenarios')",
+    )
+    p_rep.add_argument(
+        "--out",
+        default="results",
+        help="output directory (default results/), or object storage (s3://bucket/results, as "
+        "run's "
+        "--out; credentials and endpoint from the environment)",
+    )
+    p_rep.add_argument(
+        "--overwrite", action="store_true", help="replace the results in a non-empty --out"
+    )
     p_rep.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
     p_rep.set_defaults(func=_cmd_reproduce)
 
-    p_sweep = sub.add_parser("sweep-priors", help="TESN over a grid of priors: distance to ESN+FB's inputs vs performance",
-                             description="Run TESN with priors f_sat(N(mean, std)) over a grid, measure each prior's "
-                             "distance to ESN+FB's applied inputs and TESN's performance, and report their Spearman "
-                             "rank correlation with a bootstrap interval, a heat map and a scatter plot.")
+    p_sweep = sub.add_parser(
+        "sweep-priors",
+        help="TESN over a grid of priors: distance to ESN+FB's inputs vs performance",
+        description="Run TESN with priors f_sat(N(mean, std)) over a grid, measure each prior's "
+        "distance to ESN+FB's applied inputs and TESN's performance, and report their Spearman "
+        "rank correlation with a bootstrap interval, a heat map and a scatter plot.",
+    )
     p_sweep.add_argument("--task", default="tracking", help="tracking (default) or step")
     p_sweep.add_argument("--seeds", type=int, default=100, help="seeds per prior (default 100)")
-    p_sweep.add_argument("--means", type=float, nargs="+", help="prior means (default 0.1 0.2 0.4 0.8 1.5 2.5)")
-    p_sweep.add_argument("--stds", type=float, nargs="+", help="prior stds (default 0.05 0.1 0.2 0.4 0.8)")
-    p_sweep.add_argument("--steps", type=int, help="closed-loop steps (default: the task's reproduction length)")
+    p_sweep.add_argument(
+        "--means", type=float, nargs="+", help="prior means (default 0.1 0.2 0.4 0.8 1.5 2.5)"
+    )
+    p_sweep.add_argument(
+        "--stds", type=float, nargs="+", help="prior stds (default 0.05 0.1 0.2 0.4 0.8)"
+    )
+    p_sweep.add_argument(
+        "--steps", type=int, help="closed-loop steps (default: the task's reproduction length)"
+    )
     p_sweep.add_argument("--out", type=Path, required=True, help="output directory")
     p_sweep.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     p_sweep.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
     p_sweep.set_defaults(func=_cmd_sweep_priors)
 
-    p_report = sub.add_parser("report", help="redraw the figures and the claims report from existing runs",
-                              description="Rebuild statistics, figures, claims and report.md from the runs of an "
-                              "earlier 'esn-fmu reproduce', without simulating again.")
+    p_report = sub.add_parser(
+        "report",
+        help="redraw the figures and the claims report from existing runs",
+        description="Rebuild statistics, figures, claims and report.md from the runs of an "
+        "earlier 'esn-fmu reproduce', without simulating again.",
+    )
     p_report.add_argument("--only", nargs="+", metavar="SCENARIO", help="only these scenarios")
-    p_report.add_argument("--out", default="results",
-                          help="the reproduce output directory, or its object storage URI (s3://bucket/results)")
+    p_report.add_argument(
+        "--out",
+        default="results",
+        help="the reproduce output directory, or its object storage URI (s3://bucket/results)",
+    )
     p_report.set_defaults(func=_cmd_report)
 
-    p_pub = sub.add_parser("publish", help="copy a reproduction's report, claims and figures into docs/, update "
-                           "the README's claims block", description="Copy report.md, claims.json, the Discussion "
-                           "tables and every figure (never the Parquet logs) from --from to --to, and rewrite the "
-                           "README's generated claims block from the copied claims.json.")
-    p_pub.add_argument("--from", dest="source", type=Path, default=Path("results"), help="the reproduce output")
-    p_pub.add_argument("--to", type=Path, default=Path("docs/results"), help="where to publish (default docs/results)")
-    p_pub.add_argument("--readme", type=Path, default=None, help="README whose claims block to regenerate")
+    p_pub = sub.add_parser(
+        "publish",
+        help="copy a reproduction's report, claims and figures into docs/, update "
+        "the README's claims block",
+        description="Copy report.md, claims.json, the Discussion "
+        "tables and every figure (never the Parquet logs) from --from to --to, and rewrite the "
+        "README's generated claims block from the copied claims.json.",
+    )
+    p_pub.add_argument(
+        "--from", dest="source", type=Path, default=Path("results"), help="the reproduce output"
+    )
+    p_pub.add_argument(
+        "--to",
+        type=Path,
+        default=Path("docs/results"),
+        help="where to publish (default docs/results)",
+    )
+    p_pub.add_argument(
+        "--readme", type=Path, default=None, help="README whose claims block to regenerate"
+    )
     p_pub.set_defaults(func=_cmd_publish)
 
-    p_nb = sub.add_parser("publish-notebooks", help="execute the notebooks at their default size into docs/notebooks",
-                          description="Run every notebook of notebooks/ from a fresh kernel at its default size and "
-                          "write the executed copies (outputs kept, run time stated) and an index to --out.")
-    p_nb.add_argument("--out", type=Path, default=Path("docs/notebooks"), help="default docs/notebooks")
+    p_nb = sub.add_parser(
+        "publish-notebooks",
+        help="execute the notebooks at their default size into docs/notebooks",
+        description="Run every notebook of notebooks/ from a fresh kernel at its default size and "
+        "write the executed copies (outputs kept, run time stated) and an index to --out.",
+    )
+    p_nb.add_argument(
+        "--out", type=Path, default=Path("docs/notebooks"), help="default docs/notebooks"
+    )
     p_nb.set_defaults(func=_cmd_publish_notebooks)
     return parser
 
 
 class Terminated(BaseException):
-    """SIGTERM, raised in the main thread so every ``finally`` runs: workers are ended, half-written parts and
-    temporary files removed, the manifest marked incomplete, the lock released."""
+    """SIGTERM, raised in the main thread so every ``finally`` runs: workers are ended,
+    half-written parts and temporary files removed, the manifest marked incomplete, the lock
+    released."""
 
 
 _pending_signal: list[type[BaseException]] = []
-"""The interruption a signal asked for. Raised at once; if native code swallowed it (a KeyboardInterrupt raised
-inside a ctypes callback, as in numba's compiler, is only printed as unraisable), raised again at the next
-progress report, so a signal is never lost."""
+"""The interruption a signal asked for. Raised at once; if native code swallowed it (a
+KeyboardInterrupt raised inside a ctypes callback, as in numba's compiler, is only printed as
+unraisable), raised again at the next progress report, so a signal is never lost."""
 
 
 def _on_signal(signum: int, frame: Any) -> None:
@@ -684,14 +1057,18 @@ def _on_signal(signum: int, frame: Any) -> None:
 
 
 def raise_pending_signal() -> None:
-    """Raise the interruption a signal asked for that native code swallowed (called at every progress report)."""
+    """Raise the interruption a signal asked for that native code swallowed (called at every
+    progress report)."""
     if _pending_signal:
         raise _pending_signal[-1]()
 
 
 def _quiet_unraisable(unraisable: Any) -> None:
-    """An interruption raised inside a callback of native code is not a traceback for the user; it stays pending."""
-    if unraisable.exc_type is not None and issubclass(unraisable.exc_type, (KeyboardInterrupt, Terminated)):
+    """An interruption raised inside a callback of native code is not a traceback for the user;
+    it stays pending."""
+    if unraisable.exc_type is not None and issubclass(
+        unraisable.exc_type, (KeyboardInterrupt, Terminated)
+    ):
         return
     sys.__unraisablehook__(unraisable)
 
@@ -718,10 +1095,16 @@ def _main(argv: Sequence[str] | None) -> int:
     _closed_streams_to_devnull()
     parser = make_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
-                        format="%(levelname)s %(name)s: %(message)s")
-    logging.getLogger("esn_fmu.compile").setLevel(logging.INFO)  # first-call compile time stays visible
-    progress_logger.setLevel(logging.INFO)  # the lines that stand for a progress bar where there is no terminal
+    logging.basicConfig(
+        level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    logging.getLogger("esn_fmu.compile").setLevel(
+        logging.INFO
+    )  # first-call compile time stays visible
+    progress_logger.setLevel(
+        logging.INFO
+    )  # the lines that stand for a progress bar where there is no terminal
     if args.command is None:
         parser.print_help()
         return EXIT_BAD_INPUT
@@ -737,20 +1120,28 @@ def _main(argv: Sequence[str] | None) -> int:
         print("esn-fmu: interrupted", file=sys.stderr)
         return EXIT_FAILED
     except Terminated:
-        print("esn-fmu: terminated (SIGTERM); completed chunks are kept, --resume finishes the run", file=sys.stderr)
+        print(
+            "esn-fmu: terminated (SIGTERM); completed chunks are kept, --resume finishes the run",
+            file=sys.stderr,
+        )
         return 128 + 15
     except BrokenPipeError:  # output piped into a pager or head that closed early
         sys.stderr.close()
         return EXIT_OK
     except _StdoutFailed as failed:
         _stdout_to_devnull()  # the interpreter's last flush must not fail again
-        print(f"esn-fmu: error: cannot write to standard output ({failed.cause.strerror or failed.cause}); what "
-              "the command wrote to files is complete", file=sys.stderr)
+        print(
+            "esn-fmu: error: cannot write to standard output "
+            f"({failed.cause.strerror or failed.cause}); what "
+            "the command wrote to files is complete",
+            file=sys.stderr,
+        )
         return EXIT_FAILED
 
 
 class _StdoutFailed(Exception):
-    """Standard output could not be written (a full disk, a closed descriptor): said on stderr, exit 1."""
+    """Standard output could not be written (a full disk, a closed descriptor): said on stderr,
+    exit 1."""
 
     def __init__(self, cause: OSError) -> None:
         super().__init__(str(cause))
@@ -758,7 +1149,8 @@ class _StdoutFailed(Exception):
 
 
 def _say(text: object) -> None:
-    """A command's result on standard output (an error writing it is :class:`_StdoutFailed`, not a traceback)."""
+    """A command's result on standard output (an error writing it is :class:`_StdoutFailed`, not
+    a traceback)."""
     try:
         print(text)
         sys.stdout.flush()
@@ -778,8 +1170,8 @@ def _stdout_to_devnull() -> None:
 
 
 def _closed_streams_to_devnull() -> None:
-    """A standard stream the caller closed (``2>&-``) is ``None`` in Python: the command runs all the same, and
-    what it would have said there is dropped."""
+    """A standard stream the caller closed (``2>&-``) is ``None`` in Python: the command runs all
+    the same, and what it would have said there is dropped."""
     import os
 
     for name in ("stdout", "stderr"):

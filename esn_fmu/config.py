@@ -34,7 +34,17 @@ from plant_models import PlantSpec, PlantSpecError
 from plant_models import builtin_plant_spec as _builtin_plant_spec
 
 from .errors import ConfigError, FmuConfigError
-from .hyper import HYPER_NAMES, HYPER_RANGES, Hyper, LogUniform, OneMinusLogUniform, Uniform, hyper_bounds, hyper_to_json, parse_hyper
+from .hyper import (
+    HYPER_NAMES,
+    HYPER_RANGES,
+    Hyper,
+    LogUniform,
+    OneMinusLogUniform,
+    Uniform,
+    hyper_bounds,
+    hyper_to_json,
+    parse_hyper,
+)
 from .methods import Method, MethodError
 from .references import TRACKING, Reference, reference_from_dict
 from .scaling import IDENTIFY_STEPS, SCALINGS, Scaling, input_map, output_map
@@ -42,13 +52,23 @@ from .scaling import IDENTIFY_STEPS, SCALINGS, Scaling, input_map, output_map
 IDENTIFY_STEPS_MAX = 1_000_000
 """The longest ``scaling="identify"`` excitation a run takes."""
 
-__all__ = ["Method", "PriorConfig", "ControllerConfig", "FmuPlantConfig", "RunConfig", "builtin_plant_spec",
-           "plant_errors", "set_path", "study_config"]
+__all__ = [
+    "Method",
+    "PriorConfig",
+    "ControllerConfig",
+    "FmuPlantConfig",
+    "RunConfig",
+    "builtin_plant_spec",
+    "plant_errors",
+    "set_path",
+    "study_config",
+]
 
 
 @contextmanager
 def plant_errors() -> Iterator[None]:
-    """Turn ``plant_models``' errors into the core's :class:`ConfigError` (``plant_models`` imports nothing of ours)."""
+    """Turn ``plant_models``' errors into the core's :class:`ConfigError` (``plant_models``
+    imports nothing of ours)."""
     try:
         yield
     except PlantSpecError as exc:
@@ -56,7 +76,8 @@ def plant_errors() -> Iterator[None]:
 
 
 def builtin_plant_spec(name: str, **kwargs: Any) -> PlantSpec:
-    """A built-in plant by name: ``nonlinear1``, ``nonlinear2``, or ``switching`` (with ``switch_step``).
+    """A built-in plant by name: ``nonlinear1``, ``nonlinear2``, or ``switching`` (with
+    ``switch_step``).
 
     Examples
     --------
@@ -70,8 +91,10 @@ def builtin_plant_spec(name: str, **kwargs: Any) -> PlantSpec:
 # ---------------------------------------------------------------------------------------------
 # Serialisation from the fields
 
+
 def codec(encode: Callable[[Any], Any], decode: Callable[[Any, str], Any]) -> dict[str, Any]:
-    """Field metadata: how a field's value is written to JSON and read back (``decode(value, field_name)``)."""
+    """Field metadata: how a field's value is written to JSON and read back (``decode(value,
+    field_name)``)."""
     return {"encode": encode, "decode": decode}
 
 
@@ -88,7 +111,8 @@ def _encode(value: Any) -> Any:
 
 
 class _Config:
-    """``to_dict`` and ``from_dict`` from a config's fields (a mixin of the frozen config dataclasses)."""
+    """``to_dict`` and ``from_dict`` from a config's fields (a mixin of the frozen config
+    dataclasses)."""
 
     __slots__ = ()
 
@@ -102,7 +126,8 @@ class _Config:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "") -> Any:
-        """The inverse of :meth:`to_dict`: any subset of the fields (the others take their defaults)."""
+        """The inverse of :meth:`to_dict`: any subset of the fields (the others take their
+        defaults)."""
         label = where or _LABELS.get(cls.__name__, cls.__name__)
         if not isinstance(data, Mapping):
             raise ConfigError(f"{label}: expected a table, got {data!r}")
@@ -110,10 +135,16 @@ class _Config:
         unknown = sorted(set(data) - set(known))
         if unknown:
             raise ConfigError(f"unknown {label} setting(s) {unknown}: allowed are {sorted(known)}")
-        required = [f.name for f in known.values() if f.default is MISSING and f.default_factory is MISSING]
+        required = [
+            f.name for f in known.values() if f.default is MISSING and f.default_factory is MISSING
+        ]
         if any(name not in data for name in required):
-            raise ConfigError(f"{label} {dict(data)!r}: expected a table with at least {', '.join(required)}")
-        hints = typing.get_type_hints(cls)  # resolved now: a subclass or a replaced class is followed
+            raise ConfigError(
+                f"{label} {dict(data)!r}: expected a table with at least {', '.join(required)}"
+            )
+        hints = typing.get_type_hints(
+            cls
+        )  # resolved now: a subclass or a replaced class is followed
         kwargs: dict[str, Any] = {}
         for name, value in data.items():
             f = known[name]
@@ -129,20 +160,26 @@ class _Config:
             raise ConfigError(f"{label}: {exc}") from exc
 
 
-_LABELS = {"RunConfig": "run", "ControllerConfig": "controller", "PriorConfig": "prior", "FmuPlantConfig": "FMU"}
+_LABELS = {
+    "RunConfig": "run",
+    "ControllerConfig": "controller",
+    "PriorConfig": "prior",
+    "FmuPlantConfig": "FMU",
+}
 
 HYPER_CODEC = codec(hyper_to_json, lambda value, name: parse_hyper(value, name=name))
 """A hyperparameter: a number or a distribution's text form (``10**U(-1,1)``)."""
 
 
 def set_path(data: dict[str, Any], path: str, value: Any) -> None:
-    """Set ``data["a"]["b"] = value`` for ``path = "a.b"``, making the tables on the way (an override)."""
+    """Set ``data["a"]["b"] = value`` for ``path = "a.b"``, making the tables on the way (an
+    override)."""
     *tables, key = path.split(".")
     node = data
     for i, name in enumerate(tables):
         child = node.setdefault(name, {})
         if not isinstance(child, dict):
-            raise ConfigError(f"{'.'.join(tables[:i + 1])}: expected a table, got {child!r}")
+            raise ConfigError(f"{'.'.join(tables[: i + 1])}: expected a table, got {child!r}")
         node = child
     node[key] = value
 
@@ -162,7 +199,9 @@ class PriorConfig(_Config):
     def __post_init__(self) -> None:
         _require(_finite(self.mean), "prior mean", self.mean, "a finite number")
         _require(_finite(self.std) and self.std >= 0, "prior std", self.std, "a finite number >= 0")
-        _require(_is_int(self.steps) and self.steps >= 1, "prior steps", self.steps, "an integer >= 1")
+        _require(
+            _is_int(self.steps) and self.steps >= 1, "prior steps", self.steps, "an integer >= 1"
+        )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -188,39 +227,83 @@ class ControllerConfig(_Config):
     prior: PriorConfig = field(default_factory=PriorConfig)
 
     def __post_init__(self) -> None:
-        _require(_is_int(self.reservoir_size) and self.reservoir_size >= 1, "reservoir_size r", self.reservoir_size, "an integer >= 1")
-        _require(_is_int(self.tap_size) and self.tap_size >= 1, "tap_size delta", self.tap_size, "an integer >= 1")
-        _require(_is_int(self.washout_steps) and self.washout_steps >= 0, "washout_steps", self.washout_steps, "an integer >= 0")
-        _require(_finite(self.leak_rate) and 0 < self.leak_rate <= 1, "leak_rate gamma", self.leak_rate, "in (0, 1]")
-        _require(_finite(self.spectral_radius) and self.spectral_radius > 0, "spectral_radius", self.spectral_radius, "> 0")
-        _require(_finite(self.input_scaling) and self.input_scaling >= 0, "input_scaling", self.input_scaling, ">= 0")
-        _require(_finite(self.readout_init_scale) and self.readout_init_scale >= 0, "readout_init_scale", self.readout_init_scale, ">= 0")
-        _require(_finite(self.noise_std) and self.noise_std >= 0, "noise_std", self.noise_std, ">= 0")
+        _require(
+            _is_int(self.reservoir_size) and self.reservoir_size >= 1,
+            "reservoir_size r",
+            self.reservoir_size,
+            "an integer >= 1",
+        )
+        _require(
+            _is_int(self.tap_size) and self.tap_size >= 1,
+            "tap_size delta",
+            self.tap_size,
+            "an integer >= 1",
+        )
+        _require(
+            _is_int(self.washout_steps) and self.washout_steps >= 0,
+            "washout_steps",
+            self.washout_steps,
+            "an integer >= 0",
+        )
+        _require(
+            _finite(self.leak_rate) and 0 < self.leak_rate <= 1,
+            "leak_rate gamma",
+            self.leak_rate,
+            "in (0, 1]",
+        )
+        _require(
+            _finite(self.spectral_radius) and self.spectral_radius > 0,
+            "spectral_radius",
+            self.spectral_radius,
+            "> 0",
+        )
+        _require(
+            _finite(self.input_scaling) and self.input_scaling >= 0,
+            "input_scaling",
+            self.input_scaling,
+            ">= 0",
+        )
+        _require(
+            _finite(self.readout_init_scale) and self.readout_init_scale >= 0,
+            "readout_init_scale",
+            self.readout_init_scale,
+            ">= 0",
+        )
+        _require(
+            _finite(self.noise_std) and self.noise_std >= 0, "noise_std", self.noise_std, ">= 0"
+        )
         for name, (allowed, check) in HYPER_RANGES.items():
             value = getattr(self, name)
             if isinstance(value, (str, int)) and not isinstance(value, bool):
                 value = parse_hyper(value, name=name)
                 object.__setattr__(self, name, value)
-            _require(isinstance(value, (float, Uniform, LogUniform, OneMinusLogUniform)), name, value,
-                     f"{allowed}: a number or a distribution such as 'U(a,b)'")
+            _require(
+                isinstance(value, (float, Uniform, LogUniform, OneMinusLogUniform)),
+                name,
+                value,
+                f"{allowed}: a number or a distribution such as 'U(a,b)'",
+            )
             lo, hi = hyper_bounds(value)
             _require(_finite(lo) and _finite(hi) and check(lo, hi), name, value, allowed)
 
     @property
     def random_hyperparameters(self) -> tuple[str, ...]:
         """Names of the hyperparameters drawn per seed."""
-        return tuple(
-            n for n in HYPER_NAMES if not isinstance(getattr(self, n), (int, float))
-        )
+        return tuple(n for n in HYPER_NAMES if not isinstance(getattr(self, n), (int, float)))
 
 
 ParameterValue = float | int | bool | str | tuple[Any, ...]
 
 
-def image_of_range(low: float | None, high: float | None, affine: Callable[[float], float]) -> tuple[float, float]:
-    """``(min, max)`` of ``[low, high]`` mapped through an affine map (``None``: that side is open, infinite); a
-    negative slope turns the range around."""
-    ends = (float(affine(-math.inf if low is None else low)), float(affine(math.inf if high is None else high)))
+def image_of_range(
+    low: float | None, high: float | None, affine: Callable[[float], float]
+) -> tuple[float, float]:
+    """``(min, max)`` of ``[low, high]`` mapped through an affine map (``None``: that side is
+    open, infinite); a negative slope turns the range around."""
+    ends = (
+        float(affine(-math.inf if low is None else low)),
+        float(affine(math.inf if high is None else high)),
+    )
     return (min(ends), max(ends))
 
 
@@ -252,16 +335,16 @@ class FmuPlantConfig(_Config):
         ``"auto"`` (co-simulation if offered, else model exchange), ``"cs"`` or ``"me"``.
     scaling
         How the controller's normalised signals map to the FMU's units (:mod:`esn_fmu.scaling`):
-        ``"declared"`` (the default: the actuator's and the output's declared ranges onto the ranges the
-        paper's hyperparameters were tuned for), ``"identify"`` (the output's range and the gain's sign
-        from a short open-loop excitation, ``identify_steps`` long) or ``"none"``.
+        ``"declared"`` (the default: the actuator's and the output's declared ranges onto the ranges
+        the paper's hyperparameters were tuned for), ``"identify"`` (the output's range and the
+        gain's sign from a short open-loop excitation, ``identify_steps`` long) or ``"none"``.
     input_scale, input_offset, output_scale, output_offset
         ``u_fmu = input_scale * ū + input_offset`` and ``y = output_scale * y_fmu + output_offset``;
         ``None`` (the default) lets ``scaling`` choose, a number is used as given.
     input_min, input_max
         The actuator's range in the FMU's units: ``ū`` is clipped so that ``u_fmu`` stays inside it.
-        ``None`` takes the input's declared ``min`` / ``max``; an input that declares neither gets the
-        paper's ``f_sat`` (``ū >= 0``, no upper limit).
+        ``None`` takes the input's declared ``min`` / ``max``; an input that declares neither gets
+        the paper's ``f_sat`` (``ū >= 0``, no upper limit).
     identify_steps
         Length of ``scaling="identify"``'s excitation (logged separately, not part of ``steps``).
     start_time
@@ -280,7 +363,8 @@ class FmuPlantConfig(_Config):
     output: str = "y"
     step_size: float | None = None
     parameters: tuple[tuple[str, ParameterValue], ...] = field(
-        default=(), metadata=codec(_pairs_to_json, lambda value, name: value))
+        default=(), metadata=codec(_pairs_to_json, lambda value, name: value)
+    )
     record: tuple[str, ...] = ()
     interface: str = "auto"
     scaling: str = "declared"
@@ -297,7 +381,9 @@ class FmuPlantConfig(_Config):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "path", Path(self.path))
-        params = self.parameters.items() if isinstance(self.parameters, Mapping) else self.parameters
+        params = (
+            self.parameters.items() if isinstance(self.parameters, Mapping) else self.parameters
+        )
         normalised = []
         for item in params:
             if not (isinstance(item, (tuple, list)) and len(item) == 2):
@@ -310,7 +396,9 @@ class FmuPlantConfig(_Config):
                 value = value.item() if isinstance(value, np.generic) else value
                 bad = [] if isinstance(value, (int, float, bool, str)) else [value]
             if bad:
-                raise ConfigError(f"FMU parameter {name!r}: {bad[0]!r} is not a number, Boolean or string")
+                raise ConfigError(
+                    f"FMU parameter {name!r}: {bad[0]!r} is not a number, Boolean or string"
+                )
             normalised.append((str(name), value))
         object.__setattr__(self, "parameters", tuple(normalised))
         if isinstance(self.record, str):
@@ -319,30 +407,51 @@ class FmuPlantConfig(_Config):
         if len(set(self.record)) != len(self.record):
             raise ConfigError(f"FMU record={list(self.record)}: a variable is named twice")
         if self.step_size is not None and not (
-                isinstance(self.step_size, (int, float)) and math.isfinite(self.step_size) and self.step_size > 0):
-            raise ConfigError(f"FMU step size h={self.step_size!r} is not allowed: must be a finite number > 0")
+            isinstance(self.step_size, (int, float))
+            and math.isfinite(self.step_size)
+            and self.step_size > 0
+        ):
+            raise ConfigError(
+                f"FMU step size h={self.step_size!r} is not allowed: must be a finite number > 0"
+            )
         if self.interface not in ("auto", "cs", "me"):
             raise ConfigError(f"FMU interface={self.interface!r}: choose auto, cs or me")
         if self.scaling not in SCALINGS:
             raise ConfigError(f"FMU scaling={self.scaling!r}: choose {', '.join(SCALINGS)}")
         if not (_is_int(self.identify_steps) and 4 <= self.identify_steps <= IDENTIFY_STEPS_MAX):
-            raise ConfigError(f"FMU identify_steps={self.identify_steps!r}: must be an integer from 4 to "
-                              f"{IDENTIFY_STEPS_MAX:,} (the excitation runs one instance in this process before the "
-                              "run, and is logged whole; two holds of a plant's settling time are enough)")
+            raise ConfigError(
+                f"FMU identify_steps={self.identify_steps!r}: must be an integer from 4 to "
+                f"{IDENTIFY_STEPS_MAX:,} (the excitation runs one instance in this process before "
+                "the "
+                "run, and is logged whole; two holds of a plant's settling time are enough)"
+            )
         for name in ("input_scale", "input_offset", "output_scale", "output_offset", "tolerance"):
             value = getattr(self, name)
-            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
-                                      or not math.isfinite(value)):
+            if value is not None and (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not math.isfinite(value)
+            ):
                 raise ConfigError(f"FMU {name}={value!r}: must be a finite number")
         for name in ("input_min", "input_max"):
             value = getattr(self, name)
-            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
-                                      or math.isnan(value)):
-                raise ConfigError(f"FMU {name}={value!r} for the input {self.input!r}: must be a number (or none: "
-                                  "the input's declared range)")
-        if self.input_min is not None and self.input_max is not None and not self.input_min < self.input_max:
-            raise ConfigError(f"FMU input {self.input!r}: input_min={self.input_min!r} must be below "
-                              f"input_max={self.input_max!r}")
+            if value is not None and (
+                isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value)
+            ):
+                raise ConfigError(
+                    f"FMU {name}={value!r} for the input {self.input!r}: must be a number (or "
+                    "none: "
+                    "the input's declared range)"
+                )
+        if (
+            self.input_min is not None
+            and self.input_max is not None
+            and not self.input_min < self.input_max
+        ):
+            raise ConfigError(
+                f"FMU input {self.input!r}: input_min={self.input_min!r} must be below "
+                f"input_max={self.input_max!r}"
+            )
         if self.start_time is not None and not math.isfinite(self.start_time):
             raise ConfigError(f"FMU start_time={self.start_time!r}: must be finite")
         if self.max_step is not None and not (math.isfinite(self.max_step) and self.max_step > 0):
@@ -355,38 +464,68 @@ class FmuPlantConfig(_Config):
     @property
     def is_scaled(self) -> bool:
         """Whether all four scale and offset numbers are set (after :meth:`with_scaling`)."""
-        return None not in (self.input_scale, self.input_offset, self.output_scale, self.output_offset)
+        return None not in (
+            self.input_scale,
+            self.input_offset,
+            self.output_scale,
+            self.output_offset,
+        )
 
-    def with_scaling(self, output: tuple[float | None, float | None, float | None] = (None, None, None), *,
-                     input_nominal: float | None = None, sign: float = 1.0) -> "FmuPlantConfig":
+    def with_scaling(
+        self,
+        output: tuple[float | None, float | None, float | None] = (None, None, None),
+        *,
+        input_nominal: float | None = None,
+        sign: float = 1.0,
+    ) -> "FmuPlantConfig":
         """This config with every scale and offset not given filled in by ``scaling``
-        (:mod:`esn_fmu.scaling`): the input's from the actuator's range (else ``input_nominal``), the
-        output's from ``output`` = ``(min, max, nominal)`` (declared, or identified with the gain's
-        ``sign``).  ``scaling="none"`` fills in the identity."""
+        (:mod:`esn_fmu.scaling`): the input's from the actuator's range (else ``input_nominal``),
+        the output's from ``output`` = ``(min, max, nominal)`` (declared, or identified with the
+        gain's ``sign``).  ``scaling="none"`` fills in the identity."""
         if self.scaling == "none":
-            maps = {"input_scale": 1.0, "input_offset": 0.0, "output_scale": 1.0, "output_offset": 0.0}
+            maps = {
+                "input_scale": 1.0,
+                "input_offset": 0.0,
+                "output_scale": 1.0,
+                "output_offset": 0.0,
+            }
         else:
             s_u, o_u, _ = input_map(self.input_min, self.input_max, input_nominal)
             given_output = self.output_scale is not None and self.output_offset is not None
-            s_y, o_y, _ = (self.output_scale, self.output_offset, "") if given_output else output_map(*output,
-                                                                                                     sign=sign)
-            maps = {"input_scale": s_u, "input_offset": o_u, "output_scale": s_y, "output_offset": o_y}
+            s_y, o_y, _ = (
+                (self.output_scale, self.output_offset, "")
+                if given_output
+                else output_map(*output, sign=sign)
+            )
+            maps = {
+                "input_scale": s_u,
+                "input_offset": o_u,
+                "output_scale": s_y,
+                "output_offset": o_y,
+            }
         given = {name: getattr(self, name) for name in maps if getattr(self, name) is not None}
         return replace(self, **{**maps, **given})
 
     def signal_scaling(self, input_start: float = 0.0) -> Scaling:
-        """The maps as a :class:`~esn_fmu.scaling.Scaling` (after :meth:`with_scaling`; before, the scales
-        not given are 1 and the offsets 0); ``input_start`` is the input's start value in the FMU's units."""
+        """The maps as a :class:`~esn_fmu.scaling.Scaling` (after :meth:`with_scaling`; before,
+        the scales not given are 1 and the offsets 0); ``input_start`` is the input's start value
+        in the FMU's units."""
         s_u = 1.0 if self.input_scale is None else float(self.input_scale)
         o_u = 0.0 if self.input_offset is None else float(self.input_offset)
         low, high = self.actuator_range()
         rest = min(max((input_start - o_u) / s_u, low), high)
-        return Scaling(s_u, o_u, 1.0 if self.output_scale is None else float(self.output_scale),
-                       0.0 if self.output_offset is None else float(self.output_offset), u_rest=rest + 0.0)
+        return Scaling(
+            s_u,
+            o_u,
+            1.0 if self.output_scale is None else float(self.output_scale),
+            0.0 if self.output_offset is None else float(self.output_offset),
+            u_rest=rest + 0.0,
+        )
 
     def with_experiment(self, archive: Any) -> "FmuPlantConfig":
-        """This config with ``step_size`` and ``start_time`` taken from the FMU's ``DefaultExperiment``
-        where they are not given; a clear error if the step size is given nowhere.
+        """This config with ``step_size`` and ``start_time`` taken from the FMU's
+        ``DefaultExperiment`` where they are not given; a clear error if the step size is given
+        nowhere.
 
         ``archive`` is the opened FMU (:class:`esn_fmu.fmu.FmuArchive`: its ``name`` and
         ``model_description``; the config layer does not import the FMU runtime).
@@ -402,8 +541,10 @@ class FmuPlantConfig(_Config):
             if step is None or not (math.isfinite(step) and step > 0):
                 raise FmuConfigError(
                     f"FMU {archive.name} has no usable DefaultExperiment step size "
-                    f"({'none given' if text is None else repr(text)}): give the communication step "
-                    "with --step-size (step_size= in Python)")
+                    f"({'none given' if text is None else repr(text)}): give the communication "
+                    "step "
+                    "with --step-size (step_size= in Python)"
+                )
         if start is None:
             text = getattr(de, "startTime", None) if de is not None else None
             try:
@@ -414,9 +555,12 @@ class FmuPlantConfig(_Config):
         advanced = (start + step) - start
         if not abs(advanced - step) <= 1e-6 * step:
             raise FmuConfigError(
-                f"FMU {archive.name}: time would not advance as it should from the start time {start!r} in steps "
-                f"of {step!r} (t0 + h - t0 = {advanced!r} in floating point): give a start time nearer 0 "
-                "(--set fmu.start_time=0, start_time= in Python) or a longer step")
+                f"FMU {archive.name}: time would not advance as it should from the start time "
+                f"{start!r} in steps "
+                f"of {step!r} (t0 + h - t0 = {advanced!r} in floating point): give a start time "
+                "nearer 0 "
+                "(--set fmu.start_time=0, start_time= in Python) or a longer step"
+            )
         return replace(self, step_size=step, start_time=start)
 
     @property
@@ -425,16 +569,17 @@ class FmuPlantConfig(_Config):
         return self.path.name
 
     def actuator_range(self) -> tuple[float, float]:
-        """The range of ``ū`` that keeps ``u_fmu`` in ``[input_min, input_max]`` (an open side is unbounded);
-        the paper's ``f_sat`` range ``(0, inf)`` when neither is given."""
+        """The range of ``ū`` that keeps ``u_fmu`` in ``[input_min, input_max]`` (an open side is
+        unbounded); the paper's ``f_sat`` range ``(0, inf)`` when neither is given."""
         if self.input_min is None and self.input_max is None:
             return (0.0, math.inf)
         s_u, o_u = self.input_scale, self.input_offset
-        if s_u is None or o_u is None:  # not scaled yet: what with_scaling would choose from the given range
+        if (
+            s_u is None or o_u is None
+        ):  # not scaled yet: what with_scaling would choose from the given range
             scaled = self.with_scaling()
             s_u, o_u = scaled.input_scale, scaled.input_offset
         return image_of_range(self.input_min, self.input_max, lambda u_fmu: (u_fmu - o_u) / s_u)
-
 
 
 def _plant_to_json(plant: "PlantSpec | FmuPlantConfig") -> dict[str, Any]:
@@ -449,14 +594,22 @@ def _plant_from_json(plant: Any, name: str = "plant") -> "PlantSpec | FmuPlantCo
         raise ConfigError(f"plant: expected a table, got {plant!r}")
     if "fmu" in plant:
         if set(plant) != {"fmu"}:
-            raise ConfigError("plant: a built-in plant and an FMU exclude each other (give name or fmu, not both)")
+            raise ConfigError(
+                "plant: a built-in plant and an FMU exclude each other (give name or fmu, not both)"
+            )
         return FmuPlantConfig.from_dict(plant["fmu"])
     if "name" not in plant and "before" not in plant:
-        raise ConfigError("plant: expected 'name' (nonlinear1, nonlinear2 or switching), 'before' "
-                          "coefficients, or an 'fmu' table")
+        raise ConfigError(
+            "plant: expected 'name' (nonlinear1, nonlinear2 or switching), 'before' "
+            "coefficients, or an 'fmu' table"
+        )
     switch = {"switch_step": plant["switch_step"]} if "switch_step" in plant else {}
     with plant_errors():
-        return PlantSpec.from_dict(plant) if "before" in plant else builtin_plant_spec(plant["name"], **switch)
+        return (
+            PlantSpec.from_dict(plant)
+            if "before" in plant
+            else builtin_plant_spec(plant["name"], **switch)
+        )
 
 
 def _method_from_json(value: Any, name: str = "method") -> Method:
@@ -482,19 +635,24 @@ class RunConfig(_Config):
 
     method: Method = field(default=Method.ESN_FB, metadata=codec(_encode, _method_from_json))
     """A control method (:mod:`esn_fmu.methods`)."""
-    plant: "PlantSpec | FmuPlantConfig" = field(default_factory=lambda: builtin_plant_spec("nonlinear1"),
-                                               metadata=codec(_plant_to_json, _plant_from_json))
+    plant: "PlantSpec | FmuPlantConfig" = field(
+        default_factory=lambda: builtin_plant_spec("nonlinear1"),
+        metadata=codec(_plant_to_json, _plant_from_json),
+    )
     """A built-in plant (:class:`~plant_models.PlantSpec`) or an FMU (:class:`FmuPlantConfig`)."""
-    reference: Reference = field(default=TRACKING,
-                                 metadata=codec(_encode, lambda value, name: reference_from_dict(value)))
+    reference: Reference = field(
+        default=TRACKING, metadata=codec(_encode, lambda value, name: reference_from_dict(value))
+    )
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     steps: int = 10_000
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "method", _method_from_json(self.method))
         if not isinstance(self.plant, (PlantSpec, FmuPlantConfig)):
-            raise ConfigError(f"plant={self.plant!r}: expected a built-in plant (builtin_plant_spec(...)) "
-                              "or an FMU (FmuPlantConfig(...))")
+            raise ConfigError(
+                f"plant={self.plant!r}: expected a built-in plant (builtin_plant_spec(...)) "
+                "or an FMU (FmuPlantConfig(...))"
+            )
         delta = self.controller.tap_size
         _require(
             _is_int(self.steps) and self.steps > delta,
@@ -510,8 +668,8 @@ class RunConfig(_Config):
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> "RunConfig":
-        """The run a TOML study file describes (as ``esn-fmu run --config``; its ``seeds`` are the caller's,
-        see :func:`seeds_from_toml`); an ``[fmu]`` table makes the plant an FMU."""
+        """The run a TOML study file describes (as ``esn-fmu run --config``; its ``seeds`` are
+        the caller's, see :func:`seeds_from_toml`); an ``[fmu]`` table makes the plant an FMU."""
         data = read_toml(path)
         data.pop("seeds", None)
         data.pop("seed_start", None)
@@ -524,7 +682,9 @@ def study_config(data: Mapping[str, Any]) -> RunConfig:
     fmu = data.pop("fmu", None)
     if fmu is not None:
         if "plant" in data:
-            raise ConfigError("plant and fmu exclude each other: a run has one plant (--plant or --fmu)")
+            raise ConfigError(
+                "plant and fmu exclude each other: a run has one plant (--plant or --fmu)"
+            )
         data["plant"] = {"fmu": fmu}
     return RunConfig.from_dict(data)
 
@@ -546,13 +706,19 @@ def _require(ok: bool, name: str, value: Any, allowed: str) -> None:
 # TOML study files
 
 _NUMBER = (int, float)
-_FIELD_KINDS: dict[str, Any] = {"int": int, "float": _NUMBER, "Hyper": (*_NUMBER, str), "str": str,
-                                "bool": bool}
+_FIELD_KINDS: dict[str, Any] = {
+    "int": int,
+    "float": _NUMBER,
+    "Hyper": (*_NUMBER, str),
+    "str": str,
+    "bool": bool,
+}
 
 
 def _field_kinds(cls: type) -> dict[str, Any]:
-    """The TOML kinds of a config's fields (a nested config is a table of its own fields'); computed from the
-    fields when asked, so a new field is accepted in study files without a list to update."""
+    """The TOML kinds of a config's fields (a nested config is a table of its own fields');
+    computed from the fields when asked, so a new field is accepted in study files without a list
+    to update."""
     hints = typing.get_type_hints(cls)
     out: dict[str, Any] = {}
     for f in fields(cls):
@@ -566,15 +732,28 @@ def _field_kinds(cls: type) -> dict[str, Any]:
 
 def _toml_schema() -> dict[str, Any]:
     return {
-        "method": str, "steps": int, "seeds": (int, list), "seed_start": int,
+        "method": str,
+        "steps": int,
+        "seeds": (int, list),
+        "seed_start": int,
         "plant": {"name": str, "switch_step": int, "before": list, "after": list},
-        "reference": dict, "fmu": dict, "storage_options": dict,
-        "controller": _field_kinds(ControllerConfig),  # the controller's keys and kinds are its config's fields
+        "reference": dict,
+        "fmu": dict,
+        "storage_options": dict,
+        "controller": _field_kinds(
+            ControllerConfig
+        ),  # the controller's keys and kinds are its config's fields
     }
 
 
-_KIND_NAMES = {str: "a string", int: "an integer", float: "a number", list: "a list", dict: "a table",
-               bool: "true or false"}
+_KIND_NAMES = {
+    str: "a string",
+    int: "an integer",
+    float: "a number",
+    list: "a list",
+    dict: "a table",
+    bool: "true or false",
+}
 
 
 def _kind(expected: Any) -> str:
@@ -584,21 +763,28 @@ def _kind(expected: Any) -> str:
     return " or ".join(_KIND_NAMES[k] for k in kinds)
 
 
-def check_toml_types(data: Mapping[str, Any], schema: Mapping[str, Any] | None = None, prefix: str = "") -> None:
-    """Check the kinds of a study file's values, naming the key path: ``controller.prior: expected a table``."""
+def check_toml_types(
+    data: Mapping[str, Any], schema: Mapping[str, Any] | None = None, prefix: str = ""
+) -> None:
+    """Check the kinds of a study file's values, naming the key path: ``controller.prior:
+    expected a table``."""
     schema = _toml_schema() if schema is None else schema
     for key, value in data.items():
         where = f"{prefix}{key}"
         if key not in schema:
-            raise ConfigError(f"{where}: unknown setting; allowed {'here ' if prefix else ''}are "
-                              f"{', '.join(sorted(schema))}")
+            raise ConfigError(
+                f"{where}: unknown setting; allowed {'here ' if prefix else ''}are "
+                f"{', '.join(sorted(schema))}"
+            )
         expected = schema[key]
         if isinstance(expected, dict):
             if not isinstance(value, dict):
                 raise ConfigError(f"{where}: expected a table, got {value!r}")
             check_toml_types(value, expected, f"{where}.")
             continue
-        if expected is object:  # a field of a type the study file does not constrain: its config checks it
+        if (
+            expected is object
+        ):  # a field of a type the study file does not constrain: its config checks it
             continue
         kinds = expected if isinstance(expected, tuple) else (expected,)
         ok = isinstance(value, kinds) and (bool in kinds or not isinstance(value, bool))
@@ -622,18 +808,22 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
     except RecursionError:
-        raise ConfigError(f"config file {str(path)!r} nests its tables or arrays too deeply to be a study "
-                          "file") from None
+        raise ConfigError(
+            f"config file {str(path)!r} nests its tables or arrays too deeply to be a study file"
+        ) from None
     check_toml_types(data)
     return data
 
 
 def seeds_from_toml(path: str | os.PathLike[str], default: int = 100) -> list[int]:
-    """The seeds a study file names: ``seeds = N`` (from ``seed_start``, default 0) or ``seeds = [..]``."""
+    """The seeds a study file names: ``seeds = N`` (from ``seed_start``, default 0) or ``seeds =
+    [..]``."""
     data = read_toml(path)
     seeds, start = data.get("seeds", default), data.get("seed_start", 0)
     if isinstance(seeds, list):
         return list(seeds)
     if seeds < 1 or start < 0:
-        raise ConfigError(f"seeds={seeds!r}, seed_start={start!r}: need seeds >= 1 and seed_start >= 0")
+        raise ConfigError(
+            f"seeds={seeds!r}, seed_start={start!r}: need seeds >= 1 and seed_start >= 0"
+        )
     return list(range(start, start + seeds))

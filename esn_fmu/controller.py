@@ -44,7 +44,9 @@ class HyperDraws:
 def draw_hyperparameters(config: ControllerConfig, seeds: np.ndarray) -> HyperDraws:
     """Each seed's ``alpha, lambda, K_P, K_D`` (one uniform draw each from its hyper stream)."""
     q = np.stack([stream(s, "hyper").random(len(HYPER_NAMES)) for s in seeds])
-    return HyperDraws(**{name: draw_hyper(getattr(config, name), q[:, j]) for j, name in enumerate(HYPER_NAMES)})
+    return HyperDraws(
+        **{name: draw_hyper(getattr(config, name), q[:, j]) for j, name in enumerate(HYPER_NAMES)}
+    )
 
 
 @lru_cache(maxsize=1 << 16)
@@ -52,15 +54,18 @@ def _unscaled_radius(seed: int, r: int) -> float:
     """The spectral radius of seed ``seed``'s unscaled ``r x r`` reservoir draw.
 
     The draw is a function of ``(seed, r)`` alone, and the eigenvalues are most of a seed's
-    initialisation (0.7 of 0.8 s per 1,000 seeds), so runs of one process that share seeds
-    (the reproduction's 20 runs) compute each once.
+    initialisation (docs/performance.md), so runs of one process that share seeds (the
+    reproduction's 20 runs) compute each once.
     """
     W_r = stream(seed, "reservoir").uniform(-0.5, 0.5, size=(r, r))
     return float(np.max(np.abs(np.linalg.eigvals(W_r))))
 
 
-def draw_reservoir(config: ControllerConfig, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(W_r, W_in, x_0)`` of one seed: the reservoir, the input layer and the pre-washout state."""
+def draw_reservoir(
+    config: ControllerConfig, seed: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(W_r, W_in, x_0)`` of one seed: the reservoir, the input layer and the pre-washout
+    state."""
     r, delta = config.reservoir_size, config.tap_size
     rng = stream(seed, "reservoir")
     W_r = rng.uniform(-0.5, 0.5, size=(r, r))
@@ -70,12 +75,18 @@ def draw_reservoir(config: ControllerConfig, seed: int) -> tuple[np.ndarray, np.
     return W_r, W_in, x0
 
 
-def init_controller(config: ControllerConfig, seeds: np.ndarray, *,
-                    actuator: tuple[float, float] = F_SAT, u_rest: float = 0.0) -> tuple[ControllerState, HyperDraws]:
+def init_controller(
+    config: ControllerConfig,
+    seeds: np.ndarray,
+    *,
+    actuator: tuple[float, float] = F_SAT,
+    u_rest: float = 0.0,
+) -> tuple[ControllerState, HyperDraws]:
     """Draw every seed's ESN, readout and hyperparameters; run the washout; ``P_0 = I / alpha``.
 
-    ``actuator`` is the range ``ū`` is clipped to (the plant's, :meth:`esn_fmu.protocol.Plant.actuator_range`);
-    ``u_rest`` is where ``ū``'s history starts (the plant's rest input, :class:`esn_fmu.scaling.Scaling`).
+    ``actuator`` is the range ``ū`` is clipped to (the plant's,
+    :meth:`esn_fmu.protocol.Plant.actuator_range`); ``u_rest`` is where ``ū``'s history starts (the
+    plant's rest input, :class:`esn_fmu.scaling.Scaling`).
     """
     n, r, delta = len(seeds), config.reservoir_size, config.tap_size
     W_rT = np.empty((n, r, r))
@@ -88,14 +99,36 @@ def init_controller(config: ControllerConfig, seeds: np.ndarray, *,
         W_inT[idx] = W_in.T
         w_out[idx] = stream(int(seed), "readout").standard_normal(r) * config.readout_init_scale
     hyper = draw_hyperparameters(config, seeds)
-    fixed = Fixed(W_rT, W_inT, hyper.forgetting_factor.copy(), hyper.k_p.copy(), hyper.k_d.copy(),
-                  np.full(n, float(actuator[0])), np.full(n, float(actuator[1])))
+    fixed = Fixed(
+        W_rT,
+        W_inT,
+        hyper.forgetting_factor.copy(),
+        hyper.k_p.copy(),
+        hyper.k_d.copy(),
+        np.full(n, float(actuator[0])),
+        np.full(n, float(actuator[1])),
+    )
     scratch = Scratch.zeros(n, r)
-    over_seeds(n, lambda seeds: washout(x0[seeds], seeds_of(fixed, seeds), config.leak_rate, config.washout_steps,
-                                        seeds_of(scratch, seeds)))
+    over_seeds(
+        n,
+        lambda seeds: washout(
+            x0[seeds],
+            seeds_of(fixed, seeds),
+            config.leak_rate,
+            config.washout_steps,
+            seeds_of(scratch, seeds),
+        ),
+    )
     P = np.zeros((n, r, r))
     P[:, np.arange(r), np.arange(r)] = (1.0 / hyper.alpha)[:, None]
-    histories = Histories(x_c=x0.copy(), x_l=x0.copy(), y_window=np.zeros((n, delta)), u_window=np.full((n, delta), float(u_rest)),
-                          u_f_prev=np.full(n, float(u_rest)), diverged_at=np.full(n, -1, dtype=np.int64))
-    return ControllerState(fixed, Learned.start(w_out, P), histories, scratch, x_washed=x0,
-                           u_rest=float(u_rest)), hyper
+    histories = Histories(
+        x_c=x0.copy(),
+        x_l=x0.copy(),
+        y_window=np.zeros((n, delta)),
+        u_window=np.full((n, delta), float(u_rest)),
+        u_f_prev=np.full(n, float(u_rest)),
+        diverged_at=np.full(n, -1, dtype=np.int64),
+    )
+    return ControllerState(
+        fixed, Learned.start(w_out, P), histories, scratch, x_washed=x0, u_rest=float(u_rest)
+    ), hyper

@@ -9,8 +9,8 @@ __all__ = ["file_sha256"]
 
 
 def file_sha256(path: str | os.PathLike[str], *, sync: bool = False) -> str:
-    """The hex sha256 of a file's bytes, read in blocks (``sync``: also ``fsync`` it, for a part about to be
-    renamed into place)."""
+    """The hex sha256 of a file's bytes, read in blocks (``sync``: also ``fsync`` it, for a part
+    about to be renamed into place)."""
     digest = hashlib.sha256()
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 22), b""):

@@ -23,16 +23,15 @@ it, so with contraction allowed the fused kernel and the general stepper differe
 bits (1e-14); with explicit ``fma`` they give the same bits (on a machine without FMA
 instructions ``fma`` is a library call: slower, the same rounding).
 
-The array functions (``tanh_inplace``, the mat-vecs, the reservoir updates, the readout, the
-RLS) and the controller step that calls them are :func:`inlined`: LLVM inlines them into the
-kernels and they keep no reference counts (they never allocate; their arrays are the caller's).
-As ordinary compiled functions their calls and reference counts cost half the kernel's time
-again (ESN+FB at ``r = 4``: 2.08-2.19 instead of 1.39-1.45 µs per seed-step, one thread,
-``benchmarks/ab_kernel.py``); inlined by numba itself (``inline="always"``, how they were
-inlined until issue 23) they cost the same at run time but a first use waited 30 s for the fused
-kernel to compile, numba copying the inlined code block by block.  The four scalar laws
-(:func:`pd_law`, :func:`control_law`, :func:`saturation`, :func:`sensor`) are plain compiled
-functions, which LLVM inlines itself.
+The array functions (``tanh_inplace``, the mat-vecs, the reservoir updates, the readout, the RLS)
+and the controller step that calls them are :func:`inlined`: LLVM inlines them into the kernels and
+they keep no reference counts (they never allocate; their arrays are the caller's). As ordinary
+compiled functions their calls and reference counts cost half the kernel's time again; inlined by
+numba itself (``inline="always"``) they cost the same at run time but a first use waits far longer
+for the fused kernel to compile, numba copying the inlined code block by block (the measurements:
+docs/performance.md, "Why the kernel is built as it is").  The four scalar laws (:func:`pd_law`,
+:func:`control_law`, :func:`saturation`, :func:`sensor`) are plain compiled functions, which LLVM
+inlines itself.
 """
 
 from __future__ import annotations
@@ -94,12 +93,20 @@ def inlined(fn):
 
 @intrinsic
 def fma(typingctx, a, b, c):
-    """``a * b + c`` with one rounding (IEEE fused multiply-add, ``llvm.fma``); vectorised in loops."""
+    """``a * b + c`` with one rounding (IEEE fused multiply-add, ``llvm.fma``); vectorised in
+    loops."""
     if all(isinstance(t, types.Float) for t in (a, b, c)):
+
         def codegen(context, builder, signature, args):
             double = llvm_ir.DoubleType()
-            fn = builder.module.declare_intrinsic("llvm.fma", [double], llvm_ir.FunctionType(double, [double] * 3))
-            return builder.call(fn, [context.cast(builder, v, t, types.float64) for v, t in zip(args, signature.args)])
+            fn = builder.module.declare_intrinsic(
+                "llvm.fma", [double], llvm_ir.FunctionType(double, [double] * 3)
+            )
+            return builder.call(
+                fn,
+                [context.cast(builder, v, t, types.float64) for v, t in zip(args, signature.args)],
+            )
+
         return types.float64(a, b, c), codegen
     return None
 
@@ -155,7 +162,11 @@ def add_matvec_rows(A, x, out):
     while j + 4 <= r:
         x0, x1, x2, x3 = x[j], x[j + 1], x[j + 2], x[j + 3]
         for i in range(m):
-            out[i] = fma(A[j + 3, i], x3, fma(A[j + 2, i], x2, fma(A[j + 1, i], x1, fma(A[j, i], x0, out[i]))))
+            out[i] = fma(
+                A[j + 3, i],
+                x3,
+                fma(A[j + 2, i], x2, fma(A[j + 1, i], x1, fma(A[j, i], x0, out[i]))),
+            )
         j += 4
     while j < r:
         xj = x[j]
@@ -166,8 +177,8 @@ def add_matvec_rows(A, x, out):
 
 @inlined
 def matvec_rows(A, x, out):
-    """``out = sum_j A[j, :] x_j`` (``= A^T x``) in :func:`add_matvec_rows`' order; used for ``W^r x``
-    (with ``A = W_rT``)."""
+    """``out = sum_j A[j, :] x_j`` (``= A^T x``) in :func:`add_matvec_rows`' order; used for
+    ``W^r x`` (with ``A = W_rT``)."""
     for i in range(A.shape[1]):
         out[i] = 0.0
     add_matvec_rows(A, x, out)
@@ -175,7 +186,8 @@ def matvec_rows(A, x, out):
 
 @inlined
 def matvec_rows_pair(A, x, y, out_x, out_y):
-    """``out_x = A^T x`` and ``out_y = A^T y`` in one pass over ``A``, each sum in :func:`matvec_rows`' order."""
+    """``out_x = A^T x`` and ``out_y = A^T y`` in one pass over ``A``, each sum in
+    :func:`matvec_rows`' order."""
     r = x.shape[0]
     m = A.shape[1]
     for i in range(m):
@@ -200,7 +212,8 @@ def matvec_rows_pair(A, x, y, out_x, out_y):
 
 @inlined
 def _leaky_tanh(x, W_inT, v, leak, h, em1, bits):
-    """``x <- (1 - gamma) x + gamma tanh(h + W^in v)``, with ``h = W^r x`` on entry (overwritten)."""
+    """``x <- (1 - gamma) x + gamma tanh(h + W^in v)``, with ``h = W^r x`` on entry
+    (overwritten)."""
     r = x.shape[0]
     add_matvec_rows(W_inT, v, h)  # four taps per pass over h
     tanh_inplace(h, em1, bits)
@@ -230,10 +243,12 @@ def reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits):
 
 @inlined
 def reservoir_update_pair(x_c, v_c, x_l, v_l, W_rT, W_inT, leak, h_c, h_l, em1, bits):
-    """Both reservoir updates of a step (ESN-C with ``v_c``, ESN-L with ``v_l``) with one pass over ``W_r``.
+    """Both reservoir updates of a step (ESN-C with ``v_c``, ESN-L with ``v_l``) with one pass over
+    ``W_r``.
 
-    The same numbers as ``reservoir_update(x_c, ..., v_c, ...)`` then ``reservoir_update(x_l, ..., v_l, ...)``
-    (the reservoirs share ``W_r`` and ``W_in``, section 3.1); ``h_c`` and ``h_l`` are (r,) scratch space.
+    The same numbers as ``reservoir_update(x_c, ..., v_c, ...)`` then ``reservoir_update(x_l, ...,
+    v_l, ...)`` (the reservoirs share ``W_r`` and ``W_in``, section 3.1); ``h_c`` and ``h_l`` are
+    (r,) scratch space.
     """
     matvec_rows_pair(W_rT, x_c, x_l, h_c, h_l)
     _leaky_tanh(x_c, W_inT, v_c, leak, h_c, em1, bits)
@@ -264,7 +279,8 @@ def readout(w, x):
 
 
 _RESCALE_BEYOND = 2.0**32
-""":func:`rls_update` folds the running scale ``c`` into ``P`` when it passes ``2^32`` (or ``2^-32``)."""
+""":func:`rls_update` folds the running scale ``c`` into ``P`` when it passes ``2^32`` (or
+``2^-32``)."""
 
 
 @inlined
@@ -292,12 +308,9 @@ def rls_update(w, P, q, p_scale, x, target, lam, Px):
 
     Parameters
     ----------
-    w : (r,) readout ``w^out``, overwritten with ``w_k``.
-    P, q, p_scale : (r, r), (r,), (1,) the stored RLS matrix, its pending update and its scale, advanced.
-    x : (r,) ESN-L state ``x^L_k``.
-    target : ``ū_{k-delta}``.
-    lam : forgetting factor lambda.
-    Px : (r,) scratch space.
+    w : (r,) readout ``w^out``, overwritten with ``w_k``. P, q, p_scale : (r, r), (r,), (1,) the
+    stored RLS matrix, its pending update and its scale, advanced. x : (r,) ESN-L state ``x^L_k``.
+    target : ``ū_{k-delta}``. lam : forgetting factor lambda. Px : (r,) scratch space.
     """
     r = x.shape[0]
     c = p_scale[0]
@@ -375,11 +388,12 @@ def control_law(law, u_bar_prev, u_f, u_f_prev, u_b, u_given):
 
 @njit(cache=True)
 def saturation(u, u_min, u_max):
-    """Saturation: ``ū_k`` is ``u_k`` clipped to the actuator's range ``[u_min, u_max]``; NaN stays NaN.
+    """Saturation: ``ū_k`` is ``u_k`` clipped to the actuator's range ``[u_min, u_max]``; NaN stays
+    NaN.
 
-    The paper's ``f_sat(u_k) = max(u_k, 0)`` (section 3.1) is ``u_min = 0, u_max = inf``, what the built-in
-    plants and an FMU input without a declared range use (the same bits: ``u >= inf`` never holds for a
-    finite ``u``, and ``inf`` stays ``inf``).
+    The paper's ``f_sat(u_k) = max(u_k, 0)`` (section 3.1) is ``u_min = 0, u_max = inf``, what the
+    built-in plants and an FMU input without a declared range use (the same bits: ``u >= inf`` never
+    holds for a finite ``u``, and ``inf`` stays ``inf``).
     """
     if u >= u_max:
         return u_max

@@ -7,7 +7,15 @@ working for callers who do not know this package.
 
 from __future__ import annotations
 
-__all__ = ["EsnFmuError", "ConfigError", "OutputError", "RunError", "FMUError", "FmuConfigError", "DataError"]
+__all__ = [
+    "EsnFmuError",
+    "ConfigError",
+    "OutputError",
+    "RunError",
+    "FMUError",
+    "FmuConfigError",
+    "DataError",
+]
 
 
 class EsnFmuError(Exception):
@@ -31,7 +39,8 @@ class FMUError(EsnFmuError, RuntimeError):
 
 
 class FmuConfigError(FMUError, ConfigError):
-    """The FMU or its mapping cannot be used (bad archive, unknown variable, bad value, ...): bad input."""
+    """The FMU or its mapping cannot be used (bad archive, unknown variable, bad value, ...): bad
+    input."""
 
 
 class DataError(EsnFmuError, OSError):

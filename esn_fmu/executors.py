@@ -1,4 +1,5 @@
-"""Where the chunks of a run execute: in-process, in worker processes of their own, or on any executor (Dask).
+"""Where the chunks of a run execute: in-process, in worker processes of their own, or on any
+executor (Dask).
 
 A chunk is a pure function of (config, its seeds) that writes its own Parquet
 parts atomically; the coordinating process alone records finished chunks in the
@@ -57,24 +58,36 @@ POLL_S = 0.02
 
 
 def _pool_task(task: ChunkTask, fmu: ShippedFmu | None = None) -> dict[str, object]:
-    """One chunk on an executor's worker (``fmu``: the FMU's bytes, written to this worker's own copy)."""
+    """One chunk on an executor's worker (``fmu``: the FMU's bytes, written to this worker's own
+    copy)."""
     return run_task(task if fmu is None else fmu.into(task), threads=1)
 
 
-def check_execution(executor: "str | Executor", workers: int | None, isolate: bool | None,
-                    plant_factory: Callable[[], "Plant"] | None) -> None:
-    """Refuse an unknown executor, a bad worker count or a combination that cannot work (before any writing)."""
+def check_execution(
+    executor: "str | Executor",
+    workers: int | None,
+    isolate: bool | None,
+    plant_factory: Callable[[], "Plant"] | None,
+) -> None:
+    """Refuse an unknown executor, a bad worker count or a combination that cannot work (before
+    any writing)."""
     if isinstance(executor, str) and executor not in EXECUTORS:
-        raise ConfigError(f"executor={executor!r}: choose one of {', '.join(EXECUTORS)} (or pass an Executor)")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ConfigError(
+            f"executor={executor!r}: choose one of {', '.join(EXECUTORS)} (or pass an Executor)"
+        )
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
         raise ConfigError(f"workers={workers!r}: must be an integer >= 1")
     if plant_factory is not None and (isolate or executor not in ("auto", "inprocess")):
-        raise ConfigError("plant_factory= runs in this process only; use executor='inprocess' without isolation")
+        raise ConfigError(
+            "plant_factory= runs in this process only; use executor='inprocess' without isolation"
+        )
 
 
 def uses_workers(executor: "str | Executor", isolate: bool | None, is_fmu: bool) -> bool:
-    """Whether chunks run in worker processes of their own: ``"processes"``, ``isolate=True``, or an FMU run
-    left to ``auto`` (``isolate=False`` keeps an ``auto`` FMU run in this process)."""
+    """Whether chunks run in worker processes of their own: ``"processes"``, ``isolate=True``, or
+    an FMU run left to ``auto`` (``isolate=False`` keeps an ``auto`` FMU run in this process)."""
     if isinstance(executor, str) and executor == "processes":
         return True
     if isolate is not None:
@@ -82,11 +95,19 @@ def uses_workers(executor: "str | Executor", isolate: bool | None, is_fmu: bool)
     return executor == "auto" and is_fmu
 
 
-def execute(tasks: list[ChunkTask], run_dir: RunDirectory, *, executor: "str | Executor" = "auto",
-            workers: int | None = None, isolate: bool | None = None,
-            progress: Callable[[int], None] | None = None, plant_factory: Callable[[], "Plant"] | None = None,
-            archive: "FmuArchive | None" = None) -> list[str]:
-    """Run ``tasks``, record each finished chunk in the manifest, and return the failures' messages."""
+def execute(
+    tasks: list[ChunkTask],
+    run_dir: RunDirectory,
+    *,
+    executor: "str | Executor" = "auto",
+    workers: int | None = None,
+    isolate: bool | None = None,
+    progress: Callable[[int], None] | None = None,
+    plant_factory: Callable[[], "Plant"] | None = None,
+    archive: "FmuArchive | None" = None,
+) -> list[str]:
+    """Run ``tasks``, record each finished chunk in the manifest, and return the failures'
+    messages."""
     check_execution(executor, workers, isolate, plant_factory)
     if not tasks:
         return []
@@ -98,8 +119,9 @@ def execute(tasks: list[ChunkTask], run_dir: RunDirectory, *, executor: "str | E
 
 
 def _ship(tasks: list[ChunkTask], executor: Executor) -> tuple[list[ChunkTask], object]:
-    """An executor's workers may share no disk with this process: an FMU travels as bytes, once per worker on
-    Dask (scattered to every worker), inside each task on any other executor; the tasks name no path here."""
+    """An executor's workers may share no disk with this process: an FMU travels as bytes, once
+    per worker on Dask (scattered to every worker), inside each task on any other executor; the
+    tasks name no path here."""
     fmu = tasks[0].fmu
     if fmu is None:
         return tasks, None
@@ -112,8 +134,12 @@ def _ship(tasks: list[ChunkTask], executor: Executor) -> tuple[list[ChunkTask], 
     return tasks, shipped
 
 
-def _run_on_executor(tasks: list[ChunkTask], run_dir: RunDirectory, executor: Executor,
-                     progress: Callable[[int], None] | None) -> list[str]:
+def _run_on_executor(
+    tasks: list[ChunkTask],
+    run_dir: RunDirectory,
+    executor: Executor,
+    progress: Callable[[int], None] | None,
+) -> list[str]:
     failures: list[str] = []
     tasks, fmu = _ship(tasks, executor)
     extra = () if fmu is None else (fmu,)
@@ -123,10 +149,14 @@ def _run_on_executor(tasks: list[ChunkTask], run_dir: RunDirectory, executor: Ex
             task = futures[future]
             try:
                 record = future.result()
-            except Exception as exc:  # the worker died or raised: this chunk failed, the others go on
+            except (
+                Exception
+            ) as exc:  # the worker died or raised: this chunk failed, the others go on
                 failures.append(f"{task.describe()}: {type(exc).__name__}: {exc}")
-                run_dir.mark_part(task.chunk, {"seeds": task.seeds.tolist(), "status": "crashed",
-                                               "error": failures[-1]})
+                run_dir.mark_part(
+                    task.chunk,
+                    {"seeds": task.seeds.tolist(), "status": "crashed", "error": failures[-1]},
+                )
                 continue
             _record(run_dir, task, record, failures)
             if progress is not None:
@@ -137,7 +167,9 @@ def _run_on_executor(tasks: list[ChunkTask], run_dir: RunDirectory, executor: Ex
     return failures
 
 
-def _record(run_dir: RunDirectory, task: ChunkTask, record: dict[str, object], failures: list[str]) -> None:
+def _record(
+    run_dir: RunDirectory, task: ChunkTask, record: dict[str, object], failures: list[str]
+) -> None:
     run_dir.mark_part(task.chunk, record)
     if record["status"] != "complete":
         failures.append(str(record["error"]))
@@ -160,7 +192,8 @@ def _run_in_process(tasks, run_dir, progress, plant_factory, archive) -> list[st
 
 @dataclass(eq=False)
 class _Worker:
-    """One chunk's worker process and its scratch directory (task, result, step counter, temporary files)."""
+    """One chunk's worker process and its scratch directory (task, result, step counter,
+    temporary files)."""
 
     task: ChunkTask
     process: subprocess.Popen
@@ -178,12 +211,14 @@ class _Worker:
             return -1
 
 
-WORKER_START = ("import sys; cwd = sys.path.pop(0); import esn_fmu.worker as w; sys.path.append(cwd); "
-                "sys.exit(w.main(sys.argv[1:]))")
-"""How a worker starts: :mod:`esn_fmu.worker` imported with the working directory off ``sys.path``, which then
-comes last, not first (as ``python -m`` puts it), so a ``numpy.py``, ``random.py`` or ``esn_fmu.py`` where the
-user runs esn-fmu shadows nothing, while a module of the user's that a task needs (a plant class) is still
-found there."""
+WORKER_START = (
+    "import sys; cwd = sys.path.pop(0); import esn_fmu.worker as w; sys.path.append(cwd); "
+    "sys.exit(w.main(sys.argv[1:]))"
+)
+"""How a worker starts: :mod:`esn_fmu.worker` imported with the working directory off
+``sys.path``, which then comes last, not first (as ``python -m`` puts it), so a ``numpy.py``,
+``random.py`` or ``esn_fmu.py`` where the user runs esn-fmu shadows nothing, while a module of
+the user's that a task needs (a plant class) is still found there."""
 
 
 def _start_worker(task: ChunkTask) -> _Worker:
@@ -195,8 +230,15 @@ def _start_worker(task: ChunkTask) -> _Worker:
             pickle.dump(task, fh, protocol=pickle.HIGHEST_PROTOCOL)
         np.full(1, -1, dtype=np.int64).tofile(scratch / "counter")
         env = {**os.environ, "TMPDIR": str(scratch)}
-        command = [sys.executable, "-c", WORKER_START, str(scratch / "task.pickle"),
-                   str(scratch / "result.pickle"), str(scratch / "counter"), str(os.getpid())]
+        command = [
+            sys.executable,
+            "-c",
+            WORKER_START,
+            str(scratch / "task.pickle"),
+            str(scratch / "result.pickle"),
+            str(scratch / "counter"),
+            str(os.getpid()),
+        ]
         process = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, cwd=os.getcwd())
         return _Worker(task, process, scratch)
     except BaseException:  # interrupted while starting it: the worker must not run on unrecorded
@@ -206,8 +248,12 @@ def _start_worker(task: ChunkTask) -> _Worker:
         raise
 
 
-def _run_in_workers(tasks: list[ChunkTask], run_dir: RunDirectory, workers: int,
-                    progress: Callable[[int], None] | None) -> list[str]:
+def _run_in_workers(
+    tasks: list[ChunkTask],
+    run_dir: RunDirectory,
+    workers: int,
+    progress: Callable[[int], None] | None,
+) -> list[str]:
     pending = list(tasks)
     running: list[_Worker] = []
     failures: list[str] = []
@@ -245,7 +291,9 @@ def _end(process: subprocess.Popen) -> None:
 def _crash_message(task: ChunkTask, exitcode: int, step: int) -> str:
     what = f"FMU {task.fmu.path.name}" if task.fmu is not None else "the simulation"
     try:
-        cause = f"signal {signal.Signals(-exitcode).name}" if exitcode < 0 else f"exit code {exitcode}"
+        cause = (
+            f"signal {signal.Signals(-exitcode).name}" if exitcode < 0 else f"exit code {exitcode}"
+        )
     except ValueError:  # pragma: no cover - a signal number Python does not name
         cause = f"signal {-exitcode}"
     where = ""
@@ -254,20 +302,29 @@ def _crash_message(task: ChunkTask, exitcode: int, step: int) -> str:
     return f"{task.describe()}: the process running {what} died from {cause}{where}"
 
 
-def _finish_worker(run_dir: RunDirectory, worker: _Worker, failures: list[str],
-                   progress: Callable[[int], None] | None) -> None:
+def _finish_worker(
+    run_dir: RunDirectory,
+    worker: _Worker,
+    failures: list[str],
+    progress: Callable[[int], None] | None,
+) -> None:
     """Record what one worker left, or how it died."""
     task = worker.task
     message = read_result(worker.result_file)
     if message is not None and message[0] == "ok":
         _record(run_dir, task, message[1], failures)  # type: ignore[arg-type]
     else:
-        error = str(message[1]) if message is not None else _crash_message(task, worker.process.returncode,
-                                                                            worker.step())
+        error = (
+            str(message[1])
+            if message is not None
+            else _crash_message(task, worker.process.returncode, worker.step())
+        )
         if message is not None:
             error = f"{task.describe()}: {error}"
         failures.append(error)
-        run_dir.mark_part(task.chunk, {"seeds": task.seeds.tolist(), "status": "crashed", "error": error})
+        run_dir.mark_part(
+            task.chunk, {"seeds": task.seeds.tolist(), "status": "crashed", "error": error}
+        )
         remove_temporaries(task.path, task.chunk)
         logger.error(error)
     if progress is not None:

@@ -27,14 +27,23 @@ import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["Uniform", "LogUniform", "OneMinusLogUniform", "Hyper", "parse_hyper", "draw_hyper", "hyper_bounds",
-           "HYPER_NAMES", "HYPER_RANGES"]
+__all__ = [
+    "Uniform",
+    "LogUniform",
+    "OneMinusLogUniform",
+    "Hyper",
+    "parse_hyper",
+    "draw_hyper",
+    "hyper_bounds",
+    "HYPER_NAMES",
+    "HYPER_RANGES",
+]
 
 
 @dataclass(frozen=True, slots=True)
 class _Interval:
-    """A distribution drawn as ``value(low + (high - low) q)`` for a uniform ``q`` in [0, 1); its subclasses
-    say what ``value`` is and how the distribution is written."""
+    """A distribution drawn as ``value(low + (high - low) q)`` for a uniform ``q`` in [0, 1); its
+    subclasses say what ``value`` is and how the distribution is written."""
 
     low: float
     high: float
@@ -78,7 +87,7 @@ class LogUniform(_Interval):
 
     @staticmethod
     def _value(x):
-        return 10.0 ** x
+        return 10.0**x
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,7 +99,7 @@ class OneMinusLogUniform(_Interval):
 
     @staticmethod
     def _value(x):
-        return 1.0 - 10.0 ** x
+        return 1.0 - 10.0**x
 
 
 HYPER_RANGES: dict[str, tuple[str, "Callable[[float, float], bool]"]] = {
@@ -103,7 +112,8 @@ HYPER_RANGES: dict[str, tuple[str, "Callable[[float, float], bool]"]] = {
 each with the range its values (every value a distribution can draw) must lie in."""
 
 HYPER_NAMES = tuple(HYPER_RANGES)
-"""Their names, in the order of each seed's hyperparameter draws (and of the seed table's columns)."""
+"""Their names, in the order of each seed's hyperparameter draws (and of the seed table's
+columns)."""
 
 Distribution = Union[Uniform, LogUniform, OneMinusLogUniform]
 Hyper = Union[float, Distribution]
@@ -130,8 +140,10 @@ MAX_EXPONENT = 300
 
 def _check_exponents(dist: object, low: float, high: float) -> None:
     if max(abs(low), abs(high)) > MAX_EXPONENT:
-        raise ConfigError(f"{dist}: exponents must be within [-{MAX_EXPONENT}, {MAX_EXPONENT}] "
-                          f"(10**{high if abs(high) > MAX_EXPONENT else low} is not a finite non-zero float64)")
+        raise ConfigError(
+            f"{dist}: exponents must be within [-{MAX_EXPONENT}, {MAX_EXPONENT}] "
+            f"(10**{high if abs(high) > MAX_EXPONENT else low} is not a finite non-zero float64)"
+        )
 
 
 def parse_hyper(text: str | float | int, *, name: str) -> Hyper:
@@ -152,7 +164,9 @@ def parse_hyper(text: str | float | int, *, name: str) -> Hyper:
     0.001
     """
     if isinstance(text, bool):
-        raise ConfigError(f"{name}={text!r}: expected a number or a distribution such as 'U(0,0.01)'")
+        raise ConfigError(
+            f"{name}={text!r}: expected a number or a distribution such as 'U(0,0.01)'"
+        )
     if isinstance(text, (int, float)):
         return float(text)
     for pattern, kind in _FORMS:

@@ -21,10 +21,10 @@ at the end of step ``k`` (ESN-C with ``[y^d_{k+1} .. y^d_{k+delta}]``, ESN-L
 with ``[ỹ_{k-delta+1} .. ỹ_k]``), ready for step ``k+1``.  Every signal before
 ``k = 0`` is zero (the plant is at rest and nothing has been applied).
 
-The controller's state is passed as its four groups (:mod:`esn_fmu.state`: ``fixed``,
-``learned``, ``histories``, ``scratch``), batch axis first; :func:`_fixed_of` and its three siblings give
-:func:`controller_step` one seed's views of them (the same classes, one seed's arrays).
-``out`` has shape ``(n_seeds, N_SIGNALS, n_block)``.
+The controller's state is passed as its four groups (:mod:`esn_fmu.state`: ``fixed``, ``learned``,
+``histories``, ``scratch``), batch axis first; :func:`_fixed_of` and its three siblings give
+:func:`controller_step` one seed's views of them (the same classes, one seed's arrays). ``out`` has
+shape ``(n_seeds, N_SIGNALS, n_block)``.
 """
 
 from __future__ import annotations
@@ -55,7 +55,14 @@ from .equations import (
 from .methods import LAWS
 from .state import Fixed, Histories, Learned, Scratch
 
-__all__ = ["SIGNALS", "controller_step", "controller_step_batch", "fused_block", "washout", "over_seeds"]
+__all__ = [
+    "SIGNALS",
+    "controller_step",
+    "controller_step_batch",
+    "fused_block",
+    "washout",
+    "over_seeds",
+]
 
 SIGNALS = ("y", "y_meas", "u", "u_bar", "u_f", "u_b")
 """Logged per-step signals, in the order of ``out``'s second axis."""
@@ -80,13 +87,23 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
     Returns ``ū_k`` (NaN once the seed has diverged).
     """
     nan = np.nan
-    diverged_at, y_window, u_window, u_f_prev = hist.diverged_at, hist.y_window, hist.u_window, hist.u_f_prev
+    diverged_at, y_window, u_window, u_f_prev = (
+        hist.diverged_at,
+        hist.y_window,
+        hist.u_window,
+        hist.u_f_prev,
+    )
     if diverged_at[0] >= 0:
         for s in range(N_SIGNALS):
             out[s, kk] = nan
         return nan
     delta = y_window.shape[0]
-    feedforward, feedback, learns, open_loop = _FEEDFORWARD[law], _FEEDBACK[law], _LEARNS[law], _OPEN_LOOP[law]
+    feedforward, feedback, learns, open_loop = (
+        _FEEDFORWARD[law],
+        _FEEDBACK[law],
+        _LEARNS[law],
+        _OPEN_LOOP[law],
+    )
 
     # sense
     y_meas = sensor(y, noise[kk])
@@ -98,8 +115,16 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
     # RLS update on the ESN-L: pairs x^L_k with u_bar_{k-delta}
     s_rls = 0.0
     if learns:
-        _, s_rls = rls_update(learned.w_out, learned.P, learned.q, learned.p_scale, hist.x_l, u_window[0],
-                              fixed.forgetting_factor, scratch.px)
+        _, s_rls = rls_update(
+            learned.w_out,
+            learned.P,
+            learned.q,
+            learned.p_scale,
+            hist.x_l,
+            u_window[0],
+            fixed.forgetting_factor,
+            scratch.px,
+        )
 
     # feedforward (ESN-C readout with the updated w_k) and feedback (P-D law)
     u_f = 0.0
@@ -123,15 +148,37 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
     u_window[delta - 1] = u_bar
     u_f_prev[0] = u_f
 
-    # reservoir updates for step k+1: ESN-C with [y^d_{k+1} .. y^d_{k+delta}], ESN-L with the measurements
+    # reservoir updates for step k+1: ESN-C with [y^d_{k+1} .. y^d_{k+delta}], ESN-L with the
+    # measurements
     if feedforward and learns:
-        reservoir_update_pair(hist.x_c, y_ref[kk + 1 : kk + 1 + delta], hist.x_l, y_window, fixed.W_rT, fixed.W_inT,
-                              leak, scratch.h, scratch.h2, scratch.em1, scratch.bits)
+        reservoir_update_pair(
+            hist.x_c,
+            y_ref[kk + 1 : kk + 1 + delta],
+            hist.x_l,
+            y_window,
+            fixed.W_rT,
+            fixed.W_inT,
+            leak,
+            scratch.h,
+            scratch.h2,
+            scratch.em1,
+            scratch.bits,
+        )
     elif learns:  # a prior phase drives the ESN-L only
-        reservoir_update(hist.x_l, fixed.W_rT, fixed.W_inT, y_window, leak, scratch.h, scratch.em1, scratch.bits)
+        reservoir_update(
+            hist.x_l, fixed.W_rT, fixed.W_inT, y_window, leak, scratch.h, scratch.em1, scratch.bits
+        )
     elif feedforward:  # a readout that does not learn still needs its ESN-C driven
-        reservoir_update(hist.x_c, fixed.W_rT, fixed.W_inT, y_ref[kk + 1 : kk + 1 + delta], leak, scratch.h,
-                         scratch.em1, scratch.bits)
+        reservoir_update(
+            hist.x_c,
+            fixed.W_rT,
+            fixed.W_inT,
+            y_ref[kk + 1 : kk + 1 + delta],
+            leak,
+            scratch.h,
+            scratch.em1,
+            scratch.bits,
+        )
 
     out[0, kk] = y
     out[1, kk] = y_meas
@@ -144,16 +191,23 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
 
 @njit(cache=True, forceinline=True)
 def _fixed_of(i, fixed):
-    """Seed ``i``'s view of :class:`Fixed` (one of the four ``_*_of`` helpers that give :func:`controller_step`
-    one seed's groups, the same classes over that seed's arrays).
+    """Seed ``i``'s view of :class:`Fixed` (one of the four ``_*_of`` helpers that give
+    :func:`controller_step` one seed's groups, the same classes over that seed's arrays).
 
     Inlined by LLVM, as :func:`controller_step` is, so the compiler sees each seed's arrays directly
-    (called through a function boundary with the groups, the fused kernel took 1.7-2.1 instead of
-    1.1-1.4 µs per seed-step on the 2-core machine).  The fused kernel builds the views once per
-    seed and block, not once per step: each is a reference-counted array struct.
+    (called through a function boundary with the groups, the fused kernel is half as slow again:
+    docs/performance.md).  The fused kernel builds the views once per seed and block, not once per
+    step: each is a reference-counted array struct.
     """
-    return Fixed(fixed.W_rT[i], fixed.W_inT[i], fixed.forgetting_factor[i], fixed.k_p[i], fixed.k_d[i],
-                 fixed.u_min[i], fixed.u_max[i])
+    return Fixed(
+        fixed.W_rT[i],
+        fixed.W_inT[i],
+        fixed.forgetting_factor[i],
+        fixed.k_p[i],
+        fixed.k_d[i],
+        fixed.u_min[i],
+        fixed.u_max[i],
+    )
 
 
 @njit(cache=True, forceinline=True)
@@ -163,8 +217,14 @@ def _learned_of(i, learned):
 
 @njit(cache=True, forceinline=True)
 def _histories_of(i, hist):
-    return Histories(hist.x_c[i], hist.x_l[i], hist.y_window[i], hist.u_window[i], hist.u_f_prev[i : i + 1],
-                     hist.diverged_at[i : i + 1])
+    return Histories(
+        hist.x_c[i],
+        hist.x_l[i],
+        hist.y_window[i],
+        hist.u_window[i],
+        hist.u_f_prev[i : i + 1],
+        hist.diverged_at[i : i + 1],
+    )
 
 
 @njit(cache=True, forceinline=True)
@@ -181,7 +241,8 @@ _pool_lock = threading.Lock()
 
 
 def _forget_pool() -> None:
-    """In a forked child: the parent's pool threads do not exist there (a new pool is made on use)."""
+    """In a forked child: the parent's pool threads do not exist there (a new pool is made on
+    use)."""
     global _pool, _pool_lock
     _pool, _pool_lock = None, threading.Lock()
 
@@ -191,7 +252,8 @@ if hasattr(os, "register_at_fork"):
 
 
 def over_seeds(n_seeds: int, run: Callable[[slice], object]) -> None:
-    """Call ``run(s)`` for slices ``s`` covering ``range(n_seeds)``, on ``numba.get_num_threads()`` threads.
+    """Call ``run(s)`` for slices ``s`` covering ``range(n_seeds)``, on ``numba.get_num_threads()``
+    threads.
 
     The compiled loops over seeds are plain loops (numba's parallel loop around the inlined
     controller step made a first use compile for 30 s instead of 5) that release the GIL, so
@@ -219,7 +281,9 @@ def over_seeds(n_seeds: int, run: Callable[[slice], object]) -> None:
 
     with _pool_lock:
         if _pool is None:
-            _pool = ThreadPoolExecutor(max(1, numba.config.NUMBA_NUM_THREADS - 1), thread_name_prefix="esn-fmu-seeds")
+            _pool = ThreadPoolExecutor(
+                max(1, numba.config.NUMBA_NUM_THREADS - 1), thread_name_prefix="esn-fmu-seeds"
+            )
     helpers = [_pool.submit(take_slices) for _ in range(threads - 1)]
     try:
         take_slices()
@@ -229,21 +293,54 @@ def over_seeds(n_seeds: int, run: Callable[[slice], object]) -> None:
 
 
 @njit(cache=True, nogil=True)
-def controller_step_batch(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out, u_bar):
+def controller_step_batch(
+    k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out, u_bar
+):
     """One step ``k`` of every seed's controller; writes ``ū_k`` into ``u_bar`` (shape ``(n,)``).
 
     One thread: the general stepper calls it once per step, between the plant's steps, where
-    handing the seeds to threads would cost more than the controller (about 1 µs a seed).
+    handing the seeds to threads would cost more than the controller step itself.
     """
     for i in range(y.shape[0]):
-        u_bar[i] = controller_step(k, kk, law, leak, y[i], y_ref, noise[i], u_given[i], _fixed_of(i, fixed),
-                                   _learned_of(i, learned), _histories_of(i, hist), _scratch_of(i, scratch), out[i])
+        u_bar[i] = controller_step(
+            k,
+            kk,
+            law,
+            leak,
+            y[i],
+            y_ref,
+            noise[i],
+            u_given[i],
+            _fixed_of(i, fixed),
+            _learned_of(i, learned),
+            _histories_of(i, hist),
+            _scratch_of(i, scratch),
+            out[i],
+        )
 
 
 @njit(cache=True, nogil=True)
-def fused_block(k0, n_block, law, leak, y, y_prev, coeffs_before, coeffs_after, switch_step, y_ref, noise, u_given,
-                fixed, learned, hist, scratch, out):
-    """``n_block`` closed-loop steps from ``k0`` with the built-in nonlinear plant, for the seeds it is given.
+def fused_block(
+    k0,
+    n_block,
+    law,
+    leak,
+    y,
+    y_prev,
+    coeffs_before,
+    coeffs_after,
+    switch_step,
+    y_ref,
+    noise,
+    u_given,
+    fixed,
+    learned,
+    hist,
+    scratch,
+    out,
+):
+    """``n_block`` closed-loop steps from ``k0`` with the built-in nonlinear plant, for the seeds it
+    is given.
 
     ``y`` and ``y_prev`` (shape ``(n,)``) hold the plant state ``y_k, y_{k-1}``
     and are advanced in place.  Each seed runs all its steps before the next
@@ -261,8 +358,21 @@ def fused_block(k0, n_block, law, leak, y, y_prev, coeffs_before, coeffs_after, 
         out_i = out[i]
         for kk in range(n_block):
             k = k0 + kk
-            u_bar = controller_step(k, kk, law, leak, y[i], y_ref, noise_i, u_given_i, fixed_i, learned_i, hist_i,
-                                    scratch_i, out_i)
+            u_bar = controller_step(
+                k,
+                kk,
+                law,
+                leak,
+                y[i],
+                y_ref,
+                noise_i,
+                u_given_i,
+                fixed_i,
+                learned_i,
+                hist_i,
+                scratch_i,
+                out_i,
+            )
             if hist_i.diverged_at[0] >= 0:
                 for rest in range(kk + 1, n_block):
                     for m in range(N_SIGNALS):
@@ -276,11 +386,19 @@ def fused_block(k0, n_block, law, leak, y, y_prev, coeffs_before, coeffs_after, 
 
 @njit(cache=True, nogil=True)
 def washout(x, fixed, leak, steps, scratch):
-    """Run the reservoir update with zero input ``steps`` times (section 3.1) on ``x`` (n, r), in place
-    (seeds in parallel through :func:`over_seeds`)."""
+    """Run the reservoir update with zero input ``steps`` times (section 3.1) on ``x`` (n, r), in
+    place (seeds in parallel through :func:`over_seeds`)."""
     delta = fixed.W_inT.shape[1]
     for i in range(x.shape[0]):
         zeros = np.zeros(delta)
         for _ in range(steps):
-            reservoir_update(x[i], fixed.W_rT[i], fixed.W_inT[i], zeros, leak, scratch.h[i], scratch.em1[i],
-                             scratch.bits[i])
+            reservoir_update(
+                x[i],
+                fixed.W_rT[i],
+                fixed.W_inT[i],
+                zeros,
+                leak,
+                scratch.h[i],
+                scratch.em1[i],
+                scratch.bits[i],
+            )

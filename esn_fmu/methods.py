@@ -26,8 +26,18 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-__all__ = ["Law", "LAWS", "LAW_ESN_FB", "LAW_FEEDFORWARD", "LAW_FEEDBACK", "LAW_OPEN_LOOP", "Method", "MethodSpec",
-           "METHODS", "method_help"]
+__all__ = [
+    "Law",
+    "LAWS",
+    "LAW_ESN_FB",
+    "LAW_FEEDFORWARD",
+    "LAW_FEEDBACK",
+    "LAW_OPEN_LOOP",
+    "Method",
+    "MethodSpec",
+    "METHODS",
+    "method_help",
+]
 
 
 class MethodError(ValueError):
@@ -57,14 +67,26 @@ class Law:
         return not (self.feedforward or self.feedback)
 
 
-LAW_ESN_FB = Law(0, "esn+fb", "u_k = ū_{k-1} + u^f_k - u^f_{k-1} + u^b_k", feedforward=True, feedback=True,
-                 learns=True)
+LAW_ESN_FB = Law(
+    0,
+    "esn+fb",
+    "u_k = ū_{k-1} + u^f_k - u^f_{k-1} + u^b_k",
+    feedforward=True,
+    feedback=True,
+    learns=True,
+)
 """Eq. (ESN+FB output)."""
-LAW_FEEDFORWARD = Law(1, "feedforward", "u_k = u^f_k", feedforward=True, feedback=False, learns=True)
+LAW_FEEDFORWARD = Law(
+    1, "feedforward", "u_k = u^f_k", feedforward=True, feedback=False, learns=True
+)
 """Eq. (TESN output): ESN and TESN."""
-LAW_FEEDBACK = Law(2, "feedback", "u_k = ū_{k-1} + u^b_k", feedforward=False, feedback=True, learns=False)
+LAW_FEEDBACK = Law(
+    2, "feedback", "u_k = ū_{k-1} + u^b_k", feedforward=False, feedback=True, learns=False
+)
 """Eq. (FB output)."""
-LAW_OPEN_LOOP = Law(3, "open loop", "u_k = a given input", feedforward=False, feedback=False, learns=True)
+LAW_OPEN_LOOP = Law(
+    3, "open loop", "u_k = a given input", feedforward=False, feedback=False, learns=True
+)
 """A prior phase's open-loop training (TESN): the input is given, the RLS learns on the ESN-L."""
 
 LAWS: tuple[Law, ...] = (LAW_ESN_FB, LAW_FEEDFORWARD, LAW_FEEDBACK, LAW_OPEN_LOOP)
@@ -90,14 +112,17 @@ class Method(str, enum.Enum):
 
     @classmethod
     def parse(cls, value: "str | Method") -> "Method":
-        """A method from its name or an alias, in any case (``"ESN+FB"``, ``"esnfb"``, ``"esn_fb"``)."""
+        """A method from its name or an alias, in any case (``"ESN+FB"``, ``"esnfb"``,
+        ``"esn_fb"``)."""
         if isinstance(value, Method):
             return value
         text = str(value).strip().lower()
         for method, spec in METHODS.items():
             if text == method.value or text in spec.aliases:
                 return method
-        raise MethodError(f"unknown method {value!r}: choose one of {', '.join(m.value for m in cls)}")
+        raise MethodError(
+            f"unknown method {value!r}: choose one of {', '.join(m.value for m in cls)}"
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,7 +134,8 @@ class MethodSpec:
     law: Law
     """The control law of its closed loop."""
     prior_phase: bool
-    """It is trained open loop on prior data ``f_sat(N(mean, std))`` before the closed loop (TESN's)."""
+    """It is trained open loop on prior data ``f_sat(N(mean, std))`` before the closed loop
+    (TESN's)."""
     summary: str
     """One line for ``--help``."""
     aliases: tuple[str, ...] = ()
@@ -133,23 +159,42 @@ class MethodSpec:
 
 
 METHODS: dict[Method, MethodSpec] = {
-    Method.ESN_FB: MethodSpec("ESN+FB", LAW_ESN_FB, prior_phase=False, aliases=("esnfb", "esn_fb", "esn-fb"),
-                              summary="online ESN feedforward plus the P-D feedback (the paper's method)"),
+    Method.ESN_FB: MethodSpec(
+        "ESN+FB",
+        LAW_ESN_FB,
+        prior_phase=False,
+        aliases=("esnfb", "esn_fb", "esn-fb"),
+        summary="online ESN feedforward plus the P-D feedback (the paper's method)",
+    ),
     Method.ESN: MethodSpec("ESN", LAW_FEEDFORWARD, prior_phase=False, summary="online ESN alone"),
-    Method.TESN: MethodSpec("TESN", LAW_FEEDFORWARD, prior_phase=True,
-                            summary="ESN pre-trained on prior open-loop data, then online alone"),
+    Method.TESN: MethodSpec(
+        "TESN",
+        LAW_FEEDFORWARD,
+        prior_phase=True,
+        summary="ESN pre-trained on prior open-loop data, then online alone",
+    ),
     Method.FB: MethodSpec("FB", LAW_FEEDBACK, prior_phase=False, summary="the P-D feedback alone"),
-    Method.TESN_FB: MethodSpec("TESN+FB", LAW_ESN_FB, prior_phase=True, in_paper=False,
-                               aliases=("tesnfb", "tesn_fb", "tesn-fb"),
-                               summary="pre-trained ESN plus the P-D feedback (beyond the paper)"),
+    Method.TESN_FB: MethodSpec(
+        "TESN+FB",
+        LAW_ESN_FB,
+        prior_phase=True,
+        in_paper=False,
+        aliases=("tesnfb", "tesn_fb", "tesn-fb"),
+        summary="pre-trained ESN plus the P-D feedback (beyond the paper)",
+    ),
 }
 """Every method's spec (a test checks each :class:`Method` member has one)."""
 
 
 def method_help() -> str:
     """The ``--method`` help text: every method with its summary."""
-    return "; ".join(f"{m.value}: {spec.summary}" for m, spec in METHODS.items()) + f" (default {Method.ESN_FB.value})"
+    return (
+        "; ".join(f"{m.value}: {spec.summary}" for m, spec in METHODS.items())
+        + f" (default {Method.ESN_FB.value})"
+    )
 
 
 if set(METHODS) != set(Method):  # pragma: no cover - a declaration error, caught at import
-    raise ImportError(f"esn_fmu.methods: methods without a spec: {sorted(set(Method) - set(METHODS))}")
+    raise ImportError(
+        f"esn_fmu.methods: methods without a spec: {sorted(set(Method) - set(METHODS))}"
+    )

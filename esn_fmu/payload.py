@@ -1,10 +1,12 @@
-"""What a chunk's task carries to a worker that shares no disk with the coordinator: the FMU as bytes.
+"""What a chunk's task carries to a worker that shares no disk with the coordinator: the FMU as
+bytes.
 
-A task sent to an executor (a Dask cluster) must not name a file on the coordinator.  :class:`ShippedFmu`
-holds the ``.fmu`` file's bytes and sha256; the coordinator sends it once per worker (Dask: scattered to
-every worker, :func:`esn_fmu.executors.execute`), and :meth:`ShippedFmu.into` writes it, once per worker
-process, into a temporary directory of that process's own, after checking the hash, and points the task's
-plant at that copy.  The directory is removed when the worker process exits.
+A task sent to an executor (a Dask cluster) must not name a file on the coordinator.
+:class:`ShippedFmu` holds the ``.fmu`` file's bytes and sha256; the coordinator sends it once per
+worker (Dask: scattered to every worker, :func:`esn_fmu.executors.execute`), and
+:meth:`ShippedFmu.into` writes it, once per worker process, into a temporary directory of that
+process's own, after checking the hash, and points the task's plant at that copy.  The directory is
+removed when the worker process exits.
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ _LOCK = threading.Lock()
 
 @dataclass(frozen=True, eq=False)
 class ShippedFmu:
-    """An FMU file as bytes, with its name and sha256 (what identifies it in the run's provenance)."""
+    """An FMU file as bytes, with its name and sha256 (what identifies it in the run's
+    provenance)."""
 
     name: str
     data: bytes
@@ -49,12 +52,14 @@ class ShippedFmu:
         return f"ShippedFmu({self.name!r}, {len(self.data)} bytes, sha256 {self.sha256[:12]}...)"
 
     def local_copy(self) -> Path:
-        """This process's copy of the file (written on first use), after the bytes received are checked against
-        their hash (every time: a few milliseconds for a few MB)."""
+        """This process's copy of the file (written on first use), after the bytes received are
+        checked against their hash (every time: a few milliseconds for a few MB)."""
         got = hashlib.sha256(self.data).hexdigest()
         if got != self.sha256:
-            raise FmuConfigError(f"FMU {self.name}: the bytes this worker received have sha256 {got[:12]}..., "
-                                 f"not {self.sha256[:12]}... as sent: damaged in transit")
+            raise FmuConfigError(
+                f"FMU {self.name}: the bytes this worker received have sha256 {got[:12]}..., "
+                f"not {self.sha256[:12]}... as sent: damaged in transit"
+            )
         with _LOCK:
             found = _EXTRACTED.get(self.sha256)
             if found is not None and found.is_file():
@@ -71,7 +76,8 @@ class ShippedFmu:
         return _with_fmu_path(task, self.local_copy())
 
     def strip(self, task: "ChunkTask") -> "ChunkTask":
-        """``task`` naming the FMU by its file name only (the worker puts its own copy there: :meth:`into`)."""
+        """``task`` naming the FMU by its file name only (the worker puts its own copy there:
+        :meth:`into`)."""
         return _with_fmu_path(task, Path(self.name))
 
 

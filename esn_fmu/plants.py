@@ -24,9 +24,18 @@ from .protocol import PLANT_MEMBERS, Plant, PlantBase, missing_members
 if TYPE_CHECKING:
     from .fmu import FmuArchive, FmuPlant, FmuPlantConfig
 
-__all__ = ["Plant", "PlantBase", "BuiltinPlant", "open_plant", "check_plant", "require_plant", "describe",
-           "PlantCheckError",
-           "builtin_plant_spec", "plant_errors"]
+__all__ = [
+    "Plant",
+    "PlantBase",
+    "BuiltinPlant",
+    "open_plant",
+    "check_plant",
+    "require_plant",
+    "describe",
+    "PlantCheckError",
+    "builtin_plant_spec",
+    "plant_errors",
+]
 
 
 @njit(cache=True)
@@ -66,7 +75,9 @@ class BuiltinPlant(PlantBase):
 
     def step(self, u_bar: np.ndarray) -> np.ndarray:
         coeffs = self._before if self._k < self._switch else self._after
-        y_next = _transition_batch(self._y, self._y_prev, np.ascontiguousarray(u_bar, dtype=np.float64), coeffs)
+        y_next = _transition_batch(
+            self._y, self._y_prev, np.ascontiguousarray(u_bar, dtype=np.float64), coeffs
+        )
         self._y_prev, self._y = self._y, y_next
         self._k += 1
         return y_next.copy()
@@ -75,7 +86,8 @@ class BuiltinPlant(PlantBase):
         self._y = np.zeros(0)
 
     def state(self) -> np.ndarray:
-        """``[y_k, y_{k-1}]`` of every seed, ``(n_seeds, 2)`` (the fused kernel's plant state too)."""
+        """``[y_k, y_{k-1}]`` of every seed, ``(n_seeds, 2)`` (the fused kernel's plant state
+        too)."""
         return np.stack([self._y, self._y_prev], axis=1)
 
     def restore(self, state: np.ndarray, k: int) -> None:
@@ -96,7 +108,9 @@ def open_plant(spec: PlantSpec, archive: None = None) -> "BuiltinPlant": ...
 def open_plant(spec: "FmuPlantConfig", archive: "FmuArchive | None" = None) -> "FmuPlant": ...
 
 
-def open_plant(spec: "PlantSpec | FmuPlantConfig", archive: "FmuArchive | None" = None) -> "BuiltinPlant | FmuPlant":
+def open_plant(
+    spec: "PlantSpec | FmuPlantConfig", archive: "FmuArchive | None" = None
+) -> "BuiltinPlant | FmuPlant":
     """The plant object a plant spec describes (the one place plants are built from a spec).
 
     A :class:`~plant_models.PlantSpec` gives a :class:`BuiltinPlant`; an
@@ -124,25 +138,30 @@ class PlantCheckError(EsnFmuError, AssertionError):
 
 
 def describe(plant: Plant) -> dict[str, Any]:
-    """``plant.describe()``, checked to be a non-empty JSON table (what ``run.json`` records of the plant)."""
+    """``plant.describe()``, checked to be a non-empty JSON table (what ``run.json`` records of
+    the plant)."""
     description = plant.describe()
     try:
         if not isinstance(description, dict) or not description:
             raise TypeError("not a non-empty table")
         json.dumps(description)
     except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{plant!r}.describe() must give a non-empty JSON table naming the plant ({exc}): "
-                          f"{description!r}") from None
+        raise ConfigError(
+            f"{plant!r}.describe() must give a non-empty JSON table naming the plant ({exc}): "
+            f"{description!r}"
+        ) from None
     return description
 
 
 def require_plant(plant: object) -> Plant:
-    """``plant`` if it has every member of the plant protocol; else a :class:`ConfigError` naming the missing
-    ones (what the core checks at its boundary, before a step is taken)."""
+    """``plant`` if it has every member of the plant protocol; else a :class:`ConfigError` naming
+    the missing ones (what the core checks at its boundary, before a step is taken)."""
     missing = missing_members(plant)
     if missing:
-        raise ConfigError(f"{plant!r} is not a plant: it lacks {', '.join(missing)} (subclass esn_fmu.PlantBase "
-                          "for the defaults; see esn_fmu.protocol)")
+        raise ConfigError(
+            f"{plant!r} is not a plant: it lacks {', '.join(missing)} (subclass esn_fmu.PlantBase "
+            "for the defaults; see esn_fmu.protocol)"
+        )
     return plant  # type: ignore[return-value]
 
 
@@ -150,12 +169,12 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
     """Check that ``plant`` follows the whole protocol (in the spirit of Gymnasium's ``check_env``).
 
     Checks: every member of :class:`~esn_fmu.protocol.Plant` exists; ``describe()`` is a JSON table;
-    ``check_batch_size`` accepts the batch; ``reset`` and ``step`` return finite float arrays of shape
-    ``(n_seeds,)``; ``record_schema`` names dtypes and ``recorded()`` gives exactly those variables,
-    each ``(n_seeds,)`` of its dtype, after reset and every step; ``seed_columns()`` gives arrays of
-    ``(n_seeds,)``; a reset replays the same trajectory for the same inputs (determinism); each seed's
-    trajectory does not depend on the other seeds' inputs (batch independence); ``close`` can be
-    called twice.
+    ``check_batch_size`` accepts the batch; ``reset`` and ``step`` return finite float arrays of
+    shape ``(n_seeds,)``; ``record_schema`` names dtypes and ``recorded()`` gives exactly those
+    variables, each ``(n_seeds,)`` of its dtype, after reset and every step; ``seed_columns()``
+    gives arrays of ``(n_seeds,)``; a reset replays the same trajectory for the same inputs
+    (determinism); each seed's trajectory does not depend on the other seeds' inputs (batch
+    independence); ``close`` can be called twice.
 
     Raises
     ------
@@ -178,18 +197,28 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
         raise PlantCheckError(f"{plant!r} refuses a batch of {n_seeds} seeds: {exc}") from None
     low, high = plant.actuator_range()
     if not (isinstance(low, float) and isinstance(high, float) and low < high):
-        raise PlantCheckError(f"{plant!r}.actuator_range() = {(low, high)!r}: expected two floats, low < high")
+        raise PlantCheckError(
+            f"{plant!r}.actuator_range() = {(low, high)!r}: expected two floats, low < high"
+        )
     scaling = plant.scaling()
-    if not (isinstance(scaling, Scaling) and scaling.input_scale != 0 and scaling.output_scale != 0
-            and low <= scaling.u_rest <= high):
-        raise PlantCheckError(f"{plant!r}.scaling() = {scaling!r}: expected an esn_fmu.scaling.Scaling with non-zero "
-                              "scales and u_rest inside the actuator's range")
+    if not (
+        isinstance(scaling, Scaling)
+        and scaling.input_scale != 0
+        and scaling.output_scale != 0
+        and low <= scaling.u_rest <= high
+    ):
+        raise PlantCheckError(
+            f"{plant!r}.scaling() = {scaling!r}: expected an esn_fmu.scaling.Scaling with non-zero "
+            "scales and u_rest inside the actuator's range"
+        )
     schema = dict(plant.record_schema)
     for name, dtype in schema.items():
         try:
             np.dtype(dtype)
         except TypeError:
-            raise PlantCheckError(f"{plant!r}.record_schema[{name!r}] = {dtype!r} is not a numpy dtype") from None
+            raise PlantCheckError(
+                f"{plant!r}.record_schema[{name!r}] = {dtype!r} is not a numpy dtype"
+            ) from None
     seeds = np.arange(n_seeds, dtype=np.int64)
     rng = np.random.default_rng(12345)
     inputs = u_level * (1.0 + 0.5 * rng.standard_normal((steps, n_seeds))).clip(0.0)
@@ -206,19 +235,25 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
             ys.append(y)
         for name, column in plant.seed_columns().items():
             if np.asarray(column).shape != (n_seeds,):
-                raise PlantCheckError(f"{plant!r}.seed_columns()[{name!r}] has shape {np.asarray(column).shape}, "
-                                      f"expected ({n_seeds},)")
+                raise PlantCheckError(
+                    f"{plant!r}.seed_columns()[{name!r}] has shape {np.asarray(column).shape}, "
+                    f"expected ({n_seeds},)"
+                )
         return np.stack(ys, axis=1)
 
     first = rollout(inputs)
     again = rollout(inputs)
     if not np.array_equal(first, again):
-        raise PlantCheckError(f"{plant!r}: a reset does not replay the same trajectory for the same inputs")
+        raise PlantCheckError(
+            f"{plant!r}: a reset does not replay the same trajectory for the same inputs"
+        )
     other = inputs.copy()
     other[:, 1:] = 0.0
     changed = rollout(other)
     if not np.array_equal(changed[0], first[0]):
-        raise PlantCheckError(f"{plant!r}: seed 0's output changed when only the other seeds' inputs changed")
+        raise PlantCheckError(
+            f"{plant!r}: seed 0's output changed when only the other seeds' inputs changed"
+        )
     plant.close()
     plant.close()
 
@@ -226,19 +261,25 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
 def _check_recorded(plant: Plant, where: str, schema: dict[str, Any], n: int) -> None:
     values = plant.recorded()
     if list(values) != list(schema):
-        raise PlantCheckError(f"{plant!r} {where}: recorded() gives {list(values)}, record_schema names "
-                              f"{list(schema)}")
+        raise PlantCheckError(
+            f"{plant!r} {where}: recorded() gives {list(values)}, record_schema names "
+            f"{list(schema)}"
+        )
     for name, column in values.items():
         column = np.asarray(column)
         if column.shape != (n,) or column.dtype != np.dtype(schema[name]):
-            raise PlantCheckError(f"{plant!r} {where}: recorded {name!r} is {column.dtype} of shape {column.shape}, "
-                                  f"expected {np.dtype(schema[name])} of shape ({n},)")
+            raise PlantCheckError(
+                f"{plant!r} {where}: recorded {name!r} is {column.dtype} of shape {column.shape}, "
+                f"expected {np.dtype(schema[name])} of shape ({n},)"
+            )
 
 
 def _check_output(plant: Plant, where: str, y: np.ndarray, n: int) -> None:
     if y.shape != (n,):
         raise PlantCheckError(f"{plant!r} {where}: returned shape {y.shape}, expected ({n},)")
     if not np.issubdtype(y.dtype, np.floating):
-        raise PlantCheckError(f"{plant!r} {where}: returned dtype {y.dtype}, expected a float array")
+        raise PlantCheckError(
+            f"{plant!r} {where}: returned dtype {y.dtype}, expected a float array"
+        )
     if not np.isfinite(y).all():
         raise PlantCheckError(f"{plant!r} {where}: returned non-finite values {y}")

@@ -2,7 +2,8 @@
 
 A plant is a SISO system stepped in lockstep for a batch of seeds (batch axis first):
 
-* ``reset(*, seeds) -> y0``: back to rest for a batch of seeds; returns ``y_0``, shape ``(n_seeds,)``;
+* ``reset(*, seeds) -> y0``: back to rest for a batch of seeds; returns ``y_0``, shape
+  ``(n_seeds,)``;
 * ``step(u_bar) -> y``: apply ``ū_k`` (shape ``(n_seeds,)``) for one sample; returns ``y_{k+1}``;
 * ``close()``: release resources (idempotent);
 * ``describe() -> dict``: what ran, as JSON (``run.json`` records it, ``--resume`` compares it);
@@ -16,13 +17,13 @@ A plant is a SISO system stepped in lockstep for a batch of seeds (batch axis fi
   input the plant rests at (:class:`esn_fmu.scaling.Scaling`; :data:`~esn_fmu.scaling.IDENTITY`
   unless the plant is scaled);
 * ``compiled_step()``: ``None``, or a :class:`CompiledStep` that steps the plant from compiled code
-  (:func:`esn_fmu.kernel.stepped_block`; an FMU's co-simulation), made after ``reset``;
+  (an FMU's co-simulation; :class:`esn_fmu.simulation.StepperLoop` runs it), made after ``reset``;
 * ``step_counter``: ``None``, or a one-element int64 array the plant writes the step it is about
   to take into, so a coordinating process can name the step a crash happened at;
-* ``state()``: ``None`` (the plant cannot hand its state over), or its state after the last step as an
-  array ``(n_seeds, n_state)``, whose first column is the output ``y`` the plant last returned, and
-  ``restore(state, k)``: put such a state back, the next step being step ``k`` (a run continued from a
-  saved one, ``init_from=``).
+* ``state()``: ``None`` (the plant cannot hand its state over), or its state after the last step as
+  an array ``(n_seeds, n_state)``, whose first column is the output ``y`` the plant last returned,
+  and ``restore(state, k)``: put such a state back, the next step being step ``k`` (a run continued
+  from a saved one, ``init_from=``).
 
 :class:`PlantBase` gives every member but ``reset``, ``step`` and ``close`` its default;
 :func:`esn_fmu.plants.check_plant` checks the whole contract.  The core calls no member that
@@ -80,15 +81,16 @@ class Plant(Protocol):
 class CompiledStep(NamedTuple):
     """A plant stepped from compiled code (an FMU's co-simulation, :mod:`esn_fmu.fmu.compiled`).
 
-    ``block`` is a compiled loop called for a slice ``seeds`` of the seeds (slices run in threads at once,
-    :func:`esn_fmu.kernel.over_seeds`) as ``block(k0, n, law, leak, y, y_ref, noise, u_given, fixed,
-    learned, hist, scratch, out, *args(seeds), start_time, step_size, *maps, u_rest, step_counter, failure)``,
-    every per-seed array given for the slice only (the plant's own ``args(seeds)`` too; ``maps`` =
-    ``(input_scale, input_offset, output_scale, output_offset)``); it returns the steps it completed.
-    ``advanced(n)`` is told them, and ``failure(k, i, code, status, y)`` makes the error for a failed step
-    ``k`` of seed index ``i`` (of all seeds).  ``start(n)`` is called before a block of ``n`` steps, and
-    ``recorded(done)`` gives the plant's recorded variables at the block's first ``done`` steps, each
-    ``(n_seeds, done)`` (empty without any).
+    ``block`` is a compiled loop called for a slice ``seeds`` of the seeds (slices run in threads at
+    once, :func:`esn_fmu.kernel.over_seeds`) as ``block(k0, n, law, leak, y, y_ref, noise, u_given,
+    fixed, learned, hist, scratch, out, *args(seeds), start_time, step_size, *maps, u_rest,
+    step_counter, failure)``, every per-seed array given for the slice only (the plant's own
+    ``args(seeds)`` too; ``maps`` = ``(input_scale, input_offset, output_scale, output_offset)``);
+    it returns the steps it completed. ``advanced(n)`` is told them, and ``failure(k, i, code,
+    status, y)`` makes the error for a failed step ``k`` of seed index ``i`` (of all seeds).
+    ``start(n)`` is called before a block of ``n`` steps, and ``recorded(done)`` gives the plant's
+    recorded variables at the block's first ``done`` steps, each ``(n_seeds, done)`` (empty without
+    any).
     """
 
     block: Any
@@ -102,9 +104,22 @@ class CompiledStep(NamedTuple):
     recorded: Callable[[int], dict[str, np.ndarray]]
 
 
-PLANT_MEMBERS = ("reset", "step", "close", "describe", "record_schema", "recorded", "seed_columns",
-                 "check_batch_size", "actuator_range", "scaling", "compiled_step", "step_counter", "state",
-                 "restore")
+PLANT_MEMBERS = (
+    "reset",
+    "step",
+    "close",
+    "describe",
+    "record_schema",
+    "recorded",
+    "seed_columns",
+    "check_batch_size",
+    "actuator_range",
+    "scaling",
+    "compiled_step",
+    "step_counter",
+    "state",
+    "restore",
+)
 """Every member of :class:`Plant` (a test checks this list against the protocol)."""
 
 
@@ -145,7 +160,8 @@ class PlantBase:
         return F_SAT
 
     def scaling(self) -> Scaling:
-        """No scaling: the controller works in the plant's units, and ``ū``'s history starts at 0."""
+        """No scaling: the controller works in the plant's units, and ``ū``'s history starts at
+        0."""
         return IDENTITY
 
     def compiled_step(self) -> "CompiledStep | None":
@@ -158,7 +174,9 @@ class PlantBase:
 
     def restore(self, state: np.ndarray, k: int) -> None:
         """Refuse: a plant whose :meth:`state` is None has none to restore."""
-        raise NotImplementedError(f"{type(self).__name__} cannot restore a state (its state() is None)")
+        raise NotImplementedError(
+            f"{type(self).__name__} cannot restore a state (its state() is None)"
+        )
 
     def note_step(self, k: int) -> None:
         """Write ``k`` into :attr:`step_counter`, if a coordinator gave one."""

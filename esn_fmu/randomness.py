@@ -33,7 +33,9 @@ def stream(seed: int, name: str) -> np.random.Generator:
     >>> bool((a == b).all())
     True
     """
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy=int(seed), spawn_key=(STREAMS.index(name),))))
+    return np.random.Generator(
+        np.random.PCG64(np.random.SeedSequence(entropy=int(seed), spawn_key=(STREAMS.index(name),)))
+    )
 
 
 def validate_seeds(seeds: "list[int] | tuple[int, ...] | np.ndarray | range") -> np.ndarray:
@@ -54,8 +56,12 @@ def validate_seeds(seeds: "list[int] | tuple[int, ...] | np.ndarray | range") ->
         raise ConfigError(f"seeds: expected integers, got {arr.dtype}")
     if (arr < 0).any():
         raise ConfigError(f"seeds: must be >= 0, got {int(arr[arr < 0][0])}")
-    if arr.dtype.kind == "u" and (arr >= 2**63).any():  # uint64 beyond int64: out of range, not negative
-        raise ConfigError(f"seeds: {int(arr[arr >= 2**63][0])} is out of range: seeds are integers in [0, 2**63)")
+    if (
+        arr.dtype.kind == "u" and (arr >= 2**63).any()
+    ):  # uint64 beyond int64: out of range, not negative
+        raise ConfigError(
+            f"seeds: {int(arr[arr >= 2**63][0])} is out of range: seeds are integers in [0, 2**63)"
+        )
     if np.unique(arr).size != arr.size:
         raise ConfigError("seeds: every seed must be distinct")
     return arr.astype(np.int64)

@@ -33,8 +33,17 @@ import numpy as np
 from .errors import ConfigError
 from .scaling import LARGEST_VALUE
 
-__all__ = ["Step", "MultiSine", "ArrayReference", "Reference", "TRACKING", "reference_from_dict", "reference_names",
-           "checked_values", "is_normalised"]
+__all__ = [
+    "Step",
+    "MultiSine",
+    "ArrayReference",
+    "Reference",
+    "TRACKING",
+    "reference_from_dict",
+    "reference_names",
+    "checked_values",
+    "is_normalised",
+]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -45,9 +54,17 @@ class Step:
     start: int = 0
 
     def __post_init__(self) -> None:
-        if isinstance(self.level, bool) or not isinstance(self.level, (int, float)) or not math.isfinite(self.level):
+        if (
+            isinstance(self.level, bool)
+            or not isinstance(self.level, (int, float))
+            or not math.isfinite(self.level)
+        ):
             raise ConfigError(f"step level={self.level!r}: must be a finite number")
-        if isinstance(self.start, bool) or not isinstance(self.start, (int, np.integer)) or self.start < 0:
+        if (
+            isinstance(self.start, bool)
+            or not isinstance(self.start, (int, np.integer))
+            or self.start < 0
+        ):
             raise ConfigError(f"step start={self.start!r}: must be an integer >= 0 (a step index)")
 
     @property
@@ -78,7 +95,9 @@ class MultiSine:
     def __post_init__(self) -> None:
         n = len(self.amplitudes)
         if n == 0 or len(self.periods) != n or len(self.phases) != n:
-            raise ConfigError("multi-sine: amplitudes, periods and phases need the same non-zero length")
+            raise ConfigError(
+                "multi-sine: amplitudes, periods and phases need the same non-zero length"
+            )
         values = (self.offset, *self.amplitudes, *self.periods, *self.phases)
         if not all(math.isfinite(v) for v in values):
             raise ConfigError(f"multi-sine: every parameter must be finite, got {values!r}")
@@ -107,10 +126,15 @@ class MultiSine:
         }
 
 
-TRACKING = MultiSine(offset=3.3, amplitudes=(1.6, 1.0, 0.5), periods=(500.0, 211.0, 83.0), phases=(0.0, 1.0, 2.0),
-                     normalised=True)
-"""The "complex varying signal" of the tracking, disturbance and robustness tests (our choice), on the
-normalised range (0.2 to 6.4 of :data:`esn_fmu.scaling.NORMALISED_OUTPUT`'s 0 to 7)."""
+TRACKING = MultiSine(
+    offset=3.3,
+    amplitudes=(1.6, 1.0, 0.5),
+    periods=(500.0, 211.0, 83.0),
+    phases=(0.0, 1.0, 2.0),
+    normalised=True,
+)
+"""The "complex varying signal" of the tracking, disturbance and robustness tests (our choice),
+on the normalised range (0.2 to 6.4 of :data:`esn_fmu.scaling.NORMALISED_OUTPUT`'s 0 to 7)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -127,7 +151,8 @@ class ArrayReference:
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
             raise ConfigError(
-                f"reference from {self.source}: sample {int(bad[0])} is {float(arr[bad[0]])!r} (in a file: an empty "
+                f"reference from {self.source}: sample {int(bad[0])} is {float(arr[bad[0]])!r} (in "
+                "a file: an empty "
                 "line or a value that is not a number); every sample must be a finite number"
             )
 
@@ -146,29 +171,44 @@ class ArrayReference:
             raise ConfigError(f"reference file {str(path)!r} does not exist")
         try:
             # a blank CSV line is a sample that is missing, not a line to skip silently
-            frame = pd.read_parquet(path) if path.suffix.lower() in {".parquet", ".pq"} else pd.read_csv(
-                path, skip_blank_lines=False)
+            frame = (
+                pd.read_parquet(path)
+                if path.suffix.lower() in {".parquet", ".pq"}
+                else pd.read_csv(path, skip_blank_lines=False)
+            )
         except Exception as exc:  # pandas raises many kinds here
             raise ConfigError(f"reference file {str(path)!r} cannot be read: {exc}") from exc
         if column is None:
             if frame.shape[1] != 1:
                 raise ConfigError(
-                    f"reference file {str(path)!r} has columns {list(frame.columns)}; name one with a column"
+                    f"reference file {str(path)!r} has columns {list(frame.columns)}; name one "
+                    "with a column"
                 )
             column = str(frame.columns[0])
         if column not in frame.columns:
-            raise ConfigError(f"reference file {str(path)!r} has no column {column!r}; it has {list(frame.columns)}")
+            raise ConfigError(
+                f"reference file {str(path)!r} has no column {column!r}; it has "
+                f"{list(frame.columns)}"
+            )
         kind = frame[column].dtype
-        if pd.api.types.is_datetime64_any_dtype(kind) or pd.api.types.is_timedelta64_dtype(kind) \
-                or pd.api.types.is_bool_dtype(kind) or isinstance(kind, pd.PeriodDtype):
-            raise ConfigError(f"reference file {str(path)!r}: column {column!r} holds {kind} values, not numbers; a "
-                              "reference is one number per step (a time column is not needed: sample k is step k)")
+        if (
+            pd.api.types.is_datetime64_any_dtype(kind)
+            or pd.api.types.is_timedelta64_dtype(kind)
+            or pd.api.types.is_bool_dtype(kind)
+            or isinstance(kind, pd.PeriodDtype)
+        ):
+            raise ConfigError(
+                f"reference file {str(path)!r}: column {column!r} holds {kind} values, not "
+                "numbers; a "
+                "reference is one number per step (a time column is not needed: sample k is step k)"
+            )
         values = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=np.float64)
         return cls.from_array(values, source=f"{path}:{column}")
 
     def first(self, n: int) -> "ArrayReference":
-        """This reference with only the samples a run of ``n`` samples uses (the same values for it): a run records
-        its reference in ``run.json`` and every part, so the samples beyond are not carried along."""
+        """This reference with only the samples a run of ``n`` samples uses (the same values for
+        it): a run records its reference in ``run.json`` and every part, so the samples beyond
+        are not carried along."""
         if len(self.samples) <= n:
             return self
         return replace(self, samples=self.samples[:n])
@@ -213,36 +253,48 @@ def reference_from_dict(data: dict[str, Any]) -> Reference:
                 normalised=bool(data.get("normalised", False)),
             )
         if kind == "array":
-            return ArrayReference.from_array(data["samples"], source=str(data.get("source", "array")))
+            return ArrayReference.from_array(
+                data["samples"], source=str(data.get("source", "array"))
+            )
         if kind == "file":
             return ArrayReference.from_file(data["path"], column=data.get("column"))
     except (KeyError, TypeError) as exc:
         raise ConfigError(f"reference {kind!r}: bad or missing field ({exc})") from exc
-    raise ConfigError(f"unknown reference kind {kind!r}: choose one of step, tracking, multisine, array, file")
+    raise ConfigError(
+        f"unknown reference kind {kind!r}: choose one of step, tracking, multisine, array, file"
+    )
 
 
 def is_normalised(reference: "Reference") -> bool:
-    """Whether ``reference``'s samples are normalised values (else plant units, as for every user object)."""
+    """Whether ``reference``'s samples are normalised values (else plant units, as for every user
+    object)."""
     return isinstance(reference, MultiSine) and reference.normalised
 
 
 def used_part(reference: "Reference", n: int) -> "Reference":
-    """``reference`` as a run of ``n`` samples uses it (a long :class:`ArrayReference` cut to ``n`` samples)."""
+    """``reference`` as a run of ``n`` samples uses it (a long :class:`ArrayReference` cut to
+    ``n`` samples)."""
     return reference.first(n) if isinstance(reference, ArrayReference) else reference
 
 
 def checked_values(reference: "Reference", n: int) -> np.ndarray:
-    """The first ``n`` samples of ``reference``, refused with a :class:`ConfigError` if one is not finite.
+    """The first ``n`` samples of ``reference``, refused with a :class:`ConfigError` if one is not
+    finite.
 
     The one check for every reference, including user objects that follow the protocol.
     """
     values = np.asarray(reference.values(n), dtype=np.float64)
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
-        raise ConfigError(f"reference sample {int(bad[0])} is {float(values[bad[0]])!r}: every sample must be finite")
+        raise ConfigError(
+            f"reference sample {int(bad[0])} is {float(values[bad[0]])!r}: every sample must be "
+            "finite"
+        )
     huge = np.flatnonzero(np.abs(values) > LARGEST_VALUE)
     if huge.size:
-        raise ConfigError(f"reference sample {int(huge[0])} is {float(values[huge[0]])!r}: a reference stays within "
-                          f"+-{LARGEST_VALUE:g} (errors, their squares and sums must stay finite)")
+        raise ConfigError(
+            f"reference sample {int(huge[0])} is {float(values[huge[0]])!r}: a reference stays "
+            "within "
+            f"+-{LARGEST_VALUE:g} (errors, their squares and sums must stay finite)"
+        )
     return values
-

@@ -22,8 +22,15 @@ from ._version import __version__
 from .chunk import InitFrom, Progress, summary_window
 from .config import RunConfig
 from .errors import ConfigError, EsnFmuError, OutputError, RunError
-from .logs import (RunDirectory, arrow_type, identification_table, log_schema, prepare_output, remove_temporaries,
-                   resolve_output)
+from .logs import (
+    RunDirectory,
+    arrow_type,
+    identification_table,
+    log_schema,
+    prepare_output,
+    remove_temporaries,
+    resolve_output,
+)
 from .plants import Plant, describe, open_plant, require_plant
 from .preflight import check_resources
 from .randomness import validate_seeds
@@ -40,9 +47,11 @@ __all__ = ["RunSummary", "run", "split_chunks", "check_reference"]
 
 logger = logging.getLogger(__name__)
 
+
 @dataclass(frozen=True, slots=True)
 class RunSummary:
-    """What a finished run reports: sizes, divergences and the final mean absolute tracking error."""
+    """What a finished run reports: sizes, divergences and the final mean absolute tracking
+    error."""
 
     out: Path | str
     """The run directory: a local path, or the object store's URI."""
@@ -55,11 +64,13 @@ class RunSummary:
     """Seconds spent building and writing Parquet tables (a part of ``elapsed_s``)."""
 
     def line(self, config: RunConfig, plant: str | None = None) -> str:
-        """The one-line summary the CLI prints (``plant`` names the plant instead of ``config.plant``)."""
+        """The one-line summary the CLI prints (``plant`` names the plant instead of
+        ``config.plant``)."""
         return (
             f"{config.method.value} on {plant or config.plant.name} / {config.reference.name}: "
             f"{self.n_seeds} seeds x {self.steps} steps, {self.n_diverged} diverged, "
-            f"final mean |e| = {self.final_mean_abs_error:.4g} (last {summary_window(self.steps)} steps) "
+            f"final mean |e| = {self.final_mean_abs_error:.4g} (last {summary_window(self.steps)} "
+            "steps) "
             f"-> {self.out} ({self.elapsed_s:.1f} s)"
         )
 
@@ -71,7 +82,8 @@ def split_chunks(seeds: np.ndarray, chunk_size: int) -> list[np.ndarray]:
 
 
 def check_reference(config: RunConfig) -> None:
-    """Raise :class:`ConfigError` if the reference has a non-finite sample (before anything is written)."""
+    """Raise :class:`ConfigError` if the reference has a non-finite sample (before anything is
+    written)."""
     checked_values(config.reference, config.steps + config.controller.tap_size)
 
 
@@ -100,8 +112,15 @@ def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int) -> 
         try:
             probe.check_batch_size(largest_chunk)
             probe.reset(seeds=seeds[:1])  # instantiates, sets parameters, initialises
-            found = _Probe(archive, probe.config, archive.provenance(probe.interface_name), _record_columns(probe),
-                           probe.output_range(), probe.scaling(), probe.identification)
+            found = _Probe(
+                archive,
+                probe.config,
+                archive.provenance(probe.interface_name),
+                _record_columns(probe),
+                probe.output_range(),
+                probe.scaling(),
+                probe.identification,
+            )
         finally:
             probe.close()
     except BaseException:
@@ -110,9 +129,11 @@ def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int) -> 
     return found
 
 
-def _warn_reference_outside(config: RunConfig, output_range: tuple[float, float] | None,
-                            scaling: Scaling) -> None:
-    """Say so when the reference asks for outputs the FMU declares it cannot give (a warning: the run goes on)."""
+def _warn_reference_outside(
+    config: RunConfig, output_range: tuple[float, float] | None, scaling: Scaling
+) -> None:
+    """Say so when the reference asks for outputs the FMU declares it cannot give (a warning: the
+    run goes on)."""
     if output_range is None:
         return
     values = checked_values(config.reference, config.steps + config.controller.tap_size)
@@ -122,13 +143,23 @@ def _warn_reference_outside(config: RunConfig, output_range: tuple[float, float]
     outside = (values < low) | (values > high)
     if outside.any():
         k = int(np.flatnonzero(outside)[0])
-        logger.warning("the reference leaves the declared range [%g, %g] of the output %r (y^d_%d = %g; %d of %d "
-                       "samples outside): the plant cannot follow it there", low, high, config.fmu.output, k,
-                       values[k], int(outside.sum()), len(values))
+        logger.warning(
+            "the reference leaves the declared range [%g, %g] of the output %r (y^d_%d = %g; %d of "
+            "%d "
+            "samples outside): the plant cannot follow it there",
+            low,
+            high,
+            config.fmu.output,
+            k,
+            values[k],
+            int(outside.sum()),
+            len(values),
+        )
 
 
 def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
-    """Chunks recorded complete whose parts are missing, truncated or changed (``--resume`` re-runs them)."""
+    """Chunks recorded complete whose parts are missing, truncated or changed (``--resume``
+    re-runs them)."""
     from .logs import TABLES, check_part
 
     bad = set()
@@ -136,7 +167,9 @@ def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
         if record.get("status") != "complete":
             continue
         for table in TABLES:
-            problem = check_part(run_dir.location, table, chunk, record, content=True, manifest=run_dir.manifest)
+            problem = check_part(
+                run_dir.location, table, chunk, record, content=True, manifest=run_dir.manifest
+            )
             if problem is not None:
                 logger.warning("--resume: chunk %d: %s; running it again", int(chunk), problem)
                 bad.add(int(chunk))
@@ -146,12 +179,15 @@ def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
 
 def _record_columns(plant: Plant) -> list[dict[str, str]]:
     """The recorded variables' columns of the log, as ``run.json`` lists them."""
-    return [{"name": name, "type": str(arrow_type(dtype))} for name, dtype in plant.record_schema.items()]
+    return [
+        {"name": name, "type": str(arrow_type(dtype))}
+        for name, dtype in plant.record_schema.items()
+    ]
 
 
 def _describe_factory(plant_factory: Callable[[], Plant]) -> tuple[dict, list[dict[str, str]]]:
-    """What a ``plant_factory`` makes, by its own ``describe()``, and its recorded columns (one plant is made
-    and closed for it)."""
+    """What a ``plant_factory`` makes, by its own ``describe()``, and its recorded columns (one
+    plant is made and closed for it)."""
     plant = require_plant(plant_factory())
     try:
         return describe(plant), _record_columns(plant)
@@ -160,8 +196,9 @@ def _describe_factory(plant_factory: Callable[[], Plant]) -> tuple[dict, list[di
 
 
 def config_record(config: RunConfig, plant_description: dict | None = None) -> dict:
-    """The config as ``run.json`` (and every part's metadata) records it: a ``plant_factory`` run's plant is the
-    plant that ran (``{"object": its describe()}``), never the config's default."""
+    """The config as ``run.json`` (and every part's metadata) records it: a ``plant_factory``
+    run's plant is the plant that ran (``{"object": its describe()}``), never the config's
+    default."""
     record = config.to_dict()
     if plant_description is not None:
         record["plant"] = {"object": plant_description}
@@ -170,8 +207,8 @@ def config_record(config: RunConfig, plant_description: dict | None = None) -> d
 
 @dataclass(frozen=True)
 class _Init:
-    """A run's ``init_from`` resolved once: the chunks' :class:`~esn_fmu.chunk.InitFrom` and what ``run.json``
-    records of it."""
+    """A run's ``init_from`` resolved once: the chunks' :class:`~esn_fmu.chunk.InitFrom` and what
+    ``run.json`` records of it."""
 
     task: InitFrom
     run_id: str | None
@@ -185,73 +222,119 @@ class _Init:
         return self.task.seed
 
     def record(self) -> dict[str, Any]:
-        return {"run": self.task.location.uri, "run_id": self.run_id, "step": self.task.step,
-                "init_seed": self.task.seed}
+        return {
+            "run": self.task.location.uri,
+            "run_id": self.run_id,
+            "step": self.task.step,
+            "init_seed": self.task.seed,
+        }
 
 
-def _resolve_init(init_from: Any, init_seed: int | None, config: RunConfig, seeds: Any,
-                  storage_options: Mapping[str, Any] | None) -> _Init | None:
-    """Check a run's ``init_from`` / ``init_seed`` before anything is written: a saved run with controllers of
-    this config's dimensions and the seeds asked for (a :class:`ConfigError` naming what is wrong)."""
+def _resolve_init(
+    init_from: Any,
+    init_seed: int | None,
+    config: RunConfig,
+    seeds: Any,
+    storage_options: Mapping[str, Any] | None,
+) -> _Init | None:
+    """Check a run's ``init_from`` / ``init_seed`` before anything is written: a saved run with
+    controllers of this config's dimensions and the seeds asked for (a :class:`ConfigError`
+    naming what is wrong)."""
     from .logs import read_manifest
 
     if init_from is None:
         if init_seed is not None:
-            raise ConfigError("init_seed (--init-seed) starts from a saved run's seed: give the run with init_from "
-                              "(--init-from)")
+            raise ConfigError(
+                "init_seed (--init-seed) starts from a saved run's seed: give the run with "
+                "init_from "
+                "(--init-from)"
+            )
         return None
     if init_seed is not None and (isinstance(init_seed, bool) or not isinstance(init_seed, int)):
         raise ConfigError(f"init_seed={init_seed!r}: must be a seed (an integer) of the saved run")
     location = locate(init_from, storage_options)
     manifest = read_manifest(location)
     if manifest.get("status") != "complete":
-        raise ConfigError(f"--init-from {location.display()!r}: the run is {manifest.get('status')}, not complete; "
-                          "finish it with --resume first")
+        raise ConfigError(
+            f"--init-from {location.display()!r}: the run is {manifest.get('status')}, not "
+            "complete; "
+            "finish it with --resume first"
+        )
     if not any("controller" in (r.get("files") or {}) for r in manifest["parts"].values()):
-        raise ConfigError(f"--init-from {location.display()!r}: the run saved no controller state (written by an "
-                          "esn-fmu that did not save it): run it again")
+        raise ConfigError(
+            f"--init-from {location.display()!r}: the run saved no controller state (written by an "
+            "esn-fmu that did not save it): run it again"
+        )
     saved, ours = manifest["config"].get("controller") or {}, config.controller
     for name in ("reservoir_size", "tap_size"):
         if saved.get(name) != getattr(ours, name):
-            raise ConfigError(f"--init-from: the saved controllers have {name}={saved.get(name)}, this config has "
-                              f"{getattr(ours, name)}: continue them with the same {name}")
+            raise ConfigError(
+                f"--init-from: the saved controllers have {name}={saved.get(name)}, this config "
+                "has "
+                f"{getattr(ours, name)}: continue them with the same {name}"
+            )
     have = set(manifest["seeds"])
     wanted = [init_seed] if init_seed is not None else [int(s) for s in validate_seeds(seeds)]
     missing = [s for s in wanted if s not in have]
     if missing:
-        raise ConfigError(f"--init-from {location.display()!r}: seed(s) {missing[:5]} are not in the saved run "
-                          f"(it has {len(have)} seeds, {min(have)}..{max(have)})"
-                          + ("" if init_seed is not None else "; --init-seed S starts every seed from seed S"))
+        raise ConfigError(
+            f"--init-from {location.display()!r}: seed(s) {missing[:5]} are not in the saved run "
+            f"(it has {len(have)} seeds, {min(have)}..{max(have)})"
+            + ("" if init_seed is not None else "; --init-seed S starts every seed from seed S")
+        )
     step = int(manifest.get("end_step", manifest["config"].get("steps", 0)))
     return _Init(InitFrom(location, step, init_seed), manifest.get("run_id"))
 
 
-def _check_resumable(manifest: dict, config: dict, seeds: np.ndarray, chunk_size: int,
-                     provenance: dict | None) -> None:
+def _check_resumable(
+    manifest: dict, config: dict, seeds: np.ndarray, chunk_size: int, provenance: dict | None
+) -> None:
     before = (manifest.get("fmu_provenance") or {}).get("sha256")
     if provenance is not None and before is not None and before != provenance["sha256"]:
-        raise ConfigError(f"--resume: the FMU {provenance['file']} is not the file this run used "
-                          f"(sha256 {provenance['sha256'][:12]}... now, {before[:12]}... then); resume with the "
-                          "same FMU file, or start a new run")
+        raise ConfigError(
+            f"--resume: the FMU {provenance['file']} is not the file this run used "
+            f"(sha256 {provenance['sha256'][:12]}... now, {before[:12]}... then); resume with the "
+            "same FMU file, or start a new run"
+        )
     if manifest.get("config", {}).get("plant") != config["plant"]:
-        raise ConfigError("--resume: the run in this directory ran another plant "
-                          f"({json.dumps(manifest.get('config', {}).get('plant'))[:200]}); resume with the same plant, "
-                          "or start a new run")
+        raise ConfigError(
+            "--resume: the run in this directory ran another plant "
+            f"({json.dumps(manifest.get('config', {}).get('plant'))[:200]}); resume with the same "
+            "plant, "
+            "or start a new run"
+        )
     expected = {"config": config, "seeds": [int(s) for s in seeds], "chunk_size": chunk_size}
     for key, value in expected.items():
         if manifest.get(key) != value:
-            raise ConfigError(f"--resume: the run in this directory has a different {key}; "
-                              "resume with the same settings, or start a new run")
+            raise ConfigError(
+                f"--resume: the run in this directory has a different {key}; "
+                "resume with the same settings, or start a new run"
+            )
 
 
-def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str | Path | Location", *,
-        overwrite: bool = False, resume: bool = False, chunk_size: int = 250, block_steps: int = 1000,
-        plant_factory: Callable[[], Plant] | None = None, fmu: "FmuPlantConfig | None" = None,
-        engine: Engine = "auto", step_size: float = 1.0, progress: Progress | None = None,
-        executor: "str | Executor" = "auto", workers: int | None = None, isolate: bool | None = None,
-        storage_options: Mapping[str, Any] | None = None, lock: bool = True,
-        init_from: "str | Path | Location | None" = None, init_seed: int | None = None,
-        snapshot_every: int | None = None) -> RunSummary:
+def run(
+    config: RunConfig,
+    seeds: Sequence[int] | np.ndarray | range,
+    out: "str | Path | Location",
+    *,
+    overwrite: bool = False,
+    resume: bool = False,
+    chunk_size: int = 250,
+    block_steps: int = 1000,
+    plant_factory: Callable[[], Plant] | None = None,
+    fmu: "FmuPlantConfig | None" = None,
+    engine: Engine = "auto",
+    step_size: float = 1.0,
+    progress: Progress | None = None,
+    executor: "str | Executor" = "auto",
+    workers: int | None = None,
+    isolate: bool | None = None,
+    storage_options: Mapping[str, Any] | None = None,
+    lock: bool = True,
+    init_from: "str | Path | Location | None" = None,
+    init_seed: int | None = None,
+    snapshot_every: int | None = None,
+) -> RunSummary:
     """Run ``config`` for every seed and write the Parquet dataset at ``out``.
 
     Parameters
@@ -261,9 +344,9 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
     seeds
         Distinct integers >= 0 (the paper uses 1,000).
     out
-        A new directory (or an existing run with ``overwrite=True`` or ``resume=True``): a local path,
-        ``file://``, or an object store's URI (``s3://bucket/runs/r1``, ``gs://...``, any fsspec
-        filesystem, :mod:`esn_fmu.storage`), where every worker writes its parts straight.
+        A new directory (or an existing run with ``overwrite=True`` or ``resume=True``): a local
+        path, ``file://``, or an object store's URI (``s3://bucket/runs/r1``, ``gs://...``, any
+        fsspec filesystem, :mod:`esn_fmu.storage`), where every worker writes its parts straight.
     resume
         Finish an interrupted run in ``out``: only chunks not recorded as complete
         are run again (the settings must be the same).
@@ -285,32 +368,35 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
     progress
         Called with the number of seed-steps completed (per block in-process, per chunk otherwise).
     executor, workers, isolate
-        Where chunks run (:mod:`esn_fmu.executors`): ``"inprocess"``, ``"processes"``
-        (``workers`` local processes), any ``concurrent.futures.Executor`` (for example
-        a Dask client's), or ``"auto"``.  ``"processes"`` and ``isolate=True`` run every chunk in a
-        fresh worker process of its own (:mod:`esn_fmu.worker`), so a crashing FMU fails only its
-        chunk; that is the default of every FMU run (``isolate=False`` turns it off).  Results do
-        not depend on any of these.  On an executor the FMU travels as bytes (once per Dask worker), so its
-        workers need not see this machine's files; their parts go to ``out``, which they must reach (an object
+        Where chunks run (:mod:`esn_fmu.executors`): ``"inprocess"``, ``"processes"`` (``workers``
+        local processes), any ``concurrent.futures.Executor`` (for example a Dask client's), or
+        ``"auto"``.  ``"processes"`` and ``isolate=True`` run every chunk in a fresh worker process
+        of its own (:mod:`esn_fmu.worker`), so a crashing FMU fails only its chunk; that is the
+        default of every FMU run (``isolate=False`` turns it off).  Results do not depend on any of
+        these.  On an executor the FMU travels as bytes (once per Dask worker), so its workers need
+        not see this machine's files; their parts go to ``out``, which they must reach (an object
         store, or a shared filesystem).
     storage_options
         For an object store ``out``: what fsspec opens it with (pandas' convention, e.g.
         ``{"endpoint_url": ...}``); credentials also come from the standard environment.
     lock
-        Take the run's lock (one writer per run).  On a store without a conditional write esn-fmu uses
-        (:data:`esn_fmu.storage.LOCKING_PROTOCOLS`) a run is refused unless ``lock=False``.
+        Take the run's lock (one writer per run).  On a store without a conditional write esn-fmu
+        uses (:data:`esn_fmu.storage.LOCKING_PROTOCOLS`) a run is refused unless ``lock=False``.
     init_from
-        A saved run (every run saves each seed's controller at its end, :func:`esn_fmu.read_controller`) to
-        continue: each seed goes on from where it stopped for ``config.steps`` more steps, with its controller, step
-        index, reference, noise stream and (a built-in plant's) plant state, so a run of ``2 n`` steps equals one of
-        ``n`` continued for ``n``, bit for bit.  A plant that cannot hand its state over (an FMU) restarts from
-        rest, and the controller's histories with it (``run.json`` says ``warm_start``).
+        A saved run (every run saves each seed's controller at its end,
+        :func:`esn_fmu.read_controller`) to continue: each seed goes on from where it stopped for
+        ``config.steps`` more steps, with its controller, step index, reference, noise stream and (a
+        built-in plant's) plant state, so a run of ``2 n`` steps equals one of ``n`` continued for
+        ``n``, bit for bit.  A plant that cannot hand its state over (an FMU) restarts from rest,
+        and the controller's histories with it (``run.json`` says ``warm_start``).
     init_seed
-        With ``init_from``: start every seed of this run from seed ``init_seed``'s saved controller at step 0 (a
-        trained controller given to new seeds, which keep their own noise; the plant starts from rest).
+        With ``init_from``: start every seed of this run from seed ``init_seed``'s saved controller
+        at step 0 (a trained controller given to new seeds, which keep their own noise; the plant
+        starts from rest).
     snapshot_every
-        Also save every seed's controller after each multiple of this many steps (``read_controller(run, seed,
-        step=K)``; a run can be continued from any of them only at its end, where the plant's state is saved too).
+        Also save every seed's controller after each multiple of this many steps
+        (``read_controller(run, seed, step=K)``; a run can be continued from any of them only at its
+        end, where the plant's state is saved too).
 
     Examples
     --------
@@ -327,13 +413,21 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
     started = time.perf_counter()
     sweep_orphans()  # what killed runs left in the temporary directory
     config = with_fmu(config, fmu)
-    if snapshot_every is not None and (isinstance(snapshot_every, bool) or not isinstance(snapshot_every, int)
-                                       or snapshot_every < 1):
-        raise ConfigError(f"snapshot_every={snapshot_every!r}: must be an integer >= 1 (steps between saved states)")
+    if snapshot_every is not None and (
+        isinstance(snapshot_every, bool)
+        or not isinstance(snapshot_every, int)
+        or snapshot_every < 1
+    ):
+        raise ConfigError(
+            f"snapshot_every={snapshot_every!r}: must be an integer >= 1 (steps between saved "
+            "states)"
+        )
     init = _resolve_init(init_from, init_seed, config, seeds, storage_options)
     k_start = 0 if init is None or init.seed is not None else init.step
-    config = replace(config, reference=used_part(config.reference,
-                                                 k_start + config.steps + config.controller.tap_size))
+    config = replace(
+        config,
+        reference=used_part(config.reference, k_start + config.steps + config.controller.tap_size),
+    )
     fmu = config.fmu
     seed_array = validate_seeds(seeds)
     check_resources(config, len(seed_array), chunk_size=chunk_size, block_steps=block_steps)
@@ -346,10 +440,15 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
         raise ConfigError("give either plant_factory= or an FMU plant, not both")
     if out is None or not isinstance(out, (str, os.PathLike, Location)):
         raise ConfigError(f"out={out!r}: give the run directory to write, a path or a URI")
-    # links resolved and the path made absolute (or the store opened), before anything is locked or deleted
+    # links resolved and the path made absolute (or the store opened), before anything is locked or
+    # deleted
     out = resolve_output(out, storage_options)
-    plant_description, factory_record = _describe_factory(plant_factory) if plant_factory is not None else (None, [])
-    with out.lock(enabled=lock) as held:  # one writer per run, from before --overwrite deletes anything
+    plant_description, factory_record = (
+        _describe_factory(plant_factory) if plant_factory is not None else (None, [])
+    )
+    with out.lock(
+        enabled=lock
+    ) as held:  # one writer per run, from before --overwrite deletes anything
         path = prepare_output(out, overwrite=overwrite, resume=resume)
         existing = None
         if resume:
@@ -361,12 +460,21 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
         if fmu is not None:
             largest = max(len(c) for c in chunks)
             probe = _probe_fmu(fmu, seed_array, largest)
-            archive, fmu, provenance, record = probe.archive, probe.config, probe.provenance, probe.record
-            config = replace(config, plant=fmu)  # with the FMU's default experiment and scaling filled in
+            archive, fmu, provenance, record = (
+                probe.archive,
+                probe.config,
+                probe.provenance,
+                probe.record,
+            )
+            config = replace(
+                config, plant=fmu
+            )  # with the FMU's default experiment and scaling filled in
             step_size = fmu.step_size
             _warn_reference_outside(config, probe.output_range, probe.scaling)
         try:
-            log_schema(record)  # recorded columns must not shadow the log's own (before anything is written)
+            log_schema(
+                record
+            )  # recorded columns must not shadow the log's own (before anything is written)
         except BaseException:
             if archive is not None:
                 archive.close()
@@ -376,8 +484,10 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
             if existing is not None:
                 _check_resumable(existing, recorded_config, seed_array, chunk_size, provenance)
                 if existing.get("init_from") != (None if init is None else init.record()):
-                    raise ConfigError("--resume: the run in this directory started from another saved run "
-                                      "(init_from); resume with the same --init-from / --init-seed")
+                    raise ConfigError(
+                        "--resume: the run in this directory started from another saved run "
+                        "(init_from); resume with the same --init-from / --init-seed"
+                    )
             if existing is None:
                 manifest = {
                     "version": __version__,
@@ -393,38 +503,75 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
                 if init is not None:
                     manifest["init_from"] = init.record()
                 if probe is not None:
-                    manifest["scaling"] = {"mode": fmu.scaling, **probe.scaling.record(config.controller.noise_std)}
+                    manifest["scaling"] = {
+                        "mode": fmu.scaling,
+                        **probe.scaling.record(config.controller.noise_std),
+                    }
                 run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
                 if probe is not None and probe.identification is not None:
-                    run_dir.manifest["identify"] = run_dir.write_whole("identify", 0, identification_table(
-                        probe.identification, fmu.start_time, step_size))
+                    run_dir.manifest["identify"] = run_dir.write_whole(
+                        "identify",
+                        0,
+                        identification_table(probe.identification, fmu.start_time, step_size),
+                    )
                     run_dir.save()
             else:
                 run_dir = RunDirectory.open(path)
                 run_dir.manifest["status"] = "running"
                 run_dir.save()
-            done = {int(c) for c, rec in run_dir.manifest["parts"].items() if rec.get("status") == "complete"}
+            done = {
+                int(c)
+                for c, rec in run_dir.manifest["parts"].items()
+                if rec.get("status") == "complete"
+            }
             if existing is not None:
                 done -= _damaged_chunks(run_dir)
             for_parts = run_dir.for_parts()
-            tasks = [ChunkTask(config=config, seeds=chunk_seeds, chunk=i, path=path, manifest=for_parts,
-                               block_steps=block_steps, engine=engine, step_size=step_size,
-                               init=None if init is None else init.task, snapshot_every=snapshot_every)
-                     for i, chunk_seeds in enumerate(chunks) if i not in done]
-            failures = execute(tasks, run_dir, executor=executor, workers=workers, isolate=isolate,
-                               progress=progress, plant_factory=plant_factory, archive=archive)
+            tasks = [
+                ChunkTask(
+                    config=config,
+                    seeds=chunk_seeds,
+                    chunk=i,
+                    path=path,
+                    manifest=for_parts,
+                    block_steps=block_steps,
+                    engine=engine,
+                    step_size=step_size,
+                    init=None if init is None else init.task,
+                    snapshot_every=snapshot_every,
+                )
+                for i, chunk_seeds in enumerate(chunks)
+                if i not in done
+            ]
+            failures = execute(
+                tasks,
+                run_dir,
+                executor=executor,
+                workers=workers,
+                isolate=isolate,
+                progress=progress,
+                plant_factory=plant_factory,
+                archive=archive,
+            )
         except BaseException as exc:
             if "run_dir" not in locals():
                 raise
             try:
                 run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
-            except EsnFmuError as also:  # the store that failed the run may not take the manifest either
+            except (
+                EsnFmuError
+            ) as also:  # the store that failed the run may not take the manifest either
                 logger.warning("the run's manifest could not be marked incomplete: %s", also)
-            finally:  # however the run ended (an error, Ctrl-C, SIGTERM), no half-written file stays
+            finally:  # however the run ended (an error, Ctrl-C, SIGTERM): no half-written file
                 remove_temporaries(path)
-            if isinstance(exc, OutputError):  # the output failed once the run had written to it: not bad input
-                raise RunError(f"{exc} (the run had started: what it wrote is kept; 'esn-fmu run --resume' with the "
-                               "same settings finishes it)") from exc
+            if isinstance(
+                exc, OutputError
+            ):  # the output failed once the run had written to it: not bad input
+                raise RunError(
+                    f"{exc} (the run had started: what it wrote is kept; 'esn-fmu run --resume' "
+                    "with the "
+                    "same settings finishes it)"
+                ) from exc
             raise
         finally:
             if archive is not None:
@@ -436,7 +583,9 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
             n_seeds=len(seed_array),
             steps=config.steps,
             n_diverged=sum(r.get("diverged", 0) for r in records),
-            final_mean_abs_error=(sum(r.get("final_abs_error_sum", 0.0) for r in records) / count) if count else float("nan"),
+            final_mean_abs_error=(sum(r.get("final_abs_error_sum", 0.0) for r in records) / count)
+            if count
+            else float("nan"),
             elapsed_s=time.perf_counter() - started,
             write_s=sum(r.get("write_s", 0.0) for r in records),
         )
@@ -444,15 +593,34 @@ def run(config: RunConfig, seeds: Sequence[int] | np.ndarray | range, out: "str 
             run_dir.finish("incomplete", error="; ".join(failures), n_diverged=summary.n_diverged)
             not_run = len(chunks) - len(run_dir.manifest["parts"])
             kept = len(run_dir.manifest["parts"]) - len(failures)
-            raise RunError(f"{len(failures)} of {len(chunks)} chunks failed"
-                           + (f" and {not_run} did not run (in this process, a failing plant stops the run)"
-                              if not_run else "")
-                           + f" ({kept} complete are kept; --resume runs the rest): " + "; ".join(failures))
+            raise RunError(
+                f"{len(failures)} of {len(chunks)} chunks failed"
+                + (
+                    f" and {not_run} did not run (in this process, a failing plant stops the run)"
+                    if not_run
+                    else ""
+                )
+                + f" ({kept} complete are kept; --resume runs the rest): "
+                + "; ".join(failures)
+            )
         held.check()  # the lock is still this run's: no other writer took the run over meanwhile
         if init is not None:
             run_dir.manifest["warm_start"] = any(r.get("warm_start") for r in records)
-        run_dir.finish("complete", n_diverged=summary.n_diverged, final_mean_abs_error=summary.final_mean_abs_error,
-                       elapsed_s=summary.elapsed_s, write_s=summary.write_s)
-        logger.info(summary.line(config, plant=None if plant_description is None else
-                                 str(plant_description.get("name") or plant_description.get("class") or "a plant")))
+        run_dir.finish(
+            "complete",
+            n_diverged=summary.n_diverged,
+            final_mean_abs_error=summary.final_mean_abs_error,
+            elapsed_s=summary.elapsed_s,
+            write_s=summary.write_s,
+        )
+        logger.info(
+            summary.line(
+                config,
+                plant=None
+                if plant_description is None
+                else str(
+                    plant_description.get("name") or plant_description.get("class") or "a plant"
+                ),
+            )
+        )
         return summary

@@ -1,4 +1,5 @@
-"""Signal scaling: the one map between a plant's engineering units and the controller's normalised units.
+"""Signal scaling: the one map between a plant's engineering units and the controller's normalised
+units.
 
 The controller (ESN, RLS, P-D law, sensor noise, divergence test) works on normalised
 signals, in the ranges the paper's hyperparameters were tuned for; the plant sees its
@@ -38,19 +39,30 @@ from typing import Any
 import numpy as np
 
 LARGEST_VALUE = 1e100
-"""The largest magnitude of a signal esn-fmu takes as a number: a reference beyond it is refused, a declared bound
-beyond it is taken as no bound (tools write ``max="1.797e308"`` for none)."""
+"""The largest magnitude of a signal esn-fmu takes as a number: a reference beyond it is refused,
+a declared bound beyond it is taken as no bound (tools write ``max="1.797e308"`` for none)."""
 
-__all__ = ["NORMALISED_OUTPUT", "NORMALISED_INPUT", "SCALINGS", "IDENTIFY_STEPS", "LOG_UNITS", "Scaling",
-           "IDENTITY", "input_map", "output_map", "identification_input", "identified_output"]
+__all__ = [
+    "NORMALISED_OUTPUT",
+    "NORMALISED_INPUT",
+    "SCALINGS",
+    "IDENTIFY_STEPS",
+    "LOG_UNITS",
+    "Scaling",
+    "IDENTITY",
+    "input_map",
+    "output_map",
+    "identification_input",
+    "identified_output",
+]
 
 NORMALISED_OUTPUT = (0.0, 7.0)
-"""The range of ``y`` the paper's hyperparameters were tuned for (its plants' outputs, its references
-from 0.2 to 6.4): an output's declared range is mapped onto it."""
+"""The range of ``y`` the paper's hyperparameters were tuned for (its plants' outputs, its
+references from 0.2 to 6.4): an output's declared range is mapped onto it."""
 
 NORMALISED_INPUT = (0.0, 1.0)
-"""The range of ``ū`` a declared actuator range is mapped onto (the paper's plants need 0 to about 0.35,
-TESN's prior data N(1, 0.3) reaches beyond 1)."""
+"""The range of ``ū`` a declared actuator range is mapped onto (the paper's plants need 0 to
+about 0.35, TESN's prior data N(1, 0.3) reaches beyond 1)."""
 
 SCALINGS = ("none", "declared", "identify")
 """The scaling modes (``--scaling``)."""
@@ -58,20 +70,27 @@ SCALINGS = ("none", "declared", "identify")
 IDENTIFY_STEPS = 400
 """Default length of ``identify``'s open-loop excitation (communication steps)."""
 
-LOG_UNITS = {"y": "output", "y_meas": "output", "u": "input", "u_bar": "input", "u_f": "input",
-             "u_b": "input increment"}
+LOG_UNITS = {
+    "y": "output",
+    "y_meas": "output",
+    "u": "input",
+    "u_bar": "input",
+    "u_f": "input",
+    "u_b": "input increment",
+}
 """How each logged signal is turned into plant units: ``output`` ``(y_n - o_y) / s_y``; ``input``
-``s_u u_n + o_u``; ``input increment`` ``s_u u_n`` (the P-D term, so that ``u = u_f + u_b`` holds in plant
-units too)."""
+``s_u u_n + o_u``; ``input increment`` ``s_u u_n`` (the P-D term, so that ``u = u_f + u_b`` holds
+in plant units too)."""
 
 
 @dataclass(frozen=True, slots=True)
 class Scaling:
-    """The affine maps between plant units and the controller's units, and where ``ū``'s history starts.
+    """The affine maps between plant units and the controller's units, and where ``ū``'s history
+    starts.
 
     ``u_rest`` is the normalised input the plant rests at (its input's start value, clipped to the
-    actuator's range): the controller's ``ū`` history starts there, so a bipolar actuator resting at 0 V
-    is not driven to its minimum on the first step.
+    actuator's range): the controller's ``ū`` history starts there, so a bipolar actuator resting at
+    0 V is not driven to its minimum on the first step.
     """
 
     input_scale: float = 1.0
@@ -83,7 +102,12 @@ class Scaling:
     @property
     def is_identity(self) -> bool:
         """No mapping at all (logs then hold the controller's values unchanged, bit for bit)."""
-        return (self.input_scale, self.input_offset, self.output_scale, self.output_offset) == (1.0, 0.0, 1.0, 0.0)
+        return (self.input_scale, self.input_offset, self.output_scale, self.output_offset) == (
+            1.0,
+            0.0,
+            1.0,
+            0.0,
+        )
 
     def reference_to_normalised(self, y_ref: np.ndarray) -> np.ndarray:
         """A reference in plant units as the controller sees it."""
@@ -94,7 +118,8 @@ class Scaling:
         return y_ref if self.is_identity else (y_ref - self.output_offset) / self.output_scale
 
     def signals_to_plant(self, signals: np.ndarray, names: tuple[str, ...]) -> None:
-        """Turn a block of logged signals, ``(n_seeds, len(names), steps)``, into plant units in place."""
+        """Turn a block of logged signals, ``(n_seeds, len(names), steps)``, into plant units in
+        place."""
         if self.is_identity:
             return
         for j, name in enumerate(names):
@@ -107,12 +132,20 @@ class Scaling:
                 signals[:, j] *= self.input_scale
 
     def record(self, noise_std: float) -> dict[str, Any]:
-        """What ``run.json`` and the Parquet metadata record: the maps and the sensor noise in plant units."""
-        return {"input_scale": self.input_scale, "input_offset": self.input_offset,
-                "output_scale": self.output_scale, "output_offset": self.output_offset, "u_rest": self.u_rest,
-                "noise_std": noise_std, "noise_std_plant_units": noise_std / abs(self.output_scale),
-                "normalised_input": list(NORMALISED_INPUT), "normalised_output": list(NORMALISED_OUTPUT),
-                "log_units": LOG_UNITS}
+        """What ``run.json`` and the Parquet metadata record: the maps and the sensor noise in
+        plant units."""
+        return {
+            "input_scale": self.input_scale,
+            "input_offset": self.input_offset,
+            "output_scale": self.output_scale,
+            "output_offset": self.output_offset,
+            "u_rest": self.u_rest,
+            "noise_std": noise_std,
+            "noise_std_plant_units": noise_std / abs(self.output_scale),
+            "normalised_input": list(NORMALISED_INPUT),
+            "normalised_output": list(NORMALISED_OUTPUT),
+            "log_units": LOG_UNITS,
+        }
 
 
 IDENTITY = Scaling()
@@ -123,9 +156,12 @@ def _finite(x: float | None) -> bool:
     return x is not None and math.isfinite(x)
 
 
-def input_map(low: float | None, high: float | None, nominal: float | None) -> tuple[float, float, str]:
-    """``(input_scale, input_offset, source)`` with ``u_plant = input_scale * ū + input_offset`` taking
-    :data:`NORMALISED_INPUT` onto ``[low, high]`` (else ``[0, |nominal|]``, else the identity)."""
+def input_map(
+    low: float | None, high: float | None, nominal: float | None
+) -> tuple[float, float, str]:
+    """``(input_scale, input_offset, source)`` with ``u_plant = input_scale * ū + input_offset``
+    taking :data:`NORMALISED_INPUT` onto ``[low, high]`` (else ``[0, |nominal|]``, else the
+    identity)."""
     n0, n1 = NORMALISED_INPUT
     if _finite(low) and _finite(high):
         scale = (high - low) / (n1 - n0)
@@ -135,12 +171,13 @@ def input_map(low: float | None, high: float | None, nominal: float | None) -> t
     return 1.0, 0.0, "none"
 
 
-def output_map(low: float | None, high: float | None, nominal: float | None, *,
-               sign: float = 1.0) -> tuple[float, float, str]:
-    """``(output_scale, output_offset, source)`` with ``y = output_scale * y_plant + output_offset`` taking
-    ``[low, high]`` (else ``[0, |nominal|]``, else nothing: the identity) onto :data:`NORMALISED_OUTPUT`;
-    ``sign = -1`` (a plant whose output falls as its input rises) turns the range around, so the gain the
-    controller sees is positive."""
+def output_map(
+    low: float | None, high: float | None, nominal: float | None, *, sign: float = 1.0
+) -> tuple[float, float, str]:
+    """``(output_scale, output_offset, source)`` with ``y = output_scale * y_plant +
+    output_offset`` taking ``[low, high]`` (else ``[0, |nominal|]``, else nothing: the identity)
+    onto :data:`NORMALISED_OUTPUT`; ``sign = -1`` (a plant whose output falls as its input rises)
+    turns the range around, so the gain the controller sees is positive."""
     n0, n1 = NORMALISED_OUTPUT
     if _finite(low) and _finite(high):
         lo, hi, source = low, high, "range"
@@ -155,24 +192,24 @@ def output_map(low: float | None, high: float | None, nominal: float | None, *,
 
 
 def identification_input(low: float, high: float, steps: int = IDENTIFY_STEPS) -> np.ndarray:
-    """``identify``'s open-loop excitation in plant units: the actuator's maximum for the first half of
-    ``steps``, its minimum for the rest (two holds across the whole range, long enough to settle on a plant
-    whose DefaultExperiment step resolves its dynamics)."""
+    """``identify``'s open-loop excitation in plant units: the actuator's maximum for the first
+    half of ``steps``, its minimum for the rest (two holds across the whole range, long enough to
+    settle on a plant whose DefaultExperiment step resolves its dynamics)."""
     u = np.full(steps, float(low))
     u[: steps // 2] = high
     return u
 
 
 UNMOVED, UNMOVED_ABS = 1e-9, 1e-12
-"""An identified output range narrower than ``UNMOVED`` of the output's size plus ``UNMOVED_ABS`` (in the plant's
-units) is rounding, not a response: scaling by it would blow noise up by 1e11."""
+"""An identified output range narrower than ``UNMOVED`` of the output's size plus ``UNMOVED_ABS``
+(in the plant's units) is rounding, not a response: scaling by it would blow noise up by 1e11."""
 
 
 def identified_output(y: np.ndarray) -> tuple[float, float, float]:
-    """``(low, high, sign)`` from the output's response to :func:`identification_input` (``y[k]`` after
-    ``u[k]``): the range it covered and the sign of the gain (the end of the high hold against the end of
-    the low hold).  ``sign`` is 0 if the output did not move, or moved no more than rounding does
-    (:data:`UNMOVED`)."""
+    """``(low, high, sign)`` from the output's response to :func:`identification_input` (``y[k]``
+    after ``u[k]``): the range it covered and the sign of the gain (the end of the high hold
+    against the end of the low hold).  ``sign`` is 0 if the output did not move, or moved no more
+    than rounding does (:data:`UNMOVED`)."""
     half = len(y) // 2
     low, high = float(np.min(y)), float(np.max(y))
     change = float(y[half - 1] - y[-1])

@@ -42,35 +42,54 @@ from .scaling import IDENTITY
 if TYPE_CHECKING:
     from .fmu import FmuPlantConfig
 
-__all__ = ["Simulation", "PlantFailed", "Block", "Trajectory", "simulate", "FusedLoop", "StepperLoop", "Engine",
-           "with_fmu", "Start"]
+__all__ = [
+    "Simulation",
+    "PlantFailed",
+    "Block",
+    "Trajectory",
+    "simulate",
+    "FusedLoop",
+    "StepperLoop",
+    "Engine",
+    "with_fmu",
+    "Start",
+]
 
 logger = logging.getLogger(__name__)
 
 Engine = Literal["auto", "fused", "stepper"]
 
 compile_logger = logging.getLogger("esn_fmu.compile")
-"""Says when a compiled kernel is first used in a process: compiled (seconds) or loaded from numba's cache."""
+"""Says when a compiled kernel is first used in a process: compiled (seconds) or loaded from
+numba's cache."""
 
 
 COMPILE_NOTICE_AFTER = 2.0
-"""Seconds a kernel's first call may take before it is said to be compiling (loading from the cache takes < 1 s)."""
+"""Seconds a kernel's first call may take before it is said to be compiling (loading from the
+cache takes < 1 s)."""
 
 
 def _timed_first_call(kernel, call):
-    """Run ``call()``; on the kernel's first use in this process, log whether it compiled or hit the cache.
+    """Run ``call()``; on the kernel's first use in this process, log whether it compiled or hit the
+    cache.
 
-    A first call still running after :data:`COMPILE_NOTICE_AFTER` seconds is compiling (after an install
-    or an update: a few seconds per kernel): that is said while it happens, not only afterwards.
+    A first call still running after :data:`COMPILE_NOTICE_AFTER` seconds is compiling (after an
+    install or an update: a few seconds per kernel): that is said while it happens, not only
+    afterwards.
     """
     if kernel.signatures:
         return call()
     started = time.perf_counter()
 
     def still_compiling() -> None:
-        if not kernel.signatures:  # once compiled or loaded it has a signature: a long first block is not a compile
-            compile_logger.info("%s: compiling for this machine (first use after an install or an update, a few "
-                                "seconds; numba caches it for later runs)", kernel.__name__)
+        if (
+            not kernel.signatures
+        ):  # once compiled or loaded it has a signature: a long first block is not a compile
+            compile_logger.info(
+                "%s: compiling for this machine (first use after an install or an update, a few "
+                "seconds; numba caches it for later runs)",
+                kernel.__name__,
+            )
 
     notice = threading.Timer(COMPILE_NOTICE_AFTER, still_compiling)
     notice.daemon = True
@@ -80,10 +99,17 @@ def _timed_first_call(kernel, call):
     finally:
         notice.cancel()
     if sum(kernel.stats.cache_misses.values()):
-        compile_logger.info("%s: compiled in %.1f s (first use; numba caches it for later runs)",
-                            kernel.__name__, time.perf_counter() - started)
+        compile_logger.info(
+            "%s: compiled in %.1f s (first use; numba caches it for later runs)",
+            kernel.__name__,
+            time.perf_counter() - started,
+        )
     else:
-        compile_logger.debug("%s: loaded from numba's cache in %.2f s", kernel.__name__, time.perf_counter() - started)
+        compile_logger.debug(
+            "%s: loaded from numba's cache in %.2f s",
+            kernel.__name__,
+            time.perf_counter() - started,
+        )
     return result
 
 
@@ -107,17 +133,42 @@ class FusedLoop:
         return np.stack([self._y, self._y_prev], axis=1)
 
     def restore_plant(self, state: np.ndarray | None, k: int) -> bool:
-        """Put the plant's saved state back (after :meth:`reset`); False without one (it stays at rest)."""
+        """Put the plant's saved state back (after :meth:`reset`); False without one (it stays at
+        rest)."""
         if state is None:
             return False
         self._y[:], self._y_prev[:] = state[:, 0], state[:, 1]
         return True
 
-    def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
-                y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
+    def advance(
+        self,
+        state: ControllerState,
+        law: int,
+        leak: float,
+        k0: int,
+        n: int,
+        y_ref: np.ndarray,
+        noise: np.ndarray,
+        u_given: np.ndarray,
+        out: np.ndarray,
+    ) -> None:
         def block(seeds: slice) -> None:
-            fused_block(k0, n, law, leak, self._y[seeds], self._y_prev[seeds], self._before, self._after,
-                        self._switch, y_ref, noise[seeds], u_given[seeds], *state.groups(seeds), out[seeds])
+            fused_block(
+                k0,
+                n,
+                law,
+                leak,
+                self._y[seeds],
+                self._y_prev[seeds],
+                self._before,
+                self._after,
+                self._switch,
+                y_ref,
+                noise[seeds],
+                u_given[seeds],
+                *state.groups(seeds),
+                out[seeds],
+            )
 
         _timed_first_call(fused_block, lambda: over_seeds(len(self._y), block))
 
@@ -126,7 +177,8 @@ class FusedLoop:
 
 
 class PlantFailed(Exception):
-    """Raised by :meth:`StepperLoop.advance` when the plant fails at block-local step ``completed - 1``.
+    """Raised by :meth:`StepperLoop.advance` when the plant fails at block-local step ``completed -
+    1``.
 
     The rows ``0 .. completed - 1`` of the block are valid (the last one holds the input the plant
     failed on); ``cause`` is the plant's exception.
@@ -150,24 +202,28 @@ class StepperLoop:
         self.record_schema: dict[str, np.dtype] = dict(plant.record_schema)
         """Extra plant variables logged every step (FMU ``record=``): name -> dtype."""
         self.recorded: dict[str, np.ndarray] = {}
-        """The recorded variables of the last :meth:`advance`, each ``(n_seeds, n)``, aligned with ``y``."""
+        """The recorded variables of the last :meth:`advance`, each ``(n_seeds, n)``, aligned
+        with ``y``."""
 
     def reset(self) -> None:
         self._y = np.asarray(self.plant.reset(seeds=self._seeds), dtype=np.float64).copy()
         self._compiled = self.plant.compiled_step()
 
     def start_histories(self, state: ControllerState) -> None:
-        """The plant has been at rest: ``ỹ``'s history is ``y_0``, ``ū``'s and ``u^f``'s the rest input."""
+        """The plant has been at rest: ``ỹ``'s history is ``y_0``, ``ū``'s and ``u^f``'s the rest
+        input."""
         state.histories.y_window[:] = self._y[:, None]
         state.histories.u_window[:] = state.u_rest
         state.histories.u_f_prev[:] = state.u_rest
 
     def plant_state(self) -> np.ndarray | None:
-        """The plant's state (:meth:`esn_fmu.protocol.Plant.state`), or None if it cannot hand it over."""
+        """The plant's state (:meth:`esn_fmu.protocol.Plant.state`), or None if it cannot hand it
+        over."""
         return self.plant.state()
 
     def restore_plant(self, state: np.ndarray | None, k: int) -> bool:
-        """Put the plant's saved state back (after :meth:`reset`); False if it cannot take one (it stays at rest)."""
+        """Put the plant's saved state back (after :meth:`reset`); False if it cannot take one
+        (it stays at rest)."""
         if state is None or self.plant.state() is None:
             return False
         self.plant.restore(state, k)
@@ -175,23 +231,51 @@ class StepperLoop:
         self._compiled = self.plant.compiled_step()
         return True
 
-    def advance(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
-                y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
+    def advance(
+        self,
+        state: ControllerState,
+        law: int,
+        leak: float,
+        k0: int,
+        n: int,
+        y_ref: np.ndarray,
+        noise: np.ndarray,
+        u_given: np.ndarray,
+        out: np.ndarray,
+    ) -> None:
         if self._compiled is not None:
             self._advance_compiled(state, law, leak, k0, n, y_ref, noise, u_given, out)
             return
         groups = state.groups()
-        record = {name: np.zeros((len(self._seeds), n), dtype=dtype) for name, dtype in self.record_schema.items()}
+        record = {
+            name: np.zeros((len(self._seeds), n), dtype=dtype)
+            for name, dtype in self.record_schema.items()
+        }
         self.recorded = record
         for kk in range(n):
-            for name, values in (self.plant.recorded().items() if record else ()):
+            for name, values in self.plant.recorded().items() if record else ():
                 record[name][:, kk] = values  # at t_k, like y_k
-            step_args = (k0 + kk, kk, law, leak, self._y, y_ref, noise, u_given, *groups, out, self._u_bar)
-            if kk == 0:  # the first step of a block may be the kernel's first use: time its compilation
+            step_args = (
+                k0 + kk,
+                kk,
+                law,
+                leak,
+                self._y,
+                y_ref,
+                noise,
+                u_given,
+                *groups,
+                out,
+                self._u_bar,
+            )
+            if (
+                kk == 0
+            ):  # the first step of a block may be the kernel's first use: time its compilation
                 _timed_first_call(controller_step_batch, lambda: controller_step_batch(*step_args))
             else:
                 controller_step_batch(*step_args)
-            # diverged seeds are frozen: their plants get the rest input and their outputs are not used
+            # diverged seeds are frozen: their plants get the rest input and their outputs are not
+            # used
             applied = np.where(state.diverged_at < 0, self._u_bar, state.u_rest)
             try:
                 self._y = np.asarray(self.plant.step(applied), dtype=np.float64).copy()
@@ -200,28 +284,62 @@ class StepperLoop:
                     raise
                 raise PlantFailed(exc, kk + 1) from exc
 
-    def _advance_compiled(self, state: ControllerState, law: int, leak: float, k0: int, n: int,
-                          y_ref: np.ndarray, noise: np.ndarray, u_given: np.ndarray, out: np.ndarray) -> None:
-        """The block in one compiled loop (the plant's :class:`~esn_fmu.protocol.CompiledStep`): the same
-        steps as below."""
+    def _advance_compiled(
+        self,
+        state: ControllerState,
+        law: int,
+        leak: float,
+        k0: int,
+        n: int,
+        y_ref: np.ndarray,
+        noise: np.ndarray,
+        u_given: np.ndarray,
+        out: np.ndarray,
+    ) -> None:
+        """The block in one compiled loop (the plant's :class:`~esn_fmu.protocol.CompiledStep`):
+        the same steps as below."""
         c = self._compiled
-        counter = self.plant.step_counter if self.plant.step_counter is not None else np.zeros(1, dtype=np.int64)
+        counter = (
+            self.plant.step_counter
+            if self.plant.step_counter is not None
+            else np.zeros(1, dtype=np.int64)
+        )
         failures: list[tuple[int, int, int, int, float]] = []
 
         def block(seeds: slice) -> None:
             failure = np.zeros(5)
-            c.block(k0, n, law, leak, self._y[seeds], y_ref, noise[seeds], u_given[seeds], *state.groups(seeds),
-                    out[seeds], *c.args(seeds), c.start_time, c.step_size, *c.maps, state.u_rest, counter, failure)
+            c.block(
+                k0,
+                n,
+                law,
+                leak,
+                self._y[seeds],
+                y_ref,
+                noise[seeds],
+                u_given[seeds],
+                *state.groups(seeds),
+                out[seeds],
+                *c.args(seeds),
+                c.start_time,
+                c.step_size,
+                *c.maps,
+                state.u_rest,
+                counter,
+                failure,
+            )
             if failure[2] != 0:
                 kk, i, code, status, y = failure
                 failures.append((int(kk), seeds.start + int(i), int(code), int(status), float(y)))
 
         c.start(n)
         _timed_first_call(c.block, lambda: over_seeds(len(self._y), block))
-        if failures:  # the first failing step, its first failing seed: what one loop over all seeds meets first
+        # the first failing step, its first failing seed: what one loop over all seeds meets first
+        if failures:
             kk, i, code, status, y = min(failures)
             self.recorded = c.recorded(kk + 1)
-            raise PlantFailed(c.failure(k0 + kk, i, code, status, y), kk + 1)  # sets the plant's own counter
+            raise PlantFailed(
+                c.failure(k0 + kk, i, code, status, y), kk + 1
+            )  # sets the plant's own counter
         self.recorded = c.recorded(n)
         c.advanced(n)
 
@@ -230,25 +348,29 @@ class StepperLoop:
 
 
 def with_fmu(config: RunConfig, fmu: "FmuPlantConfig | None") -> RunConfig:
-    """``config`` with ``fmu`` as its plant (``fmu=`` beside a config means that); ``config`` if ``fmu`` is None."""
+    """``config`` with ``fmu`` as its plant (``fmu=`` beside a config means that); ``config`` if
+    ``fmu`` is None."""
     if fmu is None:
         return config
     if config.fmu is not None and config.fmu != fmu:
-        raise ConfigError("the config's plant is an FMU already; give it there or as fmu=, not both")
+        raise ConfigError(
+            "the config's plant is an FMU already; give it there or as fmu=, not both"
+        )
     return replace(config, plant=fmu)
 
 
 @dataclass(frozen=True, slots=True)
 class Block:
-    """Steps ``k0 .. k0 + n - 1`` of a batch: ``signals`` is ``(n_seeds, len(SIGNALS), n)``; ``recorded``
-    holds the plant's recorded variables (FMU ``record=``), each ``(n_seeds, n)``."""
+    """Steps ``k0 .. k0 + n - 1`` of a batch: ``signals`` is ``(n_seeds, len(SIGNALS), n)``;
+    ``recorded`` holds the plant's recorded variables (FMU ``record=``), each ``(n_seeds, n)``."""
 
     k0: int
     y_ref: np.ndarray
     signals: np.ndarray
     recorded: dict[str, np.ndarray] = field(default_factory=dict)
     snapshot: dict | None = None
-    """:meth:`Simulation.saved` after this block, when it ends at a snapshot step (``snapshot_every``)."""
+    """:meth:`Simulation.saved` after this block, when it ends at a snapshot step
+    (``snapshot_every``)."""
 
     @property
     def n_steps(self) -> int:
@@ -257,10 +379,11 @@ class Block:
 
 @dataclass(frozen=True)
 class Start:
-    """Where a simulation starts from a saved one (``init_from=``): step ``k``, every seed's saved controller
-    (named arrays as :meth:`esn_fmu.state.ControllerState.arrays` gives them, in the simulation's seed order), the
-    plant's saved state (``None``: the plant starts from rest) and the noise streams' states (``None``: each seed's
-    own stream from its start, as for a trained controller given to other seeds)."""
+    """Where a simulation starts from a saved one (``init_from=``): step ``k``, every seed's
+    saved controller (named arrays as :meth:`esn_fmu.state.ControllerState.arrays` gives them, in
+    the simulation's seed order), the plant's saved state (``None``: the plant starts from rest)
+    and the noise streams' states (``None``: each seed's own stream from its start, as for a
+    trained controller given to other seeds)."""
 
     k: int
     controller: dict[str, np.ndarray]
@@ -268,12 +391,15 @@ class Start:
     noise: list | None = None
 
     def check(self, state: ControllerState, config) -> None:
-        """Refuse a saved controller of other dimensions than ``config``'s (a :class:`ConfigError` naming both)."""
+        """Refuse a saved controller of other dimensions than ``config``'s (a
+        :class:`ConfigError` naming both)."""
         for name in ("W_rT", "W_inT"):
             saved, drawn = np.shape(self.controller[name])[1:], getattr(state.fixed, name).shape[1:]
             if saved != drawn:
-                raise ConfigError(f"the saved controller has {name} of shape {saved}, this config's is {drawn}: "
-                                  f"continue it with its own reservoir_size and tap_size")
+                raise ConfigError(
+                    f"the saved controller has {name} of shape {saved}, this config's is {drawn}: "
+                    f"continue it with its own reservoir_size and tap_size"
+                )
 
 
 class Simulation:
@@ -293,8 +419,15 @@ class Simulation:
         when no plant object is given).
     """
 
-    def __init__(self, config: RunConfig, seeds, *, plant: Plant | None = None, engine: Engine = "auto",
-                 start: "Start | None" = None) -> None:
+    def __init__(
+        self,
+        config: RunConfig,
+        seeds,
+        *,
+        plant: Plant | None = None,
+        engine: Engine = "auto",
+        start: "Start | None" = None,
+    ) -> None:
         self.config = config
         self.seeds = validate_seeds(seeds)
         self.start = start
@@ -303,7 +436,9 @@ class Simulation:
         if engine not in ("auto", "fused", "stepper"):
             raise ConfigError(f"engine={engine!r}: choose auto, fused or stepper")
         if engine == "fused" and plant is not None:
-            raise ConfigError("engine='fused' runs the built-in plants only; use 'stepper' with a plant object")
+            raise ConfigError(
+                "engine='fused' runs the built-in plants only; use 'stepper' with a plant object"
+            )
         if plant is None and config.fmu is not None:  # the config's plant is an FMU
             plant = open_plant(config.fmu)
         if plant is not None:
@@ -315,13 +450,19 @@ class Simulation:
         if is_normalised(config.reference):
             self.y_ref, self.y_ref_plant = reference, self.scaling.reference_to_plant(reference)
         else:
-            self.y_ref, self.y_ref_plant = self.scaling.reference_to_normalised(reference), reference
-        """``y^d`` as the controller sees it (normalised) and as the logs hold it (the plant's units)."""
+            self.y_ref, self.y_ref_plant = (
+                self.scaling.reference_to_normalised(reference),
+                reference,
+            )
+        """``y^d`` as the controller sees it (normalised) and as the logs hold it (the plant's
+        units)."""
         t0 = time.perf_counter()
         self.actuator = plant.actuator_range() if plant is not None else F_SAT
-        """The range ``(u_min, u_max)`` of ``ū`` (the plant's actuator; the paper's f_sat for built-in plants)."""
-        self.state, self.hyper = init_controller(ctrl, self.seeds, actuator=self.actuator,
-                                                 u_rest=self.scaling.u_rest)
+        """The range ``(u_min, u_max)`` of ``ū`` (the plant's actuator; the paper's f_sat for
+        built-in plants)."""
+        self.state, self.hyper = init_controller(
+            ctrl, self.seeds, actuator=self.actuator, u_rest=self.scaling.u_rest
+        )
         if start is not None:
             start.check(self.state, ctrl)
             self.state.restore(start.controller)
@@ -330,16 +471,22 @@ class Simulation:
         if plant is None and engine != "stepper":
             self.loop: FusedLoop | StepperLoop = FusedLoop(config.plant, n)
         else:
-            self.loop = StepperLoop(plant if plant is not None else open_plant(config.plant), self.seeds)
+            self.loop = StepperLoop(
+                plant if plant is not None else open_plant(config.plant), self.seeds
+            )
         self._noise = [stream(int(s), "noise") for s in self.seeds]
-        if start is not None and start.noise is not None:  # the same seeds continued: their noise goes on
+        if (
+            start is not None and start.noise is not None
+        ):  # the same seeds continued: their noise goes on
             for g, saved in zip(self._noise, start.noise):
                 g.bit_generator.state = saved
         self.k_start = k_start
-        """The first closed-loop step this simulation takes (0, or where a continued run stopped)."""
+        """The first closed-loop step this simulation takes (0, or where a continued run
+        stopped)."""
         self._k = k_start
         self.warm_start = False
-        """Whether a saved controller met a plant that restarted from rest (its histories restarted too)."""
+        """Whether a saved controller met a plant that restarted from rest (its histories
+        restarted too)."""
         self.end_state: dict[str, np.ndarray | list] | None = None
         """:meth:`saved` after the last step, once :meth:`blocks` has run to the end."""
         self.prior: dict[str, np.ndarray] | None = None
@@ -359,10 +506,14 @@ class Simulation:
         return self._k
 
     def saved(self) -> dict[str, np.ndarray | list]:
-        """Every seed's state after the steps so far, enough to continue exactly (:class:`Start`): the
-        controller's named arrays, the plant's state (``None`` if it cannot hand it over) and the noise streams'."""
-        return {"controller": self.state.arrays(), "plant": self.loop.plant_state(),
-                "noise": [g.bit_generator.state for g in self._noise]}
+        """Every seed's state after the steps so far, enough to continue exactly
+        (:class:`Start`): the controller's named arrays, the plant's state (``None`` if it cannot
+        hand it over) and the noise streams'."""
+        return {
+            "controller": self.state.arrays(),
+            "plant": self.loop.plant_state(),
+            "noise": [g.bit_generator.state for g in self._noise],
+        }
 
     @property
     def law(self) -> int:
@@ -370,7 +521,8 @@ class Simulation:
         return self.config.method.spec.law.code
 
     def prior_phase(self) -> dict[str, np.ndarray] | None:
-        """A prior phase (TESN's, TESN+FB's): open-loop ``f_sat(N(mean, std))`` inputs, RLS on the measured outputs.
+        """A prior phase (TESN's, TESN+FB's): open-loop ``f_sat(N(mean, std))`` inputs, RLS on the
+        measured outputs.
 
         The plant and the reservoirs start from rest, the readout and ``P`` learn,
         then the plant and the reservoirs are put back to rest (``w_out`` and ``P``
@@ -378,7 +530,9 @@ class Simulation:
         Returns the prior-phase log (signals of shape ``(n_seeds, steps)``), or
         ``None`` for methods without a prior phase.
         """
-        if not self.config.method.spec.prior_phase or self.start is not None:  # a saved controller is trained
+        if (
+            not self.config.method.spec.prior_phase or self.start is not None
+        ):  # a saved controller is trained
             return None
         prior = self.config.controller.prior
         inputs = np.empty((self.n_seeds, prior.steps))
@@ -391,8 +545,17 @@ class Simulation:
         self.loop.reset()
         self.loop.start_histories(self.state)
         y_ref = np.zeros(prior.steps + self.config.controller.tap_size)
-        self.loop.advance(self.state, LAW_OPEN_LOOP.code, self.config.controller.leak_rate, 0, prior.steps,
-                          y_ref, noise, inputs, out)
+        self.loop.advance(
+            self.state,
+            LAW_OPEN_LOOP.code,
+            self.config.controller.leak_rate,
+            0,
+            prior.steps,
+            y_ref,
+            noise,
+            inputs,
+            out,
+        )
         failed = self.state.diverged_at >= 0
         if failed.any():
             logger.warning("%d seed(s) diverged during the prior phase", int(failed.sum()))
@@ -402,19 +565,27 @@ class Simulation:
         self.prior = {name: out[:, j, :] for j, name in enumerate(SIGNALS)}
         return self.prior
 
-    def blocks(self, block_steps: int = 1000, *, into: np.ndarray | None = None,
-               snapshot_every: int | None = None) -> Iterator[Block]:
+    def blocks(
+        self,
+        block_steps: int = 1000,
+        *,
+        into: np.ndarray | None = None,
+        snapshot_every: int | None = None,
+    ) -> Iterator[Block]:
         """Run the closed loop (after the prior phase, if any), yielding the log block by block.
 
-        If the plant fails mid-block, the rows up to and including the failing step are
-        yielded as a last, shorter block, then the plant's error is raised.  With ``into``, an
-        ``(n_seeds, len(SIGNALS), steps)`` array, the whole log is written there and each block's
-        ``signals`` is a view of it (what :func:`simulate` does: no copy at the end).  With
-        ``snapshot_every`` ``K``, blocks also end at every step that is a multiple of ``K``, and a block
-        ending there carries :meth:`saved` as its ``snapshot``.
+        If the plant fails mid-block, the rows up to and including the failing step are yielded as a
+        last, shorter block, then the plant's error is raised.  With ``into``, an ``(n_seeds,
+        len(SIGNALS), steps)`` array, the whole log is written there and each block's ``signals`` is
+        a view of it (what :func:`simulate` does: no copy at the end).  With ``snapshot_every``
+        ``K``, blocks also end at every step that is a multiple of ``K``, and a block ending there
+        carries :meth:`saved` as its ``snapshot``.
         """
         if into is not None and into.shape != (self.n_seeds, N_SIGNALS, self.config.steps):
-            raise ConfigError(f"into= has shape {into.shape}, expected {(self.n_seeds, N_SIGNALS, self.config.steps)}")
+            raise ConfigError(
+                f"into= has shape {into.shape}, expected "
+                f"{(self.n_seeds, N_SIGNALS, self.config.steps)}"
+            )
         if block_steps < 1:
             raise ConfigError(f"block_steps={block_steps!r}: must be >= 1")
         if self._k != self.k_start:
@@ -424,7 +595,9 @@ class Simulation:
         self.loop.reset()
         start = self.start
         if start is None or not self.loop.restore_plant(start.plant, self.k_start):
-            if start is not None:  # a trained controller on a plant at rest: its histories start at rest too
+            if (
+                start is not None
+            ):  # a trained controller on a plant at rest: its histories start at rest too
                 self.warm_start = True
                 self.state.restart_loop()
             self.loop.start_histories(self.state)
@@ -441,7 +614,11 @@ class Simulation:
                     n = min(n, snapshot_every - k0 % snapshot_every)
                 noise = np.stack([g.standard_normal(n) for g in self._noise]) * ctrl.noise_std
                 at = k0 - self.k_start
-                out = np.empty((self.n_seeds, N_SIGNALS, n)) if into is None else into[:, :, at : at + n]
+                out = (
+                    np.empty((self.n_seeds, N_SIGNALS, n))
+                    if into is None
+                    else into[:, :, at : at + n]
+                )
                 y_ref = self.y_ref[k0 : k0 + n + delta]
                 try:
                     self.loop.advance(self.state, law, leak, k0, n, y_ref, noise, empty, out)
@@ -449,16 +626,27 @@ class Simulation:
                     done = failure.completed
                     self._k += done
                     to_plant(out[:, :, :done], SIGNALS)
-                    yield Block(k0=k0, y_ref=self.y_ref_plant[k0 : k0 + done].copy(), signals=out[:, :, :done].copy(),
-                                recorded={k: v[:, :done].copy() for k, v in self._recorded().items()})
+                    yield Block(
+                        k0=k0,
+                        y_ref=self.y_ref_plant[k0 : k0 + done].copy(),
+                        signals=out[:, :, :done].copy(),
+                        recorded={k: v[:, :done].copy() for k, v in self._recorded().items()},
+                    )
                     raise failure.cause
                 self._k += n
                 if self._k == end:  # before the plant is closed: what a continued run starts from
                     self.end_state = self.saved()
-                snapshot = self.saved() if snapshot_every and self._k % snapshot_every == 0 else None
+                snapshot = (
+                    self.saved() if snapshot_every and self._k % snapshot_every == 0 else None
+                )
                 to_plant(out, SIGNALS)
-                yield Block(k0=k0, y_ref=self.y_ref_plant[k0 : k0 + n].copy(), signals=out, recorded=self._recorded(),
-                            snapshot=snapshot)
+                yield Block(
+                    k0=k0,
+                    y_ref=self.y_ref_plant[k0 : k0 + n].copy(),
+                    signals=out,
+                    recorded=self._recorded(),
+                    snapshot=snapshot,
+                )
         finally:
             self.loop.close()
 
@@ -471,15 +659,25 @@ class Simulation:
         return self.loop.record_schema if isinstance(self.loop, StepperLoop) else {}
 
     def seed_table(self) -> pd.DataFrame:
-        """One row per seed: the seed, its drawn hyperparameters, the step it diverged at (or NA) and the
-        events its FMU plant handled (model exchange; NA otherwise)."""
-        diverged = pd.array(np.where(self.state.diverged_at >= 0, self.state.diverged_at, 0), dtype="Int64")
+        """One row per seed: the seed, its drawn hyperparameters, the step it diverged at (or NA)
+        and the events its FMU plant handled (model exchange; NA otherwise)."""
+        diverged = pd.array(
+            np.where(self.state.diverged_at >= 0, self.state.diverged_at, 0), dtype="Int64"
+        )
         diverged[self.state.diverged_at < 0] = pd.NA
         h: HyperDraws = self.hyper
         extra = self.loop.plant.seed_columns() if isinstance(self.loop, StepperLoop) else {}
-        events = pd.array(extra["events"] if "events" in extra else [pd.NA] * self.n_seeds, dtype="Int64")
-        return pd.DataFrame({"seed": self.seeds, **{name: getattr(h, name) for name in HYPER_NAMES},
-                             "diverged_at": diverged, "events": events})
+        events = pd.array(
+            extra["events"] if "events" in extra else [pd.NA] * self.n_seeds, dtype="Int64"
+        )
+        return pd.DataFrame(
+            {
+                "seed": self.seeds,
+                **{name: getattr(h, name) for name in HYPER_NAMES},
+                "diverged_at": diverged,
+                "events": events,
+            }
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -519,8 +717,15 @@ class Trajectory:
         return pd.DataFrame(data)
 
 
-def simulate(config: RunConfig, seeds, *, plant: Plant | None = None, fmu: "FmuPlantConfig | None" = None,
-             engine: Engine = "auto", block_steps: int = 1000) -> Trajectory:
+def simulate(
+    config: RunConfig,
+    seeds,
+    *,
+    plant: Plant | None = None,
+    fmu: "FmuPlantConfig | None" = None,
+    engine: Engine = "auto",
+    block_steps: int = 1000,
+) -> Trajectory:
     """Run ``config`` for ``seeds`` and keep everything in memory.
 
     For large runs use :func:`esn_fmu.run`, which streams to Parquet instead.  An FMU plant
@@ -546,5 +751,11 @@ def simulate(config: RunConfig, seeds, *, plant: Plant | None = None, fmu: "FmuP
     for name in sim.record_schema:  # FMU variables recorded every step
         signals[name] = np.concatenate([b.recorded[name] for b in blocks], axis=1)
     y_ref = np.concatenate([b.y_ref for b in blocks])
-    return Trajectory(config=config, seeds=sim.seeds, y_ref=y_ref, signals=signals,
-                      seed_table=sim.seed_table(), prior=sim.prior)
+    return Trajectory(
+        config=config,
+        seeds=sim.seeds,
+        y_ref=y_ref,
+        signals=signals,
+        seed_table=sim.seed_table(),
+        prior=sim.prior,
+    )

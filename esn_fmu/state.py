@@ -31,7 +31,8 @@ __all__ = ["Fixed", "Learned", "Histories", "Scratch", "ControllerState", "seeds
 
 
 def seeds_of(group, seeds: slice):
-    """``group`` (any of the four) over the seeds ``seeds`` only: the same class, views of its arrays."""
+    """``group`` (any of the four) over the seeds ``seeds`` only: the same class, views of its
+    arrays."""
     return type(group)(*(a[seeds] for a in group))
 
 
@@ -65,7 +66,8 @@ class Learned(NamedTuple):
         return cls(w_out, P, np.zeros((n, r)), np.ones(n))
 
     def rls_matrix(self) -> np.ndarray:
-        """Each seed's RLS matrix ``P_{k-1}``, the pending update and the scale folded in (a copy, (n, r, r))."""
+        """Each seed's RLS matrix ``P_{k-1}``, the pending update and the scale folded in (a
+        copy, (n, r, r))."""
         P, q, p_scale = self.P.copy(), self.q.copy(), self.p_scale.copy()
         for i in range(P.shape[0]):
             settle_rls(P[i], q[i], p_scale[i : i + 1])
@@ -73,9 +75,9 @@ class Learned(NamedTuple):
 
 
 class Histories(NamedTuple):
-    """Carried from step to step: ``x_c``, ``x_l`` (n, r); ``y_window``, ``u_window`` (n, delta) holding
-    ``[ỹ_{k-delta} .. ỹ_{k-1}]`` and ``[ū_{k-delta} .. ū_{k-1}]`` before step ``k``; ``u_f_prev`` (n,);
-    ``diverged_at`` (n,) int64, -1 while the seed is finite."""
+    """Carried from step to step: ``x_c``, ``x_l`` (n, r); ``y_window``, ``u_window`` (n, delta)
+    holding ``[ỹ_{k-delta} .. ỹ_{k-1}]`` and ``[ū_{k-delta} .. ū_{k-1}]`` before step ``k``;
+    ``u_f_prev`` (n,); ``diverged_at`` (n,) int64, -1 while the seed is finite."""
 
     x_c: np.ndarray
     x_l: np.ndarray
@@ -111,8 +113,9 @@ class ControllerState:
     scratch: Scratch
     x_washed: np.ndarray
     u_rest: float = 0.0
-    """The normalised input the plant rests at: ``ū``'s and ``u^f``'s history before the first step (the paper's
-    ``ū_{-1} = u^f_{-1} = 0`` for its plants, so ESN+FB's first input is ``u^f_0 + u^b_0`` on any plant)."""
+    """The normalised input the plant rests at: ``ū``'s and ``u^f``'s history before the first
+    step (the paper's ``ū_{-1} = u^f_{-1} = 0`` for its plants, so ESN+FB's first input is
+    ``u^f_0 + u^b_0`` on any plant)."""
 
     def groups(self, seeds: slice | None = None) -> tuple[Fixed, Learned, Histories, Scratch]:
         """The groups in the kernels' argument order (with ``seeds``, views of those seeds only)."""
@@ -136,30 +139,44 @@ class ControllerState:
 
     @classmethod
     def zeros(cls, n: int, r: int, delta: int) -> "ControllerState":
-        """``n`` seeds of a controller with reservoir size ``r`` and tap size ``delta``, every array zero (the
-        shapes a saved controller has, :meth:`arrays`)."""
-        fixed = Fixed(np.zeros((n, r, r)), np.zeros((n, delta, r)), *(np.zeros(n) for _ in range(5)))
+        """``n`` seeds of a controller with reservoir size ``r`` and tap size ``delta``, every
+        array zero (the shapes a saved controller has, :meth:`arrays`)."""
+        fixed = Fixed(
+            np.zeros((n, r, r)), np.zeros((n, delta, r)), *(np.zeros(n) for _ in range(5))
+        )
         learned = Learned(np.zeros((n, r)), np.zeros((n, r, r)), np.zeros((n, r)), np.ones(n))
-        histories = Histories(np.zeros((n, r)), np.zeros((n, r)), np.zeros((n, delta)), np.zeros((n, delta)),
-                              np.zeros(n), np.full(n, -1, dtype=np.int64))
+        histories = Histories(
+            np.zeros((n, r)),
+            np.zeros((n, r)),
+            np.zeros((n, delta)),
+            np.zeros((n, delta)),
+            np.zeros(n),
+            np.full(n, -1, dtype=np.int64),
+        )
         return cls(fixed, learned, histories, Scratch.zeros(n, r), x_washed=np.zeros((n, r)))
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The controller's state as named arrays, batch axis first (copies): what :meth:`restore` takes back and
-        what a run saves (:func:`esn_fmu.logs.read_controller`)."""
-        out = {name: np.array(getattr(getattr(self, group), name)) for group, names in self.SAVED.items()
-               for name in names}
+        """The controller's state as named arrays, batch axis first (copies): what
+        :meth:`restore` takes back and what a run saves (:func:`esn_fmu.logs.read_controller`)."""
+        out = {
+            name: np.array(getattr(getattr(self, group), name))
+            for group, names in self.SAVED.items()
+            for name in names
+        }
         out["x_washed"] = self.x_washed.copy()
         out["u_rest"] = np.full(self.n_seeds, self.u_rest)
         return out
 
     def restore(self, arrays: dict[str, np.ndarray]) -> None:
-        """Put a saved state back (``arrays`` as :meth:`arrays` gives them, for these seeds in this order), in
-        place, so the compiled step continues exactly where the saved one stopped."""
+        """Put a saved state back (``arrays`` as :meth:`arrays` gives them, for these seeds in
+        this order), in place, so the compiled step continues exactly where the saved one
+        stopped."""
         for group, names in self.SAVED.items():
             target = getattr(self, group)
             for name in names:
-                getattr(target, name)[...] = np.asarray(arrays[name]).reshape(getattr(target, name).shape)
+                getattr(target, name)[...] = np.asarray(arrays[name]).reshape(
+                    getattr(target, name).shape
+                )
         self.x_washed[...] = arrays["x_washed"]
         self.u_rest = float(np.asarray(arrays["u_rest"]).reshape(-1)[0])
 

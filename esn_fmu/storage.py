@@ -1,19 +1,21 @@
-"""Where a run lives: a local directory or a prefix in an object store (``s3://``, ``gs://``, any fsspec protocol).
+"""Where a run lives: a local directory or a prefix in an object store (``s3://``, ``gs://``, any
+fsspec protocol).
 
-The one owner of turning what a user gives as ``--out`` (a path, ``file://``, ``s3://bucket/prefix``, ...) into
-a :class:`Location`, and of every file operation a run directory needs (:mod:`esn_fmu.logs` knows its layout,
-this module knows how to read and write it):
+The one owner of turning what a user gives as ``--out`` (a path, ``file://``,
+``s3://bucket/prefix``, ...) into a :class:`Location`, and of every file operation a run directory
+needs (:mod:`esn_fmu.logs` knows its layout, this module knows how to read and write it):
 
-* :class:`LocalLocation`: a directory; parts are renamed into place, the manifest is replaced atomically, the
-  lock is an advisory ``flock`` (as esn-fmu always did, byte for byte).
-* :class:`StoreLocation`: a prefix in an fsspec filesystem.  A part is written to a local temporary file by the
-  process that computed it and uploaded in one PUT to its final key (an object appears whole or not at all),
-  the manifest is one PUT, and the lock is an object created with a conditional write (``If-None-Match: *`` on
-  S3).  Credentials and endpoints come the ecosystem's way: the standard environment (``AWS_ENDPOINT_URL``,
-  ``AWS_ACCESS_KEY_ID``, ...) and ``storage_options``, the mapping pandas passes to fsspec.
+* :class:`LocalLocation`: a directory; parts are renamed into place, the manifest is replaced
+  atomically, the lock is an advisory ``flock`` (as esn-fmu always did, byte for byte).
+* :class:`StoreLocation`: a prefix in an fsspec filesystem.  A part is written to a local temporary
+  file by the process that computed it and uploaded in one PUT to its final key (an object appears
+  whole or not at all), the manifest is one PUT, and the lock is an object created with a
+  conditional write (``If-None-Match: *`` on S3).  Credentials and endpoints come the ecosystem's
+  way: the standard environment (``AWS_ENDPOINT_URL``, ``AWS_ACCESS_KEY_ID``, ...) and
+  ``storage_options``, the mapping pandas passes to fsspec.
 
-A location pickles as its URI and options, so a task sent to a worker on another machine reopens the store
-there; nothing in it names a file on the coordinator.
+A location pickles as its URI and options, so a task sent to a worker on another machine reopens the
+store there; nothing in it names a file on the coordinator.
 """
 
 from __future__ import annotations
@@ -37,35 +39,66 @@ from .digest import file_sha256
 from .errors import OutputError, RunError
 from .tempfiles import owned_prefix
 
-__all__ = ["Location", "LocalLocation", "StoreLocation", "locate", "is_uri", "SUPPORTED", "LOCKING_PROTOCOLS",
-           "NAME_MAX", "lock_name"]
+__all__ = [
+    "Location",
+    "LocalLocation",
+    "StoreLocation",
+    "locate",
+    "is_uri",
+    "SUPPORTED",
+    "LOCKING_PROTOCOLS",
+    "NAME_MAX",
+    "lock_name",
+]
 
 logger = logging.getLogger(__name__)
 
 NAME_MAX = 255
 """Bytes in one path component (Linux, macOS)."""
 
-SUPPORTED = ("local paths, file://, s3:// (s3fs), gs:// (gcsfs) and any other fsspec filesystem that can write "
-             "(memory://, az://, ...)")
+SUPPORTED = (
+    "local paths, file://, s3:// (s3fs), gs:// (gcsfs) and any other fsspec filesystem that can "
+    "write "
+    "(memory://, az://, ...)"
+)
 """What ``--out`` accepts, as messages name it."""
 
 LOCKING_PROTOCOLS = frozenset({"s3", "s3a", "memory"})
-"""Stores whose conditional create esn-fmu uses for the run lock (S3: ``If-None-Match: *``, honoured by AWS
-since 2024 and by moto; memory: one process).  On any other store a run needs ``lock=False`` (``--no-lock``)."""
+"""Stores whose conditional create esn-fmu uses for the run lock (S3: ``If-None-Match: *``,
+honoured by AWS since 2024 and by moto; memory: one process).  On any other store a run needs
+``lock=False`` (``--no-lock``)."""
 
-_READ_ONLY = frozenset({"http", "https", "zip", "tar", "github", "git", "libarchive", "reference", "data",
-                        "cached", "simplecache", "filecache", "blockcache", "dir", "jupyter"})
+_READ_ONLY = frozenset(
+    {
+        "http",
+        "https",
+        "zip",
+        "tar",
+        "github",
+        "git",
+        "libarchive",
+        "reference",
+        "data",
+        "cached",
+        "simplecache",
+        "filecache",
+        "blockcache",
+        "dir",
+        "jupyter",
+    }
+)
 """fsspec protocols that cannot hold a run (read-only, or wrappers of another filesystem)."""
 
 _BUCKETS = frozenset({"s3", "s3a", "gs", "gcs", "az", "abfs", "abfss", "oss"})
-"""Stores whose first path component is a bucket (or container), which must exist before a run is written."""
+"""Stores whose first path component is a bucket (or container), which must exist before a run is
+written."""
 
 _LISTING_CACHES = frozenset({"s3", "s3a", "gs", "gcs"})
 """fsspec filesystems that cache directory listings unless told not to (``use_listings_cache``)."""
 
 _URI = re.compile(r"^([A-Za-z][A-Za-z0-9+.-]+):/")
-"""A URI's scheme (a Path collapses its "//", so "s3:/x" is one too; a drive letter "C:" is not, its scheme is one
-letter)."""
+"""A URI's scheme (a Path collapses its "//", so "s3:/x" is one too; a drive letter "C:" is not,
+its scheme is one letter)."""
 
 
 def is_uri(text: str | os.PathLike[str]) -> bool:
@@ -77,7 +110,8 @@ def is_uri(text: str | os.PathLike[str]) -> bool:
 
 
 def lock_name(name: str) -> str:
-    """The lock's name beside a run called ``name`` (a name too long for its lock's name: by its hash)."""
+    """The lock's name beside a run called ``name`` (a name too long for its lock's name: by its
+    hash)."""
     lock = f".{name}.lock"
     if len(os.fsencode(lock)) > NAME_MAX:
         lock = f".{hashlib.sha256(os.fsencode(name)).hexdigest()[:32]}.lock"
@@ -109,7 +143,8 @@ class Location:
         """``name`` inside this location, as messages show it."""
         return f"{self.uri.rstrip('/')}/{name}" if name else self.uri
 
-    # what a run directory needs; each kind of location implements every one (pragma: the abstract ones)
+    # what a run directory needs; each kind of location implements every one (pragma: the abstract
+    # ones)
 
     def exists(self) -> bool:  # pragma: no cover
         """Whether anything is there."""
@@ -151,13 +186,17 @@ class Location:
         raise NotImplementedError
 
     def remove(self, names: Iterable[str]) -> None:  # pragma: no cover
-        """Delete these names (relative to the location) and, locally, the folders they leave empty."""
+        """Delete these names (relative to the location) and, locally, the folders they leave
+        empty."""
         raise NotImplementedError
 
     def check_container(self) -> None:
-        """What must exist before a run is written there (a bucket); a local parent is checked by its caller."""
+        """What must exist before a run is written there (a bucket); a local parent is checked by
+        its caller."""
 
-    def lock(self, *, enabled: bool = True) -> "contextlib.AbstractContextManager[Any]":  # pragma: no cover
+    def lock(
+        self, *, enabled: bool = True
+    ) -> "contextlib.AbstractContextManager[Any]":  # pragma: no cover
         """One writer per run, held for the whole run."""
         raise NotImplementedError
 
@@ -192,7 +231,8 @@ class LocalLocation(Location):
         return (self.path / name).read_bytes()
 
     def write_bytes(self, name: str, data: bytes) -> None:
-        """Atomically: a temporary file beside it, synced, renamed into place (as readable as the parts)."""
+        """Atomically: a temporary file beside it, synced, renamed into place (as readable as the
+        parts)."""
         final = self.path / name
         fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it 0600
@@ -236,26 +276,32 @@ class LocalLocation(Location):
         return self.path.is_dir() and not any(self.path.iterdir())
 
     def names(self) -> list[str]:
-        return sorted(p.relative_to(self.path).as_posix() for p in self.path.rglob("*") if p.is_file())
+        return sorted(
+            p.relative_to(self.path).as_posix() for p in self.path.rglob("*") if p.is_file()
+        )
 
     def create(self) -> None:
         self.path.mkdir(parents=True)
 
     def lock(self, *, enabled: bool = True) -> "RunLock | contextlib.nullcontext[None]":
-        """One writer per run: an advisory lock beside the directory (:class:`RunLock`); ``enabled=False``
-        takes none (the caller makes sure there is one writer)."""
+        """One writer per run: an advisory lock beside the directory (:class:`RunLock`);
+        ``enabled=False`` takes none (the caller makes sure there is one writer)."""
         if not enabled:
-            logger.warning("writing %s without a lock: make sure no other esn-fmu writes this run", self.uri)
+            logger.warning(
+                "writing %s without a lock: make sure no other esn-fmu writes this run", self.uri
+            )
             return contextlib.nullcontext(NO_LOCK)
         return RunLock(self.path)
 
     def break_lock(self) -> bool:
-        """Nothing to break: the kernel drops a dead process's lock, and the next run takes it over."""
+        """Nothing to break: the kernel drops a dead process's lock, and the next run takes it
+        over."""
         return False
 
 
 class StoreLocation(Location):
-    """A prefix in an fsspec filesystem (``s3://bucket/runs/r1``), opened with ``storage_options``."""
+    """A prefix in an fsspec filesystem (``s3://bucket/runs/r1``), opened with
+    ``storage_options``."""
 
     is_local = False
 
@@ -290,7 +336,8 @@ class StoreLocation(Location):
     def name(self) -> str:
         return self.key().rsplit("/", 1)[-1]
 
-    # --- what a run directory needs ---------------------------------------------------------------------------
+    # --- what a run directory needs
+    # ---------------------------------------------------------------------------
 
     def is_file(self, name: str) -> bool:
         return bool(self._call("look at", name, self.fs.isfile, self.key(name)))
@@ -303,15 +350,17 @@ class StoreLocation(Location):
         self._call("write", name, self.fs.pipe_file, self.key(name), data)
 
     def stage(self, name: str) -> Path:
-        """A local temporary file for ``name``, uploaded by :meth:`publish` (in this process's temporary
-        directory: the store is written only once the file is whole)."""
-        fd, tmp = tempfile.mkstemp(prefix=owned_prefix(name.replace('/', '-'), hidden=True), suffix=".tmp")
+        """A local temporary file for ``name``, uploaded by :meth:`publish` (in this process's
+        temporary directory: the store is written only once the file is whole)."""
+        fd, tmp = tempfile.mkstemp(
+            prefix=owned_prefix(name.replace("/", "-"), hidden=True), suffix=".tmp"
+        )
         os.close(fd)
         return Path(tmp)
 
     def publish(self, staged: Path, name: str) -> None:
-        """Upload a finished local file to ``name`` (one PUT up to the filesystem's multipart threshold: the
-        object appears whole or not at all) and remove the local file."""
+        """Upload a finished local file to ``name`` (one PUT up to the filesystem's multipart
+        threshold: the object appears whole or not at all) and remove the local file."""
         try:
             self._call("write", name, self.fs.put_file, str(staged), self.key(name))
         finally:
@@ -346,7 +395,7 @@ class StoreLocation(Location):
         except OSError as exc:
             raise self._error("list", "", exc) from None
         prefix = self.key().rstrip("/") + "/"
-        return [f[len(prefix):] for f in found if f.startswith(prefix)]
+        return [f[len(prefix) :] for f in found if f.startswith(prefix)]
 
     def remove(self, names: Iterable[str]) -> None:
         for name in names:
@@ -360,11 +409,14 @@ class StoreLocation(Location):
         """The bucket (or container) must exist and answer, before anything is written."""
         bucket = self.key().split("/", 1)[0]
         if self.protocol in _BUCKETS and "/" not in self.key().strip("/"):
-            raise OutputError(f"cannot use {self.uri!r} as a run: give a prefix inside the bucket, e.g. "
-                              f"{self.protocol}://{bucket}/runs/r1")
+            raise OutputError(
+                f"cannot use {self.uri!r} as a run: give a prefix inside the bucket, e.g. "
+                f"{self.protocol}://{bucket}/runs/r1"
+            )
         if self.protocol not in _BUCKETS:
             return
-        try:  # not exists(): s3fs's says False for a bad option, bad credentials or an endpoint that is down
+        # not exists(): s3fs's is False for a bad option, bad credentials or a dead endpoint
+        try:
             self._timed(self.fs.info, bucket)
             exists = True
         except FileNotFoundError:
@@ -372,27 +424,39 @@ class StoreLocation(Location):
         except Exception as exc:  # noqa: BLE001 - credentials, endpoint, network: say which store and why
             raise self._error("reach", "", exc) from None
         if not exists:
-            raise OutputError(f"cannot write a run to {self.uri!r}: the bucket {bucket!r} does not exist at "
-                              f"{self._endpoint()} (or these credentials cannot see it); create it first")
+            raise OutputError(
+                f"cannot write a run to {self.uri!r}: the bucket {bucket!r} does not exist at "
+                f"{self._endpoint()} (or these credentials cannot see it); create it first"
+            )
 
     def _endpoint(self) -> str:
         options = self.storage_options
-        endpoint = options.get("endpoint_url") or (options.get("client_kwargs") or {}).get("endpoint_url")
-        return str(endpoint or os.environ.get("AWS_ENDPOINT_URL_S3") or os.environ.get("AWS_ENDPOINT_URL")
-                   or f"the default {self.protocol} endpoint")
+        endpoint = options.get("endpoint_url") or (options.get("client_kwargs") or {}).get(
+            "endpoint_url"
+        )
+        return str(
+            endpoint
+            or os.environ.get("AWS_ENDPOINT_URL_S3")
+            or os.environ.get("AWS_ENDPOINT_URL")
+            or f"the default {self.protocol} endpoint"
+        )
 
     def _timed(self, fn: Any, *args: Any, **kwargs: Any) -> Any:
-        """``fn(*args, **kwargs)``, a call of the store's filesystem, given at most :func:`store_timeout` seconds
-        (a stalled store is a ``TimeoutError`` saying so, not a hang)."""
+        """``fn(*args, **kwargs)``, a call of the store's filesystem, given at most
+        :func:`store_timeout` seconds (a stalled store is a ``TimeoutError`` saying so, not a
+        hang)."""
         from fsspec.exceptions import FSTimeoutError
 
-        if inspect.iscoroutinefunction(getattr(fn, "__wrapped__", None)):  # fsspec's sync face of an async call
+        if inspect.iscoroutinefunction(
+            getattr(fn, "__wrapped__", None)
+        ):  # fsspec's sync face of an async call
             kwargs.setdefault("timeout", store_timeout())
         try:
             return fn(*args, **kwargs)
         except FSTimeoutError:
-            raise TimeoutError(f"the store did not answer within {store_timeout():g} s (ESN_FMU_STORE_TIMEOUT)") \
-                from None
+            raise TimeoutError(
+                f"the store did not answer within {store_timeout():g} s (ESN_FMU_STORE_TIMEOUT)"
+            ) from None
 
     def _call(self, what: str, name: str, fn: Any, *args: Any) -> Any:
         try:
@@ -407,11 +471,14 @@ class StoreLocation(Location):
             raise self._error(what, name, exc) from exc
 
     def _error(self, what: str, name: str, exc: BaseException) -> OutputError:
-        return OutputError(f"cannot {what} {self.display(name)}: {type(exc).__name__}: {str(exc)[:300]} "
-                           f"(endpoint: {self._endpoint()}; credentials and endpoint come from the environment, "
-                           "e.g. AWS_ENDPOINT_URL, AWS_ACCESS_KEY_ID, or storage_options)")
+        return OutputError(
+            f"cannot {what} {self.display(name)}: {type(exc).__name__}: {str(exc)[:300]} "
+            f"(endpoint: {self._endpoint()}; credentials and endpoint come from the environment, "
+            "e.g. AWS_ENDPOINT_URL, AWS_ACCESS_KEY_ID, or storage_options)"
+        )
 
-    # --- the lock -------------------------------------------------------------------------------------------
+    # --- the lock
+    # -------------------------------------------------------------------------------------------
 
     @property
     def lock_key(self) -> str:
@@ -419,44 +486,67 @@ class StoreLocation(Location):
 
     @contextlib.contextmanager
     def lock(self, *, enabled: bool = True) -> Iterator[None]:
-        """One writer per run: a lock object beside the prefix, created only if absent (a conditional write).
+        """One writer per run: a lock object beside the prefix, created only if absent (a
+        conditional write).
 
-        Without a store esn-fmu trusts for that (:data:`LOCKING_PROTOCOLS`), refuse unless ``enabled`` is
-        false (the caller makes sure there is one writer).  A lock left by a killed run stays until it is
-        deleted (``--break-lock``): the message names it and its holder.
+        Without a store esn-fmu trusts for that (:data:`LOCKING_PROTOCOLS`), refuse unless
+        ``enabled`` is false (the caller makes sure there is one writer).  A lock left by a killed
+        run stays until it is deleted (``--break-lock``): the message names it and its holder.
         """
         if not enabled:
-            logger.warning("writing %s without a lock: make sure no other esn-fmu writes this run", self.uri)
+            logger.warning(
+                "writing %s without a lock: make sure no other esn-fmu writes this run", self.uri
+            )
             yield NO_LOCK
             return
         if self.protocol not in LOCKING_PROTOCOLS:
-            raise OutputError(f"cannot lock {self.uri!r}: esn-fmu takes a run's lock with a conditional write, "
-                              f"which it uses on {', '.join(sorted(p + '://' for p in LOCKING_PROTOCOLS))} only; "
-                              "pass --no-lock (lock=False) if you make sure that only one esn-fmu writes this run")
+            raise OutputError(
+                f"cannot lock {self.uri!r}: esn-fmu takes a run's lock with a conditional write, "
+                f"which it uses on {', '.join(sorted(p + '://' for p in LOCKING_PROTOCOLS))} only; "
+                "pass --no-lock (lock=False) if you make sure that only one esn-fmu writes this run"
+            )
         token = uuid.uuid4().hex
-        holder = {"token": token, "host": socket.gethostname(), "pid": os.getpid(), "user": _user(),
-                  "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "renewed": time.time(),
-                  "lease_s": LOCK_LEASE}
+        holder = {
+            "token": token,
+            "host": socket.gethostname(),
+            "pid": os.getpid(),
+            "user": _user(),
+            "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "renewed": time.time(),
+            "lease_s": LOCK_LEASE,
+        }
         where = f"{self.protocol}://{self.lock_key}"
         try:
-            self._timed(self.fs.pipe_file, self.lock_key, json.dumps(holder).encode(), mode="create")
+            self._timed(
+                self.fs.pipe_file, self.lock_key, json.dumps(holder).encode(), mode="create"
+            )
         except FileExistsError:
-            raise OutputError(f"{self.uri!r} is being written by another esn-fmu process ({self._holder()}); wait "
-                              f"for it to finish or choose another --out; if that process is gone, its lock object "
-                              f"{where} is stale: --break-lock removes it once its holder is provably gone") from None
+            raise OutputError(
+                f"{self.uri!r} is being written by another esn-fmu process ({self._holder()}); "
+                "wait "
+                "for it to finish or choose another --out; if that process is gone, its lock "
+                "object "
+                f"{where} is stale: --break-lock removes it once its holder is provably gone"
+            ) from None
         except Exception as exc:  # noqa: BLE001
             raise self._error("lock", "", exc) from None
         try:  # a store that ignored the condition: the lock read back is someone else's
             theirs = json.loads(self._timed(self.fs.cat_file, self.lock_key)).get("token")
         except Exception as exc:  # noqa: BLE001 - cannot read what was just written: say why, leave nothing
             self._remove_own_lock(token)
-            raise OutputError(f"cannot lock {self.uri!r}: the lock object {where} was written but cannot be read "
-                              f"back ({type(exc).__name__}: {exc}); esn-fmu needs to read, write and delete objects "
-                              "beside the prefix (check the credentials' permissions)") from None
+            raise OutputError(
+                f"cannot lock {self.uri!r}: the lock object {where} was written but cannot be read "
+                f"back ({type(exc).__name__}: {exc}); esn-fmu needs to read, write and delete "
+                "objects "
+                "beside the prefix (check the credentials' permissions)"
+            ) from None
         if theirs != token:
-            raise OutputError(f"cannot lock {self.uri!r}: the lock object {where} holds another writer's token "
-                              "after a conditional create (this store may not honour If-None-Match): pass --no-lock "
-                              "if you make sure that only one esn-fmu writes this run")
+            raise OutputError(
+                f"cannot lock {self.uri!r}: the lock object {where} holds another writer's token "
+                "after a conditional create (this store may not honour If-None-Match): pass "
+                "--no-lock "
+                "if you make sure that only one esn-fmu writes this run"
+            )
         held = _StoreLease(self, token, holder)
         try:
             yield held
@@ -469,7 +559,9 @@ class StoreLocation(Location):
             if json.loads(self._timed(self.fs.cat_file, self.lock_key)).get("token") == token:
                 self._timed(self.fs.rm_file, self.lock_key)
                 return
-        with contextlib.suppress(Exception):  # unreadable: delete it only if it is still there and unreadable
+        with contextlib.suppress(
+            Exception
+        ):  # unreadable: delete it only if it is still there and unreadable
             self._timed(self.fs.cat_file, self.lock_key)
             return
         with contextlib.suppress(Exception):
@@ -489,10 +581,14 @@ class StoreLocation(Location):
         if not h:
             return "holder unknown"
         age = time.time() - float(h.get("renewed", self._written_at()))
-        return f"host {h.get('host')}, pid {h.get('pid')}, since {h.get('since')}, renewed {age:.0f} s ago"
+        return (
+            f"host {h.get('host')}, pid {h.get('pid')}, since {h.get('since')}, renewed "
+            f"{age:.0f} s ago"
+        )
 
     def _written_at(self) -> float:
-        """When the lock object was last written, by the store's clock (a lock written without ``renewed``)."""
+        """When the lock object was last written, by the store's clock (a lock written without
+        ``renewed``)."""
         try:
             modified = self._timed(self.fs.info, self.lock_key).get("LastModified")
             return modified.timestamp() if hasattr(modified, "timestamp") else float(modified)
@@ -500,17 +596,20 @@ class StoreLocation(Location):
             return time.time()
 
     def break_lock(self) -> bool:
-        """Delete the lock object of a writer that is provably gone (its process on this host is dead, or it has
-        not renewed its lease for :data:`LOCK_LEASE` seconds); whether there was one.  A live writer's lock is an
-        :class:`OutputError`, naming it."""
+        """Delete the lock object of a writer that is provably gone (its process on this host is
+        dead, or it has not renewed its lease for :data:`LOCK_LEASE` seconds); whether there was
+        one.  A live writer's lock is an :class:`OutputError`, naming it."""
         holder = self._read_holder()
         if holder is None:
             return False
         gone, why = _holder_gone(holder, self._written_at)
         if not gone:
-            raise OutputError(f"--break-lock: the lock on {self.uri!r} is held by a live writer ({self._holder()}): "
-                              f"{why}; it can be broken once its process is gone or it has not been renewed for "
-                              f"{LOCK_LEASE:.0f} s")
+            raise OutputError(
+                f"--break-lock: the lock on {self.uri!r} is held by a live writer "
+                f"({self._holder()}): "
+                f"{why}; it can be broken once its process is gone or it has not been renewed for "
+                f"{LOCK_LEASE:.0f} s"
+            )
         try:
             self._timed(self.fs.rm_file, self.lock_key)
             return True
@@ -521,8 +620,8 @@ class StoreLocation(Location):
 
 
 def store_timeout() -> float:
-    """Seconds one call of an object store may take (``ESN_FMU_STORE_TIMEOUT``, default 120): a stalled store
-    fails the call, naming the store, instead of hanging the run."""
+    """Seconds one call of an object store may take (``ESN_FMU_STORE_TIMEOUT``, default 120): a
+    stalled store fails the call, naming the store, instead of hanging the run."""
     try:
         value = float(os.environ.get("ESN_FMU_STORE_TIMEOUT", "120"))
     except ValueError:
@@ -531,8 +630,9 @@ def store_timeout() -> float:
 
 
 LOCK_LEASE = 60.0
-"""Seconds a store lock stays its holder's without a renewal: the holder rewrites it every ``LOCK_LEASE / 6`` s,
-and ``--break-lock`` takes only a lock not renewed for this long (or one whose process on this host is dead)."""
+"""Seconds a store lock stays its holder's without a renewal: the holder rewrites it every
+``LOCK_LEASE / 6`` s, and ``--break-lock`` takes only a lock not renewed for this long (or one
+whose process on this host is dead)."""
 
 
 def _holder_gone(holder: dict[str, Any], written_at: Any) -> tuple[bool, str]:
@@ -556,8 +656,8 @@ def _holder_gone(holder: dict[str, Any], written_at: Any) -> tuple[bool, str]:
 
 
 class _StoreLease:
-    """A held store lock: renewed in the background while the run goes on; :meth:`check` says whether it is
-    still this writer's (before the manifest is saved as complete)."""
+    """A held store lock: renewed in the background while the run goes on; :meth:`check` says
+    whether it is still this writer's (before the manifest is saved as complete)."""
 
     def __init__(self, location: "StoreLocation", token: str, holder: dict[str, Any]) -> None:
         import threading
@@ -581,20 +681,29 @@ class _StoreLease:
         except Exception:  # noqa: BLE001 - a store that does not answer now: try again at the next renewal
             return self.lost is None
         if not isinstance(current, dict) or current.get("token") != self.token:
-            self.lost = "deleted" if current is None else f"taken by {current.get('host')}, pid {current.get('pid')}"
+            self.lost = (
+                "deleted"
+                if current is None
+                else f"taken by {current.get('host')}, pid {current.get('pid')}"
+            )
             return False
         if renew:
             self.holder["renewed"] = time.time()
             with contextlib.suppress(Exception):
-                location._timed(location.fs.pipe_file, location.lock_key, json.dumps(self.holder).encode())
+                location._timed(
+                    location.fs.pipe_file, location.lock_key, json.dumps(self.holder).encode()
+                )
         return True
 
     def check(self) -> None:
         """Raise a :class:`RunError` if the lock is no longer this writer's."""
         if not self._still_ours():
-            raise RunError(f"the lock on {self.location.uri!r} is no longer this run's ({self.lost}): another "
-                           "writer may have written the run too; the run is not marked complete: check it, and run "
-                           "again with --overwrite")
+            raise RunError(
+                f"the lock on {self.location.uri!r} is no longer this run's ({self.lost}): another "
+                "writer may have written the run too; the run is not marked complete: check it, "
+                "and run "
+                "again with --overwrite"
+            )
 
     def stop(self) -> None:
         self._stop.set()
@@ -612,14 +721,19 @@ def _open_filesystem(uri: str, storage_options: Mapping[str, Any]) -> tuple[Any,
     try:
         import fsspec.core
     except ImportError:  # pragma: no cover - fsspec comes with pandas' optional stack
-        raise OutputError(f"cannot use {uri!r}: object storage needs fsspec (pip install 'esn-fmu[cloud]')") from None
+        raise OutputError(
+            f"cannot use {uri!r}: object storage needs fsspec (pip install 'esn-fmu[cloud]')"
+        ) from None
     options = dict(storage_options)
     if _URI.match(uri).group(1).lower() in _LISTING_CACHES:  # type: ignore[union-attr]
-        # another process writes the run: a listing cached here would hide its parts (and show deleted ones)
+        # another process writes the run: a listing cached here would hide its parts (and show
+        # deleted ones)
         options.setdefault("use_listings_cache", False)
     try:
         fs, root = fsspec.core.url_to_fs(uri, **options)
-    except ImportError as exc:  # a known protocol whose package is missing: fsspec says which to install
+    except (
+        ImportError
+    ) as exc:  # a known protocol whose package is missing: fsspec says which to install
         raise OutputError(f"cannot use {uri!r}: {exc}") from None
     except (ValueError, TypeError) as exc:
         raise OutputError(f"cannot use {uri!r}: {exc}") from None
@@ -629,22 +743,29 @@ def _open_filesystem(uri: str, storage_options: Mapping[str, Any]) -> tuple[Any,
 def _known_protocols() -> set[str]:
     import fsspec
 
-    return set(fsspec.available_protocols()) | set(fsspec.registry)  # the known ones and any registered here
+    return set(fsspec.available_protocols()) | set(
+        fsspec.registry
+    )  # the known ones and any registered here
 
 
-def locate(where: str | os.PathLike[str] | Location, storage_options: Mapping[str, Any] | None = None, *,
-           write: bool = False) -> Location:
-    """The :class:`Location` that ``where`` names: a local path, ``file://``, or a URI of an fsspec filesystem.
+def locate(
+    where: str | os.PathLike[str] | Location,
+    storage_options: Mapping[str, Any] | None = None,
+    *,
+    write: bool = False,
+) -> Location:
+    """The :class:`Location` that ``where`` names: a local path, ``file://``, or a URI of an fsspec
+    filesystem.
 
-    A local path is made absolute and its links resolved, so what is locked, written and deleted is that
-    directory, whatever the link or the working directory becomes later.  ``write``: the location will hold a
-    new run, so a read-only protocol is refused too.
+    A local path is made absolute and its links resolved, so what is locked, written and deleted is
+    that directory, whatever the link or the working directory becomes later.  ``write``: the
+    location will hold a new run, so a read-only protocol is refused too.
 
     Raises
     ------
     OutputError
-        An unknown scheme (naming the supported ones), a store whose package is missing, a link loop, a path too
-        long for the system; never a local folder named after a URI.
+        An unknown scheme (naming the supported ones), a store whose package is missing, a link
+        loop, a path too long for the system; never a local folder named after a URI.
 
     Examples
     --------
@@ -655,7 +776,9 @@ def locate(where: str | os.PathLike[str] | Location, storage_options: Mapping[st
     >>> locate("tape://archive/r1")
     Traceback (most recent call last):
     ...
-    esn_fmu.errors.OutputError: cannot use 'tape://archive/r1': tape:// is not a storage esn-fmu knows; it reads and writes local paths, file://, s3:// (s3fs), gs:// (gcsfs) and any other fsspec filesystem that can write (memory://, az://, ...)
+    esn_fmu.errors.OutputError: cannot use 'tape://archive/r1': tape:// is not a storage esn-fmu
+    knows; it reads and writes local paths, file://, s3:// (s3fs), gs:// (gcsfs) and any other
+    fsspec filesystem that can write (memory://, az://, ...)
     """
     if isinstance(where, Location):
         return where
@@ -667,24 +790,37 @@ def locate(where: str | os.PathLike[str] | Location, storage_options: Mapping[st
         protocol = scheme.group(1).lower()
         if protocol != "file":
             if protocol not in _known_protocols():
-                raise OutputError(f"cannot use {str(text)!r}: {protocol}:// is not a storage esn-fmu knows; it "
-                                  f"reads and writes {SUPPORTED}")
+                raise OutputError(
+                    f"cannot use {str(text)!r}: {protocol}:// is not a storage esn-fmu knows; it "
+                    f"reads and writes {SUPPORTED}"
+                )
             if write and protocol in _READ_ONLY:
-                raise OutputError(f"cannot write a run to {str(text)!r}: {protocol}:// is read-only; esn-fmu "
-                                  f"writes to {SUPPORTED}")
+                raise OutputError(
+                    f"cannot write a run to {str(text)!r}: {protocol}:// is read-only; esn-fmu "
+                    f"writes to {SUPPORTED}"
+                )
             text = re.sub(r"^([A-Za-z][A-Za-z0-9+.-]+):/+", lambda m: f"{m.group(1)}://", str(text))
-            if not text[len(protocol) + 3:].strip("/"):
-                raise OutputError(f"cannot use {str(where)!r}: name a bucket (and a prefix) after {protocol}://, "
-                                  f"e.g. {protocol}://bucket/runs/r1")
+            if not text[len(protocol) + 3 :].strip("/"):
+                raise OutputError(
+                    f"cannot use {str(where)!r}: name a bucket (and a prefix) after {protocol}://, "
+                    f"e.g. {protocol}://bucket/runs/r1"
+                )
             return StoreLocation(text, storage_options)
         from urllib.parse import unquote, urlparse
 
         parsed = urlparse(str(text))
         if parsed.netloc not in ("", "localhost"):
-            raise OutputError(f"cannot use {str(text)!r}: a file:// URI names a local path (file:///abs/path), "
-                              "not a host")
+            raise OutputError(
+                f"cannot use {str(text)!r}: a file:// URI names a local path (file:///abs/path), "
+                "not a host"
+            )
         text = unquote(parsed.path)
     return LocalLocation(_resolve_local(where, text))
+
+
+ROOM_INSIDE = 48
+"""Bytes a run directory's path must leave for the names written inside it (``/`` and the longest
+name :mod:`esn_fmu.logs` stages there; a test holds that one to it)."""
 
 
 def _resolve_local(given: Any, text: str) -> Path:
@@ -696,13 +832,19 @@ def _resolve_local(given: Any, text: str) -> Path:
         limit = os.pathconf("/", "PC_PATH_MAX")
     except (OSError, ValueError, AttributeError):  # pragma: no cover - no pathconf
         limit = 4096
-    if len(os.fsencode(resolved)) + len("/log/.part-00000.parquet.tmp") >= limit:
-        raise OutputError(f"cannot use {str(given)[:80]!r}... as the output directory: its path is "
-                          f"{len(os.fsencode(resolved))} bytes, too long for the files inside it (the system allows "
-                          f"{limit})")
+    if len(os.fsencode(resolved)) + ROOM_INSIDE >= limit:
+        raise OutputError(
+            f"cannot use {str(given)[:80]!r}... as the output directory: its path is "
+            f"{len(os.fsencode(resolved))} bytes, too long for the files inside it (the system "
+            "allows "
+            f"{limit})"
+        )
     if any(len(os.fsencode(part)) > NAME_MAX for part in resolved.parts):
-        raise OutputError(f"cannot use {str(given)[:80]!r}... as the output directory: a name in it is longer than "
-                          f"{NAME_MAX} bytes")
+        raise OutputError(
+            f"cannot use {str(given)[:80]!r}... as the output directory: a name in it is longer "
+            "than "
+            f"{NAME_MAX} bytes"
+        )
     return resolved
 
 
@@ -740,14 +882,19 @@ class RunLock:
             try:
                 fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
             except OSError as exc:
-                raise OutputError(f"cannot lock {str(self.out)!r}: {exc.strerror} creating {self.path}") from None
+                raise OutputError(
+                    f"cannot lock {str(self.out)!r}: {exc.strerror} creating {self.path}"
+                ) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
                 os.close(fd)
-                raise OutputError(f"{str(self.out)!r} is being written by another esn-fmu process (pid {holder}); "
-                                  "wait for it to finish, or choose another --out") from None
+                raise OutputError(
+                    f"{str(self.out)!r} is being written by another esn-fmu process (pid "
+                    f"{holder}); "
+                    "wait for it to finish, or choose another --out"
+                ) from None
             try:  # the file may have been unlinked by its last holder between our open and our lock
                 same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
             except FileNotFoundError:
@@ -761,7 +908,9 @@ class RunLock:
         except OSError as exc:  # a full disk: no lock file left behind, and a message
             os.close(fd)
             self.path.unlink(missing_ok=True)
-            raise OutputError(f"cannot lock {str(self.out)!r}: {exc.strerror} writing {self.path}") from None
+            raise OutputError(
+                f"cannot lock {str(self.out)!r}: {exc.strerror} writing {self.path}"
+            ) from None
         self._fd = fd
         return self
 

@@ -1,9 +1,10 @@
 """Temporary files and folders of esn-fmu, each named after the process that owns it.
 
-Every temporary name esn-fmu makes outside a run directory (a worker's scratch folder, an extracted FMU, a part
-staged for an object store, a report staged before upload) starts with :func:`owned_prefix`, which holds the
-owner's pid.  A process killed by SIGKILL removes nothing; the next run sweeps what such a process left
-(:func:`sweep_orphans`): a name whose pid is no live process on this machine.
+Every temporary name esn-fmu makes outside a run directory (a worker's scratch folder, an extracted
+FMU, a part staged for an object store, a report staged before upload) starts with
+:func:`owned_prefix`, which holds the owner's pid.  A process killed by SIGKILL removes nothing; the
+next run sweeps what such a process left (:func:`sweep_orphans`): a name whose pid is no live
+process on this machine.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ _OWNED = re.compile(r"\.?esn-fmu-pid(\d+)-")
 
 
 def owned_prefix(kind: str, *, hidden: bool = False) -> str:
-    """The prefix of a temporary name of ``kind`` owned by this process (for ``mkdtemp``/``mkstemp``)."""
+    """The prefix of a temporary name of ``kind`` owned by this process (for
+    ``mkdtemp``/``mkstemp``)."""
     return f"{'.' if hidden else ''}esn-fmu-pid{os.getpid()}-{kind}-"
 
 
@@ -40,8 +42,9 @@ def _alive(pid: int) -> bool:
 
 
 def sweep_orphans(directory: str | os.PathLike[str] | None = None) -> int:
-    """Remove the temporary files and folders in ``directory`` (the temporary directory) whose owner process is
-    gone; returns how many.  Best effort: what cannot be removed stays, silently."""
+    """Remove the temporary files and folders in ``directory`` (the temporary directory) whose
+    owner process is gone; returns how many.  Best effort: what cannot be removed stays,
+    silently."""
     where = Path(directory if directory is not None else tempfile.gettempdir())
     removed = 0
     try:
@@ -61,5 +64,9 @@ def sweep_orphans(directory: str | os.PathLike[str] | None = None) -> int:
         except OSError:
             continue
     if removed:
-        logger.info("removed %d temporary file(s) left in %s by esn-fmu processes that were killed", removed, where)
+        logger.info(
+            "removed %d temporary file(s) left in %s by esn-fmu processes that were killed",
+            removed,
+            where,
+        )
     return removed

@@ -1,6 +1,7 @@
 """One chunk in a fresh interpreter: ``python -c WORKER_START TASK RESULT COUNTER PARENT``.
 
-(:data:`esn_fmu.executors.WORKER_START` runs :func:`main` with the working directory last on ``sys.path``.)
+(:data:`esn_fmu.executors.WORKER_START` runs :func:`main` with the working directory last on
+``sys.path``.)
 
 The coordinator (:mod:`esn_fmu.executors`) starts this module as a new Python process, so
 the user's script is never imported again in a worker (multiprocessing's spawn re-runs the
@@ -39,7 +40,8 @@ PR_SET_PDEATHSIG = 1
 
 
 def die_with_parent(parent: int) -> None:
-    """Make this worker process end when its coordinator (``parent``) dies, so it never writes after it.
+    """Make this worker process end when its coordinator (``parent``) dies, so it never writes after
+    it.
 
     Linux: the kernel sends SIGKILL when the parent dies (``prctl(PR_SET_PDEATHSIG)``); a parent
     already gone by then is caught by comparing ``getppid``.  Elsewhere: a watcher thread polls it.
@@ -85,8 +87,15 @@ def read_result(path: Path) -> tuple[str, object] | None:
 
 
 def main(argv: list[str]) -> int:
-    task_file, result_file, counter_file, parent = Path(argv[0]), Path(argv[1]), Path(argv[2]), int(argv[3])
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the coordinator handles Ctrl-C, and ends this process
+    task_file, result_file, counter_file, parent = (
+        Path(argv[0]),
+        Path(argv[1]),
+        Path(argv[2]),
+        int(argv[3]),
+    )
+    signal.signal(
+        signal.SIGINT, signal.SIG_IGN
+    )  # the coordinator handles Ctrl-C, and ends this process
     die_with_parent(parent)
     import numpy as np
 

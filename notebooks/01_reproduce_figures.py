@@ -42,7 +42,8 @@ pd.set_option("display.max_colwidth", 120)
 committed = committed_results()
 
 # %% [markdown]
-# ## The committed 1,000-seed reproduction: every claim of the paper, with 95 % seed-bootstrap intervals
+# ## The committed 1,000-seed reproduction: every claim of the paper, with 95 % seed-bootstrap
+# intervals
 
 # %%
 claims_table(committed / "claims.json")
@@ -59,14 +60,27 @@ for scenario in SCENARIOS.values():
 
 # %%
 result = reproduce(OUT, seeds=SEEDS, overwrite=True)
-print(f"{len(result.stats)} runs, {sum(v.verdict == 'holds' for v in result.verdicts)} of {len(result.verdicts)} claims hold")
+print(
+    f"{len(result.stats)} runs, {sum(v.verdict == 'holds' for v in result.verdicts)} of "
+    f"{len(result.verdicts)} claims hold"
+)
 
 # %% [markdown]
 # ## The claims table at `SEEDS` seeds (intervals are wider than at 1,000)
 
 # %%
-pd.DataFrame([{"id": v.claim.id, "claim": v.claim.text, "measured [95 % interval]": v.measured,
-               "criterion": v.criterion, "verdict": v.verdict} for v in result.verdicts])
+pd.DataFrame(
+    [
+        {
+            "id": v.claim.id,
+            "claim": v.claim.text,
+            "measured [95 % interval]": v.measured,
+            "criterion": v.criterion,
+            "verdict": v.verdict,
+        }
+        for v in result.verdicts
+    ]
+)
 
 # %% [markdown]
 # ## Every figure, redrawn from the per-step seed statistics of the logs
@@ -84,5 +98,10 @@ for name, scenario in SCENARIOS.items():
 # %%
 from esn_fmu.logs import read_log
 
-log = read_log(Path(OUT) / "runs" / "tracking-esnfb", seeds=[0, 1], steps=(0, 500), columns=["y_ref", "y", "u_bar"])
+log = read_log(
+    Path(OUT) / "runs" / "tracking-esnfb",
+    seeds=[0, 1],
+    steps=(0, 500),
+    columns=["y_ref", "y", "u_bar"],
+)
 log.head()

@@ -34,7 +34,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from analysis.discussion import discussion_distances, draw_discussion_inputs, ordering_verdicts
-from analysis.distributions import bootstrap_distances, distances_1d, distances_2d, plot_input_distribution, summary
+from analysis.distributions import (
+    bootstrap_distances,
+    distances_1d,
+    distances_2d,
+    summary,
+)
 from analysis.report import reproduce
 from analysis.sweep import sweep_priors
 from analysis.training import applied_inputs, training_pairs
@@ -56,8 +61,11 @@ from IPython.display import Image, display
 from analysis.publish import committed_results
 
 committed = committed_results()
-display(pd.read_csv(committed / "discussion_distances.csv")[
-    ["task", "prior", "wasserstein", "wasserstein_low", "wasserstein_high", "ks", "energy"]])
+display(
+    pd.read_csv(committed / "discussion_distances.csv")[
+        ["task", "prior", "wasserstein", "wasserstein_low", "wasserstein_high", "ks", "energy"]
+    ]
+)
 display(pd.read_csv(committed / "discussion_mechanism.csv"))
 display(Image(str(committed / "figures" / "fig_discussion_inputs.png")))
 display(Image(str(committed / "figures" / "fig_discussion_mechanism.png")))
@@ -80,7 +88,11 @@ training_pairs(runs / "tracking-esnfb", seeds=[0], steps=(1000, 1010))
 rng = np.random.default_rng(0)
 prior = tesn.query("phase == 'prior'")
 print(distances_1d(prior["u_bar"], esnfb["u_bar"]))
-print(distances_2d(prior[["u_bar", "y_meas"]].to_numpy(), esnfb[["u_bar", "y_meas"]].to_numpy(), rng=rng))
+print(
+    distances_2d(
+        prior[["u_bar", "y_meas"]].to_numpy(), esnfb[["u_bar", "y_meas"]].to_numpy(), rng=rng
+    )
+)
 {m: str(i) for m, i in bootstrap_distances(prior, esnfb, "u_bar", n_boot=100, rng=rng).items()}
 
 # %% [markdown]
@@ -103,8 +115,15 @@ plt.show()
 # prior's distance to ESN+FB's inputs and TESN's error.
 
 # %%
-sweep = sweep_priors(Path(OUT) / "sweep", task="tracking", seeds=SWEEP_SEEDS, means=(0.1, 0.24, 0.6, 1.2, 2.5),
-                     stds=(0.05, 0.1, 0.2, 0.4, 0.8), steps=SWEEP_STEPS, overwrite=True)
+sweep = sweep_priors(
+    Path(OUT) / "sweep",
+    task="tracking",
+    seeds=SWEEP_SEEDS,
+    means=(0.1, 0.24, 0.6, 1.2, 2.5),
+    stds=(0.05, 0.1, 0.2, 0.4, 0.8),
+    steps=SWEEP_STEPS,
+    overwrite=True,
+)
 sweep.correlations
 
 # %%

@@ -11,8 +11,8 @@ Models:
 * ``nonlinear_plant``: Nonlinear 1 / Nonlinear 2 / switching (discrete time,
   co-simulation; one ``doStep`` is one sample).  Parameters ``before`` and
   ``after`` hold ``[c, a, b, g, q]``, ``switch_step`` the first step with ``after``.
-* ``scaled_plant``: Nonlinear 1 in other units (``u' = 100 u``, ``y' = 300 + 10 y``, declared ranges the
-  images of the normalised ranges), for the scale-invariance test.
+* ``scaled_plant``: Nonlinear 1 in other units (``u' = 100 u``, ``y' = 300 + 10 y``, declared ranges
+  the images of the normalised ranges), for the scale-invariance test.
 * the plant zoo (:data:`ZOO`, ``plant_models/fmu/zoo/``): nine unseen plants in engineering units.
 * ``tank``: a continuous-time nonlinear tank, ``A dh/dt = k_in u - k_out sqrt(h)``,
   co-simulation (RK4 substeps) and model exchange.
@@ -56,8 +56,17 @@ from xml.sax.saxutils import quoteattr
 from .nonlinear import NONLINEAR_1 as _NONLINEAR_1
 from .nonlinear import NONLINEAR_2 as _NONLINEAR_2
 
-__all__ = ["FmuVariable", "FmuModel", "MODELS", "ZOO", "build_fmu", "cache_dir", "FmuBuildError", "platform_folder",
-           "variants"]
+__all__ = [
+    "FmuVariable",
+    "FmuModel",
+    "MODELS",
+    "ZOO",
+    "build_fmu",
+    "cache_dir",
+    "FmuBuildError",
+    "platform_folder",
+    "variants",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -98,8 +107,11 @@ class FmuVariable:
     def bounds(self) -> str:
         """The ``unit``, ``min``, ``max`` and ``nominal`` attributes (those given)."""
         unit = f" unit={quoteattr(self.unit)}" if self.unit else ""
-        return unit + "".join(f' {k}="{_start_text(self, x)}"' for k, x in (
-            ("min", self.min), ("max", self.max), ("nominal", self.nominal)) if x is not None)
+        return unit + "".join(
+            f' {k}="{_start_text(self, x)}"'
+            for k, x in (("min", self.min), ("max", self.max), ("nominal", self.nominal))
+            if x is not None
+        )
 
     @property
     def size(self) -> int:
@@ -119,7 +131,8 @@ class FmuModel:
     model_exchange: bool = False
     step_size: float = 1.0
     event_indicators: tuple[str, ...] = ()
-    """Local variables holding the event indicators (their number is the FMU's numberOfEventIndicators)."""
+    """Local variables holding the event indicators (their number is the FMU's
+    numberOfEventIndicators)."""
     stop_time: float | None = None
     """The DefaultExperiment's stopTime (omitted if ``None``)."""
     folder: str = "models"
@@ -142,316 +155,801 @@ def _tank_variables(*extra: FmuVariable) -> tuple[FmuVariable, ...]:
         FmuVariable("der(h)", "local", 0.0, derivative_of="h", description="d level / dt"),
         FmuVariable("area", "parameter", 1.0, variability="fixed", description="cross-section A"),
         FmuVariable("k_in", "parameter", 1.0, variability="tunable", description="inflow gain"),
-        FmuVariable("k_out", "parameter", 0.5, variability="tunable", description="outflow coefficient"),
+        FmuVariable(
+            "k_out", "parameter", 0.5, variability="tunable", description="outflow coefficient"
+        ),
         *extra,
     )
 
 
 def _substeps(default: float) -> FmuVariable:
-    return FmuVariable("substeps", "parameter", default, variability="fixed",
-                       description="RK4 steps per communication step (co-simulation)")
+    return FmuVariable(
+        "substeps",
+        "parameter",
+        default,
+        variability="fixed",
+        description="RK4 steps per communication step (co-simulation)",
+    )
 
 
 NONLINEAR_1 = tuple(float(x) for x in _NONLINEAR_1.as_array())
 NONLINEAR_2 = tuple(float(x) for x in _NONLINEAR_2.as_array())
 """The paper's coefficients ``[c, a, b, g, q]`` (one definition, :mod:`plant_models.nonlinear`)."""
 
-MODELS: dict[str, FmuModel] = {m.name: m for m in (
-    FmuModel(
-        name="nonlinear_plant",
-        description="The paper's plants: c y[k+1]^3 = y[k]^a/(b + y[k-1]^6) + (g tanh u[k])^q, one sample per doStep",
-        source="nonlinear_plant.c",
-        variables=(
-            FmuVariable("u", "input", 0.0, description="applied input u_bar"),
-            FmuVariable("y", "output", 0.0, initial="exact", description="plant output y[k]"),
-            FmuVariable("before", "parameter", NONLINEAR_1, variability="fixed",
-                        description="[c, a, b, g, q] before switch_step (Nonlinear 1)"),
-            FmuVariable("after", "parameter", NONLINEAR_2, variability="fixed",
-                        description="[c, a, b, g, q] from switch_step on (Nonlinear 2)"),
-            FmuVariable("switch_step", "parameter", 1e18, variability="fixed",
-                        description="first step with the 'after' coefficients (never by default)"),
-            FmuVariable("y_prev", "local", 0.0, initial="exact", description="y[k-1]"),
+MODELS: dict[str, FmuModel] = {
+    m.name: m
+    for m in (
+        FmuModel(
+            name="nonlinear_plant",
+            description="The paper's plants: c y[k+1]^3 = y[k]^a/(b + y[k-1]^6) + (g tanh u[k])^q, "
+            "one sample per doStep",
+            source="nonlinear_plant.c",
+            variables=(
+                FmuVariable("u", "input", 0.0, description="applied input u_bar"),
+                FmuVariable("y", "output", 0.0, initial="exact", description="plant output y[k]"),
+                FmuVariable(
+                    "before",
+                    "parameter",
+                    NONLINEAR_1,
+                    variability="fixed",
+                    description="[c, a, b, g, q] before switch_step (Nonlinear 1)",
+                ),
+                FmuVariable(
+                    "after",
+                    "parameter",
+                    NONLINEAR_2,
+                    variability="fixed",
+                    description="[c, a, b, g, q] from switch_step on (Nonlinear 2)",
+                ),
+                FmuVariable(
+                    "switch_step",
+                    "parameter",
+                    1e18,
+                    variability="fixed",
+                    description="first step with the 'after' coefficients (never by default)",
+                ),
+                FmuVariable("y_prev", "local", 0.0, initial="exact", description="y[k-1]"),
+            ),
         ),
-    ),
-    FmuModel(
-        name="scaled_plant",
-        description="Nonlinear 1 in other units: u' = 100 u, y' = 300 + 10 y, with declared ranges [0, 100] and "
-                    "[300, 370] (the images of the normalised ranges)",
-        source="scaled_plant.c",
-        variables=(
-            FmuVariable("u", "input", 0.0, unit="cU", min=0.0, max=100.0, description="u' = 100 u"),
-            FmuVariable("y", "output", 300.0, initial="exact", unit="dK", min=300.0, max=370.0,
-                        description="y' = 300 + 10 y"),
-            FmuVariable("coefficients", "parameter", NONLINEAR_1, variability="fixed",
-                        description="[c, a, b, g, q] (Nonlinear 1)"),
-            FmuVariable("y_paper", "local", 0.0, initial="exact", description="the paper's y[k]"),
-            FmuVariable("y_prev", "local", 0.0, initial="exact", description="the paper's y[k-1]"),
+        FmuModel(
+            name="scaled_plant",
+            description="Nonlinear 1 in other units: u' = 100 u, y' = 300 + 10 y, with declared "
+            "ranges [0, 100] and "
+            "[300, 370] (the images of the normalised ranges)",
+            source="scaled_plant.c",
+            variables=(
+                FmuVariable(
+                    "u", "input", 0.0, unit="cU", min=0.0, max=100.0, description="u' = 100 u"
+                ),
+                FmuVariable(
+                    "y",
+                    "output",
+                    300.0,
+                    initial="exact",
+                    unit="dK",
+                    min=300.0,
+                    max=370.0,
+                    description="y' = 300 + 10 y",
+                ),
+                FmuVariable(
+                    "coefficients",
+                    "parameter",
+                    NONLINEAR_1,
+                    variability="fixed",
+                    description="[c, a, b, g, q] (Nonlinear 1)",
+                ),
+                FmuVariable(
+                    "y_paper", "local", 0.0, initial="exact", description="the paper's y[k]"
+                ),
+                FmuVariable(
+                    "y_prev", "local", 0.0, initial="exact", description="the paper's y[k-1]"
+                ),
+            ),
         ),
-    ),
-    FmuModel(
-        name="tank",
-        description="Nonlinear tank: area dh/dt = k_in u - k_out sqrt(h), y = h",
-        source="tank.c",
-        model_exchange=True,
-        step_size=0.1,
-        variables=_tank_variables(_substeps(10.0)),
-    ),
-    FmuModel(
-        name="overflow_tank",
-        description="Tank with an overflow weir (state events): A dh/dt = k_in u - k_out sqrt(h) - "
-                    "overflowing k_weir (h - h_weir)",
-        source="overflow_tank.c",
-        model_exchange=True,
-        step_size=0.1,
-        event_indicators=("z",),
-        variables=_tank_variables(
-            FmuVariable("h_weir", "parameter", 0.8, variability="fixed", description="weir crest level"),
-            FmuVariable("k_weir", "parameter", 5.0, variability="fixed", description="weir discharge gain"),
-            FmuVariable("overflow", "local", 0.0, initial="calculated", description="flow over the weir"),
-            FmuVariable("overflowing", "local", 0.0, variability="discrete", initial="exact",
-                        description="1 while the level is above the weir (changes at state events)"),
-            FmuVariable("z", "local", 0.0, initial="calculated", description="event indicator h - h_weir"),
-            _substeps(20.0),
+        FmuModel(
+            name="tank",
+            description="Nonlinear tank: area dh/dt = k_in u - k_out sqrt(h), y = h",
+            source="tank.c",
+            model_exchange=True,
+            step_size=0.1,
+            variables=_tank_variables(_substeps(10.0)),
         ),
-    ),
-    FmuModel(
-        name="driveline",
-        description="Drive line exported as a modelling tool would: nine inertias, eight spring-damper "
-                    "couplings through friction clutches (four with gear backlash), a viscous load and a brake; "
-                    "18 states, 25 event indicators",
-        source="driveline.c",
-        model_exchange=True,
-        step_size=0.005,
-        stop_time=15.0,
-        event_indicators=tuple(f"z_{n}" for n in range(25)),
-        variables=(
-            FmuVariable("u", "input", 0.0, description="motor torque", unit="N.m", min=0.0, max=10.0,
-                        nominal=5.0),
-            FmuVariable("y", "output", 0.0, initial="calculated", description="load speed w_8", unit="rad/s",
-                        min=0.0, max=12.0, nominal=10.0),
-            *(FmuVariable(f"phi_{i}", "local", 0.0, initial="exact", state=True, unit="rad",
-                          description=f"angle of inertia {i}") for i in range(9)),
-            *(FmuVariable(f"w_{i}", "local", 0.0, initial="exact", state=True, unit="rad/s",
-                          description=f"speed of inertia {i}") for i in range(9)),
-            *(FmuVariable(f"der(phi_{i})", "local", 0.0, derivative_of=f"phi_{i}") for i in range(9)),
-            *(FmuVariable(f"der(w_{i})", "local", 0.0, derivative_of=f"w_{i}") for i in range(9)),
-            FmuVariable("inertia", "parameter", 0.1, variability="fixed", unit="kg.m2", description="each J_i"),
-            FmuVariable("k", "parameter", 50.0, variability="fixed", description="coupling stiffness"),
-            FmuVariable("d", "parameter", 0.5, variability="fixed", description="coupling damping"),
-            FmuVariable("t_max", "parameter", 9.0, variability="fixed", description="clutch 0's capacity"),
-            FmuVariable("dt_max", "parameter", -0.3, variability="fixed", description="capacity step per clutch"),
-            FmuVariable("mu", "parameter", 0.8, variability="fixed", description="kinetic / static friction"),
-            FmuVariable("lash", "parameter", 0.02, variability="fixed", unit="rad", description="half the gap"),
-            FmuVariable("friction", "parameter", 0.02, variability="fixed", description="bearing friction"),
-            FmuVariable("c_load", "parameter", 0.5, variability="fixed", description="viscous load"),
-            FmuVariable("w_max", "parameter", 11.0, variability="fixed", unit="rad/s",
-                        description="speed above which the brake acts"),
-            FmuVariable("k_brake", "parameter", 5.0, variability="fixed", description="brake gain"),
-            FmuVariable("gain", "parameter", 1.0, variability="tunable", description="motor torque per unit u"),
-            *(FmuVariable(f"engaged_{i}", "local", 1.0, variability="discrete", initial="exact",
-                          description=f"clutch {i} engaged (1) or slipping (0)") for i in range(8)),
-            *(FmuVariable(f"direction_{i}", "local", 1.0, variability="discrete", initial="exact",
-                          description=f"clutch {i}'s slip direction") for i in range(8)),
-            *(FmuVariable(f"contact_{j}", "local", 0.0, variability="discrete", initial="exact",
-                          description=f"gear {j}'s contact flank (-1, 0 in the gap, 1)") for j in range(4)),
-            *(FmuVariable(f"theta0_{i}", "local", 0.0, variability="discrete", initial="exact",
-                          description=f"clutch {i}'s spring seat") for i in range(8)),
-            FmuVariable("braking", "local", 0.0, variability="discrete", initial="exact",
-                        description="1 while the brake acts"),
-            FmuVariable("slips", "local", 0.0, variability="discrete", initial="exact",
-                        description="clutch slips so far"),
-            *(FmuVariable(f"z_{n}", "local", 0.0, initial="calculated", description=f"event indicator {n}")
-              for n in range(25)),
-            _substeps(10.0),
+        FmuModel(
+            name="overflow_tank",
+            description="Tank with an overflow weir (state events): A dh/dt = k_in u - k_out "
+            "sqrt(h) - "
+            "overflowing k_weir (h - h_weir)",
+            source="overflow_tank.c",
+            model_exchange=True,
+            step_size=0.1,
+            event_indicators=("z",),
+            variables=_tank_variables(
+                FmuVariable(
+                    "h_weir", "parameter", 0.8, variability="fixed", description="weir crest level"
+                ),
+                FmuVariable(
+                    "k_weir",
+                    "parameter",
+                    5.0,
+                    variability="fixed",
+                    description="weir discharge gain",
+                ),
+                FmuVariable(
+                    "overflow", "local", 0.0, initial="calculated", description="flow over the weir"
+                ),
+                FmuVariable(
+                    "overflowing",
+                    "local",
+                    0.0,
+                    variability="discrete",
+                    initial="exact",
+                    description="1 while the level is above the weir (changes at state events)",
+                ),
+                FmuVariable(
+                    "z",
+                    "local",
+                    0.0,
+                    initial="calculated",
+                    description="event indicator h - h_weir",
+                ),
+                _substeps(20.0),
+            ),
         ),
-    ),
-    FmuModel(
-        name="flush_tank",
-        description="Flush tank (events reset the state): A dh/dt = k_in u - k_out sqrt(h); "
-                    "h := h_reset when h reaches h_flush",
-        source="flush_tank.c",
-        model_exchange=True,
-        step_size=0.1,
-        event_indicators=("z",),
-        variables=_tank_variables(
-            FmuVariable("h_flush", "parameter", 1.2, variability="fixed", description="level that starts a flush"),
-            FmuVariable("h_reset", "parameter", 0.2, variability="fixed", description="level after a flush"),
-            FmuVariable("step_events", "parameter", 0.0, variability="fixed",
-                        description="1: ask for event mode after every integrator step"),
-            FmuVariable("max_flushes", "parameter", -1.0, variability="fixed",
-                        description="ask to terminate at the flush after this many (never if negative)"),
-            FmuVariable("flushes", "local", 0.0, variability="discrete", initial="exact",
-                        description="flushes so far"),
-            FmuVariable("z", "local", 0.0, initial="calculated", description="event indicator h_flush - h"),
-            _substeps(20.0),
+        FmuModel(
+            name="driveline",
+            description="Drive line exported as a modelling tool would: nine inertias, eight "
+            "spring-damper "
+            "couplings through friction clutches (four with gear backlash), a viscous load and a "
+            "brake; "
+            "18 states, 25 event indicators",
+            source="driveline.c",
+            model_exchange=True,
+            step_size=0.005,
+            stop_time=15.0,
+            event_indicators=tuple(f"z_{n}" for n in range(25)),
+            variables=(
+                FmuVariable(
+                    "u",
+                    "input",
+                    0.0,
+                    description="motor torque",
+                    unit="N.m",
+                    min=0.0,
+                    max=10.0,
+                    nominal=5.0,
+                ),
+                FmuVariable(
+                    "y",
+                    "output",
+                    0.0,
+                    initial="calculated",
+                    description="load speed w_8",
+                    unit="rad/s",
+                    min=0.0,
+                    max=12.0,
+                    nominal=10.0,
+                ),
+                *(
+                    FmuVariable(
+                        f"phi_{i}",
+                        "local",
+                        0.0,
+                        initial="exact",
+                        state=True,
+                        unit="rad",
+                        description=f"angle of inertia {i}",
+                    )
+                    for i in range(9)
+                ),
+                *(
+                    FmuVariable(
+                        f"w_{i}",
+                        "local",
+                        0.0,
+                        initial="exact",
+                        state=True,
+                        unit="rad/s",
+                        description=f"speed of inertia {i}",
+                    )
+                    for i in range(9)
+                ),
+                *(
+                    FmuVariable(f"der(phi_{i})", "local", 0.0, derivative_of=f"phi_{i}")
+                    for i in range(9)
+                ),
+                *(
+                    FmuVariable(f"der(w_{i})", "local", 0.0, derivative_of=f"w_{i}")
+                    for i in range(9)
+                ),
+                FmuVariable(
+                    "inertia",
+                    "parameter",
+                    0.1,
+                    variability="fixed",
+                    unit="kg.m2",
+                    description="each J_i",
+                ),
+                FmuVariable(
+                    "k", "parameter", 50.0, variability="fixed", description="coupling stiffness"
+                ),
+                FmuVariable(
+                    "d", "parameter", 0.5, variability="fixed", description="coupling damping"
+                ),
+                FmuVariable(
+                    "t_max",
+                    "parameter",
+                    9.0,
+                    variability="fixed",
+                    description="clutch 0's capacity",
+                ),
+                FmuVariable(
+                    "dt_max",
+                    "parameter",
+                    -0.3,
+                    variability="fixed",
+                    description="capacity step per clutch",
+                ),
+                FmuVariable(
+                    "mu",
+                    "parameter",
+                    0.8,
+                    variability="fixed",
+                    description="kinetic / static friction",
+                ),
+                FmuVariable(
+                    "lash",
+                    "parameter",
+                    0.02,
+                    variability="fixed",
+                    unit="rad",
+                    description="half the gap",
+                ),
+                FmuVariable(
+                    "friction",
+                    "parameter",
+                    0.02,
+                    variability="fixed",
+                    description="bearing friction",
+                ),
+                FmuVariable(
+                    "c_load", "parameter", 0.5, variability="fixed", description="viscous load"
+                ),
+                FmuVariable(
+                    "w_max",
+                    "parameter",
+                    11.0,
+                    variability="fixed",
+                    unit="rad/s",
+                    description="speed above which the brake acts",
+                ),
+                FmuVariable(
+                    "k_brake", "parameter", 5.0, variability="fixed", description="brake gain"
+                ),
+                FmuVariable(
+                    "gain",
+                    "parameter",
+                    1.0,
+                    variability="tunable",
+                    description="motor torque per unit u",
+                ),
+                *(
+                    FmuVariable(
+                        f"engaged_{i}",
+                        "local",
+                        1.0,
+                        variability="discrete",
+                        initial="exact",
+                        description=f"clutch {i} engaged (1) or slipping (0)",
+                    )
+                    for i in range(8)
+                ),
+                *(
+                    FmuVariable(
+                        f"direction_{i}",
+                        "local",
+                        1.0,
+                        variability="discrete",
+                        initial="exact",
+                        description=f"clutch {i}'s slip direction",
+                    )
+                    for i in range(8)
+                ),
+                *(
+                    FmuVariable(
+                        f"contact_{j}",
+                        "local",
+                        0.0,
+                        variability="discrete",
+                        initial="exact",
+                        description=f"gear {j}'s contact flank (-1, 0 in the gap, 1)",
+                    )
+                    for j in range(4)
+                ),
+                *(
+                    FmuVariable(
+                        f"theta0_{i}",
+                        "local",
+                        0.0,
+                        variability="discrete",
+                        initial="exact",
+                        description=f"clutch {i}'s spring seat",
+                    )
+                    for i in range(8)
+                ),
+                FmuVariable(
+                    "braking",
+                    "local",
+                    0.0,
+                    variability="discrete",
+                    initial="exact",
+                    description="1 while the brake acts",
+                ),
+                FmuVariable(
+                    "slips",
+                    "local",
+                    0.0,
+                    variability="discrete",
+                    initial="exact",
+                    description="clutch slips so far",
+                ),
+                *(
+                    FmuVariable(
+                        f"z_{n}",
+                        "local",
+                        0.0,
+                        initial="calculated",
+                        description=f"event indicator {n}",
+                    )
+                    for n in range(25)
+                ),
+                _substeps(10.0),
+            ),
         ),
-    ),
-    FmuModel(
-        name="scheduled_tank",
-        description="Tank with a scheduled outflow valve (time events): A dh/dt = k_in u - k_out v sqrt(h), "
-                    "v switches between 1 and throttle every period",
-        source="scheduled_tank.c",
-        model_exchange=True,
-        step_size=0.1,
-        variables=_tank_variables(
-            FmuVariable("period", "parameter", 5.0, variability="fixed", description="time between valve switches"),
-            FmuVariable("throttle", "parameter", 0.3, variability="fixed", description="valve opening when throttled"),
-            FmuVariable("valve", "local", 1.0, variability="discrete", initial="exact",
-                        description="valve opening (changes at time events)"),
-            _substeps(20.0),
+        FmuModel(
+            name="flush_tank",
+            description="Flush tank (events reset the state): A dh/dt = k_in u - k_out sqrt(h); "
+            "h := h_reset when h reaches h_flush",
+            source="flush_tank.c",
+            model_exchange=True,
+            step_size=0.1,
+            event_indicators=("z",),
+            variables=_tank_variables(
+                FmuVariable(
+                    "h_flush",
+                    "parameter",
+                    1.2,
+                    variability="fixed",
+                    description="level that starts a flush",
+                ),
+                FmuVariable(
+                    "h_reset",
+                    "parameter",
+                    0.2,
+                    variability="fixed",
+                    description="level after a flush",
+                ),
+                FmuVariable(
+                    "step_events",
+                    "parameter",
+                    0.0,
+                    variability="fixed",
+                    description="1: ask for event mode after every integrator step",
+                ),
+                FmuVariable(
+                    "max_flushes",
+                    "parameter",
+                    -1.0,
+                    variability="fixed",
+                    description="ask to terminate at the flush after this many (never if negative)",
+                ),
+                FmuVariable(
+                    "flushes",
+                    "local",
+                    0.0,
+                    variability="discrete",
+                    initial="exact",
+                    description="flushes so far",
+                ),
+                FmuVariable(
+                    "z",
+                    "local",
+                    0.0,
+                    initial="calculated",
+                    description="event indicator h_flush - h",
+                ),
+                _substeps(20.0),
+            ),
         ),
-    ),
-    FmuModel(
-        name="typed_plant",
-        description="y[k+1] = a y[k] + enabled gain f(u[k]) (f = identity or tanh by mode), repeat times per "
-                    "doStep: a variable of every type",
-        source="typed_plant.c",
-        variables=(
-            FmuVariable("u", "input", 0.0, type="Float32", description="input (Float32 in FMI 3)"),
-            FmuVariable("y", "output", 0.0, initial="exact", variability="discrete", type="Float32",
-                        description="output (Float32 in FMI 3)"),
-            FmuVariable("gain", "parameter", 1.0, variability="tunable", min=0.0, max=100.0),
-            FmuVariable("a", "parameter", 0.5, variability="fixed"),
-            FmuVariable("repeat", "parameter", 1, variability="fixed", type="Int32", min=1, max=10,
-                        description="updates per doStep"),
-            FmuVariable("enabled", "parameter", True, variability="fixed", type="Boolean",
-                        description="false: the input has no effect"),
-            FmuVariable("mode", "parameter", 1, variability="fixed", type="Enumeration",
-                        items=("linear", "saturating"), description="f(u) = u or tanh(u)"),
-            FmuVariable("label", "parameter", "plant", variability="fixed", type="String",
-                        description="a name, whose length is label_length"),
-            FmuVariable("count", "local", 0, variability="discrete", initial="exact", type="Int32",
-                        description="updates so far"),
-            FmuVariable("positive", "local", False, variability="discrete", initial="exact", type="Boolean",
-                        description="y > 0"),
-            FmuVariable("label_length", "local", 0, variability="discrete", initial="exact", type="Int32"),
+        FmuModel(
+            name="scheduled_tank",
+            description="Tank with a scheduled outflow valve (time events): A dh/dt = k_in u - "
+            "k_out v sqrt(h), "
+            "v switches between 1 and throttle every period",
+            source="scheduled_tank.c",
+            model_exchange=True,
+            step_size=0.1,
+            variables=_tank_variables(
+                FmuVariable(
+                    "period",
+                    "parameter",
+                    5.0,
+                    variability="fixed",
+                    description="time between valve switches",
+                ),
+                FmuVariable(
+                    "throttle",
+                    "parameter",
+                    0.3,
+                    variability="fixed",
+                    description="valve opening when throttled",
+                ),
+                FmuVariable(
+                    "valve",
+                    "local",
+                    1.0,
+                    variability="discrete",
+                    initial="exact",
+                    description="valve opening (changes at time events)",
+                ),
+                _substeps(20.0),
+            ),
         ),
-    ),
-    FmuModel(
-        name="faulty",
-        description="Test plant y[k+1] = a y[k] + u[0] + u[1] that fails at fail_step",
-        source="faulty.c",
-        variables=(
-            FmuVariable("u", "input", (0.0, 0.0), description="two inputs, added"),
-            FmuVariable("y", "output", 0.0, initial="exact"),
-            FmuVariable("a", "parameter", 0.5, variability="tunable"),
-            FmuVariable("fail_step", "parameter", -1.0, variability="fixed",
-                        description="step at which to fail (never if negative)"),
-            FmuVariable("fail_mode", "parameter", 1.0, variability="fixed",
-                        description="1 error, 2 discard, 3 NaN output, 4 segfault, 5 hang in doStep"),
-            FmuVariable("fail_seed", "parameter", -1.0, variability="fixed",
-                        description="only the instance named ..._seed<fail_seed> fails (all if negative)"),
+        FmuModel(
+            name="typed_plant",
+            description="y[k+1] = a y[k] + enabled gain f(u[k]) (f = identity or tanh by mode), "
+            "repeat times per "
+            "doStep: a variable of every type",
+            source="typed_plant.c",
+            variables=(
+                FmuVariable(
+                    "u", "input", 0.0, type="Float32", description="input (Float32 in FMI 3)"
+                ),
+                FmuVariable(
+                    "y",
+                    "output",
+                    0.0,
+                    initial="exact",
+                    variability="discrete",
+                    type="Float32",
+                    description="output (Float32 in FMI 3)",
+                ),
+                FmuVariable("gain", "parameter", 1.0, variability="tunable", min=0.0, max=100.0),
+                FmuVariable("a", "parameter", 0.5, variability="fixed"),
+                FmuVariable(
+                    "repeat",
+                    "parameter",
+                    1,
+                    variability="fixed",
+                    type="Int32",
+                    min=1,
+                    max=10,
+                    description="updates per doStep",
+                ),
+                FmuVariable(
+                    "enabled",
+                    "parameter",
+                    True,
+                    variability="fixed",
+                    type="Boolean",
+                    description="false: the input has no effect",
+                ),
+                FmuVariable(
+                    "mode",
+                    "parameter",
+                    1,
+                    variability="fixed",
+                    type="Enumeration",
+                    items=("linear", "saturating"),
+                    description="f(u) = u or tanh(u)",
+                ),
+                FmuVariable(
+                    "label",
+                    "parameter",
+                    "plant",
+                    variability="fixed",
+                    type="String",
+                    description="a name, whose length is label_length",
+                ),
+                FmuVariable(
+                    "count",
+                    "local",
+                    0,
+                    variability="discrete",
+                    initial="exact",
+                    type="Int32",
+                    description="updates so far",
+                ),
+                FmuVariable(
+                    "positive",
+                    "local",
+                    False,
+                    variability="discrete",
+                    initial="exact",
+                    type="Boolean",
+                    description="y > 0",
+                ),
+                FmuVariable(
+                    "label_length",
+                    "local",
+                    0,
+                    variability="discrete",
+                    initial="exact",
+                    type="Int32",
+                ),
+            ),
         ),
-    ),
-)}
+        FmuModel(
+            name="faulty",
+            description="Test plant y[k+1] = a y[k] + u[0] + u[1] that fails at fail_step",
+            source="faulty.c",
+            variables=(
+                FmuVariable("u", "input", (0.0, 0.0), description="two inputs, added"),
+                FmuVariable("y", "output", 0.0, initial="exact"),
+                FmuVariable("a", "parameter", 0.5, variability="tunable"),
+                FmuVariable(
+                    "fail_step",
+                    "parameter",
+                    -1.0,
+                    variability="fixed",
+                    description="step at which to fail (never if negative)",
+                ),
+                FmuVariable(
+                    "fail_mode",
+                    "parameter",
+                    1.0,
+                    variability="fixed",
+                    description="1 error, 2 discard, 3 NaN output, 4 segfault, 5 hang in doStep",
+                ),
+                FmuVariable(
+                    "fail_seed",
+                    "parameter",
+                    -1.0,
+                    variability="fixed",
+                    description="only the instance named ..._seed<fail_seed> fails (all if "
+                    "negative)",
+                ),
+            ),
+        ),
+    )
+}
 
 
-def _param(name: str, value: float, unit: str | None = None, description: str = "",
-           variability: str = "fixed") -> FmuVariable:
-    return FmuVariable(name, "parameter", value, variability=variability, unit=unit, description=description)
+def _param(
+    name: str,
+    value: float,
+    unit: str | None = None,
+    description: str = "",
+    variability: str = "fixed",
+) -> FmuVariable:
+    return FmuVariable(
+        name, "parameter", value, variability=variability, unit=unit, description=description
+    )
 
 
 def _state(name: str, start: float, unit: str | None = None, description: str = "") -> FmuVariable:
     return FmuVariable(name, "local", start, initial="exact", unit=unit, description=description)
 
 
-def _signal(name: str, start: float, unit: str, low: float, high: float, nominal: float,
-            description: str) -> FmuVariable:
-    """A zoo plant's input ``u`` or output ``y`` (computed from the states), declaring its unit and range."""
+def _signal(
+    name: str, start: float, unit: str, low: float, high: float, nominal: float, description: str
+) -> FmuVariable:
+    """A zoo plant's input ``u`` or output ``y`` (computed from the states), declaring its unit
+    and range."""
     causality, initial = ("input", None) if name == "u" else ("output", "calculated")
-    return FmuVariable(name, causality, start, initial=initial, unit=unit, min=low, max=high, nominal=nominal,
-                       description=description)
+    return FmuVariable(
+        name,
+        causality,
+        start,
+        initial=initial,
+        unit=unit,
+        min=low,
+        max=high,
+        nominal=nominal,
+        description=description,
+    )
 
 
-def _zoo(name: str, description: str, *, step_size: float, stop_time: float, input: FmuVariable,
-         output: FmuVariable, variables: tuple[FmuVariable, ...], substeps: float = 10.0) -> FmuModel:
-    """A plant of the zoo: co-simulation, engineering units, declared ranges and a DefaultExperiment."""
-    return FmuModel(name=name, description=description, source=f"{name}.c", folder="zoo", step_size=step_size,
-                    stop_time=stop_time, variables=(input, output, *variables, _substeps(substeps)))
+def _zoo(
+    name: str,
+    description: str,
+    *,
+    step_size: float,
+    stop_time: float,
+    input: FmuVariable,
+    output: FmuVariable,
+    variables: tuple[FmuVariable, ...],
+    substeps: float = 10.0,
+) -> FmuModel:
+    """A plant of the zoo: co-simulation, engineering units, declared ranges and a
+    DefaultExperiment."""
+    return FmuModel(
+        name=name,
+        description=description,
+        source=f"{name}.c",
+        folder="zoo",
+        step_size=step_size,
+        stop_time=stop_time,
+        variables=(input, output, *variables, _substeps(substeps)),
+    )
 
 
-ZOO: dict[str, FmuModel] = {m.name: m for m in (
-    _zoo("room_heater", "Room heater: C dT/dt = P - (T - T_amb)/R_th, y = T (thermal: slow, a large offset)",
-         step_size=60.0, stop_time=6.0e4,
-         input=_signal("u", 0.0, "W", 0.0, 2000.0, 1000.0, "heating power P"),
-         output=_signal("y", 293.15, "K", 293.15, 313.15, 300.0, "room temperature T"),
-         variables=(_state("T", 293.15, "K", "room temperature (state)"),
-                    _param("C_th", 6.0e4, "J/K", "heat capacity"), _param("R_th", 0.01, "K/W", "thermal resistance"),
-                    _param("T_amb", 293.15, "K", "ambient temperature"),
-                    _param("P_max", 2000.0, "W", "largest heating power"))),
-    _zoo("dc_motor", "DC motor: L di/dt = V - R i - K w, J dw/dt = K i - b w, y = w (fast, a bipolar actuator)",
-         step_size=0.01, stop_time=40.0, substeps=20.0,
-         input=_signal("u", 0.0, "V", -24.0, 24.0, 12.0, "armature voltage V"),
-         output=_signal("y", 0.0, "rad/s", -300.0, 300.0, 100.0, "shaft speed w"),
-         variables=(_state("i", 0.0, "A", "armature current"), _state("w", 0.0, "rad/s", "shaft speed"),
-                    _param("R", 1.0, "Ohm"), _param("L", 0.5e-3, "H"), _param("K", 0.08, "V.s/rad"),
-                    _param("J", 1.0e-4, "kg.m2"), _param("b", 1.0e-4, "N.m.s/rad"))),
-    _zoo("ph_reactor", "pH neutralisation of a strong acid by a buffered base: a titration curve, y = pH",
-         step_size=0.5, stop_time=1500.0,
-         input=_signal("u", 0.0, "L/min", 0.0, 2.0, 1.0, "base flow"),
-         output=_signal("y", 1.30103, "pH", 1.0, 13.0, 7.0, "pH of the outflow"),
-         variables=(_state("x", -0.05, "mol/L", "net strong-ion concentration [Na+] - [Cl-]"),
-                    _state("w", 0.0, "mol/L", "total carbonate (the buffer)"),
-                    _param("V", 10.0, "L", "tank volume"), _param("F_a", 1.0, "L/min", "acid flow"),
-                    _param("c_a", 0.05, "mol/L", "acid (HCl) concentration"),
-                    _param("c_b", 0.04, "mol/L", "base (NaOH) concentration"),
-                    _param("c_buf", 0.03, "mol/L", "buffer (NaHCO3) concentration of the base stream"),
-                    _param("pKa", 6.35, "", "the buffer's pKa"))),
-    _zoo("furnace", "Furnace, first order plus dead time: tau dT/dt = T_0 + gain u(t - dead_time) - T",
-         step_size=10.0, stop_time=3.0e4,
-         input=_signal("u", 0.0, "%", 0.0, 100.0, 50.0, "heater power"),
-         output=_signal("y", 20.0, "degC", 20.0, 1020.0, 500.0, "load temperature T"),
-         variables=(_state("T", 20.0, "degC", "load temperature (state)"), _param("T_0", 20.0, "degC"),
-                    _param("gain", 10.0, "degC/%"), _param("tau", 60.0, "s", "time constant"),
-                    _param("dead_time", 30.0, "s", "dead time (a whole number of steps, at most 16)"),
-                    FmuVariable("delay_line", "local", (0.0,) * 17, initial="exact", unit="%",
-                                description="the inputs of the last 17 steps"),
-                    FmuVariable("u_delayed", "local", 0.0, initial="exact", unit="%",
-                                description="the input that reaches the load"))),
-    _zoo("tank_level", "Tank with square-root outflow: A dh/dt = q/1000 - a sqrt(2 g h), y = h",
-         step_size=20.0, stop_time=6.0e4,
-         input=_signal("u", 0.0, "L/s", 0.0, 10.0, 5.0, "inflow q"),
-         output=_signal("y", 0.0, "m", 0.0, 2.0, 1.0, "level h"),
-         variables=(_state("h", 0.0, "m", "level (state)"), _param("area", 1.0, "m2", "cross-section A"),
-                    _param("outlet_area", 0.0016, "m2", "outlet cross-section a"))),
-    _zoo("pump_level", "Integrating level: A dh/dt = k_pump u - q_demand, 0 <= h <= h_max, y = h",
-         step_size=5.0, stop_time=1.5e4,
-         input=_signal("u", 40.0, "%", 0.0, 100.0, 50.0, "pump speed (40 % balances the demand)"),
-         output=_signal("y", 1.0, "m", 0.0, 3.0, 1.5, "level h"),
-         variables=(_state("h", 1.0, "m", "level (state)"), _param("area", 2.0, "m2"),
-                    _param("k_pump", 2.0e-4, "m3/s/%", "pump flow per percent"),
-                    _param("q_demand", 8.0e-3, "m3/s", "outflow demand"), _param("h_max", 3.0, "m", "brim"))),
-    _zoo("drum_level", "Boiler drum level (non-minimum phase): gain (1 - T_z s)/((1 + T_1 s)(1 + T_2 s))",
-         step_size=2.0, stop_time=6000.0,
-         input=_signal("u", 10.0, "kg/s", 0.0, 20.0, 10.0, "feedwater flow"),
-         output=_signal("y", 0.0, "mm", -100.0, 100.0, 50.0, "drum level (from normal)"),
-         variables=(_state("x1", 0.0, "mm"), _state("x2", 0.0, "mm"), _param("gain", 10.0, "mm/(kg/s)"),
-                    _param("u_0", 10.0, "kg/s", "feedwater flow at normal level"), _param("T_1", 20.0, "s"),
-                    _param("T_2", 5.0, "s"), _param("T_z", 6.0, "s", "inverse-response time"))),
-    _zoo("valve_flow", "Flow through a valve with backlash and a rate-limited positioner, then a lag",
-         step_size=0.5, stop_time=1500.0,
-         input=_signal("u", 0.0, "%", 0.0, 100.0, 50.0, "valve command"),
-         output=_signal("y", 0.0, "m3/h", 0.0, 50.0, 25.0, "flow q"),
-         variables=(_state("q", 0.0, "m3/h", "flow (state)"), _state("p", 0.0, "%", "valve stem position"),
-                    _param("q_max", 50.0, "m3/h"), _param("tau", 3.0, "s"),
-                    _param("backlash", 4.0, "%", "dead band width"), _param("rate", 10.0, "%/s", "stem rate limit"))),
-    _zoo("heat_exchanger", "Heat exchanger (Hammerstein): equal-percentage valve, then two lags",
-         step_size=2.0, stop_time=6000.0,
-         input=_signal("u", 0.0, "%", 0.0, 100.0, 50.0, "hot-water valve opening"),
-         output=_signal("y", 20.0, "degC", 20.0, 80.0, 50.0, "outlet temperature"),
-         variables=(_state("T1", 20.0, "degC"), _state("T2", 20.0, "degC"), _param("T_in", 20.0, "degC"),
-                    _param("dT_max", 60.0, "K", "temperature rise at full flow"),
-                    _param("rangeability", 30.0, "", "valve rangeability R"), _param("tau_1", 10.0, "s"),
-                    _param("tau_2", 4.0, "s"))),
-)}
-"""The plant zoo (``docs/zoo.md``): unseen plants in engineering units, each declaring its input's and
-output's unit, min, max and nominal and a DefaultExperiment, as tool exports do."""
+ZOO: dict[str, FmuModel] = {
+    m.name: m
+    for m in (
+        _zoo(
+            "room_heater",
+            "Room heater: C dT/dt = P - (T - T_amb)/R_th, y = T (thermal: slow, a large offset)",
+            step_size=60.0,
+            stop_time=6.0e4,
+            input=_signal("u", 0.0, "W", 0.0, 2000.0, 1000.0, "heating power P"),
+            output=_signal("y", 293.15, "K", 293.15, 313.15, 300.0, "room temperature T"),
+            variables=(
+                _state("T", 293.15, "K", "room temperature (state)"),
+                _param("C_th", 6.0e4, "J/K", "heat capacity"),
+                _param("R_th", 0.01, "K/W", "thermal resistance"),
+                _param("T_amb", 293.15, "K", "ambient temperature"),
+                _param("P_max", 2000.0, "W", "largest heating power"),
+            ),
+        ),
+        _zoo(
+            "dc_motor",
+            "DC motor: L di/dt = V - R i - K w, J dw/dt = K i - b w, y = w (fast, a bipolar "
+            "actuator)",
+            step_size=0.01,
+            stop_time=40.0,
+            substeps=20.0,
+            input=_signal("u", 0.0, "V", -24.0, 24.0, 12.0, "armature voltage V"),
+            output=_signal("y", 0.0, "rad/s", -300.0, 300.0, 100.0, "shaft speed w"),
+            variables=(
+                _state("i", 0.0, "A", "armature current"),
+                _state("w", 0.0, "rad/s", "shaft speed"),
+                _param("R", 1.0, "Ohm"),
+                _param("L", 0.5e-3, "H"),
+                _param("K", 0.08, "V.s/rad"),
+                _param("J", 1.0e-4, "kg.m2"),
+                _param("b", 1.0e-4, "N.m.s/rad"),
+            ),
+        ),
+        _zoo(
+            "ph_reactor",
+            "pH neutralisation of a strong acid by a buffered base: a titration curve, y = pH",
+            step_size=0.5,
+            stop_time=1500.0,
+            input=_signal("u", 0.0, "L/min", 0.0, 2.0, 1.0, "base flow"),
+            output=_signal("y", 1.30103, "pH", 1.0, 13.0, 7.0, "pH of the outflow"),
+            variables=(
+                _state("x", -0.05, "mol/L", "net strong-ion concentration [Na+] - [Cl-]"),
+                _state("w", 0.0, "mol/L", "total carbonate (the buffer)"),
+                _param("V", 10.0, "L", "tank volume"),
+                _param("F_a", 1.0, "L/min", "acid flow"),
+                _param("c_a", 0.05, "mol/L", "acid (HCl) concentration"),
+                _param("c_b", 0.04, "mol/L", "base (NaOH) concentration"),
+                _param("c_buf", 0.03, "mol/L", "buffer (NaHCO3) concentration of the base stream"),
+                _param("pKa", 6.35, "", "the buffer's pKa"),
+            ),
+        ),
+        _zoo(
+            "furnace",
+            "Furnace, first order plus dead time: tau dT/dt = T_0 + gain u(t - dead_time) - T",
+            step_size=10.0,
+            stop_time=3.0e4,
+            input=_signal("u", 0.0, "%", 0.0, 100.0, 50.0, "heater power"),
+            output=_signal("y", 20.0, "degC", 20.0, 1020.0, 500.0, "load temperature T"),
+            variables=(
+                _state("T", 20.0, "degC", "load temperature (state)"),
+                _param("T_0", 20.0, "degC"),
+                _param("gain", 10.0, "degC/%"),
+                _param("tau", 60.0, "s", "time constant"),
+                _param("dead_time", 30.0, "s", "dead time (a whole number of steps, at most 16)"),
+                FmuVariable(
+                    "delay_line",
+                    "local",
+                    (0.0,) * 17,
+                    initial="exact",
+                    unit="%",
+                    description="the inputs of the last 17 steps",
+                ),
+                FmuVariable(
+                    "u_delayed",
+                    "local",
+                    0.0,
+                    initial="exact",
+                    unit="%",
+                    description="the input that reaches the load",
+                ),
+            ),
+        ),
+        _zoo(
+            "tank_level",
+            "Tank with square-root outflow: A dh/dt = q/1000 - a sqrt(2 g h), y = h",
+            step_size=20.0,
+            stop_time=6.0e4,
+            input=_signal("u", 0.0, "L/s", 0.0, 10.0, 5.0, "inflow q"),
+            output=_signal("y", 0.0, "m", 0.0, 2.0, 1.0, "level h"),
+            variables=(
+                _state("h", 0.0, "m", "level (state)"),
+                _param("area", 1.0, "m2", "cross-section A"),
+                _param("outlet_area", 0.0016, "m2", "outlet cross-section a"),
+            ),
+        ),
+        _zoo(
+            "pump_level",
+            "Integrating level: A dh/dt = k_pump u - q_demand, 0 <= h <= h_max, y = h",
+            step_size=5.0,
+            stop_time=1.5e4,
+            input=_signal(
+                "u", 40.0, "%", 0.0, 100.0, 50.0, "pump speed (40 % balances the demand)"
+            ),
+            output=_signal("y", 1.0, "m", 0.0, 3.0, 1.5, "level h"),
+            variables=(
+                _state("h", 1.0, "m", "level (state)"),
+                _param("area", 2.0, "m2"),
+                _param("k_pump", 2.0e-4, "m3/s/%", "pump flow per percent"),
+                _param("q_demand", 8.0e-3, "m3/s", "outflow demand"),
+                _param("h_max", 3.0, "m", "brim"),
+            ),
+        ),
+        _zoo(
+            "drum_level",
+            "Boiler drum level (non-minimum phase): gain (1 - T_z s)/((1 + T_1 s)(1 + T_2 s))",
+            step_size=2.0,
+            stop_time=6000.0,
+            input=_signal("u", 10.0, "kg/s", 0.0, 20.0, 10.0, "feedwater flow"),
+            output=_signal("y", 0.0, "mm", -100.0, 100.0, 50.0, "drum level (from normal)"),
+            variables=(
+                _state("x1", 0.0, "mm"),
+                _state("x2", 0.0, "mm"),
+                _param("gain", 10.0, "mm/(kg/s)"),
+                _param("u_0", 10.0, "kg/s", "feedwater flow at normal level"),
+                _param("T_1", 20.0, "s"),
+                _param("T_2", 5.0, "s"),
+                _param("T_z", 6.0, "s", "inverse-response time"),
+            ),
+        ),
+        _zoo(
+            "valve_flow",
+            "Flow through a valve with backlash and a rate-limited positioner, then a lag",
+            step_size=0.5,
+            stop_time=1500.0,
+            input=_signal("u", 0.0, "%", 0.0, 100.0, 50.0, "valve command"),
+            output=_signal("y", 0.0, "m3/h", 0.0, 50.0, 25.0, "flow q"),
+            variables=(
+                _state("q", 0.0, "m3/h", "flow (state)"),
+                _state("p", 0.0, "%", "valve stem position"),
+                _param("q_max", 50.0, "m3/h"),
+                _param("tau", 3.0, "s"),
+                _param("backlash", 4.0, "%", "dead band width"),
+                _param("rate", 10.0, "%/s", "stem rate limit"),
+            ),
+        ),
+        _zoo(
+            "heat_exchanger",
+            "Heat exchanger (Hammerstein): equal-percentage valve, then two lags",
+            step_size=2.0,
+            stop_time=6000.0,
+            input=_signal("u", 0.0, "%", 0.0, 100.0, 50.0, "hot-water valve opening"),
+            output=_signal("y", 20.0, "degC", 20.0, 80.0, 50.0, "outlet temperature"),
+            variables=(
+                _state("T1", 20.0, "degC"),
+                _state("T2", 20.0, "degC"),
+                _param("T_in", 20.0, "degC"),
+                _param("dT_max", 60.0, "K", "temperature rise at full flow"),
+                _param("rangeability", 30.0, "", "valve rangeability R"),
+                _param("tau_1", 10.0, "s"),
+                _param("tau_2", 4.0, "s"),
+            ),
+        ),
+    )
+}
+"""The plant zoo (``docs/zoo.md``): unseen plants in engineering units, each declaring its
+input's and output's unit, min, max and nominal and a DefaultExperiment, as tool exports do."""
 MODELS.update(ZOO)
 
 
 def platform_folder(fmi_version: int) -> str:
-    """The ``binaries/`` sub-folder for this machine, as FMPy names it: ``linux64`` style for FMI 1 and 2,
-    ``x86_64-linux`` style for FMI 3 (the one definition: the builds here and esn-fmu's FMU loader use it)."""
+    """The ``binaries/`` sub-folder for this machine, as FMPy names it: ``linux64`` style for FMI
+    1 and 2, ``x86_64-linux`` style for FMI 3 (the one definition: the builds here and esn-fmu's
+    FMU loader use it)."""
     from fmpy import platform, platform_tuple
 
     return platform_tuple if fmi_version == 3 else platform
@@ -493,8 +991,11 @@ def variables_header(model: FmuModel, fmi_version: int, guid: str) -> str:
     offsets = model.offsets()
     n_reals = sum(v.size for v in model.variables)
     strings = [v for v in model.variables if v.type == "String"]
-    lines = [f"/* generated by plant_models.fmus for {model.name}, FMI {fmi_version}.0: do not edit */",
-             "#include <stddef.h>", '#include "model.h"']
+    lines = [
+        f"/* generated by plant_models.fmus for {model.name}, FMI {fmi_version}.0: do not edit */",
+        "#include <stddef.h>",
+        '#include "model.h"',
+    ]
     for v in model.variables:
         lines.append(f"#define OFF_{_c_name(v.name)} {offsets[v.name]}")
     for slot, v in enumerate(strings):
@@ -505,16 +1006,24 @@ def variables_header(model: FmuModel, fmi_version: int, guid: str) -> str:
     lines.append(f"const size_t N_REALS = {n_reals};")
     lines.append(f"const size_t N_EVENT_INDICATORS = {len(model.event_indicators)};")
     lines.append(f"const size_t N_STRINGS = {len(strings)};")
-    lines.append("const char *START_STRINGS[] = {" + ", ".join(
-        '"' + str(v.start).replace("\\", "\\\\").replace('"', '\\"') + '"' for v in strings) + (
-        "" if strings else "NULL") + "};")
+    lines.append(
+        "const char *START_STRINGS[] = {"
+        + ", ".join(
+            '"' + str(v.start).replace("\\", "\\\\").replace('"', '\\"') + '"' for v in strings
+        )
+        + ("" if strings else "NULL")
+        + "};"
+    )
     lines.append(f'const char *MODEL_GUID = "{guid}";')
     lines.append("const double START_VALUES[] = {" + ", ".join(_fmt(x) for x in starts) + "};")
     rows = []
     for name, v, vr, offset in _elements(model, fmi_version):
         count = v.size if fmi_version == 3 else 1
         where = strings.index(v) if v.type == "String" else offset
-        rows.append(f"    {{{vr}u, {where}, {count}, {int(v.settable)}, {TYPE_CODES[v.type]}}}, /* {name} */")
+        rows.append(
+            f"    {{{vr}u, {where}, {count}, {int(v.settable)}, {TYPE_CODES[v.type]}}}, /* {name} "
+            "*/"
+        )
     lines.append("const VariableInfo VARIABLES[] = {\n" + "\n".join(rows) + "\n};")
     time_vr = len(rows) if fmi_version == 3 else 0xFFFFFFFF
     lines.append(f"const unsigned int TIME_VR = {time_vr}u; /* FMI 3's independent variable */")
@@ -532,10 +1041,22 @@ def _has_start(v: FmuVariable) -> bool:
 
 
 _ELEMENT = {  # the XML element of each type, by FMI version
-    1: {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Boolean": "Boolean",
-        "Enumeration": "Enumeration", "String": "String"},
-    2: {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Boolean": "Boolean",
-        "Enumeration": "Enumeration", "String": "String"},
+    1: {
+        "Float64": "Real",
+        "Float32": "Real",
+        "Int32": "Integer",
+        "Boolean": "Boolean",
+        "Enumeration": "Enumeration",
+        "String": "String",
+    },
+    2: {
+        "Float64": "Real",
+        "Float32": "Real",
+        "Int32": "Integer",
+        "Boolean": "Boolean",
+        "Enumeration": "Enumeration",
+        "String": "String",
+    },
     3: {t: t for t in TYPE_CODES},
 }
 
@@ -551,12 +1072,17 @@ def _start_text(v: FmuVariable, value: object) -> str:
 
 
 def _unit_definitions(model: FmuModel, fmi_version: int) -> list[str]:
-    """``<UnitDefinitions>`` naming every unit a variable declares (FMI 1.0 calls them base units)."""
+    """``<UnitDefinitions>`` naming every unit a variable declares (FMI 1.0 calls them base
+    units)."""
     units = sorted({v.unit for v in model.variables if v.unit})
     if not units:
         return []
     element = "BaseUnit unit" if fmi_version == 1 else "Unit name"
-    return ["  <UnitDefinitions>", *(f"    <{element}={quoteattr(u)}/>" for u in units), "  </UnitDefinitions>"]
+    return [
+        "  <UnitDefinitions>",
+        *(f"    <{element}={quoteattr(u)}/>" for u in units),
+        "  </UnitDefinitions>",
+    ]
 
 
 def _enum_type(v: FmuVariable) -> str:
@@ -570,21 +1096,40 @@ def _type_definitions(model: FmuModel, fmi_version: int) -> list[str]:
     lines = ["  <TypeDefinitions>"]
     for v in enums:
         if fmi_version == 1:
-            items = "".join(f'<Item name={quoteattr(i)}/>' for i in v.items)
-            lines.append(f'    <Type name="{_enum_type(v)}"><EnumerationType>{items}</EnumerationType></Type>')
+            items = "".join(f"<Item name={quoteattr(i)}/>" for i in v.items)
+            lines.append(
+                "    <Type "
+                f'name="{_enum_type(v)}"><EnumerationType>{items}</EnumerationType></Type>'
+            )
         elif fmi_version == 2:
-            items = "".join(f'<Item name={quoteattr(i)} value="{k}"/>' for k, i in enumerate(v.items, start=1))
-            lines.append(f'    <SimpleType name="{_enum_type(v)}"><Enumeration>{items}</Enumeration></SimpleType>')
+            items = "".join(
+                f'<Item name={quoteattr(i)} value="{k}"/>' for k, i in enumerate(v.items, start=1)
+            )
+            lines.append(
+                "    <SimpleType "
+                f'name="{_enum_type(v)}"><Enumeration>{items}</Enumeration></SimpleType>'
+            )
         else:
-            items = "".join(f'<Item name={quoteattr(i)} value="{k}"/>' for k, i in enumerate(v.items, start=1))
+            items = "".join(
+                f'<Item name={quoteattr(i)} value="{k}"/>' for k, i in enumerate(v.items, start=1)
+            )
             lines.append(f'    <EnumerationType name="{_enum_type(v)}">{items}</EnumerationType>')
     lines.append("  </TypeDefinitions>")
     return lines
 
 
-_FMI1_CAUSALITY = {"input": "input", "output": "output", "parameter": "internal", "local": "internal"}
-_FMI1_VARIABILITY = {"fixed": "parameter", "tunable": "parameter", "continuous": "continuous",
-                     "discrete": "discrete"}
+_FMI1_CAUSALITY = {
+    "input": "input",
+    "output": "output",
+    "parameter": "internal",
+    "local": "internal",
+}
+_FMI1_VARIABILITY = {
+    "fixed": "parameter",
+    "tunable": "parameter",
+    "continuous": "continuous",
+    "discrete": "discrete",
+}
 
 
 def _attributes(name: str, v: FmuVariable, vr: int, fmi_version: int) -> str:
@@ -593,12 +1138,18 @@ def _attributes(name: str, v: FmuVariable, vr: int, fmi_version: int) -> str:
         causality, variability = _FMI1_CAUSALITY[v.causality], _FMI1_VARIABILITY[v.variability]
         if v.type != "Float64" and v.type != "Float32" and variability == "continuous":
             variability = "discrete"
-        attrs = f'name={quoteattr(name)} valueReference="{vr}" causality="{causality}" variability="{variability}"'
+        attrs = (
+            f'name={quoteattr(name)} valueReference="{vr}" causality="{causality}" '
+            f'variability="{variability}"'
+        )
     else:
         variability = v.variability
         if v.type not in ("Float64", "Float32") and variability == "continuous":
             variability = "discrete"  # only floating-point variables can be continuous
-        attrs = f'name={quoteattr(name)} valueReference="{vr}" causality="{v.causality}" variability="{variability}"'
+        attrs = (
+            f'name={quoteattr(name)} valueReference="{vr}" causality="{v.causality}" '
+            f'variability="{variability}"'
+        )
         if v.initial:
             attrs += f' initial="{v.initial}"'
     if v.description:
@@ -609,29 +1160,45 @@ def _attributes(name: str, v: FmuVariable, vr: int, fmi_version: int) -> str:
 def _header(model: FmuModel, fmi_version: int, guid: str, interface: str) -> list[str]:
     """The root element's opening tag and the interface elements."""
     ident = model.name
-    root = (f'<fmiModelDescription fmiVersion="{fmi_version}.0" modelName="{ident}" '
-            f'description={quoteattr(model.description)} generationTool="esn-fmu" '
-            f'variableNamingConvention="structured"')
+    root = (
+        f'<fmiModelDescription fmiVersion="{fmi_version}.0" modelName="{ident}" '
+        f'description={quoteattr(model.description)} generationTool="esn-fmu" '
+        f'variableNamingConvention="structured"'
+    )
     if fmi_version == 1:
         n_states = sum(1 for v in model.variables if v.state)
-        return [root + f' modelIdentifier="{ident}" guid="{guid}" numberOfContinuousStates="{n_states if interface == "me" else 0}" '
-                f'numberOfEventIndicators="{len(model.event_indicators) if interface == "me" else 0}">']
+        return [
+            root + f' modelIdentifier="{ident}" guid="{guid}" '
+            f'numberOfContinuousStates="{n_states if interface == "me" else 0}" '
+            f'numberOfEventIndicators="{len(model.event_indicators) if interface == "me" else 0}">'
+        ]
     if fmi_version == 2:
         lines = [root + f' guid="{guid}" numberOfEventIndicators="{len(model.event_indicators)}">']
         if model.model_exchange:
-            lines.append(f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUstate="false"/>')
-        lines.append(f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
-                     'canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUstate="false"/>')
+            lines.append(
+                f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUstate="false"/>'
+            )
+        lines.append(
+            f'  <CoSimulation modelIdentifier="{ident}" '
+            'canHandleVariableCommunicationStepSize="true" '
+            'canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUstate="false"/>'
+        )
         return lines
     lines = [root + f' instantiationToken="{guid}">']
     if model.model_exchange:
-        lines.append(f'  <ModelExchange modelIdentifier="{ident}" needsCompletedIntegratorStep="true"/>')
-    lines.append(f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
-                 'canBeInstantiatedOnlyOncePerProcess="false" hasEventMode="false"/>')
+        lines.append(
+            f'  <ModelExchange modelIdentifier="{ident}" needsCompletedIntegratorStep="true"/>'
+        )
+    lines.append(
+        f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
+        'canBeInstantiatedOnlyOncePerProcess="false" hasEventMode="false"/>'
+    )
     return lines
 
 
-def _variable_fmi12(name: str, v: FmuVariable, vr: int, fmi_version: int, index: dict[str, int]) -> str:
+def _variable_fmi12(
+    name: str, v: FmuVariable, vr: int, fmi_version: int, index: dict[str, int]
+) -> str:
     attrs = _attributes(name, v, vr, fmi_version)
     element = _ELEMENT[fmi_version][v.type]
     value = v.start[int(name.split("[")[1][:-1])] if isinstance(v.start, tuple) else v.start
@@ -659,7 +1226,9 @@ def _variable_fmi3(name: str, v: FmuVariable, vr: int, name_to_vr: dict[str, int
         else:
             values = v.start if isinstance(v.start, tuple) else (v.start,)
             attrs += f' start="{" ".join(_start_text(v, x) for x in values)}"'
-    return f"    <{v.type} {attrs}>{children}</{v.type}>" if children else f"    <{v.type} {attrs}/>"
+    return (
+        f"    <{v.type} {attrs}>{children}</{v.type}>" if children else f"    <{v.type} {attrs}/>"
+    )
 
 
 def model_description(model: FmuModel, fmi_version: int, guid: str, interface: str = "cs") -> str:
@@ -675,18 +1244,32 @@ def model_description(model: FmuModel, fmi_version: int, guid: str, interface: s
         variables = [_variable_fmi12(name, v, vr, fmi_version, index) for name, v, vr, _ in elems]
     else:
         variables = [_variable_fmi3(name, v, vr, name_to_vr) for name, v, vr, _ in elems]
-        variables.append(f'    <Float64 name="time" valueReference="{len(elems)}" causality="independent" '
-                         'variability="continuous" description="simulation time"/>')
+        variables.append(
+            f'    <Float64 name="time" valueReference="{len(elems)}" causality="independent" '
+            'variability="continuous" description="simulation time"/>'
+        )
     structure: list[str] = []
     if fmi_version == 2:
         outputs = [index[n] for n, v, _, _ in elems if v.causality == "output"]
         derivs = [index[n] for n, v, _, _ in elems if v.derivative_of]
         initial = sorted([index[n] for n, v, _, _ in elems if _calculated_output(v)] + derivs)
-        structure = ["  <ModelStructure>", "    <Outputs>"] + [f'      <Unknown index="{i}"/>' for i in outputs] + ["    </Outputs>"]
+        structure = (
+            ["  <ModelStructure>", "    <Outputs>"]
+            + [f'      <Unknown index="{i}"/>' for i in outputs]
+            + ["    </Outputs>"]
+        )
         if derivs:
-            structure += ["    <Derivatives>"] + [f'      <Unknown index="{i}"/>' for i in derivs] + ["    </Derivatives>"]
+            structure += (
+                ["    <Derivatives>"]
+                + [f'      <Unknown index="{i}"/>' for i in derivs]
+                + ["    </Derivatives>"]
+            )
         if initial:
-            structure += ["    <InitialUnknowns>"] + [f'      <Unknown index="{i}"/>' for i in initial] + ["    </InitialUnknowns>"]
+            structure += (
+                ["    <InitialUnknowns>"]
+                + [f'      <Unknown index="{i}"/>' for i in initial]
+                + ["    </InitialUnknowns>"]
+            )
         structure.append("  </ModelStructure>")
     elif fmi_version == 3:
         outputs = [vr for _, v, vr, _ in elems if v.causality == "output"]
@@ -696,33 +1279,47 @@ def model_description(model: FmuModel, fmi_version: int, guid: str, interface: s
         structure += [f'    <Output valueReference="{vr}"/>' for vr in outputs]
         structure += [f'    <ContinuousStateDerivative valueReference="{vr}"/>' for vr in derivs]
         structure += [f'    <InitialUnknown valueReference="{vr}"/>' for vr in sorted(initial)]
-        structure += [f'    <EventIndicator valueReference="{name_to_vr[n]}"/>' for n in model.event_indicators]
+        structure += [
+            f'    <EventIndicator valueReference="{name_to_vr[n]}"/>'
+            for n in model.event_indicators
+        ]
         structure.append("  </ModelStructure>")
     else:  # FMI 1.0: the interface is the Implementation element (co-simulation) or its absence
         if interface == "cs":
-            structure = ["  <Implementation>", "    <CoSimulation_StandAlone>",
-                         '      <Capabilities canHandleVariableCommunicationStepSize="true" canHandleEvents="true"/>',
-                         "    </CoSimulation_StandAlone>", "  </Implementation>"]
+            structure = [
+                "  <Implementation>",
+                "    <CoSimulation_StandAlone>",
+                '      <Capabilities canHandleVariableCommunicationStepSize="true" '
+                'canHandleEvents="true"/>',
+                "    </CoSimulation_StandAlone>",
+                "  </Implementation>",
+            ]
     stop = f' stopTime="{_fmt(model.stop_time)}"' if model.stop_time is not None else ""
-    experiment = (f'  <DefaultExperiment startTime="0.0"{stop}/>' if fmi_version == 1  # FMI 1.0 has no step size
-                  else f'  <DefaultExperiment startTime="0.0"{stop} stepSize="{_fmt(model.step_size)}"/>')
-    return "\n".join([
-        '<?xml version="1.0" encoding="UTF-8"?>',
-        *_header(model, fmi_version, guid, interface),
-        *_unit_definitions(model, fmi_version),
-        *_type_definitions(model, fmi_version),
-        experiment,
-        "  <ModelVariables>",
-        *variables,
-        "  </ModelVariables>",
-        *structure,
-        "</fmiModelDescription>",
-        "",
-    ])
+    experiment = (
+        f'  <DefaultExperiment startTime="0.0"{stop}/>'
+        if fmi_version == 1  # FMI 1.0 has no step size
+        else f'  <DefaultExperiment startTime="0.0"{stop} stepSize="{_fmt(model.step_size)}"/>'
+    )
+    return "\n".join(
+        [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            *_header(model, fmi_version, guid, interface),
+            *_unit_definitions(model, fmi_version),
+            *_type_definitions(model, fmi_version),
+            experiment,
+            "  <ModelVariables>",
+            *variables,
+            "  </ModelVariables>",
+            *structure,
+            "</fmiModelDescription>",
+            "",
+        ]
+    )
 
 
 def variants() -> list[tuple[str, int, str | None]]:
-    """Every FMU the models build as: ``(name, fmi_version, interface)``; FMI 1.0 once per interface."""
+    """Every FMU the models build as: ``(name, fmi_version, interface)``; FMI 1.0 once per
+    interface."""
     out: list[tuple[str, int, str | None]] = []
     for name, model in MODELS.items():
         out += [(name, 1, i) for i in (("cs", "me") if model.model_exchange else ("cs",))]
@@ -748,8 +1345,14 @@ def _compiler() -> list[str]:
     return [cc]
 
 
-def build_fmu(name: str, fmi_version: int = 2, *, interface: str | None = None,
-              out: str | os.PathLike[str] | None = None, force: bool = False) -> Path:
+def build_fmu(
+    name: str,
+    fmi_version: int = 2,
+    *,
+    interface: str | None = None,
+    out: str | os.PathLike[str] | None = None,
+    force: bool = False,
+) -> Path:
     """Build (or take from the cache) the FMU of model ``name`` for FMI ``fmi_version`` (1, 2 or 3).
 
     An FMI 1.0 FMU offers one interface: ``interface`` = ``"cs"`` or ``"me"`` (default: model
@@ -765,19 +1368,40 @@ def build_fmu(name: str, fmi_version: int = 2, *, interface: str | None = None,
     if fmi_version == 1:
         interface = interface or ("me" if model.model_exchange else "cs")
         if interface not in ("cs", "me") or (interface == "me" and not model.model_exchange):
-            raise ValueError(f"interface={interface!r}: the {name} model builds as FMI 1.0 "
-                             f"{'cs or me' if model.model_exchange else 'cs'}")
+            raise ValueError(
+                f"interface={interface!r}: the {name} model builds as FMI 1.0 "
+                f"{'cs or me' if model.model_exchange else 'cs'}"
+            )
     elif interface is not None:
-        raise ValueError("interface= chooses between the two FMI 1.0 kinds; FMI 2.0 and 3.0 FMUs offer both")
-    sources = [SOURCE_DIR / "framework" / "model.h", SOURCE_DIR / "framework" / "common.c",
-               SOURCE_DIR / "framework" / f"fmi{fmi_version}_plant.c", SOURCE_DIR / model.folder / model.source,
-               *sorted((SOURCE_DIR / model.folder).glob("*.h"))]  # headers the models share (tank.h, zoo.h)
-    cmd = _compiler() + ["-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Werror=implicit-function-declaration",
-                       "-Wno-format-security", f"-DMODEL_IDENTIFIER={name}"]
+        raise ValueError(
+            "interface= chooses between the two FMI 1.0 kinds; FMI 2.0 and 3.0 FMUs offer both"
+        )
+    sources = [
+        SOURCE_DIR / "framework" / "model.h",
+        SOURCE_DIR / "framework" / "common.c",
+        SOURCE_DIR / "framework" / f"fmi{fmi_version}_plant.c",
+        SOURCE_DIR / model.folder / model.source,
+        *sorted((SOURCE_DIR / model.folder).glob("*.h")),
+    ]  # headers the models share (tank.h, zoo.h)
+    cmd = _compiler() + [
+        "-shared",
+        "-fPIC",
+        "-O2",
+        "-std=c99",
+        "-Wall",
+        "-Werror=implicit-function-declaration",
+        "-Wno-format-security",
+        f"-DMODEL_IDENTIFIER={name}",
+    ]
     digest = hashlib.sha256()
     generator = Path(__file__).read_bytes()  # the XML and header generation below
-    for part in [*(p.read_bytes() for p in sources), generator, repr(model).encode(), " ".join(cmd).encode(),
-                 (interface or "").encode()]:
+    for part in [
+        *(p.read_bytes() for p in sources),
+        generator,
+        repr(model).encode(),
+        " ".join(cmd).encode(),
+        (interface or "").encode(),
+    ]:
         digest.update(part)
     key = digest.hexdigest()[:16]
     guid = "{" + str(uuid.UUID(key * 2)) + "}"
@@ -792,18 +1416,33 @@ def build_fmu(name: str, fmi_version: int = 2, *, interface: str | None = None,
         binary_dir = tmp_path / "fmu" / "binaries" / platform_folder(fmi_version)
         binary_dir.mkdir(parents=True)
         library = binary_dir / f"{name}{'.dylib' if sys.platform == 'darwin' else '.so'}"
-        compile_cmd = cmd + [f"-I{tmp_path}", f"-I{SOURCE_DIR / 'framework'}", f"-I{_headers_dir()}",
-                             f"-I{SOURCE_DIR / model.folder}", str(sources[1]), str(sources[2]), str(sources[3]),
-                             "-o", str(library), "-lm"]
+        compile_cmd = cmd + [
+            f"-I{tmp_path}",
+            f"-I{SOURCE_DIR / 'framework'}",
+            f"-I{_headers_dir()}",
+            f"-I{SOURCE_DIR / model.folder}",
+            str(sources[1]),
+            str(sources[2]),
+            str(sources[3]),
+            "-o",
+            str(library),
+            "-lm",
+        ]
         result = subprocess.run(compile_cmd, capture_output=True, text=True)
         if result.returncode != 0:
-            raise FmuBuildError(f"compiling the {name} FMU failed:\n{' '.join(compile_cmd)}\n{result.stderr}")
-        (tmp_path / "fmu" / "modelDescription.xml").write_text(model_description(model, fmi_version, guid, interface or "cs"))
+            raise FmuBuildError(
+                f"compiling the {name} FMU failed:\n{' '.join(compile_cmd)}\n{result.stderr}"
+            )
+        (tmp_path / "fmu" / "modelDescription.xml").write_text(
+            model_description(model, fmi_version, guid, interface or "cs")
+        )
         for src in sources:
             dest = tmp_path / "fmu" / "sources" / src.name
             dest.parent.mkdir(exist_ok=True)
             shutil.copy(src, dest)
-        (tmp_path / "fmu" / "sources" / "variables.h").write_text(variables_header(model, fmi_version, guid))
+        (tmp_path / "fmu" / "sources" / "variables.h").write_text(
+            variables_header(model, fmi_version, guid)
+        )
         partial = target.with_name(f".{target.name}.{os.getpid()}.tmp")
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
             for file in sorted((tmp_path / "fmu").rglob("*")):

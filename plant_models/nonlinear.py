@@ -115,7 +115,8 @@ class PlantSpec:
             _config_error(f"plant {self.name!r}: switch_step={self.switch_step!r} must be >= 0")
 
     def coefficient_table(self) -> tuple[np.ndarray, np.ndarray, int]:
-        """``(before, after, switch_step)`` arrays for the kernels (never switches if no ``after``)."""
+        """``(before, after, switch_step)`` arrays for the kernels (never switches if no
+        ``after``)."""
         before = self.before.as_array()
         if self.after is None:
             return before, before, np.iinfo(np.int64).max
@@ -161,8 +162,12 @@ def builtin_plant_spec(name: str, *, switch_step: int | None = None) -> PlantSpe
     if name == "nonlinear2":
         return PlantSpec(name=name, before=NONLINEAR_2)
     if name == "switching":
-        return PlantSpec(name=name, before=NONLINEAR_1, after=NONLINEAR_2,
-                         switch_step=2000 if switch_step is None else switch_step)
+        return PlantSpec(
+            name=name,
+            before=NONLINEAR_1,
+            after=NONLINEAR_2,
+            switch_step=2000 if switch_step is None else switch_step,
+        )
     _config_error(f"unknown plant {name!r}: choose one of {', '.join(builtin_plant_names())}")
     raise AssertionError  # unreachable
 

@@ -16,24 +16,36 @@ def run_cli(tmp_path: Path):
 
     def _run(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
         env = {**os.environ, "PYTHONWARNINGS": "ignore"}
-        return subprocess.run([sys.executable, "-m", "esn_fmu", *args], capture_output=True, text=True,
-                              cwd=tmp_path, env=env, timeout=timeout)
+        return subprocess.run(
+            [sys.executable, "-m", "esn_fmu", *args],
+            capture_output=True,
+            text=True,
+            cwd=tmp_path,
+            env=env,
+            timeout=timeout,
+        )
 
     return _run
 
 
 @pytest.fixture(scope="session")
 def reproduction(tmp_path_factory):
-    """``esn-fmu reproduce --seeds 3`` once per test session: (results directory, CompletedProcess)."""
+    """``esn-fmu reproduce --seeds 3`` once per test session: (results directory,
+    CompletedProcess)."""
     out = tmp_path_factory.mktemp("reproduce") / "results"
-    result = subprocess.run([sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "3", "--out", str(out)],
-                            capture_output=True, text=True, timeout=900)
+    result = subprocess.run(
+        [sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "3", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     return out, result
 
 
 @pytest.fixture
 def esn_logs(caplog, monkeypatch):
-    """``caplog`` with every ``esn_fmu`` logger enabled (a Dask test's logging.config may have disabled them)."""
+    """``caplog`` with every ``esn_fmu`` logger enabled (a Dask test's logging.config may have
+    disabled them)."""
     import logging
 
     for name, logger in list(logging.Logger.manager.loggerDict.items()):

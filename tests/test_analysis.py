@@ -1,4 +1,5 @@
-"""The analysis toolkit: distances agree with scipy and closed forms, training data is what the RLS saw."""
+"""The analysis toolkit: distances agree with scipy and closed forms, training data is what the
+RLS saw."""
 
 from __future__ import annotations
 
@@ -13,7 +14,12 @@ import pytest
 from scipy import stats
 
 from analysis.discussion import discussion_distances, ordering_verdicts
-from analysis.distributions import bootstrap_distances, distances_1d, distances_2d, plot_input_distribution
+from analysis.distributions import (
+    bootstrap_distances,
+    distances_1d,
+    distances_2d,
+    plot_input_distribution,
+)
 from analysis.sweep import spearman_with_ci
 from analysis.training import applied_inputs, load_runs, training_pairs
 from esn_fmu import RunConfig, Step
@@ -28,8 +34,8 @@ def test_wasserstein_between_two_normals_is_the_distance_of_their_means():
 
 
 def test_the_1d_distances_are_scipys():
-    """One pass over the pooled CDFs gives scipy's three distances (to rounding; KS exactly), also on
-    ties, saturated samples and single points, and on the Discussion's sizes."""
+    """One pass over the pooled CDFs gives scipy's three distances (to rounding; KS exactly),
+    also on ties, saturated samples and single points, and on the Discussion's sizes."""
     rng = np.random.default_rng(1)
     a, b = rng.normal(0.24, 0.08, 5000), np.maximum(rng.normal(1.0, 0.3, 3000), 0)
     samples = [(a, b)]
@@ -43,7 +49,9 @@ def test_the_1d_distances_are_scipys():
         samples.append((a, b))
     for a, b in samples:
         d = distances_1d(a, b)
-        assert d["wasserstein"] == pytest.approx(stats.wasserstein_distance(a, b), rel=1e-12, abs=1e-15)
+        assert d["wasserstein"] == pytest.approx(
+            stats.wasserstein_distance(a, b), rel=1e-12, abs=1e-15
+        )
         assert d["ks"] == stats.ks_2samp(a, b, method="asymp").statistic
         assert d["energy"] == pytest.approx(stats.energy_distance(a, b), rel=1e-12, abs=1e-15)
 
@@ -69,7 +77,9 @@ def test_the_2d_wasserstein_of_a_translated_cloud_is_the_length_of_the_translati
 
 
 def _seeded(sample: np.ndarray, n_seeds: int) -> pd.DataFrame:
-    return pd.DataFrame({"seed": np.repeat(np.arange(n_seeds), sample.size // n_seeds), "u_bar": sample})
+    return pd.DataFrame(
+        {"seed": np.repeat(np.arange(n_seeds), sample.size // n_seeds), "u_bar": sample}
+    )
 
 
 def test_the_seed_bootstrap_interval_brackets_its_estimate_and_is_reproducible():
@@ -88,7 +98,12 @@ def test_the_seed_bootstrap_interval_brackets_its_estimate_and_is_reproducible()
 def test_spearman_interval_and_the_undefined_case():
     x = np.arange(20.0)
     rho, p, lo, hi = spearman_with_ci(x, x**2, rng=np.random.default_rng(0))
-    assert rho == pytest.approx(1.0) and lo == pytest.approx(1.0) and hi == pytest.approx(1.0) and p < 1e-10
+    assert (
+        rho == pytest.approx(1.0)
+        and lo == pytest.approx(1.0)
+        and hi == pytest.approx(1.0)
+        and p < 1e-10
+    )
     assert all(np.isnan(v) for v in spearman_with_ci(x, np.zeros(20), rng=np.random.default_rng(0)))
 
 
@@ -122,7 +137,10 @@ def test_applied_inputs_include_tesns_prior_phase(tesn_run):
 def test_load_runs_filters_by_scenario_method_seed_and_steps(reproduction):
     out, _ = reproduction
     frame = load_runs(out, scenario="step", methods=["esn+fb", "fb"], seeds=[1], steps=(10, 20))
-    assert set(frame["run"]) == {"step-esnfb", "step-fb"} and set(frame["method"]) == {"esn+fb", "fb"}
+    assert set(frame["run"]) == {"step-esnfb", "step-fb"} and set(frame["method"]) == {
+        "esn+fb",
+        "fb",
+    }
     assert (frame["seed"] == 1).all() and frame["k"].between(10, 19).all() and len(frame) == 20
 
 
@@ -145,12 +163,33 @@ def test_plot_input_distribution_takes_an_ax_and_returns_it():
 
 
 def test_sweep_priors_end_to_end(run_cli, tmp_path):
-    result = run_cli("sweep-priors", "--task", "step", "--seeds", "2", "--means", "0.15", "1.0", "--stds", "0.05",
-                     "0.3", "--steps", "1200", "--out", "sweep", "--quiet")
+    result = run_cli(
+        "sweep-priors",
+        "--task",
+        "step",
+        "--seeds",
+        "2",
+        "--means",
+        "0.15",
+        "1.0",
+        "--stds",
+        "0.05",
+        "0.3",
+        "--steps",
+        "1200",
+        "--out",
+        "sweep",
+        "--quiet",
+    )
     assert result.returncode == 0, result.stderr
     assert "4 priors x 2 seeds: Spearman rho" in result.stdout
     table = pd.read_parquet(tmp_path / "sweep" / "sweep.parquet")
-    assert len(table) == 4 and {"distance_wasserstein", "initial_mae", "steady_mae", "diverged"} <= set(table)
+    assert len(table) == 4 and {
+        "distance_wasserstein",
+        "initial_mae",
+        "steady_mae",
+        "diverged",
+    } <= set(table)
     for figure in ("sweep_heatmap.png", "sweep_scatter.png"):
         assert (tmp_path / "sweep" / "figures" / figure).stat().st_size > 10_000
     assert "Spearman" in (tmp_path / "sweep" / "sweep.md").read_text()
@@ -162,7 +201,9 @@ def test_the_2d_wasserstein_is_scipys_on_equal_size_samples():
     rng = np.random.default_rng(5)
     for shift in (0.0, 0.3, 2.0):
         a, b = rng.normal(size=(80, 2)), rng.normal(size=(80, 2)) + [shift, -shift]
-        assert wasserstein_equal_size(a, b) == pytest.approx(stats.wasserstein_distance_nd(a, b), rel=1e-9)
+        assert wasserstein_equal_size(a, b) == pytest.approx(
+            stats.wasserstein_distance_nd(a, b), rel=1e-9
+        )
 
 
 def test_a_seed_bootstrap_with_unit_weights_is_the_seed_mean_itself(tmp_path):
@@ -188,8 +229,11 @@ def test_replicate_sums_skip_the_mask_only_when_every_value_is_finite():
     squared = {"e": values["e"] ** 2}
 
     def fresh():
-        return {"count": np.zeros((n_boot, n_k)), "sums": {n: np.zeros((n_boot, n_k)) for n in values},
-                "squares": {"e": np.zeros((n_boot, n_k))}}
+        return {
+            "count": np.zeros((n_boot, n_k)),
+            "sums": {n: np.zeros((n_boot, n_k)) for n in values},
+            "squares": {"e": np.zeros((n_boot, n_k))},
+        }
 
     masked, unmasked = fresh(), fresh()
     _accumulate_replicates(masked, slice(0, n_k), np.ones((n_s, n_k), bool), values, squared, w)
@@ -243,9 +287,19 @@ def test_the_mechanism_distances_order_early_feedback_pairs_closest(tmp_path):
 
     for run_id in DISCUSSION["tracking"].run_ids:
         config = RUNS[run_id]
-        run(type(config)(method=config.method, reference=config.reference, controller=config.controller,
-                         steps=1500), range(4), tmp_path / "runs" / run_id)
-    values, table = mechanism_distances(tmp_path, rng=np.random.default_rng(0), n_boot=20, points=60)
+        run(
+            type(config)(
+                method=config.method,
+                reference=config.reference,
+                controller=config.controller,
+                steps=1500,
+            ),
+            range(4),
+            tmp_path / "runs" / run_id,
+        )
+    values, table = mechanism_distances(
+        tmp_path, rng=np.random.default_rng(0), n_boot=20, points=60
+    )
     assert set(table["task"]) == {"tracking"} and len(table) == 2 * 5
     wasserstein = table[table["metric"] == "wasserstein"].set_index("sample")["distance"]
     assert wasserstein["esnfb-early"] < wasserstein["esn-early"]
@@ -266,7 +320,11 @@ def test_input_output_pairs_are_each_input_with_the_output_it_produced(tmp_path)
         np.testing.assert_array_equal(mine["y_next"], group["y_meas"].to_numpy()[11:101])
     thinned = input_output_pairs(out, steps=(10, 100), per_seed=7, rng=np.random.default_rng(0))
     assert (thinned.groupby("seed").size() == 7).all()
-    assert thinned.merge(pairs, on=["seed", "j"], suffixes=("", "_all")).eval("u_bar == u_bar_all").all()
+    assert (
+        thinned.merge(pairs, on=["seed", "j"], suffixes=("", "_all"))
+        .eval("u_bar == u_bar_all")
+        .all()
+    )
 
 
 def test_row_groups_are_read_as_seed_by_step_grids_and_anything_else_is_refused():

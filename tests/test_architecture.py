@@ -1,4 +1,5 @@
-"""The layers hold (docs/architecture.md): import-linter's contracts, and no module imports its own package."""
+"""The layers hold (docs/architecture.md): import-linter's contracts, and no module imports its
+own package."""
 
 from __future__ import annotations
 
@@ -27,28 +28,41 @@ def test_the_method_registry_imports_no_module_of_ours_and_only_the_standard_lib
     graph = grimp.build_graph(*PACKAGES)
     assert graph.find_modules_directly_imported_by("esn_fmu.methods") == set()
     tree = ast.parse((ROOT / "esn_fmu" / "methods.py").read_text())
-    imported = {alias.name.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.Import)
-                for alias in node.names}
-    imported |= {node.module.split(".")[0] for node in ast.walk(tree)
-                 if isinstance(node, ast.ImportFrom) and node.module and node.level == 0}
+    imported = {
+        alias.name.split(".")[0]
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Import)
+        for alias in node.names
+    }
+    imported |= {
+        node.module.split(".")[0]
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0
+    }
     assert imported - {"__future__"} <= set(sys.stdlib_module_names) | {"numpy"}
 
 
 def test_no_module_imports_a_package_that_contains_it():
-    """``from . import __version__`` in a submodule is a cycle through the package's ``__init__``."""
+    """``from . import __version__`` in a submodule is a cycle through the package's
+    ``__init__``."""
     graph = grimp.build_graph(*PACKAGES)
     offenders = []
     for module in graph.modules:
         ancestors = {".".join(module.split(".")[:i]) for i in range(1, module.count(".") + 1)}
-        offenders += [(module, imported) for imported in graph.find_modules_directly_imported_by(module)
-                      if imported in ancestors]
+        offenders += [
+            (module, imported)
+            for imported in graph.find_modules_directly_imported_by(module)
+            if imported in ancestors
+        ]
     assert offenders == []
 
 
 def test_the_core_reads_no_analysis_and_plant_models_reads_nothing_of_ours():
     graph = grimp.build_graph(*PACKAGES)
     core_to_analysis = graph.find_shortest_chains(importer="esn_fmu", imported="analysis")
-    assert {chain[0] for chain in core_to_analysis} <= {"esn_fmu.cli"}  # the command line sits above both
+    assert {chain[0] for chain in core_to_analysis} <= {
+        "esn_fmu.cli"
+    }  # the command line sits above both
     for other in ("esn_fmu", "analysis"):
         assert not graph.find_shortest_chains(importer="plant_models", imported=other)
 
@@ -63,7 +77,7 @@ def test_the_hyperparameter_names_have_one_owner():
     from esn_fmu.logs import SEED_SCHEMA
 
     assert tuple(f.name for f in fields(HyperDraws)) == HYPER_NAMES == tuple(HYPER_RANGES)
-    assert tuple(SEED_SCHEMA.names[1:1 + len(HYPER_NAMES)]) == HYPER_NAMES
+    assert tuple(SEED_SCHEMA.names[1 : 1 + len(HYPER_NAMES)]) == HYPER_NAMES
     table = simulate(RunConfig(method="fb", steps=10), [0]).seed_table
     assert tuple(table.columns) == tuple(SEED_SCHEMA.names)
 
@@ -82,5 +96,10 @@ def test_the_controller_state_reaches_the_kernels_as_four_named_groups():
         assert all(a.shape[0] == 3 for a in group), type(group).__name__
     for fn in (kernel.controller_step_batch, kernel.fused_block):
         params = list(inspect.signature(fn.py_func).parameters)
-        assert params[params.index("fixed"):params.index("fixed") + 4] == ["fixed", "learned", "hist", "scratch"]
+        assert params[params.index("fixed") : params.index("fixed") + 4] == [
+            "fixed",
+            "learned",
+            "hist",
+            "scratch",
+        ]
         assert len(params) <= 17, fn.__name__

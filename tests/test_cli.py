@@ -19,8 +19,19 @@ def test_help_lists_the_commands(run_cli):
 
 
 def test_a_run_writes_parquet_logs_and_prints_a_one_line_summary(run_cli, tmp_path):
-    result = run_cli("run", "--method", "esn+fb", "--reference", "tracking", "--seeds", "3", "--steps", "400",
-                     "--out", "runs/demo")
+    result = run_cli(
+        "run",
+        "--method",
+        "esn+fb",
+        "--reference",
+        "tracking",
+        "--seeds",
+        "3",
+        "--steps",
+        "400",
+        "--out",
+        "runs/demo",
+    )
     assert result.returncode == 0, result.stderr
     lines = result.stdout.strip().splitlines()
     assert len(lines) == 1
@@ -35,7 +46,9 @@ def test_a_toml_config_file_sets_the_run_and_flags_override_it(run_cli, tmp_path
         'method = "fb"\nsteps = 200\nseeds = 2\n[reference]\nkind = "step"\nlevel = 2.0\n'
         '[controller]\nk_p = "U(0,0.01)"\n'
     )
-    result = run_cli("run", "--config", "study.toml", "--steps", "150", "--out", "runs/toml", "--quiet")
+    result = run_cli(
+        "run", "--config", "study.toml", "--steps", "150", "--out", "runs/toml", "--quiet"
+    )
     assert result.returncode == 0, result.stderr
     manifest = read_manifest(tmp_path / "runs/toml")
     assert manifest["config"]["method"] == "fb" and manifest["config"]["steps"] == 150
@@ -47,8 +60,22 @@ def test_a_reference_from_a_csv_column(run_cli, tmp_path):
     pd.DataFrame({"time": range(100), "target": [1.0 + 0.01 * k for k in range(100)]}).to_csv(
         tmp_path / "ref.csv", index=False
     )
-    result = run_cli("run", "--method", "fb", "--reference", "ref.csv", "--reference-column", "target",
-                     "--steps", "120", "--seeds", "1", "--out", "runs/csv", "--quiet")
+    result = run_cli(
+        "run",
+        "--method",
+        "fb",
+        "--reference",
+        "ref.csv",
+        "--reference-column",
+        "target",
+        "--steps",
+        "120",
+        "--seeds",
+        "1",
+        "--out",
+        "runs/csv",
+        "--quiet",
+    )
     assert result.returncode == 0, result.stderr
     y_ref = read_log(tmp_path / "runs/csv", columns=["y_ref"])["y_ref"]
     assert y_ref.iloc[99] == pytest.approx(1.99) and y_ref.iloc[119] == pytest.approx(1.99)
@@ -68,12 +95,17 @@ def test_a_reference_from_a_csv_column(run_cli, tmp_path):
         (["--method", "pid"], "unknown method 'pid'"),
         (["--reference", "sawtooth"], "unknown reference 'sawtooth'"),
         (["--plant", "tank"], "unknown plant 'tank'"),
-        (["--plant", "nonlinear2", "--switch-step", "100"], "switch_step applies to the switching plant only"),
+        (
+            ["--plant", "nonlinear2", "--switch-step", "100"],
+            "switch_step applies to the switching plant only",
+        ),
         (["--reference", "missing.csv"], "does not exist"),
         (["--seeds", "0"], "seeds=0"),
     ],
 )
-def test_bad_input_exits_2_with_a_clear_message_and_writes_nothing(run_cli, tmp_path, args, message):
+def test_bad_input_exits_2_with_a_clear_message_and_writes_nothing(
+    run_cli, tmp_path, args, message
+):
     short = [] if "--steps" in args else ["--steps", "50"]
     result = run_cli("run", *args, *short, "--out", "runs/bad")
     assert result.returncode == 2
@@ -97,8 +129,15 @@ def test_an_existing_output_needs_overwrite(run_cli, tmp_path):
     assert run_cli(*args, "--overwrite").returncode == 0
 
 
-@pytest.mark.parametrize("twice", [["--input", "P1", "--input", "P2"], ["--steps", "10", "--steps", "20"],
-                                   ["--step-level", "298", "--step-level", "296"], ["--out", "a", "--out", "b"]])
+@pytest.mark.parametrize(
+    "twice",
+    [
+        ["--input", "P1", "--input", "P2"],
+        ["--steps", "10", "--steps", "20"],
+        ["--step-level", "298", "--step-level", "296"],
+        ["--out", "a", "--out", "b"],
+    ],
+)
 def test_a_flag_that_takes_one_value_refuses_a_second(run_cli, tmp_path, twice):
     result = run_cli("run", "--out", "r", *twice)
     assert result.returncode == 2
@@ -107,8 +146,22 @@ def test_a_flag_that_takes_one_value_refuses_a_second(run_cli, tmp_path, twice):
 
 
 def test_a_repeatable_flag_still_repeats(run_cli, tmp_path):
-    result = run_cli("run", "--method", "fb", "--steps", "10", "--seeds", "1", "--out", "r", "--quiet",
-                     "--set", "controller.k_p=0.1", "--set", "controller.k_d=0.0")
+    result = run_cli(
+        "run",
+        "--method",
+        "fb",
+        "--steps",
+        "10",
+        "--seeds",
+        "1",
+        "--out",
+        "r",
+        "--quiet",
+        "--set",
+        "controller.k_p=0.1",
+        "--set",
+        "controller.k_d=0.0",
+    )
     assert result.returncode == 0, result.stderr
 
 
@@ -123,8 +176,10 @@ def test_the_python_api_reads_the_study_file_the_cli_reads(run_cli, tmp_path):
     from esn_fmu.config import seeds_from_toml
     from esn_fmu.logs import read_manifest
 
-    (tmp_path / "study.toml").write_text('method = "fb"\nsteps = 40\nseeds = 3\nseed_start = 5\n'
-                                         '[controller]\nk_p = "U(0,0.01)"\n[plant]\nname = "nonlinear2"\n')
+    (tmp_path / "study.toml").write_text(
+        'method = "fb"\nsteps = 40\nseeds = 3\nseed_start = 5\n'
+        '[controller]\nk_p = "U(0,0.01)"\n[plant]\nname = "nonlinear2"\n'
+    )
     result = run_cli("run", "--config", "study.toml", "--out", "r", "--quiet")
     assert result.returncode == 0, result.stderr
     manifest = read_manifest(tmp_path / "r")
@@ -133,13 +188,31 @@ def test_the_python_api_reads_the_study_file_the_cli_reads(run_cli, tmp_path):
 
 
 def test_without_a_terminal_run_logs_a_line_per_finished_chunk_and_quiet_silences_it(run_cli):
-    result = run_cli("run", "--method", "fb", "--seeds", "5", "--chunk-size", "2", "--steps", "40", "--out", "r")
+    result = run_cli(
+        "run", "--method", "fb", "--seeds", "5", "--chunk-size", "2", "--steps", "40", "--out", "r"
+    )
     assert result.returncode == 0, result.stderr
     lines = [line for line in result.stderr.splitlines() if "esn_fmu.progress" in line]
-    assert [line.split(": ", 1)[1].split(" done")[0] for line in lines] == ["chunk 1/3", "chunk 2/3", "chunk 3/3"]
+    assert [line.split(": ", 1)[1].split(" done")[0] for line in lines] == [
+        "chunk 1/3",
+        "chunk 2/3",
+        "chunk 3/3",
+    ]
     assert "200 of 200 seed-steps (100 %)" in lines[-1] and "elapsed, ETA" in lines[-1]
-    quiet = run_cli("run", "--method", "fb", "--seeds", "5", "--chunk-size", "2", "--steps", "40", "--out", "q",
-                    "--quiet")
+    quiet = run_cli(
+        "run",
+        "--method",
+        "fb",
+        "--seeds",
+        "5",
+        "--chunk-size",
+        "2",
+        "--steps",
+        "40",
+        "--out",
+        "q",
+        "--quiet",
+    )
     assert quiet.returncode == 0 and "esn_fmu.progress" not in quiet.stderr
 
 
@@ -147,7 +220,11 @@ def test_without_a_terminal_reproduce_logs_a_line_per_finished_run(run_cli):
     result = run_cli("reproduce", "--seeds", "2", "--only", "decomposition", "--out", "res")
     assert result.returncode == 0, result.stderr
     lines = [line for line in result.stderr.splitlines() if "esn_fmu.progress" in line]
-    assert len(lines) == 2 and "run 1/2 done (step-esnfb)" in lines[0] and "run 2/2 done (tracking-esnfb)" in lines[1]
+    assert (
+        len(lines) == 2
+        and "run 1/2 done (step-esnfb)" in lines[0]
+        and "run 2/2 done (tracking-esnfb)" in lines[1]
+    )
 
 
 def test_a_study_file_nested_too_deeply_is_exit_2(run_cli, tmp_path):
@@ -170,10 +247,33 @@ def test_a_bad_storage_option_is_named_as_one(run_cli, tmp_path):
 
 def test_a_full_standard_output_is_exit_1_with_the_run_kept(tmp_path):
     with open("/dev/full", "w") as full:
-        result = subprocess.run([sys.executable, "-m", "esn_fmu", "run", "--method", "fb", "--steps", "10",
-                                 "--seeds", "1", "--out", "r", "--quiet"], stdout=full, stderr=subprocess.PIPE,
-                                text=True, cwd=tmp_path, timeout=300)
-    assert result.returncode == 1 and "Traceback" not in result.stderr and "Exception ignored" not in result.stderr
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "esn_fmu",
+                "run",
+                "--method",
+                "fb",
+                "--steps",
+                "10",
+                "--seeds",
+                "1",
+                "--out",
+                "r",
+                "--quiet",
+            ],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=tmp_path,
+            timeout=300,
+        )
+    assert (
+        result.returncode == 1
+        and "Traceback" not in result.stderr
+        and "Exception ignored" not in result.stderr
+    )
     assert "cannot write to standard output (No space left on device)" in result.stderr
     assert read_manifest(tmp_path / "r")["status"] == "complete"
 
@@ -181,6 +281,8 @@ def test_a_full_standard_output_is_exit_1_with_the_run_kept(tmp_path):
 @pytest.mark.parametrize("closed", ["1>&-", "2>&-"])
 def test_a_closed_standard_stream_does_not_stop_the_run(tmp_path, closed):
     command = f"'{sys.executable}' -m esn_fmu run --method fb --steps 10 --seeds 1 --out r {closed}"
-    result = subprocess.run(["sh", "-c", command], cwd=tmp_path, timeout=300, capture_output=True, text=True)
+    result = subprocess.run(
+        ["sh", "-c", command], cwd=tmp_path, timeout=300, capture_output=True, text=True
+    )
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "r")["status"] == "complete"

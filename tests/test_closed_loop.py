@@ -28,13 +28,26 @@ Y_REF = np.array([1.0, 1.1, 1.2])  # y^d_k and the look-ahead y^d_{k+1}, y^d_{k+
 def tiny_state() -> ControllerState:
     one = lambda v: np.array([v], dtype=float)  # noqa: E731
     return ControllerState(
-        fixed=Fixed(W_rT=W_R.T.copy()[None], W_inT=W_IN.T.copy()[None], forgetting_factor=one(LAM), k_p=one(KP),
-                    k_d=one(KD), u_min=one(0.0), u_max=one(np.inf)),
+        fixed=Fixed(
+            W_rT=W_R.T.copy()[None],
+            W_inT=W_IN.T.copy()[None],
+            forgetting_factor=one(LAM),
+            k_p=one(KP),
+            k_d=one(KD),
+            u_min=one(0.0),
+            u_max=one(np.inf),
+        ),
         learned=Learned.start(w_out=W_OUT.copy()[None], P=(np.eye(2) / 2.0)[None]),
-        histories=Histories(x_c=X_C.copy()[None], x_l=X_L.copy()[None], y_window=np.array([Y_WINDOW]),
-                            u_window=np.array([U_WINDOW]), u_f_prev=one(U_F_PREV),
-                            diverged_at=np.array([-1], dtype=np.int64)),
-        scratch=Scratch.zeros(1, 2), x_washed=X_C.copy()[None],
+        histories=Histories(
+            x_c=X_C.copy()[None],
+            x_l=X_L.copy()[None],
+            y_window=np.array([Y_WINDOW]),
+            u_window=np.array([U_WINDOW]),
+            u_f_prev=one(U_F_PREV),
+            diverged_at=np.array([-1], dtype=np.int64),
+        ),
+        scratch=Scratch.zeros(1, 2),
+        x_washed=X_C.copy()[None],
     )
 
 
@@ -48,23 +61,44 @@ def by_hand(method: str) -> dict[str, object]:
         P = P / LAM - (P @ np.outer(x_l, x_l) @ P) / (LAM * (LAM + x_l @ P @ x_l))
         w = w - e * (P @ x_l)
     u_f = w @ X_C if method in ("esn+fb", "esn") else 0.0
-    u_b = KP * (Y_REF[0] - y_meas) + KD * (Y_WINDOW[1] - y_meas) if method in ("esn+fb", "fb") else 0.0
+    u_b = (
+        KP * (Y_REF[0] - y_meas) + KD * (Y_WINDOW[1] - y_meas)
+        if method in ("esn+fb", "fb")
+        else 0.0
+    )
     u = {"esn+fb": U_WINDOW[1] + u_f - U_F_PREV + u_b, "esn": u_f, "fb": U_WINDOW[1] + u_b}[method]
     u_bar = max(u, 0.0)
     x_c_next, x_l_next = X_C, X_L
     if learns:
         x_c_next = (1 - GAMMA) * X_C + GAMMA * np.tanh(W_R @ X_C + W_IN @ Y_REF[1:])
-        x_l_next = (1 - GAMMA) * X_L + GAMMA * np.tanh(W_R @ X_L + W_IN @ np.array([Y_WINDOW[1], y_meas]))
-    return dict(y=Y, y_meas=y_meas, u=u, u_bar=u_bar, u_f=u_f, u_b=u_b, w=w, P=P, x_c=x_c_next, x_l=x_l_next)
+        x_l_next = (1 - GAMMA) * X_L + GAMMA * np.tanh(
+            W_R @ X_L + W_IN @ np.array([Y_WINDOW[1], y_meas])
+        )
+    return dict(
+        y=Y, y_meas=y_meas, u=u, u_bar=u_bar, u_f=u_f, u_b=u_b, w=w, P=P, x_c=x_c_next, x_l=x_l_next
+    )
 
 
-@pytest.mark.parametrize(("method", "law"), [("esn+fb", LAW_ESN_FB), ("esn", LAW_FEEDFORWARD), ("fb", LAW_FEEDBACK)])
+@pytest.mark.parametrize(
+    ("method", "law"), [("esn+fb", LAW_ESN_FB), ("esn", LAW_FEEDFORWARD), ("fb", LAW_FEEDBACK)]
+)
 def test_one_closed_loop_step_matches_the_hand_calculation(method, law):
     state = tiny_state()
     out = np.empty((1, len(SIGNALS), 1))
     u_bar = np.empty(1)
-    controller_step_batch(7, 0, law, GAMMA, np.array([Y]), Y_REF, np.array([[NOISE]]), np.empty((1, 0)),
-                          *state.groups(), out, u_bar)
+    controller_step_batch(
+        7,
+        0,
+        law,
+        GAMMA,
+        np.array([Y]),
+        Y_REF,
+        np.array([[NOISE]]),
+        np.empty((1, 0)),
+        *state.groups(),
+        out,
+        u_bar,
+    )
     expected = by_hand(method)
     for j, name in enumerate(SIGNALS):
         assert out[0, j, 0] == pytest.approx(expected[name], abs=1e-14), name
@@ -82,16 +116,45 @@ def test_a_non_finite_measurement_marks_the_seed_diverged_and_freezes_it():
     state = tiny_state()
     out = np.empty((1, len(SIGNALS), 1))
     u_bar = np.empty(1)
-    controller_step_batch(42, 0, LAW_ESN_FB, GAMMA, np.array([np.inf]), Y_REF, np.array([[0.0]]),
-                          np.empty((1, 0)), *state.groups(), out, u_bar)
+    controller_step_batch(
+        42,
+        0,
+        LAW_ESN_FB,
+        GAMMA,
+        np.array([np.inf]),
+        Y_REF,
+        np.array([[0.0]]),
+        np.empty((1, 0)),
+        *state.groups(),
+        out,
+        u_bar,
+    )
     assert state.diverged_at[0] == 42
     assert np.isnan(out).all() and np.isnan(u_bar).all()
-    frozen = state.learned.w_out.copy(), state.learned.P.copy(), state.histories.x_c.copy(), state.histories.x_l.copy()
-    controller_step_batch(43, 0, LAW_ESN_FB, GAMMA, np.array([1.0]), Y_REF, np.array([[0.0]]),
-                          np.empty((1, 0)), *state.groups(), out, u_bar)
+    frozen = (
+        state.learned.w_out.copy(),
+        state.learned.P.copy(),
+        state.histories.x_c.copy(),
+        state.histories.x_l.copy(),
+    )
+    controller_step_batch(
+        43,
+        0,
+        LAW_ESN_FB,
+        GAMMA,
+        np.array([1.0]),
+        Y_REF,
+        np.array([[0.0]]),
+        np.empty((1, 0)),
+        *state.groups(),
+        out,
+        u_bar,
+    )
     assert state.diverged_at[0] == 42
     assert np.isnan(out).all()
-    for before, after in zip(frozen, (state.learned.w_out, state.learned.P, state.histories.x_c, state.histories.x_l)):
+    for before, after in zip(
+        frozen, (state.learned.w_out, state.learned.P, state.histories.x_c, state.histories.x_l)
+    ):
         assert np.array_equal(before, after)
 
 
@@ -115,19 +178,25 @@ def test_a_first_call_that_compiles_says_so_while_it_runs_and_after(monkeypatch)
         kernel.signatures.append("compiled")
         return 42
 
-    kernel = SimpleNamespace(signatures=[], stats=SimpleNamespace(cache_misses={"sig": 1}), __name__="fused_block")
+    kernel = SimpleNamespace(
+        signatures=[], stats=SimpleNamespace(cache_misses={"sig": 1}), __name__="fused_block"
+    )
     assert simulation._timed_first_call(kernel, call) == 42
     assert simulation._timed_first_call(kernel, lambda: 7) == 7  # later calls: nothing more to say
     assert said[0].startswith("fused_block: compiling for this machine")
     assert said[1].startswith("fused_block: compiled in") and len(said) == 2
 
     said.clear()
-    quick = SimpleNamespace(signatures=[], stats=SimpleNamespace(cache_misses={}), __name__="washout")
+    quick = SimpleNamespace(
+        signatures=[], stats=SimpleNamespace(cache_misses={}), __name__="washout"
+    )
     simulation._timed_first_call(quick, lambda: None)  # loaded from the cache at once: no notice
     assert len(said) == 1 and "loaded from numba's cache" in said[0]
 
     said.clear()
-    loaded = SimpleNamespace(signatures=[], stats=SimpleNamespace(cache_misses={}), __name__="fused_block")
+    loaded = SimpleNamespace(
+        signatures=[], stats=SimpleNamespace(cache_misses={}), __name__="fused_block"
+    )
 
     def long_block():  # loaded from the cache, then a first block that computes for a while
         loaded.signatures.append("loaded")
@@ -196,8 +265,9 @@ def test_a_run_gives_the_same_bits_on_one_thread_as_on_all():
 
 
 def test_a_forked_child_runs_seeds_in_threads_too():
-    """The seeds' thread pool of a parent is not inherited by a forked child (its threads do not exist
-    there): a child that simulates after its parent did must finish, with the parent's numbers."""
+    """The seeds' thread pool of a parent is not inherited by a forked child (its threads do not
+    exist there): a child that simulates after its parent did must finish, with the parent's
+    numbers."""
     import multiprocessing
 
     import numba

@@ -1,5 +1,5 @@
-"""Configs serialise from their fields: a new field reaches run.json, TOML study files and the command line
-without a hand-written list to update."""
+"""Configs serialise from their fields: a new field reaches run.json, TOML study files and the
+command line without a hand-written list to update."""
 
 from __future__ import annotations
 
@@ -38,33 +38,74 @@ def test_a_new_field_reaches_run_json_from_the_python_api(tmp_path, dummy_field)
 
 def test_a_new_field_is_overridden_from_the_command_line_with_set(tmp_path, dummy_field):
     out = tmp_path / "r"
-    code = main(["run", "--method", "fb", "--steps", "20", "--seeds", "2", "--quiet", "--set",
-                 "controller.dummy_gain=0.5", "--out", str(out)])
+    code = main(
+        [
+            "run",
+            "--method",
+            "fb",
+            "--steps",
+            "20",
+            "--seeds",
+            "2",
+            "--quiet",
+            "--set",
+            "controller.dummy_gain=0.5",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     assert read_manifest(out)["config"]["controller"]["dummy_gain"] == 0.5
 
 
-def test_a_new_field_is_read_from_a_toml_study_file_and_the_command_line_overrides_it(tmp_path, dummy_field):
+def test_a_new_field_is_read_from_a_toml_study_file_and_the_command_line_overrides_it(
+    tmp_path, dummy_field
+):
     study = tmp_path / "study.toml"
     study.write_text('method = "fb"\nsteps = 20\nseeds = 2\n[controller]\ndummy_gain = 0.75\n')
     assert main(["run", "--config", str(study), "--quiet", "--out", str(tmp_path / "a")]) == 0
     assert read_manifest(tmp_path / "a")["config"]["controller"]["dummy_gain"] == 0.75
-    assert main(["run", "--config", str(study), "--quiet", "--set", "controller.dummy_gain=2",
-                 "--out", str(tmp_path / "b")]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--config",
+                str(study),
+                "--quiet",
+                "--set",
+                "controller.dummy_gain=2",
+                "--out",
+                str(tmp_path / "b"),
+            ]
+        )
+        == 0
+    )
     assert read_manifest(tmp_path / "b")["config"]["controller"]["dummy_gain"] == 2
 
 
 def test_a_new_field_of_the_wrong_kind_is_named_by_its_key_path(tmp_path, dummy_field, capsys):
-    assert main(["run", "--set", "controller.dummy_gain=\"high\"", "--out", str(tmp_path / "r")]) == 2
+    assert main(["run", "--set", 'controller.dummy_gain="high"', "--out", str(tmp_path / "r")]) == 2
     assert "controller.dummy_gain: expected a number, got 'high'" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("config", [
-    RunConfig(),
-    RunConfig(method="tesn+fb", controller=ControllerConfig(alpha="10**U(-1,1)", k_p=2e-3)),
-    RunConfig(plant=FmuPlantConfig(path="plant.fmu", parameters={"k": 2, "v": [1, 2]}, record=("a", "b"),
-                                   step_size=0.1, interface="me", max_step=0.01)),
-], ids=["default", "tesn+fb", "fmu"])
+@pytest.mark.parametrize(
+    "config",
+    [
+        RunConfig(),
+        RunConfig(method="tesn+fb", controller=ControllerConfig(alpha="10**U(-1,1)", k_p=2e-3)),
+        RunConfig(
+            plant=FmuPlantConfig(
+                path="plant.fmu",
+                parameters={"k": 2, "v": [1, 2]},
+                record=("a", "b"),
+                step_size=0.1,
+                interface="me",
+                max_step=0.01,
+            )
+        ),
+    ],
+    ids=["default", "tesn+fb", "fmu"],
+)
 def test_every_config_reads_back_from_its_dict_and_json(config):
     data = json.loads(json.dumps(config.to_dict()))
     assert RunConfig.from_dict(data) == config

@@ -1,4 +1,5 @@
-"""Plants in engineering units (issue 22): what the model description declares is shown to the user."""
+"""Plants in engineering units (issue 22): what the model description declares is shown to the
+user."""
 
 from __future__ import annotations
 
@@ -11,12 +12,13 @@ from plant_models.fmus import build_fmu
 
 
 def _tank_declaring(tmp_path, variable: str, attributes: str, name: str = "declared.fmu"):
-    """The tank FMU whose ``variable`` declares ``attributes`` (unit, min, max, nominal) on its Real element."""
+    """The tank FMU whose ``variable`` declares ``attributes`` (unit, min, max, nominal) on its
+    Real element."""
     with zipfile.ZipFile(build_fmu("tank", 2)) as z:
         items = {n: z.read(n) for n in z.namelist()}
     md = items["modelDescription.xml"].decode()
     at = md.index("<Real", md.index(f'name="{variable}"'))
-    items["modelDescription.xml"] = (md[:at] + f"<Real {attributes}" + md[at + 5:]).encode()
+    items["modelDescription.xml"] = (md[:at] + f"<Real {attributes}" + md[at + 5 :]).encode()
     out = tmp_path / name
     with zipfile.ZipFile(out, "w") as z:
         for n, data in items.items():
@@ -42,11 +44,16 @@ def _with_input_range(tmp_path, low, high):
 
 
 def test_the_actuator_range_is_the_inputs_declared_min_and_max_and_run_json_records_it(tmp_path):
-    """A tank whose pump declares 0..0.3 cannot get the 0.5 a unit level needs: ū is clipped at 0.3."""
+    """A tank whose pump declares 0..0.3 cannot get the 0.5 a unit level needs: ū is clipped at
+    0.3."""
     from esn_fmu import FmuPlantConfig, RunConfig, Step, read_log, read_manifest, run
 
     plant = FmuPlantConfig(path=_with_input_range(tmp_path, 0, 0.3), step_size=0.1)
-    run(RunConfig(method="esn+fb", plant=plant, reference=Step(level=1.0), steps=400), range(3), tmp_path / "r")
+    run(
+        RunConfig(method="esn+fb", plant=plant, reference=Step(level=1.0), steps=400),
+        range(3),
+        tmp_path / "r",
+    )
     log = read_log(tmp_path / "r")
     assert log["u_bar"].max() == 0.3 and log["u_bar"].min() >= 0.0
     assert (log["u"] > 0.3).any()  # the controller asked for more than the actuator gives
@@ -56,21 +63,51 @@ def test_the_actuator_range_is_the_inputs_declared_min_and_max_and_run_json_reco
 
 def test_the_command_line_overrides_the_declared_range_and_refuses_an_empty_one(run_cli, tmp_path):
     fmu = _with_input_range(tmp_path, 0, 0.3)
-    result = run_cli("run", "--fmu", str(fmu), "--input-max", "0.2", "--method", "esn+fb", "--reference", "step",
-                     "--steps", "300", "--seeds", "2", "--out", "r")
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(fmu),
+        "--input-max",
+        "0.2",
+        "--method",
+        "esn+fb",
+        "--reference",
+        "step",
+        "--steps",
+        "300",
+        "--seeds",
+        "2",
+        "--out",
+        "r",
+    )
     assert result.returncode == 0, result.stderr
     from esn_fmu import read_log
 
     assert read_log(tmp_path / "r")["u_bar"].max() == 0.2
-    bad = run_cli("run", "--fmu", str(fmu), "--input-min", "0.5", "--input-max", "0.2", "--out", "b")
-    assert bad.returncode == 2 and "input 'u': input_min=0.5 must be below input_max=0.2" in bad.stderr
+    bad = run_cli(
+        "run", "--fmu", str(fmu), "--input-min", "0.5", "--input-max", "0.2", "--out", "b"
+    )
+    assert (
+        bad.returncode == 2 and "input 'u': input_min=0.5 must be below input_max=0.2" in bad.stderr
+    )
     assert not (tmp_path / "b").exists()
 
 
 def test_a_declared_range_that_is_empty_is_refused_naming_the_input(run_cli, tmp_path):
-    result = run_cli("run", "--fmu", str(_with_input_range(tmp_path, 1, 0.5)), "--steps", "20", "--seeds", "1",
-                     "--out", "r")
-    assert result.returncode == 2 and "input 'u'" in result.stderr and "Traceback" not in result.stderr
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(_with_input_range(tmp_path, 1, 0.5)),
+        "--steps",
+        "20",
+        "--seeds",
+        "1",
+        "--out",
+        "r",
+    )
+    assert (
+        result.returncode == 2 and "input 'u'" in result.stderr and "Traceback" not in result.stderr
+    )
 
 
 def test_an_input_without_a_declared_range_keeps_the_papers_f_sat():
@@ -83,14 +120,32 @@ def test_an_input_without_a_declared_range_keeps_the_papers_f_sat():
         plant.close()
 
 
-@pytest.mark.parametrize(("kwargs", "expected"), [
-    ({"input_min": -24.0, "input_max": 24.0, "scaling": "none"}, (-24.0, 24.0)),  # a bipolar motor voltage
-    ({"input_min": -24.0, "input_max": 24.0}, (0.0, 1.0)),  # declared scaling: the range onto [0, 1]
-    ({"input_min": -24.0, "input_max": 24.0, "input_scale": 96.0}, (0.0, 0.5)),  # the offset still from the range
-    ({"input_min": 0.0, "input_max": 2000.0, "input_scale": 1000.0}, (0.0, 2.0)),  # watts, ū in kW
-    ({"input_min": 0.0, "input_max": 10.0, "input_scale": -2.0, "input_offset": 10.0}, (0.0, 5.0)),
-    ({"input_max": 2000.0}, (-float("inf"), 2000.0)),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "expected"),
+    [
+        (
+            {"input_min": -24.0, "input_max": 24.0, "scaling": "none"},
+            (-24.0, 24.0),
+        ),  # a bipolar motor voltage
+        (
+            {"input_min": -24.0, "input_max": 24.0},
+            (0.0, 1.0),
+        ),  # declared scaling: the range onto [0, 1]
+        (
+            {"input_min": -24.0, "input_max": 24.0, "input_scale": 96.0},
+            (0.0, 0.5),
+        ),  # the offset still from the range
+        (
+            {"input_min": 0.0, "input_max": 2000.0, "input_scale": 1000.0},
+            (0.0, 2.0),
+        ),  # watts, ū in kW
+        (
+            {"input_min": 0.0, "input_max": 10.0, "input_scale": -2.0, "input_offset": 10.0},
+            (0.0, 5.0),
+        ),
+        ({"input_max": 2000.0}, (-float("inf"), 2000.0)),
+    ],
+)
 def test_the_range_of_u_bar_is_the_actuators_range_in_the_controllers_units(kwargs, expected):
     from esn_fmu import FmuPlantConfig
 
@@ -105,38 +160,66 @@ def test_a_reference_outside_the_outputs_declared_range_is_warned_about(tmp_path
     from esn_fmu import FmuPlantConfig, RunConfig, Step, run
 
     plant = FmuPlantConfig(path=_with_output_range(tmp_path, 0, 2), step_size=0.1)
-    run(RunConfig(method="fb", plant=plant, reference=Step(level=3.0), steps=30), range(1), tmp_path / "r")
+    run(
+        RunConfig(method="fb", plant=plant, reference=Step(level=3.0), steps=30),
+        range(1),
+        tmp_path / "r",
+    )
     assert "the reference leaves the declared range [0, 2] of the output 'y'" in esn_logs.text
     esn_logs.clear()
-    run(RunConfig(method="fb", plant=plant, reference=Step(level=1.5), steps=30), range(1), tmp_path / "ok")
+    run(
+        RunConfig(method="fb", plant=plant, reference=Step(level=1.5), steps=30),
+        range(1),
+        tmp_path / "ok",
+    )
     assert "declared range" not in esn_logs.text
 
 
 # -- signal scaling -----------------------------------------------------------------------------
 
+
 def _normalised(run_dir):
-    """The run's normalised y and ū, rebuilt from its logs (plant units) and the scaling run.json records."""
+    """The run's normalised y and ū, rebuilt from its logs (plant units) and the scaling run.json
+    records."""
     from esn_fmu import read_log, read_manifest
 
     log, sc = read_log(run_dir), read_manifest(run_dir)["scaling"]
-    return (sc["output_scale"] * log["y"] + sc["output_offset"]).to_numpy(), \
-        ((log["u_bar"] - sc["input_offset"]) / sc["input_scale"]).to_numpy()
+    return (sc["output_scale"] * log["y"] + sc["output_offset"]).to_numpy(), (
+        (log["u_bar"] - sc["input_offset"]) / sc["input_scale"]
+    ).to_numpy()
 
 
-@pytest.mark.parametrize(("method", "tolerance"), [("esn+fb", 1e-12), ("tesn", 1e-12), ("fb", 1e-12),
-                                                   ("esn", 1e-11)])
-def test_the_papers_plant_in_other_units_gives_the_same_normalised_trajectories(tmp_path, method, tolerance):
-    """Issue 22's scale-invariance test: Nonlinear 1 wrapped as y' = 300 + 10 y, u' = 100 u, declaring the images
-    of the normalised ranges, against the unwrapped plant (limited to the same [0, 1]), over 3,000 steps of the
-    tracking task.  Relative to the signal's largest value (a sample near 0 has no relative precision: 300 + 10 y
-    rounds y = 1e-45 away).  ESN alone amplifies the rounding of the unit conversion most (4e-12 here)."""
+@pytest.mark.parametrize(
+    ("method", "tolerance"), [("esn+fb", 1e-12), ("tesn", 1e-12), ("fb", 1e-12), ("esn", 1e-11)]
+)
+def test_the_papers_plant_in_other_units_gives_the_same_normalised_trajectories(
+    tmp_path, method, tolerance
+):
+    """Issue 22's scale-invariance test: Nonlinear 1 wrapped as y' = 300 + 10 y, u' = 100 u,
+    declaring the images of the normalised ranges, against the unwrapped plant (limited to the
+    same [0, 1]), over 3,000 steps of the tracking task.  Relative to the signal's largest value
+    (a sample near 0 has no relative precision: 300 + 10 y rounds y = 1e-45 away).  ESN alone
+    amplifies the rounding of the unit conversion most (4e-12 here)."""
     from esn_fmu import TRACKING, FmuPlantConfig, RunConfig, read_manifest, run
 
     cfg = {"method": method, "reference": TRACKING, "steps": 3000}
-    run(RunConfig(plant=FmuPlantConfig(path=build_fmu("scaled_plant", 2)), **cfg), range(3), tmp_path / "w",
-        isolate=False)
-    run(RunConfig(plant=FmuPlantConfig(path=build_fmu("nonlinear_plant", 2), scaling="none", input_min=0.0,
-                                       input_max=1.0), **cfg), range(3), tmp_path / "p", isolate=False)
+    run(
+        RunConfig(plant=FmuPlantConfig(path=build_fmu("scaled_plant", 2)), **cfg),
+        range(3),
+        tmp_path / "w",
+        isolate=False,
+    )
+    run(
+        RunConfig(
+            plant=FmuPlantConfig(
+                path=build_fmu("nonlinear_plant", 2), scaling="none", input_min=0.0, input_max=1.0
+            ),
+            **cfg,
+        ),
+        range(3),
+        tmp_path / "p",
+        isolate=False,
+    )
     scaling = read_manifest(tmp_path / "w")["scaling"]
     assert scaling["mode"] == "declared"
     assert (scaling["input_scale"], scaling["input_offset"]) == (100.0, 0.0)
@@ -154,17 +237,30 @@ def test_the_logs_hold_plant_units_and_the_parquet_metadata_the_scaling(tmp_path
 
     from esn_fmu import FmuPlantConfig, RunConfig, Step, read_log, read_manifest, run
 
-    run(RunConfig(method="esn+fb", plant=FmuPlantConfig(path=build_fmu("scaled_plant", 2)),
-                  reference=Step(level=310.0), steps=1500), range(2), tmp_path / "r", isolate=False)
+    run(
+        RunConfig(
+            method="esn+fb",
+            plant=FmuPlantConfig(path=build_fmu("scaled_plant", 2)),
+            reference=Step(level=310.0),
+            steps=1500,
+        ),
+        range(2),
+        tmp_path / "r",
+        isolate=False,
+    )
     log = read_log(tmp_path / "r")
-    assert (log["y_ref"] == 310.0).all()  # the step level is in the plant's units, and so is the logged reference
+    assert (
+        log["y_ref"] == 310.0
+    ).all()  # the step level is in the plant's units, and so is the logged reference
     final = log[log["k"] >= 1200]
     assert np.abs(final["y"] - 310.0).max() < 0.5  # y in the plant's units (the paper's y = 1)
     assert log["u_bar"].between(0.0, 100.0).all() and log["u_bar"].max() > 10.0
     manifest = read_manifest(tmp_path / "r")
     part = pq.ParquetFile(next((tmp_path / "r" / "log").glob("*.parquet")))
     assert json.loads(part.schema_arrow.metadata[b"esn_fmu.scaling"]) == manifest["scaling"]
-    assert manifest["scaling"]["noise_std_plant_units"] == pytest.approx(0.1, rel=1e-12)  # 0.01 / 0.1
+    assert manifest["scaling"]["noise_std_plant_units"] == pytest.approx(
+        0.1, rel=1e-12
+    )  # 0.01 / 0.1
     assert manifest["config"]["plant"]["fmu"]["output_scale"] == manifest["scaling"]["output_scale"]
 
 
@@ -180,8 +276,8 @@ def test_the_papers_plant_as_an_fmu_declares_no_range_and_is_not_scaled(tmp_path
 
 
 def test_a_bipolar_actuator_starts_from_its_rest_input_not_its_minimum():
-    """The DC motor rests at 0 V (its input's start value): normalised ū starts at 0.5, so FB's first input is
-    about 0 V, not -24 V."""
+    """The DC motor rests at 0 V (its input's start value): normalised ū starts at 0.5, so FB's
+    first input is about 0 V, not -24 V."""
     from esn_fmu import FmuPlant, FmuPlantConfig, RunConfig, Step, simulate
 
     fmu = FmuPlantConfig(path=build_fmu("dc_motor", 2))
@@ -199,21 +295,33 @@ def test_identify_excites_the_plant_once_logs_it_and_scales_the_output_by_what_i
     from esn_fmu import FmuPlantConfig, RunConfig, Step, read_identification, read_manifest, run
 
     plant = FmuPlantConfig(path=build_fmu("scaled_plant", 2), scaling="identify", identify_steps=40)
-    run(RunConfig(method="fb", plant=plant, reference=Step(level=330.0), steps=50), range(2), tmp_path / "r",
-        isolate=False)
+    run(
+        RunConfig(method="fb", plant=plant, reference=Step(level=330.0), steps=50),
+        range(2),
+        tmp_path / "r",
+        isolate=False,
+    )
     table = read_identification(tmp_path / "r")
     assert list(table.columns) == ["k", "t", "u", "y"] and len(table) == 40
-    assert (table["u"][:20] == 100.0).all() and (table["u"][20:] == 0.0).all()  # the range's top, then its bottom
+    assert (table["u"][:20] == 100.0).all() and (
+        table["u"][20:] == 0.0
+    ).all()  # the range's top, then its bottom
     manifest = read_manifest(tmp_path / "r")
     low, high = table["y"].min(), table["y"].max()
     assert manifest["scaling"]["mode"] == "identify" and manifest["identify"]["rows"] == 40
     assert manifest["scaling"]["output_scale"] == pytest.approx(7.0 / (high - low))
-    assert manifest["scaling"]["output_scale"] * low + manifest["scaling"]["output_offset"] == pytest.approx(0.0,
-                                                                                                            abs=1e-12)
+    assert manifest["scaling"]["output_scale"] * low + manifest["scaling"][
+        "output_offset"
+    ] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_identify_finds_a_negative_gain_and_turns_the_output_around():
-    from esn_fmu.scaling import NORMALISED_OUTPUT, identification_input, identified_output, output_map
+    from esn_fmu.scaling import (
+        NORMALISED_OUTPUT,
+        identification_input,
+        identified_output,
+        output_map,
+    )
 
     u = identification_input(0.0, 1.0, 10)
     y = 5.0 - 2.0 * u  # the output falls as the input rises
@@ -223,16 +331,52 @@ def test_identify_finds_a_negative_gain_and_turns_the_output_around():
     assert (scale * high + offset, scale * low + offset) == pytest.approx(NORMALISED_OUTPUT)
 
 
-def test_identify_refuses_an_input_without_a_range_and_a_plant_that_does_not_respond(run_cli, tmp_path):
+def test_identify_refuses_an_input_without_a_range_and_a_plant_that_does_not_respond(
+    run_cli, tmp_path
+):
     tank = build_fmu("tank", 2)  # its input declares no range
-    result = run_cli("run", "--fmu", str(tank), "--scaling", "identify", "--steps", "20", "--seeds", "1",
-                     "--out", "r")
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(tank),
+        "--scaling",
+        "identify",
+        "--steps",
+        "20",
+        "--seeds",
+        "1",
+        "--out",
+        "r",
+    )
     assert result.returncode == 2, result.stderr
-    assert "--scaling identify excites the input 'u'" in result.stderr and "--input-min" in result.stderr
-    dead = run_cli("run", "--fmu", str(build_fmu("typed_plant", 2)), "--param", "enabled=false", "--scaling",
-                   "identify", "--input-min", "0", "--input-max", "1", "--steps", "20", "--seeds", "1", "--out", "d")
+    assert (
+        "--scaling identify excites the input 'u'" in result.stderr
+        and "--input-min" in result.stderr
+    )
+    dead = run_cli(
+        "run",
+        "--fmu",
+        str(build_fmu("typed_plant", 2)),
+        "--param",
+        "enabled=false",
+        "--scaling",
+        "identify",
+        "--input-min",
+        "0",
+        "--input-max",
+        "1",
+        "--steps",
+        "20",
+        "--seeds",
+        "1",
+        "--out",
+        "d",
+    )
     assert dead.returncode == 2, dead.stderr
-    assert "the output 'y' did not respond to the input 'u'" in dead.stderr and "Traceback" not in dead.stderr
+    assert (
+        "the output 'y' did not respond to the input 'u'" in dead.stderr
+        and "Traceback" not in dead.stderr
+    )
     assert not (tmp_path / "r").exists() and not (tmp_path / "d").exists()
 
 
@@ -240,7 +384,10 @@ def test_inspect_shows_the_limits_and_scaling_a_run_would_use(run_cli):
     result = run_cli("inspect", str(build_fmu("room_heater", 2)))
     assert result.returncode == 0, result.stderr
     assert "actuator limits: u in [0, 2000] W (u_bar in [0, 1])" in result.stdout
-    assert "scaling (from the declared ranges): u = 2000 * u_bar + 0; y = 0.35 * y + -102.602" in result.stdout
+    assert (
+        "scaling (from the declared ranges): u = 2000 * u_bar + 0; y = 0.35 * y + -102.602"
+        in result.stdout
+    )
     assert "sensor noise std 0.01 is 0.0286 K" in result.stdout
 
 
@@ -254,32 +401,72 @@ def test_scaling_none_keeps_the_fmus_units_for_the_controller(tmp_path):
         plant.close()
 
 
-def test_a_room_heater_in_kelvin_and_watts_is_controlled_with_only_the_fmu_and_the_reference(run_cli, tmp_path):
-    """Issue 22's opening failure: a 5 K step from 293.15 K with a 2 kW heater, nothing but --fmu, --reference
-    and --step-level given.  It once reached 25 W of the 470 W needed (95 % error); scaled, it follows."""
+def test_a_room_heater_in_kelvin_and_watts_is_controlled_with_only_the_fmu_and_the_reference(
+    run_cli, tmp_path
+):
+    """Issue 22's opening failure: a 5 K step from 293.15 K with a 2 kW heater, nothing but
+    --fmu, --reference and --step-level given.  It once reached 25 W of the 470 W needed (95 %
+    error); scaled, it follows."""
     from esn_fmu import read_log, read_manifest
 
-    result = run_cli("run", "--fmu", str(build_fmu("room_heater", 2)), "--method", "esn+fb", "--reference", "step",
-                     "--step-level", "298.15", "--steps", "1500", "--seeds", "3", "--out", "r")
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(build_fmu("room_heater", 2)),
+        "--method",
+        "esn+fb",
+        "--reference",
+        "step",
+        "--step-level",
+        "298.15",
+        "--steps",
+        "1500",
+        "--seeds",
+        "3",
+        "--out",
+        "r",
+    )
     assert result.returncode == 0, result.stderr
     log = read_log(tmp_path / "r")
     final = log[log["k"] >= 1200]
     assert np.abs(final["y"] - 298.15).max() < 0.15  # 3 % of the 5 K step
-    assert final["u_bar"].median() == pytest.approx(500.0, rel=0.1)  # watts: (298.15 - 293.15) K / 0.01 K/W
+    assert final["u_bar"].median() == pytest.approx(
+        500.0, rel=0.1
+    )  # watts: (298.15 - 293.15) K / 0.01 K/W
     assert read_manifest(tmp_path / "r")["scaling"]["mode"] == "declared"
-    none = run_cli("run", "--fmu", str(build_fmu("room_heater", 2)), "--scaling", "none", "--method", "fb",
-                   "--reference", "step", "--step-level", "298.15", "--steps", "200", "--seeds", "1", "--out", "n")
+    none = run_cli(
+        "run",
+        "--fmu",
+        str(build_fmu("room_heater", 2)),
+        "--scaling",
+        "none",
+        "--method",
+        "fb",
+        "--reference",
+        "step",
+        "--step-level",
+        "298.15",
+        "--steps",
+        "200",
+        "--seeds",
+        "1",
+        "--out",
+        "n",
+    )
     assert none.returncode == 0, none.stderr
     assert read_manifest(tmp_path / "n")["scaling"]["output_scale"] == 1.0
 
 
 # -- the plant zoo --------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("name", sorted(__import__("plant_models.fmus", fromlist=["ZOO"]).ZOO))
-def test_every_zoo_plant_declares_what_a_tool_export_declares_and_fmpy_agrees_with_the_adapter(name):
-    """Each zoo FMU passes FMPy's validation, declares its input's and output's unit, min, max and nominal and a
-    DefaultExperiment, and the adapter steps it as FMPy's simulate_fmu does (the oracle), open loop across the
-    actuator's range."""
+def test_every_zoo_plant_declares_what_a_tool_export_declares_and_fmpy_agrees_with_the_adapter(
+    name,
+):
+    """Each zoo FMU passes FMPy's validation, declares its input's and output's unit, min, max
+    and nominal and a DefaultExperiment, and the adapter steps it as FMPy's simulate_fmu does
+    (the oracle), open loop across the actuator's range."""
     from fmpy import read_model_description, simulate_fmu
     from fmpy.validation import validate_fmu
 
@@ -291,7 +478,10 @@ def test_every_zoo_plant_declares_what_a_tool_export_declares_and_fmpy_agrees_wi
     variables = {v.name: v for v in md.modelVariables}
     for signal in ("u", "y"):
         v = variables[signal]
-        assert v.unit and v.min is not None and v.max is not None and v.nominal is not None, (signal, v)
+        assert v.unit and v.min is not None and v.max is not None and v.nominal is not None, (
+            signal,
+            v,
+        )
     assert md.defaultExperiment.stepSize and md.defaultExperiment.stopTime
     h = float(md.defaultExperiment.stepSize)
     low, high = float(variables["u"].min), float(variables["u"].max)
@@ -302,8 +492,15 @@ def test_every_zoo_plant_declares_what_a_tool_export_declares_and_fmpy_agrees_wi
     finally:
         plant.close()
     signal = np.array([(k * h, x) for k, x in enumerate(u)], dtype=[("time", float), ("u", float)])
-    theirs = simulate_fmu(str(path), input=signal, stop_time=len(u) * h, step_size=h, output_interval=h,
-                          output=["y"], fmi_type="CoSimulation")["y"]
+    theirs = simulate_fmu(
+        str(path),
+        input=signal,
+        stop_time=len(u) * h,
+        step_size=h,
+        output_interval=h,
+        output=["y"],
+        fmi_type="CoSimulation",
+    )["y"]
     assert np.allclose(ours, theirs[: len(ours)], rtol=1e-12, atol=1e-12)
     assert max(ours) > min(ours)  # the plant responds across its actuator's range
 
@@ -317,14 +514,21 @@ def test_docs_zoo_reports_every_zoo_plant_with_its_figure():
     text = (root / "docs" / "zoo.md").read_text()
     for name in ZOO:
         assert f"| {name} | step | ESN+FB |" in text and f"| {name} | tracking | FB |" in text
-        assert f"![{name}](zoo/{name}.png)" in text and (root / "docs" / "zoo" / f"{name}.png").is_file()
+        assert (
+            f"![{name}](zoo/{name}.png)" in text
+            and (root / "docs" / "zoo" / f"{name}.png").is_file()
+        )
     assert "Made by `python benchmarks/zoo.py --seeds 100" in text
 
 
 @pytest.mark.parametrize("command", ["inspect", "run"])
 def test_an_output_declaring_an_empty_range_is_exit_2_naming_it(run_cli, tmp_path, command):
     fmu = _tank_declaring(tmp_path, "y", 'unit="m" min="2" max="2"')
-    args = [str(fmu)] if command == "inspect" else ["--fmu", str(fmu), "--steps", "20", "--seeds", "1", "--out", "r"]
+    args = (
+        [str(fmu)]
+        if command == "inspect"
+        else ["--fmu", str(fmu), "--steps", "20", "--seeds", "1", "--out", "r"]
+    )
     result = run_cli(command, *args)
     assert "Traceback" not in result.stderr
     said = result.stdout + result.stderr
@@ -335,8 +539,22 @@ def test_an_output_declaring_an_empty_range_is_exit_2_naming_it(run_cli, tmp_pat
 
 def test_an_output_declaring_an_empty_range_runs_with_its_map_given(run_cli, tmp_path):
     fmu = _tank_declaring(tmp_path, "y", 'unit="m" min="2" max="2"')
-    result = run_cli("run", "--fmu", str(fmu), "--steps", "20", "--seeds", "1", "--out", "r", "--quiet",
-                     "--output-scale", "1", "--output-offset", "0")
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(fmu),
+        "--steps",
+        "20",
+        "--seeds",
+        "1",
+        "--out",
+        "r",
+        "--quiet",
+        "--output-scale",
+        "1",
+        "--output-offset",
+        "0",
+    )
     assert result.returncode == 0, result.stderr
 
 
@@ -346,7 +564,7 @@ def test_an_input_declaring_a_start_that_is_no_number_is_exit_2_naming_it(run_cl
         items = {n: z.read(n) for n in z.namelist()}
     md = items["modelDescription.xml"].decode()
     at = md.index('<Real start="0.0"/>', md.index('name="u"'))
-    items["modelDescription.xml"] = (md[:at] + f'<Real start="{start}"/>' + md[at + 19:]).encode()
+    items["modelDescription.xml"] = (md[:at] + f'<Real start="{start}"/>' + md[at + 19 :]).encode()
     with zipfile.ZipFile(tmp_path / "start.fmu", "w") as z:
         for n, data in items.items():
             z.writestr(n, data)
@@ -368,6 +586,10 @@ def test_a_declared_bound_as_large_as_a_double_is_taken_as_no_bound(tmp_path):
     from esn_fmu import FmuPlantConfig, RunConfig, Step, simulate
 
     fmu = _tank_declaring(tmp_path, "u", 'min="0" max="1.7976931348623157e308"')
-    traj = simulate(RunConfig(method="esn+fb", plant=FmuPlantConfig(path=fmu), reference=Step(level=1.0), steps=200),
-                    seeds=[0, 1])
+    traj = simulate(
+        RunConfig(
+            method="esn+fb", plant=FmuPlantConfig(path=fmu), reference=Step(level=1.0), steps=200
+        ),
+        seeds=[0, 1],
+    )
     assert np.isfinite(traj.signals["u_bar"]).all() and np.isfinite(traj.signals["y"]).all()

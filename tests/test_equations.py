@@ -32,8 +32,16 @@ def test_reservoir_update_is_the_leaky_tanh_of_section_2_1():
     W_r = np.array([[0.1, -0.2], [0.3, 0.0]])
     W_in = np.array([[0.5], [-0.4]])
     x = np.array([0.2, -0.1])
-    reservoir_update(x, W_r.T.copy(), W_in.T.copy(), np.array([1.0]), 0.8, np.zeros(2), np.zeros(2),
-                     np.zeros(2, dtype=np.int64))
+    reservoir_update(
+        x,
+        W_r.T.copy(),
+        W_in.T.copy(),
+        np.array([1.0]),
+        0.8,
+        np.zeros(2),
+        np.zeros(2),
+        np.zeros(2, dtype=np.int64),
+    )
     assert x == pytest.approx([0.4343903733402595, -0.2819819158469643], abs=1e-15)
 
 
@@ -69,7 +77,8 @@ def _pending(r: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_rls_update_follows_the_papers_error_p_and_w_equations():
-    # P_{k-1} = I/2 (alpha = 2), w = [0.1, -0.2], x = [1, 2], target u_bar_{k-delta} = 0.3, lambda = 0.5
+    # P_{k-1} = I/2 (alpha = 2), w = [0.1, -0.2], x = [1, 2], target u_bar_{k-delta} = 0.3, lambda
+    # = 0.5
     # e = 0.1 - 0.4 - 0.3 = -0.6;  P x = [0.5, 1];  x^T P x = 2.5
     # P_k = I - [[.25, .5], [.5, 1]] / (0.5 * 3) = [[5/6, -1/3], [-1/3, 1/3]]
     # P_k x = [1/6, 1/3];  w_k = w + 0.6 P_k x = [0.2, 0.0]
@@ -80,7 +89,8 @@ def test_rls_update_follows_the_papers_error_p_and_w_equations():
     assert e == pytest.approx(-0.6, abs=1e-15)
     assert s == pytest.approx(2.5, abs=1e-15)
     assert w == pytest.approx([0.2, 0.0], abs=1e-15)
-    # P_k is pending: stored as c (P - q q^T) with c = 1 / lambda = 2 and q = P_{k-1} x / sqrt(c_{k-1} (lambda + s))
+    # P_k is pending: stored as c (P - q q^T) with c = 1 / lambda = 2 and q = P_{k-1} x /
+    # sqrt(c_{k-1} (lambda + s))
     assert P == pytest.approx(np.eye(2) / 2.0, abs=0)
     assert p_scale[0] == 2.0 and q == pytest.approx(np.array([0.5, 1.0]) / np.sqrt(3.0), abs=1e-15)
     settle_rls(P, q, p_scale)
@@ -108,7 +118,8 @@ def test_the_pending_rank_one_update_gives_the_papers_rls_step_after_step():
 
 
 def test_rls_folds_its_running_scale_into_p_before_it_leaves_2_to_the_32():
-    """lambda = 0.5 doubles the scale each step: past 2^32 it is folded into P (same matrix, to rounding)."""
+    """lambda = 0.5 doubles the scale each step: past 2^32 it is folded into P (same matrix, to
+    rounding)."""
     rng = np.random.default_rng(3)
     r, lam = 5, 0.5
     w, P = rng.standard_normal(r) * 0.1, np.eye(r)
@@ -135,7 +146,9 @@ def test_rls_keeps_p_exactly_symmetric():
     w = rng.standard_normal(6)
     q, p_scale = _pending(6)
     for _ in range(50):
-        rls_update(w, P, q, p_scale, rng.standard_normal(6), rng.standard_normal(), 0.97, np.zeros(6))
+        rls_update(
+            w, P, q, p_scale, rng.standard_normal(6), rng.standard_normal(), 0.97, np.zeros(6)
+        )
         assert np.array_equal(P, P.T)
     settle_rls(P, q, p_scale)
     assert np.array_equal(P, P.T)
@@ -145,7 +158,12 @@ def test_both_reservoir_updates_in_one_pass_equal_two_separate_updates_bit_for_b
     rng = np.random.default_rng(2)
     r, delta = 9, 3  # r not a multiple of 4: the remainder rows too
     W_rT, W_inT = rng.uniform(-0.3, 0.3, (r, r)), rng.uniform(-1, 1, (delta, r))
-    x_c, x_l, v_c, v_l = rng.uniform(-1, 1, r), rng.uniform(-1, 1, r), rng.uniform(0, 2, delta), rng.uniform(0, 2, delta)
+    x_c, x_l, v_c, v_l = (
+        rng.uniform(-1, 1, r),
+        rng.uniform(-1, 1, r),
+        rng.uniform(0, 2, delta),
+        rng.uniform(0, 2, delta),
+    )
     scratch = lambda: (np.zeros(r), np.zeros(r), np.zeros(r, dtype=np.int64))  # noqa: E731
     a_c, a_l = x_c.copy(), x_l.copy()
     reservoir_update(a_c, W_rT, W_inT, v_c, 0.8, *scratch())
@@ -179,8 +197,18 @@ def test_the_paper_s_saturation_is_0_5_u_1_plus_sign_u(u, expected):
     assert saturation(u, 0.0, np.inf) == 0.5 * u * (1 + np.sign(u)) == expected
 
 
-@pytest.mark.parametrize(("u", "expected"), [(-30.0, -24.0), (-24.0, -24.0), (3.5, 3.5), (24.0, 24.0), (99.0, 24.0),
-                                             (np.inf, 24.0), (-np.inf, -24.0)])
+@pytest.mark.parametrize(
+    ("u", "expected"),
+    [
+        (-30.0, -24.0),
+        (-24.0, -24.0),
+        (3.5, 3.5),
+        (24.0, 24.0),
+        (99.0, 24.0),
+        (np.inf, 24.0),
+        (-np.inf, -24.0),
+    ],
+)
 def test_saturation_clips_to_a_bipolar_actuator_range(u, expected):
     assert saturation(u, -24.0, 24.0) == expected
 
@@ -199,9 +227,9 @@ def test_nonlinear_1_transition():
     y = nonlinear_transition(1.0, 1.0, math.atanh(1 / 7), NONLINEAR_1.as_array())
     assert y == pytest.approx(0.8355496558274308, rel=1e-14)
     # from rest: 2 y^3 = 2^8  ->  y = 128^(1/3)
-    assert nonlinear_transition(0.0, 0.0, math.atanh(2 / 7), NONLINEAR_1.as_array()) == pytest.approx(
-        5.039684199579492, rel=1e-14
-    )
+    assert nonlinear_transition(
+        0.0, 0.0, math.atanh(2 / 7), NONLINEAR_1.as_array()
+    ) == pytest.approx(5.039684199579492, rel=1e-14)
 
 
 def test_nonlinear_2_transition():
@@ -214,14 +242,22 @@ def test_a_unit_step_needs_a_steady_input_near_0_155_on_nonlinear_1():
     # at y = 1 steady: (7 tanh u)^8 = 2 - 1/6
     u = math.atanh((2 - 1 / 6) ** (1 / 8) / 7)
     assert u == pytest.approx(0.155, abs=5e-4)
-    assert nonlinear_transition(1.0, 1.0, u, NONLINEAR_1.as_array()) == pytest.approx(1.0, rel=1e-12)
+    assert nonlinear_transition(1.0, 1.0, u, NONLINEAR_1.as_array()) == pytest.approx(
+        1.0, rel=1e-12
+    )
 
 
 def test_the_vectorised_tanh_is_within_3_ulp_of_libm():
     from esn_fmu.equations import tanh_inplace
 
-    x = np.concatenate([np.linspace(-25, 25, 100_001), np.logspace(-300, 1, 2000), -np.logspace(-300, 1, 2000),
-                        [0.0, 19.0, 20.0, 1e300]])
+    x = np.concatenate(
+        [
+            np.linspace(-25, 25, 100_001),
+            np.logspace(-300, 1, 2000),
+            -np.logspace(-300, 1, 2000),
+            [0.0, 19.0, 20.0, 1e300],
+        ]
+    )
     h = x.copy()
     tanh_inplace(h, np.empty_like(h), np.empty(h.size, dtype=np.int64))
     ref = np.tanh(x)
@@ -245,13 +281,17 @@ def _host_has_fma() -> bool:
 
 
 @pytest.mark.skipif(not _host_has_fma(), reason="packed FMA needs AVX2 and FMA")
-@pytest.mark.parametrize(("name", "at_least"), [
-    ("rls_update", 8),  # the P pass: 4 rows x (update + P x) per vector of columns
-    ("matvec_rows_pair", 8),  # W_r [x_c x_l]: 4 rows x 2 states
-    ("tanh_inplace", 12),  # the polynomial
-])
+@pytest.mark.parametrize(
+    ("name", "at_least"),
+    [
+        ("rls_update", 8),  # the P pass: 4 rows x (update + P x) per vector of columns
+        ("matvec_rows_pair", 8),  # W_r [x_c x_l]: 4 rows x 2 states
+        ("tanh_inplace", 12),  # the polynomial
+    ],
+)
 def test_the_hot_loops_compile_to_packed_fused_multiply_adds(name, at_least):
-    """The speed rests on these loops vectorising; a change that stops it fails here, not only in a benchmark."""
+    """The speed rests on these loops vectorising; a change that stops it fails here, not only in
+    a benchmark."""
     import re
 
     from numba import njit
@@ -260,11 +300,22 @@ def test_the_hot_loops_compile_to_packed_fused_multiply_adds(name, at_least):
 
     r = 50
     args = {
-        "rls_update": (np.zeros(r), np.eye(r), np.zeros(r), np.ones(1), np.ones(r), 0.1, 0.999, np.zeros(r)),
+        "rls_update": (
+            np.zeros(r),
+            np.eye(r),
+            np.zeros(r),
+            np.ones(1),
+            np.ones(r),
+            0.1,
+            0.999,
+            np.zeros(r),
+        ),
         "matvec_rows_pair": (np.eye(r), np.ones(r), np.ones(r), np.zeros(r), np.zeros(r)),
         "tanh_inplace": (np.ones(r), np.zeros(r), np.zeros(r, dtype=np.int64)),
     }[name]
-    fresh = njit(getattr(equations, name).py_func)  # compiled here: numba shows no assembly of cached code
+    fresh = njit(
+        getattr(equations, name).py_func
+    )  # compiled here: numba shows no assembly of cached code
     fresh(*args)
     asm = "\n".join(fresh.inspect_asm().values())
     packed = re.findall(r"\bvfn?m(?:add|sub)\d{3}pd\s+[^\n]*%[yz]mm", asm)

@@ -1,4 +1,5 @@
-"""The paper's figures hide nothing: every seed-mean line lies inside its panel, clipped bands are marked."""
+"""The paper's figures hide nothing: every seed-mean line lies inside its panel, clipped bands
+are marked."""
 
 from __future__ import annotations
 
@@ -19,7 +20,9 @@ def spiky_world():
         stats[run_id].mean["y"][5:15] = 20.0
         stats[run_id].mean["e"][5:15] = -19.0
     stats["random-rls-esn"].std["y"][100:200] = 1e4
-    stats["random-rls-esn"].mean["y"][300:310] = np.nan  # every seed diverged there: a gap, not a crash
+    stats["random-rls-esn"].mean["y"][300:310] = (
+        np.nan
+    )  # every seed diverged there: a gap, not a crash
     return stats
 
 

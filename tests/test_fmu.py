@@ -1,4 +1,5 @@
-"""FMU plants: the paper's plants as FMI 1.0 / 2.0 / 3.0 FMUs behave like the built-in ones, and bad FMUs are refused."""
+"""FMU plants: the paper's plants as FMI 1.0 / 2.0 / 3.0 FMUs behave like the built-in ones, and
+bad FMUs are refused."""
 
 from __future__ import annotations
 
@@ -24,10 +25,20 @@ METHODS = ("esn+fb", "esn", "tesn", "fb")
 
 @pytest.fixture(scope="session")
 def fmus() -> dict[tuple[str, int] | tuple[str, int, str], Path]:
-    """Every model for every version: ``(name, v)``; FMI 1.0 is one interface per file, ``(name, 1)``
-    the co-simulation one and ``(name, 1, "me")`` the model-exchange one."""
-    out: dict = {(name, v): build_fmu(name, v, interface="cs" if v == 1 else None) for name in MODELS for v in VERSIONS}
-    out.update({(name, 1, "me"): build_fmu(name, 1, interface="me") for name, m in MODELS.items() if m.model_exchange})
+    """Every model for every version: ``(name, v)``; FMI 1.0 is one interface per file, ``(name,
+    1)`` the co-simulation one and ``(name, 1, "me")`` the model-exchange one."""
+    out: dict = {
+        (name, v): build_fmu(name, v, interface="cs" if v == 1 else None)
+        for name in MODELS
+        for v in VERSIONS
+    }
+    out.update(
+        {
+            (name, 1, "me"): build_fmu(name, 1, interface="me")
+            for name, m in MODELS.items()
+            if m.model_exchange
+        }
+    )
     return out
 
 
@@ -55,8 +66,11 @@ def rewrite(src: Path, dst: Path, *, xml=None, drop=lambda name: False) -> Path:
     return dst
 
 
-@pytest.mark.parametrize("key", [(n, v) for n in MODELS for v in VERSIONS]
-                         + [(n, 1, "me") for n, m in MODELS.items() if m.model_exchange])
+@pytest.mark.parametrize(
+    "key",
+    [(n, v) for n in MODELS for v in VERSIONS]
+    + [(n, 1, "me") for n, m in MODELS.items() if m.model_exchange],
+)
 def test_every_built_fmu_validates(fmus, key):
     assert validate_fmu(str(fmus[key])) == []
 
@@ -68,14 +82,22 @@ def test_the_paper_plant_as_an_fmu_gives_the_built_in_trajectories(fmus, method,
     builtin = simulate(cfg, range(3))
     fmu = simulate(cfg, range(3), fmu=fmu_config(fmus, "nonlinear_plant", version))
     for name in SIGNALS:
-        np.testing.assert_allclose(fmu.signals[name], builtin.signals[name], rtol=0, atol=1e-9, err_msg=name)
+        np.testing.assert_allclose(
+            fmu.signals[name], builtin.signals[name], rtol=0, atol=1e-9, err_msg=name
+        )
 
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_the_switching_plant_is_the_fmu_with_a_switch_step(fmus, version):
-    cfg = RunConfig(method="esn+fb", steps=1200, plant=builtin_plant_spec("switching", switch_step=600))
+    cfg = RunConfig(
+        method="esn+fb", steps=1200, plant=builtin_plant_spec("switching", switch_step=600)
+    )
     builtin = simulate(cfg, range(2))
-    fmu = simulate(cfg, range(2), fmu=fmu_config(fmus, "nonlinear_plant", version, parameters={"switch_step": 600}))
+    fmu = simulate(
+        cfg,
+        range(2),
+        fmu=fmu_config(fmus, "nonlinear_plant", version, parameters={"switch_step": 600}),
+    )
     np.testing.assert_allclose(fmu.signals["y"], builtin.signals["y"], rtol=0, atol=1e-9)
 
 
@@ -83,11 +105,17 @@ def test_fmi3_array_parameters_are_set_whole_or_by_element(fmus):
     nonlinear_2 = (1.0, 8.0, 7.0, 9.0, 3.0)
     cfg = RunConfig(method="fb", steps=300, plant=builtin_plant_spec("nonlinear2"))
     builtin = simulate(cfg, [0])
-    whole = simulate(cfg, [0], fmu=FmuPlantConfig(path=fmus["nonlinear_plant", 3], parameters={"before": nonlinear_2}))
+    whole = simulate(
+        cfg,
+        [0],
+        fmu=FmuPlantConfig(path=fmus["nonlinear_plant", 3], parameters={"before": nonlinear_2}),
+    )
     np.testing.assert_allclose(whole.signals["y"], builtin.signals["y"], atol=1e-9)
     by_element = {f"before[{i}]": v for i, v in enumerate(nonlinear_2)}
     for version in VERSIONS:  # FMI 1 and 2 name the elements before[0] ... (structured naming)
-        one = simulate(cfg, [0], fmu=fmu_config(fmus, "nonlinear_plant", version, parameters=by_element))
+        one = simulate(
+            cfg, [0], fmu=fmu_config(fmus, "nonlinear_plant", version, parameters=by_element)
+        )
         np.testing.assert_allclose(one.signals["y"], builtin.signals["y"], atol=1e-9)
 
 
@@ -116,7 +144,9 @@ def test_esn_fb_controls_the_continuous_tank_to_a_step(fmus, version, interface)
     cfg = RunConfig(method="esn+fb", reference=Step(level=1.0), steps=3000)
     traj = simulate(cfg, range(2), fmu=fmu_config(fmus, "tank", version, interface))
     assert np.abs(traj.error[:, -300:]).mean() < 0.02
-    assert traj.signals["u_bar"][:, -300:].mean() == pytest.approx(0.5, abs=0.02)  # k_in u = k_out sqrt(1)
+    assert traj.signals["u_bar"][:, -300:].mean() == pytest.approx(
+        0.5, abs=0.02
+    )  # k_in u = k_out sqrt(1)
 
 
 def test_model_exchange_and_co_simulation_agree_on_the_tank(fmus):
@@ -133,16 +163,24 @@ def test_model_exchange_and_co_simulation_agree_on_the_tank(fmus):
 
 
 def test_a_solver_failure_in_model_exchange_is_raised_not_swallowed(fmus):
-    plant = FmuPlant(FmuPlantConfig(path=fmus["tank", 2], step_size=0.1, interface="me", parameters={"area": 0.0}))
+    plant = FmuPlant(
+        FmuPlantConfig(
+            path=fmus["tank", 2], step_size=0.1, interface="me", parameters={"area": 0.0}
+        )
+    )
     plant.reset(seeds=np.arange(1))
-    with pytest.raises(FMUError, match=r"tank-fmi2.fmu: the model-exchange solver failed at step 0, t = 0"):
+    with pytest.raises(
+        FMUError, match=r"tank-fmi2.fmu: the model-exchange solver failed at step 0, t = 0"
+    ):
         plant.step(np.array([0.5]))
     plant.close()
 
 
 def test_fmu_log_messages_go_to_python_logging(fmus, esn_logs):
     caplog = esn_logs
-    plant = FmuPlant(FmuPlantConfig(path=fmus["faulty", 2], input="u[0]", parameters={"fail_step": 1}))
+    plant = FmuPlant(
+        FmuPlantConfig(path=fmus["faulty", 2], input="u[0]", parameters={"fail_step": 1})
+    )
     plant.reset(seeds=np.arange(1))
     with caplog.at_level(logging.DEBUG, logger="esn_fmu.fmu"):
         plant.step(np.array([1.0]))
@@ -151,7 +189,9 @@ def test_fmu_log_messages_go_to_python_logging(fmus, esn_logs):
     plant.close()
     records = [r for r in caplog.records if r.name == "esn_fmu.fmu"]
     assert any("faulty plant: step done" in r.getMessage() for r in records)
-    assert any("failing on purpose" in r.getMessage() and r.levelno == logging.ERROR for r in records)
+    assert any(
+        "failing on purpose" in r.getMessage() and r.levelno == logging.ERROR for r in records
+    )
 
 
 def test_communication_times_are_k_times_h_not_accumulated(fmus):
@@ -173,46 +213,121 @@ def bad_fmus(fmus, tmp: Path) -> dict[str, tuple[Path, dict, str]]:
     return {
         "missing file": (tmp / "missing.fmu", {}, "does not exist"),
         "not a zip": (tmp / "not-a-zip.fmu", {}, "not a zip archive"),
-        "no model description": (rewrite(nl2, tmp / "nomd.fmu", drop=lambda n: n == "modelDescription.xml"), {},
-                                 "no modelDescription.xml"),
-        "no binary": (rewrite(nl2, tmp / "nobin.fmu", drop=lambda n: n.startswith("binaries/")), {},
-                      "no binary for this platform"),
-        "no interface": (rewrite(nl2, tmp / "noif.fmu", xml=lambda s: "\n".join(
-            l for l in s.splitlines() if "<CoSimulation" not in l)), {}, "neither co-simulation nor model exchange"),
+        "no model description": (
+            rewrite(nl2, tmp / "nomd.fmu", drop=lambda n: n == "modelDescription.xml"),
+            {},
+            "no modelDescription.xml",
+        ),
+        "no binary": (
+            rewrite(nl2, tmp / "nobin.fmu", drop=lambda n: n.startswith("binaries/")),
+            {},
+            "no binary for this platform",
+        ),
+        "no interface": (
+            rewrite(
+                nl2,
+                tmp / "noif.fmu",
+                xml=lambda s: "\n".join(x for x in s.splitlines() if "<CoSimulation" not in x),
+            ),
+            {},
+            "neither co-simulation nor model exchange",
+        ),
         "unknown input": (nl2, {"input": "uu"}, "no variable 'uu' for the input; close matches: u"),
-        "unknown output": (nl2, {"output": "Y"}, "no variable 'Y' for the output; close matches: y"),
-        "input of wrong causality": (nl2, {"input": "y_prev"}, "input 'y_prev' has causality 'local'"),
+        "unknown output": (
+            nl2,
+            {"output": "Y"},
+            "no variable 'Y' for the output; close matches: y",
+        ),
+        "input of wrong causality": (
+            nl2,
+            {"input": "y_prev"},
+            "input 'y_prev' has causality 'local'",
+        ),
         "output of wrong causality": (nl2, {"output": "u"}, "output 'u' has causality 'input'"),
-        "output of wrong type": (rewrite(nl2, tmp / "inttype.fmu", xml=lambda s: s.replace(
-            '<ScalarVariable name="y" valueReference="1" causality="output" variability="continuous" '
-            'initial="exact" description="plant output y[k]"><Real start="0.0"/>',
-            '<ScalarVariable name="y" valueReference="1" causality="output" variability="discrete" '
-            'initial="exact" description="plant output y[k]"><Integer start="0"/>')), {}, "has type Integer"),
-        "parameter that cannot be set": (fmus["tank", 2], {"parameters": {"y": 1.0}},
-                                         "'y' (causality output, variability continuous, initial calculated) cannot be set"),
-        "unknown parameter": (nl2, {"parameters": {"swich_step": 3.0}}, "close matches: switch_step"),
-        "array of the wrong length": (fmus["nonlinear_plant", 3], {"parameters": {"before": (1.0, 2.0)}},
-                                      "takes 5 value(s), got 2"),
+        "output of wrong type": (
+            rewrite(
+                nl2,
+                tmp / "inttype.fmu",
+                xml=lambda s: s.replace(
+                    '<ScalarVariable name="y" valueReference="1" causality="output" '
+                    'variability="continuous" '
+                    'initial="exact" description="plant output y[k]"><Real start="0.0"/>',
+                    '<ScalarVariable name="y" valueReference="1" causality="output" '
+                    'variability="discrete" '
+                    'initial="exact" description="plant output y[k]"><Integer start="0"/>',
+                ),
+            ),
+            {},
+            "has type Integer",
+        ),
+        "parameter that cannot be set": (
+            fmus["tank", 2],
+            {"parameters": {"y": 1.0}},
+            "'y' (causality output, variability continuous, initial calculated) cannot be set",
+        ),
+        "unknown parameter": (
+            nl2,
+            {"parameters": {"swich_step": 3.0}},
+            "close matches: switch_step",
+        ),
+        "array of the wrong length": (
+            fmus["nonlinear_plant", 3],
+            {"parameters": {"before": (1.0, 2.0)}},
+            "takes 5 value(s), got 2",
+        ),
         "element out of range": (fmus["faulty", 3], {"input": "u[2]"}, "index 2 is out of range"),
-        "once per process": (rewrite(nl2, tmp / "once.fmu", xml=lambda s: s.replace(
-            'canBeInstantiatedOnlyOncePerProcess="false"', 'canBeInstantiatedOnlyOncePerProcess="true"')), {},
-            "only once per process"),
-        "a start time where time stands still": (rewrite(nl2, tmp / "t0.fmu", xml=lambda s: s.replace(
-            'startTime="0.0"', 'startTime="1e300"')), {}, "time would not advance"),
+        "once per process": (
+            rewrite(
+                nl2,
+                tmp / "once.fmu",
+                xml=lambda s: s.replace(
+                    'canBeInstantiatedOnlyOncePerProcess="false"',
+                    'canBeInstantiatedOnlyOncePerProcess="true"',
+                ),
+            ),
+            {},
+            "only once per process",
+        ),
+        "a start time where time stands still": (
+            rewrite(
+                nl2, tmp / "t0.fmu", xml=lambda s: s.replace('startTime="0.0"', 'startTime="1e300"')
+            ),
+            {},
+            "time would not advance",
+        ),
     }
 
 
-CASES = ["missing file", "not a zip", "no model description", "no binary", "no interface", "unknown input",
-         "unknown output", "input of wrong causality", "output of wrong causality", "output of wrong type",
-         "parameter that cannot be set", "unknown parameter", "array of the wrong length", "element out of range",
-         "once per process", "a start time where time stands still"]
+CASES = [
+    "missing file",
+    "not a zip",
+    "no model description",
+    "no binary",
+    "no interface",
+    "unknown input",
+    "unknown output",
+    "input of wrong causality",
+    "output of wrong causality",
+    "output of wrong type",
+    "parameter that cannot be set",
+    "unknown parameter",
+    "array of the wrong length",
+    "element out of range",
+    "once per process",
+    "a start time where time stands still",
+]
 
 
 @pytest.mark.parametrize("case", CASES)
 def test_a_bad_fmu_is_refused_before_any_step_and_nothing_is_written(fmus, tmp_path, case):
     path, kwargs, message = bad_fmus(fmus, tmp_path)[case]
     with pytest.raises(FmuConfigError) as info:
-        run(RunConfig(method="fb", steps=20), range(3), tmp_path / "out", fmu=FmuPlantConfig(path=path, **kwargs))
+        run(
+            RunConfig(method="fb", steps=20),
+            range(3),
+            tmp_path / "out",
+            fmu=FmuPlantConfig(path=path, **kwargs),
+        )
     assert message in str(info.value)
     assert not (tmp_path / "out").exists()
 
@@ -234,25 +349,38 @@ def test_the_cli_exits_2_for_a_bad_fmu(fmus, tmp_path, run_cli, case):
 # ---- an FMU that fails mid-run ----------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("mode", "what"), [(1, "doStep returned error"), (2, "doStep returned discard"),
-                                            (3, "the output 'y' is nan")])
+@pytest.mark.parametrize(
+    ("mode", "what"),
+    [(1, "doStep returned error"), (2, "doStep returned discard"), (3, "the output 'y' is nan")],
+)
 @pytest.mark.parametrize("version", VERSIONS)
-def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_rows_so_far(fmus, tmp_path, version, mode, what):
+def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_rows_so_far(
+    fmus, tmp_path, version, mode, what
+):
     from esn_fmu import RunError
 
-    fmu = fmu_config(fmus, "faulty", version, input="u[0]", step_size=0.5,
-                     parameters={"fail_step": 70, "fail_mode": mode})
+    fmu = fmu_config(
+        fmus,
+        "faulty",
+        version,
+        input="u[0]",
+        step_size=0.5,
+        parameters={"fail_step": 70, "fail_mode": mode},
+    )
     with pytest.raises(RunError) as info:
         run(RunConfig(method="fb", steps=200), range(3), tmp_path / "out", fmu=fmu, block_steps=64)
     message = str(info.value)
     assert f"FMU {fmu.path.name}: {what} at step {70 if mode < 3 else 71}" in message
-    # error and discard come from doStep at step 70 (t = 70 h); a NaN is seen when reading y_71 (t = 71 h)
+    # error and discard come from doStep at step 70 (t = 70 h); a NaN is seen when reading y_71 (t
+    # = 71 h)
     assert f"t = {(70 if mode < 3 else 71) * 0.5:g} (seed 0)" in message
     manifest = read_manifest(tmp_path / "out")
     assert manifest["status"] == "incomplete"
     assert manifest["parts"]["00000"]["status"] == "failed"
     log = read_log(tmp_path / "out")
-    last = 70  # every mode keeps the rows up to and including the step whose input the FMU failed on
+    last = (
+        70  # every mode keeps the rows up to and including the step whose input the FMU failed on
+    )
     assert sorted(log["seed"].unique()) == [0, 1, 2]
     assert log["k"].max() == last and len(log) == 3 * (last + 1)
     assert (log["t"] == log["k"] * 0.5).all()
@@ -261,17 +389,48 @@ def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_rows_so_far(fmus, tm
 def test_a_failure_in_this_process_says_which_chunks_did_not_run(fmus, tmp_path):
     from esn_fmu import RunError
 
-    fmu = fmu_config(fmus, "faulty", 2, input="u[0]", parameters={"fail_step": 30, "fail_mode": 1, "fail_seed": 2})
+    fmu = fmu_config(
+        fmus,
+        "faulty",
+        2,
+        input="u[0]",
+        parameters={"fail_step": 30, "fail_mode": 1, "fail_seed": 2},
+    )
     with pytest.raises(RunError) as info:
-        run(RunConfig(method="fb", steps=60), range(8), tmp_path / "out", fmu=fmu, chunk_size=2, isolate=False)
-    assert "1 of 4 chunks failed and 2 did not run (in this process, a failing plant stops the run) " \
-           "(1 complete are kept; --resume runs the rest)" in str(info.value)
+        run(
+            RunConfig(method="fb", steps=60),
+            range(8),
+            tmp_path / "out",
+            fmu=fmu,
+            chunk_size=2,
+            isolate=False,
+        )
+    assert (
+        "1 of 4 chunks failed and 2 did not run (in this process, a failing plant stops the run) "
+        "(1 complete are kept; --resume runs the rest)" in str(info.value)
+    )
     assert sorted(read_manifest(tmp_path / "out")["parts"]) == ["00000", "00001"]
 
 
 def test_the_cli_exits_1_when_the_fmu_fails_mid_run(fmus, tmp_path, run_cli):
-    result = run_cli("run", "--fmu", str(fmus["faulty", 2]), "--input", "u[0]", "--param", "fail_step=30",
-                     "--method", "fb", "--steps", "100", "--seeds", "2", "--out", "out", "--quiet")
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(fmus["faulty", 2]),
+        "--input",
+        "u[0]",
+        "--param",
+        "fail_step=30",
+        "--method",
+        "fb",
+        "--steps",
+        "100",
+        "--seeds",
+        "2",
+        "--out",
+        "out",
+        "--quiet",
+    )
     assert result.returncode == 1
     assert "run failed:" in result.stderr
     assert "FMU faulty-fmi2.fmu: doStep returned error at step 30, t = 30" in result.stderr
@@ -289,13 +448,42 @@ def test_inspect_lists_interfaces_inputs_outputs_and_parameters(fmus, run_cli):
 
 
 def test_a_run_through_the_cli_with_an_fmu_writes_the_same_parquet_logs(fmus, tmp_path, run_cli):
-    result = run_cli("run", "--fmu", str(fmus["nonlinear_plant", 3]), "--input", "u", "--output", "y",
-                     "--method", "esn+fb", "--reference", "step", "--seeds", "2", "--steps", "300",
-                     "--out", "fmu", "--quiet")
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(fmus["nonlinear_plant", 3]),
+        "--input",
+        "u",
+        "--output",
+        "y",
+        "--method",
+        "esn+fb",
+        "--reference",
+        "step",
+        "--seeds",
+        "2",
+        "--steps",
+        "300",
+        "--out",
+        "fmu",
+        "--quiet",
+    )
     assert result.returncode == 0, result.stderr
     assert "on nonlinear_plant-fmi3.fmu" in result.stdout
-    builtin = run_cli("run", "--method", "esn+fb", "--reference", "step", "--seeds", "2", "--steps", "300",
-                      "--out", "builtin", "--quiet")
+    builtin = run_cli(
+        "run",
+        "--method",
+        "esn+fb",
+        "--reference",
+        "step",
+        "--seeds",
+        "2",
+        "--steps",
+        "300",
+        "--out",
+        "builtin",
+        "--quiet",
+    )
     assert builtin.returncode == 0
     a, b = read_log(tmp_path / "fmu"), read_log(tmp_path / "builtin")
     np.testing.assert_allclose(a["y"], b["y"], atol=1e-9)
@@ -310,8 +498,13 @@ def test_archives_are_extracted_once_per_run(fmus, tmp_path, monkeypatch):
     original = esn_fmu.fmu.open_fmu
     for module in (esn_fmu.fmu, esn_fmu.fmu.plant):  # every name it is imported under
         monkeypatch.setattr(module, "open_fmu", lambda p: calls.append(p) or original(p))
-    run(RunConfig(method="fb", steps=20), range(6), tmp_path / "out", chunk_size=2,
-        fmu=FmuPlantConfig(path=fmus["nonlinear_plant", 2]))
+    run(
+        RunConfig(method="fb", steps=20),
+        range(6),
+        tmp_path / "out",
+        chunk_size=2,
+        fmu=FmuPlantConfig(path=fmus["nonlinear_plant", 2]),
+    )
     assert len(calls) == 1
 
 

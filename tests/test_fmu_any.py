@@ -1,5 +1,5 @@
-"""Any FMU a user brings: FMI 1.0 / 2.0 / 3.0, every variable type, recorded variables, the FMU's own
-experiment, and a manifest that identifies the FMU that was run."""
+"""Any FMU a user brings: FMI 1.0 / 2.0 / 3.0, every variable type, recorded variables, the FMU's
+own experiment, and a manifest that identifies the FMU that was run."""
 
 from __future__ import annotations
 
@@ -38,11 +38,14 @@ def one_step(config: FmuPlantConfig, u: float = 1.0) -> tuple[float, dict]:
 
 # -- every variable type ---------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("version", VERSIONS)
 def test_parameters_of_every_type_are_set_from_text_as_the_model_description_types_them(version):
     # y1 = a y0 + gain f(u), applied `repeat` times: a = 0.5, gain = 2, u = 1, repeat 2 -> 2, then 3
     params = {"gain": "2", "repeat": "2", "enabled": "true", "mode": "linear", "label": "tank,one"}
-    y, rec = one_step(typed(version, parameters=params, record=("count", "label_length", "positive", "label")))
+    y, rec = one_step(
+        typed(version, parameters=params, record=("count", "label_length", "positive", "label"))
+    )
     assert y == pytest.approx(3.0, rel=1e-6)  # Float32 in FMI 3
     assert rec == {"count": 2, "label_length": 8, "positive": True, "label": "tank,one"}
 
@@ -62,17 +65,25 @@ def test_a_boolean_takes_true_false_1_0(version, value):
 
 
 @pytest.mark.parametrize("version", [2, 3])
-@pytest.mark.parametrize("name, value, message", [
-    ("repeat", "2.5", r"'repeat' \(Int32\): '2.5' is not an integer"),
-    ("repeat", 11, r"'repeat' \(Int32\): 11 is outside \[1, 10\]"),
-    ("repeat", 2**40, r"outside the type's range"),
-    ("gain", -1.0, r"'gain' \(Float64\): -1.0 is outside \[0.0, 100.0\]"),
-    ("gain", "fast", r"'gain' \(Float64\): 'fast' is not a number"),
-    ("enabled", "maybe", r"'enabled' \(Boolean\): 'maybe' is not a Boolean"),
-    ("mode", "cubic", r"'mode' \(Enumeration\): 'cubic' is not one of its items: linear \(1\), saturating \(2\)"),
-    ("mode", 3, r"is not one of its items"),
-    ("label", 3, r"'label' \(String\): 3 is not a string"),
-])
+@pytest.mark.parametrize(
+    "name, value, message",
+    [
+        ("repeat", "2.5", r"'repeat' \(Int32\): '2.5' is not an integer"),
+        ("repeat", 11, r"'repeat' \(Int32\): 11 is outside \[1, 10\]"),
+        ("repeat", 2**40, r"outside the type's range"),
+        ("gain", -1.0, r"'gain' \(Float64\): -1.0 is outside \[0.0, 100.0\]"),
+        ("gain", "fast", r"'gain' \(Float64\): 'fast' is not a number"),
+        ("enabled", "maybe", r"'enabled' \(Boolean\): 'maybe' is not a Boolean"),
+        (
+            "mode",
+            "cubic",
+            r"'mode' \(Enumeration\): 'cubic' is not one of its items: linear \(1\), saturating "
+            r"\(2\)",
+        ),
+        ("mode", 3, r"is not one of its items"),
+        ("label", 3, r"'label' \(String\): 3 is not a string"),
+    ],
+)
 def test_a_value_that_does_not_fit_its_variable_is_refused_naming_it(version, name, value, message):
     expected = message.replace("Int32", "Int32|Integer").replace("Float64", "Float64|Real")
     with pytest.raises(FmuConfigError, match=expected):
@@ -85,16 +96,32 @@ def test_float32_inputs_and_outputs_are_float64_for_the_controller():
     archive.close()
     config = RunConfig(method="esn+fb", steps=1000, reference=Step(level=1.0))
     single = simulate(config, [0, 1], fmu=typed(3, parameters={"mode": "saturating"}))
-    double = simulate(config, [0, 1], fmu=typed(2, parameters={"mode": "saturating"}))  # the same plant in Real
+    double = simulate(
+        config, [0, 1], fmu=typed(2, parameters={"mode": "saturating"})
+    )  # the same plant in Real
     assert single.signals["y"].dtype == np.float64
-    assert np.abs(single.error[:, -100:]).mean() < 0.03  # ESN+FB controls it through the Float32 boundary
-    # the same loop, rounded to float32 at the plant's boundary: close to the float64 plant's, not equal
+    assert (
+        np.abs(single.error[:, -100:]).mean() < 0.03
+    )  # ESN+FB controls it through the Float32 boundary
+    # the same loop, rounded to float32 at the plant's boundary: close to the float64 plant's, not
+    # equal
     assert 0 < np.abs(single.signals["y"] - double.signals["y"]).max() < 1e-5
 
 
 def test_a_bad_typed_param_on_the_command_line_is_exit_2_and_nothing_written(run_cli, tmp_path):
-    result = run_cli("run", "--fmu", str(build_fmu("typed_plant", 2)), "--param", "repeat=11",
-                     "--steps", "10", "--seeds", "1", "--out", str(tmp_path / "x"))
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(build_fmu("typed_plant", 2)),
+        "--param",
+        "repeat=11",
+        "--steps",
+        "10",
+        "--seeds",
+        "1",
+        "--out",
+        str(tmp_path / "x"),
+    )
     assert result.returncode == 2
     assert "'repeat'" in result.stderr and "outside [1, 10]" in result.stderr
     assert not (tmp_path / "x").exists()
@@ -102,13 +129,14 @@ def test_a_bad_typed_param_on_the_command_line_is_exit_2_and_nothing_written(run
 
 # -- recorded variables ----------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("version", VERSIONS)
 def test_recorded_variables_are_typed_parquet_columns_listed_in_the_manifest(tmp_path, version):
     out = tmp_path / "run"
     record = ("count", "positive", "label", "mode", "gain")
     run(RunConfig(method="fb", steps=30), [0, 1], out, fmu=typed(version, record=record))
     log = read_log(out)
-    assert list(log.columns[-len(record):]) == list(record)
+    assert list(log.columns[-len(record) :]) == list(record)
     assert log["count"].dtype == np.int32 and log["positive"].dtype == bool
     assert pd.api.types.is_string_dtype(log["label"])
     assert log["gain"].dtype == np.float64
@@ -117,39 +145,83 @@ def test_recorded_variables_are_typed_parquet_columns_listed_in_the_manifest(tmp
     assert set(log["label"]) == {"plant"}
     manifest = read_manifest(out)
     assert [c["name"] for c in manifest["record"]] == list(record)
-    assert [c["type"] for c in manifest["record"]] == ["int32", "bool", "string", "int64",  # enumerations: int64
-                                                       "double"]
+    assert [c["type"] for c in manifest["record"]] == [
+        "int32",
+        "bool",
+        "string",
+        "int64",  # enumerations: int64
+        "double",
+    ]
     assert manifest["config"]["plant"]["fmu"]["record"] == list(record)
     schema = pq.read_schema(next((out / "log").glob("part-*.parquet")))
-    assert str(schema.field("count").type) == "int32" and str(schema.field("label").type) == "string"
+    assert (
+        str(schema.field("count").type) == "int32" and str(schema.field("label").type) == "string"
+    )
 
 
 def test_fmi3_array_elements_are_recorded_by_name(tmp_path):
     out = tmp_path / "run"
-    run(RunConfig(method="fb", steps=10), [0], out,
-        fmu=FmuPlantConfig(path=build_fmu("nonlinear_plant", 3), record=("before[0]", "before[4]", "after[1]")))
+    run(
+        RunConfig(method="fb", steps=10),
+        [0],
+        out,
+        fmu=FmuPlantConfig(
+            path=build_fmu("nonlinear_plant", 3), record=("before[0]", "before[4]", "after[1]")
+        ),
+    )
     log = read_log(out)
-    assert (log["before[0]"] == 2.0).all() and (log["before[4]"] == 8.0).all() and (log["after[1]"] == 8.0).all()
+    assert (
+        (log["before[0]"] == 2.0).all()
+        and (log["before[4]"] == 8.0).all()
+        and (log["after[1]"] == 8.0).all()
+    )
 
 
 def test_recorded_variables_through_the_command_line(run_cli, tmp_path):
-    result = run_cli("run", "--fmu", str(build_fmu("overflow_tank", 2)), "--interface", "me",
-                     "--record", "overflowing", "overflow", "--reference", "step", "--steps", "100",
-                     "--seeds", "2", "--out", str(tmp_path / "r"))
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(build_fmu("overflow_tank", 2)),
+        "--interface",
+        "me",
+        "--record",
+        "overflowing",
+        "overflow",
+        "--reference",
+        "step",
+        "--steps",
+        "100",
+        "--seeds",
+        "2",
+        "--out",
+        str(tmp_path / "r"),
+    )
     assert result.returncode == 0, result.stderr
     log = read_log(tmp_path / "r", columns=["overflowing", "overflow"])
     assert log["overflowing"].max() == 1.0 and log["overflow"].max() > 0.0
 
 
 def test_an_unknown_recorded_variable_gets_close_matches(run_cli, tmp_path):
-    result = run_cli("run", "--fmu", str(build_fmu("overflow_tank", 2)), "--record", "overflw",
-                     "--steps", "10", "--seeds", "1", "--out", str(tmp_path / "r"))
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(build_fmu("overflow_tank", 2)),
+        "--record",
+        "overflw",
+        "--steps",
+        "10",
+        "--seeds",
+        "1",
+        "--out",
+        str(tmp_path / "r"),
+    )
     assert result.returncode == 2
     assert "no variable 'overflw'" in result.stderr and "close matches: overflow" in result.stderr
     assert not (tmp_path / "r").exists()
 
 
 # -- the FMU's own experiment ----------------------------------------------------------------------
+
 
 def test_without_step_size_the_fmus_default_experiment_is_used(tmp_path):
     out = tmp_path / "run"
@@ -161,22 +233,39 @@ def test_without_step_size_the_fmus_default_experiment_is_used(tmp_path):
 
 
 def test_an_fmu_with_no_default_step_size_needs_step_size(run_cli, tmp_path):
-    result = run_cli("run", "--fmu", str(build_fmu("tank", 1, interface="cs")), "--steps", "10", "--seeds", "1",
-                     "--out", str(tmp_path / "r"))
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(build_fmu("tank", 1, interface="cs")),
+        "--steps",
+        "10",
+        "--seeds",
+        "1",
+        "--out",
+        str(tmp_path / "r"),
+    )
     assert result.returncode == 2
-    assert "no usable DefaultExperiment step size" in result.stderr and "--step-size" in result.stderr
+    assert (
+        "no usable DefaultExperiment step size" in result.stderr and "--step-size" in result.stderr
+    )
     assert not (tmp_path / "r").exists()
 
 
 # -- provenance ------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("version, interface", [(1, "me"), (2, "cs"), (3, "me")])
-def test_the_manifest_identifies_the_fmu_that_was_run_and_never_names_a_built_in_plant(tmp_path, version,
-                                                                                      interface):
+def test_the_manifest_identifies_the_fmu_that_was_run_and_never_names_a_built_in_plant(
+    tmp_path, version, interface
+):
     path = build_fmu("tank", version, interface=interface if version == 1 else None)
     out = tmp_path / "run"
-    run(RunConfig(method="fb", steps=10), [0], out,
-        fmu=FmuPlantConfig(path=path, interface=interface, step_size=0.1))
+    run(
+        RunConfig(method="fb", steps=10),
+        [0],
+        out,
+        fmu=FmuPlantConfig(path=path, interface=interface, step_size=0.1),
+    )
     manifest = read_manifest(out)
     prov = manifest["fmu_provenance"]
     assert prov["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
@@ -189,7 +278,9 @@ def test_the_manifest_identifies_the_fmu_that_was_run_and_never_names_a_built_in
     metadata = pq.read_schema(next((out / "log").glob("part-*.parquet"))).metadata
     assert json.loads(metadata[b"esn_fmu.fmu"])["sha256"] == prov["sha256"]
     assert json.loads(metadata[b"esn_fmu.config"])["plant"]["fmu"]["path"] == str(path)
-    assert RunConfig.from_dict(manifest["config"]).plant == FmuPlantConfig.from_dict(manifest["config"]["plant"]["fmu"])
+    assert RunConfig.from_dict(manifest["config"]).plant == FmuPlantConfig.from_dict(
+        manifest["config"]["plant"]["fmu"]
+    )
 
 
 def test_resume_refuses_a_different_fmu_file_under_the_same_name(tmp_path):
@@ -199,7 +290,9 @@ def test_resume_refuses_a_different_fmu_file_under_the_same_name(tmp_path):
     run(config, [0], tmp_path / "run", fmu=FmuPlantConfig(path=fmu_file))
     with zipfile.ZipFile(fmu_file, "a") as zf:  # a rebuilt FMU: same name, other bytes
         zf.writestr("documentation/notes.txt", "rebuilt")
-    with pytest.raises(ConfigError, match=r"--resume: the FMU plant.fmu is not the file this run used \(sha256"):
+    with pytest.raises(
+        ConfigError, match=r"--resume: the FMU plant.fmu is not the file this run used \(sha256"
+    ):
         run(config, [0], tmp_path / "run", fmu=FmuPlantConfig(path=fmu_file), resume=True)
 
 
@@ -228,7 +321,8 @@ def test_a_toml_fmu_table_takes_records_and_typed_parameters(run_cli, tmp_path):
     (tmp_path / "study.toml").write_text(
         'method = "fb"\nsteps = 20\nseeds = 2\n'
         f'[fmu]\npath = "{build_fmu("typed_plant", 3)}"\nrecord = ["count", "label"]\n'
-        '[fmu.parameters]\nmode = "saturating"\nenabled = true\nlabel = "from toml"\n')
+        '[fmu.parameters]\nmode = "saturating"\nenabled = true\nlabel = "from toml"\n'
+    )
     result = run_cli("run", "--config", "study.toml", "--out", "r", "--quiet")
     assert result.returncode == 0, result.stderr
     log = read_log(tmp_path / "r")
@@ -238,6 +332,8 @@ def test_a_toml_fmu_table_takes_records_and_typed_parameters(run_cli, tmp_path):
 
 
 def test_an_unknown_key_in_the_toml_fmu_table_is_named(run_cli, tmp_path):
-    (tmp_path / "study.toml").write_text(f'steps = 20\n[fmu]\npath = "{build_fmu("tank", 2)}"\nrecrd = ["h"]\n')
+    (tmp_path / "study.toml").write_text(
+        f'steps = 20\n[fmu]\npath = "{build_fmu("tank", 2)}"\nrecrd = ["h"]\n'
+    )
     result = run_cli("run", "--config", "study.toml", "--out", "r")
     assert result.returncode == 2 and "unknown FMU setting(s) ['recrd']" in result.stderr

@@ -1,4 +1,5 @@
-"""Co-simulation FMUs stepped from compiled code (issue 23): the same bits as the Python path, the same errors."""
+"""Co-simulation FMUs stepped from compiled code (issue 23): the same bits as the Python path,
+the same errors."""
 
 from __future__ import annotations
 
@@ -26,15 +27,20 @@ def _fmu(name, version, **kwargs):
     return FmuPlantConfig(path=path, interface="cs", **kwargs)
 
 
-CASES = [("nonlinear_plant", 1, {"step_size": 1.0}, TRACKING), ("nonlinear_plant", 2, {}, TRACKING),
-         ("nonlinear_plant", 3, {}, TRACKING), ("typed_plant", 3, {}, Step(level=0.5)),  # Float32 in and out
-         ("faulty", 3, {"input": "u[0]"}, Step(level=0.5)),  # one element of an FMI 3 array input
-         ("room_heater", 2, {}, Step(level=298.15)),  # scaled, engineering units
-         ("tank", 1, {"step_size": 0.1}, Step(level=1.0))]
+CASES = [
+    ("nonlinear_plant", 1, {"step_size": 1.0}, TRACKING),
+    ("nonlinear_plant", 2, {}, TRACKING),
+    ("nonlinear_plant", 3, {}, TRACKING),
+    ("typed_plant", 3, {}, Step(level=0.5)),  # Float32 in and out
+    ("faulty", 3, {"input": "u[0]"}, Step(level=0.5)),  # one element of an FMI 3 array input
+    ("room_heater", 2, {}, Step(level=298.15)),  # scaled, engineering units
+    ("tank", 1, {"step_size": 0.1}, Step(level=1.0)),
+]
 
 
-@pytest.mark.parametrize(("name", "version", "kwargs", "reference"), CASES,
-                         ids=[f"{c[0]}-fmi{c[1]}" for c in CASES])
+@pytest.mark.parametrize(
+    ("name", "version", "kwargs", "reference"), CASES, ids=[f"{c[0]}-fmi{c[1]}" for c in CASES]
+)
 @pytest.mark.parametrize("method", ["esn+fb", "tesn"])
 def test_the_compiled_loop_gives_the_python_paths_bits(name, version, kwargs, reference, method):
     fmu = _fmu(name, version, **kwargs)
@@ -48,12 +54,16 @@ def test_the_compiled_loop_gives_the_python_paths_bits(name, version, kwargs, re
     compiled = simulate(config, range(3), fmu=fmu, block_steps=128)
     python = simulate(config, range(3), plant=PythonStepped(fmu), block_steps=128)
     for signal in compiled.signals:
-        assert np.array_equal(compiled.signals[signal], python.signals[signal], equal_nan=True), signal
+        assert np.array_equal(compiled.signals[signal], python.signals[signal], equal_nan=True), (
+            signal
+        )
 
 
 def test_model_exchange_and_recorded_strings_are_not_the_compiled_co_simulation_loop():
-    for config in (FmuPlantConfig(path=build_fmu("tank", 2), interface="me"),  # its own compiled step
-                   _fmu("typed_plant", 3, record=("label", "count"))):  # a string is read from Python
+    for config in (
+        FmuPlantConfig(path=build_fmu("tank", 2), interface="me"),  # its own compiled step
+        _fmu("typed_plant", 3, record=("label", "count")),
+    ):  # a string is read from Python
         plant = FmuPlant(config)
         try:
             plant.reset(seeds=np.arange(2))
@@ -63,11 +73,19 @@ def test_model_exchange_and_recorded_strings_are_not_the_compiled_co_simulation_
 
 
 @pytest.mark.parametrize("version", [1, 2, 3])
-def test_recorded_variables_of_every_numeric_type_come_out_of_the_compiled_loop_as_from_python(version):
-    """Integer, Boolean and Real locals and the output, recorded every step (before each step, like y): the
-    same values and dtypes from the compiled loop as from Python, blocks and threads included."""
-    fmu = _fmu("typed_plant", version, record=("count", "positive", "label_length", "y"),
-               parameters={"repeat": 2}, step_size=1.0)
+def test_recorded_variables_of_every_numeric_type_come_out_of_the_compiled_loop_as_from_python(
+    version,
+):
+    """Integer, Boolean and Real locals and the output, recorded every step (before each step,
+    like y): the same values and dtypes from the compiled loop as from Python, blocks and threads
+    included."""
+    fmu = _fmu(
+        "typed_plant",
+        version,
+        record=("count", "positive", "label_length", "y"),
+        parameters={"repeat": 2},
+        step_size=1.0,
+    )
     config = RunConfig(method="esn+fb", reference=Step(level=0.5), steps=300)
     plant = FmuPlant(fmu)
     try:
@@ -86,10 +104,15 @@ def test_recorded_variables_of_every_numeric_type_come_out_of_the_compiled_loop_
 @pytest.mark.parametrize("mode", [1, 2, 3])
 @pytest.mark.parametrize("version", [1, 2, 3])
 def test_a_failing_fmu_gives_the_same_error_and_rows_on_both_paths(version, mode):
-    """fail_mode 1 error, 2 discard, 3 a NaN output, at step 70 of seed 1 only: the same message, the same
-    step named, and the same rows kept."""
-    fmu = _fmu("faulty", version, input="u[0]", step_size=0.5,
-               parameters={"fail_step": 70, "fail_mode": mode, "fail_seed": 1})
+    """fail_mode 1 error, 2 discard, 3 a NaN output, at step 70 of seed 1 only: the same message,
+    the same step named, and the same rows kept."""
+    fmu = _fmu(
+        "faulty",
+        version,
+        input="u[0]",
+        step_size=0.5,
+        parameters={"fail_step": 70, "fail_mode": mode, "fail_seed": 1},
+    )
     config = RunConfig(method="fb", reference=Step(level=0.5), steps=200)
     errors, rows = [], []
     for plant in (FmuPlant(fmu), PythonStepped(fmu)):
@@ -110,7 +133,8 @@ def test_a_failing_fmu_gives_the_same_error_and_rows_on_both_paths(version, mode
 
 
 def test_the_compiled_loop_is_compiled_once_per_machine_not_once_per_process(tmp_path):
-    """A second process takes the loop from numba's cache (every FMU and FMI version share one compilation)."""
+    """A second process takes the loop from numba's cache (every FMU and FMI version share one
+    compilation)."""
     script = (
         "from esn_fmu import FmuPlantConfig, RunConfig, Step, simulate\n"
         "from esn_fmu.fmu.compiled import co_simulation_block\n"
@@ -118,26 +142,36 @@ def test_the_compiled_loop_is_compiled_once_per_machine_not_once_per_process(tmp
         "for v in (2, 3):\n"
         "    simulate(RunConfig(method='fb', reference=Step(level=1.0), steps=20), [0],\n"
         "             fmu=FmuPlantConfig(path=build_fmu('nonlinear_plant', v)))\n"
-        "print(sum(co_simulation_block.stats.cache_hits.values()), sum(co_simulation_block.stats.cache_misses.values()))\n")
+        "print(sum(co_simulation_block.stats.cache_hits.values()), "
+        "sum(co_simulation_block.stats.cache_misses.values()))\n"
+    )
     for _ in range(2):
-        result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path)
+        result = subprocess.run(
+            [sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path
+        )
         assert result.returncode == 0, result.stderr
     hits, misses = map(int, result.stdout.split()[-2:])
     assert (hits, misses) == (1, 0)
 
 
-# ------------------------------------------------------------------------------------------------------------
+# ------------------------------------------------------------------------------------------------
 # model exchange: CVode with compiled callbacks (esn_fmu.fmu.cvode) against fmpy's CVodeSolver
 
 
 class _FakeModel:
-    """A one-state model given to both solvers as C functions (ctypes callbacks): dx/dt = -x, z = x - 0.5,
-    ``get_dx`` failing with ``fail_status`` from its ``fail_at``-th call on."""
+    """A one-state model given to both solvers as C functions (ctypes callbacks): dx/dt = -x, z =
+    x - 0.5, ``get_dx`` failing with ``fail_status`` from its ``fail_at``-th call on."""
 
     def __init__(self, fail_at=None, fail_status=3):
         import ctypes
 
-        self.x, self.t, self.calls, self.fail_at, self.fail_status = 1.0, 0.0, 0, fail_at, fail_status
+        self.x, self.t, self.calls, self.fail_at, self.fail_status = (
+            1.0,
+            0.0,
+            0,
+            fail_at,
+            fail_status,
+        )
         real_p, size = ctypes.POINTER(ctypes.c_double), ctypes.c_size_t
         status = ctypes.c_int
 
@@ -171,8 +205,13 @@ class _FakeModel:
         kinds = {"set_time": ctypes.CFUNCTYPE(status, ctypes.c_void_p, ctypes.c_double)}
         vector = ctypes.CFUNCTYPE(status, ctypes.c_void_p, real_p, size)
         self.c = {"set_time": kinds["set_time"](set_time)}
-        for key, fn in (("set_x", set_x), ("get_x", get_x), ("get_dx", get_dx), ("get_z", get_z),
-                        ("get_nominals", get_nominals)):
+        for key, fn in (
+            ("set_x", set_x),
+            ("get_x", get_x),
+            ("get_dx", get_dx),
+            ("get_z", get_z),
+            ("get_nominals", get_nominals),
+        ):
             self.c[key] = vector(fn)
 
     def functions(self):
@@ -199,10 +238,22 @@ def test_cvode_with_compiled_callbacks_takes_fmpys_steps_exactly():
 
     options = dict(startTime=0.0, maxStep=0.1, relativeTolerance=1e-8, maxNumSteps=100_000)
     theirs_model, ours_model = _FakeModel(), _FakeModel()
-    theirs = CVodeSolver(nx=1, nz=1, input=NoInput(), **options,
-                         **{k: (lambda fn: lambda *a: fn(None, *a))(fn) for k, fn in theirs_model.c.items()})
-    ours = CompiledCVode(nx=1, nz=1, comp=0, functions=ours_model.functions(),
-                         guard=lambda name, fn: (lambda *a: fn(None, *a)), record=pytest.fail, **options)
+    theirs = CVodeSolver(
+        nx=1,
+        nz=1,
+        input=NoInput(),
+        **options,
+        **{k: (lambda fn: lambda *a: fn(None, *a))(fn) for k, fn in theirs_model.c.items()},
+    )
+    ours = CompiledCVode(
+        nx=1,
+        nz=1,
+        comp=0,
+        functions=ours_model.functions(),
+        guard=lambda name, fn: lambda *a: fn(None, *a),
+        record=pytest.fail,
+        **options,
+    )
     times, roots = _integrate(ours)
     assert (times, roots) == _integrate(theirs)  # the same times, bit for bit
     assert any(roots) and ours_model.x == theirs_model.x  # the root at x = 0.5 found by both
@@ -213,17 +264,27 @@ def test_a_failing_fmu_call_inside_a_compiled_callback_is_recorded_once_and_stop
     from esn_fmu.fmu.cvode import CompiledCVode
 
     model, recorded = _FakeModel(fail_at=5), []
-    solver = CompiledCVode(nx=1, nz=1, comp=0, functions=model.functions(),
-                           guard=lambda name, fn: (lambda *a: fn(None, *a)), record=recorded.append,
-                           startTime=0.0, maxStep=0.1, relativeTolerance=1e-8, maxNumSteps=100_000)
+    solver = CompiledCVode(
+        nx=1,
+        nz=1,
+        comp=0,
+        functions=model.functions(),
+        guard=lambda name, fn: lambda *a: fn(None, *a),
+        record=recorded.append,
+        startTime=0.0,
+        maxStep=0.1,
+        relativeTolerance=1e-8,
+        maxNumSteps=100_000,
+    )
     solver.step(0.0, 0.1)
     assert [str(e) for e in recorded] == ["fake_get_dx returned error"]
     assert model.calls == 5  # after the failure no callback calls the FMU again
 
 
 def test_the_fmu_calls_lock_lets_one_thread_in_at_a_time():
-    """Two threads add to one counter, each addition (a read, a pause, a write) inside the lock the compiled
-    loop holds around its FMU calls: no addition is lost, so no two were inside at once."""
+    """Two threads add to one counter, each addition (a read, a pause, a write) inside the lock
+    the compiled loop holds around its FMU calls: no addition is lost, so no two were inside at
+    once."""
     import threading
 
     from numba import njit

@@ -33,35 +33,54 @@ def event_fmu(model: str, version: int, interface: str = "me"):
 
 def config(model: str, version: int, interface: str = "me", **options) -> FmuPlantConfig:
     """FMI 1.0 has no default step size: give ``H``, which FMI 2 and 3 take from the FMU."""
-    return FmuPlantConfig(path=event_fmu(model, version, interface), interface=interface,
-                          step_size=H if version == 1 else None, **options)
+    return FmuPlantConfig(
+        path=event_fmu(model, version, interface),
+        interface=interface,
+        step_size=H if version == 1 else None,
+        **options,
+    )
 
 
 def zero_order_hold(u: np.ndarray, h: float) -> np.ndarray:
-    """FMPy's input for ``u_k`` held on ``[k h, (k+1) h)``: each jump as two rows at the same time."""
+    """FMPy's input for ``u_k`` held on ``[k h, (k+1) h)``: each jump as two rows at the same
+    time."""
     t = np.arange(len(u) + 1) * h
     values = np.append(u, u[-1])
-    return np.array(list(zip(np.repeat(t, 2)[1:], np.repeat(values, 2)[:-1])),
-                    dtype=[("time", np.float64), ("u", np.float64)])
+    return np.array(
+        list(zip(np.repeat(t, 2)[1:], np.repeat(values, 2)[:-1])),
+        dtype=[("time", np.float64), ("u", np.float64)],
+    )
 
 
 def fmpy_me(path, u: np.ndarray, parameters: dict, tolerance: float, h: float = H) -> np.ndarray:
-    """FMPy's model-exchange ``y`` at the communication points ``0, h, ..., len(u) h`` (before the jumps)."""
-    result = simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", stop_time=len(u) * h,
-                          output_interval=h, input=zero_order_hold(u, h), output=["y"],
-                          relative_tolerance=tolerance, start_values=parameters)
+    """FMPy's model-exchange ``y`` at the communication points ``0, h, ..., len(u) h`` (before
+    the jumps)."""
+    result = simulate_fmu(
+        str(path),
+        fmi_type="ModelExchange",
+        solver="CVode",
+        stop_time=len(u) * h,
+        output_interval=h,
+        input=zero_order_hold(u, h),
+        output=["y"],
+        relative_tolerance=tolerance,
+        start_values=parameters,
+    )
     t = np.arange(len(u) + 1) * h
     rows = [np.flatnonzero(np.isclose(result["time"], tk, rtol=1e-9, atol=1e-12))[0] for tk in t]
     return result["y"][rows]
 
 
 def closed_loop(tmp_path, model: str, version: int, parameters: dict, level: float, **fmu_options):
-    """``run`` ESN+FB on the FMU through model exchange; returns (per-seed y_k and u_bar_k, seed table)."""
+    """``run`` ESN+FB on the FMU through model exchange; returns (per-seed y_k and u_bar_k, seed
+    table)."""
     out = tmp_path / f"{model}-{version}"
     fmu = config(model, version, parameters=parameters, **fmu_options)
     run(RunConfig(method="esn+fb", steps=STEPS, reference=Step(level=level)), [0, 1], out, fmu=fmu)
     log = read_log(out)
-    y = np.stack([g["y"].to_numpy() for _, g in log.groupby("seed")])  # y_k, measured before u_k is applied
+    y = np.stack(
+        [g["y"].to_numpy() for _, g in log.groupby("seed")]
+    )  # y_k, measured before u_k is applied
     u = np.stack([g["u_bar"].to_numpy() for _, g in log.groupby("seed")])
     return y, u, read_seeds(out)
 
@@ -70,11 +89,15 @@ def closed_loop(tmp_path, model: str, version: int, parameters: dict, level: flo
 @pytest.mark.parametrize("case", list(CASES))
 def test_the_logged_closed_loop_agrees_with_fmpy_fed_the_logged_input(tmp_path, case, version):
     model, parameters, level = CASES[case]
-    tolerance = 1e-10  # the same on both sides; FMPy's own error at 1e-8 is larger than 1e-6 (see below)
+    tolerance = (
+        1e-10  # the same on both sides; FMPy's own error at 1e-8 is larger than 1e-6 (see below)
+    )
     y, u, seeds = closed_loop(tmp_path, model, version, parameters, level, tolerance=tolerance)
     assert (seeds["events"] >= 1).all(), "the case must have events inside the run"
     for i in range(len(y)):
-        reference = fmpy_me(event_fmu(model, version), u[i], parameters, tolerance)[:-1]  # t_0 .. t_{n-1}
+        reference = fmpy_me(event_fmu(model, version), u[i], parameters, tolerance)[
+            :-1
+        ]  # t_0 .. t_{n-1}
         assert np.abs(y[i] - reference).max() <= 1e-6 * np.abs(reference).max()
 
 
@@ -105,8 +128,9 @@ def test_the_event_algorithm_is_fmpys_step_for_step(monkeypatch, case, version):
     np.testing.assert_allclose(y, reference[1:], rtol=1e-9, atol=1e-12)
 
 
-def open_loop(model: str, version: int, interface: str, parameters: dict, u: np.ndarray,
-              **options) -> tuple[np.ndarray, np.ndarray]:
+def open_loop(
+    model: str, version: int, interface: str, parameters: dict, u: np.ndarray, **options
+) -> tuple[np.ndarray, np.ndarray]:
     """``y_1 .. y_n`` of one instance driven by ``u`` (no controller), and its event count."""
     plant = FmuPlant(config(model, version, interface, parameters=parameters, **options))
     plant.reset(seeds=np.arange(1))
@@ -119,9 +143,11 @@ def open_loop(model: str, version: int, interface: str, parameters: dict, u: np.
 @pytest.mark.parametrize("version", [1, 2, 3])
 @pytest.mark.parametrize("case", list(CASES))
 def test_co_simulation_and_model_exchange_of_one_model_agree(case, version):
-    """The FMU's own co-simulation (RK4, 20 substeps, bisection to each event) vs CVode at 1e-10: within 1e-4.
+    """The FMU's own co-simulation (RK4, 20 substeps, bisection to each event) vs CVode at 1e-10:
+    within 1e-4.
 
-    Open loop, the same input for both: in closed loop a flush one step earlier changes everything after it.
+    Open loop, the same input for both: in closed loop a flush one step earlier changes everything
+    after it.
     """
     model, parameters, _ = CASES[case]
     u = np.clip(1.0 + 0.5 * np.random.default_rng(3).standard_normal(STEPS), 0.0, None)
@@ -133,8 +159,8 @@ def test_co_simulation_and_model_exchange_of_one_model_agree(case, version):
 
 @pytest.mark.parametrize("version", [2, 3])
 def test_a_tool_export_sized_drive_line_agrees_with_fmpy_in_closed_loop(tmp_path, version):
-    """The bigger model (18 states, 25 event indicators, clutches that slip and stick, gear backlash): what
-    ``run`` logs equals FMPy fed the logged input, as for the small event FMUs."""
+    """The bigger model (18 states, 25 event indicators, clutches that slip and stick, gear
+    backlash): what ``run`` logs equals FMPy fed the logged input, as for the small event FMUs."""
     from fmpy import read_model_description
 
     md = read_model_description(str(build_fmu("driveline", version)))
@@ -148,14 +174,20 @@ def test_a_tool_export_sized_drive_line_agrees_with_fmpy_in_closed_loop(tmp_path
 
 
 def test_co_simulation_runs_record_no_event_count():
-    traj = simulate(RunConfig(method="fb", steps=50), [0], fmu=FmuPlantConfig(path=build_fmu("overflow_tank", 2),
-                                                                              interface="cs"))
+    traj = simulate(
+        RunConfig(method="fb", steps=50),
+        [0],
+        fmu=FmuPlantConfig(path=build_fmu("overflow_tank", 2), interface="cs"),
+    )
     assert traj.seed_table["events"].isna().all()  # co-simulation handles its events inside the FMU
 
 
 def test_a_time_event_switches_the_valve_exactly_on_schedule():
-    """With the input held, the level's slope changes at t = period (the valve throttles), not before."""
-    plant = FmuPlant(FmuPlantConfig(path=build_fmu("scheduled_tank", 2), interface="me", record=("valve",)))
+    """With the input held, the level's slope changes at t = period (the valve throttles), not
+    before."""
+    plant = FmuPlant(
+        FmuPlantConfig(path=build_fmu("scheduled_tank", 2), interface="me", record=("valve",))
+    )
     plant.reset(seeds=np.arange(1))
     valves = []
     for _ in range(120):
@@ -163,21 +195,30 @@ def test_a_time_event_switches_the_valve_exactly_on_schedule():
         valves.append(plant.recorded()["valve"][0])
     plant.close()
     valves = np.array(valves)  # valve after step k, i.e. at t = (k + 1) h; period 5 = 50 steps
-    assert (valves[:49] == 1.0).all() and (valves[49:99] == 0.3).all() and (valves[99:] == 1.0).all()
+    assert (
+        (valves[:49] == 1.0).all() and (valves[49:99] == 0.3).all() and (valves[99:] == 1.0).all()
+    )
 
 
 def test_an_fmu_that_asks_to_terminate_in_event_iteration_stops_the_run_cleanly(tmp_path):
-    fmu = FmuPlantConfig(path=build_fmu("flush_tank", 3), interface="me", parameters={"max_flushes": 0})
+    fmu = FmuPlantConfig(
+        path=build_fmu("flush_tank", 3), interface="me", parameters={"max_flushes": 0}
+    )
     out = tmp_path / "run"
-    with pytest.raises(RunError, match=r"asked to terminate the simulation \(state event\) at step \d+, t = "):
+    with pytest.raises(
+        RunError, match=r"asked to terminate the simulation \(state event\) at step \d+, t = "
+    ):
         run(RunConfig(method="esn+fb", steps=STEPS, reference=Step(level=1.5)), [4], out, fmu=fmu)
     log = read_log(out)
     assert 0 < len(log) < STEPS  # the rows up to the failing step are kept
 
 
 def test_an_event_free_fmu_counts_no_events(tmp_path):
-    traj = simulate(RunConfig(method="fb", steps=50), [0, 1],
-                    fmu=FmuPlantConfig(path=build_fmu("tank", 2), interface="me"))
+    traj = simulate(
+        RunConfig(method="fb", steps=50),
+        [0, 1],
+        fmu=FmuPlantConfig(path=build_fmu("tank", 2), interface="me"),
+    )
     assert traj.seed_table["events"].tolist() == [0, 0]
 
 
@@ -189,37 +230,69 @@ def test_the_failing_seed_and_time_are_named_when_a_solver_callback_fails():
     plant.close()
 
 
-@pytest.mark.parametrize(("what", "status", "why", "solver", "expected"), [
-    (1, 3, 0, (0, 0, 0), "entering event mode returned error"),
-    (2, 4, 0, (0, 0, 0), "setting the input returned fatal"),
-    (3, 3, 1, (0, 0, 0), "the discrete-state update (state event) returned error"),
-    (4, 3, 2, (0, 0, 0), "entering continuous-time mode returned error"),
-    (5, 3, 0, (0, 0, 0), "setting the time returned error"),
-    (6, 3, 0, (0, 0, 0), "completedIntegratorStep returned error"),
-    (10, 0, 3, (0, 0, 0), "the FMU asked to terminate the simulation (step event)"),
-    (11, 0, 2, (0, 0, 0), "the event iteration (time event) did not settle after 1000 updates"),
-    (12, 0, 0, (0, 0, 0), "1000 events at one instant: time does not advance"),
-    (15, 0, 0, (0, 0, 0), "the FMU asked to terminate the simulation (completedIntegratorStep)"),
-    (14, 3, 0, (2, 3, 3), "a model-exchange callback failed at step 0, t = 0.25 (seed 7): fmi2GetDerivatives "
-                          "returned error"),
-    (14, 3, 0, (1, 3, 0), "a model-exchange callback failed at step 0, t = 0.25 (seed 7): "
-                          "fmi2GetContinuousStates returned error"),
-    (14, 3, 0, (4, 3, 0), "fmi2GetNominalsOfContinuousStates returned error"),
-    (13, -3, 0, (3, 3, 0), "the model-exchange solver failed at step 0, t = 0.25 (seed 7): "
-                           "fmi2SetContinuousStates returned error"),
-])
-def test_a_failure_of_the_compiled_step_is_worded_as_the_event_algorithm_says_it(what, status, why, solver,
-                                                                                  expected):
-    """What the compiled event algorithm reports (esn_fmu.fmu.events: the call, its status, the time, the
-    event being handled, the solver's report) becomes the message naming the FMU, the step, the time and
-    the seed."""
+@pytest.mark.parametrize(
+    ("what", "status", "why", "solver", "expected"),
+    [
+        (1, 3, 0, (0, 0, 0), "entering event mode returned error"),
+        (2, 4, 0, (0, 0, 0), "setting the input returned fatal"),
+        (3, 3, 1, (0, 0, 0), "the discrete-state update (state event) returned error"),
+        (4, 3, 2, (0, 0, 0), "entering continuous-time mode returned error"),
+        (5, 3, 0, (0, 0, 0), "setting the time returned error"),
+        (6, 3, 0, (0, 0, 0), "completedIntegratorStep returned error"),
+        (10, 0, 3, (0, 0, 0), "the FMU asked to terminate the simulation (step event)"),
+        (11, 0, 2, (0, 0, 0), "the event iteration (time event) did not settle after 1000 updates"),
+        (12, 0, 0, (0, 0, 0), "1000 events at one instant: time does not advance"),
+        (
+            15,
+            0,
+            0,
+            (0, 0, 0),
+            "the FMU asked to terminate the simulation (completedIntegratorStep)",
+        ),
+        (
+            14,
+            3,
+            0,
+            (2, 3, 3),
+            "a model-exchange callback failed at step 0, t = 0.25 (seed 7): fmi2GetDerivatives "
+            "returned error",
+        ),
+        (
+            14,
+            3,
+            0,
+            (1, 3, 0),
+            "a model-exchange callback failed at step 0, t = 0.25 (seed 7): "
+            "fmi2GetContinuousStates returned error",
+        ),
+        (14, 3, 0, (4, 3, 0), "fmi2GetNominalsOfContinuousStates returned error"),
+        (
+            13,
+            -3,
+            0,
+            (3, 3, 0),
+            "the model-exchange solver failed at step 0, t = 0.25 (seed 7): "
+            "fmi2SetContinuousStates returned error",
+        ),
+    ],
+)
+def test_a_failure_of_the_compiled_step_is_worded_as_the_event_algorithm_says_it(
+    what, status, why, solver, expected
+):
+    """What the compiled event algorithm reports (esn_fmu.fmu.events: the call, its status, the
+    time, the event being handled, the solver's report) becomes the message naming the FMU, the
+    step, the time and the seed."""
     from esn_fmu.fmu import events
 
     plant = FmuPlant(FmuPlantConfig(path=build_fmu("overflow_tank", 2), interface="me"))
     try:
         plant.reset(seeds=np.array([7]))
         failure = np.zeros(events.FAILURE)
-        failure[events.WHAT], failure[events.CODE_STATUS], failure[events.AT_TIME] = what, status, 0.25
+        failure[events.WHAT], failure[events.CODE_STATUS], failure[events.AT_TIME] = (
+            what,
+            status,
+            0.25,
+        )
         failure[events.AT_WHY], failure[events.INSTANCE] = why, 0
         failure[events.SOLVER_FAILED : events.SOLVER_CALLBACK + 1] = solver
         message = str(plant._model_exchange_failure(failure))
@@ -230,8 +303,8 @@ def test_a_failure_of_the_compiled_step_is_worded_as_the_event_algorithm_says_it
 
 
 def test_the_event_info_the_compiled_step_reads_is_laid_out_as_the_standards_headers_say():
-    """esn_fmu.fmu.events reads the discrete-state update's results at fixed offsets of its scratch; fmpy's
-    ctypes structures (the FMI headers' layout on this platform) agree with them."""
+    """esn_fmu.fmu.events reads the discrete-state update's results at fixed offsets of its
+    scratch; fmpy's ctypes structures (the FMI headers' layout on this platform) agree with them."""
     import ctypes
 
     from fmpy.fmi1 import fmi1EventInfo
@@ -239,11 +312,25 @@ def test_the_event_info_the_compiled_step_reads_is_laid_out_as_the_standards_hea
 
     from esn_fmu.fmu import events
 
-    fmi2 = ("newDiscreteStatesNeeded", "terminateSimulation", "nominalsOfContinuousStatesChanged",
-            "valuesOfContinuousStatesChanged", "nextEventTimeDefined", "nextEventTime")
+    fmi2 = (
+        "newDiscreteStatesNeeded",
+        "terminateSimulation",
+        "nominalsOfContinuousStatesChanged",
+        "valuesOfContinuousStatesChanged",
+        "nextEventTimeDefined",
+        "nextEventTime",
+    )
     assert [getattr(fmi2EventInfo, f).offset for f in fmi2] == [0, 4, 8, 12, 16, 24]
-    fmi1 = ("iterationConverged", "stateValueReferencesChanged", "stateValuesChanged", "terminateSimulation",
-            "upcomingTimeEvent", "nextEventTime")
+    fmi1 = (
+        "iterationConverged",
+        "stateValueReferencesChanged",
+        "stateValuesChanged",
+        "terminateSimulation",
+        "upcomingTimeEvent",
+        "nextEventTime",
+    )
     assert [getattr(fmi1EventInfo, f).offset for f in fmi1] == [0, 1, 2, 3, 4, 8]
     assert max(ctypes.sizeof(fmi1EventInfo), ctypes.sizeof(fmi2EventInfo)) <= 32 <= events.INFO - 8
-    assert ctypes.sizeof(ctypes.c_bool) == 1 and ctypes.sizeof(ctypes.c_int) == 4  # FMI 3 bool, FMI 2 Boolean
+    assert (
+        ctypes.sizeof(ctypes.c_bool) == 1 and ctypes.sizeof(ctypes.c_int) == 4
+    )  # FMI 3 bool, FMI 2 Boolean

@@ -1,4 +1,5 @@
-"""Property tests: any invalid configuration or command line gives a clear error (exit 2), never a traceback."""
+"""Property tests: any invalid configuration or command line gives a clear error (exit 2), never
+a traceback."""
 
 from __future__ import annotations
 
@@ -17,11 +18,27 @@ from esn_fmu import ConfigError, ControllerConfig, PriorConfig, RunConfig
 from esn_fmu.cli import main
 
 ANY_VALUE = st.one_of(
-    st.integers(-10, 10**6), st.floats(allow_nan=True, allow_infinity=True), st.booleans(), st.none(),
-    st.text(max_size=12), st.sampled_from(["U(0,1)", "10**U(-1,1)", "1-10**U(-4,-2)", "U(1,0)", "10**U(a,b)"]),
+    st.integers(-10, 10**6),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.booleans(),
+    st.none(),
+    st.text(max_size=12),
+    st.sampled_from(["U(0,1)", "10**U(-1,1)", "1-10**U(-4,-2)", "U(1,0)", "10**U(a,b)"]),
 )
-FIELDS = ["reservoir_size", "leak_rate", "spectral_radius", "input_scaling", "tap_size", "washout_steps",
-          "readout_init_scale", "alpha", "forgetting_factor", "k_p", "k_d", "noise_std"]
+FIELDS = [
+    "reservoir_size",
+    "leak_rate",
+    "spectral_radius",
+    "input_scaling",
+    "tap_size",
+    "washout_steps",
+    "readout_init_scale",
+    "alpha",
+    "forgetting_factor",
+    "k_p",
+    "k_d",
+    "noise_std",
+]
 
 
 @settings(max_examples=300, deadline=None)
@@ -39,7 +56,9 @@ def test_a_controller_config_is_either_valid_or_refused_with_a_config_error(kwar
 
 @settings(max_examples=100, deadline=None)
 @given(mean=ANY_VALUE, std=ANY_VALUE, steps=ANY_VALUE, run_steps=ANY_VALUE)
-def test_prior_and_run_configs_are_either_valid_or_refused_with_a_config_error(mean, std, steps, run_steps):
+def test_prior_and_run_configs_are_either_valid_or_refused_with_a_config_error(
+    mean, std, steps, run_steps
+):
     try:
         prior = PriorConfig(mean=mean, std=std, steps=steps)
     except ConfigError as exc:
@@ -56,11 +75,14 @@ def test_prior_and_run_configs_are_either_valid_or_refused_with_a_config_error(m
 
 
 def _number(low: float, high: float):
-    return st.one_of(st.floats(low, high), st.sampled_from([math.nan, math.inf, -math.inf])).map(str)
+    return st.one_of(st.floats(low, high), st.sampled_from([math.nan, math.inf, -math.inf])).map(
+        str
+    )
 
 
 def assert_ran_or_refused(code, err: str, out, what) -> None:
-    """The promise: a finished run (exit 0, a manifest), or exit 2 with a message and nothing written."""
+    """The promise: a finished run (exit 0, a manifest), or exit 2 with a message and nothing
+    written."""
     assert "Traceback" not in err
     assert code in (0, 2), (what, err)
     if code == 2:
@@ -75,13 +97,19 @@ FLAG_VALUES = {
     "--plant": st.sampled_from(["nonlinear1", "nonlinear2", "switching", "tank", ""]),
     "--switch-step": st.one_of(st.integers(-5, 50).map(str), st.text(max_size=4)),
     "--reference": st.sampled_from(["step", "tracking", "missing.csv", "sine", ""]),
-    "--step-level": st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(str), st.text(max_size=4)),
+    "--step-level": st.one_of(
+        st.floats(allow_nan=True, allow_infinity=True).map(str), st.text(max_size=4)
+    ),
     "--steps": st.one_of(st.integers(-5, 40).map(str), st.text(max_size=4)),
     "--seeds": st.one_of(st.integers(-2, 2).map(str), st.text(max_size=3)),
     "--seed-start": st.integers(-3, 5).map(str),
-    "--alpha": st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(str),
-                         st.sampled_from(["10**U(-1,1)", "U(0,1)", "U(-1,1)", "x"])),
-    "--forgetting-factor": st.one_of(st.floats(-1, 2).map(str), st.sampled_from(["1-10**U(-4,-2)", "nan"])),
+    "--alpha": st.one_of(
+        st.floats(allow_nan=True, allow_infinity=True).map(str),
+        st.sampled_from(["10**U(-1,1)", "U(0,1)", "U(-1,1)", "x"]),
+    ),
+    "--forgetting-factor": st.one_of(
+        st.floats(-1, 2).map(str), st.sampled_from(["1-10**U(-4,-2)", "nan"])
+    ),
     "--kp": st.one_of(st.floats(-1, 1).map(str), st.sampled_from(["U(0,0.01)", "U(0.01,0)"])),
     "--kd": st.floats(allow_nan=True).map(str),
     "--reservoir-size": st.integers(-2, 8).map(str),
@@ -101,9 +129,16 @@ FLAG_VALUES = {
 }
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(flags=st.dictionaries(st.sampled_from(sorted(FLAG_VALUES)), st.just(None), max_size=5), data=st.data())
-def test_any_command_line_either_runs_or_exits_2_with_a_message_and_writes_nothing(flags, data, tmp_path, capsys):
+@settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    flags=st.dictionaries(st.sampled_from(sorted(FLAG_VALUES)), st.just(None), max_size=5),
+    data=st.data(),
+)
+def test_any_command_line_either_runs_or_exits_2_with_a_message_and_writes_nothing(
+    flags, data, tmp_path, capsys
+):
     import uuid
 
     out = tmp_path / f"fuzz-{uuid.uuid4().hex}"  # the fixture's folder is shared by every example
@@ -119,13 +154,20 @@ def test_any_command_line_either_runs_or_exits_2_with_a_message_and_writes_nothi
 
 # -- TOML study files: kinds, tables and sizes --------------------------------------------------
 
+
 def _toml_value(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(value, float):
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf") if math.isinf(value) else repr(value)
+        return (
+            "nan"
+            if math.isnan(value)
+            else ("inf" if value > 0 else "-inf")
+            if math.isinf(value)
+            else repr(value)
+        )
     if isinstance(value, list):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     return str(value)
@@ -151,30 +193,72 @@ def to_toml(doc: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-SCALARS = st.one_of(st.integers(-3, 30), st.sampled_from([10**12, 10**20, 2**63 + 5]), st.floats(-2, 2),
-                    st.booleans(), st.sampled_from(["nonlinear1", "step", "x", "U(0,1)", "10**U(-1,400)"]))
+SCALARS = st.one_of(
+    st.integers(-3, 30),
+    st.sampled_from([10**12, 10**20, 2**63 + 5]),
+    st.floats(-2, 2),
+    st.booleans(),
+    st.sampled_from(["nonlinear1", "step", "x", "U(0,1)", "10**U(-1,400)"]),
+)
 TOML_VALUES = {
     "method": st.sampled_from(["esn+fb", "fb", "tesn", "pid", 3]),
     "steps": st.sampled_from([12, 20, -1, 10**12, 10**20, "x", 1.5]),
     "seeds": st.sampled_from([1, 2, [0, 1], [1.5, 2], [], 10**14, -1, "3"]),
     "seed_start": st.sampled_from([0, 4, -1, 10**25, "x"]),
-    "plant": st.one_of(SCALARS, st.fixed_dictionaries({}, optional={
-        "name": st.sampled_from(["nonlinear1", "switching", "tank", 5]),
-        "switch_step": st.sampled_from([5, 10**9, "x", -1])})),
-    "reference": st.one_of(SCALARS, st.fixed_dictionaries({}, optional={
-        "kind": st.sampled_from(["step", "multisine", "x"]), "level": st.sampled_from([1.0, "x", math.nan])})),
-    "controller": st.one_of(SCALARS, st.fixed_dictionaries({}, optional={
-        "reservoir_size": st.sampled_from([5, 10**6, "x", 0]),
-        "alpha": st.sampled_from([1.0, "10**U(-1,1)", "10**U(-1,400)", True]),
-        "prior": st.one_of(SCALARS, st.fixed_dictionaries({}, optional={
-            "mean": st.sampled_from([0.2, "x"]), "steps": st.sampled_from([10, 10**11, -3])}))})),
+    "plant": st.one_of(
+        SCALARS,
+        st.fixed_dictionaries(
+            {},
+            optional={
+                "name": st.sampled_from(["nonlinear1", "switching", "tank", 5]),
+                "switch_step": st.sampled_from([5, 10**9, "x", -1]),
+            },
+        ),
+    ),
+    "reference": st.one_of(
+        SCALARS,
+        st.fixed_dictionaries(
+            {},
+            optional={
+                "kind": st.sampled_from(["step", "multisine", "x"]),
+                "level": st.sampled_from([1.0, "x", math.nan]),
+            },
+        ),
+    ),
+    "controller": st.one_of(
+        SCALARS,
+        st.fixed_dictionaries(
+            {},
+            optional={
+                "reservoir_size": st.sampled_from([5, 10**6, "x", 0]),
+                "alpha": st.sampled_from([1.0, "10**U(-1,1)", "10**U(-1,400)", True]),
+                "prior": st.one_of(
+                    SCALARS,
+                    st.fixed_dictionaries(
+                        {},
+                        optional={
+                            "mean": st.sampled_from([0.2, "x"]),
+                            "steps": st.sampled_from([10, 10**11, -3]),
+                        },
+                    ),
+                ),
+            },
+        ),
+    ),
     "unknown": SCALARS,
 }
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(doc=st.dictionaries(st.sampled_from(sorted(TOML_VALUES)), st.just(None), max_size=5), data=st.data())
-def test_any_toml_study_file_either_runs_or_exits_2_with_a_message_and_writes_nothing(doc, data, tmp_path, capsys):
+@settings(
+    max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    doc=st.dictionaries(st.sampled_from(sorted(TOML_VALUES)), st.just(None), max_size=5),
+    data=st.data(),
+)
+def test_any_toml_study_file_either_runs_or_exits_2_with_a_message_and_writes_nothing(
+    doc, data, tmp_path, capsys
+):
     import uuid
 
     document = {key: data.draw(TOML_VALUES[key], label=key) for key in doc}
@@ -189,7 +273,9 @@ def test_any_toml_study_file_either_runs_or_exits_2_with_a_message_and_writes_no
     assert_ran_or_refused(code, capsys.readouterr().err, out, document)
 
 
-# -- manifests edited at random: the same rows, or a DataError naming run.json; nothing else ---------------------
+# -- manifests edited at random: the same rows, or a DataError naming run.json; nothing else
+# ---------------------
+
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
@@ -227,21 +313,40 @@ def _edit(document, path, how, value):
     return document
 
 
-JSON_VALUES = st.recursive(st.none() | st.booleans() | st.integers(-3, 10**6) | st.floats(allow_nan=False)
-                           | st.text(max_size=8), lambda inner: st.lists(inner, max_size=3)
-                           | st.dictionaries(st.text(max_size=5), inner, max_size=3), max_leaves=6)
+JSON_VALUES = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.integers(-3, 10**6)
+    | st.floats(allow_nan=False)
+    | st.text(max_size=8),
+    lambda inner: (
+        st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3)
+    ),
+    max_leaves=6,
+)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(data=st.data())
-def test_a_manifest_edited_anywhere_reads_the_same_rows_or_is_a_data_error(small_run, tmp_path_factory, data):
+def test_a_manifest_edited_anywhere_reads_the_same_rows_or_is_a_data_error(
+    small_run, tmp_path_factory, data
+):
     from esn_fmu import read_log, read_seeds
     from esn_fmu.errors import DataError
 
     original = json.loads((small_run / "run.json").read_text())
     paths = list(_paths(original))
-    edits = data.draw(st.lists(st.tuples(st.sampled_from(paths), st.sampled_from(["replace", "delete", "copy"]),
-                                         JSON_VALUES), min_size=1, max_size=3))
+    edits = data.draw(
+        st.lists(
+            st.tuples(
+                st.sampled_from(paths), st.sampled_from(["replace", "delete", "copy"]), JSON_VALUES
+            ),
+            min_size=1,
+            max_size=3,
+        )
+    )
     manifest = copy.deepcopy(original)
     for path, how, value in edits:
         try:

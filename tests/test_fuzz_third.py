@@ -1,6 +1,6 @@
-"""Fuzzers of the third reliability round (issue 21): random model descriptions, random output paths and random
-signal timing. The invariant: a run or an exit-2 message, nothing written on exit 2, no traceback, no hang,
-nothing left in the temporary directory."""
+"""Fuzzers of the third reliability round (issue 21): random model descriptions, random output
+paths and random signal timing. The invariant: a run or an exit-2 message, nothing written on
+exit 2, no traceback, no hang, nothing left in the temporary directory."""
 
 from __future__ import annotations
 
@@ -37,12 +37,18 @@ def _mutate(md: str, how: str, n: int) -> bytes:
         return (head + "?>\n<!DOCTYPE fmiModelDescription>" + body).encode()
     if how == "entity":
         head, body = md.split("?>", 1)
-        return (head + '?>\n<!DOCTYPE x [<!ENTITY a "aaaaaaaaaa"><!ENTITY b "&a;&a;&a;&a;">]>'
-                + body.replace('description="', 'description="&b;', 1)).encode()
+        return (
+            head
+            + '?>\n<!DOCTYPE x [<!ENTITY a "aaaaaaaaaa"><!ENTITY b "&a;&a;&a;&a;">]>'
+            + body.replace('description="', 'description="&b;', 1)
+        ).encode()
     if how == "many":  # a huge count of extra variables, each with a name of its own
         start = md.index("<ScalarVariable")
-        extra = "".join(f'<ScalarVariable name="extra{i}" valueReference="{100000 + i}" causality="local">'
-                        '<Real/></ScalarVariable>' for i in range(n))
+        extra = "".join(
+            f'<ScalarVariable name="extra{i}" valueReference="{100000 + i}" causality="local">'
+            "<Real/></ScalarVariable>"
+            for i in range(n)
+        )
         return (md[:start] + extra + md[start:]).encode()
     if how == "garbage":
         return md[: n % len(md)].encode() + b"<<<&&&"
@@ -56,9 +62,13 @@ def model_description() -> tuple[dict[str, bytes], str]:
     return items, items["modelDescription.xml"].decode()
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(how=st.sampled_from(MUTATIONS), n=st.integers(1, 20000))
-def test_a_random_model_description_opens_or_is_refused_with_an_fmu_config_error(model_description, how, n):
+def test_a_random_model_description_opens_or_is_refused_with_an_fmu_config_error(
+    model_description, how, n
+):
     items, md = model_description
     folder = Path(tempfile.mkdtemp())
     fmu = folder / "mutated.fmu"
@@ -77,11 +87,14 @@ def test_a_random_model_description_opens_or_is_refused_with_an_fmu_config_error
     assert set(Path(tempfile.gettempdir()).iterdir()) - before == set()  # no extraction left behind
 
 
-SEGMENTS = st.sampled_from(["plain", "link-to-dir", "dangling", "loop", "file", "long-255", "long-256", "dotdot"])
+SEGMENTS = st.sampled_from(
+    ["plain", "link-to-dir", "dangling", "loop", "file", "long-255", "long-256", "dotdot"]
+)
 
 
 def _usable(folder: Path, name: str) -> bool:
-    """Whether ``folder`` is a directory where ``name`` can still be made (a too-long name is neither)."""
+    """Whether ``folder`` is a directory where ``name`` can still be made (a too-long name is
+    neither)."""
     try:
         return folder.is_dir() and not os.path.lexists(folder / name)
     except OSError:
@@ -89,7 +102,8 @@ def _usable(folder: Path, name: str) -> bool:
 
 
 def _make_out(root: Path, kinds: list[str]) -> Path:
-    """An output path built segment by segment from ``kinds`` under ``root`` (links, loops, files, long names)."""
+    """An output path built segment by segment from ``kinds`` under ``root`` (links, loops,
+    files, long names)."""
     path = root
     for i, kind in enumerate(kinds):
         name = f"s{i}"
@@ -139,24 +153,53 @@ def test_a_random_output_path_runs_or_is_refused_with_a_clean_error_and_leaves_n
         assert read_manifest(summary.out)["status"] == "complete"
         assert len(read_log(summary.out)) == 24
     if "loop" not in kinds:
-        assert not [p for p in root.rglob("*") if p.name.endswith(".tmp") or p.name.endswith(".lock")]
+        assert not [
+            p for p in root.rglob("*") if p.name.endswith(".tmp") or p.name.endswith(".lock")
+        ]
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals")
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(delay=st.floats(0.0, 3.0), sig=st.sampled_from([signal.SIGINT, signal.SIGTERM]),
-       command=st.sampled_from(["run", "run-processes", "reproduce"]))
+@settings(
+    max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    delay=st.floats(0.0, 3.0),
+    sig=st.sampled_from([signal.SIGINT, signal.SIGTERM]),
+    command=st.sampled_from(["run", "run-processes", "reproduce"]),
+)
 def test_a_signal_at_a_random_moment_ends_cleanly(tmp_path_factory, delay, sig, command):
     tmp = tmp_path_factory.mktemp("signal")
     (tmp / "tmp").mkdir()
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp / "tmp")}
-    args = {"run": ["run", "--seeds", "200", "--chunk-size", "50", "--steps", "3000", "--out", "r"],
-            "run-processes": ["run", "--seeds", "200", "--chunk-size", "50", "--steps", "3000", "--executor",
-                              "processes", "--workers", "2", "--out", "r"],
-            "reproduce": ["reproduce", "--seeds", "20", "--only", "step", "--out", "r"]}[command]
-    process = subprocess.Popen([sys.executable, "-m", "esn_fmu", *args, "--quiet"], cwd=tmp, env=env,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # the random moment is counted from the start of the work: a signal during Python's own start-up, before
+    args = {
+        "run": ["run", "--seeds", "200", "--chunk-size", "50", "--steps", "3000", "--out", "r"],
+        "run-processes": [
+            "run",
+            "--seeds",
+            "200",
+            "--chunk-size",
+            "50",
+            "--steps",
+            "3000",
+            "--executor",
+            "processes",
+            "--workers",
+            "2",
+            "--out",
+            "r",
+        ],
+        "reproduce": ["reproduce", "--seeds", "20", "--only", "step", "--out", "r"],
+    }[command]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "esn_fmu", *args, "--quiet"],
+        cwd=tmp,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    # the random moment is counted from the start of the work: a signal during Python's own
+    # start-up, before
     # esn-fmu has run a line, is Python's KeyboardInterrupt (and nothing has been written then)
     deadline = time.monotonic() + 120
     while not (tmp / "r").exists() and process.poll() is None and time.monotonic() < deadline:

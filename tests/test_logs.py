@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import pandas as pd
 import pyarrow as pa
@@ -92,7 +93,8 @@ def test_a_run_with_a_different_chunking_writes_the_same_rows(tesn_run, tmp_path
 
 
 def test_memory_use_does_not_depend_on_the_number_of_seeds_written(tmp_path):
-    """Blocks are handed to the writer one at a time: the largest array is one block of one chunk."""
+    """Blocks are handed to the writer one at a time: the largest array is one block of one
+    chunk."""
     sizes = []
     original = esn_fmu.chunk.block_table
 
@@ -102,13 +104,21 @@ def test_memory_use_does_not_depend_on_the_number_of_seeds_written(tmp_path):
 
     esn_fmu.chunk.block_table = spy
     try:
-        run(RunConfig(method="fb", steps=200), range(40), tmp_path / "a", chunk_size=8, block_steps=50)
+        run(
+            RunConfig(method="fb", steps=200),
+            range(40),
+            tmp_path / "a",
+            chunk_size=8,
+            block_steps=50,
+        )
     finally:
         esn_fmu.chunk.block_table = original
     assert max(sizes) == 8 * 6 * 50 * 8
 
 
-# -- a manifest or a part changed by hand is an error naming it, never rows silently lost or repeated ----------
+# -- a manifest or a part changed by hand is an error naming it, never rows silently lost or
+# repeated ----------
+
 
 @pytest.fixture(scope="module")
 def two_chunk_run(tmp_path_factory):
@@ -126,13 +136,23 @@ def _copy(source, tmp_path):
 
 
 MANIFEST_EDITS = {
-    "a record repeated under another spelling of its chunk": lambda m: m["parts"].update({"0": m["parts"]["00000"]}),
-    "a record repeated as a chunk the run does not have": lambda m: m["parts"].update({"00002": m["parts"]["00000"]}),
-    "a record copied over another chunk's": lambda m: m["parts"].update({"00001": m["parts"]["00000"]}),
+    "a record repeated under another spelling of its chunk": lambda m: m["parts"].update(
+        {"0": m["parts"]["00000"]}
+    ),
+    "a record repeated as a chunk the run does not have": lambda m: m["parts"].update(
+        {"00002": m["parts"]["00000"]}
+    ),
+    "a record copied over another chunk's": lambda m: m["parts"].update(
+        {"00001": m["parts"]["00000"]}
+    ),
     "a record deleted from a complete run": lambda m: m["parts"].pop("00001"),
-    "a part set to crashed in a complete run": lambda m: m["parts"]["00001"].update(status="crashed"),
+    "a part set to crashed in a complete run": lambda m: m["parts"]["00001"].update(
+        status="crashed"
+    ),
     "no parts in a complete run": lambda m: m.update(parts={}),
-    "a part key that is a path": lambda m: m["parts"].update({"../../etc": m["parts"].pop("00001")}),
+    "a part key that is a path": lambda m: m["parts"].update(
+        {"../../etc": m["parts"].pop("00001")}
+    ),
     "seeds that are text": lambda m: m["parts"]["00000"].update(seeds="abc"),
     "files that are a list": lambda m: m["parts"]["00000"].update(files=[1, 2]),
     "a file without a row count": lambda m: m["parts"]["00000"]["files"]["log"].pop("rows"),
@@ -159,7 +179,8 @@ def test_a_hand_edited_manifest_is_a_data_error_for_every_reader(two_chunk_run, 
 
 
 def _rewrite_part(out, change):
-    """Part 00000 of the log rewritten by ``change(table) -> table``, keeping its metadata and row count."""
+    """Part 00000 of the log rewritten by ``change(table) -> table``, keeping its metadata and
+    row count."""
     path = out / "log" / "part-00000.parquet"
     table = pq.read_table(path)
     changed = change(table).replace_schema_metadata(table.schema.metadata)
@@ -169,15 +190,27 @@ def _rewrite_part(out, change):
 
 PART_EDITS = {
     "a column dropped": (lambda t: t.drop_columns(["y"]), "has the columns"),
-    "a column renamed": (lambda t: t.rename_columns([("Y" if c == "y" else c) for c in t.column_names]),
-                         "has the columns"),
+    "a column renamed": (
+        lambda t: t.rename_columns([("Y" if c == "y" else c) for c in t.column_names]),
+        "has the columns",
+    ),
     "a column added": (lambda t: t.append_column("extra", t.column("y")), "has the columns"),
-    "text in y": (lambda t: t.set_column(t.column_names.index("y"), "y", t.column("y").cast("string")),
-                  "has 'y' as string"),
-    "negated steps": (lambda t: t.set_column(1, "k", pa.compute.negate(t.column("k"))), "holds steps -39..0"),
-    "nulls in y": (lambda t: t.set_column(t.column_names.index("y"), "y", pa.nulls(t.num_rows, pa.float64())),
-                   "has nulls in 'y'"),
-    "rows repeated": (lambda t: pa.concat_tables([t.slice(0, t.num_rows // 2)] * 2), "repeats rows"),
+    "text in y": (
+        lambda t: t.set_column(t.column_names.index("y"), "y", t.column("y").cast("string")),
+        "has 'y' as string",
+    ),
+    "negated steps": (
+        lambda t: t.set_column(1, "k", pa.compute.negate(t.column("k"))),
+        "holds steps -39..0",
+    ),
+    "nulls in y": (
+        lambda t: t.set_column(t.column_names.index("y"), "y", pa.nulls(t.num_rows, pa.float64())),
+        "has nulls in 'y'",
+    ),
+    "rows repeated": (
+        lambda t: pa.concat_tables([t.slice(0, t.num_rows // 2)] * 2),
+        "repeats rows",
+    ),
 }
 
 
@@ -190,12 +223,16 @@ def test_a_part_whose_schema_or_rows_were_changed_is_a_data_error(two_chunk_run,
     _rewrite_part(out, change)
     with pytest.raises(DataError, match=message):
         read_log(out)
-    summary = run(RunConfig(method="fb", steps=40), range(4), out, chunk_size=2, resume=True)  # re-runs the chunk
+    summary = run(
+        RunConfig(method="fb", steps=40), range(4), out, chunk_size=2, resume=True
+    )  # re-runs the chunk
     assert summary.n_seeds == 4
     pd.testing.assert_frame_equal(read_log(out), read_log(two_chunk_run))
 
 
-def test_reading_a_run_that_is_not_complete_says_how_many_seeds_it_has(two_chunk_run, tmp_path, esn_logs):
+def test_reading_a_run_that_is_not_complete_says_how_many_seeds_it_has(
+    two_chunk_run, tmp_path, esn_logs
+):
     out = _copy(two_chunk_run, tmp_path)
     manifest = json.loads((out / "run.json").read_text())
     manifest["status"] = "incomplete"
@@ -218,3 +255,15 @@ def test_reading_a_few_seeds_opens_only_the_parts_holding_them(tmp_path, monkeyp
     assert sorted(frame["seed"].unique()) == [5, 6] and len(frame) == 40
     assert checked == ["00002", "00003"]
     assert read_log(out, seeds=iter([7])).shape[0] == 20  # any iterable of seeds
+
+
+def test_every_name_a_run_writes_inside_its_directory_fits_the_room_the_path_check_leaves(tmp_path):
+    from esn_fmu.logs import TABLES, part_name
+    from esn_fmu.storage import ROOM_INSIDE, locate
+
+    location = locate(tmp_path)
+    longest = max(
+        len(os.fsencode(str(location.stage(part_name(t, 99999)).relative_to(tmp_path))))
+        for t in TABLES
+    )
+    assert 1 + longest <= ROOM_INSIDE

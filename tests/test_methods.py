@@ -1,4 +1,5 @@
-"""The control methods are declared once (esn_fmu.methods), and everything derives from the registry."""
+"""The control methods are declared once (esn_fmu.methods), and everything derives from the
+registry."""
 
 from __future__ import annotations
 
@@ -23,9 +24,16 @@ def test_every_method_has_a_spec_and_every_law_its_code_as_its_index():
         assert Method.parse(spec.label) is method  # the figures' label reads back as the method
 
 
-@pytest.mark.parametrize(("text", "method"), [("ESN+FB", Method.ESN_FB), ("esnfb", Method.ESN_FB),
-                                              ("Tesn+Fb", Method.TESN_FB), ("tesn_fb", Method.TESN_FB),
-                                              (" fb ", Method.FB)])
+@pytest.mark.parametrize(
+    ("text", "method"),
+    [
+        ("ESN+FB", Method.ESN_FB),
+        ("esnfb", Method.ESN_FB),
+        ("Tesn+Fb", Method.TESN_FB),
+        ("tesn_fb", Method.TESN_FB),
+        (" fb ", Method.FB),
+    ],
+)
 def test_a_method_is_found_by_its_name_or_an_alias_in_any_case(text, method):
     assert Method.parse(text) is method
 
@@ -44,10 +52,20 @@ def test_the_command_line_offers_exactly_the_registry_with_its_summaries():
 
 
 def test_the_paper_has_four_methods_and_tesn_fb_is_ours():
-    assert [m for m in Method if m.spec.in_paper] == [Method.ESN_FB, Method.ESN, Method.TESN, Method.FB]
+    assert [m for m in Method if m.spec.in_paper] == [
+        Method.ESN_FB,
+        Method.ESN,
+        Method.TESN,
+        Method.FB,
+    ]
     spec = Method.TESN_FB.spec
-    assert (spec.prior_phase, spec.feedforward, spec.feedback, spec.learns, spec.in_paper) == (True, True, True,
-                                                                                               True, False)
+    assert (spec.prior_phase, spec.feedforward, spec.feedback, spec.learns, spec.in_paper) == (
+        True,
+        True,
+        True,
+        True,
+        False,
+    )
 
 
 CONTROLLER = ControllerConfig(reservoir_size=12, tap_size=3, washout_steps=20)
@@ -55,18 +73,28 @@ CONTROLLER = ControllerConfig(reservoir_size=12, tap_size=3, washout_steps=20)
 
 def test_tesn_fb_trains_on_exactly_tesn_s_prior_data():
     seeds = [3, 4]
-    tesn = simulate(RunConfig(method="tesn", reference=Step(level=1.0), steps=30, controller=CONTROLLER), seeds)
-    tesn_fb = simulate(RunConfig(method="tesn+fb", reference=Step(level=1.0), steps=30, controller=CONTROLLER), seeds)
+    tesn = simulate(
+        RunConfig(method="tesn", reference=Step(level=1.0), steps=30, controller=CONTROLLER), seeds
+    )
+    tesn_fb = simulate(
+        RunConfig(method="tesn+fb", reference=Step(level=1.0), steps=30, controller=CONTROLLER),
+        seeds,
+    )
     for name in tesn.prior:
         assert np.array_equal(tesn.prior[name], tesn_fb.prior[name], equal_nan=True), name
 
 
 def _esn_fb_by_hand(sim: Simulation, seed_index: int, steps: int) -> dict[str, list[float]]:
-    """ESN+FB's equations (section 2), step by step in numpy, from the state the prior phase left."""
+    """ESN+FB's equations (section 2), step by step in numpy, from the state the prior phase
+    left."""
     cfg = sim.config.controller
     st = sim.state
     W_r, W_in = st.fixed.W_rT[seed_index].T, st.fixed.W_inT[seed_index].T
-    lam, kp, kd = st.fixed.forgetting_factor[seed_index], st.fixed.k_p[seed_index], st.fixed.k_d[seed_index]
+    lam, kp, kd = (
+        st.fixed.forgetting_factor[seed_index],
+        st.fixed.k_p[seed_index],
+        st.fixed.k_d[seed_index],
+    )
     w, P = st.learned.w_out[seed_index].copy(), st.learned.rls_matrix()[seed_index]
     x_c = st.x_washed[seed_index].copy()
     x_l = x_c.copy()
@@ -100,7 +128,9 @@ def _esn_fb_by_hand(sim: Simulation, seed_index: int, steps: int) -> dict[str, l
 @pytest.mark.parametrize("engine", ["fused", "stepper"])
 def test_tesn_fb_closes_the_loop_with_the_esn_fb_law_from_the_pre_trained_readout(engine):
     steps = 40
-    config = RunConfig(method="tesn+fb", reference=Step(level=1.0), steps=steps, controller=CONTROLLER)
+    config = RunConfig(
+        method="tesn+fb", reference=Step(level=1.0), steps=steps, controller=CONTROLLER
+    )
     sim = Simulation(config, [11, 12], engine=engine)
     sim.prior_phase()
     expected = [_esn_fb_by_hand(sim, i, steps) for i in range(2)]
@@ -108,9 +138,13 @@ def test_tesn_fb_closes_the_loop_with_the_esn_fb_law_from_the_pre_trained_readou
     signals = {"y": 0, "u": 2, "u_bar": 3, "u_f": 4, "u_b": 5}
     for i in range(2):
         for name, j in signals.items():
-            np.testing.assert_allclose(block.signals[i, j], expected[i][name], rtol=1e-9, atol=1e-12,
-                                       err_msg=name)
+            np.testing.assert_allclose(
+                block.signals[i, j], expected[i][name], rtol=1e-9, atol=1e-12, err_msg=name
+            )
     # the pre-trained readout is used from the first step: u^f_0 is not the untrained one's
-    untrained = simulate(RunConfig(method="esn+fb", reference=Step(level=1.0), steps=steps, controller=CONTROLLER),
-                         [11, 12], engine=engine)
+    untrained = simulate(
+        RunConfig(method="esn+fb", reference=Step(level=1.0), steps=steps, controller=CONTROLLER),
+        [11, 12],
+        engine=engine,
+    )
     assert not np.allclose(untrained.signals["u_f"][:, 0], block.signals[:, 4, 0])

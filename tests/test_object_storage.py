@@ -1,9 +1,9 @@
-"""Runs written to and read from object storage, and a Dask cluster whose workers share no disk with the
-coordinator (issue 24).
+"""Runs written to and read from object storage, and a Dask cluster whose workers share no disk with
+the coordinator (issue 24).
 
-An S3-compatible server (moto's server mode, its own process on a free port) stands in for S3; the cluster is a
-real ``dask scheduler`` and ``dask worker`` processes, one of them in its own mount namespace with the
-coordinator's temporary directory hidden under an empty tmpfs.
+An S3-compatible server (moto's server mode, its own process on a free port) stands in for S3; the
+cluster is a real ``dask scheduler`` and ``dask worker`` processes, one of them in its own mount
+namespace with the coordinator's temporary directory hidden under an empty tmpfs.
 """
 
 from __future__ import annotations
@@ -32,10 +32,16 @@ from plant_models.fmus import build_fmu
 from processes import wait_for
 
 pytest.importorskip("s3fs", reason="object storage tests need s3fs (pip install -e '.[test]')")
-pytest.importorskip("moto", reason="object storage tests need moto's server (pip install -e '.[test]')")
+pytest.importorskip(
+    "moto", reason="object storage tests need moto's server (pip install -e '.[test]')"
+)
 
 CFG = RunConfig(method="esn+fb", steps=300)
-CREDENTIALS = {"AWS_ACCESS_KEY_ID": "testing", "AWS_SECRET_ACCESS_KEY": "testing", "AWS_DEFAULT_REGION": "us-east-1"}
+CREDENTIALS = {
+    "AWS_ACCESS_KEY_ID": "testing",
+    "AWS_SECRET_ACCESS_KEY": "testing",
+    "AWS_DEFAULT_REGION": "us-east-1",
+}
 
 
 def _free_port() -> int:
@@ -65,13 +71,18 @@ def _server(command: list[str], port: int, what: str):
 def s3_endpoint():
     """moto's S3 server in a process of its own, on a free port."""
     port = _free_port()
-    with _server([sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)], port, "moto's server"):
+    with _server(
+        [sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
+        port,
+        "moto's server",
+    ):
         yield f"http://127.0.0.1:{port}"
 
 
 @pytest.fixture
 def bucket(s3_endpoint, monkeypatch):
-    """A fresh bucket; the environment says where the store is and its credentials (what a user's shell has)."""
+    """A fresh bucket; the environment says where the store is and its credentials (what a user's
+    shell has)."""
     import s3fs
 
     monkeypatch.setenv("AWS_ENDPOINT_URL", s3_endpoint)
@@ -97,28 +108,49 @@ def local_run(tmp_path_factory):
 
 
 def test_a_run_to_s3_equals_the_same_run_written_locally_read_back_by_esn_fmu_and_by_plain_pandas(
-        run_cli, bucket, local_run, s3_endpoint, tmp_path):
-    result = run_cli("run", "--method", "esn+fb", "--steps", "300", "--seeds", "8", "--chunk-size", "2",
-                     "--out", f"s3://{bucket}/runs/r1", "--quiet")
+    run_cli, bucket, local_run, s3_endpoint, tmp_path
+):
+    result = run_cli(
+        "run",
+        "--method",
+        "esn+fb",
+        "--steps",
+        "300",
+        "--seeds",
+        "8",
+        "--chunk-size",
+        "2",
+        "--out",
+        f"s3://{bucket}/runs/r1",
+        "--quiet",
+    )
     assert result.returncode == 0, result.stderr
     assert f"-> s3://{bucket}/runs/r1" in result.stdout
     uri = f"s3://{bucket}/runs/r1"
     pd.testing.assert_frame_equal(read_log(uri), read_log(local_run))
     pd.testing.assert_frame_equal(read_seeds(uri), read_seeds(local_run))
     options = {"endpoint_url": s3_endpoint, "key": "testing", "secret": "testing"}
-    plain = pd.read_parquet(f"{uri}/log", storage_options=options).sort_values(["seed", "k"], ignore_index=True)
+    plain = pd.read_parquet(f"{uri}/log", storage_options=options).sort_values(
+        ["seed", "k"], ignore_index=True
+    )
     pd.testing.assert_frame_equal(plain, read_log(local_run))
     manifest = read_manifest(uri)
     assert manifest["status"] == "complete" and len(manifest["parts"]) == 4
-    # what is in the store: the parts, the manifest, nothing temporary, and no lock once the run is over
+    # what is in the store: the parts, the manifest, nothing temporary, and no lock once the run is
+    # over
     keys = sorted(k.split(f"{bucket}/", 1)[1] for k in _store().find(bucket))
-    assert keys == sorted(["runs/r1/run.json"] + [f"runs/r1/{t}/part-{c:05d}.parquet" for t in ("log", "seeds")
-                                                 for c in range(4)])
-    assert list(tmp_path.iterdir()) == []  # and no local folder named "s3:" in the working directory
+    assert keys == sorted(
+        ["runs/r1/run.json"]
+        + [f"runs/r1/{t}/part-{c:05d}.parquet" for t in ("log", "seeds") for c in range(4)]
+    )
+    assert (
+        list(tmp_path.iterdir()) == []
+    )  # and no local folder named "s3:" in the working directory
 
 
-def test_storage_options_in_the_api_reach_the_store_without_any_environment(bucket, s3_endpoint, monkeypatch,
-                                                                            local_run):
+def test_storage_options_in_the_api_reach_the_store_without_any_environment(
+    bucket, s3_endpoint, monkeypatch, local_run
+):
     for key in ("AWS_ENDPOINT_URL", *CREDENTIALS):
         monkeypatch.delenv(key)
     options = {"endpoint_url": s3_endpoint, "key": "testing", "secret": "testing"}
@@ -128,19 +160,46 @@ def test_storage_options_in_the_api_reach_the_store_without_any_environment(buck
     pd.testing.assert_frame_equal(read_log(uri, storage_options=options), read_log(local_run))
 
 
-def test_a_study_file_gives_storage_options_and_a_flag_overrides_one(run_cli, bucket, s3_endpoint, tmp_path,
-                                                                    monkeypatch):
+def test_a_study_file_gives_storage_options_and_a_flag_overrides_one(
+    run_cli, bucket, s3_endpoint, tmp_path, monkeypatch
+):
     monkeypatch.delenv("AWS_ENDPOINT_URL")
-    (tmp_path / "study.toml").write_text('method = "fb"\nsteps = 20\n[storage_options]\n'
-                                         'endpoint_url = "http://127.0.0.1:1"\n')
-    args = ["run", "--config", "study.toml", "--seeds", "2", "--out", f"s3://{bucket}/toml", "--quiet"]
+    (tmp_path / "study.toml").write_text(
+        'method = "fb"\nsteps = 20\n[storage_options]\nendpoint_url = "http://127.0.0.1:1"\n'
+    )
+    args = [
+        "run",
+        "--config",
+        "study.toml",
+        "--seeds",
+        "2",
+        "--out",
+        f"s3://{bucket}/toml",
+        "--quiet",
+    ]
     result = run_cli(*args, "--storage-option", f"endpoint_url={s3_endpoint}")
     assert result.returncode == 0, result.stderr
-    assert read_manifest(f"s3://{bucket}/toml", storage_options={"endpoint_url": s3_endpoint})["status"] == "complete"
+    assert (
+        read_manifest(f"s3://{bucket}/toml", storage_options={"endpoint_url": s3_endpoint})[
+            "status"
+        ]
+        == "complete"
+    )
 
 
 def test_an_existing_run_on_s3_is_refused_then_replaced_with_overwrite(run_cli, bucket):
-    args = ["run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", f"s3://{bucket}/r", "--quiet"]
+    args = [
+        "run",
+        "--method",
+        "fb",
+        "--steps",
+        "20",
+        "--seeds",
+        "2",
+        "--out",
+        f"s3://{bucket}/r",
+        "--quiet",
+    ]
     assert run_cli(*args).returncode == 0
     again = run_cli(*args)
     assert again.returncode == 2 and "already exists; pass --overwrite" in again.stderr
@@ -152,7 +211,18 @@ def test_an_existing_run_on_s3_is_refused_then_replaced_with_overwrite(run_cli, 
 def test_overwrite_on_s3_refuses_a_prefix_holding_objects_esn_fmu_did_not_write(run_cli, bucket):
     import s3fs
 
-    args = ["run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", f"s3://{bucket}/r", "--quiet"]
+    args = [
+        "run",
+        "--method",
+        "fb",
+        "--steps",
+        "20",
+        "--seeds",
+        "2",
+        "--out",
+        f"s3://{bucket}/r",
+        "--quiet",
+    ]
     assert run_cli(*args).returncode == 0
     fs = s3fs.S3FileSystem(skip_instance_cache=True)
     fs.pipe_file(f"{bucket}/r/notes/thesis.tex", b"mine")
@@ -163,14 +233,32 @@ def test_overwrite_on_s3_refuses_a_prefix_holding_objects_esn_fmu_did_not_write(
 
 
 def test_a_missing_bucket_is_exit_2_before_anything_is_written(run_cli, bucket):
-    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "s3://no-such-bucket/r")
-    assert result.returncode == 2 and "the bucket 'no-such-bucket' does not exist" in result.stderr, result.stderr
+    result = run_cli(
+        "run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "s3://no-such-bucket/r"
+    )
+    assert (
+        result.returncode == 2 and "the bucket 'no-such-bucket' does not exist" in result.stderr
+    ), result.stderr
 
 
-def test_a_deleted_part_object_is_a_clean_error_and_resume_restores_the_run(run_cli, bucket, local_run):
+def test_a_deleted_part_object_is_a_clean_error_and_resume_restores_the_run(
+    run_cli, bucket, local_run
+):
     uri = f"s3://{bucket}/damaged"
-    args = ["run", "--method", "esn+fb", "--steps", "300", "--seeds", "8", "--chunk-size", "2", "--out", uri,
-            "--quiet"]
+    args = [
+        "run",
+        "--method",
+        "esn+fb",
+        "--steps",
+        "300",
+        "--seeds",
+        "8",
+        "--chunk-size",
+        "2",
+        "--out",
+        uri,
+        "--quiet",
+    ]
     assert run_cli(*args).returncode == 0
     _store().rm_file(f"{bucket}/damaged/log/part-00001.parquet")
     with pytest.raises(DataError, match="log/part-00001.parquet is missing"):
@@ -183,8 +271,20 @@ def test_a_deleted_part_object_is_a_clean_error_and_resume_restores_the_run(run_
 
 def test_a_replaced_part_object_is_found_by_its_hash_on_resume(run_cli, bucket, local_run):
     uri = f"s3://{bucket}/changed"
-    args = ["run", "--method", "esn+fb", "--steps", "300", "--seeds", "8", "--chunk-size", "2", "--out", uri,
-            "--quiet"]
+    args = [
+        "run",
+        "--method",
+        "esn+fb",
+        "--steps",
+        "300",
+        "--seeds",
+        "8",
+        "--chunk-size",
+        "2",
+        "--out",
+        uri,
+        "--quiet",
+    ]
     assert run_cli(*args).returncode == 0
     store = _store()
     key = f"{bucket}/changed/seeds/part-00002.parquet"
@@ -193,21 +293,29 @@ def test_a_replaced_part_object_is_found_by_its_hash_on_resume(run_cli, bucket, 
     store.pipe_file(key, bytes(data))
     resumed = run_cli(*args, "--resume")
     assert resumed.returncode == 0, resumed.stderr
-    assert "chunk 2: seeds/part-00002.parquet does not have the content that was written" in resumed.stderr
+    assert (
+        "chunk 2: seeds/part-00002.parquet does not have the content that was written"
+        in resumed.stderr
+    )
     pd.testing.assert_frame_equal(read_seeds(uri), read_seeds(local_run))
 
 
 def test_one_writer_per_run_on_s3_a_lock_object_refuses_a_second_and_break_lock_clears_a_stale_one(
-        run_cli, bucket):
+    run_cli, bucket
+):
     uri = f"s3://{bucket}/locked"
     args = ["run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri, "--quiet"]
     with locate(uri).lock():  # another writer holds the run
         refused = run_cli(*args)
         assert refused.returncode == 2, refused.stderr
         assert "is being written by another esn-fmu process" in refused.stderr
-        assert f"pid {os.getpid()}" in refused.stderr and f"s3://{bucket}/.locked.lock" in refused.stderr
+        assert (
+            f"pid {os.getpid()}" in refused.stderr
+            and f"s3://{bucket}/.locked.lock" in refused.stderr
+        )
         assert not _store().exists(f"{bucket}/locked")  # nothing was written
-    # a killed writer's lock stays (an object store has no process to drop it): --break-lock removes it once its
+    # a killed writer's lock stays (an object store has no process to drop it): --break-lock
+    # removes it once its
     # lease has lapsed (a writer on another host, not renewed for longer than the lease)
     stale = {"host": "gone", "pid": 1, "token": "t", "renewed": time.time() - LOCK_LEASE - 5}
     _store().pipe_file(f"{bucket}/.locked.lock", json.dumps(stale).encode())
@@ -222,13 +330,25 @@ def _dead_pid() -> int:
     return process.pid
 
 
-@pytest.mark.parametrize("holder", ["a live process on this host", "a writer elsewhere that renewed its lease"])
+@pytest.mark.parametrize(
+    "holder", ["a live process on this host", "a writer elsewhere that renewed its lease"]
+)
 def test_break_lock_refuses_the_lock_of_a_live_writer(run_cli, bucket, holder):
     uri = f"s3://{bucket}/live"
-    live = ({"host": socket.gethostname(), "pid": os.getpid(), "token": "t", "renewed": time.time() - 3600}
-            if holder.startswith("a live") else {"host": "elsewhere", "pid": 1, "token": "t", "renewed": time.time()})
+    live = (
+        {
+            "host": socket.gethostname(),
+            "pid": os.getpid(),
+            "token": "t",
+            "renewed": time.time() - 3600,
+        }
+        if holder.startswith("a live")
+        else {"host": "elsewhere", "pid": 1, "token": "t", "renewed": time.time()}
+    )
     _store().pipe_file(f"{bucket}/.live.lock", json.dumps(live).encode())
-    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri, "--break-lock")
+    result = run_cli(
+        "run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri, "--break-lock"
+    )
     assert result.returncode == 2 and "--break-lock: the lock on" in result.stderr
     assert "is held by a live writer" in result.stderr and "Traceback" not in result.stderr
     assert json.loads(_store().cat_file(f"{bucket}/.live.lock")) == live  # untouched
@@ -239,8 +359,19 @@ def test_break_lock_takes_the_lock_of_a_dead_process_on_this_host_at_once(run_cl
     uri = f"s3://{bucket}/dead"
     dead = {"host": socket.gethostname(), "pid": _dead_pid(), "token": "t", "renewed": time.time()}
     _store().pipe_file(f"{bucket}/.dead.lock", json.dumps(dead).encode())
-    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri, "--break-lock",
-                     "--quiet")
+    result = run_cli(
+        "run",
+        "--method",
+        "fb",
+        "--steps",
+        "20",
+        "--seeds",
+        "2",
+        "--out",
+        uri,
+        "--break-lock",
+        "--quiet",
+    )
     assert result.returncode == 0, result.stderr
     assert read_manifest(uri)["status"] == "complete"
 
@@ -254,21 +385,29 @@ def test_a_writer_whose_lock_was_taken_does_not_mark_the_run_complete(bucket, mo
 
     def run_task_then_lose_the_lock(task, **kwargs):
         record = real(task, **kwargs)
-        _store().pipe_file(f"{bucket}/.taken.lock", json.dumps({"host": "other", "pid": 7, "token": "x"}).encode())
+        _store().pipe_file(
+            f"{bucket}/.taken.lock", json.dumps({"host": "other", "pid": 7, "token": "x"}).encode()
+        )
         return record
 
     monkeypatch.setattr("esn_fmu.executors.run_task", run_task_then_lose_the_lock)
     with pytest.raises(RunError, match="is no longer this run's \\(taken by other, pid 7\\)"):
         run(RunConfig(method="fb", steps=20), range(2), uri)
     assert read_manifest(uri)["status"] != "complete"
-    assert json.loads(_store().cat_file(f"{bucket}/.taken.lock"))["token"] == "x"  # the other writer's, kept
+    assert (
+        json.loads(_store().cat_file(f"{bucket}/.taken.lock"))["token"] == "x"
+    )  # the other writer's, kept
 
 
-def test_a_store_esn_fmu_cannot_lock_is_refused_unless_the_user_takes_the_single_writer_on_them(tmp_path):
+def test_a_store_esn_fmu_cannot_lock_is_refused_unless_the_user_takes_the_single_writer_on_them(
+    tmp_path,
+):
     import fsspec
     from fsspec.implementations.memory import MemoryFileSystem
 
-    class NoConditionalWrites(MemoryFileSystem):  # a store of which esn-fmu knows no conditional write
+    class NoConditionalWrites(
+        MemoryFileSystem
+    ):  # a store of which esn-fmu knows no conditional write
         protocol = "nolock"
 
         @classmethod
@@ -282,14 +421,16 @@ def test_a_store_esn_fmu_cannot_lock_is_refused_unless_the_user_takes_the_single
     assert read_log(summary.out).shape == (40, 10)
 
 
-# ------------------------------------------------------------------------------------------------------------
+# ------------------------------------------------------------------------------------------------
 # a Dask cluster whose worker cannot see the coordinator's files
 
 
 def _can_hide_directories() -> str | None:
     if shutil.which("unshare") is None:
         return "no unshare(1)"
-    probe = subprocess.run(["unshare", "--mount", "--propagation", "private", "true"], capture_output=True)
+    probe = subprocess.run(
+        ["unshare", "--mount", "--propagation", "private", "true"], capture_output=True
+    )
     if probe.returncode != 0:
         return f"unshare --mount is not permitted here ({probe.stderr.decode().strip()[:100]})"
     return None
@@ -298,19 +439,41 @@ def _can_hide_directories() -> str | None:
 @pytest.fixture
 def scheduler():
     port = _free_port()
-    with _server(["dask", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], port,
-                 "the dask scheduler"):
+    with _server(
+        ["dask", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+        port,
+        "the dask scheduler",
+    ):
         yield f"tcp://127.0.0.1:{port}"
 
 
-def _start_worker(address: str, env: dict, hide: Path | None = None, name: str = "w") -> subprocess.Popen:
-    """``dask worker`` (no nanny: a killed worker stays dead), with ``hide`` covered by an empty tmpfs."""
-    command = ["dask", "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard", "--name", name]
+def _start_worker(
+    address: str, env: dict, hide: Path | None = None, name: str = "w"
+) -> subprocess.Popen:
+    """``dask worker`` (no nanny: a killed worker stays dead), with ``hide`` covered by an empty
+    tmpfs."""
+    command = [
+        "dask",
+        "worker",
+        address,
+        "--nthreads",
+        "1",
+        "--no-nanny",
+        "--no-dashboard",
+        "--name",
+        name,
+    ]
     if hide is not None:
         script = f"mount -t tmpfs tmpfs {hide} && exec {' '.join(command)}"
         command = ["unshare", "--mount", "--propagation", "private", "sh", "-c", script]
-    return subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            cwd="/", start_new_session=True)
+    return subprocess.Popen(
+        command,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        cwd="/",
+        start_new_session=True,
+    )
 
 
 def _wait_workers(address: str, n: int) -> None:
@@ -321,12 +484,18 @@ def _wait_workers(address: str, n: int) -> None:
 
 
 def _env(s3_endpoint: str) -> dict:
-    return {**os.environ, "AWS_ENDPOINT_URL": s3_endpoint, **CREDENTIALS, "PYTHONWARNINGS": "ignore"}
+    return {
+        **os.environ,
+        "AWS_ENDPOINT_URL": s3_endpoint,
+        **CREDENTIALS,
+        "PYTHONWARNINGS": "ignore",
+    }
 
 
 @pytest.mark.skipif(_can_hide_directories() is not None, reason=str(_can_hide_directories()))
 def test_a_cluster_whose_worker_cannot_see_the_coordinator_runs_an_fmu_to_s3_equal_to_a_local_run(
-        tmp_path, bucket, scheduler, s3_endpoint):
+    tmp_path, bucket, scheduler, s3_endpoint
+):
     from distributed import Client
 
     fmu = tmp_path / "plant.fmu"  # the FMU lives only in the coordinator's temporary directory
@@ -336,46 +505,115 @@ def test_a_cluster_whose_worker_cannot_see_the_coordinator_runs_an_fmu_to_s3_equ
     try:
         _wait_workers(scheduler, 1)
         with Client(scheduler, timeout=30) as client:
-            assert list(client.run(os.path.exists, str(fmu)).values()) == [False]  # the worker does not see it
-        args = ["--fmu", str(fmu), "--method", "esn+fb", "--steps", "300", "--seeds", "12", "--chunk-size", "3",
-                "--quiet"]
-        result = subprocess.run([sys.executable, "-m", "esn_fmu", "run", *args, "--scheduler", scheduler, "--out",
-                                 f"s3://{bucket}/cluster"], capture_output=True, text=True, env=env, cwd=tmp_path,
-                                timeout=600)
+            assert list(client.run(os.path.exists, str(fmu)).values()) == [
+                False
+            ]  # the worker does not see it
+        args = [
+            "--fmu",
+            str(fmu),
+            "--method",
+            "esn+fb",
+            "--steps",
+            "300",
+            "--seeds",
+            "12",
+            "--chunk-size",
+            "3",
+            "--quiet",
+        ]
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "esn_fmu",
+                "run",
+                *args,
+                "--scheduler",
+                scheduler,
+                "--out",
+                f"s3://{bucket}/cluster",
+            ],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=tmp_path,
+            timeout=600,
+        )
         assert result.returncode == 0, result.stderr
-        with Client(scheduler, timeout=30) as client:  # the FMU went to the worker once, not once per chunk
+        with Client(
+            scheduler, timeout=30
+        ) as client:  # the FMU went to the worker once, not once per chunk
             copies = client.run(lambda: sorted(__import__("esn_fmu.payload").payload._EXTRACTED))
             assert [len(c) for c in copies.values()] == [1]
-        local = subprocess.run([sys.executable, "-m", "esn_fmu", "run", *args, "--out", "local"],
-                               capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+        local = subprocess.run(
+            [sys.executable, "-m", "esn_fmu", "run", *args, "--out", "local"],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=tmp_path,
+            timeout=600,
+        )
         assert local.returncode == 0, local.stderr
     finally:
         os.killpg(worker.pid, signal.SIGTERM)
         worker.wait(timeout=30)
     pd.testing.assert_frame_equal(read_log(f"s3://{bucket}/cluster"), read_log(tmp_path / "local"))
-    pd.testing.assert_frame_equal(read_seeds(f"s3://{bucket}/cluster"), read_seeds(tmp_path / "local"))
-    assert read_manifest(f"s3://{bucket}/cluster")["fmu_provenance"] == read_manifest(tmp_path / "local")[
-        "fmu_provenance"]
+    pd.testing.assert_frame_equal(
+        read_seeds(f"s3://{bucket}/cluster"), read_seeds(tmp_path / "local")
+    )
+    assert (
+        read_manifest(f"s3://{bucket}/cluster")["fmu_provenance"]
+        == read_manifest(tmp_path / "local")["fmu_provenance"]
+    )
 
 
 STEPS_KILLED = 20_000
-"""Long enough chunks that the run is still going when its first chunk is recorded (24 chunks on 2 workers)."""
+"""Long enough chunks that the run is still going when its first chunk is recorded (24 chunks on
+2 workers)."""
 
 
-def test_a_worker_killed_mid_run_loses_no_chunk_and_duplicates_none(tmp_path, bucket, scheduler, s3_endpoint):
+def test_a_worker_killed_mid_run_loses_no_chunk_and_duplicates_none(
+    tmp_path, bucket, scheduler, s3_endpoint
+):
     env = _env(s3_endpoint)
     workers = [_start_worker(scheduler, env, name=f"w{i}") for i in range(2)]
     uri = f"s3://{bucket}/killed"
     try:
         _wait_workers(scheduler, 2)
         coordinator = subprocess.Popen(
-            [sys.executable, "-m", "esn_fmu", "run", "--method", "esn+fb", "--steps", str(STEPS_KILLED), "--seeds",
-             "24", "--chunk-size", "1", "--scheduler", scheduler, "--out", uri, "--quiet"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+            [
+                sys.executable,
+                "-m",
+                "esn_fmu",
+                "run",
+                "--method",
+                "esn+fb",
+                "--steps",
+                str(STEPS_KILLED),
+                "--seeds",
+                "24",
+                "--chunk-size",
+                "1",
+                "--scheduler",
+                scheduler,
+                "--out",
+                uri,
+                "--quiet",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            cwd=tmp_path,
+        )
         try:
             # the first record is saved at once (later ones at most 5 % of the coordinator's time)
-            assert wait_for(lambda: _recorded(uri, s3_endpoint) >= 1, timeout=300), "no chunk was recorded"
-            os.killpg(workers[0].pid, signal.SIGKILL)  # mid-run: the scheduler gives its chunks to the other
+            assert wait_for(lambda: _recorded(uri, s3_endpoint) >= 1, timeout=300), (
+                "no chunk was recorded"
+            )
+            os.killpg(
+                workers[0].pid, signal.SIGKILL
+            )  # mid-run: the scheduler gives its chunks to the other
             at_kill = _recorded(uri, s3_endpoint)
             out, err = coordinator.communicate(timeout=600)
         finally:
@@ -407,9 +645,11 @@ def _recorded(uri: str, endpoint: str) -> int:
         return 0
 
 
-def test_report_reads_a_reproduction_on_s3_and_writes_its_figures_and_claims_there(reproduction, run_cli, bucket):
-    """``esn-fmu report --out s3://...``: the same claims as the local report of the same runs, every product
-    in the store (figures, statistics, claims, report.md), nothing left locally."""
+def test_report_reads_a_reproduction_on_s3_and_writes_its_figures_and_claims_there(
+    reproduction, run_cli, bucket
+):
+    """``esn-fmu report --out s3://...``: the same claims as the local report of the same runs,
+    every product in the store (figures, statistics, claims, report.md), nothing left locally."""
     results, done = reproduction
     assert done.returncode == 0, done.stderr
     store = _store()
@@ -419,9 +659,14 @@ def test_report_reads_a_reproduction_on_s3_and_writes_its_figures_and_claims_the
     assert f"-> s3://{bucket}/results/report.md" in result.stdout
     ours = json.loads(store.cat_file(f"{bucket}/results/claims.json"))
     assert ours == json.loads((results / "claims.json").read_text())
-    names = {k.split("/results/", 1)[1] for k in store.find(f"{bucket}/results") if "/runs/" not in k}
-    local = {p.relative_to(results).as_posix() for p in results.rglob("*") if p.is_file()
-             and p.relative_to(results).parts[0] in ("figures", "stats")}
+    names = {
+        k.split("/results/", 1)[1] for k in store.find(f"{bucket}/results") if "/runs/" not in k
+    }
+    local = {
+        p.relative_to(results).as_posix()
+        for p in results.rglob("*")
+        if p.is_file() and p.relative_to(results).parts[0] in ("figures", "stats")
+    }
     assert local and local <= names and {"report.md", "claims.json"} <= names
 
 
@@ -431,7 +676,9 @@ def test_a_shipped_fmu_is_written_once_per_process_and_its_hash_is_checked(tmp_p
 
     shipped = ShippedFmu.read(build_fmu("nonlinear_plant", 2))
     first, again = shipped.local_copy(), shipped.local_copy()
-    assert first == again and first.read_bytes() == shipped.data  # one copy per process, reused by every chunk
+    assert (
+        first == again and first.read_bytes() == shipped.data
+    )  # one copy per process, reused by every chunk
     assert first.parent != Path(build_fmu("nonlinear_plant", 2)).parent
     damaged = ShippedFmu(shipped.name, shipped.data[:-1] + b"x", shipped.sha256)
     with pytest.raises(FmuConfigError, match="damaged in transit"):
@@ -439,8 +686,8 @@ def test_a_shipped_fmu_is_written_once_per_process_and_its_hash_is_checked(tmp_p
 
 
 def test_a_task_sent_to_an_executor_names_no_path_on_the_coordinator(tmp_path):
-    """What a generic executor receives (here a thread pool that records the tasks): the FMU by its bytes, the
-    plant's path only as the file's name; the run equals the in-process one."""
+    """What a generic executor receives (here a thread pool that records the tasks): the FMU by
+    its bytes, the plant's path only as the file's name; the run equals the in-process one."""
     from concurrent.futures import ThreadPoolExecutor
 
     from esn_fmu.fmu import FmuPlantConfig
@@ -466,14 +713,19 @@ def test_a_task_sent_to_an_executor_names_no_path_on_the_coordinator(tmp_path):
     pd.testing.assert_frame_equal(read_log(tmp_path / "pool"), read_log(tmp_path / "here"))
 
 
-def test_a_command_that_writes_only_local_directories_refuses_a_uri_before_touching_it(run_cli, tmp_path):
+def test_a_command_that_writes_only_local_directories_refuses_a_uri_before_touching_it(
+    run_cli, tmp_path
+):
     result = run_cli("sweep-priors", "--out", "s3://bucket/sweep", "--seeds", "2")
-    assert result.returncode == 2 and "this command writes a local directory" in result.stderr, result.stderr
+    assert result.returncode == 2 and "this command writes a local directory" in result.stderr, (
+        result.stderr
+    )
     assert list(tmp_path.iterdir()) == []
 
 
 def test_a_stalled_store_fails_within_the_store_timeout_naming_it(run_cli, tmp_path, monkeypatch):
-    """The endpoint stopped (SIGSTOP) before the run: each call waits ESN_FMU_STORE_TIMEOUT, never for ever."""
+    """The endpoint stopped (SIGSTOP) before the run: each call waits ESN_FMU_STORE_TIMEOUT,
+    never for ever."""
     import s3fs
 
     port = _free_port()
@@ -481,18 +733,34 @@ def test_a_stalled_store_fails_within_the_store_timeout_naming_it(run_cli, tmp_p
         monkeypatch.setenv(key, value)
     monkeypatch.setenv("AWS_ENDPOINT_URL", f"http://127.0.0.1:{port}")
     monkeypatch.setenv("ESN_FMU_STORE_TIMEOUT", "3")
-    process = subprocess.Popen([sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         assert wait_for(lambda: _listening(port), timeout=60)
         s3fs.S3FileSystem(skip_instance_cache=True).mkdir("stalled")
         os.kill(process.pid, signal.SIGSTOP)
         started = time.monotonic()
-        result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "s3://stalled/r",
-                         timeout=300)
+        result = run_cli(
+            "run",
+            "--method",
+            "fb",
+            "--steps",
+            "20",
+            "--seeds",
+            "2",
+            "--out",
+            "s3://stalled/r",
+            timeout=300,
+        )
         assert time.monotonic() - started < 120
         assert result.returncode == 2 and "Traceback" not in result.stderr
-        assert "the store did not answer within 3 s" in result.stderr and "does not exist" not in result.stderr
+        assert (
+            "the store did not answer within 3 s" in result.stderr
+            and "does not exist" not in result.stderr
+        )
     finally:
         os.kill(process.pid, signal.SIGCONT)
         process.terminate()
@@ -500,8 +768,19 @@ def test_a_stalled_store_fails_within_the_store_timeout_naming_it(run_cli, tmp_p
 
 
 def test_a_bad_storage_option_is_reported_as_itself_not_as_a_missing_bucket(run_cli, bucket):
-    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", f"s3://{bucket}/r",
-                     "--storage-option", "nonsense_option=1")
+    result = run_cli(
+        "run",
+        "--method",
+        "fb",
+        "--steps",
+        "20",
+        "--seeds",
+        "2",
+        "--out",
+        f"s3://{bucket}/r",
+        "--storage-option",
+        "nonsense_option=1",
+    )
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "nonsense_option" in result.stderr and "does not exist" not in result.stderr
 

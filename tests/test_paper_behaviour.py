@@ -13,7 +13,10 @@ SEEDS = range(20)
 
 @pytest.fixture(scope="module")
 def step_runs():
-    return {m: simulate(RunConfig(method=m, reference=Step(), steps=5000), SEEDS) for m in ("esn+fb", "esn", "fb")}
+    return {
+        m: simulate(RunConfig(method=m, reference=Step(), steps=5000), SEEDS)
+        for m in ("esn+fb", "esn", "fb")
+    }
 
 
 @pytest.mark.parametrize("method", ["esn+fb", "fb"])
@@ -37,7 +40,9 @@ def test_the_tracking_reference_drives_esn_fb_input_to_a_mean_near_0_24():
 
 
 def test_a_tiny_alpha_makes_esn_diverge_and_the_run_still_finishes():
-    cfg = RunConfig(method="esn", steps=3000, controller=ControllerConfig(alpha=1e-8, forgetting_factor=0.5))
+    cfg = RunConfig(
+        method="esn", steps=3000, controller=ControllerConfig(alpha=1e-8, forgetting_factor=0.5)
+    )
     traj = simulate(cfg, range(8))
     diverged = traj.seed_table["diverged_at"]
     assert diverged.notna().any()
@@ -45,5 +50,5 @@ def test_a_tiny_alpha_makes_esn_diverge_and_the_run_still_finishes():
         if pd.isna(k):
             assert np.isfinite(traj.signals["y"][row]).all()
         else:
-            assert np.isnan(traj.signals["y"][row, int(k):]).all()
+            assert np.isnan(traj.signals["y"][row, int(k) :]).all()
             assert np.isfinite(traj.signals["y"][row, : int(k)]).all()

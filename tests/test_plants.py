@@ -5,7 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from esn_fmu import BuiltinPlant, PlantBase, RunConfig, builtin_plant_spec, check_plant, read_manifest, run, simulate
+from esn_fmu import (
+    BuiltinPlant,
+    PlantBase,
+    RunConfig,
+    builtin_plant_spec,
+    check_plant,
+    read_manifest,
+    run,
+    simulate,
+)
 from esn_fmu.errors import ConfigError
 from esn_fmu.plants import PlantCheckError
 from esn_fmu.protocol import PLANT_MEMBERS, Plant
@@ -14,7 +23,11 @@ from plant_models import NONLINEAR_1, NONLINEAR_2, builtin_plant_names, nonlinea
 
 @pytest.mark.parametrize("name", builtin_plant_names())
 def test_check_plant_passes_for_every_built_in_plant(name):
-    check_plant(BuiltinPlant(builtin_plant_spec(name, **({"switch_step": 5} if name == "switching" else {}))))
+    check_plant(
+        BuiltinPlant(
+            builtin_plant_spec(name, **({"switch_step": 5} if name == "switching" else {}))
+        )
+    )
 
 
 def test_the_switching_plant_is_nonlinear_1_before_the_switch_and_nonlinear_2_from_it():
@@ -48,7 +61,9 @@ class _WrongShapePlant(_LeakyPlant):
         return np.zeros((self.n, 1))
 
 
-@pytest.mark.parametrize(("plant", "message"), [(_LeakyPlant(), "other seeds"), (_WrongShapePlant(), "shape")])
+@pytest.mark.parametrize(
+    ("plant", "message"), [(_LeakyPlant(), "other seeds"), (_WrongShapePlant(), "shape")]
+)
 def test_check_plant_catches_plants_that_break_the_protocol(plant, message):
     with pytest.raises(PlantCheckError, match=message):
         check_plant(plant)
@@ -99,14 +114,19 @@ class _RecordingPlant(PlantBase):
 
 
 def test_the_protocol_lists_every_member_the_core_uses():
-    declared = {name for name in dir(Plant) if not name.startswith("_")} | set(Plant.__annotations__)
+    declared = {name for name in dir(Plant) if not name.startswith("_")} | set(
+        Plant.__annotations__
+    )
     assert declared == set(PLANT_MEMBERS)
 
 
 def test_check_plant_names_the_protocol_members_a_plant_lacks():
-    with pytest.raises(PlantCheckError, match="lacks describe, record_schema, recorded, seed_columns, "
-                                              "check_batch_size, actuator_range, scaling, compiled_step, step_counter, "
-                                              "state, restore"):
+    with pytest.raises(
+        PlantCheckError,
+        match="lacks describe, record_schema, recorded, seed_columns, "
+        "check_batch_size, actuator_range, scaling, compiled_step, step_counter, "
+        "state, restore",
+    ):
         check_plant(_BarePlant())
 
 
@@ -117,7 +137,9 @@ def test_check_plant_passes_a_plant_with_recorded_variables_and_catches_a_wrong_
 
 
 def test_the_core_refuses_a_plant_that_lacks_part_of_the_protocol_before_a_step():
-    with pytest.raises(ConfigError, match="is not a plant: it lacks describe.*subclass esn_fmu.PlantBase"):
+    with pytest.raises(
+        ConfigError, match="is not a plant: it lacks describe.*subclass esn_fmu.PlantBase"
+    ):
         simulate(RunConfig(method="fb", steps=20), [0], plant=_BarePlant(), engine="stepper")
 
 
@@ -139,7 +161,9 @@ def test_a_plant_factory_run_records_the_plant_that_ran_and_resume_checks_it(tmp
     run(config, range(3), out, resume=True, plant_factory=_RecordingPlant)  # the same plant resumes
 
 
-def test_a_plant_factory_whose_plant_is_not_a_whole_plant_is_refused_before_anything_is_written(tmp_path):
+def test_a_plant_factory_whose_plant_is_not_a_whole_plant_is_refused_before_anything_is_written(
+    tmp_path,
+):
     with pytest.raises(ConfigError, match="is not a plant"):
         run(RunConfig(method="fb", steps=30), range(2), tmp_path / "r", plant_factory=_BarePlant)
     assert not (tmp_path / "r").exists()

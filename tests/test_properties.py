@@ -45,7 +45,11 @@ def test_seed_7_alone_equals_seed_7_inside_a_batch_of_64(method):
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(block_steps=st.integers(1, 400), order=st.permutations(list(range(6))))
 def test_results_do_not_depend_on_block_length_or_seed_order(block_steps, order):
-    cfg = RunConfig(method="esn+fb", steps=250, controller=ControllerConfig(alpha="10**U(-1,1)", k_p="U(0,0.01)"))
+    cfg = RunConfig(
+        method="esn+fb",
+        steps=250,
+        controller=ControllerConfig(alpha="10**U(-1,1)", k_p="U(0,0.01)"),
+    )
     reference = simulate(cfg, range(6), block_steps=1000)
     shuffled = simulate(cfg, order, block_steps=block_steps)
     assert_same_run(reference, shuffled, rows_a=order)
@@ -56,20 +60,33 @@ def test_the_fused_kernel_equals_the_general_stepper_on_the_tracking_task(method
     cfg = RunConfig(method=method, steps=2000)
     fused = simulate(cfg, range(4), engine="fused")
     stepper = simulate(cfg, range(4), engine="stepper")
-    # issue 14 asks for <= 1e-9; every rounding is explicit (esn_fmu.equations), so they are the same bits
+    # issue 14 asks for <= 1e-9; every rounding is explicit (esn_fmu.equations), so they are the
+    # same bits
     assert_same_run(fused, stepper)
 
 
 def test_the_fused_kernel_equals_the_general_stepper_across_the_plant_switch():
     from plant_models import builtin_plant_spec
 
-    cfg = RunConfig(method="esn+fb", steps=600, plant=builtin_plant_spec("switching", switch_step=300))
-    assert_same_run(simulate(cfg, range(3), engine="fused"), simulate(cfg, range(3), engine="stepper"))
+    cfg = RunConfig(
+        method="esn+fb", steps=600, plant=builtin_plant_spec("switching", switch_step=300)
+    )
+    assert_same_run(
+        simulate(cfg, range(3), engine="fused"), simulate(cfg, range(3), engine="stepper")
+    )
 
 
 def test_random_hyperparameters_are_drawn_per_seed_within_their_ranges():
-    cfg = RunConfig(method="esn+fb", steps=10, controller=ControllerConfig(
-        alpha="10**U(-1,1)", forgetting_factor="1-10**U(-4,-2)", k_p="U(0,0.01)", k_d="U(0,1e-4)"))
+    cfg = RunConfig(
+        method="esn+fb",
+        steps=10,
+        controller=ControllerConfig(
+            alpha="10**U(-1,1)",
+            forgetting_factor="1-10**U(-4,-2)",
+            k_p="U(0,0.01)",
+            k_d="U(0,1e-4)",
+        ),
+    )
     table = simulate(cfg, range(200)).seed_table
     assert table["alpha"].between(0.1, 10).all() and table["alpha"].nunique() == 200
     assert table["forgetting_factor"].between(1 - 1e-2, 1 - 1e-4).all()
@@ -88,5 +105,9 @@ def test_every_method_sees_the_same_sensor_noise_for_a_seed():
     ref = Step()
     fb = simulate(RunConfig(method="fb", reference=ref, steps=50), [11])
     esn = simulate(RunConfig(method="esn", reference=ref, steps=50), [11])
-    np.testing.assert_allclose(fb.signals["y_meas"] - fb.signals["y"], esn.signals["y_meas"] - esn.signals["y"],
-                               rtol=0, atol=1e-14)
+    np.testing.assert_allclose(
+        fb.signals["y_meas"] - fb.signals["y"],
+        esn.signals["y_meas"] - esn.signals["y"],
+        rtol=0,
+        atol=1e-14,
+    )

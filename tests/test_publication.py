@@ -1,4 +1,5 @@
-"""What the project publishes is real: tracked by git, linked correctly, and quoted from the files the code wrote."""
+"""What the project publishes is real: tracked by git, linked correctly, and quoted from the
+files the code wrote."""
 
 from __future__ import annotations
 
@@ -59,11 +60,23 @@ def test_publish_copies_the_report_and_figures_and_rewrites_the_readme_block(tmp
     (results / "figures").mkdir(parents=True)
     (results / "runs").mkdir()
     (results / "runs" / "big.parquet").write_bytes(b"logs")
-    claims = {"seeds": 7, "bootstrap_replicates": 200, "level": 0.95,
-              "counts": {"holds": 1, "fails": 1, "inconclusive": 0, "not run": 0},
-              "claims": [{"id": "1a", "claim": "A holds", "verdict": "holds", "criteria": []},
-                         {"id": "1b", "claim": "B fails", "verdict": "fails",
-                          "criteria": [{"statistic": "final MAE", "estimate": 0.5, "low": 0.4, "high": "never"}]}]}
+    claims = {
+        "seeds": 7,
+        "bootstrap_replicates": 200,
+        "level": 0.95,
+        "counts": {"holds": 1, "fails": 1, "inconclusive": 0, "not run": 0},
+        "claims": [
+            {"id": "1a", "claim": "A holds", "verdict": "holds", "criteria": []},
+            {
+                "id": "1b",
+                "claim": "B fails",
+                "verdict": "fails",
+                "criteria": [
+                    {"statistic": "final MAE", "estimate": 0.5, "low": 0.4, "high": "never"}
+                ],
+            },
+        ],
+    }
     (results / "claims.json").write_text(json.dumps(claims))
     (results / "report.md").write_text("# report")
     (results / "figures" / "fig_step.png").write_bytes(b"\x89PNG")
@@ -75,13 +88,17 @@ def test_publish_copies_the_report_and_figures_and_rewrites_the_readme_block(tmp
     text = readme.read_text()
     assert "old numbers" not in text and text.startswith("intro\n") and text.endswith("rest\n")
     assert "of **2 claims 1 hold, 1 fail and 0 are inconclusive**" in text
-    assert "| 1b | B fails | **fails** | final MAE = 0.5 [0.4, never] |" in text and "A holds" not in text
+    assert (
+        "| 1b | B fails | **fails** | final MAE = 0.5 [0.4, never] |" in text
+        and "A holds" not in text
+    )
     assert "[`docs/results/report.md`](docs/results/report.md)" in text
     assert set(PUBLISHED) >= {"report.md", "claims.json"}
 
 
 def test_the_performance_table_is_the_committed_benchmark_output():
-    """docs/performance.md's numbers come from the file benchmarks/bench.py writes, not from hand-copied figures."""
+    """docs/performance.md's numbers come from the file benchmarks/bench.py writes, not from
+    hand-copied figures."""
     from analysis.publish import BENCH_BEGIN, BENCH_END, BENCH_TABLE, bench_block
 
     text = (ROOT / "docs" / "performance.md").read_text()
@@ -101,5 +118,7 @@ def test_the_readme_is_short_and_its_method_table_is_the_registry():
         (row,) = [r for r in rows if r.startswith(f"| `{method.value}` |")]
         cells = [c.strip() for c in row.strip("|").split("|")]
         assert cells[1] == spec.label
-        assert cells[2:5] == ["yes" if v else "no" for v in (spec.feedforward, spec.feedback, spec.prior_phase)]
+        assert cells[2:5] == [
+            "yes" if v else "no" for v in (spec.feedforward, spec.feedback, spec.prior_phase)
+        ]
         assert cells[6].startswith("yes" if spec.in_paper else "no")

@@ -1,4 +1,5 @@
-"""The README's examples run as written (with fewer seeds): a newcomer's first commands must not have rotted."""
+"""The README's examples run as written (with fewer seeds): a newcomer's first commands must not
+have rotted."""
 
 from __future__ import annotations
 
@@ -28,8 +29,15 @@ def test_the_readme_fmu_and_api_examples_run_as_written(tmp_path):
     for line in commands.splitlines():
         command = line.split("#")[0].strip()
         if command:
-            result = subprocess.run(command, shell=True, cwd=tmp_path, env=env, capture_output=True, text=True,
-                                    timeout=600)
+            result = subprocess.run(
+                command,
+                shell=True,
+                cwd=tmp_path,
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=600,
+            )
             assert result.returncode == 0, (command, result.stderr[-2000:])
     python = [p for p in _examples("python") if "from esn_fmu import" in p]
     assert len(python) >= 2
@@ -38,6 +46,12 @@ def test_the_readme_fmu_and_api_examples_run_as_written(tmp_path):
             continue  # docs/usage.md's example, not the README's
         script = tmp_path / f"example{i}.py"
         script.write_text(_fewer_seeds(code).replace('out="runs/tank"', 'out="runs/tank-py"'))
-        result = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env, capture_output=True, text=True,
-                                timeout=600)
+        result = subprocess.run(
+            [sys.executable, str(script)],
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
         assert result.returncode == 0, (code, result.stderr[-2000:])

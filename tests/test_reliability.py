@@ -1,4 +1,5 @@
-"""Reliability: no traceback for any input, no silent data loss, one writer per run, no orphaned workers."""
+"""Reliability: no traceback for any input, no silent data loss, one writer per run, no orphaned
+workers."""
 
 from __future__ import annotations
 
@@ -31,8 +32,9 @@ HUGE = {
 
 
 @pytest.mark.parametrize("case", list(HUGE))
-def test_a_run_too_large_for_the_machine_is_refused_with_exit_2_and_the_previous_run_kept(run_cli, tmp_path,
-                                                                                          case):
+def test_a_run_too_large_for_the_machine_is_refused_with_exit_2_and_the_previous_run_kept(
+    run_cli, tmp_path, case
+):
     previous = run_cli("run", "--steps", "20", "--seeds", "2", "--out", "r", "--quiet")
     assert previous.returncode == 0
     before = read_log(tmp_path / "r")
@@ -65,12 +67,15 @@ TOML_CASES = {
     'reference = "step"': "reference: expected a table, got 'step'",
     "controller = 5": "controller: expected a table, got 5",
     "[controller]\nprior = 3": "controller.prior: expected a table, got 3",
-    '[plant]\nname = "switching"\nswitch_step = "x"': "plant.switch_step: expected an integer, got 'x'",
+    '[plant]\nname = "switching"\nswitch_step = "x"': "plant.switch_step: expected an integer, got "
+    "'x'",
     "seeds = [1.5, 2]": "seeds: expected a non-empty list of integers, got [1.5, 2]",
     "steps = 100000000000000000000": "GB of memory",
-    "sedes = 3": "sedes: unknown setting; allowed are controller, fmu, method, plant, reference, seed_start, seeds",
+    "sedes = 3": "sedes: unknown setting; allowed are controller, fmu, method, plant, reference, "
+    "seed_start, seeds",
     "[controller]\nalpha = true": "controller.alpha: expected a number or a string, got True",
-    "[plant]\nswitch_step = 5": "plant: expected 'name' (nonlinear1, nonlinear2 or switching)",  # found by the fuzzer
+    "[plant]\nswitch_step = 5": "plant: expected 'name' (nonlinear1, nonlinear2 or "
+    "switching)",  # found by the fuzzer
 }
 
 
@@ -90,6 +95,7 @@ def test_a_directory_given_as_config_is_called_a_directory(run_cli, tmp_path):
 
 # -- a damaged manifest ----------------------------------------------------------------------------
 
+
 @pytest.fixture
 def small_run(tmp_path) -> Path:
     out = tmp_path / "run"
@@ -101,36 +107,76 @@ def small_run(tmp_path) -> Path:
 def test_a_damaged_manifest_is_a_clean_error_that_says_how_to_recover(small_run, run_cli, damage):
     manifest = small_run / "run.json"
     text = manifest.read_text()
-    manifest.write_text({"truncated": text[: len(text) // 2], "empty": "", "a list": "[1, 2]",
-                         "parts is a string": json.dumps({**json.loads(text), "parts": "x"})}[damage])
+    manifest.write_text(
+        {
+            "truncated": text[: len(text) // 2],
+            "empty": "",
+            "a list": "[1, 2]",
+            "parts is a string": json.dumps({**json.loads(text), "parts": "x"}),
+        }[damage]
+    )
     for read in (read_log, read_manifest, read_seeds):
         with pytest.raises(DataError, match="run.json is damaged .*run again with --overwrite"):
             read(small_run)
-    result = run_cli("run", "--method", "esn+fb", "--steps", "60", "--seeds", "6", "--chunk-size", "2",
-                     "--out", str(small_run), "--resume")
-    assert result.returncode in (1, 2) and "damaged" in result.stderr and "Traceback" not in result.stderr
+    result = run_cli(
+        "run",
+        "--method",
+        "esn+fb",
+        "--steps",
+        "60",
+        "--seeds",
+        "6",
+        "--chunk-size",
+        "2",
+        "--out",
+        str(small_run),
+        "--resume",
+    )
+    assert (
+        result.returncode in (1, 2)
+        and "damaged" in result.stderr
+        and "Traceback" not in result.stderr
+    )
 
 
 # -- integrity: missing, truncated and corrupt parts --------------------------------------------
+
 
 def test_a_missing_part_is_an_error_naming_it_and_resume_runs_its_chunk_again(small_run):
     reference = read_log(small_run)
     part_path(small_run, "log", 1).unlink()
     with pytest.raises(DataError, match=r"log/part-00001.parquet is missing"):
         read_log(small_run, seeds=[2])
-    summary = run(RunConfig(method="esn+fb", steps=60), range(6), small_run, chunk_size=2, block_steps=20,
-                  resume=True)
+    summary = run(
+        RunConfig(method="esn+fb", steps=60),
+        range(6),
+        small_run,
+        chunk_size=2,
+        block_steps=20,
+        resume=True,
+    )
     assert read_manifest(small_run)["status"] == "complete" and summary.n_seeds == 6
-    pd.testing.assert_frame_equal(read_log(small_run), reference)  # the same rows as the uninterrupted run
+    pd.testing.assert_frame_equal(
+        read_log(small_run), reference
+    )  # the same rows as the uninterrupted run
 
 
 def test_resume_says_which_chunk_it_runs_again(small_run, esn_logs):
     caplog = esn_logs
     part_path(small_run, "seeds", 2).unlink()
     with caplog.at_level("WARNING", logger="esn_fmu.runner"):
-        run(RunConfig(method="esn+fb", steps=60), range(6), small_run, chunk_size=2, block_steps=20, resume=True)
-    assert any("chunk 2: seeds/part-00002.parquet is missing; running it again" in r.getMessage()
-               for r in caplog.records)
+        run(
+            RunConfig(method="esn+fb", steps=60),
+            range(6),
+            small_run,
+            chunk_size=2,
+            block_steps=20,
+            resume=True,
+        )
+    assert any(
+        "chunk 2: seeds/part-00002.parquet is missing; running it again" in r.getMessage()
+        for r in caplog.records
+    )
     assert len(read_seeds(small_run)) == 6
 
 
@@ -155,8 +201,17 @@ def test_flipped_bytes_inside_a_part_are_an_error_not_wrong_values(small_run):
         assert "corrupt" in str(exc) or "cannot be read" in str(exc)
     else:  # the flipped bytes hit only padding or dictionary-free metadata: then nothing may differ
         pd.testing.assert_frame_equal(frame, reference)
-    run(RunConfig(method="esn+fb", steps=60), range(6), small_run, chunk_size=2, block_steps=20, resume=True)
-    pd.testing.assert_frame_equal(read_log(small_run), reference)  # --resume found it by hash and redid it
+    run(
+        RunConfig(method="esn+fb", steps=60),
+        range(6),
+        small_run,
+        chunk_size=2,
+        block_steps=20,
+        resume=True,
+    )
+    pd.testing.assert_frame_equal(
+        read_log(small_run), reference
+    )  # --resume found it by hash and redid it
 
 
 def test_the_manifest_records_every_part_with_its_rows_and_hash(small_run):
@@ -165,14 +220,33 @@ def test_the_manifest_records_every_part_with_its_rows_and_hash(small_run):
     assert record["files"]["seeds"]["rows"] == 2
 
 
-# -- disk full ---------------------------------------------------------------------------------------
+# -- disk full
+# ---------------------------------------------------------------------------------------
+
 
 def test_a_full_disk_is_exit_1_naming_the_part_and_resume_finishes_after(tmp_path):
     out = tmp_path / "r"
-    args = [sys.executable, "-m", "esn_fmu", "run", "--seeds", "300", "--steps", "3000", "--chunk-size", "100",
-            "--out", str(out), "--quiet"]
-    limited = subprocess.run(["bash", "-c", 'ulimit -f 2000; exec "$@"', "limit", *args], capture_output=True,
-                             text=True, timeout=600)
+    args = [
+        sys.executable,
+        "-m",
+        "esn_fmu",
+        "run",
+        "--seeds",
+        "300",
+        "--steps",
+        "3000",
+        "--chunk-size",
+        "100",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    limited = subprocess.run(
+        ["bash", "-c", 'ulimit -f 2000; exec "$@"', "limit", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert limited.returncode == 1, limited.stderr
     assert "no space left on device writing log/part-00000.parquet" in limited.stderr
     assert "Traceback" not in limited.stderr
@@ -185,17 +259,36 @@ def test_a_full_disk_is_exit_1_naming_the_part_and_resume_finishes_after(tmp_pat
 
 # -- one writer per run directory -----------------------------------------------------------------
 
+
 def _start(tmp_path, *args):
-    return subprocess.Popen([sys.executable, "-m", "esn_fmu", "run", *args, "--quiet"], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "esn_fmu", "run", *args, "--quiet"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 @pytest.mark.parametrize("second", [["--overwrite"], ["--resume"]])
 def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path, run_cli, second):
-    first = _start(tmp_path, "--seeds", "400", "--steps", "20000", "--chunk-size", "100", "--out", "r")
+    first = _start(
+        tmp_path, "--seeds", "400", "--steps", "20000", "--chunk-size", "100", "--out", "r"
+    )
     try:
         assert wait_for(lambda: (tmp_path / "r" / "run.json").is_file())
-        result = run_cli("run", "--seeds", "400", "--steps", "20000", "--chunk-size", "100", "--out", "r", *second)
+        result = run_cli(
+            "run",
+            "--seeds",
+            "400",
+            "--steps",
+            "20000",
+            "--chunk-size",
+            "100",
+            "--out",
+            "r",
+            *second,
+        )
         assert result.returncode == 2, result.stderr
         assert f"being written by another esn-fmu process (pid {first.pid})" in result.stderr
     finally:
@@ -212,20 +305,27 @@ def test_a_lock_left_by_a_dead_process_is_taken_over(tmp_path, run_cli):
 
 # -- no orphans ------------------------------------------------------------------------------------
 
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("how", [["--executor", "processes", "--workers", "2"], ["--isolate"]])
 def test_workers_die_with_their_coordinator_and_write_nothing_after(tmp_path, how):
-    coordinator = _start(tmp_path, "--seeds", "800", "--steps", "20000", "--chunk-size", "100", "--out", "r", *how)
+    coordinator = _start(
+        tmp_path, "--seeds", "800", "--steps", "20000", "--chunk-size", "100", "--out", "r", *how
+    )
     try:
         assert wait_for(lambda: len(children(coordinator.pid)) >= 2, timeout=120)
         workers = children(coordinator.pid)
         time.sleep(1.0)
         os.kill(coordinator.pid, signal.SIGKILL)
         coordinator.wait()
-        assert wait_for(lambda: not any(alive(w) for w in workers), timeout=10), "a worker outlived its coordinator"
+        assert wait_for(lambda: not any(alive(w) for w in workers), timeout=10), (
+            "a worker outlived its coordinator"
+        )
         parts = sorted(p.name for p in (tmp_path / "r").rglob("*.parquet*"))
         time.sleep(2.0)
-        assert sorted(p.name for p in (tmp_path / "r").rglob("*.parquet*")) == parts  # nothing written after
+        assert (
+            sorted(p.name for p in (tmp_path / "r").rglob("*.parquet*")) == parts
+        )  # nothing written after
     finally:
         if coordinator.poll() is None:
             coordinator.kill()
@@ -233,9 +333,13 @@ def test_workers_die_with_their_coordinator_and_write_nothing_after(tmp_path, ho
 
 # -- smaller promises ------------------------------------------------------------------------------
 
+
 def test_sweep_priors_checks_its_grid_before_writing(run_cli, tmp_path):
-    for grid in (["--means", "0.1", "-1", "--stds", "0.1", "-0.2"], ["--means", "nan", "0.3", "--stds", "0.1", "0.2"],
-                 ["--means", "0.1", "0.1", "0.3", "--stds", "0.1", "0.2"]):
+    for grid in (
+        ["--means", "0.1", "-1", "--stds", "0.1", "-0.2"],
+        ["--means", "nan", "0.3", "--stds", "0.1", "0.2"],
+        ["--means", "0.1", "0.1", "0.3", "--stds", "0.1", "0.2"],
+    ):
         result = run_cli("sweep-priors", *grid, "--seeds", "2", "--out", "sw")
         assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
         assert not (tmp_path / "sw").exists()
@@ -245,8 +349,13 @@ def test_build_fmus_into_a_file_is_exit_2(run_cli, tmp_path):
     (tmp_path / "f").write_text("")
     result = run_cli("build-fmus", "--out", "f")
     assert result.returncode == 2 and "is a file, not a directory" in result.stderr
-    env_result = subprocess.run([sys.executable, "-m", "esn_fmu", "build-fmus"], cwd=tmp_path, capture_output=True,
-                                text=True, env={**os.environ, "ESN_FMU_CACHE": str(tmp_path / "f")})
+    env_result = subprocess.run(
+        [sys.executable, "-m", "esn_fmu", "build-fmus"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "ESN_FMU_CACHE": str(tmp_path / "f")},
+    )
     assert env_result.returncode == 2 and "ESN_FMU_CACHE" in env_result.stderr
 
 
@@ -258,9 +367,27 @@ def test_run_json_is_as_readable_as_the_parts(small_run):
 def test_a_single_chunk_fmu_crash_is_a_message_and_an_incomplete_manifest(run_cli, tmp_path):
     from plant_models.fmus import build_fmu
 
-    result = run_cli("run", "--fmu", str(build_fmu("faulty", 2)), "--input", "u[0]", "--step-size", "1",
-                     "--param", "fail_step=10", "--param", "fail_mode=4", "--method", "fb", "--steps", "30",
-                     "--seeds", "2", "--out", "r")
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(build_fmu("faulty", 2)),
+        "--input",
+        "u[0]",
+        "--step-size",
+        "1",
+        "--param",
+        "fail_step=10",
+        "--param",
+        "fail_mode=4",
+        "--method",
+        "fb",
+        "--steps",
+        "30",
+        "--seeds",
+        "2",
+        "--out",
+        "r",
+    )
     assert result.returncode == 1, result.stderr
     assert "died from signal SIGSEGV at step 10" in result.stderr
     assert read_manifest(tmp_path / "r")["status"] == "incomplete"
@@ -271,15 +398,31 @@ def test_reference_mistakes_are_said(run_cli, tmp_path):
     assert result.returncode == 2 and "--reference-column applies to a CSV" in result.stderr
     (tmp_path / "ref.csv").write_text("y\n1.0\n\n2.0\n")
     result = run_cli("run", "--reference", "ref.csv", "--steps", "20", "--seeds", "1", "--out", "r")
-    assert result.returncode == 2 and "sample 1 is nan" in result.stderr  # the blank line, not dropped
+    assert (
+        result.returncode == 2 and "sample 1 is nan" in result.stderr
+    )  # the blank line, not dropped
     (tmp_path / "short.csv").write_text("y\n" + "\n".join(["1.0"] * 10) + "\n")
-    result = run_cli("run", "--reference", "short.csv", "--steps", "20", "--seeds", "1", "--out", "s", "--quiet")
+    result = run_cli(
+        "run", "--reference", "short.csv", "--steps", "20", "--seeds", "1", "--out", "s", "--quiet"
+    )
     assert result.returncode == 0 and "has 10 samples and the run needs 25" in result.stderr
 
 
 def test_a_switch_after_the_last_step_is_said(run_cli):
-    result = run_cli("run", "--plant", "switching", "--switch-step", "500", "--steps", "100", "--seeds", "1",
-                     "--out", "r", "--quiet")
+    result = run_cli(
+        "run",
+        "--plant",
+        "switching",
+        "--switch-step",
+        "500",
+        "--steps",
+        "100",
+        "--seeds",
+        "1",
+        "--out",
+        "r",
+        "--quiet",
+    )
     assert result.returncode == 0 and "it never switches" in result.stderr
 
 

@@ -1,5 +1,5 @@
-"""Reliability, third round: the failures an adversarial probe found (issue 21), each a case that failed before
-its fix. The earlier rounds' cases stay in tests/test_reliability.py."""
+"""Reliability, third round: the failures an adversarial probe found (issue 21), each a case that
+failed before its fix. The earlier rounds' cases stay in tests/test_reliability.py."""
 
 from __future__ import annotations
 
@@ -16,11 +16,31 @@ from plant_models.fmus import build_fmu
 from processes import alive, children, wait_for
 
 
-def test_a_worker_whose_result_is_larger_than_a_pipe_buffer_does_not_hang_its_run(run_cli, tmp_path):
-    """Case 1: an isolated FMU chunk of 12,000 seeds; its record (every seed) is far above a pipe's 64 kB."""
+def test_a_worker_whose_result_is_larger_than_a_pipe_buffer_does_not_hang_its_run(
+    run_cli, tmp_path
+):
+    """Case 1: an isolated FMU chunk of 12,000 seeds; its record (every seed) is far above a
+    pipe's 64 kB."""
     fmu = build_fmu("tank", 2)
-    result = run_cli("run", "--fmu", str(fmu), "--step-size", "1", "--seeds", "12000", "--seed-start",
-                     "1000000000000", "--chunk-size", "12000", "--steps", "7", "--out", "b", "--quiet", timeout=300)
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(fmu),
+        "--step-size",
+        "1",
+        "--seeds",
+        "12000",
+        "--seed-start",
+        "1000000000000",
+        "--chunk-size",
+        "12000",
+        "--steps",
+        "7",
+        "--out",
+        "b",
+        "--quiet",
+        timeout=300,
+    )
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "b")["status"] == "complete"
     assert len(read_log(tmp_path / "b", seeds=[1000000000000, 1000000011999])) == 14
@@ -31,10 +51,32 @@ def test_ctrl_c_ends_a_run_whose_worker_is_stopped_and_leaves_nothing_behind(tmp
     """Case 2: a SIGSTOPped worker no longer keeps an interrupted coordinator waiting."""
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
-    coordinator = subprocess.Popen([sys.executable, "-m", "esn_fmu", "run", "--executor", "processes", "--workers",
-                                    "2", "--seeds", "400", "--chunk-size", "100", "--steps", "20000", "--out", "r",
-                                    "--quiet"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                                   stderr=subprocess.PIPE, text=True)
+    coordinator = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "esn_fmu",
+            "run",
+            "--executor",
+            "processes",
+            "--workers",
+            "2",
+            "--seeds",
+            "400",
+            "--chunk-size",
+            "100",
+            "--steps",
+            "20000",
+            "--out",
+            "r",
+            "--quiet",
+        ],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert wait_for(lambda: len(children(coordinator.pid)) >= 2, timeout=120)
         stopped = children(coordinator.pid)
@@ -52,7 +94,9 @@ def test_ctrl_c_ends_a_run_whose_worker_is_stopped_and_leaves_nothing_behind(tmp
             coordinator.kill()
 
 
-# -- case 3 (report over incomplete or mixed runs) is in tests/test_reproduce.py --------------------------------
+# -- case 3 (report over incomplete or mixed runs) is in tests/test_reproduce.py
+# --------------------------------
+
 
 def _small_run(tmp_path, name, seeds):
     from esn_fmu import RunConfig, run
@@ -82,7 +126,9 @@ def test_a_part_with_the_run_id_but_other_seeds_is_caught_by_its_seeds(tmp_path)
     from esn_fmu.errors import DataError
 
     a = _small_run(tmp_path, "rA", range(4))
-    shutil.copy2(a / "log" / "part-00001.parquet", a / "log" / "part-00000.parquet")  # seeds 2, 3 as chunk 0
+    shutil.copy2(
+        a / "log" / "part-00001.parquet", a / "log" / "part-00000.parquet"
+    )  # seeds 2, 3 as chunk 0
     with pytest.raises(DataError, match="holds seeds 2..3, its chunk has seeds 0..1"):
         read_log(a)
 
@@ -101,9 +147,14 @@ def _rewrite_model_description(tmp_path, source, name, edit):
 
 
 def test_a_variable_name_declared_twice_is_refused(run_cli, tmp_path):
-    """Case 5: two variables named y (the output and a parameter): exit 2, not a run of the other one."""
-    fmu = _rewrite_model_description(tmp_path, build_fmu("tank", 2), "dup.fmu",
-                                     lambda md: md.replace('name="k_in"', 'name="y"', 1).encode())
+    """Case 5: two variables named y (the output and a parameter): exit 2, not a run of the other
+    one."""
+    fmu = _rewrite_model_description(
+        tmp_path,
+        build_fmu("tank", 2),
+        "dup.fmu",
+        lambda md: md.replace('name="k_in"', 'name="y"', 1).encode(),
+    )
     result = run_cli("run", "--fmu", str(fmu), "--steps", "10", "--seeds", "1", "--out", "r")
     assert result.returncode == 2, result.stderr
     assert "declares the variable name(s) 'y' more than once" in result.stderr
@@ -112,9 +163,23 @@ def test_a_variable_name_declared_twice_is_refused(run_cli, tmp_path):
 
 def test_a_recorded_variable_named_like_a_log_column_is_refused(run_cli, tmp_path):
     """Case 6: --record y u would write duplicate columns."""
-    result = run_cli("run", "--fmu", str(build_fmu("tank", 2)), "--record", "y", "--steps", "10", "--seeds", "1",
-                     "--out", "r")
-    assert result.returncode == 2 and "recorded variable 'y': the log has a column of that name" in result.stderr
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(build_fmu("tank", 2)),
+        "--record",
+        "y",
+        "--steps",
+        "10",
+        "--seeds",
+        "1",
+        "--out",
+        "r",
+    )
+    assert (
+        result.returncode == 2
+        and "recorded variable 'y': the log has a column of that name" in result.stderr
+    )
     assert not (tmp_path / "r").exists()
 
 
@@ -125,7 +190,11 @@ def test_publish_into_its_own_source_is_refused_and_deletes_nothing(run_cli, tmp
     (results / "claims.json").write_text("{}")
     (results / "figures" / "fig_step.png").write_bytes(b"\x89PNG")
     result = run_cli("publish", "--from", "X", "--to", "X")
-    assert result.returncode == 2 and "the same directory" in result.stderr and "Traceback" not in result.stderr
+    assert (
+        result.returncode == 2
+        and "the same directory" in result.stderr
+        and "Traceback" not in result.stderr
+    )
     assert (results / "figures" / "fig_step.png").is_file()
 
 
@@ -156,13 +225,20 @@ def test_uint64_seeds_beyond_int64_are_refused_before_anything_is_written(tmp_pa
 
 def test_a_utf16_model_description_with_an_entity_is_refused(run_cli, tmp_path):
     """Case 10: the DOCTYPE check decides on the parsed document, in any encoding."""
+
     def evil(md: str) -> bytes:
         body = md.split("?>", 1)[1].replace('description="', 'description="&e; ', 1)
-        return ('<?xml version="1.0" encoding="UTF-16"?>\n<!DOCTYPE x [<!ENTITY e "EXPANDED">]>' + body).encode("utf-16")
+        return (
+            '<?xml version="1.0" encoding="UTF-16"?>\n<!DOCTYPE x [<!ENTITY e "EXPANDED">]>' + body
+        ).encode("utf-16")
 
     fmu = _rewrite_model_description(tmp_path, build_fmu("tank", 2), "evil.fmu", evil)
     result = run_cli("inspect", str(fmu))
-    assert result.returncode == 2 and "DOCTYPE or entities" in result.stderr and "EXPANDED" not in result.stdout
+    assert (
+        result.returncode == 2
+        and "DOCTYPE or entities" in result.stderr
+        and "EXPANDED" not in result.stdout
+    )
 
 
 @pytest.mark.parametrize("start", [2.5, float("nan"), float("inf"), "3", True])
@@ -177,16 +253,29 @@ def test_a_step_start_that_is_not_a_step_index_is_refused(start):
 def test_a_toml_step_start_of_2_5_is_exit_2(run_cli, tmp_path):
     (tmp_path / "s.toml").write_text('[reference]\nkind = "step"\nstart = 2.5\n')
     result = run_cli("run", "--config", "s.toml", "--out", "r")
-    assert result.returncode == 2 and "step start=2.5" in result.stderr and "Traceback" not in result.stderr
+    assert (
+        result.returncode == 2
+        and "step start=2.5" in result.stderr
+        and "Traceback" not in result.stderr
+    )
 
 
 def test_overwrite_through_a_symlink_replaces_the_run_it_points_to(run_cli, tmp_path):
     """Case 12: --overwrite on a linked --out used to be 'Cannot call rmtree on a symbolic link'."""
-    assert run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "real").returncode == 0
+    assert (
+        run_cli(
+            "run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "real"
+        ).returncode
+        == 0
+    )
     (tmp_path / "alias").symlink_to(tmp_path / "real")
-    result = run_cli("run", "--method", "fb", "--steps", "30", "--seeds", "2", "--out", "alias", "--overwrite")
+    result = run_cli(
+        "run", "--method", "fb", "--steps", "30", "--seeds", "2", "--out", "alias", "--overwrite"
+    )
     assert result.returncode == 0, result.stderr
-    assert (tmp_path / "alias").is_symlink() and read_manifest(tmp_path / "real")["config"]["steps"] == 30
+    assert (tmp_path / "alias").is_symlink() and read_manifest(tmp_path / "real")["config"][
+        "steps"
+    ] == 30
 
 
 @pytest.mark.parametrize("kind", ["loop", "through a loop", "too long"])
@@ -210,7 +299,8 @@ def test_a_dangling_link_as_out_runs_into_the_directory_it_names(run_cli, tmp_pa
 
 
 def test_a_relative_out_is_the_directory_it_named_when_the_run_started(tmp_path, monkeypatch):
-    """Case 12: run(out="rel") and a chdir while it runs (here: between the call and its progress)."""
+    """Case 12: run(out="rel") and a chdir while it runs (here: between the call and its
+    progress)."""
     from esn_fmu import RunConfig, run
 
     monkeypatch.chdir(tmp_path)
@@ -223,15 +313,33 @@ def test_a_relative_out_is_the_directory_it_named_when_the_run_started(tmp_path,
             moved.append(True)
 
     summary = run(RunConfig(method="fb", steps=2500), range(3), "rel", progress=progress)
-    assert summary.out == tmp_path / "rel" and read_manifest(tmp_path / "rel")["status"] == "complete"
+    assert (
+        summary.out == tmp_path / "rel" and read_manifest(tmp_path / "rel")["status"] == "complete"
+    )
     assert not list((tmp_path / "elsewhere").iterdir()) and not list(tmp_path.glob(".*.lock"))
 
 
 def test_a_bare_name_of_an_fmi3_array_input_is_refused_naming_its_elements(run_cli, tmp_path):
     """Case 13: --input u on an array meant u[0] silently."""
-    result = run_cli("run", "--fmu", str(build_fmu("faulty", 3)), "--input", "u", "--step-size", "1", "--steps",
-                     "10", "--seeds", "1", "--out", "r")
-    assert result.returncode == 2 and "is an array of 2; name its element, u[0] ... u[1]" in result.stderr
+    result = run_cli(
+        "run",
+        "--fmu",
+        str(build_fmu("faulty", 3)),
+        "--input",
+        "u",
+        "--step-size",
+        "1",
+        "--steps",
+        "10",
+        "--seeds",
+        "1",
+        "--out",
+        "r",
+    )
+    assert (
+        result.returncode == 2
+        and "is an array of 2; name its element, u[0] ... u[1]" in result.stderr
+    )
 
 
 def test_a_run_directory_name_of_255_bytes_can_be_locked(tmp_path):
@@ -256,17 +364,46 @@ def test_a_manifest_from_a_newer_version_is_read_with_a_warning(tmp_path, esn_lo
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals and /proc")
-@pytest.mark.parametrize("how", [["--executor", "inprocess"], ["--executor", "processes", "--workers", "2"]])
+@pytest.mark.parametrize(
+    "how", [["--executor", "inprocess"], ["--executor", "processes", "--workers", "2"]]
+)
 def test_sigterm_ends_a_run_cleanly_and_leaves_no_temporary_file(tmp_path, how):
-    """Case 11: SIGTERM used to leave the chunks' scratch directories and log/.part-*.parquet.tmp."""
+    """Case 11: SIGTERM used to leave the chunks' scratch directories and
+    log/.part-*.parquet.tmp."""
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
-    coordinator = subprocess.Popen([sys.executable, "-m", "esn_fmu", "run", "--seeds", "400", "--chunk-size", "100",
-                                    "--steps", "20000", "--out", "r", "--quiet", *how], cwd=tmp_path, env=env,
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    coordinator = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "esn_fmu",
+            "run",
+            "--seeds",
+            "400",
+            "--chunk-size",
+            "100",
+            "--steps",
+            "20000",
+            "--out",
+            "r",
+            "--quiet",
+            *how,
+        ],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
-        assert wait_for(lambda: any((tmp_path / "r" / "log").glob(".*.tmp")) if (tmp_path / "r" / "log").is_dir()
-                         else False, timeout=120)
+        assert wait_for(
+            lambda: (
+                any((tmp_path / "r" / "log").glob(".*.tmp"))
+                if (tmp_path / "r" / "log").is_dir()
+                else False
+            ),
+            timeout=120,
+        )
         coordinator.send_signal(signal.SIGTERM)
         coordinator.wait(timeout=30)
         assert coordinator.returncode == 143, coordinator.stderr.read()
@@ -279,11 +416,30 @@ def test_sigterm_ends_a_run_cleanly_and_leaves_no_temporary_file(tmp_path, how):
             coordinator.kill()
 
 
-def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while_one_runs(tmp_path, run_cli):
-    """Case 3: a second 'reproduce --overwrite' started while the first built its report killed it (IndexError)."""
-    first = subprocess.Popen([sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "300", "--only", "step",
-                              "--out", "res", "--quiet"], cwd=tmp_path, stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
+def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while_one_runs(
+    tmp_path, run_cli
+):
+    """Case 3: a second 'reproduce --overwrite' started while the first built its report killed
+    it (IndexError)."""
+    first = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "esn_fmu",
+            "reproduce",
+            "--seeds",
+            "300",
+            "--only",
+            "step",
+            "--out",
+            "res",
+            "--quiet",
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert wait_for(lambda: (tmp_path / "res" / "runs").is_dir(), timeout=120)
         for command in (["reproduce", "--seeds", "2", "--only", "step", "--overwrite"], ["report"]):
@@ -297,17 +453,53 @@ def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals and /proc")
-@pytest.mark.parametrize("to_group", [False, True], ids=["to the coordinator", "to the process group"])
+@pytest.mark.parametrize(
+    "to_group", [False, True], ids=["to the coordinator", "to the process group"]
+)
 def test_ctrl_c_ends_a_processes_run_whose_fmu_hangs_in_do_step(tmp_path, to_group):
-    """Case 2: an FMU stuck in doStep kept '--executor processes --no-isolate' running after SIGINT."""
+    """Case 2: an FMU stuck in doStep kept '--executor processes --no-isolate' running after
+    SIGINT."""
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
     fmu = build_fmu("faulty", 2)
     coordinator = subprocess.Popen(
-        [sys.executable, "-m", "esn_fmu", "run", "--fmu", str(fmu), "--input", "u[0]", "--step-size", "1",
-         "--param", "fail_step=3", "--param", "fail_mode=5", "--executor", "processes", "--no-isolate",
-         "--workers", "2", "--seeds", "4", "--chunk-size", "2", "--steps", "50", "--out", "r", "--quiet"],
-        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        [
+            sys.executable,
+            "-m",
+            "esn_fmu",
+            "run",
+            "--fmu",
+            str(fmu),
+            "--input",
+            "u[0]",
+            "--step-size",
+            "1",
+            "--param",
+            "fail_step=3",
+            "--param",
+            "fail_mode=5",
+            "--executor",
+            "processes",
+            "--no-isolate",
+            "--workers",
+            "2",
+            "--seeds",
+            "4",
+            "--chunk-size",
+            "2",
+            "--steps",
+            "50",
+            "--out",
+            "r",
+            "--quiet",
+        ],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     try:
         assert wait_for(lambda: len(children(coordinator.pid)) >= 2, timeout=120)
         workers = children(coordinator.pid)
@@ -327,7 +519,8 @@ def test_ctrl_c_ends_a_processes_run_whose_fmu_hangs_in_do_step(tmp_path, to_gro
 
 
 def test_a_scheduler_address_answered_by_something_else_is_exit_2(run_cli, tmp_path):
-    """Case 12: a non-Dask TCP service at --scheduler made distributed try to allocate 3.07 EiB (a traceback)."""
+    """Case 12: a non-Dask TCP service at --scheduler made distributed try to allocate 3.07 EiB
+    (a traceback)."""
     pytest.importorskip("distributed")
     import socket
     import threading
@@ -351,8 +544,18 @@ def test_a_scheduler_address_answered_by_something_else_is_exit_2(run_cli, tmp_p
     thread.start()
     try:
         port = server.getsockname()[1]
-        result = run_cli("run", "--seeds", "2", "--steps", "20", "--scheduler", f"tcp://127.0.0.1:{port}", "--out", "r",
-                         timeout=120)
+        result = run_cli(
+            "run",
+            "--seeds",
+            "2",
+            "--steps",
+            "20",
+            "--scheduler",
+            f"tcp://127.0.0.1:{port}",
+            "--out",
+            "r",
+            timeout=120,
+        )
     finally:
         stop.set()
         thread.join()
@@ -365,16 +568,42 @@ def test_a_scheduler_address_answered_by_something_else_is_exit_2(run_cli, tmp_p
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals")
 @pytest.mark.parametrize("isolation", ["--isolate", "--no-isolate"])
 def test_sigterm_during_an_fmu_run_leaves_no_extracted_fmu(tmp_path, isolation):
-    """Case 11: SIGTERM left /tmp/esn-fmu-<fmu>-* (the extracted FMU) and the chunks' scratch directories."""
+    """Case 11: SIGTERM left /tmp/esn-fmu-<fmu>-* (the extracted FMU) and the chunks' scratch
+    directories."""
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
     coordinator = subprocess.Popen(
-        [sys.executable, "-m", "esn_fmu", "run", "--fmu", str(build_fmu("tank", 2)), "--seeds", "40", "--chunk-size",
-         "10", "--steps", "20000", "--out", "r", "--quiet", isolation],
-        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        [
+            sys.executable,
+            "-m",
+            "esn_fmu",
+            "run",
+            "--fmu",
+            str(build_fmu("tank", 2)),
+            "--seeds",
+            "40",
+            "--chunk-size",
+            "10",
+            "--steps",
+            "20000",
+            "--out",
+            "r",
+            "--quiet",
+            isolation,
+        ],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
-        assert wait_for(lambda: (tmp_path / "r" / "log").is_dir() and any((tmp_path / "r" / "log").glob(".*.tmp")),
-                        timeout=120)
+        assert wait_for(
+            lambda: (
+                (tmp_path / "r" / "log").is_dir() and any((tmp_path / "r" / "log").glob(".*.tmp"))
+            ),
+            timeout=120,
+        )
         coordinator.send_signal(signal.SIGTERM)
         coordinator.wait(timeout=30)
         assert coordinator.returncode == 143, coordinator.stderr.read()
@@ -385,15 +614,22 @@ def test_sigterm_during_an_fmu_run_leaves_no_extracted_fmu(tmp_path, isolation):
             coordinator.kill()
 
 
-@pytest.mark.parametrize("uri", ["foo://runs/r1", "http://host/r", "file://otherhost/tmp/r", "gs://bucket/r"])
-def test_an_output_uri_esn_fmu_cannot_honour_is_exit_2_and_never_a_local_folder(run_cli, tmp_path, uri):
-    """The brief's lesson (and issue 24's first case): --out s3://... used to become a folder named 's3:'."""
+@pytest.mark.parametrize(
+    "uri", ["foo://runs/r1", "http://host/r", "file://otherhost/tmp/r", "gs://bucket/r"]
+)
+def test_an_output_uri_esn_fmu_cannot_honour_is_exit_2_and_never_a_local_folder(
+    run_cli, tmp_path, uri
+):
+    """The brief's lesson (and issue 24's first case): --out s3://... used to become a folder
+    named 's3:'."""
     result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri)
     assert result.returncode == 2 and "cannot " in result.stderr, result.stderr
     assert list(tmp_path.iterdir()) == []
 
 
 def test_a_file_uri_is_the_local_path_it_names(run_cli, tmp_path):
-    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", f"file://{tmp_path}/r")
+    result = run_cli(
+        "run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", f"file://{tmp_path}/r"
+    )
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "r")["status"] == "complete"

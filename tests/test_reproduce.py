@@ -1,4 +1,5 @@
-"""``esn-fmu reproduce`` runs every scenario end to end and writes figures, claims and the report."""
+"""``esn-fmu reproduce`` runs every scenario end to end and writes figures, claims and the
+report."""
 
 from __future__ import annotations
 
@@ -14,7 +15,10 @@ from analysis.scenarios import RUNS, SCENARIOS
 def test_reproduce_succeeds_and_says_how_many_claims_held(reproduction):
     out, result = reproduction
     assert result.returncode == 0, result.stderr
-    assert f"{len(RUNS)} runs x 3 seeds" in result.stdout and f"{len(CLAIMS)} claims: " in result.stdout
+    assert (
+        f"{len(RUNS)} runs x 3 seeds" in result.stdout
+        and f"{len(CLAIMS)} claims: " in result.stdout
+    )
 
 
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
@@ -39,23 +43,40 @@ def test_the_report_has_every_claim_and_every_figure(reproduction):
         assert f"| {claim.id} |" in report
     for scenario in SCENARIOS.values():
         assert f"figures/{scenario.figure}.png" in report
-    assert "figures/fig_discussion_inputs.png" in report and "ordering claimed by the Discussion" in report
+    assert (
+        "figures/fig_discussion_inputs.png" in report
+        and "ordering claimed by the Discussion" in report
+    )
     assert "figures/fig_discussion_mechanism.png" in report and "the mechanism" in report
     claims = json.loads((out / "claims.json").read_text())["claims"]
     assert [c["id"] for c in claims] == [c.id for c in CLAIMS]
     assert all(c["verdict"] in ("holds", "fails", "inconclusive") for c in claims)
-    for c in claims:  # every criterion has its estimate inside its interval (or the interval is open-ended)
+    for c in (
+        claims
+    ):  # every criterion has its estimate inside its interval (or the interval is open-ended)
         for k in c["criteria"]:
             assert k["verdict"] in ("holds", "fails", "inconclusive") and k["words"]
 
 
 def test_only_runs_the_chosen_scenarios(run_cli, tmp_path):
-    result = run_cli("reproduce", "--seeds", "2", "--only", "decomposition", "--out", "res", "--quiet")
+    result = run_cli(
+        "reproduce", "--seeds", "2", "--only", "decomposition", "--out", "res", "--quiet"
+    )
     assert result.returncode == 0, result.stderr
-    assert sorted(p.name for p in (tmp_path / "res" / "runs").iterdir()) == ["step-esnfb", "tracking-esnfb"]
+    assert sorted(p.name for p in (tmp_path / "res" / "runs").iterdir()) == [
+        "step-esnfb",
+        "tracking-esnfb",
+    ]
     assert [p.name for p in (tmp_path / "res" / "figures").iterdir()] == ["fig_output.png"]
     claims = json.loads((tmp_path / "res" / "claims.json").read_text())["claims"]
-    assert {c["id"] for c in claims if c["verdict"] != "not run"} == {"1a", "1h", "2a", "2f", "3a", "3b"}
+    assert {c["id"] for c in claims if c["verdict"] != "not run"} == {
+        "1a",
+        "1h",
+        "2a",
+        "2f",
+        "3a",
+        "3b",
+    }
 
 
 def test_an_unknown_scenario_exits_2(run_cli):
@@ -95,7 +116,9 @@ def _copy_results(out, tmp_path):
     return copy
 
 
-def test_report_refuses_a_run_whose_manifest_is_not_complete_and_names_it(reproduction, run_cli, tmp_path):
+def test_report_refuses_a_run_whose_manifest_is_not_complete_and_names_it(
+    reproduction, run_cli, tmp_path
+):
     out, _ = reproduction
     copy = _copy_results(out, tmp_path)
     manifest_file = copy / "runs" / "tracking-esn" / "run.json"
@@ -112,9 +135,25 @@ def test_report_refuses_a_run_whose_manifest_is_not_complete_and_names_it(reprod
 def test_report_refuses_runs_of_different_seeds(reproduction, run_cli, tmp_path):
     out, _ = reproduction
     copy = _copy_results(out, tmp_path)
-    result = run_cli("run", "--method", "esn+fb", "--reference", "step", "--steps", "3000", "--seeds", "2",
-                     "--overwrite", "--out", str(copy / "runs" / "step-esnfb"), "--quiet")
+    result = run_cli(
+        "run",
+        "--method",
+        "esn+fb",
+        "--reference",
+        "step",
+        "--steps",
+        "3000",
+        "--seeds",
+        "2",
+        "--overwrite",
+        "--out",
+        str(copy / "runs" / "step-esnfb"),
+        "--quiet",
+    )
     assert result.returncode == 0, result.stderr
     result = run_cli("report", "--out", str(copy))
-    assert result.returncode == 2 and "do not have the same seeds" in result.stderr and "step-esnfb: 2 seeds" in \
-        result.stderr
+    assert (
+        result.returncode == 2
+        and "do not have the same seeds" in result.stderr
+        and "step-esnfb: 2 seeds" in result.stderr
+    )

@@ -1,4 +1,5 @@
-"""Scale-out and reliability: executors give the same rows, killed runs resume, crashes stay in their chunk."""
+"""Scale-out and reliability: executors give the same rows, killed runs resume, crashes stay in
+their chunk."""
 
 from __future__ import annotations
 
@@ -34,8 +35,12 @@ def in_process(tmp_path_factory):
 def test_a_real_dask_local_cluster_gives_the_same_parquet_row_for_row(in_process, tmp_path):
     from distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
         run(CFG, range(64), tmp_path / "dask", chunk_size=16, executor=client.get_executor())
     pd.testing.assert_frame_equal(read_log(tmp_path / "dask"), in_process[0])
     pd.testing.assert_frame_equal(read_seeds(tmp_path / "dask"), in_process[1])
@@ -47,16 +52,32 @@ def test_local_processes_give_the_same_parquet_row_for_row(in_process, tmp_path)
 
 
 def test_the_cli_runs_on_a_local_dask_cluster(run_cli, tmp_path):
-    result = run_cli("run", "--seeds", "8", "--steps", "100", "--chunk-size", "4", "--dask-local", "2",
-                     "--out", "dask", "--quiet")
+    result = run_cli(
+        "run",
+        "--seeds",
+        "8",
+        "--steps",
+        "100",
+        "--chunk-size",
+        "4",
+        "--dask-local",
+        "2",
+        "--out",
+        "dask",
+        "--quiet",
+    )
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "dask")["status"] == "complete"
 
 
 def _kill_midway(args: list[str], out: Path, cwd: Path) -> None:
     """Start ``esn-fmu ARGS`` and SIGKILL it once some but not all chunks are recorded."""
-    proc = subprocess.Popen([sys.executable, "-m", "esn_fmu", *args], cwd=cwd, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "esn_fmu", *args],
+        cwd=cwd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 300
     try:
         while time.monotonic() < deadline:
@@ -75,8 +96,20 @@ def _kill_midway(args: list[str], out: Path, cwd: Path) -> None:
 
 
 def test_a_run_killed_with_sigkill_reads_back_cleanly_and_resume_completes_it(run_cli, tmp_path):
-    args = ["run", "--method", "esn+fb", "--seeds", "48", "--steps", "3000", "--chunk-size", "4", "--quiet",
-            "--executor", "inprocess"]
+    args = [
+        "run",
+        "--method",
+        "esn+fb",
+        "--seeds",
+        "48",
+        "--steps",
+        "3000",
+        "--chunk-size",
+        "4",
+        "--quiet",
+        "--executor",
+        "inprocess",
+    ]
     out = tmp_path / "killed"
     _kill_midway([*args, "--out", str(out)], out, tmp_path)
     manifest = read_manifest(out)
@@ -107,19 +140,34 @@ def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path, monkey
     monkeypatch.setenv("TMPDIR", str(scratch))
     monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     # the instance of seed 3 (chunk 1 of 3) dereferences a null pointer at step 25
-    fmu = FmuPlantConfig(path=build_fmu("faulty", 2), input="u[0]",
-                         parameters={"fail_step": 25, "fail_mode": 4, "fail_seed": 3})
+    fmu = FmuPlantConfig(
+        path=build_fmu("faulty", 2),
+        input="u[0]",
+        parameters={"fail_step": 25, "fail_mode": 4, "fail_seed": 3},
+    )
     with pytest.raises(RunError) as info:
-        run(RunConfig(method="fb", steps=60), range(6), tmp_path / "iso", chunk_size=2, fmu=fmu, isolate=True,
-            workers=2)
+        run(
+            RunConfig(method="fb", steps=60),
+            range(6),
+            tmp_path / "iso",
+            chunk_size=2,
+            fmu=fmu,
+            isolate=True,
+            workers=2,
+        )
     message = str(info.value)
     assert "1 of 3 chunks failed" in message
-    assert ("chunk 1 (seeds 2..3): the process running FMU faulty-fmi2.fmu died from signal SIGSEGV "
-            "at step 25, t = 25") in message
+    assert (
+        "chunk 1 (seeds 2..3): the process running FMU faulty-fmi2.fmu died from signal SIGSEGV "
+        "at step 25, t = 25"
+    ) in message
     manifest = read_manifest(tmp_path / "iso")
     assert manifest["status"] == "incomplete"
     assert {c: r["status"] for c, r in manifest["parts"].items()} == {
-        "00000": "complete", "00001": "crashed", "00002": "complete"}
+        "00000": "complete",
+        "00001": "crashed",
+        "00002": "complete",
+    }
     log = read_log(tmp_path / "iso")  # this process survived and reads the chunks that finished
     assert sorted(log["seed"].unique()) == [0, 1, 4, 5] and len(log) == 4 * 60
     assert not list((tmp_path / "iso").rglob("*.tmp"))
@@ -128,24 +176,43 @@ def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path, monkey
 
 def test_isolated_chunks_give_the_same_rows_as_in_process(tmp_path):
     healthy = FmuPlantConfig(path=build_fmu("nonlinear_plant", 3))
-    run(RunConfig(method="esn+fb", steps=80), range(6), tmp_path / "iso", chunk_size=2, fmu=healthy, isolate=True)
-    run(RunConfig(method="esn+fb", steps=80), range(6), tmp_path / "in", chunk_size=2, fmu=healthy, isolate=False)
+    run(
+        RunConfig(method="esn+fb", steps=80),
+        range(6),
+        tmp_path / "iso",
+        chunk_size=2,
+        fmu=healthy,
+        isolate=True,
+    )
+    run(
+        RunConfig(method="esn+fb", steps=80),
+        range(6),
+        tmp_path / "in",
+        chunk_size=2,
+        fmu=healthy,
+        isolate=False,
+    )
     pd.testing.assert_frame_equal(read_log(tmp_path / "iso"), read_log(tmp_path / "in"))
 
 
 def test_fmu_runs_are_isolated_by_default_and_built_in_runs_are_not(tmp_path):
-    """Every chunk of an FMU run, one chunk or several, runs in a process of its own (its record says which)."""
+    """Every chunk of an FMU run, one chunk or several, runs in a process of its own (its record
+    says which)."""
     fmu = FmuPlantConfig(path=build_fmu("nonlinear_plant", 2))
     run(RunConfig(method="fb", steps=20), range(4), tmp_path / "a", chunk_size=2, fmu=fmu)
     run(RunConfig(method="fb", steps=20), range(2), tmp_path / "b", chunk_size=2, fmu=fmu)
     run(RunConfig(method="fb", steps=20), range(4), tmp_path / "c", chunk_size=2)
-    pids = {name: {p["pid"] for p in read_manifest(tmp_path / name)["parts"].values()} for name in "abc"}
+    pids = {
+        name: {p["pid"] for p in read_manifest(tmp_path / name)["parts"].values()} for name in "abc"
+    }
     assert os.getpid() not in pids["a"] | pids["b"] and len(pids["a"]) == 2
     assert pids["c"] == {os.getpid()}
 
 
 def test_divergent_seeds_under_random_rls_are_flagged_and_counted_not_fatal(tmp_path):
-    cfg = RunConfig(method="esn", steps=2000, controller=ControllerConfig(alpha=1e-8, forgetting_factor=0.5))
+    cfg = RunConfig(
+        method="esn", steps=2000, controller=ControllerConfig(alpha=1e-8, forgetting_factor=0.5)
+    )
     summary = run(cfg, range(8), tmp_path / "div", chunk_size=3)
     seeds = read_seeds(tmp_path / "div")
     assert summary.n_diverged == int(seeds["diverged_at"].notna().sum()) > 0
@@ -168,17 +235,26 @@ def _copy_with(src: Path, dst: Path, extra: dict[str, bytes] | None = None, xml=
 
 
 def test_a_zip_bomb_is_refused(tmp_path):
-    bomb = _copy_with(build_fmu("nonlinear_plant", 2), tmp_path / "bomb.fmu",
-                      extra={"resources/zeros.bin": b"\0" * (40 * 1024**2)})
+    bomb = _copy_with(
+        build_fmu("nonlinear_plant", 2),
+        tmp_path / "bomb.fmu",
+        extra={"resources/zeros.bin": b"\0" * (40 * 1024**2)},
+    )
     with pytest.raises(FmuConfigError, match="compression ratio .* possible zip bomb"):
         open_fmu(bomb)
 
 
 def test_a_zip_bomb_of_many_entries_each_under_the_entry_check_is_refused(tmp_path, monkeypatch):
-    monkeypatch.setitem(ARCHIVE_LIMITS, "checked", 1024**2)  # as the default 10 MiB, at a tenth of the size
-    zeros = {f"resources/zeros-{i:03d}.bin": b"\0" * 1024**2 for i in range(19)}  # each exactly at the check
+    monkeypatch.setitem(
+        ARCHIVE_LIMITS, "checked", 1024**2
+    )  # as the default 10 MiB, at a tenth of the size
+    zeros = {
+        f"resources/zeros-{i:03d}.bin": b"\0" * 1024**2 for i in range(19)
+    }  # each exactly at the check
     bomb = _copy_with(build_fmu("nonlinear_plant", 2), tmp_path / "bomb.fmu", extra=zeros)
-    with pytest.raises(FmuConfigError, match="ratio of .* for the whole archive, above 200:1 .*zip bomb"):
+    with pytest.raises(
+        FmuConfigError, match="ratio of .* for the whole archive, above 200:1 .*zip bomb"
+    ):
         open_fmu(bomb)
 
 
@@ -195,7 +271,9 @@ def test_too_many_files_or_bytes_are_refused(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("entry", ["../evil.txt", "/etc/evil.txt", "resources/../../evil.txt"])
 def test_an_archive_entry_escaping_the_extraction_directory_is_refused(tmp_path, entry):
-    bad = _copy_with(build_fmu("nonlinear_plant", 2), tmp_path / "traversal.fmu", extra={entry: b"x"})
+    bad = _copy_with(
+        build_fmu("nonlinear_plant", 2), tmp_path / "traversal.fmu", extra={entry: b"x"}
+    )
     with pytest.raises(FmuConfigError, match="outside the FMU directory"):
         open_fmu(bad)
     assert not (tmp_path / "evil.txt").exists()
@@ -204,7 +282,11 @@ def test_an_archive_entry_escaping_the_extraction_directory_is_refused(tmp_path,
 def test_a_model_description_with_entities_is_refused(tmp_path):
     def add_entity(xml: str) -> str:
         head, rest = xml.split("\n", 1)
-        return head + '\n<!DOCTYPE lolz [<!ENTITY lol "lol">]>\n' + rest.replace('description="', 'description="&lol;', 1)
+        return (
+            head
+            + '\n<!DOCTYPE lolz [<!ENTITY lol "lol">]>\n'
+            + rest.replace('description="', 'description="&lol;', 1)
+        )
 
     bad = _copy_with(build_fmu("nonlinear_plant", 2), tmp_path / "entities.fmu", xml=add_entity)
     with pytest.raises(FmuConfigError, match="DOCTYPE or entities"):

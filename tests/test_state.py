@@ -1,5 +1,6 @@
-"""The controller's learned state: saved at the end of every run, read back by name, and enough to continue a run
-exactly (a run of 2n steps equals one of n continued for n, bit for bit) or to start new seeds from a trained one."""
+"""The controller's learned state: saved at the end of every run, read back by name, and enough
+to continue a run exactly (a run of 2n steps equals one of n continued for n, bit for bit) or to
+start new seeds from a trained one."""
 
 from __future__ import annotations
 
@@ -9,7 +10,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from esn_fmu import ConfigError, FmuPlantConfig, RunConfig, Step, read_controller, read_log, read_manifest, run
+from esn_fmu import (
+    ConfigError,
+    FmuPlantConfig,
+    RunConfig,
+    Step,
+    read_controller,
+    read_log,
+    read_manifest,
+    run,
+)
 from esn_fmu.simulation import Simulation
 from esn_fmu.state import ControllerState
 from plant_models.fmus import build_fmu
@@ -19,12 +29,26 @@ METHODS = ["esn+fb", "esn", "tesn", "fb", "tesn+fb"]
 
 @pytest.mark.parametrize("engine", ["fused", "stepper"])
 @pytest.mark.parametrize("method", METHODS)
-def test_a_run_continued_from_its_saved_state_equals_the_run_that_never_stopped(tmp_path, method, engine):
+def test_a_run_continued_from_its_saved_state_equals_the_run_that_never_stopped(
+    tmp_path, method, engine
+):
     whole = RunConfig(method=method, steps=3000)
     run(whole, range(5), tmp_path / "whole", chunk_size=3, engine=engine)
-    run(RunConfig(method=method, steps=1500), range(5), tmp_path / "half", chunk_size=2, engine=engine)
-    run(RunConfig(method=method, steps=1500), range(5), tmp_path / "rest", chunk_size=4, engine=engine,
-        init_from=tmp_path / "half")
+    run(
+        RunConfig(method=method, steps=1500),
+        range(5),
+        tmp_path / "half",
+        chunk_size=2,
+        engine=engine,
+    )
+    run(
+        RunConfig(method=method, steps=1500),
+        range(5),
+        tmp_path / "rest",
+        chunk_size=4,
+        engine=engine,
+        init_from=tmp_path / "half",
+    )
     second_half = read_log(tmp_path / "whole", steps=(1500, 3000)).reset_index(drop=True)
     pd.testing.assert_frame_equal(read_log(tmp_path / "rest"), second_half)
     for seed in range(5):  # and the state each ends in
@@ -48,7 +72,11 @@ def test_the_saved_state_is_the_simulations_own_at_its_last_step(tmp_path):
     for name in ControllerState.SAVED_NAMES:
         np.testing.assert_array_equal(saved[name], state[name][1], err_msg=name)
     np.testing.assert_array_equal(saved["plant_state"], sim.end_state["plant"][1])
-    assert saved["w_out"].shape == (50,) and saved["P"].shape == (50, 50) and saved["W_inT"].shape == (5, 50)
+    assert (
+        saved["w_out"].shape == (50,)
+        and saved["P"].shape == (50, 50)
+        and saved["W_inT"].shape == (5, 50)
+    )
     assert saved["noise_state"] == sim.end_state["noise"][1]
 
 
@@ -59,7 +87,9 @@ def test_a_trained_controller_starts_new_seeds_with_their_own_noise(tmp_path):
     run(config, [10, 11, 12], tmp_path / "fresh")
     deployed, fresh = read_log(tmp_path / "deployed"), read_log(tmp_path / "fresh")
     first = deployed[deployed.k == 0]
-    assert first["u_f"].nunique() == 1  # one controller, restarted at rest: the same first feedforward
+    assert (
+        first["u_f"].nunique() == 1
+    )  # one controller, restarted at rest: the same first feedforward
     assert first["y_meas"].nunique() == 3  # each seed's own noise
     error = lambda log: (log.y_ref - log.y).abs()[log.k < 200].mean()  # noqa: E731
     assert error(deployed) < 0.5 * error(fresh)  # trained: a much smaller initial transient
@@ -82,9 +112,18 @@ def test_an_fmu_plant_that_cannot_hand_its_state_over_restarts_from_rest_and_say
 
 BAD = {
     "init_seed without init_from": ({"init_seed": 0}, "give the run with init_from"),
-    "a seed the run does not have": ({"init_from": "saved", "seeds": [7]}, "seed(s) [7] are not in the saved run"),
-    "an init seed the run does not have": ({"init_from": "saved", "init_seed": 9}, "seed(s) [9] are not in"),
-    "another reservoir size": ({"init_from": "saved", "reservoir_size": 20}, "reservoir_size=50, this config has 20"),
+    "a seed the run does not have": (
+        {"init_from": "saved", "seeds": [7]},
+        "seed(s) [7] are not in the saved run",
+    ),
+    "an init seed the run does not have": (
+        {"init_from": "saved", "init_seed": 9},
+        "seed(s) [9] are not in",
+    ),
+    "another reservoir size": (
+        {"init_from": "saved", "reservoir_size": 20},
+        "reservoir_size=50, this config has 20",
+    ),
     "no run there": ({"init_from": "nowhere"}, "not an esn-fmu run directory"),
 }
 
@@ -101,7 +140,12 @@ def test_a_start_that_cannot_be_honoured_is_refused_before_anything_is_written(t
     if "init_from" in kwargs:
         kwargs["init_from"] = tmp_path / kwargs["init_from"]
     with pytest.raises((ConfigError, OutputError), match=re.escape(message)):
-        run(RunConfig(method="fb", steps=20, controller=controller), seeds, tmp_path / "new", **kwargs)
+        run(
+            RunConfig(method="fb", steps=20, controller=controller),
+            seeds,
+            tmp_path / "new",
+            **kwargs,
+        )
     assert not (tmp_path / "new").exists()
 
 
@@ -114,9 +158,26 @@ def test_reading_a_seed_or_step_that_was_not_saved_names_what_was(tmp_path):
 
 
 def test_the_cli_continues_a_run(run_cli, tmp_path):
-    assert run_cli("run", "--method", "esn+fb", "--steps", "100", "--seeds", "2", "--out", "a", "--quiet").returncode == 0
-    result = run_cli("run", "--method", "esn+fb", "--steps", "100", "--seeds", "2", "--out", "b", "--init-from", "a",
-                     "--quiet")
+    assert (
+        run_cli(
+            "run", "--method", "esn+fb", "--steps", "100", "--seeds", "2", "--out", "a", "--quiet"
+        ).returncode
+        == 0
+    )
+    result = run_cli(
+        "run",
+        "--method",
+        "esn+fb",
+        "--steps",
+        "100",
+        "--seeds",
+        "2",
+        "--out",
+        "b",
+        "--init-from",
+        "a",
+        "--quiet",
+    )
     assert result.returncode == 0, result.stderr
     assert read_log(tmp_path / "b")["k"].min() == 100
     refused = run_cli("run", "--steps", "100", "--seeds", "2", "--out", "c", "--init-seed", "0")
@@ -124,15 +185,26 @@ def test_the_cli_continues_a_run(run_cli, tmp_path):
 
 
 def test_snapshots_save_the_state_every_k_steps_as_it_was_then(tmp_path):
-    run(RunConfig(method="esn+fb", steps=1000), range(3), tmp_path / "snap", snapshot_every=300, block_steps=128)
+    run(
+        RunConfig(method="esn+fb", steps=1000),
+        range(3),
+        tmp_path / "snap",
+        snapshot_every=300,
+        block_steps=128,
+    )
     run(RunConfig(method="esn+fb", steps=600), range(3), tmp_path / "short")
-    at_600, end = read_controller(tmp_path / "snap", 1, step=600), read_controller(tmp_path / "short", 1)
+    at_600, end = (
+        read_controller(tmp_path / "snap", 1, step=600),
+        read_controller(tmp_path / "short", 1),
+    )
     for name in ControllerState.SAVED_NAMES:
         np.testing.assert_array_equal(at_600[name], end[name], err_msg=name)
     assert int(read_controller(tmp_path / "snap", 1)["step"]) == 1000
     with pytest.raises(ConfigError, match=re.escape("it saved steps [300, 600, 900, 1000]")):
         read_controller(tmp_path / "snap", 1, step=500)
-    pd.testing.assert_frame_equal(read_log(tmp_path / "snap", steps=(0, 600)), read_log(tmp_path / "short"))
+    pd.testing.assert_frame_equal(
+        read_log(tmp_path / "snap", steps=(0, 600)), read_log(tmp_path / "short")
+    )
 
 
 def test_a_snapshot_interval_that_is_not_a_positive_integer_is_refused(tmp_path):

@@ -1,4 +1,5 @@
-"""Temporary files are named after their owner process, and what a killed process left is swept by the next run."""
+"""Temporary files are named after their owner process, and what a killed process left is swept
+by the next run."""
 
 from __future__ import annotations
 
@@ -29,8 +30,12 @@ def test_what_a_killed_process_left_is_swept_and_nothing_else(tmp_path):
     (orphan / "fmu" / "model.so").write_bytes(b"x")
     staged = tmp_path / f".esn-fmu-pid{dead}-log-part-00000.parquet.xyz.tmp"
     staged.write_bytes(b"x")
-    kept = [tmp_path / f"esn-fmu-pid{alive}-chunk-1-def", tmp_path / f"esn-fmu-pid{os.getpid()}-tank-ghi",
-            tmp_path / "esn-fmu-chunk-2-old", tmp_path / "someone-elses"]
+    kept = [
+        tmp_path / f"esn-fmu-pid{alive}-chunk-1-def",
+        tmp_path / f"esn-fmu-pid{os.getpid()}-tank-ghi",
+        tmp_path / "esn-fmu-chunk-2-old",
+        tmp_path / "someone-elses",
+    ]
     for path in kept:
         path.mkdir()
     assert sweep_orphans(tmp_path) == 2

@@ -7,7 +7,17 @@ import math
 import pandas as pd
 import pytest
 
-from esn_fmu import ArrayReference, ConfigError, ControllerConfig, OutputError, PriorConfig, RunConfig, Step, read_log, read_manifest
+from esn_fmu import (
+    ArrayReference,
+    ConfigError,
+    ControllerConfig,
+    OutputError,
+    PriorConfig,
+    RunConfig,
+    Step,
+    read_log,
+    read_manifest,
+)
 from esn_fmu.hyper import parse_hyper
 from esn_fmu.runner import run
 
@@ -118,7 +128,12 @@ def test_overwrite_deletes_the_earlier_runs_own_files_only(tmp_path):
     run(RunConfig(method="tesn", steps=20), [0, 1], out, chunk_size=1)
     run(RunConfig(method="fb", steps=30), [0], out, overwrite=True)
     assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*")) == [
-        "log", "log/part-00000.parquet", "run.json", "seeds", "seeds/part-00000.parquet"]
+        "log",
+        "log/part-00000.parquet",
+        "run.json",
+        "seeds",
+        "seeds/part-00000.parquet",
+    ]
     assert read_log(out)["k"].max() == 29
 
 
@@ -130,7 +145,9 @@ def test_a_reference_too_large_for_its_errors_to_stay_finite_is_refused(tmp_path
 
 
 def test_a_reference_of_dates_is_refused_not_read_as_nanoseconds(tmp_path):
-    pd.DataFrame({"t": pd.date_range("2020-01-01", periods=10, freq="s")}).to_parquet(tmp_path / "dates.parquet")
+    pd.DataFrame({"t": pd.date_range("2020-01-01", periods=10, freq="s")}).to_parquet(
+        tmp_path / "dates.parquet"
+    )
     with pytest.raises(ConfigError, match="column 't' holds datetime64.* values, not numbers"):
         ArrayReference.from_file(tmp_path / "dates.parquet")
 
@@ -140,7 +157,9 @@ def test_a_long_reference_is_recorded_only_as_far_as_the_run_uses_it(tmp_path):
     run(RunConfig(method="fb", reference=reference, steps=300), [0, 1], tmp_path / "r")
     recorded = read_manifest(tmp_path / "r")["config"]["reference"]["samples"]
     assert recorded == list(reference.samples[: 300 + ControllerConfig().tap_size])
-    whole = run(RunConfig(method="fb", reference=reference.first(305), steps=300), [0, 1], tmp_path / "cut")
+    whole = run(
+        RunConfig(method="fb", reference=reference.first(305), steps=300), [0, 1], tmp_path / "cut"
+    )
     assert whole.n_seeds == 2
     pd.testing.assert_frame_equal(read_log(tmp_path / "r"), read_log(tmp_path / "cut"))
 
@@ -148,7 +167,9 @@ def test_a_long_reference_is_recorded_only_as_far_as_the_run_uses_it(tmp_path):
 def test_an_identification_longer_than_a_million_steps_is_refused(tmp_path):
     from esn_fmu import FmuPlantConfig
 
-    with pytest.raises(ConfigError, match="identify_steps=100000000: must be an integer from 4 to 1,000,000"):
+    with pytest.raises(
+        ConfigError, match="identify_steps=100000000: must be an integer from 4 to 1,000,000"
+    ):
         FmuPlantConfig(path=tmp_path / "plant.fmu", scaling="identify", identify_steps=10**8)
 
 

@@ -1,4 +1,5 @@
-"""FMU plants: any FMI 1.0 / 2.0 / 3.0 FMU (co-simulation or model exchange) behind the plant protocol.
+"""FMU plants: any FMI 1.0 / 2.0 / 3.0 FMU (co-simulation or model exchange) behind the plant
+protocol.
 
 Layers, one module each, as FMPy has them:
 
@@ -20,5 +21,13 @@ from .archive import ARCHIVE_LIMITS, FmuArchive, describe_fmu, open_fmu, platfor
 from ..config import FmuPlantConfig
 from .plant import FmuPlant
 
-__all__ = ["ARCHIVE_LIMITS", "FmuArchive", "FmuConfigError", "FmuPlant", "FmuPlantConfig", "describe_fmu",
-           "open_fmu", "platform_folder"]
+__all__ = [
+    "ARCHIVE_LIMITS",
+    "FmuArchive",
+    "FmuConfigError",
+    "FmuPlant",
+    "FmuPlantConfig",
+    "describe_fmu",
+    "open_fmu",
+    "platform_folder",
+]

@@ -19,7 +19,14 @@ __all__ = ["Binding", "EventInfo", "STATUS", "status_name", "library_path"]
 logger = logging.getLogger("esn_fmu.fmu")
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
-_LEVELS = (logging.DEBUG, logging.WARNING, logging.WARNING, logging.ERROR, logging.CRITICAL, logging.INFO)
+_LEVELS = (
+    logging.DEBUG,
+    logging.WARNING,
+    logging.WARNING,
+    logging.ERROR,
+    logging.CRITICAL,
+    logging.INFO,
+)
 
 
 def status_name(status: int) -> str:
@@ -28,8 +35,8 @@ def status_name(status: int) -> str:
 
 @dataclass(slots=True)
 class EventInfo:
-    """The result of one discrete-state update (FMI 2 ``newDiscreteStates``, FMI 3 ``updateDiscreteStates``,
-    FMI 1 ``eventUpdate``)."""
+    """The result of one discrete-state update (FMI 2 ``newDiscreteStates``, FMI 3
+    ``updateDiscreteStates``, FMI 1 ``eventUpdate``)."""
 
     status: int = 0
     needs_update: bool = False
@@ -61,10 +68,13 @@ class Binding:
     solver_callbacks: dict[str, str] = {}
     """fmpy's CVode solver callback name -> this standard's function (component first)."""
     event_calls: dict[str, str | None] = {}
-    """The model-exchange event algorithm's calls (:mod:`esn_fmu.fmu.events`) -> this standard's function
-    (``None``: the standard has no such call): ``enter_event``, ``update``, ``enter_ct``, ``completed``."""
+    """The model-exchange event algorithm's calls (:mod:`esn_fmu.fmu.events`) -> this standard's
+    function (``None``: the standard has no such call): ``enter_event``, ``update``,
+    ``enter_ct``, ``completed``."""
 
-    def __init__(self, library: Path, *, model_exchange: bool, identifier: str, fmu_name: str) -> None:
+    def __init__(
+        self, library: Path, *, model_exchange: bool, identifier: str, fmu_name: str
+    ) -> None:
         self.model_exchange = model_exchange
         self.identifier = identifier
         self.fmu_name = fmu_name
@@ -90,8 +100,9 @@ class Binding:
             if not hasattr(self, name):
                 raise AttributeError(f"the library does not export {self._symbol(name)}")
 
-    def log_message(self, instance: bytes | None, status: int, category: bytes | None,
-                    message: bytes | None) -> None:
+    def log_message(
+        self, instance: bytes | None, status: int, category: bytes | None, message: bytes | None
+    ) -> None:
         """Route one FMU log message to the ``esn_fmu.fmu`` logger."""
         text = (message or b"").decode("utf-8", "replace")
         cat = (category or b"").decode("utf-8", "replace")
@@ -100,8 +111,8 @@ class Binding:
         logger.log(level, "%s [%s] %s: %s", who, status_name(status), cat, text)
 
     def solver_functions(self) -> dict[str, tuple[str, Callable[..., int]]]:
-        """The functions the ODE solver calls: fmpy's callback name -> (this standard's name, the function),
-        each taking the component first (``get_x(comp, px, nx)``)."""
+        """The functions the ODE solver calls: fmpy's callback name -> (this standard's name, the
+        function), each taking the component first (``get_x(comp, px, nx)``)."""
         return {key: (name, getattr(self, name)) for key, name in self.solver_callbacks.items()}
 
     def unload(self) -> None:

@@ -22,13 +22,20 @@ from ..digest import file_sha256
 from ..errors import FmuConfigError
 from ..tempfiles import owned_prefix
 
-__all__ = ["ARCHIVE_LIMITS", "FmuArchive", "open_fmu", "describe_fmu", "platform_folder", "VERSIONS"]
+__all__ = [
+    "ARCHIVE_LIMITS",
+    "FmuArchive",
+    "open_fmu",
+    "describe_fmu",
+    "platform_folder",
+    "VERSIONS",
+]
 
 ARCHIVE_LIMITS = {"files": 10_000, "bytes": 2 * 1024**3, "ratio": 200, "checked": 10 * 1024**2}
-"""Refuse archives with more entries or more uncompressed bytes than this, or whose compression ratio
-(uncompressed / compressed) is higher, for an entry or for the whole archive, once it is above
-``checked`` bytes uncompressed (binaries and tables compress 2-20:1; a bomb of zeros about 1000:1, and
-many entries each just under the limit add up)."""
+"""Refuse archives with more entries or more uncompressed bytes than this, or whose compression
+ratio (uncompressed / compressed) is higher, for an entry or for the whole archive, once it is
+above ``checked`` bytes uncompressed (binaries and tables compress 2-20:1; a bomb of zeros about
+1000:1, and many entries each just under the limit add up)."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -47,27 +54,37 @@ def _check_archive(path: Path) -> list[zipfile.ZipInfo]:
     with zipfile.ZipFile(path) as zf:
         infos = zf.infolist()
     if len(infos) > ARCHIVE_LIMITS["files"]:
-        raise FmuConfigError(f"FMU {path.name}: {len(infos)} entries, more than the limit of "
-                             f"{ARCHIVE_LIMITS['files']} (refusing a possible zip bomb)")
+        raise FmuConfigError(
+            f"FMU {path.name}: {len(infos)} entries, more than the limit of "
+            f"{ARCHIVE_LIMITS['files']} (refusing a possible zip bomb)"
+        )
     total = sum(i.file_size for i in infos)
     if total > ARCHIVE_LIMITS["bytes"]:
-        raise FmuConfigError(f"FMU {path.name}: {total} bytes uncompressed, more than the limit of "
-                             f"{ARCHIVE_LIMITS['bytes']} (refusing a possible zip bomb)")
+        raise FmuConfigError(
+            f"FMU {path.name}: {total} bytes uncompressed, more than the limit of "
+            f"{ARCHIVE_LIMITS['bytes']} (refusing a possible zip bomb)"
+        )
     for info in infos:
         ratio = info.file_size / max(info.compress_size, 1)
         if info.file_size > ARCHIVE_LIMITS["checked"] and ratio > ARCHIVE_LIMITS["ratio"]:
-            raise FmuConfigError(f"FMU {path.name}: entry {info.filename!r} has a compression ratio of "
-                                 f"{ratio:.0f}:1, above {ARCHIVE_LIMITS['ratio']}:1 (refusing a possible zip bomb)")
+            raise FmuConfigError(
+                f"FMU {path.name}: entry {info.filename!r} has a compression ratio of "
+                f"{ratio:.0f}:1, above {ARCHIVE_LIMITS['ratio']}:1 (refusing a possible zip bomb)"
+            )
     ratio = total / max(sum(i.compress_size for i in infos), 1)
     if total > ARCHIVE_LIMITS["checked"] and ratio > ARCHIVE_LIMITS["ratio"]:
-        raise FmuConfigError(f"FMU {path.name}: {total} bytes uncompressed in {len(infos)} entries, a compression "
-                             f"ratio of {ratio:.0f}:1 for the whole archive, above {ARCHIVE_LIMITS['ratio']}:1 "
-                             "(refusing a possible zip bomb)")
+        raise FmuConfigError(
+            f"FMU {path.name}: {total} bytes uncompressed in {len(infos)} entries, a compression "
+            f"ratio of {ratio:.0f}:1 for the whole archive, above {ARCHIVE_LIMITS['ratio']}:1 "
+            "(refusing a possible zip bomb)"
+        )
     for info in infos:
         name = info.filename
         pure = PurePosixPath(name.replace("\\", "/"))
         if pure.is_absolute() or ".." in pure.parts or re.match(r"^[A-Za-z]:", name):
-            raise FmuConfigError(f"FMU {path.name}: entry {name!r} would be extracted outside the FMU directory")
+            raise FmuConfigError(
+                f"FMU {path.name}: entry {name!r} would be extracted outside the FMU directory"
+            )
         if (info.external_attr >> 16) & 0o170000 == 0o120000:
             raise FmuConfigError(f"FMU {path.name}: entry {name!r} is a symbolic link")
     if "modelDescription.xml" not in {i.filename for i in infos}:
@@ -80,8 +97,8 @@ class _Refused(Exception):
 
 
 def _check_xml(path: Path) -> None:
-    """Refuse a model description with a DOCTYPE, an entity or an external reference, decided on the parsed
-    document (expat reads any encoding, UTF-16 included), before fmpy parses it."""
+    """Refuse a model description with a DOCTYPE, an entity or an external reference, decided on
+    the parsed document (expat reads any encoding, UTF-16 included), before fmpy parses it."""
     import xml.parsers.expat
 
     with zipfile.ZipFile(path) as zf:
@@ -99,22 +116,29 @@ def _check_xml(path: Path) -> None:
     try:
         parser.Parse(text, True)
     except _Refused:
-        raise FmuConfigError(f"FMU {path.name}: modelDescription.xml declares a DOCTYPE or entities, "
-                             "which FMI does not use (refusing entity expansion)") from None
+        raise FmuConfigError(
+            f"FMU {path.name}: modelDescription.xml declares a DOCTYPE or entities, "
+            "which FMI does not use (refusing entity expansion)"
+        ) from None
     except xml.parsers.expat.ExpatError as exc:
-        raise FmuConfigError(f"FMU {path.name}: modelDescription.xml is not well-formed XML: {exc}") from None
+        raise FmuConfigError(
+            f"FMU {path.name}: modelDescription.xml is not well-formed XML: {exc}"
+        ) from None
 
 
 def _check_unique_names(path: Path, md: Any) -> None:
-    """Refuse a model description that declares a variable name twice (which of them would be mapped?)."""
+    """Refuse a model description that declares a variable name twice (which of them would be
+    mapped?)."""
     seen: dict[str, int] = {}
     for v in md.modelVariables:
         seen[v.name] = seen.get(v.name, 0) + 1
     twice = sorted(name for name, n in seen.items() if n > 1)
     if twice:
-        raise FmuConfigError(f"FMU {path.name}: modelDescription.xml declares the variable name(s) "
-                             f"{', '.join(repr(n) for n in twice[:5])} more than once; variable names must be "
-                             "unique (FMI), so esn-fmu cannot tell which one is meant")
+        raise FmuConfigError(
+            f"FMU {path.name}: modelDescription.xml declares the variable name(s) "
+            f"{', '.join(repr(n) for n in twice[:5])} more than once; variable names must be "
+            "unique (FMI), so esn-fmu cannot tell which one is meant"
+        )
 
 
 @dataclass
@@ -139,8 +163,11 @@ class FmuArchive:
     @property
     def interfaces(self) -> tuple[str, ...]:
         md = self.model_description
-        return tuple(n for n, x in (("co-simulation", md.coSimulation), ("model exchange", md.modelExchange))
-                     if x is not None)
+        return tuple(
+            n
+            for n, x in (("co-simulation", md.coSimulation), ("model exchange", md.modelExchange))
+            if x is not None
+        )
 
     @property
     def token(self) -> str:
@@ -149,11 +176,18 @@ class FmuArchive:
         return md.instantiationToken if self.fmi_version == 3 else md.guid
 
     def provenance(self, interface: str) -> dict[str, Any]:
-        """What identifies this FMU in a run's manifest: file name, sha256, version, token, tool, interface."""
+        """What identifies this FMU in a run's manifest: file name, sha256, version, token, tool,
+        interface."""
         md = self.model_description
-        return {"file": self.path.name, "sha256": self.sha256, "fmi_version": str(md.fmiVersion),
-                "token": self.token, "model_name": md.modelName, "generation_tool": md.generationTool,
-                "interface": interface}
+        return {
+            "file": self.path.name,
+            "sha256": self.sha256,
+            "fmi_version": str(md.fmiVersion),
+            "token": self.token,
+            "model_name": md.modelName,
+            "generation_tool": md.generationTool,
+            "interface": interface,
+        }
 
     def close(self) -> None:
         if self._owned and self.directory.exists():
@@ -183,12 +217,16 @@ def open_fmu(path: str | os.PathLike[str]) -> FmuArchive:
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises plain exceptions for malformed XML
-        raise FmuConfigError(f"FMU {path.name}: modelDescription.xml cannot be read: {exc}") from exc
+        raise FmuConfigError(
+            f"FMU {path.name}: modelDescription.xml cannot be read: {exc}"
+        ) from exc
     _check_unique_names(path, md)
     version = VERSIONS.get(str(md.fmiVersion))
     if version is None:
-        raise FmuConfigError(f"FMU {path.name}: FMI version {md.fmiVersion} is not supported "
-                             f"({', '.join(VERSIONS)} are)")
+        raise FmuConfigError(
+            f"FMU {path.name}: FMI version {md.fmiVersion} is not supported "
+            f"({', '.join(VERSIONS)} are)"
+        )
     if md.coSimulation is None and md.modelExchange is None:
         raise FmuConfigError(f"FMU {path.name} offers neither co-simulation nor model exchange")
     names = {i.filename for i in infos}
@@ -200,12 +238,20 @@ def open_fmu(path: str | os.PathLike[str]) -> FmuArchive:
             wanted.append(f"binaries/{platform_folder(version)}/{interface.modelIdentifier}{ext}")
     if not any(w in names for w in wanted):
         # folders that hold a file, not empty ones
-        present = sorted({n.split("/")[1] for n in names
-                          if n.startswith("binaries/") and n.count("/") >= 2 and not n.endswith("/")})
-        identifiers = sorted({i.modelIdentifier for i in (md.coSimulation, md.modelExchange) if i is not None})
+        present = sorted(
+            {
+                n.split("/")[1]
+                for n in names
+                if n.startswith("binaries/") and n.count("/") >= 2 and not n.endswith("/")
+            }
+        )
+        identifiers = sorted(
+            {i.modelIdentifier for i in (md.coSimulation, md.modelExchange) if i is not None}
+        )
         raise FmuConfigError(
             f"FMU {path.name} has no binary for this platform (binaries/{platform_folder(version)}/"
-            f"{' or '.join(identifiers)}.so); it has binaries for {present or 'no platform'}")
+            f"{' or '.join(identifiers)}.so); it has binaries for {present or 'no platform'}"
+        )
     directory = Path(tempfile.mkdtemp(prefix=owned_prefix(path.stem)))
     try:
         with zipfile.ZipFile(path) as zf:
@@ -214,15 +260,22 @@ def open_fmu(path: str | os.PathLike[str]) -> FmuArchive:
         shutil.rmtree(directory, ignore_errors=True)
         raise FmuConfigError(f"FMU {path.name} cannot be extracted: {exc}") from exc
     variables = {v.name: v for v in md.modelVariables}
-    return FmuArchive(path=path, directory=directory, model_description=md, fmi_version=version, variables=variables,
-                      sha256=file_sha256(path))
+    return FmuArchive(
+        path=path,
+        directory=directory,
+        model_description=md,
+        fmi_version=version,
+        variables=variables,
+        sha256=file_sha256(path),
+    )
 
 
 RANGE_ATTRIBUTES = ("unit", "min", "max", "nominal")
 
 
 def declared_range(variable: Any) -> dict[str, str]:
-    """A variable's declared unit, min, max and nominal (its own, else its declared type's), those given."""
+    """A variable's declared unit, min, max and nominal (its own, else its declared type's),
+    those given."""
     out = {}
     for key in RANGE_ATTRIBUTES:
         value = getattr(variable, key, None)
@@ -237,10 +290,12 @@ def describe_fmu(path: str | os.PathLike[str]) -> str:
     """What ``esn-fmu inspect`` prints: FMI version, interfaces and every variable."""
     with open_fmu(path) as archive:
         md = archive.model_description
-        lines = [f"{archive.name}: FMI {md.fmiVersion}, model {md.modelName!r}",
-                 f"  sha256: {archive.sha256}",
-                 f"  generated by: {md.generationTool or 'unknown'}",
-                 f"  interfaces: {', '.join(archive.interfaces)}"]
+        lines = [
+            f"{archive.name}: FMI {md.fmiVersion}, model {md.modelName!r}",
+            f"  sha256: {archive.sha256}",
+            f"  generated by: {md.generationTool or 'unknown'}",
+            f"  interfaces: {', '.join(archive.interfaces)}",
+        ]
         if md.description:
             lines.append(f"  description: {md.description}")
         de = md.defaultExperiment
@@ -249,8 +304,10 @@ def describe_fmu(path: str | os.PathLike[str]) -> str:
         if de is not None and de.startTime is not None:
             lines.append(f"  default start time: {de.startTime}")
         if md.modelExchange is not None:
-            lines.append(f"  model exchange: {md.numberOfContinuousStates} continuous states, "
-                         f"{md.numberOfEventIndicators} event indicators")
+            lines.append(
+                f"  model exchange: {md.numberOfContinuousStates} continuous states, "
+                f"{md.numberOfEventIndicators} event indicators"
+            )
         for interface in (md.coSimulation, md.modelExchange):
             if interface is not None and interface.canBeInstantiatedOnlyOncePerProcess:
                 lines.append("  can be instantiated only once per process")
@@ -262,12 +319,15 @@ def describe_fmu(path: str | os.PathLike[str]) -> str:
             for v in rows:
                 shape = f"[{','.join(map(str, v.shape))}]" if v.shape else ""
                 ranges = "".join(f" {key}={value}" for key, value in declared_range(v).items())
-                lines.append(f"    {v.name + shape:16s} {v.type:8s} causality={v.causality} "
-                             f"variability={v.variability} start={v.start}{ranges}"
-                             + (f"  ({v.description})" if v.description else ""))
+                lines.append(
+                    f"    {v.name + shape:16s} {v.type:8s} causality={v.causality} "
+                    f"variability={v.variability} start={v.start}{ranges}"
+                    + (f"  ({v.description})" if v.description else "")
+                )
         others = [v for v in md.modelVariables if v.causality not in groups]
         if others:
-            lines.append(f"  other variables ({len(others)}): " + ", ".join(f"{v.name} ({v.causality})" for v in others))
+            lines.append(
+                f"  other variables ({len(others)}): "
+                + ", ".join(f"{v.name} ({v.causality})" for v in others)
+            )
         return "\n".join(lines)
-
-

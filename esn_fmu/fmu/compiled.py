@@ -1,4 +1,4 @@
-"""FMU co-simulation at compiled speed (issue 23): no Python frame per FMI call.
+"""FMU co-simulation at compiled speed: no Python frame per FMI call.
 
 :func:`co_simulation_block` runs a block of closed-loop steps in one compiled loop for a slice of
 the seeds: per step, the slice's controllers (:func:`esn_fmu.kernel.controller_step`), then its
@@ -32,7 +32,14 @@ from numba.extending import intrinsic
 
 from ..kernel import _fixed_of, _histories_of, _learned_of, _scratch_of, controller_step
 
-__all__ = ["call_c", "co_simulation_step", "co_simulation_block", "address_of", "FAILED_CALL", "FMU_LOCK"]
+__all__ = [
+    "call_c",
+    "co_simulation_step",
+    "co_simulation_block",
+    "address_of",
+    "FAILED_CALL",
+    "FMU_LOCK",
+]
 
 FAILED_CALL = {1: "setting the input", 2: "doStep", 3: "reading the output"}
 """What a failure ``code`` names; code 4 is a non-finite output, 5 reading recorded variables."""
@@ -42,13 +49,19 @@ FMU_LOCK = np.zeros(1, dtype=np.int64)
 """The process's lock around the FMU calls of the compiled loops: 1 while a thread holds it."""
 
 _SPIN_HINT = platform.machine() in ("x86_64", "AMD64")
-"""Whether a spin-wait loop tells the CPU so (x86's ``pause``: the other hardware thread of the core runs)."""
+"""Whether a spin-wait loop tells the CPU so (x86's ``pause``: the other hardware thread of the
+core runs)."""
 
 
 @intrinsic
 def _exchange(typingctx, lock, value):
-    """Atomically store ``value`` in ``lock[0]`` (an int64 array) and return what it held (acquire-release)."""
-    if not (isinstance(lock, types.Array) and lock.dtype == types.int64 and isinstance(value, types.Integer)):
+    """Atomically store ``value`` in ``lock[0]`` (an int64 array) and return what it held
+    (acquire-release)."""
+    if not (
+        isinstance(lock, types.Array)
+        and lock.dtype == types.int64
+        and isinstance(value, types.Integer)
+    ):
         return None
 
     def codegen(context, builder, signature, args):
@@ -69,8 +82,9 @@ def _peek(typingctx, lock):
         data = context.make_array(signature.args[0])(context, builder, args[0]).data
         value = builder.load_atomic(data, "acquire", 8)
         if _SPIN_HINT:
-            pause = builder.module.declare_intrinsic("llvm.x86.sse2.pause", (),
-                                                     llvm_ir.FunctionType(llvm_ir.VoidType(), []))
+            pause = builder.module.declare_intrinsic(
+                "llvm.x86.sse2.pause", (), llvm_ir.FunctionType(llvm_ir.VoidType(), [])
+            )
             builder.call(pause, [])
         return value
 
@@ -98,10 +112,10 @@ def address_of(fn: Any) -> int:
 def call_c(typingctx, address, args):
     """Call the C function at ``address`` with the tuple ``args``; it returns a 32-bit status.
 
-    Each argument is passed as its own machine type: integers (and pointers, as ``intp`` addresses) in
-    integer registers, floats as doubles, which is the C calling convention of ``void*``/``T*``,
-    ``size_t``, ``int``, ``char``/``bool`` (``int8``) and ``double`` parameters on the 64-bit platforms FMUs
-    ship binaries for.
+    Each argument is passed as its own machine type: integers (and pointers, as ``intp`` addresses)
+    in integer registers, floats as doubles, which is the C calling convention of ``void*``/``T*``,
+    ``size_t``, ``int``, ``char``/``bool`` (``int8``) and ``double`` parameters on the 64-bit
+    platforms FMUs ship binaries for.
     """
     if not (isinstance(address, types.Integer) and isinstance(args, types.BaseTuple)):
         return None
@@ -109,7 +123,9 @@ def call_c(typingctx, address, args):
     def codegen(context, builder, signature, llargs):
         addr, tup = llargs
         values = cgutils.unpack_tuple(builder, tup, len(args))
-        fnty = llvm_ir.FunctionType(llvm_ir.IntType(32), [context.get_value_type(t) for t in args.types])
+        fnty = llvm_ir.FunctionType(
+            llvm_ir.IntType(32), [context.get_value_type(t) for t in args.types]
+        )
         fn = builder.inttoptr(addr, fnty.as_pointer())
         return builder.call(fn, values)
 
@@ -118,29 +134,35 @@ def call_c(typingctx, address, args):
 
 @njit(cache=True, nogil=True, forceinline=True)
 def _values(version, fn, comp, vr, buf, single, reading):
-    """Set (``reading`` false) or get one variable's values through ``buf`` (float64; an FMI 3 ``Float32``,
-    ``single``, through a float32 copy, as the Python path's ``c_float`` buffer); the FMI status."""
+    """Set (``reading`` false) or get one variable's values through ``buf`` (float64; an FMI 3
+    ``Float32``, ``single``, through a float32 copy, as the Python path's ``c_float`` buffer);
+    the FMI status."""
     if version != 3:
         return call_c(fn, (comp, vr.ctypes.data, np.uint64(1), buf.ctypes.data))
     if not single:
-        return call_c(fn, (comp, vr.ctypes.data, np.uint64(1), buf.ctypes.data, np.uint64(buf.size)))
+        return call_c(
+            fn, (comp, vr.ctypes.data, np.uint64(1), buf.ctypes.data, np.uint64(buf.size))
+        )
     b32 = buf.astype(np.float32)
     status = call_c(fn, (comp, vr.ctypes.data, np.uint64(1), b32.ctypes.data, np.uint64(b32.size)))
     if reading:
-        for j in range(b32.size):  # a loop, not buf[:] = b32: numba's shape-checked copy adds seconds to the compile
+        for j in range(
+            b32.size
+        ):  # a loop, not buf[:] = b32: numba's shape-checked copy adds seconds to the compile
             buf[j] = b32[j]
     return status
 
 
 @njit(cache=True, nogil=True)
 def read_records(version, fns, vrs, vr_at, n_values, buf, buf_at, picks, comp, into):
-    """Read one instance's recorded variables: one get call per group of one type (``fns[g]`` on the value
-    references ``vrs[vr_at[g]:vr_at[g + 1]]`` into ``buf`` from byte ``buf_at[g]``), then each recorded value's
-    bytes into ``into`` (``picks``: rows of source byte, length, destination byte).  ``(failing group or -1,
-    its status)``; after a failure nothing more is read or copied."""
+    """Read one instance's recorded variables: one get call per group of one type (``fns[g]`` on
+    the value references ``vrs[vr_at[g]:vr_at[g + 1]]`` into ``buf`` from byte ``buf_at[g]``),
+    then each recorded value's bytes into ``into`` (``picks``: rows of source byte, length,
+    destination byte).  ``(failing group or -1, its status)``; after a failure nothing more is
+    read or copied."""
     for g in range(fns.size):
         n_vr = np.uint64(vr_at[g + 1] - vr_at[g])
-        vr, data = vrs[vr_at[g]:].ctypes.data, buf[buf_at[g]:].ctypes.data
+        vr, data = vrs[vr_at[g] :].ctypes.data, buf[buf_at[g] :].ctypes.data
         if version == 3:
             status = call_c(fns[g], (comp, vr, n_vr, data, np.uint64(n_values[g])))
         else:
@@ -156,31 +178,60 @@ def read_records(version, fns, vrs, vr_at, n_values, buf, buf_at, picks, comp, i
 
 @njit(cache=True, nogil=True)
 def read_records_all(version, fns, vrs, vr_at, n_values, buf, buf_at, picks, comps, into):
-    """:func:`read_records` for every instance (row ``i`` of ``into``); ``(failing instance or -1, group,
-    status)``."""
+    """:func:`read_records` for every instance (row ``i`` of ``into``); ``(failing instance or
+    -1, group, status)``."""
     for i in range(comps.size):
-        g, status = read_records(version, fns, vrs, vr_at, n_values, buf, buf_at, picks, comps[i], into[i])
+        g, status = read_records(
+            version, fns, vrs, vr_at, n_values, buf, buf_at, picks, comps[i], into[i]
+        )
         if g >= 0:
             return i, g, status
     return -1, -1, 0
 
 
 @njit(cache=True, nogil=True)
-def co_simulation_step(version, fns, comp, vr_u, buf_u, at_u, vr_y, buf_y, at_y, single_u, single_y, flags,
-                       last_time, u, t, h):
+def co_simulation_step(
+    version,
+    fns,
+    comp,
+    vr_u,
+    buf_u,
+    at_u,
+    vr_y,
+    buf_y,
+    at_y,
+    single_u,
+    single_y,
+    flags,
+    last_time,
+    u,
+    t,
+    h,
+):
     """One instance's step: set ``u``, ``doStep(t, h)``, get the output; ``(code, status, y)``.
 
-    ``fns`` holds the addresses of the input's setter, ``doStep`` and the output's getter for this FMI
-    ``version``; ``buf_*`` are float64 buffers (``single_*``: the variable is an FMI 3 ``Float32``, passed
-    through a float32 copy); an FMI 3 array is written and read whole.
+    ``fns`` holds the addresses of the input's setter, ``doStep`` and the output's getter for this
+    FMI ``version``; ``buf_*`` are float64 buffers (``single_*``: the variable is an FMI 3
+    ``Float32``, passed through a float32 copy); an FMI 3 array is written and read whole.
     """
     buf_u[at_u] = u
     status = _values(version, fns[0], comp, vr_u, buf_u, single_u, False)
     if status > 1:
         return 1, status, 0.0
     if version == 3:
-        status = call_c(fns[1], (comp, t, h, np.int8(1), flags[0:].ctypes.data, flags[1:].ctypes.data,
-                                 flags[2:].ctypes.data, last_time.ctypes.data))
+        status = call_c(
+            fns[1],
+            (
+                comp,
+                t,
+                h,
+                np.int8(1),
+                flags[0:].ctypes.data,
+                flags[1:].ctypes.data,
+                flags[2:].ctypes.data,
+                last_time.ctypes.data,
+            ),
+        )
         if status <= 1 and flags[1] != 0:  # a request to terminate ends the run, as in Python
             status = 3
     elif version == 2:
@@ -196,50 +247,130 @@ def co_simulation_step(version, fns, comp, vr_u, buf_u, at_u, vr_y, buf_y, at_y,
 
 
 @njit(cache=True, nogil=True)
-def co_simulation_block(k0, n_block, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out,
-                        version, fns, comps, vr_u, buf_u, at_u, vr_y, buf_y, at_y, single_u, single_y, flags,
-                        last_time, lock, records, recorded, t0, h, u_scale, u_offset, y_scale, y_offset, u_rest,
-                        step_counter, failure):
-    """``n_block`` closed-loop steps from ``k0`` for the seeds it is given: their controllers, then their FMU
-    instances, holding ``lock`` (:data:`FMU_LOCK`) for the instances' calls.
+def co_simulation_block(
+    k0,
+    n_block,
+    law,
+    leak,
+    y,
+    y_ref,
+    noise,
+    u_given,
+    fixed,
+    learned,
+    hist,
+    scratch,
+    out,
+    version,
+    fns,
+    comps,
+    vr_u,
+    buf_u,
+    at_u,
+    vr_y,
+    buf_y,
+    at_y,
+    single_u,
+    single_y,
+    flags,
+    last_time,
+    lock,
+    records,
+    recorded,
+    t0,
+    h,
+    u_scale,
+    u_offset,
+    y_scale,
+    y_offset,
+    u_rest,
+    step_counter,
+    failure,
+):
+    """``n_block`` closed-loop steps from ``k0`` for the seeds it is given: their controllers, then
+    their FMU instances, holding ``lock`` (:data:`FMU_LOCK`) for the instances' calls.
 
-    ``records`` are :func:`read_records`' arrays but the instance and ``into``: after each step the instance's
-    recorded variables are read into ``recorded[i, :, kk + 1]`` (raw bytes; column 0 holds them before the
-    block), a failing read being code 5 with the group's index as ``failure``'s output.
+    ``records`` are :func:`read_records`' arrays but the instance and ``into``: after each step the
+    instance's recorded variables are read into ``recorded[i, :, kk + 1]`` (raw bytes; column 0
+    holds them before the block), a failing read being code 5 with the group's index as
+    ``failure``'s output.
 
-    The input is ``u_scale ū + u_offset`` (a diverged seed's instance gets the rest input ``u_rest``), the
-    output ``y_scale y_fmu + y_offset``, the times ``t_k = t0 + k h``, as :meth:`esn_fmu.fmu.FmuPlant.step`
-    computes them; ``step_counter[0]`` holds the step being taken.  Returns the steps completed; on a
-    failure ``failure`` holds ``(block step, seed index, code, status, output)`` and that step's row of
-    ``out`` is written, as the stepper does.
+    The input is ``u_scale ū + u_offset`` (a diverged seed's instance gets the rest input
+    ``u_rest``), the output ``y_scale y_fmu + y_offset``, the times ``t_k = t0 + k h``, as
+    :meth:`esn_fmu.fmu.FmuPlant.step` computes them; ``step_counter[0]`` holds the step being taken.
+    Returns the steps completed; on a failure ``failure`` holds ``(block step, seed index, code,
+    status, output)`` and that step's row of ``out`` is written, as the stepper does.
     """
     n = y.shape[0]
     u_bar = np.empty(n)
     for kk in range(n_block):
         k = k0 + kk
         for i in range(n):
-            u_bar[i] = controller_step(k, kk, law, leak, y[i], y_ref, noise[i], u_given[i], _fixed_of(i, fixed),
-                                       _learned_of(i, learned), _histories_of(i, hist), _scratch_of(i, scratch),
-                                       out[i])
+            u_bar[i] = controller_step(
+                k,
+                kk,
+                law,
+                leak,
+                y[i],
+                y_ref,
+                noise[i],
+                u_given[i],
+                _fixed_of(i, fixed),
+                _learned_of(i, learned),
+                _histories_of(i, hist),
+                _scratch_of(i, scratch),
+                out[i],
+            )
         step_counter[0] = k
         t = t0 + k * h
         step = (t0 + (k + 1) * h) - t
         _acquire(lock)
         for i in range(n):
             applied = u_bar[i] if hist.diverged_at[i] < 0 else u_rest
-            code, status, y_fmu = co_simulation_step(version, fns, comps[i], vr_u, buf_u, at_u, vr_y, buf_y, at_y,
-                                                     single_u, single_y, flags, last_time,
-                                                     u_scale * applied + u_offset, t, step)
+            code, status, y_fmu = co_simulation_step(
+                version,
+                fns,
+                comps[i],
+                vr_u,
+                buf_u,
+                at_u,
+                vr_y,
+                buf_y,
+                at_y,
+                single_u,
+                single_y,
+                flags,
+                last_time,
+                u_scale * applied + u_offset,
+                t,
+                step,
+            )
             y_next = y_scale * y_fmu + y_offset
             if code == 0 and not np.isfinite(y_next):
                 code = 4
             if code != 0:
                 _release(lock)
-                failure[0], failure[1], failure[2], failure[3], failure[4] = kk, i, code, status, y_next
+                failure[0], failure[1], failure[2], failure[3], failure[4] = (
+                    kk,
+                    i,
+                    code,
+                    status,
+                    y_next,
+                )
                 return kk + 1
             if records[0].size:
-                g, status = read_records(version, records[0], records[1], records[2], records[3], records[4],
-                                         records[5], records[6], comps[i], recorded[i, :, kk + 1])
+                g, status = read_records(
+                    version,
+                    records[0],
+                    records[1],
+                    records[2],
+                    records[3],
+                    records[4],
+                    records[5],
+                    records[6],
+                    comps[i],
+                    recorded[i, :, kk + 1],
+                )
                 if g >= 0:
                     _release(lock)
                     failure[0], failure[1], failure[2], failure[3], failure[4] = kk, i, 5, status, g

@@ -1,19 +1,20 @@
-"""CVode for a model-exchange FMU with compiled callbacks (issue 23): no Python frame per solver call.
+"""CVode for a model-exchange FMU with compiled callbacks: no Python frame per solver call.
 
-:class:`CompiledCVode` is fmpy's :class:`fmpy.sundials.CVodeSolver` (the same SUNDIALS library, the same
-settings, the same ``step``/``reset`` and the same calls in the same order), except that CVode's
-right-hand side and root function are C callbacks compiled with ``numba.cfunc``: they call the FMU's
-``SetTime``, ``SetContinuousStates``, ``GetDerivatives`` and ``GetEventIndicators`` by address, with the
-instance and the addresses read from CVode's ``user_data`` (one small int64 table per instance).  So the
-dozens of right-hand sides and root evaluations CVode asks for per communication step cost what the FMU's
-own functions cost.  The solver's step and reset (fmpy's, around the CVode call) are compiled too
-(:func:`solver_step`, :func:`solver_reset`): the event algorithm (:mod:`esn_fmu.fmu.events`) calls them
-from compiled code, and :meth:`CompiledCVode.step` / :meth:`CompiledCVode.reset` from Python.
+:class:`CompiledCVode` is fmpy's :class:`fmpy.sundials.CVodeSolver` (the same SUNDIALS library, the
+same settings, the same ``step``/``reset`` and the same calls in the same order), except that
+CVode's right-hand side and root function are C callbacks compiled with ``numba.cfunc``: they call
+the FMU's ``SetTime``, ``SetContinuousStates``, ``GetDerivatives`` and ``GetEventIndicators`` by
+address, with the instance and the addresses read from CVode's ``user_data`` (one small int64 table
+per instance).  So the dozens of right-hand sides and root evaluations CVode asks for per
+communication step cost what the FMU's own functions cost.  The solver's step and reset (fmpy's,
+around the CVode call) are compiled too (:func:`solver_step`, :func:`solver_reset`): the event
+algorithm (:mod:`esn_fmu.fmu.events`) calls them from compiled code, and :meth:`CompiledCVode.step`
+/ :meth:`CompiledCVode.reset` from Python.
 
-A failing FMU call inside a callback is recorded in the table (which call, its status) and every later
-callback returns at once, as the Python callbacks did; the solver hands the error to ``record`` after each
-CVode call, so a failing FMU gives the same message as before.  The callbacks take no Python-object
-argument, so they are compiled once per machine and cached.
+A failing FMU call inside a callback is recorded in the table (which call, its status) and every
+later callback returns at once, as the Python callbacks did; the solver hands the error to
+``record`` after each CVode call, so a failing FMU gives the same message as before.  The callbacks
+take no Python-object argument, so they are compiled once per machine and cached.
 """
 
 from __future__ import annotations
@@ -33,12 +34,37 @@ from .compiled import address_of, call_c
 
 __all__ = ["CompiledCVode", "CALLBACK_CALLS", "SOLVER_CALLS", "solver_step", "solver_reset"]
 
-# the table behind user_data: the instance, the four functions, the sizes, the data offset, the error, how
-# often CVode called each callback, and what the solver's step and reset take (solver_step, solver_reset):
-# CVode's memory, the state vector, the addresses of its data and of the absolute tolerances' data, the FMU's
+# the table behind user_data: the instance, the four functions, the sizes, the data offset, the
+# error, how
+# often CVode called each callback, and what the solver's step and reset take (solver_step,
+# solver_reset):
+# CVode's memory, the state vector, the addresses of its data and of the absolute tolerances' data,
+# the FMU's
 # get_x and get_nominals, CVode and CVodeReInit, CVode's NORMAL task code
-(COMP, SET_TIME, SET_X, GET_DX, GET_Z, NX, NZ, DISCRETE, DATA_AT, FAILED, STATUS, RHS_CALLS, ROOT_CALLS, MEM, VEC_X,
- DATA_X, DATA_ABSTOL, GET_X, GET_NOMINALS, CVODE, REINIT, NORMAL) = range(22)
+(
+    COMP,
+    SET_TIME,
+    SET_X,
+    GET_DX,
+    GET_Z,
+    NX,
+    NZ,
+    DISCRETE,
+    DATA_AT,
+    FAILED,
+    STATUS,
+    RHS_CALLS,
+    ROOT_CALLS,
+    MEM,
+    VEC_X,
+    DATA_X,
+    DATA_ABSTOL,
+    GET_X,
+    GET_NOMINALS,
+    CVODE,
+    REINIT,
+    NORMAL,
+) = range(22)
 TABLE = 22
 
 CALLBACK_CALLS = {1: "set_time", 2: "set_x", 3: "get_dx", 4: "get_z"}
@@ -46,8 +72,8 @@ CALLBACK_CALLS = {1: "set_time", 2: "set_x", 3: "get_dx", 4: "get_z"}
 
 
 def _loader(kind: Any, result: Any, doc: str) -> Any:
-    """An intrinsic reading the value of LLVM type ``kind`` at an address, as the numba type ``result`` (an
-    integer narrower than 64 bits is sign-extended)."""
+    """An intrinsic reading the value of LLVM type ``kind`` at an address, as the numba type
+    ``result`` (an integer narrower than 64 bits is sign-extended)."""
 
     @intrinsic
     def load(typingctx, address):
@@ -74,11 +100,17 @@ _load_f64 = _loader(llvm_ir.DoubleType(), types.float64, "The double at ``addres
 @intrinsic
 def _store(typingctx, address, value):
     """Write the 64-bit integer or double ``value`` at ``address``."""
-    if not isinstance(address, types.Integer) or not isinstance(value, (types.Integer, types.Float)):
+    if not isinstance(address, types.Integer) or not isinstance(
+        value, (types.Integer, types.Float)
+    ):
         return None
 
     def codegen(context, builder, signature, args):
-        kind = llvm_ir.DoubleType() if isinstance(signature.args[1], types.Float) else llvm_ir.IntType(64)
+        kind = (
+            llvm_ir.DoubleType()
+            if isinstance(signature.args[1], types.Float)
+            else llvm_ir.IntType(64)
+        )
         pointer = builder.inttoptr(args[0], kind.as_pointer())
         builder.store(args[1], pointer)
         return context.get_dummy_value()
@@ -87,14 +119,14 @@ def _store(typingctx, address, value):
 
 
 _SIGNATURE = types.int32(types.float64, types.intp, types.intp, types.intp)
-"""CVRhsFn and CVRootFn: ``(t, N_Vector y, N_Vector ydot | double *gout, void *user_data)``, pointers as
-addresses."""
+"""CVRhsFn and CVRootFn: ``(t, N_Vector y, N_Vector ydot | double *gout, void *user_data)``,
+pointers as addresses."""
 
 
 @njit(cache=True, nogil=True, forceinline=True)
 def _failed(table, code, status):
-    """Record that the FMU call ``code`` (:data:`CALLBACK_CALLS`) returned ``status``; 0 for CVode (the error
-    is raised after the solver call, as the Python callbacks did)."""
+    """Record that the FMU call ``code`` (:data:`CALLBACK_CALLS`) returned ``status``; 0 for
+    CVode (the error is raised after the solver call, as the Python callbacks did)."""
     _store(table + 8 * STATUS, np.int64(status))
     _store(table + 8 * FAILED, np.int64(code))
     return np.int32(0)
@@ -102,8 +134,8 @@ def _failed(table, code, status):
 
 @njit(cache=True, nogil=True, forceinline=True)
 def _enter(table, t, counter):
-    """What both callbacks do first: count the call, then (unless an FMU call failed before) ``set_time(t)``;
-    ``(go on, the instance)``."""
+    """What both callbacks do first: count the call, then (unless an FMU call failed before)
+    ``set_time(t)``; ``(go on, the instance)``."""
     _store(table + 8 * counter, _load(table + 8 * counter) + 1)
     comp = _load(table + 8 * COMP)
     if _load(table + 8 * FAILED) != 0:
@@ -117,7 +149,8 @@ def _enter(table, t, counter):
 
 @cfunc(_SIGNATURE, cache=True, nopython=True)
 def _rhs(t, y, ydot, table):
-    """CVRhsFn: ``set_time(t)``, then ``set_x(y)``, ``get_dx(ydot)`` (a model without states: ``ydot = 0``)."""
+    """CVRhsFn: ``set_time(t)``, then ``set_x(y)``, ``get_dx(ydot)`` (a model without states:
+    ``ydot = 0``)."""
     ok, comp = _enter(table, t, np.int64(RHS_CALLS))
     if not ok:
         return 0
@@ -143,8 +176,10 @@ def _root(t, y, gout, table):
     if not ok:
         return 0
     if _load(table + 8 * DISCRETE) == 0:
-        status = call_c(_load(table + 8 * SET_X), (comp, _load(_load(y) + _load(table + 8 * DATA_AT)),
-                                                   np.uint64(_load(table + 8 * NX))))
+        status = call_c(
+            _load(table + 8 * SET_X),
+            (comp, _load(_load(y) + _load(table + 8 * DATA_AT)), np.uint64(_load(table + 8 * NX))),
+        )
         if status > 1:
             return _failed(table, np.int64(2), status)
     status = call_c(_load(table + 8 * GET_Z), (comp, gout, np.uint64(_load(table + 8 * NZ))))
@@ -155,8 +190,9 @@ def _root(t, y, gout, table):
 
 @njit(cache=True, nogil=True, forceinline=True)
 def _vector_call(table, fn, data):
-    """The FMU's ``get_x``/``set_x``/``get_nominals`` (the address ``fn``) on CVode's vector data at ``data``; its
-    status (a model without states: 0, not called).  (Addresses, not table slots: one compiled version.)"""
+    """The FMU's ``get_x``/``set_x``/``get_nominals`` (the address ``fn``) on CVode's vector data
+    at ``data``; its status (a model without states: 0, not called).  (Addresses, not table
+    slots: one compiled version.)"""
     if table[DISCRETE] != 0:
         return np.int32(0)
     return call_c(fn, (table[COMP], data, np.uint64(table[NX])))
@@ -164,18 +200,22 @@ def _vector_call(table, fn, data):
 
 @njit(cache=True, nogil=True)
 def solver_step(table, target, tret, failed):
-    """fmpy's ``CVodeSolver.step`` for the instance of ``table``: the FMU's states into CVode's vector, CVode
-    towards ``target`` (the time reached into ``tret[0]``), the vector back into the FMU; CVode's flag.
+    """fmpy's ``CVodeSolver.step`` for the instance of ``table``: the FMU's states into CVode's
+    vector, CVode towards ``target`` (the time reached into ``tret[0]``), the vector back into the
+    FMU; CVode's flag.
 
-    ``failed`` gets the first call that failed, 0 if none (1 ``get_x``, 2 a right-hand side or root callback,
-    whose code in the table is then ``failed[2]``, 3 ``set_x``), and its status in ``failed[1]``; a callback's
-    failure is collected from the table once (cleared there), and ``set_x`` is not called after a failure.
+    ``failed`` gets the first call that failed, 0 if none (1 ``get_x``, 2 a right-hand side or root
+    callback, whose code in the table is then ``failed[2]``, 3 ``set_x``), and its status in
+    ``failed[1]``; a callback's failure is collected from the table once (cleared there), and
+    ``set_x`` is not called after a failure.
     """
     failed[0], failed[1], failed[2] = 0, 0, 0
     status = _vector_call(table, table[GET_X], table[DATA_X])
     if status > 1:
         failed[0], failed[1] = 1, status
-    flag = call_c(table[CVODE], (table[MEM], target, table[VEC_X], tret.ctypes.data, np.int32(table[NORMAL])))
+    flag = call_c(
+        table[CVODE], (table[MEM], target, table[VEC_X], tret.ctypes.data, np.int32(table[NORMAL]))
+    )
     if table[FAILED] != 0:
         if failed[0] == 0:
             failed[0], failed[1], failed[2] = 2, table[STATUS], table[FAILED]
@@ -189,9 +229,10 @@ def solver_step(table, target, tret, failed):
 
 @njit(cache=True, nogil=True)
 def solver_reset(table, t, reltol, failed):
-    """fmpy's ``CVodeSolver.reset``: the FMU's states and nominals (the absolute tolerances: nominal × relative
-    tolerance), then ``CVodeReInit`` at ``t``.  ``failed`` as :func:`solver_step` (1 ``get_x``, 4
-    ``get_nominals``); after a failure nothing more is called."""
+    """fmpy's ``CVodeSolver.reset``: the FMU's states and nominals (the absolute tolerances:
+    nominal × relative tolerance), then ``CVodeReInit`` at ``t``.  ``failed`` as
+    :func:`solver_step` (1 ``get_x``, 4 ``get_nominals``); after a failure nothing more is
+    called."""
     failed[0], failed[1], failed[2] = 0, 0, 0
     if table[DISCRETE] == 0:
         status = _vector_call(table, table[GET_X], table[DATA_X])
@@ -209,8 +250,8 @@ def solver_reset(table, t, reltol, failed):
 
 
 SOLVER_CALLS = {1: "get_x", 3: "set_x", 4: "get_nominals"}
-"""The FMU call (fmpy's name) a ``failed[0]`` of :func:`solver_step` / :func:`solver_reset` names (2: a callback,
-:data:`CALLBACK_CALLS`)."""
+"""The FMU call (fmpy's name) a ``failed[0]`` of :func:`solver_step` / :func:`solver_reset` names
+(2: a callback, :data:`CALLBACK_CALLS`)."""
 
 
 def _cvode_library() -> Any:
@@ -225,21 +266,50 @@ def _cvode_library() -> Any:
 class CompiledCVode:
     """fmpy's ``CVodeSolver`` for one FMU instance, its right-hand side and root function compiled.
 
-    ``functions`` are the binding's solver functions (fmpy's callback name -> (the standard's name, the
-    ctypes function)); ``comp`` the instance.  ``get_x``, ``set_x`` and ``get_nominals`` are called from
-    Python around each CVode call, as fmpy does, through ``guard`` (the plant's error-recording wrapper);
-    an FMU call failing inside a callback is handed to ``record``.
+    ``functions`` are the binding's solver functions (fmpy's callback name -> (the standard's name,
+    the ctypes function)); ``comp`` the instance.  ``get_x``, ``set_x`` and ``get_nominals`` are
+    called from Python around each CVode call, as fmpy does, through ``guard`` (the plant's
+    error-recording wrapper); an FMU call failing inside a callback is handed to ``record``.
     """
 
-    def __init__(self, *, nx: int, nz: int, comp: Any, functions: dict[str, tuple[str, Any]],
-                 guard: Callable[[str, Any], Callable[..., Any]], record: Callable[[BaseException], None],
-                 startTime: float, maxStep: float = float("inf"), relativeTolerance: float = 1e-5,
-                 maxNumSteps: int = 500, table: np.ndarray | None = None) -> None:
-        from fmpy.sundials import (CV_BDF, CVodeCreate, CVodeInit, CVodeRootInit, CVodeSetLinearSolver,
-                                   CVodeSetMaxNumSteps, CVodeSetMaxStep, CVodeSetNoInactiveRootWarn,
-                                   CVodeSVtolerances, CVRhsFn, CVRootFn, N_VNew_Serial, NV_DATA_S, SUNContext,
-                                   SUNContext_Create, SUNContext_PushErrHandler, SUNDenseMatrix, SUNErrHandlerFn,
-                                   SUNLinSol_Dense, SUN_COMM_NULL, _assert_cv_success)
+    def __init__(
+        self,
+        *,
+        nx: int,
+        nz: int,
+        comp: Any,
+        functions: dict[str, tuple[str, Any]],
+        guard: Callable[[str, Any], Callable[..., Any]],
+        record: Callable[[BaseException], None],
+        startTime: float,
+        maxStep: float = float("inf"),
+        relativeTolerance: float = 1e-5,
+        maxNumSteps: int = 500,
+        table: np.ndarray | None = None,
+    ) -> None:
+        from fmpy.sundials import (
+            CV_BDF,
+            CVodeCreate,
+            CVodeInit,
+            CVodeRootInit,
+            CVodeSetLinearSolver,
+            CVodeSetMaxNumSteps,
+            CVodeSetMaxStep,
+            CVodeSetNoInactiveRootWarn,
+            CVodeSVtolerances,
+            CVRhsFn,
+            CVRootFn,
+            N_VNew_Serial,
+            NV_DATA_S,
+            SUNContext,
+            SUNContext_Create,
+            SUNContext_PushErrHandler,
+            SUNDenseMatrix,
+            SUNErrHandlerFn,
+            SUNLinSol_Dense,
+            SUN_COMM_NULL,
+            _assert_cv_success,
+        )
         from fmpy.sundials.nvector_serial import _N_VectorContent_Serial
 
         self._names = {key: name for key, (name, _) in functions.items()}
@@ -268,10 +338,19 @@ class CompiledCVode:
             self.get_nominals(self.pabstol, self.nx)
         self.npabstol *= self.reltol
 
-        self.table = np.zeros(TABLE, dtype=np.int64) if table is None else table  # the plant's row, if given
+        self.table = (
+            np.zeros(TABLE, dtype=np.int64) if table is None else table
+        )  # the plant's row, if given
         self.table[:] = 0
-        self.table[COMP] = int(comp or 0)  # the instance's address (ctypes gives a c_void_p result as an int)
-        for slot, key in ((SET_TIME, "set_time"), (SET_X, "set_x"), (GET_DX, "get_dx"), (GET_Z, "get_z")):
+        self.table[COMP] = int(
+            comp or 0
+        )  # the instance's address (ctypes gives a c_void_p result as an int)
+        for slot, key in (
+            (SET_TIME, "set_time"),
+            (SET_X, "set_x"),
+            (GET_DX, "get_dx"),
+            (GET_Z, "get_z"),
+        ):
             self.table[slot] = address_of(functions[key][1])
         self.table[NX], self.table[NZ], self.table[DISCRETE] = self.nx, nz, int(self.discrete)
         self.table[DATA_AT] = _N_VectorContent_Serial.data.offset
@@ -283,7 +362,10 @@ class CompiledCVode:
         self.table[DATA_ABSTOL] = ctypes.cast(self.pabstol, ctypes.c_void_p).value or 0
         self.table[GET_X] = address_of(functions["get_x"][1])
         self.table[GET_NOMINALS] = address_of(functions["get_nominals"][1])
-        self.table[CVODE], self.table[REINIT] = address_of(sundials.CVode), address_of(sundials.CVodeReInit)
+        self.table[CVODE], self.table[REINIT] = (
+            address_of(sundials.CVode),
+            address_of(sundials.CVodeReInit),
+        )
         self.table[NORMAL] = sundials.CV_NORMAL
         self.f_ = CVRhsFn(_rhs.address)
         self.g_ = CVRootFn(_root.address)
@@ -305,7 +387,12 @@ class CompiledCVode:
 
     def ehfun(self, line, func, file, msg, err_code, err_user_data, sunctx) -> None:
         """SUNDIALS' error handler (called only on an error)."""
-        self.error_info = (err_code, func.decode("utf-8"), file.decode("utf-8"), msg.decode("utf-8"))
+        self.error_info = (
+            err_code,
+            func.decode("utf-8"),
+            file.decode("utf-8"),
+            msg.decode("utf-8"),
+        )
 
     @property
     def calls(self) -> tuple[int, int]:
@@ -313,8 +400,8 @@ class CompiledCVode:
         return int(self.table[RHS_CALLS]), int(self.table[ROOT_CALLS])
 
     def reported(self, failed: np.ndarray) -> FMUError | None:
-        """The error of the call a :func:`solver_step` or :func:`solver_reset` report ``failed`` names (None: no
-        call failed), named as the standard names it."""
+        """The error of the call a :func:`solver_step` or :func:`solver_reset` report ``failed``
+        names (None: no call failed), named as the standard names it."""
         what, status, code = (int(v) for v in failed[:3])
         if not what:
             return None
@@ -327,27 +414,32 @@ class CompiledCVode:
             self.record(error)
 
     def step(self, t: float, tNext: float) -> tuple[bool, np.ndarray, float]:
-        """Integrate from ``t`` towards ``tNext``; (a root was found, which roots, the time reached).  (The
-        plant's event algorithm, :mod:`esn_fmu.fmu.events`, calls :func:`solver_step` itself.)"""
+        """Integrate from ``t`` towards ``tNext``; (a root was found, which roots, the time
+        reached).  (The plant's event algorithm, :mod:`esn_fmu.fmu.events`, calls
+        :func:`solver_step` itself.)"""
         flag = solver_step(self.table, tNext, self._tret, self._failed)
         self._hand_over()
         roots_found = self._roots  # one array per solver, filled at a root
         roots_found[:] = 0
         if flag == sundials.CV_ROOT_RETURN:
-            sundials._assert_cv_success(sundials.CVodeGetRootInfo(self.cvode_mem,
-                                                                  np.ctypeslib.as_ctypes(roots_found)))
+            sundials._assert_cv_success(
+                sundials.CVodeGetRootInfo(self.cvode_mem, np.ctypeslib.as_ctypes(roots_found))
+            )
         elif flag < 0:
             raise RuntimeError(self.cvode_error())
         return flag > 0, roots_found, float(self._tret[0])
 
     def reset(self, time: float) -> None:
-        """Restart at ``time`` from the FMU's states and nominals (an event may have changed them)."""
+        """Restart at ``time`` from the FMU's states and nominals (an event may have changed
+        them)."""
         solver_reset(self.table, time, self.reltol, self._failed)
         self._hand_over()
 
     def cvode_error(self) -> str:
         """What SUNDIALS' error handler said about CVode's last failure."""
-        return "CVode error (code %s) in module %s, function %s: %s" % (self.error_info or ("?", "?", "?", "?"))
+        return "CVode error (code %s) in module %s, function %s: %s" % (
+            self.error_info or ("?", "?", "?", "?")
+        )
 
     def __del__(self) -> None:
         if getattr(self, "cvode_mem", None) is not None:

@@ -38,8 +38,14 @@ import numpy as np
 from ..config import FmuPlantConfig
 from ..errors import ConfigError, FMUError, FmuConfigError
 from ..protocol import CompiledStep, PlantBase
-from ..scaling import (LARGEST_VALUE, NORMALISED_INPUT, NORMALISED_OUTPUT, Scaling, identification_input,
-                       identified_output)
+from ..scaling import (
+    LARGEST_VALUE,
+    NORMALISED_INPUT,
+    NORMALISED_OUTPUT,
+    Scaling,
+    identification_input,
+    identified_output,
+)
 from ._binding import Binding, library_path, status_name
 from .archive import FmuArchive, declared_range, open_fmu, platform_folder
 from .variables import Mapped, coerce_values, numpy_dtype, require_settable, require_signal, resolve
@@ -47,7 +53,6 @@ from .variables import Mapped, coerce_values, numpy_dtype, require_settable, req
 __all__ = ["FmuPlant", "FmuPlantConfig", "BINDINGS"]
 
 logger = logging.getLogger("esn_fmu.fmu")
-
 
 
 def _bindings() -> dict[int, type[Binding]]:
@@ -61,6 +66,7 @@ def _bindings() -> dict[int, type[Binding]]:
 BINDINGS = _bindings()
 """The binding module of each FMI version."""
 
+
 @dataclass(slots=True)
 class _Instance:
     """One FMU instance (one seed) and its model-exchange state."""
@@ -69,7 +75,8 @@ class _Instance:
     seed: int
     solver: Any = None
     next_event: float | None = None
-    """The next time event the iteration after initialisation announced (the step's state has it after)."""
+    """The next time event the iteration after initialisation announced (the step's state has it
+    after)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,14 +105,17 @@ class _Recorded:
 
 @dataclass(slots=True)
 class _NumericRecords:
-    """The numeric recorded groups, read from compiled code (:func:`esn_fmu.fmu.compiled.read_records`): one get
-    call per group and instance into one byte buffer, each recorded value's bytes copied out to its columns of
-    a raw row of ``nbytes``; :meth:`assign` and :meth:`columns` turn raw rows into values.  Strings are read
+    """The numeric recorded groups, read from compiled code
+    (:func:`esn_fmu.fmu.compiled.read_records`): one get call per group and instance into one
+    byte buffer, each recorded value's bytes copied out to its columns of a raw row of
+    ``nbytes``; :meth:`assign` and :meth:`columns` turn raw rows into values.  Strings are read
     from Python (a group of its own, not here)."""
 
     groups: list[_Recorded]
     arrays: tuple  # read_records' (fns, vrs, vr_at, n_values, buf, buf_at, picks)
-    layout: list[tuple[_Recorded, int, int, Any]]  # (group, column in group.values, byte in a raw row, C dtype)
+    layout: list[
+        tuple[_Recorded, int, int, Any]
+    ]  # (group, column in group.values, byte in a raw row, C dtype)
     nbytes: int
 
     @classmethod
@@ -117,18 +127,27 @@ class _NumericRecords:
         nbytes = 0
         for g in numeric:
             _, _, ctype = binding.accessors(g.kind)
-            c_dtype = np.dtype(np.uint8) if ctype is c_char else np.dtype(ctype)  # fmiBoolean is a char
+            c_dtype = (
+                np.dtype(np.uint8) if ctype is c_char else np.dtype(ctype)
+            )  # fmiBoolean is a char
             fns.append(address_of(binding.value_function("Get", g.kind)))
             vr_at.append(vr_at[-1] + len(g.vrs))
             for j, pick in enumerate(g.picks):
                 picks.append((buf_at[-1] + pick * c_dtype.itemsize, c_dtype.itemsize, nbytes))
                 layout.append((g, j, nbytes, c_dtype))
                 nbytes += c_dtype.itemsize
-            buf_at.append(buf_at[-1] + -(-g.n_values * c_dtype.itemsize // 8) * 8)  # each group 8-byte aligned
-        arrays = (np.array(fns, dtype=np.int64), np.array([v for g in numeric for v in g.vrs], dtype=np.uint32),
-                  np.array(vr_at, dtype=np.int64), np.array([g.n_values for g in numeric], dtype=np.int64),
-                  np.zeros(max(buf_at[-1], 8), dtype=np.uint8), np.array(buf_at[:-1], dtype=np.int64),
-                  np.array(picks, dtype=np.int64).reshape(-1, 3))
+            buf_at.append(
+                buf_at[-1] + -(-g.n_values * c_dtype.itemsize // 8) * 8
+            )  # each group 8-byte aligned
+        arrays = (
+            np.array(fns, dtype=np.int64),
+            np.array([v for g in numeric for v in g.vrs], dtype=np.uint32),
+            np.array(vr_at, dtype=np.int64),
+            np.array([g.n_values for g in numeric], dtype=np.int64),
+            np.zeros(max(buf_at[-1], 8), dtype=np.uint8),
+            np.array(buf_at[:-1], dtype=np.int64),
+            np.array(picks, dtype=np.int64).reshape(-1, 3),
+        )
         return cls(numeric, arrays, layout, nbytes)
 
     def assign(self, raw: np.ndarray) -> None:
@@ -140,7 +159,8 @@ class _NumericRecords:
             g.values[:, j] = raw[:, at : at + c_dtype.itemsize].copy().view(c_dtype)[:, 0]
 
     def columns(self, raw: np.ndarray) -> dict[str, np.ndarray]:
-        """Each recorded value over steps, (n, steps), from raw rows over steps ``raw`` (n, nbytes, steps)."""
+        """Each recorded value over steps, (n, steps), from raw rows over steps ``raw`` (n,
+        nbytes, steps)."""
         out = {}
         for g, j, at, c_dtype in self.layout:
             block = np.ascontiguousarray(raw[:, at : at + c_dtype.itemsize, :].transpose(0, 2, 1))
@@ -181,10 +201,16 @@ class FmuPlant(PlantBase):
         a, cfg = self.archive, self.config
         md = a.model_description
         if cfg.interface == "cs" and md.coSimulation is None:
-            raise FmuConfigError(f"FMU {a.name} offers no co-simulation (interfaces: {', '.join(a.interfaces)})")
+            raise FmuConfigError(
+                f"FMU {a.name} offers no co-simulation (interfaces: {', '.join(a.interfaces)})"
+            )
         if cfg.interface == "me" and md.modelExchange is None:
-            raise FmuConfigError(f"FMU {a.name} offers no model exchange (interfaces: {', '.join(a.interfaces)})")
-        self.model_exchange = cfg.interface == "me" or (cfg.interface == "auto" and md.coSimulation is None)
+            raise FmuConfigError(
+                f"FMU {a.name} offers no model exchange (interfaces: {', '.join(a.interfaces)})"
+            )
+        self.model_exchange = cfg.interface == "me" or (
+            cfg.interface == "auto" and md.coSimulation is None
+        )
         self._interface = md.modelExchange if self.model_exchange else md.coSimulation
         self.interface_name = "model exchange" if self.model_exchange else "co-simulation"
         inp = resolve(a, cfg.input, "input")
@@ -193,16 +219,21 @@ class FmuPlant(PlantBase):
         out = resolve(a, cfg.output, "output")
         require_signal(a, out, "output", ("output",))
         self.identification: dict[str, np.ndarray] | None = None
-        """``scaling="identify"``'s excitation: ``u`` and ``y`` in the FMU's units (``None`` without one)."""
+        """``scaling="identify"``'s excitation: ``u`` and ``y`` in the FMU's units (``None``
+        without one)."""
         identify = cfg.scaling == "identify" and not cfg.is_scaled
         if not identify:
-            self.config = cfg = cfg.with_scaling(self._declared_output(out), input_nominal=self._nominal(inp))
+            self.config = cfg = cfg.with_scaling(
+                self._declared_output(out), input_nominal=self._nominal(inp)
+            )
         self.parameters: list[tuple[Mapped, list[Any]]] = []
         for name, value in cfg.parameters:
             mapped = resolve(a, name, "parameter")
             require_settable(a, mapped)
             self.parameters.append((mapped, coerce_values(a, mapped, value)))
-        self._recorded = self._plan_records([resolve(a, name, "recorded variable") for name in cfg.record])
+        self._recorded = self._plan_records(
+            [resolve(a, name, "recorded variable") for name in cfg.record]
+        )
         self._load_library()
         self._numeric_records = _NumericRecords.plan(self._recorded, self.binding)
         self._strings_recorded = [g for g in self._recorded if g.kind == "String"]
@@ -214,7 +245,9 @@ class FmuPlant(PlantBase):
         self._seeds = np.zeros(0, dtype=np.int64)
         self._nx = md.numberOfContinuousStates if self.model_exchange else 0
         self._nz = md.numberOfEventIndicators if self.model_exchange else 0
-        self._needs_completed_step = bool(getattr(self._interface, "needsCompletedIntegratorStep", True))
+        self._needs_completed_step = bool(
+            getattr(self._interface, "needsCompletedIntegratorStep", True)
+        )
         self._callback_error: BaseException | None = None
         if self.model_exchange:
             self._plan_model_exchange()
@@ -222,25 +255,32 @@ class FmuPlant(PlantBase):
             self._identify(inp)
 
     def _identify(self, inp: Mapped) -> None:
-        """``scaling="identify"``: excite one instance open loop across the actuator's range (in the FMU's
-        units), and take the output's range and the gain's sign from its response."""
+        """``scaling="identify"``: excite one instance open loop across the actuator's range (in
+        the FMU's units), and take the output's range and the gain's sign from its response."""
         cfg, name = self.config, self.archive.name
         low, high = cfg.input_min, cfg.input_max
         if low is None or high is None:
             declared = declared_range(inp.variable)
             raise FmuConfigError(
-                f"FMU {name}: --scaling identify excites the input {cfg.input!r} across its range, but its range "
-                f"is open (min={low}, max={high}; declared: {declared or 'nothing'}): give --input-min and "
-                "--input-max, or use --scaling declared / none")
+                f"FMU {name}: --scaling identify excites the input {cfg.input!r} across its range, "
+                "but its range "
+                f"is open (min={low}, max={high}; declared: {declared or 'nothing'}): give "
+                "--input-min and "
+                "--input-max, or use --scaling declared / none"
+            )
         u = identification_input(low, high, cfg.identify_steps)
-        self.config = replace(cfg, input_scale=1.0, input_offset=0.0, output_scale=1.0, output_offset=0.0)
+        self.config = replace(
+            cfg, input_scale=1.0, input_offset=0.0, output_scale=1.0, output_offset=0.0
+        )
         try:
             y = np.empty(len(u))
             self.reset(seeds=np.zeros(1, dtype=np.int64))
             for k in range(len(u)):
                 y[k] = self.step(u[k : k + 1])[0]
         except FMUError as exc:
-            raise FmuConfigError(f"FMU {name}: --scaling identify: the excitation failed: {exc}") from exc
+            raise FmuConfigError(
+                f"FMU {name}: --scaling identify: the excitation failed: {exc}"
+            ) from exc
         finally:
             self._free_instances()
             self.config = cfg
@@ -248,18 +288,35 @@ class FmuPlant(PlantBase):
         y_low, y_high, sign = identified_output(y)
         if sign == 0:
             raise FmuConfigError(
-                f"FMU {name}: --scaling identify: the output {cfg.output!r} did not respond to the input "
-                f"{cfg.input!r} ({low:g} then {high:g} for {len(u) // 2} steps each gave y from {y_low:g} to "
-                f"{y_high:g}): the plant cannot be excited this way; use --scaling declared, or give "
-                "--output-scale and --output-offset")
+                f"FMU {name}: --scaling identify: the output {cfg.output!r} did not respond to the "
+                "input "
+                f"{cfg.input!r} ({low:g} then {high:g} for {len(u) // 2} steps each gave y from "
+                f"{y_low:g} to "
+                f"{y_high:g}): the plant cannot be excited this way; use --scaling declared, or "
+                "give "
+                "--output-scale and --output-offset"
+            )
         self.identification = {"k": np.arange(len(u), dtype=np.int64), "u": u, "y": y}
-        self.config = cfg.with_scaling((y_low, y_high, None), input_nominal=self._nominal(inp), sign=sign)
-        logger.info("--scaling identify: %d open-loop steps (%g then %g on %r) gave %r from %g to %g, gain %s",
-                    len(u), high, low, cfg.input, cfg.output, y_low, y_high, "positive" if sign > 0 else "negative")
+        self.config = cfg.with_scaling(
+            (y_low, y_high, None), input_nominal=self._nominal(inp), sign=sign
+        )
+        logger.info(
+            "--scaling identify: %d open-loop steps (%g then %g on %r) gave %r from %g to %g, gain "
+            "%s",
+            len(u),
+            high,
+            low,
+            cfg.input,
+            cfg.output,
+            y_low,
+            y_high,
+            "positive" if sign > 0 else "negative",
+        )
 
     def _declared_bounds(self, mapped: Mapped, role: str) -> tuple[float | None, float | None]:
-        """A variable's declared ``min`` and ``max`` as numbers (``None`` where not declared or infinite); a
-        declaration that is not a number, or NaN, is an :class:`FmuConfigError` naming it."""
+        """A variable's declared ``min`` and ``max`` as numbers (``None`` where not declared or
+        infinite); a declaration that is not a number, or NaN, is an :class:`FmuConfigError`
+        naming it."""
         declared = declared_range(mapped.variable)
         bounds: list[float | None] = []
         for key in ("min", "max"):
@@ -269,11 +326,15 @@ class FmuPlant(PlantBase):
             try:
                 value = float(declared[key])
             except ValueError:
-                raise FmuConfigError(f"FMU {self.archive.name}: the {role} {mapped.name!r} declares {key}="
-                                     f"{declared[key]!r}, not a number") from None
+                raise FmuConfigError(
+                    f"FMU {self.archive.name}: the {role} {mapped.name!r} declares {key}="
+                    f"{declared[key]!r}, not a number"
+                ) from None
             if math.isnan(value):
-                raise FmuConfigError(f"FMU {self.archive.name}: the {role} {mapped.name!r} declares {key}=NaN; give "
-                                     f"--{role}-{key}")
+                raise FmuConfigError(
+                    f"FMU {self.archive.name}: the {role} {mapped.name!r} declares {key}=NaN; give "
+                    f"--{role}-{key}"
+                )
             bounds.append(value if abs(value) <= LARGEST_VALUE else None)  # a tool's "no bound"
         return bounds[0], bounds[1]
 
@@ -286,30 +347,44 @@ class FmuPlant(PlantBase):
         return value if math.isfinite(value) else None
 
     def _declared_output(self, out: Mapped) -> tuple[float | None, float | None, float | None]:
-        """The output's declared ``(min, max, nominal)`` (what ``scaling="declared"`` maps); an empty declared
-        range (``min >= max``) is an :class:`FmuConfigError` unless the output's map is given."""
+        """The output's declared ``(min, max, nominal)`` (what ``scaling="declared"`` maps); an
+        empty declared range (``min >= max``) is an :class:`FmuConfigError` unless the output's
+        map is given."""
         low, high = self._declared_bounds(out, "output")
         cfg = self.config
-        if low is not None and high is not None and not low < high and cfg.scaling != "none" \
-                and None in (cfg.output_scale, cfg.output_offset):
-            raise FmuConfigError(f"FMU {self.archive.name}: the output {out.name!r} declares min={low:g} and "
-                                 f"max={high:g}, an empty range to scale by: give --output-scale and "
-                                 "--output-offset, or use --scaling identify / none")
+        if (
+            low is not None
+            and high is not None
+            and not low < high
+            and cfg.scaling != "none"
+            and None in (cfg.output_scale, cfg.output_offset)
+        ):
+            raise FmuConfigError(
+                f"FMU {self.archive.name}: the output {out.name!r} declares min={low:g} and "
+                f"max={high:g}, an empty range to scale by: give --output-scale and "
+                "--output-offset, or use --scaling identify / none"
+            )
         return low, high, self._nominal(out)
 
     def _with_declared_range(self, cfg: FmuPlantConfig, inp: Mapped) -> FmuPlantConfig:
-        """``cfg`` with the actuator's range taken from the input's declared ``min``/``max`` where not given."""
+        """``cfg`` with the actuator's range taken from the input's declared ``min``/``max``
+        where not given."""
         low, high = self._declared_bounds(inp, "input")
-        limits = {name: value for name, value in (("input_min", low), ("input_max", high))
-                  if getattr(cfg, name) is None and value is not None}
+        limits = {
+            name: value
+            for name, value in (("input_min", low), ("input_max", high))
+            if getattr(cfg, name) is None and value is not None
+        }
         try:
             return replace(cfg, **limits)
         except ConfigError as exc:  # the declared min is not below the declared (or given) max
-            raise FmuConfigError(f"FMU {self.archive.name}: {exc} (declared: {declared_range(inp.variable)})") from None
+            raise FmuConfigError(
+                f"FMU {self.archive.name}: {exc} (declared: {declared_range(inp.variable)})"
+            ) from None
 
     def output_range(self) -> tuple[float, float] | None:
-        """The output's declared ``[min, max]`` in the FMU's units, an open side infinite; ``None`` if it
-        declares neither (or nothing usable: only a warning hangs on it)."""
+        """The output's declared ``[min, max]`` in the FMU's units, an open side infinite;
+        ``None`` if it declares neither (or nothing usable: only a warning hangs on it)."""
         try:
             low, high = self._declared_bounds(self._output.mapped, "output")
         except FmuConfigError:
@@ -319,47 +394,66 @@ class FmuPlant(PlantBase):
         return (-math.inf if low is None else low, math.inf if high is None else high)
 
     def scaling(self) -> Scaling:
-        """The maps between the FMU's units and the controller's (:mod:`esn_fmu.scaling`), and the normalised
-        input the FMU rests at (its input's start value)."""
+        """The maps between the FMU's units and the controller's (:mod:`esn_fmu.scaling`), and
+        the normalised input the FMU rests at (its input's start value)."""
         return self.config.signal_scaling(self._start_values(self._input.mapped)[self._input.index])
 
     def actuator_range(self) -> tuple[float, float]:
-        """The range of ``ū`` the controller clips to: the input's ``input_min``/``input_max`` (given, else
-        declared) in the controller's units; the paper's ``f_sat`` if the input has no range."""
+        """The range of ``ū`` the controller clips to: the input's ``input_min``/``input_max``
+        (given, else declared) in the controller's units; the paper's ``f_sat`` if the input has
+        no range."""
         return self.config.actuator_range()
 
     def signal_summary(self, noise_std: float) -> list[str]:
-        """What a run on this plant would use, as ``esn-fmu inspect`` prints it: the actuator's limits and
-        the maps between the FMU's units and the controller's (``noise_std``: the sensor noise, normalised)."""
+        """What a run on this plant would use, as ``esn-fmu inspect`` prints it: the actuator's
+        limits and the maps between the FMU's units and the controller's (``noise_std``: the
+        sensor noise, normalised)."""
         cfg, sc = self.config, self.scaling()
-        unit_of = {role: declared_range(s.mapped.variable).get("unit", "") for role, s in
-                   (("input", self._input), ("output", self._output))}
+        unit_of = {
+            role: declared_range(s.mapped.variable).get("unit", "")
+            for role, s in (("input", self._input), ("output", self._output))
+        }
         low, high = self.actuator_range()
-        limits = (f"[{cfg.input_min:g}, {cfg.input_max:g}] {unit_of['input']}".rstrip()
-                  if cfg.input_min is not None or cfg.input_max is not None else "none declared: the paper's f_sat")
-        how = {"none": "none", "declared": "from the declared ranges", "identify":
-               f"identified from {cfg.identify_steps} open-loop steps"}[cfg.scaling]
-        return [f"  a run (--input {cfg.input} --output {cfg.output} --scaling {cfg.scaling}) would use:",
-                f"    actuator limits: {cfg.input} in {limits} (u_bar in [{low:g}, {high:g}])",
-                f"    scaling ({how}): {cfg.input} = {sc.input_scale:.6g} * u_bar + {sc.input_offset:.6g}; "
-                f"y = {sc.output_scale:.6g} * {cfg.output} + {sc.output_offset:.6g}",
-                f"    normalised ranges: u_bar {list(NORMALISED_INPUT)}, y {list(NORMALISED_OUTPUT)}; u_bar starts at "
-                f"{sc.u_rest:.6g} (the input's start value); sensor noise std {noise_std:g} is "
-                f"{noise_std / abs(sc.output_scale):.3g} {unit_of['output']}".rstrip()]
+        limits = (
+            f"[{cfg.input_min:g}, {cfg.input_max:g}] {unit_of['input']}".rstrip()
+            if cfg.input_min is not None or cfg.input_max is not None
+            else "none declared: the paper's f_sat"
+        )
+        how = {
+            "none": "none",
+            "declared": "from the declared ranges",
+            "identify": f"identified from {cfg.identify_steps} open-loop steps",
+        }[cfg.scaling]
+        return [
+            f"  a run (--input {cfg.input} --output {cfg.output} --scaling {cfg.scaling}) would "
+            "use:",
+            f"    actuator limits: {cfg.input} in {limits} (u_bar in [{low:g}, {high:g}])",
+            f"    scaling ({how}): {cfg.input} = {sc.input_scale:.6g} * u_bar + "
+            f"{sc.input_offset:.6g}; "
+            f"y = {sc.output_scale:.6g} * {cfg.output} + {sc.output_offset:.6g}",
+            f"    normalised ranges: u_bar {list(NORMALISED_INPUT)}, y {list(NORMALISED_OUTPUT)}; "
+            "u_bar starts at "
+            f"{sc.u_rest:.6g} (the input's start value); sensor noise std {noise_std:g} is "
+            f"{noise_std / abs(sc.output_scale):.3g} {unit_of['output']}".rstrip(),
+        ]
 
     def _plan_records(self, mapped: list[Mapped]) -> list[_Recorded]:
         groups: dict[str, _Recorded] = {}
         for m in mapped:
             if m.kind in ("Binary", "Clock"):
-                raise FmuConfigError(f"FMU {self.archive.name}: {m.name!r} has type {m.kind}, which esn-fmu "
-                                     "cannot record")
+                raise FmuConfigError(
+                    f"FMU {self.archive.name}: {m.name!r} has type {m.kind}, which esn-fmu "
+                    "cannot record"
+                )
             group = groups.setdefault(m.kind, _Recorded(m.kind, [], [], [], 0))
             if m.value_reference not in group.vrs:  # elements of one FMI 3 array share one read
                 group.vrs.append(m.value_reference)
                 group.n_values += m.size
             if m.size > 1 and m.element is None:
-                raise FmuConfigError(f"FMU {self.archive.name}: {m.name!r} is an array of {m.size}; record its "
-                                     f"elements by name ({m.name}[0] ...)")
+                raise FmuConfigError(
+                    f"FMU {self.archive.name}: {m.name!r} is an array of {m.size}; record its "
+                    f"elements by name ({m.name}[0] ...)"
+                )
             group.names.append(m.name)
             group.picks.append(self._offset_of(group, mapped, m.value_reference) + (m.element or 0))
         return list(groups.values())
@@ -368,7 +462,7 @@ class FmuPlant(PlantBase):
     def _offset_of(group: _Recorded, mapped: list[Mapped], vr: int) -> int:
         """Where the values of ``vr`` start among those one read of the group returns."""
         sizes = {m.value_reference: m.size for m in mapped if m.kind == group.kind}
-        return sum(sizes[v] for v in group.vrs[:group.vrs.index(vr)])
+        return sum(sizes[v] for v in group.vrs[: group.vrs.index(vr)])
 
     def _start_values(self, mapped: Mapped) -> list[float]:
         start = mapped.variable.start
@@ -379,8 +473,11 @@ class FmuPlant(PlantBase):
         except ValueError:
             values = []
         if not values or not all(math.isfinite(v) for v in values):
-            raise FmuConfigError(f"FMU {self.archive.name}: the input {mapped.name!r} declares start={start!r}, not a "
-                                 "finite number (the value it rests at before the first step)")
+            raise FmuConfigError(
+                f"FMU {self.archive.name}: the input {mapped.name!r} declares start={start!r}, not "
+                "a "
+                "finite number (the value it rests at before the first step)"
+            )
         return values if len(values) == mapped.size else [values[0]] * mapped.size
 
     def _load_library(self) -> None:
@@ -389,24 +486,39 @@ class FmuPlant(PlantBase):
         ident = self._interface.modelIdentifier
         library = library_path(a.directory, platform_folder(a.fmi_version), ident)
         try:
-            self.binding = binding(library, model_exchange=self.model_exchange, identifier=ident, fmu_name=a.name)
+            self.binding = binding(
+                library, model_exchange=self.model_exchange, identifier=ident, fmu_name=a.name
+            )
         except (OSError, AttributeError) as exc:
             raise FmuConfigError(f"FMU {a.name}: its binary cannot be loaded: {exc}") from exc
 
     def _signal(self, mapped: Mapped, initial: list[float]) -> _Signal:
         set_fn, get_fn, ctype = self.binding.accessors(mapped.kind)
-        return _Signal(mapped, (ctype * mapped.size)(*initial), (c_uint * 1)(mapped.value_reference),
-                       mapped.element or 0, set_fn, get_fn)
+        return _Signal(
+            mapped,
+            (ctype * mapped.size)(*initial),
+            (c_uint * 1)(mapped.value_reference),
+            mapped.element or 0,
+            set_fn,
+            get_fn,
+        )
 
     # -- errors ------------------------------------------------------------------------------
 
-    def _fail(self, what: str, seed: int | None = None, exc: BaseException | None = None,
-              t: float | None = None) -> FMUError:
+    def _fail(
+        self,
+        what: str,
+        seed: int | None = None,
+        exc: BaseException | None = None,
+        t: float | None = None,
+    ) -> FMUError:
         if t is None:
             t = self.config.start_time + self._k * self.config.step_size
         where = f" (seed {seed})" if seed is not None else ""
         detail = f": {exc}" if exc is not None else ""
-        return FMUError(f"FMU {self.archive.name}: {what} at step {self._k}, t = {t:g}{where}{detail}")
+        return FMUError(
+            f"FMU {self.archive.name}: {what} at step {self._k}, t = {t:g}{where}{detail}"
+        )
 
     def _check(self, status: int, what: str, inst: _Instance, t: float | None = None) -> None:
         if status > 1:
@@ -429,12 +541,16 @@ class FmuPlant(PlantBase):
         for seed in self._seeds:
             name = f"{self.archive.path.stem}_seed{int(seed)}"
             try:
-                comp = self.binding.instantiate(name, self.archive.token, self.archive.directory / "resources")
+                comp = self.binding.instantiate(
+                    name, self.archive.token, self.archive.directory / "resources"
+                )
             except Exception as exc:
                 raise self._fail("instantiation failed", int(seed), exc) from exc
             if not comp:
-                raise FmuConfigError(f"FMU {self.archive.name}: instantiation failed (see the log for the FMU's "
-                                     "message)")
+                raise FmuConfigError(
+                    f"FMU {self.archive.name}: instantiation failed (see the log for the FMU's "
+                    "message)"
+                )
             inst = _Instance(comp, int(seed))
             self._instances.append(inst)
             try:
@@ -449,23 +565,35 @@ class FmuPlant(PlantBase):
         """Refuse ``n > 1`` instances of an FMU that can be instantiated only once per process."""
         if self._interface.canBeInstantiatedOnlyOncePerProcess and n > 1:
             raise FmuConfigError(
-                f"FMU {self.archive.name} can be instantiated only once per process, but {n} seeds need "
-                f"{n} instances: run one seed per process (--isolate with --chunk-size 1)")
+                f"FMU {self.archive.name} can be instantiated only once per process, but {n} seeds "
+                "need "
+                f"{n} instances: run one seed per process (--isolate with --chunk-size 1)"
+            )
 
     def _initialise(self, inst: _Instance) -> None:
         b, cfg, comp = self.binding, self.config, inst.comp
         t0 = cfg.start_time
-        self._check(b.enter_initialization(comp, t0, cfg.tolerance if self.model_exchange else None),
-                    "entering initialisation mode", inst, t0)
+        self._check(
+            b.enter_initialization(comp, t0, cfg.tolerance if self.model_exchange else None),
+            "entering initialisation mode",
+            inst,
+            t0,
+        )
         for mapped, values in self.parameters:
             self._set_parameter(inst, mapped, values)
         rest = self.scaling()  # the input the controller's history starts from, in the FMU's units
-        self._check(self._write_input(comp, cfg.input_scale * rest.u_rest + cfg.input_offset), "setting the input",
-                    inst, t0)
+        self._check(
+            self._write_input(comp, cfg.input_scale * rest.u_rest + cfg.input_offset),
+            "setting the input",
+            inst,
+            t0,
+        )
         self._check(b.exit_initialization(comp), "exiting initialisation mode", inst, t0)
         if self.model_exchange:
             self._event_iteration(inst, t0, "after initialisation")
-            self._check(b.enter_continuous_time_mode(comp), "entering continuous-time mode", inst, t0)
+            self._check(
+                b.enter_continuous_time_mode(comp), "entering continuous-time mode", inst, t0
+            )
             from .events import NEXT_EVENT
 
             row = len(self._instances) - 1
@@ -474,19 +602,25 @@ class FmuPlant(PlantBase):
 
     def _set_parameter(self, inst: _Instance, mapped: Mapped, values: list[Any]) -> None:
         b, comp = self.binding, inst.comp
-        if mapped.element is not None:  # one element of an FMI 3 array: read the array, change one value
+        if (
+            mapped.element is not None
+        ):  # one element of an FMI 3 array: read the array, change one value
             status, current = b.get_values(comp, mapped.kind, [mapped.value_reference], mapped.size)
             if status > 1:
-                raise FmuConfigError(f"FMU {self.archive.name}: reading {mapped.name!r} returned "
-                                     f"{status_name(status)}")
+                raise FmuConfigError(
+                    f"FMU {self.archive.name}: reading {mapped.name!r} returned "
+                    f"{status_name(status)}"
+                )
             current[mapped.element] = values[0]
             values = current
         if mapped.kind == "String":
             values = [str(v).encode() for v in values]
         status = b.set_values(comp, mapped.kind, [mapped.value_reference], values)
         if status > 1:
-            raise FmuConfigError(f"FMU {self.archive.name}: setting {mapped.name!r} returned {status_name(status)}: "
-                                 "the value cannot be set (see the log for the FMU's message)")
+            raise FmuConfigError(
+                f"FMU {self.archive.name}: setting {mapped.name!r} returned {status_name(status)}: "
+                "the value cannot be set (see the log for the FMU's message)"
+            )
 
     def _write_input(self, comp: Any, value: float) -> int:
         s = self._input
@@ -504,14 +638,18 @@ class FmuPlant(PlantBase):
         return self._outputs(out)
 
     def _output_failure(self, status: int, seed: int) -> FMUError:
-        return self._fail(f"reading the output {self._output.mapped.name!r} returned {status_name(status)}", seed)
+        return self._fail(
+            f"reading the output {self._output.mapped.name!r} returned {status_name(status)}", seed
+        )
 
     def _outputs(self, out: np.ndarray) -> np.ndarray:
-        """``y`` from the outputs in the FMU's units ``out`` (one per instance), checked, then the recorded
-        variables read."""
+        """``y`` from the outputs in the FMU's units ``out`` (one per instance), checked, then
+        the recorded variables read."""
         s = self._output
         y = self.config.output_scale * out + self.config.output_offset
-        if not np.isfinite(y).all():  # once per step: the cheap test first, the first bad seed only then
+        if not np.isfinite(
+            y
+        ).all():  # once per step: the cheap test first, the first bad seed only then
             bad = int(np.flatnonzero(~np.isfinite(y))[0])
             raise self._fail(f"the output {s.mapped.name!r} is {y[bad]}", int(self._seeds[bad]))
         if self._recorded:
@@ -519,8 +657,8 @@ class FmuPlant(PlantBase):
         return y
 
     def _read_recorded(self) -> None:
-        """Every instance's recorded variables: the numeric ones from compiled code (the one reader, also inside
-        the compiled co-simulation loop), strings from Python."""
+        """Every instance's recorded variables: the numeric ones from compiled code (the one
+        reader, also inside the compiled co-simulation loop), strings from Python."""
         from .compiled import read_records_all
 
         n, records = len(self._instances), self._numeric_records
@@ -535,7 +673,9 @@ class FmuPlant(PlantBase):
         for group in self._strings_recorded:
             values = np.empty((n, len(group.names)), dtype=object)
             for i, inst in enumerate(self._instances):
-                status, got = self.binding.get_values(inst.comp, group.kind, group.vrs, group.n_values)
+                status, got = self.binding.get_values(
+                    inst.comp, group.kind, group.vrs, group.n_values
+                )
                 if status > 1:
                     raise self._recorded_failure(group, status, inst.seed)
                 values[i] = [(got[p] or b"").decode("utf-8", "replace") for p in group.picks]
@@ -560,8 +700,8 @@ class FmuPlant(PlantBase):
 
     @property
     def events(self) -> np.ndarray:
-        """Time, state and step events handled per seed (model exchange; zeros for co-simulation); after
-        :meth:`close`, the counts of the last run."""
+        """Time, state and step events handled per seed (model exchange; zeros for
+        co-simulation); after :meth:`close`, the counts of the last run."""
         if not self._instances:
             return self._last_events
         if not self.model_exchange:
@@ -572,15 +712,17 @@ class FmuPlant(PlantBase):
 
     @property
     def solver_calls(self) -> np.ndarray:
-        """Model exchange: how often CVode has called each seed's right-hand side and root function so far,
-        ``(n_seeds, 2)`` (the FMU's own work per step, what ``benchmarks/bench_fmu.py`` measures the floor
-        of); zeros for co-simulation."""
-        return np.array([inst.solver.calls if inst.solver is not None else (0, 0) for inst in self._instances],
-                        dtype=np.int64).reshape(-1, 2)
+        """Model exchange: how often CVode has called each seed's right-hand side and root
+        function so far, ``(n_seeds, 2)`` (the FMU's own work per step, what
+        ``benchmarks/bench_fmu.py`` measures the floor of); zeros for co-simulation."""
+        return np.array(
+            [inst.solver.calls if inst.solver is not None else (0, 0) for inst in self._instances],
+            dtype=np.int64,
+        ).reshape(-1, 2)
 
     def describe(self) -> dict[str, Any]:
-        """As ``run.json``'s ``config.plant`` records an FMU plant: ``{"fmu": {...}}`` (the file's identity is in
-        ``fmu_provenance``)."""
+        """As ``run.json``'s ``config.plant`` records an FMU plant: ``{"fmu": {...}}`` (the
+        file's identity is in ``fmu_provenance``)."""
         return {"fmu": self.config.to_dict()}
 
     def seed_columns(self) -> dict[str, np.ndarray]:
@@ -596,9 +738,22 @@ class FmuPlant(PlantBase):
         self.note_step(self._k)  # shared with a coordinating process that names the step of a crash
         if self.model_exchange:
             y_fmu = np.empty(len(self._instances))
-            code = self._me_steps(self._me_plan, self._me_tables, self._me_state, self._me_info, self._me_input,
-                                  self._input_vr, self._me_output, self._output_vr, u, t, t_next,
-                                  float(cfg.tolerance), y_fmu, self._me_failure)
+            code = self._me_steps(
+                self._me_plan,
+                self._me_tables,
+                self._me_state,
+                self._me_info,
+                self._me_input,
+                self._input_vr,
+                self._me_output,
+                self._output_vr,
+                u,
+                t,
+                t_next,
+                float(cfg.tolerance),
+                y_fmu,
+                self._me_failure,
+            )
             if code != 0:
                 raise self._model_exchange_failure(self._me_failure)
             self._k += 1
@@ -609,10 +764,11 @@ class FmuPlant(PlantBase):
         return self._read_outputs()
 
     def compiled_step(self) -> CompiledStep | None:
-        """Co-simulation stepped from compiled code (:mod:`.compiled`): the same calls as :meth:`step` through
-        the FMU's function pointers, for every instance made by the last :meth:`reset`, numeric recorded
-        variables included.  ``None`` for model exchange (its step is compiled on its own,
-        :mod:`.events`) and while a string variable is recorded (strings are read from Python)."""
+        """Co-simulation stepped from compiled code (:mod:`.compiled`): the same calls as
+        :meth:`step` through the FMU's function pointers, for every instance made by the last
+        :meth:`reset`, numeric recorded variables included.  ``None`` for model exchange (its
+        step is compiled on its own, :mod:`.events`) and while a string variable is recorded
+        (strings are read from Python)."""
         if self.model_exchange or self._strings_recorded or not self._instances:
             return None
         from .compiled import FAILED_CALL, FMU_LOCK, co_simulation_block
@@ -621,36 +777,58 @@ class FmuPlant(PlantBase):
         version, fns = self.binding.compiled_calls(inp.mapped.kind, out.mapped.kind)
         fns = np.array(fns, dtype=np.int64)
         comps = np.array([inst.comp or 0 for inst in self._instances], dtype=np.int64)
-        vr_u, vr_y = np.array([inp.mapped.value_reference], dtype=np.uint32), np.array([out.mapped.value_reference],
-                                                                                      dtype=np.uint32)
+        vr_u, vr_y = (
+            np.array([inp.mapped.value_reference], dtype=np.uint32),
+            np.array([out.mapped.value_reference], dtype=np.uint32),
+        )
 
         records = self._numeric_records
         block: list[np.ndarray] = [np.zeros((len(comps), records.nbytes, 1), dtype=np.uint8)]
 
-        def start(n: int) -> None:  # the block's raw recorded rows; column 0: the values before its first step
+        def start(
+            n: int,
+        ) -> None:  # the block's raw recorded rows; column 0: the values before its first step
             block[0] = np.empty((len(comps), records.nbytes, n + 1), dtype=np.uint8)
             if records.groups:
                 block[0][:, :, 0] = self._raw_records
 
         def args(seeds: slice) -> tuple:  # each slice's own buffers: slices run in threads at once
             fns_r, vrs_r, vr_at, n_values, buf, buf_at, picks = records.arrays
-            return (version, fns, comps[seeds], vr_u, np.array(list(inp.buffer), dtype=np.float64), inp.index, vr_y,
-                    np.array(list(out.buffer), dtype=np.float64), out.index, inp.mapped.kind == "Float32",
-                    out.mapped.kind == "Float32", np.zeros(3, dtype=np.int8), np.zeros(1), FMU_LOCK,
-                    (fns_r, vrs_r, vr_at, n_values, buf.copy(), buf_at, picks), block[0][seeds])
+            return (
+                version,
+                fns,
+                comps[seeds],
+                vr_u,
+                np.array(list(inp.buffer), dtype=np.float64),
+                inp.index,
+                vr_y,
+                np.array(list(out.buffer), dtype=np.float64),
+                out.index,
+                inp.mapped.kind == "Float32",
+                out.mapped.kind == "Float32",
+                np.zeros(3, dtype=np.int8),
+                np.zeros(1),
+                FMU_LOCK,
+                (fns_r, vrs_r, vr_at, n_values, buf.copy(), buf_at, picks),
+                block[0][seeds],
+            )
 
         def recorded(done: int) -> dict[str, np.ndarray]:
-            """The recorded variables at the block's first ``done`` steps (before each step, like ``y``)."""
+            """The recorded variables at the block's first ``done`` steps (before each step, like
+            ``y``)."""
             return records.columns(block[0][:, :, :done]) if records.groups else {}
 
         def advanced(n: int) -> None:
             self._k += n
-            if records.groups:  # the values at the last communication point, for the next block and recorded()
+            if (
+                records.groups
+            ):  # the values at the last communication point, for the next block and recorded()
                 self._raw_records = block[0][:, :, n].copy()
                 records.assign(self._raw_records)
 
         def failure(k: int, i: int, code: int, status: int, y: float) -> Exception:
-            self._k = k  # as step() names its failures: a call at step k, what is read after it at step k + 1
+            # as step() names its failures: a call at step k, what is read after it at step k + 1
+            self._k = k
             seed = self._instances[i].seed
             if code >= 3:
                 self._k = k + 1
@@ -662,9 +840,23 @@ class FmuPlant(PlantBase):
             return self._fail(f"{what} returned {status_name(status)}", seed)
 
         cfg = self.config
-        maps = (float(cfg.input_scale), float(cfg.input_offset), float(cfg.output_scale), float(cfg.output_offset))
-        return CompiledStep(co_simulation_block, args, float(cfg.start_time), float(cfg.step_size), maps, advanced,
-                            failure, start, recorded)
+        maps = (
+            float(cfg.input_scale),
+            float(cfg.input_offset),
+            float(cfg.output_scale),
+            float(cfg.output_offset),
+        )
+        return CompiledStep(
+            co_simulation_block,
+            args,
+            float(cfg.start_time),
+            float(cfg.step_size),
+            maps,
+            advanced,
+            failure,
+            start,
+            recorded,
+        )
 
     def _step_co_simulation(self, u: np.ndarray, t: float, h: float) -> None:
         do_step = self.binding.do_step
@@ -679,8 +871,9 @@ class FmuPlant(PlantBase):
     # -- model exchange ----------------------------------------------------------------------
 
     def _plan_model_exchange(self) -> None:
-        """What :func:`~esn_fmu.fmu.events.me_steps` takes for this FMU: the version and the addresses of the
-        event calls, the solver's vector calls, CVode's and the input's setter (set up once per plant)."""
+        """What :func:`~esn_fmu.fmu.events.me_steps` takes for this FMU: the version and the
+        addresses of the event calls, the solver's vector calls, CVode's and the input's setter
+        (set up once per plant)."""
         from . import events
         from .compiled import address_of
 
@@ -693,7 +886,9 @@ class FmuPlant(PlantBase):
                 return
             if not hasattr(b, name):
                 if required:
-                    raise FmuConfigError(f"FMU {self.archive.name}: the library does not export {b._symbol(name)}")
+                    raise FmuConfigError(
+                        f"FMU {self.archive.name}: the library does not export {b._symbol(name)}"
+                    )
                 return
             plan[slot] = address_of(getattr(b, name))
 
@@ -719,8 +914,9 @@ class FmuPlant(PlantBase):
         self._me_steps = events.me_steps
 
     def _make_solver(self, inst: _Instance, table: np.ndarray) -> Any:
-        """CVode for one instance, its right-hand side and root function compiled (:mod:`esn_fmu.fmu.cvode`),
-        its table the plant's row ``table`` (what :func:`~esn_fmu.fmu.events.me_steps` reads)."""
+        """CVode for one instance, its right-hand side and root function compiled
+        (:mod:`esn_fmu.fmu.cvode`), its table the plant's row ``table`` (what
+        :func:`~esn_fmu.fmu.events.me_steps` reads)."""
         from .cvode import CompiledCVode
 
         comp = inst.comp
@@ -736,63 +932,107 @@ class FmuPlant(PlantBase):
                 else:
                     if isinstance(status, int) and status > 1:
                         self._callback_error = FMUError(f"{name} returned {status_name(status)}")
+
             return call
 
         def record(error: BaseException) -> None:
             if self._callback_error is None:
                 self._callback_error = error
 
-        solver = CompiledCVode(nx=self._nx, nz=self._nz, comp=comp, functions=self.binding.solver_functions(),
-                               guard=guarded, record=record, startTime=self.config.start_time,
-                               maxStep=self.config.max_step or self.config.step_size,
-                               relativeTolerance=self.config.tolerance, maxNumSteps=100_000, table=table)
+        solver = CompiledCVode(
+            nx=self._nx,
+            nz=self._nz,
+            comp=comp,
+            functions=self.binding.solver_functions(),
+            guard=guarded,
+            record=record,
+            startTime=self.config.start_time,
+            maxStep=self.config.max_step or self.config.step_size,
+            relativeTolerance=self.config.tolerance,
+            maxNumSteps=100_000,
+            table=table,
+        )
         if self._callback_error is not None:  # reading the first states or nominals failed
             error, self._callback_error = self._callback_error, None
-            raise self._fail("a model-exchange callback failed", inst.seed, error, t=self.config.start_time)
+            raise self._fail(
+                "a model-exchange callback failed", inst.seed, error, t=self.config.start_time
+            )
         return solver
 
     def _event_iteration(self, inst: _Instance, t: float, why: str) -> None:
-        """The iteration after initialisation: update the discrete states until they settle; keep the next
-        time event.  (Every later iteration is part of the compiled step, :mod:`esn_fmu.fmu.events`.)"""
+        """The iteration after initialisation: update the discrete states until they settle; keep
+        the next time event.  (Every later iteration is part of the compiled step,
+        :mod:`esn_fmu.fmu.events`.)"""
         from .events import MAX_EVENT_ITERATIONS
 
         for _ in range(MAX_EVENT_ITERATIONS):
             info = self.binding.update_discrete_states(inst.comp)
             self._check(info.status, f"the discrete-state update ({why})", inst, t)
             if info.terminate:
-                raise self._fail(f"the FMU asked to terminate the simulation ({why})", inst.seed, t=t)
+                raise self._fail(
+                    f"the FMU asked to terminate the simulation ({why})", inst.seed, t=t
+                )
             inst.next_event = info.next_event_time
             if not info.needs_update:
                 return
-        raise self._fail(f"the event iteration ({why}) did not settle after {MAX_EVENT_ITERATIONS} updates",
-                         inst.seed, t=t)
+        raise self._fail(
+            f"the event iteration ({why}) did not settle after {MAX_EVENT_ITERATIONS} updates",
+            inst.seed,
+            t=t,
+        )
 
     def _model_exchange_failure(self, failure: np.ndarray) -> FMUError:
-        """The error of a failed compiled step (:func:`~esn_fmu.fmu.events.me_steps`), worded as ever."""
+        """The error of a failed compiled step (:func:`~esn_fmu.fmu.events.me_steps`), worded as
+        ever."""
         from . import events
         from .events import MAX_EVENT_ITERATIONS
 
-        what, status, t = int(failure[events.WHAT]), int(failure[events.CODE_STATUS]), float(failure[events.AT_TIME])
+        what, status, t = (
+            int(failure[events.WHAT]),
+            int(failure[events.CODE_STATUS]),
+            float(failure[events.AT_TIME]),
+        )
         inst = self._instances[int(failure[events.INSTANCE])]
         if what == 16:  # the output is read after the step, as the co-simulation path reads it
             self._k += 1
             return self._output_failure(status, inst.seed)
         why = events.WHY[int(failure[events.AT_WHY])]
         if what in events.CALLS:
-            return self._fail(f"{events.CALLS[what].format(why=why)} returned {status_name(status)}", inst.seed, t=t)
+            return self._fail(
+                f"{events.CALLS[what].format(why=why)} returned {status_name(status)}",
+                inst.seed,
+                t=t,
+            )
         if what == 10:
             return self._fail(f"the FMU asked to terminate the simulation ({why})", inst.seed, t=t)
         if what == 11:
-            return self._fail(f"the event iteration ({why}) did not settle after {MAX_EVENT_ITERATIONS} updates",
-                              inst.seed, t=t)
+            return self._fail(
+                f"the event iteration ({why}) did not settle after {MAX_EVENT_ITERATIONS} updates",
+                inst.seed,
+                t=t,
+            )
         if what == 12:
-            return self._fail(f"{MAX_EVENT_ITERATIONS} events at one instant: time does not advance", inst.seed, t=t)
+            return self._fail(
+                f"{MAX_EVENT_ITERATIONS} events at one instant: time does not advance",
+                inst.seed,
+                t=t,
+            )
         if what == 15:
-            return self._fail("the FMU asked to terminate the simulation (completedIntegratorStep)", inst.seed, t=t)
-        error: BaseException | None = inst.solver.reported(failure[events.SOLVER_FAILED : events.SOLVER_CALLBACK + 1])
+            return self._fail(
+                "the FMU asked to terminate the simulation (completedIntegratorStep)",
+                inst.seed,
+                t=t,
+            )
+        error: BaseException | None = inst.solver.reported(
+            failure[events.SOLVER_FAILED : events.SOLVER_CALLBACK + 1]
+        )
         if what == 13:  # CVode failed: the error is a call's that failed before, if one did
-            return self._fail("the model-exchange solver failed", inst.seed,
-                              error or RuntimeError(inst.solver.cvode_error()), t=t)
+            return self._fail(
+                "the model-exchange solver failed",
+                inst.seed,
+                error or RuntimeError(inst.solver.cvode_error()),
+                t=t,
+            )
         return self._fail("a model-exchange callback failed", inst.seed, error, t=t)
 
     # -- clean-up ----------------------------------------------------------------------------
@@ -816,7 +1056,8 @@ class FmuPlant(PlantBase):
         self._instances = []
 
     def close(self) -> None:
-        """Free every instance, unload the library and (if this plant opened it) remove the extracted FMU."""
+        """Free every instance, unload the library and (if this plant opened it) remove the
+        extracted FMU."""
         if getattr(self, "archive", None) is None:
             return
         self._free_instances()
