@@ -218,7 +218,9 @@ WORKER_START = (
 """How a worker starts: :mod:`esn_fmu.worker` imported with the working directory off
 ``sys.path``, which then comes last, not first (as ``python -m`` puts it), so a ``numpy.py``,
 ``random.py`` or ``esn_fmu.py`` where the user runs esn-fmu shadows nothing, while a module of
-the user's that a task needs (a plant class) is still found there."""
+the user's that a task needs (a plant class) is still found there.  Each worker runs in a session
+of its own: a Ctrl-C to the terminal's process group reaches only the coordinator, which ends its
+workers (one still starting printed a traceback each)."""
 
 
 def _start_worker(task: ChunkTask) -> _Worker:
@@ -239,7 +241,9 @@ def _start_worker(task: ChunkTask) -> _Worker:
             str(scratch / "counter"),
             str(os.getpid()),
         ]
-        process = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, cwd=os.getcwd())
+        process = subprocess.Popen(
+            command, env=env, stdin=subprocess.DEVNULL, cwd=os.getcwd(), start_new_session=True
+        )
         return _Worker(task, process, scratch)
     except BaseException:  # interrupted while starting it: the worker must not run on unrecorded
         if process is not None:

@@ -141,7 +141,11 @@ def test_a_run_to_s3_equals_the_same_run_written_locally_read_back_by_esn_fmu_an
     keys = sorted(k.split(f"{bucket}/", 1)[1] for k in _store().find(bucket))
     assert keys == sorted(
         ["runs/r1/run.json"]
-        + [f"runs/r1/{t}/part-{c:05d}.parquet" for t in ("log", "seeds") for c in range(4)]
+        + [
+            f"runs/r1/{t}/part-{c:05d}.parquet"
+            for t in ("log", "seeds", "controller")
+            for c in range(4)
+        ]
     )
     assert (
         list(tmp_path.iterdir()) == []

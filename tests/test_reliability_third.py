@@ -633,3 +633,45 @@ def test_a_file_uri_is_the_local_path_it_names(run_cli, tmp_path):
     )
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "r")["status"] == "complete"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals and /proc")
+def test_ctrl_c_to_the_process_group_while_workers_import_is_no_traceback(tmp_path):
+    """A Ctrl-C to the terminal's process group reached every worker: one still importing printed
+    a KeyboardInterrupt traceback."""
+    fmu = build_fmu("nonlinear_plant", 2)
+    coordinator = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "esn_fmu",
+            "run",
+            "--fmu",
+            str(fmu),
+            "--seeds",
+            "4",
+            "--chunk-size",
+            "1",
+            "--steps",
+            "2000",
+            "--out",
+            "r",
+            "--quiet",
+        ],
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONWARNINGS": "ignore"},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        assert wait_for(lambda: len(children(coordinator.pid)) >= 1, timeout=120)
+        os.killpg(coordinator.pid, signal.SIGINT)
+        coordinator.wait(timeout=60)
+        stderr = coordinator.stderr.read()
+        assert coordinator.returncode == 1 and "interrupted" in stderr
+        assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    finally:
+        if coordinator.poll() is None:
+            os.killpg(coordinator.pid, signal.SIGKILL)
