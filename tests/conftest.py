@@ -9,6 +9,9 @@ from pathlib import Path
 
 import pytest
 
+# the helpers beside this file (processes.py) are importable from every folder of tests
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
 
 @pytest.fixture
 def run_cli(tmp_path: Path):

@@ -9,7 +9,7 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
-NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+NOTEBOOKS = sorted((Path(__file__).resolve().parents[2] / "notebooks").glob("*.ipynb"))
 SMALL = {"SEEDS": 3, "SWEEP_SEEDS": 2, "SWEEP_STEPS": 1500, "STEPS": 600}
 
 
@@ -52,7 +52,7 @@ def test_the_notebook_runs_from_a_fresh_kernel(path, tmp_path):
     assert not errors
 
 
-PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "notebooks"
+PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "notebooks"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)

@@ -14,7 +14,7 @@ import pytest
 
 from plant_models.fmus import build_fmu
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _user_code(fmu: Path, out: Path) -> str:

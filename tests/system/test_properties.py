@@ -60,7 +60,7 @@ def test_the_fused_kernel_equals_the_general_stepper_on_the_tracking_task(method
     cfg = RunConfig(method=method, steps=2000)
     fused = simulate(cfg, range(4), engine="fused")
     stepper = simulate(cfg, range(4), engine="stepper")
-    # issue 14 asks for <= 1e-9; every rounding is explicit (esn_fmu.equations), so they are the
+    # <= 1e-9 would do; every rounding is explicit (esn_fmu.equations), so they are the
     # same bits
     assert_same_run(fused, stepper)
 

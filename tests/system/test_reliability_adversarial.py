@@ -1,5 +1,5 @@
-"""Reliability, third round: the failures an adversarial probe found (issue 21), each a case that
-failed before its fix. The earlier rounds' cases stay in tests/test_reliability.py."""
+"""Reliability against an adversarial user: the failures a probe found, each a case that failed
+before its fix (signals, links, races, odd FMU declarations). More: tests/system/test_reliability.py."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from processes import alive, children, wait_for
 def test_a_worker_whose_result_is_larger_than_a_pipe_buffer_does_not_hang_its_run(
     run_cli, tmp_path
 ):
-    """Case 1: an isolated FMU chunk of 12,000 seeds; its record (every seed) is far above a
+    """An isolated FMU chunk of 12,000 seeds; its record (every seed) is far above a
     pipe's 64 kB."""
     fmu = build_fmu("tank", 2)
     result = run_cli(
@@ -48,7 +48,7 @@ def test_a_worker_whose_result_is_larger_than_a_pipe_buffer_does_not_hang_its_ru
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_ctrl_c_ends_a_run_whose_worker_is_stopped_and_leaves_nothing_behind(tmp_path):
-    """Case 2: a SIGSTOPped worker no longer keeps an interrupted coordinator waiting."""
+    """A SIGSTOPped worker no longer keeps an interrupted coordinator waiting."""
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
     coordinator = subprocess.Popen(
@@ -94,7 +94,7 @@ def test_ctrl_c_ends_a_run_whose_worker_is_stopped_and_leaves_nothing_behind(tmp
             coordinator.kill()
 
 
-# -- case 3 (report over incomplete or mixed runs) is in tests/test_reproduce.py
+# -- a report over incomplete or mixed runs: tests/analysis/test_report.py
 # --------------------------------
 
 
@@ -107,7 +107,7 @@ def _small_run(tmp_path, name, seeds):
 
 
 def test_a_part_copied_from_another_run_is_an_error_naming_it_not_other_data(tmp_path):
-    """Case 4: the part of run B in run A is caught by its run id and its seeds, on every read."""
+    """The part of run B in run A is caught by its run id and its seeds, on every read."""
     import shutil
 
     from esn_fmu.errors import DataError
@@ -147,7 +147,7 @@ def _rewrite_model_description(tmp_path, source, name, edit):
 
 
 def test_a_variable_name_declared_twice_is_refused(run_cli, tmp_path):
-    """Case 5: two variables named y (the output and a parameter): exit 2, not a run of the other
+    """Two variables named y (the output and a parameter): exit 2, not a run of the other
     one."""
     fmu = _rewrite_model_description(
         tmp_path,
@@ -162,7 +162,7 @@ def test_a_variable_name_declared_twice_is_refused(run_cli, tmp_path):
 
 
 def test_a_recorded_variable_named_like_a_log_column_is_refused(run_cli, tmp_path):
-    """Case 6: --record y u would write duplicate columns."""
+    """--record y u would write duplicate columns."""
     result = run_cli(
         "run",
         "--fmu",
@@ -184,7 +184,6 @@ def test_a_recorded_variable_named_like_a_log_column_is_refused(run_cli, tmp_pat
 
 
 def test_publish_into_its_own_source_is_refused_and_deletes_nothing(run_cli, tmp_path):
-    """Case 7."""
     results = tmp_path / "X"
     (results / "figures").mkdir(parents=True)
     (results / "claims.json").write_text("{}")
@@ -199,7 +198,7 @@ def test_publish_into_its_own_source_is_refused_and_deletes_nothing(run_cli, tmp
 
 
 def test_the_lock_is_taken_on_the_resolved_path(tmp_path):
-    """Case 8: a writer of lk/y and a resume through a link to it are one writer."""
+    """A writer of lk/y and a resume through a link to it are one writer."""
     from esn_fmu.errors import OutputError
     from esn_fmu.logs import RunLock, resolve_output
 
@@ -211,7 +210,6 @@ def test_the_lock_is_taken_on_the_resolved_path(tmp_path):
 
 
 def test_uint64_seeds_beyond_int64_are_refused_before_anything_is_written(tmp_path):
-    """Case 9."""
     import numpy as np
 
     from esn_fmu import ConfigError, RunConfig, run, simulate
@@ -224,7 +222,7 @@ def test_uint64_seeds_beyond_int64_are_refused_before_anything_is_written(tmp_pa
 
 
 def test_a_utf16_model_description_with_an_entity_is_refused(run_cli, tmp_path):
-    """Case 10: the DOCTYPE check decides on the parsed document, in any encoding."""
+    """The DOCTYPE check decides on the parsed document, in any encoding."""
 
     def evil(md: str) -> bytes:
         body = md.split("?>", 1)[1].replace('description="', 'description="&e; ', 1)
@@ -243,7 +241,7 @@ def test_a_utf16_model_description_with_an_entity_is_refused(run_cli, tmp_path):
 
 @pytest.mark.parametrize("start", [2.5, float("nan"), float("inf"), "3", True])
 def test_a_step_start_that_is_not_a_step_index_is_refused(start):
-    """Case 12: Step(start=2.5) used to fail later with a TypeError."""
+    """Step(start=2.5) used to fail later with a TypeError."""
     from esn_fmu import ConfigError, Step
 
     with pytest.raises(ConfigError, match="step start"):
@@ -261,7 +259,7 @@ def test_a_toml_step_start_of_2_5_is_exit_2(run_cli, tmp_path):
 
 
 def test_overwrite_through_a_symlink_replaces_the_run_it_points_to(run_cli, tmp_path):
-    """Case 12: --overwrite on a linked --out used to be 'Cannot call rmtree on a symbolic link'."""
+    """--overwrite on a linked --out used to be 'Cannot call rmtree on a symbolic link'."""
     assert (
         run_cli(
             "run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "real"
@@ -299,7 +297,7 @@ def test_a_dangling_link_as_out_runs_into_the_directory_it_names(run_cli, tmp_pa
 
 
 def test_a_relative_out_is_the_directory_it_named_when_the_run_started(tmp_path, monkeypatch):
-    """Case 12: run(out="rel") and a chdir while it runs (here: between the call and its
+    """Run(out="rel") and a chdir while it runs (here: between the call and its
     progress)."""
     from esn_fmu import RunConfig, run
 
@@ -320,7 +318,7 @@ def test_a_relative_out_is_the_directory_it_named_when_the_run_started(tmp_path,
 
 
 def test_a_bare_name_of_an_fmi3_array_input_is_refused_naming_its_elements(run_cli, tmp_path):
-    """Case 13: --input u on an array meant u[0] silently."""
+    """--input u on an array meant u[0] silently."""
     result = run_cli(
         "run",
         "--fmu",
@@ -343,7 +341,7 @@ def test_a_bare_name_of_an_fmi3_array_input_is_refused_naming_its_elements(run_c
 
 
 def test_a_run_directory_name_of_255_bytes_can_be_locked(tmp_path):
-    """Case 13: the lock file's name would have been longer than the directory's."""
+    """The lock file's name would have been longer than the directory's."""
     from esn_fmu import RunConfig, run
 
     out = tmp_path / ("r" * 255)
@@ -352,7 +350,6 @@ def test_a_run_directory_name_of_255_bytes_can_be_locked(tmp_path):
 
 
 def test_a_manifest_from_a_newer_version_is_read_with_a_warning(tmp_path, esn_logs):
-    """Case 13."""
     import json
 
     out = _small_run(tmp_path, "r", range(2))
@@ -368,7 +365,7 @@ def test_a_manifest_from_a_newer_version_is_read_with_a_warning(tmp_path, esn_lo
     "how", [["--executor", "inprocess"], ["--executor", "processes", "--workers", "2"]]
 )
 def test_sigterm_ends_a_run_cleanly_and_leaves_no_temporary_file(tmp_path, how):
-    """Case 11: SIGTERM used to leave the chunks' scratch directories and
+    """SIGTERM used to leave the chunks' scratch directories and
     log/.part-*.parquet.tmp."""
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
@@ -419,7 +416,7 @@ def test_sigterm_ends_a_run_cleanly_and_leaves_no_temporary_file(tmp_path, how):
 def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while_one_runs(
     tmp_path, run_cli
 ):
-    """Case 3: a second 'reproduce --overwrite' started while the first built its report killed
+    """A second 'reproduce --overwrite' started while the first built its report killed
     it (IndexError)."""
     first = subprocess.Popen(
         [
@@ -457,7 +454,7 @@ def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while
     "to_group", [False, True], ids=["to the coordinator", "to the process group"]
 )
 def test_ctrl_c_ends_a_processes_run_whose_fmu_hangs_in_do_step(tmp_path, to_group):
-    """Case 2: an FMU stuck in doStep kept '--executor processes --no-isolate' running after
+    """An FMU stuck in doStep kept '--executor processes --no-isolate' running after
     SIGINT."""
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
@@ -519,7 +516,7 @@ def test_ctrl_c_ends_a_processes_run_whose_fmu_hangs_in_do_step(tmp_path, to_gro
 
 
 def test_a_scheduler_address_answered_by_something_else_is_exit_2(run_cli, tmp_path):
-    """Case 12: a non-Dask TCP service at --scheduler made distributed try to allocate 3.07 EiB
+    """A non-Dask TCP service at --scheduler made distributed try to allocate 3.07 EiB
     (a traceback)."""
     pytest.importorskip("distributed")
     import socket
@@ -568,7 +565,7 @@ def test_a_scheduler_address_answered_by_something_else_is_exit_2(run_cli, tmp_p
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals")
 @pytest.mark.parametrize("isolation", ["--isolate", "--no-isolate"])
 def test_sigterm_during_an_fmu_run_leaves_no_extracted_fmu(tmp_path, isolation):
-    """Case 11: SIGTERM left /tmp/esn-fmu-<fmu>-* (the extracted FMU) and the chunks' scratch
+    """SIGTERM left /tmp/esn-fmu-<fmu>-* (the extracted FMU) and the chunks' scratch
     directories."""
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
@@ -620,7 +617,7 @@ def test_sigterm_during_an_fmu_run_leaves_no_extracted_fmu(tmp_path, isolation):
 def test_an_output_uri_esn_fmu_cannot_honour_is_exit_2_and_never_a_local_folder(
     run_cli, tmp_path, uri
 ):
-    """The brief's lesson (and issue 24's first case): --out s3://... used to become a folder
+    """The brief's lesson: --out s3://... used to become a folder
     named 's3:'."""
     result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri)
     assert result.returncode == 2 and "cannot " in result.stderr, result.stderr

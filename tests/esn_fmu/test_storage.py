@@ -1,5 +1,5 @@
 """Runs written to and read from object storage, and a Dask cluster whose workers share no disk with
-the coordinator (issue 24).
+the coordinator (esn_fmu.storage).
 
 An S3-compatible server (moto's server mode, its own process on a free port) stands in for S3; the
 cluster is a real ``dask scheduler`` and ``dask worker`` processes, one of them in its own mount

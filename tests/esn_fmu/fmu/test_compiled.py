@@ -1,5 +1,5 @@
-"""Co-simulation FMUs stepped from compiled code (issue 23): the same bits as the Python path,
-the same errors."""
+"""Co-simulation FMUs stepped from compiled code (esn_fmu.fmu.compiled): the same bits as the
+Python path, the same errors."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Fuzzers of the third reliability round (issue 21): random model descriptions, random output
+"""Fuzzers of what users bring: random model descriptions, random output
 paths and random signal timing. The invariant: a run or an exit-2 message, nothing written on
 exit 2, no traceback, no hang, nothing left in the temporary directory."""
 

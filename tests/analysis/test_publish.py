@@ -14,7 +14,7 @@ from analysis.scenarios import CLAIMS
 from analysis.publish import BEGIN, END, PUBLISHED, publish, readme_block
 from analysis.scenarios import SCENARIOS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 LINK = re.compile(r"\]\(([^)\s]+)\)")
 
 

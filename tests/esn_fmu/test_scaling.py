@@ -1,5 +1,5 @@
-"""Plants in engineering units (issue 22): what the model description declares is shown to the
-user."""
+"""Plants in engineering units (esn_fmu.scaling): what the model description declares is shown to
+the user, and the controller's normalised signals are mapped onto the plant's."""
 
 from __future__ import annotations
 
@@ -195,7 +195,7 @@ def _normalised(run_dir):
 def test_the_papers_plant_in_other_units_gives_the_same_normalised_trajectories(
     tmp_path, method, tolerance
 ):
-    """Issue 22's scale-invariance test: Nonlinear 1 wrapped as y' = 300 + 10 y, u' = 100 u,
+    """Scale invariance: Nonlinear 1 wrapped as y' = 300 + 10 y, u' = 100 u,
     declaring the images of the normalised ranges, against the unwrapped plant (limited to the
     same [0, 1]), over 3,000 steps of the tracking task.  Relative to the signal's largest value
     (a sample near 0 has no relative precision: 300 + 10 y rounds y = 1e-45 away).  ESN alone
@@ -404,7 +404,7 @@ def test_scaling_none_keeps_the_fmus_units_for_the_controller(tmp_path):
 def test_a_room_heater_in_kelvin_and_watts_is_controlled_with_only_the_fmu_and_the_reference(
     run_cli, tmp_path
 ):
-    """Issue 22's opening failure: a 5 K step from 293.15 K with a 2 kW heater, nothing but
+    """A new user's first try: a 5 K step from 293.15 K with a 2 kW heater, nothing but
     --fmu, --reference and --step-level given.  It once reached 25 W of the 470 W needed (95 %
     error); scaled, it follows."""
     from esn_fmu import read_log, read_manifest
@@ -510,7 +510,7 @@ def test_docs_zoo_reports_every_zoo_plant_with_its_figure():
 
     from plant_models.fmus import ZOO
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     text = (root / "docs" / "zoo.md").read_text()
     for name in ZOO:
         assert f"| {name} | step | ESN+FB |" in text and f"| {name} | tracking | FB |" in text
