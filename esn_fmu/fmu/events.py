@@ -11,11 +11,12 @@ iteration after initialisation stays in Python (FMI 1 answers its first iteratio
 ``fmiInitialize`` returned).
 
 The calls and their order are those of fmpy's ``CVodeSolver`` and of the Python algorithm this
-replaced (the same logs, bit for bit: ``tests/esn_fmu/fmu/test_events.py``, ``tests/esn_fmu/fmu/test_compiled.py``).
-What is per plant travels in one int64 array (``plan``: the FMI version, the functions' addresses,
-the input), what is per instance in the rows of the solvers' tables (:mod:`esn_fmu.fmu.cvode`) and
-of a float64 state array (the next time event, the events handled, CVode's returned time);
-everything is a number or an array, so it is compiled once per machine and cached.
+replaced (the same logs, bit for bit: ``tests/esn_fmu/fmu/test_events.py``,
+``tests/esn_fmu/fmu/test_compiled.py``). What is per plant travels in one int64 array (``plan``: the
+FMI version, the functions' addresses, the input), what is per instance in the rows of the solvers'
+tables (:mod:`esn_fmu.fmu.cvode`) and of a float64 state array (the next time event, the events
+handled, CVode's returned time); everything is a number or an array, so it is compiled once per
+machine and cached.
 """
 
 from __future__ import annotations

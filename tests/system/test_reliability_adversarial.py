@@ -1,5 +1,6 @@
 """Reliability against an adversarial user: the failures a probe found, each a case that failed
-before its fix (signals, links, races, odd FMU declarations). More: tests/system/test_reliability.py."""
+before its fix (signals, links, races, odd FMU declarations). More:
+tests/system/test_reliability.py."""
 
 from __future__ import annotations
 
