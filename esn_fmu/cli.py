@@ -11,6 +11,7 @@ import itertools
 import logging
 import sys
 import time
+import dataclasses
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence
@@ -20,7 +21,9 @@ from tqdm.auto import tqdm
 from ._version import __version__
 from .config import (
     ControllerConfig,
+    FmuPlantConfig,
     RunConfig,
+    builtin_plant_spec,
     check_toml_types,
     read_toml,
     set_path,
@@ -176,23 +179,30 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         help=method_help(),
     )
     g.add_argument(
-        "--plant", help=f"built-in plant: {', '.join(builtin_plant_names())} (default nonlinear1)"
+        "--plant",
+        help=f"built-in plant: {', '.join(builtin_plant_names())} (default "
+        f"{_default('plant.name')})",
     )
     g.add_argument(
         "--switch-step",
         type=int,
-        help="switching plant: first step with Nonlinear 2 (default 2000)",
+        help="switching plant: first step with Nonlinear 2 "
+        f"(default {builtin_plant_spec('switching').switch_step})",
     )
     g.add_argument(
-        "--reference", help="step, tracking, or a CSV / Parquet file of samples (default tracking)"
+        "--reference",
+        help="step, tracking, or a CSV / Parquet file of samples "
+        f"(default {_default('reference.name')})",
     )
     g.add_argument("--reference-column", help="column of the reference file to use")
-    g.add_argument("--step-level", type=float, help="height of the step reference (default 1.0)")
-    g.add_argument("--steps", type=int, help="closed-loop steps (default 10000)")
+    g.add_argument(
+        "--step-level", type=float, help=f"height of the step reference (default {Step().level})"
+    )
+    g.add_argument("--steps", type=int, help=f"closed-loop steps (default {_default('steps')})")
     g.add_argument(
         "--seeds",
         type=int,
-        help="number of seeds, run as seed-start .. seed-start+N-1 (default 100)",
+        help=f"number of seeds, run as seed-start .. seed-start+N-1 (default {DEFAULT_SEEDS})",
     )
     g.add_argument("--seed-start", type=int, default=None, help="first seed (default 0)")
     g.add_argument(
@@ -223,16 +233,39 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     h.add_argument("--forgetting-factor", help="RLS lambda: a number or e.g. '1-10**U(-4,-2)'")
     h.add_argument("--kp", help="P gain K_P: a number or e.g. 'U(0,0.01)'")
     h.add_argument("--kd", help="D gain K_D: a number or e.g. 'U(0,1e-4)'")
-    h.add_argument("--reservoir-size", type=int, help="r (default 50)")
-    h.add_argument("--tap-size", type=int, help="delta (default 5)")
-    h.add_argument("--spectral-radius", type=float, help="default 0.8")
-    h.add_argument("--leak-rate", type=float, help="gamma (default 0.8)")
-    h.add_argument("--noise-std", type=float, help="sensor noise std (default 0.01)")
     h.add_argument(
-        "--prior-mean", type=float, help="prior phase (TESN, TESN+FB): input mean (default 1.0)"
+        "--reservoir-size", type=int, help=f"r (default {_default('controller.reservoir_size')})"
     )
-    h.add_argument("--prior-std", type=float, help="prior phase: input std (default 0.3)")
-    h.add_argument("--prior-steps", type=int, help="prior phase: length (default 100)")
+    h.add_argument(
+        "--tap-size", type=int, help=f"delta (default {_default('controller.tap_size')})"
+    )
+    h.add_argument(
+        "--spectral-radius", type=float, help=f"default {_default('controller.spectral_radius')}"
+    )
+    h.add_argument(
+        "--leak-rate", type=float, help=f"gamma (default {_default('controller.leak_rate')})"
+    )
+    h.add_argument(
+        "--noise-std",
+        type=float,
+        help=f"sensor noise std (default {_default('controller.noise_std')})",
+    )
+    h.add_argument(
+        "--prior-mean",
+        type=float,
+        help="prior phase (TESN, TESN+FB): input mean "
+        f"(default {_default('controller.prior.mean')})",
+    )
+    h.add_argument(
+        "--prior-std",
+        type=float,
+        help=f"prior phase: input std (default {_default('controller.prior.std')})",
+    )
+    h.add_argument(
+        "--prior-steps",
+        type=int,
+        help=f"prior phase: length (default {_default('controller.prior.steps')})",
+    )
     h.add_argument(
         "--set",
         action="append",
@@ -249,9 +282,13 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     f.add_argument(
         "--input",
         default=None,
-        help="FMU variable that receives u_bar (default u; FMI 3 elements as u[0])",
+        help=f"FMU variable that receives u_bar (default {_default('fmu.input')}; FMI 3 elements "
+        "as "
+        "u[0])",
     )
-    f.add_argument("--output", default=None, help="FMU variable read as y (default y)")
+    f.add_argument(
+        "--output", default=None, help=f"FMU variable read as y (default {_default('fmu.output')})"
+    )
     f.add_argument(
         "--step-size",
         type=float,
@@ -276,7 +313,8 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     f.add_argument(
         "--tolerance",
         type=float,
-        help="relative tolerance of the model-exchange solver (default 1e-8)",
+        help="relative tolerance of the model-exchange solver "
+        f"(default {_default('fmu.tolerance'):g})",
     )
     f.add_argument(
         "--max-step", type=float, help="largest model-exchange solver step (default: the step size)"
@@ -296,7 +334,10 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         "from an open-loop excitation across the actuator's range), none",
     )
     f.add_argument(
-        "--identify-steps", type=int, help="length of --scaling identify's excitation (default 400)"
+        "--identify-steps",
+        type=int,
+        help="length of --scaling identify's excitation (default "
+        f"{_default('fmu.identify_steps')})",
     )
     f.add_argument(
         "--output-scale", type=float, help="y = scale * y_fmu + offset (default: from --scaling)"
@@ -351,7 +392,7 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     )
     o.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
     o.add_argument(
-        "--chunk-size", type=int, default=250, help="seeds per Parquet part (default 250)"
+        "--chunk-size", type=int, default=250, help="seeds per Parquet part (default %(default)s)"
     )
     o.add_argument(
         "--engine",
@@ -443,6 +484,22 @@ _FLAG_PATHS = {
 """The named flags; any other field is ``--set PATH=VALUE``."""
 
 
+DEFAULT_SEEDS = 100
+"""Seeds a run takes when neither ``--seeds`` nor the study file says."""
+
+
+def _default(path: str) -> Any:
+    """The default of the config field at a study file's dotted ``path`` (what a flag's help
+    says), from the configs themselves, never restated."""
+    head, _, rest = path.partition(".")
+    if head == "fmu":
+        return {f.name: f for f in dataclasses.fields(FmuPlantConfig)}[rest].default
+    value: Any = RunConfig()
+    for part in path.split("."):
+        value = getattr(value, part)
+    return value
+
+
 def _parse_set(item: str, flag: str = "--set") -> tuple[str, Any]:
     """``--set controller.alpha=0.5`` (or ``flag``'s KEY=VALUE): a dotted path and a TOML value
     (a bare word is a string)."""
@@ -522,7 +579,7 @@ def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
     if isinstance(n, list):
         seeds = list(n)  # kinds checked by read_toml, values by validate_seeds
     else:
-        n = 100 if n is None else n
+        n = DEFAULT_SEEDS if n is None else n
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise ConfigError(
                 f"seeds={n!r}: must be an integer >= 1 (or a list of seeds in the config file)"

@@ -286,3 +286,19 @@ def test_a_closed_standard_stream_does_not_stop_the_run(tmp_path, closed):
     )
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "r")["status"] == "complete"
+
+
+def test_the_help_states_the_configs_own_defaults():
+    import dataclasses
+
+    from esn_fmu import ControllerConfig, FmuPlantConfig, RunConfig
+    from esn_fmu.cli import make_parser
+
+    run_parser = make_parser()._subparsers._group_actions[0].choices["run"]
+    helps = {a.dest: a.help or "" for a in run_parser._actions}
+    c = ControllerConfig()
+    assert f"(default {c.reservoir_size})" in helps["reservoir_size"]
+    assert f"(default {c.prior.steps})" in helps["prior_steps"]
+    assert f"(default {RunConfig().steps})" in helps["steps"]
+    fmu_default = {f.name: f.default for f in dataclasses.fields(FmuPlantConfig)}
+    assert f"(default {fmu_default['identify_steps']})" in helps["identify_steps"]
