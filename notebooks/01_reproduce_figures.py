@@ -42,8 +42,7 @@ pd.set_option("display.max_colwidth", 120)
 committed = committed_results()
 
 # %% [markdown]
-# ## The committed 1,000-seed reproduction: every claim of the paper, with 95 % seed-bootstrap
-# intervals
+# ## The committed 1,000-seed reproduction: every claim, with 95 % seed-bootstrap intervals
 
 # %%
 claims_table(committed / "claims.json")
