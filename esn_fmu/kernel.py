@@ -29,6 +29,7 @@ shape ``(n_seeds, N_SIGNALS, n_block)``.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -270,9 +271,10 @@ def over_seeds(n_seeds: int, run: Callable[[slice], object]) -> None:
     bounds = [n_seeds * j // pieces for j in range(pieces + 1)]
     todo = iter([slice(a, b) for a, b in zip(bounds, bounds[1:])])
     taking = threading.Lock()
+    stop = threading.Event()
 
     def take_slices() -> None:
-        while True:
+        while not stop.is_set():
             with taking:
                 seeds = next(todo, None)
             if seeds is None:
@@ -287,9 +289,17 @@ def over_seeds(n_seeds: int, run: Callable[[slice], object]) -> None:
     helpers = [_pool.submit(take_slices) for _ in range(threads - 1)]
     try:
         take_slices()
-    finally:
+    except BaseException:
+        # this thread's error (a Ctrl-C raised here) wins: the helpers take no more slices, are
+        # waited for, and what they raised meanwhile (numba's state torn by the interrupt) is not
+        # raised in its place
+        stop.set()
         for helper in helpers:
-            helper.result()
+            with contextlib.suppress(BaseException):
+                helper.result()
+        raise
+    for helper in helpers:
+        helper.result()
 
 
 @njit(cache=True, nogil=True)
