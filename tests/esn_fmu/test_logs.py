@@ -267,3 +267,18 @@ def test_every_name_a_run_writes_inside_its_directory_fits_the_room_the_path_che
         for t in TABLES
     )
     assert 1 + longest <= ROOM_INSIDE
+
+
+def test_a_full_temporary_directory_staging_a_store_part_says_so_and_names_tmpdir(
+    tmp_path, monkeypatch
+):
+    import errno
+
+    from esn_fmu.errors import DataError
+
+    def full(self, table, *args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(pq.ParquetWriter, "write_table", full)
+    with pytest.raises(DataError, match="staged in this machine's temporary directory .*TMPDIR"):
+        run(RunConfig(method="fb", steps=20), [0, 1], "memory://full-tmp/r")
