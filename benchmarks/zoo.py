@@ -1,19 +1,27 @@
-"""The plant zoo: ESN+FB, ESN, TESN and FB on nine unseen plants in engineering units (issue 22).
+"""The plant zoo: ESN+FB, ESN, TESN and FB on nine unseen plants in engineering units, and ESN+FB
+as ``esn-fmu tune`` leaves it.
 
 Every plant is an FMU of ``plant_models.fmus.ZOO``; every run is what a user types with only
 ``--fmu/--input/--output/--reference`` (``--step-level`` in the plant's units for the step):
-the declared ranges choose the scaling and the actuator's limits, the DefaultExperiment the
-step size.  Per run, over seeds: the median seed's transient MAE (first 20 % of the steps) and
-final MAE (last 20 %), in % of the step (of the reference's range for tracking), the median
-settling step (the first step after which the seed's 100-step moving-average |e| stays below
-5 % of the step), and the diverged seeds, each with a 95 % seed-bootstrap interval.
+the default scaling (``visited``: the actuator's declared range, the output's from the region
+the run visits) and the DefaultExperiment's step size.  Four plants declare their output as a
+Modelica export does (validity limits, not the operating region).  Per run, over seeds: the
+median seed's transient MAE (first 20 % of the steps) and final MAE (last 20 %), in % of the
+region the run visits (the step's height from rest, the tracking signal's range:
+:func:`esn_fmu.tuning.seed_errors`), the median settling step (the first step after which the
+seed's 100-step moving-average |e| stays below 5 % of it), and the diverged seeds, each with a
+95 % seed-bootstrap interval.
 
-Writes ``docs/zoo.md`` (the table, the target check and the notes), ``docs/zoo/<plant>.png``
+Then, per plant and task, ``tune`` (ESN+FB, ``--tune-trials`` trials of ``--tune-seeds`` seeds
+that are not the benchmark's) and its best configuration on the benchmark's seeds; that the
+study file reproduces the study's best score is checked; the hand-picked flags where any remain.
+
+Writes ``docs/zoo.md`` (the tables, the target checks and the notes), ``docs/zoo/<plant>.png``
 (one figure per plant: seed mean and band of y against the reference, as the paper draws
 them) and ``docs/zoo/zoo.csv``.
 
-    python benchmarks/zoo.py                      # 100 seeds, 3,000 steps (about 10 minutes here)
-    python benchmarks/zoo.py --seeds 10 --plants dc_motor --out /tmp/zoo
+    python benchmarks/zoo.py                      # 100 seeds, 3,000 steps, 60 trials of 8 seeds
+    python benchmarks/zoo.py --seeds 10 --plants dc_motor --tune-trials 10 --out /tmp/zoo
 """
 
 from __future__ import annotations
@@ -23,6 +31,7 @@ import logging
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +47,8 @@ from esn_fmu import (
     read_manifest,
     run,
 )
+from esn_fmu.tuning import BEST
+from esn_fmu.tuning import region_span, seed_errors, tune
 from plant_models.fmus import ZOO, build_fmu
 
 STEP_LEVEL = {
@@ -57,18 +68,21 @@ REMEDIES = {
     ("pump_level", "tracking"): {"step_size": 20.0, "k_d": 0.3, "k_p": 0.1},
     ("ph_reactor", "tracking"): {"step_size": 2.0, "k_p": 0.03},
 }
-"""Where ESN+FB misses the target out of the box: the settings that make it work (found by a
-small search with 10 seeds; this script checks them with the benchmark's seeds).  ``step_size``
+"""The flags picked by hand (before ``tune``) where ESN+FB missed the target out of the box (found
+by a small search with 10 seeds; this script checks them with the benchmark's seeds).  ``step_size``
 is ``--step-size``, the others are the controller's ``--kp``/``--kd`` (per normalised unit)."""
 FLAGS = {"step_size": "--step-size", "k_p": "--kp", "k_d": "--kd"}
 METHODS = ("esn+fb", "esn", "tesn", "fb")
 TASKS = ("step", "tracking")
 TARGET_FINAL = 3.0
-"""Issue 22's target: the median seed's final MAE at most 3 % of the step (of the reference's
-range)."""
+"""The target: the median seed's final MAE at most 3 % of the region the run visits."""
 TARGET_DIVERGED = 0.10
 SETTLED = 0.05
-"""The settling threshold, as a fraction of the step (of the reference's range)."""
+"""The settling threshold, as a fraction of the region the run visits."""
+TUNE_SEEDS_FROM = 10_000
+"""``tune``'s seeds start here: never the benchmark's own (0 .. --seeds - 1)."""
+MODELICA_STYLE = ("room_heater", "dc_motor", "tank_level", "heat_exchanger")
+"""The plants whose output declares what a Modelica export declares (docs/zoo.md)."""
 SMOOTHING = 100
 N_BOOT = 1000
 LEVEL = 0.95
@@ -78,41 +92,25 @@ def reference_for(plant: str, task: str):
     return Step(level=STEP_LEVEL[plant]) if task == "step" else TRACKING
 
 
-def scale_of(log: pd.DataFrame, plant: str, task: str) -> float:
-    """What the errors are a percentage of: the step's height from the rest output, or the
-    reference's range."""
-    if task == "step":
-        y0 = log.loc[log["k"] == 0, "y"].median()
-        return abs(STEP_LEVEL[plant] - y0)
-    return float(log["y_ref"].max() - log["y_ref"].min())
-
-
 def per_seed(path: Path, plant: str, task: str) -> pd.DataFrame:
-    """One row per seed: transient and final MAE (% of the scale), settling step (NaN if never),
-    diverged."""
-    log = read_log(path, columns=["y_ref", "y"])
-    scale = scale_of(log, plant, task)
+    """One row per seed: transient and final MAE in % of the region the run visits (the step's
+    height from the rest output, the tracking signal's range; :func:`esn_fmu.tuning.seed_errors`,
+    what ``tune`` scores), settling step (NaN if never), diverged."""
+    log = read_log(path, columns=["y_ref", "y"]).sort_values(["seed", "k"])
     steps = int(read_manifest(path)["config"]["steps"])
-    fifth = steps // 5
-    rows = []
-    for seed, g in log.groupby("seed", sort=True):
-        e = np.abs(g["y_ref"].to_numpy() - g["y"].to_numpy()) / scale * 100.0
-        diverged = not np.isfinite(e).all()
+    errors = seed_errors(log, steps)
+    rest = float(log.loc[log["k"] == 0, "y"].median())
+    span = region_span(log["y_ref"].to_numpy(), rest)
+    settle = []
+    for _, g in log.groupby("seed", sort=True):
+        e = np.abs(g["y_ref"].to_numpy() - g["y"].to_numpy()) / span * 100.0
         smooth = pd.Series(e).rolling(SMOOTHING, min_periods=1).mean().to_numpy()
         above = np.flatnonzero(~(smooth < SETTLED * 100.0))
-        settle = (
+        settle.append(
             0.0 if above.size == 0 else (np.nan if above[-1] + 1 >= steps else float(above[-1] + 1))
         )
-        rows.append(
-            {
-                "seed": seed,
-                "transient": np.nanmean(e[:fifth]) if not diverged else np.nan,
-                "final": np.nanmean(e[-fifth:]) if not diverged else np.nan,
-                "settle": settle,
-                "diverged": diverged,
-            }
-        )
-    return pd.DataFrame(rows)
+    errors["settle"] = settle
+    return errors
 
 
 def bootstrap(
@@ -151,9 +149,13 @@ def summarise(seeds: pd.DataFrame, rng: np.random.Generator) -> dict[str, float]
     return out
 
 
+COLUMNS = (*METHODS, "esn+fb (tuned)")
+"""The figure's columns: every method out of the box, and ESN+FB as tune left it."""
+
+
 def draw(plant: str, runs: dict[tuple[str, str], Path], out: Path) -> Path:
-    """One figure per plant: rows step / tracking, one column per method (seed mean and band, as
-    the paper)."""
+    """One figure per plant: rows step / tracking, one column per method out of the box and one
+    for ESN+FB tuned (seed mean and band, as the paper)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -164,16 +166,19 @@ def draw(plant: str, runs: dict[tuple[str, str], Path], out: Path) -> Path:
 
     fig, axes = plt.subplots(
         len(TASKS),
-        len(METHODS),
-        figsize=(4.2 * len(METHODS), 3.0 * len(TASKS)),
+        len(COLUMNS),
+        figsize=(4.0 * len(COLUMNS), 3.0 * len(TASKS)),
         squeeze=False,
         constrained_layout=True,
     )
     model = ZOO[plant]
     unit = next(v.unit for v in model.variables if v.name == "y")
     for i, task in enumerate(TASKS):
-        for j, method in enumerate(METHODS):
+        for j, method in enumerate(COLUMNS):
             ax = axes[i, j]
+            if (task, method) not in runs:
+                ax.set_axis_off()
+                continue
             plot_tracking(
                 ax,
                 seed_stats(runs[(task, method)], ["y", "y_ref"]),
@@ -197,85 +202,108 @@ def fmt(row: pd.Series, name: str, digits: str = ".3g") -> str:
     return f"{value:{digits}} [{low:{digits}}, {high:{digits}}]"
 
 
+def _met(row: pd.Series, seeds: int) -> bool:
+    return bool(row["final"] <= TARGET_FINAL and row["diverged"] <= TARGET_DIVERGED * seeds)
+
+
 def write_markdown(
     table: pd.DataFrame, args: argparse.Namespace, elapsed: float, path: Path, notes: str
 ) -> None:
+    defaults = table[table["method"].isin(METHODS)]
     lines = [
         "# The plant zoo",
         "",
         "Nine plants esn-fmu has never seen, written with the project's C FMU framework "
-        "(`plant_models/fmu/zoo/`, `plant_models.fmus.ZOO`), each in engineering units and "
-        "declaring its "
-        "input's and output's unit, min, max and nominal and a DefaultExperiment, as tool exports "
-        "do. "
-        "Every run is what a user types with nothing but the FMU and the reference:",
+        "(`plant_models/fmu/zoo/`, `plant_models.fmus.ZOO`), each in engineering units with its "
+        "input's unit and actuator range and a DefaultExperiment, as tool exports give them.  "
+        f"Four ({', '.join(MODELICA_STYLE)}) declare their output as a Modelica export does: "
+        "validity limits, not the operating region (a temperature `min=0 nominal=300` and no "
+        "max, a speed with only a nominal, a height `min=0`, a Celsius temperature with only its "
+        "unit); the others declare the range they run in.  Every run is what a user types with "
+        "nothing but the FMU and the reference:",
         "",
         "```",
         "esn-fmu run --fmu PLANT.fmu --method METHOD --reference step --step-level L --out r",
         "esn-fmu run --fmu PLANT.fmu --method METHOD --reference tracking --out r",
         "```",
         "",
-        "so the declared ranges choose the scaling (`--scaling declared`) and the actuator's "
-        "limits, and the "
-        "DefaultExperiment the step size.  `tracking` is the paper's signal on the normalised "
-        "range, i.e. "
-        "from 0.2/7 to 6.4/7 of the output's declared range.",
+        "so the default scaling (`--scaling visited`, docs/fmu.md) maps the output from the "
+        "region the run visits and the actuator from its declared range, and the "
+        "DefaultExperiment gives the step size.  `tracking` is the paper's signal on the "
+        "normalised range: its region is what the plant reaches, identified by a short "
+        "open-loop excitation across the actuator's range.",
         "",
-        f"Made by `python benchmarks/zoo.py --seeds {args.seeds} --steps {args.steps}` "
-        f"({elapsed / 60:.1f} minutes on the 2-core machine).  Errors are in % of the step's "
-        "height from the "
-        "rest output (of the reference's range for tracking); each cell is the median seed's value "
-        "(the "
-        "diverged seeds' count) with its 95 % seed-bootstrap interval.  Transient: the first 20 % "
-        "of the "
-        "steps; final: the last 20 %; settling: the first step after which the seed's "
-        f"{SMOOTHING}-step "
-        f"moving-average |e| stays below {SETTLED:.0%} of the step (never: it does not within the "
-        "run).",
+        f"Made by `python benchmarks/zoo.py --seeds {args.seeds} --steps {args.steps} "
+        f"--tune-trials {args.tune_trials} --tune-seeds {args.tune_seeds}` "
+        f"({elapsed / 60:.1f} minutes on the 2-core machine).  Errors are in % of the region "
+        "the run visits (the step's height from the rest output, the tracking signal's range); "
+        "each cell is the median seed's value (the diverged seeds' count) with its 95 % "
+        "seed-bootstrap interval.  Transient: the first 20 % of the steps; final: the last "
+        f"20 %; settling: the first step after which the seed's {SMOOTHING}-step moving-average "
+        f"|e| stays below {SETTLED:.0%} of the region (never: it does not within the run).",
+        "",
+        "## Every method out of the box",
         "",
         "| plant | task | method | transient MAE % | final MAE % | settling step | diverged |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for _, row in table[table["method"] != "esn+fb (flags)"].iterrows():
+    for _, row in defaults.iterrows():
         lines.append(
-            f"| {row['plant']} | {row['task']} | {row['method'].upper()} | {fmt(row, 'transient')} "
-            "| "
-            f"{fmt(row, 'final')} | {fmt(row, 'settle')} | {fmt(row, 'diverged')} |"
+            f"| {row['plant']} | {row['task']} | {row['method'].upper()} | "
+            f"{fmt(row, 'transient')} | {fmt(row, 'final')} | {fmt(row, 'settle')} | "
+            f"{fmt(row, 'diverged')} |"
         )
+    esnfb = table[table["method"].str.startswith("esn+fb")]
+    n_default = n_tuned = n_pairs = 0
     lines += [
         "",
-        "## The target: ESN+FB out of the box",
+        "## ESN+FB: out of the box, tuned, and by hand",
         "",
-        f"Issue 22 asks, on every plant and task, for ESN+FB's median final MAE ≤ {TARGET_FINAL:g} "
-        "% and ≤ "
-        f"{TARGET_DIVERGED:.0%} of the seeds diverged.",
+        f"The target: ESN+FB's median final MAE ≤ {TARGET_FINAL:g} % and ≤ "
+        f"{TARGET_DIVERGED:.0%} of the seeds diverged.  Per plant and task: the default "
+        f"(nothing but the FMU and the reference); `esn-fmu tune` (ESN+FB, {args.tune_trials} "
+        f"trials of {args.tune_seeds} seeds {TUNE_SEEDS_FROM}.. that the benchmark does not "
+        "use, the study's best configuration then run on the benchmark's seeds); and the flags "
+        "picked by hand before `tune` existed, where any were needed.  *reproduced*: `esn-fmu "
+        "run --config best.toml` on the study's seeds scores exactly the study's best.",
         "",
-        "| plant | task | median final MAE % | diverged | target |",
-        "| --- | --- | --- | --- | --- |",
+        "| plant | task | ESN+FB | settings | transient MAE % | final MAE % | diverged | target |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for _, row in table[table["method"] == "esn+fb"].iterrows():
-        ok = row["final"] <= TARGET_FINAL and row["diverged"] <= TARGET_DIVERGED * args.seeds
-        lines.append(
-            f"| {row['plant']} | {row['task']} | {row['final']:.3g} | {row['diverged']:.0f} / "
-            f"{args.seeds} | "
-            f"{'met' if ok else '**not met**'} |"
-        )
-    fixed = table[table["method"] == "esn+fb (flags)"]
-    if len(fixed):
+    for (plant, task), group in esnfb.groupby(["plant", "task"], sort=False):
+        n_pairs += 1
+        for _, row in group.iterrows():
+            kind = {"esn+fb": "default", "esn+fb (tuned)": "tuned", "esn+fb (flags)": "by hand"}[
+                row["method"]
+            ]
+            ok = _met(row, args.seeds)
+            n_default += kind == "default" and ok
+            n_tuned += kind == "tuned" and ok
+            settings = "" if kind == "default" else f"`{row['flags']}`"
+            if kind == "tuned":
+                settings += (
+                    f" (score {row['tune_score']:.3g} vs {row['tune_given']:.3g} as given; "
+                    f"{'reproduced' if row['reproduced'] else '**not reproduced**'})"
+                )
+            lines.append(
+                f"| {plant} | {task} | {kind} | {settings} | {fmt(row, 'transient')} | "
+                f"{fmt(row, 'final')} | {row['diverged']:.0f} / {args.seeds} | "
+                f"{'met' if ok else '**not met**'} |"
+            )
+    tuned = table[table["method"] == "esn+fb (tuned)"]
+    lines += [
+        "",
+        f"**Out of the box: {n_default} of {n_pairs} pairs meet the target; tuned: {n_tuned} of "
+        f"{n_pairs}.**",
+    ]
+    if len(tuned):
         lines += [
             "",
-            "Where the target is not met out of the box, these flags meet it (ESN+FB, the same "
-            "seeds):",
-            "",
-            "| plant | task | flags | median final MAE % | diverged | target |",
-            "| --- | --- | --- | --- | --- | --- |",
+            f"`tune`'s own cost (sampling, scoring, the journal; the call's wall time less its "
+            f"trials' runs), trials in this process: median {100 * tuned['overhead'].median():.2g}"
+            f" % of the runs' time (range {100 * tuned['overhead'].min():.2g} to "
+            f"{100 * tuned['overhead'].max():.2g} %), {tuned['tune_s'].median():.0f} s per study.",
         ]
-        for _, row in fixed.iterrows():
-            ok = row["final"] <= TARGET_FINAL and row["diverged"] <= TARGET_DIVERGED * args.seeds
-            lines.append(
-                f"| {row['plant']} | {row['task']} | `{row['flags']}` | {fmt(row, 'final')} | "
-                f"{row['diverged']:.0f} / {args.seeds} | {'met' if ok else '**not met**'} |"
-            )
     lines += ["", notes.strip(), "", "## Figures", ""]
     for plant in table["plant"].unique():
         lines += [f"![{plant}](zoo/{plant}.png)", ""]
@@ -286,20 +314,96 @@ NOTES_FILE = Path(__file__).with_name("zoo_notes.md")
 """The hand-written findings ``docs/zoo.md`` carries below the tables (kept beside this script)."""
 
 
+def _flags_of(params: dict[str, float], step: float) -> str:
+    """A tuned configuration as the flags that set it."""
+    names = {
+        "k_p": "--kp",
+        "k_d": "--kd",
+        "alpha": "--alpha",
+        "forgetting_factor": "--forgetting-factor",
+        "leak_rate": "--leak-rate",
+        "spectral_radius": "--spectral-radius",
+    }
+    out = [
+        f"{names[k]} {v:.6g}" if k == "forgetting_factor" else f"{names[k]} {v:.3g}"
+        for k, v in params.items()
+        if k in names
+    ]
+    if "step_factor" in params:
+        out.append(f"--step-size {step * params['step_factor']:g}")
+    return " ".join(out)
+
+
+def _tune_pair(fmu: FmuPlantConfig, plant: str, task: str, args, where: Path) -> dict:
+    """``tune`` for one plant and task, its study file checked to reproduce the best score; the
+    best configuration."""
+    from esn_fmu.tuning import _score, read_study
+
+    config = RunConfig(
+        method="esn+fb", plant=fmu, reference=reference_for(plant, task), steps=args.steps
+    )
+    seeds = range(TUNE_SEEDS_FROM, TUNE_SEEDS_FROM + args.tune_seeds)
+    study = where / plant / f"{task}-tune"
+    started = time.perf_counter()
+    result = tune(
+        config,
+        study,
+        trials=args.tune_trials,
+        seeds=seeds,
+        overwrite=True,
+        run_options={"executor": "inprocess", "isolate": False},
+    )
+    tune_s = time.perf_counter() - started
+    again = where / plant / f"{task}-tune-again"
+    run(RunConfig.from_toml(study / BEST), seeds, again, overwrite=True, isolate=False)
+    reproduced = _score(again, args.steps)[0] == result.best_value
+    summary = read_study(study)
+    return {
+        "config": result.best_config,
+        "flags": _flags_of(result.best_params, summary["own_step_size"] or 1.0),
+        "tune_score": result.best_value,
+        "tune_given": result.default_value,
+        "reproduced": reproduced,
+        "overhead": result.overhead,
+        "tune_s": tune_s,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=100)
     p.add_argument("--steps", type=int, default=3000)
     p.add_argument("--plants", nargs="+", default=list(ZOO), choices=list(ZOO))
+    p.add_argument("--tune-trials", type=int, default=60, help="tune's budget per plant and task")
+    p.add_argument("--tune-seeds", type=int, default=8, help="seeds per tune trial")
     p.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "docs")
     p.add_argument("--keep", type=Path, help="keep the runs here (default: a temporary directory)")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
+    warnings.filterwarnings("ignore", "All-NaN slice", RuntimeWarning)  # seeds that never settle
     started = time.perf_counter()
     figures = args.out / "zoo"
     figures.mkdir(parents=True, exist_ok=True)
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(22)))
     rows = []
+
+    def measure(out: Path, config: RunConfig, plant: str, task: str, method: str, **extra):
+        run(config, range(args.seeds), out, overwrite=True, isolate=False, chunk_size=50)
+        row = {
+            "plant": plant,
+            "task": task,
+            "method": method,
+            **extra,
+            **summarise(per_seed(out, plant, task), rng),
+        }
+        rows.append(row)
+        print(
+            f"{plant:15s} {task:8s} {method:15s} final {row['final']:8.3g} %  transient "
+            f"{row['transient']:8.3g} %  settle {row['settle']:6.0f}  diverged "
+            f"{row['diverged']:.0f}",
+            flush=True,
+        )
+
     with tempfile.TemporaryDirectory(prefix="esn-fmu-zoo-") as tmp:
         where = args.keep or Path(tmp)
         for plant in args.plants:
@@ -314,30 +418,19 @@ def main(argv: list[str] | None = None) -> int:
                         reference=reference_for(plant, task),
                         steps=args.steps,
                     )
-                    run(
-                        config, range(args.seeds), out, overwrite=True, isolate=False, chunk_size=50
-                    )
+                    measure(out, config, plant, task, method)
                     runs[(task, method)] = out
-                    row = {
-                        "plant": plant,
-                        "task": task,
-                        "method": method,
-                        **summarise(per_seed(out, plant, task), rng),
-                    }
-                    rows.append(row)
-                    print(
-                        f"{plant:15s} {task:8s} {method:7s} final {row['final']:8.3g} %  transient "
-                        f"{row['transient']:8.3g} %  settle {row['settle']:6.0f}  diverged "
-                        f"{row['diverged']:.0f}",
-                        flush=True,
-                    )
-            for task in TASKS:
+                if args.tune_trials > 0:
+                    found = _tune_pair(fmu, plant, task, args, where)
+                    out = where / plant / f"{task}-esn+fb-tuned"
+                    config = found.pop("config")
+                    measure(out, config, plant, task, "esn+fb (tuned)", **found)
+                    runs[(task, "esn+fb (tuned)")] = out
                 remedy = REMEDIES.get((plant, task))
                 if remedy is None:
                     continue
                 settings = dict(remedy)
                 step = settings.pop("step_size", None)
-                out = where / plant / f"{task}-esn+fb-flags"
                 config = RunConfig(
                     method="esn+fb",
                     reference=reference_for(plant, task),
@@ -345,18 +438,14 @@ def main(argv: list[str] | None = None) -> int:
                     plant=fmu if step is None else FmuPlantConfig(path=fmu.path, step_size=step),
                     controller=ControllerConfig(**settings),
                 )
-                run(config, range(args.seeds), out, overwrite=True, isolate=False, chunk_size=50)
                 flags = " ".join(f"{FLAGS[k]} {v:g}" for k, v in remedy.items())
-                row = {
-                    "plant": plant,
-                    "task": task,
-                    "method": "esn+fb (flags)",
-                    "flags": flags,
-                    **summarise(per_seed(out, plant, task), rng),
-                }
-                rows.append(row)
-                print(
-                    f"{plant:15s} {task:8s} esn+fb {flags}: final {row['final']:8.3g} %", flush=True
+                measure(
+                    where / plant / f"{task}-esn+fb-flags",
+                    config,
+                    plant,
+                    task,
+                    "esn+fb (flags)",
+                    flags=flags,
                 )
             draw(plant, runs, figures)
     table = pd.DataFrame(rows)

@@ -35,6 +35,7 @@ from .logs import (
     read_seeds,
 )
 from .runner import RunSummary, run
+from .tuning import TuneResult, tune
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -62,6 +63,7 @@ __all__ = [
     "RunConfig",
     "RunError",
     "RunSummary",
+    "TuneResult",
     "Simulation",
     "Step",
     "TRACKING",
@@ -79,4 +81,5 @@ __all__ = [
     "read_seeds",
     "run",
     "simulate",
+    "tune",
 ]

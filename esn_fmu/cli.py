@@ -329,9 +329,11 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         "--scaling",
         choices=SCALINGS,
         default=None,
-        help="map the controller's normalised signals to the FMU's units: declared (default: the "
+        help="map the controller's normalised signals to the FMU's units: visited (the input by "
+        "its declared range, the output by the region the reference visits), declared (the "
         "input's and output's declared ranges), identify (the output's range and the gain's sign "
-        "from an open-loop excitation across the actuator's range), none",
+        "from an open-loop excitation across the actuator's range), none (default "
+        f"{_default('fmu.scaling')})",
     )
     f.add_argument(
         "--identify-steps",
@@ -392,7 +394,11 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     )
     o.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
     o.add_argument(
-        "--chunk-size", type=int, default=250, help="seeds per Parquet part (default %(default)s)"
+        "--chunk-size",
+        type=int,
+        default=250,
+        help="seeds per Parquet part (run: default 250; tune: a trial's seeds spread over the "
+        "workers)",
     )
     o.add_argument(
         "--engine",
@@ -524,7 +530,9 @@ def _parse_set(item: str, flag: str = "--set") -> tuple[str, Any]:
     return path, value
 
 
-def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
+def build_run_config(
+    args: argparse.Namespace, default_seeds: int = DEFAULT_SEEDS
+) -> tuple[RunConfig, list[int]]:
     """Merge the TOML file (if any), ``--set`` and the named flags into a validated config and a
     seed list.
 
@@ -579,7 +587,7 @@ def build_run_config(args: argparse.Namespace) -> tuple[RunConfig, list[int]]:
     if isinstance(n, list):
         seeds = list(n)  # kinds checked by read_toml, values by validate_seeds
     else:
-        n = DEFAULT_SEEDS if n is None else n
+        n = default_seeds if n is None else n
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise ConfigError(
                 f"seeds={n!r}: must be an integer >= 1 (or a list of seeds in the config file)"
@@ -692,6 +700,114 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _parse_search(items: Sequence[str]) -> dict[str, tuple[float, float] | None] | None:
+    """``--search k_p --search k_d=1e-6:1e-2``: the names to search, each with its range or
+    ``None`` (its default); ``None`` when none is given (search every parameter)."""
+    if not items:
+        return None
+    out: dict[str, tuple[float, float] | None] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if name in out:
+            raise ConfigError(f"--search {name} is given twice")
+        if not sep:
+            out[name] = None
+            continue
+        low, colon, high = text.partition(":")
+        try:
+            if not colon:
+                raise ValueError
+            out[name] = (float(low), float(high))
+        except ValueError:
+            raise ConfigError(
+                f"--search {item!r}: give NAME or NAME=LOW:HIGH (numbers), e.g. k_p=1e-4:0.1"
+            ) from None
+    return out
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .tuning import DEFAULT_TRIAL_SEEDS, tune
+
+    for flag, given in (
+        ("--init-from", args.init_from is not None),
+        ("--init-seed", args.init_seed is not None),
+        ("--snapshot-every", args.snapshot_every is not None),
+        ("--break-lock", args.break_lock),
+        ("--no-lock", not args.lock),
+        ("--storage-option", bool(args.storage_option)),
+    ):
+        if given:
+            raise ConfigError(f"{flag} does not apply to tune (a study is a local directory)")
+    if args.scheduler is not None and args.dask_local is not None:
+        raise ConfigError("--scheduler and --dask-local exclude each other")
+    search = _parse_search(args.search)
+    config, seeds = build_run_config(args, default_seeds=DEFAULT_TRIAL_SEEDS)
+    trials = args.trials if args.trials is not None or args.timeout is not None else None
+    if trials is None and args.timeout is None:
+        trials = _TUNE_TRIALS
+    per_trial = len(seeds) * config.steps
+    total = (trials or 0) * per_trial
+    best: list[float] = []
+    with (
+        _executor(args) as executor,
+        ProgressDisplay(
+            total,
+            desc=f"tune {config.method.value} x {len(seeds)} seeds",
+            quiet=args.quiet,
+            unit="trial",
+            marks=[],
+        ) as bar,
+    ):
+
+        def on_trial(record: dict[str, Any]) -> None:
+            if record["state"] == "COMPLETE":
+                best.append(record["value"])
+            low = min(best) if best else float("nan")
+            bar.set_description(f"tune: trial {record['number']}, best {low:.4g}")
+            if not (args.quiet or bar.terminal):
+                progress_logger.info(
+                    "trial %d %s: score %.4g (best so far %.4g), %.1f s%s",
+                    record["number"],
+                    "done" if record["state"] == "COMPLETE" else "failed",
+                    record["value"],
+                    low,
+                    record["trial_s"],
+                    "" if trials is None else f", {record['number'] + 1}/{trials}",
+                )
+
+        result = tune(
+            config,
+            args.out,
+            trials=trials,
+            timeout=args.timeout,
+            seeds=seeds,
+            search=search,
+            study_seed=args.study_seed,
+            resume=args.resume,
+            overwrite=args.overwrite,
+            run_options={
+                "executor": executor,
+                "workers": args.workers,
+                "isolate": args.isolate,
+                "engine": args.engine,
+                "progress": bar.update,
+                **({} if args.chunk_size is None else {"chunk_size": args.chunk_size}),
+            },
+            on_trial=on_trial,
+        )
+    from analysis.tune_report import write_report
+
+    report = write_report(result.out)
+    _say(result.line())
+    _say(f"report: {report / 'report.md'}")
+    return EXIT_OK
+
+
+_TUNE_TRIALS = 60
+"""tune's default budget (trials), when neither --trials nor --timeout is given."""
+
+
 @contextlib.contextmanager
 def _executor(args: argparse.Namespace):
     """The executor named by --executor, or a Dask client's for --scheduler / --dask-local."""
@@ -742,8 +858,14 @@ def _executor(args: argparse.Namespace):
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
     from .fmu import FmuPlant, FmuPlantConfig, describe_fmu
+    from .runner import declaration_problems, reference_region
 
     _say(describe_fmu(args.fmu))
+    reference = _reference_from_args(args, None)
+    run_config = RunConfig(
+        steps=RunConfig().steps if args.steps is None else args.steps,
+        **({} if reference is None else {"reference": reference}),
+    )
     try:
         config = FmuPlantConfig(
             path=args.fmu,
@@ -754,12 +876,15 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
             input_max=args.input_max,
             step_size=args.step_size,
         )
-        plant = FmuPlant(config)
+        plant = FmuPlant(config, region=reference_region(run_config))
     except FmuConfigError as exc:
         _say(f"  a run with --input {args.input} --output {args.output} cannot start: {exc}")
         return EXIT_OK
     try:
         _say("\n".join(plant.signal_summary(ControllerConfig().noise_std)))
+        run_config = replace(run_config, plant=plant.config)
+        for problem in declaration_problems(run_config, plant):
+            _say(f"  warning: {problem}")
     finally:
         plant.close()
     return EXIT_OK
@@ -951,6 +1076,48 @@ def make_parser() -> argparse.ArgumentParser:
     _add_run_arguments(p_run)
     p_run.set_defaults(func=_cmd_run)
 
+    p_tune = sub.add_parser(
+        "tune",
+        help="search the controller's hyperparameters for a plant and a task (Optuna)",
+        description="Search the P-D gains, RLS's alpha and forgetting factor, the reservoir's "
+        "leak and spectral radius and (FMU plants) the sample period for the run the flags "
+        "describe, with Optuna's TPE sampler (seeded: the same command gives the same study). "
+        "Each trial runs --seeds seeds (default 8) and scores transient plus final error; the "
+        "first trial is the configuration as given.  Writes OUT/best.toml (for run --config), "
+        "OUT/tune.json, OUT/report/ (figures and report.md) and each trial's run in "
+        "OUT/trials/.  Needs pip install 'esn-fmu[tune]'.",
+    )
+    _add_run_arguments(p_tune)
+    t = p_tune.add_argument_group("tune")
+    t.add_argument(
+        "--trials",
+        type=int,
+        help=f"budget: trials in the study, counting those before --resume (default "
+        f"{_TUNE_TRIALS}, or none with --timeout)",
+    )
+    t.add_argument(
+        "--timeout",
+        type=float,
+        metavar="SECONDS",
+        help="budget: wall time of this call (a trial that has started finishes)",
+    )
+    t.add_argument(
+        "--search",
+        action="append",
+        default=[],
+        metavar="NAME[=LOW:HIGH]",
+        help="a parameter to search, over its default range or LOW:HIGH (repeatable; default: "
+        "all of k_p, k_d, alpha, forgetting_factor, leak_rate, spectral_radius and, for an FMU, "
+        "step_factor, the sample period as a multiple of its own)",
+    )
+    t.add_argument(
+        "--study-seed",
+        type=int,
+        default=0,
+        help="seeds the sampler (default %(default)s)",
+    )
+    p_tune.set_defaults(func=_cmd_tune, chunk_size=None)
+
     p_inspect = sub.add_parser(
         "inspect",
         help="list an FMU's interfaces, inputs, outputs and parameters",
@@ -964,9 +1131,18 @@ def make_parser() -> argparse.ArgumentParser:
     p_inspect.add_argument(
         "--scaling",
         choices=SCALINGS,
-        default="declared",
-        help="the scaling to show (identify runs its excitation; default declared)",
+        default=_default("fmu.scaling"),
+        help="the scaling to show (identify runs its excitation; default "
+        f"{_default('fmu.scaling')})",
     )
+    p_inspect.add_argument(
+        "--reference",
+        help="the reference a run would follow, as for run (what visited scales by; default "
+        f"{_default('reference.name')})",
+    )
+    p_inspect.add_argument("--reference-column", help="as for run")
+    p_inspect.add_argument("--step-level", type=float, help="as for run")
+    p_inspect.add_argument("--steps", type=int, help="as for run")
     p_inspect.add_argument("--input-min", type=float, help="as for run")
     p_inspect.add_argument("--input-max", type=float, help="as for run")
     p_inspect.add_argument(

@@ -335,9 +335,11 @@ class FmuPlantConfig(_Config):
         ``"auto"`` (co-simulation if offered, else model exchange), ``"cs"`` or ``"me"``.
     scaling
         How the controller's normalised signals map to the FMU's units (:mod:`esn_fmu.scaling`):
-        ``"declared"`` (the default: the actuator's and the output's declared ranges onto the ranges
-        the paper's hyperparameters were tuned for), ``"identify"`` (the output's range and the
-        gain's sign from a short open-loop excitation, ``identify_steps`` long) or ``"none"``.
+        ``"visited"`` (the default: the actuator's declared range, and the output's from the region
+        the run's reference visits), ``"declared"`` (the actuator's and the output's declared ranges
+        onto the ranges the paper's hyperparameters were tuned for), ``"identify"`` (the output's
+        range and the gain's sign from a short open-loop excitation, ``identify_steps`` long) or
+        ``"none"``.
     input_scale, input_offset, output_scale, output_offset
         ``u_fmu = input_scale * ū + input_offset`` and ``y = output_scale * y_fmu + output_offset``;
         ``None`` (the default) lets ``scaling`` choose, a number is used as given.
@@ -367,7 +369,7 @@ class FmuPlantConfig(_Config):
     )
     record: tuple[str, ...] = ()
     interface: str = "auto"
-    scaling: str = "declared"
+    scaling: str = "visited"
     input_scale: float | None = None
     input_offset: float | None = None
     output_scale: float | None = None

@@ -103,19 +103,28 @@ class BuiltinPlant(PlantBase):
 
 
 @overload
-def open_plant(spec: PlantSpec, archive: None = None) -> "BuiltinPlant": ...
+def open_plant(spec: PlantSpec, archive: None = None, *, region: None = None) -> "BuiltinPlant": ...
 @overload
-def open_plant(spec: "FmuPlantConfig", archive: "FmuArchive | None" = None) -> "FmuPlant": ...
+def open_plant(
+    spec: "FmuPlantConfig",
+    archive: "FmuArchive | None" = None,
+    *,
+    region: tuple[float, float] | None = None,
+) -> "FmuPlant": ...
 
 
 def open_plant(
-    spec: "PlantSpec | FmuPlantConfig", archive: "FmuArchive | None" = None
+    spec: "PlantSpec | FmuPlantConfig",
+    archive: "FmuArchive | None" = None,
+    *,
+    region: tuple[float, float] | None = None,
 ) -> "BuiltinPlant | FmuPlant":
     """The plant object a plant spec describes (the one place plants are built from a spec).
 
     A :class:`~plant_models.PlantSpec` gives a :class:`BuiltinPlant`; an
     :class:`~esn_fmu.fmu.FmuPlantConfig` gives an :class:`~esn_fmu.fmu.FmuPlant`, reusing
-    ``archive`` (an FMU already opened and extracted) when given.
+    ``archive`` (an FMU already opened and extracted) when given; ``region`` is the output range
+    the reference visits in the FMU's units (what ``scaling="visited"`` scales by).
 
     Examples
     --------
@@ -130,7 +139,7 @@ def open_plant(
 
     if not isinstance(spec, FmuPlantConfig):
         raise ConfigError(f"a plant is a PlantSpec or an FmuPlantConfig, not {type(spec).__name__}")
-    return FmuPlant(spec, archive)
+    return FmuPlant(spec, archive, region=region)
 
 
 class PlantCheckError(EsnFmuError, AssertionError):

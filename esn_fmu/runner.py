@@ -8,6 +8,7 @@ result for a seed does not depend on the chunking.
 from __future__ import annotations
 
 import json
+import math
 import logging
 import os
 import time
@@ -36,14 +37,21 @@ from .preflight import check_resources
 from .randomness import validate_seeds
 from .references import checked_values, is_normalised, used_part
 from .tempfiles import sweep_orphans
-from .scaling import Scaling
+from .scaling import Scaling, declaration_warnings
 from .simulation import Engine
 from .storage import Location, locate
 
 if TYPE_CHECKING:
-    from .fmu import FmuPlantConfig
+    from .fmu import FmuPlant, FmuPlantConfig
 
-__all__ = ["RunSummary", "run", "split_chunks", "check_reference"]
+__all__ = [
+    "RunSummary",
+    "run",
+    "split_chunks",
+    "check_reference",
+    "reference_region",
+    "declaration_problems",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -96,19 +104,33 @@ class _Probe(NamedTuple):
     provenance: dict
     """File name, sha256, version, token, tool, interface."""
     record: list[dict[str, str]]
-    output_range: tuple[float, float] | None
+    problems: list[str]
+    """What misleads in the FMU's declared output range (:func:`declaration_problems`)."""
     scaling: Scaling
+    basis: dict[str, Any]
+    """How the output's map was chosen (:attr:`esn_fmu.fmu.FmuPlant.scaling_basis`)."""
     identification: dict[str, np.ndarray] | None
 
 
-def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int) -> _Probe:
-    """Open the FMU and make one instance, so a bad FMU is refused before anything is written (and
-    ``--scaling identify`` runs its excitation once, here)."""
+def reference_region(config: RunConfig) -> tuple[float, float] | None:
+    """The lowest and highest output the run's reference asks for, in plant units (``None`` for a
+    reference defined on the normalised range, whose plant units the scaling decides)."""
+    if is_normalised(config.reference):
+        return None
+    values = checked_values(config.reference, config.steps + config.controller.tap_size)
+    return float(values.min()), float(values.max())
+
+
+def _probe_fmu(config: RunConfig, seeds: np.ndarray, largest_chunk: int) -> _Probe:
+    """Open the run's FMU and make one instance, so a bad FMU is refused before anything is
+    written (and ``--scaling identify``/``visited`` run their excitation once, here)."""
     from .fmu import open_fmu
 
+    fmu = config.fmu
     archive = open_fmu(fmu.path)
     try:
-        probe = open_plant(fmu, archive)  # maps the variables, loads the binary, scales the signals
+        # maps the variables, loads the binary, scales the signals
+        probe = open_plant(fmu, archive, region=reference_region(config))
         try:
             probe.check_batch_size(largest_chunk)
             probe.reset(seeds=seeds[:1])  # instantiates, sets parameters, initialises
@@ -117,8 +139,9 @@ def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int) -> 
                 probe.config,
                 archive.provenance(probe.interface_name),
                 _record_columns(probe),
-                probe.output_range(),
+                declaration_problems(replace(config, plant=probe.config), probe),
                 probe.scaling(),
+                probe.scaling_basis,
                 probe.identification,
             )
         finally:
@@ -129,32 +152,21 @@ def _probe_fmu(fmu: "FmuPlantConfig", seeds: np.ndarray, largest_chunk: int) -> 
     return found
 
 
-def _warn_reference_outside(
-    config: RunConfig, output_range: tuple[float, float] | None, scaling: Scaling
-) -> None:
-    """Say so when the reference asks for outputs the FMU declares it cannot give (a warning: the
-    run goes on)."""
+def declaration_problems(config: RunConfig, plant: "FmuPlant") -> list[str]:
+    """What misleads in the FMU's declared output range for this run's reference: the reference
+    leaves it, or it is far wider than the region the reference visits from the output the plant
+    rests at (:func:`esn_fmu.scaling.declaration_warnings`); ``run`` logs each as a warning,
+    ``inspect`` prints them."""
+    output_range = plant.output_range()
     if output_range is None:
-        return
+        return []
     values = checked_values(config.reference, config.steps + config.controller.tap_size)
     if is_normalised(config.reference):
-        values = scaling.reference_to_plant(values)
-    low, high = output_range
-    outside = (values < low) | (values > high)
-    if outside.any():
-        k = int(np.flatnonzero(outside)[0])
-        logger.warning(
-            "the reference leaves the declared range [%g, %g] of the output %r (y^d_%d = %g; %d of "
-            "%d "
-            "samples outside): the plant cannot follow it there",
-            low,
-            high,
-            config.fmu.output,
-            k,
-            values[k],
-            int(outside.sum()),
-            len(values),
-        )
+        values = plant.scaling().reference_to_plant(values)
+    low, high = (None if math.isinf(x) else x for x in output_range)
+    return declaration_warnings(
+        config.fmu.output, (low, high), values, plant.rest_output(), plant.output_unit()
+    )
 
 
 def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
@@ -459,7 +471,7 @@ def run(
         record: list[dict[str, str]] = factory_record
         if fmu is not None:
             largest = max(len(c) for c in chunks)
-            probe = _probe_fmu(fmu, seed_array, largest)
+            probe = _probe_fmu(config, seed_array, largest)
             archive, fmu, provenance, record = (
                 probe.archive,
                 probe.config,
@@ -470,7 +482,8 @@ def run(
                 config, plant=fmu
             )  # with the FMU's default experiment and scaling filled in
             step_size = fmu.step_size
-            _warn_reference_outside(config, probe.output_range, probe.scaling)
+            for problem in probe.problems:
+                logger.warning("%s", problem)
         try:
             log_schema(
                 record
@@ -506,6 +519,7 @@ def run(
                     manifest["scaling"] = {
                         "mode": fmu.scaling,
                         **probe.scaling.record(config.controller.noise_std),
+                        "basis": probe.basis,
                     }
                 run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
                 if probe is not None and probe.identification is not None:

@@ -12,7 +12,19 @@ own units.  For an FMU plant (:class:`esn_fmu.FmuPlantConfig`):
 (``input_scale``/``input_offset`` and ``output_scale``/``output_offset``).  How the four
 numbers are chosen (``scaling=``, ``--scaling``):
 
-``declared`` (the default)
+``visited`` (the default)
+    The input as ``declared``; the output from the region the run visits, not from what it
+    declares (a tool export declares validity limits: a temperature ``min=0``, no max).  For a
+    reference in plant units, the region is the reference's range over the run and the output
+    the plant rests at, widened evenly so that it fills :data:`VISITED_FILL` of
+    :data:`NORMALISED_OUTPUT` and moved inside the declared bounds where it crosses one
+    (:func:`visited_output`).  For a reference defined on the normalised range (``tracking``),
+    the region is what the plant reaches: identified as ``identify`` does (inside the declared
+    bounds) when the actuator's range is closed, else the declared range.  An output that
+    declares nothing at all (no ``unit``, ``min``, ``max`` or ``nominal``, like the paper's plant
+    as an FMU) is taken to be in the controller's units and is not scaled.  The gain is taken
+    to be positive (``identify`` finds its sign).
+``declared``
     The actuator's range (``input_min``/``input_max``, given or declared) onto
     :data:`NORMALISED_INPUT`; the output's declared ``min``/``max`` onto
     :data:`NORMALISED_OUTPUT`.  A signal with no finite range but a ``nominal`` maps
@@ -54,6 +66,10 @@ __all__ = [
     "output_map",
     "identification_input",
     "identified_output",
+    "VISITED_FILL",
+    "MISLEADING_RATIO",
+    "visited_output",
+    "declaration_warnings",
 ]
 
 NORMALISED_OUTPUT = (0.0, 7.0)
@@ -64,7 +80,7 @@ NORMALISED_INPUT = (0.0, 1.0)
 """The range of ``ū`` a declared actuator range is mapped onto (the paper's plants need 0 to
 about 0.35, TESN's prior data N(1, 0.3) reaches beyond 1)."""
 
-SCALINGS = ("none", "declared", "identify")
+SCALINGS = ("visited", "declared", "identify", "none")
 """The scaling modes (``--scaling``)."""
 
 IDENTIFY_STEPS = 400
@@ -216,3 +232,91 @@ def identified_output(y: np.ndarray) -> tuple[float, float, float]:
     if not high - low > UNMOVED * (abs(low) + abs(high)) + UNMOVED_ABS or change == 0:
         return low, high, 0.0
     return low, high, math.copysign(1.0, change)
+
+
+VISITED_FILL = 0.25
+"""The share of :data:`NORMALISED_OUTPUT` the region a run visits fills under ``visited``: a
+quarter, as the zoo's declared ranges give their steps (a 5 K step of a room heater that reaches
+20 K, 100 rad/s of a motor's 600), so the plant's gain in the controller's units stays near the
+one the paper's hyperparameters were tuned for (docs/method.md)."""
+
+MISLEADING_RATIO = 10.0
+"""A declared output range wider than this many times the region the run visits is warned about
+(``inspect`` and ``run``): scaled by it, the run would use a sliver of the controller's range."""
+
+
+def visited_output(
+    region: tuple[float, float], low: float | None, high: float | None
+) -> tuple[float, float] | None:
+    """The output range ``visited`` maps onto :data:`NORMALISED_OUTPUT`: ``region`` (the lowest
+    and highest output the run visits, plant units) widened evenly to ``span / VISITED_FILL``, then
+    moved inside the declared bounds ``[low, high]`` (``None``: open) where it crosses one, and cut
+    to them if it is wider.  ``None`` if the region has no width (a reference that stays at the
+    rest output): nothing to scale by.
+
+    >>> visited_output((293.15, 298.15), 0.0, None)
+    (285.65, 305.65)
+    >>> visited_output((0.0, 1.0), 0.0, None)   # a level from empty: moved up to min=0
+    (0.0, 4.0)
+    """
+    lo, hi = float(region[0]), float(region[1])
+    span = hi - lo
+    if not span > UNMOVED * (abs(lo) + abs(hi)) + UNMOVED_ABS:
+        return None
+    margin = span * (1.0 / VISITED_FILL - 1.0) / 2.0
+    m_lo, m_hi = lo - margin, hi + margin
+    width = m_hi - m_lo
+    if low is not None and m_lo < low:
+        m_lo, m_hi = low, low + width
+    if high is not None and m_hi > high:
+        m_lo, m_hi = high - width, high
+    if low is not None and m_lo < low:  # wider than the declared range: cut to it
+        m_lo = low
+    return m_lo + 0.0, m_hi + 0.0
+
+
+def declaration_warnings(
+    name: str,
+    declared: tuple[float | None, float | None],
+    reference: np.ndarray,
+    rest: float,
+    unit: str = "",
+) -> list[str]:
+    """What ``inspect`` and ``run`` warn about an output's declared range (``None``: an open side)
+    against the reference's samples and the output the plant rests at (plant units): a reference
+    that leaves it, or a range more than :data:`MISLEADING_RATIO` times wider than the region the
+    run visits (from rest to the reference: a step's height).  Each names the variable and the two
+    ranges.
+
+    >>> print(*declaration_warnings("T", (200.0, 400.0), np.array([298.15]), 293.15, "K"))
+    ... # doctest: +ELLIPSIS
+    the output 'T' declares [200, 400] K, 40x the region the run visits (from rest to the ...
+    """
+    low, high = declared
+    lo = min(float(np.min(reference)), rest)
+    hi = max(float(np.max(reference)), rest)
+    unit = f" {unit}" if unit else ""
+    shown = f"[{'-inf' if low is None else f'{low:g}'}, {'inf' if high is None else f'{high:g}'}]"
+    out = []
+    outside = np.zeros(len(reference), dtype=bool)
+    if low is not None:
+        outside |= reference < low
+    if high is not None:
+        outside |= reference > high
+    if outside.any():
+        k = int(np.flatnonzero(outside)[0])
+        asked = f"[{float(np.min(reference)):g}, {float(np.max(reference)):g}]{unit}"
+        out.append(
+            f"the reference leaves the declared range {shown}{unit} of the output {name!r}: it "
+            f"asks for {asked} (y^d_{k} = {reference[k]:g}; {int(outside.sum())} of "
+            f"{len(reference)} samples outside): the plant cannot follow it there"
+        )
+    span = hi - lo
+    if low is not None and high is not None and span > 0 and high - low > MISLEADING_RATIO * span:
+        out.append(
+            f"the output {name!r} declares {shown}{unit}, {(high - low) / span:.3g}x the region "
+            f"the run visits (from rest to the reference), [{lo:g}, {hi:g}]{unit}: scaled by "
+            "the declaration (--scaling declared) the run would use a sliver of the controller's "
+            "range; the default (--scaling visited) scales by the region"
+        )
+    return out

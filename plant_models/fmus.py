@@ -731,10 +731,16 @@ def _state(name: str, start: float, unit: str | None = None, description: str = 
 
 
 def _signal(
-    name: str, start: float, unit: str, low: float, high: float, nominal: float, description: str
+    name: str,
+    start: float,
+    unit: str,
+    low: float | None,
+    high: float | None,
+    nominal: float | None,
+    description: str,
 ) -> FmuVariable:
     """A zoo plant's input ``u`` or output ``y`` (computed from the states), declaring its unit
-    and range."""
+    and what range it has (``None``: not declared, as a Modelica export leaves a ``max``)."""
     causality, initial = ("input", None) if name == "u" else ("output", "calculated")
     return FmuVariable(
         name,
@@ -782,7 +788,8 @@ ZOO: dict[str, FmuModel] = {
             step_size=60.0,
             stop_time=6.0e4,
             input=_signal("u", 0.0, "W", 0.0, 2000.0, 1000.0, "heating power P"),
-            output=_signal("y", 293.15, "K", 293.15, 313.15, 300.0, "room temperature T"),
+            # as Modelica.Units.SI.Temperature declares it: min=0, nominal=300, no max
+            output=_signal("y", 293.15, "K", 0.0, None, 300.0, "room temperature T"),
             variables=(
                 _state("T", 293.15, "K", "room temperature (state)"),
                 _param("C_th", 6.0e4, "J/K", "heat capacity"),
@@ -799,7 +806,8 @@ ZOO: dict[str, FmuModel] = {
             stop_time=40.0,
             substeps=20.0,
             input=_signal("u", 0.0, "V", -24.0, 24.0, 12.0, "armature voltage V"),
-            output=_signal("y", 0.0, "rad/s", -300.0, 300.0, 100.0, "shaft speed w"),
+            # an angular velocity: a tool's nominal only
+            output=_signal("y", 0.0, "rad/s", None, None, 100.0, "shaft speed w"),
             variables=(
                 _state("i", 0.0, "A", "armature current"),
                 _state("w", 0.0, "rad/s", "shaft speed"),
@@ -865,7 +873,8 @@ ZOO: dict[str, FmuModel] = {
             step_size=20.0,
             stop_time=6.0e4,
             input=_signal("u", 0.0, "L/s", 0.0, 10.0, 5.0, "inflow q"),
-            output=_signal("y", 0.0, "m", 0.0, 2.0, 1.0, "level h"),
+            # as Modelica.Units.SI.Height declares it: min=0
+            output=_signal("y", 0.0, "m", 0.0, None, None, "level h"),
             variables=(
                 _state("h", 0.0, "m", "level (state)"),
                 _param("area", 1.0, "m2", "cross-section A"),
@@ -928,7 +937,8 @@ ZOO: dict[str, FmuModel] = {
             step_size=2.0,
             stop_time=6000.0,
             input=_signal("u", 0.0, "%", 0.0, 100.0, 50.0, "hot-water valve opening"),
-            output=_signal("y", 20.0, "degC", 20.0, 80.0, 50.0, "outlet temperature"),
+            # as Modelica.Units.NonSI.Temperature_degC declares it: a unit only
+            output=_signal("y", 20.0, "degC", None, None, None, "outlet temperature"),
             variables=(
                 _state("T1", 20.0, "degC"),
                 _state("T2", 20.0, "degC"),

@@ -45,6 +45,7 @@ from ..scaling import (
     Scaling,
     identification_input,
     identified_output,
+    visited_output,
 )
 from ._binding import Binding, library_path, status_name
 from .archive import FmuArchive, declared_range, open_fmu, platform_folder
@@ -182,7 +183,18 @@ class FmuPlant(PlantBase):
     >>> plant.close()
     """
 
-    def __init__(self, config: FmuPlantConfig, archive: FmuArchive | None = None) -> None:
+    def __init__(
+        self,
+        config: FmuPlantConfig,
+        archive: FmuArchive | None = None,
+        *,
+        region: tuple[float, float] | None = None,
+    ) -> None:
+        """``region``: the lowest and highest output the reference asks for, in the FMU's units
+        (``None`` for a reference on the normalised range, or none known), which
+        ``scaling="visited"`` scales the output by."""
+        self._region = region
+        self._rest: float | None = None
         self._own_archive = archive is None
         self.archive: FmuArchive | None = archive if archive is not None else open_fmu(config.path)
         self.binding: Binding | None = None
@@ -221,8 +233,11 @@ class FmuPlant(PlantBase):
         self.identification: dict[str, np.ndarray] | None = None
         """``scaling="identify"``'s excitation: ``u`` and ``y`` in the FMU's units (``None``
         without one)."""
-        identify = cfg.scaling == "identify" and not cfg.is_scaled
-        if not identify:
+        self.scaling_basis: dict[str, Any] = {}
+        """How the output's map was chosen (``run.json``'s ``scaling``): its ``source`` and the
+        ranges it came from."""
+        deferred = cfg.scaling in ("identify", "visited") and not cfg.is_scaled
+        if not deferred:
             self.config = cfg = cfg.with_scaling(
                 self._declared_output(out), input_nominal=self._nominal(inp)
             )
@@ -251,12 +266,91 @@ class FmuPlant(PlantBase):
         self._callback_error: BaseException | None = None
         if self.model_exchange:
             self._plan_model_exchange()
-        if identify:
+        if deferred and cfg.scaling == "identify":
             self._identify(inp)
+        elif deferred:
+            self._scale_by_visited(inp, out)
 
-    def _identify(self, inp: Mapped) -> None:
+    def _scale_by_visited(self, inp: Mapped, out: Mapped) -> None:
+        """``scaling="visited"`` (:mod:`esn_fmu.scaling`): the output's map from the region the
+        reference visits and the output the FMU rests at, or, for a reference on the normalised
+        range, from what the plant reaches (identified, inside the declared bounds)."""
+        cfg = self.config
+        declared = self._declared_output(out)
+        low, high, nominal = declared
+        nominal_input = self._nominal(inp)
+        if not declared_range(out.variable):  # no unit, min, max or nominal: not scaled
+            self.config = cfg.with_scaling(declared, input_nominal=nominal_input)
+            self.scaling_basis = {"source": "none: the output declares no unit, range or nominal"}
+            return
+        if self._region is None:
+            if cfg.input_min is not None and cfg.input_max is not None:
+                self._identify(inp, bounds=(low, high))
+                return
+            self.config = cfg.with_scaling(declared, input_nominal=nominal_input)
+            self.scaling_basis = {
+                "source": "from the declared ranges (the actuator's range is open: nothing to "
+                "identify by)"
+            }
+            return
+        rest = self.rest_output()
+        region = (min(self._region[0], rest), max(self._region[1], rest))
+        mapped = visited_output(region, low, high)
+        if mapped is None:
+            self.config = cfg.with_scaling(declared, input_nominal=nominal_input)
+            self.scaling_basis = {
+                "source": "from the declared ranges (the reference stays at the rest output)",
+                "region": [region[0], region[1]],
+            }
+            return
+        self.config = cfg.with_scaling((*mapped, None), input_nominal=nominal_input)
+        self.scaling_basis = {
+            "source": "visited",
+            "region": [region[0], region[1]],
+            "rest_output": rest,
+            "mapped": [mapped[0], mapped[1]],
+        }
+        logger.info(
+            "--scaling visited: %r visits [%g, %g] (from rest at %g); [%g, %g] is mapped onto the "
+            "controller's range",
+            cfg.output,
+            region[0],
+            region[1],
+            rest,
+            *mapped,
+        )
+
+    def rest_output(self) -> float:
+        """The output after initialisation, before the first step, in the FMU's units (one
+        instance, freed after): where a step reference starts from."""
+        if self._rest is None:
+            self._rest = self._open_loop(np.zeros(0))[0]
+        return self._rest
+
+    def _open_loop(self, u: np.ndarray) -> tuple[float, np.ndarray]:
+        """One instance, in the FMU's units: its output after initialisation, and after each
+        ``u[k]`` applied open loop; the instances are freed after."""
+        cfg = self.config
+        self.config = replace(
+            cfg, input_scale=1.0, input_offset=0.0, output_scale=1.0, output_offset=0.0
+        )
+        try:
+            y = np.empty(len(u))
+            rest = float(self.reset(seeds=np.zeros(1, dtype=np.int64))[0])
+            for k in range(len(u)):
+                y[k] = self.step(u[k : k + 1])[0]
+        finally:
+            self._free_instances()
+            self.config = cfg
+            self._k = 0
+        return rest, y
+
+    def _identify(
+        self, inp: Mapped, bounds: tuple[float | None, float | None] = (None, None)
+    ) -> None:
         """``scaling="identify"``: excite one instance open loop across the actuator's range (in
-        the FMU's units), and take the output's range and the gain's sign from its response."""
+        the FMU's units), and take the output's range and the gain's sign from its response (cut
+        to ``bounds``, the declared range ``visited`` respects)."""
         cfg, name = self.config, self.archive.name
         low, high = cfg.input_min, cfg.input_max
         if low is None or high is None:
@@ -269,27 +363,17 @@ class FmuPlant(PlantBase):
                 "--input-max, or use --scaling declared / none"
             )
         u = identification_input(low, high, cfg.identify_steps)
-        self.config = replace(
-            cfg, input_scale=1.0, input_offset=0.0, output_scale=1.0, output_offset=0.0
-        )
         try:
-            y = np.empty(len(u))
-            self.reset(seeds=np.zeros(1, dtype=np.int64))
-            for k in range(len(u)):
-                y[k] = self.step(u[k : k + 1])[0]
+            _, y = self._open_loop(u)
         except FMUError as exc:
             raise FmuConfigError(
-                f"FMU {name}: --scaling identify: the excitation failed: {exc}"
+                f"FMU {name}: --scaling {cfg.scaling}: the excitation failed: {exc}"
             ) from exc
-        finally:
-            self._free_instances()
-            self.config = cfg
-            self._k = 0
         y_low, y_high, sign = identified_output(y)
         if sign == 0:
             raise FmuConfigError(
-                f"FMU {name}: --scaling identify: the output {cfg.output!r} did not respond to the "
-                "input "
+                f"FMU {name}: --scaling {cfg.scaling}: the output {cfg.output!r} did not respond "
+                "to the input "
                 f"{cfg.input!r} ({low:g} then {high:g} for {len(u) // 2} steps each gave y from "
                 f"{y_low:g} to "
                 f"{y_high:g}): the plant cannot be excited this way; use --scaling declared, or "
@@ -297,9 +381,21 @@ class FmuPlant(PlantBase):
                 "--output-scale and --output-offset"
             )
         self.identification = {"k": np.arange(len(u), dtype=np.int64), "u": u, "y": y}
-        self.config = cfg.with_scaling(
-            (y_low, y_high, None), input_nominal=self._nominal(inp), sign=sign
+        reached = (
+            y_low if bounds[0] is None else max(y_low, bounds[0]),
+            y_high if bounds[1] is None else min(y_high, bounds[1]),
         )
+        if not reached[0] < reached[1]:
+            reached = (y_low, y_high)
+        self.config = cfg.with_scaling(
+            (*reached, None), input_nominal=self._nominal(inp), sign=sign
+        )
+        self.scaling_basis = {
+            "source": "identified",
+            "reached": [y_low, y_high],
+            "mapped": list(reached),
+            "sign": sign,
+        }
         logger.info(
             "--scaling identify: %d open-loop steps (%g then %g on %r) gave %r from %g to %g, gain "
             "%s",
@@ -382,6 +478,10 @@ class FmuPlant(PlantBase):
                 f"FMU {self.archive.name}: {exc} (declared: {declared_range(inp.variable)})"
             ) from None
 
+    def output_unit(self) -> str:
+        """The output's declared unit (``""`` if none)."""
+        return declared_range(self._output.mapped.variable).get("unit", "")
+
     def output_range(self) -> tuple[float, float] | None:
         """The output's declared ``[min, max]`` in the FMU's units, an open side infinite;
         ``None`` if it declares neither (or nothing usable: only a warning hangs on it)."""
@@ -419,11 +519,19 @@ class FmuPlant(PlantBase):
             if cfg.input_min is not None or cfg.input_max is not None
             else "none declared: the paper's f_sat"
         )
-        how = {
-            "none": "none",
-            "declared": "from the declared ranges",
-            "identify": f"identified from {cfg.identify_steps} open-loop steps",
-        }[cfg.scaling]
+        basis = self.scaling_basis
+        source = basis.get("source", "none" if cfg.scaling == "none" else "declared")
+        if source == "visited":
+            how = "from the region the reference visits, [{:g}, {:g}], widened to [{:g}, {:g}]"
+            how = how.format(*basis["region"], *basis["mapped"])
+        elif source == "identified":
+            how = "identified from {} open-loop steps: {} reached [{:g}, {:g}]".format(
+                cfg.identify_steps, cfg.output, *basis["reached"]
+            )
+        elif source == "declared":
+            how = "from the declared ranges"
+        else:
+            how = source
         return [
             f"  a run (--input {cfg.input} --output {cfg.output} --scaling {cfg.scaling}) would "
             "use:",

@@ -165,7 +165,7 @@ def test_a_reference_outside_the_outputs_declared_range_is_warned_about(tmp_path
         range(1),
         tmp_path / "r",
     )
-    assert "the reference leaves the declared range [0, 2] of the output 'y'" in esn_logs.text
+    assert "the reference leaves the declared range [0, 2] m of the output 'y'" in esn_logs.text
     esn_logs.clear()
     run(
         RunConfig(method="fb", plant=plant, reference=Step(level=1.5), steps=30),
@@ -204,7 +204,9 @@ def test_the_papers_plant_in_other_units_gives_the_same_normalised_trajectories(
 
     cfg = {"method": method, "reference": TRACKING, "steps": 3000}
     run(
-        RunConfig(plant=FmuPlantConfig(path=build_fmu("scaled_plant", 2)), **cfg),
+        RunConfig(
+            plant=FmuPlantConfig(path=build_fmu("scaled_plant", 2), scaling="declared"), **cfg
+        ),
         range(3),
         tmp_path / "w",
         isolate=False,
@@ -258,9 +260,9 @@ def test_the_logs_hold_plant_units_and_the_parquet_metadata_the_scaling(tmp_path
     manifest = read_manifest(tmp_path / "r")
     part = pq.ParquetFile(next((tmp_path / "r" / "log").glob("*.parquet")))
     assert json.loads(part.schema_arrow.metadata[b"esn_fmu.scaling"]) == manifest["scaling"]
-    assert manifest["scaling"]["noise_std_plant_units"] == pytest.approx(
-        0.1, rel=1e-12
-    )  # 0.01 / 0.1
+    # visited: the region 300..310 widened to 40 (four times its span) from the declared min 300
+    assert manifest["scaling"]["basis"]["mapped"] == [300.0, 340.0]
+    assert manifest["scaling"]["noise_std_plant_units"] == pytest.approx(0.01 * 40 / 7, rel=1e-12)
     assert manifest["config"]["plant"]["fmu"]["output_scale"] == manifest["scaling"]["output_scale"]
 
 
@@ -381,12 +383,12 @@ def test_identify_refuses_an_input_without_a_range_and_a_plant_that_does_not_res
 
 
 def test_inspect_shows_the_limits_and_scaling_a_run_would_use(run_cli):
-    result = run_cli("inspect", str(build_fmu("room_heater", 2)))
+    result = run_cli("inspect", str(build_fmu("room_heater", 2)), "--step-level", "298.15")
     assert result.returncode == 0, result.stderr
     assert "actuator limits: u in [0, 2000] W (u_bar in [0, 1])" in result.stdout
     assert (
-        "scaling (from the declared ranges): u = 2000 * u_bar + 0; y = 0.35 * y + -102.602"
-        in result.stdout
+        "scaling (from the region the reference visits, [293.15, 298.15], widened to [285.65, "
+        "305.65]): u = 2000 * u_bar + 0; y = 0.35 * y + -99.9775" in result.stdout
     )
     assert "sensor noise std 0.01 is 0.0286 K" in result.stdout
 
@@ -433,7 +435,7 @@ def test_a_room_heater_in_kelvin_and_watts_is_controlled_with_only_the_fmu_and_t
     assert final["u_bar"].median() == pytest.approx(
         500.0, rel=0.1
     )  # watts: (298.15 - 293.15) K / 0.01 K/W
-    assert read_manifest(tmp_path / "r")["scaling"]["mode"] == "declared"
+    assert read_manifest(tmp_path / "r")["scaling"]["mode"] == "visited"
     none = run_cli(
         "run",
         "--fmu",
@@ -459,14 +461,24 @@ def test_a_room_heater_in_kelvin_and_watts_is_controlled_with_only_the_fmu_and_t
 
 # -- the plant zoo --------------------------------------------------------------------------------
 
+MODELICA_STYLE = {
+    "room_heater": ("0.0", None, "300.0"),  # Modelica.Units.SI.Temperature: min=0, nominal=300
+    "dc_motor": (None, None, "100.0"),  # an angular velocity: a nominal only
+    "tank_level": ("0.0", None, None),  # Modelica.Units.SI.Height: min=0
+    "heat_exchanger": (None, None, None),  # Modelica.Units.NonSI.Temperature_degC: a unit only
+}
+"""The zoo outputs that declare what a Modelica export declares: validity limits, not the
+operating region (min, max, nominal as the model description gives them)."""
+
 
 @pytest.mark.parametrize("name", sorted(__import__("plant_models.fmus", fromlist=["ZOO"]).ZOO))
 def test_every_zoo_plant_declares_what_a_tool_export_declares_and_fmpy_agrees_with_the_adapter(
     name,
 ):
-    """Each zoo FMU passes FMPy's validation, declares its input's and output's unit, min, max
-    and nominal and a DefaultExperiment, and the adapter steps it as FMPy's simulate_fmu does
-    (the oracle), open loop across the actuator's range."""
+    """Each zoo FMU passes FMPy's validation, declares its input's unit and range and its
+    output's unit (its range in full, or what a Modelica export declares: MODELICA_STYLE) and a
+    DefaultExperiment, and the adapter steps it as FMPy's simulate_fmu does (the oracle), open
+    loop across the actuator's range."""
     from fmpy import read_model_description, simulate_fmu
     from fmpy.validation import validate_fmu
 
@@ -476,12 +488,12 @@ def test_every_zoo_plant_declares_what_a_tool_export_declares_and_fmpy_agrees_wi
     assert validate_fmu(str(path)) == []
     md = read_model_description(str(path))
     variables = {v.name: v for v in md.modelVariables}
-    for signal in ("u", "y"):
-        v = variables[signal]
-        assert v.unit and v.min is not None and v.max is not None and v.nominal is not None, (
-            signal,
-            v,
-        )
+    u, y = variables["u"], variables["y"]
+    assert u.unit and u.min is not None and u.max is not None and u.nominal is not None, u
+    declared = (y.min, y.max, y.nominal)
+    assert y.unit and declared == MODELICA_STYLE.get(name, declared), (name, declared)
+    if name not in MODELICA_STYLE:
+        assert None not in declared, (name, declared)
     assert md.defaultExperiment.stepSize and md.defaultExperiment.stopTime
     h = float(md.defaultExperiment.stepSize)
     low, high = float(variables["u"].min), float(variables["u"].max)
@@ -593,3 +605,141 @@ def test_a_declared_bound_as_large_as_a_double_is_taken_as_no_bound(tmp_path):
         seeds=[0, 1],
     )
     assert np.isfinite(traj.signals["u_bar"]).all() and np.isfinite(traj.signals["y"]).all()
+
+
+# -- scaling by the region the run visits (the default) -----------------------------------------
+
+
+@pytest.mark.parametrize(
+    "region, low, high",
+    [
+        ((293.15, 298.15), 0.0, None),
+        ((0.0, 100.0), None, None),
+        ((0.0, 1.0), 0.0, None),
+        ((1.0, 2.0), 0.0, 3.0),
+        ((-5.0, 5.0), -6.0, 6.0),
+        ((10.0, 11.0), None, 11.5),
+    ],
+)
+def test_visited_widens_the_region_evenly_inside_the_declared_bounds(region, low, high):
+    """The mapped range holds the region, stays inside the declared bounds, and is the region
+    widened to span / VISITED_FILL unless the bounds are narrower (then it is cut to them)."""
+    from esn_fmu.scaling import VISITED_FILL, visited_output
+
+    m_lo, m_hi = visited_output(region, low, high)
+    assert m_lo <= region[0] and region[1] <= m_hi
+    assert low is None or m_lo >= low
+    assert high is None or m_hi <= high
+    wanted = (region[1] - region[0]) / VISITED_FILL
+    bounded = (high if high is not None else np.inf) - (low if low is not None else -np.inf)
+    assert m_hi - m_lo == pytest.approx(min(wanted, bounded), rel=1e-12)
+    if low is None and high is None:  # nothing in the way: the region in the middle
+        assert (m_lo + m_hi) / 2 == pytest.approx(sum(region) / 2, rel=1e-12)
+
+
+def test_visited_has_nothing_to_scale_by_when_the_reference_stays_at_rest():
+    from esn_fmu.scaling import visited_output
+
+    assert visited_output((300.0, 300.0), 0.0, None) is None
+    assert visited_output((300.0, 300.0 + 1e-13), 0.0, None) is None
+
+
+def test_the_default_scales_a_modelica_temperature_by_the_step_not_by_its_declaration(tmp_path):
+    """The room heater declares T as Modelica does (min=0, nominal=300, no max): with nothing but
+    the FMU and the step, the output is mapped from the region the step visits (293.15 to
+    298.15 K, widened evenly to four times its span), run.json says how, and ESN+FB settles
+    within 3 % of the step."""
+    from esn_fmu import read_log, read_manifest
+    from esn_fmu.cli import main
+
+    out = tmp_path / "r"
+    fmu = build_fmu("room_heater", 2)
+    assert main(
+        ["run", "--fmu", str(fmu), "--step-level", "298.15", "--steps", "3000", "--seeds", "4",
+         "--out", str(out), "--quiet", "--no-isolate"]
+    ) == 0  # fmt: skip
+    scaling = read_manifest(out)["scaling"]
+    assert scaling["mode"] == "visited"
+    assert scaling["basis"]["source"] == "visited"
+    assert scaling["basis"]["region"] == [293.15, 298.15]
+    assert scaling["basis"]["mapped"] == pytest.approx([285.65, 305.65], rel=1e-12)
+    assert 7.0 / scaling["output_scale"] == pytest.approx(20.0, rel=1e-12)
+    log = read_log(out, columns=["y_ref", "y"])
+    final = log[log["k"] >= 2400]
+    assert np.abs(final["y_ref"] - final["y"]).mean() <= 0.03 * 5.0
+
+
+def test_the_default_identifies_a_speed_declaring_only_a_nominal_for_the_tracking_task(tmp_path):
+    """The DC motor's speed declares only nominal=100: the paper's tracking signal is defined on
+    the normalised range, so its region is what the motor reaches across the actuator's range
+    (identified, both signs), and the motor tracks a signal through zero."""
+    from esn_fmu import TRACKING, FmuPlantConfig, RunConfig, read_log, read_manifest, run
+
+    plant = FmuPlantConfig(path=build_fmu("dc_motor", 2))
+    out = tmp_path / "r"
+    run(RunConfig(plant=plant, reference=TRACKING, steps=3000), range(3), out, isolate=False)
+    basis = read_manifest(out)["scaling"]["basis"]
+    assert basis["source"] == "identified" and basis["sign"] == 1.0
+    low, high = basis["reached"]
+    assert low < -250 and high > 250  # a bipolar speed, not [0, |nominal|]
+    log = read_log(out, columns=["y_ref", "y"])
+    assert log["y_ref"].min() < 0 < log["y_ref"].max()
+    final = log[log["k"] >= 2400]
+    span = log["y_ref"].max() - log["y_ref"].min()
+    assert np.abs(final["y_ref"] - final["y"]).mean() <= 0.03 * span
+
+
+def test_a_declared_range_forty_times_the_step_is_warned_about_once_in_run_and_inspect(
+    tmp_path, esn_logs, run_cli
+):
+    """A declaration that misleads is named with both ranges: once in the run's log, and in
+    inspect's report for the same reference; the default does not scale by it."""
+    from esn_fmu import FmuPlantConfig, RunConfig, Step, read_manifest, run
+
+    fmu = _tank_declaring(tmp_path, "y", 'unit="K" min="200" max="400"', "wide.fmu")
+    plant = FmuPlantConfig(path=fmu, step_size=0.1)
+    run(
+        RunConfig(method="fb", plant=plant, reference=Step(level=5.0), steps=30),
+        [0],
+        tmp_path / "r",
+    )
+    warned = [r.getMessage() for r in esn_logs.records if "x the region" in r.getMessage()]
+    assert len(warned) == 1
+    assert "'y' declares [200, 400] K, 40x the region" in warned[0] and "[0, 5] K" in warned[0]
+    assert read_manifest(tmp_path / "r")["scaling"]["basis"]["source"] == "visited"
+    shown = run_cli("inspect", str(fmu), "--step-size", "0.1", "--step-level", "5")
+    assert shown.returncode == 0, shown.stderr
+    assert "warning: the output 'y' declares [200, 400] K, 40x the region" in shown.stdout
+    assert "from the region the reference visits, [0, 5]" in shown.stdout
+    quiet = run_cli("inspect", str(fmu), "--step-size", "0.1", "--step-level", "250")
+    assert "warning" not in quiet.stdout
+
+
+def test_scaling_declared_keeps_the_declared_map(tmp_path):
+    from esn_fmu import FmuPlantConfig, RunConfig, Step, read_manifest, run
+
+    fmu = _with_output_range(tmp_path, 0, 20)
+    plant = FmuPlantConfig(path=fmu, step_size=0.1, scaling="declared")
+    run(
+        RunConfig(method="fb", plant=plant, reference=Step(level=1.0), steps=30),
+        [0],
+        tmp_path / "r",
+    )
+    scaling = read_manifest(tmp_path / "r")["scaling"]
+    assert (scaling["output_scale"], scaling["output_offset"]) == (7.0 / 20.0, 0.0)
+    assert scaling["basis"] == {}
+
+
+def test_visited_with_a_normalised_reference_and_an_open_actuator_takes_the_declared_range(
+    tmp_path,
+):
+    """Nothing to identify by (the tank's input declares no range): the declared output range
+    maps, as declared does."""
+    from esn_fmu import TRACKING, FmuPlantConfig, RunConfig, read_manifest, run
+
+    fmu = _with_output_range(tmp_path, 0, 20)
+    plant = FmuPlantConfig(path=fmu, step_size=0.1)
+    run(RunConfig(method="fb", plant=plant, reference=TRACKING, steps=30), [0], tmp_path / "r")
+    scaling = read_manifest(tmp_path / "r")["scaling"]
+    assert (scaling["output_scale"], scaling["output_offset"]) == (7.0 / 20.0, 0.0)
+    assert "actuator's range is open" in scaling["basis"]["source"]

@@ -1,0 +1,857 @@
+"""Tuning the controller for a plant and a task: ``esn-fmu tune`` (:func:`tune`, also
+``esn_fmu.tune``).
+
+A study searches the controller's hyperparameters (:data:`SPACE`: the P-D gains, RLS's
+regularisation and forgetting factor, the reservoir's leak and spectral radius, and an FMU's
+sample period) with Optuna's TPE sampler.  Each trial is an ordinary run of a few seeds
+(:func:`esn_fmu.run`, its seeds spread over the run's executor), scored on the run's own log
+(:func:`seed_errors`, :func:`objective`).  The first trial is the configuration as given (the
+defaults), so the best is never worse than them.
+
+What a study directory holds (one owner of the layout: this module)::
+
+    OUT/study.journal          Optuna's journal storage: every trial, for --resume
+    OUT/trials/NNNNN/          each trial's run (read_log / read_manifest like any run)
+    OUT/best.toml              the best configuration as a study file (esn-fmu run --config)
+    OUT/tune.json              the summary: best and given trials, every trial, the overhead
+                               (written at the end, and whenever a trial is the best so far)
+
+Determinism: trials run one after another, and the sampler of the n-th trial is seeded from the
+study's seed and the number of trials finished before it, so the same command gives the same
+study, and a study resumed after an interruption (the unfinished trial is run again with its
+parameters) is the study run without one.  Optuna is the optional extra ``esn-fmu[tune]``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import os
+import shutil
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from ._version import __version__
+from .config import RunConfig, read_toml, study_config
+from .errors import ConfigError, EsnFmuError, OutputError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = [
+    "Dimension",
+    "SPACE",
+    "TuneResult",
+    "tune",
+    "seed_errors",
+    "region_span",
+    "objective",
+    "search_space",
+    "study_file",
+    "open_study",
+    "read_study",
+    "trial_run",
+    "TRANSIENT_FRACTION",
+    "FINAL_FRACTION",
+    "DIVERGED_PENALTY",
+]
+
+logger = logging.getLogger(__name__)
+
+JOURNAL, TRIALS, BEST, SUMMARY = "study.journal", "trials", "best.toml", "tune.json"
+"""The study directory's names."""
+STUDY_NAME = "esn-fmu-tune"
+TUNE_VERSION = 1
+"""The layout and the study's identity record; a study of another version is not resumed."""
+
+DEFAULT_TRIAL_SEEDS = 8
+"""Seeds per trial when none are given (``--seeds``)."""
+
+TRANSIENT_FRACTION = 0.2
+"""The transient window: the first fifth of the steps."""
+FINAL_FRACTION = 0.2
+"""The final window: the last fifth of the steps."""
+DIVERGED_PENALTY = 1000.0
+"""What a diverged seed scores (% of the reference's region): ten times a miss of the whole
+step, far above any seed that stays finite."""
+
+
+@dataclass(frozen=True, slots=True)
+class Dimension:
+    """One searched hyperparameter: its config ``path`` and the range searched.
+
+    ``scale`` is ``"log"`` (log-uniform on ``[low, high]``), ``"linear"``, ``"one_minus_log"``
+    (``1 - x`` log-uniform, for a forgetting factor near 1), or ``"factor"``: ``choices``,
+    multiples of the FMU's sample period.
+    """
+
+    name: str
+    path: str
+    low: float
+    high: float
+    scale: str
+    choices: tuple[float, ...] = ()
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if self.scale not in ("log", "linear", "one_minus_log", "factor"):
+            raise ConfigError(f"tune: {self.name}: unknown scale {self.scale!r}")
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
+            raise ConfigError(
+                f"tune: {self.name}={self.low!r}:{self.high!r} is an empty range: give LOW:HIGH "
+                "with LOW < HIGH"
+            )
+        if self.scale == "log" and not self.low > 0:
+            raise ConfigError(f"tune: {self.name} is searched on a log scale: LOW must be > 0")
+        if self.scale == "one_minus_log" and not (0 <= self.low and self.high < 1):
+            raise ConfigError(
+                f"tune: {self.name}={self.low!r}:{self.high!r}: a forgetting factor's range must "
+                "lie in [0, 1)"
+            )
+        if self.scale == "factor":
+            inside = tuple(c for c in self.choices if self.low <= c <= self.high)
+            if not inside:
+                raise ConfigError(
+                    f"tune: {self.name}={self.low!r}:{self.high!r} holds none of the sample-period "
+                    f"factors {list(self.choices)}"
+                )
+            object.__setattr__(self, "choices", inside)
+
+    def within(self, low: float, high: float) -> "Dimension":
+        """This dimension over ``[low, high]`` instead."""
+        return replace(self, low=float(low), high=float(high))
+
+    @property
+    def key(self) -> str:
+        """The name of what the sampler draws: the value itself, or ``1 - value`` for a
+        ``one_minus_log`` dimension (log-uniform near 1)."""
+        return f"one_minus_{self.name}" if self.scale == "one_minus_log" else self.name
+
+    def distribution(self) -> Any:
+        """The Optuna distribution the sampler draws :attr:`key` from."""
+        import optuna
+
+        if self.scale == "factor":
+            return optuna.distributions.CategoricalDistribution(list(self.choices))
+        if self.scale == "one_minus_log":
+            return optuna.distributions.FloatDistribution(1.0 - self.high, 1.0 - self.low, log=True)
+        return optuna.distributions.FloatDistribution(self.low, self.high, log=self.scale == "log")
+
+    def value(self, drawn: float) -> float:
+        """The hyperparameter's value from what the sampler drew."""
+        return 1.0 - float(drawn) if self.scale == "one_minus_log" else float(drawn)
+
+    def drawn(self, value: float) -> float:
+        """What the sampler draws for ``value`` (the inverse of :meth:`value`)."""
+        return 1.0 - float(value) if self.scale == "one_minus_log" else float(value)
+
+    def record(self) -> dict[str, Any]:
+        return {
+            "path": self.path,
+            "low": self.low,
+            "high": self.high,
+            "scale": self.scale,
+            "choices": list(self.choices),
+        }
+
+
+def _forgetting(low: float, high: float) -> Dimension:
+    return Dimension(
+        "forgetting_factor",
+        "controller.forgetting_factor",
+        low,
+        high,
+        "one_minus_log",
+        description="RLS's forgetting factor lambda",
+    )
+
+
+SPACE: dict[str, Dimension] = {
+    d.name: d
+    for d in (
+        Dimension("k_p", "controller.k_p", 1e-4, 1.0, "log", description="P gain K_P"),
+        Dimension("k_d", "controller.k_d", 1e-6, 1.0, "log", description="D gain K_D"),
+        Dimension(
+            "alpha", "controller.alpha", 1e-2, 1e2, "log", description="RLS regularisation alpha"
+        ),
+        _forgetting(0.97, 0.99999),
+        Dimension(
+            "leak_rate", "controller.leak_rate", 0.1, 1.0, "linear", description="leak gamma"
+        ),
+        Dimension(
+            "spectral_radius",
+            "controller.spectral_radius",
+            0.1,
+            1.2,
+            "linear",
+            description="spectral radius",
+        ),
+        Dimension(
+            "step_factor",
+            "fmu.step_size",
+            0.5,
+            4.0,
+            "factor",
+            choices=(0.5, 1.0, 2.0, 4.0),
+            description="the FMU's sample period, as a multiple of its own",
+        ),
+    )
+}
+"""What ``tune`` searches by default (``--search NAME[=LOW:HIGH]`` picks and narrows): the P-D
+gains, RLS's alpha and forgetting factor on log scales, the reservoir's leak and spectral radius,
+and, for an FMU, the sample period as 0.5, 1, 2 or 4 times its own (``step_factor``: the step
+size is the factor times the FMU's DefaultExperiment step, or the one given; a co-simulation FMU
+that refuses another communication step fails those trials, which the study records)."""
+
+
+def search_space(
+    config: RunConfig, search: Mapping[str, tuple[float, float] | None] | None = None
+) -> dict[str, Dimension]:
+    """The dimensions a study of ``config`` searches: ``search`` maps names of :data:`SPACE` to a
+    range (or ``None``: its default range); ``None`` searches every dimension that applies (the
+    sample period only for an FMU plant)."""
+    if search is not None and not search:
+        raise ConfigError("tune: nothing to search (an empty --search list)")
+    chosen = search if search is not None else {n: None for n in SPACE}
+    out = {}
+    for name, bounds in chosen.items():
+        if name not in SPACE:
+            raise ConfigError(f"tune: unknown parameter {name!r}: choose from {', '.join(SPACE)}")
+        if name == "step_factor" and config.fmu is None:
+            if search is None:
+                continue
+            raise ConfigError(
+                "tune: step_factor scales an FMU's sample period; the built-in plants have a fixed "
+                "one"
+            )
+        dim = SPACE[name]
+        out[name] = dim if bounds is None else dim.within(*bounds)
+    return out
+
+
+def _apply(
+    config: RunConfig, values: Mapping[str, float], space: Mapping[str, Dimension], step: float
+) -> RunConfig:
+    """``config`` with a trial's values (``step``: the FMU's own sample period)."""
+    controller = {}
+    plant = config.plant
+    for name, value in values.items():
+        dim = space[name]
+        if dim.scale == "factor":
+            plant = replace(plant, step_size=step * value)
+        else:
+            controller[dim.path.split(".", 1)[1]] = value
+    return replace(config, plant=plant, controller=replace(config.controller, **controller))
+
+
+def _given_values(config: RunConfig, space: Mapping[str, Dimension]) -> dict[str, float] | None:
+    """The configuration as given, as what the sampler draws (the study's first trial), cut
+    into the searched ranges; ``None`` if a value is a distribution (drawn per seed, not one
+    point)."""
+    out = {}
+    for name, dim in space.items():
+        if dim.scale == "factor":
+            out[dim.key] = 1.0 if 1.0 in dim.choices else dim.choices[0]
+            continue
+        value = getattr(config.controller, dim.path.split(".", 1)[1])
+        if not isinstance(value, (int, float)):
+            return None
+        out[dim.key] = dim.drawn(min(max(float(value), dim.low), dim.high))
+    return out
+
+
+# -- scoring: the run's own log ---------------------------------------------------------------
+
+
+def seed_errors(log: "pd.DataFrame", steps: int) -> "pd.DataFrame":
+    """One row per seed of a run's log (columns ``seed``, ``k``, ``y_ref``, ``y``): the mean
+    absolute error over the transient window (the first :data:`TRANSIENT_FRACTION` of the steps)
+    and the final window (the last :data:`FINAL_FRACTION`), in % of the region the reference
+    visits (its range with the output the plant rests at: a step's height), and whether the seed
+    diverged (a non-finite output).
+
+    >>> import pandas as pd
+    >>> log = pd.DataFrame({"seed": 0, "k": range(10), "y_ref": 2.0, "y": [0.0] + [1.9] * 9})
+    >>> seed_errors(log, 10).round(3).to_dict("records")
+    [{'seed': 0, 'transient': 52.5, 'final': 5.0, 'diverged': False}]
+    """
+    import pandas as pd
+
+    fifth_t = max(1, int(round(steps * TRANSIENT_FRACTION)))
+    fifth_f = max(1, int(round(steps * FINAL_FRACTION)))
+    seed = log["seed"].to_numpy()
+    k = log["k"].to_numpy()
+    order = np.lexsort((k, seed))
+    seed, k = seed[order], k[order]
+    ref = log["y_ref"].to_numpy(dtype=float)[order]
+    y = log["y"].to_numpy(dtype=float)[order]
+    e = np.abs(ref - y) * (100.0 / region_span(ref, float(np.nanmedian(y[k == k.min()]))))
+    names, starts, counts = np.unique(seed, return_index=True, return_counts=True)
+    rows = []
+    for name, at, n in zip(names, starts, counts):
+        seed_e = e[at : at + n]
+        diverged = bool(n < steps or not np.isfinite(seed_e).all())
+        rows.append(
+            {
+                "seed": int(name),
+                "transient": np.nan if diverged else float(np.mean(seed_e[:fifth_t])),
+                "final": np.nan if diverged else float(np.mean(seed_e[-fifth_f:])),
+                "diverged": diverged,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def region_span(reference: np.ndarray, rest: float) -> float:
+    """What errors are a percentage of: the span of the region the run visits, the reference's
+    range with the output the plant rests at (a step's height from rest; a tracking signal's
+    range).  ``max(|rest|, 1)`` if the reference stays at rest."""
+    span = max(float(np.max(reference)), rest) - min(float(np.min(reference)), rest)
+    return span if span > 0 else max(abs(rest), 1.0)
+
+
+def objective(errors: "pd.DataFrame") -> float:
+    """A trial's score (lower is better): the mean over seeds of transient plus final error (%),
+    a diverged seed counting :data:`DIVERGED_PENALTY`, and no seed more (a seed that stays finite
+    but wild is as bad as one that diverges, not worse)."""
+    per_seed = np.where(
+        errors["diverged"].to_numpy(),
+        DIVERGED_PENALTY,
+        np.minimum(errors["transient"] + errors["final"], DIVERGED_PENALTY),
+    )
+    return float(np.mean(per_seed))
+
+
+def _score(run_dir: Path, steps: int) -> tuple[float, dict[str, float]]:
+    from .logs import read_log
+
+    errors = seed_errors(read_log(run_dir, columns=["y_ref", "y"]), steps)
+    return objective(errors), {
+        "transient_mae_pct": float(np.nanmedian(errors["transient"]))
+        if (~errors["diverged"]).any()
+        else math.nan,
+        "final_mae_pct": float(np.nanmedian(errors["final"]))
+        if (~errors["diverged"]).any()
+        else math.nan,
+        "diverged": int(errors["diverged"].sum()),
+    }
+
+
+# -- the study file ---------------------------------------------------------------------------
+
+
+def study_file(config: RunConfig, seeds: Sequence[int]) -> dict[str, Any]:
+    """``config`` as a TOML study file's tables (``esn-fmu run --config`` reads them back to the
+    same config): an FMU plant as ``[fmu]``, unset fields left out, and the ``seeds``."""
+
+    def drop_none(node: Any) -> Any:
+        if isinstance(node, dict):
+            return {k: drop_none(v) for k, v in node.items() if v is not None}
+        return node
+
+    data = drop_none(config.to_dict())
+    plant = data.pop("plant")
+    if "fmu" in plant:
+        data["fmu"] = plant["fmu"]
+    else:  # a built-in plant by its name (and switch step)
+        from plant_models import builtin_plant_names, builtin_plant_spec
+
+        spec = config.plant
+        switch = {} if spec.switch_step is None else {"switch_step": spec.switch_step}
+        if (
+            spec.name not in builtin_plant_names()
+            or builtin_plant_spec(spec.name, **switch) != spec
+        ):
+            raise ConfigError(
+                f"tune: the plant {spec.name!r} has coefficients of its own, which a study file "
+                "cannot name"
+            )
+        data["plant"] = {"name": spec.name, **switch}
+    seeds = [int(s) for s in seeds]
+    if seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        data["seeds"], data["seed_start"] = len(seeds), seeds[0]
+    else:
+        data["seeds"] = seeds
+    return data
+
+
+def _write_study_file(path: Path, config: RunConfig, seeds: Sequence[int]) -> None:
+    import tomli_w
+
+    data = study_file(config, seeds)
+    text = (
+        f"# esn-fmu tune's best configuration (esn-fmu {__version__}): esn-fmu run --config "
+        f"{path.name} --out RUN\n" + tomli_w.dumps(data)
+    )
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    back = read_toml(path)
+    back.pop("seeds", None), back.pop("seed_start", None)
+    if study_config(back) != config:  # the file must say exactly what was tuned
+        raise EsnFmuError(f"{path}: the study file does not read back to the tuned configuration")
+
+
+# -- the study --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class TuneResult:
+    """What a finished study reports."""
+
+    out: Path
+    best_trial: int
+    best_value: float
+    best_params: dict[str, float]
+    best_config: RunConfig
+    best_metrics: dict[str, float]
+    default_value: float | None
+    n_trials: int
+    n_failed: int
+    elapsed_s: float
+    overhead: float
+    """What the study itself cost in this call (sampling, scoring, bookkeeping, the journal and
+    the summaries: the call's wall time less its trials' runs) as a fraction of the runs' time."""
+
+    def line(self) -> str:
+        """The summary the CLI prints."""
+        default = (
+            ""
+            if self.default_value is None
+            else f" (the configuration as given: {self.default_value:.4g})"
+        )
+        params = ", ".join(f"{k}={v:.4g}" for k, v in self.best_params.items())
+        return (
+            f"{self.n_trials} trials ({self.n_failed} failed) in {self.elapsed_s:.0f} s: best "
+            f"trial {self.best_trial}, score {self.best_value:.4g}{default}; final MAE "
+            f"{self.best_metrics.get('final_mae_pct', math.nan):.3g} % of the reference's region, "
+            f"{self.best_metrics.get('diverged', 0)} diverged; {params}; study file "
+            f"{self.out / BEST}"
+        )
+
+
+def _require_optuna() -> Any:
+    try:
+        import optuna
+        import tomli_w  # noqa: F401
+    except ImportError as exc:
+        raise ConfigError(
+            f"esn-fmu tune needs Optuna and tomli-w ({exc.name} is missing): pip install "
+            "'esn-fmu[tune]'"
+        ) from None
+    return optuna
+
+
+def _identity(config: RunConfig, seeds: list[int], space: Mapping[str, Dimension]) -> dict:
+    """What a study is of: ``--resume`` refuses a study of anything else."""
+    fmu = config.fmu
+    digest = None
+    if fmu is not None:
+        h = hashlib.sha256()
+        with open(fmu.path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        digest = h.hexdigest()
+    return {
+        "tune_version": TUNE_VERSION,
+        "config": config.to_dict(),
+        "fmu_sha256": digest,
+        "seeds": seeds,
+        "space": {n: d.record() for n, d in space.items()},
+    }
+
+
+def _differences(a: Any, b: Any, where: str = "") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for key in sorted(set(a) | set(b)):
+            out += _differences(a.get(key), b.get(key), f"{where}.{key}" if where else key)
+        return out
+    return [] if a == b else [f"{where}: {b!r} in the study, {a!r} now"]
+
+
+def _prepare(out: Path, *, resume: bool, overwrite: bool) -> None:
+    if resume and overwrite:
+        raise ConfigError("--resume and --overwrite exclude each other")
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"tune --out {str(out)!r} is a file, not a directory")
+    journal = out / JOURNAL
+    if resume:
+        if not journal.is_file():
+            raise ConfigError(f"--resume: {str(out)!r} holds no study ({JOURNAL} is missing)")
+        return
+    if out.exists() and any(out.iterdir()):
+        if not overwrite:
+            raise OutputError(
+                f"tune --out {str(out)!r} exists and is not empty: give a new directory, "
+                "--resume to continue its study, or --overwrite to replace it"
+            )
+        foreign = sorted(p.name for p in out.iterdir() if p.name not in _OWN)
+        if foreign:
+            raise OutputError(
+                f"--overwrite: {str(out)!r} holds what esn-fmu tune did not write "
+                f"({', '.join(foreign[:5])}): refusing to delete it"
+            )
+        for name in _OWN:
+            target = out / name
+            if target.is_dir():
+                shutil.rmtree(target)
+            elif target.exists():
+                target.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+
+
+_OWN = (JOURNAL, TRIALS, BEST, SUMMARY, "report", f".{BEST}.tmp", f".{SUMMARY}.tmp")
+"""Everything a study directory may hold (what --overwrite deletes, and nothing else)."""
+
+
+def _sampler(optuna: Any, study_seed: int, finished: int) -> Any:
+    """The sampler of the trial after ``finished`` finished trials: seeded from the study's seed
+    and that count, so a resumed study draws what the uninterrupted one would."""
+    seed = int(np.random.SeedSequence([study_seed, finished]).generate_state(1)[0])
+    return optuna.samplers.TPESampler(seed=seed)
+
+
+def tune(
+    config: RunConfig,
+    out: str | os.PathLike[str],
+    *,
+    trials: int | None = 60,
+    timeout: float | None = None,
+    seeds: Sequence[int] | range = range(DEFAULT_TRIAL_SEEDS),
+    search: Mapping[str, tuple[float, float] | None] | None = None,
+    study_seed: int = 0,
+    resume: bool = False,
+    overwrite: bool = False,
+    run_options: Mapping[str, Any] | None = None,
+    on_trial: Callable[[dict[str, Any]], None] | None = None,
+) -> TuneResult:
+    """Search the controller's hyperparameters for ``config``'s plant and task.
+
+    Parameters
+    ----------
+    config
+        The run to tune (its plant, reference, method and steps); the study's first trial is it
+        as given.
+    out
+        A new local directory for the study (``--resume``: one holding a study).
+    trials, timeout
+        The budget: trials in the study (counting those before a resume), and/or seconds of this
+        call (at least one trial runs; one that has started when the time runs out finishes).
+    seeds
+        The seeds every trial runs (a few: the score is their mean).
+    search
+        Names of :data:`SPACE` to search, each with a range ``(low, high)`` or ``None`` (its
+        default); ``None`` searches every dimension that applies.
+    study_seed
+        Seeds the sampler (the same command gives the same study).
+    resume
+        Continue the study in ``out`` (the same config, seeds and space, else a
+        :class:`ConfigError`).
+    run_options
+        Passed to every trial's :func:`esn_fmu.run` (``executor``, ``workers``, ``isolate``,
+        ``chunk_size``, ``engine``, ``progress``).
+    on_trial
+        Called after each trial with its record (what ``tune.json`` lists).
+    """
+    from .runner import run
+
+    optuna = _require_optuna()
+    if trials is None and timeout is None:
+        raise ConfigError("tune: give a budget, a number of trials or a wall time")
+    if trials is not None and (isinstance(trials, bool) or not isinstance(trials, int)):
+        raise ConfigError(f"tune: trials={trials!r} must be an integer")
+    if trials is not None and trials < 1:
+        raise ConfigError(f"tune: a budget of {trials} trials runs nothing: give at least 1")
+    if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
+        raise ConfigError(f"tune: timeout={timeout!r} must be a number of seconds > 0")
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ConfigError("tune: every trial needs at least one seed")
+    space = search_space(config, search)
+    if "://" in os.fspath(out):
+        raise ConfigError(
+            f"tune --out {str(out)!r}: a study lives on a local disk (Optuna's journal file); give "
+            "a local directory (the trials' runs may still be scaled out with --scheduler)"
+        )
+    clock = {"started": time.perf_counter(), "runs_s": 0.0}
+    """This call's wall time and its trials' run time: what the study itself costs is the rest."""
+    out = Path(out)
+    identity = _identity(config, seeds, space)
+    step = _own_step(config)
+    _prepare(out, resume=resume, overwrite=overwrite)
+    study = optuna.create_study(
+        study_name=STUDY_NAME,
+        storage=_storage(out),
+        direction="minimize",
+        load_if_exists=resume,
+        sampler=_sampler(optuna, study_seed, 0),
+    )
+    if resume:
+        recorded = study.user_attrs.get("identity")
+        problems = _differences(identity, recorded) if recorded is not None else ["no identity"]
+        if problems:
+            raise ConfigError(
+                "--resume: the study in "
+                f"{str(out)!r} is of something else: {'; '.join(problems[:4])}"
+            )
+        if study.user_attrs.get("study_seed") != study_seed:
+            raise ConfigError(
+                f"--resume: the study was seeded with {study.user_attrs.get('study_seed')}, not "
+                f"{study_seed}"
+            )
+        for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+            # an interrupted trial: failed, and run again with its parameters next
+            study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+            study.enqueue_trial(t.params, user_attrs={"rerun_of": t.number})
+    else:
+        study.set_user_attr("identity", identity)
+        study.set_user_attr("study_seed", study_seed)
+        given = _given_values(config, space)
+        if given is not None:
+            study.enqueue_trial(given, user_attrs={"given": True})
+    run_options = dict(run_options or {})
+    run_options.setdefault("chunk_size", _spread(len(seeds), run_options.get("workers")))
+    started = clock["started"]
+    ran = 0  # trials run in this call: a wall time runs at least one
+    best_so_far = min((t.value for t in _complete(study, optuna)), default=math.inf)
+    while True:
+        used = _budget_used(study)
+        if trials is not None and used >= trials:
+            break
+        if timeout is not None and ran and time.perf_counter() - started >= timeout:
+            break
+        ran += 1
+        study.sampler = _sampler(optuna, study_seed, used)
+        t0 = time.perf_counter()
+        trial = study.ask({d.key: d.distribution() for d in space.values()})
+        values = _values(trial.params, space)
+        trial_config = _apply(config, values, space, step)
+        where = out / TRIALS / f"{trial.number:05d}"
+        run_s = 0.0
+        try:
+            r0 = time.perf_counter()
+            run(trial_config, seeds, where, overwrite=True, **run_options)
+            run_s = time.perf_counter() - r0
+            clock["runs_s"] += run_s
+            value, metrics = _score(where, config.steps)
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except OutputError:  # where the trials are written, not what they try: the study stops
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+            raise
+        except EsnFmuError as exc:
+            trial.set_user_attr("error", str(exc))
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+            if trial.user_attrs.get("given") and isinstance(exc, ConfigError):
+                raise ConfigError(f"tune: the configuration as given cannot run: {exc}") from exc
+            logger.warning("trial %d failed: %s", trial.number, exc)
+            value, metrics = math.nan, {"error": str(exc)}
+        else:
+            trial.set_user_attr(  # one attribute: each is a write to the journal
+                "result", {**metrics, "run_s": run_s, "trial_s": time.perf_counter() - t0}
+            )
+            study.tell(trial, value)
+        record = {
+            "number": trial.number,
+            "state": "COMPLETE" if math.isfinite(value) else "FAIL",
+            "value": value,
+            "params": values,
+            "run_s": run_s,
+            "trial_s": time.perf_counter() - t0,
+            **metrics,
+        }
+        if on_trial is not None:
+            on_trial(record)
+        if math.isfinite(value) and value < best_so_far:  # tune.json and best.toml follow the best
+            best_so_far = value
+            _write_summary(out, study, optuna, config, seeds, space, step, clock)
+    return _finish(out, study, optuna, config, seeds, space, step, clock)
+
+
+def _values(params: Mapping[str, Any], space: Mapping[str, Dimension]) -> dict[str, float]:
+    """A trial's hyperparameter values by name, from what its sampler drew."""
+    return {n: d.value(params[d.key]) for n, d in space.items()}
+
+
+def _budget_used(study: Any) -> int:
+    """Trials that count toward ``trials``: every finished one but those an interruption failed
+    (run again)."""
+    rerun = {t.user_attrs.get("rerun_of") for t in study.get_trials(deepcopy=False)}
+    return len(
+        [
+            t
+            for t in study.get_trials(deepcopy=False)
+            if t.state.is_finished() and t.number not in rerun
+        ]
+    )
+
+
+def _spread(n_seeds: int, workers: int | None) -> int:
+    """Seeds per chunk: a trial's seeds spread over the workers (every core by default)."""
+    workers = workers or os.cpu_count() or 1
+    return max(1, -(-n_seeds // workers))
+
+
+def _own_step(config: RunConfig) -> float:
+    """The FMU's sample period as given or declared (what ``step_factor`` multiplies)."""
+    fmu = config.fmu
+    if fmu is None:
+        return 1.0
+    if fmu.step_size is not None:
+        return float(fmu.step_size)
+    from .fmu import open_fmu
+
+    with open_fmu(fmu.path) as archive:
+        return float(fmu.with_experiment(archive).step_size)
+
+
+def _trial_record(t: Any, space: Mapping[str, Dimension]) -> dict[str, Any]:
+    """A trial as ``tune.json`` lists it: its values by name (not as drawn)."""
+    return {
+        "number": t.number,
+        "state": t.state.name,
+        "value": t.value if t.value is not None else math.nan,
+        "params": _values(t.params, space) if t.params else {},
+        **t.user_attrs.get("result", {}),
+        **{k: v for k, v in t.user_attrs.items() if k not in ("given", "result")},
+    }
+
+
+def _complete(study: Any, optuna: Any) -> list[Any]:
+    return study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+
+
+def _summary(
+    out: Path,
+    study: Any,
+    optuna: Any,
+    config: RunConfig,
+    seeds: list[int],
+    space: Mapping[str, Dimension],
+    step: float,
+    clock: dict[str, float],
+) -> dict[str, Any]:
+    elapsed = time.perf_counter() - clock["started"]
+    complete = _complete(study, optuna)
+    trials = [_trial_record(t, space) for t in study.get_trials(deepcopy=False)]
+    results = [t.user_attrs.get("result", {}) for t in complete]
+    overheads = [(r["trial_s"] - r["run_s"]) / r["run_s"] for r in results if r.get("run_s")]
+    given = [t for t in complete if t.user_attrs.get("given")]
+    best = min(complete, key=lambda t: (t.value, t.number)) if complete else None
+    return {
+        "esn_fmu_version": __version__,
+        "tune_version": TUNE_VERSION,
+        "config": config.to_dict(),
+        "seeds": seeds,
+        "space": {n: d.record() for n, d in space.items()},
+        "own_step_size": step if config.fmu is not None else None,
+        "study_seed": study.user_attrs.get("study_seed"),
+        "elapsed_s": elapsed,
+        "runs_s": clock["runs_s"],
+        "overhead": (elapsed - clock["runs_s"]) / clock["runs_s"] if clock["runs_s"] else math.nan,
+        "overhead_per_trial_median": float(np.median(overheads)) if overheads else math.nan,
+        "best": None if best is None else _trial_record(best, space),
+        "given": _trial_record(given[0], space) if given else None,
+        "trials": trials,
+        "objective": (
+            f"mean over seeds of transient ({TRANSIENT_FRACTION:.0%} first steps) plus final "
+            f"({FINAL_FRACTION:.0%} last steps) MAE in % of the reference's region; a diverged "
+            f"seed counts {DIVERGED_PENALTY:g}"
+        ),
+    }
+
+
+def _write_summary(
+    out: Path,
+    study: Any,
+    optuna: Any,
+    config: RunConfig,
+    seeds: list[int],
+    space: Mapping[str, Dimension],
+    step: float,
+    clock: dict[str, float],
+) -> dict[str, Any]:
+    summary = _summary(out, study, optuna, config, seeds, space, step, clock)
+    tmp = out / f".{SUMMARY}.tmp"
+    tmp.write_text(json.dumps(summary, indent=1, allow_nan=True))
+    os.replace(tmp, out / SUMMARY)
+    best = summary["best"]
+    if best is not None:
+        best_config = _apply(config, best["params"], space, step)
+        _write_study_file(out / BEST, best_config, seeds)
+    return summary
+
+
+def _finish(
+    out: Path,
+    study: Any,
+    optuna: Any,
+    config: RunConfig,
+    seeds: list[int],
+    space: Mapping[str, Dimension],
+    step: float,
+    clock: dict[str, float],
+) -> TuneResult:
+    summary = _write_summary(out, study, optuna, config, seeds, space, step, clock)
+    best = summary["best"]
+    if best is None:
+        raise EsnFmuError(
+            f"tune: no trial in {str(out)!r} finished (see the warnings); nothing to report"
+        )
+    params = {n: float(best["params"][n]) for n in space}
+    failed = len([t for t in summary["trials"] if t["state"] == "FAIL"])
+    return TuneResult(
+        out=out,
+        best_trial=int(best["number"]),
+        best_value=float(best["value"]),
+        best_params=params,
+        best_config=_apply(config, params, space, step),
+        best_metrics={
+            k: best[k] for k in ("transient_mae_pct", "final_mae_pct", "diverged") if k in best
+        },
+        default_value=None if summary["given"] is None else float(summary["given"]["value"]),
+        n_trials=len(summary["trials"]),
+        n_failed=failed,
+        elapsed_s=summary["elapsed_s"],
+        overhead=summary["overhead"],
+    )
+
+
+def _storage(out: Path) -> Any:
+    """The study's Optuna storage: a journal file in the study directory."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return JournalStorage(JournalFileBackend(str(out / JOURNAL)))
+
+
+def open_study(out: str | os.PathLike[str]) -> Any:
+    """The Optuna study in the study directory ``out`` (for Optuna's own analysis tools)."""
+    _require_optuna()
+    import optuna
+
+    if not (Path(out) / JOURNAL).is_file():
+        raise ConfigError(f"{str(out)!r} holds no tune study ({JOURNAL} is missing)")
+    return optuna.load_study(study_name=STUDY_NAME, storage=_storage(Path(out)))
+
+
+def read_study(out: str | os.PathLike[str]) -> dict[str, Any]:
+    """A study directory's summary (``tune.json``), as written after every trial."""
+    path = Path(out) / SUMMARY
+    if not path.is_file():
+        raise ConfigError(f"{str(out)!r} holds no tune study ({SUMMARY} is missing)")
+    return json.loads(path.read_text())
+
+
+def trial_run(out: str | os.PathLike[str], number: int) -> Path:
+    """The run directory of trial ``number`` of the study in ``out``."""
+    return Path(out) / TRIALS / f"{int(number):05d}"

@@ -1,0 +1,379 @@
+"""esn-fmu tune (esn_fmu.tuning): the study searches the controller's hyperparameters with Optuna's
+seeded TPE, scores trials on the run's own log, resumes to the study it would have been, and
+leaves a study file that reproduces its best score."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from esn_fmu import ConfigError, RunConfig, Step
+from esn_fmu.tuning import (
+    DIVERGED_PENALTY,
+    SPACE,
+    objective,
+    read_study,
+    search_space,
+    seed_errors,
+    trial_run,
+    tune,
+)
+
+
+SMALL = RunConfig(method="esn+fb", reference=Step(level=1.0), steps=300)
+"""A trial of the paper's plant small enough for many in a test."""
+FAST = {"executor": "inprocess"}
+
+
+def _trials(out) -> list[tuple[float, dict[str, float]]]:
+    return [
+        (t["value"], t["params"]) for t in read_study(out)["trials"] if t["state"] == "COMPLETE"
+    ]
+
+
+# -- the score -----------------------------------------------------------------------------------
+
+
+def test_a_seed_scores_its_transient_and_final_error_in_percent_of_the_step_from_rest():
+    """By hand: rest 0, step to 2, the output at 1.9 after the first step: transient (first 2 of
+    10 steps) (100 + 5) / 2 = 52.5 %, final (last 2) 5 %."""
+    log = pd.DataFrame({"seed": 0, "k": range(10), "y_ref": 2.0, "y": [0.0] + [1.9] * 9})
+    errors = seed_errors(log, 10)
+    assert errors.loc[0, "transient"] == pytest.approx(52.5)
+    assert errors.loc[0, "final"] == pytest.approx(5.0)
+    assert objective(errors) == pytest.approx(57.5)
+
+
+def test_a_diverged_seed_scores_the_penalty_and_a_wild_one_no_more():
+    k = np.arange(10)
+    log = pd.concat(
+        [
+            pd.DataFrame({"seed": 0, "k": k, "y_ref": 1.0, "y": 1.0}),
+            pd.DataFrame({"seed": 1, "k": k, "y_ref": 1.0, "y": [0.0] * 5 + [np.nan] * 5}),
+            pd.DataFrame({"seed": 2, "k": k, "y_ref": 1.0, "y": 1e6}),
+        ]
+    )
+    errors = seed_errors(log, 10)
+    assert errors["diverged"].tolist() == [False, True, False]
+    assert objective(errors) == pytest.approx((0.0 + DIVERGED_PENALTY + DIVERGED_PENALTY) / 3)
+
+
+# -- what is searched ------------------------------------------------------------------------------
+
+
+def test_the_default_space_is_the_issues_list_and_the_sample_period_only_for_an_fmu(tmp_path):
+    from esn_fmu import FmuPlantConfig
+    from plant_models.fmus import build_fmu
+
+    assert set(search_space(SMALL)) == {
+        "k_p",
+        "k_d",
+        "alpha",
+        "forgetting_factor",
+        "leak_rate",
+        "spectral_radius",
+    }
+    fmu = RunConfig(plant=FmuPlantConfig(path=build_fmu("room_heater", 2)))
+    assert "step_factor" in search_space(fmu)
+    assert SPACE["forgetting_factor"].low < SPACE["forgetting_factor"].high < 1
+
+
+@pytest.mark.parametrize(
+    "search, message",
+    [
+        ({"gain": None}, "unknown parameter 'gain'"),
+        ({"k_p": (0.1, 0.1)}, "empty range"),
+        ({"k_p": (1.0, 0.1)}, "empty range"),
+        ({"k_p": (-1.0, 0.1)}, "log scale"),
+        ({"forgetting_factor": (0.9, 1.5)}, "[0, 1)"),
+        ({"step_factor": None}, "built-in plants have a fixed one"),
+        ({}, "nothing to search"),
+    ],
+)
+def test_a_bad_search_is_refused_naming_what_is_wrong(tmp_path, search, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        tune(SMALL, tmp_path / "s", trials=2, search=search, run_options=FAST)
+    assert not (tmp_path / "s").exists()  # nothing half-written
+
+
+@pytest.mark.parametrize(
+    "budget, message",
+    [
+        ({"trials": 0}, "budget of 0 trials"),
+        ({"trials": None, "timeout": None}, "give a budget"),
+        ({"trials": None, "timeout": -1.0}, "seconds > 0"),
+    ],
+)
+def test_a_budget_that_runs_nothing_is_refused(tmp_path, budget, message):
+    with pytest.raises(ConfigError, match=message):
+        tune(SMALL, tmp_path / "s", run_options=FAST, **budget)
+    assert not (tmp_path / "s").exists()
+
+
+# -- the study -------------------------------------------------------------------------------------
+
+
+def test_the_first_trial_is_the_configuration_as_given_and_the_best_is_no_worse(tmp_path):
+    result = tune(SMALL, tmp_path / "s", trials=6, seeds=range(3), run_options=FAST)
+    study = read_study(tmp_path / "s")
+    given = study["given"]
+    assert given["number"] == 0
+    c = SMALL.controller
+    assert given["params"] == pytest.approx(
+        {
+            "k_p": c.k_p,
+            "k_d": c.k_d,
+            "alpha": c.alpha,
+            "forgetting_factor": c.forgetting_factor,
+            "leak_rate": c.leak_rate,
+            "spectral_radius": c.spectral_radius,
+        },
+        rel=1e-12,
+    )
+    assert result.best_value <= result.default_value
+    assert result.n_trials == 6 and len(study["trials"]) == 6
+    assert (trial_run(tmp_path / "s", 5) / "run.json").is_file()  # each trial is a run
+
+
+def test_the_same_command_gives_the_same_study(tmp_path):
+    tune(SMALL, tmp_path / "a", trials=12, seeds=range(2), run_options=FAST)
+    tune(SMALL, tmp_path / "b", trials=12, seeds=range(2), run_options=FAST)
+    assert _trials(tmp_path / "a") == _trials(tmp_path / "b")
+    tune(SMALL, tmp_path / "c", trials=12, seeds=range(2), study_seed=1, run_options=FAST)
+    assert _trials(tmp_path / "c") != _trials(tmp_path / "a")
+
+
+def test_a_resumed_study_is_the_study_run_without_a_break(tmp_path):
+    """Resumed after 5 of 12 trials, and resumed after an interruption inside a trial (its run
+    stopped mid-way): the same 12 trials as one uninterrupted call."""
+    tune(SMALL, tmp_path / "whole", trials=12, seeds=range(2), run_options=FAST)
+    tune(SMALL, tmp_path / "split", trials=5, seeds=range(2), run_options=FAST)
+    tune(SMALL, tmp_path / "split", trials=12, seeds=range(2), resume=True, run_options=FAST)
+    assert _trials(tmp_path / "split") == _trials(tmp_path / "whole")
+
+    calls = {"n": 0}
+
+    def interrupt(_steps: int) -> None:
+        calls["n"] += 1
+        if calls["n"] == 9:  # inside a trial's run (two chunks of one seed each per trial)
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        tune(
+            SMALL,
+            tmp_path / "cut",
+            trials=12,
+            seeds=range(2),
+            run_options={**FAST, "progress": interrupt},
+        )
+    tune(SMALL, tmp_path / "cut", trials=12, seeds=range(2), resume=True, run_options=FAST)
+    assert _trials(tmp_path / "cut") == _trials(tmp_path / "whole")
+    states = [t["state"] for t in read_study(tmp_path / "cut")["trials"]]
+    assert states.count("FAIL") == 1  # the interrupted trial, run again after
+
+
+def test_resume_refuses_a_study_of_another_task_or_another_space(tmp_path):
+    tune(SMALL, tmp_path / "s", trials=2, seeds=range(2), run_options=FAST)
+    other = RunConfig(method="esn+fb", reference=Step(level=2.0), steps=300)
+    with pytest.raises(
+        ConfigError, match="is of something else: config.reference.level: 1.0 in the study, 2.0 now"
+    ):
+        tune(other, tmp_path / "s", trials=3, seeds=range(2), resume=True, run_options=FAST)
+    with pytest.raises(ConfigError, match="is of something else: seeds"):
+        tune(SMALL, tmp_path / "s", trials=3, seeds=range(3), resume=True, run_options=FAST)
+    with pytest.raises(ConfigError, match="is of something else: space"):
+        tune(
+            SMALL,
+            tmp_path / "s",
+            trials=3,
+            seeds=range(2),
+            search={"k_p": None},
+            resume=True,
+            run_options=FAST,
+        )
+    assert len(read_study(tmp_path / "s")["trials"]) == 2
+    with pytest.raises(ConfigError, match="holds no study"):
+        tune(SMALL, tmp_path / "none", trials=3, resume=True, run_options=FAST)
+
+
+def test_an_existing_directory_is_kept_unless_overwritten_and_never_a_foreign_file(tmp_path):
+    from esn_fmu import OutputError
+
+    tune(SMALL, tmp_path / "s", trials=2, seeds=range(2), run_options=FAST)
+    with pytest.raises(OutputError, match="--resume to continue its study, or --overwrite"):
+        tune(SMALL, tmp_path / "s", trials=2, seeds=range(2), run_options=FAST)
+    (tmp_path / "s" / "notes.txt").write_text("mine")
+    with pytest.raises(OutputError, match=r"did not write \(notes.txt\)"):
+        tune(SMALL, tmp_path / "s", trials=2, seeds=range(2), overwrite=True, run_options=FAST)
+    assert (tmp_path / "s" / "notes.txt").read_text() == "mine"
+    (tmp_path / "s" / "notes.txt").unlink()
+    tune(SMALL, tmp_path / "s", trials=3, seeds=range(2), overwrite=True, run_options=FAST)
+    assert len(read_study(tmp_path / "s")["trials"]) == 3
+
+
+def test_the_study_file_reproduces_the_best_score_through_run(tmp_path, run_cli):
+    """best.toml, run by `esn-fmu run --config`, scores exactly what the study reported."""
+    from esn_fmu.tuning import _score
+
+    result = tune(SMALL, tmp_path / "s", trials=8, seeds=range(3), run_options=FAST)
+    text = (tmp_path / "s" / "best.toml").read_text()
+    assert text.startswith("# esn-fmu tune's best configuration")
+    done = run_cli(
+        "run", "--config", str(tmp_path / "s" / "best.toml"), "--out", "again", "--quiet"
+    )
+    assert done.returncode == 0, done.stderr
+    value, metrics = _score(tmp_path / "again", SMALL.steps)
+    assert value == result.best_value
+    assert metrics["final_mae_pct"] == result.best_metrics["final_mae_pct"]
+
+
+def test_a_wall_time_budget_stops_after_the_trial_that_crosses_it(tmp_path):
+    result = tune(
+        SMALL, tmp_path / "s", trials=None, timeout=1e-9, seeds=range(2), run_options=FAST
+    )
+    assert result.n_trials == 1
+
+
+def test_a_trial_whose_run_fails_is_recorded_and_the_study_goes_on(tmp_path, monkeypatch):
+    """A trial's run that fails (a plant error in a chunk: RunError) is a failed trial with its
+    message; the study goes on and the budget counts it."""
+    import esn_fmu.runner
+    from esn_fmu import RunError
+
+    real = esn_fmu.runner.run
+    calls = {"n": 0}
+
+    def sometimes_failing(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] in (2, 4):
+            raise RunError("chunk 0 failed: FMU error at step 7")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(esn_fmu.runner, "run", sometimes_failing)
+    result = tune(SMALL, tmp_path / "s", trials=5, seeds=range(2), run_options=FAST)
+    states = [t["state"] for t in read_study(tmp_path / "s")["trials"]]
+    assert states == ["COMPLETE", "FAIL", "COMPLETE", "FAIL", "COMPLETE"]
+    assert read_study(tmp_path / "s")["trials"][1]["error"] == "chunk 0 failed: FMU error at step 7"
+    assert result.n_failed == 2 and result.n_trials == 5
+
+
+def test_the_configuration_as_given_that_cannot_run_is_refused(tmp_path, monkeypatch):
+    import esn_fmu.runner
+
+    def refusing(*args, **kwargs):
+        raise ConfigError("FMU plant.fmu: no such variable 'speed'")
+
+    monkeypatch.setattr(esn_fmu.runner, "run", refusing)
+    with pytest.raises(ConfigError, match="the configuration as given cannot run: FMU"):
+        tune(SMALL, tmp_path / "s", trials=3, seeds=range(2), run_options=FAST)
+
+
+def test_the_command_line_writes_the_study_the_report_and_says_what_it_found(tmp_path, run_cli):
+    done = run_cli(
+        "tune", "--steps", "300", "--seeds", "2", "--trials", "5", "--out", "s",
+        "--search", "k_p", "--search", "alpha=0.1:10", "--executor", "inprocess",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "5 trials (0 failed)" in done.stdout and "report: s/report/report.md" in done.stdout
+    assert done.stderr.count("INFO esn_fmu.progress: trial") == 5  # a line per trial on a pipe
+    out = tmp_path / "s"
+    for name in ("best.toml", "tune.json", "study.journal", "report/report.md"):
+        assert (out / name).is_file(), name
+    for figure in ("history", "importances", "best_vs_given"):
+        assert (out / "report" / f"{figure}.png").stat().st_size > 5000, figure
+    study = json.loads((out / "tune.json").read_text())
+    assert set(study["space"]) == {"k_p", "alpha"}
+    assert study["space"]["alpha"]["low"] == 0.1 and study["space"]["alpha"]["high"] == 10.0
+    assert all(0.1 <= t["params"]["alpha"] <= 10 for t in study["trials"][1:])
+    assert 0 < study["overhead"] < 10 and study["runs_s"] > 0
+    report = (out / "report" / "report.md").read_text()
+    assert "| k_p |" in report and "The study's own cost" in report
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--search", "gain"], "unknown parameter 'gain'"),
+        (["--search", "k_p=1"], "give NAME or NAME=LOW:HIGH"),
+        (["--search", "k_p", "--search", "k_p"], "given twice"),
+        (["--trials", "0"], "budget of 0 trials"),
+        (["--trials", "2", "--trials", "3"], "--trials"),
+        (["--init-from", "r"], "--init-from does not apply to tune"),
+        (["--out", "s3://bucket/x"], "local disk"),
+    ],
+)
+def test_a_bad_tune_command_is_exit_2_with_nothing_written(tmp_path, run_cli, args, message):
+    base = ["tune", "--steps", "300", "--seeds", "2", "--executor", "inprocess"]
+    if "--out" not in args:
+        args = [*args, "--out", "s"]
+    done = run_cli(*base, *args)
+    assert done.returncode == 2, done.stderr
+    assert message in done.stderr
+    assert not (tmp_path / "s").exists()
+
+
+def test_tune_without_optuna_says_what_to_install(tmp_path):
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; sys.modules['optuna'] = None\n"
+        "from esn_fmu.cli import main\n"
+        "sys.exit(main(['tune', '--steps', '300', '--out', 's']))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=300
+    )
+    assert done.returncode == 2, done.stderr
+    assert "pip install 'esn-fmu[tune]'" in done.stderr
+    assert not (tmp_path / "s").exists()
+
+
+def test_an_fmu_study_searches_the_sample_period_and_refuses_another_fmu_on_resume(tmp_path):
+    """The room heater (60 s DefaultExperiment step): each trial runs at its factor times 60 s;
+    the same path holding another FMU is another plant, and --resume says so."""
+    import shutil
+
+    from esn_fmu import FmuPlantConfig, read_manifest
+    from plant_models.fmus import build_fmu
+
+    fmu = tmp_path / "plant.fmu"
+    shutil.copy(build_fmu("room_heater", 2), fmu)
+    config = RunConfig(plant=FmuPlantConfig(path=fmu), reference=Step(level=298.15), steps=300)
+    tune(
+        config,
+        tmp_path / "s",
+        trials=4,
+        seeds=range(2),
+        search={"step_factor": None, "k_p": None},
+        run_options={"executor": "inprocess", "isolate": False},
+    )
+    study = read_study(tmp_path / "s")
+    assert study["own_step_size"] == 60.0
+    for t in study["trials"]:
+        ran = read_manifest(trial_run(tmp_path / "s", t["number"]))["step_size"]
+        assert ran == 60.0 * t["params"]["step_factor"]
+    shutil.copy(build_fmu("dc_motor", 2), fmu)
+    with pytest.raises(ConfigError, match="is of something else: fmu_sha256"):
+        tune(
+            config,
+            tmp_path / "s",
+            trials=5,
+            seeds=range(2),
+            search={"step_factor": None, "k_p": None},
+            resume=True,
+        )
+
+
+def test_tune_runs_its_trials_on_a_dask_cluster(tmp_path, run_cli):
+    done = run_cli(
+        "tune", "--steps", "300", "--seeds", "2", "--trials", "2", "--out", "s",
+        "--dask-local", "2", "--search", "k_p",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "2 trials (0 failed)" in done.stdout
+    assert len(read_study(tmp_path / "s")["trials"]) == 2
