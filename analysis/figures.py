@@ -78,9 +78,10 @@ def fit_limits(ax, lines: Sequence[np.ndarray] = ()) -> tuple[float, float]:
     bulk = max(float(q_hi - q_lo), 1e-12)
     pad = 0.05 * max(hi - lo, 1e-9)
     lo, hi = lo - pad, hi + pad
-    if (float(whole.max()) - float(q_hi)) > DECADES * bulk or (
+    far = (float(whole.max()) - float(q_hi)) > DECADES * bulk or (
         float(q_lo) - float(whole.min())
-    ) > DECADES * bulk:
+    ) > DECADES * bulk
+    if far and lo <= 0.0 <= hi:  # a symmetric log scale around 0 (none for a room at 293 K)
         ax.set_yscale("symlog", linthresh=bulk)
     ax.set_ylim(lo, hi)
     clipped = 0
@@ -121,11 +122,13 @@ def _finish(ax, ylabel: str, title: str | None):
     return ax
 
 
-def plot_tracking(ax, stats: SeedStats, *, title: str | None = None):
-    """Reference (dashed) and output ``y`` (mean ± std)."""
+def plot_tracking(ax, stats: SeedStats, *, title: str | None = None, from_zero: bool = True):
+    """Reference (dashed) and output ``y`` (mean ± std).  ``from_zero``: the y-axis holds 0, as
+    the paper's figures do (its plants rest at 0); ``False`` for a plant in engineering units,
+    whose output rests far from 0 (a room at 293 K), so the axis holds what was drawn."""
     ax.plot(stats.k, stats.mean["y_ref"], "k--", lw=0.8, label="$y^d$")
     plot_band(ax, stats.mean["y"], stats.std["y"], label="$y$", color=COLORS["y"], k=stats.k)
-    fit_limits(ax, [stats.mean["y_ref"], np.zeros(1)])
+    fit_limits(ax, [stats.mean["y_ref"], *([np.zeros(1)] if from_zero else [])])
     return _finish(ax, "output", title)
 
 

@@ -81,6 +81,7 @@ def _runs_figure(out: Path, summary: dict[str, Any], path: Path) -> None:
             stats,
             title=f"{label} (trial {t['number']}): score {t['value']:.3g}, final MAE "
             f"{t.get('final_mae_pct', math.nan):.3g} %",
+            from_zero=False,
         )
         plot_band(
             axes[1, j],

@@ -183,6 +183,7 @@ def draw(plant: str, runs: dict[tuple[str, str], Path], out: Path) -> Path:
                 ax,
                 seed_stats(runs[(task, method)], ["y", "y_ref"]),
                 title=f"{method.upper()}, {task}",
+                from_zero=False,
             )
             ax.set_ylabel(f"y [{unit}]")
     fig.suptitle(f"{plant}: {model.description}", fontsize=10)
@@ -337,7 +338,7 @@ def _flags_of(params: dict[str, float], step: float) -> str:
 def _tune_pair(fmu: FmuPlantConfig, plant: str, task: str, args, where: Path) -> dict:
     """``tune`` for one plant and task, its study file checked to reproduce the best score; the
     best configuration."""
-    from esn_fmu.tuning import _score, read_study
+    from esn_fmu.tuning import score_run, read_study
 
     config = RunConfig(
         method="esn+fb", plant=fmu, reference=reference_for(plant, task), steps=args.steps
@@ -356,7 +357,7 @@ def _tune_pair(fmu: FmuPlantConfig, plant: str, task: str, args, where: Path) ->
     tune_s = time.perf_counter() - started
     again = where / plant / f"{task}-tune-again"
     run(RunConfig.from_toml(study / BEST), seeds, again, overwrite=True, isolate=False)
-    reproduced = _score(again, args.steps)[0] == result.best_value
+    reproduced = score_run(again, args.steps)[0] == result.best_value
     summary = read_study(study)
     return {
         "config": result.best_config,

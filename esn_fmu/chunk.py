@@ -11,7 +11,7 @@ import os
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -46,6 +46,17 @@ class InitFrom:
     location: Location
     step: int
     seed: int | None = None
+    run_id: str | None = None
+    """The saved run's ``run_id`` (what ``run.json`` records of where it started)."""
+
+    def record(self) -> dict[str, Any]:
+        """What ``run.json``'s ``init_from`` records."""
+        return {
+            "run": self.location.uri,
+            "run_id": self.run_id,
+            "step": self.step,
+            "init_seed": self.seed,
+        }
 
     def start(self, seeds: np.ndarray) -> Start:
         """The :class:`~esn_fmu.simulation.Start` of ``seeds``."""

@@ -166,7 +166,58 @@ def _method_name(text: str) -> str:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _add_run_arguments(p: argparse.ArgumentParser) -> None:
+def _add_reference_arguments(g: Any) -> None:
+    """The reference a run follows and its length (``run``, ``tune``; ``inspect`` shows what
+    the same flags would scale by)."""
+    g.add_argument(
+        "--reference",
+        help="step, tracking, or a CSV / Parquet file of samples "
+        f"(default {_default('reference.name')})",
+    )
+    g.add_argument("--reference-column", help="column of the reference file to use")
+    g.add_argument(
+        "--step-level", type=float, help=f"height of the step reference (default {Step().level})"
+    )
+    g.add_argument("--steps", type=int, help=f"closed-loop steps (default {_default('steps')})")
+
+
+def _add_store_arguments(o: Any) -> None:
+    """Where a run is written: a local directory or an object store, and its lock."""
+    o.add_argument(
+        "--out",
+        required=True,
+        help="new run directory (Parquet dataset): a path, a file:// URI, or object storage "
+        "(s3://bucket/prefix, gs://..., any fsspec filesystem; credentials and endpoint from the "
+        "environment, e.g. AWS_ENDPOINT_URL, or --storage-option)",
+    )
+    o.add_argument(
+        "--storage-option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an option for the object store's fsspec filesystem, as pandas' storage_options "
+        "(repeatable; a TOML value, e.g. endpoint_url=http://localhost:9000 or anon=true); "
+        "a study file's [storage_options] table gives them too",
+    )
+    o.add_argument(
+        "--no-lock",
+        dest="lock",
+        action="store_false",
+        help="take no run lock (for a store without conditional writes: you make sure of one "
+        "writer)",
+    )
+    o.add_argument(
+        "--break-lock",
+        action="store_true",
+        help="first remove the lock a killed run left on --out (refused while its holder lives: "
+        "its pid on "
+        "this host, or a lease renewed within 60 s)",
+    )
+
+
+def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> None:
+    """The flags of a run (``study``: of ``tune``'s trials, whose output is a local study
+    directory: no continuation, object store or lock flags)."""
     g = p.add_argument_group("what to run")
     g.add_argument(
         "--config", type=Path, help="TOML file with the run settings; flags given here override it"
@@ -189,45 +240,36 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         help="switching plant: first step with Nonlinear 2 "
         f"(default {builtin_plant_spec('switching').switch_step})",
     )
-    g.add_argument(
-        "--reference",
-        help="step, tracking, or a CSV / Parquet file of samples "
-        f"(default {_default('reference.name')})",
-    )
-    g.add_argument("--reference-column", help="column of the reference file to use")
-    g.add_argument(
-        "--step-level", type=float, help=f"height of the step reference (default {Step().level})"
-    )
-    g.add_argument("--steps", type=int, help=f"closed-loop steps (default {_default('steps')})")
+    _add_reference_arguments(g)
     g.add_argument(
         "--seeds",
         type=int,
         help=f"number of seeds, run as seed-start .. seed-start+N-1 (default {DEFAULT_SEEDS})",
     )
     g.add_argument("--seed-start", type=int, default=None, help="first seed (default 0)")
-    g.add_argument(
-        "--init-from",
-        metavar="RUN",
-        help="continue a saved run (a path or URI): each seed goes on from where it stopped, for "
-        "--steps "
-        "more steps, with its controller, step, reference, noise and (built-in plants) plant state",
-    )
-    g.add_argument(
-        "--snapshot-every",
-        type=int,
-        metavar="K",
-        help="also save every seed's controller after each multiple of K steps (its state at the "
-        "end is "
-        "always saved; read with esn_fmu.read_controller)",
-    )
-    g.add_argument(
-        "--init-seed",
-        type=int,
-        metavar="S",
-        help="with --init-from: start every seed from seed S's saved controller at step 0 (a "
-        "trained "
-        "controller on new seeds; the plant starts from rest)",
-    )
+    if not study:
+        g.add_argument(
+            "--init-from",
+            metavar="RUN",
+            help="continue a saved run (a path or URI): each seed goes on from where it stopped, "
+            "for --steps more steps, with its controller, step, reference, noise and (built-in "
+            "plants) plant state",
+        )
+        g.add_argument(
+            "--snapshot-every",
+            type=int,
+            metavar="K",
+            help="also save every seed's controller after each multiple of K steps (its state at "
+            "the end is always saved; read with esn_fmu.read_controller)",
+        )
+        g.add_argument(
+            "--init-seed",
+            type=int,
+            metavar="S",
+            help="with --init-from: start every seed from seed S's saved controller at step 0 (a "
+            "trained "
+            "controller on new seeds; the plant starts from rest)",
+        )
     h = p.add_argument_group("controller (defaults: the paper's section 3.1)")
     h.add_argument("--alpha", help="RLS alpha: a number or a distribution such as '10**U(-1,1)'")
     h.add_argument("--forgetting-factor", help="RLS lambda: a number or e.g. '1-10**U(-4,-2)'")
@@ -362,36 +404,15 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         "that declares no range gets the paper's f_sat, u >= 0)",
     )
     o = p.add_argument_group("output")
-    o.add_argument(
-        "--out",
-        required=True,
-        help="new run directory (Parquet dataset): a path, a file:// URI, or object storage "
-        "(s3://bucket/prefix, gs://..., any fsspec filesystem; credentials and endpoint from the "
-        "environment, e.g. AWS_ENDPOINT_URL, or --storage-option)",
-    )
-    o.add_argument(
-        "--storage-option",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="an option for the object store's fsspec filesystem, as pandas' storage_options "
-        "(repeatable; a TOML value, e.g. endpoint_url=http://localhost:9000 or anon=true); "
-        "a study file's [storage_options] table gives them too",
-    )
-    o.add_argument(
-        "--no-lock",
-        dest="lock",
-        action="store_false",
-        help="take no run lock (for a store without conditional writes: you make sure of one "
-        "writer)",
-    )
-    o.add_argument(
-        "--break-lock",
-        action="store_true",
-        help="first remove the lock a killed run left on --out (refused while its holder lives: "
-        "its pid on "
-        "this host, or a lease renewed within 60 s)",
-    )
+    if study:
+        o.add_argument(
+            "--out",
+            required=True,
+            help="new study directory (a local path: Optuna's journal is a file); each trial's "
+            "run is written inside it",
+        )
+    else:
+        _add_store_arguments(o)
     o.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
     o.add_argument(
         "--chunk-size",
@@ -664,8 +685,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if location.break_lock():
             logger.warning("removed the lock on %s", location)
     total = len(seeds) * config.steps
-    if args.scheduler is not None and args.dask_local is not None:
-        raise ConfigError("--scheduler and --dask-local exclude each other")
     chunk = max(1, args.chunk_size)
     marks = [min(i + chunk, len(seeds)) * config.steps for i in range(0, len(seeds), chunk)]
     with (
@@ -729,25 +748,17 @@ def _parse_search(items: Sequence[str]) -> dict[str, tuple[float, float] | None]
 def _cmd_tune(args: argparse.Namespace) -> int:
     from .tuning import DEFAULT_TRIAL_SEEDS, tune
 
-    for flag, given in (
-        ("--init-from", args.init_from is not None),
-        ("--init-seed", args.init_seed is not None),
-        ("--snapshot-every", args.snapshot_every is not None),
-        ("--break-lock", args.break_lock),
-        ("--no-lock", not args.lock),
-        ("--storage-option", bool(args.storage_option)),
-    ):
-        if given:
-            raise ConfigError(f"{flag} does not apply to tune (a study is a local directory)")
-    if args.scheduler is not None and args.dask_local is not None:
-        raise ConfigError("--scheduler and --dask-local exclude each other")
+    if args.config is not None and read_toml(args.config).get("storage_options"):
+        raise ConfigError(
+            f"{args.config}: [storage_options] does not apply to tune (a study is a local "
+            "directory)"
+        )
     search = _parse_search(args.search)
     config, seeds = build_run_config(args, default_seeds=DEFAULT_TRIAL_SEEDS)
-    trials = args.trials if args.trials is not None or args.timeout is not None else None
+    trials = args.trials
     if trials is None and args.timeout is None:
         trials = _TUNE_TRIALS
-    per_trial = len(seeds) * config.steps
-    total = (trials or 0) * per_trial
+    total = (trials or 0) * len(seeds) * config.steps
     best: list[float] = []
     with (
         _executor(args) as executor,
@@ -811,6 +822,8 @@ _TUNE_TRIALS = 60
 @contextlib.contextmanager
 def _executor(args: argparse.Namespace):
     """The executor named by --executor, or a Dask client's for --scheduler / --dask-local."""
+    if args.scheduler is not None and args.dask_local is not None:
+        raise ConfigError("--scheduler and --dask-local exclude each other")
     if args.scheduler is None and args.dask_local is None:
         yield args.executor
         return
@@ -1087,7 +1100,7 @@ def make_parser() -> argparse.ArgumentParser:
         "OUT/tune.json, OUT/report/ (figures and report.md) and each trial's run in "
         "OUT/trials/.  Needs pip install 'esn-fmu[tune]'.",
     )
-    _add_run_arguments(p_tune)
+    _add_run_arguments(p_tune, study=True)
     t = p_tune.add_argument_group("tune")
     t.add_argument(
         "--trials",
@@ -1135,14 +1148,9 @@ def make_parser() -> argparse.ArgumentParser:
         help="the scaling to show (identify runs its excitation; default "
         f"{_default('fmu.scaling')})",
     )
-    p_inspect.add_argument(
-        "--reference",
-        help="the reference a run would follow, as for run (what visited scales by; default "
-        f"{_default('reference.name')})",
+    _add_reference_arguments(
+        p_inspect.add_argument_group("the run's reference (what --scaling visited scales by)")
     )
-    p_inspect.add_argument("--reference-column", help="as for run")
-    p_inspect.add_argument("--step-level", type=float, help="as for run")
-    p_inspect.add_argument("--steps", type=int, help="as for run")
     p_inspect.add_argument("--input-min", type=float, help="as for run")
     p_inspect.add_argument("--input-max", type=float, help="as for run")
     p_inspect.add_argument(

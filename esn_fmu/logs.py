@@ -698,14 +698,13 @@ def controller_table(
     }
     for name, values in saved["controller"].items():
         kind = schema.field(name).type
-        flat = np.ascontiguousarray(values).reshape(n, -1) if values.ndim > 1 else values
-        columns[name] = (
-            pa.FixedSizeListArray.from_arrays(
-                pa.array(flat.ravel(), kind.value_type), kind.list_size
+        if values.ndim > 1:  # one fixed-size list per seed
+            flat = np.ascontiguousarray(values).reshape(n, -1).ravel()
+            columns[name] = pa.FixedSizeListArray.from_arrays(
+                pa.array(flat, kind.value_type), kind.list_size
             )
-            if values.ndim > 1
-            else pa.array(flat, kind)
-        )
+        else:
+            columns[name] = pa.array(values, kind)
     plant = saved.get("plant")
     columns["plant_state"] = pa.array(
         [None] * n if plant is None else [list(map(float, row)) for row in plant],

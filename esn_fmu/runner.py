@@ -217,38 +217,13 @@ def config_record(config: RunConfig, plant_description: dict | None = None) -> d
     return record
 
 
-@dataclass(frozen=True)
-class _Init:
-    """A run's ``init_from`` resolved once: the chunks' :class:`~esn_fmu.chunk.InitFrom` and what
-    ``run.json`` records of it."""
-
-    task: InitFrom
-    run_id: str | None
-
-    @property
-    def step(self) -> int:
-        return self.task.step
-
-    @property
-    def seed(self) -> int | None:
-        return self.task.seed
-
-    def record(self) -> dict[str, Any]:
-        return {
-            "run": self.task.location.uri,
-            "run_id": self.run_id,
-            "step": self.task.step,
-            "init_seed": self.task.seed,
-        }
-
-
 def _resolve_init(
     init_from: Any,
     init_seed: int | None,
     config: RunConfig,
     seeds: Any,
     storage_options: Mapping[str, Any] | None,
-) -> _Init | None:
+) -> InitFrom | None:
     """Check a run's ``init_from`` / ``init_seed`` before anything is written: a saved run with
     controllers of this config's dimensions and the seeds asked for (a :class:`ConfigError`
     naming what is wrong)."""
@@ -295,7 +270,7 @@ def _resolve_init(
             + ("" if init_seed is not None else "; --init-seed S starts every seed from seed S")
         )
     step = int(manifest.get("end_step", manifest["config"].get("steps", 0)))
-    return _Init(InitFrom(location, step, init_seed), manifest.get("run_id"))
+    return InitFrom(location, step, init_seed, run_id=manifest.get("run_id"))
 
 
 def _check_resumable(
@@ -551,7 +526,7 @@ def run(
                     block_steps=block_steps,
                     engine=engine,
                     step_size=step_size,
-                    init=None if init is None else init.task,
+                    init=init,
                     snapshot_every=snapshot_every,
                 )
                 for i, chunk_seeds in enumerate(chunks)

@@ -52,6 +52,7 @@ __all__ = [
     "seed_errors",
     "region_span",
     "objective",
+    "score_run",
     "search_space",
     "study_file",
     "open_study",
@@ -328,7 +329,9 @@ def objective(errors: "pd.DataFrame") -> float:
     return float(np.mean(per_seed))
 
 
-def _score(run_dir: Path, steps: int) -> tuple[float, dict[str, float]]:
+def score_run(run_dir: str | os.PathLike[str], steps: int) -> tuple[float, dict[str, float]]:
+    """A run's score (:func:`objective`) and its median seed's transient and final MAE (%) and
+    diverged seeds, from its log (``steps``: the run's closed-loop steps)."""
     from .logs import read_log
 
     errors = seed_errors(read_log(run_dir, columns=["y_ref", "y"]), steps)
@@ -560,8 +563,6 @@ def tune(
     on_trial
         Called after each trial with its record (what ``tune.json`` lists).
     """
-    from .runner import run
-
     optuna = _require_optuna()
     if trials is None and timeout is None:
         raise ConfigError("tune: give a budget, a number of trials or a wall time")
@@ -580,12 +581,42 @@ def tune(
             f"tune --out {str(out)!r}: a study lives on a local disk (Optuna's journal file); give "
             "a local directory (the trials' runs may still be scaled out with --scheduler)"
         )
-    clock = {"started": time.perf_counter(), "runs_s": 0.0}
-    """This call's wall time and its trials' run time: what the study itself costs is the rest."""
+    clock = {"started": time.perf_counter(), "runs_s": 0.0}  # the study's cost is the rest
     out = Path(out)
     identity = _identity(config, seeds, space)
     step = _own_step(config)
     _prepare(out, resume=resume, overwrite=overwrite)
+    study = _open_study(optuna, out, identity, study_seed, resume=resume)
+    if not resume:
+        given = _given_values(config, space)
+        if given is not None:
+            study.enqueue_trial(given, user_attrs={"given": True})
+    run_options = dict(run_options or {})
+    run_options.setdefault("chunk_size", _spread(len(seeds), run_options.get("workers")))
+    running = _Study(out, study, optuna, config, seeds, space, step, clock)
+    ran = 0  # trials run in this call: a wall time runs at least one
+    best_so_far = min((t.value for t in running.complete()), default=math.inf)
+    while True:
+        used = _budget_used(study)
+        if trials is not None and used >= trials:
+            break
+        if timeout is not None and ran and time.perf_counter() - clock["started"] >= timeout:
+            break
+        ran += 1
+        study.sampler = _sampler(optuna, study_seed, used)
+        record = running.run_trial(run_options)
+        if on_trial is not None:
+            on_trial(record)
+        if record["state"] == "COMPLETE" and record["value"] < best_so_far:
+            best_so_far = record["value"]  # tune.json and best.toml follow the best
+            running.write_summary()
+    return running.finish()
+
+
+def _open_study(optuna: Any, out: Path, identity: dict, study_seed: int, *, resume: bool) -> Any:
+    """The study in ``out``: a new one recording what it is of, or (``resume``) the one there,
+    refused if it is of anything else; its interrupted trials failed and queued again with their
+    parameters."""
     study = optuna.create_study(
         study_name=STUDY_NAME,
         storage=_storage(out),
@@ -593,86 +624,25 @@ def tune(
         load_if_exists=resume,
         sampler=_sampler(optuna, study_seed, 0),
     )
-    if resume:
-        recorded = study.user_attrs.get("identity")
-        problems = _differences(identity, recorded) if recorded is not None else ["no identity"]
-        if problems:
-            raise ConfigError(
-                "--resume: the study in "
-                f"{str(out)!r} is of something else: {'; '.join(problems[:4])}"
-            )
-        if study.user_attrs.get("study_seed") != study_seed:
-            raise ConfigError(
-                f"--resume: the study was seeded with {study.user_attrs.get('study_seed')}, not "
-                f"{study_seed}"
-            )
-        for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-            # an interrupted trial: failed, and run again with its parameters next
-            study.tell(t.number, state=optuna.trial.TrialState.FAIL)
-            study.enqueue_trial(t.params, user_attrs={"rerun_of": t.number})
-    else:
+    if not resume:
         study.set_user_attr("identity", identity)
         study.set_user_attr("study_seed", study_seed)
-        given = _given_values(config, space)
-        if given is not None:
-            study.enqueue_trial(given, user_attrs={"given": True})
-    run_options = dict(run_options or {})
-    run_options.setdefault("chunk_size", _spread(len(seeds), run_options.get("workers")))
-    started = clock["started"]
-    ran = 0  # trials run in this call: a wall time runs at least one
-    best_so_far = min((t.value for t in _complete(study, optuna)), default=math.inf)
-    while True:
-        used = _budget_used(study)
-        if trials is not None and used >= trials:
-            break
-        if timeout is not None and ran and time.perf_counter() - started >= timeout:
-            break
-        ran += 1
-        study.sampler = _sampler(optuna, study_seed, used)
-        t0 = time.perf_counter()
-        trial = study.ask({d.key: d.distribution() for d in space.values()})
-        values = _values(trial.params, space)
-        trial_config = _apply(config, values, space, step)
-        where = out / TRIALS / f"{trial.number:05d}"
-        run_s = 0.0
-        try:
-            r0 = time.perf_counter()
-            run(trial_config, seeds, where, overwrite=True, **run_options)
-            run_s = time.perf_counter() - r0
-            clock["runs_s"] += run_s
-            value, metrics = _score(where, config.steps)
-        except (KeyboardInterrupt, SystemExit):
-            raise
-        except OutputError:  # where the trials are written, not what they try: the study stops
-            study.tell(trial, state=optuna.trial.TrialState.FAIL)
-            raise
-        except EsnFmuError as exc:
-            trial.set_user_attr("error", str(exc))
-            study.tell(trial, state=optuna.trial.TrialState.FAIL)
-            if trial.user_attrs.get("given") and isinstance(exc, ConfigError):
-                raise ConfigError(f"tune: the configuration as given cannot run: {exc}") from exc
-            logger.warning("trial %d failed: %s", trial.number, exc)
-            value, metrics = math.nan, {"error": str(exc)}
-        else:
-            trial.set_user_attr(  # one attribute: each is a write to the journal
-                "result", {**metrics, "run_s": run_s, "trial_s": time.perf_counter() - t0}
-            )
-            study.tell(trial, value)
-        record = {
-            "number": trial.number,
-            "state": "COMPLETE" if math.isfinite(value) else "FAIL",
-            "value": value,
-            "params": values,
-            "run_s": run_s,
-            "trial_s": time.perf_counter() - t0,
-            **metrics,
-        }
-        if on_trial is not None:
-            on_trial(record)
-        if math.isfinite(value) and value < best_so_far:  # tune.json and best.toml follow the best
-            best_so_far = value
-            _write_summary(out, study, optuna, config, seeds, space, step, clock)
-    return _finish(out, study, optuna, config, seeds, space, step, clock)
+        return study
+    recorded = study.user_attrs.get("identity")
+    problems = _differences(identity, recorded) if recorded is not None else ["no identity"]
+    if problems:
+        raise ConfigError(
+            f"--resume: the study in {str(out)!r} is of something else: {'; '.join(problems[:4])}"
+        )
+    if study.user_attrs.get("study_seed") != study_seed:
+        raise ConfigError(
+            f"--resume: the study was seeded with {study.user_attrs.get('study_seed')}, not "
+            f"{study_seed}"
+        )
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+        study.enqueue_trial(t.params, user_attrs={"rerun_of": t.number})
+    return study
 
 
 def _values(params: Mapping[str, Any], space: Mapping[str, Dimension]) -> dict[str, float]:
@@ -724,104 +694,136 @@ def _trial_record(t: Any, space: Mapping[str, Dimension]) -> dict[str, Any]:
     }
 
 
-def _complete(study: Any, optuna: Any) -> list[Any]:
-    return study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+@dataclass(slots=True)
+class _Study:
+    """A study being run: the Optuna study and what its trials are of."""
 
+    out: Path
+    study: Any
+    optuna: Any
+    config: RunConfig
+    seeds: list[int]
+    space: Mapping[str, Dimension]
+    step: float
+    clock: dict[str, float]
+    """This call's start and its trials' run time: what the study itself costs is the rest."""
 
-def _summary(
-    out: Path,
-    study: Any,
-    optuna: Any,
-    config: RunConfig,
-    seeds: list[int],
-    space: Mapping[str, Dimension],
-    step: float,
-    clock: dict[str, float],
-) -> dict[str, Any]:
-    elapsed = time.perf_counter() - clock["started"]
-    complete = _complete(study, optuna)
-    trials = [_trial_record(t, space) for t in study.get_trials(deepcopy=False)]
-    results = [t.user_attrs.get("result", {}) for t in complete]
-    overheads = [(r["trial_s"] - r["run_s"]) / r["run_s"] for r in results if r.get("run_s")]
-    given = [t for t in complete if t.user_attrs.get("given")]
-    best = min(complete, key=lambda t: (t.value, t.number)) if complete else None
-    return {
-        "esn_fmu_version": __version__,
-        "tune_version": TUNE_VERSION,
-        "config": config.to_dict(),
-        "seeds": seeds,
-        "space": {n: d.record() for n, d in space.items()},
-        "own_step_size": step if config.fmu is not None else None,
-        "study_seed": study.user_attrs.get("study_seed"),
-        "elapsed_s": elapsed,
-        "runs_s": clock["runs_s"],
-        "overhead": (elapsed - clock["runs_s"]) / clock["runs_s"] if clock["runs_s"] else math.nan,
-        "overhead_per_trial_median": float(np.median(overheads)) if overheads else math.nan,
-        "best": None if best is None else _trial_record(best, space),
-        "given": _trial_record(given[0], space) if given else None,
-        "trials": trials,
-        "objective": (
-            f"mean over seeds of transient ({TRANSIENT_FRACTION:.0%} first steps) plus final "
-            f"({FINAL_FRACTION:.0%} last steps) MAE in % of the reference's region; a diverged "
-            f"seed counts {DIVERGED_PENALTY:g}"
-        ),
-    }
+    def complete(self) -> list[Any]:
+        states = (self.optuna.trial.TrialState.COMPLETE,)
+        return self.study.get_trials(deepcopy=False, states=states)
 
+    def run_trial(self, run_options: Mapping[str, Any]) -> dict[str, Any]:
+        """Ask for a trial, run and score it, tell the study; its record.  A run that fails is a
+        failed trial (the study goes on), but not one whose output cannot be written, nor the
+        configuration as given when it is not a valid run at all."""
+        from .runner import run
 
-def _write_summary(
-    out: Path,
-    study: Any,
-    optuna: Any,
-    config: RunConfig,
-    seeds: list[int],
-    space: Mapping[str, Dimension],
-    step: float,
-    clock: dict[str, float],
-) -> dict[str, Any]:
-    summary = _summary(out, study, optuna, config, seeds, space, step, clock)
-    tmp = out / f".{SUMMARY}.tmp"
-    tmp.write_text(json.dumps(summary, indent=1, allow_nan=True))
-    os.replace(tmp, out / SUMMARY)
-    best = summary["best"]
-    if best is not None:
-        best_config = _apply(config, best["params"], space, step)
-        _write_study_file(out / BEST, best_config, seeds)
-    return summary
+        failed = self.optuna.trial.TrialState.FAIL
+        t0 = time.perf_counter()
+        trial = self.study.ask({d.key: d.distribution() for d in self.space.values()})
+        values = _values(trial.params, self.space)
+        where = self.out / TRIALS / f"{trial.number:05d}"
+        config = _apply(self.config, values, self.space, self.step)
+        run_s = 0.0
+        try:
+            r0 = time.perf_counter()
+            run(config, self.seeds, where, overwrite=True, **run_options)
+            run_s = time.perf_counter() - r0
+            self.clock["runs_s"] += run_s
+            value, metrics = score_run(where, self.config.steps)
+        except OutputError:  # where the trials are written, not what they try: the study stops
+            self.study.tell(trial, state=failed)
+            raise
+        except EsnFmuError as exc:
+            trial.set_user_attr("error", str(exc))
+            self.study.tell(trial, state=failed)
+            if trial.user_attrs.get("given") and isinstance(exc, ConfigError):
+                raise ConfigError(f"tune: the configuration as given cannot run: {exc}") from exc
+            logger.warning("trial %d failed: %s", trial.number, exc)
+            value, metrics = math.nan, {"error": str(exc)}
+        else:
+            trial.set_user_attr(  # one attribute: each is a write to the journal
+                "result", {**metrics, "run_s": run_s, "trial_s": time.perf_counter() - t0}
+            )
+            self.study.tell(trial, value)
+        return {
+            "number": trial.number,
+            "state": "COMPLETE" if math.isfinite(value) else "FAIL",
+            "value": value,
+            "params": values,
+            "run_s": run_s,
+            "trial_s": time.perf_counter() - t0,
+            **metrics,
+        }
 
+    def summary(self) -> dict[str, Any]:
+        """What ``tune.json`` holds."""
+        runs_s = self.clock["runs_s"]
+        elapsed = time.perf_counter() - self.clock["started"]
+        complete = self.complete()
+        results = [t.user_attrs.get("result", {}) for t in complete]
+        overheads = [(r["trial_s"] - r["run_s"]) / r["run_s"] for r in results if r.get("run_s")]
+        given = [t for t in complete if t.user_attrs.get("given")]
+        best = min(complete, key=lambda t: (t.value, t.number)) if complete else None
+        return {
+            "esn_fmu_version": __version__,
+            "tune_version": TUNE_VERSION,
+            "config": self.config.to_dict(),
+            "seeds": self.seeds,
+            "space": {n: d.record() for n, d in self.space.items()},
+            "own_step_size": self.step if self.config.fmu is not None else None,
+            "study_seed": self.study.user_attrs.get("study_seed"),
+            "elapsed_s": elapsed,
+            "runs_s": runs_s,
+            "overhead": (elapsed - runs_s) / runs_s if runs_s else math.nan,
+            "overhead_per_trial_median": float(np.median(overheads)) if overheads else math.nan,
+            "best": None if best is None else _trial_record(best, self.space),
+            "given": _trial_record(given[0], self.space) if given else None,
+            "trials": [_trial_record(t, self.space) for t in self.study.get_trials(deepcopy=False)],
+            "objective": (
+                f"mean over seeds of transient ({TRANSIENT_FRACTION:.0%} first steps) plus final "
+                f"({FINAL_FRACTION:.0%} last steps) MAE in % of the region the run visits; a "
+                f"diverged seed counts {DIVERGED_PENALTY:g}"
+            ),
+        }
 
-def _finish(
-    out: Path,
-    study: Any,
-    optuna: Any,
-    config: RunConfig,
-    seeds: list[int],
-    space: Mapping[str, Dimension],
-    step: float,
-    clock: dict[str, float],
-) -> TuneResult:
-    summary = _write_summary(out, study, optuna, config, seeds, space, step, clock)
-    best = summary["best"]
-    if best is None:
-        raise EsnFmuError(
-            f"tune: no trial in {str(out)!r} finished (see the warnings); nothing to report"
+    def write_summary(self) -> dict[str, Any]:
+        """Write ``tune.json`` and, once a trial finished, ``best.toml``; the summary."""
+        summary = self.summary()
+        tmp = self.out / f".{SUMMARY}.tmp"
+        tmp.write_text(json.dumps(summary, indent=1, allow_nan=True))
+        os.replace(tmp, self.out / SUMMARY)
+        best = summary["best"]
+        if best is not None:
+            best_config = _apply(self.config, best["params"], self.space, self.step)
+            _write_study_file(self.out / BEST, best_config, self.seeds)
+        return summary
+
+    def finish(self) -> TuneResult:
+        """Write the summaries; what the study found."""
+        summary = self.write_summary()
+        best = summary["best"]
+        if best is None:
+            raise EsnFmuError(
+                f"tune: no trial in {str(self.out)!r} finished (see the warnings); nothing to "
+                "report"
+            )
+        params = {n: float(best["params"][n]) for n in self.space}
+        return TuneResult(
+            out=self.out,
+            best_trial=int(best["number"]),
+            best_value=float(best["value"]),
+            best_params=params,
+            best_config=_apply(self.config, params, self.space, self.step),
+            best_metrics={
+                k: best[k] for k in ("transient_mae_pct", "final_mae_pct", "diverged") if k in best
+            },
+            default_value=None if summary["given"] is None else float(summary["given"]["value"]),
+            n_trials=len(summary["trials"]),
+            n_failed=len([t for t in summary["trials"] if t["state"] == "FAIL"]),
+            elapsed_s=summary["elapsed_s"],
+            overhead=summary["overhead"],
         )
-    params = {n: float(best["params"][n]) for n in space}
-    failed = len([t for t in summary["trials"] if t["state"] == "FAIL"])
-    return TuneResult(
-        out=out,
-        best_trial=int(best["number"]),
-        best_value=float(best["value"]),
-        best_params=params,
-        best_config=_apply(config, params, space, step),
-        best_metrics={
-            k: best[k] for k in ("transient_mae_pct", "final_mae_pct", "diverged") if k in best
-        },
-        default_value=None if summary["given"] is None else float(summary["given"]["value"]),
-        n_trials=len(summary["trials"]),
-        n_failed=failed,
-        elapsed_s=summary["elapsed_s"],
-        overhead=summary["overhead"],
-    )
 
 
 def _storage(out: Path) -> Any:

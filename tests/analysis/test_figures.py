@@ -50,6 +50,32 @@ def test_a_spike_far_above_the_bands_gets_a_symlog_axis_and_stays_visible():
     plt.close(fig)
 
 
+def test_a_plant_resting_far_from_zero_keeps_a_linear_axis_that_holds_every_mean():
+    """A room heater's step from 293.15 K with a start far from the settled band: no symmetric
+    log around 0 (its ticks would all lie outside the panel), every mean inside the limits."""
+    from analysis.figures import plot_tracking
+    from analysis.loading import SeedStats
+
+    k = np.arange(3000)
+    y = np.full(3000, 298.15)
+    y[:3] = [293.15, 300.0, 296.0]
+    stats = SeedStats(
+        run="room",
+        config={},
+        n_seeds=8,
+        n_diverged=0,
+        count=np.full(k.size, 8),
+        mean={"y": y, "y_ref": np.full(k.size, 298.15)},
+        std={"y": np.full(k.size, 0.01), "y_ref": np.zeros(k.size)},
+    )
+    fig, ax = plt.subplots()
+    plot_tracking(ax, stats, from_zero=False)
+    lo, hi = ax.get_ylim()
+    assert ax.get_yscale() == "linear"
+    assert lo <= 293.15 and 300.0 <= hi and lo > 250.0
+    plt.close(fig)
+
+
 def test_a_band_clipped_by_the_limits_is_marked_and_said():
     fig, ax = plt.subplots()
     std = np.full(1000, 0.1)

@@ -7,6 +7,8 @@ import zipfile
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from plant_models.fmus import build_fmu
 
@@ -743,3 +745,28 @@ def test_visited_with_a_normalised_reference_and_an_open_actuator_takes_the_decl
     scaling = read_manifest(tmp_path / "r")["scaling"]
     assert (scaling["output_scale"], scaling["output_offset"]) == (7.0 / 20.0, 0.0)
     assert "actuator's range is open" in scaling["basis"]["source"]
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    lo=st.floats(-1e6, 1e6),
+    span=st.floats(1e-3, 1e6),
+    below=st.one_of(st.none(), st.floats(0, 1e7)),
+    above=st.one_of(st.none(), st.floats(0, 1e7)),
+)
+def test_visited_holds_a_region_inside_its_bounds_and_respects_them(lo, span, below, above):
+    """For any region inside the declared bounds: the mapped range holds it, stays inside the
+    bounds, and is as wide as span / VISITED_FILL or as the bounds allow."""
+    from esn_fmu.scaling import VISITED_FILL, visited_output
+
+    assume(span > 1e-6 * abs(lo))  # narrower is rounding, nothing to scale by (the test above)
+    hi = lo + span
+    low = None if below is None else lo - below
+    high = None if above is None else hi + above
+    m_lo, m_hi = visited_output((lo, hi), low, high)
+    tol = 1e-9 * (abs(lo) + abs(hi) + span / VISITED_FILL)
+    assert m_lo <= lo + tol and hi - tol <= m_hi
+    assert low is None or m_lo >= low - tol
+    assert high is None or m_hi <= high + tol
+    room = (np.inf if high is None else high) - (-np.inf if low is None else low)
+    assert m_hi - m_lo == pytest.approx(min(span / VISITED_FILL, room), rel=1e-9, abs=tol)

@@ -217,7 +217,7 @@ def test_an_existing_directory_is_kept_unless_overwritten_and_never_a_foreign_fi
 
 def test_the_study_file_reproduces_the_best_score_through_run(tmp_path, run_cli):
     """best.toml, run by `esn-fmu run --config`, scores exactly what the study reported."""
-    from esn_fmu.tuning import _score
+    from esn_fmu.tuning import score_run
 
     result = tune(SMALL, tmp_path / "s", trials=8, seeds=range(3), run_options=FAST)
     text = (tmp_path / "s" / "best.toml").read_text()
@@ -226,7 +226,7 @@ def test_the_study_file_reproduces_the_best_score_through_run(tmp_path, run_cli)
         "run", "--config", str(tmp_path / "s" / "best.toml"), "--out", "again", "--quiet"
     )
     assert done.returncode == 0, done.stderr
-    value, metrics = _score(tmp_path / "again", SMALL.steps)
+    value, metrics = score_run(tmp_path / "again", SMALL.steps)
     assert value == result.best_value
     assert metrics["final_mae_pct"] == result.best_metrics["final_mae_pct"]
 
@@ -302,7 +302,8 @@ def test_the_command_line_writes_the_study_the_report_and_says_what_it_found(tmp
         (["--search", "k_p", "--search", "k_p"], "given twice"),
         (["--trials", "0"], "budget of 0 trials"),
         (["--trials", "2", "--trials", "3"], "--trials"),
-        (["--init-from", "r"], "--init-from does not apply to tune"),
+        (["--init-from", "r"], "unrecognized arguments: --init-from"),
+        (["--storage-option", "anon=true"], "unrecognized arguments: --storage-option"),
         (["--out", "s3://bucket/x"], "local disk"),
     ],
 )
