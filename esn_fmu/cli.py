@@ -795,6 +795,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             seeds=seeds,
             search=search,
             study_seed=args.study_seed,
+            parallel_trials=args.parallel_trials,
             resume=args.resume,
             overwrite=args.overwrite,
             run_options={
@@ -1122,6 +1123,15 @@ def make_parser() -> argparse.ArgumentParser:
         help="a parameter to search, over its default range or LOW:HIGH (repeatable; default: "
         "all of k_p, k_d, alpha, forgetting_factor, leak_rate, spectral_radius and, for an FMU, "
         "step_factor, the sample period as a multiple of its own)",
+    )
+    t.add_argument(
+        "--parallel-trials",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run N trials at once, each in a worker process of its own (or on the Dask cluster "
+        "of --scheduler / --dask-local); default 1: one after the other, each spreading its "
+        "seeds over the workers",
     )
     t.add_argument(
         "--study-seed",

@@ -31,12 +31,12 @@ import time
 from concurrent.futures import Executor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Callable, TypeVar
 
 import numpy as np
 
 from .chunk import ChunkTask, run_task
-from .errors import ConfigError
+from .errors import ConfigError, FmuConfigError
 from .logs import RunDirectory, remove_temporaries
 from .payload import ShippedFmu
 from .plants import open_plant, require_plant
@@ -47,7 +47,17 @@ if TYPE_CHECKING:
     from .fmu import FmuArchive
     from .plants import Plant
 
-__all__ = ["ChunkTask", "check_execution", "execute", "run_task", "EXECUTORS"]
+__all__ = [
+    "ChunkTask",
+    "check_execution",
+    "execute",
+    "run_isolated",
+    "run_all_isolated",
+    "run_task",
+    "EXECUTORS",
+]
+
+T = TypeVar("T")
 
 logger = logging.getLogger(__name__)
 
@@ -223,9 +233,66 @@ of its own: a Ctrl-C to the terminal's process group reaches only the coordinato
 workers (one still starting printed a traceback each)."""
 
 
-def _start_worker(task: ChunkTask) -> _Worker:
+def run_isolated(task: Callable[[], T], what: str) -> T:
+    """``task()`` in a worker process of its own (``task`` and its result pickled), so native
+    code that crashes ends the worker, not this process: an :class:`FmuConfigError` naming
+    ``what`` and how it died.  An esn-fmu error it raises is raised here."""
+    (outcome,) = run_all_isolated([task], [what], workers=1)
+    if isinstance(outcome, BaseException):
+        raise outcome
+    return outcome
+
+
+def run_all_isolated(
+    tasks: list[Callable[[], T]], what: list[str], *, workers: int
+) -> list["T | BaseException"]:
+    """Each ``task()`` in a worker process of its own, ``workers`` at a time: each one's result,
+    or the error it raised or died of (an :class:`FmuConfigError` naming its ``what`` and how it
+    died), in the order given."""
+    pending = list(enumerate(tasks))
+    running: list[tuple[int, _Worker]] = []
+    outcomes: list[T | BaseException | None] = [None] * len(tasks)
+    try:
+        while pending or running:
+            while pending and len(running) < workers:
+                i, task = pending.pop(0)
+                running.append((i, _start_worker(task, "isolated")))
+            done = [(i, w) for i, w in running if w.process.poll() is not None]
+            if not done:
+                time.sleep(POLL_S)
+                continue
+            for i, worker in done:
+                running.remove((i, worker))
+                outcomes[i] = _outcome(worker, what[i])
+                shutil.rmtree(worker.scratch, ignore_errors=True)
+    finally:
+        for _, worker in running:
+            _end(worker.process)
+            shutil.rmtree(worker.scratch, ignore_errors=True)
+    return outcomes  # type: ignore[return-value]
+
+
+def _outcome(worker: _Worker, what: str) -> object:
+    message = read_result(worker.result_file)
+    if message is None:
+        code = worker.process.returncode
+        try:
+            cause = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
+        except ValueError:  # pragma: no cover - a signal number Python does not name
+            cause = f"signal {-code}"
+        return FmuConfigError(f"{what}: the worker process doing it died from {cause}")
+    kind, value = message
+    if kind == "raised":
+        return value
+    if kind == "error":
+        return FmuConfigError(f"{what}: {value}")
+    return value
+
+
+def _start_worker(task: "ChunkTask | Callable[[], object]", label: str | None = None) -> _Worker:
     # the worker's temporary files (the extracted FMU) live here too, so a crash leaves none behind
-    scratch = Path(tempfile.mkdtemp(prefix=owned_prefix(f"chunk-{task.chunk}")))
+    label = label or f"chunk-{task.chunk}"  # type: ignore[union-attr]
+    scratch = Path(tempfile.mkdtemp(prefix=owned_prefix(label)))
     process = None
     try:
         with open(scratch / "task.pickle", "wb") as fh:

@@ -95,10 +95,9 @@ def check_reference(config: RunConfig) -> None:
     checked_values(config.reference, config.steps + config.controller.tap_size)
 
 
-class _Probe(NamedTuple):
-    """What opening an FMU once tells the coordinator, before anything is written."""
+class _Found(NamedTuple):
+    """What probing an FMU tells the coordinator, before anything is written."""
 
-    archive: Any
     config: "FmuPlantConfig"
     """With the FMU's default experiment, declared limits and scaling filled in."""
     provenance: dict
@@ -121,35 +120,78 @@ def reference_region(config: RunConfig) -> tuple[float, float] | None:
     return float(values.min()), float(values.max())
 
 
-def _probe_fmu(config: RunConfig, seeds: np.ndarray, largest_chunk: int) -> _Probe:
-    """Open the run's FMU and make one instance, so a bad FMU is refused before anything is
-    written (and ``--scaling identify``/``visited`` run their excitation once, here)."""
+def _probe(config: RunConfig, archive: Any, seeds: np.ndarray, largest_chunk: int) -> _Found:
+    """Make one instance of the run's FMU: map its variables, load its binary, scale its signals
+    (``--scaling identify``/``visited`` run their excitation here, once), instantiate and
+    initialise it."""
+    probe = open_plant(config.fmu, archive, region=reference_region(config))
+    try:
+        probe.check_batch_size(largest_chunk)
+        probe.reset(seeds=seeds[:1])
+        return _Found(
+            probe.config,
+            archive.provenance(probe.interface_name),
+            _record_columns(probe),
+            declaration_problems(replace(config, plant=probe.config), probe),
+            probe.scaling(),
+            probe.scaling_basis,
+            probe.identification,
+        )
+    finally:
+        probe.close()
+
+
+@dataclass(frozen=True)
+class _IsolatedProbe:
+    """:func:`_probe` in a worker process of its own, on its own copy of the FMU."""
+
+    config: RunConfig
+    seeds: np.ndarray
+    largest_chunk: int
+
+    def __call__(self) -> _Found:
+        from .fmu import open_fmu
+
+        with open_fmu(self.config.fmu.path) as archive:
+            return _probe(self.config, archive, self.seeds, self.largest_chunk)
+
+
+def _probe_excites(config: RunConfig) -> bool:
+    """Whether probing the run's FMU steps it (an open-loop excitation: ``identify``, and
+    ``visited`` for a reference on the normalised range), so an isolated run probes it in a
+    worker process (one process start, about a second; making and initialising one instance
+    alone is left in this process, as before)."""
+    fmu = config.fmu
+    if fmu.is_scaled:
+        return False
+    return fmu.scaling == "identify" or (
+        fmu.scaling == "visited" and is_normalised(config.reference)
+    )
+
+
+def _probe_fmu(
+    config: RunConfig, seeds: np.ndarray, largest_chunk: int, *, isolated: bool
+) -> tuple[Any, _Found]:
+    """Open the run's FMU and probe it (:func:`_probe`), so a bad FMU is refused before anything
+    is written; ``isolated``: the probe in a worker process, so an FMU that crashes there ends
+    the worker, not this coordinator.  The opened archive (what the chunks are given) and what
+    the probe found."""
+    from .executors import run_isolated
     from .fmu import open_fmu
 
-    fmu = config.fmu
-    archive = open_fmu(fmu.path)
+    archive = open_fmu(config.fmu.path)
     try:
-        # maps the variables, loads the binary, scales the signals
-        probe = open_plant(fmu, archive, region=reference_region(config))
-        try:
-            probe.check_batch_size(largest_chunk)
-            probe.reset(seeds=seeds[:1])  # instantiates, sets parameters, initialises
-            found = _Probe(
-                archive,
-                probe.config,
-                archive.provenance(probe.interface_name),
-                _record_columns(probe),
-                declaration_problems(replace(config, plant=probe.config), probe),
-                probe.scaling(),
-                probe.scaling_basis,
-                probe.identification,
+        if isolated:
+            found = run_isolated(
+                _IsolatedProbe(config, seeds, largest_chunk),
+                f"FMU {archive.name}: opening, initialising and scaling it",
             )
-        finally:
-            probe.close()
+        else:
+            found = _probe(config, archive, seeds, largest_chunk)
     except BaseException:
         archive.close()
         raise
-    return found
+    return archive, found
 
 
 def declaration_problems(config: RunConfig, plant: "FmuPlant") -> list[str]:
@@ -394,7 +436,7 @@ def run(
     >>> read_log(out, seeds=[1], steps=(0, 5)).shape
     (5, 10)
     """
-    from .executors import ChunkTask, check_execution, execute
+    from .executors import ChunkTask, check_execution, execute, uses_workers
     from .simulation import with_fmu
 
     started = time.perf_counter()
@@ -446,13 +488,11 @@ def run(
         record: list[dict[str, str]] = factory_record
         if fmu is not None:
             largest = max(len(c) for c in chunks)
-            probe = _probe_fmu(config, seed_array, largest)
-            archive, fmu, provenance, record = (
-                probe.archive,
-                probe.config,
-                probe.provenance,
-                probe.record,
+            isolated = _probe_excites(config) and (
+                uses_workers(executor, isolate, True) or not isinstance(executor, str)
             )
+            archive, probe = _probe_fmu(config, seed_array, largest, isolated=isolated)
+            fmu, provenance, record = probe.config, probe.provenance, probe.record
             config = replace(
                 config, plant=fmu
             )  # with the FMU's default experiment and scaling filled in

@@ -514,11 +514,13 @@ _OWN = (JOURNAL, TRIALS, BEST, SUMMARY, "report", f".{BEST}.tmp", f".{SUMMARY}.t
 """Everything a study directory may hold (what --overwrite deletes, and nothing else)."""
 
 
-def _sampler(optuna: Any, study_seed: int, finished: int) -> Any:
-    """The sampler of the trial after ``finished`` finished trials: seeded from the study's seed
-    and that count, so a resumed study draws what the uninterrupted one would."""
+def _sampler(optuna: Any, study_seed: int, finished: int, *, parallel: bool = False) -> Any:
+    """The sampler of the trials after ``finished`` finished trials: seeded from the study's seed
+    and that count, so a resumed study draws what the uninterrupted one would; ``parallel``:
+    trials asked together, each told the others are running (TPE's constant liar), so they
+    differ."""
     seed = int(np.random.SeedSequence([study_seed, finished]).generate_state(1)[0])
-    return optuna.samplers.TPESampler(seed=seed)
+    return optuna.samplers.TPESampler(seed=seed, constant_liar=parallel)
 
 
 def tune(
@@ -533,6 +535,7 @@ def tune(
     resume: bool = False,
     overwrite: bool = False,
     run_options: Mapping[str, Any] | None = None,
+    parallel_trials: int = 1,
     on_trial: Callable[[dict[str, Any]], None] | None = None,
 ) -> TuneResult:
     """Search the controller's hyperparameters for ``config``'s plant and task.
@@ -560,6 +563,12 @@ def tune(
     run_options
         Passed to every trial's :func:`esn_fmu.run` (``executor``, ``workers``, ``isolate``,
         ``chunk_size``, ``engine``, ``progress``).
+    parallel_trials
+        Trials run at once: each in a worker process of its own (its seeds in one chunk there),
+        or on ``run_options["executor"]`` when that is an :class:`~concurrent.futures.Executor`
+        (Dask's: the trials' runs stay on the workers, only their scores come back).  1 (the
+        default): one trial after the other, its seeds spread over the executor.  The study is
+        the same for the same number (the sampler sees the same finished trials).
     on_trial
         Called after each trial with its record (what ``tune.json`` lists).
     """
@@ -572,6 +581,10 @@ def tune(
         raise ConfigError(f"tune: a budget of {trials} trials runs nothing: give at least 1")
     if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
         raise ConfigError(f"tune: timeout={timeout!r} must be a number of seconds > 0")
+    if isinstance(parallel_trials, bool) or not isinstance(parallel_trials, int):
+        raise ConfigError(f"tune: parallel_trials={parallel_trials!r} must be an integer")
+    if parallel_trials < 1:
+        raise ConfigError(f"tune: parallel_trials={parallel_trials} must be at least 1")
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ConfigError("tune: every trial needs at least one seed")
@@ -593,6 +606,8 @@ def tune(
             study.enqueue_trial(given, user_attrs={"given": True})
     run_options = dict(run_options or {})
     run_options.setdefault("chunk_size", _spread(len(seeds), run_options.get("workers")))
+    parallel = run_options.get("executor", "auto")
+    parallel = parallel if not isinstance(parallel, str) else "processes"
     running = _Study(out, study, optuna, config, seeds, space, step, clock)
     ran = 0  # trials run in this call: a wall time runs at least one
     best_so_far = min((t.value for t in running.complete()), default=math.inf)
@@ -602,14 +617,15 @@ def tune(
             break
         if timeout is not None and ran and time.perf_counter() - clock["started"] >= timeout:
             break
-        ran += 1
-        study.sampler = _sampler(optuna, study_seed, used)
-        record = running.run_trial(run_options)
-        if on_trial is not None:
-            on_trial(record)
-        if record["state"] == "COMPLETE" and record["value"] < best_so_far:
-            best_so_far = record["value"]  # tune.json and best.toml follow the best
-            running.write_summary()
+        n = min(parallel_trials, trials - used) if trials is not None else parallel_trials
+        ran += n
+        study.sampler = _sampler(optuna, study_seed, used, parallel=n > 1)
+        for record in running.run_trials(n, run_options, parallel):
+            if on_trial is not None:
+                on_trial(record)
+            if record["state"] == "COMPLETE" and record["value"] < best_so_far:
+                best_so_far = record["value"]  # tune.json and best.toml follow the best
+                running.write_summary()
     return running.finish()
 
 
@@ -694,6 +710,63 @@ def _trial_record(t: Any, space: Mapping[str, Dimension]) -> dict[str, Any]:
     }
 
 
+@dataclass(frozen=True)
+class _TrialRun:
+    """One trial's run and its score, wherever it runs (here, a worker process, a Dask
+    worker): ``(score, metrics, run seconds)``.  ``where`` is the run directory, or ``None``
+    for a temporary one of the worker's, removed after scoring (a machine that shares no disk
+    with the study)."""
+
+    config: RunConfig
+    seeds: list[int]
+    where: str | None
+    run_options: dict[str, Any]
+    one_thread: bool = False
+    """Run the compiled kernels on one thread (several trials at once share the cores)."""
+
+    def __call__(self) -> tuple[float, dict[str, float], float]:
+        import tempfile
+
+        from .runner import run
+
+        if self.one_thread:
+            import numba
+
+            numba.set_num_threads(1)
+
+        where = self.where or tempfile.mkdtemp(prefix="esn-fmu-trial-")
+        try:
+            started = time.perf_counter()
+            run(self.config, self.seeds, where, overwrite=True, **self.run_options)
+            run_s = time.perf_counter() - started
+            value, metrics = score_run(where, self.config.steps)
+        finally:
+            if self.where is None:
+                shutil.rmtree(where, ignore_errors=True)
+        return value, metrics, run_s
+
+
+def _run_all(runs: list[_TrialRun], what: list[str], parallel: Any) -> list[Any]:
+    """Each trial's outcome: its result or the error it raised (an interruption is raised)."""
+    if len(runs) == 1:
+        try:
+            return [runs[0]()]
+        except EsnFmuError as exc:
+            return [exc]
+    if isinstance(parallel, str):
+        from .executors import run_all_isolated
+
+        return run_all_isolated(runs, what, workers=len(runs))
+    futures = [parallel.submit(r) for r in runs]
+    outcomes: list[Any] = []
+    for future in futures:
+        try:
+            outcomes.append(future.result())
+        except Exception as exc:  # noqa: BLE001 - a trial's failure on the executor is its outcome
+            outcomes.append(exc if isinstance(exc, EsnFmuError) else EsnFmuError(f"{exc}"))
+    return outcomes
+
+
 @dataclass(slots=True)
 class _Study:
     """A study being run: the Optuna study and what its trials are of."""
@@ -712,36 +785,61 @@ class _Study:
         states = (self.optuna.trial.TrialState.COMPLETE,)
         return self.study.get_trials(deepcopy=False, states=states)
 
-    def run_trial(self, run_options: Mapping[str, Any]) -> dict[str, Any]:
-        """Ask for a trial, run and score it, tell the study; its record.  A run that fails is a
-        failed trial (the study goes on), but not one whose output cannot be written, nor the
-        configuration as given when it is not a valid run at all."""
-        from .runner import run
-
-        failed = self.optuna.trial.TrialState.FAIL
+    def run_trials(self, n: int, run_options: Mapping[str, Any], parallel: Any) -> list[dict]:
+        """Ask for ``n`` trials, run and score them, tell the study; their records.  One trial
+        runs here, with ``run_options``; several run at once (``parallel``: ``"processes"``, a
+        worker process each, or an :class:`~concurrent.futures.Executor` such as Dask's, each
+        trial's seeds in one chunk where it runs).  A run that fails is a failed trial (the
+        study goes on), but not one whose output cannot be written, nor the configuration as
+        given when it is not a valid run at all."""
         t0 = time.perf_counter()
-        trial = self.study.ask({d.key: d.distribution() for d in self.space.values()})
-        values = _values(trial.params, self.space)
-        where = self.out / TRIALS / f"{trial.number:05d}"
-        config = _apply(self.config, values, self.space, self.step)
-        run_s = 0.0
-        try:
-            r0 = time.perf_counter()
-            run(config, self.seeds, where, overwrite=True, **run_options)
-            run_s = time.perf_counter() - r0
-            self.clock["runs_s"] += run_s
-            value, metrics = score_run(where, self.config.steps)
-        except OutputError:  # where the trials are written, not what they try: the study stops
+        asked = [
+            self.study.ask({d.key: d.distribution() for d in self.space.values()}) for _ in range(n)
+        ]
+        values = [_values(trial.params, self.space) for trial in asked]
+        remote = n > 1 and not isinstance(parallel, str)  # no disk shared with this process
+        runs = [
+            _TrialRun(
+                _apply(self.config, v, self.space, self.step),
+                self.seeds,
+                None if remote else str(trial_run(self.out, trial.number)),
+                dict(run_options) if n == 1 else {"executor": "inprocess", "isolate": False},
+                one_thread=n > 1,
+            )
+            for trial, v in zip(asked, values)
+        ]
+        r0 = time.perf_counter()
+        outcomes = _run_all(runs, [f"trial {t.number}" for t in asked], parallel)
+        if n == 1:  # the run itself: its scoring is the study's own cost
+            self.clock["runs_s"] += (
+                0.0 if isinstance(outcomes[0], BaseException) else outcomes[0][2]
+            )
+        else:  # trials at once: the batch's wall time
+            self.clock["runs_s"] += time.perf_counter() - r0
+        records = [self._tell(t, v, o, t0) for t, v, o in zip(asked, values, outcomes)]
+        for outcome in outcomes:  # what stops the study, once every trial is told
+            if isinstance(outcome, BaseException) and not isinstance(outcome, EsnFmuError):
+                raise outcome
+            if isinstance(outcome, OutputError):  # where trials are written, not what they try
+                raise outcome
+        return records
+
+    def _tell(self, trial: Any, values: dict[str, float], outcome: Any, t0: float) -> dict:
+        """Tell the study how ``trial`` went (``outcome``: its run's result or error)."""
+        failed = self.optuna.trial.TrialState.FAIL
+        if isinstance(outcome, BaseException):
+            value, metrics, run_s = math.nan, {"error": str(outcome)}, 0.0
+            trial.set_user_attr("error", str(outcome))
             self.study.tell(trial, state=failed)
-            raise
-        except EsnFmuError as exc:
-            trial.set_user_attr("error", str(exc))
-            self.study.tell(trial, state=failed)
-            if trial.user_attrs.get("given") and isinstance(exc, ConfigError):
-                raise ConfigError(f"tune: the configuration as given cannot run: {exc}") from exc
-            logger.warning("trial %d failed: %s", trial.number, exc)
-            value, metrics = math.nan, {"error": str(exc)}
+            given = trial.user_attrs.get("given")
+            if given and isinstance(outcome, ConfigError) and not isinstance(outcome, OutputError):
+                raise ConfigError(
+                    f"tune: the configuration as given cannot run: {outcome}"
+                ) from outcome
+            if isinstance(outcome, EsnFmuError) and not isinstance(outcome, OutputError):
+                logger.warning("trial %d failed: %s", trial.number, outcome)
         else:
+            value, metrics, run_s = outcome
             trial.set_user_attr(  # one attribute: each is a write to the journal
                 "result", {**metrics, "run_s": run_s, "trial_s": time.perf_counter() - t0}
             )
@@ -800,8 +898,14 @@ class _Study:
         return summary
 
     def finish(self) -> TuneResult:
-        """Write the summaries; what the study found."""
+        """Write the summaries; what the study found.  The given and the best trial's runs are
+        run again here when they ran where this process cannot read them (a Dask worker), so
+        the study directory holds them (the same runs: a trial is a function of its config)."""
         summary = self.write_summary()
+        for record in (summary["given"], summary["best"]):
+            if record is not None and not trial_run(self.out, record["number"]).is_dir():
+                config = _apply(self.config, record["params"], self.space, self.step)
+                _TrialRun(config, self.seeds, str(trial_run(self.out, record["number"])), {})()
         best = summary["best"]
         if best is None:
             raise EsnFmuError(

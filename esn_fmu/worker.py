@@ -9,9 +9,11 @@ the user's script is never imported again in a worker (multiprocessing's spawn r
 broke).  Everything travels through files in the worker's own scratch directory, never
 through a pipe that a large message could fill:
 
-* ``TASK``: the pickled :class:`~esn_fmu.executors.ChunkTask`;
-* ``RESULT``: written atomically when the chunk ends, the pickled ``("ok", record)`` or
-  ``("error", message)``; no file means the process died (a segfaulting FMU);
+* ``TASK``: the pickled :class:`~esn_fmu.executors.ChunkTask` (or a callable without
+  arguments: other work the coordinator isolates, :func:`esn_fmu.executors.run_isolated`);
+* ``RESULT``: written atomically when the chunk ends, the pickled ``("ok", record)``,
+  ``("raised", error)`` (an :class:`~esn_fmu.errors.EsnFmuError`, raised again by the
+  coordinator) or ``("error", message)``; no file means the process died (a segfaulting FMU);
 * ``COUNTER``: eight bytes, the step the plant is about to take, so the coordinator can name
   the step of a crash;
 * ``PARENT``: the coordinator's pid: the worker ends when it does.
@@ -101,14 +103,27 @@ def main(argv: list[str]) -> int:
 
     from .chunk import run_task
 
+    from .chunk import ChunkTask
+    from .errors import EsnFmuError
+
     counter = np.memmap(counter_file, dtype=np.int64, mode="r+", shape=(1,))
     try:
         with open(task_file, "rb") as fh:
             task = pickle.load(fh)
-        message: tuple[str, object] = ("ok", run_task(task, threads=1, step_counter=counter))
+        result = (
+            run_task(task, threads=1, step_counter=counter)
+            if isinstance(task, ChunkTask)
+            else task()  # other isolated work: a callable (the coordinator's FMU probe)
+        )
+        message: tuple[str, object] = ("ok", result)
+    except EsnFmuError as exc:  # ours: raised again in the coordinator, as what it is
+        message = ("raised", exc)
     except BaseException as exc:  # noqa: BLE001 - everything goes back to the coordinator as a message
         message = ("error", f"{type(exc).__name__}: {exc}")
-    write_result(result_file, message)
+    try:
+        write_result(result_file, message)
+    except (pickle.PicklingError, TypeError, AttributeError):  # an error that does not pickle
+        write_result(result_file, ("error", f"{type(message[1]).__name__}: {message[1]}"))
     return 0
 
 

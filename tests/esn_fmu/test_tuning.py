@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -378,3 +379,66 @@ def test_tune_runs_its_trials_on_a_dask_cluster(tmp_path, run_cli):
     assert done.returncode == 0, done.stderr
     assert "2 trials (0 failed)" in done.stdout
     assert len(read_study(tmp_path / "s")["trials"]) == 2
+
+
+def test_trials_at_once_give_the_same_study_for_the_same_number_and_differ_within_a_batch(
+    tmp_path,
+):
+    for name in ("a", "b"):
+        tune(SMALL, tmp_path / name, trials=6, seeds=range(2), parallel_trials=3)
+    assert _trials(tmp_path / "a") == _trials(tmp_path / "b")
+    params = [tuple(p.values()) for _, p in _trials(tmp_path / "a")]
+    assert len(set(params)) == 6  # the constant liar keeps trials asked together apart
+    assert all((trial_run(tmp_path / "a", n) / "run.json").is_file() for n in range(6))
+
+
+def test_a_trial_that_crashes_its_worker_fails_alone_when_trials_run_at_once(tmp_path):
+    """The faulty FMU segfaults at its 20th step when k_p > 0.01 (its fail_step parameter set
+    by the gain): with two trials at once, a crashing trial is failed with how it died, and
+    the others are scored."""
+    import esn_fmu.tuning as tuning
+
+    real = tuning._apply
+
+    def crash_when_large(config, values, space, step):
+        config = real(config, values, space, step)
+        if values["k_p"] > 0.01:  # a plant that segfaults for this trial
+            from esn_fmu import FmuPlantConfig
+            from plant_models.fmus import build_fmu
+
+            plant = FmuPlantConfig(
+                path=build_fmu("faulty", 2),
+                input="u[0]",
+                step_size=1.0,
+                parameters={"fail_step": 20.0, "fail_mode": 4.0},
+            )
+            config = replace(config, plant=plant)
+        return config
+
+    tuning._apply = crash_when_large
+    try:
+        tune(
+            SMALL, tmp_path / "s", trials=8, seeds=range(2), parallel_trials=2, search={"k_p": None}
+        )
+    finally:
+        tuning._apply = real
+    trials = read_study(tmp_path / "s")["trials"]
+    crashed = [t for t in trials if t["state"] == "FAIL"]
+    assert crashed and all(t["params"]["k_p"] > 0.01 for t in crashed)
+    assert all("died from signal SIGSEGV" in t["error"] for t in crashed)
+    assert all(t["state"] == "COMPLETE" for t in trials if t["params"]["k_p"] <= 0.01)
+
+
+def test_trials_at_once_on_a_dask_cluster_bring_back_their_scores(tmp_path, run_cli):
+    """On Dask a trial's run stays where it ran; the given and the best are run again in the
+    study directory, so the report draws them."""
+    done = run_cli(
+        "tune", "--steps", "300", "--seeds", "2", "--trials", "4", "--out", "s",
+        "--dask-local", "2", "--parallel-trials", "2", "--search", "k_p",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    study = read_study(tmp_path / "s")
+    assert [t["state"] for t in study["trials"]] == ["COMPLETE"] * 4
+    for record in (study["given"], study["best"]):
+        assert (trial_run(tmp_path / "s", record["number"]) / "run.json").is_file()
+    assert (tmp_path / "s" / "report" / "best_vs_given.png").is_file()

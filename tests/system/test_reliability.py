@@ -393,6 +393,31 @@ def test_a_single_chunk_fmu_crash_is_a_message_and_an_incomplete_manifest(run_cl
     assert read_manifest(tmp_path / "r")["status"] == "incomplete"
 
 
+@pytest.mark.parametrize("isolation, exit_code", [([], 2), (["--no-isolate"], -11)])
+def test_an_fmu_that_crashes_while_its_scaling_is_identified_ends_a_worker_not_the_run(
+    run_cli, tmp_path, isolation, exit_code
+):
+    """The probe that scales an FMU (here its identification, which steps it 400 times) runs in
+    a worker process of its own in an isolated run: a segfault there is exit 2 naming the FMU,
+    with nothing written.  --no-isolate keeps it in the coordinator, which the crash ends (the
+    documented cost of --no-isolate)."""
+    from plant_models.fmus import build_fmu
+
+    result = run_cli(
+        "run", "--fmu", str(build_fmu("faulty", 2)), "--input", "u[0]", "--step-size", "1",
+        "--scaling", "identify", "--input-min", "0", "--input-max", "1",
+        "--param", "fail_step=10", "--param", "fail_mode=4", "--method", "fb",
+        "--steps", "30", "--seeds", "2", "--out", "r", *isolation,
+    )  # fmt: skip
+    assert result.returncode == exit_code, result.stderr
+    if exit_code == 2:
+        assert (
+            "FMU faulty-fmi2.fmu: opening, initialising and scaling it: the worker process doing "
+            "it died from signal SIGSEGV" in result.stderr
+        )
+    assert not (tmp_path / "r").exists()
+
+
 def test_reference_mistakes_are_said(run_cli, tmp_path):
     result = run_cli("run", "--reference", "step", "--reference-column", "y", "--out", "r")
     assert result.returncode == 2 and "--reference-column applies to a CSV" in result.stderr
