@@ -872,7 +872,8 @@ def _executor(args: argparse.Namespace):
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
     from .fmu import FmuPlant, FmuPlantConfig, describe_fmu
-    from .runner import declaration_problems, reference_region
+    from .plan import reference_region
+    from .runner import declaration_problems
 
     _say(describe_fmu(args.fmu))
     reference = _reference_from_args(args, None)

@@ -36,9 +36,10 @@ from typing import TYPE_CHECKING, Callable, TypeVar
 import numpy as np
 
 from .chunk import ChunkTask, run_task
-from .errors import ConfigError, FmuConfigError
+from .errors import FmuConfigError
 from .logs import RunDirectory, remove_temporaries
 from .payload import ShippedFmu
+from .plan import EXECUTORS, RunOptions
 from .plants import open_plant, require_plant
 from .tempfiles import owned_prefix
 from .worker import read_result
@@ -49,7 +50,6 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ChunkTask",
-    "check_execution",
     "execute",
     "run_isolated",
     "run_all_isolated",
@@ -61,7 +61,6 @@ T = TypeVar("T")
 
 logger = logging.getLogger(__name__)
 
-EXECUTORS = ("auto", "inprocess", "processes")
 
 POLL_S = 0.02
 """How often the coordinator looks at its workers (a finished chunk waits at most this long)."""
@@ -73,59 +72,25 @@ def _pool_task(task: ChunkTask, fmu: ShippedFmu | None = None) -> dict[str, obje
     return run_task(task if fmu is None else fmu.into(task), threads=1)
 
 
-def check_execution(
-    executor: "str | Executor",
-    workers: int | None,
-    isolate: bool | None,
-    plant_factory: Callable[[], "Plant"] | None,
-) -> None:
-    """Refuse an unknown executor, a bad worker count or a combination that cannot work (before
-    any writing)."""
-    if isinstance(executor, str) and executor not in EXECUTORS:
-        raise ConfigError(
-            f"executor={executor!r}: choose one of {', '.join(EXECUTORS)} (or pass an Executor)"
-        )
-    if workers is not None and (
-        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
-    ):
-        raise ConfigError(f"workers={workers!r}: must be an integer >= 1")
-    if plant_factory is not None and (isolate or executor not in ("auto", "inprocess")):
-        raise ConfigError(
-            "plant_factory= runs in this process only; use executor='inprocess' without isolation"
-        )
-
-
-def uses_workers(executor: "str | Executor", isolate: bool | None, is_fmu: bool) -> bool:
-    """Whether chunks run in worker processes of their own: ``"processes"``, ``isolate=True``, or
-    an FMU run left to ``auto`` (``isolate=False`` keeps an ``auto`` FMU run in this process)."""
-    if isinstance(executor, str) and executor == "processes":
-        return True
-    if isolate is not None:
-        return isolate
-    return executor == "auto" and is_fmu
-
-
 def execute(
     tasks: list[ChunkTask],
     run_dir: RunDirectory,
+    options: RunOptions,
     *,
-    executor: "str | Executor" = "auto",
-    workers: int | None = None,
-    isolate: bool | None = None,
-    progress: Callable[[int], None] | None = None,
     plant_factory: Callable[[], "Plant"] | None = None,
     archive: "FmuArchive | None" = None,
 ) -> list[str]:
-    """Run ``tasks``, record each finished chunk in the manifest, and return the failures'
-    messages."""
-    check_execution(executor, workers, isolate, plant_factory)
+    """Run ``tasks`` where ``options`` say (checked by :class:`~esn_fmu.plan.RunOptions`), record
+    each finished chunk in the manifest, and return the failures' messages."""
     if not tasks:
         return []
-    if uses_workers(executor, isolate, tasks[0].fmu is not None):
-        return _run_in_workers(tasks, run_dir, workers or os.cpu_count() or 1, progress)
-    if isinstance(executor, str):
+    progress = options.progress
+    if options.in_workers(tasks[0].fmu is not None):
+        workers = options.workers or os.cpu_count() or 1
+        return _run_in_workers(tasks, run_dir, workers, progress)
+    if isinstance(options.executor, str):
         return _run_in_process(tasks, run_dir, progress, plant_factory, archive)
-    return _run_on_executor(tasks, run_dir, executor, progress)
+    return _run_on_executor(tasks, run_dir, options.executor, progress)
 
 
 def _ship(tasks: list[ChunkTask], executor: Executor) -> tuple[list[ChunkTask], object]:

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 import logging
-import os
 import time
 from concurrent.futures import Executor
 from dataclasses import dataclass, replace
@@ -20,7 +19,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple, Sequence
 import numpy as np
 
 from ._version import __version__
-from .chunk import InitFrom, Progress, summary_window
+from .chunk import Progress, summary_window
 from .config import RunConfig
 from .errors import ConfigError, EsnFmuError, OutputError, RunError
 from .logs import (
@@ -29,29 +28,21 @@ from .logs import (
     identification_table,
     log_schema,
     prepare_output,
+    read_manifest,
     remove_temporaries,
-    resolve_output,
 )
+from .plan import RunOptions, RunPlan, reference_region
 from .plants import Plant, describe, open_plant, require_plant
-from .preflight import check_resources
-from .randomness import validate_seeds
-from .references import checked_values, is_normalised, used_part
+from .references import checked_values, is_normalised
 from .tempfiles import sweep_orphans
 from .scaling import Scaling, declaration_warnings
 from .simulation import Engine
-from .storage import Location, locate
+from .storage import Location
 
 if TYPE_CHECKING:
     from .fmu import FmuPlant, FmuPlantConfig
 
-__all__ = [
-    "RunSummary",
-    "run",
-    "split_chunks",
-    "check_reference",
-    "reference_region",
-    "declaration_problems",
-]
+__all__ = ["RunSummary", "run", "declaration_problems"]
 
 logger = logging.getLogger(__name__)
 
@@ -83,18 +74,6 @@ class RunSummary:
         )
 
 
-def split_chunks(seeds: np.ndarray, chunk_size: int) -> list[np.ndarray]:
-    if chunk_size < 1:
-        raise ConfigError(f"chunk_size={chunk_size!r}: must be >= 1")
-    return [seeds[i : i + chunk_size] for i in range(0, len(seeds), chunk_size)]
-
-
-def check_reference(config: RunConfig) -> None:
-    """Raise :class:`ConfigError` if the reference has a non-finite sample (before anything is
-    written)."""
-    checked_values(config.reference, config.steps + config.controller.tap_size)
-
-
 class _Found(NamedTuple):
     """What probing an FMU tells the coordinator, before anything is written."""
 
@@ -111,98 +90,97 @@ class _Found(NamedTuple):
     identification: dict[str, np.ndarray] | None
 
 
-def reference_region(config: RunConfig) -> tuple[float, float] | None:
-    """The lowest and highest output the run's reference asks for, in plant units (``None`` for a
-    reference defined on the normalised range, whose plant units the scaling decides)."""
-    if is_normalised(config.reference):
-        return None
-    values = checked_values(config.reference, config.steps + config.controller.tap_size)
-    return float(values.min()), float(values.max())
-
-
-def _probe(config: RunConfig, archive: Any, seeds: np.ndarray, largest_chunk: int) -> _Found:
-    """Make one instance of the run's FMU: map its variables, load its binary, scale its signals
-    (``--scaling identify``/``visited`` run their excitation here, once), instantiate and
-    initialise it."""
-    probe = open_plant(config.fmu, archive, region=reference_region(config))
-    try:
-        probe.check_batch_size(largest_chunk)
-        probe.reset(seeds=seeds[:1])
-        return _Found(
-            probe.config,
-            archive.provenance(probe.interface_name),
-            _record_columns(probe),
-            declaration_problems(replace(config, plant=probe.config), probe),
-            probe.scaling(),
-            probe.scaling_basis,
-            probe.identification,
-        )
-    finally:
-        probe.close()
-
-
 @dataclass(frozen=True)
-class _IsolatedProbe:
-    """:func:`_probe` in a worker process of its own, on its own copy of the FMU."""
+class _ProbeTask:
+    """What probing a run's FMU needs (and no more: it travels to a worker process): the config,
+    a seed, the largest chunk, the reference's samples."""
 
     config: RunConfig
     seeds: np.ndarray
     largest_chunk: int
+    reference: np.ndarray
+
+    @classmethod
+    def of(cls, plan: RunPlan) -> "_ProbeTask":
+        return cls(plan.config, plan.seeds[:1], plan.largest_chunk, plan.reference)
+
+    def probe(self, archive: Any) -> _Found:
+        """Make one instance of the run's FMU: map its variables, load its binary, scale its
+        signals (``--scaling identify``/``visited`` run their excitation here, once), instantiate
+        and initialise it."""
+        config = self.config
+        probe = open_plant(config.fmu, archive, region=reference_region(config, self.reference))
+        try:
+            probe.check_batch_size(self.largest_chunk)
+            probe.reset(seeds=self.seeds)
+            return _Found(
+                probe.config,
+                archive.provenance(probe.interface_name),
+                _record_columns(probe),
+                declaration_problems(replace(config, plant=probe.config), probe, self.reference),
+                probe.scaling(),
+                probe.scaling_basis,
+                probe.identification,
+            )
+        finally:
+            probe.close()
 
     def __call__(self) -> _Found:
+        """The probe in a worker process of its own, on its own copy of the FMU."""
         from .fmu import open_fmu
 
         with open_fmu(self.config.fmu.path) as archive:
-            return _probe(self.config, archive, self.seeds, self.largest_chunk)
+            return self.probe(archive)
 
 
-def _probe_excites(config: RunConfig) -> bool:
+def _probe_excites(plan: RunPlan) -> bool:
     """Whether probing the run's FMU steps it (an open-loop excitation: ``identify``, and
     ``visited`` for a reference on the normalised range), so an isolated run probes it in a
     worker process (one process start, about a second; making and initialising one instance
     alone is left in this process, as before)."""
-    fmu = config.fmu
+    fmu = plan.config.fmu
     if fmu.is_scaled:
         return False
-    return fmu.scaling == "identify" or (
-        fmu.scaling == "visited" and is_normalised(config.reference)
-    )
+    return fmu.scaling == "identify" or (fmu.scaling == "visited" and plan.region is None)
 
 
-def _probe_fmu(
-    config: RunConfig, seeds: np.ndarray, largest_chunk: int, *, isolated: bool
-) -> tuple[Any, _Found]:
-    """Open the run's FMU and probe it (:func:`_probe`), so a bad FMU is refused before anything
-    is written; ``isolated``: the probe in a worker process, so an FMU that crashes there ends
-    the worker, not this coordinator.  The opened archive (what the chunks are given) and what
-    the probe found."""
+def _probe_fmu(plan: RunPlan) -> tuple[Any, _Found]:
+    """Open the run's FMU and probe it (:meth:`_ProbeTask.probe`), so a bad FMU is refused
+    before anything is written; in a worker process when the probe steps it and the run is
+    isolated, so an FMU that crashes there ends the worker, not this coordinator.  The opened
+    archive (what the chunks are given) and what the probe found."""
     from .executors import run_isolated
     from .fmu import open_fmu
 
-    archive = open_fmu(config.fmu.path)
+    options = plan.options
+    isolated = _probe_excites(plan) and (
+        options.in_workers(True) or not isinstance(options.executor, str)
+    )
+    archive = open_fmu(plan.config.fmu.path)
     try:
+        task = _ProbeTask.of(plan)
         if isolated:
-            found = run_isolated(
-                _IsolatedProbe(config, seeds, largest_chunk),
-                f"FMU {archive.name}: opening, initialising and scaling it",
-            )
+            found = run_isolated(task, f"FMU {archive.name}: opening, initialising and scaling it")
         else:
-            found = _probe(config, archive, seeds, largest_chunk)
+            found = task.probe(archive)
     except BaseException:
         archive.close()
         raise
     return archive, found
 
 
-def declaration_problems(config: RunConfig, plant: "FmuPlant") -> list[str]:
+def declaration_problems(
+    config: RunConfig, plant: "FmuPlant", values: np.ndarray | None = None
+) -> list[str]:
     """What misleads in the FMU's declared output range for this run's reference: the reference
     leaves it, or it is far wider than the region the reference visits from the output the plant
     rests at (:func:`esn_fmu.scaling.declaration_warnings`); ``run`` logs each as a warning,
-    ``inspect`` prints them."""
+    ``inspect`` prints them.  ``values``: the reference's samples, when already checked."""
     output_range = plant.output_range()
     if output_range is None:
         return []
-    values = checked_values(config.reference, config.steps + config.controller.tap_size)
+    if values is None:
+        values = checked_values(config.reference, config.steps + config.controller.tap_size)
     if is_normalised(config.reference):
         values = plant.scaling().reference_to_plant(values)
     low, high = (None if math.isinf(x) else x for x in output_range)
@@ -257,62 +235,6 @@ def config_record(config: RunConfig, plant_description: dict | None = None) -> d
     if plant_description is not None:
         record["plant"] = {"object": plant_description}
     return record
-
-
-def _resolve_init(
-    init_from: Any,
-    init_seed: int | None,
-    config: RunConfig,
-    seeds: Any,
-    storage_options: Mapping[str, Any] | None,
-) -> InitFrom | None:
-    """Check a run's ``init_from`` / ``init_seed`` before anything is written: a saved run with
-    controllers of this config's dimensions and the seeds asked for (a :class:`ConfigError`
-    naming what is wrong)."""
-    from .logs import read_manifest
-
-    if init_from is None:
-        if init_seed is not None:
-            raise ConfigError(
-                "init_seed (--init-seed) starts from a saved run's seed: give the run with "
-                "init_from "
-                "(--init-from)"
-            )
-        return None
-    if init_seed is not None and (isinstance(init_seed, bool) or not isinstance(init_seed, int)):
-        raise ConfigError(f"init_seed={init_seed!r}: must be a seed (an integer) of the saved run")
-    location = locate(init_from, storage_options)
-    manifest = read_manifest(location)
-    if manifest.get("status") != "complete":
-        raise ConfigError(
-            f"--init-from {location.display()!r}: the run is {manifest.get('status')}, not "
-            "complete; "
-            "finish it with --resume first"
-        )
-    if not any("controller" in (r.get("files") or {}) for r in manifest["parts"].values()):
-        raise ConfigError(
-            f"--init-from {location.display()!r}: the run saved no controller state (written by an "
-            "esn-fmu that did not save it): run it again"
-        )
-    saved, ours = manifest["config"].get("controller") or {}, config.controller
-    for name in ("reservoir_size", "tap_size"):
-        if saved.get(name) != getattr(ours, name):
-            raise ConfigError(
-                f"--init-from: the saved controllers have {name}={saved.get(name)}, this config "
-                "has "
-                f"{getattr(ours, name)}: continue them with the same {name}"
-            )
-    have = set(manifest["seeds"])
-    wanted = [init_seed] if init_seed is not None else [int(s) for s in validate_seeds(seeds)]
-    missing = [s for s in wanted if s not in have]
-    if missing:
-        raise ConfigError(
-            f"--init-from {location.display()!r}: seed(s) {missing[:5]} are not in the saved run "
-            f"(it has {len(have)} seeds, {min(have)}..{max(have)})"
-            + ("" if init_seed is not None else "; --init-seed S starts every seed from seed S")
-        )
-    step = int(manifest.get("end_step", manifest["config"].get("steps", 0)))
-    return InitFrom(location, step, init_seed, run_id=manifest.get("run_id"))
 
 
 def _check_resumable(
@@ -436,220 +358,230 @@ def run(
     >>> read_log(out, seeds=[1], steps=(0, 5)).shape
     (5, 10)
     """
-    from .executors import ChunkTask, check_execution, execute, uses_workers
     from .simulation import with_fmu
 
     started = time.perf_counter()
     sweep_orphans()  # what killed runs left in the temporary directory
-    config = with_fmu(config, fmu)
-    if snapshot_every is not None and (
-        isinstance(snapshot_every, bool)
-        or not isinstance(snapshot_every, int)
-        or snapshot_every < 1
-    ):
-        raise ConfigError(
-            f"snapshot_every={snapshot_every!r}: must be an integer >= 1 (steps between saved "
-            "states)"
-        )
-    init = _resolve_init(init_from, init_seed, config, seeds, storage_options)
-    k_start = 0 if init is None or init.seed is not None else init.step
-    config = replace(
-        config,
-        reference=used_part(config.reference, k_start + config.steps + config.controller.tap_size),
+    options = RunOptions(
+        overwrite=overwrite,
+        resume=resume,
+        chunk_size=chunk_size,
+        block_steps=block_steps,
+        engine=engine,
+        executor=executor,
+        workers=workers,
+        isolate=isolate,
+        storage_options=storage_options,
+        lock=lock,
+        snapshot_every=snapshot_every,
+        progress=progress,
     )
-    fmu = config.fmu
-    seed_array = validate_seeds(seeds)
-    check_resources(config, len(seed_array), chunk_size=chunk_size, block_steps=block_steps)
-    check_reference(config)
-    chunks = split_chunks(seed_array, chunk_size)
-    check_execution(executor, workers, isolate, plant_factory)
-    if resume and overwrite:
-        raise ConfigError("--resume and --overwrite exclude each other")
-    if plant_factory is not None and fmu is not None:
-        raise ConfigError("give either plant_factory= or an FMU plant, not both")
-    if out is None or not isinstance(out, (str, os.PathLike, Location)):
-        raise ConfigError(f"out={out!r}: give the run directory to write, a path or a URI")
-    # links resolved and the path made absolute (or the store opened), before anything is locked or
-    # deleted
-    out = resolve_output(out, storage_options)
-    plant_description, factory_record = (
-        _describe_factory(plant_factory) if plant_factory is not None else (None, [])
+    plan = RunPlan.make(
+        with_fmu(config, fmu),
+        seeds,
+        out,
+        options,
+        plant_factory=plant_factory,
+        init_from=init_from,
+        init_seed=init_seed,
+        step_size=step_size,
     )
-    with out.lock(
-        enabled=lock
-    ) as held:  # one writer per run, from before --overwrite deletes anything
-        path = prepare_output(out, overwrite=overwrite, resume=resume)
-        existing = None
-        if resume:
-            from .logs import read_manifest
-
-            existing = read_manifest(path)
-        archive = provenance = probe = None
-        record: list[dict[str, str]] = factory_record
-        if fmu is not None:
-            largest = max(len(c) for c in chunks)
-            isolated = _probe_excites(config) and (
-                uses_workers(executor, isolate, True) or not isinstance(executor, str)
-            )
-            archive, probe = _probe_fmu(config, seed_array, largest, isolated=isolated)
-            fmu, provenance, record = probe.config, probe.provenance, probe.record
-            config = replace(
-                config, plant=fmu
-            )  # with the FMU's default experiment and scaling filled in
-            step_size = fmu.step_size
-            for problem in probe.problems:
-                logger.warning("%s", problem)
+    described = _describe_factory(plant_factory) if plant_factory is not None else (None, [])
+    with plan.out.lock(enabled=lock) as held:  # one writer, from before --overwrite deletes
+        path = prepare_output(plan.out, overwrite=overwrite, resume=resume)
+        existing = read_manifest(path) if resume else None
+        plan, archive, probe, record = _with_plant(plan, described[1])
         try:
-            log_schema(
-                record
-            )  # recorded columns must not shadow the log's own (before anything is written)
-        except BaseException:
-            if archive is not None:
-                archive.close()
-            raise
-        try:
-            recorded_config = config_record(config, plant_description)
-            if existing is not None:
-                _check_resumable(existing, recorded_config, seed_array, chunk_size, provenance)
-                if existing.get("init_from") != (None if init is None else init.record()):
-                    raise ConfigError(
-                        "--resume: the run in this directory started from another saved run "
-                        "(init_from); resume with the same --init-from / --init-seed"
-                    )
-            if existing is None:
-                manifest = {
-                    "version": __version__,
-                    "config": recorded_config,
-                    "seeds": [int(s) for s in seed_array],
-                    "chunk_size": chunk_size,
-                    "n_chunks": len(chunks),
-                    "step_size": step_size,
-                    "fmu_provenance": provenance,
-                    "record": record,
-                    "end_step": k_start + config.steps,
-                }
-                if init is not None:
-                    manifest["init_from"] = init.record()
-                if probe is not None:
-                    manifest["scaling"] = {
-                        "mode": fmu.scaling,
-                        **probe.scaling.record(config.controller.noise_std),
-                        "basis": probe.basis,
-                    }
-                run_dir = RunDirectory.create(path, manifest, overwrite=overwrite)
-                if probe is not None and probe.identification is not None:
-                    run_dir.manifest["identify"] = run_dir.write_whole(
-                        "identify",
-                        0,
-                        identification_table(probe.identification, fmu.start_time, step_size),
-                    )
-                    run_dir.save()
-            else:
-                run_dir = RunDirectory.open(path)
-                run_dir.manifest["status"] = "running"
-                run_dir.save()
-            done = {
-                int(c)
-                for c, rec in run_dir.manifest["parts"].items()
-                if rec.get("status") == "complete"
-            }
-            if existing is not None:
-                done -= _damaged_chunks(run_dir)
-            for_parts = run_dir.for_parts()
-            tasks = [
-                ChunkTask(
-                    config=config,
-                    seeds=chunk_seeds,
-                    chunk=i,
-                    path=path,
-                    manifest=for_parts,
-                    block_steps=block_steps,
-                    engine=engine,
-                    step_size=step_size,
-                    init=init,
-                    snapshot_every=snapshot_every,
-                )
-                for i, chunk_seeds in enumerate(chunks)
-                if i not in done
-            ]
-            failures = execute(
-                tasks,
-                run_dir,
-                executor=executor,
-                workers=workers,
-                isolate=isolate,
-                progress=progress,
-                plant_factory=plant_factory,
-                archive=archive,
-            )
+            run_dir = _open_run(plan, path, existing, probe, record, described[0])
+            failures = _run_chunks(plan, path, run_dir, existing, archive)
         except BaseException as exc:
-            if "run_dir" not in locals():
-                raise
-            try:
-                run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
-            except (
-                EsnFmuError
-            ) as also:  # the store that failed the run may not take the manifest either
-                logger.warning("the run's manifest could not be marked incomplete: %s", also)
-            finally:  # however the run ended (an error, Ctrl-C, SIGTERM): no half-written file
-                remove_temporaries(path)
-            if isinstance(
-                exc, OutputError
-            ):  # the output failed once the run had written to it: not bad input
-                raise RunError(
-                    f"{exc} (the run had started: what it wrote is kept; 'esn-fmu run --resume' "
-                    "with the "
-                    "same settings finishes it)"
-                ) from exc
+            _fail(locals().get("run_dir"), path, exc)
             raise
         finally:
             if archive is not None:
                 archive.close()
-        records = list(run_dir.manifest["parts"].values())
-        count = sum(r.get("final_count", 0) for r in records)
-        summary = RunSummary(
-            out=run_dir.path,
-            n_seeds=len(seed_array),
-            steps=config.steps,
-            n_diverged=sum(r.get("diverged", 0) for r in records),
-            final_mean_abs_error=(sum(r.get("final_abs_error_sum", 0.0) for r in records) / count)
-            if count
-            else float("nan"),
-            elapsed_s=time.perf_counter() - started,
-            write_s=sum(r.get("write_s", 0.0) for r in records),
-        )
-        if failures:
-            run_dir.finish("incomplete", error="; ".join(failures), n_diverged=summary.n_diverged)
-            not_run = len(chunks) - len(run_dir.manifest["parts"])
-            kept = len(run_dir.manifest["parts"]) - len(failures)
-            raise RunError(
-                f"{len(failures)} of {len(chunks)} chunks failed"
-                + (
-                    f" and {not_run} did not run (in this process, a failing plant stops the run)"
-                    if not_run
-                    else ""
-                )
-                + f" ({kept} complete are kept; --resume runs the rest): "
-                + "; ".join(failures)
+        return _finish(plan, run_dir, failures, held, started, described[0])
+
+
+def _with_plant(
+    plan: RunPlan, factory_record: list[dict[str, str]]
+) -> tuple[RunPlan, Any, _Found | None, list[dict[str, str]]]:
+    """The plan with its FMU probed (its default experiment and scaling filled in), the opened
+    archive, what the probe found and the recorded columns; the columns checked against the
+    log's own before anything is written."""
+    archive = probe = None
+    record = factory_record
+    if plan.config.fmu is not None:
+        archive, probe = _probe_fmu(plan)
+        fmu = probe.config
+        plan = replace(plan, config=replace(plan.config, plant=fmu), step_size=fmu.step_size)
+        record = probe.record
+        for problem in probe.problems:
+            logger.warning("%s", problem)
+    try:
+        log_schema(record)  # recorded columns must not shadow the log's own
+    except BaseException:
+        if archive is not None:
+            archive.close()
+        raise
+    return plan, archive, probe, record
+
+
+def _open_run(
+    plan: RunPlan,
+    path: Location,
+    existing: dict | None,
+    probe: _Found | None,
+    record: list[dict[str, str]],
+    plant_description: dict | None,
+) -> RunDirectory:
+    """The run directory: a new one with its manifest (and the identification's part), or the
+    run to resume, checked to be this run."""
+    config = plan.config
+    recorded_config = config_record(config, plant_description)
+    provenance = None if probe is None else probe.provenance
+    if existing is not None:
+        _check_resumable(existing, recorded_config, plan.seeds, plan.options.chunk_size, provenance)
+        if existing.get("init_from") != (None if plan.init is None else plan.init.record()):
+            raise ConfigError(
+                "--resume: the run in this directory started from another saved run "
+                "(init_from); resume with the same --init-from / --init-seed"
             )
-        held.check()  # the lock is still this run's: no other writer took the run over meanwhile
-        if init is not None:
-            run_dir.manifest["warm_start"] = any(r.get("warm_start") for r in records)
-        run_dir.finish(
-            "complete",
-            n_diverged=summary.n_diverged,
-            final_mean_abs_error=summary.final_mean_abs_error,
-            elapsed_s=summary.elapsed_s,
-            write_s=summary.write_s,
+        run_dir = RunDirectory.open(path)
+        run_dir.manifest["status"] = "running"
+        run_dir.save()
+        return run_dir
+    manifest = {
+        "version": __version__,
+        "config": recorded_config,
+        "seeds": [int(s) for s in plan.seeds],
+        "chunk_size": plan.options.chunk_size,
+        "n_chunks": len(plan.chunks),
+        "step_size": plan.step_size,
+        "fmu_provenance": provenance,
+        "record": record,
+        "end_step": plan.k_start + config.steps,
+    }
+    if plan.init is not None:
+        manifest["init_from"] = plan.init.record()
+    if probe is not None:
+        manifest["scaling"] = {
+            "mode": config.fmu.scaling,
+            **probe.scaling.record(config.controller.noise_std),
+            "basis": probe.basis,
+        }
+    run_dir = RunDirectory.create(path, manifest, overwrite=plan.options.overwrite)
+    if probe is not None and probe.identification is not None:
+        table = identification_table(probe.identification, config.fmu.start_time, plan.step_size)
+        run_dir.manifest["identify"] = run_dir.write_whole("identify", 0, table)
+        run_dir.save()
+    return run_dir
+
+
+def _run_chunks(
+    plan: RunPlan, path: Location, run_dir: RunDirectory, existing: dict | None, archive: Any
+) -> list[str]:
+    """Run the chunks not yet complete (on resume, those damaged too); the failures' messages."""
+    from .executors import ChunkTask, execute
+
+    parts = run_dir.manifest["parts"]
+    done = {int(c) for c, rec in parts.items() if rec.get("status") == "complete"}
+    if existing is not None:
+        done -= _damaged_chunks(run_dir)
+    for_parts = run_dir.for_parts()
+    options = plan.options
+    tasks = [
+        ChunkTask(
+            config=plan.config,
+            seeds=chunk_seeds,
+            chunk=i,
+            path=path,
+            manifest=for_parts,
+            block_steps=options.block_steps,
+            engine=options.engine,
+            step_size=plan.step_size,
+            init=plan.init,
+            snapshot_every=options.snapshot_every,
         )
-        logger.info(
-            summary.line(
-                config,
-                plant=None
-                if plant_description is None
-                else str(
-                    plant_description.get("name") or plant_description.get("class") or "a plant"
-                ),
+        for i, chunk_seeds in enumerate(plan.chunks)
+        if i not in done
+    ]
+    return execute(
+        tasks,
+        run_dir,
+        options,
+        plant_factory=plan.plant_factory,
+        archive=archive,
+    )
+
+
+def _fail(run_dir: RunDirectory | None, path: Location, exc: BaseException) -> None:
+    """A run that stopped once it had written: its manifest marked incomplete and its temporary
+    files removed; an output failure then is not bad input (:class:`RunError`)."""
+    if run_dir is None:
+        return
+    try:
+        run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")
+    except EsnFmuError as also:  # the store that failed the run may not take the manifest either
+        logger.warning("the run's manifest could not be marked incomplete: %s", also)
+    finally:  # however the run ended (an error, Ctrl-C, SIGTERM): no half-written file
+        remove_temporaries(path)
+    if isinstance(exc, OutputError):
+        raise RunError(
+            f"{exc} (the run had started: what it wrote is kept; 'esn-fmu run --resume' with the "
+            "same settings finishes it)"
+        ) from exc
+
+
+def _finish(
+    plan: RunPlan,
+    run_dir: RunDirectory,
+    failures: list[str],
+    held: Any,
+    started: float,
+    plant_description: dict | None,
+) -> RunSummary:
+    """Sum the chunks up, mark the run complete (or incomplete, with a :class:`RunError`)."""
+    records = list(run_dir.manifest["parts"].values())
+    count = sum(r.get("final_count", 0) for r in records)
+    summary = RunSummary(
+        out=run_dir.path,
+        n_seeds=len(plan.seeds),
+        steps=plan.config.steps,
+        n_diverged=sum(r.get("diverged", 0) for r in records),
+        final_mean_abs_error=(sum(r.get("final_abs_error_sum", 0.0) for r in records) / count)
+        if count
+        else float("nan"),
+        elapsed_s=time.perf_counter() - started,
+        write_s=sum(r.get("write_s", 0.0) for r in records),
+    )
+    if failures:
+        run_dir.finish("incomplete", error="; ".join(failures), n_diverged=summary.n_diverged)
+        n_chunks = len(plan.chunks)
+        not_run = n_chunks - len(run_dir.manifest["parts"])
+        kept = len(run_dir.manifest["parts"]) - len(failures)
+        raise RunError(
+            f"{len(failures)} of {n_chunks} chunks failed"
+            + (
+                f" and {not_run} did not run (in this process, a failing plant stops the run)"
+                if not_run
+                else ""
             )
+            + f" ({kept} complete are kept; --resume runs the rest): "
+            + "; ".join(failures)
         )
-        return summary
+    held.check()  # the lock is still this run's: no other writer took the run over meanwhile
+    if plan.init is not None:
+        run_dir.manifest["warm_start"] = any(r.get("warm_start") for r in records)
+    run_dir.finish(
+        "complete",
+        n_diverged=summary.n_diverged,
+        final_mean_abs_error=summary.final_mean_abs_error,
+        elapsed_s=summary.elapsed_s,
+        write_s=summary.write_s,
+    )
+    name = None
+    if plant_description is not None:
+        name = str(plant_description.get("name") or plant_description.get("class") or "a plant")
+    logger.info(summary.line(plan.config, plant=name))
+    return summary
