@@ -16,10 +16,10 @@ What a study directory holds (one owner of the layout: this module)::
     OUT/tune.json              the summary: best and given trials, every trial, the overhead
                                (written at the end, and whenever a trial is the best so far)
 
-Determinism: trials run one after another, and the sampler of the n-th trial is seeded from the
-study's seed and the number of trials finished before it, so the same command gives the same
-study, and a study resumed after an interruption (the unfinished trial is run again with its
-parameters) is the study run without one.  Optuna is the optional extra ``esn-fmu[tune]``.
+Determinism: trials run one after another (or ``parallel_trials`` at once), and the sampler of
+the trials after n finished ones is seeded from the study's seed and n, so the same command gives
+the same study, and a study resumed after an interruption (the unfinished trial is run again with
+its parameters) is the study run without one.  Optuna is the optional extra ``esn-fmu[tune]``.
 """
 
 from __future__ import annotations

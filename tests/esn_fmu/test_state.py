@@ -211,3 +211,26 @@ def test_a_snapshot_interval_that_is_not_a_positive_integer_is_refused(tmp_path)
     with pytest.raises(ConfigError, match="snapshot_every=0: must be an integer >= 1"):
         run(RunConfig(method="fb", steps=20), [0], tmp_path / "r", snapshot_every=0)
     assert not (tmp_path / "r").exists()
+
+
+def test_a_continued_run_checks_the_reference_samples_it_goes_on_to_before_writing(tmp_path):
+    """A run continued from step 100 for 100 more steps uses samples up to 205: a user's
+    reference that is not finite from sample 150 on is refused before anything is written
+    (the first 100 steps never reached it)."""
+
+    class Fading:
+        name = "fading"
+
+        def values(self, n: int) -> np.ndarray:
+            y = np.ones(n)
+            y[150:] = np.nan
+            return y
+
+        def to_dict(self) -> dict:
+            return {"kind": "fading"}
+
+    config = RunConfig(method="fb", reference=Fading(), steps=100)
+    run(config, range(2), tmp_path / "first")
+    with pytest.raises(ConfigError, match="reference sample 150 is nan"):
+        run(config, range(2), tmp_path / "more", init_from=tmp_path / "first")
+    assert not (tmp_path / "more").exists()
