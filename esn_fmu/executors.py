@@ -240,11 +240,7 @@ def run_all_isolated(
 def _outcome(worker: _Worker, what: str) -> object:
     message = read_result(worker.result_file)
     if message is None:
-        code = worker.process.returncode
-        try:
-            cause = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
-        except ValueError:  # pragma: no cover - a signal number Python does not name
-            cause = f"signal {-code}"
+        cause = _death_cause(worker.process.returncode)
         return FmuConfigError(f"{what}: the worker process doing it died from {cause}")
     kind, value = message
     if kind == "raised":
@@ -324,14 +320,19 @@ def _end(process: subprocess.Popen) -> None:
     process.wait()
 
 
-def _crash_message(task: ChunkTask, exitcode: int, step: int) -> str:
-    what = f"FMU {task.fmu.path.name}" if task.fmu is not None else "the simulation"
+def _death_cause(exitcode: int) -> str:
+    """How a worker process ended, from its exit code: ``signal SIGSEGV``, ``exit code 3``."""
     try:
-        cause = (
+        return (
             f"signal {signal.Signals(-exitcode).name}" if exitcode < 0 else f"exit code {exitcode}"
         )
     except ValueError:  # pragma: no cover - a signal number Python does not name
-        cause = f"signal {-exitcode}"
+        return f"signal {-exitcode}"
+
+
+def _crash_message(task: ChunkTask, exitcode: int, step: int) -> str:
+    what = f"FMU {task.fmu.path.name}" if task.fmu is not None else "the simulation"
+    cause = _death_cause(exitcode)
     where = ""
     if step >= 0:
         where = f" at step {step}, t = {step * task.step_size:g}"

@@ -24,7 +24,6 @@ its parameters) is the study run without one.  Optuna is the optional extra ``es
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import math
@@ -39,6 +38,7 @@ import numpy as np
 
 from ._version import __version__
 from .config import RunConfig, read_toml, study_config
+from .digest import file_sha256
 from .errors import ConfigError, EsnFmuError, OutputError
 
 if TYPE_CHECKING:
@@ -454,13 +454,7 @@ def _require_optuna() -> Any:
 def _identity(config: RunConfig, seeds: list[int], space: Mapping[str, Dimension]) -> dict:
     """What a study is of: ``--resume`` refuses a study of anything else."""
     fmu = config.fmu
-    digest = None
-    if fmu is not None:
-        h = hashlib.sha256()
-        with open(fmu.path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                h.update(block)
-        digest = h.hexdigest()
+    digest = None if fmu is None else file_sha256(fmu.path)
     return {
         "tune_version": TUNE_VERSION,
         "config": config.to_dict(),
@@ -818,8 +812,6 @@ class _Study:
             self.clock["runs_s"] += time.perf_counter() - r0
         records = [self._tell(t, v, o, t0) for t, v, o in zip(asked, values, outcomes)]
         for outcome in outcomes:  # what stops the study, once every trial is told
-            if isinstance(outcome, BaseException) and not isinstance(outcome, EsnFmuError):
-                raise outcome
             if isinstance(outcome, OutputError):  # where trials are written, not what they try
                 raise outcome
         return records
@@ -832,11 +824,11 @@ class _Study:
             trial.set_user_attr("error", str(outcome))
             self.study.tell(trial, state=failed)
             given = trial.user_attrs.get("given")
-            if given and isinstance(outcome, ConfigError) and not isinstance(outcome, OutputError):
+            if given and isinstance(outcome, ConfigError):
                 raise ConfigError(
                     f"tune: the configuration as given cannot run: {outcome}"
                 ) from outcome
-            if isinstance(outcome, EsnFmuError) and not isinstance(outcome, OutputError):
+            if not isinstance(outcome, OutputError):
                 logger.warning("trial %d failed: %s", trial.number, outcome)
         else:
             value, metrics, run_s = outcome
