@@ -368,25 +368,36 @@ def test_a_manifest_from_a_newer_version_is_read_with_a_warning(tmp_path, esn_lo
 def test_sigterm_ends_a_run_cleanly_and_leaves_no_temporary_file(tmp_path, how):
     """SIGTERM used to leave the chunks' scratch directories and
     log/.part-*.parquet.tmp."""
+    args = ["--seeds", "400", "--chunk-size", "100", "--steps", "20000", *how]
+    returncode, stderr = _sigterm_mid_run(tmp_path, args)
+    assert returncode == 143, stderr
+    assert "terminated (SIGTERM)" in stderr
+    assert not list((tmp_path / "r").rglob("*.tmp"))
+    assert list((tmp_path / "tmp").iterdir()) == []
+    assert read_manifest(tmp_path / "r")["status"] == "incomplete"
+
+
+def _sigterm_mid_run(tmp_path, args: list[str]) -> tuple[int, str]:
+    """``esn-fmu run --out r --quiet ARGS`` in ``tmp_path`` (its own ``TMPDIR``), sent SIGTERM
+    once its first part is being written; returns its exit code and stderr.
+
+    The same run, 20 steps long, goes first: a kernel's first use compiles it, and numba's
+    compiler cannot be interrupted (a SIGTERM then waits for it: 12 s here, more than 30 s on a
+    loaded machine), which is not what these tests are about."""
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
+    command = [sys.executable, "-m", "esn_fmu", "run", *args, "--quiet"]
+    steps = args.index("--steps") + 1
+    short = [*args[:steps], "20", *args[steps + 1 :]]
+    warm = subprocess.run(
+        [sys.executable, "-m", "esn_fmu", "run", *short, "--quiet", "--out", "warm"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+    )
+    assert warm.returncode == 0, warm.stderr
     coordinator = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "esn_fmu",
-            "run",
-            "--seeds",
-            "400",
-            "--chunk-size",
-            "100",
-            "--steps",
-            "20000",
-            "--out",
-            "r",
-            "--quiet",
-            *how,
-        ],
+        [*command, "--out", "r"],
         cwd=tmp_path,
         env=env,
         stdout=subprocess.PIPE,
@@ -396,19 +407,13 @@ def test_sigterm_ends_a_run_cleanly_and_leaves_no_temporary_file(tmp_path, how):
     try:
         assert wait_for(
             lambda: (
-                any((tmp_path / "r" / "log").glob(".*.tmp"))
-                if (tmp_path / "r" / "log").is_dir()
-                else False
+                (tmp_path / "r" / "log").is_dir() and any((tmp_path / "r" / "log").glob(".*.tmp"))
             ),
             timeout=120,
         )
         coordinator.send_signal(signal.SIGTERM)
         coordinator.wait(timeout=30)
-        assert coordinator.returncode == 143, coordinator.stderr.read()
-        assert "terminated (SIGTERM)" in coordinator.stderr.read()
-        assert not list((tmp_path / "r").rglob("*.tmp"))
-        assert list((tmp_path / "tmp").iterdir()) == []
-        assert read_manifest(tmp_path / "r")["status"] == "incomplete"
+        return coordinator.returncode, coordinator.stderr.read()
     finally:
         if coordinator.poll() is None:
             coordinator.kill()
@@ -568,48 +573,12 @@ def test_a_scheduler_address_answered_by_something_else_is_exit_2(run_cli, tmp_p
 def test_sigterm_during_an_fmu_run_leaves_no_extracted_fmu(tmp_path, isolation):
     """SIGTERM left /tmp/esn-fmu-<fmu>-* (the extracted FMU) and the chunks' scratch
     directories."""
-    env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
-    (tmp_path / "tmp").mkdir()
-    coordinator = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "esn_fmu",
-            "run",
-            "--fmu",
-            str(build_fmu("tank", 2)),
-            "--seeds",
-            "40",
-            "--chunk-size",
-            "10",
-            "--steps",
-            "20000",
-            "--out",
-            "r",
-            "--quiet",
-            isolation,
-        ],
-        cwd=tmp_path,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert wait_for(
-            lambda: (
-                (tmp_path / "r" / "log").is_dir() and any((tmp_path / "r" / "log").glob(".*.tmp"))
-            ),
-            timeout=120,
-        )
-        coordinator.send_signal(signal.SIGTERM)
-        coordinator.wait(timeout=30)
-        assert coordinator.returncode == 143, coordinator.stderr.read()
-        assert list((tmp_path / "tmp").iterdir()) == []
-        assert not list((tmp_path / "r").rglob("*.tmp"))
-    finally:
-        if coordinator.poll() is None:
-            coordinator.kill()
+    fmu = str(build_fmu("tank", 2))
+    args = ["--fmu", fmu, "--seeds", "40", "--chunk-size", "10", "--steps", "20000", isolation]
+    returncode, stderr = _sigterm_mid_run(tmp_path, args)
+    assert returncode == 143, stderr
+    assert list((tmp_path / "tmp").iterdir()) == []
+    assert not list((tmp_path / "r").rglob("*.tmp"))
 
 
 @pytest.mark.parametrize(
