@@ -62,6 +62,7 @@ __all__ = [
     "MODELS",
     "ZOO",
     "build_fmu",
+    "build_model",
     "cache_dir",
     "FmuBuildError",
     "platform_folder",
@@ -135,8 +136,22 @@ class FmuModel:
     numberOfEventIndicators)."""
     stop_time: float | None = None
     """The DefaultExperiment's stopTime (omitted if ``None``)."""
-    folder: str = "models"
-    """Where ``source`` lives under ``plant_models/fmu/`` (``zoo`` for the plant zoo)."""
+    folder: str | Path = "models"
+    """Where ``source`` lives under ``plant_models/fmu/`` (``zoo`` for the plant zoo), or an
+    absolute path (a model built by another package, as esn-fmu's exported controller)."""
+    extra_sources: tuple[str, ...] = ()
+    """More C files of the model in ``folder``, compiled with ``source``."""
+    lifecycle: bool = False
+    """The model implements ``model_instantiate``, ``model_restart`` and ``model_free``
+    (``model.h``); otherwise the generated ``variables.h`` defines them as doing nothing."""
+    internal_reals: int = 0
+    """Doubles of the model's own storage after its variables in ``r[]`` (zero at every reset,
+    then ``model_restart``'s; saved with the FMU state)."""
+    can_get_and_set_state: bool = False
+    """Declare FMI's get/set and (de)serialize FMU state (the framework implements them for every
+    model without String variables)."""
+    variable_step: bool = True
+    """``canHandleVariableCommunicationStepSize``."""
 
     def offsets(self) -> dict[str, int]:
         out, offset = {}, 0
@@ -1013,7 +1028,12 @@ def variables_header(model: FmuModel, fmi_version: int, guid: str) -> str:
     starts = []
     for v in model.variables:
         starts.extend(_start_number(v, i) for i in range(v.size))
-    lines.append(f"const size_t N_REALS = {n_reals};")
+    lines.append(f"const size_t N_START = {n_reals};")
+    lines.append(f"const size_t N_REALS = {n_reals + model.internal_reals};")
+    if not model.lifecycle:
+        lines.append("int model_instantiate(ModelInstance *m) { (void)m; return MODEL_OK; }")
+        lines.append("int model_restart(ModelInstance *m) { (void)m; return MODEL_OK; }")
+        lines.append("void model_free(ModelInstance *m) { (void)m; }")
     lines.append(f"const size_t N_EVENT_INDICATORS = {len(model.event_indicators)};")
     lines.append(f"const size_t N_STRINGS = {len(strings)};")
     lines.append(
@@ -1182,28 +1202,62 @@ def _header(model: FmuModel, fmi_version: int, guid: str, interface: str) -> lis
             f'numberOfContinuousStates="{n_states if interface == "me" else 0}" '
             f'numberOfEventIndicators="{len(model.event_indicators) if interface == "me" else 0}">'
         ]
+    state = "true" if model.can_get_and_set_state else "false"
+    variable = "true" if model.variable_step else "false"
     if fmi_version == 2:
         lines = [root + f' guid="{guid}" numberOfEventIndicators="{len(model.event_indicators)}">']
+        files = "".join(f"<File name={quoteattr(f)}/>" for f in c_sources(model, 2))
+        capabilities = f'canGetAndSetFMUstate="{state}" canSerializeFMUstate="{state}"'
         if model.model_exchange:
             lines.append(
-                f'  <ModelExchange modelIdentifier="{ident}" canGetAndSetFMUstate="false"/>'
+                f'  <ModelExchange modelIdentifier="{ident}" {capabilities}>'
+                f"<SourceFiles>{files}</SourceFiles></ModelExchange>"
             )
         lines.append(
             f'  <CoSimulation modelIdentifier="{ident}" '
-            'canHandleVariableCommunicationStepSize="true" '
-            'canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUstate="false"/>'
+            f'canHandleVariableCommunicationStepSize="{variable}" '
+            f'canBeInstantiatedOnlyOncePerProcess="false" {capabilities}>'
+            f"<SourceFiles>{files}</SourceFiles></CoSimulation>"
         )
         return lines
     lines = [root + f' instantiationToken="{guid}">']
+    capabilities = f'canGetAndSetFMUState="{state}" canSerializeFMUState="{state}"'
     if model.model_exchange:
         lines.append(
-            f'  <ModelExchange modelIdentifier="{ident}" needsCompletedIntegratorStep="true"/>'
+            f'  <ModelExchange modelIdentifier="{ident}" needsCompletedIntegratorStep="true" '
+            f"{capabilities}/>"
         )
     lines.append(
-        f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
-        'canBeInstantiatedOnlyOncePerProcess="false" hasEventMode="false"/>'
+        f'  <CoSimulation modelIdentifier="{ident}" '
+        f'canHandleVariableCommunicationStepSize="{variable}" '
+        f'canBeInstantiatedOnlyOncePerProcess="false" hasEventMode="false" {capabilities}/>'
     )
     return lines
+
+
+def c_sources(model: FmuModel, fmi_version: int) -> list[str]:
+    """The C files an FMU of ``model`` compiles (in its ``sources/``): the framework's shared
+    helpers, its FMI version's API, the model's own files."""
+    return ["common.c", f"fmi{fmi_version}_plant.c", model.source, *model.extra_sources]
+
+
+def build_description(model: FmuModel) -> str:
+    """FMI 3's ``sources/buildDescription.xml``: what an importer compiles to rebuild the binary
+    (``fmpy.build.build_platform_binary``, for one)."""
+    files = "\n".join(f"      <SourceFile name={quoteattr(f)}/>" for f in c_sources(model, 3))
+    return "\n".join(
+        [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            '<fmiBuildDescription fmiVersion="3.0">',
+            f'  <BuildConfiguration modelIdentifier="{model.name}">',
+            '    <SourceFileSet language="C99">',
+            files,
+            "    </SourceFileSet>",
+            "  </BuildConfiguration>",
+            "</fmiBuildDescription>",
+            "",
+        ]
+    )
 
 
 def _variable_fmi12(
@@ -1386,54 +1440,88 @@ def build_fmu(
         raise ValueError(
             "interface= chooses between the two FMI 1.0 kinds; FMI 2.0 and 3.0 FMUs offer both"
         )
-    sources = [
-        SOURCE_DIR / "framework" / "model.h",
-        SOURCE_DIR / "framework" / "common.c",
-        SOURCE_DIR / "framework" / f"fmi{fmi_version}_plant.c",
-        SOURCE_DIR / model.folder / model.source,
-        *sorted((SOURCE_DIR / model.folder).glob("*.h")),
-    ]  # headers the models share (tank.h, zoo.h)
-    cmd = _compiler() + [
-        "-shared",
-        "-fPIC",
-        "-O2",
-        "-std=c99",
-        "-Wall",
-        "-Werror=implicit-function-declaration",
-        "-Wno-format-security",
-        f"-DMODEL_IDENTIFIER={name}",
-    ]
-    digest = hashlib.sha256()
-    generator = Path(__file__).read_bytes()  # the XML and header generation below
-    for part in [
-        *(p.read_bytes() for p in sources),
-        generator,
-        repr(model).encode(),
-        " ".join(cmd).encode(),
-        (interface or "").encode(),
-    ]:
-        digest.update(part)
-    key = digest.hexdigest()[:16]
+    key = _build_key(model, fmi_version, interface or "")
     guid = "{" + str(uuid.UUID(key * 2)) + "}"
     target_dir = Path(out) if out is not None else cache_dir() / key
     target = target_dir / f"{name}-fmi{fmi_version}{interface or ''}.fmu"
     if target.is_file() and not force:
         return target
     target_dir.mkdir(parents=True, exist_ok=True)
+    build_model(model, fmi_version, target, guid=guid, interface=interface or "cs")
+    return target
+
+
+_FLAGS = ("-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Werror=implicit-function-declaration")
+
+
+def _model_sources(model: FmuModel, fmi_version: int) -> list[Path]:
+    """The framework's and the model's files (headers the models share: tank.h, zoo.h)."""
+    folder = SOURCE_DIR / model.folder
+    own = [folder / model.source, *(folder / f for f in model.extra_sources)]
+    return [
+        SOURCE_DIR / "framework" / "model.h",
+        SOURCE_DIR / "framework" / "common.c",
+        SOURCE_DIR / "framework" / f"fmi{fmi_version}_plant.c",
+        *own,
+        *sorted(folder.glob("*.h")),
+    ]
+
+
+def _build_key(model: FmuModel, fmi_version: int, *extra: str | bytes) -> str:
+    """The hash a build is cached under: the sources, this generator, the description, the
+    compiler command and ``extra``."""
+    digest = hashlib.sha256()
+    for part in [
+        *(p.read_bytes() for p in _model_sources(model, fmi_version)),
+        Path(__file__).read_bytes(),  # the XML and header generation
+        repr(model).encode(),
+        " ".join(_compiler() + list(_FLAGS)).encode(),
+        *(x.encode() if isinstance(x, str) else x for x in extra),
+    ]:
+        digest.update(part)
+    return digest.hexdigest()[:16]
+
+
+def build_model(
+    model: FmuModel,
+    fmi_version: int,
+    target: Path,
+    *,
+    guid: str,
+    interface: str = "cs",
+    headers: dict[str, str] | None = None,
+    resources: dict[str, bytes] | None = None,
+    flags: tuple[str, ...] = (),
+) -> None:
+    """Compile ``model`` for this platform and write its FMU to ``target`` (atomically).
+
+    ``headers`` are generated C headers (name -> text) compiled with it and shipped in
+    ``sources/`` beside ``variables.h``; ``resources`` are files (name -> bytes) for
+    ``resources/``; ``flags`` are extra compiler flags for this build only (the shipped sources
+    must build without them). The FMU ships its sources (FMI 2 ``<SourceFiles>``, FMI 3
+    ``sources/buildDescription.xml``), so an importer can rebuild it for another platform.
+    """
+    sources = _model_sources(model, fmi_version)
+    folder = SOURCE_DIR / model.folder
     with tempfile.TemporaryDirectory(prefix="esn-fmu-build-") as tmp:
         tmp_path = Path(tmp)
-        (tmp_path / "variables.h").write_text(variables_header(model, fmi_version, guid))
+        generated = {"variables.h": variables_header(model, fmi_version, guid), **(headers or {})}
+        for file_name, text in generated.items():
+            (tmp_path / file_name).write_text(text)
         binary_dir = tmp_path / "fmu" / "binaries" / platform_folder(fmi_version)
         binary_dir.mkdir(parents=True)
-        library = binary_dir / f"{name}{'.dylib' if sys.platform == 'darwin' else '.so'}"
-        compile_cmd = cmd + [
+        library = binary_dir / f"{model.name}{'.dylib' if sys.platform == 'darwin' else '.so'}"
+        compile_cmd = [
+            *_compiler(),
+            *_FLAGS,
+            *flags,
+            "-Wno-format-security",
+            f"-DMODEL_IDENTIFIER={model.name}",
             f"-I{tmp_path}",
             f"-I{SOURCE_DIR / 'framework'}",
             f"-I{_headers_dir()}",
-            f"-I{SOURCE_DIR / model.folder}",
-            str(sources[1]),
-            str(sources[2]),
-            str(sources[3]),
+            f"-I{folder}",
+            *(str(src) for src in sources if src.suffix == ".c"),
             "-o",
             str(library),
             "-lm",
@@ -1441,23 +1529,31 @@ def build_fmu(
         result = subprocess.run(compile_cmd, capture_output=True, text=True)
         if result.returncode != 0:
             raise FmuBuildError(
-                f"compiling the {name} FMU failed:\n{' '.join(compile_cmd)}\n{result.stderr}"
+                f"compiling the {model.name} FMU failed:\n{' '.join(compile_cmd)}\n{result.stderr}"
             )
         (tmp_path / "fmu" / "modelDescription.xml").write_text(
-            model_description(model, fmi_version, guid, interface or "cs")
+            model_description(model, fmi_version, guid, interface)
         )
+        shipped = tmp_path / "fmu" / "sources"
+        shipped.mkdir()
         for src in sources:
-            dest = tmp_path / "fmu" / "sources" / src.name
-            dest.parent.mkdir(exist_ok=True)
-            shutil.copy(src, dest)
-        (tmp_path / "fmu" / "sources" / "variables.h").write_text(
-            variables_header(model, fmi_version, guid)
-        )
+            shutil.copy(src, shipped / src.name)
+        for file_name, text in generated.items():
+            (shipped / file_name).write_text(text)
+        if fmi_version == 3:
+            (shipped / "buildDescription.xml").write_text(build_description(model))
+        for file_name, data in (resources or {}).items():
+            dest = tmp_path / "fmu" / "resources" / file_name
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            dest.write_bytes(data)
+        target.parent.mkdir(parents=True, exist_ok=True)
         partial = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
-            for file in sorted((tmp_path / "fmu").rglob("*")):
-                if file.is_file():
-                    zf.write(file, file.relative_to(tmp_path / "fmu").as_posix())
-        os.replace(partial, target)
+        try:
+            with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
+                for file in sorted((tmp_path / "fmu").rglob("*")):
+                    if file.is_file():
+                        zf.write(file, file.relative_to(tmp_path / "fmu").as_posix())
+            os.replace(partial, target)
+        finally:
+            partial.unlink(missing_ok=True)
     logger.info("built %s", target)
-    return target

@@ -5,6 +5,8 @@
 
 #include "model.h"
 
+static int refuse(ModelInstance *m, const char *what);
+
 const VariableInfo *find_variable(unsigned int vr) {
     for (size_t i = 0; i < N_VARIABLES; i++) {
         if (VARIABLES[i].vr == vr) return &VARIABLES[i];
@@ -19,17 +21,143 @@ void free_strings(ModelInstance *m) {
     m->strings = NULL;
 }
 
-void model_reset(ModelInstance *m) {
+int model_reset(ModelInstance *m) {
     free_strings(m);
     m->strings = (char **)calloc(N_STRINGS ? N_STRINGS : 1, sizeof(char *));
     for (size_t i = 0; i < N_STRINGS; i++) m->strings[i] = copy_string(START_STRINGS[i]);
-    memcpy(m->r, START_VALUES, N_REALS * sizeof(double));
+    memcpy(m->r, START_VALUES, N_START * sizeof(double));
+    memset(m->r + N_START, 0, (N_REALS - N_START) * sizeof(double));
     m->steps = 0;
     m->time = 0.0;
     m->mode = 0;
     m->has_next_event = 0;
     m->next_event_time = 0.0;
+    m->initialized = 0;
+    int status = model_restart(m);
+    if (status == MODEL_OK) model_outputs(m);
+    return status;
+}
+
+/* ---- FMU state: the whole instance ---- */
+
+struct FrameworkState {
+    double *r;
+    double time, next_event_time;
+    long steps;
+    int mode, has_next_event, initialized;
+};
+
+static const char STATE_MAGIC[8] = {'e', 's', 'n', 'f', 'm', 'u', 'S', '1'};
+
+int state_get(ModelInstance *m, FrameworkState **state) {
+    if (N_STRINGS > 0) return refuse(m, "this FMU's state holds strings: it cannot be saved");
+    FrameworkState *s = *state;
+    if (!s) {
+        s = (FrameworkState *)calloc(1, sizeof(FrameworkState));
+        if (!s) return refuse(m, "no memory for an FMU state");
+        s->r = (double *)malloc(N_REALS * sizeof(double));
+        if (!s->r) { free(s); return refuse(m, "no memory for an FMU state"); }
+    }
+    memcpy(s->r, m->r, N_REALS * sizeof(double));
+    s->time = m->time;
+    s->steps = m->steps;
+    s->mode = m->mode;
+    s->has_next_event = m->has_next_event;
+    s->next_event_time = m->next_event_time;
+    s->initialized = m->initialized;
+    *state = s;
+    return MODEL_OK;
+}
+
+int state_set(ModelInstance *m, const FrameworkState *s) {
+    if (!s) return refuse(m, "no FMU state given");
+    memcpy(m->r, s->r, N_REALS * sizeof(double));
+    m->time = s->time;
+    m->steps = s->steps;
+    m->mode = s->mode;
+    m->has_next_event = s->has_next_event;
+    m->next_event_time = s->next_event_time;
+    m->initialized = s->initialized;
     model_outputs(m);
+    return MODEL_OK;
+}
+
+void state_free(FrameworkState *s) {
+    if (!s) return;
+    free(s->r);
+    free(s);
+}
+
+/* magic, N_REALS, then time, next_event_time, steps, mode, has_next_event, initialized (as doubles)
+ * and r[] */
+size_t state_serialized_size(void) { return sizeof STATE_MAGIC + (7 + N_REALS) * sizeof(double); }
+
+int state_serialize(ModelInstance *m, const FrameworkState *s, unsigned char *bytes, size_t size) {
+    if (!s) return refuse(m, "no FMU state given");
+    if (size < state_serialized_size()) return refuse(m, "the buffer is too small for the FMU state");
+    double head[7] = {(double)N_REALS, s->time, s->next_event_time, (double)s->steps, (double)s->mode,
+                      (double)s->has_next_event, (double)s->initialized};
+    memcpy(bytes, STATE_MAGIC, sizeof STATE_MAGIC);
+    memcpy(bytes + sizeof STATE_MAGIC, head, sizeof head);
+    memcpy(bytes + sizeof STATE_MAGIC + sizeof head, s->r, N_REALS * sizeof(double));
+    return MODEL_OK;
+}
+
+int state_deserialize(ModelInstance *m, const unsigned char *bytes, size_t size, FrameworkState **state) {
+    double head[7];
+    if (!bytes || size != state_serialized_size() || memcmp(bytes, STATE_MAGIC, sizeof STATE_MAGIC) != 0)
+        return refuse(m, "the serialized FMU state is not one of this FMU's");
+    memcpy(head, bytes + sizeof STATE_MAGIC, sizeof head);
+    if (head[0] != (double)N_REALS) return refuse(m, "the serialized FMU state is not one of this FMU's");
+    FrameworkState *s = *state;
+    if (!s) {
+        s = (FrameworkState *)calloc(1, sizeof(FrameworkState));
+        if (!s) return refuse(m, "no memory for an FMU state");
+        s->r = (double *)malloc(N_REALS * sizeof(double));
+        if (!s->r) { free(s); return refuse(m, "no memory for an FMU state"); }
+    }
+    s->time = head[1];
+    s->next_event_time = head[2];
+    s->steps = (long)head[3];
+    s->mode = (int)head[4];
+    s->has_next_event = (int)head[5];
+    s->initialized = (int)head[6];
+    memcpy(s->r, bytes + sizeof STATE_MAGIC + sizeof head, N_REALS * sizeof(double));
+    *state = s;
+    return MODEL_OK;
+}
+
+/* ---- resources ---- */
+
+static int hex_value(char c) {
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    return -1;
+}
+
+char *path_of_uri(const char *uri) {
+    if (!uri || strncmp(uri, "file:", 5) != 0) return NULL;
+    const char *p = uri + 5;
+    if (strncmp(p, "///", 3) == 0) p += 2;                  /* file:///path */
+    else if (strncmp(p, "//localhost/", 12) == 0) p += 11;  /* file://localhost/path */
+    else if (strncmp(p, "//", 2) == 0) return NULL;         /* another host */
+    size_t n = strlen(p);
+    char *out = (char *)malloc(n + 2);
+    if (!out) return NULL;
+    size_t k = 0;
+    for (size_t i = 0; i < n; i++) {
+        int hi, lo;
+        if (p[i] == '%' && i + 2 < n && (hi = hex_value(p[i + 1])) >= 0 && (lo = hex_value(p[i + 2])) >= 0) {
+            out[k++] = (char)(hi * 16 + lo);
+            i += 2;
+        } else {
+            out[k++] = p[i];
+        }
+    }
+    if (k == 0 || out[k - 1] != '/') out[k++] = '/';
+    out[k] = '\0';
+    return out;
 }
 
 /* Co-simulation: the event update FMI's model exchange does after initialisation. */

@@ -145,6 +145,7 @@ EXPORT fmi1Status FMI1(fmiInitialize)(fmi1Component c, fmi1Boolean toleranceCont
                                       fmi1EventInfo *eventInfo) {
     (void)toleranceControlled; (void)relativeTolerance;
     INST->model.steps = 0;
+    INST->model.initialized = 1;
     INST->initialised = 1;
     return event_update(&INST->model, eventInfo); /* FMI 1.0's initialisation includes the first event update */
 }
@@ -203,6 +204,7 @@ EXPORT fmi1Status FMI1(fmiInitializeSlave)(fmi1Component c, fmi1Real tStart, fmi
     (void)StopTimeDefined; (void)tStop;
     INST->model.time = tStart;
     INST->model.steps = 0;
+    INST->model.initialized = 1;
     initial_event_update(&INST->model);
     model_outputs(&INST->model);
     INST->initialised = 1;

@@ -38,6 +38,8 @@ static fmi2Status fail(Fmi2Instance *inst, const char *what) {
     return fmi2Error;
 }
 
+void fmi2FreeInstance(fmi2Component c);
+
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
@@ -51,7 +53,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
-    (void)fmuResourceLocation; (void)visible;
+    (void)visible;
     if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) {
         if (functions && functions->logger)
             functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "logStatusError",
@@ -68,13 +70,19 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inst->model.log = fmi2_log;
     inst->model.framework = inst;
     inst->model.name = inst->name;
-    model_reset(&inst->model);
+    inst->model.resource_dir = path_of_uri(fmuResourceLocation);
+    if (model_instantiate(&inst->model) != MODEL_OK || model_reset(&inst->model) != MODEL_OK) {
+        fmi2FreeInstance(inst);
+        return NULL;
+    }
     return inst;
 }
 
 void fmi2FreeInstance(fmi2Component c) {
     Fmi2Instance *inst = (Fmi2Instance *)c;
     if (!inst) return;
+    model_free(&inst->model);
+    free(inst->model.resource_dir);
     free_strings(&inst->model);
     free(inst->model.r);
     free(inst->name);
@@ -93,6 +101,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Fmi2Instance *inst = (Fmi2Instance *)c;
     inst->model.steps = 0;
+    inst->model.initialized = 1;
     if (!inst->model.is_model_exchange) initial_event_update(&inst->model); /* an importer does it for ME */
     model_outputs(&inst->model);
     return fmi2OK;
@@ -100,10 +109,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
 
-fmi2Status fmi2Reset(fmi2Component c) {
-    model_reset(&((Fmi2Instance *)c)->model);
-    return fmi2OK;
-}
+fmi2Status fmi2Reset(fmi2Component c) { return to_fmi2(model_reset(&((Fmi2Instance *)c)->model)); }
 
 /* FMI 2 sees Float32 as Real, and enumerations as Integer */
 #define REAL_TYPES (TYPES(VT_FLOAT64) | TYPES(VT_FLOAT32))
@@ -142,17 +148,27 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 #define UNSUPPORTED(name) return fail((Fmi2Instance *)c, name " is not supported")
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; UNSUPPORTED("fmi2GetFMUstate"); }
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { (void)s; UNSUPPORTED("fmi2SetFMUstate"); }
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; UNSUPPORTED("fmi2FreeFMUstate"); }
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) {
+    return to_fmi2(state_get(&((Fmi2Instance *)c)->model, (FrameworkState **)s));
+}
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
+    return to_fmi2(state_set(&((Fmi2Instance *)c)->model, (const FrameworkState *)s));
+}
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) {
+    (void)c;
+    if (s) { state_free((FrameworkState *)*s); *s = NULL; }
+    return fmi2OK;
+}
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) {
-    (void)s; (void)n; UNSUPPORTED("fmi2SerializedFMUstateSize");
+    (void)c; (void)s;
+    *n = state_serialized_size();
+    return fmi2OK;
 }
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) {
-    (void)s; (void)b; (void)n; UNSUPPORTED("fmi2SerializeFMUstate");
+    return to_fmi2(state_serialize(&((Fmi2Instance *)c)->model, (const FrameworkState *)s, (unsigned char *)b, n));
 }
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) {
-    (void)s; (void)b; (void)n; UNSUPPORTED("fmi2DeSerializeFMUstate");
+    return to_fmi2(state_deserialize(&((Fmi2Instance *)c)->model, (const unsigned char *)b, n, (FrameworkState **)s));
 }
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference z[], size_t nz, const fmi2Real dv[],

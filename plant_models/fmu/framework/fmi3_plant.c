@@ -35,8 +35,21 @@ static fmi3Status fail(fmi3Instance instance, const char *what) {
     return fmi3Error;
 }
 
-static fmi3Instance instantiate(fmi3String instanceName, fmi3String token, fmi3Boolean loggingOn, int me,
-                                fmi3InstanceEnvironment env, fmi3LogMessageCallback logMessage) {
+static char *directory_path(const char *path) {
+    if (!path || !*path) return NULL;
+    size_t n = strlen(path);
+    char *out = (char *)malloc(n + 2);
+    if (!out) return NULL;
+    memcpy(out, path, n + 1);
+    if (out[n - 1] != '/' && out[n - 1] != '\\') { out[n] = '/'; out[n + 1] = '\0'; }
+    return out;
+}
+
+void fmi3FreeInstance(fmi3Instance instance);
+
+static fmi3Instance instantiate(fmi3String instanceName, fmi3String token, fmi3String resourcePath,
+                                fmi3Boolean loggingOn, int me, fmi3InstanceEnvironment env,
+                                fmi3LogMessageCallback logMessage) {
     if (!token || strcmp(token, MODEL_GUID) != 0) {
         if (logMessage) logMessage(env, fmi3Error, "logStatusError", "wrong instantiation token");
         return NULL;
@@ -52,7 +65,11 @@ static fmi3Instance instantiate(fmi3String instanceName, fmi3String token, fmi3B
     inst->model.log = fmi3_log;
     inst->model.framework = inst;
     inst->model.name = inst->name;
-    model_reset(&inst->model);
+    inst->model.resource_dir = directory_path(resourcePath);
+    if (model_instantiate(&inst->model) != MODEL_OK || model_reset(&inst->model) != MODEL_OK) {
+        fmi3FreeInstance(inst);
+        return NULL;
+    }
     return inst;
 }
 
@@ -69,8 +86,8 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
-    (void)resourcePath; (void)visible;
-    return instantiate(instanceName, instantiationToken, loggingOn, 1, instanceEnvironment, logMessage);
+    (void)visible;
+    return instantiate(instanceName, instantiationToken, resourcePath, loggingOn, 1, instanceEnvironment, logMessage);
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -81,9 +98,9 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3InstanceEnvironment instanceEnvironment,
                                          fmi3LogMessageCallback logMessage,
                                          fmi3IntermediateUpdateCallback intermediateUpdate) {
-    (void)resourcePath; (void)visible; (void)eventModeUsed; (void)earlyReturnAllowed;
+    (void)visible; (void)eventModeUsed; (void)earlyReturnAllowed;
     (void)requiredIntermediateVariables; (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
-    return instantiate(instanceName, instantiationToken, loggingOn, 0, instanceEnvironment, logMessage);
+    return instantiate(instanceName, instantiationToken, resourcePath, loggingOn, 0, instanceEnvironment, logMessage);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -100,6 +117,8 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
 
 void fmi3FreeInstance(fmi3Instance instance) {
     if (!instance) return;
+    model_free(&INST->model);
+    free(INST->model.resource_dir);
     free_strings(&INST->model);
     free(INST->model.r);
     free(INST->name);
@@ -115,6 +134,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     INST->model.steps = 0;
+    INST->model.initialized = 1;
     if (!INST->model.is_model_exchange) initial_event_update(&INST->model); /* an importer does it for ME */
     model_outputs(&INST->model);
     return fmi3OK;
@@ -122,7 +142,7 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) { (void)instance; return fmi3OK; }
 fmi3Status fmi3Terminate(fmi3Instance instance) { (void)instance; return fmi3OK; }
-fmi3Status fmi3Reset(fmi3Instance instance) { model_reset(&INST->model); return fmi3OK; }
+fmi3Status fmi3Reset(fmi3Instance instance) { return to_fmi3(model_reset(&INST->model)); }
 
 #define TYPED(Type, T, types)                                                                              \
     fmi3Status fmi3Get##Type(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, T values[],   \
@@ -196,18 +216,28 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
     (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents;
     (void)dependencyKinds; (void)nDependencies; UNSUPPORTED("fmi3GetVariableDependencies");
 }
-fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) { (void)FMUState; UNSUPPORTED("fmi3GetFMUState"); }
-fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) { (void)FMUState; UNSUPPORTED("fmi3SetFMUState"); }
-fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) { (void)FMUState; UNSUPPORTED("fmi3FreeFMUState"); }
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+    return to_fmi3(state_get(&INST->model, (FrameworkState **)FMUState));
+}
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
+    return to_fmi3(state_set(&INST->model, (const FrameworkState *)FMUState));
+}
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+    (void)instance;
+    if (FMUState) { state_free((FrameworkState *)*FMUState); *FMUState = NULL; }
+    return fmi3OK;
+}
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
-    (void)FMUState; (void)size; UNSUPPORTED("fmi3SerializedFMUStateSize");
+    (void)instance; (void)FMUState;
+    *size = state_serialized_size();
+    return fmi3OK;
 }
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
-    (void)FMUState; (void)serializedState; (void)size; UNSUPPORTED("fmi3SerializeFMUState");
+    return to_fmi3(state_serialize(&INST->model, (const FrameworkState *)FMUState, serializedState, size));
 }
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState) {
-    (void)FMUState; (void)serializedState; (void)size; UNSUPPORTED("fmi3DeserializeFMUState");
+    return to_fmi3(state_deserialize(&INST->model, serializedState, size, (FrameworkState **)FMUState));
 }
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                         const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],

@@ -29,7 +29,8 @@ typedef struct {
 } VariableInfo;
 
 typedef struct ModelInstance {
-    double *r;        /* every variable, N_REALS doubles */
+    double *r;        /* every variable, N_REALS doubles (the first N_START have start values; the
+                         rest, a model's own storage, start at zero) */
     char **strings;   /* the String variables, N_STRINGS copies */
     long steps;       /* communication steps taken since initialisation */
     double time;
@@ -40,6 +41,10 @@ typedef struct ModelInstance {
     int mode;         /* a discrete state models may use (a switch that is on or off) */
     int has_next_event;     /* the model has a time event at next_event_time */
     double next_event_time;
+    char *resource_dir;     /* the FMU's resources/ folder as a native path ending in '/' (NULL if
+                               the importer gave none) */
+    void *model_data;       /* owned by the model (models with a lifecycle, below) */
+    int initialized;        /* initialisation mode has been left (since the last reset) */
 } ModelInstance;
 
 /* What one event update did (FMI's newDiscreteStates / updateDiscreteStates results). */
@@ -50,6 +55,7 @@ typedef struct {
 
 /* provided by the model */
 extern const size_t N_REALS;
+extern const size_t N_START;
 extern const size_t N_STATES;
 extern const char *MODEL_GUID;
 extern const double START_VALUES[];
@@ -73,6 +79,17 @@ int model_step_event(ModelInstance *m);
     void model_event_update(ModelInstance *m, EventUpdate *ev) { (void)m; ev->values_changed = 0; ev->terminate = 0; } \
     int model_step_event(ModelInstance *m) { (void)m; return 0; }
 
+/* A model's lifecycle.  model_instantiate runs once, after the instance is made and before its
+ * first reset: it may read its resources (m->resource_dir) and keep what it read in
+ * m->model_data; anything but MODEL_OK fails the instantiation (after the model has logged why).
+ * model_restart runs after every reset (instantiation included): it puts the model's own storage
+ * (r[N_START..]) back to its start.  model_free runs before the instance is freed.  The generated
+ * variables.h defines all three as doing nothing for a model without a lifecycle (FmuModel's
+ * `lifecycle`). */
+int model_instantiate(ModelInstance *m);
+int model_restart(ModelInstance *m);
+void model_free(ModelInstance *m);
+
 /* provided by the generated variables.h */
 extern const size_t N_EVENT_INDICATORS;
 extern const size_t N_STRINGS;
@@ -83,7 +100,19 @@ extern const unsigned int TIME_VR;
 
 /* helpers shared by both frameworks */
 const VariableInfo *find_variable(unsigned int vr);
-void model_reset(ModelInstance *m);
+int model_reset(ModelInstance *m);
+/* The whole instance (r[], time, steps, mode, next event) as an FMU state, for FMI's get/set and
+ * (de)serialize FMU state; models with String variables have none (state_get refuses). */
+typedef struct FrameworkState FrameworkState;
+int state_get(ModelInstance *m, FrameworkState **state);
+int state_set(ModelInstance *m, const FrameworkState *state);
+void state_free(FrameworkState *state);
+size_t state_serialized_size(void);
+int state_serialize(ModelInstance *m, const FrameworkState *state, unsigned char *bytes, size_t size);
+int state_deserialize(ModelInstance *m, const unsigned char *bytes, size_t size, FrameworkState **state);
+/* The native path of an FMI 2 resource location (a file: URI), ending in '/'; NULL if it is not
+ * one (malloc'd). */
+char *path_of_uri(const char *uri);
 char *copy_string(const char *s);
 void free_strings(ModelInstance *m);
 /* typed access for the frameworks: values as doubles; `types` is a bit set of VT_... accepted */

@@ -1,0 +1,430 @@
+/* esn-fmu's ESN+FB controller as an FMU model (model.h), exported by esn_fmu.export.
+ *
+ * The equations are esn_fmu.equations' and the step is esn_fmu.kernel.controller_step, written
+ * again in C operation for operation (every fused multiply-add an explicit fma(), nothing
+ * contracted by the compiler), so the exported controller gives esn-fmu's numbers; a test holds
+ * the two together (tests/esn_fmu/test_export.py).
+ *
+ * One communication step is one controller step k:
+ *   - outputs (model_outputs, on every get): the RLS update of step k and the readout u^f_k once
+ *     per step (they do not depend on this step's inputs), then the P-D law, the control law and
+ *     the saturation from the inputs y_k, y^d_k as they are now (direct feedthrough);
+ *   - model_do_step: the same with the inputs at the step, then the histories and both
+ *     reservoirs advance for step k+1 (the ESN-C with the preview y^d_{k+1} .. y^d_{k+delta}).
+ * The controller works in its normalised units; y, y_ref and the preview come in the plant's
+ * units and u, u^f, u^b go out in them, through the run's scaling maps.
+ */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "variables.h"
+#include "controller_layout.h"
+#include "sha256.h"
+
+/* ---- the state in r[N_START ..]: scalars, then the arrays ---- */
+enum {
+    S_LEAK, S_U_MIN, S_U_MAX, S_U_REST, S_IN_SCALE, S_IN_OFFSET, S_OUT_SCALE, S_OUT_OFFSET,
+    S_P_SCALE, S_U_F_PREV, S_DIVERGED_AT, S_K, /* the saved state's scalars, in the resource's order */
+    S_LAW, S_FEEDFORWARD, S_FEEDBACK, S_LEARNS,
+    S_PREPARED, S_U_F, S_S_RLS, S_FRESH, S_REPORTED,
+    N_SCALARS
+};
+#define N_SAVED_SCALARS 12
+#define R ESN_R
+#define D ESN_DELTA
+#define A_W_RT (N_SCALARS)
+#define A_W_INT (A_W_RT + R * R)
+#define A_W (A_W_INT + D * R)
+#define A_P (A_W + R)
+#define A_Q (A_P + R * R)
+#define A_X_C (A_Q + R)
+#define A_X_L (A_X_C + R)
+#define A_X_WASHED (A_X_L + R)
+#define A_Y_WINDOW (A_X_WASHED + R)
+#define A_U_WINDOW (A_Y_WINDOW + D)
+#define N_STORAGE (A_U_WINDOW + D)
+#define N_SAVED_ARRAYS (N_STORAGE - N_SCALARS)
+
+/* the resource: magic, 8 uint32 (version, r, delta, law, feedforward, feedback, learns, 0), the
+ * saved scalars, the arrays (float64, little-endian) */
+static const char MAGIC[8] = {'E', 'S', 'N', 'C', 'T', 'R', 'L', '1'};
+#define RESOURCE_SIZE (8 + 8 * 4 + 8 * (N_SAVED_SCALARS + N_SAVED_ARRAYS))
+
+typedef struct {
+    unsigned char *resource;  /* the checked resource, kept for resets */
+    double h[R], h2[R], px[R], em1[R];
+    int64_t bits[R];
+} Scratch;
+
+#define STORE(m) ((m)->r + N_START)
+
+/* Step 0 of an instance whose plant starts at rest (the parameter start_at_rest): its histories
+ * restart from the first measurement, as esn-fmu's do when a trained controller meets a plant at
+ * rest. */
+static int at_rest(ModelInstance *m) { return STORE(m)[S_FRESH] != 0.0 && m->r[OFF_start_at_rest] != 0.0; }
+
+static int fail(ModelInstance *m, const char *message) {
+    m->log(m, MODEL_ERROR, "logStatusError", message);
+    return MODEL_ERROR;
+}
+
+/* ---- the equations (esn_fmu.equations), one seed ---- */
+
+static const double INV_LN2 = 1.4426950408889634;
+static const double LN2_HI = 6.93147180369123816490e-01;
+static const double LN2_LO = 1.90821492927058770002e-10;
+
+static void tanh_inplace(double *h, double *em1, int64_t *bits, int n) {
+    for (int i = 0; i < n; i++) {
+        double y = 2.0 * fabs(h[i]);
+        y = y > 40.0 ? 40.0 : y;
+        if (y != y) { em1[i] = y; bits[i] = 0; continue; }  /* NaN stays NaN */
+        double k = floor(fma(y, INV_LN2, 0.5));
+        double r = fma(-k, LN2_LO, fma(-k, LN2_HI, y));
+        double p = 1.0 / 6227020800.0;
+        p = fma(p, r, 1.0 / 479001600.0);
+        p = fma(p, r, 1.0 / 39916800.0);
+        p = fma(p, r, 1.0 / 3628800.0);
+        p = fma(p, r, 1.0 / 362880.0);
+        p = fma(p, r, 1.0 / 40320.0);
+        p = fma(p, r, 1.0 / 5040.0);
+        p = fma(p, r, 1.0 / 720.0);
+        p = fma(p, r, 1.0 / 120.0);
+        p = fma(p, r, 1.0 / 24.0);
+        p = fma(p, r, 1.0 / 6.0);
+        p = fma(p, r, 0.5);
+        em1[i] = fma(r * r, p, r);
+        bits[i] = (int64_t)(((uint64_t)((int64_t)k + 1023)) << 52);
+    }
+    for (int i = 0; i < n; i++) {
+        double two_n;
+        memcpy(&two_n, &bits[i], sizeof two_n);
+        double big = fma(two_n, em1[i], two_n - 1.0);
+        h[i] = copysign(big / (big + 2.0), h[i]);
+    }
+}
+
+/* out += A^T x, A (rows, m) row-major, four rows at a time */
+static void add_matvec_rows(const double *A, const double *x, double *out, int rows, int m) {
+    int j = 0;
+    while (j + 4 <= rows) {
+        double x0 = x[j], x1 = x[j + 1], x2 = x[j + 2], x3 = x[j + 3];
+        const double *a0 = A + (size_t)j * m, *a1 = a0 + m, *a2 = a1 + m, *a3 = a2 + m;
+        for (int i = 0; i < m; i++) out[i] = fma(a3[i], x3, fma(a2[i], x2, fma(a1[i], x1, fma(a0[i], x0, out[i]))));
+        j += 4;
+    }
+    while (j < rows) {
+        double xj = x[j];
+        const double *a = A + (size_t)j * m;
+        for (int i = 0; i < m; i++) out[i] = fma(a[i], xj, out[i]);
+        j += 1;
+    }
+}
+
+static void matvec_rows_pair(const double *A, const double *x, const double *y, double *ox, double *oy, int r) {
+    for (int i = 0; i < r; i++) { ox[i] = 0.0; oy[i] = 0.0; }
+    int j = 0;
+    while (j + 4 <= r) {
+        double x0 = x[j], x1 = x[j + 1], x2 = x[j + 2], x3 = x[j + 3];
+        double y0 = y[j], y1 = y[j + 1], y2 = y[j + 2], y3 = y[j + 3];
+        const double *a0 = A + (size_t)j * r, *a1 = a0 + r, *a2 = a1 + r, *a3 = a2 + r;
+        for (int i = 0; i < r; i++) {
+            ox[i] = fma(a3[i], x3, fma(a2[i], x2, fma(a1[i], x1, fma(a0[i], x0, ox[i]))));
+            oy[i] = fma(a3[i], y3, fma(a2[i], y2, fma(a1[i], y1, fma(a0[i], y0, oy[i]))));
+        }
+        j += 4;
+    }
+    while (j < r) {
+        const double *a = A + (size_t)j * r;
+        for (int i = 0; i < r; i++) {
+            ox[i] = fma(a[i], x[j], ox[i]);
+            oy[i] = fma(a[i], y[j], oy[i]);
+        }
+        j += 1;
+    }
+}
+
+static void leaky_tanh(double *x, const double *W_inT, const double *v, double leak, double *h, double *em1,
+                       int64_t *bits) {
+    add_matvec_rows(W_inT, v, h, D, R);
+    tanh_inplace(h, em1, bits, R);
+    double keep = 1.0 - leak;
+    for (int i = 0; i < R; i++) x[i] = fma(leak, h[i], keep * x[i]);
+}
+
+static double readout(const double *w, const double *x, int n) {
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    int i = 0;
+    while (i + 4 <= n) {
+        s0 = fma(w[i], x[i], s0);
+        s1 = fma(w[i + 1], x[i + 1], s1);
+        s2 = fma(w[i + 2], x[i + 2], s2);
+        s3 = fma(w[i + 3], x[i + 3], s3);
+        i += 4;
+    }
+    while (i < n) { s0 = fma(w[i], x[i], s0); i += 1; }
+    return (s0 + s1) + (s2 + s3);
+}
+
+static const double RESCALE_BEYOND = 4294967296.0; /* 2^32 */
+
+static void settle_rls(double *P, double *q, double *p_scale) {
+    double c = *p_scale;
+    for (int j = 0; j < R; j++) {
+        double qj = -q[j];
+        for (int i = 0; i < R; i++) P[j * R + i] = c * fma(qj, q[i], P[j * R + i]);
+    }
+    for (int i = 0; i < R; i++) q[i] = 0.0;
+    *p_scale = 1.0;
+}
+
+/* esn_fmu.equations.rls_update; returns x^T P_{k-1} x */
+static double rls_update(double *w, double *P, double *q, double *p_scale, const double *x, double target, double lam,
+                         double *Px) {
+    double c = *p_scale;
+    if (c > RESCALE_BEYOND || c < 1.0 / RESCALE_BEYOND) {
+        settle_rls(P, q, p_scale);
+        c = 1.0;
+    }
+    for (int i = 0; i < R; i++) Px[i] = 0.0;
+    int j = 0;
+    while (j + 4 <= R) {
+        double x0 = x[j], x1 = x[j + 1], x2 = x[j + 2], x3 = x[j + 3];
+        double q0 = -q[j], q1 = -q[j + 1], q2 = -q[j + 2], q3 = -q[j + 3];
+        double *P0 = P + (size_t)j * R, *P1 = P0 + R, *P2 = P1 + R, *P3 = P2 + R;
+        for (int i = 0; i < R; i++) {
+            double qi = q[i];
+            double p0 = fma(q0, qi, P0[i]);
+            double p1 = fma(q1, qi, P1[i]);
+            double p2 = fma(q2, qi, P2[i]);
+            double p3 = fma(q3, qi, P3[i]);
+            P0[i] = p0; P1[i] = p1; P2[i] = p2; P3[i] = p3;
+            Px[i] = fma(p3, x3, fma(p2, x2, fma(p1, x1, fma(p0, x0, Px[i]))));
+        }
+        j += 4;
+    }
+    while (j < R) {
+        double xj = x[j], qj = -q[j];
+        double *Pj = P + (size_t)j * R;
+        for (int i = 0; i < R; i++) {
+            double p = fma(qj, q[i], Pj[i]);
+            Pj[i] = p;
+            Px[i] = fma(p, xj, Px[i]);
+        }
+        j += 1;
+    }
+    for (int i = 0; i < R; i++) Px[i] *= c;
+    double e = readout(w, x, R) - target;
+    double s = readout(Px, x, R);
+    double gain = 1.0 / (lam + s);
+    for (int i = 0; i < R; i++) w[i] = fma(-e, Px[i] * gain, w[i]);
+    double root = sqrt(gain / c);
+    for (int i = 0; i < R; i++) q[i] = Px[i] * root;
+    *p_scale = c / lam;
+    return s;
+}
+
+static double saturation(double u, double u_min, double u_max) {
+    if (u >= u_max) return u_max;
+    if (u > u_min) return u;
+    if (u <= u_min) return u_min;
+    return u;
+}
+
+/* the control laws of esn_fmu.methods.LAWS, by code */
+static double control_law(int law, double u_bar_prev, double u_f, double u_f_prev, double u_b) {
+    if (law == 0) return u_bar_prev + u_f - u_f_prev + u_b;
+    if (law == 1) return u_f;
+    return u_bar_prev + u_b;
+}
+
+/* ---- the step ---- */
+
+/* The part of step k that does not depend on its inputs: the RLS update and u^f_k (once). */
+static void prepare(ModelInstance *m) {
+    double *s = STORE(m);
+    Scratch *scratch = (Scratch *)m->model_data;
+    if (s[S_PREPARED] != 0.0) return;
+    if (at_rest(m)) { /* a plant at rest: the histories restart (ControllerState.restart_loop) */
+        memcpy(s + A_X_C, s + A_X_WASHED, R * sizeof(double));
+        memcpy(s + A_X_L, s + A_X_WASHED, R * sizeof(double));
+        for (int i = 0; i < D; i++) s[A_U_WINDOW + i] = s[S_U_REST];
+        s[S_U_F_PREV] = s[S_U_REST];
+    }
+    s[S_S_RLS] = 0.0;
+    if (s[S_LEARNS] != 0.0 && m->r[OFF_learning] != 0.0 && s[S_DIVERGED_AT] < 0.0)
+        s[S_S_RLS] = rls_update(s + A_W, s + A_P, s + A_Q, s + S_P_SCALE, s + A_X_L, s[A_U_WINDOW],
+                                m->r[OFF_forgetting_factor], scratch->px);
+    s[S_U_F] = s[S_FEEDFORWARD] != 0.0 ? readout(s + A_W, s + A_X_C, R) : 0.0;
+    s[S_PREPARED] = 1.0;
+}
+
+typedef struct { double y_meas, u_b, u, u_bar; } Law;
+
+static Law apply_law(ModelInstance *m) {
+    double *s = STORE(m);
+    Law out;
+    out.y_meas = s[S_OUT_SCALE] * m->r[OFF_y] + s[S_OUT_OFFSET];
+    double y_meas_prev = at_rest(m) ? out.y_meas : s[A_Y_WINDOW + D - 1];
+    double y_ref = s[S_OUT_SCALE] * m->r[OFF_y_ref] + s[S_OUT_OFFSET];
+    out.u_b = 0.0;
+    if (s[S_FEEDBACK] != 0.0)
+        out.u_b = m->r[OFF_k_p] * (y_ref - out.y_meas) + m->r[OFF_k_d] * (y_meas_prev - out.y_meas);
+    out.u = control_law((int)s[S_LAW], s[A_U_WINDOW + D - 1], s[S_U_F], s[S_U_F_PREV], out.u_b);
+    out.u_bar = saturation(out.u, s[S_U_MIN], s[S_U_MAX]);
+    return out;
+}
+
+void model_outputs(ModelInstance *m) {
+    double *s = STORE(m);
+    if (!m->model_data || !m->initialized) return; /* the step's parameters are set until then */
+    if (s[S_DIVERGED_AT] >= 0.0) {
+        m->r[OFF_u] = m->r[OFF_u_f] = m->r[OFF_u_b] = NAN;
+        return;
+    }
+    prepare(m);
+    Law law = apply_law(m);
+    m->r[OFF_u] = s[S_IN_SCALE] * law.u_bar + s[S_IN_OFFSET];
+    m->r[OFF_u_f] = s[S_IN_SCALE] * s[S_U_F];
+    m->r[OFF_u_b] = s[S_IN_SCALE] * law.u_b;
+}
+
+int model_do_step(ModelInstance *m, double t, double h) {
+    double *s = STORE(m);
+    Scratch *scratch = (Scratch *)m->model_data;
+    const double period = m->r[OFF_sample_period];
+    (void)t;
+    if (!(fabs(h - period) <= 1e-6 * period)) {
+        char message[200];
+        snprintf(message, sizeof message,
+                 "communication step %.17g s: this controller steps once per sample period, %.17g s", h, period);
+        return fail(m, message);
+    }
+    if (s[S_DIVERGED_AT] >= 0.0) {
+        if (s[S_REPORTED] == 0.0) {
+            s[S_REPORTED] = 1.0;
+            fail(m, "the controller diverged (a non-finite measurement, input or RLS gain); it outputs NaN");
+        }
+        return MODEL_ERROR;
+    }
+    prepare(m);
+    Law law = apply_law(m);
+    if (!(isfinite(law.y_meas) && isfinite(law.u) && isfinite(s[S_S_RLS]))) {
+        char message[160];
+        s[S_DIVERGED_AT] = s[S_K];
+        s[S_REPORTED] = 1.0;
+        snprintf(message, sizeof message,
+                 "the controller diverged at its step %.0f (a non-finite measurement, input or RLS gain)", s[S_K]);
+        model_outputs(m);
+        return fail(m, message);
+    }
+    double *y_window = s + A_Y_WINDOW, *u_window = s + A_U_WINDOW;
+    if (at_rest(m)) /* the plant has been at rest: y's history is its first measurement */
+        for (int i = 0; i < D; i++) y_window[i] = law.y_meas;
+    for (int i = 0; i < D - 1; i++) y_window[i] = y_window[i + 1];
+    y_window[D - 1] = law.y_meas;
+    for (int i = 0; i < D - 1; i++) u_window[i] = u_window[i + 1];
+    u_window[D - 1] = law.u_bar;
+    s[S_U_F_PREV] = s[S_U_F];
+    if (s[S_LEARNS] != 0.0) { /* both reservoirs, for step k+1 */
+        double preview[D];
+        for (int i = 0; i < D; i++) preview[i] = s[S_OUT_SCALE] * m->r[OFF_y_ref_preview + i] + s[S_OUT_OFFSET];
+        matvec_rows_pair(s + A_W_RT, s + A_X_C, s + A_X_L, scratch->h, scratch->h2, R);
+        leaky_tanh(s + A_X_C, s + A_W_INT, preview, s[S_LEAK], scratch->h, scratch->em1, scratch->bits);
+        leaky_tanh(s + A_X_L, s + A_W_INT, y_window, s[S_LEAK], scratch->h2, scratch->em1, scratch->bits);
+    }
+    s[S_K] += 1.0;
+    s[S_PREPARED] = 0.0;
+    s[S_FRESH] = 0.0;
+    return MODEL_OK;
+}
+
+/* ---- the lifecycle: the saved controller, read from resources/ and checked ---- */
+
+static uint32_t read_u32(const unsigned char *p) {
+    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
+}
+
+static double read_f64(const unsigned char *p) {
+    uint64_t bits = 0;
+    for (int i = 7; i >= 0; i--) bits = (bits << 8) | p[i];
+    double x;
+    memcpy(&x, &bits, sizeof x);
+    return x;
+}
+
+int model_instantiate(ModelInstance *m) {
+    char message[400];
+    if (!m->resource_dir) return fail(m, "no resource location given: the controller's state is a resource");
+    size_t n_dir = strlen(m->resource_dir);
+    char *path = (char *)malloc(n_dir + sizeof STATE_FILE);
+    if (!path) return fail(m, "out of memory");
+    memcpy(path, m->resource_dir, n_dir);
+    memcpy(path + n_dir, STATE_FILE, sizeof STATE_FILE);
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        snprintf(message, sizeof message, "cannot open the controller's state %.300s", path);
+        free(path);
+        return fail(m, message);
+    }
+    unsigned char *data = (unsigned char *)malloc(RESOURCE_SIZE + 1);
+    size_t n = data ? fread(data, 1, RESOURCE_SIZE + 1, f) : 0;
+    fclose(f);
+    if (!data) { free(path); return fail(m, "out of memory"); }
+    char digest[65];
+    sha256_hex(data, n, digest);
+    if (n != RESOURCE_SIZE || strcmp(digest, STATE_SHA256) != 0) {
+        snprintf(message, sizeof message,
+                 "the controller's state %.200s is damaged: %zu bytes with sha256 %.64s, expected %d bytes with sha256 "
+                 "%.64s", path, n, digest, (int)RESOURCE_SIZE, STATE_SHA256);
+        free(path);
+        free(data);
+        return fail(m, message);
+    }
+    free(path);
+    if (memcmp(data, MAGIC, sizeof MAGIC) != 0 || read_u32(data + 8) != 1 || read_u32(data + 12) != R ||
+        read_u32(data + 16) != D) {
+        free(data);
+        return fail(m, "the controller's state is not one this FMU was built for");
+    }
+    Scratch *scratch = (Scratch *)calloc(1, sizeof(Scratch));
+    if (!scratch) { free(data); return fail(m, "out of memory"); }
+    scratch->resource = data;
+    m->model_data = scratch;
+    return MODEL_OK;
+}
+
+int model_restart(ModelInstance *m) {
+    Scratch *scratch = (Scratch *)m->model_data;
+    const unsigned char *data = scratch->resource;
+    double *s = STORE(m);
+    s[S_LAW] = read_u32(data + 20);
+    s[S_FEEDFORWARD] = read_u32(data + 24);
+    s[S_FEEDBACK] = read_u32(data + 28);
+    s[S_LEARNS] = read_u32(data + 32);
+    const unsigned char *p = data + 40;
+    for (int i = 0; i < N_SAVED_SCALARS; i++, p += 8) s[i] = read_f64(p);
+    for (int i = 0; i < N_SAVED_ARRAYS; i++, p += 8) s[A_W_RT + i] = read_f64(p);
+    s[S_PREPARED] = 0.0;
+    s[S_REPORTED] = 0.0;
+    s[S_FRESH] = 1.0;
+    return MODEL_OK;
+}
+
+void model_free(ModelInstance *m) {
+    Scratch *scratch = (Scratch *)m->model_data;
+    if (!scratch) return;
+    free(scratch->resource);
+    free(scratch);
+    m->model_data = NULL;
+}
+
+/* a discrete-time controller: no continuous states, no events */
+const size_t N_STATES = 0;
+void model_get_states(const ModelInstance *m, double *x) { (void)m; (void)x; }
+void model_set_states(ModelInstance *m, const double *x) { (void)m; (void)x; }
+void model_derivatives(ModelInstance *m, double *dx) { (void)m; (void)dx; }
+NO_EVENTS

@@ -1,0 +1,469 @@
+"""The trained controller leaves esn-fmu: one seed's controller as an FMU (FMI 2.0 or 3.0
+co-simulation) that any importer runs.
+
+:func:`export_controller` takes a run's saved controller (``run=``, ``seed=``, ``step=``) or a
+fresh one drawn exactly as seed ``seed`` of a config would be (``config=``), and writes an FMU
+whose C model (``esn_fmu/controller_fmu/esn_controller.c``, on the FMU framework of
+``plant_models/fmu/``) steps that controller once per sample period.  The learned state ships as
+``resources/controller.bin``, its sha256 compiled into the binary and checked at instantiation.
+What the FMU holds and how to connect it: ``docs/export.md``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import shutil
+import struct
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .config import RunConfig
+from .errors import ConfigError, EsnFmuError
+from .methods import Method
+
+__all__ = ["export_controller", "ExportError", "ControllerExport", "RESOURCE", "SOURCES"]
+
+logger = logging.getLogger(__name__)
+
+SOURCES = Path(__file__).resolve().parent / "controller_fmu"
+"""The controller model's C sources (beside the plant framework's)."""
+RESOURCE = "controller.bin"
+"""The learned state's file in the FMU's ``resources/``."""
+_MAGIC = b"ESNCTRL1"
+_VERSION = 1
+_ARRAYS = ("W_rT", "W_inT", "w_out", "P", "q", "x_c", "x_l", "x_washed", "y_window", "u_window")
+"""The saved arrays in the resource, in the C model's order (``esn_controller.c``)."""
+
+
+class ExportError(EsnFmuError, RuntimeError):
+    """The controller FMU cannot be built here (no C compiler, or the compiler failed)."""
+
+
+@dataclass(frozen=True)
+class ControllerExport:
+    """What an export is made of: the saved arrays of one seed, the maps between the plant's units
+    and the controller's, and what the FMU declares (units, ranges, sample period)."""
+
+    method: Method
+    arrays: Mapping[str, np.ndarray]
+    leak_rate: float
+    scaling: Mapping[str, float]
+    sample_period: float
+    step: int
+    seed: int
+    output_unit: str = ""
+    input_unit: str = ""
+    output_range: tuple[float | None, float | None] = (None, None)
+    source: str = ""
+
+    @property
+    def reservoir_size(self) -> int:
+        return int(np.shape(self.arrays["w_out"])[-1])
+
+    @property
+    def tap_size(self) -> int:
+        return int(np.shape(self.arrays["y_window"])[-1])
+
+    def resource(self) -> bytes:
+        """``controller.bin``: the header, the saved scalars and arrays, float64 little-endian."""
+        law = self.method.spec.law
+        a, sc = self.arrays, self.scaling
+        head = struct.pack(
+            "<8s8I",
+            _MAGIC,
+            _VERSION,
+            self.reservoir_size,
+            self.tap_size,
+            law.code,
+            int(law.feedforward),
+            int(law.feedback),
+            int(law.learns),
+            0,
+        )
+        scalars = [
+            self.leak_rate,
+            _scalar(a["u_min"]),
+            _scalar(a["u_max"]),
+            _scalar(a["u_rest"]),
+            sc["input_scale"],
+            sc["input_offset"],
+            sc["output_scale"],
+            sc["output_offset"],
+            _scalar(a["p_scale"]),
+            _scalar(a["u_f_prev"]),
+            float(_scalar(a["diverged_at"])),
+            float(self.step),
+        ]
+        body = np.asarray(scalars, dtype="<f8").tobytes() + b"".join(
+            np.ascontiguousarray(a[name], dtype="<f8").tobytes() for name in _ARRAYS
+        )
+        return head + body
+
+    def to_plant(self, u_bar: float) -> float:
+        """A normalised input in the plant's units."""
+        return self.scaling["input_scale"] * u_bar + self.scaling["input_offset"]
+
+
+def _scalar(value: Any) -> float:
+    return float(np.asarray(value).reshape(-1)[0])
+
+
+def from_run(
+    run: str | os.PathLike[str],
+    seed: int,
+    step: int | None = None,
+    *,
+    storage_options: Mapping[str, Any] | None = None,
+) -> ControllerExport:
+    """Seed ``seed``'s controller saved by ``run`` after ``step`` steps (``None``: its end)."""
+    from .logs import read_controller, read_manifest
+
+    manifest = read_manifest(run, storage_options=storage_options)
+    config = RunConfig.from_dict(manifest["config"])
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ConfigError(f"seed={seed!r}: must be a seed (an integer) of the run")
+    if int(seed) not in {int(s) for s in manifest["seeds"]}:
+        seeds = manifest["seeds"]
+        raise ConfigError(
+            f"seed {seed} is not in the run {os.fspath(run)!r} (it has {len(seeds)} seeds, "
+            f"{min(seeds)}..{max(seeds)})"
+        )
+    end = int(manifest.get("end_step", config.steps))
+    if step is not None and (isinstance(step, bool) or not isinstance(step, (int, np.integer))):
+        raise ConfigError(f"step={step!r}: must be a number of steps the run saved")
+    if step is not None and not 0 < step <= end:
+        raise ConfigError(f"step={step}: the run took {end} steps; give 1..{end}")
+    saved = read_controller(run, int(seed), step, storage_options=storage_options)
+    scaling = manifest.get("scaling") or {}
+    maps = {
+        key: float(scaling.get(key, default))
+        for key, default in (
+            ("input_scale", 1.0),
+            ("input_offset", 0.0),
+            ("output_scale", 1.0),
+            ("output_offset", 0.0),
+        )
+    }
+    return _describe(
+        config,
+        saved,
+        maps,
+        seed=int(seed),
+        step=int(saved["step"]),
+        sample_period=manifest.get("step_size"),
+        source=f"run {os.fspath(run)} seed {seed} after {int(saved['step'])} steps",
+    )
+
+
+def fresh(config: RunConfig, seed: int) -> ControllerExport:
+    """Seed ``seed``'s controller as a run of ``config`` draws it before its first step (TESN's
+    after its prior phase)."""
+    from .simulation import Simulation
+
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ConfigError(f"seed={seed!r}: must be an integer >= 0")
+    sim = Simulation(config, [int(seed)])
+    try:
+        if config.method.spec.prior_phase:
+            sim.prior_phase()
+        arrays = {name: values[0] for name, values in sim.state.arrays().items()}
+        plant = getattr(sim.loop, "plant", None)
+        period = getattr(getattr(plant, "config", None), "step_size", None)
+    finally:
+        sim.loop.close()
+    sc = sim.scaling
+    maps = {
+        "input_scale": sc.input_scale,
+        "input_offset": sc.input_offset,
+        "output_scale": sc.output_scale,
+        "output_offset": sc.output_offset,
+    }
+    return _describe(
+        config,
+        arrays,
+        maps,
+        seed=int(seed),
+        step=0,
+        sample_period=period if config.fmu is not None else None,
+        source=f"a fresh controller, seed {seed} of the config",
+    )
+
+
+def _describe(
+    config: RunConfig,
+    arrays: Mapping[str, Any],
+    maps: Mapping[str, float],
+    *,
+    seed: int,
+    step: int,
+    sample_period: float | None,
+    source: str,
+) -> ControllerExport:
+    method = config.method
+    if method.spec.law.open_loop:  # pragma: no cover - no method has an open-loop law
+        raise ConfigError(f"method {method.value}: has neither an ESN nor a P-D part to export")
+    if _scalar(arrays["diverged_at"]) >= 0:
+        raise ConfigError(
+            f"seed {seed} diverged at step {int(_scalar(arrays['diverged_at']))}: it has no "
+            "controller to export (choose a seed that stayed finite: esn_fmu.read_seeds)"
+        )
+    units: dict[str, str] = {"input": "", "output": ""}
+    output_range: tuple[float | None, float | None] = (None, None)
+    fmu = config.fmu
+    if fmu is not None:
+        from .fmu.archive import declared_range, open_fmu
+
+        if not Path(fmu.path).is_file():
+            raise ConfigError(
+                f"the run's FMU {os.fspath(fmu.path)!r} is not there: the exported controller "
+                "declares the plant's units and ranges, read from it"
+            )
+        with open_fmu(fmu.path) as archive:
+            by_name = {v.name: v for v in archive.model_description.modelVariables}
+            declared = {
+                "input": declared_range(by_name[fmu.input]),
+                "output": declared_range(by_name[fmu.output]),
+            }
+        units = {k: d.get("unit", "") for k, d in declared.items()}
+        output_range = tuple(  # type: ignore[assignment]
+            float(declared["output"][k]) if k in declared["output"] else None
+            for k in ("min", "max")
+        )
+    period = 1.0 if sample_period is None else float(sample_period)
+    return ControllerExport(
+        method=method,
+        arrays={k: np.asarray(v) for k, v in arrays.items()},
+        leak_rate=float(config.controller.leak_rate),
+        scaling=dict(maps),
+        sample_period=period,
+        step=step,
+        seed=seed,
+        output_unit=units["output"],
+        input_unit=units["input"],
+        output_range=output_range,
+        source=source,
+    )
+
+
+def controller_model(export: ControllerExport):
+    """The FMU's variables (:class:`plant_models.fmus.FmuModel`): the plant's units on the
+    signals, the run's values on the parameters."""
+    from plant_models.fmus import FmuModel, FmuVariable
+
+    a, delta = export.arrays, export.tap_size
+    y_unit, u_unit = export.output_unit or None, export.input_unit or None
+    low, high = export.output_range
+    u_low, u_high = (export.to_plant(_scalar(a[k])) for k in ("u_min", "u_max"))
+    if u_low > u_high:  # a negative input scale maps the range the other way round
+        u_low, u_high = u_high, u_low
+    finite = lambda x: x if x is not None and np.isfinite(x) else None  # noqa: E731
+    spec = export.method.spec
+    signal = dict(unit=y_unit, min=finite(low), max=finite(high))
+    variables = (
+        FmuVariable("y", "input", 0.0, description="the measured plant output y_k", **signal),
+        FmuVariable(
+            "y_ref", "input", 0.0, description="the reference y^d_k (for the P-D law)", **signal
+        ),
+        FmuVariable(
+            "y_ref_preview",
+            "input",
+            (0.0,) * delta,
+            description=f"the reference's preview y^d_(k+1) .. y^d_(k+{delta}) (for the ESN-C)",
+            **signal,
+        ),
+        FmuVariable(
+            "learning",
+            "parameter",
+            True,
+            variability="tunable",
+            type="Boolean",
+            description="the RLS trains the readout at every step (false: a frozen readout)",
+        ),
+        FmuVariable(
+            "k_p",
+            "parameter",
+            _scalar(a["k_p"]),
+            variability="tunable",
+            unit="1",
+            description="the P-D law's K_P (normalised units)",
+        ),
+        FmuVariable(
+            "k_d",
+            "parameter",
+            _scalar(a["k_d"]),
+            variability="tunable",
+            unit="1",
+            description="the P-D law's K_D (normalised units)",
+        ),
+        FmuVariable(
+            "forgetting_factor",
+            "parameter",
+            _scalar(a["forgetting_factor"]),
+            variability="tunable",
+            unit="1",
+            min=0.0,
+            max=1.0,
+            description="the RLS's forgetting factor lambda (0 < lambda <= 1)",
+        ),
+        FmuVariable(
+            "start_at_rest",
+            "parameter",
+            True,
+            variability="fixed",
+            type="Boolean",
+            description="the plant starts at rest: the histories restart from the first "
+            "measurement (false: they continue the saved ones)",
+        ),
+        FmuVariable(
+            "sample_period",
+            "local",
+            export.sample_period,
+            variability="constant",
+            unit="s",
+            min=0.0,
+            description="the controller's sample period: the only communication step it takes",
+        ),
+        FmuVariable(
+            "u",
+            "output",
+            0.0,
+            initial="calculated",
+            unit=u_unit,
+            min=finite(u_low),
+            max=finite(u_high),
+            description="the input to apply, after the saturation (u_bar_k in the plant's units)",
+        ),
+        FmuVariable(
+            "u_f",
+            "output",
+            0.0,
+            initial="calculated",
+            unit=u_unit,
+            description="the ESN's feedforward u^f_k (in the plant's units; 0 without an ESN)",
+        ),
+        FmuVariable(
+            "u_b",
+            "output",
+            0.0,
+            initial="calculated",
+            unit=u_unit,
+            description="the P-D feedback u^b_k (an increment in the plant's input units; 0 "
+            "without P-D)",
+        ),
+    )
+    r = export.reservoir_size
+    storage = 21 + 2 * r * r + delta * r + 6 * r + 2 * delta  # esn_controller.c's N_STORAGE
+    return FmuModel(
+        name="esn_controller",
+        description=f"esn-fmu {spec.label} controller (r={r}, delta={delta}): {export.source}",
+        source="esn_controller.c",
+        extra_sources=("sha256.c",),
+        variables=variables,
+        step_size=export.sample_period,
+        folder=SOURCES,
+        lifecycle=True,
+        internal_reals=storage,
+        can_get_and_set_state=True,
+        variable_step=False,
+    )
+
+
+def export_controller(
+    out: str | os.PathLike[str],
+    *,
+    run: str | os.PathLike[str] | None = None,
+    seed: int,
+    step: int | None = None,
+    config: RunConfig | None = None,
+    fmi_version: int = 3,
+    overwrite: bool = False,
+    storage_options: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write seed ``seed``'s controller as a co-simulation FMU to ``out``; returns its path.
+
+    From ``run``'s saved controller after ``step`` steps (the end by default), or, with
+    ``config``, a fresh one drawn exactly as seed ``seed`` of that config would be. Bad input (no
+    saved state, a seed or step the run does not have, an existing ``out`` without
+    ``overwrite``) is a :class:`ConfigError` and nothing is written; no C compiler is an
+    :class:`ExportError` saying what to install.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from esn_fmu import RunConfig, run, export_controller
+    >>> d = Path(tempfile.mkdtemp())
+    >>> _ = run(RunConfig(method="esn+fb", steps=200), [3], d / "r")
+    >>> fmu = export_controller(d / "controller.fmu", run=d / "r", seed=3)
+    >>> fmu.name
+    'controller.fmu'
+    """
+    if fmi_version not in (2, 3) or isinstance(fmi_version, bool):
+        raise ConfigError(f"fmi_version={fmi_version!r}: choose 2 or 3")
+    if (run is None) == (config is None):
+        raise ConfigError(
+            "give the controller to export: a run's saved one (run=, --from) or a config to draw "
+            "a fresh one from (config=, --config), not both"
+        )
+    target = Path(out)
+    if target.suffix.lower() != ".fmu":
+        raise ConfigError(f"--out {os.fspath(out)!r}: an FMU's file name ends in .fmu")
+    if target.is_dir():
+        raise ConfigError(f"--out {os.fspath(out)!r} is a directory: name the .fmu file")
+    if target.exists() and not overwrite:
+        raise ConfigError(f"{os.fspath(out)!r} exists: give --overwrite to replace it")
+    if not target.parent.is_dir():
+        raise ConfigError(
+            f"--out {os.fspath(out)!r}: the folder {os.fspath(target.parent)!r} does not exist"
+        )
+    export = (
+        from_run(run, seed, step, storage_options=storage_options)
+        if run is not None
+        else fresh(config, seed)  # type: ignore[arg-type]
+    )
+    if run is None and step is not None:
+        raise ConfigError("step= (--step) picks a run's saved controller: give run= (--from)")
+    build(export, fmi_version, target)
+    return target
+
+
+def build(export: ControllerExport, fmi_version: int, target: Path) -> None:
+    """Compile the controller FMU of ``export`` into ``target``."""
+    from plant_models.fmus import FmuBuildError, build_model
+
+    if not (os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")):
+        raise ExportError(
+            "no C compiler found: the controller FMU is compiled for this platform at export. "
+            "Install one (Debian/Ubuntu: apt-get install gcc; macOS: xcode-select --install) or "
+            "set CC"
+        )
+    blob = export.resource()
+    digest = hashlib.sha256(blob).hexdigest()
+    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
+    layout = "\n".join(
+        [
+            "/* generated by esn_fmu.export: this controller's dimensions and state digest */",
+            f"#define ESN_R {export.reservoir_size}",
+            f"#define ESN_DELTA {export.tap_size}",
+            f'#define STATE_FILE "{RESOURCE}"',
+            f'#define STATE_SHA256 "{digest}"',
+            "",
+        ]
+    )
+    try:
+        build_model(
+            controller_model(export),
+            fmi_version,
+            target,
+            guid=guid,
+            headers={"controller_layout.h": layout},
+            resources={RESOURCE: blob},
+        )
+    except FmuBuildError as exc:
+        raise ExportError(str(exc)) from exc
+    logger.info("exported %s (%s) to %s", export.method.spec.label, export.source, target)
