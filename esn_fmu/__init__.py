@@ -36,6 +36,7 @@ from .logs import (
 )
 from .runner import RunSummary, run
 from .tuning import TuneResult, tune
+from .export import export_controller
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -72,6 +73,7 @@ __all__ = [
     "builtin_plant_spec",
     "check_plant",
     "describe_fmu",
+    "export_controller",
     "parse_hyper",
     "read_log",
     "read_manifest",

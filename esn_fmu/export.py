@@ -17,7 +17,7 @@ import os
 import shutil
 import struct
 import uuid
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -164,17 +164,22 @@ def from_run(
 def fresh(config: RunConfig, seed: int) -> ControllerExport:
     """Seed ``seed``'s controller as a run of ``config`` draws it before its first step (TESN's
     after its prior phase)."""
+    from .plan import reference_region
+    from .plants import open_plant
     from .simulation import Simulation
 
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ConfigError(f"seed={seed!r}: must be an integer >= 0")
-    sim = Simulation(config, [int(seed)])
+    plant, period = None, None
+    if config.fmu is not None:  # opened as a run opens it: scaled by the region the run visits
+        plant = open_plant(config.fmu, region=reference_region(config))
+        config = replace(config, plant=plant.config)
+        period = plant.config.step_size
+    sim = Simulation(config, [int(seed)], plant=plant)
     try:
         if config.method.spec.prior_phase:
             sim.prior_phase()
         arrays = {name: values[0] for name, values in sim.state.arrays().items()}
-        plant = getattr(sim.loop, "plant", None)
-        period = getattr(getattr(plant, "config", None), "step_size", None)
     finally:
         sim.loop.close()
     sc = sim.scaling
@@ -358,7 +363,9 @@ def controller_model(export: ControllerExport):
         ),
     )
     r = export.reservoir_size
-    storage = 21 + 2 * r * r + delta * r + 6 * r + 2 * delta  # esn_controller.c's N_STORAGE
+    storage = (
+        22 + 2 * r * r + delta * r + 5 * r + 2 * delta
+    )  # esn_controller.c's N_STORAGE (checked there)
     return FmuModel(
         name="esn_controller",
         description=f"esn-fmu {spec.label} controller (r={r}, delta={delta}): {export.source}",
@@ -421,13 +428,13 @@ def export_controller(
         raise ConfigError(
             f"--out {os.fspath(out)!r}: the folder {os.fspath(target.parent)!r} does not exist"
         )
+    if run is None and step is not None:
+        raise ConfigError("step= (--step) picks a run's saved controller: give run= (--from)")
     export = (
         from_run(run, seed, step, storage_options=storage_options)
         if run is not None
         else fresh(config, seed)  # type: ignore[arg-type]
     )
-    if run is None and step is not None:
-        raise ConfigError("step= (--step) picks a run's saved controller: give run= (--from)")
     build(export, fmi_version, target)
     return target
 

@@ -7,8 +7,10 @@
  *
  * One communication step is one controller step k:
  *   - outputs (model_outputs, on every get): the RLS update of step k and the readout u^f_k once
- *     per step (they do not depend on this step's inputs), then the P-D law, the control law and
- *     the saturation from the inputs y_k, y^d_k as they are now (direct feedthrough);
+ *     per step (they do not depend on this step's inputs; the values of learning and
+ *     forgetting_factor when the step's outputs are first read are the ones it uses), then the P-D
+ *     law, the control law and the saturation from the inputs y_k, y^d_k as they are now (direct
+ *     feedthrough);
  *   - model_do_step: the same with the inputs at the step, then the histories and both
  *     reservoirs advance for step k+1 (the ESN-C with the preview y^d_{k+1} .. y^d_{k+delta}).
  * The controller works in its normalised units; y, y_ref and the preview come in the plant's
@@ -29,7 +31,7 @@ enum {
     S_LEAK, S_U_MIN, S_U_MAX, S_U_REST, S_IN_SCALE, S_IN_OFFSET, S_OUT_SCALE, S_OUT_OFFSET,
     S_P_SCALE, S_U_F_PREV, S_DIVERGED_AT, S_K, /* the saved state's scalars, in the resource's order */
     S_LAW, S_FEEDFORWARD, S_FEEDBACK, S_LEARNS,
-    S_PREPARED, S_U_F, S_S_RLS, S_FRESH, S_REPORTED,
+    S_PREPARED, S_U_F, S_S_RLS, S_FRESH, S_REPORTED, S_HOLD,
     N_SCALARS
 };
 #define N_SAVED_SCALARS 12
@@ -280,7 +282,11 @@ static Law apply_law(ModelInstance *m) {
 
 void model_outputs(ModelInstance *m) {
     double *s = STORE(m);
-    if (!m->model_data || !m->initialized) return; /* the step's parameters are set until then */
+    if (!m->model_data) return;
+    if (s[S_HOLD] != 0.0) { /* the reset's own call: the importer has not set the parameters yet */
+        s[S_HOLD] = 0.0;
+        return;
+    }
     if (s[S_DIVERGED_AT] >= 0.0) {
         m->r[OFF_u] = m->r[OFF_u_f] = m->r[OFF_u_b] = NAN;
         return;
@@ -358,6 +364,7 @@ static double read_f64(const unsigned char *p) {
 
 int model_instantiate(ModelInstance *m) {
     char message[400];
+    if (N_START + N_STORAGE != N_REALS) return fail(m, "built with the wrong storage size (esn_fmu.export)");
     if (!m->resource_dir) return fail(m, "no resource location given: the controller's state is a resource");
     size_t n_dir = strlen(m->resource_dir);
     char *path = (char *)malloc(n_dir + sizeof STATE_FILE);
@@ -411,6 +418,7 @@ int model_restart(ModelInstance *m) {
     s[S_PREPARED] = 0.0;
     s[S_REPORTED] = 0.0;
     s[S_FRESH] = 1.0;
+    s[S_HOLD] = 1.0;
     return MODEL_OK;
 }
 
