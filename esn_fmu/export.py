@@ -470,6 +470,7 @@ def build(export: ControllerExport, fmi_version: int, target: Path) -> None:
             guid=guid,
             headers={"controller_layout.h": layout},
             resources={RESOURCE: blob},
+            flags=("-O3",),
         )
     except FmuBuildError as exc:
         raise ExportError(str(exc)) from exc

@@ -26,6 +26,19 @@
 #include "controller_layout.h"
 #include "sha256.h"
 
+#ifdef __clang__
+#pragma clang fp contract(off) /* every fused multiply-add is an fma() call, as in the kernel */
+#endif
+
+/* The step's hot loops, compiled twice where the compiler can (GCC on x86-64 Linux): for CPUs with
+ * FMA instructions (fma() is then one instruction, the loops vectorised) and for any x86-64 (fma()
+ * a library call: slower, the same rounding); the loader picks one.  Elsewhere: once, portable. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define HOT __attribute__((target_clones("fma", "default")))
+#else
+#define HOT
+#endif
+
 /* ---- the state in r[N_START ..]: scalars, then the arrays ---- */
 enum {
     S_LEAK, S_U_MIN, S_U_MAX, S_U_REST, S_IN_SCALE, S_IN_OFFSET, S_OUT_SCALE, S_OUT_OFFSET,
@@ -79,7 +92,7 @@ static const double INV_LN2 = 1.4426950408889634;
 static const double LN2_HI = 6.93147180369123816490e-01;
 static const double LN2_LO = 1.90821492927058770002e-10;
 
-static void tanh_inplace(double *h, double *em1, int64_t *bits, int n) {
+HOT static void tanh_inplace(double *h, double *em1, int64_t *bits, int n) {
     for (int i = 0; i < n; i++) {
         double y = 2.0 * fabs(h[i]);
         y = y > 40.0 ? 40.0 : y;
@@ -110,7 +123,7 @@ static void tanh_inplace(double *h, double *em1, int64_t *bits, int n) {
 }
 
 /* out += A^T x, A (rows, m) row-major, four rows at a time */
-static void add_matvec_rows(const double *A, const double *x, double *out, int rows, int m) {
+HOT static void add_matvec_rows(const double *A, const double *x, double *out, int rows, int m) {
     int j = 0;
     while (j + 4 <= rows) {
         double x0 = x[j], x1 = x[j + 1], x2 = x[j + 2], x3 = x[j + 3];
@@ -126,7 +139,7 @@ static void add_matvec_rows(const double *A, const double *x, double *out, int r
     }
 }
 
-static void matvec_rows_pair(const double *A, const double *x, const double *y, double *ox, double *oy, int r) {
+HOT static void matvec_rows_pair(const double *A, const double *x, const double *y, double *ox, double *oy, int r) {
     for (int i = 0; i < r; i++) { ox[i] = 0.0; oy[i] = 0.0; }
     int j = 0;
     while (j + 4 <= r) {
@@ -149,7 +162,7 @@ static void matvec_rows_pair(const double *A, const double *x, const double *y, 
     }
 }
 
-static void leaky_tanh(double *x, const double *W_inT, const double *v, double leak, double *h, double *em1,
+HOT static void leaky_tanh(double *x, const double *W_inT, const double *v, double leak, double *h, double *em1,
                        int64_t *bits) {
     add_matvec_rows(W_inT, v, h, D, R);
     tanh_inplace(h, em1, bits, R);
@@ -157,7 +170,7 @@ static void leaky_tanh(double *x, const double *W_inT, const double *v, double l
     for (int i = 0; i < R; i++) x[i] = fma(leak, h[i], keep * x[i]);
 }
 
-static double readout(const double *w, const double *x, int n) {
+HOT static double readout(const double *w, const double *x, int n) {
     double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
     int i = 0;
     while (i + 4 <= n) {
@@ -173,7 +186,7 @@ static double readout(const double *w, const double *x, int n) {
 
 static const double RESCALE_BEYOND = 4294967296.0; /* 2^32 */
 
-static void settle_rls(double *P, double *q, double *p_scale) {
+HOT static void settle_rls(double *P, double *q, double *p_scale) {
     double c = *p_scale;
     for (int j = 0; j < R; j++) {
         double qj = -q[j];
@@ -184,7 +197,7 @@ static void settle_rls(double *P, double *q, double *p_scale) {
 }
 
 /* esn_fmu.equations.rls_update; returns x^T P_{k-1} x */
-static double rls_update(double *w, double *P, double *q, double *p_scale, const double *x, double target, double lam,
+HOT static double rls_update(double *w, double *P, double *q, double *p_scale, const double *x, double target, double lam,
                          double *Px) {
     double c = *p_scale;
     if (c > RESCALE_BEYOND || c < 1.0 / RESCALE_BEYOND) {
