@@ -58,18 +58,37 @@ def main(argv=None) -> int:
         vr = {v.name: v.valueReference for v in md.modelVariables}
         harness = tmp / "harness"
         subprocess.run(
-            [*_compiler(), "-O2", f"-I{_headers_dir()}", str(HERE / "export_harness.c"), "-o",
-             str(harness), "-ldl", "-lm"],
+            [
+                *_compiler(),
+                "-O2",
+                f"-I{_headers_dir()}",
+                str(HERE / "export_harness.c"),
+                "-o",
+                str(harness),
+                "-ldl",
+                "-lm",
+            ],
             check=True,
         )
         binary = next((tmp / "c" / "binaries").rglob("*.so"))
-        command = [str(harness), str(binary), str(tmp / "c" / "resources") + "/",
-                   md.instantiationToken, str(args.steps), str(vr["y"]), str(vr["y_ref"]),
-                   str(vr["y_ref_preview"]), str(vr["u"]), "5"]
+        command = [
+            str(harness),
+            str(binary),
+            str(tmp / "c" / "resources") + "/",
+            md.instantiationToken,
+            str(args.steps),
+            str(vr["y"]),
+            str(vr["y_ref"]),
+            str(vr["y_ref_preview"]),
+            str(vr["u"]),
+            "5",
+        ]
         kernel_us(200)  # compile / load outside the timing
         fmu_ns, kernel = [], []
         for _ in range(5):
-            fmu_ns.append(float(subprocess.run(command, check=True, capture_output=True, text=True).stdout))
+            fmu_ns.append(
+                float(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
+            )
             kernel.append(kernel_us(2000))
     fmu_us, kernel_med = statistics.median(fmu_ns) / 1000, statistics.median(kernel)
     text = (

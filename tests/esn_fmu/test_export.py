@@ -10,6 +10,7 @@ single-step checks; ``fmpy.validation`` and ``fmpy.build`` for what the FMU decl
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 import shutil
 import tempfile
 import types
@@ -70,7 +71,7 @@ def _trained(tmp: Path, plant: str, method: str, seed: int = 4) -> Path:
     """A run of 200 steps (with sensor noise): the saved controller to export."""
     out = tmp / f"trained-{plant}-{method}"
     if not out.exists():
-        run(_config(plant, method, 200), [seed], out)
+        run(_config(plant, method, 200), [seed], out, executor="inprocess")
     return out
 
 
@@ -78,18 +79,34 @@ def _continued(tmp: Path, plant: str, method: str, steps: int, seed: int = 4) ->
     """``u`` (the plant's units) of esn-fmu continuing the trained controller on the plant at
     rest, without sensor noise (the exported controller is given the plant's output as is)."""
     out = tmp / f"continued-{plant}-{method}"
-    run(
-        _config(plant, method, steps, noise=0.0),
-        [seed],
-        out,
-        init_from=_trained(tmp, plant, method, seed),
-    )
+    if not out.exists():
+        run(
+            _config(plant, method, steps, noise=0.0),
+            [seed],
+            out,
+            init_from=_trained(tmp, plant, method, seed),
+            executor="inprocess",
+        )
     log = read_log(out).sort_values("k")
     return log["u_bar"].to_numpy()
 
 
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> Path:
+    """Where the container tests keep the runs they share (FMI 2 and 3 export the same one)."""
+    return tmp_path_factory.mktemp("runs")
+
+
 def _reference_source(level: float, fmi_version: int, out: Path) -> Path:
-    """An FMU whose outputs ``y_ref`` and ``preview`` (``DELTA`` values) hold ``level``."""
+    """An FMU whose outputs ``y_ref`` and ``preview`` (``DELTA`` values) hold ``level`` (built
+    once per level and version)."""
+    target = out / f"reference-{level}-fmi{fmi_version}.fmu"
+    if not target.is_file():
+        _build_reference_source(level, fmi_version, target)
+    return target
+
+
+def _build_reference_source(level: float, fmi_version: int, target: Path) -> None:
     model = FmuModel(
         name="constant_reference",
         description="a constant reference and its preview",
@@ -101,7 +118,6 @@ def _reference_source(level: float, fmi_version: int, out: Path) -> Path:
             FmuVariable("preview", "output", (level,) * DELTA, initial="calculated"),
         ),
     )
-    target = out / f"reference-fmi{fmi_version}.fmu"
     build_model(
         model,
         fmi_version,
@@ -109,13 +125,15 @@ def _reference_source(level: float, fmi_version: int, out: Path) -> Path:
         guid="{00000000-0000-0000-0000-00000000beef}",
         headers={"reference_size.h": f"#define PREVIEW {DELTA}\n"},
     )
-    return target
 
 
-def _closed_loop(controller: Path, plant: Path, level: float, fmi_version: int, out: Path) -> Path:
-    """FMPy's container FMU: the reference source, the exported controller and the plant, the
-    controller's ``u`` into the plant's ``u`` and the plant's ``y`` into the controller's ``y``."""
-    reference = _reference_source(level, fmi_version, out)
+def _closed_loop(
+    controller: Path, plant: Path, level: float, fmi_version: int, out: Path, cache: Path
+) -> Path:
+    """FMPy's container FMU: the reference source (built in ``cache``), the exported controller
+    and the plant, the controller's ``u`` into the plant's ``u`` and the plant's ``y`` into the
+    controller's ``y``."""
+    reference = _reference_source(level, fmi_version, cache)
     parts = {}
     for name, path in (("reference", reference), ("controller", controller), ("plant", plant)):
         md = read_model_description(path)
@@ -197,18 +215,20 @@ def _container_u(loop: Path, steps: int) -> np.ndarray:
     ],
 )
 def test_the_exported_controller_in_fmpys_container_is_esn_fmus_closed_loop(
-    tmp_path_factory, plant, method, fmi_version
+    runs, tmp_path, plant, method, fmi_version
 ):
     """3,000 steps, learning on, of the controller esn-fmu saved, connected to the plant FMU by
     FMPy's own co-simulation master: max |du| / max |u| <= 1e-9 against esn-fmu's loop."""
-    tmp = tmp_path_factory.mktemp("export")
+    tmp = tmp_path
     steps = 3000
-    expected = _continued(tmp, plant, method, steps)
+    expected = _continued(runs, plant, method, steps)
     controller = export_controller(
-        tmp / "controller.fmu", run=_trained(tmp, plant, method), seed=4, fmi_version=fmi_version
+        tmp / "controller.fmu", run=_trained(runs, plant, method), seed=4, fmi_version=fmi_version
     )
     got = _container_u(
-        _closed_loop(controller, build_fmu(plant, fmi_version), PLANTS[plant], fmi_version, tmp),
+        _closed_loop(
+            controller, build_fmu(plant, fmi_version), PLANTS[plant], fmi_version, tmp, runs
+        ),
         steps,
     )
     assert np.isfinite(expected).all()
@@ -283,7 +303,7 @@ class _Slave:
 def _builtin_run(tmp: Path, method: str, steps: int, init_from: Path | None = None) -> Path:
     """The paper's plant (built in), its tracking reference, sensor noise on."""
     out = tmp / ("continued" if init_from else "trained") / method
-    run(RunConfig(method=method, steps=steps), [2], out, init_from=init_from)
+    run(RunConfig(method=method, steps=steps), [2], out, init_from=init_from, executor="inprocess")
     return out
 
 
@@ -534,7 +554,9 @@ def test_a_fresh_controller_exported_from_a_config_is_a_fresh_run_of_that_seed(t
         == 0
     )
     expected = read_log(expected_run).sort_values("k")["u_bar"].to_numpy()
-    got = _container_u(_closed_loop(tmp_path / "fresh.fmu", fmu_path, -40.0, 3, tmp_path), 1500)
+    got = _container_u(
+        _closed_loop(tmp_path / "fresh.fmu", fmu_path, -40.0, 3, tmp_path, tmp_path), 1500
+    )
     assert np.max(np.abs(got - expected)) / np.max(np.abs(expected)) <= 1e-9
 
 
@@ -585,3 +607,25 @@ def test_a_run_without_a_saved_state_is_refused(tmp_path, capsys):
     )
     assert "run" in capsys.readouterr().err
     assert not (tmp_path / "c.fmu").exists()
+
+
+def test_the_fmpy_example_in_docs_export_runs_as_written(tmp_path):
+    import re
+    import subprocess
+    import sys
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "export.md").read_text()
+    (code,) = [c for c in re.findall(r"```python\n(.*?)```", text, re.S) if "instantiate_fmu" in c]
+    shutil.copy(build_fmu("room_heater", 3), tmp_path / "room_heater.fmu")
+    config = replace(
+        _config("room_heater", "esn+fb", 300),
+        plant=FmuPlantConfig(path=tmp_path / "room_heater.fmu", input="u", output="y"),
+    )
+    run(config, [0], tmp_path / "runs" / "heater", executor="inprocess")
+    (tmp_path / "example.py").write_text(code)
+    result = subprocess.run(
+        [sys.executable, "example.py"], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    temperature = float(result.stdout.split(":")[-1])
+    assert abs(temperature - 298.15) < 0.5  # the exported controller holds the step
