@@ -290,21 +290,16 @@ def controller_model(export: ControllerExport):
             type="Boolean",
             description="the RLS trains the readout at every step (false: a frozen readout)",
         ),
-        FmuVariable(
-            "k_p",
-            "parameter",
-            _scalar(a["k_p"]),
-            variability="tunable",
-            unit="1",
-            description="the P-D law's K_P (normalised units)",
-        ),
-        FmuVariable(
-            "k_d",
-            "parameter",
-            _scalar(a["k_d"]),
-            variability="tunable",
-            unit="1",
-            description="the P-D law's K_D (normalised units)",
+        *(
+            FmuVariable(
+                name,
+                "parameter",
+                _scalar(a[name]),
+                variability="tunable",
+                unit="1",
+                description=f"the P-D law's {label} (normalised units)",
+            )
+            for name, label in (("k_p", "K_P"), ("k_d", "K_D"))
         ),
         FmuVariable(
             "forgetting_factor",

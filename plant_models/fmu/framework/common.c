@@ -49,15 +49,19 @@ struct FrameworkState {
 
 static const char STATE_MAGIC[8] = {'e', 's', 'n', 'f', 'm', 'u', 'S', '1'};
 
+static FrameworkState *new_state(void) {
+    FrameworkState *s = (FrameworkState *)calloc(1, sizeof(FrameworkState));
+    if (s && !(s->r = (double *)malloc(N_REALS * sizeof(double)))) {
+        free(s);
+        s = NULL;
+    }
+    return s;
+}
+
 int state_get(ModelInstance *m, FrameworkState **state) {
     if (N_STRINGS > 0) return refuse(m, "this FMU's state holds strings: it cannot be saved");
-    FrameworkState *s = *state;
-    if (!s) {
-        s = (FrameworkState *)calloc(1, sizeof(FrameworkState));
-        if (!s) return refuse(m, "no memory for an FMU state");
-        s->r = (double *)malloc(N_REALS * sizeof(double));
-        if (!s->r) { free(s); return refuse(m, "no memory for an FMU state"); }
-    }
+    FrameworkState *s = *state ? *state : new_state();
+    if (!s) return refuse(m, "no memory for an FMU state");
     memcpy(s->r, m->r, N_REALS * sizeof(double));
     s->time = m->time;
     s->steps = m->steps;
@@ -109,13 +113,8 @@ int state_deserialize(ModelInstance *m, const unsigned char *bytes, size_t size,
         return refuse(m, "the serialized FMU state is not one of this FMU's");
     memcpy(head, bytes + sizeof STATE_MAGIC, sizeof head);
     if (head[0] != (double)N_REALS) return refuse(m, "the serialized FMU state is not one of this FMU's");
-    FrameworkState *s = *state;
-    if (!s) {
-        s = (FrameworkState *)calloc(1, sizeof(FrameworkState));
-        if (!s) return refuse(m, "no memory for an FMU state");
-        s->r = (double *)malloc(N_REALS * sizeof(double));
-        if (!s->r) { free(s); return refuse(m, "no memory for an FMU state"); }
-    }
+    FrameworkState *s = *state ? *state : new_state();
+    if (!s) return refuse(m, "no memory for an FMU state");
     s->time = head[1];
     s->next_event_time = head[2];
     s->steps = (long)head[3];
