@@ -713,7 +713,8 @@ MODELS: dict[str, FmuModel] = {
                     "parameter",
                     1.0,
                     variability="fixed",
-                    description="1 error, 2 discard, 3 NaN output, 4 segfault, 5 hang in doStep",
+                    description="1 error, 2 discard, 3 NaN output, 4 segfault, 5 hang in doStep, "
+                    "6 an output of 1e308",
                 ),
                 FmuVariable(
                     "fail_seed",

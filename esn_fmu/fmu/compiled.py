@@ -30,6 +30,8 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from ..scaling import LARGEST_VALUE
+
 from ..kernel import _fixed_of, _histories_of, _learned_of, _scratch_of, controller_step
 
 __all__ = [
@@ -42,7 +44,8 @@ __all__ = [
 ]
 
 FAILED_CALL = {1: "setting the input", 2: "doStep", 3: "reading the output"}
-"""What a failure ``code`` names; code 4 is a non-finite output, 5 reading recorded variables."""
+"""What a failure ``code`` names; code 4 is an output that is not a number esn-fmu takes
+(:func:`esn_fmu.fmu.plant.output_problem`), 5 reading recorded variables."""
 
 
 FMU_LOCK = np.zeros(1, dtype=np.int64)
@@ -346,7 +349,7 @@ def co_simulation_block(
                 step,
             )
             y_next = y_scale * y_fmu + y_offset
-            if code == 0 and not np.isfinite(y_next):
+            if code == 0 and not abs(y_next) <= LARGEST_VALUE:  # NaN, inf or beyond 1e100
                 code = 4
             if code != 0:
                 _release(lock)

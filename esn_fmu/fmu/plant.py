@@ -169,6 +169,17 @@ class _NumericRecords:
         return out
 
 
+def output_problem(name: str, y: float) -> str:
+    """Why the plant's output ``y`` (controller units) ends the run: not a number, or beyond
+    :data:`~esn_fmu.scaling.LARGEST_VALUE` (errors, their squares and sums must stay finite)."""
+    if math.isfinite(y):
+        return (
+            f"the output {name!r} is {y:g}, beyond +-{LARGEST_VALUE:g} (errors, their squares "
+            "and sums must stay finite)"
+        )
+    return f"the output {name!r} is {y}"
+
+
 class FmuPlant(PlantBase):
     """One FMU instance per seed, stepped in lockstep, behind the plant protocol.
 
@@ -755,11 +766,11 @@ class FmuPlant(PlantBase):
         the recorded variables read."""
         s = self._output
         y = self.config.output_scale * out + self.config.output_offset
-        if not np.isfinite(
-            y
+        if not (
+            np.abs(y) <= LARGEST_VALUE
         ).all():  # once per step: the cheap test first, the first bad seed only then
-            bad = int(np.flatnonzero(~np.isfinite(y))[0])
-            raise self._fail(f"the output {s.mapped.name!r} is {y[bad]}", int(self._seeds[bad]))
+            bad = int(np.flatnonzero(~(np.abs(y) <= LARGEST_VALUE))[0])
+            raise self._fail(output_problem(s.mapped.name, y[bad]), int(self._seeds[bad]))
         if self._recorded:
             self._read_recorded()
         return y
@@ -941,7 +952,7 @@ class FmuPlant(PlantBase):
             if code >= 3:
                 self._k = k + 1
             if code == 4:
-                return self._fail(f"the output {out.mapped.name!r} is {y}", seed)
+                return self._fail(output_problem(out.mapped.name, y), seed)
             if code == 5:
                 return self._recorded_failure(records.groups[int(y)], status, seed)
             what = FAILED_CALL[code] + (f" {out.mapped.name!r}" if code == 3 else "")

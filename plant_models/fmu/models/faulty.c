@@ -3,7 +3,8 @@
  * At communication step `fail_step` (never if negative) it fails according to `fail_mode`:
  * 1 doStep returns an error, 2 doStep returns discard, 3 the output becomes NaN,
  * 4 doStep dereferences a null pointer (a segfault, for crash-isolation tests),
- * 5 doStep never returns (a hung FMU, for interruption tests).
+ * 5 doStep never returns (a hung FMU, for interruption tests), 6 the output becomes 1e308 (a
+ * huge finite number).
  * With `fail_seed` >= 0 only the instance named "..._seed<fail_seed>" fails (esn-fmu names
  * its instances so), to test that one crashing chunk leaves the others alone.
  */
@@ -43,6 +44,9 @@ int model_do_step(ModelInstance *m, double t, double h) {
             case 5:
                 for (volatile unsigned long spin = 0;; spin++) {
                 }
+            case 6:
+                r[OFF_y] = 1e308;
+                return MODEL_OK;
             default:
                 break;
         }

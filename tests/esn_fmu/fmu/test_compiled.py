@@ -101,11 +101,12 @@ def test_recorded_variables_of_every_numeric_type_come_out_of_the_compiled_loop_
     assert compiled.signals["count"][:, -1].min() > 0 and compiled.signals["positive"].any()
 
 
-@pytest.mark.parametrize("mode", [1, 2, 3])
+@pytest.mark.parametrize("mode", [1, 2, 3, 6])
 @pytest.mark.parametrize("version", [1, 2, 3])
 def test_a_failing_fmu_gives_the_same_error_and_rows_on_both_paths(version, mode):
-    """fail_mode 1 error, 2 discard, 3 a NaN output, at step 70 of seed 1 only: the same message,
-    the same step named, and the same rows kept."""
+    """fail_mode 1 error, 2 discard, 3 a NaN output, 6 an output of 1e308 (finite, but no number
+    errors can be squared and summed over), at step 70 of seed 1 only: the same message, the same
+    step named, and the same rows kept."""
     fmu = _fmu(
         "faulty",
         version,

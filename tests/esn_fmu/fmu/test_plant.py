@@ -351,7 +351,16 @@ def test_the_cli_exits_2_for_a_bad_fmu(fmus, tmp_path, run_cli, case):
 
 @pytest.mark.parametrize(
     ("mode", "what"),
-    [(1, "doStep returned error"), (2, "doStep returned discard"), (3, "the output 'y' is nan")],
+    [
+        (1, "doStep returned error"),
+        (2, "doStep returned discard"),
+        (3, "the output 'y' is nan"),
+        (
+            6,
+            "the output 'y' is 1e+308, beyond +-1e+100 (errors, their squares and sums must stay "
+            "finite)",
+        ),
+    ],
 )
 @pytest.mark.parametrize("version", VERSIONS)
 def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_rows_so_far(
