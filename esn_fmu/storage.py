@@ -805,7 +805,7 @@ def locate(
                     f"cannot use {str(where)!r}: name a bucket (and a prefix) after {protocol}://, "
                     f"e.g. {protocol}://bucket/runs/r1"
                 )
-            return StoreLocation(text, storage_options)
+            return StoreLocation(text, _checked_options(text, storage_options))
         from urllib.parse import unquote, urlparse
 
         parsed = urlparse(str(text))
@@ -816,6 +816,27 @@ def locate(
             )
         text = unquote(parsed.path)
     return LocalLocation(_resolve_local(where, text))
+
+
+_NESTED_OPTIONS = ("client_kwargs", "config_kwargs", "s3_additional_kwargs", "headers")
+"""Storage options fsspec's stores take as tables of their own (s3fs's, gcsfs's, http's)."""
+
+
+def _checked_options(uri: str, options: Mapping[str, Any] | None) -> Mapping[str, Any] | None:
+    """``options`` if they have the shape a store takes: a table, the nested options tables too
+    (``--storage-option client_kwargs=5`` reached s3fs and ended in a traceback)."""
+    if options is None:
+        return None
+    if not isinstance(options, Mapping):
+        raise OutputError(f"cannot use {uri!r}: storage options must be a table, got {options!r}")
+    for key in _NESTED_OPTIONS:
+        if key in options and not isinstance(options[key], Mapping):
+            raise OutputError(
+                f"cannot use {uri!r}: the storage option {key}={options[key]!r} must be a table "
+                f"of options (--storage-option {key}.NAME=VALUE, or [storage_options.{key}] in "
+                "TOML)"
+            )
+    return options
 
 
 ROOM_INSIDE = 48

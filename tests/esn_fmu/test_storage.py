@@ -789,6 +789,17 @@ def test_a_bad_storage_option_is_reported_as_itself_not_as_a_missing_bucket(run_
     assert "nonsense_option" in result.stderr and "does not exist" not in result.stderr
 
 
+@pytest.mark.parametrize("option", ["client_kwargs=5", "config_kwargs='x'"])
+def test_a_nested_storage_option_that_is_not_a_table_is_exit_2_not_a_traceback(run_cli, option):
+    """--storage-option client_kwargs=5 reached s3fs and ended in an AttributeError."""
+    result = run_cli(
+        "run", "--steps", "20", "--seeds", "1", "--out", "s3://bkt/r", "--storage-option", option
+    )
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert f"the storage option {option.split('=')[0]}=" in result.stderr
+    assert "must be a table" in result.stderr
+
+
 def test_a_store_lost_mid_run_is_a_failed_run_not_bad_input(bucket, monkeypatch):
     import esn_fmu.executors
     from esn_fmu import RunError
