@@ -817,3 +817,21 @@ def test_a_store_lost_mid_run_is_a_failed_run_not_bad_input(bucket, monkeypatch)
     monkeypatch.setattr(esn_fmu.executors, "run_task", first_chunk_then_the_bucket_goes)
     with pytest.raises(RunError, match="the run had started: what it wrote is kept"):
         run(RunConfig(method="fb", steps=20), range(4), f"s3://{bucket}/lost", chunk_size=2)
+
+
+def test_a_full_disk_when_locking_is_an_output_error_and_leaves_no_lock_file(tmp_path, monkeypatch):
+    """A disk already 100 % full ended in a traceback from RunLock.acquire and left an empty lock
+    file beside the run."""
+    import errno
+
+    from esn_fmu.errors import OutputError
+    from esn_fmu.storage import RunLock
+
+    def full(fd, data, offset):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr("esn_fmu.storage.os.pwrite", full)
+    lock = RunLock(tmp_path / "r")
+    with pytest.raises(OutputError, match="No space left on device"):
+        lock.acquire()
+    assert list(tmp_path.iterdir()) == []
