@@ -800,6 +800,11 @@ def locate(
                     f"writes to {SUPPORTED}"
                 )
             text = re.sub(r"^([A-Za-z][A-Za-z0-9+.-]+):/+", lambda m: f"{m.group(1)}://", str(text))
+            if "?" in text or "#" in text:  # fsspec drops a query: ?versionId= wrote the lock
+                raise OutputError(  # JSON to the object the prefix names, outside the run
+                    f"cannot use {str(where)!r}: a run's location is a prefix of objects; it "
+                    "takes no query (?versionId=...) or fragment (#...)"
+                )
             if not text[len(protocol) + 3 :].strip("/"):
                 raise OutputError(
                     f"cannot use {str(where)!r}: name a bucket (and a prefix) after {protocol}://, "

@@ -835,3 +835,13 @@ def test_a_full_disk_when_locking_is_an_output_error_and_leaves_no_lock_file(tmp
     with pytest.raises(OutputError, match="No space left on device"):
         lock.acquire()
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("uri", ["s3://bkt/runs/a?versionId=3", "s3://bkt/runs/a#frag"])
+def test_a_store_uri_with_a_query_or_fragment_is_refused_before_anything_is_written(uri):
+    """A ?versionId= in the prefix wrote the lock JSON to the object runs/a, outside the run."""
+    from esn_fmu.errors import OutputError
+    from esn_fmu.storage import locate
+
+    with pytest.raises(OutputError, match="takes no query"):
+        locate(uri, write=True)
