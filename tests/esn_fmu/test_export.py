@@ -568,6 +568,8 @@ def test_a_fresh_controller_exported_from_a_config_is_a_fresh_run_of_that_seed(t
         (["--seed", "2", "--step", "150"], "saved no controller"),
         (["--seed", "2", "--out", "c.txt"], "ends in .fmu"),
         (["--seed", "2", "--fmi", "1"], "invalid choice"),
+        # a controller is co-simulation only: model exchange's options make no sense for it
+        (["--seed", "2", "--interface", "me"], "unrecognized arguments: --interface me"),
     ],
 )
 def test_bad_input_to_the_exporter_is_exit_2_with_a_message_and_nothing_written(
@@ -575,19 +577,13 @@ def test_bad_input_to_the_exporter_is_exit_2_with_a_message_and_nothing_written(
 ):
     run_dir = paper_controller[1].parent / "trained" / "esn+fb"
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(SystemExit) if "--fmi" in argv else _no_raise():
+    try:
         code = main(["export-controller", "--from", str(run_dir), *argv])
-        assert code == 2
+    except SystemExit as exc:  # argparse's own refusals
+        code = exc.code
+    assert code == 2
     assert message in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
-
-
-class _no_raise:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def test_a_run_without_a_saved_state_is_refused(tmp_path, capsys):
