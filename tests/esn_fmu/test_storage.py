@@ -845,3 +845,164 @@ def test_a_store_uri_with_a_query_or_fragment_is_refused_before_anything_is_writ
 
     with pytest.raises(OutputError, match="takes no query"):
         locate(uri, write=True)
+
+
+# ---- a store that fails: a fault-injecting proxy in front of moto ---------------------------
+
+
+class _FaultyStore:
+    """An HTTP proxy in front of moto's server that fails the requests ``rule`` picks: with a 403
+    AccessDenied (a permission-limited key), a 500 InternalError (a failing store) or by not
+    answering at all (a stalled one)."""
+
+    DENIED = (
+        b'<?xml version="1.0" encoding="UTF-8"?><Error><Code>AccessDenied</Code>'
+        b"<Message>Access Denied by the fault injector</Message></Error>"
+    )
+    FAILED = (
+        b'<?xml version="1.0" encoding="UTF-8"?><Error><Code>InternalError</Code>'
+        b"<Message>We encountered an internal error (the fault injector)</Message></Error>"
+    )
+
+    def __init__(self, upstream: str) -> None:
+        import http.client
+        import http.server
+        import threading
+
+        self.rule = lambda method, path: None  # None: pass on; "deny", "fail", "stall"
+        self.seen: list[tuple[str, str]] = []
+        self.release = threading.Event()
+        host, port = upstream.split("//")[1].split(":")
+        store = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            protocol_version = "HTTP/1.1"
+
+            def log_message(self, *args):  # quiet
+                pass
+
+            def _body(self) -> bytes:
+                if self.headers.get("Transfer-Encoding", "").lower() == "chunked":
+                    data = b""
+                    while True:
+                        size = int(self.rfile.readline().split(b";")[0], 16)
+                        chunk = self.rfile.read(size + 2)[:size]
+                        if size == 0:
+                            return data
+                        data += chunk
+                return self.rfile.read(int(self.headers.get("Content-Length") or 0))
+
+            def _answer(self, status: int, body: bytes, headers=()) -> None:
+                self.send_response(status)
+                for key, value in headers:
+                    if key.lower() not in ("transfer-encoding", "connection", "content-length"):
+                        self.send_header(key, value)
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.write(body)
+
+            def _any(self) -> None:
+                body = self._body()
+                store.seen.append((self.command, self.path))
+                fault = store.rule(self.command, self.path)
+                if fault == "stall":
+                    store.release.wait(120)
+                    return self._answer(503, b"")
+                if fault == "deny":
+                    return self._answer(403, store.DENIED, [("Content-Type", "application/xml")])
+                if fault == "fail":
+                    return self._answer(500, store.FAILED, [("Content-Type", "application/xml")])
+                connection = http.client.HTTPConnection(host, int(port), timeout=60)
+                headers = {
+                    k: v for k, v in self.headers.items() if k.lower() != "transfer-encoding"
+                }
+                headers["Content-Length"] = str(len(body))
+                connection.request(self.command, self.path, body=body, headers=headers)
+                response = connection.getresponse()
+                data = response.read()
+                connection.close()
+                self._answer(response.status, data, response.getheaders())
+
+            do_GET = do_PUT = do_POST = do_DELETE = do_HEAD = _any
+
+        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.server.daemon_threads = True
+        self.url = f"http://127.0.0.1:{self.server.server_address[1]}"
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+
+    def close(self) -> None:
+        self.release.set()
+        self.server.shutdown()
+
+
+@pytest.fixture
+def faulty_store(s3_endpoint, bucket, monkeypatch):
+    """The proxy, and the environment pointing at it (the bucket exists behind it)."""
+    store = _FaultyStore(s3_endpoint)
+    monkeypatch.setenv("AWS_ENDPOINT_URL", store.url)
+    monkeypatch.setenv("AWS_MAX_ATTEMPTS", "2")  # botocore retries a 500 this often
+    try:
+        yield store, bucket
+    finally:
+        store.close()
+
+
+def _is_part_write(method: str, path: str) -> bool:
+    return method in ("PUT", "POST") and "/log/" in path and "part-" in path
+
+
+def test_a_key_that_may_not_write_the_parts_fails_the_run_with_the_stores_own_words(
+    faulty_store, run_cli
+):
+    """A permission-limited key (AccessDenied on the parts' uploads): exit 1, the store's error
+    named, the run incomplete; never 'the bucket does not exist'."""
+    store, bucket = faulty_store
+    store.rule = lambda method, path: "deny" if _is_part_write(method, path) else None
+    result = run_cli(
+        "run", "--method", "fb", "--steps", "50", "--seeds", "2", "--out", f"s3://{bucket}/r"
+    )
+    assert result.returncode == 1, result.stderr
+    assert "PermissionError: Access Denied by the fault injector" in result.stderr, result.stderr
+    assert "part-00000.parquet" in result.stderr and "--resume" in result.stderr
+    assert "does not exist" not in result.stderr and "Traceback" not in result.stderr
+    assert any(_is_part_write(m, p) for m, p in store.seen)
+    store.rule = lambda method, path: None
+    assert read_manifest(f"s3://{bucket}/r")["status"] != "complete"
+
+
+def test_a_store_that_fails_every_request_is_reported_as_failing_not_as_a_missing_bucket(
+    faulty_store, run_cli
+):
+    store, bucket = faulty_store
+    store.rule = lambda method, path: "fail"
+    result = run_cli(
+        "run", "--method", "fb", "--steps", "50", "--seeds", "2", "--out", f"s3://{bucket}/r"
+    )
+    assert result.returncode in (1, 2), result.stderr
+    assert "InternalError" in result.stderr or "500" in result.stderr, result.stderr
+    assert "does not exist" not in result.stderr and "Traceback" not in result.stderr
+
+
+def test_a_store_that_stalls_mid_run_ends_the_run_within_its_timeout(
+    faulty_store, run_cli, monkeypatch
+):
+    """The first part's upload never answers: the run ends within ESN_FMU_STORE_TIMEOUT and
+    says so, instead of hanging."""
+    store, bucket = faulty_store
+    monkeypatch.setenv("ESN_FMU_STORE_TIMEOUT", "5")
+    store.rule = lambda method, path: "stall" if _is_part_write(method, path) else None
+    started = time.monotonic()
+    result = run_cli(
+        "run",
+        "--method",
+        "fb",
+        "--steps",
+        "50",
+        "--seeds",
+        "2",
+        "--out",
+        f"s3://{bucket}/r",
+    )
+    assert time.monotonic() - started < 90
+    assert result.returncode == 1, result.stderr
+    assert "did not answer within 5 s" in result.stderr, result.stderr
