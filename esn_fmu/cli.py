@@ -27,6 +27,7 @@ from .config import (
     check_toml_types,
     read_toml,
     set_path,
+    split_study,
     study_config,
     tomllib,
 )
@@ -561,12 +562,10 @@ def build_run_config(
     config is built from them (:func:`esn_fmu.config.study_config`), so a flag, ``--set`` and TOML
     reach a field the same way.
     """
-    data: dict[str, Any] = read_toml(args.config) if args.config is not None else {}
-    data.pop(
-        "storage_options", None
-    )  # where the run is written, not what it runs (storage_options_from_args)
-    seeds_spec = data.pop("seeds", None)
-    seed_start = data.pop("seed_start", 0)
+    # where the run is written is not what it runs (storage_options_from_args reads it)
+    data, seeds_spec, seed_start, _ = split_study(
+        read_toml(args.config) if args.config is not None else {}
+    )
     for item in args.set:
         set_path(data, *_parse_set(item))
     fmu_flags = [
@@ -667,7 +666,7 @@ def storage_options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     TOML value; a dotted key sets a nested option, e.g. ``client_kwargs.region_name=eu-west-1``)."""
     options: dict[str, Any] = {}
     if args.config is not None:
-        options.update(read_toml(args.config).get("storage_options", {}))
+        options.update(split_study(read_toml(args.config))[3])
     for item in args.storage_option:
         key, value = _parse_set(item, "--storage-option")
         set_path(options, key, value)
@@ -748,7 +747,7 @@ def _parse_search(items: Sequence[str]) -> dict[str, tuple[float, float] | None]
 def _cmd_tune(args: argparse.Namespace) -> int:
     from .tuning import DEFAULT_TRIAL_SEEDS, tune
 
-    if args.config is not None and read_toml(args.config).get("storage_options"):
+    if args.config is not None and split_study(read_toml(args.config))[3]:
         raise ConfigError(
             f"{args.config}: [storage_options] does not apply to tune (a study is a local "
             "directory)"

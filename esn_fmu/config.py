@@ -672,10 +672,17 @@ class RunConfig(_Config):
     def from_toml(cls, path: str | os.PathLike[str]) -> "RunConfig":
         """The run a TOML study file describes (as ``esn-fmu run --config``; its ``seeds`` are
         the caller's, see :func:`seeds_from_toml`); an ``[fmu]`` table makes the plant an FMU."""
-        data = read_toml(path)
-        data.pop("seeds", None)
-        data.pop("seed_start", None)
-        return study_config(data)
+        return study_config(split_study(read_toml(path))[0])
+
+
+def split_study(data: Mapping[str, Any]) -> tuple[dict[str, Any], Any, Any, dict[str, Any]]:
+    """A study file's tables split by what they say: what the run runs (the tables
+    :func:`study_config` takes), its ``seeds`` (``None`` if not given), its ``seed_start`` (0) and
+    where it is written (``storage_options``, ``{}``).  The one split, for ``esn-fmu run
+    --config``, :meth:`RunConfig.from_toml` and every command that reads a study file."""
+    run = dict(data)
+    seeds, start = run.pop("seeds", None), run.pop("seed_start", 0)
+    return run, seeds, start, dict(run.pop("storage_options", None) or {})
 
 
 def study_config(data: Mapping[str, Any]) -> RunConfig:
@@ -820,8 +827,8 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
 def seeds_from_toml(path: str | os.PathLike[str], default: int = 100) -> list[int]:
     """The seeds a study file names: ``seeds = N`` (from ``seed_start``, default 0) or ``seeds =
     [..]``."""
-    data = read_toml(path)
-    seeds, start = data.get("seeds", default), data.get("seed_start", 0)
+    _, seeds, start, _ = split_study(read_toml(path))
+    seeds = default if seeds is None else seeds
     if isinstance(seeds, list):
         return list(seeds)
     if seeds < 1 or start < 0:

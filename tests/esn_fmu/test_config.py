@@ -119,3 +119,22 @@ def test_every_fmu_plant_field_reaches_the_dict():
 def test_a_study_file_has_one_plant():
     with pytest.raises(esn_fmu.ConfigError, match="plant and fmu exclude each other"):
         study_config({"plant": {"name": "nonlinear2"}, "fmu": {"path": "x.fmu"}})
+
+
+def test_a_study_file_reads_the_same_through_the_api_and_the_command_line(tmp_path):
+    """RunConfig.from_toml refused a study file's [storage_options] (where a run is written, not
+    what it runs) that esn-fmu run --config takes; both split the file the same way now."""
+    import argparse
+
+    from esn_fmu.cli import build_run_config, make_parser
+
+    study = tmp_path / "study.toml"
+    study.write_text(
+        'method = "fb"\nsteps = 120\nseeds = 3\nseed_start = 4\n[controller]\nk_p = 0.3\n'
+        "[storage_options]\nanon = true\n"
+    )
+    args = make_parser().parse_args(["run", "--config", str(study), "--out", "x"])
+    assert isinstance(args, argparse.Namespace)
+    config, seeds = build_run_config(args)
+    assert RunConfig.from_toml(study) == config
+    assert seeds == [4, 5, 6]
