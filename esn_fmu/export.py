@@ -26,6 +26,7 @@ import numpy as np
 from .config import RunConfig
 from .errors import ConfigError, EsnFmuError
 from .methods import Method
+from .scaling import IDENTITY
 
 __all__ = ["export_controller", "ExportError", "ControllerExport", "RESOURCE", "SOURCES"]
 
@@ -110,6 +111,16 @@ class ControllerExport:
         return self.scaling["input_scale"] * u_bar + self.scaling["input_offset"]
 
 
+def _maps(record: Mapping[str, Any]) -> dict[str, float]:
+    """The affine maps of a scaling's record (``run.json``'s ``scaling``,
+    :meth:`esn_fmu.scaling.Scaling.record`); none recorded: the identity (built-in plants)."""
+    identity = IDENTITY.record(0.0)
+    return {k: float(record.get(k, identity[k])) for k in _MAPS}
+
+
+_MAPS = ("input_scale", "input_offset", "output_scale", "output_offset")
+
+
 def _scalar(value: Any) -> float:
     return float(np.asarray(value).reshape(-1)[0])
 
@@ -140,20 +151,10 @@ def from_run(
     if step is not None and not 0 < step <= end:
         raise ConfigError(f"step={step}: the run took {end} steps; give 1..{end}")
     saved = read_controller(run, int(seed), step, storage_options=storage_options)
-    scaling = manifest.get("scaling") or {}
-    maps = {
-        key: float(scaling.get(key, default))
-        for key, default in (
-            ("input_scale", 1.0),
-            ("input_offset", 0.0),
-            ("output_scale", 1.0),
-            ("output_offset", 0.0),
-        )
-    }
     return _describe(
         config,
         saved,
-        maps,
+        _maps(manifest.get("scaling") or {}),
         seed=int(seed),
         step=int(saved["step"]),
         sample_period=manifest.get("step_size"),
@@ -182,20 +183,13 @@ def fresh(config: RunConfig, seed: int) -> ControllerExport:
         arrays = {name: values[0] for name, values in sim.state.arrays().items()}
     finally:
         sim.loop.close()
-    sc = sim.scaling
-    maps = {
-        "input_scale": sc.input_scale,
-        "input_offset": sc.input_offset,
-        "output_scale": sc.output_scale,
-        "output_offset": sc.output_offset,
-    }
     return _describe(
         config,
         arrays,
-        maps,
+        _maps(sim.scaling.record(config.controller.noise_std)),
         seed=int(seed),
         step=0,
-        sample_period=period if config.fmu is not None else None,
+        sample_period=period,
         source=f"a fresh controller, seed {seed} of the config",
     )
 
