@@ -339,7 +339,8 @@ def controller_model(export: ControllerExport):
             0.0,
             initial="calculated",
             unit=u_unit,
-            description="the ESN's feedforward u^f_k (in the plant's units; 0 without an ESN)",
+            description="the ESN's feedforward u^f_k (in the plant's input units, as esn-fmu "
+            "logs it)",
         ),
         FmuVariable(
             "u_b",

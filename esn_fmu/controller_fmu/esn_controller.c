@@ -258,11 +258,14 @@ static double control_law(int law, double u_bar_prev, double u_f, double u_f_pre
 
 /* ---- the step ---- */
 
-/* The part of step k that does not depend on its inputs: the RLS update and u^f_k (once). */
-static void prepare(ModelInstance *m) {
+/* The part of step k that does not depend on its inputs: the RLS update and u^f_k (once).
+ * Returns 0, or 1 for a forgetting factor outside (0, 1] (nothing is changed then). */
+static int prepare(ModelInstance *m) {
     double *s = STORE(m);
     Scratch *scratch = (Scratch *)m->model_data;
-    if (s[S_PREPARED] != 0.0) return;
+    const double lam = m->r[OFF_forgetting_factor];
+    if (s[S_PREPARED] != 0.0) return 0;
+    if (!(lam > 0.0 && lam <= 1.0)) return 1;
     if (at_rest(m)) { /* a plant at rest: the histories restart (ControllerState.restart_loop) */
         memcpy(s + A_X_C, s + A_X_WASHED, R * sizeof(double));
         memcpy(s + A_X_L, s + A_X_WASHED, R * sizeof(double));
@@ -272,9 +275,10 @@ static void prepare(ModelInstance *m) {
     s[S_S_RLS] = 0.0;
     if (s[S_LEARNS] != 0.0 && m->r[OFF_learning] != 0.0 && s[S_DIVERGED_AT] < 0.0)
         s[S_S_RLS] = rls_update(s + A_W, s + A_P, s + A_Q, s + S_P_SCALE, s + A_X_L, s[A_U_WINDOW],
-                                m->r[OFF_forgetting_factor], scratch->px);
+                                lam, scratch->px);
     s[S_U_F] = s[S_FEEDFORWARD] != 0.0 ? readout(s + A_W, s + A_X_C, R) : 0.0;
     s[S_PREPARED] = 1.0;
+    return 0;
 }
 
 typedef struct { double y_meas, u_b, u, u_bar; } Law;
@@ -304,10 +308,14 @@ void model_outputs(ModelInstance *m) {
         m->r[OFF_u] = m->r[OFF_u_f] = m->r[OFF_u_b] = NAN;
         return;
     }
-    prepare(m);
+    if (prepare(m) != 0) { /* doStep says why */
+        m->r[OFF_u] = m->r[OFF_u_f] = m->r[OFF_u_b] = NAN;
+        return;
+    }
     Law law = apply_law(m);
+    /* in the plant's units as esn-fmu logs them (LOG_UNITS): u and u^f inputs, u^b an increment */
     m->r[OFF_u] = s[S_IN_SCALE] * law.u_bar + s[S_IN_OFFSET];
-    m->r[OFF_u_f] = s[S_IN_SCALE] * s[S_U_F];
+    m->r[OFF_u_f] = s[S_IN_SCALE] * s[S_U_F] + s[S_IN_OFFSET];
     m->r[OFF_u_b] = s[S_IN_SCALE] * law.u_b;
 }
 
@@ -329,7 +337,12 @@ int model_do_step(ModelInstance *m, double t, double h) {
         }
         return MODEL_ERROR;
     }
-    prepare(m);
+    if (prepare(m) != 0) {
+        char message[160];
+        snprintf(message, sizeof message, "forgetting_factor = %g: the RLS needs 0 < lambda <= 1",
+                 m->r[OFF_forgetting_factor]);
+        return fail(m, message);
+    }
     Law law = apply_law(m);
     if (!(isfinite(law.y_meas) && isfinite(law.u) && isfinite(s[S_S_RLS]))) {
         char message[160];

@@ -625,3 +625,36 @@ def test_the_fmpy_example_in_docs_export_runs_as_written(tmp_path):
     assert result.returncode == 0, result.stderr[-2000:]
     temperature = float(result.stdout.split(":")[-1])
     assert abs(temperature - 298.15) < 0.5  # the exported controller holds the step
+
+
+def test_u_f_and_u_b_come_out_in_the_plant_units_esn_fmu_logs_them(runs):
+    """On the DC motor (u = 48 u_bar - 24 V): u and u^f are inputs (scale and offset), u^b an
+    increment (scale only), each equal to esn-fmu's log of the same steps."""
+    steps = 300
+    _continued(runs, "dc_motor", "esn+fb", 3000)
+    log = read_log(runs / "continued-dc_motor-esn+fb").sort_values("k")
+    fmu = export_controller(
+        runs / "uf.fmu", run=_trained(runs, "dc_motor", "esn+fb"), seed=4, overwrite=True
+    )
+    slave = _Slave(fmu).start()
+    try:
+        got = _replay(slave, log, steps)
+    finally:
+        slave.close()
+    for got_signal, name in zip(got, ("u_bar", "u_f", "u_b")):
+        expected = log[name].to_numpy()[:steps]
+        assert np.max(np.abs(got_signal - expected)) <= 1e-9 * np.max(np.abs(expected)), name
+
+
+def test_a_forgetting_factor_outside_0_1_is_an_error_with_a_message(paper_controller):
+    messages = []
+    slave = _Slave(
+        paper_controller[1], logger=lambda env, status, cat, msg: messages.append(msg.decode())
+    ).start(forgetting_factor=1.5)
+    try:
+        assert np.isnan(slave.get("u")[0])
+        with pytest.raises(Exception, match="DoStep"):
+            slave.step()
+    finally:
+        slave.close()
+    assert any("the RLS needs 0 < lambda <= 1" in m for m in messages)
