@@ -951,6 +951,13 @@ def _is_part_write(method: str, path: str) -> bool:
     return method in ("PUT", "POST") and "/log/" in path and "part-" in path
 
 
+def _short_run_to(run_cli, bucket: str):
+    """``esn-fmu run`` of FB, 2 seeds x 50 steps, to ``s3://BUCKET/r``."""
+    return run_cli(
+        "run", "--method", "fb", "--steps", "50", "--seeds", "2", "--out", f"s3://{bucket}/r"
+    )
+
+
 def test_a_key_that_may_not_write_the_parts_fails_the_run_with_the_stores_own_words(
     faulty_store, run_cli
 ):
@@ -958,9 +965,7 @@ def test_a_key_that_may_not_write_the_parts_fails_the_run_with_the_stores_own_wo
     named, the run incomplete; never 'the bucket does not exist'."""
     store, bucket = faulty_store
     store.rule = lambda method, path: "deny" if _is_part_write(method, path) else None
-    result = run_cli(
-        "run", "--method", "fb", "--steps", "50", "--seeds", "2", "--out", f"s3://{bucket}/r"
-    )
+    result = _short_run_to(run_cli, bucket)
     assert result.returncode == 1, result.stderr
     assert "PermissionError: Access Denied by the fault injector" in result.stderr, result.stderr
     assert "part-00000.parquet" in result.stderr and "--resume" in result.stderr
@@ -975,9 +980,7 @@ def test_a_store_that_fails_every_request_is_reported_as_failing_not_as_a_missin
 ):
     store, bucket = faulty_store
     store.rule = lambda method, path: "fail"
-    result = run_cli(
-        "run", "--method", "fb", "--steps", "50", "--seeds", "2", "--out", f"s3://{bucket}/r"
-    )
+    result = _short_run_to(run_cli, bucket)
     assert result.returncode in (1, 2), result.stderr
     assert "InternalError" in result.stderr or "500" in result.stderr, result.stderr
     assert "does not exist" not in result.stderr and "Traceback" not in result.stderr
@@ -992,17 +995,7 @@ def test_a_store_that_stalls_mid_run_ends_the_run_within_its_timeout(
     monkeypatch.setenv("ESN_FMU_STORE_TIMEOUT", "5")
     store.rule = lambda method, path: "stall" if _is_part_write(method, path) else None
     started = time.monotonic()
-    result = run_cli(
-        "run",
-        "--method",
-        "fb",
-        "--steps",
-        "50",
-        "--seeds",
-        "2",
-        "--out",
-        f"s3://{bucket}/r",
-    )
+    result = _short_run_to(run_cli, bucket)
     assert time.monotonic() - started < 90
     assert result.returncode == 1, result.stderr
     assert "did not answer within 5 s" in result.stderr, result.stderr
