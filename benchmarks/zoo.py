@@ -47,6 +47,7 @@ from esn_fmu import (
     read_manifest,
     run,
 )
+from esn_fmu.cli import flag_of
 from esn_fmu.tuning import BEST
 from esn_fmu.tuning import region_span, seed_errors, tune
 from plant_models.fmus import ZOO, build_fmu
@@ -71,7 +72,6 @@ REMEDIES = {
 """The flags picked by hand (before ``tune``) where ESN+FB missed the target out of the box (found
 by a small search with 10 seeds; this script checks them with the benchmark's seeds).  ``step_size``
 is ``--step-size``, the others are the controller's ``--kp``/``--kd`` (per normalised unit)."""
-FLAGS = {"step_size": "--step-size", "k_p": "--kp", "k_d": "--kd"}
 METHODS = ("esn+fb", "esn", "tesn", "fb")
 TASKS = ("step", "tracking")
 TARGET_FINAL = 3.0
@@ -317,18 +317,10 @@ NOTES_FILE = Path(__file__).with_name("zoo_notes.md")
 
 def _flags_of(params: dict[str, float], step: float) -> str:
     """A tuned configuration as the flags that set it."""
-    names = {
-        "k_p": "--kp",
-        "k_d": "--kd",
-        "alpha": "--alpha",
-        "forgetting_factor": "--forgetting-factor",
-        "leak_rate": "--leak-rate",
-        "spectral_radius": "--spectral-radius",
-    }
     out = [
-        f"{names[k]} {v:.6g}" if k == "forgetting_factor" else f"{names[k]} {v:.3g}"
+        f"{flag_of(k)} {v:.6g}" if k == "forgetting_factor" else f"{flag_of(k)} {v:.3g}"
         for k, v in params.items()
-        if k in names
+        if k != "step_factor"  # a multiple of the FMU's step: --step-size, below
     ]
     if "step_factor" in params:
         out.append(f"--step-size {step * params['step_factor']:g}")
@@ -439,7 +431,7 @@ def main(argv: list[str] | None = None) -> int:
                     plant=fmu if step is None else FmuPlantConfig(path=fmu.path, step_size=step),
                     controller=ControllerConfig(**settings),
                 )
-                flags = " ".join(f"{FLAGS[k]} {v:g}" for k, v in remedy.items())
+                flags = " ".join(f"{flag_of(k)} {v:g}" for k, v in remedy.items())
                 measure(
                     where / plant / f"{task}-esn+fb-flags",
                     config,

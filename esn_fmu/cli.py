@@ -509,6 +509,19 @@ _FLAG_PATHS = {
     "scaling": "fmu.scaling",
     "identify_steps": "fmu.identify_steps",
 }
+
+
+def flag_of(path: str) -> str:
+    """The command-line flag that sets the config field at ``path`` (``controller.k_p`` ->
+    ``--kp``; a bare field name is looked up under ``controller.`` and ``fmu.`` too), from
+    :data:`_FLAG_PATHS`, the one table of them."""
+    candidates = (path, f"controller.{path}", f"fmu.{path}")
+    for dest, field in _FLAG_PATHS.items():
+        if field in candidates:
+            return "--" + dest.replace("_", "-")
+    raise KeyError(f"no flag sets {path!r}")
+
+
 """The named flags; any other field is ``--set PATH=VALUE``."""
 
 

@@ -302,3 +302,18 @@ def test_the_help_states_the_configs_own_defaults():
     assert f"(default {RunConfig().steps})" in helps["steps"]
     fmu_default = {f.name: f.default for f in dataclasses.fields(FmuPlantConfig)}
     assert f"(default {fmu_default['identify_steps']})" in helps["identify_steps"]
+
+
+def test_every_config_field_a_flag_sets_names_a_flag_the_run_command_has():
+    """flag_of (what the zoo benchmark prints tuned settings with) inverts the CLI's one table of
+    flags; each flag it names is one esn-fmu run takes."""
+    from esn_fmu.cli import _FLAG_PATHS, flag_of, make_parser
+
+    run_parser = make_parser()._subparsers._group_actions[0].choices["run"]
+    for dest, path in _FLAG_PATHS.items():
+        flag = flag_of(path)
+        assert flag == "--" + dest.replace("_", "-")
+        assert flag in run_parser._option_string_actions, flag
+    assert flag_of("k_p") == "--kp" and flag_of("step_size") == "--step-size"
+    with pytest.raises(KeyError):
+        flag_of("no_such_field")
