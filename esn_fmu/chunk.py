@@ -11,7 +11,7 @@ import os
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from .plants import Plant, open_plant
 from .simulation import Block, Engine, Simulation, Start
 from .state import ControllerState
 from .storage import Location
+
+if TYPE_CHECKING:
+    from .fmu.archive import ParsedDescription
 
 __all__ = ["ChunkTask", "InitFrom", "run_task", "run_chunk", "summary_window", "Progress"]
 
@@ -94,6 +97,10 @@ class ChunkTask:
     snapshot_every: int | None = None
     """Save the controllers every this many steps too (their state at the run's end is always
     saved)."""
+    description: "ParsedDescription | None" = None
+    """The coordinator's model description of the FMU plant, cut to what the chunk uses: a
+    worker opening the FMU does not parse it again
+    (:func:`esn_fmu.fmu.archive.parsed_description`)."""
 
     @property
     def fmu(self) -> FmuPlantConfig | None:
@@ -122,7 +129,7 @@ def run_task(
 
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     if plant is None and task.fmu is not None:
-        plant = open_plant(task.fmu)
+        plant = open_plant(task.fmu, parsed=task.description)
         plant.step_counter = step_counter
     return run_chunk(
         task.config,

@@ -23,6 +23,7 @@ from .protocol import PLANT_MEMBERS, Plant, PlantBase, missing_members
 
 if TYPE_CHECKING:
     from .fmu import FmuArchive, FmuPlant, FmuPlantConfig
+    from .fmu.archive import ParsedDescription
 
 __all__ = [
     "Plant",
@@ -110,6 +111,7 @@ def open_plant(
     archive: "FmuArchive | None" = None,
     *,
     region: tuple[float, float] | None = None,
+    parsed: "ParsedDescription | None" = None,
 ) -> "FmuPlant": ...
 
 
@@ -118,13 +120,15 @@ def open_plant(
     archive: "FmuArchive | None" = None,
     *,
     region: tuple[float, float] | None = None,
+    parsed: "ParsedDescription | None" = None,
 ) -> "BuiltinPlant | FmuPlant":
     """The plant object a plant spec describes (the one place plants are built from a spec).
 
     A :class:`~plant_models.PlantSpec` gives a :class:`BuiltinPlant`; an
     :class:`~esn_fmu.fmu.FmuPlantConfig` gives an :class:`~esn_fmu.fmu.FmuPlant`, reusing
     ``archive`` (an FMU already opened and extracted) when given; ``region`` is the output range
-    the reference visits in the FMU's units (what ``scaling="visited"`` scales by).
+    the reference visits in the FMU's units (what ``scaling="visited"`` scales by); ``parsed``
+    is the coordinator's model description of the FMU (a worker does not read it again).
 
     Examples
     --------
@@ -139,7 +143,7 @@ def open_plant(
 
     if not isinstance(spec, FmuPlantConfig):
         raise ConfigError(f"a plant is a PlantSpec or an FmuPlantConfig, not {type(spec).__name__}")
-    return FmuPlant(spec, archive, region=region)
+    return FmuPlant(spec, archive, region=region, parsed=parsed)
 
 
 class PlantCheckError(EsnFmuError, AssertionError):

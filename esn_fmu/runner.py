@@ -490,6 +490,14 @@ def _run_chunks(
         done -= _damaged_chunks(run_dir)
     for_parts = run_dir.for_parts()
     options = plan.options
+    description = None
+    if archive is not None:  # parsed here once; the workers open the FMU without parsing it
+        from .fmu.archive import parsed_description
+
+        fmu = plan.config.fmu
+        description = parsed_description(
+            archive, [fmu.input, fmu.output, *(n for n, _ in fmu.parameters), *fmu.record]
+        )
     tasks = [
         ChunkTask(
             config=plan.config,
@@ -502,6 +510,7 @@ def _run_chunks(
             step_size=plan.step_size,
             init=plan.init,
             snapshot_every=options.snapshot_every,
+            description=description,
         )
         for i, chunk_seeds in enumerate(plan.chunks)
         if i not in done

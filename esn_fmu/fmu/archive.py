@@ -14,13 +14,14 @@ import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
-from typing import Any
+from typing import Any, Iterable
 
 from plant_models.fmus import platform_folder
 
 from ..digest import file_sha256
 from ..errors import FmuConfigError
 from ..tempfiles import owned_prefix
+from .variables import _ELEMENT
 
 __all__ = [
     "ARCHIVE_LIMITS",
@@ -200,27 +201,72 @@ class FmuArchive:
         self.close()
 
 
-def open_fmu(path: str | os.PathLike[str]) -> FmuArchive:
+@dataclass(frozen=True)
+class ParsedDescription:
+    """An FMU's model description as the coordinator parsed it, cut to what a run's workers
+    use (the variables the run names, every input and output, the interfaces, units and types),
+    for the FMU file with ``sha256``.  A worker given one opens the FMU without parsing its
+    ``modelDescription.xml`` again: a large Modelica export (300,000 variables, 47 MB) cost
+    about 20 s and 1 GB in every process."""
+
+    sha256: str
+    model_description: Any
+
+
+def parsed_description(archive: FmuArchive, names: Iterable[str]) -> ParsedDescription:
+    """What a run's workers need of ``archive``'s model description: the variables ``names``
+    names (an FMI 3 array element ``u[0]`` keeps its array ``u``), every input and output, and
+    everything but the other variables (interfaces, default experiment, units, types, the
+    state derivatives); the outputs and initial unknowns lists are cut to the variables kept."""
+    import copy
+
+    md = archive.model_description
+    wanted = set()
+    for name in names:
+        wanted.add(name)
+        match = _ELEMENT.match(name)
+        if match:
+            wanted.add(match["base"])
+    kept = [
+        v
+        for v in md.modelVariables
+        if v.name in wanted or v.causality in ("input", "output", "independent")
+    ]
+    ids = {id(v) for v in kept}
+    trimmed = copy.copy(md)
+    trimmed.modelVariables = kept
+    trimmed.outputs = [u for u in md.outputs if id(u.variable) in ids]
+    trimmed.initialUnknowns = [u for u in md.initialUnknowns if id(u.variable) in ids]
+    return ParsedDescription(archive.sha256, trimmed)
+
+
+def open_fmu(path: str | os.PathLike[str], parsed: ParsedDescription | None = None) -> FmuArchive:
     """Check, extract and read an FMU; refuse it with a clear :class:`FmuConfigError` if unusable.
 
     Refused: a missing file; not a zip; no ``modelDescription.xml``; entries that
     would land outside the extraction directory or are links; more entries or
     bytes than :data:`ARCHIVE_LIMITS` (zip bombs); a model description with a
     DOCTYPE or entities; FMI versions other than 1.0, 2.0 and 3.0; neither
-    co-simulation nor model exchange; no binary for this platform.
+    co-simulation nor model exchange; no binary for this platform.  With ``parsed`` (the
+    coordinator's :class:`ParsedDescription` of this very file, by its sha256) the XML is not
+    read again; of another file, it is read as without.
     """
     from fmpy import read_model_description
 
     path = Path(path)
     infos = _check_archive(path)
-    _check_xml(path)
-    try:
-        md = read_model_description(str(path), validate=False)
-    except Exception as exc:  # fmpy raises plain exceptions for malformed XML
-        raise FmuConfigError(
-            f"FMU {path.name}: modelDescription.xml cannot be read: {exc}"
-        ) from exc
-    _check_unique_names(path, md)
+    sha256 = file_sha256(path)
+    if parsed is not None and parsed.sha256 == sha256:
+        md = parsed.model_description
+    else:
+        _check_xml(path)
+        try:
+            md = read_model_description(str(path), validate=False)
+        except Exception as exc:  # fmpy raises plain exceptions for malformed XML
+            raise FmuConfigError(
+                f"FMU {path.name}: modelDescription.xml cannot be read: {exc}"
+            ) from exc
+        _check_unique_names(path, md)
     version = VERSIONS.get(str(md.fmiVersion))
     if version is None:
         raise FmuConfigError(
@@ -266,7 +312,7 @@ def open_fmu(path: str | os.PathLike[str]) -> FmuArchive:
         model_description=md,
         fmi_version=version,
         variables=variables,
-        sha256=file_sha256(path),
+        sha256=sha256,
     )
 
 

@@ -48,7 +48,7 @@ from ..scaling import (
     visited_output,
 )
 from ._binding import Binding, library_path, status_name
-from .archive import FmuArchive, declared_range, open_fmu, platform_folder
+from .archive import FmuArchive, ParsedDescription, declared_range, open_fmu, platform_folder
 from .variables import Mapped, coerce_values, numpy_dtype, require_settable, require_signal, resolve
 
 __all__ = ["FmuPlant", "FmuPlantConfig", "BINDINGS"]
@@ -200,14 +200,18 @@ class FmuPlant(PlantBase):
         archive: FmuArchive | None = None,
         *,
         region: tuple[float, float] | None = None,
+        parsed: ParsedDescription | None = None,
     ) -> None:
         """``region``: the lowest and highest output the reference asks for, in the FMU's units
         (``None`` for a reference on the normalised range, or none known), which
-        ``scaling="visited"`` scales the output by."""
+        ``scaling="visited"`` scales the output by; ``parsed``: the coordinator's model
+        description of the FMU, so it is not read again (a worker's)."""
         self._region = region
         self._rest: float | None = None
         self._own_archive = archive is None
-        self.archive: FmuArchive | None = archive if archive is not None else open_fmu(config.path)
+        self.archive: FmuArchive | None = (
+            archive if archive is not None else open_fmu(config.path, parsed)
+        )
         self.binding: Binding | None = None
         self._instances: list[_Instance] = []
         self._last_events = np.zeros(0, dtype=np.int64)

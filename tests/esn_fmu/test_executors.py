@@ -209,6 +209,76 @@ def test_fmu_runs_are_isolated_by_default_and_built_in_runs_are_not(tmp_path):
     assert pids["c"] == {os.getpid()}
 
 
+_COUNT_PARSES = """
+import os
+import fmpy
+import fmpy.model_description
+
+_read = fmpy.model_description.read_model_description
+
+
+def _counted(*args, **kwargs):
+    with open(os.environ["ESN_FMU_TEST_PARSES"], "a") as log:
+        log.write(f"{os.getpid()}\\n")
+    return _read(*args, **kwargs)
+
+
+fmpy.read_model_description = fmpy.model_description.read_model_description = _counted
+"""
+
+
+def test_the_coordinator_parses_the_model_description_once_and_its_workers_never(tmp_path):
+    """A 47 MB modelDescription.xml (a large Modelica export) was parsed again in every worker
+    process, 20 s and 1 GB each; the workers now get the coordinator's, cut to what they use.
+    Every process that reads one is logged (fmpy's reader wrapped at interpreter start)."""
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(_COUNT_PARSES)
+    parses = tmp_path / "parses.txt"
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(hook), os.environ.get("PYTHONPATH", "")]),
+        "ESN_FMU_TEST_PARSES": str(parses),
+        "PYTHONWARNINGS": "ignore",
+    }
+    fmu = build_fmu("room_heater", 2)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "esn_fmu",
+            "run",
+            "--fmu",
+            str(fmu),
+            "--step-level",
+            "298.15",
+            "--seeds",
+            "6",
+            "--chunk-size",
+            "2",
+            "--steps",
+            "30",
+            "--executor",
+            "processes",
+            "--workers",
+            "2",
+            "--out",
+            "r",
+            "--quiet",
+        ],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    pids = {int(line) for line in parses.read_text().split()}
+    workers = {p["pid"] for p in read_manifest(tmp_path / "r")["parts"].values()}
+    assert len(workers) == 3 and not (pids & workers)  # three chunks, three worker processes
+    assert len(pids) == 1  # the coordinator's
+
+
 def test_divergent_seeds_under_random_rls_are_flagged_and_counted_not_fatal(tmp_path):
     cfg = RunConfig(
         method="esn", steps=2000, controller=ControllerConfig(alpha=1e-8, forgetting_factor=0.5)
