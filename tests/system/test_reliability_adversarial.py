@@ -384,7 +384,12 @@ def _sigterm_mid_run(tmp_path, args: list[str]) -> tuple[int, str]:
     The same run, 20 steps long, goes first: a kernel's first use compiles it, and numba's
     compiler cannot be interrupted (a SIGTERM then waits for it: 12 s here, more than 30 s on a
     loaded machine), which is not what these tests are about."""
-    env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
+    env = {
+        **os.environ,
+        "PYTHONWARNINGS": "ignore",
+        "TMPDIR": str(tmp_path / "tmp"),
+        "PYTHONFAULTHANDLER": "1",  # a run that does not end: its threads' stacks, below
+    }
     (tmp_path / "tmp").mkdir()
     command = [sys.executable, "-m", "esn_fmu", "run", *args, "--quiet"]
     steps = args.index("--steps") + 1
@@ -412,8 +417,15 @@ def _sigterm_mid_run(tmp_path, args: list[str]) -> tuple[int, str]:
             timeout=120,
         )
         coordinator.send_signal(signal.SIGTERM)
-        coordinator.wait(timeout=30)
-        return coordinator.returncode, coordinator.stderr.read()
+        try:  # reading its pipes meanwhile: a full pipe must not be what keeps it running
+            _, stderr = coordinator.communicate(timeout=120)
+        except subprocess.TimeoutExpired:
+            coordinator.send_signal(signal.SIGABRT)  # faulthandler prints every thread's stack
+            _, stderr = coordinator.communicate(timeout=30)
+            pytest.fail(
+                f"the run had not ended 120 s after SIGTERM; its threads:\n{stderr[-6000:]}"
+            )
+        return coordinator.returncode, stderr
     finally:
         if coordinator.poll() is None:
             coordinator.kill()
