@@ -17,6 +17,7 @@ import numpy as np
 
 from .config import FmuPlantConfig, RunConfig
 from .errors import ConfigError, DataError, EsnFmuError
+from .interrupts import raise_pending
 from .kernel import SIGNALS
 from .logs import (
     RunDirectory,
@@ -219,6 +220,7 @@ def run_chunk(
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="esn-fmu-writer") as pool:
             try:
                 for block in sim.blocks(block_steps, snapshot_every=snapshot_every):
+                    raise_pending()  # a Ctrl-C or SIGTERM that native code swallowed
                     if pending is not None:
                         write_s += pending.result()
                     pending = pool.submit(write, block)

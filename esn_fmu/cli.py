@@ -31,6 +31,7 @@ from .config import (
     study_config,
     tomllib,
 )
+from .interrupts import PENDING, raise_pending
 from .methods import METHODS, Method, MethodError, method_help
 from .errors import ConfigError, EsnFmuError, FmuConfigError, OutputError
 from .preflight import check_seed_count
@@ -1348,25 +1349,18 @@ class Terminated(BaseException):
     released."""
 
 
-_pending_signal: list[type[BaseException]] = []
-"""The interruption a signal asked for. Raised at once; if native code swallowed it (a
-KeyboardInterrupt raised inside a ctypes callback, as in numba's compiler, is only printed as
-unraisable), raised again at the next progress report, so a signal is never lost."""
-
-
 def _on_signal(signum: int, frame: Any) -> None:
     import signal
 
     interruption = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
-    _pending_signal.append(interruption)
+    PENDING.append(interruption)  # raised again where a run passes often, if native code drops it
     raise interruption()
 
 
 def raise_pending_signal() -> None:
     """Raise the interruption a signal asked for that native code swallowed (called at every
-    progress report)."""
-    if _pending_signal:
-        raise _pending_signal[-1]()
+    progress report; :mod:`esn_fmu.interrupts`)."""
+    raise_pending()
 
 
 def _quiet_unraisable(unraisable: Any) -> None:
@@ -1388,7 +1382,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _main(argv)
     previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     previous_hook, sys.unraisablehook = sys.unraisablehook, _quiet_unraisable
-    _pending_signal.clear()
+    PENDING.clear()
     try:
         return _main(argv)
     finally:
