@@ -26,7 +26,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from esn_fmu.errors import DataError
-from esn_fmu.logs import part_files, part_filesystem, read_manifest, read_seeds
+from esn_fmu.logs import layout_of, part_files, part_filesystem, read_manifest, read_seeds
 
 __all__ = [
     "SeedStats",
@@ -68,8 +68,10 @@ def iter_row_groups(
 
     ``kind`` is ``"log"`` (the closed loop) or ``"prior"`` (TESN's prior phase); with ``steps = (lo,
     hi)`` row groups whose ``k`` lie wholly outside ``[lo, hi]`` are skipped unread (their
-    statistics say so).
+    statistics say so).  A signal's name in ``columns`` stands for every element's column (the
+    run's signal layout: ``y`` is ``y[h1]``, ``y[h2]`` for a plant with two outputs).
     """
+    columns = layout_of(read_manifest(path)).expand(columns)
     filesystem = part_filesystem(path)
     for file in part_files(path, kind):
         pf = pq.ParquetFile(file, page_checksum_verification=True, filesystem=filesystem)

@@ -105,16 +105,16 @@ def log_codecs(seeds: int = 250, steps: int = 1000) -> dict[str, tuple[float, fl
     ``{codec: (write µs, read µs per seed-step, bytes per seed-step)}``."""
     import pyarrow.parquet as pq
 
-    from esn_fmu.kernel import SIGNALS
     from esn_fmu.logs import LOG_SCHEMA, _log_writer_options, block_table
+    from esn_fmu.signals import SISO
 
     traj = simulate(RunConfig(method="esn+fb", reference=TRACKING, steps=steps), range(seeds))
     table = block_table(
         traj.seeds,
         0,
         traj.y_ref[:steps],
-        np.stack([traj.signals[n] for n in SIGNALS], axis=1),
-        SIGNALS,
+        np.stack([traj.signals[n] for n in SISO.row_columns], axis=1),
+        SISO,
     )
     options = _log_writer_options(LOG_SCHEMA)
     out = {}

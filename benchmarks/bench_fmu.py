@@ -244,56 +244,24 @@ def bare_do_step_us(path: str, seeds: int, steps: int) -> float:
     from esn_fmu.fmu.compiled import co_simulation_step
 
     @njit(nogil=True)
-    def loop(
-        steps,
-        version,
-        fns,
-        comps,
-        vr_u,
-        buf_u,
-        at_u,
-        vr_y,
-        buf_y,
-        at_y,
-        single_u,
-        single_y,
-        flags,
-        last_time,
-        h,
-    ):
+    def loop(steps, calls, inputs, outputs, h):
         total = 0.0
         for k in range(steps):
-            for i in range(comps.size):
+            for i in range(calls.comps.size):
                 total += co_simulation_step(
-                    version,
-                    fns,
-                    comps[i],
-                    vr_u,
-                    buf_u,
-                    at_u,
-                    vr_y,
-                    buf_y,
-                    at_y,
-                    single_u,
-                    single_y,
-                    flags,
-                    last_time,
-                    0.155,
-                    k * h,
-                    h,
+                    calls, calls.comps[i], inputs, outputs, 0.155, k * h, h
                 )[2]
         return total
 
     plant = FmuPlant(FmuPlantConfig(path=path))
     try:
         plant.reset(seeds=np.arange(seeds))
-        args = plant.compiled_step().args(slice(None))[
-            :13
-        ]  # the step's own: no lock (one thread), no records
+        # the step's own: no lock (one thread), no records
+        calls, inputs, outputs = plant.compiled_step().args(slice(None))[:3]
         h = float(plant.config.step_size)
-        loop(1, *args, h)
+        loop(1, calls, inputs, outputs, h)
         t0 = time.perf_counter()
-        loop(steps, *args, h)
+        loop(steps, calls, inputs, outputs, h)
         return (time.perf_counter() - t0) / (seeds * steps) * 1e6
     finally:
         plant.close()

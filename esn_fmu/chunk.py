@@ -18,7 +18,6 @@ import numpy as np
 from .config import FmuPlantConfig, RunConfig
 from .errors import ConfigError, DataError, EsnFmuError
 from .interrupts import raise_pending
-from .kernel import SIGNALS
 from .logs import (
     RunDirectory,
     block_table,
@@ -184,10 +183,11 @@ def run_chunk(
     prior = sim.prior_phase()
     files: dict[str, dict] = {}
     if prior is not None:
-        signals = np.stack([prior[name] for name in SIGNALS], axis=1)
-        zeros = np.zeros(signals.shape[2])
+        layout = sim.layout
+        signals = np.stack([prior[name] for name in layout.row_columns], axis=1)
+        zeros = np.zeros((layout.p, signals.shape[2]))
         files["prior"] = run_dir.write_whole(
-            "prior", chunk, block_table(sim.seeds, 0, zeros, signals, SIGNALS, step_size)
+            "prior", chunk, block_table(sim.seeds, 0, zeros, signals, layout, step_size)
         )
     window_start = sim.k_start + config.steps - summary_window(config.steps)
     abs_sum, count, write_s = 0.0, 0, 0.0
@@ -205,7 +205,13 @@ def run_chunk(
         t = time.perf_counter()
         writer.write(
             block_table(
-                sim.seeds, block.k0, block.y_ref, block.signals, SIGNALS, step_size, block.recorded
+                sim.seeds,
+                block.k0,
+                block.y_ref,
+                block.signals,
+                sim.layout,
+                step_size,
+                block.recorded,
             )
         )
         if block.snapshot is not None:

@@ -48,6 +48,7 @@ from .hyper import (
 from .methods import Method, MethodError
 from .references import TRACKING, Reference, reference_from_dict
 from .scaling import IDENTIFY_STEPS, SCALINGS, Scaling, input_map, output_map
+from .signals import SISO, SignalLayout
 
 IDENTIFY_STEPS_MAX = 1_000_000
 """The longest ``scaling="identify"`` excitation a run takes."""
@@ -508,6 +509,10 @@ class FmuPlantConfig(_Config):
         given = {name: getattr(self, name) for name in maps if getattr(self, name) is not None}
         return replace(self, **{**maps, **given})
 
+    def signals(self) -> SignalLayout:
+        """The FMU's variables the controller connects: its input and its output."""
+        return SignalLayout((self.input,), (self.output,))
+
     def signal_scaling(self, input_start: float = 0.0) -> Scaling:
         """The maps as a :class:`~esn_fmu.scaling.Scaling` (after :meth:`with_scaling`; before,
         the scales not given are 1 and the offsets 0); ``input_start`` is the input's start value
@@ -667,6 +672,11 @@ class RunConfig(_Config):
     def fmu(self) -> "FmuPlantConfig | None":
         """The FMU plant, or ``None`` for a built-in plant."""
         return self.plant if isinstance(self.plant, FmuPlantConfig) else None
+
+    def signals(self) -> SignalLayout:
+        """The plant's inputs and outputs as the config names them: an FMU's variables, else one
+        input and one output (a plant object's are its own ``signals()``)."""
+        return SISO if self.fmu is None else self.fmu.signals()
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> "RunConfig":

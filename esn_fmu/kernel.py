@@ -24,7 +24,8 @@ with ``[ỹ_{k-delta+1} .. ỹ_k]``), ready for step ``k+1``.  Every signal befo
 The controller's state is passed as its four groups (:mod:`esn_fmu.state`: ``fixed``, ``learned``,
 ``histories``, ``scratch``), batch axis first; :func:`_fixed_of` and its three siblings give
 :func:`controller_step` one seed's views of them (the same classes, one seed's arrays). ``out`` has
-shape ``(n_seeds, N_SIGNALS, n_block)``.
+shape ``(n_seeds, layout.n_rows, n_block)``, its rows those of :data:`esn_fmu.signals.SISO`
+(:class:`esn_fmu.signals.SignalLayout` owns the rows).
 """
 
 from __future__ import annotations
@@ -54,10 +55,10 @@ from .equations import (
 )
 
 from .methods import LAWS
+from .signals import SISO
 from .state import Fixed, Histories, Learned, Scratch
 
 __all__ = [
-    "SIGNALS",
     "controller_step",
     "controller_step_batch",
     "fused_block",
@@ -65,9 +66,8 @@ __all__ = [
     "over_seeds",
 ]
 
-SIGNALS = ("y", "y_meas", "u", "u_bar", "u_f", "u_b")
-"""Logged per-step signals, in the order of ``out``'s second axis."""
-N_SIGNALS = len(SIGNALS)
+# The rows of ``out`` each signal is written to (the layout's; constants to the compiler)
+_Y, _Y_MEAS, _U, _U_BAR, _U_F, _U_B = (SISO.rows(name).start for name in SISO.logged)
 
 # What each control law uses, indexed by its code (esn_fmu.methods.LAWS; constants to the compiler)
 _FEEDFORWARD = np.array([law.feedforward for law in LAWS])
@@ -83,7 +83,7 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
     ``fixed``, ``learned``, ``hist`` and ``scratch`` hold this seed's own views
     (``fixed.W_rT`` is ``(r, r)``, ``fixed.k_p`` a float,
     ``hist.u_f_prev`` and ``hist.diverged_at`` length-1 views that carry state);
-    ``out`` is ``(N_SIGNALS, n_block)``.  ``y`` is the plant output ``y_k``; ``y_ref``
+    ``out`` is ``(n_rows, n_block)``.  ``y`` is the plant output ``y_k``; ``y_ref``
     holds the block's references from ``y^d_{k0}`` with ``delta`` samples of look-ahead.
     Returns ``ū_k`` (NaN once the seed has diverged).
     """
@@ -95,8 +95,7 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
         hist.u_f_prev,
     )
     if diverged_at[0] >= 0:
-        for s in range(N_SIGNALS):
-            out[s, kk] = nan
+        out[:, kk] = nan
         return nan
     delta = y_window.shape[0]
     feedforward, feedback, learns, open_loop = (
@@ -140,8 +139,7 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
 
     if not (np.isfinite(y_meas) and np.isfinite(u) and np.isfinite(s_rls)):
         diverged_at[0] = k
-        for s in range(N_SIGNALS):
-            out[s, kk] = nan
+        out[:, kk] = nan
         return nan
 
     for m in range(delta - 1):
@@ -181,12 +179,12 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
             scratch.bits,
         )
 
-    out[0, kk] = y
-    out[1, kk] = y_meas
-    out[2, kk] = u
-    out[3, kk] = u_bar
-    out[4, kk] = u_f
-    out[5, kk] = u_b
+    out[_Y, kk] = y
+    out[_Y_MEAS, kk] = y_meas
+    out[_U, kk] = u
+    out[_U_BAR, kk] = u_bar
+    out[_U_F, kk] = u_f
+    out[_U_B, kk] = u_b
     return u_bar
 
 
@@ -384,9 +382,7 @@ def fused_block(
                 out_i,
             )
             if hist_i.diverged_at[0] >= 0:
-                for rest in range(kk + 1, n_block):
-                    for m in range(N_SIGNALS):
-                        out_i[m, rest] = np.nan
+                out_i[:, kk + 1 :] = np.nan
                 break
             coeffs = coeffs_before if k < switch_step else coeffs_after
             y_next = nonlinear_transition(y[i], y_prev[i], u_bar, coeffs)

@@ -37,12 +37,14 @@ import pyarrow.parquet as pq
 from .digest import file_sha256
 from .errors import ConfigError, DataError, OutputError
 from .hyper import HYPER_NAMES
+from .signals import SISO, SignalLayout
 from .storage import Location, RunLock, locate
 
 logger = logging.getLogger(__name__)
 
 __all__ = [
     "LOG_COLUMNS",
+    "layout_of",
     "RunDirectory",
     "read_log",
     "read_seeds",
@@ -80,12 +82,9 @@ _OWN_NAME = re.compile(
 names."""
 RUN_ID_KEY = b"esn_fmu.run_id"
 """The Parquet metadata key of the run a part belongs to (the manifest's ``run_id``)."""
-LOG_COLUMNS = ("seed", "k", "t", "y_ref", "y", "y_meas", "u", "u_bar", "u_f", "u_b")
-_FLOAT_COLUMNS = LOG_COLUMNS[2:]
-LOG_SCHEMA = pa.schema(
-    [pa.field("seed", pa.int64()), pa.field("k", pa.int64())]
-    + [pa.field(c, pa.float64()) for c in _FLOAT_COLUMNS]
-)
+LOG_SCHEMA = SISO.log_schema()
+"""A SISO run's log (:meth:`esn_fmu.signals.SignalLayout.log_schema` owns every run's)."""
+LOG_COLUMNS = tuple(LOG_SCHEMA.names)
 IDENTIFY_SCHEMA = pa.schema(
     [
         pa.field("k", pa.int64()),
@@ -112,17 +111,20 @@ _LOG_WRITER_OPTIONS: dict[str, Any] = {
     # the index-like columns repeat and compress well as dictionaries; the noisy signals do not
     # (trying
     # dictionaries on them cost 4x the write time) and split into byte streams compress better
-    "use_dictionary": ["seed", "k", "t", "y_ref"],
-    "use_byte_stream_split": [c for c in _FLOAT_COLUMNS if c not in ("t", "y_ref")],
+    "use_dictionary": ["seed", "k", "t"],
 }
 _SEED_WRITER_OPTIONS: dict[str, Any] = {"compression": "zstd", "write_page_checksum": True}
 
 
-def _log_writer_options(schema: pa.Schema) -> dict[str, Any]:
-    """The log's options; recorded float columns are split into byte streams like the signals."""
-    extra = [f.name for f in schema if f.name not in LOG_COLUMNS and pa.types.is_floating(f.type)]
+def _log_writer_options(schema: pa.Schema, layout: SignalLayout = SISO) -> dict[str, Any]:
+    """The log's options: the reference's columns as dictionaries (with ``seed``, ``k``, ``t``),
+    the signals' and the recorded float columns split into byte streams."""
     options = dict(_LOG_WRITER_OPTIONS)
-    options["use_byte_stream_split"] = [*_LOG_WRITER_OPTIONS["use_byte_stream_split"], *extra]
+    dictionary = [*options["use_dictionary"], *layout.reference_columns]
+    options["use_dictionary"] = dictionary
+    options["use_byte_stream_split"] = [
+        f.name for f in schema if f.name not in dictionary and pa.types.is_floating(f.type)
+    ]
     return options
 
 
@@ -261,14 +263,16 @@ class _PartWriter:
     file for an object store) and put in place whole on :meth:`commit`."""
 
     def __init__(
-        self, location: Location, name: str, schema: pa.Schema, metadata: dict[bytes, bytes]
+        self,
+        location: Location,
+        name: str,
+        schema: pa.Schema,
+        metadata: dict[bytes, bytes],
+        options: Mapping[str, Any],
     ) -> None:
         self.location = location
         self.name = name
         self.tmp = location.stage(name)
-        options = (
-            _SEED_WRITER_OPTIONS if schema.equals(SEED_SCHEMA) else _log_writer_options(schema)
-        )
         try:
             self._writer = pq.ParquetWriter(self.tmp, schema.with_metadata(metadata), **options)
         except BaseException:
@@ -332,16 +336,18 @@ def arrow_type(dtype: Any) -> pa.DataType:
     return pa.string() if dtype == np.dtype(object) else pa.from_numpy_dtype(dtype)
 
 
-def log_schema(record: Sequence[dict[str, str]] | None = None) -> pa.Schema:
-    """The log's schema: :data:`LOG_SCHEMA` and one column per recorded variable
+def log_schema(
+    record: Sequence[dict[str, str]] | None = None, layout: SignalLayout = SISO
+) -> pa.Schema:
+    """The log's schema: the layout's columns and one column per recorded variable
     (``[{"name": ..., "type": arrow type name}, ...]``, as ``run.json`` lists them)."""
-    schema = LOG_SCHEMA
+    schema = layout.log_schema()
     for column in record or ():
         if column["name"] in schema.names:
             raise ConfigError(
                 f"recorded variable {column['name']!r}: the log has a column of that name already "
-                f"({', '.join(LOG_COLUMNS)} are the controller's); record another variable, or map "
-                "it as --output"
+                f"({', '.join(schema.names)} are the controller's); record another variable, or "
+                "map it as --output"
             )
         schema = schema.append(pa.field(column["name"], pa.type_for_alias(column["type"])))
     return schema
@@ -352,23 +358,27 @@ def block_table(
     k0: int,
     y_ref: np.ndarray,
     signals: np.ndarray,
-    names: Sequence[str],
+    layout: SignalLayout = SISO,
     step_size: float = 1.0,
     recorded: dict[str, np.ndarray] | None = None,
 ) -> pa.Table:
-    """A log table for ``signals`` of shape ``(n_seeds, len(names), n_steps)``, rows seed-major;
-    ``recorded`` adds one column per recorded variable (each ``(n_seeds, n_steps)``)."""
+    """A log table for ``signals``, the kernel's output ``(n_seeds, layout.n_rows, n_steps)``, rows
+    seed-major; ``y_ref`` is ``(n_steps,)`` for one output or ``(p, n_steps)``; ``recorded`` adds
+    one column per recorded variable (each ``(n_seeds, n_steps)``)."""
     n_seeds, _, n = signals.shape
     k = np.arange(k0, k0 + n, dtype=np.int64)
+    y_ref = np.asarray(y_ref).reshape(layout.p, n)
     columns: dict[str, np.ndarray] = {
         "seed": np.repeat(seeds.astype(np.int64), n),
         "k": np.tile(k, n_seeds),
         "t": np.tile(k * float(step_size), n_seeds),
-        "y_ref": np.tile(y_ref, n_seeds),
     }
-    for j, name in enumerate(names):
-        columns[name] = signals[:, j, :].ravel()
-    table = pa.Table.from_pydict({c: columns[c] for c in LOG_COLUMNS}, schema=LOG_SCHEMA)
+    for name, values in zip(layout.reference_columns, y_ref):
+        columns[name] = np.tile(values, n_seeds)
+    for name, values in layout.by_column(signals).items():
+        columns[name] = values.ravel()
+    schema = layout.log_schema()
+    table = pa.Table.from_pydict({c: columns[c] for c in schema.names}, schema=schema)
     for name, values in (recorded or {}).items():
         table = table.append_column(
             pa.field(name, arrow_type(values.dtype)), pa.array(values.ravel())
@@ -416,8 +426,9 @@ class RunDirectory:
         if manifest.get("scaling") is not None:  # plant units <-> the controller's normalised units
             self._metadata[b"esn_fmu.scaling"] = json.dumps(manifest["scaling"]).encode()
 
-    PART_KEYS = ("config", "version", "run_id", "fmu_provenance", "scaling", "record")
-    """What a part's writer needs of the manifest (its metadata and the log's columns)."""
+    PART_KEYS = ("config", "version", "run_id", "fmu_provenance", "scaling", "record", "signals")
+    """What a part's writer needs of the manifest (its metadata, the log's columns and the signal
+    layout)."""
 
     def for_parts(self) -> dict[str, Any]:
         """The manifest's part a chunk's task carries to the worker that writes its parts: not
@@ -459,12 +470,18 @@ class RunDirectory:
         )
 
     def part(self, table: str, chunk: int) -> _PartWriter:
-        schema = table_schema(table, self.manifest.get("record"), self.manifest.get("config"))
+        schema = table_schema(table, self.manifest)
+        options = (
+            _SEED_WRITER_OPTIONS
+            if table == "seeds"
+            else _log_writer_options(schema, layout_of(self.manifest))
+        )
         return _PartWriter(
             self.location,
             part_name(table, chunk),
             schema,
             {**(schema.metadata or {}), **self._metadata},
+            options,
         )
 
     def write_whole(self, table: str, chunk: int, data: pa.Table) -> dict[str, Any]:
@@ -570,6 +587,12 @@ def manifest_problem(manifest: Any) -> str | None:
         )
     ):
         return f"'record' is {record_columns!r}, not a list of columns"
+    signals = manifest.get("signals")
+    if signals is not None:
+        try:
+            SignalLayout.of_record(signals)
+        except (ConfigError, KeyError, TypeError):
+            return f"'signals' is {signals!r}, not a layout of named inputs and outputs"
     for chunk, record in manifest["parts"].items():
         if not isinstance(record, dict):
             return f"part {chunk!r} is {record!r}"
@@ -649,20 +672,24 @@ def part_path(path: str | os.PathLike[str], table: str, chunk: str | int) -> Pat
     return Path(path) / part_name(table, chunk)
 
 
-def table_schema(
-    table: str,
-    record: Sequence[dict[str, str]] | None = None,
-    config: Mapping[str, Any] | None = None,
-) -> pa.Schema:
-    """The schema of a run's ``table`` (the log's with the ``record`` columns ``run.json`` lists;
-    the controller's with the reservoir and tap sizes of the run's ``config``, as ``run.json``
-    records it)."""
+def layout_of(manifest: Mapping[str, Any]) -> SignalLayout:
+    """The signal layout a run's ``run.json`` records (SISO for a run that records none)."""
+    return SignalLayout.of_record(manifest.get("signals"))
+
+
+def table_schema(table: str, manifest: Mapping[str, Any]) -> pa.Schema:
+    """The schema of a run's ``table``, as its ``run.json`` says: the log's of the run's signal
+    layout with the ``record`` columns it lists; the controller's with the reservoir and tap sizes
+    of the run's ``config``."""
     if table == "controller":
-        ctrl = (config or {}).get("controller") or {}
+        ctrl = (manifest.get("config") or {}).get("controller") or {}
         return controller_schema(int(ctrl.get("reservoir_size", 50)), int(ctrl.get("tap_size", 5)))
-    return {"seeds": SEED_SCHEMA, "log": log_schema(record), "identify": IDENTIFY_SCHEMA}.get(
-        table, LOG_SCHEMA
-    )
+    if table == "seeds":
+        return SEED_SCHEMA
+    if table == "identify":
+        return IDENTIFY_SCHEMA
+    layout = layout_of(manifest)
+    return log_schema(manifest.get("record") if table == "log" else None, layout)
 
 
 def controller_schema(r: int, delta: int) -> pa.Schema:
@@ -797,7 +824,7 @@ def check_part(
         )
     problem = _schema_problem(
         meta,
-        table_schema(table, manifest.get("record"), manifest.get("config")),
+        table_schema(table, manifest),
         steps if _is_int(steps) else None,
     )
     if problem is not None:
@@ -878,11 +905,16 @@ def part_filesystem(
     return locate(path, storage_options).arrow("")[1]
 
 
-def _part_files(location: Location, table: str, seeds: Iterable[int] | None = None) -> list[str]:
+def _part_files(
+    location: Location,
+    table: str,
+    seeds: Iterable[int] | None = None,
+    manifest: Mapping[str, Any] | None = None,
+) -> list[str]:
     """The parts of ``table`` to read, checked (with ``seeds``, only the parts of the chunks
     holding one of them, as the manifest says: a few seeds of a 2,000-part run on a store cost a
     few parts' footers, not 2,000)."""
-    manifest = read_manifest(location)
+    manifest = read_manifest(location) if manifest is None else manifest
     readable = [r for r in manifest["parts"].values() if r.get("status") in ("complete", "failed")]
     if manifest.get("status") != "complete" and table in ("log", "seeds"):
         logger.warning(
@@ -916,9 +948,12 @@ def _part_files(location: Location, table: str, seeds: Iterable[int] | None = No
 
 
 def _dataset(
-    location: Location, table: str, seeds: Iterable[int] | None = None
+    location: Location,
+    table: str,
+    seeds: Iterable[int] | None = None,
+    manifest: Mapping[str, Any] | None = None,
 ) -> ds.Dataset | None:
-    files = _part_files(location, table, seeds)
+    files = _part_files(location, table, seeds, manifest)
     if not files:
         return None
     verify = ds.ParquetFileFormat(
@@ -930,15 +965,21 @@ def _dataset(
 def _read(
     path: str | os.PathLike[str] | Location,
     table: str,
-    schema: pa.Schema,
     *,
     seeds: Iterable[int] | None,
     steps: tuple[int, int] | None,
     columns: Sequence[str] | None,
     storage_options: Mapping[str, Any] | None,
 ) -> pd.DataFrame:
+    """Read ``table`` of a run; a signal's name in ``columns`` stands for all its elements'
+    columns (the run's signal layout)."""
     seeds = None if seeds is None else [int(s) for s in seeds]
-    data = _dataset(locate(path, storage_options), table, seeds)
+    location = locate(path, storage_options)
+    manifest = read_manifest(location)
+    schema = table_schema(table, manifest)
+    if columns is not None and table in ("log", "prior"):
+        columns = layout_of(manifest).expand(columns)
+    data = _dataset(location, table, seeds, manifest)
     if data is None:
         return schema.empty_table().to_pandas()
     if columns is not None:
@@ -1007,7 +1048,9 @@ def read_log(
     steps
         ``(start, stop)``: only steps ``start <= k < stop``.
     columns
-        Only these columns (``seed`` and ``k`` are always included).
+        Only these columns (``seed`` and ``k`` are always included); a signal's name (``y``)
+        stands for every element's column of a plant with several outputs (``y[h1]``, ``y[h2]``;
+        ``docs/logs.md``).
     storage_options
         For a URI: what fsspec opens the store with (pandas' convention), e.g.
         ``{"endpoint_url": "http://localhost:9000"}``; credentials also come from the environment.
@@ -1015,7 +1058,6 @@ def read_log(
     return _read(
         path,
         "log",
-        LOG_SCHEMA,
         seeds=seeds,
         steps=steps,
         columns=columns,
@@ -1034,7 +1076,6 @@ def read_prior(
     return _read(
         path,
         "prior",
-        LOG_SCHEMA,
         seeds=seeds,
         steps=None,
         columns=columns,
@@ -1050,7 +1091,6 @@ def read_identification(
     frame = _read(
         path,
         "identify",
-        IDENTIFY_SCHEMA,
         seeds=None,
         steps=None,
         columns=None,
@@ -1107,7 +1147,7 @@ def read_controllers(
             + (f" at step {step}; it saved steps {steps}" if step is not None else "")
         )
     order = np.array([pick[int(s)] for s in seeds])
-    schema = table_schema("controller", config=manifest["config"])
+    schema = table_schema("controller", manifest)
     shapes = _controller_shapes(manifest["config"])
     out: dict[str, Any] = {"step": step_col[order]}
     for name, shape in shapes.items():
@@ -1174,7 +1214,6 @@ def read_seeds(
     frame = _read(
         path,
         "seeds",
-        SEED_SCHEMA,
         seeds=None,
         steps=None,
         columns=None,

@@ -19,6 +19,7 @@ from plant_models.nonlinear import nonlinear_transition
 from .config import builtin_plant_spec, plant_errors
 from .errors import ConfigError, EsnFmuError
 from .scaling import Scaling
+from .signals import SignalLayout
 from .protocol import PLANT_MEMBERS, Plant, PlantBase, missing_members
 
 if TYPE_CHECKING:
@@ -223,6 +224,11 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
         raise PlantCheckError(
             f"{plant!r}.scaling() = {scaling!r}: expected an esn_fmu.scaling.Scaling with non-zero "
             "scales and u_rest inside the actuator's range"
+        )
+    layout = plant.signals()
+    if not isinstance(layout, SignalLayout):
+        raise PlantCheckError(
+            f"{plant!r}.signals() = {layout!r}: expected an esn_fmu.signals.SignalLayout"
         )
     schema = dict(plant.record_schema)
     for name, dtype in schema.items():

@@ -16,7 +16,6 @@ from pathlib import Path
 
 from .config import RunConfig
 from .errors import ConfigError
-from .kernel import N_SIGNALS
 
 __all__ = [
     "check_resources",
@@ -67,12 +66,13 @@ def estimate_chunk_bytes(
     )  # W_r^T, P, W_in^T, vectors, scalars
     init = 8 * 4 * r * r  # one seed's spectral-radius computation at a time
     steps = config.steps
+    rows = config.signals().n_rows
     blocks = (
-        8 * N_SIGNALS * min(block_steps, steps) * seeds * 4
+        8 * rows * min(block_steps, steps) * seeds * 4
     )  # the block, its table, the writer's copy
-    trajectory = 8 * N_SIGNALS * steps * seeds if in_memory else 0
+    trajectory = 8 * rows * steps * seeds if in_memory else 0
     reference = 8 * 2 * (steps + delta)
-    prior = 8 * (N_SIGNALS + 3) * ctrl.prior.steps * seeds if config.method.spec.prior_phase else 0
+    prior = 8 * (rows + 3) * ctrl.prior.steps * seeds if config.method.spec.prior_phase else 0
     bookkeeping = 64 * n_seeds  # seed lists and the manifest
     return seeds * state + init + blocks + trajectory + reference + prior + bookkeeping
 

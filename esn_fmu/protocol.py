@@ -1,6 +1,12 @@
 """The plant protocol: everything the core calls on a plant, and a base class with the defaults.
 
-A plant is a SISO system stepped in lockstep for a batch of seeds (batch axis first):
+A plant is stepped in lockstep for a batch of seeds (batch axis first).  It declares its inputs
+and outputs in ``signals()`` (:class:`esn_fmu.signals.SignalLayout`, one input ``u`` and one
+output ``y`` by default); the controller closes the loop over one input and one output, so the
+arrays below are ``(n_seeds,)``:
+
+* ``signals()``: the plant's inputs and outputs, named (an FMU's variables): the log's columns,
+  the kernel's rows and the maps into plant units derive from them;
 
 * ``reset(*, seeds) -> y0``: back to rest for a batch of seeds; returns ``y_0``, shape
   ``(n_seeds,)``;
@@ -37,6 +43,7 @@ from typing import Any, Callable, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 
 from .scaling import IDENTITY, Scaling
+from .signals import SISO, SignalLayout
 
 __all__ = ["Plant", "PlantBase", "CompiledStep", "PLANT_MEMBERS", "F_SAT", "missing_members"]
 
@@ -46,9 +53,11 @@ F_SAT = (0.0, float("inf"))
 
 @runtime_checkable
 class Plant(Protocol):
-    """A SISO plant stepped in lockstep for a batch of seeds (see the module docstring)."""
+    """A plant stepped in lockstep for a batch of seeds (see the module docstring)."""
 
     step_counter: np.ndarray | None
+
+    def signals(self) -> SignalLayout: ...
 
     def reset(self, *, seeds: np.ndarray) -> np.ndarray: ...
 
@@ -83,21 +92,18 @@ class CompiledStep(NamedTuple):
 
     ``block`` is a compiled loop called for a slice ``seeds`` of the seeds (slices run in threads at
     once, :func:`esn_fmu.kernel.over_seeds`) as ``block(k0, n, law, leak, y, y_ref, noise, u_given,
-    fixed, learned, hist, scratch, out, *args(seeds), start_time, step_size, *maps, u_rest,
-    step_counter, failure)``, every per-seed array given for the slice only (the plant's own
-    ``args(seeds)`` too; ``maps`` = ``(input_scale, input_offset, output_scale, output_offset)``);
-    it returns the steps it completed. ``advanced(n)`` is told them, and ``failure(k, i, code,
-    status, y)`` makes the error for a failed step ``k`` of seed index ``i`` (of all seeds).
-    ``start(n)`` is called before a block of ``n`` steps, and ``recorded(done)`` gives the plant's
-    recorded variables at the block's first ``done`` steps, each ``(n_seeds, done)`` (empty without
-    any).
+    controller, out, *args(seeds), u_rest, step_counter, failure)``, every per-seed array given for
+    the slice only (``controller``: the controller's four groups; the plant's own ``args(seeds)``
+    too, a few typed records: for an FMU its calls, its input and output variables with their
+    maps, its recorded variables, their raw values and its clock); it returns the steps it
+    completed. ``advanced(n)`` is told them, and ``failure(k, i, code, status, y)`` makes the error
+    for a failed step ``k`` of seed index ``i`` (of all seeds). ``start(n)`` is called before a
+    block of ``n`` steps, and ``recorded(done)`` gives the plant's recorded variables at the
+    block's first ``done`` steps, each ``(n_seeds, done)`` (empty without any).
     """
 
     block: Any
     args: Callable[[slice], tuple]
-    start_time: float
-    step_size: float
-    maps: tuple[float, float, float, float]
     advanced: Callable[[int], None]
     failure: Callable[[int, int, int, int, float], Exception]
     start: Callable[[int], None]
@@ -105,6 +111,7 @@ class CompiledStep(NamedTuple):
 
 
 PLANT_MEMBERS = (
+    "signals",
     "reset",
     "step",
     "close",
@@ -145,6 +152,10 @@ class PlantBase:
     @property
     def record_schema(self) -> dict[str, np.dtype]:
         return {}
+
+    def signals(self) -> SignalLayout:
+        """One input ``u`` and one output ``y``."""
+        return SISO
 
     def recorded(self) -> dict[str, np.ndarray]:
         return {}

@@ -36,6 +36,7 @@ from .plants import Plant, describe, open_plant, require_plant
 from .references import checked_values, is_normalised
 from .tempfiles import sweep_orphans
 from .scaling import Scaling, declaration_warnings
+from .signals import SignalLayout
 from .simulation import Engine
 from .storage import Location
 
@@ -217,12 +218,14 @@ def _record_columns(plant: Plant) -> list[dict[str, str]]:
     ]
 
 
-def _describe_factory(plant_factory: Callable[[], Plant]) -> tuple[dict, list[dict[str, str]]]:
-    """What a ``plant_factory`` makes, by its own ``describe()``, and its recorded columns (one
-    plant is made and closed for it)."""
+def _describe_factory(
+    plant_factory: Callable[[], Plant],
+) -> tuple[dict, list[dict[str, str]], SignalLayout]:
+    """What a ``plant_factory`` makes, by its own ``describe()``, its recorded columns and its
+    signals (one plant is made and closed for it)."""
     plant = require_plant(plant_factory())
     try:
-        return describe(plant), _record_columns(plant)
+        return describe(plant), _record_columns(plant), plant.signals()
     finally:
         plant.close()
 
@@ -386,13 +389,17 @@ def run(
         init_seed=init_seed,
         step_size=step_size,
     )
-    described = _describe_factory(plant_factory) if plant_factory is not None else (None, [])
+    described = (
+        _describe_factory(plant_factory)
+        if plant_factory is not None
+        else (None, [], plan.config.signals())
+    )
     with plan.out.lock(enabled=lock) as held:  # one writer, from before --overwrite deletes
         path = prepare_output(plan.out, overwrite=overwrite, resume=resume)
         existing = read_manifest(path) if resume else None
-        plan, archive, probe, record = _with_plant(plan, described[1])
+        plan, archive, probe, record = _with_plant(plan, described[1], described[2])
         try:
-            run_dir = _open_run(plan, path, existing, probe, record, described[0])
+            run_dir = _open_run(plan, path, existing, probe, record, described[0], described[2])
             failures = _run_chunks(plan, path, run_dir, existing, archive)
         except BaseException as exc:
             _fail(locals().get("run_dir"), path, exc)
@@ -404,7 +411,7 @@ def run(
 
 
 def _with_plant(
-    plan: RunPlan, factory_record: list[dict[str, str]]
+    plan: RunPlan, factory_record: list[dict[str, str]], layout: SignalLayout
 ) -> tuple[RunPlan, Any, _Found | None, list[dict[str, str]]]:
     """The plan with its FMU probed (its default experiment and scaling filled in), the opened
     archive, what the probe found and the recorded columns; the columns checked against the
@@ -419,7 +426,7 @@ def _with_plant(
         for problem in probe.problems:
             logger.warning("%s", problem)
     try:
-        log_schema(record)  # recorded columns must not shadow the log's own
+        log_schema(record, layout)  # recorded columns must not shadow the log's own
     except BaseException:
         if archive is not None:
             archive.close()
@@ -434,6 +441,7 @@ def _open_run(
     probe: _Found | None,
     record: list[dict[str, str]],
     plant_description: dict | None,
+    layout: SignalLayout,
 ) -> RunDirectory:
     """The run directory: a new one with its manifest (and the identification's part), or the
     run to resume, checked to be this run."""
@@ -460,6 +468,7 @@ def _open_run(
         "step_size": plan.step_size,
         "fmu_provenance": provenance,
         "record": record,
+        "signals": layout.record(),
         "end_step": plan.k_start + config.steps,
     }
     if plan.init is not None:

@@ -50,6 +50,8 @@ from typing import Any
 
 import numpy as np
 
+from .signals import LOGGED, ROLES, SISO, SignalLayout
+
 LARGEST_VALUE = 1e100
 """The largest magnitude of a signal esn-fmu takes as a number: a reference beyond it is refused,
 a declared bound beyond it is taken as no bound (tools write ``max="1.797e308"`` for none)."""
@@ -86,17 +88,25 @@ SCALINGS = ("visited", "declared", "identify", "none")
 IDENTIFY_STEPS = 400
 """Default length of ``identify``'s open-loop excitation (communication steps)."""
 
-LOG_UNITS = {
-    "y": "output",
-    "y_meas": "output",
-    "u": "input",
-    "u_bar": "input",
-    "u_f": "input",
-    "u_b": "input increment",
-}
-"""How each logged signal is turned into plant units: ``output`` ``(y_n - o_y) / s_y``; ``input``
-``s_u u_n + o_u``; ``input increment`` ``s_u u_n`` (the P-D term, so that ``u = u_f + u_b`` holds
-in plant units too)."""
+LOG_UNITS = {signal.name: signal.role for signal in LOGGED}
+"""How each logged signal is turned into plant units (its :attr:`esn_fmu.signals.Signal.role`,
+:data:`esn_fmu.signals.ROLES`)."""
+
+
+def rows_to_plant(
+    signals: np.ndarray, roles: np.ndarray, scales: np.ndarray, offsets: np.ndarray
+) -> None:
+    """Turn ``signals`` ``(n_seeds, n_rows, steps)`` into plant units in place, row ``j`` by its
+    role and its element's ``(scale, offset)`` (:meth:`esn_fmu.signals.SignalLayout.row_maps`):
+    an output ``(y_n - o) / s``, an input ``s u_n + o``, an input increment ``s u_n``."""
+    output, inputs, _ = (ROLES.index(role) for role in ROLES)
+    for j, (role, scale, offset) in enumerate(zip(roles, scales, offsets)):
+        if role == output:
+            signals[:, j] = (signals[:, j] - offset) / scale
+        elif role == inputs:
+            signals[:, j] = scale * signals[:, j] + offset
+        else:
+            signals[:, j] *= scale
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,19 +143,17 @@ class Scaling:
         """A normalised reference (:data:`esn_fmu.references.TRACKING`) in plant units."""
         return y_ref if self.is_identity else (y_ref - self.output_offset) / self.output_scale
 
-    def signals_to_plant(self, signals: np.ndarray, names: tuple[str, ...]) -> None:
-        """Turn a block of logged signals, ``(n_seeds, len(names), steps)``, into plant units in
-        place."""
+    def signals_to_plant(self, signals: np.ndarray, layout: SignalLayout = SISO) -> None:
+        """Turn a block of the kernel's output, ``(n_seeds, layout.n_rows, steps)``, into plant
+        units in place (the maps of this plant's one input and one output)."""
         if self.is_identity:
             return
-        for j, name in enumerate(names):
-            unit = LOG_UNITS[name]
-            if unit == "output":
-                signals[:, j] = (signals[:, j] - self.output_offset) / self.output_scale
-            elif unit == "input":
-                signals[:, j] = self.input_scale * signals[:, j] + self.input_offset
-            else:
-                signals[:, j] *= self.input_scale
+        rows_to_plant(
+            signals,
+            *layout.row_maps(
+                [(self.input_scale, self.input_offset)], [(self.output_scale, self.output_offset)]
+            ),
+        )
 
     def record(self, noise_std: float) -> dict[str, Any]:
         """What ``run.json`` and the Parquet metadata record: the maps and the sensor noise in

@@ -31,13 +31,14 @@ from .config import RunConfig
 from .controller import ControllerState, HyperDraws, init_controller
 from .errors import ConfigError, EsnFmuError
 from .hyper import HYPER_NAMES
-from .kernel import N_SIGNALS, SIGNALS, controller_step_batch, fused_block, over_seeds
+from .kernel import controller_step_batch, fused_block, over_seeds
 from .methods import LAW_OPEN_LOOP
 from .plants import Plant, open_plant, require_plant
 from .protocol import F_SAT, CompiledStep
 from .randomness import stream, validate_seeds
 from .references import checked_values, is_normalised
 from .scaling import IDENTITY
+from .signals import SISO, SignalLayout
 
 if TYPE_CHECKING:
     from .fmu import FmuPlantConfig
@@ -317,12 +318,9 @@ class StepperLoop:
                 y_ref,
                 noise[seeds],
                 u_given[seeds],
-                *state.groups(seeds),
+                state.groups(seeds),
                 out[seeds],
                 *c.args(seeds),
-                c.start_time,
-                c.step_size,
-                *c.maps,
                 state.u_rest,
                 counter,
                 failure,
@@ -361,7 +359,7 @@ def with_fmu(config: RunConfig, fmu: "FmuPlantConfig | None") -> RunConfig:
 
 @dataclass(frozen=True, slots=True)
 class Block:
-    """Steps ``k0 .. k0 + n - 1`` of a batch: ``signals`` is ``(n_seeds, len(SIGNALS), n)``;
+    """Steps ``k0 .. k0 + n - 1`` of a batch: ``signals`` is ``(n_seeds, layout.n_rows, n)``;
     ``recorded`` holds the plant's recorded variables (FMU ``record=``), each ``(n_seeds, n)``."""
 
     k0: int
@@ -444,6 +442,13 @@ class Simulation:
         if plant is not None:
             require_plant(plant)
         ctrl = config.controller
+        self.layout = plant.signals() if plant is not None else SISO
+        """The plant's inputs and outputs: the rows of the kernel's output, the log's columns."""
+        if not self.layout.is_siso:
+            raise ConfigError(
+                f"the plant has {self.layout.m} inputs and {self.layout.p} outputs; the controller "
+                "closes one loop (one input, one output)"
+            )
         self.scaling = plant.scaling() if plant is not None else IDENTITY
         """The maps between the plant's units and the controller's (:mod:`esn_fmu.scaling`)."""
         reference = checked_values(config.reference, k_start + config.steps + ctrl.tap_size)
@@ -541,7 +546,7 @@ class Simulation:
             rng = stream(int(seed), "prior")
             inputs[idx] = rng.normal(prior.mean, prior.std, prior.steps)
             noise[idx] = rng.standard_normal(prior.steps) * self.config.controller.noise_std
-        out = np.empty((self.n_seeds, N_SIGNALS, prior.steps))
+        out = np.empty((self.n_seeds, self.layout.n_rows, prior.steps))
         self.loop.reset()
         self.loop.start_histories(self.state)
         y_ref = np.zeros(prior.steps + self.config.controller.tap_size)
@@ -561,8 +566,8 @@ class Simulation:
             logger.warning("%d seed(s) diverged during the prior phase", int(failed.sum()))
             self.state.diverged_at[failed] = 0
         self.state.restart_loop()
-        self.scaling.signals_to_plant(out, SIGNALS)
-        self.prior = {name: out[:, j, :] for j, name in enumerate(SIGNALS)}
+        self.scaling.signals_to_plant(out, self.layout)
+        self.prior = self.layout.by_column(out)
         return self.prior
 
     def blocks(
@@ -576,16 +581,14 @@ class Simulation:
 
         If the plant fails mid-block, the rows up to and including the failing step are yielded as a
         last, shorter block, then the plant's error is raised.  With ``into``, an ``(n_seeds,
-        len(SIGNALS), steps)`` array, the whole log is written there and each block's ``signals`` is
-        a view of it (what :func:`simulate` does: no copy at the end).  With ``snapshot_every``
+        layout.n_rows, steps)`` array, the whole log is written there and each block's ``signals``
+        is a view of it (what :func:`simulate` does: no copy at the end).  With ``snapshot_every``
         ``K``, blocks also end at every step that is a multiple of ``K``, and a block ending there
         carries :meth:`saved` as its ``snapshot``.
         """
-        if into is not None and into.shape != (self.n_seeds, N_SIGNALS, self.config.steps):
-            raise ConfigError(
-                f"into= has shape {into.shape}, expected "
-                f"{(self.n_seeds, N_SIGNALS, self.config.steps)}"
-            )
+        expected = (self.n_seeds, self.layout.n_rows, self.config.steps)
+        if into is not None and into.shape != expected:
+            raise ConfigError(f"into= has shape {into.shape}, expected {expected}")
         if block_steps < 1:
             raise ConfigError(f"block_steps={block_steps!r}: must be >= 1")
         if self._k != self.k_start:
@@ -615,7 +618,7 @@ class Simulation:
                 noise = np.stack([g.standard_normal(n) for g in self._noise]) * ctrl.noise_std
                 at = k0 - self.k_start
                 out = (
-                    np.empty((self.n_seeds, N_SIGNALS, n))
+                    np.empty((self.n_seeds, self.layout.n_rows, n))
                     if into is None
                     else into[:, :, at : at + n]
                 )
@@ -625,7 +628,7 @@ class Simulation:
                 except PlantFailed as failure:
                     done = failure.completed
                     self._k += done
-                    to_plant(out[:, :, :done], SIGNALS)
+                    to_plant(out[:, :, :done], self.layout)
                     yield Block(
                         k0=k0,
                         y_ref=self.y_ref_plant[k0 : k0 + done].copy(),
@@ -639,7 +642,7 @@ class Simulation:
                 snapshot = (
                     self.saved() if snapshot_every and self._k % snapshot_every == 0 else None
                 )
-                to_plant(out, SIGNALS)
+                to_plant(out, self.layout)
                 yield Block(
                     k0=k0,
                     y_ref=self.y_ref_plant[k0 : k0 + n].copy(),
@@ -682,7 +685,8 @@ class Simulation:
 
 @dataclass(frozen=True, slots=True)
 class Trajectory:
-    """A whole run in memory: each signal ``(n_seeds, steps)``, ``y_ref`` ``(steps,)``.
+    """A whole run in memory: each signal ``(n_seeds, steps)``, ``y_ref`` ``(steps,)``, keyed
+    by the log's column names (``layout``'s).
 
     Examples
     --------
@@ -699,6 +703,7 @@ class Trajectory:
     signals: dict[str, np.ndarray]
     seed_table: pd.DataFrame
     prior: dict[str, np.ndarray] | None
+    layout: SignalLayout = SISO
 
     @property
     def error(self) -> np.ndarray:
@@ -713,7 +718,7 @@ class Trajectory:
             "k": np.tile(np.arange(steps, dtype=np.int64), n),
             "y_ref": np.tile(self.y_ref, n),
         }
-        data.update({name: self.signals[name].ravel() for name in SIGNALS})
+        data.update({name: self.signals[name].ravel() for name in self.layout.row_columns})
         return pd.DataFrame(data)
 
 
@@ -745,9 +750,9 @@ def simulate(
     check_resources(config, len(validate_seeds(seeds)), block_steps=block_steps, in_memory=True)
     sim = Simulation(config, seeds, plant=plant, engine=engine)
     sim.prior_phase()
-    log = np.empty((sim.n_seeds, N_SIGNALS, config.steps))  # the blocks write straight into it
+    log = np.empty((sim.n_seeds, sim.layout.n_rows, config.steps))  # the blocks write into it
     blocks = list(sim.blocks(block_steps, into=log))
-    signals = {name: log[:, j, :] for j, name in enumerate(SIGNALS)}
+    signals = sim.layout.by_column(log)
     for name in sim.record_schema:  # FMU variables recorded every step
         signals[name] = np.concatenate([b.recorded[name] for b in blocks], axis=1)
     y_ref = np.concatenate([b.y_ref for b in blocks])
@@ -758,4 +763,5 @@ def simulate(
         signals=signals,
         seed_table=sim.seed_table(),
         prior=sim.prior,
+        layout=sim.layout,
     )

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import ctypes
 import platform
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from llvmlite import ir as llvm_ir
@@ -35,6 +35,10 @@ from ..scaling import LARGEST_VALUE
 from ..kernel import _fixed_of, _histories_of, _learned_of, _scratch_of, controller_step
 
 __all__ = [
+    "Calls",
+    "Clock",
+    "Port",
+    "Records",
     "call_c",
     "co_simulation_step",
     "co_simulation_block",
@@ -192,33 +196,74 @@ def read_records_all(version, fns, vrs, vr_at, n_values, buf, buf_at, picks, com
     return -1, -1, 0
 
 
-@njit(cache=True, nogil=True)
-def co_simulation_step(
-    version,
-    fns,
-    comp,
-    vr_u,
-    buf_u,
-    at_u,
-    vr_y,
-    buf_y,
-    at_y,
-    single_u,
-    single_y,
-    flags,
-    last_time,
-    u,
-    t,
-    h,
-):
-    """One instance's step: set ``u``, ``doStep(t, h)``, get the output; ``(code, status, y)``.
+class Calls(NamedTuple):
+    """The FMU functions a slice of instances is stepped through."""
 
-    ``fns`` holds the addresses of the input's setter, ``doStep`` and the output's getter for this
-    FMI ``version``; ``buf_*`` are float64 buffers (``single_*``: the variable is an FMI 3
-    ``Float32``, passed through a float32 copy); an FMI 3 array is written and read whole.
+    version: int
+    """The FMI version (1, 2, 3)."""
+    fns: np.ndarray
+    """The addresses (int64) of the input's setter, ``doStep`` and the output's getter."""
+    comps: np.ndarray
+    """Each seed's instance (int64 handles)."""
+    flags: np.ndarray
+    """FMI 3 ``doStep``'s three boolean results (int8, 3)."""
+    last_time: np.ndarray
+    """FMI 3 ``doStep``'s last successful time (float64, 1)."""
+    lock: np.ndarray
+    """:data:`FMU_LOCK`."""
+
+
+class Port(NamedTuple):
+    """The FMU variables of one role (the plant's inputs or its outputs), an element each, and the
+    affine map of each element between the FMU's units and the controller's."""
+
+    vr: np.ndarray
+    """The value references (uint32) the calls pass."""
+    buf: np.ndarray
+    """The values the calls pass (float64; an FMI 3 array variable whole)."""
+    at: np.ndarray
+    """Each element's index in ``buf`` (int64)."""
+    single: bool
+    """The variables are FMI 3 ``Float32`` (passed through a float32 copy)."""
+    scale: np.ndarray
+    """Each element's scale (float64): an input is ``scale ū + offset`` in the FMU's units, an
+    output ``scale y_fmu + offset`` in the controller's."""
+    offset: np.ndarray
+
+
+class Records(NamedTuple):
+    """:func:`read_records`' arrays but the instance and ``into``: one get call per group of one
+    type, then each recorded value's bytes."""
+
+    fns: np.ndarray
+    vrs: np.ndarray
+    vr_at: np.ndarray
+    n_values: np.ndarray
+    buf: np.ndarray
+    buf_at: np.ndarray
+    picks: np.ndarray
+
+
+class Clock(NamedTuple):
+    """Communication times ``t_k = t0 + k h`` (what :meth:`esn_fmu.fmu.FmuPlant.step`
+    computes)."""
+
+    t0: float
+    h: float
+
+
+@njit(cache=True, nogil=True)
+def co_simulation_step(calls, comp, inputs, outputs, u, t, h):
+    """One instance's step: set its input to ``u`` (in the FMU's units), ``doStep(t, h)``, get its
+    output; ``(code, status, y_fmu)``.
+
+    ``calls`` (:class:`Calls`) has the functions for this FMI version; ``inputs``, ``outputs``
+    (:class:`Port`) the variables; an FMI 3 array is written and read whole.
     """
-    buf_u[at_u] = u
-    status = _values(version, fns[0], comp, vr_u, buf_u, single_u, False)
+    version, fns = calls.version, calls.fns
+    flags = calls.flags
+    inputs.buf[inputs.at[0]] = u
+    status = _values(version, fns[0], comp, inputs.vr, inputs.buf, inputs.single, False)
     if status > 1:
         return 1, status, 0.0
     if version == 3:
@@ -232,7 +277,7 @@ def co_simulation_step(
                 flags[0:].ctypes.data,
                 flags[1:].ctypes.data,
                 flags[2:].ctypes.data,
-                last_time.ctypes.data,
+                calls.last_time.ctypes.data,
             ),
         )
         if status <= 1 and flags[1] != 0:  # a request to terminate ends the run, as in Python
@@ -243,10 +288,10 @@ def co_simulation_step(
         status = call_c(fns[1], (comp, t, h, np.int8(1)))
     if status > 1:
         return 2, status, 0.0
-    status = _values(version, fns[2], comp, vr_y, buf_y, single_y, True)
+    status = _values(version, fns[2], comp, outputs.vr, outputs.buf, outputs.single, True)
     if status > 1:
         return 3, status, 0.0
-    return 0, 0, buf_y[at_y]
+    return 0, 0, outputs.buf[outputs.at[0]]
 
 
 @njit(cache=True, nogil=True)
@@ -259,51 +304,38 @@ def co_simulation_block(
     y_ref,
     noise,
     u_given,
-    fixed,
-    learned,
-    hist,
-    scratch,
+    controller,
     out,
-    version,
-    fns,
-    comps,
-    vr_u,
-    buf_u,
-    at_u,
-    vr_y,
-    buf_y,
-    at_y,
-    single_u,
-    single_y,
-    flags,
-    last_time,
-    lock,
+    calls,
+    inputs,
+    outputs,
     records,
     recorded,
-    t0,
-    h,
-    u_scale,
-    u_offset,
-    y_scale,
-    y_offset,
+    clock,
     u_rest,
     step_counter,
     failure,
 ):
-    """``n_block`` closed-loop steps from ``k0`` for the seeds it is given: their controllers, then
-    their FMU instances, holding ``lock`` (:data:`FMU_LOCK`) for the instances' calls.
+    """``n_block`` closed-loop steps from ``k0`` for the seeds it is given: their controllers
+    (``controller``: the four groups of :meth:`esn_fmu.state.ControllerState.groups`), then their
+    FMU instances (:class:`Calls`), holding ``calls.lock`` (:data:`FMU_LOCK`) for the instances'
+    calls.
 
-    ``records`` are :func:`read_records`' arrays but the instance and ``into``: after each step the
-    instance's recorded variables are read into ``recorded[i, :, kk + 1]`` (raw bytes; column 0
-    holds them before the block), a failing read being code 5 with the group's index as
-    ``failure``'s output.
+    After each step the instance's recorded variables (:class:`Records`) are read into
+    ``recorded[i, :, kk + 1]`` (raw bytes; column 0 holds them before the block), a failing read
+    being code 5 with the group's index as ``failure``'s output.
 
-    The input is ``u_scale ū + u_offset`` (a diverged seed's instance gets the rest input
-    ``u_rest``), the output ``y_scale y_fmu + y_offset``, the times ``t_k = t0 + k h``, as
+    The input is mapped by ``inputs`` (a diverged seed's instance gets the rest input ``u_rest``),
+    the output by ``outputs`` (:class:`Port`), the times are ``clock``'s (:class:`Clock`), as
     :meth:`esn_fmu.fmu.FmuPlant.step` computes them; ``step_counter[0]`` holds the step being taken.
     Returns the steps completed; on a failure ``failure`` holds ``(block step, seed index, code,
     status, output)`` and that step's row of ``out`` is written, as the stepper does.
     """
+    fixed, learned, hist, scratch = controller
+    lock, comps = calls.lock, calls.comps
+    u_scale, u_offset = inputs.scale[0], inputs.offset[0]
+    y_scale, y_offset = outputs.scale[0], outputs.offset[0]
+    t0, h = clock.t0, clock.h
     n = y.shape[0]
     u_bar = np.empty(n)
     for kk in range(n_block):
@@ -331,22 +363,7 @@ def co_simulation_block(
         for i in range(n):
             applied = u_bar[i] if hist.diverged_at[i] < 0 else u_rest
             code, status, y_fmu = co_simulation_step(
-                version,
-                fns,
-                comps[i],
-                vr_u,
-                buf_u,
-                at_u,
-                vr_y,
-                buf_y,
-                at_y,
-                single_u,
-                single_y,
-                flags,
-                last_time,
-                u_scale * applied + u_offset,
-                t,
-                step,
+                calls, comps[i], inputs, outputs, u_scale * applied + u_offset, t, step
             )
             y_next = y_scale * y_fmu + y_offset
             if code == 0 and not abs(y_next) <= LARGEST_VALUE:  # NaN, inf or beyond 1e100
@@ -361,16 +378,16 @@ def co_simulation_block(
                     y_next,
                 )
                 return kk + 1
-            if records[0].size:
+            if records.fns.size:
                 g, status = read_records(
-                    version,
-                    records[0],
-                    records[1],
-                    records[2],
-                    records[3],
-                    records[4],
-                    records[5],
-                    records[6],
+                    calls.version,
+                    records.fns,
+                    records.vrs,
+                    records.vr_at,
+                    records.n_values,
+                    records.buf,
+                    records.buf_at,
+                    records.picks,
                     comps[i],
                     recorded[i, :, kk + 1],
                 )

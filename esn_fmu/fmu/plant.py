@@ -47,6 +47,7 @@ from ..scaling import (
     identified_output,
     visited_output,
 )
+from ..signals import SignalLayout
 from ._binding import Binding, library_path, status_name
 from .archive import FmuArchive, ParsedDescription, declared_range, open_fmu, platform_folder
 from .variables import Mapped, coerce_values, numpy_dtype, require_settable, require_signal, resolve
@@ -848,6 +849,10 @@ class FmuPlant(PlantBase):
         file's identity is in ``fmu_provenance``)."""
         return {"fmu": self.config.to_dict()}
 
+    def signals(self) -> SignalLayout:
+        """The FMU's input and output variables this plant connects."""
+        return self.config.signals()
+
     def seed_columns(self) -> dict[str, np.ndarray]:
         """Columns this plant adds to the seed table: ``events`` for model exchange."""
         return {"events": self.events} if self.model_exchange else {}
@@ -894,16 +899,31 @@ class FmuPlant(PlantBase):
         (strings are read from Python)."""
         if self.model_exchange or self._strings_recorded or not self._instances:
             return None
-        from .compiled import FAILED_CALL, FMU_LOCK, co_simulation_block
+        from .compiled import (
+            FAILED_CALL,
+            FMU_LOCK,
+            Calls,
+            Clock,
+            Port,
+            Records,
+            co_simulation_block,
+        )
 
         inp, out = self._input, self._output
         version, fns = self.binding.compiled_calls(inp.mapped.kind, out.mapped.kind)
         fns = np.array(fns, dtype=np.int64)
         comps = np.array([inst.comp or 0 for inst in self._instances], dtype=np.int64)
-        vr_u, vr_y = (
-            np.array([inp.mapped.value_reference], dtype=np.uint32),
-            np.array([out.mapped.value_reference], dtype=np.uint32),
-        )
+        cfg = self.config
+
+        def port(signal: Any, scale: float, offset: float) -> Port:  # a slice's own buffer
+            return Port(
+                np.array([signal.mapped.value_reference], dtype=np.uint32),
+                np.array(list(signal.buffer), dtype=np.float64),
+                np.array([signal.index], dtype=np.int64),
+                signal.mapped.kind == "Float32",
+                np.array([scale], dtype=np.float64),
+                np.array([offset], dtype=np.float64),
+            )
 
         records = self._numeric_records
         block: list[np.ndarray] = [np.zeros((len(comps), records.nbytes, 1), dtype=np.uint8)]
@@ -918,22 +938,14 @@ class FmuPlant(PlantBase):
         def args(seeds: slice) -> tuple:  # each slice's own buffers: slices run in threads at once
             fns_r, vrs_r, vr_at, n_values, buf, buf_at, picks = records.arrays
             return (
-                version,
-                fns,
-                comps[seeds],
-                vr_u,
-                np.array(list(inp.buffer), dtype=np.float64),
-                inp.index,
-                vr_y,
-                np.array(list(out.buffer), dtype=np.float64),
-                out.index,
-                inp.mapped.kind == "Float32",
-                out.mapped.kind == "Float32",
-                np.zeros(3, dtype=np.int8),
-                np.zeros(1),
-                FMU_LOCK,
-                (fns_r, vrs_r, vr_at, n_values, buf.copy(), buf_at, picks),
+                Calls(
+                    version, fns, comps[seeds], np.zeros(3, dtype=np.int8), np.zeros(1), FMU_LOCK
+                ),
+                port(inp, float(cfg.input_scale), float(cfg.input_offset)),
+                port(out, float(cfg.output_scale), float(cfg.output_offset)),
+                Records(fns_r, vrs_r, vr_at, n_values, buf.copy(), buf_at, picks),
                 block[0][seeds],
+                Clock(float(cfg.start_time), float(cfg.step_size)),
             )
 
         def recorded(done: int) -> dict[str, np.ndarray]:
@@ -962,19 +974,9 @@ class FmuPlant(PlantBase):
             what = FAILED_CALL[code] + (f" {out.mapped.name!r}" if code == 3 else "")
             return self._fail(f"{what} returned {status_name(status)}", seed)
 
-        cfg = self.config
-        maps = (
-            float(cfg.input_scale),
-            float(cfg.input_offset),
-            float(cfg.output_scale),
-            float(cfg.output_offset),
-        )
         return CompiledStep(
             co_simulation_block,
             args,
-            float(cfg.start_time),
-            float(cfg.step_size),
-            maps,
             advanced,
             failure,
             start,

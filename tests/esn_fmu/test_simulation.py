@@ -10,7 +10,8 @@ import pytest
 
 from esn_fmu.state import ControllerState, Fixed, Histories, Learned, Scratch
 from esn_fmu.equations import LAW_ESN_FB, LAW_FEEDBACK, LAW_FEEDFORWARD
-from esn_fmu.kernel import SIGNALS, controller_step_batch
+from esn_fmu.kernel import controller_step_batch
+from esn_fmu.signals import SISO
 
 W_R = np.array([[0.1, -0.2], [0.3, 0.0]])
 W_IN = np.array([[0.5, 0.1], [-0.4, 0.2]])  # r x delta
@@ -84,7 +85,7 @@ def by_hand(method: str) -> dict[str, object]:
 )
 def test_one_closed_loop_step_matches_the_hand_calculation(method, law):
     state = tiny_state()
-    out = np.empty((1, len(SIGNALS), 1))
+    out = np.empty((1, SISO.n_rows, 1))
     u_bar = np.empty(1)
     controller_step_batch(
         7,
@@ -100,7 +101,7 @@ def test_one_closed_loop_step_matches_the_hand_calculation(method, law):
         u_bar,
     )
     expected = by_hand(method)
-    for j, name in enumerate(SIGNALS):
+    for j, name in enumerate(SISO.logged):
         assert out[0, j, 0] == pytest.approx(expected[name], abs=1e-14), name
     assert u_bar[0] == pytest.approx(expected["u_bar"], abs=1e-14)
     assert state.learned.w_out[0] == pytest.approx(expected["w"], abs=1e-14)
@@ -114,7 +115,7 @@ def test_one_closed_loop_step_matches_the_hand_calculation(method, law):
 
 def test_a_non_finite_measurement_marks_the_seed_diverged_and_freezes_it():
     state = tiny_state()
-    out = np.empty((1, len(SIGNALS), 1))
+    out = np.empty((1, SISO.n_rows, 1))
     u_bar = np.empty(1)
     controller_step_batch(
         42,
@@ -259,7 +260,7 @@ def test_a_run_gives_the_same_bits_on_one_thread_as_on_all():
         every = simulate(config, range(11))
     finally:
         numba.set_num_threads(previous)
-    for name in SIGNALS:
+    for name in SISO.logged:
         np.testing.assert_array_equal(one.signals[name], every.signals[name])
         np.testing.assert_array_equal(one.prior[name], every.prior[name])
 

@@ -8,13 +8,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from esn_fmu import ControllerConfig, RunConfig, Step, simulate
-from esn_fmu.kernel import SIGNALS
+from esn_fmu.signals import SISO
 
 METHODS = ("esn+fb", "esn", "tesn", "fb")
 
 
 def assert_same_run(a, b, rows_a=slice(None), rows_b=slice(None), atol=0.0):
-    for name in SIGNALS:
+    for name in SISO.logged:
         x, y = a.signals[name][rows_a], b.signals[name][rows_b]
         if atol == 0.0:
             np.testing.assert_array_equal(x, y, err_msg=name)

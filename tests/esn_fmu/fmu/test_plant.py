@@ -13,7 +13,7 @@ from fmpy.validation import validate_fmu
 
 from esn_fmu import ConfigError, FMUError, RunConfig, Step, check_plant, simulate
 from esn_fmu.fmu import FmuConfigError, FmuPlant, FmuPlantConfig
-from esn_fmu.kernel import SIGNALS
+from esn_fmu.signals import SISO
 from esn_fmu.logs import read_log, read_manifest
 from esn_fmu.runner import run
 from plant_models import builtin_plant_spec
@@ -81,7 +81,7 @@ def test_the_paper_plant_as_an_fmu_gives_the_built_in_trajectories(fmus, method,
     cfg = RunConfig(method=method, steps=2000)
     builtin = simulate(cfg, range(3))
     fmu = simulate(cfg, range(3), fmu=fmu_config(fmus, "nonlinear_plant", version))
-    for name in SIGNALS:
+    for name in SISO.logged:
         np.testing.assert_allclose(
             fmu.signals[name], builtin.signals[name], rtol=0, atol=1e-9, err_msg=name
         )
