@@ -111,7 +111,6 @@ class CompiledStep(NamedTuple):
 
 
 PLANT_MEMBERS = (
-    "signals",
     "reset",
     "step",
     "close",
@@ -126,6 +125,7 @@ PLANT_MEMBERS = (
     "step_counter",
     "state",
     "restore",
+    "signals",
 )
 """Every member of :class:`Plant` (a test checks this list against the protocol)."""
 

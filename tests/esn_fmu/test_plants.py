@@ -125,9 +125,18 @@ def test_check_plant_names_the_protocol_members_a_plant_lacks():
         PlantCheckError,
         match="lacks describe, record_schema, recorded, seed_columns, "
         "check_batch_size, actuator_range, scaling, compiled_step, step_counter, "
-        "state, restore",
+        "state, restore, signals of the plant protocol",
     ):
         check_plant(_BarePlant())
+
+
+def test_check_plant_refuses_signals_that_are_not_a_layout():
+    class Unnamed(_RecordingPlant):
+        def signals(self):
+            return ("u", "y")
+
+    with pytest.raises(PlantCheckError, match=r"signals\(\) = \('u', 'y'\): expected"):
+        check_plant(Unnamed())
 
 
 def test_check_plant_passes_a_plant_with_recorded_variables_and_catches_a_wrong_dtype():
