@@ -55,6 +55,7 @@ from xml.sax.saxutils import quoteattr
 
 from .nonlinear import NONLINEAR_1 as _NONLINEAR_1
 from .nonlinear import NONLINEAR_2 as _NONLINEAR_2
+from .mimo import MIMO_MODELS, MimoModel, MimoSignal
 
 __all__ = [
     "FmuVariable",
@@ -970,6 +971,74 @@ ZOO: dict[str, FmuModel] = {
 """The plant zoo (``docs/zoo.md``): unseen plants in engineering units, each declaring its
 input's and output's unit, min, max and nominal and a DefaultExperiment, as tool exports do."""
 MODELS.update(ZOO)
+
+_MIMO_SOURCES = {"quadruple_tank_nmp": "quadruple_tank"}
+"""The MIMO plants that share another's C source (their parameters differ)."""
+
+
+def _mimo_fmu(model: MimoModel) -> FmuModel:
+    """A MIMO plant of :mod:`plant_models.mimo` as an FMU of the zoo: its inputs, outputs, states
+    (with their derivatives, for model exchange), parameters and CS substeps, each declared as the
+    model declares it."""
+
+    def signal(s: MimoSignal, causality: str) -> FmuVariable:
+        return FmuVariable(
+            s.name,
+            causality,
+            s.start,
+            initial=None if causality == "input" else "calculated",
+            unit=s.unit,
+            min=s.min,
+            max=s.max,
+            nominal=s.nominal,
+            description=s.description,
+        )
+
+    states = []
+    for s in model.states:
+        states.append(
+            FmuVariable(
+                s.name,
+                "local",
+                s.start,
+                initial="exact",
+                state=True,
+                unit=s.unit,
+                description=s.description,
+            )
+        )
+        states.append(
+            FmuVariable(
+                f"der({s.name})",
+                "local",
+                0.0,
+                derivative_of=s.name,
+                unit=f"{s.unit}/s",
+                description=f"d {s.name} / dt",
+            )
+        )
+    return FmuModel(
+        name=model.name,
+        description=model.description,
+        source=f"{_MIMO_SOURCES.get(model.name, model.name)}.c",
+        folder="zoo",
+        model_exchange=True,
+        step_size=model.step_size,
+        stop_time=model.stop_time,
+        variables=(
+            *(signal(s, "input") for s in model.inputs),
+            *(signal(s, "output") for s in model.outputs),
+            *states,
+            *(_param(name, value, unit, text) for name, value, unit, text in model.parameters),
+            _substeps(float(model.substeps)),
+        ),
+    )
+
+
+MIMO_ZOO: dict[str, FmuModel] = {name: _mimo_fmu(m) for name, m in MIMO_MODELS.items()}
+"""The plants with several inputs and outputs (:data:`plant_models.mimo.MIMO_MODELS`) as FMUs:
+co-simulation and model exchange, engineering units, declared ranges, a DefaultExperiment."""
+MODELS.update(MIMO_ZOO)
 
 
 def platform_folder(fmi_version: int) -> str:
