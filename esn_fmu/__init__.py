@@ -22,7 +22,7 @@ from .config import ControllerConfig, FmuPlantConfig, PriorConfig, RunConfig
 from .errors import ConfigError, EsnFmuError, FMUError, OutputError, RunError
 from .hyper import LogUniform, OneMinusLogUniform, Uniform, parse_hyper
 from .protocol import Plant, PlantBase
-from .plants import BuiltinPlant, builtin_plant_spec, check_plant
+from .plants import BuiltinPlant, MimoPlant, builtin_plant_spec, check_plant
 from .references import TRACKING, ArrayReference, MultiSine, Step
 from .simulation import Simulation, Trajectory, simulate
 from .fmu import FmuPlant, describe_fmu
@@ -72,6 +72,7 @@ __all__ = [
     "Uniform",
     "builtin_plant_spec",
     "check_plant",
+    "MimoPlant",
     "describe_fmu",
     "export_controller",
     "parse_hyper",

@@ -193,7 +193,9 @@ def run_chunk(
     abs_sum, count, write_s = 0.0, 0, 0.0
     writer = run_dir.part("log", chunk)
     saved = run_dir.part("controller", chunk)
-    schema = controller_schema(config.controller.reservoir_size, config.controller.tap_size)
+    schema = controller_schema(
+        config.controller.reservoir_size, config.controller.tap_size, sim.layout.m, sim.layout.p
+    )
     saved_steps: set[int] = set()
 
     def save(step: int, state: dict) -> None:
@@ -232,7 +234,9 @@ def run_chunk(
                     pending = pool.submit(write, block)
                     lo = max(window_start - block.k0, 0)
                     if lo < block.n_steps:
-                        err = np.abs(block.y_ref[None, lo:] - block.signals[:, 0, lo:])
+                        y = block.signals[:, sim.layout.rows("y"), lo:]  # every output's
+                        y_ref = block.y_ref.reshape(sim.layout.p, -1)[None, :, lo:]
+                        err = np.abs(y_ref - y)
                         finite = np.isfinite(err)
                         abs_sum += float(err[finite].sum())
                         count += int(finite.sum())

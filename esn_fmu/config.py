@@ -122,6 +122,8 @@ class _Config:
         out: dict[str, Any] = {}
         for f in fields(self):  # type: ignore[arg-type]
             value = getattr(self, f.name)
+            if value is None and f.metadata.get("omit_none"):
+                continue  # a field of plants the paper has not (run.json unchanged without it)
             out[f.name] = f.metadata["encode"](value) if "encode" in f.metadata else _encode(value)
         return out
 
@@ -226,8 +228,26 @@ class ControllerConfig(_Config):
     k_d: Hyper = field(default=1e-5, metadata=HYPER_CODEC)
     noise_std: float = 0.01
     prior: PriorConfig = field(default_factory=PriorConfig)
+    pairing: tuple[int, ...] | None = field(default=None, metadata={"omit_none": True})
+    """For a plant with several inputs and outputs: the output each input's P-D law acts on
+    (``pairing[i]``, indices in the plant's declared order; ``None``: input ``i`` with output
+    ``i``). Ignored by the paper's one-input, one-output loop."""
 
     def __post_init__(self) -> None:
+        if isinstance(self.pairing, list):
+            object.__setattr__(self, "pairing", tuple(self.pairing))
+        _require(
+            self.pairing is None
+            or (
+                isinstance(self.pairing, tuple)
+                and len(self.pairing) > 0
+                and all(_is_int(j) and j >= 0 for j in self.pairing)
+                and len(set(self.pairing)) == len(self.pairing)
+            ),
+            "pairing",
+            self.pairing,
+            "distinct output indices >= 0, one per input (e.g. (1, 0)), or None",
+        )
         _require(
             _is_int(self.reservoir_size) and self.reservoir_size >= 1,
             "reservoir_size r",

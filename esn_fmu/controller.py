@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -62,15 +63,15 @@ def _unscaled_radius(seed: int, r: int) -> float:
 
 
 def draw_reservoir(
-    config: ControllerConfig, seed: int
+    config: ControllerConfig, seed: int, p: int = 1
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(W_r, W_in, x_0)`` of one seed: the reservoir, the input layer and the pre-washout
-    state."""
+    """``(W_r, W_in, x_0)`` of one seed: the reservoir, the input layer (a window of ``delta``
+    taps per output, ``(r, p delta)``) and the pre-washout state."""
     r, delta = config.reservoir_size, config.tap_size
     rng = stream(seed, "reservoir")
     W_r = rng.uniform(-0.5, 0.5, size=(r, r))
     W_r = W_r * (config.spectral_radius / _unscaled_radius(seed, r))
-    W_in = rng.uniform(-1.0, 1.0, size=(r, delta)) * config.input_scaling
+    W_in = rng.uniform(-1.0, 1.0, size=(r, p * delta)) * config.input_scaling
     x0 = rng.uniform(-1.0, 1.0, size=r)
     return W_r, W_in, x0
 
@@ -79,36 +80,47 @@ def init_controller(
     config: ControllerConfig,
     seeds: np.ndarray,
     *,
-    actuator: tuple[float, float] = F_SAT,
-    u_rest: float = 0.0,
+    actuator: tuple[Any, Any] = F_SAT,
+    u_rest: Any = 0.0,
+    pairing: np.ndarray | None = None,
 ) -> tuple[ControllerState, HyperDraws]:
     """Draw every seed's ESN, readout and hyperparameters; run the washout; ``P_0 = I / alpha``.
 
     ``actuator`` is the range ``ū`` is clipped to (the plant's,
-    :meth:`esn_fmu.protocol.Plant.actuator_range`); ``u_rest`` is where ``ū``'s history starts (the
-    plant's rest input, :class:`esn_fmu.scaling.Scaling`).
+    :meth:`esn_fmu.protocol.Plant.actuator_range`: a number or one per input); ``u_rest`` is where
+    ``ū``'s history starts (the plant's rest input, :class:`esn_fmu.scaling.Scaling`; a number or
+    one per input); ``pairing`` is the P-D law's ``(m, p)`` matrix of inputs and outputs (the
+    identity of one input and one output by default; :class:`esn_fmu.state.Fixed`).
     """
+    G = np.ones((1, 1)) if pairing is None else np.asarray(pairing, dtype=np.float64)
+    m, p = G.shape
     n, r, delta = len(seeds), config.reservoir_size, config.tap_size
     W_rT = np.empty((n, r, r))
-    W_inT = np.empty((n, delta, r))
+    W_inT = np.empty((n, p * delta, r))
     x0 = np.empty((n, r))
-    w_out = np.empty((n, r))
+    w_out = np.empty((n, m, r))
     for idx, seed in enumerate(seeds):
-        W_r, W_in, x0[idx] = draw_reservoir(config, int(seed))
+        W_r, W_in, x0[idx] = draw_reservoir(config, int(seed), p)
         W_rT[idx] = W_r.T
         W_inT[idx] = W_in.T
-        w_out[idx] = stream(int(seed), "readout").standard_normal(r) * config.readout_init_scale
+        w_out[idx] = (
+            stream(int(seed), "readout").standard_normal((m, r)) * config.readout_init_scale
+        )
     hyper = draw_hyperparameters(config, seeds)
+    low, high = (np.broadcast_to(np.asarray(a, dtype=np.float64), (m,)) for a in actuator)
+    rest = np.broadcast_to(np.asarray(u_rest, dtype=np.float64), (m,)).copy()
     fixed = Fixed(
         W_rT,
         W_inT,
         hyper.forgetting_factor.copy(),
         hyper.k_p.copy(),
         hyper.k_d.copy(),
-        np.full(n, float(actuator[0])),
-        np.full(n, float(actuator[1])),
+        np.tile(low, (n, 1)),
+        np.tile(high, (n, 1)),
+        np.tile(G, (n, 1, 1)),
+        np.tile(G, (n, 1, 1)),
     )
-    scratch = Scratch.zeros(n, r)
+    scratch = Scratch.zeros(n, r, p)
     over_seeds(
         n,
         lambda seeds: washout(
@@ -124,11 +136,11 @@ def init_controller(
     histories = Histories(
         x_c=x0.copy(),
         x_l=x0.copy(),
-        y_window=np.zeros((n, delta)),
-        u_window=np.full((n, delta), float(u_rest)),
-        u_f_prev=np.full(n, float(u_rest)),
+        y_window=np.zeros((n, p, delta)),
+        u_window=np.tile(rest[:, None], (n, 1, delta)),
+        u_f_prev=np.tile(rest, (n, 1)),
         diverged_at=np.full(n, -1, dtype=np.int64),
     )
     return ControllerState(
-        fixed, Learned.start(w_out, P), histories, scratch, x_washed=x0, u_rest=float(u_rest)
+        fixed, Learned.start(w_out, P), histories, scratch, x_washed=x0, u_rest=rest
     ), hyper

@@ -58,8 +58,11 @@ __all__ = [
     "matvec_rows_pair",
     "readout",
     "rls_update",
+    "rls_gain",
+    "rls_correct",
     "settle_rls",
     "pd_law",
+    "paired",
     "control_law",
     "saturation",
     "sensor",
@@ -213,9 +216,12 @@ def matvec_rows_pair(A, x, y, out_x, out_y):
 @inlined
 def _leaky_tanh(x, W_inT, v, leak, h, em1, bits):
     """``x <- (1 - gamma) x + gamma tanh(h + W^in v)``, with ``h = W^r x`` on entry
-    (overwritten)."""
+    (overwritten); ``v`` is ``(blocks, width)``, block ``b`` meeting rows ``b width ..
+    (b + 1) width - 1`` of ``W_inT``."""
     r = x.shape[0]
-    add_matvec_rows(W_inT, v, h)  # four taps per pass over h
+    width = v.shape[1]
+    for b in range(v.shape[0]):  # four taps per pass over h
+        add_matvec_rows(W_inT[b * width : (b + 1) * width], v[b], h)
     tanh_inplace(h, em1, bits)
     keep = 1.0 - leak
     for i in range(r):
@@ -232,8 +238,9 @@ def reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits):
     ----------
     x : (r,) state, overwritten with the next state.
     W_rT : (r, r) reservoir, transposed.
-    W_inT : (delta, r) input layer, transposed.
-    v : (delta,) input: the future references (ESN-C) or past measurements (ESN-L).
+    W_inT : (p delta, r) input layer, transposed.
+    v : (p, delta) input, a window per output: the future references (ESN-C) or past
+        measurements (ESN-L); the paper's plant has one output (``p = 1``).
     leak : leak rate gamma.
     h, em1 : (r,) float64 scratch space; bits : (r,) int64 scratch space.
     """
@@ -291,8 +298,26 @@ def rls_update(w, P, q, p_scale, x, target, lam, Px):
     * ``P_k = P_{k-1}/lambda - P_{k-1} x x^T P_{k-1} / (lambda (lambda + x^T P_{k-1} x))``
     * ``w_k = w_{k-1} - e_k (P_k x^L_k)^T``
 
-    ``P_k x`` is computed as ``P_{k-1} x / (lambda + x^T P_{k-1} x)``, which is
-    the same vector (substitute ``P_k`` and simplify) without a second product.
+    One readout row: :func:`rls_gain` (``P``'s update, shared by every row of a readout with
+    several inputs) then :func:`rls_correct` (the row's error and update).
+
+    Parameters
+    ----------
+    w : (r,) readout ``w^out``, overwritten with ``w_k``. P, q, p_scale : (r, r), (r,), (1,) the
+    stored RLS matrix, its pending update and its scale, advanced. x : (r,) ESN-L state ``x^L_k``.
+    target : ``ū_{k-delta}``. lam : forgetting factor lambda. Px : (r,) scratch space.
+    """
+    s, gain = rls_gain(P, q, p_scale, x, lam, Px)
+    return rls_correct(w, x, target, Px, gain), s
+
+
+@inlined
+def rls_gain(P, q, p_scale, x, lam, Px):
+    """The part of the RLS step every readout row shares: ``P_{k-1} x`` into ``Px``, and ``P``
+    advanced to ``P_k``; returns ``(s, 1 / (lambda + s))`` with ``s = x^T P_{k-1} x``.
+
+    ``P_k x`` is ``P_{k-1} x / (lambda + s)`` (substitute ``P_k`` and simplify), so no second
+    product is needed.
 
     Storage: the RLS matrix is ``c (P - q q^T)`` with a running scale ``c = p_scale[0]``.
     The forgetting factor then only changes ``c`` (``c_k = c_{k-1} / lambda``) instead of
@@ -305,12 +330,6 @@ def rls_update(w, P, q, p_scale, x, target, lam, Px):
     passes ``2^±32`` (a few times per 100,000 steps at ``lambda = 0.999``), so ``P`` keeps
     its magnitude however long the run.  A NaN when ``lambda + s <= 0`` (``P`` no longer
     positive definite) marks the seed diverged.
-
-    Parameters
-    ----------
-    w : (r,) readout ``w^out``, overwritten with ``w_k``. P, q, p_scale : (r, r), (r,), (1,) the
-    stored RLS matrix, its pending update and its scale, advanced. x : (r,) ESN-L state ``x^L_k``.
-    target : ``ū_{k-delta}``. lam : forgetting factor lambda. Px : (r,) scratch space.
     """
     r = x.shape[0]
     c = p_scale[0]
@@ -342,16 +361,23 @@ def rls_update(w, P, q, p_scale, x, target, lam, Px):
         j += 1
     for i in range(r):
         Px[i] *= c  # P_{k-1} x
-    e = readout(w, x) - target
     s = readout(Px, x)
     gain = 1.0 / (lam + s)
-    for i in range(r):
-        w[i] = fma(-e, Px[i] * gain, w[i])
     root = np.sqrt(gain / c)
     for i in range(r):
         q[i] = Px[i] * root
     p_scale[0] = c / lam
-    return e, s
+    return s, gain
+
+
+@inlined
+def rls_correct(w, x, target, Px, gain):
+    """One readout row's RLS step after :func:`rls_gain`: ``e = w x - target``,
+    ``w <- w - e gain P_{k-1} x`` (``= w - e P_k x``); returns ``e``."""
+    e = readout(w, x) - target
+    for i in range(x.shape[0]):
+        w[i] = fma(-e, Px[i] * gain, w[i])
+    return e
 
 
 @inlined
@@ -369,9 +395,22 @@ def settle_rls(P, q, p_scale):
 
 
 @njit(cache=True)
-def pd_law(k_p, k_d, y_ref, y_meas, y_meas_prev):
-    """P-D law (section 2.2): ``u^b_k = K_P (y^d_k - ỹ_k) + K_D (ỹ_{k-1} - ỹ_k)``."""
-    return k_p * (y_ref - y_meas) + k_d * (y_meas_prev - y_meas)
+def pd_law(k_p, k_d, error, change):
+    """P-D law (section 2.2): ``u^b_k = K_P (y^d_k - ỹ_k) + K_D (ỹ_{k-1} - ỹ_k)``, given the error
+    ``y^d_k - ỹ_k`` and the change ``ỹ_{k-1} - ỹ_k`` (each through :func:`paired` for a plant
+    with several outputs)."""
+    return k_p * error + k_d * change
+
+
+@njit(cache=True)
+def paired(G, i, values):
+    """``sum_j G[i, j] values[j]``: what input ``i``'s P-D law sees of the outputs' ``values``
+    (``G`` the pairing of inputs with outputs, or a gain matrix; for one output ``1 * v = v``
+    exactly)."""
+    acc = G[i, 0] * values[0]
+    for j in range(1, values.shape[0]):
+        acc += G[i, j] * values[j]
+    return acc
 
 
 @njit(cache=True)

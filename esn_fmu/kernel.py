@@ -24,8 +24,9 @@ with ``[ỹ_{k-delta+1} .. ỹ_k]``), ready for step ``k+1``.  Every signal befo
 The controller's state is passed as its four groups (:mod:`esn_fmu.state`: ``fixed``, ``learned``,
 ``histories``, ``scratch``), batch axis first; :func:`_fixed_of` and its three siblings give
 :func:`controller_step` one seed's views of them (the same classes, one seed's arrays). ``out`` has
-shape ``(n_seeds, layout.n_rows, n_block)``, its rows those of :data:`esn_fmu.signals.SISO`
-(:class:`esn_fmu.signals.SignalLayout` owns the rows).
+shape ``(n_seeds, layout.n_rows, n_block)``, in the rows of the plant's
+:class:`esn_fmu.signals.SignalLayout`; every signal has its dimensions (``y`` ``(n_seeds, p)``,
+``ū`` ``(n_seeds, m)``: :mod:`esn_fmu.state`).
 """
 
 from __future__ import annotations
@@ -45,17 +46,17 @@ from plant_models.nonlinear import nonlinear_transition
 from .equations import (
     control_law,
     inlined,
+    paired,
     pd_law,
     readout,
     reservoir_update,
     reservoir_update_pair,
-    rls_update,
+    rls_correct,
+    rls_gain,
     saturation,
     sensor,
 )
-
 from .methods import LAWS
-from .signals import SISO
 from .state import Fixed, Histories, Learned, Scratch
 
 __all__ = [
@@ -66,9 +67,6 @@ __all__ = [
     "over_seeds",
 ]
 
-# The rows of ``out`` each signal is written to (the layout's; constants to the compiler)
-_Y, _Y_MEAS, _U, _U_BAR, _U_F, _U_B = (SISO.rows(name).start for name in SISO.logged)
-
 # What each control law uses, indexed by its code (esn_fmu.methods.LAWS; constants to the compiler)
 _FEEDFORWARD = np.array([law.feedforward for law in LAWS])
 _FEEDBACK = np.array([law.feedback for law in LAWS])
@@ -77,15 +75,20 @@ _OPEN_LOOP = np.array([law.open_loop for law in LAWS])
 
 
 @inlined
-def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out):
-    """Advance one seed's controller through step ``k`` (block-local index ``kk``).
+def controller_step(
+    k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out, u_bar
+):
+    """Advance one seed's controller through step ``k`` (block-local index ``kk``), for ``m``
+    inputs and ``p`` outputs (the paper's plant: one each).
 
     ``fixed``, ``learned``, ``hist`` and ``scratch`` hold this seed's own views
-    (``fixed.W_rT`` is ``(r, r)``, ``fixed.k_p`` a float,
-    ``hist.u_f_prev`` and ``hist.diverged_at`` length-1 views that carry state);
-    ``out`` is ``(n_rows, n_block)``.  ``y`` is the plant output ``y_k``; ``y_ref``
-    holds the block's references from ``y^d_{k0}`` with ``delta`` samples of look-ahead.
-    Returns ``ū_k`` (NaN once the seed has diverged).
+    (``fixed.W_rT`` is ``(r, r)``, ``fixed.k_p`` a float, ``hist.diverged_at`` a length-1 view
+    that carries state); ``y`` is the plant's outputs ``y_k`` ``(p,)``; ``y_ref`` ``(p, n_ref)``
+    holds the block's references from ``y^d_{k0}`` with ``delta`` samples of look-ahead; ``noise``
+    is ``(p, n_block)``, ``u_given`` ``(m, n_block)``; ``out`` is ``(n_rows, n_block)`` in the
+    rows of :class:`esn_fmu.signals.SignalLayout` (``y``, ``y_meas`` one per output, then ``u``,
+    ``u_bar``, ``u_f``, ``u_b`` one per input).  Writes ``ū_k`` into ``u_bar`` ``(m,)`` (NaN
+    once the seed has diverged).
     """
     nan = np.nan
     diverged_at, y_window, u_window, u_f_prev = (
@@ -94,65 +97,88 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
         hist.u_window,
         hist.u_f_prev,
     )
+    p, delta = y_window.shape
+    m = u_window.shape[0]
     if diverged_at[0] >= 0:
         out[:, kk] = nan
-        return nan
-    delta = y_window.shape[0]
+        u_bar[:] = nan
+        return
     feedforward, feedback, learns, open_loop = (
         _FEEDFORWARD[law],
         _FEEDBACK[law],
         _LEARNS[law],
         _OPEN_LOOP[law],
     )
+    # the layout's rows (esn_fmu.signals.LOGGED)
+    row_y_meas, row_u, row_u_bar, row_u_f, row_u_b = (
+        p,
+        2 * p,
+        2 * p + m,
+        2 * p + 2 * m,
+        2 * p + 3 * m,
+    )
+    error, change = scratch.error, scratch.change
 
-    # sense
-    y_meas = sensor(y, noise[kk])
-    y_meas_prev = y_window[delta - 1]
-    for m in range(delta - 1):
-        y_window[m] = y_window[m + 1]
-    y_window[delta - 1] = y_meas
+    # sense: each output's measurement, its error and its change for the P-D law
+    finite = True
+    for j in range(p):
+        y_meas = sensor(y[j], noise[j, kk])
+        window = y_window[j]
+        error[j] = y_ref[j, kk] - y_meas
+        change[j] = window[delta - 1] - y_meas
+        for t in range(delta - 1):
+            window[t] = window[t + 1]
+        window[delta - 1] = y_meas
+        out[j, kk] = y[j]
+        out[row_y_meas + j, kk] = y_meas
+        finite = finite and np.isfinite(y_meas)
 
-    # RLS update on the ESN-L: pairs x^L_k with u_bar_{k-delta}
+    # RLS update on the ESN-L: pairs x^L_k with u_bar_{k-delta}, one shared P for every input's row
     s_rls = 0.0
     if learns:
-        _, s_rls = rls_update(
-            learned.w_out,
-            learned.P,
-            learned.q,
-            learned.p_scale,
-            hist.x_l,
-            u_window[0],
-            fixed.forgetting_factor,
-            scratch.px,
+        s_rls, gain = rls_gain(
+            learned.P, learned.q, learned.p_scale, hist.x_l, fixed.forgetting_factor, scratch.px
         )
+        for i in range(m):
+            rls_correct(learned.w_out[i], hist.x_l, u_window[i, 0], scratch.px, gain)
 
-    # feedforward (ESN-C readout with the updated w_k) and feedback (P-D law)
-    u_f = 0.0
-    if feedforward:
-        u_f = readout(learned.w_out, hist.x_c)
-    u_b = 0.0
-    if feedback:
-        u_b = pd_law(fixed.k_p, fixed.k_d, y_ref[kk], y_meas, y_meas_prev)
-    given = u_given[kk] if open_loop else 0.0
-    u = control_law(law, u_window[delta - 1], u_f, u_f_prev[0], u_b, given)
-    u_bar = saturation(u, fixed.u_min, fixed.u_max)
+    # feedforward (ESN-C readout with the updated w_k) and feedback (P-D law), per input
+    for i in range(m):
+        u_f = 0.0
+        if feedforward:
+            u_f = readout(learned.w_out[i], hist.x_c)
+        u_b = 0.0
+        if feedback:
+            u_b = pd_law(
+                fixed.k_p, fixed.k_d, paired(fixed.G_p, i, error), paired(fixed.G_d, i, change)
+            )
+        given = u_given[i, kk] if open_loop else 0.0
+        u = control_law(law, u_window[i, delta - 1], u_f, u_f_prev[i], u_b, given)
+        u_bar[i] = saturation(u, fixed.u_min[i], fixed.u_max[i])
+        out[row_u + i, kk] = u
+        out[row_u_bar + i, kk] = u_bar[i]
+        out[row_u_f + i, kk] = u_f
+        out[row_u_b + i, kk] = u_b
+        finite = finite and np.isfinite(u)
 
-    if not (np.isfinite(y_meas) and np.isfinite(u) and np.isfinite(s_rls)):
+    if not (finite and np.isfinite(s_rls)):
         diverged_at[0] = k
         out[:, kk] = nan
-        return nan
+        u_bar[:] = nan
+        return
 
-    for m in range(delta - 1):
-        u_window[m] = u_window[m + 1]
-    u_window[delta - 1] = u_bar
-    u_f_prev[0] = u_f
+    for i in range(m):
+        for t in range(delta - 1):
+            u_window[i, t] = u_window[i, t + 1]
+        u_window[i, delta - 1] = u_bar[i]
+        u_f_prev[i] = out[row_u_f + i, kk]
 
     # reservoir updates for step k+1: ESN-C with [y^d_{k+1} .. y^d_{k+delta}], ESN-L with the
     # measurements
     if feedforward and learns:
         reservoir_update_pair(
             hist.x_c,
-            y_ref[kk + 1 : kk + 1 + delta],
+            y_ref[:, kk + 1 : kk + 1 + delta],
             hist.x_l,
             y_window,
             fixed.W_rT,
@@ -172,20 +198,12 @@ def controller_step(k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, 
             hist.x_c,
             fixed.W_rT,
             fixed.W_inT,
-            y_ref[kk + 1 : kk + 1 + delta],
+            y_ref[:, kk + 1 : kk + 1 + delta],
             leak,
             scratch.h,
             scratch.em1,
             scratch.bits,
         )
-
-    out[_Y, kk] = y
-    out[_Y_MEAS, kk] = y_meas
-    out[_U, kk] = u
-    out[_U_BAR, kk] = u_bar
-    out[_U_F, kk] = u_f
-    out[_U_B, kk] = u_b
-    return u_bar
 
 
 @njit(cache=True, forceinline=True)
@@ -206,6 +224,8 @@ def _fixed_of(i, fixed):
         fixed.k_d[i],
         fixed.u_min[i],
         fixed.u_max[i],
+        fixed.G_p[i],
+        fixed.G_d[i],
     )
 
 
@@ -221,14 +241,22 @@ def _histories_of(i, hist):
         hist.x_l[i],
         hist.y_window[i],
         hist.u_window[i],
-        hist.u_f_prev[i : i + 1],
+        hist.u_f_prev[i],
         hist.diverged_at[i : i + 1],
     )
 
 
 @njit(cache=True, forceinline=True)
 def _scratch_of(i, scratch):
-    return Scratch(scratch.h[i], scratch.h2[i], scratch.px[i], scratch.em1[i], scratch.bits[i])
+    return Scratch(
+        scratch.h[i],
+        scratch.h2[i],
+        scratch.px[i],
+        scratch.em1[i],
+        scratch.bits[i],
+        scratch.error[i],
+        scratch.change[i],
+    )
 
 
 SLICES_PER_THREAD = 4
@@ -304,13 +332,14 @@ def over_seeds(n_seeds: int, run: Callable[[slice], object]) -> None:
 def controller_step_batch(
     k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out, u_bar
 ):
-    """One step ``k`` of every seed's controller; writes ``ū_k`` into ``u_bar`` (shape ``(n,)``).
+    """One step ``k`` of every seed's controller: ``y`` ``(n, p)``, ``noise`` ``(n, p, n_block)``,
+    ``u_given`` ``(n, m, n_block)``; writes ``ū_k`` into ``u_bar`` ``(n, m)``.
 
     One thread: the general stepper calls it once per step, between the plant's steps, where
     handing the seeds to threads would cost more than the controller step itself.
     """
     for i in range(y.shape[0]):
-        u_bar[i] = controller_step(
+        controller_step(
             k,
             kk,
             law,
@@ -324,6 +353,7 @@ def controller_step_batch(
             _histories_of(i, hist),
             _scratch_of(i, scratch),
             out[i],
+            u_bar[i],
         )
 
 
@@ -350,11 +380,12 @@ def fused_block(
     """``n_block`` closed-loop steps from ``k0`` with the built-in nonlinear plant, for the seeds it
     is given.
 
-    ``y`` and ``y_prev`` (shape ``(n,)``) hold the plant state ``y_k, y_{k-1}``
+    ``y`` and ``y_prev`` (shape ``(n, 1)``) hold the plant state ``y_k, y_{k-1}``
     and are advanced in place.  Each seed runs all its steps before the next
     seed starts, so its matrices stay in cache.  Seeds run in parallel through
     :func:`over_seeds` (each thread is given a slice of every per-seed array).
     """
+    u_bar = np.empty(1)
     for i in range(y.shape[0]):
         # this seed's views, built once per block (each is a reference-counted array struct)
         fixed_i = _fixed_of(i, fixed)
@@ -364,14 +395,15 @@ def fused_block(
         noise_i = noise[i]
         u_given_i = u_given[i]
         out_i = out[i]
+        y_i, y_prev_i = y[i], y_prev[i]
         for kk in range(n_block):
             k = k0 + kk
-            u_bar = controller_step(
+            controller_step(
                 k,
                 kk,
                 law,
                 leak,
-                y[i],
+                y_i,
                 y_ref,
                 noise_i,
                 u_given_i,
@@ -380,23 +412,24 @@ def fused_block(
                 hist_i,
                 scratch_i,
                 out_i,
+                u_bar,
             )
             if hist_i.diverged_at[0] >= 0:
                 out_i[:, kk + 1 :] = np.nan
                 break
             coeffs = coeffs_before if k < switch_step else coeffs_after
-            y_next = nonlinear_transition(y[i], y_prev[i], u_bar, coeffs)
-            y_prev[i] = y[i]
-            y[i] = y_next
+            y_next = nonlinear_transition(y_i[0], y_prev_i[0], u_bar[0], coeffs)
+            y_prev_i[0] = y_i[0]
+            y_i[0] = y_next
 
 
 @njit(cache=True, nogil=True)
 def washout(x, fixed, leak, steps, scratch):
     """Run the reservoir update with zero input ``steps`` times (section 3.1) on ``x`` (n, r), in
     place (seeds in parallel through :func:`over_seeds`)."""
-    delta = fixed.W_inT.shape[1]
+    taps = fixed.W_inT.shape[1]
     for i in range(x.shape[0]):
-        zeros = np.zeros(delta)
+        zeros = np.zeros((1, taps))
         for _ in range(steps):
             reservoir_update(
                 x[i],

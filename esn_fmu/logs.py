@@ -683,7 +683,10 @@ def table_schema(table: str, manifest: Mapping[str, Any]) -> pa.Schema:
     of the run's ``config``."""
     if table == "controller":
         ctrl = (manifest.get("config") or {}).get("controller") or {}
-        return controller_schema(int(ctrl.get("reservoir_size", 50)), int(ctrl.get("tap_size", 5)))
+        layout = layout_of(manifest)
+        return controller_schema(
+            int(ctrl.get("reservoir_size", 50)), int(ctrl.get("tap_size", 5)), layout.m, layout.p
+        )
     if table == "seeds":
         return SEED_SCHEMA
     if table == "identify":
@@ -692,15 +695,15 @@ def table_schema(table: str, manifest: Mapping[str, Any]) -> pa.Schema:
     return log_schema(manifest.get("record") if table == "log" else None, layout)
 
 
-def controller_schema(r: int, delta: int) -> pa.Schema:
-    """The ``controller`` table of a run whose controllers have reservoir size ``r`` and tap size
-    ``delta``: one row per seed and saved step, every array of
+def controller_schema(r: int, delta: int, m: int = 1, p: int = 1) -> pa.Schema:
+    """The ``controller`` table of a run whose controllers have reservoir size ``r``, tap size
+    ``delta``, ``m`` inputs and ``p`` outputs: one row per seed and saved step, every array of
     :meth:`esn_fmu.state.ControllerState.arrays` as a column (a fixed-size list, row-major, where
     it is not a number), the plant's state and the noise stream's."""
     from .state import ControllerState
 
     fields = [pa.field("seed", pa.int64()), pa.field("step", pa.int64())]
-    for name, values in ControllerState.zeros(0, r, delta).arrays().items():
+    for name, values in ControllerState.zeros(0, r, delta, m, p).arrays().items():
         size = int(np.prod(values.shape[1:]))
         kind = pa.int64() if values.dtype.kind == "i" else pa.float64()
         fields.append(pa.field(name, pa.list_(kind, size) if values.ndim > 1 else kind))
@@ -1148,7 +1151,7 @@ def read_controllers(
         )
     order = np.array([pick[int(s)] for s in seeds])
     schema = table_schema("controller", manifest)
-    shapes = _controller_shapes(manifest["config"])
+    shapes = _controller_shapes(manifest)
     out: dict[str, Any] = {"step": step_col[order]}
     for name, shape in shapes.items():
         column = table.column(name).combine_chunks()
@@ -1167,14 +1170,14 @@ def read_controllers(
     return out
 
 
-def _controller_shapes(config: Mapping[str, Any]) -> dict[str, tuple[int, ...]]:
+def _controller_shapes(manifest: Mapping[str, Any]) -> dict[str, tuple[int, ...]]:
     from .state import ControllerState
 
-    ctrl = config.get("controller") or {}
-    zero = ControllerState.zeros(
-        0, int(ctrl.get("reservoir_size", 50)), int(ctrl.get("tap_size", 5))
+    ctrl = manifest["config"].get("controller") or {}
+    layout = layout_of(manifest)
+    return ControllerState.saved_shapes(
+        int(ctrl.get("reservoir_size", 50)), int(ctrl.get("tap_size", 5)), layout.m, layout.p
     )
-    return {name: values.shape[1:] for name, values in zero.arrays().items()}
 
 
 def read_controller(

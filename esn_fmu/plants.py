@@ -32,6 +32,7 @@ __all__ = [
     "BuiltinPlant",
     "open_plant",
     "check_plant",
+    "MimoPlant",
     "require_plant",
     "describe",
     "PlantCheckError",
@@ -102,6 +103,118 @@ class BuiltinPlant(PlantBase):
 
     def __repr__(self) -> str:
         return f"BuiltinPlant({self.spec.name!r})"
+
+
+class MimoPlant(PlantBase):
+    """A plant with several inputs and outputs (:mod:`plant_models.mimo`: the quadruple tank, the
+    two-zone and the mixing plant), in its engineering units, behind the plant protocol.
+
+    ``reference`` is the level each output is to reach (plant units, one per output): the maps
+    into the controller's units take each input's declared range onto ``ū`` in [0, 1] and each
+    output's region from its rest value to that level, widened as an FMU's ``visited`` scaling
+    widens it (:func:`esn_fmu.scaling.visited_output`), onto ``y`` in [0, 7]; without one, the
+    declared range.  As an FMU plant does, it takes and returns the controller's units (the logs
+    are in the plant's, through :meth:`scaling`).  ``parameters`` change the model's parameters
+    by name.
+
+    Examples
+    --------
+    >>> plant = MimoPlant("quadruple_tank", reference=(14.0, 11.0))
+    >>> plant.signals().inputs, plant.signals().outputs
+    (('v1', 'v2'), ('h1', 'h2'))
+    >>> plant.reset(seeds=np.arange(2)).shape  # both outputs, in the controller's units
+    (2, 2)
+    """
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        reference: tuple[float, ...] | None = None,
+        parameters: dict[str, float] | None = None,
+    ) -> None:
+        from plant_models.mimo import mimo_model
+
+        try:
+            self.model = mimo_model(name)
+            self.parameters = self.model.parameter_values(**(parameters or {}))
+        except KeyError as exc:
+            raise ConfigError(str(exc.args[0])) from None
+        self._changes = dict(parameters or {})
+        if reference is not None and len(reference) != self.model.p:
+            raise ConfigError(
+                f"reference={reference!r}: {self.model.name} has {self.model.p} outputs"
+            )
+        self.reference = None if reference is None else tuple(float(v) for v in reference)
+        self._x = np.zeros((0, len(self.model.states)))
+        maps = self.scaling()
+        self._u_scale, self._u_offset = np.array(maps.input_maps(self.model.m)).T
+        self._y_scale, self._y_offset = np.array(maps.output_maps(self.model.p)).T
+
+    def signals(self) -> SignalLayout:
+        return SignalLayout(
+            tuple(s.name for s in self.model.inputs), tuple(s.name for s in self.model.outputs)
+        )
+
+    def _normalised_outputs(self) -> np.ndarray:
+        return self._y_scale * self.model.output(self._x, self.parameters) + self._y_offset
+
+    def reset(self, *, seeds: np.ndarray) -> np.ndarray:
+        self._x = self.model.start_states(len(seeds))
+        return self._normalised_outputs()
+
+    def step(self, u_bar: np.ndarray) -> np.ndarray:
+        u_bar = np.asarray(u_bar, dtype=np.float64).reshape(self._x.shape[0], self.model.m)
+        self._x = self.model.advance(
+            self._x, self._u_scale * u_bar + self._u_offset, self.parameters
+        )
+        return self._normalised_outputs()
+
+    def close(self) -> None:
+        self._x = np.zeros((0, len(self.model.states)))
+
+    def actuator_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each input's declared range, in the controller's units."""
+        low = np.array([float(s.min) for s in self.model.inputs])
+        high = np.array([float(s.max) for s in self.model.inputs])
+        return (low - self._u_offset) / self._u_scale, (high - self._u_offset) / self._u_scale
+
+    def scaling(self) -> Scaling:
+        from .scaling import input_map, output_map, visited_output
+
+        inputs = [input_map(s.min, s.max, s.nominal)[:2] for s in self.model.inputs]
+        outputs = []
+        for j, s in enumerate(self.model.outputs):
+            low, high = s.min, s.max
+            if self.reference is not None:
+                region = sorted((s.start, self.reference[j]))
+                low, high = visited_output((region[0], region[1]), s.min, s.max) or (low, high)
+            outputs.append(output_map(low, high, s.nominal)[:2])
+        rest = [
+            min(max((s.start - offset) / scale, 0.0), 1.0)
+            for s, (scale, offset) in zip(self.model.inputs, inputs)
+        ]
+        return Scaling(
+            tuple(a for a, _ in inputs),
+            tuple(b for _, b in inputs),
+            tuple(a for a, _ in outputs),
+            tuple(b for _, b in outputs),
+            tuple(rest),
+        )
+
+    def state(self) -> np.ndarray:
+        """``[y, x]`` of every seed: the outputs (the controller's units), then the model's
+        states."""
+        return np.concatenate([self._normalised_outputs(), self._x], axis=1)
+
+    def restore(self, state: np.ndarray, k: int) -> None:
+        self._x = np.asarray(state, dtype=np.float64)[:, self.model.p :].copy()
+
+    def describe(self) -> dict[str, Any]:
+        return {"mimo": self.model.name, "parameters": self._changes, "reference": self.reference}
+
+    def __repr__(self) -> str:
+        return f"MimoPlant({self.model.name!r})"
 
 
 @overload
@@ -183,8 +296,10 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
     """Check that ``plant`` follows the whole protocol (in the spirit of Gymnasium's ``check_env``).
 
     Checks: every member of :class:`~esn_fmu.protocol.Plant` exists; ``describe()`` is a JSON table;
-    ``check_batch_size`` accepts the batch; ``reset`` and ``step`` return finite float arrays of
-    shape ``(n_seeds,)``; ``record_schema`` names dtypes and ``recorded()`` gives exactly those
+    ``check_batch_size`` accepts the batch; ``signals()`` is a layout and ``actuator_range()`` and
+    ``scaling()`` have its dimensions; ``reset`` and ``step`` return finite float arrays of
+    shape ``(n_seeds,)`` (``(n_seeds, p)`` for ``p`` outputs; ``step`` is given ``(n_seeds, m)``
+    for ``m`` inputs); ``record_schema`` names dtypes and ``recorded()`` gives exactly those
     variables, each ``(n_seeds,)`` of its dtype, after reset and every step; ``seed_columns()``
     gives arrays of ``(n_seeds,)``; a reset replays the same trajectory for the same inputs
     (determinism); each seed's trajectory does not depend on the other seeds' inputs (batch
@@ -209,26 +324,37 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
         plant.check_batch_size(n_seeds)
     except EsnFmuError as exc:
         raise PlantCheckError(f"{plant!r} refuses a batch of {n_seeds} seeds: {exc}") from None
-    low, high = plant.actuator_range()
-    if not (isinstance(low, float) and isinstance(high, float) and low < high):
-        raise PlantCheckError(
-            f"{plant!r}.actuator_range() = {(low, high)!r}: expected two floats, low < high"
-        )
-    scaling = plant.scaling()
-    if not (
-        isinstance(scaling, Scaling)
-        and scaling.input_scale != 0
-        and scaling.output_scale != 0
-        and low <= scaling.u_rest <= high
-    ):
-        raise PlantCheckError(
-            f"{plant!r}.scaling() = {scaling!r}: expected an esn_fmu.scaling.Scaling with non-zero "
-            "scales and u_rest inside the actuator's range"
-        )
     layout = plant.signals()
     if not isinstance(layout, SignalLayout):
         raise PlantCheckError(
             f"{plant!r}.signals() = {layout!r}: expected an esn_fmu.signals.SignalLayout"
+        )
+    m, p = layout.m, layout.p
+    low, high = plant.actuator_range()
+    if m == 1:
+        ok = isinstance(low, float) and isinstance(high, float) and low < high
+        expected = "two floats, low < high"
+    else:
+        low, high = np.asarray(low), np.asarray(high)
+        ok = low.shape == high.shape == (m,) and bool(np.all(low < high))
+        expected = f"two arrays of {m} (one value per input), low < high"
+    if not ok:
+        raise PlantCheckError(f"{plant!r}.actuator_range() = {(low, high)!r}: expected {expected}")
+    scaling = plant.scaling()
+    try:
+        fine = (
+            isinstance(scaling, Scaling)
+            and all(s != 0 for s, _ in scaling.input_maps(m))
+            and all(s != 0 for s, _ in scaling.output_maps(p))
+            and bool(np.all((low <= scaling.rest(m)) & (scaling.rest(m) <= high)))
+        )
+    except ConfigError:  # a map per element, of another number of elements
+        fine = False
+    if not fine:
+        raise PlantCheckError(
+            f"{plant!r}.scaling() = {scaling!r}: expected an esn_fmu.scaling.Scaling with non-zero "
+            "scales (one per input and output, or one for all) and u_rest inside the actuator's "
+            "range"
         )
     schema = dict(plant.record_schema)
     for name, dtype in schema.items():
@@ -240,16 +366,23 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
             ) from None
     seeds = np.arange(n_seeds, dtype=np.int64)
     rng = np.random.default_rng(12345)
-    inputs = u_level * (1.0 + 0.5 * rng.standard_normal((steps, n_seeds))).clip(0.0)
+    # one input: (n_seeds,) around u_level; several: each input inside its actuator's range
+    shape = (steps, n_seeds) if m == 1 else (steps, n_seeds, m)
+    spread = (1.0 + 0.5 * rng.standard_normal(shape)).clip(0.0)
+    if m == 1:
+        inputs = u_level * spread
+    else:
+        inputs = np.clip(low + (high - low) * np.minimum(u_level * spread, 1.0), low, high)
+    out_shape = (n_seeds,) if p == 1 else (n_seeds, p)
 
     def rollout(u_seq: np.ndarray) -> np.ndarray:
         y0 = np.asarray(plant.reset(seeds=seeds))
-        _check_output(plant, "reset", y0, n_seeds)
+        _check_output(plant, "reset", y0, out_shape)
         _check_recorded(plant, "reset", schema, n_seeds)
         ys = [y0]
         for k in range(u_seq.shape[0]):
             y = np.asarray(plant.step(u_seq[k].copy()))
-            _check_output(plant, f"step {k}", y, n_seeds)
+            _check_output(plant, f"step {k}", y, out_shape)
             _check_recorded(plant, f"step {k}", schema, n_seeds)
             ys.append(y)
         for name, column in plant.seed_columns().items():
@@ -293,9 +426,9 @@ def _check_recorded(plant: Plant, where: str, schema: dict[str, Any], n: int) ->
             )
 
 
-def _check_output(plant: Plant, where: str, y: np.ndarray, n: int) -> None:
-    if y.shape != (n,):
-        raise PlantCheckError(f"{plant!r} {where}: returned shape {y.shape}, expected ({n},)")
+def _check_output(plant: Plant, where: str, y: np.ndarray, shape: tuple[int, ...]) -> None:
+    if y.shape != shape:
+        raise PlantCheckError(f"{plant!r} {where}: returned shape {y.shape}, expected {shape}")
     if not np.issubdtype(y.dtype, np.floating):
         raise PlantCheckError(
             f"{plant!r} {where}: returned dtype {y.dtype}, expected a float array"

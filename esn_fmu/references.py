@@ -48,18 +48,23 @@ __all__ = [
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Step:
-    """A step of height ``level`` at step ``start``."""
+    """A step of height ``level`` at step ``start``; for a plant with several outputs, one level
+    per output (``Step(level=(14.0, 11.0))``)."""
 
-    level: float = 1.0
+    level: float | tuple[float, ...] = 1.0
     start: int = 0
 
     def __post_init__(self) -> None:
-        if (
-            isinstance(self.level, bool)
-            or not isinstance(self.level, (int, float))
-            or not math.isfinite(self.level)
+        levels = self.level if isinstance(self.level, (tuple, list)) else (self.level,)
+        if not levels or any(
+            isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
+            for x in levels
         ):
-            raise ConfigError(f"step level={self.level!r}: must be a finite number")
+            raise ConfigError(
+                f"step level={self.level!r}: must be a finite number (or one per output)"
+            )
+        if isinstance(self.level, list):
+            object.__setattr__(self, "level", tuple(self.level))
         if (
             isinstance(self.start, bool)
             or not isinstance(self.start, (int, np.integer))
@@ -72,13 +77,19 @@ class Step:
         return "step"
 
     def values(self, n: int) -> np.ndarray:
-        """The first ``n`` samples ``y^d_0 .. y^d_{n-1}``."""
+        """The first ``n`` samples ``y^d_0 .. y^d_{n-1}``: ``(n,)``, or ``(p, n)`` for one level
+        per output."""
+        if isinstance(self.level, tuple):
+            y = np.zeros((len(self.level), n))
+            y[:, self.start :] = np.array(self.level, dtype=np.float64)[:, None]
+            return y
         y = np.zeros(n)
         y[self.start :] = self.level
         return y
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": "step", "level": self.level, "start": self.start}
+        level = list(self.level) if isinstance(self.level, tuple) else self.level
+        return {"kind": "step", "level": level, "start": self.start}
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from .errors import ConfigError
 from .signals import LOGGED, ROLES, SISO, SignalLayout
 
 LARGEST_VALUE = 1e100
@@ -109,6 +110,15 @@ def rows_to_plant(
             signals[:, j] *= scale
 
 
+def _elements(value: float | tuple[float, ...], n: int, what: str) -> list[float]:
+    """``value`` for each of ``n`` elements: a number for every one, or one number each."""
+    if isinstance(value, tuple):
+        if len(value) != n:
+            raise ConfigError(f"{what}: {len(value)} values for {n} elements")
+        return [float(v) for v in value]
+    return [float(value)] * n
+
+
 @dataclass(frozen=True, slots=True)
 class Scaling:
     """The affine maps between plant units and the controller's units, and where ``ū``'s history
@@ -117,55 +127,98 @@ class Scaling:
     ``u_rest`` is the normalised input the plant rests at (its input's start value, clipped to the
     actuator's range): the controller's ``ū`` history starts there, so a bipolar actuator resting at
     0 V is not driven to its minimum on the first step.
+
+    Each field is a number (one input and one output, or the same map for every element) or a
+    tuple of one number per input (``input_*``, ``u_rest``) or per output (``output_*``): a plant
+    with several inputs and outputs maps each element by its own range.
     """
 
-    input_scale: float = 1.0
-    input_offset: float = 0.0
-    output_scale: float = 1.0
-    output_offset: float = 0.0
-    u_rest: float = 0.0
+    input_scale: float | tuple[float, ...] = 1.0
+    input_offset: float | tuple[float, ...] = 0.0
+    output_scale: float | tuple[float, ...] = 1.0
+    output_offset: float | tuple[float, ...] = 0.0
+    u_rest: float | tuple[float, ...] = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("input_scale", "input_offset", "output_scale", "output_offset", "u_rest"):
+            value = getattr(self, name)
+            if isinstance(value, (list, np.ndarray)):
+                object.__setattr__(self, name, tuple(float(v) for v in value))
 
     @property
     def is_identity(self) -> bool:
         """No mapping at all (logs then hold the controller's values unchanged, bit for bit)."""
-        return (self.input_scale, self.input_offset, self.output_scale, self.output_offset) == (
-            1.0,
-            0.0,
-            1.0,
-            0.0,
+        return (
+            all(s == 1.0 for s in np.atleast_1d(self.input_scale))
+            and all(o == 0.0 for o in np.atleast_1d(self.input_offset))
+            and all(s == 1.0 for s in np.atleast_1d(self.output_scale))
+            and all(o == 0.0 for o in np.atleast_1d(self.output_offset))
         )
 
+    def input_maps(self, m: int = 1) -> list[tuple[float, float]]:
+        """Each of ``m`` inputs' ``(scale, offset)``: ``u_plant = scale ū + offset``."""
+        scales = _elements(self.input_scale, m, "input_scale")
+        return list(zip(scales, _elements(self.input_offset, m, "input_offset")))
+
+    def output_maps(self, p: int = 1) -> list[tuple[float, float]]:
+        """Each of ``p`` outputs' ``(scale, offset)``: ``y = scale y_plant + offset``."""
+        scales = _elements(self.output_scale, p, "output_scale")
+        return list(zip(scales, _elements(self.output_offset, p, "output_offset")))
+
+    def rest(self, m: int = 1) -> np.ndarray:
+        """The normalised input each of ``m`` inputs rests at, ``(m,)``."""
+        return np.array(_elements(self.u_rest, m, "u_rest"))
+
     def reference_to_normalised(self, y_ref: np.ndarray) -> np.ndarray:
-        """A reference in plant units as the controller sees it."""
-        return y_ref if self.is_identity else self.output_scale * y_ref + self.output_offset
+        """A reference in plant units as the controller sees it: ``(steps,)`` for one output,
+        ``(p, steps)`` for several."""
+        if self.is_identity:
+            return y_ref
+        if y_ref.ndim == 1:
+            ((scale, offset),) = self.output_maps(1)
+            return scale * y_ref + offset
+        scale, offset = np.array(self.output_maps(y_ref.shape[0])).T
+        return scale[:, None] * y_ref + offset[:, None]
 
     def reference_to_plant(self, y_ref: np.ndarray) -> np.ndarray:
         """A normalised reference (:data:`esn_fmu.references.TRACKING`) in plant units."""
-        return y_ref if self.is_identity else (y_ref - self.output_offset) / self.output_scale
+        if self.is_identity:
+            return y_ref
+        if y_ref.ndim == 1:
+            ((scale, offset),) = self.output_maps(1)
+            return (y_ref - offset) / scale
+        scale, offset = np.array(self.output_maps(y_ref.shape[0])).T
+        return (y_ref - offset[:, None]) / scale[:, None]
 
     def signals_to_plant(self, signals: np.ndarray, layout: SignalLayout = SISO) -> None:
         """Turn a block of the kernel's output, ``(n_seeds, layout.n_rows, steps)``, into plant
-        units in place (the maps of this plant's one input and one output)."""
+        units in place, each row by its own element's map."""
         if self.is_identity:
             return
         rows_to_plant(
-            signals,
-            *layout.row_maps(
-                [(self.input_scale, self.input_offset)], [(self.output_scale, self.output_offset)]
-            ),
+            signals, *layout.row_maps(self.input_maps(layout.m), self.output_maps(layout.p))
         )
 
     def record(self, noise_std: float) -> dict[str, Any]:
         """What ``run.json`` and the Parquet metadata record: the maps and the sensor noise in
-        plant units."""
+        plant units (a list per field of a plant with several inputs or outputs)."""
+
+        def plain(value: float | tuple[float, ...]) -> float | list[float]:
+            return list(value) if isinstance(value, tuple) else value
+
+        noise = (
+            [noise_std / abs(s) for s in self.output_scale]
+            if isinstance(self.output_scale, tuple)
+            else noise_std / abs(self.output_scale)
+        )
         return {
-            "input_scale": self.input_scale,
-            "input_offset": self.input_offset,
-            "output_scale": self.output_scale,
-            "output_offset": self.output_offset,
-            "u_rest": self.u_rest,
+            "input_scale": plain(self.input_scale),
+            "input_offset": plain(self.input_offset),
+            "output_scale": plain(self.output_scale),
+            "output_offset": plain(self.output_offset),
+            "u_rest": plain(self.u_rest),
             "noise_std": noise_std,
-            "noise_std_plant_units": noise_std / abs(self.output_scale),
+            "noise_std_plant_units": noise,
             "normalised_input": list(NORMALISED_INPUT),
             "normalised_output": list(NORMALISED_OUTPUT),
             "log_units": LOG_UNITS,

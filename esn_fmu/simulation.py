@@ -119,8 +119,8 @@ class FusedLoop:
 
     def __init__(self, spec: PlantSpec, n_seeds: int) -> None:
         self._before, self._after, self._switch = spec.coefficient_table()
-        self._y = np.zeros(n_seeds)
-        self._y_prev = np.zeros(n_seeds)
+        self._y = np.zeros((n_seeds, 1))  # the built-in plants' one output, batch first
+        self._y_prev = np.zeros((n_seeds, 1))
 
     def reset(self) -> None:
         self._y[:] = 0.0
@@ -131,14 +131,14 @@ class FusedLoop:
 
     def plant_state(self) -> np.ndarray:
         """``[y_k, y_{k-1}]`` per seed, as :meth:`esn_fmu.plants.BuiltinPlant.state` gives it."""
-        return np.stack([self._y, self._y_prev], axis=1)
+        return np.concatenate([self._y, self._y_prev], axis=1)
 
     def restore_plant(self, state: np.ndarray | None, k: int) -> bool:
         """Put the plant's saved state back (after :meth:`reset`); False without one (it stays at
         rest)."""
         if state is None:
             return False
-        self._y[:], self._y_prev[:] = state[:, 0], state[:, 1]
+        self._y[:, 0], self._y_prev[:, 0] = state[:, 0], state[:, 1]
         return True
 
     def advance(
@@ -197,8 +197,10 @@ class StepperLoop:
     def __init__(self, plant: Plant, seeds: np.ndarray) -> None:
         self.plant = plant
         self._seeds = seeds
-        self._y = np.zeros(len(seeds))
-        self._u_bar = np.zeros(len(seeds))
+        layout = plant.signals()
+        self._m, self._p = layout.m, layout.p
+        self._y = np.zeros((len(seeds), self._p))
+        self._u_bar = np.zeros((len(seeds), self._m))
         self._compiled: CompiledStep | None = None
         self.record_schema: dict[str, np.dtype] = dict(plant.record_schema)
         """Extra plant variables logged every step (FMU ``record=``): name -> dtype."""
@@ -206,16 +208,25 @@ class StepperLoop:
         """The recorded variables of the last :meth:`advance`, each ``(n_seeds, n)``, aligned
         with ``y``."""
 
+    def _outputs(self, y: object) -> np.ndarray:
+        """What the plant returned as ``(n_seeds, p)`` (a plant with one output returns
+        ``(n_seeds,)``, :mod:`esn_fmu.protocol`)."""
+        return np.asarray(y, dtype=np.float64).reshape(len(self._seeds), self._p).copy()
+
+    def _inputs(self, u_bar: np.ndarray) -> np.ndarray:
+        """``ū`` ``(n_seeds, m)`` as the plant takes it (``(n_seeds,)`` for one input)."""
+        return u_bar[:, 0].copy() if self._m == 1 else u_bar
+
     def reset(self) -> None:
-        self._y = np.asarray(self.plant.reset(seeds=self._seeds), dtype=np.float64).copy()
+        self._y = self._outputs(self.plant.reset(seeds=self._seeds))
         self._compiled = self.plant.compiled_step()
 
     def start_histories(self, state: ControllerState) -> None:
         """The plant has been at rest: ``ỹ``'s history is ``y_0``, ``ū``'s and ``u^f``'s the rest
         input."""
-        state.histories.y_window[:] = self._y[:, None]
-        state.histories.u_window[:] = state.u_rest
-        state.histories.u_f_prev[:] = state.u_rest
+        state.histories.y_window[:] = self._y[:, :, None]
+        state.histories.u_window[:] = state.u_rest[None, :, None]
+        state.histories.u_f_prev[:] = state.u_rest[None, :]
 
     def plant_state(self) -> np.ndarray | None:
         """The plant's state (:meth:`esn_fmu.protocol.Plant.state`), or None if it cannot hand it
@@ -228,7 +239,7 @@ class StepperLoop:
         if state is None or self.plant.state() is None:
             return False
         self.plant.restore(state, k)
-        self._y = np.asarray(state[:, 0], dtype=np.float64).copy()
+        self._y = np.asarray(state[:, : self._p], dtype=np.float64).copy()
         self._compiled = self.plant.compiled_step()
         return True
 
@@ -277,9 +288,9 @@ class StepperLoop:
                 controller_step_batch(*step_args)
             # diverged seeds are frozen: their plants get the rest input and their outputs are not
             # used
-            applied = np.where(state.diverged_at < 0, self._u_bar, state.u_rest)
+            applied = np.where(state.diverged_at[:, None] < 0, self._u_bar, state.u_rest[None, :])
             try:
-                self._y = np.asarray(self.plant.step(applied), dtype=np.float64).copy()
+                self._y = self._outputs(self.plant.step(self._inputs(applied)))
             except EsnFmuError as exc:
                 if isinstance(exc, ConfigError):
                     raise
@@ -444,14 +455,22 @@ class Simulation:
         ctrl = config.controller
         self.layout = plant.signals() if plant is not None else SISO
         """The plant's inputs and outputs: the rows of the kernel's output, the log's columns."""
-        if not self.layout.is_siso:
+        m, p = self.layout.m, self.layout.p
+        if m != p:
             raise ConfigError(
-                f"the plant has {self.layout.m} inputs and {self.layout.p} outputs; the controller "
-                "closes one loop (one input, one output)"
+                f"the plant has {m} inputs and {p} outputs: the P-D law pairs each input with "
+                "one output, so it needs as many of each (a gain matrix for m != p is not built "
+                "yet, docs/mimo.md)"
             )
         self.scaling = plant.scaling() if plant is not None else IDENTITY
         """The maps between the plant's units and the controller's (:mod:`esn_fmu.scaling`)."""
         reference = checked_values(config.reference, k_start + config.steps + ctrl.tap_size)
+        if (reference.shape[0] if reference.ndim == 2 else 1) != p:
+            raise ConfigError(
+                f"the reference gives {reference.shape[0] if reference.ndim == 2 else 1} "
+                f"output(s), the plant has {p} ({', '.join(self.layout.outputs)}): give one "
+                "level per output, e.g. Step(level=(...))"
+            )
         if is_normalised(config.reference):
             self.y_ref, self.y_ref_plant = reference, self.scaling.reference_to_plant(reference)
         else:
@@ -466,7 +485,11 @@ class Simulation:
         """The range ``(u_min, u_max)`` of ``ū`` (the plant's actuator; the paper's f_sat for
         built-in plants)."""
         self.state, self.hyper = init_controller(
-            ctrl, self.seeds, actuator=self.actuator, u_rest=self.scaling.u_rest
+            ctrl,
+            self.seeds,
+            actuator=self.actuator,
+            u_rest=self.scaling.rest(m),
+            pairing=None if self.layout.is_siso else self._pairing(),
         )
         if start is not None:
             start.check(self.state, ctrl)
@@ -495,6 +518,24 @@ class Simulation:
         self.end_state: dict[str, np.ndarray | list] | None = None
         """:meth:`saved` after the last step, once :meth:`blocks` has run to the end."""
         self.prior: dict[str, np.ndarray] | None = None
+
+    def _pairing(self) -> np.ndarray:
+        """The P-D law's ``(m, p)`` matrix: input ``i`` acts on output ``pairing[i]`` (the
+        config's ``controller.pairing``; each input on the output of its own index by
+        default)."""
+        m, p = self.layout.m, self.layout.p
+        pairing = self.config.controller.pairing
+        if pairing is None:
+            pairing = tuple(range(m))
+        if len(pairing) != m or max(pairing) >= p:
+            raise ConfigError(
+                f"pairing={pairing!r}: give each of the {m} inputs "
+                f"({', '.join(self.layout.inputs)}) one of the {p} outputs "
+                f"({', '.join(self.layout.outputs)}) by index, each once"
+            )
+        G = np.zeros((m, p))
+        G[np.arange(m), pairing] = 1.0
+        return G
 
     @property
     def n_seeds(self) -> int:
@@ -540,16 +581,17 @@ class Simulation:
         ):  # a saved controller is trained
             return None
         prior = self.config.controller.prior
-        inputs = np.empty((self.n_seeds, prior.steps))
-        noise = np.empty((self.n_seeds, prior.steps))
+        m, p = self.layout.m, self.layout.p
+        inputs = np.empty((self.n_seeds, m, prior.steps))
+        noise = np.empty((self.n_seeds, p, prior.steps))
         for idx, seed in enumerate(self.seeds):
             rng = stream(int(seed), "prior")
-            inputs[idx] = rng.normal(prior.mean, prior.std, prior.steps)
-            noise[idx] = rng.standard_normal(prior.steps) * self.config.controller.noise_std
+            inputs[idx] = rng.normal(prior.mean, prior.std, (m, prior.steps))
+            noise[idx] = rng.standard_normal((p, prior.steps)) * self.config.controller.noise_std
         out = np.empty((self.n_seeds, self.layout.n_rows, prior.steps))
         self.loop.reset()
         self.loop.start_histories(self.state)
-        y_ref = np.zeros(prior.steps + self.config.controller.tap_size)
+        y_ref = np.zeros((p, prior.steps + self.config.controller.tap_size))
         self.loop.advance(
             self.state,
             LAW_OPEN_LOOP.code,
@@ -607,7 +649,7 @@ class Simulation:
         ctrl = self.config.controller
         law, leak, delta = self.law, ctrl.leak_rate, ctrl.tap_size
         to_plant = self.scaling.signals_to_plant
-        empty = np.empty((self.n_seeds, 0))
+        empty = np.empty((self.n_seeds, self.layout.m, 0))
         try:
             end = self.k_start + self.config.steps
             while self._k < end:
@@ -615,14 +657,17 @@ class Simulation:
                 n = min(block_steps, end - k0)
                 if snapshot_every:
                     n = min(n, snapshot_every - k0 % snapshot_every)
-                noise = np.stack([g.standard_normal(n) for g in self._noise]) * ctrl.noise_std
+                noise = (
+                    np.stack([g.standard_normal((self.layout.p, n)) for g in self._noise])
+                    * ctrl.noise_std
+                )
                 at = k0 - self.k_start
                 out = (
                     np.empty((self.n_seeds, self.layout.n_rows, n))
                     if into is None
                     else into[:, :, at : at + n]
                 )
-                y_ref = self.y_ref[k0 : k0 + n + delta]
+                y_ref = self.y_ref.reshape(self.layout.p, -1)[:, k0 : k0 + n + delta]
                 try:
                     self.loop.advance(self.state, law, leak, k0, n, y_ref, noise, empty, out)
                 except PlantFailed as failure:
@@ -631,7 +676,7 @@ class Simulation:
                     to_plant(out[:, :, :done], self.layout)
                     yield Block(
                         k0=k0,
-                        y_ref=self.y_ref_plant[k0 : k0 + done].copy(),
+                        y_ref=self.y_ref_plant[..., k0 : k0 + done].copy(),
                         signals=out[:, :, :done].copy(),
                         recorded={k: v[:, :done].copy() for k, v in self._recorded().items()},
                     )
@@ -645,7 +690,7 @@ class Simulation:
                 to_plant(out, self.layout)
                 yield Block(
                     k0=k0,
-                    y_ref=self.y_ref_plant[k0 : k0 + n].copy(),
+                    y_ref=self.y_ref_plant[..., k0 : k0 + n].copy(),
                     signals=out,
                     recorded=self._recorded(),
                     snapshot=snapshot,
@@ -707,17 +752,25 @@ class Trajectory:
 
     @property
     def error(self) -> np.ndarray:
-        """Tracking error ``y^d_k - y_k``, shape ``(n_seeds, steps)``."""
-        return self.y_ref[None, :] - self.signals["y"]
+        """Tracking error ``y^d_k - y_k``: ``(n_seeds, steps)``, or ``(n_seeds, p, steps)`` for a
+        plant with several outputs."""
+        if self.layout.is_siso:
+            return self.y_ref[None, :] - self.signals["y"]
+        y = np.stack([self.signals[c] for c in self.layout.columns("y")], axis=1)
+        return self.y_ref[None] - y
 
     def to_pandas(self) -> pd.DataFrame:
-        """The long table: one row per (seed, k) with ``seed, k, y_ref`` and every signal."""
-        n, steps = self.signals["y"].shape
+        """The long table: one row per (seed, k) with ``seed, k``, the reference and every signal
+        (the log's columns, :mod:`esn_fmu.signals`)."""
+        n, steps = self.signals[self.layout.row_columns[0]].shape
         data = {
             "seed": np.repeat(self.seeds, steps),
             "k": np.tile(np.arange(steps, dtype=np.int64), n),
-            "y_ref": np.tile(self.y_ref, n),
         }
+        for column, values in zip(
+            self.layout.reference_columns, self.y_ref.reshape(self.layout.p, steps)
+        ):
+            data[column] = np.tile(values, n)
         data.update({name: self.signals[name].ravel() for name in self.layout.row_columns})
         return pd.DataFrame(data)
 
@@ -755,7 +808,7 @@ def simulate(
     signals = sim.layout.by_column(log)
     for name in sim.record_schema:  # FMU variables recorded every step
         signals[name] = np.concatenate([b.recorded[name] for b in blocks], axis=1)
-    y_ref = np.concatenate([b.y_ref for b in blocks])
+    y_ref = np.concatenate([b.y_ref for b in blocks], axis=-1)
     return Trajectory(
         config=config,
         seeds=sim.seeds,

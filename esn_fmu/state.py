@@ -16,6 +16,11 @@ named tuple of arrays so the kernels take a few named groups, not a long row of 
 
 Inside the kernels the same classes hold one seed's views (``Fixed.W_rT`` is then
 ``(r, r)`` and ``Fixed.k_p`` a float), built by ``esn_fmu.kernel._fixed_of`` and its siblings.
+
+Every array has the plant's dimensions: ``m`` inputs and ``p`` outputs (the signal layout,
+:mod:`esn_fmu.signals`); the ESN's input is a window of ``delta`` samples per output and its
+readout has a row per input.  A saved state (:meth:`ControllerState.arrays`) leaves out an element
+axis of width one, so a SISO controller saves exactly the arrays it always has.
 """
 
 from __future__ import annotations
@@ -37,8 +42,11 @@ def seeds_of(group, seeds: slice):
 
 
 class Fixed(NamedTuple):
-    """Per seed, never trained: ``W_rT`` (n, r, r), ``W_inT`` (n, delta, r), ``forgetting_factor``,
-    ``k_p``, ``k_d`` (n,), and the actuator's range of ``ū``, ``u_min``, ``u_max`` (n,)."""
+    """Per seed, never trained: ``W_rT`` (n, r, r), ``W_inT`` (n, p delta, r) (output ``j``'s
+    window meets rows ``j delta .. (j + 1) delta - 1``), ``forgetting_factor``, ``k_p``, ``k_d``
+    (n,), the actuator's range of each input, ``u_min``, ``u_max`` (n, m), and the P-D law's
+    pairing of inputs with outputs, ``G_p``, ``G_d`` (n, m, p): input ``i``'s feedback is
+    ``k_p sum_j G_p[i, j] e_j + k_d sum_j G_d[i, j] d_j`` (ones for one input and one output)."""
 
     W_rT: np.ndarray
     W_inT: np.ndarray
@@ -47,10 +55,13 @@ class Fixed(NamedTuple):
     k_d: np.ndarray
     u_min: np.ndarray
     u_max: np.ndarray
+    G_p: np.ndarray
+    G_d: np.ndarray
 
 
 class Learned(NamedTuple):
-    """Trained by the RLS, in place: the readout ``w_out`` (n, r) and the RLS matrix, stored as
+    """Trained by the RLS, in place: the readout ``w_out`` (n, m, r) and the RLS matrix (shared by
+    the rows), stored as
     ``p_scale (P - q q^T)``: ``P`` (n, r, r), its pending rank-one update ``q`` (n, r) and a running
     scale ``p_scale`` (n,) (see :func:`esn_fmu.equations.rls_update`)."""
 
@@ -62,7 +73,7 @@ class Learned(NamedTuple):
     @classmethod
     def start(cls, w_out: np.ndarray, P: np.ndarray) -> "Learned":
         """The initial readout and RLS matrix, with nothing pending."""
-        n, r = w_out.shape
+        n, r = w_out.shape[0], w_out.shape[-1]
         return cls(w_out, P, np.zeros((n, r)), np.ones(n))
 
     def rls_matrix(self) -> np.ndarray:
@@ -75,9 +86,10 @@ class Learned(NamedTuple):
 
 
 class Histories(NamedTuple):
-    """Carried from step to step: ``x_c``, ``x_l`` (n, r); ``y_window``, ``u_window`` (n, delta)
-    holding ``[ỹ_{k-delta} .. ỹ_{k-1}]`` and ``[ū_{k-delta} .. ū_{k-1}]`` before step ``k``;
-    ``u_f_prev`` (n,); ``diverged_at`` (n,) int64, -1 while the seed is finite."""
+    """Carried from step to step: ``x_c``, ``x_l`` (n, r); ``y_window`` (n, p, delta) and
+    ``u_window`` (n, m, delta) holding ``[ỹ_{k-delta} .. ỹ_{k-1}]`` of each output and
+    ``[ū_{k-delta} .. ū_{k-1}]`` of each input before step ``k``; ``u_f_prev`` (n, m);
+    ``diverged_at`` (n,) int64, -1 while the seed is finite."""
 
     x_c: np.ndarray
     x_l: np.ndarray
@@ -88,18 +100,26 @@ class Histories(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    """Working space, each (n, r): ``h``, ``h2`` (the two reservoirs' pre-activations), ``px``
-    (``P x``), ``em1`` and ``bits`` (int64) for :func:`esn_fmu.equations.tanh_inplace`."""
+    """Working space: ``h``, ``h2`` (the two reservoirs' pre-activations), ``px`` (``P x``),
+    ``em1`` and ``bits`` (int64) for :func:`esn_fmu.equations.tanh_inplace`, each (n, r); the
+    outputs' errors ``y^d - ỹ`` and changes ``ỹ_{k-1} - ỹ`` for the P-D law, each (n, p)."""
 
     h: np.ndarray
     h2: np.ndarray
     px: np.ndarray
     em1: np.ndarray
     bits: np.ndarray
+    error: np.ndarray
+    change: np.ndarray
 
     @classmethod
-    def zeros(cls, n: int, r: int) -> "Scratch":
-        return cls(*(np.zeros((n, r)) for _ in range(4)), np.zeros((n, r), dtype=np.int64))
+    def zeros(cls, n: int, r: int, p: int = 1) -> "Scratch":
+        return cls(
+            *(np.zeros((n, r)) for _ in range(4)),
+            np.zeros((n, r), dtype=np.int64),
+            np.zeros((n, p)),
+            np.zeros((n, p)),
+        )
 
 
 @dataclass(slots=True)
@@ -112,9 +132,9 @@ class ControllerState:
     histories: Histories
     scratch: Scratch
     x_washed: np.ndarray
-    u_rest: float = 0.0
-    """The normalised input the plant rests at: ``ū``'s and ``u^f``'s history before the first
-    step (the paper's ``ū_{-1} = u^f_{-1} = 0`` for its plants, so ESN+FB's first input is
+    u_rest: np.ndarray
+    """The normalised inputs the plant rests at (m,): ``ū``'s and ``u^f``'s history before the
+    first step (the paper's ``ū_{-1} = u^f_{-1} = 0`` for its plants, so ESN+FB's first input is
     ``u^f_0 + u^b_0`` on any plant)."""
 
     def groups(self, seeds: slice | None = None) -> tuple[Fixed, Learned, Histories, Scratch]:
@@ -131,40 +151,98 @@ class ControllerState:
         """The step each seed diverged at, -1 while finite (shape ``(n_seeds,)``)."""
         return self.histories.diverged_at
 
-    SAVED = {"fixed": Fixed._fields, "learned": Learned._fields, "histories": Histories._fields}
+    SAVED = {
+        "fixed": tuple(f for f in Fixed._fields if f not in ("G_p", "G_d")),
+        "learned": Learned._fields,
+        "histories": Histories._fields,
+    }
     """What a saved controller holds, by group (every field of :class:`Fixed`, :class:`Learned` and
-    :class:`Histories`; the scratch is working space), with ``x_washed`` and ``u_rest``."""
-    SAVED_NAMES = (*Fixed._fields, *Learned._fields, *Histories._fields, "x_washed", "u_rest")
+    :class:`Histories` but the pairing, which the config gives; the scratch is working space),
+    with ``x_washed`` and ``u_rest``."""
+    SAVED_NAMES = (*SAVED["fixed"], *Learned._fields, *Histories._fields, "x_washed", "u_rest")
     """The names of :meth:`arrays`, in its order."""
 
+    @property
+    def dimensions(self) -> tuple[int, int]:
+        """``(m, p)``: the inputs and the outputs."""
+        return self.fixed.G_p.shape[1], self.fixed.G_p.shape[2]
+
+    @staticmethod
+    def saved_shapes(r: int, delta: int, m: int = 1, p: int = 1) -> dict[str, tuple[int, ...]]:
+        """Each saved array's shape per seed (:meth:`arrays`): an element axis of width one is
+        left out, so a SISO controller's arrays are those it has always saved."""
+
+        def axes(*dims: int) -> tuple[int, ...]:
+            return tuple(d for d in dims if d != 1)
+
+        return {
+            "W_rT": (r, r),
+            "W_inT": (p * delta, r),
+            "forgetting_factor": (),
+            "k_p": (),
+            "k_d": (),
+            "u_min": axes(m),
+            "u_max": axes(m),
+            "w_out": (*axes(m), r),
+            "P": (r, r),
+            "q": (r,),
+            "p_scale": (),
+            "x_c": (r,),
+            "x_l": (r,),
+            "y_window": (*axes(p), delta),
+            "u_window": (*axes(m), delta),
+            "u_f_prev": axes(m),
+            "diverged_at": (),
+            "x_washed": (r,),
+            "u_rest": axes(m),
+        }
+
     @classmethod
-    def zeros(cls, n: int, r: int, delta: int) -> "ControllerState":
-        """``n`` seeds of a controller with reservoir size ``r`` and tap size ``delta``, every
-        array zero (the shapes a saved controller has, :meth:`arrays`)."""
+    def zeros(cls, n: int, r: int, delta: int, m: int = 1, p: int = 1) -> "ControllerState":
+        """``n`` seeds of a controller with reservoir size ``r``, tap size ``delta``, ``m`` inputs
+        and ``p`` outputs, every array zero but the pairing (ones)."""
         fixed = Fixed(
-            np.zeros((n, r, r)), np.zeros((n, delta, r)), *(np.zeros(n) for _ in range(5))
+            np.zeros((n, r, r)),
+            np.zeros((n, p * delta, r)),
+            *(np.zeros(n) for _ in range(3)),
+            np.zeros((n, m)),
+            np.zeros((n, m)),
+            np.ones((n, m, p)),
+            np.ones((n, m, p)),
         )
-        learned = Learned(np.zeros((n, r)), np.zeros((n, r, r)), np.zeros((n, r)), np.ones(n))
+        learned = Learned(np.zeros((n, m, r)), np.zeros((n, r, r)), np.zeros((n, r)), np.ones(n))
         histories = Histories(
             np.zeros((n, r)),
             np.zeros((n, r)),
-            np.zeros((n, delta)),
-            np.zeros((n, delta)),
-            np.zeros(n),
+            np.zeros((n, p, delta)),
+            np.zeros((n, m, delta)),
+            np.zeros((n, m)),
             np.full(n, -1, dtype=np.int64),
         )
-        return cls(fixed, learned, histories, Scratch.zeros(n, r), x_washed=np.zeros((n, r)))
+        return cls(
+            fixed,
+            learned,
+            histories,
+            Scratch.zeros(n, r, p),
+            x_washed=np.zeros((n, r)),
+            u_rest=np.zeros(m),
+        )
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The controller's state as named arrays, batch axis first (copies): what
-        :meth:`restore` takes back and what a run saves (:func:`esn_fmu.logs.read_controller`)."""
+        """The controller's state as named arrays, batch axis first (copies, in
+        :meth:`saved_shapes`): what :meth:`restore` takes back and what a run saves
+        (:func:`esn_fmu.logs.read_controller`)."""
+        m, p = self.dimensions
+        r, delta = self.x_washed.shape[1], self.histories.y_window.shape[2]
+        shapes = self.saved_shapes(r, delta, m, p)
+        n = self.n_seeds
         out = {
-            name: np.array(getattr(getattr(self, group), name))
+            name: np.array(getattr(getattr(self, group), name)).reshape(n, *shapes[name])
             for group, names in self.SAVED.items()
             for name in names
         }
         out["x_washed"] = self.x_washed.copy()
-        out["u_rest"] = np.full(self.n_seeds, self.u_rest)
+        out["u_rest"] = np.tile(self.u_rest, (n, 1)).reshape(n, *shapes["u_rest"])
         return out
 
     def restore(self, arrays: dict[str, np.ndarray]) -> None:
@@ -178,7 +256,7 @@ class ControllerState:
                     getattr(target, name).shape
                 )
         self.x_washed[...] = arrays["x_washed"]
-        self.u_rest = float(np.asarray(arrays["u_rest"]).reshape(-1)[0])
+        self.u_rest = np.asarray(arrays["u_rest"], dtype=np.float64).reshape(self.n_seeds, -1)[0]
 
     def restart_loop(self) -> None:
         """Back to the washed-out reservoirs and empty signal histories; keep ``w_out`` and ``P``.
@@ -189,5 +267,5 @@ class ControllerState:
         h.x_c[:] = self.x_washed
         h.x_l[:] = self.x_washed
         h.y_window[:] = 0.0
-        h.u_window[:] = self.u_rest
-        h.u_f_prev[:] = self.u_rest
+        h.u_window[:] = self.u_rest[None, :, None]
+        h.u_f_prev[:] = self.u_rest[None, :]

@@ -337,11 +337,11 @@ def co_simulation_block(
     y_scale, y_offset = outputs.scale[0], outputs.offset[0]
     t0, h = clock.t0, clock.h
     n = y.shape[0]
-    u_bar = np.empty(n)
+    u_bar = np.empty((n, inputs.at.size))
     for kk in range(n_block):
         k = k0 + kk
         for i in range(n):
-            u_bar[i] = controller_step(
+            controller_step(
                 k,
                 kk,
                 law,
@@ -355,13 +355,14 @@ def co_simulation_block(
                 _histories_of(i, hist),
                 _scratch_of(i, scratch),
                 out[i],
+                u_bar[i],
             )
         step_counter[0] = k
         t = t0 + k * h
         step = (t0 + (k + 1) * h) - t
         _acquire(lock)
         for i in range(n):
-            applied = u_bar[i] if hist.diverged_at[i] < 0 else u_rest
+            applied = u_bar[i, 0] if hist.diverged_at[i] < 0 else u_rest[0]
             code, status, y_fmu = co_simulation_step(
                 calls, comps[i], inputs, outputs, u_scale * applied + u_offset, t, step
             )
@@ -395,6 +396,6 @@ def co_simulation_block(
                     _release(lock)
                     failure[0], failure[1], failure[2], failure[3], failure[4] = kk, i, 5, status, g
                     return kk + 1
-            y[i] = y_next
+            y[i, 0] = y_next
         _release(lock)
     return n_block

@@ -36,7 +36,7 @@ def test_reservoir_update_is_the_leaky_tanh_of_section_2_1():
         x,
         W_r.T.copy(),
         W_in.T.copy(),
-        np.array([1.0]),
+        np.array([[1.0]]),  # one output's window of one tap
         0.8,
         np.zeros(2),
         np.zeros(2),
@@ -161,8 +161,8 @@ def test_both_reservoir_updates_in_one_pass_equal_two_separate_updates_bit_for_b
     x_c, x_l, v_c, v_l = (
         rng.uniform(-1, 1, r),
         rng.uniform(-1, 1, r),
-        rng.uniform(0, 2, delta),
-        rng.uniform(0, 2, delta),
+        rng.uniform(0, 2, (1, delta)),
+        rng.uniform(0, 2, (1, delta)),
     )
     scratch = lambda: (np.zeros(r), np.zeros(r), np.zeros(r, dtype=np.int64))  # noqa: E731
     a_c, a_l = x_c.copy(), x_l.copy()
@@ -174,8 +174,58 @@ def test_both_reservoir_updates_in_one_pass_equal_two_separate_updates_bit_for_b
 
 
 def test_pd_law_is_proportional_on_error_and_derivative_on_measurement():
-    # K_P (1 - 0.8) + K_D (0.7 - 0.8) = 2e-4 - 1e-6
-    assert pd_law(1e-3, 1e-5, 1.0, 0.8, 0.7) == pytest.approx(1.99e-4, abs=1e-18)
+    # y^d = 1, y_meas = 0.8, y_meas_prev = 0.7: K_P (1 - 0.8) + K_D (0.7 - 0.8) = 2e-4 - 1e-6
+    assert pd_law(1e-3, 1e-5, 1.0 - 0.8, 0.7 - 0.8) == pytest.approx(1.99e-4, abs=1e-18)
+
+
+def test_a_windows_blocks_meet_their_own_rows_of_the_input_layer():
+    """Two outputs' windows (p = 2, delta = 2): W^in v is the sum of each block against its rows,
+    as one window of all four taps gives it."""
+    rng = np.random.default_rng(3)
+    r = 5
+    W_rT, W_inT = rng.uniform(-0.3, 0.3, (r, r)), rng.uniform(-1, 1, (4, r))
+    x, v = rng.uniform(-1, 1, r), rng.uniform(0, 2, (2, 2))
+    scratch = lambda: (np.zeros(r), np.zeros(r), np.zeros(r, dtype=np.int64))  # noqa: E731
+    blocks, whole = x.copy(), x.copy()
+    reservoir_update(blocks, W_rT, W_inT, v, 0.8, *scratch())
+    reservoir_update(whole, W_rT, W_inT, v.reshape(1, 4), 0.8, *scratch())
+    expected = 0.2 * x + 0.8 * np.tanh(W_rT.T @ x + W_inT.T @ v.ravel())
+    assert np.allclose(blocks, expected, rtol=0, atol=1e-14)
+    assert np.allclose(blocks, whole, rtol=0, atol=1e-15)
+
+
+def test_paired_is_the_pairing_matrix_times_the_outputs_values():
+    from esn_fmu.equations import paired
+
+    G = np.array([[0.0, 1.0], [2.0, -1.0]])  # input 0 sees output 1; input 1 sees 2 e_0 - e_1
+    e = np.array([0.5, -0.25])
+    assert paired(G, 0, e) == -0.25 and paired(G, 1, e) == 1.25
+    assert paired(np.ones((1, 1)), 0, np.array([-0.0])) == 0.0  # one output: the value itself
+    assert np.signbit(paired(np.ones((1, 1)), 0, np.array([-0.0])))
+
+
+def test_several_readout_rows_share_one_rls_gain_each_with_its_own_error():
+    """A readout of two rows: one rls_gain (P's update) then rls_correct per row equals each row's
+    own single-row RLS step from the same P."""
+    from esn_fmu.equations import rls_correct, rls_gain
+
+    rng = np.random.default_rng(5)
+    r = 6
+    x = rng.uniform(-1, 1, r)
+    W = rng.standard_normal((2, r))
+    targets = (0.3, -0.7)
+    P0 = np.eye(r) / 0.1
+    shared_P, q, p_scale, Px = P0.copy(), np.zeros(r), np.ones(1), np.zeros(r)
+    W_shared = W.copy()
+    s, gain = rls_gain(shared_P, q, p_scale, x, 0.999, Px)
+    errors = [rls_correct(W_shared[i], x, targets[i], Px, gain) for i in range(2)]
+    for i in range(2):
+        w = W[i].copy()
+        P, q_i, c_i = P0.copy(), np.zeros(r), np.ones(1)
+        e_i, s_i = rls_update(w, P, q_i, c_i, x, targets[i], 0.999, np.zeros(r))
+        assert (e_i, s_i) == (errors[i], s)
+        np.testing.assert_array_equal(w, W_shared[i])
+        np.testing.assert_array_equal(q_i, q)
 
 
 @pytest.mark.parametrize(

@@ -502,7 +502,7 @@ def test_learning_off_freezes_the_readout(paper_controller):
             moving = learning.get("u_f")[0]
             frozen.step()
             learning.step()
-            reservoir_update(x_c, saved["W_rT"], saved["W_inT"], ref[1:], 0.8, h, em1, bits)
+            reservoir_update(x_c, saved["W_rT"], saved["W_inT"], ref[None, 1:], 0.8, h, em1, bits)
     finally:
         frozen.close()
         learning.close()

@@ -95,7 +95,7 @@ def _esn_fb_by_hand(sim: Simulation, seed_index: int, steps: int) -> dict[str, l
         st.fixed.k_p[seed_index],
         st.fixed.k_d[seed_index],
     )
-    w, P = st.learned.w_out[seed_index].copy(), st.learned.rls_matrix()[seed_index]
+    w, P = st.learned.w_out[seed_index, 0].copy(), st.learned.rls_matrix()[seed_index]  # one row
     x_c = st.x_washed[seed_index].copy()
     x_l = x_c.copy()
     delta, gamma = cfg.tap_size, cfg.leak_rate

@@ -176,3 +176,51 @@ def test_a_plant_factory_whose_plant_is_not_a_whole_plant_is_refused_before_anyt
     with pytest.raises(ConfigError, match="is not a plant"):
         run(RunConfig(method="fb", steps=30), range(2), tmp_path / "r", plant_factory=_BarePlant)
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize(
+    "name", ["quadruple_tank", "quadruple_tank_nmp", "two_zone", "mixing_tank"]
+)
+def test_every_mimo_plant_follows_the_protocol_with_its_dimensions(name):
+    from esn_fmu import MimoPlant
+    from plant_models.mimo import mimo_model
+
+    plant = MimoPlant(name)
+    check_plant(plant)
+    model = mimo_model(name)
+    layout = plant.signals()
+    assert (layout.m, layout.p) == (model.m, model.p) == (2, 2)
+    low, high = plant.actuator_range()
+    assert np.allclose(low, 0.0) and np.allclose(high, 1.0)  # each declared range onto [0, 1]
+
+
+def test_a_mimo_plant_works_in_the_controllers_units_and_logs_in_its_own():
+    """The quadruple tank's levels: the plant returns them mapped as its scaling() says, and the
+    scaling takes them back to centimetres (what the log holds)."""
+    from esn_fmu import MimoPlant
+
+    plant = MimoPlant("quadruple_tank", reference=(14.0, 11.0))
+    y = plant.reset(seeds=np.arange(1))
+    maps = plant.scaling().output_maps(2)
+    levels = [(y[0, j] - offset) / scale for j, (scale, offset) in enumerate(maps)]
+    assert levels == pytest.approx([12.4, 12.7], abs=1e-12)
+    # the region each output visits (rest to its level) fills a quarter of [0, 7]
+    (s1, _), (s2, _) = maps
+    assert s1 * abs(14.0 - 12.4) == pytest.approx(7 / 4) and s2 * abs(11.0 - 12.7) == pytest.approx(
+        7 / 4
+    )
+    with pytest.raises(ConfigError, match="has 2 outputs"):
+        MimoPlant("quadruple_tank", reference=(14.0,))
+    with pytest.raises(ConfigError, match="unknown MIMO plant"):
+        MimoPlant("triple_tank")
+
+
+def test_check_plant_refuses_an_output_of_the_wrong_width():
+    from esn_fmu import MimoPlant
+
+    class OneColumn(MimoPlant):
+        def reset(self, *, seeds):
+            return super().reset(seeds=seeds)[:, 0]
+
+    with pytest.raises(PlantCheckError, match=r"returned shape \(3,\), expected \(3, 2\)"):
+        check_plant(OneColumn("two_zone"))

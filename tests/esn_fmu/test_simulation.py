@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from esn_fmu.state import ControllerState, Fixed, Histories, Learned, Scratch
+from esn_fmu.state import ControllerState
 from esn_fmu.equations import LAW_ESN_FB, LAW_FEEDBACK, LAW_FEEDFORWARD
 from esn_fmu.kernel import controller_step_batch
 from esn_fmu.signals import SISO
@@ -27,29 +27,38 @@ Y_REF = np.array([1.0, 1.1, 1.2])  # y^d_k and the look-ahead y^d_{k+1}, y^d_{k+
 
 
 def tiny_state() -> ControllerState:
-    one = lambda v: np.array([v], dtype=float)  # noqa: E731
-    return ControllerState(
-        fixed=Fixed(
-            W_rT=W_R.T.copy()[None],
-            W_inT=W_IN.T.copy()[None],
-            forgetting_factor=one(LAM),
-            k_p=one(KP),
-            k_d=one(KD),
-            u_min=one(0.0),
-            u_max=one(np.inf),
-        ),
-        learned=Learned.start(w_out=W_OUT.copy()[None], P=(np.eye(2) / 2.0)[None]),
-        histories=Histories(
-            x_c=X_C.copy()[None],
-            x_l=X_L.copy()[None],
-            y_window=np.array([Y_WINDOW]),
-            u_window=np.array([U_WINDOW]),
-            u_f_prev=one(U_F_PREV),
-            diverged_at=np.array([-1], dtype=np.int64),
-        ),
-        scratch=Scratch.zeros(1, 2),
-        x_washed=X_C.copy()[None],
+    """One seed's controller of reservoir size 2, tap size 2, one input and one output."""
+    state = ControllerState.zeros(1, 2, 2)
+    f, learned, h = state.fixed, state.learned, state.histories
+    f.W_rT[0], f.W_inT[0] = W_R.T, W_IN.T
+    f.forgetting_factor[0], f.k_p[0], f.k_d[0] = LAM, KP, KD
+    f.u_min[0], f.u_max[0] = 0.0, np.inf
+    learned.w_out[0, 0], learned.P[0] = W_OUT, np.eye(2) / 2.0
+    h.x_c[0], h.x_l[0] = X_C, X_L
+    h.y_window[0, 0], h.u_window[0, 0], h.u_f_prev[0] = Y_WINDOW, U_WINDOW, U_F_PREV
+    state.x_washed[0] = X_C
+    return state
+
+
+def step(state, k, law, y, noise, y_ref=Y_REF):
+    """``controller_step_batch`` for one seed: ``(out, u_bar)``."""
+    m, p = state.dimensions
+    out = np.empty((1, 2 * p + 4 * m, 1))
+    u_bar = np.empty((1, m))
+    controller_step_batch(
+        k,
+        0,
+        law,
+        GAMMA,
+        np.array([y], dtype=float).reshape(1, p),
+        np.asarray(y_ref, dtype=float).reshape(p, -1),
+        np.array([noise], dtype=float).reshape(1, p, 1),
+        np.empty((1, m, 0)),
+        *state.groups(),
+        out,
+        u_bar,
     )
+    return out, u_bar
 
 
 def by_hand(method: str) -> dict[str, object]:
@@ -85,51 +94,94 @@ def by_hand(method: str) -> dict[str, object]:
 )
 def test_one_closed_loop_step_matches_the_hand_calculation(method, law):
     state = tiny_state()
-    out = np.empty((1, SISO.n_rows, 1))
-    u_bar = np.empty(1)
-    controller_step_batch(
-        7,
-        0,
-        law,
-        GAMMA,
-        np.array([Y]),
-        Y_REF,
-        np.array([[NOISE]]),
-        np.empty((1, 0)),
-        *state.groups(),
-        out,
-        u_bar,
-    )
+    out, u_bar = step(state, 7, law, Y, NOISE)
     expected = by_hand(method)
     for j, name in enumerate(SISO.logged):
         assert out[0, j, 0] == pytest.approx(expected[name], abs=1e-14), name
-    assert u_bar[0] == pytest.approx(expected["u_bar"], abs=1e-14)
-    assert state.learned.w_out[0] == pytest.approx(expected["w"], abs=1e-14)
+    assert u_bar[0, 0] == pytest.approx(expected["u_bar"], abs=1e-14)
+    assert state.learned.w_out[0, 0] == pytest.approx(expected["w"], abs=1e-14)
     assert state.learned.rls_matrix()[0] == pytest.approx(expected["P"], abs=1e-14)
     assert state.histories.x_c[0] == pytest.approx(expected["x_c"], abs=1e-14)
     assert state.histories.x_l[0] == pytest.approx(expected["x_l"], abs=1e-14)
     # the histories shift: the newest measurement and applied input enter the windows
-    assert state.histories.y_window[0] == pytest.approx([Y_WINDOW[1], Y + NOISE])
-    assert state.histories.u_window[0] == pytest.approx([U_WINDOW[1], expected["u_bar"]])
+    assert state.histories.y_window[0, 0] == pytest.approx([Y_WINDOW[1], Y + NOISE])
+    assert state.histories.u_window[0, 0] == pytest.approx([U_WINDOW[1], expected["u_bar"]])
+
+
+def test_a_two_by_two_step_shares_p_pairs_the_feedback_and_windows_each_output():
+    """ESN+FB with 2 inputs and 2 outputs, input 0 paired with output 1 and input 1 with output 0:
+    one shared P, each readout row's error from its own input, each input's P-D law on its
+    paired output, the ESN's input the two outputs' windows one after the other."""
+    rng = np.random.default_rng(11)
+    r, delta = 3, 2
+    W_r, W_in = rng.uniform(-0.3, 0.3, (r, r)), rng.uniform(-1, 1, (r, 2 * delta))
+    x_c, x_l = rng.uniform(-0.5, 0.5, r), rng.uniform(-0.5, 0.5, r)
+    w = rng.uniform(-0.2, 0.2, (2, r))
+    y, noise = np.array([0.79, 1.5]), np.array([0.01, -0.02])
+    y_window = np.array([[0.6, 0.7], [1.4, 1.45]])
+    u_window = np.array([[0.3, 0.2], [0.5, 0.6]])
+    u_f_prev = np.array([0.45, 0.1])
+    y_ref = np.array([[1.0, 1.1, 1.2], [1.6, 1.7, 1.8]])
+    G = np.array([[0.0, 1.0], [1.0, 0.0]])
+
+    state = ControllerState.zeros(1, r, delta, m=2, p=2)
+    f, learned, h = state.fixed, state.learned, state.histories
+    f.W_rT[0], f.W_inT[0] = W_r.T, W_in.T
+    f.forgetting_factor[0], f.k_p[0], f.k_d[0] = LAM, KP, KD
+    f.u_min[0], f.u_max[0] = 0.0, np.inf
+    f.G_p[0], f.G_d[0] = G, G
+    learned.w_out[0], learned.P[0] = w, np.eye(r) / 2.0
+    h.x_c[0], h.x_l[0], h.y_window[0], h.u_window[0], h.u_f_prev[0] = (
+        x_c,
+        x_l,
+        y_window,
+        u_window,
+        u_f_prev,
+    )
+    out, u_bar = step(state, 3, LAW_ESN_FB, y, noise, y_ref)
+
+    y_meas = y + noise
+    P = np.eye(r) / 2.0
+    P = P / LAM - (P @ np.outer(x_l, x_l) @ P) / (LAM * (LAM + x_l @ P @ x_l))
+    e = w @ x_l - u_window[:, 0]  # each row's own target
+    w_new = w - np.outer(e, P @ x_l)
+    u_f = w_new @ x_c
+    u_b = KP * G @ (y_ref[:, 0] - y_meas) + KD * G @ (y_window[:, -1] - y_meas)
+    u = u_window[:, -1] + u_f - u_f_prev + u_b
+    u_bar_hand = np.maximum(u, 0.0)
+    windows = np.concatenate([y_window[:, 1:], y_meas[:, None]], axis=1)
+    x_c_next = (1 - GAMMA) * x_c + GAMMA * np.tanh(W_r @ x_c + W_in @ y_ref[:, 1:].ravel())
+    x_l_next = (1 - GAMMA) * x_l + GAMMA * np.tanh(W_r @ x_l + W_in @ windows.ravel())
+
+    rows = np.concatenate([y, y_meas, u, u_bar_hand, u_f, u_b])
+    assert out[0, :, 0] == pytest.approx(rows, abs=1e-14)
+    assert u_bar[0] == pytest.approx(u_bar_hand, abs=1e-14)
+    assert learned.w_out[0] == pytest.approx(w_new, abs=1e-14)
+    assert learned.rls_matrix()[0] == pytest.approx(P, abs=1e-13)
+    assert h.x_c[0] == pytest.approx(x_c_next, abs=1e-14)
+    assert h.x_l[0] == pytest.approx(x_l_next, abs=1e-14)
+    assert h.y_window[0] == pytest.approx(windows)
+    assert h.u_window[0] == pytest.approx(np.concatenate([u_window[:, 1:], u_bar_hand[:, None]], 1))
+    assert h.u_f_prev[0] == pytest.approx(u_f, abs=1e-14)
+
+
+def test_a_controller_of_one_input_and_one_output_as_a_layout_of_many_is_todays_bits():
+    """The same SISO step through the general path: every number as the paper's SISO equations
+    give it (the kernels have one form for every m and p)."""
+    state = tiny_state()
+    out, u_bar = step(state, 7, LAW_ESN_FB, Y, NOISE)
+    again = tiny_state()
+    out2, u_bar2 = step(again, 7, LAW_ESN_FB, Y, NOISE)
+    np.testing.assert_array_equal(out, out2)
+    assert state.dimensions == (1, 1)
+    saved = state.arrays()
+    assert saved["w_out"].shape == (1, 2) and saved["u_min"].shape == (1,)
+    assert saved["y_window"].shape == (1, 2) and saved["u_rest"].shape == (1,)
 
 
 def test_a_non_finite_measurement_marks_the_seed_diverged_and_freezes_it():
     state = tiny_state()
-    out = np.empty((1, SISO.n_rows, 1))
-    u_bar = np.empty(1)
-    controller_step_batch(
-        42,
-        0,
-        LAW_ESN_FB,
-        GAMMA,
-        np.array([np.inf]),
-        Y_REF,
-        np.array([[0.0]]),
-        np.empty((1, 0)),
-        *state.groups(),
-        out,
-        u_bar,
-    )
+    out, u_bar = step(state, 42, LAW_ESN_FB, np.inf, 0.0)
     assert state.diverged_at[0] == 42
     assert np.isnan(out).all() and np.isnan(u_bar).all()
     frozen = (
@@ -138,19 +190,7 @@ def test_a_non_finite_measurement_marks_the_seed_diverged_and_freezes_it():
         state.histories.x_c.copy(),
         state.histories.x_l.copy(),
     )
-    controller_step_batch(
-        43,
-        0,
-        LAW_ESN_FB,
-        GAMMA,
-        np.array([1.0]),
-        Y_REF,
-        np.array([[0.0]]),
-        np.empty((1, 0)),
-        *state.groups(),
-        out,
-        u_bar,
-    )
+    out, u_bar = step(state, 43, LAW_ESN_FB, 1.0, 0.0)
     assert state.diverged_at[0] == 42
     assert np.isnan(out).all()
     for before, after in zip(
@@ -288,3 +328,88 @@ def _simulate_in_child(config):
     from esn_fmu import simulate
 
     return simulate(config, range(6)).signals["y"]
+
+
+def test_esn_fb_takes_the_quadruple_tanks_two_levels_to_their_steps():
+    """The minimum-phase quadruple tank (Johansson 2000), ESN+FB with the paper's defaults, each
+    pump paired with the level below it: both levels reach their steps (final window within 3 %
+    of each step, docs/mimo.md's target), and the log holds one column per level and pump."""
+    from esn_fmu import MimoPlant, RunConfig, Step, simulate
+
+    levels = (14.0, 11.0)
+    traj = simulate(
+        RunConfig(method="esn+fb", reference=Step(level=levels), steps=2000),
+        range(2),
+        plant=MimoPlant("quadruple_tank", reference=levels),
+    )
+    assert traj.error.shape == (2, 2, 2000)
+    final = np.abs(traj.error[:, :, -400:]).mean(axis=(0, 2))
+    steps = np.abs(np.array(levels) - [12.4, 12.7])
+    assert (final < 0.03 * steps).all(), final / steps
+    frame = traj.to_pandas()
+    assert {"y_ref[h1]", "y[h2]", "u_bar[v1]", "u_b[v2]"} <= set(frame.columns)
+    assert frame["y_ref[h2]"].iloc[0] == 11.0
+
+
+def test_a_mimo_loop_refuses_what_it_cannot_close():
+    from esn_fmu import MimoPlant, RunConfig, Step, simulate
+    from esn_fmu.config import ControllerConfig
+    from esn_fmu.errors import ConfigError
+
+    plant = lambda: MimoPlant("two_zone")  # noqa: E731
+    with pytest.raises(ConfigError, match=r"the reference gives 1 output\(s\), the plant has 2"):
+        simulate(RunConfig(method="fb", steps=10), [0], plant=plant())
+    with pytest.raises(ConfigError, match="the reference gives 3 output"):
+        simulate(
+            RunConfig(method="fb", reference=Step(level=(1, 2, 3)), steps=10), [0], plant=plant()
+        )
+    with pytest.raises(ConfigError, match="pairing=\\(0, 5\\): give each of the 2 inputs"):
+        simulate(
+            RunConfig(
+                method="fb",
+                reference=Step(level=(300.0, 300.0)),
+                steps=10,
+                controller=ControllerConfig(pairing=(0, 5)),
+            ),
+            [0],
+            plant=plant(),
+        )
+
+    class ThreeInputs(MimoPlant):
+        def signals(self):
+            layout = super().signals()
+            return type(layout)((*layout.inputs, "P3"), layout.outputs)
+
+    with pytest.raises(ConfigError, match="3 inputs and 2 outputs"):
+        simulate(
+            RunConfig(method="fb", reference=Step(level=(300.0, 300.0)), steps=10),
+            [0],
+            plant=ThreeInputs("two_zone"),
+        )
+
+
+def test_a_mimo_pairing_moves_each_inputs_feedback_to_its_output():
+    """Crosswise pairing on the two-zone plant: FB's first feedback of heater 1 is the error of
+    zone 2 (in the controller's units), and of heater 2 zone 1's."""
+    from esn_fmu import MimoPlant, RunConfig, Step, simulate
+    from esn_fmu.config import ControllerConfig
+
+    levels = (300.0, 296.0)
+    plant = MimoPlant("two_zone", reference=levels)
+    config = RunConfig(
+        method="fb",
+        reference=Step(level=levels),
+        steps=10,
+        controller=ControllerConfig(pairing=(1, 0), noise_std=0.0),
+    )
+    traj = simulate(config, [0], plant=plant)
+    maps = plant.scaling()
+    (sy1, oy1), (sy2, oy2) = maps.output_maps(2)
+    (su1, _), (su2, _) = maps.input_maps(2)
+    e1, e2 = (
+        sy1 * levels[0] + oy1 - (sy1 * 293.15 + oy1),
+        sy2 * levels[1] + oy2 - (sy2 * 293.15 + oy2),
+    )
+    k_p = 1e-3
+    assert traj.signals["u_b[P1]"][0, 0] == pytest.approx(su1 * k_p * e2, rel=1e-9)
+    assert traj.signals["u_b[P2]"][0, 0] == pytest.approx(su2 * k_p * e1, rel=1e-9)
