@@ -1,16 +1,16 @@
 """The plant protocol: everything the core calls on a plant, and a base class with the defaults.
 
-A plant is stepped in lockstep for a batch of seeds (batch axis first).  It declares its inputs
-and outputs in ``signals()`` (:class:`esn_fmu.signals.SignalLayout`, one input ``u`` and one
-output ``y`` by default); the controller closes the loop over one input and one output, so the
-arrays below are ``(n_seeds,)``:
+A plant is stepped in lockstep for a batch of seeds (batch axis first).  It declares its ``m``
+inputs and ``p`` outputs in ``signals()`` (:class:`esn_fmu.signals.SignalLayout`, one input ``u``
+and one output ``y`` by default).  The values it takes and returns are in the controller's units
+(``scaling()`` says how they map to the plant's own).  Shapes: an input is ``(n_seeds,)`` for a
+plant with one input and ``(n_seeds, m)`` for several; an output ``(n_seeds,)`` for one output and
+``(n_seeds, p)`` for several:
 
 * ``signals()``: the plant's inputs and outputs, named (an FMU's variables): the log's columns,
   the kernel's rows and the maps into plant units derive from them;
-
-* ``reset(*, seeds) -> y0``: back to rest for a batch of seeds; returns ``y_0``, shape
-  ``(n_seeds,)``;
-* ``step(u_bar) -> y``: apply ``ū_k`` (shape ``(n_seeds,)``) for one sample; returns ``y_{k+1}``;
+* ``reset(*, seeds) -> y0``: back to rest for a batch of seeds; returns ``y_0``;
+* ``step(u_bar) -> y``: apply ``ū_k`` for one sample; returns ``y_{k+1}``;
 * ``close()``: release resources (idempotent);
 * ``describe() -> dict``: what ran, as JSON (``run.json`` records it, ``--resume`` compares it);
 * ``record_schema``: the extra variables logged every step, name -> numpy dtype (may be empty),
@@ -18,7 +18,8 @@ arrays below are ``(n_seeds,)``:
 * ``seed_columns()``: columns the plant adds to the seed table (``events`` for model exchange);
 * ``check_batch_size(n)``: refuse a batch this plant cannot hold (an FMU instantiable once);
 * ``actuator_range()``: the range ``(u_min, u_max)`` the controller clips ``ū`` to (the paper's
-  ``f_sat``, :data:`F_SAT`, unless the plant's actuator says otherwise);
+  ``f_sat``, :data:`F_SAT`, unless the plant's actuator says otherwise): two floats, or two
+  arrays of ``m`` for a plant with several inputs;
 * ``scaling()``: the maps between the plant's units and the controller's normalised units and the
   input the plant rests at (:class:`esn_fmu.scaling.Scaling`; :data:`~esn_fmu.scaling.IDENTITY`
   unless the plant is scaled);
@@ -27,7 +28,8 @@ arrays below are ``(n_seeds,)``:
 * ``step_counter``: ``None``, or a one-element int64 array the plant writes the step it is about
   to take into, so a coordinating process can name the step a crash happened at;
 * ``state()``: ``None`` (the plant cannot hand its state over), or its state after the last step as
-  an array ``(n_seeds, n_state)``, whose first column is the output ``y`` the plant last returned,
+  an array ``(n_seeds, n_state)``, whose first ``p`` columns are the outputs the plant last
+  returned,
   and ``restore(state, k)``: put such a state back, the next step being step ``k`` (a run continued
   from a saved one, ``init_from=``).
 
