@@ -54,6 +54,7 @@ __all__ = [
     "reservoir_update_pair",
     "tanh_inplace",
     "add_matvec_rows",
+    "add_window_rows",
     "matvec_rows",
     "matvec_rows_pair",
     "readout",
@@ -152,30 +153,34 @@ def tanh_inplace(h, em1, bits):
 
 
 @inlined
-def add_matvec_rows(A, x, out):
-    """``out += sum_j A[j, :] x_j`` (``+= A^T x``), four rows at a time.
-
-    Walks ``A`` row by row (contiguous), one fused multiply-add per element in row order: used for
-    ``W^in v`` (added to ``h = W^r x``) and by :func:`matvec_rows`; :func:`matvec_rows_pair`
-    keeps the same order.
-    """
-    r = x.shape[0]
+def _add_rows(A, base, x, start, n, out):
+    """``out += sum_{j < n} A[base + j, :] x[start + j]``, four rows at a time, one fused
+    multiply-add per element in row order (the order of every product with ``W_in`` and
+    ``W_r``)."""
     m = A.shape[1]
     j = 0
-    while j + 4 <= r:
-        x0, x1, x2, x3 = x[j], x[j + 1], x[j + 2], x[j + 3]
+    while j + 4 <= n:
+        c, r = start + j, base + j
+        x0, x1, x2, x3 = x[c], x[c + 1], x[c + 2], x[c + 3]
         for i in range(m):
             out[i] = fma(
-                A[j + 3, i],
+                A[r + 3, i],
                 x3,
-                fma(A[j + 2, i], x2, fma(A[j + 1, i], x1, fma(A[j, i], x0, out[i]))),
+                fma(A[r + 2, i], x2, fma(A[r + 1, i], x1, fma(A[r, i], x0, out[i]))),
             )
         j += 4
-    while j < r:
-        xj = x[j]
+    while j < n:
+        xj, r = x[start + j], base + j
         for i in range(m):
-            out[i] = fma(A[j, i], xj, out[i])
+            out[i] = fma(A[r, i], xj, out[i])
         j += 1
+
+
+@inlined
+def add_matvec_rows(A, x, out):
+    """``out += sum_j A[j, :] x_j`` (``+= A^T x``), four rows at a time (:func:`_add_rows`):
+    used by :func:`matvec_rows`; :func:`matvec_rows_pair` keeps the same order."""
+    _add_rows(A, 0, x, 0, x.shape[0], out)
 
 
 @inlined
@@ -214,14 +219,23 @@ def matvec_rows_pair(A, x, y, out_x, out_y):
 
 
 @inlined
-def _leaky_tanh(x, W_inT, v, leak, h, em1, bits):
+def add_window_rows(A, v, start, out):
+    """``out += sum_b sum_j A[b w + j, :] v[b, start + j]`` for each block ``b`` of ``v`` (one
+    window per output) and tap ``j < w``, ``w = A.shape[0] / v.shape[0]``: ``W^in v``, block after
+    block in :func:`_add_rows`' order (the window of the references read in place, from column
+    ``start``)."""
+    width = A.shape[0] // v.shape[0]
+    for b in range(v.shape[0]):
+        _add_rows(A, b * width, v[b], start, width, out)
+
+
+@inlined
+def _leaky_tanh(x, W_inT, v, start, leak, h, em1, bits):
     """``x <- (1 - gamma) x + gamma tanh(h + W^in v)``, with ``h = W^r x`` on entry
-    (overwritten); ``v`` is ``(blocks, width)``, block ``b`` meeting rows ``b width ..
-    (b + 1) width - 1`` of ``W_inT``."""
+    (overwritten); ``v`` is ``(blocks, ...)``, the window of block ``b`` its columns ``start ..
+    start + width - 1``, meeting rows ``b width .. (b + 1) width - 1`` of ``W_inT``."""
     r = x.shape[0]
-    width = v.shape[1]
-    for b in range(v.shape[0]):  # four taps per pass over h
-        add_matvec_rows(W_inT[b * width : (b + 1) * width], v[b], h)
+    add_window_rows(W_inT, v, start, h)
     tanh_inplace(h, em1, bits)
     keep = 1.0 - leak
     for i in range(r):
@@ -229,7 +243,7 @@ def _leaky_tanh(x, W_inT, v, leak, h, em1, bits):
 
 
 @inlined
-def reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits):
+def reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits, start=0):
     """Reservoir update, eqs. (ESN-C update) and (ESN-L update), in place.
 
     ``x <- (1 - gamma) x + gamma tanh(W^r x + W^in v)``
@@ -240,26 +254,29 @@ def reservoir_update(x, W_rT, W_inT, v, leak, h, em1, bits):
     W_rT : (r, r) reservoir, transposed.
     W_inT : (p delta, r) input layer, transposed.
     v : (p, delta) input, a window per output: the future references (ESN-C) or past
-        measurements (ESN-L); the paper's plant has one output (``p = 1``).
+        measurements (ESN-L); the paper's plant has one output (``p = 1``).  With ``start``, the
+        windows are the columns ``start .. start + delta - 1`` of a longer ``v``.
     leak : leak rate gamma.
     h, em1 : (r,) float64 scratch space; bits : (r,) int64 scratch space.
     """
     matvec_rows(W_rT, x, h)
-    _leaky_tanh(x, W_inT, v, leak, h, em1, bits)
+    _leaky_tanh(x, W_inT, v, start, leak, h, em1, bits)
 
 
 @inlined
-def reservoir_update_pair(x_c, v_c, x_l, v_l, W_rT, W_inT, leak, h_c, h_l, em1, bits):
-    """Both reservoir updates of a step (ESN-C with ``v_c``, ESN-L with ``v_l``) with one pass over
-    ``W_r``.
+def reservoir_update_pair(
+    x_c, v_c, x_l, v_l, W_rT, W_inT, leak, h_c, h_l, em1, bits, start_c=0, start_l=0
+):
+    """Both reservoir updates of a step (ESN-C with ``v_c``, ESN-L with ``v_l``, each from its
+    column ``start_*``) with one pass over ``W_r``.
 
     The same numbers as ``reservoir_update(x_c, ..., v_c, ...)`` then ``reservoir_update(x_l, ...,
     v_l, ...)`` (the reservoirs share ``W_r`` and ``W_in``, section 3.1); ``h_c`` and ``h_l`` are
     (r,) scratch space.
     """
     matvec_rows_pair(W_rT, x_c, x_l, h_c, h_l)
-    _leaky_tanh(x_c, W_inT, v_c, leak, h_c, em1, bits)
-    _leaky_tanh(x_l, W_inT, v_l, leak, h_l, em1, bits)
+    _leaky_tanh(x_c, W_inT, v_c, start_c, leak, h_c, em1, bits)
+    _leaky_tanh(x_l, W_inT, v_l, start_l, leak, h_l, em1, bits)
 
 
 @inlined

@@ -123,12 +123,11 @@ def controller_step(
     finite = True
     for j in range(p):
         y_meas = sensor(y[j], noise[j, kk])
-        window = y_window[j]
         error[j] = y_ref[j, kk] - y_meas
-        change[j] = window[delta - 1] - y_meas
+        change[j] = y_window[j, delta - 1] - y_meas
         for t in range(delta - 1):
-            window[t] = window[t + 1]
-        window[delta - 1] = y_meas
+            y_window[j, t] = y_window[j, t + 1]
+        y_window[j, delta - 1] = y_meas
         out[j, kk] = y[j]
         out[row_y_meas + j, kk] = y_meas
         finite = finite and np.isfinite(y_meas)
@@ -178,7 +177,7 @@ def controller_step(
     if feedforward and learns:
         reservoir_update_pair(
             hist.x_c,
-            y_ref[:, kk + 1 : kk + 1 + delta],
+            y_ref,
             hist.x_l,
             y_window,
             fixed.W_rT,
@@ -188,21 +187,32 @@ def controller_step(
             scratch.h2,
             scratch.em1,
             scratch.bits,
+            kk + 1,
+            0,
         )
     elif learns:  # a prior phase drives the ESN-L only
         reservoir_update(
-            hist.x_l, fixed.W_rT, fixed.W_inT, y_window, leak, scratch.h, scratch.em1, scratch.bits
+            hist.x_l,
+            fixed.W_rT,
+            fixed.W_inT,
+            y_window,
+            leak,
+            scratch.h,
+            scratch.em1,
+            scratch.bits,
+            0,
         )
     elif feedforward:  # a readout that does not learn still needs its ESN-C driven
         reservoir_update(
             hist.x_c,
             fixed.W_rT,
             fixed.W_inT,
-            y_ref[:, kk + 1 : kk + 1 + delta],
+            y_ref,
             leak,
             scratch.h,
             scratch.em1,
             scratch.bits,
+            kk + 1,
         )
 
 
@@ -440,4 +450,5 @@ def washout(x, fixed, leak, steps, scratch):
                 scratch.h[i],
                 scratch.em1[i],
                 scratch.bits[i],
+                0,
             )

@@ -667,7 +667,10 @@ class Simulation:
                     if into is None
                     else into[:, :, at : at + n]
                 )
-                y_ref = self.y_ref.reshape(self.layout.p, -1)[:, k0 : k0 + n + delta]
+                # (p, n + delta), contiguous: the kernels read it row by row
+                y_ref = np.ascontiguousarray(
+                    self.y_ref.reshape(self.layout.p, -1)[:, k0 : k0 + n + delta]
+                )
                 try:
                     self.loop.advance(self.state, law, leak, k0, n, y_ref, noise, empty, out)
                 except PlantFailed as failure:
