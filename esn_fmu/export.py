@@ -135,7 +135,16 @@ def from_run(
     """Seed ``seed``'s controller saved by ``run`` after ``step`` steps (``None``: its end)."""
     from .logs import read_controller, read_manifest
 
+    from .logs import layout_of
+
     manifest = read_manifest(run, storage_options=storage_options)
+    layout = layout_of(manifest)
+    if not layout.is_siso:
+        raise ConfigError(
+            f"run {os.fspath(run)!r} controls {layout.m} inputs and {layout.p} outputs; the "
+            "exported controller has one input and one output (a MIMO export is not built yet, "
+            "docs/mimo.md)"
+        )
     config = RunConfig.from_dict(manifest["config"])
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise ConfigError(f"seed={seed!r}: must be a seed (an integer) of the run")

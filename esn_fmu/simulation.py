@@ -586,8 +586,9 @@ class Simulation:
         noise = np.empty((self.n_seeds, p, prior.steps))
         for idx, seed in enumerate(self.seeds):
             rng = stream(int(seed), "prior")
-            inputs[idx] = rng.normal(prior.mean, prior.std, (m, prior.steps))
-            noise[idx] = rng.standard_normal((p, prior.steps)) * self.config.controller.noise_std
+            # step-major draws (a step's m inputs, then the next step's): one input is the paper's
+            inputs[idx] = rng.normal(prior.mean, prior.std, (prior.steps, m)).T
+            noise[idx] = rng.standard_normal((prior.steps, p)).T * self.config.controller.noise_std
         out = np.empty((self.n_seeds, self.layout.n_rows, prior.steps))
         self.loop.reset()
         self.loop.start_histories(self.state)
@@ -657,8 +658,9 @@ class Simulation:
                 n = min(block_steps, end - k0)
                 if snapshot_every:
                     n = min(n, snapshot_every - k0 % snapshot_every)
+                # step-major (a step's p draws together), so no draw depends on the block's length
                 noise = (
-                    np.stack([g.standard_normal((self.layout.p, n)) for g in self._noise])
+                    np.stack([g.standard_normal((n, self.layout.p)).T for g in self._noise])
                     * ctrl.noise_std
                 )
                 at = k0 - self.k_start

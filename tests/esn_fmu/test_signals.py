@@ -9,6 +9,7 @@ on it.
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
@@ -173,7 +174,7 @@ def test_a_run_records_its_layout_and_a_run_without_one_reads_as_siso(tmp_path):
     assert list(read_log(out, columns=["y"]).columns) == ["seed", "k", "y"]
 
 
-def test_a_plant_with_several_inputs_is_refused_before_a_step_is_taken():
+def test_a_plant_of_more_inputs_than_outputs_is_refused_before_a_step_is_taken():
     from esn_fmu import simulate
     from esn_fmu.plants import BuiltinPlant
 
@@ -181,5 +182,51 @@ def test_a_plant_with_several_inputs_is_refused_before_a_step_is_taken():
         def signals(self):
             return SignalLayout(("a", "b"), ("y",))
 
-    with pytest.raises(ConfigError, match="2 inputs and 1 outputs; the controller closes one"):
+    with pytest.raises(ConfigError, match="2 inputs and 1 outputs: the P-D law pairs each input"):
         simulate(RunConfig(method="fb", steps=10), [0], plant=TwoInputs(RunConfig().plant))
+
+
+def test_a_mimo_run_logs_each_element_saves_its_controllers_and_continues_exactly(tmp_path):
+    """The quadruple tank through esn_fmu.run: one log column per level and pump, the saved
+    controllers with their 2 x 2 shapes, and a run of 200 steps equal to one of 100 continued
+    for 100, bit for bit."""
+    from esn_fmu import MimoPlant, Step
+    from esn_fmu.export import export_controller
+    from esn_fmu.logs import read_controller
+
+    levels = (14.0, 11.0)
+    config = RunConfig(method="esn+fb", reference=Step(level=levels), steps=200)
+    factory = lambda: MimoPlant("quadruple_tank", reference=levels)  # noqa: E731
+    whole = run(config, range(2), tmp_path / "whole", plant_factory=factory)
+    assert whole.n_diverged == 0
+    # the summary's final error is every output's (the last 10 % of the steps, in cm)
+    last = read_log(tmp_path / "whole", steps=(180, 200), columns=["y_ref", "y"])
+    errors = [np.abs(last[f"y_ref[{h}]"] - last[f"y[{h}]"]) for h in ("h1", "h2")]
+    assert whole.final_mean_abs_error == pytest.approx(np.concatenate(errors).mean(), rel=1e-12)
+    log = read_log(tmp_path / "whole", columns=["y", "u_bar"])
+    assert list(log.columns) == ["seed", "k", "y[h1]", "y[h2]", "u_bar[v1]", "u_bar[v2]"]
+    assert read_manifest(tmp_path / "whole")["signals"] == {
+        "inputs": ["v1", "v2"],
+        "outputs": ["h1", "h2"],
+    }
+    saved = read_controller(tmp_path / "whole", 1)
+    assert saved["w_out"].shape == (2, 50) and saved["W_inT"].shape == (10, 50)
+    assert saved["y_window"].shape == (2, 5) and saved["u_min"].shape == (2,)
+
+    half = RunConfig(method="esn+fb", reference=Step(level=levels), steps=100)
+    run(half, range(2), tmp_path / "first", plant_factory=factory)
+    run(
+        half,
+        range(2),
+        tmp_path / "second",
+        plant_factory=factory,
+        init_from=tmp_path / "first",
+    )
+    first = read_log(tmp_path / "first")
+    second = read_log(tmp_path / "second")
+    joined = pd.concat([first, second]).sort_values(["seed", "k"]).reset_index(drop=True)
+    whole_log = read_log(tmp_path / "whole")
+    pd.testing.assert_frame_equal(joined, whole_log)
+
+    with pytest.raises(ConfigError, match="controls 2 inputs and 2 outputs"):
+        export_controller(tmp_path / "c.fmu", run=tmp_path / "whole", seed=0)
