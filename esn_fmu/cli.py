@@ -25,6 +25,7 @@ from .config import (
     RunConfig,
     builtin_plant_spec,
     check_toml_types,
+    mimo_plant_names,
     read_toml,
     set_path,
     split_study,
@@ -168,6 +169,27 @@ def _method_name(text: str) -> str:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _step_level(text: str) -> float | tuple[float, ...]:
+    """``--step-level``: a number, or one per output separated by commas."""
+    try:
+        values = tuple(float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: a number, or one per output separated by commas (14,11)"
+        ) from None
+    return values[0] if len(values) == 1 else values
+
+
+def _pairing(text: str) -> list[int]:
+    """``--pairing``: the output index of each input, separated by commas."""
+    try:
+        return [int(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: the output index of each input, separated by commas (1,0)"
+        ) from None
+
+
 def _add_reference_arguments(g: Any) -> None:
     """The reference a run follows and its length (``run``, ``tune``; ``inspect`` shows what
     the same flags would scale by)."""
@@ -178,7 +200,10 @@ def _add_reference_arguments(g: Any) -> None:
     )
     g.add_argument("--reference-column", help="column of the reference file to use")
     g.add_argument(
-        "--step-level", type=float, help=f"height of the step reference (default {Step().level})"
+        "--step-level",
+        type=_step_level,
+        help=f"height of the step reference (default {Step().level}); for a plant with several "
+        "outputs one per output, in their order: --step-level 14,11",
     )
     g.add_argument("--steps", type=int, help=f"closed-loop steps (default {_default('steps')})")
 
@@ -234,7 +259,8 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> No
     g.add_argument(
         "--plant",
         help=f"built-in plant: {', '.join(builtin_plant_names())} (default "
-        f"{_default('plant.name')})",
+        f"{_default('plant.name')}); with several inputs and outputs: "
+        f"{', '.join(mimo_plant_names())} (docs/mimo.md)",
     )
     g.add_argument(
         "--switch-step",
@@ -277,6 +303,12 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> No
     h.add_argument("--forgetting-factor", help="RLS lambda: a number or e.g. '1-10**U(-4,-2)'")
     h.add_argument("--kp", help="P gain K_P: a number or e.g. 'U(0,0.01)'")
     h.add_argument("--kd", help="D gain K_D: a number or e.g. 'U(0,1e-4)'")
+    h.add_argument(
+        "--pairing",
+        type=_pairing,
+        help="a plant with several inputs and outputs: the output (index, in the plant's order) "
+        "each input's P-D law acts on, e.g. 1,0 (default: input i with output i)",
+    )
     h.add_argument(
         "--reservoir-size", type=int, help=f"r (default {_default('controller.reservoir_size')})"
     )
@@ -486,6 +518,7 @@ _FLAG_PATHS = {
     "forgetting_factor": "controller.forgetting_factor",
     "kp": "controller.k_p",
     "kd": "controller.k_d",
+    "pairing": "controller.pairing",
     "reservoir_size": "controller.reservoir_size",
     "tap_size": "controller.tap_size",
     "spectral_radius": "controller.spectral_radius",

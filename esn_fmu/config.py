@@ -58,6 +58,8 @@ __all__ = [
     "PriorConfig",
     "ControllerConfig",
     "FmuPlantConfig",
+    "MimoPlantConfig",
+    "mimo_plant_names",
     "RunConfig",
     "builtin_plant_spec",
     "plant_errors",
@@ -330,6 +332,38 @@ def image_of_range(
 
 def _pairs_to_json(pairs: tuple[tuple[str, ParameterValue], ...]) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in pairs}
+
+
+@dataclass(frozen=True, slots=True)
+class MimoPlantConfig(_Config):
+    """A built-in plant with several inputs and outputs (:mod:`plant_models.mimo`, by name: the
+    plant is then :class:`esn_fmu.plants.MimoPlant`, its outputs scaled by the region the run's
+    reference visits)."""
+
+    name: str
+
+    def __post_init__(self) -> None:
+        from plant_models.mimo import MIMO_MODELS
+
+        if self.name not in MIMO_MODELS:
+            raise ConfigError(
+                f"unknown MIMO plant {self.name!r}: choose one of {', '.join(MIMO_MODELS)}"
+            )
+
+    def signals(self) -> SignalLayout:
+        from plant_models.mimo import mimo_model
+
+        model = mimo_model(self.name)
+        return SignalLayout(
+            tuple(s.name for s in model.inputs), tuple(s.name for s in model.outputs)
+        )
+
+
+def mimo_plant_names() -> tuple[str, ...]:
+    """The built-in plants with several inputs and outputs."""
+    from plant_models.mimo import MIMO_MODELS
+
+    return tuple(MIMO_MODELS)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -609,16 +643,24 @@ class FmuPlantConfig(_Config):
         return image_of_range(self.input_min, self.input_max, lambda u_fmu: (u_fmu - o_u) / s_u)
 
 
-def _plant_to_json(plant: "PlantSpec | FmuPlantConfig") -> dict[str, Any]:
-    """A built-in plant is its coefficients; an FMU plant ``{"fmu": {...}}``."""
+def _plant_to_json(plant: "PlantSpec | FmuPlantConfig | MimoPlantConfig") -> dict[str, Any]:
+    """A built-in plant is its coefficients (a MIMO one its name); an FMU plant
+    ``{"fmu": {...}}``."""
     return {"fmu": plant.to_dict()} if isinstance(plant, FmuPlantConfig) else plant.to_dict()
 
 
-def _plant_from_json(plant: Any, name: str = "plant") -> "PlantSpec | FmuPlantConfig":
-    if isinstance(plant, (PlantSpec, FmuPlantConfig)):
+def _plant_from_json(
+    plant: Any, name: str = "plant"
+) -> "PlantSpec | FmuPlantConfig | MimoPlantConfig":
+    if isinstance(plant, (PlantSpec, FmuPlantConfig, MimoPlantConfig)):
         return plant
     if not isinstance(plant, Mapping):
         raise ConfigError(f"plant: expected a table, got {plant!r}")
+    if plant.get("name") in mimo_plant_names():
+        if set(plant) != {"name"}:
+            extra = sorted(set(plant) - {"name"})
+            raise ConfigError(f"plant: {plant['name']} takes only its name (it has {extra})")
+        return MimoPlantConfig(plant["name"])
     if "fmu" in plant:
         if set(plant) != {"fmu"}:
             raise ConfigError(
@@ -662,11 +704,12 @@ class RunConfig(_Config):
 
     method: Method = field(default=Method.ESN_FB, metadata=codec(_encode, _method_from_json))
     """A control method (:mod:`esn_fmu.methods`)."""
-    plant: "PlantSpec | FmuPlantConfig" = field(
+    plant: "PlantSpec | FmuPlantConfig | MimoPlantConfig" = field(
         default_factory=lambda: builtin_plant_spec("nonlinear1"),
         metadata=codec(_plant_to_json, _plant_from_json),
     )
-    """A built-in plant (:class:`~plant_models.PlantSpec`) or an FMU (:class:`FmuPlantConfig`)."""
+    """A built-in plant (:class:`~plant_models.PlantSpec`), a built-in plant with several inputs
+    and outputs (:class:`MimoPlantConfig`) or an FMU (:class:`FmuPlantConfig`)."""
     reference: Reference = field(
         default=TRACKING, metadata=codec(_encode, lambda value, name: reference_from_dict(value))
     )
@@ -675,10 +718,10 @@ class RunConfig(_Config):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "method", _method_from_json(self.method))
-        if not isinstance(self.plant, (PlantSpec, FmuPlantConfig)):
+        if not isinstance(self.plant, (PlantSpec, FmuPlantConfig, MimoPlantConfig)):
             raise ConfigError(
-                f"plant={self.plant!r}: expected a built-in plant (builtin_plant_spec(...)) "
-                "or an FMU (FmuPlantConfig(...))"
+                f"plant={self.plant!r}: expected a built-in plant (builtin_plant_spec(...), "
+                "MimoPlantConfig(...)) or an FMU (FmuPlantConfig(...))"
             )
         delta = self.controller.tap_size
         _require(
@@ -696,7 +739,9 @@ class RunConfig(_Config):
     def signals(self) -> SignalLayout:
         """The plant's inputs and outputs as the config names them: an FMU's variables, else one
         input and one output (a plant object's are its own ``signals()``)."""
-        return SISO if self.fmu is None else self.fmu.signals()
+        if isinstance(self.plant, (FmuPlantConfig, MimoPlantConfig)):
+            return self.plant.signals()
+        return SISO
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> "RunConfig":

@@ -16,7 +16,7 @@ from numba import njit
 from plant_models import PlantSpec
 from plant_models.nonlinear import nonlinear_transition
 
-from .config import builtin_plant_spec, plant_errors
+from .config import MimoPlantConfig, builtin_plant_spec, plant_errors
 from .errors import ConfigError, EsnFmuError
 from .scaling import Scaling
 from .signals import SignalLayout
@@ -227,22 +227,29 @@ def open_plant(
     region: tuple[float, float] | None = None,
     parsed: "ParsedDescription | None" = None,
 ) -> "FmuPlant": ...
+@overload
+def open_plant(
+    spec: MimoPlantConfig, archive: None = None, *, levels: tuple[float, ...] | None = None
+) -> "MimoPlant": ...
 
 
 def open_plant(
-    spec: "PlantSpec | FmuPlantConfig",
+    spec: "PlantSpec | FmuPlantConfig | MimoPlantConfig",
     archive: "FmuArchive | None" = None,
     *,
     region: tuple[float, float] | None = None,
     parsed: "ParsedDescription | None" = None,
-) -> "BuiltinPlant | FmuPlant":
+    levels: tuple[float, ...] | None = None,
+) -> "BuiltinPlant | FmuPlant | MimoPlant":
     """The plant object a plant spec describes (the one place plants are built from a spec).
 
     A :class:`~plant_models.PlantSpec` gives a :class:`BuiltinPlant`; an
     :class:`~esn_fmu.fmu.FmuPlantConfig` gives an :class:`~esn_fmu.fmu.FmuPlant`, reusing
     ``archive`` (an FMU already opened and extracted) when given; ``region`` is the output range
     the reference visits in the FMU's units (what ``scaling="visited"`` scales by); ``parsed``
-    is the coordinator's model description of the FMU (a worker does not read it again).
+    is the coordinator's model description of the FMU (a worker does not read it again); a
+    :class:`~esn_fmu.config.MimoPlantConfig` gives a :class:`MimoPlant` scaled by ``levels``, the
+    level each output's reference reaches.
 
     Examples
     --------
@@ -253,10 +260,15 @@ def open_plant(
         if archive is not None:
             raise ConfigError("archive= is for FMU plants; a built-in plant has none")
         return BuiltinPlant(spec)
+    if isinstance(spec, MimoPlantConfig):
+        return MimoPlant(spec.name, reference=levels)
     from .fmu import FmuPlant, FmuPlantConfig
 
     if not isinstance(spec, FmuPlantConfig):
-        raise ConfigError(f"a plant is a PlantSpec or an FmuPlantConfig, not {type(spec).__name__}")
+        raise ConfigError(
+            "a plant is a PlantSpec, a MimoPlantConfig or an FmuPlantConfig, not "
+            f"{type(spec).__name__}"
+        )
     return FmuPlant(spec, archive, region=region, parsed=parsed)
 
 

@@ -200,6 +200,38 @@ class SignalLayout:
                 offset.append(o)
         return np.array(role), np.array(scale, dtype=float), np.array(offset, dtype=float)
 
+    def check_loop(self, reference: np.ndarray) -> None:
+        """Refuse a loop the controller cannot close on this plant, before a step is taken: as
+        many inputs as outputs (the P-D law pairs them), and a reference of one row per output
+        (``reference``'s samples, ``(steps,)`` or ``(p, steps)``)."""
+        if self.m != self.p:
+            raise ConfigError(
+                f"the plant has {self.m} inputs and {self.p} outputs: the P-D law pairs each "
+                "input with one output, so it needs as many of each (a gain matrix for m != p is "
+                "not built yet, docs/mimo.md)"
+            )
+        rows = reference.shape[0] if reference.ndim == 2 else 1
+        if rows != self.p:
+            raise ConfigError(
+                f"the reference gives {rows} output(s), the plant has {self.p} "
+                f"({', '.join(self.outputs)}): give one level per output, e.g. "
+                "Step(level=(...)) or --step-level a,b"
+            )
+
+    def pairing_matrix(self, pairing: Sequence[int] | None) -> np.ndarray:
+        """The P-D law's ``(m, p)`` matrix: input ``i`` acts on output ``pairing[i]`` (each input
+        on the output of its own index when ``None``)."""
+        pairing = tuple(range(self.m)) if pairing is None else tuple(pairing)
+        if len(pairing) != self.m or max(pairing) >= self.p or len(set(pairing)) != self.m:
+            raise ConfigError(
+                f"pairing={pairing!r}: give each of the {self.m} inputs "
+                f"({', '.join(self.inputs)}) one of the {self.p} outputs "
+                f"({', '.join(self.outputs)}) by index, each once"
+            )
+        G = np.zeros((self.m, self.p))
+        G[np.arange(self.m), pairing] = 1.0
+        return G
+
     def by_column(self, out: np.ndarray) -> dict[str, np.ndarray]:
         """The kernel's output ``(n_seeds, n_rows, steps)`` as one view ``(n_seeds, steps)`` per
         log column."""

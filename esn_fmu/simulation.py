@@ -27,7 +27,7 @@ import pandas as pd
 
 from plant_models import PlantSpec
 
-from .config import RunConfig
+from .config import MimoPlantConfig, RunConfig
 from .controller import ControllerState, HyperDraws, init_controller
 from .errors import ConfigError, EsnFmuError
 from .hyper import HYPER_NAMES
@@ -450,27 +450,26 @@ class Simulation:
             )
         if plant is None and config.fmu is not None:  # the config's plant is an FMU
             plant = open_plant(config.fmu)
+        if plant is None and isinstance(config.plant, MimoPlantConfig):
+            if engine == "fused":
+                raise ConfigError(
+                    f"engine='fused' runs the paper's plants; {config.plant.name} is stepped "
+                    "('stepper')"
+                )
+            # its outputs scaled by the region the reference visits: each output's last level
+            levels = checked_values(config.reference, k_start + config.steps)
+            config.plant.signals().check_loop(levels)
+            plant = open_plant(config.plant, levels=tuple(np.atleast_2d(levels)[:, -1]))
         if plant is not None:
             require_plant(plant)
         ctrl = config.controller
         self.layout = plant.signals() if plant is not None else SISO
         """The plant's inputs and outputs: the rows of the kernel's output, the log's columns."""
-        m, p = self.layout.m, self.layout.p
-        if m != p:
-            raise ConfigError(
-                f"the plant has {m} inputs and {p} outputs: the P-D law pairs each input with "
-                "one output, so it needs as many of each (a gain matrix for m != p is not built "
-                "yet, docs/mimo.md)"
-            )
+        m = self.layout.m
         self.scaling = plant.scaling() if plant is not None else IDENTITY
         """The maps between the plant's units and the controller's (:mod:`esn_fmu.scaling`)."""
         reference = checked_values(config.reference, k_start + config.steps + ctrl.tap_size)
-        if (reference.shape[0] if reference.ndim == 2 else 1) != p:
-            raise ConfigError(
-                f"the reference gives {reference.shape[0] if reference.ndim == 2 else 1} "
-                f"output(s), the plant has {p} ({', '.join(self.layout.outputs)}): give one "
-                "level per output, e.g. Step(level=(...))"
-            )
+        self.layout.check_loop(reference)
         if is_normalised(config.reference):
             self.y_ref, self.y_ref_plant = reference, self.scaling.reference_to_plant(reference)
         else:
@@ -489,7 +488,11 @@ class Simulation:
             self.seeds,
             actuator=self.actuator,
             u_rest=self.scaling.rest(m),
-            pairing=None if self.layout.is_siso else self._pairing(),
+            pairing=(
+                None
+                if self.layout.is_siso
+                else self.layout.pairing_matrix(config.controller.pairing)
+            ),
         )
         if start is not None:
             start.check(self.state, ctrl)
@@ -518,24 +521,6 @@ class Simulation:
         self.end_state: dict[str, np.ndarray | list] | None = None
         """:meth:`saved` after the last step, once :meth:`blocks` has run to the end."""
         self.prior: dict[str, np.ndarray] | None = None
-
-    def _pairing(self) -> np.ndarray:
-        """The P-D law's ``(m, p)`` matrix: input ``i`` acts on output ``pairing[i]`` (the
-        config's ``controller.pairing``; each input on the output of its own index by
-        default)."""
-        m, p = self.layout.m, self.layout.p
-        pairing = self.config.controller.pairing
-        if pairing is None:
-            pairing = tuple(range(m))
-        if len(pairing) != m or max(pairing) >= p:
-            raise ConfigError(
-                f"pairing={pairing!r}: give each of the {m} inputs "
-                f"({', '.join(self.layout.inputs)}) one of the {p} outputs "
-                f"({', '.join(self.layout.outputs)}) by index, each once"
-            )
-        G = np.zeros((m, p))
-        G[np.arange(m), pairing] = 1.0
-        return G
 
     @property
     def n_seeds(self) -> int:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -317,3 +318,53 @@ def test_every_config_field_a_flag_sets_names_a_flag_the_run_command_has():
     assert flag_of("k_p") == "--kp" and flag_of("step_size") == "--step-size"
     with pytest.raises(KeyError):
         flag_of("no_such_field")
+
+
+def test_a_mimo_plant_runs_from_the_command_line_with_a_level_per_output(run_cli, tmp_path):
+    """``--plant quadruple_tank --step-level 14,11``: both levels logged by name, the plant and
+    its signals in run.json; a study file says the same with a level list and a pairing."""
+    from esn_fmu.logs import read_log, read_manifest
+
+    result = run_cli(
+        "run", "--plant", "quadruple_tank", "--reference", "step", "--step-level", "14,11",
+        "--steps", "300", "--seeds", "2", "--out", "tank", "--quiet",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    manifest = read_manifest(tmp_path / "tank")
+    assert manifest["config"]["plant"] == {"name": "quadruple_tank"}
+    assert manifest["signals"] == {"inputs": ["v1", "v2"], "outputs": ["h1", "h2"]}
+    frame = read_log(tmp_path / "tank", columns=["y_ref", "y"])
+    assert list(frame.columns) == ["seed", "k", "y_ref[h1]", "y_ref[h2]", "y[h1]", "y[h2]"]
+    assert set(frame["y_ref[h2]"]) == {11.0}
+
+    (tmp_path / "zones.toml").write_text(
+        'method = "fb"\nsteps = 100\nseeds = 1\n[plant]\nname = "two_zone"\n'
+        '[reference]\nkind = "step"\nlevel = [300.0, 296.0]\n[controller]\npairing = [1, 0]\n'
+    )
+    result = run_cli("run", "--config", "zones.toml", "--out", "zones", "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert read_manifest(tmp_path / "zones")["config"]["controller"]["pairing"] == [1, 0]
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--plant", "mixing_tank", "--step-level", "1.2"], "the reference gives 1 output"),
+        (["--plant", "nonlinear1", "--step-level", "1,2"], "the reference gives 2 output"),
+        (
+            ["--plant", "two_zone", "--step-level", "300,296", "--pairing", "0,5"],
+            r"pairing=\(0, 5\): give each of the 2 inputs \(P1, P2\)",
+        ),
+        (["--plant", "two_zone", "--step-level", "300,x"], "one per output separated by commas"),
+        (["--plant", "triple_tank"], "triple_tank"),
+    ],
+)
+def test_a_mimo_loop_that_cannot_be_closed_is_exit_2_and_nothing_written(
+    run_cli, tmp_path, flags, message
+):
+    result = run_cli(
+        "run", *flags, "--reference", "step", "--steps", "50", "--seeds", "1", "--out", "r"
+    )  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    assert re.search(message, result.stderr), result.stderr
+    assert not (tmp_path / "r").exists()
