@@ -18,7 +18,7 @@ guard_damaged_cache()
 from plant_models import PlantSpec
 
 from .methods import METHODS, Method, MethodSpec
-from .config import ControllerConfig, FmuPlantConfig, PriorConfig, RunConfig
+from .config import ControllerConfig, FmuPlantConfig, MimoPlantConfig, PriorConfig, RunConfig
 from .errors import ConfigError, EsnFmuError, FMUError, OutputError, RunError
 from .hyper import LogUniform, OneMinusLogUniform, Uniform, parse_hyper
 from .protocol import Plant, PlantBase
@@ -62,6 +62,7 @@ __all__ = [
     "PlantSpec",
     "PriorConfig",
     "RunConfig",
+    "MimoPlantConfig",
     "RunError",
     "RunSummary",
     "TuneResult",
