@@ -163,6 +163,14 @@ def seed_stats(
     ((50,), 4)
     """
     manifest = read_manifest(path)
+    layout = layout_of(manifest)
+    if not layout.is_siso:
+        raise DataError(
+            f"run {str(path)!r} has {layout.p} outputs ({', '.join(layout.outputs)}): the seed "
+            "statistics read a run of one input and one output (per output: read_log(run, "
+            "columns=['y']) gives each element; the analysis per output is not built yet, "
+            "docs/mimo.md)"
+        )
     steps = int(manifest["config"]["steps"])
     count = np.zeros(steps)
     sums = {name: np.zeros(steps) for name in signals}
