@@ -7,6 +7,10 @@ its index (and, for the two plants that pairing cannot close, crosswise too).  P
 |error| of the last 20 % of the steps over the finite seeds, in % of each output's step from rest,
 and the diverged seeds.
 
+Then the controller's cost per seed-step with two inputs and two outputs against one of each, at
+the same reservoir size (``controller_step_batch`` alone, ESN+FB, the plant's cost left out),
+interleaved rounds in this process.
+
 Writes ``docs/benchmarks/mimo.md`` (what ``docs/mimo.md`` cites).
 
     python benchmarks/mimo.py                 # 10 seeds, 3,000 steps
@@ -56,10 +60,43 @@ def final_errors(name, levels, pairing, method, seeds, steps):
     return 100 * mae / step, int((~finite).sum()), seconds
 
 
+def controller_cost(dims: int, seeds: int, steps: int):
+    """A timer of ``steps`` ESN+FB controller steps of ``seeds`` seeds with ``dims`` inputs and
+    outputs (µs per seed-step); each call starts from the same state."""
+    from esn_fmu.controller import init_controller
+    from esn_fmu.equations import LAW_ESN_FB
+    from esn_fmu.kernel import controller_step_batch
+
+    config = ControllerConfig()
+    state, _ = init_controller(config, np.arange(seeds), pairing=np.eye(dims))
+    saved = state.arrays()
+    rng = np.random.default_rng(0)
+    y = rng.uniform(0.5, 1.5, (seeds, dims))
+    y_ref = np.ones((dims, steps + config.tap_size))
+    noise = rng.normal(0, 0.01, (seeds, dims, steps))
+    u_given = np.empty((seeds, dims, 0))
+    rows = 2 * dims + 4 * dims
+    out = np.empty((seeds, rows, steps))
+    u_bar = np.empty((seeds, dims))
+
+    def once() -> float:
+        state.restore(saved)
+        started = time.perf_counter()
+        for k in range(steps):
+            controller_step_batch(
+                k, k, LAW_ESN_FB, 0.8, y, y_ref, noise, u_given, *state.groups(), out, u_bar
+            )
+        return (time.perf_counter() - started) / (seeds * steps) * 1e6
+
+    once()  # compile / load outside the timing
+    return once
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--rounds", type=int, default=8, help="interleaved rounds of the cost")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "benchmarks" / "mimo.md")
     args = parser.parse_args()
     lines = [
@@ -85,6 +122,19 @@ def main() -> None:
                 f"{diverged} of {args.seeds} | {seconds:.0f} |"
             )
             print(lines[-1], flush=True)
+    siso, mimo = controller_cost(1, 50, 2000), controller_cost(2, 50, 2000)
+    rounds = [(siso(), mimo()) for _ in range(args.rounds)]
+    ratios = sorted(b / a for a, b in rounds)
+    median = ratios[len(ratios) // 2]
+    lines += [
+        "",
+        f"The controller's cost (ESN+FB, r = 50, 50 seeds x 2,000 steps, `controller_step_batch` "
+        f"alone, {args.rounds} interleaved rounds): one input and one output "
+        f"{min(a for a, _ in rounds):.2f} µs per seed-step at best, two of each "
+        f"{min(b for _, b in rounds):.2f}; 2 x 2 / SISO per round: median {median:.2f} "
+        f"(range {ratios[0]:.2f}-{ratios[-1]:.2f}).",
+    ]
+    print(lines[-1])
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text("\n".join(lines) + "\n")
 

@@ -567,6 +567,12 @@ def tune(
         Called after each trial with its record (what ``tune.json`` lists).
     """
     optuna = _require_optuna()
+    layout = config.signals()
+    if not layout.is_siso:
+        raise ConfigError(
+            f"tune: the plant has {layout.m} inputs and {layout.p} outputs; a trial's score reads "
+            "one output (tuning a MIMO loop is not built yet, docs/mimo.md)"
+        )
     if trials is None and timeout is None:
         raise ConfigError("tune: give a budget, a number of trials or a wall time")
     if trials is not None and (isinstance(trials, bool) or not isinstance(trials, int)):

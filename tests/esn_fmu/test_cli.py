@@ -368,3 +368,13 @@ def test_a_mimo_loop_that_cannot_be_closed_is_exit_2_and_nothing_written(
     assert result.returncode == 2, result.stderr
     assert re.search(message, result.stderr), result.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_tune_refuses_a_mimo_plant_with_exit_2_and_nothing_written(run_cli, tmp_path):
+    result = run_cli(
+        "tune", "--plant", "two_zone", "--reference", "step", "--step-level", "300,296",
+        "--trials", "1", "--steps", "50", "--out", "study",
+    )  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    assert "tune: the plant has 2 inputs and 2 outputs" in result.stderr
+    assert not (tmp_path / "study").exists()
