@@ -12,7 +12,7 @@ import math
 import logging
 import time
 from concurrent.futures import Executor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple, Sequence
 
@@ -365,25 +365,12 @@ def run(
 
     started = time.perf_counter()
     sweep_orphans()  # what killed runs left in the temporary directory
-    options = RunOptions(
-        overwrite=overwrite,
-        resume=resume,
-        chunk_size=chunk_size,
-        block_steps=block_steps,
-        engine=engine,
-        executor=executor,
-        workers=workers,
-        isolate=isolate,
-        storage_options=storage_options,
-        lock=lock,
-        snapshot_every=snapshot_every,
-        progress=progress,
-    )
+    given = locals()  # RunOptions has a field for each of run()'s execution keywords, by name
     plan = RunPlan.make(
         with_fmu(config, fmu),
         seeds,
         out,
-        options,
+        RunOptions(**{f.name: given[f.name] for f in fields(RunOptions)}),
         plant_factory=plant_factory,
         init_from=init_from,
         init_seed=init_seed,

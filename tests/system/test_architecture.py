@@ -103,3 +103,26 @@ def test_the_controller_state_reaches_the_kernels_as_four_named_groups():
             "scratch",
         ]
         assert len(params) <= 17, fn.__name__
+
+
+def test_a_run_is_planned_once_and_its_body_stays_short():
+    """esn_fmu.run resolves its keywords into a RunPlan (RunOptions has a field for each of its
+    execution keywords, by name) and executes it in named steps: its own body is at most 40
+    lines."""
+    import ast
+    import inspect
+    from dataclasses import fields
+
+    from esn_fmu import runner
+    from esn_fmu.plan import RunOptions
+
+    parameters = inspect.signature(runner.run).parameters
+    for f in fields(RunOptions):
+        assert f.name in parameters and parameters[f.name].default == f.default, f.name
+    (node,) = [
+        n
+        for n in ast.parse(inspect.getsource(runner)).body
+        if isinstance(n, ast.FunctionDef) and n.name == "run"
+    ]
+    first = node.body[1] if isinstance(node.body[0], ast.Expr) else node.body[0]
+    assert node.end_lineno - first.lineno + 1 <= 40
