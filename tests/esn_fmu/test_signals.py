@@ -1,9 +1,9 @@
 """The signal layout: one declaration of every logged signal's width, from which the kernel's rows,
 the log's schema, the maps into plant units and the readers derive.
 
-The controller closes one loop today; these tests build a plant of 2 inputs and 3 outputs that no
-part of the layout may assume away, and check that the schema, the scaling and the loaders agree
-on it.
+The controller closes loops of as many inputs as outputs; these tests build a plant of 2 inputs
+and 3 outputs that no part of the layout may assume away, and check that the schema, the scaling
+and the loaders agree on it.
 """
 
 from __future__ import annotations

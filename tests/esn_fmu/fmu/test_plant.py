@@ -519,14 +519,17 @@ def test_archives_are_extracted_once_per_run(fmus, tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_open_plant_builds_the_plant_a_spec_describes(fmus, version):
-    from esn_fmu.plants import BuiltinPlant, open_plant
+    from esn_fmu.config import MimoPlantConfig
+    from esn_fmu.plants import BuiltinPlant, MimoPlant, open_plant
 
     assert isinstance(open_plant(builtin_plant_spec("nonlinear1")), BuiltinPlant)
+    mimo = open_plant(MimoPlantConfig("two_zone"), levels=(300.0, 296.0))
+    assert isinstance(mimo, MimoPlant) and mimo.reference == (300.0, 296.0)
     config = fmu_config(fmus, "nonlinear_plant", version)
     plant = open_plant(config)
     try:
         assert isinstance(plant, FmuPlant) and plant.config.path == config.path
     finally:
         plant.close()
-    with pytest.raises(ConfigError, match="PlantSpec or an FmuPlantConfig, not str"):
+    with pytest.raises(ConfigError, match="a MimoPlantConfig or an FmuPlantConfig, not str"):
         open_plant("nonlinear1")  # type: ignore[call-overload]
