@@ -246,11 +246,11 @@ def bare_do_step_us(path: str, seeds: int, steps: int) -> float:
     @njit(nogil=True)
     def loop(steps, calls, inputs, outputs, h):
         total = 0.0
+        u = np.full(inputs.at.size, 0.155)
         for k in range(steps):
             for i in range(calls.comps.size):
-                total += co_simulation_step(
-                    calls, calls.comps[i], inputs, outputs, 0.155, k * h, h
-                )[2]
+                co_simulation_step(calls, calls.comps[i], inputs, outputs, u, k * h, h)
+                total += outputs.buf[outputs.at[0]]
         return total
 
     plant = FmuPlant(FmuPlantConfig(path=path))

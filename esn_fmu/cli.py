@@ -357,13 +357,19 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> No
     )
     f.add_argument(
         "--input",
+        action="append",
         default=None,
+        metavar="NAME",
         help=f"FMU variable that receives u_bar (default {_default('fmu.input')}; FMI 3 elements "
-        "as "
-        "u[0])",
+        "as u[0]); several inputs: repeat it or give a comma list (--input v1 --input v2)",
     )
     f.add_argument(
-        "--output", default=None, help=f"FMU variable read as y (default {_default('fmu.output')})"
+        "--output",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help=f"FMU variable read as y (default {_default('fmu.output')}); several outputs: repeat "
+        "it or give a comma list",
     )
     f.add_argument(
         "--step-size",
@@ -545,6 +551,19 @@ _FLAG_PATHS = {
 }
 
 
+def variable_names(values: list[str]) -> list[str]:
+    """The FMU variables ``--input`` (``--output``) names: each value given, a comma list split
+    (``--input v1 --input v2`` and ``--input v1,v2`` are two inputs); a name given twice is an
+    error."""
+    names = [name.strip() for value in values for name in value.split(",")]
+    if any(not name for name in names):
+        raise ConfigError(f"{','.join(values)!r}: an empty variable name")
+    twice = sorted({name for name in names if names.count(name) > 1})
+    if twice:
+        raise ConfigError(f"the variable(s) {', '.join(twice)} are named twice")
+    return names
+
+
 def flag_of(path: str) -> str:
     """The command-line flag that sets the config field at ``path`` (``controller.k_p`` ->
     ``--kp``; a bare field name is looked up under ``controller.`` and ``fmu.`` too), from
@@ -623,6 +642,11 @@ def build_run_config(
     fmu_flags += (["--param"] if args.param else []) + (["--record"] if args.record else [])
     for dest, path in _FLAG_PATHS.items():
         value = getattr(args, dest)
+        if dest in ("input", "output") and value is not None:  # one variable, or several
+            names = variable_names(value)
+            for key in (dest, dest + "s"):
+                data.get("fmu", {}).pop(key, None)  # the flag replaces what the file names
+            path, value = (path, names[0]) if len(names) == 1 else (path + "s", names)
         if value is not None:
             set_path(data, path, str(value) if isinstance(value, Path) else value)
     if fmu_flags and "path" not in data.get("fmu", {}):
@@ -930,8 +954,8 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     try:
         config = FmuPlantConfig(
             path=args.fmu,
-            input=args.input,
-            output=args.output,
+            inputs=variable_names(args.input or ["u"]),
+            outputs=variable_names(args.output or ["y"]),
             scaling=args.scaling,
             input_min=args.input_min,
             input_max=args.input_max,
@@ -939,7 +963,11 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         )
         plant = FmuPlant(config, region=reference_region(run_config))
     except FmuConfigError as exc:
-        _say(f"  a run with --input {args.input} --output {args.output} cannot start: {exc}")
+        flags = " ".join(
+            [f"--input {n}" for n in variable_names(args.input or ["u"])]
+            + [f"--output {n}" for n in variable_names(args.output or ["y"])]
+        )
+        _say(f"  a run with {flags} cannot start: {exc}")
         return EXIT_OK
     try:
         _say("\n".join(plant.signal_summary(ControllerConfig().noise_std)))
@@ -1213,8 +1241,18 @@ def make_parser() -> argparse.ArgumentParser:
         "and scaling a run would use.",
     )
     p_inspect.add_argument("fmu", type=Path, help="the .fmu file")
-    p_inspect.add_argument("--input", default="u", help="the input a run would drive (default u)")
-    p_inspect.add_argument("--output", default="y", help="the output a run would read (default y)")
+    p_inspect.add_argument(
+        "--input",
+        action="append",
+        metavar="NAME",
+        help="the input a run would drive (default u; several: repeat it or a comma list)",
+    )
+    p_inspect.add_argument(
+        "--output",
+        action="append",
+        metavar="NAME",
+        help="the output a run would read (default y; several: repeat it or a comma list)",
+    )
     p_inspect.add_argument(
         "--scaling",
         choices=SCALINGS,

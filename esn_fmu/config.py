@@ -330,6 +330,10 @@ def image_of_range(
     return (min(ends), max(ends))
 
 
+_MAPS = ("input_scale", "input_offset", "output_scale", "output_offset")
+"""An FMU plant's four map fields (:mod:`esn_fmu.scaling`), in the order they are recorded."""
+
+
 def _pairs_to_json(pairs: tuple[tuple[str, ParameterValue], ...]) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in pairs}
 
@@ -377,6 +381,11 @@ class FmuPlantConfig(_Config):
     input, output
         Names of the FMU variables that receive ``ū`` and give ``y`` (FMI 3
         array elements as ``u[0]``); ``Real``, ``Float64`` or ``Float32``.
+    inputs, outputs
+        For a plant with several inputs or outputs: the variables' names, in the order the
+        controller takes them (instead of ``input`` / ``output``; one name is the same as
+        ``input=`` / ``output=``).  Each element is scaled by its own declared range; the inputs,
+        and the outputs, are each of one type.
     step_size
         Communication step ``h`` (model time units per controller sample); ``None``
         takes the FMU's ``DefaultExperiment`` step size.
@@ -397,11 +406,13 @@ class FmuPlantConfig(_Config):
         ``"none"``.
     input_scale, input_offset, output_scale, output_offset
         ``u_fmu = input_scale * ū + input_offset`` and ``y = output_scale * y_fmu + output_offset``;
-        ``None`` (the default) lets ``scaling`` choose, a number is used as given.
+        ``None`` (the default) lets ``scaling`` choose, a number is used as given (with several
+        inputs or outputs, a tuple of one number per element).
     input_min, input_max
         The actuator's range in the FMU's units: ``ū`` is clipped so that ``u_fmu`` stays inside it.
         ``None`` takes the input's declared ``min`` / ``max``; an input that declares neither gets
-        the paper's ``f_sat`` (``ū >= 0``, no upper limit).
+        the paper's ``f_sat`` (``ū >= 0``, no upper limit).  With several inputs, a tuple of one
+        bound (or ``None``) per input.
     identify_steps
         Length of ``scaling="identify"``'s excitation (logged separately, not part of ``steps``).
     start_time
@@ -418,6 +429,8 @@ class FmuPlantConfig(_Config):
     path: Path
     input: str = "u"
     output: str = "y"
+    inputs: tuple[str, ...] | None = field(default=None, metadata={"omit_none": True})
+    outputs: tuple[str, ...] | None = field(default=None, metadata={"omit_none": True})
     step_size: float | None = None
     parameters: tuple[tuple[str, ParameterValue], ...] = field(
         default=(), metadata=codec(_pairs_to_json, lambda value, name: value)
@@ -425,12 +438,12 @@ class FmuPlantConfig(_Config):
     record: tuple[str, ...] = ()
     interface: str = "auto"
     scaling: str = "visited"
-    input_scale: float | None = None
-    input_offset: float | None = None
-    output_scale: float | None = None
-    output_offset: float | None = None
-    input_min: float | None = None
-    input_max: float | None = None
+    input_scale: float | tuple[float, ...] | None = None
+    input_offset: float | tuple[float, ...] | None = None
+    output_scale: float | tuple[float, ...] | None = None
+    output_offset: float | tuple[float, ...] | None = None
+    input_min: float | tuple[float | None, ...] | None = None
+    input_max: float | tuple[float | None, ...] | None = None
     identify_steps: int = IDENTIFY_STEPS
     start_time: float | None = None
     tolerance: float = 1e-8
@@ -438,6 +451,7 @@ class FmuPlantConfig(_Config):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "path", Path(self.path))
+        self._normalise_elements()
         params = (
             self.parameters.items() if isinstance(self.parameters, Mapping) else self.parameters
         )
@@ -482,41 +496,97 @@ class FmuPlantConfig(_Config):
                 "the "
                 "run, and is logged whole; two holds of a plant's settling time are enough)"
             )
-        for name in ("input_scale", "input_offset", "output_scale", "output_offset", "tolerance"):
-            value = getattr(self, name)
-            if value is not None and (
-                isinstance(value, bool)
-                or not isinstance(value, (int, float))
-                or not math.isfinite(value)
-            ):
-                raise ConfigError(f"FMU {name}={value!r}: must be a finite number")
-        for name in ("input_min", "input_max"):
-            value = getattr(self, name)
-            if value is not None and (
-                isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value)
-            ):
+        if self.tolerance is not None and not _is_finite_number(self.tolerance):
+            raise ConfigError(f"FMU tolerance={self.tolerance!r}: must be a finite number")
+        for name in ("input_scale", "input_offset", "output_scale", "output_offset"):
+            for value in _per_element(getattr(self, name)):
+                if value is not None and not _is_finite_number(value):
+                    raise ConfigError(
+                        f"FMU {name}={getattr(self, name)!r}: must be a finite number"
+                    )
+        for i, name in enumerate(self.input_names):
+            low, high = self.element("input_min", i), self.element("input_max", i)
+            for key, value in (("input_min", low), ("input_max", high)):
+                if value is not None and (
+                    isinstance(value, bool)
+                    or not isinstance(value, (int, float))
+                    or math.isnan(value)
+                ):
+                    raise ConfigError(
+                        f"FMU {key}={value!r} for the input {name!r}: must be a number (or "
+                        "none: the input's declared range)"
+                    )
+            if low is not None and high is not None and not low < high:
                 raise ConfigError(
-                    f"FMU {name}={value!r} for the input {self.input!r}: must be a number (or "
-                    "none: "
-                    "the input's declared range)"
+                    f"FMU input {name!r}: input_min={low!r} must be below input_max={high!r}"
                 )
-        if (
-            self.input_min is not None
-            and self.input_max is not None
-            and not self.input_min < self.input_max
-        ):
-            raise ConfigError(
-                f"FMU input {self.input!r}: input_min={self.input_min!r} must be below "
-                f"input_max={self.input_max!r}"
-            )
         if self.start_time is not None and not math.isfinite(self.start_time):
             raise ConfigError(f"FMU start_time={self.start_time!r}: must be finite")
         if self.max_step is not None and not (math.isfinite(self.max_step) and self.max_step > 0):
             raise ConfigError(f"FMU max_step={self.max_step!r}: must be a finite number > 0")
         if not self.tolerance > 0:
             raise ConfigError(f"FMU tolerance={self.tolerance!r}: must be > 0")
-        if self.output_scale == 0 or self.input_scale == 0:
+        if 0 in _per_element(self.output_scale) or 0 in _per_element(self.input_scale):
             raise ConfigError("FMU input_scale and output_scale must not be 0")
+
+    def _normalise_elements(self) -> None:
+        """``inputs`` / ``outputs`` as tuples of names (one name: ``input`` / ``output``), and the
+        per-element fields as tuples of one value per element."""
+        for many, one, default in (("inputs", "input", "u"), ("outputs", "output", "y")):
+            names = getattr(self, many)
+            if names is None:
+                continue
+            if isinstance(names, str):
+                names = tuple(n.strip() for n in names.split(","))
+            if not isinstance(names, (list, tuple)) or not all(
+                isinstance(n, str) and n for n in names
+            ):
+                raise ConfigError(f"FMU {many}={names!r}: expected a list of variable names")
+            names = tuple(names)
+            if not names:
+                raise ConfigError(f"FMU {many}=[]: name at least one variable")
+            if len(set(names)) != len(names):
+                raise ConfigError(f"FMU {many}={list(names)}: a variable is named twice")
+            if getattr(self, one) != default and getattr(self, one) not in names:
+                raise ConfigError(
+                    f"FMU {one}={getattr(self, one)!r} and {many}={list(names)}: give one of them"
+                )
+            if len(names) == 1:  # one element: the one-input (one-output) config, as before
+                object.__setattr__(self, one, names[0])
+                names = None
+            object.__setattr__(self, many, names)
+        for name, n in (
+            ("input_scale", len(self.input_names)),
+            ("input_offset", len(self.input_names)),
+            ("input_min", len(self.input_names)),
+            ("input_max", len(self.input_names)),
+            ("output_scale", len(self.output_names)),
+            ("output_offset", len(self.output_names)),
+        ):
+            value = getattr(self, name)
+            if isinstance(value, (list, tuple, np.ndarray)):
+                value = tuple(v.item() if isinstance(v, np.generic) else v for v in value)
+                if len(value) != n:
+                    raise ConfigError(
+                        f"FMU {name}={list(value)}: {len(value)} values for {n} "
+                        f"{'inputs' if name.startswith('input') else 'outputs'}"
+                    )
+                object.__setattr__(self, name, value[0] if n == 1 else value)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """The FMU variables the controller's inputs drive, in its order."""
+        return self.inputs if self.inputs is not None else (self.input,)
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        """The FMU variables the controller's outputs read, in its order."""
+        return self.outputs if self.outputs is not None else (self.output,)
+
+    def element(self, name: str, j: int) -> Any:
+        """A per-element field's value for element ``j`` (a number given once holds for each)."""
+        value = getattr(self, name)
+        return value[j] if isinstance(value, tuple) else value
 
     @property
     def is_scaled(self) -> bool:
@@ -530,57 +600,80 @@ class FmuPlantConfig(_Config):
 
     def with_scaling(
         self,
-        output: tuple[float | None, float | None, float | None] = (None, None, None),
+        output: Any = (None, None, None),
         *,
-        input_nominal: float | None = None,
+        input_nominal: Any = None,
         sign: float = 1.0,
     ) -> "FmuPlantConfig":
         """This config with every scale and offset not given filled in by ``scaling``
-        (:mod:`esn_fmu.scaling`): the input's from the actuator's range (else ``input_nominal``),
-        the output's from ``output`` = ``(min, max, nominal)`` (declared, or identified with the
-        gain's ``sign``).  ``scaling="none"`` fills in the identity."""
+        (:mod:`esn_fmu.scaling`): each input's from its actuator range (else its nominal in
+        ``input_nominal``), each output's from ``output`` = ``(min, max, nominal)`` (declared, or
+        identified with the gain's ``sign``).  With several inputs (outputs), ``input_nominal``
+        (``output``) holds one per element.  ``scaling="none"`` fills in the identity."""
+        m, p = len(self.input_names), len(self.output_names)
+        outputs = tuple(output) if p > 1 else (output,)
+        nominals = (
+            tuple(input_nominal) if m > 1 and input_nominal is not None else (input_nominal,) * m
+        )
         if self.scaling == "none":
-            maps = {
-                "input_scale": 1.0,
-                "input_offset": 0.0,
-                "output_scale": 1.0,
-                "output_offset": 0.0,
-            }
+            inputs, outs = [(1.0, 0.0)] * m, [(1.0, 0.0)] * p
         else:
-            s_u, o_u, _ = input_map(self.input_min, self.input_max, input_nominal)
+            inputs = [
+                input_map(self.element("input_min", i), self.element("input_max", i), nominals[i])[
+                    :2
+                ]
+                for i in range(m)
+            ]
             given_output = self.output_scale is not None and self.output_offset is not None
-            s_y, o_y, _ = (
-                (self.output_scale, self.output_offset, "")
+            outs = [
+                (self.element("output_scale", j), self.element("output_offset", j))
                 if given_output
-                else output_map(*output, sign=sign)
-            )
-            maps = {
-                "input_scale": s_u,
-                "input_offset": o_u,
-                "output_scale": s_y,
-                "output_offset": o_y,
-            }
+                else output_map(*outputs[j], sign=sign)[:2]
+                for j in range(p)
+            ]
+
+        def packed(values: list[float]) -> float | tuple[float, ...]:
+            return values[0] if len(values) == 1 else tuple(values)
+
+        maps = {
+            "input_scale": packed([s for s, _ in inputs]),
+            "input_offset": packed([o for _, o in inputs]),
+            "output_scale": packed([s for s, _ in outs]),
+            "output_offset": packed([o for _, o in outs]),
+        }
         given = {name: getattr(self, name) for name in maps if getattr(self, name) is not None}
         return replace(self, **{**maps, **given})
 
     def signals(self) -> SignalLayout:
-        """The FMU's variables the controller connects: its input and its output."""
-        return SignalLayout((self.input,), (self.output,))
+        """The FMU's variables the controller connects: its inputs and its outputs."""
+        return SignalLayout(self.input_names, self.output_names)
 
-    def signal_scaling(self, input_start: float = 0.0) -> Scaling:
+    def signal_scaling(self, input_start: Any = 0.0) -> Scaling:
         """The maps as a :class:`~esn_fmu.scaling.Scaling` (after :meth:`with_scaling`; before,
         the scales not given are 1 and the offsets 0); ``input_start`` is the input's start value
-        in the FMU's units."""
-        s_u = 1.0 if self.input_scale is None else float(self.input_scale)
-        o_u = 0.0 if self.input_offset is None else float(self.input_offset)
-        low, high = self.actuator_range()
-        rest = min(max((input_start - o_u) / s_u, low), high)
+        in the FMU's units (one per input for several)."""
+        m, p = len(self.input_names), len(self.output_names)
+        starts = tuple(input_start) if m > 1 else (input_start,)
+        low, high = (
+            np.broadcast_to(np.asarray(b, dtype=float), (m,)) for b in self.actuator_range()
+        )
+        fields_: dict[str, list[float]] = {name: [] for name in _MAPS + ("u_rest",)}
+        for i in range(m):
+            s_u, o_u = self.element("input_scale", i), self.element("input_offset", i)
+            s_u = 1.0 if s_u is None else float(s_u)
+            o_u = 0.0 if o_u is None else float(o_u)
+            fields_["input_scale"].append(s_u)
+            fields_["input_offset"].append(o_u)
+            fields_["u_rest"].append(min(max((starts[i] - o_u) / s_u, low[i]), high[i]) + 0.0)
+        for j in range(p):
+            s_y, o_y = self.element("output_scale", j), self.element("output_offset", j)
+            fields_["output_scale"].append(1.0 if s_y is None else float(s_y))
+            fields_["output_offset"].append(0.0 if o_y is None else float(o_y))
         return Scaling(
-            s_u,
-            o_u,
-            1.0 if self.output_scale is None else float(self.output_scale),
-            0.0 if self.output_offset is None else float(self.output_offset),
-            u_rest=rest + 0.0,
+            **{
+                name: float(values[0]) if len(values) == 1 else tuple(values)
+                for name, values in fields_.items()
+            }
         )
 
     def with_experiment(self, archive: Any) -> "FmuPlantConfig":
@@ -629,18 +722,29 @@ class FmuPlantConfig(_Config):
         """The FMU's file name (what summaries call the plant)."""
         return self.path.name
 
-    def actuator_range(self) -> tuple[float, float]:
+    def actuator_range(self) -> tuple[Any, Any]:
         """The range of ``ū`` that keeps ``u_fmu`` in ``[input_min, input_max]`` (an open side is
-        unbounded); the paper's ``f_sat`` range ``(0, inf)`` when neither is given."""
-        if self.input_min is None and self.input_max is None:
-            return (0.0, math.inf)
-        s_u, o_u = self.input_scale, self.input_offset
-        if (
-            s_u is None or o_u is None
-        ):  # not scaled yet: what with_scaling would choose from the given range
-            scaled = self.with_scaling()
-            s_u, o_u = scaled.input_scale, scaled.input_offset
-        return image_of_range(self.input_min, self.input_max, lambda u_fmu: (u_fmu - o_u) / s_u)
+        unbounded); the paper's ``f_sat`` range ``(0, inf)`` when neither is given.  Numbers for one
+        input, arrays of one bound per input for several."""
+        scaled = None
+        ranges = []
+        for i in range(len(self.input_names)):
+            low, high = self.element("input_min", i), self.element("input_max", i)
+            if low is None and high is None:
+                ranges.append((0.0, math.inf))
+                continue
+            s_u, o_u = self.element("input_scale", i), self.element("input_offset", i)
+            if s_u is None or o_u is None:  # not scaled yet: what with_scaling would choose
+                scaled = scaled or self.with_scaling(
+                    output=((None, None, None),) * len(self.output_names)
+                    if self.outputs is not None
+                    else (None, None, None)
+                )
+                s_u, o_u = scaled.element("input_scale", i), scaled.element("input_offset", i)
+            ranges.append(image_of_range(low, high, lambda u_fmu, s=s_u, o=o_u: (u_fmu - o) / s))
+        if len(ranges) == 1:
+            return ranges[0]
+        return np.array([r[0] for r in ranges]), np.array([r[1] for r in ranges])
 
 
 def _plant_to_json(plant: "PlantSpec | FmuPlantConfig | MimoPlantConfig") -> dict[str, Any]:
@@ -771,6 +875,15 @@ def study_config(data: Mapping[str, Any]) -> RunConfig:
             )
         data["plant"] = {"fmu": fmu}
     return RunConfig.from_dict(data)
+
+
+def _is_finite_number(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+
+
+def _per_element(value: Any) -> tuple:
+    """A per-element config field's values (a number given once is one value)."""
+    return value if isinstance(value, tuple) else (value,)
 
 
 def _is_int(value: Any) -> bool:

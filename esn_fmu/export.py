@@ -23,7 +23,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .config import RunConfig
+from .config import _MAPS, RunConfig
 from .errors import ConfigError, EsnFmuError
 from .methods import Method
 from .scaling import IDENTITY
@@ -116,9 +116,6 @@ def _maps(record: Mapping[str, Any]) -> dict[str, float]:
     :meth:`esn_fmu.scaling.Scaling.record`); none recorded: the identity (built-in plants)."""
     identity = IDENTITY.record(0.0)
     return {k: float(record.get(k, identity[k])) for k in _MAPS}
-
-
-_MAPS = ("input_scale", "input_offset", "output_scale", "output_offset")
 
 
 def _scalar(value: Any) -> float:

@@ -190,16 +190,17 @@ class RunPlan:
         return max(len(c) for c in self.chunks)
 
 
-def reference_region(
-    config: RunConfig, values: np.ndarray | None = None
-) -> tuple[float, float] | None:
+def reference_region(config: RunConfig, values: np.ndarray | None = None) -> Any:
     """The lowest and highest output the run's reference asks for, in plant units (``None`` for a
-    reference defined on the normalised range, whose plant units the scaling decides);
-    ``values``: its samples, when already checked."""
+    reference defined on the normalised range, whose plant units the scaling decides); a reference
+    per output (several outputs) gives one ``(lowest, highest)`` per output.  ``values``: its
+    samples, when already checked."""
     if is_normalised(config.reference):
         return None
     if values is None:
         values = checked_values(config.reference, config.steps + config.controller.tap_size)
+    if values.ndim == 2:
+        return tuple((float(row.min()), float(row.max())) for row in values)
     return float(values.min()), float(values.max())
 
 

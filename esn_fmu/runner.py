@@ -177,17 +177,24 @@ def declaration_problems(
     leaves it, or it is far wider than the region the reference visits from the output the plant
     rests at (:func:`esn_fmu.scaling.declaration_warnings`); ``run`` logs each as a warning,
     ``inspect`` prints them.  ``values``: the reference's samples, when already checked."""
-    output_range = plant.output_range()
-    if output_range is None:
+    names = config.fmu.output_names
+    ranges = [plant.output_range(j) for j in range(len(names))]
+    if all(r is None for r in ranges):
         return []
     if values is None:
         values = checked_values(config.reference, config.steps + config.controller.tap_size)
     if is_normalised(config.reference):
         values = plant.scaling().reference_to_plant(values)
-    low, high = (None if math.isinf(x) else x for x in output_range)
-    return declaration_warnings(
-        config.fmu.output, (low, high), values, plant.rest_output(), plant.output_unit()
-    )
+    rows = np.atleast_2d(values)
+    problems = []
+    for j, (name, output_range) in enumerate(zip(names, ranges)):
+        if output_range is None:
+            continue
+        low, high = (None if math.isinf(x) else x for x in output_range)
+        problems += declaration_warnings(
+            name, (low, high), rows[j], plant.rest_output(j), plant.output_unit(j)
+        )
+    return problems
 
 
 def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
@@ -492,7 +499,8 @@ def _run_chunks(
 
         fmu = plan.config.fmu
         description = parsed_description(
-            archive, [fmu.input, fmu.output, *(n for n, _ in fmu.parameters), *fmu.record]
+            archive,
+            [*fmu.input_names, *fmu.output_names, *(n for n, _ in fmu.parameters), *fmu.record],
         )
     tasks = [
         ChunkTask(

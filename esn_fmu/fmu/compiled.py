@@ -141,17 +141,16 @@ def call_c(typingctx, address, args):
 
 @njit(cache=True, nogil=True, forceinline=True)
 def _values(version, fn, comp, vr, buf, single, reading):
-    """Set (``reading`` false) or get one variable's values through ``buf`` (float64; an FMI 3
-    ``Float32``, ``single``, through a float32 copy, as the Python path's ``c_float`` buffer);
-    the FMI status."""
+    """Set (``reading`` false) or get the values of the variables ``vr`` through ``buf`` (float64,
+    the variables' values one after the other; an FMI 3 ``Float32``, ``single``, through a float32
+    copy, as the Python path's ``c_float`` buffer) with one call; the FMI status."""
+    n_vr = np.uint64(vr.size)
     if version != 3:
-        return call_c(fn, (comp, vr.ctypes.data, np.uint64(1), buf.ctypes.data))
+        return call_c(fn, (comp, vr.ctypes.data, n_vr, buf.ctypes.data))
     if not single:
-        return call_c(
-            fn, (comp, vr.ctypes.data, np.uint64(1), buf.ctypes.data, np.uint64(buf.size))
-        )
+        return call_c(fn, (comp, vr.ctypes.data, n_vr, buf.ctypes.data, np.uint64(buf.size)))
     b32 = buf.astype(np.float32)
-    status = call_c(fn, (comp, vr.ctypes.data, np.uint64(1), b32.ctypes.data, np.uint64(b32.size)))
+    status = call_c(fn, (comp, vr.ctypes.data, n_vr, b32.ctypes.data, np.uint64(b32.size)))
     if reading:
         for j in range(
             b32.size
@@ -214,13 +213,14 @@ class Calls(NamedTuple):
 
 
 class Port(NamedTuple):
-    """The FMU variables of one role (the plant's inputs or its outputs), an element each, and the
-    affine map of each element between the FMU's units and the controller's."""
+    """The FMU variables of one role (the plant's inputs or its outputs), set or got with one call,
+    and the affine map of each element between the FMU's units and the controller's."""
 
     vr: np.ndarray
-    """The value references (uint32) the calls pass."""
+    """The value references (uint32) the calls pass, each variable once."""
     buf: np.ndarray
-    """The values the calls pass (float64; an FMI 3 array variable whole)."""
+    """The values the calls pass (float64; the variables' values one after the other, an FMI 3
+    array variable whole)."""
     at: np.ndarray
     """Each element's index in ``buf`` (int64)."""
     single: bool
@@ -254,18 +254,19 @@ class Clock(NamedTuple):
 
 @njit(cache=True, nogil=True)
 def co_simulation_step(calls, comp, inputs, outputs, u, t, h):
-    """One instance's step: set its input to ``u`` (in the FMU's units), ``doStep(t, h)``, get its
-    output; ``(code, status, y_fmu)``.
+    """One instance's step: set its inputs to ``u`` (one value per element, in the FMU's units),
+    ``doStep(t, h)``, get its outputs into ``outputs.buf``; ``(code, status)``.
 
     ``calls`` (:class:`Calls`) has the functions for this FMI version; ``inputs``, ``outputs``
     (:class:`Port`) the variables; an FMI 3 array is written and read whole.
     """
     version, fns = calls.version, calls.fns
     flags = calls.flags
-    inputs.buf[inputs.at[0]] = u
+    for j in range(inputs.at.size):
+        inputs.buf[inputs.at[j]] = u[j]
     status = _values(version, fns[0], comp, inputs.vr, inputs.buf, inputs.single, False)
     if status > 1:
-        return 1, status, 0.0
+        return 1, status
     if version == 3:
         status = call_c(
             fns[1],
@@ -287,11 +288,11 @@ def co_simulation_step(calls, comp, inputs, outputs, u, t, h):
     else:
         status = call_c(fns[1], (comp, t, h, np.int8(1)))
     if status > 1:
-        return 2, status, 0.0
+        return 2, status
     status = _values(version, fns[2], comp, outputs.vr, outputs.buf, outputs.single, True)
     if status > 1:
-        return 3, status, 0.0
-    return 0, 0, outputs.buf[outputs.at[0]]
+        return 3, status
+    return 0, 0
 
 
 @njit(cache=True, nogil=True)
@@ -325,19 +326,19 @@ def co_simulation_block(
     ``recorded[i, :, kk + 1]`` (raw bytes; column 0 holds them before the block), a failing read
     being code 5 with the group's index as ``failure``'s output.
 
-    The input is mapped by ``inputs`` (a diverged seed's instance gets the rest input ``u_rest``),
-    the output by ``outputs`` (:class:`Port`), the times are ``clock``'s (:class:`Clock`), as
-    :meth:`esn_fmu.fmu.FmuPlant.step` computes them; ``step_counter[0]`` holds the step being taken.
-    Returns the steps completed; on a failure ``failure`` holds ``(block step, seed index, code,
-    status, output)`` and that step's row of ``out`` is written, as the stepper does.
+    Each input is mapped by ``inputs`` (a diverged seed's instance gets the rest inputs
+    ``u_rest``), each output by ``outputs`` (:class:`Port`), the times are ``clock``'s
+    (:class:`Clock`), as :meth:`esn_fmu.fmu.FmuPlant.step` computes them; ``step_counter[0]`` holds
+    the step being taken.  Returns the steps completed; on a failure ``failure`` holds ``(block
+    step, seed index, code, status, output)`` (an output that is not a number, code 4: the output's
+    element as the status) and that step's row of ``out`` is written, as the stepper does.
     """
     fixed, learned, hist, scratch = controller
     lock, comps = calls.lock, calls.comps
-    u_scale, u_offset = inputs.scale[0], inputs.offset[0]
-    y_scale, y_offset = outputs.scale[0], outputs.offset[0]
     t0, h = clock.t0, clock.h
-    n = y.shape[0]
-    u_bar = np.empty((n, inputs.at.size))
+    n, m, p = y.shape[0], inputs.at.size, outputs.at.size
+    u_bar = np.empty((n, m))
+    u_fmu = np.empty(m)
     for kk in range(n_block):
         k = k0 + kk
         for i in range(n):
@@ -362,13 +363,17 @@ def co_simulation_block(
         step = (t0 + (k + 1) * h) - t
         _acquire(lock)
         for i in range(n):
-            applied = u_bar[i, 0] if hist.diverged_at[i] < 0 else u_rest[0]
-            code, status, y_fmu = co_simulation_step(
-                calls, comps[i], inputs, outputs, u_scale * applied + u_offset, t, step
-            )
-            y_next = y_scale * y_fmu + y_offset
-            if code == 0 and not abs(y_next) <= LARGEST_VALUE:  # NaN, inf or beyond 1e100
-                code = 4
+            applied = u_bar[i] if hist.diverged_at[i] < 0 else u_rest
+            for j in range(m):
+                u_fmu[j] = inputs.scale[j] * applied[j] + inputs.offset[j]
+            code, status = co_simulation_step(calls, comps[i], inputs, outputs, u_fmu, t, step)
+            y_next = 0.0
+            if code == 0:
+                for j in range(p):
+                    y_next = outputs.scale[j] * outputs.buf[outputs.at[j]] + outputs.offset[j]
+                    if not abs(y_next) <= LARGEST_VALUE:  # NaN, inf or beyond 1e100
+                        code, status = 4, j
+                        break
             if code != 0:
                 _release(lock)
                 failure[0], failure[1], failure[2], failure[3], failure[4] = (
@@ -396,6 +401,7 @@ def co_simulation_block(
                     _release(lock)
                     failure[0], failure[1], failure[2], failure[3], failure[4] = kk, i, 5, status, g
                     return kk + 1
-            y[i, 0] = y_next
+            for j in range(p):
+                y[i, j] = outputs.scale[j] * outputs.buf[outputs.at[j]] + outputs.offset[j]
         _release(lock)
     return n_block

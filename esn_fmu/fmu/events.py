@@ -31,9 +31,8 @@ __all__ = ["me_steps", "PLAN", "STATE", "FAILURE", "INFO", "WHY", "CALLS"]
 
 # plan: the FMI version, the addresses (0: the version has no such call), whether
 # completedIntegratorStep is
-# needed, the input's and the output's element and whether each is an FMI 3 Float32 (the solver's
-# own calls are
-# in its table)
+# needed, and whether the inputs and the outputs are FMI 3 Float32 (the solver's own calls are in
+# its table; which values of the inputs' and the outputs' buffers are the elements: at_u, at_y)
 (
     VERSION,
     ENTER_EVENT,
@@ -43,13 +42,11 @@ __all__ = ["me_steps", "PLAN", "STATE", "FAILURE", "INFO", "WHY", "CALLS"]
     COMPLETED,
     SET_U,
     NEEDS_COMPLETED,
-    AT_U,
     SINGLE_U,
     GET_Y,
-    AT_Y,
     SINGLE_Y,
-) = range(13)
-PLAN = 13
+) = range(11)
+PLAN = 11
 
 # each instance's state: the next time event (NaN: none), the events handled, CVode's returned time
 NEXT_EVENT, EVENTS, TRET = range(3)
@@ -133,8 +130,8 @@ def _update(plan, comp, info):
 
 
 @njit(cache=True, nogil=True)
-def _handle_event(plan, table, state, info, buf_u, vr_u, t, why, u, reltol, failed):
-    """Event mode at ``t``: (the input change, ``why`` 0: set the input ``u``), iterate, back to
+def _handle_event(plan, table, state, info, buf_u, vr_u, at_u, t, why, u, reltol, failed):
+    """Event mode at ``t``: (the input change, ``why`` 0: set the inputs ``u``), iterate, back to
     continuous time, restart the solver; ``(what, status, time, why)`` of a failure (``what`` 0:
     none)."""
     comp = table[0]
@@ -143,7 +140,8 @@ def _handle_event(plan, table, state, info, buf_u, vr_u, t, why, u, reltol, fail
         if status > 1:
             return np.int64(1), np.int64(status), np.float64(t), np.int64(why)
     if why == 0:
-        buf_u[plan[AT_U]] = u
+        for j in range(at_u.size):
+            buf_u[at_u[j]] = u[j]
         status = _values(plan[VERSION], plan[SET_U], comp, vr_u, buf_u, plan[SINGLE_U] != 0, False)
         if status > 1:
             return np.int64(2), np.int64(status), np.float64(t), np.int64(why)
@@ -173,11 +171,13 @@ def _handle_event(plan, table, state, info, buf_u, vr_u, t, why, u, reltol, fail
 
 
 @njit(cache=True, nogil=True)
-def _me_step(plan, table, state, info, buf_u, vr_u, u, t, t_next, reltol, failed):
+def _me_step(plan, table, state, info, buf_u, vr_u, at_u, u, t, t_next, reltol, failed):
     """One instance through ``[t, t_next]``; ``(what, status, time, why)`` of a failure (``what``
     0: none)."""
     comp = table[0]
-    report = _handle_event(plan, table, state, info, buf_u, vr_u, t, np.int64(0), u, reltol, failed)
+    report = _handle_event(
+        plan, table, state, info, buf_u, vr_u, at_u, t, np.int64(0), u, reltol, failed
+    )
     if report[0] != 0:
         return report
     time, at_this_instant, instant = t, 0, t
@@ -220,7 +220,7 @@ def _me_step(plan, table, state, info, buf_u, vr_u, u, t, t_next, reltol, failed
         if state_event or time_event or step_event:
             why = 1 if state_event else 2 if time_event else 3
             report = _handle_event(
-                plan, table, state, info, buf_u, vr_u, time, why, u, reltol, failed
+                plan, table, state, info, buf_u, vr_u, at_u, time, why, u, reltol, failed
             )
             if report[0] != 0:
                 return report
@@ -245,15 +245,32 @@ def _completed(plan, comp, info):
 
 @njit(cache=True, nogil=True)
 def me_steps(
-    plan, tables, states, info, buf_u, vr_u, buf_y, vr_y, u, t, t_next, reltol, y, failure
+    plan,
+    tables,
+    states,
+    info,
+    buf_u,
+    vr_u,
+    at_u,
+    buf_y,
+    vr_y,
+    at_y,
+    u,
+    t,
+    t_next,
+    reltol,
+    y,
+    failure,
 ):
-    """Every instance through ``[t, t_next]`` with its input ``u[i]``, then its output (in the
-    FMU's units) into ``y[i]``, in turn; on a failure ``failure`` holds (what, status, time, why,
-    instance) and the instances after it are not stepped.  0 or the ``what``."""
+    """Every instance through ``[t, t_next]`` with its inputs ``u[i]`` (one per element of
+    ``at_u``, the values of ``buf_u`` the variables ``vr_u`` are set from), then its outputs (in
+    the FMU's units, the values ``at_y`` of ``buf_y``) into ``y[i]``, in turn; on a failure
+    ``failure`` holds (what, status, time, why, instance) and the instances after it are not
+    stepped.  0 or the ``what``."""
     failed = np.zeros(3, dtype=np.int64)
     for i in range(tables.shape[0]):
         code, status, at, why = _me_step(
-            plan, tables[i], states[i], info, buf_u, vr_u, u[i], t, t_next, reltol, failed
+            plan, tables[i], states[i], info, buf_u, vr_u, at_u, u[i], t, t_next, reltol, failed
         )
         if code == 0:
             status = _values(
@@ -262,7 +279,8 @@ def me_steps(
             if status > 1:
                 code = 16
             else:
-                y[i] = buf_y[plan[AT_Y]]
+                for j in range(at_y.size):
+                    y[i, j] = buf_y[at_y[j]]
         if code != 0:
             failure[WHAT], failure[CODE_STATUS], failure[AT_TIME], failure[AT_WHY] = (
                 code,

@@ -82,15 +82,29 @@ class _Instance:
 
 
 @dataclass(frozen=True, slots=True)
-class _Signal:
-    """A float variable the hot loop reads or writes: its buffers and accessors, set up once."""
+class _Port:
+    """The float variables of one role (the plant's inputs or its outputs) the hot loop writes or
+    reads with one call, set up once: the variables' value references (each once), one buffer of
+    their values one after the other (an FMI 3 array whole), and each element's index in it."""
 
-    mapped: Mapped
+    mapped: tuple[Mapped, ...]
+    """One per element, in the controller's order."""
     buffer: Any
     vr: Any
-    index: int
+    index: tuple[int, ...]
     set: Any
     get: Any
+
+    @property
+    def kind(self) -> str:
+        return self.mapped[0].kind
+
+    @property
+    def n_values(self) -> int:
+        return len(self.buffer)
+
+    def value_references(self) -> list[int]:
+        return list(self.vr)
 
 
 @dataclass(slots=True)
@@ -208,7 +222,7 @@ class FmuPlant(PlantBase):
         ``scaling="visited"`` scales the output by; ``parsed``: the coordinator's model
         description of the FMU, so it is not read again (a worker's)."""
         self._region = region
-        self._rest: float | None = None
+        self._rest: np.ndarray | None = None
         self._own_archive = archive is None
         self.archive: FmuArchive | None = (
             archive if archive is not None else open_fmu(config.path, parsed)
@@ -241,11 +255,20 @@ class FmuPlant(PlantBase):
         )
         self._interface = md.modelExchange if self.model_exchange else md.coSimulation
         self.interface_name = "model exchange" if self.model_exchange else "co-simulation"
-        inp = resolve(a, cfg.input, "input")
-        require_signal(a, inp, "input", ("input",))
-        self.config = cfg = self._with_declared_range(cfg, inp)
-        out = resolve(a, cfg.output, "output")
-        require_signal(a, out, "output", ("output",))
+        inputs = [resolve(a, name, "input") for name in cfg.input_names]
+        for inp in inputs:
+            require_signal(a, inp, "input", ("input",))
+        self.config = cfg = self._with_declared_range(cfg, inputs)
+        outputs = [resolve(a, name, "output") for name in cfg.output_names]
+        for out in outputs:
+            require_signal(a, out, "output", ("output",))
+        several = len(inputs) > 1 or len(outputs) > 1
+        if several and cfg.scaling == "identify":
+            raise FmuConfigError(
+                f"FMU {a.name}: --scaling identify excites one input and reads one output; with "
+                f"{len(inputs)} inputs and {len(outputs)} outputs use --scaling visited, declared "
+                "or none (each element is then scaled by its own declared range)"
+            )
         self.identification: dict[str, np.ndarray] | None = None
         """``scaling="identify"``'s excitation: ``u`` and ``y`` in the FMU's units (``None``
         without one)."""
@@ -254,8 +277,10 @@ class FmuPlant(PlantBase):
         ranges it came from."""
         deferred = cfg.scaling in ("identify", "visited") and not cfg.is_scaled
         if not deferred:
+            declared = [self._declared_output(out) for out in outputs]
             self.config = cfg = cfg.with_scaling(
-                self._declared_output(out), input_nominal=self._nominal(inp)
+                declared[0] if len(outputs) == 1 else tuple(declared),
+                input_nominal=self._nominals(inputs),
             )
         self.parameters: list[tuple[Mapped, list[Any]]] = []
         for name, value in cfg.parameters:
@@ -270,8 +295,10 @@ class FmuPlant(PlantBase):
         self._strings_recorded = [g for g in self._recorded if g.kind == "String"]
         self._raw_records = np.zeros((0, self._numeric_records.nbytes), dtype=np.uint8)
         """The numeric recorded values at the last communication point, as raw rows (n, nbytes)."""
-        self._input = self._signal(inp, self._start_values(inp))
-        self._output = self._signal(out, [0.0] * out.size)
+        self._input_starts = [self._start_values(inp)[inp.element or 0] for inp in inputs]
+        """Each input's start value (the value it rests at before the first step)."""
+        self._input = self._port(inputs, "input")
+        self._output = self._port(outputs, "output")
         self._k = 0
         self._seeds = np.zeros(0, dtype=np.int64)
         self._nx = md.numberOfContinuousStates if self.model_exchange else 0
@@ -283,76 +310,107 @@ class FmuPlant(PlantBase):
         if self.model_exchange:
             self._plan_model_exchange()
         if deferred and cfg.scaling == "identify":
-            self._identify(inp)
+            self._identify(inputs[0])
         elif deferred:
-            self._scale_by_visited(inp, out)
+            self._scale_by_visited(inputs, outputs)
 
-    def _scale_by_visited(self, inp: Mapped, out: Mapped) -> None:
-        """``scaling="visited"`` (:mod:`esn_fmu.scaling`): the output's map from the region the
+    def _scale_by_visited(self, inputs: list[Mapped], outputs: list[Mapped]) -> None:
+        """``scaling="visited"`` (:mod:`esn_fmu.scaling`): each output's map from the region the
         reference visits and the output the FMU rests at, or, for a reference on the normalised
-        range, from what the plant reaches (identified, inside the declared bounds)."""
+        range, from what the plant reaches (one output: identified, inside the declared bounds;
+        several: their declared ranges)."""
         cfg = self.config
+        nominals = self._nominals(inputs)
+        if len(outputs) > 1:
+            rests, choices, bases = self.rest_outputs(), [], {}
+            for j, out in enumerate(outputs):
+                if not declared_range(out.variable) or self._region is None:
+                    choice, basis = (
+                        self._declared_output(out),
+                        {
+                            "source": "none: the output declares no unit, range or nominal"
+                            if not declared_range(out.variable)
+                            else "from the declared ranges (a reference on the normalised range)"
+                        },
+                    )
+                else:
+                    choice, basis = self._visited_choice(out, self._region[j], float(rests[j]))
+                choices.append(choice)
+                bases[out.name] = basis
+            self.config = cfg.with_scaling(tuple(choices), input_nominal=nominals)
+            self.scaling_basis = {"source": "per output", "outputs": bases}
+            return
+        (inp,), (out,) = inputs, outputs
         declared = self._declared_output(out)
         low, high, nominal = declared
-        nominal_input = self._nominal(inp)
         if not declared_range(out.variable):  # no unit, min, max or nominal: not scaled
-            self.config = cfg.with_scaling(declared, input_nominal=nominal_input)
+            self.config = cfg.with_scaling(declared, input_nominal=nominals)
             self.scaling_basis = {"source": "none: the output declares no unit, range or nominal"}
             return
         if self._region is None:
             if cfg.input_min is not None and cfg.input_max is not None:
                 self._identify(inp, bounds=(low, high))
                 return
-            self.config = cfg.with_scaling(declared, input_nominal=nominal_input)
+            self.config = cfg.with_scaling(declared, input_nominal=nominals)
             self.scaling_basis = {
                 "source": "from the declared ranges (the actuator's range is open: nothing to "
                 "identify by)"
             }
             return
-        rest = self.rest_output()
-        region = (min(self._region[0], rest), max(self._region[1], rest))
+        choice, self.scaling_basis = self._visited_choice(out, self._region, self.rest_output())
+        self.config = cfg.with_scaling(choice, input_nominal=nominals)
+
+    def _visited_choice(
+        self, out: Mapped, region: tuple[float, float], rest: float
+    ) -> tuple[tuple[float | None, float | None, float | None], dict[str, Any]]:
+        """``visited``'s ``(min, max, nominal)`` for one output whose reference visits ``region``
+        from ``rest``, and how it was chosen (:attr:`scaling_basis`)."""
+        declared = self._declared_output(out)
+        low, high, _ = declared
+        region = (min(region[0], rest), max(region[1], rest))
         mapped = visited_output(region, low, high)
         if mapped is None:
-            self.config = cfg.with_scaling(declared, input_nominal=nominal_input)
-            self.scaling_basis = {
+            return declared, {
                 "source": "from the declared ranges (the reference stays at the rest output)",
                 "region": [region[0], region[1]],
             }
-            return
-        self.config = cfg.with_scaling((*mapped, None), input_nominal=nominal_input)
-        self.scaling_basis = {
-            "source": "visited",
-            "region": [region[0], region[1]],
-            "rest_output": rest,
-            "mapped": [mapped[0], mapped[1]],
-        }
         logger.info(
             "--scaling visited: %r visits [%g, %g] (from rest at %g); [%g, %g] is mapped onto the "
             "controller's range",
-            cfg.output,
+            out.name,
             region[0],
             region[1],
             rest,
             *mapped,
         )
+        return (*mapped, None), {
+            "source": "visited",
+            "region": [region[0], region[1]],
+            "rest_output": rest,
+            "mapped": [mapped[0], mapped[1]],
+        }
 
-    def rest_output(self) -> float:
-        """The output after initialisation, before the first step, in the FMU's units (one
-        instance, freed after): where a step reference starts from."""
+    def rest_outputs(self) -> np.ndarray:
+        """Each output after initialisation, before the first step, in the FMU's units (one
+        instance, freed after): where a step reference starts from; ``(p,)``."""
         if self._rest is None:
             self._rest = self._open_loop(np.zeros(0))[0]
         return self._rest
 
-    def _open_loop(self, u: np.ndarray) -> tuple[float, np.ndarray]:
-        """One instance, in the FMU's units: its output after initialisation, and after each
-        ``u[k]`` applied open loop; the instances are freed after."""
+    def rest_output(self, j: int = 0) -> float:
+        """Output ``j``'s value at rest (:meth:`rest_outputs`)."""
+        return float(self.rest_outputs()[j])
+
+    def _open_loop(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One instance, in the FMU's units: its outputs after initialisation, and (one output)
+        after each ``u[k]`` applied open loop; the instances are freed after."""
         cfg = self.config
         self.config = replace(
             cfg, input_scale=1.0, input_offset=0.0, output_scale=1.0, output_offset=0.0
         )
         try:
             y = np.empty(len(u))
-            rest = float(self.reset(seeds=np.zeros(1, dtype=np.int64))[0])
+            rest = np.atleast_1d(self.reset(seeds=np.zeros(1, dtype=np.int64))[0]).astype(float)
             for k in range(len(u)):
                 y[k] = self.step(u[k : k + 1])[0]
         finally:
@@ -450,6 +508,12 @@ class FmuPlant(PlantBase):
             bounds.append(value if abs(value) <= LARGEST_VALUE else None)  # a tool's "no bound"
         return bounds[0], bounds[1]
 
+    def _nominals(self, inputs: list[Mapped]) -> Any:
+        """The inputs' declared nominals (:meth:`_nominal`): a number for one input, a tuple for
+        several (what :meth:`~esn_fmu.config.FmuPlantConfig.with_scaling` takes)."""
+        nominals = tuple(self._nominal(inp) for inp in inputs)
+        return nominals[0] if len(nominals) == 1 else nominals
+
     def _nominal(self, mapped: Mapped) -> float | None:
         """A variable's declared ``nominal`` as a finite number, else ``None``."""
         try:
@@ -478,31 +542,39 @@ class FmuPlant(PlantBase):
             )
         return low, high, self._nominal(out)
 
-    def _with_declared_range(self, cfg: FmuPlantConfig, inp: Mapped) -> FmuPlantConfig:
-        """``cfg`` with the actuator's range taken from the input's declared ``min``/``max``
+    def _with_declared_range(self, cfg: FmuPlantConfig, inputs: list[Mapped]) -> FmuPlantConfig:
+        """``cfg`` with each actuator's range taken from its input's declared ``min``/``max``
         where not given."""
-        low, high = self._declared_bounds(inp, "input")
-        limits = {
-            name: value
-            for name, value in (("input_min", low), ("input_max", high))
-            if getattr(cfg, name) is None and value is not None
-        }
+        bounds = {"input_min": [], "input_max": []}
+        for i, inp in enumerate(inputs):
+            for name, value in zip(bounds, self._declared_bounds(inp, "input")):
+                given = cfg.element(name, i)
+                bounds[name].append(given if given is not None else value)
+        if len(inputs) == 1:
+            limits = {
+                name: values[0]
+                for name, values in bounds.items()
+                if getattr(cfg, name) is None and values[0] is not None
+            }
+        else:
+            limits = {name: tuple(values) for name, values in bounds.items()}
         try:
             return replace(cfg, **limits)
         except ConfigError as exc:  # the declared min is not below the declared (or given) max
-            raise FmuConfigError(
-                f"FMU {self.archive.name}: {exc} (declared: {declared_range(inp.variable)})"
-            ) from None
+            declared = "; ".join(f"{inp.name}: {declared_range(inp.variable)}" for inp in inputs)
+            if len(inputs) == 1:
+                declared = str(declared_range(inputs[0].variable))
+            raise FmuConfigError(f"FMU {self.archive.name}: {exc} (declared: {declared})") from None
 
-    def output_unit(self) -> str:
-        """The output's declared unit (``""`` if none)."""
-        return declared_range(self._output.mapped.variable).get("unit", "")
+    def output_unit(self, j: int = 0) -> str:
+        """Output ``j``'s declared unit (``""`` if none)."""
+        return declared_range(self._output.mapped[j].variable).get("unit", "")
 
-    def output_range(self) -> tuple[float, float] | None:
-        """The output's declared ``[min, max]`` in the FMU's units, an open side infinite;
+    def output_range(self, j: int = 0) -> tuple[float, float] | None:
+        """Output ``j``'s declared ``[min, max]`` in the FMU's units, an open side infinite;
         ``None`` if it declares neither (or nothing usable: only a warning hangs on it)."""
         try:
-            low, high = self._declared_bounds(self._output.mapped, "output")
+            low, high = self._declared_bounds(self._output.mapped[j], "output")
         except FmuConfigError:
             return None
         if low is None and high is None:
@@ -512,7 +584,8 @@ class FmuPlant(PlantBase):
     def scaling(self) -> Scaling:
         """The maps between the FMU's units and the controller's (:mod:`esn_fmu.scaling`), and
         the normalised input the FMU rests at (its input's start value)."""
-        return self.config.signal_scaling(self._start_values(self._input.mapped)[self._input.index])
+        starts = self._input_starts
+        return self.config.signal_scaling(starts[0] if len(starts) == 1 else tuple(starts))
 
     def actuator_range(self) -> tuple[float, float]:
         """The range of ``ū`` the controller clips to: the input's ``input_min``/``input_max``
@@ -525,41 +598,70 @@ class FmuPlant(PlantBase):
         limits and the maps between the FMU's units and the controller's (``noise_std``: the
         sensor noise, normalised)."""
         cfg, sc = self.config, self.scaling()
-        unit_of = {
-            role: declared_range(s.mapped.variable).get("unit", "")
-            for role, s in (("input", self._input), ("output", self._output))
-        }
-        low, high = self.actuator_range()
-        limits = (
-            f"[{cfg.input_min:g}, {cfg.input_max:g}] {unit_of['input']}".rstrip()
-            if cfg.input_min is not None or cfg.input_max is not None
-            else "none declared: the paper's f_sat"
+        m, p = len(cfg.input_names), len(cfg.output_names)
+        in_units = [declared_range(x.variable).get("unit", "") for x in self._input.mapped]
+        out_units = [self.output_unit(j) for j in range(p)]
+        low, high = (np.broadcast_to(b, (m,)) for b in self.actuator_range())
+        in_maps, out_maps, rests = sc.input_maps(m), sc.output_maps(p), sc.rest(m)
+
+        def limits(i: int) -> str:
+            lo, hi = cfg.element("input_min", i), cfg.element("input_max", i)
+            if lo is None and hi is None:
+                return "none declared: the paper's f_sat"
+            return f"[{lo:g}, {hi:g}] {in_units[i]}".rstrip()
+
+        def how(basis: dict[str, Any]) -> str:
+            source = basis.get("source", "none" if cfg.scaling == "none" else "declared")
+            if source == "visited":
+                text = "from the region the reference visits, [{:g}, {:g}], widened to [{:g}, {:g}]"
+                return text.format(*basis["region"], *basis["mapped"])
+            if source == "identified":
+                return "identified from {} open-loop steps: {} reached [{:g}, {:g}]".format(
+                    cfg.identify_steps, cfg.output, *basis["reached"]
+                )
+            return "from the declared ranges" if source == "declared" else source
+
+        flags = " ".join(
+            [f"--input {name}" for name in cfg.input_names]
+            + [f"--output {name}" for name in cfg.output_names]
         )
-        basis = self.scaling_basis
-        source = basis.get("source", "none" if cfg.scaling == "none" else "declared")
-        if source == "visited":
-            how = "from the region the reference visits, [{:g}, {:g}], widened to [{:g}, {:g}]"
-            how = how.format(*basis["region"], *basis["mapped"])
-        elif source == "identified":
-            how = "identified from {} open-loop steps: {} reached [{:g}, {:g}]".format(
-                cfg.identify_steps, cfg.output, *basis["reached"]
-            )
-        elif source == "declared":
-            how = "from the declared ranges"
+        lines = [f"  a run ({flags} --scaling {cfg.scaling}) would use:"]
+        if m == 1 and p == 1:
+            (s_u, o_u), (s_y, o_y) = in_maps[0], out_maps[0]
+            lines += [
+                f"    actuator limits: {cfg.input} in {limits(0)} (u_bar in [{low[0]:g}, "
+                f"{high[0]:g}])",
+                f"    scaling ({how(self.scaling_basis)}): {cfg.input} = {s_u:.6g} * u_bar + "
+                f"{o_u:.6g}; y = {s_y:.6g} * {cfg.output} + {o_y:.6g}",
+            ]
+            starts = f"{rests[0]:.6g} (the input's start value)"
+            noise = f"{noise_std / abs(s_y):.3g} {out_units[0]}".rstrip()
         else:
-            how = source
-        return [
-            f"  a run (--input {cfg.input} --output {cfg.output} --scaling {cfg.scaling}) would "
-            "use:",
-            f"    actuator limits: {cfg.input} in {limits} (u_bar in [{low:g}, {high:g}])",
-            f"    scaling ({how}): {cfg.input} = {sc.input_scale:.6g} * u_bar + "
-            f"{sc.input_offset:.6g}; "
-            f"y = {sc.output_scale:.6g} * {cfg.output} + {sc.output_offset:.6g}",
+            bases = self.scaling_basis.get("outputs", {})
+            for i, name in enumerate(cfg.input_names):
+                s_u, o_u = in_maps[i]
+                lines += [
+                    f"    actuator limits: {name} in {limits(i)} (u_bar[{name}] in "
+                    f"[{low[i]:g}, {high[i]:g}])",
+                    f"    scaling (from the declared ranges): {name} = {s_u:.6g} * u_bar[{name}] "
+                    f"+ {o_u:.6g}",
+                ]
+            for j, name in enumerate(cfg.output_names):
+                s_y, o_y = out_maps[j]
+                lines.append(
+                    f"    scaling ({how(bases.get(name, {}))}): y[{name}] = {s_y:.6g} * {name} + "
+                    f"{o_y:.6g}"
+                )
+            starts = ", ".join(f"{r:.6g}" for r in rests) + " (the inputs' start values)"
+            noise = ", ".join(
+                f"{noise_std / abs(s_y):.3g} {unit}".rstrip()
+                for (s_y, _), unit in zip(out_maps, out_units)
+            )
+        lines.append(
             f"    normalised ranges: u_bar {list(NORMALISED_INPUT)}, y {list(NORMALISED_OUTPUT)}; "
-            "u_bar starts at "
-            f"{sc.u_rest:.6g} (the input's start value); sensor noise std {noise_std:g} is "
-            f"{noise_std / abs(sc.output_scale):.3g} {unit_of['output']}".rstrip(),
-        ]
+            f"u_bar starts at {starts}; sensor noise std {noise_std:g} is {noise}"
+        )
+        return lines
 
     def _plan_records(self, mapped: list[Mapped]) -> list[_Recorded]:
         groups: dict[str, _Recorded] = {}
@@ -616,13 +718,30 @@ class FmuPlant(PlantBase):
         except (OSError, AttributeError) as exc:
             raise FmuConfigError(f"FMU {a.name}: its binary cannot be loaded: {exc}") from exc
 
-    def _signal(self, mapped: Mapped, initial: list[float]) -> _Signal:
-        set_fn, get_fn, ctype = self.binding.accessors(mapped.kind)
-        return _Signal(
-            mapped,
-            (ctype * mapped.size)(*initial),
-            (c_uint * 1)(mapped.value_reference),
-            mapped.element or 0,
+    def _port(self, elements: list[Mapped], role: str) -> _Port:
+        """The variables of ``elements`` as one call sets or gets them: each variable once (two
+        elements of one FMI 3 array share it), its values in one buffer (an input's from its
+        start values), each element's index there.  The elements must be of one type."""
+        kinds = {m.kind for m in elements}
+        if len(kinds) > 1:
+            listed = ", ".join(f"{m.name!r} ({m.kind})" for m in elements)
+            raise FmuConfigError(
+                f"FMU {self.archive.name}: the {role}s {listed} are of different types; esn-fmu "
+                f"sets or gets a plant's {role}s with one call: give {role}s of one type"
+            )
+        set_fn, get_fn, ctype = self.binding.accessors(elements[0].kind)
+        variables: dict[int, Mapped] = {}
+        for m in elements:
+            variables.setdefault(m.value_reference, m)
+        offsets, values = {}, []
+        for vr, m in variables.items():
+            offsets[vr] = len(values)
+            values += self._start_values(m) if role == "input" else [0.0] * m.size
+        return _Port(
+            tuple(elements),
+            (ctype * len(values))(*values),
+            (c_uint * len(variables))(*variables),
+            tuple(offsets[m.value_reference] + (m.element or 0) for m in elements),
             set_fn,
             get_fn,
         )
@@ -705,13 +824,12 @@ class FmuPlant(PlantBase):
         )
         for mapped, values in self.parameters:
             self._set_parameter(inst, mapped, values)
-        rest = self.scaling()  # the input the controller's history starts from, in the FMU's units
-        self._check(
-            self._write_input(comp, cfg.input_scale * rest.u_rest + cfg.input_offset),
-            "setting the input",
-            inst,
-            t0,
-        )
+        rest = self.scaling()  # the inputs the controller's history starts from
+        u_rest = [
+            cfg.element("input_scale", i) * u + cfg.element("input_offset", i)
+            for i, u in enumerate(rest.rest(len(self._input.index)))
+        ]
+        self._check(self._write_input(comp, u_rest), "setting the input", inst, t0)
         self._check(b.exit_initialization(comp), "exiting initialisation mode", inst, t0)
         if self.model_exchange:
             self._event_iteration(inst, t0, "after initialisation")
@@ -746,36 +864,54 @@ class FmuPlant(PlantBase):
                 "the value cannot be set (see the log for the FMU's message)"
             )
 
-    def _write_input(self, comp: Any, value: float) -> int:
+    def _write_input(self, comp: Any, values: Any) -> int:
+        """Set the inputs of one instance to ``values`` (one per element, in the FMU's units)."""
         s = self._input
-        s.buffer[s.index] = value
-        return s.set(comp, s.vr, 1, s.buffer, s.mapped.size)
+        for at, value in zip(s.index, values):
+            s.buffer[at] = value
+        return s.set(comp, s.vr, len(s.vr), s.buffer, s.n_values)
 
     def _read_outputs(self) -> np.ndarray:
         s = self._output
-        out = np.empty(len(self._instances))
+        out = np.empty((len(self._instances), len(s.index)))
         for i, inst in enumerate(self._instances):
-            status = s.get(inst.comp, s.vr, 1, s.buffer, s.mapped.size)
+            status = s.get(inst.comp, s.vr, len(s.vr), s.buffer, s.n_values)
             if status > 1:
                 raise self._output_failure(status, inst.seed)
-            out[i] = s.buffer[s.index]
+            for j, at in enumerate(s.index):
+                out[i, j] = s.buffer[at]
         return self._outputs(out)
 
     def _output_failure(self, status: int, seed: int) -> FMUError:
-        return self._fail(
-            f"reading the output {self._output.mapped.name!r} returned {status_name(status)}", seed
+        names = ", ".join(repr(m.name) for m in self._output.mapped)
+        return self._fail(f"reading the output {names} returned {status_name(status)}", seed)
+
+    def _maps(self, role: str) -> tuple[Any, Any]:
+        """The ``role``'s (``"input"``, ``"output"``) scale and offset: numbers for one element,
+        arrays of one per element for several (what broadcasts over a batch ``(n, m)``)."""
+        cfg, port = self.config, self._input if role == "input" else self._output
+        scale, offset = getattr(cfg, f"{role}_scale"), getattr(cfg, f"{role}_offset")
+        if len(port.index) == 1:
+            return scale, offset
+        return tuple(
+            np.array([cfg.element(name, j) for j in range(len(port.index))], dtype=np.float64)
+            for name in (f"{role}_scale", f"{role}_offset")
         )
 
     def _outputs(self, out: np.ndarray) -> np.ndarray:
-        """``y`` from the outputs in the FMU's units ``out`` (one per instance), checked, then
-        the recorded variables read."""
+        """``y`` from the outputs in the FMU's units ``out`` (a row per instance, an element per
+        column), checked, then the recorded variables read; ``(n,)`` for one output."""
         s = self._output
-        y = self.config.output_scale * out + self.config.output_offset
+        scale, offset = self._maps("output")
+        y = scale * (out[:, 0] if out.shape[1] == 1 else out) + offset
         if not (
             np.abs(y) <= LARGEST_VALUE
         ).all():  # once per step: the cheap test first, the first bad seed only then
-            bad = int(np.flatnonzero(~(np.abs(y) <= LARGEST_VALUE))[0])
-            raise self._fail(output_problem(s.mapped.name, y[bad]), int(self._seeds[bad]))
+            bad, j = divmod(int(np.flatnonzero(~(np.abs(y) <= LARGEST_VALUE))[0]), out.shape[1])
+            raise self._fail(
+                output_problem(s.mapped[j].name, y.reshape(out.shape)[bad, j]),
+                int(self._seeds[bad]),
+            )
         if self._recorded:
             self._read_recorded()
         return y
@@ -862,10 +998,12 @@ class FmuPlant(PlantBase):
         cfg = self.config
         t = cfg.start_time + self._k * cfg.step_size
         t_next = cfg.start_time + (self._k + 1) * cfg.step_size
-        u = cfg.input_scale * np.asarray(u_bar, dtype=np.float64) + cfg.input_offset
+        scale, offset = self._maps("input")
+        u = scale * np.asarray(u_bar, dtype=np.float64) + offset
         self.note_step(self._k)  # shared with a coordinating process that names the step of a crash
+        n = len(self._instances)
         if self.model_exchange:
-            y_fmu = np.empty(len(self._instances))
+            y_fmu = np.empty((n, len(self._output.index)))
             code = self._me_steps(
                 self._me_plan,
                 self._me_tables,
@@ -873,9 +1011,11 @@ class FmuPlant(PlantBase):
                 self._me_info,
                 self._me_input,
                 self._input_vr,
+                self._input_at,
                 self._me_output,
                 self._output_vr,
-                u,
+                self._output_at,
+                u.reshape(n, len(self._input.index)),
                 t,
                 t_next,
                 float(cfg.tolerance),
@@ -910,19 +1050,24 @@ class FmuPlant(PlantBase):
         )
 
         inp, out = self._input, self._output
-        version, fns = self.binding.compiled_calls(inp.mapped.kind, out.mapped.kind)
+        version, fns = self.binding.compiled_calls(inp.kind, out.kind)
         fns = np.array(fns, dtype=np.int64)
         comps = np.array([inst.comp or 0 for inst in self._instances], dtype=np.int64)
         cfg = self.config
 
-        def port(signal: Any, scale: float, offset: float) -> Port:  # a slice's own buffer
+        def port(signal: _Port, role: str) -> Port:  # a slice's own buffer
             return Port(
-                np.array([signal.mapped.value_reference], dtype=np.uint32),
+                np.array(list(signal.vr), dtype=np.uint32),
                 np.array(list(signal.buffer), dtype=np.float64),
-                np.array([signal.index], dtype=np.int64),
-                signal.mapped.kind == "Float32",
-                np.array([scale], dtype=np.float64),
-                np.array([offset], dtype=np.float64),
+                np.array(signal.index, dtype=np.int64),
+                signal.kind == "Float32",
+                *(
+                    np.array(
+                        [cfg.element(f"{role}_{what}", j) for j in range(len(signal.index))],
+                        dtype=np.float64,
+                    )
+                    for what in ("scale", "offset")
+                ),
             )
 
         records = self._numeric_records
@@ -941,8 +1086,8 @@ class FmuPlant(PlantBase):
                 Calls(
                     version, fns, comps[seeds], np.zeros(3, dtype=np.int8), np.zeros(1), FMU_LOCK
                 ),
-                port(inp, float(cfg.input_scale), float(cfg.input_offset)),
-                port(out, float(cfg.output_scale), float(cfg.output_offset)),
+                port(inp, "input"),
+                port(out, "output"),
                 Records(fns_r, vrs_r, vr_at, n_values, buf.copy(), buf_at, picks),
                 block[0][seeds],
                 Clock(float(cfg.start_time), float(cfg.step_size)),
@@ -967,11 +1112,12 @@ class FmuPlant(PlantBase):
             seed = self._instances[i].seed
             if code >= 3:
                 self._k = k + 1
-            if code == 4:
-                return self._fail(output_problem(out.mapped.name, y), seed)
+            if code == 4:  # the status is the output's element
+                return self._fail(output_problem(out.mapped[status].name, y), seed)
             if code == 5:
                 return self._recorded_failure(records.groups[int(y)], status, seed)
-            what = FAILED_CALL[code] + (f" {out.mapped.name!r}" if code == 3 else "")
+            names = ", ".join(repr(m.name) for m in out.mapped)
+            what = FAILED_CALL[code] + (f" {names}" if code == 3 else "")
             return self._fail(f"{what} returned {status_name(status)}", seed)
 
         return CompiledStep(
@@ -986,7 +1132,7 @@ class FmuPlant(PlantBase):
     def _step_co_simulation(self, u: np.ndarray, t: float, h: float) -> None:
         do_step = self.binding.do_step
         for i, inst in enumerate(self._instances):
-            status = self._write_input(inst.comp, float(u[i]))
+            status = self._write_input(inst.comp, np.atleast_1d(u[i]).tolist())
             if status > 1:
                 raise self._fail(f"setting the input returned {status_name(status)}", inst.seed)
             status = do_step(inst.comp, t, h)
@@ -1023,18 +1169,20 @@ class FmuPlant(PlantBase):
         address(events.ENTER_CT, calls["enter_ct"])
         address(events.COMPLETED, calls["completed"], required=self._needs_completed_step)
         address(events.SET_TIME, b.solver_callbacks["set_time"])
-        plan[events.SET_U] = address_of(b.value_function("Set", inp.mapped.kind))
+        plan[events.SET_U] = address_of(b.value_function("Set", inp.kind))
         plan[events.NEEDS_COMPLETED] = int(self._needs_completed_step)
-        plan[events.AT_U], plan[events.SINGLE_U] = inp.index, int(inp.mapped.kind == "Float32")
+        plan[events.SINGLE_U] = int(inp.kind == "Float32")
         self._me_plan = plan
         self._me_info = np.zeros(events.INFO, dtype=np.uint8)
         out = self._output
-        plan[events.GET_Y] = address_of(b.value_function("Get", out.mapped.kind))
-        plan[events.AT_Y], plan[events.SINGLE_Y] = out.index, int(out.mapped.kind == "Float32")
+        plan[events.GET_Y] = address_of(b.value_function("Get", out.kind))
+        plan[events.SINGLE_Y] = int(out.kind == "Float32")
         self._me_input = np.array(list(inp.buffer), dtype=np.float64)
-        self._input_vr = np.array([inp.mapped.value_reference], dtype=np.uint32)
+        self._input_vr = np.array(list(inp.vr), dtype=np.uint32)
+        self._input_at = np.array(inp.index, dtype=np.int64)
         self._me_output = np.array(list(out.buffer), dtype=np.float64)
-        self._output_vr = np.array([out.mapped.value_reference], dtype=np.uint32)
+        self._output_vr = np.array(list(out.vr), dtype=np.uint32)
+        self._output_at = np.array(out.index, dtype=np.int64)
         self._me_failure = np.zeros(events.FAILURE)
         self._me_steps = events.me_steps
 
@@ -1195,4 +1343,7 @@ class FmuPlant(PlantBase):
 
     def __repr__(self) -> str:
         name = self.archive.name if self.archive is not None else "closed"
-        return f"FmuPlant({name!r}, input={self.config.input!r}, output={self.config.output!r})"
+        cfg = self.config
+        if cfg.inputs is None and cfg.outputs is None:
+            return f"FmuPlant({name!r}, input={cfg.input!r}, output={cfg.output!r})"
+        return f"FmuPlant({name!r}, inputs={cfg.input_names!r}, outputs={cfg.output_names!r})"

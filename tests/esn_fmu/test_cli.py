@@ -133,7 +133,7 @@ def test_an_existing_output_needs_overwrite(run_cli, tmp_path):
 @pytest.mark.parametrize(
     "twice",
     [
-        ["--input", "P1", "--input", "P2"],
+        ["--scaling", "declared", "--scaling", "none"],
         ["--steps", "10", "--steps", "20"],
         ["--step-level", "298", "--step-level", "296"],
         ["--out", "a", "--out", "b"],
@@ -378,3 +378,74 @@ def test_tune_refuses_a_mimo_plant_with_exit_2_and_nothing_written(run_cli, tmp_
     assert result.returncode == 2, result.stderr
     assert "tune: the plant has 2 inputs and 2 outputs" in result.stderr
     assert not (tmp_path / "study").exists()
+
+
+def test_a_mimo_fmu_runs_from_the_command_line_as_the_built_in_plant(run_cli, tmp_path):
+    """``--input v1 --input v2 --output h1,h2``: two inputs and two outputs (a repeated flag or a
+    comma list), the loop closed on the FMU in worker processes, every element logged by its
+    variable; the zoo FMU's log equals the built-in plant's, bit for bit; run.json names the
+    variables, and a study file says the same with lists."""
+    from plant_models.fmus import build_fmu
+
+    from esn_fmu.logs import read_log, read_manifest
+
+    fmu = build_fmu("quadruple_tank", 3)
+    common = ("--reference", "step", "--step-level", "14,11", "--steps", "200", "--seeds", "2")
+    result = run_cli(
+        "run", "--fmu", str(fmu), "--input", "v1", "--input", "v2", "--output", "h1,h2",
+        *common, "--out", "fmu", "--quiet",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert run_cli("run", "--plant", "quadruple_tank", *common, "--out", "model").returncode == 0
+    manifest = read_manifest(tmp_path / "fmu")
+    assert manifest["signals"] == {"inputs": ["v1", "v2"], "outputs": ["h1", "h2"]}
+    assert manifest["config"]["plant"]["fmu"]["inputs"] == ["v1", "v2"]
+    got, want = read_log(tmp_path / "fmu"), read_log(tmp_path / "model")
+    columns = ["y[h1]", "y[h2]", "u[v1]", "u[v2]", "u_b[v2]", "y_ref[h1]"]
+    pd.testing.assert_frame_equal(got[columns], want[columns])
+
+    (tmp_path / "tank.toml").write_text(
+        f'method = "esn+fb"\nsteps = 200\nseeds = 2\n[fmu]\npath = "{fmu}"\n'
+        'inputs = ["v1", "v2"]\noutputs = ["h1", "h2"]\n'
+        '[reference]\nkind = "step"\nlevel = [14.0, 11.0]\n'
+    )
+    assert run_cli("run", "--config", "tank.toml", "--out", "toml", "--quiet").returncode == 0
+    pd.testing.assert_frame_equal(read_log(tmp_path / "toml"), got)
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--input", "v1", "--input", "v2", "--output", "h1"], "2 inputs and 1 outputs"),
+        (["--input", "v1,v1", "--output", "h1,h2"], "v1 are named twice"),
+        (["--input", "v1,v2", "--output", "h1,h2", "--scaling", "identify"], "excites one input"),
+        (["--input", "v1,v2", "--output", "h1,h2", "--step-level", "14"], "gives 1 output"),
+    ],
+)
+def test_a_mimo_fmu_loop_that_cannot_run_is_exit_2_and_nothing_written(
+    run_cli, tmp_path, flags, message
+):
+    from plant_models.fmus import build_fmu
+
+    result = run_cli(
+        "run", "--fmu", str(build_fmu("quadruple_tank", 2)), *flags, "--reference", "step",
+        *([] if "--step-level" in flags else ["--step-level", "14,11"]),
+        "--steps", "50", "--seeds", "1", "--out", "r",
+    )  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr, result.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_inspect_shows_what_a_mimo_run_would_use_per_element(run_cli):
+    from plant_models.fmus import build_fmu
+
+    result = run_cli(
+        "inspect", str(build_fmu("two_zone", 3)), "--input", "P1,P2", "--output", "T1",
+        "--output", "T2", "--reference", "step", "--step-level", "300,296",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    assert "a run (--input P1 --input P2 --output T1 --output T2 --scaling visited)" in out
+    assert "actuator limits: P2 in [0, 2000] W (u_bar[P2] in [0, 1])" in out
+    assert "y[T2] = " in out and "widened to" in out

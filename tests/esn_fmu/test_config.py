@@ -112,8 +112,39 @@ def test_every_config_reads_back_from_its_dict_and_json(config):
 
 
 def test_every_fmu_plant_field_reaches_the_dict():
-    fmu = FmuPlantConfig(path="plant.fmu")
+    fmu = FmuPlantConfig(path="plant.fmu", inputs=("a", "b"), outputs=("c", "d"))
     assert set(fmu.to_dict()) == {f.name for f in fields(FmuPlantConfig)}
+
+
+def test_a_one_input_one_output_fmu_config_writes_the_dict_it_always_has():
+    """run.json of a SISO FMU run is unchanged: ``inputs``/``outputs`` appear only for several."""
+    fmu = FmuPlantConfig(path="plant.fmu", inputs=["u"], outputs="y")
+    assert fmu == FmuPlantConfig(path="plant.fmu")
+    assert "inputs" not in fmu.to_dict() and "outputs" not in fmu.to_dict()
+
+
+def test_an_fmu_config_with_several_inputs_and_outputs_names_each_element():
+    fmu = FmuPlantConfig(path="p.fmu", inputs="v1, v2", outputs=["h1", "h2"], input_max=(10, 5))
+    assert (fmu.input_names, fmu.output_names) == (("v1", "v2"), ("h1", "h2"))
+    assert fmu.signals().columns("y") == ("y[h1]", "y[h2]")
+    assert (fmu.element("input_max", 1), fmu.element("input_min", 1)) == (5, None)
+    assert FmuPlantConfig.from_dict(json.loads(json.dumps(fmu.to_dict()))) == fmu
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"inputs": ("a", "a")}, "named twice"),
+        ({"inputs": ()}, "at least one"),
+        ({"inputs": ("a", "b"), "input": "c"}, "give one of them"),
+        ({"inputs": ("a", "b"), "input_max": (1.0,)}, "1 values for 2 inputs"),
+        ({"outputs": ("a", "b"), "output_scale": (1.0, 0.0)}, "must not be 0"),
+        ({"inputs": ("a", "b"), "input_min": (0, 3), "input_max": (1, 2)}, "'b': input_min=3"),
+    ],
+)
+def test_a_bad_element_list_is_refused_naming_it(options, message):
+    with pytest.raises(esn_fmu.ConfigError, match=message):
+        FmuPlantConfig(path="p.fmu", **options)
 
 
 def test_a_study_file_has_one_plant():

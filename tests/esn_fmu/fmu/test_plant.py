@@ -533,3 +533,129 @@ def test_open_plant_builds_the_plant_a_spec_describes(fmus, version):
         plant.close()
     with pytest.raises(ConfigError, match="a MimoPlantConfig or an FmuPlantConfig, not str"):
         open_plant("nonlinear1")  # type: ignore[call-overload]
+
+
+# -- an FMU with several inputs and outputs -----------------------------------------------------
+
+
+def _tank_fmu(version: int, interface: str = "cs", **options) -> FmuPlantConfig:
+    """The zoo's quadruple tank as a user names its signals (FMI 1 ships model exchange only, and
+    no step size)."""
+    options.setdefault("step_size", 1.0 if version == 1 else None)
+    return FmuPlantConfig(
+        path=build_fmu("quadruple_tank", version),
+        inputs=("v1", "v2"),
+        outputs=("h1", "h2"),
+        interface=interface,
+        **options,
+    )
+
+
+LEVELS = (14.0, 11.0)
+
+
+def _closed_loop(plant, method: str = "esn+fb", steps: int = 300):
+    config = RunConfig(method=method, reference=Step(level=LEVELS), steps=steps)
+    return simulate(config, range(3), plant=plant)
+
+
+@pytest.mark.parametrize("method", ["esn+fb", "tesn"])
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_mimo_fmu_in_co_simulation_closes_the_loop_as_the_built_in_plant_bit_for_bit(
+    version, method
+):
+    """The zoo's C model and the Python model take the same operations (FMPy's co-simulation gives
+    the model's outputs to the last bit), and the FMU's visited scaling is the built-in plant's: so
+    the compiled co-simulation loop must give every logged signal of every element exactly."""
+    from esn_fmu.plan import reference_region
+    from esn_fmu.plants import MimoPlant
+
+    fmu = _tank_fmu(version)
+    plant = FmuPlant(fmu, region=reference_region(RunConfig(reference=Step(level=LEVELS))))
+    built_in = _closed_loop(MimoPlant("quadruple_tank", reference=LEVELS), method)
+    try:
+        assert plant.scaling() == MimoPlant("quadruple_tank", reference=LEVELS).scaling()
+        got = _closed_loop(plant, method)
+    finally:
+        plant.close()
+    assert sorted(got.signals) == sorted(built_in.signals) and "y[h2]" in got.signals
+    for name, values in built_in.signals.items():
+        np.testing.assert_array_equal(got.signals[name], values, err_msg=name)
+
+
+@pytest.mark.parametrize("version, interface", [(1, "me"), (2, "cs"), (2, "me"), (3, "me")])
+def test_a_mimo_fmu_steps_each_element_from_python_as_the_model(version, interface):
+    """The plant's own step (the Python path; model exchange is compiled per step): both inputs
+    set with one call, both outputs read, each in the controller's units; against the model."""
+    from plant_models.mimo import mimo_model
+
+    model = mimo_model("quadruple_tank")
+    params = model.parameter_values()
+    plant = FmuPlant(_tank_fmu(version, interface, scaling="none"))
+    rng = np.random.default_rng(5)
+    u = rng.uniform(0.0, 10.0, size=(20, 2, 2))  # steps, seeds, inputs
+    try:
+        y0 = plant.reset(seeds=np.arange(2))
+        x = model.start_states(2)
+        np.testing.assert_array_equal(y0, model.output(x, params))
+        for k in range(len(u)):
+            y = plant.step(u[k])
+            x = model.advance(x, u[k], params)
+            assert y.shape == (2, 2)
+            np.testing.assert_allclose(y, model.output(x, params), rtol=0, atol=1e-6)
+            if interface == "cs":
+                np.testing.assert_array_equal(y, model.output(x, params))
+    finally:
+        plant.close()
+
+
+def test_a_mimo_fmu_in_model_exchange_follows_co_simulation_closely():
+    """Model exchange (CVode, relative tolerance 1e-8) against the co-simulation loop: 300
+    closed-loop steps of three seeds stay within 1e-4 cm of each other on every element."""
+    from esn_fmu.plan import reference_region
+
+    region = reference_region(RunConfig(reference=Step(level=LEVELS)))
+    runs = {}
+    for interface in ("cs", "me"):
+        plant = FmuPlant(_tank_fmu(3, interface), region=region)
+        try:
+            runs[interface] = _closed_loop(plant)
+        finally:
+            plant.close()
+    for name in ("y[h1]", "y[h2]"):
+        gap = np.abs(runs["me"].signals[name] - runs["cs"].signals[name]).max()
+        assert gap < 1e-4, (name, gap)
+
+
+def test_a_mimo_fmu_scales_each_element_by_its_own_range_and_says_how():
+    from esn_fmu.plan import reference_region
+
+    plant = FmuPlant(
+        _tank_fmu(2), region=reference_region(RunConfig(reference=Step(level=(14.0, 12.7))))
+    )
+    try:
+        basis = plant.scaling_basis["outputs"]
+        assert basis["h1"]["source"] == "visited" and basis["h1"]["region"] == [12.4, 14.0]
+        assert basis["h2"]["source"].startswith("from the declared ranges (the reference stays")
+        summary = "\n".join(plant.signal_summary(0.01))
+    finally:
+        plant.close()
+    assert "--input v1 --input v2 --output h1 --output h2" in summary
+    assert "v2 = 10 * u_bar[v2] + 0" in summary and "y[h2] = 0.35 * h2 + 0" in summary
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"scaling": "identify"}, "--scaling identify excites one input and reads one output"),
+        ({"outputs": ("h1", "nope")}, "nope"),
+        ({"inputs": ("v1", "h1")}, "h1"),
+    ],
+)
+def test_a_mimo_fmu_it_cannot_drive_is_refused_naming_why(options, message):
+    config = FmuPlantConfig(
+        **{**dict(path=build_fmu("quadruple_tank", 2), inputs=("v1", "v2"), outputs=("h1", "h2")),
+           **options}
+    )  # fmt: skip
+    with pytest.raises(FmuConfigError, match=message):
+        FmuPlant(config)
