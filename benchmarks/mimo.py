@@ -9,7 +9,8 @@ and the diverged seeds.
 
 Then the controller's cost per seed-step with two inputs and two outputs against one of each, at
 the same reservoir size (``controller_step_batch`` alone, ESN+FB, the plant's cost left out),
-interleaved rounds in this process.
+interleaved rounds in this process; and model exchange on the quadruple tank's FMU through
+esn-fmu against FMPy's ``simulate_fmu``, interleaved too.
 
 Writes ``docs/benchmarks/mimo.md`` (what ``docs/mimo.md`` cites).
 
@@ -92,6 +93,62 @@ def controller_cost(dims: int, seeds: int, steps: int):
     return once
 
 
+def _held(u: np.ndarray, h: float, names: tuple[str, ...]) -> np.ndarray:
+    """FMPy's input table for inputs ``u`` (steps, m) held over each step of ``h`` (a jump at
+    each sample time)."""
+    t = np.arange(len(u) + 1) * h
+    values = np.vstack([u, u[-1:]])
+    rows = [(time_, *row) for time_, row in zip(np.repeat(t, 2)[1:], np.repeat(values, 2, 0)[:-1])]
+    return np.array(rows, dtype=[("time", np.float64)] + [(n, np.float64) for n in names])
+
+
+def fmu_model_exchange(steps: int, rounds: int) -> tuple[float, float, float]:
+    """The quadruple tank's FMU (FMI 3) in model exchange, open loop on held random pump
+    voltages: µs per step through esn-fmu's plant (one instance) and through FMPy's
+    ``simulate_fmu`` (CVode, the same tolerance), interleaved rounds; ``(esn-fmu best, FMPy best,
+    median ratio)``."""
+    from fmpy import simulate_fmu
+
+    from esn_fmu.fmu import FmuPlant, FmuPlantConfig
+    from plant_models.fmus import build_fmu
+
+    path, names = str(build_fmu("quadruple_tank", 3)), ("v1", "v2")
+    u = np.random.default_rng(0).uniform(2.0, 5.0, size=(steps, 2))
+    config = FmuPlantConfig(
+        path=path, inputs=names, outputs=("h1", "h2"), interface="me", scaling="none"
+    )
+
+    def ours() -> float:
+        plant = FmuPlant(config)
+        try:
+            plant.reset(seeds=np.arange(1))
+            started = time.perf_counter()
+            for k in range(steps):
+                plant.step(u[k : k + 1])
+            return (time.perf_counter() - started) / steps * 1e6
+        finally:
+            plant.close()
+
+    def fmpy() -> float:
+        started = time.perf_counter()
+        simulate_fmu(
+            path,
+            fmi_type="ModelExchange",
+            solver="CVode",
+            stop_time=float(steps),
+            output_interval=1.0,
+            input=_held(u, 1.0, names),
+            output=["h1", "h2"],
+            relative_tolerance=config.tolerance,
+        )
+        return (time.perf_counter() - started) / steps * 1e6
+
+    ours(), fmpy()  # compiled and loaded once, outside the rounds
+    times = [(ours(), fmpy()) for _ in range(rounds)]
+    ratios = sorted(a / b for a, b in times)
+    return min(a for a, _ in times), min(b for _, b in times), ratios[len(ratios) // 2]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
@@ -134,6 +191,14 @@ def main() -> None:
         f"{min(b for _, b in rounds):.2f}; 2 x 2 / SISO per round: median {median:.2f} "
         f"(range {ratios[0]:.2f}-{ratios[-1]:.2f}).",
     ]
+    print(lines[-1])
+    ours, theirs, ratio = fmu_model_exchange(2000, args.rounds)
+    lines.append(
+        "\nModel exchange on the quadruple tank's FMU (FMI 3, CVode at relative tolerance 1e-8, "
+        f"2,000 held steps of random pump voltages, one instance, {args.rounds} interleaved "
+        f"rounds): esn-fmu {ours:.1f} µs per step at best, FMPy's `simulate_fmu` {theirs:.1f}; "
+        f"esn-fmu / FMPy per round: median {ratio:.3f}."
+    )
     print(lines[-1])
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text("\n".join(lines) + "\n")
