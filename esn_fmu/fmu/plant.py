@@ -103,9 +103,6 @@ class _Port:
     def n_values(self) -> int:
         return len(self.buffer)
 
-    def value_references(self) -> list[int]:
-        return list(self.vr)
-
 
 @dataclass(slots=True)
 class _Recorded:
