@@ -951,11 +951,12 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         steps=RunConfig().steps if args.steps is None else args.steps,
         **({} if reference is None else {"reference": reference}),
     )
+    inputs, outputs = variable_names(args.input or ["u"]), variable_names(args.output or ["y"])
     try:
         config = FmuPlantConfig(
             path=args.fmu,
-            inputs=variable_names(args.input or ["u"]),
-            outputs=variable_names(args.output or ["y"]),
+            inputs=inputs,
+            outputs=outputs,
             scaling=args.scaling,
             input_min=args.input_min,
             input_max=args.input_max,
@@ -963,10 +964,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         )
         plant = FmuPlant(config, region=reference_region(run_config))
     except FmuConfigError as exc:
-        flags = " ".join(
-            [f"--input {n}" for n in variable_names(args.input or ["u"])]
-            + [f"--output {n}" for n in variable_names(args.output or ["y"])]
-        )
+        flags = " ".join([f"--input {n}" for n in inputs] + [f"--output {n}" for n in outputs])
         _say(f"  a run with {flags} cannot start: {exc}")
         return EXIT_OK
     try:
