@@ -69,7 +69,7 @@ def controller_cost(dims: int, seeds: int, steps: int):
     from esn_fmu.kernel import controller_step_batch
 
     config = ControllerConfig()
-    state, _ = init_controller(config, np.arange(seeds), pairing=np.eye(dims))
+    state, _ = init_controller(config, np.arange(seeds), gains=(np.eye(dims),) * 2)
     saved = state.arrays()
     rng = np.random.default_rng(0)
     y = rng.uniform(0.5, 1.5, (seeds, dims))

@@ -190,6 +190,18 @@ def _pairing(text: str) -> list[int]:
         ) from None
 
 
+def _gain_matrix(text: str) -> list[list[float]]:
+    """``--gain-p 1,1;1,-1``: a gain matrix, its rows (one per input) separated by ``;``, a row's
+    gains (one per output) by commas."""
+    try:
+        return [[float(part) for part in row.split(",")] for row in text.split(";")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: a row of gains per input, the rows separated by ';' and a row's gains "
+            "(one per output) by commas, e.g. '1,1;1,-1'"
+        ) from None
+
+
 def _add_reference_arguments(g: Any) -> None:
     """The reference a run follows and its length (``run``, ``tune``; ``inspect`` shows what
     the same flags would scale by)."""
@@ -308,6 +320,21 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> No
         type=_pairing,
         help="a plant with several inputs and outputs: the output (index, in the plant's order) "
         "each input's P-D law acts on, e.g. 1,0 (default: input i with output i)",
+    )
+    h.add_argument(
+        "--gain-p",
+        type=_gain_matrix,
+        metavar="ROWS",
+        help="a plant with several inputs and outputs: the P term's gain matrix G_P instead of a "
+        "pairing, a row per input (separated by ';') of a gain per output, e.g. '1,1;1,-1'; "
+        "input i's P term is K_P sum_j G_P[i,j] e_j (needed when inputs and outputs differ in "
+        "number)",
+    )
+    h.add_argument(
+        "--gain-d",
+        type=_gain_matrix,
+        metavar="ROWS",
+        help="the D term's gain matrix G_D, as --gain-p (default: --gain-p's)",
     )
     h.add_argument(
         "--reservoir-size", type=int, help=f"r (default {_default('controller.reservoir_size')})"
@@ -525,6 +552,8 @@ _FLAG_PATHS = {
     "kp": "controller.k_p",
     "kd": "controller.k_d",
     "pairing": "controller.pairing",
+    "gain_p": "controller.gain_p",
+    "gain_d": "controller.gain_d",
     "reservoir_size": "controller.reservoir_size",
     "tap_size": "controller.tap_size",
     "spectral_radius": "controller.spectral_radius",

@@ -209,6 +209,29 @@ class PriorConfig(_Config):
         )
 
 
+def _gain_matrix(value: Any, name: str) -> tuple[tuple[float, ...], ...] | None:
+    """A gain matrix as a tuple of rows of floats (lists from TOML or JSON taken), checked: at
+    least one row, every row as long and non-empty, every entry a finite number."""
+    if value is None:
+        return None
+    rows = value.tolist() if isinstance(value, np.ndarray) else value
+    ok = (
+        isinstance(rows, (list, tuple))
+        and len(rows) > 0
+        and all(isinstance(row, (list, tuple)) and len(row) > 0 for row in rows)
+        and len({len(row) for row in rows}) == 1
+        and all(_finite(v) and not isinstance(v, bool) for row in rows for v in row)
+    )
+    _require(
+        ok,
+        name,
+        value,
+        "a matrix of finite numbers, a row per input and a column per output "
+        "(e.g. ((1, 1), (1, -1)))",
+    )
+    return tuple(tuple(float(v) for v in row) for row in rows)
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ControllerConfig(_Config):
     """Hyperparameters of the ESN, the RLS, the P-D law and the sensor (section 3.1).
@@ -234,10 +257,46 @@ class ControllerConfig(_Config):
     """For a plant with several inputs and outputs: the output each input's P-D law acts on
     (``pairing[i]``, indices in the plant's declared order; ``None``: input ``i`` with output
     ``i``). Ignored by the paper's one-input, one-output loop."""
+    gain_p: tuple[tuple[float, ...], ...] | None = field(default=None, metadata={"omit_none": True})
+    """For a plant with several inputs and outputs: the P term's gain matrix ``G_P`` (m rows, one
+    per input; p columns, one per output), instead of a pairing: input ``i``'s P term is
+    ``k_p sum_j G_P[i, j] e_j`` (``k_p = 1`` makes ``G_P`` the gains themselves).  Needed when
+    the plant has more inputs than outputs or fewer."""
+    gain_d: tuple[tuple[float, ...], ...] | None = field(default=None, metadata={"omit_none": True})
+    """The D term's gain matrix ``G_D`` (as ``gain_p``; ``None``: ``gain_p``'s)."""
 
     def __post_init__(self) -> None:
         if isinstance(self.pairing, list):
             object.__setattr__(self, "pairing", tuple(self.pairing))
+        for name in ("gain_p", "gain_d"):
+            object.__setattr__(self, name, _gain_matrix(getattr(self, name), name))
+        _require(
+            self.gain_d is None or self.gain_p is not None,
+            "gain_d",
+            self.gain_d,
+            "given with gain_p (the D term's matrix defaults to the P term's)",
+        )
+        _require(
+            self.gain_p is None or self.pairing is None,
+            "pairing",
+            self.pairing,
+            "left out when gain_p is given (the gain matrix says how the inputs act on the "
+            "outputs)",
+        )
+        if self.gain_p is not None and self.gain_d is not None:
+            shapes = (
+                (len(self.gain_p), len(self.gain_p[0])),
+                (
+                    len(self.gain_d),
+                    len(self.gain_d[0]),
+                ),
+            )
+            _require(
+                shapes[0] == shapes[1],
+                "gain_d",
+                self.gain_d,
+                f"a matrix of gain_p's shape, {shapes[0][0]} x {shapes[0][1]}",
+            )
         _require(
             self.pairing is None
             or (

@@ -82,18 +82,23 @@ def init_controller(
     *,
     actuator: tuple[Any, Any] = F_SAT,
     u_rest: Any = 0.0,
-    pairing: np.ndarray | None = None,
+    gains: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[ControllerState, HyperDraws]:
     """Draw every seed's ESN, readout and hyperparameters; run the washout; ``P_0 = I / alpha``.
 
     ``actuator`` is the range ``ū`` is clipped to (the plant's,
     :meth:`esn_fmu.protocol.Plant.actuator_range`: a number or one per input); ``u_rest`` is where
     ``ū``'s history starts (the plant's rest input, :class:`esn_fmu.scaling.Scaling`; a number or
-    one per input); ``pairing`` is the P-D law's ``(m, p)`` matrix of inputs and outputs (the
-    identity of one input and one output by default; :class:`esn_fmu.state.Fixed`).
+    one per input); ``gains`` are the P-D law's ``(G_P, G_D)``, each ``(m, p)``, a pairing of
+    inputs with outputs or gain matrices (:meth:`esn_fmu.signals.SignalLayout.feedback_gains`;
+    ``None``: one input and one output, ``G = 1``; :class:`esn_fmu.state.Fixed`).
     """
-    G = np.ones((1, 1)) if pairing is None else np.asarray(pairing, dtype=np.float64)
-    m, p = G.shape
+    G_p, G_d = (
+        (np.ones((1, 1)),) * 2
+        if gains is None
+        else (np.asarray(g, dtype=np.float64) for g in gains)
+    )
+    m, p = G_p.shape
     n, r, delta = len(seeds), config.reservoir_size, config.tap_size
     W_rT = np.empty((n, r, r))
     W_inT = np.empty((n, p * delta, r))
@@ -117,8 +122,8 @@ def init_controller(
         hyper.k_d.copy(),
         np.tile(low, (n, 1)),
         np.tile(high, (n, 1)),
-        np.tile(G, (n, 1, 1)),
-        np.tile(G, (n, 1, 1)),
+        np.tile(G_p, (n, 1, 1)),
+        np.tile(G_d, (n, 1, 1)),
     )
     scratch = Scratch.zeros(n, r, p)
     over_seeds(

@@ -158,9 +158,7 @@ class RunPlan:
         reference = checked_values(config.reference, used)
         if plant_factory is None:  # a plant object's own signals are checked when it is made
             layout = config.signals()
-            layout.check_loop(reference)
-            if not layout.is_siso:
-                layout.pairing_matrix(config.controller.pairing)
+            layout.check_loop(reference, config.controller)
         chunks = split_chunks(seed_array, options.chunk_size)
         if out is None or not isinstance(out, (str, os.PathLike, Location)):
             raise ConfigError(f"out={out!r}: give the run directory to write, a path or a URI")

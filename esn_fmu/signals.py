@@ -200,16 +200,22 @@ class SignalLayout:
                 offset.append(o)
         return np.array(role), np.array(scale, dtype=float), np.array(offset, dtype=float)
 
-    def check_loop(self, reference: np.ndarray) -> None:
-        """Refuse a loop the controller cannot close on this plant, before a step is taken: as
-        many inputs as outputs (the P-D law pairs them), and a reference of one row per output
-        (``reference``'s samples, ``(steps,)`` or ``(p, steps)``)."""
-        if self.m != self.p:
-            raise ConfigError(
-                f"the plant has {self.m} inputs and {self.p} outputs: the P-D law pairs each "
-                "input with one output, so it needs as many of each (a gain matrix for m != p is "
-                "not built yet, docs/mimo.md)"
-            )
+    def check_loop(self, reference: np.ndarray, controller: Any = None) -> None:
+        """Refuse a loop the controller cannot close on this plant, before a step is taken: a
+        P-D law that can act on the outputs (as many inputs as outputs, which a pairing pairs, or
+        a gain matrix of the plant's shape; ``controller`` a
+        :class:`esn_fmu.config.ControllerConfig`, ``None`` the default), and a reference of one
+        row per output (``reference``'s samples, ``(steps,)`` or ``(p, steps)``)."""
+        if controller is None or getattr(controller, "gain_p", None) is None:
+            if self.m != self.p:
+                raise ConfigError(
+                    f"the plant has {self.m} input(s) ({', '.join(self.inputs)}) and {self.p} "
+                    f"output(s) ({', '.join(self.outputs)}): a pairing needs as many of each; "
+                    f"give a gain matrix of {self.m} x {self.p} instead (gain_p, --gain-p "
+                    "'ROW;ROW', a row of gains per input, docs/mimo.md)"
+                )
+        if controller is not None:
+            self.feedback_gains(controller)
         rows = reference.shape[0] if reference.ndim == 2 else 1
         if rows != self.p:
             raise ConfigError(
@@ -217,6 +223,31 @@ class SignalLayout:
                 f"({', '.join(self.outputs)}): give one level per output, e.g. "
                 "Step(level=(...)) or --step-level a,b"
             )
+
+    def feedback_gains(self, controller: Any) -> tuple[np.ndarray, np.ndarray] | None:
+        """The P-D law's ``(G_P, G_D)``, each ``(m, p)`` (:class:`esn_fmu.state.Fixed`), from a
+        :class:`esn_fmu.config.ControllerConfig`'s ``gain_p``/``gain_d`` or its ``pairing``;
+        ``None`` for one input and one output (the paper's law, ``G = 1``)."""
+        gain_p, gain_d = controller.gain_p, controller.gain_d
+        if gain_p is None:
+            if self.is_siso:
+                return None
+            G = self.pairing_matrix(controller.pairing)
+            return G, G
+        if self.is_siso:
+            raise ConfigError(
+                "gain_p: a gain matrix is for a plant with several inputs or outputs; this one "
+                "has one of each (set k_p and k_d)"
+            )
+        G_p = np.array(gain_p, dtype=np.float64)
+        G_d = G_p if gain_d is None else np.array(gain_d, dtype=np.float64)
+        if G_p.shape != (self.m, self.p):
+            raise ConfigError(
+                f"gain_p is {G_p.shape[0]} x {G_p.shape[1]}: the plant has {self.m} input(s) "
+                f"({', '.join(self.inputs)}) and {self.p} output(s) "
+                f"({', '.join(self.outputs)}), give {self.m} row(s) of {self.p} gain(s)"
+            )
+        return G_p, G_d
 
     def pairing_matrix(self, pairing: Sequence[int] | None) -> np.ndarray:
         """The P-D law's ``(m, p)`` matrix: input ``i`` acts on output ``pairing[i]`` (each input

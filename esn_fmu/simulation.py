@@ -458,7 +458,7 @@ class Simulation:
                 )
             # its outputs scaled by the region the reference visits: each output's last level
             levels = checked_values(config.reference, k_start + config.steps)
-            config.plant.signals().check_loop(levels)
+            config.plant.signals().check_loop(levels, config.controller)
             plant = open_plant(config.plant, levels=tuple(np.atleast_2d(levels)[:, -1]))
         if plant is not None:
             require_plant(plant)
@@ -469,7 +469,7 @@ class Simulation:
         self.scaling = plant.scaling() if plant is not None else IDENTITY
         """The maps between the plant's units and the controller's (:mod:`esn_fmu.scaling`)."""
         reference = checked_values(config.reference, k_start + config.steps + ctrl.tap_size)
-        self.layout.check_loop(reference)
+        self.layout.check_loop(reference, ctrl)
         if is_normalised(config.reference):
             self.y_ref, self.y_ref_plant = reference, self.scaling.reference_to_plant(reference)
         else:
@@ -488,11 +488,7 @@ class Simulation:
             self.seeds,
             actuator=self.actuator,
             u_rest=self.scaling.rest(m),
-            pairing=(
-                None
-                if self.layout.is_siso
-                else self.layout.pairing_matrix(config.controller.pairing)
-            ),
+            gains=self.layout.feedback_gains(ctrl),
         )
         if start is not None:
             start.check(self.state, ctrl)

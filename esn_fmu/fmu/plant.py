@@ -318,8 +318,9 @@ class FmuPlant(PlantBase):
         several: their declared ranges)."""
         cfg = self.config
         nominals = self._nominals(inputs)
-        if len(outputs) > 1:
+        if len(inputs) > 1 or len(outputs) > 1:
             rests, choices, bases = self.rest_outputs(), [], {}
+            regions = [self._region] if len(outputs) == 1 else self._region
             for j, out in enumerate(outputs):
                 if not declared_range(out.variable) or self._region is None:
                     choice, basis = (
@@ -331,10 +332,12 @@ class FmuPlant(PlantBase):
                         },
                     )
                 else:
-                    choice, basis = self._visited_choice(out, self._region[j], float(rests[j]))
+                    choice, basis = self._visited_choice(out, regions[j], float(rests[j]))
                 choices.append(choice)
                 bases[out.name] = basis
-            self.config = cfg.with_scaling(tuple(choices), input_nominal=nominals)
+            self.config = cfg.with_scaling(
+                tuple(choices) if len(outputs) > 1 else choices[0], input_nominal=nominals
+            )
             self.scaling_basis = {"source": "per output", "outputs": bases}
             return
         (inp,), (out,) = inputs, outputs

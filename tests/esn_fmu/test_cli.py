@@ -357,6 +357,25 @@ def test_a_mimo_plant_runs_from_the_command_line_with_a_level_per_output(run_cli
         ),
         (["--plant", "two_zone", "--step-level", "300,x"], "one per output separated by commas"),
         (["--plant", "triple_tank"], "triple_tank"),
+        (
+            ["--plant", "two_zone", "--step-level", "300,296", "--gain-p", "1,x"],
+            "a row of gains per input, the rows separated by ';'",
+        ),
+        (
+            ["--plant", "two_zone", "--step-level", "300,296", "--gain-p", "1,1"],
+            r"gain_p is 1 x 2: the plant has 2 input\(s\) \(P1, P2\)",
+        ),
+        (
+            ["--plant", "two_zone", "--step-level", "300,296", "--gain-p", "0,1;1,0"]
+            + ["--pairing", "1,0"],
+            "left out when gain_p is given",
+        ),
+        (
+            ["--plant", "two_zone", "--step-level", "300,296", "--gain-p", "1,0;0,1"]
+            + ["--gain-p", "0,1;1,0"],
+            "--gain-p was given twice",
+        ),
+        (["--plant", "nonlinear1", "--gain-p", "1"], "a gain matrix is for a plant with several"),
     ],
 )
 def test_a_mimo_loop_that_cannot_be_closed_is_exit_2_and_nothing_written(
@@ -368,6 +387,38 @@ def test_a_mimo_loop_that_cannot_be_closed_is_exit_2_and_nothing_written(
     assert result.returncode == 2, result.stderr
     assert re.search(message, result.stderr), result.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_a_gain_matrix_closes_a_plant_of_two_inputs_and_one_output(run_cli, tmp_path):
+    """``--input v1,v2 --output h1 --gain-p '1;1'``: both pumps act on the one level the run
+    controls; each is logged, run.json records the matrix, and the level ends near its step
+    (from rest, 12.4 cm, to 14 cm)."""
+    from plant_models.fmus import build_fmu
+
+    result = run_cli(
+        "run", "--fmu", str(build_fmu("quadruple_tank", 2)), "--input", "v1,v2",
+        "--output", "h1", "--gain-p", "1;1", "--reference", "step", "--step-level", "14",
+        "--steps", "1000", "--seeds", "1", "--out", "r", "--quiet",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    manifest = read_manifest(tmp_path / "r")
+    assert manifest["signals"] == {"inputs": ["v1", "v2"], "outputs": ["h1"]}
+    assert manifest["config"]["controller"]["gain_p"] == [[1.0], [1.0]]
+    log = read_log(tmp_path / "r", columns=["y", "u_bar"])
+    assert list(log.columns) == ["seed", "k", "y[h1]", "u_bar[v1]", "u_bar[v2]"]
+    assert (log["y[h1]"].iloc[-100:] - 14.0).abs().mean() < 0.5
+
+
+def test_a_study_file_gives_the_gain_matrix_as_a_list_of_rows(run_cli, tmp_path):
+    (tmp_path / "mix.toml").write_text(
+        'method = "fb"\nsteps = 50\nseeds = 1\n[plant]\nname = "mixing_tank"\n'
+        '[reference]\nkind = "step"\nlevel = [1.2, 55.0]\n'
+        "[controller]\ngain_p = [[1, 1], [1, -1]]\ngain_d = [[0, 0], [0, 0]]\n"
+    )
+    result = run_cli("run", "--config", "mix.toml", "--out", "mix", "--quiet")
+    assert result.returncode == 0, result.stderr
+    saved = read_manifest(tmp_path / "mix")["config"]["controller"]
+    assert (saved["gain_p"], saved["gain_d"]) == ([[1.0, 1.0], [1.0, -1.0]], [[0.0, 0.0]] * 2)
 
 
 def test_tune_refuses_a_mimo_plant_with_exit_2_and_nothing_written(run_cli, tmp_path):
@@ -416,7 +467,7 @@ def test_a_mimo_fmu_runs_from_the_command_line_as_the_built_in_plant(run_cli, tm
 @pytest.mark.parametrize(
     "flags, message",
     [
-        (["--input", "v1", "--input", "v2", "--output", "h1"], "2 inputs and 1 outputs"),
+        (["--input", "v1", "--input", "v2", "--output", "h1"], "give a gain matrix of 2 x 1"),
         (["--input", "v1,v1", "--output", "h1,h2"], "v1 are named twice"),
         (["--input", "v1,v2", "--output", "h1,h2", "--scaling", "identify"], "excites one input"),
         (["--input", "v1,v2", "--output", "h1,h2", "--step-level", "14"], "gives 1 output"),

@@ -169,3 +169,32 @@ def test_a_study_file_reads_the_same_through_the_api_and_the_command_line(tmp_pa
     config, seeds = build_run_config(args)
     assert RunConfig.from_toml(study) == config
     assert seeds == [4, 5, 6]
+
+
+def test_a_gain_matrix_reads_from_toml_lists_and_back_from_json():
+    config = study_config(
+        {"plant": {"name": "mixing_tank"}, "controller": {"gain_p": [[1, 1], [1, -1]]}}
+    )
+    assert config.controller.gain_p == ((1.0, 1.0), (1.0, -1.0))
+    assert config.controller.gain_d is None
+    assert "gain_d" not in config.controller.to_dict()  # left out of run.json when not given
+    assert RunConfig.from_dict(json.loads(json.dumps(config.to_dict()))) == config
+    assert "gain_p" not in ControllerConfig().to_dict()  # the paper's SISO run.json unchanged
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"gain_p": [[1, 1], [1]]}, "gain_p=.*a matrix of finite numbers"),
+        ({"gain_p": [[1, float("nan")]]}, "gain_p=.*a matrix of finite numbers"),
+        ({"gain_p": [[True, 1]]}, "gain_p=.*a matrix of finite numbers"),
+        ({"gain_p": []}, "gain_p=.*a matrix of finite numbers"),
+        ({"gain_p": "1,1;1,-1"}, "gain_p=.*a matrix of finite numbers"),
+        ({"gain_d": [[1, 1]]}, "gain_d=.*given with gain_p"),
+        ({"gain_p": [[0, 1], [1, 0]], "pairing": (1, 0)}, "pairing=.*left out when gain_p"),
+        ({"gain_p": [[1, 1]], "gain_d": [[1], [1]]}, "gain_d=.*gain_p's shape, 1 x 2"),
+    ],
+)
+def test_a_bad_gain_matrix_is_refused_naming_it(options, message):
+    with pytest.raises(esn_fmu.ConfigError, match=message):
+        ControllerConfig(**options)

@@ -182,7 +182,9 @@ def test_a_plant_of_more_inputs_than_outputs_is_refused_before_a_step_is_taken()
         def signals(self):
             return SignalLayout(("a", "b"), ("y",))
 
-    with pytest.raises(ConfigError, match="2 inputs and 1 outputs: the P-D law pairs each input"):
+    with pytest.raises(
+        ConfigError, match=r"2 input\(s\) \(a, b\) and 1 output\(s\) \(y\): a pairing needs as many"
+    ):
         simulate(RunConfig(method="fb", steps=10), [0], plant=TwoInputs(RunConfig().plant))
 
 

@@ -108,28 +108,39 @@ def test_one_closed_loop_step_matches_the_hand_calculation(method, law):
     assert state.histories.u_window[0, 0] == pytest.approx([U_WINDOW[1], expected["u_bar"]])
 
 
-def test_a_two_by_two_step_shares_p_pairs_the_feedback_and_windows_each_output():
-    """ESN+FB with 2 inputs and 2 outputs, input 0 paired with output 1 and input 1 with output 0:
-    one shared P, each readout row's error from its own input, each input's P-D law on its
-    paired output, the ESN's input the two outputs' windows one after the other."""
+@pytest.mark.parametrize(
+    "G_p, G_d",
+    [
+        pytest.param([[0.0, 1.0], [1.0, 0.0]], None, id="2x2-crosswise-pairing"),
+        pytest.param([[1.0], [0.5]], [[2.0], [-1.0]], id="2x1-gain-matrices"),
+        pytest.param([[1.0, -0.5]], None, id="1x2-gain-matrix"),
+    ],
+)
+def test_a_mimo_step_shares_p_weighs_the_feedback_and_windows_each_output(G_p, G_d):
+    """ESN+FB with m inputs and p outputs: one shared P, each readout row's error from its own
+    input, each input's P term ``K_P G_P e`` and D term ``K_D G_D (y_{k-1} - y_k)`` (a pairing is
+    the permutation matrix; a gain matrix may be m x p with m != p), the ESN's input the outputs'
+    windows one after the other."""
+    G_p = np.array(G_p)
+    G_d = G_p if G_d is None else np.array(G_d)
+    m, p = G_p.shape
     rng = np.random.default_rng(11)
     r, delta = 3, 2
-    W_r, W_in = rng.uniform(-0.3, 0.3, (r, r)), rng.uniform(-1, 1, (r, 2 * delta))
+    W_r, W_in = rng.uniform(-0.3, 0.3, (r, r)), rng.uniform(-1, 1, (r, p * delta))
     x_c, x_l = rng.uniform(-0.5, 0.5, r), rng.uniform(-0.5, 0.5, r)
-    w = rng.uniform(-0.2, 0.2, (2, r))
-    y, noise = np.array([0.79, 1.5]), np.array([0.01, -0.02])
-    y_window = np.array([[0.6, 0.7], [1.4, 1.45]])
-    u_window = np.array([[0.3, 0.2], [0.5, 0.6]])
-    u_f_prev = np.array([0.45, 0.1])
-    y_ref = np.array([[1.0, 1.1, 1.2], [1.6, 1.7, 1.8]])
-    G = np.array([[0.0, 1.0], [1.0, 0.0]])
+    w = rng.uniform(-0.2, 0.2, (m, r))
+    y, noise = np.array([0.79, 1.5])[:p], np.array([0.01, -0.02])[:p]
+    y_window = np.array([[0.6, 0.7], [1.4, 1.45]])[:p]
+    u_window = np.array([[0.3, 0.2], [0.5, 0.6]])[:m]
+    u_f_prev = np.array([0.45, 0.1])[:m]
+    y_ref = np.array([[1.0, 1.1, 1.2], [1.6, 1.7, 1.8]])[:p]
 
-    state = ControllerState.zeros(1, r, delta, m=2, p=2)
+    state = ControllerState.zeros(1, r, delta, m=m, p=p)
     f, learned, h = state.fixed, state.learned, state.histories
     f.W_rT[0], f.W_inT[0] = W_r.T, W_in.T
     f.forgetting_factor[0], f.k_p[0], f.k_d[0] = LAM, KP, KD
     f.u_min[0], f.u_max[0] = 0.0, np.inf
-    f.G_p[0], f.G_d[0] = G, G
+    f.G_p[0], f.G_d[0] = G_p, G_d
     learned.w_out[0], learned.P[0] = w, np.eye(r) / 2.0
     h.x_c[0], h.x_l[0], h.y_window[0], h.u_window[0], h.u_f_prev[0] = (
         x_c,
@@ -146,7 +157,7 @@ def test_a_two_by_two_step_shares_p_pairs_the_feedback_and_windows_each_output()
     e = w @ x_l - u_window[:, 0]  # each row's own target
     w_new = w - np.outer(e, P @ x_l)
     u_f = w_new @ x_c
-    u_b = KP * G @ (y_ref[:, 0] - y_meas) + KD * G @ (y_window[:, -1] - y_meas)
+    u_b = KP * G_p @ (y_ref[:, 0] - y_meas) + KD * G_d @ (y_window[:, -1] - y_meas)
     u = u_window[:, -1] + u_f - u_f_prev + u_b
     u_bar_hand = np.maximum(u, 0.0)
     windows = np.concatenate([y_window[:, 1:], y_meas[:, None]], axis=1)
@@ -380,12 +391,31 @@ def test_a_mimo_loop_refuses_what_it_cannot_close():
             layout = super().signals()
             return type(layout)((*layout.inputs, "P3"), layout.outputs)
 
-    with pytest.raises(ConfigError, match="3 inputs and 2 outputs"):
+    with pytest.raises(
+        ConfigError, match=r"3 input\(s\) \(P1, P2, P3\) and 2 output\(s\).*gain matrix of 3 x 2"
+    ):
         simulate(
             RunConfig(method="fb", reference=Step(level=(300.0, 300.0)), steps=10),
             [0],
             plant=ThreeInputs("two_zone"),
         )
+    # a gain matrix of the wrong shape, and one for a plant of one input and one output
+    for make, gains, message in [
+        (plant, ((1.0, 2.0),), r"gain_p is 1 x 2: the plant has 2 input\(s\) \(P1, P2\)"),
+        (None, ((1.0,),), "a gain matrix is for a plant with several inputs or outputs"),
+    ]:
+        levels = (300.0, 300.0) if make else 1.0
+        with pytest.raises(ConfigError, match=message):
+            simulate(
+                RunConfig(
+                    method="fb",
+                    reference=Step(level=levels),
+                    steps=10,
+                    controller=ControllerConfig(gain_p=gains),
+                ),
+                [0],
+                plant=make() if make else None,
+            )
 
 
 def test_a_mimo_pairing_moves_each_inputs_feedback_to_its_output():
@@ -413,3 +443,70 @@ def test_a_mimo_pairing_moves_each_inputs_feedback_to_its_output():
     k_p = 1e-3
     assert traj.signals["u_b[P1]"][0, 0] == pytest.approx(su1 * k_p * e2, rel=1e-9)
     assert traj.signals["u_b[P2]"][0, 0] == pytest.approx(su2 * k_p * e1, rel=1e-9)
+
+
+def test_a_gain_matrix_weighs_every_outputs_error_into_each_inputs_feedback():
+    """``gain_p = G``: FB's first feedback of heater i is ``k_p sum_j G[i, j] e_j`` (the errors in
+    the controller's units; the D term is 0 at the first step)."""
+    from esn_fmu import MimoPlant, RunConfig, Step, simulate
+    from esn_fmu.config import ControllerConfig
+
+    levels, G = (300.0, 296.0), ((1.0, 2.0), (0.5, -1.0))
+    plant = MimoPlant("two_zone", reference=levels)
+    config = RunConfig(
+        method="fb",
+        reference=Step(level=levels),
+        steps=10,
+        controller=ControllerConfig(gain_p=G, noise_std=0.0),
+    )
+    traj = simulate(config, [0], plant=plant)
+    maps = plant.scaling()
+    (sy1, oy1), (sy2, oy2) = maps.output_maps(2)
+    (su1, _), (su2, _) = maps.input_maps(2)
+    e = np.array([sy1 * (levels[0] - 293.15), sy2 * (levels[1] - 293.15)])
+    k_p = 1e-3
+    assert traj.signals["u_b[P1]"][0, 0] == pytest.approx(su1 * k_p * (G[0] @ e), rel=1e-9)
+    assert traj.signals["u_b[P2]"][0, 0] == pytest.approx(su2 * k_p * (G[1] @ e), rel=1e-9)
+
+
+def test_a_permutation_gain_matrix_is_the_pairing_bit_for_bit():
+    from esn_fmu import MimoPlant, RunConfig, Step, simulate
+    from esn_fmu.config import ControllerConfig
+
+    levels = (14.0, 11.0)
+
+    def signals(controller):
+        config = RunConfig(
+            method="esn+fb", reference=Step(level=levels), steps=60, controller=controller
+        )
+        return simulate(config, [0, 1], plant=MimoPlant("quadruple_tank", reference=levels))
+
+    paired = signals(ControllerConfig(pairing=(1, 0)))
+    matrix = signals(ControllerConfig(gain_p=((0, 1), (1, 0))))
+    assert paired.signals.keys() == matrix.signals.keys()
+    for name, values in paired.signals.items():
+        np.testing.assert_array_equal(values, matrix.signals[name], err_msg=name)
+
+
+def test_a_decoupling_gain_matrix_takes_the_mixing_tank_to_both_steps():
+    """The mixing tank's valves both move the level and the temperature: paired input by input,
+    ESN+FB leaves the temperature far from its step; with ``G_P = [[1, 1], [1, -1]]`` (the hot
+    valve acts on the sum of the errors, the cold one on their difference) both outputs end
+    within 3 % of their steps (docs/mimo.md)."""
+    from esn_fmu import MimoPlant, RunConfig, Step, simulate
+    from esn_fmu.config import ControllerConfig
+
+    levels, steps = (1.2, 55.0), 3000
+    step_sizes = np.array([0.2, 10.0])  # from rest: h = 1 m, T = 45 degC
+
+    def final_error(controller):
+        config = RunConfig(
+            method="esn+fb", reference=Step(level=levels), steps=steps, controller=controller
+        )
+        traj = simulate(config, range(3), plant=MimoPlant("mixing_tank", reference=levels))
+        return 100 * np.abs(traj.error[:, :, -steps // 5 :]).mean(axis=(0, 2)) / step_sizes
+
+    decoupled = final_error(ControllerConfig(gain_p=((1, 1), (1, -1)), k_p=1e-2, k_d=1e-4))
+    assert (decoupled < 3.0).all(), decoupled
+    paired = final_error(ControllerConfig(k_p=1e-2, k_d=1e-4))
+    assert paired[1] > 30.0, paired
