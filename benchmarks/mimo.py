@@ -3,9 +3,10 @@ defaults: how far each output is from its step at the end.
 
 Every run is ``simulate(RunConfig(method, reference=Step(level=levels), steps), seeds,
 plant=MimoPlant(name, reference=levels))``: each pump, heater or valve paired with the output of
-its index (and, for the two plants that pairing cannot close, crosswise too).  Per run: the mean
-|error| of the last 20 % of the steps over the finite seeds, in % of each output's step from rest,
-and the diverged seeds.
+its index; for the two plants that pairing cannot close, crosswise too, a decoupling gain matrix
+(the mixing tank) and lower gains.  Per run: the mean |error| of the last 20 % of the steps over
+the finite seeds, in % of each output's step from rest, and the diverged seeds.  ESN (no
+feedback) runs once per plant: the P-D law's options do not reach it.
 
 Then the controller's cost per seed-step with two inputs and two outputs against one of each, at
 the same reservoir size (``controller_step_batch`` alone, ESN+FB, the plant's cost left out),
@@ -31,24 +32,28 @@ from esn_fmu.config import ControllerConfig
 from plant_models.mimo import mimo_model
 
 ROOT = Path(__file__).resolve().parent.parent
-CASES = (
-    ("quadruple_tank", (14.0, 11.0), None),
-    ("two_zone", (300.0, 296.0), None),
-    ("mixing_tank", (1.2, 55.0), None),
-    ("mixing_tank", (1.2, 55.0), (1, 0)),
-    ("quadruple_tank_nmp", (14.0, 12.0), None),
-    ("quadruple_tank_nmp", (14.0, 12.0), (1, 0)),
+DECOUPLED = ((1.0, 1.0), (1.0, -1.0))  # hot valve on the sum of the errors, cold on the difference
+CASES = (  # plant, levels, the P-D law's ControllerConfig options
+    ("quadruple_tank", (14.0, 11.0), {}),
+    ("two_zone", (300.0, 296.0), {}),
+    ("mixing_tank", (1.2, 55.0), {}),
+    ("mixing_tank", (1.2, 55.0), {"pairing": (1, 0)}),
+    ("mixing_tank", (1.2, 55.0), {"gain_p": DECOUPLED}),
+    ("mixing_tank", (1.2, 55.0), {"gain_p": DECOUPLED, "k_p": 1e-2, "k_d": 1e-4}),
+    ("quadruple_tank_nmp", (14.0, 12.0), {}),
+    ("quadruple_tank_nmp", (14.0, 12.0), {"pairing": (1, 0)}),
+    ("quadruple_tank_nmp", (14.0, 12.0), {"pairing": (1, 0), "k_p": 1e-4, "k_d": 0.0}),
 )
 METHODS = ("esn+fb", "fb", "esn")
 
 
-def final_errors(name, levels, pairing, method, seeds, steps):
+def final_errors(name, levels, options, method, seeds, steps):
     """``(% of each output's step, diverged seeds, seconds)`` of one run."""
     config = RunConfig(
         method=method,
         reference=Step(level=levels),
         steps=steps,
-        controller=ControllerConfig(pairing=pairing),
+        controller=ControllerConfig(**options),
     )
     started = time.perf_counter()
     traj = simulate(config, range(seeds), plant=MimoPlant(name, reference=levels))
@@ -59,6 +64,22 @@ def final_errors(name, levels, pairing, method, seeds, steps):
     step = np.abs(np.array(levels) - rest)
     mae = np.abs(error[finite]).mean(axis=(0, 2)) if finite.any() else np.full(len(levels), np.nan)
     return 100 * mae / step, int((~finite).sum()), seconds
+
+
+def law_label(options: dict) -> str:
+    """The P-D law a case runs, as the table shows it."""
+    parts = []
+    if "gain_p" in options:
+        rows = "; ".join(", ".join(f"{g:g}" for g in row) for row in options["gain_p"])
+        parts.append(f"G_P [{rows}]")
+    else:
+        parts.append(f"pairing {options['pairing']}" if "pairing" in options else "by index")
+    parts += [
+        f"{key[0].upper()}_{key[2].upper()} {options[key]:g}"
+        for key in ("k_p", "k_d")
+        if key in options
+    ]
+    return ", ".join(parts)
 
 
 def controller_cost(dims: int, seeds: int, steps: int):
@@ -161,19 +182,19 @@ def main() -> None:
         "|error| of the last 20 % of the steps, in % of each output's step from rest (finite "
         "seeds), and the diverged seeds.",
         "",
-        "| plant | step | pairing | method | outputs | final error, % of step | diverged | s |",
+        "| plant | step | P-D law | method | outputs | final error, % of step | diverged | s |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for name, levels, pairing in CASES:
+    for name, levels, options in CASES:
         model = mimo_model(name)
         outputs = ", ".join(s.name for s in model.outputs)
         step = ", ".join(f"{s.start:g} → {v:g} {s.unit}" for s, v in zip(model.outputs, levels))
-        for method in METHODS:
+        label = law_label(options)
+        for method in METHODS if not options else METHODS[:2]:
             pct, diverged, seconds = final_errors(
-                name, levels, pairing, method, args.seeds, args.steps
+                name, levels, options, method, args.seeds, args.steps
             )
             shown = ", ".join(f"{x:,.2f}" for x in pct)
-            label = "by index" if pairing is None else str(pairing)
             lines.append(
                 f"| `{name}` | {step} | {label} | {method.upper()} | {outputs} | {shown} | "
                 f"{diverged} of {args.seeds} | {seconds:.0f} |"
