@@ -12,6 +12,11 @@ Derived signals:
 * ``e = y_ref - y`` (tracking error) and ``abs_e = |e|``;
 * ``fb = u_bar - u_f``, the paper's "feedback element", and ``abs_fb = |fb|``;
 * ``abs_u_bar = |u_bar|``.
+
+For a plant with several inputs and outputs, one output and one input at a time (``output=``,
+``input=``; by default the input whose P-D law acts on that output): the output's ``y`` and
+``y_ref``, the input's ``u_bar``, ``u_f`` and ``u_b``, so every metric and figure of a SISO run
+reads it unchanged; :func:`output_stats` gives every output's.
 """
 
 from __future__ import annotations
@@ -31,6 +36,8 @@ from esn_fmu.logs import layout_of, part_files, part_filesystem, read_manifest, 
 __all__ = [
     "SeedStats",
     "seed_stats",
+    "output_stats",
+    "element_columns",
     "iter_row_groups",
     "as_grid",
     "DERIVED",
@@ -40,6 +47,7 @@ __all__ = [
 ]
 
 _BASE = ("seed", "k", "y_ref", "y", "u_bar", "u_f", "u_b")
+_OF_OUTPUTS = ("y_ref", "y")
 
 DERIVED: dict[str, Callable[[dict[str, np.ndarray]], np.ndarray]] = {
     "y": lambda c: c["y"],
@@ -104,6 +112,9 @@ class SeedStats:
     count: np.ndarray
     mean: dict[str, np.ndarray]
     std: dict[str, np.ndarray]
+    output: str | None = None
+    """The output (and :attr:`input`, the input) read, for a plant with several; else ``None``."""
+    input: str | None = None
 
     @property
     def steps(self) -> int:
@@ -138,13 +149,68 @@ def bootstrap_weights(n_seeds: int, n_boot: int, rng: np.random.Generator) -> np
     return rng.multinomial(n_seeds, np.full(n_seeds, 1.0 / n_seeds), size=n_boot).astype(np.float64)
 
 
+def element_columns(
+    manifest: dict, output: str | None = None, input: str | None = None
+) -> tuple[dict[str, str], str | None, str | None]:
+    """Which log column each of the logged signals ``y_ref``, ``y``, ``u_bar``, ``u_f``, ``u_b``
+    is read from, and the output and input chosen: for one input and one output the columns of
+    those names; for several, ``output``'s and ``input``'s (``input`` by default the one whose
+    P-D law acts on ``output``: the same index, or the one its ``pairing`` gives it; with a gain
+    matrix or as many inputs as outputs, name it)."""
+    layout = layout_of(manifest)
+    base = [name for name in _BASE if name not in ("seed", "k")]
+    if layout.is_siso:
+        for given, names, role in (
+            (output, layout.outputs, "output"),
+            (input, layout.inputs, "input"),
+        ):
+            if given is not None and given not in names:
+                raise DataError(f"{role}={given!r}: the run has one {role}, {names[0]!r}")
+        return {name: name for name in base}, None, None
+    if output not in layout.outputs:
+        raise DataError(
+            f"{'output' if output is None else f'output={output!r}'}: the run has "
+            f"{layout.p} outputs ({', '.join(layout.outputs)}); give output= one of them (every "
+            "output's: output_stats)"
+        )
+    j = layout.outputs.index(output)
+    if input is None:
+        controller = manifest["config"].get("controller", {})
+        pairing = controller.get("pairing") or list(range(layout.m))
+        paired = [i for i, target in enumerate(pairing) if target == j]
+        if controller.get("gain_p") is not None or layout.m != layout.p or len(paired) != 1:
+            raise DataError(
+                f"output={output!r}: the run's P-D law is a gain matrix (or its inputs and "
+                f"outputs differ in number): give input= one of {', '.join(layout.inputs)}"
+            )
+        input = layout.inputs[paired[0]]
+    elif input not in layout.inputs:
+        raise DataError(f"input={input!r}: the run's inputs are {', '.join(layout.inputs)}")
+    columns = {name: f"{name}[{output if name in _OF_OUTPUTS else input}]" for name in base}
+    return columns, output, input
+
+
+def output_stats(
+    path: str | os.PathLike[str], signals: Sequence[str] = tuple(DERIVED), **kwargs
+) -> dict[str, SeedStats]:
+    """:func:`seed_stats` of every output of the run at ``path``, by output name (each with the
+    input paired with it; one entry for a run of one output)."""
+    layout = layout_of(read_manifest(path))
+    if layout.is_siso:
+        return {layout.outputs[0]: seed_stats(path, signals, **kwargs)}
+    return {name: seed_stats(path, signals, output=name, **kwargs) for name in layout.outputs}
+
+
 def seed_stats(
     path: str | os.PathLike[str],
     signals: Sequence[str] = tuple(DERIVED),
     *,
     weights: np.ndarray | None = None,
+    output: str | None = None,
+    input: str | None = None,
 ) -> "SeedStats | tuple[SeedStats, list[SeedStats]]":
-    """Per-step seed mean and standard deviation of ``signals`` for the run at ``path``.
+    """Per-step seed mean and standard deviation of ``signals`` for the run at ``path`` (for a
+    plant with several outputs, of ``output`` and ``input``: :func:`element_columns`).
 
     With ``weights`` (:func:`bootstrap_weights`, one column per seed of the run in the order
     of its manifest), also returns one :class:`SeedStats` per bootstrap replicate, computed in
@@ -163,14 +229,8 @@ def seed_stats(
     ((50,), 4)
     """
     manifest = read_manifest(path)
-    layout = layout_of(manifest)
-    if not layout.is_siso:
-        raise DataError(
-            f"run {str(path)!r} has {layout.p} outputs ({', '.join(layout.outputs)}): the seed "
-            "statistics read a run of one input and one output (per output: read_log(run, "
-            "columns=['y']) gives each element; the analysis per output is not built yet, "
-            "docs/mimo.md)"
-        )
+    columns, output, input = element_columns(manifest, output, input)
+    names = {column: name for name, column in columns.items()}
     steps = int(manifest["config"]["steps"])
     count = np.zeros(steps)
     sums = {name: np.zeros(steps) for name in signals}
@@ -185,8 +245,8 @@ def seed_stats(
             "sums": {n: np.zeros((n_boot, steps)) for n in boot_signals},
             "squares": {n: np.zeros((n_boot, steps)) for n in boot_signals if n in BOOTSTRAP_BANDS},
         }
-    for cols in iter_row_groups(path):
-        seeds_rg, k0, grid = as_grid(cols)
+    for read in iter_row_groups(path, ("seed", "k", *columns.values())):
+        seeds_rg, k0, grid = as_grid({names.get(c, c): v for c, v in read.items()})
         finite = np.isfinite(grid["y"]) & np.isfinite(grid["u_bar"]) & np.isfinite(grid["u_f"])
         all_finite = bool(finite.all())  # the usual row group: no masking needed
         window = slice(k0, k0 + finite.shape[1])
@@ -220,6 +280,8 @@ def seed_stats(
             count=c,
             mean=mean,
             std=std,
+            output=output,
+            input=input,
         )
 
     stats = make(count, *_moments(count, sums, squares))

@@ -8,6 +8,8 @@ its index; for the two plants that pairing cannot close, crosswise too, a decoup
 the finite seeds, in % of each output's step from rest, and the diverged seeds.  ESN (no
 feedback) runs once per plant: the P-D law's options do not reach it.
 
+Then the tracking signal per output on each plant (ESN+FB and FB, the defaults).
+
 Then the controller's cost per seed-step with two inputs and two outputs against one of each, at
 the same reservoir size (``controller_step_batch`` alone, ESN+FB, the plant's cost left out),
 interleaved rounds in this process; and model exchange on the quadruple tank's FMU through
@@ -27,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from esn_fmu import MimoPlant, RunConfig, Step, simulate
+from esn_fmu import MimoPlant, MimoPlantConfig, RunConfig, Step, simulate
 from esn_fmu.config import ControllerConfig
 from plant_models.mimo import mimo_model
 
@@ -64,6 +66,26 @@ def final_errors(name, levels, options, method, seeds, steps):
     step = np.abs(np.array(levels) - rest)
     mae = np.abs(error[finite]).mean(axis=(0, 2)) if finite.any() else np.full(len(levels), np.nan)
     return 100 * mae / step, int((~finite).sum()), seconds
+
+
+def tracking_errors(name, method, seeds, steps):
+    """``(% of each output's reference span, diverged seeds, seconds)`` of one run on the
+    tracking signal per output (``RunConfig(plant=MimoPlantConfig(name))``'s default)."""
+    config = RunConfig(method=method, plant=MimoPlantConfig(name), steps=steps)
+    started = time.perf_counter()
+    traj = simulate(config, range(seeds))
+    seconds = time.perf_counter() - started
+    error = traj.error[:, :, -steps // 5 :]
+    finite = np.isfinite(error).all(axis=(1, 2))
+    span = np.ptp(traj.y_ref, axis=-1)
+    mae = np.abs(error[finite]).mean(axis=(0, 2)) if finite.any() else np.full(len(span), np.nan)
+    return (
+        100 * mae / span,
+        traj.y_ref.min(axis=-1),
+        traj.y_ref.max(axis=-1),
+        int((~finite).sum()),
+        seconds,
+    )
 
 
 def law_label(options: dict) -> str:
@@ -197,6 +219,32 @@ def main() -> None:
             shown = ", ".join(f"{x:,.2f}" for x in pct)
             lines.append(
                 f"| `{name}` | {step} | {label} | {method.upper()} | {outputs} | {shown} | "
+                f"{diverged} of {args.seeds} | {seconds:.0f} |"
+            )
+            print(lines[-1], flush=True)
+    lines += [
+        "",
+        "The tracking signal per output (`RunConfig(plant=MimoPlantConfig(name))`'s default: "
+        "each output the tracking signal on its normalised range, 125 steps after the one "
+        "before; docs/mimo.md): mean |error| of the last 20 % of the steps in % of each "
+        "output's reference span.",
+        "",
+        "| plant | outputs | reference span | method | final error, % of span | diverged | s |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name in dict.fromkeys(case[0] for case in CASES):
+        model = mimo_model(name)
+        outputs = ", ".join(s.name for s in model.outputs)
+        for method in METHODS[:2]:
+            pct, low, high, diverged, seconds = tracking_errors(
+                name, method, args.seeds, args.steps
+            )
+            spans = ", ".join(
+                f"{a:.3g}–{b:.3g} {s.unit}" for s, a, b in zip(model.outputs, low, high)
+            )
+            shown = ", ".join(f"{x:,.2f}" for x in pct)
+            lines.append(
+                f"| `{name}` | {outputs} | {spans} | {method.upper()} | {shown} | "
                 f"{diverged} of {args.seeds} | {seconds:.0f} |"
             )
             print(lines[-1], flush=True)

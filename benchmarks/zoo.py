@@ -92,11 +92,14 @@ def reference_for(plant: str, task: str):
     return Step(level=STEP_LEVEL[plant]) if task == "step" else TRACKING
 
 
-def per_seed(path: Path, plant: str, task: str) -> pd.DataFrame:
+def per_seed(path: Path, output: str | None = None) -> pd.DataFrame:
     """One row per seed: transient and final MAE in % of the region the run visits (the step's
     height from the rest output, the tracking signal's range; :func:`esn_fmu.tuning.seed_errors`,
-    what ``tune`` scores), settling step (NaN if never), diverged."""
-    log = read_log(path, columns=["y_ref", "y"]).sort_values(["seed", "k"])
+    what ``tune`` scores), settling step (NaN if never), diverged; of ``output`` for a plant
+    with several."""
+    names = ["y_ref", "y"] if output is None else [f"y_ref[{output}]", f"y[{output}]"]
+    log = read_log(path, columns=names).rename(columns=dict(zip(names, ["y_ref", "y"])))
+    log = log.sort_values(["seed", "k"])
     steps = int(read_manifest(path)["config"]["steps"])
     errors = seed_errors(log, steps)
     rest = float(log.loc[log["k"] == 0, "y"].median())
@@ -305,7 +308,17 @@ def write_markdown(
             f" % of the runs' time (range {100 * tuned['overhead'].min():.2g} to "
             f"{100 * tuned['overhead'].max():.2g} %), {tuned['tune_s'].median():.0f} s per study.",
         ]
-    lines += ["", notes.strip(), "", "## Figures", ""]
+    lines += [
+        "",
+        notes.strip(),
+        "",
+        "The zoo's plants with several inputs and outputs (the quadruple tank in both settings, "
+        "the two-zone and the mixing plant) have their own page, per output: "
+        "[docs/zoo_mimo.md](zoo_mimo.md) (`python benchmarks/zoo_mimo.py`).",
+        "",
+        "## Figures",
+        "",
+    ]
     for plant in table["plant"].unique():
         lines += [f"![{plant}](zoo/{plant}.png)", ""]
     path.write_text("\n".join(lines))
@@ -387,7 +400,7 @@ def main(argv: list[str] | None = None) -> int:
             "task": task,
             "method": method,
             **extra,
-            **summarise(per_seed(out, plant, task), rng),
+            **summarise(per_seed(out), rng),
         }
         rows.append(row)
         print(

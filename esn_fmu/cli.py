@@ -37,7 +37,7 @@ from .methods import METHODS, Method, MethodError, method_help
 from .errors import ConfigError, EsnFmuError, FmuConfigError, OutputError
 from .preflight import check_seed_count
 from .scaling import SCALINGS
-from .references import TRACKING, ArrayReference, Step, reference_from_dict, reference_names
+from .references import TRACKING, Step, reference_from_dict, reference_names
 from plant_models import builtin_plant_names
 
 logger = logging.getLogger("esn_fmu")
@@ -210,7 +210,13 @@ def _add_reference_arguments(g: Any) -> None:
         help="step, tracking, or a CSV / Parquet file of samples "
         f"(default {_default('reference.name')})",
     )
-    g.add_argument("--reference-column", help="column of the reference file to use")
+    g.add_argument(
+        "--reference-column",
+        action="append",
+        metavar="NAME",
+        help="column of the reference file to use; a plant with several outputs: one per output, "
+        "in their order (repeat it or a comma list; default: the columns named by the outputs)",
+    )
     g.add_argument(
         "--step-level",
         type=_step_level,
@@ -695,11 +701,12 @@ def build_run_config(
         data["plant"] = plant
     if "fmu" in data and "plant" in data:
         raise ConfigError("--plant and --fmu exclude each other (a run has one plant)")
-    reference = _reference_from_args(args, data.pop("reference", None))
+    table = data.pop("reference", None)
     check_toml_types(
         data
     )  # flags and --set values are checked as a study file's would be, by key path
     config = study_config(data)
+    reference = _reference_from_args(args, table, config.signals().outputs)
     if reference is not None:
         config = replace(config, reference=reference)
     n = args.seeds if args.seeds is not None else seeds_spec
@@ -721,13 +728,17 @@ def build_run_config(
     return config, seeds
 
 
-def _reference_from_args(args: argparse.Namespace, table: dict[str, Any] | None):
+def _reference_from_args(
+    args: argparse.Namespace, table: dict[str, Any] | None, outputs: Sequence[str]
+) -> Any:
+    """The reference the flags and the study file's ``[reference]`` table give (``None``: the
+    default); a file's columns default to ``outputs``, the plant's, when it has several."""
     if args.reference is None:
         if table is None:
             return Step(level=args.step_level) if args.step_level is not None else None
         if args.step_level is not None:
             table = {**table, "level": args.step_level}
-        return reference_from_dict(table)
+        return reference_from_dict(table, outputs)
     name = args.reference
     if args.reference_column is not None and name in ("step", "tracking"):
         raise ConfigError(
@@ -741,11 +752,23 @@ def _reference_from_args(args: argparse.Namespace, table: dict[str, Any] | None)
         return TRACKING
     path = Path(name)
     if path.suffix.lower() in {".csv", ".parquet", ".pq"} or path.exists():
-        return ArrayReference.from_file(path, column=args.reference_column)
+        return reference_from_dict(
+            {"kind": "file", "path": str(path), "column": _reference_columns(args)}, outputs
+        )
     raise ConfigError(
         f"unknown reference {name!r}: choose one of {', '.join(reference_names())} or a CSV / "
         "Parquet file"
     )
+
+
+def _reference_columns(args: argparse.Namespace) -> str | list[str] | None:
+    """``--reference-column``: one column, or one per output (repeated or a comma list)."""
+    if args.reference_column is None:
+        return None
+    names = [name.strip() for value in args.reference_column for name in value.split(",")]
+    if not all(names):
+        raise ConfigError(f"--reference-column {','.join(args.reference_column)!r}: an empty name")
+    return names[0] if len(names) == 1 else names
 
 
 def _parse_params(items: Sequence[str]) -> dict[str, Any]:
@@ -971,16 +994,16 @@ def _executor(args: argparse.Namespace):
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
     from .fmu import FmuPlant, FmuPlantConfig, describe_fmu
-    from .plan import reference_region
+    from .references import reference_region
     from .runner import declaration_problems
 
     _say(describe_fmu(args.fmu))
-    reference = _reference_from_args(args, None)
+    inputs, outputs = variable_names(args.input or ["u"]), variable_names(args.output or ["y"])
+    reference = _reference_from_args(args, None, outputs)
     run_config = RunConfig(
         steps=RunConfig().steps if args.steps is None else args.steps,
         **({} if reference is None else {"reference": reference}),
     )
-    inputs, outputs = variable_names(args.input or ["u"]), variable_names(args.output or ["y"])
     try:
         config = FmuPlantConfig(
             path=args.fmu,

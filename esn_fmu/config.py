@@ -46,7 +46,7 @@ from .hyper import (
     parse_hyper,
 )
 from .methods import Method, MethodError
-from .references import TRACKING, Reference, reference_from_dict
+from .references import TRACKING, Reference, reference_from_dict, tracking
 from .scaling import IDENTIFY_STEPS, SCALINGS, Scaling, input_map, output_map
 from .signals import SISO, SignalLayout
 
@@ -886,6 +886,8 @@ class RunConfig(_Config):
                 f"plant={self.plant!r}: expected a built-in plant (builtin_plant_spec(...), "
                 "MimoPlantConfig(...)) or an FMU (FmuPlantConfig(...))"
             )
+        if self.reference == TRACKING and self.signals().p > 1:  # the tracking signal per output
+            object.__setattr__(self, "reference", tracking(self.signals().p))
         delta = self.controller.tap_size
         _require(
             _is_int(self.steps) and self.steps > delta,
@@ -933,7 +935,12 @@ def study_config(data: Mapping[str, Any]) -> RunConfig:
                 "plant and fmu exclude each other: a run has one plant (--plant or --fmu)"
             )
         data["plant"] = {"fmu": fmu}
-    return RunConfig.from_dict(data)
+    reference = data.pop("reference", None)
+    config = RunConfig.from_dict(data)
+    if reference is None:
+        return config
+    # a file's columns default to the plant's outputs' names (several outputs)
+    return replace(config, reference=reference_from_dict(reference, config.signals().outputs))
 
 
 def _is_finite_number(value: Any) -> bool:

@@ -171,7 +171,7 @@ def from_run(
 def fresh(config: RunConfig, seed: int) -> ControllerExport:
     """Seed ``seed``'s controller as a run of ``config`` draws it before its first step (TESN's
     after its prior phase)."""
-    from .plan import reference_region
+    from .references import reference_region
     from .plants import open_plant
     from .simulation import Simulation
 

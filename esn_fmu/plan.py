@@ -24,14 +24,14 @@ from .errors import ConfigError
 from .logs import resolve_output
 from .preflight import check_resources
 from .randomness import validate_seeds
-from .references import checked_values, is_normalised, used_part
+from .references import checked_values, reference_region, used_part
 from .storage import Location, locate
 
 if TYPE_CHECKING:
     from .plants import Plant
     from .simulation import Engine
 
-__all__ = ["EXECUTORS", "RunOptions", "RunPlan", "reference_region", "split_chunks"]
+__all__ = ["EXECUTORS", "RunOptions", "RunPlan", "split_chunks"]
 
 EXECUTORS = ("auto", "inprocess", "processes")
 """Where chunks run, by name (:mod:`esn_fmu.executors`); or any
@@ -186,20 +186,6 @@ class RunPlan:
     @property
     def largest_chunk(self) -> int:
         return max(len(c) for c in self.chunks)
-
-
-def reference_region(config: RunConfig, values: np.ndarray | None = None) -> Any:
-    """The lowest and highest output the run's reference asks for, in plant units (``None`` for a
-    reference defined on the normalised range, whose plant units the scaling decides); a reference
-    per output (several outputs) gives one ``(lowest, highest)`` per output.  ``values``: its
-    samples, when already checked."""
-    if is_normalised(config.reference):
-        return None
-    if values is None:
-        values = checked_values(config.reference, config.steps + config.controller.tap_size)
-    if values.ndim == 2:
-        return tuple((float(row.min()), float(row.max())) for row in values)
-    return float(values.min()), float(values.max())
 
 
 def _resolve_init(

@@ -109,13 +109,14 @@ class MimoPlant(PlantBase):
     """A plant with several inputs and outputs (:mod:`plant_models.mimo`: the quadruple tank, the
     two-zone and the mixing plant), in its engineering units, behind the plant protocol.
 
-    ``reference`` is the level each output is to reach (plant units, one per output): the maps
+    ``reference`` is the level each output is to reach (plant units, one per output), or
+    ``region`` the lowest and highest level a varying reference asks of each output: the maps
     into the controller's units take each input's declared range onto ``ū`` in [0, 1] and each
-    output's region from its rest value to that level, widened as an FMU's ``visited`` scaling
-    widens it (:func:`esn_fmu.scaling.visited_output`), onto ``y`` in [0, 7]; without one, the
-    declared range.  As an FMU plant does, it takes and returns the controller's units (the logs
-    are in the plant's, through :meth:`scaling`).  ``parameters`` change the model's parameters
-    by name.
+    output's region from its rest value to that level (or across that region), widened as an
+    FMU's ``visited`` scaling widens it (:func:`esn_fmu.scaling.visited_output`), onto ``y`` in
+    [0, 7]; without either, the declared range.  As an FMU plant does, it takes and returns the
+    controller's units (the logs are in the plant's, through :meth:`scaling`).  ``parameters``
+    change the model's parameters by name.
 
     Examples
     --------
@@ -131,6 +132,7 @@ class MimoPlant(PlantBase):
         name: str,
         *,
         reference: tuple[float, ...] | None = None,
+        region: tuple[tuple[float, float], ...] | None = None,
         parameters: dict[str, float] | None = None,
     ) -> None:
         from plant_models.mimo import mimo_model
@@ -145,7 +147,20 @@ class MimoPlant(PlantBase):
             raise ConfigError(
                 f"reference={reference!r}: {self.model.name} has {self.model.p} outputs"
             )
+        if region is not None and (reference is not None or len(region) != self.model.p):
+            raise ConfigError(
+                f"region={region!r}: give {self.model.name}'s {self.model.p} outputs a "
+                "(lowest, highest) each, and no reference with it"
+            )
         self.reference = None if reference is None else tuple(float(v) for v in reference)
+        self.region = (
+            tuple((float(low), float(high)) for low, high in region)
+            if region is not None
+            else None
+            if reference is None
+            else tuple((v, v) for v in self.reference)
+        )
+        """Each output's ``(lowest, highest)`` reference (plant units), or ``None``."""
         self._x = np.zeros((0, len(self.model.states)))
         maps = self.scaling()
         self._u_scale, self._u_offset = np.array(maps.input_maps(self.model.m)).T
@@ -186,9 +201,9 @@ class MimoPlant(PlantBase):
         outputs = []
         for j, s in enumerate(self.model.outputs):
             low, high = s.min, s.max
-            if self.reference is not None:
-                region = sorted((s.start, self.reference[j]))
-                low, high = visited_output((region[0], region[1]), s.min, s.max) or (low, high)
+            if self.region is not None:
+                region = (min(s.start, *self.region[j]), max(s.start, *self.region[j]))
+                low, high = visited_output(region, s.min, s.max) or (low, high)
             outputs.append(output_map(low, high, s.nominal)[:2])
         rest = [
             min(max((s.start - offset) / scale, 0.0), 1.0)
@@ -229,7 +244,10 @@ def open_plant(
 ) -> "FmuPlant": ...
 @overload
 def open_plant(
-    spec: MimoPlantConfig, archive: None = None, *, levels: tuple[float, ...] | None = None
+    spec: MimoPlantConfig,
+    archive: None = None,
+    *,
+    region: tuple[tuple[float, float], ...] | None = None,
 ) -> "MimoPlant": ...
 
 
@@ -237,19 +255,19 @@ def open_plant(
     spec: "PlantSpec | FmuPlantConfig | MimoPlantConfig",
     archive: "FmuArchive | None" = None,
     *,
-    region: tuple[float, float] | None = None,
+    region: Any = None,
     parsed: "ParsedDescription | None" = None,
-    levels: tuple[float, ...] | None = None,
 ) -> "BuiltinPlant | FmuPlant | MimoPlant":
     """The plant object a plant spec describes (the one place plants are built from a spec).
 
     A :class:`~plant_models.PlantSpec` gives a :class:`BuiltinPlant`; an
     :class:`~esn_fmu.fmu.FmuPlantConfig` gives an :class:`~esn_fmu.fmu.FmuPlant`, reusing
     ``archive`` (an FMU already opened and extracted) when given; ``region`` is the output range
-    the reference visits in the FMU's units (what ``scaling="visited"`` scales by); ``parsed``
-    is the coordinator's model description of the FMU (a worker does not read it again); a
-    :class:`~esn_fmu.config.MimoPlantConfig` gives a :class:`MimoPlant` scaled by ``levels``, the
-    level each output's reference reaches.
+    the reference visits in the plant's units, ``(lowest, highest)`` or one such pair per output
+    (:func:`esn_fmu.references.reference_region`; what ``scaling="visited"`` scales by, ``None``
+    for a reference on the normalised range); ``parsed`` is the coordinator's model description
+    of the FMU (a worker does not read it again); a :class:`~esn_fmu.config.MimoPlantConfig`
+    gives a :class:`MimoPlant` scaled by ``region``.
 
     Examples
     --------
@@ -261,7 +279,7 @@ def open_plant(
             raise ConfigError("archive= is for FMU plants; a built-in plant has none")
         return BuiltinPlant(spec)
     if isinstance(spec, MimoPlantConfig):
-        return MimoPlant(spec.name, reference=levels)
+        return MimoPlant(spec.name, region=region)
     from .fmu import FmuPlant, FmuPlantConfig
 
     if not isinstance(spec, FmuPlantConfig):

@@ -10,7 +10,13 @@ The paper uses a step and an undefined "complex varying signal".  Our choices
   ESN+FB's applied input ``ū`` on Nonlinear 1 settles to a mean near 0.24, the
   mean of the paper's "close" prior for the tracking task, ``N(0.24, 0.08)``; its
   spread is smaller than that prior's (the README's *Choices* section says why).
-* :class:`ArrayReference`: user samples from an array, a CSV or Parquet column.
+* :class:`ArrayReference`: user samples from an array, a CSV or Parquet column (one column
+  per output for a plant with several, named by the outputs by default).
+
+For a plant with several outputs, :func:`tracking` gives each output the tracking signal
+:data:`TRACKING_LAG` steps after the output before it (our choice: the same signal, so every
+output spans the same part of its range, but not in step, so the outputs move apart as well as
+together); :class:`RunConfig <esn_fmu.config.RunConfig>` does this for :data:`TRACKING`.
 
 References are in the plant's units, except :data:`TRACKING` (a :class:`MultiSine` with
 ``normalised=True``): it is defined on the controller's normalised range
@@ -26,7 +32,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Union
+from typing import Any, Sequence, Union
 
 import numpy as np
 
@@ -39,10 +45,13 @@ __all__ = [
     "ArrayReference",
     "Reference",
     "TRACKING",
+    "TRACKING_LAG",
+    "tracking",
     "reference_from_dict",
     "reference_names",
     "checked_values",
     "is_normalised",
+    "reference_region",
 ]
 
 
@@ -102,6 +111,9 @@ class MultiSine:
     phases: tuple[float, ...]
     normalised: bool = False
     """The samples are the controller's normalised values (:data:`TRACKING`), not plant units."""
+    lags: tuple[int, ...] = ()
+    """For several outputs: output ``j`` follows the signal ``lags[j]`` steps late,
+    ``y^d_{j,k} = s(k - lags[j])`` (:func:`tracking`); empty: one output."""
 
     def __post_init__(self) -> None:
         n = len(self.amplitudes)
@@ -114,14 +126,20 @@ class MultiSine:
             raise ConfigError(f"multi-sine: every parameter must be finite, got {values!r}")
         if any(p <= 0 for p in self.periods):
             raise ConfigError(f"multi-sine periods={self.periods!r}: must be > 0")
+        object.__setattr__(self, "lags", tuple(self.lags))
+        if any(isinstance(d, bool) or not isinstance(d, (int, np.integer)) for d in self.lags):
+            raise ConfigError(f"multi-sine lags={self.lags!r}: must be whole numbers of steps")
 
     @property
     def name(self) -> str:
         return "tracking"
 
     def values(self, n: int) -> np.ndarray:
+        """``(n,)``, or ``(p, n)`` with one row per lag."""
         k = np.arange(n, dtype=np.float64)
-        y = np.full(n, self.offset)
+        if self.lags:
+            k = k[None, :] - np.array(self.lags, dtype=np.float64)[:, None]
+        y = np.full(k.shape, self.offset)
         for a, p, phi in zip(self.amplitudes, self.periods, self.phases):
             y += a * np.sin(2.0 * np.pi * k / p + phi)
         return y
@@ -134,6 +152,7 @@ class MultiSine:
             "periods": list(self.periods),
             "phases": list(self.phases),
             **({"normalised": True} if self.normalised else {}),
+            **({"lags": list(self.lags)} if self.lags else {}),
         }
 
 
@@ -147,34 +166,68 @@ TRACKING = MultiSine(
 """The "complex varying signal" of the tracking, disturbance and robustness tests (our choice),
 on the normalised range (0.2 to 6.4 of :data:`esn_fmu.scaling.NORMALISED_OUTPUT`'s 0 to 7)."""
 
+TRACKING_LAG = 125
+"""Steps between one output's tracking signal and the next one's (a quarter of the longest
+period of :data:`TRACKING`, 500 steps; our choice)."""
+
+
+def tracking(p: int = 1) -> MultiSine:
+    """The tracking signal for ``p`` outputs: :data:`TRACKING` for one, else output ``j`` follows
+    it ``j * TRACKING_LAG`` steps late.
+
+    >>> tracking(2).values(3).shape
+    (2, 3)
+    """
+    if isinstance(p, bool) or not isinstance(p, int) or p < 1:
+        raise ConfigError(f"tracking(p={p!r}): p must be an integer >= 1 (the outputs)")
+    return TRACKING if p == 1 else replace(TRACKING, lags=tuple(j * TRACKING_LAG for j in range(p)))
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ArrayReference:
-    """User-supplied reference samples; the last one is held beyond the end."""
+    """User-supplied reference samples, one sequence (one output) or one row per output; the last
+    sample is held beyond the end."""
 
-    samples: tuple[float, ...] = field(repr=False)
+    samples: tuple[float, ...] | tuple[tuple[float, ...], ...] = field(repr=False)
     source: str = "array"
 
     def __post_init__(self) -> None:
-        if len(self.samples) == 0:
+        rows = self.samples and isinstance(self.samples[0], (tuple, list, np.ndarray))
+        if rows:
+            object.__setattr__(self, "samples", tuple(tuple(row) for row in self.samples))
+            if len({len(row) for row in self.samples}) != 1:
+                raise ConfigError(
+                    f"reference from {self.source}: the outputs' rows have "
+                    f"{sorted({len(row) for row in self.samples})} samples; give each as many"
+                )
+        if len(self.samples) == 0 or (rows and len(self.samples[0]) == 0):
             raise ConfigError(f"reference from {self.source}: no samples")
-        arr = np.asarray(self.samples, dtype=np.float64)
-        bad = np.flatnonzero(~np.isfinite(arr))
+        arr = np.atleast_2d(np.asarray(self.samples, dtype=np.float64))
+        bad = np.argwhere(~np.isfinite(arr))
         if bad.size:
+            j, k = (int(i) for i in bad[0])
+            where = f"output {j}'s sample {k}" if rows else f"sample {k}"
             raise ConfigError(
-                f"reference from {self.source}: sample {int(bad[0])} is {float(arr[bad[0]])!r} (in "
-                "a file: an empty "
-                "line or a value that is not a number); every sample must be a finite number"
+                f"reference from {self.source}: {where} is {float(arr[j, k])!r} (in a file: an "
+                "empty line or a value that is not a number); every sample must be a finite number"
             )
 
     @classmethod
     def from_array(cls, values: Any, *, source: str = "array") -> "ArrayReference":
-        arr = np.asarray(values, dtype=np.float64).ravel()
-        return cls(samples=tuple(arr.tolist()), source=source)
+        """From samples ``(steps,)``, or ``(p, steps)`` for one row per output (as
+        :meth:`values` gives them)."""
+        arr = np.asarray(values, dtype=np.float64)
+        if arr.ndim == 2 and arr.shape[0] > 1:
+            return cls(samples=tuple(tuple(row) for row in arr.tolist()), source=source)
+        return cls(samples=tuple(arr.ravel().tolist()), source=source)
 
     @classmethod
-    def from_file(cls, path: str | Path, *, column: str | None = None) -> "ArrayReference":
-        """Read a reference from a CSV or Parquet file (one column, or ``column``)."""
+    def from_file(
+        cls, path: str | Path, *, column: str | Sequence[str] | None = None
+    ) -> "ArrayReference":
+        """Read a reference from a CSV or Parquet file: its one column, or ``column``; for a plant
+        with several outputs a column per output (``column=("h1", "h2")``, in the outputs'
+        order)."""
         import pandas as pd
 
         path = Path(path)
@@ -193,49 +246,73 @@ class ArrayReference:
             if frame.shape[1] != 1:
                 raise ConfigError(
                     f"reference file {str(path)!r} has columns {list(frame.columns)}; name one "
-                    "with a column"
+                    "with a column (a plant with several outputs: one per output, in their order)"
                 )
             column = str(frame.columns[0])
-        if column not in frame.columns:
+        names = [column] if isinstance(column, str) else list(column)
+        missing = [name for name in names if name not in frame.columns]
+        if missing or not names:
             raise ConfigError(
-                f"reference file {str(path)!r} has no column {column!r}; it has "
+                f"reference file {str(path)!r} has no column {(missing or [''])[0]!r}; it has "
                 f"{list(frame.columns)}"
             )
-        kind = frame[column].dtype
-        if (
-            pd.api.types.is_datetime64_any_dtype(kind)
-            or pd.api.types.is_timedelta64_dtype(kind)
-            or pd.api.types.is_bool_dtype(kind)
-            or isinstance(kind, pd.PeriodDtype)
-        ):
-            raise ConfigError(
-                f"reference file {str(path)!r}: column {column!r} holds {kind} values, not "
-                "numbers; a "
-                "reference is one number per step (a time column is not needed: sample k is step k)"
-            )
-        values = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=np.float64)
-        return cls.from_array(values, source=f"{path}:{column}")
+        rows = [_numeric_column(frame, name, path) for name in names]
+        source = f"{path}:{','.join(names)}"
+        return cls.from_array(rows[0] if isinstance(column, str) else rows, source=source)
 
     def first(self, n: int) -> "ArrayReference":
         """This reference with only the samples a run of ``n`` samples uses (the same values for
         it): a run records its reference in ``run.json`` and every part, so the samples beyond
         are not carried along."""
-        if len(self.samples) <= n:
+        if self.steps <= n:
             return self
-        return replace(self, samples=self.samples[:n])
+        cut = self.samples[:n] if self.p == 1 else tuple(row[:n] for row in self.samples)
+        return replace(self, samples=cut)
+
+    @property
+    def p(self) -> int:
+        """The outputs it gives a sample of."""
+        return len(self.samples) if isinstance(self.samples[0], tuple) else 1
+
+    @property
+    def steps(self) -> int:
+        """The samples it holds (of each output)."""
+        return len(self.samples[0]) if self.p > 1 else len(self.samples)
 
     @property
     def name(self) -> str:
         return "array"
 
     def values(self, n: int) -> np.ndarray:
+        """``(n,)``, or ``(p, n)`` for one row per output."""
         arr = np.asarray(self.samples, dtype=np.float64)
-        if arr.size >= n:
-            return arr[:n].copy()
-        return np.concatenate([arr, np.full(n - arr.size, arr[-1])])
+        if arr.shape[-1] >= n:
+            return arr[..., :n].copy()
+        held = np.repeat(arr[..., -1:], n - arr.shape[-1], axis=-1)
+        return np.concatenate([arr, held], axis=-1)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": "array", "source": self.source, "samples": list(self.samples)}
+        samples = [list(row) for row in self.samples] if self.p > 1 else list(self.samples)
+        return {"kind": "array", "source": self.source, "samples": samples}
+
+
+def _numeric_column(frame: Any, column: str, path: Path) -> np.ndarray:
+    """A reference file's column as numbers (a value that is not one becomes NaN, refused with
+    its position by :class:`ArrayReference`); a column of times, dates or truth values refused."""
+    import pandas as pd
+
+    kind = frame[column].dtype
+    if (
+        pd.api.types.is_datetime64_any_dtype(kind)
+        or pd.api.types.is_timedelta64_dtype(kind)
+        or pd.api.types.is_bool_dtype(kind)
+        or isinstance(kind, pd.PeriodDtype)
+    ):
+        raise ConfigError(
+            f"reference file {str(path)!r}: column {column!r} holds {kind} values, not numbers; a "
+            "reference is one number per step (a time column is not needed: sample k is step k)"
+        )
+    return pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=np.float64)
 
 
 Reference = Union[Step, MultiSine, ArrayReference]
@@ -246,8 +323,10 @@ def reference_names() -> tuple[str, ...]:
     return ("step", "tracking")
 
 
-def reference_from_dict(data: dict[str, Any]) -> Reference:
-    """Rebuild a reference from its :meth:`to_dict` form (also the TOML ``[reference]`` table)."""
+def reference_from_dict(data: dict[str, Any], outputs: Sequence[str] = ("y",)) -> Reference:
+    """Rebuild a reference from its :meth:`to_dict` form (also the TOML ``[reference]`` table);
+    ``outputs`` are the plant's: a file's columns default to their names when there are several
+    (``[reference] kind = "file"`` with no ``column``)."""
     data = dict(data)
     kind = data.pop("kind", None)
     try:
@@ -262,13 +341,20 @@ def reference_from_dict(data: dict[str, Any]) -> Reference:
                 periods=tuple(map(float, data["periods"])),
                 phases=tuple(map(float, data["phases"])),
                 normalised=bool(data.get("normalised", False)),
+                lags=tuple(data.get("lags", ())),
             )
         if kind == "array":
             return ArrayReference.from_array(
                 data["samples"], source=str(data.get("source", "array"))
             )
         if kind == "file":
-            return ArrayReference.from_file(data["path"], column=data.get("column"))
+            column = data.get("column")
+            if column is None and len(outputs) > 1:
+                column = tuple(outputs)
+            return ArrayReference.from_file(
+                data["path"],
+                column=column if isinstance(column, (str, type(None))) else tuple(column),
+            )
     except (KeyError, TypeError) as exc:
         raise ConfigError(f"reference {kind!r}: bad or missing field ({exc})") from exc
     raise ConfigError(
@@ -309,3 +395,17 @@ def checked_values(reference: "Reference", n: int) -> np.ndarray:
             f"+-{LARGEST_VALUE:g} (errors, their squares and sums must stay finite)"
         )
     return values
+
+
+def reference_region(config: Any, values: np.ndarray | None = None) -> Any:
+    """The lowest and highest output the run's reference asks for, in plant units (``None`` for a
+    reference defined on the normalised range, whose plant units the scaling decides); a reference
+    per output (several outputs) gives one ``(lowest, highest)`` per output.  ``values``: its
+    samples, when already checked; ``config`` a :class:`esn_fmu.config.RunConfig`."""
+    if is_normalised(config.reference):
+        return None
+    if values is None:
+        values = checked_values(config.reference, config.steps + config.controller.tap_size)
+    if values.ndim == 2:
+        return tuple((float(row.min()), float(row.max())) for row in values)
+    return float(values.min()), float(values.max())

@@ -31,7 +31,8 @@ from .logs import (
     read_manifest,
     remove_temporaries,
 )
-from .plan import RunOptions, RunPlan, reference_region
+from .plan import RunOptions, RunPlan
+from .references import reference_region
 from .plants import Plant, describe, open_plant, require_plant
 from .references import checked_values, is_normalised
 from .tempfiles import sweep_orphans
@@ -531,7 +532,9 @@ def _run_chunks(
 def _fail(run_dir: RunDirectory | None, path: Location, exc: BaseException) -> None:
     """A run that stopped once it had written: its manifest marked incomplete and its temporary
     files removed; an output failure then is not bad input (:class:`RunError`)."""
-    if run_dir is None:
+    if run_dir is None:  # stopped while the run directory was being made: no half-written file
+        if not isinstance(exc, ConfigError) and path.is_local and path.exists():
+            remove_temporaries(path)
         return
     try:
         run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")

@@ -36,7 +36,7 @@ from .methods import LAW_OPEN_LOOP
 from .plants import Plant, open_plant, require_plant
 from .protocol import F_SAT, CompiledStep
 from .randomness import stream, validate_seeds
-from .references import checked_values, is_normalised
+from .references import checked_values, is_normalised, reference_region
 from .scaling import IDENTITY
 from .signals import SISO, SignalLayout
 
@@ -456,10 +456,11 @@ class Simulation:
                     f"engine='fused' runs the paper's plants; {config.plant.name} is stepped "
                     "('stepper')"
                 )
-            # its outputs scaled by the region the reference visits: each output's last level
-            levels = checked_values(config.reference, k_start + config.steps)
-            config.plant.signals().check_loop(levels, config.controller)
-            plant = open_plant(config.plant, levels=tuple(np.atleast_2d(levels)[:, -1]))
+            # its outputs scaled by the region the reference visits
+            used = k_start + config.steps + config.controller.tap_size
+            values = checked_values(config.reference, used)
+            config.plant.signals().check_loop(values, config.controller)
+            plant = open_plant(config.plant, region=reference_region(config, values))
         if plant is not None:
             require_plant(plant)
         ctrl = config.controller

@@ -235,8 +235,8 @@ class LocalLocation(Location):
         parts)."""
         final = self.path / name
         fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it 0600
-        try:
+        try:  # from the moment it exists: a signal at any line after leaves no temporary file
+            os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it 0600
             with os.fdopen(fd, "wb") as fh:
                 fh.write(data)
                 fh.flush()

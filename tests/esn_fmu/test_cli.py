@@ -6,6 +6,7 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -419,6 +420,42 @@ def test_a_study_file_gives_the_gain_matrix_as_a_list_of_rows(run_cli, tmp_path)
     assert result.returncode == 0, result.stderr
     saved = read_manifest(tmp_path / "mix")["config"]["controller"]
     assert (saved["gain_p"], saved["gain_d"]) == ([[1.0, 1.0], [1.0, -1.0]], [[0.0, 0.0]] * 2)
+
+
+def test_a_reference_file_gives_each_output_its_column_from_flags_and_study_files(
+    run_cli, tmp_path
+):
+    """A CSV with a column per level: by default the columns named by the outputs, or those
+    ``--reference-column`` names in the outputs' order; each logged as that output's y_ref (the
+    last sample held), and the same from a study file."""
+    k = np.arange(80)
+    pd.DataFrame({"h2": 12.0 + 0.01 * k, "h1": 13.0 + 0.02 * k, "other": 0.0}).to_csv(
+        tmp_path / "levels.csv", index=False
+    )
+    common = ("--plant", "quadruple_tank", "--method", "fb", "--steps", "100", "--seeds", "1")
+    assert (
+        run_cli("run", *common, "--reference", "levels.csv", "--out", "a", "--quiet").returncode
+        == 0
+    )
+    log = read_log(tmp_path / "a", columns=["y_ref"])
+    np.testing.assert_allclose(log["y_ref[h1]"], np.r_[13.0 + 0.02 * k, [13.0 + 0.02 * 79] * 20])
+    np.testing.assert_allclose(log["y_ref[h2]"], np.r_[12.0 + 0.01 * k, [12.0 + 0.01 * 79] * 20])
+
+    swapped = ("--reference", "levels.csv", "--reference-column", "h2", "--reference-column", "h1")
+    assert run_cli("run", *common, *swapped, "--out", "b", "--quiet").returncode == 0
+    np.testing.assert_array_equal(
+        read_log(tmp_path / "b")["y_ref[h1]"], read_log(tmp_path / "a")["y_ref[h2]"]
+    )
+    (tmp_path / "levels.toml").write_text(
+        'method = "fb"\nsteps = 100\nseeds = 1\n[plant]\nname = "quadruple_tank"\n'
+        '[reference]\nkind = "file"\npath = "levels.csv"\n'
+    )
+    assert run_cli("run", "--config", "levels.toml", "--out", "c", "--quiet").returncode == 0
+    pd.testing.assert_frame_equal(read_log(tmp_path / "c"), read_log(tmp_path / "a"))
+
+    one = run_cli("run", *common, *swapped[:4], "--out", "d")  # one column for two outputs
+    assert one.returncode == 2 and "the reference gives 1 output(s)" in one.stderr, one.stderr
+    assert not (tmp_path / "d").exists()
 
 
 def test_tune_refuses_a_mimo_plant_with_exit_2_and_nothing_written(run_cli, tmp_path):

@@ -224,3 +224,22 @@ def test_check_plant_refuses_an_output_of_the_wrong_width():
 
     with pytest.raises(PlantCheckError, match=r"returned shape \(3,\), expected \(3, 2\)"):
         check_plant(OneColumn("two_zone"))
+
+
+def test_a_mimo_plant_scales_each_output_by_the_region_its_reference_visits():
+    """A step's level is the region ``(level, level)``; a varying reference's region widens the
+    map to cover it, from the rest level; a reference on the normalised range (no region) takes
+    the declared ranges."""
+    from esn_fmu import MimoPlant
+
+    step = MimoPlant("quadruple_tank", reference=(14.0, 11.0)).scaling()
+    same = MimoPlant("quadruple_tank", region=((14.0, 14.0), (11.0, 11.0))).scaling()
+    assert step.output_maps(2) == same.output_maps(2)
+    wide = MimoPlant("quadruple_tank", region=((13.0, 16.0), (9.0, 11.0))).scaling()
+    for (scale, offset), (low, high) in zip(wide.output_maps(2), ((12.4, 16.0), (9.0, 12.7))):
+        # the region visited (from rest, 12.4 and 12.7 cm) lies inside the controller's [0, 7]
+        assert 0.0 <= scale * low + offset < scale * high + offset <= 7.0
+    declared = MimoPlant("quadruple_tank").scaling().output_maps(2)
+    assert declared != wide.output_maps(2)
+    with pytest.raises(ConfigError, match="and no reference with it"):
+        MimoPlant("quadruple_tank", reference=(14.0, 11.0), region=((1, 2), (1, 2)))

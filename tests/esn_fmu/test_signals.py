@@ -232,16 +232,3 @@ def test_a_mimo_run_logs_each_element_saves_its_controllers_and_continues_exactl
 
     with pytest.raises(ConfigError, match="controls 2 inputs and 2 outputs"):
         export_controller(tmp_path / "c.fmu", run=tmp_path / "whole", seed=0)
-
-
-def test_the_seed_statistics_of_a_mimo_run_say_what_they_cannot_read(tmp_path):
-    from analysis.loading import seed_stats
-    from esn_fmu import MimoPlantConfig, Step
-    from esn_fmu.errors import DataError
-
-    config = RunConfig(
-        method="fb", plant=MimoPlantConfig("two_zone"), reference=Step(level=(300, 296)), steps=20
-    )
-    run(config, [0], tmp_path / "zones")
-    with pytest.raises(DataError, match=r"has 2 outputs \(T1, T2\).*read_log"):
-        seed_stats(tmp_path / "zones")

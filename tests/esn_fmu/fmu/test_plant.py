@@ -523,8 +523,8 @@ def test_open_plant_builds_the_plant_a_spec_describes(fmus, version):
     from esn_fmu.plants import BuiltinPlant, MimoPlant, open_plant
 
     assert isinstance(open_plant(builtin_plant_spec("nonlinear1")), BuiltinPlant)
-    mimo = open_plant(MimoPlantConfig("two_zone"), levels=(300.0, 296.0))
-    assert isinstance(mimo, MimoPlant) and mimo.reference == (300.0, 296.0)
+    mimo = open_plant(MimoPlantConfig("two_zone"), region=((300.0, 300.0), (296.0, 296.0)))
+    assert isinstance(mimo, MimoPlant) and mimo.region == ((300.0, 300.0), (296.0, 296.0))
     config = fmu_config(fmus, "nonlinear_plant", version)
     plant = open_plant(config)
     try:
@@ -567,7 +567,7 @@ def test_a_mimo_fmu_in_co_simulation_closes_the_loop_as_the_built_in_plant_bit_f
     """The zoo's C model and the Python model take the same operations (FMPy's co-simulation gives
     the model's outputs to the last bit), and the FMU's visited scaling is the built-in plant's: so
     the compiled co-simulation loop must give every logged signal of every element exactly."""
-    from esn_fmu.plan import reference_region
+    from esn_fmu.references import reference_region
     from esn_fmu.plants import MimoPlant
 
     fmu = _tank_fmu(version)
@@ -612,7 +612,7 @@ def test_a_mimo_fmu_steps_each_element_from_python_as_the_model(version, interfa
 def test_a_mimo_fmu_in_model_exchange_follows_co_simulation_closely():
     """Model exchange (CVode, relative tolerance 1e-8) against the co-simulation loop: 300
     closed-loop steps of three seeds stay within 1e-4 cm of each other on every element."""
-    from esn_fmu.plan import reference_region
+    from esn_fmu.references import reference_region
 
     region = reference_region(RunConfig(reference=Step(level=LEVELS)))
     runs = {}
@@ -628,7 +628,7 @@ def test_a_mimo_fmu_in_model_exchange_follows_co_simulation_closely():
 
 
 def test_a_mimo_fmu_scales_each_element_by_its_own_range_and_says_how():
-    from esn_fmu.plan import reference_region
+    from esn_fmu.references import reference_region
 
     plant = FmuPlant(
         _tank_fmu(2), region=reference_region(RunConfig(reference=Step(level=(14.0, 12.7))))
