@@ -114,9 +114,10 @@ class MimoPlant(PlantBase):
     into the controller's units take each input's declared range onto ``ū`` in [0, 1] and each
     output's region from its rest value to that level (or across that region), widened as an
     FMU's ``visited`` scaling widens it (:func:`esn_fmu.scaling.visited_output`), onto ``y`` in
-    [0, 7]; without either, the declared range.  As an FMU plant does, it takes and returns the
-    controller's units (the logs are in the plant's, through :meth:`scaling`).  ``parameters``
-    change the model's parameters by name.
+    [0, 7]; without either (a reference on the normalised range), what each output reaches
+    driven open loop through the corners of the inputs' ranges (:attr:`reached`).  As an FMU
+    plant does, it takes and returns the controller's units (the logs are in the plant's, through
+    :meth:`scaling`).  ``parameters`` change the model's parameters by name.
 
     Examples
     --------
@@ -161,6 +162,10 @@ class MimoPlant(PlantBase):
             else tuple((v, v) for v in self.reference)
         )
         """Each output's ``(lowest, highest)`` reference (plant units), or ``None``."""
+        self.reached = self._reached() if self.region is None else None
+        """Without a region (a reference on the normalised range): what each output reaches
+        driven open loop through the corners of the inputs' ranges, as an FMU's is found
+        (:func:`esn_fmu.scaling.identification_inputs`; ``None`` per output that did not move)."""
         self._x = np.zeros((0, len(self.model.states)))
         maps = self.scaling()
         self._u_scale, self._u_offset = np.array(maps.input_maps(self.model.m)).T
@@ -194,6 +199,19 @@ class MimoPlant(PlantBase):
         high = np.array([float(s.max) for s in self.model.inputs])
         return (low - self._u_offset) / self._u_scale, (high - self._u_offset) / self._u_scale
 
+    def _reached(self) -> list[tuple[float, float] | None] | None:
+        from .scaling import identification_inputs, reached_regions
+
+        lows, highs = [s.min for s in self.model.inputs], [s.max for s in self.model.inputs]
+        if None in lows or None in highs:
+            return None
+        u = identification_inputs(lows, highs)
+        x, y = self.model.start_states(1), np.empty((len(u), self.model.p))
+        for k in range(len(u)):
+            x = self.model.advance(x, u[k : k + 1], self.parameters)
+            y[k] = self.model.output(x, self.parameters)[0]
+        return reached_regions(y, [(s.min, s.max) for s in self.model.outputs])
+
     def scaling(self) -> Scaling:
         from .scaling import input_map, output_map, visited_output
 
@@ -204,6 +222,8 @@ class MimoPlant(PlantBase):
             if self.region is not None:
                 region = (min(s.start, *self.region[j]), max(s.start, *self.region[j]))
                 low, high = visited_output(region, s.min, s.max) or (low, high)
+            elif self.reached is not None and self.reached[j] is not None:
+                low, high = self.reached[j]
             outputs.append(output_map(low, high, s.nominal)[:2])
         rest = [
             min(max((s.start - offset) / scale, 0.0), 1.0)

@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -68,7 +68,9 @@ __all__ = [
     "input_map",
     "output_map",
     "identification_input",
+    "identification_inputs",
     "identified_output",
+    "reached_regions",
     "VISITED_FILL",
     "MISLEADING_RATIO",
     "visited_output",
@@ -275,6 +277,37 @@ def identification_input(low: float, high: float, steps: int = IDENTIFY_STEPS) -
     u = np.full(steps, float(low))
     u[: steps // 2] = high
     return u
+
+
+def identification_inputs(
+    lows: Sequence[float], highs: Sequence[float], steps: int = IDENTIFY_STEPS
+) -> np.ndarray:
+    """The excitation of a plant with several inputs, in plant units, ``(2**m * (steps // 2), m)``:
+    each corner of the inputs' box held for half of ``steps``, from every input at its maximum,
+    one input changing at a time (a Gray code); for one input, :func:`identification_input`'s
+    two holds."""
+    m, hold = len(lows), steps // 2
+    corners = [
+        [lows[i] if ((g ^ (g >> 1)) >> i) & 1 else highs[i] for i in range(m)] for g in range(2**m)
+    ]
+    return np.repeat(np.array(corners, dtype=np.float64), hold, axis=0)
+
+
+def reached_regions(
+    y: np.ndarray, bounds: Sequence[tuple[float | None, float | None]]
+) -> list[tuple[float, float] | None]:
+    """Each output's ``(lowest, highest)`` over its response to :func:`identification_inputs`
+    (``y``: ``(steps, p)``), cut to its declared ``bounds`` where they are narrower; ``None``
+    for an output that did not move (no more than rounding, :data:`UNMOVED`)."""
+    out: list[tuple[float, float] | None] = []
+    for j, (low, high) in enumerate(bounds):
+        lo, hi = float(np.min(y[:, j])), float(np.max(y[:, j]))
+        if not hi - lo > UNMOVED * (abs(lo) + abs(hi)) + UNMOVED_ABS:
+            out.append(None)
+            continue
+        cut = (lo if low is None else max(lo, low), hi if high is None else min(hi, high))
+        out.append(cut if cut[0] < cut[1] else (lo, hi))
+    return out
 
 
 UNMOVED, UNMOVED_ABS = 1e-9, 1e-12

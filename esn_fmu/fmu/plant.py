@@ -44,7 +44,9 @@ from ..scaling import (
     NORMALISED_OUTPUT,
     Scaling,
     identification_input,
+    identification_inputs,
     identified_output,
+    reached_regions,
     visited_output,
 )
 from ..signals import SignalLayout
@@ -321,16 +323,33 @@ class FmuPlant(PlantBase):
         if len(inputs) > 1 or len(outputs) > 1:
             rests, choices, bases = self.rest_outputs(), [], {}
             regions = [self._region] if len(outputs) == 1 else self._region
+            reached = self._reached(len(inputs), outputs) if self._region is None else None
             for j, out in enumerate(outputs):
-                if not declared_range(out.variable) or self._region is None:
+                if not declared_range(out.variable):
+                    choice, basis = (
+                        self._declared_output(out),
+                        {"source": "none: the output declares no unit, range or nominal"},
+                    )
+                elif self._region is None and (reached is None or reached[j] is None):
                     choice, basis = (
                         self._declared_output(out),
                         {
-                            "source": "none: the output declares no unit, range or nominal"
-                            if not declared_range(out.variable)
-                            else "from the declared ranges (a reference on the normalised range)"
+                            "source": "from the declared ranges (a reference on the normalised "
+                            + (
+                                "range; an input's range is open: nothing to excite it by)"
+                                if reached is None
+                                else "range; the output did not move when the inputs did)"
+                            )
                         },
                     )
+                elif self._region is None:
+                    choice = (*reached[j], None)
+                    basis = {
+                        "source": "reached by an open-loop excitation through the corners of the "
+                        f"inputs' ranges ({len(inputs)} inputs, {cfg.identify_steps // 2} steps "
+                        "each; a reference on the normalised range)",
+                        "mapped": list(reached[j]),
+                    }
                 else:
                     choice, basis = self._visited_choice(out, regions[j], float(rests[j]))
                 choices.append(choice)
@@ -359,6 +378,37 @@ class FmuPlant(PlantBase):
             return
         choice, self.scaling_basis = self._visited_choice(out, self._region, self.rest_output())
         self.config = cfg.with_scaling(choice, input_nominal=nominals)
+
+    def _reached(self, m: int, outputs: list[Mapped]) -> list[tuple[float, float] | None] | None:
+        """For a reference on the normalised range with several inputs or outputs: what each
+        output reaches when one instance is driven open loop through the corners of the inputs'
+        box (:func:`esn_fmu.scaling.identification_inputs`), cut to its declared bounds (``None``
+        per output that did not move; ``None`` if an input's range is open)."""
+        cfg = self.config
+        lows = [cfg.element("input_min", i) for i in range(m)]
+        highs = [cfg.element("input_max", i) for i in range(m)]
+        if None in lows or None in highs:
+            return None
+        u = identification_inputs(lows, highs, cfg.identify_steps)
+        try:
+            _, y = self._open_loop(u)
+        except FMUError as exc:
+            raise FmuConfigError(
+                f"FMU {self.archive.name}: the open-loop excitation across the inputs' ranges "
+                f"(what a reference on the normalised range is scaled by) failed: {exc}"
+            ) from exc
+        bounds = [self._declared_bounds(out, "output") for out in outputs]
+        reached = reached_regions(y.reshape(len(u), -1), bounds)
+        logger.info(
+            "a reference on the normalised range: %d open-loop steps through the corners of the "
+            "inputs' ranges reached %s",
+            len(u),
+            ", ".join(
+                f"{out.name} [{r[0]:g}, {r[1]:g}]" if r else f"{out.name} (did not move)"
+                for out, r in zip(outputs, reached)
+            ),
+        )
+        return reached
 
     def _visited_choice(
         self, out: Mapped, region: tuple[float, float], rest: float
@@ -402,15 +452,17 @@ class FmuPlant(PlantBase):
         return float(self.rest_outputs()[j])
 
     def _open_loop(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One instance, in the FMU's units: its outputs after initialisation, and (one output)
-        after each ``u[k]`` applied open loop; the instances are freed after."""
+        """One instance, in the FMU's units: its outputs after initialisation, and after each
+        ``u[k]`` applied open loop (``u`` of ``(steps,)`` for one input and one output gives
+        ``(steps,)``; of ``(steps, m)`` gives each output's, ``(steps, p)``); the instances are
+        freed after."""
         cfg = self.config
         self.config = replace(
             cfg, input_scale=1.0, input_offset=0.0, output_scale=1.0, output_offset=0.0
         )
         try:
-            y = np.empty(len(u))
             rest = np.atleast_1d(self.reset(seeds=np.zeros(1, dtype=np.int64))[0]).astype(float)
+            y = np.empty((len(u), *rest.shape[: u.ndim - 1]))
             for k in range(len(u)):
                 y[k] = self.step(u[k : k + 1])[0]
         finally:

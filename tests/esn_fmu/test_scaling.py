@@ -770,3 +770,51 @@ def test_visited_holds_a_region_inside_its_bounds_and_respects_them(lo, span, be
     assert high is None or m_hi <= high + tol
     room = (np.inf if high is None else high) - (-np.inf if low is None else low)
     assert m_hi - m_lo == pytest.approx(min(span / VISITED_FILL, room), rel=1e-9, abs=tol)
+
+
+def test_several_inputs_are_excited_through_every_corner_of_their_ranges_one_change_at_a_time():
+    from esn_fmu.scaling import identification_input, identification_inputs
+
+    u = identification_inputs([0.0, 10.0], [1.0, 20.0], steps=4)
+    np.testing.assert_array_equal(
+        u, [[1, 20], [1, 20], [0, 20], [0, 20], [0, 10], [0, 10], [1, 10], [1, 10]]
+    )
+    assert (np.abs(np.diff(u, axis=0)) > 0).sum(axis=1).max() == 1  # one input at a time
+    # one input: the two holds of --scaling identify
+    np.testing.assert_array_equal(
+        identification_inputs([2.0], [5.0])[:, 0], identification_input(2.0, 5.0)
+    )
+
+
+def test_what_each_output_reached_is_cut_to_its_declared_bounds_and_none_if_it_did_not_move():
+    from esn_fmu.scaling import reached_regions
+
+    y = np.array([[1.0, 5.0, 3.0], [4.0, 5.0, -2.0], [2.0, 5.0 + 1e-13, 8.0]])
+    assert reached_regions(y, [(None, None), (0.0, 10.0), (0.0, 6.0)]) == [
+        (1.0, 4.0),
+        None,  # moved no more than rounding
+        (0.0, 6.0),
+    ]
+
+
+def test_a_mimo_fmu_tracks_on_what_its_outputs_reach_as_the_built_in_plant_does(run_cli, tmp_path):
+    """The two-zone plant declares its temperatures as a Modelica export does (min 0 K, no max):
+    the tracking signal per output spans what the heaters reach from the room's 293 K, not 0 K to
+    the declaration's nominal; the FMU and the built-in plant find the same, bit for bit."""
+    import pandas as pd
+
+    from esn_fmu import read_log, read_manifest
+
+    common = ("--method", "fb", "--reference", "tracking", "--steps", "200", "--seeds", "1")
+    fmu = ("--fmu", str(build_fmu("two_zone", 2)), "--input", "P1,P2", "--output", "T1,T2")
+    assert run_cli("run", *fmu, *common, "--out", "fmu", "--quiet").returncode == 0
+    assert (
+        run_cli("run", "--plant", "two_zone", *common, "--out", "model", "--quiet").returncode == 0
+    )
+    got, want = read_log(tmp_path / "fmu"), read_log(tmp_path / "model")
+    columns = ["y_ref[T1]", "y_ref[T2]", "y[T1]", "u[P2]"]
+    pd.testing.assert_frame_equal(got[columns], want[columns])
+    for name in ("y_ref[T1]", "y_ref[T2]"):
+        assert 293.0 < got[name].min() < got[name].max() < 320.0
+    basis = read_manifest(tmp_path / "fmu")["scaling"]["basis"]["outputs"]["T1"]
+    assert basis["source"].startswith("reached by an open-loop excitation")
