@@ -133,9 +133,10 @@ def write_markdown(table: pd.DataFrame, args: argparse.Namespace, elapsed: float
         "```",
         "",
         "(each input paired with the output of its index; `tracking`: the tracking signal per "
-        "output, on each output's normalised range, which for an FMU of several outputs is its "
-        "declared range).  Then ESN+FB and FB with the P-D law [docs/mimo.md](mimo.md) found "
-        "for the two plants that pairing cannot close.",
+        "output, on each output's normalised range, whose plant units are what the output "
+        "reaches when the FMU is driven open loop through the corners of the inputs' ranges, "
+        "[docs/mimo.md](mimo.md#references-per-output)).  Then ESN+FB and FB with the P-D law "
+        "docs/mimo.md found for the two plants that pairing cannot close.",
         "",
         f"Made by `python benchmarks/zoo_mimo.py --seeds {args.seeds} --steps {args.steps}` "
         f"({elapsed / 60:.1f} minutes on the 2-core machine).  Per output: errors in % of the "
