@@ -284,18 +284,12 @@ class ControllerConfig(_Config):
             "outputs)",
         )
         if self.gain_p is not None and self.gain_d is not None:
-            shapes = (
-                (len(self.gain_p), len(self.gain_p[0])),
-                (
-                    len(self.gain_d),
-                    len(self.gain_d[0]),
-                ),
-            )
+            rows, columns = len(self.gain_p), len(self.gain_p[0])
             _require(
-                shapes[0] == shapes[1],
+                (len(self.gain_d), len(self.gain_d[0])) == (rows, columns),
                 "gain_d",
                 self.gain_d,
-                f"a matrix of gain_p's shape, {shapes[0][0]} x {shapes[0][1]}",
+                f"a matrix of gain_p's shape, {rows} x {columns}",
             )
         _require(
             self.pairing is None

@@ -192,7 +192,7 @@ class ArrayReference:
     source: str = "array"
 
     def __post_init__(self) -> None:
-        rows = self.samples and isinstance(self.samples[0], (tuple, list, np.ndarray))
+        rows = len(self.samples) > 0 and isinstance(self.samples[0], (tuple, list, np.ndarray))
         if rows:
             object.__setattr__(self, "samples", tuple(tuple(row) for row in self.samples))
             if len({len(row) for row in self.samples}) != 1:
