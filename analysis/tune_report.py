@@ -64,36 +64,61 @@ def _history(ax, summary: dict[str, Any]) -> None:
 
 
 def _runs_figure(out: Path, summary: dict[str, Any], path: Path) -> None:
+    """The run as given and the best one: each output against its reference, then each input
+    applied (seed mean and band), a column per run."""
     import matplotlib.pyplot as plt
+
+    from esn_fmu.logs import layout_of, read_manifest
 
     from .figures import plot_band, plot_tracking
     from .loading import seed_stats
 
     chosen = [("as given", summary["given"]), ("best", summary["best"])]
     chosen = [(label, t) for label, t in chosen if t is not None]
+    layout = layout_of(read_manifest(trial_run(out, chosen[0][1]["number"])))
+    siso = layout.is_siso
+    rows = [("output", o) for o in layout.outputs] + [("input", i) for i in layout.inputs]
     fig, axes = plt.subplots(
-        2, len(chosen), figsize=(5.2 * len(chosen), 5.6), squeeze=False, constrained_layout=True
+        len(rows),
+        len(chosen),
+        figsize=(5.2 * len(chosen), 2.8 * len(rows)),
+        squeeze=False,
+        constrained_layout=True,
     )
     for j, (label, t) in enumerate(chosen):
-        stats = seed_stats(trial_run(out, t["number"]), ["y", "y_ref", "u_bar"])
-        plot_tracking(
-            axes[0, j],
-            stats,
-            title=f"{label} (trial {t['number']}): score {t['value']:.3g}, final MAE "
-            f"{t.get('final_mae_pct', math.nan):.3g} %",
-            from_zero=False,
-        )
-        plot_band(
-            axes[1, j],
-            stats.mean["u_bar"],
-            stats.std["u_bar"],
-            label=r"$\bar u$",
-            color="C2",
-            k=stats.k,
-        )
-        axes[1, j].set_xlabel("k")
-        axes[1, j].set_ylabel("applied input u")
-        axes[1, j].legend(fontsize=8)
+        run = trial_run(out, t["number"])
+        for row, (role, name) in enumerate(rows):
+            ax = axes[row, j]
+            element = (
+                {}
+                if siso
+                else (
+                    {"output": name, "input": layout.inputs[0]}
+                    if role == "output"
+                    else {"output": layout.outputs[0], "input": name}
+                )
+            )
+            stats = seed_stats(run, ["y", "y_ref", "u_bar"], **element)
+            if role == "output":
+                plot_tracking(
+                    ax,
+                    stats,
+                    title=f"{label} (trial {t['number']}): score {t['value']:.3g}, final MAE "
+                    f"{t.get('final_mae_pct', math.nan):.3g} %" + ("" if siso else f"; {name}"),
+                    from_zero=False,
+                )
+                continue
+            plot_band(
+                ax,
+                stats.mean["u_bar"],
+                stats.std["u_bar"],
+                label=r"$\bar u$" + ("" if siso else f" ({name})"),
+                color="C2",
+                k=stats.k,
+            )
+            ax.set_xlabel("k")
+            ax.set_ylabel("applied input u" + ("" if siso else f" {name}"))
+            ax.legend(fontsize=8)
     fig.savefig(path, dpi=90)
     plt.close(fig)
 

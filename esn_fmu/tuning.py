@@ -5,7 +5,8 @@ A study searches the controller's hyperparameters (:data:`SPACE`: the P-D gains,
 regularisation and forgetting factor, the reservoir's leak and spectral radius, and an FMU's
 sample period) with Optuna's TPE sampler.  Each trial is an ordinary run of a few seeds
 (:func:`esn_fmu.run`, its seeds spread over the run's executor), scored on the run's own log
-(:func:`seed_errors`, :func:`objective`).  The first trial is the configuration as given (the
+(:func:`seed_errors`, :func:`objective`; for several outputs the mean over them,
+:func:`run_errors`).  The first trial is the configuration as given (the
 defaults), so the best is never worse than them.
 
 What a study directory holds (one owner of the layout: this module)::
@@ -53,6 +54,7 @@ __all__ = [
     "region_span",
     "objective",
     "score_run",
+    "run_errors",
     "search_space",
     "study_file",
     "open_study",
@@ -329,12 +331,35 @@ def objective(errors: "pd.DataFrame") -> float:
     return float(np.mean(per_seed))
 
 
+def run_errors(run_dir: str | os.PathLike[str], steps: int) -> "pd.DataFrame":
+    """:func:`seed_errors` of a run's log; for a plant with several outputs each seed's errors
+    are the mean over its outputs of each output's (in % of that output's region), and a seed
+    diverged if any output did."""
+    from .logs import layout_of, read_log, read_manifest
+
+    layout = layout_of(read_manifest(run_dir))
+    log = read_log(run_dir, columns=["y_ref", "y"])
+    if layout.is_siso:
+        return seed_errors(log, steps)
+    per_output = [
+        seed_errors(
+            log[["seed", "k", f"y_ref[{name}]", f"y[{name}]"]].set_axis(
+                ["seed", "k", "y_ref", "y"], axis=1
+            ),
+            steps,
+        ).set_index("seed")
+        for name in layout.outputs
+    ]
+    combined = sum(e[["transient", "final"]] for e in per_output) / len(per_output)
+    combined["diverged"] = np.logical_or.reduce([e["diverged"] for e in per_output])
+    return combined.reset_index()
+
+
 def score_run(run_dir: str | os.PathLike[str], steps: int) -> tuple[float, dict[str, float]]:
     """A run's score (:func:`objective`) and its median seed's transient and final MAE (%) and
-    diverged seeds, from its log (``steps``: the run's closed-loop steps)."""
-    from .logs import read_log
-
-    errors = seed_errors(read_log(run_dir, columns=["y_ref", "y"]), steps)
+    diverged seeds, from its log (``steps``: the run's closed-loop steps; several outputs:
+    :func:`run_errors`)."""
+    errors = run_errors(run_dir, steps)
     return objective(errors), {
         "transient_mae_pct": float(np.nanmedian(errors["transient"]))
         if (~errors["diverged"]).any()
@@ -362,6 +387,8 @@ def study_file(config: RunConfig, seeds: Sequence[int]) -> dict[str, Any]:
     plant = data.pop("plant")
     if "fmu" in plant:
         data["fmu"] = plant["fmu"]
+    elif set(plant) == {"name"}:  # a built-in plant with several inputs and outputs
+        data["plant"] = plant
     else:  # a built-in plant by its name (and switch step)
         from plant_models import builtin_plant_names, builtin_plant_spec
 
@@ -567,12 +594,6 @@ def tune(
         Called after each trial with its record (what ``tune.json`` lists).
     """
     optuna = _require_optuna()
-    layout = config.signals()
-    if not layout.is_siso:
-        raise ConfigError(
-            f"tune: the plant has {layout.m} inputs and {layout.p} outputs; a trial's score reads "
-            "one output (tuning a MIMO loop is not built yet, docs/mimo.md)"
-        )
     if trials is None and timeout is None:
         raise ConfigError("tune: give a budget, a number of trials or a wall time")
     if trials is not None and (isinstance(trials, bool) or not isinstance(trials, int)):

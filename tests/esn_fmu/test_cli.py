@@ -458,14 +458,41 @@ def test_a_reference_file_gives_each_output_its_column_from_flags_and_study_file
     assert not (tmp_path / "d").exists()
 
 
-def test_tune_refuses_a_mimo_plant_with_exit_2_and_nothing_written(run_cli, tmp_path):
+def test_tune_tunes_a_mimo_plant_on_the_mean_of_its_outputs_errors(run_cli, tmp_path):
+    """A trial's score on the two-zone plant is the objective of each seed's errors averaged over
+    T1 and T2 (each in % of its own step); the best study file reproduces it through run; the
+    report draws each output and each heater."""
+    import json
+
+    import numpy as np
+
+    from esn_fmu.tuning import objective, seed_errors
+
     result = run_cli(
         "tune", "--plant", "two_zone", "--reference", "step", "--step-level", "300,296",
-        "--trials", "1", "--steps", "50", "--out", "study",
+        "--trials", "2", "--seeds", "2", "--steps", "200", "--out", "study",
     )  # fmt: skip
-    assert result.returncode == 2, result.stderr
-    assert "tune: the plant has 2 inputs and 2 outputs" in result.stderr
-    assert not (tmp_path / "study").exists()
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((tmp_path / "study" / "tune.json").read_text())
+    given = summary["given"]
+    log = read_log(tmp_path / "study" / "trials" / f"{given['number']:05d}")
+    per_output = [
+        seed_errors(
+            log[["seed", "k", f"y_ref[{t}]", f"y[{t}]"]].set_axis(
+                ["seed", "k", "y_ref", "y"], axis=1
+            ),
+            200,
+        )
+        for t in ("T1", "T2")
+    ]
+    mean = per_output[0].copy()
+    for column in ("transient", "final"):
+        mean[column] = (per_output[0][column] + per_output[1][column]) / 2
+    assert given["value"] == pytest.approx(objective(mean), rel=1e-12)
+    assert np.isfinite(summary["best"]["value"])
+    best = run_cli("run", "--config", "study/best.toml", "--out", "again", "--quiet")
+    assert best.returncode == 0, best.stderr
+    assert (tmp_path / "study" / "report" / "best_vs_given.png").is_file()
 
 
 def test_a_mimo_fmu_runs_from_the_command_line_as_the_built_in_plant(run_cli, tmp_path):
