@@ -20,14 +20,14 @@ import logging
 import threading
 import time
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Iterator, Literal
+from typing import Iterator, Literal
 
 import numpy as np
 import pandas as pd
 
 from plant_models import PlantSpec
 
-from .config import MimoPlantConfig, RunConfig
+from .config import FmuPlantConfig, MimoPlantConfig, RunConfig
 from .controller import ControllerState, HyperDraws, init_controller
 from .errors import ConfigError, EsnFmuError
 from .hyper import HYPER_NAMES
@@ -39,9 +39,6 @@ from .randomness import stream, validate_seeds
 from .references import checked_values, is_normalised, reference_region
 from .scaling import IDENTITY
 from .signals import SISO, SignalLayout
-
-if TYPE_CHECKING:
-    from .fmu import FmuPlantConfig
 
 __all__ = [
     "Simulation",
@@ -448,15 +445,13 @@ class Simulation:
             raise ConfigError(
                 "engine='fused' runs the built-in plants only; use 'stepper' with a plant object"
             )
-        if plant is None and config.fmu is not None:  # the config's plant is an FMU
-            plant = open_plant(config.fmu)
-        if plant is None and isinstance(config.plant, MimoPlantConfig):
-            if engine == "fused":
-                raise ConfigError(
-                    f"engine='fused' runs the paper's plants; {config.plant.name} is stepped "
-                    "('stepper')"
-                )
-            # its outputs scaled by the region the reference visits
+        if plant is None and isinstance(config.plant, MimoPlantConfig) and engine == "fused":
+            raise ConfigError(
+                f"engine='fused' runs the paper's plants; {config.plant.name} is stepped "
+                "('stepper')"
+            )
+        if plant is None and isinstance(config.plant, (FmuPlantConfig, MimoPlantConfig)):
+            # its outputs scaled by the region the reference visits, as run() scales them
             used = k_start + config.steps + config.controller.tap_size
             values = checked_values(config.reference, used)
             config.plant.signals().check_loop(values, config.controller)

@@ -510,3 +510,26 @@ def test_a_decoupling_gain_matrix_takes_the_mixing_tank_to_both_steps():
     assert (decoupled < 3.0).all(), decoupled
     paired = final_error(ControllerConfig(k_p=1e-2, k_d=1e-4))
     assert paired[1] > 30.0, paired
+
+
+@pytest.mark.parametrize("reference", ["step", "tracking"])
+def test_simulate_of_an_fmu_config_is_run_bit_for_bit(tmp_path, reference):
+    """simulate(config) scales the FMU's output by the region the reference visits as run(config)
+    does (it opened the FMU without it, and the room heater's step differed by 6 K)."""
+    from esn_fmu import TRACKING, FmuPlantConfig, RunConfig, Step, read_log, run, simulate
+    from plant_models.fmus import build_fmu
+
+    config = RunConfig(
+        method="esn+fb",
+        plant=FmuPlantConfig(path=build_fmu("room_heater", 2)),
+        reference=Step(level=298.15) if reference == "step" else TRACKING,
+        steps=200,
+    )
+    traj = simulate(config, [0, 1])
+    run(config, [0, 1], tmp_path / "r", isolate=False)
+    log = read_log(tmp_path / "r")
+    for i, seed in enumerate((0, 1)):
+        mine = log[log["seed"] == seed]
+        np.testing.assert_array_equal(traj.y_ref, mine["y_ref"].to_numpy())
+        for name in ("y", "u_bar", "u_f"):
+            np.testing.assert_array_equal(traj.signals[name][i], mine[name].to_numpy(), name)
