@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ import pytest
 from esn_fmu import FmuPlantConfig, RunConfig, Step, TRACKING, simulate
 from esn_fmu.errors import FMUError
 from esn_fmu.fmu import FmuPlant
+from esn_fmu.references import reference_region
 from plant_models.fmus import build_fmu
 
 
@@ -52,7 +54,9 @@ def test_the_compiled_loop_gives_the_python_paths_bits(name, version, kwargs, re
     finally:
         plant.close()
     compiled = simulate(config, range(3), fmu=fmu, block_steps=128)
-    python = simulate(config, range(3), plant=PythonStepped(fmu), block_steps=128)
+    # the plant object scaled as simulate scales a config's FMU: by the region its reference visits
+    region = reference_region(replace(config, plant=fmu))
+    python = simulate(config, range(3), plant=PythonStepped(fmu, region=region), block_steps=128)
     for signal in compiled.signals:
         assert np.array_equal(compiled.signals[signal], python.signals[signal], equal_nan=True), (
             signal
