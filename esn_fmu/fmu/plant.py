@@ -316,8 +316,8 @@ class FmuPlant(PlantBase):
     def _scale_by_visited(self, inputs: list[Mapped], outputs: list[Mapped]) -> None:
         """``scaling="visited"`` (:mod:`esn_fmu.scaling`): each output's map from the region the
         reference visits and the output the FMU rests at, or, for a reference on the normalised
-        range, from what the plant reaches (one output: identified, inside the declared bounds;
-        several: their declared ranges)."""
+        range, from what the plant reaches (one output: identified; several: driven through the
+        corners of the inputs' ranges, :meth:`_reached`; inside the declared bounds)."""
         cfg = self.config
         nominals = self._nominals(inputs)
         if len(inputs) > 1 or len(outputs) > 1:
