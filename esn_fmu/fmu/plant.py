@@ -221,6 +221,8 @@ class FmuPlant(PlantBase):
         ``scaling="visited"`` scales the output by; ``parsed``: the coordinator's model
         description of the FMU, so it is not read again (a worker's)."""
         self._region = region
+        self._map_cache: dict[str, tuple[FmuPlantConfig, tuple[Any, Any]]] = {}
+        """Each role's scale and offset, with the config they are of (:meth:`_maps`)."""
         self._rest: np.ndarray | None = None
         self._own_archive = archive is None
         self.archive: FmuArchive | None = (
@@ -942,13 +944,17 @@ class FmuPlant(PlantBase):
         """The ``role``'s (``"input"``, ``"output"``) scale and offset: numbers for one element,
         arrays of one per element for several (what broadcasts over a batch ``(n, m)``)."""
         cfg, port = self.config, self._input if role == "input" else self._output
+        cached = self._map_cache.get(role)
+        if cached is not None and cached[0] is cfg:  # once per config (each step asks)
+            return cached[1]
         scale, offset = getattr(cfg, f"{role}_scale"), getattr(cfg, f"{role}_offset")
-        if len(port.index) == 1:
-            return scale, offset
-        return tuple(
-            np.array([cfg.element(name, j) for j in range(len(port.index))], dtype=np.float64)
-            for name in (f"{role}_scale", f"{role}_offset")
-        )
+        if len(port.index) > 1:
+            scale, offset = (
+                np.array([cfg.element(name, j) for j in range(len(port.index))], dtype=np.float64)
+                for name in (f"{role}_scale", f"{role}_offset")
+            )
+        self._map_cache[role] = (cfg, (scale, offset))
+        return scale, offset
 
     def _outputs(self, out: np.ndarray) -> np.ndarray:
         """``y`` from the outputs in the FMU's units ``out`` (a row per instance, an element per
