@@ -186,7 +186,7 @@ def element_columns(
         input = layout.inputs[paired[0]]
     elif input not in layout.inputs:
         raise DataError(f"input={input!r}: the run's inputs are {', '.join(layout.inputs)}")
-    columns = {name: f"{name}[{output if name in _OF_OUTPUTS else input}]" for name in base}
+    columns = {name: layout.column(name, output if name in _OF_OUTPUTS else input) for name in base}
     return columns, output, input
 
 

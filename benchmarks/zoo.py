@@ -48,6 +48,7 @@ from esn_fmu import (
     run,
 )
 from esn_fmu.cli import flag_of
+from esn_fmu.logs import layout_of
 from esn_fmu.tuning import BEST
 from esn_fmu.tuning import region_span, seed_errors, tune
 from plant_models.fmus import ZOO, build_fmu
@@ -97,7 +98,8 @@ def per_seed(path: Path, output: str | None = None) -> pd.DataFrame:
     height from the rest output, the tracking signal's range; :func:`esn_fmu.tuning.seed_errors`,
     what ``tune`` scores), settling step (NaN if never), diverged; of ``output`` for a plant
     with several."""
-    names = ["y_ref", "y"] if output is None else [f"y_ref[{output}]", f"y[{output}]"]
+    layout = layout_of(read_manifest(path))
+    names = [layout.column("y_ref", output), layout.column("y", output)]
     log = read_log(path, columns=names).rename(columns=dict(zip(names, ["y_ref", "y"])))
     log = log.sort_values(["seed", "k"])
     steps = int(read_manifest(path)["config"]["steps"])

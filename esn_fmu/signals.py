@@ -125,7 +125,12 @@ class SignalLayout:
         for each element."""
         if self.is_siso:
             return (name,)
-        return tuple(f"{name}[{element}]" for element in self.elements(name))
+        return tuple(self.column(name, element) for element in self.elements(name))
+
+    def column(self, name: str, element: str | None) -> str:
+        """The log column of signal ``name``'s ``element`` (an output's or an input's name):
+        ``name`` itself for a SISO plant, else ``name[element]``."""
+        return name if self.is_siso else f"{name}[{element}]"
 
     def rows(self, name: str) -> slice:
         """Where signal ``name`` (one of :data:`LOGGED`) lies along the kernel output's row

@@ -450,21 +450,19 @@ class Simulation:
                 f"engine='fused' runs the paper's plants; {config.plant.name} is stepped "
                 "('stepper')"
             )
+        ctrl = config.controller
+        reference = checked_values(config.reference, k_start + config.steps + ctrl.tap_size)
         if plant is None and isinstance(config.plant, (FmuPlantConfig, MimoPlantConfig)):
             # its outputs scaled by the region the reference visits, as run() scales them
-            used = k_start + config.steps + config.controller.tap_size
-            values = checked_values(config.reference, used)
-            config.plant.signals().check_loop(values, config.controller)
-            plant = open_plant(config.plant, region=reference_region(config, values))
+            config.plant.signals().check_loop(reference, ctrl)
+            plant = open_plant(config.plant, region=reference_region(config, reference))
         if plant is not None:
             require_plant(plant)
-        ctrl = config.controller
         self.layout = plant.signals() if plant is not None else SISO
         """The plant's inputs and outputs: the rows of the kernel's output, the log's columns."""
         m = self.layout.m
         self.scaling = plant.scaling() if plant is not None else IDENTITY
         """The maps between the plant's units and the controller's (:mod:`esn_fmu.scaling`)."""
-        reference = checked_values(config.reference, k_start + config.steps + ctrl.tap_size)
         self.layout.check_loop(reference, ctrl)
         if is_normalised(config.reference):
             self.y_ref, self.y_ref_plant = reference, self.scaling.reference_to_plant(reference)

@@ -343,7 +343,7 @@ def run_errors(run_dir: str | os.PathLike[str], steps: int) -> "pd.DataFrame":
         return seed_errors(log, steps)
     per_output = [
         seed_errors(
-            log[["seed", "k", f"y_ref[{name}]", f"y[{name}]"]].set_axis(
+            log[["seed", "k", layout.column("y_ref", name), layout.column("y", name)]].set_axis(
                 ["seed", "k", "y_ref", "y"], axis=1
             ),
             steps,

@@ -392,13 +392,11 @@ class FmuPlant(PlantBase):
         if None in lows or None in highs:
             return None
         u = identification_inputs(lows, highs, cfg.identify_steps)
-        try:
-            _, y = self._open_loop(u)
-        except FMUError as exc:
-            raise FmuConfigError(
-                f"FMU {self.archive.name}: the open-loop excitation across the inputs' ranges "
-                f"(what a reference on the normalised range is scaled by) failed: {exc}"
-            ) from exc
+        y = self._excite(
+            u,
+            "the open-loop excitation across the inputs' ranges (what a reference on the "
+            "normalised range is scaled by)",
+        )
         bounds = [self._declared_bounds(out, "output") for out in outputs]
         reached = reached_regions(y.reshape(len(u), -1), bounds)
         logger.info(
@@ -453,6 +451,14 @@ class FmuPlant(PlantBase):
         """Output ``j``'s value at rest (:meth:`rest_outputs`)."""
         return float(self.rest_outputs()[j])
 
+    def _excite(self, u: np.ndarray, what: str) -> np.ndarray:
+        """The outputs after each ``u[k]`` applied open loop (:meth:`_open_loop`); an FMU error on
+        the way is an :class:`FmuConfigError` saying ``what`` failed."""
+        try:
+            return self._open_loop(u)[1]
+        except FMUError as exc:
+            raise FmuConfigError(f"FMU {self.archive.name}: {what} failed: {exc}") from exc
+
     def _open_loop(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One instance, in the FMU's units: its outputs after initialisation, and after each
         ``u[k]`` applied open loop (``u`` of ``(steps,)`` for one input and one output gives
@@ -491,12 +497,7 @@ class FmuPlant(PlantBase):
                 "--input-max, or use --scaling declared / none"
             )
         u = identification_input(low, high, cfg.identify_steps)
-        try:
-            _, y = self._open_loop(u)
-        except FMUError as exc:
-            raise FmuConfigError(
-                f"FMU {name}: --scaling {cfg.scaling}: the excitation failed: {exc}"
-            ) from exc
+        y = self._excite(u, f"--scaling {cfg.scaling}: the excitation")
         y_low, y_high, sign = identified_output(y)
         if sign == 0:
             raise FmuConfigError(
