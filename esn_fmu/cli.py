@@ -32,7 +32,7 @@ from .config import (
     study_config,
     tomllib,
 )
-from .interrupts import PENDING, raise_pending
+from .interrupts import PENDING, interrupt, raise_pending
 from .methods import METHODS, Method, MethodError, method_help
 from .errors import ConfigError, EsnFmuError, FmuConfigError, OutputError
 from .preflight import check_seed_count
@@ -1473,9 +1473,7 @@ class Terminated(BaseException):
 def _on_signal(signum: int, frame: Any) -> None:
     import signal
 
-    interruption = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
-    PENDING.append(interruption)  # raised again where a run passes often, if native code drops it
-    raise interruption()
+    interrupt(signum, Terminated if signum == signal.SIGTERM else KeyboardInterrupt)
 
 
 def raise_pending_signal() -> None:
