@@ -7,10 +7,12 @@ not depend on the chunking; :mod:`esn_fmu.executors` decides where chunks run an
 
 from __future__ import annotations
 
+import json
+import logging
 import os
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
@@ -36,6 +38,8 @@ if TYPE_CHECKING:
 
 __all__ = ["ChunkTask", "InitFrom", "run_task", "run_chunk", "summary_window", "Progress"]
 
+logger = logging.getLogger(__name__)
+
 Progress = Callable[[int], None]
 """Called with the number of seed-steps just completed."""
 
@@ -51,6 +55,29 @@ class InitFrom:
     seed: int | None = None
     run_id: str | None = None
     """The saved run's ``run_id`` (what ``run.json`` records of where it started)."""
+    saved_plant: tuple[Any, str | None] | None = None
+    """The saved run's plant as ``run.json`` records it, and its FMU file's sha256 (if any)."""
+    same_plant: bool = True
+    """Whether this run's plant is the saved run's (:meth:`on_plant`): only then are the plants'
+    saved states put back; otherwise each plant restarts from rest."""
+
+    def on_plant(self, plant: Any, sha256: str | None) -> "InitFrom":
+        """This start for a run whose plant ``run.json`` records as ``plant`` (its FMU file's
+        ``sha256``): a continued seed's plant state is put back only into the saved run's own
+        plant (an FMU's state holds its parameters: put back into a plant the user changed, it
+        would undo the change in silence); otherwise the plant restarts from rest, said here."""
+        if self.saved_plant is None:
+            return self
+        saved, saved_sha = self.saved_plant
+        same = saved == plant and (saved_sha is None or sha256 is None or saved_sha == sha256)
+        if self.seed is None and not same:
+            logger.warning(
+                "--init-from %r: this run's plant is not the saved run's (%s): each seed's "
+                "plant restarts from rest (run.json says warm_start)",
+                self.location.display(),
+                "the FMU file changed" if saved == plant else json.dumps(saved)[:200],
+            )
+        return replace(self, same_plant=same)
 
     def record(self) -> dict[str, Any]:
         """What ``run.json``'s ``init_from`` records."""
@@ -71,7 +98,7 @@ class InitFrom:
         return Start(
             k=self.step if own else 0,
             controller=arrays,
-            plant=saved["plant_state"] if own else None,
+            plant=saved["plant_state"] if own and self.same_plant else None,
             noise=saved["noise_state"] if own else None,
         )
 

@@ -1111,9 +1111,10 @@ def read_controllers(
 ) -> dict[str, Any]:
     """The saved controllers of ``seeds`` (in that order, a seed may repeat) after ``step`` steps
     (``None``: the last saved): every array of :meth:`esn_fmu.state.ControllerState.arrays` with
-    the batch axis first, ``step``, ``plant_state`` (``(n, n_state)``, or ``None`` if the plant
-    could not hand its state over) and ``noise_state`` (one dict per seed).  A seed or step the
-    run did not save is a :class:`ConfigError` naming what it has."""
+    the batch axis first, ``step``, ``plant_state`` (``(n, n_state)``, rows zero-padded to the
+    longest, or ``None`` if the plant could not hand its state over) and ``noise_state`` (one
+    dict per seed).  A seed or step the run did not save is a :class:`ConfigError` naming what it
+    has."""
     location = locate(path, storage_options)
     manifest = read_manifest(location)
     wanted = sorted({int(s) for s in seeds})
@@ -1162,9 +1163,11 @@ def read_controllers(
         )
         out[name] = values.reshape(table.num_rows, *shape)[order]
     plant = table.column("plant_state").to_pylist()
-    out["plant_state"] = (
-        None if any(plant[i] is None for i in order) else np.array([plant[i] for i in order])
-    )
+    if any(plant[i] is None for i in order):
+        out["plant_state"] = None
+    else:  # rows saved by other chunks may differ in length (an FMU's state): zero-padded
+        width = max(len(plant[i]) for i in order)
+        out["plant_state"] = np.array([plant[i] + [0.0] * (width - len(plant[i])) for i in order])
     noise = table.column("noise_state").to_pylist()
     out["noise_state"] = [json.loads(noise[i]) for i in order]
     return out

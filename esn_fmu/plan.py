@@ -238,4 +238,13 @@ def _resolve_init(
             + ("" if init_seed is not None else "; --init-seed S starts every seed from seed S")
         )
     step = int(manifest.get("end_step", manifest["config"].get("steps", 0)))
-    return InitFrom(location, step, init_seed, run_id=manifest.get("run_id"))
+    return InitFrom(
+        location,
+        step,
+        init_seed,
+        run_id=manifest.get("run_id"),
+        saved_plant=(
+            manifest["config"].get("plant"),
+            (manifest.get("fmu_provenance") or {}).get("sha256"),
+        ),
+    )

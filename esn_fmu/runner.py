@@ -420,6 +420,9 @@ def _with_plant(
         record = probe.record
         for problem in probe.problems:
             logger.warning("%s", problem)
+    if plan.init is not None and plan.plant_factory is None:  # a plant object is the user's
+        sha256 = None if probe is None or probe.provenance is None else probe.provenance["sha256"]
+        plan = replace(plan, init=plan.init.on_plant(config_record(plan.config)["plant"], sha256))
     try:
         log_schema(record, layout)  # recorded columns must not shadow the log's own
     except BaseException:

@@ -264,6 +264,7 @@ MODELS: dict[str, FmuModel] = {
         ),
         FmuModel(
             name="tank",
+            can_get_and_set_state=True,  # as Modelica tools' exports declare it
             description="Nonlinear tank: area dh/dt = k_in u - k_out sqrt(h), y = h",
             source="tank.c",
             model_exchange=True,
@@ -272,6 +273,7 @@ MODELS: dict[str, FmuModel] = {
         ),
         FmuModel(
             name="overflow_tank",
+            can_get_and_set_state=True,  # as Modelica tools' exports declare it
             description="Tank with an overflow weir (state events): A dh/dt = k_in u - k_out "
             "sqrt(h) - "
             "overflowing k_weir (h - h_weir)",
@@ -578,6 +580,7 @@ MODELS: dict[str, FmuModel] = {
         ),
         FmuModel(
             name="scheduled_tank",
+            can_get_and_set_state=True,  # as Modelica tools' exports declare it
             description="Tank with a scheduled outflow valve (time events): A dh/dt = k_in u - "
             "k_out v sqrt(h), "
             "v switches between 1 and throttle every period",
@@ -1023,6 +1026,7 @@ def _mimo_fmu(model: MimoModel) -> FmuModel:
         source=f"{_MIMO_SOURCES.get(model.name, model.name)}.c",
         folder="zoo",
         model_exchange=True,
+        can_get_and_set_state=True,
         step_size=model.step_size,
         stop_time=model.stop_time,
         variables=(

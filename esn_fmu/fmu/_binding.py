@@ -67,6 +67,9 @@ class Binding:
     functions: dict[str, tuple[Any, list[Any]]] = {}
     solver_callbacks: dict[str, str] = {}
     """fmpy's CVode solver callback name -> this standard's function (component first)."""
+    state_calls: dict[str, str] = {}
+    """The FMU state's calls (FMI 2 and 3; FMI 1 has none) -> this standard's function: ``get``,
+    ``set``, ``free``, ``size``, ``serialize``, ``deserialize`` (:meth:`serialize_state`)."""
     event_calls: dict[str, str | None] = {}
     """The model-exchange event algorithm's calls (:mod:`esn_fmu.fmu.events`) -> this standard's
     function (``None``: the standard has no such call): ``enter_event``, ``update``,
@@ -114,6 +117,44 @@ class Binding:
         """The functions the ODE solver calls: fmpy's callback name -> (this standard's name, the
         function), each taking the component first (``get_x(comp, px, nx)``)."""
         return {key: (name, getattr(self, name)) for key, name in self.solver_callbacks.items()}
+
+    def can_serialize(self) -> bool:
+        """Whether the library exports every call of :attr:`state_calls` (the model description
+        must declare ``canGetAndSetFMUstate`` and ``canSerializeFMUstate`` too)."""
+        return bool(self.state_calls) and all(hasattr(self, n) for n in self.state_calls.values())
+
+    def serialize_state(self, comp: Any) -> tuple[int, bytes]:
+        """The instance's FMU state, serialized: ``(status, bytes)`` (the worst status of the
+        get, size and serialize calls; no bytes if one failed)."""
+        call = {key: getattr(self, name) for key, name in self.state_calls.items()}
+        state = ctypes.c_void_p()
+        status = call["get"](comp, ctypes.byref(state))
+        if status > 1:
+            return status, b""
+        try:
+            size = ctypes.c_size_t()
+            status = max(status, call["size"](comp, state, ctypes.byref(size)))
+            if status > 1:
+                return status, b""
+            buffer = (ctypes.c_uint8 * size.value)()
+            status = max(status, call["serialize"](comp, state, buffer, size.value))
+            return status, bytes(buffer) if status <= 1 else b""
+        finally:
+            call["free"](comp, ctypes.byref(state))
+
+    def deserialize_state(self, comp: Any, data: bytes) -> int:
+        """Put a state :meth:`serialize_state` gave back into the instance; the worst status of
+        the deserialize and set calls."""
+        call = {key: getattr(self, name) for key, name in self.state_calls.items()}
+        state = ctypes.c_void_p()
+        buffer = (ctypes.c_uint8 * len(data)).from_buffer_copy(data)
+        status = call["deserialize"](comp, buffer, len(data), ctypes.byref(state))
+        if status > 1:
+            return status
+        try:
+            return max(status, call["set"](comp, state))
+        finally:
+            call["free"](comp, ctypes.byref(state))
 
     def unload(self) -> None:
         """Drop the library handle (the OS unloads it once nothing refers to it)."""

@@ -55,6 +55,12 @@ def _table() -> dict[str, tuple[Any, list[Any]]]:
         "fmi2GetDerivatives": (c_int, [_C, POINTER(c_double), c_size_t]),
         "fmi2GetEventIndicators": (c_int, [_C, POINTER(c_double), c_size_t]),
         "fmi2GetNominalsOfContinuousStates": (c_int, [_C, POINTER(c_double), c_size_t]),
+        "fmi2GetFMUstate": (c_int, [_C, POINTER(c_void_p)]),
+        "fmi2SetFMUstate": (c_int, [_C, c_void_p]),
+        "fmi2FreeFMUstate": (c_int, [_C, POINTER(c_void_p)]),
+        "fmi2SerializedFMUstateSize": (c_int, [_C, c_void_p, POINTER(c_size_t)]),
+        "fmi2SerializeFMUstate": (c_int, [_C, c_void_p, c_void_p, c_size_t]),
+        "fmi2DeSerializeFMUstate": (c_int, [_C, c_void_p, c_size_t, POINTER(c_void_p)]),
     }
     for suffix, ctype in (
         ("Real", c_double),
@@ -78,6 +84,14 @@ class Fmi2(Binding):
         "get_z": "fmi2GetEventIndicators",
         "get_nominals": "fmi2GetNominalsOfContinuousStates",
         "set_time": "fmi2SetTime",
+    }
+    state_calls = {
+        "get": "fmi2GetFMUstate",
+        "set": "fmi2SetFMUstate",
+        "free": "fmi2FreeFMUstate",
+        "size": "fmi2SerializedFMUstateSize",
+        "serialize": "fmi2SerializeFMUstate",
+        "deserialize": "fmi2DeSerializeFMUstate",
     }
     event_calls = {
         "enter_event": "fmi2EnterEventMode",

@@ -79,6 +79,12 @@ def _table() -> dict[str, tuple[Any, list[Any]]]:
             ],
         ),
         "fmi3FreeInstance": (None, [_C]),
+        "fmi3GetFMUState": (c_int32, [_C, POINTER(c_void_p)]),
+        "fmi3SetFMUState": (c_int32, [_C, c_void_p]),
+        "fmi3FreeFMUState": (c_int32, [_C, POINTER(c_void_p)]),
+        "fmi3SerializedFMUStateSize": (c_int32, [_C, c_void_p, POINTER(c_size_t)]),
+        "fmi3SerializeFMUState": (c_int32, [_C, c_void_p, c_void_p, c_size_t]),
+        "fmi3DeserializeFMUState": (c_int32, [_C, c_void_p, c_size_t, POINTER(c_void_p)]),
         "fmi3EnterInitializationMode": (
             c_int32,
             [_C, c_bool, c_double, c_double, c_bool, c_double],
@@ -115,6 +121,14 @@ class Fmi3(Binding):
         "get_z": "fmi3GetEventIndicators",
         "get_nominals": "fmi3GetNominalsOfContinuousStates",
         "set_time": "fmi3SetTime",
+    }
+    state_calls = {
+        "get": "fmi3GetFMUState",
+        "set": "fmi3SetFMUState",
+        "free": "fmi3FreeFMUState",
+        "size": "fmi3SerializedFMUStateSize",
+        "serialize": "fmi3SerializeFMUState",
+        "deserialize": "fmi3DeserializeFMUState",
     }
     event_calls = {
         "enter_event": "fmi3EnterEventMode",

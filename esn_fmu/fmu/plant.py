@@ -23,6 +23,11 @@ Model exchange (the FMI event algorithm, per instance and communication step)
        taken), and continue to ``t_{k+1}``.
     The same event iteration runs once after initialisation.  Events are counted
     per seed (:attr:`FmuPlant.events`, the ``events`` column of the seed table).
+
+The plant's state
+    An FMU that declares it can get, set and serialize its state hands each instance's over
+    (:meth:`FmuPlant.state`, saved with the controller) and takes it back into a fresh instance
+    (:meth:`FmuPlant.restore`), so a continued run goes on exactly; any other restarts from rest.
 """
 
 from __future__ import annotations
@@ -1051,6 +1056,75 @@ class FmuPlant(PlantBase):
     def seed_columns(self) -> dict[str, np.ndarray]:
         """Columns this plant adds to the seed table: ``events`` for model exchange."""
         return {"events": self.events} if self.model_exchange else {}
+
+    # -- the plant's state, for a run that continues this one -------------------------------
+
+    @property
+    def can_save_state(self) -> bool:
+        """Whether the FMU declares ``canGetAndSetFMUstate`` and ``canSerializeFMUstate`` and its
+        library exports the calls (FMI 2 and 3; FMI 1 has none)."""
+        return bool(
+            getattr(self._interface, "canGetAndSetFMUstate", False)
+            and getattr(self._interface, "canSerializeFMUstate", False)
+            and self.binding is not None
+            and self.binding.can_serialize()
+        )
+
+    def state(self) -> np.ndarray | None:
+        """Every instance's state, enough to continue exactly (:meth:`restore`), ``(n_seeds,
+        width)``: the outputs ``y`` (the controller's units), for model exchange the step's state
+        (the next time event, the events handled, the solver's time), then the FMU's serialized
+        state: its length in bytes and the bytes, four to a value (each a whole number below
+        2**32, little-endian), rows padded with zeros to the longest.  ``None`` if the FMU cannot
+        hand its state over, or refused to this time (said as a warning: a run continued from this
+        one restarts the plant from rest)."""
+        if not self._instances or not self.can_save_state:
+            return None
+        blobs = []
+        for inst in self._instances:
+            status, data = self.binding.serialize_state(inst.comp)
+            if status > 1:
+                logger.warning(
+                    "FMU %s: saving the state of seed %d returned %s (see the log for the FMU's "
+                    "message): a run continued from this one restarts the plant from rest",
+                    self.archive.name,
+                    inst.seed,
+                    status_name(status),
+                )
+                return None
+            blobs.append(data)
+        words = np.zeros((len(blobs), 1 + max(-(-len(b) // 4) for b in blobs)))
+        for row, data in zip(words, blobs):
+            row[0] = len(data)
+            packed = np.frombuffer(data + bytes(-len(data) % 4), dtype="<u4")
+            row[1 : 1 + len(packed)] = packed
+        y = self._read_outputs().reshape(len(self._instances), -1)
+        head = [y, self._me_state[: len(self._instances)]] if self.model_exchange else [y]
+        return np.concatenate([*head, words], axis=1)
+
+    def restore(self, state: np.ndarray, k: int) -> None:
+        """Put :meth:`state`'s rows back into the instances :meth:`reset` made (one row per
+        seed, in their order), the next step being ``k``.  An FMU that refuses a saved state (not
+        one of its own: another FMU, or another version of it) is an :class:`FMUError`."""
+        state = np.asarray(state, dtype=np.float64)
+        at = len(self._output.index)
+        if self.model_exchange:
+            from .events import STATE
+
+            self._me_state[: len(self._instances)] = state[:, at : at + STATE]
+            at += STATE
+        self._k = int(k)
+        for inst, row in zip(self._instances, state):
+            n_bytes = int(row[at])
+            packed = row[at + 1 : at + 1 + -(-n_bytes // 4)].astype("<u4")
+            status = self.binding.deserialize_state(inst.comp, packed.tobytes()[:n_bytes])
+            if status > 1:
+                raise self._fail(
+                    f"restoring the saved state returned {status_name(status)} (a state saved by "
+                    "another FMU, or another version of this one?)",
+                    inst.seed,
+                )
+        self._read_outputs()  # the recorded variables at the restored point
 
     def step(self, u_bar: np.ndarray) -> np.ndarray:
         """Apply ``ū_k`` to every instance, advance one communication step, return ``y_{k+1}``."""

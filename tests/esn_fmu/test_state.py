@@ -5,6 +5,7 @@ start new seeds from a trained one."""
 from __future__ import annotations
 
 import re
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -96,6 +97,96 @@ def test_a_trained_controller_starts_new_seeds_with_their_own_noise(tmp_path):
     manifest = read_manifest(tmp_path / "deployed")
     assert manifest["init_from"]["init_seed"] == 2 and manifest["warm_start"] is True
     assert deployed["k"].min() == 0
+
+
+FMU_CONTINUATIONS = {
+    "FMI 2 co-simulation": ("tank", 2, "cs", 0.6),
+    "FMI 3 co-simulation": ("tank", 3, "cs", 0.6),
+    "FMI 2 model exchange": ("tank", 2, "me", 0.6),
+    "FMI 3 model exchange": ("tank", 3, "me", 0.6),
+    "state events": ("overflow_tank", 2, "me", 0.9),
+    "time events": ("scheduled_tank", 3, "me", 0.6),
+    "two inputs, two outputs": ("quadruple_tank", 2, "me", (0.5, 0.4)),
+}
+MIMO_SIGNALS = {"quadruple_tank": {"inputs": ("v1", "v2"), "outputs": ("h1", "h2")}}
+
+
+@pytest.mark.parametrize("case", list(FMU_CONTINUATIONS))
+def test_an_fmu_that_serializes_its_state_continues_exactly(tmp_path, case):
+    """An FMU declaring ``canGetAndSetFMUstate`` and ``canSerializeFMUstate`` (as Modelica tools'
+    exports do) hands its state over: the continued run equals the one that never stopped, events
+    and solver included, bit for bit."""
+    from esn_fmu import read_seeds
+
+    name, version, interface, level = FMU_CONTINUATIONS[case]
+    fmu = FmuPlantConfig(
+        path=build_fmu(name, version), interface=interface, **MIMO_SIGNALS.get(name, {})
+    )
+    config = lambda steps: RunConfig(  # noqa: E731
+        method="esn+fb", plant=fmu, reference=Step(level=level), steps=steps
+    )
+    run(config(400), range(3), tmp_path / "whole", chunk_size=2)
+    run(config(200), range(3), tmp_path / "half")
+    run(config(200), range(3), tmp_path / "rest", init_from=tmp_path / "half", chunk_size=3)
+    pd.testing.assert_frame_equal(
+        read_log(tmp_path / "rest"),
+        read_log(tmp_path / "whole", steps=(200, 400)).reset_index(drop=True),
+    )
+    assert read_manifest(tmp_path / "rest")["warm_start"] is False
+    for seed in range(3):
+        a, b = read_controller(tmp_path / "whole", seed), read_controller(tmp_path / "rest", seed)
+        np.testing.assert_array_equal(a["plant_state"], b["plant_state"])
+    if interface == "me":  # the events counted on from where the first run stopped
+        whole, rest = read_seeds(tmp_path / "whole"), read_seeds(tmp_path / "rest")
+        np.testing.assert_array_equal(rest["events"], whole["events"])
+        if name in ("overflow_tank", "scheduled_tank"):  # events happened before the stop
+            assert (read_seeds(tmp_path / "half")["events"] > 0).all()
+
+
+def test_a_continuation_on_another_plant_restarts_it_from_rest_and_says_so(tmp_path, esn_logs):
+    """The saved FMU state holds the FMU's parameters: put back into a plant the user changed, it
+    would undo the change in silence."""
+    tank = FmuPlantConfig(path=build_fmu("tank", 2))
+    config = RunConfig(method="fb", plant=tank, reference=Step(level=0.6), steps=50)
+    run(config, range(2), tmp_path / "tank")
+    changed = replace(config, plant=replace(tank, parameters={"area": 2.0}))
+    run(changed, range(2), tmp_path / "wider", init_from=tmp_path / "tank")
+    assert read_manifest(tmp_path / "wider")["warm_start"] is True
+    assert "this run's plant is not the saved run's" in esn_logs.text
+    assert (read_log(tmp_path / "wider").query("k == 50")["y"] == 0.0).all()  # at rest
+
+
+def test_a_continuation_on_a_changed_fmu_file_restarts_the_plant_from_rest(tmp_path, esn_logs):
+    """The same path holding another FMU (a new version of it): its state is not the saved one's."""
+    import shutil
+
+    path = tmp_path / "plant.fmu"
+    shutil.copy(build_fmu("tank", 2), path)
+    config = RunConfig(
+        method="fb", plant=FmuPlantConfig(path=path), reference=Step(level=0.6), steps=50
+    )
+    run(config, range(2), tmp_path / "first")
+    shutil.copy(build_fmu("scheduled_tank", 2), path)
+    run(config, range(2), tmp_path / "then", init_from=tmp_path / "first")
+    assert read_manifest(tmp_path / "then")["warm_start"] is True
+    assert "(the FMU file changed)" in esn_logs.text
+
+
+def test_a_saved_fmu_state_the_fmu_refuses_is_an_error_naming_it():
+    from esn_fmu import FMUError
+    from esn_fmu.plants import open_plant
+
+    plant = open_plant(FmuPlantConfig(path=build_fmu("tank", 3)))
+    try:
+        plant.reset(seeds=np.arange(2))
+        state = plant.state()
+        assert state.shape[0] == 2 and (state[:, 1] > 0).all()  # y, then the length in bytes
+        state[1, 2] += 1.0  # seed 1's first four bytes (the framework's magic) damaged
+        plant.reset(seeds=np.arange(2))
+        with pytest.raises(FMUError, match=r"restoring the saved state returned error .*seed 1"):
+            plant.restore(state, 10)
+    finally:
+        plant.close()
 
 
 def test_an_fmu_plant_that_cannot_hand_its_state_over_restarts_from_rest_and_says_so(tmp_path):
