@@ -20,11 +20,13 @@ from tqdm.auto import tqdm
 
 from ._version import __version__
 from .config import (
+    DEFAULT_SEEDS,
     ControllerConfig,
     FmuPlantConfig,
     RunConfig,
     builtin_plant_spec,
     check_toml_types,
+    config_flags,
     mimo_plant_names,
     read_toml,
     set_path,
@@ -33,10 +35,11 @@ from .config import (
     tomllib,
 )
 from .interrupts import PENDING, interrupt, raise_pending
-from .methods import METHODS, Method, MethodError, method_help
+from .methods import METHODS, Method, MethodError
 from .errors import ConfigError, EsnFmuError, FmuConfigError, OutputError
 from .preflight import check_seed_count
-from .scaling import SCALINGS
+from .plan import EXECUTORS, RunOptions
+from .simulation import ENGINES
 from .references import TRACKING, Step, reference_from_dict, reference_names
 from plant_models import builtin_plant_names
 
@@ -223,7 +226,7 @@ def _add_reference_arguments(g: Any) -> None:
         help=f"height of the step reference (default {Step().level}); for a plant with several "
         "outputs one per output, in their order: --step-level 14,11",
     )
-    g.add_argument("--steps", type=int, help=f"closed-loop steps (default {_default('steps')})")
+    _config_arguments(g, "steps")
 
 
 def _add_store_arguments(o: Any) -> None:
@@ -267,13 +270,7 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> No
     g.add_argument(
         "--config", type=Path, help="TOML file with the run settings; flags given here override it"
     )
-    g.add_argument(
-        "--method",
-        type=_method_name,
-        choices=[m.value for m in METHODS],
-        metavar="METHOD",
-        help=method_help(),
-    )
+    _config_arguments(g, "method")
     g.add_argument(
         "--plant",
         help=f"built-in plant: {', '.join(builtin_plant_names())} (default "
@@ -317,64 +314,7 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> No
             "controller on new seeds; the plant starts from rest)",
         )
     h = p.add_argument_group("controller (defaults: the paper's section 3.1)")
-    h.add_argument("--alpha", help="RLS alpha: a number or a distribution such as '10**U(-1,1)'")
-    h.add_argument("--forgetting-factor", help="RLS lambda: a number or e.g. '1-10**U(-4,-2)'")
-    h.add_argument("--kp", help="P gain K_P: a number or e.g. 'U(0,0.01)'")
-    h.add_argument("--kd", help="D gain K_D: a number or e.g. 'U(0,1e-4)'")
-    h.add_argument(
-        "--pairing",
-        type=_pairing,
-        help="a plant with several inputs and outputs: the output (index, in the plant's order) "
-        "each input's P-D law acts on, e.g. 1,0 (default: input i with output i)",
-    )
-    h.add_argument(
-        "--gain-p",
-        type=_gain_matrix,
-        metavar="ROWS",
-        help="a plant with several inputs and outputs: the P term's gain matrix G_P instead of a "
-        "pairing, a row per input (separated by ';') of a gain per output, e.g. '1,1;1,-1'; "
-        "input i's P term is K_P sum_j G_P[i,j] e_j (needed when inputs and outputs differ in "
-        "number)",
-    )
-    h.add_argument(
-        "--gain-d",
-        type=_gain_matrix,
-        metavar="ROWS",
-        help="the D term's gain matrix G_D, as --gain-p (default: --gain-p's)",
-    )
-    h.add_argument(
-        "--reservoir-size", type=int, help=f"r (default {_default('controller.reservoir_size')})"
-    )
-    h.add_argument(
-        "--tap-size", type=int, help=f"delta (default {_default('controller.tap_size')})"
-    )
-    h.add_argument(
-        "--spectral-radius", type=float, help=f"default {_default('controller.spectral_radius')}"
-    )
-    h.add_argument(
-        "--leak-rate", type=float, help=f"gamma (default {_default('controller.leak_rate')})"
-    )
-    h.add_argument(
-        "--noise-std",
-        type=float,
-        help=f"sensor noise std (default {_default('controller.noise_std')})",
-    )
-    h.add_argument(
-        "--prior-mean",
-        type=float,
-        help="prior phase (TESN, TESN+FB): input mean "
-        f"(default {_default('controller.prior.mean')})",
-    )
-    h.add_argument(
-        "--prior-std",
-        type=float,
-        help=f"prior phase: input std (default {_default('controller.prior.std')})",
-    )
-    h.add_argument(
-        "--prior-steps",
-        type=int,
-        help=f"prior phase: length (default {_default('controller.prior.steps')})",
-    )
+    _config_arguments(h, "controller")
     h.add_argument(
         "--set",
         action="append",
@@ -385,30 +325,7 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> No
         "or controller.washout_steps=200 (repeatable; values as in TOML)",
     )
     f = p.add_argument_group("FMU plant (instead of --plant)")
-    f.add_argument(
-        "--fmu", type=Path, help="an FMI 1.0 / 2.0 / 3.0 FMU to control (see 'esn-fmu inspect')"
-    )
-    f.add_argument(
-        "--input",
-        action="append",
-        default=None,
-        metavar="NAME",
-        help=f"FMU variable that receives u_bar (default {_default('fmu.input')}; FMI 3 elements "
-        "as u[0]); several inputs: repeat it or give a comma list (--input v1 --input v2)",
-    )
-    f.add_argument(
-        "--output",
-        action="append",
-        default=None,
-        metavar="NAME",
-        help=f"FMU variable read as y (default {_default('fmu.output')}); several outputs: repeat "
-        "it or give a comma list",
-    )
-    f.add_argument(
-        "--step-size",
-        type=float,
-        help="communication step h (default: the FMU's DefaultExperiment step size)",
-    )
+    _config_arguments(f, "fmu")
     f.add_argument(
         "--param",
         action="append",
@@ -425,57 +342,6 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> No
         metavar="NAME",
         help="more FMU variables to log every step, as extra Parquet columns named after them",
     )
-    f.add_argument(
-        "--tolerance",
-        type=float,
-        help="relative tolerance of the model-exchange solver "
-        f"(default {_default('fmu.tolerance'):g})",
-    )
-    f.add_argument(
-        "--max-step", type=float, help="largest model-exchange solver step (default: the step size)"
-    )
-    f.add_argument(
-        "--interface",
-        choices=("auto", "cs", "me"),
-        default=None,
-        help="co-simulation, model exchange (fmpy's CVode), or auto (default)",
-    )
-    f.add_argument(
-        "--scaling",
-        choices=SCALINGS,
-        default=None,
-        help="map the controller's normalised signals to the FMU's units: visited (the input by "
-        "its declared range, the output by the region the reference visits), declared (the "
-        "input's and output's declared ranges), identify (the output's range and the gain's sign "
-        "from an open-loop excitation across the actuator's range), none (default "
-        f"{_default('fmu.scaling')})",
-    )
-    f.add_argument(
-        "--identify-steps",
-        type=int,
-        help="length of --scaling identify's excitation (default "
-        f"{_default('fmu.identify_steps')})",
-    )
-    f.add_argument(
-        "--output-scale", type=float, help="y = scale * y_fmu + offset (default: from --scaling)"
-    )
-    f.add_argument("--output-offset", type=float, help="(default: from --scaling)")
-    f.add_argument(
-        "--input-scale", type=float, help="u_fmu = scale * u_bar + offset (default: from --scaling)"
-    )
-    f.add_argument("--input-offset", type=float, help="(default: from --scaling)")
-    f.add_argument(
-        "--input-min",
-        type=float,
-        help="the actuator's lower limit in the FMU's units (default: the input's declared min)",
-    )
-    f.add_argument(
-        "--input-max",
-        type=float,
-        help="the actuator's upper limit in the FMU's units (default: the input's declared max; an "
-        "input "
-        "that declares no range gets the paper's f_sat, u >= 0)",
-    )
     o = p.add_argument_group("output")
     if study:
         o.add_argument(
@@ -490,15 +356,16 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> No
     o.add_argument(
         "--chunk-size",
         type=int,
-        default=250,
-        help="seeds per Parquet part (run: default 250; tune: a trial's seeds spread over the "
-        "workers)",
+        default=_option("chunk_size"),
+        help=f"seeds per Parquet part (run: default {_option('chunk_size')}; tune: a trial's seeds "
+        "spread over the workers)",
     )
     o.add_argument(
         "--engine",
-        choices=("auto", "fused", "stepper"),
-        default="auto",
-        help="fused compiled kernel (built-in plants) or the general stepper",
+        choices=ENGINES,
+        default=_option("engine"),
+        help="fused compiled kernel (built-in plants) or the general stepper (default "
+        f"{_option('engine')})",
     )
     o.add_argument(
         "--quiet",
@@ -513,11 +380,11 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> No
     x = p.add_argument_group("execution")
     x.add_argument(
         "--executor",
-        choices=("auto", "inprocess", "processes"),
-        default="auto",
+        choices=EXECUTORS,
+        default=_option("executor"),
         help="where chunks run: this process, or a fresh worker process per chunk (--workers at a "
-        "time); "
-        "auto (default): in-process for built-in plants, worker processes for every FMU run",
+        "time); auto: in-process for built-in plants, worker processes for every FMU run "
+        f"(default {_option('executor')})",
     )
     x.add_argument("--workers", type=int, help="worker processes (default: the number of cores)")
     x.add_argument(
@@ -548,42 +415,51 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> No
     )
 
 
-_FLAG_PATHS = {
-    # flag (argparse dest) -> the config field it sets, as a dotted path through the study file's
-    # tables
-    "method": "method",
-    "steps": "steps",
-    "alpha": "controller.alpha",
-    "forgetting_factor": "controller.forgetting_factor",
-    "kp": "controller.k_p",
-    "kd": "controller.k_d",
-    "pairing": "controller.pairing",
-    "gain_p": "controller.gain_p",
-    "gain_d": "controller.gain_d",
-    "reservoir_size": "controller.reservoir_size",
-    "tap_size": "controller.tap_size",
-    "spectral_radius": "controller.spectral_radius",
-    "leak_rate": "controller.leak_rate",
-    "noise_std": "controller.noise_std",
-    "prior_mean": "controller.prior.mean",
-    "prior_std": "controller.prior.std",
-    "prior_steps": "controller.prior.steps",
-    "fmu": "fmu.path",
-    "input": "fmu.input",
-    "output": "fmu.output",
-    "step_size": "fmu.step_size",
-    "interface": "fmu.interface",
-    "output_scale": "fmu.output_scale",
-    "output_offset": "fmu.output_offset",
-    "input_scale": "fmu.input_scale",
-    "input_offset": "fmu.input_offset",
-    "tolerance": "fmu.tolerance",
-    "max_step": "fmu.max_step",
-    "input_min": "fmu.input_min",
-    "input_max": "fmu.input_max",
-    "scaling": "fmu.scaling",
-    "identify_steps": "fmu.identify_steps",
-}
+_FLAG_PATHS = {spec.name[2:].replace("-", "_"): path for path, spec, _ in config_flags()}
+"""Each flag that sets a config field (its argparse dest) -> the field, as a dotted path through
+the study file's tables; from the fields' own metadata (:func:`esn_fmu.config.config_flags`)."""
+
+
+def _option(name: str) -> Any:
+    """The default of a run's execution option (:class:`esn_fmu.plan.RunOptions`), what its
+    flag's help says."""
+    return {f.name: f.default for f in dataclasses.fields(RunOptions)}[name]
+
+
+def _config_arguments(group: Any, *prefixes: str) -> None:
+    """Add the flags of the config fields at each of ``prefixes`` or under it (``"controller"``:
+    the controller's and its prior's), as the fields' metadata declares them: the flag, the help,
+    the kind of value, the default the help states (the field's own)."""
+    kinds: dict[str, dict[str, Any]] = {
+        "text": {},
+        "int": {"type": int},
+        "float": {"type": float},
+        "path": {"type": Path},
+        "names": {"action": "append", "default": None, "metavar": "NAME"},
+        "matrix": {"type": _gain_matrix, "metavar": "ROWS"},
+        "pairing": {"type": _pairing},
+        "method": {
+            "type": _method_name,
+            "choices": [m.value for m in METHODS],
+            "metavar": "METHOD",
+        },
+        "choice": {},
+    }
+    for path, spec, default in config_flags():
+        if not any(path == prefix or path.startswith(prefix + ".") for prefix in prefixes):
+            continue
+        if spec.default is not None:  # what the default means, in words
+            said = f" (default: {spec.default})"
+        elif default is None or default is dataclasses.MISSING:
+            said = ""
+        else:  # the value itself
+            said = f" (default {getattr(default, 'value', default)})"
+        group.add_argument(
+            spec.name,
+            help=spec.help + said,
+            **kinds[spec.kind],
+            **({"choices": spec.choices} if spec.choices else {}),
+        )
 
 
 def variable_names(values: list[str]) -> list[str]:
@@ -608,13 +484,6 @@ def flag_of(path: str) -> str:
         if field in candidates:
             return "--" + dest.replace("_", "-")
     raise KeyError(f"no flag sets {path!r}")
-
-
-"""The named flags; any other field is ``--set PATH=VALUE``."""
-
-
-DEFAULT_SEEDS = 100
-"""Seeds a run takes when neither ``--seeds`` nor the study file says."""
 
 
 def _default(path: str) -> Any:
@@ -998,7 +867,8 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     from .runner import declaration_problems
 
     _say(describe_fmu(args.fmu))
-    inputs, outputs = variable_names(args.input or ["u"]), variable_names(args.output or ["y"])
+    inputs = variable_names(args.input or [_default("fmu.input")])
+    outputs = variable_names(args.output or [_default("fmu.output")])
     reference = _reference_from_args(args, None, outputs)
     run_config = RunConfig(
         steps=RunConfig().steps if args.steps is None else args.steps,
@@ -1009,7 +879,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
             path=args.fmu,
             inputs=inputs,
             outputs=outputs,
-            scaling=args.scaling,
+            scaling=args.scaling or _default("fmu.scaling"),
             input_min=args.input_min,
             input_max=args.input_max,
             step_size=args.step_size,
@@ -1291,32 +1161,19 @@ def make_parser() -> argparse.ArgumentParser:
         "and scaling a run would use.",
     )
     p_inspect.add_argument("fmu", type=Path, help="the .fmu file")
-    p_inspect.add_argument(
-        "--input",
-        action="append",
-        metavar="NAME",
-        help="the input a run would drive (default u; several: repeat it or a comma list)",
-    )
-    p_inspect.add_argument(
-        "--output",
-        action="append",
-        metavar="NAME",
-        help="the output a run would read (default y; several: repeat it or a comma list)",
-    )
-    p_inspect.add_argument(
-        "--scaling",
-        choices=SCALINGS,
-        default=_default("fmu.scaling"),
-        help="the scaling to show (identify runs its excitation; default "
-        f"{_default('fmu.scaling')})",
+    _config_arguments(
+        p_inspect.add_argument_group(
+            "what a run would use (as for run; --scaling identify runs its excitation)"
+        ),
+        "fmu.input",
+        "fmu.output",
+        "fmu.scaling",
+        "fmu.input_min",
+        "fmu.input_max",
+        "fmu.step_size",
     )
     _add_reference_arguments(
         p_inspect.add_argument_group("the run's reference (what --scaling visited scales by)")
-    )
-    p_inspect.add_argument("--input-min", type=float, help="as for run")
-    p_inspect.add_argument("--input-max", type=float, help="as for run")
-    p_inspect.add_argument(
-        "--step-size", type=float, help="as for run (needed when the FMU declares none)"
     )
     p_inspect.set_defaults(func=_cmd_inspect)
 

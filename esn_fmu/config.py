@@ -45,7 +45,7 @@ from .hyper import (
     hyper_to_json,
     parse_hyper,
 )
-from .methods import Method, MethodError
+from .methods import Method, MethodError, method_help
 from .references import TRACKING, Reference, reference_from_dict, tracking
 from .scaling import IDENTIFY_STEPS, SCALINGS, Scaling, input_map, output_map
 from .signals import SISO, SignalLayout
@@ -54,6 +54,7 @@ IDENTIFY_STEPS_MAX = 1_000_000
 """The longest ``scaling="identify"`` excitation a run takes."""
 
 __all__ = [
+    "Flag",
     "Method",
     "PriorConfig",
     "ControllerConfig",
@@ -62,6 +63,7 @@ __all__ = [
     "mimo_plant_names",
     "RunConfig",
     "builtin_plant_spec",
+    "config_flags",
     "plant_errors",
     "set_path",
     "study_config",
@@ -95,10 +97,39 @@ def builtin_plant_spec(name: str, **kwargs: Any) -> PlantSpec:
 # Serialisation from the fields
 
 
+INTERFACES = ("auto", "cs", "me")
+"""An FMU plant's interfaces: co-simulation if offered, else model exchange; or the one named."""
+
+
 def codec(encode: Callable[[Any], Any], decode: Callable[[Any, str], Any]) -> dict[str, Any]:
     """Field metadata: how a field's value is written to JSON and read back (``decode(value,
     field_name)``)."""
     return {"encode": encode, "decode": decode}
+
+
+@dataclass(frozen=True, slots=True)
+class Flag:
+    """How the command line sets a config field (the field's ``metadata["flag"]``): the flag of
+    ``esn-fmu run`` (and ``tune``, ``inspect`` where they take it), its help and the kind of value
+    it takes.  The help's default is the field's own (:func:`config_flags`), never restated."""
+
+    name: str
+    """The flag, ``--kp``; its argparse dest is the name without dashes (``kp``)."""
+    help: str
+    kind: str = "text"
+    """What the value is, as the command line parses it: ``text`` (a string the config parses:
+    a number or a distribution), ``int``, ``float``, ``path``, ``names`` (repeatable, or a comma
+    list), ``matrix`` (rows by ``;``, a row's entries by commas), ``pairing`` (indices by
+    commas), ``method`` or ``choice`` (one of :attr:`choices`)."""
+    default: str | None = None
+    """What the help says the default is where the field's own default does not say it (a
+    ``None`` that means "the FMU's DefaultExperiment step size")."""
+    choices: tuple[str, ...] | None = None
+
+
+def flag(name: str, help: str, kind: str = "text", **more: Any) -> dict[str, Any]:
+    """Field metadata: the command-line flag that sets the field (:class:`Flag`)."""
+    return {"flag": Flag(name, help, kind, **more)}
 
 
 def _encode(value: Any) -> Any:
@@ -197,9 +228,12 @@ class PriorConfig(_Config):
     ``N(0.15, 0.05)``, ``N(2.4, 0.8)``, ``N(0.24, 0.08)`` and ``N(1.5, 0.5)``.
     """
 
-    mean: float = 1.0
-    std: float = 0.3
-    steps: int = 100
+    mean: float = field(
+        default=1.0,
+        metadata=flag("--prior-mean", "prior phase (TESN, TESN+FB): input mean", "float"),
+    )
+    std: float = field(default=0.3, metadata=flag("--prior-std", "prior phase: input std", "float"))
+    steps: int = field(default=100, metadata=flag("--prior-steps", "prior phase: length", "int"))
 
     def __post_init__(self) -> None:
         _require(_finite(self.mean), "prior mean", self.mean, "a finite number")
@@ -240,29 +274,87 @@ class ControllerConfig(_Config):
     distribution (:mod:`esn_fmu.hyper`) drawn once per seed.
     """
 
-    reservoir_size: int = 50
-    leak_rate: float = 0.8
-    spectral_radius: float = 0.8
+    reservoir_size: int = field(default=50, metadata=flag("--reservoir-size", "r", "int"))
+    leak_rate: float = field(default=0.8, metadata=flag("--leak-rate", "gamma", "float"))
+    spectral_radius: float = field(
+        default=0.8, metadata=flag("--spectral-radius", "the reservoir's spectral radius", "float")
+    )
     input_scaling: float = 0.1
-    tap_size: int = 5
+    tap_size: int = field(default=5, metadata=flag("--tap-size", "delta", "int"))
     washout_steps: int = 100
     readout_init_scale: float = 0.01
-    alpha: Hyper = field(default=1.0, metadata=HYPER_CODEC)
-    forgetting_factor: Hyper = field(default=1.0 - 1e-3, metadata=HYPER_CODEC)
-    k_p: Hyper = field(default=1e-3, metadata=HYPER_CODEC)
-    k_d: Hyper = field(default=1e-5, metadata=HYPER_CODEC)
-    noise_std: float = 0.01
+    alpha: Hyper = field(
+        default=1.0,
+        metadata={
+            **HYPER_CODEC,
+            **flag("--alpha", "RLS alpha: a number or a distribution such as '10**U(-1,1)'"),
+        },
+    )
+    forgetting_factor: Hyper = field(
+        default=1.0 - 1e-3,
+        metadata={
+            **HYPER_CODEC,
+            **flag("--forgetting-factor", "RLS lambda: a number or e.g. '1-10**U(-4,-2)'"),
+        },
+    )
+    k_p: Hyper = field(
+        default=1e-3,
+        metadata={**HYPER_CODEC, **flag("--kp", "P gain K_P: a number or e.g. 'U(0,0.01)'")},
+    )
+    k_d: Hyper = field(
+        default=1e-5,
+        metadata={**HYPER_CODEC, **flag("--kd", "D gain K_D: a number or e.g. 'U(0,1e-4)'")},
+    )
+    noise_std: float = field(
+        default=0.01, metadata=flag("--noise-std", "sensor noise std", "float")
+    )
     prior: PriorConfig = field(default_factory=PriorConfig)
-    pairing: tuple[int, ...] | None = field(default=None, metadata={"omit_none": True})
+    pairing: tuple[int, ...] | None = field(
+        default=None,
+        metadata={
+            "omit_none": True,
+            **flag(
+                "--pairing",
+                "a plant with several inputs and outputs: the output (index, in the plant's "
+                "order) each input's P-D law acts on, e.g. 1,0",
+                "pairing",
+                default="input i with output i",
+            ),
+        },
+    )
     """For a plant with several inputs and outputs: the output each input's P-D law acts on
     (``pairing[i]``, indices in the plant's declared order; ``None``: input ``i`` with output
     ``i``). Ignored by the paper's one-input, one-output loop."""
-    gain_p: tuple[tuple[float, ...], ...] | None = field(default=None, metadata={"omit_none": True})
+    gain_p: tuple[tuple[float, ...], ...] | None = field(
+        default=None,
+        metadata={
+            "omit_none": True,
+            **flag(
+                "--gain-p",
+                "a plant with several inputs and outputs: the P term's gain matrix G_P instead of "
+                "a pairing, a row per input (separated by ';') of a gain per output, e.g. "
+                "'1,1;1,-1'; input i's P term is K_P sum_j G_P[i,j] e_j (needed when inputs and "
+                "outputs differ in number)",
+                "matrix",
+            ),
+        },
+    )
     """For a plant with several inputs and outputs: the P term's gain matrix ``G_P`` (m rows, one
     per input; p columns, one per output), instead of a pairing: input ``i``'s P term is
     ``k_p sum_j G_P[i, j] e_j`` (``k_p = 1`` makes ``G_P`` the gains themselves).  Needed when
     the plant has more inputs than outputs or fewer."""
-    gain_d: tuple[tuple[float, ...], ...] | None = field(default=None, metadata={"omit_none": True})
+    gain_d: tuple[tuple[float, ...], ...] | None = field(
+        default=None,
+        metadata={
+            "omit_none": True,
+            **flag(
+                "--gain-d",
+                "the D term's gain matrix G_D, as --gain-p",
+                "matrix",
+                default="--gain-p's",
+            ),
+        },
+    )
     """The D term's gain matrix ``G_D`` (as ``gain_p``; ``None``: ``gain_p``'s)."""
 
     def __post_init__(self) -> None:
@@ -479,28 +571,128 @@ class FmuPlantConfig(_Config):
         communication step.
     """
 
-    path: Path
-    input: str = "u"
-    output: str = "y"
+    path: Path = field(
+        metadata=flag(
+            "--fmu", "an FMI 1.0 / 2.0 / 3.0 FMU to control (see 'esn-fmu inspect')", "path"
+        )
+    )
+    input: str = field(
+        default="u",
+        metadata=flag(
+            "--input",
+            "FMU variable that receives u_bar (FMI 3 elements as u[0]); several inputs: repeat it "
+            "or give a comma list (--input v1 --input v2)",
+            "names",
+        ),
+    )
+    output: str = field(
+        default="y",
+        metadata=flag(
+            "--output",
+            "FMU variable read as y; several outputs: repeat it or give a comma list",
+            "names",
+        ),
+    )
     inputs: tuple[str, ...] | None = field(default=None, metadata={"omit_none": True})
     outputs: tuple[str, ...] | None = field(default=None, metadata={"omit_none": True})
-    step_size: float | None = None
+    step_size: float | None = field(
+        default=None,
+        metadata=flag(
+            "--step-size",
+            "communication step h",
+            "float",
+            default="the FMU's DefaultExperiment step size",
+        ),
+    )
     parameters: tuple[tuple[str, ParameterValue], ...] = field(
         default=(), metadata=codec(_pairs_to_json, lambda value, name: value)
     )
     record: tuple[str, ...] = ()
-    interface: str = "auto"
-    scaling: str = "visited"
-    input_scale: float | tuple[float, ...] | None = None
-    input_offset: float | tuple[float, ...] | None = None
-    output_scale: float | tuple[float, ...] | None = None
-    output_offset: float | tuple[float, ...] | None = None
-    input_min: float | tuple[float | None, ...] | None = None
-    input_max: float | tuple[float | None, ...] | None = None
-    identify_steps: int = IDENTIFY_STEPS
+    interface: str = field(
+        default="auto",
+        metadata=flag(
+            "--interface",
+            "co-simulation, model exchange (fmpy's CVode), or auto",
+            "choice",
+            choices=INTERFACES,
+        ),
+    )
+    scaling: str = field(
+        default="visited",
+        metadata=flag(
+            "--scaling",
+            "map the controller's normalised signals to the FMU's units: visited (the input by "
+            "its declared range, the output by the region the reference visits), declared (the "
+            "input's and output's declared ranges), identify (the output's range and the gain's "
+            "sign from an open-loop excitation across the actuator's range), none",
+            "choice",
+            choices=SCALINGS,
+        ),
+    )
+    input_scale: float | tuple[float, ...] | None = field(
+        default=None,
+        metadata=flag(
+            "--input-scale", "u_fmu = scale * u_bar + offset", "float", default="from --scaling"
+        ),
+    )
+    input_offset: float | tuple[float, ...] | None = field(
+        default=None,
+        metadata=flag(
+            "--input-offset",
+            "the offset in u_fmu = scale * u_bar + offset",
+            "float",
+            default="from --scaling",
+        ),
+    )
+    output_scale: float | tuple[float, ...] | None = field(
+        default=None,
+        metadata=flag(
+            "--output-scale", "y = scale * y_fmu + offset", "float", default="from --scaling"
+        ),
+    )
+    output_offset: float | tuple[float, ...] | None = field(
+        default=None,
+        metadata=flag(
+            "--output-offset",
+            "the offset in y = scale * y_fmu + offset",
+            "float",
+            default="from --scaling",
+        ),
+    )
+    input_min: float | tuple[float | None, ...] | None = field(
+        default=None,
+        metadata=flag(
+            "--input-min",
+            "the actuator's lower limit in the FMU's units",
+            "float",
+            default="the input's declared min",
+        ),
+    )
+    input_max: float | tuple[float | None, ...] | None = field(
+        default=None,
+        metadata=flag(
+            "--input-max",
+            "the actuator's upper limit in the FMU's units",
+            "float",
+            default="the input's declared max; an input that declares no range gets the paper's "
+            "f_sat, u >= 0",
+        ),
+    )
+    identify_steps: int = field(
+        default=IDENTIFY_STEPS,
+        metadata=flag("--identify-steps", "length of --scaling identify's excitation", "int"),
+    )
     start_time: float | None = None
-    tolerance: float = 1e-8
-    max_step: float | None = None
+    tolerance: float = field(
+        default=1e-8,
+        metadata=flag("--tolerance", "relative tolerance of the model-exchange solver", "float"),
+    )
+    max_step: float | None = field(
+        default=None,
+        metadata=flag(
+            "--max-step", "largest model-exchange solver step", "float", default="the step size"
+        ),
+    )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "path", Path(self.path))
@@ -538,7 +730,7 @@ class FmuPlantConfig(_Config):
             raise ConfigError(
                 f"FMU step size h={self.step_size!r} is not allowed: must be a finite number > 0"
             )
-        if self.interface not in ("auto", "cs", "me"):
+        if self.interface not in INTERFACES:
             raise ConfigError(f"FMU interface={self.interface!r}: choose auto, cs or me")
         if self.scaling not in SCALINGS:
             raise ConfigError(f"FMU scaling={self.scaling!r}: choose {', '.join(SCALINGS)}")
@@ -859,7 +1051,10 @@ class RunConfig(_Config):
     (<Method.ESN_FB: 'esn+fb'>, 'nonlinear1', 'tracking')
     """
 
-    method: Method = field(default=Method.ESN_FB, metadata=codec(_encode, _method_from_json))
+    method: Method = field(
+        default=Method.ESN_FB,
+        metadata={**codec(_encode, _method_from_json), **flag("--method", method_help(), "method")},
+    )
     """A control method (:mod:`esn_fmu.methods`)."""
     plant: "PlantSpec | FmuPlantConfig | MimoPlantConfig" = field(
         default_factory=lambda: builtin_plant_spec("nonlinear1"),
@@ -871,7 +1066,7 @@ class RunConfig(_Config):
         default=TRACKING, metadata=codec(_encode, lambda value, name: reference_from_dict(value))
     )
     controller: ControllerConfig = field(default_factory=ControllerConfig)
-    steps: int = 10_000
+    steps: int = field(default=10_000, metadata=flag("--steps", "closed-loop steps", "int"))
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "method", _method_from_json(self.method))
@@ -1072,7 +1267,11 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
     return data
 
 
-def seeds_from_toml(path: str | os.PathLike[str], default: int = 100) -> list[int]:
+DEFAULT_SEEDS = 100
+"""Seeds a run takes when neither ``--seeds`` nor the study file says."""
+
+
+def seeds_from_toml(path: str | os.PathLike[str], default: int = DEFAULT_SEEDS) -> list[int]:
     """The seeds a study file names: ``seeds = N`` (from ``seed_start``, default 0) or ``seeds =
     [..]``."""
     _, seeds, start, _ = split_study(read_toml(path))
@@ -1084,3 +1283,22 @@ def seeds_from_toml(path: str | os.PathLike[str], default: int = 100) -> list[in
             f"seeds={seeds!r}, seed_start={start!r}: need seeds >= 1 and seed_start >= 0"
         )
     return list(range(start, start + seeds))
+
+
+def config_flags() -> list[tuple[str, Flag, Any]]:
+    """Every config field the command line sets with a flag of its own, as ``(path, flag,
+    default)``: the path dotted through a study file's tables (``controller.k_p``,
+    ``fmu.step_size``), the :class:`Flag` its metadata declares, the field's default (``MISSING``
+    where it has none); in the configs' field order: the run's, the controller's, its prior's, the
+    FMU's."""
+    found = []
+    for cls, prefix in (
+        (RunConfig, ""),
+        (ControllerConfig, "controller."),
+        (PriorConfig, "controller.prior."),
+        (FmuPlantConfig, "fmu."),
+    ):
+        for f in fields(cls):
+            if "flag" in f.metadata:
+                found.append((prefix + f.name, f.metadata["flag"], f.default))
+    return found

@@ -188,10 +188,7 @@ METHODS: dict[Method, MethodSpec] = {
 
 def method_help() -> str:
     """The ``--method`` help text: every method with its summary."""
-    return (
-        "; ".join(f"{m.value}: {spec.summary}" for m, spec in METHODS.items())
-        + f" (default {Method.ESN_FB.value})"
-    )
+    return "; ".join(f"{m.value}: {spec.summary}" for m, spec in METHODS.items())
 
 
 if set(METHODS) != set(Method):  # pragma: no cover - a declaration error, caught at import

@@ -16,6 +16,8 @@ not grow with the run length.  :func:`simulate` collects everything into a
 
 from __future__ import annotations
 
+import typing
+
 import logging
 import threading
 import time
@@ -56,6 +58,9 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 Engine = Literal["auto", "fused", "stepper"]
+ENGINES: tuple[str, ...] = typing.get_args(Engine)
+"""The engines by name: ``fused`` (built-in plant and controller in one compiled kernel), the
+general ``stepper``, or ``auto`` (the fused one where it applies)."""
 
 compile_logger = logging.getLogger("esn_fmu.compile")
 """Says when a compiled kernel is first used in a process: compiled (seconds) or loaded from
@@ -439,8 +444,8 @@ class Simulation:
         self.start = start
         """A saved controller to start from (``init_from=``), or None: every seed drawn afresh."""
         k_start = start.k if start is not None else 0
-        if engine not in ("auto", "fused", "stepper"):
-            raise ConfigError(f"engine={engine!r}: choose auto, fused or stepper")
+        if engine not in ENGINES:
+            raise ConfigError(f"engine={engine!r}: choose {', '.join(ENGINES)}")
         if engine == "fused" and plant is not None:
             raise ConfigError(
                 "engine='fused' runs the built-in plants only; use 'stepper' with a plant object"

@@ -306,6 +306,34 @@ def test_the_help_states_the_configs_own_defaults():
     assert f"(default {fmu_default['identify_steps']})" in helps["identify_steps"]
 
 
+def test_each_config_flag_is_declared_by_its_field_and_sets_that_field(tmp_path):
+    """No hand-written flag table: a config field declares its flag and help (its metadata); the
+    run command has exactly those flags, and each sets the field at its path."""
+    from esn_fmu.cli import _FLAG_PATHS, build_run_config, make_parser
+    from esn_fmu.config import config_flags
+    from plant_models.fmus import build_fmu
+
+    parser = make_parser()
+    run_parser = parser._subparsers._group_actions[0].choices["run"]
+    declared = config_flags()
+    assert _FLAG_PATHS == {spec.name[2:].replace("-", "_"): path for path, spec, _ in declared}
+    given = {"int": "7", "float": "0.25", "text": "0.5"}
+    fmu = str(build_fmu("tank", 2))
+    for path, spec, default in declared:
+        assert run_parser._option_string_actions[spec.name].help.startswith(spec.help), spec.name
+        if spec.kind not in given:
+            continue
+        args = parser.parse_args(
+            ["run", "--out", str(tmp_path / "r"), spec.name, given[spec.kind]]
+            + (["--fmu", fmu] if path.startswith("fmu.") else [])
+        )
+        config, _ = build_run_config(args)
+        value: object = config
+        for part in path.replace("fmu.", "plant.").split("."):
+            value = getattr(value, part)
+        assert value == float(given[spec.kind]) != default, (spec.name, value)
+
+
 def test_every_config_field_a_flag_sets_names_a_flag_the_run_command_has():
     """flag_of (what the zoo benchmark prints tuned settings with) inverts the CLI's one table of
     flags; each flag it names is one esn-fmu run takes."""
