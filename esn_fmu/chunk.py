@@ -307,7 +307,12 @@ def run_chunk(
         record.update(
             status="failed",
             steps_logged=sim.steps_done,
-            error=f"{failure}; the log keeps steps {sim.k_start} to {sim.k - 1} of seeds "
-            f"{int(sim.seeds[0])}..{int(sim.seeds[-1])}",
+            error=f"{failure}; "
+            + (
+                f"the log keeps steps {sim.k_start} to {sim.k - 1} of seeds "
+                if sim.steps_done
+                else "the log keeps no step of seeds "
+            )
+            + f"{int(sim.seeds[0])}..{int(sim.seeds[-1])}",
         )
     return record

@@ -189,6 +189,31 @@ def test_a_saved_fmu_state_the_fmu_refuses_is_an_error_naming_it():
         plant.close()
 
 
+def test_a_continued_run_whose_fmu_refuses_its_state_fails_saying_no_step_was_logged(
+    tmp_path, monkeypatch
+):
+    from esn_fmu import RunError
+    from esn_fmu.fmu._binding import Binding
+
+    config = RunConfig(
+        method="fb",
+        plant=FmuPlantConfig(path=build_fmu("tank", 2)),
+        reference=Step(level=0.6),
+        steps=50,
+    )
+    run(config, range(2), tmp_path / "first")
+    monkeypatch.setattr(Binding, "deserialize_state", lambda self, comp, data: 3)
+    with pytest.raises(RunError, match="the log keeps no step of seeds 0..1"):
+        run(
+            config,
+            range(2),
+            tmp_path / "then",
+            init_from=tmp_path / "first",
+            executor="inprocess",
+            isolate=False,
+        )
+
+
 def test_an_fmu_plant_that_cannot_hand_its_state_over_restarts_from_rest_and_says_so(tmp_path):
     fmu = FmuPlantConfig(path=build_fmu("nonlinear_plant", 2))
     config = RunConfig(method="esn+fb", plant=fmu, reference=Step(level=1.0), steps=200)
