@@ -20,6 +20,7 @@ from tqdm.auto import tqdm
 
 from ._version import __version__
 from .config import (
+    DEFAULT_SEED_START,
     DEFAULT_SEEDS,
     ControllerConfig,
     FmuPlantConfig,
@@ -289,7 +290,9 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, study: bool = False) -> No
         type=int,
         help=f"number of seeds, run as seed-start .. seed-start+N-1 (default {DEFAULT_SEEDS})",
     )
-    g.add_argument("--seed-start", type=int, default=None, help="first seed (default 0)")
+    g.add_argument(
+        "--seed-start", type=int, default=None, help=f"first seed (default {DEFAULT_SEED_START})"
+    )
     if not study:
         g.add_argument(
             "--init-from",

@@ -1104,13 +1104,19 @@ class RunConfig(_Config):
         return study_config(split_study(read_toml(path))[0])
 
 
+DEFAULT_SEEDS = 100
+"""Seeds a run takes when neither ``--seeds`` nor the study file says."""
+DEFAULT_SEED_START = 0
+"""The first seed of ``seeds = N`` when neither ``--seed-start`` nor the study file says."""
+
+
 def split_study(data: Mapping[str, Any]) -> tuple[dict[str, Any], Any, Any, dict[str, Any]]:
     """A study file's tables split by what they say: what the run runs (the tables
     :func:`study_config` takes), its ``seeds`` (``None`` if not given), its ``seed_start`` (0) and
     where it is written (``storage_options``, ``{}``).  The one split, for ``esn-fmu run
     --config``, :meth:`RunConfig.from_toml` and every command that reads a study file."""
     run = dict(data)
-    seeds, start = run.pop("seeds", None), run.pop("seed_start", 0)
+    seeds, start = run.pop("seeds", None), run.pop("seed_start", DEFAULT_SEED_START)
     return run, seeds, start, dict(run.pop("storage_options", None) or {})
 
 
@@ -1265,10 +1271,6 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
         ) from None
     check_toml_types(data)
     return data
-
-
-DEFAULT_SEEDS = 100
-"""Seeds a run takes when neither ``--seeds`` nor the study file says."""
 
 
 def seeds_from_toml(path: str | os.PathLike[str], default: int = DEFAULT_SEEDS) -> list[int]:
