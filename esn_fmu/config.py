@@ -126,6 +126,16 @@ class Flag:
     ``None`` that means "the FMU's DefaultExperiment step size")."""
     choices: tuple[str, ...] | None = None
 
+    KINDS = ("text", "int", "float", "path", "names", "matrix", "pairing", "method", "choice")
+
+    def __post_init__(self) -> None:
+        if not self.name.startswith("--") or self.kind not in self.KINDS:
+            raise ValueError(
+                f"Flag({self.name!r}, kind={self.kind!r}): a --name and one of {self.KINDS}"
+            )
+        if (self.kind == "choice") != (self.choices is not None):
+            raise ValueError(f"Flag({self.name!r}): choices= goes with kind='choice' (only)")
+
 
 def flag(name: str, help: str, kind: str = "text", **more: Any) -> dict[str, Any]:
     """Field metadata: the command-line flag that sets the field (:class:`Flag`)."""
