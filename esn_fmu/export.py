@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import re
 import shutil
 import struct
 import uuid
@@ -23,10 +24,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .config import _MAPS, RunConfig
+from .config import _MAPS, MimoPlantConfig, RunConfig
 from .errors import ConfigError, EsnFmuError
 from .methods import Method
 from .scaling import IDENTITY
+from .signals import SISO, SignalLayout
 
 __all__ = ["export_controller", "ExportError", "ControllerExport", "RESOURCE", "SOURCES"]
 
@@ -36,10 +38,13 @@ SOURCES = Path(__file__).resolve().parent / "controller_fmu"
 """The controller model's C sources (beside the plant framework's)."""
 RESOURCE = "controller.bin"
 """The learned state's file in the FMU's ``resources/``."""
-_MAGIC = b"ESNCTRL1"
-_VERSION = 1
+_MAGIC = b"ESNCTRL2"
+_VERSION = 2
+_PER_INPUT = ("u_min", "u_max", "u_rest")
 _ARRAYS = ("W_rT", "W_inT", "w_out", "P", "q", "x_c", "x_l", "x_washed", "y_window", "u_window")
 """The saved arrays in the resource, in the C model's order (``esn_controller.c``)."""
+_SCALARS_IN_STORAGE = 13
+"""``esn_controller.c``'s ``N_SCALARS``: the storage's scalars before the per-element values."""
 
 
 class ExportError(EsnFmuError, RuntimeError):
@@ -49,38 +54,55 @@ class ExportError(EsnFmuError, RuntimeError):
 @dataclass(frozen=True)
 class ControllerExport:
     """What an export is made of: the saved arrays of one seed, the maps between the plant's units
-    and the controller's, and what the FMU declares (units, ranges, sample period)."""
+    and the controller's (one per element), the P-D law's gain matrices, and what the FMU declares
+    (the plant's signals with their units and ranges, the sample period)."""
 
     method: Method
     arrays: Mapping[str, np.ndarray]
     leak_rate: float
-    scaling: Mapping[str, float]
+    scaling: Mapping[str, np.ndarray]
+    """``input_scale``, ``input_offset`` (one per input), ``output_scale``, ``output_offset``
+    (one per output)."""
+    gains: tuple[np.ndarray, np.ndarray]
+    """``(G_P, G_D)``, each ``(m, p)`` (``[[1]]`` for the paper's loop)."""
     sample_period: float
     step: int
     seed: int
-    output_unit: str = ""
-    input_unit: str = ""
-    output_range: tuple[float | None, float | None] = (None, None)
+    layout: SignalLayout = SISO
+    """The plant's inputs (the controller's outputs) and outputs, in the controller's order."""
+    input_units: tuple[str, ...] = ("",)
+    output_units: tuple[str, ...] = ("",)
+    output_ranges: tuple[tuple[float | None, float | None], ...] = ((None, None),)
     source: str = ""
 
     @property
     def reservoir_size(self) -> int:
-        return int(np.shape(self.arrays["w_out"])[-1])
+        return int(np.shape(self.arrays["x_c"])[-1])
 
     @property
     def tap_size(self) -> int:
         return int(np.shape(self.arrays["y_window"])[-1])
 
+    def storage(self) -> int:
+        """The doubles of ``esn_controller.c``'s storage (``N_STORAGE``, checked there)."""
+        r, d, m, p = self.reservoir_size, self.tap_size, self.layout.m, self.layout.p
+        per_element = 6 * m + 2 * p + 2 * m * p
+        arrays = 2 * r * r + p * d * r + m * r + 4 * r + p * d + m * d
+        return _SCALARS_IN_STORAGE + per_element + arrays + m  # and this step's u^f
+
     def resource(self) -> bytes:
-        """``controller.bin``: the header, the saved scalars and arrays, float64 little-endian."""
+        """``controller.bin``: the header, the saved scalars, the per-element values and the
+        arrays, float64 little-endian."""
         law = self.method.spec.law
         a, sc = self.arrays, self.scaling
         head = struct.pack(
-            "<8s8I",
+            "<8s10I",
             _MAGIC,
             _VERSION,
             self.reservoir_size,
             self.tap_size,
+            self.layout.m,
+            self.layout.p,
             law.code,
             int(law.feedforward),
             int(law.feedback),
@@ -89,33 +111,38 @@ class ControllerExport:
         )
         scalars = [
             self.leak_rate,
-            _scalar(a["u_min"]),
-            _scalar(a["u_max"]),
-            _scalar(a["u_rest"]),
+            _scalar(a["p_scale"]),
+            float(_scalar(a["diverged_at"])),
+            float(self.step),
+        ]
+        per_element = [
+            *(np.reshape(a[name], self.layout.m) for name in _PER_INPUT),
             sc["input_scale"],
             sc["input_offset"],
             sc["output_scale"],
             sc["output_offset"],
-            _scalar(a["p_scale"]),
-            _scalar(a["u_f_prev"]),
-            float(_scalar(a["diverged_at"])),
-            float(self.step),
+            np.reshape(a["u_f_prev"], self.layout.m),
+            *self.gains,
         ]
-        body = np.asarray(scalars, dtype="<f8").tobytes() + b"".join(
-            np.ascontiguousarray(a[name], dtype="<f8").tobytes() for name in _ARRAYS
-        )
-        return head + body
+        values = [np.asarray(scalars), *per_element, *(a[name] for name in _ARRAYS)]
+        return head + b"".join(np.ascontiguousarray(v, dtype="<f8").tobytes() for v in values)
 
-    def to_plant(self, u_bar: float) -> float:
-        """A normalised input in the plant's units."""
+    def to_plant(self, u_bar: np.ndarray) -> np.ndarray:
+        """Normalised inputs (one per input) in the plant's units."""
         return self.scaling["input_scale"] * u_bar + self.scaling["input_offset"]
 
 
-def _maps(record: Mapping[str, Any]) -> dict[str, float]:
+def _maps(record: Mapping[str, Any], m: int, p: int) -> dict[str, np.ndarray]:
     """The affine maps of a scaling's record (``run.json``'s ``scaling``,
-    :meth:`esn_fmu.scaling.Scaling.record`); none recorded: the identity (built-in plants)."""
+    :meth:`esn_fmu.scaling.Scaling.record`), one per element (``m`` inputs, ``p`` outputs); none
+    recorded: the identity (the paper's built-in plants)."""
     identity = IDENTITY.record(0.0)
-    return {k: float(record.get(k, identity[k])) for k in _MAPS}
+    return {
+        k: np.broadcast_to(
+            np.asarray(record.get(k, identity[k]), dtype=np.float64), m if "input" in k else p
+        ).copy()
+        for k in _MAPS
+    }
 
 
 def _scalar(value: Any) -> float:
@@ -136,11 +163,11 @@ def from_run(
 
     manifest = read_manifest(run, storage_options=storage_options)
     layout = layout_of(manifest)
-    if not layout.is_siso:
+    if "object" in (manifest["config"].get("plant") or {}):
         raise ConfigError(
-            f"run {os.fspath(run)!r} controls {layout.m} inputs and {layout.p} outputs; the "
-            "exported controller has one input and one output (a MIMO export is not built yet, "
-            "docs/mimo.md)"
+            f"run {os.fspath(run)!r} ran a plant object (plant_factory=): its units and the maps "
+            "into the controller's units are not in run.json, so its controller cannot be "
+            "exported; export from a run of a built-in plant or an FMU"
         )
     config = RunConfig.from_dict(manifest["config"])
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
@@ -157,15 +184,31 @@ def from_run(
     if step is not None and not 0 < step <= end:
         raise ConfigError(f"step={step}: the run took {end} steps; give 1..{end}")
     saved = read_controller(run, int(seed), step, storage_options=storage_options)
+    recorded = manifest.get("scaling")
+    if recorded is None and isinstance(config.plant, MimoPlantConfig):
+        recorded = _opened_scaling(config)  # not recorded: the run's, made again the same way
     return _describe(
         config,
         saved,
-        _maps(manifest.get("scaling") or {}),
+        _maps(recorded or {}, layout.m, layout.p),
         seed=int(seed),
         step=int(saved["step"]),
         sample_period=manifest.get("step_size"),
         source=f"run {os.fspath(run)} seed {seed} after {int(saved['step'])} steps",
     )
+
+
+def _opened_scaling(config: RunConfig) -> dict[str, Any]:
+    """The scaling record of ``config``'s plant opened as a run opens it (by the region its
+    reference visits)."""
+    from .plants import open_plant
+    from .references import reference_region
+
+    plant = open_plant(config.plant, region=reference_region(config))
+    try:
+        return plant.scaling().record(config.controller.noise_std)
+    finally:
+        plant.close()
 
 
 def fresh(config: RunConfig, seed: int) -> ControllerExport:
@@ -189,10 +232,11 @@ def fresh(config: RunConfig, seed: int) -> ControllerExport:
         arrays = {name: values[0] for name, values in sim.state.arrays().items()}
     finally:
         sim.loop.close()
+    layout = config.signals()
     return _describe(
         config,
         arrays,
-        _maps(sim.scaling.record(config.controller.noise_std)),
+        _maps(sim.scaling.record(config.controller.noise_std), layout.m, layout.p),
         seed=int(seed),
         step=0,
         sample_period=period,
@@ -218,8 +262,10 @@ def _describe(
             f"seed {seed} diverged at step {int(_scalar(arrays['diverged_at']))}: it has no "
             "controller to export (choose a seed that stayed finite: esn_fmu.read_seeds)"
         )
-    units: dict[str, str] = {"input": "", "output": ""}
-    output_range: tuple[float | None, float | None] = (None, None)
+    layout = config.signals()
+    inputs, outputs = layout.inputs, layout.outputs
+    input_units, output_units = [""] * layout.m, [""] * layout.p
+    output_ranges: list[tuple[float | None, float | None]] = [(None, None)] * layout.p
     fmu = config.fmu
     if fmu is not None:
         from .fmu.archive import declared_range, open_fmu
@@ -231,29 +277,65 @@ def _describe(
             )
         with open_fmu(fmu.path) as archive:
             by_name = {v.name: v for v in archive.model_description.modelVariables}
-            declared = {
-                "input": declared_range(by_name[fmu.input]),
-                "output": declared_range(by_name[fmu.output]),
-            }
-        units = {k: d.get("unit", "") for k, d in declared.items()}
-        output_range = tuple(  # type: ignore[assignment]
-            float(declared["output"][k]) if k in declared["output"] else None
-            for k in ("min", "max")
-        )
+
+            def declared(name: str) -> dict[str, Any]:
+                return declared_range(by_name[name.split("[")[0]])
+
+            input_units = [declared(n).get("unit", "") for n in inputs]
+            output_units = [declared(n).get("unit", "") for n in outputs]
+            output_ranges = [
+                tuple(float(d[k]) if k in d else None for k in ("min", "max"))  # type: ignore[misc]
+                for d in map(declared, outputs)
+            ]
+    elif isinstance(config.plant, MimoPlantConfig):
+        from plant_models.mimo import mimo_model
+
+        model = mimo_model(config.plant.name)
+        input_units = [sig.unit for sig in model.inputs]
+        output_units = [sig.unit for sig in model.outputs]
+        output_ranges = [(sig.min, sig.max) for sig in model.outputs]
+    gains = layout.feedback_gains(config.controller)
+    if gains is None:
+        gains = (np.ones((1, 1)), np.ones((1, 1)))
     period = 1.0 if sample_period is None else float(sample_period)
     return ControllerExport(
         method=method,
         arrays={k: np.asarray(v) for k, v in arrays.items()},
         leak_rate=float(config.controller.leak_rate),
         scaling=dict(maps),
+        gains=(np.asarray(gains[0], dtype=np.float64), np.asarray(gains[1], dtype=np.float64)),
         sample_period=period,
         step=step,
         seed=seed,
-        output_unit=units["output"],
-        input_unit=units["input"],
-        output_range=output_range,
+        layout=layout,
+        input_units=tuple(input_units),
+        output_units=tuple(output_units),
+        output_ranges=tuple(output_ranges),
         source=source,
     )
+
+
+def signal_names(export: ControllerExport) -> dict[str, list[str]]:
+    """The FMU's signal variables, per role, in the controller's order: ``y``, ``y_ref``,
+    ``y_ref_preview`` (one per output), ``u``, ``u_f``, ``u_b`` (one per input).  The paper's
+    loop has the names themselves; a plant with several inputs and outputs adds each element's
+    variable name (``y_h1``, ``u_v2``; characters other than letters, digits and ``_`` as
+    ``_``)."""
+
+    def named(role: str, names: tuple[str, ...]) -> list[str]:
+        if export.layout.is_siso:
+            return [role]
+        return [f"{role}_{re.sub(r'[^A-Za-z0-9_]', '_', name)}" for name in names]
+
+    out = {role: named(role, export.layout.outputs) for role in ("y", "y_ref", "y_ref_preview")}
+    out.update({role: named(role, export.layout.inputs) for role in ("u", "u_f", "u_b")})
+    every = [name for names in out.values() for name in names]
+    if len(set(every)) != len(every):
+        raise ConfigError(
+            f"the plant's variables {', '.join(export.layout.inputs + export.layout.outputs)} "
+            "give the exported controller two variables of one name; rename one"
+        )
+    return out
 
 
 def controller_model(export: ControllerExport):
@@ -262,26 +344,82 @@ def controller_model(export: ControllerExport):
     from plant_models.fmus import FmuModel, FmuVariable
 
     a, delta = export.arrays, export.tap_size
-    y_unit, u_unit = export.output_unit or None, export.input_unit or None
-    low, high = export.output_range
-    u_low, u_high = (export.to_plant(_scalar(a[k])) for k in ("u_min", "u_max"))
-    if u_low > u_high:  # a negative input scale maps the range the other way round
-        u_low, u_high = u_high, u_low
-    finite = lambda x: x if x is not None and np.isfinite(x) else None  # noqa: E731
+    names = signal_names(export)
+    u_low, u_high = (
+        export.to_plant(np.reshape(a[k], export.layout.m).astype(np.float64))
+        for k in ("u_min", "u_max")
+    )
+    finite = lambda x: float(x) if x is not None and np.isfinite(x) else None  # noqa: E731
     spec = export.method.spec
-    signal = dict(unit=y_unit, min=finite(low), max=finite(high))
+    of_output = lambda j: (  # noqa: E731
+        f" (of {export.layout.outputs[j]})" if not export.layout.is_siso else ""
+    )
+    of_input = lambda i: f" (of {export.layout.inputs[i]})" if not export.layout.is_siso else ""  # noqa: E731
+    signals = []
+    for j in range(export.layout.p):
+        low, high = export.output_ranges[j]
+        signal = dict(unit=export.output_units[j] or None, min=finite(low), max=finite(high))
+        signals += [
+            FmuVariable(
+                names["y"][j],
+                "input",
+                0.0,
+                description=f"the measured plant output y_k{of_output(j)}",
+                **signal,
+            ),
+            FmuVariable(
+                names["y_ref"][j],
+                "input",
+                0.0,
+                description=f"the reference y^d_k{of_output(j)} (for the P-D law)",
+                **signal,
+            ),
+            FmuVariable(
+                names["y_ref_preview"][j],
+                "input",
+                (0.0,) * delta,
+                description=f"the reference's preview y^d_(k+1) .. y^d_(k+{delta}){of_output(j)} "
+                "(for the ESN-C)",
+                **signal,
+            ),
+        ]
+    outputs = []
+    for i in range(export.layout.m):
+        low, high = sorted((u_low[i], u_high[i]))  # a negative input scale turns the range round
+        unit = export.input_units[i] or None
+        outputs += [
+            FmuVariable(
+                names["u"][i],
+                "output",
+                0.0,
+                initial="calculated",
+                unit=unit,
+                min=finite(low),
+                max=finite(high),
+                description="the input to apply, after the saturation (u_bar_k in the plant's "
+                f"units){of_input(i)}",
+            ),
+            FmuVariable(
+                names["u_f"][i],
+                "output",
+                0.0,
+                initial="calculated",
+                unit=unit,
+                description="the ESN's feedforward u^f_k (in the plant's input units, as esn-fmu "
+                f"logs it){of_input(i)}",
+            ),
+            FmuVariable(
+                names["u_b"][i],
+                "output",
+                0.0,
+                initial="calculated",
+                unit=unit,
+                description="the P-D feedback u^b_k (an increment in the plant's input units; 0 "
+                f"without P-D){of_input(i)}",
+            ),
+        ]
     variables = (
-        FmuVariable("y", "input", 0.0, description="the measured plant output y_k", **signal),
-        FmuVariable(
-            "y_ref", "input", 0.0, description="the reference y^d_k (for the P-D law)", **signal
-        ),
-        FmuVariable(
-            "y_ref_preview",
-            "input",
-            (0.0,) * delta,
-            description=f"the reference's preview y^d_(k+1) .. y^d_(k+{delta}) (for the ESN-C)",
-            **signal,
-        ),
+        *signals,
         FmuVariable(
             "learning",
             "parameter",
@@ -329,51 +467,53 @@ def controller_model(export: ControllerExport):
             min=0.0,
             description="the controller's sample period: the only communication step it takes",
         ),
-        FmuVariable(
-            "u",
-            "output",
-            0.0,
-            initial="calculated",
-            unit=u_unit,
-            min=finite(u_low),
-            max=finite(u_high),
-            description="the input to apply, after the saturation (u_bar_k in the plant's units)",
-        ),
-        FmuVariable(
-            "u_f",
-            "output",
-            0.0,
-            initial="calculated",
-            unit=u_unit,
-            description="the ESN's feedforward u^f_k (in the plant's input units, as esn-fmu "
-            "logs it)",
-        ),
-        FmuVariable(
-            "u_b",
-            "output",
-            0.0,
-            initial="calculated",
-            unit=u_unit,
-            description="the P-D feedback u^b_k (an increment in the plant's input units; 0 "
-            "without P-D)",
-        ),
+        *outputs,
     )
     r = export.reservoir_size
-    storage = (
-        22 + 2 * r * r + delta * r + 5 * r + 2 * delta
-    )  # esn_controller.c's N_STORAGE (checked there)
+    dims = "" if export.layout.is_siso else f", {export.layout.m} inputs, {export.layout.p} outputs"
     return FmuModel(
         name="esn_controller",
-        description=f"esn-fmu {spec.label} controller (r={r}, delta={delta}): {export.source}",
+        description=f"esn-fmu {spec.label} controller (r={r}, delta={delta}{dims}): "
+        f"{export.source}",
         source="esn_controller.c",
         extra_sources=("sha256.c",),
         variables=variables,
         step_size=export.sample_period,
         folder=SOURCES,
         lifecycle=True,
-        internal_reals=storage,
+        internal_reals=export.storage(),
         can_get_and_set_state=True,
         variable_step=False,
+    )
+
+
+def layout_header(export: ControllerExport, model: Any, digest: str) -> str:
+    """``controller_layout.h``: the controller's dimensions, where each element's signal variable
+    is in the model's ``r[]``, and the state resource's name and digest."""
+    offsets = model.offsets()
+    names = signal_names(export)
+
+    def table(macro: str, role: str) -> str:
+        values = ", ".join(str(offsets[name]) for name in names[role])
+        return f"static const int {macro}[{len(names[role])}] = {{{values}}};"
+
+    return "\n".join(
+        [
+            "/* generated by esn_fmu.export: this controller's dimensions, signals and state */",
+            f"#define ESN_R {export.reservoir_size}",
+            f"#define ESN_DELTA {export.tap_size}",
+            f"#define ESN_M {export.layout.m}",
+            f"#define ESN_P {export.layout.p}",
+            f'#define STATE_FILE "{RESOURCE}"',
+            f'#define STATE_SHA256 "{digest}"',
+            table("OFF_Y", "y"),
+            table("OFF_Y_REF", "y_ref"),
+            table("OFF_PREVIEW", "y_ref_preview"),
+            table("OFF_U", "u"),
+            table("OFF_U_F", "u_f"),
+            table("OFF_U_B", "u_b"),
+            "",
+        ]
     )
 
 
@@ -448,23 +588,14 @@ def build(export: ControllerExport, fmi_version: int, target: Path) -> None:
     blob = export.resource()
     digest = hashlib.sha256(blob).hexdigest()
     guid = "{" + str(uuid.UUID(digest[:32])) + "}"
-    layout = "\n".join(
-        [
-            "/* generated by esn_fmu.export: this controller's dimensions and state digest */",
-            f"#define ESN_R {export.reservoir_size}",
-            f"#define ESN_DELTA {export.tap_size}",
-            f'#define STATE_FILE "{RESOURCE}"',
-            f'#define STATE_SHA256 "{digest}"',
-            "",
-        ]
-    )
+    model = controller_model(export)
     try:
         build_model(
-            controller_model(export),
+            model,
             fmi_version,
             target,
             guid=guid,
-            headers={"controller_layout.h": layout},
+            headers={"controller_layout.h": layout_header(export, model, digest)},
             resources={RESOURCE: blob},
             flags=("-O3",),
         )

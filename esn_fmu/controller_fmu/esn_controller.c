@@ -1,4 +1,5 @@
-/* esn-fmu's ESN+FB controller as an FMU model (model.h), exported by esn_fmu.export.
+/* esn-fmu's ESN+FB controller as an FMU model (model.h), exported by esn_fmu.export, for NI inputs
+ * and NO outputs of the plant (the paper's: one of each).
  *
  * The equations are esn_fmu.equations' and the step is esn_fmu.kernel.controller_step, written
  * again in C operation for operation (every fused multiply-add an explicit fma(), nothing
@@ -14,7 +15,10 @@
  *   - model_do_step: the same with the inputs at the step, then the histories and both
  *     reservoirs advance for step k+1 (the ESN-C with the preview y^d_{k+1} .. y^d_{k+delta}).
  * The controller works in its normalised units; y, y_ref and the preview come in the plant's
- * units and u, u^f, u^b go out in them, through the run's scaling maps.
+ * units and u, u^f, u^b go out in them, through the run's scaling maps, one per element.
+ * controller_layout.h (generated at export) gives the dimensions and where each element's
+ * variable is in r[]: OFF_Y[j], OFF_Y_REF[j], OFF_PREVIEW[j] (delta values) per output j,
+ * OFF_U[i], OFF_U_F[i], OFF_U_B[i] per input i.
  */
 #include <math.h>
 #include <stdint.h>
@@ -39,39 +43,54 @@
 #define HOT
 #endif
 
-/* ---- the state in r[N_START ..]: scalars, then the arrays ---- */
+/* ---- the state in r[N_START ..]: scalars, the per-element values, then the arrays ---- */
 enum {
-    S_LEAK, S_U_MIN, S_U_MAX, S_U_REST, S_IN_SCALE, S_IN_OFFSET, S_OUT_SCALE, S_OUT_OFFSET,
-    S_P_SCALE, S_U_F_PREV, S_DIVERGED_AT, S_K, /* the saved state's scalars, in the resource's order */
+    S_LEAK, S_P_SCALE, S_DIVERGED_AT, S_K, /* the saved state's scalars, in the resource's order */
     S_LAW, S_FEEDFORWARD, S_FEEDBACK, S_LEARNS,
-    S_PREPARED, S_U_F, S_S_RLS, S_FRESH, S_REPORTED, S_HOLD,
+    S_PREPARED, S_S_RLS, S_FRESH, S_REPORTED, S_HOLD,
     N_SCALARS
 };
-#define N_SAVED_SCALARS 12
+#define N_SAVED_SCALARS 4
 #define R ESN_R
 #define D ESN_DELTA
-#define A_W_RT (N_SCALARS)
-#define A_W_INT (A_W_RT + R * R)
-#define A_W (A_W_INT + D * R)
-#define A_P (A_W + R)
+#define NI ESN_M
+#define NO ESN_P
+/* saved, in the resource's order after the scalars: per element, then the arrays */
+#define E_U_MIN (N_SCALARS)
+#define E_U_MAX (E_U_MIN + NI)
+#define E_U_REST (E_U_MAX + NI)
+#define E_IN_SCALE (E_U_REST + NI)
+#define E_IN_OFFSET (E_IN_SCALE + NI)
+#define E_OUT_SCALE (E_IN_OFFSET + NI)
+#define E_OUT_OFFSET (E_OUT_SCALE + NO)
+#define E_U_F_PREV (E_OUT_OFFSET + NO)
+#define E_G_P (E_U_F_PREV + NI)          /* (NI, NO): input i's P term sees sum_j G_P[i,j] e_j */
+#define E_G_D (E_G_P + NI * NO)
+#define A_W_RT (E_G_D + NI * NO)
+#define A_W_INT (A_W_RT + R * R)          /* (NO * D, R): output j's window meets rows j D .. */
+#define A_W (A_W_INT + NO * D * R)        /* (NI, R): one readout row per input */
+#define A_P (A_W + NI * R)
 #define A_Q (A_P + R * R)
 #define A_X_C (A_Q + R)
 #define A_X_L (A_X_C + R)
 #define A_X_WASHED (A_X_L + R)
-#define A_Y_WINDOW (A_X_WASHED + R)
-#define A_U_WINDOW (A_Y_WINDOW + D)
-#define N_STORAGE (A_U_WINDOW + D)
-#define N_SAVED_ARRAYS (N_STORAGE - N_SCALARS)
+#define A_Y_WINDOW (A_X_WASHED + R)       /* (NO, D) */
+#define A_U_WINDOW (A_Y_WINDOW + NO * D)  /* (NI, D) */
+#define N_SAVED (A_U_WINDOW + NI * D - N_SCALARS)
+/* not saved: this step's u^f per input */
+#define E_U_F (A_U_WINDOW + NI * D)
+#define N_STORAGE (E_U_F + NI)
 
-/* the resource: magic, 8 uint32 (version, r, delta, law, feedforward, feedback, learns, 0), the
- * saved scalars, the arrays (float64, little-endian) */
-static const char MAGIC[8] = {'E', 'S', 'N', 'C', 'T', 'R', 'L', '1'};
-#define RESOURCE_SIZE (8 + 8 * 4 + 8 * (N_SAVED_SCALARS + N_SAVED_ARRAYS))
+/* the resource: magic, 10 uint32 (version, r, delta, m, p, law, feedforward, feedback, learns, 0),
+ * the saved scalars, the saved per-element values and arrays (float64, little-endian) */
+static const char MAGIC[8] = {'E', 'S', 'N', 'C', 'T', 'R', 'L', '2'};
+#define RESOURCE_SIZE (8 + 10 * 4 + 8 * (N_SAVED_SCALARS + N_SAVED))
 
 typedef struct {
     unsigned char *resource;  /* the checked resource, kept for resets */
     double h[R], h2[R], px[R], em1[R];
     int64_t bits[R];
+    double y_meas[NO], error[NO], change[NO], u_b[NI], u[NI], u_bar[NI], preview[NO * D];
 } Scratch;
 
 #define STORE(m) ((m)->r + N_START)
@@ -162,9 +181,10 @@ HOT static void matvec_rows_pair(const double *A, const double *x, const double 
     }
 }
 
+/* x <- (1 - leak) x + leak tanh(h + W^in v), v a window of D per output, block after block */
 HOT static void leaky_tanh(double *x, const double *W_inT, const double *v, double leak, double *h, double *em1,
                        int64_t *bits) {
-    add_matvec_rows(W_inT, v, h, D, R);
+    for (int b = 0; b < NO; b++) add_matvec_rows(W_inT + (size_t)b * D * R, v + b * D, h, D, R);
     tanh_inplace(h, em1, bits, R);
     double keep = 1.0 - leak;
     for (int i = 0; i < R; i++) x[i] = fma(leak, h[i], keep * x[i]);
@@ -196,9 +216,10 @@ HOT static void settle_rls(double *P, double *q, double *p_scale) {
     *p_scale = 1.0;
 }
 
-/* esn_fmu.equations.rls_update; returns x^T P_{k-1} x */
-HOT static double rls_update(double *w, double *P, double *q, double *p_scale, const double *x, double target, double lam,
-                         double *Px) {
+/* esn_fmu.equations.rls_gain: the part every readout row shares; P_{k-1} x into Px, P advanced;
+ * returns s = x^T P_{k-1} x and 1 / (lambda + s) in *gain */
+HOT static double rls_gain(double *P, double *q, double *p_scale, const double *x, double lam, double *Px,
+                       double *gain) {
     double c = *p_scale;
     if (c > RESCALE_BEYOND || c < 1.0 / RESCALE_BEYOND) {
         settle_rls(P, q, p_scale);
@@ -232,14 +253,18 @@ HOT static double rls_update(double *w, double *P, double *q, double *p_scale, c
         j += 1;
     }
     for (int i = 0; i < R; i++) Px[i] *= c;
-    double e = readout(w, x, R) - target;
     double s = readout(Px, x, R);
-    double gain = 1.0 / (lam + s);
-    for (int i = 0; i < R; i++) w[i] = fma(-e, Px[i] * gain, w[i]);
-    double root = sqrt(gain / c);
+    *gain = 1.0 / (lam + s);
+    double root = sqrt(*gain / c);
     for (int i = 0; i < R; i++) q[i] = Px[i] * root;
     *p_scale = c / lam;
     return s;
+}
+
+/* esn_fmu.equations.rls_correct: one readout row after rls_gain, w <- w - e gain P_{k-1} x */
+HOT static void rls_correct(double *w, const double *x, double target, const double *Px, double gain) {
+    double e = readout(w, x, R) - target;
+    for (int i = 0; i < R; i++) w[i] = fma(-e, Px[i] * gain, w[i]);
 }
 
 static double saturation(double u, double u_min, double u_max) {
@@ -269,32 +294,56 @@ static int prepare(ModelInstance *m) {
     if (at_rest(m)) { /* a plant at rest: the histories restart (ControllerState.restart_loop) */
         memcpy(s + A_X_C, s + A_X_WASHED, R * sizeof(double));
         memcpy(s + A_X_L, s + A_X_WASHED, R * sizeof(double));
-        for (int i = 0; i < D; i++) s[A_U_WINDOW + i] = s[S_U_REST];
-        s[S_U_F_PREV] = s[S_U_REST];
+        for (int i = 0; i < NI; i++) {
+            for (int t = 0; t < D; t++) s[A_U_WINDOW + i * D + t] = s[E_U_REST + i];
+            s[E_U_F_PREV + i] = s[E_U_REST + i];
+        }
     }
     s[S_S_RLS] = 0.0;
-    if (s[S_LEARNS] != 0.0 && m->r[OFF_learning] != 0.0 && s[S_DIVERGED_AT] < 0.0)
-        s[S_S_RLS] = rls_update(s + A_W, s + A_P, s + A_Q, s + S_P_SCALE, s + A_X_L, s[A_U_WINDOW],
-                                lam, scratch->px);
-    s[S_U_F] = s[S_FEEDFORWARD] != 0.0 ? readout(s + A_W, s + A_X_C, R) : 0.0;
+    if (s[S_LEARNS] != 0.0 && m->r[OFF_learning] != 0.0 && s[S_DIVERGED_AT] < 0.0) {
+        double gain;
+        s[S_S_RLS] = rls_gain(s + A_P, s + A_Q, s + S_P_SCALE, s + A_X_L, lam, scratch->px, &gain);
+        for (int i = 0; i < NI; i++) /* one shared P, each input's row its own error */
+            rls_correct(s + A_W + i * R, s + A_X_L, s[A_U_WINDOW + i * D], scratch->px, gain);
+    }
+    for (int i = 0; i < NI; i++)
+        s[E_U_F + i] = s[S_FEEDFORWARD] != 0.0 ? readout(s + A_W + i * R, s + A_X_C, R) : 0.0;
     s[S_PREPARED] = 1.0;
     return 0;
 }
 
-typedef struct { double y_meas, u_b, u, u_bar; } Law;
+/* esn_fmu.equations.paired: what input i's P-D law sees of the outputs' values */
+static double paired(const double *G, int i, const double *values) {
+    double acc = G[i * NO] * values[0];
+    for (int j = 1; j < NO; j++) acc += G[i * NO + j] * values[j];
+    return acc;
+}
 
-static Law apply_law(ModelInstance *m) {
+/* the measurements, the P-D law, the control law and the saturation of step k, from the inputs as
+ * they are now, into the scratch's y_meas, u_b, u, u_bar */
+static void apply_law(ModelInstance *m) {
     double *s = STORE(m);
-    Law out;
-    out.y_meas = s[S_OUT_SCALE] * m->r[OFF_y] + s[S_OUT_OFFSET];
-    double y_meas_prev = at_rest(m) ? out.y_meas : s[A_Y_WINDOW + D - 1];
-    double y_ref = s[S_OUT_SCALE] * m->r[OFF_y_ref] + s[S_OUT_OFFSET];
-    out.u_b = 0.0;
-    if (s[S_FEEDBACK] != 0.0)
-        out.u_b = m->r[OFF_k_p] * (y_ref - out.y_meas) + m->r[OFF_k_d] * (y_meas_prev - out.y_meas);
-    out.u = control_law((int)s[S_LAW], s[A_U_WINDOW + D - 1], s[S_U_F], s[S_U_F_PREV], out.u_b);
-    out.u_bar = saturation(out.u, s[S_U_MIN], s[S_U_MAX]);
-    return out;
+    Scratch *w = (Scratch *)m->model_data;
+    for (int j = 0; j < NO; j++) {
+        double y_meas = s[E_OUT_SCALE + j] * m->r[OFF_Y[j]] + s[E_OUT_OFFSET + j];
+        double y_meas_prev = at_rest(m) ? y_meas : s[A_Y_WINDOW + j * D + D - 1];
+        double y_ref = s[E_OUT_SCALE + j] * m->r[OFF_Y_REF[j]] + s[E_OUT_OFFSET + j];
+        w->y_meas[j] = y_meas;
+        w->error[j] = y_ref - y_meas;
+        w->change[j] = y_meas_prev - y_meas;
+    }
+    for (int i = 0; i < NI; i++) {
+        double u_b = 0.0;
+        if (s[S_FEEDBACK] != 0.0)
+            u_b = m->r[OFF_k_p] * paired(s + E_G_P, i, w->error) + m->r[OFF_k_d] * paired(s + E_G_D, i, w->change);
+        w->u_b[i] = u_b;
+        w->u[i] = control_law((int)s[S_LAW], s[A_U_WINDOW + i * D + D - 1], s[E_U_F + i], s[E_U_F_PREV + i], u_b);
+        w->u_bar[i] = saturation(w->u[i], s[E_U_MIN + i], s[E_U_MAX + i]);
+    }
+}
+
+static void outputs_nan(ModelInstance *m) {
+    for (int i = 0; i < NI; i++) m->r[OFF_U[i]] = m->r[OFF_U_F[i]] = m->r[OFF_U_B[i]] = NAN;
 }
 
 void model_outputs(ModelInstance *m) {
@@ -304,19 +353,18 @@ void model_outputs(ModelInstance *m) {
         s[S_HOLD] = 0.0;
         return;
     }
-    if (s[S_DIVERGED_AT] >= 0.0) {
-        m->r[OFF_u] = m->r[OFF_u_f] = m->r[OFF_u_b] = NAN;
+    if (s[S_DIVERGED_AT] >= 0.0 || prepare(m) != 0) { /* doStep says why */
+        outputs_nan(m);
         return;
     }
-    if (prepare(m) != 0) { /* doStep says why */
-        m->r[OFF_u] = m->r[OFF_u_f] = m->r[OFF_u_b] = NAN;
-        return;
-    }
-    Law law = apply_law(m);
+    apply_law(m);
+    Scratch *w = (Scratch *)m->model_data;
     /* in the plant's units as esn-fmu logs them (LOG_UNITS): u and u^f inputs, u^b an increment */
-    m->r[OFF_u] = s[S_IN_SCALE] * law.u_bar + s[S_IN_OFFSET];
-    m->r[OFF_u_f] = s[S_IN_SCALE] * s[S_U_F] + s[S_IN_OFFSET];
-    m->r[OFF_u_b] = s[S_IN_SCALE] * law.u_b;
+    for (int i = 0; i < NI; i++) {
+        m->r[OFF_U[i]] = s[E_IN_SCALE + i] * w->u_bar[i] + s[E_IN_OFFSET + i];
+        m->r[OFF_U_F[i]] = s[E_IN_SCALE + i] * s[E_U_F + i] + s[E_IN_OFFSET + i];
+        m->r[OFF_U_B[i]] = s[E_IN_SCALE + i] * w->u_b[i];
+    }
 }
 
 int model_do_step(ModelInstance *m, double t, double h) {
@@ -343,8 +391,11 @@ int model_do_step(ModelInstance *m, double t, double h) {
                  m->r[OFF_forgetting_factor]);
         return fail(m, message);
     }
-    Law law = apply_law(m);
-    if (!(isfinite(law.y_meas) && isfinite(law.u) && isfinite(s[S_S_RLS]))) {
+    apply_law(m);
+    int finite = isfinite(s[S_S_RLS]);
+    for (int j = 0; j < NO; j++) finite = finite && isfinite(scratch->y_meas[j]);
+    for (int i = 0; i < NI; i++) finite = finite && isfinite(scratch->u[i]);
+    if (!finite) {
         char message[160];
         s[S_DIVERGED_AT] = s[S_K];
         s[S_REPORTED] = 1.0;
@@ -353,20 +404,27 @@ int model_do_step(ModelInstance *m, double t, double h) {
         model_outputs(m);
         return fail(m, message);
     }
-    double *y_window = s + A_Y_WINDOW, *u_window = s + A_U_WINDOW;
-    if (at_rest(m)) /* the plant has been at rest: y's history is its first measurement */
-        for (int i = 0; i < D; i++) y_window[i] = law.y_meas;
-    for (int i = 0; i < D - 1; i++) y_window[i] = y_window[i + 1];
-    y_window[D - 1] = law.y_meas;
-    for (int i = 0; i < D - 1; i++) u_window[i] = u_window[i + 1];
-    u_window[D - 1] = law.u_bar;
-    s[S_U_F_PREV] = s[S_U_F];
+    for (int j = 0; j < NO; j++) {
+        double *y_window = s + A_Y_WINDOW + j * D;
+        if (at_rest(m)) /* the plant has been at rest: y's history is its first measurement */
+            for (int t = 0; t < D; t++) y_window[t] = scratch->y_meas[j];
+        for (int t = 0; t < D - 1; t++) y_window[t] = y_window[t + 1];
+        y_window[D - 1] = scratch->y_meas[j];
+    }
+    for (int i = 0; i < NI; i++) {
+        double *u_window = s + A_U_WINDOW + i * D;
+        for (int t = 0; t < D - 1; t++) u_window[t] = u_window[t + 1];
+        u_window[D - 1] = scratch->u_bar[i];
+        s[E_U_F_PREV + i] = s[E_U_F + i];
+    }
     if (s[S_LEARNS] != 0.0) { /* both reservoirs, for step k+1 */
-        double preview[D];
-        for (int i = 0; i < D; i++) preview[i] = s[S_OUT_SCALE] * m->r[OFF_y_ref_preview + i] + s[S_OUT_OFFSET];
+        double *preview = scratch->preview;
+        for (int j = 0; j < NO; j++)
+            for (int t = 0; t < D; t++)
+                preview[j * D + t] = s[E_OUT_SCALE + j] * m->r[OFF_PREVIEW[j] + t] + s[E_OUT_OFFSET + j];
         matvec_rows_pair(s + A_W_RT, s + A_X_C, s + A_X_L, scratch->h, scratch->h2, R);
         leaky_tanh(s + A_X_C, s + A_W_INT, preview, s[S_LEAK], scratch->h, scratch->em1, scratch->bits);
-        leaky_tanh(s + A_X_L, s + A_W_INT, y_window, s[S_LEAK], scratch->h2, scratch->em1, scratch->bits);
+        leaky_tanh(s + A_X_L, s + A_W_INT, s + A_Y_WINDOW, s[S_LEAK], scratch->h2, scratch->em1, scratch->bits);
     }
     s[S_K] += 1.0;
     s[S_PREPARED] = 0.0;
@@ -418,8 +476,8 @@ int model_instantiate(ModelInstance *m) {
         return fail(m, message);
     }
     free(path);
-    if (memcmp(data, MAGIC, sizeof MAGIC) != 0 || read_u32(data + 8) != 1 || read_u32(data + 12) != R ||
-        read_u32(data + 16) != D) {
+    if (memcmp(data, MAGIC, sizeof MAGIC) != 0 || read_u32(data + 8) != 2 || read_u32(data + 12) != R ||
+        read_u32(data + 16) != D || read_u32(data + 20) != NI || read_u32(data + 24) != NO) {
         free(data);
         return fail(m, "the controller's state is not one this FMU was built for");
     }
@@ -434,13 +492,13 @@ int model_restart(ModelInstance *m) {
     Scratch *scratch = (Scratch *)m->model_data;
     const unsigned char *data = scratch->resource;
     double *s = STORE(m);
-    s[S_LAW] = read_u32(data + 20);
-    s[S_FEEDFORWARD] = read_u32(data + 24);
-    s[S_FEEDBACK] = read_u32(data + 28);
-    s[S_LEARNS] = read_u32(data + 32);
-    const unsigned char *p = data + 40;
+    s[S_LAW] = read_u32(data + 28);
+    s[S_FEEDFORWARD] = read_u32(data + 32);
+    s[S_FEEDBACK] = read_u32(data + 36);
+    s[S_LEARNS] = read_u32(data + 40);
+    const unsigned char *p = data + 48;
     for (int i = 0; i < N_SAVED_SCALARS; i++, p += 8) s[i] = read_f64(p);
-    for (int i = 0; i < N_SAVED_ARRAYS; i++, p += 8) s[A_W_RT + i] = read_f64(p);
+    for (int i = 0; i < N_SAVED; i++, p += 8) s[E_U_MIN + i] = read_f64(p);
     s[S_PREPARED] = 0.0;
     s[S_REPORTED] = 0.0;
     s[S_FRESH] = 1.0;

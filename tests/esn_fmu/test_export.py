@@ -345,6 +345,86 @@ def test_the_exported_controller_continues_the_saved_one_exactly_with_sensor_noi
     assert np.ptp(got[1 if method in ("esn", "tesn") else 0]) > 0  # the controller acts
 
 
+MIMO_EXPORTS = {  # plant -> (the controller's P-D settings), the plant's default tracking
+    "quadruple_tank": {},
+    "quadruple_tank.fmu": {},  # the zoo's FMU: its scaling from run.json, its declared units
+    "mixing_tank": {"gain_p": ((1.0, 1.0), (1.0, -1.0)), "k_p": 1e-2, "k_d": 1e-4},
+}
+
+
+@pytest.mark.parametrize(
+    "plant, method, fmi_version",
+    [
+        ("quadruple_tank", "esn+fb", 3),
+        ("quadruple_tank", "esn+fb", 2),
+        ("quadruple_tank", "tesn", 3),
+        ("mixing_tank", "esn+fb", 3),
+        ("mixing_tank", "fb", 2),
+        ("quadruple_tank.fmu", "esn+fb", 2),
+    ],
+)
+def test_an_exported_mimo_controller_continues_the_saved_one_exactly(
+    tmp_path, plant, method, fmi_version
+):
+    """Two inputs, two outputs: a variable per element named after the plant's (``y_h1``,
+    ``u_v2``), in its units; given esn-fmu's own measurements of the built-in plant and the
+    references with their previews, the FMU applies the inputs esn-fmu's continued run applies,
+    every element, learning on (with a pairing, and with a full gain matrix)."""
+    from esn_fmu import MimoPlantConfig
+    from esn_fmu.export import signal_names, from_run
+
+    name = plant.removesuffix(".fmu")
+    config = RunConfig(
+        method=method,
+        plant=MimoPlantConfig(name)
+        if name == plant
+        else FmuPlantConfig(path=build_fmu(name, 3), inputs=("v1", "v2"), outputs=("h1", "h2")),
+        controller=ControllerConfig(**MIMO_EXPORTS[plant]),
+        steps=300,
+    )
+    trained, continued = tmp_path / "trained", tmp_path / "continued"
+    run(config, [2], trained, executor="inprocess")
+    steps = 600
+    run(replace(config, steps=steps + DELTA), [2], continued, init_from=trained)
+    log = read_log(continued).sort_values("k")
+    fmu = export_controller(tmp_path / "c.fmu", run=trained, seed=2, fmi_version=fmi_version)
+    export = from_run(trained, 2)
+    names = signal_names(export)
+    md = read_model_description(fmu)
+    declared = {v.name.split("[")[0]: v for v in md.modelVariables}
+    assert [names["y"][j] for j in range(export.layout.p)] == [
+        f"y_{o}" for o in export.layout.outputs
+    ]
+    assert [names["u"][i] for i in range(export.layout.m)] == [
+        f"u_{n}" for n in export.layout.inputs
+    ]
+    assert {name for role in names.values() for name in role} <= set(declared)
+    units = [declared[f"y_{o}"].declaredType or declared[f"y_{o}"] for o in export.layout.outputs]
+    assert [getattr(u, "unit", None) for u in units] == list(export.output_units)
+    slave = _Slave(fmu).start(start_at_rest=False)
+    got = np.empty((3, export.layout.m, steps))
+    try:
+        for k in range(steps):
+            values = {}
+            for j, out in enumerate(export.layout.outputs):
+                y_ref = log[f"y_ref[{out}]"].to_numpy()
+                values[names["y"][j]] = log[f"y_meas[{out}]"].to_numpy()[k]
+                values[names["y_ref"][j]] = y_ref[k]
+                values[names["y_ref_preview"][j]] = y_ref[k + 1 : k + 1 + DELTA]
+            slave.set(**values)
+            for role_index, role in enumerate(("u", "u_f", "u_b")):
+                got[role_index, :, k] = slave.get(*names[role])
+            slave.step()
+    finally:
+        slave.close()
+    for role_index, name in enumerate(("u_bar", "u_f", "u_b")):
+        for i, element in enumerate(export.layout.inputs):
+            expected = log[f"{name}[{element}]"].to_numpy()[:steps]
+            scale = np.max(np.abs(expected)) or 1.0
+            assert np.max(np.abs(got[role_index, i] - expected)) <= 1e-9 * scale, (name, element)
+    assert all(np.ptp(got[0, i]) > 0 for i in range(export.layout.m))  # both inputs act
+
+
 @pytest.fixture(scope="module")
 def paper_controller(tmp_path_factory) -> tuple[Path, Path]:
     """An ESN+FB controller trained 300 steps on the paper's plant, exported as FMI 2 and 3."""
@@ -558,6 +638,26 @@ def test_a_fresh_controller_exported_from_a_config_is_a_fresh_run_of_that_seed(t
         _closed_loop(tmp_path / "fresh.fmu", fmu_path, -40.0, 3, tmp_path, tmp_path), 1500
     )
     assert np.max(np.abs(got - expected)) / np.max(np.abs(expected)) <= 1e-9
+
+
+def test_the_command_line_exports_a_mimo_controller_from_a_run_and_from_a_study_file(
+    tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    run_argv = ["run", "--plant", "two_zone", "--steps", "60", "--seeds", "1", "--quiet"]
+    assert main([*run_argv, "--out", "r"]) == 0
+    assert main(["export-controller", "--from", "r", "--seed", "0", "--out", "a.fmu"]) == 0
+    (tmp_path / "study.toml").write_text('method = "esn+fb"\n[plant]\nname = "two_zone"\n')
+    assert (
+        main(["export-controller", "--config", "study.toml", "--seed", "0", "--out", "b.fmu"]) == 0
+    )
+    for fmu in ("a.fmu", "b.fmu"):
+        md = read_model_description(tmp_path / fmu)
+        names = {v.name.split("[")[0] for v in md.modelVariables}
+        zone = read_log(tmp_path / "r").filter(like="y[").columns
+        outputs = [c[2:-1] for c in zone]
+        assert {f"y_{o}" for o in outputs} | {f"y_ref_preview_{o}" for o in outputs} <= names
+        assert validate_fmu(str(tmp_path / fmu)) == []
 
 
 @pytest.mark.parametrize(

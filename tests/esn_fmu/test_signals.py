@@ -230,5 +230,5 @@ def test_a_mimo_run_logs_each_element_saves_its_controllers_and_continues_exactl
     whole_log = read_log(tmp_path / "whole")
     pd.testing.assert_frame_equal(joined, whole_log)
 
-    with pytest.raises(ConfigError, match="controls 2 inputs and 2 outputs"):
+    with pytest.raises(ConfigError, match="ran a plant object .* cannot be exported"):
         export_controller(tmp_path / "c.fmu", run=tmp_path / "whole", seed=0)
