@@ -304,15 +304,11 @@ def run_chunk(
     if init is not None:
         record["warm_start"] = sim.warm_start
     if failure is not None:
+        kept = f"steps {sim.k_start} to {sim.k - 1}" if sim.steps_done else "no step"
         record.update(
             status="failed",
             steps_logged=sim.steps_done,
-            error=f"{failure}; "
-            + (
-                f"the log keeps steps {sim.k_start} to {sim.k - 1} of seeds "
-                if sim.steps_done
-                else "the log keeps no step of seeds "
-            )
-            + f"{int(sim.seeds[0])}..{int(sim.seeds[-1])}",
+            error=f"{failure}; the log keeps {kept} of seeds "
+            f"{int(sim.seeds[0])}..{int(sim.seeds[-1])}",
         )
     return record

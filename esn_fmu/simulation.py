@@ -16,11 +16,10 @@ not grow with the run length.  :func:`simulate` collects everything into a
 
 from __future__ import annotations
 
-import typing
-
 import logging
 import threading
 import time
+import typing
 from dataclasses import dataclass, field, replace
 from typing import Iterator, Literal
 
@@ -237,10 +236,13 @@ class StepperLoop:
 
     def restore_plant(self, state: np.ndarray | None, k: int) -> bool:
         """Put the plant's saved state back (after :meth:`reset`); False if it cannot take one
-        (it stays at rest)."""
-        if state is None or self.plant.state() is None:
+        (its ``restore`` refuses with ``NotImplementedError``: it stays at rest)."""
+        if state is None:
             return False
-        self.plant.restore(state, k)
+        try:
+            self.plant.restore(state, k)
+        except NotImplementedError:
+            return False
         self._y = np.asarray(state[:, : self._p], dtype=np.float64).copy()
         self._compiled = self.plant.compiled_step()
         return True

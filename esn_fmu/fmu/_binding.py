@@ -123,10 +123,14 @@ class Binding:
         must declare ``canGetAndSetFMUstate`` and ``canSerializeFMUstate`` too)."""
         return bool(self.state_calls) and all(hasattr(self, n) for n in self.state_calls.values())
 
+    def _state_functions(self) -> dict[str, Callable[..., int]]:
+        """:attr:`state_calls` as this library's functions, by key."""
+        return {key: getattr(self, name) for key, name in self.state_calls.items()}
+
     def serialize_state(self, comp: Any) -> tuple[int, bytes]:
         """The instance's FMU state, serialized: ``(status, bytes)`` (the worst status of the
         get, size and serialize calls; no bytes if one failed)."""
-        call = {key: getattr(self, name) for key, name in self.state_calls.items()}
+        call = self._state_functions()
         state = ctypes.c_void_p()
         status = call["get"](comp, ctypes.byref(state))
         if status > 1:
@@ -145,7 +149,7 @@ class Binding:
     def deserialize_state(self, comp: Any, data: bytes) -> int:
         """Put a state :meth:`serialize_state` gave back into the instance; the worst status of
         the deserialize and set calls."""
-        call = {key: getattr(self, name) for key, name in self.state_calls.items()}
+        call = self._state_functions()
         state = ctypes.c_void_p()
         buffer = (ctypes.c_uint8 * len(data)).from_buffer_copy(data)
         status = call["deserialize"](comp, buffer, len(data), ctypes.byref(state))

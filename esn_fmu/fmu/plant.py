@@ -1105,7 +1105,10 @@ class FmuPlant(PlantBase):
     def restore(self, state: np.ndarray, k: int) -> None:
         """Put :meth:`state`'s rows back into the instances :meth:`reset` made (one row per
         seed, in their order), the next step being ``k``.  An FMU that refuses a saved state (not
-        one of its own: another FMU, or another version of it) is an :class:`FMUError`."""
+        one of its own: another FMU, or another version of it) is an :class:`FMUError`; an FMU
+        that cannot take a state back refuses with ``NotImplementedError``, as any plant does."""
+        if not self.can_save_state:
+            raise NotImplementedError(f"FMU {self.archive.name} cannot restore a state")
         state = np.asarray(state, dtype=np.float64)
         at = len(self._output.index)
         if self.model_exchange:
