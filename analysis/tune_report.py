@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from esn_fmu.tuning import open_study, read_study, trial_run
+from esn_fmu.tuning import DIVERGED_PENALTY, open_study, read_study, trial_run
 
 __all__ = ["write_report", "MIN_TRIALS_FOR_IMPORTANCE", "importances"]
 
@@ -177,7 +177,13 @@ def _markdown(summary: dict[str, Any], found: dict[str, float]) -> str:
             was = "" if given is None else f"{given['params'][name]:.4g}"
             share = f"{found[name]:.2f}" if name in found else ""
             lines.append(f"| {name} | {was} | {value:.4g} | {share} |")
-        lines += ["", "| | trial | score | transient MAE % | final MAE % | diverged |"]
+        lines += [
+            "",
+            "The score is the seeds' mean of transient plus final MAE (a diverged seed counts "
+            f"{DIVERGED_PENALTY:g}); the MAE columns are means over the seeds that stayed finite.",
+            "",
+            "| | trial | score | transient MAE % | final MAE % | diverged |",
+        ]
         lines += ["| --- | --- | --- | --- | --- | --- |"]
         for label, t in (("as given", given), ("best", best)):
             if t is None:

@@ -753,7 +753,6 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     if trials is None and args.timeout is None:
         trials = _TUNE_TRIALS
     total = (trials or 0) * len(seeds) * config.steps
-    best: list[float] = []
     with (
         _executor(args) as executor,
         ProgressDisplay(
@@ -766,9 +765,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     ):
 
         def on_trial(record: dict[str, Any]) -> None:
-            if record["state"] == "COMPLETE":
-                best.append(record["value"])
-            low = min(best) if best else float("nan")
+            low = record["best_so_far"]  # over the whole study, a resumed one's too
             bar.set_description(f"tune: trial {record['number']}, best {low:.4g}")
             if not (args.quiet or bar.terminal):
                 progress_logger.info(
@@ -778,7 +775,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
                     record["value"],
                     low,
                     record["trial_s"],
-                    "" if trials is None else f", {record['number'] + 1}/{trials}",
+                    "" if trials is None else f", {record['trials_done']}/{trials}",
                 )
 
         result = tune(

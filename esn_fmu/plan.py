@@ -165,6 +165,12 @@ class RunPlan:
         # links resolved and the path made absolute (or the store opened), before anything is
         # locked or deleted
         location = resolve_output(out, options.storage_options)
+        if init is not None and location.holds(init.location):
+            raise ConfigError(
+                f"--out {location.display()!r}: this run reads its controllers from "
+                f"{init.location.display()!r} (--init-from), and a run never writes over what it "
+                "reads: choose another --out"
+            )
         return cls(
             config,
             seed_array,

@@ -143,6 +143,14 @@ class Location:
         """``name`` inside this location, as messages show it."""
         return f"{self.uri.rstrip('/')}/{name}" if name else self.uri
 
+    def holds(self, other: "Location") -> bool:
+        """Whether ``other`` is this location or lies inside it (what replacing this one would
+        delete or write over)."""
+        if type(other) is not type(self):
+            return False
+        mine, theirs = self.uri.rstrip("/"), other.uri.rstrip("/")
+        return theirs == mine or theirs.startswith(mine + "/")
+
     # what a run directory needs; each kind of location implements every one (pragma: the abstract
     # ones)
 

@@ -15,7 +15,7 @@ What a study directory holds (one owner of the layout: this module)::
     OUT/trials/NNNNN/          each trial's run (read_log / read_manifest like any run)
     OUT/best.toml              the best configuration as a study file (esn-fmu run --config)
     OUT/tune.json              the summary: best and given trials, every trial, the overhead
-                               (written at the end, and whenever a trial is the best so far)
+                               (written after every trial, and at the end)
 
 Determinism: trials run one after another (or ``parallel_trials`` at once), and the sampler of
 the trials after n finished ones is seeded from the study's seed and n, so the same command gives
@@ -41,6 +41,7 @@ from ._version import __version__
 from .config import RunConfig, read_toml, study_config
 from .digest import file_sha256
 from .errors import ConfigError, EsnFmuError, OutputError
+from .storage import RunLock, locate
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -226,16 +227,59 @@ def search_space(
     for name, bounds in chosen.items():
         if name not in SPACE:
             raise ConfigError(f"tune: unknown parameter {name!r}: choose from {', '.join(SPACE)}")
-        if name == "step_factor" and config.fmu is None:
+        unused = _unused_by(config, name)
+        if unused is not None:
             if search is None:
                 continue
-            raise ConfigError(
-                "tune: step_factor scales an FMU's sample period; the built-in plants have a fixed "
-                "one"
-            )
+            raise ConfigError(f"tune: {name} {unused}: searching it would change nothing")
         dim = SPACE[name]
         out[name] = dim if bounds is None else dim.within(*bounds)
+        _check_range(config, out[name])
+    if not out:
+        raise ConfigError(f"tune: {config.method.spec.label} has nothing to search")
     return out
+
+
+_FEEDBACK = ("k_p", "k_d")
+"""What only a method with the P-D feedback uses."""
+
+
+def _unused_by(config: RunConfig, name: str) -> str | None:
+    """Why ``config``'s run does not use the hyperparameter ``name`` (``None``: it does)."""
+    spec = config.method.spec
+    if name == "step_factor" and config.fmu is None:
+        return "scales an FMU's sample period; the built-in plants have a fixed one"
+    if name in _FEEDBACK and not spec.feedback:
+        return f"is a gain of the P-D feedback, which {spec.label} does not have"
+    if name not in _FEEDBACK and name != "step_factor" and not spec.feedforward:
+        return f"is a hyperparameter of the ESN, which {spec.label} does not have"
+    return None
+
+
+def _check_range(config: RunConfig, dim: Dimension) -> None:
+    """Refuse, before any trial, a range whose ends the controller refuses (a leak rate of 5, a
+    negative spectral radius), and one that does not hold the configuration as given (the
+    study's first trial is that configuration, so the best is never worse than it)."""
+    if dim.scale == "factor":
+        if 1.0 not in dim.choices:
+            raise ConfigError(
+                f"tune: step_factor={dim.low:g}:{dim.high:g} leaves out 1 (the FMU's own sample "
+                "period, the configuration as given): widen the range to hold 1"
+            )
+        return
+    field_name = dim.path.split(".", 1)[1]
+    for end in (dim.low, dim.high):
+        try:
+            replace(config.controller, **{field_name: end})
+        except ConfigError as exc:
+            raise ConfigError(f"tune: {dim.name}={dim.low:g}:{dim.high:g}: {exc}") from None
+    given = getattr(config.controller, field_name)
+    if isinstance(given, (int, float)) and not dim.low <= float(given) <= dim.high:
+        raise ConfigError(
+            f"tune: {dim.name}={dim.low:g}:{dim.high:g} does not hold the configuration as given "
+            f"({dim.name}={float(given):g}), the study's first trial: widen the range to hold it, "
+            f"or give {dim.name} inside it"
+        )
 
 
 def _apply(
@@ -254,18 +298,18 @@ def _apply(
 
 
 def _given_values(config: RunConfig, space: Mapping[str, Dimension]) -> dict[str, float] | None:
-    """The configuration as given, as what the sampler draws (the study's first trial), cut
-    into the searched ranges; ``None`` if a value is a distribution (drawn per seed, not one
-    point)."""
+    """The configuration as given, as what the sampler draws (the study's first trial; each
+    value lies in its range, :func:`search_space` checked that); ``None`` if a value is a
+    distribution (drawn per seed, not one point)."""
     out = {}
     for name, dim in space.items():
         if dim.scale == "factor":
-            out[dim.key] = 1.0 if 1.0 in dim.choices else dim.choices[0]
+            out[dim.key] = 1.0
             continue
         value = getattr(config.controller, dim.path.split(".", 1)[1])
         if not isinstance(value, (int, float)):
             return None
-        out[dim.key] = dim.drawn(min(max(float(value), dim.low), dim.high))
+        out[dim.key] = dim.drawn(float(value))
     return out
 
 
@@ -356,18 +400,18 @@ def run_errors(run_dir: str | os.PathLike[str], steps: int) -> "pd.DataFrame":
 
 
 def score_run(run_dir: str | os.PathLike[str], steps: int) -> tuple[float, dict[str, float]]:
-    """A run's score (:func:`objective`) and its median seed's transient and final MAE (%) and
-    diverged seeds, from its log (``steps``: the run's closed-loop steps; several outputs:
-    :func:`run_errors`)."""
+    """A run's score (:func:`objective`) and the mean over its seeds that stayed finite of their
+    transient and final MAE (%; the two add up to the score when no seed diverged or was capped)
+    and the diverged seeds, from its log (``steps``: the run's closed-loop steps; several
+    outputs: :func:`run_errors`)."""
     errors = run_errors(run_dir, steps)
+    finite = ~errors["diverged"].to_numpy()
     return objective(errors), {
-        "transient_mae_pct": float(np.nanmedian(errors["transient"]))
-        if (~errors["diverged"]).any()
+        "transient_mae_pct": float(np.mean(errors["transient"][finite]))
+        if finite.any()
         else math.nan,
-        "final_mae_pct": float(np.nanmedian(errors["final"]))
-        if (~errors["diverged"]).any()
-        else math.nan,
-        "diverged": int(errors["diverged"].sum()),
+        "final_mae_pct": float(np.mean(errors["final"][finite])) if finite.any() else math.nan,
+        "diverged": int((~finite).sum()),
     }
 
 
@@ -481,6 +525,8 @@ def _require_optuna() -> Any:
 def _identity(config: RunConfig, seeds: list[int], space: Mapping[str, Dimension]) -> dict:
     """What a study is of: ``--resume`` refuses a study of anything else."""
     fmu = config.fmu
+    if fmu is not None and not Path(fmu.path).is_file():
+        raise ConfigError(f"FMU {str(fmu.path)!r} does not exist")
     digest = None if fmu is None else file_sha256(fmu.path)
     return {
         "tune_version": TUNE_VERSION,
@@ -500,7 +546,10 @@ def _differences(a: Any, b: Any, where: str = "") -> list[str]:
     return [] if a == b else [f"{where}: {b!r} in the study, {a!r} now"]
 
 
-def _prepare(out: Path, *, resume: bool, overwrite: bool) -> None:
+def _prepare(out: Path, *, resume: bool, overwrite: bool) -> str | None:
+    """Check that ``out`` can take the study, and clear it for a new one (``--overwrite``); what
+    a refusal later must take back: ``"directory"`` (this call made ``out``), ``"files"`` (a
+    new study in an empty or cleared ``out``), ``None`` (a resumed study)."""
     if resume and overwrite:
         raise ConfigError("--resume and --overwrite exclude each other")
     if out.exists() and not out.is_dir():
@@ -509,7 +558,8 @@ def _prepare(out: Path, *, resume: bool, overwrite: bool) -> None:
     if resume:
         if not journal.is_file():
             raise ConfigError(f"--resume: {str(out)!r} holds no study ({JOURNAL} is missing)")
-        return
+        return None
+    made = "files" if out.exists() else "directory"
     if out.exists() and any(out.iterdir()):
         if not overwrite:
             raise OutputError(
@@ -529,6 +579,7 @@ def _prepare(out: Path, *, resume: bool, overwrite: bool) -> None:
             elif target.exists():
                 target.unlink()
     out.mkdir(parents=True, exist_ok=True)
+    return made
 
 
 _OWN = (JOURNAL, TRIALS, BEST, SUMMARY, "report", f".{BEST}.tmp", f".{SUMMARY}.tmp")
@@ -609,62 +660,127 @@ def tune(
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ConfigError("tune: every trial needs at least one seed")
+    if isinstance(study_seed, bool) or not isinstance(study_seed, int) or study_seed < 0:
+        raise ConfigError(f"tune: study_seed={study_seed!r} must be an integer >= 0")
     space = search_space(config, search)
-    if "://" in os.fspath(out):
-        raise ConfigError(
-            f"tune --out {str(out)!r}: a study lives on a local disk (Optuna's journal file); give "
-            "a local directory (the trials' runs may still be scaled out with --scheduler)"
-        )
+    out = _study_directory(out)
     clock = {"started": time.perf_counter(), "runs_s": 0.0}  # the study's cost is the rest
-    out = Path(out)
     identity = _identity(config, seeds, space)
     step = _own_step(config)
-    _prepare(out, resume=resume, overwrite=overwrite)
-    study = _open_study(optuna, out, identity, study_seed, resume=resume)
-    if not resume:
-        given = _given_values(config, space)
-        if given is not None:
-            study.enqueue_trial(given, user_attrs={"given": True})
     run_options = dict(run_options or {})
     run_options.setdefault("chunk_size", _spread(len(seeds), run_options.get("workers")))
     parallel = run_options.get("executor", "auto")
     parallel = parallel if not isinstance(parallel, str) else "processes"
-    running = _Study(out, study, optuna, config, seeds, space, step, clock)
+    parents = [p for p in out.parents if not p.exists()]  # made for the lock, taken back
+    out.parent.mkdir(parents=True, exist_ok=True)  # if refused
+    made = running = None
+    try:
+        with RunLock(out):  # one writer per study, as per run, from before --overwrite deletes
+            made = _prepare(out, resume=resume, overwrite=overwrite)
+            study = _open_study(optuna, out, identity, study_seed, resume=resume)
+            if not resume:
+                given = _given_values(config, space)
+                if given is not None:
+                    study.enqueue_trial(given, user_attrs={"given": True})
+            running = _Study(out, study, optuna, config, seeds, space, step, clock)
+            _run_study(
+                running,
+                trials,
+                timeout,
+                parallel_trials,
+                study_seed,
+                run_options,
+                parallel,
+                on_trial,
+            )
+            return running.finish()
+    except (ConfigError, OutputError):
+        # refused (a study of something else, the config as given cannot run, another writer):
+        # a new study leaves nothing behind
+        if made is not None and not (running is not None and running.complete()):
+            _remove_study(out, made)
+        for folder in parents:  # deepest first
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+        raise
+
+
+def _run_study(
+    running: "_Study",
+    trials: int | None,
+    timeout: float | None,
+    parallel_trials: int,
+    study_seed: int,
+    run_options: dict[str, Any],
+    parallel: Any,
+    on_trial: Callable[[dict[str, Any]], None] | None,
+) -> None:
+    """Run trials until the budget is spent, ``tune.json`` and ``best.toml`` written after
+    every batch (an interrupted study lists every trial that finished)."""
+    study, optuna = running.study, running.optuna
     ran = 0  # trials run in this call: a wall time runs at least one
-    best_so_far = min((t.value for t in running.complete()), default=math.inf)
     while True:
         used = _budget_used(study)
         if trials is not None and used >= trials:
             break
-        if timeout is not None and ran and time.perf_counter() - clock["started"] >= timeout:
+        if (
+            timeout is not None
+            and ran
+            and time.perf_counter() - running.clock["started"] >= timeout
+        ):
             break
         n = min(parallel_trials, trials - used) if trials is not None else parallel_trials
         ran += n
         study.sampler = _sampler(optuna, study_seed, used, parallel=n > 1)
-        for record in running.run_trials(n, run_options, parallel):
+        records = running.run_trials(n, run_options, parallel)
+        running.write_summary()
+        for record in records:
             if on_trial is not None:
                 on_trial(record)
-            if record["state"] == "COMPLETE" and record["value"] < best_so_far:
-                best_so_far = record["value"]  # tune.json and best.toml follow the best
-                running.write_summary()
-    return running.finish()
+
+
+def _study_directory(out: str | os.PathLike[str]) -> Path:
+    """The local directory a study lives in (``file://`` taken as ``run`` takes it, links
+    resolved); an object store is refused (Optuna's journal is a local file)."""
+    location = locate(out, write=True)
+    if not location.is_local:
+        raise ConfigError(
+            f"tune --out {str(out)!r}: a study lives on a local disk (Optuna's journal file); give "
+            "a local directory (the trials' runs may still be scaled out with --scheduler)"
+        )
+    return Path(location.path) if "://" in os.fspath(out) else Path(out)  # as given, to show
+
+
+def _remove_study(out: Path, made: str) -> None:
+    """Take back what a refused new study wrote: its files, and ``out`` itself if this call
+    made it (``made``: ``"directory"`` or ``"files"``)."""
+    for name in _OWN:
+        target = out / name
+        if target.is_dir():
+            shutil.rmtree(target)
+        elif target.exists():
+            target.unlink()
+    if made == "directory":
+        shutil.rmtree(out, ignore_errors=True)
 
 
 def _open_study(optuna: Any, out: Path, identity: dict, study_seed: int, *, resume: bool) -> Any:
     """The study in ``out``: a new one recording what it is of, or (``resume``) the one there,
     refused if it is of anything else; its interrupted trials failed and queued again with their
     parameters."""
-    study = optuna.create_study(
-        study_name=STUDY_NAME,
-        storage=_storage(out),
-        direction="minimize",
-        load_if_exists=resume,
-        sampler=_sampler(optuna, study_seed, 0),
-    )
     if not resume:
+        study = optuna.create_study(
+            study_name=STUDY_NAME,
+            storage=_storage(out),
+            direction="minimize",
+            sampler=_sampler(optuna, study_seed, 0),
+        )
         study.set_user_attr("identity", identity)
         study.set_user_attr("study_seed", study_seed)
         return study
+    study = _load(optuna, out, _sampler(optuna, study_seed, 0))  # reads; writes nothing
     recorded = study.user_attrs.get("identity")
     problems = _differences(identity, recorded) if recorded is not None else ["no identity"]
     if problems:
@@ -838,6 +954,10 @@ class _Study:
         else:  # trials at once: the batch's wall time
             self.clock["runs_s"] += time.perf_counter() - r0
         records = [self._tell(t, v, o, t0) for t, v, o in zip(asked, values, outcomes)]
+        best = min((t.value for t in self.complete()), default=math.nan)
+        used = _budget_used(self.study)
+        for record in records:  # the whole study's, a resumed one's too
+            record["best_so_far"], record["trials_done"] = best, used
         for outcome in outcomes:  # what stops the study, once every trial is told
             if isinstance(outcome, OutputError):  # where trials are written, not what they try
                 raise outcome
@@ -959,14 +1079,27 @@ def _storage(out: Path) -> Any:
     return JournalStorage(JournalFileBackend(str(out / JOURNAL)))
 
 
+def _load(optuna: Any, out: Path, sampler: Any = None) -> Any:
+    """The study in ``out``'s journal, read without writing; a damaged journal is a
+    :class:`ConfigError` saying so."""
+    try:
+        lines = (out / JOURNAL).read_bytes().split(b"\n")
+        for line in lines[:-1]:  # the last, unterminated, is a write cut short: Optuna skips it
+            json.loads(line.decode("utf-8"))
+        return optuna.load_study(study_name=STUDY_NAME, storage=_storage(out), sampler=sampler)
+    except (ValueError, UnicodeDecodeError, KeyError, TypeError) as exc:  # JSONDecodeError too
+        raise ConfigError(
+            f"{str(out / JOURNAL)!r} is damaged ({type(exc).__name__}: {exc}); the study cannot "
+            "be resumed: start it again with --overwrite"
+        ) from None
+
+
 def open_study(out: str | os.PathLike[str]) -> Any:
     """The Optuna study in the study directory ``out`` (for Optuna's own analysis tools)."""
-    _require_optuna()
-    import optuna
-
+    optuna = _require_optuna()
     if not (Path(out) / JOURNAL).is_file():
         raise ConfigError(f"{str(out)!r} holds no tune study ({JOURNAL} is missing)")
-    return optuna.load_study(study_name=STUDY_NAME, storage=_storage(Path(out)))
+    return _load(optuna, Path(out))
 
 
 def read_study(out: str | os.PathLike[str]) -> dict[str, Any]:

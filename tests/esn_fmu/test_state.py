@@ -350,3 +350,31 @@ def test_a_continued_run_checks_the_reference_samples_it_goes_on_to_before_writi
     with pytest.raises(ConfigError, match="reference sample 150 is nan"):
         run(config, range(2), tmp_path / "more", init_from=tmp_path / "first")
     assert not (tmp_path / "more").exists()
+
+
+@pytest.mark.parametrize("options", [{"overwrite": True}, {"resume": True}, {}])
+def test_a_continuation_never_writes_over_the_run_it_reads(tmp_path, options):
+    run(RunConfig(method="esn+fb", steps=30), [0, 1], tmp_path / "s1")
+    before = {p: p.read_bytes() for p in (tmp_path / "s1").rglob("*") if p.is_file()}
+    with pytest.raises(ConfigError, match="a run never writes over what it reads"):
+        run(
+            RunConfig(method="esn+fb", steps=30),
+            [0, 1],
+            tmp_path / "s1",
+            init_from=tmp_path / "s1",
+            **options,
+        )
+    after = {p: p.read_bytes() for p in (tmp_path / "s1").rglob("*") if p.is_file()}
+    assert after == before  # nothing deleted, nothing written
+    read_controller(tmp_path / "s1", seed=1)
+
+
+def test_the_cli_refuses_to_overwrite_the_run_it_continues(run_cli, tmp_path):
+    assert run_cli("run", "--steps", "30", "--seeds", "2", "--out", "s1", "--quiet").returncode == 0
+    refused = run_cli(
+        "run", "--steps", "30", "--seeds", "2", "--out", "s1", "--init-from", "s1", "--overwrite"
+    )
+    assert refused.returncode == 2, refused.stderr
+    assert "never writes over what it reads" in refused.stderr
+    assert "Traceback" not in refused.stderr
+    assert read_controller(tmp_path / "s1", seed=0) is not None

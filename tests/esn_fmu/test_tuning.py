@@ -17,6 +17,7 @@ from esn_fmu.tuning import (
     DIVERGED_PENALTY,
     SPACE,
     objective,
+    open_study,
     read_study,
     search_space,
     seed_errors,
@@ -66,6 +67,23 @@ def test_a_diverged_seed_scores_the_penalty_and_a_wild_one_no_more():
 # -- what is searched ------------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize(
+    "method, name, message",
+    [
+        ("esn", "k_p", "a gain of the P-D feedback, which ESN does not have"),
+        ("tesn", "k_d", "a gain of the P-D feedback, which TESN does not have"),
+        ("fb", "alpha", "a hyperparameter of the ESN, which FB does not have"),
+    ],
+)
+def test_a_hyperparameter_the_method_does_not_have_is_not_searched(tmp_path, method, name, message):
+    config = replace(SMALL, method=method)
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        tune(config, tmp_path / "s", trials=2, search={name: None}, run_options=FAST)
+    assert not (tmp_path / "s").exists()
+    default = set(search_space(config))  # and left out of the default space
+    assert name not in default and default
+
+
 def test_the_default_space_is_the_issues_list_and_the_sample_period_only_for_an_fmu(tmp_path):
     from esn_fmu import FmuPlantConfig
     from plant_models.fmus import build_fmu
@@ -93,6 +111,12 @@ def test_the_default_space_is_the_issues_list_and_the_sample_period_only_for_an_
         ({"forgetting_factor": (0.9, 1.5)}, "[0, 1)"),
         ({"step_factor": None}, "built-in plants have a fixed one"),
         ({}, "nothing to search"),
+        # a range that leaves out the configuration as given (trial 0): refused, never clamped
+        ({"forgetting_factor": (0.1, 0.5)}, "does not hold the configuration as given"),
+        ({"k_p": (0.01, 0.1)}, "(k_p=0.001), the study's first trial"),
+        # a range whose ends the controller refuses: up front, not at a sampled trial
+        ({"leak_rate": (0.0, 5.0)}, "leak_rate=0:5"),
+        ({"spectral_radius": (-5.0, -1.0)}, "spectral_radius=-5:-1"),
     ],
 )
 def test_a_bad_search_is_refused_naming_what_is_wrong(tmp_path, search, message):
@@ -270,7 +294,91 @@ def test_the_configuration_as_given_that_cannot_run_is_refused(tmp_path, monkeyp
 
     monkeypatch.setattr(esn_fmu.runner, "run", refusing)
     with pytest.raises(ConfigError, match="the configuration as given cannot run: FMU"):
-        tune(SMALL, tmp_path / "s", trials=3, seeds=range(2), run_options=FAST)
+        tune(SMALL, tmp_path / "new" / "s", trials=3, seeds=range(2), run_options=FAST)
+    assert not (tmp_path / "new").exists()  # a refusal writes nothing: no journal, no folder
+    monkeypatch.undo()  # the corrected command needs no --overwrite
+    tune(SMALL, tmp_path / "new" / "s", trials=1, seeds=range(2), run_options=FAST)
+
+
+def test_a_study_has_one_writer_and_a_second_one_deletes_nothing(tmp_path):
+    from esn_fmu import OutputError
+    from esn_fmu.storage import RunLock
+
+    tune(SMALL, tmp_path / "s", trials=1, seeds=range(2), run_options=FAST)
+    before = {p: p.read_bytes() for p in (tmp_path / "s").rglob("*") if p.is_file()}
+    with RunLock(tmp_path / "s"):  # another process's study in progress
+        for how in ({"overwrite": True}, {"resume": True}):
+            with pytest.raises(OutputError, match="being written by another esn-fmu process"):
+                tune(SMALL, tmp_path / "s", trials=2, seeds=range(2), run_options=FAST, **how)
+    after = {p: p.read_bytes() for p in (tmp_path / "s").rglob("*") if p.is_file()}
+    assert after == before
+
+
+def test_a_second_tune_process_on_a_live_study_is_refused_and_the_first_finishes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    command = [
+        sys.executable, "-m", "esn_fmu", "tune", "--steps", "300", "--seeds", "2",
+        "--executor", "inprocess", "--search", "k_p", "--out", "s", "--quiet",
+    ]  # fmt: skip
+    first = subprocess.Popen([*command, "--trials", "100000"], cwd=tmp_path)
+    try:
+        deadline = time.monotonic() + 300
+        while not (tmp_path / "s" / "tune.json").is_file() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        for extra in (["--overwrite"], ["--resume"]):
+            second = subprocess.run(
+                [*command, "--trials", "6", *extra], cwd=tmp_path, capture_output=True, text=True
+            )
+            assert second.returncode == 2, second.stderr
+            assert "being written by another esn-fmu process" in second.stderr
+        assert first.poll() is None  # the first goes on, its study untouched
+        first.send_signal(signal.SIGTERM)
+        assert first.wait(timeout=120) == 143
+    finally:
+        first.kill()
+    study = read_study(tmp_path / "s")
+    assert study["trials"] and all(t["state"] != "RUNNING" for t in study["trials"])
+    assert {t.state.name for t in open_study(tmp_path / "s").trials} <= {"COMPLETE", "RUNNING"}
+
+
+def test_a_damaged_journal_is_refused_on_resume_and_a_refused_resume_writes_nothing(tmp_path):
+    tune(SMALL, tmp_path / "s", trials=1, seeds=range(2), run_options=FAST)
+    journal = tmp_path / "s" / "study.journal"
+    kept = journal.read_bytes()
+    with pytest.raises(ConfigError, match="is of something else"):
+        tune(SMALL, tmp_path / "s", trials=2, seeds=range(3), run_options=FAST, resume=True)
+    assert journal.read_bytes() == kept  # no create-study line appended
+    for damage in (b'{"op_code": 0, "worker_id": "x", "study_name": ', b"\xff\xfe\x00"):
+        journal.write_bytes(kept + damage + b"\n")
+        with pytest.raises(ConfigError, match="study.journal' is damaged"):
+            tune(SMALL, tmp_path / "s", trials=2, seeds=range(2), run_options=FAST, resume=True)
+
+
+def test_a_study_seed_is_a_non_negative_integer(tmp_path):
+    with pytest.raises(ConfigError, match="study_seed=-1 must be an integer >= 0"):
+        tune(SMALL, tmp_path / "s", trials=1, study_seed=-1, run_options=FAST)
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_file_uri_names_a_local_study_as_it_names_a_run(tmp_path):
+    result = tune(SMALL, (tmp_path / "s").as_uri(), trials=1, seeds=range(2), run_options=FAST)
+    assert result.out == tmp_path / "s" and (tmp_path / "s" / "tune.json").is_file()
+
+
+def test_the_summary_lists_every_trial_as_it_goes_and_the_metrics_add_up(tmp_path):
+    seen = []
+    tune(
+        SMALL, tmp_path / "s", trials=4, seeds=range(2), run_options=FAST,
+        on_trial=lambda record: seen.append(len(read_study(tmp_path / "s")["trials"])),
+    )  # fmt: skip
+    assert seen == [1, 2, 3, 4]  # tune.json written after each trial, not only on a new best
+    for t in read_study(tmp_path / "s")["trials"]:
+        if t["state"] == "COMPLETE" and t["diverged"] == 0 and t["value"] < 1000:
+            assert t["transient_mae_pct"] + t["final_mae_pct"] == pytest.approx(t["value"])
 
 
 def test_the_command_line_writes_the_study_the_report_and_says_what_it_found(tmp_path, run_cli):
@@ -306,6 +414,8 @@ def test_the_command_line_writes_the_study_the_report_and_says_what_it_found(tmp
         (["--init-from", "r"], "unrecognized arguments: --init-from"),
         (["--storage-option", "anon=true"], "unrecognized arguments: --storage-option"),
         (["--out", "s3://bucket/x"], "local disk"),
+        (["--study-seed", "-1"], "study_seed=-1 must be an integer >= 0"),
+        (["--fmu", "missing.fmu", "--input", "u", "--output", "y"], "missing.fmu"),
     ],
 )
 def test_a_bad_tune_command_is_exit_2_with_nothing_written(tmp_path, run_cli, args, message):
