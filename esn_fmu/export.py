@@ -476,7 +476,6 @@ def controller_model(export: ControllerExport):
         description=f"esn-fmu {spec.label} controller (r={r}, delta={delta}{dims}): "
         f"{export.source}",
         source="esn_controller.c",
-        extra_sources=("sha256.c",),
         variables=variables,
         step_size=export.sample_period,
         folder=SOURCES,

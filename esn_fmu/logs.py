@@ -38,6 +38,7 @@ from .digest import file_sha256
 from .errors import ConfigError, DataError, OutputError
 from .hyper import HYPER_NAMES
 from .signals import SISO, SignalLayout
+from .state import ControllerState, check_saved
 from .storage import Location, RunLock, locate
 
 logger = logging.getLogger(__name__)
@@ -700,8 +701,6 @@ def controller_schema(r: int, delta: int, m: int = 1, p: int = 1) -> pa.Schema:
     ``delta``, ``m`` inputs and ``p`` outputs: one row per seed and saved step, every array of
     :meth:`esn_fmu.state.ControllerState.arrays` as a column (a fixed-size list, row-major, where
     it is not a number), the plant's state and the noise stream's."""
-    from .state import ControllerState
-
     fields = [pa.field("seed", pa.int64()), pa.field("step", pa.int64())]
     for name, values in ControllerState.zeros(0, r, delta, m, p).arrays().items():
         size = int(np.prod(values.shape[1:]))
@@ -1150,6 +1149,15 @@ def read_controllers(
             f"run {location.display()!r} saved no controller of seed {missing[0]}"
             + (f" at step {step}; it saved steps {steps}" if step is not None else "")
         )
+    where = f"run {location.display()!r}"
+    for fragment in data.get_fragments():
+        version = (fragment.physical_schema.metadata or {}).get(b"esn_fmu.controller_version")
+        if version != str(CONTROLLER_VERSION).encode():
+            raise ConfigError(
+                f"{where}: {fragment.path.rsplit('/', 1)[-1]} holds a controller table of "
+                f"version {(version or b'(none)').decode(errors='replace')!r}; this esn-fmu reads "
+                f"version {CONTROLLER_VERSION}"
+            )
     order = np.array([pick[int(s)] for s in seeds])
     schema = table_schema("controller", manifest)
     shapes = _controller_shapes(manifest)
@@ -1169,13 +1177,33 @@ def read_controllers(
         width = max(len(plant[i]) for i in order)
         out["plant_state"] = np.array([plant[i] + [0.0] * (width - len(plant[i])) for i in order])
     noise = table.column("noise_state").to_pylist()
-    out["noise_state"] = [json.loads(noise[i]) for i in order]
+    try:
+        out["noise_state"] = [json.loads(noise[i]) for i in order]
+    except (TypeError, ValueError):
+        out["noise_state"] = None
+    if out["noise_state"] is None or not all(_is_noise_state(n) for n in out["noise_state"]):
+        raise ConfigError(
+            f"{where}: a saved noise stream's state is damaged (not the state of numpy's PCG64); "
+            "run the saved run again"
+        )
+    check_saved({name: out[name] for name in shapes}, [int(s) for s in seeds], where)
     return out
 
 
-def _controller_shapes(manifest: Mapping[str, Any]) -> dict[str, tuple[int, ...]]:
-    from .state import ControllerState
+def _is_noise_state(state: Any) -> bool:
+    """Whether ``state`` is what numpy's PCG64 ``bit_generator.state`` gives (what a run saves)."""
+    if not (isinstance(state, dict) and state.get("bit_generator") == "PCG64"):
+        return False
+    inner = state.get("state")
+    return (
+        isinstance(inner, dict)
+        and all(isinstance(inner.get(k), int) and inner[k] >= 0 for k in ("state", "inc"))
+        and state.get("has_uint32") in (0, 1)
+        and isinstance(state.get("uinteger"), int)
+    )
 
+
+def _controller_shapes(manifest: Mapping[str, Any]) -> dict[str, tuple[int, ...]]:
     ctrl = manifest["config"].get("controller") or {}
     layout = layout_of(manifest)
     return ControllerState.saved_shapes(

@@ -21,7 +21,7 @@ import numpy as np
 from .chunk import InitFrom, Progress
 from .config import RunConfig
 from .errors import ConfigError
-from .logs import resolve_output
+from .logs import read_controllers, read_manifest, resolve_output
 from .preflight import check_resources
 from .randomness import validate_seeds
 from .references import checked_values, reference_region, used_part
@@ -194,6 +194,10 @@ class RunPlan:
         return max(len(c) for c in self.chunks)
 
 
+_CHECK_BATCH = 250
+"""Seeds whose saved controllers are read at once to check them before a run is written."""
+
+
 def _resolve_init(
     init_from: Any,
     init_seed: int | None,
@@ -204,8 +208,6 @@ def _resolve_init(
     """Check a run's ``init_from`` / ``init_seed`` before anything is written: a saved run with
     controllers of this config's dimensions and the seeds asked for (a :class:`ConfigError`
     naming what is wrong)."""
-    from .logs import read_manifest
-
     if init_from is None:
         if init_seed is not None:
             raise ConfigError(
@@ -244,6 +246,8 @@ def _resolve_init(
             + ("" if init_seed is not None else "; --init-seed S starts every seed from seed S")
         )
     step = int(manifest.get("end_step", manifest["config"].get("steps", 0)))
+    for at in range(0, len(wanted), _CHECK_BATCH):  # read as the chunks will, checked now
+        read_controllers(location, wanted[at : at + _CHECK_BATCH], step=step)
     return InitFrom(
         location,
         step,

@@ -94,7 +94,8 @@ class BuiltinPlant(PlantBase):
         return np.stack([self._y, self._y_prev], axis=1)
 
     def restore(self, state: np.ndarray, k: int) -> None:
-        self._y, self._y_prev = state[:, 0].astype(np.float64), state[:, 1].astype(np.float64)
+        state = checked_plant_state(state, 2, repr(self))
+        self._y, self._y_prev = state[:, 0].copy(), state[:, 1].copy()
         self._k = int(k)
 
     def describe(self) -> dict[str, Any]:
@@ -103,6 +104,19 @@ class BuiltinPlant(PlantBase):
 
     def __repr__(self) -> str:
         return f"BuiltinPlant({self.spec.name!r})"
+
+
+def checked_plant_state(state: np.ndarray, width: int, plant: str) -> np.ndarray:
+    """A saved plant state of ``width`` values per seed, as float64; any other is a
+    :class:`ConfigError` (a saved run changed or damaged, or of another plant)."""
+    state = np.asarray(state, dtype=np.float64)
+    if state.ndim != 2 or state.shape[1] != width:
+        found = state.shape[1] if state.ndim == 2 else state.shape
+        raise ConfigError(
+            f"the saved state of {plant} has {found} values per seed, this plant's has {width}: "
+            "the saved run was changed or damaged, or is of another plant"
+        )
+    return state
 
 
 class MimoPlant(PlantBase):
@@ -243,7 +257,8 @@ class MimoPlant(PlantBase):
         return np.concatenate([self._normalised_outputs(), self._x], axis=1)
 
     def restore(self, state: np.ndarray, k: int) -> None:
-        self._x = np.asarray(state, dtype=np.float64)[:, self.model.p :].copy()
+        state = checked_plant_state(state, self.model.p + self._x.shape[1], repr(self))
+        self._x = state[:, self.model.p :].copy()
 
     def describe(self) -> dict[str, Any]:
         return {"mimo": self.model.name, "parameters": self._changes, "reference": self.reference}

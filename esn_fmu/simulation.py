@@ -34,7 +34,7 @@ from .errors import ConfigError, EsnFmuError
 from .hyper import HYPER_NAMES
 from .kernel import controller_step_batch, fused_block, over_seeds
 from .methods import LAW_OPEN_LOOP
-from .plants import Plant, open_plant, require_plant
+from .plants import Plant, checked_plant_state, open_plant, require_plant
 from .protocol import F_SAT, CompiledStep
 from .randomness import stream, validate_seeds
 from .references import checked_values, is_normalised, reference_region
@@ -139,6 +139,7 @@ class FusedLoop:
         rest)."""
         if state is None:
             return False
+        state = checked_plant_state(state, 2, "the built-in plant")
         self._y[:, 0], self._y_prev[:, 0] = state[:, 0], state[:, 1]
         return True
 

@@ -31,8 +31,17 @@ from typing import NamedTuple
 import numpy as np
 
 from .equations import settle_rls
+from .errors import ConfigError
 
-__all__ = ["Fixed", "Learned", "Histories", "Scratch", "ControllerState", "seeds_of"]
+__all__ = [
+    "Fixed",
+    "Learned",
+    "Histories",
+    "Scratch",
+    "ControllerState",
+    "seeds_of",
+    "check_saved",
+]
 
 
 def seeds_of(group, seeds: slice):
@@ -269,3 +278,48 @@ class ControllerState:
         h.y_window[:] = 0.0
         h.u_window[:] = self.u_rest[None, :, None]
         h.u_f_prev[:] = self.u_rest[None, :]
+
+
+_LEARNED = ("w_out", "P", "q", "x_c", "x_l", "y_window", "u_window", "u_f_prev", "x_washed")
+"""What a seed that stayed finite holds finite (a diverged seed's may not be)."""
+
+
+def check_saved(saved: dict[str, np.ndarray], seeds: list[int], where: str) -> None:
+    """Refuse saved controllers (:meth:`ControllerState.arrays`, batch first, of ``seeds``) that
+    no run could have saved: a forgetting factor outside (0, 1], a negative or non-finite gain,
+    an actuator range that is empty, a non-finite reservoir, RLS scale or (for a seed that stayed
+    finite) learned array; a :class:`ConfigError` naming the seed, the value and ``where``
+    (the saved run).  What a tampered or damaged file holds is never used in silence."""
+
+    def refuse(i: int, what: str) -> None:
+        raise ConfigError(
+            f"{where}: seed {seeds[i]}'s saved controller has {what}: no run saves that (the file "
+            "was changed or damaged); run the saved run again"
+        )
+
+    n = len(seeds)
+    flat = {name: np.asarray(values).reshape(n, -1) for name, values in saved.items()}
+    for i in range(n):
+        lam = float(flat["forgetting_factor"][i, 0])
+        if not 0.0 < lam <= 1.0:
+            refuse(i, f"forgetting_factor={lam!r} (it must be in (0, 1])")
+        for gain in ("k_p", "k_d"):
+            value = float(flat[gain][i, 0])
+            if not (np.isfinite(value) and value >= 0.0):
+                refuse(i, f"{gain}={value!r} (it must be finite and >= 0)")
+        u_min, u_max = flat["u_min"][i], flat["u_max"][i]
+        if np.isnan(u_min).any() or np.isnan(u_max).any() or (u_min >= u_max).any():
+            refuse(i, f"an actuator range u_min={u_min.tolist()}, u_max={u_max.tolist()}")
+        for name in ("W_rT", "W_inT"):
+            if not np.isfinite(flat[name][i]).all():
+                refuse(i, f"a non-finite {name}")
+        p_scale = float(flat["p_scale"][i, 0])
+        if not (np.isfinite(p_scale) and p_scale > 0.0):
+            refuse(i, f"p_scale={p_scale!r} (the RLS matrix's scale must be finite and > 0)")
+        diverged = int(flat["diverged_at"][i, 0])
+        if diverged < -1:
+            refuse(i, f"diverged_at={diverged}")
+        if diverged == -1:
+            for name in _LEARNED:
+                if not np.isfinite(flat[name][i]).all():
+                    refuse(i, f"a non-finite {name} though it stayed finite (diverged_at=-1)")

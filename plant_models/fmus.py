@@ -1312,7 +1312,7 @@ def _header(model: FmuModel, fmi_version: int, guid: str, interface: str) -> lis
 def c_sources(model: FmuModel, fmi_version: int) -> list[str]:
     """The C files an FMU of ``model`` compiles (in its ``sources/``): the framework's shared
     helpers, its FMI version's API, the model's own files."""
-    return ["common.c", f"fmi{fmi_version}_plant.c", model.source, *model.extra_sources]
+    return [p.name for p in _model_sources(model, fmi_version) if p.suffix == ".c"]
 
 
 def build_description(model: FmuModel) -> str:
@@ -1535,6 +1535,8 @@ def _model_sources(model: FmuModel, fmi_version: int) -> list[Path]:
     return [
         SOURCE_DIR / "framework" / "model.h",
         SOURCE_DIR / "framework" / "common.c",
+        SOURCE_DIR / "framework" / "sha256.h",
+        SOURCE_DIR / "framework" / "sha256.c",
         SOURCE_DIR / "framework" / f"fmi{fmi_version}_plant.c",
         *own,
         *sorted(folder.glob("*.h")),

@@ -1118,7 +1118,13 @@ class FmuPlant(PlantBase):
             at += STATE
         self._k = int(k)
         for inst, row in zip(self._instances, state):
-            n_bytes = int(row[at])
+            n_bytes = float(row[at]) if len(row) > at else -1.0
+            if not (n_bytes.is_integer() and 0 <= n_bytes <= 4 * (len(row) - at - 1)):
+                raise ConfigError(
+                    f"the saved state of FMU {self.archive.name} (seed {inst.seed}) does not hold "
+                    "the FMU state it says it does: the saved run was changed or damaged"
+                )
+            n_bytes = int(n_bytes)
             packed = row[at + 1 : at + 1 + -(-n_bytes // 4)].astype("<u4")
             status = self.binding.deserialize_state(inst.comp, packed.tobytes()[:n_bytes])
             if status > 1:

@@ -472,6 +472,43 @@ def test_a_rollback_by_get_and_set_fmu_state_gives_the_same_next_steps(paper_con
     assert np.ptp(first) > 0  # the controller moved: the rollback undid real learning
 
 
+@pytest.mark.parametrize("which", [0, 1], ids=["fmi2", "fmi3"])
+def test_a_serialized_state_of_another_export_or_damaged_is_refused(
+    paper_controller, tmp_path, which
+):
+    fmi = 3 if which else 2
+    trained = _builtin_run(tmp_path, "esn+fb", 250)  # the same shapes, another controller
+    other = export_controller(tmp_path / f"other{fmi}.fmu", run=trained, seed=2, fmi_version=fmi)
+
+    def calls(slave):
+        s = slave.slave
+        if slave.fmi3:
+            return s.getFMUState, s.serializeFMUState, s.deserializeFMUState
+        return s.getFMUstate, s.serializeFMUstate, s.deSerializeFMUstate
+
+    messages: list[str] = []
+
+    def log(*args):  # FMI 2's logger is given the instance's name too; the message is last
+        messages.append(args[-1].decode())
+
+    mine, theirs = _Slave(paper_controller[which]).start(), _Slave(other, logger=log).start()
+    try:
+        _drive(mine, 20)
+        get_state, serialize, _ = calls(mine)
+        state = bytes(serialize(get_state()))
+        deserialize = calls(theirs)[2]
+        with pytest.raises(Exception):
+            deserialize(state)  # another export's controller: refused, never taken on
+        flipped = bytearray(state)
+        flipped[len(state) // 2] ^= 0x10
+        with pytest.raises(Exception):
+            calls(mine)[2](bytes(flipped))  # a byte flipped mid-payload: refused
+        calls(mine)[2](state)  # the state itself goes back
+    finally:
+        mine.close(), theirs.close()
+    assert any("of another FMU" in m for m in messages), messages
+
+
 def test_a_damaged_state_resource_fails_instantiation_with_a_message_not_a_crash(
     paper_controller, tmp_path
 ):

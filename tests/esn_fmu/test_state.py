@@ -378,3 +378,66 @@ def test_the_cli_refuses_to_overwrite_the_run_it_continues(run_cli, tmp_path):
     assert "never writes over what it reads" in refused.stderr
     assert "Traceback" not in refused.stderr
     assert read_controller(tmp_path / "s1", seed=0) is not None
+
+
+def _tamper(run_dir, column=None, value=None, version=None):
+    """Change one column of the saved controllers (every row), or the table's version, as a
+    user's script or a damaged copy would; the footer stays a valid Parquet file."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    for part in sorted((run_dir / "controller").glob("part-*.parquet")):
+        table = pq.read_table(part)
+        if column is not None:
+            kind = table.schema.field(column).type
+            table = table.set_column(
+                table.schema.get_field_index(column),
+                pa.field(column, kind),
+                pa.array([value] * table.num_rows, kind),
+            )
+        metadata = dict(table.schema.metadata or {})
+        if version is not None:
+            metadata[b"esn_fmu.controller_version"] = version.encode()
+        pq.write_table(table.replace_schema_metadata(metadata), part)
+
+
+TAMPERED = {
+    "forgetting factor 5": ({"column": "forgetting_factor", "value": 5.0}, "forgetting_factor=5.0"),
+    "negative P gain": ({"column": "k_p", "value": -1.0}, "k_p=-1.0"),
+    "empty actuator range": (
+        {"column": "u_max", "value": -1.0},
+        "an actuator range u_min=[0.0], u_max=[-1.0]",
+    ),
+    "another version": ({"version": "99"}, "version '99'; this esn-fmu reads version 1"),
+    "damaged noise": ({"column": "noise_state", "value": "{not json"}, "noise stream's state"),
+    "foreign noise": (
+        {"column": "noise_state", "value": '{"bit_generator": "MT19937"}'},
+        "noise stream's state",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(TAMPERED))
+def test_a_tampered_saved_controller_is_refused_before_anything_is_written(tmp_path, case):
+    from esn_fmu import EsnFmuError
+
+    config = RunConfig(method="esn+fb", reference=Step(level=1.0), steps=30)
+    run(config, [0, 1], tmp_path / "saved")
+    change, message = TAMPERED[case]
+    _tamper(tmp_path / "saved", **change)
+    with pytest.raises(EsnFmuError, match=re.escape(message)):
+        read_controller(tmp_path / "saved", seed=0)
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        run(config, [0, 1], tmp_path / "next", init_from=tmp_path / "saved")
+    assert not (tmp_path / "next").exists()
+
+
+@pytest.mark.parametrize("width", [1, 3])
+def test_a_saved_plant_state_of_the_wrong_length_is_refused(tmp_path, width):
+    from esn_fmu import EsnFmuError
+
+    config = RunConfig(method="esn+fb", reference=Step(level=1.0), steps=30)
+    run(config, [0, 1], tmp_path / "saved")
+    _tamper(tmp_path / "saved", column="plant_state", value=[0.5] * width)
+    with pytest.raises(EsnFmuError, match=f"has {width} values per seed, this plant's has 2"):
+        run(config, [0, 1], tmp_path / "next", init_from=tmp_path / "saved", executor="inprocess")

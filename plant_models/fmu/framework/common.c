@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "model.h"
+#include "sha256.h"
 
 static int refuse(ModelInstance *m, const char *what);
 
@@ -47,7 +48,7 @@ struct FrameworkState {
     int mode, has_next_event, initialized;
 };
 
-static const char STATE_MAGIC[8] = {'e', 's', 'n', 'f', 'm', 'u', 'S', '1'};
+static const char STATE_MAGIC[8] = {'e', 's', 'n', 'f', 'm', 'u', 'S', '2'};
 
 static FrameworkState *new_state(void) {
     FrameworkState *s = (FrameworkState *)calloc(1, sizeof(FrameworkState));
@@ -92,26 +93,42 @@ void state_free(FrameworkState *s) {
     free(s);
 }
 
-/* magic, N_REALS, then time, next_event_time, steps, mode, has_next_event, initialized (as doubles)
- * and r[] */
-size_t state_serialized_size(void) { return sizeof STATE_MAGIC + (7 + N_REALS) * sizeof(double); }
+/* magic, the sha256 of MODEL_GUID (which FMU the state is of: an export's GUID is its controller's
+ * digest), N_REALS, then time, next_event_time, steps, mode, has_next_event, initialized (as doubles)
+ * and r[]; last the sha256 of all that (a state damaged in transit is refused, never used) */
+#define STATE_HEAD (sizeof STATE_MAGIC + 64)
+size_t state_serialized_size(void) { return STATE_HEAD + (7 + N_REALS) * sizeof(double) + 64; }
 
 int state_serialize(ModelInstance *m, const FrameworkState *s, unsigned char *bytes, size_t size) {
+    char hex[65];
     if (!s) return refuse(m, "no FMU state given");
     if (size < state_serialized_size()) return refuse(m, "the buffer is too small for the FMU state");
     double head[7] = {(double)N_REALS, s->time, s->next_event_time, (double)s->steps, (double)s->mode,
                       (double)s->has_next_event, (double)s->initialized};
     memcpy(bytes, STATE_MAGIC, sizeof STATE_MAGIC);
-    memcpy(bytes + sizeof STATE_MAGIC, head, sizeof head);
-    memcpy(bytes + sizeof STATE_MAGIC + sizeof head, s->r, N_REALS * sizeof(double));
+    sha256_hex((const unsigned char *)MODEL_GUID, strlen(MODEL_GUID), hex);
+    memcpy(bytes + sizeof STATE_MAGIC, hex, 64);
+    memcpy(bytes + STATE_HEAD, head, sizeof head);
+    memcpy(bytes + STATE_HEAD + sizeof head, s->r, N_REALS * sizeof(double));
+    size_t body = state_serialized_size() - 64;
+    sha256_hex(bytes, body, hex);
+    memcpy(bytes + body, hex, 64);
     return MODEL_OK;
 }
 
 int state_deserialize(ModelInstance *m, const unsigned char *bytes, size_t size, FrameworkState **state) {
     double head[7];
+    char hex[65];
     if (!bytes || size != state_serialized_size() || memcmp(bytes, STATE_MAGIC, sizeof STATE_MAGIC) != 0)
         return refuse(m, "the serialized FMU state is not one of this FMU's");
-    memcpy(head, bytes + sizeof STATE_MAGIC, sizeof head);
+    size_t body = size - 64;
+    sha256_hex(bytes, body, hex);
+    if (memcmp(bytes + body, hex, 64) != 0)
+        return refuse(m, "the serialized FMU state is damaged (its sha256 does not match)");
+    sha256_hex((const unsigned char *)MODEL_GUID, strlen(MODEL_GUID), hex);
+    if (memcmp(bytes + sizeof STATE_MAGIC, hex, 64) != 0)
+        return refuse(m, "the serialized FMU state is of another FMU (another GUID)");
+    memcpy(head, bytes + STATE_HEAD, sizeof head);
     if (head[0] != (double)N_REALS) return refuse(m, "the serialized FMU state is not one of this FMU's");
     FrameworkState *s = *state ? *state : new_state();
     if (!s) return refuse(m, "no memory for an FMU state");
@@ -121,7 +138,7 @@ int state_deserialize(ModelInstance *m, const unsigned char *bytes, size_t size,
     s->mode = (int)head[4];
     s->has_next_event = (int)head[5];
     s->initialized = (int)head[6];
-    memcpy(s->r, bytes + sizeof STATE_MAGIC + sizeof head, N_REALS * sizeof(double));
+    memcpy(s->r, bytes + STATE_HEAD + sizeof head, N_REALS * sizeof(double));
     *state = s;
     return MODEL_OK;
 }

@@ -1,4 +1,5 @@
-/* SHA-256 (FIPS 180-4) of a byte string, for checking the exported controller's resource. */
+/* SHA-256 (FIPS 180-4) of a byte string: the exported controller checks its resource with it, and
+ * every FMU of the framework its serialized states. */
 #ifndef ESN_FMU_SHA256_H
 #define ESN_FMU_SHA256_H
 
