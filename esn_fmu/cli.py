@@ -1367,6 +1367,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.unraisablehook = previous_hook
 
 
+_KEPT_ON_TERMINATION = {
+    "run": "completed chunks are kept, --resume finishes the run",
+    "tune": "finished trials are kept, --resume continues the study",
+}
+"""What an interrupted command keeps, and how it goes on."""
+
+
 def _main(argv: Sequence[str] | None) -> int:
     _closed_streams_to_devnull()
     parser = make_parser()
@@ -1390,16 +1397,14 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"esn-fmu: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except EsnFmuError as exc:
-        print(f"esn-fmu: run failed: {exc}", file=sys.stderr)
+        print(f"esn-fmu: {args.command} failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
         print("esn-fmu: interrupted", file=sys.stderr)
         return EXIT_FAILED
     except Terminated:
-        print(
-            "esn-fmu: terminated (SIGTERM); completed chunks are kept, --resume finishes the run",
-            file=sys.stderr,
-        )
+        kept = _KEPT_ON_TERMINATION.get(args.command)
+        print(f"esn-fmu: terminated (SIGTERM){'; ' + kept if kept else ''}", file=sys.stderr)
         return 128 + 15
     except BrokenPipeError:  # output piped into a pager or head that closed early
         sys.stderr.close()

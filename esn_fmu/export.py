@@ -15,7 +15,6 @@ import hashlib
 import logging
 import os
 import re
-import shutil
 import struct
 import uuid
 from dataclasses import dataclass, replace
@@ -269,6 +268,7 @@ def _describe(
     fmu = config.fmu
     if fmu is not None:
         from .fmu.archive import declared_range, open_fmu
+        from .fmu.variables import resolve
 
         if not Path(fmu.path).is_file():
             raise ConfigError(
@@ -276,10 +276,9 @@ def _describe(
                 "declares the plant's units and ranges, read from it"
             )
         with open_fmu(fmu.path) as archive:
-            by_name = {v.name: v for v in archive.model_description.modelVariables}
 
-            def declared(name: str) -> dict[str, Any]:
-                return declared_range(by_name[name.split("[")[0]])
+            def declared(name: str) -> dict[str, Any]:  # a variable, or an FMI 3 array's element
+                return declared_range(resolve(archive, name, "signal").variable)
 
             input_units = [declared(n).get("unit", "") for n in inputs]
             output_units = [declared(n).get("unit", "") for n in outputs]
@@ -578,12 +577,6 @@ def build(export: ControllerExport, fmi_version: int, target: Path) -> None:
     """Compile the controller FMU of ``export`` into ``target``."""
     from plant_models.fmus import FmuBuildError, build_model
 
-    if not (os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")):
-        raise ExportError(
-            "no C compiler found: the controller FMU is compiled for this platform at export. "
-            "Install one (Debian/Ubuntu: apt-get install gcc; macOS: xcode-select --install) or "
-            "set CC"
-        )
     blob = export.resource()
     digest = hashlib.sha256(blob).hexdigest()
     guid = "{" + str(uuid.UUID(digest[:32])) + "}"

@@ -240,8 +240,19 @@ class ArrayReference:
                 if path.suffix.lower() in {".parquet", ".pq"}
                 else pd.read_csv(path, skip_blank_lines=False)
             )
+            header = (
+                [str(c) for c in frame.columns]
+                if path.suffix.lower() in {".parquet", ".pq"}
+                else [str(c) for c in pd.read_csv(path, header=None, nrows=1).iloc[0]]
+            )  # as written: pandas renames a repeated CSV column (h1, h1.1)
         except Exception as exc:  # pandas raises many kinds here
             raise ConfigError(f"reference file {str(path)!r} cannot be read: {exc}") from exc
+        repeated = sorted({name for name in header if header.count(name) > 1})
+        if repeated:
+            raise ConfigError(
+                f"reference file {str(path)!r} names the column {repeated[0]!r} more than once: "
+                "which one is the reference is ambiguous; give each column its own name"
+            )
         if column is None:
             if frame.shape[1] != 1:
                 raise ConfigError(
@@ -381,18 +392,20 @@ def checked_values(reference: "Reference", n: int) -> np.ndarray:
     The one check for every reference, including user objects that follow the protocol.
     """
     values = np.asarray(reference.values(n), dtype=np.float64)
+
+    def sample(at: int) -> str:  # a flat index: which output's sample, and its value
+        output, k = divmod(at, values.shape[-1])
+        which = "" if values.ndim == 1 else f"output {output}'s "
+        return f"{which}reference sample {k} is {float(values.flat[at])!r}"
+
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
-        raise ConfigError(
-            f"reference sample {int(bad[0])} is {float(values[bad[0]])!r}: every sample must be "
-            "finite"
-        )
+        raise ConfigError(f"{sample(int(bad[0]))}: every sample must be finite")
     huge = np.flatnonzero(np.abs(values) > LARGEST_VALUE)
     if huge.size:
         raise ConfigError(
-            f"reference sample {int(huge[0])} is {float(values[huge[0]])!r}: a reference stays "
-            "within "
-            f"+-{LARGEST_VALUE:g} (errors, their squares and sums must stay finite)"
+            f"{sample(int(huge[0]))}: a reference stays within +-{LARGEST_VALUE:g} (errors, their "
+            "squares and sums must stay finite)"
         )
     return values
 

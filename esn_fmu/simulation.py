@@ -624,12 +624,12 @@ class Simulation:
         self.loop.reset()
         start = self.start
         if start is None or not self.loop.restore_plant(start.plant, self.k_start):
-            if (
-                start is not None
-            ):  # a trained controller on a plant at rest: its histories start at rest too
+            if start is not None:  # a trained controller on a plant at rest: the warm start
                 self.warm_start = True
                 self.state.restart_loop()
             self.loop.start_histories(self.state)
+            if start is not None:
+                self._measured_rest()
         ctrl = self.config.controller
         law, leak, delta = self.law, ctrl.leak_rate, ctrl.tap_size
         to_plant = self.scaling.signals_to_plant
@@ -685,6 +685,22 @@ class Simulation:
                 )
         finally:
             self.loop.close()
+
+    def _measured_rest(self) -> None:
+        """The warm start's ``ỹ`` history: a trained controller meets a plant at rest as a
+        deployed one can, its ``ỹ`` history the first measurement ``ỹ_0`` (sensor noise
+        included: all the controller sees of the plant's rest; the first step's change
+        ``ỹ_{-1} - ỹ_0`` is then zero), after its reservoirs restart washed out and ``ū``'s and
+        ``u^f``'s histories at the rest input.  The exported controller's ``start_at_rest`` does
+        the same (:mod:`esn_fmu.export`)."""
+        histories = self.state.histories
+        first_noise = np.empty((self.n_seeds, self.layout.p))
+        for i, g in enumerate(self._noise):  # step k_start's draws, read and put back
+            kept = g.bit_generator.state
+            first_noise[i] = g.standard_normal((1, self.layout.p))[0]
+            g.bit_generator.state = kept
+        rest = histories.y_window[:, :, -1]  # the plant's rest output (start_histories)
+        histories.y_window[:] = (rest + first_noise * self.config.controller.noise_std)[:, :, None]
 
     def _recorded(self) -> dict[str, np.ndarray]:
         return self.loop.recorded if isinstance(self.loop, StepperLoop) else {}

@@ -43,6 +43,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -1477,10 +1478,18 @@ def _headers_dir() -> Path:
 
 
 def _compiler() -> list[str]:
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc:
-        raise FmuBuildError("no C compiler found (set CC, or install gcc)")
-    return [cc]
+    """The C compiler's command: ``$CC`` (which may carry arguments, ``ccache gcc``), else ``cc``
+    or ``gcc`` on the PATH; one that cannot be run is a :class:`FmuBuildError` saying so."""
+    given = os.environ.get("CC")
+    command = shlex.split(given) if given else [shutil.which("cc") or shutil.which("gcc") or ""]
+    if not command or not command[0]:
+        raise FmuBuildError(
+            "no C compiler found: FMUs are compiled for this platform. Install one "
+            "(Debian/Ubuntu: apt-get install gcc; macOS: xcode-select --install) or set CC"
+        )
+    if shutil.which(command[0]) is None:
+        raise FmuBuildError(f"the C compiler CC={given!r} cannot be run: {command[0]} is not found")
+    return command
 
 
 def build_fmu(
@@ -1602,10 +1611,18 @@ def build_model(
             str(library),
             "-lm",
         ]
-        result = subprocess.run(compile_cmd, capture_output=True, text=True)
+        try:
+            result = subprocess.run(compile_cmd, capture_output=True, text=True)
+        except OSError as exc:
+            raise FmuBuildError(f"the C compiler {compile_cmd[0]!r} cannot be run: {exc}") from None
         if result.returncode != 0:
             raise FmuBuildError(
                 f"compiling the {model.name} FMU failed:\n{' '.join(compile_cmd)}\n{result.stderr}"
+            )
+        if not library.is_file() or library.stat().st_size == 0:
+            raise FmuBuildError(
+                f"the C compiler {compile_cmd[0]!r} exited 0 but wrote no {library.name}: it is "
+                f"not a C compiler esn-fmu can use\n{' '.join(compile_cmd)}"
             )
         (tmp_path / "fmu" / "modelDescription.xml").write_text(
             model_description(model, fmi_version, guid, interface)

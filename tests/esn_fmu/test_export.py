@@ -345,6 +345,31 @@ def test_the_exported_controller_continues_the_saved_one_exactly_with_sensor_noi
     assert np.ptp(got[1 if method in ("esn", "tesn") else 0]) > 0  # the controller acts
 
 
+@pytest.mark.parametrize("method", ["esn+fb", "tesn", "fb"])
+def test_the_exported_controller_warm_starts_as_esn_fmu_does_with_the_default_sensor_noise(
+    tmp_path, method
+):
+    """start_at_rest=true (the default): a trained controller meets a plant at rest, its
+    histories restarted from the first (noisy) measurement, as esn-fmu's warm start restarts
+    them (``init_seed``: new seeds start from a trained one, the plant at rest); the FMU given
+    esn-fmu's measurements applies esn-fmu's inputs, with the default noise_std."""
+    steps = 500
+    trained = _builtin_run(tmp_path, method, 300)
+    out = tmp_path / "warm"
+    run(RunConfig(method=method, steps=steps + DELTA), [2], out, init_from=trained, init_seed=2)
+    log = read_log(out).sort_values("k")
+    assert RunConfig().controller.noise_std > 0 and (log["y_meas"] != log["y"]).all()
+    fmu = export_controller(tmp_path / "c.fmu", run=trained, seed=2)
+    slave = _Slave(fmu).start()
+    try:
+        got = _replay(slave, log, steps)
+    finally:
+        slave.close()
+    for got_signal, name in zip(got, ("u_bar", "u_f", "u_b")):
+        expected = log[name].to_numpy()[:steps]
+        assert np.max(np.abs(got_signal - expected)) <= 1e-9 * np.max(np.abs(expected)), name
+
+
 MIMO_EXPORTS = {  # plant -> (the controller's P-D settings), the plant's default tracking
     "quadruple_tank": {},
     "quadruple_tank.fmu": {},  # the zoo's FMU: its scaling from run.json, its declared units
@@ -721,6 +746,44 @@ def test_bad_input_to_the_exporter_is_exit_2_with_a_message_and_nothing_written(
     assert code == 2
     assert message in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("compiler", ["/nonexistent/cc", "writes-nothing"])
+def test_a_c_compiler_that_cannot_build_is_exit_1_with_a_message_and_nothing_written(
+    paper_controller, tmp_path, monkeypatch, capsys, compiler
+):
+    if compiler == "writes-nothing":  # a CC that exits 0 and writes no library
+        fake = tmp_path / "bin" / "cc"
+        fake.parent.mkdir()
+        fake.write_text("#!/bin/sh\nexit 0\n")
+        fake.chmod(0o755)
+        compiler = str(fake)
+    monkeypatch.setenv("CC", compiler)
+    out = tmp_path / "out"
+    out.mkdir()
+    monkeypatch.chdir(out)
+    run_dir = paper_controller[1].parent / "trained" / "esn+fb"
+    code = main(["export-controller", "--from", str(run_dir), "--seed", "2", "--out", "c.fmu"])
+    err = capsys.readouterr().err
+    assert code == 1 and "export-controller failed: the C compiler" in err, err
+    assert "Traceback" not in err and list(out.iterdir()) == []
+
+
+def test_a_controller_of_an_fmi2_plant_with_vector_element_names_exports(
+    tmp_path, monkeypatch, capsys
+):
+    """MapleSim and other FMI 2 tools name a vector's elements ``outputs[1]``: one variable
+    each, not an element of an FMI 3 array."""
+    config = RunConfig(
+        method="esn+fb",
+        steps=50,
+        plant=FmuPlantConfig(path=build_fmu("faulty", 2), input="u[1]", output="y"),
+    )
+    run(config, [0], tmp_path / "r", executor="inprocess")
+    monkeypatch.chdir(tmp_path)
+    code = main(["export-controller", "--from", "r", "--seed", "0", "--out", "c.fmu"])
+    assert code == 0, capsys.readouterr().err
+    assert validate_fmu(str(tmp_path / "c.fmu")) == []
 
 
 def test_a_run_without_a_saved_state_is_refused(tmp_path, capsys):

@@ -75,3 +75,14 @@ def test_a_reference_file_gives_a_column_per_output_named_by_the_outputs(tmp_pat
         reference_from_dict(table, outputs=("h1", "T"))
     with pytest.raises(ConfigError, match="name one with a column"):
         reference_from_dict(table)  # one output: which column is not guessed
+
+
+@pytest.mark.parametrize("column", [None, ("h1", "h2"), ("h1.1", "h2")])
+def test_a_file_that_names_a_column_twice_is_refused_as_ambiguous(tmp_path, column):
+    path = tmp_path / "levels.csv"
+    path.write_text("h1,h1,h2\n14.0,15.0,11.0\n14.5,15.5,11.5\n")
+    table = {"kind": "file", "path": str(path)}
+    if column is not None:
+        table["column"] = list(column)
+    with pytest.raises(ConfigError, match="names the column 'h1' more than once"):
+        reference_from_dict(table, outputs=("h1", "h2"))

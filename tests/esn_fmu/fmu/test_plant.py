@@ -441,7 +441,7 @@ def test_the_cli_exits_1_when_the_fmu_fails_mid_run(fmus, tmp_path, run_cli):
         "--quiet",
     )
     assert result.returncode == 1
-    assert "run failed:" in result.stderr
+    assert "run failed:" in result.stderr  # the command that failed, named
     assert "FMU faulty-fmi2.fmu: doStep returned error at step 30, t = 30" in result.stderr
     assert len(read_log(tmp_path / "out")) == 2 * 31
 
