@@ -28,13 +28,13 @@ from .logs import (
     identification_table,
     log_schema,
     prepare_output,
+    own_names,
     read_manifest,
     remove_temporaries,
 )
 from .plan import RunOptions, RunPlan
-from .references import reference_region
 from .plants import Plant, describe, open_plant, require_plant
-from .references import checked_values, is_normalised
+from .references import checked_values, is_normalised, reference_region
 from .tempfiles import sweep_orphans
 from .scaling import Scaling, declaration_warnings
 from .signals import SignalLayout
@@ -397,7 +397,7 @@ def run(
             run_dir = _open_run(plan, path, existing, probe, record, described[0], described[2])
             failures = _run_chunks(plan, path, run_dir, existing, archive)
         except BaseException as exc:
-            _fail(locals().get("run_dir"), path, exc)
+            _fail(locals().get("run_dir"), path, exc, new=existing is None)
             raise
         finally:
             if archive is not None:
@@ -532,12 +532,17 @@ def _run_chunks(
     )
 
 
-def _fail(run_dir: RunDirectory | None, path: Location, exc: BaseException) -> None:
+def _fail(run_dir: RunDirectory | None, path: Location, exc: BaseException, *, new: bool) -> None:
     """A run that stopped once it had written: its manifest marked incomplete and its temporary
-    files removed; an output failure then is not bad input (:class:`RunError`)."""
+    files removed; an output failure then is not bad input (:class:`RunError`).  A new run
+    refused (a :class:`ConfigError`) before any chunk completed leaves nothing behind."""
     if run_dir is None:  # stopped while the run directory was being made: no half-written file
         if not isinstance(exc, ConfigError) and path.is_local and path.exists():
             remove_temporaries(path)
+        return
+    parts = run_dir.manifest["parts"].values()
+    if new and isinstance(exc, ConfigError) and not any(r.get("status") for r in parts):
+        path.remove(own_names(path))  # a refusal writes nothing
         return
     try:
         run_dir.finish("incomplete", error=f"{type(exc).__name__}: {exc}")

@@ -88,6 +88,8 @@ about 0.35, TESN's prior data N(1, 0.3) reaches beyond 1)."""
 SCALINGS = ("visited", "declared", "identify", "none")
 """The scaling modes (``--scaling``)."""
 
+MAX_CORNER_INPUTS = 8
+"""The most inputs whose ranges' corners (``2**m`` holds) :func:`identification_inputs` visits."""
 IDENTIFY_STEPS = 400
 """Default length of ``identify``'s open-loop excitation (communication steps)."""
 
@@ -287,6 +289,14 @@ def identification_inputs(
     one input changing at a time (a Gray code); for one input, :func:`identification_input`'s
     two holds."""
     m, hold = len(lows), steps // 2
+    if m > MAX_CORNER_INPUTS:
+        raise ConfigError(
+            f"a reference on the normalised range is scaled by what each output reaches through "
+            f"the corners of the inputs' ranges: 2**{m} = {2**m:,} holds of {hold} steps for "
+            f"{m} inputs (at most {MAX_CORNER_INPUTS} inputs: {2**MAX_CORNER_INPUTS} holds). Give "
+            "the reference in the plant's units (--step-level a,b,...; a file reference), or "
+            "scale by the declared ranges (--scaling declared)"
+        )
     corners = [
         [lows[i] if ((g ^ (g >> 1)) >> i) & 1 else highs[i] for i in range(m)] for g in range(2**m)
     ]

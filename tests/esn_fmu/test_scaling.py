@@ -818,3 +818,17 @@ def test_a_mimo_fmu_tracks_on_what_its_outputs_reach_as_the_built_in_plant_does(
         assert 293.0 < got[name].min() < got[name].max() < 320.0
     basis = read_manifest(tmp_path / "fmu")["scaling"]["basis"]["outputs"]["T1"]
     assert basis["source"].startswith("reached by an open-loop excitation")
+
+
+def test_the_corner_excitation_of_many_inputs_is_refused_at_once_naming_the_alternatives():
+    import time
+
+    from esn_fmu import ConfigError
+    from esn_fmu.scaling import MAX_CORNER_INPUTS, identification_inputs
+
+    assert identification_inputs([0.0] * 3, [1.0] * 3, 10).shape == (8 * 5, 3)  # 2**m corners
+    started = time.perf_counter()
+    with pytest.raises(ConfigError, match=r"2\*\*20 = 1,048,576 holds .*--scaling declared"):
+        identification_inputs([0.0] * 20, [1.0] * 20)  # would be 31 GiB
+    assert time.perf_counter() - started < 1.0
+    assert identification_inputs([0.0] * MAX_CORNER_INPUTS, [1.0] * MAX_CORNER_INPUTS, 2).shape[0]

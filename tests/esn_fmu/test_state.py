@@ -441,3 +441,15 @@ def test_a_saved_plant_state_of_the_wrong_length_is_refused(tmp_path, width):
     _tamper(tmp_path / "saved", column="plant_state", value=[0.5] * width)
     with pytest.raises(EsnFmuError, match=f"has {width} values per seed, this plant's has 2"):
         run(config, [0, 1], tmp_path / "next", init_from=tmp_path / "saved", executor="inprocess")
+
+
+def test_a_new_run_refused_once_its_directory_is_made_leaves_nothing(tmp_path, monkeypatch):
+    import esn_fmu.runner
+
+    def refusing(*args, **kwargs):
+        raise ConfigError("refused at planning the chunks")
+
+    monkeypatch.setattr(esn_fmu.runner, "_run_chunks", refusing)
+    with pytest.raises(ConfigError, match="refused at planning"):
+        run(RunConfig(method="fb", steps=20), [0, 1], tmp_path / "r")
+    assert list(tmp_path.iterdir()) == []  # no run.json, no lock file
