@@ -217,7 +217,7 @@ def run_chunk(
             "prior", chunk, block_table(sim.seeds, 0, zeros, signals, layout, step_size)
         )
     window_start = sim.k_start + config.steps - summary_window(config.steps)
-    abs_sum, count, write_s = 0.0, 0, 0.0
+    abs_sums, counts, write_s = np.zeros(sim.layout.p), np.zeros(sim.layout.p, np.int64), 0.0
     writer = run_dir.part("log", chunk)
     saved = run_dir.part("controller", chunk)
     schema = controller_schema(
@@ -265,8 +265,8 @@ def run_chunk(
                         y_ref = block.y_ref.reshape(sim.layout.p, -1)[None, :, lo:]
                         err = np.abs(y_ref - y)
                         finite = np.isfinite(err)
-                        abs_sum += float(err[finite].sum())
-                        count += int(finite.sum())
+                        abs_sums += np.where(finite, err, 0.0).sum(axis=(0, 2))  # per output
+                        counts += finite.sum(axis=(0, 2))
                     if progress is not None:
                         progress(sim.n_seeds * block.n_steps)
             except EsnFmuError as exc:  # the plant failed mid-run: keep the rows logged so far
@@ -297,10 +297,13 @@ def run_chunk(
         "diverged": n_div,
         "files": files,
         "pid": os.getpid(),
-        "final_abs_error_sum": abs_sum,
-        "final_count": count,
+        "final_abs_error_sum": float(abs_sums.sum()),
+        "final_count": int(counts.sum()),
         "write_s": write_s,
     }
+    if sim.layout.p > 1:  # outputs in units of their own: summed apart
+        record["final_abs_error_sums"] = [float(v) for v in abs_sums]
+        record["final_counts"] = [int(v) for v in counts]
     if init is not None:
         record["warm_start"] = sim.warm_start
     if failure is not None:

@@ -9,6 +9,7 @@ import argparse
 import contextlib
 import itertools
 import logging
+import math
 import sys
 import time
 import dataclasses
@@ -53,6 +54,8 @@ progress_logger = logging.getLogger("esn_fmu.progress")
 
 
 def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "unknown yet"
     seconds = max(0.0, seconds)
     if seconds < 90:
         return f"{seconds:.0f} s"
@@ -84,6 +87,9 @@ class ProgressDisplay:
         self.quiet = quiet
         self.done, self._next = 0, 0
         self.started = time.monotonic()
+        self._base: tuple[int, float] | None = None
+        """Work done and the time at the first update: the rate is measured from there, so
+        neither the kernels' first compile nor a resumed run's chunks done before count."""
         self.bar = tqdm(
             total=total,
             unit="seed-step",
@@ -97,14 +103,18 @@ class ProgressDisplay:
         raise_pending_signal()
         self.bar.update(n)
         self.done += n
+        if self._base is None:
+            self._base = (self.done, time.monotonic())
         while self._next < len(self.marks) and self.done >= self.marks[self._next]:
             self._next += 1
             if not (self.quiet or self.terminal):
                 self._line()
 
     def _line(self) -> None:
-        elapsed = time.monotonic() - self.started
-        rate = self.done / elapsed if elapsed > 0 else 0.0
+        now = time.monotonic()
+        elapsed = now - self.started
+        base_done, base_time = self._base or (self.done, now)
+        rate = (self.done - base_done) / (now - base_time) if now > base_time else 0.0
         eta = (self.total - self.done) / rate if rate > 0 else float("nan")
         name = f" ({self.names[self._next - 1]})" if self._next <= len(self.names) else ""
         progress_logger.info(

@@ -1107,6 +1107,14 @@ class RunConfig(_Config):
             return self.plant.signals()
         return SISO
 
+    def with_absolute_paths(self) -> "RunConfig":
+        """This config with its FMU's path absolute (what ``run.json`` and ``best.toml`` record:
+        the same file from whatever directory they are read)."""
+        fmu = self.fmu
+        if fmu is None or Path(fmu.path).is_absolute():
+            return self
+        return replace(self, plant=replace(fmu, path=Path(os.path.abspath(fmu.path))))
+
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> "RunConfig":
         """The run a TOML study file describes (as ``esn-fmu run --config``; its ``seeds`` are
@@ -1280,6 +1288,17 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
             f"config file {str(path)!r} nests its tables or arrays too deeply to be a study file"
         ) from None
     check_toml_types(data)
+    return _relative_to(data, path.parent)
+
+
+def _relative_to(data: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """A study file's tables with every relative file path in them (the FMU's, a file
+    reference's) taken relative to ``folder``, the study file's own: a study file means the same
+    files from whatever directory it is read."""
+    for table in (data.get("fmu"), (data.get("plant") or {}).get("fmu"), data.get("reference")):
+        if isinstance(table, dict) and isinstance(table.get("path"), str):
+            given = Path(table["path"]).expanduser()
+            table["path"] = str(given if given.is_absolute() else folder / given)
     return data
 
 

@@ -519,23 +519,25 @@ class RunDirectory:
 
 
 def read_manifest(
-    path: str | os.PathLike[str] | Location, *, storage_options: Mapping[str, Any] | None = None
+    path: str | os.PathLike[str] | Location,
+    *,
+    storage_options: Mapping[str, Any] | None = None,
+    recover: str = (
+        "the run cannot be read or resumed from it; run again with --overwrite (its Parquet parts "
+        "are plain files that pandas still reads)"
+    ),
 ) -> dict[str, Any]:
     """The run's manifest (``run.json``): config, version, seeds, parts and status.
 
     ``path`` is a run directory or an object-store URI (``s3://bucket/runs/r1``, opened with
     ``storage_options`` as pandas does).  A manifest that cannot be read, or is not the shape
-    esn-fmu writes, is a :class:`~esn_fmu.errors.DataError` that says how to recover.
+    esn-fmu writes, is a :class:`~esn_fmu.errors.DataError` that says how to recover
+    (``recover``: the advice for the caller's use of the run).
     """
     location = locate(path, storage_options)
     file = location.display(MANIFEST)
     if not location.is_file(MANIFEST):
         raise OutputError(f"{str(path)!r} is not an esn-fmu run directory (no {MANIFEST})")
-    recover = (
-        "the run cannot be read or resumed from it; run again with --overwrite (its Parquet parts "
-        "are "
-        "plain files that pandas still reads)"
-    )
     try:
         manifest = json.loads(location.read_bytes(MANIFEST).decode())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -1118,11 +1120,17 @@ def read_controllers(
     manifest = read_manifest(location)
     wanted = sorted({int(s) for s in seeds})
     data = _dataset(location, "controller", wanted)
-    table = (
-        None
-        if data is None
-        else data.to_table(filter=ds.field("seed").isin(pa.array(wanted, pa.int64())))
-    )
+    try:
+        table = (
+            None
+            if data is None
+            else data.to_table(filter=ds.field("seed").isin(pa.array(wanted, pa.int64())))
+        )
+    except (OSError, pa.ArrowException) as exc:  # a part changed after its run wrote it
+        raise ConfigError(
+            f"run {location.display()!r}: its saved controllers cannot be read ({exc}): the run "
+            "was damaged after it was written; run it again to save them"
+        ) from None
     if table is None or table.num_rows == 0:
         if not any("controller" in (r.get("files") or {}) for r in manifest["parts"].values()):
             raise ConfigError(

@@ -20,12 +20,12 @@ import numpy as np
 
 from .chunk import InitFrom, Progress
 from .config import RunConfig
-from .errors import ConfigError
+from .errors import ConfigError, DataError
 from .logs import read_controllers, read_manifest, resolve_output
 from .preflight import check_resources
 from .randomness import validate_seeds
 from .references import checked_values, reference_region, used_part
-from .storage import Location, locate
+from .storage import Location, RunLock, locate
 
 if TYPE_CHECKING:
     from .plants import Plant
@@ -145,6 +145,7 @@ class RunPlan:
                 "isolation"
             )
         seed_array = validate_seeds(seeds)
+        config = config.with_absolute_paths()  # run.json names the FMU wherever it is read
         init = _resolve_init(init_from, init_seed, config, seed_array, options.storage_options)
         k_start = 0 if init is None or init.seed is not None else init.step
         used = k_start + config.steps + config.controller.tap_size
@@ -218,7 +219,16 @@ def _resolve_init(
     if init_seed is not None and (isinstance(init_seed, bool) or not isinstance(init_seed, int)):
         raise ConfigError(f"init_seed={init_seed!r}: must be a seed (an integer) of the saved run")
     location = locate(init_from, storage_options)
-    manifest = read_manifest(location)
+    try:  # the advice is for the saved run, not for this one's --out
+        manifest = read_manifest(location, recover="it cannot be continued; run that run again")
+    except DataError as exc:
+        raise ConfigError(f"--init-from: {exc}") from None
+    writer = RunLock(location.path).holder() if location.is_local else None
+    if writer is not None:
+        raise ConfigError(
+            f"--init-from {location.display()!r} is in use by pid {writer} (a run still writing "
+            "it): continue it once that run has finished"
+        )
     if manifest.get("status") != "complete":
         raise ConfigError(
             f"--init-from {location.display()!r}: the run is {manifest.get('status')}, not "

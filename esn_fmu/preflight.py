@@ -104,7 +104,7 @@ def warn_about(config: RunConfig) -> None:
         )
     if isinstance(config.reference, ArrayReference):
         need = config.steps + config.controller.tap_size
-        have = len(config.reference.samples)
+        have = config.reference.steps  # of each output
         if have < need:
             logger.warning(
                 "the reference %s has %d samples and the run needs %d (steps + tap size): its last "

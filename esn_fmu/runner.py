@@ -63,16 +63,24 @@ class RunSummary:
     elapsed_s: float
     write_s: float = 0.0
     """Seconds spent building and writing Parquet tables (a part of ``elapsed_s``)."""
+    final_by_output: dict[str, float] | None = None
+    """Several outputs: each output's final mean absolute error, in its own unit (the
+    ``final_mean_abs_error`` over all of them mixes units)."""
 
     def line(self, config: RunConfig, plant: str | None = None) -> str:
         """The one-line summary the CLI prints (``plant`` names the plant instead of
         ``config.plant``)."""
+        if self.final_by_output is None:
+            final = f"final mean |e| = {self.final_mean_abs_error:.4g}"
+        else:
+            final = "final mean |e| " + ", ".join(
+                f"{name} {value:.4g}" for name, value in self.final_by_output.items()
+            )
         return (
             f"{config.method.value} on {plant or config.plant.name} / {config.reference.name}: "
             f"{self.n_seeds} seeds x {self.steps} steps, {self.n_diverged} diverged, "
-            f"final mean |e| = {self.final_mean_abs_error:.4g} (last {summary_window(self.steps)} "
-            "steps) "
-            f"-> {self.out} ({self.elapsed_s:.1f} s)"
+            f"{final} (last {summary_window(self.steps)} steps) -> {self.out} "
+            f"({self.elapsed_s:.1f} s)"
         )
 
 
@@ -119,7 +127,12 @@ class _ProbeTask:
                 probe.config,
                 archive.provenance(probe.interface_name),
                 _record_columns(probe),
-                declaration_problems(replace(config, plant=probe.config), probe, self.reference),
+                declaration_problems(
+                    replace(config, plant=probe.config),
+                    probe,
+                    self.reference,
+                    width=probe.config.scaling == "declared",  # else the map is not the range
+                ),
                 probe.scaling(),
                 probe.scaling_basis,
                 probe.identification,
@@ -172,11 +185,12 @@ def _probe_fmu(plan: RunPlan) -> tuple[Any, _Found]:
 
 
 def declaration_problems(
-    config: RunConfig, plant: "FmuPlant", values: np.ndarray | None = None
+    config: RunConfig, plant: "FmuPlant", values: np.ndarray | None = None, *, width: bool = True
 ) -> list[str]:
     """What misleads in the FMU's declared output range for this run's reference: the reference
-    leaves it, or it is far wider than the region the reference visits from the output the plant
-    rests at (:func:`esn_fmu.scaling.declaration_warnings`); ``run`` logs each as a warning,
+    leaves it, or (``width``) it is far wider than the region the reference visits from the
+    output the plant rests at (:func:`esn_fmu.scaling.declaration_warnings`); ``run`` logs each
+    as a warning (the width only when it scales by the declaration, ``--scaling declared``),
     ``inspect`` prints them.  ``values``: the reference's samples, when already checked."""
     names = config.fmu.output_names
     ranges = [plant.output_range(j) for j in range(len(names))]
@@ -193,7 +207,7 @@ def declaration_problems(
             continue
         low, high = (None if math.isinf(x) else x for x in output_range)
         problems += declaration_warnings(
-            name, (low, high), rows[j], plant.rest_output(j), plant.output_unit(j)
+            name, (low, high), rows[j], plant.rest_output(j), plant.output_unit(j), width=width
         )
     return problems
 
@@ -497,6 +511,8 @@ def _run_chunks(
         done -= _damaged_chunks(run_dir)
     for_parts = run_dir.for_parts()
     options = plan.options
+    if done and options.progress is not None:  # a resumed run's progress starts where it stopped
+        options.progress(sum(len(plan.chunks[c]) for c in done) * plan.config.steps)
     description = None
     if archive is not None:  # parsed here once; the workers open the FMU without parsing it
         from .fmu.archive import parsed_description
@@ -568,6 +584,14 @@ def _finish(
     """Sum the chunks up, mark the run complete (or incomplete, with a :class:`RunError`)."""
     records = list(run_dir.manifest["parts"].values())
     count = sum(r.get("final_count", 0) for r in records)
+    outputs = plan.config.signals().outputs if plant_description is None else ()
+    by_output = None
+    if len(outputs) > 1:
+        sums = np.sum([r.get("final_abs_error_sums", [0.0] * len(outputs)) for r in records], 0)
+        counts = np.sum([r.get("final_counts", [0] * len(outputs)) for r in records], 0)
+        by_output = {
+            name: float(s / c) if c else float("nan") for name, s, c in zip(outputs, sums, counts)
+        }
     summary = RunSummary(
         out=run_dir.path,
         n_seeds=len(plan.seeds),
@@ -578,6 +602,7 @@ def _finish(
         else float("nan"),
         elapsed_s=time.perf_counter() - started,
         write_s=sum(r.get("write_s", 0.0) for r in records),
+        final_by_output=by_output,
     )
     if failures:
         run_dir.finish("incomplete", error="; ".join(failures), n_diverged=summary.n_diverged)
@@ -597,6 +622,9 @@ def _finish(
     held.check()  # the lock is still this run's: no other writer took the run over meanwhile
     if plan.init is not None:
         run_dir.manifest["warm_start"] = any(r.get("warm_start") for r in records)
+    run_dir.manifest.pop("error", None)  # what stopped it before a --resume finished it
+    if by_output is not None:
+        run_dir.manifest["final_mean_abs_error_by_output"] = by_output
     run_dir.finish(
         "complete",
         n_diverged=summary.n_diverged,

@@ -385,11 +385,14 @@ def declaration_warnings(
     reference: np.ndarray,
     rest: float,
     unit: str = "",
+    *,
+    width: bool = True,
 ) -> list[str]:
     """What ``inspect`` and ``run`` warn about an output's declared range (``None``: an open side)
     against the reference's samples and the output the plant rests at (plant units): a reference
     that leaves it, or a range more than :data:`MISLEADING_RATIO` times wider than the region the
-    run visits (from rest to the reference: a step's height).  Each names the variable and the two
+    run visits (from rest to the reference: a step's height; ``width=False`` leaves that one out,
+    for a run whose output map is not the declaration).  Each names the variable and the two
     ranges.
 
     >>> print(*declaration_warnings("T", (200.0, 400.0), np.array([298.15]), 293.15, "K"))
@@ -416,7 +419,8 @@ def declaration_warnings(
             f"{len(reference)} samples outside): the plant cannot follow it there"
         )
     span = hi - lo
-    if low is not None and high is not None and span > 0 and high - low > MISLEADING_RATIO * span:
+    wide = low is not None and high is not None and high - low > MISLEADING_RATIO * span
+    if width and span > 0 and wide:
         out.append(
             f"the output {name!r} declares {shown}{unit}, {(high - low) / span:.3g}x the region "
             f"the run visits (from rest to the reference), [{lo:g}, {hi:g}]{unit}: scaled by "

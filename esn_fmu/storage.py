@@ -951,6 +951,25 @@ class RunLock:
     def check(self) -> None:
         """Nothing to check: the kernel holds the lock until this process ends."""
 
+    def holder(self) -> str | None:
+        """The pid of the process writing the run now, or ``None`` (nobody holds the lock);
+        asked without taking the lock or creating its file."""
+        import fcntl
+
+        try:
+            fd = os.open(self.path, os.O_RDONLY)
+        except OSError:
+            return None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)  # refused while a writer holds it
+        except BlockingIOError:
+            return os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
+        except OSError:
+            return None
+        finally:
+            os.close(fd)  # closing drops the shared lock it may have taken
+        return None
+
     def release(self) -> None:
         if self._fd is not None:
             try:

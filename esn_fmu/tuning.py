@@ -662,6 +662,7 @@ def tune(
         raise ConfigError("tune: every trial needs at least one seed")
     if isinstance(study_seed, bool) or not isinstance(study_seed, int) or study_seed < 0:
         raise ConfigError(f"tune: study_seed={study_seed!r} must be an integer >= 0")
+    config = config.with_absolute_paths()  # best.toml names the FMU wherever it is read
     space = search_space(config, search)
     out = _study_directory(out)
     clock = {"started": time.perf_counter(), "runs_s": 0.0}  # the study's cost is the rest

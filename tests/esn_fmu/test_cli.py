@@ -592,3 +592,50 @@ def test_inspect_shows_what_a_mimo_run_would_use_per_element(run_cli):
     assert "a run (--input P1 --input P2 --output T1 --output T2 --scaling visited)" in out
     assert "actuator limits: P2 in [0, 2000] W (u_bar[P2] in [0, 1])" in out
     assert "y[T2] = " in out and "widened to" in out
+
+
+def test_relative_paths_are_taken_from_the_file_that_names_them(run_cli, tmp_path):
+    """A study file's FMU and reference file relative to the study file; run.json's FMU found
+    from any directory (export-controller --from ../proj/r)."""
+    import shutil
+
+    from plant_models.fmus import build_fmu
+
+    project = tmp_path / "proj"
+    (project / "studies").mkdir(parents=True)
+    shutil.copy(build_fmu("tank", 2), project / "tank.fmu")
+    (project / "levels.csv").write_text("y\n" + "1.0\n" * 60)
+    (project / "studies" / "tank.toml").write_text(
+        'method = "esn+fb"\nsteps = 50\nseeds = 1\n[fmu]\npath = "../tank.fmu"\n'
+        '[reference]\nkind = "file"\npath = "../levels.csv"\ncolumn = "y"\n'
+    )
+    done = run_cli("run", "--config", "proj/studies/tank.toml", "--out", "proj/r", "--quiet")
+    assert done.returncode == 0, done.stderr
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    exported = subprocess.run(
+        [sys.executable, "-m", "esn_fmu", "export-controller", "--from", "../proj/r", "--seed",
+         "0", "--out", "c.fmu"],
+        cwd=elsewhere, capture_output=True, text=True,
+    )  # fmt: skip
+    assert exported.returncode == 0, exported.stderr
+    assert (elsewhere / "c.fmu").is_file()
+
+
+def test_the_eta_is_measured_after_the_first_unit_not_over_the_compile(monkeypatch, esn_logs):
+    """The first unit of work carries the kernels' compile (or a resumed run's chunks done
+    before): the rate, and the ETA, are measured from its end."""
+    import logging
+
+    import esn_fmu.cli as cli
+
+    clock = iter([0.0, 60.0, 60.0, 62.0, 62.0])  # start; the compile-heavy chunk; a 2 s chunk
+    monkeypatch.setattr(cli.time, "monotonic", lambda: next(clock))
+    esn_logs.set_level(logging.INFO, logger="esn_fmu.progress")
+    display = cli.ProgressDisplay(400, desc="run", quiet=False, unit="chunk", marks=[100, 200, 400])
+    display.terminal = False
+    display.update(100)
+    display.update(100)
+    lines = [r.getMessage() for r in esn_logs.records if r.name == "esn_fmu.progress"]
+    assert "ETA unknown yet" in lines[0]
+    assert lines[1].endswith("ETA 4 s")  # 200 left at 100 per 2 s, not at 200 per 62 s

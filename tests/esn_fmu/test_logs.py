@@ -282,3 +282,20 @@ def test_a_full_temporary_directory_staging_a_store_part_says_so_and_names_tmpdi
     monkeypatch.setattr(pq.ParquetWriter, "write_table", full)
     with pytest.raises(DataError, match="staged in this machine's temporary directory .*TMPDIR"):
         run(RunConfig(method="fb", steps=20), [0, 1], "memory://full-tmp/r")
+
+
+def test_a_resumed_run_reports_its_progress_from_where_it_stopped_and_forgets_the_stop(tmp_path):
+    config = RunConfig(method="fb", steps=40)
+    out = tmp_path / "r"
+    run(config, range(8), out, chunk_size=2)
+    manifest = json.loads((out / "run.json").read_text())
+    for chunk in ("00002", "00003"):  # two chunks a SIGTERM stopped
+        del manifest["parts"][chunk]
+    manifest.update(status="incomplete", error="Terminated: ")
+    (out / "run.json").write_text(json.dumps(manifest))
+    seen: list[int] = []
+    run(config, range(8), out, chunk_size=2, resume=True, progress=seen.append)
+    assert seen[0] == 2 * 2 * 40  # the two chunks done before, at once
+    assert sum(seen) == 8 * 40  # and it ends at 100 %
+    finished = read_manifest(out)
+    assert finished["status"] == "complete" and "error" not in finished

@@ -694,21 +694,24 @@ def test_the_default_identifies_a_speed_declaring_only_a_nominal_for_the_trackin
 def test_a_declared_range_forty_times_the_step_is_warned_about_once_in_run_and_inspect(
     tmp_path, esn_logs, run_cli
 ):
-    """A declaration that misleads is named with both ranges: once in the run's log, and in
-    inspect's report for the same reference; the default does not scale by it."""
+    """A declaration that misleads is named with both ranges: once in the log of a run that
+    scales by it, and in inspect's report for the same reference; the default does not scale by
+    it, and its run does not warn about it (issue 40: a warning the default already handles)."""
     from esn_fmu import FmuPlantConfig, RunConfig, Step, read_manifest, run
 
     fmu = _tank_declaring(tmp_path, "y", 'unit="K" min="200" max="400"', "wide.fmu")
-    plant = FmuPlantConfig(path=fmu, step_size=0.1)
-    run(
-        RunConfig(method="fb", plant=plant, reference=Step(level=5.0), steps=30),
-        [0],
-        tmp_path / "r",
-    )
-    warned = [r.getMessage() for r in esn_logs.records if "x the region" in r.getMessage()]
-    assert len(warned) == 1
+    for scaling in ("visited", "declared"):
+        esn_logs.clear()
+        plant = FmuPlantConfig(path=fmu, step_size=0.1, scaling=scaling)
+        run(
+            RunConfig(method="fb", plant=plant, reference=Step(level=5.0), steps=30),
+            [0],
+            tmp_path / scaling,
+        )
+        warned = [r.getMessage() for r in esn_logs.records if "x the region" in r.getMessage()]
+        assert len(warned) == (scaling == "declared")
     assert "'y' declares [200, 400] K, 40x the region" in warned[0] and "[0, 5] K" in warned[0]
-    assert read_manifest(tmp_path / "r")["scaling"]["basis"]["source"] == "visited"
+    assert read_manifest(tmp_path / "visited")["scaling"]["basis"]["source"] == "visited"
     shown = run_cli("inspect", str(fmu), "--step-size", "0.1", "--step-level", "5")
     assert shown.returncode == 0, shown.stderr
     assert "warning: the output 'y' declares [200, 400] K, 40x the region" in shown.stdout

@@ -453,3 +453,25 @@ def test_a_new_run_refused_once_its_directory_is_made_leaves_nothing(tmp_path, m
     with pytest.raises(ConfigError, match="refused at planning"):
         run(RunConfig(method="fb", steps=20), [0, 1], tmp_path / "r")
     assert list(tmp_path.iterdir()) == []  # no run.json, no lock file
+
+
+def test_a_damaged_or_running_source_is_refused_with_advice_for_the_source(tmp_path):
+    import os
+
+    from esn_fmu.storage import RunLock
+
+    config = RunConfig(method="fb", steps=20)
+    run(config, [0, 1], tmp_path / "s1")
+    with RunLock(tmp_path / "s1"):  # a run still writing it
+        with pytest.raises(ConfigError, match=f"is in use by pid {os.getpid()}"):
+            run(config, [0, 1], tmp_path / "next", init_from=tmp_path / "s1")
+    part = sorted((tmp_path / "s1" / "controller").glob("part-*.parquet"))[0]
+    data = bytearray(part.read_bytes())
+    data[len(data) // 3] ^= 0xFF
+    part.write_bytes(bytes(data))
+    with pytest.raises(ConfigError, match="its saved controllers cannot be read .* run it again"):
+        run(config, [0, 1], tmp_path / "next", init_from=tmp_path / "s1")
+    (tmp_path / "s1" / "run.json").write_text("{")
+    with pytest.raises(ConfigError, match="is damaged .*: it cannot be continued; run that run"):
+        run(config, [0, 1], tmp_path / "next", init_from=tmp_path / "s1")
+    assert not (tmp_path / "next").exists()
