@@ -536,10 +536,11 @@ def _parse_set(item: str, flag: str = "--set") -> tuple[str, Any]:
 
 
 def build_run_config(
-    args: argparse.Namespace, default_seeds: int = DEFAULT_SEEDS
+    args: argparse.Namespace, default_seeds: int = DEFAULT_SEEDS, *, study_seeds: bool = True
 ) -> tuple[RunConfig, list[int]]:
     """Merge the TOML file (if any), ``--set`` and the named flags into a validated config and a
-    seed list.
+    seed list (``study_seeds=False``: a study file's ``seeds`` are not these, said in the log:
+    ``tune``'s trials run ``--seeds``, not the study's 1,000).
 
     Every override is a dotted path into the study file's tables, applied to those tables before the
     config is built from them (:func:`esn_fmu.config.study_config`), so a flag, ``--set`` and TOML
@@ -549,6 +550,14 @@ def build_run_config(
     data, seeds_spec, seed_start, _ = split_study(
         read_toml(args.config) if args.config is not None else {}
     )
+    if not study_seeds and seeds_spec is not None:
+        logger.warning(
+            "%s: its seeds (%s) are a run's; each trial runs --seeds (%d unless given)",
+            args.config,
+            len(seeds_spec) if isinstance(seeds_spec, list) else seeds_spec,
+            default_seeds,
+        )
+        seeds_spec, seed_start = None, DEFAULT_SEED_START
     for item in args.set:
         set_path(data, *_parse_set(item))
     fmu_flags = [
@@ -758,7 +767,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             "directory)"
         )
     search = _parse_search(args.search)
-    config, seeds = build_run_config(args, default_seeds=DEFAULT_TRIAL_SEEDS)
+    config, seeds = build_run_config(args, default_seeds=DEFAULT_TRIAL_SEEDS, study_seeds=False)
     trials = args.trials
     if trials is None and args.timeout is None:
         trials = _TUNE_TRIALS
@@ -1201,7 +1210,9 @@ def make_parser() -> argparse.ArgumentParser:
     source.add_argument("--config", type=Path, help="a study file (TOML) to draw a fresh one from")
     p_export.add_argument("--seed", type=int, required=True, help="the seed whose controller")
     p_export.add_argument(
-        "--step", type=int, help="with --from: after this many steps (saved with --save-every)"
+        "--step",
+        type=int,
+        help="with --from: after this many steps (saved with run --snapshot-every)",
     )
     p_export.add_argument(
         "--fmi", type=int, choices=(2, 3), default=3, help="the FMI version (default 3)"

@@ -34,6 +34,9 @@ __all__ = ["export_controller", "ExportError", "ControllerExport", "RESOURCE", "
 logger = logging.getLogger(__name__)
 
 SOURCES = Path(__file__).resolve().parent / "controller_fmu"
+FORGETTING_MIN = 2.2250738585072014e-308
+"""The exported forgetting factor's declared ``min``: the smallest normal double, FMI's inclusive
+bound nearest the open one the RLS needs (0 < lambda)."""
 """The controller model's C sources (beside the plant framework's)."""
 RESOURCE = "controller.bin"
 """The learned state's file in the FMU's ``resources/``."""
@@ -357,7 +360,9 @@ def controller_model(export: ControllerExport):
     signals = []
     for j in range(export.layout.p):
         low, high = export.output_ranges[j]
-        signal = dict(unit=export.output_units[j] or None, min=finite(low), max=finite(high))
+        signal = dict(
+            unit=export.output_units[j] or None, min=finite(low), max=finite(high), finite=True
+        )  # a measurement or reference that is no number is refused, never passed on as NaN
         signals += [
             FmuVariable(
                 names["y"][j],
@@ -434,6 +439,7 @@ def controller_model(export: ControllerExport):
                 _scalar(a[name]),
                 variability="tunable",
                 unit="1",
+                min=0.0,  # as esn-fmu's ControllerConfig: a gain >= 0
                 description=f"the P-D law's {label} (normalised units)",
             )
             for name, label in (("k_p", "K_P"), ("k_d", "K_D"))
@@ -444,7 +450,7 @@ def controller_model(export: ControllerExport):
             _scalar(a["forgetting_factor"]),
             variability="tunable",
             unit="1",
-            min=0.0,
+            min=FORGETTING_MIN,
             max=1.0,
             description="the RLS's forgetting factor lambda (0 < lambda <= 1)",
         ),

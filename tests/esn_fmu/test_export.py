@@ -812,10 +812,12 @@ def test_the_fmpy_example_in_docs_export_runs_as_written(tmp_path):
 
     text = (Path(__file__).resolve().parents[2] / "docs" / "export.md").read_text()
     (code,) = [c for c in re.findall(r"```python\n(.*?)```", text, re.S) if "instantiate_fmu" in c]
-    shutil.copy(build_fmu("room_heater", 3), tmp_path / "room_heater.fmu")
+    (tmp_path / "fmus").mkdir()
+    heater = tmp_path / "fmus" / "room_heater-fmi3.fmu"  # where build-fmus --out fmus puts it
+    shutil.copy(build_fmu("room_heater", 3), heater)
     config = replace(
         _config("room_heater", "esn+fb", 300),
-        plant=FmuPlantConfig(path=tmp_path / "room_heater.fmu", input="u", output="y"),
+        plant=FmuPlantConfig(path=heater, input="u", output="y"),
     )
     run(config, [0], tmp_path / "runs" / "heater", executor="inprocess")
     (tmp_path / "example.py").write_text(code)
@@ -846,15 +848,73 @@ def test_u_f_and_u_b_come_out_in_the_plant_units_esn_fmu_logs_them(runs):
         assert np.max(np.abs(got_signal - expected)) <= 1e-9 * np.max(np.abs(expected)), name
 
 
-def test_a_forgetting_factor_outside_0_1_is_an_error_with_a_message(paper_controller):
-    messages = []
-    slave = _Slave(
-        paper_controller[1], logger=lambda env, status, cat, msg: messages.append(msg.decode())
-    ).start(forgetting_factor=1.5)
+def _messages_of(fmu: Path) -> tuple["_Slave", list[str]]:
+    """An instance of ``fmu`` and the messages it logs."""
+    messages: list[str] = []
+    slave = _Slave(fmu, logger=lambda *args: messages.append(args[-1].decode()))
+    return slave, messages
+
+
+@pytest.mark.parametrize("which", [0, 1], ids=["fmi2", "fmi3"])
+@pytest.mark.parametrize(
+    "name, value",
+    [("forgetting_factor", 1.5), ("forgetting_factor", 0.0), ("k_p", -1.0), ("k_d", -1.0)],
+)
+def test_a_parameter_outside_its_declared_range_is_refused_when_set(
+    paper_controller, which, name, value
+):
+    """What the FMU declares (k_p, k_d >= 0; 0 < forgetting_factor <= 1, its min the smallest
+    normal double) is what it takes, as esn-fmu's ControllerConfig takes it."""
+    md = read_model_description(paper_controller[which])
+    declared = {v.name: v for v in md.modelVariables}[name]
+    assert float(declared.min) > 0 if name == "forgetting_factor" else float(declared.min) == 0
+    slave, messages = _messages_of(paper_controller[which])
     try:
-        assert np.isnan(slave.get("u")[0])
-        with pytest.raises(Exception, match="DoStep"):
-            slave.step()
+        with pytest.raises(Exception):
+            slave.set(**{name: value})
+        slave.start()
+        assert np.isfinite(slave.get("u")[0])  # the value kept is the saved one
     finally:
         slave.close()
-    assert any("the RLS needs 0 < lambda <= 1" in m for m in messages)
+    assert any("outside the parameter's declared range" in m for m in messages), messages
+
+
+@pytest.mark.parametrize("which", [0, 1], ids=["fmi2", "fmi3"])
+def test_the_exported_fmu_keeps_fmis_state_machine(paper_controller, which):
+    """FMI's rules as the standard states them: no doStep before initialisation, after
+    terminate, or at a time that is no number, a negative step or a time gone backwards; a fixed
+    parameter set only before initialisation ends; a measurement that is no number refused (an
+    error, not u = NaN with status OK)."""
+    slave, messages = _messages_of(paper_controller[which])
+    try:
+        with pytest.raises(Exception):
+            slave.step()  # before initialisation
+        slave.start()
+        _drive(slave, 3)
+        for t, h in (
+            (float("nan"), slave.h),
+            (slave.t, -slave.h),
+            (slave.t - 2 * slave.h, slave.h),
+        ):
+            with pytest.raises(Exception):
+                slave.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        with pytest.raises(Exception):
+            (slave.slave.setBoolean)([slave.vr["start_at_rest"]], [False])  # fixed, after init
+        with pytest.raises(Exception):
+            slave.set(y=float("nan"))
+        _drive(slave, 2, k0=3)  # refused calls changed nothing: it goes on
+        slave.slave.terminate()
+        with pytest.raises(Exception):
+            slave.step()  # after terminate
+    finally:
+        slave.slave.freeInstance()
+        shutil.rmtree(slave.dir, ignore_errors=True)
+    for expected in (
+        "before initialisation has ended",
+        "finite, the step >= 0",
+        "before the instance's time",
+        "a fixed parameter cannot be set after initialisation",
+        "not a finite number",
+        "after terminate",
+    ):
+        assert any(expected in m for m in messages), (expected, messages)

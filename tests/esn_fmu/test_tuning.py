@@ -552,3 +552,14 @@ def test_trials_at_once_on_a_dask_cluster_bring_back_their_scores(tmp_path, run_
     for record in (study["given"], study["best"]):
         assert (trial_run(tmp_path / "s", record["number"]) / "run.json").is_file()
     assert (tmp_path / "s" / "report" / "best_vs_given.png").is_file()
+
+
+def test_tune_with_a_study_file_runs_its_own_trial_seeds_and_says_so(tmp_path, run_cli):
+    (tmp_path / "study.toml").write_text('method = "esn+fb"\nsteps = 300\nseeds = 1000\n')
+    done = run_cli(
+        "tune", "--config", "study.toml", "--trials", "1", "--search", "k_p", "--out", "s",
+        "--executor", "inprocess",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "its seeds (1000) are a run's; each trial runs --seeds (8 unless given)" in done.stderr
+    assert len(read_study(tmp_path / "s")["seeds"]) == 8

@@ -34,6 +34,7 @@ int model_reset(ModelInstance *m) {
     m->has_next_event = 0;
     m->next_event_time = 0.0;
     m->initialized = 0;
+    m->terminated = 0;
     int status = model_restart(m);
     if (status == MODEL_OK) model_outputs(m);
     return status;
@@ -307,10 +308,35 @@ int set_numbers(ModelInstance *m, unsigned types, const unsigned int *vr, size_t
         if (!v) return refuse(m, "set: unknown value reference");
         if (!(types & TYPES(v->type))) return refuse(m, "set: the variable has another type");
         if (!v->settable) return refuse(m, "set: the variable cannot be set");
+        if (v->settable == SET_FIXED && m->initialized)
+            return refuse(m, "set: a fixed parameter cannot be set after initialisation");
         if (k + v->count > nin) return refuse(m, "set: too few values");
+        for (size_t j = 0; j < v->count; j++) {
+            double x = in[k + j];
+            if (v->finite && !isfinite(x)) return refuse(m, "set: the value is not a finite number");
+            if (v->settable >= SET_TUNABLE && !(x >= v->min && x <= v->max))
+                return refuse(m, "set: the value is outside the parameter's declared range");
+        }
         for (size_t j = 0; j < v->count; j++) m->r[v->offset + j] = in[k++];
     }
     return MODEL_OK;
+}
+
+int framework_do_step(ModelInstance *m, double t, double h) {
+    if (!m->initialized) return refuse(m, "doStep before initialisation has ended");
+    if (m->terminated) return refuse(m, "doStep after terminate");
+    if (!isfinite(t) || !isfinite(h) || h < 0.0)
+        return refuse(m, "doStep: the communication point and step must be finite, the step >= 0");
+    if (t < m->time - 1e-9 * fmax(1.0, fabs(m->time)))
+        return refuse(m, "doStep: the communication point is before the instance's time (only an FMU "
+                         "state set back goes back)");
+    int status = model_do_step(m, t, h);
+    if (status <= MODEL_WARNING) {
+        m->steps += 1;
+        m->time = t + h;
+        model_outputs(m);
+    }
+    return status;
 }
 
 int get_strings(ModelInstance *m, const unsigned int *vr, size_t nvr, const char **out, size_t nout) {

@@ -185,7 +185,7 @@ EXPORT fmi1Status FMI1(fmiGetStateValueReferences)(fmi1Component c, fmi1ValueRef
     return fmi1OK;
 }
 
-EXPORT fmi1Status FMI1(fmiTerminate)(fmi1Component c) { (void)c; return fmi1OK; }
+EXPORT fmi1Status FMI1(fmiTerminate)(fmi1Component c) { INST->model.terminated = 1; return fmi1OK; }
 
 /* ---- co-simulation ---- */
 
@@ -211,20 +211,14 @@ EXPORT fmi1Status FMI1(fmiInitializeSlave)(fmi1Component c, fmi1Real tStart, fmi
     return fmi1OK;
 }
 
-EXPORT fmi1Status FMI1(fmiTerminateSlave)(fmi1Component c) { (void)c; return fmi1OK; }
+EXPORT fmi1Status FMI1(fmiTerminateSlave)(fmi1Component c) { INST->model.terminated = 1; return fmi1OK; }
 EXPORT fmi1Status FMI1(fmiResetSlave)(fmi1Component c) { model_reset(&INST->model); return fmi1OK; }
 EXPORT void FMI1(fmiFreeSlaveInstance)(fmi1Component c) { free_instance(c); }
 
 EXPORT fmi1Status FMI1(fmiDoStep)(fmi1Component c, fmi1Real currentCommunicationPoint,
                                   fmi1Real communicationStepSize, fmi1Boolean newStep) {
     (void)newStep;
-    int status = model_do_step(&INST->model, currentCommunicationPoint, communicationStepSize);
-    if (status <= MODEL_WARNING) {
-        INST->model.steps += 1;
-        INST->model.time = currentCommunicationPoint + communicationStepSize;
-        model_outputs(&INST->model);
-    }
-    return to_fmi1(status);
+    return to_fmi1(framework_do_step(&INST->model, currentCommunicationPoint, communicationStepSize));
 }
 
 EXPORT fmi1Status FMI1(fmiCancelStep)(fmi1Component c) { (void)c; return fmi1Error; }

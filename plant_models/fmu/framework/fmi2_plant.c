@@ -107,7 +107,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     return fmi2OK;
 }
 
-fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { ((Fmi2Instance *)c)->model.terminated = 1; return fmi2OK; }
 
 fmi2Status fmi2Reset(fmi2Component c) { return to_fmi2(model_reset(&((Fmi2Instance *)c)->model)); }
 
@@ -255,13 +255,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     (void)noSetFMUStatePriorToCurrentPoint;
     Fmi2Instance *inst = (Fmi2Instance *)c;
-    int status = model_do_step(&inst->model, currentCommunicationPoint, communicationStepSize);
-    if (status <= MODEL_WARNING) {
-        inst->model.steps += 1;
-        inst->model.time = currentCommunicationPoint + communicationStepSize;
-        model_outputs(&inst->model);
-    }
-    return to_fmi2(status);
+    return to_fmi2(framework_do_step(&inst->model, currentCommunicationPoint, communicationStepSize));
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) { UNSUPPORTED("fmi2CancelStep"); }

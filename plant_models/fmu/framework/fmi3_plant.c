@@ -141,7 +141,7 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) { (void)instance; return fmi3OK; }
-fmi3Status fmi3Terminate(fmi3Instance instance) { (void)instance; return fmi3OK; }
+fmi3Status fmi3Terminate(fmi3Instance instance) { INST->model.terminated = 1; return fmi3OK; }
 fmi3Status fmi3Reset(fmi3Instance instance) { return to_fmi3(model_reset(&INST->model)); }
 
 #define TYPED(Type, T, types)                                                                              \
@@ -365,15 +365,10 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                       fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded,
                       fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
     (void)noSetFMUStatePriorToCurrentPoint;
-    int status = model_do_step(&INST->model, currentCommunicationPoint, communicationStepSize);
+    int status = framework_do_step(&INST->model, currentCommunicationPoint, communicationStepSize);
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
-    if (status <= MODEL_WARNING) {
-        INST->model.steps += 1;
-        INST->model.time = currentCommunicationPoint + communicationStepSize;
-        model_outputs(&INST->model);
-    }
     *lastSuccessfulTime = INST->model.time;
     return to_fmi3(status);
 }

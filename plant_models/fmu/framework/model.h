@@ -20,12 +20,18 @@
  * strings[] (at `offset`, a string slot).  FMI 2 and 1 see FLOAT32 as Real. */
 enum { VT_FLOAT64 = 0, VT_FLOAT32 = 1, VT_INT32 = 2, VT_BOOLEAN = 3, VT_ENUM = 4, VT_STRING = 5 };
 
+/* Who may set a variable, and when (FMI's causality and variability). */
+enum { SET_NEVER = 0, SET_INPUT = 1, SET_TUNABLE = 2, SET_FIXED = 3 /* until initialisation ends */ };
+
 typedef struct {
     unsigned int vr;  /* value reference */
     size_t offset;    /* first element in r[] (strings: the slot in strings[]) */
     size_t count;     /* number of elements (1 for scalars) */
-    int settable;     /* 1 for inputs and tunable/fixed parameters */
+    int settable;     /* SET_...: inputs, tunable parameters, fixed parameters (before the end of
+                         initialisation only) */
     int type;         /* VT_... */
+    double min, max;  /* a parameter's declared range, which a set value must lie in */
+    int finite;       /* a set value must be a finite number (the exported controller's inputs) */
 } VariableInfo;
 
 typedef struct ModelInstance {
@@ -45,6 +51,7 @@ typedef struct ModelInstance {
                                the importer gave none) */
     void *model_data;       /* owned by the model (models with a lifecycle, below) */
     int initialized;        /* initialisation mode has been left (since the last reset) */
+    int terminated;         /* terminate was called (since the last reset) */
 } ModelInstance;
 
 /* What one event update did (FMI's newDiscreteStates / updateDiscreteStates results). */
@@ -101,6 +108,11 @@ extern const unsigned int TIME_VR;
 /* helpers shared by both frameworks */
 const VariableInfo *find_variable(unsigned int vr);
 int model_reset(ModelInstance *m);
+/* One co-simulation communication step from t to t + h, as every FMI version's doStep takes it:
+ * refused (an error, nothing changed) before initialisation has ended, after terminate, at a time
+ * or step that is not a finite number, a negative step, or a t before the instance's time; else
+ * model_do_step, then the time, the step count and the outputs advance. */
+int framework_do_step(ModelInstance *m, double t, double h);
 /* The whole instance (r[], time, steps, mode, next event) as an FMU state, for FMI's get/set and
  * (de)serialize FMU state; models with String variables have none (state_get refuses). */
 typedef struct FrameworkState FrameworkState;
