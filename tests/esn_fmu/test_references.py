@@ -86,3 +86,10 @@ def test_a_file_that_names_a_column_twice_is_refused_as_ambiguous(tmp_path, colu
         table["column"] = list(column)
     with pytest.raises(ConfigError, match="names the column 'h1' more than once"):
         reference_from_dict(table, outputs=("h1", "h2"))
+
+
+def test_a_reference_sample_out_of_range_names_its_output():
+    from esn_fmu.references import checked_values
+
+    with pytest.raises(ConfigError, match=r"output 0's reference sample 0 is 1e\+300"):
+        checked_values(Step(level=(1e300, 11.0)), 5)  # was a TypeError

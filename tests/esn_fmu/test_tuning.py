@@ -563,3 +563,15 @@ def test_tune_with_a_study_file_runs_its_own_trial_seeds_and_says_so(tmp_path, r
     assert done.returncode == 0, done.stderr
     assert "its seeds (1000) are a run's; each trial runs --seeds (8 unless given)" in done.stderr
     assert len(read_study(tmp_path / "s")["seeds"]) == 8
+
+
+def test_a_resumed_study_reports_the_best_and_the_count_of_the_whole_study(tmp_path):
+    tune(SMALL, tmp_path / "s", trials=3, seeds=range(2), run_options=FAST)
+    before = min(t["value"] for t in read_study(tmp_path / "s")["trials"])
+    seen = []
+    tune(
+        SMALL, tmp_path / "s", trials=5, seeds=range(2), resume=True, run_options=FAST,
+        on_trial=seen.append,
+    )  # fmt: skip
+    assert [r["trials_done"] for r in seen] == [4, 5]  # of the budget of 5, not 1 and 2
+    assert seen[0]["best_so_far"] == min(before, seen[0]["value"])  # not restarted on resume

@@ -431,6 +431,12 @@ def test_reference_mistakes_are_said(run_cli, tmp_path):
         "run", "--reference", "short.csv", "--steps", "20", "--seeds", "1", "--out", "s", "--quiet"
     )
     assert result.returncode == 0 and "has 10 samples and the run needs 25" in result.stderr
+    (tmp_path / "levels.csv").write_text("h1,h2\n" + "14.0,11.0\n" * 10)  # counted per output
+    result = run_cli(
+        "run", "--plant", "quadruple_tank", "--reference", "levels.csv", "--steps", "20",
+        "--seeds", "1", "--out", "t",
+    )  # fmt: skip
+    assert result.returncode == 0 and "has 10 samples and the run needs 25" in result.stderr
 
 
 def test_a_switch_after_the_last_step_is_said(run_cli):
