@@ -572,14 +572,19 @@ def _prepare(out: Path, *, resume: bool, overwrite: bool) -> str | None:
                 f"--overwrite: {str(out)!r} holds what esn-fmu tune did not write "
                 f"({', '.join(foreign[:5])}): refusing to delete it"
             )
-        for name in _OWN:
-            target = out / name
-            if target.is_dir():
-                shutil.rmtree(target)
-            elif target.exists():
-                target.unlink()
+        _remove_own(out)
     out.mkdir(parents=True, exist_ok=True)
     return made
+
+
+def _remove_own(out: Path) -> None:
+    """Delete what ``tune`` writes in a study directory (:data:`_OWN`), and nothing else."""
+    for name in _OWN:
+        target = out / name
+        if target.is_dir():
+            shutil.rmtree(target)
+        elif target.exists():
+            target.unlink()
 
 
 _OWN = (JOURNAL, TRIALS, BEST, SUMMARY, "report", f".{BEST}.tmp", f".{SUMMARY}.tmp")
@@ -757,12 +762,7 @@ def _study_directory(out: str | os.PathLike[str]) -> Path:
 def _remove_study(out: Path, made: str) -> None:
     """Take back what a refused new study wrote: its files, and ``out`` itself if this call
     made it (``made``: ``"directory"`` or ``"files"``)."""
-    for name in _OWN:
-        target = out / name
-        if target.is_dir():
-            shutil.rmtree(target)
-        elif target.exists():
-            target.unlink()
+    _remove_own(out)
     if made == "directory":
         shutil.rmtree(out, ignore_errors=True)
 

@@ -359,7 +359,12 @@ def test_the_exported_controller_warm_starts_as_esn_fmu_does_with_the_default_se
     run(RunConfig(method=method, steps=steps + DELTA), [2], out, init_from=trained, init_seed=2)
     log = read_log(out).sort_values("k")
     assert RunConfig().controller.noise_std > 0 and (log["y_meas"] != log["y"]).all()
-    fmu = export_controller(tmp_path / "c.fmu", run=trained, seed=2)
+    _assert_replays(export_controller(tmp_path / "c.fmu", run=trained, seed=2), log, steps)
+
+
+def _assert_replays(fmu: Path, log, steps: int) -> None:
+    """Given ``log``'s measurements and references, the FMU applies the logged u, u^f, u^b
+    (within 1e-9 of each one's largest)."""
     slave = _Slave(fmu).start()
     try:
         got = _replay(slave, log, steps)
@@ -838,14 +843,7 @@ def test_u_f_and_u_b_come_out_in_the_plant_units_esn_fmu_logs_them(runs):
     fmu = export_controller(
         runs / "uf.fmu", run=_trained(runs, "dc_motor", "esn+fb"), seed=4, overwrite=True
     )
-    slave = _Slave(fmu).start()
-    try:
-        got = _replay(slave, log, steps)
-    finally:
-        slave.close()
-    for got_signal, name in zip(got, ("u_bar", "u_f", "u_b")):
-        expected = log[name].to_numpy()[:steps]
-        assert np.max(np.abs(got_signal - expected)) <= 1e-9 * np.max(np.abs(expected)), name
+    _assert_replays(fmu, log, steps)
 
 
 def _messages_of(fmu: Path) -> tuple["_Slave", list[str]]:
