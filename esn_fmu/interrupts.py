@@ -1,6 +1,6 @@
 """Interruptions a signal asked for: raised at once, or as soon as it is safe.
 
-The command line's signal handler (``esn_fmu.cli``) calls :func:`interrupt`, which raises
+The command line's signal handler (``esn_fmu.cli.main``) calls :func:`interrupt`, which raises
 ``KeyboardInterrupt`` or ``Terminated`` in the main thread at once, so every ``finally`` runs.
 Two cases need more:
 

@@ -627,7 +627,7 @@ def test_the_eta_is_measured_after_the_first_unit_not_over_the_compile(monkeypat
     before): the rate, and the ETA, are measured from its end."""
     import logging
 
-    import esn_fmu.cli as cli
+    import esn_fmu.cli.output as cli
 
     clock = iter([0.0, 60.0, 60.0, 62.0, 62.0])  # start; the compile-heavy chunk; a 2 s chunk
     monkeypatch.setattr(cli.time, "monotonic", lambda: next(clock))

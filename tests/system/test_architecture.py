@@ -59,10 +59,7 @@ def test_no_module_imports_a_package_that_contains_it():
 
 def test_the_core_reads_no_analysis_and_plant_models_reads_nothing_of_ours():
     graph = grimp.build_graph(*PACKAGES)
-    core_to_analysis = graph.find_shortest_chains(importer="esn_fmu", imported="analysis")
-    assert {chain[0] for chain in core_to_analysis} <= {
-        "esn_fmu.cli"
-    }  # the command line sits above both
+    assert not graph.find_shortest_chains(importer="esn_fmu", imported="analysis")
     for other in ("esn_fmu", "analysis"):
         assert not graph.find_shortest_chains(importer="plant_models", imported=other)
 
