@@ -45,7 +45,7 @@ def main(argv=None) -> int:
     from fmpy import read_model_description
 
     from esn_fmu import RunConfig, export_controller, run
-    from plant_models.fmus import _compiler, _headers_dir
+    from plant_models.fmu_build.build import _compiler, _headers_dir
 
     numba.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:

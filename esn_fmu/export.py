@@ -341,9 +341,9 @@ def signal_names(export: ControllerExport) -> dict[str, list[str]]:
 
 
 def controller_model(export: ControllerExport):
-    """The FMU's variables (:class:`plant_models.fmus.FmuModel`): the plant's units on the
+    """The FMU's variables (:class:`plant_models.fmu_build.FmuModel`): the plant's units on the
     signals, the run's values on the parameters."""
-    from plant_models.fmus import FmuModel, FmuVariable
+    from plant_models.fmu_build import FmuModel, FmuVariable
 
     a, delta = export.arrays, export.tap_size
     names = signal_names(export)
@@ -581,7 +581,7 @@ def export_controller(
 
 def build(export: ControllerExport, fmi_version: int, target: Path) -> None:
     """Compile the controller FMU of ``export`` into ``target``."""
-    from plant_models.fmus import FmuBuildError, build_model
+    from plant_models.fmu_build import FmuBuildError, build_model
 
     blob = export.resource()
     digest = hashlib.sha256(blob).hexdigest()

@@ -10,7 +10,8 @@ from fmpy.validation import validate_fmu
 
 from ..errors import EsnFmuError, OutputError
 from .output import EXIT_OK, say
-from plant_models.fmus import FmuBuildError, build_fmu, cache_dir, variants
+from plant_models.fmu_build import FmuBuildError, cache_dir
+from plant_models.fmus import build_fmu, variants
 
 
 def add_parser(sub: Any) -> None:

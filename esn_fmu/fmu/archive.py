@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any, Iterable
 
-from plant_models.fmus import platform_folder
+from plant_models.fmu_build import platform_folder
 
 from ..digest import file_sha256
 from ..errors import FmuConfigError

@@ -46,7 +46,8 @@ from esn_fmu import (
     run,
 )
 from esn_fmu.cli import main
-from plant_models.fmus import FmuModel, FmuVariable, build_fmu, build_model
+from plant_models.fmu_build import FmuModel, FmuVariable, build_model
+from plant_models.fmus import build_fmu
 
 DELTA = 5
 PLANTS = {  # plant -> (its step level in its own units, the FMU variables), all at rest at t = 0
