@@ -18,7 +18,14 @@ from plant_models.nonlinear import nonlinear_transition
 
 from .config import MimoPlantConfig, builtin_plant_spec, plant_errors
 from .errors import ConfigError, EsnFmuError
-from .scaling import Scaling
+from .scaling import (
+    Scaling,
+    identification_inputs,
+    input_map,
+    output_map,
+    reached_regions,
+    visited_output,
+)
 from .signals import SignalLayout
 from .protocol import PLANT_MEMBERS, Plant, PlantBase, missing_members
 
@@ -214,7 +221,6 @@ class MimoPlant(PlantBase):
         return (low - self._u_offset) / self._u_scale, (high - self._u_offset) / self._u_scale
 
     def _reached(self) -> list[tuple[float, float] | None] | None:
-        from .scaling import identification_inputs, reached_regions
 
         lows, highs = [s.min for s in self.model.inputs], [s.max for s in self.model.inputs]
         if None in lows or None in highs:
@@ -227,7 +233,6 @@ class MimoPlant(PlantBase):
         return reached_regions(y, [(s.min, s.max) for s in self.model.outputs])
 
     def scaling(self) -> Scaling:
-        from .scaling import input_map, output_map, visited_output
 
         inputs = [input_map(s.min, s.max, s.nominal)[:2] for s in self.model.inputs]
         outputs = []

@@ -12,7 +12,7 @@ import math
 import logging
 import time
 from concurrent.futures import Executor
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple, Sequence
 
@@ -23,8 +23,10 @@ from .chunk import Progress, summary_window
 from .config import RunConfig
 from .errors import ConfigError, EsnFmuError, OutputError, RunError
 from .logs import (
+    TABLES,
     RunDirectory,
     arrow_type,
+    check_part,
     identification_table,
     log_schema,
     prepare_output,
@@ -38,7 +40,7 @@ from .references import checked_values, is_normalised, reference_region
 from .tempfiles import sweep_orphans
 from .scaling import Scaling, declaration_warnings
 from .signals import SignalLayout
-from .simulation import Engine
+from .simulation import Engine, with_fmu
 from .storage import Location
 
 if TYPE_CHECKING:
@@ -215,8 +217,6 @@ def declaration_problems(
 def _damaged_chunks(run_dir: RunDirectory) -> set[int]:
     """Chunks recorded complete whose parts are missing, truncated or changed (``--resume``
     re-runs them)."""
-    from .logs import TABLES, check_part
-
     bad = set()
     for chunk, record in sorted(run_dir.manifest["parts"].items()):
         if record.get("status") != "complete":
@@ -383,40 +383,71 @@ def run(
     >>> read_log(out, seeds=[1], steps=(0, 5)).shape
     (5, 10)
     """
-    from .simulation import with_fmu
-
     started = time.perf_counter()
     sweep_orphans()  # what killed runs left in the temporary directory
-    given = locals()  # RunOptions has a field for each of run()'s execution keywords, by name
+    options = RunOptions(
+        overwrite=overwrite,
+        resume=resume,
+        chunk_size=chunk_size,
+        block_steps=block_steps,
+        engine=engine,
+        executor=executor,
+        workers=workers,
+        isolate=isolate,
+        storage_options=storage_options,
+        lock=lock,
+        snapshot_every=snapshot_every,
+        progress=progress,
+    )
     plan = RunPlan.make(
         with_fmu(config, fmu),
         seeds,
         out,
-        RunOptions(**{f.name: given[f.name] for f in fields(RunOptions)}),
+        options,
         plant_factory=plant_factory,
         init_from=init_from,
         init_seed=init_seed,
         step_size=step_size,
     )
+    return _execute(plan, started)
+
+
+class _Described(NamedTuple):
+    """What a run's plant says of itself before anything is written: a ``plant_factory``
+    plant's ``describe()`` (``None`` for the config's plant), its recorded columns and its
+    signal layout."""
+
+    description: dict | None
+    record: list[dict[str, str]]
+    layout: SignalLayout
+
+
+def _execute(plan: RunPlan, started: float) -> RunSummary:
+    """Run a planned run: lock its output (one writer, from before --overwrite deletes), probe
+    its plant, open its directory, run its chunks and sum them up."""
     described = (
-        _describe_factory(plant_factory)
-        if plant_factory is not None
-        else (None, [], plan.config.signals())
+        _Described(*_describe_factory(plan.plant_factory))
+        if plan.plant_factory is not None
+        else _Described(None, [], plan.config.signals())
     )
-    with plan.out.lock(enabled=lock) as held:  # one writer, from before --overwrite deletes
-        path = prepare_output(plan.out, overwrite=overwrite, resume=resume)
-        existing = read_manifest(path) if resume else None
-        plan, archive, probe, record = _with_plant(plan, described[1], described[2])
+    options = plan.options
+    with plan.out.lock(enabled=options.lock) as held:
+        path = prepare_output(plan.out, overwrite=options.overwrite, resume=options.resume)
+        existing = read_manifest(path) if options.resume else None
+        plan, archive, probe, record = _with_plant(plan, described.record, described.layout)
+        run_dir = None
         try:
-            run_dir = _open_run(plan, path, existing, probe, record, described[0], described[2])
+            run_dir = _open_run(
+                plan, path, existing, probe, record, described.description, described.layout
+            )
             failures = _run_chunks(plan, path, run_dir, existing, archive)
         except BaseException as exc:
-            _fail(locals().get("run_dir"), path, exc, new=existing is None)
+            _fail(run_dir, path, exc, new=existing is None)
             raise
         finally:
             if archive is not None:
                 archive.close()
-        return _finish(plan, run_dir, failures, held, started, described[0])
+        return _finish(plan, run_dir, failures, held, started, described.description)
 
 
 def _with_plant(

@@ -23,6 +23,29 @@ import ctypes
 from typing import Any, Callable
 
 import fmpy.sundials as sundials  # this module is imported only for a model-exchange plant
+from fmpy.sundials import (
+    CV_BDF,
+    CVodeCreate,
+    CVodeInit,
+    CVodeRootInit,
+    CVodeSetLinearSolver,
+    CVodeSetMaxNumSteps,
+    CVodeSetMaxStep,
+    CVodeSetNoInactiveRootWarn,
+    CVodeSVtolerances,
+    CVRhsFn,
+    CVRootFn,
+    N_VNew_Serial,
+    NV_DATA_S,
+    SUNContext,
+    SUNContext_Create,
+    SUNContext_PushErrHandler,
+    SUNDenseMatrix,
+    SUNErrHandlerFn,
+    SUNLinSol_Dense,
+    SUN_COMM_NULL,
+    _assert_cv_success,
+)
 import numpy as np
 from llvmlite import ir as llvm_ir
 from numba import cfunc, njit, types
@@ -287,29 +310,6 @@ class CompiledCVode:
         maxNumSteps: int = 500,
         table: np.ndarray | None = None,
     ) -> None:
-        from fmpy.sundials import (
-            CV_BDF,
-            CVodeCreate,
-            CVodeInit,
-            CVodeRootInit,
-            CVodeSetLinearSolver,
-            CVodeSetMaxNumSteps,
-            CVodeSetMaxStep,
-            CVodeSetNoInactiveRootWarn,
-            CVodeSVtolerances,
-            CVRhsFn,
-            CVRootFn,
-            N_VNew_Serial,
-            NV_DATA_S,
-            SUNContext,
-            SUNContext_Create,
-            SUNContext_PushErrHandler,
-            SUNDenseMatrix,
-            SUNErrHandlerFn,
-            SUNLinSol_Dense,
-            SUN_COMM_NULL,
-            _assert_cv_success,
-        )
         from fmpy.sundials.nvector_serial import _N_VectorContent_Serial
 
         self._names = {key: name for key, (name, _) in functions.items()}

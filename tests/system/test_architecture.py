@@ -123,3 +123,30 @@ def test_a_run_is_planned_once_and_its_body_stays_short():
     ]
     first = node.body[1] if isinstance(node.body[0], ast.Expr) else node.body[0]
     assert node.end_lineno - first.lineno + 1 <= 40
+    assert "locals()" not in inspect.getsource(runner)  # every keyword named, none read by name
+
+
+def test_no_import_inside_a_function_repeats_a_module_its_file_imports_at_the_top():
+    """An import inside a function is for a module its file does not import at the top (an
+    optional dependency, a cycle): one that repeats a top-level import is a second place to keep."""
+    import ast
+
+    repeated = []
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            tree = ast.parse(path.read_text())
+            top = {(n.module, n.level) for n in tree.body if isinstance(n, ast.ImportFrom)}
+            top |= {(a.name, 0) for n in tree.body if isinstance(n, ast.Import) for a in n.names}
+            for function in ast.walk(tree):
+                if not isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    continue
+                for node in ast.walk(function):
+                    if isinstance(node, ast.ImportFrom) and (node.module, node.level) in top:
+                        repeated.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.module}")
+                    if isinstance(node, ast.Import):
+                        repeated += [
+                            f"{path.relative_to(ROOT)}:{node.lineno} {a.name}"
+                            for a in node.names
+                            if (a.name, 0) in top
+                        ]
+    assert repeated == []
