@@ -34,19 +34,73 @@ __all__ = ["export_controller", "ExportError", "ControllerExport", "RESOURCE", "
 logger = logging.getLogger(__name__)
 
 SOURCES = Path(__file__).resolve().parent / "controller_fmu"
+"""The controller model's C sources (beside the plant framework's)."""
 FORGETTING_MIN = 2.2250738585072014e-308
 """The exported forgetting factor's declared ``min``: the smallest normal double, FMI's inclusive
 bound nearest the open one the RLS needs (0 < lambda)."""
-"""The controller model's C sources (beside the plant framework's)."""
 RESOURCE = "controller.bin"
 """The learned state's file in the FMU's ``resources/``."""
 _MAGIC = b"ESNCTRL2"
 _VERSION = 2
-_PER_INPUT = ("u_min", "u_max", "u_rest")
-_ARRAYS = ("W_rT", "W_inT", "w_out", "P", "q", "x_c", "x_l", "x_washed", "y_window", "u_window")
-"""The saved arrays in the resource, in the C model's order (``esn_controller.c``)."""
-_SCALARS_IN_STORAGE = 13
-"""``esn_controller.c``'s ``N_SCALARS``: the storage's scalars before the per-element values."""
+
+# The C model's storage (r[N_START ..]), written once, here: controller_layout.h is generated from
+# it (layout_header), and the resource (ControllerExport.resource) is written in its order.
+_SCALARS = (
+    "LEAK", "P_SCALE", "DIVERGED_AT", "K",  # saved in the resource, in this order
+    "LAW", "FEEDFORWARD", "FEEDBACK", "LEARNS", "PREPARED", "S_RLS", "FRESH", "REPORTED", "HOLD",
+)  # fmt: skip
+"""The storage's scalars (``S_*`` in the C model)."""
+_SAVED_SCALARS = 4
+"""The first of :data:`_SCALARS` saved in the resource."""
+_SAVED = (  # (the C model's name, its size, what the resource holds there), in storage order
+    ("E_U_MIN", "ESN_M", "u_min"),
+    ("E_U_MAX", "ESN_M", "u_max"),
+    ("E_U_REST", "ESN_M", "u_rest"),
+    ("E_IN_SCALE", "ESN_M", "input_scale"),
+    ("E_IN_OFFSET", "ESN_M", "input_offset"),
+    ("E_OUT_SCALE", "ESN_P", "output_scale"),
+    ("E_OUT_OFFSET", "ESN_P", "output_offset"),
+    ("E_U_F_PREV", "ESN_M", "u_f_prev"),
+    ("E_G_P", "ESN_M * ESN_P", "G_P"),  # (m, p): input i's P term sees sum_j G_P[i, j] e_j
+    ("E_G_D", "ESN_M * ESN_P", "G_D"),
+    ("A_W_RT", "ESN_R * ESN_R", "W_rT"),
+    ("A_W_INT", "ESN_P * ESN_DELTA * ESN_R", "W_inT"),  # output j's window meets rows j delta ..
+    ("A_W", "ESN_M * ESN_R", "w_out"),  # one readout row per input
+    ("A_P", "ESN_R * ESN_R", "P"),
+    ("A_Q", "ESN_R", "q"),
+    ("A_X_C", "ESN_R", "x_c"),
+    ("A_X_L", "ESN_R", "x_l"),
+    ("A_X_WASHED", "ESN_R", "x_washed"),
+    ("A_Y_WINDOW", "ESN_P * ESN_DELTA", "y_window"),  # (p, delta)
+    ("A_U_WINDOW", "ESN_M * ESN_DELTA", "u_window"),  # (m, delta)
+)
+_UNSAVED = (("E_U_F", "ESN_M"),)
+"""After the saved values: this step's u^f per input."""
+
+
+def _size(expression: str, r: int, delta: int, m: int, p: int) -> int:
+    """A :data:`_SAVED` size for these dimensions (a product of the ``ESN_*`` names)."""
+    value = 1
+    for factor in expression.split(" * "):
+        value *= {"ESN_R": r, "ESN_DELTA": delta, "ESN_M": m, "ESN_P": p}[factor]
+    return value
+
+
+def storage_layout() -> str:
+    """The C model's storage layout (``S_*``, ``E_*``, ``A_*``, ``N_SAVED``, ``N_STORAGE``), for
+    ``controller_layout.h``."""
+    lines = ["enum { " + ", ".join(f"S_{name}" for name in _SCALARS) + ", N_SCALARS };"]
+    lines.append(f"#define N_SAVED_SCALARS {_SAVED_SCALARS}")
+    at = "(N_SCALARS)"
+    for name, size, _ in _SAVED:
+        lines.append(f"#define {name} {at}")
+        at = f"({name} + {size})"
+    lines.append(f"#define N_SAVED ({at} - N_SCALARS)")
+    for name, size in _UNSAVED:
+        lines.append(f"#define {name} {at}")
+        at = f"({name} + {size})"
+    lines.append(f"#define N_STORAGE {at}")
+    return "\n".join(lines)
 
 
 class ExportError(EsnFmuError, RuntimeError):
@@ -87,10 +141,9 @@ class ControllerExport:
 
     def storage(self) -> int:
         """The doubles of ``esn_controller.c``'s storage (``N_STORAGE``, checked there)."""
-        r, d, m, p = self.reservoir_size, self.tap_size, self.layout.m, self.layout.p
-        per_element = 6 * m + 2 * p + 2 * m * p
-        arrays = 2 * r * r + p * d * r + m * r + 4 * r + p * d + m * d
-        return _SCALARS_IN_STORAGE + per_element + arrays + m  # and this step's u^f
+        dims = self.reservoir_size, self.tap_size, self.layout.m, self.layout.p
+        sizes = [size for _, size, _ in _SAVED] + [size for _, size in _UNSAVED]
+        return len(_SCALARS) + sum(_size(size, *dims) for size in sizes)
 
     def resource(self) -> bytes:
         """``controller.bin``: the header, the saved scalars, the per-element values and the
@@ -117,17 +170,18 @@ class ControllerExport:
             float(_scalar(a["diverged_at"])),
             float(self.step),
         ]
-        per_element = [
-            *(np.reshape(a[name], self.layout.m) for name in _PER_INPUT),
-            sc["input_scale"],
-            sc["input_offset"],
-            sc["output_scale"],
-            sc["output_offset"],
-            np.reshape(a["u_f_prev"], self.layout.m),
-            *self.gains,
-        ]
-        values = [np.asarray(scalars), *per_element, *(a[name] for name in _ARRAYS)]
-        return head + b"".join(np.ascontiguousarray(v, dtype="<f8").tobytes() for v in values)
+        assert len(scalars) == _SAVED_SCALARS
+        held = {**a, **sc, "G_P": self.gains[0], "G_D": self.gains[1]}
+        dims = self.reservoir_size, self.tap_size, self.layout.m, self.layout.p
+        values = [np.asarray(scalars)]
+        for name, size, key in _SAVED:
+            value = np.ascontiguousarray(held[key], dtype="<f8").reshape(-1)
+            if value.size != _size(size, *dims):
+                raise ExportError(
+                    f"{key} has {value.size} values, the C model's {name} holds {size}"
+                )
+            values.append(value)
+        return head + b"".join(v.tobytes() for v in values)
 
     def to_plant(self, u_bar: np.ndarray) -> np.ndarray:
         """Normalised inputs (one per input) in the plant's units."""
@@ -510,6 +564,7 @@ def layout_header(export: ControllerExport, model: Any, digest: str) -> str:
             f"#define ESN_P {export.layout.p}",
             f'#define STATE_FILE "{RESOURCE}"',
             f'#define STATE_SHA256 "{digest}"',
+            storage_layout(),
             table("OFF_Y", "y"),
             table("OFF_Y_REF", "y_ref"),
             table("OFF_PREVIEW", "y_ref_preview"),

@@ -43,43 +43,12 @@
 #define HOT
 #endif
 
-/* ---- the state in r[N_START ..]: scalars, the per-element values, then the arrays ---- */
-enum {
-    S_LEAK, S_P_SCALE, S_DIVERGED_AT, S_K, /* the saved state's scalars, in the resource's order */
-    S_LAW, S_FEEDFORWARD, S_FEEDBACK, S_LEARNS,
-    S_PREPARED, S_S_RLS, S_FRESH, S_REPORTED, S_HOLD,
-    N_SCALARS
-};
-#define N_SAVED_SCALARS 4
+/* ---- the state in r[N_START ..]: scalars (S_*), the per-element values (E_*), then the arrays
+ * (A_*), laid out in controller_layout.h, generated from esn_fmu.export's one table of them ---- */
 #define R ESN_R
 #define D ESN_DELTA
 #define NI ESN_M
 #define NO ESN_P
-/* saved, in the resource's order after the scalars: per element, then the arrays */
-#define E_U_MIN (N_SCALARS)
-#define E_U_MAX (E_U_MIN + NI)
-#define E_U_REST (E_U_MAX + NI)
-#define E_IN_SCALE (E_U_REST + NI)
-#define E_IN_OFFSET (E_IN_SCALE + NI)
-#define E_OUT_SCALE (E_IN_OFFSET + NI)
-#define E_OUT_OFFSET (E_OUT_SCALE + NO)
-#define E_U_F_PREV (E_OUT_OFFSET + NO)
-#define E_G_P (E_U_F_PREV + NI)          /* (NI, NO): input i's P term sees sum_j G_P[i,j] e_j */
-#define E_G_D (E_G_P + NI * NO)
-#define A_W_RT (E_G_D + NI * NO)
-#define A_W_INT (A_W_RT + R * R)          /* (NO * D, R): output j's window meets rows j D .. */
-#define A_W (A_W_INT + NO * D * R)        /* (NI, R): one readout row per input */
-#define A_P (A_W + NI * R)
-#define A_Q (A_P + R * R)
-#define A_X_C (A_Q + R)
-#define A_X_L (A_X_C + R)
-#define A_X_WASHED (A_X_L + R)
-#define A_Y_WINDOW (A_X_WASHED + R)       /* (NO, D) */
-#define A_U_WINDOW (A_Y_WINDOW + NO * D)  /* (NI, D) */
-#define N_SAVED (A_U_WINDOW + NI * D - N_SCALARS)
-/* not saved: this step's u^f per input */
-#define E_U_F (A_U_WINDOW + NI * D)
-#define N_STORAGE (E_U_F + NI)
 
 /* the resource: magic, 10 uint32 (version, r, delta, m, p, law, feedforward, feedback, learns, 0),
  * the saved scalars, the saved per-element values and arrays (float64, little-endian) */
