@@ -114,6 +114,7 @@ def tesn_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_training_pairs_are_the_rls_targets_and_windows(tesn_run):
     pairs = training_pairs(tesn_run, seeds=[1])
     log = read_log(tesn_run, seeds=[1]).set_index("k")
@@ -134,6 +135,7 @@ def test_applied_inputs_include_tesns_prior_phase(tesn_run):
     assert only["k"].between(50, 59).all() and len(only) == 30
 
 
+@pytest.mark.slow
 def test_load_runs_filters_by_scenario_method_seed_and_steps(reproduction):
     out, _ = reproduction
     frame = load_runs(out, scenario="step", methods=["esn+fb", "fb"], seeds=[1], steps=(10, 20))
@@ -162,6 +164,7 @@ def test_plot_input_distribution_takes_an_ax_and_returns_it():
     plt.close(fig)
 
 
+@pytest.mark.slow
 def test_sweep_priors_end_to_end(run_cli, tmp_path):
     result = run_cli(
         "sweep-priors",

@@ -9,6 +9,7 @@ import pytest
 from esn_fmu import RunConfig, read_log, run
 
 
+@pytest.mark.slow
 def test_the_seed_statistics_of_a_mimo_run_read_one_output_and_its_input(tmp_path):
     """seed_stats of output T2 with the pairing's input (crosswise: heater P1) is the seed mean of
     those columns; output_stats gives every output's; what cannot be read is named."""

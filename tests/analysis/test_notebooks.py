@@ -34,6 +34,7 @@ def test_the_notebook_is_committed_without_outputs_and_paired_with_its_text_vers
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_the_notebook_runs_from_a_fresh_kernel(path, tmp_path):
     nb = nbformat.read(path, as_version=4)

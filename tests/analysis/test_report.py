@@ -58,6 +58,7 @@ def test_the_report_has_every_claim_and_every_figure(reproduction):
             assert k["verdict"] in ("holds", "fails", "inconclusive") and k["words"]
 
 
+@pytest.mark.slow
 def test_only_runs_the_chosen_scenarios(run_cli, tmp_path):
     result = run_cli(
         "reproduce", "--seeds", "2", "--only", "decomposition", "--out", "res", "--quiet"

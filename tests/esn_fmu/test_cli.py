@@ -13,6 +13,7 @@ import pytest
 from esn_fmu.logs import read_log, read_manifest, read_seeds
 
 
+@pytest.mark.slow
 def test_help_lists_the_commands(run_cli):
     result = run_cli("--help")
     assert result.returncode == 0
@@ -20,6 +21,7 @@ def test_help_lists_the_commands(run_cli):
     assert "--method" in run_cli("run", "--help").stdout
 
 
+@pytest.mark.slow
 def test_a_run_writes_parquet_logs_and_prints_a_one_line_summary(run_cli, tmp_path):
     result = run_cli(
         "run",
@@ -43,6 +45,7 @@ def test_a_run_writes_parquet_logs_and_prints_a_one_line_summary(run_cli, tmp_pa
     assert read_seeds(tmp_path / "runs/demo")["seed"].tolist() == [0, 1, 2]
 
 
+@pytest.mark.slow
 def test_a_toml_config_file_sets_the_run_and_flags_override_it(run_cli, tmp_path):
     (tmp_path / "study.toml").write_text(
         'method = "fb"\nsteps = 200\nseeds = 2\n[reference]\nkind = "step"\nlevel = 2.0\n'
@@ -58,6 +61,7 @@ def test_a_toml_config_file_sets_the_run_and_flags_override_it(run_cli, tmp_path
     assert read_seeds(tmp_path / "runs/toml")["k_p"].nunique() == 2
 
 
+@pytest.mark.slow
 def test_a_reference_from_a_csv_column(run_cli, tmp_path):
     pd.DataFrame({"time": range(100), "target": [1.0 + 0.01 * k for k in range(100)]}).to_csv(
         tmp_path / "ref.csv", index=False
@@ -83,6 +87,7 @@ def test_a_reference_from_a_csv_column(run_cli, tmp_path):
     assert y_ref.iloc[99] == pytest.approx(1.99) and y_ref.iloc[119] == pytest.approx(1.99)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -123,6 +128,7 @@ def test_a_nan_in_a_reference_file_exits_2(run_cli, tmp_path):
     assert not (tmp_path / "runs").exists()
 
 
+@pytest.mark.slow
 def test_an_existing_output_needs_overwrite(run_cli, tmp_path):
     args = ("run", "--method", "fb", "--seeds", "1", "--steps", "20", "--out", "runs/x", "--quiet")
     assert run_cli(*args).returncode == 0
@@ -131,6 +137,7 @@ def test_an_existing_output_needs_overwrite(run_cli, tmp_path):
     assert run_cli(*args, "--overwrite").returncode == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "twice",
     [
@@ -189,6 +196,7 @@ def test_the_python_api_reads_the_study_file_the_cli_reads(run_cli, tmp_path):
     assert manifest["seeds"] == seeds_from_toml(tmp_path / "study.toml") == [5, 6, 7]
 
 
+@pytest.mark.slow
 def test_without_a_terminal_run_logs_a_line_per_finished_chunk_and_quiet_silences_it(run_cli):
     result = run_cli(
         "run", "--method", "fb", "--seeds", "5", "--chunk-size", "2", "--steps", "40", "--out", "r"
@@ -218,6 +226,7 @@ def test_without_a_terminal_run_logs_a_line_per_finished_chunk_and_quiet_silence
     assert quiet.returncode == 0 and "esn_fmu.progress" not in quiet.stderr
 
 
+@pytest.mark.slow
 def test_without_a_terminal_reproduce_logs_a_line_per_finished_run(run_cli):
     result = run_cli("reproduce", "--seeds", "2", "--only", "decomposition", "--out", "res")
     assert result.returncode == 0, result.stderr
@@ -280,6 +289,7 @@ def test_a_full_standard_output_is_exit_1_with_the_run_kept(tmp_path):
     assert read_manifest(tmp_path / "r")["status"] == "complete"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("closed", ["1>&-", "2>&-"])
 def test_a_closed_standard_stream_does_not_stop_the_run(tmp_path, closed):
     command = f"'{sys.executable}' -m esn_fmu run --method fb --steps 10 --seeds 1 --out r {closed}"
@@ -349,6 +359,7 @@ def test_every_config_field_a_flag_sets_names_a_flag_the_run_command_has():
         flag_of("no_such_field")
 
 
+@pytest.mark.slow
 def test_a_mimo_plant_runs_from_the_command_line_with_a_level_per_output(run_cli, tmp_path):
     """``--plant quadruple_tank --step-level 14,11``: both levels logged by name, the plant and
     its signals in run.json; a study file says the same with a level list and a pairing."""
@@ -375,6 +386,7 @@ def test_a_mimo_plant_runs_from_the_command_line_with_a_level_per_output(run_cli
     assert read_manifest(tmp_path / "zones")["config"]["controller"]["pairing"] == [1, 0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "flags, message",
     [
@@ -418,6 +430,7 @@ def test_a_mimo_loop_that_cannot_be_closed_is_exit_2_and_nothing_written(
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_a_gain_matrix_closes_a_plant_of_two_inputs_and_one_output(run_cli, tmp_path):
     """``--input v1,v2 --output h1 --gain-p '1;1'``: both pumps act on the one level the run
     controls; each is logged, run.json records the matrix, and the level ends near its step
@@ -450,6 +463,7 @@ def test_a_study_file_gives_the_gain_matrix_as_a_list_of_rows(run_cli, tmp_path)
     assert (saved["gain_p"], saved["gain_d"]) == ([[1.0, 1.0], [1.0, -1.0]], [[0.0, 0.0]] * 2)
 
 
+@pytest.mark.slow
 def test_a_reference_file_gives_each_output_its_column_from_flags_and_study_files(
     run_cli, tmp_path
 ):
@@ -486,6 +500,7 @@ def test_a_reference_file_gives_each_output_its_column_from_flags_and_study_file
     assert not (tmp_path / "d").exists()
 
 
+@pytest.mark.slow
 def test_tune_tunes_a_mimo_plant_on_the_mean_of_its_outputs_errors(run_cli, tmp_path):
     """A trial's score on the two-zone plant is the objective of each seed's errors averaged over
     T1 and T2 (each in % of its own step); the best study file reproduces it through run; the
@@ -523,6 +538,7 @@ def test_tune_tunes_a_mimo_plant_on_the_mean_of_its_outputs_errors(run_cli, tmp_
     assert (tmp_path / "study" / "report" / "best_vs_given.png").is_file()
 
 
+@pytest.mark.slow
 def test_a_mimo_fmu_runs_from_the_command_line_as_the_built_in_plant(run_cli, tmp_path):
     """``--input v1 --input v2 --output h1,h2``: two inputs and two outputs (a repeated flag or a
     comma list), the loop closed on the FMU in worker processes, every element logged by its
@@ -556,6 +572,7 @@ def test_a_mimo_fmu_runs_from_the_command_line_as_the_built_in_plant(run_cli, tm
     pd.testing.assert_frame_equal(read_log(tmp_path / "toml"), got)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "flags, message",
     [
@@ -594,6 +611,7 @@ def test_inspect_shows_what_a_mimo_run_would_use_per_element(run_cli):
     assert "y[T2] = " in out and "widened to" in out
 
 
+@pytest.mark.slow
 def test_relative_paths_are_taken_from_the_file_that_names_them(run_cli, tmp_path):
     """A study file's FMU and reference file relative to the study file; run.json's FMU found
     from any directory (export-controller --from ../proj/r)."""

@@ -32,6 +32,7 @@ def in_process(tmp_path_factory):
     return read_log(out), read_seeds(out)
 
 
+@pytest.mark.slow
 def test_a_real_dask_local_cluster_gives_the_same_parquet_row_for_row(in_process, tmp_path):
     from distributed import Client, LocalCluster
 
@@ -46,11 +47,13 @@ def test_a_real_dask_local_cluster_gives_the_same_parquet_row_for_row(in_process
     pd.testing.assert_frame_equal(read_seeds(tmp_path / "dask"), in_process[1])
 
 
+@pytest.mark.slow
 def test_local_processes_give_the_same_parquet_row_for_row(in_process, tmp_path):
     run(CFG, range(64), tmp_path / "pool", chunk_size=8, executor="processes", workers=2)
     pd.testing.assert_frame_equal(read_log(tmp_path / "pool"), in_process[0])
 
 
+@pytest.mark.slow
 def test_the_cli_runs_on_a_local_dask_cluster(run_cli, tmp_path):
     result = run_cli(
         "run",
@@ -95,6 +98,7 @@ def _kill_midway(args: list[str], out: Path, cwd: Path) -> None:
         proc.wait(timeout=60)
 
 
+@pytest.mark.slow
 def test_a_run_killed_with_sigkill_reads_back_cleanly_and_resume_completes_it(run_cli, tmp_path):
     args = [
         "run",
@@ -127,12 +131,14 @@ def test_a_run_killed_with_sigkill_reads_back_cleanly_and_resume_completes_it(ru
     pd.testing.assert_frame_equal(read_seeds(out), read_seeds(tmp_path / "full"))
 
 
+@pytest.mark.slow
 def test_resume_refuses_different_settings(run_cli, tmp_path):
     assert run_cli("run", "--seeds", "4", "--steps", "50", "--out", "r", "--quiet").returncode == 0
     result = run_cli("run", "--seeds", "4", "--steps", "60", "--out", "r", "--resume")
     assert result.returncode == 2 and "different config" in result.stderr
 
 
+@pytest.mark.slow
 def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path, monkeypatch):
     # every temporary directory, this process's and the workers', goes here: none may be left behind
     scratch = tmp_path / "tmp"
@@ -174,6 +180,7 @@ def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path, monkey
     assert not list(scratch.iterdir())  # the crashed worker's extracted FMU is gone too
 
 
+@pytest.mark.slow
 def test_isolated_chunks_give_the_same_rows_as_in_process(tmp_path):
     healthy = FmuPlantConfig(path=build_fmu("nonlinear_plant", 3))
     run(
@@ -195,6 +202,7 @@ def test_isolated_chunks_give_the_same_rows_as_in_process(tmp_path):
     pd.testing.assert_frame_equal(read_log(tmp_path / "iso"), read_log(tmp_path / "in"))
 
 
+@pytest.mark.slow
 def test_fmu_runs_are_isolated_by_default_and_built_in_runs_are_not(tmp_path):
     """Every chunk of an FMU run, one chunk or several, runs in a process of its own (its record
     says which)."""
@@ -227,6 +235,7 @@ fmpy.read_model_description = fmpy.model_description.read_model_description = _c
 """
 
 
+@pytest.mark.slow
 def test_the_coordinator_parses_the_model_description_once_and_its_workers_never(tmp_path):
     """A 47 MB modelDescription.xml (a large Modelica export) was parsed again in every worker
     process, 20 s and 1 GB each; the workers now get the coordinator's, cut to what they use.

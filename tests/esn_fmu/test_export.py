@@ -203,6 +203,7 @@ def _container_u(loop: Path, steps: int) -> np.ndarray:
     return result["u"][:steps]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmi_version", [2, 3])
 @pytest.mark.parametrize(
     "plant, method",
@@ -320,6 +321,7 @@ def _replay(slave: _Slave, log, steps: int) -> np.ndarray:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "method, fmi_version",
     [("esn+fb", 3), ("esn+fb", 2), ("esn", 3), ("tesn", 3), ("fb", 3), ("tesn+fb", 2)],
@@ -383,6 +385,7 @@ MIMO_EXPORTS = {  # plant -> (the controller's P-D settings), the plant's defaul
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "plant, method, fmi_version",
     [
@@ -657,6 +660,7 @@ def test_learning_off_freezes_the_readout(paper_controller):
     assert moving != u_f
 
 
+@pytest.mark.slow
 def test_a_fresh_controller_exported_from_a_config_is_a_fresh_run_of_that_seed(tmp_path):
     """--config FILE --seed S: the controller seed S of that study draws before its first step,
     on the plant FMU at rest, equal to esn-fmu's run of that seed (no sensor noise)."""
@@ -708,6 +712,7 @@ def test_a_fresh_controller_exported_from_a_config_is_a_fresh_run_of_that_seed(t
     assert np.max(np.abs(got - expected)) / np.max(np.abs(expected)) <= 1e-9
 
 
+@pytest.mark.slow
 def test_the_command_line_exports_a_mimo_controller_from_a_run_and_from_a_study_file(
     tmp_path, monkeypatch
 ):

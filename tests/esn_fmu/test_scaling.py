@@ -63,6 +63,7 @@ def test_the_actuator_range_is_the_inputs_declared_min_and_max_and_run_json_reco
     assert (fmu["input_min"], fmu["input_max"]) == (0.0, 0.3)
 
 
+@pytest.mark.slow
 def test_the_command_line_overrides_the_declared_range_and_refuses_an_empty_one(run_cli, tmp_path):
     fmu = _with_input_range(tmp_path, 0, 0.3)
     result = run_cli(
@@ -95,6 +96,7 @@ def test_the_command_line_overrides_the_declared_range_and_refuses_an_empty_one(
     assert not (tmp_path / "b").exists()
 
 
+@pytest.mark.slow
 def test_a_declared_range_that_is_empty_is_refused_naming_the_input(run_cli, tmp_path):
     result = run_cli(
         "run",
@@ -158,6 +160,7 @@ def _with_output_range(tmp_path, low, high):
     return _tank_declaring(tmp_path, "y", f'unit="m" min="{low}" max="{high}"', "ranged.fmu")
 
 
+@pytest.mark.slow
 def test_a_reference_outside_the_outputs_declared_range_is_warned_about(tmp_path, esn_logs):
     from esn_fmu import FmuPlantConfig, RunConfig, Step, run
 
@@ -335,6 +338,7 @@ def test_identify_finds_a_negative_gain_and_turns_the_output_around():
     assert (scale * high + offset, scale * low + offset) == pytest.approx(NORMALISED_OUTPUT)
 
 
+@pytest.mark.slow
 def test_identify_refuses_an_input_without_a_range_and_a_plant_that_does_not_respond(
     run_cli, tmp_path
 ):
@@ -384,6 +388,7 @@ def test_identify_refuses_an_input_without_a_range_and_a_plant_that_does_not_res
     assert not (tmp_path / "r").exists() and not (tmp_path / "d").exists()
 
 
+@pytest.mark.slow
 def test_inspect_shows_the_limits_and_scaling_a_run_would_use(run_cli):
     result = run_cli("inspect", str(build_fmu("room_heater", 2)), "--step-level", "298.15")
     assert result.returncode == 0, result.stderr
@@ -405,6 +410,7 @@ def test_scaling_none_keeps_the_fmus_units_for_the_controller(tmp_path):
         plant.close()
 
 
+@pytest.mark.slow
 def test_a_room_heater_in_kelvin_and_watts_is_controlled_with_only_the_fmu_and_the_reference(
     run_cli, tmp_path
 ):
@@ -535,6 +541,7 @@ def test_docs_zoo_reports_every_zoo_plant_with_its_figure():
     assert "Made by `python benchmarks/zoo.py --seeds 100" in text
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["inspect", "run"])
 def test_an_output_declaring_an_empty_range_is_exit_2_naming_it(run_cli, tmp_path, command):
     fmu = _tank_declaring(tmp_path, "y", 'unit="m" min="2" max="2"')
@@ -551,6 +558,7 @@ def test_an_output_declaring_an_empty_range_is_exit_2_naming_it(run_cli, tmp_pat
         assert result.returncode == 2 and not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_an_output_declaring_an_empty_range_runs_with_its_map_given(run_cli, tmp_path):
     fmu = _tank_declaring(tmp_path, "y", 'unit="m" min="2" max="2"')
     result = run_cli(
@@ -572,6 +580,7 @@ def test_an_output_declaring_an_empty_range_runs_with_its_map_given(run_cli, tmp
     assert result.returncode == 0, result.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("start", ["abc", "nan", ""])
 def test_an_input_declaring_a_start_that_is_no_number_is_exit_2_naming_it(run_cli, tmp_path, start):
     with zipfile.ZipFile(build_fmu("tank", 2)) as z:
@@ -691,6 +700,7 @@ def test_the_default_identifies_a_speed_declaring_only_a_nominal_for_the_trackin
     assert np.abs(final["y_ref"] - final["y"]).mean() <= 0.03 * span
 
 
+@pytest.mark.slow
 def test_a_declared_range_forty_times_the_step_is_warned_about_once_in_run_and_inspect(
     tmp_path, esn_logs, run_cli
 ):
@@ -800,6 +810,7 @@ def test_what_each_output_reached_is_cut_to_its_declared_bounds_and_none_if_it_d
     ]
 
 
+@pytest.mark.slow
 def test_a_mimo_fmu_tracks_on_what_its_outputs_reach_as_the_built_in_plant_does(run_cli, tmp_path):
     """The two-zone plant declares its temperatures as a Modelica export does (min 0 K, no max):
     the tracking signal per output spans what the heaters reach from the room's 293 K, not 0 K to

@@ -341,6 +341,7 @@ def _simulate_in_child(config):
     return simulate(config, range(6)).signals["y"]
 
 
+@pytest.mark.slow
 def test_esn_fb_takes_the_quadruple_tanks_two_levels_to_their_steps():
     """The minimum-phase quadruple tank (Johansson 2000), ESN+FB with the paper's defaults, each
     pump paired with the level below it: both levels reach their steps (final window within 3 %
@@ -362,6 +363,7 @@ def test_esn_fb_takes_the_quadruple_tanks_two_levels_to_their_steps():
     assert frame["y_ref[h2]"].iloc[0] == 11.0
 
 
+@pytest.mark.slow
 def test_a_mimo_loop_refuses_what_it_cannot_close():
     from esn_fmu import MimoPlant, RunConfig, Step, simulate
     from esn_fmu.config import ControllerConfig
@@ -488,6 +490,7 @@ def test_a_permutation_gain_matrix_is_the_pairing_bit_for_bit():
         np.testing.assert_array_equal(values, matrix.signals[name], err_msg=name)
 
 
+@pytest.mark.slow
 def test_a_decoupling_gain_matrix_takes_the_mixing_tank_to_both_steps():
     """The mixing tank's valves both move the level and the temperature: paired input by input,
     ESN+FB leaves the temperature far from its step; with ``G_P = [[1, 1], [1, -1]]`` (the hot

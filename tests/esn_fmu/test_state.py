@@ -111,6 +111,7 @@ FMU_CONTINUATIONS = {
 MIMO_SIGNALS = {"quadruple_tank": {"inputs": ("v1", "v2"), "outputs": ("h1", "h2")}}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(FMU_CONTINUATIONS))
 def test_an_fmu_that_serializes_its_state_continues_exactly(tmp_path, case):
     """An FMU declaring ``canGetAndSetFMUstate`` and ``canSerializeFMUstate`` (as Modelica tools'
@@ -143,6 +144,7 @@ def test_an_fmu_that_serializes_its_state_continues_exactly(tmp_path, case):
             assert (read_seeds(tmp_path / "half")["events"] > 0).all()
 
 
+@pytest.mark.slow
 def test_a_continuation_on_another_plant_restarts_it_from_rest_and_says_so(tmp_path, esn_logs):
     """The saved FMU state holds the FMU's parameters: put back into a plant the user changed, it
     would undo the change in silence."""
@@ -156,6 +158,7 @@ def test_a_continuation_on_another_plant_restarts_it_from_rest_and_says_so(tmp_p
     assert (read_log(tmp_path / "wider").query("k == 50")["y"] == 0.0).all()  # at rest
 
 
+@pytest.mark.slow
 def test_a_continuation_on_a_changed_fmu_file_restarts_the_plant_from_rest(tmp_path, esn_logs):
     """The same path holding another FMU (a new version of it): its state is not the saved one's."""
     import shutil
@@ -214,6 +217,7 @@ def test_a_continued_run_whose_fmu_refuses_its_state_fails_saying_no_step_was_lo
         )
 
 
+@pytest.mark.slow
 def test_an_fmu_plant_that_cannot_hand_its_state_over_restarts_from_rest_and_says_so(tmp_path):
     fmu = FmuPlantConfig(path=build_fmu("nonlinear_plant", 2))
     config = RunConfig(method="esn+fb", plant=fmu, reference=Step(level=1.0), steps=200)
@@ -273,6 +277,7 @@ def test_reading_a_seed_or_step_that_was_not_saved_names_what_was(tmp_path):
         read_controller(tmp_path / "r", seed=0, step=10)
 
 
+@pytest.mark.slow
 def test_the_cli_continues_a_run(run_cli, tmp_path):
     assert (
         run_cli(
@@ -369,6 +374,7 @@ def test_a_continuation_never_writes_over_the_run_it_reads(tmp_path, options):
     read_controller(tmp_path / "s1", seed=1)
 
 
+@pytest.mark.slow
 def test_the_cli_refuses_to_overwrite_the_run_it_continues(run_cli, tmp_path):
     assert run_cli("run", "--steps", "30", "--seeds", "2", "--out", "s1", "--quiet").returncode == 0
     refused = run_cli(

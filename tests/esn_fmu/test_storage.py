@@ -107,6 +107,7 @@ def local_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_a_run_to_s3_equals_the_same_run_written_locally_read_back_by_esn_fmu_and_by_plain_pandas(
     run_cli, bucket, local_run, s3_endpoint, tmp_path
 ):
@@ -164,6 +165,7 @@ def test_storage_options_in_the_api_reach_the_store_without_any_environment(
     pd.testing.assert_frame_equal(read_log(uri, storage_options=options), read_log(local_run))
 
 
+@pytest.mark.slow
 def test_a_study_file_gives_storage_options_and_a_flag_overrides_one(
     run_cli, bucket, s3_endpoint, tmp_path, monkeypatch
 ):
@@ -191,6 +193,7 @@ def test_a_study_file_gives_storage_options_and_a_flag_overrides_one(
     )
 
 
+@pytest.mark.slow
 def test_an_existing_run_on_s3_is_refused_then_replaced_with_overwrite(run_cli, bucket):
     args = [
         "run",
@@ -212,6 +215,7 @@ def test_an_existing_run_on_s3_is_refused_then_replaced_with_overwrite(run_cli, 
     assert read_manifest(f"s3://{bucket}/r")["run_id"] != first
 
 
+@pytest.mark.slow
 def test_overwrite_on_s3_refuses_a_prefix_holding_objects_esn_fmu_did_not_write(run_cli, bucket):
     import s3fs
 
@@ -236,6 +240,7 @@ def test_overwrite_on_s3_refuses_a_prefix_holding_objects_esn_fmu_did_not_write(
     assert read_manifest(f"s3://{bucket}/r")["status"] == "complete"
 
 
+@pytest.mark.slow
 def test_a_missing_bucket_is_exit_2_before_anything_is_written(run_cli, bucket):
     result = run_cli(
         "run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "s3://no-such-bucket/r"
@@ -245,6 +250,7 @@ def test_a_missing_bucket_is_exit_2_before_anything_is_written(run_cli, bucket):
     ), result.stderr
 
 
+@pytest.mark.slow
 def test_a_deleted_part_object_is_a_clean_error_and_resume_restores_the_run(
     run_cli, bucket, local_run
 ):
@@ -273,6 +279,7 @@ def test_a_deleted_part_object_is_a_clean_error_and_resume_restores_the_run(
     pd.testing.assert_frame_equal(read_log(uri), read_log(local_run))
 
 
+@pytest.mark.slow
 def test_a_replaced_part_object_is_found_by_its_hash_on_resume(run_cli, bucket, local_run):
     uri = f"s3://{bucket}/changed"
     args = [
@@ -304,6 +311,7 @@ def test_a_replaced_part_object_is_found_by_its_hash_on_resume(run_cli, bucket, 
     pd.testing.assert_frame_equal(read_seeds(uri), read_seeds(local_run))
 
 
+@pytest.mark.slow
 def test_one_writer_per_run_on_s3_a_lock_object_refuses_a_second_and_break_lock_clears_a_stale_one(
     run_cli, bucket
 ):
@@ -334,6 +342,7 @@ def _dead_pid() -> int:
     return process.pid
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "holder", ["a live process on this host", "a writer elsewhere that renewed its lease"]
 )
@@ -359,6 +368,7 @@ def test_break_lock_refuses_the_lock_of_a_live_writer(run_cli, bucket, holder):
     assert not _store().exists(f"{bucket}/live")
 
 
+@pytest.mark.slow
 def test_break_lock_takes_the_lock_of_a_dead_process_on_this_host_at_once(run_cli, bucket):
     uri = f"s3://{bucket}/dead"
     dead = {"host": socket.gethostname(), "pid": _dead_pid(), "token": "t", "renewed": time.time()}
@@ -496,6 +506,7 @@ def _env(s3_endpoint: str) -> dict:
     }
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(_can_hide_directories() is not None, reason=str(_can_hide_directories()))
 def test_a_cluster_whose_worker_cannot_see_the_coordinator_runs_an_fmu_to_s3_equal_to_a_local_run(
     tmp_path, bucket, scheduler, s3_endpoint
@@ -576,6 +587,7 @@ STEPS_KILLED = 20_000
 2 workers)."""
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_run_loses_no_chunk_and_duplicates_none(
     tmp_path, bucket, scheduler, s3_endpoint
 ):
@@ -649,6 +661,7 @@ def _recorded(uri: str, endpoint: str) -> int:
         return 0
 
 
+@pytest.mark.slow
 def test_report_reads_a_reproduction_on_s3_and_writes_its_figures_and_claims_there(
     reproduction, run_cli, bucket
 ):
@@ -727,6 +740,7 @@ def test_a_command_that_writes_only_local_directories_refuses_a_uri_before_touch
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_stalled_store_fails_within_the_store_timeout_naming_it(run_cli, tmp_path, monkeypatch):
     """The endpoint stopped (SIGSTOP) before the run: each call waits ESN_FMU_STORE_TIMEOUT,
     never for ever."""
@@ -771,6 +785,7 @@ def test_a_stalled_store_fails_within_the_store_timeout_naming_it(run_cli, tmp_p
         process.wait(timeout=30)
 
 
+@pytest.mark.slow
 def test_a_bad_storage_option_is_reported_as_itself_not_as_a_missing_bucket(run_cli, bucket):
     result = run_cli(
         "run",
@@ -958,6 +973,7 @@ def _short_run_to(run_cli, bucket: str):
     )
 
 
+@pytest.mark.slow
 def test_a_key_that_may_not_write_the_parts_fails_the_run_with_the_stores_own_words(
     faulty_store, run_cli
 ):
@@ -975,6 +991,7 @@ def test_a_key_that_may_not_write_the_parts_fails_the_run_with_the_stores_own_wo
     assert read_manifest(f"s3://{bucket}/r")["status"] != "complete"
 
 
+@pytest.mark.slow
 def test_a_store_that_fails_every_request_is_reported_as_failing_not_as_a_missing_bucket(
     faulty_store, run_cli
 ):
@@ -986,6 +1003,7 @@ def test_a_store_that_fails_every_request_is_reported_as_failing_not_as_a_missin
     assert "does not exist" not in result.stderr and "Traceback" not in result.stderr
 
 
+@pytest.mark.slow
 def test_a_store_that_stalls_mid_run_ends_the_run_within_its_timeout(
     faulty_store, run_cli, monkeypatch
 ):

@@ -240,6 +240,7 @@ def test_an_existing_directory_is_kept_unless_overwritten_and_never_a_foreign_fi
     assert len(read_study(tmp_path / "s")["trials"]) == 3
 
 
+@pytest.mark.slow
 def test_the_study_file_reproduces_the_best_score_through_run(tmp_path, run_cli):
     """best.toml, run by `esn-fmu run --config`, scores exactly what the study reported."""
     from esn_fmu.tuning import score_run
@@ -314,6 +315,7 @@ def test_a_study_has_one_writer_and_a_second_one_deletes_nothing(tmp_path):
     assert after == before
 
 
+@pytest.mark.slow
 def test_a_second_tune_process_on_a_live_study_is_refused_and_the_first_finishes(tmp_path):
     import signal
     import subprocess
@@ -381,6 +383,7 @@ def test_the_summary_lists_every_trial_as_it_goes_and_the_metrics_add_up(tmp_pat
             assert t["transient_mae_pct"] + t["final_mae_pct"] == pytest.approx(t["value"])
 
 
+@pytest.mark.slow
 def test_the_command_line_writes_the_study_the_report_and_says_what_it_found(tmp_path, run_cli):
     done = run_cli(
         "tune", "--steps", "300", "--seeds", "2", "--trials", "5", "--out", "s",
@@ -403,6 +406,7 @@ def test_the_command_line_writes_the_study_the_report_and_says_what_it_found(tmp
     assert "| k_p |" in report and "The study's own cost" in report
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "args, message",
     [
@@ -481,6 +485,7 @@ def test_an_fmu_study_searches_the_sample_period_and_refuses_another_fmu_on_resu
         )
 
 
+@pytest.mark.slow
 def test_tune_runs_its_trials_on_a_dask_cluster(tmp_path, run_cli):
     done = run_cli(
         "tune", "--steps", "300", "--seeds", "2", "--trials", "2", "--out", "s",
@@ -491,6 +496,7 @@ def test_tune_runs_its_trials_on_a_dask_cluster(tmp_path, run_cli):
     assert len(read_study(tmp_path / "s")["trials"]) == 2
 
 
+@pytest.mark.slow
 def test_trials_at_once_give_the_same_study_for_the_same_number_and_differ_within_a_batch(
     tmp_path,
 ):
@@ -502,6 +508,7 @@ def test_trials_at_once_give_the_same_study_for_the_same_number_and_differ_withi
     assert all((trial_run(tmp_path / "a", n) / "run.json").is_file() for n in range(6))
 
 
+@pytest.mark.slow
 def test_a_trial_that_crashes_its_worker_fails_alone_when_trials_run_at_once(tmp_path):
     """The faulty FMU segfaults at its 20th step when k_p > 0.01 (its fail_step parameter set
     by the gain): with two trials at once, a crashing trial is failed with how it died, and
@@ -539,6 +546,7 @@ def test_a_trial_that_crashes_its_worker_fails_alone_when_trials_run_at_once(tmp
     assert all(t["state"] == "COMPLETE" for t in trials if t["params"]["k_p"] <= 0.01)
 
 
+@pytest.mark.slow
 def test_trials_at_once_on_a_dask_cluster_bring_back_their_scores(tmp_path, run_cli):
     """On Dask a trial's run stays where it ran; the given and the best are run again in the
     study directory, so the report draws them."""
@@ -554,6 +562,7 @@ def test_trials_at_once_on_a_dask_cluster_bring_back_their_scores(tmp_path, run_
     assert (tmp_path / "s" / "report" / "best_vs_given.png").is_file()
 
 
+@pytest.mark.slow
 def test_tune_with_a_study_file_runs_its_own_trial_seeds_and_says_so(tmp_path, run_cli):
     (tmp_path / "study.toml").write_text('method = "esn+fb"\nsteps = 300\nseeds = 1000\n')
     done = run_cli(

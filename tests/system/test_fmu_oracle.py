@@ -108,6 +108,7 @@ def test_float32_inputs_and_outputs_are_float64_for_the_controller():
     assert 0 < np.abs(single.signals["y"] - double.signals["y"]).max() < 1e-5
 
 
+@pytest.mark.slow
 def test_a_bad_typed_param_on_the_command_line_is_exit_2_and_nothing_written(run_cli, tmp_path):
     result = run_cli(
         "run",
@@ -130,6 +131,7 @@ def test_a_bad_typed_param_on_the_command_line_is_exit_2_and_nothing_written(run
 # -- recorded variables ----------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", VERSIONS)
 def test_recorded_variables_are_typed_parquet_columns_listed_in_the_manifest(tmp_path, version):
     out = tmp_path / "run"
@@ -159,6 +161,7 @@ def test_recorded_variables_are_typed_parquet_columns_listed_in_the_manifest(tmp
     )
 
 
+@pytest.mark.slow
 def test_fmi3_array_elements_are_recorded_by_name(tmp_path):
     out = tmp_path / "run"
     run(
@@ -177,6 +180,7 @@ def test_fmi3_array_elements_are_recorded_by_name(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_recorded_variables_through_the_command_line(run_cli, tmp_path):
     result = run_cli(
         "run",
@@ -201,6 +205,7 @@ def test_recorded_variables_through_the_command_line(run_cli, tmp_path):
     assert log["overflowing"].max() == 1.0 and log["overflow"].max() > 0.0
 
 
+@pytest.mark.slow
 def test_an_unknown_recorded_variable_gets_close_matches(run_cli, tmp_path):
     result = run_cli(
         "run",
@@ -232,6 +237,7 @@ def test_without_step_size_the_fmus_default_experiment_is_used(tmp_path):
     np.testing.assert_array_equal(log["t"], log["k"] * 0.1)
 
 
+@pytest.mark.slow
 def test_an_fmu_with_no_default_step_size_needs_step_size(run_cli, tmp_path):
     result = run_cli(
         "run",
@@ -254,6 +260,7 @@ def test_an_fmu_with_no_default_step_size_needs_step_size(run_cli, tmp_path):
 # -- provenance ------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version, interface", [(1, "me"), (2, "cs"), (3, "me")])
 def test_the_manifest_identifies_the_fmu_that_was_run_and_never_names_a_built_in_plant(
     tmp_path, version, interface
@@ -283,6 +290,7 @@ def test_the_manifest_identifies_the_fmu_that_was_run_and_never_names_a_built_in
     )
 
 
+@pytest.mark.slow
 def test_resume_refuses_a_different_fmu_file_under_the_same_name(tmp_path):
     fmu_file = tmp_path / "plant.fmu"
     fmu_file.write_bytes(build_fmu("tank", 2).read_bytes())
@@ -317,6 +325,7 @@ def test_an_empty_binaries_folder_is_not_listed_as_a_binary(tmp_path):
         open_fmu(dst)
 
 
+@pytest.mark.slow
 def test_a_toml_fmu_table_takes_records_and_typed_parameters(run_cli, tmp_path):
     (tmp_path / "study.toml").write_text(
         'method = "fb"\nsteps = 20\nseeds = 2\n'

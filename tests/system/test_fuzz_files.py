@@ -158,6 +158,7 @@ def test_a_random_output_path_runs_or_is_refused_with_a_clean_error_and_leaves_n
         ]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals")
 @settings(
     max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]

@@ -156,6 +156,7 @@ def _code_of(page: str) -> list[str]:
     return [body for _, body in _blocks(page)] + re.findall(r"`([^`\n]+)`", text)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("page", PAGES)
 def test_every_flag_the_docs_give_a_command_exists(page):
     """``esn-fmu CMD ... --flag`` and ``python benchmarks/X.py ... --flag``: each flag is one that

@@ -31,6 +31,7 @@ HUGE = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(HUGE))
 def test_a_run_too_large_for_the_machine_is_refused_with_exit_2_and_the_previous_run_kept(
     run_cli, tmp_path, case
@@ -79,6 +80,7 @@ TOML_CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text", list(TOML_CASES))
 def test_a_toml_value_of_the_wrong_kind_is_named_by_its_key_path(run_cli, tmp_path, text):
     (tmp_path / "s.toml").write_text(text + "\n")
@@ -103,6 +105,7 @@ def small_run(tmp_path) -> Path:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["truncated", "empty", "a list", "parts is a string"])
 def test_a_damaged_manifest_is_a_clean_error_that_says_how_to_recover(small_run, run_cli, damage):
     manifest = small_run / "run.json"
@@ -224,6 +227,7 @@ def test_the_manifest_records_every_part_with_its_rows_and_hash(small_run):
 # ---------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_full_disk_is_exit_1_naming_the_part_and_resume_finishes_after(tmp_path):
     out = tmp_path / "r"
     args = [
@@ -270,6 +274,7 @@ def _start(tmp_path, *args):
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("second", [["--overwrite"], ["--resume"]])
 def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path, run_cli, second):
     first = _start(
@@ -306,6 +311,7 @@ def test_a_lock_left_by_a_dead_process_is_taken_over(tmp_path, run_cli):
 # -- no orphans ------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("how", [["--executor", "processes", "--workers", "2"], ["--isolate"]])
 def test_workers_die_with_their_coordinator_and_write_nothing_after(tmp_path, how):
@@ -334,6 +340,7 @@ def test_workers_die_with_their_coordinator_and_write_nothing_after(tmp_path, ho
 # -- smaller promises ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_sweep_priors_checks_its_grid_before_writing(run_cli, tmp_path):
     for grid in (
         ["--means", "0.1", "-1", "--stds", "0.1", "-0.2"],
@@ -345,6 +352,7 @@ def test_sweep_priors_checks_its_grid_before_writing(run_cli, tmp_path):
         assert not (tmp_path / "sw").exists()
 
 
+@pytest.mark.slow
 def test_build_fmus_into_a_file_is_exit_2(run_cli, tmp_path):
     (tmp_path / "f").write_text("")
     result = run_cli("build-fmus", "--out", "f")
@@ -364,6 +372,7 @@ def test_run_json_is_as_readable_as_the_parts(small_run):
     assert mode(small_run / "run.json") == mode(part_path(small_run, "log", 0))
 
 
+@pytest.mark.slow
 def test_a_single_chunk_fmu_crash_is_a_message_and_an_incomplete_manifest(run_cli, tmp_path):
     from plant_models.fmus import build_fmu
 
@@ -393,6 +402,7 @@ def test_a_single_chunk_fmu_crash_is_a_message_and_an_incomplete_manifest(run_cl
     assert read_manifest(tmp_path / "r")["status"] == "incomplete"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("isolation, exit_code", [([], 2), (["--no-isolate"], -11)])
 def test_an_fmu_that_crashes_while_its_scaling_is_identified_ends_a_worker_not_the_run(
     run_cli, tmp_path, isolation, exit_code
@@ -418,6 +428,7 @@ def test_an_fmu_that_crashes_while_its_scaling_is_identified_ends_a_worker_not_t
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_reference_mistakes_are_said(run_cli, tmp_path):
     result = run_cli("run", "--reference", "step", "--reference-column", "y", "--out", "r")
     assert result.returncode == 2 and "--reference-column applies to a CSV" in result.stderr
@@ -439,6 +450,7 @@ def test_reference_mistakes_are_said(run_cli, tmp_path):
     assert result.returncode == 0 and "has 10 samples and the run needs 25" in result.stderr
 
 
+@pytest.mark.slow
 def test_a_switch_after_the_last_step_is_said(run_cli):
     result = run_cli(
         "run",

@@ -17,6 +17,7 @@ from plant_models.fmus import build_fmu
 from processes import alive, children, wait_for
 
 
+@pytest.mark.slow
 def test_a_worker_whose_result_is_larger_than_a_pipe_buffer_does_not_hang_its_run(
     run_cli, tmp_path
 ):
@@ -162,6 +163,7 @@ def test_a_variable_name_declared_twice_is_refused(run_cli, tmp_path):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_a_recorded_variable_named_like_a_log_column_is_refused(run_cli, tmp_path):
     """--record y u would write duplicate columns."""
     result = run_cli(
@@ -259,6 +261,7 @@ def test_a_toml_step_start_of_2_5_is_exit_2(run_cli, tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_overwrite_through_a_symlink_replaces_the_run_it_points_to(run_cli, tmp_path):
     """--overwrite on a linked --out used to be 'Cannot call rmtree on a symbolic link'."""
     assert (
@@ -277,6 +280,7 @@ def test_overwrite_through_a_symlink_replaces_the_run_it_points_to(run_cli, tmp_
     ] == 30
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["loop", "through a loop", "too long"])
 def test_an_output_path_that_cannot_be_a_directory_is_exit_2(run_cli, tmp_path, kind):
     if kind in ("loop", "through a loop"):
@@ -318,6 +322,7 @@ def test_a_relative_out_is_the_directory_it_named_when_the_run_started(tmp_path,
     assert not list((tmp_path / "elsewhere").iterdir()) and not list(tmp_path.glob(".*.lock"))
 
 
+@pytest.mark.slow
 def test_a_bare_name_of_an_fmi3_array_input_is_refused_naming_its_elements(run_cli, tmp_path):
     """--input u on an array meant u[0] silently."""
     result = run_cli(
@@ -361,6 +366,7 @@ def test_a_manifest_from_a_newer_version_is_read_with_a_warning(tmp_path, esn_lo
     assert "written by esn-fmu 99.0.0, newer than this esn-fmu" in esn_logs.text
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals and /proc")
 @pytest.mark.parametrize(
     "how", [["--executor", "inprocess"], ["--executor", "processes", "--workers", "2"]]
@@ -431,6 +437,7 @@ def _sigterm_mid_run(tmp_path, args: list[str]) -> tuple[int, str]:
             coordinator.kill()
 
 
+@pytest.mark.slow
 def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while_one_runs(
     tmp_path, run_cli
 ):
@@ -467,6 +474,7 @@ def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while
             first.kill()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals and /proc")
 @pytest.mark.parametrize(
     "to_group", [False, True], ids=["to the coordinator", "to the process group"]
@@ -533,6 +541,7 @@ def test_ctrl_c_ends_a_processes_run_whose_fmu_hangs_in_do_step(tmp_path, to_gro
             os.killpg(coordinator.pid, signal.SIGKILL)
 
 
+@pytest.mark.slow
 def test_a_scheduler_address_answered_by_something_else_is_exit_2(run_cli, tmp_path):
     """A non-Dask TCP service at --scheduler made distributed try to allocate 3.07 EiB
     (a traceback)."""
@@ -580,6 +589,7 @@ def test_a_scheduler_address_answered_by_something_else_is_exit_2(run_cli, tmp_p
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals")
 @pytest.mark.parametrize("isolation", ["--isolate", "--no-isolate"])
 def test_sigterm_during_an_fmu_run_leaves_no_extracted_fmu(tmp_path, isolation):
@@ -593,6 +603,7 @@ def test_sigterm_during_an_fmu_run_leaves_no_extracted_fmu(tmp_path, isolation):
     assert not list((tmp_path / "r").rglob("*.tmp"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "uri", ["foo://runs/r1", "http://host/r", "file://otherhost/tmp/r", "gs://bucket/r"]
 )
@@ -606,6 +617,7 @@ def test_an_output_uri_esn_fmu_cannot_honour_is_exit_2_and_never_a_local_folder(
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_file_uri_is_the_local_path_it_names(run_cli, tmp_path):
     result = run_cli(
         "run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", f"file://{tmp_path}/r"

@@ -46,6 +46,7 @@ def _check(result: subprocess.CompletedProcess[str]) -> None:
     assert "rows 120 120" in result.stdout
 
 
+@pytest.mark.slow
 def test_a_plain_script_without_a_main_guard_runs_an_fmu_plant(tmp_path, fmu):
     script = tmp_path / "study.py"
     script.write_text(_user_code(fmu, tmp_path / "r"))
@@ -61,6 +62,7 @@ def test_a_plain_script_without_a_main_guard_runs_an_fmu_plant(tmp_path, fmu):
     )
 
 
+@pytest.mark.slow
 def test_code_piped_to_python_runs_an_fmu_plant(tmp_path, fmu):
     _check(
         subprocess.run(
@@ -75,6 +77,7 @@ def test_code_piped_to_python_runs_an_fmu_plant(tmp_path, fmu):
     )
 
 
+@pytest.mark.slow
 def test_a_notebook_runs_an_fmu_plant(tmp_path, fmu):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
@@ -91,6 +94,7 @@ def test_a_notebook_runs_an_fmu_plant(tmp_path, fmu):
     assert text.count("user code starts") == 1 and "rows 120 120" in text, text
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shadow", ["numpy.py", "random.py", "esn_fmu.py"])
 def test_a_module_in_the_working_directory_shadows_nothing_in_a_worker(tmp_path, fmu, shadow):
     """The installed command (its own folder first on sys.path, not the working directory), whose
@@ -125,6 +129,7 @@ def test_a_module_in_the_working_directory_shadows_nothing_in_a_worker(tmp_path,
     assert "died" not in result.stderr
 
 
+@pytest.mark.slow
 def test_a_damaged_numba_cache_is_compiled_again_not_a_traceback(tmp_path):
     cache = tmp_path / "numba-cache"
     env = {**_env(), "NUMBA_CACHE_DIR": str(cache)}

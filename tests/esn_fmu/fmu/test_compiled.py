@@ -40,6 +40,7 @@ CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("name", "version", "kwargs", "reference"), CASES, ids=[f"{c[0]}-fmi{c[1]}" for c in CASES]
 )
@@ -137,6 +138,7 @@ def test_a_failing_fmu_gives_the_same_error_and_rows_on_both_paths(version, mode
     assert FMU_LOCK[0] == 0  # the failing slice let go of the FMU calls' lock
 
 
+@pytest.mark.slow
 def test_the_compiled_loop_is_compiled_once_per_machine_not_once_per_process(tmp_path):
     """A second process takes the loop from numba's cache (every FMU and FMI version share one
     compilation)."""

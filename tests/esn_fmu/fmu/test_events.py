@@ -85,6 +85,7 @@ def closed_loop(tmp_path, model: str, version: int, parameters: dict, level: flo
     return y, u, read_seeds(out)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", [1, 2, 3])
 @pytest.mark.parametrize("case", list(CASES))
 def test_the_logged_closed_loop_agrees_with_fmpy_fed_the_logged_input(tmp_path, case, version):
@@ -101,6 +102,7 @@ def test_the_logged_closed_loop_agrees_with_fmpy_fed_the_logged_input(tmp_path, 
         assert np.abs(y[i] - reference).max() <= 1e-6 * np.abs(reference).max()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", [1, 2, 3])
 @pytest.mark.parametrize("case", list(CASES))
 def test_the_event_algorithm_is_fmpys_step_for_step(monkeypatch, case, version):

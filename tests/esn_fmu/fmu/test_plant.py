@@ -318,6 +318,7 @@ CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", CASES)
 def test_a_bad_fmu_is_refused_before_any_step_and_nothing_is_written(fmus, tmp_path, case):
     path, kwargs, message = bad_fmus(fmus, tmp_path)[case]
@@ -332,6 +333,7 @@ def test_a_bad_fmu_is_refused_before_any_step_and_nothing_is_written(fmus, tmp_p
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["no binary", "unknown input", "parameter that cannot be set"])
 def test_the_cli_exits_2_for_a_bad_fmu(fmus, tmp_path, run_cli, case):
     path, kwargs, message = bad_fmus(fmus, tmp_path)[case]
@@ -349,6 +351,7 @@ def test_the_cli_exits_2_for_a_bad_fmu(fmus, tmp_path, run_cli, case):
 # ---- an FMU that fails mid-run ----------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("mode", "what"),
     [
@@ -421,6 +424,7 @@ def test_a_failure_in_this_process_says_which_chunks_did_not_run(fmus, tmp_path)
     assert sorted(read_manifest(tmp_path / "out")["parts"]) == ["00000", "00001"]
 
 
+@pytest.mark.slow
 def test_the_cli_exits_1_when_the_fmu_fails_mid_run(fmus, tmp_path, run_cli):
     result = run_cli(
         "run",
@@ -456,6 +460,7 @@ def test_inspect_lists_interfaces_inputs_outputs_and_parameters(fmus, run_cli):
     assert "k_out" in out and "variability=tunable" in out and "start=0.5" in out
 
 
+@pytest.mark.slow
 def test_a_run_through_the_cli_with_an_fmu_writes_the_same_parquet_logs(fmus, tmp_path, run_cli):
     result = run_cli(
         "run",
@@ -499,6 +504,7 @@ def test_a_run_through_the_cli_with_an_fmu_writes_the_same_parquet_logs(fmus, tm
     assert read_manifest(tmp_path / "fmu")["config"]["plant"]["fmu"]["input"] == "u"
 
 
+@pytest.mark.slow
 def test_archives_are_extracted_once_per_run(fmus, tmp_path, monkeypatch):
     import esn_fmu.fmu
     import esn_fmu.fmu.plant
@@ -559,6 +565,7 @@ def _closed_loop(plant, method: str = "esn+fb", steps: int = 300):
     return simulate(config, range(3), plant=plant)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["esn+fb", "tesn"])
 @pytest.mark.parametrize("version", [2, 3])
 def test_a_mimo_fmu_in_co_simulation_closes_the_loop_as_the_built_in_plant_bit_for_bit(
