@@ -31,6 +31,14 @@ def run_cli(tmp_path: Path):
     return _run
 
 
+def pytest_collection_modifyitems(items):
+    """Markers per resource: a test of the session's reproduction (``esn-fmu reproduce``, half
+    a minute) is slow, whatever its own body costs."""
+    for item in items:
+        if "reproduction" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(scope="session")
 def reproduction(tmp_path_factory):
     """``esn-fmu reproduce --seeds 3`` once per test session: (results directory,

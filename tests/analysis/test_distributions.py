@@ -146,6 +146,7 @@ def test_load_runs_filters_by_scenario_method_seed_and_steps(reproduction):
     assert (frame["seed"] == 1).all() and frame["k"].between(10, 19).all() and len(frame) == 20
 
 
+@pytest.mark.slow
 def test_on_the_reproduction_the_discussions_close_priors_are_measured_closest(reproduction):
     out, _ = reproduction
     table = discussion_distances(out, rng=np.random.default_rng(0), n_boot=50)

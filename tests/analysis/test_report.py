@@ -80,11 +80,13 @@ def test_only_runs_the_chosen_scenarios(run_cli, tmp_path):
     }
 
 
+@pytest.mark.slow
 def test_an_unknown_scenario_exits_2(run_cli):
     result = run_cli("reproduce", "--only", "fig9", "--out", "res")
     assert result.returncode == 2 and "unknown scenario" in result.stderr
 
 
+@pytest.mark.slow
 def test_scenarios_lists_every_run(run_cli):
     result = run_cli("scenarios")
     assert result.returncode == 0
@@ -92,6 +94,7 @@ def test_scenarios_lists_every_run(run_cli):
         assert run_id in result.stdout
 
 
+@pytest.mark.slow
 def test_report_redraws_from_existing_runs_without_simulating(reproduction, run_cli):
     out, _ = reproduction
     (out / "report.md").unlink()
@@ -104,6 +107,7 @@ def test_report_redraws_from_existing_runs_without_simulating(reproduction, run_
     assert "fig_discussion_inputs.png" in figures and "fig_discussion_mechanism.png" in figures
 
 
+@pytest.mark.slow
 def test_report_on_a_directory_without_runs_exits_2(run_cli, tmp_path):
     result = run_cli("report", "--out", str(tmp_path))
     assert result.returncode == 2 and "reproduce" in result.stderr
@@ -117,6 +121,7 @@ def _copy_results(out, tmp_path):
     return copy
 
 
+@pytest.mark.slow
 def test_report_refuses_a_run_whose_manifest_is_not_complete_and_names_it(
     reproduction, run_cli, tmp_path
 ):
@@ -133,6 +138,7 @@ def test_report_refuses_a_run_whose_manifest_is_not_complete_and_names_it(
     assert not (copy / "report.md").exists()
 
 
+@pytest.mark.slow
 def test_report_refuses_runs_of_different_seeds(reproduction, run_cli, tmp_path):
     out, _ = reproduction
     copy = _copy_results(out, tmp_path)

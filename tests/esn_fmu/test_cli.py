@@ -154,6 +154,7 @@ def test_a_flag_that_takes_one_value_refuses_a_second(run_cli, tmp_path, twice):
     assert not (tmp_path / "r").exists() and not (tmp_path / "a").exists()
 
 
+@pytest.mark.slow
 def test_a_repeatable_flag_still_repeats(run_cli, tmp_path):
     result = run_cli(
         "run",
@@ -180,6 +181,7 @@ def test_an_unwritable_output_exits_2(run_cli, tmp_path):
     assert result.returncode == 2 and "not writable" in result.stderr
 
 
+@pytest.mark.slow
 def test_the_python_api_reads_the_study_file_the_cli_reads(run_cli, tmp_path):
     from esn_fmu import RunConfig
     from esn_fmu.config import seeds_from_toml
@@ -251,11 +253,13 @@ def test_an_object_store_uri_without_a_bucket_is_exit_2(run_cli, tmp_path):
     assert "name a bucket (and a prefix) after s3://" in result.stderr
 
 
+@pytest.mark.slow
 def test_a_bad_storage_option_is_named_as_one(run_cli, tmp_path):
     result = run_cli("run", "--out", "r", "--storage-option", "=1")
     assert result.returncode == 2 and "--storage-option '=1': expected KEY=VALUE" in result.stderr
 
 
+@pytest.mark.slow
 def test_a_full_standard_output_is_exit_1_with_the_run_kept(tmp_path):
     with open("/dev/full", "w") as full:
         result = subprocess.run(
@@ -451,6 +455,7 @@ def test_a_gain_matrix_closes_a_plant_of_two_inputs_and_one_output(run_cli, tmp_
     assert (log["y[h1]"].iloc[-100:] - 14.0).abs().mean() < 0.5
 
 
+@pytest.mark.slow
 def test_a_study_file_gives_the_gain_matrix_as_a_list_of_rows(run_cli, tmp_path):
     (tmp_path / "mix.toml").write_text(
         'method = "fb"\nsteps = 50\nseeds = 1\n[plant]\nname = "mixing_tank"\n'
@@ -597,6 +602,7 @@ def test_a_mimo_fmu_loop_that_cannot_run_is_exit_2_and_nothing_written(
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_inspect_shows_what_a_mimo_run_would_use_per_element(run_cli):
     from plant_models.fmus import build_fmu
 

@@ -481,6 +481,7 @@ def _drive(slave: _Slave, steps: int, k0: int = 0) -> np.ndarray:
     return u
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", [0, 1], ids=["fmi2", "fmi3"])
 def test_a_rollback_by_get_and_set_fmu_state_gives_the_same_next_steps(paper_controller, which):
     slave = _Slave(paper_controller[which]).start()
@@ -600,6 +601,7 @@ def test_the_exported_fmu_validates_and_declares_units_ranges_and_descriptions(
         assert "sources/esn_controller.c" in z.namelist()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", [0, 1], ids=["fmi2", "fmi3"])
 def test_fmpy_rebuilds_the_binary_from_the_shipped_sources_and_it_steps_the_same(
     paper_controller, which, tmp_path
@@ -816,6 +818,7 @@ def test_a_run_without_a_saved_state_is_refused(tmp_path, capsys):
     assert not (tmp_path / "c.fmu").exists()
 
 
+@pytest.mark.slow
 def test_the_fmpy_example_in_docs_export_runs_as_written(tmp_path):
     import re
     import subprocess

@@ -745,6 +745,7 @@ def test_scaling_declared_keeps_the_declared_map(tmp_path):
     assert scaling["basis"] == {}
 
 
+@pytest.mark.slow
 def test_visited_with_a_normalised_reference_and_an_open_actuator_takes_the_declared_range(
     tmp_path,
 ):

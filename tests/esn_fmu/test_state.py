@@ -192,6 +192,7 @@ def test_a_saved_fmu_state_the_fmu_refuses_is_an_error_naming_it():
         plant.close()
 
 
+@pytest.mark.slow
 def test_a_continued_run_whose_fmu_refuses_its_state_fails_saying_no_step_was_logged(
     tmp_path, monkeypatch
 ):

@@ -153,6 +153,7 @@ def test_a_run_to_s3_equals_the_same_run_written_locally_read_back_by_esn_fmu_an
     )  # and no local folder named "s3:" in the working directory
 
 
+@pytest.mark.slow
 def test_storage_options_in_the_api_reach_the_store_without_any_environment(
     bucket, s3_endpoint, monkeypatch, local_run
 ):
@@ -730,6 +731,7 @@ def test_a_task_sent_to_an_executor_names_no_path_on_the_coordinator(tmp_path):
     pd.testing.assert_frame_equal(read_log(tmp_path / "pool"), read_log(tmp_path / "here"))
 
 
+@pytest.mark.slow
 def test_a_command_that_writes_only_local_directories_refuses_a_uri_before_touching_it(
     run_cli, tmp_path
 ):
@@ -804,6 +806,7 @@ def test_a_bad_storage_option_is_reported_as_itself_not_as_a_missing_bucket(run_
     assert "nonsense_option" in result.stderr and "does not exist" not in result.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("option", ["client_kwargs=5", "config_kwargs='x'"])
 def test_a_nested_storage_option_that_is_not_a_table_is_exit_2_not_a_traceback(run_cli, option):
     """--storage-option client_kwargs=5 reached s3fs and ended in an AttributeError."""

@@ -432,6 +432,7 @@ def test_a_bad_tune_command_is_exit_2_with_nothing_written(tmp_path, run_cli, ar
     assert not (tmp_path / "s").exists()
 
 
+@pytest.mark.slow
 def test_tune_without_optuna_says_what_to_install(tmp_path):
     import subprocess
     import sys

@@ -228,6 +228,7 @@ def test_an_unknown_recorded_variable_gets_close_matches(run_cli, tmp_path):
 # -- the FMU's own experiment ----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_without_step_size_the_fmus_default_experiment_is_used(tmp_path):
     out = tmp_path / "run"
     run(RunConfig(method="fb", steps=20), [0], out, fmu=FmuPlantConfig(path=build_fmu("tank", 2)))

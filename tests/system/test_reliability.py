@@ -45,6 +45,7 @@ def test_a_run_too_large_for_the_machine_is_refused_with_exit_2_and_the_previous
     pd.testing.assert_frame_equal(read_log(tmp_path / "r"), before)  # --overwrite deleted nothing
 
 
+@pytest.mark.slow
 def test_the_memory_message_says_what_to_change(run_cli):
     result = run_cli("run", "--reservoir-size", "1000000", "--seeds", "1", "--out", "r")
     assert "GB of memory" in result.stderr and "--reservoir-size" in result.stderr
@@ -89,6 +90,7 @@ def test_a_toml_value_of_the_wrong_kind_is_named_by_its_key_path(run_cli, tmp_pa
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_a_directory_given_as_config_is_called_a_directory(run_cli, tmp_path):
     (tmp_path / "d").mkdir()
     result = run_cli("run", "--config", "d", "--out", "r")
@@ -301,6 +303,7 @@ def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path, run_cli, seco
         first.wait()
 
 
+@pytest.mark.slow
 def test_a_lock_left_by_a_dead_process_is_taken_over(tmp_path, run_cli):
     (tmp_path / ".r.lock").write_text("999999")  # a file, but no process holds its lock
     result = run_cli("run", "--steps", "20", "--seeds", "1", "--out", "r", "--quiet")
@@ -476,6 +479,7 @@ def test_reading_an_unknown_column_and_running_without_out_are_config_errors(sma
         run(RunConfig(steps=20), [0], None)
 
 
+@pytest.mark.slow
 def test_an_unknown_toml_key_lists_the_seed_keys_too(run_cli, tmp_path):
     (tmp_path / "s.toml").write_text("seed = 3\n")
     result = run_cli("run", "--config", "s.toml", "--out", "r")

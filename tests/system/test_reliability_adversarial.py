@@ -48,6 +48,7 @@ def test_a_worker_whose_result_is_larger_than_a_pipe_buffer_does_not_hang_its_ru
     assert len(read_log(tmp_path / "b", seeds=[1000000000000, 1000000011999])) == 14
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_ctrl_c_ends_a_run_whose_worker_is_stopped_and_leaves_nothing_behind(tmp_path):
     """A SIGSTOPped worker no longer keeps an interrupted coordinator waiting."""
@@ -148,6 +149,7 @@ def _rewrite_model_description(tmp_path, source, name, edit):
     return out
 
 
+@pytest.mark.slow
 def test_a_variable_name_declared_twice_is_refused(run_cli, tmp_path):
     """Two variables named y (the output and a parameter): exit 2, not a run of the other
     one."""
@@ -186,6 +188,7 @@ def test_a_recorded_variable_named_like_a_log_column_is_refused(run_cli, tmp_pat
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_publish_into_its_own_source_is_refused_and_deletes_nothing(run_cli, tmp_path):
     results = tmp_path / "X"
     (results / "figures").mkdir(parents=True)
@@ -224,6 +227,7 @@ def test_uint64_seeds_beyond_int64_are_refused_before_anything_is_written(tmp_pa
         simulate(RunConfig(method="fb", steps=20), np.array([2**63], np.uint64))
 
 
+@pytest.mark.slow
 def test_a_utf16_model_description_with_an_entity_is_refused(run_cli, tmp_path):
     """The DOCTYPE check decides on the parsed document, in any encoding."""
 
@@ -251,6 +255,7 @@ def test_a_step_start_that_is_not_a_step_index_is_refused(start):
         Step(start=start)
 
 
+@pytest.mark.slow
 def test_a_toml_step_start_of_2_5_is_exit_2(run_cli, tmp_path):
     (tmp_path / "s.toml").write_text('[reference]\nkind = "step"\nstart = 2.5\n')
     result = run_cli("run", "--config", "s.toml", "--out", "r")
@@ -294,6 +299,7 @@ def test_an_output_path_that_cannot_be_a_directory_is_exit_2(run_cli, tmp_path, 
     assert "Traceback" not in result.stderr and "output directory" in result.stderr
 
 
+@pytest.mark.slow
 def test_a_dangling_link_as_out_runs_into_the_directory_it_names(run_cli, tmp_path):
     (tmp_path / "link").symlink_to(tmp_path / "target")
     result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "link")
@@ -626,6 +632,7 @@ def test_a_file_uri_is_the_local_path_it_names(run_cli, tmp_path):
     assert read_manifest(tmp_path / "r")["status"] == "complete"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals and /proc")
 def test_ctrl_c_to_the_process_group_while_workers_import_is_no_traceback(tmp_path):
     """A Ctrl-C to the terminal's process group reached every worker: one still importing printed

@@ -159,6 +159,7 @@ def test_co_simulation_and_model_exchange_of_one_model_agree(case, version):
     np.testing.assert_allclose(y_cs, y_me, atol=1e-4)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", [2, 3])
 def test_a_tool_export_sized_drive_line_agrees_with_fmpy_in_closed_loop(tmp_path, version):
     """The bigger model (18 states, 25 event indicators, clutches that slip and stick, gear

@@ -450,6 +450,7 @@ def test_the_cli_exits_1_when_the_fmu_fails_mid_run(fmus, tmp_path, run_cli):
     assert len(read_log(tmp_path / "out")) == 2 * 31
 
 
+@pytest.mark.slow
 def test_inspect_lists_interfaces_inputs_outputs_and_parameters(fmus, run_cli):
     result = run_cli("inspect", str(fmus["tank", 3]))
     assert result.returncode == 0, result.stderr
