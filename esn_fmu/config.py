@@ -33,7 +33,7 @@ from typing import Iterator
 from plant_models import PlantSpec, PlantSpecError
 from plant_models import builtin_plant_spec as _builtin_plant_spec
 
-from .errors import ConfigError, FmuConfigError
+from .errors import ConfigError
 from .hyper import (
     HYPER_NAMES,
     HYPER_RANGES,
@@ -47,7 +47,7 @@ from .hyper import (
 )
 from .methods import Method, MethodError, method_help
 from .references import TRACKING, Reference, reference_from_dict, tracking
-from .scaling import IDENTIFY_STEPS, SCALINGS, Scaling, input_map, output_map
+from .scaling import IDENTIFY_STEPS, SCALINGS
 from .signals import SISO, SignalLayout
 
 IDENTIFY_STEPS_MAX = 1_000_000
@@ -473,22 +473,6 @@ class ControllerConfig(_Config):
 ParameterValue = float | int | bool | str | tuple[Any, ...]
 
 
-def image_of_range(
-    low: float | None, high: float | None, affine: Callable[[float], float]
-) -> tuple[float, float]:
-    """``(min, max)`` of ``[low, high]`` mapped through an affine map (``None``: that side is
-    open, infinite); a negative slope turns the range around."""
-    ends = (
-        float(affine(-math.inf if low is None else low)),
-        float(affine(math.inf if high is None else high)),
-    )
-    return (min(ends), max(ends))
-
-
-_MAPS = ("input_scale", "input_offset", "output_scale", "output_offset")
-"""An FMU plant's four map fields (:mod:`esn_fmu.scaling`), in the order they are recorded."""
-
-
 def _pairs_to_json(pairs: tuple[tuple[str, ParameterValue], ...]) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in pairs}
 
@@ -853,153 +837,14 @@ class FmuPlantConfig(_Config):
             self.output_offset,
         )
 
-    def with_scaling(
-        self,
-        output: Any = (None, None, None),
-        *,
-        input_nominal: Any = None,
-        sign: float = 1.0,
-    ) -> "FmuPlantConfig":
-        """This config with every scale and offset not given filled in by ``scaling``
-        (:mod:`esn_fmu.scaling`): each input's from its actuator range (else its nominal in
-        ``input_nominal``), each output's from ``output`` = ``(min, max, nominal)`` (declared, or
-        identified with the gain's ``sign``).  With several inputs (outputs), ``input_nominal``
-        (``output``) holds one per element.  ``scaling="none"`` fills in the identity."""
-        m, p = len(self.input_names), len(self.output_names)
-        outputs = tuple(output) if p > 1 else (output,)
-        nominals = (
-            tuple(input_nominal) if m > 1 and input_nominal is not None else (input_nominal,) * m
-        )
-        if self.scaling == "none":
-            inputs, outs = [(1.0, 0.0)] * m, [(1.0, 0.0)] * p
-        else:
-            inputs = [
-                input_map(self.element("input_min", i), self.element("input_max", i), nominals[i])[
-                    :2
-                ]
-                for i in range(m)
-            ]
-            given_output = self.output_scale is not None and self.output_offset is not None
-            outs = [
-                (self.element("output_scale", j), self.element("output_offset", j))
-                if given_output
-                else output_map(*outputs[j], sign=sign)[:2]
-                for j in range(p)
-            ]
-
-        def packed(values: list[float]) -> float | tuple[float, ...]:
-            return values[0] if len(values) == 1 else tuple(values)
-
-        maps = {
-            "input_scale": packed([s for s, _ in inputs]),
-            "input_offset": packed([o for _, o in inputs]),
-            "output_scale": packed([s for s, _ in outs]),
-            "output_offset": packed([o for _, o in outs]),
-        }
-        given = {name: getattr(self, name) for name in maps if getattr(self, name) is not None}
-        return replace(self, **{**maps, **given})
-
     def signals(self) -> SignalLayout:
         """The FMU's variables the controller connects: its inputs and its outputs."""
         return SignalLayout(self.input_names, self.output_names)
-
-    def signal_scaling(self, input_start: Any = 0.0) -> Scaling:
-        """The maps as a :class:`~esn_fmu.scaling.Scaling` (after :meth:`with_scaling`; before,
-        the scales not given are 1 and the offsets 0); ``input_start`` is the input's start value
-        in the FMU's units (one per input for several)."""
-        m, p = len(self.input_names), len(self.output_names)
-        starts = tuple(input_start) if m > 1 else (input_start,)
-        low, high = (
-            np.broadcast_to(np.asarray(b, dtype=float), (m,)) for b in self.actuator_range()
-        )
-        fields_: dict[str, list[float]] = {name: [] for name in _MAPS + ("u_rest",)}
-        for i in range(m):
-            s_u, o_u = self.element("input_scale", i), self.element("input_offset", i)
-            s_u = 1.0 if s_u is None else float(s_u)
-            o_u = 0.0 if o_u is None else float(o_u)
-            fields_["input_scale"].append(s_u)
-            fields_["input_offset"].append(o_u)
-            fields_["u_rest"].append(min(max((starts[i] - o_u) / s_u, low[i]), high[i]) + 0.0)
-        for j in range(p):
-            s_y, o_y = self.element("output_scale", j), self.element("output_offset", j)
-            fields_["output_scale"].append(1.0 if s_y is None else float(s_y))
-            fields_["output_offset"].append(0.0 if o_y is None else float(o_y))
-        return Scaling(
-            **{
-                name: float(values[0]) if len(values) == 1 else tuple(values)
-                for name, values in fields_.items()
-            }
-        )
-
-    def with_experiment(self, archive: Any) -> "FmuPlantConfig":
-        """This config with ``step_size`` and ``start_time`` taken from the FMU's
-        ``DefaultExperiment`` where they are not given; a clear error if the step size is given
-        nowhere.
-
-        ``archive`` is the opened FMU (:class:`esn_fmu.fmu.FmuArchive`: its ``name`` and
-        ``model_description``; the config layer does not import the FMU runtime).
-        """
-        de = archive.model_description.defaultExperiment
-        step, start = self.step_size, self.start_time
-        if step is None:
-            text = getattr(de, "stepSize", None) if de is not None else None
-            try:
-                step = float(text) if text is not None else None
-            except ValueError:
-                step = None
-            if step is None or not (math.isfinite(step) and step > 0):
-                raise FmuConfigError(
-                    f"FMU {archive.name} has no usable DefaultExperiment step size "
-                    f"({'none given' if text is None else repr(text)}): give the communication "
-                    "step "
-                    "with --step-size (step_size= in Python)"
-                )
-        if start is None:
-            text = getattr(de, "startTime", None) if de is not None else None
-            try:
-                start = float(text) if text is not None else 0.0
-            except ValueError:
-                start = 0.0
-            start = start if math.isfinite(start) else 0.0
-        advanced = (start + step) - start
-        if not abs(advanced - step) <= 1e-6 * step:
-            raise FmuConfigError(
-                f"FMU {archive.name}: time would not advance as it should from the start time "
-                f"{start!r} in steps "
-                f"of {step!r} (t0 + h - t0 = {advanced!r} in floating point): give a start time "
-                "nearer 0 "
-                "(--set fmu.start_time=0, start_time= in Python) or a longer step"
-            )
-        return replace(self, step_size=step, start_time=start)
 
     @property
     def name(self) -> str:
         """The FMU's file name (what summaries call the plant)."""
         return self.path.name
-
-    def actuator_range(self) -> tuple[Any, Any]:
-        """The range of ``ū`` that keeps ``u_fmu`` in ``[input_min, input_max]`` (an open side is
-        unbounded); the paper's ``f_sat`` range ``(0, inf)`` when neither is given.  Numbers for one
-        input, arrays of one bound per input for several."""
-        scaled = None
-        ranges = []
-        for i in range(len(self.input_names)):
-            low, high = self.element("input_min", i), self.element("input_max", i)
-            if low is None and high is None:
-                ranges.append((0.0, math.inf))
-                continue
-            s_u, o_u = self.element("input_scale", i), self.element("input_offset", i)
-            if s_u is None or o_u is None:  # not scaled yet: what with_scaling would choose
-                scaled = scaled or self.with_scaling(
-                    output=((None, None, None),) * len(self.output_names)
-                    if self.outputs is not None
-                    else (None, None, None)
-                )
-                s_u, o_u = scaled.element("input_scale", i), scaled.element("input_offset", i)
-            ranges.append(image_of_range(low, high, lambda u_fmu, s=s_u, o=o_u: (u_fmu - o) / s))
-        if len(ranges) == 1:
-            return ranges[0]
-        return np.array([r[0] for r in ranges]), np.array([r[1] for r in ranges])
 
 
 def _plant_to_json(plant: "PlantSpec | FmuPlantConfig | MimoPlantConfig") -> dict[str, Any]:

@@ -23,10 +23,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .config import _MAPS, MimoPlantConfig, RunConfig
+from .config import MimoPlantConfig, RunConfig
 from .errors import ConfigError, EsnFmuError
 from .methods import Method
-from .scaling import IDENTITY
+from .scaling import IDENTITY, MAPS
 from .signals import SISO, SignalLayout
 
 __all__ = ["export_controller", "ExportError", "ControllerExport", "RESOURCE", "SOURCES"]
@@ -197,7 +197,7 @@ def _maps(record: Mapping[str, Any], m: int, p: int) -> dict[str, np.ndarray]:
         k: np.broadcast_to(
             np.asarray(record.get(k, identity[k]), dtype=np.float64), m if "input" in k else p
         ).copy()
-        for k in _MAPS
+        for k in MAPS
     }
 
 

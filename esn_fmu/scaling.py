@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -65,6 +65,8 @@ __all__ = [
     "LOG_UNITS",
     "Scaling",
     "IDENTITY",
+    "MAPS",
+    "image_of_range",
     "input_map",
     "output_map",
     "identification_input",
@@ -231,6 +233,22 @@ class Scaling:
 
 IDENTITY = Scaling()
 """The built-in plants' scaling: none."""
+
+
+MAPS = ("input_scale", "input_offset", "output_scale", "output_offset")
+"""An FMU plant's four map fields, in the order they are recorded."""
+
+
+def image_of_range(
+    low: float | None, high: float | None, affine: Callable[[float], float]
+) -> tuple[float, float]:
+    """``(min, max)`` of ``[low, high]`` mapped through an affine map (``None``: that side is
+    open, infinite); a negative slope turns the range around."""
+    ends = (
+        float(affine(-math.inf if low is None else low)),
+        float(affine(math.inf if high is None else high)),
+    )
+    return (min(ends), max(ends))
 
 
 def _finite(x: float | None) -> bool:

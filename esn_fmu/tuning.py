@@ -831,9 +831,10 @@ def _own_step(config: RunConfig) -> float:
     if fmu.step_size is not None:
         return float(fmu.step_size)
     from .fmu import open_fmu
+    from .fmu.resolution import with_experiment
 
     with open_fmu(fmu.path) as archive:
-        return float(fmu.with_experiment(archive).step_size)
+        return float(with_experiment(fmu, archive).step_size)
 
 
 def _trial_record(t: Any, space: Mapping[str, Dimension]) -> dict[str, Any]:

@@ -34,30 +34,35 @@ from __future__ import annotations
 
 import logging
 import math
-from ctypes import c_char, c_uint
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from ..config import FmuPlantConfig
-from ..errors import ConfigError, FMUError, FmuConfigError
+from ..errors import FMUError, FmuConfigError
 from ..protocol import CompiledStep, PlantBase
-from ..scaling import (
-    LARGEST_VALUE,
-    NORMALISED_INPUT,
-    NORMALISED_OUTPUT,
-    Scaling,
-    identification_input,
-    identification_inputs,
-    identified_output,
-    reached_regions,
-    visited_output,
-)
+from ..scaling import LARGEST_VALUE, Scaling
 from ..signals import SignalLayout
 from ._binding import Binding, library_path, status_name
 from .archive import FmuArchive, ParsedDescription, declared_range, open_fmu, platform_folder
-from .variables import Mapped, coerce_values, numpy_dtype, require_settable, require_signal, resolve
+from .co_simulation import CompiledBlocks, step_instances
+from .records import RecordedVariables
+from .ports import make_port, set_parameter, start_values
+from .resolution import (
+    Experiment,
+    actuator_range,
+    declared_bounds,
+    is_deferred,
+    resolve,
+    signal_scaling,
+    signal_summary,
+    with_declared_range,
+    with_experiment,
+)
+from .saved import pack_states, unpack_state
+from .variables import Mapped, coerce_values, require_settable, require_signal
+from .variables import resolve as resolve_name
 
 __all__ = ["FmuPlant", "FmuPlantConfig", "BINDINGS"]
 
@@ -88,106 +93,6 @@ class _Instance:
     after)."""
 
 
-@dataclass(frozen=True, slots=True)
-class _Port:
-    """The float variables of one role (the plant's inputs or its outputs) the hot loop writes or
-    reads with one call, set up once: the variables' value references (each once), one buffer of
-    their values one after the other (an FMI 3 array whole), and each element's index in it."""
-
-    mapped: tuple[Mapped, ...]
-    """One per element, in the controller's order."""
-    buffer: Any
-    vr: Any
-    index: tuple[int, ...]
-    set: Any
-    get: Any
-
-    @property
-    def kind(self) -> str:
-        return self.mapped[0].kind
-
-    @property
-    def n_values(self) -> int:
-        return len(self.buffer)
-
-
-@dataclass(slots=True)
-class _Recorded:
-    """Recorded variables of one type, read with one call per instance and step."""
-
-    kind: str
-    names: list[str]
-    vrs: list[int]
-    picks: list[int]  # element of the returned values each name takes
-    n_values: int
-    values: np.ndarray = field(default_factory=lambda: np.empty(0))
-
-
-@dataclass(slots=True)
-class _NumericRecords:
-    """The numeric recorded groups, read from compiled code
-    (:func:`esn_fmu.fmu.compiled.read_records`): one get call per group and instance into one
-    byte buffer, each recorded value's bytes copied out to its columns of a raw row of
-    ``nbytes``; :meth:`assign` and :meth:`columns` turn raw rows into values.  Strings are read
-    from Python (a group of its own, not here)."""
-
-    groups: list[_Recorded]
-    arrays: tuple  # read_records' (fns, vrs, vr_at, n_values, buf, buf_at, picks)
-    layout: list[
-        tuple[_Recorded, int, int, Any]
-    ]  # (group, column in group.values, byte in a raw row, C dtype)
-    nbytes: int
-
-    @classmethod
-    def plan(cls, groups: list[_Recorded], binding: Binding) -> "_NumericRecords":
-        from .compiled import address_of
-
-        numeric = [g for g in groups if g.kind != "String"]
-        fns, vr_at, buf_at, layout, picks = [], [0], [0], [], []
-        nbytes = 0
-        for g in numeric:
-            _, _, ctype = binding.accessors(g.kind)
-            c_dtype = (
-                np.dtype(np.uint8) if ctype is c_char else np.dtype(ctype)
-            )  # fmiBoolean is a char
-            fns.append(address_of(binding.value_function("Get", g.kind)))
-            vr_at.append(vr_at[-1] + len(g.vrs))
-            for j, pick in enumerate(g.picks):
-                picks.append((buf_at[-1] + pick * c_dtype.itemsize, c_dtype.itemsize, nbytes))
-                layout.append((g, j, nbytes, c_dtype))
-                nbytes += c_dtype.itemsize
-            buf_at.append(
-                buf_at[-1] + -(-g.n_values * c_dtype.itemsize // 8) * 8
-            )  # each group 8-byte aligned
-        arrays = (
-            np.array(fns, dtype=np.int64),
-            np.array([v for g in numeric for v in g.vrs], dtype=np.uint32),
-            np.array(vr_at, dtype=np.int64),
-            np.array([g.n_values for g in numeric], dtype=np.int64),
-            np.zeros(max(buf_at[-1], 8), dtype=np.uint8),
-            np.array(buf_at[:-1], dtype=np.int64),
-            np.array(picks, dtype=np.int64).reshape(-1, 3),
-        )
-        return cls(numeric, arrays, layout, nbytes)
-
-    def assign(self, raw: np.ndarray) -> None:
-        """Each group's ``values`` (n, names) from raw rows ``raw`` (n, nbytes)."""
-        n = raw.shape[0]
-        for g in self.groups:
-            g.values = np.empty((n, len(g.names)), dtype=numpy_dtype(g.kind))
-        for g, j, at, c_dtype in self.layout:
-            g.values[:, j] = raw[:, at : at + c_dtype.itemsize].copy().view(c_dtype)[:, 0]
-
-    def columns(self, raw: np.ndarray) -> dict[str, np.ndarray]:
-        """Each recorded value over steps, (n, steps), from raw rows over steps ``raw`` (n,
-        nbytes, steps)."""
-        out = {}
-        for g, j, at, c_dtype in self.layout:
-            block = np.ascontiguousarray(raw[:, at : at + c_dtype.itemsize, :].transpose(0, 2, 1))
-            out[g.names[j]] = block.view(c_dtype)[:, :, 0].astype(numpy_dtype(g.kind))
-        return out
-
-
 def output_problem(name: str, y: float) -> str:
     """Why the plant's output ``y`` (controller units) ends the run: not a number, or beyond
     :data:`~esn_fmu.scaling.LARGEST_VALUE` (errors, their squares and sums must stay finite)."""
@@ -201,6 +106,12 @@ def output_problem(name: str, y: float) -> str:
 
 class FmuPlant(PlantBase):
     """One FMU instance per seed, stepped in lockstep, behind the plant protocol.
+
+    The pieces it composes, as FMPy's ``simulateCS``/``simulateME`` compose theirs: the config
+    resolved against the FMU (:mod:`.resolution`), the input and output variables
+    (:mod:`.ports`), the recorded variables (:mod:`.records`), co-simulation stepping
+    (:mod:`.co_simulation`) or model exchange (:mod:`.model_exchange`), saved states
+    (:mod:`.saved`).  What is left here is the instances' lifecycle.
 
     Examples
     --------
@@ -234,10 +145,13 @@ class FmuPlant(PlantBase):
             archive if archive is not None else open_fmu(config.path, parsed)
         )
         self.binding: Binding | None = None
+        self._me: Any = None
+        """Model exchange's stepping (:class:`.model_exchange.ModelExchange`); ``None`` for
+        co-simulation."""
         self._instances: list[_Instance] = []
         self._last_events = np.zeros(0, dtype=np.int64)
         try:
-            self.config = config.with_experiment(self.archive)
+            self.config = with_experiment(config, self.archive)
             self._setup()
         except BaseException:
             self.close()
@@ -248,202 +162,89 @@ class FmuPlant(PlantBase):
     def _setup(self) -> None:
         a, cfg = self.archive, self.config
         md = a.model_description
-        if cfg.interface == "cs" and md.coSimulation is None:
-            raise FmuConfigError(
-                f"FMU {a.name} offers no co-simulation (interfaces: {', '.join(a.interfaces)})"
-            )
-        if cfg.interface == "me" and md.modelExchange is None:
-            raise FmuConfigError(
-                f"FMU {a.name} offers no model exchange (interfaces: {', '.join(a.interfaces)})"
-            )
+        for code, offered, text in (
+            ("cs", md.coSimulation, "co-simulation"),
+            ("me", md.modelExchange, "model exchange"),
+        ):
+            if cfg.interface == code and offered is None:
+                raise FmuConfigError(
+                    f"FMU {a.name} offers no {text} (interfaces: {', '.join(a.interfaces)})"
+                )
         self.model_exchange = cfg.interface == "me" or (
             cfg.interface == "auto" and md.coSimulation is None
         )
         self._interface = md.modelExchange if self.model_exchange else md.coSimulation
         self.interface_name = "model exchange" if self.model_exchange else "co-simulation"
-        inputs = [resolve(a, name, "input") for name in cfg.input_names]
-        for inp in inputs:
-            require_signal(a, inp, "input", ("input",))
-        self.config = cfg = self._with_declared_range(cfg, inputs)
-        outputs = [resolve(a, name, "output") for name in cfg.output_names]
-        for out in outputs:
-            require_signal(a, out, "output", ("output",))
-        several = len(inputs) > 1 or len(outputs) > 1
-        if several and cfg.scaling == "identify":
+        inputs = self._signals(cfg.input_names, "input")
+        self.config = cfg = with_declared_range(cfg, a.name, inputs)
+        outputs = self._signals(cfg.output_names, "output")
+        if (len(inputs) > 1 or len(outputs) > 1) and cfg.scaling == "identify":
             raise FmuConfigError(
                 f"FMU {a.name}: --scaling identify excites one input and reads one output; with "
                 f"{len(inputs)} inputs and {len(outputs)} outputs use --scaling visited, declared "
                 "or none (each element is then scaled by its own declared range)"
             )
-        self.identification: dict[str, np.ndarray] | None = None
-        """``scaling="identify"``'s excitation: ``u`` and ``y`` in the FMU's units (``None``
-        without one)."""
         self.scaling_basis: dict[str, Any] = {}
         """How the output's map was chosen (``run.json``'s ``scaling``): its ``source`` and the
         ranges it came from."""
-        deferred = cfg.scaling in ("identify", "visited") and not cfg.is_scaled
+        self.identification: dict[str, np.ndarray] | None = None
+        """``scaling="identify"``'s excitation: ``u`` and ``y`` in the FMU's units (``None``
+        without one)."""
+        deferred = is_deferred(cfg)
         if not deferred:
-            declared = [self._declared_output(out) for out in outputs]
-            self.config = cfg = cfg.with_scaling(
-                declared[0] if len(outputs) == 1 else tuple(declared),
-                input_nominal=self._nominals(inputs),
+            self.config, self.scaling_basis, self.identification = resolve(
+                cfg, a.name, inputs, outputs
             )
         self.parameters: list[tuple[Mapped, list[Any]]] = []
         for name, value in cfg.parameters:
-            mapped = resolve(a, name, "parameter")
+            mapped = resolve_name(a, name, "parameter")
             require_settable(a, mapped)
             self.parameters.append((mapped, coerce_values(a, mapped, value)))
-        self._recorded = self._plan_records(
-            [resolve(a, name, "recorded variable") for name in cfg.record]
-        )
+        recorded = [resolve_name(a, name, "recorded variable") for name in cfg.record]
         self._load_library()
-        self._numeric_records = _NumericRecords.plan(self._recorded, self.binding)
-        self._strings_recorded = [g for g in self._recorded if g.kind == "String"]
-        self._raw_records = np.zeros((0, self._numeric_records.nbytes), dtype=np.uint8)
-        """The numeric recorded values at the last communication point, as raw rows (n, nbytes)."""
-        self._input_starts = [self._start_values(inp)[inp.element or 0] for inp in inputs]
+        self._records = RecordedVariables(a.name, recorded, self.binding, cfg.record)
+        self._input_starts = [start_values(a.name, inp)[inp.element or 0] for inp in inputs]
         """Each input's start value (the value it rests at before the first step)."""
-        self._input = self._port(inputs, "input")
-        self._output = self._port(outputs, "output")
+        self._input = make_port(a.name, inputs, "input", self.binding)
+        self._output = make_port(a.name, outputs, "output", self.binding)
         self._k = 0
         self._seeds = np.zeros(0, dtype=np.int64)
-        self._nx = md.numberOfContinuousStates if self.model_exchange else 0
-        self._nz = md.numberOfEventIndicators if self.model_exchange else 0
-        self._needs_completed_step = bool(
-            getattr(self._interface, "needsCompletedIntegratorStep", True)
-        )
-        self._callback_error: BaseException | None = None
         if self.model_exchange:
-            self._plan_model_exchange()
-        if deferred and cfg.scaling == "identify":
-            self._identify(inputs[0])
-        elif deferred:
-            self._scale_by_visited(inputs, outputs)
+            from .model_exchange import ModelExchange
 
-    def _scale_by_visited(self, inputs: list[Mapped], outputs: list[Mapped]) -> None:
-        """``scaling="visited"`` (:mod:`esn_fmu.scaling`): each output's map from the region the
-        reference visits and the output the FMU rests at, or, for a reference on the normalised
-        range, from what the plant reaches (one output: identified; several: driven through the
-        corners of the inputs' ranges, :meth:`_reached`; inside the declared bounds)."""
-        cfg = self.config
-        nominals = self._nominals(inputs)
-        if len(inputs) > 1 or len(outputs) > 1:
-            rests, choices, bases = self.rest_outputs(), [], {}
-            regions = [self._region] if len(outputs) == 1 else self._region
-            reached = self._reached(len(inputs), outputs) if self._region is None else None
-            for j, out in enumerate(outputs):
-                if not declared_range(out.variable):
-                    choice, basis = (
-                        self._declared_output(out),
-                        {"source": "none: the output declares no unit, range or nominal"},
-                    )
-                elif self._region is None and (reached is None or reached[j] is None):
-                    choice, basis = (
-                        self._declared_output(out),
-                        {
-                            "source": "from the declared ranges (a reference on the normalised "
-                            + (
-                                "range; an input's range is open: nothing to excite it by)"
-                                if reached is None
-                                else "range; the output did not move when the inputs did)"
-                            )
-                        },
-                    )
-                elif self._region is None:
-                    choice = (*reached[j], None)
-                    basis = {
-                        "source": "reached by an open-loop excitation through the corners of the "
-                        f"inputs' ranges ({len(inputs)} inputs, {cfg.identify_steps // 2} steps "
-                        "each; a reference on the normalised range)",
-                        "mapped": list(reached[j]),
-                    }
-                else:
-                    choice, basis = self._visited_choice(out, regions[j], float(rests[j]))
-                choices.append(choice)
-                bases[out.name] = basis
-            self.config = cfg.with_scaling(
-                tuple(choices) if len(outputs) > 1 else choices[0], input_nominal=nominals
+            self._me = ModelExchange(
+                self.binding, a.name, md, self._interface, self._input, self._output
             )
-            self.scaling_basis = {"source": "per output", "outputs": bases}
-            return
-        (inp,), (out,) = inputs, outputs
-        declared = self._declared_output(out)
-        low, high, nominal = declared
-        if not declared_range(out.variable):  # no unit, min, max or nominal: not scaled
-            self.config = cfg.with_scaling(declared, input_nominal=nominals)
-            self.scaling_basis = {"source": "none: the output declares no unit, range or nominal"}
-            return
-        if self._region is None:
-            if cfg.input_min is not None and cfg.input_max is not None:
-                self._identify(inp, bounds=(low, high))
-                return
-            self.config = cfg.with_scaling(declared, input_nominal=nominals)
-            self.scaling_basis = {
-                "source": "from the declared ranges (the actuator's range is open: nothing to "
-                "identify by)"
-            }
-            return
-        choice, self.scaling_basis = self._visited_choice(out, self._region, self.rest_output())
-        self.config = cfg.with_scaling(choice, input_nominal=nominals)
+        if deferred:
+            self.config, self.scaling_basis, self.identification = resolve(
+                self.config,
+                a.name,
+                inputs,
+                outputs,
+                region=self._region,
+                experiment=Experiment(self.rest_outputs, self._excite),
+            )
 
-    def _reached(self, m: int, outputs: list[Mapped]) -> list[tuple[float, float] | None] | None:
-        """For a reference on the normalised range with several inputs or outputs: what each
-        output reaches when one instance is driven open loop through the corners of the inputs'
-        box (:func:`esn_fmu.scaling.identification_inputs`), cut to its declared bounds (``None``
-        per output that did not move; ``None`` if an input's range is open)."""
-        cfg = self.config
-        lows = [cfg.element("input_min", i) for i in range(m)]
-        highs = [cfg.element("input_max", i) for i in range(m)]
-        if None in lows or None in highs:
-            return None
-        u = identification_inputs(lows, highs, cfg.identify_steps)
-        y = self._excite(
-            u,
-            "the open-loop excitation across the inputs' ranges (what a reference on the "
-            "normalised range is scaled by)",
-        )
-        bounds = [self._declared_bounds(out, "output") for out in outputs]
-        reached = reached_regions(y.reshape(len(u), -1), bounds)
-        logger.info(
-            "a reference on the normalised range: %d open-loop steps through the corners of the "
-            "inputs' ranges reached %s",
-            len(u),
-            ", ".join(
-                f"{out.name} [{r[0]:g}, {r[1]:g}]" if r else f"{out.name} (did not move)"
-                for out, r in zip(outputs, reached)
-            ),
-        )
-        return reached
+    def _signals(self, names: tuple[str, ...], role: str) -> list[Mapped]:
+        """The variables ``names`` of ``role`` (``"input"``, ``"output"``), each checked."""
+        mapped = [resolve_name(self.archive, name, role) for name in names]
+        for m in mapped:
+            require_signal(self.archive, m, role, (role,))
+        return mapped
 
-    def _visited_choice(
-        self, out: Mapped, region: tuple[float, float], rest: float
-    ) -> tuple[tuple[float | None, float | None, float | None], dict[str, Any]]:
-        """``visited``'s ``(min, max, nominal)`` for one output whose reference visits ``region``
-        from ``rest``, and how it was chosen (:attr:`scaling_basis`)."""
-        declared = self._declared_output(out)
-        low, high, _ = declared
-        region = (min(region[0], rest), max(region[1], rest))
-        mapped = visited_output(region, low, high)
-        if mapped is None:
-            return declared, {
-                "source": "from the declared ranges (the reference stays at the rest output)",
-                "region": [region[0], region[1]],
-            }
-        logger.info(
-            "--scaling visited: %r visits [%g, %g] (from rest at %g); [%g, %g] is mapped onto the "
-            "controller's range",
-            out.name,
-            region[0],
-            region[1],
-            rest,
-            *mapped,
-        )
-        return (*mapped, None), {
-            "source": "visited",
-            "region": [region[0], region[1]],
-            "rest_output": rest,
-            "mapped": [mapped[0], mapped[1]],
-        }
+    def _load_library(self) -> None:
+        a = self.archive
+        binding = BINDINGS[a.fmi_version]
+        ident = self._interface.modelIdentifier
+        library = library_path(a.directory, platform_folder(a.fmi_version), ident)
+        try:
+            self.binding = binding(
+                library, model_exchange=self.model_exchange, identifier=ident, fmu_name=a.name
+            )
+        except (OSError, AttributeError) as exc:
+            raise FmuConfigError(f"FMU {a.name}: its binary cannot be loaded: {exc}") from exc
+
+    # -- the open-loop experiment resolution runs -------------------------------------------
 
     def rest_outputs(self) -> np.ndarray:
         """Each output after initialisation, before the first step, in the FMU's units (one
@@ -484,147 +285,7 @@ class FmuPlant(PlantBase):
             self._k = 0
         return rest, y
 
-    def _identify(
-        self, inp: Mapped, bounds: tuple[float | None, float | None] = (None, None)
-    ) -> None:
-        """``scaling="identify"``: excite one instance open loop across the actuator's range (in
-        the FMU's units), and take the output's range and the gain's sign from its response (cut
-        to ``bounds``, the declared range ``visited`` respects)."""
-        cfg, name = self.config, self.archive.name
-        low, high = cfg.input_min, cfg.input_max
-        if low is None or high is None:
-            declared = declared_range(inp.variable)
-            raise FmuConfigError(
-                f"FMU {name}: --scaling identify excites the input {cfg.input!r} across its range, "
-                "but its range "
-                f"is open (min={low}, max={high}; declared: {declared or 'nothing'}): give "
-                "--input-min and "
-                "--input-max, or use --scaling declared / none"
-            )
-        u = identification_input(low, high, cfg.identify_steps)
-        y = self._excite(u, f"--scaling {cfg.scaling}: the excitation")
-        y_low, y_high, sign = identified_output(y)
-        if sign == 0:
-            raise FmuConfigError(
-                f"FMU {name}: --scaling {cfg.scaling}: the output {cfg.output!r} did not respond "
-                "to the input "
-                f"{cfg.input!r} ({low:g} then {high:g} for {len(u) // 2} steps each gave y from "
-                f"{y_low:g} to "
-                f"{y_high:g}): the plant cannot be excited this way; use --scaling declared, or "
-                "give "
-                "--output-scale and --output-offset"
-            )
-        self.identification = {"k": np.arange(len(u), dtype=np.int64), "u": u, "y": y}
-        reached = (
-            y_low if bounds[0] is None else max(y_low, bounds[0]),
-            y_high if bounds[1] is None else min(y_high, bounds[1]),
-        )
-        if not reached[0] < reached[1]:
-            reached = (y_low, y_high)
-        self.config = cfg.with_scaling(
-            (*reached, None), input_nominal=self._nominal(inp), sign=sign
-        )
-        self.scaling_basis = {
-            "source": "identified",
-            "reached": [y_low, y_high],
-            "mapped": list(reached),
-            "sign": sign,
-        }
-        logger.info(
-            "--scaling identify: %d open-loop steps (%g then %g on %r) gave %r from %g to %g, gain "
-            "%s",
-            len(u),
-            high,
-            low,
-            cfg.input,
-            cfg.output,
-            y_low,
-            y_high,
-            "positive" if sign > 0 else "negative",
-        )
-
-    def _declared_bounds(self, mapped: Mapped, role: str) -> tuple[float | None, float | None]:
-        """A variable's declared ``min`` and ``max`` as numbers (``None`` where not declared or
-        infinite); a declaration that is not a number, or NaN, is an :class:`FmuConfigError`
-        naming it."""
-        declared = declared_range(mapped.variable)
-        bounds: list[float | None] = []
-        for key in ("min", "max"):
-            if key not in declared:
-                bounds.append(None)
-                continue
-            try:
-                value = float(declared[key])
-            except ValueError:
-                raise FmuConfigError(
-                    f"FMU {self.archive.name}: the {role} {mapped.name!r} declares {key}="
-                    f"{declared[key]!r}, not a number"
-                ) from None
-            if math.isnan(value):
-                raise FmuConfigError(
-                    f"FMU {self.archive.name}: the {role} {mapped.name!r} declares {key}=NaN; give "
-                    f"--{role}-{key}"
-                )
-            bounds.append(value if abs(value) <= LARGEST_VALUE else None)  # a tool's "no bound"
-        return bounds[0], bounds[1]
-
-    def _nominals(self, inputs: list[Mapped]) -> Any:
-        """The inputs' declared nominals (:meth:`_nominal`): a number for one input, a tuple for
-        several (what :meth:`~esn_fmu.config.FmuPlantConfig.with_scaling` takes)."""
-        nominals = tuple(self._nominal(inp) for inp in inputs)
-        return nominals[0] if len(nominals) == 1 else nominals
-
-    def _nominal(self, mapped: Mapped) -> float | None:
-        """A variable's declared ``nominal`` as a finite number, else ``None``."""
-        try:
-            value = float(declared_range(mapped.variable).get("nominal", "nan"))
-        except ValueError:
-            return None
-        return value if math.isfinite(value) else None
-
-    def _declared_output(self, out: Mapped) -> tuple[float | None, float | None, float | None]:
-        """The output's declared ``(min, max, nominal)`` (what ``scaling="declared"`` maps); an
-        empty declared range (``min >= max``) is an :class:`FmuConfigError` unless the output's
-        map is given."""
-        low, high = self._declared_bounds(out, "output")
-        cfg = self.config
-        if (
-            low is not None
-            and high is not None
-            and not low < high
-            and cfg.scaling != "none"
-            and None in (cfg.output_scale, cfg.output_offset)
-        ):
-            raise FmuConfigError(
-                f"FMU {self.archive.name}: the output {out.name!r} declares min={low:g} and "
-                f"max={high:g}, an empty range to scale by: give --output-scale and "
-                "--output-offset, or use --scaling identify / none"
-            )
-        return low, high, self._nominal(out)
-
-    def _with_declared_range(self, cfg: FmuPlantConfig, inputs: list[Mapped]) -> FmuPlantConfig:
-        """``cfg`` with each actuator's range taken from its input's declared ``min``/``max``
-        where not given."""
-        bounds = {"input_min": [], "input_max": []}
-        for i, inp in enumerate(inputs):
-            for name, value in zip(bounds, self._declared_bounds(inp, "input")):
-                given = cfg.element(name, i)
-                bounds[name].append(given if given is not None else value)
-        if len(inputs) == 1:
-            limits = {
-                name: values[0]
-                for name, values in bounds.items()
-                if getattr(cfg, name) is None and values[0] is not None
-            }
-        else:
-            limits = {name: tuple(values) for name, values in bounds.items()}
-        try:
-            return replace(cfg, **limits)
-        except ConfigError as exc:  # the declared min is not below the declared (or given) max
-            declared = "; ".join(f"{inp.name}: {declared_range(inp.variable)}" for inp in inputs)
-            if len(inputs) == 1:
-                declared = str(declared_range(inputs[0].variable))
-            raise FmuConfigError(f"FMU {self.archive.name}: {exc} (declared: {declared})") from None
+    # -- what the plant tells the run --------------------------------------------------------
 
     def output_unit(self, j: int = 0) -> str:
         """Output ``j``'s declared unit (``""`` if none)."""
@@ -634,7 +295,7 @@ class FmuPlant(PlantBase):
         """Output ``j``'s declared ``[min, max]`` in the FMU's units, an open side infinite;
         ``None`` if it declares neither (or nothing usable: only a warning hangs on it)."""
         try:
-            low, high = self._declared_bounds(self._output.mapped[j], "output")
+            low, high = declared_bounds(self.archive.name, self._output.mapped[j], "output")
         except FmuConfigError:
             return None
         if low is None and high is None:
@@ -645,166 +306,64 @@ class FmuPlant(PlantBase):
         """The maps between the FMU's units and the controller's (:mod:`esn_fmu.scaling`), and
         the normalised input the FMU rests at (its input's start value)."""
         starts = self._input_starts
-        return self.config.signal_scaling(starts[0] if len(starts) == 1 else tuple(starts))
+        return signal_scaling(self.config, starts[0] if len(starts) == 1 else tuple(starts))
 
     def actuator_range(self) -> tuple[float, float]:
         """The range of ``ū`` the controller clips to: the input's ``input_min``/``input_max``
         (given, else declared) in the controller's units; the paper's ``f_sat`` if the input has
         no range."""
-        return self.config.actuator_range()
+        return actuator_range(self.config)
 
     def signal_summary(self, noise_std: float) -> list[str]:
-        """What a run on this plant would use, as ``esn-fmu inspect`` prints it: the actuator's
-        limits and the maps between the FMU's units and the controller's (``noise_std``: the
-        sensor noise, normalised)."""
-        cfg, sc = self.config, self.scaling()
-        m, p = len(cfg.input_names), len(cfg.output_names)
-        in_units = [declared_range(x.variable).get("unit", "") for x in self._input.mapped]
-        out_units = [self.output_unit(j) for j in range(p)]
-        low, high = (np.broadcast_to(b, (m,)) for b in self.actuator_range())
-        in_maps, out_maps, rests = sc.input_maps(m), sc.output_maps(p), sc.rest(m)
-
-        def limits(i: int) -> str:
-            lo, hi = cfg.element("input_min", i), cfg.element("input_max", i)
-            if lo is None and hi is None:
-                return "none declared: the paper's f_sat"
-            return f"[{lo:g}, {hi:g}] {in_units[i]}".rstrip()
-
-        def how(basis: dict[str, Any]) -> str:
-            source = basis.get("source", "none" if cfg.scaling == "none" else "declared")
-            if source == "visited":
-                text = "from the region the reference visits, [{:g}, {:g}], widened to [{:g}, {:g}]"
-                return text.format(*basis["region"], *basis["mapped"])
-            if source == "identified":
-                return "identified from {} open-loop steps: {} reached [{:g}, {:g}]".format(
-                    cfg.identify_steps, cfg.output, *basis["reached"]
-                )
-            return "from the declared ranges" if source == "declared" else source
-
-        flags = " ".join(
-            [f"--input {name}" for name in cfg.input_names]
-            + [f"--output {name}" for name in cfg.output_names]
+        """What a run on this plant would use, as ``esn-fmu inspect`` prints it
+        (:func:`.resolution.signal_summary`)."""
+        units = (
+            [declared_range(x.variable).get("unit", "") for x in self._input.mapped],
+            [self.output_unit(j) for j in range(len(self._output.mapped))],
         )
-        lines = [f"  a run ({flags} --scaling {cfg.scaling}) would use:"]
-        if m == 1 and p == 1:
-            (s_u, o_u), (s_y, o_y) = in_maps[0], out_maps[0]
-            lines += [
-                f"    actuator limits: {cfg.input} in {limits(0)} (u_bar in [{low[0]:g}, "
-                f"{high[0]:g}])",
-                f"    scaling ({how(self.scaling_basis)}): {cfg.input} = {s_u:.6g} * u_bar + "
-                f"{o_u:.6g}; y = {s_y:.6g} * {cfg.output} + {o_y:.6g}",
-            ]
-            starts = f"{rests[0]:.6g} (the input's start value)"
-            noise = f"{noise_std / abs(s_y):.3g} {out_units[0]}".rstrip()
-        else:
-            bases = self.scaling_basis.get("outputs", {})
-            for i, name in enumerate(cfg.input_names):
-                s_u, o_u = in_maps[i]
-                lines += [
-                    f"    actuator limits: {name} in {limits(i)} (u_bar[{name}] in "
-                    f"[{low[i]:g}, {high[i]:g}])",
-                    f"    scaling (from the declared ranges): {name} = {s_u:.6g} * u_bar[{name}] "
-                    f"+ {o_u:.6g}",
-                ]
-            for j, name in enumerate(cfg.output_names):
-                s_y, o_y = out_maps[j]
-                lines.append(
-                    f"    scaling ({how(bases.get(name, {}))}): y[{name}] = {s_y:.6g} * {name} + "
-                    f"{o_y:.6g}"
-                )
-            starts = ", ".join(f"{r:.6g}" for r in rests) + " (the inputs' start values)"
-            noise = ", ".join(
-                f"{noise_std / abs(s_y):.3g} {unit}".rstrip()
-                for (s_y, _), unit in zip(out_maps, out_units)
-            )
-        lines.append(
-            f"    normalised ranges: u_bar {list(NORMALISED_INPUT)}, y {list(NORMALISED_OUTPUT)}; "
-            f"u_bar starts at {starts}; sensor noise std {noise_std:g} is {noise}"
-        )
-        return lines
+        return signal_summary(self.config, self.scaling(), self.scaling_basis, units, noise_std)
 
-    def _plan_records(self, mapped: list[Mapped]) -> list[_Recorded]:
-        groups: dict[str, _Recorded] = {}
-        for m in mapped:
-            if m.kind in ("Binary", "Clock"):
-                raise FmuConfigError(
-                    f"FMU {self.archive.name}: {m.name!r} has type {m.kind}, which esn-fmu "
-                    "cannot record"
-                )
-            group = groups.setdefault(m.kind, _Recorded(m.kind, [], [], [], 0))
-            if m.value_reference not in group.vrs:  # elements of one FMI 3 array share one read
-                group.vrs.append(m.value_reference)
-                group.n_values += m.size
-            if m.size > 1 and m.element is None:
-                raise FmuConfigError(
-                    f"FMU {self.archive.name}: {m.name!r} is an array of {m.size}; record its "
-                    f"elements by name ({m.name}[0] ...)"
-                )
-            group.names.append(m.name)
-            group.picks.append(self._offset_of(group, mapped, m.value_reference) + (m.element or 0))
-        return list(groups.values())
+    @property
+    def record_schema(self) -> dict[str, Any]:
+        """Recorded variable name -> numpy dtype, in the order of ``config.record``."""
+        return self._records.schema
 
-    @staticmethod
-    def _offset_of(group: _Recorded, mapped: list[Mapped], vr: int) -> int:
-        """Where the values of ``vr`` start among those one read of the group returns."""
-        sizes = {m.value_reference: m.size for m in mapped if m.kind == group.kind}
-        return sum(sizes[v] for v in group.vrs[: group.vrs.index(vr)])
+    def recorded(self) -> dict[str, np.ndarray]:
+        """The recorded variables at the last communication point, each of shape ``(n_seeds,)``."""
+        return self._records.values()
 
-    def _start_values(self, mapped: Mapped) -> list[float]:
-        start = mapped.variable.start
-        if start is None:
-            return [0.0] * mapped.size
-        try:
-            values = [float(x) for x in str(start).split()]
-        except ValueError:
-            values = []
-        if not values or not all(math.isfinite(v) for v in values):
-            raise FmuConfigError(
-                f"FMU {self.archive.name}: the input {mapped.name!r} declares start={start!r}, not "
-                "a "
-                "finite number (the value it rests at before the first step)"
-            )
-        return values if len(values) == mapped.size else [values[0]] * mapped.size
+    @property
+    def events(self) -> np.ndarray:
+        """Time, state and step events handled per seed (model exchange; zeros for
+        co-simulation); after :meth:`close`, the counts of the last run."""
+        if not self._instances:
+            return self._last_events
+        if self._me is None:
+            return np.zeros(len(self._instances), dtype=np.int64)
+        return self._me.events(len(self._instances))
 
-    def _load_library(self) -> None:
-        a = self.archive
-        binding = BINDINGS[a.fmi_version]
-        ident = self._interface.modelIdentifier
-        library = library_path(a.directory, platform_folder(a.fmi_version), ident)
-        try:
-            self.binding = binding(
-                library, model_exchange=self.model_exchange, identifier=ident, fmu_name=a.name
-            )
-        except (OSError, AttributeError) as exc:
-            raise FmuConfigError(f"FMU {a.name}: its binary cannot be loaded: {exc}") from exc
+    @property
+    def solver_calls(self) -> np.ndarray:
+        """Model exchange: how often CVode has called each seed's right-hand side and root
+        function so far, ``(n_seeds, 2)`` (the FMU's own work per step, what
+        ``benchmarks/bench_fmu.py`` measures the floor of); zeros for co-simulation."""
+        return np.array(
+            [inst.solver.calls if inst.solver is not None else (0, 0) for inst in self._instances],
+            dtype=np.int64,
+        ).reshape(-1, 2)
 
-    def _port(self, elements: list[Mapped], role: str) -> _Port:
-        """The variables of ``elements`` as one call sets or gets them: each variable once (two
-        elements of one FMI 3 array share it), its values in one buffer (an input's from its
-        start values), each element's index there.  The elements must be of one type."""
-        kinds = {m.kind for m in elements}
-        if len(kinds) > 1:
-            listed = ", ".join(f"{m.name!r} ({m.kind})" for m in elements)
-            raise FmuConfigError(
-                f"FMU {self.archive.name}: the {role}s {listed} are of different types; esn-fmu "
-                f"sets or gets a plant's {role}s with one call: give {role}s of one type"
-            )
-        set_fn, get_fn, ctype = self.binding.accessors(elements[0].kind)
-        variables: dict[int, Mapped] = {}
-        for m in elements:
-            variables.setdefault(m.value_reference, m)
-        offsets, values = {}, []
-        for vr, m in variables.items():
-            offsets[vr] = len(values)
-            values += self._start_values(m) if role == "input" else [0.0] * m.size
-        return _Port(
-            tuple(elements),
-            (ctype * len(values))(*values),
-            (c_uint * len(variables))(*variables),
-            tuple(offsets[m.value_reference] + (m.element or 0) for m in elements),
-            set_fn,
-            get_fn,
-        )
+    def describe(self) -> dict[str, Any]:
+        """As ``run.json``'s ``config.plant`` records an FMU plant: ``{"fmu": {...}}`` (the
+        file's identity is in ``fmu_provenance``)."""
+        return {"fmu": self.config.to_dict()}
+
+    def signals(self) -> SignalLayout:
+        """The FMU's input and output variables this plant connects."""
+        return self.config.signals()
+
+    def seed_columns(self) -> dict[str, np.ndarray]:
+        """Columns this plant adds to the seed table: ``events`` for model exchange."""
+        return {"events": self.events} if self.model_exchange else {}
 
     # -- errors ------------------------------------------------------------------------------
 
@@ -827,7 +386,11 @@ class FmuPlant(PlantBase):
         if status > 1:
             raise self._fail(f"{what} returned {status_name(status)}", inst.seed, t=t)
 
-    # -- the protocol -------------------------------------------------------------------------
+    def _output_failure(self, status: int, seed: int) -> FMUError:
+        names = ", ".join(repr(m.name) for m in self._output.mapped)
+        return self._fail(f"reading the output {names} returned {status_name(status)}", seed)
+
+    # -- the instances -----------------------------------------------------------------------
 
     def reset(self, *, seeds: np.ndarray) -> np.ndarray:
         """Free any previous instances and start one instance per seed at rest (``t_0``)."""
@@ -835,12 +398,8 @@ class FmuPlant(PlantBase):
         self.check_batch_size(len(seeds))
         self._k = 0
         self._seeds = np.asarray(seeds)
-        if self.model_exchange:  # the solvers' tables and the steps' state, one row per instance
-            from .cvode import TABLE
-            from .events import STATE
-
-            self._me_tables = np.zeros((len(self._seeds), TABLE), dtype=np.int64)
-            self._me_state = np.zeros((len(self._seeds), STATE))
+        if self._me is not None:
+            self._me.reset(len(self._seeds))
         for seed in self._seeds:
             name = f"{self.archive.path.stem}_seed{int(seed)}"
             try:
@@ -869,82 +428,34 @@ class FmuPlant(PlantBase):
         if self._interface.canBeInstantiatedOnlyOncePerProcess and n > 1:
             raise FmuConfigError(
                 f"FMU {self.archive.name} can be instantiated only once per process, but {n} seeds "
-                "need "
-                f"{n} instances: run one seed per process (--isolate with --chunk-size 1)"
+                f"need {n} instances: run one seed per process (--isolate with --chunk-size 1)"
             )
 
     def _initialise(self, inst: _Instance) -> None:
         b, cfg, comp = self.binding, self.config, inst.comp
         t0 = cfg.start_time
+        tolerance = cfg.tolerance if self.model_exchange else None
         self._check(
-            b.enter_initialization(comp, t0, cfg.tolerance if self.model_exchange else None),
-            "entering initialisation mode",
-            inst,
-            t0,
+            b.enter_initialization(comp, t0, tolerance), "entering initialisation mode", inst, t0
         )
         for mapped, values in self.parameters:
-            self._set_parameter(inst, mapped, values)
-        rest = self.scaling()  # the inputs the controller's history starts from
-        u_rest = [
-            cfg.element("input_scale", i) * u + cfg.element("input_offset", i)
-            for i, u in enumerate(rest.rest(len(self._input.index)))
-        ]
-        self._check(self._write_input(comp, u_rest), "setting the input", inst, t0)
+            set_parameter(b, comp, self.archive.name, mapped, values)
+        scale, offset = self._maps("input")
+        u_rest = np.broadcast_to(
+            scale * self.scaling().rest(len(self._input.index)) + offset, (len(self._input.index),)
+        )
+        self._check(self._input.write(comp, u_rest), "setting the input", inst, t0)
         self._check(b.exit_initialization(comp), "exiting initialisation mode", inst, t0)
-        if self.model_exchange:
-            self._event_iteration(inst, t0, "after initialisation")
-            self._check(
-                b.enter_continuous_time_mode(comp), "entering continuous-time mode", inst, t0
-            )
-            from .events import NEXT_EVENT
-
-            row = len(self._instances) - 1
-            inst.solver = self._make_solver(inst, self._me_tables[row])
-            self._me_state[row, NEXT_EVENT] = np.nan if inst.next_event is None else inst.next_event
-
-    def _set_parameter(self, inst: _Instance, mapped: Mapped, values: list[Any]) -> None:
-        b, comp = self.binding, inst.comp
-        if (
-            mapped.element is not None
-        ):  # one element of an FMI 3 array: read the array, change one value
-            status, current = b.get_values(comp, mapped.kind, [mapped.value_reference], mapped.size)
-            if status > 1:
-                raise FmuConfigError(
-                    f"FMU {self.archive.name}: reading {mapped.name!r} returned "
-                    f"{status_name(status)}"
-                )
-            current[mapped.element] = values[0]
-            values = current
-        if mapped.kind == "String":
-            values = [str(v).encode() for v in values]
-        status = b.set_values(comp, mapped.kind, [mapped.value_reference], values)
-        if status > 1:
-            raise FmuConfigError(
-                f"FMU {self.archive.name}: setting {mapped.name!r} returned {status_name(status)}: "
-                "the value cannot be set (see the log for the FMU's message)"
-            )
-
-    def _write_input(self, comp: Any, values: Any) -> int:
-        """Set the inputs of one instance to ``values`` (one per element, in the FMU's units)."""
-        s = self._input
-        for at, value in zip(s.index, values):
-            s.buffer[at] = value
-        return s.set(comp, s.vr, len(s.vr), s.buffer, s.n_values)
+        if self._me is not None:
+            self._me.start(inst, len(self._instances) - 1, t0, cfg, self._fail)
 
     def _read_outputs(self) -> np.ndarray:
-        s = self._output
-        out = np.empty((len(self._instances), len(s.index)))
+        out = np.empty((len(self._instances), len(self._output.index)))
         for i, inst in enumerate(self._instances):
-            status = s.get(inst.comp, s.vr, len(s.vr), s.buffer, s.n_values)
+            status = self._output.read(inst.comp, out[i])
             if status > 1:
                 raise self._output_failure(status, inst.seed)
-            for j, at in enumerate(s.index):
-                out[i, j] = s.buffer[at]
         return self._outputs(out)
-
-    def _output_failure(self, status: int, seed: int) -> FMUError:
-        names = ", ".join(repr(m.name) for m in self._output.mapped)
-        return self._fail(f"reading the output {names} returned {status_name(status)}", seed)
 
     def _maps(self, role: str) -> tuple[Any, Any]:
         """The ``role``'s (``"input"``, ``"output"``) scale and offset: numbers for one element,
@@ -965,97 +476,98 @@ class FmuPlant(PlantBase):
     def _outputs(self, out: np.ndarray) -> np.ndarray:
         """``y`` from the outputs in the FMU's units ``out`` (a row per instance, an element per
         column), checked, then the recorded variables read; ``(n,)`` for one output."""
-        s = self._output
         scale, offset = self._maps("output")
         y = scale * (out[:, 0] if out.shape[1] == 1 else out) + offset
-        if not (
-            np.abs(y) <= LARGEST_VALUE
-        ).all():  # once per step: the cheap test first, the first bad seed only then
+        if not (np.abs(y) <= LARGEST_VALUE).all():  # the cheap test first, the bad seed only then
             bad, j = divmod(int(np.flatnonzero(~(np.abs(y) <= LARGEST_VALUE))[0]), out.shape[1])
             raise self._fail(
-                output_problem(s.mapped[j].name, y.reshape(out.shape)[bad, j]),
+                output_problem(self._output.mapped[j].name, y.reshape(out.shape)[bad, j]),
                 int(self._seeds[bad]),
             )
-        if self._recorded:
-            self._read_recorded()
+        if self._records:
+            instances = self._instances
+            self._records.read(
+                self.binding, [i.comp for i in instances], [i.seed for i in instances], self._fail
+            )
         return y
 
-    def _read_recorded(self) -> None:
-        """Every instance's recorded variables: the numeric ones from compiled code (the one
-        reader, also inside the compiled co-simulation loop), strings from Python."""
-        from .compiled import read_records_all
+    # -- stepping ----------------------------------------------------------------------------
 
-        n, records = len(self._instances), self._numeric_records
-        if records.groups:
-            raw = np.empty((n, records.nbytes), dtype=np.uint8)
-            comps = np.array([inst.comp or 0 for inst in self._instances], dtype=np.int64)
-            i, g, status = read_records_all(self.binding.version, *records.arrays, comps, raw)
-            if i >= 0:
-                raise self._recorded_failure(records.groups[g], status, self._instances[i].seed)
-            self._raw_records = raw
-            records.assign(raw)
-        for group in self._strings_recorded:
-            values = np.empty((n, len(group.names)), dtype=object)
-            for i, inst in enumerate(self._instances):
-                status, got = self.binding.get_values(
-                    inst.comp, group.kind, group.vrs, group.n_values
-                )
-                if status > 1:
-                    raise self._recorded_failure(group, status, inst.seed)
-                values[i] = [(got[p] or b"").decode("utf-8", "replace") for p in group.picks]
-            group.values = values
+    def step(self, u_bar: np.ndarray) -> np.ndarray:
+        """Apply ``ū_k`` to every instance, advance one communication step, return ``y_{k+1}``."""
+        cfg = self.config
+        t = cfg.start_time + self._k * cfg.step_size
+        t_next = cfg.start_time + (self._k + 1) * cfg.step_size
+        scale, offset = self._maps("input")
+        u = scale * np.asarray(u_bar, dtype=np.float64) + offset
+        self.note_step(self._k)  # shared with a coordinating process that names the step of a crash
+        if self._me is not None:
+            y_fmu = self._me.step(u, t, t_next, cfg.tolerance)
+            if y_fmu is None:
+                inst, status, error = self._me.error(self._instances, self._fail)
+                if error is None:  # the output is read after the step, as in co-simulation
+                    self._k += 1
+                    error = self._output_failure(status, inst.seed)
+                raise error
+            self._k += 1
+            return self._outputs(y_fmu)
+        step_instances(self.binding, self._input, self._instances, u, t, t_next - t, self._fail)
+        self._k += 1
+        return self._read_outputs()
 
-    def _recorded_failure(self, group: _Recorded, status: int, seed: int) -> FMUError:
-        return self._fail(f"reading {', '.join(group.names)} returned {status_name(status)}", seed)
+    def compiled_step(self) -> CompiledStep | None:
+        """Co-simulation stepped from compiled code (:class:`.co_simulation.CompiledBlocks`): the
+        same calls as :meth:`step` through the FMU's function pointers, for every instance made
+        by the last :meth:`reset`, numeric recorded variables included.  ``None`` for model
+        exchange (its step is compiled on its own, :mod:`.events`) and while a string variable is
+        recorded (strings are read from Python)."""
+        if self.model_exchange or self._records.strings or not self._instances:
+            return None
+        from .compiled import FAILED_CALL, co_simulation_block
 
-    @property
-    def record_schema(self) -> dict[str, Any]:
-        """Recorded variable name -> numpy dtype, in the order of ``config.record``."""
-        kinds = {name: numpy_dtype(g.kind) for g in self._recorded for name in g.names}
-        return {name: kinds[name] for name in self.config.record}
+        cfg, records, out = self.config, self._records, self._output
+        maps = tuple(
+            tuple(
+                np.broadcast_to(np.asarray(v, dtype=np.float64), (len(port.index),)).copy()
+                for v in self._maps(role)
+            )
+            for role, port in (("input", self._input), ("output", out))
+        )
+        comps = np.array([inst.comp or 0 for inst in self._instances], dtype=np.int64)
+        blocks = CompiledBlocks(
+            self.binding,
+            (self._input, out),
+            maps,
+            comps,
+            records.numeric,
+            (cfg.start_time, cfg.step_size),
+        )
 
-    def recorded(self) -> dict[str, np.ndarray]:
-        """The recorded variables at the last communication point, each of shape ``(n_seeds,)``."""
-        out = {}
-        for g in self._recorded:
-            for j, name in enumerate(g.names):
-                out[name] = g.values[:, j]
-        return {name: out[name] for name in self.config.record}
+        def advanced(n: int) -> None:
+            self._k += n
+            if records.numeric.groups:  # the values at the last communication point
+                records.keep(blocks.after(n))
 
-    @property
-    def events(self) -> np.ndarray:
-        """Time, state and step events handled per seed (model exchange; zeros for
-        co-simulation); after :meth:`close`, the counts of the last run."""
-        if not self._instances:
-            return self._last_events
-        if not self.model_exchange:
-            return np.zeros(len(self._instances), dtype=np.int64)
-        from .events import EVENTS
+        def failure(k: int, i: int, code: int, status: int, y: float) -> Exception:
+            # as step() names its failures: a call at step k, what is read after it at step k + 1
+            seed = self._instances[i].seed
+            self._k = k + 1 if code >= 3 else k
+            if code == 4:  # the status is the output's element
+                return self._fail(output_problem(out.mapped[status].name, y), seed)
+            if code == 5:
+                return records.numeric.groups[int(y)].failure(status, seed, self._fail)
+            names = ", ".join(repr(m.name) for m in out.mapped)
+            what = FAILED_CALL[code] + (f" {names}" if code == 3 else "")
+            return self._fail(f"{what} returned {status_name(status)}", seed)
 
-        return self._me_state[: len(self._instances), EVENTS].astype(np.int64)
-
-    @property
-    def solver_calls(self) -> np.ndarray:
-        """Model exchange: how often CVode has called each seed's right-hand side and root
-        function so far, ``(n_seeds, 2)`` (the FMU's own work per step, what
-        ``benchmarks/bench_fmu.py`` measures the floor of); zeros for co-simulation."""
-        return np.array(
-            [inst.solver.calls if inst.solver is not None else (0, 0) for inst in self._instances],
-            dtype=np.int64,
-        ).reshape(-1, 2)
-
-    def describe(self) -> dict[str, Any]:
-        """As ``run.json``'s ``config.plant`` records an FMU plant: ``{"fmu": {...}}`` (the
-        file's identity is in ``fmu_provenance``)."""
-        return {"fmu": self.config.to_dict()}
-
-    def signals(self) -> SignalLayout:
-        """The FMU's input and output variables this plant connects."""
-        return self.config.signals()
-
-    def seed_columns(self) -> dict[str, np.ndarray]:
-        """Columns this plant adds to the seed table: ``events`` for model exchange."""
-        return {"events": self.events} if self.model_exchange else {}
+        return CompiledStep(
+            co_simulation_block,
+            blocks.args,
+            advanced,
+            failure,
+            lambda n: blocks.start(n, records.raw),
+            blocks.recorded,
+        )
 
     # -- the plant's state, for a run that continues this one -------------------------------
 
@@ -1074,10 +586,9 @@ class FmuPlant(PlantBase):
         """Every instance's state, enough to continue exactly (:meth:`restore`), ``(n_seeds,
         width)``: the outputs ``y`` (the controller's units), for model exchange the step's state
         (the next time event, the events handled, the solver's time), then the FMU's serialized
-        state: its length in bytes and the bytes, four to a value (each a whole number below
-        2**32, little-endian), rows padded with zeros to the longest.  ``None`` if the FMU cannot
-        hand its state over, or refused to this time (said as a warning: a run continued from this
-        one restarts the plant from rest)."""
+        state (:func:`.saved.pack_states`).  ``None`` if the FMU cannot hand its state over, or
+        refused to this time (said as a warning: a run continued from this one restarts the
+        plant from rest)."""
         if not self._instances or not self.can_save_state:
             return None
         blobs = []
@@ -1093,14 +604,10 @@ class FmuPlant(PlantBase):
                 )
                 return None
             blobs.append(data)
-        words = np.zeros((len(blobs), 1 + max(-(-len(b) // 4) for b in blobs)))
-        for row, data in zip(words, blobs):
-            row[0] = len(data)
-            packed = np.frombuffer(data + bytes(-len(data) % 4), dtype="<u4")
-            row[1 : 1 + len(packed)] = packed
-        y = self._read_outputs().reshape(len(self._instances), -1)
-        head = [y, self._me_state[: len(self._instances)]] if self.model_exchange else [y]
-        return np.concatenate([*head, words], axis=1)
+        n = len(self._instances)
+        y = self._read_outputs().reshape(n, -1)
+        head = [y, self._me.state[:n]] if self._me is not None else [y]
+        return np.concatenate([*head, pack_states(blobs)], axis=1)
 
     def restore(self, state: np.ndarray, k: int) -> None:
         """Put :meth:`state`'s rows back into the instances :meth:`reset` made (one row per
@@ -1111,22 +618,14 @@ class FmuPlant(PlantBase):
             raise NotImplementedError(f"FMU {self.archive.name} cannot restore a state")
         state = np.asarray(state, dtype=np.float64)
         at = len(self._output.index)
-        if self.model_exchange:
-            from .events import STATE
-
-            self._me_state[: len(self._instances)] = state[:, at : at + STATE]
-            at += STATE
+        if self._me is not None:
+            width = self._me.state.shape[1]
+            self._me.state[: len(self._instances)] = state[:, at : at + width]
+            at += width
         self._k = int(k)
         for inst, row in zip(self._instances, state):
-            n_bytes = float(row[at]) if len(row) > at else -1.0
-            if not (n_bytes.is_integer() and 0 <= n_bytes <= 4 * (len(row) - at - 1)):
-                raise ConfigError(
-                    f"the saved state of FMU {self.archive.name} (seed {inst.seed}) does not hold "
-                    "the FMU state it says it does: the saved run was changed or damaged"
-                )
-            n_bytes = int(n_bytes)
-            packed = row[at + 1 : at + 1 + -(-n_bytes // 4)].astype("<u4")
-            status = self.binding.deserialize_state(inst.comp, packed.tobytes()[:n_bytes])
+            data = unpack_state(row[at:], self.archive.name, inst.seed)
+            status = self.binding.deserialize_state(inst.comp, data)
             if status > 1:
                 raise self._fail(
                     f"restoring the saved state returned {status_name(status)} (a state saved by "
@@ -1134,321 +633,6 @@ class FmuPlant(PlantBase):
                     inst.seed,
                 )
         self._read_outputs()  # the recorded variables at the restored point
-
-    def step(self, u_bar: np.ndarray) -> np.ndarray:
-        """Apply ``ū_k`` to every instance, advance one communication step, return ``y_{k+1}``."""
-        cfg = self.config
-        t = cfg.start_time + self._k * cfg.step_size
-        t_next = cfg.start_time + (self._k + 1) * cfg.step_size
-        scale, offset = self._maps("input")
-        u = scale * np.asarray(u_bar, dtype=np.float64) + offset
-        self.note_step(self._k)  # shared with a coordinating process that names the step of a crash
-        n = len(self._instances)
-        if self.model_exchange:
-            y_fmu = np.empty((n, len(self._output.index)))
-            code = self._me_steps(
-                self._me_plan,
-                self._me_tables,
-                self._me_state,
-                self._me_info,
-                self._me_input,
-                self._input_vr,
-                self._input_at,
-                self._me_output,
-                self._output_vr,
-                self._output_at,
-                u.reshape(n, len(self._input.index)),
-                t,
-                t_next,
-                float(cfg.tolerance),
-                y_fmu,
-                self._me_failure,
-            )
-            if code != 0:
-                raise self._model_exchange_failure(self._me_failure)
-            self._k += 1
-            return self._outputs(y_fmu)
-        else:
-            self._step_co_simulation(u, t, t_next - t)
-        self._k += 1
-        return self._read_outputs()
-
-    def compiled_step(self) -> CompiledStep | None:
-        """Co-simulation stepped from compiled code (:mod:`.compiled`): the same calls as
-        :meth:`step` through the FMU's function pointers, for every instance made by the last
-        :meth:`reset`, numeric recorded variables included.  ``None`` for model exchange (its
-        step is compiled on its own, :mod:`.events`) and while a string variable is recorded
-        (strings are read from Python)."""
-        if self.model_exchange or self._strings_recorded or not self._instances:
-            return None
-        from .compiled import (
-            FAILED_CALL,
-            FMU_LOCK,
-            Calls,
-            Clock,
-            Port,
-            Records,
-            co_simulation_block,
-        )
-
-        inp, out = self._input, self._output
-        version, fns = self.binding.compiled_calls(inp.kind, out.kind)
-        fns = np.array(fns, dtype=np.int64)
-        comps = np.array([inst.comp or 0 for inst in self._instances], dtype=np.int64)
-        cfg = self.config
-
-        def port(signal: _Port, role: str) -> Port:  # a slice's own buffer
-            return Port(
-                np.array(list(signal.vr), dtype=np.uint32),
-                np.array(list(signal.buffer), dtype=np.float64),
-                np.array(signal.index, dtype=np.int64),
-                signal.kind == "Float32",
-                *(
-                    np.array(
-                        [cfg.element(f"{role}_{what}", j) for j in range(len(signal.index))],
-                        dtype=np.float64,
-                    )
-                    for what in ("scale", "offset")
-                ),
-            )
-
-        records = self._numeric_records
-        block: list[np.ndarray] = [np.zeros((len(comps), records.nbytes, 1), dtype=np.uint8)]
-
-        def start(
-            n: int,
-        ) -> None:  # the block's raw recorded rows; column 0: the values before its first step
-            block[0] = np.empty((len(comps), records.nbytes, n + 1), dtype=np.uint8)
-            if records.groups:
-                block[0][:, :, 0] = self._raw_records
-
-        def args(seeds: slice) -> tuple:  # each slice's own buffers: slices run in threads at once
-            fns_r, vrs_r, vr_at, n_values, buf, buf_at, picks = records.arrays
-            return (
-                Calls(
-                    version, fns, comps[seeds], np.zeros(3, dtype=np.int8), np.zeros(1), FMU_LOCK
-                ),
-                port(inp, "input"),
-                port(out, "output"),
-                Records(fns_r, vrs_r, vr_at, n_values, buf.copy(), buf_at, picks),
-                block[0][seeds],
-                Clock(float(cfg.start_time), float(cfg.step_size)),
-            )
-
-        def recorded(done: int) -> dict[str, np.ndarray]:
-            """The recorded variables at the block's first ``done`` steps (before each step, like
-            ``y``)."""
-            return records.columns(block[0][:, :, :done]) if records.groups else {}
-
-        def advanced(n: int) -> None:
-            self._k += n
-            if (
-                records.groups
-            ):  # the values at the last communication point, for the next block and recorded()
-                self._raw_records = block[0][:, :, n].copy()
-                records.assign(self._raw_records)
-
-        def failure(k: int, i: int, code: int, status: int, y: float) -> Exception:
-            # as step() names its failures: a call at step k, what is read after it at step k + 1
-            self._k = k
-            seed = self._instances[i].seed
-            if code >= 3:
-                self._k = k + 1
-            if code == 4:  # the status is the output's element
-                return self._fail(output_problem(out.mapped[status].name, y), seed)
-            if code == 5:
-                return self._recorded_failure(records.groups[int(y)], status, seed)
-            names = ", ".join(repr(m.name) for m in out.mapped)
-            what = FAILED_CALL[code] + (f" {names}" if code == 3 else "")
-            return self._fail(f"{what} returned {status_name(status)}", seed)
-
-        return CompiledStep(
-            co_simulation_block,
-            args,
-            advanced,
-            failure,
-            start,
-            recorded,
-        )
-
-    def _step_co_simulation(self, u: np.ndarray, t: float, h: float) -> None:
-        do_step = self.binding.do_step
-        for i, inst in enumerate(self._instances):
-            status = self._write_input(inst.comp, np.atleast_1d(u[i]).tolist())
-            if status > 1:
-                raise self._fail(f"setting the input returned {status_name(status)}", inst.seed)
-            status = do_step(inst.comp, t, h)
-            if status > 1:
-                raise self._fail(f"doStep returned {status_name(status)}", inst.seed)
-
-    # -- model exchange ----------------------------------------------------------------------
-
-    def _plan_model_exchange(self) -> None:
-        """What :func:`~esn_fmu.fmu.events.me_steps` takes for this FMU: the version and the
-        addresses of the event calls, the solver's vector calls, CVode's and the input's setter
-        (set up once per plant)."""
-        from . import events
-        from .compiled import address_of
-
-        b, inp = self.binding, self._input
-        plan = np.zeros(events.PLAN, dtype=np.int64)
-        plan[events.VERSION] = b.version
-
-        def address(slot: int, name: str | None, required: bool = True) -> None:
-            if name is None:
-                return
-            if not hasattr(b, name):
-                if required:
-                    raise FmuConfigError(
-                        f"FMU {self.archive.name}: the library does not export {b._symbol(name)}"
-                    )
-                return
-            plan[slot] = address_of(getattr(b, name))
-
-        calls = b.event_calls
-        address(events.ENTER_EVENT, calls["enter_event"])
-        address(events.UPDATE, calls["update"])
-        address(events.ENTER_CT, calls["enter_ct"])
-        address(events.COMPLETED, calls["completed"], required=self._needs_completed_step)
-        address(events.SET_TIME, b.solver_callbacks["set_time"])
-        plan[events.SET_U] = address_of(b.value_function("Set", inp.kind))
-        plan[events.NEEDS_COMPLETED] = int(self._needs_completed_step)
-        plan[events.SINGLE_U] = int(inp.kind == "Float32")
-        self._me_plan = plan
-        self._me_info = np.zeros(events.INFO, dtype=np.uint8)
-        out = self._output
-        plan[events.GET_Y] = address_of(b.value_function("Get", out.kind))
-        plan[events.SINGLE_Y] = int(out.kind == "Float32")
-        self._me_input = np.array(list(inp.buffer), dtype=np.float64)
-        self._input_vr = np.array(list(inp.vr), dtype=np.uint32)
-        self._input_at = np.array(inp.index, dtype=np.int64)
-        self._me_output = np.array(list(out.buffer), dtype=np.float64)
-        self._output_vr = np.array(list(out.vr), dtype=np.uint32)
-        self._output_at = np.array(out.index, dtype=np.int64)
-        self._me_failure = np.zeros(events.FAILURE)
-        self._me_steps = events.me_steps
-
-    def _make_solver(self, inst: _Instance, table: np.ndarray) -> Any:
-        """CVode for one instance, its right-hand side and root function compiled
-        (:mod:`esn_fmu.fmu.cvode`), its table the plant's row ``table`` (what
-        :func:`~esn_fmu.fmu.events.me_steps` reads)."""
-        from .cvode import CompiledCVode
-
-        comp = inst.comp
-
-        def guarded(name: str, fn: Any):
-            def call(*args):
-                if self._callback_error is not None:
-                    return
-                try:
-                    status = fn(comp, *args)
-                except BaseException as exc:  # ctypes would swallow it: keep it for step() to raise
-                    self._callback_error = exc
-                else:
-                    if isinstance(status, int) and status > 1:
-                        self._callback_error = FMUError(f"{name} returned {status_name(status)}")
-
-            return call
-
-        def record(error: BaseException) -> None:
-            if self._callback_error is None:
-                self._callback_error = error
-
-        solver = CompiledCVode(
-            nx=self._nx,
-            nz=self._nz,
-            comp=comp,
-            functions=self.binding.solver_functions(),
-            guard=guarded,
-            record=record,
-            startTime=self.config.start_time,
-            maxStep=self.config.max_step or self.config.step_size,
-            relativeTolerance=self.config.tolerance,
-            maxNumSteps=100_000,
-            table=table,
-        )
-        if self._callback_error is not None:  # reading the first states or nominals failed
-            error, self._callback_error = self._callback_error, None
-            raise self._fail(
-                "a model-exchange callback failed", inst.seed, error, t=self.config.start_time
-            )
-        return solver
-
-    def _event_iteration(self, inst: _Instance, t: float, why: str) -> None:
-        """The iteration after initialisation: update the discrete states until they settle; keep
-        the next time event.  (Every later iteration is part of the compiled step,
-        :mod:`esn_fmu.fmu.events`.)"""
-        from .events import MAX_EVENT_ITERATIONS
-
-        for _ in range(MAX_EVENT_ITERATIONS):
-            info = self.binding.update_discrete_states(inst.comp)
-            self._check(info.status, f"the discrete-state update ({why})", inst, t)
-            if info.terminate:
-                raise self._fail(
-                    f"the FMU asked to terminate the simulation ({why})", inst.seed, t=t
-                )
-            inst.next_event = info.next_event_time
-            if not info.needs_update:
-                return
-        raise self._fail(
-            f"the event iteration ({why}) did not settle after {MAX_EVENT_ITERATIONS} updates",
-            inst.seed,
-            t=t,
-        )
-
-    def _model_exchange_failure(self, failure: np.ndarray) -> FMUError:
-        """The error of a failed compiled step (:func:`~esn_fmu.fmu.events.me_steps`), worded as
-        ever."""
-        from . import events
-        from .events import MAX_EVENT_ITERATIONS
-
-        what, status, t = (
-            int(failure[events.WHAT]),
-            int(failure[events.CODE_STATUS]),
-            float(failure[events.AT_TIME]),
-        )
-        inst = self._instances[int(failure[events.INSTANCE])]
-        if what == 16:  # the output is read after the step, as the co-simulation path reads it
-            self._k += 1
-            return self._output_failure(status, inst.seed)
-        why = events.WHY[int(failure[events.AT_WHY])]
-        if what in events.CALLS:
-            return self._fail(
-                f"{events.CALLS[what].format(why=why)} returned {status_name(status)}",
-                inst.seed,
-                t=t,
-            )
-        if what == 10:
-            return self._fail(f"the FMU asked to terminate the simulation ({why})", inst.seed, t=t)
-        if what == 11:
-            return self._fail(
-                f"the event iteration ({why}) did not settle after {MAX_EVENT_ITERATIONS} updates",
-                inst.seed,
-                t=t,
-            )
-        if what == 12:
-            return self._fail(
-                f"{MAX_EVENT_ITERATIONS} events at one instant: time does not advance",
-                inst.seed,
-                t=t,
-            )
-        if what == 15:
-            return self._fail(
-                "the FMU asked to terminate the simulation (completedIntegratorStep)",
-                inst.seed,
-                t=t,
-            )
-        error: BaseException | None = inst.solver.reported(
-            failure[events.SOLVER_FAILED : events.SOLVER_CALLBACK + 1]
-        )
-        if what == 13:  # CVode failed: the error is a call's that failed before, if one did
-            return self._fail(
-                "the model-exchange solver failed",
-                inst.seed,
-                error or RuntimeError(inst.solver.cvode_error()),
-                t=t,
-            )
-        return self._fail("a model-exchange callback failed", inst.seed, error, t=t)
 
     # -- clean-up ----------------------------------------------------------------------------
 

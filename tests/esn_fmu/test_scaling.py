@@ -152,8 +152,9 @@ def test_an_input_without_a_declared_range_keeps_the_papers_f_sat():
 )
 def test_the_range_of_u_bar_is_the_actuators_range_in_the_controllers_units(kwargs, expected):
     from esn_fmu import FmuPlantConfig
+    from esn_fmu.fmu.resolution import actuator_range
 
-    assert FmuPlantConfig(path="p.fmu", **kwargs).actuator_range() == expected
+    assert actuator_range(FmuPlantConfig(path="p.fmu", **kwargs)) == expected
 
 
 def _with_output_range(tmp_path, low, high):

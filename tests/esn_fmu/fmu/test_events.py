@@ -290,7 +290,7 @@ def test_a_failure_of_the_compiled_step_is_worded_as_the_event_algorithm_says_it
     plant = FmuPlant(FmuPlantConfig(path=build_fmu("overflow_tank", 2), interface="me"))
     try:
         plant.reset(seeds=np.array([7]))
-        failure = np.zeros(events.FAILURE)
+        failure = plant._me.failure  # what the compiled step fills in
         failure[events.WHAT], failure[events.CODE_STATUS], failure[events.AT_TIME] = (
             what,
             status,
@@ -298,7 +298,7 @@ def test_a_failure_of_the_compiled_step_is_worded_as_the_event_algorithm_says_it
         )
         failure[events.AT_WHY], failure[events.INSTANCE] = why, 0
         failure[events.SOLVER_FAILED : events.SOLVER_CALLBACK + 1] = solver
-        message = str(plant._model_exchange_failure(failure))
+        message = str(plant._me.error(plant._instances, plant._fail)[2])
     finally:
         plant.close()
     assert message.startswith("FMU overflow_tank-fmi2.fmu: ") and expected in message

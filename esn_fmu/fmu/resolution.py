@@ -1,0 +1,607 @@
+"""An FMU config resolved against the FMU it names: the one place an FMU plant's signals are
+worked out, before the plant steps.
+
+Given the opened FMU (:class:`~esn_fmu.fmu.archive.FmuArchive`) and the variables a config names
+(:class:`~esn_fmu.fmu.variables.Mapped`), the functions here fill in what the config leaves to
+the FMU, each from one source:
+
+* :func:`with_experiment`: the step size and start time from the ``DefaultExperiment``;
+* :func:`with_declared_range`: each actuator's range from its input's declared ``min``/``max``;
+* :func:`resolve`: every scale and offset (:mod:`esn_fmu.scaling`'s modes), from the declared
+  ranges, the region the reference visits, or an open-loop experiment on the plant (an
+  :class:`Experiment`, which the plant runs in the FMU's units), and how each was chosen;
+* :func:`signal_scaling` and :func:`actuator_range`: the resolved config's maps and limits as the
+  controller takes them; :func:`signal_summary`: the same as ``esn-fmu inspect`` prints them.
+
+The plant (:class:`~esn_fmu.fmu.FmuPlant`) steps with the resolved config and works nothing out
+itself; the config module (:mod:`esn_fmu.config`) only holds and validates what a user gives.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import replace
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
+
+from ..config import FmuPlantConfig
+from ..errors import ConfigError, FmuConfigError
+from ..scaling import (
+    LARGEST_VALUE,
+    MAPS,
+    NORMALISED_INPUT,
+    NORMALISED_OUTPUT,
+    Scaling,
+    identification_input,
+    identification_inputs,
+    identified_output,
+    image_of_range,
+    input_map,
+    output_map,
+    reached_regions,
+    visited_output,
+)
+from .archive import declared_range
+from .variables import Mapped
+
+__all__ = [
+    "Experiment",
+    "Resolved",
+    "actuator_range",
+    "declared_bounds",
+    "resolve",
+    "signal_scaling",
+    "signal_summary",
+    "with_declared_range",
+    "with_experiment",
+    "with_scaling",
+]
+
+logger = logging.getLogger("esn_fmu.fmu")
+
+Bounds = tuple[float | None, float | None]
+Declared = tuple[float | None, float | None, float | None]
+"""An output's ``(min, max, nominal)``: what its map is made from."""
+
+
+class Experiment(NamedTuple):
+    """What the plant runs for :func:`resolve`, one instance in the FMU's units: ``rest()`` its
+    outputs after initialisation ``(p,)``; ``excite(u, what)`` its outputs after each ``u[k]``
+    applied open loop (an FMU error on the way an :class:`FmuConfigError` saying ``what``)."""
+
+    rest: Callable[[], np.ndarray]
+    excite: Callable[[np.ndarray, str], np.ndarray]
+
+
+class Resolved(NamedTuple):
+    """A config with every scale and offset filled in, and how they were chosen."""
+
+    config: FmuPlantConfig
+    basis: dict[str, Any]
+    """``run.json``'s ``scaling``: the ``source`` of each output's map and the ranges it came
+    from."""
+    identification: dict[str, np.ndarray] | None
+    """``scaling="identify"``'s excitation: ``k``, ``u`` and ``y`` in the FMU's units."""
+
+
+# -- the experiment and the declarations ---------------------------------------------------------
+
+
+def with_experiment(cfg: FmuPlantConfig, archive: Any) -> FmuPlantConfig:
+    """``cfg`` with ``step_size`` and ``start_time`` taken from the FMU's ``DefaultExperiment``
+    where they are not given; a clear error if the step size is given nowhere."""
+    de = archive.model_description.defaultExperiment
+    step, start = cfg.step_size, cfg.start_time
+    if step is None:
+        text = getattr(de, "stepSize", None) if de is not None else None
+        try:
+            step = float(text) if text is not None else None
+        except ValueError:
+            step = None
+        if step is None or not (math.isfinite(step) and step > 0):
+            raise FmuConfigError(
+                f"FMU {archive.name} has no usable DefaultExperiment step size "
+                f"({'none given' if text is None else repr(text)}): give the communication step "
+                "with --step-size (step_size= in Python)"
+            )
+    if start is None:
+        text = getattr(de, "startTime", None) if de is not None else None
+        try:
+            start = float(text) if text is not None else 0.0
+        except ValueError:
+            start = 0.0
+        start = start if math.isfinite(start) else 0.0
+    advanced = (start + step) - start
+    if not abs(advanced - step) <= 1e-6 * step:
+        raise FmuConfigError(
+            f"FMU {archive.name}: time would not advance as it should from the start time "
+            f"{start!r} in steps of {step!r} (t0 + h - t0 = {advanced!r} in floating point): "
+            "give a start time nearer 0 (--set fmu.start_time=0, start_time= in Python) or a "
+            "longer step"
+        )
+    return replace(cfg, step_size=step, start_time=start)
+
+
+def declared_bounds(fmu_name: str, mapped: Mapped, role: str) -> Bounds:
+    """A variable's declared ``min`` and ``max`` as numbers (``None`` where not declared or
+    infinite); a declaration that is not a number, or NaN, is an :class:`FmuConfigError`
+    naming it."""
+    declared = declared_range(mapped.variable)
+    bounds: list[float | None] = []
+    for key in ("min", "max"):
+        if key not in declared:
+            bounds.append(None)
+            continue
+        try:
+            value = float(declared[key])
+        except ValueError:
+            raise FmuConfigError(
+                f"FMU {fmu_name}: the {role} {mapped.name!r} declares {key}={declared[key]!r}, "
+                "not a number"
+            ) from None
+        if math.isnan(value):
+            raise FmuConfigError(
+                f"FMU {fmu_name}: the {role} {mapped.name!r} declares {key}=NaN; give "
+                f"--{role}-{key}"
+            )
+        bounds.append(value if abs(value) <= LARGEST_VALUE else None)  # a tool's "no bound"
+    return bounds[0], bounds[1]
+
+
+def nominal(mapped: Mapped) -> float | None:
+    """A variable's declared ``nominal`` as a finite number, else ``None``."""
+    try:
+        value = float(declared_range(mapped.variable).get("nominal", "nan"))
+    except ValueError:
+        return None
+    return value if math.isfinite(value) else None
+
+
+def declared_output(cfg: FmuPlantConfig, fmu_name: str, out: Mapped) -> Declared:
+    """The output's declared ``(min, max, nominal)`` (what ``scaling="declared"`` maps); an
+    empty declared range (``min >= max``) is an :class:`FmuConfigError` unless the output's map
+    is given."""
+    low, high = declared_bounds(fmu_name, out, "output")
+    if (
+        low is not None
+        and high is not None
+        and not low < high
+        and cfg.scaling != "none"
+        and None in (cfg.output_scale, cfg.output_offset)
+    ):
+        raise FmuConfigError(
+            f"FMU {fmu_name}: the output {out.name!r} declares min={low:g} and max={high:g}, an "
+            "empty range to scale by: give --output-scale and --output-offset, or use --scaling "
+            "identify / none"
+        )
+    return low, high, nominal(out)
+
+
+def with_declared_range(cfg: FmuPlantConfig, fmu_name: str, inputs: list[Mapped]) -> FmuPlantConfig:
+    """``cfg`` with each actuator's range taken from its input's declared ``min``/``max`` where
+    not given."""
+    bounds: dict[str, list[float | None]] = {"input_min": [], "input_max": []}
+    for i, inp in enumerate(inputs):
+        for name, value in zip(bounds, declared_bounds(fmu_name, inp, "input")):
+            given = cfg.element(name, i)
+            bounds[name].append(given if given is not None else value)
+    if len(inputs) == 1:
+        limits: dict[str, Any] = {
+            name: values[0]
+            for name, values in bounds.items()
+            if getattr(cfg, name) is None and values[0] is not None
+        }
+    else:
+        limits = {name: tuple(values) for name, values in bounds.items()}
+    try:
+        return replace(cfg, **limits)
+    except ConfigError as exc:  # the declared min is not below the declared (or given) max
+        declared = "; ".join(f"{inp.name}: {declared_range(inp.variable)}" for inp in inputs)
+        if len(inputs) == 1:
+            declared = str(declared_range(inputs[0].variable))
+        raise FmuConfigError(f"FMU {fmu_name}: {exc} (declared: {declared})") from None
+
+
+# -- the maps ------------------------------------------------------------------------------------
+
+
+def with_scaling(
+    cfg: FmuPlantConfig,
+    output: Any = (None, None, None),
+    *,
+    input_nominal: Any = None,
+    sign: float = 1.0,
+) -> FmuPlantConfig:
+    """``cfg`` with every scale and offset not given filled in by ``cfg.scaling``
+    (:mod:`esn_fmu.scaling`): each input's from its actuator range (else its nominal in
+    ``input_nominal``), each output's from ``output`` = ``(min, max, nominal)`` (declared, or
+    identified with the gain's ``sign``).  With several inputs (outputs), ``input_nominal``
+    (``output``) holds one per element.  ``scaling="none"`` fills in the identity."""
+    m, p = len(cfg.input_names), len(cfg.output_names)
+    outputs = tuple(output) if p > 1 else (output,)
+    nominals = tuple(input_nominal) if m > 1 and input_nominal is not None else (input_nominal,) * m
+    if cfg.scaling == "none":
+        inputs, outs = [(1.0, 0.0)] * m, [(1.0, 0.0)] * p
+    else:
+        inputs = [
+            input_map(cfg.element("input_min", i), cfg.element("input_max", i), nominals[i])[:2]
+            for i in range(m)
+        ]
+        given_output = cfg.output_scale is not None and cfg.output_offset is not None
+        outs = [
+            (cfg.element("output_scale", j), cfg.element("output_offset", j))
+            if given_output
+            else output_map(*outputs[j], sign=sign)[:2]
+            for j in range(p)
+        ]
+
+    def packed(values: list[float]) -> float | tuple[float, ...]:
+        return values[0] if len(values) == 1 else tuple(values)
+
+    maps = {
+        "input_scale": packed([s for s, _ in inputs]),
+        "input_offset": packed([o for _, o in inputs]),
+        "output_scale": packed([s for s, _ in outs]),
+        "output_offset": packed([o for _, o in outs]),
+    }
+    given = {name: getattr(cfg, name) for name in maps if getattr(cfg, name) is not None}
+    return replace(cfg, **{**maps, **given})
+
+
+def actuator_range(cfg: FmuPlantConfig) -> tuple[Any, Any]:
+    """The range of ``ū`` that keeps ``u_fmu`` in ``[input_min, input_max]`` (an open side is
+    unbounded); the paper's ``f_sat`` range ``(0, inf)`` when neither is given.  Numbers for one
+    input, arrays of one bound per input for several."""
+    scaled = None
+    ranges = []
+    for i in range(len(cfg.input_names)):
+        low, high = cfg.element("input_min", i), cfg.element("input_max", i)
+        if low is None and high is None:
+            ranges.append((0.0, math.inf))
+            continue
+        s_u, o_u = cfg.element("input_scale", i), cfg.element("input_offset", i)
+        if s_u is None or o_u is None:  # not scaled yet: what with_scaling would choose
+            scaled = scaled or with_scaling(
+                cfg,
+                output=((None, None, None),) * len(cfg.output_names)
+                if cfg.outputs is not None
+                else (None, None, None),
+            )
+            s_u, o_u = scaled.element("input_scale", i), scaled.element("input_offset", i)
+        ranges.append(image_of_range(low, high, lambda u_fmu, s=s_u, o=o_u: (u_fmu - o) / s))
+    if len(ranges) == 1:
+        return ranges[0]
+    return np.array([r[0] for r in ranges]), np.array([r[1] for r in ranges])
+
+
+def signal_scaling(cfg: FmuPlantConfig, input_start: Any = 0.0) -> Scaling:
+    """The maps as a :class:`~esn_fmu.scaling.Scaling` (after :func:`resolve`; before, the scales
+    not given are 1 and the offsets 0); ``input_start`` is the input's start value in the FMU's
+    units (one per input for several)."""
+    m, p = len(cfg.input_names), len(cfg.output_names)
+    starts = tuple(input_start) if m > 1 else (input_start,)
+    low, high = (np.broadcast_to(np.asarray(b, dtype=float), (m,)) for b in actuator_range(cfg))
+    values: dict[str, list[float]] = {name: [] for name in MAPS + ("u_rest",)}
+    for i in range(m):
+        s_u, o_u = cfg.element("input_scale", i), cfg.element("input_offset", i)
+        s_u = 1.0 if s_u is None else float(s_u)
+        o_u = 0.0 if o_u is None else float(o_u)
+        values["input_scale"].append(s_u)
+        values["input_offset"].append(o_u)
+        values["u_rest"].append(min(max((starts[i] - o_u) / s_u, low[i]), high[i]) + 0.0)
+    for j in range(p):
+        s_y, o_y = cfg.element("output_scale", j), cfg.element("output_offset", j)
+        values["output_scale"].append(1.0 if s_y is None else float(s_y))
+        values["output_offset"].append(0.0 if o_y is None else float(o_y))
+    return Scaling(**{name: float(v[0]) if len(v) == 1 else tuple(v) for name, v in values.items()})
+
+
+# -- resolution ------------------------------------------------------------------------------
+
+
+def _nominals(inputs: list[Mapped]) -> Any:
+    """The inputs' declared nominals: a number for one input, a tuple for several (what
+    :func:`with_scaling` takes)."""
+    nominals = tuple(nominal(inp) for inp in inputs)
+    return nominals[0] if len(nominals) == 1 else nominals
+
+
+def is_deferred(cfg: FmuPlantConfig) -> bool:
+    """Whether resolving ``cfg`` runs an experiment or needs the reference's region: the modes
+    that scale by what the plant does (``identify``, ``visited``), with a map left to choose."""
+    return cfg.scaling in ("identify", "visited") and not cfg.is_scaled
+
+
+def resolve(
+    cfg: FmuPlantConfig,
+    fmu_name: str,
+    inputs: list[Mapped],
+    outputs: list[Mapped],
+    *,
+    region: Any = None,
+    experiment: Experiment | None = None,
+) -> Resolved:
+    """``cfg`` (its limits filled in, :func:`with_declared_range`) with every scale and offset
+    filled in by its ``scaling`` mode: from the declarations, or (``identify``, ``visited``)
+    from the region the reference visits (``region``: the lowest and highest output it asks for
+    in the FMU's units, one pair per output for several; ``None`` for a reference on the
+    normalised range) and what ``experiment`` finds."""
+    if not is_deferred(cfg):
+        declared = [declared_output(cfg, fmu_name, out) for out in outputs]
+        config = with_scaling(
+            cfg,
+            declared[0] if len(outputs) == 1 else tuple(declared),
+            input_nominal=_nominals(inputs),
+        )
+        return Resolved(config, {}, None)
+    if experiment is None:
+        raise ValueError("resolving --scaling identify or visited needs the plant's experiment")
+    if cfg.scaling == "identify":
+        return _identify(cfg, fmu_name, inputs[0], experiment)
+    if len(inputs) > 1 or len(outputs) > 1:
+        return _visited_by_output(cfg, fmu_name, inputs, outputs, region, experiment)
+    (inp,), (out,) = inputs, outputs
+    declared = declared_output(cfg, fmu_name, out)
+    nominals = _nominals(inputs)
+    if not declared_range(out.variable):  # no unit, min, max or nominal: not scaled
+        return Resolved(
+            with_scaling(cfg, declared, input_nominal=nominals),
+            {"source": "none: the output declares no unit, range or nominal"},
+            None,
+        )
+    if region is None:
+        if cfg.input_min is not None and cfg.input_max is not None:
+            return _identify(cfg, fmu_name, inp, experiment, bounds=declared[:2])
+        return Resolved(
+            with_scaling(cfg, declared, input_nominal=nominals),
+            {
+                "source": "from the declared ranges (the actuator's range is open: nothing to "
+                "identify by)"
+            },
+            None,
+        )
+    choice, basis = _visited_choice(cfg, fmu_name, out, region, float(experiment.rest()[0]))
+    return Resolved(with_scaling(cfg, choice, input_nominal=nominals), basis, None)
+
+
+def _visited_by_output(
+    cfg: FmuPlantConfig,
+    fmu_name: str,
+    inputs: list[Mapped],
+    outputs: list[Mapped],
+    region: Any,
+    experiment: Experiment,
+) -> Resolved:
+    """``visited`` with several inputs or outputs: each output's map from the region its
+    reference visits, or for a reference on the normalised range from what it reaches when the
+    inputs are driven through the corners of their ranges (:func:`_reached`)."""
+    rests, choices, bases = experiment.rest(), [], {}
+    regions = [region] if len(outputs) == 1 else region
+    reached = _reached(cfg, fmu_name, len(inputs), outputs, experiment) if region is None else None
+    for j, out in enumerate(outputs):
+        if not declared_range(out.variable):
+            choice = declared_output(cfg, fmu_name, out)
+            basis: dict[str, Any] = {
+                "source": "none: the output declares no unit, range or nominal"
+            }
+        elif region is None and (reached is None or reached[j] is None):
+            choice = declared_output(cfg, fmu_name, out)
+            basis = {
+                "source": "from the declared ranges (a reference on the normalised "
+                + (
+                    "range; an input's range is open: nothing to excite it by)"
+                    if reached is None
+                    else "range; the output did not move when the inputs did)"
+                )
+            }
+        elif region is None:
+            choice = (*reached[j], None)
+            basis = {
+                "source": "reached by an open-loop excitation through the corners of the "
+                f"inputs' ranges ({len(inputs)} inputs, {cfg.identify_steps // 2} steps "
+                "each; a reference on the normalised range)",
+                "mapped": list(reached[j]),
+            }
+        else:
+            choice, basis = _visited_choice(cfg, fmu_name, out, regions[j], float(rests[j]))
+        choices.append(choice)
+        bases[out.name] = basis
+    config = with_scaling(
+        cfg, tuple(choices) if len(outputs) > 1 else choices[0], input_nominal=_nominals(inputs)
+    )
+    return Resolved(config, {"source": "per output", "outputs": bases}, None)
+
+
+def _reached(
+    cfg: FmuPlantConfig, fmu_name: str, m: int, outputs: list[Mapped], experiment: Experiment
+) -> list[tuple[float, float] | None] | None:
+    """For a reference on the normalised range with several inputs or outputs: what each output
+    reaches when one instance is driven open loop through the corners of the inputs' box
+    (:func:`esn_fmu.scaling.identification_inputs`), cut to its declared bounds (``None`` per
+    output that did not move; ``None`` if an input's range is open)."""
+    lows = [cfg.element("input_min", i) for i in range(m)]
+    highs = [cfg.element("input_max", i) for i in range(m)]
+    if None in lows or None in highs:
+        return None
+    u = identification_inputs(lows, highs, cfg.identify_steps)
+    y = experiment.excite(
+        u,
+        "the open-loop excitation across the inputs' ranges (what a reference on the normalised "
+        "range is scaled by)",
+    )
+    bounds = [declared_bounds(fmu_name, out, "output") for out in outputs]
+    reached = reached_regions(y.reshape(len(u), -1), bounds)
+    logger.info(
+        "a reference on the normalised range: %d open-loop steps through the corners of the "
+        "inputs' ranges reached %s",
+        len(u),
+        ", ".join(
+            f"{out.name} [{r[0]:g}, {r[1]:g}]" if r else f"{out.name} (did not move)"
+            for out, r in zip(outputs, reached)
+        ),
+    )
+    return reached
+
+
+def _visited_choice(
+    cfg: FmuPlantConfig, fmu_name: str, out: Mapped, region: tuple[float, float], rest: float
+) -> tuple[Declared, dict[str, Any]]:
+    """``visited``'s ``(min, max, nominal)`` for one output whose reference visits ``region``
+    from ``rest``, and how it was chosen."""
+    declared = declared_output(cfg, fmu_name, out)
+    low, high, _ = declared
+    region = (min(region[0], rest), max(region[1], rest))
+    mapped = visited_output(region, low, high)
+    if mapped is None:
+        return declared, {
+            "source": "from the declared ranges (the reference stays at the rest output)",
+            "region": [region[0], region[1]],
+        }
+    logger.info(
+        "--scaling visited: %r visits [%g, %g] (from rest at %g); [%g, %g] is mapped onto the "
+        "controller's range",
+        out.name,
+        region[0],
+        region[1],
+        rest,
+        *mapped,
+    )
+    return (*mapped, None), {
+        "source": "visited",
+        "region": [region[0], region[1]],
+        "rest_output": rest,
+        "mapped": [mapped[0], mapped[1]],
+    }
+
+
+def _identify(
+    cfg: FmuPlantConfig,
+    fmu_name: str,
+    inp: Mapped,
+    experiment: Experiment,
+    bounds: Bounds = (None, None),
+) -> Resolved:
+    """``scaling="identify"``: excite one instance open loop across the actuator's range (in the
+    FMU's units), and take the output's range and the gain's sign from its response (cut to
+    ``bounds``, the declared range ``visited`` respects)."""
+    low, high = cfg.input_min, cfg.input_max
+    if low is None or high is None:
+        declared = declared_range(inp.variable)
+        raise FmuConfigError(
+            f"FMU {fmu_name}: --scaling identify excites the input {cfg.input!r} across its "
+            f"range, but its range is open (min={low}, max={high}; declared: "
+            f"{declared or 'nothing'}): give --input-min and --input-max, or use --scaling "
+            "declared / none"
+        )
+    u = identification_input(low, high, cfg.identify_steps)
+    y = experiment.excite(u, f"--scaling {cfg.scaling}: the excitation")
+    y_low, y_high, sign = identified_output(y)
+    if sign == 0:
+        raise FmuConfigError(
+            f"FMU {fmu_name}: --scaling {cfg.scaling}: the output {cfg.output!r} did not respond "
+            f"to the input {cfg.input!r} ({low:g} then {high:g} for {len(u) // 2} steps each "
+            f"gave y from {y_low:g} to {y_high:g}): the plant cannot be excited this way; use "
+            "--scaling declared, or give --output-scale and --output-offset"
+        )
+    reached = (
+        y_low if bounds[0] is None else max(y_low, bounds[0]),
+        y_high if bounds[1] is None else min(y_high, bounds[1]),
+    )
+    if not reached[0] < reached[1]:
+        reached = (y_low, y_high)
+    logger.info(
+        "--scaling identify: %d open-loop steps (%g then %g on %r) gave %r from %g to %g, gain %s",
+        len(u),
+        high,
+        low,
+        cfg.input,
+        cfg.output,
+        y_low,
+        y_high,
+        "positive" if sign > 0 else "negative",
+    )
+    return Resolved(
+        with_scaling(cfg, (*reached, None), input_nominal=nominal(inp), sign=sign),
+        {"source": "identified", "reached": [y_low, y_high], "mapped": list(reached), "sign": sign},
+        {"k": np.arange(len(u), dtype=np.int64), "u": u, "y": y},
+    )
+
+
+# -- what a run would use, as an operator reads it ----------------------------------------------
+
+
+def signal_summary(
+    cfg: FmuPlantConfig,
+    scaling: Scaling,
+    basis: dict[str, Any],
+    units: tuple[list[str], list[str]],
+    noise_std: float,
+) -> list[str]:
+    """What a run on a plant of the resolved ``cfg`` would use, as ``esn-fmu inspect`` prints it:
+    the actuator's limits and the maps between the FMU's units and the controller's
+    (``scaling``: the maps; ``basis``: how they were chosen; ``units``: the inputs' and the
+    outputs' declared units; ``noise_std``: the sensor noise, normalised)."""
+    m, p = len(cfg.input_names), len(cfg.output_names)
+    in_units, out_units = units
+    low, high = (np.broadcast_to(b, (m,)) for b in actuator_range(cfg))
+    in_maps, out_maps, rests = scaling.input_maps(m), scaling.output_maps(p), scaling.rest(m)
+
+    def limits(i: int) -> str:
+        lo, hi = cfg.element("input_min", i), cfg.element("input_max", i)
+        if lo is None and hi is None:
+            return "none declared: the paper's f_sat"
+        return f"[{lo:g}, {hi:g}] {in_units[i]}".rstrip()
+
+    def how(basis: dict[str, Any]) -> str:
+        source = basis.get("source", "none" if cfg.scaling == "none" else "declared")
+        if source == "visited":
+            text = "from the region the reference visits, [{:g}, {:g}], widened to [{:g}, {:g}]"
+            return text.format(*basis["region"], *basis["mapped"])
+        if source == "identified":
+            return "identified from {} open-loop steps: {} reached [{:g}, {:g}]".format(
+                cfg.identify_steps, cfg.output, *basis["reached"]
+            )
+        return "from the declared ranges" if source == "declared" else source
+
+    flags = " ".join(
+        [f"--input {name}" for name in cfg.input_names]
+        + [f"--output {name}" for name in cfg.output_names]
+    )
+    lines = [f"  a run ({flags} --scaling {cfg.scaling}) would use:"]
+    if m == 1 and p == 1:
+        (s_u, o_u), (s_y, o_y) = in_maps[0], out_maps[0]
+        lines += [
+            f"    actuator limits: {cfg.input} in {limits(0)} (u_bar in [{low[0]:g}, {high[0]:g}])",
+            f"    scaling ({how(basis)}): {cfg.input} = {s_u:.6g} * u_bar + {o_u:.6g}; y = "
+            f"{s_y:.6g} * {cfg.output} + {o_y:.6g}",
+        ]
+        starts = f"{rests[0]:.6g} (the input's start value)"
+        noise = f"{noise_std / abs(s_y):.3g} {out_units[0]}".rstrip()
+    else:
+        bases = basis.get("outputs", {})
+        for i, name in enumerate(cfg.input_names):
+            s_u, o_u = in_maps[i]
+            lines += [
+                f"    actuator limits: {name} in {limits(i)} (u_bar[{name}] in "
+                f"[{low[i]:g}, {high[i]:g}])",
+                f"    scaling (from the declared ranges): {name} = {s_u:.6g} * u_bar[{name}] "
+                f"+ {o_u:.6g}",
+            ]
+        for j, name in enumerate(cfg.output_names):
+            s_y, o_y = out_maps[j]
+            lines.append(
+                f"    scaling ({how(bases.get(name, {}))}): y[{name}] = {s_y:.6g} * {name} + "
+                f"{o_y:.6g}"
+            )
+        starts = ", ".join(f"{r:.6g}" for r in rests) + " (the inputs' start values)"
+        noise = ", ".join(
+            f"{noise_std / abs(s_y):.3g} {unit}".rstrip()
+            for (s_y, _), unit in zip(out_maps, out_units)
+        )
+    lines.append(
+        f"    normalised ranges: u_bar {list(NORMALISED_INPUT)}, y {list(NORMALISED_OUTPUT)}; "
+        f"u_bar starts at {starts}; sensor noise std {noise_std:g} is {noise}"
+    )
+    return lines
