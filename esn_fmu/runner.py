@@ -98,7 +98,7 @@ class _Found(NamedTuple):
     """What misleads in the FMU's declared output range (:func:`declaration_problems`)."""
     scaling: Scaling
     basis: dict[str, Any]
-    """How the output's map was chosen (:attr:`esn_fmu.fmu.FmuPlant.scaling_basis`)."""
+    """How the output's map was chosen (:attr:`esn_fmu.fmu.resolution.Resolution.basis`)."""
     identification: dict[str, np.ndarray] | None
 
 
@@ -136,8 +136,8 @@ class _ProbeTask:
                     width=probe.config.scaling == "declared",  # else the map is not the range
                 ),
                 probe.scaling(),
-                probe.scaling_basis,
-                probe.identification,
+                probe.resolution.basis,
+                probe.resolution.identification,
             )
         finally:
             probe.close()
@@ -195,7 +195,8 @@ def declaration_problems(
     as a warning (the width only when it scales by the declaration, ``--scaling declared``),
     ``inspect`` prints them.  ``values``: the reference's samples, when already checked."""
     names = config.fmu.output_names
-    ranges = [plant.output_range(j) for j in range(len(names))]
+    signals = plant.resolution
+    ranges = [signals.output_range(j) for j in range(len(names))]
     if all(r is None for r in ranges):
         return []
     if values is None:
@@ -209,7 +210,7 @@ def declaration_problems(
             continue
         low, high = (None if math.isinf(x) else x for x in output_range)
         problems += declaration_warnings(
-            name, (low, high), rows[j], plant.rest_output(j), plant.output_unit(j), width=width
+            name, (low, high), rows[j], signals.rest_output(j), signals.output_unit(j), width=width
         )
     return problems
 

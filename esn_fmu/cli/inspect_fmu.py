@@ -70,7 +70,7 @@ def main(args: argparse.Namespace) -> int:
         say(f"  a run with {flags} cannot start: {exc}")
         return EXIT_OK
     try:
-        say("\n".join(plant.signal_summary(ControllerConfig().noise_std)))
+        say("\n".join(plant.resolution.summary(ControllerConfig().noise_std)))
         run_config = replace(run_config, plant=plant.config)
         for problem in declaration_problems(run_config, plant):
             say(f"  warning: {problem}")

@@ -14,7 +14,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-__all__ = ["Binding", "EventInfo", "STATUS", "status_name", "library_path"]
+__all__ = [
+    "Binding",
+    "EventInfo",
+    "STATUS",
+    "library_path",
+    "status_name",
+]
 
 logger = logging.getLogger("esn_fmu.fmu")
 

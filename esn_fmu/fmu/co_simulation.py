@@ -11,11 +11,13 @@ import numpy as np
 
 from ..errors import FMUError
 from ._binding import Binding, status_name
-from .compiled import FMU_LOCK, Calls, Clock, Port, Records
+from .compiled import FAILED_CALL, FMU_LOCK, Calls, Clock, Port, Records, co_simulation_block
 from .ports import Port as Variables
-from .records import NumericRecords
+from .ports import output_problem
+from ..protocol import CompiledStep
+from .records import NumericRecords, RecordedVariables
 
-__all__ = ["CompiledBlocks", "step_instances"]
+__all__ = ["CompiledBlocks", "compiled_co_simulation", "step_instances"]
 
 
 def step_instances(
@@ -53,19 +55,26 @@ def _port(variables: Variables, maps: tuple[np.ndarray, np.ndarray]) -> Port:
 class CompiledBlocks:
     """What :func:`~esn_fmu.fmu.compiled.co_simulation_block` takes for the instances ``comps``
     of ``binding``'s FMU: its calls, the inputs and outputs with their maps (``maps``: each
-    role's scale and offset arrays, one value per element), the numeric recorded variables
+    role's scale and offset, a number or one per element), the numeric recorded variables
     with their raw rows over the block, and the clock ``t_k = t0 + k h``."""
 
     def __init__(
         self,
         binding: Binding,
         ports: tuple[Variables, Variables],
-        maps: tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+        maps: tuple[tuple[Any, Any], tuple[Any, Any]],
         comps: np.ndarray,
         records: NumericRecords,
         clock: tuple[float, float],
     ) -> None:
         inp, out = ports
+        maps = tuple(
+            tuple(
+                np.broadcast_to(np.asarray(v, dtype=np.float64), (len(port.index),)).copy()
+                for v in pair
+            )
+            for pair, port in zip(maps, ports)
+        )
         version, fns = binding.compiled_calls(inp.kind, out.kind)
         self.version, self.fns = version, np.array(fns, dtype=np.int64)
         self.ports, self.maps, self.comps = ports, maps, comps
@@ -106,3 +115,56 @@ class CompiledBlocks:
     def after(self, n: int) -> np.ndarray:
         """The recorded rows after the block's ``n`` steps."""
         return self.raw[:, :, n].copy()
+
+    def error(
+        self,
+        k: int,
+        code: int,
+        status: int,
+        y: float,
+        seed: int,
+        fail_at: Callable[[int, str, int], FMUError],
+    ) -> FMUError:
+        """The error of a block's failed step ``k`` of ``seed`` (``code``, ``status`` and ``y``
+        as the block reports them), named as :meth:`~esn_fmu.fmu.FmuPlant.step` names its
+        failures: a call at step ``k``, what is read after it at step ``k + 1``."""
+        at, out = (k + 1 if code >= 3 else k), self.ports[1]
+        if code == 4:  # the status is the output's element
+            return fail_at(at, output_problem(out.mapped[status].name, y), seed)
+        if code == 5:
+            group = self.records.groups[int(y)]
+            return group.failure(status, seed, lambda what, s: fail_at(at, what, s))
+        names = ", ".join(repr(m.name) for m in out.mapped)
+        what = FAILED_CALL[code] + (f" {names}" if code == 3 else "")
+        return fail_at(at, f"{what} returned {status_name(status)}", seed)
+
+
+def compiled_co_simulation(
+    binding: Binding,
+    ports: tuple[Variables, Variables],
+    maps: tuple[tuple[Any, Any], tuple[Any, Any]],
+    instances: list[Any],
+    records: RecordedVariables,
+    clock: tuple[float, float],
+    advance: Callable[[int], None],
+    fail_at: Callable[[int, str, int], FMUError],
+) -> CompiledStep:
+    """The plant's :class:`~esn_fmu.protocol.CompiledStep` over ``instances``: the block loop,
+    each slice's arguments (:class:`CompiledBlocks`), ``advance(n)`` told the steps done (the
+    recorded values kept from the block's last), and a failure named by ``fail_at``."""
+    seeds = [inst.seed for inst in instances]
+    comps = np.array([inst.comp or 0 for inst in instances], dtype=np.int64)
+    blocks = CompiledBlocks(binding, ports, maps, comps, records.numeric, clock)
+
+    def advanced(n: int) -> None:
+        advance(n)
+        if records.numeric.groups:  # the values at the last communication point
+            records.keep(blocks.after(n))
+
+    def failure(k: int, i: int, code: int, status: int, y: float) -> Exception:
+        return blocks.error(k, code, status, y, seeds[i], fail_at)
+
+    def start(n: int) -> None:
+        blocks.start(n, records.raw)
+
+    return CompiledStep(co_simulation_block, blocks.args, advanced, failure, start, blocks.recorded)

@@ -49,7 +49,7 @@ __all__ = [
 
 FAILED_CALL = {1: "setting the input", 2: "doStep", 3: "reading the output"}
 """What a failure ``code`` names; code 4 is an output that is not a number esn-fmu takes
-(:func:`esn_fmu.fmu.plant.output_problem`), 5 reading recorded variables."""
+(:func:`esn_fmu.fmu.ports.output_problem`), 5 reading recorded variables."""
 
 
 FMU_LOCK = np.zeros(1, dtype=np.int64)

@@ -10,10 +10,18 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import FmuConfigError
+from ..scaling import LARGEST_VALUE
 from ._binding import Binding, status_name
-from .variables import Mapped
+from .variables import Mapped, coerce_values, require_settable, resolve
 
-__all__ = ["Port", "make_port", "set_parameter", "start_values"]
+__all__ = [
+    "Port",
+    "make_port",
+    "output_problem",
+    "parameters",
+    "set_parameter",
+    "start_values",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,6 +108,17 @@ def make_port(fmu_name: str, elements: list[Mapped], role: str, binding: Binding
     )
 
 
+def parameters(archive: Any, given: tuple[tuple[str, Any], ...]) -> list[tuple[Mapped, list[Any]]]:
+    """The parameters and start values ``given`` (name, value), each mapped to its variable
+    (which must be settable) and its values typed from the model description."""
+    out = []
+    for name, value in given:
+        mapped = resolve(archive, name, "parameter")
+        require_settable(archive, mapped)
+        out.append((mapped, coerce_values(archive, mapped, value)))
+    return out
+
+
 def set_parameter(
     binding: Binding, comp: Any, fmu_name: str, mapped: Mapped, values: list[Any]
 ) -> None:
@@ -123,3 +142,14 @@ def set_parameter(
             f"FMU {fmu_name}: setting {mapped.name!r} returned {status_name(status)}: the value "
             "cannot be set (see the log for the FMU's message)"
         )
+
+
+def output_problem(name: str, y: float) -> str:
+    """Why the plant's output ``y`` (controller units) ends the run: not a number, or beyond
+    :data:`~esn_fmu.scaling.LARGEST_VALUE` (errors, their squares and sums must stay finite)."""
+    if math.isfinite(y):
+        return (
+            f"the output {name!r} is {y:g}, beyond +-{LARGEST_VALUE:g} (errors, their squares "
+            "and sums must stay finite)"
+        )
+    return f"the output {name!r} is {y}"

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import FMUError, FmuConfigError
 from ._binding import Binding, status_name
-from .variables import Mapped, numpy_dtype
+from .variables import Mapped, numpy_dtype, resolve
 
 __all__ = ["Group", "NumericRecords", "RecordedVariables"]
 
@@ -119,15 +119,14 @@ class NumericRecords:
 
 
 class RecordedVariables:
-    """The variables named by ``order`` (the config's ``record``), read at each communication
-    point: :meth:`read` after every step, :meth:`values` the last values, :attr:`raw` the numeric
-    ones as raw rows (what the compiled loop starts a block from)."""
+    """The variables of ``archive`` named by ``order`` (the config's ``record``), read at each
+    communication point: :meth:`read` after every step, :meth:`values` the last values,
+    :attr:`raw` the numeric ones as raw rows (what the compiled loop starts a block from)."""
 
-    def __init__(
-        self, fmu_name: str, mapped: list[Mapped], binding: Binding, order: tuple[str, ...]
-    ) -> None:
+    def __init__(self, archive: Any, order: tuple[str, ...], binding: Binding) -> None:
         self.order = order
-        self.groups = _groups(fmu_name, mapped)
+        mapped = [resolve(archive, name, "recorded variable") for name in order]
+        self.groups = _groups(archive.name, mapped)
         self.numeric = NumericRecords.plan(self.groups, binding)
         self.strings = [g for g in self.groups if g.kind == "String"]
         self.raw = np.zeros((0, self.numeric.nbytes), dtype=np.uint8)

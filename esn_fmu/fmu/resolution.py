@@ -27,7 +27,7 @@ from typing import Any, Callable, NamedTuple
 import numpy as np
 
 from ..config import FmuPlantConfig
-from ..errors import ConfigError, FmuConfigError
+from ..errors import ConfigError, FMUError, FmuConfigError
 from ..scaling import (
     LARGEST_VALUE,
     MAPS,
@@ -44,16 +44,23 @@ from ..scaling import (
     visited_output,
 )
 from .archive import declared_range
-from .variables import Mapped
+from .ports import start_values
+from .variables import Mapped, require_signal
+from .variables import resolve as resolve_name
 
 __all__ = [
     "Experiment",
+    "Resolution",
     "Resolved",
     "actuator_range",
     "declared_bounds",
+    "declared_output_range",
+    "element_maps",
     "resolve",
     "signal_scaling",
     "signal_summary",
+    "signal_variables",
+    "uses_model_exchange",
     "with_declared_range",
     "with_experiment",
     "with_scaling",
@@ -66,13 +73,31 @@ Declared = tuple[float | None, float | None, float | None]
 """An output's ``(min, max, nominal)``: what its map is made from."""
 
 
-class Experiment(NamedTuple):
-    """What the plant runs for :func:`resolve`, one instance in the FMU's units: ``rest()`` its
-    outputs after initialisation ``(p,)``; ``excite(u, what)`` its outputs after each ``u[k]``
-    applied open loop (an FMU error on the way an :class:`FmuConfigError` saying ``what``)."""
+class Experiment:
+    """The open-loop experiment :func:`resolve` runs on one instance of the plant, in the FMU's
+    units: ``open_loop(u)`` gives the outputs after initialisation ``(p,)`` and after each
+    ``u[k]`` applied open loop (of the FMU ``fmu_name``)."""
 
-    rest: Callable[[], np.ndarray]
-    excite: Callable[[np.ndarray, str], np.ndarray]
+    def __init__(
+        self, fmu_name: str, open_loop: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+    ) -> None:
+        self.fmu_name = fmu_name
+        self._open_loop = open_loop
+        self._rest: np.ndarray | None = None
+
+    def rest(self) -> np.ndarray:
+        """The outputs at rest, after initialisation (run once)."""
+        if self._rest is None:
+            self._rest = self._open_loop(np.zeros(0))[0]
+        return self._rest
+
+    def excite(self, u: np.ndarray, what: str) -> np.ndarray:
+        """The outputs after each ``u[k]``; an FMU error on the way is an
+        :class:`FmuConfigError` saying ``what`` failed."""
+        try:
+            return self._open_loop(u)[1]
+        except FMUError as exc:
+            raise FmuConfigError(f"FMU {self.fmu_name}: {what} failed: {exc}") from exc
 
 
 class Resolved(NamedTuple):
@@ -84,6 +109,84 @@ class Resolved(NamedTuple):
     from."""
     identification: dict[str, np.ndarray] | None
     """``scaling="identify"``'s excitation: ``k``, ``u`` and ``y`` in the FMU's units."""
+
+
+class Resolution:
+    """One FMU plant's signals resolved: its input and output variables, what they declare, the
+    experiment run on the plant, and (after :meth:`resolve`) how each map was chosen.  The plant
+    (:class:`~esn_fmu.fmu.FmuPlant`) makes one and steps with the config it resolves; ``run``
+    and ``inspect`` read the rest from it."""
+
+    def __init__(
+        self,
+        fmu_name: str,
+        inputs: list[Mapped],
+        outputs: list[Mapped],
+        experiment: Experiment,
+    ) -> None:
+        self.fmu_name, self.inputs, self.outputs = fmu_name, inputs, outputs
+        self.starts = [start_values(fmu_name, inp)[inp.element or 0] for inp in inputs]
+        """Each input's start value (the value it rests at before the first step)."""
+        self.experiment = experiment
+        self.config: FmuPlantConfig | None = None
+        """The resolved config (after :meth:`resolve`)."""
+        self.basis: dict[str, Any] = {}
+        """How the output's map was chosen (``run.json``'s ``scaling``): its ``source`` and the
+        ranges it came from."""
+        self.identification: dict[str, np.ndarray] | None = None
+        """``scaling="identify"``'s excitation: ``k``, ``u`` and ``y`` in the FMU's units
+        (``None`` without one)."""
+
+    def resolve(self, cfg: FmuPlantConfig, region: Any = None) -> FmuPlantConfig:
+        """``cfg`` resolved (:func:`resolve`, the experiment run if its mode needs one)."""
+        resolved = resolve(
+            cfg,
+            self.fmu_name,
+            self.inputs,
+            self.outputs,
+            region=region,
+            experiment=self.experiment,
+        )
+        self.config, self.basis, self.identification = resolved
+        return resolved.config
+
+    def scaling(self, cfg: FmuPlantConfig) -> Scaling:
+        """``cfg``'s maps with the normalised input the FMU rests at (:func:`signal_scaling`)."""
+        starts = self.starts
+        return signal_scaling(cfg, starts[0] if len(starts) == 1 else tuple(starts))
+
+    def rest_inputs(self, cfg: FmuPlantConfig) -> np.ndarray:
+        """Each input in the FMU's units before the first step, ``(m,)``: the normalised input
+        it rests at (:meth:`scaling`), mapped by ``cfg``."""
+        m = len(self.inputs)
+        scale, offset = element_maps(cfg)["input"]
+        return np.broadcast_to(scale * self.scaling(cfg).rest(m) + offset, (m,))
+
+    def rest_outputs(self) -> np.ndarray:
+        """Each output after initialisation, before the first step, in the FMU's units (one
+        instance, freed after): where a step reference starts from; ``(p,)``."""
+        return self.experiment.rest()
+
+    def rest_output(self, j: int = 0) -> float:
+        """Output ``j``'s value at rest (:meth:`rest_outputs`)."""
+        return float(self.rest_outputs()[j])
+
+    def output_unit(self, j: int = 0) -> str:
+        """Output ``j``'s declared unit (``""`` if none)."""
+        return declared_range(self.outputs[j].variable).get("unit", "")
+
+    def output_range(self, j: int = 0) -> tuple[float, float] | None:
+        """Output ``j``'s declared range (:func:`declared_output_range`)."""
+        return declared_output_range(self.fmu_name, self.outputs[j])
+
+    def summary(self, noise_std: float) -> list[str]:
+        """What a run would use, as ``esn-fmu inspect`` prints it (:func:`signal_summary`)."""
+        units = (
+            [declared_range(x.variable).get("unit", "") for x in self.inputs],
+            [self.output_unit(j) for j in range(len(self.outputs))],
+        )
+        cfg = self.config
+        return signal_summary(cfg, self.scaling(cfg), self.basis, units, noise_std)
 
 
 # -- the experiment and the declarations ---------------------------------------------------------
@@ -124,6 +227,15 @@ def with_experiment(cfg: FmuPlantConfig, archive: Any) -> FmuPlantConfig:
     return replace(cfg, step_size=step, start_time=start)
 
 
+def signal_variables(archive: Any, names: tuple[str, ...], role: str) -> list[Mapped]:
+    """The variables ``names`` of ``role`` (``"input"``, ``"output"``), each checked to have that
+    causality and a float type."""
+    mapped = [resolve_name(archive, name, role) for name in names]
+    for m in mapped:
+        require_signal(archive, m, role, (role,))
+    return mapped
+
+
 def declared_bounds(fmu_name: str, mapped: Mapped, role: str) -> Bounds:
     """A variable's declared ``min`` and ``max`` as numbers (``None`` where not declared or
     infinite); a declaration that is not a number, or NaN, is an :class:`FmuConfigError`
@@ -148,6 +260,18 @@ def declared_bounds(fmu_name: str, mapped: Mapped, role: str) -> Bounds:
             )
         bounds.append(value if abs(value) <= LARGEST_VALUE else None)  # a tool's "no bound"
     return bounds[0], bounds[1]
+
+
+def declared_output_range(fmu_name: str, out: Mapped) -> tuple[float, float] | None:
+    """An output's declared ``[min, max]`` in the FMU's units, an open side infinite; ``None``
+    if it declares neither (or nothing usable: only a warning hangs on it)."""
+    try:
+        low, high = declared_bounds(fmu_name, out, "output")
+    except FmuConfigError:
+        return None
+    if low is None and high is None:
+        return None
+    return (-math.inf if low is None else low, math.inf if high is None else high)
 
 
 def nominal(mapped: Mapped) -> float | None:
@@ -202,6 +326,22 @@ def with_declared_range(cfg: FmuPlantConfig, fmu_name: str, inputs: list[Mapped]
         if len(inputs) == 1:
             declared = str(declared_range(inputs[0].variable))
         raise FmuConfigError(f"FMU {fmu_name}: {exc} (declared: {declared})") from None
+
+
+def uses_model_exchange(cfg: FmuPlantConfig, archive: Any) -> bool:
+    """Whether a plant of ``cfg`` runs the FMU's model exchange: ``interface="me"``, or
+    ``"auto"`` for an FMU without co-simulation; an interface the FMU does not offer is an
+    :class:`FmuConfigError`."""
+    md = archive.model_description
+    for code, offered, text in (
+        ("cs", md.coSimulation, "co-simulation"),
+        ("me", md.modelExchange, "model exchange"),
+    ):
+        if cfg.interface == code and offered is None:
+            raise FmuConfigError(
+                f"FMU {archive.name} offers no {text} (interfaces: {', '.join(archive.interfaces)})"
+            )
+    return cfg.interface == "me" or (cfg.interface == "auto" and md.coSimulation is None)
 
 
 # -- the maps ------------------------------------------------------------------------------------
@@ -276,6 +416,23 @@ def actuator_range(cfg: FmuPlantConfig) -> tuple[Any, Any]:
     return np.array([r[0] for r in ranges]), np.array([r[1] for r in ranges])
 
 
+def element_maps(cfg: FmuPlantConfig) -> dict[str, tuple[Any, Any]]:
+    """Each role's (``"input"``, ``"output"``) scale and offset as the plant applies them:
+    numbers for one element, arrays of one per element for several (what broadcasts over a
+    batch ``(n, m)``)."""
+    maps = {}
+    for role, n in (("input", len(cfg.input_names)), ("output", len(cfg.output_names))):
+        names = (f"{role}_scale", f"{role}_offset")
+        if n > 1:
+            maps[role] = tuple(
+                np.array([cfg.element(name, j) for j in range(n)], dtype=np.float64)
+                for name in names
+            )
+        else:
+            maps[role] = (getattr(cfg, names[0]), getattr(cfg, names[1]))
+    return maps
+
+
 def signal_scaling(cfg: FmuPlantConfig, input_start: Any = 0.0) -> Scaling:
     """The maps as a :class:`~esn_fmu.scaling.Scaling` (after :func:`resolve`; before, the scales
     not given are 1 and the offsets 0); ``input_start`` is the input's start value in the FMU's
@@ -328,6 +485,12 @@ def resolve(
     from the region the reference visits (``region``: the lowest and highest output it asks for
     in the FMU's units, one pair per output for several; ``None`` for a reference on the
     normalised range) and what ``experiment`` finds."""
+    if (len(inputs) > 1 or len(outputs) > 1) and cfg.scaling == "identify":
+        raise FmuConfigError(
+            f"FMU {fmu_name}: --scaling identify excites one input and reads one output; with "
+            f"{len(inputs)} inputs and {len(outputs)} outputs use --scaling visited, declared or "
+            "none (each element is then scaled by its own declared range)"
+        )
     if not is_deferred(cfg):
         declared = [declared_output(cfg, fmu_name, out) for out in outputs]
         config = with_scaling(

@@ -642,10 +642,10 @@ def test_a_mimo_fmu_scales_each_element_by_its_own_range_and_says_how():
         _tank_fmu(2), region=reference_region(RunConfig(reference=Step(level=(14.0, 12.7))))
     )
     try:
-        basis = plant.scaling_basis["outputs"]
+        basis = plant.resolution.basis["outputs"]
         assert basis["h1"]["source"] == "visited" and basis["h1"]["region"] == [12.4, 14.0]
         assert basis["h2"]["source"].startswith("from the declared ranges (the reference stays")
-        summary = "\n".join(plant.signal_summary(0.01))
+        summary = "\n".join(plant.resolution.summary(0.01))
     finally:
         plant.close()
     assert "--input v1 --input v2 --output h1 --output h2" in summary
