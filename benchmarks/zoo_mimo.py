@@ -217,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
                         config, range(args.seeds), out, overwrite=True, isolate=False, chunk_size=50
                     )
                     runs[(task, label)] = out
-                    for output in fmu.output_names:
+                    for output in fmu.outputs:
                         row = {
                             "plant": plant,
                             "task": task,

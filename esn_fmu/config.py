@@ -47,10 +47,13 @@ from .hyper import (
 )
 from .methods import Method, MethodError, method_help
 from .references import TRACKING, Reference, reference_from_dict, tracking
-from .scaling import IDENTIFY_STEPS, SCALINGS
+from .scaling import IDENTIFY_STEPS, MAPS, SCALINGS
 from .signals import SISO, SignalLayout
 
 IDENTIFY_STEPS_MAX = 1_000_000
+
+PER_ELEMENT = MAPS + ("input_min", "input_max")
+"""An FMU config's fields of one value per input (``input_*``) or per output (``output_*``)."""
 """The longest ``scaling="identify"`` excitation a run takes."""
 
 __all__ = [
@@ -178,6 +181,7 @@ class _Config:
         if not isinstance(data, Mapping):
             raise ConfigError(f"{label}: expected a table, got {data!r}")
         known = {f.name: f for f in fields(cls)}  # type: ignore[arg-type]
+        data = _renamed(cls, data, label)
         unknown = sorted(set(data) - set(known))
         if unknown:
             raise ConfigError(f"unknown {label} setting(s) {unknown}: allowed are {sorted(known)}")
@@ -204,6 +208,29 @@ class _Config:
             return cls(**kwargs)
         except TypeError as exc:
             raise ConfigError(f"{label}: {exc}") from exc
+
+
+_RENAMED = {"FmuPlantConfig": {"input": ("inputs", "u"), "output": ("outputs", "y")}}
+"""Settings of files written by earlier versions (run.json, study files) under their new name,
+with the default they had: an FMU config's one input (output) is one of its ``inputs``
+(``outputs``)."""
+
+
+def _renamed(cls: type, data: Mapping[str, Any], label: str) -> Mapping[str, Any]:
+    """``data`` with its settings of an earlier name under their new one (:data:`_RENAMED`)."""
+    renamed = _RENAMED.get(cls.__name__, {})
+    if not renamed.keys() & data.keys():
+        return data
+    out = dict(data)
+    for old, (new, default) in renamed.items():
+        if old not in out:
+            continue
+        value = out.pop(old)
+        if out.get(new) is None:
+            out[new] = value
+        elif value != default and value not in out[new]:  # earlier versions wrote both
+            raise ConfigError(f"{label}: {old}={value!r} and {new}={out[new]!r}: give {new} only")
+    return out
 
 
 _LABELS = {
@@ -517,14 +544,11 @@ class FmuPlantConfig(_Config):
     ----------
     path
         The ``.fmu`` file.
-    input, output
-        Names of the FMU variables that receive ``ū`` and give ``y`` (FMI 3
-        array elements as ``u[0]``); ``Real``, ``Float64`` or ``Float32``.
     inputs, outputs
-        For a plant with several inputs or outputs: the variables' names, in the order the
-        controller takes them (instead of ``input`` / ``output``; one name is the same as
-        ``input=`` / ``output=``).  Each element is scaled by its own declared range; the inputs,
-        and the outputs, are each of one type.
+        Names of the FMU variables that receive ``ū`` and give ``y``, in the order the controller
+        takes them (FMI 3 array elements as ``u[0]``; one name or a comma list is taken for a
+        tuple of them); ``Real``, ``Float64`` or ``Float32``, the inputs, and the outputs, each of
+        one type.  Each element is scaled by its own declared range.
     step_size
         Communication step ``h`` (model time units per controller sample); ``None``
         takes the FMU's ``DefaultExperiment`` step size.
@@ -545,13 +569,13 @@ class FmuPlantConfig(_Config):
         ``"none"``.
     input_scale, input_offset, output_scale, output_offset
         ``u_fmu = input_scale * ū + input_offset`` and ``y = output_scale * y_fmu + output_offset``;
-        ``None`` (the default) lets ``scaling`` choose, a number is used as given (with several
-        inputs or outputs, a tuple of one number per element).
+        One value per element (a number given once holds for each): ``None`` (the default) lets
+        ``scaling`` choose, a number is used as given.
     input_min, input_max
         The actuator's range in the FMU's units: ``ū`` is clipped so that ``u_fmu`` stays inside it.
         ``None`` takes the input's declared ``min`` / ``max``; an input that declares neither gets
-        the paper's ``f_sat`` (``ū >= 0``, no upper limit).  With several inputs, a tuple of one
-        bound (or ``None``) per input.
+        the paper's ``f_sat`` (``ū >= 0``, no upper limit).  One bound (or ``None``) per input (a
+        number given once holds for each).
     identify_steps
         Length of ``scaling="identify"``'s excitation (logged separately, not part of ``steps``).
     start_time
@@ -570,8 +594,8 @@ class FmuPlantConfig(_Config):
             "--fmu", "an FMI 1.0 / 2.0 / 3.0 FMU to control (see 'esn-fmu inspect')", "path"
         )
     )
-    input: str = field(
-        default="u",
+    inputs: tuple[str, ...] = field(
+        default=("u",),
         metadata=flag(
             "--input",
             "FMU variable that receives u_bar (FMI 3 elements as u[0]); several inputs: repeat it "
@@ -579,16 +603,14 @@ class FmuPlantConfig(_Config):
             "names",
         ),
     )
-    output: str = field(
-        default="y",
+    outputs: tuple[str, ...] = field(
+        default=("y",),
         metadata=flag(
             "--output",
             "FMU variable read as y; several outputs: repeat it or give a comma list",
             "names",
         ),
     )
-    inputs: tuple[str, ...] | None = field(default=None, metadata={"omit_none": True})
-    outputs: tuple[str, ...] | None = field(default=None, metadata={"omit_none": True})
     step_size: float | None = field(
         default=None,
         metadata=flag(
@@ -623,14 +645,14 @@ class FmuPlantConfig(_Config):
             choices=SCALINGS,
         ),
     )
-    input_scale: float | tuple[float, ...] | None = field(
-        default=None,
+    input_scale: tuple[float | None, ...] = field(
+        default=None,  # type: ignore[assignment]  # none given: a tuple of None
         metadata=flag(
             "--input-scale", "u_fmu = scale * u_bar + offset", "float", default="from --scaling"
         ),
     )
-    input_offset: float | tuple[float, ...] | None = field(
-        default=None,
+    input_offset: tuple[float | None, ...] = field(
+        default=None,  # type: ignore[assignment]  # none given: a tuple of None
         metadata=flag(
             "--input-offset",
             "the offset in u_fmu = scale * u_bar + offset",
@@ -638,14 +660,14 @@ class FmuPlantConfig(_Config):
             default="from --scaling",
         ),
     )
-    output_scale: float | tuple[float, ...] | None = field(
-        default=None,
+    output_scale: tuple[float | None, ...] = field(
+        default=None,  # type: ignore[assignment]  # none given: a tuple of None
         metadata=flag(
             "--output-scale", "y = scale * y_fmu + offset", "float", default="from --scaling"
         ),
     )
-    output_offset: float | tuple[float, ...] | None = field(
-        default=None,
+    output_offset: tuple[float | None, ...] = field(
+        default=None,  # type: ignore[assignment]  # none given: a tuple of None
         metadata=flag(
             "--output-offset",
             "the offset in y = scale * y_fmu + offset",
@@ -653,8 +675,8 @@ class FmuPlantConfig(_Config):
             default="from --scaling",
         ),
     )
-    input_min: float | tuple[float | None, ...] | None = field(
-        default=None,
+    input_min: tuple[float | None, ...] = field(
+        default=None,  # type: ignore[assignment]  # none given: a tuple of None
         metadata=flag(
             "--input-min",
             "the actuator's lower limit in the FMU's units",
@@ -662,8 +684,8 @@ class FmuPlantConfig(_Config):
             default="the input's declared min",
         ),
     )
-    input_max: float | tuple[float | None, ...] | None = field(
-        default=None,
+    input_max: tuple[float | None, ...] = field(
+        default=None,  # type: ignore[assignment]  # none given: a tuple of None
         metadata=flag(
             "--input-max",
             "the actuator's upper limit in the FMU's units",
@@ -737,13 +759,12 @@ class FmuPlantConfig(_Config):
             )
         if self.tolerance is not None and not _is_finite_number(self.tolerance):
             raise ConfigError(f"FMU tolerance={self.tolerance!r}: must be a finite number")
-        for name in ("input_scale", "input_offset", "output_scale", "output_offset"):
-            for value in _per_element(getattr(self, name)):
-                if value is not None and not _is_finite_number(value):
-                    raise ConfigError(
-                        f"FMU {name}={getattr(self, name)!r}: must be a finite number"
-                    )
-        for i, name in enumerate(self.input_names):
+        for name in MAPS:
+            values = getattr(self, name)
+            if any(value is not None and not _is_finite_number(value) for value in values):
+                shown = values[0] if len(values) == 1 else list(values)
+                raise ConfigError(f"FMU {name}={shown!r}: must be a finite number")
+        for i, name in enumerate(self.inputs):
             low, high = self.element("input_min", i), self.element("input_max", i)
             for key, value in (("input_min", low), ("input_max", high)):
                 if value is not None and (
@@ -765,16 +786,15 @@ class FmuPlantConfig(_Config):
             raise ConfigError(f"FMU max_step={self.max_step!r}: must be a finite number > 0")
         if not self.tolerance > 0:
             raise ConfigError(f"FMU tolerance={self.tolerance!r}: must be > 0")
-        if 0 in _per_element(self.output_scale) or 0 in _per_element(self.input_scale):
+        if 0 in self.output_scale or 0 in self.input_scale:
             raise ConfigError("FMU input_scale and output_scale must not be 0")
 
     def _normalise_elements(self) -> None:
-        """``inputs`` / ``outputs`` as tuples of names (one name: ``input`` / ``output``), and the
-        per-element fields as tuples of one value per element."""
-        for many, one, default in (("inputs", "input", "u"), ("outputs", "output", "y")):
+        """``inputs`` / ``outputs`` as tuples of names (one name, or a comma list, as a text), and
+        the per-element fields as tuples of one value per element (a value given once holds for
+        each)."""
+        for many in ("inputs", "outputs"):
             names = getattr(self, many)
-            if names is None:
-                continue
             if isinstance(names, str):
                 names = tuple(n.strip() for n in names.split(","))
             if not isinstance(names, (list, tuple)) or not all(
@@ -786,22 +806,9 @@ class FmuPlantConfig(_Config):
                 raise ConfigError(f"FMU {many}=[]: name at least one variable")
             if len(set(names)) != len(names):
                 raise ConfigError(f"FMU {many}={list(names)}: a variable is named twice")
-            if getattr(self, one) != default and getattr(self, one) not in names:
-                raise ConfigError(
-                    f"FMU {one}={getattr(self, one)!r} and {many}={list(names)}: give one of them"
-                )
-            if len(names) == 1:  # one element: the one-input (one-output) config, as before
-                object.__setattr__(self, one, names[0])
-                names = None
             object.__setattr__(self, many, names)
-        for name, n in (
-            ("input_scale", len(self.input_names)),
-            ("input_offset", len(self.input_names)),
-            ("input_min", len(self.input_names)),
-            ("input_max", len(self.input_names)),
-            ("output_scale", len(self.output_names)),
-            ("output_offset", len(self.output_names)),
-        ):
+        for name in PER_ELEMENT:
+            n = len(self.inputs if name.startswith("input") else self.outputs)
             value = getattr(self, name)
             if isinstance(value, (list, tuple, np.ndarray)):
                 value = tuple(v.item() if isinstance(v, np.generic) else v for v in value)
@@ -810,36 +817,22 @@ class FmuPlantConfig(_Config):
                         f"FMU {name}={list(value)}: {len(value)} values for {n} "
                         f"{'inputs' if name.startswith('input') else 'outputs'}"
                     )
-                object.__setattr__(self, name, value[0] if n == 1 else value)
-
-    @property
-    def input_names(self) -> tuple[str, ...]:
-        """The FMU variables the controller's inputs drive, in its order."""
-        return self.inputs if self.inputs is not None else (self.input,)
-
-    @property
-    def output_names(self) -> tuple[str, ...]:
-        """The FMU variables the controller's outputs read, in its order."""
-        return self.outputs if self.outputs is not None else (self.output,)
+            else:
+                value = (value.item() if isinstance(value, np.generic) else value,) * n
+            object.__setattr__(self, name, value)
 
     def element(self, name: str, j: int) -> Any:
-        """A per-element field's value for element ``j`` (a number given once holds for each)."""
-        value = getattr(self, name)
-        return value[j] if isinstance(value, tuple) else value
+        """A per-element field's value for element ``j``."""
+        return getattr(self, name)[j]
 
     @property
     def is_scaled(self) -> bool:
         """Whether all four scale and offset numbers are set (after :meth:`with_scaling`)."""
-        return None not in (
-            self.input_scale,
-            self.input_offset,
-            self.output_scale,
-            self.output_offset,
-        )
+        return all(None not in getattr(self, name) for name in MAPS)
 
     def signals(self) -> SignalLayout:
         """The FMU's variables the controller connects: its inputs and its outputs."""
-        return SignalLayout(self.input_names, self.output_names)
+        return SignalLayout(self.inputs, self.outputs)
 
     @property
     def name(self) -> str:
@@ -1003,11 +996,6 @@ def study_config(data: Mapping[str, Any]) -> RunConfig:
 
 def _is_finite_number(value: Any) -> bool:
     return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
-
-
-def _per_element(value: Any) -> tuple:
-    """A per-element config field's values (a number given once is one value)."""
-    return value if isinstance(value, tuple) else (value,)
 
 
 def _is_int(value: Any) -> bool:

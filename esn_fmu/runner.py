@@ -194,7 +194,7 @@ def declaration_problems(
     output the plant rests at (:func:`esn_fmu.scaling.declaration_warnings`); ``run`` logs each
     as a warning (the width only when it scales by the declaration, ``--scaling declared``),
     ``inspect`` prints them.  ``values``: the reference's samples, when already checked."""
-    names = config.fmu.output_names
+    names = config.fmu.outputs
     signals = plant.resolution
     ranges = [signals.output_range(j) for j in range(len(names))]
     if all(r is None for r in ranges):
@@ -263,6 +263,15 @@ def config_record(config: RunConfig, plant_description: dict | None = None) -> d
     return record
 
 
+def _as_written_now(record: dict) -> dict:
+    """A run.json config as this version writes it (an earlier version's spellings, such as an
+    FMU's ``input``, renamed); as it is if it is not a config this version reads."""
+    try:
+        return RunConfig.from_dict(record).to_dict()
+    except (ConfigError, TypeError, ValueError):
+        return record
+
+
 def _check_resumable(
     manifest: dict, config: dict, seeds: np.ndarray, chunk_size: int, provenance: dict | None
 ) -> None:
@@ -273,6 +282,7 @@ def _check_resumable(
             f"(sha256 {provenance['sha256'][:12]}... now, {before[:12]}... then); resume with the "
             "same FMU file, or start a new run"
         )
+    manifest = {**manifest, "config": _as_written_now(manifest.get("config", {}))}
     if manifest.get("config", {}).get("plant") != config["plant"]:
         raise ConfigError(
             "--resume: the run in this directory ran another plant "
@@ -552,7 +562,7 @@ def _run_chunks(
         fmu = plan.config.fmu
         description = parsed_description(
             archive,
-            [*fmu.input_names, *fmu.output_names, *(n for n, _ in fmu.parameters), *fmu.record],
+            [*fmu.inputs, *fmu.outputs, *(n for n, _ in fmu.parameters), *fmu.record],
         )
     tasks = [
         ChunkTask(

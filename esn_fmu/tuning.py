@@ -422,9 +422,14 @@ def study_file(config: RunConfig, seeds: Sequence[int]) -> dict[str, Any]:
     """``config`` as a TOML study file's tables (``esn-fmu run --config`` reads them back to the
     same config): an FMU plant as ``[fmu]``, unset fields left out, and the ``seeds``."""
 
+    def given(value: Any) -> bool:  # TOML has no null: a value (of each element) not given
+        return value is not None and not (
+            isinstance(value, list) and value and all(v is None for v in value)
+        )
+
     def drop_none(node: Any) -> Any:
         if isinstance(node, dict):
-            return {k: drop_none(v) for k, v in node.items() if v is not None}
+            return {k: drop_none(v) for k, v in node.items() if given(v)}
         return node
 
     data = drop_none(config.to_dict())

@@ -43,7 +43,9 @@ print(describe_fmu(fmu_path))
 config = RunConfig(method="esn+fb", reference=Step(level=1.0), steps=STEPS)
 results = {}
 for interface in ("cs", "me"):
-    tank = FmuPlantConfig(path=fmu_path, input="u", output="y", step_size=0.1, interface=interface)
+    tank = FmuPlantConfig(
+        path=fmu_path, inputs="u", outputs="y", step_size=0.1, interface=interface
+    )
     summary = run(config, range(SEEDS), Path(OUT) / interface, overwrite=True, fmu=tank)
     print(summary.line(config, plant=f"tank ({interface})"))
     results[interface] = seed_stats(Path(OUT) / interface)

@@ -32,8 +32,8 @@ def add_parser(sub: Any) -> None:
         p_inspect.add_argument_group(
             "what a run would use (as for run; --scaling identify runs its excitation)"
         ),
-        "fmu.input",
-        "fmu.output",
+        "fmu.inputs",
+        "fmu.outputs",
         "fmu.scaling",
         "fmu.input_min",
         "fmu.input_max",
@@ -47,8 +47,8 @@ def add_parser(sub: Any) -> None:
 
 def main(args: argparse.Namespace) -> int:
     say(describe_fmu(args.fmu))
-    inputs = variable_names(args.input or [default_of("fmu.input")])
-    outputs = variable_names(args.output or [default_of("fmu.output")])
+    inputs = variable_names(args.input or list(default_of("fmu.inputs")))
+    outputs = variable_names(args.output or list(default_of("fmu.outputs")))
     reference = reference_from_args(args, None, outputs)
     run_config = RunConfig(
         steps=RunConfig().steps if args.steps is None else args.steps,

@@ -100,10 +100,9 @@ def build_run_config(
     for dest, path in _FLAG_PATHS.items():
         value = getattr(args, dest)
         if dest in ("input", "output") and value is not None:  # one variable, or several
-            names = variable_names(value)
-            for key in (dest, dest + "s"):
+            for key in (dest, dest + "s"):  # a file's, as this or an earlier version names it
                 data.get("fmu", {}).pop(key, None)  # the flag replaces what the file names
-            path, value = (path, names[0]) if len(names) == 1 else (path + "s", names)
+            value = variable_names(value)
         if value is not None:
             set_path(data, path, str(value) if isinstance(value, Path) else value)
     if fmu_flags and "path" not in data.get("fmu", {}):

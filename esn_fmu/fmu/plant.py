@@ -146,9 +146,9 @@ class FmuPlant(PlantBase):
         self.model_exchange = uses_model_exchange(cfg, a)
         self._interface = md.modelExchange if self.model_exchange else md.coSimulation
         self.interface_name = "model exchange" if self.model_exchange else "co-simulation"
-        inputs = signal_variables(a, cfg.input_names, "input")
+        inputs = signal_variables(a, cfg.inputs, "input")
         self.config = cfg = with_declared_range(cfg, a.name, inputs)
-        outputs = signal_variables(a, cfg.output_names, "output")
+        outputs = signal_variables(a, cfg.outputs, "output")
         experiment = Experiment(a.name, self._open_loop)  # on one instance of this plant
         self.resolution = Resolution(a.name, inputs, outputs, experiment)
         """The signals resolved (:class:`.resolution.Resolution`): what they declare, how each
@@ -480,6 +480,4 @@ class FmuPlant(PlantBase):
     def __repr__(self) -> str:
         name = self.archive.name if self.archive is not None else "closed"
         cfg = self.config
-        if cfg.inputs is None and cfg.outputs is None:
-            return f"FmuPlant({name!r}, input={cfg.input!r}, output={cfg.output!r})"
-        return f"FmuPlant({name!r}, inputs={cfg.input_names!r}, outputs={cfg.output_names!r})"
+        return f"FmuPlant({name!r}, inputs={cfg.inputs!r}, outputs={cfg.outputs!r})"

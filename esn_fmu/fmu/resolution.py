@@ -22,7 +22,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import replace
-from typing import Any, Callable, NamedTuple
+from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -311,14 +311,7 @@ def with_declared_range(cfg: FmuPlantConfig, fmu_name: str, inputs: list[Mapped]
         for name, value in zip(bounds, declared_bounds(fmu_name, inp, "input")):
             given = cfg.element(name, i)
             bounds[name].append(given if given is not None else value)
-    if len(inputs) == 1:
-        limits: dict[str, Any] = {
-            name: values[0]
-            for name, values in bounds.items()
-            if getattr(cfg, name) is None and values[0] is not None
-        }
-    else:
-        limits = {name: tuple(values) for name, values in bounds.items()}
+    limits = {name: tuple(values) for name, values in bounds.items()}
     try:
         return replace(cfg, **limits)
     except ConfigError as exc:  # the declared min is not below the declared (or given) max
@@ -349,45 +342,42 @@ def uses_model_exchange(cfg: FmuPlantConfig, archive: Any) -> bool:
 
 def with_scaling(
     cfg: FmuPlantConfig,
-    output: Any = (None, None, None),
+    outputs: Sequence[Declared] | None = None,
     *,
-    input_nominal: Any = None,
+    input_nominals: Sequence[float | None] | None = None,
     sign: float = 1.0,
 ) -> FmuPlantConfig:
     """``cfg`` with every scale and offset not given filled in by ``cfg.scaling``
     (:mod:`esn_fmu.scaling`): each input's from its actuator range (else its nominal in
-    ``input_nominal``), each output's from ``output`` = ``(min, max, nominal)`` (declared, or
-    identified with the gain's ``sign``).  With several inputs (outputs), ``input_nominal``
-    (``output``) holds one per element.  ``scaling="none"`` fills in the identity."""
-    m, p = len(cfg.input_names), len(cfg.output_names)
-    outputs = tuple(output) if p > 1 else (output,)
-    nominals = tuple(input_nominal) if m > 1 and input_nominal is not None else (input_nominal,) * m
+    ``input_nominals``), each output's from its ``(min, max, nominal)`` in ``outputs`` (declared,
+    or identified with the gain's ``sign``; ``None``: nothing known).  ``scaling="none"`` fills in
+    the identity."""
+    m, p = len(cfg.inputs), len(cfg.outputs)
+    outputs = tuple(outputs) if outputs is not None else ((None, None, None),) * p
+    nominals = tuple(input_nominals) if input_nominals is not None else (None,) * m
     if cfg.scaling == "none":
         inputs, outs = [(1.0, 0.0)] * m, [(1.0, 0.0)] * p
     else:
-        inputs = [
-            input_map(cfg.element("input_min", i), cfg.element("input_max", i), nominals[i])[:2]
-            for i in range(m)
-        ]
-        given_output = cfg.output_scale is not None and cfg.output_offset is not None
+        inputs = [input_map(cfg.input_min[i], cfg.input_max[i], nominals[i])[:2] for i in range(m)]
         outs = [
-            (cfg.element("output_scale", j), cfg.element("output_offset", j))
-            if given_output
+            (cfg.output_scale[j], cfg.output_offset[j])
+            if None not in (cfg.output_scale[j], cfg.output_offset[j])
             else output_map(*outputs[j], sign=sign)[:2]
             for j in range(p)
         ]
-
-    def packed(values: list[float]) -> float | tuple[float, ...]:
-        return values[0] if len(values) == 1 else tuple(values)
-
-    maps = {
-        "input_scale": packed([s for s, _ in inputs]),
-        "input_offset": packed([o for _, o in inputs]),
-        "output_scale": packed([s for s, _ in outs]),
-        "output_offset": packed([o for _, o in outs]),
+    chosen = {
+        "input_scale": [s for s, _ in inputs],
+        "input_offset": [o for _, o in inputs],
+        "output_scale": [s for s, _ in outs],
+        "output_offset": [o for _, o in outs],
     }
-    given = {name: getattr(cfg, name) for name in maps if getattr(cfg, name) is not None}
-    return replace(cfg, **{**maps, **given})
+    return replace(
+        cfg,
+        **{
+            name: tuple(c if g is None else g for g, c in zip(getattr(cfg, name), values))
+            for name, values in chosen.items()
+        },
+    )
 
 
 def actuator_range(cfg: FmuPlantConfig) -> tuple[Any, Any]:
@@ -396,19 +386,14 @@ def actuator_range(cfg: FmuPlantConfig) -> tuple[Any, Any]:
     input, arrays of one bound per input for several."""
     scaled = None
     ranges = []
-    for i in range(len(cfg.input_names)):
+    for i in range(len(cfg.inputs)):
         low, high = cfg.element("input_min", i), cfg.element("input_max", i)
         if low is None and high is None:
             ranges.append((0.0, math.inf))
             continue
         s_u, o_u = cfg.element("input_scale", i), cfg.element("input_offset", i)
         if s_u is None or o_u is None:  # not scaled yet: what with_scaling would choose
-            scaled = scaled or with_scaling(
-                cfg,
-                output=((None, None, None),) * len(cfg.output_names)
-                if cfg.outputs is not None
-                else (None, None, None),
-            )
+            scaled = scaled or with_scaling(cfg)
             s_u, o_u = scaled.element("input_scale", i), scaled.element("input_offset", i)
         ranges.append(image_of_range(low, high, lambda u_fmu, s=s_u, o=o_u: (u_fmu - o) / s))
     if len(ranges) == 1:
@@ -421,7 +406,7 @@ def element_maps(cfg: FmuPlantConfig) -> dict[str, tuple[Any, Any]]:
     numbers for one element, arrays of one per element for several (what broadcasts over a
     batch ``(n, m)``)."""
     maps = {}
-    for role, n in (("input", len(cfg.input_names)), ("output", len(cfg.output_names))):
+    for role, n in (("input", len(cfg.inputs)), ("output", len(cfg.outputs))):
         names = (f"{role}_scale", f"{role}_offset")
         if n > 1:
             maps[role] = tuple(
@@ -429,7 +414,7 @@ def element_maps(cfg: FmuPlantConfig) -> dict[str, tuple[Any, Any]]:
                 for name in names
             )
         else:
-            maps[role] = (getattr(cfg, names[0]), getattr(cfg, names[1]))
+            maps[role] = (getattr(cfg, names[0])[0], getattr(cfg, names[1])[0])
     return maps
 
 
@@ -437,7 +422,7 @@ def signal_scaling(cfg: FmuPlantConfig, input_start: Any = 0.0) -> Scaling:
     """The maps as a :class:`~esn_fmu.scaling.Scaling` (after :func:`resolve`; before, the scales
     not given are 1 and the offsets 0); ``input_start`` is the input's start value in the FMU's
     units (one per input for several)."""
-    m, p = len(cfg.input_names), len(cfg.output_names)
+    m, p = len(cfg.inputs), len(cfg.outputs)
     starts = tuple(input_start) if m > 1 else (input_start,)
     low, high = (np.broadcast_to(np.asarray(b, dtype=float), (m,)) for b in actuator_range(cfg))
     values: dict[str, list[float]] = {name: [] for name in MAPS + ("u_rest",)}
@@ -458,11 +443,9 @@ def signal_scaling(cfg: FmuPlantConfig, input_start: Any = 0.0) -> Scaling:
 # -- resolution ------------------------------------------------------------------------------
 
 
-def _nominals(inputs: list[Mapped]) -> Any:
-    """The inputs' declared nominals: a number for one input, a tuple for several (what
-    :func:`with_scaling` takes)."""
-    nominals = tuple(nominal(inp) for inp in inputs)
-    return nominals[0] if len(nominals) == 1 else nominals
+def _nominals(inputs: list[Mapped]) -> list[float | None]:
+    """The inputs' declared nominals (what :func:`with_scaling` takes)."""
+    return [nominal(inp) for inp in inputs]
 
 
 def is_deferred(cfg: FmuPlantConfig) -> bool:
@@ -495,8 +478,8 @@ def resolve(
         declared = [declared_output(cfg, fmu_name, out) for out in outputs]
         config = with_scaling(
             cfg,
-            declared[0] if len(outputs) == 1 else tuple(declared),
-            input_nominal=_nominals(inputs),
+            declared,
+            input_nominals=_nominals(inputs),
         )
         return Resolved(config, {}, None)
     if experiment is None:
@@ -510,15 +493,15 @@ def resolve(
     nominals = _nominals(inputs)
     if not declared_range(out.variable):  # no unit, min, max or nominal: not scaled
         return Resolved(
-            with_scaling(cfg, declared, input_nominal=nominals),
+            with_scaling(cfg, [declared], input_nominals=nominals),
             {"source": "none: the output declares no unit, range or nominal"},
             None,
         )
     if region is None:
-        if cfg.input_min is not None and cfg.input_max is not None:
+        if None not in (cfg.input_min[0], cfg.input_max[0]):
             return _identify(cfg, fmu_name, inp, experiment, bounds=declared[:2])
         return Resolved(
-            with_scaling(cfg, declared, input_nominal=nominals),
+            with_scaling(cfg, [declared], input_nominals=nominals),
             {
                 "source": "from the declared ranges (the actuator's range is open: nothing to "
                 "identify by)"
@@ -526,7 +509,7 @@ def resolve(
             None,
         )
     choice, basis = _visited_choice(cfg, fmu_name, out, region, float(experiment.rest()[0]))
-    return Resolved(with_scaling(cfg, choice, input_nominal=nominals), basis, None)
+    return Resolved(with_scaling(cfg, [choice], input_nominals=nominals), basis, None)
 
 
 def _visited_by_output(
@@ -571,9 +554,7 @@ def _visited_by_output(
             choice, basis = _visited_choice(cfg, fmu_name, out, regions[j], float(rests[j]))
         choices.append(choice)
         bases[out.name] = basis
-    config = with_scaling(
-        cfg, tuple(choices) if len(outputs) > 1 else choices[0], input_nominal=_nominals(inputs)
-    )
+    config = with_scaling(cfg, choices, input_nominals=_nominals(inputs))
     return Resolved(config, {"source": "per output", "outputs": bases}, None)
 
 
@@ -649,11 +630,11 @@ def _identify(
     """``scaling="identify"``: excite one instance open loop across the actuator's range (in the
     FMU's units), and take the output's range and the gain's sign from its response (cut to
     ``bounds``, the declared range ``visited`` respects)."""
-    low, high = cfg.input_min, cfg.input_max
+    low, high = cfg.input_min[0], cfg.input_max[0]
     if low is None or high is None:
         declared = declared_range(inp.variable)
         raise FmuConfigError(
-            f"FMU {fmu_name}: --scaling identify excites the input {cfg.input!r} across its "
+            f"FMU {fmu_name}: --scaling identify excites the input {cfg.inputs[0]!r} across its "
             f"range, but its range is open (min={low}, max={high}; declared: "
             f"{declared or 'nothing'}): give --input-min and --input-max, or use --scaling "
             "declared / none"
@@ -663,8 +644,9 @@ def _identify(
     y_low, y_high, sign = identified_output(y)
     if sign == 0:
         raise FmuConfigError(
-            f"FMU {fmu_name}: --scaling {cfg.scaling}: the output {cfg.output!r} did not respond "
-            f"to the input {cfg.input!r} ({low:g} then {high:g} for {len(u) // 2} steps each "
+            f"FMU {fmu_name}: --scaling {cfg.scaling}: the output {cfg.outputs[0]!r} did not "
+            f"respond to the input {cfg.inputs[0]!r} ({low:g} then {high:g} for {len(u) // 2} "
+            "steps each "
             f"gave y from {y_low:g} to {y_high:g}): the plant cannot be excited this way; use "
             "--scaling declared, or give --output-scale and --output-offset"
         )
@@ -679,14 +661,14 @@ def _identify(
         len(u),
         high,
         low,
-        cfg.input,
-        cfg.output,
+        cfg.inputs[0],
+        cfg.outputs[0],
         y_low,
         y_high,
         "positive" if sign > 0 else "negative",
     )
     return Resolved(
-        with_scaling(cfg, (*reached, None), input_nominal=nominal(inp), sign=sign),
+        with_scaling(cfg, [(*reached, None)], input_nominals=[nominal(inp)], sign=sign),
         {"source": "identified", "reached": [y_low, y_high], "mapped": list(reached), "sign": sign},
         {"k": np.arange(len(u), dtype=np.int64), "u": u, "y": y},
     )
@@ -706,7 +688,7 @@ def signal_summary(
     the actuator's limits and the maps between the FMU's units and the controller's
     (``scaling``: the maps; ``basis``: how they were chosen; ``units``: the inputs' and the
     outputs' declared units; ``noise_std``: the sensor noise, normalised)."""
-    m, p = len(cfg.input_names), len(cfg.output_names)
+    m, p = len(cfg.inputs), len(cfg.outputs)
     in_units, out_units = units
     low, high = (np.broadcast_to(b, (m,)) for b in actuator_range(cfg))
     in_maps, out_maps, rests = scaling.input_maps(m), scaling.output_maps(p), scaling.rest(m)
@@ -724,27 +706,27 @@ def signal_summary(
             return text.format(*basis["region"], *basis["mapped"])
         if source == "identified":
             return "identified from {} open-loop steps: {} reached [{:g}, {:g}]".format(
-                cfg.identify_steps, cfg.output, *basis["reached"]
+                cfg.identify_steps, cfg.outputs[0], *basis["reached"]
             )
         return "from the declared ranges" if source == "declared" else source
 
     flags = " ".join(
-        [f"--input {name}" for name in cfg.input_names]
-        + [f"--output {name}" for name in cfg.output_names]
+        [f"--input {name}" for name in cfg.inputs] + [f"--output {name}" for name in cfg.outputs]
     )
     lines = [f"  a run ({flags} --scaling {cfg.scaling}) would use:"]
     if m == 1 and p == 1:
         (s_u, o_u), (s_y, o_y) = in_maps[0], out_maps[0]
         lines += [
-            f"    actuator limits: {cfg.input} in {limits(0)} (u_bar in [{low[0]:g}, {high[0]:g}])",
-            f"    scaling ({how(basis)}): {cfg.input} = {s_u:.6g} * u_bar + {o_u:.6g}; y = "
-            f"{s_y:.6g} * {cfg.output} + {o_y:.6g}",
+            f"    actuator limits: {cfg.inputs[0]} in {limits(0)} (u_bar in [{low[0]:g}, "
+            f"{high[0]:g}])",
+            f"    scaling ({how(basis)}): {cfg.inputs[0]} = {s_u:.6g} * u_bar + {o_u:.6g}; y = "
+            f"{s_y:.6g} * {cfg.outputs[0]} + {o_y:.6g}",
         ]
         starts = f"{rests[0]:.6g} (the input's start value)"
         noise = f"{noise_std / abs(s_y):.3g} {out_units[0]}".rstrip()
     else:
         bases = basis.get("outputs", {})
-        for i, name in enumerate(cfg.input_names):
+        for i, name in enumerate(cfg.inputs):
             s_u, o_u = in_maps[i]
             lines += [
                 f"    actuator limits: {name} in {limits(i)} (u_bar[{name}] in "
@@ -752,7 +734,7 @@ def signal_summary(
                 f"    scaling (from the declared ranges): {name} = {s_u:.6g} * u_bar[{name}] "
                 f"+ {o_u:.6g}",
             ]
-        for j, name in enumerate(cfg.output_names):
+        for j, name in enumerate(cfg.outputs):
             s_y, o_y = out_maps[j]
             lines.append(
                 f"    scaling ({how(bases.get(name, {}))}): y[{name}] = {s_y:.6g} * {name} + "

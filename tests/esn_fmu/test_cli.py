@@ -324,7 +324,7 @@ def test_each_config_flag_is_declared_by_its_field_and_sets_that_field(tmp_path)
     """No hand-written flag table: a config field declares its flag and help (its metadata); the
     run command has exactly those flags, and each sets the field at its path."""
     from esn_fmu.cli import _FLAG_PATHS, build_run_config, make_parser
-    from esn_fmu.config import config_flags
+    from esn_fmu.config import PER_ELEMENT, config_flags
     from plant_models.fmus import build_fmu
 
     parser = make_parser()
@@ -345,6 +345,8 @@ def test_each_config_flag_is_declared_by_its_field_and_sets_that_field(tmp_path)
         value: object = config
         for part in path.replace("fmu.", "plant.").split("."):
             value = getattr(value, part)
+        if path.removeprefix("fmu.") in PER_ELEMENT:  # one value per element: the tank has one
+            (value,) = value
         assert value == float(given[spec.kind]) != default, (spec.name, value)
 
 

@@ -148,7 +148,7 @@ def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path, monkey
     # the instance of seed 3 (chunk 1 of 3) dereferences a null pointer at step 25
     fmu = FmuPlantConfig(
         path=build_fmu("faulty", 2),
-        input="u[0]",
+        inputs="u[0]",
         parameters={"fail_step": 25, "fail_mode": 4, "fail_seed": 3},
     )
     with pytest.raises(RunError) as info:

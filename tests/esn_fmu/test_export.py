@@ -64,7 +64,7 @@ def _config(plant: str, method: str, steps: int, noise: float | None = None) -> 
         steps=steps,
         reference=Step(level=PLANTS[plant]),
         controller=controller,
-        plant=FmuPlantConfig(path=build_fmu(plant, 2), input="u", output="y"),
+        plant=FmuPlantConfig(path=build_fmu(plant, 2), inputs="u", outputs="y"),
     )
 
 
@@ -790,7 +790,7 @@ def test_a_controller_of_an_fmi2_plant_with_vector_element_names_exports(
     config = RunConfig(
         method="esn+fb",
         steps=50,
-        plant=FmuPlantConfig(path=build_fmu("faulty", 2), input="u[1]", output="y"),
+        plant=FmuPlantConfig(path=build_fmu("faulty", 2), inputs="u[1]", outputs="y"),
     )
     run(config, [0], tmp_path / "r", executor="inprocess")
     monkeypatch.chdir(tmp_path)
@@ -831,7 +831,7 @@ def test_the_fmpy_example_in_docs_export_runs_as_written(tmp_path):
     shutil.copy(build_fmu("room_heater", 3), heater)
     config = replace(
         _config("room_heater", "esn+fb", 300),
-        plant=FmuPlantConfig(path=heater, input="u", output="y"),
+        plant=FmuPlantConfig(path=heater, inputs="u", outputs="y"),
     )
     run(config, [0], tmp_path / "runs" / "heater", executor="inprocess")
     (tmp_path / "example.py").write_text(code)

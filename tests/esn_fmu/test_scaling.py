@@ -60,7 +60,7 @@ def test_the_actuator_range_is_the_inputs_declared_min_and_max_and_run_json_reco
     assert log["u_bar"].max() == 0.3 and log["u_bar"].min() >= 0.0
     assert (log["u"] > 0.3).any()  # the controller asked for more than the actuator gives
     fmu = read_manifest(tmp_path / "r")["config"]["plant"]["fmu"]
-    assert (fmu["input_min"], fmu["input_max"]) == (0.0, 0.3)
+    assert (fmu["input_min"], fmu["input_max"]) == ([0.0], [0.3])  # one per input
 
 
 @pytest.mark.slow
@@ -269,7 +269,9 @@ def test_the_logs_hold_plant_units_and_the_parquet_metadata_the_scaling(tmp_path
     # visited: the region 300..310 widened to 40 (four times its span) from the declared min 300
     assert manifest["scaling"]["basis"]["mapped"] == [300.0, 340.0]
     assert manifest["scaling"]["noise_std_plant_units"] == pytest.approx(0.01 * 40 / 7, rel=1e-12)
-    assert manifest["config"]["plant"]["fmu"]["output_scale"] == manifest["scaling"]["output_scale"]
+    assert manifest["config"]["plant"]["fmu"]["output_scale"] == [
+        manifest["scaling"]["output_scale"]
+    ]
 
 
 def test_the_papers_plant_as_an_fmu_declares_no_range_and_is_not_scaled(tmp_path):

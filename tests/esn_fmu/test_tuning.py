@@ -526,7 +526,7 @@ def test_a_trial_that_crashes_its_worker_fails_alone_when_trials_run_at_once(tmp
 
             plant = FmuPlantConfig(
                 path=build_fmu("faulty", 2),
-                input="u[0]",
+                inputs="u[0]",
                 step_size=1.0,
                 parameters={"fail_step": 20.0, "fail_mode": 4.0},
             )

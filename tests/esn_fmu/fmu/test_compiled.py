@@ -115,7 +115,7 @@ def test_a_failing_fmu_gives_the_same_error_and_rows_on_both_paths(version, mode
     fmu = _fmu(
         "faulty",
         version,
-        input="u[0]",
+        inputs="u[0]",
         step_size=0.5,
         parameters={"fail_step": 70, "fail_mode": mode, "fail_seed": 1},
     )

@@ -121,7 +121,7 @@ def test_fmi3_array_parameters_are_set_whole_or_by_element(fmus):
 
 def test_an_fmi3_array_element_can_be_the_input(fmus):
     for element in ("u[0]", "u[1]"):
-        plant = FmuPlant(FmuPlantConfig(path=fmus["faulty", 3], input=element))
+        plant = FmuPlant(FmuPlantConfig(path=fmus["faulty", 3], inputs=element))
         plant.reset(seeds=np.arange(1))
         assert plant.step(np.array([2.0]))[0] == 2.0  # y = 0.5 * 0 + u[0] + u[1]
         plant.close()
@@ -134,7 +134,7 @@ def test_check_plant_passes_for_every_fmu_plant(fmus, version, interface):
         check_plant(FmuPlant(fmu_config(fmus, name, version, interface)))
     if interface == "cs":
         check_plant(FmuPlant(fmu_config(fmus, "nonlinear_plant", version)))
-        check_plant(FmuPlant(fmu_config(fmus, "faulty", version, input="u[0]")))
+        check_plant(FmuPlant(fmu_config(fmus, "faulty", version, inputs="u[0]")))
         check_plant(FmuPlant(fmu_config(fmus, "typed_plant", version)))
 
 
@@ -179,7 +179,7 @@ def test_a_solver_failure_in_model_exchange_is_raised_not_swallowed(fmus):
 def test_fmu_log_messages_go_to_python_logging(fmus, esn_logs):
     caplog = esn_logs
     plant = FmuPlant(
-        FmuPlantConfig(path=fmus["faulty", 2], input="u[0]", parameters={"fail_step": 1})
+        FmuPlantConfig(path=fmus["faulty", 2], inputs="u[0]", parameters={"fail_step": 1})
     )
     plant.reset(seeds=np.arange(1))
     with caplog.at_level(logging.DEBUG, logger="esn_fmu.fmu"):
@@ -375,7 +375,7 @@ def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_rows_so_far(
         fmus,
         "faulty",
         version,
-        input="u[0]",
+        inputs="u[0]",
         step_size=0.5,
         parameters={"fail_step": 70, "fail_mode": mode},
     )
@@ -405,7 +405,7 @@ def test_a_failure_in_this_process_says_which_chunks_did_not_run(fmus, tmp_path)
         fmus,
         "faulty",
         2,
-        input="u[0]",
+        inputs="u[0]",
         parameters={"fail_step": 30, "fail_mode": 1, "fail_seed": 2},
     )
     with pytest.raises(RunError) as info:
