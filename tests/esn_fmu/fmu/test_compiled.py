@@ -34,7 +34,7 @@ CASES = [
     ("nonlinear_plant", 2, {}, TRACKING),
     ("nonlinear_plant", 3, {}, TRACKING),
     ("typed_plant", 3, {}, Step(level=0.5)),  # Float32 in and out
-    ("faulty", 3, {"input": "u[0]"}, Step(level=0.5)),  # one element of an FMI 3 array input
+    ("faulty", 3, {"inputs": "u[0]"}, Step(level=0.5)),  # one element of an FMI 3 array input
     ("room_heater", 2, {}, Step(level=298.15)),  # scaled, engineering units
     ("tank", 1, {"step_size": 0.1}, Step(level=1.0)),
 ]

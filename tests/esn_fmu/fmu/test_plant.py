@@ -232,18 +232,22 @@ def bad_fmus(fmus, tmp: Path) -> dict[str, tuple[Path, dict, str]]:
             {},
             "neither co-simulation nor model exchange",
         ),
-        "unknown input": (nl2, {"input": "uu"}, "no variable 'uu' for the input; close matches: u"),
+        "unknown input": (
+            nl2,
+            {"inputs": "uu"},
+            "no variable 'uu' for the input; close matches: u",
+        ),
         "unknown output": (
             nl2,
-            {"output": "Y"},
+            {"outputs": "Y"},
             "no variable 'Y' for the output; close matches: y",
         ),
         "input of wrong causality": (
             nl2,
-            {"input": "y_prev"},
+            {"inputs": "y_prev"},
             "input 'y_prev' has causality 'local'",
         ),
-        "output of wrong causality": (nl2, {"output": "u"}, "output 'u' has causality 'input'"),
+        "output of wrong causality": (nl2, {"outputs": "u"}, "output 'u' has causality 'input'"),
         "output of wrong type": (
             rewrite(
                 nl2,
@@ -275,7 +279,7 @@ def bad_fmus(fmus, tmp: Path) -> dict[str, tuple[Path, dict, str]]:
             {"parameters": {"before": (1.0, 2.0)}},
             "takes 5 value(s), got 2",
         ),
-        "element out of range": (fmus["faulty", 3], {"input": "u[2]"}, "index 2 is out of range"),
+        "element out of range": (fmus["faulty", 3], {"inputs": "u[2]"}, "index 2 is out of range"),
         "once per process": (
             rewrite(
                 nl2,
