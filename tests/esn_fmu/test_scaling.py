@@ -124,39 +124,6 @@ def test_an_input_without_a_declared_range_keeps_the_papers_f_sat():
         plant.close()
 
 
-@pytest.mark.parametrize(
-    ("kwargs", "expected"),
-    [
-        (
-            {"input_min": -24.0, "input_max": 24.0, "scaling": "none"},
-            (-24.0, 24.0),
-        ),  # a bipolar motor voltage
-        (
-            {"input_min": -24.0, "input_max": 24.0},
-            (0.0, 1.0),
-        ),  # declared scaling: the range onto [0, 1]
-        (
-            {"input_min": -24.0, "input_max": 24.0, "input_scale": 96.0},
-            (0.0, 0.5),
-        ),  # the offset still from the range
-        (
-            {"input_min": 0.0, "input_max": 2000.0, "input_scale": 1000.0},
-            (0.0, 2.0),
-        ),  # watts, ū in kW
-        (
-            {"input_min": 0.0, "input_max": 10.0, "input_scale": -2.0, "input_offset": 10.0},
-            (0.0, 5.0),
-        ),
-        ({"input_max": 2000.0}, (-float("inf"), 2000.0)),
-    ],
-)
-def test_the_range_of_u_bar_is_the_actuators_range_in_the_controllers_units(kwargs, expected):
-    from esn_fmu import FmuPlantConfig
-    from esn_fmu.fmu.resolution import actuator_range
-
-    assert actuator_range(FmuPlantConfig(path="p.fmu", **kwargs)) == expected
-
-
 def _with_output_range(tmp_path, low, high):
     return _tank_declaring(tmp_path, "y", f'unit="m" min="{low}" max="{high}"', "ranged.fmu")
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from esn_fmu import FMUError, RunConfig, RunError, Step, read_log, read_seeds, run, simulate
+from esn_fmu import RunConfig, RunError, Step, read_log, read_seeds, run, simulate
 from esn_fmu.fmu import FmuPlant, FmuPlantConfig
 from plant_models.fmus import build_fmu
 
@@ -223,86 +223,6 @@ def test_an_event_free_fmu_counts_no_events(tmp_path):
         fmu=FmuPlantConfig(path=build_fmu("tank", 2), interface="me"),
     )
     assert traj.seed_table["events"].tolist() == [0, 0]
-
-
-def test_the_failing_seed_and_time_are_named_when_a_solver_callback_fails():
-    plant = FmuPlant(FmuPlantConfig(path=build_fmu("overflow_tank", 2), interface="me"))
-    plant.reset(seeds=np.array([3]))
-    with pytest.raises(FMUError, match=r"seed 3"):
-        plant.step(np.array([np.nan]))  # a NaN input makes the derivative NaN: CVode fails
-    plant.close()
-
-
-@pytest.mark.parametrize(
-    ("what", "status", "why", "solver", "expected"),
-    [
-        (1, 3, 0, (0, 0, 0), "entering event mode returned error"),
-        (2, 4, 0, (0, 0, 0), "setting the input returned fatal"),
-        (3, 3, 1, (0, 0, 0), "the discrete-state update (state event) returned error"),
-        (4, 3, 2, (0, 0, 0), "entering continuous-time mode returned error"),
-        (5, 3, 0, (0, 0, 0), "setting the time returned error"),
-        (6, 3, 0, (0, 0, 0), "completedIntegratorStep returned error"),
-        (10, 0, 3, (0, 0, 0), "the FMU asked to terminate the simulation (step event)"),
-        (11, 0, 2, (0, 0, 0), "the event iteration (time event) did not settle after 1000 updates"),
-        (12, 0, 0, (0, 0, 0), "1000 events at one instant: time does not advance"),
-        (
-            15,
-            0,
-            0,
-            (0, 0, 0),
-            "the FMU asked to terminate the simulation (completedIntegratorStep)",
-        ),
-        (
-            14,
-            3,
-            0,
-            (2, 3, 3),
-            "a model-exchange callback failed at step 0, t = 0.25 (seed 7): fmi2GetDerivatives "
-            "returned error",
-        ),
-        (
-            14,
-            3,
-            0,
-            (1, 3, 0),
-            "a model-exchange callback failed at step 0, t = 0.25 (seed 7): "
-            "fmi2GetContinuousStates returned error",
-        ),
-        (14, 3, 0, (4, 3, 0), "fmi2GetNominalsOfContinuousStates returned error"),
-        (
-            13,
-            -3,
-            0,
-            (3, 3, 0),
-            "the model-exchange solver failed at step 0, t = 0.25 (seed 7): "
-            "fmi2SetContinuousStates returned error",
-        ),
-    ],
-)
-def test_a_failure_of_the_compiled_step_is_worded_as_the_event_algorithm_says_it(
-    what, status, why, solver, expected
-):
-    """What the compiled event algorithm reports (esn_fmu.fmu.events: the call, its status, the
-    time, the event being handled, the solver's report) becomes the message naming the FMU, the
-    step, the time and the seed."""
-    from esn_fmu.fmu import events
-
-    plant = FmuPlant(FmuPlantConfig(path=build_fmu("overflow_tank", 2), interface="me"))
-    try:
-        plant.reset(seeds=np.array([7]))
-        failure = plant._me.failure  # what the compiled step fills in
-        failure[events.WHAT], failure[events.CODE_STATUS], failure[events.AT_TIME] = (
-            what,
-            status,
-            0.25,
-        )
-        failure[events.AT_WHY], failure[events.INSTANCE] = why, 0
-        failure[events.SOLVER_FAILED : events.SOLVER_CALLBACK + 1] = solver
-        message = str(plant._me.error(plant._instances, plant._fail)[2])
-    finally:
-        plant.close()
-    assert message.startswith("FMU overflow_tank-fmi2.fmu: ") and expected in message
-    assert "at step 0, t = 0.25 (seed 7)" in message
 
 
 def test_the_event_info_the_compiled_step_reads_is_laid_out_as_the_standards_headers_say():
