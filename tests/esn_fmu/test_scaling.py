@@ -10,35 +10,12 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from fmu_files import tank_declaring as _tank_declaring
 from plant_models.fmus import build_fmu
-
-
-def _tank_declaring(tmp_path, variable: str, attributes: str, name: str = "declared.fmu"):
-    """The tank FMU whose ``variable`` declares ``attributes`` (unit, min, max, nominal) on its
-    Real element."""
-    with zipfile.ZipFile(build_fmu("tank", 2)) as z:
-        items = {n: z.read(n) for n in z.namelist()}
-    md = items["modelDescription.xml"].decode()
-    at = md.index("<Real", md.index(f'name="{variable}"'))
-    items["modelDescription.xml"] = (md[:at] + f"<Real {attributes}" + md[at + 5 :]).encode()
-    out = tmp_path / name
-    with zipfile.ZipFile(out, "w") as z:
-        for n, data in items.items():
-            z.writestr(n, data)
-    return out
 
 
 def _with_declared_input(tmp_path):
     return _tank_declaring(tmp_path, "u", 'unit="W" min="0" max="2000" nominal="500"', "heater.fmu")
-
-
-def test_inspect_shows_each_variables_unit_min_max_and_nominal(run_cli, tmp_path):
-    result = run_cli("inspect", str(_with_declared_input(tmp_path)))
-    assert result.returncode == 0, result.stderr
-    (line,) = [line for line in result.stdout.splitlines() if line.strip().startswith("u ")]
-    assert "unit=W min=0 max=2000 nominal=500" in line
-    (output,) = [line for line in result.stdout.splitlines() if line.strip().startswith("y ")]
-    assert "unit=" not in output and "min=" not in output  # nothing declared, nothing shown
 
 
 def _with_input_range(tmp_path, low, high):
@@ -356,18 +333,6 @@ def test_identify_refuses_an_input_without_a_range_and_a_plant_that_does_not_res
         and "Traceback" not in dead.stderr
     )
     assert not (tmp_path / "r").exists() and not (tmp_path / "d").exists()
-
-
-@pytest.mark.slow
-def test_inspect_shows_the_limits_and_scaling_a_run_would_use(run_cli):
-    result = run_cli("inspect", str(build_fmu("room_heater", 2)), "--step-level", "298.15")
-    assert result.returncode == 0, result.stderr
-    assert "actuator limits: u in [0, 2000] W (u_bar in [0, 1])" in result.stdout
-    assert (
-        "scaling (from the region the reference visits, [293.15, 298.15], widened to [285.65, "
-        "305.65]): u = 2000 * u_bar + 0; y = 0.35 * y + -99.9775" in result.stdout
-    )
-    assert "sensor noise std 0.01 is 0.0286 K" in result.stdout
 
 
 def test_scaling_none_keeps_the_fmus_units_for_the_controller(tmp_path):

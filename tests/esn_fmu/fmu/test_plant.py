@@ -455,17 +455,6 @@ def test_the_cli_exits_1_when_the_fmu_fails_mid_run(fmus, tmp_path, run_cli):
 
 
 @pytest.mark.slow
-def test_inspect_lists_interfaces_inputs_outputs_and_parameters(fmus, run_cli):
-    result = run_cli("inspect", str(fmus["tank", 3]))
-    assert result.returncode == 0, result.stderr
-    out = result.stdout
-    assert "FMI 3.0" in out and "co-simulation, model exchange" in out
-    for line in ("inputs (1):", "outputs (1):", "parameters (4):"):
-        assert line in out
-    assert "k_out" in out and "variability=tunable" in out and "start=0.5" in out
-
-
-@pytest.mark.slow
 def test_a_run_through_the_cli_with_an_fmu_writes_the_same_parquet_logs(fmus, tmp_path, run_cli):
     result = run_cli(
         "run",
