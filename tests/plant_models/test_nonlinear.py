@@ -20,7 +20,7 @@ from plant_models.nonlinear import (
 
 
 def test_nonlinear_1_is_the_papers_equation_one_step_by_hand():
-    """2 y_{k+1}^3 = y_k^4 / (5 + y_{k-1}^6) + (7 tanh u)^8 with y_k = 0.5, y_{k-1} = 0.2, u = 0.1."""
+    """2 y_{k+1}^3 = y_k^4 / (5 + y_{k-1}^6) + (7 tanh u)^8, y_k = 0.5, y_{k-1} = 0.2, u = 0.1."""
     rhs = 0.5**4 / (5 + 0.2**6) + (7 * math.tanh(0.1)) ** 8
     got = nonlinear_transition(0.5, 0.2, 0.1, NONLINEAR_1.as_array())
     assert got == pytest.approx((rhs / 2) ** (1 / 3), rel=1e-15)
