@@ -164,3 +164,20 @@ def test_report_refuses_runs_of_different_seeds(reproduction, run_cli, tmp_path)
         and "do not have the same seeds" in result.stderr
         and "step-esnfb: 2 seeds" in result.stderr
     )
+
+
+def test_the_verdicts_are_counted_by_their_word_and_never_is_a_number_in_json():
+    from types import SimpleNamespace
+
+    from analysis.report import _json_number, verdict_counts
+
+    verdicts = [SimpleNamespace(verdict=v) for v in ("holds", "holds", "fails", "not run")]
+    counts = verdict_counts(verdicts)
+    assert (counts["holds"], counts["fails"], counts["inconclusive"], counts["not run"]) == (
+        2,
+        1,
+        0,
+        1,
+    )
+    assert _json_number(0.5) == 0.5 and _json_number(float("inf")) == "never"
+    assert _json_number(float("-inf")) == "-inf"

@@ -370,3 +370,26 @@ def test_a_model_description_with_entities_is_refused(tmp_path):
     bad = _copy_with(build_fmu("nonlinear_plant", 2), tmp_path / "entities.fmu", xml=add_entity)
     with pytest.raises(FmuConfigError, match="DOCTYPE or entities"):
         open_fmu(bad)
+
+
+@pytest.mark.slow
+def test_a_task_in_a_worker_of_its_own_gives_its_result_its_error_or_how_it_died():
+    """run_isolated: native code that crashes ends the worker, not the caller."""
+    from functools import partial
+
+    from esn_fmu.errors import ConfigError
+    from esn_fmu.executors import run_isolated
+    from esn_fmu.hyper import parse_hyper
+
+    assert run_isolated(partial(sum, [1, 2, 3]), "adding") == 6
+    with pytest.raises(ConfigError, match="k_p='N\\(0,1\\)'"):  # an esn-fmu error, as raised
+        run_isolated(partial(parse_hyper, "N(0,1)", name="k_p"), "refusing")
+    with pytest.raises(FmuConfigError, match="exiting.*exit code 3"):
+        run_isolated(partial(os._exit, 3), "exiting")
+
+
+def test_a_workers_death_is_said_by_its_signal_or_exit_code():
+    from esn_fmu.executors import _death_cause
+
+    assert _death_cause(-signal.SIGSEGV) == "signal SIGSEGV"
+    assert _death_cause(3) == "exit code 3"
