@@ -321,3 +321,21 @@ def test_a_mimo_fmu_loop_that_cannot_run_is_exit_2_and_nothing_written(
     assert result.returncode == 2, result.stderr
     assert message in result.stderr, result.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_the_commands_are_the_cores_and_those_registered_from_above():
+    from esn_fmu.cli import COMMANDS, make_parser
+
+    commands = set(make_parser()._subparsers._group_actions[0].choices)
+    assert {"run", "inspect", "export-controller", "build-fmus"} <= commands
+    assert {"tune", "reproduce", "report"} <= commands  # analysis', by its entry point
+    assert len(COMMANDS) == 4
+
+
+def test_the_command_in_process_says_its_version(capsys):
+    from esn_fmu import __version__
+    from esn_fmu.cli import main
+
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0 and __version__ in capsys.readouterr().out

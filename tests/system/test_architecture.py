@@ -150,3 +150,45 @@ def test_no_import_inside_a_function_repeats_a_module_its_file_imports_at_the_to
                             if (a.name, 0) in top
                         ]
     assert repeated == []
+
+
+def _mirrors(module_path: Path) -> tuple[str, Path]:
+    """A module's dotted name and the test file of its name (``tests/<package path>/test_<name>.py``;
+    a package's is its folder's name)."""
+    parts = module_path.relative_to(ROOT).with_suffix("").parts
+    if parts[-1] == "__init__":
+        parts, folder = parts[:-1], parts[:-2]
+    else:
+        folder = parts[:-1]
+    return ".".join(parts), ROOT / "tests" / Path(*folder) / f"test_{parts[-1].lstrip('_')}.py"
+
+
+def _imports(test_file: Path, module: str) -> bool:
+    """Whether ``test_file`` imports ``module`` (or a name from it) anywhere in it."""
+    import ast
+
+    package, _, name = module.rpartition(".")
+    for node in ast.walk(ast.parse(test_file.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module is not None:
+            if node.module == module or (
+                node.module == package and any(a.name == name for a in node.names)
+            ):
+                return True
+        if isinstance(node, ast.Import) and any(a.name == module for a in node.names):
+            return True
+    return False
+
+
+def test_most_modules_have_a_test_file_of_their_name_that_imports_them():
+    """Tests mirror the packages by content: at least 80 % of the modules over 60 lines have a
+    test file of their name that imports the module it is named after."""
+    modules = [
+        path
+        for package in PACKAGES
+        for path in sorted((ROOT / package).rglob("*.py"))
+        if "__pycache__" not in path.parts
+        and sum(1 for line in path.read_text().splitlines() if line.strip()) > 60
+    ]
+    mirrored = [p for p in modules if (lambda m, t: t.is_file() and _imports(t, m))(*_mirrors(p))]
+    missing = sorted(_mirrors(p)[0] for p in modules if p not in mirrored)
+    assert len(mirrored) >= 0.8 * len(modules), f"{len(mirrored)} of {len(modules)}: {missing}"
