@@ -153,8 +153,8 @@ def test_no_import_inside_a_function_repeats_a_module_its_file_imports_at_the_to
 
 
 def _mirrors(module_path: Path) -> tuple[str, Path]:
-    """A module's dotted name and the test file of its name (``tests/<package path>/test_<name>.py``;
-    a package's is its folder's name)."""
+    """A module's dotted name and the test file of its name (``tests/<its folder>/test_<name>.py``;
+    a package's is named after its folder)."""
     parts = module_path.relative_to(ROOT).with_suffix("").parts
     if parts[-1] == "__init__":
         parts, folder = parts[:-1], parts[:-2]
