@@ -45,7 +45,7 @@ def reproduction(tmp_path_factory):
     CompletedProcess)."""
     out = tmp_path_factory.mktemp("reproduce") / "results"
     result = subprocess.run(
-        [sys.executable, "-m", "esn_fmu", "reproduce", "--seeds", "3", "--out", str(out)],
+        [sys.executable, *"-m esn_fmu reproduce --seeds 3 --out".split(), str(out)],
         capture_output=True,
         text=True,
         timeout=900,

@@ -15,10 +15,7 @@ SMALL = {"SEEDS": 3, "SWEEP_SEEDS": 2, "SWEEP_STEPS": 1500, "STEPS": 600}
 
 def test_there_are_four_notebooks():
     assert [p.stem for p in NOTEBOOKS] == [
-        "01_reproduce_figures",
-        "02_training_data_distributions",
-        "03_fmu_plant",
-        "04_mimo",
+        *"01_reproduce_figures 02_training_data_distributions 03_fmu_plant 04_mimo".split(),
     ]
 
 

@@ -60,9 +60,7 @@ def test_the_report_has_every_claim_and_every_figure(reproduction):
 
 @pytest.mark.slow
 def test_only_runs_the_chosen_scenarios(run_cli, tmp_path):
-    result = run_cli(
-        "reproduce", "--seeds", "2", "--only", "decomposition", "--out", "res", "--quiet"
-    )
+    result = run_cli(*"reproduce --seeds 2 --only decomposition --out res --quiet".split())
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in (tmp_path / "res" / "runs").iterdir()) == [
         "step-esnfb",
@@ -82,7 +80,7 @@ def test_only_runs_the_chosen_scenarios(run_cli, tmp_path):
 
 @pytest.mark.slow
 def test_an_unknown_scenario_exits_2(run_cli):
-    result = run_cli("reproduce", "--only", "fig9", "--out", "res")
+    result = run_cli(*"reproduce --only fig9 --out res".split())
     assert result.returncode == 2 and "unknown scenario" in result.stderr
 
 
@@ -143,17 +141,7 @@ def test_report_refuses_runs_of_different_seeds(reproduction, run_cli, tmp_path)
     out, _ = reproduction
     copy = _copy_results(out, tmp_path)
     result = run_cli(
-        "run",
-        "--method",
-        "esn+fb",
-        "--reference",
-        "step",
-        "--steps",
-        "3000",
-        "--seeds",
-        "2",
-        "--overwrite",
-        "--out",
+        *"run --method esn+fb --reference step --steps 3000 --seeds 2 --overwrite --out".split(),
         str(copy / "runs" / "step-esnfb"),
         "--quiet",
     )

@@ -22,17 +22,7 @@ def test_help_lists_the_commands(run_cli):
 @pytest.mark.slow
 def test_a_run_writes_parquet_logs_and_prints_a_one_line_summary(run_cli, tmp_path):
     result = run_cli(
-        "run",
-        "--method",
-        "esn+fb",
-        "--reference",
-        "tracking",
-        "--seeds",
-        "3",
-        "--steps",
-        "400",
-        "--out",
-        "runs/demo",
+        *"run --method esn+fb --reference tracking --seeds 3 --steps 400 --out runs/demo".split(),
     )
     assert result.returncode == 0, result.stderr
     lines = result.stdout.strip().splitlines()
@@ -59,7 +49,7 @@ def test_a_run_writes_parquet_logs_and_prints_a_one_line_summary(run_cli, tmp_pa
         (["--reference", "sawtooth"], "unknown reference 'sawtooth'"),
         (["--plant", "tank"], "unknown plant 'tank'"),
         (
-            ["--plant", "nonlinear2", "--switch-step", "100"],
+            [*"--plant nonlinear2 --switch-step 100".split()],
             "switch_step applies to the switching plant only",
         ),
         (["--reference", "missing.csv"], "does not exist"),
@@ -79,7 +69,7 @@ def test_bad_input_exits_2_with_a_clear_message_and_writes_nothing(
 
 def test_a_nan_in_a_reference_file_exits_2(run_cli, tmp_path):
     (tmp_path / "ref.csv").write_text("y\n1.0\nnan\n1.0\n")
-    result = run_cli("run", "--reference", "ref.csv", "--steps", "50", "--out", "runs/nan")
+    result = run_cli(*"run --reference ref.csv --steps 50 --out runs/nan".split())
     assert result.returncode == 2 and "sample 1" in result.stderr
     assert not (tmp_path / "runs").exists()
 
@@ -95,13 +85,13 @@ def test_an_existing_output_needs_overwrite(run_cli, tmp_path):
 
 def test_an_unwritable_output_exits_2(run_cli, tmp_path):
     (tmp_path / "file").write_text("")
-    result = run_cli("run", "--steps", "20", "--out", "file/run")
+    result = run_cli(*"run --steps 20 --out file/run".split())
     assert result.returncode == 2 and "not writable" in result.stderr
 
 
 @pytest.mark.slow
 def test_without_a_terminal_reproduce_logs_a_line_per_finished_run(run_cli):
-    result = run_cli("reproduce", "--seeds", "2", "--only", "decomposition", "--out", "res")
+    result = run_cli(*"reproduce --seeds 2 --only decomposition --out res".split())
     assert result.returncode == 0, result.stderr
     lines = [line for line in result.stderr.splitlines() if "esn_fmu.progress" in line]
     assert (
@@ -112,14 +102,14 @@ def test_without_a_terminal_reproduce_logs_a_line_per_finished_run(run_cli):
 
 
 def test_an_object_store_uri_without_a_bucket_is_exit_2(run_cli, tmp_path):
-    result = run_cli("run", "--out", "s3://", "--steps", "10", "--seeds", "1")
+    result = run_cli(*"run --out s3:// --steps 10 --seeds 1".split())
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "name a bucket (and a prefix) after s3://" in result.stderr
 
 
 @pytest.mark.slow
 def test_a_bad_storage_option_is_named_as_one(run_cli, tmp_path):
-    result = run_cli("run", "--out", "r", "--storage-option", "=1")
+    result = run_cli(*"run --out r --storage-option =1".split())
     assert result.returncode == 2 and "--storage-option '=1': expected KEY=VALUE" in result.stderr
 
 
@@ -130,22 +120,24 @@ def test_a_mimo_plant_runs_from_the_command_line_with_a_level_per_output(run_cli
     from esn_fmu.logs import read_log, read_manifest
 
     result = run_cli(
-        "run", "--plant", "quadruple_tank", "--reference", "step", "--step-level", "14,11",
-        "--steps", "300", "--seeds", "2", "--out", "tank", "--quiet",
+        *(
+            "run --plant quadruple_tank --reference step --step-level 14,11 --steps 300 --seeds "
+            "2 --out tank --quiet"
+        ).split(),
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     manifest = read_manifest(tmp_path / "tank")
     assert manifest["config"]["plant"] == {"name": "quadruple_tank"}
     assert manifest["signals"] == {"inputs": ["v1", "v2"], "outputs": ["h1", "h2"]}
     frame = read_log(tmp_path / "tank", columns=["y_ref", "y"])
-    assert list(frame.columns) == ["seed", "k", "y_ref[h1]", "y_ref[h2]", "y[h1]", "y[h2]"]
+    assert list(frame.columns) == [*"seed k y_ref[h1] y_ref[h2] y[h1] y[h2]".split()]
     assert set(frame["y_ref[h2]"]) == {11.0}
 
     (tmp_path / "zones.toml").write_text(
         'method = "fb"\nsteps = 100\nseeds = 1\n[plant]\nname = "two_zone"\n'
         '[reference]\nkind = "step"\nlevel = [300.0, 296.0]\n[controller]\npairing = [1, 0]\n'
     )
-    result = run_cli("run", "--config", "zones.toml", "--out", "zones", "--quiet")
+    result = run_cli(*"run --config zones.toml --out zones --quiet".split())
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "zones")["config"]["controller"]["pairing"] == [1, 0]
 
@@ -154,40 +146,40 @@ def test_a_mimo_plant_runs_from_the_command_line_with_a_level_per_output(run_cli
 @pytest.mark.parametrize(
     "flags, message",
     [
-        (["--plant", "mixing_tank", "--step-level", "1.2"], "the reference gives 1 output"),
-        (["--plant", "nonlinear1", "--step-level", "1,2"], "the reference gives 2 output"),
+        ([*"--plant mixing_tank --step-level 1.2".split()], "the reference gives 1 output"),
+        ([*"--plant nonlinear1 --step-level 1,2".split()], "the reference gives 2 output"),
         (
-            ["--plant", "two_zone", "--step-level", "300,296", "--pairing", "0,5"],
+            [*"--plant two_zone --step-level 300,296 --pairing 0,5".split()],
             r"pairing=\(0, 5\): give each of the 2 inputs \(P1, P2\)",
         ),
-        (["--plant", "two_zone", "--step-level", "300,x"], "one per output separated by commas"),
+        ([*"--plant two_zone --step-level 300,x".split()], "one per output separated by commas"),
         (["--plant", "triple_tank"], "triple_tank"),
         (
-            ["--plant", "two_zone", "--step-level", "300,296", "--gain-p", "1,x"],
+            [*"--plant two_zone --step-level 300,296 --gain-p 1,x".split()],
             "a row of gains per input, the rows separated by ';'",
         ),
         (
-            ["--plant", "two_zone", "--step-level", "300,296", "--gain-p", "1,1"],
+            [*"--plant two_zone --step-level 300,296 --gain-p 1,1".split()],
             r"gain_p is 1 x 2: the plant has 2 input\(s\) \(P1, P2\)",
         ),
         (
-            ["--plant", "two_zone", "--step-level", "300,296", "--gain-p", "0,1;1,0"]
+            [*"--plant two_zone --step-level 300,296 --gain-p 0,1;1,0".split()]
             + ["--pairing", "1,0"],
             "left out when gain_p is given",
         ),
         (
-            ["--plant", "two_zone", "--step-level", "300,296", "--gain-p", "1,0;0,1"]
+            [*"--plant two_zone --step-level 300,296 --gain-p 1,0;0,1".split()]
             + ["--gain-p", "0,1;1,0"],
             "--gain-p was given twice",
         ),
-        (["--plant", "nonlinear1", "--gain-p", "1"], "a gain matrix is for a plant with several"),
+        ([*"--plant nonlinear1 --gain-p 1".split()], "a gain matrix is for a plant with several"),
     ],
 )
 def test_a_mimo_loop_that_cannot_be_closed_is_exit_2_and_nothing_written(
     run_cli, tmp_path, flags, message
 ):
     result = run_cli(
-        "run", *flags, "--reference", "step", "--steps", "50", "--seeds", "1", "--out", "r"
+        "run", *flags, *"--reference step --steps 50 --seeds 1 --out r".split()
     )  # fmt: skip
     assert result.returncode == 2, result.stderr
     assert re.search(message, result.stderr), result.stderr
@@ -202,16 +194,19 @@ def test_a_gain_matrix_closes_a_plant_of_two_inputs_and_one_output(run_cli, tmp_
     from plant_models.fmus import build_fmu
 
     result = run_cli(
-        "run", "--fmu", str(build_fmu("quadruple_tank", 2)), "--input", "v1,v2",
-        "--output", "h1", "--gain-p", "1;1", "--reference", "step", "--step-level", "14",
-        "--steps", "1000", "--seeds", "1", "--out", "r", "--quiet",
+        "run", "--fmu", str(build_fmu("quadruple_tank", 2)), *(
+                                                                 "--input v1,v2 --output h1 "
+                                                                 "--gain-p 1;1 --reference step "
+                                                                 "--step-level 14 --steps 1000 "
+                                                                 "--seeds 1 --out r --quiet"
+                                                             ).split(),
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     manifest = read_manifest(tmp_path / "r")
     assert manifest["signals"] == {"inputs": ["v1", "v2"], "outputs": ["h1"]}
     assert manifest["config"]["controller"]["gain_p"] == [[1.0], [1.0]]
     log = read_log(tmp_path / "r", columns=["y", "u_bar"])
-    assert list(log.columns) == ["seed", "k", "y[h1]", "u_bar[v1]", "u_bar[v2]"]
+    assert list(log.columns) == [*"seed k y[h1] u_bar[v1] u_bar[v2]".split()]
     assert (log["y[h1]"].iloc[-100:] - 14.0).abs().mean() < 0.5
 
 
@@ -222,7 +217,7 @@ def test_a_study_file_gives_the_gain_matrix_as_a_list_of_rows(run_cli, tmp_path)
         '[reference]\nkind = "step"\nlevel = [1.2, 55.0]\n'
         "[controller]\ngain_p = [[1, 1], [1, -1]]\ngain_d = [[0, 0], [0, 0]]\n"
     )
-    result = run_cli("run", "--config", "mix.toml", "--out", "mix", "--quiet")
+    result = run_cli(*"run --config mix.toml --out mix --quiet".split())
     assert result.returncode == 0, result.stderr
     saved = read_manifest(tmp_path / "mix")["config"]["controller"]
     assert (saved["gain_p"], saved["gain_d"]) == ([[1.0, 1.0], [1.0, -1.0]], [[0.0, 0.0]] * 2)
@@ -238,8 +233,10 @@ def test_tune_tunes_a_mimo_plant_on_the_mean_of_its_outputs_errors(run_cli, tmp_
     from esn_fmu.tuning import objective, seed_errors
 
     result = run_cli(
-        "tune", "--plant", "two_zone", "--reference", "step", "--step-level", "300,296",
-        "--trials", "2", "--seeds", "2", "--steps", "200", "--out", "study",
+        *(
+            "tune --plant two_zone --reference step --step-level 300,296 --trials 2 --seeds 2 "
+            "--steps 200 --out study"
+        ).split(),
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "study" / "tune.json").read_text())
@@ -248,7 +245,7 @@ def test_tune_tunes_a_mimo_plant_on_the_mean_of_its_outputs_errors(run_cli, tmp_
     per_output = [
         seed_errors(
             log[["seed", "k", f"y_ref[{t}]", f"y[{t}]"]].set_axis(
-                ["seed", "k", "y_ref", "y"], axis=1
+                [*"seed k y_ref y".split()], axis=1
             ),
             200,
         )
@@ -259,7 +256,7 @@ def test_tune_tunes_a_mimo_plant_on_the_mean_of_its_outputs_errors(run_cli, tmp_
         mean[column] = (per_output[0][column] + per_output[1][column]) / 2
     assert given["value"] == pytest.approx(objective(mean), rel=1e-12)
     assert np.isfinite(summary["best"]["value"])
-    best = run_cli("run", "--config", "study/best.toml", "--out", "again", "--quiet")
+    best = run_cli(*"run --config study/best.toml --out again --quiet".split())
     assert best.returncode == 0, best.stderr
     assert (tmp_path / "study" / "report" / "best_vs_given.png").is_file()
 
@@ -277,7 +274,7 @@ def test_a_mimo_fmu_runs_from_the_command_line_as_the_built_in_plant(run_cli, tm
     fmu = build_fmu("quadruple_tank", 3)
     common = ("--reference", "step", "--step-level", "14,11", "--steps", "200", "--seeds", "2")
     result = run_cli(
-        "run", "--fmu", str(fmu), "--input", "v1", "--input", "v2", "--output", "h1,h2",
+        "run", "--fmu", str(fmu), *"--input v1 --input v2 --output h1,h2".split(),
         *common, "--out", "fmu", "--quiet",
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
@@ -286,7 +283,7 @@ def test_a_mimo_fmu_runs_from_the_command_line_as_the_built_in_plant(run_cli, tm
     assert manifest["signals"] == {"inputs": ["v1", "v2"], "outputs": ["h1", "h2"]}
     assert manifest["config"]["plant"]["fmu"]["inputs"] == ["v1", "v2"]
     got, want = read_log(tmp_path / "fmu"), read_log(tmp_path / "model")
-    columns = ["y[h1]", "y[h2]", "u[v1]", "u[v2]", "u_b[v2]", "y_ref[h1]"]
+    columns = [*"y[h1] y[h2] u[v1] u[v2] u_b[v2] y_ref[h1]".split()]
     pd.testing.assert_frame_equal(got[columns], want[columns])
 
     (tmp_path / "tank.toml").write_text(
@@ -294,7 +291,7 @@ def test_a_mimo_fmu_runs_from_the_command_line_as_the_built_in_plant(run_cli, tm
         'inputs = ["v1", "v2"]\noutputs = ["h1", "h2"]\n'
         '[reference]\nkind = "step"\nlevel = [14.0, 11.0]\n'
     )
-    assert run_cli("run", "--config", "tank.toml", "--out", "toml", "--quiet").returncode == 0
+    assert run_cli(*"run --config tank.toml --out toml --quiet".split()).returncode == 0
     pd.testing.assert_frame_equal(read_log(tmp_path / "toml"), got)
 
 
@@ -302,10 +299,10 @@ def test_a_mimo_fmu_runs_from_the_command_line_as_the_built_in_plant(run_cli, tm
 @pytest.mark.parametrize(
     "flags, message",
     [
-        (["--input", "v1", "--input", "v2", "--output", "h1"], "give a gain matrix of 2 x 1"),
-        (["--input", "v1,v1", "--output", "h1,h2"], "v1 are named twice"),
-        (["--input", "v1,v2", "--output", "h1,h2", "--scaling", "identify"], "excites one input"),
-        (["--input", "v1,v2", "--output", "h1,h2", "--step-level", "14"], "gives 1 output"),
+        ([*"--input v1 --input v2 --output h1".split()], "give a gain matrix of 2 x 1"),
+        ([*"--input v1,v1 --output h1,h2".split()], "v1 are named twice"),
+        ([*"--input v1,v2 --output h1,h2 --scaling identify".split()], "excites one input"),
+        ([*"--input v1,v2 --output h1,h2 --step-level 14".split()], "gives 1 output"),
     ],
 )
 def test_a_mimo_fmu_loop_that_cannot_run_is_exit_2_and_nothing_written(
@@ -316,7 +313,7 @@ def test_a_mimo_fmu_loop_that_cannot_run_is_exit_2_and_nothing_written(
     result = run_cli(
         "run", "--fmu", str(build_fmu("quadruple_tank", 2)), *flags, "--reference", "step",
         *([] if "--step-level" in flags else ["--step-level", "14,11"]),
-        "--steps", "50", "--seeds", "1", "--out", "r",
+        *"--steps 50 --seeds 1 --out r".split(),
     )  # fmt: skip
     assert result.returncode == 2, result.stderr
     assert message in result.stderr, result.stderr

@@ -40,17 +40,9 @@ def test_a_new_field_is_overridden_from_the_command_line_with_set(tmp_path, dumm
     out = tmp_path / "r"
     code = main(
         [
-            "run",
-            "--method",
-            "fb",
-            "--steps",
-            "20",
-            "--seeds",
-            "2",
-            "--quiet",
-            "--set",
-            "controller.dummy_gain=0.5",
-            "--out",
+            *(
+                "run --method fb --steps 20 --seeds 2 --quiet --set controller.dummy_gain=0.5 --out"
+            ).split(),
             str(out),
         ]
     )
@@ -71,10 +63,7 @@ def test_a_new_field_is_read_from_a_toml_study_file_and_the_command_line_overrid
                 "run",
                 "--config",
                 str(study),
-                "--quiet",
-                "--set",
-                "controller.dummy_gain=2",
-                "--out",
+                *"--quiet --set controller.dummy_gain=2 --out".split(),
                 str(tmp_path / "b"),
             ]
         )

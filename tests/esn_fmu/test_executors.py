@@ -56,18 +56,7 @@ def test_local_processes_give_the_same_parquet_row_for_row(in_process, tmp_path)
 @pytest.mark.slow
 def test_the_cli_runs_on_a_local_dask_cluster(run_cli, tmp_path):
     result = run_cli(
-        "run",
-        "--seeds",
-        "8",
-        "--steps",
-        "100",
-        "--chunk-size",
-        "4",
-        "--dask-local",
-        "2",
-        "--out",
-        "dask",
-        "--quiet",
+        *"run --seeds 8 --steps 100 --chunk-size 4 --dask-local 2 --out dask --quiet".split(),
     )
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "dask")["status"] == "complete"
@@ -101,18 +90,10 @@ def _kill_midway(args: list[str], out: Path, cwd: Path) -> None:
 @pytest.mark.slow
 def test_a_run_killed_with_sigkill_reads_back_cleanly_and_resume_completes_it(run_cli, tmp_path):
     args = [
-        "run",
-        "--method",
-        "esn+fb",
-        "--seeds",
-        "48",
-        "--steps",
-        "3000",
-        "--chunk-size",
-        "4",
-        "--quiet",
-        "--executor",
-        "inprocess",
+        *(
+            "run --method esn+fb --seeds 48 --steps 3000 --chunk-size 4 --quiet --executor "
+            "inprocess"
+        ).split(),
     ]
     out = tmp_path / "killed"
     _kill_midway([*args, "--out", str(out)], out, tmp_path)
@@ -133,8 +114,8 @@ def test_a_run_killed_with_sigkill_reads_back_cleanly_and_resume_completes_it(ru
 
 @pytest.mark.slow
 def test_resume_refuses_different_settings(run_cli, tmp_path):
-    assert run_cli("run", "--seeds", "4", "--steps", "50", "--out", "r", "--quiet").returncode == 0
-    result = run_cli("run", "--seeds", "4", "--steps", "60", "--out", "r", "--resume")
+    assert run_cli(*"run --seeds 4 --steps 50 --out r --quiet".split()).returncode == 0
+    result = run_cli(*"run --seeds 4 --steps 60 --out r --resume".split())
     assert result.returncode == 2 and "different config" in result.stderr
 
 
@@ -254,26 +235,12 @@ def test_the_coordinator_parses_the_model_description_once_and_its_workers_never
     result = subprocess.run(
         [
             sys.executable,
-            "-m",
-            "esn_fmu",
-            "run",
-            "--fmu",
+            *"-m esn_fmu run --fmu".split(),
             str(fmu),
-            "--step-level",
-            "298.15",
-            "--seeds",
-            "6",
-            "--chunk-size",
-            "2",
-            "--steps",
-            "30",
-            "--executor",
-            "processes",
-            "--workers",
-            "2",
-            "--out",
-            "r",
-            "--quiet",
+            *(
+                "--step-level 298.15 --seeds 6 --chunk-size 2 --steps 30 --executor processes "
+                "--workers 2 --out r --quiet"
+            ).split(),
         ],
         cwd=tmp_path,
         env=env,

@@ -696,11 +696,7 @@ def test_a_fresh_controller_exported_from_a_config_is_a_fresh_run_of_that_seed(t
                 "run",
                 "--config",
                 str(study),
-                "--seeds",
-                "1",
-                "--seed-start",
-                "9",
-                "--out",
+                *"--seeds 1 --seed-start 9 --out".split(),
                 str(expected_run),
                 "--quiet",
             ]
@@ -719,13 +715,11 @@ def test_the_command_line_exports_a_mimo_controller_from_a_run_and_from_a_study_
     tmp_path, monkeypatch
 ):
     monkeypatch.chdir(tmp_path)
-    run_argv = ["run", "--plant", "two_zone", "--steps", "60", "--seeds", "1", "--quiet"]
+    run_argv = [*"run --plant two_zone --steps 60 --seeds 1 --quiet".split()]
     assert main([*run_argv, "--out", "r"]) == 0
-    assert main(["export-controller", "--from", "r", "--seed", "0", "--out", "a.fmu"]) == 0
+    assert main([*"export-controller --from r --seed 0 --out a.fmu".split()]) == 0
     (tmp_path / "study.toml").write_text('method = "esn+fb"\n[plant]\nname = "two_zone"\n')
-    assert (
-        main(["export-controller", "--config", "study.toml", "--seed", "0", "--out", "b.fmu"]) == 0
-    )
+    assert main([*"export-controller --config study.toml --seed 0 --out b.fmu".split()]) == 0
     for fmu in ("a.fmu", "b.fmu"):
         md = read_model_description(tmp_path / fmu)
         names = {v.name.split("[")[0] for v in md.modelVariables}
@@ -739,12 +733,12 @@ def test_the_command_line_exports_a_mimo_controller_from_a_run_and_from_a_study_
     "argv, message",
     [
         (["--seed", "99"], "seed 99 is not in the run"),
-        (["--seed", "2", "--step", "301"], "the run took 300 steps"),
-        (["--seed", "2", "--step", "150"], "saved no controller"),
-        (["--seed", "2", "--out", "c.txt"], "ends in .fmu"),
-        (["--seed", "2", "--fmi", "1"], "invalid choice"),
+        ([*"--seed 2 --step 301".split()], "the run took 300 steps"),
+        ([*"--seed 2 --step 150".split()], "saved no controller"),
+        ([*"--seed 2 --out c.txt".split()], "ends in .fmu"),
+        ([*"--seed 2 --fmi 1".split()], "invalid choice"),
         # a controller is co-simulation only: model exchange's options make no sense for it
-        (["--seed", "2", "--interface", "me"], "unrecognized arguments: --interface me"),
+        ([*"--seed 2 --interface me".split()], "unrecognized arguments: --interface me"),
     ],
 )
 def test_bad_input_to_the_exporter_is_exit_2_with_a_message_and_nothing_written(
@@ -776,7 +770,7 @@ def test_a_c_compiler_that_cannot_build_is_exit_1_with_a_message_and_nothing_wri
     out.mkdir()
     monkeypatch.chdir(out)
     run_dir = paper_controller[1].parent / "trained" / "esn+fb"
-    code = main(["export-controller", "--from", str(run_dir), "--seed", "2", "--out", "c.fmu"])
+    code = main(["export-controller", "--from", str(run_dir), *"--seed 2 --out c.fmu".split()])
     err = capsys.readouterr().err
     assert code == 1 and "export-controller failed: the C compiler" in err, err
     assert "Traceback" not in err and list(out.iterdir()) == []
@@ -794,7 +788,7 @@ def test_a_controller_of_an_fmi2_plant_with_vector_element_names_exports(
     )
     run(config, [0], tmp_path / "r", executor="inprocess")
     monkeypatch.chdir(tmp_path)
-    code = main(["export-controller", "--from", "r", "--seed", "0", "--out", "c.fmu"])
+    code = main([*"export-controller --from r --seed 0 --out c.fmu".split()])
     assert code == 0, capsys.readouterr().err
     assert validate_fmu(str(tmp_path / "c.fmu")) == []
 

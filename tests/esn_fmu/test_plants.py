@@ -179,7 +179,7 @@ def test_a_plant_factory_whose_plant_is_not_a_whole_plant_is_refused_before_anyt
 
 
 @pytest.mark.parametrize(
-    "name", ["quadruple_tank", "quadruple_tank_nmp", "two_zone", "mixing_tank"]
+    "name", [*"quadruple_tank quadruple_tank_nmp two_zone mixing_tank".split()]
 )
 def test_every_mimo_plant_follows_the_protocol_with_its_dimensions(name):
     from esn_fmu import MimoPlant

@@ -47,26 +47,13 @@ def test_the_command_line_overrides_the_declared_range_and_refuses_an_empty_one(
         "run",
         "--fmu",
         str(fmu),
-        "--input-max",
-        "0.2",
-        "--method",
-        "esn+fb",
-        "--reference",
-        "step",
-        "--steps",
-        "300",
-        "--seeds",
-        "2",
-        "--out",
-        "r",
+        *"--input-max 0.2 --method esn+fb --reference step --steps 300 --seeds 2 --out r".split(),
     )
     assert result.returncode == 0, result.stderr
     from esn_fmu import read_log
 
     assert read_log(tmp_path / "r")["u_bar"].max() == 0.2
-    bad = run_cli(
-        "run", "--fmu", str(fmu), "--input-min", "0.5", "--input-max", "0.2", "--out", "b"
-    )
+    bad = run_cli("run", "--fmu", str(fmu), *"--input-min 0.5 --input-max 0.2 --out b".split())
     assert (
         bad.returncode == 2 and "input 'u': input_min=0.5 must be below input_max=0.2" in bad.stderr
     )
@@ -79,12 +66,7 @@ def test_a_declared_range_that_is_empty_is_refused_naming_the_input(run_cli, tmp
         "run",
         "--fmu",
         str(_with_input_range(tmp_path, 1, 0.5)),
-        "--steps",
-        "20",
-        "--seeds",
-        "1",
-        "--out",
-        "r",
+        *"--steps 20 --seeds 1 --out r".split(),
     )
     assert (
         result.returncode == 2 and "input 'u'" in result.stderr and "Traceback" not in result.stderr
@@ -256,7 +238,7 @@ def test_identify_excites_the_plant_once_logs_it_and_scales_the_output_by_what_i
         isolate=False,
     )
     table = read_identification(tmp_path / "r")
-    assert list(table.columns) == ["k", "t", "u", "y"] and len(table) == 40
+    assert list(table.columns) == [*"k t u y".split()] and len(table) == 40
     assert (table["u"][:20] == 100.0).all() and (
         table["u"][20:] == 0.0
     ).all()  # the range's top, then its bottom
@@ -294,14 +276,7 @@ def test_identify_refuses_an_input_without_a_range_and_a_plant_that_does_not_res
         "run",
         "--fmu",
         str(tank),
-        "--scaling",
-        "identify",
-        "--steps",
-        "20",
-        "--seeds",
-        "1",
-        "--out",
-        "r",
+        *"--scaling identify --steps 20 --seeds 1 --out r".split(),
     )
     assert result.returncode == 2, result.stderr
     assert (
@@ -312,20 +287,10 @@ def test_identify_refuses_an_input_without_a_range_and_a_plant_that_does_not_res
         "run",
         "--fmu",
         str(build_fmu("typed_plant", 2)),
-        "--param",
-        "enabled=false",
-        "--scaling",
-        "identify",
-        "--input-min",
-        "0",
-        "--input-max",
-        "1",
-        "--steps",
-        "20",
-        "--seeds",
-        "1",
-        "--out",
-        "d",
+        *(
+            "--param enabled=false --scaling identify --input-min 0 --input-max 1 --steps 20 "
+            "--seeds 1 --out d"
+        ).split(),
     )
     assert dead.returncode == 2, dead.stderr
     assert (
@@ -358,18 +323,9 @@ def test_a_room_heater_in_kelvin_and_watts_is_controlled_with_only_the_fmu_and_t
         "run",
         "--fmu",
         str(build_fmu("room_heater", 2)),
-        "--method",
-        "esn+fb",
-        "--reference",
-        "step",
-        "--step-level",
-        "298.15",
-        "--steps",
-        "1500",
-        "--seeds",
-        "3",
-        "--out",
-        "r",
+        *(
+            "--method esn+fb --reference step --step-level 298.15 --steps 1500 --seeds 3 --out r"
+        ).split(),
     )
     assert result.returncode == 0, result.stderr
     log = read_log(tmp_path / "r")
@@ -383,20 +339,10 @@ def test_a_room_heater_in_kelvin_and_watts_is_controlled_with_only_the_fmu_and_t
         "run",
         "--fmu",
         str(build_fmu("room_heater", 2)),
-        "--scaling",
-        "none",
-        "--method",
-        "fb",
-        "--reference",
-        "step",
-        "--step-level",
-        "298.15",
-        "--steps",
-        "200",
-        "--seeds",
-        "1",
-        "--out",
-        "n",
+        *(
+            "--scaling none --method fb --reference step --step-level 298.15 --steps 200 --seeds "
+            "1 --out n"
+        ).split(),
     )
     assert none.returncode == 0, none.stderr
     assert read_manifest(tmp_path / "n")["scaling"]["output_scale"] == 1.0
@@ -483,7 +429,7 @@ def test_an_output_declaring_an_empty_range_is_exit_2_naming_it(run_cli, tmp_pat
     args = (
         [str(fmu)]
         if command == "inspect"
-        else ["--fmu", str(fmu), "--steps", "20", "--seeds", "1", "--out", "r"]
+        else ["--fmu", str(fmu), *"--steps 20 --seeds 1 --out r".split()]
     )
     result = run_cli(command, *args)
     assert "Traceback" not in result.stderr
@@ -500,17 +446,7 @@ def test_an_output_declaring_an_empty_range_runs_with_its_map_given(run_cli, tmp
         "run",
         "--fmu",
         str(fmu),
-        "--steps",
-        "20",
-        "--seeds",
-        "1",
-        "--out",
-        "r",
-        "--quiet",
-        "--output-scale",
-        "1",
-        "--output-offset",
-        "0",
+        *"--steps 20 --seeds 1 --out r --quiet --output-scale 1 --output-offset 0".split(),
     )
     assert result.returncode == 0, result.stderr
 
@@ -526,7 +462,7 @@ def test_an_input_declaring_a_start_that_is_no_number_is_exit_2_naming_it(run_cl
     with zipfile.ZipFile(tmp_path / "start.fmu", "w") as z:
         for n, data in items.items():
             z.writestr(n, data)
-    result = run_cli("run", "--fmu", "start.fmu", "--steps", "20", "--seeds", "1", "--out", "r")
+    result = run_cli(*"run --fmu start.fmu --steps 20 --seeds 1 --out r".split())
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert f"the input 'u' declares start={start!r}, not a finite number" in result.stderr
 
@@ -600,10 +536,8 @@ def test_the_default_scales_a_modelica_temperature_by_the_step_not_by_its_declar
 
     out = tmp_path / "r"
     fmu = build_fmu("room_heater", 2)
-    assert main(
-        ["run", "--fmu", str(fmu), "--step-level", "298.15", "--steps", "3000", "--seeds", "4",
-         "--out", str(out), "--quiet", "--no-isolate"]
-    ) == 0  # fmt: skip
+    flags = "--step-level 298.15 --steps 3000 --seeds 4 --quiet --no-isolate".split()
+    assert main(["run", "--fmu", str(fmu), *flags, "--out", str(out)]) == 0
     scaling = read_manifest(out)["scaling"]
     assert scaling["mode"] == "visited"
     assert scaling["basis"]["source"] == "visited"
@@ -657,11 +591,11 @@ def test_a_declared_range_forty_times_the_step_is_warned_about_once_in_run_and_i
         assert len(warned) == (scaling == "declared")
     assert "'y' declares [200, 400] K, 40x the region" in warned[0] and "[0, 5] K" in warned[0]
     assert read_manifest(tmp_path / "visited")["scaling"]["basis"]["source"] == "visited"
-    shown = run_cli("inspect", str(fmu), "--step-size", "0.1", "--step-level", "5")
+    shown = run_cli("inspect", str(fmu), *"--step-size 0.1 --step-level 5".split())
     assert shown.returncode == 0, shown.stderr
     assert "warning: the output 'y' declares [200, 400] K, 40x the region" in shown.stdout
     assert "from the region the reference visits, [0, 5]" in shown.stdout
-    quiet = run_cli("inspect", str(fmu), "--step-size", "0.1", "--step-level", "250")
+    quiet = run_cli("inspect", str(fmu), *"--step-size 0.1 --step-level 250".split())
     assert "warning" not in quiet.stdout
 
 
@@ -762,7 +696,7 @@ def test_a_mimo_fmu_tracks_on_what_its_outputs_reach_as_the_built_in_plant_does(
         run_cli("run", "--plant", "two_zone", *common, "--out", "model", "--quiet").returncode == 0
     )
     got, want = read_log(tmp_path / "fmu"), read_log(tmp_path / "model")
-    columns = ["y_ref[T1]", "y_ref[T2]", "y[T1]", "u[P2]"]
+    columns = [*"y_ref[T1] y_ref[T2] y[T1] u[P2]".split()]
     pd.testing.assert_frame_equal(got[columns], want[columns])
     for name in ("y_ref[T1]", "y_ref[T2]"):
         assert 293.0 < got[name].min() < got[name].max() < 320.0

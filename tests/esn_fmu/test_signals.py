@@ -61,10 +61,7 @@ def test_each_element_has_a_row_of_its_own_in_the_order_of_the_logged_signals():
 
 def test_a_signal_name_stands_for_all_its_elements_and_an_elements_column_for_itself():
     assert TWO_BY_THREE.expand(["seed", "u_bar", "y[h2]"]) == [
-        "seed",
-        "u_bar[v1]",
-        "u_bar[v2]",
-        "y[h2]",
+        *"seed u_bar[v1] u_bar[v2] y[h2]".split(),
     ]
     assert SISO.expand(["y", "u_bar"]) == ["y", "u_bar"]
 
@@ -148,17 +145,13 @@ def test_a_saved_layout_is_what_the_readers_read_by(tmp_path):
     assert SignalLayout.of_record(read_manifest(path)["signals"]) == TWO_BY_THREE
 
     log = read_log(path, columns=["y", "u_b[v2]"])
-    assert list(log.columns) == ["seed", "k", "y[h1]", "y[h2]", "y[h3]", "u_b[v2]"]
+    assert list(log.columns) == [*"seed k y[h1] y[h2] y[h3] u_b[v2]".split()]
     np.testing.assert_array_equal(log["y[h2]"], signals[:, 1, :].ravel())
     assert list(read_prior(path, columns=["y_ref"]).columns) == [
-        "seed",
-        "k",
-        "y_ref[h1]",
-        "y_ref[h2]",
-        "y_ref[h3]",
+        *"seed k y_ref[h1] y_ref[h2] y_ref[h3]".split(),
     ]
     (group,) = iter_row_groups(path, ["seed", "k", "u_bar"])
-    assert list(group) == ["seed", "k", "u_bar[v1]", "u_bar[v2]"]
+    assert list(group) == [*"seed k u_bar[v1] u_bar[v2]".split()]
     np.testing.assert_array_equal(group["u_bar[v2]"], signals[:, 9, :].ravel())
     # the part on disk has the layout's schema and nothing else
     part = pq.read_schema(path / "log" / "part-00000.parquet")
@@ -206,7 +199,7 @@ def test_a_mimo_run_logs_each_element_saves_its_controllers_and_continues_exactl
     errors = [np.abs(last[f"y_ref[{h}]"] - last[f"y[{h}]"]) for h in ("h1", "h2")]
     assert whole.final_mean_abs_error == pytest.approx(np.concatenate(errors).mean(), rel=1e-12)
     log = read_log(tmp_path / "whole", columns=["y", "u_bar"])
-    assert list(log.columns) == ["seed", "k", "y[h1]", "y[h2]", "u_bar[v1]", "u_bar[v2]"]
+    assert list(log.columns) == [*"seed k y[h1] y[h2] u_bar[v1] u_bar[v2]".split()]
     assert read_manifest(tmp_path / "whole")["signals"] == {
         "inputs": ["v1", "v2"],
         "outputs": ["h1", "h2"],

@@ -72,7 +72,7 @@ def s3_endpoint():
     """moto's S3 server in a process of its own, on a free port."""
     port = _free_port()
     with _server(
-        [sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
+        [sys.executable, *"-m moto.server -H 127.0.0.1 -p".split(), str(port)],
         port,
         "moto's server",
     ):
@@ -112,16 +112,7 @@ def test_a_run_to_s3_equals_the_same_run_written_locally_read_back_by_esn_fmu_an
     run_cli, bucket, local_run, s3_endpoint, tmp_path
 ):
     result = run_cli(
-        "run",
-        "--method",
-        "esn+fb",
-        "--steps",
-        "300",
-        "--seeds",
-        "8",
-        "--chunk-size",
-        "2",
-        "--out",
+        *"run --method esn+fb --steps 300 --seeds 8 --chunk-size 2 --out".split(),
         f"s3://{bucket}/runs/r1",
         "--quiet",
     )
@@ -175,12 +166,7 @@ def test_a_study_file_gives_storage_options_and_a_flag_overrides_one(
         'method = "fb"\nsteps = 20\n[storage_options]\nendpoint_url = "http://127.0.0.1:1"\n'
     )
     args = [
-        "run",
-        "--config",
-        "study.toml",
-        "--seeds",
-        "2",
-        "--out",
+        *"run --config study.toml --seeds 2 --out".split(),
         f"s3://{bucket}/toml",
         "--quiet",
     ]
@@ -197,14 +183,7 @@ def test_a_study_file_gives_storage_options_and_a_flag_overrides_one(
 @pytest.mark.slow
 def test_an_existing_run_on_s3_is_refused_then_replaced_with_overwrite(run_cli, bucket):
     args = [
-        "run",
-        "--method",
-        "fb",
-        "--steps",
-        "20",
-        "--seeds",
-        "2",
-        "--out",
+        *"run --method fb --steps 20 --seeds 2 --out".split(),
         f"s3://{bucket}/r",
         "--quiet",
     ]
@@ -221,14 +200,7 @@ def test_overwrite_on_s3_refuses_a_prefix_holding_objects_esn_fmu_did_not_write(
     import s3fs
 
     args = [
-        "run",
-        "--method",
-        "fb",
-        "--steps",
-        "20",
-        "--seeds",
-        "2",
-        "--out",
+        *"run --method fb --steps 20 --seeds 2 --out".split(),
         f"s3://{bucket}/r",
         "--quiet",
     ]
@@ -243,9 +215,7 @@ def test_overwrite_on_s3_refuses_a_prefix_holding_objects_esn_fmu_did_not_write(
 
 @pytest.mark.slow
 def test_a_missing_bucket_is_exit_2_before_anything_is_written(run_cli, bucket):
-    result = run_cli(
-        "run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "s3://no-such-bucket/r"
-    )
+    result = run_cli(*"run --method fb --steps 20 --seeds 2 --out s3://no-such-bucket/r".split())
     assert (
         result.returncode == 2 and "the bucket 'no-such-bucket' does not exist" in result.stderr
     ), result.stderr
@@ -257,16 +227,7 @@ def test_a_deleted_part_object_is_a_clean_error_and_resume_restores_the_run(
 ):
     uri = f"s3://{bucket}/damaged"
     args = [
-        "run",
-        "--method",
-        "esn+fb",
-        "--steps",
-        "300",
-        "--seeds",
-        "8",
-        "--chunk-size",
-        "2",
-        "--out",
+        *"run --method esn+fb --steps 300 --seeds 8 --chunk-size 2 --out".split(),
         uri,
         "--quiet",
     ]
@@ -284,16 +245,7 @@ def test_a_deleted_part_object_is_a_clean_error_and_resume_restores_the_run(
 def test_a_replaced_part_object_is_found_by_its_hash_on_resume(run_cli, bucket, local_run):
     uri = f"s3://{bucket}/changed"
     args = [
-        "run",
-        "--method",
-        "esn+fb",
-        "--steps",
-        "300",
-        "--seeds",
-        "8",
-        "--chunk-size",
-        "2",
-        "--out",
+        *"run --method esn+fb --steps 300 --seeds 8 --chunk-size 2 --out".split(),
         uri,
         "--quiet",
     ]
@@ -317,7 +269,7 @@ def test_one_writer_per_run_on_s3_a_lock_object_refuses_a_second_and_break_lock_
     run_cli, bucket
 ):
     uri = f"s3://{bucket}/locked"
-    args = ["run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri, "--quiet"]
+    args = [*"run --method fb --steps 20 --seeds 2 --out".split(), uri, "--quiet"]
     with locate(uri).lock():  # another writer holds the run
         refused = run_cli(*args)
         assert refused.returncode == 2, refused.stderr
@@ -360,9 +312,7 @@ def test_break_lock_refuses_the_lock_of_a_live_writer(run_cli, bucket, holder):
         else {"host": "elsewhere", "pid": 1, "token": "t", "renewed": time.time()}
     )
     _store().pipe_file(f"{bucket}/.live.lock", json.dumps(live).encode())
-    result = run_cli(
-        "run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri, "--break-lock"
-    )
+    result = run_cli(*"run --method fb --steps 20 --seeds 2 --out".split(), uri, "--break-lock")
     assert result.returncode == 2 and "--break-lock: the lock on" in result.stderr
     assert "is held by a live writer" in result.stderr and "Traceback" not in result.stderr
     assert json.loads(_store().cat_file(f"{bucket}/.live.lock")) == live  # untouched
@@ -375,14 +325,7 @@ def test_break_lock_takes_the_lock_of_a_dead_process_on_this_host_at_once(run_cl
     dead = {"host": socket.gethostname(), "pid": _dead_pid(), "token": "t", "renewed": time.time()}
     _store().pipe_file(f"{bucket}/.dead.lock", json.dumps(dead).encode())
     result = run_cli(
-        "run",
-        "--method",
-        "fb",
-        "--steps",
-        "20",
-        "--seeds",
-        "2",
-        "--out",
+        *"run --method fb --steps 20 --seeds 2 --out".split(),
         uri,
         "--break-lock",
         "--quiet",
@@ -444,7 +387,7 @@ def _can_hide_directories() -> str | None:
     if shutil.which("unshare") is None:
         return "no unshare(1)"
     probe = subprocess.run(
-        ["unshare", "--mount", "--propagation", "private", "true"], capture_output=True
+        [*"unshare --mount --propagation private true".split()], capture_output=True
     )
     if probe.returncode != 0:
         return f"unshare --mount is not permitted here ({probe.stderr.decode().strip()[:100]})"
@@ -455,7 +398,7 @@ def _can_hide_directories() -> str | None:
 def scheduler():
     port = _free_port()
     with _server(
-        ["dask", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+        [*"dask scheduler --host 127.0.0.1 --port".split(), str(port), "--no-dashboard"],
         port,
         "the dask scheduler",
     ):
@@ -471,16 +414,12 @@ def _start_worker(
         "dask",
         "worker",
         address,
-        "--nthreads",
-        "1",
-        "--no-nanny",
-        "--no-dashboard",
-        "--name",
+        *"--nthreads 1 --no-nanny --no-dashboard --name".split(),
         name,
     ]
     if hide is not None:
         script = f"mount -t tmpfs tmpfs {hide} && exec {' '.join(command)}"
-        command = ["unshare", "--mount", "--propagation", "private", "sh", "-c", script]
+        command = [*"unshare --mount --propagation private sh -c".split(), script]
     return subprocess.Popen(
         command,
         env=env,
@@ -527,15 +466,7 @@ def test_a_cluster_whose_worker_cannot_see_the_coordinator_runs_an_fmu_to_s3_equ
         args = [
             "--fmu",
             str(fmu),
-            "--method",
-            "esn+fb",
-            "--steps",
-            "300",
-            "--seeds",
-            "12",
-            "--chunk-size",
-            "3",
-            "--quiet",
+            *"--method esn+fb --steps 300 --seeds 12 --chunk-size 3 --quiet".split(),
         ]
         result = subprocess.run(
             [
@@ -600,18 +531,9 @@ def test_a_worker_killed_mid_run_loses_no_chunk_and_duplicates_none(
         coordinator = subprocess.Popen(
             [
                 sys.executable,
-                "-m",
-                "esn_fmu",
-                "run",
-                "--method",
-                "esn+fb",
-                "--steps",
+                *"-m esn_fmu run --method esn+fb --steps".split(),
                 str(STEPS_KILLED),
-                "--seeds",
-                "24",
-                "--chunk-size",
-                "1",
-                "--scheduler",
+                *"--seeds 24 --chunk-size 1 --scheduler".split(),
                 scheduler,
                 "--out",
                 uri,
@@ -735,7 +657,7 @@ def test_a_task_sent_to_an_executor_names_no_path_on_the_coordinator(tmp_path):
 def test_a_command_that_writes_only_local_directories_refuses_a_uri_before_touching_it(
     run_cli, tmp_path
 ):
-    result = run_cli("sweep-priors", "--out", "s3://bucket/sweep", "--seeds", "2")
+    result = run_cli(*"sweep-priors --out s3://bucket/sweep --seeds 2".split())
     assert result.returncode == 2 and "this command writes a local directory" in result.stderr, (
         result.stderr
     )
@@ -754,7 +676,7 @@ def test_a_stalled_store_fails_within_the_store_timeout_naming_it(run_cli, tmp_p
     monkeypatch.setenv("AWS_ENDPOINT_URL", f"http://127.0.0.1:{port}")
     monkeypatch.setenv("ESN_FMU_STORE_TIMEOUT", "3")
     process = subprocess.Popen(
-        [sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
+        [sys.executable, *"-m moto.server -H 127.0.0.1 -p".split(), str(port)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
@@ -764,15 +686,7 @@ def test_a_stalled_store_fails_within_the_store_timeout_naming_it(run_cli, tmp_p
         os.kill(process.pid, signal.SIGSTOP)
         started = time.monotonic()
         result = run_cli(
-            "run",
-            "--method",
-            "fb",
-            "--steps",
-            "20",
-            "--seeds",
-            "2",
-            "--out",
-            "s3://stalled/r",
+            *"run --method fb --steps 20 --seeds 2 --out s3://stalled/r".split(),
             timeout=300,
         )
         assert time.monotonic() - started < 120
@@ -790,14 +704,7 @@ def test_a_stalled_store_fails_within_the_store_timeout_naming_it(run_cli, tmp_p
 @pytest.mark.slow
 def test_a_bad_storage_option_is_reported_as_itself_not_as_a_missing_bucket(run_cli, bucket):
     result = run_cli(
-        "run",
-        "--method",
-        "fb",
-        "--steps",
-        "20",
-        "--seeds",
-        "2",
-        "--out",
+        *"run --method fb --steps 20 --seeds 2 --out".split(),
         f"s3://{bucket}/r",
         "--storage-option",
         "nonsense_option=1",
@@ -810,9 +717,7 @@ def test_a_bad_storage_option_is_reported_as_itself_not_as_a_missing_bucket(run_
 @pytest.mark.parametrize("option", ["client_kwargs=5", "config_kwargs='x'"])
 def test_a_nested_storage_option_that_is_not_a_table_is_exit_2_not_a_traceback(run_cli, option):
     """--storage-option client_kwargs=5 reached s3fs and ended in an AttributeError."""
-    result = run_cli(
-        "run", "--steps", "20", "--seeds", "1", "--out", "s3://bkt/r", "--storage-option", option
-    )
+    result = run_cli(*"run --steps 20 --seeds 1 --out s3://bkt/r --storage-option".split(), option)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert f"the storage option {option.split('=')[0]}=" in result.stderr
     assert "must be a table" in result.stderr
@@ -971,9 +876,7 @@ def _is_part_write(method: str, path: str) -> bool:
 
 def _short_run_to(run_cli, bucket: str):
     """``esn-fmu run`` of FB, 2 seeds x 50 steps, to ``s3://BUCKET/r``."""
-    return run_cli(
-        "run", "--method", "fb", "--steps", "50", "--seeds", "2", "--out", f"s3://{bucket}/r"
-    )
+    return run_cli(*"run --method fb --steps 50 --seeds 2 --out".split(), f"s3://{bucket}/r")
 
 
 @pytest.mark.slow

@@ -282,7 +282,7 @@ def test_a_trial_whose_run_fails_is_recorded_and_the_study_goes_on(tmp_path, mon
     monkeypatch.setattr(esn_fmu.runner, "run", sometimes_failing)
     result = tune(SMALL, tmp_path / "s", trials=5, seeds=range(2), run_options=FAST)
     states = [t["state"] for t in read_study(tmp_path / "s")["trials"]]
-    assert states == ["COMPLETE", "FAIL", "COMPLETE", "FAIL", "COMPLETE"]
+    assert states == [*"COMPLETE FAIL COMPLETE FAIL COMPLETE".split()]
     assert read_study(tmp_path / "s")["trials"][1]["error"] == "chunk 0 failed: FMU error at step 7"
     assert result.n_failed == 2 and result.n_trials == 5
 
@@ -323,8 +323,10 @@ def test_a_second_tune_process_on_a_live_study_is_refused_and_the_first_finishes
     import time
 
     command = [
-        sys.executable, "-m", "esn_fmu", "tune", "--steps", "300", "--seeds", "2",
-        "--executor", "inprocess", "--search", "k_p", "--out", "s", "--quiet",
+        sys.executable, *(
+                            "-m esn_fmu tune --steps 300 --seeds 2 --executor inprocess --search "
+                            "k_p --out s --quiet"
+                        ).split(),
     ]  # fmt: skip
     first = subprocess.Popen([*command, "--trials", "100000"], cwd=tmp_path)
     try:
@@ -386,8 +388,10 @@ def test_the_summary_lists_every_trial_as_it_goes_and_the_metrics_add_up(tmp_pat
 @pytest.mark.slow
 def test_the_command_line_writes_the_study_the_report_and_says_what_it_found(tmp_path, run_cli):
     done = run_cli(
-        "tune", "--steps", "300", "--seeds", "2", "--trials", "5", "--out", "s",
-        "--search", "k_p", "--search", "alpha=0.1:10", "--executor", "inprocess",
+        *(
+            "tune --steps 300 --seeds 2 --trials 5 --out s --search k_p --search alpha=0.1:10 "
+            "--executor inprocess"
+        ).split(),
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert "5 trials (0 failed)" in done.stdout and "report: s/report/report.md" in done.stdout
@@ -412,18 +416,18 @@ def test_the_command_line_writes_the_study_the_report_and_says_what_it_found(tmp
     [
         (["--search", "gain"], "unknown parameter 'gain'"),
         (["--search", "k_p=1"], "give NAME or NAME=LOW:HIGH"),
-        (["--search", "k_p", "--search", "k_p"], "given twice"),
+        ([*"--search k_p --search k_p".split()], "given twice"),
         (["--trials", "0"], "budget of 0 trials"),
-        (["--trials", "2", "--trials", "3"], "--trials"),
+        ([*"--trials 2 --trials 3".split()], "--trials"),
         (["--init-from", "r"], "unrecognized arguments: --init-from"),
         (["--storage-option", "anon=true"], "unrecognized arguments: --storage-option"),
         (["--out", "s3://bucket/x"], "local disk"),
         (["--study-seed", "-1"], "study_seed=-1 must be an integer >= 0"),
-        (["--fmu", "missing.fmu", "--input", "u", "--output", "y"], "missing.fmu"),
+        ([*"--fmu missing.fmu --input u --output y".split()], "missing.fmu"),
     ],
 )
 def test_a_bad_tune_command_is_exit_2_with_nothing_written(tmp_path, run_cli, args, message):
-    base = ["tune", "--steps", "300", "--seeds", "2", "--executor", "inprocess"]
+    base = [*"tune --steps 300 --seeds 2 --executor inprocess".split()]
     if "--out" not in args:
         args = [*args, "--out", "s"]
     done = run_cli(*base, *args)
@@ -489,8 +493,7 @@ def test_an_fmu_study_searches_the_sample_period_and_refuses_another_fmu_on_resu
 @pytest.mark.slow
 def test_tune_runs_its_trials_on_a_dask_cluster(tmp_path, run_cli):
     done = run_cli(
-        "tune", "--steps", "300", "--seeds", "2", "--trials", "2", "--out", "s",
-        "--dask-local", "2", "--search", "k_p",
+        *"tune --steps 300 --seeds 2 --trials 2 --out s --dask-local 2 --search k_p".split(),
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert "2 trials (0 failed)" in done.stdout
@@ -552,8 +555,10 @@ def test_trials_at_once_on_a_dask_cluster_bring_back_their_scores(tmp_path, run_
     """On Dask a trial's run stays where it ran; the given and the best are run again in the
     study directory, so the report draws them."""
     done = run_cli(
-        "tune", "--steps", "300", "--seeds", "2", "--trials", "4", "--out", "s",
-        "--dask-local", "2", "--parallel-trials", "2", "--search", "k_p",
+        *(
+            "tune --steps 300 --seeds 2 --trials 4 --out s --dask-local 2 --parallel-trials 2 "
+            "--search k_p"
+        ).split(),
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     study = read_study(tmp_path / "s")
@@ -567,8 +572,7 @@ def test_trials_at_once_on_a_dask_cluster_bring_back_their_scores(tmp_path, run_
 def test_tune_with_a_study_file_runs_its_own_trial_seeds_and_says_so(tmp_path, run_cli):
     (tmp_path / "study.toml").write_text('method = "esn+fb"\nsteps = 300\nseeds = 1000\n')
     done = run_cli(
-        "tune", "--config", "study.toml", "--trials", "1", "--search", "k_p", "--out", "s",
-        "--executor", "inprocess",
+        *"tune --config study.toml --trials 1 --search k_p --out s --executor inprocess".split(),
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert "its seeds (1000) are a run's; each trial runs --seeds (8 unless given)" in done.stderr

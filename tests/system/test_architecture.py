@@ -94,10 +94,7 @@ def test_the_controller_state_reaches_the_kernels_as_four_named_groups():
     for fn in (kernel.controller_step_batch, kernel.fused_block):
         params = list(inspect.signature(fn.py_func).parameters)
         assert params[params.index("fixed") : params.index("fixed") + 4] == [
-            "fixed",
-            "learned",
-            "hist",
-            "scratch",
+            *"fixed learned hist scratch".split(),
         ]
         assert len(params) <= 17, fn.__name__
 

@@ -114,13 +114,7 @@ def test_a_bad_typed_param_on_the_command_line_is_exit_2_and_nothing_written(run
         "run",
         "--fmu",
         str(build_fmu("typed_plant", 2)),
-        "--param",
-        "repeat=11",
-        "--steps",
-        "10",
-        "--seeds",
-        "1",
-        "--out",
+        *"--param repeat=11 --steps 10 --seeds 1 --out".split(),
         str(tmp_path / "x"),
     )
     assert result.returncode == 2
@@ -148,11 +142,7 @@ def test_recorded_variables_are_typed_parquet_columns_listed_in_the_manifest(tmp
     manifest = read_manifest(out)
     assert [c["name"] for c in manifest["record"]] == list(record)
     assert [c["type"] for c in manifest["record"]] == [
-        "int32",
-        "bool",
-        "string",
-        "int64",  # enumerations: int64
-        "double",
+        *"int32 bool string int64 double".split(),
     ]
     assert manifest["config"]["plant"]["fmu"]["record"] == list(record)
     schema = pq.read_schema(next((out / "log").glob("part-*.parquet")))
@@ -186,18 +176,10 @@ def test_recorded_variables_through_the_command_line(run_cli, tmp_path):
         "run",
         "--fmu",
         str(build_fmu("overflow_tank", 2)),
-        "--interface",
-        "me",
-        "--record",
-        "overflowing",
-        "overflow",
-        "--reference",
-        "step",
-        "--steps",
-        "100",
-        "--seeds",
-        "2",
-        "--out",
+        *(
+            "--interface me --record overflowing overflow --reference step --steps 100 --seeds 2 "
+            "--out"
+        ).split(),
         str(tmp_path / "r"),
     )
     assert result.returncode == 0, result.stderr
@@ -211,13 +193,7 @@ def test_an_unknown_recorded_variable_gets_close_matches(run_cli, tmp_path):
         "run",
         "--fmu",
         str(build_fmu("overflow_tank", 2)),
-        "--record",
-        "overflw",
-        "--steps",
-        "10",
-        "--seeds",
-        "1",
-        "--out",
+        *"--record overflw --steps 10 --seeds 1 --out".split(),
         str(tmp_path / "r"),
     )
     assert result.returncode == 2
@@ -244,11 +220,7 @@ def test_an_fmu_with_no_default_step_size_needs_step_size(run_cli, tmp_path):
         "run",
         "--fmu",
         str(build_fmu("tank", 1, interface="cs")),
-        "--steps",
-        "10",
-        "--seeds",
-        "1",
-        "--out",
+        *"--steps 10 --seeds 1 --out".split(),
         str(tmp_path / "r"),
     )
     assert result.returncode == 2
@@ -333,7 +305,7 @@ def test_a_toml_fmu_table_takes_records_and_typed_parameters(run_cli, tmp_path):
         f'[fmu]\npath = "{build_fmu("typed_plant", 3)}"\nrecord = ["count", "label"]\n'
         '[fmu.parameters]\nmode = "saturating"\nenabled = true\nlabel = "from toml"\n'
     )
-    result = run_cli("run", "--config", "study.toml", "--out", "r", "--quiet")
+    result = run_cli(*"run --config study.toml --out r --quiet".split())
     assert result.returncode == 0, result.stderr
     log = read_log(tmp_path / "r")
     assert set(log["label"]) == {"from toml"} and log["count"].max() == 19
@@ -345,5 +317,5 @@ def test_an_unknown_key_in_the_toml_fmu_table_is_named(run_cli, tmp_path):
     (tmp_path / "study.toml").write_text(
         f'steps = 20\n[fmu]\npath = "{build_fmu("tank", 2)}"\nrecrd = ["h"]\n'
     )
-    result = run_cli("run", "--config", "study.toml", "--out", "r")
+    result = run_cli(*"run --config study.toml --out r".split())
     assert result.returncode == 2 and "unknown FMU setting(s) ['recrd']" in result.stderr

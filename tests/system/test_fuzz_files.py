@@ -88,7 +88,7 @@ def test_a_random_model_description_opens_or_is_refused_with_an_fmu_config_error
 
 
 SEGMENTS = st.sampled_from(
-    ["plain", "link-to-dir", "dangling", "loop", "file", "long-255", "long-256", "dotdot"]
+    [*"plain link-to-dir dangling loop file long-255 long-256 dotdot".split()]
 )
 
 
@@ -173,23 +173,14 @@ def test_a_signal_at_a_random_moment_ends_cleanly(tmp_path_factory, delay, sig, 
     (tmp / "tmp").mkdir()
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp / "tmp")}
     args = {
-        "run": ["run", "--seeds", "200", "--chunk-size", "50", "--steps", "3000", "--out", "r"],
+        "run": [*"run --seeds 200 --chunk-size 50 --steps 3000 --out r".split()],
         "run-processes": [
-            "run",
-            "--seeds",
-            "200",
-            "--chunk-size",
-            "50",
-            "--steps",
-            "3000",
-            "--executor",
-            "processes",
-            "--workers",
-            "2",
-            "--out",
-            "r",
+            *(
+                "run --seeds 200 --chunk-size 50 --steps 3000 --executor processes --workers 2 "
+                "--out r"
+            ).split(),
         ],
-        "reproduce": ["reproduce", "--seeds", "20", "--only", "step", "--out", "r"],
+        "reproduce": [*"reproduce --seeds 20 --only step --out r".split()],
     }[command]
     process = subprocess.Popen(
         [sys.executable, "-m", "esn_fmu", *args, "--quiet"],

@@ -23,21 +23,13 @@ ANY_VALUE = st.one_of(
     st.booleans(),
     st.none(),
     st.text(max_size=12),
-    st.sampled_from(["U(0,1)", "10**U(-1,1)", "1-10**U(-4,-2)", "U(1,0)", "10**U(a,b)"]),
+    st.sampled_from([*"U(0,1) 10**U(-1,1) 1-10**U(-4,-2) U(1,0) 10**U(a,b)".split()]),
 )
 FIELDS = [
-    "reservoir_size",
-    "leak_rate",
-    "spectral_radius",
-    "input_scaling",
-    "tap_size",
-    "washout_steps",
-    "readout_init_scale",
-    "alpha",
-    "forgetting_factor",
-    "k_p",
-    "k_d",
-    "noise_std",
+    *(
+        "reservoir_size leak_rate spectral_radius input_scaling tap_size washout_steps "
+        "readout_init_scale alpha forgetting_factor k_p k_d noise_std"
+    ).split(),
 ]
 
 
@@ -93,10 +85,10 @@ def assert_ran_or_refused(code, err: str, out, what) -> None:
 
 
 FLAG_VALUES = {
-    "--method": st.sampled_from(["esn+fb", "esn", "tesn", "fb", "pid", "", "ESN+FB"]),
-    "--plant": st.sampled_from(["nonlinear1", "nonlinear2", "switching", "tank", ""]),
+    "--method": st.sampled_from([*"esn+fb esn tesn fb pid".split(), "", "ESN+FB"]),
+    "--plant": st.sampled_from([*"nonlinear1 nonlinear2 switching tank".split(), ""]),
     "--switch-step": st.one_of(st.integers(-5, 50).map(str), st.text(max_size=4)),
-    "--reference": st.sampled_from(["step", "tracking", "missing.csv", "sine", ""]),
+    "--reference": st.sampled_from([*"step tracking missing.csv sine".split(), ""]),
     "--step-level": st.one_of(
         st.floats(allow_nan=True, allow_infinity=True).map(str), st.text(max_size=4)
     ),
@@ -105,7 +97,7 @@ FLAG_VALUES = {
     "--seed-start": st.integers(-3, 5).map(str),
     "--alpha": st.one_of(
         st.floats(allow_nan=True, allow_infinity=True).map(str),
-        st.sampled_from(["10**U(-1,1)", "U(0,1)", "U(-1,1)", "x"]),
+        st.sampled_from([*"10**U(-1,1) U(0,1) U(-1,1) x".split()]),
     ),
     "--forgetting-factor": st.one_of(
         st.floats(-1, 2).map(str), st.sampled_from(["1-10**U(-4,-2)", "nan"])
@@ -124,7 +116,7 @@ FLAG_VALUES = {
     "--param": st.text(max_size=6),
     "--step-size": st.floats(allow_nan=True).map(str),
     "--workers": st.integers(-1, 2).map(str),
-    "--executor": st.sampled_from(["auto", "inprocess", "processes", "threads"]),
+    "--executor": st.sampled_from([*"auto inprocess processes threads".split()]),
     "--resume": st.just("--quiet"),
 }
 
@@ -143,7 +135,7 @@ def test_any_command_line_either_runs_or_exits_2_with_a_message_and_writes_nothi
     import uuid
 
     out = tmp_path / f"fuzz-{uuid.uuid4().hex}"  # the fixture's folder is shared by every example
-    argv = ["run", "--out", str(out), "--quiet", "--steps", "12", "--seeds", "1"]
+    argv = ["run", "--out", str(out), *"--quiet --steps 12 --seeds 1".split()]
     for flag in flags:
         argv += [flag, data.draw(FLAG_VALUES[flag], label=flag)]
     try:
@@ -199,10 +191,10 @@ SCALARS = st.one_of(
     st.sampled_from([10**12, 10**20, 2**63 + 5]),
     st.floats(-2, 2),
     st.booleans(),
-    st.sampled_from(["nonlinear1", "step", "x", "U(0,1)", "10**U(-1,400)"]),
+    st.sampled_from([*"nonlinear1 step x U(0,1) 10**U(-1,400)".split()]),
 )
 TOML_VALUES = {
-    "method": st.sampled_from(["esn+fb", "fb", "tesn", "pid", 3]),
+    "method": st.sampled_from([*"esn+fb fb tesn pid".split(), 3]),
     "steps": st.sampled_from([12, 20, -1, 10**12, 10**20, "x", 1.5]),
     "seeds": st.sampled_from([1, 2, [0, 1], [1.5, 2], [], 10**14, -1, "3"]),
     "seed_start": st.sampled_from([0, 4, -1, 10**25, "x"]),

@@ -25,8 +25,8 @@ HUGE = {
     "steps": ["--steps", "1000000000000"],
     "seeds": ["--seeds", "100000000000000"],
     "overflowing distribution": ["--alpha", "10**U(-1,400)"],
-    "reservoir": ["--reservoir-size", "1000000", "--seeds", "1"],
-    "prior": ["--method", "tesn", "--prior-steps", "100000000000"],
+    "reservoir": [*"--reservoir-size 1000000 --seeds 1".split()],
+    "prior": [*"--method tesn --prior-steps 100000000000".split()],
     "seed start": ["--seed-start", "99999999999999999999999"],
 }
 
@@ -36,10 +36,10 @@ HUGE = {
 def test_a_run_too_large_for_the_machine_is_refused_with_exit_2_and_the_previous_run_kept(
     run_cli, tmp_path, case
 ):
-    previous = run_cli("run", "--steps", "20", "--seeds", "2", "--out", "r", "--quiet")
+    previous = run_cli(*"run --steps 20 --seeds 2 --out r --quiet".split())
     assert previous.returncode == 0
     before = read_log(tmp_path / "r")
-    result = run_cli("run", *HUGE[case], "--out", "r", "--overwrite", "--quiet")
+    result = run_cli("run", *HUGE[case], *"--out r --overwrite --quiet".split())
     assert result.returncode == 2, result.stderr
     assert result.stderr.startswith("esn-fmu: error:") and "Traceback" not in result.stderr
     pd.testing.assert_frame_equal(read_log(tmp_path / "r"), before)  # --overwrite deleted nothing
@@ -47,7 +47,7 @@ def test_a_run_too_large_for_the_machine_is_refused_with_exit_2_and_the_previous
 
 @pytest.mark.slow
 def test_the_memory_message_says_what_to_change(run_cli):
-    result = run_cli("run", "--reservoir-size", "1000000", "--seeds", "1", "--out", "r")
+    result = run_cli(*"run --reservoir-size 1000000 --seeds 1 --out r".split())
     assert "GB of memory" in result.stderr and "--reservoir-size" in result.stderr
 
 
@@ -85,7 +85,7 @@ TOML_CASES = {
 @pytest.mark.parametrize("text", list(TOML_CASES))
 def test_a_toml_value_of_the_wrong_kind_is_named_by_its_key_path(run_cli, tmp_path, text):
     (tmp_path / "s.toml").write_text(text + "\n")
-    result = run_cli("run", "--config", "s.toml", "--out", "r")
+    result = run_cli(*"run --config s.toml --out r".split())
     assert result.returncode == 2 and TOML_CASES[text] in result.stderr, result.stderr
     assert not (tmp_path / "r").exists()
 
@@ -93,7 +93,7 @@ def test_a_toml_value_of_the_wrong_kind_is_named_by_its_key_path(run_cli, tmp_pa
 @pytest.mark.slow
 def test_a_directory_given_as_config_is_called_a_directory(run_cli, tmp_path):
     (tmp_path / "d").mkdir()
-    result = run_cli("run", "--config", "d", "--out", "r")
+    result = run_cli(*"run --config d --out r".split())
     assert result.returncode == 2 and "is a directory" in result.stderr
 
 
@@ -124,16 +124,7 @@ def test_a_damaged_manifest_is_a_clean_error_that_says_how_to_recover(small_run,
         with pytest.raises(DataError, match="run.json is damaged .*run again with --overwrite"):
             read(small_run)
     result = run_cli(
-        "run",
-        "--method",
-        "esn+fb",
-        "--steps",
-        "60",
-        "--seeds",
-        "6",
-        "--chunk-size",
-        "2",
-        "--out",
+        *"run --method esn+fb --steps 60 --seeds 6 --chunk-size 2 --out".split(),
         str(small_run),
         "--resume",
     )
@@ -234,16 +225,7 @@ def test_a_full_disk_is_exit_1_naming_the_part_and_resume_finishes_after(tmp_pat
     out = tmp_path / "r"
     args = [
         sys.executable,
-        "-m",
-        "esn_fmu",
-        "run",
-        "--seeds",
-        "300",
-        "--steps",
-        "3000",
-        "--chunk-size",
-        "100",
-        "--out",
+        *"-m esn_fmu run --seeds 300 --steps 3000 --chunk-size 100 --out".split(),
         str(out),
         "--quiet",
     ]
@@ -279,21 +261,11 @@ def _start(tmp_path, *args):
 @pytest.mark.slow
 @pytest.mark.parametrize("second", [["--overwrite"], ["--resume"]])
 def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path, run_cli, second):
-    first = _start(
-        tmp_path, "--seeds", "400", "--steps", "20000", "--chunk-size", "100", "--out", "r"
-    )
+    first = _start(tmp_path, *"--seeds 400 --steps 20000 --chunk-size 100 --out r".split())
     try:
         assert wait_for(lambda: (tmp_path / "r" / "run.json").is_file())
         result = run_cli(
-            "run",
-            "--seeds",
-            "400",
-            "--steps",
-            "20000",
-            "--chunk-size",
-            "100",
-            "--out",
-            "r",
+            *"run --seeds 400 --steps 20000 --chunk-size 100 --out r".split(),
             *second,
         )
         assert result.returncode == 2, result.stderr
@@ -306,7 +278,7 @@ def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path, run_cli, seco
 @pytest.mark.slow
 def test_a_lock_left_by_a_dead_process_is_taken_over(tmp_path, run_cli):
     (tmp_path / ".r.lock").write_text("999999")  # a file, but no process holds its lock
-    result = run_cli("run", "--steps", "20", "--seeds", "1", "--out", "r", "--quiet")
+    result = run_cli(*"run --steps 20 --seeds 1 --out r --quiet".split())
     assert result.returncode == 0, result.stderr
     assert not (tmp_path / ".r.lock").exists()
 
@@ -316,10 +288,10 @@ def test_a_lock_left_by_a_dead_process_is_taken_over(tmp_path, run_cli):
 
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-@pytest.mark.parametrize("how", [["--executor", "processes", "--workers", "2"], ["--isolate"]])
+@pytest.mark.parametrize("how", [[*"--executor processes --workers 2".split()], ["--isolate"]])
 def test_workers_die_with_their_coordinator_and_write_nothing_after(tmp_path, how):
     coordinator = _start(
-        tmp_path, "--seeds", "800", "--steps", "20000", "--chunk-size", "100", "--out", "r", *how
+        tmp_path, *"--seeds 800 --steps 20000 --chunk-size 100 --out r".split(), *how
     )
     try:
         assert wait_for(lambda: len(children(coordinator.pid)) >= 2, timeout=120)
@@ -346,11 +318,11 @@ def test_workers_die_with_their_coordinator_and_write_nothing_after(tmp_path, ho
 @pytest.mark.slow
 def test_sweep_priors_checks_its_grid_before_writing(run_cli, tmp_path):
     for grid in (
-        ["--means", "0.1", "-1", "--stds", "0.1", "-0.2"],
-        ["--means", "nan", "0.3", "--stds", "0.1", "0.2"],
-        ["--means", "0.1", "0.1", "0.3", "--stds", "0.1", "0.2"],
+        [*"--means 0.1 -1 --stds 0.1 -0.2".split()],
+        [*"--means nan 0.3 --stds 0.1 0.2".split()],
+        [*"--means 0.1 0.1 0.3 --stds 0.1 0.2".split()],
     ):
-        result = run_cli("sweep-priors", *grid, "--seeds", "2", "--out", "sw")
+        result = run_cli("sweep-priors", *grid, *"--seeds 2 --out sw".split())
         assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
         assert not (tmp_path / "sw").exists()
 
@@ -383,22 +355,10 @@ def test_a_single_chunk_fmu_crash_is_a_message_and_an_incomplete_manifest(run_cl
         "run",
         "--fmu",
         str(build_fmu("faulty", 2)),
-        "--input",
-        "u[0]",
-        "--step-size",
-        "1",
-        "--param",
-        "fail_step=10",
-        "--param",
-        "fail_mode=4",
-        "--method",
-        "fb",
-        "--steps",
-        "30",
-        "--seeds",
-        "2",
-        "--out",
-        "r",
+        *(
+            "--input u[0] --step-size 1 --param fail_step=10 --param fail_mode=4 --method fb "
+            "--steps 30 --seeds 2 --out r"
+        ).split(),
     )
     assert result.returncode == 1, result.stderr
     assert "died from signal SIGSEGV at step 10" in result.stderr
@@ -417,10 +377,13 @@ def test_an_fmu_that_crashes_while_its_scaling_is_identified_ends_a_worker_not_t
     from plant_models.fmus import build_fmu
 
     result = run_cli(
-        "run", "--fmu", str(build_fmu("faulty", 2)), "--input", "u[0]", "--step-size", "1",
-        "--scaling", "identify", "--input-min", "0", "--input-max", "1",
-        "--param", "fail_step=10", "--param", "fail_mode=4", "--method", "fb",
-        "--steps", "30", "--seeds", "2", "--out", "r", *isolation,
+        "run", "--fmu", str(build_fmu("faulty", 2)), *(
+                                                         "--input u[0] --step-size 1 --scaling "
+                                                         "identify --input-min 0 --input-max 1 "
+                                                         "--param fail_step=10 --param "
+                                                         "fail_mode=4 --method fb --steps 30 "
+                                                         "--seeds 2 --out r"
+                                                     ).split(), *isolation,
     )  # fmt: skip
     assert result.returncode == exit_code, result.stderr
     if exit_code == 2:
@@ -433,22 +396,19 @@ def test_an_fmu_that_crashes_while_its_scaling_is_identified_ends_a_worker_not_t
 
 @pytest.mark.slow
 def test_reference_mistakes_are_said(run_cli, tmp_path):
-    result = run_cli("run", "--reference", "step", "--reference-column", "y", "--out", "r")
+    result = run_cli(*"run --reference step --reference-column y --out r".split())
     assert result.returncode == 2 and "--reference-column applies to a CSV" in result.stderr
     (tmp_path / "ref.csv").write_text("y\n1.0\n\n2.0\n")
-    result = run_cli("run", "--reference", "ref.csv", "--steps", "20", "--seeds", "1", "--out", "r")
+    result = run_cli(*"run --reference ref.csv --steps 20 --seeds 1 --out r".split())
     assert (
         result.returncode == 2 and "sample 1 is nan" in result.stderr
     )  # the blank line, not dropped
     (tmp_path / "short.csv").write_text("y\n" + "\n".join(["1.0"] * 10) + "\n")
-    result = run_cli(
-        "run", "--reference", "short.csv", "--steps", "20", "--seeds", "1", "--out", "s", "--quiet"
-    )
+    result = run_cli(*"run --reference short.csv --steps 20 --seeds 1 --out s --quiet".split())
     assert result.returncode == 0 and "has 10 samples and the run needs 25" in result.stderr
     (tmp_path / "levels.csv").write_text("h1,h2\n" + "14.0,11.0\n" * 10)  # counted per output
     result = run_cli(
-        "run", "--plant", "quadruple_tank", "--reference", "levels.csv", "--steps", "20",
-        "--seeds", "1", "--out", "t",
+        *"run --plant quadruple_tank --reference levels.csv --steps 20 --seeds 1 --out t".split(),
     )  # fmt: skip
     assert result.returncode == 0 and "has 10 samples and the run needs 25" in result.stderr
 
@@ -456,18 +416,7 @@ def test_reference_mistakes_are_said(run_cli, tmp_path):
 @pytest.mark.slow
 def test_a_switch_after_the_last_step_is_said(run_cli):
     result = run_cli(
-        "run",
-        "--plant",
-        "switching",
-        "--switch-step",
-        "500",
-        "--steps",
-        "100",
-        "--seeds",
-        "1",
-        "--out",
-        "r",
-        "--quiet",
+        *"run --plant switching --switch-step 500 --steps 100 --seeds 1 --out r --quiet".split(),
     )
     assert result.returncode == 0 and "it never switches" in result.stderr
 
@@ -482,5 +431,5 @@ def test_reading_an_unknown_column_and_running_without_out_are_config_errors(sma
 @pytest.mark.slow
 def test_an_unknown_toml_key_lists_the_seed_keys_too(run_cli, tmp_path):
     (tmp_path / "s.toml").write_text("seed = 3\n")
-    result = run_cli("run", "--config", "s.toml", "--out", "r")
+    result = run_cli(*"run --config s.toml --out r".split())
     assert "seed_start, seeds" in result.stderr

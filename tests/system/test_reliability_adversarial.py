@@ -28,19 +28,10 @@ def test_a_worker_whose_result_is_larger_than_a_pipe_buffer_does_not_hang_its_ru
         "run",
         "--fmu",
         str(fmu),
-        "--step-size",
-        "1",
-        "--seeds",
-        "12000",
-        "--seed-start",
-        "1000000000000",
-        "--chunk-size",
-        "12000",
-        "--steps",
-        "7",
-        "--out",
-        "b",
-        "--quiet",
+        *(
+            "--step-size 1 --seeds 12000 --seed-start 1000000000000 --chunk-size 12000 --steps 7 "
+            "--out b --quiet"
+        ).split(),
         timeout=300,
     )
     assert result.returncode == 0, result.stderr
@@ -57,22 +48,10 @@ def test_ctrl_c_ends_a_run_whose_worker_is_stopped_and_leaves_nothing_behind(tmp
     coordinator = subprocess.Popen(
         [
             sys.executable,
-            "-m",
-            "esn_fmu",
-            "run",
-            "--executor",
-            "processes",
-            "--workers",
-            "2",
-            "--seeds",
-            "400",
-            "--chunk-size",
-            "100",
-            "--steps",
-            "20000",
-            "--out",
-            "r",
-            "--quiet",
+            *(
+                "-m esn_fmu run --executor processes --workers 2 --seeds 400 --chunk-size 100 "
+                "--steps 20000 --out r --quiet"
+            ).split(),
         ],
         cwd=tmp_path,
         env=env,
@@ -159,7 +138,7 @@ def test_a_variable_name_declared_twice_is_refused(run_cli, tmp_path):
         "dup.fmu",
         lambda md: md.replace('name="k_in"', 'name="y"', 1).encode(),
     )
-    result = run_cli("run", "--fmu", str(fmu), "--steps", "10", "--seeds", "1", "--out", "r")
+    result = run_cli("run", "--fmu", str(fmu), *"--steps 10 --seeds 1 --out r".split())
     assert result.returncode == 2, result.stderr
     assert "declares the variable name(s) 'y' more than once" in result.stderr
     assert not (tmp_path / "r").exists()
@@ -172,14 +151,7 @@ def test_a_recorded_variable_named_like_a_log_column_is_refused(run_cli, tmp_pat
         "run",
         "--fmu",
         str(build_fmu("tank", 2)),
-        "--record",
-        "y",
-        "--steps",
-        "10",
-        "--seeds",
-        "1",
-        "--out",
-        "r",
+        *"--record y --steps 10 --seeds 1 --out r".split(),
     )
     assert (
         result.returncode == 2
@@ -194,7 +166,7 @@ def test_publish_into_its_own_source_is_refused_and_deletes_nothing(run_cli, tmp
     (results / "figures").mkdir(parents=True)
     (results / "claims.json").write_text("{}")
     (results / "figures" / "fig_step.png").write_bytes(b"\x89PNG")
-    result = run_cli("publish", "--from", "X", "--to", "X")
+    result = run_cli(*"publish --from X --to X".split())
     assert (
         result.returncode == 2
         and "the same directory" in result.stderr
@@ -258,7 +230,7 @@ def test_a_step_start_that_is_not_a_step_index_is_refused(start):
 @pytest.mark.slow
 def test_a_toml_step_start_of_2_5_is_exit_2(run_cli, tmp_path):
     (tmp_path / "s.toml").write_text('[reference]\nkind = "step"\nstart = 2.5\n')
-    result = run_cli("run", "--config", "s.toml", "--out", "r")
+    result = run_cli(*"run --config s.toml --out r".split())
     assert (
         result.returncode == 2
         and "step start=2.5" in result.stderr
@@ -269,16 +241,9 @@ def test_a_toml_step_start_of_2_5_is_exit_2(run_cli, tmp_path):
 @pytest.mark.slow
 def test_overwrite_through_a_symlink_replaces_the_run_it_points_to(run_cli, tmp_path):
     """--overwrite on a linked --out used to be 'Cannot call rmtree on a symbolic link'."""
-    assert (
-        run_cli(
-            "run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "real"
-        ).returncode
-        == 0
-    )
+    assert run_cli(*"run --method fb --steps 20 --seeds 2 --out real".split()).returncode == 0
     (tmp_path / "alias").symlink_to(tmp_path / "real")
-    result = run_cli(
-        "run", "--method", "fb", "--steps", "30", "--seeds", "2", "--out", "alias", "--overwrite"
-    )
+    result = run_cli(*"run --method fb --steps 30 --seeds 2 --out alias --overwrite".split())
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "alias").is_symlink() and read_manifest(tmp_path / "real")["config"][
         "steps"
@@ -294,7 +259,7 @@ def test_an_output_path_that_cannot_be_a_directory_is_exit_2(run_cli, tmp_path, 
         out = "a" if kind == "loop" else "a/run"
     else:
         out = "/".join(["d" * 200] * 25)
-    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", out)
+    result = run_cli(*"run --method fb --steps 20 --seeds 2 --out".split(), out)
     assert result.returncode == 2, result.stderr
     assert "Traceback" not in result.stderr and "output directory" in result.stderr
 
@@ -302,7 +267,7 @@ def test_an_output_path_that_cannot_be_a_directory_is_exit_2(run_cli, tmp_path, 
 @pytest.mark.slow
 def test_a_dangling_link_as_out_runs_into_the_directory_it_names(run_cli, tmp_path):
     (tmp_path / "link").symlink_to(tmp_path / "target")
-    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", "link")
+    result = run_cli(*"run --method fb --steps 20 --seeds 2 --out link".split())
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "target")["status"] == "complete"
 
@@ -335,16 +300,7 @@ def test_a_bare_name_of_an_fmi3_array_input_is_refused_naming_its_elements(run_c
         "run",
         "--fmu",
         str(build_fmu("faulty", 3)),
-        "--input",
-        "u",
-        "--step-size",
-        "1",
-        "--steps",
-        "10",
-        "--seeds",
-        "1",
-        "--out",
-        "r",
+        *"--input u --step-size 1 --steps 10 --seeds 1 --out r".split(),
     )
     assert (
         result.returncode == 2
@@ -375,12 +331,12 @@ def test_a_manifest_from_a_newer_version_is_read_with_a_warning(tmp_path, esn_lo
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals and /proc")
 @pytest.mark.parametrize(
-    "how", [["--executor", "inprocess"], ["--executor", "processes", "--workers", "2"]]
+    "how", [["--executor", "inprocess"], [*"--executor processes --workers 2".split()]]
 )
 def test_sigterm_ends_a_run_cleanly_and_leaves_no_temporary_file(tmp_path, how):
     """SIGTERM used to leave the chunks' scratch directories and
     log/.part-*.parquet.tmp."""
-    args = ["--seeds", "400", "--chunk-size", "100", "--steps", "20000", *how]
+    args = [*"--seeds 400 --chunk-size 100 --steps 20000".split(), *how]
     returncode, stderr = _sigterm_mid_run(tmp_path, args)
     assert returncode == 143, stderr
     assert "terminated (SIGTERM)" in stderr
@@ -452,16 +408,7 @@ def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while
     first = subprocess.Popen(
         [
             sys.executable,
-            "-m",
-            "esn_fmu",
-            "reproduce",
-            "--seeds",
-            "300",
-            "--only",
-            "step",
-            "--out",
-            "res",
-            "--quiet",
+            *"-m esn_fmu reproduce --seeds 300 --only step --out res --quiet".split(),
         ],
         cwd=tmp_path,
         stdout=subprocess.PIPE,
@@ -470,7 +417,7 @@ def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while
     )
     try:
         assert wait_for(lambda: (tmp_path / "res" / "runs").is_dir(), timeout=120)
-        for command in (["reproduce", "--seeds", "2", "--only", "step", "--overwrite"], ["report"]):
+        for command in ([*"reproduce --seeds 2 --only step --overwrite".split()], ["report"]):
             result = run_cli(*command, "--out", "res")
             assert result.returncode == 2, result.stderr
             assert f"being written by another esn-fmu process (pid {first.pid})" in result.stderr
@@ -494,33 +441,13 @@ def test_ctrl_c_ends_a_processes_run_whose_fmu_hangs_in_do_step(tmp_path, to_gro
     coordinator = subprocess.Popen(
         [
             sys.executable,
-            "-m",
-            "esn_fmu",
-            "run",
-            "--fmu",
+            *"-m esn_fmu run --fmu".split(),
             str(fmu),
-            "--input",
-            "u[0]",
-            "--step-size",
-            "1",
-            "--param",
-            "fail_step=3",
-            "--param",
-            "fail_mode=5",
-            "--executor",
-            "processes",
-            "--no-isolate",
-            "--workers",
-            "2",
-            "--seeds",
-            "4",
-            "--chunk-size",
-            "2",
-            "--steps",
-            "50",
-            "--out",
-            "r",
-            "--quiet",
+            *(
+                "--input u[0] --step-size 1 --param fail_step=3 --param fail_mode=5 --executor "
+                "processes --no-isolate --workers 2 --seeds 4 --chunk-size 2 --steps 50 --out r "
+                "--quiet"
+            ).split(),
         ],
         cwd=tmp_path,
         env=env,
@@ -575,12 +502,7 @@ def test_a_scheduler_address_answered_by_something_else_is_exit_2(run_cli, tmp_p
     try:
         port = server.getsockname()[1]
         result = run_cli(
-            "run",
-            "--seeds",
-            "2",
-            "--steps",
-            "20",
-            "--scheduler",
+            *"run --seeds 2 --steps 20 --scheduler".split(),
             f"tcp://127.0.0.1:{port}",
             "--out",
             "r",
@@ -602,7 +524,7 @@ def test_sigterm_during_an_fmu_run_leaves_no_extracted_fmu(tmp_path, isolation):
     """SIGTERM left /tmp/esn-fmu-<fmu>-* (the extracted FMU) and the chunks' scratch
     directories."""
     fmu = str(build_fmu("tank", 2))
-    args = ["--fmu", fmu, "--seeds", "40", "--chunk-size", "10", "--steps", "20000", isolation]
+    args = ["--fmu", fmu, *"--seeds 40 --chunk-size 10 --steps 20000".split(), isolation]
     returncode, stderr = _sigterm_mid_run(tmp_path, args)
     assert returncode == 143, stderr
     assert list((tmp_path / "tmp").iterdir()) == []
@@ -611,23 +533,21 @@ def test_sigterm_during_an_fmu_run_leaves_no_extracted_fmu(tmp_path, isolation):
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "uri", ["foo://runs/r1", "http://host/r", "file://otherhost/tmp/r", "gs://bucket/r"]
+    "uri", [*"foo://runs/r1 http://host/r file://otherhost/tmp/r gs://bucket/r".split()]
 )
 def test_an_output_uri_esn_fmu_cannot_honour_is_exit_2_and_never_a_local_folder(
     run_cli, tmp_path, uri
 ):
     """The brief's lesson: --out s3://... used to become a folder
     named 's3:'."""
-    result = run_cli("run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", uri)
+    result = run_cli(*"run --method fb --steps 20 --seeds 2 --out".split(), uri)
     assert result.returncode == 2 and "cannot " in result.stderr, result.stderr
     assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.slow
 def test_a_file_uri_is_the_local_path_it_names(run_cli, tmp_path):
-    result = run_cli(
-        "run", "--method", "fb", "--steps", "20", "--seeds", "2", "--out", f"file://{tmp_path}/r"
-    )
+    result = run_cli(*"run --method fb --steps 20 --seeds 2 --out".split(), f"file://{tmp_path}/r")
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "r")["status"] == "complete"
 
@@ -641,20 +561,9 @@ def test_ctrl_c_to_the_process_group_while_workers_import_is_no_traceback(tmp_pa
     coordinator = subprocess.Popen(
         [
             sys.executable,
-            "-m",
-            "esn_fmu",
-            "run",
-            "--fmu",
+            *"-m esn_fmu run --fmu".split(),
             str(fmu),
-            "--seeds",
-            "4",
-            "--chunk-size",
-            "1",
-            "--steps",
-            "2000",
-            "--out",
-            "r",
-            "--quiet",
+            *"--seeds 4 --chunk-size 1 --steps 2000 --out r --quiet".split(),
         ],
         cwd=tmp_path,
         env={**os.environ, "PYTHONWARNINGS": "ignore"},

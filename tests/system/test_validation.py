@@ -128,13 +128,10 @@ def test_overwrite_deletes_the_earlier_runs_own_files_only(tmp_path):
     run(RunConfig(method="tesn", steps=20), [0, 1], out, chunk_size=1)
     run(RunConfig(method="fb", steps=30), [0], out, overwrite=True)
     assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*")) == [
-        "controller",
-        "controller/part-00000.parquet",
-        "log",
-        "log/part-00000.parquet",
-        "run.json",
-        "seeds",
-        "seeds/part-00000.parquet",
+        *(
+            "controller controller/part-00000.parquet log log/part-00000.parquet run.json seeds "
+            "seeds/part-00000.parquet"
+        ).split(),
     ]
     assert read_log(out)["k"].max() == 29
 

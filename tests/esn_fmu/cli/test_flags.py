@@ -13,10 +13,10 @@ from plant_models.fmus import build_fmu
 @pytest.mark.parametrize(
     "twice",
     [
-        ["--scaling", "declared", "--scaling", "none"],
-        ["--steps", "10", "--steps", "20"],
-        ["--step-level", "298", "--step-level", "296"],
-        ["--out", "a", "--out", "b"],
+        [*"--scaling declared --scaling none".split()],
+        [*"--steps 10 --steps 20".split()],
+        [*"--step-level 298 --step-level 296".split()],
+        [*"--out a --out b".split()],
     ],
 )
 def test_a_flag_that_takes_one_value_refuses_a_second(run_cli, tmp_path, twice):
@@ -29,20 +29,10 @@ def test_a_flag_that_takes_one_value_refuses_a_second(run_cli, tmp_path, twice):
 @pytest.mark.slow
 def test_a_repeatable_flag_still_repeats(run_cli, tmp_path):
     result = run_cli(
-        "run",
-        "--method",
-        "fb",
-        "--steps",
-        "10",
-        "--seeds",
-        "1",
-        "--out",
-        "r",
-        "--quiet",
-        "--set",
-        "controller.k_p=0.1",
-        "--set",
-        "controller.k_d=0.0",
+        *(
+            "run --method fb --steps 10 --seeds 1 --out r --quiet --set controller.k_p=0.1 --set "
+            "controller.k_d=0.0"
+        ).split(),
     )
     assert result.returncode == 0, result.stderr
 

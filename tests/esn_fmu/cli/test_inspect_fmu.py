@@ -17,8 +17,10 @@ def _with_declared_input(tmp_path):
 @pytest.mark.slow
 def test_inspect_shows_what_a_mimo_run_would_use_per_element(run_cli):
     result = run_cli(
-        "inspect", str(build_fmu("two_zone", 3)), "--input", "P1,P2", "--output", "T1",
-        "--output", "T2", "--reference", "step", "--step-level", "300,296",
+        "inspect", str(build_fmu("two_zone", 3)), *(
+                                                      "--input P1,P2 --output T1 --output T2 "
+                                                      "--reference step --step-level 300,296"
+                                                  ).split(),
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     out = result.stdout

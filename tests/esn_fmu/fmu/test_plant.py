@@ -341,7 +341,7 @@ def test_a_bad_fmu_is_refused_before_any_step_and_nothing_is_written(fmus, tmp_p
 @pytest.mark.parametrize("case", ["no binary", "unknown input", "parameter that cannot be set"])
 def test_the_cli_exits_2_for_a_bad_fmu(fmus, tmp_path, run_cli, case):
     path, kwargs, message = bad_fmus(fmus, tmp_path)[case]
-    args = ["run", "--fmu", str(path), "--steps", "20", "--seeds", "2", "--out", "out"]
+    args = ["run", "--fmu", str(path), *"--steps 20 --seeds 2 --out out".split()]
     if "input" in kwargs:
         args += ["--input", kwargs["input"]]
     for name, value in kwargs.get("parameters", {}).items():
@@ -434,19 +434,9 @@ def test_the_cli_exits_1_when_the_fmu_fails_mid_run(fmus, tmp_path, run_cli):
         "run",
         "--fmu",
         str(fmus["faulty", 2]),
-        "--input",
-        "u[0]",
-        "--param",
-        "fail_step=30",
-        "--method",
-        "fb",
-        "--steps",
-        "100",
-        "--seeds",
-        "2",
-        "--out",
-        "out",
-        "--quiet",
+        *(
+            "--input u[0] --param fail_step=30 --method fb --steps 100 --seeds 2 --out out --quiet"
+        ).split(),
     )
     assert result.returncode == 1
     assert "run failed:" in result.stderr  # the command that failed, named
@@ -460,37 +450,15 @@ def test_a_run_through_the_cli_with_an_fmu_writes_the_same_parquet_logs(fmus, tm
         "run",
         "--fmu",
         str(fmus["nonlinear_plant", 3]),
-        "--input",
-        "u",
-        "--output",
-        "y",
-        "--method",
-        "esn+fb",
-        "--reference",
-        "step",
-        "--seeds",
-        "2",
-        "--steps",
-        "300",
-        "--out",
-        "fmu",
-        "--quiet",
+        *(
+            "--input u --output y --method esn+fb --reference step --seeds 2 --steps 300 --out "
+            "fmu --quiet"
+        ).split(),
     )
     assert result.returncode == 0, result.stderr
     assert "on nonlinear_plant-fmi3.fmu" in result.stdout
     builtin = run_cli(
-        "run",
-        "--method",
-        "esn+fb",
-        "--reference",
-        "step",
-        "--seeds",
-        "2",
-        "--steps",
-        "300",
-        "--out",
-        "builtin",
-        "--quiet",
+        *"run --method esn+fb --reference step --seeds 2 --steps 300 --out builtin --quiet".split(),
     )
     assert builtin.returncode == 0
     a, b = read_log(tmp_path / "fmu"), read_log(tmp_path / "builtin")

@@ -25,10 +25,7 @@ def test_a_variable_is_an_array_when_its_start_is_a_tuple():
     assert (u.size, k.size) == (1, 3)
     assert [v.settable for v in (u, k, g, y)] == [True, True, True, False]
     assert [v.set_code for v in (u, k, g, y)] == [
-        "SET_INPUT",
-        "SET_FIXED",
-        "SET_TUNABLE",
-        "SET_NEVER",
+        *"SET_INPUT SET_FIXED SET_TUNABLE SET_NEVER".split(),
     ]
 
 
@@ -44,4 +41,4 @@ def test_a_models_sources_are_the_framework_for_its_version_and_its_own_file():
     sources = [p.name for p in model_sources(_model(), 2)]
     assert {"model.h", "common.c", "sha256.c", "fmi2_plant.c", "tank.c"} <= set(sources)
     assert "fmi3_plant.c" in [p.name for p in model_sources(_model(), 3)]
-    assert c_sources(_model(), 2) == ["common.c", "sha256.c", "fmi2_plant.c", "tank.c"]
+    assert c_sources(_model(), 2) == [*"common.c sha256.c fmi2_plant.c tank.c".split()]
