@@ -2,38 +2,33 @@
 
 Defaults are the paper's (section 3.1).  Vary a configuration with
 :func:`dataclasses.replace`; every field is checked on construction, and the
-message names the bad value and what is allowed.
-
-Every config serialises from its fields (:meth:`_Config.to_dict`, :meth:`_Config.from_dict`):
-a field's JSON form is its value, a nested config's dict, or what its ``codec`` (field metadata)
-says, so a new field reaches ``run.json``, TOML study files and the command line's ``--set``
-without a hand-written list to update.
+message names the bad value and what is allowed.  The configs serialise from their fields
+(:mod:`esn_fmu.fields`); the plants' configs beside the paper's are :mod:`esn_fmu.plant_config`'s.
+TOML study files are read and kind-checked here (:func:`read_toml`, :func:`study_config`).
 """
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 import typing
-from dataclasses import MISSING, dataclass, field, fields, replace
+from contextlib import contextmanager
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Iterator, Mapping
+
+import numpy as np
+
+from plant_models import PlantSpec, PlantSpecError
+from plant_models import builtin_plant_spec as _builtin_plant_spec
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-import numpy as np
-
-from contextlib import contextmanager
-from typing import Iterator
-
-from plant_models import PlantSpec, PlantSpecError
-from plant_models import builtin_plant_spec as _builtin_plant_spec
-
 from .errors import ConfigError
+from .fields import Flag, _Config, _encode, _finite, _is_int, _require, codec, flag, set_path
 from .hyper import (
     HYPER_NAMES,
     HYPER_RANGES,
@@ -46,15 +41,9 @@ from .hyper import (
     parse_hyper,
 )
 from .methods import Method, MethodError, method_help
+from .plant_config import FmuPlantConfig, MimoPlantConfig, PER_ELEMENT, mimo_plant_names
 from .references import TRACKING, Reference, reference_from_dict, tracking
-from .scaling import IDENTIFY_STEPS, MAPS, SCALINGS
 from .signals import SISO, SignalLayout
-
-IDENTIFY_STEPS_MAX = 1_000_000
-
-PER_ELEMENT = MAPS + ("input_min", "input_max")
-"""An FMU config's fields of one value per input (``input_*``) or per output (``output_*``)."""
-"""The longest ``scaling="identify"`` excitation a run takes."""
 
 __all__ = [
     "Flag",
@@ -70,6 +59,7 @@ __all__ = [
     "plant_errors",
     "set_path",
     "study_config",
+    "PER_ELEMENT",
 ]
 
 
@@ -96,165 +86,8 @@ def builtin_plant_spec(name: str, **kwargs: Any) -> PlantSpec:
         return _builtin_plant_spec(name, **kwargs)
 
 
-# ---------------------------------------------------------------------------------------------
-# Serialisation from the fields
-
-
-INTERFACES = ("auto", "cs", "me")
-"""An FMU plant's interfaces: co-simulation if offered, else model exchange; or the one named."""
-
-
-def codec(encode: Callable[[Any], Any], decode: Callable[[Any, str], Any]) -> dict[str, Any]:
-    """Field metadata: how a field's value is written to JSON and read back (``decode(value,
-    field_name)``)."""
-    return {"encode": encode, "decode": decode}
-
-
-@dataclass(frozen=True, slots=True)
-class Flag:
-    """How the command line sets a config field (the field's ``metadata["flag"]``): the flag of
-    ``esn-fmu run`` (and ``tune``, ``inspect`` where they take it), its help and the kind of value
-    it takes.  The help's default is the field's own (:func:`config_flags`), never restated."""
-
-    name: str
-    """The flag, ``--kp``; its argparse dest is the name without dashes (``kp``)."""
-    help: str
-    kind: str = "text"
-    """What the value is, as the command line parses it: ``text`` (a string the config parses:
-    a number or a distribution), ``int``, ``float``, ``path``, ``names`` (repeatable, or a comma
-    list), ``matrix`` (rows by ``;``, a row's entries by commas), ``pairing`` (indices by
-    commas), ``method`` or ``choice`` (one of :attr:`choices`)."""
-    default: str | None = None
-    """What the help says the default is where the field's own default does not say it (a
-    ``None`` that means "the FMU's DefaultExperiment step size")."""
-    choices: tuple[str, ...] | None = None
-
-    KINDS = ("text", "int", "float", "path", "names", "matrix", "pairing", "method", "choice")
-
-    def __post_init__(self) -> None:
-        if not self.name.startswith("--") or self.kind not in self.KINDS:
-            raise ValueError(
-                f"Flag({self.name!r}, kind={self.kind!r}): a --name and one of {self.KINDS}"
-            )
-        if (self.kind == "choice") != (self.choices is not None):
-            raise ValueError(f"Flag({self.name!r}): choices= goes with kind='choice' (only)")
-
-
-def flag(name: str, help: str, kind: str = "text", **more: Any) -> dict[str, Any]:
-    """Field metadata: the command-line flag that sets the field (:class:`Flag`)."""
-    return {"flag": Flag(name, help, kind, **more)}
-
-
-def _encode(value: Any) -> Any:
-    if isinstance(value, Method):
-        return value.value
-    if isinstance(value, Path):
-        return str(value)
-    if hasattr(value, "to_dict"):  # a nested config, a reference, a built-in plant spec
-        return value.to_dict()
-    if isinstance(value, tuple):
-        return [_encode(v) for v in value]
-    return value
-
-
-class _Config:
-    """``to_dict`` and ``from_dict`` from a config's fields (a mixin of the frozen config
-    dataclasses)."""
-
-    __slots__ = ()
-
-    def to_dict(self) -> dict[str, Any]:
-        """As JSON, one key per field."""
-        out: dict[str, Any] = {}
-        for f in fields(self):  # type: ignore[arg-type]
-            value = getattr(self, f.name)
-            if value is None and f.metadata.get("omit_none"):
-                continue  # a field of plants the paper has not (run.json unchanged without it)
-            out[f.name] = f.metadata["encode"](value) if "encode" in f.metadata else _encode(value)
-        return out
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any], where: str = "") -> Any:
-        """The inverse of :meth:`to_dict`: any subset of the fields (the others take their
-        defaults)."""
-        label = where or _LABELS.get(cls.__name__, cls.__name__)
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{label}: expected a table, got {data!r}")
-        known = {f.name: f for f in fields(cls)}  # type: ignore[arg-type]
-        data = _renamed(cls, data, label)
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            raise ConfigError(f"unknown {label} setting(s) {unknown}: allowed are {sorted(known)}")
-        required = [
-            f.name for f in known.values() if f.default is MISSING and f.default_factory is MISSING
-        ]
-        if any(name not in data for name in required):
-            raise ConfigError(
-                f"{label} {dict(data)!r}: expected a table with at least {', '.join(required)}"
-            )
-        hints = typing.get_type_hints(
-            cls
-        )  # resolved now: a subclass or a replaced class is followed
-        kwargs: dict[str, Any] = {}
-        for name, value in data.items():
-            f = known[name]
-            if "decode" in f.metadata:
-                kwargs[name] = f.metadata["decode"](value, name)
-            elif isinstance(hints.get(name), type) and issubclass(hints[name], _Config):
-                kwargs[name] = hints[name].from_dict(value, f"{label}.{name}" if where else name)
-            else:
-                kwargs[name] = value
-        try:
-            return cls(**kwargs)
-        except TypeError as exc:
-            raise ConfigError(f"{label}: {exc}") from exc
-
-
-_RENAMED = {"FmuPlantConfig": {"input": ("inputs", "u"), "output": ("outputs", "y")}}
-"""Settings of files written by earlier versions (run.json, study files) under their new name,
-with the default they had: an FMU config's one input (output) is one of its ``inputs``
-(``outputs``)."""
-
-
-def _renamed(cls: type, data: Mapping[str, Any], label: str) -> Mapping[str, Any]:
-    """``data`` with its settings of an earlier name under their new one (:data:`_RENAMED`)."""
-    renamed = _RENAMED.get(cls.__name__, {})
-    if not renamed.keys() & data.keys():
-        return data
-    out = dict(data)
-    for old, (new, default) in renamed.items():
-        if old not in out:
-            continue
-        value = out.pop(old)
-        if out.get(new) is None:
-            out[new] = value
-        elif value != default and value not in out[new]:  # earlier versions wrote both
-            raise ConfigError(f"{label}: {old}={value!r} and {new}={out[new]!r}: give {new} only")
-    return out
-
-
-_LABELS = {
-    "RunConfig": "run",
-    "ControllerConfig": "controller",
-    "PriorConfig": "prior",
-    "FmuPlantConfig": "FMU",
-}
-
 HYPER_CODEC = codec(hyper_to_json, lambda value, name: parse_hyper(value, name=name))
 """A hyperparameter: a number or a distribution's text form (``10**U(-1,1)``)."""
-
-
-def set_path(data: dict[str, Any], path: str, value: Any) -> None:
-    """Set ``data["a"]["b"] = value`` for ``path = "a.b"``, making the tables on the way (an
-    override)."""
-    *tables, key = path.split(".")
-    node = data
-    for i, name in enumerate(tables):
-        child = node.setdefault(name, {})
-        if not isinstance(child, dict):
-            raise ConfigError(f"{'.'.join(tables[: i + 1])}: expected a table, got {child!r}")
-        node = child
-    node[key] = value
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -497,349 +330,6 @@ class ControllerConfig(_Config):
         return tuple(n for n in HYPER_NAMES if not isinstance(getattr(self, n), (int, float)))
 
 
-ParameterValue = float | int | bool | str | tuple[Any, ...]
-
-
-def _pairs_to_json(pairs: tuple[tuple[str, ParameterValue], ...]) -> dict[str, Any]:
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in pairs}
-
-
-@dataclass(frozen=True, slots=True)
-class MimoPlantConfig(_Config):
-    """A built-in plant with several inputs and outputs (:mod:`plant_models.mimo`, by name: the
-    plant is then :class:`esn_fmu.plants.MimoPlant`, its outputs scaled by the region the run's
-    reference visits)."""
-
-    name: str
-
-    def __post_init__(self) -> None:
-        from plant_models.mimo import MIMO_MODELS
-
-        if self.name not in MIMO_MODELS:
-            raise ConfigError(
-                f"unknown MIMO plant {self.name!r}: choose one of {', '.join(MIMO_MODELS)}"
-            )
-
-    def signals(self) -> SignalLayout:
-        from plant_models.mimo import mimo_model
-
-        model = mimo_model(self.name)
-        return SignalLayout(
-            tuple(s.name for s in model.inputs), tuple(s.name for s in model.outputs)
-        )
-
-
-def mimo_plant_names() -> tuple[str, ...]:
-    """The built-in plants with several inputs and outputs."""
-    from plant_models.mimo import MIMO_MODELS
-
-    return tuple(MIMO_MODELS)
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class FmuPlantConfig(_Config):
-    """How the controller drives an FMU (the plant is then :class:`esn_fmu.fmu.FmuPlant`).
-
-    Parameters
-    ----------
-    path
-        The ``.fmu`` file.
-    inputs, outputs
-        Names of the FMU variables that receive ``ū`` and give ``y``, in the order the controller
-        takes them (FMI 3 array elements as ``u[0]``; one name or a comma list is taken for a
-        tuple of them); ``Real``, ``Float64`` or ``Float32``, the inputs, and the outputs, each of
-        one type.  Each element is scaled by its own declared range.
-    step_size
-        Communication step ``h`` (model time units per controller sample); ``None``
-        takes the FMU's ``DefaultExperiment`` step size.
-    parameters
-        Parameters and start values set by name before initialisation, typed from
-        the model description: numbers, ``true``/``false``, enumeration item names
-        or values, strings; a sequence for an array.
-    record
-        More FMU variables to log every step, as extra columns named after them.
-    interface
-        ``"auto"`` (co-simulation if offered, else model exchange), ``"cs"`` or ``"me"``.
-    scaling
-        How the controller's normalised signals map to the FMU's units (:mod:`esn_fmu.scaling`):
-        ``"visited"`` (the default: the actuator's declared range, and the output's from the region
-        the run's reference visits), ``"declared"`` (the actuator's and the output's declared ranges
-        onto the ranges the paper's hyperparameters were tuned for), ``"identify"`` (the output's
-        range and the gain's sign from a short open-loop excitation, ``identify_steps`` long) or
-        ``"none"``.
-    input_scale, input_offset, output_scale, output_offset
-        ``u_fmu = input_scale * ū + input_offset`` and ``y = output_scale * y_fmu + output_offset``;
-        One value per element (a number given once holds for each): ``None`` (the default) lets
-        ``scaling`` choose, a number is used as given.
-    input_min, input_max
-        The actuator's range in the FMU's units: ``ū`` is clipped so that ``u_fmu`` stays inside it.
-        ``None`` takes the input's declared ``min`` / ``max``; an input that declares neither gets
-        the paper's ``f_sat`` (``ū >= 0``, no upper limit).  One bound (or ``None``) per input (a
-        number given once holds for each).
-    identify_steps
-        Length of ``scaling="identify"``'s excitation (logged separately, not part of ``steps``).
-    start_time
-        ``t_0``; the communication times are ``t_0 + k h``.  ``None`` takes the
-        FMU's ``DefaultExperiment`` start time (or 0).
-    tolerance
-        Relative tolerance of the model-exchange solver (CVode); also passed to
-        the FMU at initialisation.
-    max_step
-        Largest internal step of the model-exchange solver; ``None`` is the
-        communication step.
-    """
-
-    path: Path = field(
-        metadata=flag(
-            "--fmu", "an FMI 1.0 / 2.0 / 3.0 FMU to control (see 'esn-fmu inspect')", "path"
-        )
-    )
-    inputs: tuple[str, ...] = field(
-        default=("u",),
-        metadata=flag(
-            "--input",
-            "FMU variable that receives u_bar (FMI 3 elements as u[0]); several inputs: repeat it "
-            "or give a comma list (--input v1 --input v2)",
-            "names",
-        ),
-    )
-    outputs: tuple[str, ...] = field(
-        default=("y",),
-        metadata=flag(
-            "--output",
-            "FMU variable read as y; several outputs: repeat it or give a comma list",
-            "names",
-        ),
-    )
-    step_size: float | None = field(
-        default=None,
-        metadata=flag(
-            "--step-size",
-            "communication step h",
-            "float",
-            default="the FMU's DefaultExperiment step size",
-        ),
-    )
-    parameters: tuple[tuple[str, ParameterValue], ...] = field(
-        default=(), metadata=codec(_pairs_to_json, lambda value, name: value)
-    )
-    record: tuple[str, ...] = ()
-    interface: str = field(
-        default="auto",
-        metadata=flag(
-            "--interface",
-            "co-simulation, model exchange (fmpy's CVode), or auto",
-            "choice",
-            choices=INTERFACES,
-        ),
-    )
-    scaling: str = field(
-        default="visited",
-        metadata=flag(
-            "--scaling",
-            "map the controller's normalised signals to the FMU's units: visited (the input by "
-            "its declared range, the output by the region the reference visits), declared (the "
-            "input's and output's declared ranges), identify (the output's range and the gain's "
-            "sign from an open-loop excitation across the actuator's range), none",
-            "choice",
-            choices=SCALINGS,
-        ),
-    )
-    input_scale: tuple[float | None, ...] = field(
-        default=None,  # type: ignore[assignment]  # none given: a tuple of None
-        metadata=flag(
-            "--input-scale", "u_fmu = scale * u_bar + offset", "float", default="from --scaling"
-        ),
-    )
-    input_offset: tuple[float | None, ...] = field(
-        default=None,  # type: ignore[assignment]  # none given: a tuple of None
-        metadata=flag(
-            "--input-offset",
-            "the offset in u_fmu = scale * u_bar + offset",
-            "float",
-            default="from --scaling",
-        ),
-    )
-    output_scale: tuple[float | None, ...] = field(
-        default=None,  # type: ignore[assignment]  # none given: a tuple of None
-        metadata=flag(
-            "--output-scale", "y = scale * y_fmu + offset", "float", default="from --scaling"
-        ),
-    )
-    output_offset: tuple[float | None, ...] = field(
-        default=None,  # type: ignore[assignment]  # none given: a tuple of None
-        metadata=flag(
-            "--output-offset",
-            "the offset in y = scale * y_fmu + offset",
-            "float",
-            default="from --scaling",
-        ),
-    )
-    input_min: tuple[float | None, ...] = field(
-        default=None,  # type: ignore[assignment]  # none given: a tuple of None
-        metadata=flag(
-            "--input-min",
-            "the actuator's lower limit in the FMU's units",
-            "float",
-            default="the input's declared min",
-        ),
-    )
-    input_max: tuple[float | None, ...] = field(
-        default=None,  # type: ignore[assignment]  # none given: a tuple of None
-        metadata=flag(
-            "--input-max",
-            "the actuator's upper limit in the FMU's units",
-            "float",
-            default="the input's declared max; an input that declares no range gets the paper's "
-            "f_sat, u >= 0",
-        ),
-    )
-    identify_steps: int = field(
-        default=IDENTIFY_STEPS,
-        metadata=flag("--identify-steps", "length of --scaling identify's excitation", "int"),
-    )
-    start_time: float | None = None
-    tolerance: float = field(
-        default=1e-8,
-        metadata=flag("--tolerance", "relative tolerance of the model-exchange solver", "float"),
-    )
-    max_step: float | None = field(
-        default=None,
-        metadata=flag(
-            "--max-step", "largest model-exchange solver step", "float", default="the step size"
-        ),
-    )
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "path", Path(self.path))
-        self._normalise_elements()
-        params = (
-            self.parameters.items() if isinstance(self.parameters, Mapping) else self.parameters
-        )
-        normalised = []
-        for item in params:
-            if not (isinstance(item, (tuple, list)) and len(item) == 2):
-                raise ConfigError(f"FMU parameters: {item!r} is not a (name, value) pair")
-            name, value = item
-            if isinstance(value, (list, tuple, np.ndarray)):
-                value = tuple(x.item() if isinstance(x, np.generic) else x for x in value)
-                bad = [x for x in value if not isinstance(x, (int, float, bool, str))]
-            else:
-                value = value.item() if isinstance(value, np.generic) else value
-                bad = [] if isinstance(value, (int, float, bool, str)) else [value]
-            if bad:
-                raise ConfigError(
-                    f"FMU parameter {name!r}: {bad[0]!r} is not a number, Boolean or string"
-                )
-            normalised.append((str(name), value))
-        object.__setattr__(self, "parameters", tuple(normalised))
-        if isinstance(self.record, str):
-            object.__setattr__(self, "record", (self.record,))
-        object.__setattr__(self, "record", tuple(str(r) for r in self.record))
-        if len(set(self.record)) != len(self.record):
-            raise ConfigError(f"FMU record={list(self.record)}: a variable is named twice")
-        if self.step_size is not None and not (
-            isinstance(self.step_size, (int, float))
-            and math.isfinite(self.step_size)
-            and self.step_size > 0
-        ):
-            raise ConfigError(
-                f"FMU step size h={self.step_size!r} is not allowed: must be a finite number > 0"
-            )
-        if self.interface not in INTERFACES:
-            raise ConfigError(f"FMU interface={self.interface!r}: choose auto, cs or me")
-        if self.scaling not in SCALINGS:
-            raise ConfigError(f"FMU scaling={self.scaling!r}: choose {', '.join(SCALINGS)}")
-        if not (_is_int(self.identify_steps) and 4 <= self.identify_steps <= IDENTIFY_STEPS_MAX):
-            raise ConfigError(
-                f"FMU identify_steps={self.identify_steps!r}: must be an integer from 4 to "
-                f"{IDENTIFY_STEPS_MAX:,} (the excitation runs one instance in this process before "
-                "the "
-                "run, and is logged whole; two holds of a plant's settling time are enough)"
-            )
-        if self.tolerance is not None and not _is_finite_number(self.tolerance):
-            raise ConfigError(f"FMU tolerance={self.tolerance!r}: must be a finite number")
-        for name in MAPS:
-            values = getattr(self, name)
-            if any(value is not None and not _is_finite_number(value) for value in values):
-                shown = values[0] if len(values) == 1 else list(values)
-                raise ConfigError(f"FMU {name}={shown!r}: must be a finite number")
-        for i, name in enumerate(self.inputs):
-            low, high = self.element("input_min", i), self.element("input_max", i)
-            for key, value in (("input_min", low), ("input_max", high)):
-                if value is not None and (
-                    isinstance(value, bool)
-                    or not isinstance(value, (int, float))
-                    or math.isnan(value)
-                ):
-                    raise ConfigError(
-                        f"FMU {key}={value!r} for the input {name!r}: must be a number (or "
-                        "none: the input's declared range)"
-                    )
-            if low is not None and high is not None and not low < high:
-                raise ConfigError(
-                    f"FMU input {name!r}: input_min={low!r} must be below input_max={high!r}"
-                )
-        if self.start_time is not None and not math.isfinite(self.start_time):
-            raise ConfigError(f"FMU start_time={self.start_time!r}: must be finite")
-        if self.max_step is not None and not (math.isfinite(self.max_step) and self.max_step > 0):
-            raise ConfigError(f"FMU max_step={self.max_step!r}: must be a finite number > 0")
-        if not self.tolerance > 0:
-            raise ConfigError(f"FMU tolerance={self.tolerance!r}: must be > 0")
-        if 0 in self.output_scale or 0 in self.input_scale:
-            raise ConfigError("FMU input_scale and output_scale must not be 0")
-
-    def _normalise_elements(self) -> None:
-        """``inputs`` / ``outputs`` as tuples of names (one name, or a comma list, as a text), and
-        the per-element fields as tuples of one value per element (a value given once holds for
-        each)."""
-        for many in ("inputs", "outputs"):
-            names = getattr(self, many)
-            if isinstance(names, str):
-                names = tuple(n.strip() for n in names.split(","))
-            if not isinstance(names, (list, tuple)) or not all(
-                isinstance(n, str) and n for n in names
-            ):
-                raise ConfigError(f"FMU {many}={names!r}: expected a list of variable names")
-            names = tuple(names)
-            if not names:
-                raise ConfigError(f"FMU {many}=[]: name at least one variable")
-            if len(set(names)) != len(names):
-                raise ConfigError(f"FMU {many}={list(names)}: a variable is named twice")
-            object.__setattr__(self, many, names)
-        for name in PER_ELEMENT:
-            n = len(self.inputs if name.startswith("input") else self.outputs)
-            value = getattr(self, name)
-            if isinstance(value, (list, tuple, np.ndarray)):
-                value = tuple(v.item() if isinstance(v, np.generic) else v for v in value)
-                if len(value) != n:
-                    raise ConfigError(
-                        f"FMU {name}={list(value)}: {len(value)} values for {n} "
-                        f"{'inputs' if name.startswith('input') else 'outputs'}"
-                    )
-            else:
-                value = (value.item() if isinstance(value, np.generic) else value,) * n
-            object.__setattr__(self, name, value)
-
-    def element(self, name: str, j: int) -> Any:
-        """A per-element field's value for element ``j``."""
-        return getattr(self, name)[j]
-
-    @property
-    def is_scaled(self) -> bool:
-        """Whether all four scale and offset numbers are set (after :meth:`with_scaling`)."""
-        return all(None not in getattr(self, name) for name in MAPS)
-
-    def signals(self) -> SignalLayout:
-        """The FMU's variables the controller connects: its inputs and its outputs."""
-        return SignalLayout(self.inputs, self.outputs)
-
-    @property
-    def name(self) -> str:
-        """The FMU's file name (what summaries call the plant)."""
-        return self.path.name
-
-
 def _plant_to_json(plant: "PlantSpec | FmuPlantConfig | MimoPlantConfig") -> dict[str, Any]:
     """A built-in plant is its coefficients (a MIMO one its name); an FMU plant
     ``{"fmu": {...}}``."""
@@ -956,7 +446,8 @@ class RunConfig(_Config):
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> "RunConfig":
         """The run a TOML study file describes (as ``esn-fmu run --config``; its ``seeds`` are
-        the caller's, see :func:`seeds_from_toml`); an ``[fmu]`` table makes the plant an FMU."""
+        the caller's, see :func:`seeds_from_toml`); an ``[fmu]`` table makes the
+        plant an FMU."""
         return study_config(split_study(read_toml(path))[0])
 
 
@@ -964,6 +455,9 @@ DEFAULT_SEEDS = 100
 """Seeds a run takes when neither ``--seeds`` nor the study file says."""
 DEFAULT_SEED_START = 0
 """The first seed of ``seeds = N`` when neither ``--seed-start`` nor the study file says."""
+
+
+# -- TOML study files ---------------------------------------------------------------------------
 
 
 def split_study(data: Mapping[str, Any]) -> tuple[dict[str, Any], Any, Any, dict[str, Any]]:
@@ -993,26 +487,6 @@ def study_config(data: Mapping[str, Any]) -> RunConfig:
     # a file's columns default to the plant's outputs' names (several outputs)
     return replace(config, reference=reference_from_dict(reference, config.signals().outputs))
 
-
-def _is_finite_number(value: Any) -> bool:
-    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _finite(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def _require(ok: bool, name: str, value: Any, allowed: str) -> None:
-    if not ok:
-        raise ConfigError(f"{name}={value!r} is not allowed: must be {allowed}")
-
-
-# ---------------------------------------------------------------------------------------------
-# TOML study files
 
 _NUMBER = (int, float)
 _FIELD_KINDS: dict[str, Any] = {
@@ -1049,9 +523,8 @@ def _toml_schema() -> dict[str, Any]:
         "reference": dict,
         "fmu": dict,
         "storage_options": dict,
-        "controller": _field_kinds(
-            ControllerConfig
-        ),  # the controller's keys and kinds are its config's fields
+        # the controller's keys and kinds are its config's fields (the run's, as it resolves them)
+        "controller": _field_kinds(typing.get_type_hints(RunConfig)["controller"]),
     }
 
 

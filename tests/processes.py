@@ -37,3 +37,12 @@ def alive(pid: int) -> bool:
     except OSError:
         return False
     return state != "Z"
+
+
+def refused(result, *says: str) -> None:
+    """An ``esn-fmu`` command that refused its input: exit 2, each of ``says`` in what it wrote to
+    stderr, and no traceback."""
+    assert result.returncode == 2, result.stderr
+    for text in says:
+        assert text in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr, result.stderr

@@ -293,7 +293,7 @@ def declared_output(cfg: FmuPlantConfig, fmu_name: str, out: Mapped) -> Declared
         and high is not None
         and not low < high
         and cfg.scaling != "none"
-        and None in (cfg.output_scale, cfg.output_offset)
+        and None in (*cfg.output_scale, *cfg.output_offset)
     ):
         raise FmuConfigError(
             f"FMU {fmu_name}: the output {out.name!r} declares min={low:g} and max={high:g}, an "

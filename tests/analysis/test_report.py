@@ -10,6 +10,7 @@ import pytest
 from analysis.scenarios import CLAIMS
 from esn_fmu.logs import read_manifest
 from analysis.scenarios import RUNS, SCENARIOS
+from processes import refused
 
 
 def test_reproduce_succeeds_and_says_how_many_claims_held(reproduction):
@@ -147,11 +148,7 @@ def test_report_refuses_runs_of_different_seeds(reproduction, run_cli, tmp_path)
     )
     assert result.returncode == 0, result.stderr
     result = run_cli("report", "--out", str(copy))
-    assert (
-        result.returncode == 2
-        and "do not have the same seeds" in result.stderr
-        and "step-esnfb: 2 seeds" in result.stderr
-    )
+    refused(result, "do not have the same seeds", "step-esnfb: 2 seeds")
 
 
 def test_the_verdicts_are_counted_by_their_word_and_never_is_a_number_in_json():

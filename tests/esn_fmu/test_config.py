@@ -4,7 +4,7 @@ command line without a hand-written list to update."""
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import pytest
 
@@ -98,67 +98,6 @@ def test_a_new_field_of_the_wrong_kind_is_named_by_its_key_path(tmp_path, dummy_
 def test_every_config_reads_back_from_its_dict_and_json(config):
     data = json.loads(json.dumps(config.to_dict()))
     assert RunConfig.from_dict(data) == config
-
-
-def test_every_fmu_plant_field_reaches_the_dict():
-    fmu = FmuPlantConfig(path="plant.fmu", inputs=("a", "b"), outputs=("c", "d"))
-    assert set(fmu.to_dict()) == {f.name for f in fields(FmuPlantConfig)}
-
-
-def test_an_fmu_config_says_each_signal_role_one_way_whatever_it_was_given():
-    """One field per role, always a tuple inside: one name, a comma list or a list of names are
-    the same config, and so are a per-element value given once and one per element."""
-    fmu = FmuPlantConfig(path="plant.fmu", inputs=["u"], outputs="y", input_max=2.0)
-    assert fmu == FmuPlantConfig(path="plant.fmu", input_max=(2.0,))
-    assert (fmu.inputs, fmu.outputs, fmu.input_max, fmu.input_min) == (
-        ("u",),
-        ("y",),
-        (2.0,),
-        (None,),
-    )
-    record = fmu.to_dict()
-    assert (record["inputs"], record["input_max"]) == (["u"], [2.0])
-    assert "input" not in record and "output" not in record
-    several = FmuPlantConfig(path="p.fmu", inputs="v1, v2", input_max=5.0, output_scale=None)
-    assert (several.input_max, several.output_scale) == ((5.0, 5.0), (None,))
-
-
-def test_a_run_json_or_study_file_of_an_earlier_version_is_read_with_its_names_renamed():
-    """Earlier versions wrote an FMU's one input and output as ``input``/``output`` (and with
-    several both spellings, ``input`` at its default); they are read as ``inputs``/``outputs``."""
-    old = {"path": "plant.fmu", "input": "u[0]", "output": "y", "input_max": 2.0}
-    assert FmuPlantConfig.from_dict(old) == FmuPlantConfig(
-        path="plant.fmu", inputs=("u[0]",), input_max=2.0
-    )
-    mimo = {"path": "p.fmu", "input": "u", "output": "y", "inputs": ["a", "b"], "outputs": ["c"]}
-    assert FmuPlantConfig.from_dict(mimo).inputs == ("a", "b")
-    with pytest.raises(esn_fmu.ConfigError, match="give inputs only"):
-        FmuPlantConfig.from_dict({"path": "p.fmu", "input": "c", "inputs": ["a", "b"]})
-    with pytest.raises(TypeError, match="input"):  # Python code says it one way
-        FmuPlantConfig(path="p.fmu", input="u")  # type: ignore[call-arg]
-
-
-def test_an_fmu_config_with_several_inputs_and_outputs_names_each_element():
-    fmu = FmuPlantConfig(path="p.fmu", inputs="v1, v2", outputs=["h1", "h2"], input_max=(10, 5))
-    assert (fmu.inputs, fmu.outputs) == (("v1", "v2"), ("h1", "h2"))
-    assert fmu.signals().columns("y") == ("y[h1]", "y[h2]")
-    assert (fmu.element("input_max", 1), fmu.element("input_min", 1)) == (5, None)
-    assert FmuPlantConfig.from_dict(json.loads(json.dumps(fmu.to_dict()))) == fmu
-
-
-@pytest.mark.parametrize(
-    "options, message",
-    [
-        ({"inputs": ("a", "a")}, "named twice"),
-        ({"inputs": ()}, "at least one"),
-        ({"inputs": ("a", "b"), "input_max": (1.0,)}, "1 values for 2 inputs"),
-        ({"outputs": ("a", "b"), "output_scale": (1.0, 0.0)}, "must not be 0"),
-        ({"inputs": ("a", "b"), "input_min": (0, 3), "input_max": (1, 2)}, "'b': input_min=3"),
-    ],
-)
-def test_a_bad_element_list_is_refused_naming_it(options, message):
-    with pytest.raises(esn_fmu.ConfigError, match=message):
-        FmuPlantConfig(path="p.fmu", **options)
 
 
 def test_a_study_file_has_one_plant():

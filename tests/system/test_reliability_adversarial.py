@@ -14,7 +14,7 @@ import pytest
 
 from esn_fmu import read_log, read_manifest
 from plant_models.fmus import build_fmu
-from processes import alive, children, wait_for
+from processes import alive, children, refused, wait_for
 
 
 @pytest.mark.slow
@@ -153,10 +153,7 @@ def test_a_recorded_variable_named_like_a_log_column_is_refused(run_cli, tmp_pat
         str(build_fmu("tank", 2)),
         *"--record y --steps 10 --seeds 1 --out r".split(),
     )
-    assert (
-        result.returncode == 2
-        and "recorded variable 'y': the log has a column of that name" in result.stderr
-    )
+    refused(result, "recorded variable 'y': the log has a column of that name")
     assert not (tmp_path / "r").exists()
 
 
@@ -167,11 +164,7 @@ def test_publish_into_its_own_source_is_refused_and_deletes_nothing(run_cli, tmp
     (results / "claims.json").write_text("{}")
     (results / "figures" / "fig_step.png").write_bytes(b"\x89PNG")
     result = run_cli(*"publish --from X --to X".split())
-    assert (
-        result.returncode == 2
-        and "the same directory" in result.stderr
-        and "Traceback" not in result.stderr
-    )
+    refused(result, "the same directory")
     assert (results / "figures" / "fig_step.png").is_file()
 
 
@@ -231,11 +224,7 @@ def test_a_step_start_that_is_not_a_step_index_is_refused(start):
 def test_a_toml_step_start_of_2_5_is_exit_2(run_cli, tmp_path):
     (tmp_path / "s.toml").write_text('[reference]\nkind = "step"\nstart = 2.5\n')
     result = run_cli(*"run --config s.toml --out r".split())
-    assert (
-        result.returncode == 2
-        and "step start=2.5" in result.stderr
-        and "Traceback" not in result.stderr
-    )
+    refused(result, "step start=2.5")
 
 
 @pytest.mark.slow
@@ -302,10 +291,7 @@ def test_a_bare_name_of_an_fmi3_array_input_is_refused_naming_its_elements(run_c
         str(build_fmu("faulty", 3)),
         *"--input u --step-size 1 --steps 10 --seeds 1 --out r".split(),
     )
-    assert (
-        result.returncode == 2
-        and "is an array of 2; name its element, u[0] ... u[1]" in result.stderr
-    )
+    refused(result, "is an array of 2; name its element, u[0] ... u[1]")
 
 
 def test_a_run_directory_name_of_255_bytes_can_be_locked(tmp_path):

@@ -342,8 +342,8 @@ def test_a_bad_fmu_is_refused_before_any_step_and_nothing_is_written(fmus, tmp_p
 def test_the_cli_exits_2_for_a_bad_fmu(fmus, tmp_path, run_cli, case):
     path, kwargs, message = bad_fmus(fmus, tmp_path)[case]
     args = ["run", "--fmu", str(path), *"--steps 20 --seeds 2 --out out".split()]
-    if "input" in kwargs:
-        args += ["--input", kwargs["input"]]
+    if "inputs" in kwargs:
+        args += ["--input", kwargs["inputs"]]
     for name, value in kwargs.get("parameters", {}).items():
         args += ["--param", f"{name}={value}"]
     result = run_cli(*args)
@@ -463,7 +463,7 @@ def test_a_run_through_the_cli_with_an_fmu_writes_the_same_parquet_logs(fmus, tm
     assert builtin.returncode == 0
     a, b = read_log(tmp_path / "fmu"), read_log(tmp_path / "builtin")
     np.testing.assert_allclose(a["y"], b["y"], atol=1e-9)
-    assert read_manifest(tmp_path / "fmu")["config"]["plant"]["fmu"]["input"] == "u"
+    assert read_manifest(tmp_path / "fmu")["config"]["plant"]["fmu"]["inputs"] == ["u"]
 
 
 @pytest.mark.slow

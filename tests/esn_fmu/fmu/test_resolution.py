@@ -188,3 +188,18 @@ def test_the_range_of_u_bar_is_the_actuators_range_in_the_controllers_units(kwar
     from esn_fmu.fmu.resolution import actuator_range
 
     assert actuator_range(FmuPlantConfig(path="p.fmu", **kwargs)) == expected
+
+
+def test_an_output_declaring_an_empty_range_is_refused_unless_its_map_is_given(tmp_path):
+    from fmu_files import tank_declaring
+
+    from esn_fmu.fmu.resolution import declared_output
+
+    path = tank_declaring(tmp_path, "y", 'unit="m" min="2" max="2"')
+    with open_fmu(path) as archive:
+        (out,) = signal_variables(archive, ("y",), "output")
+        with pytest.raises(FmuConfigError, match="declares min=2 and max=2, an empty range"):
+            declared_output(FmuPlantConfig(path=path), archive.name, out)
+        given = FmuPlantConfig(path=path, output_scale=1.0, output_offset=0.0)
+        assert declared_output(given, archive.name, out) == (2.0, 2.0, None)
+        assert declared_output(FmuPlantConfig(path=path, scaling="none"), archive.name, out)
