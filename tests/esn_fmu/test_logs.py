@@ -244,7 +244,7 @@ def test_reading_a_run_that_is_not_complete_says_how_many_seeds_it_has(
 
 
 def test_reading_a_few_seeds_opens_only_the_parts_holding_them(tmp_path, monkeypatch):
-    import esn_fmu.logs as logs
+    import esn_fmu.logs.reading as logs  # where read_log looks check_part up
 
     out = tmp_path / "many"
     run(RunConfig(method="fb", steps=20), range(40), out, chunk_size=2)  # 20 parts
