@@ -31,7 +31,7 @@ import math
 import os
 import shutil
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
@@ -44,7 +44,7 @@ from .errors import ConfigError, EsnFmuError, OutputError
 from .storage import RunLock, locate
 
 if TYPE_CHECKING:
-    import pandas as pd
+    pass
 
 __all__ = [
     "Dimension",
@@ -70,6 +70,18 @@ logger = logging.getLogger(__name__)
 
 JOURNAL, TRIALS, BEST, SUMMARY = "study.journal", "trials", "best.toml", "tune.json"
 """The study directory's names."""
+from .scoring import (  # noqa: E402
+    DIVERGED_PENALTY,
+    FINAL_FRACTION,
+    TRANSIENT_FRACTION,
+    objective,
+    region_span,
+    run_errors,
+    score_run,
+    seed_errors,
+)
+from .search_space import SPACE, Dimension, apply_point, given_values, search_space  # noqa: E402
+
 STUDY_NAME = "esn-fmu-tune"
 TUNE_VERSION = 1
 """The layout and the study's identity record; a study of another version is not resumed."""
@@ -77,342 +89,8 @@ TUNE_VERSION = 1
 DEFAULT_TRIAL_SEEDS = 8
 """Seeds per trial when none are given (``--seeds``)."""
 
-TRANSIENT_FRACTION = 0.2
-"""The transient window: the first fifth of the steps."""
-FINAL_FRACTION = 0.2
-"""The final window: the last fifth of the steps."""
-DIVERGED_PENALTY = 1000.0
-"""What a diverged seed scores (% of the reference's region): ten times a miss of the whole
-step, far above any seed that stays finite."""
-
-
-@dataclass(frozen=True, slots=True)
-class Dimension:
-    """One searched hyperparameter: its config ``path`` and the range searched.
-
-    ``scale`` is ``"log"`` (log-uniform on ``[low, high]``), ``"linear"``, ``"one_minus_log"``
-    (``1 - x`` log-uniform, for a forgetting factor near 1), or ``"factor"``: ``choices``,
-    multiples of the FMU's sample period.
-    """
-
-    name: str
-    path: str
-    low: float
-    high: float
-    scale: str
-    choices: tuple[float, ...] = ()
-    description: str = ""
-
-    def __post_init__(self) -> None:
-        if self.scale not in ("log", "linear", "one_minus_log", "factor"):
-            raise ConfigError(f"tune: {self.name}: unknown scale {self.scale!r}")
-        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
-            raise ConfigError(
-                f"tune: {self.name}={self.low!r}:{self.high!r} is an empty range: give LOW:HIGH "
-                "with LOW < HIGH"
-            )
-        if self.scale == "log" and not self.low > 0:
-            raise ConfigError(f"tune: {self.name} is searched on a log scale: LOW must be > 0")
-        if self.scale == "one_minus_log" and not (0 <= self.low and self.high < 1):
-            raise ConfigError(
-                f"tune: {self.name}={self.low!r}:{self.high!r}: a forgetting factor's range must "
-                "lie in [0, 1)"
-            )
-        if self.scale == "factor":
-            inside = tuple(c for c in self.choices if self.low <= c <= self.high)
-            if not inside:
-                raise ConfigError(
-                    f"tune: {self.name}={self.low!r}:{self.high!r} holds none of the sample-period "
-                    f"factors {list(self.choices)}"
-                )
-            object.__setattr__(self, "choices", inside)
-
-    def within(self, low: float, high: float) -> "Dimension":
-        """This dimension over ``[low, high]`` instead."""
-        return replace(self, low=float(low), high=float(high))
-
-    @property
-    def key(self) -> str:
-        """The name of what the sampler draws: the value itself, or ``1 - value`` for a
-        ``one_minus_log`` dimension (log-uniform near 1)."""
-        return f"one_minus_{self.name}" if self.scale == "one_minus_log" else self.name
-
-    def distribution(self) -> Any:
-        """The Optuna distribution the sampler draws :attr:`key` from."""
-        import optuna
-
-        if self.scale == "factor":
-            return optuna.distributions.CategoricalDistribution(list(self.choices))
-        if self.scale == "one_minus_log":
-            return optuna.distributions.FloatDistribution(1.0 - self.high, 1.0 - self.low, log=True)
-        return optuna.distributions.FloatDistribution(self.low, self.high, log=self.scale == "log")
-
-    def value(self, drawn: float) -> float:
-        """The hyperparameter's value from what the sampler drew."""
-        return 1.0 - float(drawn) if self.scale == "one_minus_log" else float(drawn)
-
-    def drawn(self, value: float) -> float:
-        """What the sampler draws for ``value`` (the inverse of :meth:`value`)."""
-        return 1.0 - float(value) if self.scale == "one_minus_log" else float(value)
-
-    def record(self) -> dict[str, Any]:
-        return {
-            "path": self.path,
-            "low": self.low,
-            "high": self.high,
-            "scale": self.scale,
-            "choices": list(self.choices),
-        }
-
-
-def _forgetting(low: float, high: float) -> Dimension:
-    return Dimension(
-        "forgetting_factor",
-        "controller.forgetting_factor",
-        low,
-        high,
-        "one_minus_log",
-        description="RLS's forgetting factor lambda",
-    )
-
-
-SPACE: dict[str, Dimension] = {
-    d.name: d
-    for d in (
-        Dimension("k_p", "controller.k_p", 1e-4, 1.0, "log", description="P gain K_P"),
-        Dimension("k_d", "controller.k_d", 1e-6, 1.0, "log", description="D gain K_D"),
-        Dimension(
-            "alpha", "controller.alpha", 1e-2, 1e2, "log", description="RLS regularisation alpha"
-        ),
-        _forgetting(0.97, 0.99999),
-        Dimension(
-            "leak_rate", "controller.leak_rate", 0.1, 1.0, "linear", description="leak gamma"
-        ),
-        Dimension(
-            "spectral_radius",
-            "controller.spectral_radius",
-            0.1,
-            1.2,
-            "linear",
-            description="spectral radius",
-        ),
-        Dimension(
-            "step_factor",
-            "fmu.step_size",
-            0.5,
-            4.0,
-            "factor",
-            choices=(0.5, 1.0, 2.0, 4.0),
-            description="the FMU's sample period, as a multiple of its own",
-        ),
-    )
-}
-"""What ``tune`` searches by default (``--search NAME[=LOW:HIGH]`` picks and narrows): the P-D
-gains, RLS's alpha and forgetting factor on log scales, the reservoir's leak and spectral radius,
-and, for an FMU, the sample period as 0.5, 1, 2 or 4 times its own (``step_factor``: the step
-size is the factor times the FMU's DefaultExperiment step, or the one given; a co-simulation FMU
-that refuses another communication step fails those trials, which the study records)."""
-
-
-def search_space(
-    config: RunConfig, search: Mapping[str, tuple[float, float] | None] | None = None
-) -> dict[str, Dimension]:
-    """The dimensions a study of ``config`` searches: ``search`` maps names of :data:`SPACE` to a
-    range (or ``None``: its default range); ``None`` searches every dimension that applies (the
-    sample period only for an FMU plant)."""
-    if search is not None and not search:
-        raise ConfigError("tune: nothing to search (an empty --search list)")
-    chosen = search if search is not None else {n: None for n in SPACE}
-    out = {}
-    for name, bounds in chosen.items():
-        if name not in SPACE:
-            raise ConfigError(f"tune: unknown parameter {name!r}: choose from {', '.join(SPACE)}")
-        unused = _unused_by(config, name)
-        if unused is not None:
-            if search is None:
-                continue
-            raise ConfigError(f"tune: {name} {unused}: searching it would change nothing")
-        dim = SPACE[name]
-        out[name] = dim if bounds is None else dim.within(*bounds)
-        _check_range(config, out[name])
-    if not out:
-        raise ConfigError(f"tune: {config.method.spec.label} has nothing to search")
-    return out
-
-
-_FEEDBACK = ("k_p", "k_d")
-"""What only a method with the P-D feedback uses."""
-
-
-def _unused_by(config: RunConfig, name: str) -> str | None:
-    """Why ``config``'s run does not use the hyperparameter ``name`` (``None``: it does)."""
-    spec = config.method.spec
-    if name == "step_factor" and config.fmu is None:
-        return "scales an FMU's sample period; the built-in plants have a fixed one"
-    if name in _FEEDBACK and not spec.feedback:
-        return f"is a gain of the P-D feedback, which {spec.label} does not have"
-    if name not in _FEEDBACK and name != "step_factor" and not spec.feedforward:
-        return f"is a hyperparameter of the ESN, which {spec.label} does not have"
-    return None
-
-
-def _check_range(config: RunConfig, dim: Dimension) -> None:
-    """Refuse, before any trial, a range whose ends the controller refuses (a leak rate of 5, a
-    negative spectral radius), and one that does not hold the configuration as given (the
-    study's first trial is that configuration, so the best is never worse than it)."""
-    if dim.scale == "factor":
-        if 1.0 not in dim.choices:
-            raise ConfigError(
-                f"tune: step_factor={dim.low:g}:{dim.high:g} leaves out 1 (the FMU's own sample "
-                "period, the configuration as given): widen the range to hold 1"
-            )
-        return
-    field_name = dim.path.split(".", 1)[1]
-    for end in (dim.low, dim.high):
-        try:
-            replace(config.controller, **{field_name: end})
-        except ConfigError as exc:
-            raise ConfigError(f"tune: {dim.name}={dim.low:g}:{dim.high:g}: {exc}") from None
-    given = getattr(config.controller, field_name)
-    if isinstance(given, (int, float)) and not dim.low <= float(given) <= dim.high:
-        raise ConfigError(
-            f"tune: {dim.name}={dim.low:g}:{dim.high:g} does not hold the configuration as given "
-            f"({dim.name}={float(given):g}), the study's first trial: widen the range to hold it, "
-            f"or give {dim.name} inside it"
-        )
-
-
-def _apply(
-    config: RunConfig, values: Mapping[str, float], space: Mapping[str, Dimension], step: float
-) -> RunConfig:
-    """``config`` with a trial's values (``step``: the FMU's own sample period)."""
-    controller = {}
-    plant = config.plant
-    for name, value in values.items():
-        dim = space[name]
-        if dim.scale == "factor":
-            plant = replace(plant, step_size=step * value)
-        else:
-            controller[dim.path.split(".", 1)[1]] = value
-    return replace(config, plant=plant, controller=replace(config.controller, **controller))
-
-
-def _given_values(config: RunConfig, space: Mapping[str, Dimension]) -> dict[str, float] | None:
-    """The configuration as given, as what the sampler draws (the study's first trial; each
-    value lies in its range, :func:`search_space` checked that); ``None`` if a value is a
-    distribution (drawn per seed, not one point)."""
-    out = {}
-    for name, dim in space.items():
-        if dim.scale == "factor":
-            out[dim.key] = 1.0
-            continue
-        value = getattr(config.controller, dim.path.split(".", 1)[1])
-        if not isinstance(value, (int, float)):
-            return None
-        out[dim.key] = dim.drawn(float(value))
-    return out
-
 
 # -- scoring: the run's own log ---------------------------------------------------------------
-
-
-def seed_errors(log: "pd.DataFrame", steps: int) -> "pd.DataFrame":
-    """One row per seed of a run's log (columns ``seed``, ``k``, ``y_ref``, ``y``): the mean
-    absolute error over the transient window (the first :data:`TRANSIENT_FRACTION` of the steps)
-    and the final window (the last :data:`FINAL_FRACTION`), in % of the region the reference
-    visits (its range with the output the plant rests at: a step's height), and whether the seed
-    diverged (a non-finite output).
-
-    >>> import pandas as pd
-    >>> log = pd.DataFrame({"seed": 0, "k": range(10), "y_ref": 2.0, "y": [0.0] + [1.9] * 9})
-    >>> seed_errors(log, 10).round(3).to_dict("records")
-    [{'seed': 0, 'transient': 52.5, 'final': 5.0, 'diverged': False}]
-    """
-    import pandas as pd
-
-    fifth_t = max(1, int(round(steps * TRANSIENT_FRACTION)))
-    fifth_f = max(1, int(round(steps * FINAL_FRACTION)))
-    seed = log["seed"].to_numpy()
-    k = log["k"].to_numpy()
-    order = np.lexsort((k, seed))
-    seed, k = seed[order], k[order]
-    ref = log["y_ref"].to_numpy(dtype=float)[order]
-    y = log["y"].to_numpy(dtype=float)[order]
-    e = np.abs(ref - y) * (100.0 / region_span(ref, float(np.nanmedian(y[k == k.min()]))))
-    names, starts, counts = np.unique(seed, return_index=True, return_counts=True)
-    rows = []
-    for name, at, n in zip(names, starts, counts):
-        seed_e = e[at : at + n]
-        diverged = bool(n < steps or not np.isfinite(seed_e).all())
-        rows.append(
-            {
-                "seed": int(name),
-                "transient": np.nan if diverged else float(np.mean(seed_e[:fifth_t])),
-                "final": np.nan if diverged else float(np.mean(seed_e[-fifth_f:])),
-                "diverged": diverged,
-            }
-        )
-    return pd.DataFrame(rows)
-
-
-def region_span(reference: np.ndarray, rest: float) -> float:
-    """What errors are a percentage of: the span of the region the run visits, the reference's
-    range with the output the plant rests at (a step's height from rest; a tracking signal's
-    range).  ``max(|rest|, 1)`` if the reference stays at rest."""
-    span = max(float(np.max(reference)), rest) - min(float(np.min(reference)), rest)
-    return span if span > 0 else max(abs(rest), 1.0)
-
-
-def objective(errors: "pd.DataFrame") -> float:
-    """A trial's score (lower is better): the mean over seeds of transient plus final error (%),
-    a diverged seed counting :data:`DIVERGED_PENALTY`, and no seed more (a seed that stays finite
-    but wild is as bad as one that diverges, not worse)."""
-    per_seed = np.where(
-        errors["diverged"].to_numpy(),
-        DIVERGED_PENALTY,
-        np.minimum(errors["transient"] + errors["final"], DIVERGED_PENALTY),
-    )
-    return float(np.mean(per_seed))
-
-
-def run_errors(run_dir: str | os.PathLike[str], steps: int) -> "pd.DataFrame":
-    """:func:`seed_errors` of a run's log; for a plant with several outputs each seed's errors
-    are the mean over its outputs of each output's (in % of that output's region), and a seed
-    diverged if any output did."""
-    from .logs import layout_of, read_log, read_manifest
-
-    layout = layout_of(read_manifest(run_dir))
-    log = read_log(run_dir, columns=["y_ref", "y"])
-    if layout.is_siso:
-        return seed_errors(log, steps)
-    per_output = [
-        seed_errors(
-            log[["seed", "k", layout.column("y_ref", name), layout.column("y", name)]].set_axis(
-                ["seed", "k", "y_ref", "y"], axis=1
-            ),
-            steps,
-        ).set_index("seed")
-        for name in layout.outputs
-    ]
-    combined = sum(e[["transient", "final"]] for e in per_output) / len(per_output)
-    combined["diverged"] = np.logical_or.reduce([e["diverged"] for e in per_output])
-    return combined.reset_index()
-
-
-def score_run(run_dir: str | os.PathLike[str], steps: int) -> tuple[float, dict[str, float]]:
-    """A run's score (:func:`objective`) and the mean over its seeds that stayed finite of their
-    transient and final MAE (%; the two add up to the score when no seed diverged or was capped)
-    and the diverged seeds, from its log (``steps``: the run's closed-loop steps; several
-    outputs: :func:`run_errors`)."""
-    errors = run_errors(run_dir, steps)
-    finite = ~errors["diverged"].to_numpy()
-    return objective(errors), {
-        "transient_mae_pct": float(np.mean(errors["transient"][finite]))
-        if finite.any()
-        else math.nan,
-        "final_mae_pct": float(np.mean(errors["final"][finite])) if finite.any() else math.nan,
-        "diverged": int((~finite).sum()),
-    }
 
 
 # -- the study file ---------------------------------------------------------------------------
@@ -690,7 +368,7 @@ def tune(
             made = _prepare(out, resume=resume, overwrite=overwrite)
             study = _open_study(optuna, out, identity, study_seed, resume=resume)
             if not resume:
-                given = _given_values(config, space)
+                given = given_values(config, space)
                 if given is not None:
                     study.enqueue_trial(given, user_attrs={"given": True})
             running = _Study(out, study, optuna, config, seeds, space, step, clock)
@@ -944,7 +622,7 @@ class _Study:
         remote = n > 1 and not isinstance(parallel, str)  # no disk shared with this process
         runs = [
             _TrialRun(
-                _apply(self.config, v, self.space, self.step),
+                apply_point(self.config, v, self.space, self.step),
                 self.seeds,
                 None if remote else str(trial_run(self.out, trial.number)),
                 dict(run_options) if n == 1 else {"executor": "inprocess", "isolate": False},
@@ -1039,7 +717,7 @@ class _Study:
         os.replace(tmp, self.out / SUMMARY)
         best = summary["best"]
         if best is not None:
-            best_config = _apply(self.config, best["params"], self.space, self.step)
+            best_config = apply_point(self.config, best["params"], self.space, self.step)
             _write_study_file(self.out / BEST, best_config, self.seeds)
         return summary
 
@@ -1050,7 +728,7 @@ class _Study:
         summary = self.write_summary()
         for record in (summary["given"], summary["best"]):
             if record is not None and not trial_run(self.out, record["number"]).is_dir():
-                config = _apply(self.config, record["params"], self.space, self.step)
+                config = apply_point(self.config, record["params"], self.space, self.step)
                 _TrialRun(config, self.seeds, str(trial_run(self.out, record["number"])), {})()
         best = summary["best"]
         if best is None:
@@ -1064,7 +742,7 @@ class _Study:
             best_trial=int(best["number"]),
             best_value=float(best["value"]),
             best_params=params,
-            best_config=_apply(self.config, params, self.space, self.step),
+            best_config=apply_point(self.config, params, self.space, self.step),
             best_metrics={
                 k: best[k] for k in ("transient_mae_pct", "final_mae_pct", "diverged") if k in best
             },

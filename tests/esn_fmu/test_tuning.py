@@ -8,19 +8,13 @@ import json
 import re
 from dataclasses import replace
 
-import numpy as np
-import pandas as pd
 import pytest
 
 from esn_fmu import ConfigError, RunConfig, Step
 from esn_fmu.tuning import (
-    DIVERGED_PENALTY,
-    SPACE,
-    objective,
     open_study,
     read_study,
     search_space,
-    seed_errors,
     trial_run,
     tune,
 )
@@ -35,33 +29,6 @@ def _trials(out) -> list[tuple[float, dict[str, float]]]:
     return [
         (t["value"], t["params"]) for t in read_study(out)["trials"] if t["state"] == "COMPLETE"
     ]
-
-
-# -- the score -----------------------------------------------------------------------------------
-
-
-def test_a_seed_scores_its_transient_and_final_error_in_percent_of_the_step_from_rest():
-    """By hand: rest 0, step to 2, the output at 1.9 after the first step: transient (first 2 of
-    10 steps) (100 + 5) / 2 = 52.5 %, final (last 2) 5 %."""
-    log = pd.DataFrame({"seed": 0, "k": range(10), "y_ref": 2.0, "y": [0.0] + [1.9] * 9})
-    errors = seed_errors(log, 10)
-    assert errors.loc[0, "transient"] == pytest.approx(52.5)
-    assert errors.loc[0, "final"] == pytest.approx(5.0)
-    assert objective(errors) == pytest.approx(57.5)
-
-
-def test_a_diverged_seed_scores_the_penalty_and_a_wild_one_no_more():
-    k = np.arange(10)
-    log = pd.concat(
-        [
-            pd.DataFrame({"seed": 0, "k": k, "y_ref": 1.0, "y": 1.0}),
-            pd.DataFrame({"seed": 1, "k": k, "y_ref": 1.0, "y": [0.0] * 5 + [np.nan] * 5}),
-            pd.DataFrame({"seed": 2, "k": k, "y_ref": 1.0, "y": 1e6}),
-        ]
-    )
-    errors = seed_errors(log, 10)
-    assert errors["diverged"].tolist() == [False, True, False]
-    assert objective(errors) == pytest.approx((0.0 + DIVERGED_PENALTY + DIVERGED_PENALTY) / 3)
 
 
 # -- what is searched ------------------------------------------------------------------------------
@@ -82,23 +49,6 @@ def test_a_hyperparameter_the_method_does_not_have_is_not_searched(tmp_path, met
     assert not (tmp_path / "s").exists()
     default = set(search_space(config))  # and left out of the default space
     assert name not in default and default
-
-
-def test_the_default_space_is_the_issues_list_and_the_sample_period_only_for_an_fmu(tmp_path):
-    from esn_fmu import FmuPlantConfig
-    from plant_models.fmus import build_fmu
-
-    assert set(search_space(SMALL)) == {
-        "k_p",
-        "k_d",
-        "alpha",
-        "forgetting_factor",
-        "leak_rate",
-        "spectral_radius",
-    }
-    fmu = RunConfig(plant=FmuPlantConfig(path=build_fmu("room_heater", 2)))
-    assert "step_factor" in search_space(fmu)
-    assert SPACE["forgetting_factor"].low < SPACE["forgetting_factor"].high < 1
 
 
 @pytest.mark.parametrize(
@@ -519,7 +469,7 @@ def test_a_trial_that_crashes_its_worker_fails_alone_when_trials_run_at_once(tmp
     the others are scored."""
     import esn_fmu.tuning as tuning
 
-    real = tuning._apply
+    real = tuning.apply_point
 
     def crash_when_large(config, values, space, step):
         config = real(config, values, space, step)
@@ -536,13 +486,13 @@ def test_a_trial_that_crashes_its_worker_fails_alone_when_trials_run_at_once(tmp
             config = replace(config, plant=plant)
         return config
 
-    tuning._apply = crash_when_large
+    tuning.apply_point = crash_when_large
     try:
         tune(
             SMALL, tmp_path / "s", trials=8, seeds=range(2), parallel_trials=2, search={"k_p": None}
         )
     finally:
-        tuning._apply = real
+        tuning.apply_point = real
     trials = read_study(tmp_path / "s")["trials"]
     crashed = [t for t in trials if t["state"] == "FAIL"]
     assert crashed and all(t["params"]["k_p"] > 0.01 for t in crashed)
