@@ -753,7 +753,7 @@ def test_a_full_disk_when_locking_is_an_output_error_and_leaves_no_lock_file(tmp
     def full(fd, data, offset):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr("esn_fmu.storage.os.pwrite", full)
+    monkeypatch.setattr("esn_fmu.storage.location.os.pwrite", full)
     lock = RunLock(tmp_path / "r")
     with pytest.raises(OutputError, match="No space left on device"):
         lock.acquire()
