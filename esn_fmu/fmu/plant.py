@@ -247,20 +247,13 @@ class FmuPlant(PlantBase):
 
     # -- errors ------------------------------------------------------------------------------
 
-    def _fail(
-        self,
-        what: str,
-        seed: int | None = None,
-        exc: BaseException | None = None,
-        t: float | None = None,
-    ) -> FMUError:
-        if t is None:
-            t = self.config.start_time + self._k * self.config.step_size
-        where = f" (seed {seed})" if seed is not None else ""
-        detail = f": {exc}" if exc is not None else ""
-        return FMUError(
-            f"FMU {self.archive.name}: {what} at step {self._k}, t = {t:g}{where}{detail}"
+    def _fail(self, what: str, seed: int | None = None, exc: Any = None, t: Any = None) -> FMUError:
+        """The error of ``what`` failing at this step (its time unless ``t``), naming the seed."""
+        t = self.config.start_time + self._k * self.config.step_size if t is None else t
+        where = (f" (seed {seed})" if seed is not None else "") + (
+            f": {exc}" if exc is not None else ""
         )
+        return FMUError(f"FMU {self.archive.name}: {what} at step {self._k}, t = {t:g}{where}")
 
     def _check(self, status: int, what: str, inst: _Instance, t: float | None = None) -> None:
         if status > 1:
