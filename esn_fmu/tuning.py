@@ -33,7 +33,7 @@ import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -43,8 +43,6 @@ from .digest import file_sha256
 from .errors import ConfigError, EsnFmuError, OutputError
 from .storage import RunLock, locate
 
-if TYPE_CHECKING:
-    pass
 
 __all__ = [
     "Dimension",

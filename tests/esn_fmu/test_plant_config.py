@@ -80,3 +80,22 @@ def test_an_fmu_config_with_several_inputs_and_outputs_names_each_element():
 def test_a_bad_element_list_is_refused_naming_it(options, message):
     with pytest.raises(esn_fmu.ConfigError, match=message):
         FmuPlantConfig(path="p.fmu", **options)
+
+
+def test_a_run_written_with_the_earlier_spelling_still_resumes(tmp_path):
+    """run.json of an earlier version recorded ``input``/``output`` and scalars per element; a
+    --resume compares it as this version writes it, so the same run is not refused as another."""
+    from esn_fmu import RunConfig, read_manifest, run
+    from plant_models.fmus import build_fmu
+
+    config = RunConfig(method="fb", steps=20, plant=FmuPlantConfig(path=build_fmu("tank", 2)))
+    out = tmp_path / "r"
+    run(config, range(2), out, isolate=False)
+    manifest = read_manifest(out)
+    fmu = manifest["config"]["plant"]["fmu"]
+    fmu["input"], fmu["output"] = fmu.pop("inputs")[0], fmu.pop("outputs")[0]
+    for name in ("input_scale", "input_offset", "output_scale", "output_offset"):
+        fmu[name] = fmu[name][0]
+    (out / "run.json").write_text(json.dumps(manifest))
+    summary = run(config, range(2), out, resume=True, isolate=False)
+    assert summary.n_seeds == 2 and read_manifest(out)["status"] == "complete"
