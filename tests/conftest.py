@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -15,9 +16,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 @pytest.fixture
 def run_cli(tmp_path: Path):
-    """Run ``esn-fmu ARGS`` in a fresh Python process; returns the CompletedProcess."""
+    """Run ``esn-fmu ARGS`` in a fresh Python process; returns the CompletedProcess.  One
+    argument with spaces is a command line, split as a shell splits it
+    (``run_cli("run --steps 20 --out r")``)."""
 
     def _run(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
+        if len(args) == 1 and " " in args[0]:
+            args = tuple(shlex.split(args[0]))
         env = {**os.environ, "PYTHONWARNINGS": "ignore"}
         return subprocess.run(
             [sys.executable, "-m", "esn_fmu", *args],

@@ -168,10 +168,8 @@ def test_plot_input_distribution_takes_an_ax_and_returns_it():
 @pytest.mark.slow
 def test_sweep_priors_end_to_end(run_cli, tmp_path):
     result = run_cli(
-        *(
-            "sweep-priors --task step --seeds 2 --means 0.15 1.0 --stds 0.05 0.3 --steps 1200 "
-            "--out sweep --quiet"
-        ).split(),
+        "sweep-priors --task step --seeds 2 --means 0.15 1.0 --stds 0.05 0.3 --steps 1200 --out "
+        "sweep --quiet"
     )
     assert result.returncode == 0, result.stderr
     assert "4 priors x 2 seeds: Spearman rho" in result.stdout

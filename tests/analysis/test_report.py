@@ -61,7 +61,7 @@ def test_the_report_has_every_claim_and_every_figure(reproduction):
 
 @pytest.mark.slow
 def test_only_runs_the_chosen_scenarios(run_cli, tmp_path):
-    result = run_cli(*"reproduce --seeds 2 --only decomposition --out res --quiet".split())
+    result = run_cli("reproduce --seeds 2 --only decomposition --out res --quiet")
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in (tmp_path / "res" / "runs").iterdir()) == [
         "step-esnfb",
@@ -81,7 +81,7 @@ def test_only_runs_the_chosen_scenarios(run_cli, tmp_path):
 
 @pytest.mark.slow
 def test_an_unknown_scenario_exits_2(run_cli):
-    result = run_cli(*"reproduce --only fig9 --out res".split())
+    result = run_cli("reproduce --only fig9 --out res")
     assert result.returncode == 2 and "unknown scenario" in result.stderr
 
 

@@ -22,7 +22,7 @@ def test_help_lists_the_commands(run_cli):
 @pytest.mark.slow
 def test_a_run_writes_parquet_logs_and_prints_a_one_line_summary(run_cli, tmp_path):
     result = run_cli(
-        *"run --method esn+fb --reference tracking --seeds 3 --steps 400 --out runs/demo".split(),
+        "run --method esn+fb --reference tracking --seeds 3 --steps 400 --out runs/demo"
     )
     assert result.returncode == 0, result.stderr
     lines = result.stdout.strip().splitlines()
@@ -69,7 +69,7 @@ def test_bad_input_exits_2_with_a_clear_message_and_writes_nothing(
 
 def test_a_nan_in_a_reference_file_exits_2(run_cli, tmp_path):
     (tmp_path / "ref.csv").write_text("y\n1.0\nnan\n1.0\n")
-    result = run_cli(*"run --reference ref.csv --steps 50 --out runs/nan".split())
+    result = run_cli("run --reference ref.csv --steps 50 --out runs/nan")
     assert result.returncode == 2 and "sample 1" in result.stderr
     assert not (tmp_path / "runs").exists()
 
@@ -85,13 +85,13 @@ def test_an_existing_output_needs_overwrite(run_cli, tmp_path):
 
 def test_an_unwritable_output_exits_2(run_cli, tmp_path):
     (tmp_path / "file").write_text("")
-    result = run_cli(*"run --steps 20 --out file/run".split())
+    result = run_cli("run --steps 20 --out file/run")
     assert result.returncode == 2 and "not writable" in result.stderr
 
 
 @pytest.mark.slow
 def test_without_a_terminal_reproduce_logs_a_line_per_finished_run(run_cli):
-    result = run_cli(*"reproduce --seeds 2 --only decomposition --out res".split())
+    result = run_cli("reproduce --seeds 2 --only decomposition --out res")
     assert result.returncode == 0, result.stderr
     lines = [line for line in result.stderr.splitlines() if "esn_fmu.progress" in line]
     assert (
@@ -102,14 +102,14 @@ def test_without_a_terminal_reproduce_logs_a_line_per_finished_run(run_cli):
 
 
 def test_an_object_store_uri_without_a_bucket_is_exit_2(run_cli, tmp_path):
-    result = run_cli(*"run --out s3:// --steps 10 --seeds 1".split())
+    result = run_cli("run --out s3:// --steps 10 --seeds 1")
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "name a bucket (and a prefix) after s3://" in result.stderr
 
 
 @pytest.mark.slow
 def test_a_bad_storage_option_is_named_as_one(run_cli, tmp_path):
-    result = run_cli(*"run --out r --storage-option =1".split())
+    result = run_cli("run --out r --storage-option =1")
     assert result.returncode == 2 and "--storage-option '=1': expected KEY=VALUE" in result.stderr
 
 
@@ -120,11 +120,9 @@ def test_a_mimo_plant_runs_from_the_command_line_with_a_level_per_output(run_cli
     from esn_fmu.logs import read_log, read_manifest
 
     result = run_cli(
-        *(
-            "run --plant quadruple_tank --reference step --step-level 14,11 --steps 300 --seeds "
-            "2 --out tank --quiet"
-        ).split(),
-    )  # fmt: skip
+        "run --plant quadruple_tank --reference step --step-level 14,11 --steps 300 --seeds 2 "
+        "--out tank --quiet"
+    )
     assert result.returncode == 0, result.stderr
     manifest = read_manifest(tmp_path / "tank")
     assert manifest["config"]["plant"] == {"name": "quadruple_tank"}
@@ -137,7 +135,7 @@ def test_a_mimo_plant_runs_from_the_command_line_with_a_level_per_output(run_cli
         'method = "fb"\nsteps = 100\nseeds = 1\n[plant]\nname = "two_zone"\n'
         '[reference]\nkind = "step"\nlevel = [300.0, 296.0]\n[controller]\npairing = [1, 0]\n'
     )
-    result = run_cli(*"run --config zones.toml --out zones --quiet".split())
+    result = run_cli("run --config zones.toml --out zones --quiet")
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "zones")["config"]["controller"]["pairing"] == [1, 0]
 
@@ -217,7 +215,7 @@ def test_a_study_file_gives_the_gain_matrix_as_a_list_of_rows(run_cli, tmp_path)
         '[reference]\nkind = "step"\nlevel = [1.2, 55.0]\n'
         "[controller]\ngain_p = [[1, 1], [1, -1]]\ngain_d = [[0, 0], [0, 0]]\n"
     )
-    result = run_cli(*"run --config mix.toml --out mix --quiet".split())
+    result = run_cli("run --config mix.toml --out mix --quiet")
     assert result.returncode == 0, result.stderr
     saved = read_manifest(tmp_path / "mix")["config"]["controller"]
     assert (saved["gain_p"], saved["gain_d"]) == ([[1.0, 1.0], [1.0, -1.0]], [[0.0, 0.0]] * 2)
@@ -233,11 +231,9 @@ def test_tune_tunes_a_mimo_plant_on_the_mean_of_its_outputs_errors(run_cli, tmp_
     from esn_fmu.tuning import objective, seed_errors
 
     result = run_cli(
-        *(
-            "tune --plant two_zone --reference step --step-level 300,296 --trials 2 --seeds 2 "
-            "--steps 200 --out study"
-        ).split(),
-    )  # fmt: skip
+        "tune --plant two_zone --reference step --step-level 300,296 --trials 2 --seeds 2 --steps "
+        "200 --out study"
+    )
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "study" / "tune.json").read_text())
     given = summary["given"]
@@ -256,7 +252,7 @@ def test_tune_tunes_a_mimo_plant_on_the_mean_of_its_outputs_errors(run_cli, tmp_
         mean[column] = (per_output[0][column] + per_output[1][column]) / 2
     assert given["value"] == pytest.approx(objective(mean), rel=1e-12)
     assert np.isfinite(summary["best"]["value"])
-    best = run_cli(*"run --config study/best.toml --out again --quiet".split())
+    best = run_cli("run --config study/best.toml --out again --quiet")
     assert best.returncode == 0, best.stderr
     assert (tmp_path / "study" / "report" / "best_vs_given.png").is_file()
 
@@ -291,7 +287,7 @@ def test_a_mimo_fmu_runs_from_the_command_line_as_the_built_in_plant(run_cli, tm
         'inputs = ["v1", "v2"]\noutputs = ["h1", "h2"]\n'
         '[reference]\nkind = "step"\nlevel = [14.0, 11.0]\n'
     )
-    assert run_cli(*"run --config tank.toml --out toml --quiet".split()).returncode == 0
+    assert run_cli("run --config tank.toml --out toml --quiet").returncode == 0
     pd.testing.assert_frame_equal(read_log(tmp_path / "toml"), got)
 
 

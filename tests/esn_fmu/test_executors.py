@@ -55,9 +55,7 @@ def test_local_processes_give_the_same_parquet_row_for_row(in_process, tmp_path)
 
 @pytest.mark.slow
 def test_the_cli_runs_on_a_local_dask_cluster(run_cli, tmp_path):
-    result = run_cli(
-        *"run --seeds 8 --steps 100 --chunk-size 4 --dask-local 2 --out dask --quiet".split(),
-    )
+    result = run_cli("run --seeds 8 --steps 100 --chunk-size 4 --dask-local 2 --out dask --quiet")
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "dask")["status"] == "complete"
 
@@ -114,8 +112,8 @@ def test_a_run_killed_with_sigkill_reads_back_cleanly_and_resume_completes_it(ru
 
 @pytest.mark.slow
 def test_resume_refuses_different_settings(run_cli, tmp_path):
-    assert run_cli(*"run --seeds 4 --steps 50 --out r --quiet".split()).returncode == 0
-    result = run_cli(*"run --seeds 4 --steps 60 --out r --resume".split())
+    assert run_cli("run --seeds 4 --steps 50 --out r --quiet").returncode == 0
+    result = run_cli("run --seeds 4 --steps 60 --out r --resume")
     assert result.returncode == 2 and "different config" in result.stderr
 
 

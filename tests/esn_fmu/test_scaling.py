@@ -462,7 +462,7 @@ def test_an_input_declaring_a_start_that_is_no_number_is_exit_2_naming_it(run_cl
     with zipfile.ZipFile(tmp_path / "start.fmu", "w") as z:
         for n, data in items.items():
             z.writestr(n, data)
-    result = run_cli(*"run --fmu start.fmu --steps 20 --seeds 1 --out r".split())
+    result = run_cli("run --fmu start.fmu --steps 20 --seeds 1 --out r")
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert f"the input 'u' declares start={start!r}, not a finite number" in result.stderr
 

@@ -280,16 +280,11 @@ def test_reading_a_seed_or_step_that_was_not_saved_names_what_was(tmp_path):
 
 @pytest.mark.slow
 def test_the_cli_continues_a_run(run_cli, tmp_path):
-    assert (
-        run_cli(*"run --method esn+fb --steps 100 --seeds 2 --out a --quiet".split()).returncode
-        == 0
-    )
-    result = run_cli(
-        *"run --method esn+fb --steps 100 --seeds 2 --out b --init-from a --quiet".split(),
-    )
+    assert run_cli("run --method esn+fb --steps 100 --seeds 2 --out a --quiet").returncode == 0
+    result = run_cli("run --method esn+fb --steps 100 --seeds 2 --out b --init-from a --quiet")
     assert result.returncode == 0, result.stderr
     assert read_log(tmp_path / "b")["k"].min() == 100
-    refused = run_cli(*"run --steps 100 --seeds 2 --out c --init-seed 0".split())
+    refused = run_cli("run --steps 100 --seeds 2 --out c --init-seed 0")
     assert refused.returncode == 2 and "give the run with init_from (--init-from)" in refused.stderr
 
 
@@ -364,8 +359,8 @@ def test_a_continuation_never_writes_over_the_run_it_reads(tmp_path, options):
 
 @pytest.mark.slow
 def test_the_cli_refuses_to_overwrite_the_run_it_continues(run_cli, tmp_path):
-    assert run_cli(*"run --steps 30 --seeds 2 --out s1 --quiet".split()).returncode == 0
-    refused = run_cli(*"run --steps 30 --seeds 2 --out s1 --init-from s1 --overwrite".split())
+    assert run_cli("run --steps 30 --seeds 2 --out s1 --quiet").returncode == 0
+    refused = run_cli("run --steps 30 --seeds 2 --out s1 --init-from s1 --overwrite")
     assert refused.returncode == 2, refused.stderr
     assert "never writes over what it reads" in refused.stderr
     assert "Traceback" not in refused.stderr

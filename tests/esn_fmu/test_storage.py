@@ -215,7 +215,7 @@ def test_overwrite_on_s3_refuses_a_prefix_holding_objects_esn_fmu_did_not_write(
 
 @pytest.mark.slow
 def test_a_missing_bucket_is_exit_2_before_anything_is_written(run_cli, bucket):
-    result = run_cli(*"run --method fb --steps 20 --seeds 2 --out s3://no-such-bucket/r".split())
+    result = run_cli("run --method fb --steps 20 --seeds 2 --out s3://no-such-bucket/r")
     assert (
         result.returncode == 2 and "the bucket 'no-such-bucket' does not exist" in result.stderr
     ), result.stderr
@@ -657,7 +657,7 @@ def test_a_task_sent_to_an_executor_names_no_path_on_the_coordinator(tmp_path):
 def test_a_command_that_writes_only_local_directories_refuses_a_uri_before_touching_it(
     run_cli, tmp_path
 ):
-    result = run_cli(*"sweep-priors --out s3://bucket/sweep --seeds 2".split())
+    result = run_cli("sweep-priors --out s3://bucket/sweep --seeds 2")
     assert result.returncode == 2 and "this command writes a local directory" in result.stderr, (
         result.stderr
     )

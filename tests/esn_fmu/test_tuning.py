@@ -338,11 +338,9 @@ def test_the_summary_lists_every_trial_as_it_goes_and_the_metrics_add_up(tmp_pat
 @pytest.mark.slow
 def test_the_command_line_writes_the_study_the_report_and_says_what_it_found(tmp_path, run_cli):
     done = run_cli(
-        *(
-            "tune --steps 300 --seeds 2 --trials 5 --out s --search k_p --search alpha=0.1:10 "
-            "--executor inprocess"
-        ).split(),
-    )  # fmt: skip
+        "tune --steps 300 --seeds 2 --trials 5 --out s --search k_p --search alpha=0.1:10 "
+        "--executor inprocess"
+    )
     assert done.returncode == 0, done.stderr
     assert "5 trials (0 failed)" in done.stdout and "report: s/report/report.md" in done.stdout
     assert done.stderr.count("INFO esn_fmu.progress: trial") == 5  # a line per trial on a pipe
@@ -442,9 +440,7 @@ def test_an_fmu_study_searches_the_sample_period_and_refuses_another_fmu_on_resu
 
 @pytest.mark.slow
 def test_tune_runs_its_trials_on_a_dask_cluster(tmp_path, run_cli):
-    done = run_cli(
-        *"tune --steps 300 --seeds 2 --trials 2 --out s --dask-local 2 --search k_p".split(),
-    )  # fmt: skip
+    done = run_cli("tune --steps 300 --seeds 2 --trials 2 --out s --dask-local 2 --search k_p")
     assert done.returncode == 0, done.stderr
     assert "2 trials (0 failed)" in done.stdout
     assert len(read_study(tmp_path / "s")["trials"]) == 2
@@ -505,11 +501,9 @@ def test_trials_at_once_on_a_dask_cluster_bring_back_their_scores(tmp_path, run_
     """On Dask a trial's run stays where it ran; the given and the best are run again in the
     study directory, so the report draws them."""
     done = run_cli(
-        *(
-            "tune --steps 300 --seeds 2 --trials 4 --out s --dask-local 2 --parallel-trials 2 "
-            "--search k_p"
-        ).split(),
-    )  # fmt: skip
+        "tune --steps 300 --seeds 2 --trials 4 --out s --dask-local 2 --parallel-trials 2 "
+        "--search k_p"
+    )
     assert done.returncode == 0, done.stderr
     study = read_study(tmp_path / "s")
     assert [t["state"] for t in study["trials"]] == ["COMPLETE"] * 4
@@ -521,9 +515,7 @@ def test_trials_at_once_on_a_dask_cluster_bring_back_their_scores(tmp_path, run_
 @pytest.mark.slow
 def test_tune_with_a_study_file_runs_its_own_trial_seeds_and_says_so(tmp_path, run_cli):
     (tmp_path / "study.toml").write_text('method = "esn+fb"\nsteps = 300\nseeds = 1000\n')
-    done = run_cli(
-        *"tune --config study.toml --trials 1 --search k_p --out s --executor inprocess".split(),
-    )  # fmt: skip
+    done = run_cli("tune --config study.toml --trials 1 --search k_p --out s --executor inprocess")
     assert done.returncode == 0, done.stderr
     assert "its seeds (1000) are a run's; each trial runs --seeds (8 unless given)" in done.stderr
     assert len(read_study(tmp_path / "s")["seeds"]) == 8

@@ -305,7 +305,7 @@ def test_a_toml_fmu_table_takes_records_and_typed_parameters(run_cli, tmp_path):
         f'[fmu]\npath = "{build_fmu("typed_plant", 3)}"\nrecord = ["count", "label"]\n'
         '[fmu.parameters]\nmode = "saturating"\nenabled = true\nlabel = "from toml"\n'
     )
-    result = run_cli(*"run --config study.toml --out r --quiet".split())
+    result = run_cli("run --config study.toml --out r --quiet")
     assert result.returncode == 0, result.stderr
     log = read_log(tmp_path / "r")
     assert set(log["label"]) == {"from toml"} and log["count"].max() == 19
@@ -317,5 +317,5 @@ def test_an_unknown_key_in_the_toml_fmu_table_is_named(run_cli, tmp_path):
     (tmp_path / "study.toml").write_text(
         f'steps = 20\n[fmu]\npath = "{build_fmu("tank", 2)}"\nrecrd = ["h"]\n'
     )
-    result = run_cli(*"run --config study.toml --out r".split())
+    result = run_cli("run --config study.toml --out r")
     assert result.returncode == 2 and "unknown FMU setting(s) ['recrd']" in result.stderr

@@ -36,7 +36,7 @@ HUGE = {
 def test_a_run_too_large_for_the_machine_is_refused_with_exit_2_and_the_previous_run_kept(
     run_cli, tmp_path, case
 ):
-    previous = run_cli(*"run --steps 20 --seeds 2 --out r --quiet".split())
+    previous = run_cli("run --steps 20 --seeds 2 --out r --quiet")
     assert previous.returncode == 0
     before = read_log(tmp_path / "r")
     result = run_cli("run", *HUGE[case], *"--out r --overwrite --quiet".split())
@@ -47,7 +47,7 @@ def test_a_run_too_large_for_the_machine_is_refused_with_exit_2_and_the_previous
 
 @pytest.mark.slow
 def test_the_memory_message_says_what_to_change(run_cli):
-    result = run_cli(*"run --reservoir-size 1000000 --seeds 1 --out r".split())
+    result = run_cli("run --reservoir-size 1000000 --seeds 1 --out r")
     assert "GB of memory" in result.stderr and "--reservoir-size" in result.stderr
 
 
@@ -85,7 +85,7 @@ TOML_CASES = {
 @pytest.mark.parametrize("text", list(TOML_CASES))
 def test_a_toml_value_of_the_wrong_kind_is_named_by_its_key_path(run_cli, tmp_path, text):
     (tmp_path / "s.toml").write_text(text + "\n")
-    result = run_cli(*"run --config s.toml --out r".split())
+    result = run_cli("run --config s.toml --out r")
     assert result.returncode == 2 and TOML_CASES[text] in result.stderr, result.stderr
     assert not (tmp_path / "r").exists()
 
@@ -93,7 +93,7 @@ def test_a_toml_value_of_the_wrong_kind_is_named_by_its_key_path(run_cli, tmp_pa
 @pytest.mark.slow
 def test_a_directory_given_as_config_is_called_a_directory(run_cli, tmp_path):
     (tmp_path / "d").mkdir()
-    result = run_cli(*"run --config d --out r".split())
+    result = run_cli("run --config d --out r")
     assert result.returncode == 2 and "is a directory" in result.stderr
 
 
@@ -278,7 +278,7 @@ def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path, run_cli, seco
 @pytest.mark.slow
 def test_a_lock_left_by_a_dead_process_is_taken_over(tmp_path, run_cli):
     (tmp_path / ".r.lock").write_text("999999")  # a file, but no process holds its lock
-    result = run_cli(*"run --steps 20 --seeds 1 --out r --quiet".split())
+    result = run_cli("run --steps 20 --seeds 1 --out r --quiet")
     assert result.returncode == 0, result.stderr
     assert not (tmp_path / ".r.lock").exists()
 
@@ -396,27 +396,27 @@ def test_an_fmu_that_crashes_while_its_scaling_is_identified_ends_a_worker_not_t
 
 @pytest.mark.slow
 def test_reference_mistakes_are_said(run_cli, tmp_path):
-    result = run_cli(*"run --reference step --reference-column y --out r".split())
+    result = run_cli("run --reference step --reference-column y --out r")
     assert result.returncode == 2 and "--reference-column applies to a CSV" in result.stderr
     (tmp_path / "ref.csv").write_text("y\n1.0\n\n2.0\n")
-    result = run_cli(*"run --reference ref.csv --steps 20 --seeds 1 --out r".split())
+    result = run_cli("run --reference ref.csv --steps 20 --seeds 1 --out r")
     assert (
         result.returncode == 2 and "sample 1 is nan" in result.stderr
     )  # the blank line, not dropped
     (tmp_path / "short.csv").write_text("y\n" + "\n".join(["1.0"] * 10) + "\n")
-    result = run_cli(*"run --reference short.csv --steps 20 --seeds 1 --out s --quiet".split())
+    result = run_cli("run --reference short.csv --steps 20 --seeds 1 --out s --quiet")
     assert result.returncode == 0 and "has 10 samples and the run needs 25" in result.stderr
     (tmp_path / "levels.csv").write_text("h1,h2\n" + "14.0,11.0\n" * 10)  # counted per output
     result = run_cli(
-        *"run --plant quadruple_tank --reference levels.csv --steps 20 --seeds 1 --out t".split(),
-    )  # fmt: skip
+        "run --plant quadruple_tank --reference levels.csv --steps 20 --seeds 1 --out t"
+    )
     assert result.returncode == 0 and "has 10 samples and the run needs 25" in result.stderr
 
 
 @pytest.mark.slow
 def test_a_switch_after_the_last_step_is_said(run_cli):
     result = run_cli(
-        *"run --plant switching --switch-step 500 --steps 100 --seeds 1 --out r --quiet".split(),
+        "run --plant switching --switch-step 500 --steps 100 --seeds 1 --out r --quiet"
     )
     assert result.returncode == 0 and "it never switches" in result.stderr
 
@@ -431,5 +431,5 @@ def test_reading_an_unknown_column_and_running_without_out_are_config_errors(sma
 @pytest.mark.slow
 def test_an_unknown_toml_key_lists_the_seed_keys_too(run_cli, tmp_path):
     (tmp_path / "s.toml").write_text("seed = 3\n")
-    result = run_cli(*"run --config s.toml --out r".split())
+    result = run_cli("run --config s.toml --out r")
     assert "seed_start, seeds" in result.stderr

@@ -163,7 +163,7 @@ def test_publish_into_its_own_source_is_refused_and_deletes_nothing(run_cli, tmp
     (results / "figures").mkdir(parents=True)
     (results / "claims.json").write_text("{}")
     (results / "figures" / "fig_step.png").write_bytes(b"\x89PNG")
-    result = run_cli(*"publish --from X --to X".split())
+    result = run_cli("publish --from X --to X")
     refused(result, "the same directory")
     assert (results / "figures" / "fig_step.png").is_file()
 
@@ -223,16 +223,16 @@ def test_a_step_start_that_is_not_a_step_index_is_refused(start):
 @pytest.mark.slow
 def test_a_toml_step_start_of_2_5_is_exit_2(run_cli, tmp_path):
     (tmp_path / "s.toml").write_text('[reference]\nkind = "step"\nstart = 2.5\n')
-    result = run_cli(*"run --config s.toml --out r".split())
+    result = run_cli("run --config s.toml --out r")
     refused(result, "step start=2.5")
 
 
 @pytest.mark.slow
 def test_overwrite_through_a_symlink_replaces_the_run_it_points_to(run_cli, tmp_path):
     """--overwrite on a linked --out used to be 'Cannot call rmtree on a symbolic link'."""
-    assert run_cli(*"run --method fb --steps 20 --seeds 2 --out real".split()).returncode == 0
+    assert run_cli("run --method fb --steps 20 --seeds 2 --out real").returncode == 0
     (tmp_path / "alias").symlink_to(tmp_path / "real")
-    result = run_cli(*"run --method fb --steps 30 --seeds 2 --out alias --overwrite".split())
+    result = run_cli("run --method fb --steps 30 --seeds 2 --out alias --overwrite")
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "alias").is_symlink() and read_manifest(tmp_path / "real")["config"][
         "steps"
@@ -256,7 +256,7 @@ def test_an_output_path_that_cannot_be_a_directory_is_exit_2(run_cli, tmp_path, 
 @pytest.mark.slow
 def test_a_dangling_link_as_out_runs_into_the_directory_it_names(run_cli, tmp_path):
     (tmp_path / "link").symlink_to(tmp_path / "target")
-    result = run_cli(*"run --method fb --steps 20 --seeds 2 --out link".split())
+    result = run_cli("run --method fb --steps 20 --seeds 2 --out link")
     assert result.returncode == 0, result.stderr
     assert read_manifest(tmp_path / "target")["status"] == "complete"
 

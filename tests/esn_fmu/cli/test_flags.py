@@ -29,10 +29,8 @@ def test_a_flag_that_takes_one_value_refuses_a_second(run_cli, tmp_path, twice):
 @pytest.mark.slow
 def test_a_repeatable_flag_still_repeats(run_cli, tmp_path):
     result = run_cli(
-        *(
-            "run --method fb --steps 10 --seeds 1 --out r --quiet --set controller.k_p=0.1 --set "
-            "controller.k_d=0.0"
-        ).split(),
+        "run --method fb --steps 10 --seeds 1 --out r --quiet --set controller.k_p=0.1 --set "
+        "controller.k_d=0.0"
     )
     assert result.returncode == 0, result.stderr
 

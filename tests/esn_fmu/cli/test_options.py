@@ -20,7 +20,7 @@ def test_a_toml_config_file_sets_the_run_and_flags_override_it(run_cli, tmp_path
         'method = "fb"\nsteps = 200\nseeds = 2\n[reference]\nkind = "step"\nlevel = 2.0\n'
         '[controller]\nk_p = "U(0,0.01)"\n'
     )
-    result = run_cli(*"run --config study.toml --steps 150 --out runs/toml --quiet".split())
+    result = run_cli("run --config study.toml --steps 150 --out runs/toml --quiet")
     assert result.returncode == 0, result.stderr
     manifest = read_manifest(tmp_path / "runs/toml")
     assert manifest["config"]["method"] == "fb" and manifest["config"]["steps"] == 150
@@ -34,10 +34,8 @@ def test_a_reference_from_a_csv_column(run_cli, tmp_path):
         tmp_path / "ref.csv", index=False
     )
     result = run_cli(
-        *(
-            "run --method fb --reference ref.csv --reference-column target --steps 120 --seeds 1 "
-            "--out runs/csv --quiet"
-        ).split(),
+        "run --method fb --reference ref.csv --reference-column target --steps 120 --seeds 1 "
+        "--out runs/csv --quiet"
     )
     assert result.returncode == 0, result.stderr
     y_ref = read_log(tmp_path / "runs/csv", columns=["y_ref"])["y_ref"]
@@ -54,7 +52,7 @@ def test_the_python_api_reads_the_study_file_the_cli_reads(run_cli, tmp_path):
         'method = "fb"\nsteps = 40\nseeds = 3\nseed_start = 5\n'
         '[controller]\nk_p = "U(0,0.01)"\n[plant]\nname = "nonlinear2"\n'
     )
-    result = run_cli(*"run --config study.toml --out r --quiet".split())
+    result = run_cli("run --config study.toml --out r --quiet")
     assert result.returncode == 0, result.stderr
     manifest = read_manifest(tmp_path / "r")
     assert manifest["config"] == RunConfig.from_toml(tmp_path / "study.toml").to_dict()
@@ -63,7 +61,7 @@ def test_the_python_api_reads_the_study_file_the_cli_reads(run_cli, tmp_path):
 
 def test_a_study_file_nested_too_deeply_is_exit_2(run_cli, tmp_path):
     (tmp_path / "deep.toml").write_text("a = " + "{b = " * 500 + "1" + "}" * 500 + "\n")
-    result = run_cli(*"run --config deep.toml --out r".split())
+    result = run_cli("run --config deep.toml --out r")
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "nests its tables or arrays too deeply" in result.stderr
 
@@ -96,7 +94,7 @@ def test_a_reference_file_gives_each_output_its_column_from_flags_and_study_file
         'method = "fb"\nsteps = 100\nseeds = 1\n[plant]\nname = "quadruple_tank"\n'
         '[reference]\nkind = "file"\npath = "levels.csv"\n'
     )
-    assert run_cli(*"run --config levels.toml --out c --quiet".split()).returncode == 0
+    assert run_cli("run --config levels.toml --out c --quiet").returncode == 0
     pd.testing.assert_frame_equal(read_log(tmp_path / "c"), read_log(tmp_path / "a"))
 
     one = run_cli("run", *common, *swapped[:4], "--out", "d")  # one column for two outputs
@@ -118,7 +116,7 @@ def test_relative_paths_are_taken_from_the_file_that_names_them(run_cli, tmp_pat
         'method = "esn+fb"\nsteps = 50\nseeds = 1\n[fmu]\npath = "../tank.fmu"\n'
         '[reference]\nkind = "file"\npath = "../levels.csv"\ncolumn = "y"\n'
     )
-    done = run_cli(*"run --config proj/studies/tank.toml --out proj/r --quiet".split())
+    done = run_cli("run --config proj/studies/tank.toml --out proj/r --quiet")
     assert done.returncode == 0, done.stderr
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()

@@ -13,7 +13,7 @@ from esn_fmu.logs import read_manifest
 
 @pytest.mark.slow
 def test_without_a_terminal_run_logs_a_line_per_finished_chunk_and_quiet_silences_it(run_cli):
-    result = run_cli(*"run --method fb --seeds 5 --chunk-size 2 --steps 40 --out r".split())
+    result = run_cli("run --method fb --seeds 5 --chunk-size 2 --steps 40 --out r")
     assert result.returncode == 0, result.stderr
     lines = [line for line in result.stderr.splitlines() if "esn_fmu.progress" in line]
     assert [line.split(": ", 1)[1].split(" done")[0] for line in lines] == [
@@ -22,9 +22,7 @@ def test_without_a_terminal_run_logs_a_line_per_finished_chunk_and_quiet_silence
         "chunk 3/3",
     ]
     assert "200 of 200 seed-steps (100 %)" in lines[-1] and "elapsed, ETA" in lines[-1]
-    quiet = run_cli(
-        *"run --method fb --seeds 5 --chunk-size 2 --steps 40 --out q --quiet".split(),
-    )
+    quiet = run_cli("run --method fb --seeds 5 --chunk-size 2 --steps 40 --out q --quiet")
     assert quiet.returncode == 0 and "esn_fmu.progress" not in quiet.stderr
 
 

@@ -458,7 +458,7 @@ def test_a_run_through_the_cli_with_an_fmu_writes_the_same_parquet_logs(fmus, tm
     assert result.returncode == 0, result.stderr
     assert "on nonlinear_plant-fmi3.fmu" in result.stdout
     builtin = run_cli(
-        *"run --method esn+fb --reference step --seeds 2 --steps 300 --out builtin --quiet".split(),
+        "run --method esn+fb --reference step --seeds 2 --steps 300 --out builtin --quiet"
     )
     assert builtin.returncode == 0
     a, b = read_log(tmp_path / "fmu"), read_log(tmp_path / "builtin")
