@@ -51,8 +51,8 @@ def test_inspect_shows_the_limits_and_scaling_a_run_would_use(run_cli):
 
 
 @pytest.mark.slow
-def test_inspect_lists_interfaces_inputs_outputs_and_parameters(fmus, run_cli):
-    result = run_cli("inspect", str(fmus["tank", 3]))
+def test_inspect_lists_interfaces_inputs_outputs_and_parameters(run_cli):
+    result = run_cli("inspect", str(build_fmu("tank", 3)))
     assert result.returncode == 0, result.stderr
     out = result.stdout
     assert "FMI 3.0" in out and "co-simulation, model exchange" in out
