@@ -905,7 +905,8 @@ def test_a_store_that_fails_every_request_is_reported_as_failing_not_as_a_missin
     store.rule = lambda method, path: "fail"
     result = _short_run_to(run_cli, bucket)
     assert result.returncode in (1, 2), result.stderr
-    assert "InternalError" in result.stderr or "500" in result.stderr, result.stderr
+    said = ("InternalError", "500", "Internal Server Error")  # botocore words it per request
+    assert any(words in result.stderr for words in said), result.stderr
     assert "does not exist" not in result.stderr and "Traceback" not in result.stderr
 
 
