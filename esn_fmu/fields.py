@@ -171,10 +171,6 @@ def set_path(data: dict[str, Any], path: str, value: Any) -> None:
     node[key] = value
 
 
-def _is_finite_number(value: Any) -> bool:
-    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
-
-
 def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 

@@ -13,7 +13,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .errors import ConfigError
-from .fields import _Config, _is_finite_number, _is_int, codec, flag
+from .fields import _Config, _finite, _is_int, codec, flag
 from .scaling import IDENTIFY_STEPS, MAPS, SCALINGS
 from .signals import SignalLayout
 
@@ -289,11 +289,11 @@ class FmuPlantConfig(_Config):
                 "the "
                 "run, and is logged whole; two holds of a plant's settling time are enough)"
             )
-        if self.tolerance is not None and not _is_finite_number(self.tolerance):
+        if self.tolerance is not None and not _finite(self.tolerance):
             raise ConfigError(f"FMU tolerance={self.tolerance!r}: must be a finite number")
         for name in MAPS:
             values = getattr(self, name)
-            if any(value is not None and not _is_finite_number(value) for value in values):
+            if any(value is not None and not _finite(value) for value in values):
                 shown = values[0] if len(values) == 1 else list(values)
                 raise ConfigError(f"FMU {name}={shown!r}: must be a finite number")
         for i, name in enumerate(self.inputs):
