@@ -18,6 +18,7 @@ The old package is compiled afresh in its temporary directory (about half a minu
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import io
 import statistics
@@ -51,7 +52,7 @@ def timer(package, seeds: int, steps: int, fmu: str | None = None):
     simulation = importlib.import_module(f"{package.__name__}.simulation")
     config = package.RunConfig(method="esn+fb", reference=references.TRACKING, steps=steps)
     if fmu is not None:
-        config = simulation.with_fmu(config, package.FmuPlantConfig(path=fmu))
+        config = dataclasses.replace(config, plant=package.FmuPlantConfig(path=fmu))
     for _ in simulation.Simulation(config, range(2)).blocks(
         100
     ):  # compile / load outside the timing

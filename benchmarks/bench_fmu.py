@@ -30,6 +30,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -279,20 +280,20 @@ def closed_loop(seeds: int, steps: int, rounds: int) -> None:
     runs = {"built-in (fused kernel)": lambda: simulate(config, range(seeds), engine="fused")}
     for v, fmu in fmus.items():
         runs[f"FMI {v} co-simulation, compiled loop"] = lambda fmu=fmu: simulate(
-            config, range(seeds), fmu=fmu
+            replace(config, plant=fmu), range(seeds)
         )
         runs[f"FMI {v} co-simulation, stepped from Python"] = lambda fmu=fmu: simulate(
             config, range(seeds), plant=PythonStepped(fmu)
         )
     recording = FmuPlantConfig(path=build_fmu("nonlinear_plant", 2), record=("y", "before[0]"))
     runs["FMI 2, recording 2 variables, compiled loop"] = lambda: simulate(
-        config, range(seeds), fmu=recording
+        replace(config, plant=recording), range(seeds)
     )
     simulate(
         RunConfig(method="esn+fb", reference=TRACKING, steps=50), range(2)
     )  # compile / warm up
     for fmu in fmus.values():
-        simulate(RunConfig(method="esn+fb", reference=TRACKING, steps=50), range(2), fmu=fmu)
+        simulate(RunConfig(method="esn+fb", reference=TRACKING, steps=50, plant=fmu), range(2))
     times: dict[str, list[float]] = {name: [] for name in runs}
     bare: dict[int, list[float]] = {v: [] for v in fmus}
     for _ in range(rounds):

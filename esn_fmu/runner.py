@@ -40,7 +40,7 @@ from .references import checked_values, is_normalised, reference_region
 from .tempfiles import sweep_orphans
 from .scaling import Scaling, declaration_warnings
 from .signals import SignalLayout
-from .simulation import Engine, with_fmu
+from .simulation import Engine
 from .storage import Location
 
 if TYPE_CHECKING:
@@ -309,7 +309,6 @@ def run(
     chunk_size: int = 250,
     block_steps: int = 1000,
     plant_factory: Callable[[], Plant] | None = None,
-    fmu: "FmuPlantConfig | None" = None,
     engine: Engine = "auto",
     step_size: float = 1.0,
     progress: Progress | None = None,
@@ -346,8 +345,6 @@ def run(
         plant must follow the whole plant protocol (:mod:`esn_fmu.protocol`; subclass
         :class:`esn_fmu.PlantBase`); ``run.json`` records its ``describe()`` as the plant that
         ran, and ``resume`` refuses a factory whose plant describes itself otherwise.
-    fmu
-        The same as ``config.plant = fmu`` (an :class:`esn_fmu.fmu.FmuPlantConfig`).
         An FMU plant is checked (a first instance is made) before anything is
         written, and its step size is ``step_size``.
     step_size
@@ -411,7 +408,7 @@ def run(
         progress=progress,
     )
     plan = RunPlan.make(
-        with_fmu(config, fmu),
+        config,
         seeds,
         out,
         options,

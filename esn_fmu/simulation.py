@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 import time
 import typing
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Iterator, Literal
 
 import numpy as np
@@ -47,7 +47,6 @@ __all__ = [
     "FusedLoop",
     "StepperLoop",
     "Engine",
-    "with_fmu",
     "Start",
 ]
 
@@ -59,18 +58,6 @@ Engine = Literal["auto", "fused", "stepper"]
 ENGINES: tuple[str, ...] = typing.get_args(Engine)
 """The engines by name: ``fused`` (built-in plant and controller in one compiled kernel), the
 general ``stepper``, or ``auto`` (the fused one where it applies)."""
-
-
-def with_fmu(config: RunConfig, fmu: "FmuPlantConfig | None") -> RunConfig:
-    """``config`` with ``fmu`` as its plant (``fmu=`` beside a config means that); ``config`` if
-    ``fmu`` is None."""
-    if fmu is None:
-        return config
-    if config.fmu is not None and config.fmu != fmu:
-        raise ConfigError(
-            "the config's plant is an FMU already; give it there or as fmu=, not both"
-        )
-    return replace(config, plant=fmu)
 
 
 @dataclass(frozen=True, slots=True)
@@ -484,14 +471,13 @@ def simulate(
     seeds,
     *,
     plant: Plant | None = None,
-    fmu: "FmuPlantConfig | None" = None,
     engine: Engine = "auto",
     block_steps: int = 1000,
 ) -> Trajectory:
     """Run ``config`` for ``seeds`` and keep everything in memory.
 
     For large runs use :func:`esn_fmu.run`, which streams to Parquet instead.  An FMU plant
-    is ``config.plant = FmuPlantConfig(...)``; ``fmu=`` is the same, given beside the config.
+    is the config's: ``RunConfig(plant=FmuPlantConfig(...))``.
 
     Examples
     --------
@@ -499,7 +485,6 @@ def simulate(
     >>> bool(np.isfinite(traj.signals["y"]).all())
     True
     """
-    config = with_fmu(config, fmu)
     if plant is not None and config.fmu is not None:
         raise ConfigError("give either plant= or an FMU plant, not both")
     from .preflight import check_resources

@@ -40,13 +40,13 @@ fmu_path = build_fmu("tank", fmi_version=3)
 print(describe_fmu(fmu_path))
 
 # %%
-config = RunConfig(method="esn+fb", reference=Step(level=1.0), steps=STEPS)
 results = {}
 for interface in ("cs", "me"):
     tank = FmuPlantConfig(
         path=fmu_path, inputs="u", outputs="y", step_size=0.1, interface=interface
     )
-    summary = run(config, range(SEEDS), Path(OUT) / interface, overwrite=True, fmu=tank)
+    config = RunConfig(method="esn+fb", reference=Step(level=1.0), steps=STEPS, plant=tank)
+    summary = run(config, range(SEEDS), Path(OUT) / interface, overwrite=True)
     print(summary.line(config, plant=f"tank ({interface})"))
     results[interface] = seed_stats(Path(OUT) / interface)
 

@@ -132,11 +132,10 @@ def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path, monkey
     )
     with pytest.raises(RunError) as info:
         run(
-            RunConfig(method="fb", steps=60),
+            RunConfig(method="fb", steps=60, plant=fmu),
             range(6),
             tmp_path / "iso",
             chunk_size=2,
-            fmu=fmu,
             isolate=True,
             workers=2,
         )
@@ -163,19 +162,17 @@ def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path, monkey
 def test_isolated_chunks_give_the_same_rows_as_in_process(tmp_path):
     healthy = FmuPlantConfig(path=build_fmu("nonlinear_plant", 3))
     run(
-        RunConfig(method="esn+fb", steps=80),
+        RunConfig(method="esn+fb", steps=80, plant=healthy),
         range(6),
         tmp_path / "iso",
         chunk_size=2,
-        fmu=healthy,
         isolate=True,
     )
     run(
-        RunConfig(method="esn+fb", steps=80),
+        RunConfig(method="esn+fb", steps=80, plant=healthy),
         range(6),
         tmp_path / "in",
         chunk_size=2,
-        fmu=healthy,
         isolate=False,
     )
     pd.testing.assert_frame_equal(read_log(tmp_path / "iso"), read_log(tmp_path / "in"))
@@ -186,8 +183,8 @@ def test_fmu_runs_are_isolated_by_default_and_built_in_runs_are_not(tmp_path):
     """Every chunk of an FMU run, one chunk or several, runs in a process of its own (its record
     says which)."""
     fmu = FmuPlantConfig(path=build_fmu("nonlinear_plant", 2))
-    run(RunConfig(method="fb", steps=20), range(4), tmp_path / "a", chunk_size=2, fmu=fmu)
-    run(RunConfig(method="fb", steps=20), range(2), tmp_path / "b", chunk_size=2, fmu=fmu)
+    run(RunConfig(method="fb", steps=20, plant=fmu), range(4), tmp_path / "a", chunk_size=2)
+    run(RunConfig(method="fb", steps=20, plant=fmu), range(2), tmp_path / "b", chunk_size=2)
     run(RunConfig(method="fb", steps=20), range(4), tmp_path / "c", chunk_size=2)
     pids = {
         name: {p["pid"] for p in read_manifest(tmp_path / name)["parts"].values()} for name in "abc"

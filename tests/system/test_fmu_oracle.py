@@ -7,6 +7,7 @@ import hashlib
 import json
 import math
 import zipfile
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -95,9 +96,9 @@ def test_float32_inputs_and_outputs_are_float64_for_the_controller():
     assert archive.variables["u"].type == "Float32" and archive.variables["y"].type == "Float32"
     archive.close()
     config = RunConfig(method="esn+fb", steps=1000, reference=Step(level=1.0))
-    single = simulate(config, [0, 1], fmu=typed(3, parameters={"mode": "saturating"}))
+    single = simulate(replace(config, plant=typed(3, parameters={"mode": "saturating"})), [0, 1])
     double = simulate(
-        config, [0, 1], fmu=typed(2, parameters={"mode": "saturating"})
+        replace(config, plant=typed(2, parameters={"mode": "saturating"})), [0, 1]
     )  # the same plant in Real
     assert single.signals["y"].dtype == np.float64
     assert (
@@ -130,7 +131,7 @@ def test_a_bad_typed_param_on_the_command_line_is_exit_2_and_nothing_written(run
 def test_recorded_variables_are_typed_parquet_columns_listed_in_the_manifest(tmp_path, version):
     out = tmp_path / "run"
     record = ("count", "positive", "label", "mode", "gain")
-    run(RunConfig(method="fb", steps=30), [0, 1], out, fmu=typed(version, record=record))
+    run(RunConfig(method="fb", steps=30, plant=typed(version, record=record)), [0, 1], out)
     log = read_log(out)
     assert list(log.columns[-len(record) :]) == list(record)
     assert log["count"].dtype == np.int32 and log["positive"].dtype == bool
@@ -155,12 +156,15 @@ def test_recorded_variables_are_typed_parquet_columns_listed_in_the_manifest(tmp
 def test_fmi3_array_elements_are_recorded_by_name(tmp_path):
     out = tmp_path / "run"
     run(
-        RunConfig(method="fb", steps=10),
+        RunConfig(
+            method="fb",
+            steps=10,
+            plant=FmuPlantConfig(
+                path=build_fmu("nonlinear_plant", 3), record=("before[0]", "before[4]", "after[1]")
+            ),
+        ),
         [0],
         out,
-        fmu=FmuPlantConfig(
-            path=build_fmu("nonlinear_plant", 3), record=("before[0]", "before[4]", "after[1]")
-        ),
     )
     log = read_log(out)
     assert (
@@ -207,7 +211,7 @@ def test_an_unknown_recorded_variable_gets_close_matches(run_cli, tmp_path):
 @pytest.mark.slow
 def test_without_step_size_the_fmus_default_experiment_is_used(tmp_path):
     out = tmp_path / "run"
-    run(RunConfig(method="fb", steps=20), [0], out, fmu=FmuPlantConfig(path=build_fmu("tank", 2)))
+    run(RunConfig(method="fb", steps=20, plant=FmuPlantConfig(path=build_fmu("tank", 2))), [0], out)
     manifest = read_manifest(out)
     assert manifest["step_size"] == 0.1 and manifest["config"]["plant"]["fmu"]["step_size"] == 0.1
     log = read_log(out)
@@ -241,10 +245,13 @@ def test_the_manifest_identifies_the_fmu_that_was_run_and_never_names_a_built_in
     path = build_fmu("tank", version, interface=interface if version == 1 else None)
     out = tmp_path / "run"
     run(
-        RunConfig(method="fb", steps=10),
+        RunConfig(
+            method="fb",
+            steps=10,
+            plant=FmuPlantConfig(path=path, interface=interface, step_size=0.1),
+        ),
         [0],
         out,
-        fmu=FmuPlantConfig(path=path, interface=interface, step_size=0.1),
     )
     manifest = read_manifest(out)
     prov = manifest["fmu_provenance"]
@@ -268,13 +275,15 @@ def test_resume_refuses_a_different_fmu_file_under_the_same_name(tmp_path):
     fmu_file = tmp_path / "plant.fmu"
     fmu_file.write_bytes(build_fmu("tank", 2).read_bytes())
     config = RunConfig(method="fb", steps=10)
-    run(config, [0], tmp_path / "run", fmu=FmuPlantConfig(path=fmu_file))
+    run(replace(config, plant=FmuPlantConfig(path=fmu_file)), [0], tmp_path / "run")
     with zipfile.ZipFile(fmu_file, "a") as zf:  # a rebuilt FMU: same name, other bytes
         zf.writestr("documentation/notes.txt", "rebuilt")
     with pytest.raises(
         ConfigError, match=r"--resume: the FMU plant.fmu is not the file this run used \(sha256"
     ):
-        run(config, [0], tmp_path / "run", fmu=FmuPlantConfig(path=fmu_file), resume=True)
+        run(
+            replace(config, plant=FmuPlantConfig(path=fmu_file)), [0], tmp_path / "run", resume=True
+        )
 
 
 def test_inspect_prints_the_sha256_and_the_model_exchange_sizes(run_cli):

@@ -54,7 +54,7 @@ def test_the_compiled_loop_gives_the_python_paths_bits(name, version, kwargs, re
         assert plant.compiled_step() is not None  # this run does take the compiled loop
     finally:
         plant.close()
-    compiled = simulate(config, range(3), fmu=fmu, block_steps=128)
+    compiled = simulate(replace(config, plant=fmu), range(3), block_steps=128)
     # the plant object scaled as simulate scales a config's FMU: by the region its reference visits
     region = reference_region(replace(config, plant=fmu))
     python = simulate(config, range(3), plant=PythonStepped(fmu, region=region), block_steps=128)
@@ -98,7 +98,7 @@ def test_recorded_variables_of_every_numeric_type_come_out_of_the_compiled_loop_
         assert plant.compiled_step() is not None
     finally:
         plant.close()
-    compiled = simulate(config, range(5), fmu=fmu, block_steps=128)
+    compiled = simulate(replace(config, plant=fmu), range(5), block_steps=128)
     python = simulate(config, range(5), plant=PythonStepped(fmu), block_steps=128)
     for name in ("count", "positive", "label_length", "y", "u_bar"):
         ours, theirs = compiled.signals[name], python.signals[name]
@@ -147,8 +147,9 @@ def test_the_compiled_loop_is_compiled_once_per_machine_not_once_per_process(tmp
         "from esn_fmu.fmu.compiled import co_simulation_block\n"
         "from plant_models.fmus import build_fmu\n"
         "for v in (2, 3):\n"
-        "    simulate(RunConfig(method='fb', reference=Step(level=1.0), steps=20), [0],\n"
-        "             fmu=FmuPlantConfig(path=build_fmu('nonlinear_plant', v)))\n"
+        "    plant = FmuPlantConfig(path=build_fmu('nonlinear_plant', v))\n"
+        "    config = RunConfig(method='fb', reference=Step(level=1.0), steps=20, plant=plant)\n"
+        "    simulate(config, [0])\n"
         "print(sum(co_simulation_block.stats.cache_hits.values()), "
         "sum(co_simulation_block.stats.cache_misses.values()))\n"
     )

@@ -76,7 +76,9 @@ def closed_loop(tmp_path, model: str, version: int, parameters: dict, level: flo
     table)."""
     out = tmp_path / f"{model}-{version}"
     fmu = config(model, version, parameters=parameters, **fmu_options)
-    run(RunConfig(method="esn+fb", steps=STEPS, reference=Step(level=level)), [0, 1], out, fmu=fmu)
+    run(
+        RunConfig(method="esn+fb", steps=STEPS, reference=Step(level=level), plant=fmu), [0, 1], out
+    )
     log = read_log(out)
     y = np.stack(
         [g["y"].to_numpy() for _, g in log.groupby("seed")]
@@ -178,9 +180,12 @@ def test_a_tool_export_sized_drive_line_agrees_with_fmpy_in_closed_loop(tmp_path
 
 def test_co_simulation_runs_record_no_event_count():
     traj = simulate(
-        RunConfig(method="fb", steps=50),
+        RunConfig(
+            method="fb",
+            steps=50,
+            plant=FmuPlantConfig(path=build_fmu("overflow_tank", 2), interface="cs"),
+        ),
         [0],
-        fmu=FmuPlantConfig(path=build_fmu("overflow_tank", 2), interface="cs"),
     )
     assert traj.seed_table["events"].isna().all()  # co-simulation handles its events inside the FMU
 
@@ -211,16 +216,17 @@ def test_an_fmu_that_asks_to_terminate_in_event_iteration_stops_the_run_cleanly(
     with pytest.raises(
         RunError, match=r"asked to terminate the simulation \(state event\) at step \d+, t = "
     ):
-        run(RunConfig(method="esn+fb", steps=STEPS, reference=Step(level=1.5)), [4], out, fmu=fmu)
+        run(RunConfig(method="esn+fb", steps=STEPS, reference=Step(level=1.5), plant=fmu), [4], out)
     log = read_log(out)
     assert 0 < len(log) < STEPS  # the rows up to the failing step are kept
 
 
 def test_an_event_free_fmu_counts_no_events(tmp_path):
     traj = simulate(
-        RunConfig(method="fb", steps=50),
+        RunConfig(
+            method="fb", steps=50, plant=FmuPlantConfig(path=build_fmu("tank", 2), interface="me")
+        ),
         [0, 1],
-        fmu=FmuPlantConfig(path=build_fmu("tank", 2), interface="me"),
     )
     assert traj.seed_table["events"].tolist() == [0, 0]
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -80,7 +81,7 @@ def test_every_built_fmu_validates(fmus, key):
 def test_the_paper_plant_as_an_fmu_gives_the_built_in_trajectories(fmus, method, version):
     cfg = RunConfig(method=method, steps=2000)
     builtin = simulate(cfg, range(3))
-    fmu = simulate(cfg, range(3), fmu=fmu_config(fmus, "nonlinear_plant", version))
+    fmu = simulate(replace(cfg, plant=fmu_config(fmus, "nonlinear_plant", version)), range(3))
     for name in SISO.logged:
         np.testing.assert_allclose(
             fmu.signals[name], builtin.signals[name], rtol=0, atol=1e-9, err_msg=name
@@ -94,9 +95,10 @@ def test_the_switching_plant_is_the_fmu_with_a_switch_step(fmus, version):
     )
     builtin = simulate(cfg, range(2))
     fmu = simulate(
-        cfg,
+        replace(
+            cfg, plant=fmu_config(fmus, "nonlinear_plant", version, parameters={"switch_step": 600})
+        ),
         range(2),
-        fmu=fmu_config(fmus, "nonlinear_plant", version, parameters={"switch_step": 600}),
     )
     np.testing.assert_allclose(fmu.signals["y"], builtin.signals["y"], rtol=0, atol=1e-9)
 
@@ -106,15 +108,20 @@ def test_fmi3_array_parameters_are_set_whole_or_by_element(fmus):
     cfg = RunConfig(method="fb", steps=300, plant=builtin_plant_spec("nonlinear2"))
     builtin = simulate(cfg, [0])
     whole = simulate(
-        cfg,
+        replace(
+            cfg,
+            plant=FmuPlantConfig(
+                path=fmus["nonlinear_plant", 3], parameters={"before": nonlinear_2}
+            ),
+        ),
         [0],
-        fmu=FmuPlantConfig(path=fmus["nonlinear_plant", 3], parameters={"before": nonlinear_2}),
     )
     np.testing.assert_allclose(whole.signals["y"], builtin.signals["y"], atol=1e-9)
     by_element = {f"before[{i}]": v for i, v in enumerate(nonlinear_2)}
     for version in VERSIONS:  # FMI 1 and 2 name the elements before[0] ... (structured naming)
         one = simulate(
-            cfg, [0], fmu=fmu_config(fmus, "nonlinear_plant", version, parameters=by_element)
+            replace(cfg, plant=fmu_config(fmus, "nonlinear_plant", version, parameters=by_element)),
+            [0],
         )
         np.testing.assert_allclose(one.signals["y"], builtin.signals["y"], atol=1e-9)
 
@@ -142,7 +149,7 @@ def test_check_plant_passes_for_every_fmu_plant(fmus, version, interface):
 @pytest.mark.parametrize("version", VERSIONS)
 def test_esn_fb_controls_the_continuous_tank_to_a_step(fmus, version, interface):
     cfg = RunConfig(method="esn+fb", reference=Step(level=1.0), steps=3000)
-    traj = simulate(cfg, range(2), fmu=fmu_config(fmus, "tank", version, interface))
+    traj = simulate(replace(cfg, plant=fmu_config(fmus, "tank", version, interface)), range(2))
     assert np.abs(traj.error[:, -300:]).mean() < 0.02
     assert traj.signals["u_bar"][:, -300:].mean() == pytest.approx(
         0.5, abs=0.02
@@ -328,10 +335,9 @@ def test_a_bad_fmu_is_refused_before_any_step_and_nothing_is_written(fmus, tmp_p
     path, kwargs, message = bad_fmus(fmus, tmp_path)[case]
     with pytest.raises(FmuConfigError) as info:
         run(
-            RunConfig(method="fb", steps=20),
+            RunConfig(method="fb", steps=20, plant=FmuPlantConfig(path=path, **kwargs)),
             range(3),
             tmp_path / "out",
-            fmu=FmuPlantConfig(path=path, **kwargs),
         )
     assert message in str(info.value)
     assert not (tmp_path / "out").exists()
@@ -384,7 +390,9 @@ def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_rows_so_far(
         parameters={"fail_step": 70, "fail_mode": mode},
     )
     with pytest.raises(RunError) as info:
-        run(RunConfig(method="fb", steps=200), range(3), tmp_path / "out", fmu=fmu, block_steps=64)
+        run(
+            RunConfig(method="fb", steps=200, plant=fmu), range(3), tmp_path / "out", block_steps=64
+        )
     message = str(info.value)
     assert f"FMU {fmu.path.name}: {what} at step {70 if mode < 3 else 71}" in message
     # error and discard come from doStep at step 70 (t = 70 h); a NaN is seen when reading y_71 (t
@@ -414,10 +422,9 @@ def test_a_failure_in_this_process_says_which_chunks_did_not_run(fmus, tmp_path)
     )
     with pytest.raises(RunError) as info:
         run(
-            RunConfig(method="fb", steps=60),
+            RunConfig(method="fb", steps=60, plant=fmu),
             range(8),
             tmp_path / "out",
-            fmu=fmu,
             chunk_size=2,
             isolate=False,
         )
@@ -476,11 +483,10 @@ def test_archives_are_extracted_once_per_run(fmus, tmp_path, monkeypatch):
     for module in (esn_fmu.fmu, esn_fmu.fmu.plant):  # every name it is imported under
         monkeypatch.setattr(module, "open_fmu", lambda p: calls.append(p) or original(p))
     run(
-        RunConfig(method="fb", steps=20),
+        RunConfig(method="fb", steps=20, plant=FmuPlantConfig(path=fmus["nonlinear_plant", 2])),
         range(6),
         tmp_path / "out",
         chunk_size=2,
-        fmu=FmuPlantConfig(path=fmus["nonlinear_plant", 2]),
     )
     assert len(calls) == 1
 
