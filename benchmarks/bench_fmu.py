@@ -76,7 +76,7 @@ def raw_fmpy_us(path: str, seeds: int, steps: int) -> float:
 def adapter_us(path: str, seeds: int, steps: int) -> float:
     plant = FmuPlant(FmuPlantConfig(path=path))
     plant.reset(seeds=np.arange(seeds))
-    u = np.full(seeds, 0.155)
+    u = np.full((seeds, 1), 0.155)  # (n_seeds, m)
     t0 = time.perf_counter()
     for _ in range(steps):
         plant.step(u)
@@ -132,7 +132,7 @@ def adapter_me_us(
     plant.reset(seeds=np.arange(1))
     t0 = time.perf_counter()
     for k in range(len(u)):
-        plant.step(u[k : k + 1])
+        plant.step(u[k : k + 1, None])  # one seed, one input
     dt = time.perf_counter() - t0
     events = int(plant.events[0])
     rhs, roots = plant.solver_calls[0]

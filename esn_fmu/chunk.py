@@ -262,7 +262,7 @@ def run_chunk(
                     lo = max(window_start - block.k0, 0)
                     if lo < block.n_steps:
                         y = block.signals[:, sim.layout.rows("y"), lo:]  # every output's
-                        y_ref = block.y_ref.reshape(sim.layout.p, -1)[None, :, lo:]
+                        y_ref = block.y_ref[None, :, lo:]
                         err = np.abs(y_ref - y)
                         finite = np.isfinite(err)
                         abs_sums += np.where(finite, err, 0.0).sum(axis=(0, 2))  # per output

@@ -170,17 +170,20 @@ class StepperLoop:
         """The recorded variables of the last :meth:`advance`, each ``(n_seeds, n)``, aligned
         with ``y``."""
 
-    def _outputs(self, y: object) -> np.ndarray:
-        """What the plant returned as ``(n_seeds, p)`` (a plant with one output returns
-        ``(n_seeds,)``, :mod:`esn_fmu.protocol`)."""
-        return np.asarray(y, dtype=np.float64).reshape(len(self._seeds), self._p).copy()
-
-    def _inputs(self, u_bar: np.ndarray) -> np.ndarray:
-        """``ū`` ``(n_seeds, m)`` as the plant takes it (``(n_seeds,)`` for one input)."""
-        return u_bar[:, 0].copy() if self._m == 1 else u_bar
+    def _outputs(self, y: object, call: str) -> np.ndarray:
+        """What the plant's ``call`` returned, which must be ``(n_seeds, p)``
+        (:mod:`esn_fmu.protocol`); any other shape is a :class:`ConfigError`."""
+        y = np.array(y, dtype=np.float64)
+        if y.shape != (len(self._seeds), self._p):
+            raise ConfigError(
+                f"{self.plant!r}.{call}() returned shape {y.shape}, expected "
+                f"{(len(self._seeds), self._p)} (n_seeds, p): the plant protocol's outputs are "
+                "batch first, one column per output (esn_fmu.protocol)"
+            )
+        return y
 
     def reset(self) -> None:
-        self._y = self._outputs(self.plant.reset(seeds=self._seeds))
+        self._y = self._outputs(self.plant.reset(seeds=self._seeds), "reset")
         self._compiled = self.plant.compiled_step()
 
     def start_histories(self, state: ControllerState) -> None:
@@ -255,7 +258,7 @@ class StepperLoop:
             # used
             applied = np.where(state.diverged_at[:, None] < 0, self._u_bar, state.u_rest[None, :])
             try:
-                self._y = self._outputs(self.plant.step(self._inputs(applied)))
+                self._y = self._outputs(self.plant.step(applied), "step")
             except EsnFmuError as exc:
                 if isinstance(exc, ConfigError):
                     raise

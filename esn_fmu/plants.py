@@ -63,10 +63,12 @@ class BuiltinPlant(PlantBase):
     --------
     >>> from plant_models import builtin_plant_spec
     >>> plant = BuiltinPlant(builtin_plant_spec("nonlinear1"))
-    >>> plant.reset(seeds=np.arange(2))
-    array([0., 0.])
-    >>> plant.step(np.array([0.155, 0.0])).round(3)
-    array([0.966, 0.   ])
+    >>> plant.reset(seeds=np.arange(2))  # (n_seeds, p)
+    array([[0.],
+           [0.]])
+    >>> plant.step(np.array([[0.155], [0.0]])).round(3)  # ū (n_seeds, m) -> y (n_seeds, p)
+    array([[0.966],
+           [0.   ]])
     """
 
     def __init__(self, spec: PlantSpec) -> None:
@@ -81,16 +83,15 @@ class BuiltinPlant(PlantBase):
         self._y = np.zeros(n)
         self._y_prev = np.zeros(n)
         self._k = 0
-        return self._y.copy()
+        return self._y[:, None].copy()
 
     def step(self, u_bar: np.ndarray) -> np.ndarray:
         coeffs = self._before if self._k < self._switch else self._after
-        y_next = _transition_batch(
-            self._y, self._y_prev, np.ascontiguousarray(u_bar, dtype=np.float64), coeffs
-        )
+        u = np.ascontiguousarray(np.asarray(u_bar, dtype=np.float64)[:, 0])
+        y_next = _transition_batch(self._y, self._y_prev, u, coeffs)
         self._y_prev, self._y = self._y, y_next
         self._k += 1
-        return y_next.copy()
+        return y_next[:, None].copy()
 
     def close(self) -> None:
         self._y = np.zeros(0)
@@ -279,7 +280,7 @@ def open_plant(
     spec: "FmuPlantConfig",
     archive: "FmuArchive | None" = None,
     *,
-    region: tuple[float, float] | None = None,
+    region: tuple[tuple[float, float], ...] | None = None,
     parsed: "ParsedDescription | None" = None,
 ) -> "FmuPlant": ...
 @overload
@@ -303,7 +304,7 @@ def open_plant(
     A :class:`~plant_models.PlantSpec` gives a :class:`BuiltinPlant`; an
     :class:`~esn_fmu.fmu.FmuPlantConfig` gives an :class:`~esn_fmu.fmu.FmuPlant`, reusing
     ``archive`` (an FMU already opened and extracted) when given; ``region`` is the output range
-    the reference visits in the plant's units, ``(lowest, highest)`` or one such pair per output
+    the reference visits in the plant's units, one ``(lowest, highest)`` per output
     (:func:`esn_fmu.references.reference_region`; what ``scaling="visited"`` scales by, ``None``
     for a reference on the normalised range); ``parsed`` is the coordinator's model description
     of the FMU (a worker does not read it again); a :class:`~esn_fmu.config.MimoPlantConfig`
@@ -368,9 +369,9 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
     Checks: every member of :class:`~esn_fmu.protocol.Plant` exists; ``describe()`` is a JSON table;
     ``check_batch_size`` accepts the batch; ``signals()`` is a layout and ``actuator_range()`` and
     ``scaling()`` have its dimensions; ``reset`` and ``step`` return finite float arrays of
-    shape ``(n_seeds,)`` (``(n_seeds, p)`` for ``p`` outputs; ``step`` is given ``(n_seeds, m)``
-    for ``m`` inputs); ``record_schema`` names dtypes and ``recorded()`` gives exactly those
-    variables, each ``(n_seeds,)`` of its dtype, after reset and every step; ``seed_columns()``
+    shape ``(n_seeds, p)`` (``step`` is given ``(n_seeds, m)``); ``record_schema`` names dtypes
+    and ``recorded()`` gives exactly those variables, each ``(n_seeds,)`` of its dtype, after
+    reset and every step; ``seed_columns()``
     gives arrays of ``(n_seeds,)``; a reset replays the same trajectory for the same inputs
     (determinism); each seed's trajectory does not depend on the other seeds' inputs (batch
     independence); ``close`` can be called twice.
@@ -400,16 +401,12 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
             f"{plant!r}.signals() = {layout!r}: expected an esn_fmu.signals.SignalLayout"
         )
     m, p = layout.m, layout.p
-    low, high = plant.actuator_range()
-    if m == 1:
-        ok = isinstance(low, float) and isinstance(high, float) and low < high
-        expected = "two floats, low < high"
-    else:
-        low, high = np.asarray(low), np.asarray(high)
-        ok = low.shape == high.shape == (m,) and bool(np.all(low < high))
-        expected = f"two arrays of {m} (one value per input), low < high"
-    if not ok:
-        raise PlantCheckError(f"{plant!r}.actuator_range() = {(low, high)!r}: expected {expected}")
+    low, high = (np.asarray(bound) for bound in plant.actuator_range())
+    if not (low.shape == high.shape == (m,) and bool(np.all(low < high))):
+        raise PlantCheckError(
+            f"{plant!r}.actuator_range() = {(low, high)!r}: expected two arrays of {m} (one bound "
+            "per input), low < high"
+        )
     scaling = plant.scaling()
     try:
         fine = (
@@ -436,14 +433,11 @@ def check_plant(plant: Plant, *, n_seeds: int = 3, steps: int = 20, u_level: flo
             ) from None
     seeds = np.arange(n_seeds, dtype=np.int64)
     rng = np.random.default_rng(12345)
-    # one input: (n_seeds,) around u_level; several: each input inside its actuator's range
-    shape = (steps, n_seeds) if m == 1 else (steps, n_seeds, m)
-    spread = (1.0 + 0.5 * rng.standard_normal(shape)).clip(0.0)
-    if m == 1:
-        inputs = u_level * spread
-    else:
-        inputs = np.clip(low + (high - low) * np.minimum(u_level * spread, 1.0), low, high)
-    out_shape = (n_seeds,) if p == 1 else (n_seeds, p)
+    # each input around u_level of its actuator's range (from its low end for an open range)
+    spread = (1.0 + 0.5 * rng.standard_normal((steps, n_seeds, m))).clip(0.0)
+    span = np.where(np.isfinite(high - low), high - low, 1.0)
+    inputs = np.clip(low + span * np.minimum(u_level * spread, 1.0), low, high)
+    out_shape = (n_seeds, p)
 
     def rollout(u_seq: np.ndarray) -> np.ndarray:
         y0 = np.asarray(plant.reset(seeds=seeds))

@@ -3,9 +3,9 @@
 A plant is stepped in lockstep for a batch of seeds (batch axis first).  It declares its ``m``
 inputs and ``p`` outputs in ``signals()`` (:class:`esn_fmu.signals.SignalLayout`, one input ``u``
 and one output ``y`` by default).  The values it takes and returns are in the controller's units
-(``scaling()`` says how they map to the plant's own).  Shapes: an input is ``(n_seeds,)`` for a
-plant with one input and ``(n_seeds, m)`` for several; an output ``(n_seeds,)`` for one output and
-``(n_seeds, p)`` for several:
+(``scaling()`` says how they map to the plant's own).  One shape, whatever ``m`` and ``p``: an
+input is ``(n_seeds, m)``, an output ``(n_seeds, p)`` (batch first, one column per signal; a plant
+with one input reads ``u_bar[:, 0]``):
 
 * ``signals()``: the plant's inputs and outputs, named (an FMU's variables): the log's columns,
   the kernel's rows and the maps into plant units derive from them;
@@ -18,8 +18,8 @@ plant with one input and ``(n_seeds, m)`` for several; an output ``(n_seeds,)`` 
 * ``seed_columns()``: columns the plant adds to the seed table (``events`` for model exchange);
 * ``check_batch_size(n)``: refuse a batch this plant cannot hold (an FMU instantiable once);
 * ``actuator_range()``: the range ``(u_min, u_max)`` the controller clips ``ū`` to (the paper's
-  ``f_sat``, :data:`F_SAT`, unless the plant's actuator says otherwise): two floats, or two
-  arrays of ``m`` for a plant with several inputs;
+  ``f_sat``, :data:`F_SAT`, unless the plant's actuator says otherwise): two arrays of ``m``, one
+  bound per input;
 * ``scaling()``: the maps between the plant's units and the controller's normalised units and the
   input the plant rests at (:class:`esn_fmu.scaling.Scaling`; :data:`~esn_fmu.scaling.IDENTITY`
   unless the plant is scaled);
@@ -78,7 +78,7 @@ class Plant(Protocol):
 
     def check_batch_size(self, n: int) -> None: ...
 
-    def actuator_range(self) -> tuple[float, float]: ...
+    def actuator_range(self) -> tuple[np.ndarray, np.ndarray]: ...
 
     def scaling(self) -> Scaling: ...
 
@@ -168,9 +168,10 @@ class PlantBase:
     def check_batch_size(self, n: int) -> None:
         return None
 
-    def actuator_range(self) -> tuple[float, float]:
-        """The paper's ``f_sat``: ``ū >= 0``, no upper limit."""
-        return F_SAT
+    def actuator_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """The paper's ``f_sat`` for every input: ``ū >= 0``, no upper limit."""
+        m = self.signals().m
+        return np.full(m, F_SAT[0]), np.full(m, F_SAT[1])
 
     def scaling(self) -> Scaling:
         """No scaling: the controller works in the plant's units, and ``ū``'s history starts at

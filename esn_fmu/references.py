@@ -386,16 +386,18 @@ def used_part(reference: "Reference", n: int) -> "Reference":
 
 
 def checked_values(reference: "Reference", n: int) -> np.ndarray:
-    """The first ``n`` samples of ``reference``, refused with a :class:`ConfigError` if one is not
-    finite.
+    """The first ``n`` samples of ``reference`` as rows, one per output: ``(p, n)`` (a reference
+    of one output, whose ``values`` are ``(n,)``, gives ``(1, n)``), refused with a
+    :class:`ConfigError` if one is not finite.
 
-    The one check for every reference, including user objects that follow the protocol.
+    The one check for every reference, including user objects that follow the protocol, and the
+    one place the core takes a reference's samples: past it they are always rows.
     """
-    values = np.asarray(reference.values(n), dtype=np.float64)
+    values = np.atleast_2d(np.asarray(reference.values(n), dtype=np.float64))
 
     def sample(at: int) -> str:  # a flat index: which output's sample, and its value
         output, k = divmod(at, values.shape[-1])
-        which = "" if values.ndim == 1 else f"output {output}'s "
+        which = "" if values.shape[0] == 1 else f"output {output}'s "
         return f"{which}reference sample {k} is {float(values.flat[at])!r}"
 
     bad = np.flatnonzero(~np.isfinite(values))
@@ -410,15 +412,15 @@ def checked_values(reference: "Reference", n: int) -> np.ndarray:
     return values
 
 
-def reference_region(config: Any, values: np.ndarray | None = None) -> Any:
-    """The lowest and highest output the run's reference asks for, in plant units (``None`` for a
-    reference defined on the normalised range, whose plant units the scaling decides); a reference
-    per output (several outputs) gives one ``(lowest, highest)`` per output.  ``values``: its
-    samples, when already checked; ``config`` a :class:`esn_fmu.config.RunConfig`."""
+def reference_region(
+    config: Any, values: np.ndarray | None = None
+) -> tuple[tuple[float, float], ...] | None:
+    """The lowest and highest level the run's reference asks of each output, in plant units: one
+    ``(lowest, highest)`` per output (``None`` for a reference defined on the normalised range,
+    whose plant units the scaling decides).  ``values``: its samples, when already checked
+    (:func:`checked_values`' rows); ``config`` a :class:`esn_fmu.config.RunConfig`."""
     if is_normalised(config.reference):
         return None
     if values is None:
         values = checked_values(config.reference, config.steps + config.controller.tap_size)
-    if values.ndim == 2:
-        return tuple((float(row.min()), float(row.max())) for row in values)
-    return float(values.min()), float(values.max())
+    return tuple((float(row.min()), float(row.max())) for row in values)

@@ -203,14 +203,18 @@ def declaration_problems(
         values = checked_values(config.reference, config.steps + config.controller.tap_size)
     if is_normalised(config.reference):
         values = plant.scaling().reference_to_plant(values)
-    rows = np.atleast_2d(values)
     problems = []
     for j, (name, output_range) in enumerate(zip(names, ranges)):
         if output_range is None:
             continue
         low, high = (None if math.isinf(x) else x for x in output_range)
         problems += declaration_warnings(
-            name, (low, high), rows[j], signals.rest_output(j), signals.output_unit(j), width=width
+            name,
+            (low, high),
+            values[j],
+            signals.rest_output(j),
+            signals.output_unit(j),
+            width=width,
         )
     return problems
 

@@ -176,23 +176,18 @@ class Scaling:
         return np.array(_elements(self.u_rest, m, "u_rest"))
 
     def reference_to_normalised(self, y_ref: np.ndarray) -> np.ndarray:
-        """A reference in plant units as the controller sees it: ``(steps,)`` for one output,
-        ``(p, steps)`` for several."""
+        """A reference in plant units, one row per output ``(p, steps)``, as the controller sees
+        it."""
         if self.is_identity:
             return y_ref
-        if y_ref.ndim == 1:
-            ((scale, offset),) = self.output_maps(1)
-            return scale * y_ref + offset
         scale, offset = np.array(self.output_maps(y_ref.shape[0])).T
         return scale[:, None] * y_ref + offset[:, None]
 
     def reference_to_plant(self, y_ref: np.ndarray) -> np.ndarray:
-        """A normalised reference (:data:`esn_fmu.references.TRACKING`) in plant units."""
+        """A normalised reference (:data:`esn_fmu.references.TRACKING`), one row per output
+        ``(p, steps)``, in plant units."""
         if self.is_identity:
             return y_ref
-        if y_ref.ndim == 1:
-            ((scale, offset),) = self.output_maps(1)
-            return (y_ref - offset) / scale
         scale, offset = np.array(self.output_maps(y_ref.shape[0])).T
         return (y_ref - offset[:, None]) / scale[:, None]
 

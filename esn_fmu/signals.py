@@ -210,7 +210,8 @@ class SignalLayout:
         P-D law that can act on the outputs (as many inputs as outputs, which a pairing pairs, or
         a gain matrix of the plant's shape; ``controller`` a
         :class:`esn_fmu.config.ControllerConfig`, ``None`` the default), and a reference of one
-        row per output (``reference``'s samples, ``(steps,)`` or ``(p, steps)``)."""
+        row per output (``reference``'s samples, ``(rows, steps)``,
+        :func:`esn_fmu.references.checked_values`)."""
         if controller is None or getattr(controller, "gain_p", None) is None:
             if self.m != self.p:
                 raise ConfigError(
@@ -221,7 +222,7 @@ class SignalLayout:
                 )
         if controller is not None:
             self.feedback_gains(controller)
-        rows = reference.shape[0] if reference.ndim == 2 else 1
+        rows = reference.shape[0]
         if rows != self.p:
             raise ConfigError(
                 f"the reference gives {rows} output(s), the plant has {self.p} "

@@ -62,8 +62,9 @@ general ``stepper``, or ``auto`` (the fused one where it applies)."""
 
 @dataclass(frozen=True, slots=True)
 class Block:
-    """Steps ``k0 .. k0 + n - 1`` of a batch: ``signals`` is ``(n_seeds, layout.n_rows, n)``;
-    ``recorded`` holds the plant's recorded variables (FMU ``record=``), each ``(n_seeds, n)``."""
+    """Steps ``k0 .. k0 + n - 1`` of a batch: ``signals`` is ``(n_seeds, layout.n_rows, n)``,
+    ``y_ref`` ``(p, n)`` (the plant's units); ``recorded`` holds the plant's recorded variables
+    (FMU ``record=``), each ``(n_seeds, n)``."""
 
     k0: int
     y_ref: np.ndarray
@@ -340,9 +341,7 @@ class Simulation:
                     else into[:, :, at : at + n]
                 )
                 # (p, n + delta), contiguous: the kernels read it row by row
-                y_ref = np.ascontiguousarray(
-                    self.y_ref.reshape(self.layout.p, -1)[:, k0 : k0 + n + delta]
-                )
+                y_ref = np.ascontiguousarray(self.y_ref[:, k0 : k0 + n + delta])
                 try:
                     self.loop.advance(self.state, law, leak, k0, n, y_ref, noise, empty, out)
                 except PlantFailed as failure:
@@ -351,7 +350,7 @@ class Simulation:
                     to_plant(out[:, :, :done], self.layout)
                     yield Block(
                         k0=k0,
-                        y_ref=self.y_ref_plant[..., k0 : k0 + done].copy(),
+                        y_ref=self.y_ref_plant[:, k0 : k0 + done].copy(),
                         signals=out[:, :, :done].copy(),
                         recorded={k: v[:, :done].copy() for k, v in self._recorded().items()},
                     )
@@ -365,7 +364,7 @@ class Simulation:
                 to_plant(out, self.layout)
                 yield Block(
                     k0=k0,
-                    y_ref=self.y_ref_plant[..., k0 : k0 + n].copy(),
+                    y_ref=self.y_ref_plant[:, k0 : k0 + n].copy(),
                     signals=out,
                     recorded=self._recorded(),
                     snapshot=snapshot,
@@ -421,8 +420,10 @@ class Simulation:
 
 @dataclass(frozen=True, slots=True)
 class Trajectory:
-    """A whole run in memory: each signal ``(n_seeds, steps)``, ``y_ref`` ``(steps,)``, keyed
-    by the log's column names (``layout``'s).
+    """A whole run in memory: each signal ``(n_seeds, steps)``, keyed by the log's column names
+    (``layout``'s), and ``y_ref`` ``(steps,)`` for one output, ``(p, steps)`` for several.  What
+    a user indexes is squeezed for one output, as python-control squeezes a SISO response; inside
+    the core a reference is always ``(p, steps)``.
 
     Examples
     --------
@@ -443,12 +444,11 @@ class Trajectory:
 
     @property
     def error(self) -> np.ndarray:
-        """Tracking error ``y^d_k - y_k``: ``(n_seeds, steps)``, or ``(n_seeds, p, steps)`` for a
-        plant with several outputs."""
-        if self.layout.is_siso:
-            return self.y_ref[None, :] - self.signals["y"]
+        """Tracking error ``y^d_k - y_k``: ``(n_seeds, steps)`` for one output, ``(n_seeds, p,
+        steps)`` for several (squeezed as :attr:`y_ref` is)."""
         y = np.stack([self.signals[c] for c in self.layout.columns("y")], axis=1)
-        return self.y_ref[None] - y
+        error = self.y_ref.reshape(self.layout.p, -1)[None] - y
+        return error[:, 0] if self.layout.p == 1 else error
 
     def to_pandas(self) -> pd.DataFrame:
         """The long table: one row per (seed, k) with ``seed, k``, the reference and every signal
@@ -497,11 +497,11 @@ def simulate(
     signals = sim.layout.by_column(log)
     for name in sim.record_schema:  # FMU variables recorded every step
         signals[name] = np.concatenate([b.recorded[name] for b in blocks], axis=1)
-    y_ref = np.concatenate([b.y_ref for b in blocks], axis=-1)
+    y_ref = np.concatenate([b.y_ref for b in blocks], axis=1)  # (p, steps)
     return Trajectory(
         config=config,
         seeds=sim.seeds,
-        y_ref=y_ref,
+        y_ref=y_ref[0] if sim.layout.p == 1 else y_ref,
         signals=signals,
         seed_table=sim.seed_table(),
         prior=sim.prior,

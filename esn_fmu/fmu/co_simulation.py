@@ -33,7 +33,7 @@ def step_instances(
     ``h``."""
     do_step = binding.do_step
     for i, inst in enumerate(instances):
-        status = inputs.write(inst.comp, np.atleast_1d(u[i]).tolist())
+        status = inputs.write(inst.comp, u[i].tolist())
         if status > 1:
             raise fail(f"setting the input returned {status_name(status)}", inst.seed)
         status = do_step(inst.comp, t, h)

@@ -92,10 +92,12 @@ class FmuPlant(PlantBase):
     --------
     >>> from plant_models.fmus import build_fmu
     >>> plant = FmuPlant(FmuPlantConfig(path=build_fmu("nonlinear_plant", 2)))
-    >>> plant.reset(seeds=np.arange(2))
-    array([0., 0.])
-    >>> plant.step(np.array([0.155, 0.0])).round(3)
-    array([0.966, 0.   ])
+    >>> plant.reset(seeds=np.arange(2))  # (n_seeds, p)
+    array([[0.],
+           [0.]])
+    >>> plant.step(np.array([[0.155], [0.0]])).round(3)  # ū (n_seeds, m) -> y (n_seeds, p)
+    array([[0.966],
+           [0.   ]])
     >>> plant.close()
     """
 
@@ -104,11 +106,12 @@ class FmuPlant(PlantBase):
         config: FmuPlantConfig,
         archive: FmuArchive | None = None,
         *,
-        region: tuple[float, float] | None = None,
+        region: tuple[tuple[float, float], ...] | None = None,
         parsed: ParsedDescription | None = None,
     ) -> None:
-        """``region``: the lowest and highest output the reference asks for, in the FMU's units
-        (``None`` for a reference on the normalised range, or none known), which
+        """``region``: the lowest and highest level the reference asks of each output, one pair
+        per output in the FMU's units (:func:`esn_fmu.references.reference_region`; ``None`` for
+        a reference on the normalised range, or none known), which
         ``scaling="visited"`` scales the output by; ``parsed``: the coordinator's model
         description of the FMU, so it is not read again (a worker's)."""
         self._own_archive = archive is None
@@ -174,17 +177,16 @@ class FmuPlant(PlantBase):
     # -- the open-loop experiment resolution runs ---------------------------------------------
 
     def _open_loop(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One instance, in the FMU's units: its outputs after initialisation, and after each
-        ``u[k]`` applied open loop (``u`` of ``(steps,)`` for one input and one output gives
-        ``(steps,)``; of ``(steps, m)`` gives each output's, ``(steps, p)``); the instances are
-        freed after."""
+        """One instance, in the FMU's units: its outputs after initialisation ``(p,)``, and after
+        each ``u[k]`` applied open loop (``u`` of ``(steps, m)`` gives ``(steps, p)``); the
+        instances are freed after."""
         cfg = self.config
         self.config = replace(
             cfg, input_scale=1.0, input_offset=0.0, output_scale=1.0, output_offset=0.0
         )
         try:
-            rest = np.atleast_1d(self.reset(seeds=np.zeros(1, dtype=np.int64))[0]).astype(float)
-            y = np.empty((len(u), *rest.shape[: u.ndim - 1]))
+            rest = self.reset(seeds=np.zeros(1, dtype=np.int64))[0]
+            y = np.empty((len(u), len(rest)))
             for k in range(len(u)):
                 y[k] = self.step(u[k : k + 1])[0]
         finally:
@@ -200,10 +202,10 @@ class FmuPlant(PlantBase):
         the normalised input the FMU rests at (its input's start value)."""
         return self.resolution.scaling(self.config)
 
-    def actuator_range(self) -> tuple[float, float]:
-        """The range of ``ū`` the controller clips to: the input's ``input_min``/``input_max``
-        (given, else declared) in the controller's units; the paper's ``f_sat`` if the input has
-        no range."""
+    def actuator_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """The range of ``ū`` the controller clips to, one bound per input: each input's
+        ``input_min``/``input_max`` (given, else declared) in the controller's units; the paper's
+        ``f_sat`` for an input with no range."""
         return actuator_range(self.config)
 
     @property
@@ -333,13 +335,13 @@ class FmuPlant(PlantBase):
 
     def _outputs(self, out: np.ndarray) -> np.ndarray:
         """``y`` from the outputs in the FMU's units ``out`` (a row per instance, an element per
-        column), checked, then the recorded variables read; ``(n,)`` for one output."""
+        column), checked, then the recorded variables read; ``(n, p)``."""
         scale, offset = self._maps["output"]
-        y = scale * (out[:, 0] if out.shape[1] == 1 else out) + offset
+        y = scale * out + offset
         if not (np.abs(y) <= LARGEST_VALUE).all():  # the cheap test first, the bad seed only then
             bad, j = divmod(int(np.flatnonzero(~(np.abs(y) <= LARGEST_VALUE))[0]), out.shape[1])
             raise self._fail(
-                output_problem(self._output.mapped[j].name, y.reshape(out.shape)[bad, j]),
+                output_problem(self._output.mapped[j].name, y[bad, j]),
                 self._instances[bad].seed,
             )
         if self._records:
@@ -357,7 +359,14 @@ class FmuPlant(PlantBase):
         t = cfg.start_time + self._k * cfg.step_size
         t_next = cfg.start_time + (self._k + 1) * cfg.step_size
         scale, offset = self._maps["input"]
-        u = scale * np.asarray(u_bar, dtype=np.float64) + offset
+        u_bar = np.asarray(u_bar, dtype=np.float64)
+        expected = (len(self._instances), len(scale))
+        if u_bar.shape != expected:
+            raise FmuConfigError(
+                f"FMU {self.archive.name}: step() was given u_bar of shape {u_bar.shape}, expected "
+                f"{expected} (n_seeds, m: batch first, one column per input, esn_fmu.protocol)"
+            )
+        u = scale * u_bar + offset
         self.note_step(self._k)  # shared with a coordinating process that names the step of a crash
         if self._me is not None:
             y_fmu = self._me.step(u, t, t_next, cfg.tolerance)
@@ -417,7 +426,7 @@ class FmuPlant(PlantBase):
         if words is None:
             return None
         n = len(self._instances)
-        head = [self._read_outputs().reshape(n, -1)]
+        head = [self._read_outputs()]
         head += [self._me.state[:n]] if self._me is not None else []
         return np.concatenate([*head, words], axis=1)
 

@@ -76,7 +76,8 @@ Declared = tuple[float | None, float | None, float | None]
 class Experiment:
     """The open-loop experiment :func:`resolve` runs on one instance of the plant, in the FMU's
     units: ``open_loop(u)`` gives the outputs after initialisation ``(p,)`` and after each
-    ``u[k]`` applied open loop (of the FMU ``fmu_name``)."""
+    ``u[k]`` applied open loop, ``(steps, p)`` for ``u`` of ``(steps, m)`` (of the FMU
+    ``fmu_name``)."""
 
     def __init__(
         self, fmu_name: str, open_loop: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -88,12 +89,12 @@ class Experiment:
     def rest(self) -> np.ndarray:
         """The outputs at rest, after initialisation (run once)."""
         if self._rest is None:
-            self._rest = self._open_loop(np.zeros(0))[0]
+            self._rest = self._open_loop(np.zeros((0, 1)))[0]
         return self._rest
 
     def excite(self, u: np.ndarray, what: str) -> np.ndarray:
-        """The outputs after each ``u[k]``; an FMU error on the way is an
-        :class:`FmuConfigError` saying ``what`` failed."""
+        """The outputs after each ``u[k]``, ``(steps, p)`` for ``u`` of ``(steps, m)``; an FMU
+        error on the way is an :class:`FmuConfigError` saying ``what`` failed."""
         try:
             return self._open_loop(u)[1]
         except FMUError as exc:
@@ -153,14 +154,14 @@ class Resolution:
     def scaling(self, cfg: FmuPlantConfig) -> Scaling:
         """``cfg``'s maps with the normalised input the FMU rests at (:func:`signal_scaling`)."""
         starts = self.starts
-        return signal_scaling(cfg, starts[0] if len(starts) == 1 else tuple(starts))
+        return signal_scaling(cfg, tuple(starts))
 
     def rest_inputs(self, cfg: FmuPlantConfig) -> np.ndarray:
         """Each input in the FMU's units before the first step, ``(m,)``: the normalised input
         it rests at (:meth:`scaling`), mapped by ``cfg``."""
         m = len(self.inputs)
         scale, offset = element_maps(cfg)["input"]
-        return np.broadcast_to(scale * self.scaling(cfg).rest(m) + offset, (m,))
+        return scale * self.scaling(cfg).rest(m) + offset
 
     def rest_outputs(self) -> np.ndarray:
         """Each output after initialisation, before the first step, in the FMU's units (one
@@ -380,10 +381,10 @@ def with_scaling(
     )
 
 
-def actuator_range(cfg: FmuPlantConfig) -> tuple[Any, Any]:
+def actuator_range(cfg: FmuPlantConfig) -> tuple[np.ndarray, np.ndarray]:
     """The range of ``ū`` that keeps ``u_fmu`` in ``[input_min, input_max]`` (an open side is
-    unbounded); the paper's ``f_sat`` range ``(0, inf)`` when neither is given.  Numbers for one
-    input, arrays of one bound per input for several."""
+    unbounded); the paper's ``f_sat`` range ``(0, inf)`` when neither is given.  Two arrays of one
+    bound per input."""
     scaled = None
     ranges = []
     for i in range(len(cfg.inputs)):
@@ -396,35 +397,28 @@ def actuator_range(cfg: FmuPlantConfig) -> tuple[Any, Any]:
             scaled = scaled or with_scaling(cfg)
             s_u, o_u = scaled.element("input_scale", i), scaled.element("input_offset", i)
         ranges.append(image_of_range(low, high, lambda u_fmu, s=s_u, o=o_u: (u_fmu - o) / s))
-    if len(ranges) == 1:
-        return ranges[0]
     return np.array([r[0] for r in ranges]), np.array([r[1] for r in ranges])
 
 
 def element_maps(cfg: FmuPlantConfig) -> dict[str, tuple[Any, Any]]:
-    """Each role's (``"input"``, ``"output"``) scale and offset as the plant applies them:
-    numbers for one element, arrays of one per element for several (what broadcasts over a
-    batch ``(n, m)``)."""
-    maps = {}
-    for role, n in (("input", len(cfg.inputs)), ("output", len(cfg.outputs))):
-        names = (f"{role}_scale", f"{role}_offset")
-        if n > 1:
-            maps[role] = tuple(
-                np.array([cfg.element(name, j) for j in range(n)], dtype=np.float64)
-                for name in names
-            )
-        else:
-            maps[role] = (getattr(cfg, names[0])[0], getattr(cfg, names[1])[0])
-    return maps
+    """Each role's (``"input"``, ``"output"``) scale and offset as the plant applies them: arrays
+    of one per element (what broadcasts over a batch ``(n, m)``)."""
+    return {
+        role: tuple(
+            np.array([cfg.element(name, j) for j in range(n)], dtype=np.float64)
+            for name in (f"{role}_scale", f"{role}_offset")
+        )
+        for role, n in (("input", len(cfg.inputs)), ("output", len(cfg.outputs)))
+    }
 
 
-def signal_scaling(cfg: FmuPlantConfig, input_start: Any = 0.0) -> Scaling:
+def signal_scaling(cfg: FmuPlantConfig, starts: Sequence[float] | None = None) -> Scaling:
     """The maps as a :class:`~esn_fmu.scaling.Scaling` (after :func:`resolve`; before, the scales
-    not given are 1 and the offsets 0); ``input_start`` is the input's start value in the FMU's
-    units (one per input for several)."""
+    not given are 1 and the offsets 0); ``starts`` are the inputs' start values in the FMU's units
+    (one per input; 0 if not given)."""
     m, p = len(cfg.inputs), len(cfg.outputs)
-    starts = tuple(input_start) if m > 1 else (input_start,)
-    low, high = (np.broadcast_to(np.asarray(b, dtype=float), (m,)) for b in actuator_range(cfg))
+    starts = (0.0,) * m if starts is None else tuple(starts)
+    low, high = actuator_range(cfg)
     values: dict[str, list[float]] = {name: [] for name in MAPS + ("u_rest",)}
     for i in range(m):
         s_u, o_u = cfg.element("input_scale", i), cfg.element("input_offset", i)
@@ -465,9 +459,15 @@ def resolve(
 ) -> Resolved:
     """``cfg`` (its limits filled in, :func:`with_declared_range`) with every scale and offset
     filled in by its ``scaling`` mode: from the declarations, or (``identify``, ``visited``)
-    from the region the reference visits (``region``: the lowest and highest output it asks for
-    in the FMU's units, one pair per output for several; ``None`` for a reference on the
-    normalised range) and what ``experiment`` finds."""
+    from the region the reference visits (``region``: the lowest and highest level it asks of
+    each output in the FMU's units, one pair per output,
+    :func:`esn_fmu.references.reference_region`; ``None`` for a reference on the normalised
+    range) and what ``experiment`` finds."""
+    if region is not None and np.shape(region) != (len(outputs), 2):
+        raise FmuConfigError(
+            f"FMU {fmu_name}: region={region!r}: give one (lowest, highest) per output "
+            f"({len(outputs)})"
+        )
     if (len(inputs) > 1 or len(outputs) > 1) and cfg.scaling == "identify":
         raise FmuConfigError(
             f"FMU {fmu_name}: --scaling identify excites one input and reads one output; with "
@@ -508,7 +508,7 @@ def resolve(
             },
             None,
         )
-    choice, basis = _visited_choice(cfg, fmu_name, out, region, float(experiment.rest()[0]))
+    choice, basis = _visited_choice(cfg, fmu_name, out, region[0], float(experiment.rest()[0]))
     return Resolved(with_scaling(cfg, [choice], input_nominals=nominals), basis, None)
 
 
@@ -524,7 +524,6 @@ def _visited_by_output(
     reference visits, or for a reference on the normalised range from what it reaches when the
     inputs are driven through the corners of their ranges (:func:`_reached`)."""
     rests, choices, bases = experiment.rest(), [], {}
-    regions = [region] if len(outputs) == 1 else region
     reached = _reached(cfg, fmu_name, len(inputs), outputs, experiment) if region is None else None
     for j, out in enumerate(outputs):
         if not declared_range(out.variable):
@@ -551,7 +550,7 @@ def _visited_by_output(
                 "mapped": list(reached[j]),
             }
         else:
-            choice, basis = _visited_choice(cfg, fmu_name, out, regions[j], float(rests[j]))
+            choice, basis = _visited_choice(cfg, fmu_name, out, region[j], float(rests[j]))
         choices.append(choice)
         bases[out.name] = basis
     config = with_scaling(cfg, choices, input_nominals=_nominals(inputs))
@@ -576,7 +575,7 @@ def _reached(
         "range is scaled by)",
     )
     bounds = [declared_bounds(fmu_name, out, "output") for out in outputs]
-    reached = reached_regions(y.reshape(len(u), -1), bounds)
+    reached = reached_regions(y, bounds)
     logger.info(
         "a reference on the normalised range: %d open-loop steps through the corners of the "
         "inputs' ranges reached %s",
@@ -640,7 +639,7 @@ def _identify(
             "declared / none"
         )
     u = identification_input(low, high, cfg.identify_steps)
-    y = experiment.excite(u, f"--scaling {cfg.scaling}: the excitation")
+    y = experiment.excite(u[:, None], f"--scaling {cfg.scaling}: the excitation")[:, 0]
     y_low, y_high, sign = identified_output(y)
     if sign == 0:
         raise FmuConfigError(
@@ -690,7 +689,7 @@ def signal_summary(
     outputs' declared units; ``noise_std``: the sensor noise, normalised)."""
     m, p = len(cfg.inputs), len(cfg.outputs)
     in_units, out_units = units
-    low, high = (np.broadcast_to(b, (m,)) for b in actuator_range(cfg))
+    low, high = actuator_range(cfg)
     in_maps, out_maps, rests = scaling.input_maps(m), scaling.output_maps(p), scaling.rest(m)
 
     def limits(i: int) -> str:

@@ -160,11 +160,13 @@ def block_table(
     recorded: dict[str, np.ndarray] | None = None,
 ) -> pa.Table:
     """A log table for ``signals``, the kernel's output ``(n_seeds, layout.n_rows, n_steps)``, rows
-    seed-major; ``y_ref`` is ``(n_steps,)`` for one output or ``(p, n_steps)``; ``recorded`` adds
-    one column per recorded variable (each ``(n_seeds, n_steps)``)."""
+    seed-major; ``y_ref`` is ``(p, n_steps)``, a row per output; ``recorded`` adds one column per
+    recorded variable (each ``(n_seeds, n_steps)``)."""
     n_seeds, _, n = signals.shape
     k = np.arange(k0, k0 + n, dtype=np.int64)
-    y_ref = np.asarray(y_ref).reshape(layout.p, n)
+    y_ref = np.asarray(y_ref)
+    if y_ref.shape != (layout.p, n):
+        raise ValueError(f"y_ref of shape {y_ref.shape} for a block of {(layout.p, n)}")
     columns: dict[str, np.ndarray] = {
         "seed": np.repeat(seeds.astype(np.int64), n),
         "k": np.tile(k, n_seeds),

@@ -100,7 +100,7 @@ def _esn_fb_by_hand(sim: Simulation, seed_index: int, steps: int) -> dict[str, l
     x_l = x_c.copy()
     delta, gamma = cfg.tap_size, cfg.leak_rate
     y_window, u_window, u_f_prev = np.zeros(delta), np.zeros(delta), 0.0
-    y_ref = checked_values(sim.config.reference, steps + delta)
+    (y_ref,) = checked_values(sim.config.reference, steps + delta)  # one output: one row
     noise = stream(int(sim.seeds[seed_index]), "noise").standard_normal(steps) * cfg.noise_std
     y, y_prev = 0.0, 0.0
     out: dict[str, list[float]] = {"y": [], "u": [], "u_bar": [], "u_f": [], "u_b": []}

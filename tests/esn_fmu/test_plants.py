@@ -33,10 +33,10 @@ def test_check_plant_passes_for_every_built_in_plant(name):
 def test_the_switching_plant_is_nonlinear_1_before_the_switch_and_nonlinear_2_from_it():
     plant = BuiltinPlant(builtin_plant_spec("switching", switch_step=3))
     plant.reset(seeds=np.arange(1))
-    u = np.array([0.2])
+    u = np.array([[0.2]])  # (n_seeds, m)
     ys, y, y_prev = [], 0.0, 0.0
     for k in range(6):
-        ys.append(plant.step(u)[0])
+        ys.append(plant.step(u)[0, 0])
         coeffs = NONLINEAR_1 if k < 3 else NONLINEAR_2
         y, y_prev = nonlinear_transition(y, y_prev, 0.2, coeffs.as_array()), y
         assert ys[-1] == y
@@ -47,18 +47,20 @@ class _LeakyPlant(PlantBase):
 
     def reset(self, *, seeds):
         self.n = len(seeds)
-        return np.zeros(self.n)
+        return np.zeros((self.n, 1))
 
     def step(self, u_bar):
-        return np.full(self.n, float(np.mean(u_bar)))
+        return np.full((self.n, 1), float(np.mean(u_bar)))
 
     def close(self):
         pass
 
 
 class _WrongShapePlant(_LeakyPlant):
+    """Returns one value per seed, not one column per output."""
+
     def step(self, u_bar):
-        return np.zeros((self.n, 1))
+        return np.zeros(self.n)
 
 
 @pytest.mark.parametrize(
@@ -90,13 +92,13 @@ class _RecordingPlant(PlantBase):
         self.gain, self.lie = gain, lie
 
     def reset(self, *, seeds):
-        self.y = np.zeros(len(seeds))
+        self.y = np.zeros((len(seeds), 1))
         self.u = np.zeros(len(seeds))
         return self.y.copy()
 
     def step(self, u_bar):
-        self.u = np.asarray(u_bar, dtype=float).copy()
-        self.y = 0.9 * self.y + self.gain * self.u
+        self.u = np.asarray(u_bar, dtype=float)[:, 0].copy()
+        self.y = 0.9 * self.y + self.gain * self.u[:, None]
         return self.y.copy()
 
     def close(self):
@@ -111,6 +113,13 @@ class _RecordingPlant(PlantBase):
 
     def describe(self):
         return {"name": "first-order", "gain": self.gain}
+
+
+def test_a_run_refuses_a_plant_that_returns_one_value_per_seed_instead_of_a_column_per_output():
+    """The protocol has one shape, ``(n_seeds, p)``, for one output too: a plant of the old
+    spelling is refused at its first call, with the shape it returned and the one expected."""
+    with pytest.raises(ConfigError, match=r"step\(\) returned shape \(2,\), expected \(2, 1\)"):
+        simulate(RunConfig(method="fb", steps=20), range(2), plant=_WrongShapePlant())
 
 
 def test_the_protocol_lists_every_member_the_core_uses():

@@ -16,7 +16,7 @@ class Integrator(PlantBase):
     """y_{k+1} = y_k + 0.1 ū_k: reset, step and close are all a plant must write."""
 
     def reset(self, *, seeds):
-        self.y = np.zeros(len(seeds))
+        self.y = np.zeros((len(seeds), 1))
         return self.y.copy()
 
     def step(self, u_bar):
@@ -39,9 +39,11 @@ def test_a_plant_of_ones_own_needs_reset_step_and_close_only():
     assert missing_members(plant) == []
     assert missing_members(object()) == list(PLANT_MEMBERS)
     assert plant.describe() == {"class": f"{__name__}.Integrator"}
-    assert plant.signals() == SISO and plant.actuator_range() == F_SAT == (0.0, float("inf"))
+    assert plant.signals() == SISO and F_SAT == (0.0, float("inf"))
+    low, high = plant.actuator_range()  # f_sat for each of the m inputs
+    assert low.tolist() == [0.0] and high.tolist() == [float("inf")]
     assert plant.scaling() == IDENTITY and plant.compiled_step() is None
     assert plant.record_schema == {} and plant.recorded() == {} and plant.seed_columns() == {}
     assert plant.state() is None and plant.check_batch_size(10**6) is None
-    assert plant.reset(seeds=np.arange(2)).tolist() == [0.0, 0.0]
-    assert plant.step(np.array([1.0, 2.0])).tolist() == [0.1, 0.2]
+    assert plant.reset(seeds=np.arange(2)).tolist() == [[0.0], [0.0]]  # (n_seeds, p)
+    assert plant.step(np.array([[1.0], [2.0]])).tolist() == [[0.1], [0.2]]  # ū (n_seeds, m)

@@ -78,7 +78,7 @@ def test_an_input_without_a_declared_range_keeps_the_papers_f_sat():
 
     plant = FmuPlant(FmuPlantConfig(path=build_fmu("nonlinear_plant", 2)))
     try:
-        assert plant.actuator_range() == (0.0, float("inf"))
+        assert np.array(plant.actuator_range()).tolist() == [[0.0], [float("inf")]]
     finally:
         plant.close()
 
@@ -219,7 +219,8 @@ def test_a_bipolar_actuator_starts_from_its_rest_input_not_its_minimum():
     fmu = FmuPlantConfig(path=build_fmu("dc_motor", 2))
     plant = FmuPlant(fmu)
     try:
-        assert plant.scaling().u_rest == 0.5 and plant.actuator_range() == (0.0, 1.0)
+        assert plant.scaling().u_rest == 0.5
+        assert np.array(plant.actuator_range()).tolist() == [[0.0], [1.0]]
     finally:
         plant.close()
     traj = simulate(RunConfig(method="fb", plant=fmu, reference=Step(level=100.0), steps=20), [0])
@@ -305,7 +306,8 @@ def test_scaling_none_keeps_the_fmus_units_for_the_controller(tmp_path):
 
     plant = FmuPlant(FmuPlantConfig(path=build_fmu("room_heater", 2), scaling="none"))
     try:
-        assert plant.scaling().is_identity and plant.actuator_range() == (0.0, 2000.0)
+        assert plant.scaling().is_identity
+        assert np.array(plant.actuator_range()).tolist() == [[0.0], [2000.0]]
     finally:
         plant.close()
 
@@ -389,7 +391,8 @@ def test_every_zoo_plant_declares_what_a_tool_export_declares_and_fmpy_agrees_wi
     u = np.concatenate([np.full(30, high), np.full(30, low), np.full(30, (low + high) / 2)])
     plant = FmuPlant(FmuPlantConfig(path=path, scaling="none", interface="cs"))
     try:
-        ours = [plant.reset(seeds=np.array([0]))[0]] + [plant.step(np.array([x]))[0] for x in u]
+        ours = [plant.reset(seeds=np.array([0]))[0, 0]]
+        ours += [plant.step(np.array([[x]]))[0, 0] for x in u]
     finally:
         plant.close()
     signal = np.array([(k * h, x) for k, x in enumerate(u)], dtype=[("time", float), ("u", float)])

@@ -31,7 +31,7 @@ def one_step(config: FmuPlantConfig, u: float = 1.0) -> tuple[float, dict]:
     plant = FmuPlant(config)
     try:
         plant.reset(seeds=np.arange(1))
-        y = float(plant.step(np.array([u]))[0])
+        y = float(plant.step(np.array([[u]]))[0, 0])
         return y, {k: v[0] for k, v in plant.recorded().items()}
     finally:
         plant.close()

@@ -67,7 +67,7 @@ def test_a_blocks_failure_is_named_as_a_python_step_names_it():
 def test_the_python_step_sets_every_instance_and_advances_it():
     plant = _plant(n=2)
     try:
-        y1 = plant.step(np.array([0.2, 0.4]))
-        assert y1.shape == (2,) and y1[1] > y1[0]  # each instance got its own input
+        y1 = plant.step(np.array([[0.2], [0.4]]))  # (n_seeds, m)
+        assert y1.shape == (2, 1) and y1[1, 0] > y1[0, 0]  # each instance got its own input
     finally:
         plant.close()

@@ -138,7 +138,7 @@ def open_loop(
     """``y_1 .. y_n`` of one instance driven by ``u`` (no controller), and its event count."""
     plant = FmuPlant(config(model, version, interface, parameters=parameters, **options))
     plant.reset(seeds=np.arange(1))
-    y = np.array([plant.step(u[k : k + 1])[0] for k in range(len(u))])
+    y = np.array([plant.step(u[k : k + 1, None])[0, 0] for k in range(len(u))])
     events = plant.events
     plant.close()
     return y, events
@@ -199,7 +199,7 @@ def test_a_time_event_switches_the_valve_exactly_on_schedule():
     plant.reset(seeds=np.arange(1))
     valves = []
     for _ in range(120):
-        plant.step(np.array([1.0]))
+        plant.step(np.array([[1.0]]))
         valves.append(plant.recorded()["valve"][0])
     plant.close()
     valves = np.array(valves)  # valve after step k, i.e. at t = (k + 1) h; period 5 = 50 steps

@@ -29,7 +29,7 @@ def test_the_plan_holds_the_fmus_calls_and_each_reset_gives_a_row_per_instance()
         plant.reset(seeds=np.arange(4))
         assert me.tables.shape[0] == 4 and me.state.shape == (4, events.STATE)
         assert me.events(4).tolist() == [0, 0, 0, 0]  # none handled before the first step
-        plant.step(np.full(4, 2.0))
+        plant.step(np.full((4, 1), 2.0))
         assert me.state[:, events.TRET].tolist() == [0.1] * 4  # each solver reached t_1
     finally:
         plant.close()
@@ -39,7 +39,7 @@ def test_the_failing_seed_and_time_are_named_when_a_solver_callback_fails():
     plant = FmuPlant(FmuPlantConfig(path=build_fmu("overflow_tank", 2), interface="me"))
     plant.reset(seeds=np.array([3]))
     with pytest.raises(FMUError, match=r"seed 3"):
-        plant.step(np.array([np.nan]))  # a NaN input makes the derivative NaN: CVode fails
+        plant.step(np.array([[np.nan]]))  # a NaN input makes the derivative NaN: CVode fails
     plant.close()
 
 

@@ -130,7 +130,7 @@ def test_an_fmi3_array_element_can_be_the_input(fmus):
     for element in ("u[0]", "u[1]"):
         plant = FmuPlant(FmuPlantConfig(path=fmus["faulty", 3], inputs=element))
         plant.reset(seeds=np.arange(1))
-        assert plant.step(np.array([2.0]))[0] == 2.0  # y = 0.5 * 0 + u[0] + u[1]
+        assert plant.step(np.array([[2.0]]))[0, 0] == 2.0  # y = 0.5 * 0 + u[0] + u[1]
         plant.close()
 
 
@@ -157,7 +157,7 @@ def test_esn_fb_controls_the_continuous_tank_to_a_step(fmus, version, interface)
 
 
 def test_model_exchange_and_co_simulation_agree_on_the_tank(fmus):
-    u = np.full(2, 0.3)
+    u = np.full((2, 1), 0.3)
     ys = {}
     for interface in ("cs", "me"):
         plant = FmuPlant(FmuPlantConfig(path=fmus["tank", 2], step_size=0.1, interface=interface))
@@ -179,7 +179,7 @@ def test_a_solver_failure_in_model_exchange_is_raised_not_swallowed(fmus):
     with pytest.raises(
         FMUError, match=r"tank-fmi2.fmu: the model-exchange solver failed at step 0, t = 0"
     ):
-        plant.step(np.array([0.5]))
+        plant.step(np.array([[0.5]]))
     plant.close()
 
 
@@ -190,9 +190,9 @@ def test_fmu_log_messages_go_to_python_logging(fmus, esn_logs):
     )
     plant.reset(seeds=np.arange(1))
     with caplog.at_level(logging.DEBUG, logger="esn_fmu.fmu"):
-        plant.step(np.array([1.0]))
+        plant.step(np.array([[1.0]]))
         with pytest.raises(FMUError):
-            plant.step(np.array([1.0]))
+            plant.step(np.array([[1.0]]))
     plant.close()
     records = [r for r in caplog.records if r.name == "esn_fmu.fmu"]
     assert any("faulty plant: step done" in r.getMessage() for r in records)
@@ -206,7 +206,7 @@ def test_communication_times_are_k_times_h_not_accumulated(fmus):
     plant = FmuPlant(FmuPlantConfig(path=fmus["tank", 3], step_size=h, record=("time",)))
     plant.reset(seeds=np.arange(1))
     for _ in range(1000):
-        plant.step(np.array([0.1]))
+        plant.step(np.array([[0.1]]))
     assert plant.recorded()["time"][0] == 1000 * h
     plant.close()
 

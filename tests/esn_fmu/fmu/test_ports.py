@@ -86,7 +86,7 @@ def test_an_array_element_parameter_changes_that_element_only():
     )
     try:
         plant.reset(seeds=np.arange(1))
-        assert plant.step(np.array([2.0]))[0] == 2.0
+        assert plant.step(np.array([[2.0]]))[0, 0] == 2.0
     finally:
         plant.close()
 

@@ -39,7 +39,7 @@ def test_a_plant_records_each_instances_values_after_every_step():
     try:
         plant.reset(seeds=np.arange(3))
         first = plant.recorded()
-        plant.step(np.full(3, 0.5))
+        plant.step(np.full((3, 1), 0.5))
         second = plant.recorded()
     finally:
         plant.close()

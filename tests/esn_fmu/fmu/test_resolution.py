@@ -100,10 +100,8 @@ def test_a_given_map_is_kept_element_by_element_and_the_rest_filled_in():
     assert filled.is_scaled and not cfg.is_scaled
     scale, offset = element_maps(filled)["input"]
     np.testing.assert_array_equal(scale, [10.0, 3.0])
-    assert element_maps(with_scaling(FmuPlantConfig(path="p.fmu", scaling="none")))["output"] == (
-        1.0,
-        0.0,
-    )  # one element: numbers, as the SISO arithmetic has them
+    one = element_maps(with_scaling(FmuPlantConfig(path="p.fmu", scaling="none")))["output"]
+    assert [m.tolist() for m in one] == [[1.0], [0.0]]  # one element: arrays of one, the same shape
 
 
 class _Plant:
@@ -113,8 +111,9 @@ class _Plant:
         self.runs = []
 
     def __call__(self, u):
+        """``u`` ``(steps, m)`` -> the rest ``(p,)`` and the outputs ``(steps, p)``."""
         self.runs.append(len(u))
-        return np.array([300.0]), 300.0 - 0.01 * np.asarray(u, dtype=float).reshape(len(u))
+        return np.array([300.0]), 300.0 - 0.01 * np.asarray(u, dtype=float)
 
 
 def test_identify_runs_the_experiment_once_and_finds_a_negative_gain(heater):
@@ -137,7 +136,7 @@ def test_visited_maps_the_region_the_reference_visits_from_the_plants_rest(heate
     inputs, outputs = _signals(heater, cfg)
     cfg = with_declared_range(cfg, heater.name, inputs)
     resolution = Resolution(heater.name, inputs, outputs, Experiment(heater.name, plant))
-    resolved = resolution.resolve(cfg, (300.0, 310.0))
+    resolved = resolution.resolve(cfg, ((300.0, 310.0),))  # one (lowest, highest) per output
     assert plant.runs == [0]  # only the rest output was asked for
     assert resolution.basis["source"] == "visited" and resolution.basis["rest_output"] == 300.0
     low, high = resolution.basis["mapped"]
