@@ -16,13 +16,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 @pytest.fixture
 def run_cli(tmp_path: Path):
-    """Run ``esn-fmu ARGS`` in a fresh Python process; returns the CompletedProcess.  One
+    """Run ``esn-fmu ARGS`` in a fresh Python process; returns the CompletedProcess.  A first
     argument with spaces is a command line, split as a shell splits it
-    (``run_cli("run --steps 20 --out r")``)."""
+    (``run_cli("run --steps 20 --out r")``); the arguments after it are passed as they are."""
 
     def _run(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
-        if len(args) == 1 and " " in args[0]:
-            args = tuple(shlex.split(args[0]))
+        if args and " " in args[0]:
+            args = (*shlex.split(args[0]), *args[1:])
         env = {**os.environ, "PYTHONWARNINGS": "ignore"}
         return subprocess.run(
             [sys.executable, "-m", "esn_fmu", *args],

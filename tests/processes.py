@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import shlex
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -46,3 +50,19 @@ def refused(result, *says: str) -> None:
     for text in says:
         assert text in result.stderr, result.stderr
     assert "Traceback" not in result.stderr, result.stderr
+
+
+def esn_fmu(line: str, cwd: Path, *, env: dict | None = None, **popen) -> subprocess.Popen:
+    """Start ``esn-fmu`` with the command line ``line`` (split as a shell splits it) in ``cwd``,
+    its output piped as text; ``env`` is added to this process's environment (with Python's
+    warnings off), ``popen`` goes to :class:`subprocess.Popen`
+    (``start_new_session=True``...)."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "esn_fmu", *shlex.split(line)],
+        cwd=cwd,
+        env={**os.environ, "PYTHONWARNINGS": "ignore", **(env or {})},
+        stdout=popen.pop("stdout", subprocess.PIPE),
+        stderr=popen.pop("stderr", subprocess.PIPE),
+        text=True,
+        **popen,
+    )

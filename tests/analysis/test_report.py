@@ -99,7 +99,7 @@ def test_report_redraws_from_existing_runs_without_simulating(reproduction, run_
     (out / "report.md").unlink()
     for figure in (out / "figures").iterdir():
         figure.unlink()
-    result = run_cli("report", "--out", str(out))
+    result = run_cli(f"report --out {out}")
     assert result.returncode == 0, result.stderr
     figures = sorted(p.name for p in (out / "figures").iterdir())
     assert (out / "report.md").is_file() and len(figures) == len(SCENARIOS) + 2
@@ -108,7 +108,7 @@ def test_report_redraws_from_existing_runs_without_simulating(reproduction, run_
 
 @pytest.mark.slow
 def test_report_on_a_directory_without_runs_exits_2(run_cli, tmp_path):
-    result = run_cli("report", "--out", str(tmp_path))
+    result = run_cli(f"report --out {tmp_path}")
     assert result.returncode == 2 and "reproduce" in result.stderr
 
 
@@ -131,7 +131,7 @@ def test_report_refuses_a_run_whose_manifest_is_not_complete_and_names_it(
     manifest["status"] = "running"  # what a reproduce killed midway leaves
     manifest_file.write_text(json.dumps(manifest))
     (copy / "report.md").unlink()
-    result = run_cli("report", "--out", str(copy))
+    result = run_cli(f"report --out {copy}")
     assert result.returncode == 2, result.stderr
     assert "tracking-esn (running)" in result.stderr and "not complete" in result.stderr
     assert not (copy / "report.md").exists()
@@ -141,13 +141,13 @@ def test_report_refuses_a_run_whose_manifest_is_not_complete_and_names_it(
 def test_report_refuses_runs_of_different_seeds(reproduction, run_cli, tmp_path):
     out, _ = reproduction
     copy = _copy_results(out, tmp_path)
+    runs = copy / "runs"
     result = run_cli(
-        *"run --method esn+fb --reference step --steps 3000 --seeds 2 --overwrite --out".split(),
-        str(copy / "runs" / "step-esnfb"),
-        "--quiet",
+        "run --method esn+fb --reference step --steps 3000 --seeds 2 --overwrite "
+        f"--out {runs / 'step-esnfb'} --quiet"
     )
     assert result.returncode == 0, result.stderr
-    result = run_cli("report", "--out", str(copy))
+    result = run_cli(f"report --out {copy}")
     refused(result, "do not have the same seeds", "step-esnfb: 2 seeds")
 
 

@@ -16,7 +16,7 @@ def test_help_lists_the_commands(run_cli):
     result = run_cli("--help")
     assert result.returncode == 0
     assert "run" in result.stdout
-    assert "--method" in run_cli("run", "--help").stdout
+    assert "--method" in run_cli("run --help").stdout
 
 
 @pytest.mark.slow
@@ -192,12 +192,8 @@ def test_a_gain_matrix_closes_a_plant_of_two_inputs_and_one_output(run_cli, tmp_
     from plant_models.fmus import build_fmu
 
     result = run_cli(
-        "run", "--fmu", str(build_fmu("quadruple_tank", 2)), *(
-                                                                 "--input v1,v2 --output h1 "
-                                                                 "--gain-p 1;1 --reference step "
-                                                                 "--step-level 14 --steps 1000 "
-                                                                 "--seeds 1 --out r --quiet"
-                                                             ).split(),
+        f"run --fmu {build_fmu('quadruple_tank', 2)} --input v1,v2 --output h1 --gain-p 1;1 "
+        "--reference step --step-level 14 --steps 1000 --seeds 1 --out r --quiet"
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     manifest = read_manifest(tmp_path / "r")
@@ -231,8 +227,8 @@ def test_tune_tunes_a_mimo_plant_on_the_mean_of_its_outputs_errors(run_cli, tmp_
     from esn_fmu.tuning import objective, seed_errors
 
     result = run_cli(
-        "tune --plant two_zone --reference step --step-level 300,296 --trials 2 --seeds 2 --steps "
-        "200 --out study"
+        "tune --plant two_zone --reference step --step-level 300,296 --trials 2 --seeds 2 "
+        "--steps 200 --out study"
     )
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "study" / "tune.json").read_text())

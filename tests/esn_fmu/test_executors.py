@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 import zipfile
@@ -21,6 +21,8 @@ from esn_fmu.fmu import ARCHIVE_LIMITS, FmuConfigError, FmuPlantConfig, open_fmu
 from esn_fmu.logs import read_log, read_manifest, read_seeds
 from esn_fmu.runner import run
 from plant_models.fmus import build_fmu
+from fmu_files import failing
+from processes import esn_fmu
 
 CFG = RunConfig(method="esn+fb", steps=400)
 
@@ -62,12 +64,7 @@ def test_the_cli_runs_on_a_local_dask_cluster(run_cli, tmp_path):
 
 def _kill_midway(args: list[str], out: Path, cwd: Path) -> None:
     """Start ``esn-fmu ARGS`` and SIGKILL it once some but not all chunks are recorded."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "esn_fmu", *args],
-        cwd=cwd,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    proc = esn_fmu(shlex.join(args), cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
     try:
         while time.monotonic() < deadline:
@@ -89,8 +86,8 @@ def _kill_midway(args: list[str], out: Path, cwd: Path) -> None:
 def test_a_run_killed_with_sigkill_reads_back_cleanly_and_resume_completes_it(run_cli, tmp_path):
     args = [
         *(
-            "run --method esn+fb --seeds 48 --steps 3000 --chunk-size 4 --quiet --executor "
-            "inprocess"
+            "run --method esn+fb --seeds 48 --steps 3000 --chunk-size 4 --quiet "
+            "--executor inprocess"
         ).split(),
     ]
     out = tmp_path / "killed"
@@ -125,20 +122,9 @@ def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path, monkey
     monkeypatch.setenv("TMPDIR", str(scratch))
     monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     # the instance of seed 3 (chunk 1 of 3) dereferences a null pointer at step 25
-    fmu = FmuPlantConfig(
-        path=build_fmu("faulty", 2),
-        inputs="u[0]",
-        parameters={"fail_step": 25, "fail_mode": 4, "fail_seed": 3},
-    )
+    config = RunConfig(method="fb", steps=60, plant=failing(fail_step=25, fail_mode=4, fail_seed=3))
     with pytest.raises(RunError) as info:
-        run(
-            RunConfig(method="fb", steps=60, plant=fmu),
-            range(6),
-            tmp_path / "iso",
-            chunk_size=2,
-            isolate=True,
-            workers=2,
-        )
+        run(config, range(6), tmp_path / "iso", chunk_size=2, isolate=True, workers=2)
     message = str(info.value)
     assert "1 of 3 chunks failed" in message
     assert (
@@ -160,21 +146,11 @@ def test_a_segfaulting_fmu_under_isolation_fails_only_its_chunk(tmp_path, monkey
 
 @pytest.mark.slow
 def test_isolated_chunks_give_the_same_rows_as_in_process(tmp_path):
-    healthy = FmuPlantConfig(path=build_fmu("nonlinear_plant", 3))
-    run(
-        RunConfig(method="esn+fb", steps=80, plant=healthy),
-        range(6),
-        tmp_path / "iso",
-        chunk_size=2,
-        isolate=True,
+    config = RunConfig(
+        method="esn+fb", steps=80, plant=FmuPlantConfig(path=build_fmu("nonlinear_plant", 3))
     )
-    run(
-        RunConfig(method="esn+fb", steps=80, plant=healthy),
-        range(6),
-        tmp_path / "in",
-        chunk_size=2,
-        isolate=False,
-    )
+    for out, isolate in (("iso", True), ("in", False)):
+        run(config, range(6), tmp_path / out, chunk_size=2, isolate=isolate)
     pd.testing.assert_frame_equal(read_log(tmp_path / "iso"), read_log(tmp_path / "in"))
 
 
@@ -221,29 +197,17 @@ def test_the_coordinator_parses_the_model_description_once_and_its_workers_never
     (hook / "sitecustomize.py").write_text(_COUNT_PARSES)
     parses = tmp_path / "parses.txt"
     env = {
-        **os.environ,
         "PYTHONPATH": os.pathsep.join([str(hook), os.environ.get("PYTHONPATH", "")]),
         "ESN_FMU_TEST_PARSES": str(parses),
-        "PYTHONWARNINGS": "ignore",
     }
-    fmu = build_fmu("room_heater", 2)
-    result = subprocess.run(
-        [
-            sys.executable,
-            *"-m esn_fmu run --fmu".split(),
-            str(fmu),
-            *(
-                "--step-level 298.15 --seeds 6 --chunk-size 2 --steps 30 --executor processes "
-                "--workers 2 --out r --quiet"
-            ).split(),
-        ],
-        cwd=tmp_path,
+    process = esn_fmu(
+        f"run --fmu {build_fmu('room_heater', 2)} --step-level 298.15 --seeds 6 --chunk-size 2 "
+        "--steps 30 --executor processes --workers 2 --out r --quiet",
+        tmp_path,
         env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
     )
-    assert result.returncode == 0, result.stderr
+    _, stderr = process.communicate(timeout=300)
+    assert process.returncode == 0, stderr
     pids = {int(line) for line in parses.read_text().split()}
     workers = {p["pid"] for p in read_manifest(tmp_path / "r")["parts"].values()}
     assert len(workers) == 3 and not (pids & workers)  # three chunks, three worker processes

@@ -44,16 +44,14 @@ def test_the_actuator_range_is_the_inputs_declared_min_and_max_and_run_json_reco
 def test_the_command_line_overrides_the_declared_range_and_refuses_an_empty_one(run_cli, tmp_path):
     fmu = _with_input_range(tmp_path, 0, 0.3)
     result = run_cli(
-        "run",
-        "--fmu",
-        str(fmu),
-        *"--input-max 0.2 --method esn+fb --reference step --steps 300 --seeds 2 --out r".split(),
+        f"run --fmu {fmu} --input-max 0.2 --method esn+fb --reference step --steps 300 "
+        "--seeds 2 --out r"
     )
     assert result.returncode == 0, result.stderr
     from esn_fmu import read_log
 
     assert read_log(tmp_path / "r")["u_bar"].max() == 0.2
-    bad = run_cli("run", "--fmu", str(fmu), *"--input-min 0.5 --input-max 0.2 --out b".split())
+    bad = run_cli(f"run --fmu {fmu} --input-min 0.5 --input-max 0.2 --out b")
     assert (
         bad.returncode == 2 and "input 'u': input_min=0.5 must be below input_max=0.2" in bad.stderr
     )
@@ -63,10 +61,7 @@ def test_the_command_line_overrides_the_declared_range_and_refuses_an_empty_one(
 @pytest.mark.slow
 def test_a_declared_range_that_is_empty_is_refused_naming_the_input(run_cli, tmp_path):
     result = run_cli(
-        "run",
-        "--fmu",
-        str(_with_input_range(tmp_path, 1, 0.5)),
-        *"--steps 20 --seeds 1 --out r".split(),
+        f"run --fmu {_with_input_range(tmp_path, 1, 0.5)} --steps 20 --seeds 1 --out r"
     )
     assert (
         result.returncode == 2 and "input 'u'" in result.stderr and "Traceback" not in result.stderr
@@ -273,25 +268,15 @@ def test_identify_refuses_an_input_without_a_range_and_a_plant_that_does_not_res
     run_cli, tmp_path
 ):
     tank = build_fmu("tank", 2)  # its input declares no range
-    result = run_cli(
-        "run",
-        "--fmu",
-        str(tank),
-        *"--scaling identify --steps 20 --seeds 1 --out r".split(),
-    )
+    result = run_cli(f"run --fmu {tank} --scaling identify --steps 20 --seeds 1 --out r")
     assert result.returncode == 2, result.stderr
     assert (
         "--scaling identify excites the input 'u'" in result.stderr
         and "--input-min" in result.stderr
     )
     dead = run_cli(
-        "run",
-        "--fmu",
-        str(build_fmu("typed_plant", 2)),
-        *(
-            "--param enabled=false --scaling identify --input-min 0 --input-max 1 --steps 20 "
-            "--seeds 1 --out d"
-        ).split(),
+        f"run --fmu {build_fmu('typed_plant', 2)} --param enabled=false --scaling identify "
+        "--input-min 0 --input-max 1 --steps 20 --seeds 1 --out d"
     )
     assert dead.returncode == 2, dead.stderr
     assert (
@@ -322,12 +307,8 @@ def test_a_room_heater_in_kelvin_and_watts_is_controlled_with_only_the_fmu_and_t
     from esn_fmu import read_log, read_manifest
 
     result = run_cli(
-        "run",
-        "--fmu",
-        str(build_fmu("room_heater", 2)),
-        *(
-            "--method esn+fb --reference step --step-level 298.15 --steps 1500 --seeds 3 --out r"
-        ).split(),
+        f"run --fmu {build_fmu('room_heater', 2)} --method esn+fb --reference step "
+        "--step-level 298.15 --steps 1500 --seeds 3 --out r"
     )
     assert result.returncode == 0, result.stderr
     log = read_log(tmp_path / "r")
@@ -338,13 +319,8 @@ def test_a_room_heater_in_kelvin_and_watts_is_controlled_with_only_the_fmu_and_t
     )  # watts: (298.15 - 293.15) K / 0.01 K/W
     assert read_manifest(tmp_path / "r")["scaling"]["mode"] == "visited"
     none = run_cli(
-        "run",
-        "--fmu",
-        str(build_fmu("room_heater", 2)),
-        *(
-            "--scaling none --method fb --reference step --step-level 298.15 --steps 200 --seeds "
-            "1 --out n"
-        ).split(),
+        f"run --fmu {build_fmu('room_heater', 2)} --scaling none --method fb --reference step "
+        "--step-level 298.15 --steps 200 --seeds 1 --out n"
     )
     assert none.returncode == 0, none.stderr
     assert read_manifest(tmp_path / "n")["scaling"]["output_scale"] == 1.0
@@ -446,10 +422,7 @@ def test_an_output_declaring_an_empty_range_is_exit_2_naming_it(run_cli, tmp_pat
 def test_an_output_declaring_an_empty_range_runs_with_its_map_given(run_cli, tmp_path):
     fmu = _tank_declaring(tmp_path, "y", 'unit="m" min="2" max="2"')
     result = run_cli(
-        "run",
-        "--fmu",
-        str(fmu),
-        *"--steps 20 --seeds 1 --out r --quiet --output-scale 1 --output-offset 0".split(),
+        f"run --fmu {fmu} --steps 20 --seeds 1 --out r --quiet --output-scale 1 --output-offset 0"
     )
     assert result.returncode == 0, result.stderr
 
@@ -594,11 +567,11 @@ def test_a_declared_range_forty_times_the_step_is_warned_about_once_in_run_and_i
         assert len(warned) == (scaling == "declared")
     assert "'y' declares [200, 400] K, 40x the region" in warned[0] and "[0, 5] K" in warned[0]
     assert read_manifest(tmp_path / "visited")["scaling"]["basis"]["source"] == "visited"
-    shown = run_cli("inspect", str(fmu), *"--step-size 0.1 --step-level 5".split())
+    shown = run_cli(f"inspect {fmu} --step-size 0.1 --step-level 5")
     assert shown.returncode == 0, shown.stderr
     assert "warning: the output 'y' declares [200, 400] K, 40x the region" in shown.stdout
     assert "from the region the reference visits, [0, 5]" in shown.stdout
-    quiet = run_cli("inspect", str(fmu), *"--step-size 0.1 --step-level 250".split())
+    quiet = run_cli(f"inspect {fmu} --step-size 0.1 --step-level 250")
     assert "warning" not in quiet.stdout
 
 

@@ -165,12 +165,8 @@ def test_a_study_file_gives_storage_options_and_a_flag_overrides_one(
     (tmp_path / "study.toml").write_text(
         'method = "fb"\nsteps = 20\n[storage_options]\nendpoint_url = "http://127.0.0.1:1"\n'
     )
-    args = [
-        *"run --config study.toml --seeds 2 --out".split(),
-        f"s3://{bucket}/toml",
-        "--quiet",
-    ]
-    result = run_cli(*args, "--storage-option", f"endpoint_url={s3_endpoint}")
+    line = f"run --config study.toml --seeds 2 --out s3://{bucket}/toml --quiet"
+    result = run_cli(line, "--storage-option", f"endpoint_url={s3_endpoint}")
     assert result.returncode == 0, result.stderr
     assert (
         read_manifest(f"s3://{bucket}/toml", storage_options={"endpoint_url": s3_endpoint})[
@@ -182,16 +178,12 @@ def test_a_study_file_gives_storage_options_and_a_flag_overrides_one(
 
 @pytest.mark.slow
 def test_an_existing_run_on_s3_is_refused_then_replaced_with_overwrite(run_cli, bucket):
-    args = [
-        *"run --method fb --steps 20 --seeds 2 --out".split(),
-        f"s3://{bucket}/r",
-        "--quiet",
-    ]
-    assert run_cli(*args).returncode == 0
-    again = run_cli(*args)
+    line = f"run --method fb --steps 20 --seeds 2 --out s3://{bucket}/r --quiet"
+    assert run_cli(line).returncode == 0
+    again = run_cli(line)
     assert again.returncode == 2 and "already exists; pass --overwrite" in again.stderr
     first = read_manifest(f"s3://{bucket}/r")["run_id"]
-    assert run_cli(*args, "--overwrite").returncode == 0
+    assert run_cli(line, "--overwrite").returncode == 0
     assert read_manifest(f"s3://{bucket}/r")["run_id"] != first
 
 
@@ -199,15 +191,11 @@ def test_an_existing_run_on_s3_is_refused_then_replaced_with_overwrite(run_cli, 
 def test_overwrite_on_s3_refuses_a_prefix_holding_objects_esn_fmu_did_not_write(run_cli, bucket):
     import s3fs
 
-    args = [
-        *"run --method fb --steps 20 --seeds 2 --out".split(),
-        f"s3://{bucket}/r",
-        "--quiet",
-    ]
-    assert run_cli(*args).returncode == 0
+    line = f"run --method fb --steps 20 --seeds 2 --out s3://{bucket}/r --quiet"
+    assert run_cli(line).returncode == 0
     fs = s3fs.S3FileSystem(skip_instance_cache=True)
     fs.pipe_file(f"{bucket}/r/notes/thesis.tex", b"mine")
-    result = run_cli(*args, "--overwrite")
+    result = run_cli(line, "--overwrite")
     assert result.returncode == 2 and "did not write (notes/thesis.tex)" in result.stderr
     assert fs.cat_file(f"{bucket}/r/notes/thesis.tex") == b"mine"
     assert read_manifest(f"s3://{bucket}/r")["status"] == "complete"
@@ -226,16 +214,12 @@ def test_a_deleted_part_object_is_a_clean_error_and_resume_restores_the_run(
     run_cli, bucket, local_run
 ):
     uri = f"s3://{bucket}/damaged"
-    args = [
-        *"run --method esn+fb --steps 300 --seeds 8 --chunk-size 2 --out".split(),
-        uri,
-        "--quiet",
-    ]
-    assert run_cli(*args).returncode == 0
+    line = f"run --method esn+fb --steps 300 --seeds 8 --chunk-size 2 --out {uri} --quiet"
+    assert run_cli(line).returncode == 0
     _store().rm_file(f"{bucket}/damaged/log/part-00001.parquet")
     with pytest.raises(DataError, match="log/part-00001.parquet is missing"):
         read_log(uri)
-    resumed = run_cli(*args, "--resume")
+    resumed = run_cli(line, "--resume")
     assert resumed.returncode == 0, resumed.stderr
     assert "chunk 1: log/part-00001.parquet is missing; running it again" in resumed.stderr
     pd.testing.assert_frame_equal(read_log(uri), read_log(local_run))
@@ -244,18 +228,14 @@ def test_a_deleted_part_object_is_a_clean_error_and_resume_restores_the_run(
 @pytest.mark.slow
 def test_a_replaced_part_object_is_found_by_its_hash_on_resume(run_cli, bucket, local_run):
     uri = f"s3://{bucket}/changed"
-    args = [
-        *"run --method esn+fb --steps 300 --seeds 8 --chunk-size 2 --out".split(),
-        uri,
-        "--quiet",
-    ]
-    assert run_cli(*args).returncode == 0
+    line = f"run --method esn+fb --steps 300 --seeds 8 --chunk-size 2 --out {uri} --quiet"
+    assert run_cli(line).returncode == 0
     store = _store()
     key = f"{bucket}/changed/seeds/part-00002.parquet"
     data = bytearray(store.cat_file(key))
     data[len(data) // 2] ^= 0xFF  # one flipped byte: same size, another hash
     store.pipe_file(key, bytes(data))
-    resumed = run_cli(*args, "--resume")
+    resumed = run_cli(line, "--resume")
     assert resumed.returncode == 0, resumed.stderr
     assert (
         "chunk 2: seeds/part-00002.parquet does not have the content that was written"
@@ -269,9 +249,9 @@ def test_one_writer_per_run_on_s3_a_lock_object_refuses_a_second_and_break_lock_
     run_cli, bucket
 ):
     uri = f"s3://{bucket}/locked"
-    args = [*"run --method fb --steps 20 --seeds 2 --out".split(), uri, "--quiet"]
+    line = f"run --method fb --steps 20 --seeds 2 --out {uri} --quiet"
     with locate(uri).lock():  # another writer holds the run
-        refused = run_cli(*args)
+        refused = run_cli(line)
         assert refused.returncode == 2, refused.stderr
         assert "is being written by another esn-fmu process" in refused.stderr
         assert (
@@ -284,8 +264,8 @@ def test_one_writer_per_run_on_s3_a_lock_object_refuses_a_second_and_break_lock_
     # lease has lapsed (a writer on another host, not renewed for longer than the lease)
     stale = {"host": "gone", "pid": 1, "token": "t", "renewed": time.time() - LOCK_LEASE - 5}
     _store().pipe_file(f"{bucket}/.locked.lock", json.dumps(stale).encode())
-    assert run_cli(*args).returncode == 2
-    assert run_cli(*args, "--break-lock").returncode == 0
+    assert run_cli(line).returncode == 2
+    assert run_cli(line, "--break-lock").returncode == 0
     assert read_manifest(uri)["status"] == "complete"
 
 

@@ -161,15 +161,8 @@ def test_resume_refuses_a_study_of_another_task_or_another_space(tmp_path):
     with pytest.raises(ConfigError, match="is of something else: seeds"):
         tune(SMALL, tmp_path / "s", trials=3, seeds=range(3), resume=True, run_options=FAST)
     with pytest.raises(ConfigError, match="is of something else: space"):
-        tune(
-            SMALL,
-            tmp_path / "s",
-            trials=3,
-            seeds=range(2),
-            search={"k_p": None},
-            resume=True,
-            run_options=FAST,
-        )
+        search = {"k_p": None}
+        tune(SMALL, tmp_path / "s", trials=3, seeds=range(2), search=search, resume=True)
     assert len(read_study(tmp_path / "s")["trials"]) == 2
     with pytest.raises(ConfigError, match="holds no study"):
         tune(SMALL, tmp_path / "none", trials=3, resume=True, run_options=FAST)
@@ -198,9 +191,7 @@ def test_the_study_file_reproduces_the_best_score_through_run(tmp_path, run_cli)
     result = tune(SMALL, tmp_path / "s", trials=8, seeds=range(3), run_options=FAST)
     text = (tmp_path / "s" / "best.toml").read_text()
     assert text.startswith("# esn-fmu tune's best configuration")
-    done = run_cli(
-        "run", "--config", str(tmp_path / "s" / "best.toml"), "--out", "again", "--quiet"
-    )
+    done = run_cli(f"run --config {tmp_path / 's' / 'best.toml'} --out again --quiet")
     assert done.returncode == 0, done.stderr
     value, metrics = score_run(tmp_path / "again", SMALL.steps)
     assert value == result.best_value
@@ -274,8 +265,8 @@ def test_a_second_tune_process_on_a_live_study_is_refused_and_the_first_finishes
 
     command = [
         sys.executable, *(
-                            "-m esn_fmu tune --steps 300 --seeds 2 --executor inprocess --search "
-                            "k_p --out s --quiet"
+                            "-m esn_fmu tune --steps 300 --seeds 2 --executor inprocess "
+                            "--search k_p --out s --quiet"
                         ).split(),
     ]  # fmt: skip
     first = subprocess.Popen([*command, "--trials", "100000"], cwd=tmp_path)
@@ -413,14 +404,9 @@ def test_an_fmu_study_searches_the_sample_period_and_refuses_another_fmu_on_resu
     fmu = tmp_path / "plant.fmu"
     shutil.copy(build_fmu("room_heater", 2), fmu)
     config = RunConfig(plant=FmuPlantConfig(path=fmu), reference=Step(level=298.15), steps=300)
-    tune(
-        config,
-        tmp_path / "s",
-        trials=4,
-        seeds=range(2),
-        search={"step_factor": None, "k_p": None},
-        run_options={"executor": "inprocess", "isolate": False},
-    )
+    search = {"step_factor": None, "k_p": None}
+    in_process = {"executor": "inprocess", "isolate": False}
+    tune(config, tmp_path / "s", trials=4, seeds=range(2), search=search, run_options=in_process)
     study = read_study(tmp_path / "s")
     assert study["own_step_size"] == 60.0
     for t in study["trials"]:
@@ -428,14 +414,7 @@ def test_an_fmu_study_searches_the_sample_period_and_refuses_another_fmu_on_resu
         assert ran == 60.0 * t["params"]["step_factor"]
     shutil.copy(build_fmu("dc_motor", 2), fmu)
     with pytest.raises(ConfigError, match="is of something else: fmu_sha256"):
-        tune(
-            config,
-            tmp_path / "s",
-            trials=5,
-            seeds=range(2),
-            search={"step_factor": None, "k_p": None},
-            resume=True,
-        )
+        tune(config, tmp_path / "s", trials=5, seeds=range(2), search=search, resume=True)
 
 
 @pytest.mark.slow

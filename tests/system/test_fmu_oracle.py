@@ -17,6 +17,7 @@ import pytest
 from esn_fmu import ConfigError, RunConfig, Step, read_log, read_manifest, run, simulate
 from esn_fmu.fmu import FmuConfigError, FmuPlant, FmuPlantConfig, open_fmu
 from plant_models.fmus import build_fmu
+from processes import refused
 
 VERSIONS = (1, 2, 3)
 
@@ -110,16 +111,19 @@ def test_float32_inputs_and_outputs_are_float64_for_the_controller():
 
 
 @pytest.mark.slow
-def test_a_bad_typed_param_on_the_command_line_is_exit_2_and_nothing_written(run_cli, tmp_path):
-    result = run_cli(
-        "run",
-        "--fmu",
-        str(build_fmu("typed_plant", 2)),
-        *"--param repeat=11 --steps 10 --seeds 1 --out".split(),
-        str(tmp_path / "x"),
-    )
-    assert result.returncode == 2
-    assert "'repeat'" in result.stderr and "outside [1, 10]" in result.stderr
+@pytest.mark.parametrize(
+    "model, flags, says",
+    [
+        ("typed_plant", "--param repeat=11", ("'repeat'", "outside [1, 10]")),
+        ("overflow_tank", "--record overflw", ("no variable 'overflw'", "close matches: overflow")),
+    ],
+    ids=["a typed parameter out of its range", "an unknown recorded variable"],
+)
+def test_a_bad_fmu_option_on_the_command_line_is_exit_2_and_nothing_written(
+    run_cli, tmp_path, model, flags, says
+):
+    result = run_cli(f"run --fmu {build_fmu(model, 2)} {flags} --steps 10 --seeds 1 --out x")
+    refused(result, *says)  # an unknown name gets its close matches
     assert not (tmp_path / "x").exists()
 
 
@@ -176,33 +180,14 @@ def test_fmi3_array_elements_are_recorded_by_name(tmp_path):
 
 @pytest.mark.slow
 def test_recorded_variables_through_the_command_line(run_cli, tmp_path):
+    fmu = build_fmu("overflow_tank", 2)
     result = run_cli(
-        "run",
-        "--fmu",
-        str(build_fmu("overflow_tank", 2)),
-        *(
-            "--interface me --record overflowing overflow --reference step --steps 100 --seeds 2 "
-            "--out"
-        ).split(),
-        str(tmp_path / "r"),
+        f"run --fmu {fmu} --interface me --record overflowing overflow --reference step "
+        "--steps 100 --seeds 2 --out r"
     )
     assert result.returncode == 0, result.stderr
     log = read_log(tmp_path / "r", columns=["overflowing", "overflow"])
     assert log["overflowing"].max() == 1.0 and log["overflow"].max() > 0.0
-
-
-@pytest.mark.slow
-def test_an_unknown_recorded_variable_gets_close_matches(run_cli, tmp_path):
-    result = run_cli(
-        "run",
-        "--fmu",
-        str(build_fmu("overflow_tank", 2)),
-        *"--record overflw --steps 10 --seeds 1 --out".split(),
-        str(tmp_path / "r"),
-    )
-    assert result.returncode == 2
-    assert "no variable 'overflw'" in result.stderr and "close matches: overflow" in result.stderr
-    assert not (tmp_path / "r").exists()
 
 
 # -- the FMU's own experiment ----------------------------------------------------------------------
@@ -221,11 +206,8 @@ def test_without_step_size_the_fmus_default_experiment_is_used(tmp_path):
 @pytest.mark.slow
 def test_an_fmu_with_no_default_step_size_needs_step_size(run_cli, tmp_path):
     result = run_cli(
-        "run",
-        "--fmu",
-        str(build_fmu("tank", 1, interface="cs")),
-        *"--steps 10 --seeds 1 --out".split(),
-        str(tmp_path / "r"),
+        f"run --fmu {build_fmu('tank', 1, interface='cs')} --steps 10 --seeds 1 "
+        f"--out {tmp_path / 'r'}"
     )
     assert result.returncode == 2
     assert (
@@ -288,7 +270,7 @@ def test_resume_refuses_a_different_fmu_file_under_the_same_name(tmp_path):
 
 def test_inspect_prints_the_sha256_and_the_model_exchange_sizes(run_cli):
     path = build_fmu("overflow_tank", 3)
-    result = run_cli("inspect", str(path))
+    result = run_cli(f"inspect {path}")
     assert result.returncode == 0
     assert f"sha256: {hashlib.sha256(path.read_bytes()).hexdigest()}" in result.stdout
     assert "1 continuous states, 1 event indicators" in result.stdout

@@ -17,7 +17,7 @@ import pytest
 from esn_fmu import ConfigError, RunConfig, read_log, read_manifest, read_seeds, run
 from esn_fmu.errors import DataError
 from esn_fmu.logs import part_path
-from processes import alive, children, wait_for
+from processes import alive, children, esn_fmu, wait_for
 
 # -- sizes: refused before anything is written or deleted ----------------------------------------
 
@@ -100,10 +100,18 @@ def test_a_directory_given_as_config_is_called_a_directory(run_cli, tmp_path):
 # -- a damaged manifest ----------------------------------------------------------------------------
 
 
+def _small(out: Path, **options):
+    """The small run (6 seeds, 60 steps, 3 chunks of 2) into ``out``; ``resume=True`` continues
+    it."""
+    return run(
+        RunConfig(method="esn+fb", steps=60), range(6), out, chunk_size=2, block_steps=20, **options
+    )
+
+
 @pytest.fixture
 def small_run(tmp_path) -> Path:
     out = tmp_path / "run"
-    run(RunConfig(method="esn+fb", steps=60), range(6), out, chunk_size=2, block_steps=20)
+    _small(out)
     return out
 
 
@@ -124,9 +132,7 @@ def test_a_damaged_manifest_is_a_clean_error_that_says_how_to_recover(small_run,
         with pytest.raises(DataError, match="run.json is damaged .*run again with --overwrite"):
             read(small_run)
     result = run_cli(
-        *"run --method esn+fb --steps 60 --seeds 6 --chunk-size 2 --out".split(),
-        str(small_run),
-        "--resume",
+        f"run --method esn+fb --steps 60 --seeds 6 --chunk-size 2 --out {small_run} --resume"
     )
     assert (
         result.returncode in (1, 2)
@@ -143,14 +149,7 @@ def test_a_missing_part_is_an_error_naming_it_and_resume_runs_its_chunk_again(sm
     part_path(small_run, "log", 1).unlink()
     with pytest.raises(DataError, match=r"log/part-00001.parquet is missing"):
         read_log(small_run, seeds=[2])
-    summary = run(
-        RunConfig(method="esn+fb", steps=60),
-        range(6),
-        small_run,
-        chunk_size=2,
-        block_steps=20,
-        resume=True,
-    )
+    summary = _small(small_run, resume=True)
     assert read_manifest(small_run)["status"] == "complete" and summary.n_seeds == 6
     pd.testing.assert_frame_equal(
         read_log(small_run), reference
@@ -161,14 +160,7 @@ def test_resume_says_which_chunk_it_runs_again(small_run, esn_logs):
     caplog = esn_logs
     part_path(small_run, "seeds", 2).unlink()
     with caplog.at_level("WARNING", logger="esn_fmu.runner"):
-        run(
-            RunConfig(method="esn+fb", steps=60),
-            range(6),
-            small_run,
-            chunk_size=2,
-            block_steps=20,
-            resume=True,
-        )
+        _small(small_run, resume=True)
     assert any(
         "chunk 2: seeds/part-00002.parquet is missing; running it again" in r.getMessage()
         for r in caplog.records
@@ -197,14 +189,7 @@ def test_flipped_bytes_inside_a_part_are_an_error_not_wrong_values(small_run):
         assert "corrupt" in str(exc) or "cannot be read" in str(exc)
     else:  # the flipped bytes hit only padding or dictionary-free metadata: then nothing may differ
         pd.testing.assert_frame_equal(frame, reference)
-    run(
-        RunConfig(method="esn+fb", steps=60),
-        range(6),
-        small_run,
-        chunk_size=2,
-        block_steps=20,
-        resume=True,
-    )
+    _small(small_run, resume=True)
     pd.testing.assert_frame_equal(
         read_log(small_run), reference
     )  # --resume found it by hash and redid it
@@ -248,20 +233,14 @@ def test_a_full_disk_is_exit_1_naming_the_part_and_resume_finishes_after(tmp_pat
 # -- one writer per run directory -----------------------------------------------------------------
 
 
-def _start(tmp_path, *args):
-    return subprocess.Popen(
-        [sys.executable, "-m", "esn_fmu", "run", *args, "--quiet"],
-        cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+def _start(tmp_path, line: str):
+    return esn_fmu(f"run {line} --quiet", tmp_path)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("second", [["--overwrite"], ["--resume"]])
 def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path, run_cli, second):
-    first = _start(tmp_path, *"--seeds 400 --steps 20000 --chunk-size 100 --out r".split())
+    first = _start(tmp_path, "--seeds 400 --steps 20000 --chunk-size 100 --out r")
     try:
         assert wait_for(lambda: (tmp_path / "r" / "run.json").is_file())
         result = run_cli(
@@ -330,7 +309,7 @@ def test_sweep_priors_checks_its_grid_before_writing(run_cli, tmp_path):
 @pytest.mark.slow
 def test_build_fmus_into_a_file_is_exit_2(run_cli, tmp_path):
     (tmp_path / "f").write_text("")
-    result = run_cli("build-fmus", "--out", "f")
+    result = run_cli("build-fmus --out f")
     assert result.returncode == 2 and "is a file, not a directory" in result.stderr
     env_result = subprocess.run(
         [sys.executable, "-m", "esn_fmu", "build-fmus"],
@@ -352,13 +331,8 @@ def test_a_single_chunk_fmu_crash_is_a_message_and_an_incomplete_manifest(run_cl
     from plant_models.fmus import build_fmu
 
     result = run_cli(
-        "run",
-        "--fmu",
-        str(build_fmu("faulty", 2)),
-        *(
-            "--input u[0] --step-size 1 --param fail_step=10 --param fail_mode=4 --method fb "
-            "--steps 30 --seeds 2 --out r"
-        ).split(),
+        f"run --fmu {build_fmu('faulty', 2)} --input u[0] --step-size 1 --param fail_step=10 "
+        "--param fail_mode=4 --method fb --steps 30 --seeds 2 --out r"
     )
     assert result.returncode == 1, result.stderr
     assert "died from signal SIGSEGV at step 10" in result.stderr
@@ -377,14 +351,11 @@ def test_an_fmu_that_crashes_while_its_scaling_is_identified_ends_a_worker_not_t
     from plant_models.fmus import build_fmu
 
     result = run_cli(
-        "run", "--fmu", str(build_fmu("faulty", 2)), *(
-                                                         "--input u[0] --step-size 1 --scaling "
-                                                         "identify --input-min 0 --input-max 1 "
-                                                         "--param fail_step=10 --param "
-                                                         "fail_mode=4 --method fb --steps 30 "
-                                                         "--seeds 2 --out r"
-                                                     ).split(), *isolation,
-    )  # fmt: skip
+        f"run --fmu {build_fmu('faulty', 2)} --input u[0] --step-size 1 --scaling identify "
+        "--input-min 0 --input-max 1 --param fail_step=10 --param fail_mode=4 --method fb "
+        "--steps 30 --seeds 2 --out r",
+        *isolation,
+    )
     assert result.returncode == exit_code, result.stderr
     if exit_code == 2:
         assert (

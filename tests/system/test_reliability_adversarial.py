@@ -14,7 +14,7 @@ import pytest
 
 from esn_fmu import read_log, read_manifest
 from plant_models.fmus import build_fmu
-from processes import alive, children, refused, wait_for
+from processes import alive, children, esn_fmu, refused, wait_for
 
 
 @pytest.mark.slow
@@ -43,21 +43,12 @@ def test_a_worker_whose_result_is_larger_than_a_pipe_buffer_does_not_hang_its_ru
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_ctrl_c_ends_a_run_whose_worker_is_stopped_and_leaves_nothing_behind(tmp_path):
     """A SIGSTOPped worker no longer keeps an interrupted coordinator waiting."""
-    env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
-    coordinator = subprocess.Popen(
-        [
-            sys.executable,
-            *(
-                "-m esn_fmu run --executor processes --workers 2 --seeds 400 --chunk-size 100 "
-                "--steps 20000 --out r --quiet"
-            ).split(),
-        ],
-        cwd=tmp_path,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    coordinator = esn_fmu(
+        "run --executor processes --workers 2 --seeds 400 --chunk-size 100 --steps 20000 --out r "
+        "--quiet",
+        tmp_path,
+        env={"TMPDIR": str(tmp_path / "tmp")},
     )
     try:
         assert wait_for(lambda: len(children(coordinator.pid)) >= 2, timeout=120)
@@ -138,7 +129,7 @@ def test_a_variable_name_declared_twice_is_refused(run_cli, tmp_path):
         "dup.fmu",
         lambda md: md.replace('name="k_in"', 'name="y"', 1).encode(),
     )
-    result = run_cli("run", "--fmu", str(fmu), *"--steps 10 --seeds 1 --out r".split())
+    result = run_cli(f"run --fmu {fmu} --steps 10 --seeds 1 --out r")
     assert result.returncode == 2, result.stderr
     assert "declares the variable name(s) 'y' more than once" in result.stderr
     assert not (tmp_path / "r").exists()
@@ -147,12 +138,7 @@ def test_a_variable_name_declared_twice_is_refused(run_cli, tmp_path):
 @pytest.mark.slow
 def test_a_recorded_variable_named_like_a_log_column_is_refused(run_cli, tmp_path):
     """--record y u would write duplicate columns."""
-    result = run_cli(
-        "run",
-        "--fmu",
-        str(build_fmu("tank", 2)),
-        *"--record y --steps 10 --seeds 1 --out r".split(),
-    )
+    result = run_cli(f"run --fmu {build_fmu('tank', 2)} --record y --steps 10 --seeds 1 --out r")
     refused(result, "recorded variable 'y': the log has a column of that name")
     assert not (tmp_path / "r").exists()
 
@@ -203,7 +189,7 @@ def test_a_utf16_model_description_with_an_entity_is_refused(run_cli, tmp_path):
         ).encode("utf-16")
 
     fmu = _rewrite_model_description(tmp_path, build_fmu("tank", 2), "evil.fmu", evil)
-    result = run_cli("inspect", str(fmu))
+    result = run_cli(f"inspect {fmu}")
     assert (
         result.returncode == 2
         and "DOCTYPE or entities" in result.stderr
@@ -286,10 +272,7 @@ def test_a_relative_out_is_the_directory_it_named_when_the_run_started(tmp_path,
 def test_a_bare_name_of_an_fmi3_array_input_is_refused_naming_its_elements(run_cli, tmp_path):
     """--input u on an array meant u[0] silently."""
     result = run_cli(
-        "run",
-        "--fmu",
-        str(build_fmu("faulty", 3)),
-        *"--input u --step-size 1 --steps 10 --seeds 1 --out r".split(),
+        f"run --fmu {build_fmu('faulty', 3)} --input u --step-size 1 --steps 10 --seeds 1 --out r"
     )
     refused(result, "is an array of 2; name its element, u[0] ... u[1]")
 
@@ -391,16 +374,7 @@ def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while
 ):
     """A second 'reproduce --overwrite' started while the first built its report killed
     it (IndexError)."""
-    first = subprocess.Popen(
-        [
-            sys.executable,
-            *"-m esn_fmu reproduce --seeds 300 --only step --out res --quiet".split(),
-        ],
-        cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    first = esn_fmu("reproduce --seeds 300 --only step --out res --quiet", tmp_path)
     try:
         assert wait_for(lambda: (tmp_path / "res" / "runs").is_dir(), timeout=120)
         for command in ([*"reproduce --seeds 2 --only step --overwrite".split()], ["report"]):
@@ -421,25 +395,13 @@ def test_a_second_reproduction_or_report_of_a_results_directory_is_refused_while
 def test_ctrl_c_ends_a_processes_run_whose_fmu_hangs_in_do_step(tmp_path, to_group):
     """An FMU stuck in doStep kept '--executor processes --no-isolate' running after
     SIGINT."""
-    env = {**os.environ, "PYTHONWARNINGS": "ignore", "TMPDIR": str(tmp_path / "tmp")}
     (tmp_path / "tmp").mkdir()
-    fmu = build_fmu("faulty", 2)
-    coordinator = subprocess.Popen(
-        [
-            sys.executable,
-            *"-m esn_fmu run --fmu".split(),
-            str(fmu),
-            *(
-                "--input u[0] --step-size 1 --param fail_step=3 --param fail_mode=5 --executor "
-                "processes --no-isolate --workers 2 --seeds 4 --chunk-size 2 --steps 50 --out r "
-                "--quiet"
-            ).split(),
-        ],
-        cwd=tmp_path,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    coordinator = esn_fmu(
+        f"run --fmu {build_fmu('faulty', 2)} --input u[0] --step-size 1 --param fail_step=3 "
+        "--param fail_mode=5 --executor processes --no-isolate --workers 2 --seeds 4 "
+        "--chunk-size 2 --steps 50 --out r --quiet",
+        tmp_path,
+        env={"TMPDIR": str(tmp_path / "tmp")},
         start_new_session=True,
     )
     try:
@@ -544,18 +506,9 @@ def test_ctrl_c_to_the_process_group_while_workers_import_is_no_traceback(tmp_pa
     """A Ctrl-C to the terminal's process group reached every worker: one still importing printed
     a KeyboardInterrupt traceback."""
     fmu = build_fmu("nonlinear_plant", 2)
-    coordinator = subprocess.Popen(
-        [
-            sys.executable,
-            *"-m esn_fmu run --fmu".split(),
-            str(fmu),
-            *"--seeds 4 --chunk-size 1 --steps 2000 --out r --quiet".split(),
-        ],
-        cwd=tmp_path,
-        env={**os.environ, "PYTHONWARNINGS": "ignore"},
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    coordinator = esn_fmu(
+        f"run --fmu {fmu} --seeds 4 --chunk-size 1 --steps 2000 --out r --quiet",
+        tmp_path,
         start_new_session=True,
     )
     try:

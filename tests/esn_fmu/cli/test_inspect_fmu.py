@@ -17,10 +17,8 @@ def _with_declared_input(tmp_path):
 @pytest.mark.slow
 def test_inspect_shows_what_a_mimo_run_would_use_per_element(run_cli):
     result = run_cli(
-        "inspect", str(build_fmu("two_zone", 3)), *(
-                                                      "--input P1,P2 --output T1 --output T2 "
-                                                      "--reference step --step-level 300,296"
-                                                  ).split(),
+        f"inspect {build_fmu('two_zone', 3)} --input P1,P2 --output T1 --output T2 "
+        "--reference step --step-level 300,296"
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     out = result.stdout
@@ -30,7 +28,7 @@ def test_inspect_shows_what_a_mimo_run_would_use_per_element(run_cli):
 
 
 def test_inspect_shows_each_variables_unit_min_max_and_nominal(run_cli, tmp_path):
-    result = run_cli("inspect", str(_with_declared_input(tmp_path)))
+    result = run_cli(f"inspect {_with_declared_input(tmp_path)}")
     assert result.returncode == 0, result.stderr
     (line,) = [line for line in result.stdout.splitlines() if line.strip().startswith("u ")]
     assert "unit=W min=0 max=2000 nominal=500" in line
@@ -40,7 +38,7 @@ def test_inspect_shows_each_variables_unit_min_max_and_nominal(run_cli, tmp_path
 
 @pytest.mark.slow
 def test_inspect_shows_the_limits_and_scaling_a_run_would_use(run_cli):
-    result = run_cli("inspect", str(build_fmu("room_heater", 2)), "--step-level", "298.15")
+    result = run_cli(f"inspect {build_fmu('room_heater', 2)} --step-level 298.15")
     assert result.returncode == 0, result.stderr
     assert "actuator limits: u in [0, 2000] W (u_bar in [0, 1])" in result.stdout
     assert (
@@ -52,7 +50,7 @@ def test_inspect_shows_the_limits_and_scaling_a_run_would_use(run_cli):
 
 @pytest.mark.slow
 def test_inspect_lists_interfaces_inputs_outputs_and_parameters(run_cli):
-    result = run_cli("inspect", str(build_fmu("tank", 3)))
+    result = run_cli(f"inspect {build_fmu('tank', 3)}")
     assert result.returncode == 0, result.stderr
     out = result.stdout
     assert "FMI 3.0" in out and "co-simulation, model exchange" in out

@@ -14,15 +14,22 @@ from esn_fmu.logs import read_log, read_manifest, read_seeds
 from plant_models.fmus import build_fmu
 
 
+def _run_study(run_cli, tmp_path, study: str, flags: str, out: str) -> dict:
+    """``esn-fmu run --config study.toml FLAGS --out OUT`` with ``study`` as the study file; the
+    manifest it wrote."""
+    (tmp_path / "study.toml").write_text(study)
+    result = run_cli(f"run --config study.toml {flags} --out {out} --quiet")
+    assert result.returncode == 0, result.stderr
+    return read_manifest(tmp_path / out)
+
+
 @pytest.mark.slow
 def test_a_toml_config_file_sets_the_run_and_flags_override_it(run_cli, tmp_path):
-    (tmp_path / "study.toml").write_text(
+    study = (
         'method = "fb"\nsteps = 200\nseeds = 2\n[reference]\nkind = "step"\nlevel = 2.0\n'
         '[controller]\nk_p = "U(0,0.01)"\n'
     )
-    result = run_cli("run --config study.toml --steps 150 --out runs/toml --quiet")
-    assert result.returncode == 0, result.stderr
-    manifest = read_manifest(tmp_path / "runs/toml")
+    manifest = _run_study(run_cli, tmp_path, study, "--steps 150", "runs/toml")
     assert manifest["config"]["method"] == "fb" and manifest["config"]["steps"] == 150
     assert manifest["config"]["reference"] == {"kind": "step", "level": 2.0, "start": 0}
     assert read_seeds(tmp_path / "runs/toml")["k_p"].nunique() == 2
@@ -46,15 +53,12 @@ def test_a_reference_from_a_csv_column(run_cli, tmp_path):
 def test_the_python_api_reads_the_study_file_the_cli_reads(run_cli, tmp_path):
     from esn_fmu import RunConfig
     from esn_fmu.config import seeds_from_toml
-    from esn_fmu.logs import read_manifest
 
-    (tmp_path / "study.toml").write_text(
+    study = (
         'method = "fb"\nsteps = 40\nseeds = 3\nseed_start = 5\n'
         '[controller]\nk_p = "U(0,0.01)"\n[plant]\nname = "nonlinear2"\n'
     )
-    result = run_cli("run --config study.toml --out r --quiet")
-    assert result.returncode == 0, result.stderr
-    manifest = read_manifest(tmp_path / "r")
+    manifest = _run_study(run_cli, tmp_path, study, "", "r")
     assert manifest["config"] == RunConfig.from_toml(tmp_path / "study.toml").to_dict()
     assert manifest["seeds"] == seeds_from_toml(tmp_path / "study.toml") == [5, 6, 7]
 

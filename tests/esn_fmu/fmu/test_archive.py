@@ -12,6 +12,7 @@ from esn_fmu.fmu import open_fmu
 from esn_fmu.fmu.archive import declared_range, describe_fmu, parsed_description
 from esn_fmu.digest import file_sha256
 from plant_models.fmus import build_fmu
+from fmu_files import opened
 
 
 def test_an_opened_fmu_says_what_it_is_and_where_it_came_from():
@@ -28,7 +29,7 @@ def test_an_opened_fmu_says_what_it_is_and_where_it_came_from():
 
 
 def test_declared_range_is_what_the_variable_declares_and_nothing_else():
-    with open_fmu(build_fmu("room_heater", 2)) as archive:
+    with opened("room_heater", 2) as archive:
         assert declared_range(archive.variables["u"]) == {
             "unit": "W",
             "min": "0.0",

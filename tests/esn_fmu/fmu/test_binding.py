@@ -11,6 +11,7 @@ from esn_fmu.fmu import open_fmu
 from esn_fmu.fmu._binding import STATUS, library_path, status_name
 from esn_fmu.fmu.bindings import BINDINGS, load_binding
 from plant_models.fmus import build_fmu
+from fmu_files import opened
 
 
 def test_statuses_are_named_as_the_standard_names_them():
@@ -42,7 +43,7 @@ def test_each_version_has_its_binding(version):
 
 
 def test_a_binary_that_cannot_be_loaded_is_refused_naming_the_fmu(tmp_path):
-    with open_fmu(build_fmu("tank", 2)) as archive:
+    with opened("tank", 2) as archive:
         library = library_path(
             archive.directory, "linux64", archive.model_description.coSimulation.modelIdentifier
         )
@@ -52,10 +53,7 @@ def test_a_binary_that_cannot_be_loaded_is_refused_naming_the_fmu(tmp_path):
 
 
 def test_a_serialized_state_put_back_continues_the_instance_exactly():
-    with open_fmu(build_fmu("tank", 2)) as archive:
-        binding = load_binding(
-            archive, False, archive.model_description.coSimulation.modelIdentifier
-        )
+    with opened("tank", 2, binding=True) as (archive, binding):
         comp = binding.instantiate("probe", archive.token, archive.directory / "resources")
         vr_u, vr_y = archive.variables["u"].valueReference, archive.variables["y"].valueReference
         try:

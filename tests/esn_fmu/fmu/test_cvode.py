@@ -75,33 +75,35 @@ def _integrate(solver, until=3.0, h=0.1):
     return times, roots
 
 
+OPTIONS = dict(startTime=0.0, maxStep=0.1, relativeTolerance=1e-8, maxNumSteps=100_000)
+
+
+def _compiled(model: _FakeModel, record) -> "CompiledCVode":  # noqa: F821
+    """Our CVode on ``model``'s callbacks, failures given to ``record``."""
+    from esn_fmu.fmu.cvode import CompiledCVode
+
+    guard = lambda name, fn: lambda *a: fn(None, *a)  # noqa: E731
+    return CompiledCVode(
+        nx=1, nz=1, comp=0, functions=model.functions(), guard=guard, record=record, **OPTIONS
+    )
+
+
 def test_cvode_with_compiled_callbacks_takes_fmpys_steps_exactly():
     from fmpy.sundials import CVodeSolver
-
-    from esn_fmu.fmu.cvode import CompiledCVode
 
     class NoInput:
         def apply(self, t):
             pass
 
-    options = dict(startTime=0.0, maxStep=0.1, relativeTolerance=1e-8, maxNumSteps=100_000)
     theirs_model, ours_model = _FakeModel(), _FakeModel()
     theirs = CVodeSolver(
         nx=1,
         nz=1,
         input=NoInput(),
-        **options,
+        **OPTIONS,
         **{k: (lambda fn: lambda *a: fn(None, *a))(fn) for k, fn in theirs_model.c.items()},
     )
-    ours = CompiledCVode(
-        nx=1,
-        nz=1,
-        comp=0,
-        functions=ours_model.functions(),
-        guard=lambda name, fn: lambda *a: fn(None, *a),
-        record=pytest.fail,
-        **options,
-    )
+    ours = _compiled(ours_model, pytest.fail)
     times, roots = _integrate(ours)
     assert (times, roots) == _integrate(theirs)  # the same times, bit for bit
     assert any(roots) and ours_model.x == theirs_model.x  # the root at x = 0.5 found by both
@@ -109,21 +111,8 @@ def test_cvode_with_compiled_callbacks_takes_fmpys_steps_exactly():
 
 
 def test_a_failing_fmu_call_inside_a_compiled_callback_is_recorded_once_and_stops_the_callbacks():
-    from esn_fmu.fmu.cvode import CompiledCVode
-
     model, recorded = _FakeModel(fail_at=5), []
-    solver = CompiledCVode(
-        nx=1,
-        nz=1,
-        comp=0,
-        functions=model.functions(),
-        guard=lambda name, fn: lambda *a: fn(None, *a),
-        record=recorded.append,
-        startTime=0.0,
-        maxStep=0.1,
-        relativeTolerance=1e-8,
-        maxNumSteps=100_000,
-    )
+    solver = _compiled(model, recorded.append)
     solver.step(0.0, 0.1)
     assert [str(e) for e in recorded] == ["fake_get_dx returned error"]
     assert model.calls == 5  # after the failure no callback calls the FMU again

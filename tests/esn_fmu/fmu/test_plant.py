@@ -19,6 +19,7 @@ from esn_fmu.logs import read_log, read_manifest
 from esn_fmu.runner import run
 from plant_models import builtin_plant_spec
 from plant_models.fmus import MODELS, build_fmu
+from fmu_files import failing
 
 VERSIONS = (1, 2, 3)
 METHODS = ("esn+fb", "esn", "tesn", "fb")
@@ -381,14 +382,7 @@ def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_rows_so_far(
 ):
     from esn_fmu import RunError
 
-    fmu = fmu_config(
-        fmus,
-        "faulty",
-        version,
-        inputs="u[0]",
-        step_size=0.5,
-        parameters={"fail_step": 70, "fail_mode": mode},
-    )
+    fmu = failing(version, step_size=0.5, fail_step=70, fail_mode=mode)
     with pytest.raises(RunError) as info:
         run(
             RunConfig(method="fb", steps=200, plant=fmu), range(3), tmp_path / "out", block_steps=64
@@ -413,21 +407,9 @@ def test_an_fmu_failing_mid_run_stops_the_run_and_keeps_the_rows_so_far(
 def test_a_failure_in_this_process_says_which_chunks_did_not_run(fmus, tmp_path):
     from esn_fmu import RunError
 
-    fmu = fmu_config(
-        fmus,
-        "faulty",
-        2,
-        inputs="u[0]",
-        parameters={"fail_step": 30, "fail_mode": 1, "fail_seed": 2},
-    )
+    config = RunConfig(method="fb", steps=60, plant=failing(fail_step=30, fail_mode=1, fail_seed=2))
     with pytest.raises(RunError) as info:
-        run(
-            RunConfig(method="fb", steps=60, plant=fmu),
-            range(8),
-            tmp_path / "out",
-            chunk_size=2,
-            isolate=False,
-        )
+        run(config, range(8), tmp_path / "out", chunk_size=2, isolate=False)
     assert (
         "1 of 4 chunks failed and 2 did not run (in this process, a failing plant stops the run) "
         "(1 complete are kept; --resume runs the rest)" in str(info.value)
@@ -438,12 +420,8 @@ def test_a_failure_in_this_process_says_which_chunks_did_not_run(fmus, tmp_path)
 @pytest.mark.slow
 def test_the_cli_exits_1_when_the_fmu_fails_mid_run(fmus, tmp_path, run_cli):
     result = run_cli(
-        "run",
-        "--fmu",
-        str(fmus["faulty", 2]),
-        *(
-            "--input u[0] --param fail_step=30 --method fb --steps 100 --seeds 2 --out out --quiet"
-        ).split(),
+        f"run --fmu {fmus['faulty', 2]} --input u[0] --param fail_step=30 --method fb --steps 100 "
+        "--seeds 2 --out out --quiet"
     )
     assert result.returncode == 1
     assert "run failed:" in result.stderr  # the command that failed, named
@@ -454,13 +432,8 @@ def test_the_cli_exits_1_when_the_fmu_fails_mid_run(fmus, tmp_path, run_cli):
 @pytest.mark.slow
 def test_a_run_through_the_cli_with_an_fmu_writes_the_same_parquet_logs(fmus, tmp_path, run_cli):
     result = run_cli(
-        "run",
-        "--fmu",
-        str(fmus["nonlinear_plant", 3]),
-        *(
-            "--input u --output y --method esn+fb --reference step --seeds 2 --steps 300 --out "
-            "fmu --quiet"
-        ).split(),
+        f"run --fmu {fmus['nonlinear_plant', 3]} --input u --output y --method esn+fb "
+        "--reference step --seeds 2 --steps 300 --out fmu --quiet"
     )
     assert result.returncode == 0, result.stderr
     assert "on nonlinear_plant-fmi3.fmu" in result.stdout

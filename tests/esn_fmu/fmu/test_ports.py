@@ -9,21 +9,17 @@ import numpy as np
 import pytest
 
 from esn_fmu.errors import FmuConfigError
-from esn_fmu.fmu import FmuPlant, FmuPlantConfig, open_fmu
-from esn_fmu.fmu.bindings import load_binding
+from esn_fmu.fmu import FmuPlant, FmuPlantConfig
 from esn_fmu.fmu.ports import make_port, output_problem, parameters, start_values
 from esn_fmu.fmu.variables import resolve
 from plant_models.fmus import build_fmu
+from fmu_files import opened
 
 
 @pytest.fixture
 def faulty():
-    with open_fmu(build_fmu("faulty", 3)) as archive:
-        binding = load_binding(
-            archive, False, archive.model_description.coSimulation.modelIdentifier
-        )
+    with opened("faulty", 3, binding=True) as (archive, binding):
         yield archive, binding
-        binding.unload()
 
 
 def test_two_elements_of_one_array_share_one_variable_and_one_call(faulty):
@@ -53,27 +49,21 @@ def test_a_value_written_is_the_value_read_back(faulty):
 
 
 def test_roles_of_different_types_are_refused(tmp_path):
-    with open_fmu(build_fmu("typed_plant", 3)) as archive:
-        binding = load_binding(
-            archive, False, archive.model_description.coSimulation.modelIdentifier
-        )
-        try:
-            mixed = [resolve(archive, "u", "input"), resolve(archive, "gain", "input")]
-            with pytest.raises(FmuConfigError, match="of different types"):
-                make_port(archive.name, mixed, "input", binding)
-        finally:
-            binding.unload()
+    with opened("typed_plant", 3, binding=True) as (archive, binding):
+        mixed = [resolve(archive, "u", "input"), resolve(archive, "gain", "input")]
+        with pytest.raises(FmuConfigError, match="of different types"):
+            make_port(archive.name, mixed, "input", binding)
 
 
 def test_an_inputs_start_value_is_what_it_rests_at(faulty):
     archive, _ = faulty
     assert start_values(archive.name, resolve(archive, "u", "input")) == [0.0, 0.0]
-    with open_fmu(build_fmu("room_heater", 2)) as heater:
+    with opened("room_heater", 2) as heater:
         assert start_values(heater.name, resolve(heater, "u", "input")) == [0.0]
 
 
 def test_parameters_are_typed_and_must_be_settable():
-    with open_fmu(build_fmu("typed_plant", 3)) as archive:
+    with opened("typed_plant", 3) as archive:
         given = parameters(archive, (("gain", 2), ("enabled", "false")))
         assert [(m.name, v) for m, v in given] == [("gain", [2.0]), ("enabled", [False])]
         with pytest.raises(FmuConfigError, match="cannot be set"):

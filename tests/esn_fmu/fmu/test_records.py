@@ -7,30 +7,22 @@ import numpy as np
 import pytest
 
 from esn_fmu.errors import FmuConfigError
-from esn_fmu.fmu import FmuPlant, FmuPlantConfig, open_fmu
-from esn_fmu.fmu.bindings import load_binding
+from esn_fmu.fmu import FmuPlant, FmuPlantConfig
 from esn_fmu.fmu.records import RecordedVariables
 from plant_models.fmus import build_fmu
+from fmu_files import opened
 
 
 def test_variables_of_one_type_are_one_group_and_come_out_in_the_configs_order():
-    with open_fmu(build_fmu("typed_plant", 3)) as archive:
-        binding = load_binding(
-            archive, False, archive.model_description.coSimulation.modelIdentifier
-        )
-        try:
-            order = ("label_length", "positive", "count", "label")
-            records = RecordedVariables(archive, order, binding)
-            kinds = sorted(g.kind for g in records.groups)
-            assert kinds == ["Boolean", "Int32", "String"]
-            assert [g.names for g in records.groups if g.kind == "Int32"] == [
-                ["label_length", "count"]
-            ]
-            assert list(records.schema) == list(order)
-            assert records.schema["count"] == np.int32 and records.schema["label"] is object
-            assert records.strings and records.numeric.nbytes == 4 + 4 + 1
-        finally:
-            binding.unload()
+    with opened("typed_plant", 3, binding=True) as (archive, binding):
+        order = ("label_length", "positive", "count", "label")
+        records = RecordedVariables(archive, order, binding)
+        kinds = sorted(g.kind for g in records.groups)
+        assert kinds == ["Boolean", "Int32", "String"]
+        assert [g.names for g in records.groups if g.kind == "Int32"] == [["label_length", "count"]]
+        assert list(records.schema) == list(order)
+        assert records.schema["count"] == np.int32 and records.schema["label"] is object
+        assert records.strings and records.numeric.nbytes == 4 + 4 + 1
 
 
 def test_a_plant_records_each_instances_values_after_every_step():
@@ -49,15 +41,9 @@ def test_a_plant_records_each_instances_values_after_every_step():
 
 
 def test_an_array_must_be_recorded_element_by_element():
-    with open_fmu(build_fmu("faulty", 3)) as archive:
-        binding = load_binding(
-            archive, False, archive.model_description.coSimulation.modelIdentifier
-        )
-        try:
-            with pytest.raises(FmuConfigError, match="record its elements by name \\(u\\[0\\]"):
-                RecordedVariables(archive, ("u",), binding)
-            records = RecordedVariables(archive, ("u[1]", "u[0]"), binding)
-            (group,) = records.groups
-            assert group.vrs == [archive.variables["u"].valueReference] and group.picks == [1, 0]
-        finally:
-            binding.unload()
+    with opened("faulty", 3, binding=True) as (archive, binding):
+        with pytest.raises(FmuConfigError, match="record its elements by name \\(u\\[0\\]"):
+            RecordedVariables(archive, ("u",), binding)
+        records = RecordedVariables(archive, ("u[1]", "u[0]"), binding)
+        (group,) = records.groups
+        assert group.vrs == [archive.variables["u"].valueReference] and group.picks == [1, 0]

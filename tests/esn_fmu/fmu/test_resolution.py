@@ -28,13 +28,10 @@ from esn_fmu.fmu.resolution import (
     with_scaling,
 )
 from esn_fmu.scaling import NORMALISED_INPUT, NORMALISED_OUTPUT
-from plant_models.fmus import build_fmu
+from fmu_files import archive_fixture
 
 
-@pytest.fixture(scope="module")
-def heater():
-    with open_fmu(build_fmu("room_heater", 2)) as archive:
-        yield archive
+heater = archive_fixture("room_heater", 2, fixture="heater")
 
 
 def _signals(archive, config):

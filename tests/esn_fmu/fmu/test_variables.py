@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from esn_fmu.errors import FmuConfigError
-from esn_fmu.fmu import open_fmu
 from esn_fmu.fmu.variables import (
     coerce_values,
     numpy_dtype,
@@ -16,19 +15,13 @@ from esn_fmu.fmu.variables import (
     require_signal,
     resolve,
 )
-from plant_models.fmus import build_fmu
+from fmu_files import archive_fixture
 
 
-@pytest.fixture(scope="module")
-def faulty():
-    with open_fmu(build_fmu("faulty", 3)) as archive:
-        yield archive
+faulty = archive_fixture("faulty", 3, fixture="faulty")
 
 
-@pytest.fixture(scope="module")
-def typed():
-    with open_fmu(build_fmu("typed_plant", 3)) as archive:
-        yield archive
+typed = archive_fixture("typed_plant", 3, fixture="typed")
 
 
 def test_a_name_and_an_array_element_resolve_to_the_variables_value_reference(faulty):
