@@ -17,7 +17,7 @@ from .controller import ControllerState
 from .errors import ConfigError, EsnFmuError
 from .kernel import controller_step_batch, fused_block, over_seeds
 from .plants import Plant, checked_plant_state
-from .protocol import CompiledStep
+from .protocol import CompiledStep, batch_rows
 
 logger = logging.getLogger("esn_fmu.simulation")
 
@@ -172,15 +172,8 @@ class StepperLoop:
 
     def _outputs(self, y: object, call: str) -> np.ndarray:
         """What the plant's ``call`` returned, which must be ``(n_seeds, p)``
-        (:mod:`esn_fmu.protocol`); any other shape is a :class:`ConfigError`."""
-        y = np.array(y, dtype=np.float64)
-        if y.shape != (len(self._seeds), self._p):
-            raise ConfigError(
-                f"{self.plant!r}.{call}() returned shape {y.shape}, expected "
-                f"{(len(self._seeds), self._p)} (n_seeds, p): the plant protocol's outputs are "
-                "batch first, one column per output (esn_fmu.protocol)"
-            )
-        return y
+        (:func:`esn_fmu.protocol.batch_rows`)."""
+        return batch_rows(y, (len(self._seeds), self._p), f"{self.plant!r}.{call}() returned y")
 
     def reset(self) -> None:
         self._y = self._outputs(self.plant.reset(seeds=self._seeds), "reset")

@@ -44,10 +44,19 @@ from typing import Any, Callable, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from .errors import ConfigError
 from .scaling import IDENTITY, Scaling
 from .signals import SISO, SignalLayout
 
-__all__ = ["Plant", "PlantBase", "CompiledStep", "PLANT_MEMBERS", "F_SAT", "missing_members"]
+__all__ = [
+    "Plant",
+    "PlantBase",
+    "CompiledStep",
+    "PLANT_MEMBERS",
+    "F_SAT",
+    "batch_rows",
+    "missing_members",
+]
 
 F_SAT = (0.0, float("inf"))
 """The paper's saturation ``f_sat(u) = max(u, 0)`` (section 3.1) as an actuator range of ``ū``."""
@@ -130,6 +139,19 @@ PLANT_MEMBERS = (
     "signals",
 )
 """Every member of :class:`Plant` (a test checks this list against the protocol)."""
+
+
+def batch_rows(values: Any, shape: tuple[int, int], what: str) -> np.ndarray:
+    """``values`` as float64, which must have the protocol's one shape ``shape`` (``(n_seeds, m)``
+    for inputs, ``(n_seeds, p)`` for outputs); any other is a :class:`ConfigError` saying
+    ``what`` had which shape."""
+    values = np.array(values, dtype=np.float64)
+    if values.shape != shape:
+        raise ConfigError(
+            f"{what} of shape {values.shape}, expected {shape}: the plant protocol's signals are "
+            "batch first, one column per signal (esn_fmu.protocol)"
+        )
+    return values
 
 
 def missing_members(plant: object) -> list[str]:

@@ -40,7 +40,7 @@ import numpy as np
 
 from ..config import FmuPlantConfig
 from ..errors import FMUError, FmuConfigError
-from ..protocol import CompiledStep, PlantBase
+from ..protocol import CompiledStep, PlantBase, batch_rows
 from ..scaling import LARGEST_VALUE, Scaling
 from ..signals import SignalLayout
 from ._binding import Binding, status_name
@@ -92,12 +92,10 @@ class FmuPlant(PlantBase):
     --------
     >>> from plant_models.fmus import build_fmu
     >>> plant = FmuPlant(FmuPlantConfig(path=build_fmu("nonlinear_plant", 2)))
-    >>> plant.reset(seeds=np.arange(2))  # (n_seeds, p)
-    array([[0.],
-           [0.]])
-    >>> plant.step(np.array([[0.155], [0.0]])).round(3)  # ū (n_seeds, m) -> y (n_seeds, p)
-    array([[0.966],
-           [0.   ]])
+    >>> plant.reset(seeds=np.arange(1))  # y (n_seeds, p)
+    array([[0.]])
+    >>> plant.step(np.array([[0.155]])).round(3)  # ū (n_seeds, m) -> y (n_seeds, p)
+    array([[0.966]])
     >>> plant.close()
     """
 
@@ -359,14 +357,11 @@ class FmuPlant(PlantBase):
         t = cfg.start_time + self._k * cfg.step_size
         t_next = cfg.start_time + (self._k + 1) * cfg.step_size
         scale, offset = self._maps["input"]
-        u_bar = np.asarray(u_bar, dtype=np.float64)
-        expected = (len(self._instances), len(scale))
-        if u_bar.shape != expected:
-            raise FmuConfigError(
-                f"FMU {self.archive.name}: step() was given u_bar of shape {u_bar.shape}, expected "
-                f"{expected} (n_seeds, m: batch first, one column per input, esn_fmu.protocol)"
-            )
-        u = scale * u_bar + offset
+        what, shape = (
+            f"FMU {self.archive.name}: step() was given u_bar",
+            (len(self._instances), len(scale)),
+        )
+        u = scale * batch_rows(u_bar, shape, what) + offset
         self.note_step(self._k)  # shared with a coordinating process that names the step of a crash
         if self._me is not None:
             y_fmu = self._me.step(u, t, t_next, cfg.tolerance)

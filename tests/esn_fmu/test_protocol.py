@@ -6,6 +6,7 @@ from __future__ import annotations
 import typing
 
 import numpy as np
+import pytest
 
 from esn_fmu.protocol import F_SAT, PLANT_MEMBERS, Plant, PlantBase, missing_members
 from esn_fmu.scaling import IDENTITY
@@ -47,3 +48,13 @@ def test_a_plant_of_ones_own_needs_reset_step_and_close_only():
     assert plant.state() is None and plant.check_batch_size(10**6) is None
     assert plant.reset(seeds=np.arange(2)).tolist() == [[0.0], [0.0]]  # (n_seeds, p)
     assert plant.step(np.array([[1.0], [2.0]])).tolist() == [[0.1], [0.2]]  # ū (n_seeds, m)
+
+
+def test_batch_rows_takes_the_one_shape_and_names_any_other():
+    from esn_fmu.errors import ConfigError
+    from esn_fmu.protocol import batch_rows
+
+    rows = batch_rows([[1], [2]], (2, 1), "y")
+    assert rows.dtype == np.float64 and rows.tolist() == [[1.0], [2.0]]
+    with pytest.raises(ConfigError, match=r"y of shape \(2,\), expected \(2, 1\): .*batch first"):
+        batch_rows([1.0, 2.0], (2, 1), "y")  # one value per seed is not a column per output

@@ -607,3 +607,14 @@ def test_a_mimo_fmu_it_cannot_drive_is_refused_naming_why(options, message):
     )  # fmt: skip
     with pytest.raises(FmuConfigError, match=message):
         FmuPlant(config)
+
+
+def test_an_fmu_plant_refuses_an_input_that_is_not_a_column_per_input(fmus):
+    plant = FmuPlant(FmuPlantConfig(path=fmus["tank", 2]))
+    try:
+        plant.reset(seeds=np.arange(2))
+        with pytest.raises(ConfigError, match=r"tank-fmi2.fmu: step\(\) was given u_bar of shape"):
+            plant.step(np.array([0.5, 0.5]))  # (n_seeds,): the shape of no signal
+        assert plant.step(np.full((2, 1), 0.5)).shape == (2, 1)
+    finally:
+        plant.close()
