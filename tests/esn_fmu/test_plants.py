@@ -118,7 +118,9 @@ class _RecordingPlant(PlantBase):
 def test_a_run_refuses_a_plant_that_returns_one_value_per_seed_instead_of_a_column_per_output():
     """The protocol has one shape, ``(n_seeds, p)``, for one output too: a plant of the old
     spelling is refused at its first call, with the shape it returned and the one expected."""
-    with pytest.raises(ConfigError, match=r"step\(\) returned shape \(2,\), expected \(2, 1\)"):
+    with pytest.raises(
+        ConfigError, match=r"step\(\) returned y of shape \(2,\), expected \(2, 1\)"
+    ):
         simulate(RunConfig(method="fb", steps=20), range(2), plant=_WrongShapePlant())
 
 
