@@ -26,6 +26,8 @@ PER_ELEMENT = MAPS + ("input_min", "input_max")
 """An FMU config's fields of one value per input (``input_*``) or per output (``output_*``)."""
 
 INTERFACES = ("auto", "cs", "me")
+COMMISSIONING = ("on", "off")
+"""Whether a run commissions its FMU plant first (:mod:`esn_fmu.commissioning`)."""
 """An FMU plant's interfaces: co-simulation if offered, else model exchange; or the one named."""
 
 
@@ -226,6 +228,17 @@ class FmuPlantConfig(_Config):
             "f_sat, u >= 0",
         ),
     )
+    commissioning: str = field(
+        default="off",
+        metadata=flag(
+            "--commissioning",
+            "on: step each input open loop first and set the P-D gains, the sample period, the "
+            "output map's sign and TESN's prior from what the plant does (every setting left at "
+            "its default; docs/commissioning.md); off: the paper's settings",
+            "choice",
+            choices=COMMISSIONING,
+        ),
+    )
     identify_steps: int = field(
         default=IDENTIFY_STEPS,
         metadata=flag("--identify-steps", "length of --scaling identify's excitation", "int"),
@@ -280,6 +293,10 @@ class FmuPlantConfig(_Config):
             )
         if self.interface not in INTERFACES:
             raise ConfigError(f"FMU interface={self.interface!r}: choose auto, cs or me")
+        if self.commissioning not in COMMISSIONING:
+            raise ConfigError(
+                f"FMU commissioning={self.commissioning!r}: choose {', '.join(COMMISSIONING)}"
+            )
         if self.scaling not in SCALINGS:
             raise ConfigError(f"FMU scaling={self.scaling!r}: choose {', '.join(SCALINGS)}")
         if not (_is_int(self.identify_steps) and 4 <= self.identify_steps <= IDENTIFY_STEPS_MAX):

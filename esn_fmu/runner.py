@@ -20,6 +20,7 @@ import numpy as np
 
 from ._version import __version__
 from .chunk import Progress, summary_window
+from .commissioning import Commissioning, commissioned
 from .config import RunConfig
 from .errors import ConfigError, EsnFmuError, OutputError, RunError
 from .logs import (
@@ -100,6 +101,8 @@ class _Found(NamedTuple):
     basis: dict[str, Any]
     """How the output's map was chosen (:attr:`esn_fmu.fmu.resolution.Resolution.basis`)."""
     identification: dict[str, np.ndarray] | None
+    commissioned: "tuple[RunConfig, Commissioning] | None" = None
+    """The run's config as commissioning left it, and what it found (``--commissioning on``)."""
 
 
 @dataclass(frozen=True)
@@ -121,9 +124,15 @@ class _ProbeTask:
         signals (``--scaling identify``/``visited`` run their excitation here, once), instantiate
         and initialise it."""
         config = self.config
-        probe = open_plant(config.fmu, archive, region=reference_region(config, self.reference))
+        region = reference_region(config, self.reference)
+        probe = open_plant(config.fmu, archive, region=region)
         try:
             probe.check_batch_size(self.largest_chunk)
+            done = None
+            if config.fmu.commissioning == "on":
+                done = commissioned(config, probe, region)
+                probe.close()
+                probe = open_plant(done[0].fmu, archive, region=region)
             probe.reset(seeds=self.seeds)
             return _Found(
                 probe.config,
@@ -138,6 +147,7 @@ class _ProbeTask:
                 probe.scaling(),
                 probe.resolution.basis,
                 probe.resolution.identification,
+                done,
             )
         finally:
             probe.close()
@@ -156,6 +166,8 @@ def _probe_excites(plan: RunPlan) -> bool:
     worker process (one process start, about a second; making and initialising one instance
     alone is left in this process, as before)."""
     fmu = plan.config.fmu
+    if fmu.commissioning == "on":
+        return True
     if fmu.is_scaled:
         return False
     return fmu.scaling == "identify" or (fmu.scaling == "visited" and plan.region is None)
@@ -473,7 +485,11 @@ def _with_plant(
     if plan.config.fmu is not None:
         archive, probe = _probe_fmu(plan)
         fmu = probe.config
-        plan = replace(plan, config=replace(plan.config, plant=fmu), step_size=fmu.step_size)
+        config = replace(plan.config, plant=fmu)
+        if probe.commissioned is not None:
+            config = replace(probe.commissioned[0], plant=fmu)
+            probe.commissioned[1].log()
+        plan = replace(plan, config=config, step_size=fmu.step_size)
         record = probe.record
         for problem in probe.problems:
             logger.warning("%s", problem)
@@ -528,6 +544,8 @@ def _open_run(
     }
     if plan.init is not None:
         manifest["init_from"] = plan.init.record()
+    if probe is not None and probe.commissioned is not None:
+        manifest["commissioning"] = probe.commissioned[1].record()
     if probe is not None:
         manifest["scaling"] = {
             "mode": config.fmu.scaling,

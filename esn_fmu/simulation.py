@@ -466,6 +466,21 @@ class Trajectory:
         return pd.DataFrame(data)
 
 
+def commission_run(config: RunConfig) -> RunConfig:
+    """``config`` as commissioning its FMU plant leaves it (:mod:`esn_fmu.commissioning`), on one
+    instance opened for it and closed after; the line saying what it chose logged."""
+    from .commissioning import commissioned
+
+    region = reference_region(config)
+    probe = open_plant(config.fmu, region=region)
+    try:
+        config, found = commissioned(config, probe, region)
+    finally:
+        probe.close()
+    found.log()
+    return config
+
+
 def simulate(
     config: RunConfig,
     seeds,
@@ -487,6 +502,8 @@ def simulate(
     """
     if plant is not None and config.fmu is not None:
         raise ConfigError("give either plant= or an FMU plant, not both")
+    if config.fmu is not None and config.fmu.commissioning == "on":
+        config = commission_run(config)
     from .preflight import check_resources
 
     check_resources(config, len(validate_seeds(seeds)), block_steps=block_steps, in_memory=True)

@@ -1,0 +1,709 @@
+"""Commissioning: a short identification experiment on an FMU plant, and the settings it gives.
+
+What an engineer does before closing a loop on a plant nobody has tuned for (Åström and
+Hägglund's step-test autotuning; Skogestad's SIMC rules, 2003), in four steps:
+
+1. **The experiment** (:func:`experiment_inputs`, :func:`run_experiment`): one instance of the
+   plant, open loop, in its own units.  A *baseline* holds every input at the value it rests at
+   (its start value); then, for each input in turn, that input steps to ``u_0 + a`` for a hold
+   and to ``u_0 - a`` for another (``a`` = :data:`STEP_SHARE` of its actuator range, both levels
+   inside the range; an input resting at an end of its range steps twice the same way), the
+   other inputs resting.  Each output's change is the stepped run less the baseline, so the
+   plant's own drift (an initial transient, a start away from rest) is taken away exactly: the
+   runs are deterministic.  ``1 + m`` runs of ``2 x hold`` steps: linear in the inputs.
+2. **The model** (:mod:`esn_fmu.identification`): per input-output pair, the static gain with
+   its sign (from both levels), the time constant and the dead time (from both steps), whether it
+   integrates, an inverse response, an overshoot.
+3. **The settings** (:func:`choose_settings`), each by a named rule (docs/commissioning.md):
+   the output map's sign (a negative gain flips it, so the controller's normalised plant always
+   has a positive gain and the loop closes the right way), the sample period (a power-of-two
+   multiple of the FMU's step, :data:`SAMPLES_PER_LAG`), the P-D gains by SIMC on the
+   normalised model, integrating and non-minimum-phase pairs by their own SIMC rules, and TESN's
+   prior from the input the reference's region asks for.
+4. **What a user sees**: :class:`Commissioning` (the experiment, the models, the settings, the
+   rules), which ``run`` records in run.json and logs in one line, and ``esn-fmu identify``
+   writes out (the model, a study file, a figure).
+
+Commissioning chooses only what is left at its default: a gain, sample period or prior given by
+the user is kept (:func:`apply`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any, Sequence
+
+import numpy as np
+
+from .errors import FmuConfigError
+from .identification import PairModel, fit_step
+from .scaling import NORMALISED_INPUT, NORMALISED_OUTPUT
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .config import RunConfig
+    from .fmu.plant import FmuPlant
+    from .fmu.resolution import Experiment
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "Commissioning",
+    "ExperimentData",
+    "Settings",
+    "commission",
+    "experiment_inputs",
+    "run_experiment",
+    "choose_settings",
+    "apply",
+    "commissioned",
+    "STEP_SHARE",
+    "SAMPLES_PER_LAG",
+    "STEP_FACTORS",
+    "TAU_C_SAMPLES",
+    "HOLD_RANGE",
+]
+
+STEP_SHARE = 0.2
+"""The experiment's step, as a share of the actuator's range (ours): large enough to stand
+well above rounding and a nonlinearity's curvature, small enough to stay near where the plant
+rests."""
+
+HOLD_RANGE = (100, 2000)
+"""The fewest and most steps of one hold (ours): a quarter of the run's steps, within these."""
+
+SAMPLES_PER_LAG = 3.0
+"""The sample period is chosen so that the plant's lag spans about this many samples (ours,
+calibrated on ``esn-fmu tune``: its best sample periods on the zoo gave the lag 2 to 4 samples,
+and the paper's plants respond within one or two), as a power-of-two multiple of the FMU's own
+step (:data:`STEP_FACTORS`, the nearest on a log scale)."""
+
+STEP_FACTORS = (0.5, 1.0, 2.0, 4.0, 8.0)
+"""The multiples of the FMU's own step commissioning picks the sample period from (ours; tune's
+``step_factor`` searches 0.5 to 4)."""
+
+PROPORTIONAL = 1.0
+"""The share of SIMC's proportional gain ``K_c`` the law's ``K_D`` gets (ours)."""
+
+TAU_C_SAMPLES = 2.0
+"""SIMC's closed-loop time constant is at least this many samples (ours: the sensor noise and
+the ESN share the loop)."""
+
+
+@dataclass(frozen=True)
+class ExperimentData:
+    """The experiment in the plant's units: ``u`` ``(1 + m, steps, m)`` the inputs of the
+    baseline and of each input's run, ``y`` ``(1 + m, steps, p)`` the outputs after each step,
+    ``rest`` ``(p,)`` the outputs before the first step, ``levels`` each input's rest and two
+    levels, ``hold`` the steps of one level, ``step_size`` the FMU's step."""
+
+    u: np.ndarray
+    y: np.ndarray
+    rest: np.ndarray
+    levels: tuple[tuple[float, float, float], ...]
+    hold: int
+    step_size: float
+    operating: tuple[np.ndarray, np.ndarray] | None = None
+    """One input and one output whose reference asks for an input far from rest: the run at
+    that operating input, ``(u, y)`` each ``(4 hold,)``: two holds to settle there, then a step
+    up and a step down (:func:`operating_run`)."""
+
+    @property
+    def plant_steps(self) -> int:
+        """The plant steps the experiment took (its cost)."""
+        return int(self.u.shape[0] * self.u.shape[1]) + (
+            0 if self.operating is None else len(self.operating[0])
+        )
+
+    def change(self, i: int) -> np.ndarray:
+        """Each output's change caused by input ``i``'s steps: its run less the baseline,
+        ``(steps, p)``."""
+        return self.y[1 + i] - self.y[0]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What commissioning chose, in the controller's units: ``k_p``, ``k_d`` (the P-D law's,
+    section 2.2), ``step_factor`` (the sample period as a multiple of the FMU's own step),
+    ``output_sign`` (per output: -1 flips its map), ``prior_mean``/``prior_std`` (TESN's), and
+    for several inputs ``gain_p``/``gain_d`` (the P-D law's gain matrices); ``rules`` names the
+    rule behind each, ``notes`` what an operator should know."""
+
+    k_p: float
+    k_d: float
+    step_factor: float
+    output_sign: tuple[float, ...]
+    prior_mean: float
+    prior_std: float
+    gain_p: tuple[tuple[float, ...], ...] | None = None
+    gain_d: tuple[tuple[float, ...], ...] | None = None
+    rules: dict[str, str] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {
+            "k_p": self.k_p,
+            "k_d": self.k_d,
+            "step_factor": self.step_factor,
+            "output_sign": list(self.output_sign),
+            "prior_mean": self.prior_mean,
+            "prior_std": self.prior_std,
+            "rules": dict(self.rules),
+            "notes": list(self.notes),
+        }
+        if self.gain_p is not None:
+            out["gain_p"] = [list(r) for r in self.gain_p]
+            out["gain_d"] = [list(r) for r in (self.gain_d or ())]
+        return out
+
+
+@dataclass(frozen=True)
+class Commissioning:
+    """An FMU plant commissioned: the experiment (:class:`ExperimentData`), each pair's model
+    (``models[j][i]``: output ``j``, input ``i``, in the plant's units and seconds), the
+    normalised gains the rules used, and the :class:`Settings`."""
+
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    data: ExperimentData
+    models: tuple[tuple[PairModel, ...], ...]
+    normalised_gain: np.ndarray
+    settings: Settings
+
+    @property
+    def plant_steps(self) -> int:
+        """The plant steps the experiment took (its cost): ``(1 + m) x 2 x hold``, and ``4 x
+        hold`` at an operating point."""
+        return self.data.plant_steps
+
+    def record(self) -> dict[str, Any]:
+        """run.json's ``commissioning``: the experiment's shape, the models and the settings."""
+        return {
+            "experiment": {
+                "hold": self.data.hold,
+                "step_size": self.data.step_size,
+                "plant_steps": self.plant_steps,
+                "levels": {
+                    name: {"rest": lv[0], "first": lv[1], "second": lv[2]}
+                    for name, lv in zip(self.inputs, self.data.levels)
+                },
+            },
+            "models": {
+                f"{out}<-{inp}": self.models[j][i].to_dict()
+                for j, out in enumerate(self.outputs)
+                for i, inp in enumerate(self.inputs)
+            },
+            "normalised_gain": self.normalised_gain.tolist(),
+            "settings": self.settings.to_dict(),
+        }
+
+    def log(self) -> None:
+        """Log :meth:`line`, and each note as a warning."""
+        logger.info("%s", self.line())
+        for note in self.settings.notes:
+            logger.warning("commissioning: %s", note)
+
+    def line(self) -> str:
+        """The one line ``run`` logs: what the experiment found and what was chosen."""
+        s = self.settings
+        found = "; ".join(
+            f"{out}<-{inp}: " + _describe(self.models[j][i])
+            for j, out in enumerate(self.outputs)
+            for i, inp in enumerate(self.inputs)
+        )
+        flips = [o for o, sign in zip(self.outputs, s.output_sign) if sign < 0]
+        chosen = (
+            f"K_P {s.k_p:.3g}, K_D {s.k_d:.3g}, sample period x{s.step_factor:g}"
+            + (f", output map of {', '.join(flips)} flipped (negative gain)" if flips else "")
+            + (", a decoupling gain matrix" if s.gain_p is not None else "")
+        )
+        return f"commissioning ({self.plant_steps} open-loop steps): {found}; chose {chosen}"
+
+
+def _describe(model: PairModel) -> str:
+    if not model.responds:
+        return "no response"
+    if model.integrating:
+        text = f"integrating, rate gain {model.gain:.3g}/s, delay {model.dead_time:.3g} s"
+    else:
+        text = (
+            f"gain {model.gain:.3g}, time constant {model.time_constant:.3g} s, "
+            f"delay {model.dead_time:.3g} s"
+        )
+    flags = [n for n, on in (("inverse response", model.inverse_response),
+                              ("overshoot", model.overshoot)) if on]  # fmt: skip
+    return text + (f" ({', '.join(flags)})" if flags else "")
+
+
+# -- 1. the experiment ---------------------------------------------------------------------------
+
+
+def hold_steps(run_steps: int) -> int:
+    """One hold of the experiment: a quarter of the run's steps, within :data:`HOLD_RANGE`."""
+    low, high = HOLD_RANGE
+    return int(min(max(run_steps // 4, low), high))
+
+
+def experiment_inputs(
+    rests: Sequence[float], ranges: Sequence[tuple[float, float]], hold: int
+) -> tuple[np.ndarray, tuple[tuple[float, float, float], ...]]:
+    """The experiment's inputs, ``(1 + m, 2 hold, m)``: the baseline (every input at rest), then
+    each input stepped to its two levels in turn; and each input's ``(rest, first, second)``."""
+    m = len(rests)
+    u = np.tile(np.asarray(rests, dtype=np.float64), (1 + m, 2 * hold, 1))
+    levels = []
+    for i, (u0, (low, high)) in enumerate(zip(rests, ranges)):
+        a = STEP_SHARE * (high - low)
+        up, down = min(u0 + a, high), max(u0 - a, low)
+        if up - u0 < a / 2:  # resting at the top: twice down
+            up, down = max(u0 - a, low), max(u0 - 2 * a, low)
+        elif u0 - down < a / 2:  # resting at the bottom: twice up
+            up, down = min(u0 + a, high), min(u0 + 2 * a, high)
+        u[1 + i, :hold, i], u[1 + i, hold:, i] = up, down
+        levels.append((float(u0), float(up), float(down)))
+    return u, tuple(levels)
+
+
+def run_experiment(
+    experiment: "Experiment",
+    rests: Sequence[float],
+    ranges: Sequence[tuple[float, float]],
+    hold: int,
+    step_size: float,
+) -> ExperimentData:
+    """Run the baseline and each input's steps on one instance (:class:`Experiment`, the
+    plant's units)."""
+    u, levels = experiment_inputs(rests, ranges, hold)
+    y = np.stack(
+        [
+            experiment.excite(u[r], "commissioning's experiment (the baseline)" if r == 0 else
+                              f"commissioning's experiment (input {r - 1}'s steps)")
+            for r in range(len(u))
+        ]
+    )  # fmt: skip
+    return ExperimentData(u, y, experiment.rest(), levels, hold, step_size)
+
+
+def operating_input(
+    model: PairModel,
+    u0: float,
+    y_rest: float,
+    region: tuple[float, float],
+    span: tuple[float, float],
+) -> float | None:
+    """For one input and one output: the input the middle of the reference's region asks for by
+    the gain measured near rest, kept a step inside the actuator's range (``span``); ``None`` if
+    it lies within the first experiment's levels (no second experiment needed) or the pair does
+    not settle."""
+    if not model.responds or model.integrating or model.gain == 0.0:
+        return None
+    low, high = span
+    a = STEP_SHARE * (high - low)
+    wanted = u0 + (0.5 * (region[0] + region[1]) - y_rest) / model.gain
+    u_op = float(min(max(wanted, low + a), high - a))
+    return u_op if abs(u_op - u0) > 1.5 * a else None
+
+
+def operating_run(
+    experiment: "Experiment", u_op: float, span: tuple[float, float], hold: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The second experiment at the operating input ``u_op`` (one input): two holds there to
+    settle, then ``u_op + a`` and ``u_op - a`` for a hold each; its ``(u, y)``."""
+    a = STEP_SHARE * (span[1] - span[0])
+    u = np.full(4 * hold, u_op)
+    u[2 * hold : 3 * hold], u[3 * hold :] = u_op + a, u_op - a
+    y = experiment.excite(u[:, None], "commissioning's experiment (at the operating input)")
+    return u, y[:, 0]
+
+
+def operating_model(u: np.ndarray, y: np.ndarray, hold: int, h: float) -> PairModel:
+    """The pair's model at the operating input from :func:`operating_run`: the gain of each step
+    (the larger in magnitude its peak gain), the dynamics averaged over both."""
+    tail = max(hold // 10, 1)
+    base = float(np.mean(y[2 * hold - tail : 2 * hold]))
+    up, down = float(u[2 * hold]), float(u[3 * hold])
+    u_op = float(u[0])
+    first = fit_step(y[2 * hold : 3 * hold] - base, up - u_op, h)
+    settled = float(np.mean(y[3 * hold - tail : 3 * hold]))
+    second = fit_step(y[3 * hold :] - settled, down - up, h)
+    end = float(np.mean(y[-tail:]))
+    gain = (settled - end) / (up - down)
+    local = [(settled - base) / (up - u_op), (end - settled) / (down - up)]
+    both = [m for m in (first, second) if m.responds and not m.integrating] or [first]
+    return PairModel(
+        gain=float(gain),
+        peak_gain=float(max(local, key=abs)),
+        time_constant=float(np.mean([m.time_constant for m in both])),
+        dead_time=float(np.mean([m.dead_time for m in both])),
+        inverse_response=first.inverse_response or second.inverse_response,
+        overshoot=first.overshoot or second.overshoot,
+    )
+
+
+# -- 2. the model ----------------------------------------------------------------------------------
+
+
+def fit_models(data: ExperimentData) -> tuple[tuple[PairModel, ...], ...]:
+    """Each pair's model (``[j][i]``: output ``j``, input ``i``): the gain from both levels
+    (the change at the end of each hold over the input's change from rest), the dynamics from
+    the first step (and the second, where the first settled, averaged)."""
+    hold, h = data.hold, data.step_size
+    p, m = data.y.shape[2], data.u.shape[2]
+    tail = max(hold // 10, 1)
+    models = []
+    for j in range(p):
+        row = []
+        for i in range(m):
+            u0, first, second = data.levels[i]
+            dy = data.change(i)[:, j]
+            one = fit_step(dy[:hold], first - u0, h)
+            if not one.responds or one.integrating:
+                row.append(one)
+                continue
+            settled = float(np.mean(dy[hold - tail : hold]))
+            two = fit_step(dy[hold:] - settled, second - first, h)
+            end = float(np.mean(dy[-tail:]))
+            gain = (settled - end) / (first - second) if first != second else one.gain
+            # the gain between rest and the first level, and between the two levels
+            local = [one.gain, (end - settled) / (second - first) if second != first else gain]
+            if two.responds and not two.integrating:
+                tau = 0.5 * (one.time_constant + two.time_constant)
+                theta = 0.5 * (one.dead_time + two.dead_time)
+            else:
+                tau, theta = one.time_constant, one.dead_time
+            row.append(
+                replace(
+                    one,
+                    gain=float(gain),
+                    peak_gain=float(max(local, key=abs)),
+                    time_constant=float(tau),
+                    dead_time=float(theta),
+                    inverse_response=one.inverse_response or two.inverse_response,
+                    overshoot=one.overshoot or two.overshoot,
+                )
+            )
+        models.append(tuple(row))
+    return tuple(models)
+
+
+# -- 3. the settings -------------------------------------------------------------------------------
+
+
+def lag_of(model: PairModel, gain: float) -> float:
+    """The time a pair takes to show most of a change, in seconds: ``τ + θ``, and for an
+    integrating pair (``gain``: its normalised rate gain per second) ``θ`` plus the time its
+    output takes to cross one normalised unit at a unit input, ``1 / |k'|``."""
+    if model.integrating:
+        return model.dead_time + (1.0 / abs(gain) if gain else 0.0)
+    return model.lag
+
+
+def step_factor(lags: Sequence[float], h: float) -> float:
+    """The sample period as a multiple of the FMU's step ``h`` (one of :data:`STEP_FACTORS`):
+    the one that makes the slowest pair's lag nearest :data:`SAMPLES_PER_LAG` samples, on a log
+    scale (1 if no pair has a lag)."""
+    lags = [lag for lag in lags if lag > 0]
+    if not lags:
+        return 1.0
+    want = max(lags) / (SAMPLES_PER_LAG * h)
+    return min(STEP_FACTORS, key=lambda f: abs(math.log(f / want)))
+
+
+def simc_gains(model: PairModel, gain: float, h: float) -> tuple[float, float, str]:
+    """``(K_P, K_D, rule)`` of the incremental P-D law for one pair by Skogestad's SIMC rules
+    (2003), on the normalised model (``gain``: normalised static gain, or rate gain per second
+    for an integrating pair; ``h``: the run's sample period).
+
+    The incremental law ``u_k = ū_{k-1} + K_P e_k + K_D (ỹ_{k-1} - ỹ_k)`` is a PI controller in
+    velocity form acting with its proportional part on the measurement: ``K_D = K_c`` and
+    ``K_P = K_c h / τ_I``; the law gets :data:`PROPORTIONAL` of ``K_c`` as ``K_D``.  SIMC:
+    ``τ_c = max(θ, lag / 2, 2 h)`` (ours: the tight ``τ_c = θ`` bounded below, :func:`lag_of`,
+    :data:`TAU_C_SAMPLES`); first order plus delay ``K_c = τ / (k (τ_c + θ))``,
+    ``τ_I = min(τ, 4 (τ_c + θ))``; integrating ``K_c = 1 / (k' (τ_c + θ))``,
+    ``τ_I = 4 (τ_c + θ)``.  An inverse response doubles ``τ_c`` (its delay is already the time
+    the response takes to turn), an overshoot too."""
+    theta = model.dead_time
+    tau_c = max(theta, 0.5 * lag_of(model, gain), TAU_C_SAMPLES * h)
+    if model.inverse_response or model.overshoot:
+        tau_c *= 2.0
+    if model.integrating:
+        k_c = 1.0 / (gain * (tau_c + theta))
+        tau_i = 4.0 * (tau_c + theta)
+        rule = "SIMC, integrating process"
+    else:
+        tau = max(model.time_constant, h)
+        k_c = tau / (gain * (tau_c + theta))
+        tau_i = min(tau, 4.0 * (tau_c + theta))
+        rule = "SIMC, first order plus dead time"
+    if model.inverse_response:
+        rule += ", detuned for an inverse response"
+    elif model.overshoot:
+        rule += ", detuned for an overshoot"
+    return float(k_c * h / tau_i), float(PROPORTIONAL * k_c), rule
+
+
+def choose_settings(
+    models: Sequence[Sequence[PairModel]],
+    maps: tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    h: float,
+    rest_outputs: np.ndarray,
+    rest_inputs: np.ndarray,
+    region: Sequence[tuple[float, float]] | None,
+) -> tuple[Settings, np.ndarray]:
+    """The settings from the models (``models[j][i]``), the maps between the plant's units and
+    the controller's (``maps``: the inputs' and the outputs' scale and offset), the FMU's step
+    ``h``, where the plant rests, and the region the reference visits (plant units, one pair per
+    output; ``None`` on the normalised range). Returns the settings and the normalised gains
+    ``(p, m)`` (a flipped output's made positive)."""
+    (s_u, o_u), (s_y, o_y) = maps
+    p, m = len(models), len(models[0])
+    flat = [models[j][i] for j in range(p) for i in range(m)]
+    responding = [mo for mo in flat if mo.responds]
+    if not responding:
+        raise FmuConfigError(
+            "commissioning: no output responded to any input's steps: the plant cannot be "
+            "controlled through these inputs"
+        )
+    gain = np.array([[models[j][i].gain * s_y[j] * s_u[i] for i in range(m)] for j in range(p)])
+    notes: list[str] = []
+    rules: dict[str, str] = {}
+    lags = [lag_of(models[j][i], gain[j, i]) for j in range(p) for i in range(m)]
+    factor = step_factor([lag for lag, mo in zip(lags, flat) if mo.responds], h)
+    rules["step_factor"] = (
+        f"the slowest lag about {SAMPLES_PER_LAG:g} samples, a power of two times the FMU's step"
+    )
+    h_run = factor * h
+    if m == 1 and p == 1:
+        model, k = flat[0], float(gain[0, 0])
+        if not model.responds:
+            raise FmuConfigError("commissioning: the output did not respond to the input's steps")
+        sign = -1.0 if k < 0 else 1.0
+        rules["output_sign"] = "the static gain's sign (a negative gain flips the output's map)"
+        peak = abs(model.peak_gain * s_y[0] * s_u[0])
+        k_p, k_d, rules["gains"] = simc_gains(model, max(abs(k), peak), h_run)
+        gain = gain * sign
+        mean, std = _prior(gain[0, 0], model.integrating, s_y[0], o_y[0], rest_outputs[0],
+                           s_u[0], o_u[0], rest_inputs[0], region[0] if region else None,
+                           sign)  # fmt: skip
+        rules["prior"] = "the input the reference's region asks for, by the static gain"
+        if model.inverse_response:
+            notes.append("an inverse response (a non-minimum-phase zero): the gains are detuned")
+        return (
+            Settings(k_p, k_d, factor, (sign,), mean, std, rules=rules, notes=tuple(notes)),
+            gain,
+        )
+    return _mimo_settings(models, gain, factor, h_run, rules, notes)
+
+
+def _prior(
+    k_n: float,
+    integrating: bool,
+    s_y: float,
+    o_y: float,
+    y_rest: float,
+    s_u: float,
+    o_u: float,
+    u_rest: float,
+    region: tuple[float, float] | None,
+    sign: float,
+) -> tuple[float, float]:
+    """TESN's prior ``N(mean, std)`` in normalised input: centred between the inputs the ends
+    of the run's region need (the reference's region and the output the plant rests at, by the
+    static gain), its std half their distance (at least 5 % of the range); the middle of the
+    normalised range for a reference on it or an integrating plant (which rests anywhere)."""
+    lo, hi = NORMALISED_INPUT
+    if integrating or region is None or k_n == 0:
+        return 0.5 * (lo + hi), 0.25 * (hi - lo)
+    n0, n1 = NORMALISED_OUTPUT
+
+    def normalised(y: float) -> float:
+        v = s_y * y + o_y
+        return n0 + n1 - v if sign < 0 else v
+
+    u_bar_rest = (u_rest - o_u) / s_u
+    visited = (min(region[0], y_rest), max(region[1], y_rest))
+    ends = [u_bar_rest + (normalised(y) - normalised(y_rest)) / k_n for y in visited]
+    mean = float(np.clip(0.5 * (ends[0] + ends[1]), lo, hi))
+    std = float(max(0.5 * abs(ends[1] - ends[0]), 0.05 * (hi - lo)))
+    return mean, std
+
+
+def _mimo_settings(
+    models: Sequence[Sequence[PairModel]],
+    gain: np.ndarray,
+    factor: int,
+    h_run: float,
+    rules: dict[str, str],
+    notes: list[str],
+) -> tuple[Settings, np.ndarray]:
+    """Several inputs and outputs: the P-D law acts through the inverse of the steady-state gain
+    matrix (a static decoupler: each output then sees a unit gain), its scalar gains by SIMC on
+    the slowest pair; TESN's prior the middle of the range."""
+    p, m = gain.shape
+    if p != m:
+        raise FmuConfigError(
+            f"commissioning: {m} inputs and {p} outputs; a static decoupler needs as many of each "
+            "(give a gain matrix, --gain-p)"
+        )
+    if abs(np.linalg.det(gain)) < 1e-12 * max(1.0, float(np.abs(gain).max()) ** m):
+        raise FmuConfigError(
+            "commissioning: the steady-state gain matrix is singular: the inputs cannot move "
+            "the outputs apart"
+        )
+    decoupler = np.linalg.inv(gain)
+    rga = gain * decoupler.T
+    rules["gain_matrix"] = "the inverse of the steady-state gain matrix (a static decoupler)"
+    notes.append(
+        "relative gain array " + "; ".join(", ".join(f"{v:.3g}" for v in row) for row in rga)
+    )
+    slowest = max(
+        (models[j][i] for j in range(p) for i in range(m) if models[j][i].responds),
+        key=lambda mo: mo.lag,
+    )
+    k_p, k_d, rule = simc_gains(replace(slowest, integrating=False), 1.0, h_run)
+    rules["gains"] = rule + " on the decoupled (unit-gain) loops, the slowest pair's dynamics"
+    rows = tuple(tuple(float(v) for v in row) for row in decoupler)
+    lo, hi = NORMALISED_INPUT
+    return (
+        Settings(
+            k_p, k_d, factor, (1.0,) * p, 0.5 * (lo + hi), 0.25 * (hi - lo),
+            gain_p=rows, gain_d=rows, rules=rules, notes=tuple(notes),
+        ),
+        gain,
+    )  # fmt: skip
+
+
+# -- 4. the whole of it ----------------------------------------------------------------------------
+
+
+def commission(
+    plant: "FmuPlant", run_steps: int, region: Sequence[tuple[float, float]] | None = None
+) -> Commissioning:
+    """Commission ``plant`` (an :class:`~esn_fmu.fmu.FmuPlant`, its signals resolved): run the
+    experiment on one instance of it, fit the models and choose the settings for a run of
+    ``run_steps`` steps whose reference visits ``region`` (plant units; ``None`` on the
+    normalised range)."""
+    from .fmu.resolution import element_maps
+
+    cfg = plant.config
+    resolution = plant.resolution
+    ranges = []
+    for i, name in enumerate(cfg.inputs):
+        low, high = cfg.element("input_min", i), cfg.element("input_max", i)
+        if low is None or high is None or not (math.isfinite(low) and math.isfinite(high)):
+            raise FmuConfigError(
+                f"FMU {plant.archive.name}: commissioning steps the input {name!r} across a "
+                f"share of its range, but its range is open (min={low}, max={high}): give "
+                "--input-min and --input-max (the actuator's physical limits)"
+            )
+        ranges.append((float(low), float(high)))
+    rests = [float(v) for v in resolution.rest_inputs(cfg)]
+    hold = hold_steps(run_steps)
+    data = run_experiment(resolution.experiment, rests, ranges, hold, cfg.step_size)
+    models = fit_models(data)
+    u_op = None
+    if len(rests) == 1 and len(cfg.outputs) == 1 and region is not None:
+        u_op = operating_input(models[0][0], rests[0], float(data.rest[0]), region[0], ranges[0])
+    if u_op is not None:  # the reference asks for an input far from rest: look there too
+        u, y = operating_run(resolution.experiment, u_op, ranges[0], hold)
+        data = replace(data, operating=(u, y))
+        near = operating_model(u, y, hold, cfg.step_size)
+        peak = max(models[0][0].peak_gain, near.peak_gain, key=abs)
+        models = ((replace(near, peak_gain=peak),),)
+    maps = element_maps(cfg)
+    settings, gain = choose_settings(
+        models, (maps["input"], maps["output"]), cfg.step_size, data.rest,
+        np.asarray(rests), region,
+    )  # fmt: skip
+    settings = _with_reach_notes(settings, models, data, ranges, region, cfg.outputs)
+    return Commissioning(tuple(cfg.inputs), tuple(cfg.outputs), data, models, gain, settings)
+
+
+def _with_reach_notes(
+    settings: Settings,
+    models: Sequence[Sequence[PairModel]],
+    data: ExperimentData,
+    ranges: Sequence[tuple[float, float]],
+    region: Sequence[tuple[float, float]] | None,
+    outputs: Sequence[str],
+) -> Settings:
+    """A note for each output whose reference leaves what the inputs' ranges can reach by the
+    static gains (a first-order pair; an integrating one reaches anything)."""
+    if region is None:
+        return settings
+    notes = list(settings.notes)
+    for j, (low, high) in enumerate(region):
+        row = models[j]
+        if any(mo.integrating for mo in row):
+            continue
+        lo = hi = float(data.rest[j])
+        for mo, (u0, _, _), (a, b) in zip(row, data.levels, ranges):
+            ends = (mo.gain * (a - u0), mo.gain * (b - u0))
+            lo, hi = lo + min(ends), hi + max(ends)
+        if low < lo or high > hi:
+            notes.append(
+                f"the reference asks {outputs[j]} for [{low:g}, {high:g}], but the inputs' "
+                f"ranges reach about [{lo:g}, {hi:g}] by the static gains: it may not be reached"
+            )
+    return replace(settings, notes=tuple(notes))
+
+
+def apply(
+    config: "RunConfig", commissioning: Commissioning, *, step_size_given: bool = False
+) -> "RunConfig":
+    """``config`` (its FMU's signals resolved) with what commissioning chose for every setting
+    left at its default (a value the user gave is kept): the P-D gains (and gain matrices),
+    TESN's prior, the sample period (unless ``step_size_given``: the user's step size) and each
+    output's map sign."""
+    from .config import ControllerConfig, PriorConfig
+
+    s = commissioning.settings
+    defaults, prior_defaults = ControllerConfig(), PriorConfig()
+    ctrl = config.controller
+    changes: dict[str, Any] = {}
+    if ctrl.k_p == defaults.k_p:
+        changes["k_p"] = s.k_p
+    if ctrl.k_d == defaults.k_d:
+        changes["k_d"] = s.k_d
+    if s.gain_p is not None and ctrl.gain_p is None and ctrl.pairing is None:
+        changes["gain_p"], changes["gain_d"] = s.gain_p, s.gain_d
+    prior = ctrl.prior
+    if prior.mean == prior_defaults.mean and prior.std == prior_defaults.std:
+        changes["prior"] = replace(prior, mean=s.prior_mean, std=s.prior_std)
+    fmu = config.fmu
+    fmu_changes: dict[str, Any] = {}
+    if s.step_factor != 1.0 and not step_size_given:
+        fmu_changes["step_size"] = s.step_factor * fmu.step_size
+    if any(sign < 0 for sign in s.output_sign):
+        n0, n1 = NORMALISED_OUTPUT
+        fmu_changes["output_scale"] = tuple(
+            sc * sign for sc, sign in zip(fmu.output_scale, s.output_sign)
+        )
+        fmu_changes["output_offset"] = tuple(
+            (n0 + n1 - off) if sign < 0 else off
+            for off, sign in zip(fmu.output_offset, s.output_sign)
+        )
+    return replace(
+        config,
+        controller=replace(ctrl, **changes),
+        plant=replace(fmu, **fmu_changes) if fmu_changes else fmu,
+    )
+
+
+def commissioned(
+    config: "RunConfig", plant: "FmuPlant", region: Sequence[tuple[float, float]] | None
+) -> tuple["RunConfig", Commissioning]:
+    """Commission the run's FMU plant ``plant`` (opened for ``config``, its signals resolved)
+    and the run's config with what it chose (:func:`apply`).  ``region``: what the reference
+    visits in the plant's units (``None`` for a reference on the normalised range: then its
+    range as the resolved maps put it in the plant's units)."""
+    if region is None:
+        from .references import checked_values
+
+        values = checked_values(config.reference, config.steps + config.controller.tap_size)
+        in_plant = plant.scaling().reference_to_plant(values)
+        region = tuple((float(row.min()), float(row.max())) for row in in_plant)
+    found = commission(plant, config.steps, region)
+    resolved = replace(config, plant=plant.config)
+    return apply(resolved, found, step_size_given=config.fmu.step_size is not None), found
