@@ -67,8 +67,9 @@ class PairModel:
 
     ``gain``: the static gain ``dy/du`` (an integrating pair: the rate's gain ``d(dy/dt)/du``,
     per second); ``peak_gain``: the largest in magnitude of the gains measured between levels
-    (the one a controller must stay stable for; ``gain`` if only one was measured); ``time_constant`` ``τ`` (0 for an integrating pair); ``dead_time`` ``θ``, the
-    effective delay (an inverse response's time to turn included); ``integrating``,
+    (the one a controller must stay stable for; ``gain`` if only one was measured);
+    ``time_constant`` ``τ`` (0 for an integrating pair); ``dead_time`` ``θ``, the effective delay
+    (an inverse response's time to turn included); ``integrating``,
     ``inverse_response``, ``overshoot`` as :func:`fit_step` found them; ``responds`` False if the
     output did not move (then the rest means nothing)."""
 
