@@ -33,7 +33,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple, Sequence
 
 import numpy as np
 
@@ -58,6 +58,7 @@ __all__ = [
     "choose_settings",
     "apply",
     "commissioned",
+    "Commissioned",
     "STEP_SHARE",
     "SAMPLES_PER_LAG",
     "STEP_FACTORS",
@@ -691,19 +692,47 @@ def apply(
     )
 
 
+class Commissioned(NamedTuple):
+    """A run's config after commissioning (:func:`commissioned`), what it found (``None`` if it
+    did not run) and why it did not (``None`` if it did)."""
+
+    config: "RunConfig"
+    found: Commissioning | None
+    skipped: str | None = None
+
+    def log(self) -> None:
+        """Log what commissioning chose, or (a warning) why it did not run."""
+        if self.found is not None:
+            self.found.log()
+        elif self.skipped is not None:
+            logger.warning("%s", self.skipped)
+
+
 def commissioned(
     config: "RunConfig", plant: "FmuPlant", region: Sequence[tuple[float, float]] | None
-) -> tuple["RunConfig", Commissioning]:
+) -> Commissioned:
     """Commission the run's FMU plant ``plant`` (opened for ``config``, its signals resolved)
     and the run's config with what it chose (:func:`apply`).  ``region``: what the reference
     visits in the plant's units (``None`` for a reference on the normalised range: then its
-    range as the resolved maps put it in the plant's units)."""
+    range as the resolved maps put it in the plant's units).  With ``commissioning="auto"`` a
+    plant commissioning cannot be run on (an input without a range, no response) keeps the
+    paper's settings, and :attr:`Commissioned.skipped` says why."""
+    resolved = replace(config, plant=plant.config)
+    if config.fmu.commissioning == "off":
+        return Commissioned(resolved, None)
     if region is None:
         from .references import checked_values
 
         values = checked_values(config.reference, config.steps + config.controller.tap_size)
         in_plant = plant.scaling().reference_to_plant(values)
         region = tuple((float(row.min()), float(row.max())) for row in in_plant)
-    found = commission(plant, config.steps, region)
-    resolved = replace(config, plant=plant.config)
-    return apply(resolved, found, step_size_given=config.fmu.step_size is not None), found
+    try:
+        found = commission(plant, config.steps, region)
+    except FmuConfigError as exc:
+        if config.fmu.commissioning == "on":
+            raise
+        return Commissioned(
+            resolved, None, f"{exc} (--commissioning auto: the paper's settings are used)"
+        )
+    step_size_given = config.fmu.step_size is not None
+    return Commissioned(apply(resolved, found, step_size_given=step_size_given), found)

@@ -26,8 +26,10 @@ PER_ELEMENT = MAPS + ("input_min", "input_max")
 """An FMU config's fields of one value per input (``input_*``) or per output (``output_*``)."""
 
 INTERFACES = ("auto", "cs", "me")
-COMMISSIONING = ("on", "off")
-"""Whether a run commissions its FMU plant first (:mod:`esn_fmu.commissioning`)."""
+COMMISSIONING = ("auto", "on", "off")
+"""Whether a run commissions its FMU plant first (:mod:`esn_fmu.commissioning`): ``auto``
+where every input has a physical range (else it says what it needs and keeps the paper's
+settings), ``on`` always (refused without the ranges), ``off`` never."""
 """An FMU plant's interfaces: co-simulation if offered, else model exchange; or the one named."""
 
 
@@ -229,12 +231,13 @@ class FmuPlantConfig(_Config):
         ),
     )
     commissioning: str = field(
-        default="off",
+        default="auto",
         metadata=flag(
             "--commissioning",
-            "on: step each input open loop first and set the P-D gains, the sample period, the "
+            "step each input open loop first and set the P-D gains, the sample period, the "
             "output map's sign and TESN's prior from what the plant does (every setting left at "
-            "its default; docs/commissioning.md); off: the paper's settings",
+            "its default; docs/commissioning.md): auto where every input has a range, on (or "
+            "refuse), off (the paper's settings)",
             "choice",
             choices=COMMISSIONING,
         ),

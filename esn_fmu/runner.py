@@ -20,7 +20,7 @@ import numpy as np
 
 from ._version import __version__
 from .chunk import Progress, summary_window
-from .commissioning import Commissioning, commissioned
+from .commissioning import Commissioned, commissioned
 from .config import RunConfig
 from .errors import ConfigError, EsnFmuError, OutputError, RunError
 from .logs import (
@@ -101,8 +101,8 @@ class _Found(NamedTuple):
     basis: dict[str, Any]
     """How the output's map was chosen (:attr:`esn_fmu.fmu.resolution.Resolution.basis`)."""
     identification: dict[str, np.ndarray] | None
-    commissioned: "tuple[RunConfig, Commissioning] | None" = None
-    """The run's config as commissioning left it, and what it found (``--commissioning on``)."""
+    commissioned: "Commissioned | None" = None
+    """The run's config as commissioning left it and what it found (:mod:`.commissioning`)."""
 
 
 @dataclass(frozen=True)
@@ -128,11 +128,11 @@ class _ProbeTask:
         probe = open_plant(config.fmu, archive, region=region)
         try:
             probe.check_batch_size(self.largest_chunk)
-            done = None
-            if config.fmu.commissioning == "on":
-                done = commissioned(config, probe, region)
+            basis, identification = probe.resolution.basis, probe.resolution.identification
+            done = commissioned(config, probe, region)
+            if done.found is not None:  # the plant as the commissioned config has it
                 probe.close()
-                probe = open_plant(done[0].fmu, archive, region=region)
+                probe = open_plant(done.config.fmu, archive, region=region)
             probe.reset(seeds=self.seeds)
             return _Found(
                 probe.config,
@@ -145,8 +145,8 @@ class _ProbeTask:
                     width=probe.config.scaling == "declared",  # else the map is not the range
                 ),
                 probe.scaling(),
-                probe.resolution.basis,
-                probe.resolution.identification,
+                basis,
+                identification,
                 done,
             )
         finally:
@@ -166,7 +166,7 @@ def _probe_excites(plan: RunPlan) -> bool:
     worker process (one process start, about a second; making and initialising one instance
     alone is left in this process, as before)."""
     fmu = plan.config.fmu
-    if fmu.commissioning == "on":
+    if fmu.commissioning != "off":
         return True
     if fmu.is_scaled:
         return False
@@ -487,8 +487,8 @@ def _with_plant(
         fmu = probe.config
         config = replace(plan.config, plant=fmu)
         if probe.commissioned is not None:
-            config = replace(probe.commissioned[0], plant=fmu)
-            probe.commissioned[1].log()
+            config = replace(probe.commissioned.config, plant=fmu)
+            probe.commissioned.log()
         plan = replace(plan, config=config, step_size=fmu.step_size)
         record = probe.record
         for problem in probe.problems:
@@ -545,7 +545,10 @@ def _open_run(
     if plan.init is not None:
         manifest["init_from"] = plan.init.record()
     if probe is not None and probe.commissioned is not None:
-        manifest["commissioning"] = probe.commissioned[1].record()
+        done = probe.commissioned
+        manifest["commissioning"] = (
+            done.found.record() if done.found is not None else {"skipped": done.skipped}
+        )
     if probe is not None:
         manifest["scaling"] = {
             "mode": config.fmu.scaling,

@@ -474,11 +474,11 @@ def commission_run(config: RunConfig) -> RunConfig:
     region = reference_region(config)
     probe = open_plant(config.fmu, region=region)
     try:
-        config, found = commissioned(config, probe, region)
+        done = commissioned(config, probe, region)
     finally:
         probe.close()
-    found.log()
-    return config
+    done.log()
+    return done.config
 
 
 def simulate(
@@ -502,7 +502,7 @@ def simulate(
     """
     if plant is not None and config.fmu is not None:
         raise ConfigError("give either plant= or an FMU plant, not both")
-    if config.fmu is not None and config.fmu.commissioning == "on":
+    if config.fmu is not None and config.fmu.commissioning != "off":
         config = commission_run(config)
     from .preflight import check_resources
 

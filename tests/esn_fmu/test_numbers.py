@@ -1,7 +1,9 @@
 """The numbers a run gives, held to the bit: each digest below is the sha256 of every logged
 signal, the seed table's numbers and every recorded variable of one closed loop, as 22ae18d
-gave them.  A refactoring that moves any of them moves a digest; a change that is meant to move
-numbers updates the digest here and says so in its commit (and regenerates docs/results).
+gave them (the FMU runs with ``commissioning="off"``: the paper's settings; the commissioned
+run as commissioning first gave it).  A refactoring that moves any of them moves a digest; a
+change that is meant to move numbers updates the digest here and says so in its commit (and
+regenerates docs/results).
 
 The runs use the zoo's C models and the kernel's own arithmetic; the FMUs are built here by the
 machine's C compiler, as CI builds them."""
@@ -46,7 +48,10 @@ CASES = {
             method="esn+fb",
             steps=300,
             plant=FmuPlantConfig(
-                path=build_fmu("typed_plant", 2), interface="cs", record=("count", "positive")
+                path=build_fmu("typed_plant", 2),
+                interface="cs",
+                record=("count", "positive"),
+                commissioning="off",
             ),
         ),
         "37b5cb2ee0d943b0f0c8c9dd3029d35e77942f8829734cf05922e87f27b3079d",
@@ -55,7 +60,9 @@ CASES = {
         lambda: RunConfig(
             method="esn+fb",
             steps=200,
-            plant=FmuPlantConfig(path=build_fmu("overflow_tank", 3), interface="me"),
+            plant=FmuPlantConfig(
+                path=build_fmu("overflow_tank", 3), interface="me", commissioning="off"
+            ),
         ),
         "5646e280168093d93100b8be412266668465331709bb7cd1c6b1eab05c70c758",
     ),
@@ -64,10 +71,22 @@ CASES = {
             method="fb",
             steps=200,
             plant=FmuPlantConfig(
-                path=build_fmu("room_heater", 2), scaling="identify", interface="cs"
+                path=build_fmu("room_heater", 2),
+                scaling="identify",
+                interface="cs",
+                commissioning="off",
             ),
         ),
         "400586bc5cbbfb7d000e19bbbef94537ec3758ddb8b977aa07cbd19c74f95688",
+    ),
+    "FMI 2 co-simulation, commissioned": (
+        lambda: RunConfig(
+            method="esn+fb",
+            steps=300,
+            reference=Step(level=298.15),
+            plant=FmuPlantConfig(path=build_fmu("room_heater", 2), commissioning="on"),
+        ),
+        "7d429f3e973be8a89d3677f397765412b29f4b691b2f05411b3e02fc83dc3c2b",
     ),
     "2 x 2 FMU, visited scaling": (
         lambda: RunConfig(
@@ -75,7 +94,10 @@ CASES = {
             steps=300,
             reference=Step(level=(14.0, 11.0)),
             plant=FmuPlantConfig(
-                path=build_fmu("quadruple_tank", 2), inputs=("v1", "v2"), outputs=("h1", "h2")
+                path=build_fmu("quadruple_tank", 2),
+                inputs=("v1", "v2"),
+                outputs=("h1", "h2"),
+                commissioning="off",
             ),
         ),
         "7462e241cc41549fe9b33e4ece05cb6f994a39bb4e9da300c0b27332e86d4471",

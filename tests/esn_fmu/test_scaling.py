@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import zipfile
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -218,7 +220,8 @@ def test_a_bipolar_actuator_starts_from_its_rest_input_not_its_minimum():
         assert np.array(plant.actuator_range()).tolist() == [[0.0], [1.0]]
     finally:
         plant.close()
-    traj = simulate(RunConfig(method="fb", plant=fmu, reference=Step(level=100.0), steps=20), [0])
+    paper = replace(fmu, commissioning="off")  # the paper's gains: the first input is the rest
+    traj = simulate(RunConfig(method="fb", plant=paper, reference=Step(level=100.0), steps=20), [0])
     assert abs(traj.signals["u_bar"][0, 0]) < 0.1  # volts
     assert traj.signals["y"][0, -1] > 0  # turning the right way from the start
 

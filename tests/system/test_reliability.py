@@ -267,11 +267,9 @@ def test_a_lock_left_by_a_dead_process_is_taken_over(tmp_path, run_cli):
 
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-@pytest.mark.parametrize("how", [[*"--executor processes --workers 2".split()], ["--isolate"]])
+@pytest.mark.parametrize("how", ["--executor processes --workers 2", "--isolate"])
 def test_workers_die_with_their_coordinator_and_write_nothing_after(tmp_path, how):
-    coordinator = _start(
-        tmp_path, *"--seeds 800 --steps 20000 --chunk-size 100 --out r".split(), *how
-    )
+    coordinator = _start(tmp_path, f"--seeds 800 --steps 20000 --chunk-size 100 --out r {how}")
     try:
         assert wait_for(lambda: len(children(coordinator.pid)) >= 2, timeout=120)
         workers = children(coordinator.pid)
