@@ -33,7 +33,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any, NamedTuple, Sequence
+from typing import TYPE_CHECKING, Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -84,8 +84,10 @@ STEP_FACTORS = (0.5, 1.0, 2.0, 4.0, 8.0)
 """The multiples of the FMU's own step commissioning picks the sample period from (ours; tune's
 ``step_factor`` searches 0.5 to 4)."""
 
-PROPORTIONAL = 1.0
-"""The share of SIMC's proportional gain ``K_c`` the law's ``K_D`` gets (ours)."""
+PROPORTIONAL = 0.1
+"""The share of SIMC's proportional gain ``K_c`` the law's ``K_D`` gets (ours, calibrated on the
+zoo: with all of it the tracking tasks end 1.5 to 5 times further off; the ESN's feedforward
+gives the fast part of the response, and ``K_D`` acts on the noisy measurement)."""
 
 TAU_C_SAMPLES = 2.0
 """SIMC's closed-loop time constant is at least this many samples (ours: the sensor noise and
@@ -139,6 +141,9 @@ class Settings:
     prior_std: float
     gain_p: tuple[tuple[float, ...], ...] | None = None
     gain_d: tuple[tuple[float, ...], ...] | None = None
+    output_map: tuple[tuple[float, float], ...] | None = None
+    """Each output's map ``(scale, offset)`` made anew (a reference on the normalised range),
+    before the sign is applied; ``None``: the resolved map stays."""
     rules: dict[str, str] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
 
@@ -153,6 +158,8 @@ class Settings:
             "rules": dict(self.rules),
             "notes": list(self.notes),
         }
+        if self.output_map is not None:
+            out["output_map"] = [list(r) for r in self.output_map]
         if self.gain_p is not None:
             out["gain_p"] = [list(r) for r in self.gain_p]
             out["gain_d"] = [list(r) for r in (self.gain_d or ())]
@@ -484,10 +491,11 @@ def choose_settings(
         peak = abs(model.peak_gain * s_y[0] * s_u[0])
         k_p, k_d, rules["gains"] = simc_gains(model, max(abs(k), peak), h_run)
         gain = gain * sign
-        mean, std = _prior(gain[0, 0], model.integrating, s_y[0], o_y[0], rest_outputs[0],
-                           s_u[0], o_u[0], rest_inputs[0], region[0] if region else None,
-                           sign)  # fmt: skip
-        rules["prior"] = "the input the reference's region asks for, by the static gain"
+        y0, u0 = float(rest_outputs[0]), float(rest_inputs[0])
+        visited = None if region is None else (min(region[0][0], y0), max(region[0][1], y0))
+        holds = (lambda y: u0 + (y - y0) / model.gain) if not model.integrating else None
+        mean, std = prior_for(holds, (float(s_u[0]), float(o_u[0])), visited)
+        rules["prior"] = "the inputs the region the run visits asks for, by the measured gain"
         if model.inverse_response:
             notes.append("an inverse response (a non-minimum-phase zero): the gains are detuned")
         return (
@@ -497,34 +505,22 @@ def choose_settings(
     return _mimo_settings(models, gain, factor, h_run, rules, notes)
 
 
-def _prior(
-    k_n: float,
-    integrating: bool,
-    s_y: float,
-    o_y: float,
-    y_rest: float,
-    s_u: float,
-    o_u: float,
-    u_rest: float,
-    region: tuple[float, float] | None,
-    sign: float,
+def prior_for(
+    input_for: "Callable[[float], float] | None",
+    input_map: tuple[float, float],
+    visited: tuple[float, float] | None,
 ) -> tuple[float, float]:
-    """TESN's prior ``N(mean, std)`` in normalised input: centred between the inputs the ends
-    of the run's region need (the reference's region and the output the plant rests at, by the
-    static gain), its std half their distance (at least 5 % of the range); the middle of the
-    normalised range for a reference on it or an integrating plant (which rests anywhere)."""
+    """TESN's prior ``N(mean, std)`` in normalised input, for one input and one output: centred
+    between the inputs the ends of the run's region need (``visited``, plant units: the
+    reference's region and the output the plant rests at; ``input_for(y)`` the input that holds
+    the output at ``y`` by the measured gain, plant units), its std half their distance (at
+    least 5 % of the range); the middle of the normalised range when there is no region or no
+    such input (an integrating plant rests at any output)."""
     lo, hi = NORMALISED_INPUT
-    if integrating or region is None or k_n == 0:
+    if input_for is None or visited is None:
         return 0.5 * (lo + hi), 0.25 * (hi - lo)
-    n0, n1 = NORMALISED_OUTPUT
-
-    def normalised(y: float) -> float:
-        v = s_y * y + o_y
-        return n0 + n1 - v if sign < 0 else v
-
-    u_bar_rest = (u_rest - o_u) / s_u
-    visited = (min(region[0], y_rest), max(region[1], y_rest))
-    ends = [u_bar_rest + (normalised(y) - normalised(y_rest)) / k_n for y in visited]
+    scale, offset = input_map
+    ends = [(input_for(y) - offset) / scale for y in visited]
     mean = float(np.clip(0.5 * (ends[0] + ends[1]), lo, hi))
     std = float(max(0.5 * abs(ends[1] - ends[0]), 0.05 * (hi - lo)))
     return mean, std
@@ -579,12 +575,18 @@ def _mimo_settings(
 
 
 def commission(
-    plant: "FmuPlant", run_steps: int, region: Sequence[tuple[float, float]] | None = None
+    plant: "FmuPlant",
+    run_steps: int,
+    region: Sequence[tuple[float, float]] | None = None,
+    *,
+    normalised: bool = False,
 ) -> Commissioning:
     """Commission ``plant`` (an :class:`~esn_fmu.fmu.FmuPlant`, its signals resolved): run the
     experiment on one instance of it, fit the models and choose the settings for a run of
-    ``run_steps`` steps whose reference visits ``region`` (plant units; ``None`` on the
-    normalised range)."""
+    ``run_steps`` steps whose reference visits ``region`` (plant units, one pair per output).
+    ``normalised``: the reference is defined on the normalised range, so one output's map is
+    made anew from what the plant reaches in steady state across the actuator's range (the
+    region the first scaling saw may hold the plant's own decay or ringing)."""
     from .fmu.resolution import element_maps
 
     cfg = plant.config
@@ -603,49 +605,85 @@ def commission(
     hold = hold_steps(run_steps)
     data = run_experiment(resolution.experiment, rests, ranges, hold, cfg.step_size)
     models = fit_models(data)
+    tail = max(hold // 10, 1)
+    # where the models hold: the inputs at rest and the outputs the baseline settles to
+    centre = (list(rests), [float(v) for v in np.mean(data.y[0, -tail:], axis=0)])
+    siso = len(rests) == 1 and len(cfg.outputs) == 1
     u_op = None
-    if len(rests) == 1 and len(cfg.outputs) == 1 and region is not None:
-        u_op = operating_input(models[0][0], rests[0], float(data.rest[0]), region[0], ranges[0])
+    if siso and region is not None:
+        u_op = operating_input(models[0][0], rests[0], centre[1][0], region[0], ranges[0])
     if u_op is not None:  # the reference asks for an input far from rest: look there too
         u, y = operating_run(resolution.experiment, u_op, ranges[0], hold)
         data = replace(data, operating=(u, y))
         near = operating_model(u, y, hold, cfg.step_size)
         peak = max(models[0][0].peak_gain, near.peak_gain, key=abs)
         models = ((replace(near, peak_gain=peak),),)
+        centre = ([u_op], [float(np.mean(y[2 * hold - tail : 2 * hold]))])
     maps = element_maps(cfg)
+    in_map, out_map = maps["input"], maps["output"]
+    model = models[0][0]
+    reach = None
+    if siso and model.responds and not model.integrating:
+        ends = [centre[1][0] + model.gain * (u - centre[0][0]) for u in ranges[0]]
+        reach = (min(ends), max(ends))
+    output_map = None
+    if normalised and reach is not None and reach[1] > reach[0]:
+        n0, n1 = NORMALISED_OUTPUT
+        scale = (n1 - n0) / (reach[1] - reach[0])
+        output_map = (scale, n0 - scale * reach[0])
+        out_map = (np.array([output_map[0]]), np.array([output_map[1]]))
     settings, gain = choose_settings(
-        models, (maps["input"], maps["output"]), cfg.step_size, data.rest,
-        np.asarray(rests), region,
+        models, (in_map, out_map), cfg.step_size, np.asarray(centre[1]), np.asarray(centre[0]),
+        region,
     )  # fmt: skip
-    settings = _with_reach_notes(settings, models, data, ranges, region, cfg.outputs)
+    if siso and not model.integrating and region is not None:
+        u_c, y_c = centre[0][0], centre[1][0]
+        y0 = float(data.rest[0])
+
+        def holds(y: float) -> float:  # the input that holds the output at y, by the gain
+            return min(max(u_c + (y - y_c) / model.gain, ranges[0][0]), ranges[0][1])
+
+        visited = (min(region[0][0], y0), max(region[0][1], y0))
+        mean, std = prior_for(holds, (float(in_map[0][0]), float(in_map[1][0])), visited)
+        settings = replace(settings, prior_mean=mean, prior_std=std)
+    if output_map is not None:
+        settings = replace(settings, output_map=(output_map,))
+        settings.rules["output_map"] = (
+            "what the plant reaches in steady state across the actuator's range, onto the "
+            "normalised range (a reference defined on it)"
+        )
+    elif region is not None:
+        settings = _with_reach_notes(settings, models, centre, ranges, region, cfg.outputs)
     return Commissioning(tuple(cfg.inputs), tuple(cfg.outputs), data, models, gain, settings)
 
 
 def _with_reach_notes(
     settings: Settings,
     models: Sequence[Sequence[PairModel]],
-    data: ExperimentData,
+    centre: tuple[Sequence[float], Sequence[float]],
     ranges: Sequence[tuple[float, float]],
     region: Sequence[tuple[float, float]] | None,
     outputs: Sequence[str],
 ) -> Settings:
     """A note for each output whose reference leaves what the inputs' ranges can reach by the
-    static gains (a first-order pair; an integrating one reaches anything)."""
+    gains measured around ``centre`` (the inputs there, the outputs there; a first-order pair:
+    an integrating one reaches anything)."""
     if region is None:
         return settings
     notes = list(settings.notes)
+    u_c, y_c = centre
     for j, (low, high) in enumerate(region):
         row = models[j]
         if any(mo.integrating for mo in row):
             continue
-        lo = hi = float(data.rest[j])
-        for mo, (u0, _, _), (a, b) in zip(row, data.levels, ranges):
+        lo = hi = float(y_c[j])
+        for mo, u0, (a, b) in zip(row, u_c, ranges):
             ends = (mo.gain * (a - u0), mo.gain * (b - u0))
             lo, hi = lo + min(ends), hi + max(ends)
         if low < lo or high > hi:
             notes.append(
                 f"the reference asks {outputs[j]} for [{low:g}, {high:g}], but the inputs' "
-                f"ranges reach about [{lo:g}, {hi:g}] by the static gains: it may not be reached"
+                f"ranges reach about [{lo:g}, {hi:g}] by the gains measured: it may not be reached"
             )
     return replace(settings, notes=tuple(notes))
 
@@ -676,15 +714,18 @@ def apply(
     fmu_changes: dict[str, Any] = {}
     if s.step_factor != 1.0 and not step_size_given:
         fmu_changes["step_size"] = s.step_factor * fmu.step_size
-    if any(sign < 0 for sign in s.output_sign):
+    scales, offsets = fmu.output_scale, fmu.output_offset
+    if s.output_map is not None:
+        scales = tuple(float(sc) for sc, _ in s.output_map)
+        offsets = tuple(float(off) for _, off in s.output_map)
+    if any(sign < 0 for sign in s.output_sign):  # y' = n0 + n1 - y: the range the same, reversed
         n0, n1 = NORMALISED_OUTPUT
-        fmu_changes["output_scale"] = tuple(
-            sc * sign for sc, sign in zip(fmu.output_scale, s.output_sign)
+        scales = tuple(sc * sign for sc, sign in zip(scales, s.output_sign))
+        offsets = tuple(
+            (n0 + n1 - off) if sign < 0 else off for off, sign in zip(offsets, s.output_sign)
         )
-        fmu_changes["output_offset"] = tuple(
-            (n0 + n1 - off) if sign < 0 else off
-            for off, sign in zip(fmu.output_offset, s.output_sign)
-        )
+    if (scales, offsets) != (fmu.output_scale, fmu.output_offset):
+        fmu_changes["output_scale"], fmu_changes["output_offset"] = scales, offsets
     return replace(
         config,
         controller=replace(ctrl, **changes),
@@ -720,14 +761,15 @@ def commissioned(
     resolved = replace(config, plant=plant.config)
     if config.fmu.commissioning == "off":
         return Commissioned(resolved, None)
-    if region is None:
+    normalised = region is None
+    if normalised:  # its range in the plant's units, as the resolved maps put it
         from .references import checked_values
 
         values = checked_values(config.reference, config.steps + config.controller.tap_size)
         in_plant = plant.scaling().reference_to_plant(values)
         region = tuple((float(row.min()), float(row.max())) for row in in_plant)
     try:
-        found = commission(plant, config.steps, region)
+        found = commission(plant, config.steps, region, normalised=normalised)
     except FmuConfigError as exc:
         if config.fmu.commissioning == "on":
             raise

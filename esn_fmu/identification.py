@@ -17,7 +17,8 @@ the change it caused in each output, the plant's own drift taken away, to :func:
   :data:`AGAINST` of the change, a non-minimum-phase zero): flagged, its time until the
   response turns taken into the effective delay (SIMC's half rule for a zero);
 * an **overshoot** (the response passes its final value by more than :data:`OVERSHOOT`,
-  momentum or a lightly damped mode): flagged, so the rules detune.
+  momentum or a lightly damped mode): flagged, so the rules detune, and its time constant the
+  time it rings (:data:`SETTLED`), not the time it takes to rise.
 
 Times are in seconds, samples ``y[k]`` being the output after ``k + 1`` steps of ``h``.
 """
@@ -47,6 +48,12 @@ change (a first-order response with the hold four time constants long moves by 1
 AGAINST = 0.05
 """An inverse response: the output first moves against its final direction by more than this
 share of the final change."""
+
+SETTLED = 0.05
+"""An overshooting response has settled once it stays within this share of its final change;
+its time constant is then a quarter of its settling time past the delay, as a first-order
+response settles within 2 % in four time constants (the rise alone would make a ringing plant
+look fast)."""
 
 ABRUPT = 0.5
 """A response that goes from 63 % to 95 % of its change in less than this share of the time a
@@ -174,6 +181,10 @@ def fit_step(dy: np.ndarray, du: float, h: float) -> PairModel:
     overshoot = bool(np.max(x) > 1.0 + OVERSHOOT)
     if not overshoot and tau > 2 * h and _crossing(t, x, 0.95) - t63 < ABRUPT * 2 * tau:
         return _stopped_ramp(t, dy, du)  # a limit stops a ramp without overshooting it
+    if overshoot:  # a lightly damped mode: its lag is how long it rings, not how fast it rises
+        ringing = np.flatnonzero(np.abs(x - 1.0) > SETTLED)
+        t_settle = float(t[ringing[-1]]) if ringing.size else float(t[0])
+        tau = max(tau, (t_settle - theta) / 4.0)
     return PairModel(
         gain=float(final / du),
         time_constant=float(tau),

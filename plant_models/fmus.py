@@ -63,6 +63,7 @@ __all__ = [
     "FmuModel",
     "MODELS",
     "ZOO",
+    "CLASSES",
     "MIMO_ZOO",
     "build_fmu",
     "build_model",
@@ -886,6 +887,65 @@ ZOO: dict[str, FmuModel] = {
 """The plant zoo (``docs/zoo.md``): unseen plants in engineering units, each declaring its
 input's and output's unit, min, max and nominal and a DefaultExperiment, as tool exports do."""
 MODELS.update(ZOO)
+
+CLASSES: dict[str, FmuModel] = {
+    m.name: m
+    for m in (
+        _zoo(
+            "cooler",
+            "Cooler: tau dT/dt = T_in - T - gain v(t - dead_time), y = T (a negative gain, a "
+            "transport delay, a start away from rest)",
+            step_size=2.0,
+            stop_time=6000.0,
+            input=_signal("u", 0.0, "%", 0.0, 100.0, None, "cooling-water valve v"),
+            # what a user knows of an export: its unit
+            output=_signal("y", 70.0, "degC", None, None, None, "outlet temperature T"),
+            variables=(
+                _state("T", 70.0, "degC", "outlet temperature (state), hot at the start"),
+                _param("T_in", 50.0, "degC", "inlet temperature"),
+                _param("gain", 0.3, "degC/%", "cooling per % of valve opening"),
+                _param("tau", 40.0, "s", "time constant"),
+                _param("dead_time", 10.0, "s", "transport delay (whole steps, at most 16)"),
+                FmuVariable(
+                    "delay_line",
+                    "local",
+                    (0.0,) * 17,
+                    initial="exact",
+                    unit="%",
+                    description="the valve openings of the last 17 steps",
+                ),
+                FmuVariable(
+                    "v_delayed",
+                    "local",
+                    0.0,
+                    initial="exact",
+                    unit="%",
+                    description="the opening whose water reaches the exchanger",
+                ),
+            ),
+        ),
+        _zoo(
+            "mass_spring",
+            "A lightly damped mass on a spring: mass x'' = F - damping x' - stiffness x, y = x "
+            "(momentum)",
+            step_size=0.05,
+            stop_time=300.0,
+            input=_signal("u", 0.0, "N", -10.0, 10.0, None, "force F"),
+            output=_signal("y", 0.0, "m", None, None, None, "position x"),
+            variables=(
+                _state("x", 0.0, "m", "position"),
+                _state("v", 0.0, "m/s", "velocity"),
+                _param("mass", 1.0, "kg"),
+                _param("damping", 0.4, "N.s/m", "a damping ratio of 0.1"),
+                _param("stiffness", 4.0, "N/m", "a natural frequency of 2 rad/s"),
+                _param("F_max", 10.0, "N", "largest force"),
+            ),
+        ),
+    )
+}
+"""Plants of the classes tool exports are full of, declaring only what a user knows (the
+actuator's range and the output's unit): commissioning's test bench (docs/commissioning.md)."""
+MODELS.update(CLASSES)
 
 _MIMO_SOURCES = {"quadruple_tank_nmp": "quadruple_tank"}
 """The MIMO plants that share another's C source (their parameters differ)."""

@@ -7,9 +7,27 @@ from __future__ import annotations
 
 from typing import Any
 
-from . import publish, publish_notebooks, report, reproduce, scenarios, sweep_priors, tune
+from . import (
+    identify,
+    publish,
+    publish_notebooks,
+    report,
+    reproduce,
+    scenarios,
+    sweep_priors,
+    tune,
+)
 
-COMMANDS = (tune, scenarios, reproduce, sweep_priors, report, publish, publish_notebooks)
+COMMANDS = (
+    identify,
+    tune,
+    scenarios,
+    reproduce,
+    sweep_priors,
+    report,
+    publish,
+    publish_notebooks,
+)
 """In the order ``esn-fmu --help`` lists them, after the core's."""
 
 
