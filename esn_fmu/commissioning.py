@@ -112,11 +112,17 @@ class ExperimentData:
     that operating input, ``(u, y)`` each ``(4 hold,)``: two holds to settle there, then a step
     up and a step down (:func:`operating_run`)."""
 
+    ends: tuple[float, float] | None = None
+    """One input and one output, a reference on the normalised range: where the output settles
+    with the input at each end of its range (:func:`settled_reach`, two holds)."""
+
     @property
     def plant_steps(self) -> int:
         """The plant steps the experiment took (its cost)."""
-        return int(self.u.shape[0] * self.u.shape[1]) + (
-            0 if self.operating is None else len(self.operating[0])
+        return (
+            int(self.u.shape[0] * self.u.shape[1])
+            + (0 if self.operating is None else len(self.operating[0]))
+            + (0 if self.ends is None else 2 * self.hold)
         )
 
     def change(self, i: int) -> np.ndarray:
@@ -347,6 +353,19 @@ def operating_model(u: np.ndarray, y: np.ndarray, hold: int, h: float) -> PairMo
         inverse_response=first.inverse_response or second.inverse_response,
         overshoot=first.overshoot or second.overshoot,
     )
+
+
+def settled_reach(
+    experiment: "Experiment", span: tuple[float, float], hold: int
+) -> tuple[float, float]:
+    """Where one output settles with its one input at each end of its range (a hold at the top,
+    then one at the bottom; each hold's last tenth): the region a reference on the normalised
+    range is mapped onto, its transients (a decay from an off-rest start, ringing) left out."""
+    u = np.repeat(np.array([span[1], span[0]], dtype=np.float64), hold)
+    y = experiment.excite(u[:, None], "commissioning's experiment (the actuator's ends)")[:, 0]
+    tail = max(hold // 10, 1)
+    ends = (float(np.mean(y[hold - tail : hold])), float(np.mean(y[-tail:])))
+    return min(ends), max(ends)
 
 
 # -- 2. the model ----------------------------------------------------------------------------------
@@ -622,16 +641,15 @@ def commission(
     maps = element_maps(cfg)
     in_map, out_map = maps["input"], maps["output"]
     model = models[0][0]
-    reach = None
-    if siso and model.responds and not model.integrating:
-        ends = [centre[1][0] + model.gain * (u - centre[0][0]) for u in ranges[0]]
-        reach = (min(ends), max(ends))
     output_map = None
-    if normalised and reach is not None and reach[1] > reach[0]:
-        n0, n1 = NORMALISED_OUTPUT
-        scale = (n1 - n0) / (reach[1] - reach[0])
-        output_map = (scale, n0 - scale * reach[0])
-        out_map = (np.array([output_map[0]]), np.array([output_map[1]]))
+    if normalised and siso:  # the output's map anew, from where the plant settles at each end
+        reach = settled_reach(resolution.experiment, ranges[0], hold)
+        data = replace(data, ends=reach)
+        if reach[1] > reach[0]:
+            n0, n1 = NORMALISED_OUTPUT
+            scale = (n1 - n0) / (reach[1] - reach[0])
+            output_map = (scale, n0 - scale * reach[0])
+            out_map = (np.array([output_map[0]]), np.array([output_map[1]]))
     settings, gain = choose_settings(
         models, (in_map, out_map), cfg.step_size, np.asarray(centre[1]), np.asarray(centre[0]),
         region,
@@ -649,7 +667,7 @@ def commission(
     if output_map is not None:
         settings = replace(settings, output_map=(output_map,))
         settings.rules["output_map"] = (
-            "what the plant reaches in steady state across the actuator's range, onto the "
+            "where the output settles with the actuator at each end of its range, onto the "
             "normalised range (a reference defined on it)"
         )
     elif region is not None:
