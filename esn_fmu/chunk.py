@@ -40,6 +40,11 @@ __all__ = ["ChunkTask", "InitFrom", "run_task", "run_chunk", "summary_window", "
 
 logger = logging.getLogger(__name__)
 
+RUNAWAY = 1e3
+"""A seed ran away if its |error| in the final window exceeds this many times the reference's
+size (its largest |y^d| plus its range): finite, but no controlled loop (an unstable plant's
+1e85)."""
+
 Progress = Callable[[int], None]
 """Called with the number of seed-steps just completed."""
 
@@ -218,6 +223,8 @@ def run_chunk(
         )
     window_start = sim.k_start + config.steps - summary_window(config.steps)
     abs_sums, counts, write_s = np.zeros(sim.layout.p), np.zeros(sim.layout.p, np.int64), 0.0
+    worst = np.zeros(sim.n_seeds)  # each seed's largest |e| of the final window, any output
+    size = 0.0  # the reference's size: its largest |y^d| and its range (what a runaway exceeds)
     writer = run_dir.part("log", chunk)
     saved = run_dir.part("controller", chunk)
     schema = controller_schema(
@@ -267,6 +274,8 @@ def run_chunk(
                         finite = np.isfinite(err)
                         abs_sums += np.where(finite, err, 0.0).sum(axis=(0, 2))  # per output
                         counts += finite.sum(axis=(0, 2))
+                        worst = np.maximum(worst, np.where(finite, err, 0.0).max(axis=(1, 2)))
+                    size = max(size, float(np.ptp(block.y_ref) + np.abs(block.y_ref).max()))
                     if progress is not None:
                         progress(sim.n_seeds * block.n_steps)
             except EsnFmuError as exc:  # the plant failed mid-run: keep the rows logged so far
@@ -291,10 +300,12 @@ def run_chunk(
     table = sim.seed_table()
     files["seeds"] = run_dir.write_whole("seeds", chunk, seed_table_arrow(table))
     n_div = int(table["diverged_at"].notna().sum())
+    ran_away = int(np.sum(worst > RUNAWAY * max(size, np.finfo(float).tiny)))
     record: dict[str, object] = {
         "seeds": [int(s) for s in sim.seeds],
         "status": "complete",
         "diverged": n_div,
+        "ran_away": ran_away,
         "files": files,
         "pid": os.getpid(),
         "final_abs_error_sum": float(abs_sums.sum()),

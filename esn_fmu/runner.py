@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple, Sequence
 import numpy as np
 
 from ._version import __version__
-from .chunk import Progress, summary_window
+from .chunk import RUNAWAY, Progress, summary_window
 from .commissioning import Commissioned, commissioned
 from .config import RunConfig
 from .errors import ConfigError, EsnFmuError, OutputError, RunError
@@ -66,6 +66,9 @@ class RunSummary:
     elapsed_s: float
     write_s: float = 0.0
     """Seconds spent building and writing Parquet tables (a part of ``elapsed_s``)."""
+    n_ran_away: int = 0
+    """Seeds whose final error stayed finite but beyond :data:`esn_fmu.chunk.RUNAWAY` times the
+    reference's size: never a controlled loop."""
     final_by_output: dict[str, float] | None = None
     """Several outputs: each output's final mean absolute error, in its own unit (the
     ``final_mean_abs_error`` over all of them mixes units)."""
@@ -73,6 +76,11 @@ class RunSummary:
     def line(self, config: RunConfig, plant: str | None = None) -> str:
         """The one-line summary the CLI prints (``plant`` names the plant instead of
         ``config.plant``)."""
+        ran_away = (
+            f"{self.n_ran_away} ran away (|e| beyond {RUNAWAY:g}x the reference), "
+            if self.n_ran_away
+            else ""
+        )
         if self.final_by_output is None:
             final = f"final mean |e| = {self.final_mean_abs_error:.4g}"
         else:
@@ -82,7 +90,7 @@ class RunSummary:
         return (
             f"{config.method.value} on {plant or config.plant.name} / {config.reference.name}: "
             f"{self.n_seeds} seeds x {self.steps} steps, {self.n_diverged} diverged, "
-            f"{final} (last {summary_window(self.steps)} steps) -> {self.out} "
+            f"{ran_away}{final} (last {summary_window(self.steps)} steps) -> {self.out} "
             f"({self.elapsed_s:.1f} s)"
         )
 
@@ -661,6 +669,7 @@ def _finish(
         n_seeds=len(plan.seeds),
         steps=plan.config.steps,
         n_diverged=sum(r.get("diverged", 0) for r in records),
+        n_ran_away=sum(r.get("ran_away", 0) for r in records),
         final_mean_abs_error=(sum(r.get("final_abs_error_sum", 0.0) for r in records) / count)
         if count
         else float("nan"),
@@ -692,6 +701,7 @@ def _finish(
     run_dir.finish(
         "complete",
         n_diverged=summary.n_diverged,
+        n_ran_away=summary.n_ran_away,
         final_mean_abs_error=summary.final_mean_abs_error,
         elapsed_s=summary.elapsed_s,
         write_s=summary.write_s,
