@@ -14,6 +14,8 @@ bands' bulk gets a symlog axis.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
 from typing import Mapping, Sequence
 
 import matplotlib.pyplot as plt
@@ -233,3 +235,47 @@ def draw_scenario(scenario: Scenario, stats: Mapping[str, SeedStats]):
     fig.suptitle(f"{scenario.figure}: {n_seeds} seeds, mean ± std", fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def _plant_name(config: Mapping) -> str:
+    """The plant a run's recorded config names: its FMU's file, or the built-in plant's name."""
+    plant = config.get("plant")
+    if isinstance(plant, Mapping):
+        if isinstance(plant.get("fmu"), Mapping):
+            return Path(plant["fmu"]["path"]).name
+        return str(plant.get("name") or plant.get("object", {}).get("name") or "its plant")
+    return "its plant"
+
+
+def plot_run(path: "str | os.PathLike[str]", out: "str | os.PathLike[str]") -> Path:
+    """Any run's figure (``esn-fmu plot RUN``): a row per output, its seeds' mean and band
+    (± std) against the reference, then a row per input, its applied ``ū`` the same way; every
+    step of every seed, in the plant's units, written to ``out``."""
+    from esn_fmu.logs import layout_of, read_manifest
+
+    from .loading import seed_stats
+
+    manifest = read_manifest(path)
+    layout = layout_of(manifest)
+    siso = layout.is_siso
+    rows = len(layout.outputs) + len(layout.inputs)
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 2.4 * rows), sharex=True, squeeze=False)
+    n = len(manifest["seeds"])
+    config = manifest["config"]
+    for j, name in enumerate(layout.outputs):
+        stats = seed_stats(path, ("y", "y_ref"), output=None if siso else name)
+        plot_tracking(axes[j, 0], stats, title=f"{name}: {n} seeds, mean ± std", from_zero=False)
+    for i, name in enumerate(layout.inputs):
+        ax = axes[len(layout.outputs) + i, 0]
+        stats = seed_stats(path, ("u_bar",), input=None if siso else name)
+        plot_band(
+            ax, stats.mean["u_bar"], stats.std["u_bar"], label="ū", color=COLORS["fb"], k=stats.k
+        )
+        fit_limits(ax)
+        _finish(ax, name, None)
+    fig.suptitle(f"{config['method']} on {_plant_name(config)} ({path})", fontsize=9)
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

@@ -9,6 +9,7 @@ from typing import Any
 
 from . import (
     identify,
+    plot,
     publish,
     publish_notebooks,
     report,
@@ -20,6 +21,7 @@ from . import (
 
 COMMANDS = (
     identify,
+    plot,
     tune,
     scenarios,
     reproduce,
