@@ -23,7 +23,7 @@ import numpy as np
 
 from analysis.scenarios import Scenario
 
-from .loading import SeedStats  # noqa: E402
+from .loading import SeedStats, seed_stats  # noqa: E402
 
 __all__ = [
     "plot_band",
@@ -252,8 +252,6 @@ def plot_run(path: "str | os.PathLike[str]", out: "str | os.PathLike[str]") -> P
     (± std) against the reference, then a row per input, its applied ``ū`` the same way; every
     step of every seed, in the plant's units, written to ``out``."""
     from esn_fmu.logs import layout_of, read_manifest
-
-    from .loading import seed_stats
 
     manifest = read_manifest(path)
     layout = layout_of(manifest)

@@ -239,3 +239,38 @@ def given_values(config: RunConfig, space: Mapping[str, Dimension]) -> dict[str,
             return None
         out[dim.key] = dim.drawn(float(value))
     return out
+
+
+CENTRE = 100.0
+"""With a commissioned plant, the P-D gains are searched from their commissioned value divided
+by this to it multiplied by this (log scale), unless a range is given."""
+
+
+def centred(
+    space: Mapping[str, Dimension],
+    config: RunConfig,
+    search: Mapping[str, tuple[float, float] | None] | None,
+) -> dict[str, Dimension]:
+    """``space`` with the P-D gains searched around the commissioned ones (:data:`CENTRE`), where
+    no range was given."""
+    out = dict(space)
+    for name in ("k_p", "k_d"):
+        value = getattr(config.controller, name)
+        given = search is not None and search.get(name) is not None
+        if name in out and not given and isinstance(value, (int, float)) and value > 0:
+            out[name] = out[name].within(value / CENTRE, value * CENTRE)
+    return out
+
+
+def own_step(config: RunConfig) -> float:
+    """The FMU's sample period as given or declared (what ``step_factor`` multiplies)."""
+    fmu = config.fmu
+    if fmu is None:
+        return 1.0
+    if fmu.step_size is not None:
+        return float(fmu.step_size)
+    from .fmu import open_fmu
+    from .fmu.resolution import with_experiment
+
+    with open_fmu(fmu.path) as archive:
+        return float(with_experiment(fmu, archive).step_size)

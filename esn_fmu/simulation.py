@@ -466,21 +466,6 @@ class Trajectory:
         return pd.DataFrame(data)
 
 
-def commission_run(config: RunConfig) -> RunConfig:
-    """``config`` as commissioning its FMU plant leaves it (:mod:`esn_fmu.commissioning`), on one
-    instance opened for it and closed after; the line saying what it chose logged."""
-    from .commissioning import commissioned
-
-    region = reference_region(config)
-    probe = open_plant(config.fmu, region=region)
-    try:
-        done = commissioned(config, probe, region)
-    finally:
-        probe.close()
-    done.log()
-    return done.config
-
-
 def simulate(
     config: RunConfig,
     seeds,
@@ -503,7 +488,9 @@ def simulate(
     if plant is not None and config.fmu is not None:
         raise ConfigError("give either plant= or an FMU plant, not both")
     if config.fmu is not None and config.fmu.commissioning != "off":
-        config = commission_run(config)
+        from .commissioning import commission_run
+
+        config = commission_run(config).config
     from .preflight import check_resources
 
     check_resources(config, len(validate_seeds(seeds)), block_steps=block_steps, in_memory=True)

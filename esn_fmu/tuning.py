@@ -78,7 +78,16 @@ from .scoring import (  # noqa: E402
     score_run,
     seed_errors,
 )
-from .search_space import SPACE, Dimension, apply_point, given_values, search_space  # noqa: E402
+from .commissioning import commissioned_once  # noqa: E402
+from .search_space import (  # noqa: E402
+    SPACE,
+    Dimension,
+    apply_point,
+    centred,
+    given_values,
+    own_step,
+    search_space,
+)
 
 STUDY_NAME = "esn-fmu-tune"
 TUNE_VERSION = 1
@@ -349,11 +358,14 @@ def tune(
     if isinstance(study_seed, bool) or not isinstance(study_seed, int) or study_seed < 0:
         raise ConfigError(f"tune: study_seed={study_seed!r} must be an integer >= 0")
     config = config.with_absolute_paths()  # best.toml names the FMU wherever it is read
+    config, commissioned = commissioned_once(config)
     space = search_space(config, search)
+    if commissioned:
+        space = centred(space, config, search)
     out = _study_directory(out)
     clock = {"started": time.perf_counter(), "runs_s": 0.0}  # the study's cost is the rest
     identity = _identity(config, seeds, space)
-    step = _own_step(config)
+    step = own_step(config)
     run_options = dict(run_options or {})
     run_options.setdefault("chunk_size", _spread(len(seeds), run_options.get("workers")))
     parallel = run_options.get("executor", "auto")
@@ -502,20 +514,6 @@ def _spread(n_seeds: int, workers: int | None) -> int:
     """Seeds per chunk: a trial's seeds spread over the workers (every core by default)."""
     workers = workers or os.cpu_count() or 1
     return max(1, -(-n_seeds // workers))
-
-
-def _own_step(config: RunConfig) -> float:
-    """The FMU's sample period as given or declared (what ``step_factor`` multiplies)."""
-    fmu = config.fmu
-    if fmu is None:
-        return 1.0
-    if fmu.step_size is not None:
-        return float(fmu.step_size)
-    from .fmu import open_fmu
-    from .fmu.resolution import with_experiment
-
-    with open_fmu(fmu.path) as archive:
-        return float(with_experiment(fmu, archive).step_size)
 
 
 def _trial_record(t: Any, space: Mapping[str, Dimension]) -> dict[str, Any]:

@@ -15,8 +15,6 @@ from esn_fmu.commissioning import (
     apply,
     commission,
     commissioned,
-    experiment_inputs,
-    hold_steps,
     simc_gains,
     step_factor,
 )
@@ -25,25 +23,10 @@ from esn_fmu.fmu import FmuPlant
 from esn_fmu.identification import PairModel
 from esn_fmu.references import reference_region
 from esn_fmu.scoring import seed_errors
+from esn_fmu.step_test import hold_steps
 from plant_models.fmus import build_fmu
 
 COOLER = Step(level=40.0)  # the cooler starts at 70 degC, settles to 50 with its valve shut
-
-
-def test_each_input_steps_both_ways_around_its_rest_the_others_resting():
-    u, levels = experiment_inputs([5.0, 0.0], [(0.0, 10.0), (0.0, 100.0)], hold=3)
-    assert u.shape == (3, 6, 2)  # the baseline, then one run per input: linear in the inputs
-    assert (u[0] == [5.0, 0.0]).all()
-    assert u[1, :, 0].tolist() == [7.0] * 3 + [3.0] * 3 and (u[1, :, 1] == 0.0).all()
-    # resting at the bottom of its range: twice up, 20 % of the range each
-    assert u[2, :, 1].tolist() == [20.0] * 3 + [40.0] * 3 and (u[2, :, 0] == 5.0).all()
-    assert levels == ((5.0, 7.0, 3.0), (0.0, 20.0, 40.0))
-    _, top = experiment_inputs([10.0], [(0.0, 10.0)], hold=1)
-    assert top == ((10.0, 8.0, 6.0),)  # at the top: twice down
-
-
-def test_a_hold_is_a_quarter_of_the_run_within_its_bounds():
-    assert (hold_steps(20), hold_steps(3000), hold_steps(100_000)) == (100, 750, 2000)
 
 
 def test_simc_gains_for_a_first_order_plus_dead_time_pair_by_hand():

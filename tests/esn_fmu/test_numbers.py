@@ -86,7 +86,7 @@ CASES = {
             reference=Step(level=298.15),
             plant=FmuPlantConfig(path=build_fmu("room_heater", 2), commissioning="on"),
         ),
-        "7d429f3e973be8a89d3677f397765412b29f4b691b2f05411b3e02fc83dc3c2b",
+        "bf2ffcb3c644c7de09c53364fec53642e27eddfe6fcb73e29462522d2feb2db8",
     ),
     "2 x 2 FMU, visited scaling": (
         lambda: RunConfig(

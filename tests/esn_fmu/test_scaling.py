@@ -134,7 +134,10 @@ def test_the_papers_plant_in_other_units_gives_the_same_normalised_trajectories(
     cfg = {"method": method, "reference": TRACKING, "steps": 3000}
     run(
         RunConfig(
-            plant=FmuPlantConfig(path=build_fmu("scaled_plant", 2), scaling="declared"), **cfg
+            plant=FmuPlantConfig(
+                path=build_fmu("scaled_plant", 2), scaling="declared", commissioning="off"
+            ),
+            **cfg,
         ),
         range(3),
         tmp_path / "w",
@@ -143,7 +146,11 @@ def test_the_papers_plant_in_other_units_gives_the_same_normalised_trajectories(
     run(
         RunConfig(
             plant=FmuPlantConfig(
-                path=build_fmu("nonlinear_plant", 2), scaling="none", input_min=0.0, input_max=1.0
+                path=build_fmu("nonlinear_plant", 2),
+                scaling="none",
+                input_min=0.0,
+                input_max=1.0,
+                commissioning="off",  # the same settings as the other (the paper's)
             ),
             **cfg,
         ),

@@ -403,7 +403,8 @@ def test_an_fmu_study_searches_the_sample_period_and_refuses_another_fmu_on_resu
 
     fmu = tmp_path / "plant.fmu"
     shutil.copy(build_fmu("room_heater", 2), fmu)
-    config = RunConfig(plant=FmuPlantConfig(path=fmu), reference=Step(level=298.15), steps=300)
+    plant = FmuPlantConfig(path=fmu, commissioning="off")  # the DefaultExperiment's step: 60 s
+    config = RunConfig(plant=plant, reference=Step(level=298.15), steps=300)
     search = {"step_factor": None, "k_p": None}
     in_process = {"executor": "inprocess", "isolate": False}
     tune(config, tmp_path / "s", trials=4, seeds=range(2), search=search, run_options=in_process)
