@@ -1,0 +1,194 @@
+"""Commissioning on plants esn-fmu has never seen: ESN+FB out of the box with the paper's settings
+(``--commissioning off``) and with commissioning (the default), against ``tune``'s best.
+
+Every run is what a user types with nothing but the FMU, its inputs and outputs and the
+reference.  The plants: the zoo (``plant_models.fmus.ZOO``, step and tracking), the classes tool
+exports are full of (``CLASSES``: a cooler with a negative gain, a transport delay and an
+off-rest start; a lightly damped mass), and the MIMO zoo (``MIMO_ZOO``, each output stepped).
+Per run, over seeds: the median seed's transient MAE (the first 20 % of the steps) and final MAE
+(the last 20 %) in % of the region the run visits (:func:`esn_fmu.scoring.seed_errors`; for the
+MIMO plants each output's mean |e| in % of its step), and the diverged or run-away seeds.  The
+tuned numbers are docs/zoo.md's (``tune``, 60 trials, the study's best on the same 100 seeds).
+Commissioning's own cost is its experiment's wall time against the commissioned run's.
+
+Writes ``docs/commissioning.md`` (from its template's marked tables) and
+``docs/commissioning/commissioning.csv``.
+
+    python benchmarks/commissioning.py                    # 100 seeds, 3,000 steps
+    python benchmarks/commissioning.py --seeds 10 --out /tmp/c
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from esn_fmu import TRACKING, FmuPlantConfig, RunConfig, Step, read_manifest, run
+from esn_fmu.commissioning import commission_run
+from esn_fmu.logs import read_log
+from esn_fmu.scoring import seed_errors
+from plant_models.fmus import CLASSES, MIMO_ZOO, ZOO, build_fmu
+from plant_models.mimo import mimo_model
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from zoo import STEP_LEVEL  # noqa: E402  (the zoo benchmark's step levels)
+
+ROOT = Path(__file__).resolve().parent.parent
+LEVELS = {**STEP_LEVEL, "cooler": 40.0, "mass_spring": 1.0}
+MIMO_LEVELS = {
+    "quadruple_tank": (14.0, 11.0),
+    "two_zone": (300.0, 296.0),
+    "mixing_tank": (1.2, 55.0),
+    "quadruple_tank_nmp": (14.0, 12.0),
+}
+BEGIN, END = "<!-- commissioning table -->", "<!-- end of the commissioning table -->"
+
+
+def siso_row(name: str, task: str, mode: str, seeds: int, steps: int, work: Path) -> dict:
+    reference = Step(level=LEVELS[name]) if task == "step" else TRACKING
+    fmu = FmuPlantConfig(path=build_fmu(name, 2), commissioning=mode)
+    config = RunConfig(method="esn+fb", reference=reference, steps=steps, plant=fmu)
+    cost = np.nan
+    if mode != "off":
+        started = time.perf_counter()
+        commission_run(config)
+        cost = time.perf_counter() - started
+    out = work / f"{name}-{task}-{mode}"
+    summary = run(config, range(seeds), out, overwrite=True, progress=None)
+    errors = seed_errors(read_log(out, columns=["seed", "k", "y_ref", "y"]), steps)
+    chosen = read_manifest(out).get("commissioning", {}).get("settings", {})
+    return {
+        "plant": name,
+        "task": task,
+        "mode": mode,
+        "transient": float(errors["transient"].median()),
+        "final": float(errors["final"].median()),
+        "diverged": int(summary.n_diverged),
+        "ran_away": int(summary.n_ran_away),
+        "run_s": summary.elapsed_s,
+        "commission_s": cost,
+        "k_p": chosen.get("k_p"),
+        "k_d": chosen.get("k_d"),
+        "step_factor": chosen.get("step_factor"),
+    }
+
+
+def mimo_row(name: str, mode: str, seeds: int, steps: int, work: Path) -> dict:
+    model = mimo_model(name)
+    levels = MIMO_LEVELS[name]
+    fmu = FmuPlantConfig(
+        path=build_fmu(name, 2),
+        inputs=tuple(s.name for s in model.inputs),
+        outputs=tuple(s.name for s in model.outputs),
+        commissioning=mode,
+    )
+    config = RunConfig(method="esn+fb", reference=Step(level=levels), steps=steps, plant=fmu)
+    out = work / f"{name}-{mode}"
+    summary = run(config, range(seeds), out, overwrite=True, progress=None)
+    log = read_log(out)
+    rest = np.array([s.start for s in model.outputs])
+    step = np.abs(np.array(levels) - rest)
+    window = max(1, steps // 5)
+    finals, transients = [], []
+    for j, s in enumerate(model.outputs):
+        e = (log[f"y_ref[{s.name}]"] - log[f"y[{s.name}]"]).abs().to_numpy().reshape(seeds, steps)
+        finals.append(100 * float(np.nanmedian(e[:, -window:].mean(axis=1))) / step[j])
+        transients.append(100 * float(np.nanmedian(e[:, :window].mean(axis=1))) / step[j])
+    return {
+        "plant": name,
+        "task": "step",
+        "mode": mode,
+        "transient": max(transients),
+        "final": max(finals),
+        "transient_by_output": transients,
+        "final_by_output": finals,
+        "diverged": int(summary.n_diverged),
+        "ran_away": int(summary.n_ran_away),
+        "run_s": summary.elapsed_s,
+    }
+
+
+def table(rows: pd.DataFrame, tuned: pd.DataFrame) -> str:
+    lines = [
+        "| plant | task | paper's settings: transient / final % | commissioned: transient / "
+        "final % | tuned: transient / final % | commissioned within 2x tuned | final <= 3 % | "
+        "chosen | commissioning's cost |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for (plant, task), group in rows.groupby(["plant", "task"], sort=False):
+        off = group[group["mode"] == "off"].iloc[0]
+        on = group[group["mode"] == "auto"].iloc[0]
+        t = tuned[(tuned["plant"] == plant) & (tuned["task"] == task)]
+        tt = (float(t["transient"].iloc[0]), float(t["final"].iloc[0])) if len(t) else None
+        within = "" if tt is None else ("yes" if on["transient"] <= 2 * tt[0] else "**no**")
+        chosen = (
+            ""
+            if pd.isna(on.get("k_p"))
+            else f"K_P {on['k_p']:.3g}, K_D {on['k_d']:.3g}, h x{on['step_factor']:g}"
+        )
+        cost = (
+            ""
+            if pd.isna(on.get("commission_s"))
+            else f"{on['commission_s']:.2f} s ({100 * on['commission_s'] / on['run_s']:.0f} %)"
+        )
+        bad = lambda r: f" ({r['diverged']} diverged, {r['ran_away']} ran away)" if (  # noqa: E731
+            r["diverged"] or r["ran_away"]
+        ) else ""
+        lines.append(
+            f"| {plant} | {task} | {off['transient']:.3g} / {off['final']:.3g}{bad(off)} | "
+            f"{on['transient']:.3g} / {on['final']:.3g}{bad(on)} | "
+            + ("" if tt is None else f"{tt[0]:.3g} / {tt[1]:.3g}")
+            + f" | {within} | {'yes' if on['final'] <= 3 else '**no**'} | {chosen} | {cost} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seeds", type=int, default=100)
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--out", type=Path, default=ROOT / "docs")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    started = time.perf_counter()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        for name in (*ZOO, *CLASSES):
+            for task in ("step", "tracking"):
+                for mode in ("off", "auto"):
+                    rows.append(siso_row(name, task, mode, args.seeds, args.steps, work))
+                    r = rows[-1]
+                    print(f"{name} {task} {mode}: {r['transient']:.3g} / {r['final']:.3g}", flush=True)
+        for name in MIMO_ZOO:
+            for mode in ("off", "auto"):
+                rows.append(mimo_row(name, mode, args.seeds, args.steps, work))
+                r = rows[-1]
+                print(f"{name} {mode}: {r['transient']:.3g} / {r['final']:.3g}", flush=True)
+    frame = pd.DataFrame(rows)
+    tuned = pd.read_csv(ROOT / "docs" / "zoo" / "zoo.csv")
+    tuned = tuned[tuned["method"] == "esn+fb (tuned)"]
+    (args.out / "commissioning").mkdir(parents=True, exist_ok=True)
+    frame.to_csv(args.out / "commissioning" / "commissioning.csv", index=False)
+    page = args.out / "commissioning.md"
+    text = page.read_text()
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    made = (
+        f"Made by `python benchmarks/commissioning.py --seeds {args.seeds} --steps {args.steps}` "
+        f"({(time.perf_counter() - started) / 60:.1f} minutes on the 2-core machine)."
+    )
+    page.write_text(f"{head}{BEGIN}\n{made}\n\n{table(frame, tuned)}\n{END}{tail}")
+    print(f"wrote {page}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
