@@ -552,11 +552,11 @@ def _open_run(
     }
     if plan.init is not None:
         manifest["init_from"] = plan.init.record()
-    if probe is not None and probe.commissioned is not None:
-        done = probe.commissioned
-        manifest["commissioning"] = (
-            done.found.record() if done.found is not None else {"skipped": done.skipped}
-        )
+    done = None if probe is None else probe.commissioned
+    if done is not None and done.found is not None:
+        manifest["commissioning"] = done.found.record()
+    elif done is not None and done.skipped is not None:
+        manifest["commissioning"] = {"skipped": done.skipped}
     if probe is not None:
         manifest["scaling"] = {
             "mode": config.fmu.scaling,
