@@ -115,6 +115,13 @@ def mimo_row(name: str, mode: str, seeds: int, steps: int, work: Path) -> dict:
     }
 
 
+def _bad(row: pd.Series) -> str:
+    """The diverged and run-away seeds of a row, where there are any."""
+    if not (row["diverged"] or row["ran_away"]):
+        return ""
+    return f" ({row['diverged']} diverged, {row['ran_away']} ran away)"
+
+
 def table(rows: pd.DataFrame, tuned: pd.DataFrame) -> str:
     lines = [
         "| plant | task | paper's settings: transient / final % | commissioned: transient / "
@@ -138,12 +145,9 @@ def table(rows: pd.DataFrame, tuned: pd.DataFrame) -> str:
             if pd.isna(on.get("commission_s"))
             else f"{on['commission_s']:.2f} s ({100 * on['commission_s'] / on['run_s']:.0f} %)"
         )
-        bad = lambda r: f" ({r['diverged']} diverged, {r['ran_away']} ran away)" if (  # noqa: E731
-            r["diverged"] or r["ran_away"]
-        ) else ""
         lines.append(
-            f"| {plant} | {task} | {off['transient']:.3g} / {off['final']:.3g}{bad(off)} | "
-            f"{on['transient']:.3g} / {on['final']:.3g}{bad(on)} | "
+            f"| {plant} | {task} | {off['transient']:.3g} / {off['final']:.3g}{_bad(off)} | "
+            f"{on['transient']:.3g} / {on['final']:.3g}{_bad(on)} | "
             + ("" if tt is None else f"{tt[0]:.3g} / {tt[1]:.3g}")
             + f" | {within} | {'yes' if on['final'] <= 3 else '**no**'} | {chosen} | {cost} |"
         )
@@ -166,7 +170,9 @@ def main(argv: list[str] | None = None) -> int:
                 for mode in ("off", "auto"):
                     rows.append(siso_row(name, task, mode, args.seeds, args.steps, work))
                     r = rows[-1]
-                    print(f"{name} {task} {mode}: {r['transient']:.3g} / {r['final']:.3g}", flush=True)
+                    print(
+                        f"{name} {task} {mode}: {r['transient']:.3g} / {r['final']:.3g}", flush=True
+                    )
         for name in MIMO_ZOO:
             for mode in ("off", "auto"):
                 rows.append(mimo_row(name, mode, args.seeds, args.steps, work))
