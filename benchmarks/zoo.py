@@ -27,6 +27,7 @@ them) and ``docs/zoo/zoo.csv``.
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 import logging
 import sys
 import tempfile
@@ -226,11 +227,15 @@ def write_markdown(
         "validity limits, not the operating region (a temperature `min=0 nominal=300` and no "
         "max, a speed with only a nominal, a height `min=0`, a Celsius temperature with only its "
         "unit); the others declare the range they run in.  Every run is what a user types with "
-        "nothing but the FMU and the reference:",
+        "nothing but the FMU and the reference, with the paper's settings (`--commissioning off`; "
+        "commissioning, the default since, is measured on the same plants in "
+        "[commissioning.md](commissioning.md)):",
         "",
         "```",
-        "esn-fmu run --fmu PLANT.fmu --method METHOD --reference step --step-level L --out r",
-        "esn-fmu run --fmu PLANT.fmu --method METHOD --reference tracking --out r",
+        "esn-fmu run --fmu PLANT.fmu --method METHOD --reference step --step-level L "
+        "--commissioning off --out r",
+        "esn-fmu run --fmu PLANT.fmu --method METHOD --reference tracking --commissioning off "
+        "--out r",
         "```",
         "",
         "so the default scaling (`--scaling visited`, docs/fmu.md) maps the output from the "
@@ -415,7 +420,8 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="esn-fmu-zoo-") as tmp:
         where = args.keep or Path(tmp)
         for plant in args.plants:
-            fmu = FmuPlantConfig(path=build_fmu(plant, 2))
+            # the paper's settings (commissioned runs: benchmarks/commissioning.py)
+            fmu = FmuPlantConfig(path=build_fmu(plant, 2), commissioning="off")
             runs = {}
             for task in TASKS:
                 for method in METHODS:
@@ -443,7 +449,7 @@ def main(argv: list[str] | None = None) -> int:
                     method="esn+fb",
                     reference=reference_for(plant, task),
                     steps=args.steps,
-                    plant=fmu if step is None else FmuPlantConfig(path=fmu.path, step_size=step),
+                    plant=fmu if step is None else replace(fmu, step_size=step),
                     controller=ControllerConfig(**settings),
                 )
                 flags = " ".join(f"{flag_of(k)} {v:g}" for k, v in remedy.items())

@@ -195,6 +195,7 @@ def main(argv: list[str] | None = None) -> int:
                 path=build_fmu(plant, 2),
                 inputs=tuple(s.name for s in model.inputs),
                 outputs=tuple(s.name for s in model.outputs),
+                commissioning="off",  # the paper's settings (commissioning: docs/commissioning.md)
             )
             runs = {}
             for task in TASKS:
