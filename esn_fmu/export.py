@@ -269,7 +269,7 @@ def _opened_scaling(config: RunConfig) -> dict[str, Any]:
 
 def fresh(config: RunConfig, seed: int) -> ControllerExport:
     """Seed ``seed``'s controller as a run of ``config`` draws it before its first step (TESN's
-    after its prior phase)."""
+    after its prior phase), on the plant commissioned as the run commissions it."""
     from .references import reference_region
     from .plants import open_plant
     from .simulation import Simulation
@@ -277,6 +277,10 @@ def fresh(config: RunConfig, seed: int) -> ControllerExport:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ConfigError(f"seed={seed!r}: must be an integer >= 0")
     plant, period = None, None
+    if config.fmu is not None and config.fmu.commissioning != "off":  # as a run commissions it
+        from .commissioning import commission_run
+
+        config = commission_run(config).config
     if config.fmu is not None:  # opened as a run opens it: scaled by the region the run visits
         plant = open_plant(config.fmu, region=reference_region(config))
         config = replace(config, plant=plant.config)

@@ -122,10 +122,13 @@ class _ProbeTask:
     seeds: np.ndarray
     largest_chunk: int
     reference: np.ndarray
+    parsed: Any = None
+    """The coordinator's model description (:func:`_worker_description`): a worker probing the
+    FMU does not parse it again."""
 
     @classmethod
-    def of(cls, plan: RunPlan) -> "_ProbeTask":
-        return cls(plan.config, plan.seeds[:1], plan.largest_chunk, plan.reference)
+    def of(cls, plan: RunPlan, parsed: Any = None) -> "_ProbeTask":
+        return cls(plan.config, plan.seeds[:1], plan.largest_chunk, plan.reference, parsed)
 
     def probe(self, archive: Any) -> _Found:
         """Make one instance of the run's FMU: map its variables, load its binary, scale its
@@ -164,7 +167,7 @@ class _ProbeTask:
         """The probe in a worker process of its own, on its own copy of the FMU."""
         from .fmu import open_fmu
 
-        with open_fmu(self.config.fmu.path) as archive:
+        with open_fmu(self.config.fmu.path, self.parsed) as archive:
             return self.probe(archive)
 
 
@@ -195,15 +198,24 @@ def _probe_fmu(plan: RunPlan) -> tuple[Any, _Found]:
     )
     archive = open_fmu(plan.config.fmu.path)
     try:
-        task = _ProbeTask.of(plan)
         if isolated:
+            task = _ProbeTask.of(plan, _worker_description(archive, plan.config.fmu))
             found = run_isolated(task, f"FMU {archive.name}: opening, initialising and scaling it")
         else:
-            found = task.probe(archive)
+            found = _ProbeTask.of(plan).probe(archive)
     except BaseException:
         archive.close()
         raise
     return archive, found
+
+
+def _worker_description(archive: Any, fmu: "FmuPlantConfig") -> Any:
+    """What a worker process needs of ``archive``'s model description for a run of ``fmu``
+    (:func:`esn_fmu.fmu.archive.parsed_description`), parsed here once."""
+    from .fmu.archive import parsed_description
+
+    names = [*fmu.inputs, *fmu.outputs, *(n for n, _ in fmu.parameters), *fmu.record]
+    return parsed_description(archive, names)
 
 
 def declaration_problems(
@@ -587,13 +599,7 @@ def _run_chunks(
         options.progress(sum(len(plan.chunks[c]) for c in done) * plan.config.steps)
     description = None
     if archive is not None:  # parsed here once; the workers open the FMU without parsing it
-        from .fmu.archive import parsed_description
-
-        fmu = plan.config.fmu
-        description = parsed_description(
-            archive,
-            [*fmu.inputs, *fmu.outputs, *(n for n, _ in fmu.parameters), *fmu.record],
-        )
+        description = _worker_description(archive, plan.config.fmu)
     tasks = [
         ChunkTask(
             config=plan.config,

@@ -265,8 +265,8 @@ def test_a_mimo_fmu_runs_from_the_command_line_as_the_built_in_plant(run_cli, tm
 
     fmu = build_fmu("quadruple_tank", 3)
     common = ("--reference", "step", "--step-level", "14,11", "--steps", "200", "--seeds", "2")
-    result = run_cli(
-        "run", "--fmu", str(fmu), *"--input v1 --input v2 --output h1,h2".split(),
+    result = run_cli(  # the paper's settings, as the built-in plant runs them
+        f"run --fmu {fmu} --input v1 --input v2 --output h1,h2 --commissioning off",
         *common, "--out", "fmu", "--quiet",
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
@@ -280,7 +280,7 @@ def test_a_mimo_fmu_runs_from_the_command_line_as_the_built_in_plant(run_cli, tm
 
     (tmp_path / "tank.toml").write_text(
         f'method = "esn+fb"\nsteps = 200\nseeds = 2\n[fmu]\npath = "{fmu}"\n'
-        'inputs = ["v1", "v2"]\noutputs = ["h1", "h2"]\n'
+        'inputs = ["v1", "v2"]\noutputs = ["h1", "h2"]\ncommissioning = "off"\n'
         '[reference]\nkind = "step"\nlevel = [14.0, 11.0]\n'
     )
     assert run_cli("run --config tank.toml --out toml --quiet").returncode == 0

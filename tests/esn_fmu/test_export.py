@@ -412,7 +412,12 @@ def test_an_exported_mimo_controller_continues_the_saved_one_exactly(
         method=method,
         plant=MimoPlantConfig(name)
         if name == plant
-        else FmuPlantConfig(path=build_fmu(name, 3), inputs=("v1", "v2"), outputs=("h1", "h2")),
+        else FmuPlantConfig(
+            path=build_fmu(name, 3),
+            inputs=("v1", "v2"),
+            outputs=("h1", "h2"),
+            commissioning="off",  # the gains of MIMO_EXPORTS, as the built-in plant's
+        ),
         controller=ControllerConfig(**MIMO_EXPORTS[plant]),
         steps=300,
     )

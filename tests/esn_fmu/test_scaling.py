@@ -677,6 +677,7 @@ def test_a_mimo_fmu_tracks_on_what_its_outputs_reach_as_the_built_in_plant_does(
 
     common = ("--method", "fb", "--reference", "tracking", "--steps", "200", "--seeds", "1")
     fmu = ("--fmu", str(build_fmu("two_zone", 2)), "--input", "P1,P2", "--output", "T1,T2")
+    fmu = (*fmu, "--commissioning", "off")  # the paper's settings, as the built-in plant runs
     assert run_cli("run", *fmu, *common, "--out", "fmu", "--quiet").returncode == 0
     assert (
         run_cli("run", "--plant", "two_zone", *common, "--out", "model", "--quiet").returncode == 0

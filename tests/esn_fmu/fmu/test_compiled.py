@@ -26,7 +26,8 @@ class PythonStepped(FmuPlant):
 
 def _fmu(name, version, **kwargs):
     path = build_fmu(name, version, interface="cs") if version == 1 else build_fmu(name, version)
-    return FmuPlantConfig(path=path, interface="cs", **kwargs)
+    # the paper's settings: the plant object of the Python path is not commissioned either
+    return FmuPlantConfig(path=path, interface="cs", commissioning="off", **kwargs)
 
 
 CASES = [

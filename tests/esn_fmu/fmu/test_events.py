@@ -75,7 +75,8 @@ def closed_loop(tmp_path, model: str, version: int, parameters: dict, level: flo
     """``run`` ESN+FB on the FMU through model exchange; returns (per-seed y_k and u_bar_k, seed
     table)."""
     out = tmp_path / f"{model}-{version}"
-    fmu = config(model, version, parameters=parameters, **fmu_options)
+    # the paper's settings: FMPy replays the log at the FMU's own step
+    fmu = config(model, version, parameters=parameters, commissioning="off", **fmu_options)
     run(
         RunConfig(method="esn+fb", steps=STEPS, reference=Step(level=level), plant=fmu), [0, 1], out
     )
