@@ -597,17 +597,18 @@ def commissioned(
     return Commissioned(apply(resolved, found, step_size_given=step_size_given), found)
 
 
-def commission_run(config: "RunConfig") -> Commissioned:
+def commission_run(config: "RunConfig", *, log: bool = True) -> Commissioned:
     """``config`` as commissioning its FMU plant leaves it (:mod:`esn_fmu.commissioning`), on one
     instance opened for it and closed after, and what it found; the line saying what it chose
-    logged."""
+    logged (``log``)."""
     region = reference_region(config)
     probe = open_plant(config.fmu, region=region)
     try:
         done = commissioned(config, probe, region)
     finally:
         probe.close()
-    done.log()
+    if log:
+        done.log()
     return done
 
 

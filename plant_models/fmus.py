@@ -688,6 +688,22 @@ def _signal(
     )
 
 
+def _delay_line(delayed: str, description: str) -> tuple[FmuVariable, FmuVariable]:
+    """A transport delay's locals (``zoo_delay`` in ``zoo.h``): the last 17 steps' inputs, and
+    the one that arrives now as ``delayed``."""
+    line = FmuVariable(
+        "delay_line",
+        "local",
+        (0.0,) * 17,
+        initial="exact",
+        unit="%",
+        description="the inputs of the last 17 steps",
+    )
+    return line, FmuVariable(
+        delayed, "local", 0.0, initial="exact", unit="%", description=description
+    )
+
+
 def _zoo(
     name: str,
     description: str,
@@ -782,22 +798,7 @@ ZOO: dict[str, FmuModel] = {
                 _param("gain", 10.0, "degC/%"),
                 _param("tau", 60.0, "s", "time constant"),
                 _param("dead_time", 30.0, "s", "dead time (a whole number of steps, at most 16)"),
-                FmuVariable(
-                    "delay_line",
-                    "local",
-                    (0.0,) * 17,
-                    initial="exact",
-                    unit="%",
-                    description="the inputs of the last 17 steps",
-                ),
-                FmuVariable(
-                    "u_delayed",
-                    "local",
-                    0.0,
-                    initial="exact",
-                    unit="%",
-                    description="the input that reaches the load",
-                ),
+                *_delay_line("u_delayed", "the input that reaches the load"),
             ),
         ),
         _zoo(
@@ -906,22 +907,7 @@ CLASSES: dict[str, FmuModel] = {
                 _param("gain", 0.3, "degC/%", "cooling per % of valve opening"),
                 _param("tau", 40.0, "s", "time constant"),
                 _param("dead_time", 10.0, "s", "transport delay (whole steps, at most 16)"),
-                FmuVariable(
-                    "delay_line",
-                    "local",
-                    (0.0,) * 17,
-                    initial="exact",
-                    unit="%",
-                    description="the valve openings of the last 17 steps",
-                ),
-                FmuVariable(
-                    "v_delayed",
-                    "local",
-                    0.0,
-                    initial="exact",
-                    unit="%",
-                    description="the opening whose water reaches the exchanger",
-                ),
+                *_delay_line("v_delayed", "the opening whose water reaches the exchanger"),
             ),
         ),
         _zoo(

@@ -13,10 +13,8 @@ from typing import Any
 from esn_fmu.cli.flags import add_run_arguments
 from esn_fmu.cli.options import build_run_config
 from esn_fmu.cli.output import EXIT_OK, say
-from esn_fmu.commissioning import commissioned
+from esn_fmu.commissioning import commission_run
 from esn_fmu.errors import ConfigError
-from esn_fmu.plants import open_plant
-from esn_fmu.references import reference_region
 from esn_fmu.storage import is_uri
 
 from ..commissioning import write_identification
@@ -47,12 +45,7 @@ def main(args: argparse.Namespace) -> int:
     if out.exists() and not args.overwrite:
         raise ConfigError(f"{out} already exists; pass --overwrite to replace it")
     config = replace(config, plant=replace(config.fmu, commissioning="on"))
-    region = reference_region(config)
-    plant = open_plant(config.fmu, region=region)
-    try:
-        done = commissioned(config, plant, region)
-    finally:
-        plant.close()
+    done = commission_run(config, log=False)  # said below
     if out.exists():  # --overwrite, and the experiment succeeded: only now is anything removed
         import shutil
 

@@ -13,11 +13,6 @@ static void zoo_derivatives(ModelInstance *m, double *dx) {
 static void zoo_outputs(ModelInstance *m) { m->r[OFF_y] = m->r[OFF_T]; }
 int model_do_step(ModelInstance *m, double t, double h) {
     (void)t;
-    double *r = m->r, *line = &r[OFF_delay_line];
-    int n = (int)floor(r[OFF_dead_time] / h + 0.5);
-    if (n < 0 || n > 16) return MODEL_ERROR;
-    long k = m->steps;
-    line[k % 17] = clamp(r[OFF_u], 0.0, 100.0);
-    r[OFF_u_delayed] = k >= n ? line[(k - n) % 17] : 0.0;
-    return zoo_integrate(m, h);
+    int status = zoo_delay(m, h, OFF_u, OFF_delay_line, OFF_u_delayed, m->r[OFF_dead_time]);
+    return status == MODEL_OK ? zoo_integrate(m, h) : status;
 }

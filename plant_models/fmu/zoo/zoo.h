@@ -40,4 +40,18 @@ static int zoo_integrate(ModelInstance *m, double h) {
 
 static double clamp(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
+/* A transport delay of whole communication steps (the furnace's, the cooler's): the input at r[input]
+ * (clamped to [0, 100] %) joins a line of the last 17 steps' inputs at r[line]; the one of `dead_time`
+ * ago (at most 16 steps) goes to r[delayed], 0 before it arrives. MODEL_ERROR for a longer delay. */
+static inline int zoo_delay(ModelInstance *m, double h, size_t input, size_t line, size_t delayed,
+                            double dead_time) {
+    double *r = m->r, *past = &r[line];
+    int n = (int)floor(dead_time / h + 0.5);
+    if (n < 0 || n > 16) return MODEL_ERROR;
+    long k = m->steps;
+    past[k % 17] = clamp(r[input], 0.0, 100.0);
+    r[delayed] = k >= n ? past[(k - n) % 17] : 0.0;
+    return MODEL_OK;
+}
+
 #endif
