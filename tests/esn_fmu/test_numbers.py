@@ -34,6 +34,11 @@ def _digest(config: RunConfig, seeds=range(3)) -> str:
     return digest.hexdigest()
 
 
+def _paper(model: str, version: int, **options) -> FmuPlantConfig:
+    """The catalogue's FMU with the paper's settings (commissioning off)."""
+    return FmuPlantConfig(path=build_fmu(model, version), commissioning="off", **options)
+
+
 CASES = {
     "paper plant, ESN+FB, tracking": (
         lambda: RunConfig(method="esn+fb", reference=TRACKING, steps=400),
@@ -47,12 +52,7 @@ CASES = {
         lambda: RunConfig(
             method="esn+fb",
             steps=300,
-            plant=FmuPlantConfig(
-                path=build_fmu("typed_plant", 2),
-                interface="cs",
-                record=("count", "positive"),
-                commissioning="off",
-            ),
+            plant=_paper("typed_plant", 2, interface="cs", record=("count", "positive")),
         ),
         "37b5cb2ee0d943b0f0c8c9dd3029d35e77942f8829734cf05922e87f27b3079d",
     ),
@@ -60,9 +60,7 @@ CASES = {
         lambda: RunConfig(
             method="esn+fb",
             steps=200,
-            plant=FmuPlantConfig(
-                path=build_fmu("overflow_tank", 3), interface="me", commissioning="off"
-            ),
+            plant=_paper("overflow_tank", 3, interface="me"),
         ),
         "5646e280168093d93100b8be412266668465331709bb7cd1c6b1eab05c70c758",
     ),
@@ -70,12 +68,7 @@ CASES = {
         lambda: RunConfig(
             method="fb",
             steps=200,
-            plant=FmuPlantConfig(
-                path=build_fmu("room_heater", 2),
-                scaling="identify",
-                interface="cs",
-                commissioning="off",
-            ),
+            plant=_paper("room_heater", 2, scaling="identify", interface="cs"),
         ),
         "400586bc5cbbfb7d000e19bbbef94537ec3758ddb8b977aa07cbd19c74f95688",
     ),
@@ -93,12 +86,7 @@ CASES = {
             method="esn+fb",
             steps=300,
             reference=Step(level=(14.0, 11.0)),
-            plant=FmuPlantConfig(
-                path=build_fmu("quadruple_tank", 2),
-                inputs=("v1", "v2"),
-                outputs=("h1", "h2"),
-                commissioning="off",
-            ),
+            plant=_paper("quadruple_tank", 2, inputs=("v1", "v2"), outputs=("h1", "h2")),
         ),
         "7462e241cc41549fe9b33e4ece05cb6f994a39bb4e9da300c0b27332e86d4471",
     ),
