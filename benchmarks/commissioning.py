@@ -4,7 +4,8 @@
 Every run is what a user types with nothing but the FMU, its inputs and outputs and the
 reference.  The plants: the zoo (``plant_models.fmus.ZOO``, step and tracking), the classes tool
 exports are full of (``CLASSES``: a cooler with a negative gain, a transport delay and an
-off-rest start; a lightly damped mass), and the MIMO zoo (``MIMO_ZOO``, each output stepped).
+off-rest start; a lightly damped mass; a 2 x 2 blend declaring only its outputs' units), and
+the MIMO zoo (``MIMO_ZOO``, each output stepped).
 Per run, over seeds: the median seed's transient MAE (the first 20 % of the steps) and final MAE
 (the last 20 %) in % of the region the run visits (:func:`esn_fmu.scoring.seed_errors`; for the
 MIMO plants each output's mean |e| in % of its step), and the diverged or run-away seeds.  The
@@ -47,7 +48,10 @@ MIMO_LEVELS = {
     "two_zone": (300.0, 296.0),
     "mixing_tank": (1.2, 55.0),
     "quadruple_tank_nmp": (14.0, 12.0),
+    "blend": (1.2, 55.0),
 }
+MODEL_OF = {"blend": "mixing_tank"}
+"""The MIMO plant each FMU is (the blend is the mixing tank declaring only its outputs' units)."""
 BEGIN, END = "<!-- commissioning table -->", "<!-- end of the commissioning table -->"
 
 
@@ -81,7 +85,7 @@ def siso_row(name: str, task: str, mode: str, seeds: int, steps: int, work: Path
 
 
 def mimo_row(name: str, mode: str, seeds: int, steps: int, work: Path) -> dict:
-    model = mimo_model(name)
+    model = mimo_model(MODEL_OF.get(name, name))
     levels = MIMO_LEVELS[name]
     fmu = FmuPlantConfig(
         path=build_fmu(name, 2),
@@ -165,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        for name in (*ZOO, *CLASSES):
+        for name in (*ZOO, *(n for n in CLASSES if n not in MODEL_OF)):
             for task in ("step", "tracking"):
                 for mode in ("off", "auto"):
                     rows.append(siso_row(name, task, mode, args.seeds, args.steps, work))
@@ -173,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
                     print(
                         f"{name} {task} {mode}: {r['transient']:.3g} / {r['final']:.3g}", flush=True
                     )
-        for name in MIMO_ZOO:
+        for name in (*MIMO_ZOO, *MODEL_OF):
             for mode in ("off", "auto"):
                 rows.append(mimo_row(name, mode, args.seeds, args.steps, work))
                 r = rows[-1]

@@ -74,6 +74,8 @@ __all__ = [
     "SAMPLES_PER_LAG",
     "STEP_FACTORS",
     "TAU_C_SAMPLES",
+    "PAIRING_RGA",
+    "rga_pairing",
 ]
 
 SAMPLES_PER_LAG = 3.0
@@ -90,6 +92,10 @@ PROPORTIONAL = 0.1
 """The share of SIMC's proportional gain ``K_c`` the law's ``K_D`` gets (ours, calibrated on the
 zoo: with all of it the tracking tasks end 1.5 to 5 times further off; the ESN's feedforward
 gives the fast part of the response, and ``K_D`` acts on the noisy measurement)."""
+
+PAIRING_RGA = (0.67, 1.5)
+"""A pairing of inputs with outputs is used where each pair's relative gain lies in this range
+(ours, from Bristol's rule: near 1, never negative); else the static decoupler."""
 
 TAU_C_SAMPLES = 2.0
 """SIMC's closed-loop time constant is at least this many samples (ours: the sensor noise and
@@ -195,7 +201,13 @@ class Commissioning:
         chosen = (
             f"K_P {s.k_p:.3g}, K_D {s.k_d:.3g}, sample period x{s.step_factor:g}"
             + (f", output map of {', '.join(flips)} flipped (negative gain)" if flips else "")
-            + (", a decoupling gain matrix" if s.gain_p is not None else "")
+            + (
+                ""
+                if s.gain_p is None
+                else ", inputs paired with outputs by relative gain"
+                if s.rules.get("gain_matrix", "").startswith("the pairing")
+                else ", a static decoupler"
+            )
         )
         return f"commissioning ({self.plant_steps} open-loop steps): {found}; chose {chosen}"
 
@@ -369,18 +381,34 @@ def _mimo_settings(
             "the outputs apart"
         )
     decoupler = np.linalg.inv(gain)
-    rga = gain * decoupler.T
-    rules["gain_matrix"] = "the inverse of the steady-state gain matrix (a static decoupler)"
+    rga = gain * decoupler.T  # (p, m): output j's relative gain to input i
     notes.append(
         "relative gain array " + "; ".join(", ".join(f"{v:.3g}" for v in row) for row in rga)
     )
-    slowest = max(
-        (models[j][i] for j in range(p) for i in range(m) if models[j][i].responds),
-        key=lambda mo: mo.lag,
-    )
+    pairing = rga_pairing(rga)
+    if pairing is None:
+        matrix = decoupler
+        loops = [models[j][i] for j in range(p) for i in range(m) if models[j][i].responds]
+        rules["gain_matrix"] = (
+            "the inverse of the steady-state gain matrix (a static decoupler: no pairing's "
+            f"relative gains all lie in [{PAIRING_RGA[0]:g}, {PAIRING_RGA[1]:g}])"
+        )
+    else:  # each input on its paired output, by the inverse of that pair's gain
+        matrix = np.zeros((m, p))
+        for i, j in enumerate(pairing):
+            matrix[i, j] = 1.0 / gain[j, i]
+        loops = [models[j][i] for i, j in enumerate(pairing)]
+        rules["gain_matrix"] = (
+            f"the pairing by relative gain (Bristol: each in [{PAIRING_RGA[0]:g}, "
+            f"{PAIRING_RGA[1]:g}], the nearest 1), each loop by the inverse of its pair's gain"
+        )
+        notes.append(
+            "paired " + ", ".join(f"input {i} with output {j}" for i, j in enumerate(pairing))
+        )
+    slowest = max(loops, key=lambda mo: mo.lag)
     k_p, k_d, rule = simc_gains(replace(slowest, integrating=False), 1.0, h_run)
-    rules["gains"] = rule + " on the decoupled (unit-gain) loops, the slowest pair's dynamics"
-    rows = tuple(tuple(float(v) for v in row) for row in decoupler)
+    rules["gains"] = rule + " on the unit-gain loops, the slowest pair's dynamics"
+    rows = tuple(tuple(float(v) for v in row) for row in matrix)
     lo, hi = NORMALISED_INPUT
     return (
         Settings(
@@ -389,6 +417,23 @@ def _mimo_settings(
         ),
         gain,
     )  # fmt: skip
+
+
+def rga_pairing(rga: np.ndarray) -> tuple[int, ...] | None:
+    """The pairing of inputs with outputs (``pairing[i]``: input ``i``'s output) whose relative
+    gains all lie in :data:`PAIRING_RGA`, the one nearest 1 (the sum of ``|log λ|``); ``None``
+    if none does."""
+    import itertools
+
+    p, m = rga.shape
+    best, score = None, math.inf
+    for perm in itertools.permutations(range(p), m):
+        values = [rga[j, i] for i, j in enumerate(perm)]
+        if all(PAIRING_RGA[0] <= v <= PAIRING_RGA[1] for v in values):
+            total = sum(abs(math.log(v)) for v in values)
+            if total < score:
+                best, score = tuple(perm), total
+    return best
 
 
 # -- 4. the whole of it ----------------------------------------------------------------------------

@@ -937,21 +937,23 @@ _MIMO_SOURCES = {"quadruple_tank_nmp": "quadruple_tank"}
 """The MIMO plants that share another's C source (their parameters differ)."""
 
 
-def _mimo_fmu(model: MimoModel) -> FmuModel:
+def _mimo_fmu(model: MimoModel, name: str | None = None, *, outputs: bool = True) -> FmuModel:
     """A MIMO plant of :mod:`plant_models.mimo` as an FMU of the zoo: its inputs, outputs, states
     (with their derivatives, for model exchange), parameters and CS substeps, each declared as the
-    model declares it."""
+    model declares it (``outputs=False``: the outputs declare their unit only, as many exports
+    do); ``name``: another name for the FMU (its source stays the model's)."""
 
     def signal(s: MimoSignal, causality: str) -> FmuVariable:
+        declared = outputs or causality == "input"
         return FmuVariable(
             s.name,
             causality,
             s.start,
             initial=None if causality == "input" else "calculated",
             unit=s.unit,
-            min=s.min,
-            max=s.max,
-            nominal=s.nominal,
+            min=s.min if declared else None,
+            max=s.max if declared else None,
+            nominal=s.nominal if declared else None,
             description=s.description,
         )
 
@@ -979,7 +981,7 @@ def _mimo_fmu(model: MimoModel) -> FmuModel:
             )
         )
     return FmuModel(
-        name=model.name,
+        name=name or model.name,
         description=model.description,
         source=f"{_MIMO_SOURCES.get(model.name, model.name)}.c",
         folder="zoo",
@@ -1001,6 +1003,10 @@ MIMO_ZOO: dict[str, FmuModel] = {name: _mimo_fmu(m) for name, m in MIMO_MODELS.i
 """The plants with several inputs and outputs (:data:`plant_models.mimo.MIMO_MODELS`) as FMUs:
 co-simulation and model exchange, engineering units, declared ranges, a DefaultExperiment."""
 MODELS.update(MIMO_ZOO)
+CLASSES["blend"] = _mimo_fmu(MIMO_MODELS["mixing_tank"], "blend", outputs=False)
+"""A 2 x 2 blend whose cold valve lowers the temperature (a negative coupling), its outputs
+declaring only their units: the mixing tank as such an export."""
+MODELS["blend"] = CLASSES["blend"]
 
 
 def variants() -> list[tuple[str, int, str | None]]:

@@ -17,7 +17,7 @@ from esn_fmu.commissioning import commission_run
 from esn_fmu.errors import ConfigError
 from esn_fmu.storage import is_uri
 
-from ..commissioning import write_identification
+from ..identify_report import write_identification
 
 
 def add_parser(sub: Any) -> None:

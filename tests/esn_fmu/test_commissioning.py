@@ -52,6 +52,17 @@ def test_an_inverse_response_doubles_the_closed_loop_time_constant():
     assert inverse[0] < plain[0] and inverse[2].endswith("detuned for an inverse response")
 
 
+def test_inputs_are_paired_by_relative_gain_where_each_is_near_one_else_decoupled():
+    """Bristol's rule: the quadruple tank's diagonal (1.4), its non-minimum-phase phase's
+    off-diagonal would be 1.64 (outside [0.67, 1.5]: a static decoupler), the blend's 0.5 none."""
+    from esn_fmu.commissioning import rga_pairing
+
+    assert rga_pairing(np.array([[1.4, -0.4], [-0.4, 1.4]])) == (0, 1)
+    assert rga_pairing(np.array([[0.1, 0.9], [0.9, 0.1]])) == (1, 0)
+    assert rga_pairing(np.array([[-0.64, 1.64], [1.64, -0.64]])) is None
+    assert rga_pairing(np.full((2, 2), 0.5)) is None
+
+
 def test_the_sample_period_gives_the_slowest_lag_about_three_samples():
     assert step_factor([10.0], 1.0) == 4.0  # 2.5 samples; 2 would give 5
     assert step_factor([1.0, 0.2], 1.0) == 0.5  # the slowest pair decides

@@ -189,3 +189,11 @@ def test_most_modules_have_a_test_file_of_their_name_that_imports_them():
     mirrored = [p for p in modules if (lambda m, t: t.is_file() and _imports(t, m))(*_mirrors(p))]
     missing = sorted(_mirrors(p)[0] for p in modules if p not in mirrored)
     assert len(mirrored) >= 0.8 * len(modules), f"{len(mirrored)} of {len(modules)}: {missing}"
+
+
+def test_no_two_test_files_share_a_name():
+    """The tests are imported by their file's name (no packages): two test_x.py in two folders
+    stop the whole collection."""
+    tests = Path(__file__).resolve().parents[1]
+    names = [p.name for p in tests.rglob("test_*.py")]
+    assert sorted({n for n in names if names.count(n) > 1}) == []

@@ -1,4 +1,4 @@
-"""``esn-fmu identify`` and ``esn-fmu plot`` as a user calls them (analysis.commissioning,
+"""``esn-fmu identify`` and ``esn-fmu plot`` as a user calls them (analysis.identify_report,
 analysis.figures.plot_run): what they write, and that the study file identify writes runs."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import json
 import pytest
 from PIL import Image
 
-from analysis.commissioning import FIGURE, MODEL, STUDY, plot_experiment, write_identification
+from analysis.identify_report import FIGURE, MODEL, STUDY, plot_experiment, write_identification
 from esn_fmu import FmuPlantConfig, RunConfig, Step, read_manifest
 from esn_fmu.commissioning import commission_run
 from plant_models.fmus import build_fmu
