@@ -287,16 +287,13 @@ def choose_settings(
     models: Sequence[Sequence[PairModel]],
     maps: tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
     h: float,
-    rest_outputs: np.ndarray,
-    rest_inputs: np.ndarray,
-    region: Sequence[tuple[float, float]] | None,
 ) -> tuple[Settings, np.ndarray]:
     """The settings from the models (``models[j][i]``), the maps between the plant's units and
-    the controller's (``maps``: the inputs' and the outputs' scale and offset), the FMU's step
-    ``h``, where the plant rests, and the region the reference visits (plant units, one pair per
-    output; ``None`` on the normalised range). Returns the settings and the normalised gains
-    ``(p, m)`` (a flipped output's made positive)."""
-    (s_u, o_u), (s_y, o_y) = maps
+    the controller's (``maps``: the inputs' and the outputs' scale and offset) and the FMU's step
+    ``h`` (TESN's prior the middle of the normalised range: :func:`prior_for` knows better where
+    the reference's region is known).  Returns the settings and the normalised gains ``(p, m)``
+    (a flipped output's made positive)."""
+    (s_u, _), (s_y, _) = maps
     p, m = len(models), len(models[0])
     flat = [models[j][i] for j in range(p) for i in range(m)]
     responding = [mo for mo in flat if mo.responds]
@@ -323,11 +320,7 @@ def choose_settings(
         peak = abs(model.peak_gain * s_y[0] * s_u[0])
         k_p, k_d, rules["gains"] = simc_gains(model, max(abs(k), peak), h_run)
         gain = gain * sign
-        y0, u0 = float(rest_outputs[0]), float(rest_inputs[0])
-        visited = None if region is None else (min(region[0][0], y0), max(region[0][1], y0))
-        holds = (lambda y: u0 + (y - y0) / model.gain) if not model.integrating else None
-        mean, std = prior_for(holds, (float(s_u[0]), float(o_u[0])), visited)
-        rules["prior"] = "the inputs the region the run visits asks for, by the measured gain"
+        mean, std = prior_for(None, (1.0, 0.0), None)
         if model.inverse_response:
             notes.append("an inverse response (a non-minimum-phase zero): the gains are detuned")
         return (
@@ -496,10 +489,7 @@ def commission(
             scale = (n1 - n0) / (reach[1] - reach[0])
             output_map = (scale, n0 - scale * reach[0])
             out_map = (np.array([output_map[0]]), np.array([output_map[1]]))
-    settings, gain = choose_settings(
-        models, (in_map, out_map), cfg.step_size, np.asarray(centre[1]), np.asarray(centre[0]),
-        region,
-    )  # fmt: skip
+    settings, gain = choose_settings(models, (in_map, out_map), cfg.step_size)
     if siso and not model.integrating and region is not None:
         u_c, y_c = centre[0][0], centre[1][0]
         y0 = float(data.rest[0])
@@ -509,13 +499,15 @@ def commission(
 
         visited = (min(region[0][0], y0), max(region[0][1], y0))
         mean, std = prior_for(holds, (float(in_map[0][0]), float(in_map[1][0])), visited)
-        settings = replace(settings, prior_mean=mean, prior_std=std)
+        rules = {**settings.rules, "prior": "the inputs the run's region asks for, by the gain"}
+        settings = replace(settings, prior_mean=mean, prior_std=std, rules=rules)
     if output_map is not None:
-        settings = replace(settings, output_map=(output_map,))
-        settings.rules["output_map"] = (
-            "where the output settles with the actuator at each end of its range, onto the "
-            "normalised range (a reference defined on it)"
-        )
+        rules = {
+            **settings.rules,
+            "output_map": "where the output settles with the actuator at each end of its range, "
+            "onto the normalised range (a reference defined on it)",
+        }
+        settings = replace(settings, output_map=(output_map,), rules=rules)
     elif region is not None:
         settings = _with_reach_notes(settings, models, centre, ranges, region, cfg.outputs)
     return Commissioning(tuple(cfg.inputs), tuple(cfg.outputs), data, models, gain, settings)
