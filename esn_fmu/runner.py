@@ -171,17 +171,35 @@ class _ProbeTask:
             return self.probe(archive)
 
 
-def _probe_excites(plan: RunPlan) -> bool:
-    """Whether probing the run's FMU steps it (an open-loop excitation: ``identify``, and
-    ``visited`` for a reference on the normalised range), so an isolated run probes it in a
-    worker process (one process start, about a second; making and initialising one instance
-    alone is left in this process, as before)."""
+def _probe_excites(plan: RunPlan, archive: Any) -> bool:
+    """Whether probing the run's FMU steps it (commissioning's experiment; an open-loop
+    excitation: ``identify``, and ``visited`` for a reference on the normalised range), so an
+    isolated run probes it in a worker process (one process start, about a second; making and
+    initialising one instance alone is left in this process, as before)."""
     fmu = plan.config.fmu
-    if fmu.commissioning != "off":
+    if fmu.commissioning == "on" or (fmu.commissioning == "auto" and _ranged(fmu, archive)):
         return True
     if fmu.is_scaled:
         return False
     return fmu.scaling == "identify" or (fmu.scaling == "visited" and plan.region is None)
+
+
+def _ranged(fmu: "FmuPlantConfig", archive: Any) -> bool:
+    """Whether every input of ``fmu`` has a range, given or declared (what ``auto``
+    commissions); an input it cannot name is left to the probe to refuse."""
+    from .fmu.resolution import signal_variables, with_declared_range
+
+    try:
+        ranged = with_declared_range(
+            fmu, archive.name, signal_variables(archive, fmu.inputs, "input")
+        )
+    except ConfigError:
+        return True  # the probe says what is wrong, in a worker process of its own
+    return all(
+        ranged.element(b, i) is not None
+        for b in ("input_min", "input_max")
+        for i in range(len(fmu.inputs))
+    )
 
 
 def _probe_fmu(plan: RunPlan) -> tuple[Any, _Found]:
@@ -193,11 +211,11 @@ def _probe_fmu(plan: RunPlan) -> tuple[Any, _Found]:
     from .fmu import open_fmu
 
     options = plan.options
-    isolated = _probe_excites(plan) and (
-        options.in_workers(True) or not isinstance(options.executor, str)
-    )
     archive = open_fmu(plan.config.fmu.path)
     try:
+        isolated = _probe_excites(plan, archive) and (
+            options.in_workers(True) or not isinstance(options.executor, str)
+        )
         if isolated:
             task = _ProbeTask.of(plan, _worker_description(archive, plan.config.fmu))
             found = run_isolated(task, f"FMU {archive.name}: opening, initialising and scaling it")
@@ -211,10 +229,15 @@ def _probe_fmu(plan: RunPlan) -> tuple[Any, _Found]:
 
 def _worker_description(archive: Any, fmu: "FmuPlantConfig") -> Any:
     """What a worker process needs of ``archive``'s model description for a run of ``fmu``
-    (:func:`esn_fmu.fmu.archive.parsed_description`), parsed here once."""
+    (:func:`esn_fmu.fmu.archive.parsed_description`), parsed here once; ``None`` if ``fmu``
+    names a variable the FMU lacks (the worker then reads the whole description, to refuse the
+    name with its close matches)."""
     from .fmu.archive import parsed_description
 
     names = [*fmu.inputs, *fmu.outputs, *(n for n, _ in fmu.parameters), *fmu.record]
+    known = {v.name for v in archive.model_description.modelVariables}
+    if any(name not in known and name.split("[", 1)[0] not in known for name in names):
+        return None
     return parsed_description(archive, names)
 
 
