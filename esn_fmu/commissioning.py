@@ -57,6 +57,7 @@ from .scaling import NORMALISED_INPUT, NORMALISED_OUTPUT
 if TYPE_CHECKING:  # pragma: no cover
     from .config import RunConfig
     from .fmu.plant import FmuPlant
+    from .plant_config import FmuPlantConfig
 
 logger = logging.getLogger(__name__)
 
@@ -69,6 +70,7 @@ __all__ = [
     "commissioned",
     "commission_run",
     "commissioned_once",
+    "actuator_spans",
     "Commissioned",
     "STEP_SHARE",
     "SAMPLES_PER_LAG",
@@ -432,6 +434,17 @@ def rga_pairing(rga: np.ndarray) -> tuple[int, ...] | None:
 # -- 4. the whole of it ----------------------------------------------------------------------------
 
 
+def actuator_spans(cfg: "FmuPlantConfig") -> list[tuple[float, float] | None]:
+    """Each input's physical range ``(min, max)`` in its units, given or (resolved) declared;
+    ``None`` for one with an open side: what commissioning needs to step it."""
+    spans: list[tuple[float, float] | None] = []
+    for i in range(len(cfg.inputs)):
+        low, high = cfg.element("input_min", i), cfg.element("input_max", i)
+        finite = low is not None and high is not None and math.isfinite(low) and math.isfinite(high)
+        spans.append((float(low), float(high)) if finite else None)
+    return spans
+
+
 def commission(
     plant: "FmuPlant",
     run_steps: int,
@@ -449,16 +462,16 @@ def commission(
 
     cfg = plant.config
     resolution = plant.resolution
-    ranges = []
+    spans = actuator_spans(cfg)
     for i, name in enumerate(cfg.inputs):
-        low, high = cfg.element("input_min", i), cfg.element("input_max", i)
-        if low is None or high is None or not (math.isfinite(low) and math.isfinite(high)):
+        if spans[i] is None:
+            low, high = cfg.element("input_min", i), cfg.element("input_max", i)
             raise FmuConfigError(
                 f"FMU {plant.archive.name}: commissioning steps the input {name!r} across a "
                 f"share of its range, but its range is open (min={low}, max={high}): give "
                 "--input-min and --input-max (the actuator's physical limits)"
             )
-        ranges.append((float(low), float(high)))
+    ranges = [span for span in spans if span is not None]
     rests = [float(v) for v in resolution.rest_inputs(cfg)]
     hold = hold_steps(run_steps)
     data = run_experiment(resolution.experiment, rests, ranges, hold, cfg.step_size)

@@ -20,7 +20,7 @@ import numpy as np
 
 from ._version import __version__
 from .chunk import RUNAWAY, Progress, summary_window
-from .commissioning import Commissioned, commissioned
+from .commissioning import Commissioned, actuator_spans, commissioned
 from .config import RunConfig
 from .errors import ConfigError, EsnFmuError, OutputError, RunError
 from .logs import (
@@ -195,11 +195,7 @@ def _ranged(fmu: "FmuPlantConfig", archive: Any) -> bool:
         )
     except ConfigError:
         return True  # the probe says what is wrong, in a worker process of its own
-    return all(
-        ranged.element(b, i) is not None
-        for b in ("input_min", "input_max")
-        for i in range(len(fmu.inputs))
-    )
+    return None not in actuator_spans(ranged)
 
 
 def _probe_fmu(plan: RunPlan) -> tuple[Any, _Found]:
