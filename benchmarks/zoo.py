@@ -12,9 +12,11 @@ region the run visits (the step's height from rest, the tracking signal's range:
 seed's 100-step moving-average |e| stays below 5 % of it), and the diverged seeds, each with a
 95 % seed-bootstrap interval.
 
-Then, per plant and task, ``tune`` (ESN+FB, ``--tune-trials`` trials of ``--tune-seeds`` seeds
-that are not the benchmark's) and its best configuration on the benchmark's seeds; that the
-study file reproduces the study's best score is checked; the hand-picked flags where any remain.
+Then, per plant and task, ESN+FB commissioned (``--commissioning on``: docs/commissioning.md),
+``tune`` restarting from it (ESN+FB, ``--tune-trials`` trials of ``--tune-seeds`` seeds that are
+not the benchmark's, trial 0 the commissioned configuration) and its best configuration on the
+benchmark's seeds; that the study file reproduces the study's best score is checked; the
+hand-picked flags where any remain.
 
 Writes ``docs/zoo.md`` (the tables, the target checks and the notes), ``docs/zoo/<plant>.png``
 (one figure per plant: seed mean and band of y against the reference, as the paper draws
@@ -155,13 +157,14 @@ def summarise(seeds: pd.DataFrame, rng: np.random.Generator) -> dict[str, float]
     return out
 
 
-COLUMNS = (*METHODS, "esn+fb (tuned)")
-"""The figure's columns: every method out of the box, and ESN+FB as tune left it."""
+COLUMNS = (*METHODS, "esn+fb (commissioned)", "esn+fb (tuned)")
+"""The figure's columns: every method with the paper's settings, and ESN+FB commissioned and as
+tune left it."""
 
 
 def draw(plant: str, runs: dict[tuple[str, str], Path], out: Path) -> Path:
-    """One figure per plant: rows step / tracking, one column per method out of the box and one
-    for ESN+FB tuned (seed mean and band, as the paper)."""
+    """One figure per plant: rows step / tracking, one column per method with the paper's
+    settings, one for ESN+FB commissioned and one tuned (seed mean and band, as the paper)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -253,7 +256,7 @@ def write_markdown(
         f"20 %; settling: the first step after which the seed's {SMOOTHING}-step moving-average "
         f"|e| stays below {SETTLED:.0%} of the region (never: it does not within the run).",
         "",
-        "## Every method out of the box",
+        "## Every method with the paper's settings",
         "",
         "| plant | task | method | transient MAE % | final MAE % | settling step | diverged |",
         "| --- | --- | --- | --- | --- | --- | --- |",
@@ -265,18 +268,21 @@ def write_markdown(
             f"{fmt(row, 'diverged')} |"
         )
     esnfb = table[table["method"].str.startswith("esn+fb")]
-    n_default = n_tuned = n_pairs = 0
+    n_default = n_commissioned = n_tuned = n_pairs = 0
     lines += [
         "",
-        "## ESN+FB: out of the box, tuned, and by hand",
+        "## ESN+FB: the paper's settings, commissioned, tuned, and by hand",
         "",
         f"The target: ESN+FB's median final MAE ≤ {TARGET_FINAL:g} % and ≤ "
-        f"{TARGET_DIVERGED:.0%} of the seeds diverged.  Per plant and task: the default "
-        f"(nothing but the FMU and the reference); `esn-fmu tune` (ESN+FB, {args.tune_trials} "
-        f"trials of {args.tune_seeds} seeds {TUNE_SEEDS_FROM}.. that the benchmark does not "
-        "use, the study's best configuration then run on the benchmark's seeds); and the flags "
-        "picked by hand before `tune` existed, where any were needed.  *reproduced*: `esn-fmu "
-        "run --config best.toml` on the study's seeds scores exactly the study's best.",
+        f"{TARGET_DIVERGED:.0%} of the seeds diverged.  Per plant and task: the paper's "
+        "settings (nothing but the FMU and the reference, `--commissioning off`); commissioned "
+        "(the same, commissioning on: [commissioning.md](commissioning.md)); `esn-fmu tune` "
+        f"restarting from the commissioned settings (ESN+FB, {args.tune_trials} trials of "
+        f"{args.tune_seeds} seeds {TUNE_SEEDS_FROM}.. that the benchmark does not use, trial 0 "
+        "the commissioned configuration, the P-D gains searched two decades around it; the "
+        "study's best configuration then run on the benchmark's seeds); and the flags picked by "
+        "hand before `tune` existed, where any were needed.  *reproduced*: `esn-fmu run "
+        "--config best.toml` on the study's seeds scores exactly the study's best.",
         "",
         "| plant | task | ESN+FB | settings | transient MAE % | final MAE % | diverged | target |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -284,13 +290,17 @@ def write_markdown(
     for (plant, task), group in esnfb.groupby(["plant", "task"], sort=False):
         n_pairs += 1
         for _, row in group.iterrows():
-            kind = {"esn+fb": "default", "esn+fb (tuned)": "tuned", "esn+fb (flags)": "by hand"}[
-                row["method"]
-            ]
+            kind = {
+                "esn+fb": "paper's settings",
+                "esn+fb (commissioned)": "commissioned",
+                "esn+fb (tuned)": "tuned",
+                "esn+fb (flags)": "by hand",
+            }[row["method"]]
             ok = _met(row, args.seeds)
-            n_default += kind == "default" and ok
+            n_default += kind == "paper's settings" and ok
+            n_commissioned += kind == "commissioned" and ok
             n_tuned += kind == "tuned" and ok
-            settings = "" if kind == "default" else f"`{row['flags']}`"
+            settings = f"`{row['flags']}`" if isinstance(row.get("flags"), str) else ""
             if kind == "tuned":
                 settings += (
                     f" (score {row['tune_score']:.3g} vs {row['tune_given']:.3g} as given; "
@@ -304,8 +314,9 @@ def write_markdown(
     tuned = table[table["method"] == "esn+fb (tuned)"]
     lines += [
         "",
-        f"**Out of the box: {n_default} of {n_pairs} pairs meet the target; tuned: {n_tuned} of "
-        f"{n_pairs}.**",
+        f"**With the paper's settings: {n_default} of {n_pairs} pairs meet the target; "
+        f"commissioned: {n_commissioned} of {n_pairs}; tuned from the commissioned settings: "
+        f"{n_tuned} of {n_pairs}.**",
     ]
     if len(tuned):
         lines += [
@@ -345,6 +356,14 @@ def _flags_of(params: dict[str, float], step: float) -> str:
     if "step_factor" in params:
         out.append(f"--step-size {step * params['step_factor']:g}")
     return " ".join(out)
+
+
+def _chosen(out: Path) -> str:
+    """What commissioning chose for a run, as the flags that would set it (run.json's record)."""
+    record = read_manifest(out)["commissioning"]
+    chosen = record["settings"]
+    step = chosen["step_factor"] * record["experiment"]["step_size"]
+    return f"--kp {chosen['k_p']:.3g} --kd {chosen['k_d']:.3g} --step-size {step:g}"
 
 
 def _tune_pair(fmu: FmuPlantConfig, plant: str, task: str, args, where: Path) -> dict:
@@ -422,6 +441,7 @@ def main(argv: list[str] | None = None) -> int:
         for plant in args.plants:
             # the paper's settings (commissioned runs: benchmarks/commissioning.py)
             fmu = FmuPlantConfig(path=build_fmu(plant, 2), commissioning="off")
+            commissioned = replace(fmu, commissioning="on")
             runs = {}
             for task in TASKS:
                 for method in METHODS:
@@ -434,8 +454,18 @@ def main(argv: list[str] | None = None) -> int:
                     )
                     measure(out, config, plant, task, method)
                     runs[(task, method)] = out
+                out = where / plant / f"{task}-esn+fb-commissioned"
+                config = RunConfig(
+                    method="esn+fb",
+                    plant=commissioned,
+                    reference=reference_for(plant, task),
+                    steps=args.steps,
+                )
+                measure(out, config, plant, task, "esn+fb (commissioned)")
+                rows[-1]["flags"] = _chosen(out)
+                runs[(task, "esn+fb (commissioned)")] = out
                 if args.tune_trials > 0:
-                    found = _tune_pair(fmu, plant, task, args, where)
+                    found = _tune_pair(commissioned, plant, task, args, where)
                     out = where / plant / f"{task}-esn+fb-tuned"
                     config = found.pop("config")
                     measure(out, config, plant, task, "esn+fb (tuned)", **found)
