@@ -243,6 +243,8 @@ class LocalLocation(Location):
         for name in names:
             (self.path / name).unlink(missing_ok=True)
             folders.update(p for p in (self.path / name).parents if self.path in p.parents)
+        if self.path.is_dir():  # and the folders left empty (a table a failed chunk began)
+            folders.update(p for p in self.path.rglob("*") if p.is_dir() and not p.is_symlink())
         for folder in sorted(folders, key=lambda p: len(p.parts), reverse=True):
             with contextlib.suppress(OSError):  # not empty: something esn-fmu did not write stays
                 folder.rmdir()

@@ -15,8 +15,9 @@ import pandas as pd
 import pytest
 
 from esn_fmu import ConfigError, RunConfig, read_log, read_manifest, read_seeds, run
-from esn_fmu.errors import DataError
+from esn_fmu.errors import DataError, RunError
 from esn_fmu.logs import part_path
+from fmu_files import failing
 from processes import alive, children, esn_fmu, wait_for
 
 # -- sizes: refused before anything is written or deleted ----------------------------------------
@@ -402,3 +403,15 @@ def test_an_unknown_toml_key_lists_the_seed_keys_too(run_cli, tmp_path):
     (tmp_path / "s.toml").write_text("seed = 3\n")
     result = run_cli("run --config s.toml --out r")
     assert "seed_start, seeds" in result.stderr
+
+
+def test_overwrite_replaces_a_run_whose_chunk_failed_leaving_a_table_folder_empty(tmp_path):
+    # the failed chunk began its controller table and wrote no part of it: --overwrite removes
+    # the empty folder with the rest (it used to stay, and creating the run died on it)
+    out = tmp_path / "r"
+    with pytest.raises(RunError, match="1 of 1 chunks failed"):
+        run(RunConfig(method="fb", steps=60, plant=failing(fail_step=25, fail_mode=1)), [0, 1], out)
+    assert (out / "controller").is_dir() and not any((out / "controller").iterdir())
+    run(RunConfig(method="fb", steps=60, plant=failing()), [0, 1], out, overwrite=True)
+    assert read_manifest(out)["status"] == "complete"
+    assert len(read_log(out)) == 2 * 60
