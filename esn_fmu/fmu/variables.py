@@ -110,6 +110,13 @@ def resolve(archive: Any, name: str, role: str) -> Mapped:
         lowered[n] for n in difflib.get_close_matches(name.lower(), list(lowered), n=5, cutoff=0.5)
     ]
     hint = f"; close matches: {', '.join(close)}" if close else ""
+    if role in ("input", "output"):  # what the FMU offers for the role, and how to name it
+        declared = [n for n, v in archive.variables.items() if v.causality == role]
+        hint += (
+            f"; its {role}s: {', '.join(declared)} (name one with --{role} NAME)"
+            if declared
+            else f"; it declares no {role}"
+        )
     raise FmuConfigError(f"FMU {archive.name} has no variable {name!r} for the {role}{hint}")
 
 

@@ -44,6 +44,17 @@ def test_a_name_that_is_no_variable_is_refused_helpfully(faulty, name, message):
         resolve(faulty, name, "input")
 
 
+def test_a_missing_signal_names_what_the_fmu_offers_for_its_role(faulty):
+    # a tool's export names its signals its own way (PythonFMU's tau, w[2]): the refusal of
+    # the default 'u' / 'y' lists the FMU's inputs or outputs and the flag that names one
+    with pytest.raises(FmuConfigError, match=r"its inputs: u \(name one with --input NAME\)"):
+        resolve(faulty, "torque", "input")
+    with pytest.raises(FmuConfigError, match=r"its outputs: y \(name one with --output NAME\)"):
+        resolve(faulty, "speed", "output")
+    with pytest.raises(FmuConfigError, match=r"for the parameter$"):
+        resolve(faulty, "gain", "parameter")
+
+
 def test_a_signal_must_be_a_float_of_its_role_and_an_element_of_an_array(faulty, typed):
     with pytest.raises(
         FmuConfigError, match="is an array of 2; name its element, u\\[0\\] ... u\\[1\\]"
