@@ -5,7 +5,9 @@ Every run is what a user types with nothing but the FMU, its inputs and outputs 
 reference.  The plants: the zoo (``plant_models.fmus.ZOO``, step and tracking), the classes tool
 exports are full of (``CLASSES``: a cooler with a negative gain, a transport delay and an
 off-rest start; a lightly damped mass; a 2 x 2 blend declaring only its outputs' units), and
-the MIMO zoo (``MIMO_ZOO``, each output stepped).
+the MIMO zoo (``MIMO_ZOO``, each output stepped), and plants exported by another tool (PythonFMU,
+``plant_models.exports``: no units, no ranges, the user giving the actuator's limits as
+``--input-min/--input-max``), with what commissioning found, or why it could not.
 Per run, over seeds: the median seed's transient MAE (the first 20 % of the steps) and final MAE
 (the last 20 %) in % of the region the run visits (:func:`esn_fmu.scoring.seed_errors`; for the
 MIMO plants each output's mean |e| in % of its step), and the diverged or run-away seeds.  The
@@ -13,7 +15,7 @@ tuned numbers are docs/zoo.md's (``tune``, 60 trials, the study's best on the sa
 Commissioning's own cost is its experiment's wall time against the commissioned run's.
 
 Writes ``docs/commissioning.md`` (from its template's marked tables) and
-``docs/commissioning/commissioning.csv``.
+``docs/commissioning/commissioning.csv`` (``third_party.csv``).
 
     python benchmarks/commissioning.py                    # 100 seeds, 3,000 steps
     python benchmarks/commissioning.py --seeds 10 --out /tmp/c
@@ -33,9 +35,11 @@ import pandas as pd
 
 from esn_fmu import TRACKING, FmuPlantConfig, RunConfig, Step, read_manifest, run
 from esn_fmu.commissioning import commission_run
+from esn_fmu.errors import EsnFmuError
 from esn_fmu.logs import read_log
 from esn_fmu.scoring import seed_errors
 from plant_models.fmus import CLASSES, MIMO_ZOO, ZOO, build_fmu
+from plant_models.exports import build_pythonfmu
 from plant_models.mimo import mimo_model
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -53,6 +57,75 @@ MIMO_LEVELS = {
 MODEL_OF = {"blend": "mixing_tank"}
 """The MIMO plant each FMU is (the blend is the mixing tank declaring only its outputs' units)."""
 BEGIN, END = "<!-- commissioning table -->", "<!-- end of the commissioning table -->"
+THIRD_BEGIN, THIRD_END = "<!-- third-party table -->", "<!-- end of the third-party table -->"
+THIRD_PARTY = {
+    "coupled_inertias": (dict(inputs="tau", outputs="w[2]", input_min=-10, input_max=10), 20.0),
+    "state_space": (dict(input_min=-1, input_max=1), 1.0),
+    "state_space --param A=-1": (dict(parameters={"A": -1.0}, input_min=-1, input_max=1), 0.5),
+    "noisy_room": (dict(inputs="P", outputs="T", input_min=0, input_max=2000), 293.15),
+}
+"""The PythonFMU plants: what a user gives (the FMU declares no limits) and the step level."""
+
+
+def _flags(given: dict) -> str:
+    """What :data:`THIRD_PARTY` gives, as the flags a user types."""
+    out = []
+    for key, value in given.items():
+        if key == "parameters":
+            out += [f"--param {k}={v:g}" for k, v in value.items()]
+        else:
+            out.append(f"--{key.rstrip('s').replace('_', '-')} {value}")
+    return " ".join(out)
+
+
+def third_party_row(label: str, mode: str, seeds: int, steps: int, work: Path) -> dict:
+    """One PythonFMU plant stepped to its level, commissioned or not: the errors, what
+    commissioning found and chose (its line), or the reason the run stopped."""
+    given, level = THIRD_PARTY[label]
+    fmu = FmuPlantConfig(path=build_pythonfmu(label.split()[0]), commissioning=mode, **given)
+    config = RunConfig(method="esn+fb", reference=Step(level=level), steps=steps, plant=fmu)
+    row = {"plant": label, "task": "step", "mode": mode, "found": "", "stopped": ""}
+    try:
+        done = commission_run(config, log=False) if mode != "off" else None
+        if done is not None:
+            row["found"] = done.found.line() if done.found is not None else done.skipped
+        out = work / f"third-{label.replace(' ', '_')}-{mode}"
+        summary = run(config, range(seeds), out, overwrite=True, progress=None)
+    except EsnFmuError as exc:  # what the user reads: the run says why
+        row["stopped"] = str(exc)
+        return row
+    errors = seed_errors(read_log(out, columns=["seed", "k", "y_ref", "y"]), steps)
+    row.update(
+        transient=float(errors["transient"].median()),
+        final=float(errors["final"].median()),
+        diverged=int(summary.n_diverged),
+        ran_away=int(summary.n_ran_away),
+    )
+    return row
+
+
+def third_party_table(rows: pd.DataFrame) -> str:
+    lines = [
+        "| plant (PythonFMU) | flags | paper's settings: transient / final % | commissioned: "
+        "transient / final % | what commissioning found and chose |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+
+    def result(r: pd.Series) -> str:
+        if r["stopped"]:
+            return f"stopped: {r['stopped']}"
+        return f"{r['transient']:.3g} / {r['final']:.3g}{_bad(r)}"
+
+    for label, group in rows.groupby("plant", sort=False):
+        off = group[group["mode"] == "off"].iloc[0]
+        on = group[group["mode"] == "auto"].iloc[0]
+        found = on["found"] or ""
+        lines.append(
+            f"| {label.split()[0]} | `{_flags(THIRD_PARTY[label][0])}` | {result(off)} | "
+            f"{result(on)} | "
+            f"{found.replace('|', '/')} |"
+        )
+    return "\n".join(lines)
 
 
 def siso_row(name: str, task: str, mode: str, seeds: int, steps: int, work: Path) -> dict:
@@ -158,6 +231,13 @@ def table(rows: pd.DataFrame, tuned: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+def _between(text: str, begin: str, end: str, body: str) -> str:
+    """``text`` with what lies between the markers ``begin`` and ``end`` replaced by ``body``."""
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{begin}\n{body}\n{end}{tail}"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=100)
@@ -182,20 +262,24 @@ def main(argv: list[str] | None = None) -> int:
                 rows.append(mimo_row(name, mode, args.seeds, args.steps, work))
                 r = rows[-1]
                 print(f"{name} {mode}: {r['transient']:.3g} / {r['final']:.3g}", flush=True)
-    frame = pd.DataFrame(rows)
+        third = []
+        for label in THIRD_PARTY:
+            for mode in ("off", "auto"):
+                third.append(third_party_row(label, mode, args.seeds, args.steps, work))
+                print(f"{label} {mode}: {third[-1]}", flush=True)
+    frame, third = pd.DataFrame(rows), pd.DataFrame(third)
     tuned = pd.read_csv(ROOT / "docs" / "zoo" / "zoo.csv")
     tuned = tuned[tuned["method"] == "esn+fb (tuned)"]
     (args.out / "commissioning").mkdir(parents=True, exist_ok=True)
     frame.to_csv(args.out / "commissioning" / "commissioning.csv", index=False)
+    third.to_csv(args.out / "commissioning" / "third_party.csv", index=False)
     page = args.out / "commissioning.md"
-    text = page.read_text()
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
     made = (
         f"Made by `python benchmarks/commissioning.py --seeds {args.seeds} --steps {args.steps}` "
         f"({(time.perf_counter() - started) / 60:.1f} minutes on the 2-core machine)."
     )
-    page.write_text(f"{head}{BEGIN}\n{made}\n\n{table(frame, tuned)}\n{END}{tail}")
+    text = _between(page.read_text(), BEGIN, END, f"{made}\n\n{table(frame, tuned)}")
+    page.write_text(_between(text, THIRD_BEGIN, THIRD_END, third_party_table(third)))
     print(f"wrote {page}")
     return 0
 

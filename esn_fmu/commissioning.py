@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any, Callable, NamedTuple, Sequence
 import numpy as np
 
 from .errors import FmuConfigError
-from .identification import PairModel
+from .identification import UNSTABLE, PairModel
 from .plants import open_plant
 from .references import checked_values, reference_region
 from .step_test import (
@@ -76,6 +76,7 @@ __all__ = [
     "SAMPLES_PER_LAG",
     "STEP_FACTORS",
     "TAU_C_SAMPLES",
+    "BELOW_RESONANCE",
     "PAIRING_RGA",
     "rga_pairing",
 ]
@@ -102,6 +103,13 @@ PAIRING_RGA = (0.67, 1.5)
 TAU_C_SAMPLES = 2.0
 """SIMC's closed-loop time constant is at least this many samples (ours: the sensor noise and
 the ESN share the loop)."""
+
+BELOW_RESONANCE = 0.5
+"""With a resonance of period ``P`` (:attr:`PairModel.ringing`), SIMC's ``τ_c`` is at least this
+times ``P``: the loop's bandwidth ``1/τ_c`` then stays below about a third of the resonance's
+frequency ``2π/P``, the rule of thumb for a lightly damped mode the controller does not model
+(ours, checked on a PythonFMU drive: at ``τ_c`` = 2 samples, a fifth of the period, the loop
+oscillates against the actuator's limits and ends 14 % off; at half the period, 0.02 %)."""
 
 
 @dataclass(frozen=True)
@@ -226,6 +234,8 @@ def _describe(model: PairModel) -> str:
         )
     flags = [n for n, on in (("inverse response", model.inverse_response),
                               ("overshoot", model.overshoot)) if on]  # fmt: skip
+    if model.ringing:
+        flags.append(f"rings with a period of {model.ringing:.3g} s")
     return text + (f" ({', '.join(flags)})" if flags else "")
 
 
@@ -264,11 +274,14 @@ def simc_gains(model: PairModel, gain: float, h: float) -> tuple[float, float, s
     :data:`TAU_C_SAMPLES`); first order plus delay ``K_c = τ / (k (τ_c + θ))``,
     ``τ_I = min(τ, 4 (τ_c + θ))``; integrating ``K_c = 1 / (k' (τ_c + θ))``,
     ``τ_I = 4 (τ_c + θ)``.  An inverse response doubles ``τ_c`` (its delay is already the time
-    the response takes to turn), an overshoot too."""
+    the response takes to turn), an overshoot too; a resonance keeps ``τ_c`` at least
+    :data:`BELOW_RESONANCE` of its period."""
     theta = model.dead_time
     tau_c = max(theta, 0.5 * lag_of(model, gain), TAU_C_SAMPLES * h)
     if model.inverse_response or model.overshoot:
         tau_c *= 2.0
+    slowed = BELOW_RESONANCE * model.ringing > tau_c
+    tau_c = max(tau_c, BELOW_RESONANCE * model.ringing)
     if model.integrating:
         k_c = 1.0 / (gain * (tau_c + theta))
         tau_i = 4.0 * (tau_c + theta)
@@ -282,6 +295,8 @@ def simc_gains(model: PairModel, gain: float, h: float) -> tuple[float, float, s
         rule += ", detuned for an inverse response"
     elif model.overshoot:
         rule += ", detuned for an overshoot"
+    if slowed:
+        rule += ", slowed below a resonance"
     return float(k_c * h / tau_i), float(PROPORTIONAL * k_c), rule
 
 
@@ -303,6 +318,14 @@ def choose_settings(
         raise FmuConfigError(
             "commissioning: no output responded to any input's steps: the plant cannot be "
             "controlled through these inputs"
+        )
+    unstable = [mo for mo in flat if mo.responds and mo.unstable]
+    if unstable:
+        raise FmuConfigError(
+            "commissioning: the plant is unstable in open loop (after an input's step its output "
+            f"ran away ever faster, its rate growing more than {UNSTABLE:g}-fold within a "
+            "quarter of the hold): SIMC's rules and the paper's controllers need a plant that is "
+            "stable or integrating; stabilise it first (an FMU parameter, an inner loop)"
         )
     gain = np.array([[models[j][i].gain * s_y[j] * s_u[i] for i in range(m)] for j in range(p)])
     notes: list[str] = []

@@ -12,13 +12,21 @@ the change it caused in each output, the plant's own drift taken away, to :func:
   ``k'`` from the slope of the hold's second half, ``θ`` where that line crosses zero (the lag
   and the delay together, as SIMC lumps them); and where it stops at a limit, a ramp that ends
   abruptly (from 63 % to 95 % of its change in less than :data:`ABRUPT` of the time a first-order
-  response takes, the level of a tank reaching its brim): ``k'`` from its steepest slope;
+  response takes, the level of a tank reaching its brim): ``k'`` from its steepest slope; and
+  where the rate itself keeps growing (the last quarter's slope more than :data:`UNSTABLE` times
+  the third's), an **unstable** pair, which no rule here can tune;
 * an **inverse response** (the output first moves against its final direction by more than
   :data:`AGAINST` of the change, a non-minimum-phase zero): flagged, its time until the
   response turns taken into the effective delay (SIMC's half rule for a zero);
 * an **overshoot** (the response passes its final value by more than :data:`OVERSHOOT`,
   momentum or a lightly damped mode): flagged, so the rules detune, and its time constant the
-  time it rings (:data:`SETTLED`), not the time it takes to rise.
+  time it rings (:data:`SETTLED`), not the time it takes to rise;
+* a **resonance** (what the fitted model leaves of the response rings: its autocorrelation
+  turns below :data:`RINGS_AGAINST` at half a period and back above :data:`RINGS_AGAIN` at a
+  whole one, at least four periods fitting in the hold, and it is more than :data:`RINGS` of
+  the change): its period, so the rules keep the loop slower than the mode (a drive's shaft,
+  a lightly damped mass, momentum under a ramp).  Sensor noise does not ring (its
+  autocorrelation is near 0 at every lag), nor does a smooth misfit (it does not come back).
 
 Times are in seconds, samples ``y[k]`` being the output after ``k + 1`` steps of ``h``.
 """
@@ -26,7 +34,7 @@ Times are in seconds, samples ``y[k]`` being the output after ``k + 1`` steps of
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -34,11 +42,16 @@ import numpy as np
 __all__ = [
     "PairModel",
     "fit_step",
+    "ringing_period",
     "STILL_MOVING",
     "AGAINST",
     "OVERSHOOT",
     "ABRUPT",
     "UNMOVED",
+    "UNSTABLE",
+    "RINGS",
+    "RINGS_AGAINST",
+    "RINGS_AGAIN",
 ]
 
 STILL_MOVING = 0.15
@@ -63,6 +76,25 @@ equal lags take 0.78 of it, a first-order response 1)."""
 OVERSHOOT = 0.10
 """An overshoot: the response passes its final value by more than this share of it."""
 
+RINGS = 0.001
+"""A resonance: what the fitted model leaves of the response has a standard deviation above this
+share of the response's largest change.  Small on purpose: a drive's shaft ringing by half a
+percent of the open-loop change is what a fast loop excites until it oscillates."""
+
+SMOOTH = 3
+"""The degree of the polynomial taken from the residual before its autocorrelation: a smooth
+misfit of the model (a second lag, a slow drift) goes, four or more periods of a ringing stay."""
+
+RINGS_AGAINST = -0.25
+RINGS_AGAIN = 0.2
+"""A resonance: the residual's autocorrelation falls below ``RINGS_AGAINST`` at its first
+minimum (half a period) and is above ``RINGS_AGAIN`` at twice that lag (a whole period)."""
+
+UNSTABLE = 2.0
+"""Unstable: the slope of the hold's last quarter is more than this many times the third
+quarter's, the same way (an integrator's is the same, a lag's smaller, a ramp stopped at a
+limit's zero; an exponential's grows by ``e`` every time constant)."""
+
 UNMOVED = 1e-9
 """An output whose change stays below this share of its level (and below 1e-12 absolute) did
 not respond to the input."""
@@ -77,8 +109,10 @@ class PairModel:
     (the one a controller must stay stable for; ``gain`` if only one was measured);
     ``time_constant`` ``τ`` (0 for an integrating pair); ``dead_time`` ``θ``, the effective delay
     (an inverse response's time to turn included); ``integrating``,
-    ``inverse_response``, ``overshoot`` as :func:`fit_step` found them; ``responds`` False if the
-    output did not move (then the rest means nothing)."""
+    ``inverse_response``, ``overshoot`` as :func:`fit_step` found them; ``ringing``: the period
+    of a resonance in seconds (0: none found); ``unstable`` the output's rate grows by itself (an
+    open-loop unstable pair); ``responds`` False if the output did not move (then the rest
+    means nothing)."""
 
     gain: float
     time_constant: float
@@ -88,6 +122,8 @@ class PairModel:
     overshoot: bool = False
     responds: bool = True
     peak_gain: float | None = None
+    ringing: float = 0.0
+    unstable: bool = False
 
     def __post_init__(self) -> None:
         if self.peak_gain is None:
@@ -143,6 +179,38 @@ def fit_step(dy: np.ndarray, du: float, h: float) -> PairModel:
     (2.0, 10.0, 3.0, False)
     """
     dy = np.asarray(dy, dtype=np.float64)
+    model = _fit(dy, du, h)
+    if not model.responds:
+        return model
+    t = h * np.arange(1, len(dy) + 1, dtype=np.float64)
+    period = ringing_period(dy - model.response(t, du), float(np.max(np.abs(dy))), h)
+    return replace(model, ringing=period) if period else model
+
+
+def ringing_period(residual: np.ndarray, change: float, h: float) -> float:
+    """The period (seconds) at which ``residual`` rings, 0 if it does not (the module's rule:
+    its smooth part of degree :data:`SMOOTH` taken away, :data:`RINGS`, :data:`RINGS_AGAINST`,
+    :data:`RINGS_AGAIN`)."""
+    r = np.asarray(residual, dtype=np.float64)
+    x = np.linspace(-1.0, 1.0, len(r))
+    r = r - np.polynomial.polynomial.polyval(x, np.polynomial.polynomial.polyfit(x, r, SMOOTH))
+    energy = float(np.dot(r, r))
+    if not np.std(r) > RINGS * change or energy == 0.0:
+        return 0.0
+    n = len(r)
+    longest = n // 8  # four whole periods in the hold
+    acf = np.array([np.dot(r[: n - k], r[k:]) for k in range(longest + 1)]) / energy
+    falling = np.flatnonzero((acf[1:-1] <= acf[:-2]) & (acf[1:-1] < acf[2:])) + 1
+    if falling.size == 0:
+        return 0.0
+    half = int(falling[0])
+    if 2 * half > longest or not (acf[half] < RINGS_AGAINST and acf[2 * half] > RINGS_AGAIN):
+        return 0.0
+    return 2.0 * half * h
+
+
+def _fit(dy: np.ndarray, du: float, h: float) -> PairModel:
+    """The gain, lags and shape of :func:`fit_step`'s model, before its resonance."""
     if du == 0.0 or len(dy) < 8:
         raise ValueError("fit_step needs a non-zero step and at least 8 samples")
     n = len(dy)
@@ -161,12 +229,17 @@ def fit_step(dy: np.ndarray, du: float, h: float) -> PairModel:
             return PairModel(0.0, 0.0, 0.0, responds=False)
         theta = max(-intercept / slope, 0.0)
         against = -np.sign(slope) * dy
+        q = n // 4
+        third, last = (
+            float(np.polyfit(t[s], dy[s], 1)[0]) for s in (slice(2 * q, 3 * q), slice(3 * q, n))
+        )
         return PairModel(
             gain=float(slope / du),
             time_constant=0.0,
             dead_time=float(theta),
             integrating=True,
             inverse_response=bool(np.max(against) > AGAINST * abs(slope) * t[-1]),
+            unstable=bool(third * last > 0 and abs(last) > UNSTABLE * abs(third)),
         )
     sign = math.copysign(1.0, final)
     x = sign * dy / abs(final)  # rising from 0 to 1

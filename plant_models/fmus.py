@@ -41,7 +41,6 @@ of the sources, the description and the compiler command.
 from __future__ import annotations
 
 import os
-import shutil
 import uuid
 from pathlib import Path
 
@@ -53,7 +52,7 @@ from .fmu_build import (
     cache_dir,
     platform_folder,
 )
-from .fmu_build.build import build_key  # a build's cache key
+from .fmu_build.build import build_key, copy_into  # a build's cache key; its copy out
 from .mimo import MIMO_MODELS, MimoModel, MimoSignal
 from .nonlinear import NONLINEAR_1 as _NONLINEAR_1
 from .nonlinear import NONLINEAR_2 as _NONLINEAR_2
@@ -1064,15 +1063,9 @@ def build_fmu(
         cached = None  # a cache this process cannot write: ``out`` is built straight
     if out is None:
         return cached
-    target = Path(out) / file_name
-    target.parent.mkdir(parents=True, exist_ok=True)
     if cached is None:
+        target = Path(out) / file_name
+        target.parent.mkdir(parents=True, exist_ok=True)
         build_model(model, fmi_version, target, guid=guid, interface=interface or "cs")
         return target
-    partial = target.with_name(f".{file_name}.{os.getpid()}.tmp")
-    try:
-        shutil.copyfile(cached, partial)
-        os.replace(partial, target)
-    finally:
-        partial.unlink(missing_ok=True)
-    return target
+    return copy_into(cached, out)

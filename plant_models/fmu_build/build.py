@@ -20,7 +20,7 @@ from . import model as _model
 from .description import build_description, model_description, variables_header
 from .model import SOURCE_DIR, FmuBuildError, FmuModel, model_sources
 
-__all__ = ["build_key", "build_model", "cache_dir", "platform_folder"]
+__all__ = ["build_key", "build_model", "cache_dir", "copy_into", "platform_folder"]
 
 logger = logging.getLogger("plant_models.fmus")
 
@@ -40,6 +40,20 @@ def platform_folder(fmi_version: int) -> str:
 def cache_dir() -> Path:
     """Where built FMUs are cached: ``$ESN_FMU_CACHE`` or ``~/.cache/esn-fmu/fmus``."""
     return Path(os.environ.get("ESN_FMU_CACHE", Path.home() / ".cache" / "esn-fmu" / "fmus"))
+
+
+def copy_into(built: Path, out: str | os.PathLike[str]) -> Path:
+    """A copy of the cached FMU ``built`` in the directory ``out``, put there atomically (a reader
+    never sees half an FMU); its path."""
+    target = Path(out) / built.name
+    target.parent.mkdir(parents=True, exist_ok=True)
+    partial = target.with_name(f".{built.name}.{os.getpid()}.tmp")
+    try:
+        shutil.copyfile(built, partial)
+        os.replace(partial, target)
+    finally:
+        partial.unlink(missing_ok=True)
+    return target
 
 
 def _headers_dir() -> Path:

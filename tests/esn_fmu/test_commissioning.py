@@ -52,6 +52,25 @@ def test_an_inverse_response_doubles_the_closed_loop_time_constant():
     assert inverse[0] < plain[0] and inverse[2].endswith("detuned for an inverse response")
 
 
+def test_a_resonance_keeps_the_closed_loop_time_constant_at_half_its_period():
+    """k' = 0.5 /s, theta = 0, h = 1 s and a mode ringing every 20 s: tau_c = max(0, 1, 2, 0.5 x
+    20) = 10 s, K_c = 1 / (k' tau_c) = 0.2, tau_I = 4 tau_c = 40 s."""
+    model = PairModel(0.5, 0.0, 0.0, integrating=True, ringing=20.0)
+    k_p, k_d, rule = simc_gains(model, 0.5, 1.0)
+    assert k_p == pytest.approx(0.2 / 40) and k_d == pytest.approx(PROPORTIONAL * 0.2)
+    assert rule == "SIMC, integrating process, slowed below a resonance"
+    assert simc_gains(replace(model, ringing=2.0), 0.5, 1.0)[2] == "SIMC, integrating process"
+
+
+def test_an_unstable_pair_is_refused_saying_why():
+    from esn_fmu.commissioning import choose_settings
+
+    models = ((PairModel(0.05, 0.0, 0.0, integrating=True, unstable=True),),)
+    maps = ((np.ones(1), np.zeros(1)), (np.ones(1), np.zeros(1)))
+    with pytest.raises(FmuConfigError, match="unstable in open loop.*stabilise it first"):
+        choose_settings(models, maps, 1.0)
+
+
 def test_inputs_are_paired_by_relative_gain_where_each_is_near_one_else_decoupled():
     """Bristol's rule: the quadruple tank's diagonal (1.4), its non-minimum-phase phase's
     off-diagonal would be 1.64 (outside [0.67, 1.5]: a static decoupler), the blend's 0.5 none."""

@@ -103,3 +103,60 @@ def test_any_first_order_plant_settled_within_the_hold_is_recovered(k, tau, thet
     m = fit_step(first_order(k, tau, theta), 1.0, H)
     assert m.gain == pytest.approx(k, rel=2e-3) and not m.integrating
     assert m.lag == pytest.approx(tau + theta, abs=2 * H)
+
+
+def _drive(torque: float, n: int, h: float = 0.01) -> np.ndarray:
+    """w2 of two inertias (1 and 2 kg m^2) on a shaft (50 N m/rad, 0.5 N m s/rad), the second
+    with friction 0.2 N m s/rad to ground, after a torque step: a ramp with a 0.72 s ripple of
+    half a percent (the shaft's mode, sqrt(50 (1 + 1/2)) = 8.66 rad/s)."""
+    w1 = w2 = phi = 0.0
+    out = []
+    for _ in range(n):
+        for _ in range(10):
+            shaft = 50.0 * phi + 0.5 * (w1 - w2)
+            w1 += h / 10 * (torque - shaft) / 1.0
+            w2 += h / 10 * (shaft - 0.2 * w2) / 2.0
+            phi += h / 10 * (w1 - w2)
+        out.append(w2)
+    return np.array(out)
+
+
+def test_a_drive_whose_shaft_rings_under_the_ramp_is_found_with_its_period():
+    m = fit_step(_drive(4.0, 750), 4.0, 0.01)
+    assert m.integrating and m.ringing == pytest.approx(2 * np.pi / np.sqrt(75.0), abs=0.02)
+
+
+def test_a_ringing_mass_is_found_with_its_damped_period():
+    wn, zeta = 1.0, 0.1
+    t = 0.1 * np.arange(1, 2001)
+    wd = wn * np.sqrt(1 - zeta**2)
+    dy = 1 - np.exp(-zeta * wn * t) * (
+        np.cos(wd * t) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * t)
+    )
+    m = fit_step(dy, 1.0, 0.1)
+    assert m.overshoot and m.ringing == pytest.approx(2 * np.pi / wd, rel=0.1)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    tau=st.floats(2 * H, 40.0),
+    noise=st.sampled_from([0.0, 0.003, 0.01, 0.05, 0.2]),
+    coloured=st.booleans(),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_sensor_noise_and_a_second_lag_do_not_ring(tau, noise, coloured, seed):
+    """White or filtered measurement noise up to a fifth of the change, on a first-order or a
+    two-lag response, is no resonance: its autocorrelation does not come back at a period."""
+    e = noise * np.random.default_rng(seed).standard_normal(len(T))
+    if coloured:
+        e = np.convolve(e, np.ones(5) / 5, "same")
+    two_lags = 1 - (2 * np.exp(-T / (2 * tau)) - np.exp(-T / tau))
+    for dy in (first_order(1.0, tau, 3.0), two_lags):
+        assert fit_step(dy + e, 1.0, H).ringing == 0.0
+
+
+def test_an_output_that_runs_away_ever_faster_is_unstable_not_integrating_alone():
+    exponential = fit_step(np.exp(T / 20.0) - 1.0, 1.0, H)  # x' = x / 20 + u
+    assert exponential.integrating and exponential.unstable
+    for stable in (0.3 * np.maximum(T - 4.0, 0.0), first_order(1.0, 400.0, 0.0)):
+        assert not fit_step(stable, 1.0, H).unstable  # a ramp; a lag far longer than the hold
