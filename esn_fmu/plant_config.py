@@ -30,6 +30,10 @@ COMMISSIONING = ("auto", "on", "off")
 """Whether a run commissions its FMU plant first (:mod:`esn_fmu.commissioning`): ``auto``
 where every input has a physical range (else it says what it needs and keeps the paper's
 settings), ``on`` always (refused without the ranges), ``off`` never."""
+MASTERS = ("gauss-seidel", "jacobi")
+"""The fixed-step masters an SSP system is stepped by (:mod:`esn_fmu.fmu.system`): each
+component taking its upstream components' outputs of the same step, or (FMPy's
+``simulate_ssp``) every connection's value of the step before."""
 """An FMU plant's interfaces: co-simulation if offered, else model exchange; or the one named."""
 
 
@@ -247,6 +251,17 @@ class FmuPlantConfig(_Config):
         metadata=flag("--identify-steps", "length of --scaling identify's excitation", "int"),
     )
     start_time: float | None = None
+    master: str = field(
+        default="gauss-seidel",
+        metadata=flag(
+            "--master",
+            "an SSP system's fixed-step master (--fmu SYSTEM.ssp): gauss-seidel (each component "
+            "takes the outputs its upstream components reached in the same step) or jacobi "
+            "(FMPy's simulate_ssp: every connection carries the value of the step before)",
+            "choice",
+            choices=MASTERS,
+        ),
+    )
     tolerance: float = field(
         default=1e-8,
         metadata=flag("--tolerance", "relative tolerance of the model-exchange solver", "float"),
@@ -296,6 +311,8 @@ class FmuPlantConfig(_Config):
             )
         if self.interface not in INTERFACES:
             raise ConfigError(f"FMU interface={self.interface!r}: choose auto, cs or me")
+        if self.master not in MASTERS:
+            raise ConfigError(f"FMU master={self.master!r}: choose {', '.join(MASTERS)}")
         if self.commissioning not in COMMISSIONING:
             raise ConfigError(
                 f"FMU commissioning={self.commissioning!r}: choose {', '.join(COMMISSIONING)}"

@@ -328,6 +328,12 @@ def open_plant(
             "a plant is a PlantSpec, a MimoPlantConfig or an FmuPlantConfig, not "
             f"{type(spec).__name__}"
         )
+    from .fmu.ssp import is_ssp
+
+    if is_ssp(spec.path):  # a system of FMUs (an SSP archive): its own plant
+        from .fmu.system import SystemPlant
+
+        return SystemPlant(spec, archive, region=region)
     return FmuPlant(spec, archive, region=region, parsed=parsed)
 
 

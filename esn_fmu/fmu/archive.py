@@ -47,49 +47,62 @@ VERSIONS = {"1.0": 1, "2.0": 2, "3.0": 3}
 """The FMI versions esn-fmu runs, by the ``fmiVersion`` attribute of the model description."""
 
 
-def _check_archive(path: Path) -> list[zipfile.ZipInfo]:
+def check_zip(path: Path, kind: str = "FMU") -> list[zipfile.ZipInfo]:
+    """The entries of the zip archive ``path`` (an FMU, or an SSP ``kind``), refused with a clear
+    :class:`FmuConfigError` if it is missing, not a zip, or could be a zip bomb
+    (:data:`ARCHIVE_LIMITS`), or an entry would land outside the extraction directory or is a
+    link."""
     if not path.exists():
-        raise FmuConfigError(f"FMU {str(path)!r} does not exist")
+        raise FmuConfigError(f"{kind} {str(path)!r} does not exist")
     if not path.is_file() or not zipfile.is_zipfile(path):
-        raise FmuConfigError(f"{str(path)!r} is not an FMU: not a zip archive")
+        raise FmuConfigError(f"{str(path)!r} is not an {kind}: not a zip archive")
     with zipfile.ZipFile(path) as zf:
         infos = zf.infolist()
     if len(infos) > ARCHIVE_LIMITS["files"]:
         raise FmuConfigError(
-            f"FMU {path.name}: {len(infos)} entries, more than the limit of "
+            f"{kind} {path.name}: {len(infos)} entries, more than the limit of "
             f"{ARCHIVE_LIMITS['files']} (refusing a possible zip bomb)"
         )
     total = sum(i.file_size for i in infos)
     if total > ARCHIVE_LIMITS["bytes"]:
         raise FmuConfigError(
-            f"FMU {path.name}: {total} bytes uncompressed, more than the limit of "
+            f"{kind} {path.name}: {total} bytes uncompressed, more than the limit of "
             f"{ARCHIVE_LIMITS['bytes']} (refusing a possible zip bomb)"
         )
     for info in infos:
         ratio = info.file_size / max(info.compress_size, 1)
         if info.file_size > ARCHIVE_LIMITS["checked"] and ratio > ARCHIVE_LIMITS["ratio"]:
             raise FmuConfigError(
-                f"FMU {path.name}: entry {info.filename!r} has a compression ratio of "
+                f"{kind} {path.name}: entry {info.filename!r} has a compression ratio of "
                 f"{ratio:.0f}:1, above {ARCHIVE_LIMITS['ratio']}:1 (refusing a possible zip bomb)"
             )
     ratio = total / max(sum(i.compress_size for i in infos), 1)
     if total > ARCHIVE_LIMITS["checked"] and ratio > ARCHIVE_LIMITS["ratio"]:
         raise FmuConfigError(
-            f"FMU {path.name}: {total} bytes uncompressed in {len(infos)} entries, a compression "
-            f"ratio of {ratio:.0f}:1 for the whole archive, above {ARCHIVE_LIMITS['ratio']}:1 "
-            "(refusing a possible zip bomb)"
+            f"{kind} {path.name}: {total} bytes uncompressed in {len(infos)} entries, a "
+            f"compression ratio of {ratio:.0f}:1 for the whole archive, above "
+            f"{ARCHIVE_LIMITS['ratio']}:1 (refusing a possible zip bomb)"
         )
     for info in infos:
         name = info.filename
         pure = PurePosixPath(name.replace("\\", "/"))
         if pure.is_absolute() or ".." in pure.parts or re.match(r"^[A-Za-z]:", name):
             raise FmuConfigError(
-                f"FMU {path.name}: entry {name!r} would be extracted outside the FMU directory"
+                f"{kind} {path.name}: entry {name!r} would be extracted outside the FMU directory"
             )
         if (info.external_attr >> 16) & 0o170000 == 0o120000:
-            raise FmuConfigError(f"FMU {path.name}: entry {name!r} is a symbolic link")
+            raise FmuConfigError(f"{kind} {path.name}: entry {name!r} is a symbolic link")
+    return infos
+
+
+def _check_archive(path: Path) -> list[zipfile.ZipInfo]:
+    infos = check_zip(path)
     if "modelDescription.xml" not in {i.filename for i in infos}:
-        raise FmuConfigError(f"{str(path)!r} is not an FMU: it has no modelDescription.xml")
+        hint = " (an SSP system: its SystemStructure.ssd is read by --fmu SYSTEM.ssp)"
+        ssp = "SystemStructure.ssd" in {i.filename for i in infos} and path.suffix != ".ssp"
+        raise FmuConfigError(
+            f"{str(path)!r} is not an FMU: it has no modelDescription.xml{hint if ssp else ''}"
+        )
     return infos
 
 
@@ -97,13 +110,14 @@ class _Refused(Exception):
     pass
 
 
-def _check_xml(path: Path) -> None:
-    """Refuse a model description with a DOCTYPE, an entity or an external reference, decided on
-    the parsed document (expat reads any encoding, UTF-16 included), before fmpy parses it."""
+def check_xml(path: Path, member: str = "modelDescription.xml", kind: str = "FMU") -> bytes:
+    """Refuse an XML file ``member`` of the archive ``path`` with a DOCTYPE, an entity or an
+    external reference, decided on the parsed document (expat reads any encoding, UTF-16
+    included), before it is parsed for its content; its bytes."""
     import xml.parsers.expat
 
     with zipfile.ZipFile(path) as zf:
-        text = zf.read("modelDescription.xml")
+        text = zf.read(member)
     parser = xml.parsers.expat.ParserCreate()
 
     def refuse(*_args: object) -> None:
@@ -118,13 +132,14 @@ def _check_xml(path: Path) -> None:
         parser.Parse(text, True)
     except _Refused:
         raise FmuConfigError(
-            f"FMU {path.name}: modelDescription.xml declares a DOCTYPE or entities, "
-            "which FMI does not use (refusing entity expansion)"
+            f"{kind} {path.name}: {member} declares a DOCTYPE or entities, which "
+            f"{'FMI' if kind == 'FMU' else kind} does not use (refusing entity expansion)"
         ) from None
     except xml.parsers.expat.ExpatError as exc:
         raise FmuConfigError(
-            f"FMU {path.name}: modelDescription.xml is not well-formed XML: {exc}"
+            f"{kind} {path.name}: {member} is not well-formed XML: {exc}"
         ) from None
+    return text
 
 
 def _check_unique_names(path: Path, md: Any) -> None:
@@ -259,7 +274,7 @@ def open_fmu(path: str | os.PathLike[str], parsed: ParsedDescription | None = No
     if parsed is not None and parsed.sha256 == sha256:
         md = parsed.model_description
     else:
-        _check_xml(path)
+        check_xml(path)
         try:
             md = read_model_description(str(path), validate=False)
         except Exception as exc:  # fmpy raises plain exceptions for malformed XML
