@@ -88,7 +88,8 @@ def check_zip(path: Path, kind: str = "FMU") -> list[zipfile.ZipInfo]:
         pure = PurePosixPath(name.replace("\\", "/"))
         if pure.is_absolute() or ".." in pure.parts or re.match(r"^[A-Za-z]:", name):
             raise FmuConfigError(
-                f"{kind} {path.name}: entry {name!r} would be extracted outside the FMU directory"
+                f"{kind} {path.name}: entry {name!r} would be extracted outside the {kind} "
+                "directory"
             )
         if (info.external_attr >> 16) & 0o170000 == 0o120000:
             raise FmuConfigError(f"{kind} {path.name}: entry {name!r} is a symbolic link")
