@@ -165,9 +165,9 @@ class _ProbeTask:
 
     def __call__(self) -> _Found:
         """The probe in a worker process of its own, on its own copy of the FMU."""
-        from .fmu import open_fmu
+        from .fmu import open_archive
 
-        with open_fmu(self.config.fmu.path, self.parsed) as archive:
+        with open_archive(self.config.fmu.path, self.parsed) as archive:
             return self.probe(archive)
 
 
@@ -204,10 +204,10 @@ def _probe_fmu(plan: RunPlan) -> tuple[Any, _Found]:
     isolated, so an FMU that crashes there ends the worker, not this coordinator.  The opened
     archive (what the chunks are given) and what the probe found."""
     from .executors import run_isolated
-    from .fmu import open_fmu
+    from .fmu import open_archive
 
     options = plan.options
-    archive = open_fmu(plan.config.fmu.path)
+    archive = open_archive(plan.config.fmu.path)
     try:
         isolated = _probe_excites(plan, archive) and (
             options.in_workers(True) or not isinstance(options.executor, str)
@@ -230,6 +230,8 @@ def _worker_description(archive: Any, fmu: "FmuPlantConfig") -> Any:
     name with its close matches)."""
     from .fmu.archive import parsed_description
 
+    if not hasattr(archive, "model_description"):  # an SSP system: each worker reads its own
+        return None
     names = [*fmu.inputs, *fmu.outputs, *(n for n, _ in fmu.parameters), *fmu.record]
     known = {v.name for v in archive.model_description.modelVariables}
     if any(name not in known and name.split("[", 1)[0] not in known for name in names):

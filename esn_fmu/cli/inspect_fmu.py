@@ -1,5 +1,5 @@
-"""``esn-fmu inspect``: an FMU's interfaces and variables, and the limits and scaling a run would
-use."""
+"""``esn-fmu inspect``: an FMU's interfaces and variables (an SSP system's connectors, components
+and connections), and the limits and scaling a run would use."""
 
 from __future__ import annotations
 
@@ -10,7 +10,9 @@ from typing import Any
 
 from ..config import ControllerConfig, FmuPlantConfig, RunConfig
 from ..errors import FmuConfigError
-from ..fmu import FmuPlant, describe_fmu
+from ..fmu import describe_fmu
+from ..fmu.ssp import describe_ssp, is_ssp
+from ..plants import open_plant
 from ..references import reference_region
 from ..runner import declaration_problems
 from .flags import add_reference_arguments, config_arguments, default_of
@@ -46,7 +48,7 @@ def add_parser(sub: Any) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    say(describe_fmu(args.fmu))
+    say(describe_ssp(args.fmu) if is_ssp(args.fmu) else describe_fmu(args.fmu))
     inputs = variable_names(args.input or list(default_of("fmu.inputs")))
     outputs = variable_names(args.output or list(default_of("fmu.outputs")))
     reference = reference_from_args(args, None, outputs)
@@ -64,7 +66,7 @@ def main(args: argparse.Namespace) -> int:
             input_max=args.input_max,
             step_size=args.step_size,
         )
-        plant = FmuPlant(config, region=reference_region(run_config))
+        plant = open_plant(config, region=reference_region(run_config))
     except FmuConfigError as exc:
         flags = " ".join([f"--input {n}" for n in inputs] + [f"--output {n}" for n in outputs])
         say(f"  a run with {flags} cannot start: {exc}")

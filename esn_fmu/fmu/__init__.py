@@ -18,6 +18,9 @@ Layers, one module each, as FMPy has them:
   :mod:`.compiled`: stepping, from Python and from compiled code; :mod:`.saved`: FMU states.
 * :mod:`.plant`: :class:`FmuPlant`, version-neutral, composing them: the instances' lifecycle and
   stepping, failures.
+* :mod:`.ssp`, :mod:`.system`: an SSP system of FMUs read and checked (:func:`open_ssp`), and
+  :class:`SystemPlant`, one :class:`FmuPlant` per component under a fixed-step master.
+  :func:`open_archive` opens either kind of file ``--fmu`` names.
 
 FMU log messages go to the ``esn_fmu.fmu`` logger.
 """
@@ -28,6 +31,15 @@ from ..errors import FmuConfigError
 from .archive import ARCHIVE_LIMITS, FmuArchive, describe_fmu, open_fmu, platform_folder
 from ..config import FmuPlantConfig
 from .plant import FmuPlant
+from .ssp import SspArchive, is_ssp, open_ssp
+from .system import SystemPlant
+
+
+def open_archive(path, parsed=None) -> "FmuArchive | SspArchive":
+    """The file ``--fmu`` names opened: an SSP system (``.ssp``, :func:`open_ssp`) or an FMU
+    (:func:`open_fmu`, reusing the coordinator's ``parsed`` description)."""
+    return open_ssp(path) if is_ssp(path) else open_fmu(path, parsed)
+
 
 __all__ = [
     "ARCHIVE_LIMITS",
@@ -35,7 +47,12 @@ __all__ = [
     "FmuConfigError",
     "FmuPlant",
     "FmuPlantConfig",
+    "SspArchive",
+    "SystemPlant",
     "describe_fmu",
+    "is_ssp",
+    "open_archive",
     "open_fmu",
+    "open_ssp",
     "platform_folder",
 ]

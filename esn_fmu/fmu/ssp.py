@@ -17,6 +17,7 @@ graph; a loop is cut where the standard lets a fixed-step master cut it, and sai
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import shutil
@@ -39,6 +40,7 @@ __all__ = [
     "Link",
     "SspComponent",
     "SspArchive",
+    "describe_ssp",
     "is_ssp",
     "open_ssp",
     "stepping_order",
@@ -119,6 +121,10 @@ class SspArchive:
     start_time: float | None
     stop_time: float | None
     sha256: str
+    variables: dict[str, Any] = field(default_factory=dict)
+    """The system's connectors as variables (FMPy's ``ModelVariable``), each shown as the
+    component connector it feeds or is fed by shows itself through the connection
+    (:func:`_through`): what ``--input``/``--output`` name, their units, ranges and starts."""
     _owned: bool = field(default=True, repr=False)
 
     @property
@@ -132,13 +138,14 @@ class SspArchive:
         """The connection into ``end`` (none if it is not connected)."""
         return next((link for link in self.links if link.end == end), None)
 
-    def provenance(self) -> dict[str, Any]:
-        """What identifies the system in a run's manifest: the archive's file and sha256, and each
-        component's FMU provenance (co-simulation)."""
+    def provenance(self, interface: str = "SSP system") -> dict[str, Any]:
+        """What identifies the system in a run's manifest: the archive's file and sha256, how it
+        is stepped, and each component's FMU provenance."""
         return {
             "file": self.path.name,
             "sha256": self.sha256,
             "system": self.system,
+            "interface": interface,
             "components": {
                 c.name: {"source": c.source, **c.archive.provenance("co-simulation")}
                 for c in self.components
@@ -159,6 +166,33 @@ class SspArchive:
 
 
 # -- reading ---------------------------------------------------------------------------------
+
+
+def _through(variable: Any, link: Link, name: str, unit: str | None, role: str) -> Any:
+    """A copy of a component's ``variable`` as the system connector ``name`` shows it: its
+    start, min, max and nominal mapped through ``link``'s transformation (``inverse``: from the
+    component's units back to the system's, for an input the system feeds), its causality
+    ``role``."""
+    inverse = role == "input"
+    shown = copy.copy(variable)
+    shown.name, shown.causality = name, role
+    f, o = link.factor, link.offset
+
+    def mapped(x: Any) -> Any:
+        if x is None or str(x) == "":
+            return None
+        value = (float(x) - o) / f if inverse else f * float(x) + o
+        return repr(value)
+
+    low, high = mapped(variable.min), mapped(variable.max)
+    if f < 0:
+        low, high = high, low
+    shown.min, shown.max, shown.start = low, high, mapped(variable.start)
+    shown.nominal = None if variable.nominal is None else repr(abs(f) * float(variable.nominal))
+    identity = f == 1.0 and o == 0.0
+    shown.unit = unit if unit else (variable.unit if identity else None)
+    shown.declaredType = None if not identity else variable.declaredType
+    return shown
 
 
 def _validate(path: Path, text: bytes) -> None:
@@ -275,7 +309,9 @@ def open_ssp(path: str | Path) -> SspArchive:
             start = _number(experiment.get("startTime"), 0.0)
             stop = _number(experiment.get("stopTime"), math.nan)
             stop = None if math.isnan(stop) else stop
+        shown = _shown(path, own, links, {c.name: c for c in components})
         return SspArchive(
+            variables=shown,
             path=path,
             directory=directory,
             system=system.get("name"),
@@ -294,6 +330,31 @@ def open_ssp(path: str | Path) -> SspArchive:
             c.archive.close()
         shutil.rmtree(directory, ignore_errors=True)
         raise
+
+
+def _shown(
+    path: Path,
+    own: dict[str, tuple[str, str | None]],
+    links: list[Link],
+    components: dict[str, SspComponent],
+) -> dict[str, Any]:
+    """The system's connectors as variables (:attr:`SspArchive.variables`); one that is not
+    connected is left out (naming it is then refused as an unknown variable)."""
+    out = {}
+    for name, (kind, unit) in own.items():
+        here = Endpoint(None, name)
+        if kind == "input":
+            link = next((lk for lk in links if lk.start == here), None)
+            inner = None if link is None else link.end
+        else:
+            link = next((lk for lk in links if lk.end == here), None)
+            inner = None if link is None else link.start
+        if inner is None:
+            logger.info("SSP %s: the system connector %r is not connected", path.name, name)
+            continue
+        variable = components[inner.element].archive.variables[inner.connector]
+        out[name] = _through(variable, link, name, unit, kind)
+    return out
 
 
 def _component(
@@ -455,3 +516,42 @@ def stepping_order(
         )
     by_name = {c.name: c for c in components}
     return [by_name[n] for n in order], cut
+
+
+def describe_ssp(path: str | Path) -> str:
+    """What ``esn-fmu inspect`` prints of a system: its connectors as a run sees them, its
+    components in stepping order, the connections and where a loop is cut."""
+    from .archive import declared_range
+
+    with open_ssp(path) as a:
+        lines = [
+            f"{a.name}: SSP 1.0 system {a.system!r}, {len(a.components)} components",
+            f"  sha256: {a.sha256}",
+        ]
+        if a.start_time is not None or a.stop_time is not None:
+            lines.append(f"  default experiment: start {a.start_time}, stop {a.stop_time}")
+        for role in ("input", "output"):
+            names = [n for n, v in a.variables.items() if v.causality == role]
+            lines.append(f"  system {role}s ({len(names)}):")
+            for name in names:
+                ranges = "".join(f" {k}={v}" for k, v in declared_range(a.variables[name]).items())
+                lines.append(f"    {name:16s} start={a.variables[name].start}{ranges}")
+        lines.append("  components, in stepping order (Gauss-Seidel):")
+        for c in a.components:
+            md = c.archive.model_description
+            bound = "".join(f" {n}={v}" for n, v in c.parameters)
+            lines.append(
+                f"    {c.name:16s} {c.source} (FMI {md.fmiVersion}, "
+                f"{', '.join(c.archive.interfaces)}; {md.generationTool or 'unknown tool'})"
+                + (f" parameters:{bound}" if bound else "")
+            )
+        lines.append(f"  connections ({len(a.links)}):")
+        for link in a.links:
+            mapped = (
+                ""
+                if (link.factor, link.offset) == (1.0, 0.0)
+                else f"  (x {link.factor:g} + {link.offset:g})"
+            )
+            late = "  (cut: one step late)" if link in a.cut else ""
+            lines.append(f"    {link.start.dotted} -> {link.end.dotted}{mapped}{late}")
+        return "\n".join(lines)

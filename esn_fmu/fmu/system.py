@@ -25,7 +25,6 @@ they feed or are fed by (through the connection's transformation), so the scalin
 
 from __future__ import annotations
 
-import copy
 import logging
 from dataclasses import replace
 from typing import Any
@@ -46,39 +45,14 @@ from .resolution import (
     actuator_range,
     element_maps,
     is_deferred,
+    signal_variables,
     with_declared_range,
 )
-from .ssp import Endpoint, Link, SspArchive, open_ssp
-from .variables import Mapped
+from .ssp import Endpoint, SspArchive, open_ssp
 
 __all__ = ["MASTERS", "SystemPlant"]
 
 logger = logging.getLogger("esn_fmu.fmu")
-
-
-def _through(variable: Any, link: Link, name: str, unit: str | None, inverse: bool) -> Any:
-    """A copy of a component's ``variable`` as the system connector ``name`` shows it: its
-    start, min, max and nominal mapped through ``link``'s transformation (``inverse``: from the
-    component's units back to the system's, for an input the system feeds)."""
-    shown = copy.copy(variable)
-    shown.name = name
-    f, o = link.factor, link.offset
-
-    def mapped(x: Any) -> Any:
-        if x is None or str(x) == "":
-            return None
-        value = (float(x) - o) / f if inverse else f * float(x) + o
-        return repr(value)
-
-    low, high = mapped(variable.min), mapped(variable.max)
-    if f < 0:
-        low, high = high, low
-    shown.min, shown.max, shown.start = low, high, mapped(variable.start)
-    shown.nominal = None if variable.nominal is None else repr(abs(f) * float(variable.nominal))
-    identity = f == 1.0 and o == 0.0
-    shown.unit = unit if unit else (variable.unit if identity else None)
-    shown.declaredType = None if not identity else variable.declaredType
-    return shown
 
 
 class SystemPlant(PlantBase):
@@ -159,41 +133,6 @@ class SystemPlant(PlantBase):
         start = cfg.start_time if cfg.start_time is not None else (a.start_time or 0.0)
         return replace(cfg, step_size=float(step), start_time=float(start))
 
-    def _system_signals(self, cfg: FmuPlantConfig) -> tuple[list[Mapped], list[Mapped]]:
-        """The system connectors ``cfg`` names, each shown as the component connector it feeds
-        (an input) or is fed by (an output) shows itself."""
-        a = self.archive
-        out: list[list[Mapped]] = [[], []]
-        for slot, (role, names, offered) in enumerate(
-            (("input", cfg.inputs, a.inputs), ("output", cfg.outputs, a.outputs))
-        ):
-            for name in names:
-                if name not in offered:
-                    raise FmuConfigError(
-                        f"SSP {a.name} has no system {role} {name!r}: its {role}s are "
-                        f"{', '.join(offered) or 'none'} (name one with --{role} NAME; a "
-                        "component's connector is element.connector, for --record)"
-                    )
-                own = Endpoint(None, name)
-                if role == "input":
-                    link = next((lk for lk in a.links if lk.start == own), None)
-                    if link is None:
-                        raise FmuConfigError(
-                            f"SSP {a.name}: the system input {name!r} feeds nothing"
-                        )
-                    inner = link.end
-                else:
-                    link = a.feeding(own)
-                    if link is None:
-                        raise FmuConfigError(
-                            f"SSP {a.name}: the system output {name!r} is fed by nothing"
-                        )
-                    inner = link.start
-                variable = a.component(inner.element).archive.variables[inner.connector]
-                shown = _through(variable, link, name, a.units.get(name), role == "input")
-                out[slot].append(Mapped(name, shown, -1, 1, None))
-        return out[0], out[1]
-
     def _setup(self, region: Any) -> None:
         a, cfg = self.archive, self.config
         if cfg.interface == "me":
@@ -201,7 +140,8 @@ class SystemPlant(PlantBase):
                 f"SSP {a.name}: --interface me is for one FMU; a system steps each component by "
                 "its own (co-simulation where it offers it)"
             )
-        inputs, outputs = self._system_signals(cfg)
+        inputs = signal_variables(a, cfg.inputs, "input")
+        outputs = signal_variables(a, cfg.outputs, "output")
         self.config = cfg = with_declared_range(cfg, a.name, inputs)
         self.resolution = Resolution(a.name, inputs, outputs, Experiment(a.name, self._open_loop))
         deferred = is_deferred(cfg)

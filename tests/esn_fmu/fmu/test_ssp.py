@@ -248,5 +248,8 @@ def test_a_zip_bomb_is_refused_before_anything_is_extracted(tmp_path, monkeypatc
 
 
 def test_a_system_connector_it_does_not_have_is_refused_with_what_it_offers():
-    with pytest.raises(FmuConfigError, match=r"has no system input 'u': its inputs are command"):
+    with pytest.raises(
+        FmuConfigError,
+        match=r"valve_tank.ssp has no variable 'u' for the input; its inputs: command",
+    ):
         SystemPlant(FmuPlantConfig(path=build_ssp("valve_tank"), outputs="level"))
