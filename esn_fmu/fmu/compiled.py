@@ -42,6 +42,8 @@ __all__ = [
     "call_c",
     "co_simulation_step",
     "co_simulation_block",
+    "system_block",
+    "Wiring",
     "address_of",
     "FAILED_CALL",
     "FMU_LOCK",
@@ -403,5 +405,148 @@ def co_simulation_block(
                     return kk + 1
             for j in range(p):
                 y[i, j] = outputs.scale[j] * outputs.buf[outputs.at[j]] + outputs.offset[j]
+        _release(lock)
+    return n_block
+
+
+class Wiring(NamedTuple):
+    """How an SSP system's values flow (:mod:`esn_fmu.fmu.system`), for :func:`system_block`.
+
+    ``inputs[c, j]`` is component ``c``'s input ``j``: ``(source, index, factor, offset)``,
+    source -2 unconnected (its start value ``starts[c, j]``), -1 the system's input ``index``,
+    else the component at that position in the stepping order, its output ``index``; the value
+    is ``factor * source + offset``.  ``outputs[j]`` is the system's output ``j`` the same way
+    (a component's output).  ``u_scale``/``u_offset`` map ``ū`` to the system's inputs,
+    ``y_scale``/``y_offset`` the system's outputs to ``y``.  ``jacobi``: FMPy's master (every
+    connection carries the value of the step before; ``u_last`` the system's input then)."""
+
+    inputs: np.ndarray
+    starts: np.ndarray
+    outputs: np.ndarray
+    u_scale: np.ndarray
+    u_offset: np.ndarray
+    y_scale: np.ndarray
+    y_offset: np.ndarray
+    jacobi: bool
+
+
+@njit(cache=True, nogil=True)
+def system_block(
+    k0,
+    n_block,
+    law,
+    leak,
+    y,
+    y_ref,
+    noise,
+    u_given,
+    controller,
+    out,
+    calls,
+    inputs,
+    outputs,
+    wiring,
+    held,
+    u_last,
+    clock,
+    u_rest,
+    step_counter,
+    failure,
+):
+    """:func:`co_simulation_block` for a system of co-simulation FMUs: per step the slice's
+    controllers, then per seed its components in stepping order, each taking its inputs as
+    ``wiring`` (:class:`Wiring`) routes them from the system's input and the outputs ``held``
+    (``(n, components, outputs)``: each component's outputs after its last step; Gauss-Seidel
+    reads them as updated within the step, Jacobi as they were before it).  ``calls``,
+    ``inputs``, ``outputs``: one :class:`Calls` and two :class:`Port` per component (a
+    component's maps are the identity: it steps in its own units).  On a failure ``failure``
+    holds ``(block step, seed index, code, status, output)``; for codes 1 to 3 the output is
+    the failing component's position."""
+    fixed, learned, hist, scratch = controller
+    lock = calls[0].lock
+    t0, h = clock.t0, clock.h
+    n, m, p = y.shape[0], wiring.u_scale.size, wiring.y_scale.size
+    n_comp, width = held.shape[1], held.shape[2]
+    u_bar = np.empty((n, m))
+    u_sys = np.empty(m)
+    u_c = np.empty(max(wiring.inputs.shape[1], 1))
+    before = np.empty((n_comp, width))
+    for kk in range(n_block):
+        k = k0 + kk
+        for i in range(n):
+            controller_step(
+                k,
+                kk,
+                law,
+                leak,
+                y[i],
+                y_ref,
+                noise[i],
+                u_given[i],
+                _fixed_of(i, fixed),
+                _learned_of(i, learned),
+                _histories_of(i, hist),
+                _scratch_of(i, scratch),
+                out[i],
+                u_bar[i],
+            )
+        step_counter[0] = k
+        t = t0 + k * h
+        step = (t0 + (k + 1) * h) - t
+        _acquire(lock)
+        for i in range(n):
+            applied = u_bar[i] if hist.diverged_at[i] < 0 else u_rest
+            for j in range(m):
+                u_sys[j] = wiring.u_scale[j] * applied[j] + wiring.u_offset[j]
+            if wiring.jacobi:
+                for c in range(n_comp):
+                    for j in range(width):
+                        before[c, j] = held[i, c, j]
+            for c in range(n_comp):
+                inp, outp = inputs[c], outputs[c]
+                for j in range(inp.at.size):
+                    source, index = int(wiring.inputs[c, j, 0]), int(wiring.inputs[c, j, 1])
+                    factor, offset = wiring.inputs[c, j, 2], wiring.inputs[c, j, 3]
+                    if source == -2:
+                        u_c[j] = wiring.starts[c, j]
+                    elif source == -1:
+                        value = u_last[i, index] if wiring.jacobi else u_sys[index]
+                        u_c[j] = factor * value + offset
+                    else:
+                        value = before[source, index] if wiring.jacobi else held[i, source, index]
+                        u_c[j] = factor * value + offset
+                code, status = co_simulation_step(
+                    calls[c], calls[c].comps[i], inp, outp, u_c, t, step
+                )
+                if code != 0:
+                    _release(lock)
+                    failure[0], failure[1], failure[2], failure[3], failure[4] = (
+                        kk,
+                        i,
+                        code,
+                        status,
+                        c,
+                    )
+                    return kk + 1
+                for j in range(outp.at.size):
+                    held[i, c, j] = outp.buf[outp.at[j]]
+            if wiring.jacobi:
+                for j in range(m):
+                    u_last[i, j] = u_sys[j]
+            for j in range(p):
+                source, index = int(wiring.outputs[j, 0]), int(wiring.outputs[j, 1])
+                raw = wiring.outputs[j, 2] * held[i, source, index] + wiring.outputs[j, 3]
+                y_next = wiring.y_scale[j] * raw + wiring.y_offset[j]
+                if not abs(y_next) <= LARGEST_VALUE:  # NaN, inf or beyond 1e100
+                    _release(lock)
+                    failure[0], failure[1], failure[2], failure[3], failure[4] = (
+                        kk,
+                        i,
+                        4,
+                        j,
+                        y_next,
+                    )
+                    return kk + 1
+                y[i, j] = y_next
         _release(lock)
     return n_block

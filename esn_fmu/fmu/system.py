@@ -34,9 +34,10 @@ import numpy as np
 from ..config import FmuPlantConfig
 from ..plant_config import MASTERS
 from ..errors import FMUError, FmuConfigError
-from ..protocol import PlantBase, batch_rows
+from ..protocol import CompiledStep, PlantBase, batch_rows
 from ..scaling import LARGEST_VALUE, Scaling
 from ..signals import SignalLayout
+from .compiled import Clock, Wiring, system_block
 from .plant import FmuPlant
 from .ports import output_problem
 from .resolution import (
@@ -48,7 +49,7 @@ from .resolution import (
     signal_variables,
     with_declared_range,
 )
-from .ssp import Endpoint, SspArchive, open_ssp
+from .ssp import Endpoint, Link, SspArchive, open_ssp
 
 __all__ = ["MASTERS", "SystemPlant"]
 
@@ -168,10 +169,13 @@ class SystemPlant(PlantBase):
                 c.archive,
             )
             self.components.append((c, plant))
-        self._sources = self._wiring()
+        self._routes = self._wiring()
         self._k = 0
-        self._values: dict[str, np.ndarray] = {}
-        self._u_last: np.ndarray | None = None
+        self._held = np.zeros((0, len(self.components), 1))
+        """Each seed's components' outputs after their last step, ``(n, components, outputs)``
+        (Jacobi: zeros before the first, as FMPy's connectors)."""
+        self._u_last = np.zeros((0, len(cfg.inputs)))
+        """Each seed's system input of the last step (what Jacobi's connections carry)."""
         if deferred:
             self.config = self.resolution.resolve(self.config, region)
 
@@ -189,48 +193,37 @@ class SystemPlant(PlantBase):
             out.setdefault(element, []).append((inner, value))
         return out
 
-    def _wiring(self) -> list[list[tuple[int, int, float, float] | None]]:
-        """Per component, per input connector: where its value comes from, ``(source, index,
-        factor, offset)`` (source -1: the system's input ``index``; else the component at that
-        position in the stepping order, its output ``index``), ``None`` if unconnected (its
-        start value)."""
+    def _wiring(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """How values flow (:class:`.compiled.Wiring`'s arrays): per component and input
+        ``(source, index, factor, offset)`` (source -2 unconnected, -1 the system's input
+        ``index``, else the component at that position in the stepping order, its output
+        ``index``), each input's start value, and per system output its component's output."""
         a = self.archive
         position = {c.name: i for i, (c, _) in enumerate(self.components)}
         system_inputs = {name: i for i, name in enumerate(self.config.inputs)}
-        wiring = []
-        for c, _ in self.components:
-            row = []
-            for name in c.inputs:
+        width = max([len(c.inputs) for c, _ in self.components] + [1])
+        wiring = np.zeros((len(self.components), width, 4))
+        starts = np.zeros((len(self.components), width))
+        wiring[:, :, 0] = -2.0
+
+        def source(link: Link) -> tuple[float, float, float, float]:
+            if link.start.element is None:
+                return (-1.0, system_inputs[link.start.connector], link.factor, link.offset)
+            upstream = a.component(link.start.element)
+            index = upstream.outputs.index(link.start.connector)
+            return (position[upstream.name], index, link.factor, link.offset)
+
+        for i, (c, plant) in enumerate(self.components):
+            starts[i, : len(c.inputs)] = plant.resolution.rest_inputs(plant.config)
+            for j, name in enumerate(c.inputs):
                 link = a.feeding(Endpoint(c.name, name))
-                if link is None:
-                    row.append(None)
-                elif link.start.element is None:
-                    index = system_inputs.get(link.start.connector)
-                    row.append(None if index is None else (-1, index, link.factor, link.offset))
-                else:
-                    source = a.component(link.start.element)
-                    row.append(
-                        (
-                            position[source.name],
-                            source.outputs.index(link.start.connector),
-                            link.factor,
-                            link.offset,
-                        )
-                    )
-            wiring.append(row)
-        self._system_outputs = []
-        for name in self.config.outputs:
-            link = a.feeding(Endpoint(None, name))
-            source = a.component(link.start.element)
-            self._system_outputs.append(
-                (
-                    position[source.name],
-                    source.outputs.index(link.start.connector),
-                    link.factor,
-                    link.offset,
+                driven = link is not None and (
+                    link.start.element is not None or link.start.connector in system_inputs
                 )
-            )
-        return wiring
+                if driven:
+                    wiring[i, j] = source(link)
+        outputs = np.array([source(a.feeding(Endpoint(None, n))) for n in self.config.outputs])
+        return wiring, starts, outputs.reshape(len(self.config.outputs), 4)
 
     # -- the open-loop experiment the resolution runs ------------------------------------------
 
@@ -288,24 +281,20 @@ class SystemPlant(PlantBase):
     def reset(self, *, seeds: np.ndarray) -> np.ndarray:
         self._k = 0
         n = len(seeds)
-        self._values = {}
-        for c, plant in self.components:
-            self._values[c.name] = plant.reset(seeds=seeds)
+        width = max([len(c.outputs) for c, _ in self.components] + [1])
+        self._held = np.zeros((n, len(self.components), width))
+        for i, (c, plant) in enumerate(self.components):
+            self._held[:, i, : len(c.outputs)] = plant.reset(seeds=seeds)
+        self._u_last = np.zeros((n, len(self.config.inputs)))
         if self.master == "jacobi":  # FMPy: every connector starts at 0
-            self._values = {name: np.zeros_like(v) for name, v in self._values.items()}
-            self._u_last = np.zeros((n, len(self.config.inputs)))
+            self._held[:] = 0.0
         return self._system_y()
-
-    def _starts(self, plant: FmuPlant) -> np.ndarray:
-        return plant.resolution.rest_inputs(plant.config)
 
     def _system_y(self) -> np.ndarray:
         """``y`` in the controller's units from the components' outputs, checked."""
-        values = [c.name for c, _ in self.components]
-        raw = np.stack(
-            [f * self._values[values[src]][:, j] + o for src, j, f, o in self._system_outputs],
-            axis=1,
-        )
+        routes = self._routes[2]
+        src, index = routes[:, 0].astype(np.int64), routes[:, 1].astype(np.int64)
+        raw = routes[:, 2] * self._held[:, src, index] + routes[:, 3]
         scale, offset = self._maps["output"]
         y = scale * raw + offset
         if not (np.abs(y) <= LARGEST_VALUE).all():
@@ -317,37 +306,85 @@ class SystemPlant(PlantBase):
         return y
 
     def step(self, u_bar: np.ndarray) -> np.ndarray:
-        """Apply ``ū_k`` to the system's inputs, step every component once (:data:`MASTERS`),
-        return ``y_{k+1}``."""
-        n = len(next(iter(self._values.values())))
+        """Apply ``ū_k`` to the system's inputs, step every component once (the module's
+        masters), return ``y_{k+1}``."""
+        n = self._held.shape[0]
         scale, offset = self._maps["input"]
-        shape = (n, len(scale))
-        u = (
-            scale * batch_rows(u_bar, shape, f"SSP {self.archive.name}: step() was given u_bar")
-            + offset
-        )
+        what = f"SSP {self.archive.name}: step() was given u_bar"
+        u = scale * batch_rows(u_bar, (n, len(scale)), what) + offset
         self.note_step(self._k)
         jacobi = self.master == "jacobi"
-        held = dict(self._values) if jacobi else self._values
+        held = self._held.copy() if jacobi else self._held
         given = self._u_last if jacobi else u
-        names = [c.name for c, _ in self.components]
-        fresh = {}
-        for (c, plant), wiring in zip(self.components, self._sources):
-            inputs = np.empty((n, len(wiring)))
-            for j, source in enumerate(wiring):
-                if source is None:
-                    inputs[:, j] = self._starts(plant)[j]
+        wiring, starts, _ = self._routes
+        for i, (c, plant) in enumerate(self.components):
+            inputs = np.empty((n, len(c.inputs)))
+            for j in range(len(c.inputs)):
+                source, index, factor, offset = wiring[i, j]
+                if source == -2:
+                    inputs[:, j] = starts[i, j]
                     continue
-                src, index, f, o = source
-                value = given[:, index] if src < 0 else held[names[src]][:, index]
-                inputs[:, j] = f * value + o
-            out = plant.step(inputs)
-            (fresh if jacobi else self._values)[c.name] = out
-        if jacobi:
-            self._values = fresh
-            self._u_last = u
+                value = given[:, int(index)] if source == -1 else held[:, int(source), int(index)]
+                inputs[:, j] = factor * value + offset
+            self._held[:, i, : len(c.outputs)] = plant.step(inputs)
+        self._u_last = u
         self._k += 1
         return self._system_y()
+
+    def compiled_step(self) -> CompiledStep | None:
+        """The system stepped from compiled code (:func:`.compiled.system_block`): each
+        component's calls as its own :meth:`FmuPlant.compiled_step` makes them, routed by the
+        wiring.  ``None`` (the Python path) where a component runs model exchange or records a
+        variable."""
+        plants = [plant for _, plant in self.components]
+        if not plants or any(p.model_exchange or p.config.record for p in plants):
+            return None
+        steps = [p.compiled_step() for p in plants]
+        if any(s is None for s in steps):
+            return None
+        wiring, starts, outputs = self._routes
+        (u_scale, u_offset), (y_scale, y_offset) = (
+            tuple(np.broadcast_to(np.asarray(v, dtype=np.float64), (size,)).copy() for v in pair)
+            for pair, size in (
+                (self._maps["input"], len(self.config.inputs)),
+                (self._maps["output"], len(self.config.outputs)),
+            )
+        )
+        routes = Wiring(
+            wiring, starts, outputs, u_scale, u_offset, y_scale, y_offset, self.master == "jacobi"
+        )
+        clock = Clock(float(self.config.start_time), float(self.config.step_size))
+
+        def args(seeds: slice) -> tuple:
+            per = [s.args(seeds) for s in steps]
+            return (
+                tuple(a[0] for a in per),
+                tuple(a[1] for a in per),
+                tuple(a[2] for a in per),
+                routes,
+                self._held[seeds],
+                self._u_last[seeds],
+                clock,
+            )
+
+        def advanced(n: int) -> None:
+            self._k += n
+            for s in steps:
+                s.advanced(n)
+
+        def failure(k: int, i: int, code: int, status: int, y: float) -> Exception:
+            if code == 4:
+                name = self.config.outputs[status]
+                return FMUError(
+                    f"SSP {self.archive.name}: {output_problem(name, y)} at step {k + 1}"
+                )
+            return steps[int(y)].failure(k, i, code, status, 0.0)
+
+        def start(n: int) -> None:
+            for s in steps:
+                s.start(n)
+
+        return CompiledStep(system_block, args, advanced, failure, start, lambda done: {})
 
     # -- clean-up ----------------------------------------------------------------------------
 
