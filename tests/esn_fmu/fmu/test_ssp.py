@@ -253,3 +253,26 @@ def test_a_system_connector_it_does_not_have_is_refused_with_what_it_offers():
         match=r"valve_tank.ssp has no variable 'u' for the input; its inputs: command",
     ):
         SystemPlant(FmuPlantConfig(path=build_ssp("valve_tank"), outputs="level"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("master", ["gauss-seidel", "jacobi"])
+def test_the_compiled_loop_steps_a_system_as_the_python_master_does_bit_for_bit(
+    master, monkeypatch
+):
+    from esn_fmu import RunConfig, Step, simulate
+
+    plant = FmuPlantConfig(
+        path=build_ssp("valve_tank"),
+        inputs="command",
+        outputs="level",
+        commissioning="off",
+        master=master,
+    )
+    config = RunConfig(method="esn+fb", plant=plant, reference=Step(level=1.0), steps=300)
+    compiled = simulate(config, range(3))
+    monkeypatch.setattr(SystemPlant, "compiled_step", lambda self: None)
+    python = simulate(config, range(3))
+    for name, values in compiled.signals.items():
+        np.testing.assert_array_equal(values, python.signals[name], err_msg=name)
+    assert np.ptp(compiled.signals["y"]) > 0.1
