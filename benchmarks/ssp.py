@@ -119,9 +119,9 @@ def main(argv: list[str] | None = None) -> int:
         *(f"| {name} | {value:.2f} |" for name, value in median.items()),
         "",
         f"The system costs **{median['system'] / parts:.2f} x** its two components run alone "
-        f"(each of those runs its own controller too), {median['system'] / median['valve alone']:.2f} x "
-        "the valve alone; the Python master costs "
-        f"{median['system, Python master'] / median['system']:.1f} x the compiled loop.",
+        "(each of those runs its own controller too), "
+        f"{median['system'] / median['valve alone']:.2f} x the valve alone; the Python master "
+        f"costs {median['system, Python master'] / median['system']:.1f} x the compiled loop.",
     ]
     text = args.out.read_text() if args.out.is_file() else f"{BEGIN}\n{END}\n"
     head, rest = text.split(BEGIN, 1)
