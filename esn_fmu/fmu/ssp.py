@@ -31,7 +31,7 @@ from xml.etree import ElementTree
 from ..digest import file_sha256
 from ..errors import FmuConfigError
 from ..tempfiles import owned_prefix
-from .archive import FmuArchive, check_xml, check_zip, open_fmu
+from .archive import FmuArchive, check_xml, check_zip, declared_range, open_fmu
 from .variables import FLOAT_KINDS
 
 __all__ = [
@@ -521,8 +521,6 @@ def stepping_order(
 def describe_ssp(path: str | Path) -> str:
     """What ``esn-fmu inspect`` prints of a system: its connectors as a run sees them, its
     components in stepping order, the connections and where a loop is cut."""
-    from .archive import declared_range
-
     with open_ssp(path) as a:
         lines = [
             f"{a.name}: SSP 1.0 system {a.system!r}, {len(a.components)} components",
