@@ -328,7 +328,8 @@ def _describe(
     output_ranges: list[tuple[float | None, float | None]] = [(None, None)] * layout.p
     fmu = config.fmu
     if fmu is not None:
-        from .fmu.archive import declared_range, open_fmu
+        from .fmu import open_archive
+        from .fmu.archive import declared_range
         from .fmu.variables import resolve
 
         if not Path(fmu.path).is_file():
@@ -336,7 +337,7 @@ def _describe(
                 f"the run's FMU {os.fspath(fmu.path)!r} is not there: the exported controller "
                 "declares the plant's units and ranges, read from it"
             )
-        with open_fmu(fmu.path) as archive:
+        with open_archive(fmu.path) as archive:  # an FMU, or an SSP system's connectors
 
             def declared(name: str) -> dict[str, Any]:  # a variable, or an FMI 3 array's element
                 return declared_range(resolve(archive, name, "signal").variable)

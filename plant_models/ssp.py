@@ -234,11 +234,20 @@ SYSTEMS["chain_me"] = System(
     outputs=("y",),
     stop_time=10.0,
 )
+SYSTEMS["tanks"] = System(
+    "tanks",
+    (Component("upper", "tank", fmi_version=2), Component("lower", "tank", fmi_version=3)),
+    (Connection("u", "upper.u"), Connection("upper.y", "lower.u"), Connection("lower.y", "y")),
+    inputs=("u",),
+    outputs=("y",),
+    stop_time=10.0,
+)
 """The systems the project ships: ``valve_tank`` (the zoo's: a valve feeding a tank, its flow
 converted from m3/h to L/s by the connection, the tank's area bound by a parameter file); the
 chains of two and three co-simulation components (FMI 1 and 2; a parameter binding) the tests
-hold to FMPy's ``simulate_ssp``; and ``chain_me``, an FMI 3 component feeding an FMI 1
-model-exchange tank (which FMPy's master cannot step)."""
+hold to FMPy's ``simulate_ssp``; ``chain_me``, an FMI 3 component feeding an FMI 1
+model-exchange tank (which FMPy's master cannot step); and ``tanks``, two tanks in cascade whose
+FMUs (FMI 2 and 3) hand their state over, so a run of it continues exactly."""
 
 
 def build_ssp(name: str, out: str | os.PathLike[str] | None = None) -> Path:

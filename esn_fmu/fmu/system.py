@@ -386,6 +386,40 @@ class SystemPlant(PlantBase):
 
         return CompiledStep(system_block, args, advanced, failure, start, lambda done: {})
 
+    # -- the plant's state, for a run that continues this one -------------------------------
+
+    def state(self) -> np.ndarray | None:
+        """Every seed's system state, ``(n_seeds, width)``: ``y``, the components' outputs held
+        (what the connections carry), the system's last input, each component's state width and
+        then each component's :meth:`FmuPlant.state`; ``None`` if a component cannot hand its
+        state over."""
+        states = [plant.state() for _, plant in self.components]
+        if not self.components or any(x is None for x in states):
+            return None
+        n = self._held.shape[0]
+        widths = np.array([[x.shape[1] for x in states]] * n, dtype=np.float64)
+        head = [self._system_y(), self._held.reshape(n, -1), self._u_last, widths]
+        return np.concatenate([*head, *states], axis=1)
+
+    def restore(self, state: np.ndarray, k: int) -> None:
+        """Put :meth:`state`'s rows back into the instances :meth:`reset` made, the next step
+        being ``k``."""
+        if not all(plant.can_save_state for _, plant in self.components):
+            raise NotImplementedError(f"SSP {self.archive.name}: a component cannot restore")
+        state = np.asarray(state, dtype=np.float64)
+        n, (_, c, width) = state.shape[0], self._held.shape
+        at = len(self.config.outputs)
+        self._held[:] = state[:, at : at + c * width].reshape(n, c, width)
+        at += c * width
+        self._u_last[:] = state[:, at : at + self._u_last.shape[1]]
+        at += self._u_last.shape[1]
+        widths = state[0, at : at + c].astype(np.int64)
+        at += c
+        for (_, plant), w in zip(self.components, widths):
+            plant.restore(state[:, at : at + w], k)
+            at += w
+        self._k = int(k)
+
     # -- clean-up ----------------------------------------------------------------------------
 
     def _free(self) -> None:

@@ -24,6 +24,7 @@ from esn_fmu import (
 from esn_fmu.simulation import Simulation
 from esn_fmu.state import ControllerState
 from plant_models.fmus import build_fmu
+from plant_models.ssp import build_ssp
 
 METHODS = [*"esn+fb esn tesn fb tesn+fb".split()]
 
@@ -107,6 +108,7 @@ FMU_CONTINUATIONS = {
     "state events": ("overflow_tank", 2, "me", 0.9),
     "time events": ("scheduled_tank", 3, "me", 0.6),
     "two inputs, two outputs": ("quadruple_tank", 2, "me", (0.5, 0.4)),
+    "an SSP system of two tanks (FMI 2 and 3)": ("tanks", "ssp", "auto", 0.3),
 }
 MIMO_SIGNALS = {"quadruple_tank": {"inputs": ("v1", "v2"), "outputs": ("h1", "h2")}}
 
@@ -120,9 +122,9 @@ def test_an_fmu_that_serializes_its_state_continues_exactly(tmp_path, case):
     from esn_fmu import read_seeds
 
     name, version, interface, level = FMU_CONTINUATIONS[case]
-    fmu = FmuPlantConfig(
-        path=build_fmu(name, version), interface=interface, **MIMO_SIGNALS.get(name, {})
-    )
+    path = build_ssp(name) if version == "ssp" else build_fmu(name, version)
+    step = {"step_size": 0.1} if version == "ssp" else {}
+    fmu = FmuPlantConfig(path=path, interface=interface, **step, **MIMO_SIGNALS.get(name, {}))
     config = lambda steps: RunConfig(  # noqa: E731
         method="esn+fb", plant=fmu, reference=Step(level=level), steps=steps
     )

@@ -68,3 +68,15 @@ def test_a_run_naming_what_the_system_lacks_is_refused_writing_nothing(
     line = RUN.format(path=build_ssp("valve_tank")).replace("--input command", given)
     refused(run_cli(line), says)
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.slow
+def test_a_controller_trained_on_a_system_exports_with_the_systems_units(run_cli, tmp_path):
+    from fmpy import read_model_description
+
+    assert run_cli(RUN.format(path=build_ssp("valve_tank"))).returncode == 0
+    result = run_cli("export-controller --from r --seed 1 --out controller.fmu")
+    assert result.returncode == 0, result.stderr
+    md = read_model_description(str(tmp_path / "controller.fmu"))
+    units = {v.name: v.unit for v in md.modelVariables if v.causality in ("input", "output")}
+    assert units["y"] == "m" and units["u"] == "%"  # the level and the valve's command
