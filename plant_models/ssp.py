@@ -234,6 +234,14 @@ SYSTEMS["chain_me"] = System(
     outputs=("y",),
     stop_time=10.0,
 )
+SYSTEMS["overflow"] = System(
+    "overflow",
+    (Component("plant", "nonlinear_plant"), Component("tank", "overflow_tank", fmi_version=1)),
+    (Connection("u", "plant.u"), Connection("plant.y", "tank.u"), Connection("tank.y", "y")),
+    inputs=("u",),
+    outputs=("y",),
+    stop_time=10.0,
+)
 SYSTEMS["tanks"] = System(
     "tanks",
     (Component("upper", "tank", fmi_version=2), Component("lower", "tank", fmi_version=3)),
@@ -246,7 +254,8 @@ SYSTEMS["tanks"] = System(
 converted from m3/h to L/s by the connection, the tank's area bound by a parameter file); the
 chains of two and three co-simulation components (FMI 1 and 2; a parameter binding) the tests
 hold to FMPy's ``simulate_ssp``; ``chain_me``, an FMI 3 component feeding an FMI 1
-model-exchange tank (which FMPy's master cannot step); and ``tanks``, two tanks in cascade whose
+model-exchange tank (which FMPy's master cannot step); ``overflow``, the same feeding an FMI 1
+model-exchange tank whose weir makes state events; and ``tanks``, two tanks in cascade whose
 FMUs (FMI 2 and 3) hand their state over, so a run of it continues exactly."""
 
 

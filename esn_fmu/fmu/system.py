@@ -68,8 +68,6 @@ class SystemPlant(PlantBase):
     >>> plant.close()
     """
 
-    model_exchange = False
-
     def __init__(
         self,
         config: FmuPlantConfig,
@@ -269,8 +267,17 @@ class SystemPlant(PlantBase):
     def signals(self) -> SignalLayout:
         return self.config.signals()
 
+    @property
+    def model_exchange(self) -> bool:
+        """Whether a component runs model exchange (its events are then counted)."""
+        return any(plant.model_exchange for _, plant in self.components)
+
     def seed_columns(self) -> dict[str, np.ndarray]:
-        return {}
+        """``events``: the time, state and step events the components handled, per seed, where
+        one runs model exchange (as an FMU plant's)."""
+        if not self.model_exchange:
+            return {}
+        return {"events": sum(plant.events for _, plant in self.components)}
 
     def check_batch_size(self, n: int) -> None:
         for _, plant in self.components:

@@ -80,3 +80,25 @@ def test_a_controller_trained_on_a_system_exports_with_the_systems_units(run_cli
     md = read_model_description(str(tmp_path / "controller.fmu"))
     units = {v.name: v.unit for v in md.modelVariables if v.causality in ("input", "output")}
     assert units["y"] == "m" and units["u"] == "%"  # the level and the valve's command
+
+
+@pytest.mark.slow
+def test_a_system_ships_to_dask_workers_as_bytes_and_gives_the_same_rows(tmp_path):
+    """The .ssp travels to each worker as bytes (no shared disk assumed), lands there under its
+    own name and runs as a system: the rows equal the in-process run's."""
+    import pandas as pd
+    from distributed import Client, LocalCluster
+
+    from esn_fmu import FmuPlantConfig, RunConfig, Step, run
+
+    plant = FmuPlantConfig(path=build_ssp("valve_tank"), inputs="command", outputs="level")
+    config = RunConfig(method="esn+fb", plant=plant, reference=Step(level=1.0), steps=200)
+    run(config, range(4), tmp_path / "here", chunk_size=2, isolate=False)
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        run(config, range(4), tmp_path / "dask", chunk_size=2, executor=client.get_executor())
+    pd.testing.assert_frame_equal(read_log(tmp_path / "dask"), read_log(tmp_path / "here"))

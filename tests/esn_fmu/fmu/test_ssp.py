@@ -84,11 +84,11 @@ def _alone(path, version, u, interface=None, **config):
         plant.close()
 
 
-@pytest.mark.parametrize("name", ["chain2", "chain_me"])
+@pytest.mark.parametrize("name", ["chain2", "chain_me", "overflow"])
 def test_the_gauss_seidel_master_equals_its_components_stepped_one_after_the_other(name):
     """Gauss-Seidel: each component takes the output its upstream component reached in the same
     step, so the system is its components stepped alone in turn, bit for bit (FMI 2 and 3
-    co-simulation, an FMI 1 model-exchange tank)."""
+    co-simulation, FMI 1 model-exchange tanks, one with state events)."""
     system = SYSTEMS[name]
     _, ours = _open_loop(build_ssp(name))
     u = signal(np.arange(STEPS))
@@ -276,3 +276,15 @@ def test_the_compiled_loop_steps_a_system_as_the_python_master_does_bit_for_bit(
     for name, values in compiled.signals.items():
         np.testing.assert_array_equal(values, python.signals[name], err_msg=name)
     assert np.ptp(compiled.signals["y"]) > 0.1
+
+
+def test_a_model_exchange_component_handles_its_events_and_the_system_counts_them():
+    plant = SystemPlant(FmuPlantConfig(path=build_ssp("overflow"), step_size=H, scaling="none"))
+    try:
+        plant.reset(seeds=np.arange(2))
+        for _ in range(STEPS):
+            plant.step(np.full((2, 1), 0.25))  # enough inflow to reach the weir
+        assert plant.model_exchange and (plant.seed_columns()["events"] > 0).all()
+        assert plant.compiled_step() is None  # model exchange is stepped from Python
+    finally:
+        plant.close()
