@@ -32,7 +32,7 @@ from numba.extending import intrinsic
 
 from ..scaling import LARGEST_VALUE
 
-from ..kernel import _fixed_of, _histories_of, _learned_of, _scratch_of, controller_step
+from ..kernel import controller_step_batch
 
 __all__ = [
     "Calls",
@@ -343,23 +343,9 @@ def co_simulation_block(
     u_fmu = np.empty(m)
     for kk in range(n_block):
         k = k0 + kk
-        for i in range(n):
-            controller_step(
-                k,
-                kk,
-                law,
-                leak,
-                y[i],
-                y_ref,
-                noise[i],
-                u_given[i],
-                _fixed_of(i, fixed),
-                _learned_of(i, learned),
-                _histories_of(i, hist),
-                _scratch_of(i, scratch),
-                out[i],
-                u_bar[i],
-            )
+        controller_step_batch(
+            k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out, u_bar
+        )
         step_counter[0] = k
         t = t0 + k * h
         step = (t0 + (k + 1) * h) - t
@@ -473,23 +459,9 @@ def system_block(
     before = np.empty((n_comp, width))
     for kk in range(n_block):
         k = k0 + kk
-        for i in range(n):
-            controller_step(
-                k,
-                kk,
-                law,
-                leak,
-                y[i],
-                y_ref,
-                noise[i],
-                u_given[i],
-                _fixed_of(i, fixed),
-                _learned_of(i, learned),
-                _histories_of(i, hist),
-                _scratch_of(i, scratch),
-                out[i],
-                u_bar[i],
-            )
+        controller_step_batch(
+            k, kk, law, leak, y, y_ref, noise, u_given, fixed, learned, hist, scratch, out, u_bar
+        )
         step_counter[0] = k
         t = t0 + k * h
         step = (t0 + (k + 1) * h) - t

@@ -33,7 +33,7 @@ The plant's state
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -56,13 +56,14 @@ from .resolution import (
     element_maps,
     is_deferred,
     signal_variables,
+    unscaled_open_loop,
     uses_model_exchange,
     with_declared_range,
     with_experiment,
 )
 from .saved import can_serialize, restore_states, serialized_states
 
-__all__ = ["FmuPlant", "FmuPlantConfig"]
+__all__ = ["FmuPlant", "FmuPlantConfig", "ResolvedPlant"]
 
 logger = logging.getLogger("esn_fmu.fmu")
 
@@ -79,7 +80,45 @@ class _Instance:
     after)."""
 
 
-class FmuPlant(PlantBase):
+class ResolvedPlant(PlantBase):
+    """What an FMU plant and a system of FMUs (:class:`.system.SystemPlant`) share: the config
+    they step with, resolved against their signals (:attr:`resolution`,
+    :class:`.resolution.Resolution`), and what it tells the run."""
+
+    resolution: Resolution
+
+    @property
+    def config(self) -> FmuPlantConfig:
+        """The config the plant steps with (resolved, :mod:`.resolution`)."""
+        return self._config
+
+    @config.setter
+    def config(self, config: FmuPlantConfig) -> None:
+        self._config = config
+        self._maps = element_maps(config)
+
+    def scaling(self) -> Scaling:
+        """The maps between the FMU's units and the controller's (:mod:`esn_fmu.scaling`), and
+        the normalised input the FMU rests at (its input's start value)."""
+        return self.resolution.scaling(self.config)
+
+    def actuator_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """The range of ``ū`` the controller clips to, one bound per input: each input's
+        ``input_min``/``input_max`` (given, else declared) in the controller's units; the paper's
+        ``f_sat`` for an input with no range."""
+        return actuator_range(self.config)
+
+    def describe(self) -> dict[str, Any]:
+        """As ``run.json``'s ``config.plant`` records an FMU plant: ``{"fmu": {...}}`` (the
+        file's identity is in ``fmu_provenance``)."""
+        return {"fmu": self.config.to_dict()}
+
+    def signals(self) -> SignalLayout:
+        """The FMU's input and output variables this plant connects."""
+        return self.config.signals()
+
+
+class FmuPlant(ResolvedPlant):
     """One FMU instance per seed, stepped in lockstep, behind the plant protocol.
 
     The pieces it composes, as FMPy's ``simulateCS``/``simulateME`` compose theirs: the config
@@ -129,16 +168,6 @@ class FmuPlant(PlantBase):
             self.close()
             raise
 
-    @property
-    def config(self) -> FmuPlantConfig:
-        """The config the plant steps with (resolved, :mod:`.resolution`)."""
-        return self._config
-
-    @config.setter
-    def config(self, config: FmuPlantConfig) -> None:
-        self._config = config
-        self._maps = element_maps(config)
-
     # -- set-up, once per plant -------------------------------------------------------------
 
     def _setup(self, region: Any) -> None:
@@ -175,36 +204,15 @@ class FmuPlant(PlantBase):
     # -- the open-loop experiment resolution runs ---------------------------------------------
 
     def _open_loop(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One instance, in the FMU's units: its outputs after initialisation ``(p,)``, and after
-        each ``u[k]`` applied open loop (``u`` of ``(steps, m)`` gives ``(steps, p)``); the
+        """One instance, in the FMU's units (:func:`.resolution.unscaled_open_loop`); the
         instances are freed after."""
-        cfg = self.config
-        self.config = replace(
-            cfg, input_scale=1.0, input_offset=0.0, output_scale=1.0, output_offset=0.0
-        )
-        try:
-            rest = self.reset(seeds=np.zeros(1, dtype=np.int64))[0]
-            y = np.empty((len(u), len(rest)))
-            for k in range(len(u)):
-                y[k] = self.step(u[k : k + 1])[0]
-        finally:
-            self._free_instances()
-            self.config = cfg
-            self._k = 0
-        return rest, y
+        return unscaled_open_loop(self, u, self._at_rest)
+
+    def _at_rest(self) -> None:
+        self._free_instances()
+        self._k = 0
 
     # -- what the plant tells the run --------------------------------------------------------
-
-    def scaling(self) -> Scaling:
-        """The maps between the FMU's units and the controller's (:mod:`esn_fmu.scaling`), and
-        the normalised input the FMU rests at (its input's start value)."""
-        return self.resolution.scaling(self.config)
-
-    def actuator_range(self) -> tuple[np.ndarray, np.ndarray]:
-        """The range of ``ū`` the controller clips to, one bound per input: each input's
-        ``input_min``/``input_max`` (given, else declared) in the controller's units; the paper's
-        ``f_sat`` for an input with no range."""
-        return actuator_range(self.config)
 
     @property
     def record_schema(self) -> dict[str, Any]:
@@ -231,15 +239,6 @@ class FmuPlant(PlantBase):
         solvers = [inst.solver for inst in self._instances]
         calls = [s.calls if s is not None else (0, 0) for s in solvers]
         return np.array(calls, dtype=np.int64).reshape(-1, 2)
-
-    def describe(self) -> dict[str, Any]:
-        """As ``run.json``'s ``config.plant`` records an FMU plant: ``{"fmu": {...}}`` (the
-        file's identity is in ``fmu_provenance``)."""
-        return {"fmu": self.config.to_dict()}
-
-    def signals(self) -> SignalLayout:
-        """The FMU's input and output variables this plant connects."""
-        return self.config.signals()
 
     def seed_columns(self) -> dict[str, np.ndarray]:
         """Columns this plant adds to the seed table: ``events`` for model exchange."""

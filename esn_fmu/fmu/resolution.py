@@ -101,6 +101,28 @@ class Experiment:
             raise FmuConfigError(f"FMU {self.fmu_name}: {what} failed: {exc}") from exc
 
 
+def unscaled_open_loop(
+    plant: Any, u: np.ndarray, free: Callable[[], None]
+) -> tuple[np.ndarray, np.ndarray]:
+    """An open-loop run of one instance of ``plant`` (an FMU or a system) in its own units, what
+    :class:`Experiment` runs: its outputs after initialisation ``(p,)``, and after each ``u[k]``
+    applied (``u`` of ``(steps, m)`` gives ``(steps, p)``); ``free()`` frees the instance after,
+    and the plant's maps are put back."""
+    cfg = plant.config
+    plant.config = replace(
+        cfg, input_scale=1.0, input_offset=0.0, output_scale=1.0, output_offset=0.0
+    )
+    try:
+        rest = plant.reset(seeds=np.zeros(1, dtype=np.int64))[0]
+        y = np.empty((len(u), len(rest)))
+        for k in range(len(u)):
+            y[k] = plant.step(u[k : k + 1])[0]
+    finally:
+        free()
+        plant.config = cfg
+    return rest, y
+
+
 class Resolved(NamedTuple):
     """A config with every scale and offset filled in, and how they were chosen."""
 

@@ -34,19 +34,17 @@ import numpy as np
 from ..config import FmuPlantConfig
 from ..plant_config import MASTERS
 from ..errors import FMUError, FmuConfigError
-from ..protocol import CompiledStep, PlantBase, batch_rows
-from ..scaling import LARGEST_VALUE, Scaling
-from ..signals import SignalLayout
+from ..protocol import CompiledStep, batch_rows
+from ..scaling import LARGEST_VALUE
 from .compiled import Clock, Wiring, system_block
-from .plant import FmuPlant
+from .plant import FmuPlant, ResolvedPlant
 from .ports import output_problem
 from .resolution import (
     Experiment,
     Resolution,
-    actuator_range,
-    element_maps,
     is_deferred,
     signal_variables,
+    unscaled_open_loop,
     with_declared_range,
 )
 from .ssp import Endpoint, Link, SspArchive, open_ssp
@@ -56,7 +54,7 @@ __all__ = ["MASTERS", "SystemPlant"]
 logger = logging.getLogger("esn_fmu.fmu")
 
 
-class SystemPlant(PlantBase):
+class SystemPlant(ResolvedPlant):
     """An SSP system of FMUs behind the plant protocol (the module's description).
 
     Examples
@@ -87,15 +85,6 @@ class SystemPlant(PlantBase):
             raise
 
     # -- set-up ------------------------------------------------------------------------------
-
-    @property
-    def config(self) -> FmuPlantConfig:
-        return self._config
-
-    @config.setter
-    def config(self, config: FmuPlantConfig) -> None:
-        self._config = config
-        self._maps = element_maps(config)
 
     @property
     def interface_name(self) -> str:
@@ -226,27 +215,9 @@ class SystemPlant(PlantBase):
     # -- the open-loop experiment the resolution runs ------------------------------------------
 
     def _open_loop(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        cfg = self.config
-        self.config = replace(
-            cfg, input_scale=1.0, input_offset=0.0, output_scale=1.0, output_offset=0.0
-        )
-        try:
-            rest = self.reset(seeds=np.zeros(1, dtype=np.int64))[0]
-            y = np.empty((len(u), len(rest)))
-            for k in range(len(u)):
-                y[k] = self.step(u[k : k + 1])[0]
-        finally:
-            self._free()
-            self.config = cfg
-        return rest, y
+        return unscaled_open_loop(self, u, self._free)
 
     # -- what the plant tells the run --------------------------------------------------------
-
-    def scaling(self) -> Scaling:
-        return self.resolution.scaling(self.config)
-
-    def actuator_range(self) -> tuple[np.ndarray, np.ndarray]:
-        return actuator_range(self.config)
 
     @property
     def record_schema(self) -> dict[str, Any]:
@@ -260,12 +231,6 @@ class SystemPlant(PlantBase):
         for c, plant in self.components:
             out.update({f"{c.name}.{n}": v for n, v in plant.recorded().items()})
         return {name: out[name] for name in self.config.record}
-
-    def describe(self) -> dict[str, Any]:
-        return {"fmu": self.config.to_dict()}
-
-    def signals(self) -> SignalLayout:
-        return self.config.signals()
 
     @property
     def model_exchange(self) -> bool:

@@ -454,7 +454,9 @@ def test_archives_are_extracted_once_per_run(fmus, tmp_path, monkeypatch):
     calls = []
     original = esn_fmu.fmu.open_fmu
     for module in (esn_fmu.fmu, esn_fmu.fmu.plant):  # every name it is imported under
-        monkeypatch.setattr(module, "open_fmu", lambda p: calls.append(p) or original(p))
+        monkeypatch.setattr(
+            module, "open_fmu", lambda p, *more: calls.append(p) or original(p, *more)
+        )
     run(
         RunConfig(method="fb", steps=20, plant=FmuPlantConfig(path=fmus["nonlinear_plant", 2])),
         range(6),
