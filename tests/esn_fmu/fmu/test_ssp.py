@@ -288,3 +288,21 @@ def test_a_model_exchange_component_handles_its_events_and_the_system_counts_the
         assert plant.compiled_step() is None  # model exchange is stepped from Python
     finally:
         plant.close()
+
+
+def test_inline_parameter_values_with_a_prefix_bind_as_a_file_does(tmp_path):
+    """A system-level binding written inline (ssd:ParameterValues) with prefix="tank." gives the
+    tank the value its parameter file would."""
+    inline = (
+        '<ssd:ParameterBindings><ssd:ParameterBinding prefix="tank."><ssd:ParameterValues>'
+        '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
+        ' version="1.0" name="inline"><ssv:Parameters><ssv:Parameter name="area">'
+        '<ssv:Real value="2.0"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet>'
+        "</ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings><ssd:Elements>"
+    )
+    path = _rewritten(tmp_path, _system(tmp_path), lambda s: s.replace("<ssd:Elements>", inline, 1))
+    with open_ssp(path) as archive:
+        assert archive.component("tank").parameters == (("area", "2.0"),)
+    _, bound = _open_loop(path)
+    _, given = _open_loop(_system(tmp_path), parameters={"tank.area": 2.0})
+    np.testing.assert_array_equal(bound, given)
