@@ -76,7 +76,6 @@ class SystemPlant(ResolvedPlant):
         self._own_archive = archive is None
         self.archive: SspArchive | None = archive if archive is not None else open_ssp(config.path)
         self.components: list[tuple[Any, FmuPlant]] = []
-        self.master = config.master
         try:
             self._config = self._with_experiment(config)
             self._setup(region)
@@ -85,6 +84,11 @@ class SystemPlant(ResolvedPlant):
             raise
 
     # -- set-up ------------------------------------------------------------------------------
+
+    @property
+    def master(self) -> str:
+        """The fixed-step master (``config.master``: the module's description)."""
+        return self.config.master
 
     @property
     def interface_name(self) -> str:
