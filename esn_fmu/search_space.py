@@ -269,8 +269,10 @@ def own_step(config: RunConfig) -> float:
         return 1.0
     if fmu.step_size is not None:
         return float(fmu.step_size)
-    from .fmu import open_fmu
+    from .fmu import is_ssp, open_archive
     from .fmu.resolution import with_experiment
+    from .fmu.ssp import with_system_experiment
 
-    with open_fmu(fmu.path) as archive:
-        return float(with_experiment(fmu, archive).step_size)
+    with open_archive(fmu.path) as archive:  # an FMU's DefaultExperiment, or a system's step
+        given = with_system_experiment if is_ssp(fmu.path) else with_experiment
+        return float(given(fmu, archive).step_size)

@@ -23,7 +23,7 @@ import math
 import shutil
 import tempfile
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path, PurePosixPath
 from typing import Any
 from xml.etree import ElementTree
@@ -44,6 +44,7 @@ __all__ = [
     "is_ssp",
     "open_ssp",
     "stepping_order",
+    "with_system_experiment",
 ]
 
 logger = logging.getLogger("esn_fmu.fmu")
@@ -516,6 +517,37 @@ def stepping_order(
         )
     by_name = {c.name: c for c in components}
     return [by_name[n] for n in order], cut
+
+
+def with_system_experiment(cfg: Any, a: SspArchive) -> Any:
+    """``cfg`` (an :class:`~esn_fmu.config.FmuPlantConfig` of the system ``a``) with the
+    system's step size: given, else the components' DefaultExperiment step when they all
+    declare one (the smallest, when they differ: ours, said in the log); its start time:
+    given, else the SSD's DefaultExperiment's, else 0."""
+    step = cfg.step_size
+    if step is None:
+        steps = []
+        for c in a.components:
+            de = c.archive.model_description.defaultExperiment
+            text = getattr(de, "stepSize", None) if de is not None else None
+            if text is not None:
+                steps.append(float(text))
+        if len(steps) != len(a.components) or not all(s > 0 for s in steps):
+            raise FmuConfigError(
+                f"SSP {a.name}: not every component declares a DefaultExperiment step size: "
+                "give the system's communication step with --step-size (step_size= in "
+                "Python)"
+            )
+        step = min(steps)
+        if len(set(steps)) > 1:
+            logger.info(
+                "SSP %s: the components' steps differ (%s): the system steps at the smallest, %g",
+                a.name,
+                ", ".join(f"{s:g}" for s in steps),
+                step,
+            )
+    start = cfg.start_time if cfg.start_time is not None else (a.start_time or 0.0)
+    return replace(cfg, step_size=float(step), start_time=float(start))
 
 
 def describe_ssp(path: str | Path) -> str:

@@ -26,7 +26,6 @@ they feed or are fed by (through the connection's transformation), so the scalin
 from __future__ import annotations
 
 import logging
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -47,7 +46,7 @@ from .resolution import (
     unscaled_open_loop,
     with_declared_range,
 )
-from .ssp import Endpoint, Link, SspArchive, open_ssp
+from .ssp import Endpoint, Link, SspArchive, open_ssp, with_system_experiment
 
 __all__ = ["MASTERS", "SystemPlant"]
 
@@ -77,7 +76,7 @@ class SystemPlant(ResolvedPlant):
         self.archive: SspArchive | None = archive if archive is not None else open_ssp(config.path)
         self.components: list[tuple[Any, FmuPlant]] = []
         try:
-            self._config = self._with_experiment(config)
+            self._config = with_system_experiment(config, self.archive)
             self._setup(region)
         except BaseException:
             self.close()
@@ -93,37 +92,6 @@ class SystemPlant(ResolvedPlant):
     @property
     def interface_name(self) -> str:
         return f"SSP system ({self.master})"
-
-    def _with_experiment(self, cfg: FmuPlantConfig) -> FmuPlantConfig:
-        """The system's step size: given, else the components' DefaultExperiment step when they
-        all declare one (the smallest, when they differ: ours, said in the log); its start
-        time: given, else the SSD's DefaultExperiment's, else 0."""
-        a = self.archive
-        step = cfg.step_size
-        if step is None:
-            steps = []
-            for c in a.components:
-                de = c.archive.model_description.defaultExperiment
-                text = getattr(de, "stepSize", None) if de is not None else None
-                if text is not None:
-                    steps.append(float(text))
-            if len(steps) != len(a.components) or not all(s > 0 for s in steps):
-                raise FmuConfigError(
-                    f"SSP {a.name}: not every component declares a DefaultExperiment step size: "
-                    "give the system's communication step with --step-size (step_size= in "
-                    "Python)"
-                )
-            step = min(steps)
-            if len(set(steps)) > 1:
-                logger.info(
-                    "SSP %s: the components' steps differ (%s): the system steps at the "
-                    "smallest, %g",
-                    a.name,
-                    ", ".join(f"{s:g}" for s in steps),
-                    step,
-                )
-        start = cfg.start_time if cfg.start_time is not None else (a.start_time or 0.0)
-        return replace(cfg, step_size=float(step), start_time=float(start))
 
     def _setup(self, region: Any) -> None:
         a, cfg = self.archive, self.config

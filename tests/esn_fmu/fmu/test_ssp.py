@@ -306,3 +306,13 @@ def test_inline_parameter_values_with_a_prefix_bind_as_a_file_does(tmp_path):
     _, bound = _open_loop(path)
     _, given = _open_loop(_system(tmp_path), parameters={"tank.area": 2.0})
     np.testing.assert_array_equal(bound, given)
+
+
+def test_tune_multiplies_the_systems_own_step():
+    """``tune``'s ``step_factor`` multiplies the sample period a run of the system would use
+    (the components' smallest DefaultExperiment step), read from the .ssp as for an FMU."""
+    from esn_fmu import RunConfig, Step
+    from esn_fmu.search_space import own_step
+
+    plant = FmuPlantConfig(path=build_ssp("valve_tank"), inputs="command", outputs="level")
+    assert own_step(RunConfig(plant=plant, reference=Step(level=1.0))) == 0.5
