@@ -129,6 +129,8 @@ class SystemPlant(ResolvedPlant):
             )
             self.components.append((c, plant))
         self._routes = self._wiring()
+        self._output_at = tuple(self._routes[2][:, c].astype(np.int64) for c in (0, 1))
+        """Each system output's component and its output there (indices, once)."""
         self._k = 0
         self._held = np.zeros((0, len(self.components), 1))
         """Each seed's components' outputs after their last step, ``(n, components, outputs)``
@@ -236,8 +238,7 @@ class SystemPlant(ResolvedPlant):
 
     def _system_y(self) -> np.ndarray:
         """``y`` in the controller's units from the components' outputs, checked."""
-        routes = self._routes[2]
-        src, index = routes[:, 0].astype(np.int64), routes[:, 1].astype(np.int64)
+        routes, (src, index) = self._routes[2], self._output_at
         raw = routes[:, 2] * self._held[:, src, index] + routes[:, 3]
         scale, offset = self._maps["output"]
         y = scale * raw + offset
